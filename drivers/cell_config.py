@@ -1,0 +1,499 @@
+"""Cell config (config/cells/*.yaml): load, validate, expose as frozen dataclasses.
+
+``load_cell_config(path)`` reads the YAML with ``yaml.safe_load`` and returns a
+``CellConfig``; every problem raises ``ConfigError(file, field, reason)`` with a
+dotted field path (``plc.signals.part_id.address``). Unknown keys are errors
+(a typo must not silently fall back to a default). The format is documented in
+docs/drivers.md. ``CellConfig.raw`` keeps the parsed dict for modules that read
+their own sections (the planner reads ``lens.calibration`` and ``camera.intrinsics``).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import urlparse
+
+import yaml
+
+from .errors import ConfigError
+from .lens_calibration import LensCalibration
+
+ROBOT_BACKENDS = ("ur_rtde", "sim")
+LENS_BACKENDS = ("ef232", "sim")
+CAMERA_BACKENDS = ("opencv", "replay", "sim")
+PLC_BACKENDS = ("modbus", "sim")
+
+PLC_TABLES = ("coil", "discrete_input", "holding_register", "input_register")
+WRITABLE_TABLES = ("coil", "holding_register")          # a Modbus client can write these
+BIT_TABLES = ("coil", "discrete_input")
+
+# Signals of the station <-> PLC handshake (docs/drivers.md). PLC-owned signals are
+# read by the station; station-owned ones are written by it, so they must sit in a
+# table a Modbus client can write.
+PLC_OWNED_SIGNALS = ("part_present", "start", "part_id", "ack")
+STATION_OWNED_SIGNALS = ("busy", "result_valid", "pass", "fail", "result_code")
+OPTIONAL_STATION_SIGNALS = ("heartbeat",)
+BIT_SIGNALS = ("part_present", "start", "ack", "busy", "result_valid", "pass", "fail", "heartbeat")
+
+
+# --------------------------------------------------------------------------- checks
+class _Checker:
+    """Small validators that raise ConfigError naming file and field."""
+
+    def __init__(self, file: str):
+        self.file = file
+
+    def fail(self, fld: str, reason: str):
+        raise ConfigError(self.file, fld, reason)
+
+    def mapping(self, value, fld: str, *, allowed: tuple[str, ...] | None = None,
+                required: tuple[str, ...] = ()) -> dict:
+        if not isinstance(value, dict):
+            self.fail(fld, f"expected a mapping, got {type(value).__name__}")
+        for k in value:
+            if not isinstance(k, str):
+                self.fail(fld, f"keys must be strings, got {k!r}")
+        if allowed is not None:
+            unknown = sorted(set(value) - set(allowed))
+            if unknown:
+                self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0],
+                          f"unknown key (allowed: {', '.join(allowed)})")
+        for k in required:
+            if k not in value:
+                self.fail(f"{fld}.{k}" if fld else k, "missing")
+        return value
+
+    def number(self, value, fld: str, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, integer: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(fld, f"expected a number, got {value!r}")
+        if integer and (not isinstance(value, int) and not float(value).is_integer()):
+            self.fail(fld, f"expected an integer, got {value!r}")
+        if not math.isfinite(float(value)):
+            self.fail(fld, f"must be finite, got {value!r}")
+        if lo is not None and (value <= lo if lo_open else value < lo):
+            self.fail(fld, f"{value!r} is below the limit {'>' if lo_open else '>='} {lo:g}")
+        if hi is not None and value > hi:
+            self.fail(fld, f"{value!r} is above the limit <= {hi:g}")
+        return int(value) if integer else float(value)
+
+    def string(self, value, fld: str, *, choices: tuple[str, ...] | None = None) -> str:
+        if not isinstance(value, str) or not value:
+            self.fail(fld, f"expected a non-empty string, got {value!r}")
+        if choices is not None and value not in choices:
+            self.fail(fld, f"unknown value {value!r} (choose one of: {', '.join(choices)})")
+        return value
+
+    def boolean(self, value, fld: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(fld, f"expected true or false, got {value!r}")
+        return value
+
+    def vector(self, value, fld: str, n: int, *, positive: bool = False) -> tuple[float, ...]:
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            self.fail(fld, f"expected a list of {n} numbers, got {value!r}")
+        return tuple(self.number(v, f"{fld}[{i}]", lo=0.0 if positive else None,
+                                 lo_open=positive) for i, v in enumerate(value))
+
+
+# --------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True)
+class RobotConfig:
+    backend: str
+    host: str | None = None
+    connect_timeout_s: float = 5.0
+    move_timeout_s: float = 60.0
+    frequency_hz: float | None = None
+    options: dict = field(default_factory=dict)     # backend-specific extras (sim motion, ...)
+
+
+@dataclass(frozen=True)
+class LensConfig:
+    backend: str
+    calibration: LensCalibration
+    port: str | None = None            # device path or socket://host:port
+    baudrate: int = 115200
+    timeout_s: float = 1.0             # per exchange (a reply line)
+    move_timeout_s: float = 15.0       # focus/aperture moves
+    learn_timeout_s: float = 60.0      # 'la' learn focus range
+    sim: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    pixel_pitch_mm: tuple[float, float]
+    width_px: int
+    height_px: int
+    focal_length_mm: float
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    backend: str
+    intrinsics: CameraIntrinsics
+    source: int | str | None = None
+    exposure_us: float = 10000.0
+    gain_db: float = 0.0
+    exposure_unit_us: float = 1.0      # OpenCV CAP_PROP_EXPOSURE unit (V4L2 UVC: 100 us)
+    capture_timeout_s: float = 2.0
+    black_level: int = 4               # pixel <= this counts as black (8-bit DN, scaled for 16-bit)
+    saturation_level: int = 250        # pixel >= this counts as saturated
+    max_black_fraction: float = 0.98   # a frame with more black pixels is a fault
+    max_saturated_fraction: float = 0.98
+    loop: bool = False                 # replay: start again at the end
+    grayscale: bool = True
+    sim: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    name: str
+    table: str                  # coil | discrete_input | holding_register | input_register
+    address: int
+    width: int = 1              # registers: 1 (16-bit) or 2 (32-bit, high word first)
+
+    @property
+    def writable(self) -> bool:
+        return self.table in WRITABLE_TABLES
+
+    @property
+    def is_bit(self) -> bool:
+        return self.table in BIT_TABLES
+
+    @property
+    def max_value(self) -> int:
+        return 1 if self.is_bit else (1 << (16 * self.width)) - 1
+
+
+@dataclass(frozen=True)
+class PlcConfig:
+    backend: str
+    signals: dict[str, SignalSpec]
+    host: str | None = None
+    port: int = 502
+    device_id: int = 1
+    timeout_s: float = 1.0
+    retries: int = 0
+    sim: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PoseTolerance:
+    translation_mm: float
+    rotation_rad: float
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    name: str
+    file: str
+    robot: RobotConfig
+    lens: LensConfig
+    camera: CameraConfig
+    plc: PlcConfig
+    home_pose: tuple[float, ...]          # x, y, z mm; rx, ry, rz rotation vector rad (UR)
+    tcp_T_cam: tuple[float, ...]          # hand-eye, same 6-number form
+    base_T_part: tuple[float, ...]        # fixture pose, same form
+    pose_tolerance: PoseTolerance
+    camera_body_mm: tuple[float, float, float]
+    ur5e_dh: dict | None = None
+    robot_error: dict | None = None
+    obstacles: tuple = ()
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+
+# --------------------------------------------------------------------------- sections
+_TOP_KEYS = ("name", "robot", "lens", "camera", "plc", "home_pose", "tcp_T_cam", "base_T_part",
+             "pose_tolerance", "ur5e_dh", "camera_body", "robot_error", "obstacles")
+
+
+def _check_host(c: _Checker, value, fld: str) -> str:
+    host = c.string(value, fld)
+    if any(ch.isspace() for ch in host) or "/" in host:
+        c.fail(fld, f"not a host name or address: {host!r}")
+    return host
+
+
+def _parse_robot(c: _Checker, d) -> RobotConfig:
+    d = c.mapping(d, "robot", required=("backend",),
+                  allowed=("backend", "host", "connect_timeout_s", "move_timeout_s",
+                           "frequency_hz", "options"))
+    backend = c.string(d["backend"], "robot.backend", choices=ROBOT_BACKENDS)
+    host = None
+    if backend == "ur_rtde":
+        if "host" not in d:
+            c.fail("robot.host", "missing (the ur_rtde backend needs the controller's address)")
+    if "host" in d:
+        host = _check_host(c, d["host"], "robot.host")
+    options = c.mapping(d.get("options", {}), "robot.options")
+    return RobotConfig(
+        backend=backend, host=host,
+        connect_timeout_s=c.number(d.get("connect_timeout_s", 5.0), "robot.connect_timeout_s", lo=0, lo_open=True),
+        move_timeout_s=c.number(d.get("move_timeout_s", 60.0), "robot.move_timeout_s", lo=0, lo_open=True),
+        frequency_hz=(c.number(d["frequency_hz"], "robot.frequency_hz", lo=0, lo_open=True, hi=500)
+                      if "frequency_hz" in d else None),
+        options=copy.deepcopy(options))
+
+
+def _check_serial_port(c: _Checker, value, fld: str) -> str:
+    port = c.string(value, fld)
+    if "://" in port:
+        u = urlparse(port)
+        if u.scheme not in ("socket", "rfc2217", "loop"):
+            c.fail(fld, f"unsupported URL scheme {u.scheme!r} (use a device path, socket://host:port "
+                        "or rfc2217://host:port)")
+        if u.scheme != "loop":
+            try:
+                p = u.port
+            except ValueError:
+                p = None
+            if not u.hostname or not p:
+                c.fail(fld, f"URL needs host and port: {port!r}")
+    return port
+
+
+def _parse_lens(c: _Checker, d) -> LensConfig:
+    d = c.mapping(d, "lens", required=("backend", "calibration"),
+                  allowed=("backend", "port", "baudrate", "timeout_s", "move_timeout_s",
+                           "learn_timeout_s", "calibration", "sim"))
+    backend = c.string(d["backend"], "lens.backend", choices=LENS_BACKENDS)
+    port = None
+    if backend == "ef232" and "port" not in d:
+        c.fail("lens.port", "missing (device path such as /dev/ttyUSB0, or socket://host:port)")
+    if "port" in d:
+        port = _check_serial_port(c, d["port"], "lens.port")
+    cal = c.mapping(d["calibration"], "lens.calibration", allowed=("focus", "aperture"),
+                    required=("focus", "aperture"))
+    try:
+        calibration = LensCalibration.from_tables(cal["focus"], cal["aperture"])
+    except ValueError as exc:
+        msg = str(exc)
+        sub, _, reason = msg.partition(": ")
+        c.fail(f"lens.calibration.{sub}", reason or msg)
+    sim = c.mapping(d.get("sim", {}), "lens.sim",
+                    allowed=("focus_range_counts", "aperture_max_step", "lens_id", "serial",
+                             "move_s_per_1000_counts", "learn_s"))
+    if "focus_range_counts" in sim:
+        fr = c.number(sim["focus_range_counts"], "lens.sim.focus_range_counts", lo=1, integer=True)
+        if calibration.focus_count_range[1] > fr:
+            c.fail("lens.calibration.focus", f"table reaches {calibration.focus_count_range[1]} counts, "
+                   f"beyond the simulated lens's focus range {fr} (lens.sim.focus_range_counts)")
+    if "aperture_max_step" in sim:
+        am = c.number(sim["aperture_max_step"], "lens.sim.aperture_max_step", lo=1, integer=True)
+        if calibration.aperture_step_range[1] > am:
+            c.fail("lens.calibration.aperture", f"table reaches step {calibration.aperture_step_range[1]}, "
+                   f"beyond the simulated lens's last step {am} (lens.sim.aperture_max_step)")
+    for k in ("move_s_per_1000_counts", "learn_s"):
+        if k in sim:
+            c.number(sim[k], f"lens.sim.{k}", lo=0)
+    for k in ("lens_id", "serial"):
+        if k in sim:
+            c.string(sim[k], f"lens.sim.{k}")
+    return LensConfig(
+        backend=backend, calibration=calibration, port=port,
+        baudrate=c.number(d.get("baudrate", 115200), "lens.baudrate", lo=1200, integer=True),
+        timeout_s=c.number(d.get("timeout_s", 1.0), "lens.timeout_s", lo=0, lo_open=True),
+        move_timeout_s=c.number(d.get("move_timeout_s", 15.0), "lens.move_timeout_s", lo=0, lo_open=True),
+        learn_timeout_s=c.number(d.get("learn_timeout_s", 60.0), "lens.learn_timeout_s", lo=0, lo_open=True),
+        sim=copy.deepcopy(sim))
+
+
+def _parse_intrinsics(c: _Checker, d) -> CameraIntrinsics:
+    d = c.mapping(d, "camera.intrinsics",
+                  required=("pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"),
+                  allowed=("pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"))
+    pp = c.vector(d["pixel_pitch_mm"], "camera.intrinsics.pixel_pitch_mm", 2, positive=True)
+    for i, v in enumerate(pp):
+        if v > 1.0:
+            c.fail(f"camera.intrinsics.pixel_pitch_mm[{i}]", f"{v:g} mm is above the limit <= 1 mm "
+                   "(pixel pitch is given in mm, e.g. 0.0055)")
+    return CameraIntrinsics(
+        pixel_pitch_mm=pp,
+        width_px=c.number(d["width_px"], "camera.intrinsics.width_px", lo=1, integer=True),
+        height_px=c.number(d["height_px"], "camera.intrinsics.height_px", lo=1, integer=True),
+        focal_length_mm=c.number(d["focal_length_mm"], "camera.intrinsics.focal_length_mm",
+                                 lo=0, lo_open=True))
+
+
+def _parse_camera(c: _Checker, d, base_dir: str) -> CameraConfig:
+    d = c.mapping(d, "camera", required=("backend", "intrinsics"),
+                  allowed=("backend", "source", "exposure_us", "gain_db", "exposure_unit_us",
+                           "capture_timeout_s", "black_level", "saturation_level",
+                           "max_black_fraction", "max_saturated_fraction", "loop", "grayscale",
+                           "intrinsics", "sim"))
+    backend = c.string(d["backend"], "camera.backend", choices=CAMERA_BACKENDS)
+    source = None
+    if backend in ("opencv", "replay") and "source" not in d:
+        c.fail("camera.source", "missing (device index, device path, video file, image "
+                                "pattern, or for replay a folder)")
+    if "source" in d:
+        s = d["source"]
+        if isinstance(s, bool) or not isinstance(s, (int, str)) or s == "":
+            c.fail("camera.source", f"expected a device index or a path, got {s!r}")
+        if isinstance(s, int):
+            if s < 0:
+                c.fail("camera.source", f"device index {s} is below the limit >= 0")
+            if backend == "replay":
+                c.fail("camera.source", "replay needs a folder or a video file, not a device index")
+            source = s
+        else:
+            source = s if (os.path.isabs(s) or s.startswith("/dev/")) else os.path.normpath(
+                os.path.join(base_dir, s))
+    sim = c.mapping(d.get("sim", {}), "camera.sim", allowed=("pattern", "noise_dn", "seed",
+                                                            "nominal_exposure_us"))
+    if "pattern" in sim:
+        c.string(sim["pattern"], "camera.sim.pattern", choices=("checker",))
+    if "noise_dn" in sim:
+        c.number(sim["noise_dn"], "camera.sim.noise_dn", lo=0)
+    if "seed" in sim:
+        c.number(sim["seed"], "camera.sim.seed", lo=0, integer=True)
+    if "nominal_exposure_us" in sim:
+        c.number(sim["nominal_exposure_us"], "camera.sim.nominal_exposure_us", lo=0, lo_open=True)
+    return CameraConfig(
+        backend=backend, intrinsics=_parse_intrinsics(c, d["intrinsics"]), source=source,
+        exposure_us=c.number(d.get("exposure_us", 10000.0), "camera.exposure_us", lo=0, lo_open=True),
+        gain_db=c.number(d.get("gain_db", 0.0), "camera.gain_db", lo=0, hi=48),
+        exposure_unit_us=c.number(d.get("exposure_unit_us", 1.0), "camera.exposure_unit_us", lo=0, lo_open=True),
+        capture_timeout_s=c.number(d.get("capture_timeout_s", 2.0), "camera.capture_timeout_s", lo=0, lo_open=True),
+        black_level=c.number(d.get("black_level", 4), "camera.black_level", lo=0, hi=254, integer=True),
+        saturation_level=c.number(d.get("saturation_level", 250), "camera.saturation_level", lo=1, hi=255,
+                                  integer=True),
+        max_black_fraction=c.number(d.get("max_black_fraction", 0.98), "camera.max_black_fraction", lo=0, hi=1),
+        max_saturated_fraction=c.number(d.get("max_saturated_fraction", 0.98), "camera.max_saturated_fraction",
+                                        lo=0, hi=1),
+        loop=c.boolean(d.get("loop", False), "camera.loop"),
+        grayscale=c.boolean(d.get("grayscale", True), "camera.grayscale"),
+        sim=copy.deepcopy(sim))
+
+
+def _parse_signals(c: _Checker, d) -> dict[str, SignalSpec]:
+    d = c.mapping(d, "plc.signals")
+    out: dict[str, SignalSpec] = {}
+    for name, spec in d.items():
+        fld = f"plc.signals.{name}"
+        spec = c.mapping(spec, fld, allowed=("table", "address", "width"), required=("table", "address"))
+        table = c.string(spec["table"], f"{fld}.table", choices=PLC_TABLES)
+        address = c.number(spec["address"], f"{fld}.address", lo=0, hi=65535, integer=True)
+        width = c.number(spec.get("width", 1), f"{fld}.width", lo=1, hi=2, integer=True)
+        if table in BIT_TABLES and width != 1:
+            c.fail(f"{fld}.width", f"a {table} is one bit; width must be 1, got {width}")
+        if address + width - 1 > 65535:
+            c.fail(f"{fld}.address", f"{address} + width {width} runs past the last address 65535")
+        out[name] = SignalSpec(name, table, address, width)
+    # overlapping addresses within one table
+    by_table: dict[str, list[SignalSpec]] = {}
+    for s in out.values():
+        by_table.setdefault(s.table, []).append(s)
+    for table, specs in by_table.items():
+        specs.sort(key=lambda s: s.address)
+        for a, b in zip(specs, specs[1:]):
+            if b.address < a.address + a.width:
+                c.fail(f"plc.signals.{b.name}.address",
+                       f"{table} address {b.address} overlaps signal '{a.name}' "
+                       f"(addresses {a.address}..{a.address + a.width - 1})")
+    for name in PLC_OWNED_SIGNALS + STATION_OWNED_SIGNALS:
+        if name not in out:
+            c.fail(f"plc.signals.{name}", "missing (needed by the station/PLC handshake)")
+    for name in STATION_OWNED_SIGNALS + OPTIONAL_STATION_SIGNALS:
+        if name in out and not out[name].writable:
+            c.fail(f"plc.signals.{name}.table", f"the station writes '{name}', so it must be a "
+                   f"coil or holding_register, not a {out[name].table}")
+    for name in BIT_SIGNALS:
+        if name in out and not out[name].is_bit and out[name].width != 1:
+            c.fail(f"plc.signals.{name}.width", "a bit signal held in a register must have width 1")
+    return out
+
+
+def _parse_plc(c: _Checker, d) -> PlcConfig:
+    d = c.mapping(d, "plc", required=("backend", "signals"),
+                  allowed=("backend", "host", "port", "device_id", "timeout_s", "retries", "signals", "sim"))
+    backend = c.string(d["backend"], "plc.backend", choices=PLC_BACKENDS)
+    host = None
+    if backend == "modbus" and "host" not in d:
+        c.fail("plc.host", "missing (the modbus backend needs the PLC's address)")
+    if "host" in d:
+        host = _check_host(c, d["host"], "plc.host")
+    sim = c.mapping(d.get("sim", {}), "plc.sim", allowed=("feeder",))
+    if "feeder" in sim:
+        f = c.mapping(sim["feeder"], "plc.sim.feeder",
+                      allowed=("parts", "first_part_id", "result_timeout_s", "ack_timeout_s",
+                               "interval_s"))
+        if "parts" in f:
+            c.number(f["parts"], "plc.sim.feeder.parts", lo=0, integer=True)
+        if "first_part_id" in f:
+            c.number(f["first_part_id"], "plc.sim.feeder.first_part_id", lo=0, hi=2**32 - 1, integer=True)
+        for k in ("result_timeout_s", "ack_timeout_s", "interval_s"):
+            if k in f:
+                c.number(f[k], f"plc.sim.feeder.{k}", lo=0)
+    return PlcConfig(
+        backend=backend, signals=_parse_signals(c, d["signals"]), host=host,
+        port=c.number(d.get("port", 502), "plc.port", lo=1, hi=65535, integer=True),
+        device_id=c.number(d.get("device_id", 1), "plc.device_id", lo=0, hi=255, integer=True),
+        timeout_s=c.number(d.get("timeout_s", 1.0), "plc.timeout_s", lo=0, lo_open=True),
+        retries=c.number(d.get("retries", 0), "plc.retries", lo=0, hi=10, integer=True),
+        sim=copy.deepcopy(sim))
+
+
+# --------------------------------------------------------------------------- entry points
+def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
+    """Validate an already-parsed cell config dict (``file`` names it in errors)."""
+    c = _Checker(file)
+    d = c.mapping(raw, "", allowed=_TOP_KEYS,
+                  required=("name", "robot", "lens", "camera", "plc", "home_pose", "tcp_T_cam",
+                            "base_T_part", "pose_tolerance", "camera_body"))
+    base_dir = os.path.dirname(os.path.abspath(file)) if not file.startswith("<") else os.getcwd()
+    tol = c.mapping(d["pose_tolerance"], "pose_tolerance", allowed=("translation_mm", "rotation_rad"),
+                    required=("translation_mm", "rotation_rad"))
+    body = c.mapping(d["camera_body"], "camera_body", allowed=("size_mm",), required=("size_mm",))
+    ur5e_dh = None
+    if d.get("ur5e_dh") is not None:
+        dh = c.mapping(d["ur5e_dh"], "ur5e_dh", allowed=("a_mm", "d_mm", "alpha_rad"),
+                       required=("a_mm", "d_mm", "alpha_rad"))
+        for k in ("a_mm", "d_mm", "alpha_rad"):
+            c.vector(dh[k], f"ur5e_dh.{k}", 6)
+        ur5e_dh = copy.deepcopy(dh)
+    robot_error = None
+    if d.get("robot_error") is not None:
+        robot_error = copy.deepcopy(c.mapping(d["robot_error"], "robot_error"))
+    obstacles = d.get("obstacles", [])
+    if obstacles is None:
+        obstacles = []
+    if not isinstance(obstacles, list):
+        c.fail("obstacles", f"expected a list, got {type(obstacles).__name__}")
+    return CellConfig(
+        name=c.string(d["name"], "name"), file=file,
+        robot=_parse_robot(c, d["robot"]),
+        lens=_parse_lens(c, d["lens"]),
+        camera=_parse_camera(c, d["camera"], base_dir),
+        plc=_parse_plc(c, d["plc"]),
+        home_pose=c.vector(d["home_pose"], "home_pose", 6),
+        tcp_T_cam=c.vector(d["tcp_T_cam"], "tcp_T_cam", 6),
+        base_T_part=c.vector(d["base_T_part"], "base_T_part", 6),
+        pose_tolerance=PoseTolerance(
+            translation_mm=c.number(tol["translation_mm"], "pose_tolerance.translation_mm", lo=0, lo_open=True),
+            rotation_rad=c.number(tol["rotation_rad"], "pose_tolerance.rotation_rad", lo=0, lo_open=True)),
+        camera_body_mm=c.vector(body["size_mm"], "camera_body.size_mm", 3, positive=True),
+        ur5e_dh=ur5e_dh, robot_error=robot_error, obstacles=tuple(copy.deepcopy(obstacles)),
+        raw=copy.deepcopy(d))
+
+
+def load_cell_config(path: str | os.PathLike) -> CellConfig:
+    """Read and validate a cell config file. Raises ConfigError (never a bare traceback)."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            raw = yaml.safe_load(fh)
+    except FileNotFoundError:
+        raise ConfigError(path, "(file)", "not found") from None
+    except OSError as exc:
+        raise ConfigError(path, "(file)", f"cannot read: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
+        raise ConfigError(path, where, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if raw is None:
+        raise ConfigError(path, "(file)", "empty")
+    return parse_cell_config(raw, path)
