@@ -1,0 +1,304 @@
+"""Recipe files (config/recipes/*.yaml): load, validate, turn into planner.model.Recipe.
+
+Every problem is reported as ``ConfigError(file, field, reason)``; ``check_recipe``
+collects all of them instead of stopping at the first. YAML is read with
+``yaml.safe_load`` (no object construction).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from drivers.errors import ConfigError
+from planner.camera import CameraModel
+from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
+
+TOP_KEYS = {"name", "part", "entities", "requirements", "camera", "robot_error", "planner",
+            "structured_light", "description"}
+PART_KEYS = {"mesh", "vertices", "faces", "units"}
+ENTITY_KEYS = {"name", "endpoints", "nominal_mm", "tolerance_mm", "description"}
+REQ_KEYS = {"accuracy", "probability_threshold", "min_feature_mm", "min_image_length_mm"}
+CAM_KEYS = {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm", "f_number",
+            "image_distance_mm", "blur_circle_mm"}
+ERR_KEYS = {"translation_var_mm2", "rotation_var_rad2"}
+PLAN_KEYS = {"model", "measurement_noise", "objective", "optimizer", "seed"}
+NOISE_KEYS = {"model", "sigma_px"}
+MODELS = ("default", "paper", "montecarlo")
+OBJECTIVES = ("min_probability", "total_mse", "sum_probability")
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
+
+
+class _Collector:
+    def __init__(self, file: str):
+        self.file = file
+        self.errors: list[ConfigError] = []
+
+    def add(self, field: str, reason: str):
+        self.errors.append(ConfigError(self.file, field, reason))
+
+    def mapping(self, value, field: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            self.add(field, f"must be a mapping, got {type(value).__name__}")
+            return {}
+        for k in value:
+            if k not in allowed:
+                self.add(f"{field}.{k}" if field else str(k), f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        for k in sorted(required):
+            if k not in value:
+                self.add(f"{field}.{k}" if field else k, "missing")
+        return value
+
+    def number(self, value, field: str, *, lo=None, hi=None, lo_open=False, hi_open=False,
+               integer=False, default=None):
+        if value is None:
+            return default
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.add(field, f"must be a number, got {value!r}")
+            return default
+        if integer and not float(value).is_integer():
+            self.add(field, f"must be an integer, got {value!r}")
+            return default
+        v = float(value)
+        if not math.isfinite(v):
+            self.add(field, f"must be finite, got {value!r}")
+            return default
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            self.add(field, f"must be {'>' if lo_open else '>='} {lo}, got {value!r}")
+            return default
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            self.add(field, f"must be {'<' if hi_open else '<='} {hi}, got {value!r}")
+            return default
+        return int(v) if integer else v
+
+    def vector(self, value, field: str, n: int, *, lo=None):
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            self.add(field, f"must be a list of {n} numbers, got {value!r}")
+            return None
+        out = [self.number(v, f"{field}[{i}]", lo=lo) for i, v in enumerate(value)]
+        return None if any(v is None for v in out) else out
+
+
+def _digest(doc: Any) -> str:
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(str(path), "(file)", "not found") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "(file)", f"cannot be read: {exc.strerror}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else "(yaml)"
+        raise ConfigError(str(path), where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from None
+
+
+def check_recipe(path: str | Path, config_root: str | Path | None = None) -> tuple[Recipe | None, list[ConfigError]]:
+    """Validate a recipe file; return (recipe or None, every problem found).
+
+    ``config_root``: mesh paths must resolve inside this folder (default: the recipe's
+    ``config/`` ancestor if there is one, else the recipe's own folder).
+    """
+    path = Path(path)
+    try:
+        doc = _read_yaml(path)
+    except ConfigError as exc:
+        return None, [exc]
+    c = _Collector(str(path))
+    if not isinstance(doc, dict):
+        c.add("(top level)", f"must be a mapping, got {type(doc).__name__}")
+        return None, c.errors
+    c.mapping(doc, "", TOP_KEYS, {"name", "entities", "requirements", "camera", "robot_error"})
+    name = doc.get("name")
+    if "name" in doc and (not isinstance(name, str) or not name.strip()):
+        c.add("name", "must be a non-empty string")
+
+    # part
+    root = Path(config_root).resolve() if config_root else _default_root(path)
+    part = c.mapping(doc.get("part"), "part", PART_KEYS)
+    mesh_path = None
+    verts = faces = None
+    if part.get("units", "mm") != "mm":
+        c.add("part.units", f"only 'mm' is supported, got {part.get('units')!r}")
+    if "mesh" in part:
+        m = part["mesh"]
+        if not isinstance(m, str):
+            c.add("part.mesh", "must be a path string")
+        else:
+            p = (path.parent / m).resolve()
+            if not _inside(p, root):
+                c.add("part.mesh", f"path {m!r} resolves outside the config folder {root}")
+            elif p.suffix.lower() not in MESH_SUFFIXES:
+                c.add("part.mesh", f"unsupported mesh format {p.suffix!r} (use {', '.join(MESH_SUFFIXES)})")
+            elif not p.is_file():
+                c.add("part.mesh", f"file not found: {p}")
+            else:
+                mesh_path = str(p)
+    if "vertices" in part or "faces" in part:
+        if "mesh" in part:
+            c.add("part", "give either mesh or vertices+faces, not both")
+        try:
+            verts = np.asarray(part.get("vertices"), float)
+            faces = np.asarray(part.get("faces"), int)
+            if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 3:
+                raise ValueError("part.vertices: must be a list of at least 3 [x, y, z]")
+            if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) < 1:
+                raise ValueError("part.faces: must be a list of [i, j, k] triangles")
+            if faces.min() < 0 or faces.max() >= len(verts):
+                raise ValueError(f"part.faces: vertex index out of range 0..{len(verts) - 1}")
+        except (TypeError, ValueError) as exc:
+            msg = str(exc)
+            fld, _, reason = msg.partition(": ") if msg.startswith("part.") else ("part.vertices", "", msg)
+            c.add(fld, reason or msg)
+            verts = faces = None
+
+    # camera
+    cam = c.mapping(doc.get("camera"), "camera", CAM_KEYS, {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"})
+    camera = None
+    pitch = c.vector(cam.get("pixel_pitch_mm"), "camera.pixel_pitch_mm", 2, lo=0) if "pixel_pitch_mm" in cam else None
+    if pitch and min(pitch) <= 0:
+        c.add("camera.pixel_pitch_mm", f"must be positive, got {pitch}")
+        pitch = None
+    w_px = c.number(cam.get("width_px"), "camera.width_px", lo=1, integer=True)
+    h_px = c.number(cam.get("height_px"), "camera.height_px", lo=1, integer=True)
+    f = c.number(cam.get("focal_length_mm"), "camera.focal_length_mm", lo=0, lo_open=True)
+    fnum = c.number(cam.get("f_number"), "camera.f_number", lo=0, lo_open=True, default=16.0)
+    d_img = c.number(cam.get("image_distance_mm"), "camera.image_distance_mm", lo=0, lo_open=True)
+    blur = c.number(cam.get("blur_circle_mm"), "camera.blur_circle_mm", lo=0, lo_open=True)
+    if None not in (pitch, w_px, h_px, f):
+        try:
+            camera = CameraModel(tuple(pitch), w_px, h_px, f, d_img, fnum, blur)
+        except ValueError as exc:
+            fld, _, reason = str(exc).partition(": ")
+            c.add(fld, reason)
+
+    # robot error
+    err = c.mapping(doc.get("robot_error"), "robot_error", ERR_KEYS, ERR_KEYS)
+    tv = c.vector(err.get("translation_var_mm2"), "robot_error.translation_var_mm2", 3, lo=0) if "translation_var_mm2" in err else None
+    rv = c.vector(err.get("rotation_var_rad2"), "robot_error.rotation_var_rad2", 3, lo=0) if "rotation_var_rad2" in err else None
+    pose_error = PoseError(tuple(tv), tuple(rv)) if tv and rv else None
+
+    # requirements
+    req = c.mapping(doc.get("requirements"), "requirements", REQ_KEYS, {"accuracy", "probability_threshold"})
+    acc = c.number(req.get("accuracy"), "requirements.accuracy", lo=0, hi=1, lo_open=True, hi_open=True)
+    thr = c.number(req.get("probability_threshold"), "requirements.probability_threshold", lo=0, hi=1,
+                   lo_open=True, hi_open=True)
+    lmin = c.number(req.get("min_feature_mm"), "requirements.min_feature_mm", lo=0, lo_open=True, default=1.0)
+    wmin = c.number(req.get("min_image_length_mm"), "requirements.min_image_length_mm", lo=0, lo_open=True)
+    requirements = Requirements(acc, thr, lmin, wmin) if acc is not None and thr is not None else None
+
+    # planner
+    pl = c.mapping(doc.get("planner"), "planner", PLAN_KEYS)
+    model = pl.get("model", "default")
+    if model not in MODELS:
+        c.add("planner.model", f"must be one of {', '.join(MODELS)}, got {model!r}")
+    objective = pl.get("objective", "min_probability")
+    if objective not in OBJECTIVES:
+        c.add("planner.objective", f"must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    optimizer = pl.get("optimizer", "default")
+    if not isinstance(optimizer, str):
+        c.add("planner.optimizer", f"must be a string, got {optimizer!r}")
+    seed = c.number(pl.get("seed"), "planner.seed", lo=0, integer=True, default=0)
+    nz = c.mapping(pl.get("measurement_noise"), "planner.measurement_noise", NOISE_KEYS)
+    noise = MeasurementNoise()
+    nmodel = nz.get("model", "pixel")
+    sigma = c.number(nz.get("sigma_px"), "planner.measurement_noise.sigma_px", lo=0, default=0.0)
+    if nmodel not in ("pixel", "subpixel"):
+        c.add("planner.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
+    elif nmodel == "subpixel" and not nz.get("sigma_px"):
+        c.add("planner.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
+    elif sigma is not None:
+        noise = MeasurementNoise(nmodel, sigma)
+    options = PlannerOptions(model if model in MODELS else "default", noise,
+                             objective if objective in OBJECTIVES else "min_probability",
+                             optimizer if isinstance(optimizer, str) else "default", seed or 0)
+
+    # entities
+    ents = []
+    raw_ents = doc.get("entities")
+    if "entities" in doc:
+        if not isinstance(raw_ents, list) or not raw_ents:
+            c.add("entities", "must be a non-empty list")
+            raw_ents = []
+        seen = set()
+        for i, e in enumerate(raw_ents):
+            fld = f"entities[{i}]"
+            e = c.mapping(e, fld, ENTITY_KEYS, {"name", "endpoints", "nominal_mm", "tolerance_mm"})
+            en = e.get("name")
+            if "name" in e:
+                if not isinstance(en, str) or not en:
+                    c.add(f"{fld}.name", "must be a non-empty string")
+                elif en in seen:
+                    c.add(f"{fld}.name", f"duplicate entity name {en!r}")
+                else:
+                    seen.add(en)
+                    fld = f"entities[{i}] ({en})"
+            ep = e.get("endpoints")
+            pts = None
+            if "endpoints" in e:
+                if not isinstance(ep, list) or len(ep) != 2:
+                    c.add(f"{fld}.endpoints", "must be two [x, y, z] points")
+                else:
+                    a = c.vector(ep[0], f"{fld}.endpoints[0]", 3)
+                    b = c.vector(ep[1], f"{fld}.endpoints[1]", 3)
+                    if a and b:
+                        if np.linalg.norm(np.subtract(a, b)) <= 1e-9:
+                            c.add(f"{fld}.endpoints", "degenerate: the two endpoints coincide")
+                        else:
+                            pts = (np.array(a), np.array(b))
+            nom = c.number(e.get("nominal_mm"), f"{fld}.nominal_mm", lo=0, lo_open=True)
+            tol = c.number(e.get("tolerance_mm"), f"{fld}.tolerance_mm", lo=0, lo_open=True)
+            if pts is not None and nom is not None and tol is not None and isinstance(en, str):
+                geo = float(np.linalg.norm(pts[1] - pts[0]))
+                if abs(geo - nom) > max(tol, 1e-6 * nom) * 10:
+                    c.add(f"{fld}.nominal_mm", f"{nom} mm disagrees with the endpoint distance {geo:.4f} mm "
+                                               f"by more than 10 tolerances")
+                ents.append(Entity(en, pts[0], pts[1], nom, tol))
+
+    extra = {}
+    if "structured_light" in doc:
+        extra["structured_light"] = doc["structured_light"]
+
+    if c.errors or None in (camera, pose_error, requirements):
+        return None, c.errors
+    recipe = Recipe(name=name, entities=tuple(ents), camera=camera, pose_error=pose_error,
+                    requirements=requirements, planner=options, mesh_path=mesh_path,
+                    mesh_vertices=verts, mesh_faces=faces, source=str(path.resolve()),
+                    digest=_digest(doc), extra=extra)
+    return recipe, []
+
+
+def load_recipe(path: str | Path, config_root: str | Path | None = None) -> Recipe:
+    """Load and validate; raise the first ConfigError (``check_recipe`` lists them all)."""
+    recipe, errors = check_recipe(path, config_root)
+    if errors:
+        raise errors[0]
+    return recipe
+
+
+def _default_root(path: Path) -> Path:
+    p = path.resolve().parent
+    for anc in [p, *p.parents]:
+        if anc.name == "config":
+            return anc
+    return p
+
+
+def _inside(p: Path, root: Path) -> bool:
+    try:
+        p.relative_to(root)
+        return True
+    except ValueError:
+        return False

@@ -1,0 +1,265 @@
+"""Frames, rotations, the two pose conventions, and projection.
+
+Conventions (../shared/design.md):
+
+- ``a_T_b`` is a 4x4 homogeneous transform mapping coordinates in frame b to
+  frame a. Millimetres and radians.
+- OpenCV camera frame ("cam"): origin at the front nodal point (pinhole), x right,
+  y down, z along the optical axis. A point is in front of the camera when z > 0.
+  Image coordinates in mm on the sensor, relative to the principal point, are the
+  non-inverted virtual image ``x_mm = d X/Z``, ``y_mm = d Y/Z`` (d: image distance).
+- Seed convention (seeds 000/001), used to reproduce their numbers: pose
+  ``(tx, ty, tz, phi, theta, psi)``, t the camera position (the image-plane
+  centre), world->camera rotation ``R = (Rz(phi) Ry(theta) Rx(psi))^T``,
+  ``d = -R t``, ``C = R X + d``, ``u = f C1/(f - C3)``, ``v = f C2/(f - C3)``.
+  The pinhole sits at C3 = f, a visible point has C3 > f, and (u, v) is the
+  physical, inverted image. Hence the OpenCV frame has the same rotation, its
+  origin at C3 = f, and ``x_mm = -u``, ``y_mm = -v``.
+
+All functions are vectorised: leading dimensions broadcast.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+# ---------------------------------------------------------------- rotations
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def _ry(a):
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _rz(a):
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def rx(a):
+    """Rotation about x by ``a`` (rad); shape (...) -> (..., 3, 3)."""
+    return _rx(np.asarray(a, float))
+
+
+def ry(a):
+    """Rotation about y by ``a`` (rad); shape (...) -> (..., 3, 3)."""
+    return _ry(np.asarray(a, float))
+
+
+def rz(a):
+    """Rotation about z by ``a`` (rad); shape (...) -> (..., 3, 3)."""
+    return _rz(np.asarray(a, float))
+
+
+def matrix_from_rotvec(rotvec):
+    """Rotation matrix from a rotation vector (axis * angle, rad). (..., 3) -> (..., 3, 3)."""
+    rv = np.asarray(rotvec, float)
+    flat = Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix()
+    return flat.reshape(rv.shape[:-1] + (3, 3))
+
+
+def rotvec_from_matrix(R):
+    """Rotation vector from a rotation matrix. (..., 3, 3) -> (..., 3)."""
+    R = np.asarray(R, float)
+    flat = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec()
+    return flat.reshape(R.shape[:-2] + (3,))
+
+
+def matrix_from_seed_angles(phi, theta, psi):
+    """World->camera rotation of the seeds: ``R = (Rz(phi) Ry(theta) Rx(psi))^T``.
+
+    seed 000 sec. 6: "phi about z, then theta about y, then psi about x, with
+    respect to the current coordinate axes". Shapes (...) -> (..., 3, 3).
+    """
+    M = rz(phi) @ ry(theta) @ rx(psi)
+    return np.swapaxes(M, -1, -2)
+
+
+def seed_angles_from_matrix(R):
+    """Inverse of :func:`matrix_from_seed_angles`: (..., 3, 3) -> (phi, theta, psi).
+
+    theta is returned in [-pi/2, pi/2]; at gimbal lock (|theta| = pi/2) psi = 0.
+    """
+    M = np.swapaxes(np.asarray(R, float), -1, -2)  # Rz Ry Rx
+    theta = np.arcsin(np.clip(-M[..., 2, 0], -1.0, 1.0))
+    cos_t = np.cos(theta)
+    lock = np.abs(cos_t) < 1e-9
+    phi = np.where(lock, np.arctan2(-M[..., 0, 1], M[..., 1, 1]), np.arctan2(M[..., 1, 0], M[..., 0, 0]))
+    psi = np.where(lock, 0.0, np.arctan2(M[..., 2, 1], M[..., 2, 2]))
+    return phi, theta, psi
+
+
+def viewing_direction_from_seed_angles(phi, theta, psi):
+    """Viewing vector (r31, r32, r33) of seed 000 eq. (24): the third row of R. (...) -> (..., 3)."""
+    return matrix_from_seed_angles(phi, theta, psi)[..., 2, :]
+
+
+# --------------------------------------------------------------- transforms
+
+
+def transform(R, t):
+    """4x4 transform from rotation (..., 3, 3) and translation (..., 3)."""
+    R = np.asarray(R, float)
+    t = np.asarray(t, float)
+    shape = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    T = np.zeros(shape + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = t
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def invert(a_T_b):
+    """b_T_a from a_T_b (rigid transforms). (..., 4, 4) -> (..., 4, 4)."""
+    T = np.asarray(a_T_b, float)
+    R = T[..., :3, :3]
+    t = T[..., :3, 3]
+    Rt = np.swapaxes(R, -1, -2)
+    return transform(Rt, -np.einsum("...ij,...j->...i", Rt, t))
+
+
+def apply(a_T_b, X_b):
+    """Map points: X_a = a_T_b X_b. a_T_b (..., 4, 4), X_b (..., 3) -> (..., 3)."""
+    T = np.asarray(a_T_b, float)
+    X = np.asarray(X_b, float)
+    return np.einsum("...ij,...j->...i", T[..., :3, :3], X) + T[..., :3, 3]
+
+
+def matrix_from_pose6(pose):
+    """4x4 transform from (x, y, z, rx, ry, rz): mm and a rotation vector (UR's form)."""
+    p = np.asarray(pose, float)
+    return transform(matrix_from_rotvec(p[..., 3:6]), p[..., :3])
+
+
+def pose6_from_matrix(T):
+    """(x, y, z, rx, ry, rz) from a 4x4 transform (mm, rotation vector)."""
+    T = np.asarray(T, float)
+    return np.concatenate([T[..., :3, 3], rotvec_from_matrix(T[..., :3, :3])], axis=-1)
+
+
+# ------------------------------------------------------ the two conventions
+
+
+def cam_T_world_from_seed_pose(pose, f):
+    """OpenCV ``cam_T_world`` from a seed pose (tx, ty, tz, phi, theta, psi).
+
+    ``f`` is the distance from the seed camera origin (the image-plane centre)
+    to the pinhole: the lens focal length in seed 000's model (u = f C1/(f - C3)).
+    The OpenCV frame shares the seed rotation R and sits at C3 = f:
+    ``X_cam = R X + d - f e3`` with ``d = -R t``. pose (..., 6) -> (..., 4, 4).
+    """
+    p = np.asarray(pose, float)
+    R = matrix_from_seed_angles(p[..., 3], p[..., 4], p[..., 5])
+    d = -np.einsum("...ij,...j->...i", R, p[..., :3])
+    d = d - np.asarray([0.0, 0.0, 1.0]) * np.asarray(f, float)[..., None]
+    return transform(R, d)
+
+
+def seed_pose_from_cam_T_world(cam_T_world, f):
+    """Inverse of :func:`cam_T_world_from_seed_pose`. (..., 4, 4) -> (..., 6)."""
+    T = np.asarray(cam_T_world, float)
+    R = T[..., :3, :3]
+    d = T[..., :3, 3] + np.asarray([0.0, 0.0, 1.0]) * np.asarray(f, float)[..., None]
+    t = -np.einsum("...ji,...j->...i", R, d)  # t = -R^T d
+    phi, theta, psi = seed_angles_from_matrix(R)
+    return np.concatenate([t, np.stack([phi, theta, psi], -1)], axis=-1)
+
+
+def cam_T_world_look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """OpenCV ``cam_T_world`` of a camera at ``eye`` looking at ``target``.
+
+    The image y axis (down) is chosen opposite to ``up`` projected on the image
+    plane; when the view is parallel to ``up``, world x is used instead.
+    eye, target (..., 3) -> (..., 4, 4).
+    """
+    eye = np.asarray(eye, float)
+    target = np.asarray(target, float)
+    z = target - eye
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    up = np.broadcast_to(np.asarray(up, float), z.shape)
+    alt = np.broadcast_to(np.asarray([1.0, 0.0, 0.0]), z.shape)
+    par = np.abs(np.sum(up * z, -1, keepdims=True)) > 1 - 1e-9
+    up = np.where(par, alt, up)
+    x = np.cross(z, -up)
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z], axis=-2)  # rows: camera axes in world coordinates
+    return transform(R, -np.einsum("...ij,...j->...i", R, eye))
+
+
+# ------------------------------------------------------------------- optics
+
+
+def image_distance_thin_lens(f, D):
+    """Thin lens 1/f = 1/D + 1/d solved for the image distance d = f D / (D - f).
+
+    ``D`` is the object (focus) distance from the front nodal point, D > f.
+    """
+    f = np.asarray(f, float)
+    D = np.asarray(D, float)
+    if np.any(D <= f):
+        raise ValueError(f"object distance must exceed the focal length {f} mm; got {D} mm")
+    return f * D / (D - f)
+
+
+def focus_distance_thin_lens(f, d):
+    """Thin lens solved for the object distance D = f d / (d - f), d > f."""
+    f = np.asarray(f, float)
+    d = np.asarray(d, float)
+    if np.any(d <= f):
+        raise ValueError(f"image distance must exceed the focal length {f} mm; got {d} mm")
+    return f * d / (d - f)
+
+
+# --------------------------------------------------------------- projection
+
+
+def project_cam(X_cam, image_distance):
+    """Pinhole projection of camera-frame points to sensor mm (OpenCV orientation).
+
+    X_cam (..., 3) -> (xy_mm (..., 2), z (...)). Points with z <= 0 are behind the
+    camera: their xy is NaN.
+    """
+    X = np.asarray(X_cam, float)
+    z = X[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(z > 0, np.asarray(image_distance, float) / z, np.nan)
+    return X[..., :2] * scale[..., None], z
+
+
+def segment_image(cam_T_world, A, B, image_distance, pixel_pitch):
+    """Image of the 3-D segment AB: endpoints, length and angle.
+
+    seed 000 eq. (13): tan(gamma) = (v1 - v2)/(u1 - u2), here gamma =
+    atan2(y1 - y2, x1 - x2) so that cos(gamma) = (x1 - x2)/L exactly.
+
+    cam_T_world (..., 4, 4); A, B (..., 3) world mm; image_distance mm;
+    pixel_pitch (rx, ry) mm. Returns a dict of arrays:
+    ``xy1_mm, xy2_mm`` (..., 2) relative to the principal point; ``length_mm``;
+    ``length_px`` (the same segment measured in pixels, rx != ry honoured);
+    ``gamma`` (rad); ``z1, z2`` depths (mm); ``in_front`` (both z > 0).
+    """
+    pitch = np.asarray(pixel_pitch, float)
+    xy1, z1 = project_cam(apply(cam_T_world, A), image_distance)
+    xy2, z2 = project_cam(apply(cam_T_world, B), image_distance)
+    dxy = xy1 - xy2
+    length = np.hypot(dxy[..., 0], dxy[..., 1])
+    dpx = dxy / pitch
+    return {
+        "xy1_mm": xy1,
+        "xy2_mm": xy2,
+        "length_mm": length,
+        "length_px": np.hypot(dpx[..., 0], dpx[..., 1]),
+        "gamma": np.arctan2(dxy[..., 1], dxy[..., 0]),
+        "z1": z1,
+        "z2": z2,
+        "in_front": (z1 > 0) & (z2 > 0),
+    }
