@@ -176,6 +176,7 @@ class EF232Emulator:
                     self._feed(self._pty_ch, data)
                 elif self._listener is not None and r == self._listener:
                     sock, _ = self._listener.accept()
+                    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                     if self._client is not None:       # one client at a time: newest wins
                         self._close_client()
                     self._client = _Channel("tcp", sock.fileno(), sock)
