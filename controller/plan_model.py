@@ -1,0 +1,307 @@
+"""The Plan the sequencer runs: sensor settings in order, entities, error models.
+
+The planner fills it; it is a YAML/JSON file that can be computed offline,
+reviewed and loaded (:meth:`Plan.load`, :meth:`Plan.from_dict`). Every problem
+with a file is a :class:`drivers.errors.ConfigError` naming the file, the field
+(a dotted path such as ``settings[1].entities.slot.sd_mm``) and the reason.
+The format is documented in docs/sequencer.md.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+
+from controller import decision
+from drivers.errors import ConfigError
+
+
+# --------------------------------------------------------------------------- value objects
+
+@dataclass(frozen=True)
+class EntitySpec:
+    """An inspected entity (a length): nominal +- tolerance, decision threshold."""
+    name: str
+    nominal_mm: float
+    tolerance_mm: float
+    threshold: float
+
+
+@dataclass(frozen=True)
+class ErrorModel:
+    """The planner's predicted error of one entity at one setting (mm).
+    ``distribution`` is what the decision uses: the quantile table if given,
+    else the callable ``cdf`` if given, else Gaussian(mean_mm, sd_mm)."""
+    mean_mm: float
+    sd_mm: float
+    quantiles: tuple[tuple[float, float], ...] = ()
+    cdf: Callable | None = None
+    distribution: Any = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        if self.distribution is None:
+            if self.quantiles:
+                p, x = zip(*self.quantiles)
+                dist = decision.QuantileTable(p, x, mean=self.mean_mm)
+            elif self.cdf is not None:
+                dist = decision.CdfDistribution(self.cdf, self.mean_mm)
+            else:
+                dist = decision.Gaussian(self.mean_mm, self.sd_mm)
+            object.__setattr__(self, "distribution", dist)
+
+
+@dataclass(frozen=True)
+class SettingEntity:
+    name: str
+    error: ErrorModel
+    p_planned: float          # planned probability that |error| is within the accuracy asked
+
+
+@dataclass(frozen=True)
+class Setting:
+    index: int
+    base_T_tcp: np.ndarray    # (4, 4) mm
+    focus_counts: int
+    aperture_step: int | None
+    f_number: float | None
+    entities: dict[str, SettingEntity]
+
+
+@dataclass(frozen=True)
+class Plan:
+    plan_digest: str
+    recipe_digest: str
+    settings: tuple[Setting, ...]
+    entities: dict[str, EntitySpec]
+    model: dict = field(default_factory=dict)
+    tcp_T_cam: np.ndarray | None = None
+
+    def candidates(self, entity: str) -> list[Setting]:
+        """Settings that measure ``entity``, best planned probability first
+        (ties keep the plan's order)."""
+        cands = [s for s in self.settings if entity in s.entities]
+        return sorted(cands, key=lambda s: -s.entities[entity].p_planned)
+
+    # ----- files
+    @classmethod
+    def load(cls, path: str | Path) -> "Plan":
+        path = Path(path)
+        name = str(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise ConfigError(name, "(file)", f"cannot read: {e.strerror or e}") from None
+        try:
+            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        except (yaml.YAMLError, json.JSONDecodeError) as e:
+            raise ConfigError(name, "(syntax)", str(e).replace("\n", " ")) from None
+        return cls.from_dict(data, source=name)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<plan>") -> "Plan":
+        return _parse_plan(data, source)
+
+    def to_dict(self) -> dict:
+        out: dict[str, Any] = {
+            "plan_digest": self.plan_digest,
+            "recipe_digest": self.recipe_digest,
+            "entities": {n: {"nominal_mm": e.nominal_mm, "tolerance_mm": e.tolerance_mm,
+                             "threshold": e.threshold} for n, e in self.entities.items()},
+            "settings": [],
+        }
+        if self.model:
+            out["model"] = self.model
+        if self.tcp_T_cam is not None:
+            out["tcp_T_cam"] = np.asarray(self.tcp_T_cam).tolist()
+        for s in self.settings:
+            d: dict[str, Any] = {"index": s.index, "base_T_tcp": np.asarray(s.base_T_tcp).tolist(),
+                                 "focus_counts": s.focus_counts}
+            if s.aperture_step is not None:
+                d["aperture_step"] = s.aperture_step
+            else:
+                d["f_number"] = s.f_number
+            d["entities"] = {}
+            for n, se in s.entities.items():
+                if se.error.cdf is not None and not se.error.quantiles:
+                    raise ValueError(f"entity {n!r} of setting {s.index} has a callable cdf: "
+                                     "a plan file needs mean_mm/sd_mm or quantiles")
+                ed: dict[str, Any] = {"mean_mm": se.error.mean_mm, "sd_mm": se.error.sd_mm,
+                                      "p_planned": se.p_planned}
+                if se.error.quantiles:
+                    ed["quantiles"] = [list(q) for q in se.error.quantiles]
+                d["entities"][n] = ed
+            out["settings"].append(d)
+        return out
+
+    def content_digest(self) -> str:
+        """sha256 of the canonical JSON of the plan without its own digest."""
+        d = self.to_dict()
+        d.pop("plan_digest", None)
+        blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
+        return "sha256:" + hashlib.sha256(blob).hexdigest()
+
+
+def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>") -> None:
+    """A plan made for another recipe is refused before any motion."""
+    if plan.recipe_digest != recipe_digest:
+        raise ConfigError(source, "recipe_digest",
+                          f"plan was made for recipe {plan.recipe_digest!r}, not for this recipe {recipe_digest!r}")
+
+
+# --------------------------------------------------------------------------- parsing
+
+class _R:
+    """Field access with errors naming file and dotted field path."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, fld: str, reason: str):
+        raise ConfigError(self.source, fld, reason)
+
+    def mapping(self, v, fld, required: set[str], optional: set[str]) -> dict:
+        if not isinstance(v, dict):
+            self.fail(fld or "(top level)", f"expected a mapping, got {type(v).__name__}")
+        unknown = sorted(set(map(str, v)) - required - optional)
+        if unknown:
+            self.fail(_join(fld, unknown[0]), f"unknown key (allowed: {', '.join(sorted(required | optional))})")
+        for k in sorted(required):
+            if k not in v:
+                self.fail(_join(fld, k), "missing")
+        return v
+
+    def number(self, v, fld, *, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(fld, f"expected a number, got {type(v).__name__} {v!r}")
+        x = float(v)
+        if not math.isfinite(x):
+            self.fail(fld, f"must be finite, got {v!r}")
+        if lo is not None and (x < lo or (lo_open and x == lo)):
+            self.fail(fld, f"{v!r} below the limit {'>' if lo_open else '>='} {lo}")
+        if hi is not None and (x > hi or (hi_open and x == hi)):
+            self.fail(fld, f"{v!r} above the limit {'<' if hi_open else '<='} {hi}")
+        return x
+
+    def integer(self, v, fld, lo=None) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(fld, f"expected an integer, got {type(v).__name__} {v!r}")
+        if lo is not None and v < lo:
+            self.fail(fld, f"{v!r} below the limit >= {lo}")
+        return int(v)
+
+    def string(self, v, fld) -> str:
+        if not isinstance(v, str) or not v.strip():
+            self.fail(fld, f"expected a non-empty string, got {type(v).__name__} {v!r}")
+        return v
+
+    def transform(self, v, fld) -> np.ndarray:
+        try:
+            a = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(fld, "expected a 4x4 matrix of numbers (mm)")
+        if a.shape != (4, 4):
+            self.fail(fld, f"expected a 4x4 matrix, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            self.fail(fld, "matrix has non-finite entries")
+        if not np.allclose(a[3], [0, 0, 0, 1], atol=1e-9):
+            self.fail(fld, f"last row must be [0, 0, 0, 1], got {a[3].tolist()}")
+        r = a[:3, :3]
+        orth = float(np.max(np.abs(r.T @ r - np.eye(3))))
+        if orth > 1e-6 or np.linalg.det(r) < 0:
+            self.fail(fld, f"rotation part is not a proper rotation (|R^T R - I| = {orth:.2e})")
+        return a
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else str(key)
+
+
+def _parse_plan(data: Any, source: str) -> Plan:
+    r = _R(source)
+    top = r.mapping(data, "", {"recipe_digest", "entities", "settings"},
+                    {"plan_digest", "model", "tcp_T_cam"})
+    recipe_digest = r.string(top["recipe_digest"], "recipe_digest")
+    model = top.get("model") or {}
+    if not isinstance(model, dict):
+        r.fail("model", "expected a mapping")
+    tcp_T_cam = r.transform(top["tcp_T_cam"], "tcp_T_cam") if "tcp_T_cam" in top else None
+
+    ents_raw = top["entities"]
+    if not isinstance(ents_raw, dict) or not ents_raw:
+        r.fail("entities", "expected a non-empty mapping of entity name -> spec")
+    entities: dict[str, EntitySpec] = {}
+    for name, spec in ents_raw.items():
+        f = f"entities.{name}"
+        r.mapping(spec, f, {"nominal_mm", "tolerance_mm", "threshold"}, set())
+        entities[str(name)] = EntitySpec(
+            str(name),
+            r.number(spec["nominal_mm"], f + ".nominal_mm", lo=0, lo_open=True),
+            r.number(spec["tolerance_mm"], f + ".tolerance_mm", lo=0, lo_open=True),
+            r.number(spec["threshold"], f + ".threshold", lo=0.5, hi=1.0, lo_open=True, hi_open=True))
+
+    sets_raw = top["settings"]
+    if not isinstance(sets_raw, list) or not sets_raw:
+        r.fail("settings", "expected a non-empty list of sensor settings")
+    settings: list[Setting] = []
+    seen_idx: set[int] = set()
+    for i, s in enumerate(sets_raw):
+        f = f"settings[{i}]"
+        r.mapping(s, f, {"index", "focus_counts", "entities"},
+                  {"base_T_tcp", "base_T_cam", "aperture_step", "f_number"})
+        idx = r.integer(s["index"], f + ".index", lo=0)
+        if idx in seen_idx:
+            r.fail(f + ".index", f"index {idx} used twice")
+        seen_idx.add(idx)
+        if ("base_T_tcp" in s) == ("base_T_cam" in s):
+            r.fail(f + ".base_T_tcp", "give exactly one of base_T_tcp and base_T_cam")
+        if "base_T_tcp" in s:
+            pose = r.transform(s["base_T_tcp"], f + ".base_T_tcp")
+        else:
+            if tcp_T_cam is None:
+                r.fail(f + ".base_T_cam", "a camera pose needs the plan's tcp_T_cam (hand-eye)")
+            pose = r.transform(s["base_T_cam"], f + ".base_T_cam") @ np.linalg.inv(tcp_T_cam)
+        focus = r.integer(s["focus_counts"], f + ".focus_counts")
+        if ("aperture_step" in s) == ("f_number" in s):
+            r.fail(f + ".aperture_step", "give exactly one of aperture_step and f_number")
+        step = r.integer(s["aperture_step"], f + ".aperture_step", lo=0) if "aperture_step" in s else None
+        fnum = r.number(s["f_number"], f + ".f_number", lo=0, lo_open=True) if "f_number" in s else None
+        se_raw = s["entities"]
+        if not isinstance(se_raw, dict) or not se_raw:
+            r.fail(f + ".entities", "expected a non-empty mapping of entity name -> error model")
+        sents: dict[str, SettingEntity] = {}
+        for name, em in se_raw.items():
+            g = f"{f}.entities.{name}"
+            if str(name) not in entities:
+                r.fail(g, f"entity {name!r} is not in the plan's entities ({', '.join(entities)})")
+            r.mapping(em, g, {"mean_mm", "sd_mm", "p_planned"}, {"quantiles"})
+            mean = r.number(em["mean_mm"], g + ".mean_mm")
+            sd = r.number(em["sd_mm"], g + ".sd_mm", lo=0)
+            pp = r.number(em["p_planned"], g + ".p_planned", lo=0, hi=1)
+            quants: tuple = ()
+            if "quantiles" in em:
+                q = em["quantiles"]
+                if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
+                    r.fail(g + ".quantiles", "expected a list of at least two [p, x_mm] pairs")
+                quants = tuple((r.number(p, f"{g}.quantiles[{k}][0]", lo=0, hi=1),
+                                r.number(x, f"{g}.quantiles[{k}][1]")) for k, (p, x) in enumerate(q))
+            try:
+                err = ErrorModel(mean, sd, quants)
+            except ValueError as e:
+                r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
+            sents[str(name)] = SettingEntity(str(name), err, pp)
+        settings.append(Setting(idx, pose, focus, step, fnum, sents))
+
+    unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
+    if unmeasured:
+        r.fail(f"entities.{unmeasured[0]}", "no setting of the plan measures this entity")
+    plan = Plan("", recipe_digest, tuple(settings), entities, dict(model), tcp_T_cam)
+    digest = top.get("plan_digest")
+    digest = r.string(digest, "plan_digest") if digest is not None else plan.content_digest()
+    object.__setattr__(plan, "plan_digest", digest)
+    return plan

@@ -1,0 +1,286 @@
+"""In-process FAKE devices for the controller's unit tests and benchmark.
+
+They stand in for the devices only in unit tests: instant, deterministic,
+recording every call (``calls``), with hooks to inject faults. They are not
+the simulated cell (sim/), which behaves like the hardware.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.measurement_types import EntityMeasurement
+from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout
+from drivers.protocols import Frame, LensPosition, RobotState
+
+
+class FakeRobot:
+    name = "robot"
+
+    def __init__(self):
+        self.calls: list = []
+        self._pose = np.eye(4)
+        self.connected = True
+        self.protective_stop = False
+        self.emergency_stop = False
+        self.move_hook = None        # fn(n_move, target) -> None | raise; may change state
+        self.reach_offset_mm = 0.0
+        self.n_moves = 0
+
+    def connect(self):
+        self.calls.append("connect")
+        self.connected = True
+
+    def close(self):
+        self.calls.append("close")
+
+    def state(self):
+        self.calls.append("state")
+        return RobotState(self.connected, "RUNNING" if self.connected else "DISCONNECTED",
+                          self.protective_stop, self.emergency_stop)
+
+    def pose(self):
+        self.calls.append("pose")
+        if not self.connected:
+            raise DeviceConnectionError("connection lost", device="robot")
+        return self._pose.copy()
+
+    def move_to(self, base_T_tcp, speed, acceleration, timeout=None):
+        self.calls.append("move")
+        self.n_moves += 1
+        if self.move_hook is not None:
+            self.move_hook(self.n_moves, base_T_tcp)
+        if not self.connected:
+            raise DeviceConnectionError("connection lost during move", device="robot")
+        if self.protective_stop:
+            raise DeviceFault("move stopped: protective stop", device="robot")
+        reached = np.array(base_T_tcp, dtype=float)
+        reached[0, 3] += self.reach_offset_mm
+        self._pose = reached
+        return reached.copy()
+
+    def stop(self):
+        self.calls.append("stop")
+
+    def recover(self):
+        self.calls.append("recover")
+        self.protective_stop = False
+
+
+class FakeLens:
+    name = "lens"
+
+    def __init__(self):
+        self.calls: list = []
+        self.focus = 0
+        self.step = 0
+        self.hook = None             # fn(call_name) -> None | raise
+
+    def connect(self):
+        self.calls.append("connect")
+
+    def close(self):
+        pass
+
+    def initialize(self):
+        pass
+
+    @staticmethod
+    def f_of_step(step: int) -> float:
+        return round(2.8 * 2 ** (step / 8), 1)
+
+    def set_focus(self, counts):
+        self.calls.append("set_focus")
+        if self.hook:
+            self.hook("set_focus")
+        self.focus = int(counts)
+        return self.focus
+
+    def set_aperture(self, f_number=None, step=None):
+        self.calls.append("set_aperture")
+        if self.hook:
+            self.hook("set_aperture")
+        if step is not None:
+            self.step = int(step)
+        else:
+            self.step = int(round(8 * math.log2(f_number / 2.8)))
+        return LensPosition(self.focus, self.step, self.f_of_step(self.step))
+
+    def position(self):
+        return LensPosition(self.focus, self.step, self.f_of_step(self.step))
+
+
+class FakeCamera:
+    name = "camera"
+
+    def __init__(self, rng=None, shape=(48, 64)):
+        self.calls: list = []
+        rng = rng or np.random.default_rng(0)
+        self.image = rng.integers(20, 200, size=shape, dtype=np.uint8)
+        self.hook = None             # fn(n_capture) -> None | Frame | raise
+        self.n = 0
+
+    def connect(self):
+        self.calls.append("connect")
+
+    def close(self):
+        pass
+
+    def configure(self, exposure_us, gain_db):
+        pass
+
+    def capture(self, timeout=None):
+        self.calls.append("capture")
+        self.n += 1
+        if self.hook:
+            out = self.hook(self.n)
+            if out is not None:
+                return out
+        return Frame(self.image, time.time(), 1000.0, 0.0, self.n)
+
+
+@dataclass
+class FakePart:
+    part_id: int
+    truth_mm: dict
+
+
+class FakePlc:
+    """Signals by name plus a part feeder: presents parts one at a time, records
+    what it was told when result_valid rises, acknowledges (unless told not to),
+    and after result_valid falls drops start/ack and presents the next part."""
+    name = "plc"
+
+    def __init__(self, parts: list[FakePart]):
+        self.calls: list = []
+        self.parts = list(parts)
+        self.sig = {n: 0 for n in ("part_present", "start", "part_id", "busy", "result_valid",
+                                   "pass", "fail", "result_code", "ack")}
+        self.told: list[dict] = []           # one entry per result_valid rising edge
+        self.current: FakePart | None = None
+        self.connected = True
+        self.auto_ack = True
+        self.drop_link_on_result = False     # link dies right after result_valid rises
+        self.on_present = None               # fn(part) when a part is presented
+        self._present_next()
+
+    def _present_next(self):
+        if self.parts:
+            self.current = self.parts.pop(0)
+            self.sig.update(part_present=1, start=1, part_id=self.current.part_id, ack=0)
+            if self.on_present:
+                self.on_present(self.current)
+        else:
+            self.current = None
+            self.sig.update(part_present=0, start=0, ack=0)
+
+    def connect(self):
+        self.calls.append("connect")
+        self.connected = True
+
+    def close(self):
+        pass
+
+    def read(self, signal):
+        self.calls.append(("read", signal))
+        if not self.connected:
+            raise DeviceConnectionError("modbus link down", device="plc")
+        return self.sig[signal]
+
+    def write(self, signal, value):
+        self.calls.append(("write", signal, value))
+        if not self.connected:
+            raise DeviceConnectionError("modbus link down", device="plc")
+        old = self.sig[signal]
+        self.sig[signal] = int(value)
+        if signal == "result_valid" and value and not old:
+            self.told.append(dict(part_id=self.sig["part_id"], pass_=self.sig["pass"],
+                                  fail=self.sig["fail"], result_code=self.sig["result_code"]))
+            if self.drop_link_on_result:
+                self.connected = False
+                return
+            if self.auto_ack:
+                self.sig["ack"] = 1
+        if signal == "result_valid" and not value and old and self.sig["ack"]:
+            self.sig.update(ack=0, start=0, part_present=0)
+            self._present_next()
+
+
+class FakeCell:
+    def __init__(self, parts, rng=None):
+        self.robot = FakeRobot()
+        self.lens = FakeLens()
+        self.camera = FakeCamera(rng)
+        self.plc = FakePlc(parts)
+
+
+class FakeMeasure:
+    """measure(frame, setting): truth of the part in the station + an error drawn
+    from the setting's planned error distribution (independent per call)."""
+
+    def __init__(self, cell: FakeCell, rng: np.random.Generator, px_per_mm: float = 50.0):
+        self.cell = cell
+        self.rng = rng
+        self.px_per_mm = px_per_mm
+        self.hook = None             # fn(entity, setting) -> None | EntityMeasurement | raise
+        self.calls = 0
+
+    def __call__(self, frame, setting):
+        self.calls += 1
+        part = self.cell.plc.current
+        out = {}
+        for name, se in setting.entities.items():
+            if self.hook:
+                forced = self.hook(name, setting)
+                if forced is not None:
+                    out[name] = forced
+                    continue
+            dist = se.error.distribution
+            e = float(dist.sample(self.rng, None)) if hasattr(dist, "sample") else 0.0
+            mm = part.truth_mm[name] + e
+            out[name] = EntityMeasurement(True, mm * self.px_per_mm, mm, {"contrast": 0.8})
+        return out
+
+
+def make_plan_dict(entities=None, n_settings=2, recipe_digest="sha256:recipe-a"):
+    entities = entities or {"width": dict(nominal_mm=25.0, tolerance_mm=0.01, threshold=0.95,
+                                          mean_mm=0.0005, sd_mm=0.002),
+                            "height": dict(nominal_mm=12.0, tolerance_mm=0.02, threshold=0.9,
+                                           mean_mm=0.0, sd_mm=0.003)}
+    names = list(entities)
+    settings = []
+    for i in range(n_settings):
+        pose = np.eye(4)
+        pose[:3, 3] = [100.0 + 10 * i, -50.0, 400.0]
+        ents = {n: dict(mean_mm=entities[n]["mean_mm"], sd_mm=entities[n]["sd_mm"], p_planned=0.97)
+                for k, n in enumerate(names) if k % n_settings == i}
+        settings.append(dict(index=i, base_T_tcp=pose.tolist(), focus_counts=1000 + 37 * i,
+                             aperture_step=8 + i, entities=ents))
+    return dict(recipe_digest=recipe_digest, model={"name": "fake"},
+                entities={n: dict(nominal_mm=v["nominal_mm"], tolerance_mm=v["tolerance_mm"],
+                                  threshold=v["threshold"]) for n, v in entities.items()},
+                settings=settings)
+
+
+def make_parts(n, truths_fn, start_id=1):
+    return [FakePart(start_id + k, truths_fn(k)) for k in range(n)]
+
+
+def test_fakes_behave_as_documented(rng):
+    parts = make_parts(2, lambda k: {"width": 25.0})
+    plc = FakePlc(parts)
+    assert plc.read("part_present") == 1 and plc.read("part_id") == 1
+    plc.write("pass", 1)
+    plc.write("result_valid", 1)
+    assert plc.read("ack") == 1 and plc.told[-1]["pass_"] == 1
+    plc.write("result_valid", 0)
+    assert plc.read("part_id") == 2 and plc.read("ack") == 0
+    r = FakeRobot()
+    target = np.eye(4)
+    target[2, 3] = 5
+    np.testing.assert_array_equal(r.move_to(target, 1, 1), target)
+    assert r.calls == ["move"]
