@@ -249,15 +249,19 @@ def _part_verdict(st: _PartState) -> tuple[str, ResultCode, str]:
     raise AssertionError("unreachable")
 
 
-def _report_to_plc(sig: dict, part_id_raw, verdict: str, code: ResultCode, cfg: CycleConfig):
+def _report_to_plc(sig: dict, part_id_raw, verdict: str, code: ResultCode, cfg: CycleConfig,
+                   retract: bool = False):
     """Tell the PLC and wait for the acknowledge -> (told, acked, error).
-    ``told`` is (verdict, code) once result_valid was raised with it."""
+    ``told`` is (verdict, code) once result_valid may have been raised with it.
+    ``retract``: first drop result_valid (replacing an unacknowledged result)."""
     told = None
     try:
+        if retract:
+            yield msgs.write({sig["result_valid"]: False})
         yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
                           sig["result_code"]: int(code), sig["part_id_out"]: part_id_raw})
+        told = (verdict, code)       # from here on the PLC may have seen it
         yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
-        told = (verdict, code)
         yield msgs.wait_signal({sig["ack"]: True}, timeout=cfg.ack_timeout_s)
         yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
         return told, True, None
@@ -317,7 +321,7 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
                 pass
             # best effort: take the pass back (the link may be down)
             told2, _, _ = yield from _report_to_plc(sig, part_id_raw, verdict, code,
-                                                    _no_wait(cfg))
+                                                    _no_wait(cfg), retract=True)
             told = told2 or told
         else:
             try:
