@@ -200,7 +200,7 @@ class CellConfig:
     pose_tolerance: PoseTolerance
     camera_body_mm: tuple[float, float, float]
     ur5e_dh: dict | None = None
-    robot_error: dict | None = None
+    robot_error: dict | None = None       # translation_sd_mm, rotation_sd_rad, seed (per axis)
     obstacles: tuple = ()
     raw: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -457,7 +457,14 @@ def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
         ur5e_dh = copy.deepcopy(dh)
     robot_error = None
     if d.get("robot_error") is not None:
-        robot_error = copy.deepcopy(c.mapping(d["robot_error"], "robot_error"))
+        re_ = c.mapping(d["robot_error"], "robot_error",
+                        allowed=("translation_sd_mm", "rotation_sd_rad", "seed"))
+        for k in ("translation_sd_mm", "rotation_sd_rad"):
+            if k in re_:
+                c.number(re_[k], f"robot_error.{k}", lo=0)
+        if "seed" in re_:
+            c.number(re_["seed"], "robot_error.seed", lo=0, integer=True)
+        robot_error = copy.deepcopy(re_)
     obstacles = d.get("obstacles", [])
     if obstacles is None:
         obstacles = []
