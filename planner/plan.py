@@ -1,0 +1,234 @@
+"""The inspection plan the planner produces, and its YAML/JSON file.
+
+A :class:`Plan` is the ordered list of sensor settings (camera pose in the part
+frame and, with a cell, the flange pose and joint angles; lens focus and
+f-number and, with a lens table, the lens commands), the entities each setting
+measures with their planned probability, binding constraint and predicted error
+distribution, the entities no setting can measure (plan incomplete), and the
+model, parameters, versions and seed that produced it.
+
+The file layout is the sequencer's (controller/plan_model.py loads it): the
+top level holds ``recipe_digest``, ``entities``, ``settings``, ``tcp_T_cam``,
+``plan_digest`` and ``model``; everything the sequencer does not read (camera
+poses, joints, focus distance, binding constraints, the unmeasured entities,
+versions, seed) lives under ``model`` so the sequencer's strict key checks
+pass. A plan made without a cell has no flange poses and a plan made without a
+lens table has no focus counts: the sequencer refuses both, by design.
+No timestamps or timings are written: the same inputs and seed give the same file.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+PLAN_FORMAT = "viper-plan/1"
+
+
+@dataclass
+class PlannedEntity:
+    """One entity at one setting: planned P(|eps| <= dL), the predicted error (mean, sd, mse,
+    mm on the sensor), dL (mm), image length (px), the binding constraint and its margin."""
+
+    name: str
+    probability: float
+    mean_mm: float
+    sd_mm: float
+    mse_mm2: float
+    dL_mm: float
+    image_length_px: float
+    binding: str = ""
+    margin: float = float("nan")
+
+
+@dataclass
+class PlannedSetting:
+    index: int
+    cam_T_part: np.ndarray                       # (4, 4) OpenCV camera pose, part frame
+    entities: list[PlannedEntity]
+    focus_distance_mm: float
+    image_distance_mm: float
+    f_number: float
+    base_T_tcp: np.ndarray | None = None          # (4, 4) with a cell
+    joints_rad: np.ndarray | None = None          # (6,) IK solution chosen (with a cell)
+    focus_counts: int | None = None               # with a lens table
+    aperture_step: int | None = None
+    source: str = ""                              # where the candidate came from
+
+    @property
+    def worst_probability(self) -> float:
+        return min(e.probability for e in self.entities) if self.entities else float("nan")
+
+
+@dataclass
+class UnmeasuredEntity:
+    name: str
+    best_probability: float
+    binding: str
+    reason: str
+
+
+@dataclass
+class EntityRequirement:
+    name: str
+    nominal_mm: float
+    tolerance_mm: float
+    threshold: float
+
+
+@dataclass
+class Plan:
+    recipe_name: str
+    recipe_digest: str
+    settings: list[PlannedSetting]
+    entities: list[EntityRequirement]
+    unmeasured: list[UnmeasuredEntity] = field(default_factory=list)
+    model: dict = field(default_factory=dict)     # error model, objective, optimizer, parameters, versions, seed
+    tcp_T_cam: np.ndarray | None = None
+    base_T_part: np.ndarray | None = None
+    home_base_T_tcp: np.ndarray | None = None
+    tour_cost: float | None = None
+
+    @property
+    def complete(self) -> bool:
+        return not self.unmeasured and bool(self.settings)
+
+    @property
+    def worst_probability(self) -> float:
+        ps = [s.worst_probability for s in self.settings if s.entities]
+        return min(ps) if ps else float("nan")
+
+    # ------------------------------------------------------------ serialise
+    def to_dict(self) -> dict:
+        ents = {e.name: {"nominal_mm": _f(e.nominal_mm), "tolerance_mm": _f(e.tolerance_mm),
+                         "threshold": _f(e.threshold)} for e in self.entities}
+        settings, extra_settings = [], []
+        for s in self.settings:
+            d: dict[str, Any] = {"index": int(s.index)}
+            if s.base_T_tcp is not None:
+                d["base_T_tcp"] = _m(s.base_T_tcp)
+            if s.focus_counts is not None:
+                d["focus_counts"] = int(s.focus_counts)
+            if s.aperture_step is not None:
+                d["aperture_step"] = int(s.aperture_step)
+            else:
+                d["f_number"] = _f(s.f_number)
+            d["entities"] = {e.name: {"mean_mm": _f(e.mean_mm), "sd_mm": _f(e.sd_mm),
+                                      "p_planned": _f(e.probability)} for e in s.entities}
+            settings.append(d)
+            extra_settings.append({
+                "index": int(s.index), "cam_T_part": _m(s.cam_T_part),
+                "joints_rad": None if s.joints_rad is None else [_f(v) for v in s.joints_rad],
+                "focus_distance_mm": _f(s.focus_distance_mm), "image_distance_mm": _f(s.image_distance_mm),
+                "f_number": _f(s.f_number), "source": s.source,
+                "entities": {e.name: {"mse_mm2": _f(e.mse_mm2), "dL_mm": _f(e.dL_mm),
+                                      "image_length_px": _f(e.image_length_px), "binding": e.binding,
+                                      "margin": _f(e.margin)} for e in s.entities}})
+        model = dict(self.model)
+        model.update({
+            "format": PLAN_FORMAT, "recipe_name": self.recipe_name, "complete": self.complete,
+            "worst_probability": _f(self.worst_probability),
+            "unmeasured": [{"name": u.name, "best_probability": _f(u.best_probability),
+                            "binding": u.binding, "reason": u.reason} for u in self.unmeasured],
+            "settings": extra_settings,
+            "base_T_part": None if self.base_T_part is None else _m(self.base_T_part),
+            "home_base_T_tcp": None if self.home_base_T_tcp is None else _m(self.home_base_T_tcp),
+            "tour_cost": None if self.tour_cost is None else _f(self.tour_cost),
+        })
+        out: dict[str, Any] = {"recipe_digest": self.recipe_digest, "entities": ents, "settings": settings,
+                               "model": _plain(model)}
+        if self.tcp_T_cam is not None:
+            out["tcp_T_cam"] = _m(self.tcp_T_cam)
+        out["plan_digest"] = content_digest(out)
+        return out
+
+    def dump(self, path: str | Path) -> None:
+        """Write the plan (JSON for a .json suffix, YAML otherwise)."""
+        path = Path(path)
+        d = self.to_dict()
+        text = (json.dumps(d, indent=1, sort_keys=False) + "\n" if path.suffix.lower() == ".json"
+                else yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=120))
+        path.write_text(text)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Plan":
+        """Read back what :meth:`to_dict` wrote (raises ValueError on a foreign layout)."""
+        model = dict(d.get("model") or {})
+        if model.get("format") != PLAN_FORMAT:
+            raise ValueError(f"not a {PLAN_FORMAT} plan (model.format = {model.get('format')!r})")
+        extra = {s["index"]: s for s in model.pop("settings")}
+        settings = []
+        for s in d["settings"]:
+            x = extra[s["index"]]
+            ents = [PlannedEntity(name=n, probability=e["p_planned"], mean_mm=e["mean_mm"], sd_mm=e["sd_mm"],
+                                  mse_mm2=x["entities"][n]["mse_mm2"], dL_mm=x["entities"][n]["dL_mm"],
+                                  image_length_px=x["entities"][n]["image_length_px"],
+                                  binding=x["entities"][n]["binding"], margin=x["entities"][n]["margin"])
+                    for n, e in s["entities"].items()]
+            settings.append(PlannedSetting(
+                index=s["index"], cam_T_part=np.array(x["cam_T_part"]), entities=ents,
+                focus_distance_mm=x["focus_distance_mm"], image_distance_mm=x["image_distance_mm"],
+                f_number=x["f_number"],
+                base_T_tcp=np.array(s["base_T_tcp"]) if "base_T_tcp" in s else None,
+                joints_rad=None if x["joints_rad"] is None else np.array(x["joints_rad"]),
+                focus_counts=s.get("focus_counts"), aperture_step=s.get("aperture_step"), source=x["source"]))
+        unmeasured = [UnmeasuredEntity(**u) for u in model.pop("unmeasured")]
+        bp = model.pop("base_T_part")
+        home = model.pop("home_base_T_tcp")
+        tc = model.pop("tour_cost")
+        name = model.pop("recipe_name")
+        for k in ("format", "complete", "worst_probability"):
+            model.pop(k, None)
+        return cls(recipe_name=name, recipe_digest=d["recipe_digest"], settings=settings,
+                   entities=[EntityRequirement(n, **e) for n, e in d["entities"].items()],
+                   unmeasured=unmeasured, model=model,
+                   tcp_T_cam=np.array(d["tcp_T_cam"]) if "tcp_T_cam" in d else None,
+                   base_T_part=None if bp is None else np.array(bp),
+                   home_base_T_tcp=None if home is None else np.array(home), tour_cost=tc)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Plan":
+        path = Path(path)
+        text = path.read_text()
+        d = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        return cls.from_dict(d)
+
+
+def content_digest(d: dict) -> str:
+    """sha256 of the canonical JSON of a plan dict without its own digest (the sequencer's rule)."""
+    d = {k: v for k, v in d.items() if k != "plan_digest"}
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
+    return "sha256:" + hashlib.sha256(blob).hexdigest()
+
+
+def _f(v) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _m(T) -> list:
+    return [[float(v) for v in row] for row in np.asarray(T, float)]
+
+
+def _plain(v):
+    """numpy scalars/arrays -> plain Python for YAML."""
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _plain(v.tolist())
+    if isinstance(v, (np.floating,)):
+        return _f(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.bool_,)):
+        return bool(v)
+    if isinstance(v, float):
+        return _f(v)
+    return v
