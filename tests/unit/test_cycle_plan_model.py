@@ -1,0 +1,110 @@
+"""Plan file format: round trip, hand-eye conversion, every bad input named."""
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from controller.cycle import CycleConfig
+from controller.plan_model import Plan, check_plan_for_recipe
+from drivers.errors import ConfigError
+from test_cycle_fakes import make_plan_dict
+
+
+def test_roundtrip_yaml_and_json(tmp_path):
+    d = make_plan_dict()
+    d["settings"][0]["entities"]["width"]["quantiles"] = [[0.01, -0.004], [0.5, 0.0], [0.99, 0.006]]
+    p = Plan.from_dict(d)
+    assert p.plan_digest.startswith("sha256:") and p.plan_digest == p.content_digest()
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump(p.to_dict()))
+    (tmp_path / "p.json").write_text(json.dumps(p.to_dict()))
+    for f in ("p.yaml", "p.json"):
+        q = Plan.load(tmp_path / f)
+        assert q.plan_digest == p.plan_digest and q.to_dict() == p.to_dict()
+    w = p.settings[0].entities["width"].error.distribution
+    assert abs(w.cdf(0.0) - 0.5) < 1e-12                    # the quantile table is used
+    assert p.candidates("width")[0].index == 0
+
+
+def test_camera_pose_converted_with_hand_eye():
+    d = make_plan_dict()
+    tcp_T_cam = np.eye(4)
+    tcp_T_cam[:3, 3] = [0, 0, 50.0]
+    base_T_cam = np.eye(4)
+    base_T_cam[:3, 3] = [10, 20, 300]
+    d["tcp_T_cam"] = tcp_T_cam.tolist()
+    s0 = d["settings"][0]
+    del s0["base_T_tcp"]
+    s0["base_T_cam"] = base_T_cam.tolist()
+    p = Plan.from_dict(d)
+    np.testing.assert_allclose(p.settings[0].base_T_tcp @ tcp_T_cam, base_T_cam)
+
+
+def mutate(path, value=None, delete=False):
+    d = make_plan_dict()
+    cur = d
+    for k in path[:-1]:
+        cur = cur[k]
+    if delete:
+        del cur[path[-1]]
+    else:
+        cur[path[-1]] = value
+    return d
+
+
+@pytest.mark.parametrize("data,field,reason", [
+    (mutate(["recipe_digest"], delete=True), "recipe_digest", "missing"),
+    (mutate(["colour"], "red"), "colour", "unknown key"),
+    (mutate(["entities", "width", "threshold"], 1.5), "entities.width.threshold", "above the limit"),
+    (mutate(["entities", "width", "threshold"], 0.5), "entities.width.threshold", "below the limit"),
+    (mutate(["entities", "width", "tolerance_mm"], "0.01"), "entities.width.tolerance_mm", "expected a number"),
+    (mutate(["entities", "width", "tolerance_deg"], 1.0), "entities.width.tolerance_deg", "unknown key"),
+    (mutate(["settings", 0, "focus_counts"], 12.5), "settings[0].focus_counts", "integer"),
+    (mutate(["settings", 0, "base_T_tcp"], [[1, 0], [0, 1]]), "settings[0].base_T_tcp", "4x4"),
+    (mutate(["settings", 0, "base_T_tcp"], (np.eye(4) * 2).tolist()), "settings[0].base_T_tcp", "last row"),
+    (mutate(["settings", 1, "index"], 0), "settings[1].index", "used twice"),
+    (mutate(["settings", 0, "f_number"], 4.0), "settings[0].aperture_step", "exactly one"),
+    (mutate(["settings", 0, "entities", "width", "sd_mm"], -1), "settings[0].entities.width.sd_mm", "below"),
+    (mutate(["settings", 0, "entities", "length"], {"mean_mm": 0, "sd_mm": 1, "p_planned": 1}),
+     "settings[0].entities.length", "not in the plan's entities"),
+    (mutate(["settings", 0, "entities", "width", "quantiles"], [[0.5, 0.0], [0.1, 1.0]]),
+     "settings[0].entities.width.quantiles", "increase"),
+    (mutate(["settings"], []), "settings", "non-empty"),
+    ([1, 2], "(top level)", "mapping"),
+])
+def test_bad_plan_named(data, field, reason):
+    with pytest.raises(ConfigError) as ei:
+        Plan.from_dict(data, source="plans/x.yaml")
+    assert ei.value.file == "plans/x.yaml" and ei.value.field == field and reason in ei.value.reason
+
+
+def test_unmeasured_entity_and_file_errors(tmp_path):
+    d = make_plan_dict()
+    d["settings"][1]["entities"] = {"width": copy.deepcopy(d["settings"][0]["entities"]["width"])}
+    with pytest.raises(ConfigError, match="entities.height: no setting"):
+        Plan.from_dict(d)
+    with pytest.raises(ConfigError, match="cannot read"):
+        Plan.load(tmp_path / "missing.yaml")
+    (tmp_path / "evil.yaml").write_text("!!python/object/apply:os.system ['true']\n")
+    with pytest.raises(ConfigError, match=r"\(syntax\)"):          # safe loading only
+        Plan.load(tmp_path / "evil.yaml")
+
+
+def test_plan_recipe_check():
+    p = Plan.from_dict(make_plan_dict())
+    check_plan_for_recipe(p, "sha256:recipe-a")
+    with pytest.raises(ConfigError, match="made for recipe"):
+        check_plan_for_recipe(p, "sha256:other", source="p.yaml")
+
+
+def test_cycle_config_from_dict():
+    c = CycleConfig.from_dict({"pose_tol_mm": 0.05, "max_remeasure": 1, "signals": {"ack": "res_ack"}})
+    assert c.pose_tol_mm == 0.05 and c.signals["ack"] == "res_ack" and c.signals["busy"] == "busy"
+    for bad, field in [({"ack_timeout_s": 0}, "ack_timeout_s"), ({"max_remeasure": 1.5}, "max_remeasure"),
+                       ({"speed": 3}, "speed"), ({"signals": {"bogus": "x"}}, "signals.bogus")]:
+        with pytest.raises(ConfigError) as ei:
+            CycleConfig.from_dict(bad, source="cell.yaml")
+        assert ei.value.field == field
