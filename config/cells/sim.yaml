@@ -1,0 +1,87 @@
+# Default in-process simulated cell: every device is a sim backend in this
+# process (no sockets, no emulators). Used by the demo and the unit tests.
+# Format: docs/drivers.md. Units: mm, rad, seconds (suffix _s), microseconds (_us).
+name: sim
+
+robot:
+  backend: sim
+  move_timeout_s: 30.0
+
+lens:
+  backend: sim
+  calibration:                  # per-lens table: [encoder counts, focus distance mm], monotone
+    focus:
+      - [0, 250.0]
+      - [200, 280.0]
+      - [400, 320.0]
+      - [600, 375.0]
+      - [800, 450.0]
+      - [1000, 570.0]
+      - [1200, 800.0]
+      - [1400, 1400.0]
+      - [1520, 3000.0]
+    aperture:                   # [controller step, f-number], f-number increasing
+      - [0, 2.8]
+      - [8, 3.5]
+      - [16, 4.0]
+      - [24, 5.6]
+      - [32, 8.0]
+      - [40, 11.0]
+      - [48, 16.0]
+      - [56, 22.0]
+      - [64, 32.0]
+  sim:                          # the simulated lens
+    focus_range_counts: 1520
+    aperture_max_step: 64
+    lens_id: "25mm,f28"
+    serial: "10342"
+    move_s_per_1000_counts: 0.0
+    learn_s: 0.0
+
+camera:
+  backend: sim                  # no camera emulator: the in-process (rendering) camera
+  exposure_us: 8000
+  gain_db: 0.0
+  capture_timeout_s: 2.0
+  intrinsics:                   # seed 000 sec. 6: 512 x 480 px, r_x 0.01 mm, r_y 0.013 mm, f 25 mm
+    pixel_pitch_mm: [0.01, 0.013]
+    width_px: 512
+    height_px: 480
+    focal_length_mm: 25.0
+  sim:
+    pattern: checker
+    noise_dn: 1.0
+    seed: 7
+
+plc:
+  backend: sim
+  signals:                      # PLC-owned (station reads)
+    part_present: {table: discrete_input, address: 0}
+    start:        {table: discrete_input, address: 1}
+    ack:          {table: discrete_input, address: 2}
+    part_id:      {table: input_register, address: 0, width: 2}
+    # station-owned (station writes)
+    busy:         {table: coil, address: 0}
+    result_valid: {table: coil, address: 1}
+    pass:         {table: coil, address: 2}
+    fail:         {table: coil, address: 3}
+    heartbeat:    {table: coil, address: 4}
+    result_code:  {table: holding_register, address: 0}
+  sim:
+    feeder:                     # the simulated PLC presents parts 1001, 1002, ...
+      parts: 5
+      first_part_id: 1001
+      result_timeout_s: 60.0
+      ack_timeout_s: 5.0
+      interval_s: 0.1
+
+home_pose: [-130.0, -490.0, 480.0, 0.0, 3.14159, 0.0]   # x y z mm, rotation vector rad (UR base)
+tcp_T_cam: [0.0, 0.0, 60.0, 0.0, 0.0, 0.0]             # hand-eye (camera in the tool frame)
+base_T_part: [-130.0, -490.0, 0.0, 0.0, 0.0, 0.0]      # fixture pose in the base frame
+pose_tolerance: {translation_mm: 0.2, rotation_rad: 0.002}
+camera_body: {size_mm: [60.0, 60.0, 110.0]}
+robot_error:                     # positioning error of every move, per axis (seed 000 sec. 6:
+  translation_sd_mm: 0.1732      #   variances 0.03 mm^2 and 0.0003 rad^2), applied by the sim robot
+  rotation_sd_rad: 0.01732
+  seed: 0
+obstacles: []
