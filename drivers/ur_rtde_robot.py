@@ -216,20 +216,25 @@ def probe_controller(host: str, timeout: float, check_remote: bool) -> dict:
 class URRtdeRobot:
     """A UR arm through ur_rtde. Construction does no I/O; ``connect()`` is explicit.
 
-    host: controller address; reach_mm: optional reach sphere about the base
-    origin (pose outside -> SetpointOutOfRange); move_timeout: default deadline
-    of ``move_to`` in seconds; auto_power_on: power on and release the brakes at
-    connect if the arm is powered off.
+    host: controller address; connect_timeout / move_timeout: seconds (the
+    default deadline of ``move_to``); reach_mm: optional reach sphere about the
+    base origin (pose outside -> SetpointOutOfRange); auto_power_on: power on and
+    release the brakes at connect if the arm is powered off; frequency_hz: the
+    receive stream's rate (default: the controller's, 500 Hz on e-Series);
+    stale_after: seconds without a new data package that count as a lost link.
     """
 
     def __init__(self, host: str, *, name: str = "robot", connect_timeout: float = 5.0,
                  move_timeout: float = 60.0, reach_mm: float | None = None,
                  auto_power_on: bool = False, stale_after: float = 0.5,
-                 stop_deceleration_mm_s2: float = 2000.0):
+                 stop_deceleration_mm_s2: float = 2000.0, frequency_hz: float | None = None):
         if not host:
             raise ValueError("host must be a non-empty address")
         if connect_timeout <= 0 or move_timeout <= 0 or stale_after <= 0:
             raise ValueError("timeouts must be > 0")
+        if frequency_hz is not None and not (0 < frequency_hz <= 500):
+            raise ValueError(f"frequency_hz {frequency_hz} outside (0, 500]")
+        self.frequency_hz = frequency_hz
         self.name = name
         self.host = host
         self.connect_timeout = float(connect_timeout)
@@ -277,7 +282,8 @@ class URRtdeRobot:
             self._dashboard.connect(int(self.connect_timeout * 1000))
             self._power_up()
             self._control = rtde_control.RTDEControlInterface(self.host)
-            self._receive = rtde_receive.RTDEReceiveInterface(self.host, -1.0, RECEIVE_VARIABLES)
+            self._receive = rtde_receive.RTDEReceiveInterface(
+                self.host, float(self.frequency_hz or -1.0), RECEIVE_VARIABLES)
         except DeviceError:
             self._teardown()
             raise
