@@ -204,7 +204,7 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
             setting, attempt, frame, results = main[s.index]
             if st.final[name] is None:
                 yield from _record_and_decide(st, setting, attempt, frame, results, [name])
-    # remaining main-pass measurements of already decided entities are kept as records
+    # (a main-pass measurement of an entity already decided by a better setting is not recorded)
     for rnd in range(cfg.max_remeasure):
         pending = st.pending()
         if not pending:

@@ -1,0 +1,80 @@
+"""``viper report``: yield, histograms, run charts, Cg/Cgk, Cp/Cpk, drift flag."""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+DEFAULT_DB = "results/viper.db"
+
+
+def parse_since(text: str | None, now: float | None = None) -> float | None:
+    """ISO date/time (local time if no zone) or a relative age: 30m, 12h, 7d."""
+    if text is None:
+        return None
+    now = time.time() if now is None else now
+    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([smhd])\s*", text)
+    if m:
+        return now - float(m.group(1)) * {"s": 1, "m": 60, "h": 3600, "d": 86400}[m.group(2)]
+    try:
+        return datetime.fromisoformat(text).timestamp()
+    except ValueError:
+        raise ValueError(f"--since {text!r}: not an ISO date/time (2026-12-01, 2026-12-01T08:00) "
+                         "nor an age (30m, 12h, 7d)") from None
+
+
+def _reference(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if not sep or not name:
+            raise ValueError
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--reference {text!r}: expected ENTITY=MM") from None
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("report", help="report on the results store (plots, CSV, JSON)",
+                              description=__doc__)
+    p.add_argument("--db", default=DEFAULT_DB, help=f"results database (default {DEFAULT_DB})")
+    p.add_argument("--since", help="only parts started since: ISO date/time or age (30m, 12h, 7d)")
+    p.add_argument("-o", "--out", default="report", help="output folder (default report/)")
+    p.add_argument("--type1-min", type=int, default=10,
+                   help="a part id measured at least this often is a type-1 study (default 10)")
+    p.add_argument("--reference", action="append", type=_reference, default=[],
+                   metavar="ENTITY=MM", help="calibrated value of the type-1 master (repeatable)")
+    p.add_argument("--max-remeasure", type=int, default=2,
+                   help="re-measurements the rule allowed, for the risk figures (default 2)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from controller.report import build_report, format_summary, write_report
+    from controller.store import ResultsStore
+
+    try:
+        since = parse_since(args.since)
+    except ValueError as e:
+        print(f"viper: {e}", file=sys.stderr)
+        return 2
+    db = Path(args.db)
+    if not db.is_file():
+        print(f"viper: results database not found: {db}", file=sys.stderr)
+        return 2
+    if args.type1_min < 2:
+        print(f"viper: --type1-min {args.type1_min} must be >= 2", file=sys.stderr)
+        return 2
+    try:
+        with ResultsStore(db, image_policy="none") as store:
+            rep = build_report(store, since, type1_min=args.type1_min,
+                               references=dict(args.reference), max_remeasure=args.max_remeasure)
+        files = write_report(rep, args.out)
+    except Exception as e:      # a damaged database or an unwritable folder: say which
+        print(f"viper: report failed: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    print(format_summary(rep))
+    print(f"wrote {len(files)} files to {args.out}/")
+    return 0

@@ -1,0 +1,280 @@
+"""Production report from the results store.
+
+:func:`build_report` reads parts and measurements (optionally since a time),
+computes the figures and :func:`write_report` writes PNG plots, CSV and JSON.
+
+Figures, per entity, from the *primary* measurement of each part: the first
+look at the best planned setting (attempt 0). Not the final one: re-measuring
+only undecided entities selects the finals, and their scatter would understate
+the measurement error. Parts whose primary measurement failed are left out of
+the statistics (they are in the yield and the CSV).
+- yield and counts by result code;
+- histogram against the tolerance, run chart in part order;
+- type-1 gauge study (Cg, Cgk) for every part id measured at least
+  ``type1_min`` times (the same part run repeatedly): Cg = 0.2 T / (6 s),
+  Cgk = (0.1 T - |mean - ref|) / (3 s), T = 2 tol, ref the calibrated value of
+  the master if given, else the nominal (said so in the output);
+- Cp = (USL - LSL) / (6 s), Cpk = min(USL - mean, mean - LSL) / (3 s) over
+  production (the other parts);
+- planned vs observed error: in a type-1 group the scatter is the measurement
+  error alone, so (n-1) s^2 / sigma_plan^2 ~ chi2(n-1); a two-sided p-value
+  below ``alpha`` sets the drift flag. If a reference is given, the observed bias
+  is compared with the planned mean (|z| > 3 flags). In production, a total
+  scatter significantly *below* the planned error (lower chi2 tail) also flags:
+  the plan overstates the error there;
+- the false-accept and false-reject risks the decision rule implies
+  (:func:`controller.decision.rule_risks`) for the tolerance, with the process
+  spread estimated as sqrt(s_total^2 - sigma_plan^2) and the planned error as a
+  Gaussian (planned mean, planned sd).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from controller import decision
+from controller.store import ResultsStore
+
+
+def _sd(x: np.ndarray) -> float:
+    return float(np.std(x, ddof=1)) if x.size >= 2 else math.nan
+
+
+def gauge_type1(values, tolerance_mm: float, reference_mm: float) -> dict:
+    """Cg/Cgk of a type-1 study (VDA 5 / Bosch booklet 10 form, 20 % of T)."""
+    x = np.asarray(values, dtype=float)
+    s = _sd(x)
+    t_width = 2 * tolerance_mm
+    mean = float(np.mean(x)) if x.size else math.nan
+    if not (s > 0):
+        return dict(n=int(x.size), mean=mean, sd=s, cg=math.nan, cgk=math.nan)
+    return dict(n=int(x.size), mean=mean, sd=s, cg=0.2 * t_width / (6 * s),
+                cgk=(0.1 * t_width - abs(mean - reference_mm)) / (3 * s))
+
+
+def process_capability(values, lsl: float, usl: float) -> dict:
+    x = np.asarray(values, dtype=float)
+    s = _sd(x)
+    mean = float(np.mean(x)) if x.size else math.nan
+    if not (s > 0):
+        return dict(n=int(x.size), mean=mean, sd=s, cp=math.nan, cpk=math.nan)
+    return dict(n=int(x.size), mean=mean, sd=s, cp=(usl - lsl) / (6 * s),
+                cpk=min(usl - mean, mean - lsl) / (3 * s))
+
+
+def scatter_vs_planned(values, planned_sd: float, alpha: float, two_sided: bool = True) -> dict:
+    """chi2 test of the observed variance against the planned error variance."""
+    x = np.asarray(values, dtype=float)
+    n = x.size
+    if n < 3 or not (planned_sd > 0):
+        return dict(n=int(n), observed_sd=_sd(x), planned_sd=planned_sd, ratio=math.nan,
+                    p_value=math.nan, flag=False)
+    s = _sd(x)
+    stat = (n - 1) * s ** 2 / planned_sd ** 2
+    lower = stats.chi2.cdf(stat, n - 1)
+    p = 2 * min(lower, 1 - lower) if two_sided else lower
+    return dict(n=int(n), observed_sd=s, planned_sd=planned_sd, ratio=s / planned_sd,
+                p_value=float(min(p, 1.0)), flag=bool(p < alpha))
+
+
+@dataclass
+class Report:
+    summary: dict
+    parts: list[dict]
+    measurements: list[dict]
+    finals: dict[str, list[dict]]     # entity -> primary measurement rows, part order
+
+
+def build_report(store: ResultsStore, since: float | None = None, *, type1_min: int = 10,
+                 references: dict[str, float] | None = None, alpha: float = 0.01,
+                 max_remeasure: int = 2) -> Report:
+    references = references or {}
+    parts = store.parts(since)
+    ms = store.measurements(since)
+    n = len(parts)
+    n_pass = sum(1 for p in parts if p["verdict"] == "pass")
+    by_code: dict[str, int] = {}
+    for p in parts:
+        key = p["result_name"] or "IN_PROGRESS"
+        by_code[key] = by_code.get(key, 0) + 1
+    id_count: dict[str, int] = {}
+    for p in parts:
+        id_count[p["part_id"]] = id_count.get(p["part_id"], 0) + 1
+    part_of = {p["id"]: p for p in parts}
+    finals: dict[str, list[dict]] = {}
+    seen: set[tuple[int, str]] = set()
+    for m in ms:                      # ordered by id: the first record is the best setting's
+        key = (m["part_row"], m["entity"])
+        if key in seen:
+            continue
+        seen.add(key)
+        if m["attempt"] == 0 and m["ok"] and m["length_mm"] is not None:
+            finals.setdefault(m["entity"], []).append(m)
+    entities: dict[str, Any] = {}
+    for name, rows in finals.items():
+        nominal, tol = rows[-1]["nominal_mm"], rows[-1]["tolerance_mm"]
+        lsl, usl = nominal - tol, nominal + tol
+        x = np.array([r["length_mm"] for r in rows])
+        planned_sd = float(np.sqrt(np.mean([(r["planned_sd_mm"] or 0.0) ** 2 for r in rows])))
+        planned_mean = float(np.mean([r["planned_mean_mm"] or 0.0 for r in rows]))
+        groups: dict[str, list[float]] = {}
+        prod: list[float] = []
+        for r in rows:
+            pid = part_of[r["part_row"]]["part_id"]
+            if id_count[pid] >= type1_min:
+                groups.setdefault(pid, []).append(r["length_mm"])
+            else:
+                prod.append(r["length_mm"])
+        ref = references.get(name)
+        type1 = {}
+        for pid, vals in groups.items():
+            g = gauge_type1(vals, tol, nominal if ref is None else ref)
+            g["reference_mm"] = nominal if ref is None else ref
+            g["reference_is_nominal"] = ref is None
+            g["vs_planned"] = scatter_vs_planned(vals, planned_sd, alpha)
+            if ref is not None and planned_sd > 0:
+                z = (np.mean(vals) - ref - planned_mean) / (planned_sd / math.sqrt(len(vals)))
+                g["bias_mm"] = float(np.mean(vals) - ref)
+                g["bias_z"] = float(z)
+                g["bias_flag"] = bool(abs(z) > 3)
+            type1[pid] = g
+        prod_x = np.array(prod)
+        cap = process_capability(prod_x, lsl, usl)
+        prod_vs = scatter_vs_planned(prod_x, planned_sd, alpha, two_sided=False)
+        risks = None
+        if prod_x.size >= 3 and planned_sd > 0:
+            process_sd = math.sqrt(max(cap["sd"] ** 2 - planned_sd ** 2, (planned_sd * 1e-3) ** 2))
+            try:
+                r = decision.rule_risks(nominal, tol, rows[-1]["threshold"],
+                                        decision.Gaussian(cap["mean"], process_sd),
+                                        decision.Gaussian(planned_mean, planned_sd),
+                                        max_remeasure=max_remeasure)
+                risks = r.as_dict() | {"process_mean_mm": cap["mean"], "process_sd_mm": process_sd}
+            except ValueError as e:
+                risks = {"error": str(e)}
+        drift = any(g["vs_planned"]["flag"] or g.get("bias_flag", False) for g in type1.values()) \
+            or prod_vs["flag"]
+        entities[name] = dict(
+            nominal_mm=nominal, tolerance_mm=tol, lsl_mm=lsl, usl_mm=usl, threshold=rows[-1]["threshold"],
+            n=int(x.size), mean_mm=float(x.mean()), sd_mm=_sd(x),
+            n_out_of_tolerance_measured=int(np.sum((x < lsl) | (x > usl))),
+            planned_mean_mm=planned_mean, planned_sd_mm=planned_sd,
+            type1=type1, production=cap, production_vs_planned=prod_vs, drift_flag=bool(drift),
+            risks=risks)
+    summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
+                   by_result_code=by_code, since=since,
+                   first_start=parts[0]["started_at"] if parts else None,
+                   last_start=parts[-1]["started_at"] if parts else None,
+                   type1_min=type1_min, alpha=alpha, max_remeasure_assumed=max_remeasure,
+                   entities=entities)
+    return Report(summary, parts, ms, finals)
+
+
+def _json_clean(o):
+    if isinstance(o, dict):
+        return {str(k).rstrip("_"): _json_clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_clean(v) for v in o]
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
+
+
+def write_report(rep: Report, out_dir: str | Path) -> list[Path]:
+    """summary.json, parts.csv, measurements.csv and PNG plots; returns the paths."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    p = out / "summary.json"
+    p.write_text(json.dumps(_json_clean(rep.summary), indent=2, sort_keys=True))
+    written.append(p)
+    for name, rows in (("parts.csv", rep.parts), ("measurements.csv", rep.measurements)):
+        p = out / name
+        with open(p, "w", newline="") as fh:
+            if rows:
+                keys = list(rows[0])
+                w = csv.DictWriter(fh, fieldnames=keys)
+                w.writeheader()
+                for r in rows:
+                    w.writerow({k: json.dumps(v) if isinstance(v, dict) else v for k, v in r.items()})
+        written.append(p)
+
+    def save(fig, fname):
+        FigureCanvasAgg(fig)
+        path = out / fname
+        fig.savefig(path, dpi=100)
+        written.append(path)
+
+    if rep.parts:
+        fig = Figure(figsize=(7, 3.2), layout="constrained")
+        ax = fig.add_subplot()
+        codes = rep.summary["by_result_code"]
+        ax.barh(list(codes), list(codes.values()), color=["tab:green" if c == "OK" else "tab:red" for c in codes])
+        ax.set_xlabel("parts")
+        ax.set_title(f"{rep.summary['n_parts']} parts, yield {100 * rep.summary['yield_']:.1f} %")
+        save(fig, "yield.png")
+    for name, e in rep.summary["entities"].items():
+        x = np.array([r["length_mm"] for r in rep.finals[name]])
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+        fig = Figure(figsize=(7, 4), layout="constrained")
+        ax = fig.add_subplot()
+        lo = min(x.min(), e["lsl_mm"] - 0.2 * e["tolerance_mm"])
+        hi = max(x.max(), e["usl_mm"] + 0.2 * e["tolerance_mm"])
+        ax.hist(x, bins=max(10, min(60, int(math.sqrt(x.size)) * 2)), range=(lo, hi), color="tab:blue", alpha=0.8)
+        for v, style in ((e["lsl_mm"], "r--"), (e["usl_mm"], "r--"), (e["nominal_mm"], "k:")):
+            ax.axvline(v, color=style[0], linestyle=style[1:])
+        zone = (e.get("risks") or {}).get("acceptance_zone_mm")
+        if zone and all(z is not None and math.isfinite(z) for z in zone):
+            ax.axvspan(zone[0], zone[1], color="tab:green", alpha=0.1, label="acceptance zone")
+            ax.legend(loc="upper right")
+        ax.set_xlabel(f"{name} measured (mm)")
+        ax.set_ylabel("parts")
+        ax.set_title(f"{name}: n={e['n']}, mean {e['mean_mm']:.4f}, sd {e['sd_mm']:.4f} mm"
+                     + ("  DRIFT" if e["drift_flag"] else ""))
+        save(fig, f"hist_{safe}.png")
+        fig = Figure(figsize=(8, 3.5), layout="constrained")
+        ax = fig.add_subplot()
+        ax.plot(np.arange(1, x.size + 1), x, ".-", lw=0.6, ms=3)
+        for v, c in ((e["lsl_mm"], "r"), (e["usl_mm"], "r"), (e["nominal_mm"], "k")):
+            ax.axhline(v, color=c, linestyle="--" if c == "r" else ":")
+        ax.set_xlabel("part (order measured)")
+        ax.set_ylabel(f"{name} (mm)")
+        ax.set_title(f"run chart: {name}")
+        save(fig, f"run_{safe}.png")
+    return written
+
+
+def format_summary(rep: Report) -> str:
+    s = rep.summary
+    if not s["n_parts"]:
+        return "no parts in the selection"
+    lines = [f"parts {s['n_parts']}, pass {s['n_pass']}, yield {100 * s['yield_']:.1f} %",
+             "by result code: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_result_code"].items()))]
+    for name, e in s["entities"].items():
+        c = e["production"]
+        lines.append(f"{name}: n {e['n']}, mean {e['mean_mm']:.4f} mm, sd {e['sd_mm']:.4f} mm, "
+                     f"Cp {c['cp']:.2f}, Cpk {c['cpk']:.2f}, planned error sd {e['planned_sd_mm']:.4f} mm"
+                     + ("  DRIFT FLAG" if e["drift_flag"] else ""))
+        for pid, g in e["type1"].items():
+            ref = "nominal" if g["reference_is_nominal"] else f"{g['reference_mm']:g} mm"
+            lines.append(f"  type-1 part {pid}: n {g['n']}, Cg {g['cg']:.2f}, Cgk {g['cgk']:.2f} "
+                         f"(reference {ref}), observed/planned sd {g['vs_planned']['ratio']:.2f}")
+        r = e["risks"]
+        if r and "false_accept" in r:
+            lines.append(f"  rule risks: false accept {r['false_accept']:.2e}, false reject "
+                         f"{r['false_reject']:.2e} per part (process sd {r['process_sd_mm']:.4f} mm)")
+    return "\n".join(lines)
