@@ -1,0 +1,490 @@
+"""Sub-pixel measurement of line entities in an image: a pure function of image + expectations.
+
+``measure_edges(image, targets, K, cam_T_part)`` -> {entity name: EntityMeasurement}.
+
+For each entity (an :class:`EdgeTarget`: its predicted image segment from the planned pose
+and the intrinsics, the CAD line in the part frame, and optionally the predicted far ends of
+the adjacent edges leaving each endpoint):
+
+1. a caliper search across the predicted segment (controller/measure_fit.py) finds coarse
+   edge points, a robust line through them rejects neighbouring edges and texture;
+2. the pixel-integrated blurred-step model is fitted to the raw pixels of a band around the
+   line (line, levels and blur jointly): no resampling, so no interpolation bias;
+3. each endpoint is the intersection with the fitted adjacent edge (a corner), or, with no
+   adjacent edge given, the point where the edge response falls to half its contrast
+   along the line (``extent``: unbiased at right-angle corners only);
+4. the length in pixels, and in mm by back-projecting both endpoints at the planned pose
+   onto the entity's CAD line (closest point of the CAD line to each viewing ray);
+5. checks: edge found, contrast and SNR, saturation, endpoints inside the image away from
+   the border, edge response present near both endpoints (else occluded). A failed check
+   gives ``ok=False`` and a reason, never a number.
+
+The quality record (``EntityMeasurement.quality``) holds the endpoints (px), the fit's own
+covariance-propagated sd of endpoints and length, contrast, blur, residual, counts and
+flags. Everything is JSON-serialisable.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.measure_fit import (EdgeFit, caliper_points, fit_edge, intersect, line_frame,
+                                    line_from_points, robust_line)
+from controller.measurement_types import EntityMeasurement
+
+
+class MeasureInputError(ValueError):
+    """The image or the targets cannot be measured at all (wrong shape, dtype, empty)."""
+
+
+@dataclass(frozen=True)
+class EdgeTarget:
+    """What the plan expects to see. Pixel coordinates (x = column, y = row), OpenCV centres.
+
+    adjacent1_px / adjacent2_px: a predicted point on the adjacent edge that leaves endpoint
+    1 / 2 (e.g. that edge's other end); the endpoint is then found as a corner.
+    cad_a / cad_b: the entity's endpoints in the part frame (mm), for the length in mm.
+    """
+    name: str
+    p1_px: tuple
+    p2_px: tuple
+    cad_a: tuple | None = None
+    cad_b: tuple | None = None
+    adjacent1_px: tuple | None = None
+    adjacent2_px: tuple | None = None
+
+
+@dataclass(frozen=True)
+class MeasureOptions:
+    search_px: float = 4.0            # how far the prediction may be off (px)
+    max_blur_px: float = 3.0          # largest blur sd expected (px)
+    border_px: float = 2.0            # endpoints closer than this (plus 2 blur sd) to the border fail
+    min_snr: float = 5.0              # contrast / residual sd
+    min_contrast_dn: float = 4.0
+    min_valid_fraction: float = 0.4   # of caliper stations with a significant edge
+    end_valid_fraction: float = 0.5   # of stations in the last 10 % at each end (else occluded)
+    max_pixels_per_edge: int | None = 12000
+    saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
+    bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
+
+
+# ------------------------------------------------------------------------------ helpers
+
+def _check_image(image, expected_shape=None) -> np.ndarray:
+    if not isinstance(image, np.ndarray):
+        raise MeasureInputError(f"image: expected a numpy array, got {type(image).__name__}")
+    if image.size == 0:
+        raise MeasureInputError("image: empty frame (size 0)")
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = image[..., :3].mean(axis=2)
+    if image.ndim != 2:
+        raise MeasureInputError(f"image: expected (H, W) grey or (H, W, 3) colour, got shape {image.shape}")
+    if not (np.issubdtype(image.dtype, np.integer) or np.issubdtype(image.dtype, np.floating)):
+        raise MeasureInputError(f"image: unsupported dtype {image.dtype} (uint8, uint16 or float)")
+    if expected_shape is not None and tuple(image.shape) != tuple(expected_shape):
+        raise MeasureInputError(f"image: size {image.shape[1]} x {image.shape[0]} does not match the "
+                                f"camera's {expected_shape[1]} x {expected_shape[0]}")
+    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(image)):
+        raise MeasureInputError("image: contains NaN or infinite values")
+    return image
+
+
+def _top_code(image, bits):
+    if bits is not None:
+        return float((1 << bits) - 1)
+    if image.dtype == np.uint8:
+        return 255.0
+    if image.dtype == np.uint16:
+        return float(image.max()) if image.max() > 4095 else 4095.0
+    return float("inf")
+
+
+@dataclass
+class _Line:
+    p: np.ndarray
+    q: np.ndarray
+    fit: EdgeFit | None = None
+    reason: str = ""
+    valid_fraction: float = 0.0
+    n_points: int = 0
+    saturated: bool = False
+
+
+def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, exclude=()):
+    """Find the edge near the segment line.p -> line.q; t_lim = (t0, t1) restricts the range."""
+    if init is None:
+        th, rho = line_from_points(line.p, line.q)
+    else:
+        th, rho = init
+    _, d = line_frame(th)
+    tp, tq = float(d @ line.p), float(d @ line.q)
+    L = tq - tp
+    if L < 6:
+        line.reason = "predicted segment shorter than 6 px"
+        return
+    sr, mb = opt.search_px, opt.max_blur_px
+    if t_lim is None:
+        m = min(sr + 2 * mb + 2, 0.3 * L)
+        t0, t1 = tp + m, tq - m
+    else:
+        t0, t1 = t_lim
+    if init is None:
+        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2)
+        line.valid_fraction = float(cal.valid.mean())
+        line.n_points = int(cal.valid.sum())
+        if line.valid_fraction < opt.min_valid_fraction:
+            line.reason = (f"no edge found near the predicted segment ({line.n_points} of "
+                           f"{cal.valid.size} caliper stations)")
+            return
+        rl = robust_line(cal.points, ref_theta=th)
+        if rl is None:
+            line.reason = "too few edge points for a line"
+            return
+        th, rho = rl[0], rl[1]
+        f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=1.0,
+                     max_pixels=opt.max_pixels_per_edge)
+        if not f.ok:
+            line.reason = f.message
+            return
+        th, rho = f.params[0], f.params[1]
+        init_sigma = f.params[4]
+    else:
+        init_sigma = line.fit.params[4]
+    hw = 3.5 * max(init_sigma, 0.3) + 2.0
+    f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
+                 max_pixels=opt.max_pixels_per_edge, exclude=exclude)
+    if not f.ok:
+        line.reason = f.message
+        return
+    line.fit = f
+    line.hw = hw
+    line.t_fit = (t0, t1)
+
+
+def _propagate_corner(l1: EdgeFit, l2: EdgeFit):
+    """Corner point and its 2x2 covariance from two line fits (first-order)."""
+    a = np.array([l1.params[0], l1.params[1], l2.params[0], l2.params[1]])
+    def f(v):
+        return intersect((v[0], v[1]), (v[2], v[3]))[0]
+    P = f(a)
+    J = np.zeros((2, 4))
+    for i in range(4):
+        h = 1e-7 if i in (0, 2) else 1e-5
+        e = np.zeros(4)
+        e[i] = h
+        J[:, i] = (f(a + e) - f(a - e)) / (2 * h)
+    C = np.zeros((4, 4))
+    C[:2, :2] = l1.cov[:2, :2]
+    C[2:, 2:] = l2.cov[:2, :2]
+    return P, J @ C @ J.T, J
+
+
+def _extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
+    """Where the edge response along the fitted line falls to half its plateau, near t_pred.
+    sign=+1: the edge lies at t < t_end (endpoint 2); -1: at t > t_end (endpoint 1)."""
+    from scipy import ndimage
+    th, rho, _, c, sg = fit.params
+    n, d = line_frame(th)
+    h = 2.0 * max(sg, 0.5) + 1.0
+    R = opt.search_px + 3 * opt.max_blur_px + 4
+    ts = np.arange(t_pred - R, t_pred + R + 0.01, 0.25)
+    base = rho * n + ts[:, None] * d
+    ws = np.array([-1.0, 0.0, 1.0])
+    def sample(off):
+        P = base[:, None, :] + off * n + ws[None, :, None] * n * 0.5
+        return ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1,
+                                       mode="nearest").reshape(P.shape[:2]).mean(1)
+    g = (sample(+h) - sample(-h)) * np.sign(c)
+    full = abs(c) * (2 * _ndtr(h / max(sg, 1e-3)) - 1)
+    inside = g >= 0.5 * full
+    if sign > 0:
+        idx = np.nonzero(~inside & (ts > ts[0] + 1))[0]
+        idx = idx[idx > 0]
+        k = idx[0] if idx.size else None
+        if k is None or not inside[k - 1]:
+            return None
+        i0, i1 = k - 1, k
+    else:
+        idx = np.nonzero(~inside[:-1] & inside[1:])[0]
+        if not idx.size:
+            return None
+        i0, i1 = idx[-1], idx[-1] + 1
+    g0, g1 = g[i0] - 0.5 * full, g[i1] - 0.5 * full
+    tt = ts[i0] + (ts[i1] - ts[i0]) * g0 / (g0 - g1) if g0 != g1 else ts[i0]
+    return rho * n + tt * d
+
+
+def _ndtr(x):
+    return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
+
+
+def back_project_to_line(uv, K, cam_T_part, A, B):
+    """Closest point of the CAD line AB (part mm) to the viewing ray of pixel uv.
+
+    Returns (X (3,) on the line, distance from the ray (mm))."""
+    K = np.asarray(K, float)
+    T = np.asarray(cam_T_part, float)
+    R, t = T[:3, :3], T[:3, 3]
+    o = -R.T @ t                                        # camera centre in the part frame
+    r = R.T @ np.linalg.solve(K, np.array([uv[0], uv[1], 1.0]))
+    r = r / np.linalg.norm(r)
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    u = B - A
+    w0 = A - o
+    a, b, c = u @ u, u @ r, r @ r
+    dd, e = u @ w0, r @ w0
+    den = a * c - b * b
+    if abs(den) < 1e-12 * a * c:
+        return None, np.inf
+    s = (b * e - c * dd) / den
+    tr = (a * e - b * dd) / den
+    X = A + s * u
+    return X, float(np.linalg.norm(X - (o + tr * r)))
+
+
+# ------------------------------------------------------------------------------- driver
+
+def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOptions | None = None,
+                  expected_shape=None) -> dict[str, EntityMeasurement]:
+    """Measure every target in ``image``.
+
+    image: (H, W) uint8/uint16/float (or (H, W, 3), averaged to grey).
+    targets: sequence of :class:`EdgeTarget`.
+    K: 3x3 intrinsics, cam_T_part: the planned pose (4x4) -- both needed for length_mm.
+    Raises :class:`MeasureInputError` for an unusable image (wrong shape, dtype, empty);
+    everything else is a per-entity failed record.
+    """
+    opt = options or MeasureOptions()
+    img0 = _check_image(image, expected_shape)
+    img = img0.astype(np.float64, copy=False)
+    H, W = img.shape
+    top = _top_code(img0, opt.bits)
+    out: dict[str, EntityMeasurement] = {}
+    if float(img.max()) - float(img.min()) <= 0:
+        what = "black" if img.max() <= 0 else ("saturated" if img.max() >= top else "uniform")
+        for tg in targets:
+            out[tg.name] = EntityMeasurement.failed(f"{what} frame: no edges", entity=tg.name)
+        return out
+
+    # ---- collect lines: entity lines, and adjacent edges (shared with entity lines when collinear)
+    lines: list[_Line] = []
+    ent_line: dict[str, int] = {}
+    adj_line: dict[tuple[str, int], int] = {}
+
+    def find_collinear(p, q):
+        for i, ln in enumerate(lines):
+            th, rho = line_from_points(ln.p, ln.q)
+            n, _ = line_frame(th)
+            if abs(n @ p - rho) < 1.0 and abs(n @ q - rho) < 1.0:
+                return i
+        return None
+
+    for tg in targets:
+        p, q = np.asarray(tg.p1_px, float), np.asarray(tg.p2_px, float)
+        if p.shape != (2,) or q.shape != (2,) or not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+            out[tg.name] = EntityMeasurement.failed("predicted segment is not two finite image points",
+                                                    entity=tg.name)
+            continue
+        i = find_collinear(p, q)
+        if i is None:
+            lines.append(_Line(p, q))
+            i = len(lines) - 1
+        ent_line[tg.name] = i
+    for tg in targets:
+        if tg.name not in ent_line:
+            continue
+        for k, (end, adj) in enumerate(((tg.p1_px, tg.adjacent1_px), (tg.p2_px, tg.adjacent2_px)), 1):
+            if adj is None:
+                continue
+            p, q = np.asarray(end, float), np.asarray(adj, float)
+            i = find_collinear(p, q)
+            if i is None:
+                lines.append(_Line(p, q))
+                i = len(lines) - 1
+            adj_line[(tg.name, k)] = i
+
+    # ---- pass 1: every line on its predicted range
+    for ln in lines:
+        _fit_line(img, ln, opt)
+
+    # ---- corners: predicted endpoint -> refined range per line
+    def corner(tg, k):
+        i = ent_line[tg.name]
+        j = adj_line.get((tg.name, k))
+        if j is None or lines[i].fit is None or lines[j].fit is None:
+            return None, None
+        P, C, _ = _propagate_corner(lines[i].fit, lines[j].fit)
+        return P, C
+
+    # pass 2: refit each entity line between its corners (margins from blur and angle)
+    for tg in targets:
+        i = ent_line.get(tg.name)
+        if i is None or lines[i].fit is None:
+            continue
+        ln = lines[i]
+        th, rho = ln.fit.params[0], ln.fit.params[1]
+        _, d = line_frame(th)
+        ts, excl = [], []
+        for k in (1, 2):
+            j = adj_line.get((tg.name, k))
+            P, _ = corner(tg, k)
+            pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
+            if P is None or not np.all(np.isfinite(P)):
+                # no corner: stay clear of the predicted end
+                ts.append(float(d @ pred) + (-1 if k == 2 else 1) * np.sign(
+                    d @ (np.asarray(tg.p2_px, float) - pred if k == 1 else pred - np.asarray(tg.p1_px, float)))
+                    * (opt.search_px + 3 * ln.fit.params[4] + 2))
+                continue
+            fa = lines[j].fit.params
+            excl.append((float(fa[0]), float(fa[1]), 3.0 * max(fa[4], 0.3) + 1.5))
+            ts.append(float(d @ P))
+        ta, tb = min(ts), max(ts)
+        if tb - ta > 10:
+            _fit_line(img, ln, opt, t_lim=(ta, tb), init=(th, rho), exclude=excl)
+
+    # ---- results
+    border = opt.border_px
+    for tg in targets:
+        if tg.name in out:
+            continue
+        ln = lines[ent_line[tg.name]]
+        if ln.fit is None:
+            out[tg.name] = EntityMeasurement.failed(ln.reason or "edge not found", entity=tg.name)
+            continue
+        f = ln.fit
+        th, rho, lo, c, sgm = (float(v) for v in f.params)
+        q = {"contrast_dn": abs(c), "background_dn": lo, "blur_px": sgm, "fit_rms_dn": f.rms,
+             "snr": abs(c) / max(f.rms, 1e-9), "n_edge_points": ln.n_points, "n_pixels": f.n_pixels,
+             "n_rejected": f.n_rejected, "valid_fraction": ln.valid_fraction}
+        # predicted endpoints must be on the image (an edge running off it is not measured)
+        ends, covs, methods, reasons = [], [], [], []
+        for k in (1, 2):
+            pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
+            P, C = corner(tg, k)
+            meth = "corner"
+            if P is None or not np.all(np.isfinite(P)):
+                j = adj_line.get((tg.name, k))
+                if j is not None:
+                    reasons.append(f"adjacent edge at endpoint {k}: {lines[j].reason or 'not found'}")
+                meth = "extent"
+                _, d = line_frame(th)
+                other = np.asarray(tg.p2_px if k == 1 else tg.p1_px, float)
+                side = +1 if float(d @ other) < float(d @ pred) else -1
+                P = _extent_endpoint(img, f, float(d @ pred), side, opt)
+                C = None
+                if P is None:
+                    reasons.append(f"endpoint {k}: edge end not found")
+                    P = pred
+            ends.append(np.asarray(P, float))
+            covs.append(C)
+            methods.append(meth)
+        p1, p2 = ends
+        q["p1_px"] = [float(p1[0]), float(p1[1])]
+        q["p2_px"] = [float(p2[0]), float(p2[1])]
+        q["endpoint_method"] = methods
+        margin = border + 2 * max(sgm, 0.5)
+        near = []
+        for k, P in enumerate((p1, p2), 1):
+            pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
+            inside = lambda X, m: (m <= X[0] <= W - 1 - m) and (m <= X[1] <= H - 1 - m)
+            nb = not (inside(P, margin) and inside(pred, 0.0))
+            near.append(bool(nb))
+            if not inside(pred, 0.0) or not inside(P, 0.0):
+                reasons.append(f"endpoint {k} off the image")
+            elif nb:
+                reasons.append(f"endpoint {k} within {margin:.1f} px of the image border")
+        q["near_border"] = near
+        # saturation in the fitted band
+        if np.isfinite(top):
+            from controller.measure_fit import band_pixels
+            X, Y = band_pixels(th, rho, *ln.t_fit, ln.hw, img.shape)
+            v = img[Y, X]
+            sat = float(np.mean(v >= top)) if v.size else 0.0
+            blk = float(np.mean(v <= 0)) if v.size else 0.0
+            q["saturated_fraction"] = sat
+            if sat > opt.saturated_fraction:
+                reasons.append(f"saturated: {sat:.0%} of the edge pixels at the top code")
+            if blk > 0.5:
+                reasons.append("black: the edge pixels are at 0")
+        if abs(c) < opt.min_contrast_dn:
+            reasons.append(f"contrast {abs(c):.1f} DN below {opt.min_contrast_dn}")
+        if q["snr"] < opt.min_snr:
+            reasons.append(f"SNR {q['snr']:.1f} below {opt.min_snr}")
+        # occlusion: edge response along the whole measured extent, in particular near the ends
+        _, d = line_frame(th)
+        t1, t2 = float(d @ p1), float(d @ p2)
+        lo_t, hi_t = min(t1, t2), max(t1, t2)
+        mrg = 3 * sgm + 2
+        if hi_t - lo_t > 2 * mrg + 6:
+            cal = caliper_points(img, th, rho, lo_t + mrg, hi_t - mrg, half_range=3 * sgm + 3, spacing=1.0)
+            expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(sgm ** 2 + 0.25))
+            strong = cal.strength > max(0.4 * expected, 8.0 * f.rms)
+            q["occluded_fraction"] = float(1.0 - strong.mean())
+            nend = max(3, int(0.1 * strong.size))
+            occl = [bool(strong[:nend].mean() < opt.end_valid_fraction),
+                    bool(strong[-nend:].mean() < opt.end_valid_fraction)]
+            if t1 > t2:
+                occl = occl[::-1]
+            q["endpoint_occluded"] = occl
+            for k, o in enumerate(occl, 1):
+                if o:
+                    reasons.append(f"endpoint {k} occluded: no edge response near it")
+        length_px = float(np.hypot(*(p2 - p1)))
+        q["length_px"] = length_px
+        # covariance-propagated sd (corners only)
+        if all(C is not None for C in covs):
+            u = (p2 - p1) / max(length_px, 1e-9)
+            q["endpoint_sd_px"] = [float(np.sqrt(np.trace(C) / 2)) for C in covs]
+            q["length_sd_px"] = float(np.sqrt(u @ covs[0] @ u + u @ covs[1] @ u))
+        length_mm = math.nan
+        if K is not None and cam_T_part is not None and tg.cad_a is not None and tg.cad_b is not None:
+            X1, d1 = back_project_to_line(p1, K, cam_T_part, tg.cad_a, tg.cad_b)
+            X2, d2 = back_project_to_line(p2, K, cam_T_part, tg.cad_a, tg.cad_b)
+            if X1 is None or X2 is None:
+                reasons.append("viewing ray parallel to the CAD line: no length in mm")
+            else:
+                length_mm = float(np.linalg.norm(X2 - X1))
+                q["ray_to_cad_mm"] = [d1, d2]
+        if reasons:
+            out[tg.name] = EntityMeasurement(ok=False, length_px=math.nan, length_mm=math.nan, quality=q,
+                                             reason="; ".join(reasons), entity=tg.name)
+        else:
+            out[tg.name] = EntityMeasurement(ok=True, length_px=length_px, length_mm=length_mm, quality=q,
+                                             entity=tg.name)
+    return out
+
+
+def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True):
+    """EdgeTargets for CAD entities [(name, A (3,), B (3,))] at the planned pose.
+
+    With ``corners``, an entity endpoint shared with another entity gets that entity's far
+    end as its adjacent edge (a polygon's sides find their corners from each other)."""
+    K = np.asarray(K, float)
+    T = np.asarray(cam_T_part, float)
+
+    def px(X):
+        Xc = T[:3, :3] @ np.asarray(X, float) + T[:3, 3]
+        if Xc[2] <= 0:
+            return (math.nan, math.nan)
+        u = K @ (Xc / Xc[2])
+        return (float(u[0]), float(u[1]))
+
+    ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, a, b in entities]
+    out = []
+    for name, A, B in ents:
+        adj = [None, None]
+        if corners:
+            for k, E in enumerate((A, B)):
+                for other, A2, B2 in ents:
+                    if other == name:
+                        continue
+                    if np.linalg.norm(A2 - E) < 1e-6:
+                        adj[k] = px(B2)
+                    elif np.linalg.norm(B2 - E) < 1e-6:
+                        adj[k] = px(A2)
+                    if adj[k] is not None:
+                        break
+        out.append(EdgeTarget(name, px(A), px(B), tuple(A), tuple(B), adj[0], adj[1]))
+    return out

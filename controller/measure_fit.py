@@ -1,0 +1,256 @@
+"""Finding one straight edge in an image: caliper search, robust line, joint step-model fit.
+
+Line parameters: unit normal n = (cos th, sin th), offset rho (n . x = rho on the line),
+tangent d = (-sin th, cos th), arc position t = d . x. Pixel centres at integer (x, y)
+(OpenCV: x = column, y = row).
+
+1. ``caliper_points``: profiles across the predicted line at stations along it (bilinear
+   sampling with scipy.ndimage.map_coordinates, averaged over a small width), the peak of
+   the profile derivative with the majority polarity, refined by a parabola. Coarse.
+2. ``robust_line``: total-least-squares line through those points with iterative
+   outlier rejection (neighbouring edges, texture).
+3. ``fit_edge``: Levenberg-Marquardt fit of the pixel-integrated blurred-step model
+   (controller/measure_model.py) to the raw pixels of a band around the line, estimating
+   (th, rho, level, contrast, blur) jointly; gross residuals (> 4 robust sd) are rejected
+   and the fit repeated. Returns the parameters and their covariance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from controller.measure_model import edge_model
+
+
+def line_from_points(p, q):
+    """(theta, rho) of the line through p and q (px), oriented so that d points p -> q."""
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    d = q - p
+    d = d / np.hypot(*d)
+    th = np.arctan2(-d[0], d[1])          # d = (-sin th, cos th)
+    n = np.array([np.cos(th), np.sin(th)])
+    return float(th), float(n @ p)
+
+
+def line_frame(theta):
+    n = np.array([np.cos(theta), np.sin(theta)])
+    d = np.array([-np.sin(theta), np.cos(theta)])
+    return n, d
+
+
+def intersect(l1, l2):
+    """Intersection of lines (th1, rho1), (th2, rho2); returns (point (2,), sin of the angle)."""
+    A = np.array([[np.cos(l1[0]), np.sin(l1[0])], [np.cos(l2[0]), np.sin(l2[0])]])
+    s = float(np.linalg.det(A))
+    if abs(s) < 1e-9:
+        return np.array([np.nan, np.nan]), s
+    return np.linalg.solve(A, np.array([l1[1], l2[1]])), s
+
+
+# ----------------------------------------------------------------------------- caliper
+
+@dataclass
+class CaliperResult:
+    points: np.ndarray            # (m, 2) edge points (x, y)
+    stations_t: np.ndarray        # (k,) arc position of every station
+    valid: np.ndarray             # (k,) bool: a significant edge found at the station
+    polarity: float               # +1: brighter on the +n side
+    strength: np.ndarray          # (k,) |gradient| peak (DN/px)
+    noise_grad: float             # robust sd of the profile derivative (DN/px)
+
+
+def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
+                   step=0.5, max_stations=300) -> CaliperResult:
+    n, d = line_frame(theta)
+    length = t1 - t0
+    k = int(np.clip(np.floor(length / spacing), 3, max_stations))
+    ts = np.linspace(t0, t1, k)
+    us = np.arange(-half_range, half_range + step / 2, step)
+    ws = np.arange(width) - (width - 1) / 2.0
+    base = rho * n
+    P = (base[None, None, None, :] + ts[:, None, None, None] * d
+         + ws[None, :, None, None] * d + us[None, None, :, None] * n)
+    vals = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1,
+                                   mode="nearest").reshape(P.shape[:3])
+    prof = vals.mean(axis=1)                       # (k, nu)
+    g = np.diff(prof, axis=1) / step               # (k, nu-1) at us[:-1] + step/2
+    ug = us[:-1] + step / 2
+    mad = np.median(np.abs(g - np.median(g)))
+    noise = 1.4826 * mad if mad > 0 else float(np.std(g))
+    i0 = np.argmax(np.abs(g), axis=1)
+    pol = np.sign(np.sum(np.sign(g[np.arange(k), i0]) * np.abs(g[np.arange(k), i0])))
+    pol = 1.0 if pol == 0 else float(pol)
+    gp = pol * g
+    i = np.argmax(gp, axis=1)
+    peak = gp[np.arange(k), i]
+    ic = np.clip(i, 1, g.shape[1] - 2)
+    gm, g0, gq = gp[np.arange(k), ic - 1], gp[np.arange(k), ic], gp[np.arange(k), ic + 1]
+    den = gm - 2 * g0 + gq
+    off = np.where(np.abs(den) > 1e-12, 0.5 * (gm - gq) / np.where(den == 0, 1, den), 0.0)
+    off = np.clip(off, -1.0, 1.0)
+    u = ug[ic] + off * step
+    thresh = max(6.0 * noise, 1e-9)
+    valid = (peak > thresh) & (i > 0) & (i < g.shape[1] - 1)
+    pts = base + ts[:, None] * d + u[:, None] * n
+    return CaliperResult(points=pts[valid], stations_t=ts, valid=valid, polarity=pol,
+                         strength=np.maximum(peak, 0.0), noise_grad=float(noise))
+
+
+def robust_line(points, *, ref_theta=None, iterations=4, min_points=4):
+    """TLS line through points with outlier rejection. Returns (theta, rho, inlier mask)
+    or None when there are too few points. With ``ref_theta`` the normal is oriented
+    within 90 degrees of that line's normal."""
+    pts = np.asarray(points, float)
+    mask = np.ones(len(pts), bool)
+    if len(pts) < min_points:
+        return None
+    th = rho = None
+    for _ in range(iterations):
+        if mask.sum() < min_points:
+            return None
+        q = pts[mask]
+        c = q.mean(axis=0)
+        _, _, vt = np.linalg.svd(q - c, full_matrices=False)
+        nrm = vt[1]
+        if ref_theta is not None and nrm @ line_frame(ref_theta)[0] < 0:
+            nrm = -nrm
+        th = float(np.arctan2(nrm[1], nrm[0]))
+        rho = float(nrm @ c)
+        r = pts @ nrm - rho
+        scale = 1.4826 * np.median(np.abs(r[mask]))
+        new = np.abs(r) <= max(3.0 * scale, 0.25)
+        if np.array_equal(new, mask):
+            break
+        mask = new
+    return th, rho, mask
+
+
+# -------------------------------------------------------------------- joint model fit
+
+def band_pixels(theta, rho, t0, t1, half_width, shape):
+    """Integer pixel centres (x, y) with |s| <= half_width and t0 <= t <= t1, inside the image."""
+    H, W = shape
+    n, d = line_frame(theta)
+    if abs(n[1]) >= abs(n[0]):           # line more horizontal: walk the columns
+        ends = np.array([rho * n + t * d for t in (t0, t1)])
+        xs = np.arange(np.floor(ends[:, 0].min() - half_width), np.ceil(ends[:, 0].max() + half_width) + 1)
+        yc = (rho - xs * n[0]) / n[1]
+        span = half_width / abs(n[1])
+        offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
+        X = np.broadcast_to(xs[:, None], (xs.size, offs.size))
+        Y = np.round(yc)[:, None] + offs[None, :]
+    else:
+        ends = np.array([rho * n + t * d for t in (t0, t1)])
+        ys = np.arange(np.floor(ends[:, 1].min() - half_width), np.ceil(ends[:, 1].max() + half_width) + 1)
+        xc = (rho - ys * n[1]) / n[0]
+        span = half_width / abs(n[0])
+        offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
+        Y = np.broadcast_to(ys[:, None], (ys.size, offs.size))
+        X = np.round(xc)[:, None] + offs[None, :]
+    X, Y = X.ravel(), Y.ravel()
+    s = X * n[0] + Y * n[1] - rho
+    t = X * d[0] + Y * d[1]
+    m = (np.abs(s) <= half_width) & (t >= t0) & (t <= t1) & (X >= 0) & (X < W) & (Y >= 0) & (Y < H)
+    return X[m].astype(np.intp), Y[m].astype(np.intp)
+
+
+@dataclass
+class EdgeFit:
+    ok: bool
+    params: np.ndarray = field(default_factory=lambda: np.full(5, np.nan))   # th, rho, b, c, sigma
+    cov: np.ndarray = field(default_factory=lambda: np.full((5, 5), np.nan))
+    rms: float = np.nan
+    n_pixels: int = 0
+    n_rejected: int = 0
+    iterations: int = 0
+    message: str = ""
+
+
+def _lm(params, x, y, v, max_iter=30):
+    p = np.array(params, float)
+    lam = 1e-3
+    I, J = edge_model(p, x, y, jacobian=True)
+    r = v - I
+    cost = r @ r
+    it = 0
+    for it in range(1, max_iter + 1):
+        A = J.T @ J
+        g = J.T @ r
+        try:
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
+        except np.linalg.LinAlgError:
+            break
+        q = p + step
+        q[4] = max(q[4], 0.05)
+        I2, J2 = edge_model(q, x, y, jacobian=True)
+        r2 = v - I2
+        c2 = r2 @ r2
+        if c2 <= cost:
+            small = abs(step[0]) < 1e-9 and abs(step[1]) < 1e-6 and abs(cost - c2) <= 1e-12 * max(cost, 1.0)
+            p, J, r, cost = q, J2, r2, c2
+            lam = max(lam / 10, 1e-9)
+            if small:
+                break
+        else:
+            lam *= 10
+            if lam > 1e8:
+                break
+    return p, J, r, cost, it
+
+
+def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4.0,
+             max_pixels=None, exclude=()) -> EdgeFit:
+    """Fit the blurred-step edge model to the band |s| <= half_width, t0 <= t <= t1.
+
+    ``exclude``: lines (theta, rho, dist) whose neighbourhood |n . x - rho| < dist is left
+    out (the adjacent edges at the corners). ``max_pixels`` caps the pixel count by keeping
+    every k-th walking column/row (the information, hence the precision, falls with the
+    count kept)."""
+    X, Y = band_pixels(theta, rho, t0, t1, half_width, img.shape)
+    for eth, erho, dist in exclude:
+        keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
+        X, Y = X[keep_px], Y[keep_px]
+    if max_pixels is not None and X.size > max_pixels:
+        stride = int(np.ceil(X.size / max_pixels))
+        n, _ = line_frame(theta)
+        key = X if abs(n[1]) >= abs(n[0]) else Y
+        sel = (key % stride) == 0
+        X, Y = X[sel], Y[sel]
+    if X.size < 20:
+        return EdgeFit(False, message="too few pixels in the search band")
+    v = img[Y, X].astype(float)
+    x, y = X.astype(float), Y.astype(float)
+    n, _ = line_frame(theta)
+    s = x * n[0] + y * n[1] - rho
+    lo_side, hi_side = v[s < -1.5], v[s > 1.5]
+    if lo_side.size < 5 or hi_side.size < 5:
+        return EdgeFit(False, message="search band does not straddle the edge")
+    b0, c0 = float(np.median(lo_side)), float(np.median(hi_side) - np.median(lo_side))
+    if c0 == 0:
+        return EdgeFit(False, message="no contrast across the edge")
+    p = np.array([theta, rho, b0, c0, init_sigma], float)
+    keep = np.ones(x.size, bool)
+    total_it = 0
+    for _ in range(3):
+        p, J, r, cost, it = _lm(p, x[keep], y[keep], v[keep])
+        total_it += it
+        res_all = v - edge_model(p, x, y)
+        scale = 1.4826 * np.median(np.abs(res_all[keep]))
+        scale = max(scale, 0.3)
+        new = np.abs(res_all) <= reject_sd * scale
+        if np.array_equal(new, keep) or new.sum() < 20:
+            break
+        keep = new
+    m = int(keep.sum())
+    dof = max(m - 5, 1)
+    s2 = float(r @ r) / dof
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((5, 5), np.nan)
+    ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
+    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
+                   n_rejected=int(x.size - m), iterations=total_it,
+                   message="" if ok else "edge model fit did not converge")
