@@ -164,7 +164,6 @@ def _record_and_decide(st: _PartState, setting: Setting, attempt: int, frame, re
     """Decide each listed entity from this acquisition (plan messages)."""
     key = (setting.index, attempt)
     st.frames[key] = frame
-    st.acquisitions += 1
     for name in entities:
         spec = st.plan.entities[name]
         err = setting.entities[name].error
@@ -198,6 +197,7 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
     for setting in plan.settings:
         attempt = st.next_attempt(setting)
         frame, results = yield from _acquire(setting, cfg)
+        st.acquisitions += 1
         main[setting.index] = (setting, attempt, frame, results)
     for name in plan.entities:
         for s in plan.candidates(name):
@@ -217,6 +217,7 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
         for s, names in groups.values():
             attempt = st.next_attempt(s)
             frame, results = yield from _acquire(s, cfg)
+            st.acquisitions += 1
             yield from _record_and_decide(st, s, attempt, frame, results, names)
 
 

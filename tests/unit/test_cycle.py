@@ -57,6 +57,7 @@ def test_happy_path_all_pass(rng, store):
     s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 5, on_part=seen.append, config=CFG)
     assert s.ended_by == "done" and s.state is State.COMPLETE
     assert [o.verdict for o in s.outcomes] == ["pass"] * 5 and len(seen) == 5
+    assert all(o.settings_run == 2 and o.plc_acked for o in s.outcomes)
     rows = store.parts()
     assert len(rows) == 5 and all(r["verdict"] == "pass" and r["result_code"] == 0 for r in rows)
     assert all(r["plc_acked"] == 1 and r["plc_verdict"] == "pass" for r in rows)
@@ -251,7 +252,7 @@ def test_undecided_remeasures_then_rejects(rng, store):
     (o,) = s.outcomes
     assert o.code is RC.REJECT_UNDECIDED and o.entities["width"].attempts == 1 + CFG.max_remeasure
     assert o.worst_entity.entity == "width"
-    assert cell.robot.calls.count("move") == 2 + CFG.max_remeasure
+    assert cell.robot.calls.count("move") == 2 + CFG.max_remeasure == o.settings_run
 
 
 def test_remeasure_accepts_when_second_look_is_clear(rng, store):
