@@ -160,6 +160,8 @@ def brute_force_cover(covers, probability):
     P = np.where(C, np.asarray(probability, float), 0.0)
     cols = np.flatnonzero(C.any(axis=0))
     n = C.shape[0]
+    if cols.size == 0:
+        return 0, float("nan")
     for size in range(1, n + 1):
         best = None
         for comb in combinations(range(n), size):
