@@ -1,0 +1,262 @@
+"""Part meshes: load (STL/OBJ/PLY/OFF via trimesh), check, and answer occlusion queries.
+
+Checks on load, each reported as a :class:`MeshWarning` naming the problem (and kept
+in ``PartMesh.warnings``):
+
+- not watertight (open boundary edges): ray casting still works on the triangles
+  present, but a hole lets sight lines through where the real part would block them;
+- inconsistent winding: repaired (trimesh.repair.fix_winding) so face normals agree;
+- normals pointing inward (negative enclosed volume, "flipped"): inverted, so the
+  front half-space test of planner/visibility.py sees outward normals.
+
+Occlusion queries (:meth:`PartMesh.occluded`) are segment tests (does any triangle
+cut the open segment from a point to a target, shortened by a tolerance) answered by
+Embree (embreex, float32, OCCLUDED query with tfar) when installed, else by trimesh's
+rtree-based triangle intersector. :func:`check_entities_on_mesh` raises
+:class:`MeshError` naming an entity whose endpoint is farther than a tolerance from
+the surface.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+try:  # optional accelerated ray engine
+    from embreex import mesh_construction as _embree_mesh
+    from embreex import rtcore_scene as _embree_scene
+except Exception:  # pragma: no cover - depends on the install
+    _embree_mesh = _embree_scene = None
+
+SUFFIXES = (".stl", ".obj", ".ply", ".off")
+
+
+class MeshError(ValueError):
+    """A mesh cannot be used (unreadable, empty) or an entity is not on it."""
+
+
+class MeshWarning(UserWarning):
+    """A mesh problem that was worked around; the message names it."""
+
+
+@dataclass
+class PartMesh:
+    """A checked triangle mesh of the part, in the part (world) frame, mm.
+
+    ``mesh``: the trimesh.Trimesh (merged vertices, outward normals when closed).
+    ``warnings``: the problems found on load. ``engine``: "embree" or "rtree".
+    ``tol_mm``: the distance tolerance of the occlusion and on-mesh tests
+    (default 1e-5 of the bounding-box diagonal, at least 1e-3 mm).
+    """
+
+    mesh: trimesh.Trimesh
+    source: str = ""
+    warnings: list[str] = field(default_factory=list)
+    engine: str = "rtree"
+    tol_mm: float = 1e-3
+    _scene: object = field(default=None, repr=False)
+    _rti: object = field(default=None, repr=False)
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(T, 3, 3) triangle vertices."""
+        return self.mesh.triangles
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        return self.mesh.face_normals
+
+    @property
+    def scale(self) -> float:
+        return float(np.linalg.norm(self.mesh.extents))
+
+    def occluded(self, origins, targets, tol_mm: float | None = None) -> np.ndarray:
+        """Is the segment origin -> target cut by a triangle before the target?
+
+        origins, targets (M, 3) -> (M,) bool. A hit within ``tol_mm`` (default
+        ``self.tol_mm``) of the target, or of the origin, does not count, so a target
+        lying on a face, or on an edge between faces, is not occluded by those faces.
+        """
+        o = np.asarray(origins, float).reshape(-1, 3)
+        t = np.asarray(targets, float).reshape(-1, 3)
+        tol = self.tol_mm if tol_mm is None else float(tol_mm)
+        vec = t - o
+        dist = np.linalg.norm(vec, axis=1)
+        out = np.zeros(len(o), bool)
+        live = dist > 2 * tol
+        if not np.any(live):
+            return out
+        dirs = vec[live] / dist[live, None]
+        tfar = dist[live] * (1 - 1e-7) - tol
+        if self.engine == "embree":
+            start = o[live] + dirs * tol          # tnear = tol: skip hits at the origin
+            res = self._scene.run(start.astype(np.float32), dirs.astype(np.float32),
+                                  dists=(tfar - tol).astype(np.float32), query="OCCLUDED")
+            out[live] = np.asarray(res) != -1
+            return out
+        locs, iray, _ = self._rti.intersects_location(o[live], dirs, multiple_hits=True)
+        if len(iray):
+            s = np.einsum("ij,ij->i", locs - o[live][iray], dirs[iray])
+            hit = (s > tol) & (s < tfar[iray])
+            idx = np.flatnonzero(live)
+            out[idx[np.unique(iray[hit])]] = True
+        return out
+
+
+def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
+    if len(mesh.faces) == 0:
+        raise MeshError(f"{source}: mesh has no triangles")
+    problems = []
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        problems.append(f"{source}: inconsistent face winding (repaired so neighbouring normals agree)")
+    if not mesh.is_watertight:
+        n_open = int(np.sum(np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique)) == 1))
+        problems.append(f"{source}: not watertight ({n_open} open boundary edges): sight lines pass "
+                        f"through holes; front/back of faces is taken from the stored normals")
+    elif mesh.volume < 0:
+        mesh.invert()
+        problems.append(f"{source}: normals point inward (flipped; enclosed volume < 0): inverted")
+    for p in problems:
+        warnings.warn(p, MeshWarning, stacklevel=3)
+    want = engine or ("embree" if _embree_scene is not None else "rtree")
+    if want == "embree" and _embree_scene is None:
+        raise MeshError("ray engine 'embree' requested but embreex is not installed")
+    if want not in ("embree", "rtree"):
+        raise MeshError(f"ray engine: expected 'embree' or 'rtree', got {want!r}")
+    pm = PartMesh(mesh=mesh, source=source, warnings=problems, engine=want)
+    pm.tol_mm = max(1e-3, 1e-5 * pm.scale)
+    if want == "embree":
+        pm._scene = _embree_scene.EmbreeScene()
+        _embree_mesh.TriangleMesh(scene=pm._scene, vertices=mesh.vertices.astype(np.float32),
+                                  indices=mesh.faces.astype(np.int32))
+    else:
+        from trimesh.ray.ray_triangle import RayMeshIntersector
+        pm._rti = RayMeshIntersector(mesh)
+    return pm
+
+
+def load_mesh(path, engine: str | None = None) -> PartMesh:
+    """Load a mesh file (.stl, .obj, .ply, .off), merge vertices, check it.
+
+    engine: "embree", "rtree" or None (embree when installed). Raises MeshError for a
+    missing, unreadable or empty file; warns (MeshWarning) about repairable problems.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in SUFFIXES:
+        raise MeshError(f"{p}: unsupported mesh format {p.suffix!r} (use {', '.join(SUFFIXES)})")
+    if not p.is_file():
+        raise MeshError(f"{p}: file not found")
+    try:
+        mesh = trimesh.load(str(p), force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise MeshError(f"{p}: cannot be read as a mesh: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise MeshError(f"{p}: contains no triangles")
+    return _build(mesh, str(p), engine)
+
+
+def mesh_from_arrays(vertices, faces, source: str = "(inline mesh)", engine: str | None = None) -> PartMesh:
+    """A PartMesh from vertex (V, 3) and face (F, 3) arrays (e.g. a recipe's inline part)."""
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, int)
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+        raise MeshError(f"{source}: expected vertices (V, 3) and faces (F, 3)")
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError(f"{source}: face index out of range 0..{len(v) - 1}")
+    return _build(trimesh.Trimesh(v, f, process=True), source, engine)
+
+
+_CACHE: dict = {}
+
+
+def mesh_from_recipe(recipe, engine: str | None = None) -> PartMesh | None:
+    """The recipe's part mesh (file or inline), or None when it has none. Files are cached."""
+    if getattr(recipe, "mesh_path", None):
+        key = (recipe.mesh_path, Path(recipe.mesh_path).stat().st_mtime_ns, engine)
+        if key not in _CACHE:
+            _CACHE[key] = load_mesh(recipe.mesh_path, engine)
+        return _CACHE[key]
+    if getattr(recipe, "mesh_vertices", None) is not None:
+        return mesh_from_arrays(recipe.mesh_vertices, recipe.mesh_faces, f"{recipe.source}: part", engine)
+    return None
+
+
+def surface_distance(pm: PartMesh, points) -> np.ndarray:
+    """Unsigned distance (mm) from points (M, 3) to the surface. -> (M,)."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    _, dist, _ = trimesh.proximity.closest_point(pm.mesh, pts)
+    return np.asarray(dist)
+
+
+def check_entities_on_mesh(pm: PartMesh, A, B, names, tol_mm: float | None = None) -> np.ndarray:
+    """Raise MeshError naming the first entity with an endpoint off the surface.
+
+    A, B (k, 3); names (k,); tol_mm default: max(0.01 mm, 1e-4 of the part size).
+    Returns the (k, 2) endpoint distances.
+    """
+    tol = max(0.01, 1e-4 * pm.scale) if tol_mm is None else float(tol_mm)
+    A = np.asarray(A, float).reshape(-1, 3)
+    B = np.asarray(B, float).reshape(-1, 3)
+    dist = surface_distance(pm, np.concatenate([A, B])).reshape(2, -1).T
+    for i, name in enumerate(names):
+        for j, which in enumerate(("endpoints[0]", "endpoints[1]")):
+            if dist[i, j] > tol:
+                P = (A, B)[j][i]
+                raise MeshError(f"entity {name!r}: {which} {np.round(P, 4).tolist()} is {dist[i, j]:.4g} mm "
+                                f"from the part surface (tolerance {tol:g} mm)")
+    return dist
+
+
+@dataclass(frozen=True)
+class EdgeFaces:
+    """The face planes bounding an entity (for the front half-space test).
+
+    kind: ``"face"`` (lies on one plane: inside a face, or on an open boundary),
+    ``"convex"`` / ``"concave"`` (on the edge between two planes), ``"span"`` (only the
+    endpoints are on the surface: a distance across air; no half-space test), or
+    ``"complex"`` (more than two planes; no half-space test). normals: (m, 3) outward.
+    """
+
+    kind: str
+    normals: np.ndarray
+
+
+def edge_faces(pm: PartMesh, a, b, n_probe: int = 5) -> EdgeFaces:
+    """Classify the entity a->b against the mesh faces it lies on."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    tol = max(0.01, 1e-4 * pm.scale)
+    u = (b - a) / np.linalg.norm(b - a)
+    probes = a + np.outer((np.arange(n_probe) + 0.5) / n_probe, b - a)
+    if np.any(surface_distance(pm, probes) > tol):
+        return EdgeFaces("span", np.zeros((0, 3)))
+    tri = pm.triangles
+    n = pm.face_normals
+    in_plane = (np.abs(np.einsum("tj,tj->t", n, a - tri[:, 0])) < tol) & \
+               (np.abs(np.einsum("tj,tj->t", n, b - tri[:, 0])) < tol)
+    idx = np.flatnonzero(in_plane)
+    touching = []
+    for t in idx:
+        cp = trimesh.triangles.closest_point(np.repeat(tri[t][None], n_probe, 0), probes)
+        if np.any(np.linalg.norm(cp - probes, axis=1) < tol):
+            touching.append(t)
+    groups: list[tuple[np.ndarray, int]] = []
+    for t in touching:
+        for g, (nn, _) in enumerate(groups):
+            if nn @ n[t] > 1 - 1e-6:
+                break
+        else:
+            groups.append((n[t], t))
+    if len(groups) == 1:
+        return EdgeFaces("face", groups[0][0][None, :])
+    if len(groups) != 2:
+        return EdgeFaces("complex", np.array([g[0] for g in groups]).reshape(-1, 3))
+    (n1, t1), (n2, t2) = groups
+    c2 = tri[t2].mean(axis=0) - a
+    into2 = c2 - (c2 @ u) * u                 # from the edge into face 2
+    kind = "convex" if n1 @ into2 < 0 else "concave"
+    return EdgeFaces(kind, np.stack([n1, n2]))

@@ -1,0 +1,199 @@
+"""Optics of one sensor setting: depth range of the entities, optimal image distance,
+largest aperture, f-number, focus distance and depth of field.
+
+Camera frame: OpenCV (planner/geometry.py); the origin is the front nodal point
+r_v and the optical axis v is +z, so the depth of a point along the axis,
+(r - r_v) . v, is its camera-frame z. Thin lens throughout (1/f = 1/D + 1/d).
+Millimetres.
+
+Equations (seed 002 = Abrams, Allen, Tarabanis 1999; seed 000 = Crosby et al. 1997):
+
+- depth of field limits D1 (far), D2 (near): seed 002 eqs. (3)-(4) = seed 000 eq. (28);
+- optimal image distance d_optimal: seed 002 eq. (11). Seed 000 eq. (25) prints the
+  same formula with "+ D_f" in place of "+ f D_f" in the denominator, which is
+  dimensionally inconsistent; :func:`image_distance_seed000_eq25` keeps the printed
+  form only so the tests can show that it does not put the depth of field on the
+  entities;
+- largest aperture a_max: seed 002 eq. (12);
+- field-of-view angle: seed 002 eq. (5) = seed 000 eq. (30).
+
+Shapes: N poses, k entities; functions broadcast over leading dimensions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.camera import CameraModel
+from planner.geometry import apply
+
+
+def camera_points(cam_T_world, A, B):
+    """Entity endpoints in the camera frame.
+
+    cam_T_world (N, 4, 4) or (4, 4); A, B (k, 3) world mm ->
+    (XA, XB) each (N, k, 3) (N = 1 for a single pose).
+    """
+    T = np.asarray(cam_T_world, float).reshape(-1, 4, 4)
+    A = np.asarray(A, float).reshape(-1, 3)
+    B = np.asarray(B, float).reshape(-1, 3)
+    R = T[:, None, :3, :3]
+    t = T[:, None, :3, 3]
+    XA = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], A.shape[0], 3, 3)), A) + t
+    XB = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], B.shape[0], 3, 3)), B) + t
+    return XA, XB
+
+
+def depth_range(cam_T_world, A, B):
+    """Depths along the optical axis of the nearest and farthest entity points.
+
+    (r_c - r_v) . v and (r_f - r_v) . v of seed 002 eq. (11) / seed 000 eq. (27).
+    A segment's depth is linear along it, so the extremes are at endpoints.
+    cam_T_world (N, 4, 4), A, B (k, 3) -> (D_near (N,), D_far (N,)).
+    """
+    XA, XB = camera_points(cam_T_world, A, B)
+    z = np.concatenate([XA[..., 2], XB[..., 2]], axis=1)
+    return z.min(axis=1), z.max(axis=1)
+
+
+def depth_of_field(aperture_mm, f, d, c):
+    """Far and near limits (D1, D2) of the depth of field.
+
+    seed 002 eqs. (3)-(4) = seed 000 eq. (28)::
+
+        D1 = a f d / (a (d - f) - c f)     (far)
+        D2 = a f d / (a (d - f) + c f)     (near)
+
+    a: aperture diameter, f: focal length, d: image distance, c: blur circle (mm).
+    When a (d - f) <= c f the far limit is at infinity: D1 = +inf.
+    Broadcasts; returns (D1, D2).
+    """
+    a = np.asarray(aperture_mm, float)
+    f = np.asarray(f, float)
+    d = np.asarray(d, float)
+    c = np.asarray(c, float)
+    den_far = a * (d - f) - c * f
+    with np.errstate(divide="ignore", invalid="ignore"):
+        D1 = np.where(den_far > 0, a * f * d / np.where(den_far > 0, den_far, 1.0), np.inf)
+        D2 = a * f * d / (a * (d - f) + c * f)
+    return D1, D2
+
+
+def optimal_image_distance(D_near, D_far, f):
+    """d_optimal of seed 002 eq. (11)::
+
+        d = 2 Dmax f (Dmax - Df) / (2 Dmax (Dmax - f - Df) + f Df),
+        Dmax = (r_f - r_v) . v,  Df = (r_f - r_c) . v.
+
+    Equivalently 1/d = 1/f - (1/D_near + 1/D_far)/2: the lens is focused at the
+    harmonic mean of the nearest and farthest depths, and with a = a_max the depth of
+    field ends exactly on them. NaN where no real image exists (the denominator is
+    <= 0, i.e. the harmonic mean is not beyond f). Broadcasts.
+    """
+    Dn = np.asarray(D_near, float)
+    Dmax = np.asarray(D_far, float)
+    f = np.asarray(f, float)
+    Df = Dmax - Dn
+    den = 2.0 * Dmax * (Dmax - f - Df) + f * Df
+    ok = (den > 0) & (Dn > f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = 2.0 * Dmax * f * (Dmax - Df) / np.where(ok, den, 1.0)
+    return np.where(ok, d, np.nan)
+
+
+def image_distance_seed000_eq25(D_near, D_far, f):
+    """Seed 000 eq. (25) AS PRINTED: ``2 Dmax f (Dmax - Df) / (2 Dmax (Dmax - f - Df) + Df)``.
+
+    Wrong: the last term must be ``f Df`` (seed 002 eq. (11), see
+    :func:`optimal_image_distance`); as printed it mixes mm and mm^2. Kept for the
+    regression test only; do not use it to plan.
+    """
+    Dn = np.asarray(D_near, float)
+    Dmax = np.asarray(D_far, float)
+    Df = Dmax - Dn
+    return 2.0 * Dmax * f * (Dmax - Df) / (2.0 * Dmax * (Dmax - f - Df) + Df)
+
+
+def max_aperture(D_near, D_far, f, c):
+    """a_max of seed 002 eq. (12)::
+
+        a_max = (2 c Dmax (Dmax - f - Df) + f c Df) / (f Df)
+
+    the widest aperture diameter (mm) for which some image distance (d_optimal)
+    keeps every depth in [D_near, D_far] within blur circle c. +inf when Df = 0
+    (all points at one depth), NaN where d_optimal does not exist. Broadcasts.
+    """
+    Dn = np.asarray(D_near, float)
+    Dmax = np.asarray(D_far, float)
+    f = np.asarray(f, float)
+    c = np.asarray(c, float)
+    Df = Dmax - Dn
+    num = 2.0 * c * Dmax * (Dmax - f - Df) + f * c * Df
+    ok = (num > 0) & (Dn > f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(Df > 0, num / (f * np.where(Df > 0, Df, 1.0)), np.inf)
+    return np.where(ok, a, np.nan)
+
+
+def fov_angle(image_distance, min_sensor_side_mm):
+    """Full field-of-view angle alpha = 2 atan(I_min / (2 d)): seed 000 eq. (30) = seed 002 eq. (5)."""
+    return 2.0 * np.arctan(np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float)))
+
+
+def focus_distance(f, d):
+    """Object distance in focus for image distance d (thin lens, D = f d / (d - f)); NaN if d <= f."""
+    f = np.asarray(f, float)
+    d = np.asarray(d, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(d > f, f * d / (d - f), np.nan)
+
+
+@dataclass(frozen=True)
+class Optics:
+    """Lens settings of N poses (arrays of shape (N,)).
+
+    depth_near_mm, depth_far_mm: nearest/farthest entity depth along the axis.
+    d_optimal_mm: seed 002 eq. (11) (NaN: cannot be focused, e.g. a point closer than f).
+    a_max_mm: seed 002 eq. (12); f_number_min = f / a_max (the widest allowed stop).
+    f_number: the stop used: the camera's f-number, or f_number_min if that is larger
+        (the camera's aperture would be too wide to hold the depth range in focus).
+    focus_distance_mm: thin-lens object distance at d_optimal.
+    dof_far_mm, dof_near_mm: depth of field D1, D2 at (d_optimal, f_number).
+    fov_angle_rad: seed 000 eq. (30) with the actual d (seed 002 sec. 5 step 10).
+    valid: d_optimal exists.
+    """
+
+    depth_near_mm: np.ndarray
+    depth_far_mm: np.ndarray
+    d_optimal_mm: np.ndarray
+    a_max_mm: np.ndarray
+    f_number_min: np.ndarray
+    f_number: np.ndarray
+    focus_distance_mm: np.ndarray
+    dof_near_mm: np.ndarray
+    dof_far_mm: np.ndarray
+    fov_angle_rad: np.ndarray
+    valid: np.ndarray
+
+
+def solve_optics(cam_T_world, A, B, camera: CameraModel) -> Optics:
+    """Optics of N poses seeing entities A->B (seed 002 sec. 4.5 and sec. 5 steps 9-10).
+
+    cam_T_world (N, 4, 4) or (4, 4); A, B (k, 3); returns :class:`Optics` of (N,) arrays.
+    """
+    f = camera.focal_length_mm
+    c = camera.c
+    Dn, Dfar = depth_range(cam_T_world, A, B)
+    d = optimal_image_distance(Dn, Dfar, f)
+    amax = max_aperture(Dn, Dfar, f, c)
+    valid = np.isfinite(d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nmin = np.where(valid, f / amax, np.nan)
+    nuse = np.where(valid, np.maximum(camera.f_number, nmin), np.nan)
+    D1, D2 = depth_of_field(f / nuse, f, d, c)
+    return Optics(depth_near_mm=Dn, depth_far_mm=Dfar, d_optimal_mm=d, a_max_mm=amax,
+                  f_number_min=nmin, f_number=nuse, focus_distance_mm=focus_distance(f, d),
+                  dof_near_mm=D2, dof_far_mm=D1,
+                  fov_angle_rad=fov_angle(np.where(valid, d, camera.d), min(camera.sensor_mm)),
+                  valid=valid)
