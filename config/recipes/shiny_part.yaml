@@ -1,0 +1,40 @@
+# Example recipe: a plate with a polished crowned ridge, inspected with a
+# laser-line sensor (one laser, two cameras 180 deg apart, seed 003 Fig. 2).
+# `viper setup config/recipes/shiny_part.yaml --sensor structured-light`
+name: shiny_part
+part:
+  mesh: ../parts/shiny_ridge.stl      # relative to this file; mm
+  # regenerate with: python -m planner.structured_light.example_part config/parts/shiny_ridge.stl
+entities: []                          # gauged edges: none for this example (lead's recipe format)
+
+structured_light:
+  surfaces:                           # faces to inspect
+    select: normal_cone               # all | normal_cone | faces
+    axis: [0, 0, 1]
+    half_angle_deg: 80                # the top: platform and ridge, not the walls
+  diffuse:
+    default: 1.0                      # k_d = 1: fully diffuse (machined)
+    regions:
+      - name: polished_crest
+        kd: 0.05                      # shiny spot (seed 003 sec. 3)
+        box_mm: {min: [30, 40, 0], max: [90, 60, 40]}
+  sensor:
+    standoff_mm: 600                  # laser to part reference point
+    k_c: 4.0e+5                       # aperture length factor of eq. (1), mm^2
+    cameras:
+      - {name: right, baseline_mm: 220, twist_offset_deg: 0}
+      - {name: left,  baseline_mm: 220, twist_offset_deg: 180}
+    depth_of_field_mm: 68
+    max_magnification_error_pct: 12
+    min_triangulation_deg: 20         # resolution needs a large enough laser-camera angle
+    min_sensitivity: 0.0
+  existing:                           # the setup in use before optimisation
+    elevation_deg: 70
+    azimuth_deg: -90
+    twist_deg: 0
+  refine: {perturbations: 8, perturbation_deg: 10, seed: 0}
+  grid:
+    half_width_deg: 6
+    step_deg: 2
+    standoffs_mm: [520, 600, 680]
+    baseline_scales: [1.0, 1.1]
