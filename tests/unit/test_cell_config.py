@@ -1,0 +1,182 @@
+"""Cell config loading: both shipped cells load; every kind of bad input names file and field."""
+from __future__ import annotations
+
+import copy
+import os
+
+import pytest
+import yaml
+
+from drivers.cell_config import load_cell_config, parse_cell_config
+from drivers.errors import ConfigError
+from drivers.factory import build_cell
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HIL = os.path.join(ROOT, "config", "cells", "hil.yaml")
+SIM = os.path.join(ROOT, "config", "cells", "sim.yaml")
+
+
+@pytest.fixture
+def raw():
+    with open(HIL) as fh:
+        return yaml.safe_load(fh)
+
+
+def test_shipped_cells_load_and_build_without_io():
+    for path, backends in ((HIL, ("ur_rtde", "ef232", "sim", "modbus")), (SIM, ("sim",) * 4)):
+        cell = load_cell_config(path)
+        assert (cell.robot.backend, cell.lens.backend, cell.camera.backend, cell.plc.backend) == backends
+        built = build_cell(cell)
+        assert not getattr(built.lens, "connected", False)
+        assert not built.plc.connected
+    cell = load_cell_config(HIL)
+    assert cell.plc.signals["part_id"].width == 2
+    assert cell.lens.calibration.focus_count_range == (0, 1520)
+    assert cell.raw["lens"]["calibration"]["focus"][0] == [0, 250.0]   # raw dict for other modules
+    assert len(cell.home_pose) == 6 and cell.camera.intrinsics.width_px == 512
+
+
+def parse(raw):
+    return parse_cell_config(raw, "cell.yaml")
+
+
+def expect(raw, field, reason):
+    with pytest.raises(ConfigError) as ei:
+        parse(raw)
+    assert ei.value.file == "cell.yaml"
+    assert ei.value.field == field, str(ei.value)
+    assert reason in ei.value.reason, str(ei.value)
+    return ei.value
+
+
+def mutate(raw, path, value=None, delete=False):
+    d = copy.deepcopy(raw)
+    node = d
+    keys = path.split(".")
+    for k in keys[:-1]:
+        node = node[int(k)] if isinstance(node, list) else node[k]
+    last = int(keys[-1]) if isinstance(node, list) else keys[-1]
+    if delete:
+        del node[last]
+    else:
+        node[last] = value
+    return d
+
+
+@pytest.mark.parametrize("section,value", [("robot", "kuka"), ("lens", "nikon"), ("camera", "gige"),
+                                           ("plc", "profinet")])
+def test_unknown_backend(raw, section, value):
+    expect(mutate(raw, f"{section}.backend", value), f"{section}.backend", f"unknown value '{value}'")
+
+
+@pytest.mark.parametrize("path", ["robot.host", "lens.port", "plc.host"])
+def test_missing_address(raw, path):
+    expect(mutate(raw, path, delete=True), path, "missing")
+
+
+def test_missing_section(raw):
+    expect(mutate(raw, "plc", delete=True), "plc", "missing")
+
+
+def test_overlapping_registers(raw):
+    # part_id is a 32-bit input register at 0..1; result code squeezed in at 1 of the same table
+    d = mutate(raw, "plc.signals.extra", {"table": "input_register", "address": 1})
+    e = expect(d, "plc.signals.extra.address", "overlaps signal 'part_id'")
+    assert "0..1" in e.reason
+    d = mutate(raw, "plc.signals.fail", {"table": "coil", "address": 2})
+    expect(d, "plc.signals.fail.address", "overlaps signal 'pass'")
+
+
+def test_same_address_in_different_tables_is_fine(raw):
+    d = mutate(raw, "plc.signals.result_code", {"table": "holding_register", "address": 0})
+    parse(d)
+
+
+def test_station_signal_must_be_writable(raw):
+    d = mutate(raw, "plc.signals.busy", {"table": "discrete_input", "address": 9})
+    expect(d, "plc.signals.busy.table", "must be a coil or holding_register")
+
+
+def test_missing_handshake_signal(raw):
+    expect(mutate(raw, "plc.signals.ack", delete=True), "plc.signals.ack", "missing")
+
+
+@pytest.mark.parametrize("spec,field,reason", [
+    ({"table": "coil", "address": -1}, "address", "below the limit"),
+    ({"table": "coil", "address": 70000}, "address", "above the limit"),
+    ({"table": "coil", "address": 5, "width": 2}, "width", "one bit"),
+    ({"table": "relay", "address": 5}, "table", "unknown value 'relay'"),
+    ({"table": "coil"}, "address", "missing"),
+    ({"table": "coil", "address": 5, "bits": 1}, "bits", "unknown key"),
+])
+def test_bad_signal_spec(raw, spec, field, reason):
+    expect(mutate(raw, "plc.signals.extra", spec), f"plc.signals.extra.{field}", reason)
+
+
+def test_lens_table_not_monotone(raw):
+    d = mutate(raw, "lens.calibration.focus.3", [600, 310.0])
+    expect(d, "lens.calibration.focus[3]", "distance_mm 310 breaks monotonicity")
+
+
+def test_lens_table_beyond_lens_range(raw):
+    d = mutate(raw, "lens.calibration.focus.8", [1600, 3000.0])
+    expect(d, "lens.calibration.focus", "beyond the simulated lens's focus range 1520")
+    d = mutate(raw, "lens.calibration.aperture.8", [70, 32.0])
+    expect(d, "lens.calibration.aperture", "beyond the simulated lens's last step 64")
+
+
+def test_unknown_keys(raw):
+    expect(mutate(raw, "lens.baud", 9600), "lens.baud", "unknown key")
+    expect(mutate(raw, "colour", "red"), "colour", "unknown key")
+
+
+@pytest.mark.parametrize("path,value,field,reason", [
+    ("home_pose", [1, 2, 3], "home_pose", "list of 6 numbers"),
+    ("tcp_T_cam", [0, 0, "x", 0, 0, 0], "tcp_T_cam[2]", "expected a number"),
+    ("pose_tolerance.translation_mm", 0, "pose_tolerance.translation_mm", "below the limit"),
+    ("camera.intrinsics.pixel_pitch_mm", [5.5, 5.5], "camera.intrinsics.pixel_pitch_mm[0]", "in mm"),
+    ("camera_body.size_mm", [60, 60, -1], "camera_body.size_mm[2]", "below the limit"),
+    ("plc.port", 70000, "plc.port", "above the limit"),
+    ("lens.port", "http://x:1", "lens.port", "unsupported URL scheme"),
+    ("lens.port", "socket://localhost", "lens.port", "needs host and port"),
+    ("robot.host", "bad host", "robot.host", "not a host"),
+    ("robot_error.translation_sd_mm", -1, "robot_error.translation_sd_mm", "below the limit"),
+    ("obstacles", "none", "obstacles", "expected a list"),
+    ("camera.gain_db", True, "camera.gain_db", "expected a number"),
+])
+def test_bad_values(raw, path, value, field, reason):
+    expect(mutate(raw, path, value), field, reason)
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_cell_config(tmp_path / "nope.yaml")
+    p = tmp_path / "bad.yaml"
+    p.write_text("robot: [unclosed\n")
+    with pytest.raises(ConfigError) as ei:
+        load_cell_config(p)
+    assert "not valid YAML" in ei.value.reason and ei.value.field.startswith("line")
+    p.write_text("")
+    with pytest.raises(ConfigError, match="empty"):
+        load_cell_config(p)
+    p.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="expected a mapping"):
+        load_cell_config(p)
+
+
+def test_replay_source_relative_to_config_file(tmp_path, raw):
+    d = mutate(raw, "camera", {"backend": "replay", "source": "recordings/run1",
+                               "intrinsics": raw["camera"]["intrinsics"]})
+    p = tmp_path / "cells" / "c.yaml"
+    p.parent.mkdir()
+    p.write_text(yaml.safe_dump(d))
+    cell = load_cell_config(p)
+    assert cell.camera.source == str(tmp_path / "cells" / "recordings" / "run1")
+
+
+def test_robot_option_unknown_to_backend(raw):
+    d = mutate(raw, "robot.options", {"warp_speed": 9})
+    cell = parse(d)
+    with pytest.raises(ConfigError) as ei:
+        build_cell(cell)
+    assert ei.value.field == "robot.options.warp_speed"
