@@ -45,7 +45,7 @@ RC = ResultCode
 
 DEFAULT_SIGNALS = {
     "part_present": "part_present", "start": "start", "part_id_in": "part_id",
-    "part_id_out": "part_id", "busy": "busy", "result_valid": "result_valid",
+    "part_id_out": None, "busy": "busy", "result_valid": "result_valid",
     "pass": "pass", "fail": "fail", "result_code": "result_code", "ack": "ack",
 }
 
@@ -69,6 +69,24 @@ class CycleConfig:
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
 
     @classmethod
+    def from_cell_config(cls, cell_cfg, **overrides) -> "CycleConfig":
+        """Take the cell's pose tolerance and timeouts (drivers.cell_config.CellConfig,
+        read by attribute), then ``overrides`` (CycleConfig fields)."""
+        kw: dict[str, Any] = {}
+        tol = getattr(cell_cfg, "pose_tolerance", None)
+        if tol is not None:
+            kw["pose_tol_mm"] = float(tol.translation_mm)
+            kw["pose_tol_rad"] = float(tol.rotation_rad)
+        robot = getattr(cell_cfg, "robot", None)
+        if robot is not None and getattr(robot, "move_timeout_s", None):
+            kw["move_timeout_s"] = float(robot.move_timeout_s)
+        cam = getattr(cell_cfg, "camera", None)
+        if cam is not None and getattr(cam, "capture_timeout_s", None):
+            kw["capture_timeout_s"] = float(cam.capture_timeout_s)
+        kw.update(overrides)
+        return cls(**kw)
+
+    @classmethod
     def from_dict(cls, data: dict, source: str = "<cycle>") -> "CycleConfig":
         if not isinstance(data, dict):
             raise ConfigError(source, "(top level)", "expected a mapping")
@@ -78,7 +96,8 @@ class CycleConfig:
             if k not in known:
                 raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(known)})")
             if k == "signals":
-                if not isinstance(v, dict) or not all(isinstance(x, str) and x for x in v.values()):
+                if not isinstance(v, dict) or not all((isinstance(x, str) and x) or
+                                                      (r == "part_id_out" and x is None) for r, x in v.items()):
                     raise ConfigError(source, "signals", "expected a mapping of role -> signal name")
                 bad = sorted(set(v) - set(DEFAULT_SIGNALS))
                 if bad:
@@ -259,8 +278,11 @@ def _report_to_plc(sig: dict, part_id_raw, verdict: str, code: ResultCode, cfg: 
     try:
         if retract:
             yield msgs.write({sig["result_valid"]: False})
-        yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
-                          sig["result_code"]: int(code), sig["part_id_out"]: part_id_raw})
+        out = {sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
+               sig["result_code"]: int(code)}
+        if sig.get("part_id_out"):
+            out[sig["part_id_out"]] = part_id_raw        # echo, when the map has a station-side id
+        yield msgs.write(out)
         told = (verdict, code)       # from here on the PLC may have seen it
         yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
         yield msgs.wait_signal({sig["ack"]: True}, timeout=cfg.ack_timeout_s)

@@ -20,8 +20,9 @@ and Abort are raised into the plan as :class:`Interrupted` at the next message
 ``checkpoint`` (between parts).
 
 Recovery: Clear reconnects the devices and clears a protective stop where the
-robot allows it; Reset and Unhold reconnect, check the robot is ready and ask
-the arm where it is. A plan's move always reads the arm's state and pose first;
+robot allows it; Reset and Unhold reconnect, check the robot is ready, ask
+the arm where it is, and run the lens start-up (``initialize``) if it has not
+run since start, the last Clear or a lens fault. A plan's move always reads the arm's state and pose first;
 nothing is replayed.
 """
 from __future__ import annotations
@@ -98,6 +99,7 @@ class RunEngine:
         self._requests: deque[Command] = deque()
         self._moved: list = []
         self._faulted = False
+        self.lens_ready = False                     # lens.initialize() done since the last Clear
         self._handlers = {
             "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
             "measure": self._measure, "decide": self._decide, "read": self._read,
@@ -127,10 +129,12 @@ class RunEngine:
             if acting is State.CLEARING:
                 self._connect_all()
                 self._clear_robot()
+                self.lens_ready = False
                 self._requests.clear()
             elif acting in (State.RESETTING, State.UNHOLDING):
                 self._connect_all()
                 self._locate_arm()
+                self._init_lens()
                 self._requests.clear()
             elif acting in (State.STOPPING, State.ABORTING):
                 self._halt_motion()
@@ -191,6 +195,8 @@ class RunEngine:
                     raise StepFault(RC.FAULT_INTERNAL, f"unknown plan message {msg.command!r}")
                 send = handler(*msg.args, **msg.kwargs)
             except (StepFault, Interrupted) as e:
+                if isinstance(e, StepFault) and e.device == "lens":
+                    self.lens_ready = False
                 if not self._faulted:
                     self._halt_motion()
                     self._faulted = True
@@ -274,6 +280,18 @@ class RunEngine:
                 robot.recover()
         except Exception as e:
             raise StepFault(self._robot_code(e), f"robot recovery failed: {e}", device="robot") from e
+
+    def _init_lens(self) -> None:
+        """The lens start-up sequence, once after start and after every Clear or lens fault."""
+        if self.lens_ready:
+            return
+        try:
+            self.cell.lens.initialize()
+        except DeviceTimeout as e:
+            raise StepFault(RC.FAULT_LENS_TIMEOUT, f"lens initialisation: {e}", device="lens") from e
+        except Exception as e:
+            raise StepFault(RC.FAULT_LENS, f"lens initialisation: {e}", device="lens") from e
+        self.lens_ready = True
 
     def _locate_arm(self) -> None:
         robot = self.cell.robot

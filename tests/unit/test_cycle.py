@@ -186,6 +186,9 @@ def test_fault_rejects_part_records_once_and_recovers(rng, store, inject, code, 
     assert after.index("pose") < after.index("move")              # asked where the arm is first
     if code is RC.FAULT_PROTECTIVE_STOP:
         assert "recover" in cell.robot.calls
+    # lens start-up at the first Reset, and again after a Clear or a lens fault only
+    expect_init = 2 if (state is State.ABORTED or code in (RC.FAULT_LENS, RC.FAULT_LENS_TIMEOUT)) else 1
+    assert cell.lens.calls.count("initialize") == expect_init
     assert store.count_parts() == 3
 
 

@@ -87,7 +87,7 @@ class FakeLens:
         pass
 
     def initialize(self):
-        pass
+        self.calls.append("initialize")
 
     @staticmethod
     def f_of_step(step: int) -> float:
@@ -191,8 +191,12 @@ class FakePlc:
             raise DeviceConnectionError("modbus link down", device="plc")
         return self.sig[signal]
 
+    PLC_OWNED = ("part_present", "start", "ack", "part_id")
+
     def write(self, signal, value):
         self.calls.append(("write", signal, value))
+        if signal in self.PLC_OWNED:          # as the cells' register maps: the station cannot write
+            raise ValueError(f"PLC signal {signal!r} is PLC-owned: the station cannot write it")
         if not self.connected:
             raise DeviceConnectionError("modbus link down", device="plc")
         old = self.sig[signal]
