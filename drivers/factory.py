@@ -58,6 +58,8 @@ def build_robot(cfg: CellConfig):
     if r.backend == "ur_rtde":
         cls = _import(cfg, "robot.backend", "drivers.ur_rtde_robot", "URRtdeRobot")
         kw = dict(name="robot", connect_timeout=r.connect_timeout_s, move_timeout=r.move_timeout_s)
+        if r.frequency_hz is not None:
+            kw["frequency_hz"] = r.frequency_hz
         kw.update(r.options)
         return cls(r.host, **_accepted(cls, kw, cfg, "robot.options"))
     cls = _import(cfg, "robot.backend", "sim.sim_robot", "SimRobot")
