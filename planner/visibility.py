@@ -109,14 +109,20 @@ class VisibilityModel:
 
     # ------------------------------------------------------------- smooth
     def _incident_mask(self, n_samples: int) -> np.ndarray:
-        """(k, n, T) True where a triangle touches a sample point (within the tolerance)."""
+        """(k, n, T) True where a triangle cannot occlude a sample point p in the smooth test:
+        it touches p, or its plane passes through p (it projects to a great-circle arc of zero
+        solid angle: it could only block grazing sight lines, which the half-space test and the
+        neighbouring faces handle). Pose independent, so the margin stays continuous."""
         if n_samples not in self._incident:
             P = self.samples(n_samples).reshape(-1, 3)
             tri = self.part.triangles
             T = len(tri)
+            tol = max(0.01, 1e-4 * self.part.scale)
             cp = trimesh.triangles.closest_point(np.tile(tri, (len(P), 1, 1)), np.repeat(P, T, axis=0))
-            dist = np.linalg.norm(cp - np.repeat(P, T, axis=0), axis=1)
-            self._incident[n_samples] = (dist < max(0.01, 1e-4 * self.part.scale)).reshape(len(self.A), n_samples, T)
+            dist = np.linalg.norm(cp - np.repeat(P, T, axis=0), axis=1).reshape(len(P), T)
+            plane = np.abs(np.einsum("tj,ptj->pt", self.part.face_normals, P[:, None, :] - tri[None, :, 0]))
+            mask = (dist < tol) | (plane < tol)
+            self._incident[n_samples] = mask.reshape(len(self.A), n_samples, T)
         return self._incident[n_samples]
 
     def smooth_margin(self, cam_T_world, n_samples: int = 9, chunk: int = 64) -> np.ndarray:
@@ -135,8 +141,10 @@ class VisibilityModel:
         R = np.linalg.norm(W, axis=-1)
         w = W / R[..., None]
         Q = tri[None, None, :, :, :] - P[:, :, None, None, :]        # (k, n, T, 3, 3)
-        Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
-        sd = _signed_angle_to_spherical_triangles(w, Q)              # (N, k, n, T)
+        qn = np.linalg.norm(Q, axis=-1, keepdims=True)
+        Q = Q / np.where(qn > 0, qn, 1.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sd = _signed_angle_to_spherical_triangles(w, Q)          # (N, k, n, T)
         # ignore incident triangles and those wholly beyond the camera along w
         depth = np.einsum("nkpj,kptvj->nkptv", W / R[..., None],
                           tri[None, None, :, :, :] - P[:, :, None, None, :]).min(axis=-1)

@@ -1,0 +1,28 @@
+# Block with a rectangular pocket (like seed 000 Fig. 3), decimetre scale: 400 x 300 x 200 mm,
+# pocket 200 x 150 mm and 100 mm deep, opening on top (z = 200). The pocket floor edges are
+# hidden behind the rim from low viewing angles and visible from above.
+# Camera: 5 MP machine-vision sensor (2448 x 2048 px of 3.45 um, 8.4 x 7.1 mm, e.g. Sony
+# IMX264) behind a 16 mm C-mount lens: from a robot-reachable 600-800 mm stand-off the
+# field of view (about 300-370 mm by 250-310 mm) holds the pocket and a pixel covers
+# 0.13-0.17 mm, well under the 1 mm minimum feature.
+# Robot error: UR5e-class. ISO 9283 repeatability +-0.03 mm at the TCP, plus hand-eye and
+# fixture uncertainty: sigma 0.05 mm per axis (0.0025 mm^2) and 0.1 mrad per axis (1e-8 rad^2).
+# (seed 001's 0.003 rad^2 is a stress case, not a shop-floor robot.)
+name: pocket_block
+description: pocket block, pocket and rim edges
+part: {mesh: ../parts/pocket_block.stl}
+entities:
+  - {name: floor_front, endpoints: [[100, 75, 100], [300, 75, 100]], nominal_mm: 200.0, tolerance_mm: 0.5}
+  - {name: floor_left, endpoints: [[100, 75, 100], [100, 225, 100]], nominal_mm: 150.0, tolerance_mm: 0.5}
+  - {name: floor_back, endpoints: [[100, 225, 100], [300, 225, 100]], nominal_mm: 200.0, tolerance_mm: 0.5}
+  - {name: floor_right, endpoints: [[300, 75, 100], [300, 225, 100]], nominal_mm: 150.0, tolerance_mm: 0.5}
+  - {name: pocket_depth, endpoints: [[100, 75, 100], [100, 75, 200]], nominal_mm: 100.0, tolerance_mm: 0.3}
+  - {name: rim_back, endpoints: [[100, 225, 200], [300, 225, 200]], nominal_mm: 200.0, tolerance_mm: 0.5}
+  - {name: rim_front, endpoints: [[100, 75, 200], [300, 75, 200]], nominal_mm: 200.0, tolerance_mm: 0.5}
+  - {name: top_front, endpoints: [[0, 0, 200], [400, 0, 200]], nominal_mm: 400.0, tolerance_mm: 0.8}
+  - {name: top_left, endpoints: [[0, 0, 200], [0, 300, 200]], nominal_mm: 300.0, tolerance_mm: 0.8}
+  - {name: height, endpoints: [[0, 0, 0], [0, 0, 200]], nominal_mm: 200.0, tolerance_mm: 0.5}
+requirements: {accuracy: 0.98, probability_threshold: 0.95, min_feature_mm: 1.0}
+camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, focal_length_mm: 16, f_number: 8}
+robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
+planner: {model: default, measurement_noise: {model: pixel}, objective: min_probability, seed: 0}
