@@ -396,20 +396,24 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
     return "done"
 
 
-def report_recovered(recovered: list[dict], store: ResultsStore, cfg: CycleConfig):
-    """Plan: the part that was in the station when the process died is still
-    waiting for a verdict if the PLC presents the same id: tell it rejected."""
-    if not recovered:
+def report_pending(store: ResultsStore, cfg: CycleConfig):
+    """Plan, before the first part: if the newest part row never got the PLC's
+    acknowledge (the process died mid-cycle, or the PLC link failed) and the PLC
+    still presents that part id, tell it the stored verdict instead of
+    inspecting the part again (no duplicate row). Returns the row id or None."""
+    last = store.last_part()
+    if last is None or last["state"] != "done" or last["plc_acked"] == 1:
         return None
     sig = cfg.signals
-    last = recovered[-1]
     present = yield msgs.read(sig["part_present"])
+    start = yield msgs.read(sig["start"])
     raw = yield msgs.read(sig["part_id_in"])
-    if not present or str(raw) != str(last["part_id"]):
+    if not (present and start) or str(raw) != str(last["part_id"]):
         return None
-    told, acked, err = yield from _report_to_plc(sig, raw, "reject", RC.ABORTED_RESTART, cfg)
+    code = ResultCode(last["result_code"])
+    told, acked, err = yield from _report_to_plc(sig, raw, last["verdict"], code, cfg)
     if told is not None:
-        store.record_plc(last["id"], verdict="reject", code=RC.ABORTED_RESTART, part_id=str(raw), acked=acked)
+        store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=str(raw), acked=acked)
     if err is not None:
         raise err
     return last["id"]
@@ -457,9 +461,11 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
 
     Before any motion: the plan is checked against the recipe's digest (a
     ConfigError naming the plan's field), in-progress parts of a dead process
-    are marked ABORTED_RESTART (and the PLC told, if it still presents that
-    part), and the machine is brought to Execute (Reset/Start, Unhold or
-    Unsuspend; from Aborted the operator must Clear first: IllegalCommand).
+    are marked ABORTED_RESTART, the machine is brought to Execute, and if the
+    newest part was never acknowledged and the PLC still presents it, the PLC
+    is told its stored verdict (:func:`report_pending`). Execute is reached by
+    Reset/Start, Unhold or Unsuspend; from Aborted the operator must Clear
+    first (IllegalCommand).
     Returns when the parts are done (state Complete), when starved (Suspended),
     at an operator Hold/Suspend, or at a fault (Held/Aborted)."""
     cfg = config or CycleConfig()
@@ -476,7 +482,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     eng.to_execute()
     outcomes: list[PartOutcome] = []
     try:
-        eng.run(report_recovered(recovered, store, cfg))
+        eng.run(report_pending(store, cfg))
         ended = eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part))
     except Interrupted:
         ended = "aborted" if eng.state is State.ABORTED else "stopped"

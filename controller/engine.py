@@ -44,6 +44,9 @@ from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeout
 
 RC = ResultCode
 
+BAD_FRAME_CODES = frozenset({"black", "saturated", "format"})
+"""DeviceFault codes a camera backend uses when its own frame checks refuse a frame."""
+
 
 class EngineStateError(RuntimeError):
     """A plan was given to the engine outside the Execute state."""
@@ -378,6 +381,10 @@ class RunEngine:
             frame = self.cell.camera.capture(timeout)
         except DeviceTimeout as e:
             raise StepFault(RC.FAULT_CAMERA_TIMEOUT, f"camera: {e}", device="camera") from e
+        except DeviceError as e:
+            bad = getattr(e, "code", None) in BAD_FRAME_CODES     # the backend's own frame checks
+            raise StepFault(RC.FAULT_BAD_FRAME if bad else RC.FAULT_CAMERA, f"camera: {e}",
+                            device="camera") from e
         except Exception as e:
             raise StepFault(RC.FAULT_CAMERA, f"camera: {e}", device="camera") from e
         try:

@@ -353,5 +353,9 @@ class ResultsStore:
             out.append(d)
         return out
 
+    def last_part(self) -> dict | None:
+        r = self._db.execute("SELECT * FROM parts ORDER BY id DESC LIMIT 1").fetchone()
+        return dict(r) if r else None
+
     def count_parts(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM parts").fetchone()[0])
