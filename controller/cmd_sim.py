@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import signal
 import sys
 import threading
@@ -39,6 +40,10 @@ def _err(msg: str) -> None:
 
 def _load(path: str):
     from drivers.cell_config import load_cell_config
+
+    # pymodbus logs every failed connect/bind itself; the driver already turns those into
+    # typed errors that this command reports, so keep its own log lines off the terminal.
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
     return load_cell_config(path)
 
