@@ -427,6 +427,7 @@ class RunSummary:
     reason: str
     recovered: list[dict]
     run_id: str
+    error: BaseException | None = None     # the exception that ended the run, if any
 
     @property
     def n_parts(self) -> int:
@@ -481,17 +482,17 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     recovered = store.recover_in_progress()
     eng.to_execute()
     outcomes: list[PartOutcome] = []
+    error: BaseException | None = None
     try:
         eng.run(report_pending(store, cfg))
         ended = eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part))
-    except Interrupted:
-        ended = "aborted" if eng.state is State.ABORTED else "stopped"
-    except StepFault:
-        ended = "fault"
-    except Exception:
-        ended = "fault"
+    except Interrupted as e:
+        ended, error = ("aborted" if eng.state is State.ABORTED else "stopped"), e
+    except Exception as e:          # StepFault, or a bug (the engine has Aborted with its reason)
+        ended, error = "fault", e
     if ended == "done":
         eng.complete_execute()
     elif ended == "starved":
         eng.suspend(f"starved: no part within {cfg.part_timeout_s:g} s")
-    return RunSummary(outcomes, ended, eng.state, eng.machine.reason or eng.last_fault, recovered, run_id)
+    return RunSummary(outcomes, ended, eng.state, eng.machine.reason or eng.last_fault, recovered, run_id,
+                      error)

@@ -342,3 +342,41 @@ def test_decisions_agree_with_truth_within_rule_risks(rng, store):
     assert [o.verdict for o in s.outcomes] == [r["verdict"] for r in rows]
     assert_store_matches_plc(store, cell)
     assert len(cell.plc.told) == n
+
+
+def test_emergency_stop_needs_release_before_reset(rng, store):
+    cell, plan, meas = setup(nominal_parts(3), rng)
+    eng = RunEngine(cell, measure=meas)
+
+    def hook(n, t):
+        if n == 3:
+            cell.robot.emergency_stop = True
+    cell.robot.move_hook = hook
+    s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=CFG, engine=eng)
+    assert s.state is State.ABORTED and "FAULT_EMERGENCY_STOP" in s.reason
+    assert store.parts()[1]["result_name"] == "FAULT_EMERGENCY_STOP"
+    cell.robot.move_hook = None
+    eng.command(Command.CLEAR)
+    with pytest.raises(Exception, match="emergency stop"):       # Reset checks the arm: still e-stopped
+        run_parts(cell, plan, "sha256:recipe-a", store, meas, 1, config=CFG, engine=eng)
+    assert eng.state is State.ABORTED
+    cell.robot.emergency_stop = False                              # operator releases the e-stop
+    eng.command(Command.CLEAR)
+    s2 = run_parts(cell, plan, "sha256:recipe-a", store, meas, 1, config=CFG, engine=eng)
+    assert s2.outcomes[0].verdict == "pass" and store.count_parts() == 3
+
+
+def test_ctrl_c_is_a_clean_stop(rng, store):
+    import os
+    import signal
+
+    from controller.engine import stop_on_sigint
+    cell, plan, meas = setup(nominal_parts(3), rng)
+    eng = RunEngine(cell, measure=meas)
+    cell.robot.move_hook = lambda n, t: os.kill(os.getpid(), signal.SIGINT) if n == 3 else None
+    before = signal.getsignal(signal.SIGINT)
+    with stop_on_sigint(eng):
+        s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=CFG, engine=eng)
+    assert signal.getsignal(signal.SIGINT) is before
+    assert s.ended_by == "stopped" and s.state is State.STOPPED
+    assert [r["result_name"] for r in store.parts()] == ["OK", "STOPPED_OPERATOR"]
