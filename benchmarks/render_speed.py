@@ -1,0 +1,69 @@
+"""Rendering speed of sim/render.py on the example part (config/parts/pocket_block.stl).
+
+5 MP (2448 x 2048, 3.45 um pixels, 25 mm lens, f/8) and the seeds' 512 x 480 camera
+(10 x 13 um pixels, 25 mm, f/16), focus on the part, defocus, shot + read noise, 8 bit.
+Prints the median wall time of 5 renders (single process; numpy may use more threads
+unless OMP_NUM_THREADS=1 etc. are set, as this script does before importing numpy).
+Usage: python benchmarks/render_speed.py [-o out_dir]
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import trimesh  # noqa: E402
+
+from planner.camera import CameraModel, seed_camera  # noqa: E402
+from planner.geometry import cam_T_world_look_at  # noqa: E402
+from sim.render import Light, Scene, render  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def example_scene():
+    mesh = trimesh.load(ROOT / "config/parts/pocket_block.stl")
+    ents = {"top_front": ((0.0, 0.0, 200.0), (400.0, 0.0, 200.0)),
+            "top_left": ((0.0, 0.0, 200.0), (0.0, 300.0, 200.0))}
+    return Scene.from_trimesh(mesh, albedo=0.7, background=0.1,
+                              light=Light(direction_part=(0.3, -0.5, 0.8)), entities=ents)
+
+
+def views():
+    target = np.array([200.0, 150.0, 100.0])
+    cam5 = CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=8.0)
+    eye5 = target + np.array([350.0, -550.0, 1700.0])
+    cams = cam5, seed_camera()
+    eyes = eye5, target + np.array([450.0, -700.0, 2300.0])
+    return [(c, cam_T_world_look_at(e, target), float(np.linalg.norm(e - target))) for c, e in zip(cams, eyes)]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("-o", "--out", help="write the rendered images (PNG) here")
+    a = ap.parse_args()
+    scene = example_scene()
+    rng = np.random.default_rng(0)
+    for cam, T, D in views():
+        times = []
+        for _ in range(5):
+            t = time.perf_counter()
+            r = render(scene, cam, T, focus_distance_mm=D, exposure_us=4000.0 * (cam.f_number / 8.0) ** 2, rng=rng)
+            times.append(time.perf_counter() - t)
+        print(f"{cam.width_px} x {cam.height_px}: median {np.median(times):.3f} s, "
+              f"min {min(times):.3f} s (5 renders; levels {r.image.min()}..{r.image.max()}, "
+              f"blur sd {r.truth.get('blur_sd_px_min', 0):.2f}..{r.truth.get('blur_sd_px_max', 0):.2f} px)")
+        if a.out:
+            import cv2
+            Path(a.out).mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(Path(a.out) / f"render_{cam.width_px}x{cam.height_px}.png"), r.image)
+
+
+if __name__ == "__main__":
+    main()
