@@ -1,0 +1,261 @@
+"""The shipped pose optimizer: aimed starts, then CMA-ES in the camera's own frame.
+
+Why this design (measured in benchmarks/optimizers.py, docs/planning.md):
+
+- The good poses are few and structured: the entities centred in the image, at the
+  distance that trades quantization (a short image) against endpoints pushed off the
+  sensor by the rotation error (a long image), rolled to suit the sensor. A random
+  pose satisfies the constraints once in ~10^3 (seed 001's GA spends most of its time
+  finding feasible chromosomes). So the starts are *aimed*: look-at poses at the
+  entities' centre from a Fibonacci sphere of directions, at distances where the set
+  spans a given fraction of the sensor (capped by the resolution constraint), at
+  several rolls; the constraints (cheap) filter them and the objective ranks them in
+  one vectorised call.
+- The seed angles are singular at theta = +-pi/2 and periodic, so the local search
+  runs in the camera's own frame: u = (dp / D, dr) with dp a translation, dr a
+  rotation vector applied to the start pose (D its distance to the target), which
+  has no singularity near the start.
+- The objective (smallest probability, by quadrature) is smooth but costs ~3 ms per
+  vectorised call whatever the batch size up to ~50 rows, so a population method
+  that evaluates a whole generation per call beats finite-difference gradients
+  (7 rows per gradient, one call each) at equal calls. CMA-ES (Hansen's
+  (mu/mu_w, lambda) rules) from the best few distinct starts, all run in the same
+  calls; infeasible points are ranked after every feasible one by their violation.
+- The search uses the default model with a coarser quadrature (differences ~1e-5 in
+  P, see tests); the result is re-evaluated with the problem's own model, and the
+  returned point is the best under that model.
+
+Objective-agnostic: it minimises ``problem.evaluate``'s objective (total MSE, -sum P
+or -min P), so the same code serves every recipe objective.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from planner.coverage import fibonacci_sphere
+from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, seed_pose_from_cam_T_world,
+                              transform)
+from planner.optimize_result import OptimizeResult
+from planner.problem import Problem, make_problem
+
+COARSE_QUADRATURE = {"n_z": 3, "n_x": 4, "n_y": 4, "n_moments": 3}
+
+
+def coarse_problem(problem: Problem) -> Problem:
+    """The same problem with the default model's coarse quadrature (search only); the
+    problem itself when it was not built by :func:`planner.problem.make_problem` or uses
+    another model."""
+    i = problem.info
+    if i.get("model") != "default" or "A" not in i:
+        return problem
+    kw = dict(i.get("model_kw") or {})
+    for k, v in COARSE_QUADRATURE.items():
+        kw[k] = min(v, kw.get(k, v))
+    return make_problem(i["A"], i["B"], i["camera"], i["pose_error"], i["noise"], i["accuracy"],
+                        objective=i["objective"], model="default", constraints=i["constraints"],
+                        min_feature_mm=i["min_feature_mm"], min_image_length=i["min_image_length"],
+                        visibility_model=i["visibility_model"], bounds=(problem.lower, problem.upper),
+                        model_kw=kw, entity_names=problem.entity_names)
+
+
+def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
+                 rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
+                 target=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
+
+    Distances put the set's radius at ``fractions`` of the sensor's smaller half side
+    (D = rho d / (fraction h_min)); those beyond ``max_distance`` (the resolution limit)
+    are replaced by 0.97, 0.85 and 0.7 of it; the target is the centre
+    of the endpoints' bounding sphere (approximately: the mean of the endpoints)."""
+    P = np.concatenate([np.asarray(A, float).reshape(-1, 3), np.asarray(B, float).reshape(-1, 3)])
+    c = P.mean(axis=0) if target is None else np.asarray(target, float)
+    rho = max(float(np.max(np.linalg.norm(P - c, axis=1))), 1e-3)
+    h = float(min(camera.half_extent_mm))
+    D = np.array([rho * camera.d / (fr * h) for fr in fractions])
+    if max_distance is not None:
+        D = D[D < max_distance]
+        D = np.concatenate([D, max_distance * np.array([0.97, 0.85, 0.7])])
+    D = np.unique(np.round(np.maximum(D, 2.0 * camera.focal_length_mm + rho), 6))
+    dirs = fibonacci_sphere(n_directions)
+    eye = c + D[:, None, None] * dirs[None, :, :]
+    T = cam_T_world_look_at(eye.reshape(-1, 3), np.broadcast_to(c, (eye.size // 3, 3)))
+    dist = np.repeat(D, n_directions)
+    out, outd = [], []
+    for roll in rolls:
+        out.append(transform(matrix_from_rotvec([0.0, 0.0, roll]), np.zeros(3)) @ T)
+        outd.append(dist)
+    return np.concatenate(out), np.concatenate(outd), c
+
+
+class _CMA:
+    """Minimal (mu/mu_w, lambda)-CMA-ES (Hansen 2016, "The CMA Evolution Strategy: A Tutorial")."""
+
+    def __init__(self, mean, sigma, lam, rng):
+        n = mean.size
+        self.n, self.lam, self.rng = n, lam, rng
+        self.mu = lam // 2
+        w = np.log(self.mu + 0.5) - np.log(np.arange(1, self.mu + 1))
+        self.w = w / w.sum()
+        self.mueff = 1.0 / np.sum(self.w ** 2)
+        self.cc = (4 + self.mueff / n) / (n + 4 + 2 * self.mueff / n)
+        self.cs = (self.mueff + 2) / (n + self.mueff + 5)
+        self.c1 = 2 / ((n + 1.3) ** 2 + self.mueff)
+        self.cmu = min(1 - self.c1, 2 * (self.mueff - 2 + 1 / self.mueff) / ((n + 2) ** 2 + self.mueff))
+        self.damps = 1 + 2 * max(0.0, np.sqrt((self.mueff - 1) / (n + 1)) - 1) + self.cs
+        self.chin = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n * n))
+        self.m, self.sigma = mean.astype(float).copy(), float(sigma)
+        self.C = np.eye(n)
+        self.pc, self.ps = np.zeros(n), np.zeros(n)
+        self.B, self.Dg = np.eye(n), np.ones(n)
+        self.gen = 0
+
+    def ask(self):
+        self.z = self.rng.standard_normal((self.lam, self.n))
+        self.y = self.z * self.Dg @ self.B.T
+        return self.m + self.sigma * self.y
+
+    def tell(self, order):
+        n = self.n
+        ysel = self.y[order[: self.mu]]
+        zsel = self.z[order[: self.mu]]
+        yw = self.w @ ysel
+        self.m = self.m + self.sigma * yw
+        zw = self.w @ zsel
+        self.ps = (1 - self.cs) * self.ps + np.sqrt(self.cs * (2 - self.cs) * self.mueff) * (self.B @ zw)
+        self.gen += 1
+        hs = np.linalg.norm(self.ps) / np.sqrt(1 - (1 - self.cs) ** (2 * self.gen)) < (1.4 + 2 / (n + 1)) * self.chin
+        self.pc = (1 - self.cc) * self.pc + hs * np.sqrt(self.cc * (2 - self.cc) * self.mueff) * yw
+        rank_mu = (ysel.T * self.w) @ ysel
+        self.C = ((1 - self.c1 - self.cmu) * self.C + self.c1 * (np.outer(self.pc, self.pc)
+                  + (1 - hs) * self.cc * (2 - self.cc) * self.C) + self.cmu * rank_mu)
+        self.sigma *= np.exp((self.cs / self.damps) * (np.linalg.norm(self.ps) / self.chin - 1))
+        self.C = (self.C + self.C.T) / 2
+        ev, B = np.linalg.eigh(self.C)
+        self.Dg, self.B = np.sqrt(np.maximum(ev, 1e-20)), B
+
+
+def _penalised(f, g, tol):
+    viol = np.sum(np.maximum(g, 0.0), axis=1)
+    feas = viol <= tol
+    return np.where(feas, f, 1e6 + viol), feas
+
+
+def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
+                     n_directions: int = 96, n_runs: int = 6, population: int = 16, generations: int = 60,
+                     sigma0: float = 0.05, stall: int = 10, coarse: bool = True,
+                     feasibility_tol: float = 0.0) -> OptimizeResult:
+    """Minimise ``problem``'s objective (see the module docstring).
+
+    starts: optional extra camera poses cam_T_world (n, 4, 4) to consider as starts (e.g.
+    from a viewing-sphere sampling). rng: Generator or seed (the only randomness is
+    CMA-ES's). Returns an OptimizeResult (never raises on failure: ``feasible`` False
+    when no start satisfies the constraints).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(rng)
+    ev0 = problem.evaluations
+    search = coarse_problem(problem) if coarse else problem
+    ev_s0 = search.evaluations
+    info = problem.info
+    d = info["camera"].d if "camera" in info else 25.0
+
+    def seed_of(T):
+        return seed_pose_from_cam_T_world(T, d)
+
+    # ---- aimed starts
+    if "A" in info:
+        cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
+        T0, D0, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
+                                      max_distance=cons_max)
+    else:
+        T0, D0, target = np.empty((0, 4, 4)), np.empty(0), np.zeros(3)
+    if starts is not None:
+        S = np.asarray(starts, float).reshape(-1, 4, 4)
+        T0 = np.concatenate([T0, S])
+        D0 = np.concatenate([D0, np.linalg.norm(invert(S)[:, :3, 3] - target, axis=1)])
+    if T0.shape[0] == 0:
+        raise ValueError("optimize_default needs a problem built by make_problem or explicit starts")
+    X0 = seed_of(T0)
+    inbox = np.all((X0 >= problem.lower) & (X0 <= problem.upper), axis=1)
+    T0, D0, X0 = T0[inbox], D0[inbox], X0[inbox]
+    f0, g0 = search.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
+    pen0, feas0 = _penalised(f0, g0, feasibility_tol)
+    order = np.argsort(pen0, kind="stable")
+    # pick n_runs distinct starts (different viewing directions)
+    chosen: list[int] = []
+    for i in order:
+        zi = T0[i, 2, :3]
+        if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) >= n_runs:
+            break
+    if not chosen:
+        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0)
+    # ---- CMA-ES in local frames, all runs batched
+    base = T0[chosen]
+    scale = D0[chosen]
+    runs = [_CMA(np.zeros(6), sigma0, population, rng) for _ in chosen]
+    best_u = [np.zeros(6) for _ in chosen]
+    best_pen = [pen0[i] for i in chosen]
+    since = [0] * len(chosen)
+    active = [True] * len(chosen)
+    gen = 0
+    for gen in range(1, generations + 1):
+        live = [r for r in range(len(runs)) if active[r]]
+        if not live:
+            break
+        U = np.stack([runs[r].ask() for r in live])                     # (R, lam, 6)
+        T = _local_pose(base[live][:, None], scale[live][:, None], U)
+        X = seed_of(T.reshape(-1, 4, 4))
+        f, g = search.evaluate(X)
+        out = ~np.all((X >= problem.lower) & (X <= problem.upper), axis=1)
+        pen, _ = _penalised(f, g, feasibility_tol)
+        pen = np.where(out, 2e6, pen).reshape(len(live), population)
+        for q, r in enumerate(live):
+            o = np.argsort(pen[q], kind="stable")
+            runs[r].tell(o)
+            if pen[q, o[0]] < best_pen[r] - 1e-12 * max(1.0, abs(best_pen[r])):
+                best_pen[r], best_u[r], since[r] = pen[q, o[0]], U[q, o[0]].copy(), 0
+            else:
+                since[r] += 1
+            if since[r] >= stall or runs[r].sigma < 1e-5:
+                active[r] = False
+    # ---- re-evaluate each run's best (and its mean) with the problem's own model
+    cand = np.concatenate([np.stack(best_u), np.stack([r.m for r in runs])])
+    Tc = _local_pose(np.concatenate([base, base])[:, None], np.concatenate([scale, scale])[:, None],
+                     cand[:, None])[:, 0]
+    Xc = seed_of(Tc)
+    Xc = np.clip(Xc, problem.lower, problem.upper)
+    f, g = problem.evaluate(Xc)
+    pen, feas = _penalised(f, g, feasibility_tol)
+    i = int(np.argmin(pen))
+    msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
+           f"{gen} generations")
+    return _finish(problem, (Xc[i], f[i], g[i], bool(feas[i])), msg, gen, t0, ev0, search, ev_s0)
+
+
+def _w(info):
+    from planner.constraints import min_image_length_mm
+    return min_image_length_mm(info["camera"], info.get("min_image_length"))
+
+
+def _local_pose(base_T, scale, U):
+    """Camera poses perturbed in their own frame: u = (dp / D, dr). base (R, 1, 4, 4),
+    scale (R, 1), U (R, n, 6) -> (R, n, 4, 4); the new camera is base_T_new = exp(u) applied
+    on the camera side: cam_new_T_world = dT^-1 cam_T_world with dT = (rot(dr), D dp)."""
+    dT = transform(matrix_from_rotvec(U[..., 3:]), U[..., :3] * scale[..., None])
+    return invert(dT) @ base_T
+
+
+def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0):
+    if best is None:
+        x = 0.5 * (problem.lower + problem.upper)
+        f, g = problem.evaluate(x[None])
+        best = (x, f[0], g[0], False)
+    x, f, g, feas = best
+    evals = (problem.evaluations - ev0) + (search.evaluations - ev_s0 if search is not problem else 0)
+    return OptimizeResult(x=np.asarray(x), objective=float(f), margins=np.asarray(g), success=bool(feas),
+                          feasible=bool(feas), message=msg, evaluations=int(evals), iterations=int(iters),
+                          time_s=time.perf_counter() - t0, method="default")
