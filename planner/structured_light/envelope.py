@@ -43,10 +43,11 @@ class Envelope:
         c = self.curve[k]
         return self.A[c] * np.cos(t) + self.B[c] * np.sin(t) + self.C[c]
 
-    def minimum(self) -> tuple[float, float]:
+    def minimum(self, prefer: float | None = None) -> tuple[float, float]:
         """(t*, value) of the envelope minimum, exact per piece (end points and
-        the interior minimum of each piece's sinusoid)."""
-        best_t, best_v = 0.0, np.inf
+        the interior minimum of each piece's sinusoid).  Among equal minima
+        (within 1e-12, e.g. two identical cameras 180 deg apart) the one
+        nearest to ``prefer`` (rad) is returned."""
         a, b, cc = self.A[self.curve], self.B[self.curve], self.C[self.curve]
         tmin = np.mod(np.arctan2(b, a) + np.pi, TWO_PI)  # minimum of R cos(t - phi)
         inside = (tmin > self.start) & (tmin < self.end)
@@ -54,8 +55,11 @@ class Envelope:
         cand_c = np.concatenate([self.curve, self.curve, self.curve[inside]])
         vals = self.A[cand_c] * np.cos(cand_t) + self.B[cand_c] * np.sin(cand_t) + self.C[cand_c]
         k = int(np.argmin(vals))
-        best_t, best_v = float(np.mod(cand_t[k], TWO_PI)), float(vals[k])
-        return best_t, best_v
+        if prefer is not None:
+            ties = np.nonzero(vals <= vals[k] + 1e-12 * max(1.0, abs(float(vals[k]))))[0]
+            gap = np.abs(np.mod(cand_t[ties] - prefer + np.pi, TWO_PI) - np.pi)
+            k = int(ties[np.argmin(gap)])
+        return float(np.mod(cand_t[k], TWO_PI)), float(vals[k])
 
 
 def sinusoid_values(A, B, C, t):

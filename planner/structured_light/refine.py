@@ -47,7 +47,8 @@ def _descend(points: np.ndarray, setup: Setup, max_sweeps: int, tol: float) -> t
             phi, v = best_turn(points, setup, axis)
             if v < cur - tol:
                 setup, cur = setup.rotated(axis, phi), v
-        tw = min_max_twist(points, setup.laser, setup.deltas, setup.offsets)   # rotation
+        tw = min_max_twist(points, setup.laser, setup.deltas, setup.offsets,   # rotation
+                           prefer=setup.angles()[2])
         if tw.max_chord2 < cur - tol:
             setup, cur = setup.with_twist(tw.twist), tw.max_chord2
         hist.append(cur)

@@ -99,7 +99,7 @@ def four_setups(gmap: GaussianMap, geometry: np.ndarray, existing: Setup, model:
     hp = gmap.points[hull.vertices]
     cap = minimal_enclosing_cap(hp, gen)
     start = existing.with_laser(cap.center)
-    tw = min_max_twist(hp, start.laser, start.deltas, start.offsets)
+    tw = min_max_twist(hp, start.laser, start.deltas, start.offsets, prefer=existing.angles()[2])
     near = start.with_twist(tw.twist)
     ref = refine_free_optimal(hp, near, gen, perturbations=perturbations, perturbation_deg=perturbation_deg)
     gres = constrained_grid_search((gmap.normals, gmap.kd, gmap.areas), geometry, ref.setup, model, grid)

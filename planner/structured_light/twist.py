@@ -116,7 +116,8 @@ class TwistResult:
     camera_envelopes: tuple
 
 
-def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets) -> TwistResult:
+def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets,
+                  prefer: float | None = None) -> TwistResult:
     """Seed 003 Algorithm 4 (minimal maximum angle distance) for m cameras.
 
     points : (n, 3) unit hull points; laser : (3,); deltas : (m,) rad (camera
@@ -125,7 +126,8 @@ def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets) -> Twi
     Algorithm 3 -> its maximum distance function; shift by o_k; merge the
     shifted maxima with Algorithm 3 again; return the lowest point.
     Complexity O(n^2 m).  If every function is constant (all normals at L) the
-    twist is free and 0 is returned.
+    twist is free and 0 is returned.  Among equally good twists the one
+    nearest to ``prefer`` (rad) is returned.
     """
     P = unit_rows(points, "points")
     d = np.atleast_1d(np.asarray(deltas, dtype=float))
@@ -146,7 +148,7 @@ def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets) -> Twi
     A, B, C = (np.concatenate(x) for x in (cand_A, cand_B, cand_C))
     ids = np.concatenate(cand_id)
     env = upper_envelope(A, B, C)
-    t, v = env.minimum()
+    t, v = env.minimum(prefer)
     if np.ptp(env(np.linspace(0, 2 * np.pi, 16))) < 1e-12:
         t = 0.0
     merged = Envelope(env.start, env.end, ids[env.curve], *_full(P, laser, d, o))
