@@ -32,9 +32,15 @@ Robustness (see docs/ur_robot.md for the full list):
 """
 from __future__ import annotations
 
+import os
 import re
+import select
+import signal
 import socket
 import struct
+import subprocess
+import sys
+import threading
 import time
 
 import numpy as np
@@ -213,8 +219,28 @@ def probe_controller(host: str, timeout: float, check_remote: bool) -> dict:
     return info
 
 
-class URRtdeRobot:
-    """A UR arm through ur_rtde. Construction does no I/O; ``connect()`` is explicit.
+def check_move(base_T_tcp, speed: float, acceleration: float, reach_mm: float | None,
+               device: str = "robot") -> np.ndarray:
+    """Validate a moveL set-point (mm, mm/s, mm/s^2): SetpointOutOfRange names value and limit."""
+    t = check_transform("base_T_tcp", base_T_tcp, device)
+    if not (0 < speed <= TOOL_SPEED_MAX_MM_S):
+        raise SetpointOutOfRange(f"speed {speed} mm/s outside (0, {TOOL_SPEED_MAX_MM_S:g}] mm/s",
+                                 device=device)
+    if not (0 < acceleration <= TOOL_ACCELERATION_MAX_MM_S2):
+        raise SetpointOutOfRange(f"acceleration {acceleration} mm/s^2 outside "
+                                 f"(0, {TOOL_ACCELERATION_MAX_MM_S2:g}] mm/s^2", device=device)
+    if reach_mm is not None:
+        dist = float(np.linalg.norm(t[:3, 3]))
+        if dist > reach_mm:
+            raise SetpointOutOfRange(f"pose at {dist:.1f} mm from the base exceeds the reach "
+                                     f"{reach_mm:g} mm", device=device)
+    return t
+
+
+class URRtdeSession:
+    """The ur_rtde session itself, in the calling process (``URRtdeRobot`` runs it in a child).
+
+    Construction does no I/O; ``connect()`` is explicit.
 
     host: controller address; connect_timeout / move_timeout: seconds (the
     default deadline of ``move_to``); reach_mm: optional reach sphere about the
@@ -318,14 +344,21 @@ class URRtdeRobot:
             raise self._err(DeviceConnectionError, f"dashboard {what} failed: {exc}") from None
 
     def _teardown(self) -> None:
-        for attr in ("_control", "_receive"):
-            iface = getattr(self, attr)
-            setattr(self, attr, None)
-            if iface is not None:
-                try:
-                    iface.disconnect()
-                except RuntimeError:
-                    pass
+        ifaces = [i for i in (self._control, self._receive) if i is not None]
+        self._control = self._receive = None
+
+        def disconnect(iface) -> None:
+            try:
+                iface.disconnect()          # releases the GIL; sleeps ~0.5 s inside ur_rtde
+            except RuntimeError:
+                pass
+
+        # both in parallel: each ur_rtde disconnect() sleeps 0.5 s
+        workers = [threading.Thread(target=disconnect, args=(i,), name="ur-disconnect") for i in ifaces]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
         if self._dashboard is not None:
             try:
                 if self._dashboard.isConnected():
@@ -395,19 +428,7 @@ class URRtdeRobot:
 
     # --- motion ------------------------------------------------------------------------------
     def check_setpoint(self, base_T_tcp, speed: float, acceleration: float) -> np.ndarray:
-        t = check_transform("base_T_tcp", base_T_tcp, self.name)
-        if not (0 < speed <= TOOL_SPEED_MAX_MM_S):
-            raise SetpointOutOfRange(f"speed {speed} mm/s outside (0, {TOOL_SPEED_MAX_MM_S}] mm/s",
-                                     device=self.name)
-        if not (0 < acceleration <= TOOL_ACCELERATION_MAX_MM_S2):
-            raise SetpointOutOfRange(f"acceleration {acceleration} mm/s^2 outside "
-                                     f"(0, {TOOL_ACCELERATION_MAX_MM_S2}] mm/s^2", device=self.name)
-        if self.reach_mm is not None:
-            dist = float(np.linalg.norm(t[:3, 3]))
-            if dist > self.reach_mm:
-                raise SetpointOutOfRange(f"pose at {dist:.1f} mm from the base exceeds the reach "
-                                         f"{self.reach_mm:g} mm", device=self.name)
-        return t
+        return check_move(base_T_tcp, speed, acceleration, self.reach_mm, self.name)
 
     def _fault_if_stopped(self, doing: str) -> None:
         bits = self._safety_bits()
@@ -469,6 +490,9 @@ class URRtdeRobot:
             raise self._err(DeviceConnectionError, f"no data from {self.host} for {self.stale_after} s")
 
     def _raise_why(self, command: str) -> None:
+        if self.is_connected:
+            # the receive stream lags the control stream: look at a state newer than the refusal
+            self._wait_fresh(time.monotonic() + 2 * self.stale_after, samples=3)
         if not self.is_connected:
             raise self._err(DeviceConnectionError, f"{command}: connection to {self.host} lost")
         self._fault_if_stopped(f"({command} returned False)")
@@ -524,9 +548,286 @@ class URRtdeRobot:
         self._require()
         return bool(self._safety_bits() & (1 << bit))
 
+    def __enter__(self) -> "URRtdeSession":
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# --- process isolation ----------------------------------------------------------------------
+#
+# ur_rtde's constructors hold the GIL and block without a deadline on a silent peer;
+# its reconnect path can block forever or crash (a use-after-free in 1.6.5's
+# reconnect, seen here as a segfault while tearing down after a drop). Running the
+# session in a child process makes every call bounded: the parent waits for each
+# reply with a deadline and kills the child when it does not come.
+
+_ERRORS = {cls.__name__: cls for cls in (DeviceError, DeviceConnectionError, DeviceTimeout, DeviceFault,
+                                         ProtocolError, SetpointOutOfRange)}
+_FRAME = struct.Struct(">I")
+
+
+def _write_frame(fd: int, obj) -> None:
+    import pickle
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    view = memoryview(_FRAME.pack(len(data)) + data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+def _read_frame(fd: int, deadline: float | None):
+    import pickle
+
+    def exact(n: int) -> bytes | None:
+        buf = b""
+        while len(buf) < n:
+            if deadline is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                r, _, _ = select.select([fd], [], [], left)
+                if not r:
+                    raise TimeoutError
+            chunk = os.read(fd, n - len(buf))
+            if not chunk:
+                return None
+            buf += chunk
+        return buf
+
+    head = exact(_FRAME.size)
+    if head is None:
+        return None
+    body = exact(_FRAME.unpack(head)[0])
+    if body is None:
+        return None
+    return pickle.loads(body)
+
+
+class _Host:
+    """The child process running a ``URRtdeSession``; every call has a deadline."""
+
+    def __init__(self, name: str, session_kwargs: dict):
+        self.name = name
+        self.session_kwargs = session_kwargs
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def start(self, timeout: float) -> None:
+        self.kill()
+        self.proc = subprocess.Popen([sys.executable, "-m", "drivers.ur_rtde_robot", "--serve"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=None,
+                                     close_fds=True)
+        self.call("init", self.session_kwargs, timeout=timeout)
+
+    def call(self, op: str, *args, timeout: float, **kwargs):
+        if not self.alive:
+            raise DeviceConnectionError("not connected (call connect())", device=self.name)
+        try:
+            _write_frame(self.proc.stdin.fileno(), (op, args, kwargs))
+            reply = _read_frame(self.proc.stdout.fileno(), time.monotonic() + timeout)
+        except TimeoutError:
+            self.kill()
+            raise DeviceTimeout(f"ur_rtde did not complete {op} within {timeout:.1f} s; its host "
+                                "process was stopped", device=self.name) from None
+        except (BrokenPipeError, OSError):
+            reply = None
+        if reply is None:
+            rc = self.kill()
+            raise DeviceConnectionError(f"ur_rtde host process ended during {op} (exit status {rc})",
+                                        device=self.name)
+        if reply[0] == "ok":
+            return reply[1]
+        _, cls_name, message, code = reply
+        if cls_name in _ERRORS:
+            raise _ERRORS[cls_name](message, device=self.name, code=code)
+        if cls_name == "ValueError":
+            raise ValueError(message)
+        raise ProtocolError(f"ur_rtde host: {cls_name}: {message}", device=self.name)
+
+    def kill(self) -> int | None:
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.kill()
+        rc = proc.wait()
+        for f in (proc.stdin, proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+        return rc
+
+    def stop(self, timeout: float) -> None:
+        if self.alive:
+            try:
+                self.call("close", timeout=timeout)
+            except DeviceError:
+                pass
+        proc = self.proc
+        if proc is not None:
+            try:
+                proc.stdin.close()           # the child exits on end of input
+                proc.wait(timeout)
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+        self.kill()
+
+
+def serve(in_fd: int = 0) -> int:
+    """Child side: run one URRtdeSession, answering framed requests until end of input."""
+    out_fd = os.dup(1)
+    os.dup2(2, 1)                    # ur_rtde prints to stdout: keep it off the protocol pipe
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent decides when to stop
+    session: URRtdeSession | None = None
+    while True:
+        req = _read_frame(in_fd, None)
+        if req is None:
+            break
+        op, args, kwargs = req
+        try:
+            if op == "init":
+                session = URRtdeSession(**args[0])
+                result = None
+            elif op == "is_connected":
+                result = session.is_connected
+            elif op == "controller_info":
+                result = session.controller_info
+            else:
+                result = getattr(session, op)(*args, **kwargs)
+            _write_frame(out_fd, ("ok", result))
+        except DeviceError as exc:
+            _write_frame(out_fd, ("err", type(exc).__name__, exc.args[0] if exc.args else "", exc.code))
+        except Exception as exc:     # reported to the parent, which raises the hierarchy
+            _write_frame(out_fd, ("err", type(exc).__name__, str(exc), None))
+    if session is not None:
+        session.close()
+    return 0
+
+
+class URRtdeRobot:
+    """A UR arm through ur_rtde, implementing ``drivers.protocols.Robot``.
+
+    Construction does no I/O; ``connect()`` is explicit and idempotent, and
+    reconnects after a lost connection. With ``isolation="process"`` (default)
+    the ur_rtde clients live in a child process and every call is bounded by a
+    deadline (a hung or crashed ur_rtde becomes DeviceTimeout /
+    DeviceConnectionError); ``isolation="inline"`` runs them in this process
+    (faster calls, but an unresponsive controller can block it). Parameters as
+    ``URRtdeSession``.
+    """
+
+    MARGIN_S = 3.0      # beyond an operation's own timeout before the host is declared hung
+
+    def __init__(self, host: str, *, name: str = "robot", connect_timeout: float = 5.0,
+                 move_timeout: float = 60.0, reach_mm: float | None = None,
+                 auto_power_on: bool = False, stale_after: float = 0.5,
+                 stop_deceleration_mm_s2: float = 2000.0, frequency_hz: float | None = None,
+                 isolation: str = "process"):
+        if isolation not in ("process", "inline"):
+            raise ValueError(f"isolation must be 'process' or 'inline', got {isolation!r}")
+        kwargs = dict(name=name, connect_timeout=connect_timeout, move_timeout=move_timeout,
+                      reach_mm=reach_mm, auto_power_on=auto_power_on, stale_after=stale_after,
+                      stop_deceleration_mm_s2=stop_deceleration_mm_s2, frequency_hz=frequency_hz)
+        self._inline = URRtdeSession(host, **kwargs) if isolation == "inline" else None
+        kwargs["host"] = host
+        self._host = _Host(name, kwargs) if isolation == "process" else None
+        self.name = name
+        self.host = host
+        self.isolation = isolation
+        self.connect_timeout = float(connect_timeout)
+        self.move_timeout = float(move_timeout)
+        self.reach_mm = reach_mm
+        self.stale_after = float(stale_after)
+        self.controller_info: dict = {}
+
+    def _call(self, op: str, *args, timeout: float, **kwargs):
+        if self._inline is not None:
+            return getattr(self._inline, op)(*args, **kwargs)
+        return self._host.call(op, *args, timeout=timeout, **kwargs)
+
+    @property
+    def is_connected(self) -> bool:
+        if self._inline is not None:
+            return self._inline.is_connected
+        if not self._host.alive:
+            return False
+        try:
+            return bool(self._host.call("is_connected", timeout=self.MARGIN_S))
+        except DeviceError:
+            return False
+
+    def connect(self) -> None:
+        if self._inline is not None:
+            self._inline.connect()
+            self.controller_info = self._inline.controller_info
+            return
+        budget = 3 * self.connect_timeout + self.MARGIN_S   # probe + dashboard + constructors
+        if not self._host.alive:
+            self._host.start(timeout=self.MARGIN_S + 5.0)
+        try:
+            self._host.call("connect", timeout=budget)
+            self.controller_info = self._host.call("controller_info", timeout=self.MARGIN_S)
+        except DeviceError:
+            self._host.stop(timeout=self.MARGIN_S)    # a failed connect leaves nothing behind
+            raise
+
+    def close(self) -> None:
+        if self._inline is not None:
+            self._inline.close()
+        else:
+            self._host.stop(timeout=self.MARGIN_S)
+
+    def state(self) -> RobotState:
+        if self._inline is None and not self._host.alive:
+            return RobotState(connected=False, mode="DISCONNECTED", protective_stop=False,
+                              emergency_stop=False, program_running=False)
+        return self._call("state", timeout=self.MARGIN_S)
+
+    def pose(self) -> np.ndarray:
+        return self._call("pose", timeout=2 * self.stale_after + self.MARGIN_S)
+
+    def joints(self) -> np.ndarray:
+        return self._call("joints", timeout=self.MARGIN_S)
+
+    def check_setpoint(self, base_T_tcp, speed: float, acceleration: float) -> np.ndarray:
+        return check_move(base_T_tcp, speed, acceleration, self.reach_mm, self.name)
+
+    def move_to(self, base_T_tcp: np.ndarray, speed: float, acceleration: float,
+                timeout: float | None = None) -> np.ndarray:
+        """Linear move (mm/s, mm/s^2); blocks until done or ``timeout`` s; returns the reached pose."""
+        t = self.check_setpoint(base_T_tcp, speed, acceleration)
+        timeout = self.move_timeout if timeout is None else float(timeout)
+        if timeout <= 0:
+            raise ValueError(f"timeout must be > 0, got {timeout}")
+        if not self.is_connected:
+            self.connect()
+        return self._call("move_to", t, speed, acceleration, timeout,
+                          timeout=timeout + 2 * self.stale_after + self.MARGIN_S)
+
+    def stop(self) -> None:
+        self._call("stop", timeout=self.MARGIN_S)
+
+    def recover(self) -> None:
+        self._call("recover", timeout=2 * self.connect_timeout + self.MARGIN_S)
+
     def __enter__(self) -> "URRtdeRobot":
         self.connect()
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--serve"]:
+        sys.exit(serve())
+    print("usage: python -m drivers.ur_rtde_robot --serve   (the child side of URRtdeRobot)",
+          file=sys.stderr)
+    sys.exit(2)

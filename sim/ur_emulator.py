@@ -22,7 +22,7 @@ It serves, on its own loopback address (ports fixed as on a real controller):
   in the script's bit layout;
 - a control port (default 29990, same address) for tests: one command per line,
   ``fault protective_stop`` | ``fault drop [DOWNTIME_S]`` | ``fault silent`` |
-  ``fault none`` | ``error T_SD_MM R_SD_RAD`` | ``restore`` | ``status`` | ``ping``.
+  ``fault mute_setup`` | ``fault none`` | ``error T_SD_MM R_SD_RAD`` | ``restore`` | ``status`` | ``ping``.
 
 Motion is a trapezoidal-profile interpolation (``--time-scale 0``: instant) to
 the commanded pose *perturbed by the positioning error model* of
@@ -33,7 +33,9 @@ Faults: ``protective_stop`` stops the next move half-way and sets the protective
 stop bit (bit 2) of safety_status_bits, safety mode 3, and stops the program;
 ``drop`` closes every client connection half-way through the next move and stops
 listening for DOWNTIME_S seconds (default: until ``restore``); ``silent`` makes
-every port accept connections and never answer, and stops the data streams.
+every port accept connections and never answer, and stops the data streams;
+``mute_setup`` answers RTDE 'V' and 'v' (so a handshake probe passes) and then
+goes silent at the output recipe setup (a peer that hangs ur_rtde's constructor).
 """
 from __future__ import annotations
 
@@ -117,6 +119,7 @@ class Faults:
     drop_next_move: bool = False
     drop_downtime: float | None = None
     silent: bool = False
+    mute_setup: bool = False        # answer 'V'/'v' (a probe passes), then never answer again
 
 
 class Controller:
@@ -555,6 +558,9 @@ class Server:
                         conn.sendall(wire.reply_protocol(ver in (1, 2)))
                     elif ptype == wire.GET_URCONTROL_VERSION:
                         conn.sendall(wire.reply_version(*CONTROLLER_VERSION))
+                    elif ptype == wire.SETUP_OUTPUTS and self.ctl.faults.mute_setup:
+                        self._silent(conn, gen)
+                        return
                     elif ptype == wire.SETUP_OUTPUTS:
                         freq, names = wire.parse_output_setup(payload)
                         types = [wire.OUTPUT_TYPES.get(n, "NOT_FOUND") for n in names]
@@ -739,6 +745,8 @@ class Server:
                     c.faults.drop_downtime = float(parts[2]) if len(parts) > 2 else None
                 elif kind == "silent":
                     c.faults.silent = True
+                elif kind == "mute_setup":
+                    c.faults.mute_setup = True
                 elif kind == "none":
                     c.faults = Faults()
                 else:
@@ -765,7 +773,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--translation-sd", type=float, default=0.0, help="positioning error SD per axis, mm")
     p.add_argument("--rotation-sd", type=float, default=0.0, help="positioning error SD per axis, rad")
     p.add_argument("--seed", type=int, default=0, help="seed of the positioning error generator")
-    p.add_argument("--fault", choices=["none", "protective_stop", "drop", "silent"], default="none")
+    p.add_argument("--fault", choices=["none", "protective_stop", "drop", "silent", "mute_setup"],
+                   default="none")
     p.add_argument("--drop-downtime", type=float, default=None, help="seconds before listening again after a drop")
     p.add_argument("--time-scale", type=float, default=1.0, help="motion time multiplier (0 = instant)")
     p.add_argument("--unlock-delay", type=float, default=5.0, help="seconds a protective stop cannot be unlocked")
@@ -790,6 +799,8 @@ def main(argv=None) -> int:
     server = Server(args.host, ctl, args.control_port, silent=args.fault == "silent")
     if args.fault == "protective_stop":
         ctl.faults.pstop_next_move = True
+    elif args.fault == "mute_setup":
+        ctl.faults.mute_setup = True
     elif args.fault == "drop":
         ctl.faults.drop_next_move = True
         ctl.faults.drop_downtime = args.drop_downtime

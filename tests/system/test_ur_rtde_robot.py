@@ -224,3 +224,40 @@ def test_local_control_is_reported(ur_emulator, robot_factory):
     with pytest.raises(DeviceFault) as exc:
         robot.connect()
     assert exc.value.code == "LOCAL_CONTROL"
+
+
+def test_peer_that_hangs_the_constructor_is_bounded_by_the_host_process(ur_emulator, robot_factory):
+    """The probe passes ('V'/'v' answered), then the controller goes silent at the recipe
+    setup: ur_rtde's constructor blocks for good, holding its GIL - in the child process.
+    The parent gives up after its deadline, kills the child and raises DeviceTimeout."""
+    emu = ur_emulator("--fault", "mute_setup")
+    robot = robot_factory(emu.host, connect_timeout=0.5)
+    robot.MARGIN_S = 1.0
+    t0 = time.monotonic()
+    with pytest.raises(DeviceTimeout, match="host process was stopped"):
+        robot.connect()
+    assert time.monotonic() - t0 < 3 * 0.5 + 1.0 + 1.0
+    assert robot.state().connected is False
+
+
+def test_a_crashed_host_process_is_a_connection_error_and_connect_restarts_it(ur_emulator, robot_factory):
+    emu = ur_emulator("--time-scale", "0")
+    robot = robot_factory(emu.host)
+    robot.connect()
+    home = robot.pose()
+    robot._host.proc.kill()                  # as if ur_rtde had segfaulted
+    with pytest.raises(DeviceConnectionError):
+        robot.pose()
+    assert robot.state().connected is False
+    np.testing.assert_allclose(robot.move_to(_offset(home, dy=5.0), 100.0, 1000.0),
+                               _offset(home, dy=5.0), atol=1e-9)
+
+
+def test_inline_isolation_speaks_the_same_protocol(ur_emulator, robot_factory):
+    emu = ur_emulator("--time-scale", "0")
+    robot = robot_factory(emu.host, isolation="inline")
+    robot.connect()
+    home = robot.pose()
+    np.testing.assert_allclose(robot.move_to(_offset(home, dz=-20.0), 100.0, 1000.0),
+                               _offset(home, dz=-20.0), atol=1e-9)
+    assert robot.state().ready
