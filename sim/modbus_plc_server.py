@@ -244,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.parts is not None:
         feeder_cfg["parts"] = args.parts
     feeder = PartFeeder.from_config(feeder_cfg, fault=args.fault)
+    n_parts = len(feeder.part_ids)
     logging.getLogger("pymodbus").setLevel(logging.ERROR)
     srv = ModbusPlcServer(cell.plc.signals, host=args.host or cell.plc.host or "127.0.0.1",
                           port=args.port if args.port is not None else cell.plc.port,
@@ -257,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"modbus_plc_server: {exc}", file=sys.stderr)
         return 1
     print(f"modbus plc: {srv.host}:{srv.port} device {srv.device_id}, "
-          f"{len(feeder.part_ids)} parts to feed", flush=True)
+          f"{n_parts} parts to feed", flush=True)
     reported = 0
     try:
         while not stop.wait(0.2):
