@@ -154,7 +154,7 @@ def focus_margins(cam_T_world, A, B, camera: CameraModel, image_distance=None,
         d = optimal_image_distance(Dn, Dmax, f)
     else:
         d = image_distance_for(cam_T_world, A, B, camera, image_distance)
-    ok = np.isfinite(d) & (Dn > f) & (d > f)
+    ok = np.isfinite(d) & (Dn > f) & (d >= f)
     dd = np.where(ok, d, 2 * f)
     penalty = f + np.maximum(f - Dn, 0.0)
     if form == "seed":

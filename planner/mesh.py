@@ -92,9 +92,11 @@ class PartMesh:
         dirs = vec[live] / dist[live, None]
         tfar = dist[live] * (1 - 1e-7) - tol
         if self.engine == "embree":
+            # float32: widen the tolerance by a few ulps of the coordinates involved
+            ulp = 4e-7 * (np.abs(o[live]).max(axis=1) + np.abs(t[live]).max(axis=1) + dist[live])
             start = o[live] + dirs * tol          # tnear = tol: skip hits at the origin
             res = self._scene.run(start.astype(np.float32), dirs.astype(np.float32),
-                                  dists=(tfar - tol).astype(np.float32), query="OCCLUDED")
+                                  dists=(tfar - tol - ulp).astype(np.float32), query="OCCLUDED")
             out[live] = np.asarray(res) != -1
             return out
         locs, iray, _ = self._rti.intersects_location(o[live], dirs, multiple_hits=True)
