@@ -154,6 +154,8 @@ class SimPlc:
         self.signals = dict(signals)
         self.table = SignalTable(signals)
         self.feeder = feeder
+        if feeder is not None and feeder.disconnect_hook is None:
+            feeder.disconnect_hook = lambda: self.inject("disconnect")
         self._connected = False
         self._fault: str | None = None
         self._lock = threading.Lock()

@@ -134,3 +134,15 @@ def test_sim_plc_feeder_runs_on_access():
     assert plc.read("ack") is True
     plc.write("result_valid", False)
     assert plc.read("ack") is False and plc.feeder.results[0].verdict == "pass"
+
+
+def test_sim_plc_disconnect_before_ack():
+    plc = SimPlc(SIGNALS, feeder=PartFeeder([42], interval_s=0.0, fault="disconnect_before_ack"))
+    plc.connect()
+    assert plc.read("start")
+    plc.write("pass", True)
+    plc.write("result_valid", True)       # the feeder sees the result and drops the link
+    with pytest.raises(DeviceConnectionError, match="connection lost"):
+        plc.read("ack")
+    plc.connect()
+    assert plc.read("ack") is True
