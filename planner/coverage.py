@@ -216,3 +216,356 @@ def joint_travel_cost(Q) -> np.ndarray:
     sets a joint move's duration at equal joint speeds. -> (n, n)."""
     Q = np.asarray(Q, float)
     return np.max(np.abs(Q[:, None, :] - Q[None, :, :]), axis=-1)
+
+
+# ================================================================ the whole plan
+
+PER_ENTITY = ("resolution", "sensor", "focus", "visibility")
+PER_POSE = ("reach", "clearance")
+_FREE = 1e3      # margin of a pass/fail test that passes (never reported as binding)
+
+
+@dataclass
+class Assessment:
+    """Candidates assessed: probability (N, k), margins (N, k, c) (<= 0 holds; scaled),
+    names (c,), errors (planner.error_models.EntityErrors), joints (N,) list of IK solutions."""
+
+    probability: np.ndarray
+    margins: np.ndarray
+    names: tuple
+    errors: object
+    joints: list
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return np.all(self.margins <= 0, axis=-1)
+
+
+def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
+           model_kw=None, chunk: int = 512) -> Assessment:
+    """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
+
+    Margins (scaled like planner.problem, <= 0 holds): resolution, sensor (the entity's
+    endpoints on the sensor), focus (the entity alone within the depth of field at the
+    recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), reach (the
+    arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
+    actual) / 10 mm between the camera body and the part's surface samples).
+    """
+    from planner import constraints as cons
+    from planner import error_models
+    from planner.kinematics import body_clearance, reachable
+
+    T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+    A, B = recipe.endpoints
+    cam = recipe.camera
+    req = recipe.requirements
+    N, k = T.shape[0], A.shape[0]
+    w = cons.min_image_length_mm(cam, req.min_image_length_mm)
+    names = PER_ENTITY + PER_POSE
+    M = np.full((N, k, len(names)), -_FREE)
+    P = np.zeros((N, k))
+    errs = []
+    for s in range(0, N, chunk):
+        Ts = T[s:s + chunk]
+        sl = slice(s, s + Ts.shape[0])
+        for j in range(k):
+            a, b = A[j:j + 1], B[j:j + 1]
+            dd = cons.image_distance_for(Ts, a, b, cam)
+            M[sl, j, 0] = cons.resolution_margin(Ts, a, b, cam, req.min_feature_mm, req.min_image_length_mm,
+                                                 dd)[:, 0] / w
+            M[sl, j, 1] = cons.sensor_margin(Ts, a, b, cam, dd)[:, 0] / 50.0
+            fn, ff = cons.focus_margins(Ts, a, b, cam)
+            M[sl, j, 2] = np.maximum(fn, ff) / 100.0
+        if visibility_model is not None:
+            M[sl, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
+        E = error_models.evaluate(Ts, A, B, cam, recipe.pose_error, recipe.planner.measurement_noise,
+                                  req.accuracy, model=model or recipe.planner.model,
+                                  **({"rng": recipe.planner.seed} if (model or recipe.planner.model) == "montecarlo"
+                                     else {}), **(model_kw or {}))
+        P[sl] = np.nan_to_num(E.probability)
+        errs.append(E)
+    joints: list = [None] * N
+    if cell is not None:
+        live = np.flatnonzero(np.any(np.all(M[:, :, :4] <= 0, axis=-1), axis=1))
+        for i in live:
+            ok, sols = reachable(cell, T[i])
+            M[i, :, 4] = -_FREE if ok else 1.0
+            joints[i] = sols
+        dead = np.setdiff1d(np.arange(N), live)
+        M[dead, :, 4] = 1.0                       # not needed: no entity is measurable there anyway
+        if part_points is not None and live.size:
+            need = cell.clearance_mm
+            for s in range(0, live.size, 64):
+                idx = live[s:s + 64]
+                clr = body_clearance(T[idx], part_points, cell.camera_body_mm)
+                M[idx, :, 5] = ((need - clr) / 10.0)[:, None]
+    return Assessment(P, M, names, _concat_errors(errs), joints)
+
+
+def _concat_errors(errs):
+    if len(errs) == 1:
+        return errs[0]
+    from planner.error_models import EntityErrors
+    cat = {f: np.concatenate([getattr(e, f) for e in errs]) for f in
+           ("image_length_mm", "image_length_px", "dL_mm", "mean_mm", "mse_mm2", "probability", "p_lost",
+            "total_mse_mm2", "measurable")}
+    return EntityErrors(errs[0].model, **cat)
+
+
+def _focus_ok(T, A, B, camera) -> bool:
+    from planner import constraints as cons
+    fn, ff = cons.focus_margins(T[None], A, B, camera)
+    return bool(fn[0] <= 0 and ff[0] <= 0)
+
+
+def covered_sets(asm: Assessment, T, recipe, threshold: float) -> np.ndarray:
+    """covers (N, k): entity j measured at candidate i (constraints hold and P >= threshold),
+    with the entities of one candidate jointly in focus (the depth of field must hold them
+    all: entities are dropped, farthest from the set's median depth first, until it does)."""
+    A, B = recipe.endpoints
+    C = asm.feasible & (asm.probability >= threshold)
+    multi = np.flatnonzero(C.sum(axis=1) >= 2)
+    for i in multi:
+        S = list(np.flatnonzero(C[i]))
+        Xa = (T[i, :3, :3] @ A[S].T).T + T[i, :3, 3]
+        Xb = (T[i, :3, :3] @ B[S].T).T + T[i, :3, 3]
+        zc = 0.5 * (Xa[:, 2] + Xb[:, 2])
+        while len(S) >= 2 and not _focus_ok(T[i], A[S], B[S], recipe.camera):
+            med = np.median(zc)
+            drop = int(np.argmax(np.abs(zc - med)))
+            C[i, S[drop]] = False
+            del S[drop]
+            zc = np.delete(zc, drop)
+    return C
+
+
+def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, float, str]:
+    """Why entity j cannot be measured: (binding constraint, best P, reason)."""
+    feas = asm.feasible[:, j]
+    P = asm.probability[:, j]
+    if feas.any():
+        best = float(P[feas].max())
+        return "probability", best, (f"best P = {best:.4f} below the threshold {threshold} at every setting "
+                                     "that satisfies the constraints")
+    viol = np.maximum(asm.margins[:, j, :], 0.0)
+    i = int(np.argmin(viol.sum(axis=1)))
+    c = int(np.argmax(viol[i]))
+    return asm.names[c], float(P.max()), (f"no setting satisfies the constraints; the closest violates "
+                                          f"{asm.names[c]} (scaled margin {asm.margins[i, j, c]:+.3g})")
+
+
+def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
+                progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None):
+    """Plan a recipe: candidates, minimal cover, tour -> :class:`planner.plan.Plan`.
+
+    cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
+    or None. optimizer: default | nlp | ga | de, run for the whole set, each entity and
+    (groups "auto", k <= 5) each pair; its results join the viewing-sphere candidates.
+    progress: callable(fraction, text). Deterministic for a seed (default: the recipe's).
+    """
+    import platform
+
+    import scipy
+
+    from planner import error_models, kinematics, optics
+    from planner import mesh as meshmod
+    from planner.geometry import invert as _inv
+    from planner.optimize_default import aimed_starts
+    from planner.plan import EntityRequirement, Plan, PlannedEntity, PlannedSetting, UnmeasuredEntity
+    from planner.problem import problem_from_recipe
+
+    say = progress or (lambda frac, text: None)
+    seed = recipe.planner.seed if seed is None else int(seed)
+    rng = np.random.default_rng(seed)
+    A, B = recipe.endpoints
+    names = [e.name for e in recipe.entities]
+    k = len(names)
+    thr = recipe.requirements.probability_threshold
+    cam = recipe.camera
+    say(0.0, "loading the part")
+    pm = meshmod.mesh_from_recipe(recipe)
+    vm = None
+    if pm is not None:
+        from planner.visibility import VisibilityModel
+        vm = VisibilityModel(pm, A, B, names)
+    pts = None
+    if cell is not None and pm is not None:
+        V, F = pm.mesh.vertices, pm.mesh.faces
+        pts = kinematics.surface_samples(V, F, spacing_mm=10.0, seed=seed)
+        cell = kinematics.Cell(cell.arm, cell.tcp_T_cam, cell.base_T_part, cell.home_base_T_tcp,
+                               cell.camera_body_mm, cell.clearance_mm + 5.0)   # + half the sample spacing
+
+    # ---- optimizer candidates: the set, each entity, pairs
+    subsets = [list(range(k))] + ([[j] for j in range(k)] if k > 1 else [])
+    if groups == "auto" and 2 < k <= 5:
+        subsets += [[i, j] for i in range(k) for j in range(i + 1, k)]
+    opt_T, opt_src = [], []
+    for n, sub in enumerate(subsets):
+        say(0.05 + 0.55 * n / len(subsets), f"optimizing {'+'.join(names[j] for j in sub)}")
+        prob = problem_from_recipe(recipe, entities=sub)
+        res = run_optimizer(prob, optimizer, rng, ga_options=ga_options)
+        opt_T.append(prob.cam_T_world_fn(res.x[None])[0])
+        opt_src.append(f"{res.method}:{'+'.join(names[j] for j in sub)}")
+    # ---- viewing-sphere candidates around the set and each entity
+    say(0.6, "sampling the viewing sphere")
+    from planner.constraints import min_image_length_mm
+    dmax = cam.d * recipe.requirements.min_feature_mm / min_image_length_mm(cam, recipe.requirements.min_image_length_mm)
+    sph = []
+    for sub in [list(range(k))] + [[j] for j in range(k)]:
+        T, _, _ = aimed_starts(A[sub], B[sub], cam, n_directions=n_directions, max_distance=dmax,
+                               rolls=(0.0, np.pi / 2))
+        sph.append(T)
+    T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph)
+    src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))
+    say(0.7, f"assessing {T_all.shape[0]} candidate settings")
+    asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts)
+    covers = covered_sets(asm, T_all, recipe, thr)
+    say(0.85, "choosing the fewest settings (MILP)")
+    cover = minimum_cover(covers, asm.probability)
+    unmeasured = []
+    for j in cover.uncovered:
+        b, p, why = binding_constraint(asm, int(j), thr)
+        unmeasured.append(UnmeasuredEntity(names[j], p, b, why))
+    # ---- order
+    chosen = list(cover.chosen)
+    home_q = None
+    if cell is not None:
+        hs = kinematics.solutions_within_limits(cell.home_base_T_tcp, cell.arm)
+        home_q = hs[np.argmin(np.abs(hs).sum(axis=1))] if len(hs) else None
+    qs = []
+    for i in chosen:
+        sols = asm.joints[i]
+        if sols is not None and len(sols):
+            ref = home_q if home_q is not None else np.zeros(6)
+            qs.append(sols[np.argmin(np.max(np.abs(sols - ref), axis=1))])
+        else:
+            qs.append(None)
+    if chosen and all(q is not None for q in qs) and home_q is not None:
+        Q = np.array([home_q] + qs)
+        D = joint_travel_cost(Q)
+        order = [chosen[i - 1] for i in tour(D, 0)[1:]]
+        qmap = dict(zip(chosen, qs))
+        tour_cost = tour_length(D, tour(D, 0))
+    else:
+        pos = np.array([_inv(T_all[i])[:3, 3] for i in chosen]).reshape(-1, 3)
+        D = np.linalg.norm(pos[:, None] - pos[None], axis=-1) if chosen else np.zeros((0, 0))
+        o = tour(D, 0) if chosen else []
+        order = [chosen[i] for i in o]
+        qmap = dict(zip(chosen, qs))
+        tour_cost = tour_length(D, o) if chosen else None
+    # ---- settings
+    E = asm.errors
+    settings = []
+    for n, i in enumerate(order):
+        ents = [j for j in range(k) if cover.assignment[j] == i]
+        S = np.array(ents)
+        op = optics.solve_optics(T_all[i], A[S], B[S], cam)
+        pe = []
+        for j in ents:
+            mean = float(E.mean_mm[i, j])
+            mse = float(E.mse_mm2[i, j])
+            c = int(np.argmax(asm.margins[i, j, :4]))
+            pe.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
+                                    float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
+                                    float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c])))
+        settings.append(PlannedSetting(
+            index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
+            image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
+            base_T_tcp=None if cell is None else cell.base_T_tcp_from_cam_T_part(T_all[i]),
+            joints_rad=qmap.get(i), source=src[i]))
+    model = {
+        "error_model": recipe.planner.model, "objective": recipe.planner.objective, "optimizer": optimizer,
+        "seed": seed,
+        "parameters": {
+            "accuracy": recipe.requirements.accuracy, "probability_threshold": thr,
+            "min_feature_mm": recipe.requirements.min_feature_mm,
+            "translation_var_mm2": list(recipe.pose_error.translation_var_mm2),
+            "rotation_var_rad2": list(recipe.pose_error.rotation_var_rad2),
+            "measurement_noise": {"model": recipe.planner.measurement_noise.model,
+                                  "sigma_px": recipe.planner.measurement_noise.sigma_px},
+            "camera": {"pixel_pitch_mm": list(cam.pixel_pitch_mm), "width_px": cam.width_px,
+                       "height_px": cam.height_px, "focal_length_mm": cam.focal_length_mm,
+                       "f_number": cam.f_number},
+        },
+        "candidates": int(T_all.shape[0]), "cover_optimal": bool(cover.optimal),
+        "versions": {"viper": _viper_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+                     "python": platform.python_version()},
+    }
+    plan = Plan(recipe_name=recipe.name, recipe_digest=recipe.digest, settings=settings,
+                entities=[EntityRequirement(e.name, e.nominal_mm, e.tolerance_mm, thr) for e in recipe.entities],
+                unmeasured=unmeasured, model=model,
+                tcp_T_cam=None if cell is None else cell.tcp_T_cam,
+                base_T_part=None if cell is None else cell.base_T_part,
+                home_base_T_tcp=None if cell is None else cell.home_base_T_tcp, tour_cost=tour_cost)
+    say(1.0, "done")
+    return plan
+
+
+def _viper_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("viper")
+    except Exception:   # not installed as a distribution
+        return "unknown"
+
+
+OPTIMIZERS = ("default", "nlp", "ga", "de")
+
+
+def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_options=None):
+    """Run one of the optimizers on a problem -> OptimizeResult.
+
+    nlp starts from ``x0`` or, without one, from the best aimed start (seed 000 gives the
+    NLP a start; the aimed starts are the shipped optimizer's first stage). de is scipy's
+    differential_evolution on the same objective with the constraints as penalties.
+    """
+    from planner.optimize_default import optimize_default
+    if name == "default":
+        return optimize_default(problem, rng)
+    if name == "ga":
+        return __import__("planner.optimize_ga", fromlist=["x"]).optimize_ga(problem, rng, **(ga_options or {}))
+    if name == "nlp":
+        from planner.optimize_nlp import minimize_nlp
+        if x0 is None:
+            x0 = best_aimed_start(problem)
+        return minimize_nlp(problem, x0)
+    if name == "de":
+        return optimize_de(problem, rng, **(de_options or {}))
+    raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {name!r}")
+
+
+def best_aimed_start(problem):
+    """The best of the shipped optimizer's aimed starts (seed pose), by the problem's objective."""
+    from planner.geometry import seed_pose_from_cam_T_world
+    from planner.optimize_default import aimed_starts
+    i = problem.info
+    T, _, _ = aimed_starts(i["A"], i["B"], i["camera"])
+    X = np.clip(seed_pose_from_cam_T_world(T, i["camera"].d), problem.lower, problem.upper)
+    f, g = problem.evaluate(X)
+    pen = np.where(np.all(g <= 0, axis=1), f, 1e6 + np.maximum(g, 0).sum(axis=1))
+    return X[int(np.argmin(pen))]
+
+
+def optimize_de(problem, rng, *, popsize: int = 15, maxiter: int = 300, tol: float = 1e-6):
+    """scipy.optimize.differential_evolution on the problem (vectorised; infeasible points
+    ranked after feasible ones by their total violation). -> OptimizeResult."""
+    import time as _time
+
+    from scipy.optimize import differential_evolution
+
+    from planner.optimize_result import OptimizeResult
+    t0 = _time.perf_counter()
+    ev0 = problem.evaluations
+
+    def fun(Xt):
+        f, g = problem.evaluate(np.asarray(Xt).T)
+        viol = np.maximum(g, 0).sum(axis=1)
+        return np.where(viol <= 0, f, 1e6 + viol)
+
+    r = differential_evolution(fun, list(zip(problem.lower, problem.upper)), vectorized=True, updating="deferred",
+                               popsize=popsize, maxiter=maxiter, tol=tol, seed=rng, polish=False)
+    f, g = problem.evaluate(r.x[None])
+    feas = bool(np.all(g[0] <= 0))
+    return OptimizeResult(x=r.x, objective=float(f[0]), margins=g[0], success=bool(r.success) and feas,
+                          feasible=feas, message=str(r.message), evaluations=problem.evaluations - ev0,
+                          iterations=int(r.nit), time_s=_time.perf_counter() - t0, method="de")
