@@ -216,8 +216,7 @@ def run(args) -> int:
             return 1
         summ["picture"] = args.output
     if args.json:
-        print(json.dumps(summ, indent=2, default=lambda o: None if o is None else str(o),
-                         allow_nan=False) if _finite(summ) else json.dumps(_nan_to_none(summ), indent=2))
+        print(json.dumps(_nan_to_none(summ), indent=2, allow_nan=False))
     else:
         print(format_table(summ))
         if args.output:
@@ -225,15 +224,8 @@ def run(args) -> int:
     return 0
 
 
-def _finite(obj) -> bool:
-    try:
-        json.dumps(obj, allow_nan=False)
-        return True
-    except ValueError:
-        return False
-
-
 def _nan_to_none(obj):
+    """JSON has no NaN/inf: a dynamic range with no visible face becomes null."""
     if isinstance(obj, float):
         return obj if np.isfinite(obj) else None
     if isinstance(obj, dict):

@@ -41,6 +41,28 @@ def dynamic_range(intensity: np.ndarray, visible: np.ndarray | None = None, axis
     return np.where(np.isfinite(lo) & (lo > 0), dr, np.nan)
 
 
+def view_dynamic_range(normals: np.ndarray, kd: np.ndarray, view_dir: np.ndarray,
+                       light_dir: np.ndarray | None = None) -> tuple[float, float]:
+    """Lighting criterion for any camera planner (seed 003 eqs. 1-2 for one view).
+
+    normals : (n, 3) unit face normals of the surfaces the view must measure;
+    kd : (n,) diffuse coefficients; view_dir : (3,) unit direction from the
+    part to the camera; light_dir : (3,) to the light (default: coaxial).
+    Returns (dynamic range over the faces the camera sees and the light hits,
+    largest view angle in rad); the range is inf when some face is not seen
+    (view angle >= 90 deg) or not lit.  The distance term of eq. (1) is common
+    to all faces of one view and cancels in the ratio.
+    """
+    N = np.asarray(normals, dtype=float)
+    cos = N @ np.asarray(view_dir, dtype=float)
+    lit = N @ np.asarray(light_dir if light_dir is not None else view_dir, dtype=float) > 1e-12
+    worst = float(np.arccos(np.clip(cos.min(initial=1.0), -1, 1)))
+    if not np.all((cos > 1e-12) & lit):
+        return np.inf, worst
+    I = received_intensity(cos, np.asarray(kd, dtype=float), 1.0, 1.0, 0.0)
+    return float(dynamic_range(I)), worst
+
+
 @dataclass(frozen=True)
 class OpticalModel:
     """Constants of the sensor used in the figures and constraints.

@@ -117,3 +117,14 @@ def test_all_equal_normals_study_is_defined():
     assert rows["near-optimal"]["laser_angle_deg"] == pytest.approx(0.0, abs=1e-6)
     assert rows["near-optimal"]["camera_1_angle_deg"] == pytest.approx(np.degrees(np.arctan(220 / 600)))
     assert rows["near-optimal"]["dynamic_range"] == pytest.approx(1.0)
+
+
+def test_view_dynamic_range_criterion():
+    from planner.structured_light.intensity import view_dynamic_range
+    a = np.radians([0.0, 45.0, 60.0])
+    N = np.stack([np.sin(a), np.zeros(3), np.cos(a)], axis=1)
+    dr, worst = view_dynamic_range(N, np.array([1.0, 0.05, 1.0]), np.array([0, 0, 1.0]))
+    assert worst == pytest.approx(np.radians(60))
+    assert dr == pytest.approx((0.5 / 0.05) / 0.25)
+    dr, _ = view_dynamic_range(N, np.ones(3), np.array([1.0, 0, 0]))     # the 0 deg face is edge-on
+    assert dr == np.inf

@@ -1,0 +1,105 @@
+"""The recipe's structured_light: section and `viper setup` at the command line."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from controller import cmd_setup
+from drivers.errors import ConfigError
+from planner.structured_light import config as slc
+
+ROOT = Path(__file__).resolve().parents[2]
+RECIPE = ROOT / "config" / "recipes" / "shiny_part.yaml"
+MESH = ROOT / "config" / "parts" / "shiny_ridge.stl"
+
+
+def _recipe(tmp_path, edit=None, name="r.yaml"):
+    data = yaml.safe_load(RECIPE.read_text())
+    data["part"]["mesh"] = str(MESH)
+    data["structured_light"]["refine"]["perturbations"] = 1
+    if edit:
+        edit(data)
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_example_recipe_loads():
+    cfg = slc.load(RECIPE)
+    assert cfg.faces.shape[0] == 8032
+    assert cfg.selected.sum() == 3840                  # the top only (walls and bottom excluded)
+    assert set(np.unique(cfg.kd[cfg.selected])) == {0.05, 1.0}
+    assert cfg.camera_names == ("right", "left")
+    assert cfg.existing.standoff == 600.0
+    np.testing.assert_allclose(np.degrees(cfg.existing.angles()), [70.0, -90.0, 0.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("edit,field,reason", [
+    (lambda d: d.pop("structured_light"), "structured_light", "required"),
+    (lambda d: d["structured_light"]["diffuse"]["regions"][0].update(kd=0), "regions[0].kd", "> 0.0"),
+    (lambda d: d["structured_light"]["sensor"].update(focus=3), "sensor.focus", "unknown key"),
+    (lambda d: d["structured_light"]["sensor"]["cameras"][1].pop("baseline_mm"), "cameras[1].baseline_mm",
+     "required"),
+    (lambda d: d["structured_light"]["surfaces"].update(axis=[0, 0, 0]), "surfaces.axis", "zero"),
+    (lambda d: d["structured_light"]["surfaces"].update(axis=[1, 1, 0], half_angle_deg=1),
+     "structured_light.surfaces", "no face"),
+    (lambda d: d["structured_light"]["surfaces"].update(select="faces", faces=[0, 99999]),
+     "surfaces.faces[1]", "out of range"),
+    (lambda d: d["part"].update(mesh="nope.stl"), "part.mesh", "no such file"),
+    (lambda d: d["part"].update(mesh="part.step"), "part.mesh", "unsupported"),
+    (lambda d: d["structured_light"]["existing"].update(elevation_deg=95), "existing.elevation_deg", "<= 90"),
+    (lambda d: d["structured_light"]["grid"].update(step_deg=0.01), "structured_light.grid", "too many"),
+])
+def test_bad_sections_name_file_field_and_reason(tmp_path, edit, field, reason):
+    p = _recipe(tmp_path, edit)
+    with pytest.raises(ConfigError) as ei:
+        slc.load(p)
+    assert ei.value.file == str(p)
+    assert field in ei.value.field
+    assert reason in ei.value.reason
+
+
+def test_bad_yaml_and_missing_file(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("part: [unclosed\n")
+    with pytest.raises(ConfigError, match="invalid YAML"):
+        slc.load(p)
+    with pytest.raises(ConfigError, match="cannot read"):
+        slc.load(tmp_path / "missing.yaml")
+
+
+def test_cli_table_json_and_picture(tmp_path, capsys):
+    p = _recipe(tmp_path)
+    png = tmp_path / "gm.png"
+    assert cmd_setup.main(["setup", str(p), "--sensor", "structured-light", "--json", "-o", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["setup"] for r in out["setups"]] == ["existing", "near-optimal", "free-optimal",
+                                                   "constrained-optimal"]
+    assert out["hull"]["independent_check_agrees"] is True
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert cmd_setup.main(["setup", str(p), "--sensor", "structured-light"]) == 0
+    text = capsys.readouterr().out
+    for label in ("Elevation", "Azimuth", "Twist", "Dynamic range", "Sensitivity", "Camera 1 angle",
+                  "Camera 2 angle", "Laser angle", "Delta DOF", "% Magnification"):
+        assert label in text
+
+
+def test_cli_antipodal_selection_is_a_clear_error(tmp_path, capsys):
+    # selecting every face includes the top and the bottom: antipodal normals
+    p = _recipe(tmp_path, lambda d: d["structured_light"].update(surfaces={"select": "all"}))
+    assert cmd_setup.main(["setup", str(p), "--sensor", "structured-light"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("viper: ") and "antipodal normals" in err and "structured_light.surfaces" in err
+    assert "Traceback" not in err
+
+
+def test_cli_bad_recipe_and_unwritable_picture(tmp_path, capsys):
+    p = _recipe(tmp_path, lambda d: d["structured_light"]["sensor"].update(standoff_mm=-1))
+    assert cmd_setup.main(["setup", str(p), "--sensor", "structured-light"]) == 2
+    assert "sensor.standoff_mm" in capsys.readouterr().err
+    good = _recipe(tmp_path, name="g.yaml")
+    assert cmd_setup.main(["setup", str(good), "--sensor", "structured-light", "-o",
+                           str(tmp_path / "no" / "dir" / "x.png")]) == 1
+    assert "cannot write" in capsys.readouterr().err
