@@ -343,9 +343,17 @@ class URRtdeSession:
         except RuntimeError as exc:
             raise self._err(DeviceConnectionError, f"dashboard {what} failed: {exc}") from None
 
+    # ur_rtde's destructors call disconnect() again, which sleeps 0.5 s *holding the GIL*.
+    # The host child process keeps disconnected interfaces here and leaves with os._exit,
+    # so they are never destroyed (their sockets and threads are gone after disconnect()).
+    keep_disposed = False
+    _disposed: list = []
+
     def _teardown(self) -> None:
         ifaces = [i for i in (self._control, self._receive) if i is not None]
         self._control = self._receive = None
+        if self.keep_disposed:
+            self._disposed.extend(ifaces)
 
         def disconnect(iface) -> None:
             try:
@@ -684,6 +692,7 @@ def serve(in_fd: int = 0) -> int:
     """Child side: run one URRtdeSession, answering framed requests until end of input."""
     out_fd = os.dup(1)
     os.dup2(2, 1)                    # ur_rtde prints to stdout: keep it off the protocol pipe
+    URRtdeSession.keep_disposed = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent decides when to stop
     session: URRtdeSession | None = None
     while True:
@@ -708,7 +717,8 @@ def serve(in_fd: int = 0) -> int:
             _write_frame(out_fd, ("err", type(exc).__name__, str(exc), None))
     if session is not None:
         session.close()
-    return 0
+    sys.stderr.flush()
+    os._exit(0)                      # skip ur_rtde's destructors (see URRtdeSession.keep_disposed)
 
 
 class URRtdeRobot:

@@ -78,6 +78,9 @@ CMD_PROTECTIVE_STOP, CMD_STOPL, CMD_STOPJ, CMD_IS_STEADY, CMD_STOP_SCRIPT = 31, 
 READY, DONE = 1, 2
 
 
+VERBOSE = False
+
+
 def log(msg: str) -> None:
     print(f"[ur-emulator] {msg}", file=sys.stderr, flush=True)
 
@@ -126,7 +129,8 @@ class Controller:
     """The emulated controller state and the stand-in for ur_rtde's control script."""
 
     def __init__(self, error: PoseErrorModel, rng: np.random.Generator, time_scale: float,
-                 unlock_delay: float, powered: bool, remote: bool, model: str = "UR5e"):
+                 unlock_delay: float, powered: bool, remote: bool, model: str = "UR5e",
+                 home_T: np.ndarray | None = None):
         self.lock = threading.RLock()
         self.model = model
         self.error = error
@@ -136,6 +140,11 @@ class Controller:
         self.remote = remote
         self.t_start = time.monotonic()
         self.q = kin.HOME_Q.copy()
+        if home_T is not None:
+            q = kin.inverse(home_T, self.q, model)
+            if q is None:
+                raise ValueError("--home: pose has no inverse-kinematics solution for " + model)
+            self.q = q
         self.T = kin.forward(self.q, model)
         self.target_T = self.T.copy()
         self.robot_mode = MODE_RUNNING if powered else MODE_POWER_OFF
@@ -581,6 +590,9 @@ class Server:
                             next_id += 1
                     elif ptype == wire.START:
                         started = outputs is not None
+                        if VERBOSE:
+                            log(f"RTDE client started: outputs {list(outputs.names) if outputs else []} at "
+                                f"{1.0 / period:g} Hz, {len(inputs)} input recipes")
                         conn.sendall(wire.reply_ok(wire.START, started))
                         next_send = time.monotonic()
                     elif ptype == wire.PAUSE:
@@ -782,6 +794,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--model", default="UR5e", choices=sorted(kin.UR_MODELS))
     p.add_argument("--power-off", action="store_true", help="start powered off (needs power on + brake release)")
     p.add_argument("--local-mode", action="store_true", help="answer 'is in remote control' with false")
+    p.add_argument("--home", default=None,
+                   help="initial TCP pose, written --home=x,y,z,rx,ry,rz (mm, rotation vector rad); default UR home")
+    p.add_argument("--verbose", action="store_true", help="log each RTDE client's recipes")
     return p.parse_args(argv)
 
 
@@ -791,11 +806,23 @@ def main(argv=None) -> int:
         error = PoseErrorModel.from_sd(args.translation_sd, args.rotation_sd)
         if args.time_scale < 0 or args.unlock_delay < 0:
             raise ValueError("--time-scale and --unlock-delay must be >= 0")
+        home_T = None
+        if args.home is not None:
+            try:
+                vals = [float(v) for v in args.home.split(",")]
+            except ValueError:
+                raise ValueError(f"--home: not six numbers: {args.home!r}") from None
+            if len(vals) != 6:
+                raise ValueError(f"--home: expected 6 values x,y,z,rx,ry,rz, got {len(vals)}")
+            home_T = kin.matrix_from_pose_vector([v / 1000.0 for v in vals[:3]] + vals[3:])
+        ctl = Controller(error, np.random.default_rng(args.seed), args.time_scale, args.unlock_delay,
+                         powered=not args.power_off, remote=not args.local_mode, model=args.model,
+                         home_T=home_T)
     except ValueError as exc:
         print(f"ur_emulator: {exc}", file=sys.stderr)
         return 2
-    ctl = Controller(error, np.random.default_rng(args.seed), args.time_scale, args.unlock_delay,
-                     powered=not args.power_off, remote=not args.local_mode, model=args.model)
+    global VERBOSE
+    VERBOSE = args.verbose
     server = Server(args.host, ctl, args.control_port, silent=args.fault == "silent")
     if args.fault == "protective_stop":
         ctl.faults.pstop_next_move = True
