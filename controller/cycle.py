@@ -122,6 +122,7 @@ class EntityResult:
     p_conform: float
     length_mm: float
     attempts: int
+    last_verdict: str = ""     # the rule's verdict on the deciding/last look (undecided, failed, ...)
 
 
 @dataclass
@@ -143,6 +144,21 @@ class PartOutcome:
             return None
         return min(self.entities.values(),
                    key=lambda r: -1.0 if not math.isfinite(r.p_conform) else r.p_conform)
+
+    def line(self) -> str:
+        """One live line: id, verdict, result code, worst entity, cycle time."""
+        w = self.worst_entity
+        if w is None:
+            worst = "-"
+        else:
+            how = w.decision if w.last_verdict in ("", w.decision) else f"{w.decision}: {w.last_verdict}"
+            if math.isfinite(w.p_conform):
+                worst = f"{w.entity} {w.length_mm:.4f} mm P={w.p_conform:.3f} ({how})"
+            else:
+                worst = f"{w.entity} ({how})"
+        ack = "" if self.plc_acked else "  [PLC did not acknowledge]"
+        return (f"part {self.part_id:>8}  {self.verdict.upper():6}  {self.code.name:26}  "
+                f"worst {worst}  {self.cycle_time_s * 1e3:.0f} ms{ack}")
 
 
 def _acquire(setting: Setting, cfg: CycleConfig):
@@ -364,7 +380,7 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
             continue
         n_att = sum(1 for r in st.records if r.entity == name)
         entities[name] = EntityResult(name, rec.final_decision or rec.decision, rec.p_conform,
-                                      rec.length_mm, n_att)
+                                      rec.length_mm, n_att, rec.decision)
     return PartOutcome(row, part_id, verdict, code, reason, entities, time.perf_counter() - t0,
                        st.acquisitions, acked, fault)
 
@@ -442,6 +458,21 @@ class RunSummary:
         for o in self.outcomes:
             out[o.code.name] = out.get(o.code.name, 0) + 1
         return out
+
+    def text(self) -> str:
+        """End-of-run summary for the operator."""
+        n = self.n_parts
+        lines = [f"run {self.run_id}: {n} parts, {self.n_pass} pass, {n - self.n_pass} reject"
+                 + (f" (yield {100 * self.n_pass / n:.1f} %)" if n else "")]
+        if n:
+            times = sorted(o.cycle_time_s for o in self.outcomes)
+            lines.append(f"cycle time median {1e3 * times[n // 2]:.0f} ms, max {1e3 * times[-1]:.0f} ms")
+            lines.append("by result code: " + ", ".join(f"{k} {v}" for k, v in sorted(self.counts_by_code().items())))
+        if self.recovered:
+            lines.append(f"recovered at start (ABORTED_RESTART): {', '.join(r['part_id'] for r in self.recovered)}")
+        lines.append(f"ended: {self.ended_by}; machine state {self.state}"
+                     + (f" ({self.reason})" if self.reason and self.ended_by != "done" else ""))
+        return "\n".join(lines)
 
 
 def _recipe_digest(recipe) -> str | None:

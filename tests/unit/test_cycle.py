@@ -58,6 +58,10 @@ def test_happy_path_all_pass(rng, store):
     assert s.ended_by == "done" and s.state is State.COMPLETE
     assert [o.verdict for o in s.outcomes] == ["pass"] * 5 and len(seen) == 5
     assert all(o.settings_run == 2 and o.plc_acked for o in s.outcomes)
+    line = s.outcomes[0].line()
+    assert line.split()[:4] == ["part", "1", "PASS", "OK"] and "worst" in line and line.endswith("ms")
+    txt = s.text()
+    assert "5 parts, 5 pass, 0 reject (yield 100.0 %)" in txt and "Complete" in txt
     rows = store.parts()
     assert len(rows) == 5 and all(r["verdict"] == "pass" and r["result_code"] == 0 for r in rows)
     assert all(r["plc_acked"] == 1 and r["plc_verdict"] == "pass" for r in rows)
