@@ -119,6 +119,7 @@ class LensConfig:
     timeout_s: float = 1.0             # per exchange (a reply line)
     move_timeout_s: float = 15.0       # focus/aperture moves
     learn_timeout_s: float = 60.0      # 'la' learn focus range
+    focus_tolerance_counts: int = 0    # allowed |read-back - set-point| after a focus move
     sim: dict = field(default_factory=dict)
 
 
@@ -258,7 +259,7 @@ def _check_serial_port(c: _Checker, value, fld: str) -> str:
 def _parse_lens(c: _Checker, d) -> LensConfig:
     d = c.mapping(d, "lens", required=("backend", "calibration"),
                   allowed=("backend", "port", "baudrate", "timeout_s", "move_timeout_s",
-                           "learn_timeout_s", "calibration", "sim"))
+                           "learn_timeout_s", "focus_tolerance_counts", "calibration", "sim"))
     backend = c.string(d["backend"], "lens.backend", choices=LENS_BACKENDS)
     port = None
     if backend == "ef232" and "port" not in d:
@@ -298,6 +299,8 @@ def _parse_lens(c: _Checker, d) -> LensConfig:
         timeout_s=c.number(d.get("timeout_s", 1.0), "lens.timeout_s", lo=0, lo_open=True),
         move_timeout_s=c.number(d.get("move_timeout_s", 15.0), "lens.move_timeout_s", lo=0, lo_open=True),
         learn_timeout_s=c.number(d.get("learn_timeout_s", 60.0), "lens.learn_timeout_s", lo=0, lo_open=True),
+        focus_tolerance_counts=c.number(d.get("focus_tolerance_counts", 0), "lens.focus_tolerance_counts",
+                                        lo=0, hi=100, integer=True),
         sim=copy.deepcopy(sim))
 
 

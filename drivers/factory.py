@@ -97,7 +97,8 @@ def build_lens(cfg: CellConfig):
     if c.backend == "ef232":
         from .ef232_lens import EF232Lens
         return EF232Lens(c.port, calibration=c.calibration, baudrate=c.baudrate, timeout_s=c.timeout_s,
-                         move_timeout_s=c.move_timeout_s, learn_timeout_s=c.learn_timeout_s, name="lens")
+                         move_timeout_s=c.move_timeout_s, learn_timeout_s=c.learn_timeout_s,
+                         focus_tolerance_counts=c.focus_tolerance_counts, name="lens")
     SimLens = _import(cfg, "lens.backend", "sim.sim_lens", "SimLens")
     return SimLens.from_lens_config(c)
 

@@ -200,8 +200,14 @@ class EF232Emulator:
         self._queue = [q for q in self._queue if q[2].alive]
         heapq.heapify(self._queue)
 
+    MAX_LINE = 256          # a line longer than this without CR is noise: dropped, answered ERR1
+
     def _feed(self, ch: _Channel, data: bytes) -> None:
         ch.inbuf += data
+        if b"\r" not in ch.inbuf and len(ch.inbuf) > self.MAX_LINE:
+            ch.inbuf = b""
+            heapq.heappush(self._queue, (time.monotonic(), next(self._seq), ch, b"ERR1\r"))
+            return
         while b"\r" in ch.inbuf:
             line, _, ch.inbuf = ch.inbuf.partition(b"\r")
             text = line.decode("ascii", "replace").strip("\n")

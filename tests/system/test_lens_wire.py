@@ -121,3 +121,17 @@ def test_nothing_listening_is_connection_error():
     lens = EF232Lens("socket://127.0.0.1:1", timeout_s=TIMEOUT)
     with pytest.raises(DeviceConnectionError):
         lens.connect()
+
+
+def test_line_noise_without_cr_is_answered_err1(emulator):
+    import serial
+
+    port = serial.serial_for_url(emulator.socket_url, timeout=TIMEOUT)
+    try:
+        port.write(b"x" * 300)
+        assert port.read_until(b"\r") == b"ERR1\r"
+    finally:
+        port.close()
+    lens = EF232Lens(emulator.socket_url, calibration=CAL, timeout_s=TIMEOUT)
+    lens.connect()                           # the emulator is still in a clean state
+    lens.close()
