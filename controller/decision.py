@@ -283,10 +283,11 @@ def rule_risks(nominal_mm: float, tolerance_mm: float, threshold: float, prior, 
     t_edges = lsl + h * np.arange(k_lo, k_hi + 1)
     pt = np.diff(np.asarray(prior.cdf(t_edges), dtype=float))
     t_mid = (t_edges[:-1] + t_edges[1:]) / 2
-    # error grid (same step)
+    # error grid (same step), cells centred on multiples of h so that e = 0 is a cell
+    # centre (a point-mass or very narrow error is then not shifted by h/2)
     j_lo = int(math.floor(e_lo / h)) - 1
     j_hi = int(math.ceil(e_hi / h)) + 1
-    e_edges = h * np.arange(j_lo, j_hi + 1)
+    e_edges = h * (np.arange(j_lo, j_hi + 1) - 0.5)
     we = np.diff(np.asarray(error.cdf(e_edges), dtype=float))
     e_mid = (e_edges[:-1] + e_edges[1:]) / 2
     # measured-length grid: m = t_mid[i] + e_mid[j] = m0 + (i + j) h

@@ -106,3 +106,10 @@ def test_remeasure_lowers_false_reject_only_a_little_raises_false_accept():
     assert r2.false_reject < r0.false_reject
     assert r2.false_accept >= r0.false_accept
     assert r0.p_undecided_first == pytest.approx(r2.p_undecided_first)
+
+
+def test_perfect_gauge_has_no_risk_and_zone_is_the_tolerance():
+    r = dc.rule_risks(25.0, 0.01, 0.95, dc.Gaussian(25.0, 0.005), dc.Gaussian(0.0, 0.0))
+    assert r.false_accept < 1e-9 and r.false_reject < 1e-9
+    assert r.acceptance_zone_mm == pytest.approx((24.99, 25.01), abs=1e-9)
+    assert r.p_conforming == pytest.approx(stats.norm.cdf(2) - stats.norm.cdf(-2), abs=1e-9)
