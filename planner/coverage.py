@@ -355,13 +355,18 @@ def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, 
 
 
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
-                progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None):
+                progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
+                lens_tables: dict | None = None):
     """Plan a recipe: candidates, minimal cover, tour -> :class:`planner.plan.Plan`.
 
     cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
     or None. optimizer: default | nlp | ga | de, run for the whole set, each entity and
     (groups "auto", k <= 5) each pair; its results join the viewing-sphere candidates.
     progress: callable(fraction, text). Deterministic for a seed (default: the recipe's).
+    lens_tables: {"focus": [[counts, mm], ...], "aperture": [[step, f_number], ...]} (the cell's
+    lens calibration): each setting gets its lens commands (planner.lens_calibration); a
+    setting the lens cannot focus or stop down for makes its entities unmeasured (binding
+    "lens").
     """
     import platform
 
@@ -468,11 +473,26 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
             pe.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
                                     float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
                                     float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c])))
-        settings.append(PlannedSetting(
+        st = PlannedSetting(
             index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
             base_T_tcp=None if cell is None else cell.base_T_tcp_from_cam_T_part(T_all[i]),
-            joints_rad=qmap.get(i), source=src[i]))
+            joints_rad=qmap.get(i), source=src[i])
+        if lens_tables is not None:
+            from planner.lens_calibration import LensRangeError, lens_command
+            try:
+                cmd = lens_command(lens_tables["focus"], lens_tables["aperture"], float(op.d_optimal_mm[0]),
+                                   float(op.a_max_mm[0]), cam.focal_length_mm, cam.c, f_number=cam.f_number)
+            except LensRangeError as exc:
+                for e in pe:
+                    unmeasured.append(UnmeasuredEntity(e.name, e.probability, "lens",
+                                                       f"the lens cannot be set for its best setting: {exc}"))
+                continue
+            st.focus_counts, st.aperture_step = int(cmd.focus_counts), int(cmd.aperture_setting)
+            st.focus_distance_mm, st.image_distance_mm, st.f_number = (cmd.focus_distance_mm,
+                                                                       cmd.image_distance_mm, cmd.f_number)
+        st.index = len(settings)
+        settings.append(st)
     model = {
         "error_model": recipe.planner.model, "objective": recipe.planner.objective, "optimizer": optimizer,
         "seed": seed,

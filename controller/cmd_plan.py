@@ -1,0 +1,162 @@
+"""``viper plan``: the inspection plan of a recipe (sensor settings, lens, order).
+
+Exit codes: 0 a complete plan was written; 2 bad input (recipe, cell, options);
+3 the recipe cannot be fully planned (some entity has no setting meeting the
+threshold; the report names it, its best probability and the binding
+constraint) -- no plan file is written then, so nothing claims success.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+OPTIMIZERS = ("default", "nlp", "ga", "de")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("plan", help="plan the sensor settings of a recipe", description=__doc__)
+    p.add_argument("recipe", help="recipe file (config/recipes/*.yaml)")
+    p.add_argument("--cell", help="cell config (config/cells/*.yaml): reachability, clearance, flange poses, "
+                                  "lens commands and the tour from the home pose")
+    p.add_argument("-o", "--output", default="plan.yaml", help="plan file to write (default plan.yaml; "
+                                                                ".json for JSON)")
+    p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
+                   help="pose optimizer (default: the recipe's planner.optimizer, else 'default')")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the recipe's planner.seed)")
+    p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
+    p.set_defaults(func=run)
+
+
+class _Progress:
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.s, self.w, self.tty = stream, width, stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last = ""
+
+    def __call__(self, frac: float, text: str):
+        n = int(round(frac * self.w))
+        line = f"[{'#' * n}{'.' * (self.w - n)}] {frac * 100:3.0f}% {time.perf_counter() - self.t0:6.1f} s  {text}"
+        if self.tty:
+            self.s.write("\r" + line[:120].ljust(len(self.last)))
+            self.last = line[:120]
+            if frac >= 1.0:
+                self.s.write("\n")
+        else:
+            self.s.write(line + "\n")
+        self.s.flush()
+
+
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"viper: {msg}", file=sys.stderr)
+    return code
+
+
+def load_cell(path: str):
+    """(planner.kinematics.Cell, lens tables dict) from a cell config file (ConfigError on bad input)."""
+    from drivers.cell_config import load_cell_config
+    from planner.kinematics import cell_kinematics_from_config
+    c = load_cell_config(path)
+    try:
+        cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh)
+    except ValueError as exc:
+        from drivers.errors import ConfigError
+        raise ConfigError(path, "ur5e_dh", str(exc)) from None
+    return cell, c.lens.calibration.as_tables()
+
+
+def summary(plan, seconds: float) -> dict:
+    import numpy as np
+    from planner.geometry import invert
+    out = {"recipe": plan.recipe_name, "complete": plan.complete, "settings": [], "unmeasured": [],
+           "worst_probability": plan.worst_probability, "planning_time_s": seconds,
+           "n_settings": len(plan.settings)}
+    for s in plan.settings:
+        W = invert(np.asarray(s.cam_T_part))
+        out["settings"].append({
+            "index": s.index, "camera_position_mm": W[:3, 3].round(2).tolist(),
+            "viewing_direction": W[:3, 2].round(4).tolist(), "focus_distance_mm": s.focus_distance_mm,
+            "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
+            "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding}
+                         for e in s.entities]})
+    for u in plan.unmeasured:
+        out["unmeasured"].append({"name": u.name, "best_probability": u.best_probability,
+                                  "binding": u.binding, "reason": u.reason})
+    return out
+
+
+def print_table(summ: dict, out=sys.stdout) -> None:
+    for s in summ["settings"]:
+        x, y, z = s["camera_position_mm"]
+        vx, vy, vz = s["viewing_direction"]
+        lens = f"focus {s['focus_distance_mm']:.1f} mm  f/{s['f_number']:.3g}"
+        if s["focus_counts"] is not None:
+            lens += f"  (counts {s['focus_counts']}, aperture step {s['aperture_step']})"
+        print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
+              f"{vz:+.3f}); {lens}", file=out)
+        print(f"    {'entity':<20} {'P':>10}  binding", file=out)
+        for e in s["entities"]:
+            print(f"    {e['name']:<20} {e['probability']:>10.6f}  {e['binding']}", file=out)
+    for u in summ["unmeasured"]:
+        print(f"NOT MEASURABLE: {u['name']}: best P {u['best_probability']:.4f}, binding {u['binding']}: "
+              f"{u['reason']}", file=out)
+    wp = summ["worst_probability"]
+    print(f"total: {summ['n_settings']} settings, worst P {wp:.6f}, planning time {summ['planning_time_s']:.1f} s, "
+          f"{'complete' if summ['complete'] else 'INCOMPLETE'}", file=out)
+
+
+def run(args) -> int:
+    from drivers.errors import ConfigError
+    from controller.recipe import load_recipe
+    try:
+        recipe = load_recipe(args.recipe)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    cell = tables = None
+    if args.cell:
+        try:
+            cell, tables = load_cell(args.cell)
+        except ConfigError as exc:
+            return _fail(str(exc))
+    optimizer = args.optimizer or (recipe.planner.optimizer if recipe.planner.optimizer in OPTIMIZERS
+                                   else "default")
+    if args.seed is not None and args.seed < 0:
+        return _fail(f"--seed must be >= 0, got {args.seed}")
+    from planner.coverage import plan_recipe
+    t0 = time.perf_counter()
+    try:
+        plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=_Progress(),
+                           lens_tables=tables)
+    except ValueError as exc:       # mesh problems (MeshError), bad geometry
+        return _fail(f"{args.recipe}: {exc}")
+    seconds = time.perf_counter() - t0
+    summ = summary(plan, seconds)
+    if args.json:
+        print(json.dumps(summ, indent=1, default=float))
+    else:
+        print_table(summ)
+    if not plan.complete:
+        names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
+        return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
+    try:
+        plan.dump(args.output)
+    except OSError as exc:
+        return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
+    if cell is None:
+        print("viper: note: planned without a cell (--cell): no reachability check, flange poses or lens "
+              "commands; the sequencer will refuse this plan", file=sys.stderr)
+    print(f"plan written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def main(argv=None) -> int:          # for running this command alone: python -m controller.cmd_plan
+    import argparse
+    ap = argparse.ArgumentParser(prog="viper")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    register(sub)
+    args = ap.parse_args(["plan"] + list(sys.argv[1:] if argv is None else argv))
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
