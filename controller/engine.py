@@ -141,6 +141,10 @@ class RunEngine:
                 self._requests.clear()
             elif acting in (State.STOPPING, State.ABORTING):
                 self._halt_motion()
+                try:                                    # an operator Stop/Abort stops the arm, always
+                    self.cell.robot.stop()
+                except Exception:
+                    pass
         except StepFault as f:
             self._fail_to_aborted(f.reason)
             raise
