@@ -468,6 +468,7 @@ class URRtdeSession:
         if not ok:
             self._raise_why("moveL")
         started = False
+        start_deadline = time.monotonic() + min(1.0, timeout)
         while True:
             if not self.is_connected:
                 raise self._err(DeviceConnectionError, f"connection to {self.host} lost during the move")
@@ -483,6 +484,10 @@ class URRtdeSession:
             if now > deadline:
                 self._halt()
                 raise self._err(DeviceTimeout, f"move not finished within {timeout} s")
+            if not started and now > start_deadline:
+                self._halt()
+                raise self._err(ProtocolError, "controller acknowledged moveL but its async operation "
+                                "never started (control script out of step?)")
             self._check_stream()
             time.sleep(0.002)
         self._wait_fresh(deadline + self.stale_after, samples=2)
