@@ -24,8 +24,8 @@ structured_light:
     cameras:
       - {name: right, baseline_mm: 220, twist_offset_deg: 0}
       - {name: left,  baseline_mm: 220, twist_offset_deg: 180}
-    depth_of_field_mm: 68
-    max_magnification_error_pct: 12
+    depth_of_field_mm: 81
+    max_magnification_error_pct: 14
     min_triangulation_deg: 20         # resolution needs a large enough laser-camera angle
     min_sensitivity: 0.0
   existing:                           # the setup in use before optimisation

@@ -1,11 +1,12 @@
 """Example part for the structured-light planner: a plate with a crowned ridge.
 
-A closed triangle mesh (numpy only): a 120 x 80 mm plate, 10 mm thick, whose
-top has a flat platform (y < 20 mm) and a crowned ridge (20 <= y <= 80 mm),
+A closed triangle mesh (numpy only): a 120 x 80 mm block, bottom at z = -20
+mm, whose top has a flat platform (y < 20 mm) and a crowned ridge (20 <= y <= 80 mm),
 z = H(x) (sin(pi s) + 0.25 sin(2 pi s)), s = (y - 20) / 60, with H growing
 linearly from 14 mm to 26 mm along x: an asymmetric crown (steep towards the
 platform, gentle on the far side) whose top normals fan out over about 55 deg
-towards -y, 30 deg towards +y and 8 deg towards -x: a Gaussian map with a platform point and a 2-D patch,
+towards -y, 30 deg towards +y and 8 deg towards -x; the end x > 100 mm is chamfered down at 35
+deg, which adds a second branch to the map towards +x: a Gaussian map with a platform point and a 2-D patch,
 like the airfoil-and-platform map of seed 003 Fig. 3.  The recipe marks the
 crest as polished (k_d = 0.05).
 
@@ -19,15 +20,18 @@ import sys
 import numpy as np
 
 H0, H1, SKEW = 14.0, 26.0, 0.25
+CHAMFER_X, CHAMFER_DEG = 100.0, 35.0
 
 
-def ridge_height(x: np.ndarray, y: np.ndarray, h0: float = H0, h1: float = H1, skew: float = SKEW) -> np.ndarray:
+def ridge_height(x: np.ndarray, y: np.ndarray, h0: float = H0, h1: float = H1, skew: float = SKEW,
+                 chamfer_x: float = CHAMFER_X, chamfer_deg: float = CHAMFER_DEG) -> np.ndarray:
     """Top surface height z(x, y) in mm (arrays broadcast)."""
     s = np.clip((y - 20.0) / 60.0, 0.0, 1.0)
-    return (h0 + (h1 - h0) * x / 120.0) * (np.sin(np.pi * s) + skew * np.sin(2 * np.pi * s))
+    crown = (h0 + (h1 - h0) * x / 120.0) * (np.sin(np.pi * s) + skew * np.sin(2 * np.pi * s))
+    return crown - np.maximum(0.0, x - chamfer_x) * np.tan(np.radians(chamfer_deg))
 
 
-def ridge_part_mesh(nx: int = 49, ny: int = 41, thickness: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+def ridge_part_mesh(nx: int = 49, ny: int = 41, thickness: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (v, 3) mm, faces (f, 3)) of the closed part, outward normals
     (counter-clockwise seen from outside)."""
     xs = np.linspace(0.0, 120.0, nx)

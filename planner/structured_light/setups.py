@@ -47,15 +47,16 @@ class SetupStudy:
 
 
 def _antipodal_faces(gmap: GaussianMap, tol: float = 1e-6) -> tuple[int, int] | None:
+    """Face ids of one pair of (nearly) antipodal normals, or None."""
+    from scipy.spatial import cKDTree
+
     P = gmap.points
-    if P.shape[0] > 4000:
-        return None
-    d = P @ P.T
-    i, j = np.unravel_index(np.argmin(d), d.shape)
-    if d[i, j] > -1 + tol:
+    dist, j = cKDTree(P).query(-P, k=1)
+    i = int(np.argmin(dist))
+    if dist[i] > tol:
         return None
     fi = gmap.face_ids[np.nonzero(gmap.point_of_face == i)[0][0]]
-    fj = gmap.face_ids[np.nonzero(gmap.point_of_face == j)[0][0]]
+    fj = gmap.face_ids[np.nonzero(gmap.point_of_face == int(j[i]))[0][0]]
     return int(fi), int(fj)
 
 
