@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from controller import messages as msgs
-from controller.decision import ACCEPT, FAILED, REJECT, UNDECIDED
+from controller.decision import ACCEPT, FAILED, REJECT
 from controller.engine import RunEngine
 from controller.measurement_types import EntityMeasurement
 from controller.messages import Interrupted, StepFault

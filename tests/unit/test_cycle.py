@@ -1,7 +1,6 @@
 """Part cycle and production loop on FAKE devices (tests/unit/test_cycle_fakes.py)."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -15,7 +14,7 @@ from controller.packml import Command, IllegalCommand, State
 from controller.plan_model import Plan
 from controller.result_codes import ResultCode as RC
 from controller.store import ResultsStore
-from drivers.errors import ConfigError, DeviceConnectionError, DeviceFault, DeviceTimeout
+from drivers.errors import ConfigError, DeviceFault, DeviceTimeout
 from drivers.protocols import Frame
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
 

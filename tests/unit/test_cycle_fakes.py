@@ -6,15 +6,14 @@ the simulated cell (sim/), which behaves like the hardware.
 """
 from __future__ import annotations
 
-import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from controller.measurement_types import EntityMeasurement
-from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout
+from drivers.errors import DeviceConnectionError, DeviceFault
 from drivers.protocols import Frame, LensPosition, RobotState
 
 

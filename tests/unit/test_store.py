@@ -1,7 +1,6 @@
 """Results store: durability settings, life of a part row, recovery, images."""
 from __future__ import annotations
 
-import sqlite3
 
 import numpy as np
 import pytest
