@@ -108,3 +108,25 @@ def test_cycle_config_from_dict():
         with pytest.raises(ConfigError) as ei:
             CycleConfig.from_dict(bad, source="cell.yaml")
         assert ei.value.field == field
+
+
+def test_loads_the_planners_plan_file(tmp_path):
+    pp = pytest.importorskip("planner.plan")
+    pose = np.eye(4)
+    pose[:3, 3] = [100.0, -50.0, 400.0]
+    setting = pp.PlannedSetting(
+        index=0, cam_T_part=np.eye(4), focus_distance_mm=400.0, image_distance_mm=26.7, f_number=8.0,
+        base_T_tcp=pose, focus_counts=812, aperture_step=32,
+        entities=[pp.PlannedEntity("slot", 0.97, 0.0004, 0.002, 4.2e-6, 0.005, 480.0, "resolution", 0.3)])
+    plan = pp.Plan("block", "sha256:rec", [setting], [pp.EntityRequirement("slot", 25.0, 0.01, 0.95)],
+                   model={"error_model": "seed000"}, tcp_T_cam=np.eye(4))
+    for name in ("p.yaml", "p.json"):
+        plan.dump(tmp_path / name)
+        ours = Plan.load(tmp_path / name)
+        assert ours.plan_digest == plan.to_dict()["plan_digest"] == ours.content_digest()
+        (s,) = ours.settings
+        assert (s.focus_counts, s.aperture_step, s.f_number) == (812, 32, None)
+        np.testing.assert_array_equal(s.base_T_tcp, pose)
+        e = s.entities["slot"]
+        assert (e.error.mean_mm, e.error.sd_mm, e.p_planned) == (0.0004, 0.002, 0.97)
+        assert ours.entities["slot"].threshold == 0.95 and ours.recipe_digest == "sha256:rec"
