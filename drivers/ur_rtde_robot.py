@@ -653,7 +653,7 @@ class _Host:
         if reply is None:
             rc = self.kill()
             raise DeviceConnectionError(f"ur_rtde host process ended during {op} (exit status {rc})",
-                                        device=self.name)
+                                        device=self.name, code="HOST_DIED")
         if reply[0] == "ok":
             return reply[1]
         _, cls_name, message, code = reply
@@ -784,14 +784,19 @@ class URRtdeRobot:
             self.controller_info = self._inline.controller_info
             return
         budget = 3 * self.connect_timeout + self.MARGIN_S   # probe + dashboard + constructors
-        if not self._host.alive:
-            self._host.start(timeout=self.MARGIN_S + 5.0)
-        try:
-            self._host.call("connect", timeout=budget)
-            self.controller_info = self._host.call("controller_info", timeout=self.MARGIN_S)
-        except DeviceError:
-            self._host.stop(timeout=self.MARGIN_S)    # a failed connect leaves nothing behind
-            raise
+        for attempt in (1, 2):
+            if not self._host.alive:
+                self._host.start(timeout=self.MARGIN_S + 5.0)
+            try:
+                self._host.call("connect", timeout=budget)
+                self.controller_info = self._host.call("controller_info", timeout=self.MARGIN_S)
+                return
+            except DeviceError as exc:
+                self._host.stop(timeout=self.MARGIN_S)    # a failed connect leaves nothing behind
+                # ur_rtde may crash tearing down a session it was reconnecting by itself:
+                # one fresh host process is worth a try
+                if attempt == 2 or exc.code != "HOST_DIED":
+                    raise
 
     def close(self) -> None:
         if self._inline is not None:

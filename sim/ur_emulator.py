@@ -450,7 +450,12 @@ class Server:
         period = 0.002
         nxt = time.monotonic()
         while not self.stop_event.is_set():
-            self.ctl.tick()
+            try:
+                self.ctl.tick()
+            except Exception as exc:      # report, stop the program, keep the controller alive
+                log(f"controller tick failed: {exc!r}")
+                with self.ctl.lock:
+                    self.ctl._stop_program(f"internal error {exc!r}")
             nxt += period
             delay = nxt - time.monotonic()
             if delay > 0:
@@ -503,9 +508,10 @@ class Server:
                 self._silent(conn, gen)
             else:
                 handler(conn, gen if droppable else None)
-        except (OSError, wire.WireError, ValueError) as exc:
-            if not isinstance(exc, (ConnectionError, BrokenPipeError)):
-                log(f"session closed: {exc!r}")
+        except (ConnectionError, BrokenPipeError):
+            pass
+        except Exception as exc:          # one bad client must not take the emulator down
+            log(f"session closed: {exc!r}")
         finally:
             try:
                 conn.close()

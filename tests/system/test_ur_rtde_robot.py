@@ -261,3 +261,19 @@ def test_inline_isolation_speaks_the_same_protocol(ur_emulator, robot_factory):
     np.testing.assert_allclose(robot.move_to(_offset(home, dz=-20.0), 100.0, 1000.0),
                                _offset(home, dz=-20.0), atol=1e-9)
     assert robot.state().ready
+
+
+def test_short_drop_that_ur_rtde_might_heal_by_itself_is_still_reported(ur_emulator, robot_factory):
+    """The controller is back after 0.3 s: ur_rtde's control interface may reconnect in the
+    background (re-uploading its script, which ends the move). The move must not be taken
+    as done: the receive interface does not reconnect, so the driver reports the loss."""
+    emu = ur_emulator("--time-scale", "1")
+    robot = robot_factory(emu.host)
+    robot.connect()
+    home = robot.pose()
+    emu.control("fault drop 0.3")
+    with pytest.raises(DeviceConnectionError):
+        robot.move_to(_offset(home, dx=100.0), speed=100.0, acceleration=500.0, timeout=8.0)
+    time.sleep(0.4)
+    reached = robot.move_to(home, speed=250.0, acceleration=1200.0)     # reconnects on demand
+    np.testing.assert_allclose(reached, home, atol=1e-9)
