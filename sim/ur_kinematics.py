@@ -56,6 +56,7 @@ def pose_vector(t: np.ndarray) -> np.ndarray:
 
 
 def matrix_from_pose_vector(p) -> np.ndarray:
+    """UR pose (x, y, z, rx, ry, rz) -> 4x4; translation in the units given (m or mm)."""
     p = np.asarray(p, float)
     t = np.eye(4)
     t[:3, :3] = matrix_from_rotvec(p[3:])

@@ -153,3 +153,23 @@ def test_dashboard_lines_and_unlock_delay(ur_emulator):
         assert ask("unlock protective stop") == "Protective stop releasing"
         assert ask("safetystatus") == "Safetystatus: NORMAL"
         assert ask("quit") == "Disconnected"
+
+
+def test_driver_boundary_conversions_match_scipy():
+    """mm + 4x4 <-> UR's metres + rotation vector, including the rotations near pi."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from drivers.ur_rtde_robot import matrix_from_pose_vector, pose_vector_from_matrix
+
+    rng = np.random.default_rng(0)
+    for angle in (0.0, 1e-7, 0.5, 3.0, np.pi - 1e-9, np.pi):
+        axis = rng.standard_normal(3)
+        w = axis / np.linalg.norm(axis) * angle
+        p = [0.1, -0.2, 0.3, *w]
+        t = matrix_from_pose_vector(p)
+        np.testing.assert_allclose(t[:3, 3], [100.0, -200.0, 300.0], atol=1e-12)
+        np.testing.assert_allclose(t[:3, :3], Rotation.from_rotvec(w).as_matrix(), atol=1e-14)
+        back = pose_vector_from_matrix(t)
+        np.testing.assert_allclose(back[:3], p[:3], atol=1e-15)
+        np.testing.assert_allclose(Rotation.from_rotvec(back[3:]).as_matrix(), t[:3, :3], atol=1e-12)
