@@ -283,7 +283,10 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     Returns ``{"constraints": {name: margin (float, or {entity: float}), ...,
     "satisfied": bool}, "constraint_units": {...}, "constraint_satisfied": {name: bool},
     "lens": {focus_distance_mm, image_distance_mm, f_number, focus_counts,
-    aperture_setting, ...}, "optics": {...}}``. Infinite values are reported as None.
+    aperture_setting, ...}, "optics": {...}}``. Infinite values are reported as None. When
+    the lens cannot reach the setting (focus outside its table, cannot stop down enough)
+    ``lens["error"]`` says why and the commands are None; a malformed table raises
+    :class:`planner.lens_calibration.LensTableError` naming the row.
     """
     from planner import lens_calibration, visibility as vis
     from planner import mesh as meshmod
@@ -324,9 +327,13 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
             "f_number": optics["f_number"], "focus_counts": None, "aperture_setting": None}
     if lens_table is not None and bool(opt.valid[0]):
         tables = lens_table.as_tables() if hasattr(lens_table, "as_tables") else lens_table
-        cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
-                                            float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,
-                                            f_number=cam.f_number)
-        lens = {k: (_num(v) if isinstance(v, float) else v) for k, v in cmd.as_dict().items()}
+        try:
+            cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
+                                                float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,
+                                                f_number=cam.f_number)
+        except lens_calibration.LensRangeError as exc:     # the lens cannot do it: say so, no commands
+            lens["error"] = str(exc)
+        else:
+            lens = {k: (_num(v) if isinstance(v, float) else v) for k, v in cmd.as_dict().items()}
     return {"constraints": cons, "constraint_units": units, "constraint_satisfied": sat,
             "lens": lens, "optics": optics}

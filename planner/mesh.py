@@ -12,7 +12,8 @@ in ``PartMesh.warnings``):
 Occlusion queries (:meth:`PartMesh.occluded`) are segment tests (does any triangle
 cut the open segment from a point to a target, shortened by a tolerance) answered by
 Embree (embreex, float32, OCCLUDED query with tfar) when installed, else by trimesh's
-rtree-based triangle intersector. :func:`check_entities_on_mesh` raises
+rtree-based triangle intersector (large meshes) or a float64 brute-force numpy
+Moller-Trumbore (small meshes, faster than rtree there). :func:`check_entities_on_mesh` raises
 :class:`MeshError` naming an entity whose endpoint is farther than a tolerance from
 the surface.
 """
@@ -47,7 +48,7 @@ class PartMesh:
     """A checked triangle mesh of the part, in the part (world) frame, mm.
 
     ``mesh``: the trimesh.Trimesh (merged vertices, outward normals when closed).
-    ``warnings``: the problems found on load. ``engine``: "embree" or "rtree".
+    ``warnings``: the problems found on load. ``engine``: "embree", "rtree" or "numpy".
     ``tol_mm``: the distance tolerance of the occlusion and on-mesh tests
     (default 1e-5 of the bounding-box diagonal, at least 1e-3 mm).
     """
@@ -99,6 +100,9 @@ class PartMesh:
                                   dists=(tfar - tol - ulp).astype(np.float32), query="OCCLUDED")
             out[live] = np.asarray(res) != -1
             return out
+        if self.engine == "numpy":
+            out[live] = _segments_hit(self.triangles, o[live], dirs, tol, tfar)
+            return out
         locs, iray, _ = self._rti.intersects_location(o[live], dirs, multiple_hits=True)
         if len(iray):
             s = np.einsum("ij,ij->i", locs - o[live][iray], dirs[iray])
@@ -106,6 +110,33 @@ class PartMesh:
             idx = np.flatnonzero(live)
             out[idx[np.unique(iray[hit])]] = True
         return out
+
+
+NUMPY_MAX_TRIANGLES = 5000
+
+
+def _segments_hit(tri, O, D, tnear, tfar, budget: int = 4_000_000) -> np.ndarray:
+    """Brute-force Moller-Trumbore over every triangle, float64, chunked: does the ray
+    O + s D (unit D) hit a triangle with tnear < s < tfar? (M,) bool."""
+    v0 = tri[:, 0]
+    e1 = tri[:, 1] - v0
+    e2 = tri[:, 2] - v0
+    out = np.zeros(len(O), bool)
+    step = max(1, budget // max(1, len(tri)))
+    for a in range(0, len(O), step):
+        o, d, tf = O[a:a + step], D[a:a + step], tfar[a:a + step]
+        h = np.cross(d[:, None, :], e2[None])
+        det = np.einsum("tj,mtj->mt", e1, h)
+        ok = np.abs(det) > 1e-12
+        inv = 1.0 / np.where(ok, det, 1.0)
+        sv = o[:, None, :] - v0[None]
+        u = inv * np.einsum("mtj,mtj->mt", sv, h)
+        q = np.cross(sv, e1[None])
+        v = inv * np.einsum("mj,mtj->mt", d, q)
+        t = inv * np.einsum("tj,mtj->mt", e2, q)
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tnear) & (t < tf[:, None])
+        out[a:a + step] = hit.any(axis=1)
+    return out
 
 
 def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
@@ -124,18 +155,19 @@ def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
         problems.append(f"{source}: normals point inward (flipped; enclosed volume < 0): inverted")
     for p in problems:
         warnings.warn(p, MeshWarning, stacklevel=3)
-    want = engine or ("embree" if _embree_scene is not None else "rtree")
+    want = engine or ("embree" if _embree_scene is not None
+                      else "numpy" if len(mesh.faces) <= NUMPY_MAX_TRIANGLES else "rtree")
     if want == "embree" and _embree_scene is None:
         raise MeshError("ray engine 'embree' requested but embreex is not installed")
-    if want not in ("embree", "rtree"):
-        raise MeshError(f"ray engine: expected 'embree' or 'rtree', got {want!r}")
+    if want not in ("embree", "rtree", "numpy"):
+        raise MeshError(f"ray engine: expected 'embree', 'rtree' or 'numpy', got {want!r}")
     pm = PartMesh(mesh=mesh, source=source, warnings=problems, engine=want)
     pm.tol_mm = max(1e-3, 1e-5 * pm.scale)
     if want == "embree":
         pm._scene = _embree_scene.EmbreeScene()
         _embree_mesh.TriangleMesh(scene=pm._scene, vertices=mesh.vertices.astype(np.float32),
                                   indices=mesh.faces.astype(np.int32))
-    else:
+    elif want == "rtree":
         from trimesh.ray.ray_triangle import RayMeshIntersector
         pm._rti = RayMeshIntersector(mesh)
     return pm
@@ -144,7 +176,8 @@ def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
 def load_mesh(path, engine: str | None = None) -> PartMesh:
     """Load a mesh file (.stl, .obj, .ply, .off), merge vertices, check it.
 
-    engine: "embree", "rtree" or None (embree when installed). Raises MeshError for a
+    engine: "embree", "rtree", "numpy" or None (embree when installed, else numpy brute force
+    for meshes up to NUMPY_MAX_TRIANGLES triangles, else rtree). Raises MeshError for a
     missing, unreadable or empty file; warns (MeshWarning) about repairable problems.
     """
     p = Path(path)

@@ -148,7 +148,7 @@ def _brute_occluded(tri, O, P, tol):
     return hit.any(axis=1)
 
 
-@pytest.mark.parametrize("engine", ["embree", "rtree"])
+@pytest.mark.parametrize("engine", ["embree", "rtree", "numpy"])
 def test_occlusion_engines_agree_with_brute_force(engine, rng):
     pm = load_mesh(PARTS / "pocket_block.stl", engine=engine)
     # targets: random points on the pocket floor and rim; origins on a sphere around the part

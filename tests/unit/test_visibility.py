@@ -116,11 +116,14 @@ def test_smooth_margin_is_continuous(pocket, rng):
 def test_engines_agree(rng):
     pe = load_mesh(PARTS / "pocket_block.stl", engine="embree")
     pr = load_mesh(PARTS / "pocket_block.stl", engine="rtree")
+    pn = load_mesh(PARTS / "pocket_block.stl", engine="numpy")
     edges = [FLOOR_FRONT, RIM_BACK, TOP_FRONT, FLOOR_LINE]
     d = rng.normal(size=(100, 3))
     d[:, 2] = np.abs(d[:, 2])
     T = look(np.array([200, 150, 100]) + 800 * d / np.linalg.norm(d, axis=1, keepdims=True))
-    np.testing.assert_array_equal(model(pe, *edges).visible(T), model(pr, *edges).visible(T))
+    ref = model(pe, *edges).visible(T)
+    np.testing.assert_array_equal(model(pr, *edges).visible(T), ref)
+    np.testing.assert_array_equal(model(pn, *edges).visible(T), ref)
 
 
 def test_stepped_block_inner_corner(rng):
