@@ -1,0 +1,69 @@
+"""`viper evaluate`, `viper curve` and `viper check` as a user runs them."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from controller.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+RECIPE = str(ROOT / "config" / "recipes" / "pocket_block.yaml")
+
+
+def test_evaluate_json_has_the_documented_keys(capsys):
+    assert main(["evaluate", RECIPE, "--look-from", "200,150,900", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"entities", "total_mse_mm2"} <= set(out)
+    e = out["entities"][0]
+    assert {"name", "image_length_mm", "tolerance_mm", "mean_mm", "mse_mm2", "probability", "meets_threshold"} <= set(e)
+    assert 0.0 <= e["probability"] <= 1.0
+
+
+def test_evaluate_table_and_seed_convention(capsys):
+    assert main(["evaluate", RECIPE, "--pose", "200,150,1100,0,3.14159,0", "--convention", "seed"]) == 0
+    out = capsys.readouterr().out
+    assert "total MSE" in out and "floor_front" in out
+
+
+def test_evaluate_montecarlo_reports_a_confidence_interval(capsys):
+    assert main(["evaluate", RECIPE, "--look-from", "200,150,900", "--model", "montecarlo", "--json"]) == 0
+    e = json.loads(capsys.readouterr().out)["entities"][0]
+    lo, hi = e["probability_ci95"]
+    assert lo <= e["probability"] <= hi
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["evaluate", RECIPE, "--pose", "1,2,3"], "expected 6"),
+    (["evaluate", RECIPE], "give --pose"),
+    (["evaluate", "/nonexistent.yaml", "--look-from", "0,0,900"], "not found"),
+])
+def test_bad_arguments_give_a_clear_error_and_no_traceback(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("viper: ") and needle in err and "Traceback" not in err
+
+
+def test_check_lists_problems(tmp_path, capsys):
+    bad = tmp_path / "config" / "bad.yaml"
+    bad.parent.mkdir()
+    bad.write_text("name: x\nrequirements: {accuracy: 1.5, probability_threshold: 0.95}\n")
+    assert main(["check", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "requirements.accuracy" in err and "camera" in err
+    assert main(["check", RECIPE]) == 0
+
+
+def test_curve_writes_a_png(tmp_path):
+    out = tmp_path / "curve.png"
+    assert main(["curve", RECIPE, "--look-from", "200,150,900", "-o", str(out), "--samples", "20000"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_console_script_runs():
+    exe = Path(sys.executable).with_name("viper")
+    r = subprocess.run([str(exe), "evaluate", RECIPE, "--look-from", "200,150,900"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "verdict" in r.stdout

@@ -1,0 +1,84 @@
+"""Recipe loading and validation: every problem names the file, the field and the reason."""
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from controller.recipe import check_recipe, load_recipe
+from drivers.errors import ConfigError
+
+GOOD = """
+name: t
+entities:
+  - {name: E1, endpoints: [[0, 0, 0], [100, 0, 0]], nominal_mm: 100, tolerance_mm: 0.5}
+requirements: {accuracy: 0.98, probability_threshold: 0.95}
+camera: {pixel_pitch_mm: [0.01, 0.013], width_px: 512, height_px: 480, focal_length_mm: 25}
+robot_error: {translation_var_mm2: [0.03, 0.03, 0.03], rotation_var_rad2: [0.0003, 0.0003, 0.0003]}
+"""
+
+
+def write(tmp_path, text, name="r.yaml"):
+    p = tmp_path / "config" / "recipes" / name
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_good_recipe_loads(tmp_path):
+    r = load_recipe(write(tmp_path, GOOD))
+    assert r.entities[0].name == "E1" and r.camera.d == 25 and r.planner.model == "default"
+    assert len(r.digest) == 64
+
+
+@pytest.mark.parametrize("mutate,field,reason", [
+    (lambda s: s.replace("probability_threshold: 0.95", "probability_threshold: 1.5"),
+     "requirements.probability_threshold", "< 1"),
+    (lambda s: s.replace("accuracy: 0.98", "accuracy: 0"), "requirements.accuracy", "> 0"),
+    (lambda s: s + "colour: red\n", "colour", "unknown key"),
+    (lambda s: s.replace("[0.0003, 0.0003, 0.0003]", "[-0.0003, 0.0003, 0.0003]"),
+     "robot_error.rotation_var_rad2[0]", ">= 0"),
+    (lambda s: s.replace("width_px: 512", "width_px: '512'"), "camera.width_px", "must be a number"),
+    (lambda s: s.replace("[[0, 0, 0], [100, 0, 0]]", "[[0, 0, 0], [0, 0, 0]]"), "endpoints", "degenerate"),
+    (lambda s: s.replace("nominal_mm: 100", "nominal_mm: 180"), "nominal_mm", "disagrees"),
+    (lambda s: s.replace("camera:", "kamera:"), "camera", "missing"),
+    (lambda s: s + "planner: {model: magic}\n", "planner.model", "must be one of"),
+])
+def test_bad_recipes_name_field_and_reason(tmp_path, mutate, field, reason):
+    p = write(tmp_path, mutate(GOOD))
+    recipe, errors = check_recipe(p)
+    assert recipe is None and errors
+    assert any(field in e.field and reason in e.reason for e in errors), [str(e) for e in errors]
+    assert all(str(p) == e.file for e in errors)
+    with pytest.raises(ConfigError):
+        load_recipe(p)
+
+
+def test_all_problems_are_listed_at_once(tmp_path):
+    text = GOOD.replace("accuracy: 0.98", "accuracy: 2").replace("width_px: 512", "width_px: -1") + "extra: 1\n"
+    _, errors = check_recipe(write(tmp_path, text))
+    assert len(errors) >= 3
+
+
+def test_mesh_path_outside_the_config_folder_is_refused(tmp_path):
+    (tmp_path / "evil.stl").write_text("solid x\nendsolid x\n")
+    p = write(tmp_path, GOOD + "part: {mesh: ../../evil.stl}\n")
+    _, errors = check_recipe(p)
+    assert any(e.field == "part.mesh" and "outside the config folder" in e.reason for e in errors)
+
+
+def test_yaml_is_loaded_safely(tmp_path):
+    p = write(tmp_path, GOOD + "x: !!python/object/apply:os.system ['echo pwned']\n")
+    recipe, errors = check_recipe(p)
+    assert recipe is None and errors and "invalid YAML" in errors[0].reason
+
+
+def test_missing_file(tmp_path):
+    _, errors = check_recipe(tmp_path / "nope.yaml")
+    assert errors[0].reason == "not found"
+
+
+def test_shipped_recipes_are_valid():
+    root = Path(__file__).resolve().parents[2] / "config" / "recipes"
+    for p in sorted(root.glob("*.yaml")):
+        recipe, errors = check_recipe(p)
+        assert not errors, [str(e) for e in errors]
