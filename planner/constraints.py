@@ -223,6 +223,27 @@ def sensor_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None, m
     return out
 
 
+# ------------------------------------------------------------ visibility
+
+
+def visibility_margin(cam_T_world, visibility_model, n_samples: int = 9):
+    """Smooth visibility margin (rad, <= 0 visible) per entity. -> (N, k).
+
+    The signed angular depth of the worst sight line from the front nodal point to the
+    entity inside the occluding silhouette of the part mesh (negative: the clearance),
+    combined with the front half-space of the faces bounding the edge (seed 002 sec. 5
+    step 5). See :class:`planner.visibility.VisibilityModel`; the seeds' visibility
+    planes from the entity-based aspect graph (seed 000 g4, seed 001) are replaced by
+    this test against the mesh.
+    """
+    return visibility_model.smooth_margin(cam_T_world, n_samples=n_samples)
+
+
+def visibility_exact(cam_T_world, visibility_model, n_samples: int = 9):
+    """Exact boolean visibility (ray casting) per entity. -> (N, k) bool."""
+    return visibility_model.visible(cam_T_world, n_samples=n_samples)
+
+
 # ------------------------------------------------------------ everything
 
 

@@ -52,7 +52,7 @@ class VisibilityModel:
         if check:
             check_entities_on_mesh(part, self.A, self.B, self.names)
         self.faces = [edge_faces(part, a, b) for a, b in zip(self.A, self.B)]
-        self._incident: dict[int, np.ndarray] = {}
+        self._incident: dict = {}
 
     # ------------------------------------------------------------ helpers
     def samples(self, n_samples: int) -> np.ndarray:
@@ -126,28 +126,40 @@ class VisibilityModel:
         return self._incident[n_samples]
 
     def smooth_margin(self, cam_T_world, n_samples: int = 9, chunk: int = 64) -> np.ndarray:
-        """Continuous visibility margin in radians (<= 0 visible). -> (N, k)."""
+        """Continuous visibility margin in radians (<= 0 visible). -> (N, k).
+
+        Cost and memory grow with poses x entities x samples x triangles; poses are
+        processed in chunks of at most ``chunk`` (fewer for large meshes)."""
         O = self._origins(cam_T_world)
         out = np.empty((len(O), len(self.A)))
-        for s in range(0, len(O), chunk):
-            out[s:s + chunk] = self._smooth_chunk(O[s:s + chunk], n_samples)
+        per_pose = len(self.A) * n_samples * len(self.part.triangles) * 9
+        step = int(max(1, min(chunk, 4_000_000 // max(1, per_pose))))
+        for s in range(0, len(O), step):
+            out[s:s + step] = self._smooth_chunk(O[s:s + step], n_samples)
         return out
+
+    def _rays_to_triangles(self, n_samples: int):
+        """Pose-independent (k, n, T, 3, 3) vectors from each sample to each triangle vertex,
+        raw and unit. Cached."""
+        key = ("q", n_samples)
+        if key not in self._incident:
+            P = self.samples(n_samples)
+            Q = self.part.triangles[None, None, :, :, :] - P[:, :, None, None, :]
+            qn = np.linalg.norm(Q, axis=-1, keepdims=True)
+            self._incident[key] = (Q, Q / np.where(qn > 0, qn, 1.0))
+        return self._incident[key]
 
     def _smooth_chunk(self, O, n_samples):
         P = self.samples(n_samples)                                  # (k, n, 3)
         inc = self._incident_mask(n_samples)                         # (k, n, T)
-        tri = self.part.triangles                                    # (T, 3, 3)
+        Qraw, Q = self._rays_to_triangles(n_samples)                 # (k, n, T, 3, 3)
         W = O[:, None, None, :] - P[None]                            # (N, k, n, 3)
         R = np.linalg.norm(W, axis=-1)
         w = W / R[..., None]
-        Q = tri[None, None, :, :, :] - P[:, :, None, None, :]        # (k, n, T, 3, 3)
-        qn = np.linalg.norm(Q, axis=-1, keepdims=True)
-        Q = Q / np.where(qn > 0, qn, 1.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             sd = _signed_angle_to_spherical_triangles(w, Q)          # (N, k, n, T)
         # ignore incident triangles and those wholly beyond the camera along w
-        depth = np.einsum("nkpj,kptvj->nkptv", W / R[..., None],
-                          tri[None, None, :, :, :] - P[:, :, None, None, :]).min(axis=-1)
+        depth = np.einsum("nkpj,kptvj->nkptv", w, Qraw).min(axis=-1)
         ignore = inc[None] | (depth >= R[..., None])
         sd = np.where(ignore, np.inf, sd)
         occ = -sd.min(axis=-1)                                       # (N, k, n)
