@@ -277,3 +277,36 @@ def test_short_drop_that_ur_rtde_might_heal_by_itself_is_still_reported(ur_emula
     time.sleep(0.4)
     reached = robot.move_to(home, speed=250.0, acceleration=1200.0)     # reconnects on demand
     np.testing.assert_allclose(reached, home, atol=1e-9)
+
+
+def test_raw_ur_rtde_movej_isSteady_and_stopj(ur_emulator):
+    """The script stand-in beyond what the driver uses: moveJ, isSteady, async moveJ + stopJ."""
+    import rtde_control
+    import rtde_receive
+
+    emu = ur_emulator("--time-scale", "1")
+    c = rtde_control.RTDEControlInterface(emu.host)
+    r = rtde_receive.RTDEReceiveInterface(emu.host, -1.0, ["timestamp", "actual_q", "actual_TCP_pose"])
+    try:
+        q0 = np.array(r.getActualQ())
+        q1 = q0 + [0.1, -0.05, 0.05, 0.0, 0.1, -0.2]
+        assert c.moveJ(q1.tolist(), 1.0, 2.0) is True
+        time.sleep(0.02)
+        np.testing.assert_allclose(r.getActualQ(), q1, atol=1e-9)
+        fk = kin.forward(q1)
+        np.testing.assert_allclose(r.getActualTCPPose()[:3], fk[:3, 3], atol=1e-9)
+        assert c.isSteady() is True
+        # a long asynchronous joint move, stopped part-way
+        assert c.moveJ(q0.tolist(), 0.05, 0.5, True) is True
+        time.sleep(0.3)
+        assert c.getAsyncOperationProgress() >= 0          # running
+        c.stopJ(2.0, False)
+        time.sleep(0.02)
+        q_stop = np.array(r.getActualQ())
+        assert c.getAsyncOperationProgress() < 0           # finished
+        assert 0.0 < abs(q_stop[5] - q1[5]) < 0.2
+        time.sleep(0.1)
+        np.testing.assert_allclose(r.getActualQ(), q_stop, atol=1e-12)  # it stays there
+    finally:
+        c.disconnect()
+        r.disconnect()
