@@ -73,6 +73,8 @@ def summary(cfg, study, seconds: float) -> dict:
         "gaussian_map": {"faces": study.gmap.n_faces, "points": study.gmap.n_points,
                          "area_mm2": float(study.gmap.areas.sum()),
                          "shiny_area_mm2": float(study.gmap.areas[study.gmap.kd < 1].sum())},
+        "region_areas_mm2": {(name or "default"): float(study.gmap.areas[cfg.region[study.gmap.face_ids] == name].sum())
+                    for name in sorted(set(cfg.region[study.gmap.face_ids]))},
         "hull": {"vertices": study.hull.n_vertices, "independent_check_agrees": bool(study.hull_agrees)},
         "enclosing_circle": {"center": [float(x) for x in study.cap.center],
                              "radius_deg": float(np.degrees(study.cap.radius))},

@@ -129,7 +129,7 @@ def load_mesh(file: str, mesh_field: Any) -> tuple[str, np.ndarray, np.ndarray, 
         raise v.err("part.mesh", "expected the path of an STL/OBJ/PLY file")
     path = Path(mesh_field)
     if not path.is_absolute():
-        path = Path(file).resolve().parent / path
+        path = (Path(file).resolve().parent / path).resolve()
     if path.suffix.lower() not in (".stl", ".obj", ".ply"):
         raise v.err("part.mesh", f"{path.name}: unsupported format (use .stl, .obj or .ply)")
     if not path.is_file():
@@ -261,11 +261,10 @@ def parse(recipe: dict, file: str) -> StructuredLightConfig:
     model = OpticalModel(
         k_c=v.number(sen.get("k_c"), f"{sf}.k_c", 0.0, lo_open=True, default=1.0),
         depth_of_field_mm=v.number(sen.get("depth_of_field_mm"), f"{sf}.depth_of_field_mm", 0.0,
-                                   lo_open=True, default=math.inf) if sen.get("depth_of_field_mm") is not None
-        else math.inf,
+                                   lo_open=True, default=math.inf),
         max_magnification_error_pct=v.number(sen.get("max_magnification_error_pct"),
-                                             f"{sf}.max_magnification_error_pct", 0.0, lo_open=True)
-        if sen.get("max_magnification_error_pct") is not None else math.inf,
+                                             f"{sf}.max_magnification_error_pct", 0.0, lo_open=True,
+                                             default=math.inf),
         min_sensitivity=v.number(sen.get("min_sensitivity"), f"{sf}.min_sensitivity", 0.0, default=0.0),
         min_triangulation_deg=v.number(sen.get("min_triangulation_deg"), f"{sf}.min_triangulation_deg",
                                        0.0, 89.0, default=0.0))

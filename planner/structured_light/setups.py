@@ -17,7 +17,7 @@ from .gaussian_map import GaussianMap, GaussianMapError
 from .intensity import OpticalModel, setup_figures
 from .refine import GridResult, GridSpec, RefineResult, constrained_grid_search, refine_free_optimal
 from .rig import Setup
-from .spherical_hull import (SphericalHull, same_cycle, spherical_convex_hull,
+from .spherical_hull import (SphericalHull, hemisphere_center, same_cycle, spherical_convex_hull,
                              spherical_convex_hull_gnomonic)
 from .twist import TwistResult, min_max_twist
 
@@ -63,8 +63,11 @@ def _antipodal_faces(gmap: GaussianMap, tol: float = 1e-6) -> tuple[int, int] | 
 def hull_of_map(gmap: GaussianMap) -> tuple[SphericalHull, SphericalHull, bool]:
     """Hull by Algorithm 2 and by the gnomonic method; raise GaussianMapError
     (naming the faces when two normals are antipodal) if not hemispherical."""
-    hull = spherical_convex_hull(gmap.points)
     check = spherical_convex_hull_gnomonic(gmap.points)
+    # Algorithm 1 costs O(n^2) on a set that is not hemispherical; when the LP
+    # already proves that by a clear margin, skip it (large meshes, "select: all")
+    clearly_not = not check.hemispherical and hemisphere_center(gmap.points)[1] < -1e-6
+    hull = check if clearly_not else spherical_convex_hull(gmap.points)
     if not hull.hemispherical:
         pair = _antipodal_faces(gmap)
         if pair is not None:
