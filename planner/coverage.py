@@ -242,18 +242,20 @@ class Assessment:
 
 
 def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
-           model_kw=None, chunk: int = 512) -> Assessment:
+           model_kw=None, chunk: int = 512, threshold: float | None = None) -> Assessment:
     """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
 
     Margins (scaled like planner.problem, <= 0 holds): resolution, sensor (the entity's
     endpoints on the sensor), focus (the entity alone within the depth of field at the
     recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), reach (the
     arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
-    actual) / 10 mm between the camera body and the part's surface samples).
+    actual) / 10 mm between the camera body and the part's surface samples). Reach and
+    clearance are only computed (with a ``threshold``) where some entity satisfies the
+    other constraints with P >= threshold; elsewhere they are 0 (not checked).
     """
     from planner import constraints as cons
     from planner import error_models
-    from planner.kinematics import body_clearance, reachable
+    from planner.kinematics import ClearanceChecker, reachable
 
     T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
     A, B = recipe.endpoints
@@ -286,19 +288,20 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
         errs.append(E)
     joints: list = [None] * N
     if cell is not None:
-        live = np.flatnonzero(np.any(np.all(M[:, :, :4] <= 0, axis=-1), axis=1))
+        useful = np.all(M[:, :, :4] <= 0, axis=-1)
+        if threshold is not None:
+            useful &= P >= threshold
+        live = np.flatnonzero(np.any(useful, axis=1))
         for i in live:
             ok, sols = reachable(cell, T[i])
             M[i, :, 4] = -_FREE if ok else 1.0
             joints[i] = sols
-        dead = np.setdiff1d(np.arange(N), live)
-        M[dead, :, 4] = 1.0                       # not needed: no entity is measurable there anyway
+        # poses where no entity is measurable anyway are not checked (margin 0: unknown)
+        M[np.setdiff1d(np.arange(N), live), :, 4:] = 0.0
         if part_points is not None and live.size:
             need = cell.clearance_mm
-            for s in range(0, live.size, 64):
-                idx = live[s:s + 64]
-                clr = body_clearance(T[idx], part_points, cell.camera_body_mm)
-                M[idx, :, 5] = ((need - clr) / 10.0)[:, None]
+            clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
+            M[live, :, 5] = ((need - clr) / 10.0)[:, None]
     return Assessment(P, M, names, _concat_errors(errs), joints)
 
 
@@ -347,6 +350,15 @@ def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, 
         best = float(P[feas].max())
         return "probability", best, (f"best P = {best:.4f} below the threshold {threshold} at every setting "
                                      "that satisfies the constraints")
+    bad = asm.margins[:, j, :] > 0
+    alone = bad & (bad.sum(axis=1, keepdims=True) == 1) & (P >= threshold)[:, None]
+    if alone.any():
+        # the constraint that by itself rules out the most settings where P would be enough
+        counts = alone.sum(axis=0)
+        c = int(np.argmax(counts))
+        best = float(P[alone[:, c]].max())
+        return asm.names[c], best, (f"{asm.names[c]} alone rules out {int(counts[c])} candidate settings "
+                                    f"that meet the threshold otherwise (best P there {best:.4f})")
     viol = np.maximum(asm.margins[:, j, :], 0.0)
     i = int(np.argmin(viol.sum(axis=1)))
     c = int(np.argmax(viol[i]))
@@ -423,7 +435,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph)
     src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))
     say(0.7, f"assessing {T_all.shape[0]} candidate settings")
-    asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts)
+    asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr)
     covers = covered_sets(asm, T_all, recipe, thr)
     say(0.85, "choosing the fewest settings (MILP)")
     cover = minimum_cover(covers, asm.probability)

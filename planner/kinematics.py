@@ -262,3 +262,36 @@ def body_clearance(cam_T_part, part_points, camera_body_mm) -> np.ndarray:
     lo, hi = body_box_cam(camera_body_mm)
     P = apply(np.asarray(cam_T_part)[:, None, :, :], np.asarray(part_points)[None, :, :])
     return box_distance(P, lo, hi).min(axis=1)
+
+
+class ClearanceChecker:
+    """Fast camera-body clearance: part surface points in a KD-tree; per pose only the points
+    within the body's bounding sphere plus the required clearance are measured exactly.
+
+    clearance(cam_T_part (N, 4, 4), need_mm) -> (N,): the exact smallest distance from the
+    body box to the points when it is below ``need_mm`` + the body's half diagonal, otherwise
+    a lower bound that is >= ``need_mm`` (the nearest point's distance minus the half diagonal).
+    """
+
+    def __init__(self, part_points, camera_body_mm):
+        from scipy.spatial import cKDTree
+        self.points = np.asarray(part_points, float)
+        self.tree = cKDTree(self.points)
+        self.lo, self.hi = body_box_cam(camera_body_mm)
+        self.centre_cam = (self.lo + self.hi) / 2
+        self.radius = float(np.linalg.norm(self.hi - self.lo) / 2)
+
+    def clearance(self, cam_T_part, need_mm: float) -> np.ndarray:
+        T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+        part_T_cam = invert(T)
+        centres = apply(part_T_cam, self.centre_cam)
+        nearest, _ = self.tree.query(centres)
+        out = nearest - self.radius
+        close = np.flatnonzero(out < need_mm)
+        r = self.radius + need_mm
+        for i in close:
+            idx = self.tree.query_ball_point(centres[i], r)
+            if idx:
+                P = apply(T[i], self.points[idx])
+                out[i] = box_distance(P, self.lo, self.hi).min()
+        return out

@@ -21,8 +21,8 @@ Why this design (measured in benchmarks/optimizers.py, docs/planning.md):
   (7 rows per gradient, one call each) at equal calls. CMA-ES (Hansen's
   (mu/mu_w, lambda) rules) from the best few distinct starts, all run in the same
   calls; infeasible points are ranked after every feasible one by their violation.
-- The search uses the default model with a coarser quadrature (differences ~1e-5 in
-  P, see tests); the result is re-evaluated with the problem's own model, and the
+- The search uses the default model with a coarser quadrature (P within ~1e-5 of the
+  full rule near good poses, a few 1e-3 at poor ones; same ranking, see tests); the result is re-evaluated with the problem's own model, and the
   returned point is the best under that model.
 
 Objective-agnostic: it minimises ``problem.evaluate``'s objective (total MSE, -sum P
