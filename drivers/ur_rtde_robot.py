@@ -256,8 +256,12 @@ class URRtdeSession:
                  stop_deceleration_mm_s2: float = 2000.0, frequency_hz: float | None = None):
         if not host:
             raise ValueError("host must be a non-empty address")
-        if connect_timeout <= 0 or move_timeout <= 0 or stale_after <= 0:
-            raise ValueError("timeouts must be > 0")
+        for fld, val in (("connect_timeout", connect_timeout), ("move_timeout", move_timeout),
+                         ("stale_after", stale_after), ("stop_deceleration_mm_s2", stop_deceleration_mm_s2)):
+            if not val > 0:
+                raise ValueError(f"{fld} must be > 0, got {val}")
+        if reach_mm is not None and not reach_mm > 0:
+            raise ValueError(f"reach_mm must be > 0, got {reach_mm}")
         if frequency_hz is not None and not (0 < frequency_hz <= 500):
             raise ValueError(f"frequency_hz {frequency_hz} outside (0, 500]")
         self.frequency_hz = frequency_hz
@@ -319,7 +323,11 @@ class URRtdeSession:
         if not self.is_connected:
             self._teardown()
             raise self._err(DeviceConnectionError, f"ur_rtde reports no connection to {self.host}")
-        self._wait_fresh(time.monotonic() + self.connect_timeout)
+        try:
+            self._wait_fresh(time.monotonic() + self.connect_timeout)
+        except DeviceError:
+            self._teardown()
+            raise
 
     def _power_up(self) -> None:
         mode = self._dashboard_query("robotmode")
@@ -750,7 +758,8 @@ class URRtdeRobot:
         kwargs = dict(name=name, connect_timeout=connect_timeout, move_timeout=move_timeout,
                       reach_mm=reach_mm, auto_power_on=auto_power_on, stale_after=stale_after,
                       stop_deceleration_mm_s2=stop_deceleration_mm_s2, frequency_hz=frequency_hz)
-        self._inline = URRtdeSession(host, **kwargs) if isolation == "inline" else None
+        session = URRtdeSession(host, **kwargs)          # validates the arguments, no I/O
+        self._inline = session if isolation == "inline" else None
         kwargs["host"] = host
         self._host = _Host(name, kwargs) if isolation == "process" else None
         self.name = name
