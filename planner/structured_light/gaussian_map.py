@@ -29,7 +29,7 @@ class GaussianMap:
     areas : (n,) face areas in mm^2 (> 0)
     kd : (n,) diffuse coefficient per face (> 0)
     face_ids : (n,) index of the face in the source mesh
-    points : (p, 3) distinct unit normals (merged within ``merge_tol`` rad)
+    points : (p, 3) distinct unit normals (merged within ``merge_tol``, see merge_normals)
     point_of_face : (n,) index into ``points`` for each face
     point_areas : (p,) summed area per distinct normal
     """
@@ -64,25 +64,33 @@ def unit_rows(v: np.ndarray, name: str = "vectors") -> np.ndarray:
     return v / norm[:, None]
 
 
-def merge_normals(normals: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
-    """Merge unit normals closer than ``tol`` (rad) into one point.
+def merge_normals(normals: np.ndarray, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Merge unit normals closer than ``tol`` (chord ~ rad) into one point.
 
     normals : (n, 3) unit vectors.  Returns ``points`` (p, 3) and ``inverse``
-    (n,) with ``points[inverse]`` within ``tol`` of ``normals``.  Uses a grid of
-    cell ``tol``; two normals that straddle a cell boundary stay separate, which
-    is harmless (the hull and circle algorithms tolerate near-duplicates down to
-    their own tolerance).
+    (n,) mapping each normal to its point.  Normals linked by chains of
+    neighbours within ``tol`` form one group (k-d tree + connected components);
+    the group's first normal represents it, so any two points are more than
+    ``tol`` apart.  The default 1e-6 rad absorbs the scatter of float32 STL
+    normals over a flat face (about 1e-7) and is far below any angle that
+    matters for a sensor setup.
     """
     n = np.asarray(normals, dtype=float)
     if n.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=int)
-    keys = np.round(n / tol).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(n).query_pairs(tol, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n.shape[0],) * 2)
+    _, label = connected_components(graph, directed=False)
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
     return n[first], inverse.reshape(-1)
 
 
 def gaussian_map(face_normals: np.ndarray, face_areas: np.ndarray, kd: np.ndarray | float = 1.0,
-                 face_ids: np.ndarray | None = None, merge_tol: float = 1e-9) -> GaussianMap:
+                 face_ids: np.ndarray | None = None, merge_tol: float = 1e-6) -> GaussianMap:
     """Build the Gaussian map of a set of faces.
 
     face_normals : (n, 3) normals (normalised here); face_areas : (n,) > 0;
@@ -112,7 +120,7 @@ def gaussian_map(face_normals: np.ndarray, face_areas: np.ndarray, kd: np.ndarra
 
 
 def gaussian_map_from_mesh(vertices: np.ndarray, faces: np.ndarray, selected: np.ndarray | None = None,
-                           kd: np.ndarray | float = 1.0, merge_tol: float = 1e-9) -> GaussianMap:
+                           kd: np.ndarray | float = 1.0, merge_tol: float = 1e-6) -> GaussianMap:
     """Gaussian map of selected triangles of a mesh (area-weighted face normals).
 
     vertices : (v, 3) mm; faces : (f, 3) vertex indices (counter-clockwise seen

@@ -103,3 +103,25 @@ def test_degenerate_maps_have_defined_hulls():
     # empty selection: a clear error
     with pytest.raises(GaussianMapError, match="empty selection"):
         gaussian_map(np.zeros((0, 3)), np.zeros(0))
+
+
+def test_mesh_map_float32_scatter_is_merged_and_hulls_agree(rng):
+    import trimesh
+
+    from planner.structured_light.enclosing_circle import minimal_enclosing_cap
+    from planner.structured_light.gaussian_map import gaussian_map_from_mesh, merge_normals
+
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=50.0)
+    V, F = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    sel = np.asarray(sphere.face_normals) @ [0, 0, 1.0] >= np.cos(np.radians(50))
+    g = gaussian_map_from_mesh(V.astype(np.float32).astype(float), F, sel)
+    assert g.n_points == sel.sum()                         # a sphere has no two equal normals
+    a, b = spherical_convex_hull(g.points), spherical_convex_hull_gnomonic(g.points)
+    assert same_cycle(a.vertices, b.vertices)
+    assert minimal_enclosing_cap(g.points[a.vertices], rng).radius <= np.radians(50)
+    # 200 copies of a normal scattered by 1e-7 rad (float32 round-off) merge into one point
+    base = np.array([0.3, 0.4, np.sqrt(0.75)])
+    noisy = base + rng.normal(size=(200, 3)) * 1e-7
+    noisy /= np.linalg.norm(noisy, axis=1)[:, None]
+    pts, inv = merge_normals(np.vstack([noisy, [[0, 0, 1.0]]]))
+    assert pts.shape[0] == 2 and np.all(inv[:200] == inv[0]) and inv[200] != inv[0]
