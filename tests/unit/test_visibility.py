@@ -160,3 +160,22 @@ def test_flipped_and_open_meshes_still_behave(pocket, rng):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
         np.testing.assert_array_equal(model(open_, *edges).visible(T), ref)   # seen from above only
+
+
+def test_all_margins_visibility_options(pocket):
+    from planner.camera import CameraModel
+    from planner.constraints import all_margins
+    cam = CameraModel((0.00345, 0.00345), 2448, 2048, 16.0, f_number=16.0)
+    vm = model(pocket, FLOOR_FRONT, RIM_BACK)
+    T = look([[200, 150, 900], [200, 900, 250]], target=(200, 150, 150))
+    A, B = vm.A, vm.B
+    exact = all_margins(T, A, B, cam, 1.0, visibility_model=vm, visibility="exact")
+    smooth = all_margins(T, A, B, cam, 1.0, visibility_model=vm, visibility="smooth")
+    both = all_margins(T, A, B, cam, 1.0, visibility_model=vm, visibility="both")
+    assert "visibility" not in exact and "visible" not in smooth
+    np.testing.assert_array_equal(both["visible"], exact["visible"])
+    np.testing.assert_allclose(both["visibility"], smooth["visibility"])
+    np.testing.assert_array_equal(exact["visible"], [[True, True], [False, True]])
+    assert not exact["satisfied"][1] and not smooth["satisfied"][1]
+    with pytest.raises(ValueError, match="visibility"):
+        all_margins(T, A, B, cam, 1.0, visibility_model=vm, visibility="maybe")
