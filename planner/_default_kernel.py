@@ -224,7 +224,7 @@ def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan):
                     if side == 1:
                         fa *= 0.5
                     side = 1
-                if abs(b - a) < 1e-12 * (1.0 + abs(r)):
+                if abs(b - a) < 1e-7 * sy:
                     break
             slope = abs((gs[i + 1] - gs[i]) / (xs[i + 1] - xs[i]))
             roots[nr] = r
@@ -310,6 +310,33 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
     pts[0] = Ca
     pts[1] = Cb
     V = np.empty((2, 3))
+    # Fast path: if no endpoint can reach a sensor side within the integration window
+    # (a bound on the image motion under rotations of up to `window` sigmas), nothing is
+    # lost: the sensor sides are dropped and dphi (which leaves the length unchanged)
+    # needs a single node.
+    clear = True
+    for e in range(2):
+        den = pts[e, 2] - d
+        x = d * pts[e, 0] / den
+        y = d * pts[e, 1] / den
+        rho2 = x * x + y * y
+        move = window * ((sx + sy) * d * (1.0 + rho2 / (d * d)) * 1.5 + sz * math.sqrt(rho2) * 1.5)
+        if hx - abs(x) <= move or hy - abs(y) <= move:
+            clear = False
+    if clear:
+        for ix in range(glx.shape[0]):
+            ux = _ndtr(-Wx / sx) + (glx[ix] + 1.0) * 0.5 * (_ndtr(Wx / sx) - _ndtr(-Wx / sx))
+            ax = sx * _ndtri(ux)
+            wx = (_ndtr(Wx / sx) - _ndtr(-Wx / sx)) * glwx[ix] * 0.5
+            cx = math.cos(ax)
+            snx = math.sin(ax)
+            for e in range(2):
+                V[e, 0] = pts[e, 0]
+                V[e, 1] = cx * pts[e, 1] - snx * pts[e, 2]
+                V[e, 2] = snx * pts[e, 1] + cx * pts[e, 2]
+            Pin += wx * (_ndtr(Wy / sy) - _ndtr(-Wy / sy))
+            P += wx * _inner(V, -Wy, Wy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan)
+        return P, Pin
     for iz in range(tz.shape[0]):
         az = sz * tz[iz]
         cz = math.cos(az)
