@@ -1,11 +1,21 @@
 # Example recipe: a plate with a polished crowned ridge, inspected with a
 # laser-line sensor (one laser, two cameras 180 deg apart, seed 003 Fig. 2).
 # `viper setup config/recipes/shiny_part.yaml --sensor structured-light`
+# The standard sections (entities .. planner) keep this a full recipe for the camera
+# planner; `viper setup --sensor structured-light` reads part.mesh and structured_light.
 name: shiny_part
+description: plate with a polished crowned ridge and a chamfered end (structured-light example)
 part:
   mesh: ../parts/shiny_ridge.stl      # relative to this file; mm
   # regenerate with: python -m planner.structured_light.example_part config/parts/shiny_ridge.stl
-entities: []                          # gauged edges: none for this example (lead's recipe format)
+entities:                             # straight edges of the block
+  - {name: platform_front, endpoints: [[0, 0, 0], [100, 0, 0]], nominal_mm: 100.0, tolerance_mm: 0.3}
+  - {name: left_bottom, endpoints: [[0, 0, -20], [0, 80, -20]], nominal_mm: 80.0, tolerance_mm: 0.3}
+  - {name: front_height, endpoints: [[0, 0, -20], [0, 0, 0]], nominal_mm: 20.0, tolerance_mm: 0.1}
+requirements: {accuracy: 0.98, probability_threshold: 0.95, min_feature_mm: 1.0}
+camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, focal_length_mm: 16, f_number: 8}
+robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
+planner: {model: default, measurement_noise: {model: pixel}, objective: min_probability, seed: 0}
 
 structured_light:
   surfaces:                           # faces to inspect

@@ -123,15 +123,15 @@ class _V:
 
 
 def load_mesh(file: str, mesh_field: Any) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
-    """Load ``part.mesh`` (relative to the recipe file): (path, vertices, faces, face normals)."""
+    """Load ``part.mesh`` (STL/OBJ/PLY/OFF, relative to the recipe file): (path, vertices, faces, face normals)."""
     v = _V(file)
     if not isinstance(mesh_field, str) or not mesh_field:
         raise v.err("part.mesh", "expected the path of an STL/OBJ/PLY file")
     path = Path(mesh_field)
     if not path.is_absolute():
         path = (Path(file).resolve().parent / path).resolve()
-    if path.suffix.lower() not in (".stl", ".obj", ".ply"):
-        raise v.err("part.mesh", f"{path.name}: unsupported format (use .stl, .obj or .ply)")
+    if path.suffix.lower() not in (".stl", ".obj", ".ply", ".off"):
+        raise v.err("part.mesh", f"{path.name}: unsupported format (use .stl, .obj, .ply or .off)")
     if not path.is_file():
         raise v.err("part.mesh", f"{path}: no such file")
     import trimesh  # mesh loading only

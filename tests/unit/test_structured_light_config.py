@@ -103,3 +103,10 @@ def test_cli_bad_recipe_and_unwritable_picture(tmp_path, capsys):
     assert cmd_setup.main(["setup", str(good), "--sensor", "structured-light", "-o",
                            str(tmp_path / "no" / "dir" / "x.png")]) == 1
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_example_is_also_a_valid_full_recipe():
+    from controller.recipe import load_recipe
+
+    r = load_recipe(RECIPE)
+    assert r.mesh_path == str(MESH) and "structured_light" in r.extra
