@@ -29,7 +29,8 @@ def register(subparsers) -> None:
 
 
 class _Progress:
-    def __init__(self, stream=sys.stderr, width: int = 30):
+    def __init__(self, stream=None, width: int = 30):
+        stream = sys.stderr if stream is None else stream
         self.s, self.w, self.tty = stream, width, stream.isatty()
         self.t0 = time.perf_counter()
         self.last = ""
@@ -85,7 +86,8 @@ def summary(plan, seconds: float) -> dict:
     return out
 
 
-def print_table(summ: dict, out=sys.stdout) -> None:
+def print_table(summ: dict, out=None) -> None:
+    out = sys.stdout if out is None else out
     for s in summ["settings"]:
         x, y, z = s["camera_position_mm"]
         vx, vy, vz = s["viewing_direction"]

@@ -423,14 +423,18 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         res = run_optimizer(prob, optimizer, rng, ga_options=ga_options)
         opt_T.append(prob.cam_T_world_fn(res.x[None])[0])
         opt_src.append(f"{res.method}:{'+'.join(names[j] for j in sub)}")
-    # ---- viewing-sphere candidates around the set and each entity
+    # ---- viewing-sphere candidates around the set and each entity, at distances from the one
+    #      where the entities fill 90 % of the sensor to the resolution limit (geometric ladder)
     say(0.6, "sampling the viewing sphere")
     from planner.constraints import min_image_length_mm
     dmax = cam.d * recipe.requirements.min_feature_mm / min_image_length_mm(cam, recipe.requirements.min_image_length_mm)
     sph = []
     for sub in [list(range(k))] + [[j] for j in range(k)]:
-        T, _, _ = aimed_starts(A[sub], B[sub], cam, n_directions=n_directions, max_distance=dmax,
-                               rolls=(0.0, np.pi / 2))
+        P_ = np.concatenate([A[sub], B[sub]])
+        rho = float(np.max(np.linalg.norm(P_ - P_.mean(axis=0), axis=1)))
+        d_lo = max(rho * cam.d / (0.9 * float(min(cam.half_extent_mm))), 2 * cam.focal_length_mm + rho)
+        T, _, _ = aimed_starts(A[sub], B[sub], cam, n_directions=n_directions, rolls=(0.0, np.pi / 2),
+                               distances=np.geomspace(d_lo, max(dmax, 1.01 * d_lo), 7))
         sph.append(T)
     T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph)
     src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))

@@ -62,12 +62,12 @@ def coarse_problem(problem: Problem) -> Problem:
 
 def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
                  rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
-                 target=None) -> tuple[np.ndarray, np.ndarray, float]:
+                 target=None, distances=None) -> tuple[np.ndarray, np.ndarray, float]:
     """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
 
     Distances put the set's radius at ``fractions`` of the sensor's smaller half side
     (D = rho d / (fraction h_min)); those beyond ``max_distance`` (the resolution limit)
-    are replaced by 0.97, 0.85 and 0.7 of it; the target is the centre
+    are replaced by 0.97, 0.85 and 0.7 of it (or exactly ``distances``); the target is the centre
     of the endpoints' bounding sphere (approximately: the mean of the endpoints)."""
     P = np.concatenate([np.asarray(A, float).reshape(-1, 3), np.asarray(B, float).reshape(-1, 3)])
     c = P.mean(axis=0) if target is None else np.asarray(target, float)
@@ -77,6 +77,8 @@ def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45,
     if max_distance is not None:
         D = D[D < max_distance]
         D = np.concatenate([D, max_distance * np.array([0.97, 0.85, 0.7])])
+    if distances is not None:
+        D = np.asarray(distances, float).reshape(-1)
     D = np.unique(np.round(np.maximum(D, 2.0 * camera.focal_length_mm + rho), 6))
     dirs = fibonacci_sphere(n_directions)
     eye = c + D[:, None, None] * dirs[None, :, :]

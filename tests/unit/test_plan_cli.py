@@ -1,0 +1,73 @@
+"""viper plan: a plan file for a feasible recipe, a clear report and exit 3 with no plan file
+for an infeasible one, ``viper: ...`` and exit 2 for bad input."""
+import argparse
+import json
+
+import yaml
+
+from controller import cmd_plan
+
+BOX = {"vertices": [[0, 0, 0], [200, 0, 0], [200, 150, 0], [0, 150, 0], [0, 0, 100], [200, 0, 100],
+                    [200, 150, 100], [0, 150, 100]],
+       "faces": [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5],
+                 [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]]}
+
+
+def _recipe(tmp_path, name, rot_var, threshold):
+    doc = {"name": name, "part": BOX,
+           "entities": [{"name": "top_front", "endpoints": [[0, 0, 100], [200, 0, 100]], "nominal_mm": 200.0,
+                         "tolerance_mm": 0.5}],
+           "requirements": {"accuracy": 0.98, "probability_threshold": threshold, "min_feature_mm": 1.0},
+           "camera": {"pixel_pitch_mm": [0.01, 0.013], "width_px": 512, "height_px": 480, "focal_length_mm": 25,
+                      "f_number": 16},
+           "robot_error": {"translation_var_mm2": [0.03] * 3, "rotation_var_rad2": [rot_var] * 3},
+           "planner": {"model": "default", "measurement_noise": {"model": "pixel"}, "objective": "min_probability",
+                       "seed": 0}}
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def _run(argv):
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers()
+    cmd_plan.register(sub)
+    args = ap.parse_args(["plan"] + argv)
+    return args.func(args)
+
+
+def test_feasible_recipe_writes_a_plan(tmp_path, capsys):
+    r = _recipe(tmp_path, "ok", 2e-5, 0.95)
+    out = tmp_path / "plan.yaml"
+    assert _run([str(r), "-o", str(out), "--json", "--seed", "3"]) == 0
+    summ = json.loads(capsys.readouterr().out)
+    assert summ["complete"] and summ["n_settings"] == 1 and summ["worst_probability"] >= 0.95
+    d = yaml.safe_load(out.read_text())
+    assert d["model"]["complete"] and d["model"]["seed"] == 3 and d["model"]["optimizer"] == "default"
+
+
+def test_infeasible_recipe_exit_3_and_no_plan(tmp_path, capsys):
+    r = _recipe(tmp_path, "hopeless", 0.03, 0.9999)
+    out = tmp_path / "plan.yaml"
+    assert _run([str(r), "-o", str(out)]) == 3
+    cap = capsys.readouterr()
+    assert "NOT MEASURABLE: top_front" in cap.out and "binding probability" in cap.out
+    assert "viper: " in cap.err and "no plan written" in cap.err and "Traceback" not in cap.err
+    assert not out.exists()
+
+
+def test_bad_recipe_exit_2(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: x\nentities: 3\n")
+    assert _run([str(p), "-o", str(tmp_path / "p.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("viper: ") and "bad.yaml" in err
+    assert _run([str(tmp_path / "missing.yaml")]) == 2
+
+
+def test_bad_cell_exit_2(tmp_path, capsys):
+    r = _recipe(tmp_path, "ok2", 2e-5, 0.95)
+    c = tmp_path / "cell.yaml"
+    c.write_text("name: c\n")
+    assert _run([str(r), "--cell", str(c), "-o", str(tmp_path / "p.yaml")]) == 2
+    assert capsys.readouterr().err.startswith("viper: ")
