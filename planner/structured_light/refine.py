@@ -19,11 +19,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-
 from scipy.optimize import minimize
 
 from .envelope import envelope_minimum
-from .intensity import Figures, OpticalModel, setup_figures
+from .intensity import OpticalModel, setup_figures
 from .rig import Setup, rig_from_angles, rotation_about
 from .twist import max_chord2, min_max_twist, rotation_distance_coefficients, view_angle_from_chord
 
@@ -37,7 +36,10 @@ def best_turn(points: np.ndarray, setup: Setup, axis: np.ndarray) -> tuple[float
     return phi, float(v)
 
 
-def _descend(points: np.ndarray, setup: Setup, max_sweeps: int, tol: float) -> tuple[Setup, float, int, list]:
+def _descend(points: np.ndarray, setup: Setup, max_sweeps: int, tol: float
+             ) -> tuple[Setup, float, int, list, bool]:
+    """Sweeps of slide X, slide Y, rotation until no move improves by > tol:
+    (setup, largest squared chord, sweeps, history, converged)."""
     cur = max_chord2(points, setup.cameras)
     hist = [cur]
     for sweep in range(1, max_sweeps + 1):
@@ -53,8 +55,8 @@ def _descend(points: np.ndarray, setup: Setup, max_sweeps: int, tol: float) -> t
             setup, cur = setup.with_twist(tw.twist), tw.max_chord2
         hist.append(cur)
         if start - cur <= tol:
-            return setup, cur, sweep, hist
-    return setup, cur, max_sweeps, hist
+            return setup, cur, sweep, hist, True
+    return setup, cur, max_sweeps, hist, False
 
 
 def _rotvec_matrix(r: np.ndarray) -> np.ndarray:
@@ -87,15 +89,15 @@ def polish_minmax(points: np.ndarray, setup: Setup, maxiter: int = 200) -> tuple
 
 
 def _descend_polish(points, setup, max_sweeps, tol):
-    s, v, n, h = _descend(points, setup, max_sweeps, tol)
+    s, v, n, h, ok = _descend(points, setup, max_sweeps, tol)
     for _ in range(5):
         s2, v2 = polish_minmax(points, s)
         if v2 >= v - tol:
             break
-        s, v, n2, h2 = _descend(points, s2, max_sweeps, tol)
+        s, v, n2, h2, ok = _descend(points, s2, max_sweeps, tol)
         n += n2
         h += h2
-    return s, v, n, h
+    return s, v, n, h, ok
 
 
 @dataclass(frozen=True)
@@ -128,20 +130,19 @@ def refine_free_optimal(points: np.ndarray, start: Setup, rng: np.random.Generat
     Returns a :class:`RefineResult`; never worse than ``start``.
     """
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    best, val, sweeps, hist = _descend_polish(points, start, max_sweeps, tol)
-    ok = sweeps < max_sweeps
+    best, val, sweeps, hist, ok = _descend_polish(points, start, max_sweeps, tol)
     accepted = 0
     for _ in range(perturbations):
         axis = gen.normal(size=3)
         trial = best.rotated(axis / np.linalg.norm(axis), np.radians(perturbation_deg))
-        s2, v2, n2, h2 = _descend_polish(points, trial, max_sweeps, tol)
+        s2, v2, n2, h2, ok2 = _descend_polish(points, trial, max_sweeps, tol)
         sweeps += n2
         hist += h2
         if v2 < val - tol:
             best, val = s2, v2
             accepted += 1
-            ok = n2 < max_sweeps
-    msg = "converged" if ok else f"descent stopped after {max_sweeps} sweeps without converging"
+            ok = ok2
+    msg = "converged" if ok else f"last descent stopped after {max_sweeps} sweeps without converging"
     return RefineResult(best, float(view_angle_from_chord(val)), ok, msg, sweeps, hist, accepted)
 
 
@@ -188,7 +189,6 @@ def constrained_grid_search(faces: tuple[np.ndarray, np.ndarray, np.ndarray], ge
     E, A, T, SD, SC = (x.reshape(-1) for x in (E, A, T, SD, SC))
     E = np.clip(E, -np.pi / 2, np.pi / 2)
     S = E.size
-    m = free.offsets.size
     R = np.stack([rig_from_angles(e, a, t) for e, a, t in zip(E, A, T)])      # (S, 3, 3)
     BD = SC[:, None] * free.baselines[None, :]
     d = np.arctan2(BD, SD[:, None])
