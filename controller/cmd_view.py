@@ -7,16 +7,16 @@ distance (seed 002 eq. 11), solid where visible, dashed where occluded or behind
 face, with the part's feature edges in grey. The title carries the constraint
 summary and the lens settings.
 
-Pose conventions (``--convention``):
+The pose is given exactly as for ``viper evaluate`` (controller/cli.py):
 
-- ``seed``   (default): tx ty tz phi theta psi -- the seeds' pose (camera position in
-  mm, R = (Rz(phi) Ry(theta) Rx(psi))^T in rad; seed 000 sec. 6);
-- ``opencv``: x y z rx ry rz -- the camera pose in the part frame (world_T_cam, OpenCV
-  axes: z along the view), mm and a rotation vector in rad;
-- ``ur``:     as ``opencv`` but x y z in metres (UR's units).
-
-``--look-at EX EY EZ TX TY TZ`` instead of ``--pose``: a camera at E looking at T (mm),
-image rows pointing down (world -z), columns to the right.
+- ``--pose TX,TY,TZ,A,B,C`` (commas and/or spaces) with ``--convention``:
+  ``seed`` (default) the seeds' pose (camera position in mm, R = (Rz(phi) Ry(theta)
+  Rx(psi))^T in rad; seed 000 sec. 6); ``opencv`` tvec (mm) and rvec of cam_T_part, as
+  solvePnP returns them; ``ur`` the robot's base_T_tcp (mm, rotation vector), completed
+  by the hand-eye and fixture transforms of ``--cell``;
+- ``--look-from X,Y,Z``: a camera there looking at the entities' centroid;
+- ``--look-at EX EY EZ TX TY TZ``: a camera at E looking at T (mm), image rows pointing
+  down (world -z) and columns to the right.
 """
 from __future__ import annotations
 
@@ -27,30 +27,16 @@ import numpy as np
 CONVENTIONS = ("seed", "opencv", "ur")
 
 
-def cam_T_world_from_cli(values, convention: str, camera) -> np.ndarray:
-    """The OpenCV cam_T_world (4, 4) of a 6-number CLI pose in one of :data:`CONVENTIONS`."""
-    from planner.geometry import cam_T_world_from_seed_pose, invert, matrix_from_pose6
-
-    v = np.asarray(values, float)
-    if v.shape != (6,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"--pose: expected 6 finite numbers, got {list(values)}")
-    if convention == "seed":
-        return cam_T_world_from_seed_pose(v, camera.d)
-    if convention == "opencv":
-        return invert(matrix_from_pose6(v))
-    if convention == "ur":
-        return invert(matrix_from_pose6(np.r_[v[:3] * 1000.0, v[3:]]))
-    raise ValueError(f"--convention: expected one of {', '.join(CONVENTIONS)}, got {convention!r}")
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("view", help="draw a sensor setting: part, camera, frustum, predicted image",
                               description=__doc__, formatter_class=_raw())
     p.add_argument("recipe", help="recipe YAML (config/recipes/...)")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--pose", nargs=6, type=float, metavar="V", help="camera pose (see --convention)")
+    g.add_argument("--pose", nargs="+", metavar="V", help="TX,TY,TZ,A,B,C (see --convention)")
+    g.add_argument("--look-from", metavar="X,Y,Z", help="camera at X,Y,Z (part frame, mm) looking at the entities")
     g.add_argument("--look-at", nargs=6, type=float, metavar="V", help="EX EY EZ TX TY TZ (mm)")
     p.add_argument("--convention", choices=CONVENTIONS, default="seed", help="pose convention (default seed)")
+    p.add_argument("--cell", help="cell config (for --convention ur)")
     p.add_argument("--entities", help="comma-separated entity names to show (default: all)")
     p.add_argument("--samples", type=int, default=17, help="visibility samples per edge (default 17)")
     p.add_argument("--margin-px", type=float, default=0.0, help="sensor border margin in pixels")
@@ -75,6 +61,21 @@ def run(args) -> int:
         return 2
 
 
+def cam_T_part_of(args, recipe) -> np.ndarray:
+    """The OpenCV cam_T_part the arguments describe (shared with ``viper evaluate``)."""
+    if getattr(args, "look_at", None) is not None:
+        e, t = np.asarray(args.look_at[:3], float), np.asarray(args.look_at[3:], float)
+        if np.linalg.norm(e - t) < 1e-9:
+            raise ValueError("--look-at: eye and target coincide")
+        return look_at(e, t)
+    from controller.cli import cam_T_part_from_args, load_cell_or_none
+
+    if isinstance(getattr(args, "pose", None), (list, tuple)):
+        args.pose = ",".join(args.pose)
+    cell = load_cell_or_none(getattr(args, "cell", None))
+    return cam_T_part_from_args(args, recipe, cell)
+
+
 def _run(args) -> int:
     import warnings
 
@@ -92,13 +93,7 @@ def _run(args) -> int:
         if bad:
             raise ValueError(f"--entities: unknown {', '.join(bad)} (recipe has {', '.join(sorted(known))})")
         ents = [e for e in ents if e.name in want]
-    if args.look_at is not None:
-        e, t = np.asarray(args.look_at[:3]), np.asarray(args.look_at[3:])
-        if np.linalg.norm(e - t) < 1e-9:
-            raise ValueError("--look-at: eye and target coincide")
-        T = look_at(e, t)
-    else:
-        T = cam_T_world_from_cli(args.pose, args.convention, recipe.camera)
+    T = cam_T_part_of(args, recipe)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshWarning)
         mesh = mesh_from_recipe(recipe)

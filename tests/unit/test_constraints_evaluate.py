@@ -82,21 +82,26 @@ def _cli(argv):
 
 
 def test_view_writes_a_png_for_each_convention(tmp_path, pocket):
+    from planner.geometry import pose6_from_matrix
     T = cmd_view.look_at([500, -700, 900], [200, 150, 100])
     seed = seed_pose_from_cam_T_world(T, pocket.camera.d)
-    np.testing.assert_allclose(cam_T_world_from_seed_pose(seed, pocket.camera.d), T, atol=1e-9)
-    W = invert(T)
-    from planner.geometry import pose6_from_matrix
-    p6 = pose6_from_matrix(W)
-    for conv, vals in (("seed", seed), ("opencv", p6), ("ur", np.r_[p6[:3] / 1000, p6[3:]])):
-        np.testing.assert_allclose(cmd_view.cam_T_world_from_cli(vals, conv, pocket.camera), T, atol=1e-9)
+    # the three conventions of ``viper evaluate`` give the same cam_T_part
+    tvec_rvec = pose6_from_matrix(T)                 # cam_T_part as solvePnP returns it
+    base_T_tcp = pose6_from_matrix(invert(T))        # no cell: identity hand-eye and fixture
+    for conv, vals in (("seed", seed), ("opencv", tvec_rvec), ("ur", base_T_tcp)):
+        args = argparse.Namespace(pose=[",".join(repr(float(v)) for v in vals)], convention=conv, look_at=None,
+                                  look_from=None, cell=None)
+        np.testing.assert_allclose(cmd_view.cam_T_part_of(args, pocket), T, atol=1e-8)
     out = tmp_path / "view.png"
-    assert _cli(["view", str(RECIPES / "pocket_block.yaml"), "--pose", *map(str, seed), "-o", str(out)]) == 0
+    assert _cli(["view", str(RECIPES / "pocket_block.yaml"), "--pose", *(repr(float(v)) for v in seed), "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
     out2 = tmp_path / "v2.png"
     assert _cli(["view", str(RECIPES / "stepped_block.yaml"), "--look-at", "700", "-500", "600", "150", "100",
                  "75", "--entities", "e3,e2", "-o", str(out2)]) == 0
     assert out2.exists()
+    out3 = tmp_path / "v3.png"
+    assert _cli(["view", str(RECIPES / "stepped_block.yaml"), "--look-from", "700,-500,600", "-o", str(out3)]) == 0
+    assert out3.exists()
 
 
 def test_view_errors_are_one_line(tmp_path, capsys):
