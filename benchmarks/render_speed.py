@@ -2,8 +2,8 @@
 
 5 MP (2448 x 2048, 3.45 um pixels, 25 mm lens, f/8) and the seeds' 512 x 480 camera
 (10 x 13 um pixels, 25 mm, f/16), focus on the part, defocus, shot + read noise, 8 bit.
-Prints the median wall time of 5 renders (single process; numpy may use more threads
-unless OMP_NUM_THREADS=1 etc. are set, as this script does before importing numpy).
+Prints the median CPU time (process_time; one thread: OMP_NUM_THREADS=1 etc. are set
+before numpy is imported) and wall time of 5 renders.
 Usage: python benchmarks/render_speed.py [-o out_dir]
 """
 from __future__ import annotations
@@ -51,13 +51,15 @@ def main():
     scene = example_scene()
     rng = np.random.default_rng(0)
     for cam, T, D in views():
-        times = []
+        times, cpu = [], []
         for _ in range(5):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             r = render(scene, cam, T, focus_distance_mm=D, exposure_us=4000.0 * (cam.f_number / 8.0) ** 2, rng=rng)
             times.append(time.perf_counter() - t)
-        print(f"{cam.width_px} x {cam.height_px}: median {np.median(times):.3f} s, "
-              f"min {min(times):.3f} s (5 renders; levels {r.image.min()}..{r.image.max()}, "
+            cpu.append(time.process_time() - c)
+        print(f"{cam.width_px} x {cam.height_px}: CPU median {np.median(cpu):.3f} s (wall median "
+              f"{np.median(times):.3f} s, min {min(times):.3f} s; load {os.getloadavg()[0]:.1f}; 5 renders; "
+              f"levels {r.image.min()}..{r.image.max()}, "
               f"blur sd {r.truth.get('blur_sd_px_min', 0):.2f}..{r.truth.get('blur_sd_px_max', 0):.2f} px)")
         if a.out:
             import cv2

@@ -131,7 +131,8 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     else:
         t0, t1 = t_lim
     if init is None:
-        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2)
+        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                             spacing=max(2.0, (t1 - t0) / 100), max_stations=100)
         line.valid_fraction = float(cal.valid.mean())
         line.n_points = int(cal.valid.sum())
         if line.valid_fraction < opt.min_valid_fraction:
@@ -143,18 +144,32 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
             line.reason = "too few edge points for a line"
             return
         th, rho = rl[0], rl[1]
-        f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=1.0,
-                     max_pixels=opt.max_pixels_per_edge)
+        tv = cal.stations_t[cal.valid][rl[2]]
+        spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
+        f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
+                     max_pixels=2500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
         if not f.ok:
             line.reason = f.message
             return
-        th, rho = f.params[0], f.params[1]
-        init_sigma = f.params[4]
+        # coarse fit (a sample of the band): line, levels and blur to start the fine fit
+        line.fit, line.hw, line.t_fit = f, 3 * mb + 2, (t0, t1)
+        return
     else:
         init_sigma = line.fit.params[4]
+        c, rms = line.fit.params[3], line.fit.rms
+        cal = caliper_points(img, th, rho, t0, t1, half_range=3 * init_sigma + 3,
+                             spacing=max(2.0, (t1 - t0) / 300), max_stations=400)
+        expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
+        strong = cal.strength > max(0.4 * expected, 4.0 * rms)
+        if strong.mean() < opt.min_valid_fraction:
+            line.reason = f"edge response only along {strong.mean():.0%} of the edge"
+            line.fit = None
+            return
+        tv, spacing = cal.stations_t[strong], float(np.median(np.diff(cal.stations_t)))
+        line.stations = (cal.stations_t, strong)
     hw = 3.5 * max(init_sigma, 0.3) + 2.0
     f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
-                 max_pixels=opt.max_pixels_per_edge, exclude=exclude)
+                 max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing)
     if not f.ok:
         line.reason = f.message
         return
@@ -318,7 +333,8 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         P, C, _ = _propagate_corner(lines[i].fit, lines[j].fit)
         return P, C
 
-    # pass 2: refit each entity line between its corners (margins from blur and angle)
+    # pass 2: the fine fit; each entity line between its corners, clear of the adjacent edges
+    fine = set()
     for tg in targets:
         i = ent_line.get(tg.name)
         if i is None or lines[i].fit is None:
@@ -341,8 +357,16 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
             excl.append((float(fa[0]), float(fa[1]), 3.0 * max(fa[4], 0.3) + 1.5))
             ts.append(float(d @ P))
         ta, tb = min(ts), max(ts)
+        if i in fine:
+            continue
+        fine.add(i)
         if tb - ta > 10:
             _fit_line(img, ln, opt, t_lim=(ta, tb), init=(th, rho), exclude=excl)
+        else:
+            ln.fit, ln.reason = None, "edge shorter than 10 px between its corners"
+    for i, ln in enumerate(lines):            # adjacent-only edges: their predicted range
+        if i not in fine and ln.fit is not None:
+            _fit_line(img, ln, opt, t_lim=ln.t_fit, init=(ln.fit.params[0], ln.fit.params[1]))
 
     # ---- results
     border = opt.border_px
@@ -415,17 +439,14 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         # occlusion: edge response along the whole measured extent, in particular near the ends
         _, d = line_frame(th)
         t1, t2 = float(d @ p1), float(d @ p2)
-        lo_t, hi_t = min(t1, t2), max(t1, t2)
-        mrg = 3 * sgm + 2
-        if hi_t - lo_t > 2 * mrg + 6:
-            cal = caliper_points(img, th, rho, lo_t + mrg, hi_t - mrg, half_range=3 * sgm + 3, spacing=1.0)
-            expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(sgm ** 2 + 0.25))
-            strong = cal.strength > max(0.4 * expected, 8.0 * f.rms)
+        st = getattr(ln, "stations", None)
+        if st is not None and st[0].size >= 6:
+            ts, strong = st
             q["occluded_fraction"] = float(1.0 - strong.mean())
             nend = max(3, int(0.1 * strong.size))
             occl = [bool(strong[:nend].mean() < opt.end_valid_fraction),
                     bool(strong[-nend:].mean() < opt.end_valid_fraction)]
-            if t1 > t2:
+            if (ts[-1] - ts[0]) * (t2 - t1) < 0:
                 occl = occl[::-1]
             q["endpoint_occluded"] = occl
             for k, o in enumerate(occl, 1):
@@ -456,11 +477,13 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
     return out
 
 
-def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True):
+def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True, adjacent_edges=()):
     """EdgeTargets for CAD entities [(name, A (3,), B (3,))] at the planned pose.
 
-    With ``corners``, an entity endpoint shared with another entity gets that entity's far
-    end as its adjacent edge (a polygon's sides find their corners from each other)."""
+    With ``corners``, an entity endpoint shared with another entity, or with one of the
+    extra CAD edges ``adjacent_edges`` [(A, B), ...] (used only to find corners), gets that
+    edge's far end as its adjacent edge (a polygon's sides find their corners from each
+    other)."""
     K = np.asarray(K, float)
     T = np.asarray(cam_T_part, float)
 
@@ -477,7 +500,8 @@ def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True):
         adj = [None, None]
         if corners:
             for k, E in enumerate((A, B)):
-                for other, A2, B2 in ents:
+                extra = [("", np.asarray(a, float), np.asarray(b, float)) for a, b in adjacent_edges]
+                for other, A2, B2 in ents + extra:
                     if other == name:
                         continue
                     if np.linalg.norm(A2 - E) < 1e-6:

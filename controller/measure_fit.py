@@ -78,7 +78,7 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
     g = np.diff(prof, axis=1) / step               # (k, nu-1) at us[:-1] + step/2
     ug = us[:-1] + step / 2
     mad = np.median(np.abs(g - np.median(g)))
-    noise = 1.4826 * mad if mad > 0 else float(np.std(g))
+    noise = 1.4826 * mad if mad > 0 else 1e-6 * float(np.abs(g).max())   # noise-free image
     i0 = np.argmax(np.abs(g), axis=1)
     pol = np.sign(np.sum(np.sign(g[np.arange(k), i0]) * np.abs(g[np.arange(k), i0])))
     pol = 1.0 if pol == 0 else float(pol)
@@ -168,31 +168,43 @@ class EdgeFit:
     message: str = ""
 
 
+SIGMA_MIN = 0.05        # px: below this the blur is invisible behind the pixel footprint
+
+
 def _lm(params, x, y, v, max_iter=30):
+    """Levenberg-Marquardt on the edge model; stops when the line moves < 1e-5 px."""
     p = np.array(params, float)
     lam = 1e-3
     I, J = edge_model(p, x, y, jacobian=True)
     r = v - I
     cost = r @ r
+    reach = float(np.sqrt(np.max(x * x + y * y))) if x.size else 1.0
     it = 0
     for it in range(1, max_iter + 1):
         A = J.T @ J
         g = J.T @ r
+        M = A + lam * np.diag(np.diag(A) + 1e-12)
         try:
-            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
+            step = np.linalg.solve(M, g)
+            if p[4] + step[4] < SIGMA_MIN:          # blur at its bound: hold it there
+                step = np.zeros(5)
+                step[:4] = np.linalg.solve(M[:4, :4], g[:4] - M[:4, 4] * (SIGMA_MIN - p[4]))
+                step[4] = SIGMA_MIN - p[4]
         except np.linalg.LinAlgError:
             break
         q = p + step
-        q[4] = max(q[4], 0.05)
         I2, J2 = edge_model(q, x, y, jacobian=True)
         r2 = v - I2
         c2 = r2 @ r2
+        small = abs(step[0]) * reach < 1e-5 and abs(step[1]) < 1e-5
         if c2 <= cost:
-            small = abs(step[0]) < 1e-9 and abs(step[1]) < 1e-6 and abs(cost - c2) <= 1e-12 * max(cost, 1.0)
+            flat = cost - c2 <= 1e-10 * cost
             p, J, r, cost = q, J2, r2, c2
             lam = max(lam / 10, 1e-9)
-            if small:
+            if small or flat:
                 break
+        elif small:            # converged: what is left is rounding in the model
+            break
         else:
             lam *= 10
             if lam > 1e8:
@@ -201,17 +213,27 @@ def _lm(params, x, y, v, max_iter=30):
 
 
 def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4.0,
-             max_pixels=None, exclude=()) -> EdgeFit:
+             max_pixels=None, exclude=(), t_keep=None, t_tol=1.0, reject_rounds=2,
+             max_iter=30) -> EdgeFit:
     """Fit the blurred-step edge model to the band |s| <= half_width, t0 <= t <= t1.
 
     ``exclude``: lines (theta, rho, dist) whose neighbourhood |n . x - rho| < dist is left
     out (the adjacent edges at the corners). ``max_pixels`` caps the pixel count by keeping
     every k-th walking column/row (the information, hence the precision, falls with the
-    count kept)."""
+    count kept). ``max_iter=0`` with ``init_sigma=None``: only the blur grid search and the
+    linear fit of the levels (a quick start for a later fit)."""
     X, Y = band_pixels(theta, rho, t0, t1, half_width, img.shape)
     for eth, erho, dist in exclude:
         keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
         X, Y = X[keep_px], Y[keep_px]
+    if t_keep is not None and len(t_keep):
+        tk = np.asarray(t_keep, float)
+        _, dd = line_frame(theta)
+        tt = X * dd[0] + Y * dd[1]
+        i = np.clip(np.searchsorted(tk, tt), 1, len(tk) - 1) if len(tk) > 1 else np.zeros(tt.size, int)
+        near = np.minimum(np.abs(tt - tk[i - 1 if len(tk) > 1 else 0]), np.abs(tt - tk[i]))
+        sel = near <= t_tol
+        X, Y = X[sel], Y[sel]
     if max_pixels is not None and X.size > max_pixels:
         stride = int(np.ceil(X.size / max_pixels))
         n, _ = line_frame(theta)
@@ -230,15 +252,31 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     b0, c0 = float(np.median(lo_side)), float(np.median(hi_side) - np.median(lo_side))
     if c0 == 0:
         return EdgeFit(False, message="no contrast across the edge")
-    p = np.array([theta, rho, b0, c0, init_sigma], float)
+    if init_sigma is None:                  # coarse search of the blur, levels by linear LS
+        best = None
+        for sg in (SIGMA_MIN, 0.4, 0.9, 1.6, 2.6):
+            E = edge_model((theta, rho, 0.0, 1.0, sg), x, y)
+            A = np.c_[np.ones_like(E), E]
+            coef, *_ = np.linalg.lstsq(A, v, rcond=None)
+            rr = v - A @ coef
+            if best is None or rr @ rr < best[0]:
+                best = (rr @ rr, sg, coef)
+        _, init_sigma, (b0, c0) = best
+        if c0 == 0:
+            return EdgeFit(False, message="no contrast across the edge")
+    # centre the coordinates (well-conditioned theta/rho), fit, map back
+    xc, yc = float(x.mean()), float(y.mean())
+    xs, ys = x - xc, y - yc
+    p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma], float)
     keep = np.ones(x.size, bool)
     total_it = 0
-    for _ in range(3):
-        p, J, r, cost, it = _lm(p, x[keep], y[keep], v[keep])
+    for k in range(max(1, reject_rounds)):
+        p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], max_iter=max_iter)
         total_it += it
-        res_all = v - edge_model(p, x, y)
-        scale = 1.4826 * np.median(np.abs(res_all[keep]))
-        scale = max(scale, 0.3)
+        if k == reject_rounds - 1:
+            break
+        res_all = v - edge_model(p, xs, ys)
+        scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
         new = np.abs(res_all) <= reject_sd * scale
         if np.array_equal(new, keep) or new.sum() < 20:
             break
@@ -250,6 +288,12 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:
         cov = np.full((5, 5), np.nan)
+    th = p[0]
+    drho_dth = -np.sin(th) * xc + np.cos(th) * yc
+    Tm = np.eye(5)
+    Tm[1, 0] = drho_dth
+    p[1] = p[1] + np.cos(th) * xc + np.sin(th) * yc
+    cov = Tm @ cov @ Tm.T
     ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
     return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
                    n_rejected=int(x.size - m), iterations=total_it,

@@ -47,25 +47,42 @@ def step_response(s, theta, sigma, *, derivatives: bool = False):
     a, b = max(a, b), min(a, b)
     if b < 1e-3:
         u1, u2 = (s + a / 2) / sigma, (s - a / 2) / sigma
-        E = sigma / a * (_k1(u1) - _k1(u2))
+        P1, P2, p1, p2 = ndtr(u1), ndtr(u2), _phi(u1), _phi(u2)
+        E = sigma / a * ((u1 * P1 + p1) - (u2 * P2 + p2))
         if not derivatives:
             return E
-        dE = (ndtr(u1) - ndtr(u2)) / a
         # d/dsigma [sigma K1(u/sigma)] = K1 - u/sigma Phi(u/sigma) = phi(u/sigma)
-        dS = (_phi(u1) - _phi(u2)) / a
-        return E, dE, dS
-    offs = np.array([(a + b) / 2, (a - b) / 2, -(a - b) / 2, -(a + b) / 2])
-    w = np.array([1.0, -1.0, -1.0, 1.0])
-    u = (s[..., None] + offs) / sigma
-    k2 = _k2(u)
-    E = sigma * sigma / (a * b) * np.sum(w * k2, -1)
+        return E, (P1 - P2) / a, (p1 - p2) / a
+    E = np.zeros_like(s)
+    dE = np.zeros_like(s) if derivatives else None
+    dS = np.zeros_like(s) if derivatives else None
+    for off, wk in (((a + b) / 2, 1.0), ((a - b) / 2, -1.0), (-(a - b) / 2, -1.0), (-(a + b) / 2, 1.0)):
+        u = (s + off) / sigma
+        P, p = ndtr(u), _phi(u)
+        k1 = u * P + p
+        k2 = 0.5 * ((u * u + 1.0) * P + u * p)
+        E += wk * k2
+        if derivatives:
+            dE += wk * k1
+            # d/dsigma [sigma^2 K2(u0/sigma)] = 2 sigma K2 - u0 K1 = sigma (2 K2 - u K1)
+            dS += wk * (2.0 * k2 - u * k1)
+    k = sigma / (a * b)
+    E *= sigma * k
     if not derivatives:
         return E
-    k1 = _k1(u)
-    dE = sigma / (a * b) * np.sum(w * k1, -1)
-    # d/dsigma [sigma^2 K2(u0/sigma)] = 2 sigma K2 - u0 K1 = sigma (2 K2 - u K1)
-    dS = sigma / (a * b) * np.sum(w * (2.0 * k2 - u * k1), -1)
-    return E, dE, dS
+    return E, dE * k, dS * k
+
+
+_TABLE_STEP = 0.04
+
+
+def step_table(theta, sigma, s_max):
+    """E, dE/ds, dE/dsigma tabulated on s = -s_max .. s_max every 0.04 px. E is
+    interpolated as a cubic Hermite spline from E and dE/ds (error ~ h^4/384 times the
+    fourth derivative: < 1e-6 of the contrast for blur >= 0.3 px); the derivatives, used only in the
+    Jacobian, linearly."""
+    grid = np.arange(-s_max - 2 * _TABLE_STEP, s_max + 3 * _TABLE_STEP, _TABLE_STEP)
+    return (grid,) + step_response(grid, theta, sigma, derivatives=True)
 
 
 def edge_model(params, x, y, *, jacobian: bool = False):
@@ -78,9 +95,30 @@ def edge_model(params, x, y, *, jacobian: bool = False):
     th, rho, lo, c, sg = params
     ct, st = np.cos(th), np.sin(th)
     s = x * ct + y * st - rho
-    if not jacobian:
+    if s.size > 1500:                      # tabulate E(s) once, interpolate per pixel
+        smax = float(np.max(np.abs(s)))
+        grid, tE, tdE, tdS = step_table(th, sg, smax)
+        pos = (s - grid[0]) * (1.0 / _TABLE_STEP)
+        i = np.minimum(pos.astype(np.intp), grid.size - 2)
+        fr = pos - i
+
+        def lerp(tab):
+            t0 = tab[i]
+            return t0 + fr * (tab[i + 1] - t0)
+        h = _TABLE_STEP
+        f0, f1 = tE[i], tE[i + 1]
+        m0, m1 = tdE[i] * h, tdE[i + 1] * h
+        fr2 = fr * fr
+        fr3 = fr2 * fr
+        E = ((2 * fr3 - 3 * fr2 + 1) * f0 + (fr3 - 2 * fr2 + fr) * m0
+             + (-2 * fr3 + 3 * fr2) * f1 + (fr3 - fr2) * m1)
+        if not jacobian:
+            return lo + c * E
+        dE, dS = lerp(tdE), lerp(tdS)
+    elif not jacobian:
         return lo + c * step_response(s, th, sg)
-    E, dE, dS = step_response(s, th, sg, derivatives=True)
+    else:
+        E, dE, dS = step_response(s, th, sg, derivatives=True)
     ds_dth = -x * st + y * ct
     J = np.empty((s.size, 5))
     J[:, 0] = c * dE * ds_dth
