@@ -125,3 +125,16 @@ def test_mesh_map_float32_scatter_is_merged_and_hulls_agree(rng):
     noisy /= np.linalg.norm(noisy, axis=1)[:, None]
     pts, inv = merge_normals(np.vstack([noisy, [[0, 0, 1.0]]]))
     assert pts.shape[0] == 2 and np.all(inv[:200] == inv[0]) and inv[200] != inv[0]
+
+
+def test_rotating_plane_does_one_angle_span_per_vertex(rng, monkeypatch):
+    # O(n F): after the first convex point, one O(n) angle span per hull vertex
+    import planner.structured_light.spherical_hull as sh
+
+    calls = []
+    real = sh.angle_span
+    monkeypatch.setattr(sh, "angle_span", lambda pts, j, tol=sh.ANGLE_TOL: calls.append(j) or real(pts, j, tol))
+    pts = np.vstack([sample_cap([0, 0, 1], 0.6, 2000, rng), _circle([0, 0, 1], 0.65, 40)])
+    hull = sh.spherical_convex_hull(pts)
+    assert hull.n_vertices == 40
+    assert len(calls) <= 40 + 2          # first-vertex trials (1 here) + one per vertex
