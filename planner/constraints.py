@@ -300,6 +300,8 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     one; no visibility otherwise); lens_table: ``{"focus": [[counts, mm], ...],
     "aperture": [[step, f_number], ...]}`` or any object with ``as_tables()``
     returning that (drivers' LensCalibration) -- without it the lens commands are None.
+    The margins use the pose's d_optimal, or the camera's fixed image distance when the
+    recipe sets ``camera.image_distance_mm`` (a fixed-focus lens).
 
     Returns ``{"constraints": {name: margin (float, or {entity: float}), ...,
     "satisfied": bool}, "constraint_units": {...}, "constraint_satisfied": {name: bool},
@@ -319,9 +321,10 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     if mesh is None:
         mesh = meshmod.mesh_from_recipe(recipe)
     vm = vis.VisibilityModel(mesh, A, B, names) if mesh is not None else None
+    fixed = cam.image_distance_mm is not None       # a recipe that fixes d: fixed-focus lens
     m = all_margins(T, A, B, cam, recipe.requirements.min_feature_mm,
-                    recipe.requirements.min_image_length_mm, margin_px=margin_px,
-                    visibility_model=vm, visibility="both", n_samples=n_samples)
+                    recipe.requirements.min_image_length_mm, image_distance="camera" if fixed else None,
+                    margin_px=margin_px, visibility_model=vm, visibility="both", n_samples=n_samples)
     cons, sat = {}, {}
     for key, val in m.items():
         if key == "satisfied":

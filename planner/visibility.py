@@ -56,7 +56,9 @@ class VisibilityModel:
 
     # ------------------------------------------------------------ helpers
     def samples(self, n_samples: int) -> np.ndarray:
-        """(k, n, 3) sample points along each entity, endpoints included."""
+        """(k, n, 3) sample points along each entity, endpoints included (n >= 2)."""
+        if int(n_samples) != n_samples or n_samples < 2:
+            raise ValueError(f"n_samples: must be an integer >= 2, got {n_samples!r}")
         t = np.linspace(0.0, 1.0, n_samples)
         return self.A[:, None, :] + t[None, :, None] * (self.B - self.A)[:, None, :]
 

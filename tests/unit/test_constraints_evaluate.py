@@ -124,3 +124,15 @@ def test_lens_out_of_reach_is_reported_not_raised(pocket):
     from planner.lens_calibration import LensTableError
     with pytest.raises(LensTableError, match=r"focus\[1\]"):
         evaluate_constraints(T, pocket, lens_table={"focus": [[0, 150.0], [0, 400.0]], "aperture": LENS["aperture"]})
+
+
+def test_fixed_focus_recipe_uses_the_camera_image_distance(pocket):
+    from dataclasses import replace
+    cam = replace(pocket.camera, image_distance_mm=16.2)
+    r = replace(pocket, camera=cam)
+    T = cmd_view.look_at([200, 150, 1100], [200, 150, 100], up=(0, 1, 0))
+    out = evaluate_constraints(T, r)
+    A, B = r.endpoints
+    m = all_margins(T, A, B, cam, 1.0, image_distance="camera")
+    assert out["constraints"]["sensor"]["top_front"] == pytest.approx(m["sensor"][0, 7])
+    assert out["constraints"]["focus_near"] == pytest.approx(m["focus_near"][0])
