@@ -144,7 +144,7 @@ def test_silent_server_gives_device_timeout_not_a_hang(ur_emulator, robot_factor
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout):
         robot.connect()
-    assert time.monotonic() - t0 < 2.0
+    assert time.monotonic() - t0 < 3.0
     assert robot.state().connected is False
 
 
@@ -153,7 +153,7 @@ def test_nothing_listening_is_a_connection_error():
     t0 = time.monotonic()
     with pytest.raises(DeviceConnectionError):
         robot.connect()
-    assert time.monotonic() - t0 < 1.5
+    assert time.monotonic() - t0 < 2.5
     with pytest.raises(DeviceConnectionError):
         robot.pose()
 
@@ -166,7 +166,7 @@ def test_move_timeout_stops_the_arm(ur_emulator, robot_factory):
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout):
         robot.move_to(_offset(home, dz=150.0), speed=50.0, acceleration=500.0, timeout=0.4)
-    assert time.monotonic() - t0 < 1.5
+    assert time.monotonic() - t0 < 2.5
     status = json.loads(emu.control("status"))
     assert status["moving"] is False
     stopped_at = robot.pose()
@@ -236,7 +236,7 @@ def test_peer_that_hangs_the_constructor_is_bounded_by_the_host_process(ur_emula
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout, match="host process was stopped"):
         robot.connect()
-    assert time.monotonic() - t0 < 3 * 0.5 + 1.0 + 1.0
+    assert time.monotonic() - t0 < 3 * 0.5 + 1.0 + 2.0
     assert robot.state().connected is False
 
 

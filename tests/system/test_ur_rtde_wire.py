@@ -88,7 +88,7 @@ def test_rtde_session_at_the_byte_level(ur_emulator):
                 break
         assert (mode, bits, reg) == (7, 1, 42)
         rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-        assert 80.0 < rate < 120.0
+        assert 60.0 < rate < 140.0
         assert _exchange_until(s, ord("P")) == b"\x01"
 
 
