@@ -291,6 +291,24 @@ def _num(x):
     return x if np.isfinite(x) else None
 
 
+def lens_tables_of(obj) -> dict | None:
+    """``{"focus": rows, "aperture": rows}`` from a plain dict, an object with ``as_tables()``
+    (drivers' LensCalibration), or one holding it as ``.calibration`` (LensConfig) or
+    ``.lens.calibration`` (CellConfig). None -> None; anything else -> ValueError."""
+    if obj is None:
+        return None
+    if isinstance(obj, dict) and "focus" in obj and "aperture" in obj:
+        return obj
+    if isinstance(obj, dict) and "calibration" in obj:
+        return lens_tables_of(obj["calibration"])
+    if hasattr(obj, "as_tables"):
+        return lens_tables_of(obj.as_tables())
+    for attr in ("calibration", "lens"):
+        if getattr(obj, attr, None) is not None:
+            return lens_tables_of(getattr(obj, attr))
+    raise ValueError(f"lens_table: expected focus/aperture tables, got {type(obj).__name__}")
+
+
 def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin_px: float = 0.0,
                          n_samples: int = 9) -> dict:
     """Constraint margins and lens settings of one pose of a recipe, JSON-ready.
@@ -298,8 +316,8 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     cam_T_world (4, 4); recipe: :class:`planner.model.Recipe`; mesh: a
     :class:`planner.mesh.PartMesh` (default: loaded from the recipe's part, if it has
     one; no visibility otherwise); lens_table: ``{"focus": [[counts, mm], ...],
-    "aperture": [[step, f_number], ...]}`` or any object with ``as_tables()``
-    returning that (drivers' LensCalibration) -- without it the lens commands are None.
+    "aperture": [[step, f_number], ...]}``, or the drivers' LensCalibration, LensConfig or
+    the whole CellConfig (see :func:`lens_tables_of`) -- without it the lens commands are None.
     The margins use the pose's d_optimal, or the camera's fixed image distance when the
     recipe sets ``camera.image_distance_mm`` (a fixed-focus lens).
 
@@ -350,7 +368,7 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     lens = {"focus_distance_mm": optics["focus_distance_mm"], "image_distance_mm": optics["d_optimal_mm"],
             "f_number": optics["f_number"], "focus_counts": None, "aperture_setting": None}
     if lens_table is not None and bool(opt.valid[0]):
-        tables = lens_table.as_tables() if hasattr(lens_table, "as_tables") else lens_table
+        tables = lens_tables_of(lens_table)
         try:
             cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
                                                 float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,

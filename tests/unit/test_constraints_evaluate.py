@@ -136,3 +136,20 @@ def test_fixed_focus_recipe_uses_the_camera_image_distance(pocket):
     m = all_margins(T, A, B, cam, 1.0, image_distance="camera")
     assert out["constraints"]["sensor"]["top_front"] == pytest.approx(m["sensor"][0, 7])
     assert out["constraints"]["focus_near"] == pytest.approx(m["focus_near"][0])
+
+
+def test_lens_table_from_the_cell_config_objects(pocket):
+    from types import SimpleNamespace
+    from planner.constraints import lens_tables_of
+    from drivers.lens_calibration import LensCalibration
+    cal = LensCalibration.from_tables([[0, 150.0], [3000, 5000.0]], [[0, 1.4], [56, 16.0]])
+    cell = SimpleNamespace(lens=SimpleNamespace(calibration=cal))
+    want = cal.as_tables()
+    for obj in (want, cal, cell.lens, cell, {"calibration": want}):
+        assert lens_tables_of(obj) == want
+    assert lens_tables_of(None) is None
+    with pytest.raises(ValueError, match="lens_table"):
+        lens_tables_of(42)
+    T = cmd_view.look_at([200, 150, 1100], [200, 150, 100], up=(0, 1, 0))
+    out = evaluate_constraints(T, pocket, lens_table=cell)
+    assert isinstance(out["lens"]["focus_counts"], int)
