@@ -179,3 +179,18 @@ def test_all_margins_visibility_options(pocket):
     assert not exact["satisfied"][1] and not smooth["satisfied"][1]
     with pytest.raises(ValueError, match="visibility"):
         all_margins(T, A, B, cam, 1.0, visibility_model=vm, visibility="maybe")
+
+
+def test_stepped_block_exact_and_smooth_agree(rng):
+    from controller.recipe import load_recipe
+    r = load_recipe(PARTS.parent / "recipes" / "stepped_block.yaml")
+    A, B = r.endpoints
+    vm = VisibilityModel(load_mesh(r.mesh_path), A, B, [e.name for e in r.entities])
+    d = rng.normal(size=(300, 3))
+    d[:, 2] = np.abs(d[:, 2]) * 0.8 + 0.05
+    T = look(np.array([150, 100, 75]) + 800 * d / np.linalg.norm(d, axis=1, keepdims=True), (150, 100, 75))
+    vis = vm.visible(T, n_samples=17)
+    sm = vm.smooth_margin(T, n_samples=17)
+    clear = np.abs(sm) > 0.01
+    assert 0.2 < vis.mean() < 0.9
+    assert np.mean((sm[clear] <= 0) == vis[clear]) > 0.99
