@@ -156,7 +156,7 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         return
     else:
         init_sigma = line.fit.params[4]
-        c, rms = line.fit.params[3], line.fit.rms
+        c, rms = line.fit.params[3], max(line.fit.robust_sd, 0.3)
         cal = caliper_points(img, th, rho, t0, t1, half_range=3 * init_sigma + 3,
                              spacing=max(2.0, (t1 - t0) / 300), max_stations=400)
         expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))

@@ -162,6 +162,7 @@ class EdgeFit:
     params: np.ndarray = field(default_factory=lambda: np.full(5, np.nan))   # th, rho, b, c, sigma
     cov: np.ndarray = field(default_factory=lambda: np.full((5, 5), np.nan))
     rms: float = np.nan
+    robust_sd: float = np.nan         # 1.4826 MAD of the residuals (insensitive to clutter)
     n_pixels: int = 0
     n_rejected: int = 0
     iterations: int = 0
@@ -295,6 +296,7 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     p[1] = p[1] + np.cos(th) * xc + np.sin(th) * yc
     cov = Tm @ cov @ Tm.T
     ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
-    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
+    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)),
+                   robust_sd=float(1.4826 * np.median(np.abs(r))), n_pixels=m,
                    n_rejected=int(x.size - m), iterations=total_it,
                    message="" if ok else "edge model fit did not converge")
