@@ -144,8 +144,12 @@ def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
         raise MeshError(f"{source}: mesh has no triangles")
     problems = []
     if not mesh.is_winding_consistent:
-        trimesh.repair.fix_winding(mesh)
-        problems.append(f"{source}: inconsistent face winding (repaired so neighbouring normals agree)")
+        try:
+            trimesh.repair.fix_winding(mesh)      # needs networkx
+            problems.append(f"{source}: inconsistent face winding (repaired so neighbouring normals agree)")
+        except Exception as exc:  # pragma: no cover - depends on the install
+            problems.append(f"{source}: inconsistent face winding, NOT repaired ({exc}); the front/back "
+                            f"half-space test may be wrong on the flipped faces")
     if not mesh.is_watertight:
         n_open = int(np.sum(np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique)) == 1))
         problems.append(f"{source}: not watertight ({n_open} open boundary edges): sight lines pass "
