@@ -130,10 +130,11 @@ class Controller:
 
     def __init__(self, error: PoseErrorModel, rng: np.random.Generator, time_scale: float,
                  unlock_delay: float, powered: bool, remote: bool, model: str = "UR5e",
-                 home_T: np.ndarray | None = None):
+                 home_T: np.ndarray | None = None, tcp_T_frame_mm: np.ndarray | None = None):
         self.lock = threading.RLock()
         self.model = model
         self.error = error
+        self.tcp_T_frame_mm = tcp_T_frame_mm      # frame of the positioning error (None: the TCP)
         self.rng = rng
         self.time_scale = time_scale
         self.unlock_delay = unlock_delay
@@ -326,7 +327,7 @@ class Controller:
         reached_T = goal_T
         if not self.error.is_zero:
             d = self.error.sample(self.rng)
-            reached_mm = apply_differential(_mm(goal_T), d)
+            reached_mm = apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm)
             reached_T = _m(reached_mm)
         goal_q = kin.inverse(reached_T, self.q, self.model)
         if goal_q is None:
@@ -802,8 +803,21 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--local-mode", action="store_true", help="answer 'is in remote control' with false")
     p.add_argument("--home", default=None,
                    help="initial TCP pose, written --home=x,y,z,rx,ry,rz (mm, rotation vector rad); default UR home")
+    p.add_argument("--error-frame", default=None,
+                   help="frame of the positioning error in the tool, written --error-frame=x,y,z,rx,ry,rz "
+                        "(mm, rad; e.g. the hand-eye tcp_T_cam, as the seeds apply it); default the TCP")
     p.add_argument("--verbose", action="store_true", help="log each RTDE client's recipes")
     return p.parse_args(argv)
+
+
+def _six(flag: str, text: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{flag}: not six numbers: {text!r}") from None
+    if len(vals) != 6:
+        raise ValueError(f"{flag}: expected 6 values x,y,z,rx,ry,rz, got {len(vals)}")
+    return vals
 
 
 def main(argv=None) -> int:
@@ -814,16 +828,14 @@ def main(argv=None) -> int:
             raise ValueError("--time-scale and --unlock-delay must be >= 0")
         home_T = None
         if args.home is not None:
-            try:
-                vals = [float(v) for v in args.home.split(",")]
-            except ValueError:
-                raise ValueError(f"--home: not six numbers: {args.home!r}") from None
-            if len(vals) != 6:
-                raise ValueError(f"--home: expected 6 values x,y,z,rx,ry,rz, got {len(vals)}")
+            vals = _six("--home", args.home)
             home_T = kin.matrix_from_pose_vector([v / 1000.0 for v in vals[:3]] + vals[3:])
+        frame = None
+        if args.error_frame is not None:
+            frame = kin.matrix_from_pose_vector(_six("--error-frame", args.error_frame))
         ctl = Controller(error, np.random.default_rng(args.seed), args.time_scale, args.unlock_delay,
                          powered=not args.power_off, remote=not args.local_mode, model=args.model,
-                         home_T=home_T)
+                         home_T=home_T, tcp_T_frame_mm=frame)
     except ValueError as exc:
         print(f"ur_emulator: {exc}", file=sys.stderr)
         return 2
