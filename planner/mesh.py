@@ -299,3 +299,33 @@ def edge_faces(pm: PartMesh, a, b, n_probe: int = 5) -> EdgeFaces:
     into2 = c2 - (c2 @ u) * u                 # from the edge into face 2
     kind = "convex" if n1 @ into2 < 0 else "concave"
     return EdgeFaces(kind, np.stack([n1, n2]))
+
+
+def check_recipe_mesh(recipe, engine: str | None = None):
+    """Check a recipe's part mesh and entities; for ``viper check`` / the recipe loader.
+
+    Returns ``(errors, warnings)``: errors as ``(field, reason)`` pairs naming the recipe
+    field (``part.mesh``, ``entities[i] (name).endpoints[j]``), ready for
+    ``ConfigError(recipe.source, field, reason)``; warnings as strings (mesh problems that
+    were worked around). A recipe without a part gives ([], []).
+    """
+    errors: list[tuple[str, str]] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        try:
+            pm = mesh_from_recipe(recipe, engine)
+        except MeshError as exc:
+            return [("part.mesh", str(exc))], []
+    if pm is None:
+        return [], []
+    tol = max(0.01, 1e-4 * pm.scale)
+    A, B = recipe.endpoints
+    dist = surface_distance(pm, np.concatenate([A, B])).reshape(2, -1).T
+    for i, e in enumerate(recipe.entities):
+        for j in range(2):
+            if dist[i, j] > tol:
+                P = (A, B)[j][i]
+                errors.append((f"entities[{i}] ({e.name}).endpoints[{j}]",
+                               f"{np.round(P, 4).tolist()} is {dist[i, j]:.4g} mm from the part surface "
+                               f"(tolerance {tol:g} mm)"))
+    return errors, list(pm.warnings)

@@ -166,6 +166,23 @@ def test_occlusion_engines_agree_with_brute_force(engine, rng):
     assert np.mean(got == ref) >= 0.995
 
 
+def test_check_recipe_mesh_names_recipe_fields(tmp_path):
+    from dataclasses import replace
+
+    from controller.recipe import load_recipe
+    from planner.mesh import check_recipe_mesh
+    from planner.model import Entity
+    r = load_recipe(ROOT / "config" / "recipes" / "pocket_block.yaml")
+    assert check_recipe_mesh(r) == ([], [])
+    ents = list(r.entities)
+    ents[2] = Entity("floor_back", np.array([100, 225, 100.0]), np.array([250, 150, 104.0]), 200.0, 0.5)
+    errs, warns = check_recipe_mesh(replace(r, entities=tuple(ents)))
+    assert len(errs) == 1 and errs[0][0] == "entities[2] (floor_back).endpoints[1]"
+    assert "4 mm from the part surface" in errs[0][1]
+    errs, _ = check_recipe_mesh(replace(r, mesh_path=str(tmp_path / "gone.stl")))
+    assert errs and errs[0][0] == "part.mesh"
+
+
 if __name__ == "__main__":
     write_parts()
     sys.exit(0)
