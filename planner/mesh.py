@@ -215,7 +215,11 @@ _CACHE: dict = {}
 def mesh_from_recipe(recipe, engine: str | None = None) -> PartMesh | None:
     """The recipe's part mesh (file or inline), or None when it has none. Files are cached."""
     if getattr(recipe, "mesh_path", None):
-        key = (recipe.mesh_path, Path(recipe.mesh_path).stat().st_mtime_ns, engine)
+        try:
+            mtime = Path(recipe.mesh_path).stat().st_mtime_ns
+        except OSError:
+            raise MeshError(f"{recipe.mesh_path}: file not found") from None
+        key = (recipe.mesh_path, mtime, engine)
         if key not in _CACHE:
             _CACHE[key] = load_mesh(recipe.mesh_path, engine)
         return _CACHE[key]
