@@ -145,10 +145,13 @@ def _penalised(f, g, tol):
 
 
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
-                     n_directions: int = 96, n_runs: int = 6, population: int = 16, generations: int = 60,
-                     sigma0: float = 0.05, stall: int = 10, coarse: bool = True,
-                     feasibility_tol: float = 0.0) -> OptimizeResult:
+                     n_directions: int = 96, n_runs: int = 2, population: int = 12, generations: int = 30,
+                     sigma0: float = 0.05, stall: int = 6, polish: bool | None = None, coarse: bool = True,
+                     feasibility_tol: float = 0.0, max_model_starts: int = 256) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
+
+    polish: finish with SLSQP (planner.optimize_nlp) from the best point; default: when
+    the objective is the total MSE (smooth; the probabilities are left to CMA-ES).
 
     starts: optional extra camera poses cam_T_world (n, 4, 4) to consider as starts (e.g.
     from a viewing-sphere sampling). rng: Generator or seed (the only randomness is
@@ -182,6 +185,18 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     X0 = seed_of(T0)
     inbox = np.all((X0 >= problem.lower) & (X0 <= problem.upper), axis=1)
     T0, D0, X0 = T0[inbox], D0[inbox], X0[inbox]
+    # constraints first (cheap): the error model only sees the starts that satisfy them,
+    # or, when none does, the least violating ones
+    margins_fn = info.get("margins")
+    if margins_fn is not None and len(X0):
+        g_only = margins_fn(X0)
+        viol = np.maximum(g_only, 0).sum(axis=1)
+        keep = np.flatnonzero(viol <= feasibility_tol)
+        if keep.size == 0:
+            keep = np.argsort(viol, kind="stable")[:max_model_starts]
+        elif keep.size > max_model_starts:
+            keep = keep[np.linspace(0, keep.size - 1, max_model_starts).round().astype(int)]
+        T0, D0, X0 = T0[keep], D0[keep], X0[keep]
     f0, g0 = search.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
     pen0, feas0 = _penalised(f0, g0, feasibility_tol)
     order = np.argsort(pen0, kind="stable")
@@ -235,7 +250,16 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     i = int(np.argmin(pen))
     msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
            f"{gen} generations")
-    return _finish(problem, (Xc[i], f[i], g[i], bool(feas[i])), msg, gen, t0, ev0, search, ev_s0)
+    best = (Xc[i], f[i], g[i], bool(feas[i]))
+    if polish is None:
+        polish = info.get("objective") == "total_mse"
+    if polish and best[3]:
+        from planner.optimize_nlp import minimize_nlp
+        r = minimize_nlp(problem, best[0], maxiter=50)
+        if r.feasible and r.objective < best[1]:
+            best = (r.x, r.objective, r.margins, True)
+            msg += f", SLSQP polish ({r.iterations} iterations)"
+    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0)
 
 
 def _w(info):

@@ -227,6 +227,7 @@ def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective:
                    objective_name=objective if objective == "total_mse" else f"-{objective}",
                    entity_names=tuple(entity_names) or tuple(f"e{j}" for j in range(k)),
                    info={"evaluate_all": evaluate_all, "fitness_max": float(k), "A": A, "B": B,
+                         "margins": lambda X: margins(poses(np.atleast_2d(np.asarray(X, float)))),
                          "camera": camera, "pose_error": pose_error, "noise": noise, "accuracy": accuracy,
                          "model": model, "objective": objective, "constraints": constraints,
                          "min_feature_mm": min_feature_mm, "min_image_length": min_image_length,

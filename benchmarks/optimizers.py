@@ -1,0 +1,143 @@
+"""Optimizer comparison, side by side in one process (docs/planning.md).
+
+For each case (seed 000's reconstructed H12 and H12+W10 at seed 001's rotation variance
+0.003 rad^2, accuracies 0.98 and 0.99; entities of our example parts at the same variance):
+
+- default: the shipped optimizer (aimed starts + CMA-ES), objective min P (default model);
+- nlp: SLSQP (seed 000 eq. 31 machinery) from the best aimed start, same objective;
+- ga: seed 001's GA (Pc 0.9, Pm 0.1, N 100, fitness eq. 22), timed as the paper does,
+  population set-up included, ``--ga-runs`` runs;
+- de: scipy.optimize.differential_evolution on the same objective (constraints as penalties).
+
+Yardsticks, the same for every method: the Monte Carlo P of the final pose (smallest over the
+entities, lost endpoints counted as failures; 200 000 samples, its standard error printed)
+and the paper's total MSE (seed 000 eqs. 17 + 22 + 23) at the final pose; plus, for the MSE
+claim, default / nlp / de run again with the total-MSE objective (paper model).
+
+Usage: python benchmarks/optimizers.py [--ga-runs 20] [--ga-generations 105] [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planner import error_models  # noqa: E402
+from planner.camera import seed_camera  # noqa: E402
+from planner.coverage import best_aimed_start, optimize_de  # noqa: E402
+from planner.model import MeasurementNoise, PoseError  # noqa: E402
+from planner.optimize_default import optimize_default  # noqa: E402
+from planner.optimize_ga import optimize_ga  # noqa: E402
+from planner.optimize_nlp import minimize_nlp  # noqa: E402
+from planner.problem import make_problem  # noqa: E402
+
+H12 = (np.array([[0.0, 200.0, 400.0]]), np.array([[100.0, 200.0, 400.0]]))
+HW = (np.array([[0.0, 200.0, 400.0], [0.0, 200.0, 200.0]]), np.array([[100.0, 200.0, 400.0], [0.0, 200.0, 400.0]]))
+
+
+def example_case(recipe_file, names):
+    from controller.recipe import load_recipe
+    r = load_recipe(recipe_file)
+    idx = [i for i, e in enumerate(r.entities) if e.name in names]
+    A, B = r.endpoints
+    return A[idx], B[idx], r.camera
+
+
+def yardsticks(T, A, B, cam, pe, nz, acc, seed):
+    mc = error_models.evaluate(T[None], A, B, cam, pe, nz, acc, model="montecarlo", rng=seed, samples=200_000)
+    j = int(np.argmin(mc.probability[0]))
+    paper = error_models.evaluate(T[None], A, B, cam, pe, nz, acc, model="paper")
+    return float(mc.probability[0, j]), float(mc.extra["probability_se"][0, j]), float(paper.total_mse_mm2[0])
+
+
+def run_case(label, A, B, cam, acc, args, out):
+    pe = PoseError((0.03, 0.03, 0.03), (0.003, 0.003, 0.003))
+    nz = MeasurementNoise()
+    P = make_problem(A, B, cam, pe, nz, acc, objective="min_probability", model="default")
+    rows = []
+
+    def record(name, res, seed=0):
+        T = P.cam_T_world_fn(res.x[None])[0]
+        p, se, mse = yardsticks(T, A, B, cam, pe, nz, acc, 1000 + seed)
+        rows.append((name, res.time_s, p, se, mse, res.feasible, -res.objective))
+        return rows[-1]
+
+    record("default", optimize_default(P, 0))
+    record("nlp", minimize_nlp(P, best_aimed_start(P)))
+    t = time.perf_counter()
+    record("de", optimize_de(P, np.random.default_rng(0), maxiter=args.de_iter))
+    ga_rows = []
+    for s in range(args.ga_runs):
+        r = optimize_ga(P, np.random.default_rng(s), pc=0.9, pm=0.1, population=100, bits=12,
+                        max_generations=args.ga_generations)
+        ga_rows.append(record(f"ga[{s}]", r, s))
+    # the MSE yardstick: minimise the paper's total MSE with each method
+    Pm = make_problem(A, B, cam, pe, nz, acc, objective="total_mse", model="paper")
+    mse_rows = []
+    for name, fn in (("default", lambda: optimize_default(Pm, 0)),
+                     ("nlp", lambda: minimize_nlp(Pm, best_aimed_start(Pm))),
+                     ("de", lambda: optimize_de(Pm, np.random.default_rng(0), maxiter=args.de_iter))):
+        r = fn()
+        mse_rows.append((name, r.time_s, r.objective if r.feasible else np.inf))
+    # ---- print
+    print(f"\n== {label}, accuracy {acc}, rotation variance 0.003 rad^2, {len(A)} entit{'y' if len(A) == 1 else 'ies'}",
+          file=out)
+    print(f"{'method':<10} {'time s':>9} {'MC P (min)':>11} {'+-SE':>8} {'paper MSE mm2':>14} {'claimed P':>10} feasible",
+          file=out)
+    for name, ts, p, se, mse, feas, claim in rows:
+        print(f"{name:<10} {ts:>9.3f} {p:>11.5f} {se:>8.5f} {mse:>14.6e} {claim:>10.5f} {feas}", file=out)
+    d = rows[0]
+    ga_t = np.array([r[1] for r in ga_rows])
+    ga_p = np.array([r[2] for r in ga_rows])
+    de = rows[2]
+    if ga_rows:
+        best = int(np.argmax(ga_p))
+        print(f"GA: {len(ga_rows)} runs, mean time {ga_t.mean():.2f} s, best MC P {ga_p[best]:.5f} "
+              f"(+-{ga_rows[best][3]:.5f}), mean MC P {ga_p.mean():.5f}", file=out)
+        print(f"default vs best GA: dP = {d[2] - ga_p[best]:+.5f} (combined SE {np.hypot(d[3], ga_rows[best][3]):.5f}); "
+              f"speed-up vs one GA run {ga_t.mean() / d[1]:.0f}x", file=out)
+    print(f"default vs DE: dP = {d[2] - de[2]:+.5f}; speed-up {de[1] / d[1]:.1f}x", file=out)
+    best_mse = min(r[2] for r in mse_rows)
+    all_mse = min(best_mse, min(r[4] for r in rows))
+    print("total-MSE objective (paper model): " + ", ".join(
+        f"{n} {m:.6e} ({t:.2f} s)" for n, t, m in mse_rows)
+        + f"; default / best any method = {mse_rows[0][2] / all_mse:.5f}", file=out)
+    out.flush()
+    return rows, mse_rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ga-runs", type=int, default=20, help="GA runs for the first case (default 20)")
+    ap.add_argument("--ga-runs-other", type=int, default=5, help="GA runs for the other cases (default 5)")
+    ap.add_argument("--ga-generations", type=int, default=105,
+                    help="GA generation cap (default 105, seed 001 Table III row 2)")
+    ap.add_argument("--de-iter", type=int, default=300)
+    ap.add_argument("--quick", action="store_true", help="1 GA run of 20 generations per case (smoke test)")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.ga_runs = args.ga_runs_other = 1
+        args.ga_generations = 20
+        args.de_iter = 30
+    root = Path(__file__).resolve().parents[1]
+    cam = seed_camera()
+    cases = [("seed 000 H12", *H12, cam, 0.98), ("seed 000 H12", *H12, cam, 0.99),
+             ("seed 000 H12+W10", *HW, cam, 0.98), ("seed 000 H12+W10", *HW, cam, 0.99)]
+    A, B, c = example_case(root / "config/recipes/stepped_block.yaml", ["e1", "e2"])
+    cases.append(("stepped_block e1+e2", A, B, c, 0.98))
+    first = True
+    for label, A, B, c, acc in cases:
+        runs = args.ga_runs if first else args.ga_runs_other
+        first = False
+        a2 = argparse.Namespace(**vars(args))
+        a2.ga_runs = runs
+        run_case(label, A, B, c, acc, a2, sys.stdout)
+
+
+if __name__ == "__main__":
+    main()
