@@ -1,8 +1,9 @@
 """Wire-level emulator of a Universal Robots e-Series controller, run as a process.
 
     python -m sim.ur_emulator --host 127.0.0.2 [--translation-sd MM] [--rotation-sd RAD]
-        [--seed N] [--fault protective_stop|drop|silent] [--time-scale S]
-        [--unlock-delay S] [--control-port P] [--power-off] [--local-mode]
+        [--seed N] [--fault protective_stop|drop|silent|mute_setup] [--drop-downtime S]
+        [--time-scale S] [--unlock-delay S] [--home=x,y,z,rx,ry,rz] [--error-frame=...]
+        [--model UR5e] [--control-port P] [--power-off] [--local-mode] [--verbose]
 
 It serves, on its own loopback address (ports fixed as on a real controller):
 
@@ -15,7 +16,7 @@ It serves, on its own loopback address (ports fixed as on a real controller):
   PolyscopeVersion, get serial number, get robot model, close safety popup, quit;
 - 30003 script port: accepts URScript. URScript is NOT interpreted: a complete
   program marks the controller PLAYING and this process then acts as ur_rtde's
-  control script would (``ScriptEmulator``): it reads input_int_register_0 as the
+  control script would (``sim.ur_controller.Controller``): it reads input_int_register_0 as the
   command (MOVEJ 1, MOVEJ_IK 2, MOVEL 3, MOVEL_FK 4, PROTECTIVE_STOP 31, STOPL 33,
   STOPJ 34, IS_STEADY 47, STOP_SCRIPT 255), answers on output_int_register_0
   (1 ready, 2 done) and reports async move progress on output_int_register_2
@@ -41,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import select
 import signal
@@ -50,356 +50,21 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from sim import ur_kinematics as kin
 from sim import ur_rtde_wire as wire
-from sim.pose_error import PoseErrorModel, apply_differential, rotvec_from_matrix, matrix_from_rotvec
+from sim.pose_error import PoseErrorModel
+from sim.ur_controller import (MODE_IDLE, MODE_POWER_OFF, MODE_RUNNING, ROBOT_MODE, RUNTIME_PAUSED,
+                               RUNTIME_PLAYING, Controller, Faults, log)
 
 RTDE_PORT, SCRIPT_PORT, DASHBOARD_PORT, CONTROL_PORT = 30004, 30003, 29999, 29990
 CONTROLLER_VERSION = (5, 15, 2, 1)
 POLYSCOPE_VERSION = "URSoftware 5.15.2.1 (Jun 18 2024)"
 SERIAL_NUMBER = "20235500001"
 
-# robot_mode (RTDE guide)
-ROBOT_MODE = {-1: "NO_CONTROLLER", 0: "DISCONNECTED", 1: "CONFIRM_SAFETY", 2: "BOOTING",
-              3: "POWER_OFF", 4: "POWER_ON", 5: "IDLE", 6: "BACKDRIVE", 7: "RUNNING"}
-MODE_POWER_OFF, MODE_IDLE, MODE_RUNNING = 3, 5, 7
-# safety_status_bits
-SAFETY_NORMAL_BIT, SAFETY_PSTOP_BIT, SAFETY_STOPPED_DUE_TO_SAFETY_BIT = 0, 2, 10
-SAFETY_EMERGENCY_BITS = (5, 6, 7)
-# runtime_state
-RUNTIME_STOPPED, RUNTIME_PLAYING, RUNTIME_PAUSED = 1, 2, 4
-# ur_rtde control script command codes (ur_rtde 1.6.5 rtde_control script)
-CMD_MOVEJ, CMD_MOVEJ_IK, CMD_MOVEL, CMD_MOVEL_FK = 1, 2, 3, 4
-CMD_PROTECTIVE_STOP, CMD_STOPL, CMD_STOPJ, CMD_IS_STEADY, CMD_STOP_SCRIPT = 31, 33, 34, 47, 255
-READY, DONE = 1, 2
-
-
 VERBOSE = False
-
-
-def log(msg: str) -> None:
-    print(f"[ur-emulator] {msg}", file=sys.stderr, flush=True)
-
-
-def trapezoid_duration(length: float, v: float, a: float) -> float:
-    """Time of a rest-to-rest trapezoidal (or triangular) profile over ``length``."""
-    if length <= 0:
-        return 0.0
-    v, a = max(v, 1e-9), max(a, 1e-9)
-    if length >= v * v / a:
-        return length / v + v / a
-    return 2.0 * math.sqrt(length / a)
-
-
-def trapezoid_fraction(t: float, total: float) -> float:
-    """Path fraction s(t) in [0, 1] of a symmetric profile (smooth, monotone)."""
-    if total <= 0 or t >= total:
-        return 1.0
-    x = max(t, 0.0) / total
-    return x * x * (3.0 - 2.0 * x)
-
-
-@dataclass
-class Motion:
-    kind: str                    # "movel" | "movej"
-    start_T: np.ndarray          # base_T_tool0 (m) at start
-    goal_T: np.ndarray           # reached pose (commanded + positioning error)
-    start_q: np.ndarray
-    goal_q: np.ndarray
-    t0: float
-    duration: float
-    is_async: bool
-    fault_at: float | None = None   # path fraction where a pending fault fires
-
-
-@dataclass
-class Faults:
-    pstop_next_move: bool = False
-    drop_next_move: bool = False
-    drop_downtime: float | None = None
-    silent: bool = False
-    mute_setup: bool = False        # answer 'V'/'v' (a probe passes), then never answer again
-
-
-class Controller:
-    """The emulated controller state and the stand-in for ur_rtde's control script."""
-
-    def __init__(self, error: PoseErrorModel, rng: np.random.Generator, time_scale: float,
-                 unlock_delay: float, powered: bool, remote: bool, model: str = "UR5e",
-                 home_T: np.ndarray | None = None, tcp_T_frame_mm: np.ndarray | None = None):
-        self.lock = threading.RLock()
-        self.model = model
-        self.error = error
-        self.tcp_T_frame_mm = tcp_T_frame_mm      # frame of the positioning error (None: the TCP)
-        self.rng = rng
-        self.time_scale = time_scale
-        self.unlock_delay = unlock_delay
-        self.remote = remote
-        self.t_start = time.monotonic()
-        self.q = kin.HOME_Q.copy()
-        if home_T is not None:
-            q = kin.inverse(home_T, self.q, model)
-            if q is None:
-                raise ValueError("--home: pose has no inverse-kinematics solution for " + model)
-            self.q = q
-        self.T = kin.forward(self.q, model)
-        self.target_T = self.T.copy()
-        self.robot_mode = MODE_RUNNING if powered else MODE_POWER_OFF
-        self.safety_bits = 1 << SAFETY_NORMAL_BIT
-        self.safety_mode = 1
-        self.pstop_time: float | None = None
-        self.runtime_state = RUNTIME_STOPPED
-        self.script_loaded = False
-        self.out_int = [0] * 48
-        self.out_double = [0.0] * 48
-        self.in_int = [0] * 48
-        self.in_double = [0.0] * 48
-        self.executing_cmd = False
-        self.motion: Motion | None = None
-        self.async_wr_count = 0
-        self.async_op_id = 0
-        self.faults = Faults()
-        self.on_drop = None          # callable(downtime) set by the server
-        self._write_async(-1)
-
-    # --- time ---------------------------------------------------------------
-    def now(self) -> float:
-        return time.monotonic() - self.t_start
-
-    # --- registers ------------------------------------------------------------
-    def set_inputs(self, values: dict) -> None:
-        with self.lock:
-            for name, v in values.items():
-                if name.startswith("input_int_register_"):
-                    self.in_int[int(name.rsplit("_", 1)[1])] = int(v)
-                elif name.startswith("input_double_register_"):
-                    self.in_double[int(name.rsplit("_", 1)[1])] = float(v)
-
-    def _write_async(self, value: int) -> None:
-        """The control script's async progress register (output_int_register_2)."""
-        self.async_wr_count = (self.async_wr_count + 1) % 256
-        if value == 0:
-            self.async_op_id = (self.async_op_id + 1) % 128
-        reg = self.async_wr_count * 65536 + self.async_op_id * 16777216
-        if value >= 0:
-            reg += min(value, 32767) + 32768
-        self.out_int[2] = reg
-
-    # --- state queries ------------------------------------------------------
-    @property
-    def protective_stopped(self) -> bool:
-        return bool(self.safety_bits & (1 << SAFETY_PSTOP_BIT))
-
-    def robot_status_bits(self) -> int:
-        bits = 0
-        if self.robot_mode >= 4:
-            bits |= 1            # power on
-        if self.runtime_state == RUNTIME_PLAYING:
-            bits |= 2            # program running
-        return bits
-
-    def snapshot(self) -> dict:
-        with self.lock:
-            moving = self.motion is not None
-            return {
-                "timestamp": self.now(),
-                "actual_TCP_pose": kin.pose_vector(self.T).tolist(),
-                "target_TCP_pose": kin.pose_vector(self.target_T).tolist(),
-                "actual_q": self.q.tolist(),
-                "target_q": self.q.tolist(),
-                "robot_mode": self.robot_mode,
-                "joint_mode": [253 if self.robot_mode == MODE_RUNNING else 236] * 6,
-                "safety_mode": self.safety_mode,
-                "safety_status": self.safety_mode,
-                "safety_status_bits": self.safety_bits,
-                "robot_status_bits": self.robot_status_bits(),
-                "runtime_state": self.runtime_state,
-                "speed_scaling": 1.0,
-                "target_speed_fraction": 1.0,
-                "actual_main_voltage": 48.0,
-                "actual_robot_voltage": 48.0,
-                "out_int": list(self.out_int),
-                "out_double": list(self.out_double),
-                "in_int": list(self.in_int),
-                "in_double": list(self.in_double),
-                "moving": moving,
-            }
-
-    # --- script port ------------------------------------------------------------
-    def load_script(self, text: str) -> None:
-        with self.lock:
-            self.script_loaded = True
-            self.motion = None
-            if self.robot_mode == MODE_RUNNING and not self.protective_stopped:
-                self._start_program()
-            else:
-                log(f"program not started: robot mode {ROBOT_MODE.get(self.robot_mode)}, "
-                    f"protective stop {self.protective_stopped}")
-
-    def _start_program(self) -> None:
-        self.runtime_state = RUNTIME_PLAYING
-        self.executing_cmd = False
-        self._write_async(-1)
-        self.out_int[0] = READY
-
-    def _stop_program(self, why: str) -> None:
-        if self.runtime_state != RUNTIME_STOPPED:
-            log(f"program stopped: {why}")
-        self.runtime_state = RUNTIME_STOPPED
-        if self.motion is not None and self.motion.is_async:
-            self._write_async(-1)
-        self.motion = None
-        self.out_int[0] = 0
-
-    # --- protective stop -------------------------------------------------------
-    def protective_stop(self, why: str) -> None:
-        with self.lock:
-            self.safety_bits = (1 << SAFETY_PSTOP_BIT) | (1 << SAFETY_STOPPED_DUE_TO_SAFETY_BIT)
-            self.safety_mode = 3
-            self.pstop_time = self.now()
-            self._stop_program(f"protective stop ({why})")
-
-    def unlock_protective_stop(self) -> str:
-        with self.lock:
-            if not self.protective_stopped:
-                return "Protective stop releasing"
-            if self.now() - (self.pstop_time or 0.0) < self.unlock_delay:
-                return (f"Cannot unlock protective stop until {self.unlock_delay:g}s after occurrence. "
-                        "Always inspect cause of protective stop before unlocking")
-            self.safety_bits = 1 << SAFETY_NORMAL_BIT
-            self.safety_mode = 1
-            self.pstop_time = None
-            return "Protective stop releasing"
-
-    # --- the control-script stand-in ---------------------------------------------
-    def tick(self) -> None:
-        with self.lock:
-            self._advance_motion()
-            if self.runtime_state != RUNTIME_PLAYING:
-                return
-            cmd = self.in_int[0]
-            if cmd == 0:
-                self.executing_cmd = False
-                if self.motion is None or self.motion.is_async:
-                    self.out_int[0] = READY
-                return
-            if self.executing_cmd:
-                return
-            self.executing_cmd = True
-            self._process(cmd)
-
-    def _pose_args(self) -> tuple[np.ndarray, float, float, bool]:
-        p = np.array(self.in_double[0:6])
-        return p, self.in_double[6], self.in_double[7], self.in_int[1] == 1
-
-    def _process(self, cmd: int) -> None:
-        if cmd in (CMD_MOVEJ, CMD_MOVEJ_IK, CMD_MOVEL, CMD_MOVEL_FK):
-            p, v, a, is_async = self._pose_args()
-            if cmd in (CMD_MOVEL, CMD_MOVEJ_IK):
-                goal_T = kin.matrix_from_pose_vector(p)
-            else:
-                goal_T = kin.forward(p, self.model)
-            kind = "movel" if cmd in (CMD_MOVEL, CMD_MOVEL_FK) else "movej"
-            self._start_move(kind, goal_T, v, a, is_async)
-        elif cmd in (CMD_STOPL, CMD_STOPJ):
-            if self.motion is not None:
-                if self.motion.is_async:
-                    self._write_async(-1)
-                self.motion = None
-                self.target_T = self.T.copy()
-            self.out_int[0] = DONE
-        elif cmd == CMD_PROTECTIVE_STOP:
-            self.protective_stop("triggerProtectiveStop")
-        elif cmd == CMD_IS_STEADY:
-            self.out_int[1] = 1 if self.motion is None else 0
-            self.out_int[0] = DONE
-        elif cmd == CMD_STOP_SCRIPT:
-            self._stop_program("stop script command")
-        else:
-            # A command this stand-in does not emulate: fail loudly like a script error.
-            self._stop_program(f"command {cmd} is not emulated")
-
-    def _start_move(self, kind: str, goal_T: np.ndarray, v: float, a: float, is_async: bool) -> None:
-        reached_T = goal_T
-        if not self.error.is_zero:
-            d = self.error.sample(self.rng)
-            reached_mm = apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm)
-            reached_T = _m(reached_mm)
-        goal_q = kin.inverse(reached_T, self.q, self.model)
-        if goal_q is None:
-            self._stop_program("inverse kinematics failed: pose unreachable")
-            return
-        if kind == "movel":
-            length = float(np.linalg.norm(reached_T[:3, 3] - self.T[:3, 3]))
-            if length < 1e-6:
-                length = float(np.linalg.norm(rotvec_from_matrix(reached_T[:3, :3] @ self.T[:3, :3].T)))
-        else:
-            length = float(np.max(np.abs(goal_q - self.q)))
-        duration = self.time_scale * trapezoid_duration(length, v, a)
-        fault_at = 0.5 if (self.faults.pstop_next_move or self.faults.drop_next_move) else None
-        self.target_T = goal_T
-        self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), goal_q,
-                             self.now(), duration, is_async, fault_at)
-        if is_async:
-            self._write_async(0)
-            self.out_int[0] = DONE
-        self._advance_motion()
-
-    def _advance_motion(self) -> None:
-        m = self.motion
-        if m is None:
-            return
-        t = self.now() - m.t0
-        s = trapezoid_fraction(t, m.duration)
-        if m.fault_at is not None and s >= m.fault_at:
-            s = m.fault_at if m.duration > 0 else 0.0
-            self._interpolate(m, s)
-            m.fault_at = None
-            if self.faults.pstop_next_move:
-                self.faults.pstop_next_move = False
-                self.protective_stop("injected fault")
-                return
-            if self.faults.drop_next_move:
-                self.faults.drop_next_move = False
-                if self.on_drop is not None:
-                    self.on_drop(self.faults.drop_downtime)
-        self._interpolate(m, s)
-        if s >= 1.0:
-            self.T, self.q = m.goal_T.copy(), m.goal_q.copy()
-            self.motion = None
-            if m.is_async:
-                self._write_async(-1)
-            elif self.runtime_state == RUNTIME_PLAYING:
-                self.out_int[0] = DONE
-        elif m.is_async and m.duration > 0:
-            self._write_async(int(1000 * s))
-
-    def _interpolate(self, m: Motion, s: float) -> None:
-        self.q = m.start_q + s * (m.goal_q - m.start_q)
-        if m.kind == "movej":
-            self.T = kin.forward(self.q, self.model)
-            return
-        rel = rotvec_from_matrix(m.goal_T[:3, :3] @ m.start_T[:3, :3].T)
-        t = np.eye(4)
-        t[:3, :3] = matrix_from_rotvec(s * rel) @ m.start_T[:3, :3]
-        t[:3, 3] = m.start_T[:3, 3] + s * (m.goal_T[:3, 3] - m.start_T[:3, 3])
-        self.T = t
-
-
-def _mm(t_m: np.ndarray) -> np.ndarray:
-    t = t_m.copy()
-    t[:3, 3] *= 1000.0
-    return t
-
-
-def _m(t_mm: np.ndarray) -> np.ndarray:
-    t = t_mm.copy()
-    t[:3, 3] /= 1000.0
-    return t
 
 
 def output_value(name: str, snap: dict):
