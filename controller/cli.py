@@ -157,8 +157,7 @@ def cmd_evaluate(args) -> int:
     except ModuleNotFoundError:
         evaluate_constraints = None
     if evaluate_constraints is not None:
-        lens_table = getattr(cell, "lens_table", None) if cell is not None else None
-        extra = evaluate_constraints(T, recipe, lens_table=lens_table)
+        extra = evaluate_constraints(T, recipe, lens_table=cell)
         out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
     if args.json:
         print(json.dumps(out, indent=2, default=_json_default))

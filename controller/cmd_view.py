@@ -24,6 +24,8 @@ import sys
 
 import numpy as np
 
+from planner.geometry import cam_T_world_look_at as look_at  # noqa: F401 (also used by tests)
+
 CONVENTIONS = ("seed", "opencv", "ur")
 
 
@@ -105,24 +107,6 @@ def _run(args) -> int:
     plt.close(fig)
     print(f"wrote {args.output}")
     return 0
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """cam_T_world of a camera at ``eye`` looking at ``target`` with image rows (y, down)
-    pointing opposite to ``up`` and image columns (x) to the right: x = v x up, y = v x x."""
-    from planner.geometry import transform
-
-    eye = np.asarray(eye, float)
-    z = np.asarray(target, float) - eye
-    z = z / np.linalg.norm(z)
-    up = np.asarray(up, float)
-    if abs(z @ up) > 1 - 1e-9:
-        up = np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, up)
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    return transform(R, -R @ eye)
 
 
 def _runs(flags):

@@ -188,7 +188,7 @@ def cam_T_world_look_at(eye, target, up=(0.0, 0.0, 1.0)):
     alt = np.broadcast_to(np.asarray([1.0, 0.0, 0.0]), z.shape)
     par = np.abs(np.sum(up * z, -1, keepdims=True)) > 1 - 1e-9
     up = np.where(par, alt, up)
-    x = np.cross(z, -up)
+    x = np.cross(z, up)             # image x right: y = z cross x then points against `up`
     x = x / np.linalg.norm(x, axis=-1, keepdims=True)
     y = np.cross(z, x)
     R = np.stack([x, y, z], axis=-2)  # rows: camera axes in world coordinates

@@ -98,3 +98,13 @@ def test_thin_lens():
     assert g.focus_distance_thin_lens(25.0, d) == pytest.approx(1000.0)
     with pytest.raises(ValueError, match="exceed the focal length"):
         g.image_distance_thin_lens(25.0, 20.0)
+
+
+def test_look_at_image_y_points_against_up():
+    """Looking along +y with up = +z: image x is world +x, image y (down) is world -z."""
+    T = g.cam_T_world_look_at([0.0, -1000.0, 0.0], [0.0, 0.0, 0.0], up=(0.0, 0.0, 1.0))
+    R = T[:3, :3]
+    np.testing.assert_allclose(R[0], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(R[1], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(R[2], [0, 1, 0], atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
