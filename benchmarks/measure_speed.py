@@ -56,7 +56,7 @@ def main():
     r = render(scene, cam, actual, focus_distance_mm=D, exposure_us=3000.0, rng=rng)
     K = np.asarray(r.truth["K"])
     targets = targets_from_cad(ENTITIES, planned, K, adjacent_edges=EXTRA)
-    for opts, label in ((MeasureOptions(), "default (max 12000 px per edge)"),
+    for opts, label in ((MeasureOptions(), "default (max 6000 px per edge)"),
                         (MeasureOptions(max_pixels_per_edge=None), "all band pixels")):
         times, cpu = [], []
         for _ in range(10):

@@ -65,7 +65,7 @@ class MeasureOptions:
     min_contrast_dn: float = 4.0
     min_valid_fraction: float = 0.4   # of caliper stations with a significant edge
     end_valid_fraction: float = 0.5   # of stations in the last 10 % at each end (else occluded)
-    max_pixels_per_edge: int | None = 12000
+    max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first)
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
 
@@ -110,6 +110,7 @@ class _Line:
     valid_fraction: float = 0.0
     n_points: int = 0
     saturated: bool = False
+    noise_grad: float = 0.0       # robust sd of the caliper profile derivative (pass 1)
 
 
 def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, exclude=()):
@@ -132,8 +133,9 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         t0, t1 = t_lim
     if init is None:
         cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                             spacing=max(2.0, (t1 - t0) / 100), max_stations=100)
+                             spacing=max(2.0, (t1 - t0) / 60), max_stations=60)
         line.valid_fraction = float(cal.valid.mean())
+        line.noise_grad = cal.noise_grad
         line.n_points = int(cal.valid.sum())
         if line.valid_fraction < opt.min_valid_fraction:
             line.reason = (f"no edge found near the predicted segment ({line.n_points} of "
@@ -156,11 +158,11 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         return
     else:
         init_sigma = line.fit.params[4]
-        c, rms = line.fit.params[3], max(line.fit.robust_sd, 0.3)
+        c = line.fit.params[3]
         cal = caliper_points(img, th, rho, t0, t1, half_range=3 * init_sigma + 3,
-                             spacing=max(2.0, (t1 - t0) / 300), max_stations=400)
+                             spacing=max(2.0, (t1 - t0) / 120), max_stations=120)
         expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
-        strong = cal.strength > max(0.4 * expected, 4.0 * rms)
+        strong = cal.strength > max(0.4 * expected, 6.0 * line.noise_grad)
         if strong.mean() < opt.min_valid_fraction:
             line.reason = f"edge response only along {strong.mean():.0%} of the edge"
             line.fit = None
@@ -209,7 +211,7 @@ def _extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
     ws = np.array([-1.0, 0.0, 1.0])
     def sample(off):
         P = base[:, None, :] + off * n + ws[None, :, None] * n * 0.5
-        return ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1,
+        return ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
                                        mode="nearest").reshape(P.shape[:2]).mean(1)
     g = (sample(+h) - sample(-h)) * np.sign(c)
     full = abs(c) * (2 * _ndtr(h / max(sg, 1e-3)) - 1)
@@ -273,12 +275,14 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
     """
     opt = options or MeasureOptions()
     img0 = _check_image(image, expected_shape)
-    img = img0.astype(np.float64, copy=False)
+    # work on the image as it is (no whole-frame float copy); samples are converted
+    img = img0 if img0.dtype in (np.uint8, np.uint16, np.float32, np.float64) else img0.astype(np.float64)
     H, W = img.shape
     top = _top_code(img0, opt.bits)
     out: dict[str, EntityMeasurement] = {}
-    if float(img.max()) - float(img.min()) <= 0:
-        what = "black" if img.max() <= 0 else ("saturated" if img.max() >= top else "uniform")
+    lo_v, hi_v = float(img.min()), float(img.max())
+    if hi_v - lo_v <= 0:
+        what = "black" if hi_v <= 0 else ("saturated" if hi_v >= top else "uniform")
         for tg in targets:
             out[tg.name] = EntityMeasurement.failed(f"{what} frame: no edges", entity=tg.name)
         return out
@@ -424,7 +428,7 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         if np.isfinite(top):
             from controller.measure_fit import band_pixels
             X, Y = band_pixels(th, rho, *ln.t_fit, ln.hw, img.shape)
-            v = img[Y, X]
+            v = img[Y, X].astype(np.float64)
             sat = float(np.mean(v >= top)) if v.size else 0.0
             blk = float(np.mean(v <= 0)) if v.size else 0.0
             q["saturated_fraction"] = sat
@@ -457,8 +461,10 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         # covariance-propagated sd (corners only)
         if all(C is not None for C in covs):
             u = (p2 - p1) / max(length_px, 1e-9)
-            q["endpoint_sd_px"] = [float(np.sqrt(np.trace(C) / 2)) for C in covs]
-            q["length_sd_px"] = float(np.sqrt(u @ covs[0] @ u + u @ covs[1] @ u))
+            def _sqrt(v):
+                return float(np.sqrt(v)) if np.isfinite(v) and v >= 0 else math.nan
+            q["endpoint_sd_px"] = [_sqrt(np.trace(C) / 2) for C in covs]
+            q["length_sd_px"] = _sqrt(u @ covs[0] @ u + u @ covs[1] @ u)
         length_mm = math.nan
         if K is not None and cam_T_part is not None and tg.cad_a is not None and tg.cad_b is not None:
             X1, d1 = back_project_to_line(p1, K, cam_T_part, tg.cad_a, tg.cad_b)

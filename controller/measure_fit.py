@@ -72,12 +72,13 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
     base = rho * n
     P = (base[None, None, None, :] + ts[:, None, None, None] * d
          + ws[None, :, None, None] * d + us[None, None, :, None] * n)
-    vals = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1,
+    vals = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
                                    mode="nearest").reshape(P.shape[:3])
     prof = vals.mean(axis=1)                       # (k, nu)
     g = np.diff(prof, axis=1) / step               # (k, nu-1) at us[:-1] + step/2
     ug = us[:-1] + step / 2
-    mad = np.median(np.abs(g - np.median(g)))
+    gs = g.ravel()[::3]                    # a sample is plenty for the robust noise level
+    mad = np.median(np.abs(gs - np.median(gs)))
     noise = 1.4826 * mad if mad > 0 else 1e-6 * float(np.abs(g).max())   # noise-free image
     i0 = np.argmax(np.abs(g), axis=1)
     pol = np.sign(np.sum(np.sign(g[np.arange(k), i0]) * np.abs(g[np.arange(k), i0])))
@@ -236,10 +237,19 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
         sel = near <= t_tol
         X, Y = X[sel], Y[sel]
     if max_pixels is not None and X.size > max_pixels:
-        stride = int(np.ceil(X.size / max_pixels))
+        # thin the tails first (pixels beyond 2 blur sd + 1 px carry the levels, little of
+        # the position), then, if still too many, keep every k-th column/row along the line
         n, _ = line_frame(theta)
         key = X if abs(n[1]) >= abs(n[0]) else Y
-        sel = (key % stride) == 0
+        core = np.abs(X * n[0] + Y * n[1] - rho) <= 2.0 * (init_sigma or 1.0) + 1.0
+        n_core = int(core.sum())
+        tail_keep = (max_pixels - n_core) / max(X.size - n_core, 1)
+        if tail_keep >= 0.25:
+            stride = int(np.ceil(1.0 / tail_keep))
+            sel = core | ((key % stride) == 0)
+        else:
+            stride = int(np.ceil(X.size / max_pixels))
+            sel = (key % stride) == 0
         X, Y = X[sel], Y[sel]
     if X.size < 20:
         return EdgeFit(False, message="too few pixels in the search band")
@@ -247,15 +257,17 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     x, y = X.astype(float), Y.astype(float)
     n, _ = line_frame(theta)
     s = x * n[0] + y * n[1] - rho
-    lo_side, hi_side = v[s < -1.5], v[s > 1.5]
-    if lo_side.size < 5 or hi_side.size < 5:
+    lo_side, hi_side = s < -1.5, s > 1.5
+    if lo_side.sum() < 5 or hi_side.sum() < 5:
         return EdgeFit(False, message="search band does not straddle the edge")
-    b0, c0 = float(np.median(lo_side)), float(np.median(hi_side) - np.median(lo_side))
-    if c0 == 0:
-        return EdgeFit(False, message="no contrast across the edge")
+    if init_sigma is not None:
+        b0 = float(np.median(v[lo_side]))
+        c0 = float(np.median(v[hi_side])) - b0
+        if c0 == 0:
+            return EdgeFit(False, message="no contrast across the edge")
     if init_sigma is None:                  # coarse search of the blur, levels by linear LS
         best = None
-        for sg in (SIGMA_MIN, 0.4, 0.9, 1.6, 2.6):
+        for sg in (SIGMA_MIN, 0.8, 2.0):
             E = edge_model((theta, rho, 0.0, 1.0, sg), x, y)
             A = np.c_[np.ones_like(E), E]
             coef, *_ = np.linalg.lstsq(A, v, rcond=None)
@@ -271,6 +283,11 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma], float)
     keep = np.ones(x.size, bool)
     total_it = 0
+    if max_iter == 0:                       # start values only: no covariance
+        p[1] = p[1] + n[0] * xc + n[1] * yc
+        r = v - edge_model(p, x, y)
+        return EdgeFit(True, params=p, rms=float(np.sqrt(r @ r / max(x.size - 5, 1))),
+                       robust_sd=float(1.4826 * np.median(np.abs(r))), n_pixels=int(x.size))
     for k in range(max(1, reject_rounds)):
         p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], max_iter=max_iter)
         total_it += it
