@@ -1,7 +1,7 @@
 """Pytest fixtures for the UR controller emulator (a subprocess per test).
 
-Import in a test module with ``from tests.system.ur_fixtures import ur_emulator``
-(or ``from ur_fixtures import ...`` when tests/system is on sys.path). Each emulator
+Import in a test module under tests/system with ``from ur_fixtures import ur_emulator``
+(pytest puts that directory on sys.path; tests/ is not a package). Each emulator
 binds its own loopback address, picked per process so that parallel runs and
 other suites on the same machine do not collide, and is stopped at teardown.
 """
