@@ -6,7 +6,8 @@ and the largest |P_model - P_montecarlo| over a spread of cases.
 Cases: the seed 000 camera (512 x 480, 0.01 x 0.013 mm pixels, f = 25 mm) and a 5 MP
 camera (2448 x 2048, 3.45 um, f = 25 mm); camera 300-2000 mm from a segment that
 fills 20-80 % of the sensor, seen at obliquities 0-65 deg, offset from the image centre;
-both rotation variances (0.0003, 0.003 rad^2), accuracies 0.98 and 0.99; translations
+rotation variances 1e-8 rad^2 (a UR5e-class arm: accuracies 0.998, 0.999, where P does not
+saturate) and the seeds' 0.0003 and 0.003 rad^2 (accuracies 0.98, 0.99); translations
 0.03 mm^2; the pixel measurement-noise model.
 """
 from __future__ import annotations
@@ -91,7 +92,7 @@ def main(argv=None):
     print("== speed (one core, batch of 10,000 pose-entity pairs)")
     for cname, camera in cameras().items():
         T, A, B = make_cases(np.random.default_rng(1), 10_000, camera)
-        for rv in (0.0003, 0.003):
+        for rv in (1e-8, 0.0003, 0.003):
             pe = PoseError((0.03,) * 3, (rv,) * 3)
             for model in ("default", "paper"):
                 rate = time_model(model, T, A, B, camera, pe, noise, 0.98, reps=2)
@@ -108,8 +109,8 @@ def main(argv=None):
     worst = {"default": 0.0, "paper": 0.0}
     worst_rel = 0.0
     for cname, camera in cameras().items():
-        for rv in (0.0003, 0.003):
-            for acc in (0.98, 0.99):
+        for rv in (1e-8, 0.0003, 0.003):
+            for acc in ((0.998, 0.999) if rv < 1e-6 else (0.98, 0.99)):
                 pe = PoseError((0.03,) * 3, (rv,) * 3)
                 T, A, B = make_cases(np.random.default_rng(int(rv * 1e4) + int(acc * 100)), n_cases, camera)
                 mc = np.array([_mc(T[i], A[i], B[i], camera, pe, noise, acc, samples, rng) for i in range(n_cases)])
@@ -119,7 +120,8 @@ def main(argv=None):
                     err = np.abs(p - mc[:, 0])
                     worst[model] = max(worst[model], err.max())
                     if model == "default":
-                        worst_rel = max(worst_rel, np.max(err / np.maximum(mc[:, 1], 1e-12)))
+                        # in standard errors; where P_mc is 0 or 1 its se is 0: use 1/samples
+                        worst_rel = max(worst_rel, np.max(err / np.maximum(mc[:, 1], 1.0 / samples)))
                     row.append(f"{model} max|dP| {err.max():.4f}")
                 print(f"  {cname:8s} rot var {rv:<7} acc {acc}: P_mc in [{mc[:, 0].min():.3f}, {mc[:, 0].max():.3f}], "
                       f"se <= {mc[:, 1].max():.4f}; " + "; ".join(row))

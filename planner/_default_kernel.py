@@ -324,6 +324,30 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
         if hx - abs(x) <= move or hy - abs(y) <= move:
             clear = False
     if clear:
+        # Second fast path: when the rotations move the length by much less than the
+        # kernel is wide (a shop-floor arm), fold the length error's mean and variance
+        # over a 3 x 3 Gauss-Hermite stencil into the kernel's Gaussian part.
+        g3 = (-1.7320508075688772, 0.0, 1.7320508075688772)
+        w3 = (1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0)
+        m1 = 0.0
+        m2 = 0.0
+        for i in range(3):
+            ax = sx * g3[i]
+            cx = math.cos(ax)
+            snx = math.sin(ax)
+            for e in range(2):
+                V[e, 0] = pts[e, 0]
+                V[e, 1] = cx * pts[e, 1] - snx * pts[e, 2]
+                V[e, 2] = snx * pts[e, 1] + cx * pts[e, 2]
+            for j in range(3):
+                ev = _eps(V, sy * g3[j], d, L)
+                m1 += w3[i] * w3[j] * ev
+                m2 += w3[i] * w3[j] * ev * ev
+        var_e = max(m2 - m1 * m1, 0.0)
+        k_sd = math.sqrt(sigK * sigK + (w1 * w1 + w2 * w2) / 6.0)
+        if m1 == m1 and var_e < (0.1 * k_sd) ** 2:
+            s2 = math.sqrt(sigK * sigK + var_e)
+            return kernel_cdf(dL - m1, s2, w1, w2) - kernel_cdf(-dL - m1, s2, w1, w2), 1.0
         for ix in range(glx.shape[0]):
             ux = _ndtr(-Wx / sx) + (glx[ix] + 1.0) * 0.5 * (_ndtr(Wx / sx) - _ndtr(-Wx / sx))
             ax = sx * _ndtri(ux)
