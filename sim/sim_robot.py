@@ -50,7 +50,14 @@ def trapezoid_duration(length: float, v: float, a: float) -> float:
 
 
 class SimRobot:
-    """Simulated arm. ``error`` (or ``seed``/``rng``) sets the positioning error."""
+    """Simulated arm. ``error`` (or ``seed``/``rng``) sets the positioning error.
+
+    ``report``: what ``pose()`` and ``move_to`` return. ``"commanded"`` (default) is what a
+    real arm's encoders report: the commanded pose, since the positioning error (the seeds'
+    displacement error: calibration, compliance, repeatability) is invisible to the robot
+    itself. ``"actual"`` reports the displaced pose. The displaced pose is always available
+    as ``true_pose()`` (ground truth, e.g. for the rendering camera).
+    """
 
     def __init__(self, name: str = "robot", *, home: np.ndarray | None = None,
                  error: PoseErrorModel | None = None, rng: np.random.Generator | None = None,
@@ -58,7 +65,10 @@ class SimRobot:
                  reach_mm: float = 850.0, min_reach_mm: float = 150.0,
                  shoulder_mm=(0.0, 0.0, 162.5), tcp_T_frame: np.ndarray | None = None,
                  move_timeout: float = 60.0, unlock_delay: float = 0.0,
-                 max_speed_mm_s: float = 3000.0, max_acceleration_mm_s2: float = 150000.0):
+                 max_speed_mm_s: float = 3000.0, max_acceleration_mm_s2: float = 150000.0,
+                 report: str = "commanded"):
+        if report not in ("commanded", "actual"):
+            raise ValueError(f"report must be 'commanded' or 'actual', got {report!r}")
         if time_scale < 0:
             raise ValueError(f"time_scale must be >= 0, got {time_scale}")
         if not (0 <= min_reach_mm < reach_mm):
@@ -80,7 +90,9 @@ class SimRobot:
         self.refuse_connect = False
         self.moves = 0
         self.last_differential = np.zeros(6)    # ground truth of the last move's error
-        self._pose = np.array(DEFAULT_HOME if home is None else home, dtype=float)
+        self.report = report
+        self._pose = np.array(DEFAULT_HOME if home is None else home, dtype=float)   # actual
+        self._reported = self._pose.copy()
         self._connected = False
         self._pstop_at: float | None = None
         self._estop = False
@@ -129,7 +141,15 @@ class SimRobot:
 
     def pose(self) -> np.ndarray:
         self._require()
+        return self._reported.copy()
+
+    def true_pose(self) -> np.ndarray:
+        """The pose the arm actually holds (commanded pose + positioning error): ground truth."""
         return self._pose.copy()
+
+    def _set_pose(self, actual: np.ndarray, commanded: np.ndarray) -> None:
+        self._pose = actual
+        self._reported = commanded if self.report == "commanded" else actual
 
     def stop(self) -> None:
         self._require()
@@ -178,7 +198,7 @@ class SimRobot:
 
     def move_to(self, base_T_tcp: np.ndarray, speed: float, acceleration: float,
                 timeout: float | None = None) -> np.ndarray:
-        """Linear move; returns the reached pose (commanded pose + positioning error)."""
+        """Linear move; returns the reached pose as the arm reports it (see ``report``)."""
         target = self.check_setpoint(base_T_tcp, speed, acceleration)
         timeout = self.move_timeout if timeout is None else float(timeout)
         if timeout <= 0:
@@ -193,26 +213,28 @@ class SimRobot:
         d = self.error.sample(self.rng)
         reached = target if self.error.is_zero else apply_differential(target, d, self.tcp_T_frame)
         start = self._pose
+        start_rep = self._reported
         length = float(np.linalg.norm(reached[:3, 3] - start[:3, 3]))
         duration = self.time_scale * trapezoid_duration(length, speed, acceleration)
         fault, self._fault = self._fault, None
         if fault is None:
             if duration > timeout:
                 self._wait(timeout)
-                self._pose = _interpolate(start, reached, timeout / duration)
+                f = timeout / duration
+                self._set_pose(_interpolate(start, reached, f), _interpolate(start_rep, target, f))
                 raise DeviceTimeout(f"move not finished within {timeout} s (needs {duration:.3f} s)",
                                     device=self.name)
             self._wait(duration)
-            self._pose = reached
+            self._set_pose(reached, target)
             self.last_differential = d
             self.moves += 1
-            return self._pose.copy()
+            return self._reported.copy()
         s = self._fault_fraction
         if fault == "stall":
             self._wait(timeout)
             raise DeviceTimeout(f"move not finished within {timeout} s", device=self.name)
         self._wait(s * duration)
-        self._pose = _interpolate(start, reached, s)
+        self._set_pose(_interpolate(start, reached, s), _interpolate(start_rep, target, s))
         if fault == "drop":
             self._connected = False
             raise DeviceConnectionError("connection lost during the move", device=self.name)

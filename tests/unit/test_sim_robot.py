@@ -55,8 +55,9 @@ def test_positioning_error_statistics_and_ground_truth():
     d = np.empty((n, 6))
     for i in range(n):
         t = _target(dx=20.0 * (i % 2))
-        reached = r.move_to(t, 500.0, 5000.0)
-        d[i] = differential_from_poses(t, reached)
+        reported = r.move_to(t, 500.0, 5000.0)
+        np.testing.assert_array_equal(reported, t)           # encoders see the commanded pose
+        d[i] = differential_from_poses(t, r.true_pose())
         np.testing.assert_allclose(d[i], r.last_differential, atol=1e-9)
     var = np.r_[model.translation_var, model.rotation_var]
     chi = (n - 1) * d.var(axis=0, ddof=1) / var
@@ -71,8 +72,8 @@ def test_error_in_the_camera_frame_with_hand_eye():
     r = SimRobot(error=PoseErrorModel.from_sd(0.3, 0.002), seed=2, tcp_T_frame=tcp_T_cam)
     r.connect()
     t = _target(dz=10)
-    reached = r.move_to(t, 100.0, 1000.0)
-    np.testing.assert_allclose(differential_from_poses(t, reached, tcp_T_cam), r.last_differential,
+    r.move_to(t, 100.0, 1000.0)
+    np.testing.assert_allclose(differential_from_poses(t, r.true_pose(), tcp_T_cam), r.last_differential,
                                atol=1e-9)
 
 
@@ -80,7 +81,11 @@ def test_seeded_runs_are_reproducible():
     def run(seed):
         r = SimRobot(error=PoseErrorModel.from_sd(0.2, 0.001), seed=seed)
         r.connect()
-        return [r.move_to(_target(dx=i), 100.0, 1000.0) for i in range(5)]
+        out = []
+        for i in range(5):
+            r.move_to(_target(dx=i), 100.0, 1000.0)
+            out.append(r.true_pose())
+        return out
     np.testing.assert_array_equal(run(4), run(4))
     assert not np.allclose(run(4)[0], run(5)[0])
 
@@ -193,3 +198,14 @@ def test_bad_constructor_and_fault_arguments():
         SimRobot(reach_mm=100, min_reach_mm=200)
     with pytest.raises(ValueError, match="unknown fault"):
         SimRobot().inject_fault("meteor")
+
+
+def test_actual_reporting_returns_the_displaced_pose():
+    r = SimRobot(error=PoseErrorModel.from_sd(0.3, 0.002), seed=3, report="actual")
+    r.connect()
+    t = _target(dz=5)
+    reached = r.move_to(t, 100.0, 1000.0)
+    np.testing.assert_array_equal(reached, r.true_pose())
+    assert not np.allclose(reached, t)
+    with pytest.raises(ValueError, match="report"):
+        SimRobot(report="encoders")
