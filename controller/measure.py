@@ -159,10 +159,14 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     else:
         init_sigma = line.fit.params[4]
         c = line.fit.params[3]
-        cal = caliper_points(img, th, rho, t0, t1, half_range=3 * init_sigma + 3,
-                             spacing=max(2.0, (t1 - t0) / 120), max_stations=120)
+        # stations clear of the corners (the adjacent edges bend the profile there)
+        cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
+        cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
+                             spacing=max(2.0, (t1 - t0) / 120), max_stations=120, width=5,
+                             noise_grad=np.sqrt(3 / 5) * line.noise_grad)
         expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
-        strong = cal.strength > max(0.4 * expected, 6.0 * line.noise_grad)
+        # present: 40 % of the expected gradient and 4 sd of the (width-5) gradient noise
+        strong = cal.strength > max(0.4 * expected, 4.0 * np.sqrt(3 / 5) * line.noise_grad)
         if strong.mean() < opt.min_valid_fraction:
             line.reason = f"edge response only along {strong.mean():.0%} of the edge"
             line.fit = None
@@ -405,6 +409,10 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 if P is None:
                     reasons.append(f"endpoint {k}: edge end not found")
                     P = pred
+            far = float(np.hypot(*(np.asarray(P, float) - pred)))
+            if far > 1.5 * opt.search_px + 1.0:
+                reasons.append(f"endpoint {k} found {far:.1f} px from the prediction (more than the "
+                               f"{opt.search_px:g} px search allows)")
             ends.append(np.asarray(P, float))
             covs.append(C)
             methods.append(meth)

@@ -62,7 +62,10 @@ class CaliperResult:
 
 
 def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
-                   step=0.5, max_stations=300) -> CaliperResult:
+                   step=0.5, max_stations=300, noise_grad=None) -> CaliperResult:
+    """Edge points across the line at stations t0..t1. ``noise_grad``: the sd of the profile
+    derivative if known (else estimated robustly from these profiles, which needs profiles
+    long compared with the blur)."""
     n, d = line_frame(theta)
     length = t1 - t0
     k = int(np.clip(np.floor(length / spacing), 3, max_stations))
@@ -80,20 +83,36 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
     gs = g.ravel()[::3]                    # a sample is plenty for the robust noise level
     mad = np.median(np.abs(gs - np.median(gs)))
     noise = 1.4826 * mad if mad > 0 else 1e-6 * float(np.abs(g).max())   # noise-free image
-    i0 = np.argmax(np.abs(g), axis=1)
-    pol = np.sign(np.sum(np.sign(g[np.arange(k), i0]) * np.abs(g[np.arange(k), i0])))
+    if noise_grad is not None:
+        noise = float(noise_grad)
+    thresh = max(6.0 * noise, 1e-9)
+    rows = np.arange(k)
+    absg = np.abs(g)
+    # candidates: local maxima of |g| that are significant and at least 30 % of the
+    # station's strongest; the one nearest the prediction (u = 0) wins, so a parallel
+    # edge a few px away (a wall, a chamfer) is not taken for the predicted one
+    strong_row = absg.max(axis=1, keepdims=True)
+
+    def nearest(gg):
+        lm = np.zeros_like(gg, bool)
+        lm[:, 1:-1] = (gg[:, 1:-1] >= gg[:, :-2]) & (gg[:, 1:-1] > gg[:, 2:])
+        lm &= (gg > thresh) & (gg >= 0.3 * strong_row)
+        dist = np.where(lm, np.abs(ug)[None, :], np.inf)
+        j = np.argmin(dist, axis=1)
+        return j, np.isfinite(dist[rows, j])
+    i0, has0 = nearest(absg)
+    pol = np.sign(np.sum(np.sign(g[rows, i0]) * has0))
     pol = 1.0 if pol == 0 else float(pol)
     gp = pol * g
-    i = np.argmax(gp, axis=1)
-    peak = gp[np.arange(k), i]
+    i, has = nearest(gp)
+    peak = np.where(has, gp[rows, i], 0.0)
     ic = np.clip(i, 1, g.shape[1] - 2)
     gm, g0, gq = gp[np.arange(k), ic - 1], gp[np.arange(k), ic], gp[np.arange(k), ic + 1]
     den = gm - 2 * g0 + gq
     off = np.where(np.abs(den) > 1e-12, 0.5 * (gm - gq) / np.where(den == 0, 1, den), 0.0)
     off = np.clip(off, -1.0, 1.0)
     u = ug[ic] + off * step
-    thresh = max(6.0 * noise, 1e-9)
-    valid = (peak > thresh) & (i > 0) & (i < g.shape[1] - 1)
+    valid = has & (peak > thresh) & (i > 0) & (i < g.shape[1] - 1)
     pts = base + ts[:, None] * d + u[:, None] * n
     return CaliperResult(points=pts[valid], stations_t=ts, valid=valid, polarity=pol,
                          strength=np.maximum(peak, 0.0), noise_grad=float(noise))
