@@ -62,8 +62,11 @@ def coarse_problem(problem: Problem) -> Problem:
 
 def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
                  rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
-                 target=None, distances=None) -> tuple[np.ndarray, np.ndarray, float]:
+                 target=None, distances=None, broadside: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
     """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
+
+    Directions: a Fibonacci sphere of ``n_directions``, plus :func:`broadside_directions`
+    when ``broadside``.
 
     Distances put the set's radius at ``fractions`` of the sensor's smaller half side
     (D = rho d / (fraction h_min)); those beyond ``max_distance`` (the resolution limit)
@@ -81,6 +84,9 @@ def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45,
         D = np.asarray(distances, float).reshape(-1)
     D = np.unique(np.round(np.maximum(D, 2.0 * camera.focal_length_mm + rho), 6))
     dirs = fibonacci_sphere(n_directions)
+    if broadside:
+        dirs = np.concatenate([dirs, broadside_directions(A, B)])
+    n_directions = dirs.shape[0]
     eye = c + D[:, None, None] * dirs[None, :, :]
     T = cam_T_world_look_at(eye.reshape(-1, 3), np.broadcast_to(c, (eye.size // 3, 3)))
     dist = np.repeat(D, n_directions)
@@ -89,6 +95,31 @@ def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45,
         out.append(transform(matrix_from_rotvec([0.0, 0.0, roll]), np.zeros(3)) @ T)
         outd.append(dist)
     return np.concatenate(out), np.concatenate(outd), c
+
+
+def broadside_directions(A, B, n_circle: int = 12) -> np.ndarray:
+    """Viewing directions square to the entities: for each entity, ``n_circle`` directions on
+    the great circle perpendicular to it (the image is longest there); for each pair, the two
+    normals of the plane both span. -> (m, 3) unit vectors."""
+    A = np.asarray(A, float).reshape(-1, 3)
+    B = np.asarray(B, float).reshape(-1, 3)
+    U = B - A
+    U = U / np.maximum(np.linalg.norm(U, axis=1, keepdims=True), 1e-12)
+    out = []
+    ang = 2 * np.pi * np.arange(n_circle) / n_circle
+    for u in U:
+        a = np.eye(3)[int(np.argmin(np.abs(u)))]
+        e1 = np.cross(u, a)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        out.append(np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+    for i in range(len(U)):
+        for j in range(i + 1, len(U)):
+            nrm = np.cross(U[i], U[j])
+            if np.linalg.norm(nrm) > 1e-6:
+                nrm /= np.linalg.norm(nrm)
+                out.append(np.stack([nrm, -nrm]))
+    return np.concatenate(out) if out else np.empty((0, 3))
 
 
 class _CMA:
@@ -145,13 +176,15 @@ def _penalised(f, g, tol):
 
 
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
-                     n_directions: int = 96, n_runs: int = 2, population: int = 12, generations: int = 30,
-                     sigma0: float = 0.05, stall: int = 6, polish: bool | None = None, coarse: bool = True,
+                     n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
+                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2,
+                     coarse: bool = True,
                      feasibility_tol: float = 0.0, max_model_starts: int = 256) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
 
-    polish: finish with SLSQP (planner.optimize_nlp) from the best point; default: when
-    the objective is the total MSE (smooth; the probabilities are left to CMA-ES).
+    polish: finish with SLSQP (planner.optimize_nlp) from the best point and from the
+    ``polish_starts`` best distinct aimed starts; default: when the objective is the total
+    MSE (smooth and cheap with the paper model; the probabilities are left to CMA-ES).
 
     starts: optional extra camera poses cam_T_world (n, 4, 4) to consider as starts (e.g.
     from a viewing-sphere sampling). rng: Generator or seed (the only randomness is
@@ -172,8 +205,10 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     # ---- aimed starts
     if "A" in info:
         cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
+        # broadside views: where the total MSE is smallest (longest image at the resolution
+        # limit); for probabilities they crowd the best starts without leading further
         T0, D0, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
-                                      max_distance=cons_max)
+                                      max_distance=cons_max, broadside=info.get("objective") == "total_mse")
     else:
         T0, D0, target = np.empty((0, 4, 4)), np.empty(0), np.zeros(3)
     if starts is not None:
@@ -201,13 +236,17 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     pen0, feas0 = _penalised(f0, g0, feasibility_tol)
     order = np.argsort(pen0, kind="stable")
     # pick n_runs distinct starts (different viewing directions)
-    chosen: list[int] = []
+    if polish is None:
+        polish = info.get("objective") == "total_mse"
+    n_pick = max(n_runs, polish_starts if polish else 0)
+    picked: list[int] = []
     for i in order:
         zi = T0[i, 2, :3]
-        if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in chosen):
-            chosen.append(int(i))
-        if len(chosen) >= n_runs:
+        if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in picked):
+            picked.append(int(i))
+        if len(picked) >= n_pick:
             break
+    chosen = picked[:n_runs]
     if not chosen:
         return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0)
     # ---- CMA-ES in local frames, all runs batched
@@ -251,14 +290,16 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
            f"{gen} generations")
     best = (Xc[i], f[i], g[i], bool(feas[i]))
-    if polish is None:
-        polish = info.get("objective") == "total_mse"
-    if polish and best[3]:
+    if polish:
+        # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
         from planner.optimize_nlp import minimize_nlp
-        r = minimize_nlp(problem, best[0], maxiter=50)
-        if r.feasible and r.objective < best[1]:
-            best = (r.x, r.objective, r.margins, True)
-            msg += f", SLSQP polish ({r.iterations} iterations)"
+        n_better = 0
+        for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
+            r = minimize_nlp(problem, x, maxiter=60)
+            if r.feasible and (not best[3] or r.objective < best[1]):
+                best = (r.x, r.objective, r.margins, True)
+                n_better += 1
+        msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
     return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0)
 
 
