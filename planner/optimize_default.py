@@ -179,7 +179,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
                      n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2,
                      coarse: bool = True,
-                     feasibility_tol: float = 0.0, max_model_starts: int = 256) -> OptimizeResult:
+                     feasibility_tol: float = 0.0, max_model_starts: int = 1024) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
 
     polish: finish with SLSQP (planner.optimize_nlp) from the best point and from the
@@ -207,19 +207,25 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
         # broadside views: where the total MSE is smallest (longest image at the resolution
         # limit); for probabilities they crowd the best starts without leading further
-        T0, D0, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
-                                      max_distance=cons_max, broadside=info.get("objective") == "total_mse")
+        Ts, Ds, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
+                                      max_distance=cons_max, broadside=False)
+        Tb, Db, _ = aimed_starts(info["A"], info["B"], info["camera"], n_directions=0,
+                                 max_distance=cons_max, broadside=True)
+        T0, D0 = np.concatenate([Ts, Tb]), np.concatenate([Ds, Db])
+        kind = np.r_[np.zeros(len(Ts), int), np.ones(len(Tb), int)]
     else:
         T0, D0, target = np.empty((0, 4, 4)), np.empty(0), np.zeros(3)
+        kind = np.empty(0, int)
     if starts is not None:
         S = np.asarray(starts, float).reshape(-1, 4, 4)
         T0 = np.concatenate([T0, S])
         D0 = np.concatenate([D0, np.linalg.norm(invert(S)[:, :3, 3] - target, axis=1)])
+        kind = np.r_[kind, np.full(len(S), 2)]
     if T0.shape[0] == 0:
         raise ValueError("optimize_default needs a problem built by make_problem or explicit starts")
     X0 = seed_of(T0)
     inbox = np.all((X0 >= problem.lower) & (X0 <= problem.upper), axis=1)
-    T0, D0, X0 = T0[inbox], D0[inbox], X0[inbox]
+    T0, D0, X0, kind = T0[inbox], D0[inbox], X0[inbox], kind[inbox]
     # constraints first (cheap): the error model only sees the starts that satisfy them,
     # or, when none does, the least violating ones
     margins_fn = info.get("margins")
@@ -231,7 +237,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
             keep = np.argsort(viol, kind="stable")[:max_model_starts]
         elif keep.size > max_model_starts:
             keep = keep[np.linspace(0, keep.size - 1, max_model_starts).round().astype(int)]
-        T0, D0, X0 = T0[keep], D0[keep], X0[keep]
+        T0, D0, X0, kind = T0[keep], D0[keep], X0[keep], kind[keep]
     f0, g0 = search.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
     pen0, feas0 = _penalised(f0, g0, feasibility_tol)
     order = np.argsort(pen0, kind="stable")
@@ -240,7 +246,14 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         polish = info.get("objective") == "total_mse"
     n_pick = max(n_runs, polish_starts if polish else 0)
     picked: list[int] = []
+    # the best start of each kind (sphere, broadside, given) first: their basins differ
+    for kd in np.unique(kind):
+        of_kind = order[kind[order] == kd]
+        if of_kind.size and len(picked) < n_pick:
+            picked.append(int(of_kind[0]))
     for i in order:
+        if int(i) in picked:
+            continue
         zi = T0[i, 2, :3]
         if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in picked):
             picked.append(int(i))
@@ -278,9 +291,9 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
                 since[r] += 1
             if since[r] >= stall or runs[r].sigma < 1e-5:
                 active[r] = False
-    # ---- re-evaluate each run's best (and its mean) with the problem's own model
-    cand = np.concatenate([np.stack(best_u), np.stack([r.m for r in runs])])
-    Tc = _local_pose(np.concatenate([base, base])[:, None], np.concatenate([scale, scale])[:, None],
+    # ---- re-evaluate each run's best, its mean and its start with the problem's own model
+    cand = np.concatenate([np.stack(best_u), np.stack([r.m for r in runs]), np.zeros((len(runs), 6))])
+    Tc = _local_pose(np.concatenate([base] * 3)[:, None], np.concatenate([scale] * 3)[:, None],
                      cand[:, None])[:, 0]
     Xc = seed_of(Tc)
     Xc = np.clip(Xc, problem.lower, problem.upper)
