@@ -372,6 +372,19 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("viper: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:          # a bug: never a traceback at the operator
+        import os
+        import tempfile
+        import traceback
+
+        if os.environ.get("VIPER_DEBUG"):
+            raise
+        fd, log = tempfile.mkstemp(prefix="viper-crash-", suffix=".log")
+        with os.fdopen(fd, "w") as fh:
+            traceback.print_exc(file=fh)
+        print(f"viper: internal error ({type(exc).__name__}: {exc}); details in {log} "
+              f"(set VIPER_DEBUG=1 to see the traceback)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

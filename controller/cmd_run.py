@@ -1,0 +1,212 @@
+"""``viper run``: plan (or load a plan), run the cell, decide every part, record, tell the PLC.
+
+Default cell: the in-process simulated cell (config/cells/sim.yaml). There the simulated
+PLC presents parts whose true sizes are drawn around nominal (sim/sim_cell.py), the
+rendering camera renders each part from the pose the arm actually reached, and the
+summary compares every verdict with the truth.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_CELL = "config/cells/sim.yaml"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("run", help="run the inspection cell (default: the simulated cell)")
+    p.add_argument("recipe")
+    p.add_argument("--cell", default=None, help=f"cell config (default {DEFAULT_CELL})")
+    p.add_argument("--plan", help="a plan file from `viper plan` (default: plan now)")
+    p.add_argument("--parts", type=int, default=5, help="number of parts (default 5)")
+    p.add_argument("--db", default="results/viper.db", help="SQLite results store (default results/viper.db)")
+    p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
+                   help="which images to keep (default: failures)")
+    p.add_argument("--image-dir", default=None, help="image folder (default: next to the database)")
+    p.add_argument("--optimizer", default="default", help="planner optimizer when planning now")
+    p.add_argument("--seed", type=int, default=None, help="seed for planning and the simulated parts")
+    p.add_argument("--scale-sd", type=float, default=0.0015,
+                   help="sim only: relative spread of the simulated parts' true size (default 0.0015)")
+    p.set_defaults(func=run)
+
+
+def _cell_path(args) -> str:
+    if args.cell:
+        return args.cell
+    here = Path(DEFAULT_CELL)
+    if here.is_file():
+        return str(here)
+    return str(Path(__file__).resolve().parents[1] / DEFAULT_CELL)
+
+
+def _plan(args, recipe, cell_cfg):
+    """The plan the sequencer runs (controller.plan_model.Plan), planning now if needed."""
+    from controller.plan_model import Plan
+
+    if args.plan:
+        return Plan.load(args.plan), args.plan
+    from controller.cmd_plan import load_cell
+    from planner.coverage import plan_recipe
+
+    kin, tables = load_cell(_cell_path(args))
+    print(f"planning {recipe.name} ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    planned = plan_recipe(recipe, cell=kin, optimizer=args.optimizer, seed=args.seed, lens_tables=tables)
+    if not planned.complete:
+        missing = ", ".join(u.name for u in planned.unmeasured) or "?"
+        raise ValueError(f"the plan is incomplete: no setting measures {missing} at the threshold; "
+                         f"run `viper plan` for the report. Nothing was moved.")
+    out = Path(args.db).with_name("plan.yaml")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    planned.dump(out)
+    print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}",
+          file=sys.stderr, flush=True)
+    return Plan.load(out), str(out)
+
+
+def _measure_fn(recipe, cell_cfg, calibration):
+    """measure(frame, setting) -> {entity: EntityMeasurement} at the planned pose."""
+    from controller.measure import measure_edges, targets_from_cad
+    from planner.geometry import image_distance_thin_lens, invert, matrix_from_pose6
+
+    tcp_T_cam = matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float))
+    base_T_part = matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float))
+    ents = {e.name: e for e in recipe.entities}
+    cam = recipe.camera
+
+    def measure(frame, setting):
+        cam_T_part = invert(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
+        D = float(calibration.distance_from_counts(setting.focus_counts))
+        d = float(image_distance_thin_lens(cam.focal_length_mm, D))
+        K = cam.intrinsics(d)
+        names = [n for n in setting.entities if n in ents]
+        targets = targets_from_cad([(n, ents[n].a, ents[n].b) for n in names], cam_T_part, K)
+        return measure_edges(frame.image, targets, K, cam_T_part)
+
+    return measure
+
+
+def _check_camera(recipe, cell_cfg):
+    """A real camera must be the one the recipe (and so the plan) was computed for."""
+    if cell_cfg.camera.backend == "sim":
+        return
+    intr = getattr(cell_cfg.camera, "intrinsics", None)
+    if intr is None:
+        return
+    rc = recipe.camera
+    pairs = [("width_px", rc.width_px), ("height_px", rc.height_px), ("focal_length_mm", rc.focal_length_mm)]
+    for fld, want in pairs:
+        have = getattr(intr, fld, None)
+        if have is not None and not math.isclose(float(have), float(want), rel_tol=1e-6):
+            from drivers.errors import ConfigError
+            raise ConfigError(cell_cfg.source if hasattr(cell_cfg, "source") else "cell",
+                              f"camera.intrinsics.{fld}", f"{have} differs from the recipe's {want}")
+
+
+def run(args) -> int:
+    from controller.cycle import CycleConfig, run_parts
+    from controller.engine import RunEngine, stop_on_sigint
+    from controller.recipe import load_recipe
+    from controller.store import ResultsStore
+    from drivers.cell_config import load_cell_config
+    from drivers.factory import build_cell
+
+    if args.parts < 1:
+        raise ValueError(f"--parts: must be >= 1, got {args.parts}")
+    recipe = load_recipe(args.recipe)
+    cell_path = _cell_path(args)
+    cell_cfg = load_cell_config(cell_path)
+    _check_camera(recipe, cell_cfg)
+    plan, plan_src = _plan(args, recipe, cell_cfg)
+    seed = recipe.planner.seed if args.seed is None else args.seed
+
+    cell = build_cell(cell_cfg)
+    calibration = cell_cfg.lens.calibration
+    supply = None
+    if cell_cfg.robot.backend == "sim" and cell_cfg.camera.backend == "sim" and cell_cfg.plc.backend == "sim":
+        supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
+
+    Path(args.db).parent.mkdir(parents=True, exist_ok=True)
+    image_dir = args.image_dir or str(Path(args.db).with_name("images"))
+    store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images)
+    measure = _measure_fn(recipe, cell_cfg, calibration)
+    config = CycleConfig.from_cell_config(cell_cfg)
+    engine = RunEngine(cell, measure=measure)
+    lines = []
+
+    def on_part(outcome):
+        line = outcome.line()
+        if supply is not None:
+            truth = supply.conforms(int(outcome.part_id))
+            good = all(truth.values())
+            line += f"   truth: {'in' if good else 'OUT of'} tolerance"
+        lines.append((outcome, supply))
+        print(f"[{len(lines):>3}/{args.parts}] {line}", flush=True)
+
+    print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
+          f"({len(plan.settings)} settings); results -> {args.db}", flush=True)
+    try:
+        with stop_on_sigint(engine):
+            summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
+                                config=config, engine=engine)
+    finally:
+        cell.close()
+        store.close()
+    print(summary.text())
+    if supply is not None:
+        _truth_report(summary, supply)
+    return 0 if summary.ended_by == "done" else 1
+
+
+def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
+    """Sim cell: parts of known true size, the rendering camera of the recipe's camera."""
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+    from sim.sim_camera import SimCamera
+    from sim.sim_cell import PartSupply, make_render_hook
+    from sim.sim_plc import PartFeeder
+
+    mesh = mesh_from_recipe(recipe)
+    if mesh is None:
+        raise ValueError(f"{recipe.source}: part.mesh: the simulated cell needs the part's mesh to render it")
+    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in recipe.entities}
+    supply = PartSupply(np.asarray(mesh.mesh.vertices), np.asarray(mesh.mesh.faces), ents, seed=seed,
+                        scale_sd=args.scale_sd)
+    feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
+    first = int(feeder_cfg.get("first_part_id", 1001))
+    feeder = PartFeeder(list(range(first, first + args.parts)),
+                        result_timeout_s=float(feeder_cfg.get("result_timeout_s", 60.0)),
+                        ack_timeout_s=float(feeder_cfg.get("ack_timeout_s", 5.0)),
+                        interval_s=float(feeder_cfg.get("interval_s", 0.0)))
+    feeder.disconnect_hook = lambda: cell.plc.inject("disconnect")
+    cell.plc.feeder = feeder
+    hook = make_render_hook(supply=supply, camera_model=recipe.camera, robot=cell.robot, lens=cell.lens,
+                            calibration=calibration, plc=cell.plc,
+                            tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                            base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                            rng=np.random.default_rng([seed, 7]))
+    cam = cell.camera
+    cell.camera = SimCamera(recipe.camera.width_px, recipe.camera.height_px, render=hook,
+                            exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,
+                            checks=cam.checks)
+    return supply
+
+
+def _truth_report(summary, supply):
+    agree = 0
+    false_accept = false_reject = 0
+    n = 0
+    for o in summary.outcomes:
+        truth = all(supply.conforms(int(o.part_id)).values())
+        passed = o.verdict == "pass"
+        n += 1
+        agree += truth == passed
+        false_accept += passed and not truth
+        false_reject += truth and not passed
+    if n:
+        print(f"against the simulated truth: {agree}/{n} verdicts right, {false_accept} false accept(s), "
+              f"{false_reject} false reject(s)")

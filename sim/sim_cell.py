@@ -1,0 +1,95 @@
+"""The in-process simulated cell that ``viper run`` uses by default.
+
+- :class:`PartSupply`: the simulated parts. Each part id gets a true size: the CAD
+  part scaled about its centroid by ``1 + N(0, scale_sd)``, drawn from a generator
+  seeded by (seed, part id), so a run is reproducible and the truth of every verdict
+  can be checked afterwards. A uniform scale changes every entity's length by the same
+  factor; with the default spread some parts fall outside their tolerances.
+- :func:`make_render_hook`: the rendering camera's callable for ``sim.sim_camera``. It
+  renders the part the PLC presents, from the pose the simulated arm *actually* holds
+  (commanded pose + positioning error, ``SimRobot.true_pose()``), with the lens's
+  actual focus distance and f-number.
+
+Only the sim and drivers packages are imported; the camera model and the mesh are
+passed in by the caller.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.render import Scene, render
+
+
+@dataclass
+class PartSupply:
+    """True sizes of the simulated parts, a function of the part id."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    entities: dict                 # name -> (A, B, nominal_mm, tolerance_mm)
+    seed: int = 0
+    scale_sd: float = 0.0015
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        self.vertices = np.asarray(self.vertices, float)
+        self.faces = np.asarray(self.faces, np.int64)
+        self.centroid = self.vertices.mean(axis=0)
+
+    def scale(self, part_id: int) -> float:
+        rng = np.random.default_rng([int(self.seed), int(part_id)])
+        return float(1.0 + self.scale_sd * rng.standard_normal())
+
+    def true_lengths(self, part_id: int) -> dict[str, float]:
+        s = self.scale(part_id)
+        return {n: s * float(np.linalg.norm(np.subtract(b, a))) for n, (a, b, _, _) in self.entities.items()}
+
+    def conforms(self, part_id: int) -> dict[str, bool]:
+        L = self.true_lengths(part_id)
+        return {n: abs(L[n] - nom) <= tol for n, (_, _, nom, tol) in self.entities.items()}
+
+    def scene(self, part_id: int) -> Scene:
+        if part_id not in self._cache:
+            s = self.scale(part_id)
+            v = self.centroid + s * (self.vertices - self.centroid)
+            ents = {n: (self.centroid + s * (np.asarray(a) - self.centroid),
+                        self.centroid + s * (np.asarray(b) - self.centroid))
+                    for n, (a, b, _, _) in self.entities.items()}
+            if len(self._cache) > 8:
+                self._cache.clear()
+            self._cache[part_id] = Scene(v, self.faces, entities=ents)
+        return self._cache[part_id]
+
+
+def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibration, plc,
+                     tcp_T_cam: np.ndarray, base_T_part: np.ndarray, rng: np.random.Generator,
+                     supersample: int | None = None):
+    """The ``render(exposure_us=, gain_db=, frame_id=)`` callable for SimCamera."""
+    tcp_T_cam = np.asarray(tcp_T_cam, float)
+    base_T_part = np.asarray(base_T_part, float)
+
+    def hook(exposure_us: float, gain_db: float, frame_id: int):
+        part_id = int(plc.read("part_id"))
+        base_T_tcp = robot.true_pose()
+        base_T_cam = base_T_tcp @ tcp_T_cam
+        cam_T_part = _inv(base_T_cam) @ base_T_part
+        pos = lens.position()
+        focus_mm = float(calibration.distance_from_counts(pos.focus_counts))
+        res = render(supply.scene(part_id), camera_model, cam_T_part, focus_distance_mm=focus_mm,
+                     f_number=float(pos.f_number), exposure_us=exposure_us, gain_db=gain_db, rng=rng,
+                     supersample=supersample)
+        meta = {"truth": getattr(res, "truth", None), "part_id": part_id, "true_cam_T_part": cam_T_part.tolist(),
+                "true_scale": supply.scale(part_id)}
+        return res.image, meta
+
+    return hook
+
+
+def _inv(T):
+    R = T[:3, :3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ T[:3, 3]
+    return out
