@@ -100,5 +100,81 @@ def main(trials=12, seed=6):
     return rows, pooled_end, pooled_len, worst
 
 
+def rendered_parts(trials=8, seed=7):
+    """The pocket block rendered by sim/render.py (mesh, supersampled edges, thin-lens
+    defocus, shot + read noise, 8 bit) from displaced poses; the four rim edges of the
+    pocket, predicted from the planned pose. Bound: the closed-form corner bound
+    (planner/measurement_noise.py) with each edge's measured contrast, the true blur and the
+    sensor noise at the edge's mean level; the corner's 2-D variance is the sum of its two
+    edges' (right-angle corners)."""
+    from pathlib import Path
+
+    import trimesh
+
+    from controller.measure import targets_from_cad
+    from planner.camera import CameraModel
+    from planner.geometry import cam_T_world_look_at, matrix_from_rotvec, transform
+    from planner.measurement_noise import corner_sd_bound_px
+    from sim.render import Light, Scene, SensorModel, render
+
+    root = Path(__file__).resolve().parents[1]
+    rim = [(100, 75, 200), (300, 75, 200), (300, 225, 200), (100, 225, 200)]
+    ents = [("rim_front", rim[0], rim[1]), ("rim_right", rim[1], rim[2]),
+            ("rim_back", rim[2], rim[3]), ("rim_left", rim[3], rim[0])]
+    scene = Scene.from_trimesh(trimesh.load(root / "config/parts/pocket_block.stl"), albedo=0.75, background=0.1,
+                               light=Light(direction_part=(0.35, 0.6, 0.75)),
+                               entities={n: (a, b) for n, a, b in ents})
+    cam = CameraModel((0.01, 0.01), 640, 480, 16.0, f_number=8.0)
+    sensor = SensorModel()
+    rng = np.random.default_rng(seed)
+    e2, b2, l2, lb2, fails, blurs = [], [], [], [], 0, []
+    for _ in range(trials):
+        target = np.array([200.0, 150.0, 150.0]) + rng.uniform(-15, 15, 3)
+        eye = target + np.array([rng.uniform(-60, 60), rng.uniform(-60, 60), rng.uniform(1000, 1150)])
+        planned = cam_T_world_look_at(eye, target, up=(0.0, 1.0, 0.0))
+        actual = transform(matrix_from_rotvec(rng.normal(0, 1e-3, 3)), rng.normal(0, 0.3, 3)) @ planned
+        D = float(np.linalg.norm(eye - target)) * rng.uniform(0.55, 0.95)   # focused short: defocus
+        N = rng.choice([2.8, 4.0])
+        r = render(scene, cam, actual, focus_distance_mm=D, f_number=N, exposure_us=3000.0 * (N / 8) ** 2,
+                   sensor=sensor, rng=rng)
+        K = np.asarray(r.truth["K"])
+        res = measure_edges(r.image, targets_from_cad(ents, planned, K), K, planned)
+        gain = r.truth["dn_per_radiance"]
+        var_end = {}
+        for name, _, _ in ents:
+            m = res[name]
+            if not m.ok:
+                continue
+            q = m.quality
+            level = q["background_dn"] + q["contrast_dn"] / 2
+            e = level * sensor.e_per_dn
+            noise = np.sqrt(e + sensor.read_noise_e ** 2) / sensor.e_per_dn
+            tr = r.truth["entities"][name]
+            blur = 0.5 * (tr["p1_blur_sd_px"] + tr["p2_blur_sd_px"])
+            blurs.append(blur)
+            var_end[name] = corner_sd_bound_px(tr["length_px"], q["contrast_dn"], blur, noise) ** 2
+        del gain
+        for i, (name, _, _) in enumerate(ents):
+            m = res[name]
+            if not m.ok:
+                fails += 1
+                continue
+            prev, nxt = ents[(i - 1) % 4][0], ents[(i + 1) % 4][0]
+            if prev not in var_end or nxt not in var_end:
+                continue
+            tr = r.truth["entities"][name]
+            e2 += [np.sum((np.array(m.quality["p1_px"]) - tr["p1_px"]) ** 2),
+                   np.sum((np.array(m.quality["p2_px"]) - tr["p2_px"]) ** 2)]
+            b2 += [var_end[name] + var_end[prev], var_end[name] + var_end[nxt]]
+            l2.append((m.length_px - tr["length_px"]) ** 2)
+            lb2.append(var_end[prev] + var_end[nxt])
+    print(f"rendered pocket block (640 x 480, f/2.8-4, focused 5-45 % short: blur {min(blurs):.2f}-{max(blurs):.2f} px, "
+          f"shot + read noise, 8 bit), {trials} images x 4 rim edges, {fails} failed:")
+    print(f"  RMS endpoint {np.sqrt(np.mean(e2)):.4f} px (bound {np.sqrt(np.mean(b2)):.4f}, ratio "
+          f"{np.sqrt(np.mean(np.array(e2) / np.array(b2))):.2f}); RMS length {np.sqrt(np.mean(l2)):.4f} px "
+          f"(bound {np.sqrt(np.mean(lb2)):.4f}, ratio {np.sqrt(np.mean(np.array(l2) / np.array(lb2))):.2f})")
+
+
 if __name__ == "__main__":
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 12)
+    rendered_parts(int(sys.argv[2]) if len(sys.argv) > 2 else 8)

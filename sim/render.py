@@ -190,10 +190,11 @@ def _edge_mask(label, uv, tris):
     return m
 
 
-def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng):
-    """Mean shade over S x S stratified jittered samples of pixels (ey, ex)."""
+def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng, sub=1):
+    """Mean shade over S x S stratified jittered samples of pixels (ey, ex): (n,), or with
+    ``sub`` > 1 (S divisible by sub) the means over sub x sub sub-cells: (n, sub, sub)."""
     n = ey.size
-    out = np.empty(n)
+    out = np.empty((n, sub, sub)) if sub > 1 else np.empty(n)
     order = np.lexsort((ex // 32, ey // 32))
     ey, ex = ey[order], ex[order]
     chunk = max(1, 262144 // (S * S))
@@ -202,7 +203,7 @@ def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng):
     gx, gy = gx.ravel(), gy.ravel()
     bb = np.stack([uv[tris, :, 0].min(1), uv[tris, :, 0].max(1),
                    uv[tris, :, 1].min(1), uv[tris, :, 1].max(1)], 1)
-    res = np.empty(n)
+    res = np.empty_like(out)
     for s in range(0, n, chunk):
         py, px = ey[s:s + chunk].astype(float), ex[s:s + chunk].astype(float)
         lo_x, hi_x, lo_y, hi_y = px.min() - 1, px.max() + 1, py.min() - 1, py.max() + 1
@@ -219,7 +220,11 @@ def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng):
             sl, sz = lab[rows].ravel(), iz[rows].ravel()
             _raster_points(X[rows].ravel(), Y[rows].ravel(), uv, area, w, [t], facet_of_tri, sl, sz)
             lab[rows], iz[rows] = sl.reshape(-1, S * S), sz.reshape(-1, S * S)
-        res[s:s + chunk] = shade[lab].mean(1)
+        if sub > 1:
+            q = S // sub
+            res[s:s + chunk] = shade[lab].reshape(-1, sub, q, sub, q).mean(axis=(2, 4))
+        else:
+            res[s:s + chunk] = shade[lab].mean(1)
     out[order] = res
     return out
 
@@ -336,19 +341,54 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         supersample = 16 if W * H <= 1_500_000 else 8
     S = int(supersample)
     em = _edge_mask(label, uv, tris) if tris.size else np.zeros((H, W), bool)
-    if S > 1 and tris.size:
-        ey, ex = np.nonzero(em)
-        img[ey, ex] = _supersample(ey, ex, S, uv, area, w, tris, scene.facet, shade, rng)
     # defocus: blur sd (sensor mm) = c / 4, c = A |d/f - 1 - d / z| is linear in 1/z
-    blur_info = {}
     fg = invz > 0
+    A = f / N
+    izf = None
+    smax = 0.0
     if defocus and fg.any():
-        A = f / N
-        izf = np.where(fg, invz, np.median(invz[::7, ::7][fg[::7, ::7]]) if fg[::7, ::7].any() else invz[fg].mean())
+        sub_fg = fg[::7, ::7]
+        med = np.median(invz[::7, ::7][sub_fg]) if sub_fg.any() else invz[fg].mean()
 
         def k_sigma(iz):
             return 0.25 * A * np.abs(d / f - 1.0 - d * iz)
-        img = _defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
+        smax = float(k_sigma(invz[em & fg]).max()) / min(camera.pixel_pitch_mm) if (em & fg).any() else 0.0
+        # background next to a silhouette takes the depth of the nearest surface (the part's
+        # edge spreads over it with its own blur circle); far from the part, the median
+        R = int(np.ceil(4 * smax)) + 1
+        near = ndimage.maximum_filter(invz, size=2 * R + 1) if smax >= 0.05 else invz
+        izf = np.where(fg, invz, np.where(near > 0, near, med))
+    # a blur of 0.4-1.5 px is applied on a grid twice as fine (sub-cells of the edge pixels
+    # from the same samples): a Gaussian that narrow, sampled at whole pixels, aliases and
+    # shifts edges by a few hundredths of a pixel depending on their sub-pixel phase (below
+    # 0.4 px the pixel footprint dominates and the whole-pixel kernel is close enough)
+    fine = 2 if (0.4 <= smax < 1.5 and S > 1) else 1
+    if fine > 1 and S % 2:
+        S += 1
+    sub_vals = None
+    if S > 1 and tris.size:
+        ey, ex = np.nonzero(em)
+        vals = _supersample(ey, ex, S, uv, area, w, tris, scene.facet, shade, rng, sub=fine)
+        if fine > 1:
+            sub_vals = vals
+            img[ey, ex] = vals.mean(axis=(1, 2))
+        else:
+            img[ey, ex] = vals
+    blur_info = {}
+    if izf is not None:
+        if fine > 1:
+            F = np.repeat(np.repeat(img, 2, axis=0), 2, axis=1)
+            if sub_vals is not None:
+                for i in range(2):
+                    for j in range(2):
+                        F[2 * ey + i, 2 * ex + j] = sub_vals[:, i, j]
+            emf = np.repeat(np.repeat(em, 2, axis=0), 2, axis=1)
+            izff = np.repeat(np.repeat(izf, 2, axis=0), 2, axis=1)
+            pitch_f = (camera.pixel_pitch_mm[0] / 2, camera.pixel_pitch_mm[1] / 2)
+            F = _defocus_sparse(F, emf, izff, k_sigma, pitch_f)
+            img = F.reshape(H, 2, W, 2).mean(axis=(1, 3))
+        else:
+            img = _defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
         sg = k_sigma(invz[fg]) / camera.pixel_pitch_mm[0]
         blur_info = {"blur_sd_px_min": float(sg.min()), "blur_sd_px_max": float(sg.max())}
     radiance = img.copy() if keep_radiance else None
