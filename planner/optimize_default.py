@@ -177,7 +177,7 @@ def _penalised(f, g, tol):
 
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
                      n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
-                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2,
+                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2, refine: int = 0,
                      coarse: bool = True,
                      feasibility_tol: float = 0.0, max_model_starts: int = 1024) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
@@ -303,6 +303,15 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
            f"{gen} generations")
     best = (Xc[i], f[i], g[i], bool(feas[i]))
+    if refine and best[3] and not polish:
+        # a short SLSQP on the search model from the best point; kept if the full model agrees
+        from planner.optimize_nlp import minimize_nlp
+        r = minimize_nlp(search, best[0], maxiter=refine)
+        if r.feasible:
+            fr, gr = problem.evaluate(r.x[None])
+            if np.all(gr[0] <= feasibility_tol) and fr[0] < best[1]:
+                best = (r.x, fr[0], gr[0], True)
+                msg += f", SLSQP refinement ({r.iterations} iterations)"
     if polish:
         # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
         from planner.optimize_nlp import minimize_nlp
