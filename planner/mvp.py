@@ -319,9 +319,14 @@ def probe_points(cv: CandidateVolume, n_dir: int = 200, n_rad: int = 8, rng=None
     rng = np.random.default_rng(rng)
     U = fibonacci_sphere(n_dir, Rotation.random(random_state=rng).as_matrix())
     r_hi = max(cv.reach, 1.01 * cv.sphere_radius)
-    r_lo = 0.5 * cv.sphere_radius
+    r_lo = min(0.5 * cv.sphere_radius, 1.5 * cv.R_f + cv.near_radius)
     radii = np.geomspace(r_lo, r_hi, n_rad)
-    return (cv.centre + radii[:, None, None] * U[None]).reshape(-1, 3)
+    P = (cv.centre + radii[:, None, None] * U[None]).reshape(-1, 3)
+    if cv.workspace is not None:          # and a grid over the allowed camera positions
+        lo, hi = cv.workspace
+        g = [np.linspace(lo[j], hi[j], 9) for j in range(3)]
+        P = np.concatenate([P, np.stack(np.meshgrid(*g, indexing="ij"), -1).reshape(-1, 3)])
+    return P
 
 
 def farthest_points(cv: CandidateVolume, n_starts: int = 6, rng=None, iterations: int = 40,
@@ -503,9 +508,10 @@ def lens_diagnostics(cv: CandidateVolume, probes=None, rng=None) -> list[str]:
     too_short = cv.reach <= cv.sphere_radius
     if too_short or (fr.any() and not (fr & out_sphere).any()):
         msgs.append(f"focal length too short ({f:g} mm): to resolve {cv.l:g} mm features the camera must be "
-                    f"within {cv.reach:.0f} mm of the features, but to fit them all in the field of view it must "
-                    f"be at least {cv.sphere_radius:.0f} mm away. Use a longer lens or a sensor with smaller "
-                    f"pixels, or split the entities into smaller groups.")
+                    f"within {cv.reach:.0f} mm of them, but to hold them all in the field of view it must be at "
+                    f"least {cv.sphere_radius:.0f} mm away (seed 002 footnote 8). Use a longer lens (this helps while "
+                    f"the focal length is short against the sensor), a sensor with more pixels, or split the "
+                    f"entities into smaller groups.")
     elif not fr.any():
         msgs.append(f"the per-entity resolution/field-of-view regions do not overlap: a denser sensor (smaller "
                     f"pixels) or a longer lens than {f:g} mm is needed, or split the entities into groups.")
