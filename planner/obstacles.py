@@ -208,7 +208,7 @@ class SweptVolume:
         X = np.asarray(X, float).reshape(-1, 3)
         out = np.zeros(len(X), bool)
         for p in self.pieces:
-            out |= p.signed(X) <= 1e-9
+            out |= p.signed(X) <= 1e-6
         return out
 
     def occludes(self, origins, targets) -> np.ndarray:
@@ -246,9 +246,17 @@ def segment_meets_polytope(O, D, planes) -> np.ndarray:
 
 
 def _hull_planes(points, grow: float) -> np.ndarray:
-    h = ConvexHull(points, qhull_options="QJ")
+    """Face planes of the convex hull, moved out by ``grow`` (and by a micrometre when Qhull
+    had to joggle degenerate input, so the hull still contains every point)."""
+    from scipy.spatial import QhullError
+    try:
+        h = ConvexHull(points)
+        extra = 0.0
+    except QhullError:
+        h = ConvexHull(points, qhull_options="QJ")
+        extra = 1e-3 + 1e-9 * float(np.abs(points).max())
     eq = h.equations.copy()
-    eq[:, 3] -= grow
+    eq[:, 3] -= grow + extra
     return eq
 
 
