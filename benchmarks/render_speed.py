@@ -41,7 +41,14 @@ def views():
     eye5 = target + np.array([350.0, -550.0, 1700.0])
     cams = cam5, seed_camera()
     eyes = eye5, target + np.array([450.0, -700.0, 2300.0])
-    return [(c, cam_T_world_look_at(e, target), float(np.linalg.norm(e - target))) for c, e in zip(cams, eyes)]
+    out = [(c, cam_T_world_look_at(e, target), float(np.linalg.norm(e - target)), "in focus")
+           for c, e in zip(cams, eyes)]
+    # the 5 MP view again, f/2.8 focused 10 % and 5 % short: defocus blur up to 1.5 and 0.9 px
+    cam5d = CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=2.8)
+    out.append((cam5d, out[0][1], 0.9 * out[0][2], "defocused"))
+    out.append((cam5d, out[0][1], 0.95 * out[0][2], "slightly defocused"))
+    out.append((cam5d, out[0][1], 0.95 * out[0][2], "slightly defocused, fine_defocus"))
+    return out
 
 
 def main():
@@ -50,21 +57,23 @@ def main():
     a = ap.parse_args()
     scene = example_scene()
     rng = np.random.default_rng(0)
-    for cam, T, D in views():
+    for cam, T, D, what in views():
         times, cpu = [], []
         for _ in range(5):
             t, c = time.perf_counter(), time.process_time()
-            r = render(scene, cam, T, focus_distance_mm=D, exposure_us=4000.0 * (cam.f_number / 8.0) ** 2, rng=rng)
+            r = render(scene, cam, T, focus_distance_mm=D, exposure_us=4000.0 * (cam.f_number / 8.0) ** 2, rng=rng,
+                       fine_defocus=True if "fine_defocus" in what else None)
             times.append(time.perf_counter() - t)
             cpu.append(time.process_time() - c)
-        print(f"{cam.width_px} x {cam.height_px}: CPU median {np.median(cpu):.3f} s (wall median "
+        print(f"{cam.width_px} x {cam.height_px} {what}, f/{cam.f_number:g}: CPU median {np.median(cpu):.3f} s (wall median "
               f"{np.median(times):.3f} s, min {min(times):.3f} s; load {os.getloadavg()[0]:.1f}; 5 renders; "
               f"levels {r.image.min()}..{r.image.max()}, "
               f"blur sd {r.truth.get('blur_sd_px_min', 0):.2f}..{r.truth.get('blur_sd_px_max', 0):.2f} px)")
         if a.out:
             import cv2
             Path(a.out).mkdir(parents=True, exist_ok=True)
-            cv2.imwrite(str(Path(a.out) / f"render_{cam.width_px}x{cam.height_px}.png"), r.image)
+            cv2.imwrite(str(Path(a.out) / f"render_{cam.width_px}x{cam.height_px}_{what.replace(' ', '_')}.png"),
+                        r.image)
 
 
 if __name__ == "__main__":

@@ -273,6 +273,67 @@ def _defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
     return out
 
 
+def _defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
+    """As :func:`_defocus_sparse`, on a grid twice as fine, without building it.
+
+    The fine grid's value at sub-cell (yf, xf) is the pixel's value, or for edge pixels
+    (ey, ex) the mean of its own samples in that quarter (``sub_vals`` (n, 2, 2)). The
+    blur (sd in fine cells = 2 x the pixel sd) is gathered separably at the sub-cells of the
+    pixels that change; each output pixel is the mean of its four blurred sub-cells."""
+    H, W = img.shape
+    sig_mm = k_sigma(izf[em])
+    smax = 2.0 * float(sig_mm.max()) / min(pitch)          # in fine cells
+    Rf = int(np.ceil(3.5 * smax))
+    Rc = Rf // 2 + 1
+    band = _dilate(em, Rc)
+    hband = ndimage.maximum_filter1d(band.view(np.uint8), 2 * Rc + 1, axis=0).view(bool)
+    idx = np.full((H, W), -1, np.int64)
+    idx[ey, ex] = np.arange(ey.size)
+    ks = np.arange(-Rf, Rf + 1)
+
+    def F(yf, xf):
+        yf = np.clip(yf, 0, 2 * H - 1)
+        xf = np.clip(xf, 0, 2 * W - 1)
+        cy, cx = yf >> 1, xf >> 1
+        out = img[cy, cx].astype(np.float64)
+        k = idx[cy, cx]
+        e = k >= 0
+        out[e] = sub_vals[k[e], yf[e] & 1, xf[e] & 1]
+        return out
+
+    def cells(mask):
+        y, x = np.nonzero(mask)
+        yf = (2 * y[:, None] + np.array([0, 0, 1, 1])[None, :]).ravel()
+        xf = (2 * x[:, None] + np.array([0, 1, 0, 1])[None, :]).ravel()
+        return y, x, yf, xf
+
+    # horizontal pass at the sub-cells of hband, stored by (fine row, fine col) in a
+    # row-indexed table: position of every hband sub-cell
+    hy, hx, hyf, hxf = cells(hband)
+    sx = np.maximum(2.0 * k_sigma(izf[hy, hx]) / pitch[0], 1e-3)
+    sx = np.repeat(sx, 4)
+    wts = np.exp(-0.5 * (ks[None, :] / sx[:, None]) ** 2)
+    wts /= wts.sum(1, keepdims=True)
+    vals = F(np.repeat(hyf[:, None], ks.size, 1), hxf[:, None] + ks[None, :])
+    hb_vals = np.einsum("ij,ij->i", wts, vals)
+    pos = np.full((H, W), -1, np.int64)
+    pos[hy, hx] = np.arange(hy.size)
+    # vertical pass at the sub-cells of band
+    by, bx, byf, bxf = cells(band)
+    sy = np.maximum(2.0 * k_sigma(izf[by, bx]) / pitch[1], 1e-3)
+    sy = np.repeat(sy, 4)
+    wts = np.exp(-0.5 * (ks[None, :] / sy[:, None]) ** 2)
+    wts /= wts.sum(1, keepdims=True)
+    ry = np.clip(byf[:, None] + ks[None, :], 0, 2 * H - 1)
+    rx = np.repeat(bxf[:, None], ks.size, 1)
+    p = pos[ry >> 1, rx >> 1]
+    src = hb_vals[4 * p + 2 * (ry & 1) + (rx & 1)]
+    outf = np.einsum("ij,ij->i", wts, src)
+    out = img.astype(np.float64, copy=True)
+    out[by, bx] = outf.reshape(-1, 4).mean(1)
+    return out
+
+
 # ------------------------------------------------------------------------------ render
 
 @dataclass
@@ -285,11 +346,14 @@ class RenderResult:
 def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number=None,
            exposure_us=10000.0, gain_db=0.0, sensor: SensorModel | None = None,
            rng: np.random.Generator | None = None, supersample: int | None = None, defocus: bool = True,
-           noise: bool = True, keep_radiance: bool = False) -> RenderResult:
+           noise: bool = True, keep_radiance: bool = False, fine_defocus: bool | None = None) -> RenderResult:
     """Render the scene. camera: planner.camera.CameraModel; cam_T_part (4, 4) mm.
 
     focus_distance_mm: the lens's focus distance D (default: the camera's image distance);
-    f_number: default the camera's. rng: numpy Generator (required when noise is on)."""
+    f_number: default the camera's. rng: numpy Generator (required when noise is on).
+    fine_defocus: blur of 0.4-1 px on the 2x sub-cell grid (default: images up to 2 MP;
+    at 5 MP it costs ~3.5 s instead of ~1 s, and whole-pixel blurring shifts edges by up to
+    ~0.02 px in that range)."""
     sensor = sensor or SensorModel()
     T = np.asarray(cam_T_part, float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -358,11 +422,13 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         R = int(np.ceil(4 * smax)) + 1
         near = ndimage.maximum_filter(invz, size=2 * R + 1) if smax >= 0.05 else invz
         izf = np.where(fg, invz, np.where(near > 0, near, med))
-    # a blur of 0.4-1.5 px is applied on a grid twice as fine (sub-cells of the edge pixels
+    # a blur of 0.4-1 px is applied on a grid twice as fine (sub-cells of the edge pixels
     # from the same samples): a Gaussian that narrow, sampled at whole pixels, aliases and
     # shifts edges by a few hundredths of a pixel depending on their sub-pixel phase (below
     # 0.4 px the pixel footprint dominates and the whole-pixel kernel is close enough)
-    fine = 2 if (0.4 <= smax < 1.5 and S > 1) else 1
+    if fine_defocus is None:
+        fine_defocus = W * H <= 2_000_000
+    fine = 2 if (fine_defocus and 0.4 <= smax < 1.0 and S > 1) else 1
     if fine > 1 and S % 2:
         S += 1
     sub_vals = None
@@ -376,17 +442,8 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
             img[ey, ex] = vals
     blur_info = {}
     if izf is not None:
-        if fine > 1:
-            F = np.repeat(np.repeat(img, 2, axis=0), 2, axis=1)
-            if sub_vals is not None:
-                for i in range(2):
-                    for j in range(2):
-                        F[2 * ey + i, 2 * ex + j] = sub_vals[:, i, j]
-            emf = np.repeat(np.repeat(em, 2, axis=0), 2, axis=1)
-            izff = np.repeat(np.repeat(izf, 2, axis=0), 2, axis=1)
-            pitch_f = (camera.pixel_pitch_mm[0] / 2, camera.pixel_pitch_mm[1] / 2)
-            F = _defocus_sparse(F, emf, izff, k_sigma, pitch_f)
-            img = F.reshape(H, 2, W, 2).mean(axis=(1, 3))
+        if fine > 1 and sub_vals is not None:
+            img = _defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm)
         else:
             img = _defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
         sg = k_sigma(invz[fg]) / camera.pixel_pitch_mm[0]
