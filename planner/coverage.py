@@ -248,7 +248,8 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     Margins (scaled like planner.problem, <= 0 holds): resolution, sensor (the entity's
     endpoints on the sensor), focus (the entity alone within the depth of field at the
     recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), reach (the
-    arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
+    camera and the flange stay above the fixture plane -- the part's lowest point -- by half
+    the camera body's width, and the arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
     actual) / 10 mm between the camera body and the part's surface samples). Reach and
     clearance are only computed (with a ``threshold``) where some entity satisfies the
     other constraints with P >= threshold; elsewhere they are 0 (not checked).
@@ -292,8 +293,15 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
         if threshold is not None:
             useful &= P >= threshold
         live = np.flatnonzero(np.any(useful, axis=1))
+        # the part stands on the fixture plane (its lowest point): camera and flange stay above it
+        floor = (float(np.min((cell.base_T_part[:3, :3] @ np.asarray(part_points, float).T)[2]
+                              + cell.base_T_part[2, 3])) if part_points is not None
+                 else float(cell.base_T_part[2, 3]))
         for i in live:
-            ok, sols = reachable(cell, T[i])
+            base_T_cam = cell.base_T_part @ _inv_pose(T[i])
+            base_T_tcp = base_T_cam @ _inv_pose(cell.tcp_T_cam)
+            above = min(base_T_cam[2, 3], base_T_tcp[2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
+            ok, sols = reachable(cell, T[i]) if above else (False, np.empty((0, 6)))
             M[i, :, 4] = -_FREE if ok else 1.0
             joints[i] = sols
         # poses where no entity is measurable anyway are not checked (margin 0: unknown)
@@ -303,6 +311,11 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
             M[live, :, 5] = ((need - clr) / 10.0)[:, None]
     return Assessment(P, M, names, _concat_errors(errs), joints)
+
+
+def _inv_pose(T):
+    from planner.geometry import invert
+    return invert(np.asarray(T, float))
 
 
 def _concat_errors(errs):
