@@ -127,7 +127,7 @@ def run(args) -> int:
     cell = build_cell(cell_cfg)
     calibration = cell_cfg.lens.calibration
     supply = None
-    if cell_cfg.robot.backend == "sim" and cell_cfg.camera.backend == "sim" and cell_cfg.plc.backend == "sim":
+    if cell_cfg.camera.backend == "sim":
         supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
 
     Path(args.db).parent.mkdir(parents=True, exist_ok=True)
@@ -163,7 +163,9 @@ def run(args) -> int:
 
 
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
-    """Sim cell: parts of known true size, the rendering camera of the recipe's camera."""
+    """Sim camera: parts of known true size (a function of the part id the PLC presents),
+    rendered with the recipe's camera from the arm's true pose (``true_pose()`` of the
+    in-process arm; an emulated arm's reported pose already carries its positioning error)."""
     from planner.geometry import matrix_from_pose6
     from planner.mesh import mesh_from_recipe
     from sim.sim_camera import SimCamera
@@ -176,24 +178,37 @@ def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
     ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in recipe.entities}
     supply = PartSupply(np.asarray(mesh.mesh.vertices), np.asarray(mesh.mesh.faces), ents, seed=seed,
                         scale_sd=args.scale_sd)
-    feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
-    first = int(feeder_cfg.get("first_part_id", 1001))
-    feeder = PartFeeder(list(range(first, first + args.parts)),
-                        result_timeout_s=float(feeder_cfg.get("result_timeout_s", 60.0)),
-                        ack_timeout_s=float(feeder_cfg.get("ack_timeout_s", 5.0)),
-                        interval_s=float(feeder_cfg.get("interval_s", 0.0)))
-    feeder.disconnect_hook = lambda: cell.plc.inject("disconnect")
-    cell.plc.feeder = feeder
+    if cell_cfg.plc.backend == "sim":     # the in-process PLC presents exactly --parts parts
+        feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
+        first = int(feeder_cfg.get("first_part_id", 1001))
+        feeder = PartFeeder(list(range(first, first + args.parts)),
+                            result_timeout_s=float(feeder_cfg.get("result_timeout_s", 60.0)),
+                            ack_timeout_s=float(feeder_cfg.get("ack_timeout_s", 5.0)),
+                            interval_s=float(feeder_cfg.get("interval_s", 0.0)))
+        feeder.disconnect_hook = lambda: cell.plc.inject("disconnect")
+        cell.plc.feeder = feeder
     hook = make_render_hook(supply=supply, camera_model=recipe.camera, robot=cell.robot, lens=cell.lens,
                             calibration=calibration, plc=cell.plc,
                             tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                             base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                            rng=np.random.default_rng([seed, 7]))
+                            rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg))
     cam = cell.camera
     cell.camera = SimCamera(recipe.camera.width_px, recipe.camera.height_px, render=hook,
                             exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,
                             checks=cam.checks)
     return supply
+
+
+def _true_pose_source(cell, cell_cfg):
+    """Where the renderer learns the arm's true pose: the in-process arm's true_pose(), or
+    the UR emulator's control port (``viper sim up``); a real arm cannot tell it."""
+    if hasattr(cell.robot, "true_pose"):
+        return cell.robot.true_pose
+    if cell_cfg.robot.backend == "ur_rtde":
+        from sim.sim_cell import emulator_true_pose
+        return emulator_true_pose(cell_cfg.robot.host)
+    raise ValueError(f"camera.backend: a sim camera needs a simulated arm to know the true pose "
+                     f"(robot backend is {cell_cfg.robot.backend!r})")
 
 
 def _truth_report(summary, supply):

@@ -63,16 +63,44 @@ class PartSupply:
         return self._cache[part_id]
 
 
+def emulator_true_pose(host: str, port: int = 29990, timeout_s: float = 2.0):
+    """A callable returning the UR emulator's true base_T_tcp (mm): its control port's
+    ``status`` (ground truth; a real controller has no such thing)."""
+    import json
+    import socket
+
+    from sim.ur_kinematics import matrix_from_pose_vector
+
+    def true_pose() -> np.ndarray:
+        with socket.create_connection((host, port), timeout=timeout_s) as s:
+            s.settimeout(timeout_s)
+            s.sendall(b"status\n")
+            buf = b""
+            while not buf.endswith(b"\n"):
+                chunk = s.recv(4096)
+                if not chunk:
+                    break
+                buf += chunk
+        T = matrix_from_pose_vector(json.loads(buf.decode())["true_pose"])
+        T[:3, 3] *= 1000.0
+        return T
+
+    return true_pose
+
+
 def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibration, plc,
                      tcp_T_cam: np.ndarray, base_T_part: np.ndarray, rng: np.random.Generator,
-                     supersample: int | None = None):
-    """The ``render(exposure_us=, gain_db=, frame_id=)`` callable for SimCamera."""
+                     supersample: int | None = None, true_pose=None):
+    """The ``render(exposure_us=, gain_db=, frame_id=)`` callable for SimCamera.
+
+    ``true_pose``: callable giving the arm's true base_T_tcp (default: ``robot.true_pose``)."""
+    true_pose = true_pose or robot.true_pose
     tcp_T_cam = np.asarray(tcp_T_cam, float)
     base_T_part = np.asarray(base_T_part, float)
 
     def hook(exposure_us: float, gain_db: float, frame_id: int):
         part_id = int(plc.read("part_id"))
-        base_T_tcp = robot.true_pose()
+        base_T_tcp = true_pose()
         base_T_cam = base_T_tcp @ tcp_T_cam
         cam_T_part = _inv(base_T_cam) @ base_T_part
         pos = lens.position()

@@ -93,7 +93,15 @@ class Controller:
 
     def __init__(self, error: PoseErrorModel, rng: np.random.Generator, time_scale: float,
                  unlock_delay: float, powered: bool, remote: bool, model: str = "UR5e",
-                 home_T: np.ndarray | None = None, tcp_T_frame_mm: np.ndarray | None = None):
+                 home_T: np.ndarray | None = None, tcp_T_frame_mm: np.ndarray | None = None,
+                 report: str = "commanded"):
+        if report not in ("commanded", "actual"):
+            raise ValueError(f"--report: must be 'commanded' or 'actual', got {report!r}")
+        # report "commanded": actual_TCP_pose is what a real controller's encoders and
+        # kinematic model give, i.e. without the positioning error (which the robot cannot
+        # see); the displaced pose is ground truth, on the control port as "true_pose".
+        self.report = report
+        self.E = np.eye(4)              # true = reported @ E (error of the current move, tool frame)
         self.lock = threading.RLock()
         self.model = model
         self.error = error
@@ -165,12 +173,19 @@ class Controller:
             bits |= 2            # program running
         return bits
 
+    def reported_T(self) -> np.ndarray:
+        """The pose the controller reports (see ``report``)."""
+        if self.report == "actual":
+            return self.T
+        return self.T @ np.linalg.inv(self.E)
+
     def snapshot(self) -> dict:
         with self.lock:
             moving = self.motion is not None
             return {
                 "timestamp": self.now(),
-                "actual_TCP_pose": kin.pose_vector(self.T).tolist(),
+                "actual_TCP_pose": kin.pose_vector(self.reported_T()).tolist(),
+                "true_TCP_pose": kin.pose_vector(self.T).tolist(),
                 "target_TCP_pose": kin.pose_vector(self.target_T).tolist(),
                 "actual_q": self.q.tolist(),
                 "target_q": self.q.tolist(),
@@ -305,6 +320,10 @@ class Controller:
         duration = self.time_scale * trapezoid_duration(length, v, a)
         fault_at = 0.5 if (self.faults.pstop_next_move or self.faults.drop_next_move) else None
         self.target_T = goal_T
+        if self.report == "commanded":
+            # keep the reported pose continuous at the start of the move: the path runs from
+            # the true start to the true goal, reported through the new move's error
+            self.E = np.linalg.inv(goal_T) @ reached_T
         self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), goal_q,
                              self.now(), duration, is_async, fault_at)
         if is_async:

@@ -409,7 +409,8 @@ class Server:
                 snap = c.snapshot()
                 return json.dumps({"robot_mode": snap["robot_mode"], "runtime_state": snap["runtime_state"],
                                    "safety_status_bits": snap["safety_status_bits"],
-                                   "pose": snap["actual_TCP_pose"], "moving": snap["moving"],
+                                   "pose": snap["actual_TCP_pose"], "true_pose": snap["true_TCP_pose"],
+                                   "moving": snap["moving"],
                                    "listening": self.listening.is_set(), "silent": c.faults.silent})
             if parts[0] == "restore":
                 self.restore()
@@ -471,6 +472,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--error-frame", default=None,
                    help="frame of the positioning error in the tool, written --error-frame=x,y,z,rx,ry,rz "
                         "(mm, rad; e.g. the hand-eye tcp_T_cam, as the seeds apply it); default the TCP")
+    p.add_argument("--report", choices=["commanded", "actual"], default="commanded",
+                   help="actual_TCP_pose without (commanded, as a real controller) or with the "
+                        "positioning error; the displaced pose is always 'true_pose' on the control port")
     p.add_argument("--verbose", action="store_true", help="log each RTDE client's recipes")
     return p.parse_args(argv)
 
@@ -500,7 +504,7 @@ def main(argv=None) -> int:
             frame = kin.matrix_from_pose_vector(_six("--error-frame", args.error_frame))
         ctl = Controller(error, np.random.default_rng(args.seed), args.time_scale, args.unlock_delay,
                          powered=not args.power_off, remote=not args.local_mode, model=args.model,
-                         home_T=home_T, tcp_T_frame_mm=frame)
+                         home_T=home_T, tcp_T_frame_mm=frame, report=args.report)
     except ValueError as exc:
         print(f"ur_emulator: {exc}", file=sys.stderr)
         return 2

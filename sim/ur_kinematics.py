@@ -72,7 +72,31 @@ def _pose_residual(t_goal: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def inverse(t_goal: np.ndarray, q_seed: np.ndarray, model: str = "UR5e",
             tol: float = 1e-10, max_iter: int = 200) -> np.ndarray | None:
-    """Joint angles reaching base_T_tool0 = t_goal (metres), nearest q_seed; None if unreachable."""
+    """Joint angles reaching base_T_tool0 = t_goal (metres), nearest q_seed; None if unreachable.
+
+    Damped least squares from ``q_seed``; when that does not converge (it is local), from
+    each of the standard arm configurations (shoulder left/right, elbow up/down, wrist
+    flipped or not) in turn, keeping the solution nearest the seed."""
+    q = _inverse_from(t_goal, q_seed, model, tol, max_iter)
+    if q is not None:
+        return q
+    best = None
+    for seed in _CONFIG_SEEDS:
+        q = _inverse_from(t_goal, seed, model, tol, max_iter)
+        if q is not None:
+            q = np.asarray(q_seed, float) + (q - np.asarray(q_seed, float) + np.pi) % (2 * np.pi) - np.pi
+            if best is None or np.abs(q - q_seed).sum() < np.abs(best - q_seed).sum():
+                best = q
+    return best
+
+
+_CONFIG_SEEDS = [np.array([s, sh, el, w1, w2, 0.0])
+                 for s in (0.0, np.pi / 2, -np.pi / 2, np.pi)
+                 for sh, el in ((-1.5708, 1.5708), (-0.5, -1.5708))
+                 for w1, w2 in ((-1.5708, -1.5708), (-1.5708, 1.5708))]
+
+
+def _inverse_from(t_goal, q_seed, model, tol, max_iter):
     q = np.array(q_seed, dtype=float)
     lam = 1e-3
     eps = 1e-7

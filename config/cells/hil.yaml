@@ -50,7 +50,7 @@ lens:
 
 camera:
   backend: sim                  # no camera emulator: the in-process (rendering) camera
-  exposure_us: 8000
+  exposure_us: 2000            # mid-grey at f/8 for the rendering camera (sim/render.py SensorModel)
   gain_db: 0.0
   capture_timeout_s: 2.0
   intrinsics:                   # seed 000 sec. 6: 512 x 480 px, r_x 0.01 mm, r_y 0.013 mm, f 25 mm

@@ -24,7 +24,8 @@ def test_hil_cell_robot_against_the_emulator(ur_emulator):
     emu = ur_emulator("--time-scale", "0", f"--home={csv(cfg.home_pose)}",
                       f"--error-frame={csv(cfg.tcp_T_cam)}",
                       "--translation-sd", str(err["translation_sd_mm"]),
-                      "--rotation-sd", str(err["rotation_sd_rad"]), "--seed", str(err["seed"]))
+                      "--rotation-sd", str(err["rotation_sd_rad"]), "--seed", str(err["seed"]),
+                      "--report", "actual")     # check the error (in the hand-eye frame) on the reported pose
     cfg = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, host=emu.host))
     robot = build_robot(cfg)
     try:

@@ -70,7 +70,7 @@ def test_connect_move_and_read_back_exact(ur_emulator, robot_factory):
 def test_positioning_error_statistics_match_the_variances(ur_emulator, robot_factory):
     t_sd, r_sd = 0.5, 0.002
     emu = ur_emulator("--time-scale", "0", "--translation-sd", str(t_sd), "--rotation-sd", str(r_sd),
-                      "--seed", "7")
+                      "--seed", "7", "--report", "actual")
     robot = robot_factory(emu.host)
     robot.connect()
     home = robot.pose()
@@ -90,6 +90,28 @@ def test_positioning_error_statistics_match_the_variances(ur_emulator, robot_fac
     assert np.all(np.abs(d.mean(axis=0)) < 4 * sd / np.sqrt(n))
     # and the error is real: the reached poses are not the commanded ones
     assert np.all(d.std(axis=0) > 0.5 * sd)
+
+
+def test_controller_reports_the_commanded_pose_and_the_truth_on_the_control_port(ur_emulator, robot_factory):
+    """Default --report commanded: a real controller cannot see its positioning error."""
+    import json
+
+    emu = ur_emulator("--time-scale", "0", "--translation-sd", "0.5", "--rotation-sd", "0.002", "--seed", "3")
+    robot = robot_factory(emu.host)
+    robot.connect()
+    target = _offset(robot.pose(), dx=25.0)
+    reached = robot.move_to(target, speed=500.0, acceleration=2000.0)
+    np.testing.assert_allclose(reached, target, atol=1e-6)
+    true = np.array(json.loads(emu.control("status"))["true_pose"])
+    d = differential_from_poses(target, _mm_from_ur(true))
+    assert np.abs(d[:3]).max() > 1e-3          # the truth carries the error
+
+
+def _mm_from_ur(p):
+    from sim.ur_kinematics import matrix_from_pose_vector
+    T = matrix_from_pose_vector(p)
+    T[:3, 3] *= 1000.0
+    return T
 
 
 def test_protective_stop_is_a_typed_fault_and_recover_unlocks(ur_emulator, robot_factory):
