@@ -261,7 +261,8 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
 
     centre (default: the part's bounding-box centre), radius (default: twice the radius of
     the part's bounding sphere); n_samples: points per entity of the exact visibility test.
-    Raises AspectGraphError when no entity is visible from anywhere on the sphere.
+    Raises AspectGraphError when no entity is visible from anywhere on the sphere, ValueError
+    for a sphere that does not enclose the part.
     """
     A = np.asarray(A, float).reshape(-1, 3)
     B = np.asarray(B, float).reshape(-1, 3)
@@ -270,10 +271,10 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     c = 0.5 * (bounds[0] + bounds[1]) if centre is None else np.asarray(centre, float)
     R = float(2.0 * np.linalg.norm(bounds[1] - bounds[0]) / 2.0 if radius is None else radius)
     if not R > 0:
-        raise AspectGraphError(f"viewing sphere radius must be > 0 mm, got {radius}")
+        raise ValueError(f"viewing sphere radius must be > 0 mm, got {radius}")
     far = np.max(np.linalg.norm(np.concatenate([A, B, part.mesh.vertices]) - c, axis=1))
     if R <= far:
-        raise AspectGraphError(f"viewing sphere radius {R:g} mm must exceed the part's extent {far:.1f} mm "
+        raise ValueError(f"viewing sphere radius {R:g} mm must exceed the part's extent {far:.1f} mm "
                                f"from the centre")
     eps = 1e-6 * R if eps is None else float(eps)
     vm = VisibilityModel(part, A, B, names)
@@ -332,7 +333,7 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     for i, j in cp:
         di, dj = dom[i], dom[j]
         if di != dj:
-            adj.add((min(di, dj), max(di, dj)))
+            adj.add((int(min(di, dj)), int(max(di, dj))))
             diff = np.flatnonzero(signs_c[i] != signs_c[j])
             for pidx in diff:
                 bnd[di].add((int(pidx), 1 if signs_c[i][pidx] else -1))

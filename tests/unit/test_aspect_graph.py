@@ -172,5 +172,31 @@ def test_no_entity_visible_anywhere_is_a_clear_error():
 
 def test_sphere_inside_the_part_is_rejected():
     pm, A, B, names = _cube()
-    with pytest.raises(AspectGraphError, match="must exceed"):
+    with pytest.raises(ValueError, match="must exceed"):
         build_aspect_graph(pm, A, B, names, centre=np.zeros(3), radius=60.0)
+
+
+def test_cli_table_json_and_picture(tmp_path, capsys):
+    import argparse
+    import json
+
+    from controller import cmd_aspect
+    parser = argparse.ArgumentParser()
+    cmd_aspect.register(parser.add_subparsers())
+    png = tmp_path / "aspect.png"
+    args = parser.parse_args(["aspect", STEPPED, "-o", str(png)])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "Node" in out and "Visibility" in out and "e1, e2, e3, e4, e5, e6, e7" in out and "None" in out
+    assert png.stat().st_size > 10000
+    args = parser.parse_args(["aspect", STEPPED, "--json"])
+    assert args.func(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["recipe"] == "stepped_block" and len(d["nodes"]) >= 10 and d["adjacency"]
+    assert ["e1", "e2"] in [n["visible"] for n in d["nodes"]]
+    args = parser.parse_args(["aspect", str(tmp_path / "missing.yaml")])
+    assert args.func(args) == 2
+    assert capsys.readouterr().err.startswith("viper: ")
+    args = parser.parse_args(["aspect", STEPPED, "--radius", "50"])
+    assert args.func(args) == 2
+    assert "must exceed" in capsys.readouterr().err
