@@ -70,7 +70,8 @@ def summary(plan, seconds: float) -> dict:
     import numpy as np
     from planner.geometry import invert
     out = {"recipe": plan.recipe_name, "complete": plan.complete, "settings": [], "unmeasured": [],
-           "worst_probability": plan.worst_probability, "planning_time_s": seconds,
+           "worst_probability": (plan.worst_probability if np.isfinite(plan.worst_probability) else None),
+           "planning_time_s": seconds,
            "n_settings": len(plan.settings)}
     for s in plan.settings:
         W = invert(np.asarray(s.cam_T_part))
@@ -103,7 +104,8 @@ def print_table(summ: dict, out=None) -> None:
         print(f"NOT MEASURABLE: {u['name']}: best P {u['best_probability']:.4f}, binding {u['binding']}: "
               f"{u['reason']}", file=out)
     wp = summ["worst_probability"]
-    print(f"total: {summ['n_settings']} settings, worst P {wp:.6f}, planning time {summ['planning_time_s']:.1f} s, "
+    wp = "-" if wp is None else f"{wp:.6f}"
+    print(f"total: {summ['n_settings']} settings, worst P {wp}, planning time {summ['planning_time_s']:.1f} s, "
           f"{'complete' if summ['complete'] else 'INCOMPLETE'}", file=out)
 
 

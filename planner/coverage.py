@@ -565,14 +565,18 @@ def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_optio
     """Run one of the optimizers on a problem -> OptimizeResult.
 
     nlp starts from ``x0`` or, without one, from the best aimed start (seed 000 gives the
-    NLP a start; the aimed starts are the shipped optimizer's first stage). de is scipy's
-    differential_evolution on the same objective with the constraints as penalties.
+    NLP a start; the aimed starts are the shipped optimizer's first stage). ga runs seed 001's
+    parameters (Pc 0.9, Pm 0.1, N 100) capped at 105 generations unless ``ga_options`` say
+    otherwise. de is scipy's differential_evolution on the same objective with the
+    constraints as penalties.
     """
     from planner.optimize_default import optimize_default
     if name == "default":
         return optimize_default(problem, rng)
     if name == "ga":
-        return __import__("planner.optimize_ga", fromlist=["x"]).optimize_ga(problem, rng, **(ga_options or {}))
+        from planner.optimize_ga import optimize_ga
+        opts = {"max_generations": 105, **(ga_options or {})}   # seed 001 Table III's 105 generations
+        return optimize_ga(problem, rng, **opts)
     if name == "nlp":
         from planner.optimize_nlp import minimize_nlp
         if x0 is None:
