@@ -119,6 +119,7 @@ def main(argv=None):
                     help="GA generation cap (default 105, seed 001 Table III row 2)")
     ap.add_argument("--de-iter", type=int, default=300)
     ap.add_argument("--quick", action="store_true", help="1 GA run of 20 generations per case (smoke test)")
+    ap.add_argument("--cases", default="", help="comma-separated case numbers 1-5 (default all)")
     args = ap.parse_args(argv)
     if args.quick:
         args.ga_runs = args.ga_runs_other = 1
@@ -131,6 +132,9 @@ def main(argv=None):
     A, B, c = example_case(root / "config/recipes/stepped_block.yaml", ["e1", "e2"])
     cases.append(("stepped_block e1+e2", A, B, c, 0.98))
     first = True
+    sel = [int(x) for x in args.cases.split(",") if x]
+    if sel:
+        cases = [cases[i - 1] for i in sel]
     for label, A, B, c, acc in cases:
         runs = args.ga_runs if first else args.ga_runs_other
         first = False
