@@ -74,6 +74,37 @@ def run_group(noise_frac, blur, trials, rng):
                 n=len(e_len), e_end=e_end, b_end=b_end, e_len=e_len, b_len=b_len)
 
 
+def baseline_parabola(trials=12, seed=5, noise_frac=0.01, blur=1.0):
+    """The classic alternative for scale: per caliper profile (every px, width 3) the
+    gradient peak refined by a parabola, a robust TLS line through the peaks, corners by
+    intersection. Same images and bound as one group of main()."""
+    from controller.measure_fit import caliper_points, intersect, line_frame, line_from_points, robust_line
+    rng = np.random.default_rng(seed)
+    sd = noise_frac * (HIGH - LOW)
+    e2, b2 = [], []
+    for _ in range(trials):
+        V = random_quad(rng)
+        img = quantize(blurred_polygon_image(V, W, H, low=LOW, high=HIGH, blur_px=blur)
+                       + rng.normal(0, sd, (H, W))).astype(float)
+        P = predicted(V, rng)
+        lines = []
+        for i in range(4):
+            p, q = P[i], P[(i + 1) % 4]
+            th, rho = line_from_points(p, q)
+            _, d = line_frame(th)
+            m = 3.0 * blur + 6.0
+            cal = caliper_points(img, th, rho, d @ p + m, d @ q - m, half_range=8.0, spacing=1.0,
+                                 max_stations=2000)
+            th2, rho2, _ = robust_line(cal.points, ref_theta=th)
+            lines.append((th2, rho2))
+        bd = polygon_bounds(V, level_in=HIGH, level_out=LOW, blur_px=blur, noise_sd=sd, shape=(H, W))
+        for i in range(4):
+            C = intersect(lines[(i - 1) % 4], lines[i])[0]
+            e2.append(np.sum((C - V[i]) ** 2))
+            b2.append(bd["corner_rms"][i] ** 2)
+    return np.sqrt(np.mean(e2)), np.sqrt(np.mean(b2))
+
+
 def main(trials=12, seed=6):
     rng = np.random.default_rng(seed)
     print(f"quadrilaterals {W}x{H}, sides 150-350 px, contrast {HIGH - LOW:.0f} DN, 8-bit, "
@@ -97,6 +128,9 @@ def main(trials=12, seed=6):
     pooled_len = np.sqrt(np.mean(allL))
     print(f"pooled (RMS of error/bound): endpoint {pooled_end:.2f}, length {pooled_len:.2f}; "
           f"worst group ratio {worst:.2f}; {time.perf_counter() - t:.1f} s")
+    rb, bb = baseline_parabola(trials)
+    print(f"for scale, gradient-peak parabola per profile + robust line (1 % noise, 1 px blur): "
+          f"RMS endpoint {rb:.4f} px vs bound {bb:.4f} px, ratio {rb / bb:.1f}")
     return rows, pooled_end, pooled_len, worst
 
 

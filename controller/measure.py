@@ -338,8 +338,13 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         j = adj_line.get((tg.name, k))
         if j is None or lines[i].fit is None or lines[j].fit is None:
             return None, None
-        P, C, _ = _propagate_corner(lines[i].fit, lines[j].fit)
-        return P, C
+        fi, fj = lines[i].fit, lines[j].fit
+        hit = corner_cache.get((i, j))
+        if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
+            P, C, _ = _propagate_corner(fi, fj)
+            hit = corner_cache[(i, j)] = (fi, fj, P, C)
+        return hit[2], hit[3]
+    corner_cache: dict = {}
 
     # pass 2: the fine fit; each entity line between its corners, clear of the adjacent edges
     fine = set()

@@ -16,6 +16,7 @@ tangent d = (-sin th, cos th), arc position t = d . x. Pixel centres at integer 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,11 +43,13 @@ def line_frame(theta):
 
 def intersect(l1, l2):
     """Intersection of lines (th1, rho1), (th2, rho2); returns (point (2,), sin of the angle)."""
-    A = np.array([[np.cos(l1[0]), np.sin(l1[0])], [np.cos(l2[0]), np.sin(l2[0])]])
-    s = float(np.linalg.det(A))
+    a, b = math.cos(l1[0]), math.sin(l1[0])
+    c, d = math.cos(l2[0]), math.sin(l2[0])
+    s = a * d - b * c                      # sin of the angle between the normals
     if abs(s) < 1e-9:
         return np.array([np.nan, np.nan]), s
-    return np.linalg.solve(A, np.array([l1[1], l2[1]])), s
+    r1, r2 = float(l1[1]), float(l2[1])
+    return np.array([(r1 * d - b * r2) / s, (a * r2 - c * r1) / s]), s
 
 
 # ----------------------------------------------------------------------------- caliper
