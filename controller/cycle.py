@@ -15,7 +15,8 @@ wraps. The PLC handshake (names are the cell's named signals, see
   4. finalise the part row (durable) -- then tell the PLC: pass, fail,
      result_code, part_id, then result_valid = 1 and busy = 0;
   5. wait for ack = 1 (timeout); clear result_valid, pass and fail. The PLC
-     drops start (and ack) before presenting the next part.
+     drops start (and ack) before presenting the next part; the station waits for
+     start = 0 before it looks for the next trigger (edge-triggered start).
 
 Any fault: the engine has stopped what moved; the part is rejected with the
 code naming the cause, persisted, and the PLC told (best effort); then the
@@ -409,6 +410,17 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
         if out.fault is not None:
             raise out.fault
         done += 1
+        if done < n_parts and out.plc_acked:
+            # The trigger is edge-triggered: after the acknowledge the PLC drops start before
+            # presenting the next part. Wait for that (or for a new part id, if the drop was
+            # too short to be polled), so a torn read of the old part's still-raised
+            # part_present/start (three separate Modbus reads) cannot be taken for a new
+            # part and its id read again.
+            sig = cfg.signals
+            rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
+                                             on_timeout="return", or_differs=(sig["part_id_in"], out.part_id))
+            if not rearmed:
+                return "starved"
     return "done"
 
 

@@ -430,12 +430,14 @@ class RunEngine:
         for name, value in values.items():
             self._plc_call(plc.write, name, value)
 
-    def _wait_signal(self, conditions: dict, *, timeout, on_timeout):
+    def _wait_signal(self, conditions: dict, *, timeout, on_timeout, or_differs=None):
         plc = self.cell.plc
         deadline = self.clock() + timeout
         while True:
             last = {n: self._plc_call(plc.read, n) for n in conditions}
             if all(_signal_equal(last[n], v) for n, v in conditions.items()):
+                return True
+            if or_differs is not None and str(self._plc_call(plc.read, or_differs[0])) != str(or_differs[1]):
                 return True
             self._check_interrupt()
             if self.clock() >= deadline:

@@ -114,11 +114,16 @@ def write(values: dict[str, Any]) -> Msg:
     return Msg("write", (dict(values),))
 
 
-def wait_signal(conditions: dict[str, Any], *, timeout: float, on_timeout: str = "raise") -> Msg:
+def wait_signal(conditions: dict[str, Any], *, timeout: float, on_timeout: str = "raise",
+                or_differs: tuple[str, Any] | None = None) -> Msg:
+    """Wait until every signal in ``conditions`` has its value, or (``or_differs`` =
+    (signal, value)) until that signal reads something other than ``value``."""
     if on_timeout not in ("raise", "return"):
         raise ValueError(f"wait_signal: on_timeout must be 'raise' or 'return', got {on_timeout!r}")
-    return Msg("wait_signal", (dict(conditions),),
-               dict(timeout=_require_timeout("wait_signal", timeout), on_timeout=on_timeout))
+    kw = dict(timeout=_require_timeout("wait_signal", timeout), on_timeout=on_timeout)
+    if or_differs is not None:
+        kw["or_differs"] = tuple(or_differs)
+    return Msg("wait_signal", (dict(conditions),), kw)
 
 
 def checkpoint() -> Msg:

@@ -383,3 +383,35 @@ def test_ctrl_c_is_a_clean_stop(rng, store):
     assert signal.getsignal(signal.SIGINT) is before
     assert s.ended_by == "stopped" and s.state is State.STOPPED
     assert [r["result_name"] for r in store.parts()] == ["OK", "STOPPED_OPERATOR"]
+
+
+def test_stale_trigger_after_the_acknowledge_is_not_a_new_part(rng, store):
+    """A PLC that drops ack first and start/part_present a few polls later (what a torn read
+    of three Modbus registers looks like): the station must wait for the trigger to re-arm,
+    not take the old part's raised start for a new part and record its id twice."""
+    cell, plan, meas = setup(nominal_parts(3), rng)
+    plc = cell.plc
+    state = {"stale_reads": 0}
+    real_write, real_read = plc.write, plc.read
+
+    def write(signal, value):
+        if signal == "result_valid" and not value and plc.sig["ack"]:
+            # ack drops at once, the old part's trigger stays up for 5 more reads of start
+            plc.sig["ack"] = 0
+            state["stale_reads"] = 5
+            plc.sig[signal] = 0
+            return
+        real_write(signal, value)
+
+    def read(signal):
+        if state["stale_reads"] and signal == "start":
+            state["stale_reads"] -= 1
+            if state["stale_reads"] == 0:
+                plc.sig.update(start=0, part_present=0)
+                plc._present_next()
+        return real_read(signal)
+
+    plc.write, plc.read = write, read
+    s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=CFG)
+    assert s.ended_by == "done", s.reason
+    assert [p["part_id"] for p in store.parts()] == ["1", "2", "3"]
