@@ -283,8 +283,9 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             M[sl, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
         E = error_models.evaluate(Ts, A, B, cam, recipe.pose_error, recipe.planner.measurement_noise,
                                   req.accuracy, model=model or recipe.planner.model,
-                                  **({"rng": recipe.planner.seed} if (model or recipe.planner.model) == "montecarlo"
-                                     else {}), **(model_kw or {}))
+                                  **({"rng": recipe.planner.seed, "samples": 20_000}
+                                     if (model or recipe.planner.model) == "montecarlo" else {}),
+                                  **(model_kw or {}))
         P[sl] = np.nan_to_num(E.probability)
         errs.append(E)
     joints: list = [None] * N

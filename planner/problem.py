@@ -162,7 +162,10 @@ def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective:
     d = camera.d
     kw = dict(model_kw or {})
     if model == "montecarlo":
+        # common random numbers (the same seed at every call) keep the objective deterministic;
+        # 5000 samples per pose keep an optimizer's thousands of poses affordable
         kw.setdefault("rng", rng_seed)
+        kw.setdefault("samples", 5000)
     if bounds is None:
         centre = 0.5 * (A + B).mean(axis=0)
         extent = float(np.max(np.linalg.norm(np.concatenate([A, B]) - centre, axis=1)))

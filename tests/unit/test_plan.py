@@ -113,3 +113,13 @@ def test_hidden_entity_is_reported_not_dropped():
     assert [u.name for u in plan.unmeasured] == ["hidden"]
     assert plan.unmeasured[0].binding in ("visibility", "focus", "resolution", "sensor")
     assert {e.name for s in plan.settings for e in s.entities} == {"top_front", "top_left", "side_height"}
+
+
+@pytest.mark.parametrize("objective,model", [("sum_probability", "default"), ("total_mse", "paper")])
+def test_recipe_objectives_plan(objective, model):
+    import dataclasses
+    r = dataclasses.replace(box_recipe(name=objective),
+                            planner=PlannerOptions(model, MeasurementNoise(), objective, "default", 0))
+    plan = plan_recipe(r, n_directions=12, groups="none")
+    assert plan.complete and plan.model["objective"] == objective and plan.model["error_model"] == model
+    assert all(e.probability >= 0.95 for s in plan.settings for e in s.entities)
