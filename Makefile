@@ -16,9 +16,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The main job on the simulated cell.
+# The main job on the simulated cell: plan the pocket block, run 3 parts, print the summary.
 demo: $(STAMP)
-	$(VENV)/bin/viper evaluate config/recipes/pocket_block.yaml --pose 0,0,400,0,0,0 --convention opencv-look
+	$(VENV)/bin/viper run config/recipes/pocket_block.yaml --parts 3 --db results/viper.db
 
 test: $(STAMP)
 	$(PY) -m pytest
