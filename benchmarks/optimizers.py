@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +68,6 @@ def run_case(label, A, B, cam, acc, args, out):
 
     record("default", optimize_default(P, 0))
     record("nlp", minimize_nlp(P, best_aimed_start(P)))
-    t = time.perf_counter()
     record("de", optimize_de(P, np.random.default_rng(0), maxiter=args.de_iter))
     ga_rows = []
     for s in range(args.ga_runs):

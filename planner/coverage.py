@@ -398,7 +398,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
 
     import scipy
 
-    from planner import error_models, kinematics, optics
+    from planner import kinematics, optics
     from planner import mesh as meshmod
     from planner.geometry import invert as _inv
     from planner.optimize_default import aimed_starts

@@ -315,12 +315,10 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     if polish:
         # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
         from planner.optimize_nlp import minimize_nlp
-        n_better = 0
         for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
             r = minimize_nlp(problem, x, maxiter=60)
             if r.feasible and (not best[3] or r.objective < best[1]):
                 best = (r.x, r.objective, r.margins, True)
-                n_better += 1
         msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
     return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0)
 
