@@ -149,7 +149,7 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         tv = cal.stations_t[cal.valid][rl[2]]
         spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
         f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
-                     max_pixels=2500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
+                     max_pixels=1500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
         if not f.ok:
             line.reason = f.message
             return

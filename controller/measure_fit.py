@@ -196,7 +196,8 @@ SIGMA_MIN = 0.05        # px: below this the blur is invisible behind the pixel 
 
 
 def _lm(params, x, y, v, max_iter=30):
-    """Levenberg-Marquardt on the edge model; stops when the line moves < 1e-5 px."""
+    """Levenberg-Marquardt on the edge model; stops when the line moves < 5e-5 px (the bound
+    is ~1e-3 px)."""
     p = np.array(params, float)
     lam = 1e-3
     I, J = edge_model(p, x, y, jacobian=True)
@@ -220,7 +221,7 @@ def _lm(params, x, y, v, max_iter=30):
         I2, J2 = edge_model(q, x, y, jacobian=True)
         r2 = v - I2
         c2 = r2 @ r2
-        small = abs(step[0]) * reach < 1e-5 and abs(step[1]) < 1e-5
+        small = abs(step[0]) * reach < 5e-5 and abs(step[1]) < 5e-5
         if c2 <= cost:
             flat = cost - c2 <= 1e-10 * cost
             p, J, r, cost = q, J2, r2, c2
