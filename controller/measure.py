@@ -162,7 +162,7 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         # stations clear of the corners (the adjacent edges bend the profile there)
         cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
         cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
-                             spacing=max(2.0, (t1 - t0) / 120), max_stations=120, width=5,
+                             spacing=max(2.0, (t1 - t0) / 80), max_stations=80, width=5,
                              noise_grad=np.sqrt(3 / 5) * line.noise_grad)
         expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
         # present: 40 % of the expected gradient and 4 sd of the (width-5) gradient noise
@@ -175,7 +175,8 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         line.stations = (cal.stations_t, strong)
     hw = 3.5 * max(init_sigma, 0.3) + 2.0
     f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
-                 max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing)
+                 max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
+                 init_levels=None if init is None else (line.fit.params[2], line.fit.params[3]))
     if not f.ok:
         line.reason = f.message
         return

@@ -185,7 +185,6 @@ class EdgeFit:
     params: np.ndarray = field(default_factory=lambda: np.full(5, np.nan))   # th, rho, b, c, sigma
     cov: np.ndarray = field(default_factory=lambda: np.full((5, 5), np.nan))
     rms: float = np.nan
-    robust_sd: float = np.nan         # 1.4826 MAD of the residuals (insensitive to clutter)
     n_pixels: int = 0
     n_rejected: int = 0
     iterations: int = 0
@@ -239,7 +238,7 @@ def _lm(params, x, y, v, max_iter=30):
 
 def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4.0,
              max_pixels=None, exclude=(), t_keep=None, t_tol=1.0, reject_rounds=2,
-             max_iter=30) -> EdgeFit:
+             max_iter=30, init_levels=None) -> EdgeFit:
     """Fit the blurred-step edge model to the band |s| <= half_width, t0 <= t <= t1.
 
     ``exclude``: lines (theta, rho, dist) whose neighbourhood |n . x - rho| < dist is left
@@ -283,7 +282,9 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     lo_side, hi_side = s < -1.5, s > 1.5
     if lo_side.sum() < 5 or hi_side.sum() < 5:
         return EdgeFit(False, message="search band does not straddle the edge")
-    if init_sigma is not None:
+    if init_levels is not None:
+        b0, c0 = (float(u) for u in init_levels)
+    elif init_sigma is not None:
         b0 = float(np.median(v[lo_side]))
         c0 = float(np.median(v[hi_side])) - b0
         if c0 == 0:
@@ -310,7 +311,7 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
         p[1] = p[1] + n[0] * xc + n[1] * yc
         r = v - edge_model(p, x, y)
         return EdgeFit(True, params=p, rms=float(np.sqrt(r @ r / max(x.size - 5, 1))),
-                       robust_sd=float(1.4826 * np.median(np.abs(r))), n_pixels=int(x.size))
+                       n_pixels=int(x.size))
     for k in range(max(1, reject_rounds)):
         p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], max_iter=max_iter)
         total_it += it
@@ -336,7 +337,6 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     p[1] = p[1] + np.cos(th) * xc + np.sin(th) * yc
     cov = Tm @ cov @ Tm.T
     ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
-    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)),
-                   robust_sd=float(1.4826 * np.median(np.abs(r))), n_pixels=m,
+    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
                    n_rejected=int(x.size - m), iterations=total_it,
                    message="" if ok else "edge model fit did not converge")
