@@ -29,7 +29,7 @@ import math
 
 # measured by benchmarks/measure_accuracy.py (pooled over 9 noise/blur groups, 12 quads each):
 # RMS endpoint error / Cramer-Rao bound. See docs/measurement.md for the table.
-EFFICIENCY_FACTOR = 1.13
+EFFICIENCY_FACTOR = 1.12
 
 
 def corner_sd_bound_px(length_px: float, contrast: float, blur_px: float, noise_sd: float, *,
