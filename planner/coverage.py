@@ -500,9 +500,12 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
             mean = float(E.mean_mm[i, j])
             mse = float(E.mse_mm2[i, j])
             c = int(np.argmax(asm.margins[i, j, :4]))
+            L_img = float(E.image_length_mm[i, j])
+            obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
             pe.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
                                     float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
-                                    float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c])))
+                                    float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c]),
+                                    object_per_image=obj))
         st = PlannedSetting(
             index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),

@@ -33,7 +33,9 @@ PLAN_FORMAT = "viper-plan/1"
 @dataclass
 class PlannedEntity:
     """One entity at one setting: planned P(|eps| <= dL), the predicted error (mean, sd, mse,
-    mm on the sensor), dL (mm), image length (px), the binding constraint and its margin."""
+    mm on the sensor), dL (mm), image length (px), the binding constraint and its margin, and
+    the object mm per sensor mm that turns the error into the object-length error the
+    sequencer decides with (the plan file's per-setting mean_mm / sd_mm are object mm)."""
 
     name: str
     probability: float
@@ -44,6 +46,7 @@ class PlannedEntity:
     image_length_px: float
     binding: str = ""
     margin: float = float("nan")
+    object_per_image: float = 1.0     # object mm per sensor mm of this entity at this setting
 
 
 @dataclass
@@ -118,7 +121,10 @@ class Plan:
                 d["aperture_step"] = int(s.aperture_step)
             else:
                 d["f_number"] = _f(s.f_number)
-            d["entities"] = {e.name: {"mean_mm": _f(e.mean_mm), "sd_mm": _f(e.sd_mm),
+            # The sequencer decides on object lengths: its error distribution is the sensor-plane
+            # error scaled to the object (object length / image length of the entity).
+            d["entities"] = {e.name: {"mean_mm": _f(e.mean_mm * e.object_per_image),
+                                      "sd_mm": _f(e.sd_mm * e.object_per_image),
                                       "p_planned": _f(e.probability)} for e in s.entities}
             settings.append(d)
             extra_settings.append({
@@ -126,7 +132,9 @@ class Plan:
                 "joints_rad": None if s.joints_rad is None else [_f(v) for v in s.joints_rad],
                 "focus_distance_mm": _f(s.focus_distance_mm), "image_distance_mm": _f(s.image_distance_mm),
                 "f_number": _f(s.f_number), "source": s.source,
-                "entities": {e.name: {"mse_mm2": _f(e.mse_mm2), "dL_mm": _f(e.dL_mm),
+                "entities": {e.name: {"image_mean_mm": _f(e.mean_mm), "image_sd_mm": _f(e.sd_mm),
+                                      "object_per_image": _f(e.object_per_image),
+                                      "mse_mm2": _f(e.mse_mm2), "dL_mm": _f(e.dL_mm),
                                       "image_length_px": _f(e.image_length_px), "binding": e.binding,
                                       "margin": _f(e.margin)} for e in s.entities}})
         model = dict(self.model)
@@ -165,10 +173,12 @@ class Plan:
         settings = []
         for s in d["settings"]:
             x = extra[s["index"]]
-            ents = [PlannedEntity(name=n, probability=e["p_planned"], mean_mm=e["mean_mm"], sd_mm=e["sd_mm"],
+            ents = [PlannedEntity(name=n, probability=e["p_planned"], mean_mm=x["entities"][n]["image_mean_mm"],
+                                  sd_mm=x["entities"][n]["image_sd_mm"],
                                   mse_mm2=x["entities"][n]["mse_mm2"], dL_mm=x["entities"][n]["dL_mm"],
                                   image_length_px=x["entities"][n]["image_length_px"],
-                                  binding=x["entities"][n]["binding"], margin=x["entities"][n]["margin"])
+                                  binding=x["entities"][n]["binding"], margin=x["entities"][n]["margin"],
+                                  object_per_image=x["entities"][n]["object_per_image"])
                     for n, e in s["entities"].items()]
             settings.append(PlannedSetting(
                 index=s["index"], cam_T_part=np.array(x["cam_T_part"]), entities=ents,

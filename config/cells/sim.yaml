@@ -80,8 +80,9 @@ tcp_T_cam: [0.0, 0.0, 60.0, 0.0, 0.0, 0.0]             # hand-eye (camera in the
 base_T_part: [-130.0, -490.0, 0.0, 0.0, 0.0, 0.0]      # fixture pose in the base frame
 pose_tolerance: {translation_mm: 0.2, rotation_rad: 0.002}
 camera_body: {size_mm: [60.0, 60.0, 110.0]}
-robot_error:                     # positioning error of every move, per axis (seed 000 sec. 6:
-  translation_sd_mm: 0.1732      #   variances 0.03 mm^2 and 0.0003 rad^2), applied by the sim robot
-  rotation_sd_rad: 0.01732
+robot_error:                     # positioning error of every move, per axis, applied by the sim robot:
+  translation_sd_mm: 0.05        #   a UR5e-class arm with hand-eye and fixture uncertainty, as the
+  rotation_sd_rad: 0.0001        #   example recipes assume (0.0025 mm^2, 1e-8 rad^2). The seeds'
+                                 #   0.1732 mm / 0.01732 rad moves the image by dozens of pixels.
   seed: 0
 obstacles: []

@@ -123,3 +123,21 @@ def test_recipe_objectives_plan(objective, model):
     plan = plan_recipe(r, n_directions=12, groups="none")
     assert plan.complete and plan.model["objective"] == objective and plan.model["error_model"] == model
     assert all(e.probability >= 0.95 for s in plan.settings for e in s.entities)
+
+
+def test_sequencer_error_distribution_is_in_object_mm(box_plan):
+    """The planner's error is on the sensor; the sequencer decides on object lengths, so the
+    plan file scales it by the entity's object length over its image length."""
+    from planner.error_models import evaluate
+
+    recipe, plan = box_recipe(), box_plan
+    d = plan.to_dict()
+    for s, sd in zip(plan.settings, d["settings"]):
+        for e in s.entities:
+            ent = recipe.entity(e.name)
+            img = evaluate(s.cam_T_part[None], ent.a[None], ent.b[None], recipe.camera, recipe.pose_error,
+                           recipe.planner.measurement_noise, recipe.requirements.accuracy, "paper")
+            scale = ent.length_mm / float(img.image_length_mm[0, 0])
+            assert e.object_per_image == pytest.approx(scale, rel=1e-9)
+            assert sd["entities"][e.name]["sd_mm"] == pytest.approx(e.sd_mm * scale, rel=1e-9)
+            assert sd["entities"][e.name]["sd_mm"] > 10 * e.sd_mm      # an object sd, not a sensor sd
