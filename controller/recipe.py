@@ -105,11 +105,14 @@ def _read_yaml(path: Path) -> Any:
         raise ConfigError(str(path), where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from None
 
 
-def check_recipe(path: str | Path, config_root: str | Path | None = None) -> tuple[Recipe | None, list[ConfigError]]:
+def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
+                 check_mesh: bool = True) -> tuple[Recipe | None, list[ConfigError]]:
     """Validate a recipe file; return (recipe or None, every problem found).
 
     ``config_root``: mesh paths must resolve inside this folder (default: the recipe's
-    ``config/`` ancestor if there is one, else the recipe's own folder).
+    ``config/`` ancestor if there is one, else the recipe's own folder). ``check_mesh``:
+    also load the part mesh and check every entity endpoint lies on it (mesh problems that
+    were worked around land in ``recipe.extra["mesh_warnings"]``).
     """
     path = Path(path)
     try:
@@ -277,12 +280,20 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None) -> tup
                     requirements=requirements, planner=options, mesh_path=mesh_path,
                     mesh_vertices=verts, mesh_faces=faces, source=str(path.resolve()),
                     digest=_digest(doc), extra=extra)
+    if check_mesh and (mesh_path or verts is not None):
+        # the part mesh itself: loadable, and every entity endpoint on its surface
+        from planner.mesh import check_recipe_mesh
+
+        mesh_errors, mesh_warnings = check_recipe_mesh(recipe)
+        if mesh_errors:
+            return None, [ConfigError(str(path), f, r) for f, r in mesh_errors]
+        extra["mesh_warnings"] = list(mesh_warnings)
     return recipe, []
 
 
-def load_recipe(path: str | Path, config_root: str | Path | None = None) -> Recipe:
+def load_recipe(path: str | Path, config_root: str | Path | None = None, *, check_mesh: bool = True) -> Recipe:
     """Load and validate; raise the first ConfigError (``check_recipe`` lists them all)."""
-    recipe, errors = check_recipe(path, config_root)
+    recipe, errors = check_recipe(path, config_root, check_mesh=check_mesh)
     if errors:
         raise errors[0]
     return recipe

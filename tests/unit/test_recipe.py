@@ -82,3 +82,18 @@ def test_shipped_recipes_are_valid():
     for p in sorted(root.glob("*.yaml")):
         recipe, errors = check_recipe(p)
         assert not errors, [str(e) for e in errors]
+
+
+def test_entity_off_the_mesh_is_named(tmp_path):
+    root = Path(__file__).resolve().parents[2] / "config"
+    cfg = tmp_path / "config"
+    (cfg / "parts").mkdir(parents=True)
+    (cfg / "parts" / "pocket_block.stl").write_bytes((root / "parts" / "pocket_block.stl").read_bytes())
+    text = (root / "recipes" / "pocket_block.yaml").read_text().replace(
+        "[[100, 75, 100], [300, 75, 100]]", "[[100, 150, 150], [300, 150, 150]]")   # in the pocket's air
+    p = cfg / "recipes" / "r.yaml"
+    p.parent.mkdir()
+    p.write_text(text)
+    recipe, errors = check_recipe(p)
+    assert recipe is None
+    assert any("floor_front" in e.field and "from the part surface" in e.reason for e in errors), errors
