@@ -117,8 +117,9 @@ def draw(graph, path: str, title: str = "", n_az: int = 360, n_el: int = 180) ->
     ax.set_xlabel("azimuth (deg, from +x toward +y)")
     ax.set_ylabel("elevation (deg, toward +z)")
     ax.set_title(title)
-    text = "\n".join(f"{n}: {v}" for n, v in graph.table())
-    fig.text(0.80, 0.5, text, fontsize=7, va="center", ha="left", family="monospace")
+    import textwrap
+    text = "\n".join(textwrap.fill(f"{n}: {v}", 48, subsequent_indent="    ") for n, v in graph.table())
+    fig.text(0.80, 0.5, text, fontsize=6, va="center", ha="left", family="monospace")
     fig.subplots_adjust(left=0.06, right=0.78)
     fig.savefig(path, dpi=120)
     plt.close(fig)

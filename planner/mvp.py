@@ -493,8 +493,12 @@ def synthesize(cv: CandidateVolume, n_starts: int = 6, rng=None, fixed_image_dis
 
 def lens_diagnostics(cv: CandidateVolume, probes=None, rng=None) -> list[str]:
     """Seed 002 sec. 4.3: what an empty or tiny candidate volume says about the lens, in words
-    an engineer can act on. Evaluated on probe positions (and footnote 8's exact test)."""
-    P = probe_points(cv, rng=rng) if probes is None else probes
+    an engineer can act on. Evaluated on 15 000 probe positions (1500 directions x 10 radii,
+    plus ``probes``) and footnote 8's exact test; a region thinner than the probe spacing
+    (about 5 degrees) can be missed, so the messages say "probed"."""
+    P = probe_points(cv, n_dir=1500, n_rad=10, rng=rng)
+    if probes is not None:
+        P = np.concatenate([P, probes])
     f = cv.camera.focal_length_mm
     msgs = []
     fr_each = []
