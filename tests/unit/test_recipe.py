@@ -90,7 +90,7 @@ def test_entity_off_the_mesh_is_named(tmp_path):
     (cfg / "parts").mkdir(parents=True)
     (cfg / "parts" / "pocket_block.stl").write_bytes((root / "parts" / "pocket_block.stl").read_bytes())
     text = (root / "recipes" / "pocket_block.yaml").read_text().replace(
-        "[[100, 75, 100], [300, 75, 100]]", "[[100, 150, 150], [300, 150, 150]]")   # in the pocket's air
+        "[[100, 75, 100], [300, 75, 100]]", "[[120, 150, 150], [320, 150, 150]]")   # air, then inside the solid
     p = cfg / "recipes" / "r.yaml"
     p.parent.mkdir()
     p.write_text(text)
