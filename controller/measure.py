@@ -177,6 +177,13 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
                  max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
                  init_levels=None if init is None else (line.fit.params[2], line.fit.params[3]))
+    if f.ok and 3.5 * max(f.params[4], 0.3) + 2.0 < hw - 1.0:
+        # the blur came out smaller than the start value: refit on the narrower band, so a
+        # neighbouring edge the wide band reached cannot pull the line
+        hw = 3.5 * max(f.params[4], 0.3) + 2.0
+        f = fit_edge(img, f.params[0], f.params[1], t0, t1, half_width=hw, init_sigma=f.params[4],
+                     max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
+                     init_levels=(f.params[2], f.params[3]))
     if not f.ok:
         line.reason = f.message
         return

@@ -290,14 +290,22 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
         if c0 == 0:
             return EdgeFit(False, message="no contrast across the edge")
     if init_sigma is None:                  # coarse search of the blur, levels by linear LS
+        # each candidate judged on its own band (|s| <= 3 sd + 2 px), by the mean squared
+        # residual: a neighbouring edge outside a sharp edge's band does not pull it wider
         best = None
         for sg in (SIGMA_MIN, 0.8, 2.0):
-            E = edge_model((theta, rho, 0.0, 1.0, sg), x, y)
+            inb = np.abs(s) <= 3.0 * sg + 2.0
+            if inb.sum() < 20:
+                continue
+            E = edge_model((theta, rho, 0.0, 1.0, sg), x[inb], y[inb])
             A = np.c_[np.ones_like(E), E]
-            coef, *_ = np.linalg.lstsq(A, v, rcond=None)
-            rr = v - A @ coef
-            if best is None or rr @ rr < best[0]:
-                best = (rr @ rr, sg, coef)
+            coef, *_ = np.linalg.lstsq(A, v[inb], rcond=None)
+            rr = v[inb] - A @ coef
+            score = (rr @ rr) / inb.sum()
+            if best is None or score < best[0]:
+                best = (score, sg, coef)
+        if best is None:
+            return EdgeFit(False, message="too few pixels near the edge")
         _, init_sigma, (b0, c0) = best
         if c0 == 0:
             return EdgeFit(False, message="no contrast across the edge")

@@ -1,0 +1,61 @@
+"""The engine's ``measure(frame, setting)`` built on controller.measure.measure_edges.
+
+``make_measure(entities, camera, tcp_T_cam, base_T_part, focus_distance_mm=..., ...)``
+returns the callable the engine takes (controller/engine.py: ``measure(frame, setting) ->
+{entity: EntityMeasurement}``). For each setting it forms the planned pose
+``cam_T_part = (base_T_tcp tcp_T_cam)^-1 base_T_part`` from the setting's planned
+``base_T_tcp``, the image distance from the lens focus (thin lens from the focus distance
+the calibration gives for ``setting.focus_counts``), predicts the entities' image segments,
+and measures them. A frame of the wrong size is a failed record for every entity (the
+engine then fails safe), not an exception.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from controller.measure import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
+from controller.measurement_types import EntityMeasurement
+
+
+def _inv(T):
+    R, t = T[:3, :3], T[:3, 3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ t
+    return out
+
+
+def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
+                 focus_distance_mm: Callable | None = None, adjacent_edges=(),
+                 options: MeasureOptions | None = None) -> Callable:
+    """entities: {name: (A (3,), B (3,))} in the part frame (mm); camera: CameraModel;
+    tcp_T_cam: hand-eye; base_T_part: fixture; focus_distance_mm(setting) -> D (mm), e.g.
+    ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d)."""
+    tcp_T_cam = np.asarray(tcp_T_cam, float)
+    base_T_part = np.asarray(base_T_part, float)
+    ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, (a, b) in entities.items()]
+    f = camera.focal_length_mm
+
+    def measure(frame, setting) -> dict:
+        names = list(setting.entities)
+        cam_T_part = _inv(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
+        if focus_distance_mm is None:
+            d = camera.d
+        else:
+            D = float(focus_distance_mm(setting))
+            d = f * D / (D - f)
+        K = camera.intrinsics(d)
+        unknown = [n for n in names if n not in entities]
+        targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges)
+                   if t.name in names]
+        out = {n: EntityMeasurement.failed(f"entity {n!r} has no CAD line", entity=n) for n in unknown}
+        try:
+            out.update(measure_edges(frame.image, targets, K, cam_T_part, options=options,
+                                     expected_shape=(camera.height_px, camera.width_px)))
+        except MeasureInputError as exc:
+            out.update({t.name: EntityMeasurement.failed(str(exc), entity=t.name) for t in targets})
+        return out
+
+    return measure
