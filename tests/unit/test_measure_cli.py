@@ -24,13 +24,12 @@ CAM = {"pixel_pitch_mm": [0.01, 0.01], "width_px": 640, "height_px": 480, "focal
 
 
 def pocket_block():
-    outer = trimesh.creation.box(extents=(400, 300, 200))
-    outer.apply_translation((200, 150, 100))
-    v, f = [], []
-    # a block with a rectangular pocket, built from boxes' faces is fiddly: use the repo's mesh if present
+    """The example part (config/parts/pocket_block.stl)."""
     from pathlib import Path
     p = Path(__file__).resolve().parents[2] / "config/parts/pocket_block.stl"
-    return trimesh.load(p) if p.exists() else outer
+    if not p.exists():
+        pytest.skip("example part mesh not present")
+    return trimesh.load(p)
 
 
 @pytest.fixture

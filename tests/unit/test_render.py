@@ -106,7 +106,6 @@ def test_defocus_blur_follows_the_thin_lens(rng):
     m = plate((40, 30, 5))
     T = above(600.0)
     scene = Scene.from_trimesh(m, light=Light(direction_part=(0, 0, 1)), background=0.1)
-    K = CAM.intrinsics(25.0 * 520 / (520 - 25.0))
     results = {}
     for focus in (597.5, 520.0):                   # on the top face, and 77.5 mm nearer
         r = render(scene, CAM, T, focus_distance_mm=focus, f_number=2.8, rng=rng, noise=False,
@@ -122,7 +121,6 @@ def test_defocus_blur_follows_the_thin_lens(rng):
     expected = c / 4 / 0.01
     assert results[597.5] < 0.25                 # sharp (blur is hard to see below the pixel footprint)
     assert results[520.0] == pytest.approx(expected, rel=0.1)
-    del K
 
 
 def test_brightness_and_noise_follow_the_sensor_model(rng):
