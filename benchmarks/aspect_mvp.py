@@ -44,9 +44,15 @@ def bench_aspect():
               f"{len(g.domains)} nodes, {len(g.adjacency)} adjacent pairs, {dt:.2f} s")
 
 
-def bench_optimizers(quick: bool):
-    print("== MVP vs default optimizer (objective = -min P, default model; lower is better)")
+def bench_optimizers(quick: bool, stress: bool = False):
+    from dataclasses import replace
+
+    from planner.model import PoseError
     r = load_recipe(ROOT / "config" / "recipes" / "pocket_block.yaml")
+    if stress:        # seed 001's robot error: 0.03 mm^2, 0.003 rad^2 (P is no longer 1 everywhere)
+        r = replace(r, pose_error=PoseError((0.03, 0.03, 0.03), (0.003, 0.003, 0.003)))
+    print(f"== MVP vs default optimizer (objective = -min P, default model; lower is better; robot error "
+          f"{'seed 001 (0.003 rad^2)' if stress else 'the recipe (UR5e class)'})")
     mesh = mesh_from_recipe(r)
     g = aspect_graph_from_recipe(r, part=mesh)
     names = [e.name for e in r.entities]
@@ -119,6 +125,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     bench_aspect()
     bench_optimizers(args.quick)
+    bench_optimizers(args.quick, stress=True)
     bench_swept(np.random.default_rng(0))
     bench_schedule()
 
