@@ -256,7 +256,7 @@ def _arrangement_probes(N, b, c, R, eps):
 
 
 def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=None, n_samples: int = 17,
-                       eps: float | None = None, area_samples: int = 20000) -> AspectGraph:
+                       eps: float | None = None, area_samples: int = 20000, max_planes: int = 600) -> AspectGraph:
     """The entity-based aspect graph of entities A->B (k, 3) on the viewing sphere.
 
     centre (default: the part's bounding-box centre), radius (default: twice the radius of
@@ -279,6 +279,10 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     eps = 1e-6 * R if eps is None else float(eps)
     vm = VisibilityModel(part, A, B, names)
     planes = partition_planes(part, A, B, names)
+    if len(planes) > max_planes:
+        raise AspectGraphError(f"{len(planes)} partition planes (limit {max_planes}): the mesh has too many sharp "
+                               f"edges for the exact construction; simplify the part mesh (merge coplanar faces, "
+                               f"drop chamfers) or give fewer entities")
     N = np.array([p.normal for p in planes]).reshape(-1, 3)
     b = np.array([p.offset for p in planes])
     P, pairs = _arrangement_probes(N, b, c, R, eps)

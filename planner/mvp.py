@@ -447,9 +447,7 @@ def verify(cv: CandidateVolume, T, fixed_image_distance: bool = False) -> tuple[
                     visibility_model=cv.vm, visibility="exact", n_samples=cv.n_samples)
     ok = bool(m["satisfied"][0])
     if cv.occluders:
-        pos = np.linalg.inv(T)[:3, 3]
-        ok &= bool(cv.visible(pos[None])[0]) if cv.vm is None else bool(
-            _obstacles_clear(cv, pos))
+        ok &= _obstacles_clear(cv, np.linalg.inv(T)[:3, 3])
     margins = {k: np.asarray(v)[0] for k, v in m.items()}
     return optics, margins, ok
 
@@ -470,14 +468,22 @@ def synthesize(cv: CandidateVolume, n_starts: int = 6, rng=None, fixed_image_dis
     X, D, evals = farthest_points(cv, n_starts=n_starts, rng=rng, probes=probes)
     out = []
     for p, dist in zip(X, D):
-        T, half, notes = orient(cv, p)
+        try:
+            T, half, notes = orient(cv, p)
+        except ValueError as exc:            # e.g. the position sits among the features
+            out.append(Viewpoint(np.asarray(p), np.eye(4), float(dist), float("nan"), {}, {}, False,
+                                 [f"no orientation: {exc}"]))
+            continue
         optics, margins, ok = verify(cv, T, fixed_image_distance)
         if not ok and dist > 0:
             # seed 002 sec. 4.5, third option: back the camera up along v and re-check
             v = T[2, :3]
             for s in range(1, backup_steps + 1):
                 p2 = p - v * (0.05 * s * np.linalg.norm(p - cv.centre))
-                T2, half2, n2 = orient(cv, p2)
+                try:
+                    T2, half2, n2 = orient(cv, p2)
+                except ValueError:
+                    continue
                 o2, m2, ok2 = verify(cv, T2, fixed_image_distance)
                 if ok2:
                     p, T, half, optics, margins, ok = p2, T2, half2, o2, m2, True

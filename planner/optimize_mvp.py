@@ -50,7 +50,9 @@ def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_star
                               extra={"diagnostics": diag})
     X = np.stack([seed_pose_from_cam_T_world(s.cam_T_world, cam.d) for s in sols])
     f, g = problem.evaluate(X)
-    feas = np.all(g <= feasibility_tol, axis=1) & np.array([s.satisfied for s in sols]) & np.isfinite(f)
+    inbox = np.all((X >= problem.lower) & (X <= problem.upper), axis=1)
+    feas = (np.all(g <= feasibility_tol, axis=1) & np.array([s.satisfied for s in sols]) & np.isfinite(f)
+            & inbox)
     key = np.where(feas, f, np.inf)
     i = int(np.argmin(key)) if feas.any() else int(np.argmax([s.distance for s in sols]))
     s = sols[i]
@@ -58,7 +60,10 @@ def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_star
     msg = (f"{len(sols)} local maxima of the boundary distance, {n_ok} verified with the real d; "
            f"chosen at {s.distance:.1f} mm from the boundary of V_c")
     if not feas[i]:
-        msg = "no verified viewpoint: " + (" ".join(diag) if diag else msg)
+        why = " ".join(diag) if diag else msg
+        if any(v.satisfied for v in sols) and not inbox[[v.satisfied for v in sols]].any():
+            why = "the verified viewpoints lie outside the problem's bounds"
+        msg = "no verified viewpoint: " + why
     return OptimizeResult(
         x=X[i], objective=float(f[i]), margins=g[i], success=bool(feas[i]), feasible=bool(feas[i]), message=msg,
         evaluations=problem.evaluations - ev0 + int(sinfo["evaluations"]), iterations=len(sols),

@@ -165,3 +165,26 @@ def test_moving_bar_needs_two_settings():
             seg = first.position + np.linspace(0, 1, 400)[:, None] * (q - first.position)
             blocked |= bool(np.any(np.all((seg > lo) & (seg < hi), axis=1)))
     assert blocked
+
+
+def test_obstacles_from_a_cell_config(tmp_path):
+    import yaml
+
+    from drivers.cell_config import load_cell_config
+    from planner.obstacles import obstacles_from_cell
+    import copy
+    with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:
+        raw = yaml.safe_load(fh)
+    raw["obstacles"] = [copy.deepcopy(BAR)]
+    path = str(tmp_path / "cell.yaml")
+    with open(path, "w") as fh:
+        yaml.safe_dump(raw, fh)
+    cell = load_cell_config(path)
+    obs = obstacles_from_cell(cell)
+    assert [o.name for o in obs] == ["bar"] and len(obs[0].vertices) == 8
+    raw["obstacles"][0]["trajectory"][1]["t"] = -2.0
+    with open(path, "w") as fh:
+        yaml.safe_dump(raw, fh)
+    with pytest.raises(ConfigError) as ei:
+        obstacles_from_cell(load_cell_config(path))
+    assert ei.value.file == path and ei.value.field == "obstacles[bar].trajectory[1].t"
