@@ -95,3 +95,33 @@ def viewpoint_to_dict(v: mvp.Viewpoint) -> dict:
     """JSON-ready form of a viewpoint for a plan's schedule."""
     return {"position_mm": np.asarray(v.position).tolist(), "cam_T_world": np.asarray(v.cam_T_world).tolist(),
             "boundary_distance_mm": v.distance, "optics": v.optics, "satisfied": v.satisfied, "notes": v.notes}
+
+
+def schedule_for_recipe(recipe, obstacles, t0: float, t1: float, min_interval_s: float, *, entities=None,
+                        part=None, workspace=None, rng=0) -> tuple:
+    """The schedule of a recipe's entities (default: all; names or indices) over [t0, t1] s
+    against ``obstacles`` (a list of planner.obstacles.Obstacle, e.g. ``obstacles_from_cell(cell)``).
+
+    -> (Schedule, plan-ready dict ``{"window_s": [t0, t1], "min_interval_s", "entities",
+    "complete", "message", "settings": [{"t0_s", "t1_s", "setting": viewpoint_to_dict(...)}]}``).
+    Raises ConfigError for a minimum interval <= 0 and ValueError for an empty window."""
+    from planner.mesh import mesh_from_recipe
+    from planner.obstacles import check_min_interval
+    from planner.visibility import VisibilityModel
+
+    check_min_interval(min_interval_s)
+    names_all = [e.name for e in recipe.entities]
+    idx = list(range(len(names_all))) if entities is None else [
+        names_all.index(e) if isinstance(e, str) else int(e) for e in entities]
+    A, B = recipe.endpoints
+    A, B = A[idx], B[idx]
+    part = part if part is not None else mesh_from_recipe(recipe)
+    vm = VisibilityModel(part, A, B, [names_all[i] for i in idx]) if part is not None else None
+    s = plan_schedule(A, B, recipe.camera, obstacles, t0, t1, min_interval_s,
+                      min_feature_mm=recipe.requirements.min_feature_mm,
+                      min_image_length=recipe.requirements.min_image_length_mm, visibility_model=vm,
+                      workspace=workspace, rng=rng)
+    d = s.as_dict(viewpoint_to_dict)
+    d.update({"window_s": [float(t0), float(t1)], "min_interval_s": float(min_interval_s),
+              "entities": [names_all[i] for i in idx]})
+    return s, d

@@ -188,3 +188,17 @@ def test_obstacles_from_a_cell_config(tmp_path):
     with pytest.raises(ConfigError) as ei:
         obstacles_from_cell(load_cell_config(path))
     assert ei.value.file == path and ei.value.field == "obstacles[bar].trajectory[1].t"
+
+
+def test_schedule_for_recipe_is_plan_ready():
+    import json
+
+    from planner.optimize_mvp import schedule_for_recipe
+    r = load_recipe(POCKET)
+    obs = parse_obstacles([BAR])
+    s, d = schedule_for_recipe(r, obs, 0.0, 10.0, 1.0, entities=["floor_right"])
+    json.dumps(d)
+    assert d["complete"] and [(e["t0_s"], e["t1_s"]) for e in d["settings"]] == [(0.0, 5.0), (5.0, 10.0)]
+    assert d["entities"] == ["floor_right"] and d["settings"][0]["setting"]["satisfied"]
+    with pytest.raises(ConfigError):
+        schedule_for_recipe(r, obs, 0.0, 10.0, 0.0, entities=["floor_right"])
