@@ -385,3 +385,18 @@ def candidate_groups(graph: AspectGraph) -> list[list[str]]:
     groups = [sorted(s, key=order.get) for s in maximal]
     groups.sort(key=lambda g: (-len(g), [order[n] for n in g]))
     return groups
+
+
+def domain_directions(graph: AspectGraph, entities) -> np.ndarray:
+    """Unit viewing directions (n, 3) (from the sphere's centre to each domain's deepest
+    representative viewpoint) of the domains that see every entity in ``entities``: aim
+    directions for the coverage step's candidates of that group. Empty (0, 3) if none."""
+    want = set(entities)
+    unknown = want - set(graph.entity_names)
+    if unknown:
+        raise ValueError(f"entities: unknown {sorted(unknown)} (the graph has {list(graph.entity_names)})")
+    P = [d.point for d in graph.domains if want <= set(d.visible)]
+    if not P:
+        return np.zeros((0, 3))
+    U = np.asarray(P) - graph.centre
+    return U / np.linalg.norm(U, axis=1, keepdims=True)

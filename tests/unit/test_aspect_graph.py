@@ -200,3 +200,13 @@ def test_cli_table_json_and_picture(tmp_path, capsys):
     args = parser.parse_args(["aspect", STEPPED, "--radius", "50"])
     assert args.func(args) == 2
     assert "must exceed" in capsys.readouterr().err
+
+
+def test_domain_directions_see_their_group(cube_graph):
+    from planner.aspect_graph import domain_directions
+    U = domain_directions(cube_graph, ["+x", "+y"])
+    assert len(U) == 3                      # the +x+y edge domain and two corners
+    assert np.all(U[:, 0] > 0) and np.all(U[:, 1] > 0)
+    assert domain_directions(cube_graph, ["+x", "-x"]).shape == (0, 3)
+    with pytest.raises(ValueError, match="unknown"):
+        domain_directions(cube_graph, ["nope"])
