@@ -68,28 +68,6 @@ def _plan(args, recipe, cell_cfg):
     return Plan.load(out), str(out)
 
 
-def _measure_fn(recipe, cell_cfg, calibration):
-    """measure(frame, setting) -> {entity: EntityMeasurement} at the planned pose."""
-    from controller.measure import measure_edges, targets_from_cad
-    from planner.geometry import image_distance_thin_lens, invert, matrix_from_pose6
-
-    tcp_T_cam = matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float))
-    base_T_part = matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float))
-    ents = {e.name: e for e in recipe.entities}
-    cam = recipe.camera
-
-    def measure(frame, setting):
-        cam_T_part = invert(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
-        D = float(calibration.distance_from_counts(setting.focus_counts))
-        d = float(image_distance_thin_lens(cam.focal_length_mm, D))
-        K = cam.intrinsics(d)
-        names = [n for n in setting.entities if n in ents]
-        targets = targets_from_cad([(n, ents[n].a, ents[n].b) for n in names], cam_T_part, K)
-        return measure_edges(frame.image, targets, K, cam_T_part)
-
-    return measure
-
-
 def _check_camera(recipe, cell_cfg):
     """A real camera must be the one the recipe (and so the plan) was computed for."""
     if cell_cfg.camera.backend == "sim":
@@ -110,6 +88,8 @@ def _check_camera(recipe, cell_cfg):
 def run(args) -> int:
     from controller.cycle import CycleConfig, run_parts
     from controller.engine import RunEngine, stop_on_sigint
+    from controller.measure_engine import make_measure
+    from planner.geometry import matrix_from_pose6
     from controller.recipe import load_recipe
     from controller.store import ResultsStore
     from drivers.cell_config import load_cell_config
@@ -133,7 +113,10 @@ def run(args) -> int:
     Path(args.db).parent.mkdir(parents=True, exist_ok=True)
     image_dir = args.image_dir or str(Path(args.db).with_name("images"))
     store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images)
-    measure = _measure_fn(recipe, cell_cfg, calibration)
+    measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
+                           matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                           matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                           focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts))
     config = CycleConfig.from_cell_config(cell_cfg)
     engine = RunEngine(cell, measure=measure)
     lines = []
