@@ -151,7 +151,8 @@ class FakePart:
 class FakePlc:
     """Signals by name plus a part feeder: presents parts one at a time, records
     what it was told when result_valid rises, acknowledges (unless told not to),
-    and after result_valid falls drops start/ack and presents the next part."""
+    and after result_valid falls drops start/ack, and presents the next part once the
+    station has read start low (a real PLC holds it low for at least a scan)."""
     name = "plc"
 
     def __init__(self, parts: list[FakePart]):
@@ -165,6 +166,7 @@ class FakePlc:
         self.auto_ack = True
         self.drop_link_on_result = False     # link dies right after result_valid rises
         self.on_present = None               # fn(part) when a part is presented
+        self._rearm = False
         self._present_next()
 
     def _present_next(self):
@@ -188,7 +190,13 @@ class FakePlc:
         self.calls.append(("read", signal))
         if not self.connected:
             raise DeviceConnectionError("modbus link down", device="plc")
-        return self.sig[signal]
+        value = self.sig[signal]
+        if self._rearm and signal == "start":
+            # like a PLC scan: start stays low for at least the one read that saw it low,
+            # then the next part is presented
+            self._rearm = False
+            self._present_next()
+        return value
 
     PLC_OWNED = ("part_present", "start", "ack", "part_id")
 
@@ -210,7 +218,7 @@ class FakePlc:
                 self.sig["ack"] = 1
         if signal == "result_valid" and not value and old and self.sig["ack"]:
             self.sig.update(ack=0, start=0, part_present=0)
-            self._present_next()
+            self._rearm = True               # the next part comes after start was seen low
 
 
 class FakeCell:
@@ -281,7 +289,9 @@ def test_fakes_behave_as_documented(rng):
     plc.write("result_valid", 1)
     assert plc.read("ack") == 1 and plc.told[-1]["pass_"] == 1
     plc.write("result_valid", 0)
-    assert plc.read("part_id") == 2 and plc.read("ack") == 0
+    assert plc.read("ack") == 0 and plc.read("part_id") == 1    # old part until start is seen low
+    assert plc.read("start") == 0
+    assert plc.read("part_id") == 2 and plc.read("start") == 1
     r = FakeRobot()
     target = np.eye(4)
     target[2, 3] = 5
