@@ -27,8 +27,10 @@ touching the vertex, and consecutive probes lie in cells sharing the arc between
 vertex-free circles get a probe on each side. So the probes meet every cell and every
 shared boundary: the feasible sign vectors are exactly the probed ones (step 3's
 feasibility test) and the adjacency is exact. The visible set of a cell is computed
-with the exact ray test (planner.visibility) at its deepest probe (farthest from its
-planes). Cells with the same visible set that share a boundary merge into one viewing
+with the exact ray test (planner.visibility) at a point deep inside it (the mean of its
+probes or, when that is within 1e-3 r of a plane, the centre given by a small LP on the
+tangent plane): near a partition plane the sight lines graze faces and the ray test is
+unreliable. Cells with the same visible set that share a boundary merge into one viewing
 domain (one node, as seed 001 Tables I-II); a domain's reduced boundary is the list of
 planes across which it meets another domain.
 
@@ -255,6 +257,33 @@ def _arrangement_probes(N, b, c, R, eps):
     return np.concatenate(probes), np.array(pairs, int).reshape(-1, 2)
 
 
+def _deepen(X, signs, N, b, c, R, min_depth):
+    """Move each cell's representative viewpoint to (near) the centre of its cell: for cells
+    whose point is closer than ``min_depth`` to a plane, the LP max t s.t.
+    s_i (n_i . (x + a e1 + b e2) + b_i) >= t over the tangent plane at x (then projected back
+    on the sphere, kept only if it stays in the cell and is deeper). The ray test is unreliable
+    for sight lines grazing a face, which is what a point next to a partition plane sees."""
+    from scipy.optimize import linprog
+    if N.shape[0] == 0:
+        return X
+    X = X.copy()
+    depth = np.abs(X @ N.T + b).min(axis=1)
+    for q in np.flatnonzero(depth < min_depth):
+        sg = np.where(signs[q], 1.0, -1.0)
+        e1, e2 = _tangent_frame((X[q] - c) / R)
+        A_ub = -np.stack([sg * (N @ e1), sg * (N @ e2), -np.ones(len(N))], 1)
+        b_ub = sg * (N @ X[q] + b)
+        res = linprog([0, 0, -1], A_ub=A_ub, b_ub=b_ub, method="highs",
+                      bounds=[(-0.3 * R, 0.3 * R), (-0.3 * R, 0.3 * R), (None, 0.05 * R)])
+        if not res.success:
+            continue
+        x = _onto_sphere(X[q] + res.x[0] * e1 + res.x[1] * e2, c, R)
+        sx = x @ N.T + b
+        if np.array_equal(sx > 0, signs[q]) and np.abs(sx).min() > depth[q]:
+            X[q] = x
+    return X
+
+
 def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=None, n_samples: int = 17,
                        eps: float | None = None, area_samples: int = 20000, max_planes: int = 600) -> AspectGraph:
     """The entity-based aspect graph of entities A->B (k, 3) on the viewing sphere.
@@ -307,6 +336,7 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     same = np.all((Sm > 0) == (S[rep] > 0), axis=1) & (np.abs(Sm).min(axis=1) > best) if S.shape[1] else \
         np.ones(n_cells, bool)
     X = np.where(same[:, None], Mc, P[rep])
+    X = _deepen(X, S[rep] > 0, N, b, c, R, min_depth=1e-3 * R)
     Tw = transform(np.broadcast_to(np.eye(3), (n_cells, 3, 3)), -X)
     vis = vm.visible(Tw, n_samples=n_samples)                     # (cells, k)
     # merge adjacent cells with equal visible sets (union-find)
