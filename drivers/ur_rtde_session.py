@@ -30,6 +30,7 @@ import numpy as np
 from drivers.errors import (DeviceConnectionError, DeviceError, DeviceFault, DeviceTimeout,
                             ProtocolError, SetpointOutOfRange)
 from drivers.protocols import RobotState
+from drivers.rotations import matrix_from_rotvec, rotvec_from_matrix
 
 RTDE_PORT, SCRIPT_PORT, DASHBOARD_PORT = 30004, 30003, 29999
 
@@ -50,37 +51,10 @@ RECEIVE_VARIABLES = ["timestamp", "actual_TCP_pose", "actual_q", "robot_mode", "
 
 # --- unit conversion at the boundary -------------------------------------------------
 
-def _rot_from_rotvec(w: np.ndarray) -> np.ndarray:
-    theta = float(np.linalg.norm(w))
-    if theta < 1e-12:
-        return np.eye(3)
-    k = np.asarray(w, float) / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * (kx @ kx)
-
-
-def _rotvec_from_rot(r: np.ndarray) -> np.ndarray:
-    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    s = np.linalg.norm(v) / 2.0                 # sin(angle)
-    c = (np.trace(r) - 1.0) / 2.0               # cos(angle)
-    angle = float(np.arctan2(s, c))             # accurate over [0, pi]
-    if angle < 1e-6:
-        return v / 2.0 * (1.0 + angle ** 2 / 6.0)
-    if c > -0.5:
-        return v / (2.0 * s) * angle
-    # near pi: R + R^T - (trace - 1) I = 2 (1 - cos) a a^T; take its largest column
-    m = r + r.T - (np.trace(r) - 1.0) * np.eye(3)
-    i = int(np.argmax(np.diag(m)))
-    axis = m[:, i] / np.linalg.norm(m[:, i])
-    if np.dot(axis, v) < 0:
-        axis = -axis
-    return axis * angle
-
-
 def pose_vector_from_matrix(base_T_tcp: np.ndarray) -> list[float]:
     """4x4 (mm) -> UR pose [x, y, z, rx, ry, rz] (metres, rotation vector)."""
     t = np.asarray(base_T_tcp, float)
-    return [*(t[:3, 3] / 1000.0).tolist(), *_rotvec_from_rot(t[:3, :3]).tolist()]
+    return [*(t[:3, 3] / 1000.0).tolist(), *rotvec_from_matrix(t[:3, :3]).tolist()]
 
 
 def matrix_from_pose_vector(pose) -> np.ndarray:
@@ -89,7 +63,7 @@ def matrix_from_pose_vector(pose) -> np.ndarray:
     if p.shape != (6,) or not np.all(np.isfinite(p)):
         raise ProtocolError(f"controller sent an invalid pose {p.tolist()}", device="robot")
     t = np.eye(4)
-    t[:3, :3] = _rot_from_rotvec(p[3:])
+    t[:3, :3] = matrix_from_rotvec(p[3:])
     t[:3, 3] = p[:3] * 1000.0
     return t
 
