@@ -395,7 +395,7 @@ def _roll_pose(p, v, roll):
     return out
 
 
-def orient(cv: CandidateVolume, p, image_distance=None) -> tuple[np.ndarray, float, list]:
+def orient(cv: CandidateVolume, p) -> tuple[np.ndarray, float, list]:
     """Step 8: the axis of the minimal circumscribing cone, the roll that fits the sensor
     rectangle best; if resolution or the field of view fail there, a small orientation
     search (Nelder-Mead on the worst scaled margin). -> (cam_T_world, cone half-angle, notes)."""
@@ -463,7 +463,8 @@ def _obstacles_clear(cv, pos) -> bool:
 def synthesize(cv: CandidateVolume, n_starts: int = 6, rng=None, fixed_image_distance: bool = False,
                backup_steps: int = 8) -> tuple[list, dict]:
     """The 10 steps of seed 002 sec. 5 on a candidate volume. -> (viewpoints sorted with the
-    satisfied ones first and then by distance, info {evaluations, probes_inside, ...})."""
+    satisfied ones first and then by distance, info {evaluations, probes}).
+    fixed_image_distance: verify with the camera's d (a fixed-focus lens) instead of d_optimal."""
     probes = probe_points(cv, rng=rng)
     X, D, evals = farthest_points(cv, n_starts=n_starts, rng=rng, probes=probes)
     out = []

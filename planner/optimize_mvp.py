@@ -39,7 +39,8 @@ def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_star
     vm = visibility_model if visibility_model is not None else info.get("visibility_model")
     cv = candidate_volume or mvp.CandidateVolume(info["A"], info["B"], cam, info.get("min_feature_mm") or 1.0,
                                                  info.get("min_image_length"), vm, occluders, workspace)
-    sols, sinfo = mvp.synthesize(cv, n_starts=n_starts, rng=rng)
+    sols, sinfo = mvp.synthesize(cv, n_starts=n_starts, rng=rng,
+                                 fixed_image_distance=cam.image_distance_mm is not None)
     diag = mvp.lens_diagnostics(cv, sinfo["probes"])
     if not sols:
         x = 0.5 * (problem.lower + problem.upper)
@@ -84,7 +85,8 @@ def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s:
 
     def plan_fn(occ, a, b):
         cv = mvp.CandidateVolume(A, B, camera, min_feature_mm, min_image_length, visibility_model, occ, workspace)
-        sols, _ = mvp.synthesize(cv, n_starts=n_starts, rng=rng)
+        sols, _ = mvp.synthesize(cv, n_starts=n_starts, rng=rng,
+                                 fixed_image_distance=camera.image_distance_mm is not None)
         ok = [s for s in sols if s.satisfied]
         return ok[0] if ok else None
 
