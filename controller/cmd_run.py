@@ -90,6 +90,7 @@ def run(args) -> int:
     from controller.engine import RunEngine, stop_on_sigint
     from controller.measure_engine import make_measure
     from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
     from controller.recipe import load_recipe
     from controller.store import ResultsStore
     from drivers.cell_config import load_cell_config
@@ -116,7 +117,8 @@ def run(args) -> int:
     measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
                            matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                            matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                           focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts))
+                           focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
+                           part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
     config = CycleConfig.from_cell_config(cell_cfg)
     engine = RunEngine(cell, measure=measure)
     lines = []

@@ -46,6 +46,12 @@ class EdgeTarget:
     adjacent1_px / adjacent2_px: a predicted point on the adjacent edge that leaves endpoint
     1 / 2 (e.g. that edge's other end); the endpoint is then found as a corner.
     cad_a / cad_b: the entity's endpoints in the part frame (mm), for the length in mm.
+    corners1_px / corners2_px: further candidate adjacent edges at endpoint 1 / 2 (their far
+    points), e.g. the CAD's visible feature edges (controller/measure_corners.py). Every
+    candidate found in the image gives a corner; the best-conditioned one is the endpoint,
+    and two or more must agree. With candidates given but none found, the endpoint falls
+    back to the extent model, trusted only at a near-right corner in the image
+    (``off_square_deg`` when the CAD gives it, else the candidates' predicted directions).
     """
     name: str
     p1_px: tuple
@@ -54,6 +60,16 @@ class EdgeTarget:
     cad_b: tuple | None = None
     adjacent1_px: tuple | None = None
     adjacent2_px: tuple | None = None
+    corners1_px: tuple = ()
+    corners2_px: tuple = ()
+    off_square_deg: tuple = (None, None)   # per endpoint, from the CAD: the visible adjacent
+    #   edges' largest deviation from a right angle in the image (None: not known)
+
+    def candidates(self, k: int) -> list:
+        """Far points of every candidate adjacent edge at endpoint k (1 or 2)."""
+        first = self.adjacent1_px if k == 1 else self.adjacent2_px
+        more = self.corners1_px if k == 1 else self.corners2_px
+        return ([first] if first is not None else []) + [c for c in more if c is not None]
 
 
 @dataclass(frozen=True)
@@ -68,6 +84,11 @@ class MeasureOptions:
     max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first)
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
+    wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
+    min_corner_sin: float = 0.25      # adjacent edges closer than ~15 deg to the entity give no corner
+    corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
+    extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
+    max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -134,6 +155,14 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     if init is None:
         cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
                              spacing=max(2.0, (t1 - t0) / 60), max_stations=60)
+        if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
+            # a low-contrast edge (two faces of similar shade): average the profiles over a
+            # longer stretch of the edge; its noise falls as 1/sqrt(width)
+            w = opt.wide_caliper_px
+            cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                                 spacing=max(float(w), (t1 - t0) / 60), max_stations=60, width=w)
+        line.cal_width = 3 if cal.valid.mean() >= opt.min_valid_fraction or (t1 - t0) <= 8 * opt.wide_caliper_px \
+            else opt.wide_caliper_px
         line.valid_fraction = float(cal.valid.mean())
         line.noise_grad = cal.noise_grad
         line.n_points = int(cal.valid.sum())
@@ -161,12 +190,15 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         c = line.fit.params[3]
         # stations clear of the corners (the adjacent edges bend the profile there)
         cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
+        w0 = getattr(line, "cal_width", 3)
+        w = max(5, w0)
+        gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
         cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
-                             spacing=max(2.0, (t1 - t0) / 80), max_stations=80, width=5,
-                             noise_grad=np.sqrt(3 / 5) * line.noise_grad)
+                             spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
+                             noise_grad=gn)
         expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
-        # present: 40 % of the expected gradient and 4 sd of the (width-5) gradient noise
-        strong = cal.strength > max(0.4 * expected, 4.0 * np.sqrt(3 / 5) * line.noise_grad)
+        # present: 40 % of the expected gradient and 4 sd of the (width-w) gradient noise
+        strong = cal.strength > max(0.4 * expected, 4.0 * gn)
         if strong.mean() < opt.min_valid_fraction:
             line.reason = f"edge response only along {strong.mean():.0%} of the edge"
             line.fit = None
@@ -326,33 +358,83 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
     for tg in targets:
         if tg.name not in ent_line:
             continue
-        for k, (end, adj) in enumerate(((tg.p1_px, tg.adjacent1_px), (tg.p2_px, tg.adjacent2_px)), 1):
-            if adj is None:
-                continue
-            p, q = np.asarray(end, float), np.asarray(adj, float)
-            i = find_collinear(p, q)
-            if i is None:
-                lines.append(_Line(p, q))
-                i = len(lines) - 1
-            adj_line[(tg.name, k)] = i
+        for k in (1, 2):
+            end = tg.p1_px if k == 1 else tg.p2_px
+            idx = []
+            for adj in tg.candidates(k):
+                p, q = np.asarray(end, float), np.asarray(adj, float)
+                if q.shape != (2,) or not np.all(np.isfinite(q)) or np.hypot(*(q - p)) < 1e-6:
+                    continue
+                i = find_collinear(p, q)
+                if i is None:
+                    lines.append(_Line(p, q))
+                    i = len(lines) - 1
+                if i != ent_line[tg.name] and i not in idx:
+                    idx.append(i)
+            if idx:
+                adj_line[(tg.name, k)] = idx
 
     # ---- pass 1: every line on its predicted range
     for ln in lines:
         _fit_line(img, ln, opt)
 
-    # ---- corners: predicted endpoint -> refined range per line
-    def corner(tg, k):
-        i = ent_line[tg.name]
-        j = adj_line.get((tg.name, k))
-        if j is None or lines[i].fit is None or lines[j].fit is None:
-            return None, None
-        fi, fj = lines[i].fit, lines[j].fit
-        hit = corner_cache.get((i, j))
-        if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
-            P, C, _ = _propagate_corner(fi, fj)
-            hit = corner_cache[(i, j)] = (fi, fj, P, C)
-        return hit[2], hit[3]
+    # ---- corners: every found adjacent line at an endpoint gives one; the best-conditioned wins
     corner_cache: dict = {}
+
+    def corner(tg, k):
+        """(P, C, info): the corner point, its covariance and a dict (n found, spread, reason);
+        P None when no candidate adjacent line was found."""
+        i = ent_line[tg.name]
+        js = adj_line.get((tg.name, k), [])
+        info = {"candidates": len(js), "found": 0, "spread_px": 0.0, "reason": ""}
+        if lines[i].fit is None:
+            return None, None, info
+        fi = lines[i].fit
+        found = []
+        for j in js:
+            fj = lines[j].fit
+            if fj is None:
+                continue
+            if abs(math.sin(fi.params[0] - fj.params[0])) < opt.min_corner_sin:
+                continue
+            hit = corner_cache.get((i, j))
+            if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
+                P, C, _ = _propagate_corner(fi, fj)
+                hit = corner_cache[(i, j)] = (fi, fj, P, C)
+            if np.all(np.isfinite(hit[2])):
+                found.append((hit[2], hit[3], j))
+        info["found"] = len(found)
+        if not found:
+            return None, None, info
+        found.sort(key=lambda f: float(np.trace(f[1])) if np.all(np.isfinite(f[1])) else np.inf)
+        P, C, _ = found[0]
+        if len(found) > 1:
+            spread = max(float(np.hypot(*(f[0] - P))) for f in found[1:])
+            sd = max(float(np.sqrt(max(np.trace(f[1]) + np.trace(C), 0.0))) for f in found[1:])
+            info["spread_px"] = spread
+            if spread > opt.corner_agree_px + 3.0 * sd:
+                info["reason"] = (f"endpoint {k}: the {len(found)} corners found disagree by "
+                                  f"{spread:.2f} px")
+        return P, C, info
+
+    def extent_trusted(tg, k):
+        """The extent model is unbiased only where the visible adjacent edges meet the entity at
+        a right angle in the image (no candidates given: trusted, the caller's model)."""
+        known = tg.off_square_deg[k - 1] if tg.off_square_deg else None
+        if known is not None:
+            return float(known) <= opt.extent_right_deg, float(known)
+        end = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
+        other = np.asarray(tg.p2_px if k == 1 else tg.p1_px, float)
+        u = (other - end) / max(np.hypot(*(other - end)), 1e-9)
+        worst = 0.0
+        for c in tg.candidates(k):
+            v = np.asarray(c, float) - end
+            nv = np.hypot(*v)
+            if nv < 1e-6:
+                continue
+            ang = math.degrees(math.acos(float(np.clip(u @ v / nv, -1, 1))))
+            worst = max(worst, abs(ang - 90.0))
+        return worst <= opt.extent_right_deg, worst
 
     # pass 2: the fine fit; each entity line between its corners, clear of the adjacent edges
     fine = set()
@@ -365,17 +447,18 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         _, d = line_frame(th)
         ts, excl = [], []
         for k in (1, 2):
-            j = adj_line.get((tg.name, k))
-            P, _ = corner(tg, k)
+            P, _, _ = corner(tg, k)
             pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
-            if P is None or not np.all(np.isfinite(P)):
+            for j in adj_line.get((tg.name, k), []):
+                if lines[j].fit is not None:
+                    fa = lines[j].fit.params
+                    excl.append((float(fa[0]), float(fa[1]), 3.0 * max(fa[4], 0.3) + 1.5))
+            if P is None:
                 # no corner: stay clear of the predicted end
                 ts.append(float(d @ pred) + (-1 if k == 2 else 1) * np.sign(
                     d @ (np.asarray(tg.p2_px, float) - pred if k == 1 else pred - np.asarray(tg.p1_px, float)))
                     * (opt.search_px + 3 * ln.fit.params[4] + 2))
                 continue
-            fa = lines[j].fit.params
-            excl.append((float(fa[0]), float(fa[1]), 3.0 * max(fa[4], 0.3) + 1.5))
             ts.append(float(d @ P))
         ta, tb = min(ts), max(ts)
         if i in fine:
@@ -404,16 +487,20 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
              "snr": abs(c) / max(f.rms, 1e-9), "n_edge_points": ln.n_points, "n_pixels": f.n_pixels,
              "n_rejected": f.n_rejected, "valid_fraction": ln.valid_fraction}
         # predicted endpoints must be on the image (an edge running off it is not measured)
-        ends, covs, methods, reasons = [], [], [], []
+        ends, covs, methods, reasons, corner_info = [], [], [], [], []
         for k in (1, 2):
             pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
-            P, C = corner(tg, k)
+            P, C, info = corner(tg, k)
             meth = "corner"
-            if P is None or not np.all(np.isfinite(P)):
-                j = adj_line.get((tg.name, k))
-                if j is not None:
-                    reasons.append(f"adjacent edge at endpoint {k}: {lines[j].reason or 'not found'}")
+            if info["reason"]:
+                reasons.append(info["reason"])
+            if P is None:
                 meth = "extent"
+                if info["candidates"] or (tg.off_square_deg and tg.off_square_deg[k - 1] is not None):
+                    ok_ext, off = extent_trusted(tg, k)
+                    if not ok_ext:
+                        reasons.append(f"endpoint {k}: no adjacent edge found for a corner, and the "
+                                       f"extent model is biased at this corner ({off:.0f} deg from square)")
                 _, d = line_frame(th)
                 other = np.asarray(tg.p2_px if k == 1 else tg.p1_px, float)
                 side = +1 if float(d @ other) < float(d @ pred) else -1
@@ -422,6 +509,7 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 if P is None:
                     reasons.append(f"endpoint {k}: edge end not found")
                     P = pred
+            corner_info.append(info)
             far = float(np.hypot(*(np.asarray(P, float) - pred)))
             if far > 1.5 * opt.search_px + 1.0:
                 reasons.append(f"endpoint {k} found {far:.1f} px from the prediction (more than the "
@@ -433,6 +521,8 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         q["p1_px"] = [float(p1[0]), float(p1[1])]
         q["p2_px"] = [float(p2[0]), float(p2[1])]
         q["endpoint_method"] = methods
+        q["corners_found"] = [c["found"] for c in corner_info]
+        q["corner_spread_px"] = [c["spread_px"] for c in corner_info]
         margin = border + 2 * max(sgm, 0.5)
         near = []
         for k, P in enumerate((p1, p2), 1):
@@ -486,6 +576,12 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 return float(np.sqrt(v)) if np.isfinite(v) and v >= 0 else math.nan
             q["endpoint_sd_px"] = [_sqrt(np.trace(C) / 2) for C in covs]
             q["length_sd_px"] = _sqrt(u @ covs[0] @ u + u @ covs[1] @ u)
+        for k, C in enumerate(covs, 1):
+            if C is None:
+                continue
+            sd = float(np.sqrt(np.trace(C) / 2)) if np.all(np.isfinite(C)) and np.trace(C) >= 0 else math.inf
+            if sd > opt.max_endpoint_sd_px:
+                reasons.append(f"endpoint {k}: corner uncertain (sd {sd:.2f} px > {opt.max_endpoint_sd_px:g})")
         length_mm = math.nan
         if K is not None and cam_T_part is not None and tg.cad_a is not None and tg.cad_b is not None:
             X1, d1 = back_project_to_line(p1, K, cam_T_part, tg.cad_a, tg.cad_b)

@@ -6,15 +6,22 @@ returns the callable the engine takes (controller/engine.py: ``measure(frame, se
 ``cam_T_part = (base_T_tcp tcp_T_cam)^-1 base_T_part`` from the setting's planned
 ``base_T_tcp``, the image distance from the lens focus (thin lens from the focus distance
 the calibration gives for ``setting.focus_counts``), predicts the entities' image segments,
-and measures them. A frame of the wrong size is a failed record for every entity (the
+and measures them. With the part mesh (``part``, a planner.mesh.PartMesh), each entity
+endpoint also gets the CAD's feature edges that meet it and are visible from the planned pose
+as candidate adjacent edges (controller/measure_corners.py), so endpoints are corners
+(intersections of fitted lines) rather than the extent of the edge response; computed once
+per setting. A frame of the wrong size is a failed record for every entity (the
 engine then fails safe), not an exception.
 """
 from __future__ import annotations
 
 from typing import Callable
 
+import dataclasses
+
 import numpy as np
 
+from controller.measure_corners import adjacent_candidates
 from controller.measure import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
 from controller.measurement_types import EntityMeasurement
 
@@ -28,15 +35,19 @@ def _inv(T):
 
 
 def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
-                 focus_distance_mm: Callable | None = None, adjacent_edges=(),
+                 focus_distance_mm: Callable | None = None, adjacent_edges=(), part=None,
                  options: MeasureOptions | None = None) -> Callable:
     """entities: {name: (A (3,), B (3,))} in the part frame (mm); camera: CameraModel;
     tcp_T_cam: hand-eye; base_T_part: fixture; focus_distance_mm(setting) -> D (mm), e.g.
-    ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d)."""
+    ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d);
+    part: the PartMesh for the corner candidates (None: corners only between entities and
+    ``adjacent_edges``)."""
     tcp_T_cam = np.asarray(tcp_T_cam, float)
     base_T_part = np.asarray(base_T_part, float)
     ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, (a, b) in entities.items()]
     f = camera.focal_length_mm
+    shape = (camera.height_px, camera.width_px)
+    cache: dict = {}
 
     def measure(frame, setting) -> dict:
         names = list(setting.entities)
@@ -48,8 +59,18 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
             d = f * D / (D - f)
         K = camera.intrinsics(d)
         unknown = [n for n in names if n not in entities]
-        targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges)
-                   if t.name in names]
+        key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))
+        targets = cache.get(key)
+        if targets is None:
+            targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges)
+                       if t.name in names]
+            if part is not None:
+                cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
+                targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
+                                               off_square_deg=cands[t.name][1]) for t in targets]
+            if len(cache) > 64:
+                cache.clear()
+            cache[key] = targets
         out = {n: EntityMeasurement.failed(f"entity {n!r} has no CAD line", entity=n) for n in unknown}
         try:
             out.update(measure_edges(frame.image, targets, K, cam_T_part, options=options,
