@@ -62,8 +62,10 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
         key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))
         targets = cache.get(key)
         if targets is None:
-            targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges)
-                       if t.name in names]
+            # with the mesh, its visible, image-clipped feature edges are the corner candidates
+            # (an entity's full far end may be hidden or off the image)
+            targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges,
+                                                   corners=part is None) if t.name in names]
             if part is not None:
                 cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
                 targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
