@@ -20,6 +20,8 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", help="write a picture of the domains on the viewing sphere (.png)")
     p.add_argument("--radius", type=float, default=None,
                    help="viewing-sphere radius in mm (default: twice the part's bounding-sphere radius)")
+    p.add_argument("--space", action="store_true",
+                   help="viewpoints in space (the box of half-size --radius) instead of on the sphere; slower")
     p.set_defaults(func=run)
 
 
@@ -33,7 +35,7 @@ def run(args) -> int:
         recipe = load_recipe(args.recipe)
         if args.radius is not None and not args.radius > 0:
             raise ValueError(f"--radius: must be > 0 mm, got {args.radius}")
-        graph = aspect_graph_from_recipe(recipe, radius=args.radius)
+        graph = aspect_graph_from_recipe(recipe, radius=args.radius, space=bool(getattr(args, "space", False)))
     except ConfigError as exc:
         print(f"viper: {exc}", file=sys.stderr)
         return 2
@@ -66,9 +68,11 @@ def format_table(graph, name: str = "") -> str:
     from planner.aspect_graph import candidate_groups
     rows = graph.table()
     w = max(4, max(len(str(n)) for n, _ in rows))
+    where = (f"in the box of half-size {graph.radius:.0f} mm" if graph.space else
+             f"on a viewing sphere of radius {graph.radius:.0f} mm")
     lines = [f"entity-based aspect graph of {name}: {len(graph.domains)} nodes, {len(graph.adjacency)} adjacent "
-             f"pairs ({len(graph.planes)} partition planes, {graph.n_cells} cells) on a viewing sphere of "
-             f"radius {graph.radius:.0f} mm", "", f"{'Node':<{w}}  {'area':>6}  Visibility"]
+             f"pairs ({len(graph.planes)} partition planes, {graph.n_cells} cells) {where}", "",
+             f"{'Node':<{w}}  {'share':>6}  Visibility"]
     for d, (n, vis) in zip(graph.domains, rows):
         lines.append(f"{n:<{w}}  {100 * d.area_fraction:5.1f}%  {vis}")
     lines.append("")

@@ -34,11 +34,17 @@ unreliable. Cells with the same visible set that share a boundary merge into one
 domain (one node, as seed 001 Tables I-II); a domain's reduced boundary is the list of
 planes across which it meets another domain.
 
+In space (``space=True``): the same planes in the box of half-size r; every bounded cell
+of an arrangement has a vertex (three planes, box faces included); around every vertex
+the planes through it cut a small sphere in great circles whose arrangement is probed as
+above, which meets every cell (convex polyhedra) and every shared facet. A cell's visible
+set is taken at the mean of its probes (inside it, by convexity) or its Chebyshev centre
+(LP) when that mean is near a plane. Slower: the vertex count grows with the cube of the
+plane count.
+
 Limits (stated): the visibility test samples each entity at ``n_samples`` points, so a
 viewpoint within a thin band of an event plane may see a sampled entity as visible while
-a point between samples is hidden; the tests check agreement away from those bands. The
-graph is built on one sphere; a position in space is classified by its sign vector
-(:meth:`AspectGraph.cell_of`) when that sign vector occurs on the sphere.
+a point between samples is hidden; the tests check agreement away from those bands.
 """
 from __future__ import annotations
 
@@ -90,6 +96,7 @@ class AspectGraph:
     cell_domain: dict = field(repr=False, default_factory=dict)
     n_cells: int = 0
     never_visible: tuple = ()
+    space: bool = False
 
     def signs(self, X) -> np.ndarray:
         N = np.array([p.normal for p in self.planes]).reshape(-1, 3)
@@ -108,7 +115,7 @@ class AspectGraph:
         return [(d.index + 1, ", ".join(d.visible) if d.visible else "None") for d in self.domains]
 
     def as_dict(self) -> dict:
-        return {"centre_mm": self.centre.tolist(), "radius_mm": self.radius, "entities": list(self.entity_names),
+        return {"centre_mm": self.centre.tolist(), "radius_mm": self.radius, "space": self.space, "entities": list(self.entity_names),
                 "planes": len(self.planes), "cells": self.n_cells, "never_visible": list(self.never_visible),
                 "nodes": [{"node": d.index + 1, "visible": list(d.visible), "cells": len(d.cells),
                            "boundary_planes": len(d.boundary), "area_fraction": d.area_fraction,
@@ -284,9 +291,59 @@ def _deepen(X, signs, N, b, c, R, min_depth):
     return X
 
 
+def _space_probes(N, b, lo, hi, eps):
+    """Probes of the arrangement of planes (N, b) in the box [lo, hi]: around every vertex
+    (three planes, box faces included) the planes through it cut a small sphere in great
+    circles, whose own arrangement is probed as on the viewing sphere. Every bounded cell
+    has a vertex, so every cell inside the box is met. -> (probes inside the box, pairs)."""
+    from itertools import combinations
+    NB = np.concatenate([N, np.eye(3), -np.eye(3)])
+    bB = np.concatenate([b, -hi, lo])
+    idx = np.array(list(combinations(range(len(NB)), 3)), int).reshape(-1, 3)
+    M = NB[idx]
+    ok = np.abs(np.linalg.det(M)) > 1e-10
+    V = np.linalg.solve(M[ok], -bB[idx[ok]][..., None])[..., 0]
+    tol = 1e-9 * float(np.max(hi - lo))
+    V = V[np.all((V >= lo - tol) & (V <= hi + tol), axis=1)]
+    V = np.unique(np.round(V / tol), axis=0) * tol if len(V) else V
+    probes, pairs, base = [], [], 0
+    for v in V:
+        through = np.flatnonzero(np.abs(NB @ v + bB) < 10 * tol)
+        Nt = NB[through]
+        Pl, pl = _arrangement_probes(Nt, -(Nt @ v), v, eps, eps * 1e-3)
+        probes.append(Pl)
+        pairs.append(pl + base)
+        base += len(Pl)
+    P = np.concatenate(probes) if probes else np.zeros((0, 3))
+    pr = np.concatenate(pairs) if pairs else np.zeros((0, 2), int)
+    keep = np.all((P > lo) & (P < hi), axis=1)
+    new = np.cumsum(keep) - 1
+    pr = pr[keep[pr[:, 0]] & keep[pr[:, 1]]]
+    return P[keep], new[pr]
+
+
+def _chebyshev(signs, N, b, lo, hi):
+    """Centre of each convex cell (sign vector) of the arrangement inside the box: the LP
+    max t s.t. s_i (n_i . x + b_i) >= t, lo <= x <= hi. -> (cells, 3)."""
+    from scipy.optimize import linprog
+    out = np.zeros((len(signs), 3))
+    span = float(np.max(hi - lo))
+    for q, sgb in enumerate(signs):
+        sg = np.where(sgb, 1.0, -1.0)
+        A_ub = np.concatenate([-(sg[:, None] * N), np.ones((len(N), 1))], axis=1)
+        res = linprog([0, 0, 0, -1], A_ub=A_ub, b_ub=sg * b, method="highs",
+                      bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2]), (None, span)])
+        out[q] = res.x[:3] if res.success else 0.5 * (lo + hi)
+    return out
+
+
 def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=None, n_samples: int = 17,
-                       eps: float | None = None, area_samples: int = 20000, max_planes: int = 600) -> AspectGraph:
-    """The entity-based aspect graph of entities A->B (k, 3) on the viewing sphere.
+                       eps: float | None = None, area_samples: int = 20000, max_planes: int = 600,
+                       space: bool = False) -> AspectGraph:
+    """The entity-based aspect graph of entities A->B (k, 3) on the viewing sphere, or, with
+    ``space=True``, in the box of half-size ``radius`` about the centre (viewpoints in space;
+    cells are then convex polyhedra, each evaluated at its Chebyshev centre, and
+    ``area_fraction`` is the share of the box's volume).
 
     centre (default: the part's bounding-box centre), radius (default: twice the radius of
     the part's bounding sphere); n_samples: points per entity of the exact visibility test.
@@ -314,7 +371,8 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
                                f"drop chamfers) or give fewer entities")
     N = np.array([p.normal for p in planes]).reshape(-1, 3)
     b = np.array([p.offset for p in planes])
-    P, pairs = _arrangement_probes(N, b, c, R, eps)
+    lo, hi = c - R, c + R
+    P, pairs = _space_probes(N, b, lo, hi, eps) if space else _arrangement_probes(N, b, c, R, eps)
     S = P @ N.T + b
     keys = [r.tobytes() for r in np.packbits(S > 0, axis=1)]
     cell_id: dict = {}
@@ -331,14 +389,23 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     # a better interior point: the mean of the cell's probes, if it stays in the cell
     sums = np.zeros((n_cells, 3))
     np.add.at(sums, cid, P)
-    Mc = _onto_sphere(sums / np.bincount(cid, minlength=n_cells)[:, None], c, R)
+    Mc = sums / np.bincount(cid, minlength=n_cells)[:, None]     # in space: inside the convex cell
+    if not space:
+        Mc = _onto_sphere(Mc, c, R)
     Sm = Mc @ N.T + b
     same = np.all((Sm > 0) == (S[rep] > 0), axis=1) & (np.abs(Sm).min(axis=1) > best) if S.shape[1] else \
         np.ones(n_cells, bool)
     X = np.where(same[:, None], Mc, P[rep])
-    X = _deepen(X, S[rep] > 0, N, b, c, R, min_depth=1e-3 * R)
+    if space:
+        if N.shape[0]:
+            shallow = np.flatnonzero(np.abs(X @ N.T + b).min(axis=1) < 1e-3 * R)
+            X[shallow] = _chebyshev((S[rep] > 0)[shallow], N, b, lo, hi)
+            best = np.abs(X @ N.T + b).min(axis=1)
+    else:
+        X = _deepen(X, S[rep] > 0, N, b, c, R, min_depth=1e-3 * R)
     Tw = transform(np.broadcast_to(np.eye(3), (n_cells, 3, 3)), -X)
-    vis = vm.visible(Tw, n_samples=n_samples)                     # (cells, k)
+    with np.errstate(invalid="ignore", divide="ignore"):          # a cell centre may sit on an entity
+        vis = vm.visible(Tw, n_samples=n_samples)                 # (cells, k)
     # merge adjacent cells with equal visible sets (union-find)
     parent = np.arange(n_cells)
 
@@ -380,10 +447,11 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
         domains.append(ViewingDomain(i, tuple(n for n, v in zip(names, vis[r]) if v), cells.tolist(),
                                      sorted(bnd[i]), X[deepest]))
     domains.sort(key=lambda d: d.index)
-    g = AspectGraph(names, planes, domains, sorted(adj), c, R, cell_domain, n_cells)
+    g = AspectGraph(names, planes, domains, sorted(adj), c, R, cell_domain, n_cells, space=bool(space))
     if area_samples:
         from planner.mvp import fibonacci_sphere
-        G = c + R * fibonacci_sphere(area_samples)
+        G = (np.random.default_rng(0).uniform(lo, hi, size=(area_samples, 3)) if space
+             else c + R * fibonacci_sphere(area_samples))
         dg = g.domain_of(G)
         for d in g.domains:
             d.area_fraction = float(np.mean(dg == d.index))

@@ -237,3 +237,28 @@ def test_every_cell_centre_sees_its_domain(recipe, stepped_graph):
                                                    n_samples=33)
     expected = np.array([[n in g.domains[i].visible for n in names] for i in g.domain_of(X)])
     assert np.array_equal(vis, expected)
+
+
+def test_stepped_block_in_space(stepped_graph):
+    """space=True: the arrangement's convex cells in the box of half-size r; random viewpoints in
+    the box (outside the part) see exactly their domain's entities; the visible sets on the
+    sphere all occur in space."""
+    r = load_recipe(STEPPED)
+    pm = mesh_from_recipe(r)
+    A, B = r.endpoints
+    names = [e.name for e in r.entities]
+    g = build_aspect_graph(pm, A, B, names, space=True)
+    assert {d.visible for d in stepped_graph.domains} <= {d.visible for d in g.domains}
+    rng = np.random.default_rng(5)
+    X = rng.uniform(g.centre - g.radius, g.centre + g.radius, size=(2500, 3))
+    X = X[~pm.mesh.contains(X)]
+    dom = g.domain_of(X)
+    assert np.all(dom >= 0)
+    N = np.array([p.normal for p in g.planes])
+    b = np.array([p.offset for p in g.planes])
+    keep = np.abs(X @ N.T + b).min(axis=1) > 3.0
+    vis = VisibilityModel(pm, A, B, names).visible(transform(np.broadcast_to(np.eye(3), (len(X), 3, 3)), -X),
+                                                   n_samples=33)
+    expected = np.array([[n in g.domains[i].visible for n in names] for i in dom])
+    assert np.array_equal(vis[keep], expected[keep])
+    assert sum(d.area_fraction for d in g.domains) == pytest.approx(1.0, abs=1e-9)
