@@ -89,6 +89,7 @@ class MeasureOptions:
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
+    min_corner_leverage_px: float = 20.0   # predicted length x sin(angle) of an adjacent edge for a corner
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -386,7 +387,7 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         P None when no candidate adjacent line was found."""
         i = ent_line[tg.name]
         js = adj_line.get((tg.name, k), [])
-        info = {"candidates": len(js), "found": 0, "spread_px": 0.0, "reason": ""}
+        info = {"candidates": len(js), "found": 0, "weak": 0, "spread_px": 0.0, "reason": ""}
         if lines[i].fit is None:
             return None, None, info
         fi = lines[i].fit
@@ -395,7 +396,11 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
             fj = lines[j].fit
             if fj is None:
                 continue
-            if abs(math.sin(fi.params[0] - fj.params[0])) < opt.min_corner_sin:
+            sin_a = abs(math.sin(fi.params[0] - fj.params[0]))
+            if sin_a < opt.min_corner_sin:
+                continue
+            if float(np.hypot(*(lines[j].q - lines[j].p))) * sin_a < opt.min_corner_leverage_px:
+                info["weak"] += 1             # too short a stretch of too oblique an edge
                 continue
             hit = corner_cache.get((i, j))
             if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
@@ -468,9 +473,16 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
             _fit_line(img, ln, opt, t_lim=(ta, tb), init=(th, rho), exclude=excl)
         else:
             ln.fit, ln.reason = None, "edge shorter than 10 px between its corners"
-    for i, ln in enumerate(lines):            # adjacent-only edges: their predicted range
-        if i not in fine and ln.fit is not None:
-            _fit_line(img, ln, opt, t_lim=ln.t_fit, init=(ln.fit.params[0], ln.fit.params[1]))
+    owners: dict[int, set] = {}
+    for (name, _k), js in adj_line.items():
+        for j in js:
+            owners.setdefault(j, set()).add(ent_line[name])
+    for i, ln in enumerate(lines):            # adjacent-only edges: their predicted range,
+        if i not in fine and ln.fit is not None:   # clear of the entity edges they meet
+            excl = [(float(lines[e].fit.params[0]), float(lines[e].fit.params[1]),
+                     3.0 * max(float(lines[e].fit.params[4]), 0.3) + 1.5)
+                    for e in owners.get(i, ()) if lines[e].fit is not None]
+            _fit_line(img, ln, opt, t_lim=ln.t_fit, init=(ln.fit.params[0], ln.fit.params[1]), exclude=excl)
 
     # ---- results
     border = opt.border_px
@@ -499,8 +511,10 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 if info["candidates"] or (tg.off_square_deg and tg.off_square_deg[k - 1] is not None):
                     ok_ext, off = extent_trusted(tg, k)
                     if not ok_ext:
-                        reasons.append(f"endpoint {k}: no adjacent edge found for a corner, and the "
-                                       f"extent model is biased at this corner ({off:.0f} deg from square)")
+                        why = ("the adjacent edges found are too short or too oblique for a corner"
+                               if info["weak"] else "no adjacent edge found for a corner")
+                        reasons.append(f"endpoint {k}: {why}, and the extent model is biased at this "
+                                       f"corner ({off:.0f} deg from square)")
                 _, d = line_frame(th)
                 other = np.asarray(tg.p2_px if k == 1 else tg.p1_px, float)
                 side = +1 if float(d @ other) < float(d @ pred) else -1

@@ -41,8 +41,8 @@ def _project(K, T, X):
 
 
 def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: float = 20.0,
-                        collinear_deg: float = 5.0, n_samples: int = 12, min_len_px: float = 15.0,
-                        margin_px: float = 8.0) -> dict:
+                        collinear_deg: float = 5.0, n_samples: int = 12, min_len_px: float = 10.0,
+                        margin_px: float = 5.0) -> dict:
     """Visible adjacent feature edges at every entity endpoint.
 
     part: planner.mesh.PartMesh (occlusion by ray casting) in the part frame.
