@@ -32,6 +32,7 @@ from planner.coverage import best_aimed_start, optimize_de  # noqa: E402
 from planner.model import MeasurementNoise, PoseError  # noqa: E402
 from planner.optimize_default import optimize_default  # noqa: E402
 from planner.optimize_ga import optimize_ga  # noqa: E402
+from planner.optimize_mvp import optimize_mvp  # noqa: E402
 from planner.optimize_nlp import minimize_nlp  # noqa: E402
 from planner.problem import make_problem  # noqa: E402
 
@@ -69,6 +70,7 @@ def run_case(label, A, B, cam, acc, args, out):
     record("default", optimize_default(P, 0))
     record("nlp", minimize_nlp(P, best_aimed_start(P)))
     record("de", optimize_de(P, np.random.default_rng(0), maxiter=args.de_iter))
+    record("mvp", optimize_mvp(P, np.random.default_rng(0)))
     ga_rows = []
     for s in range(args.ga_runs):
         r = optimize_ga(P, np.random.default_rng(s), pc=0.9, pm=0.1, population=100, bits=12,
@@ -92,7 +94,7 @@ def run_case(label, A, B, cam, acc, args, out):
     d = rows[0]
     ga_t = np.array([r[1] for r in ga_rows])
     ga_p = np.array([r[2] for r in ga_rows])
-    de = rows[2]
+    de = rows[2]            # rows: default, nlp, de, mvp, ga[...]
     if ga_rows:
         best = int(np.argmax(ga_p))
         print(f"GA: {len(ga_rows)} runs, mean time {ga_t.mean():.2f} s, best MC P {ga_p[best]:.5f} "

@@ -11,7 +11,7 @@ import json
 import sys
 import time
 
-OPTIMIZERS = ("default", "nlp", "ga", "de")
+from planner.optimize_result import OPTIMIZERS  # noqa: E402
 
 
 def register(subparsers) -> None:

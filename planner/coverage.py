@@ -562,7 +562,7 @@ def _viper_version() -> str:
         return "unknown"
 
 
-OPTIMIZERS = ("default", "nlp", "ga", "de")
+from planner.optimize_result import OPTIMIZERS  # noqa: E402  (one list, shared with viper plan)
 
 
 def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_options=None):
@@ -572,7 +572,8 @@ def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_optio
     NLP a start; the aimed starts are the shipped optimizer's first stage). ga runs seed 001's
     parameters (Pc 0.9, Pm 0.1, N 100) capped at 105 generations unless ``ga_options`` say
     otherwise. de is scipy's differential_evolution on the same objective with the
-    constraints as penalties.
+    constraints as penalties. mvp is seed 002's viewpoint synthesis (candidate volume,
+    farthest point from its boundary, minimal circumscribing cone, optics).
     """
     from planner.optimize_default import optimize_default
     if name == "default":
@@ -588,6 +589,9 @@ def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_optio
         return minimize_nlp(problem, x0)
     if name == "de":
         return optimize_de(problem, rng, **(de_options or {}))
+    if name == "mvp":
+        from planner.optimize_mvp import optimize_mvp     # seed 002 secs. 4-5 (planner/mvp.py)
+        return optimize_mvp(problem, rng)
     raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {name!r}")
 
 

@@ -53,3 +53,7 @@ class OptimizeResult:
                 f"{'feasible' if self.feasible else f'INFEASIBLE (max margin {self.max_violation:.3g})'}, "
                 f"{self.evaluations} evaluations, {self.iterations} iterations, "
                 f"{self.time_s:.3f} s: {self.message}")
+
+
+# The optimizers `viper plan --optimizer` offers (planner.coverage.run_optimizer runs them).
+OPTIMIZERS = ("default", "nlp", "ga", "de", "mvp")
