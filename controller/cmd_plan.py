@@ -25,6 +25,13 @@ def register(subparsers) -> None:
                    help="pose optimizer (default: the recipe's planner.optimizer, else 'default')")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the recipe's planner.seed)")
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
+    p.add_argument("--window", metavar="T0,T1",
+                   help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
+                        "(seed 002 sec. 3; needs --cell with obstacles)")
+    p.add_argument("--min-interval", type=float, default=1.0, metavar="S",
+                   help="shortest interval the temporal search may halve to (s, > 0; default 1)")
+    p.add_argument("--schedule-entities", metavar="NAMES",
+                   help="comma-separated entities to schedule (default: all)")
     p.set_defaults(func=run)
 
 
@@ -142,6 +149,10 @@ def run(args) -> int:
     if not plan.complete:
         names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
+    if args.window:
+        code = _schedule(args, recipe, plan)
+        if code:
+            return code
     try:
         plan.dump(args.output)
     except OSError as exc:
@@ -150,6 +161,43 @@ def run(args) -> int:
         print("viper: note: planned without a cell (--cell): no reachability check, flange poses or lens "
               "commands; the sequencer will refuse this plan", file=sys.stderr)
     print(f"plan written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _schedule(args, recipe, plan) -> int:
+    """--window: the temporal interval search against the cell's moving obstacles; the
+    schedule is written into the plan (``model.schedule``). 0, or the exit code of a failure."""
+    from drivers.errors import ConfigError
+    from drivers.cell_config import load_cell_config
+    from planner.obstacles import check_min_interval, obstacles_from_cell
+    from planner.optimize_mvp import schedule_for_recipe
+
+    if not args.cell:
+        return _fail("--window: needs --cell (the obstacles and their trajectories are in the cell config)")
+    try:
+        t0, t1 = (float(v) for v in args.window.split(","))
+    except ValueError:
+        return _fail(f"--window: expected T0,T1 in seconds, got {args.window!r}")
+    try:
+        check_min_interval(args.min_interval, "<arguments>", "--min-interval")
+        obstacles = obstacles_from_cell(load_cell_config(args.cell))
+        ents = [e.strip() for e in args.schedule_entities.split(",")] if args.schedule_entities else None
+        unknown = [e for e in ents or [] if e not in {x.name for x in recipe.entities}]
+        if unknown:
+            return _fail(f"--schedule-entities: unknown entit{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}")
+        sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=ents)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    except ValueError as exc:
+        return _fail(f"--window: {exc}")
+    print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s):")
+    for e in d["settings"]:
+        pos = [round(v, 1) for v in e["setting"]["position_mm"]]
+        print(f"  [{e['t0_s']:g}, {e['t1_s']:g}] s  camera at {pos}")
+    if not d["complete"]:
+        return _fail(f"{args.recipe}: no schedule covers [{t0:g}, {t1:g}] s down to {args.min_interval:g} s "
+                     f"intervals ({d.get('message', '')}); no plan written", 3)
+    plan.model["schedule"] = d
     return 0
 
 
