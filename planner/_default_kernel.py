@@ -399,7 +399,7 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
             eps_a = lo - 1e-3 * sx
             l2, h2 = _inner_interval(pts, eps_a, q1s, q2s, hs, Wy, d, V)
             if h2 > l2:
-                lo = _support_edge(pts, eps_a, -Wx, q1s, q2s, hs, Wy, d, V, 16)
+                lo = _support_edge(pts, eps_a, -Wx, q1s, q2s, hs, Wy, d, V, 8)
         l2, h2 = _inner_interval(pts, Wx, q1s, q2s, hs, Wy, d, V)
         if h2 > l2:
             hi = Wx
@@ -407,7 +407,7 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
             eps_b = hi + 1e-3 * sx
             l2, h2 = _inner_interval(pts, eps_b, q1s, q2s, hs, Wy, d, V)
             if h2 > l2:
-                hi = _support_edge(pts, eps_b, Wx, q1s, q2s, hs, Wy, d, V, 16)
+                hi = _support_edge(pts, eps_b, Wx, q1s, q2s, hs, Wy, d, V, 8)
         if hi <= lo:
             continue
         ua = _ndtr(lo / sx)
