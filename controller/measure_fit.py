@@ -209,7 +209,19 @@ def _lm(params, x, y, v, max_iter=30):
         g = J.T @ r
         M = A + lam * np.diag(np.diag(A) + 1e-12)
         try:
-            step = np.linalg.solve(M, g)
+            if A[4, 4] <= 1e-10 * max(float(np.max(np.diag(A)[1:4])), 1e-300):
+                # the model does not depend on the blur here (a step far sharper than a
+                # pixel): Marquardt's scaling cannot damp a blur step, so hold the blur
+                step = np.zeros(5)
+                step[:4] = np.linalg.solve(M[:4, :4], g[:4])
+            else:
+                step = np.linalg.solve(M, g)
+                # a trust region on the blur: at most its own size (or 0.5 px) per step
+                lim = max(0.5, p[4])
+                if abs(step[4]) > lim:
+                    step = np.zeros(5)
+                    step[4] = np.clip(np.linalg.solve(M, g)[4], -lim, lim)
+                    step[:4] = np.linalg.solve(M[:4, :4], g[:4] - M[:4, 4] * step[4])
             if p[4] + step[4] < SIGMA_MIN:          # blur at its bound: hold it there
                 step = np.zeros(5)
                 step[:4] = np.linalg.solve(M[:4, :4], g[:4] - M[:4, 4] * (SIGMA_MIN - p[4]))
