@@ -387,7 +387,7 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         P None when no candidate adjacent line was found."""
         i = ent_line[tg.name]
         js = adj_line.get((tg.name, k), [])
-        info = {"candidates": len(js), "found": 0, "weak": 0, "spread_px": 0.0, "reason": ""}
+        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "spread_px": 0.0, "reason": ""}
         if lines[i].fit is None:
             return None, None, info
         fi = lines[i].fit
@@ -406,7 +406,11 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
             if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
                 P, C, _ = _propagate_corner(fi, fj)
                 hit = corner_cache[(i, j)] = (fi, fj, P, C)
+            pred = np.asarray(tg.p1_px if k == 1 else tg.p2_px, float)
             if np.all(np.isfinite(hit[2])):
+                if float(np.hypot(*(hit[2] - pred))) > 1.5 * opt.search_px + 1.0:
+                    info["far"] += 1          # another edge crossing the line elsewhere
+                    continue
                 found.append((hit[2], hit[3], j))
         info["found"] = len(found)
         if not found:
@@ -512,7 +516,9 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                     ok_ext, off = extent_trusted(tg, k)
                     if not ok_ext:
                         why = ("the adjacent edges found are too short or too oblique for a corner"
-                               if info["weak"] else "no adjacent edge found for a corner")
+                               if info["weak"] else
+                               "the adjacent edges found cross the line far from the prediction"
+                               if info["far"] else "no adjacent edge found for a corner")
                         reasons.append(f"endpoint {k}: {why}, and the extent model is biased at this "
                                        f"corner ({off:.0f} deg from square)")
                 _, d = line_frame(th)
