@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.measure import EdgeTarget, MeasureOptions, measure_edges, targets_from_cad
+from controller.measure import EdgeTarget, measure_edges, targets_from_cad
 from controller.measure_corners import adjacent_candidates, feature_edges
 from controller.measure_engine import make_measure
 from controller.recipe import load_recipe
