@@ -22,7 +22,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("measure", help="measure a plan setting's edges in an image",
                               description=__doc__)
     p.add_argument("image", help="image file (8/16-bit grey or colour) or .npy array")
-    p.add_argument("--plan", required=True, help="measurement plan (YAML, docs/measurement.md)")
+    p.add_argument("--plan", required=True, help="a plan from `viper plan` (with --recipe), or a measurement "
+                                                 "plan (YAML, docs/measurement.md)")
+    p.add_argument("--recipe", help="the recipe the `viper plan` plan was made for (camera, entities, mesh)")
     p.add_argument("--setting", type=int, required=True, help="setting index in the plan")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("-o", "--overlay", help="write the image with fitted edges and endpoints (PNG)")
@@ -65,14 +67,17 @@ def _clean(v):
 
 def measure_setting(image, plan, index):
     """Measure one plan setting: -> (results {name: EntityMeasurement}, targets)."""
-    from controller.measure import measure_edges, targets_from_cad
+    from controller.measure import measure_edges
+    from controller.measure_engine import plan_targets
 
     st = plan.setting(index)
     K = plan.intrinsics(st)
-    # corners: every plan entity and extra edge may serve as an adjacent edge
+    # corners: every plan entity and extra edge may serve as an adjacent edge, and with the
+    # part mesh its visible feature edges
     all_ents = [(n, a, b) for n, (a, b) in plan.entities.items()]
-    targets_all = targets_from_cad(all_ents, st.cam_T_part, K, adjacent_edges=plan.adjacent_edges)
-    targets = [t for t in targets_all if t.name in st.entities]
+    shape = (plan.camera.height_px, plan.camera.width_px)
+    targets = plan_targets(all_ents, list(st.entities), st.cam_T_part, K, shape, part=plan.part,
+                           adjacent_edges=plan.adjacent_edges)
     res = measure_edges(image, targets, K, st.cam_T_part, options=plan.options,
                         expected_shape=(plan.camera.height_px, plan.camera.width_px))
     return res, targets
@@ -122,13 +127,32 @@ def format_table(results) -> str:
     return "\n".join(rows)
 
 
-def run(args) -> int:
-    from controller.measure import MeasureInputError
-    from controller.measure_plan import load_measure_plan
+def _load_plan(args):
+    """A `viper plan` plan (needs --recipe) or a measurement plan, by its format."""
+    import yaml
+
+    from controller.measure_plan import load_measure_plan, measure_plan_from_viper_plan
     from drivers.errors import ConfigError
 
     try:
-        plan = load_measure_plan(args.plan)
+        raw = yaml.safe_load(Path(args.plan).read_text())
+    except (OSError, yaml.YAMLError):
+        raw = None                          # load_measure_plan names the problem
+    if isinstance(raw, dict) and isinstance(raw.get("model"), dict) and \
+            str(raw["model"].get("format", "")).startswith("viper-plan/"):
+        if not args.recipe:
+            raise ConfigError(args.plan, "(plan)", "a plan from `viper plan`: give its recipe with --recipe")
+        from controller.recipe import load_recipe
+        return measure_plan_from_viper_plan(args.plan, load_recipe(args.recipe))
+    return load_measure_plan(args.plan)
+
+
+def run(args) -> int:
+    from controller.measure import MeasureInputError
+    from drivers.errors import ConfigError
+
+    try:
+        plan = _load_plan(args)
         plan.setting(args.setting)
         image = read_image(args.image)
         results, targets = measure_setting(image, plan, args.setting)

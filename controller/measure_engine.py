@@ -34,6 +34,20 @@ def _inv(T):
     return out
 
 
+def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges=()):
+    """EdgeTargets of the entities ``names`` at the planned pose. ents: [(name, A, B)] (all the
+    recipe's entities: they also serve as adjacent edges). With the part mesh, its visible,
+    image-clipped feature edges are the corner candidates (an entity's full far end may be
+    hidden or off the image); without, corners come from the entities and ``adjacent_edges``."""
+    targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges,
+                                           corners=part is None) if t.name in names]
+    if part is not None:
+        cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
+        targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
+                                       off_square_deg=cands[t.name][1]) for t in targets]
+    return targets
+
+
 def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
                  focus_distance_mm: Callable | None = None, adjacent_edges=(), part=None,
                  options: MeasureOptions | None = None) -> Callable:
@@ -64,12 +78,7 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
         if targets is None:
             # with the mesh, its visible, image-clipped feature edges are the corner candidates
             # (an entity's full far end may be hidden or off the image)
-            targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges,
-                                                   corners=part is None) if t.name in names]
-            if part is not None:
-                cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
-                targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
-                                               off_square_deg=cands[t.name][1]) for t in targets]
+            targets = plan_targets(ents, names, cam_T_part, K, shape, part=part, adjacent_edges=adjacent_edges)
             if len(cache) > 64:
                 cache.clear()
             cache[key] = targets

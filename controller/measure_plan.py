@@ -50,6 +50,7 @@ class MeasurePlan:
     settings: dict            # index -> MeasureSetting
     options: MeasureOptions
     source: str = ""
+    part: object = None       # PartMesh: corner candidates from its feature edges (plans from `viper plan`)
 
     def setting(self, index: int) -> MeasureSetting:
         if index not in self.settings:
@@ -201,3 +202,24 @@ def load_measure_plan(path) -> MeasurePlan:
     except (TypeError, ValueError) as exc:
         raise ConfigError(file, "measure", str(exc)) from None
     return MeasurePlan(camera, entities, tuple(adj), settings, options, source=file)
+
+
+def measure_plan_from_viper_plan(plan_path, recipe) -> MeasurePlan:
+    """A plan written by ``viper plan`` (format viper-plan/1) with its recipe (camera,
+    entity lines, part mesh) as a MeasurePlan. ConfigError on a plan of another recipe."""
+    from planner.mesh import mesh_from_recipe
+    from planner.plan import Plan as PlannerPlan
+
+    file = str(plan_path)
+    try:
+        pl = PlannerPlan.load(plan_path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(file, "(file)", f"not a readable viper plan: {exc}") from None
+    if recipe.digest and pl.recipe_digest not in (recipe.digest, f"sha256:{recipe.digest}"):
+        raise ConfigError(file, "recipe_digest", f"the plan was made for another recipe than {recipe.source}")
+    settings = {s.index: MeasureSetting(s.index, np.asarray(s.cam_T_part, float), float(s.image_distance_mm),
+                                        tuple(e.name for e in s.entities)) for s in pl.settings}
+    return MeasurePlan(camera=recipe.camera, entities={e.name: (np.asarray(e.a, float), np.asarray(e.b, float))
+                                                       for e in recipe.entities},
+                       adjacent_edges=(), settings=settings, options=MeasureOptions(), source=file,
+                       part=mesh_from_recipe(recipe))
