@@ -16,9 +16,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The main job on the simulated cell: plan the pocket block, run 3 parts, print the summary.
+# The main job on the simulated cell: plan the stepped block, run 5 parts, print the summary.
 demo: $(STAMP)
-	$(VENV)/bin/viper run config/recipes/pocket_block.yaml --parts 3 --db results/viper.db
+	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
 test: $(STAMP)
 	$(PY) -m pytest
