@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.camera import CameraModel
-from planner.geometry import apply
 
 
 def camera_points(cam_T_world, A, B):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Protocol
+from typing import Callable, Protocol
 
 from drivers.cell_config import SignalSpec
 from drivers.errors import DeviceConnectionError, DeviceTimeout
