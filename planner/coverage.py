@@ -598,9 +598,9 @@ def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_optio
 def best_aimed_start(problem):
     """The best of the shipped optimizer's aimed starts (seed pose), by the problem's objective."""
     from planner.geometry import seed_pose_from_cam_T_world
-    from planner.optimize_default import aimed_starts
+    from planner.optimize_default import start_set
     i = problem.info
-    T, _, _ = aimed_starts(i["A"], i["B"], i["camera"])
+    T, _, _, _ = start_set(i)
     X = np.clip(seed_pose_from_cam_T_world(T, i["camera"].d), problem.lower, problem.upper)
     f, g = problem.evaluate(X)
     pen = np.where(np.all(g <= 0, axis=1), f, 1e6 + np.maximum(g, 0).sum(axis=1))

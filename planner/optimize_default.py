@@ -175,6 +175,21 @@ def _penalised(f, g, tol):
     return np.where(feas, f, 1e6 + viol), feas
 
 
+def start_set(info: dict, n_directions: int = 96):
+    """The shipped optimizer's aimed starts for a problem built by make_problem: viewing-sphere
+    starts within the resolution-limited distance, plus broadside views (where the total MSE
+    is smallest: the longest image at the resolution limit). -> (cam_T_world (n,4,4),
+    distances (n,), kind (n,) 0 sphere / 1 broadside, target (3,))."""
+    d = info["camera"].d
+    cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
+    Ts, Ds, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
+                                  max_distance=cons_max, broadside=False)
+    Tb, Db, _ = aimed_starts(info["A"], info["B"], info["camera"], n_directions=0,
+                             max_distance=cons_max, broadside=True)
+    kind = np.r_[np.zeros(len(Ts), int), np.ones(len(Tb), int)]
+    return np.concatenate([Ts, Tb]), np.concatenate([Ds, Db]), kind, target
+
+
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
                      n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2, refine: int = 0,
@@ -204,15 +219,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
 
     # ---- aimed starts
     if "A" in info:
-        cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
-        # broadside views: where the total MSE is smallest (longest image at the resolution
-        # limit); for probabilities they crowd the best starts without leading further
-        Ts, Ds, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
-                                      max_distance=cons_max, broadside=False)
-        Tb, Db, _ = aimed_starts(info["A"], info["B"], info["camera"], n_directions=0,
-                                 max_distance=cons_max, broadside=True)
-        T0, D0 = np.concatenate([Ts, Tb]), np.concatenate([Ds, Db])
-        kind = np.r_[np.zeros(len(Ts), int), np.ones(len(Tb), int)]
+        T0, D0, kind, target = start_set(info, n_directions)
     else:
         T0, D0, target = np.empty((0, 4, 4)), np.empty(0), np.zeros(3)
         kind = np.empty(0, int)
@@ -303,6 +310,16 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
            f"{gen} generations")
     best = (Xc[i], f[i], g[i], bool(feas[i]))
+    # The search model ranks the aimed starts only approximately: score the best of them
+    # (up to 256, by the search model) with the problem's own model too, so the result is
+    # never worse than an aimed start.
+    top = order[:256]
+    fs, gs = problem.evaluate(X0[top])
+    pens, feass = _penalised(fs, gs, feasibility_tol)
+    j = int(np.argmin(pens))
+    if pens[j] < pen[i]:
+        best = (X0[top][j], fs[j], gs[j], bool(feass[j]))
+        msg += "; an aimed start scored best under the full model"
     if refine and best[3] and not polish:
         # a short SLSQP on the search model from the best point; kept if the full model agrees
         from planner.optimize_nlp import minimize_nlp
