@@ -121,16 +121,15 @@ def run(args) -> int:
                            part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
     config = CycleConfig.from_cell_config(cell_cfg)
     engine = RunEngine(cell, measure=measure)
-    lines = []
+    seen = []
 
     def on_part(outcome):
         line = outcome.line()
         if supply is not None:
-            truth = supply.conforms(int(outcome.part_id))
-            good = all(truth.values())
+            good = all(supply.conforms(int(outcome.part_id)).values())
             line += f"   truth: {'in' if good else 'OUT of'} tolerance"
-        lines.append((outcome, supply))
-        print(f"[{len(lines):>3}/{args.parts}] {line}", flush=True)
+        seen.append(outcome.part_id)
+        print(f"[{len(seen):>3}/{args.parts}] {line}", flush=True)
 
     print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
           f"({len(plan.settings)} settings); results -> {args.db}", flush=True)
@@ -150,7 +149,7 @@ def run(args) -> int:
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
     """Sim camera: parts of known true size (a function of the part id the PLC presents),
     rendered with the recipe's camera from the arm's true pose (``true_pose()`` of the
-    in-process arm; an emulated arm's reported pose already carries its positioning error)."""
+    in-process arm, or the UR emulator's control port: see _true_pose_source)."""
     from planner.geometry import matrix_from_pose6
     from planner.mesh import mesh_from_recipe
     from sim.sim_camera import SimCamera
