@@ -23,7 +23,7 @@ TOP_KEYS = {"name", "part", "entities", "requirements", "camera", "robot_error",
             "structured_light", "description"}
 PART_KEYS = {"mesh", "vertices", "faces", "units"}
 ENTITY_KEYS = {"name", "endpoints", "nominal_mm", "tolerance_mm", "description"}
-REQ_KEYS = {"accuracy", "probability_threshold", "min_feature_mm", "min_image_length_mm"}
+REQ_KEYS = {"accuracy", "probability_threshold", "min_feature_mm", "min_image_length_mm", "min_edge_contrast"}
 CAM_KEYS = {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm", "f_number",
             "image_distance_mm", "blur_circle_mm"}
 ERR_KEYS = {"translation_var_mm2", "rotation_var_rad2"}
@@ -200,7 +200,10 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
                    lo_open=True, hi_open=True)
     lmin = c.number(req.get("min_feature_mm"), "requirements.min_feature_mm", lo=0, lo_open=True, default=1.0)
     wmin = c.number(req.get("min_image_length_mm"), "requirements.min_image_length_mm", lo=0, lo_open=True)
-    requirements = Requirements(acc, thr, lmin, wmin) if acc is not None and thr is not None else None
+    cmin = c.number(req.get("min_edge_contrast"), "requirements.min_edge_contrast", lo=0, hi=1, hi_open=True,
+                    default=0.0)
+    requirements = (Requirements(acc, thr, lmin, wmin, cmin if cmin is not None else 0.0)
+                    if acc is not None and thr is not None else None)
 
     # planner
     pl = c.mapping(doc.get("planner"), "planner", PLAN_KEYS)

@@ -220,7 +220,8 @@ def joint_travel_cost(Q) -> np.ndarray:
 
 # ================================================================ the whole plan
 
-PER_ENTITY = ("resolution", "sensor", "focus", "visibility")
+PER_ENTITY = ("resolution", "sensor", "focus", "visibility", "contrast")
+NE = len(PER_ENTITY)
 PER_POSE = ("reach", "clearance")
 _FREE = 1e3      # margin of a pass/fail test that passes (never reported as binding)
 
@@ -247,7 +248,9 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
 
     Margins (scaled like planner.problem, <= 0 holds): resolution, sensor (the entity's
     endpoints on the sensor), focus (the entity alone within the depth of field at the
-    recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), reach (the
+    recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), contrast
+    (planner.contrast: the predicted radiance difference across the edge under the camera's
+    head-light against requirements.min_edge_contrast, scaled by it), reach (the
     camera and the flange stay above the fixture plane -- the part's lowest point -- by half
     the camera body's width, and the arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
     actual) / 10 mm between the camera body and the part's surface samples). Reach and
@@ -256,7 +259,11 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     """
     from planner import constraints as cons
     from planner import error_models
+    from planner.contrast import contrast_margin
     from planner.kinematics import ClearanceChecker, reachable
+    from planner.mesh import mesh_from_recipe
+
+    part = mesh_from_recipe(recipe)
 
     T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
     A, B = recipe.endpoints
@@ -281,6 +288,8 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             M[sl, j, 2] = np.maximum(fn, ff) / 100.0
         if visibility_model is not None:
             M[sl, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
+        if part is not None and req.min_edge_contrast > 0:
+            M[sl, :, 4] = contrast_margin(Ts, A, B, part, req.min_edge_contrast)
         E = error_models.evaluate(Ts, A, B, cam, recipe.pose_error, recipe.planner.measurement_noise,
                                   req.accuracy, model=model or recipe.planner.model,
                                   **({"rng": recipe.planner.seed, "samples": 20_000}
@@ -290,7 +299,7 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
         errs.append(E)
     joints: list = [None] * N
     if cell is not None:
-        useful = np.all(M[:, :, :4] <= 0, axis=-1)
+        useful = np.all(M[:, :, :NE] <= 0, axis=-1)
         if threshold is not None:
             useful &= P >= threshold
         live = np.flatnonzero(np.any(useful, axis=1))
@@ -303,14 +312,14 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             base_T_tcp = base_T_cam @ _inv_pose(cell.tcp_T_cam)
             above = min(base_T_cam[2, 3], base_T_tcp[2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
             ok, sols = reachable(cell, T[i]) if above else (False, np.empty((0, 6)))
-            M[i, :, 4] = -_FREE if ok else 1.0
+            M[i, :, NE] = -_FREE if ok else 1.0
             joints[i] = sols
         # poses where no entity is measurable anyway are not checked (margin 0: unknown)
-        M[np.setdiff1d(np.arange(N), live), :, 4:] = 0.0
+        M[np.setdiff1d(np.arange(N), live), :, NE:] = 0.0
         if part_points is not None and live.size:
             need = cell.clearance_mm
             clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
-            M[live, :, 5] = ((need - clr) / 10.0)[:, None]
+            M[live, :, NE + 1] = ((need - clr) / 10.0)[:, None]
     return Assessment(P, M, names, _concat_errors(errs), joints)
 
 
@@ -499,7 +508,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         for j in ents:
             mean = float(E.mean_mm[i, j])
             mse = float(E.mse_mm2[i, j])
-            c = int(np.argmax(asm.margins[i, j, :4]))
+            c = int(np.argmax(asm.margins[i, j, :NE]))
             L_img = float(E.image_length_mm[i, j])
             obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
             pe.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,

@@ -70,6 +70,7 @@ class Requirements:
     probability_threshold: float = 0.95
     min_feature_mm: float = 1.0            # l of seed 000 eq. (26)
     min_image_length_mm: float | None = None  # w of eq. (26); default: pixel diagonal
+    min_edge_contrast: float = 0.0         # radiance difference across an edge (planner.contrast); 0: off
 
     def __post_init__(self):
         if not (0.0 < self.accuracy < 1.0):
@@ -78,6 +79,8 @@ class Requirements:
             raise ValueError(f"requirements.probability_threshold: must be in (0, 1), got {self.probability_threshold}")
         if not self.min_feature_mm > 0:
             raise ValueError(f"requirements.min_feature_mm: must be > 0, got {self.min_feature_mm}")
+        if not (0.0 <= self.min_edge_contrast < 1.0):
+            raise ValueError(f"requirements.min_edge_contrast: must be in [0, 1), got {self.min_edge_contrast}")
 
 
 @dataclass(frozen=True)
