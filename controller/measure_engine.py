@@ -24,14 +24,7 @@ import numpy as np
 from controller.measure_corners import adjacent_candidates
 from controller.measure import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
 from controller.measurement_types import EntityMeasurement
-
-
-def _inv(T):
-    R, t = T[:3, :3], T[:3, 3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ t
-    return out
+from planner.geometry import invert
 
 
 def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges=()):
@@ -65,7 +58,7 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
 
     def measure(frame, setting) -> dict:
         names = list(setting.entities)
-        cam_T_part = _inv(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
+        cam_T_part = invert(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
         if focus_distance_mm is None:
             d = camera.d
         else:

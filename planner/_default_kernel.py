@@ -258,14 +258,20 @@ def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan):
 
 
 @njit(cache=True)
-def _inner_interval(pts, ax, q1s, q2s, hs, Wy, d, V):
-    """Fill V = Rx(ax) pts and return the exact dtheta interval keeping both on the sensor."""
+def _rotate_x(pts, ax, V):
+    """V = Rx(ax) pts for the two endpoints (2, 3)."""
     cx = math.cos(ax)
     snx = math.sin(ax)
     for e in range(2):
         V[e, 0] = pts[e, 0]
         V[e, 1] = cx * pts[e, 1] - snx * pts[e, 2]
         V[e, 2] = snx * pts[e, 1] + cx * pts[e, 2]
+
+
+@njit(cache=True)
+def _inner_interval(pts, ax, q1s, q2s, hs, Wy, d, V):
+    """Fill V = Rx(ax) pts and return the exact dtheta interval keeping both on the sensor."""
+    _rotate_x(pts, ax, V)
     loy = -Wy
     hiy = Wy
     for e in range(2):
@@ -332,13 +338,7 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
         m1 = 0.0
         m2 = 0.0
         for i in range(3):
-            ax = sx * g3[i]
-            cx = math.cos(ax)
-            snx = math.sin(ax)
-            for e in range(2):
-                V[e, 0] = pts[e, 0]
-                V[e, 1] = cx * pts[e, 1] - snx * pts[e, 2]
-                V[e, 2] = snx * pts[e, 1] + cx * pts[e, 2]
+            _rotate_x(pts, sx * g3[i], V)
             for j in range(3):
                 ev = _eps(V, sy * g3[j], d, L)
                 m1 += w3[i] * w3[j] * ev
@@ -350,14 +350,8 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
             return kernel_cdf(dL - m1, s2, w1, w2) - kernel_cdf(-dL - m1, s2, w1, w2), 1.0
         for ix in range(glx.shape[0]):
             ux = _ndtr(-Wx / sx) + (glx[ix] + 1.0) * 0.5 * (_ndtr(Wx / sx) - _ndtr(-Wx / sx))
-            ax = sx * _ndtri(ux)
             wx = (_ndtr(Wx / sx) - _ndtr(-Wx / sx)) * glwx[ix] * 0.5
-            cx = math.cos(ax)
-            snx = math.sin(ax)
-            for e in range(2):
-                V[e, 0] = pts[e, 0]
-                V[e, 1] = cx * pts[e, 1] - snx * pts[e, 2]
-                V[e, 2] = snx * pts[e, 1] + cx * pts[e, 2]
+            _rotate_x(pts, sx * _ndtri(ux), V)
             Pin += wx * (_ndtr(Wy / sy) - _ndtr(-Wy / sy))
             P += wx * _inner(V, -Wy, Wy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan)
         return P, Pin
