@@ -117,54 +117,28 @@ class LensCalibration:
     # ---- focus ----------------------------------------------------------------
     def distance_from_counts(self, counts):
         """Focus distance (mm) at encoder ``counts``; scalar or array (N,) -> same shape."""
-        c = np.asarray(counts, dtype=float)
         lo, hi = self.focus_count_range
-        bad = (c < lo) | (c > hi)
-        if np.any(bad):
-            v = float(np.atleast_1d(c)[np.atleast_1d(bad)][0])
-            raise SetpointOutOfRange(f"focus counts {v:g} outside the calibrated range "
-                                     f"[{lo}, {hi}]", device="lens")
-        out = np.interp(c, self.focus_counts, self.focus_distance_mm)
-        return float(out) if out.ndim == 0 else out
+        return _checked_interp(counts, lo, hi, self.focus_counts, self.focus_distance_mm,
+                               lambda v: f"focus counts {v:g} outside the calibrated range [{lo}, {hi}]")
 
     def counts_from_distance(self, distance_mm):
         """Encoder counts (float; round before sending) focusing at ``distance_mm``."""
-        d = np.asarray(distance_mm, dtype=float)
         lo, hi = self.focus_distance_range_mm
-        bad = (d < lo) | (d > hi)
-        if np.any(bad):
-            v = float(np.atleast_1d(d)[np.atleast_1d(bad)][0])
-            raise SetpointOutOfRange(f"focus distance {v:g} mm outside the calibrated range "
-                                     f"[{lo:g}, {hi:g}] mm", device="lens")
-        xd, xc = self.focus_distance_mm, self.focus_counts
-        if xd[0] > xd[-1]:               # np.interp needs increasing abscissae
-            xd, xc = xd[::-1], xc[::-1]
-        out = np.interp(d, xd, xc)
-        return float(out) if out.ndim == 0 else out
+        return _checked_interp(distance_mm, lo, hi, self.focus_distance_mm, self.focus_counts,
+                               lambda v: f"focus distance {v:g} mm outside the calibrated range "
+                                         f"[{lo:g}, {hi:g}] mm")
 
     # ---- aperture -------------------------------------------------------------
     def f_number_from_step(self, step):
-        s = np.asarray(step, dtype=float)
         lo, hi = self.aperture_step_range
-        bad = (s < lo) | (s > hi)
-        if np.any(bad):
-            v = float(np.atleast_1d(s)[np.atleast_1d(bad)][0])
-            raise SetpointOutOfRange(f"aperture step {v:g} outside the lens range [{lo}, {hi}]",
-                                     device="lens")
-        out = np.interp(s, self.aperture_steps, self.aperture_f_numbers)
-        return float(out) if out.ndim == 0 else out
+        return _checked_interp(step, lo, hi, self.aperture_steps, self.aperture_f_numbers,
+                               lambda v: f"aperture step {v:g} outside the lens range [{lo}, {hi}]")
 
     def step_from_f_number(self, f_number):
         """Aperture step (float; round before sending) for ``f_number``."""
-        f = np.asarray(f_number, dtype=float)
         lo, hi = self.f_number_range
-        bad = (f < lo) | (f > hi)
-        if np.any(bad):
-            v = float(np.atleast_1d(f)[np.atleast_1d(bad)][0])
-            raise SetpointOutOfRange(f"f-number {v:g} outside the lens range "
-                                     f"[f/{lo:g}, f/{hi:g}]", device="lens")
-        out = np.interp(f, self.aperture_f_numbers, self.aperture_steps)
-        return float(out) if out.ndim == 0 else out
+        return _checked_interp(f_number, lo, hi, self.aperture_f_numbers, self.aperture_steps,
+                               lambda v: f"f-number {v:g} outside the lens range [f/{lo:g}, f/{hi:g}]")
 
     def as_tables(self) -> dict:
         """The plain-table form (as in the cell config)."""
@@ -172,3 +146,17 @@ class LensCalibration:
             "focus": [[int(c), float(d)] for c, d in zip(self.focus_counts, self.focus_distance_mm)],
             "aperture": [[int(s), float(f)] for s, f in zip(self.aperture_steps, self.aperture_f_numbers)],
         }
+
+
+def _checked_interp(x, lo, hi, xp, fp, message):
+    """Interpolate the table (xp -> fp) at x, refusing values outside [lo, hi] with
+    SetpointOutOfRange(message(first offending value)); never extrapolates or clips."""
+    a = np.asarray(x, dtype=float)
+    bad = (a < lo) | (a > hi)
+    if np.any(bad):
+        raise SetpointOutOfRange(message(float(np.atleast_1d(a)[np.atleast_1d(bad)][0])), device="lens")
+    xp, fp = np.asarray(xp, float), np.asarray(fp, float)
+    if xp[0] > xp[-1]:                   # np.interp needs increasing abscissae
+        xp, fp = xp[::-1], fp[::-1]
+    out = np.interp(a, xp, fp)
+    return float(out) if out.ndim == 0 else out
