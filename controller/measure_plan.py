@@ -69,6 +69,13 @@ def _point3(v, file, fld):
     return a
 
 
+def _segment(v, file, fld):
+    """Two points [[x, y, z], [x, y, z]] -> (A, B); ConfigError naming ``fld`` otherwise."""
+    if not isinstance(v, list) or len(v) != 2:
+        raise ConfigError(file, fld, "expected two points [[x, y, z], [x, y, z]]")
+    return _point3(v[0], file, f"{fld}[0]"), _point3(v[1], file, f"{fld}[1]")
+
+
 def _keys(d, allowed, file, fld):
     if not isinstance(d, dict):
         raise ConfigError(file, fld, f"expected a mapping, got {type(d).__name__}")
@@ -119,18 +126,13 @@ def load_measure_plan(path) -> MeasurePlan:
             raise ConfigError(file, f"{fld}.name", "expected a non-empty string")
         if name in entities:
             raise ConfigError(file, f"{fld}.name", f"duplicate entity {name!r}")
-        ep = e.get("endpoints")
-        if not isinstance(ep, list) or len(ep) != 2:
-            raise ConfigError(file, f"{fld}.endpoints", "expected two points [[x, y, z], [x, y, z]]")
-        A, B = _point3(ep[0], file, f"{fld}.endpoints[0]"), _point3(ep[1], file, f"{fld}.endpoints[1]")
+        A, B = _segment(e.get("endpoints"), file, f"{fld}.endpoints")
         if np.linalg.norm(B - A) <= 0:
             raise ConfigError(file, f"{fld}.endpoints", "the two endpoints coincide")
         entities[name] = (A, B)
     adj = []
     for i, e in enumerate(raw.get("adjacent_edges") or []):
-        if not isinstance(e, list) or len(e) != 2:
-            raise ConfigError(file, f"adjacent_edges[{i}]", "expected two points [[x, y, z], [x, y, z]]")
-        adj.append((_point3(e[0], file, f"adjacent_edges[{i}][0]"), _point3(e[1], file, f"adjacent_edges[{i}][1]")))
+        adj.append(_segment(e, file, f"adjacent_edges[{i}]"))
     # settings
     sets_raw = raw.get("settings")
     if not isinstance(sets_raw, list) or not sets_raw:
