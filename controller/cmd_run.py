@@ -1,5 +1,9 @@
 """``viper run``: plan (or load a plan), run the cell, decide every part, record, tell the PLC.
 
+While it runs, the station toggles the PLC's ``heartbeat`` signal (when the cell's
+map has one) every ``plc.heartbeat_period_s`` (controller/heartbeat.py); it stops
+when the run ends.
+
 Default cell: the in-process simulated cell (config/cells/sim.yaml). There the simulated
 PLC presents parts whose true sizes are drawn around nominal (sim/sim_cell.py), the
 rendering camera renders each part from the pose the arm actually reached, and the
@@ -88,6 +92,7 @@ def _check_camera(recipe, cell_cfg):
 def run(args) -> int:
     from controller.cycle import CycleConfig, run_parts
     from controller.engine import RunEngine, stop_on_sigint
+    from controller.heartbeat import Heartbeat
     from controller.measure_engine import make_measure
     from planner.geometry import matrix_from_pose6
     from planner.mesh import mesh_from_recipe
@@ -133,13 +138,20 @@ def run(args) -> int:
 
     print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
           f"({len(plan.settings)} settings); results -> {args.db}", flush=True)
+    heartbeat = Heartbeat.for_cell(cell)
     try:
+        if heartbeat is not None:
+            heartbeat.start()         # writes once the engine has connected the PLC (Reset)
         with stop_on_sigint(engine):
             summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
                                 config=config, engine=engine)
     finally:
-        cell.close()
-        store.close()
+        try:
+            if heartbeat is not None:
+                heartbeat.stop()      # before the PLC link closes: leaves the bit at 0
+        finally:
+            cell.close()
+            store.close()
     print(summary.text())
     if supply is not None:
         _truth_report(summary, supply)

@@ -37,6 +37,7 @@ PLC_OWNED_SIGNALS = ("part_present", "start", "part_id", "ack")
 STATION_OWNED_SIGNALS = ("busy", "result_valid", "pass", "fail", "result_code")
 OPTIONAL_STATION_SIGNALS = ("heartbeat",)
 BIT_SIGNALS = ("part_present", "start", "ack", "busy", "result_valid", "pass", "fail", "heartbeat")
+DEFAULT_HEARTBEAT_PERIOD_S = 0.5     # plc.heartbeat_period_s when 'heartbeat' is mapped and no period given
 
 
 # --------------------------------------------------------------------------- checks
@@ -179,6 +180,14 @@ class PlcConfig:
     timeout_s: float = 1.0
     retries: int = 0
     sim: dict = field(default_factory=dict)
+    heartbeat_period_s: float | None = None   # toggle interval of 'heartbeat' (None: not configured)
+
+    @property
+    def heartbeat_interval_s(self) -> float | None:
+        """Seconds between heartbeat toggles, or None when ``heartbeat`` is not mapped."""
+        if "heartbeat" not in self.signals:
+            return None
+        return self.heartbeat_period_s if self.heartbeat_period_s is not None else DEFAULT_HEARTBEAT_PERIOD_S
 
 
 @dataclass(frozen=True)
@@ -412,7 +421,8 @@ def _parse_signals(c: _Checker, d) -> dict[str, SignalSpec]:
 
 def _parse_plc(c: _Checker, d) -> PlcConfig:
     d = c.mapping(d, "plc", required=("backend", "signals"),
-                  allowed=("backend", "host", "port", "device_id", "timeout_s", "retries", "signals", "sim"))
+                  allowed=("backend", "host", "port", "device_id", "timeout_s", "retries", "signals", "sim",
+                           "heartbeat_period_s"))
     backend = c.string(d["backend"], "plc.backend", choices=PLC_BACKENDS)
     host = None
     if backend == "modbus" and "host" not in d:
@@ -431,13 +441,19 @@ def _parse_plc(c: _Checker, d) -> PlcConfig:
         for k in ("result_timeout_s", "ack_timeout_s", "interval_s"):
             if k in f:
                 c.number(f[k], f"plc.sim.feeder.{k}", lo=0)
+    signals = _parse_signals(c, d["signals"])
+    heartbeat_period_s = None
+    if "heartbeat_period_s" in d:
+        heartbeat_period_s = c.number(d["heartbeat_period_s"], "plc.heartbeat_period_s", lo=0, lo_open=True)
+        if "heartbeat" not in signals:
+            c.fail("plc.heartbeat_period_s", "given, but plc.signals maps no 'heartbeat' signal to toggle")
     return PlcConfig(
-        backend=backend, signals=_parse_signals(c, d["signals"]), host=host,
+        backend=backend, signals=signals, host=host,
         port=c.number(d.get("port", 502), "plc.port", lo=1, hi=65535, integer=True),
         device_id=c.number(d.get("device_id", 1), "plc.device_id", lo=0, hi=255, integer=True),
         timeout_s=c.number(d.get("timeout_s", 1.0), "plc.timeout_s", lo=0, lo_open=True),
         retries=c.number(d.get("retries", 0), "plc.retries", lo=0, hi=10, integer=True),
-        sim=copy.deepcopy(sim))
+        sim=copy.deepcopy(sim), heartbeat_period_s=heartbeat_period_s)
 
 
 # --------------------------------------------------------------------------- entry points

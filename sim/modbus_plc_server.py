@@ -7,6 +7,9 @@ and plays the PLC side of the handshake on those registers. Faults:
 ``drop_connections()`` (close every client link), ``hang(True)`` (accept requests
 and never answer), ``exception_reply(code)`` (answer every request with Modbus
 exception ``code``), and the feeder's ``no_ack`` / ``disconnect_before_ack``.
+Inspection: ``writes()`` is the log of every client write the server answered,
+``(monotonic time, signal name, value)`` in arrival order (what the PLC saw, for
+tests: e.g. the heartbeat's toggles, or the verdict bits of one part).
 
 Runnable as a process::
 
@@ -32,6 +35,7 @@ from .sim_plc import PartFeeder
 
 _FC_READ = {"coil": 1, "discrete_input": 2, "holding_register": 3, "input_register": 4}
 _FC_WRITE = _FC_READ          # server-side access picks the table by a function code of it
+_FC_CLIENT_WRITE = {5: "coil", 15: "coil", 6: "holding_register", 16: "holding_register"}
 
 
 class _Snapshot:
@@ -69,6 +73,8 @@ class ModbusPlcServer:
         self._exc_code: int | None = None
         self._release: asyncio.Event | None = None
         self._stopping: asyncio.Event | None = None
+        self._writes: list[tuple[float, str, int | bool]] = []
+        self._writes_lock = threading.Lock()
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -115,6 +121,30 @@ class ModbusPlcServer:
 
     def drop_connections(self) -> None:
         self._call(self._drop_async())
+
+    # ------------------------------------------------------------------ inspection
+    def writes(self, signal: str | None = None) -> list[tuple[float, str, int | bool]]:
+        """Client writes answered so far: (time.monotonic(), signal, value), oldest first;
+        only those of ``signal`` if given."""
+        with self._writes_lock:
+            return [w for w in self._writes if signal is None or w[1] == signal]
+
+    def _log_write(self, function_code: int, address: int, values) -> None:
+        table = _FC_CLIENT_WRITE.get(function_code)
+        if table is None or not values:
+            return
+        now = time.monotonic()
+        end = address + len(values)
+        out = []
+        for s in self.signals.values():
+            if s.table == table and address <= s.address and s.address + s.width <= end:
+                v = values[s.address - address: s.address - address + s.width]
+                if s.is_bit:
+                    out.append((s.address, s.name, bool(v[0])))
+                else:
+                    out.append((s.address, s.name, v[0] if s.width == 1 else (v[0] << 16) | v[1]))
+        with self._writes_lock:
+            self._writes.extend((now, name, value) for _, name, value in sorted(out))
 
     # ------------------------------------------------------------------ PLC-side access
     def get(self, name: str):
@@ -182,6 +212,8 @@ class ModbusPlcServer:
             await self._release.wait()
         if self._exc_code is not None:
             return ExcCodes(self._exc_code)
+        if set_values is not None:
+            self._log_write(function_code, address, set_values)
         return None
 
     def _run(self) -> None:

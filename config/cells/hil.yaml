@@ -70,6 +70,7 @@ plc:
   device_id: 1
   timeout_s: 1.0
   retries: 0
+  heartbeat_period_s: 0.5       # the station toggles 'heartbeat' this often while it runs
   signals:                      # PLC-owned (station reads)
     part_present: {table: discrete_input, address: 0}
     start:        {table: discrete_input, address: 1}

@@ -55,6 +55,7 @@ camera:
 
 plc:
   backend: sim
+  heartbeat_period_s: 0.5       # the station toggles 'heartbeat' this often while it runs
   signals:                      # PLC-owned (station reads)
     part_present: {table: discrete_input, address: 0}
     start:        {table: discrete_input, address: 1}

@@ -1,0 +1,211 @@
+"""The PLC heartbeat (controller/heartbeat.py) and its cell-config key (plc.heartbeat_period_s):
+toggling at the period, pausing while the link is down, surviving failed writes, stopping
+cleanly; and over the in-process simulated PLC while a production run shares the driver."""
+from __future__ import annotations
+
+import copy
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from controller.cycle import CycleConfig, run_parts
+from controller.heartbeat import Heartbeat
+from controller.measurement_types import EntityMeasurement
+from controller.plan_model import Plan
+from drivers.cell_config import DEFAULT_HEARTBEAT_PERIOD_S, parse_cell_config
+from drivers.errors import ConfigError, DeviceConnectionError
+from drivers.factory import build_cell
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def sim_raw() -> dict:
+    with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:
+        return yaml.safe_load(fh)
+
+
+class RecordingPlc:
+    """A fake PLC recording every write with its time; ``fail_next`` writes raise."""
+
+    def __init__(self):
+        self.connected = True
+        self.log: list[tuple[float, str, bool]] = []
+        self.fail_next = 0
+        self.lock = threading.Lock()
+
+    def spec(self, signal):
+        if signal not in ("heartbeat", "busy"):
+            raise KeyError(f"unknown PLC signal {signal!r}")
+
+    def write(self, signal, value):
+        with self.lock:
+            if self.fail_next:
+                self.fail_next -= 1
+                raise DeviceConnectionError("link down", device="plc")
+            self.log.append((time.monotonic(), signal, bool(value)))
+
+    def values(self):
+        with self.lock:
+            return [v for _, _, v in self.log]
+
+
+def wait_until(pred, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not reached in time")
+        time.sleep(0.005)
+
+
+def test_toggles_at_the_period_then_stops_at_rest():
+    plc = RecordingPlc()
+    hb = Heartbeat(plc, 0.02)
+    hb.start()
+    time.sleep(0.5)
+    hb.stop()
+    assert not hb.running and not any(t.name == "heartbeat" for t in threading.enumerate())
+    vals = plc.values()
+    # 0.5 s / 0.02 s = 25 toggles (+1 at start, +1 rest write); the schedule never bursts
+    assert 10 <= len(vals) <= 28, len(vals)
+    assert vals[0] is True
+    assert all(a != b for a, b in zip(vals, vals[1:]))            # strictly alternating
+    assert vals[-1] is False and hb.value is False                 # left at rest
+    gaps = np.diff([t for t, _, _ in plc.log[:-1]])
+    assert np.median(gaps) == pytest.approx(0.02, abs=0.01)
+    n = len(vals)
+    time.sleep(0.1)
+    assert len(plc.values()) == n                                  # nothing after stop
+    hb.stop()                                                       # idempotent
+
+
+def test_pauses_while_the_link_is_down_and_resumes():
+    plc = RecordingPlc()
+    plc.connected = False
+    with Heartbeat(plc, 0.01) as hb:
+        wait_until(lambda: hb.skipped >= 5)
+        assert plc.values() == []
+        plc.connected = True
+        wait_until(lambda: len(plc.values()) >= 5)
+    assert hb.failures == 0
+
+
+def test_a_failed_write_is_counted_and_retried_with_the_same_value():
+    plc = RecordingPlc()
+    plc.fail_next = 3
+    with Heartbeat(plc, 0.01) as hb:
+        wait_until(lambda: len(plc.values()) >= 3)
+        assert hb.running
+        assert hb.failures == 3 and hb.last_error is None            # cleared once a write succeeded
+    vals = plc.values()
+    assert vals[0] is True and all(a != b for a, b in zip(vals, vals[1:]))
+
+
+def test_stop_with_the_link_down_does_not_raise():
+    plc = RecordingPlc()
+    hb = Heartbeat(plc, 0.01).start()
+    wait_until(lambda: plc.values()[-1:] == [True])
+    plc.fail_next = 100
+    wait_until(lambda: hb.failures >= 1)
+    hb.stop()
+    assert not hb.running and isinstance(hb.last_error, DeviceConnectionError)
+
+
+@pytest.mark.parametrize("period", [0, -0.5, float("nan"), float("inf"), True, "1"])
+def test_bad_period_is_refused(period):
+    with pytest.raises(ValueError, match="period_s"):
+        Heartbeat(RecordingPlc(), period)
+
+
+def test_unmapped_signal_is_refused():
+    with pytest.raises(KeyError, match="nope"):
+        Heartbeat(RecordingPlc(), 0.1, signal="nope")
+
+
+# ----------------------------------------------------------------------------- cell config
+def test_cell_config_period_and_default():
+    raw = sim_raw()
+    cfg = parse_cell_config(raw, "sim.yaml")
+    assert cfg.plc.heartbeat_period_s == 0.5 and cfg.plc.heartbeat_interval_s == 0.5
+    del raw["plc"]["heartbeat_period_s"]
+    cfg = parse_cell_config(raw, "sim.yaml")
+    assert cfg.plc.heartbeat_period_s is None
+    assert cfg.plc.heartbeat_interval_s == DEFAULT_HEARTBEAT_PERIOD_S
+    del raw["plc"]["signals"]["heartbeat"]
+    cfg = parse_cell_config(raw, "sim.yaml")
+    assert cfg.plc.heartbeat_interval_s is None
+    assert Heartbeat.for_cell(build_cell(cfg)) is None
+
+
+@pytest.mark.parametrize("value,reason", [(0, "below the limit > 0"), (-1.0, "below the limit > 0"),
+                                          ("fast", "expected a number"), (True, "expected a number"),
+                                          (float("nan"), "must be finite")])
+def test_cell_config_bad_period(value, reason):
+    raw = sim_raw()
+    raw["plc"]["heartbeat_period_s"] = value
+    with pytest.raises(ConfigError) as ei:
+        parse_cell_config(raw, "cell.yaml")
+    msg = str(ei.value)
+    assert "cell.yaml" in msg and "plc.heartbeat_period_s" in msg and reason in msg, msg
+
+
+def test_cell_config_period_without_a_heartbeat_signal():
+    raw = sim_raw()
+    del raw["plc"]["signals"]["heartbeat"]
+    with pytest.raises(ConfigError) as ei:
+        parse_cell_config(raw, "cell.yaml")
+    assert "plc.heartbeat_period_s" in str(ei.value) and "no 'heartbeat'" in str(ei.value)
+
+
+# ----------------------------------------------------------------------------- in-process sim PLC
+class StandInMeasure:
+    """Nominal lengths (the measurement is not under test here)."""
+
+    def __init__(self, plan):
+        self.plan = plan
+
+    def __call__(self, frame, setting):
+        return {n: EntityMeasurement(True, 0.0, self.plan.entities[n].nominal_mm, {}) for n in setting.entities}
+
+
+def test_heartbeat_on_the_sim_plc_while_parts_run():
+    """The heartbeat thread and the production loop share the simulated PLC: every part is
+    handled, the heartbeat bit toggled all along, and it rests at 0 after stop."""
+    raw = copy.deepcopy(sim_raw())
+    raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
+    raw["plc"]["heartbeat_period_s"] = 0.005
+    raw["plc"]["sim"]["feeder"].update(parts=4, interval_s=0.0)
+    cell = build_cell(parse_cell_config(raw, "sim.yaml"))
+    cell.robot.connect()
+    home = np.asarray(cell.robot.pose())
+    settings = []
+    for k, name in enumerate(("width", "height")):
+        pose = home.copy()
+        pose[:3, 3] += [10.0 * k, -5.0, -10.0]
+        settings.append(dict(index=k, base_T_tcp=pose.tolist(), focus_counts=600, aperture_step=16,
+                             entities={name: dict(mean_mm=0.0, sd_mm=0.001, p_planned=0.99)}))
+    plan = Plan.from_dict(dict(recipe_digest="sha256:hb", settings=settings, entities={
+        "width": dict(nominal_mm=25.0, tolerance_mm=0.05, threshold=0.9),
+        "height": dict(nominal_mm=12.0, tolerance_mm=0.05, threshold=0.9)}))
+    from controller.store import ResultsStore
+    toggles = []
+    hb = Heartbeat.for_cell(cell)
+    assert hb.period_s == 0.005
+    try:
+        hb.start()
+        with ResultsStore(":memory:") as store:
+            s = run_parts(cell, plan, None, store, StandInMeasure(plan), 4,
+                          config=CycleConfig(part_timeout_s=5, ack_timeout_s=5))
+            toggles.append(hb.writes)
+            assert s.ended_by == "done", s.reason
+            assert [r["part_id"] for r in store.parts()] == ["1001", "1002", "1003", "1004"]
+            assert all(r["plc_acked"] == 1 for r in store.parts())
+        assert cell.plc.table.get("heartbeat") == hb.value
+    finally:
+        hb.stop()
+        cell.close()
+    assert toggles[0] >= 3 and hb.failures == 0
+    assert cell.plc.table.get("heartbeat") is False
