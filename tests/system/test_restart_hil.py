@@ -1,0 +1,301 @@
+"""The controller process killed (SIGKILL) mid-move, then restarted, over the wire-level
+emulators: UR controller (subprocess, RTDE + dashboard), EF-232 (TCP), Modbus TCP PLC with
+its part feeder. The emulators belong to this test process and outlive the controller.
+
+The controller is a child process running ``controller.cycle.run_parts`` with the REAL
+drivers built by ``drivers.factory.build_cell`` from a cell file, and the heartbeat exactly
+as ``viper run`` wires it (``Heartbeat.for_cell``). The camera is the in-process sim and
+the measurement a stand-in (nominal lengths): this is about the record, the PLC and the arm.
+The child logs every robot call as a JSON line on stdout (a recording wrapper around the
+real driver), so the test can see that the restarted controller asks the arm where it is
+before it moves, and never re-issues the killed part's moves.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from controller.result_codes import ResultCode as RC
+from controller.store import ResultsStore
+from drivers.cell_config import parse_cell_config
+from sim.ef232_emulator import EF232Emulator
+from sim.modbus_plc_server import ModbusPlcServer
+from sim.sim_lens import EF232Controller
+from sim.sim_plc import PartFeeder
+from sim.ur_kinematics import matrix_from_pose_vector
+from ur_fixtures import ur_emulator  # noqa: F401  (fixture)
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HEARTBEAT_S = 0.05
+ENTITIES = {"width": dict(nominal_mm=25.0, tolerance_mm=0.01, threshold=0.95),
+            "height": dict(nominal_mm=12.0, tolerance_mm=0.02, threshold=0.9)}
+
+CHILD = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from controller.cycle import CycleConfig, run_parts
+    from controller.heartbeat import Heartbeat
+    from controller.measurement_types import EntityMeasurement
+    from controller.plan_model import Plan
+    from controller.store import ResultsStore
+    from drivers.cell_config import load_cell_config
+    from drivers.factory import build_cell
+
+    cell_path, plan_path, db, n_parts = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+
+    def emit(**kw):
+        print(json.dumps(kw), flush=True)
+
+    class Recorder:
+        '''The real robot driver, every call logged (name, pose or target in mm).'''
+        def __init__(self, robot):
+            self._r = robot
+        def __getattr__(self, name):
+            return getattr(self._r, name)
+        def connect(self):
+            self._r.connect()
+            host = getattr(self._r, "_host", None)
+            emit(call="connect", host_pid=host.proc.pid if host is not None and host.proc else None)
+        def state(self):
+            st = self._r.state()
+            emit(call="state", connected=st.connected, protective_stop=st.protective_stop)
+            return st
+        def pose(self):
+            p = np.asarray(self._r.pose())
+            emit(call="pose", pose=p.tolist())
+            return p
+        def move_to(self, target, speed, acceleration, timeout=None):
+            emit(call="move_to", target=np.asarray(target).tolist())
+            reached = self._r.move_to(target, speed, acceleration, timeout)
+            emit(call="reached", pose=np.asarray(reached).tolist())
+            return reached
+
+    plan = Plan.load(plan_path)
+    ents = {n: e.nominal_mm for n, e in plan.entities.items()}
+    measure = lambda frame, s: {n: EntityMeasurement(True, 0.0, ents[n], {}) for n in s.entities}
+    cfg = load_cell_config(cell_path)
+    cell = build_cell(cfg)
+    cell.robot = Recorder(cell.robot)
+    heartbeat = Heartbeat.for_cell(cell)            # as viper run does
+    store = ResultsStore(db)
+    try:
+        heartbeat.start()
+        s = run_parts(cell, plan, None, store, measure, n_parts,
+                      on_part=lambda o: emit(part=o.part_id, verdict=o.verdict, code=int(o.code)),
+                      config=CycleConfig.from_cell_config(cfg, part_timeout_s=10, ack_timeout_s=5))
+    finally:
+        heartbeat.stop()
+        cell.close()
+        store.close()
+    emit(ended_by=s.ended_by, state=str(s.state), reason=s.reason,
+         recovered=[r["part_id"] for r in s.recovered])
+    sys.exit(0 if s.ended_by == "done" else 1)
+""")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_until(pred, timeout, what):
+    deadline = time.monotonic() + timeout
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.01)
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:                                   # a zombie (not yet reaped by its new parent) is dead
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def ur_status(ur) -> dict:
+    return json.loads(ur.control("status"))
+
+
+def mm_matrix(pose_m) -> np.ndarray:
+    t = matrix_from_pose_vector(pose_m)
+    t[:3, 3] *= 1000.0
+    return t
+
+
+@pytest.fixture(autouse=True)
+def quiet_pymodbus():
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+
+
+@pytest.fixture
+def emulators(ur_emulator, tmp_path):
+    """UR emulator (real-time motion), EF-232 over TCP, Modbus PLC feeding 1001..1003;
+    and the cell file pointing at them."""
+    ur = ur_emulator("--time-scale", "1", "--unlock-delay", "0")
+    with open(os.path.join(ROOT, "config", "cells", "hil.yaml")) as fh:
+        raw = yaml.safe_load(fh)
+    lens_port, plc_port = free_port(), free_port()
+    raw["robot"]["host"] = ur.host
+    raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
+    raw["lens"]["port"] = f"socket://127.0.0.1:{lens_port}"
+    raw["plc"]["port"] = plc_port
+    raw["plc"]["heartbeat_period_s"] = HEARTBEAT_S
+    cell_path = tmp_path / "cell.yaml"
+    cell_path.write_text(yaml.safe_dump(raw))
+    cfg = parse_cell_config(raw, str(cell_path))
+    lens = EF232Emulator(EF232Controller.from_lens_config(cfg.lens), tcp_host="127.0.0.1",
+                         tcp_port=lens_port, pty=False).start()
+    feeder = PartFeeder([1001, 1002, 1003], result_timeout_s=60, ack_timeout_s=5, interval_s=0.0)
+    plc = ModbusPlcServer(cfg.plc.signals, host="127.0.0.1", port=plc_port, device_id=cfg.plc.device_id,
+                          feeder=feeder)
+    plc.start()
+    try:
+        yield ur, lens, plc, feeder, cell_path
+    finally:
+        plc.stop()
+        lens.stop()
+
+
+def write_plan(path, home: np.ndarray) -> list[np.ndarray]:
+    """Two settings 40-60 mm from home (moves of ~0.4 s at 250 mm/s in real time)."""
+    settings, poses = [], []
+    for k, name in enumerate(ENTITIES):
+        pose = home.copy()
+        pose[:3, 3] += [40.0 * k, -30.0, -40.0]
+        poses.append(pose)
+        settings.append(dict(index=k, base_T_tcp=pose.tolist(), focus_counts=600 + 100 * k,
+                             aperture_step=16 + 8 * k,
+                             entities={name: dict(mean_mm=0.0, sd_mm=0.001, p_planned=0.99)}))
+    path.write_text(yaml.safe_dump(dict(recipe_digest="sha256:restart", entities=ENTITIES, settings=settings)))
+    return poses
+
+
+def start_child(cell_path, plan_path, db, n_parts):
+    return subprocess.Popen([sys.executable, "-c", CHILD, str(cell_path), str(plan_path), str(db), str(n_parts)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def events(stdout: str) -> list[dict]:
+    return [json.loads(line) for line in stdout.splitlines() if line.startswith("{")]
+
+
+def test_sigkill_mid_move_then_restart_over_the_emulators(emulators, tmp_path):
+    ur, lens, plc, feeder, cell_path = emulators
+    home = mm_matrix(ur_status(ur)["pose"])
+    plan_path, db = tmp_path / "plan.yaml", tmp_path / "r.db"
+    targets = write_plan(plan_path, home)
+
+    # ---- first controller: part 1001 runs; killed while the arm moves for part 1002
+    child = start_child(cell_path, plan_path, db, 3)
+    try:
+        def killable():
+            if child.poll() is not None:
+                raise AssertionError(f"controller ended before the kill: {child.communicate()}")
+            return plc.get("part_id") == 1002 and plc.get("busy") and ur_status(ur)["moving"]
+        wait_until(killable, 45, "the arm moving for part 1002")
+        child.send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        out1, err1 = child.communicate(timeout=10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+    assert child.returncode == -signal.SIGKILL
+    ev1 = events(out1)
+    assert [e["part"] for e in ev1 if "part" in e] == ["1001"], err1[-2000:]
+    host_pid = next(e["host_pid"] for e in ev1 if e.get("call") == "connect")
+    moves1 = [np.array(e["target"]) for e in ev1 if e.get("call") == "move_to"]
+    assert len(moves1) == 3                        # 1001: both settings; 1002: the first, killed
+    np.testing.assert_allclose(moves1[2], targets[0], atol=1e-6)
+
+    # the dead controller: the part row stays in progress, the PLC still waits for 1002
+    with ResultsStore(db) as store:
+        assert [(r["part_id"], r["state"]) for r in store.parts()] == [("1001", "done"), ("1002", "in_progress")]
+    assert [r.part_id for r in feeder.results] == [1001]
+    assert plc.get("busy") is True and plc.get("result_valid") is False
+    # the orphaned ur_rtde host process ends with its current call (the move), not later
+    if host_pid is not None:
+        wait_until(lambda: not pid_alive(host_pid), 15, f"the orphaned ur_rtde host {host_pid} to exit")
+    # the move the dead controller started runs out on the controller; where did it end?
+    wait_until(lambda: not ur_status(ur)["moving"], 10, "the arm to come to rest")
+    rest = mm_matrix(ur_status(ur)["pose"])
+    # the heartbeat stopped with the process: the PLC's watchdog sees a frozen bit
+    time.sleep(6 * HEARTBEAT_S)
+    t_restart = time.monotonic()
+    assert plc.writes("heartbeat") and [w for w in plc.writes("heartbeat") if w[0] > t_kill + 0.05] == []
+
+    # ---- restarted controller over the same emulators and database: one more part
+    child = start_child(cell_path, plan_path, db, 1)
+    try:
+        out2, err2 = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+    assert child.returncode == 0, err2[-3000:]
+    ev2 = events(out2)
+    end = ev2[-1]
+    assert end["ended_by"] == "done" and end["recovered"] == ["1002"], end
+    assert [(e["part"], e["code"]) for e in ev2 if "part" in e] == [("1003", int(RC.OK))]
+
+    # the arm was asked where it is before any move, and found where the kill left it
+    calls = [e["call"] for e in ev2 if "call" in e]
+    first_move = calls.index("move_to")
+    assert "pose" in calls[:first_move] and "state" in calls[:first_move], calls
+    first_pose = np.array(next(e["pose"] for e in ev2 if e.get("call") == "pose"))
+    np.testing.assert_allclose(first_pose, rest, atol=1e-3)
+    # no blind replay: the only moves are part 1003's, in the plan's order
+    moves2 = [np.array(e["target"]) for e in ev2 if e.get("call") == "move_to"]
+    assert len(moves2) == len(targets)
+    for got, want in zip(moves2, targets):
+        np.testing.assert_allclose(got, want, atol=1e-6)
+
+    # ---- the record: every part exactly once, the killed one rejected ABORTED_RESTART
+    with ResultsStore(db) as store:
+        rows = store.parts()
+        assert store.recover_in_progress() == []
+    assert [r["part_id"] for r in rows] == ["1001", "1002", "1003"]
+    assert all(r["state"] == "done" for r in rows)
+    r1, r2, r3 = rows
+    assert (r1["verdict"], r1["result_code"], r1["recovered"]) == ("pass", int(RC.OK), 0)
+    assert (r2["verdict"], r2["result_code"], r2["recovered"]) == ("reject", int(RC.ABORTED_RESTART), 1)
+    assert (r3["verdict"], r3["result_code"], r3["recovered"]) == ("pass", int(RC.OK), 0)
+    assert all(r["plc_acked"] == 1 for r in rows)
+
+    # ---- what the PLC saw equals the database
+    wait_until(lambda: len(feeder.results) >= 3, 5, "the feeder to book part 1003")
+    assert [(r.part_id, r.verdict, r.result_code, r.acknowledged) for r in feeder.results] == [
+        (1001, "pass", int(RC.OK), True), (1002, "fail", int(RC.ABORTED_RESTART), True),
+        (1003, "pass", int(RC.OK), True)]
+    for r, p in zip(feeder.results, rows):
+        assert str(r.part_id) == p["part_id"] and r.result_code == p["result_code"] == p["plc_result_code"]
+        assert (r.verdict == "pass") == (p["verdict"] == "pass") == (p["plc_verdict"] == "pass")
+    # one verdict per part on the wire: result_code written once per part, in order
+    assert [v for _, n, v in plc.writes() if n == "result_code"] == [int(RC.OK), int(RC.ABORTED_RESTART), int(RC.OK)]
+
+    # the heartbeat ran again while the restarted controller was alive, and rests at 0 after it
+    assert len([w for w in plc.writes("heartbeat") if w[0] > t_restart]) >= 3
+    assert plc.get("heartbeat") is False and plc.get("busy") is False
