@@ -3,7 +3,14 @@
 Exit codes: 0 a complete plan was written; 2 bad input (recipe, cell, options);
 3 the recipe cannot be fully planned (some entity has no setting meeting the
 threshold; the report names it, its best probability and the binding
-constraint) -- no plan file is written then, so nothing claims success.
+constraint), or with --window no schedule of full settings (reachable, P at the
+threshold, lens settable) covers the window -- no plan file is written then, so
+nothing claims success.
+
+--window T0,T1: the scheduled entities (--schedule-entities, default all) are
+measured by settings scheduled around the cell's moving obstacles, each with its
+time window (s after the part trigger) in the plan (``window_s``); they replace
+the ordinary settings for those entities and run first, sorted by t0.
 """
 from __future__ import annotations
 
@@ -133,6 +140,11 @@ def run(args) -> int:
                                    else "default")
     if args.seed is not None and args.seed < 0:
         return _fail(f"--seed must be >= 0, got {args.seed}")
+    window = None
+    if args.window:                          # checked before the (long) planning
+        window = _window_args(args, recipe)
+        if isinstance(window, int):
+            return window
     from planner.coverage import plan_recipe
     t0 = time.perf_counter()
     try:
@@ -149,8 +161,8 @@ def run(args) -> int:
     if not plan.complete:
         names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
-    if args.window:
-        code = _schedule(args, recipe, plan)
+    if window is not None:
+        plan, code = _schedule(args, recipe, plan, cell, tables, *window)
         if code:
             return code
     try:
@@ -164,13 +176,12 @@ def run(args) -> int:
     return 0
 
 
-def _schedule(args, recipe, plan) -> int:
-    """--window: the temporal interval search against the cell's moving obstacles; the
-    schedule is written into the plan (``model.schedule``). 0, or the exit code of a failure."""
+def _window_args(args, recipe):
+    """--window, --min-interval, --schedule-entities, --cell checked -> (t0, t1, entities,
+    obstacles), or the exit code of a failure."""
     from drivers.errors import ConfigError
     from drivers.cell_config import load_cell_config
     from planner.obstacles import check_min_interval, obstacles_from_cell
-    from planner.optimize_mvp import schedule_for_recipe
 
     if not args.cell:
         return _fail("--window: needs --cell (the obstacles and their trajectories are in the cell config)")
@@ -178,27 +189,56 @@ def _schedule(args, recipe, plan) -> int:
         t0, t1 = (float(v) for v in args.window.split(","))
     except ValueError:
         return _fail(f"--window: expected T0,T1 in seconds, got {args.window!r}")
+    if not (t0 >= 0 and t1 > t0 and t1 < float("inf")):
+        return _fail(f"--window: need 0 <= T0 < T1 (seconds after the part trigger), got {args.window!r}")
     try:
         check_min_interval(args.min_interval, "<arguments>", "--min-interval")
         obstacles = obstacles_from_cell(load_cell_config(args.cell))
-        ents = [e.strip() for e in args.schedule_entities.split(",")] if args.schedule_entities else None
-        unknown = [e for e in ents or [] if e not in {x.name for x in recipe.entities}]
-        if unknown:
-            return _fail(f"--schedule-entities: unknown entit{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}")
-        sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=ents)
     except ConfigError as exc:
         return _fail(str(exc))
+    ents = [e.strip() for e in args.schedule_entities.split(",")] if args.schedule_entities else None
+    unknown = [e for e in ents or [] if e not in {x.name for x in recipe.entities}]
+    if unknown:
+        return _fail(f"--schedule-entities: unknown entit{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}")
+    return t0, t1, ents, obstacles
+
+
+def _schedule(args, recipe, plan, cell, tables, t0, t1, ents, obstacles):
+    """--window: the temporal interval search against the cell's moving obstacles, each
+    viewpoint made a full sequencer setting (planner.optimize_mvp.setting_for_viewpoint);
+    the scheduled settings replace the ordinary ones for their entities
+    (planner.plan.apply_schedule) and the schedule is recorded in ``model.schedule``.
+    -> (plan, 0) or (None, exit code)."""
+    from drivers.errors import ConfigError
+    from planner.optimize_mvp import schedule_for_recipe
+    from planner.plan import apply_schedule
+
+    try:
+        sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=ents, cell=cell,
+                                       lens_tables=tables, seed=args.seed)
+    except ConfigError as exc:
+        return None, _fail(str(exc))
     except ValueError as exc:
-        return _fail(f"--window: {exc}")
-    print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s):")
-    for e in d["settings"]:
-        pos = [round(v, 1) for v in e["setting"]["position_mm"]]
-        print(f"  [{e['t0_s']:g}, {e['t1_s']:g}] s  camera at {pos}")
+        return None, _fail(f"--window: {exc}")
+    print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s) for "
+          f"{', '.join(d['entities'])}:")
+    for e in sched.entries:
+        st = e.setting.setting
+        pos = [round(float(v), 1) for v in e.setting.viewpoint.position]
+        ps = ", ".join(f"{x.name} P {x.probability:.4f}" for x in st.entities)
+        print(f"  [{e.t0:g}, {e.t1:g}] s  camera at {pos}  focus counts {st.focus_counts}, aperture step "
+              f"{st.aperture_step}; {ps}")
     if not d["complete"]:
-        return _fail(f"{args.recipe}: no schedule covers [{t0:g}, {t1:g}] s down to {args.min_interval:g} s "
-                     f"intervals ({d.get('message', '')}); no plan written", 3)
-    plan.model["schedule"] = d
-    return 0
+        return None, _fail(f"{args.recipe}: no schedule covers [{t0:g}, {t1:g}] s down to {args.min_interval:g} s "
+                           f"intervals ({d.get('message', '')}); no plan written", 3)
+    out = apply_schedule(plan, [e.setting.setting for e in sched.entries], d["entities"])
+    for entry, e in zip(d["settings"], sched.entries):
+        entry["setting_index"] = next(s.index for s in out.settings
+                                      if s.window_s == e.setting.setting.window_s)
+    out.model["schedule"] = d
+    print(f"plan order: {len(sched.entries)} windowed setting(s) first (by t0), then "
+          f"{len(out.settings) - len(sched.entries)} ordinary setting(s)")
+    return out, 0
 
 
 def main(argv=None) -> int:          # for running this command alone: python -m controller.cmd_plan

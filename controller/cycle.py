@@ -11,7 +11,11 @@ wraps. The PLC handshake (names are the cell's named signals, see
   3. every setting in the plan's order: move (robot state checked, arm located,
      reached pose verified), set lens focus and aperture (read back), capture
      (frame checked), measure; decide every entity, re-measure undecided ones
-     (bounded), decide the part;
+     (bounded), decide the part. A setting with a time window ``window_s``
+     [t0, t1] (s after the part trigger, from a schedule around moving
+     obstacles) captures no earlier than t0 (the engine waits) and must start its
+     capture before t1; otherwise its entities fail once with
+     REJECT_SCHEDULE_MISSED and the part is rejected;
   4. finalise the part row (durable) -- then tell the PLC: pass, fail,
      result_code, part_id, then result_valid = 1 and busy = 0;
   5. wait for ack = 1 (timeout); clear result_valid, pass and fail. The PLC
@@ -174,11 +178,48 @@ def _acquire(setting: Setting, cfg: CycleConfig):
     return frame, results
 
 
-class _PartState:
-    """Bookkeeping of one part: records, frames, final decisions."""
+def _acquire_windowed(setting: Setting, cfg: CycleConfig, st: "_PartState"):
+    """:func:`_acquire` for a setting with a time window [t0, t1] (s after the part trigger):
+    move and set the lens, wait through the engine until t0, capture only if it can start
+    before t1. -> ((frame, results), "") or (None, why the window was missed)."""
+    t0, t1 = setting.window_s
+    now = st.elapsed()
+    if now >= t1:
+        return None, (f"window [{t0:g}, {t1:g}] s of setting {setting.index} already past at {now:.3f} s "
+                      "(not moved there)")
+    yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
+                    timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+    yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
+                        focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
+    for _ in range(3):         # the engine times the wait with its clock; re-check with the cycle's
+        now = st.elapsed()
+        if now >= t0:
+            break
+        yield msgs.timed_wait(t0 - now, poll_signal=cfg.signals["part_present"])
+    now = st.elapsed()
+    if now < t0:
+        return None, (f"setting {setting.index}: the wait for its window [{t0:g}, {t1:g}] s ended at "
+                      f"{now:.3f} s (the engine's clock differs from the cycle's)")
+    if now >= t1:
+        return None, (f"setting {setting.index}: capture could not start before the end of its window "
+                      f"[{t0:g}, {t1:g}] s (ready at {now:.3f} s)")
+    st.capture_started[setting.index] = now
+    frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
+                               min_std=cfg.min_std)
+    results = yield msgs.measure(frame, setting)
+    return (frame, results), ""
 
-    def __init__(self, plan: Plan):
+
+class _PartState:
+    """Bookkeeping of one part: records, frames, final decisions; the cycle clock
+    (``elapsed()``: s since the part trigger) and the missed windows."""
+
+    def __init__(self, plan: Plan, clock: Callable[[], float] = time.monotonic, t_start: float | None = None):
         self.plan = plan
+        self.clock = clock
+        self.t_start = clock() if t_start is None else t_start
+        self.missed: dict[str, str] = {}           # entity -> why its setting's window was missed
+        self.capture_started: dict[int, float] = {}  # windowed setting index -> cycle time of its capture
         self.records: list[MeasurementRecord] = []
         self.frames: dict = {}
         self.final: dict[str, MeasurementRecord | None] = {e: None for e in plan.entities}
@@ -193,6 +234,32 @@ class _PartState:
 
     def pending(self) -> list[str]:
         return [e for e, r in self.final.items() if r is None]
+
+    def elapsed(self) -> float:
+        return self.clock() - self.t_start
+
+    def usable(self, setting: Setting) -> bool:
+        """A re-measure may use the setting: no window, or its window still open."""
+        return setting.window_s is None or self.elapsed() < setting.window_s[1]
+
+
+def _record_missed(st: _PartState, setting: Setting, why: str) -> None:
+    """A missed window fails the setting's entities: one final (reject) record each."""
+    reason = f"{RC.REJECT_SCHEDULE_MISSED.name}: {why}"
+    for name in setting.entities:
+        if st.final[name] is not None:
+            continue
+        spec = st.plan.entities[name]
+        err = setting.entities[name].error
+        rec = MeasurementRecord(
+            entity=name, setting_index=setting.index, attempt=st.attempts.get(setting.index, 0), ok=False,
+            length_px=math.nan, length_mm=math.nan, quality={}, p_conform=math.nan, decision=FAILED,
+            nominal_mm=spec.nominal_mm, tolerance_mm=spec.tolerance_mm, threshold=spec.threshold,
+            planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=reason)
+        rec.final, rec.final_decision = True, REJECT
+        st.records.append(rec)
+        st.final[name] = st.last[name] = rec
+        st.missed[name] = why
 
 
 def _record_and_decide(st: _PartState, setting: Setting, attempt: int, frame, results: dict,
@@ -229,14 +296,23 @@ def _record_and_decide(st: _PartState, setting: Setting, attempt: int, frame, re
 def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
     # main pass: every setting in the plan's order; for each entity the measurements
     # are then weighed best-planned-setting first, first decisive one wins
-    main: dict[str, list] = {}
+    main: dict[int, tuple] = {}
     for setting in plan.settings:
         attempt = st.next_attempt(setting)
-        frame, results = yield from _acquire(setting, cfg)
+        if setting.window_s is None:
+            frame, results = yield from _acquire(setting, cfg)
+        else:
+            got, why = yield from _acquire_windowed(setting, cfg, st)
+            if got is None:
+                _record_missed(st, setting, why)
+                continue
+            frame, results = got
         st.acquisitions += 1
         main[setting.index] = (setting, attempt, frame, results)
     for name in plan.entities:
         for s in plan.candidates(name):
+            if s.index not in main:                   # its window was missed
+                continue
             setting, attempt, frame, results = main[s.index]
             if st.final[name] is None:
                 yield from _record_and_decide(st, setting, attempt, frame, results, [name])
@@ -247,12 +323,20 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
             break
         groups: dict[int, tuple[Setting, list[str]]] = {}
         for name in pending:
-            cands = plan.candidates(name)
+            cands = [c for c in plan.candidates(name) if st.usable(c)]
+            if not cands:                             # only closed windows left: stays undecided
+                continue
             s = cands[rnd % len(cands)]               # same setting first, then the next-best
             groups.setdefault(s.index, (s, []))[1].append(name)
         for s, names in groups.values():
             attempt = st.next_attempt(s)
-            frame, results = yield from _acquire(s, cfg)
+            if s.window_s is None:
+                frame, results = yield from _acquire(s, cfg)
+            else:
+                got, _ = yield from _acquire_windowed(s, cfg, st)
+                if got is None:                       # closed meanwhile: no new look
+                    continue
+                frame, results = got
             st.acquisitions += 1
             yield from _record_and_decide(st, s, attempt, frame, results, names)
 
@@ -261,6 +345,10 @@ def _part_verdict(st: _PartState) -> tuple[str, ResultCode, str]:
     problems = []
     codes = []
     for name in st.plan.entities:
+        if name in st.missed:
+            problems.append(f"{name}: schedule missed ({st.missed[name]})")
+            codes.append(RC.REJECT_SCHEDULE_MISSED)
+            continue
         rec = st.final[name] or st.last[name]
         if rec is None:
             problems.append(f"{name}: not measured")
@@ -280,7 +368,8 @@ def _part_verdict(st: _PartState) -> tuple[str, ResultCode, str]:
             codes.append(RC.REJECT_OUT_OF_TOLERANCE)
     if not codes:
         return "pass", RC.OK, ""
-    for code in (RC.REJECT_OUT_OF_TOLERANCE, RC.REJECT_MEASUREMENT_FAILED, RC.REJECT_UNDECIDED):
+    for code in (RC.REJECT_OUT_OF_TOLERANCE, RC.REJECT_SCHEDULE_MISSED, RC.REJECT_MEASUREMENT_FAILED,
+                 RC.REJECT_UNDECIDED):
         if code in codes:
             return "reject", code, "; ".join(problems)
     raise AssertionError("unreachable")
@@ -310,18 +399,20 @@ def _report_to_plc(sig: dict, part_id_raw, verdict: str, code: ResultCode, cfg: 
 
 
 def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
-               wall_clock: Callable[[], float] = time.time):
+               wall_clock: Callable[[], float] = time.time, clock: Callable[[], float] = time.monotonic):
     """Plan for one part. Returns a PartOutcome (with ``fault`` set when the part
-    ended in a fault), or None when no part arrived within cfg.part_timeout_s."""
+    ended in a fault), or None when no part arrived within cfg.part_timeout_s.
+    ``clock``: the cycle clock (s, monotonic; give the engine's) -- cycle time and
+    the settings' time windows count from the part trigger on it."""
     sig = cfg.signals
     arrived = yield msgs.wait_signal({sig["part_present"]: True, sig["start"]: True, sig["ack"]: False},
                                      timeout=cfg.part_timeout_s, on_timeout="return")
     if not arrived:
         return None
-    t0 = time.perf_counter()
+    t0 = clock()
     part_id_raw = yield msgs.read(sig["part_id_in"])
     part_id = str(part_id_raw)
-    st = _PartState(plan)
+    st = _PartState(plan, clock, t0)
     fault: BaseException | None = None
     try:
         row = store.begin_part(part_id, recipe_digest=plan.recipe_digest,
@@ -331,7 +422,7 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
         fault = StepFault(RC.FAULT_STORE, str(e))
         told, acked, _ = yield from _report_to_plc(sig, part_id_raw, "reject", RC.FAULT_STORE, cfg)
         return PartOutcome(-1, part_id, "reject", RC.FAULT_STORE, fault.reason, {},
-                           time.perf_counter() - t0, 0, acked, fault)
+                           clock() - t0, 0, acked, fault)
     try:
         yield msgs.write({sig["busy"]: True, sig["result_valid"]: False})
         yield from _inspect(plan, cfg, st)
@@ -382,7 +473,7 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
         n_att = sum(1 for r in st.records if r.entity == name)
         entities[name] = EntityResult(name, rec.final_decision or rec.decision, rec.p_conform,
                                       rec.length_mm, n_att, rec.decision)
-    return PartOutcome(row, part_id, verdict, code, reason, entities, time.perf_counter() - t0,
+    return PartOutcome(row, part_id, verdict, code, reason, entities, clock() - t0,
                        st.acquisitions, acked, fault)
 
 
@@ -393,7 +484,7 @@ def _no_wait(cfg: CycleConfig) -> CycleConfig:
 
 
 def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, run_id: str,
-               outcomes: list, on_part: Callable | None = None):
+               outcomes: list, on_part: Callable | None = None, clock: Callable[[], float] = time.monotonic):
     """Plan: n parts, with a checkpoint (Hold/Suspend point) between parts.
     Returns 'done', 'starved', or the Hold/Suspend taken at a checkpoint."""
     done = 0
@@ -401,7 +492,7 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
         soft = yield msgs.checkpoint()
         if soft:
             return soft
-        out = yield from part_cycle(plan, store, cfg, run_id)
+        out = yield from part_cycle(plan, store, cfg, run_id, clock=clock)
         if out is None:
             return "starved"
         outcomes.append(out)
@@ -528,7 +619,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     error: BaseException | None = None
     try:
         eng.run(report_pending(store, cfg))
-        ended = eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part))
+        ended = eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
     except Interrupted as e:
         ended, error = ("aborted" if eng.state is State.ABORTED else "stopped"), e
     except Exception as e:          # StepFault, or a bug (the engine has Aborted with its reason)

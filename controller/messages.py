@@ -25,6 +25,11 @@ command           arguments                                    result
                                                                 if on_timeout="return")
 ``checkpoint``    -                                             pending Hold/Suspend or None
 ================  ===========================================  ======================
+
+:func:`timed_wait` is not a command of its own: it is a ``wait_signal`` on a condition
+that never holds, so the engine waits out the timeout with its own (injectable) clock
+and sleep, polling the named PLC signal and honouring Stop/Abort at every poll; it
+returns False. The sequencer waits for a setting's time window with it.
 """
 from __future__ import annotations
 
@@ -128,3 +133,29 @@ def wait_signal(conditions: dict[str, Any], *, timeout: float, on_timeout: str =
 
 def checkpoint() -> Msg:
     return Msg("checkpoint")
+
+
+class _Never:
+    """A wanted signal value no reading equals (the condition of :func:`timed_wait`)."""
+
+    __slots__ = ()
+
+    def __eq__(self, other) -> bool:
+        return False
+
+    def __ne__(self, other) -> bool:
+        return True
+
+    __hash__ = object.__hash__
+
+    def __repr__(self) -> str:
+        return "<never>"
+
+
+NEVER = _Never()
+
+
+def timed_wait(seconds: float, *, poll_signal: str) -> Msg:
+    """Wait ``seconds`` through the engine (a ``wait_signal`` on ``poll_signal`` == NEVER
+    with on_timeout="return"): interruptible by Stop/Abort, timed by the engine's clock."""
+    return wait_signal({poll_signal: NEVER}, timeout=seconds, on_timeout="return")

@@ -71,6 +71,8 @@ class Setting:
     aperture_step: int | None
     f_number: float | None
     entities: dict[str, SettingEntity]
+    window_s: tuple[float, float] | None = None   # [t0, t1] s after the part trigger: capture
+                                                  # starts no earlier than t0 and before t1
 
 
 @dataclass(frozen=True)
@@ -126,6 +128,8 @@ class Plan:
                 d["aperture_step"] = s.aperture_step
             else:
                 d["f_number"] = s.f_number
+            if s.window_s is not None:
+                d["window_s"] = [float(s.window_s[0]), float(s.window_s[1])]
             d["entities"] = {}
             for n, se in s.entities.items():
                 if se.error.cdf is not None and not se.error.quantiles:
@@ -222,6 +226,17 @@ def _join(prefix: str, key: str) -> str:
     return f"{prefix}.{key}" if prefix else str(key)
 
 
+def _window(r: _R, v, fld: str) -> tuple[float, float]:
+    """A setting's time window [t0, t1] (s after the part trigger): two numbers, 0 <= t0 < t1."""
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        r.fail(fld, f"expected [t0, t1] in seconds after the part trigger, got {v!r}")
+    t0 = r.number(v[0], fld + "[0]", lo=0)
+    t1 = r.number(v[1], fld + "[1]")
+    if not t1 > t0:
+        r.fail(fld, f"the window must end after it starts: [{t0:g}, {t1:g}] s")
+    return t0, t1
+
+
 def _parse_plan(data: Any, source: str) -> Plan:
     r = _R(source)
     top = r.mapping(data, "", {"recipe_digest", "entities", "settings"},
@@ -253,7 +268,7 @@ def _parse_plan(data: Any, source: str) -> Plan:
     for i, s in enumerate(sets_raw):
         f = f"settings[{i}]"
         r.mapping(s, f, {"index", "focus_counts", "entities"},
-                  {"base_T_tcp", "base_T_cam", "aperture_step", "f_number"})
+                  {"base_T_tcp", "base_T_cam", "aperture_step", "f_number", "window_s"})
         idx = r.integer(s["index"], f + ".index", lo=0)
         if idx in seen_idx:
             r.fail(f + ".index", f"index {idx} used twice")
@@ -295,7 +310,14 @@ def _parse_plan(data: Any, source: str) -> Plan:
             except ValueError as e:
                 r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
             sents[str(name)] = SettingEntity(str(name), err, pp)
-        settings.append(Setting(idx, pose, focus, step, fnum, sents))
+        window = _window(r, s["window_s"], f + ".window_s") if "window_s" in s else None
+        if window is not None:
+            prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
+            if prev and window[0] < prev[-1][1][0]:
+                r.fail(f + ".window_s", f"opens at {window[0]:g} s, before settings[{prev[-1][0]}] "
+                                        f"(opens at {prev[-1][1][0]:g} s): the sequencer runs the settings "
+                                        "in file order, so windowed settings must be sorted by t0")
+        settings.append(Setting(idx, pose, focus, step, fnum, sents, window))
 
     unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
     if unmeasured:

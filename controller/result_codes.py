@@ -19,6 +19,7 @@ class ResultCode(IntEnum):
     REJECT_OUT_OF_TOLERANCE = 1
     REJECT_UNDECIDED = 2
     REJECT_MEASUREMENT_FAILED = 3
+    REJECT_SCHEDULE_MISSED = 4
 
     FAULT_ROBOT_CONNECTION = 10
     FAULT_PROTECTIVE_STOP = 11
@@ -78,6 +79,8 @@ _DESCRIPTIONS = {
     ResultCode.REJECT_OUT_OF_TOLERANCE: "an entity is out of tolerance with at least the threshold probability",
     ResultCode.REJECT_UNDECIDED: "an entity stayed undecided after the allowed re-measurements",
     ResultCode.REJECT_MEASUREMENT_FAILED: "an entity could not be measured (failed measurement never accepts)",
+    ResultCode.REJECT_SCHEDULE_MISSED: "a scheduled setting could not capture within its time window "
+                                       "(its entities fail; the part is rejected)",
     ResultCode.FAULT_ROBOT_CONNECTION: "robot connection lost or refused",
     ResultCode.FAULT_PROTECTIVE_STOP: "robot in protective stop",
     ResultCode.FAULT_EMERGENCY_STOP: "robot emergency stop",

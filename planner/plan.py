@@ -62,6 +62,8 @@ class PlannedSetting:
     focus_counts: int | None = None               # with a lens table
     aperture_step: int | None = None
     source: str = ""                              # where the candidate came from
+    window_s: tuple | None = None                 # (t0, t1) s after the part trigger (a scheduled
+                                                  # setting, seed 002 sec. 3); None: any time
 
     @property
     def worst_probability(self) -> float:
@@ -121,6 +123,8 @@ class Plan:
                 d["aperture_step"] = int(s.aperture_step)
             else:
                 d["f_number"] = _f(s.f_number)
+            if s.window_s is not None:
+                d["window_s"] = [_f(s.window_s[0]), _f(s.window_s[1])]
             # The sequencer decides on object lengths: its error distribution is the sensor-plane
             # error scaled to the object (object length / image length of the entity).
             d["entities"] = {e.name: {"mean_mm": _f(e.mean_mm * e.object_per_image),
@@ -186,7 +190,8 @@ class Plan:
                 f_number=x["f_number"],
                 base_T_tcp=np.array(s["base_T_tcp"]) if "base_T_tcp" in s else None,
                 joints_rad=None if x["joints_rad"] is None else np.array(x["joints_rad"]),
-                focus_counts=s.get("focus_counts"), aperture_step=s.get("aperture_step"), source=x["source"]))
+                focus_counts=s.get("focus_counts"), aperture_step=s.get("aperture_step"), source=x["source"],
+                window_s=tuple(s["window_s"]) if "window_s" in s else None))
         unmeasured = [UnmeasuredEntity(**u) for u in model.pop("unmeasured")]
         bp = model.pop("base_T_part")
         home = model.pop("home_base_T_tcp")
@@ -242,3 +247,40 @@ def _plain(v):
     if isinstance(v, float):
         return _f(v)
     return v
+
+
+def apply_schedule(plan: Plan, scheduled: list, entities) -> Plan:
+    """The plan with scheduled settings (each a PlannedSetting with ``window_s``, e.g. from
+    planner.optimize_mvp.schedule_for_recipe with a cell) measuring ``entities`` (names).
+
+    The scheduled settings replace the ordinary coverage of those entities: they are taken
+    out of the ordinary settings (a setting left with no entity is dropped; its lens
+    setting, solved for all its entities, still holds the rest in focus). Order: the
+    windowed settings first, sorted by t0 (their deadlines come first; an unwindowed
+    setting has none), then the ordinary settings in their tour order; indices are
+    renumbered 0..n-1. The tour cost no longer describes the order and is cleared.
+    Returns a new Plan; ``plan`` is not changed."""
+    import copy
+
+    names = set(entities)
+    missing = names - {e.name for s in scheduled for e in s.entities}
+    if missing:
+        raise ValueError(f"no scheduled setting measures {', '.join(sorted(missing))}")
+    if any(s.window_s is None for s in scheduled):
+        raise ValueError("every scheduled setting needs its window_s")
+    windowed = sorted((copy.deepcopy(s) for s in scheduled), key=lambda s: (s.window_s[0], s.window_s[1]))
+    ordinary = []
+    for s in plan.settings:
+        keep = [e for e in s.entities if e.name not in names]
+        if keep:
+            s2 = copy.deepcopy(s)
+            s2.entities = keep
+            ordinary.append(s2)
+    settings = windowed + ordinary
+    for i, s in enumerate(settings):
+        s.index = i
+    out = copy.copy(plan)
+    out.settings = settings
+    out.model = dict(plan.model)
+    out.tour_cost = None
+    return out
