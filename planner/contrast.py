@@ -11,6 +11,19 @@ Radiance of a face seen from camera centre C at edge point X:
 An edge between two seen faces has contrast |s1 - s2|. With one seen face, the other
 side is whatever a sight line just past the edge hits (another part surface, or the
 background).
+
+What the edge measurement (controller/measure.py) needs, and so what the margin asks:
+
+- enough contrast everywhere along the edge (``min_contrast``: the smallest contrast over
+  the probes, in the edge's dominant polarity; negative where the polarity flips), and
+- one step along the whole edge: the measurement fits one step (one pair of levels) to the
+  edge and takes an edge response weaker than 40 % of the fitted step for occlusion. Where
+  the far side of a one-face edge changes along it (a sight line past the rim that hits
+  the pocket's front wall at one end and its side wall at the other), the contrast changes
+  with it; the rendered pocket block's rim_back was predicted 0.49 over three quarters of
+  its length and 0.11-0.14 over the last quarter, measured 82 DN overall and ~22 DN there,
+  and failed as occluded. So the margin also asks ``min_ratio`` (default 0.5) of the
+  smallest to the largest contrast along the edge.
 """
 from __future__ import annotations
 
@@ -33,6 +46,17 @@ def edge_contrast(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=
     ``probes`` (fractions along the edge: the ends matter, the measurement locates them) in
     the edge's dominant polarity, so it is negative where the polarity flips along the edge.
     """
+    return edge_contrast_range(cam_T_part, A, B, part, ambient=ambient, diffuse=diffuse, albedo=albedo,
+                               background=background, beyond_mm=beyond_mm, probes=probes)[0]
+
+
+def edge_contrast_range(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=0.8,
+                        background=0.08, beyond_mm: float = 0.5,
+                        probes=(0.05, 0.25, 0.5, 0.75, 0.95)) -> tuple[np.ndarray, np.ndarray]:
+    """(smallest, largest) predicted contrast along each entity, in its dominant polarity.
+
+    Same inputs as :func:`edge_contrast`; -> two (N, k) arrays (+inf, +inf: not constrained).
+    The smallest is :func:`edge_contrast`'s value (negative where the polarity flips)."""
     from planner.mesh import edge_faces
 
     T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
@@ -40,7 +64,8 @@ def edge_contrast(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=
     B = np.asarray(B, float).reshape(-1, 3)
     C = invert(T)[:, :3, 3]                                    # camera centres (N, 3)
     N, k = T.shape[0], A.shape[0]
-    out = np.full((N, k), np.inf)
+    lo = np.full((N, k), np.inf)
+    hi = np.full((N, k), np.inf)
 
     def shade(n, l):
         return albedo * (ambient + diffuse * np.maximum(np.einsum("...i,...i->...", n, l), 0.0))
@@ -57,8 +82,9 @@ def edge_contrast(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=
         # one polarity along the edge (the edge measurement fits one step): the contrast that
         # counts is the smallest signed value in the dominant polarity (negative: it flips)
         sgn = np.where(S.sum(axis=0) >= 0, 1.0, -1.0)
-        out[:, j] = np.min(S * sgn, axis=0)
-    return out
+        lo[:, j] = np.min(S * sgn, axis=0)
+        hi[:, j] = np.max(S * sgn, axis=0)
+    return lo, hi
 
 
 def _contrast_at(M, e, n1, n2, kind, C, part, tri_normals, shade, background, beyond_mm):
@@ -92,7 +118,20 @@ def _contrast_at(M, e, n1, n2, kind, C, part, tri_normals, shade, background, be
     return res
 
 
-def contrast_margin(cam_T_part, A, B, part, min_contrast: float, **shading) -> np.ndarray:
-    """(min_contrast - contrast) / min_contrast: <= 0 when the edge has enough contrast. (N, k)."""
-    c = edge_contrast(cam_T_part, A, B, part, **shading)
-    return np.where(np.isfinite(c), (min_contrast - c) / min_contrast, -1000.0)
+def contrast_margin(cam_T_part, A, B, part, min_contrast: float, *, min_ratio: float = 0.5,
+                    **shading) -> np.ndarray:
+    """Scaled margin (<= 0 holds) of the edge's contrast for the edge measurement. (N, k).
+
+    max((min_contrast - c_min) / min_contrast, (min_ratio - c_min / c_max) / min_ratio), with
+    c_min, c_max the smallest and largest contrast along the edge (:func:`edge_contrast_range`):
+    enough contrast everywhere, and one step along the whole edge (module docstring).
+    min_ratio 0 drops the second test. Entities not on an edge between two faces: -1000."""
+    if not 0.0 <= min_ratio < 1.0:
+        raise ValueError(f"min_ratio: must be in [0, 1), got {min_ratio}")
+    lo, hi = edge_contrast_range(cam_T_part, A, B, part, **shading)
+    m = (min_contrast - lo) / min_contrast
+    if min_ratio > 0:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(hi > 0, lo / np.where(hi > 0, hi, 1.0), -1.0)
+        m = np.maximum(m, (min_ratio - ratio) / min_ratio)
+    return np.where(np.isfinite(lo), m, -1000.0)

@@ -6,11 +6,13 @@
   actually reached) through the OpenCV pinhole K of the camera at the image distance the
   lens's focus distance gives (thin lens 1/f = 1/D + 1/d: refocusing changes the scale).
   Back faces culled; occlusion by a z-buffer (perspective-correct 1/z).
-- Shading: flat Lambertian per face, radiance = albedo (ambient + diffuse max(0, n.l)),
-  the light a direction in the part frame or a head-light at the camera; a distinct
-  background radiance.
+- Shading: Lambertian, radiance = albedo (ambient + diffuse max(0, n.l)), the light a
+  direction in the part frame (flat per face) or a head-light at the camera (l at each
+  surface point toward the camera centre: minus the pixel's viewing ray, so the shade
+  varies across a face); a distinct background radiance.
 - Pixel integration: every pixel is the area average of the scene over the pixel. Pixels
-  whose 3 x 3 neighbourhood holds one face only are uniform (exact); all others (edges,
+  whose 3 x 3 neighbourhood holds one face only take the shade at their centre (exact for a
+  flat shade; second order in the pixel size for the head-light's slow variation); all others (edges,
   corners, small faces) are averaged over ``supersample`` x ``supersample`` stratified
   jittered samples (unbiased; coverage sd <= 1/(2 S^1.5) of the step, 0.8 % at S = 16).
 - Defocus: thin-lens circle of confusion per pixel from its depth z,
@@ -34,7 +36,7 @@ from scipy import ndimage
 @dataclass(frozen=True)
 class Light:
     """direction_part: unit vector from the part toward the light (part frame); None = a
-    head-light at the camera (each face lit from the camera centre)."""
+    head-light at the camera (every surface point lit from the camera centre)."""
     direction_part: tuple | None = None
     ambient: float = 0.15
     diffuse: float = 0.85
@@ -190,9 +192,47 @@ def _edge_mask(label, uv, tris):
     return m
 
 
+def _shader(scene, nc, tris, K, R):
+    """The radiance at image points: ``shade(label, x, y)`` (arrays of one shape; label 0 the
+    background, else facet id + 1; x, y in px) -> float32 radiance of that shape.
+
+    Lambertian, radiance = albedo (ambient + diffuse max(0, n . l)). A directional light
+    (``Light.direction_part``) gives one value per facet. The head-light sits at the camera
+    centre, so the light direction at a surface point is minus its viewing ray, whatever
+    its depth: l = -K^-1 (x, y, 1) / |K^-1 (x, y, 1)|, and the shade varies across a face
+    as a real head-light's does (a facet evaluated at one point, e.g. a triangle's centroid,
+    is off at the edges by up to several DN on a large face, and depends on the
+    triangulation)."""
+    nf = int(scene.facet.max()) + 1
+    alb_t = np.broadcast_to(np.asarray(scene.albedo, float), (len(scene.faces),))
+    n_f = np.zeros((nf + 1, 3), np.float32)          # camera-frame normal per facet (row 0: none)
+    a_f = np.zeros(nf + 1, np.float32)
+    n_f[scene.facet[tris] + 1] = nc[tris]
+    a_f[scene.facet[tris] + 1] = alb_t[tris]
+    amb, dif, bg = (np.float32(v) for v in (scene.light.ambient, scene.light.diffuse, scene.background))
+    if scene.light.direction_part is not None:
+        l = R @ np.asarray(scene.light.direction_part, float)
+        l = (l / np.linalg.norm(l)).astype(np.float32)
+        table = a_f * (amb + dif * np.maximum(n_f @ l, np.float32(0)))
+        table[0] = bg
+        return lambda label, x, y: table[label]
+    fx, fy, cx, cy = (np.float32(v) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
+
+    def shade(label, x, y):
+        label = np.asarray(label)
+        rx = (np.asarray(x, np.float32) - cx) / fx
+        ry = (np.asarray(y, np.float32) - cy) / fy
+        nrm = n_f[label]
+        cos = -(nrm[..., 0] * rx + nrm[..., 1] * ry + nrm[..., 2]) / np.sqrt(rx * rx + ry * ry + 1)
+        val = a_f[label] * (amb + dif * np.maximum(cos, np.float32(0)))
+        return np.where(label > 0, val, bg).astype(np.float32)
+    return shade
+
+
 def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng, sub=1):
     """Mean shade over S x S stratified jittered samples of pixels (ey, ex): (n,), or with
-    ``sub`` > 1 (S divisible by sub) the means over sub x sub sub-cells: (n, sub, sub)."""
+    ``sub`` > 1 (S divisible by sub) the means over sub x sub sub-cells: (n, sub, sub).
+    shade: ``shade(label, x, y)`` (see _shader)."""
     n = ey.size
     out = np.empty((n, sub, sub)) if sub > 1 else np.empty(n)
     order = np.lexsort((ex // 32, ey // 32))
@@ -222,9 +262,9 @@ def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng, sub=1):
             lab[rows], iz[rows] = sl.reshape(-1, S * S), sz.reshape(-1, S * S)
         if sub > 1:
             q = S // sub
-            res[s:s + chunk] = shade[lab].reshape(-1, sub, q, sub, q).mean(axis=(2, 4))
+            res[s:s + chunk] = shade(lab, X, Y).reshape(-1, sub, q, sub, q).mean(axis=(2, 4))
         else:
-            res[s:s + chunk] = shade[lab].mean(1)
+            res[s:s + chunk] = shade(lab, X, Y).mean(1)
     out[order] = res
     return out
 
@@ -387,20 +427,9 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         w = 1.0 / z
     area = _tri_setup(uv, w)
     tris = np.nonzero(front & (np.abs(area) > 1e-12))[0]
-    # shading per facet
-    if scene.light.direction_part is None:
-        ldir = -cen / np.linalg.norm(cen, axis=1, keepdims=True)
-    else:
-        l = R @ np.asarray(scene.light.direction_part, float)
-        ldir = np.broadcast_to(l / np.linalg.norm(l), nc.shape)
-    lam = np.maximum(0.0, np.einsum("ij,ij->i", nc, ldir))
-    alb = np.broadcast_to(np.asarray(scene.albedo, float), (len(scene.faces),))
-    rad_tri = alb * (scene.light.ambient + scene.light.diffuse * lam)
-    nf = int(scene.facet.max()) + 1
-    shade = np.full(nf + 1, float(scene.background), np.float32)
-    shade[scene.facet[tris] + 1] = rad_tri[tris]
+    shade = _shader(scene, nc, tris, K, R)
     label, invz = _zbuffer_grid(uv, area, w, tris, scene.facet, H, W)
-    img = shade[label]
+    img = shade(label, *np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32)))
     if supersample is None:
         supersample = 16 if W * H <= 1_500_000 else 8
     S = int(supersample)
