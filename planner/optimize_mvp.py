@@ -83,7 +83,7 @@ def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s:
     settings are :class:`planner.mvp.Viewpoint` (each valid over its whole interval against
     the obstacles' swept volumes). Raises ConfigError for a minimum interval <= 0.
 
-    convert: optional ``convert(viewpoint, t0, t1) -> (setting | None, reason)``; an
+    convert: optional ``convert(viewpoint, t0, t1, occluders) -> (setting | None, reason)``; an
     interval's setting is then the first verified viewpoint it converts (e.g. to a full
     sequencer setting, :func:`setting_for_viewpoint`), and a viewpoint it refuses does not
     count as valid. The reasons of the last interval tried are in ``Schedule.message``
@@ -101,7 +101,7 @@ def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s:
         if convert is None:
             return ok[0] if ok else None
         for v in ok:
-            got, why = convert(v, a, b)
+            got, why = convert(v, a, b, occ)
             if got is not None:
                 return got
             refused.append(f"viewpoint at {np.round(np.asarray(v.position), 1).tolist()} mm: {why}")
@@ -143,8 +143,28 @@ def reach_box(cell) -> tuple:
     return lo, hi
 
 
+def body_clear_of(cam_T_part, camera_body_mm, occluders, clearance_mm: float) -> tuple:
+    """Is the camera body (planner.kinematics.body_box_cam, at cam_T_part (4, 4)) at least
+    ``clearance_mm`` clear of every swept volume in ``occluders``? Conservative: a piece
+    counts as clear only if one of its (grown) face planes has all eight body corners at
+    least the clearance outside it. -> (ok, name of the first obstacle too close or "")."""
+    from planner.geometry import invert
+    from planner.kinematics import body_box_cam
+
+    lo, hi = body_box_cam(camera_body_mm)
+    C = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    W = invert(np.asarray(cam_T_part, float))
+    X = C @ W[:3, :3].T + W[:3, 3]                                   # (8, 3) part frame
+    for occ in occluders:
+        for piece in occ.pieces:
+            d = X @ piece.planes[:, :3].T + piece.planes[:, 3]      # (8, P)
+            if not np.any(np.all(d >= clearance_mm, axis=0)):
+                return False, occ.name
+    return True, ""
+
+
 def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=None, visibility_model=None,
-                          part_points=None, source: str = "schedule", window_s=None) -> tuple:
+                          part_points=None, source: str = "schedule", window_s=None, occluders=()) -> tuple:
     """A camera pose (4, 4; part frame, OpenCV) as a full sequencer setting for ``entities``
     (indices into recipe.entities), checked exactly like the planner's ordinary settings
     (planner.coverage.assess and covered_sets): every constraint of the recipe (resolution,
@@ -154,9 +174,11 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
     (11)-(12), planner.optics.solve_optics), the flange pose base_T_tcp (hand-eye), the IK
     solution nearest the home pose and, with ``lens_tables``, the lens commands.
 
-    visibility_model / part_points: for ALL recipe entities / the part's surface samples
-    (None: built here). -> (planner.plan.PlannedSetting with index 0 and ``window_s``, "")
-    or (None, why it was refused)."""
+    occluders: swept volumes of the moving obstacles over the setting's window: the camera
+    body must stay ``cell.clearance_mm`` clear of them (:func:`body_clear_of`; the arm's
+    links are not checked). visibility_model / part_points: for ALL recipe entities / the
+    part's surface samples (None: built here). -> (planner.plan.PlannedSetting with index 0
+    and ``window_s``, "") or (None, why it was refused)."""
     from planner import kinematics, optics
     from planner.coverage import NE, assess, covered_sets
     from planner.plan import PlannedEntity, PlannedSetting
@@ -166,6 +188,10 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
     thr = recipe.requirements.probability_threshold
     cam = recipe.camera
     T = np.asarray(cam_T_part, float).reshape(1, 4, 4)
+    clear, hit = body_clear_of(T[0], cell.camera_body_mm, occluders, cell.clearance_mm)
+    if not clear:
+        return None, (f"the camera body comes within {cell.clearance_mm:g} mm of obstacle {hit!r} "
+                      "(its swept volume over the interval)")
     if visibility_model is None or part_points is None:
         vm, pts = recipe_geometry(recipe)
         visibility_model = visibility_model if visibility_model is not None else vm
@@ -273,10 +299,10 @@ def schedule_for_recipe(recipe, obstacles, t0: float, t1: float, min_interval_s:
             workspace = reach_box(cell)
         vm_all, pts = recipe_geometry(recipe, seed)
 
-        def convert(v, a, b):
+        def convert(v, a, b, occ):
             st, why = setting_for_viewpoint(recipe, v.cam_T_world, idx, cell=cell, lens_tables=lens_tables,
                                             visibility_model=vm_all, part_points=pts,
-                                            source=f"schedule:[{a:g},{b:g}]s", window_s=(a, b))
+                                            source=f"schedule:[{a:g},{b:g}]s", window_s=(a, b), occluders=occ)
             return (None, why) if st is None else (ScheduledView(v, st), "")
     s = plan_schedule(A, B, recipe.camera, obstacles, t0, t1, min_interval_s,
                       min_feature_mm=recipe.requirements.min_feature_mm,
