@@ -85,11 +85,13 @@ class MeasureOptions:
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
     wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
-    min_corner_sin: float = 0.25      # adjacent edges closer than ~15 deg to the entity give no corner
+    min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
     min_corner_leverage_px: float = 20.0   # predicted length x sin(angle) of an adjacent edge for a corner
+    graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
+    #                                   shading gradients); False: one constant step per edge
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -209,14 +211,15 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     hw = 3.5 * max(init_sigma, 0.3) + 2.0
     f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
                  max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
-                 init_levels=None if init is None else (line.fit.params[2], line.fit.params[3]))
+                 init_levels=None if init is None else (line.fit.params[2], line.fit.params[3]),
+                 graded=opt.graded_levels)
     if f.ok and 3.5 * max(f.params[4], 0.3) + 2.0 < hw - 1.0:
         # the blur came out smaller than the start value: refit on the narrower band, so a
         # neighbouring edge the wide band reached cannot pull the line
         hw = 3.5 * max(f.params[4], 0.3) + 2.0
         f = fit_edge(img, f.params[0], f.params[1], t0, t1, half_width=hw, init_sigma=f.params[4],
                      max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
-                     init_levels=(f.params[2], f.params[3]))
+                     init_levels=(f.params[2], f.params[3]), graded=opt.graded_levels)
     if not f.ok:
         line.reason = f.message
         return

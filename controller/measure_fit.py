@@ -11,7 +11,8 @@ tangent d = (-sin th, cos th), arc position t = d . x. Pixel centres at integer 
    outlier rejection (neighbouring edges, texture).
 3. ``fit_edge``: Levenberg-Marquardt fit of the pixel-integrated blurred-step model
    (controller/measure_model.py) to the raw pixels of a band around the line, estimating
-   (th, rho, level, contrast, blur) jointly; gross residuals (> 4 robust sd) are rejected
+   (th, rho, level, contrast, blur) jointly, with level and contrast varying linearly along
+   the edge (``graded_edge_model``: a head-light shades faces with a gradient); gross residuals (> 4 robust sd) are rejected
    and the fit repeated. Returns the parameters and their covariance.
 """
 from __future__ import annotations
@@ -189,21 +190,63 @@ class EdgeFit:
     n_rejected: int = 0
     iterations: int = 0
     message: str = ""
+    slopes: np.ndarray = field(default_factory=lambda: np.zeros(2))   # b1, c1: level and contrast
+    #   change from the middle of the fitted stretch to its end (graded_edge_model)
 
 
 SIGMA_MIN = 0.05        # px: below this the blur is invisible behind the pixel footprint
 
 
-def _lm(params, x, y, v, max_iter=30):
-    """Levenberg-Marquardt on the edge model; stops when the line moves < 5e-5 px (the bound
-    is ~1e-3 px)."""
+_NOT_BLUR = np.array([0, 1, 2, 3, 5, 6])    # every parameter of the graded model but the blur
+
+
+def graded_edge_model(params, x, y, tau, *, jacobian: bool = False):
+    """The blurred step with levels varying linearly along the edge:
+
+        I = b + b1 tau + (c + c1 tau) E(s)
+
+    params = (theta, rho, b, c, sigma, b1, c1); E the unit step response of
+    controller/measure_model.py (its ``edge_model`` with b = 0, c = 1); tau (n,) a fixed
+    coordinate along the edge (-1 .. 1 over the fitted stretch). A head-light shades a face
+    with a slow gradient (n . l changes across it), so the levels on both sides of a long
+    edge drift along it: held constant they bias the line (a level off by db shifts a sharp
+    edge by about 1.8 db / c px, and tilts the line where db changes along it). ->
+    I (n,), or (I, J (n, 7))."""
+    th, rho, b, c, sg, b1, c1 = params
+    ct = c + c1 * tau
+    if not jacobian:
+        return b + b1 * tau + ct * edge_model((th, rho, 0.0, 1.0, sg), x, y)
+    E, J5 = edge_model((th, rho, 0.0, 1.0, sg), x, y, jacobian=True)
+    J = np.empty((E.size, 7))
+    J[:, 0] = ct * J5[:, 0]
+    J[:, 1] = ct * J5[:, 1]
+    J[:, 2] = 1.0
+    J[:, 3] = E
+    J[:, 4] = ct * J5[:, 4]
+    J[:, 5] = tau
+    J[:, 6] = tau * E
+    return b + b1 * tau + ct * E, J
+
+
+def _lm(params, x, y, v, tau, max_iter=30, graded=True):
+    """Levenberg-Marquardt on the graded edge model (7 parameters; ``graded=False``: the
+    slopes held at their start values, the constant-level step); stops when the line moves
+    < 5e-5 px (the bound is ~1e-3 px)."""
     p = np.array(params, float)
     lam = 1e-3
-    I, J = edge_model(p, x, y, jacobian=True)
+    O = _NOT_BLUR if graded else _NOT_BLUR[:4]
+    I, J = graded_edge_model(p, x, y, tau, jacobian=True)
     r = v - I
     cost = r @ r
     reach = float(np.sqrt(np.max(x * x + y * y))) if x.size else 1.0
     it = 0
+
+    def held(M, g, s4):
+        """The step with the blur step fixed at s4."""
+        st = np.zeros(7)
+        st[4] = s4
+        st[O] = np.linalg.solve(M[np.ix_(O, O)], g[O] - M[O, 4] * s4)
+        return st
     for it in range(1, max_iter + 1):
         A = J.T @ J
         g = J.T @ r
@@ -212,24 +255,21 @@ def _lm(params, x, y, v, max_iter=30):
             if A[4, 4] <= 1e-10 * max(float(np.max(np.diag(A)[1:4])), 1e-300):
                 # the model does not depend on the blur here (a step far sharper than a
                 # pixel): Marquardt's scaling cannot damp a blur step, so hold the blur
-                step = np.zeros(5)
-                step[:4] = np.linalg.solve(M[:4, :4], g[:4])
+                step = held(M, g, 0.0)
             else:
-                step = np.linalg.solve(M, g)
+                F = np.r_[O, 4]
+                step = np.zeros(7)
+                step[F] = np.linalg.solve(M[np.ix_(F, F)], g[F])
                 # a trust region on the blur: at most its own size (or 0.5 px) per step
                 lim = max(0.5, p[4])
                 if abs(step[4]) > lim:
-                    step = np.zeros(5)
-                    step[4] = np.clip(np.linalg.solve(M, g)[4], -lim, lim)
-                    step[:4] = np.linalg.solve(M[:4, :4], g[:4] - M[:4, 4] * step[4])
+                    step = held(M, g, float(np.clip(step[4], -lim, lim)))
             if p[4] + step[4] < SIGMA_MIN:          # blur at its bound: hold it there
-                step = np.zeros(5)
-                step[:4] = np.linalg.solve(M[:4, :4], g[:4] - M[:4, 4] * (SIGMA_MIN - p[4]))
-                step[4] = SIGMA_MIN - p[4]
+                step = held(M, g, SIGMA_MIN - p[4])
         except np.linalg.LinAlgError:
             break
         q = p + step
-        I2, J2 = edge_model(q, x, y, jacobian=True)
+        I2, J2 = graded_edge_model(q, x, y, tau, jacobian=True)
         r2 = v - I2
         c2 = r2 @ r2
         small = abs(step[0]) * reach < 5e-5 and abs(step[1]) < 5e-5
@@ -250,14 +290,15 @@ def _lm(params, x, y, v, max_iter=30):
 
 def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4.0,
              max_pixels=None, exclude=(), t_keep=None, t_tol=1.0, reject_rounds=2,
-             max_iter=30, init_levels=None) -> EdgeFit:
+             max_iter=30, init_levels=None, graded=True) -> EdgeFit:
     """Fit the blurred-step edge model to the band |s| <= half_width, t0 <= t <= t1.
 
     ``exclude``: lines (theta, rho, dist) whose neighbourhood |n . x - rho| < dist is left
     out (the adjacent edges at the corners). ``max_pixels`` caps the pixel count by keeping
     every k-th walking column/row (the information, hence the precision, falls with the
     count kept). ``max_iter=0`` with ``init_sigma=None``: only the blur grid search and the
-    linear fit of the levels (a quick start for a later fit)."""
+    linear fit of the levels (a quick start for a later fit). ``graded``: level and contrast
+    vary linearly along the edge (graded_edge_model; False: constant, the plain step)."""
     X, Y = band_pixels(theta, rho, t0, t1, half_width, img.shape)
     for eth, erho, dist in exclude:
         keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
@@ -324,39 +365,44 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     # centre the coordinates (well-conditioned theta/rho), fit, map back
     xc, yc = float(x.mean()), float(y.mean())
     xs, ys = x - xc, y - yc
-    p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma], float)
-    keep = np.ones(x.size, bool)
-    total_it = 0
     if max_iter == 0:                       # start values only: no covariance
-        p[1] = p[1] + n[0] * xc + n[1] * yc
+        p = np.array([theta, rho, b0, c0, init_sigma], float)
         r = v - edge_model(p, x, y)
         return EdgeFit(True, params=p, rms=float(np.sqrt(r @ r / max(x.size - 5, 1))),
                        n_pixels=int(x.size))
+    # tau: the position along the edge (-1 .. 1 over t0 .. t1), fixed per pixel
+    _, d0 = line_frame(theta)
+    tau = ((x * d0[0] + y * d0[1]) - 0.5 * (t0 + t1)) / max(0.5 * (t1 - t0), 1.0)
+    p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma, 0.0, 0.0], float)
+    keep = np.ones(x.size, bool)
+    total_it = 0
     for k in range(max(1, reject_rounds)):
-        p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], max_iter=max_iter)
+        p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=max_iter, graded=graded)
         total_it += it
         if k == reject_rounds - 1:
             break
-        res_all = v - edge_model(p, xs, ys)
+        res_all = v - graded_edge_model(p, xs, ys, tau)
         scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
         new = np.abs(res_all) <= reject_sd * scale
         if np.array_equal(new, keep) or new.sum() < 20:
             break
         keep = new
     m = int(keep.sum())
-    dof = max(m - 5, 1)
+    F = np.arange(7) if graded else np.arange(5)
+    dof = max(m - F.size, 1)
     s2 = float(r @ r) / dof
+    cov = np.zeros((7, 7))
     try:
-        cov = np.linalg.inv(J.T @ J) * s2
+        cov[np.ix_(F, F)] = np.linalg.inv(J[:, F].T @ J[:, F]) * s2
     except np.linalg.LinAlgError:
-        cov = np.full((5, 5), np.nan)
+        cov[:] = np.nan
     th = p[0]
     drho_dth = -np.sin(th) * xc + np.cos(th) * yc
-    Tm = np.eye(5)
+    Tm = np.eye(7)
     Tm[1, 0] = drho_dth
     p[1] = p[1] + np.cos(th) * xc + np.sin(th) * yc
-    cov = Tm @ cov @ Tm.T
+    cov = (Tm @ cov @ Tm.T)[:5, :5]          # the line's, levels' and blur's (slopes marginalised)
     ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
-    return EdgeFit(ok, params=p, cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
+    return EdgeFit(ok, params=p[:5], cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
                    n_rejected=int(x.size - m), iterations=total_it,
-                   message="" if ok else "edge model fit did not converge")
+                   message="" if ok else "edge model fit did not converge", slopes=p[5:].copy())

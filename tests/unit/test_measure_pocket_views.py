@@ -1,0 +1,103 @@
+"""The pocket block measured at the views `viper run config/recipes/pocket_block.yaml` plans
+(requirements.min_edge_contrast on), rendered on the recipe's full 2448 x 2048 sensor at the
+planned pose with the nominal part: every planned entity is measured corner to corner within
+BOUND_MM of the rendered truth. Two failures found there are reproduced with the options that
+had them:
+
+- ``height`` (0,0,0)-(0,0,200) from behind and to the left: at its foot the only visible
+  adjacent edge (the bottom-left silhouette) leaves it at 14 deg in the image (a 166-deg,
+  nearly straight corner). Adjacent edges closer than ~15 deg gave no corner, the extent
+  fall-back is biased at a corner 76 deg off square, so the entity failed on every part.
+  A corner at 14 deg is well conditioned for a 540-px adjacent edge (its sd is checked).
+- the renderer's head-light shades a face with a gradient (n . l changes across it): an edge
+  fitted with constant levels comes out tilted and shifted, and the two corners of one
+  endpoint disagreed (top_front by 1 px, height by 2 px, pocket_depth by 0.4 px). The step
+  model's levels vary linearly along the edge now (controller.measure_fit.graded_edge_model).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.measure import MeasureOptions, measure_edges
+from controller.measure_engine import plan_targets
+from controller.recipe import load_recipe
+from planner.geometry import image_distance_thin_lens
+from planner.mesh import mesh_from_recipe
+from sim.render import Scene, render
+
+ROOT = Path(__file__).resolve().parents[2]
+BOUND_MM = 0.03
+
+# (camera centre, optical axis, image down (part frame), focus distance mm, entities)
+BEHIND_LEFT = ((-88.89, 919.84, 393.73), (0.3074, -0.8988, -0.3125), (-0.1011, 0.2957, -0.9499), 1022.0,
+               ["rim_front", "top_front", "height"])
+FROM_RIGHT_BACK = ((387.57, 434.62, 781.85), (-0.5135, -0.3771, -0.7708), (0.6213, 0.4563, -0.637), 762.05,
+                   ["pocket_depth", "top_left"])
+
+
+def _pose(eye, axis, down):
+    z = np.asarray(axis, float) / np.linalg.norm(axis)
+    y = np.asarray(down, float) - (np.asarray(down, float) @ z) * z
+    y /= np.linalg.norm(y)
+    R = np.stack([np.cross(y, z), y, z])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, -R @ np.asarray(eye, float)
+    return T
+
+
+_CACHE: dict = {}
+
+
+def shoot(view):
+    """(image, targets, K, T, truth) at the view, rendered once per test session."""
+    if view[0] in _CACHE:
+        return _CACHE[view[0]]
+    r = load_recipe(ROOT / "config" / "recipes" / "pocket_block.yaml")
+    pm = mesh_from_recipe(r)
+    eye, axis, down, D, names = view
+    T = _pose(eye, axis, down)
+    cam = r.camera
+    K = cam.intrinsics(image_distance_thin_lens(cam.focal_length_mm, D))
+    ents = {e.name: (e.a, e.b) for e in r.entities}
+    res = render(Scene(pm.mesh.vertices, pm.mesh.faces, entities=ents), cam, T, focus_distance_mm=D,
+                 f_number=8.0, exposure_us=2000, rng=np.random.default_rng(3))
+    targets = plan_targets([(n, a, b) for n, (a, b) in ents.items()], names, T, K, res.image.shape, part=pm)
+    _CACHE[view[0]] = (res.image, targets, K, T, res.truth["entities"])
+    return _CACHE[view[0]]
+
+
+@pytest.mark.parametrize("view", [BEHIND_LEFT, FROM_RIGHT_BACK], ids=["behind_left", "from_right_back"])
+def test_every_planned_entity_is_measured_corner_to_corner(view):
+    img, targets, K, T, truth = shoot(view)
+    out = measure_edges(img, targets, K, T)
+    for name in view[4]:
+        m = out[name]
+        assert m.ok, (name, m.reason)
+        assert m.quality["endpoint_method"] == ["corner", "corner"], name
+        assert abs(m.length_mm - truth[name]["length_mm"]) <= BOUND_MM, (name, m.length_mm)
+
+
+def test_height_needs_the_near_straight_corner():
+    img, targets, K, T, truth = shoot(BEHIND_LEFT)
+    old = measure_edges(img, targets, K, T, options=MeasureOptions(min_corner_sin=0.25))["height"]
+    assert not old.ok and "no adjacent edge found for a corner" in old.reason, old.reason
+    m = measure_edges(img, targets, K, T)["height"]
+    assert m.ok, m.reason
+    assert max(m.quality["endpoint_sd_px"]) < 0.1          # well conditioned, not just accepted
+
+
+@pytest.mark.parametrize("view, name", [(BEHIND_LEFT, "top_front"), (BEHIND_LEFT, "height"),
+                                        (FROM_RIGHT_BACK, "pocket_depth")])
+def test_constant_levels_fail_under_the_head_light_gradient(view, name):
+    img, targets, K, T, truth = shoot(view)
+    flat = measure_edges(img, targets, K, T, options=MeasureOptions(graded_levels=False))[name]
+    graded = measure_edges(img, targets, K, T)[name]
+    assert graded.ok, graded.reason
+    err = abs(graded.length_mm - truth[name]["length_mm"])
+    assert err <= BOUND_MM
+    # with constant levels the two corners of an endpoint disagree (0.47-2.2 px); graded: <= 0.05 px
+    assert not flat.ok and "corners found disagree" in flat.reason, flat.reason
+    assert max(graded.quality["corner_spread_px"]) < 0.1
