@@ -238,7 +238,36 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, ents, obstacles):
     out.model["schedule"] = d
     print(f"plan order: {len(sched.entries)} windowed setting(s) first (by t0), then "
           f"{len(out.settings) - len(sched.entries)} ordinary setting(s)")
+    for msg in occluded_unwindowed(out, recipe, obstacles, t0, t1):
+        print(f"viper: warning: {msg}", file=sys.stderr)
     return out, 0
+
+
+def occluded_unwindowed(plan, recipe, obstacles, t0: float, t1: float, n_points: int = 5) -> list[str]:
+    """Ordinary (unwindowed) settings whose sight lines to an entity (n_points along it) meet
+    a moving obstacle's swept volume over [t0, t1]: such a setting may be occluded when it
+    runs (the planner does not know when). One message per setting and entity."""
+    import numpy as np
+    from planner.geometry import invert
+    from planner.obstacles import swept_volumes
+
+    vols = swept_volumes(obstacles, t0, t1)
+    ends = {e.name: (np.asarray(e.a, float), np.asarray(e.b, float)) for e in recipe.entities}
+    s_ = np.linspace(0.0, 1.0, n_points)[:, None]
+    out = []
+    for st in plan.settings:
+        if st.window_s is not None:
+            continue
+        W = invert(np.asarray(st.cam_T_part, float))[:3, 3]
+        for e in st.entities:
+            a, b = ends[e.name]
+            targets = a + s_ * (b - a)
+            hit = [v.name for v in vols if v.occludes(np.repeat(W[None], n_points, 0), targets).any()]
+            if hit:
+                out.append(f"setting {st.index} (no time window) sees {e.name} through the swept volume of "
+                           f"{', '.join(hit)} over [{t0:g}, {t1:g}] s: it may be occluded when it runs; "
+                           f"schedule it (--schedule-entities) to be sure")
+    return out
 
 
 def main(argv=None) -> int:          # for running this command alone: python -m controller.cmd_plan
