@@ -8,6 +8,10 @@
 # Robot error: UR5e-class. ISO 9283 repeatability +-0.03 mm at the TCP, plus hand-eye and
 # fixture uncertainty: sigma 0.05 mm per axis (0.0025 mm^2) and 0.1 mrad per axis (1e-8 rad^2).
 # (seed 001's 0.003 rad^2 is a stress case, not a shop-floor robot.)
+# Edge contrast: under the camera's head-light the top face and a pocket wall (or the floor
+# seen past the rim) shade alike from many views (rim_back at ~5 DN), and the edge cannot be
+# measured there; min_edge_contrast 0.05 (radiance, ~8 DN at f/8 and 2 ms) with one step
+# along each edge (planner/contrast.py) keeps the plan off such views.
 name: pocket_block
 description: pocket block, pocket and rim edges
 part: {mesh: ../parts/pocket_block.stl}
@@ -22,7 +26,7 @@ entities:
   - {name: top_front, endpoints: [[0, 0, 200], [400, 0, 200]], nominal_mm: 400.0, tolerance_mm: 0.8}
   - {name: top_left, endpoints: [[0, 0, 200], [0, 300, 200]], nominal_mm: 300.0, tolerance_mm: 0.8}
   - {name: height, endpoints: [[0, 0, 0], [0, 0, 200]], nominal_mm: 200.0, tolerance_mm: 0.5}
-requirements: {accuracy: 0.98, probability_threshold: 0.95, min_feature_mm: 1.0}
+requirements: {accuracy: 0.98, probability_threshold: 0.95, min_feature_mm: 1.0, min_edge_contrast: 0.05}
 camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, focal_length_mm: 16, f_number: 8}
 robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
 planner: {model: default, measurement_noise: {model: pixel}, objective: min_probability, seed: 0}
