@@ -38,7 +38,8 @@ def register(subparsers) -> None:
     p.add_argument("--min-interval", type=float, default=1.0, metavar="S",
                    help="shortest interval the temporal search may halve to (s, > 0; default 1)")
     p.add_argument("--schedule-entities", metavar="NAMES",
-                   help="comma-separated entities to schedule (default: all)")
+                   help="entities to schedule: comma-separated groups, each scheduled on its own; '+' joins "
+                        "entities that must share the scheduled settings (e.g. a+b,c; default: all, jointly)")
     p.set_defaults(func=run)
 
 
@@ -196,48 +197,66 @@ def _window_args(args, recipe):
         obstacles = obstacles_from_cell(load_cell_config(args.cell))
     except ConfigError as exc:
         return _fail(str(exc))
-    ents = [e.strip() for e in args.schedule_entities.split(",")] if args.schedule_entities else None
-    unknown = [e for e in ents or [] if e not in {x.name for x in recipe.entities}]
+    if args.schedule_entities:
+        groups = [[e.strip() for e in g.split("+") if e.strip()] for g in args.schedule_entities.split(",")]
+    else:
+        groups = [[x.name for x in recipe.entities]]
+    flat = [e for g in groups for e in g]
+    unknown = [e for e in flat if e not in {x.name for x in recipe.entities}]
     if unknown:
         return _fail(f"--schedule-entities: unknown entit{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}")
-    return t0, t1, ents, obstacles
+    if not all(groups) or len(set(flat)) != len(flat):
+        return _fail(f"--schedule-entities: an empty group or an entity named twice in {args.schedule_entities!r}")
+    return t0, t1, groups, obstacles
 
 
-def _schedule(args, recipe, plan, cell, tables, t0, t1, ents, obstacles):
-    """--window: the temporal interval search against the cell's moving obstacles, each
-    viewpoint made a full sequencer setting (planner.optimize_mvp.setting_for_viewpoint);
-    the scheduled settings replace the ordinary ones for their entities
-    (planner.plan.apply_schedule) and the schedule is recorded in ``model.schedule``.
-    -> (plan, 0) or (None, exit code)."""
+def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
+    """--window: the temporal interval search against the cell's moving obstacles for each
+    group of entities, each viewpoint made a full sequencer setting
+    (planner.optimize_mvp.setting_for_viewpoint); the scheduled settings replace the
+    ordinary ones for their entities (planner.plan.apply_schedule) and the schedule is
+    recorded in ``model.schedule``. -> (plan, 0) or (None, exit code)."""
     from drivers.errors import ConfigError
     from planner.optimize_mvp import schedule_for_recipe
     from planner.plan import apply_schedule
 
-    try:
-        sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=ents, cell=cell,
-                                       lens_tables=tables, seed=args.seed)
-    except ConfigError as exc:
-        return None, _fail(str(exc))
-    except ValueError as exc:
-        return None, _fail(f"--window: {exc}")
-    print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s) for "
-          f"{', '.join(d['entities'])}:")
-    for e in sched.entries:
-        st = e.setting.setting
-        pos = [round(float(v), 1) for v in e.setting.viewpoint.position]
-        ps = ", ".join(f"{x.name} P {x.probability:.4f}" for x in st.entities)
-        print(f"  [{e.t0:g}, {e.t1:g}] s  camera at {pos}  focus counts {st.focus_counts}, aperture step "
-              f"{st.aperture_step}; {ps}")
-    if not d["complete"]:
-        return None, _fail(f"{args.recipe}: no schedule covers [{t0:g}, {t1:g}] s down to {args.min_interval:g} s "
-                           f"intervals ({d.get('message', '')}); no plan written", 3)
-    out = apply_schedule(plan, [e.setting.setting for e in sched.entries], d["entities"])
-    for entry, e in zip(d["settings"], sched.entries):
-        entry["setting_index"] = next(s.index for s in out.settings
-                                      if s.window_s == e.setting.setting.window_s)
-    out.model["schedule"] = d
-    print(f"plan order: {len(sched.entries)} windowed setting(s) first (by t0), then "
-          f"{len(out.settings) - len(sched.entries)} ordinary setting(s)")
+    entries, dicts = [], []
+    for group in groups:
+        try:
+            sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=group, cell=cell,
+                                           lens_tables=tables, seed=args.seed)
+        except ConfigError as exc:
+            return None, _fail(str(exc))
+        except ValueError as exc:
+            return None, _fail(f"--window: {exc}")
+        print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s) for "
+              f"{', '.join(d['entities'])}:")
+        for e in sched.entries:
+            st = e.setting.setting
+            pos = [round(float(v), 1) for v in e.setting.viewpoint.position]
+            ps = ", ".join(f"{x.name} P {x.probability:.4f}" for x in st.entities)
+            print(f"  [{e.t0:g}, {e.t1:g}] s  camera at {pos}  focus counts {st.focus_counts}, aperture step "
+                  f"{st.aperture_step}; {ps}")
+        if not d["complete"]:
+            return None, _fail(f"{args.recipe}: no schedule for {'+'.join(group)} covers [{t0:g}, {t1:g}] s down "
+                               f"to {args.min_interval:g} s intervals ({d.get('message', '')}); no plan written", 3)
+        for entry in d["settings"]:
+            entry["entities"] = list(d["entities"])
+        entries += sched.entries
+        dicts.append(d)
+    names = [n for d in dicts for n in d["entities"]]
+    out = apply_schedule(plan, [e.setting.setting for e in entries], names)
+    flat = [entry for d in dicts for entry in d["settings"]]
+    for entry, e in zip(flat, entries):
+        entry["setting_index"] = next(s.index for s in out.settings if s.window_s == e.setting.setting.window_s
+                                      and [x.name for x in s.entities] == entry["entities"])
+    out.model["schedule"] = {
+        "window_s": [float(t0), float(t1)], "min_interval_s": float(args.min_interval), "complete": True,
+        "entities": names, "groups": [list(d["entities"]) for d in dicts],
+        "message": "; ".join(d["message"] for d in dicts), "failed_at": None,
+        "settings": sorted(flat, key=lambda x: x["setting_index"])}
+    print(f"plan order: {len(entries)} windowed setting(s) first (by t0), then "
+          f"{len(out.settings) - len(entries)} ordinary setting(s)")
     for msg in occluded_unwindowed(out, recipe, obstacles, t0, t1):
         print(f"viper: warning: {msg}", file=sys.stderr)
     return out, 0
