@@ -119,6 +119,11 @@ def kernel_cdf(x, sig, w1, w2):
 def _interval(A, B, K, W):
     """{a in [-W, W] : A cos a + B sin a <= K} as (lo, hi), lo > hi when empty (see
     planner.error_models.feasible_interval)."""
+    m = abs(A) + abs(B)                 # >= hypot(A, B): cheap bounds first
+    if m <= K:
+        return -W, W
+    if m < -K:                          # hypot <= m < -K: empty
+        return 1.0, -1.0
     R = math.hypot(A, B)
     if R <= 0.0:
         return (-W, W) if K >= 0.0 else (1.0, -1.0)
@@ -144,17 +149,15 @@ def _eps(V, ay, d, L):
     """Length error at inner angle ay for the two endpoints V (after Rx); nan if behind."""
     cy = math.cos(ay)
     sny = math.sin(ay)
-    xs = np.empty(2)
-    ys = np.empty(2)
-    for e in range(2):
-        W1 = cy * V[e, 0] + sny * V[e, 2]
-        W3 = -sny * V[e, 0] + cy * V[e, 2]
-        den = W3 - d
-        if den <= 0.0:
-            return np.nan
-        xs[e] = d * W1 / den
-        ys[e] = d * V[e, 1] / den
-    return math.hypot(xs[0] - xs[1], ys[0] - ys[1]) - L
+    den0 = -sny * V[0, 0] + cy * V[0, 2] - d
+    den1 = -sny * V[1, 0] + cy * V[1, 2] - d
+    if den0 <= 0.0 or den1 <= 0.0:
+        return np.nan
+    x0 = d * (cy * V[0, 0] + sny * V[0, 2]) / den0
+    x1 = d * (cy * V[1, 0] + sny * V[1, 2]) / den1
+    y0 = d * V[0, 1] / den0
+    y1 = d * V[1, 1] / den1
+    return math.hypot(x0 - x1, y0 - y1) - L
 
 
 @njit(cache=True)
@@ -185,7 +188,7 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach):
 
 
 @njit(cache=True)
-def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan):
+def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan, work):
     """Integral over the inner angle of phi * P(|eps + kernel| <= dL) on [loy, hiy].
 
     When the displaced length varies much more than the kernel is wide, h is a near-step
@@ -194,20 +197,24 @@ def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan):
     neighbourhood of each crossing as wide as the kernel is integrated by Gauss-Legendre.
     """
     reach = w1 + w2 + 12.0 * sigK
-    xs = np.empty(n_scan)
-    gs = np.empty(n_scan)
+    xs = work[0]
+    gs = work[1]
+    roots = work[2]
+    halfw = work[3]
     for i in range(n_scan):
         xs[i] = loy + (hiy - loy) * i / (n_scan - 1)
         e = _eps(V, xs[i], d, L)
         gs[i] = (abs(e) - dL) if e == e else 1e300
     # crossings
-    roots = np.empty(n_scan)
-    halfw = np.empty(n_scan)
     nr = 0
     for i in range(n_scan - 1):
         g0, g1 = gs[i], gs[i + 1]
         if (g0 < 0.0) != (g1 < 0.0) and g0 < 1e299 and g1 < 1e299:
             a, b, fa, fb = xs[i], xs[i + 1], g0, g1
+            slope = abs((g1 - g0) / (xs[i + 1] - xs[i]))
+            hw = 1.5 * reach / max(slope, 1e-300)
+            # the root only places a window of half-width hw: 2 % of that is plenty
+            tol = min(0.02 * hw, 1e-3 * sy)
             side = 0
             r = a
             for _ in range(30):
@@ -224,11 +231,10 @@ def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan):
                     if side == 1:
                         fa *= 0.5
                     side = 1
-                if abs(b - a) < 1e-7 * sy:
+                if abs(b - a) < tol:
                     break
-            slope = abs((gs[i + 1] - gs[i]) / (xs[i + 1] - xs[i]))
             roots[nr] = r
-            halfw[nr] = 1.5 * reach / max(slope, 1e-300)
+            halfw[nr] = hw
             nr += 1
     if nr == 0:
         return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach)
@@ -298,8 +304,104 @@ def _support_edge(pts, inside, outside, q1s, q2s, hs, Wy, d, V, iters):
 
 
 @njit(cache=True)
+def _node(pts, ax, sensor, q1s, q2s, hs, Wy, d, V):
+    """Outer node at angle ax: fill V = Rx(ax) pts; -> (loy, hiy), the inner interval
+    (exact sensor sides when ``sensor``, else the whole window)."""
+    if sensor:
+        return _inner_interval(pts, ax, q1s, q2s, hs, Wy, d, V)
+    _rotate_x(pts, ax, V)
+    return -Wy, Wy
+
+
+@njit(cache=True)
+def _signature(V, loy, hiy, d, L, dL, n_scan):
+    """The inner integrand's structure at one outer node, on _inner's own scan: 2 x the
+    number of |eps| = dL crossings + (inside at loy); -1 for an empty interval."""
+    if hiy <= loy:
+        return -1
+    nr = 0
+    gprev = 0.0
+    first = 0
+    for i in range(n_scan):
+        e = _eps(V, loy + (hiy - loy) * i / (n_scan - 1), d, L)
+        g = (abs(e) - dL) if e == e else 1e300
+        if i == 0:
+            first = 1 if g < 0.0 else 0
+        elif (g < 0.0) != (gprev < 0.0) and g < 1e299 and gprev < 1e299:
+            nr += 1
+        gprev = g
+    return 2 * nr + first
+
+
+@njit(cache=True)
+def _outer(pts, lo, hi, sx, sy, sensor, q1s, q2s, hs, Wy, d, L, dL, sigK, w1, w2, n_x, n_xp, tab_x, tab_w,
+           gly, glwy, n_scan, n_xs, kappa, V, work, brk, n_bisect):
+    """int_lo^hi phi(ax/sx)/sx F(ax) d ax, F the inner integral -> (P, Pin) before the dphi
+    weight.
+
+    Variable: v = Phi(ax / (kappa sx)), a tempered probability scale (weight
+    kappa exp(-(ax/sx)^2 (1 - 1/kappa^2) / 2) per unit v). On the plain probability scale
+    (kappa = 1) the tails are compressed into a sliver of u, and at optimised poses F
+    falls from 1 to 0 exactly there (the failure region sits 2-3 sigma out): one Gauss
+    rule then overstated P by up to 0.01 against Monte Carlo. F also has square-root
+    kinks where a crossing |eps| = dL appears or meets a sensor side: a scan of ``n_xs``
+    nodes locates where the inner structure (:func:`_signature`) changes, each change is
+    bisected (``n_bisect`` halvings), and the pieces between breakpoints get Gauss-Legendre
+    rules (``tab_x``/``tab_w`` row n: the n-node rule) with nodes in proportion to their
+    share of the range, ``n_x`` in all, at least ``n_xp`` per piece."""
+    ks = kappa * sx
+    c = 0.5 * (1.0 - 1.0 / (kappa * kappa)) / (sx * sx)
+    va = _ndtr(lo / ks)
+    vb = _ndtr(hi / ks)
+    nb = 0
+    brk[0] = va
+    if n_xs > 1:
+        v_prev = va
+        lo_, hi_ = _node(pts, lo, sensor, q1s, q2s, hs, Wy, d, V)
+        s_prev = _signature(V, lo_, hi_, d, L, dL, n_scan)
+        for j in range(1, n_xs):
+            v = va + (vb - va) * j / (n_xs - 1)
+            lo_, hi_ = _node(pts, ks * _ndtri(v), sensor, q1s, q2s, hs, Wy, d, V)
+            s_cur = _signature(V, lo_, hi_, d, L, dL, n_scan)
+            if s_cur != s_prev and nb + 2 < brk.shape[0]:
+                a, b = v_prev, v
+                for _ in range(n_bisect):
+                    m = 0.5 * (a + b)
+                    lo_, hi_ = _node(pts, ks * _ndtri(m), sensor, q1s, q2s, hs, Wy, d, V)
+                    if _signature(V, lo_, hi_, d, L, dL, n_scan) == s_prev:
+                        a = m
+                    else:
+                        b = m
+                nb += 1
+                brk[nb] = 0.5 * (a + b)
+            v_prev, s_prev = v, s_cur
+    nb += 1
+    brk[nb] = vb
+    P = 0.0
+    Pin = 0.0
+    for k in range(nb):
+        a = brk[k]
+        b = brk[k + 1]
+        if b <= a:
+            continue
+        # nodes in proportion to the piece's share of the range, at least n_xp
+        nn = max(n_xp, min(tab_x.shape[0] - 1, int(round(n_x * (b - a) / (vb - va)))))
+        for ix in range(nn):
+            v = a + (tab_x[nn, ix] + 1.0) * 0.5 * (b - a)
+            wv = (b - a) * tab_w[nn, ix] * 0.5
+            ax = ks * _ndtri(v)
+            wx = wv * kappa * math.exp(-c * ax * ax)
+            loy, hiy = _node(pts, ax, sensor, q1s, q2s, hs, Wy, d, V)
+            if hiy <= loy:
+                continue
+            Pin += wx * (_ndtr(hiy / sy) - _ndtr(loy / sy))
+            P += wx * _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan, work)
+    return P, Pin
+
+
+@njit(cache=True)
 def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gly, glwy,
-                     window, sigK, w1, w2, n_scan):
+                     window, sigK, w1, w2, n_scan, n_xp, tab_x, tab_w, n_xs, kappa, n_bisect):
     """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair.
 
     Ca, Cb: seed-frame endpoints (3,). tz, wz: Gauss-Hermite nodes/weights for dphi
@@ -310,12 +412,15 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
     """
     P = 0.0
     Pin = 0.0
+    n_x = glx.shape[0]
     Wx = window * sx
     Wy = window * sy
     pts = np.empty((2, 3))
     pts[0] = Ca
     pts[1] = Cb
     V = np.empty((2, 3))
+    work = np.empty((4, n_scan))        # _inner's scan and crossing buffers
+    brk = np.empty(n_xs + 2)            # _outer's breakpoints
     # Fast path: if no endpoint can reach a sensor side within the integration window
     # (a bound on the image motion under rotations of up to `window` sigmas), nothing is
     # lost: the sensor sides are dropped and dphi (which leaves the length unchanged)
@@ -348,13 +453,9 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
         if m1 == m1 and var_e < (0.1 * k_sd) ** 2:
             s2 = math.sqrt(sigK * sigK + var_e)
             return kernel_cdf(dL - m1, s2, w1, w2) - kernel_cdf(-dL - m1, s2, w1, w2), 1.0
-        for ix in range(glx.shape[0]):
-            ux = _ndtr(-Wx / sx) + (glx[ix] + 1.0) * 0.5 * (_ndtr(Wx / sx) - _ndtr(-Wx / sx))
-            wx = (_ndtr(Wx / sx) - _ndtr(-Wx / sx)) * glwx[ix] * 0.5
-            _rotate_x(pts, sx * _ndtri(ux), V)
-            Pin += wx * (_ndtr(Wy / sy) - _ndtr(-Wy / sy))
-            P += wx * _inner(V, -Wy, Wy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan)
-        return P, Pin
+        return _outer(pts, -Wx, Wx, sx, sy, False, (0.0,) * 4, (0.0,) * 4,
+                      (0.0,) * 4, Wy, d, L, dL, sigK, w1, w2, n_x, n_xp, tab_x, tab_w, gly, glwy, n_scan, n_xs,
+                      kappa, V, work, brk, n_bisect)
     for iz in range(tz.shape[0]):
         az = sz * tz[iz]
         cz = math.cos(az)
@@ -404,23 +505,16 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
                 hi = _support_edge(pts, eps_b, Wx, q1s, q2s, hs, Wy, d, V, 8)
         if hi <= lo:
             continue
-        ua = _ndtr(lo / sx)
-        ub = _ndtr(hi / sx)
-        for ix in range(glx.shape[0]):
-            ux = ua + (glx[ix] + 1.0) * 0.5 * (ub - ua)
-            ax = sx * _ndtri(ux)
-            wx = (ub - ua) * glwx[ix] * 0.5 * wz[iz]
-            loy, hiy = _inner_interval(pts, ax, q1s, q2s, hs, Wy, d, V)
-            if hiy <= loy:
-                continue
-            Pin += wx * (_ndtr(hiy / sy) - _ndtr(loy / sy))
-            P += wx * _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan)
+        p_, pin_ = _outer(pts, lo, hi, sx, sy, True, q1s, q2s, hs, Wy, d, L, dL,
+                          sigK, w1, w2, n_x, n_xp, tab_x, tab_w, gly, glwy, n_scan, n_xs, kappa, V, work, brk, n_bisect)
+        P += wz[iz] * p_
+        Pin += wz[iz] * pin_
     return P, Pin
 
 
 @njit(cache=True)
 def batch_probability(Ca, Cb, L, dL, ok, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gly, glwy,
-                      window, sigK, w1, w2, n_scan):
+                      window, sigK, w1, w2, n_scan, n_xp, tab_x, tab_w, n_xs, kappa, n_bisect):
     """pair_probability over flattened pairs: Ca, Cb (M, 3); the rest (M,)."""
     M = Ca.shape[0]
     P = np.zeros(M)
@@ -429,5 +523,6 @@ def batch_probability(Ca, Cb, L, dL, ok, d, hx, hy, sx, sy, sz, tz, wz, glx, glw
         if not ok[m]:
             continue
         P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], d, hx, hy, sx, sy, sz, tz, wz,
-                                        glx, glwx, gly, glwy, window, sigK[m], w1[m], w2[m], n_scan)
+                                        glx, glwx, gly, glwy, window, sigK[m], w1[m], w2[m], n_scan,
+                                        n_xp, tab_x, tab_w, n_xs, kappa, n_bisect)
     return P, Pin

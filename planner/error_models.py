@@ -407,8 +407,20 @@ def _gauss_legendre(n):
     return _GH_CACHE[("l", n)]
 
 
+def _gauss_legendre_table(n_max):
+    """Gauss-Legendre rules of 1..n_max-1 nodes as two (n_max, n_max) arrays: row n holds
+    the n-node rule's nodes / weights in its first n entries."""
+    if ("t", n_max) not in _GH_CACHE:
+        X = np.zeros((n_max, n_max))
+        Wt = np.zeros((n_max, n_max))
+        for n in range(1, n_max):
+            X[n, :n], Wt[n, :n] = np.polynomial.legendre.leggauss(n)
+        _GH_CACHE[("t", n_max)] = (X, Wt)
+    return _GH_CACHE[("t", n_max)]
+
+
 def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z=3, n_x=10, n_y=6,
-                  n_moments=5, window=6.0, n_scan=9):
+                  n_moments=5, window=6.0, n_scan=9, n_xs=5, n_xp=5, kappa=2.0, n_bisect=5):
     """The shipped error model: all orders in the rotations, exact sensor boundaries,
     exact quantization kernel.
 
@@ -423,8 +435,12 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
       each dphi node the dpsi range in which all endpoints can stay on the sensor, and for
       each dpsi node the exact dtheta interval in which they do, are solved in closed form
       (each sensor side gives A cos + B sin <= K in the innermost angle,
-      ``_interval`` in planner/_default_kernel.py); both are integrated by Gauss-Legendre on the probability
-      scale (u = Phi(angle/sigma)). The displaced length is computed exactly at every node
+      ``_interval`` in planner/_default_kernel.py); both are integrated by Gauss-Legendre,
+      dtheta on the probability scale (u = Phi(angle/sigma)) with its |eps| = dL crossings
+      located, dpsi on a tempered one (v = Phi(angle/(kappa sigma))) split where the inner
+      integrand's structure changes (``n_xs`` scan nodes, ``n_bisect`` halvings, at least
+      ``n_xp`` nodes a piece; see ``_outer``: one plain rule overstated P by 0.01 at an
+      optimised pose). The displaced length is computed exactly at every node
       (all orders; rotation about the optical axis leaves it unchanged).
     - The translations enter the length linearly (their effect is ~f sigma_t / Z, a few
       microns): a Gaussian of variance g^T Sigma_t g with g the exact gradient at the
@@ -476,7 +492,8 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
         np.ascontiguousarray(Ca_.reshape(flat, 3)), np.ascontiguousarray(Cb_.reshape(flat, 3)),
         L.ravel().astype(float), dL.ravel().astype(float), measurable.ravel(), float(d), float(hx), float(hy),
         sx, sy, sz, tz, wz, glx, glwx, gly, glwy, float(window), np.ascontiguousarray(np.broadcast_to(sigK, L.shape)).ravel(),
-        np.ascontiguousarray(widths[..., 0]).ravel(), np.ascontiguousarray(widths[..., 2]).ravel(), int(n_scan))
+        np.ascontiguousarray(widths[..., 0]).ravel(), np.ascontiguousarray(widths[..., 2]).ravel(), int(n_scan),
+        int(n_xp), *_gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
     P = Pf.reshape(L.shape)
     Pin = Pinf.reshape(L.shape)
 

@@ -167,6 +167,30 @@ def test_default_model_agrees_with_monte_carlo(rng, Z, half, obl, off, rv, acc):
     assert d.mse_mm2[0, 0] == pytest.approx(mc.mse_mm2[0, 0], rel=0.05)
 
 
+# The shipped optimizer's pose for the stepped block's e1 + e2 at 0.003 rad^2, accuracy 0.98
+# (benchmarks/optimizers.py case 5): the failure region sits 2-3 sigma out in dpsi, where
+# the plain probability-scale Gauss rule had one node; it claimed P = 0.9918 / 0.9921
+# against a Monte Carlo 0.9825 / 0.9829 (the optimizer had sought out its error).
+STEPPED_OPT_T = np.array([[0.070119392143, 0.06222807522, 0.99559577013, -160.33920089647],
+                          [0.663766135678, -0.747940182854, 0.0, -37.2766811211],
+                          [0.744646082359, 0.660842757036, -0.09375, 1453.371479882795],
+                          [0.0, 0.0, 0.0, 1.0]])
+
+
+def test_default_model_holds_at_an_optimised_pose(rng):
+    from controller.recipe import load_recipe
+    from pathlib import Path
+    r = load_recipe(Path(__file__).resolve().parents[2] / "config" / "recipes" / "stepped_block.yaml")
+    idx = [i for i, e in enumerate(r.entities) if e.name in ("e1", "e2")]
+    A, B = (x[idx] for x in r.endpoints)
+    pe = PoseError((0.03,) * 3, (0.003,) * 3)
+    T = STEPPED_OPT_T[None]
+    d = em.evaluate(T, A, B, r.camera, pe, PIXEL, 0.98, "default")
+    mc = em.evaluate(T, A, B, r.camera, pe, PIXEL, 0.98, "montecarlo", rng=rng, samples=400_000)
+    se = mc.extra["probability_se"][0]
+    assert np.all(np.abs(d.probability[0] - mc.probability[0]) <= 0.002 + 3 * se), (d.probability, mc.probability)
+
+
 def test_paper_model_overstates_p_when_rotations_are_noisy(rng):
     """seed-notes: at seed 001's 0.003 rad^2 the first-order Gaussian overstates P."""
     T, A, B = head_on(800.0, 45.0, 0.6, (8.0, -10.0))
