@@ -602,7 +602,8 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     Reset/Start, Unhold or Unsuspend; from Aborted the operator must Clear
     first (IllegalCommand).
     Returns when the parts are done (state Complete), when starved (Suspended),
-    at an operator Hold/Suspend, or at a fault (Held/Aborted)."""
+    at an operator Hold/Suspend, or at a fault (Held/Aborted).
+    The cycle clock (cycle time, settings' time windows) is the engine's ``clock``."""
     cfg = config or CycleConfig()
     if n_parts < 0:
         raise ValueError(f"n_parts {n_parts} must be >= 0")

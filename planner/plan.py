@@ -14,6 +14,9 @@ poses, joints, focus distance, binding constraints, the unmeasured entities,
 versions, seed) lives under ``model`` so the sequencer's strict key checks
 pass. A plan made without a cell has no flange poses and a plan made without a
 lens table has no focus counts: the sequencer refuses both, by design.
+A setting scheduled around moving obstacles (``viper plan --window``) carries
+``window_s`` [t0, t1] (s after the part trigger) in the sequencer's layout;
+:func:`apply_schedule` puts such settings into a plan.
 No timestamps or timings are written: the same inputs and seed give the same file.
 """
 from __future__ import annotations
