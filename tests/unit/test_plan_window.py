@@ -290,3 +290,34 @@ def test_window_needs_a_cell(tmp_path, capsys):
     code = main(["plan", str(ROOT / "config" / "recipes" / "stepped_block.yaml"), "--window", "0,10",
                  "-o", str(tmp_path / "p.yaml")])
     assert code == 2 and "needs --cell" in capsys.readouterr().err
+
+
+def _ps(index, names, window=None):
+    from planner.plan import PlannedEntity, PlannedSetting
+    ents = [PlannedEntity(n, 0.99, 0.0, 0.001, 1e-6, 0.01, 500.0, "focus", -1.0, 30.0) for n in names]
+    return PlannedSetting(index, np.eye(4), ents, 600.0, 16.4, 8.0, base_T_tcp=np.eye(4), focus_counts=1000,
+                          aperture_step=32, source="t", window_s=window)
+
+
+def test_apply_schedule_replaces_coverage_orders_by_time_and_renumbers():
+    from planner.plan import EntityRequirement, Plan, apply_schedule
+    names = ["a", "b", "c", "d"]
+    plan = Plan("r", "sha256:x", [_ps(0, ["a", "b"]), _ps(1, ["c"]), _ps(2, ["d"])],
+                [EntityRequirement(n, 10.0, 0.1, 0.95) for n in names], model={"k": 1}, tour_cost=3.0)
+    sched = [_ps(0, ["c"], (5.0, 10.0)), _ps(0, ["b"], (0.0, 10.0)), _ps(0, ["c"], (0.0, 5.0))]
+    out = apply_schedule(plan, sched, ["b", "c"])
+    assert [s.window_s for s in out.settings] == [(0.0, 5.0), (0.0, 10.0), (5.0, 10.0), None, None]
+    assert [[e.name for e in s.entities] for s in out.settings] == [["c"], ["b"], ["c"], ["a"], ["d"]]
+    assert [s.index for s in out.settings] == [0, 1, 2, 3, 4] and out.tour_cost is None
+    # the input plan and settings are untouched
+    assert [s.index for s in plan.settings] == [0, 1, 2] and [e.name for e in plan.settings[0].entities] == ["a", "b"]
+    assert sched[0].index == 0 and plan.tour_cost == 3.0
+    # and the file round trip keeps the windows (planner writer -> sequencer loader)
+    from controller.plan_model import Plan as SeqPlan
+    seq = SeqPlan.from_dict(out.to_dict())
+    assert [s.window_s for s in seq.settings] == [(0.0, 5.0), (0.0, 10.0), (5.0, 10.0), None, None]
+    assert Plan.from_dict(out.to_dict()).to_dict() == out.to_dict()
+    with pytest.raises(ValueError, match="no scheduled setting measures a"):
+        apply_schedule(plan, sched, ["a", "b"])
+    with pytest.raises(ValueError, match="window_s"):
+        apply_schedule(plan, [_ps(0, ["b"])], ["b"])
