@@ -131,6 +131,12 @@ def main(argv=None):
              ("seed 000 H12+W10", *HW, cam, 0.98), ("seed 000 H12+W10", *HW, cam, 0.99)]
     A, B, c = example_case(root / "config/recipes/stepped_block.yaml", ["e1", "e2"])
     cases.append(("stepped_block e1+e2", A, B, c, 0.98))
+    # warm-up outside the timings: loading (or compiling) the error-model kernels costs about
+    # a second in a fresh process, and would otherwise be charged to the first method timed
+    warm = make_problem(*H12, cam, PoseError((0.03,) * 3, (0.003,) * 3), MeasurementNoise(), 0.98,
+                        objective="min_probability", model="default")
+    optimize_default(warm, 0)
+    minimize_nlp(warm, best_aimed_start(warm), maxiter=3)
     first = True
     sel = [int(x) for x in args.cases.split(",") if x]
     if sel:

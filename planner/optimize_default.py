@@ -40,18 +40,21 @@ from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, s
 from planner.optimize_result import OptimizeResult
 from planner.problem import Problem, make_problem
 
-COARSE_QUADRATURE = {"n_z": 3, "n_x": 4, "n_y": 4, "n_moments": 3}
+COARSE_QUADRATURE = {"n_z": 3, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n_xp": 2, "n_bisect": 3}
+# the first screen of the aimed starts: no dphi, 3 x 3 nodes, no outer splitting (ranks the
+# starts; about 4x cheaper than the coarse rule)
+SCREEN_QUADRATURE = {"n_z": 1, "n_x": 3, "n_y": 3, "n_moments": 3, "n_scan": 5, "n_xs": 1, "n_xp": 1}
 
 
-def coarse_problem(problem: Problem) -> Problem:
-    """The same problem with the default model's coarse quadrature (search only); the
-    problem itself when it was not built by :func:`planner.problem.make_problem` or uses
-    another model."""
+def coarse_problem(problem: Problem, quadrature: dict | None = None) -> Problem:
+    """The same problem with the default model's coarse quadrature (search only; default
+    COARSE_QUADRATURE); the problem itself when it was not built by
+    :func:`planner.problem.make_problem` or uses another model."""
     i = problem.info
     if i.get("model") != "default" or "A" not in i:
         return problem
     kw = dict(i.get("model_kw") or {})
-    for k, v in COARSE_QUADRATURE.items():
+    for k, v in (quadrature or COARSE_QUADRATURE).items():
         kw[k] = min(v, kw.get(k, v))
     return make_problem(i["A"], i["B"], i["camera"], i["pose_error"], i["noise"], i["accuracy"],
                         objective=i["objective"], model="default", constraints=i["constraints"],
@@ -194,7 +197,8 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
                      n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2, refine: int = 0,
                      coarse: bool = True,
-                     feasibility_tol: float = 0.0, max_model_starts: int = 1024) -> OptimizeResult:
+                     feasibility_tol: float = 0.0, max_model_starts: int = 1024, screen_keep: int = 64,
+                     full_starts: int = 32) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
 
     polish: finish with SLSQP (planner.optimize_nlp) from the best point and from the
@@ -245,9 +249,18 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         elif keep.size > max_model_starts:
             keep = keep[np.linspace(0, keep.size - 1, max_model_starts).round().astype(int)]
         T0, D0, X0, kind = T0[keep], D0[keep], X0[keep], kind[keep]
-    f0, g0 = search.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
+    # objective: a cheap screen of every start, the search model on the best screen_keep
+    screen = coarse_problem(problem, SCREEN_QUADRATURE) if (coarse and screen_keep) else search
+    f0, g0 = screen.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
     pen0, feas0 = _penalised(f0, g0, feasibility_tol)
     order = np.argsort(pen0, kind="stable")
+    if screen is not search and len(order) > 0:
+        head = order[:screen_keep]
+        f1, g1 = search.evaluate(X0[head])
+        pen1, _ = _penalised(f1, g1, feasibility_tol)
+        pen0 = pen0.copy()
+        pen0[head] = pen1
+        order = np.r_[head[np.argsort(pen1, kind="stable")], order[screen_keep:]]
     # pick n_runs distinct starts (different viewing directions)
     if polish is None:
         polish = info.get("objective") == "total_mse"
@@ -268,7 +281,8 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
             break
     chosen = picked[:n_runs]
     if not chosen:
-        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0)
+        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0,
+                       screen.evaluations if screen is not search else 0)
     # ---- CMA-ES in local frames, all runs batched
     base = T0[chosen]
     scale = D0[chosen]
@@ -311,9 +325,9 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
            f"{gen} generations")
     best = (Xc[i], f[i], g[i], bool(feas[i]))
     # The search model ranks the aimed starts only approximately: score the best of them
-    # (up to 256, by the search model) with the problem's own model too, so the result is
-    # never worse than an aimed start.
-    top = order[:256]
+    # (up to full_starts, by the search model) with the problem's own model too, so the
+    # result is never worse than those starts.
+    top = order[:full_starts]
     fs, gs = problem.evaluate(X0[top])
     pens, feass = _penalised(fs, gs, feasibility_tol)
     j = int(np.argmin(pens))
@@ -337,7 +351,8 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
             if r.feasible and (not best[3] or r.objective < best[1]):
                 best = (r.x, r.objective, r.margins, True)
         msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
-    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0)
+    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0,
+                   screen.evaluations if screen is not search else 0)
 
 
 def _w(info):
@@ -353,13 +368,14 @@ def _local_pose(base_T, scale, U):
     return invert(dT) @ base_T
 
 
-def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0):
+def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0, extra_evals=0):
     if best is None:
         x = 0.5 * (problem.lower + problem.upper)
         f, g = problem.evaluate(x[None])
         best = (x, f[0], g[0], False)
     x, f, g, feas = best
     evals = (problem.evaluations - ev0) + (search.evaluations - ev_s0 if search is not problem else 0)
+    evals += extra_evals
     return OptimizeResult(x=np.asarray(x), objective=float(f), margins=np.asarray(g), success=bool(feas),
                           feasible=bool(feas), message=msg, evaluations=int(evals), iterations=int(iters),
                           time_s=time.perf_counter() - t0, method="default")
