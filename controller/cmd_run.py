@@ -136,9 +136,10 @@ def run(args) -> int:
         seen.append(outcome.part_id)
         print(f"[{len(seen):>3}/{args.parts}] {line}", flush=True)
 
-    print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
-          f"({len(plan.settings)} settings); results -> {args.db}", flush=True)
     heartbeat = Heartbeat.for_cell(cell)
+    beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
+    print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
+          f"({len(plan.settings)} settings); results -> {args.db}{beat}", flush=True)
     try:
         if heartbeat is not None:
             heartbeat.start()         # writes once the engine has connected the PLC (Reset)
@@ -153,6 +154,9 @@ def run(args) -> int:
             cell.close()
             store.close()
     print(summary.text())
+    if heartbeat is not None and heartbeat.failures:
+        print(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
+              file=sys.stderr)
     if supply is not None:
         _truth_report(summary, supply)
     return 0 if summary.ended_by == "done" else 1

@@ -1,4 +1,4 @@
-"""The controller process killed (SIGKILL) mid-move, then restarted, over the wire-level
+"""The controller process killed (SIGKILL) mid-cycle, then restarted, over the wire-level
 emulators: UR controller (subprocess, RTDE + dashboard), EF-232 (TCP), Modbus TCP PLC with
 its part feeder. The emulators belong to this test process and outlive the controller.
 
@@ -6,6 +6,15 @@ The controller is a child process running ``controller.cycle.run_parts`` with th
 drivers built by ``drivers.factory.build_cell`` from a cell file, and the heartbeat exactly
 as ``viper run`` wires it (``Heartbeat.for_cell``). The camera is the in-process sim and
 the measurement a stand-in (nominal lengths): this is about the record, the PLC and the arm.
+
+Two kill points, both in part 1002 of 1001..1003:
+
+- ``mid_move``: while the arm moves for the part's first setting (the row is in
+  progress): the restart rejects the part ABORTED_RESTART and tells the PLC so;
+- ``durable_not_told``: the PLC server stops answering while the part is inspected, so
+  the station's verdict write hangs; the kill comes once the row is final in the
+  database, before the PLC has the verdict ("results are durable before the PLC is
+  told"): the restart tells the PLC the stored verdict, without inspecting again.
 The child logs every robot call as a JSON line on stdout (a recording wrapper around the
 real driver), so the test can see that the restarted controller asks the arm where it is
 before it moves, and never re-issues the killed part's moves.
@@ -17,6 +26,7 @@ import logging
 import os
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import textwrap
@@ -150,6 +160,20 @@ def quiet_pymodbus():
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
 
+def db_rows(db) -> list[dict]:
+    """The parts table, read-only (the controller may be writing it)."""
+    if not os.path.exists(db):
+        return []
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+    try:
+        con.row_factory = sqlite3.Row
+        return [dict(r) for r in con.execute("SELECT * FROM parts ORDER BY id")]
+    except sqlite3.OperationalError:          # schema not created yet
+        return []
+    finally:
+        con.close()
+
+
 @pytest.fixture
 def emulators(ur_emulator, tmp_path):
     """UR emulator (real-time motion), EF-232 over TCP, Modbus PLC feeding 1001..1003;
@@ -163,6 +187,7 @@ def emulators(ur_emulator, tmp_path):
     raw["lens"]["port"] = f"socket://127.0.0.1:{lens_port}"
     raw["plc"]["port"] = plc_port
     raw["plc"]["heartbeat_period_s"] = HEARTBEAT_S
+    raw["plc"]["timeout_s"] = 10.0            # a hung PLC write outlasts the kill (durable_not_told)
     cell_path = tmp_path / "cell.yaml"
     cell_path.write_text(yaml.safe_dump(raw))
     cfg = parse_cell_config(raw, str(cell_path))
@@ -202,20 +227,29 @@ def events(stdout: str) -> list[dict]:
     return [json.loads(line) for line in stdout.splitlines() if line.startswith("{")]
 
 
-def test_sigkill_mid_move_then_restart_over_the_emulators(emulators, tmp_path):
+@pytest.mark.parametrize("kill_point", ["mid_move", "durable_not_told"])
+def test_sigkill_then_restart_over_the_emulators(emulators, tmp_path, kill_point):
     ur, lens, plc, feeder, cell_path = emulators
     home = mm_matrix(ur_status(ur)["pose"])
     plan_path, db = tmp_path / "plan.yaml", tmp_path / "r.db"
     targets = write_plan(plan_path, home)
+    mid_move = kill_point == "mid_move"
 
-    # ---- first controller: part 1001 runs; killed while the arm moves for part 1002
+    # ---- first controller: part 1001 runs; part 1002 is killed
     child = start_child(cell_path, plan_path, db, 3)
     try:
-        def killable():
+        def alive():
             if child.poll() is not None:
                 raise AssertionError(f"controller ended before the kill: {child.communicate()}")
-            return plc.get("part_id") == 1002 and plc.get("busy") and ur_status(ur)["moving"]
-        wait_until(killable, 45, "the arm moving for part 1002")
+            return True
+
+        def moving_for_1002():
+            return alive() and plc.get("part_id") == 1002 and plc.get("busy") and ur_status(ur)["moving"]
+        wait_until(moving_for_1002, 45, "the arm moving for part 1002")
+        if not mid_move:
+            plc.hang(True)                        # no PLC I/O until the verdict: it will hang there
+            wait_until(lambda: alive() and [r["state"] for r in db_rows(db)] == ["done", "done"], 30,
+                       "part 1002's row to be final")
         child.send_signal(signal.SIGKILL)
         t_kill = time.monotonic()
         out1, err1 = child.communicate(timeout=10)
@@ -223,29 +257,38 @@ def test_sigkill_mid_move_then_restart_over_the_emulators(emulators, tmp_path):
         if child.poll() is None:
             child.kill()
             child.communicate()
+        plc.hang(False)
     assert child.returncode == -signal.SIGKILL
     ev1 = events(out1)
     assert [e["part"] for e in ev1 if "part" in e] == ["1001"], err1[-2000:]
     host_pid = next(e["host_pid"] for e in ev1 if e.get("call") == "connect")
     moves1 = [np.array(e["target"]) for e in ev1 if e.get("call") == "move_to"]
-    assert len(moves1) == 3                        # 1001: both settings; 1002: the first, killed
-    np.testing.assert_allclose(moves1[2], targets[0], atol=1e-6)
+    assert len(moves1) == (3 if mid_move else 4)      # 1001: both settings; 1002: killed in the 1st / done
+    for got, want in zip(moves1, targets + targets):
+        np.testing.assert_allclose(got, want, atol=1e-6)
 
-    # the dead controller: the part row stays in progress, the PLC still waits for 1002
-    with ResultsStore(db) as store:
-        assert [(r["part_id"], r["state"]) for r in store.parts()] == [("1001", "done"), ("1002", "in_progress")]
+    # the dead controller: the PLC still waits for 1002's verdict
+    rows = db_rows(db)
+    if mid_move:
+        assert [(r["part_id"], r["state"]) for r in rows] == [("1001", "done"), ("1002", "in_progress")]
+    else:                                     # durable, never told: no PLC verdict recorded for it
+        assert [(r["part_id"], r["state"], r["verdict"]) for r in rows] == [
+            ("1001", "done", "pass"), ("1002", "done", "pass")]
+        assert rows[1]["plc_verdict"] is None and not rows[1]["plc_acked"]
     assert [r.part_id for r in feeder.results] == [1001]
     assert plc.get("busy") is True and plc.get("result_valid") is False
-    # the orphaned ur_rtde host process ends with its current call (the move), not later
+    # the orphaned ur_rtde host process ends with its current call, not later
     if host_pid is not None:
         wait_until(lambda: not pid_alive(host_pid), 15, f"the orphaned ur_rtde host {host_pid} to exit")
-    # the move the dead controller started runs out on the controller; where did it end?
+    # a move the dead controller started runs out on the controller; where did it end?
     wait_until(lambda: not ur_status(ur)["moving"], 10, "the arm to come to rest")
     rest = mm_matrix(ur_status(ur)["pose"])
-    # the heartbeat stopped with the process: the PLC's watchdog sees a frozen bit
     time.sleep(6 * HEARTBEAT_S)
     t_restart = time.monotonic()
-    assert plc.writes("heartbeat") and [w for w in plc.writes("heartbeat") if w[0] > t_kill + 0.05] == []
+    if mid_move:
+        # the heartbeat stopped with the process: the PLC's watchdog sees a frozen bit. (With
+        # the hung server, a write in flight at the kill may still land after it.)
+        assert plc.writes("heartbeat") and [w for w in plc.writes("heartbeat") if w[0] > t_kill + 0.05] == []
 
     # ---- restarted controller over the same emulators and database: one more part
     child = start_child(cell_path, plan_path, db, 1)
@@ -258,7 +301,7 @@ def test_sigkill_mid_move_then_restart_over_the_emulators(emulators, tmp_path):
     assert child.returncode == 0, err2[-3000:]
     ev2 = events(out2)
     end = ev2[-1]
-    assert end["ended_by"] == "done" and end["recovered"] == ["1002"], end
+    assert end["ended_by"] == "done" and end["recovered"] == (["1002"] if mid_move else []), end
     assert [(e["part"], e["code"]) for e in ev2 if "part" in e] == [("1003", int(RC.OK))]
 
     # the arm was asked where it is before any move, and found where the kill left it
@@ -273,28 +316,30 @@ def test_sigkill_mid_move_then_restart_over_the_emulators(emulators, tmp_path):
     for got, want in zip(moves2, targets):
         np.testing.assert_allclose(got, want, atol=1e-6)
 
-    # ---- the record: every part exactly once, the killed one rejected ABORTED_RESTART
+    # ---- the record: every part exactly once
     with ResultsStore(db) as store:
         rows = store.parts()
         assert store.recover_in_progress() == []
     assert [r["part_id"] for r in rows] == ["1001", "1002", "1003"]
     assert all(r["state"] == "done" for r in rows)
+    code2 = RC.ABORTED_RESTART if mid_move else RC.OK
+    verdict2 = "reject" if mid_move else "pass"
     r1, r2, r3 = rows
     assert (r1["verdict"], r1["result_code"], r1["recovered"]) == ("pass", int(RC.OK), 0)
-    assert (r2["verdict"], r2["result_code"], r2["recovered"]) == ("reject", int(RC.ABORTED_RESTART), 1)
+    assert (r2["verdict"], r2["result_code"], r2["recovered"]) == (verdict2, int(code2), int(mid_move))
     assert (r3["verdict"], r3["result_code"], r3["recovered"]) == ("pass", int(RC.OK), 0)
     assert all(r["plc_acked"] == 1 for r in rows)
 
     # ---- what the PLC saw equals the database
     wait_until(lambda: len(feeder.results) >= 3, 5, "the feeder to book part 1003")
     assert [(r.part_id, r.verdict, r.result_code, r.acknowledged) for r in feeder.results] == [
-        (1001, "pass", int(RC.OK), True), (1002, "fail", int(RC.ABORTED_RESTART), True),
+        (1001, "pass", int(RC.OK), True), (1002, "pass" if verdict2 == "pass" else "fail", int(code2), True),
         (1003, "pass", int(RC.OK), True)]
     for r, p in zip(feeder.results, rows):
         assert str(r.part_id) == p["part_id"] and r.result_code == p["result_code"] == p["plc_result_code"]
         assert (r.verdict == "pass") == (p["verdict"] == "pass") == (p["plc_verdict"] == "pass")
     # one verdict per part on the wire: result_code written once per part, in order
-    assert [v for _, n, v in plc.writes() if n == "result_code"] == [int(RC.OK), int(RC.ABORTED_RESTART), int(RC.OK)]
+    assert [v for _, n, v in plc.writes() if n == "result_code"] == [int(RC.OK), int(code2), int(RC.OK)]
 
     # the heartbeat ran again while the restarted controller was alive, and rests at 0 after it
     assert len([w for w in plc.writes("heartbeat") if w[0] > t_restart]) >= 3
