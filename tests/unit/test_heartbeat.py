@@ -209,3 +209,48 @@ def test_heartbeat_on_the_sim_plc_while_parts_run():
         cell.close()
     assert toggles[0] >= 3 and hb.failures == 0
     assert cell.plc.table.get("heartbeat") is False
+
+
+# ----------------------------------------------------------------------------- viper run wiring
+def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, capsys):
+    """`viper run` on the sim cell starts the heartbeat at plc.heartbeat_period_s on the cell's
+    PLC, and stops it (bit at rest, thread gone) when the run ends. The production loop is
+    replaced by a stand-in that connects the PLC (as the engine's Reset does) and watches the
+    coil toggle: this is about the wiring, not the cycle."""
+    import controller.cycle as cycle
+    from controller.cli import main
+
+    raw = sim_raw()
+    raw["plc"]["heartbeat_period_s"] = 0.01
+    cell_path = tmp_path / "cell.yaml"
+    cell_path.write_text(yaml.safe_dump(raw))
+    plan_path = tmp_path / "plan.yaml"
+    plan_path.write_text(yaml.safe_dump(dict(
+        recipe_digest="sha256:any", entities={"width": dict(nominal_mm=25.0, tolerance_mm=0.05, threshold=0.9)},
+        settings=[dict(index=0, base_T_tcp=np.eye(4).tolist(), focus_counts=600, aperture_step=16,
+                       entities={"width": dict(mean_mm=0.0, sd_mm=0.001, p_planned=0.99)})])))
+    seen = {}
+
+    def stand_in(cell, plan, recipe, store, measure, n_parts, on_part=None, *, config=None, engine=None,
+                 run_id=None):
+        cell.plc.connect()
+        values = set()
+        deadline = time.monotonic() + 5.0
+        while len(values) < 2 and time.monotonic() < deadline:
+            values.add(cell.plc.table.get("heartbeat"))
+            time.sleep(0.002)
+        seen["values"] = values
+        seen["threads"] = [t.name for t in threading.enumerate()]
+        seen["plc"] = cell.plc
+        return cycle.RunSummary([], "done", cycle.State.COMPLETE, "", [], "test-run")
+
+    monkeypatch.setattr(cycle, "run_parts", stand_in)
+    code = main(["run", os.path.join(ROOT, "config", "recipes", "stepped_block.yaml"), "--cell", str(cell_path),
+                 "--plan", str(plan_path), "--parts", "1", "--db", str(tmp_path / "r.db")])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "PLC heartbeat every 0.01 s" in out.out
+    assert seen["values"] == {True, False}                      # it toggled during the run
+    assert "heartbeat" in seen["threads"]
+    assert not any(t.name == "heartbeat" for t in threading.enumerate())   # stopped after
+    assert seen["plc"].table.get("heartbeat") is False
