@@ -166,48 +166,47 @@ class PartOutcome:
                 f"worst {worst}  {self.cycle_time_s * 1e3:.0f} ms{ack}")
 
 
-def _acquire(setting: Setting, cfg: CycleConfig):
-    """move, set lens, capture, measure one setting -> (frame, {entity: EntityMeasurement})."""
+class _WindowMissed(Exception):
+    """A windowed setting could not capture inside its window (the message says why)."""
+
+
+def _acquire(setting: Setting, cfg: CycleConfig, st: "_PartState"):
+    """move, set lens, capture, measure one setting -> (frame, {entity: EntityMeasurement}).
+    A setting with a time window [t0, t1] (s after the part trigger) is not moved to once
+    t1 has passed, waits (through the engine) until t0 after the lens, and captures only
+    if the capture starts before t1; else raises _WindowMissed."""
+    window = setting.window_s
+    if window is not None and st.elapsed() >= window[1]:
+        raise _WindowMissed(f"window [{window[0]:g}, {window[1]:g}] s of setting {setting.index} already "
+                            f"past at {st.elapsed():.3f} s (not moved there)")
     yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
                     timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
     yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
                         focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
+    if window is not None:
+        yield from _wait_for_window(setting, cfg, st)
     frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
                                min_std=cfg.min_std)
     results = yield msgs.measure(frame, setting)
     return frame, results
 
 
-def _acquire_windowed(setting: Setting, cfg: CycleConfig, st: "_PartState"):
-    """:func:`_acquire` for a setting with a time window [t0, t1] (s after the part trigger):
-    move and set the lens, wait through the engine until t0, capture only if it can start
-    before t1. -> ((frame, results), "") or (None, why the window was missed)."""
+def _wait_for_window(setting: Setting, cfg: CycleConfig, st: "_PartState"):
+    """Wait until the cycle time reaches the window's t0 (engine wait, timeout t0 - now);
+    raise _WindowMissed if the capture cannot start before t1."""
     t0, t1 = setting.window_s
-    now = st.elapsed()
-    if now >= t1:
-        return None, (f"window [{t0:g}, {t1:g}] s of setting {setting.index} already past at {now:.3f} s "
-                      "(not moved there)")
-    yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                    timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
-    yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
-                        focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
-    for _ in range(3):         # the engine times the wait with its clock; re-check with the cycle's
+    for _ in range(3):         # the engine times the wait with its clock; re-check on the cycle's
         now = st.elapsed()
         if now >= t0:
             break
         yield msgs.timed_wait(t0 - now, poll_signal=cfg.signals["part_present"])
     now = st.elapsed()
     if now < t0:
-        return None, (f"setting {setting.index}: the wait for its window [{t0:g}, {t1:g}] s ended at "
-                      f"{now:.3f} s (the engine's clock differs from the cycle's)")
+        raise _WindowMissed(f"setting {setting.index}: the wait for its window [{t0:g}, {t1:g}] s ended at "
+                            f"{now:.3f} s (the engine's clock runs slower than the cycle's)")
     if now >= t1:
-        return None, (f"setting {setting.index}: capture could not start before the end of its window "
-                      f"[{t0:g}, {t1:g}] s (ready at {now:.3f} s)")
-    st.capture_started[setting.index] = now
-    frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
-                               min_std=cfg.min_std)
-    results = yield msgs.measure(frame, setting)
-    return (frame, results), ""
+        raise _WindowMissed(f"setting {setting.index}: capture could not start before the end of its window "
+                            f"[{t0:g}, {t1:g}] s (ready at {now:.3f} s)")
 
 
 class _PartState:
@@ -219,7 +218,6 @@ class _PartState:
         self.clock = clock
         self.t_start = clock() if t_start is None else t_start
         self.missed: dict[str, str] = {}           # entity -> why its setting's window was missed
-        self.capture_started: dict[int, float] = {}  # windowed setting index -> cycle time of its capture
         self.records: list[MeasurementRecord] = []
         self.frames: dict = {}
         self.final: dict[str, MeasurementRecord | None] = {e: None for e in plan.entities}
@@ -299,14 +297,11 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
     main: dict[int, tuple] = {}
     for setting in plan.settings:
         attempt = st.next_attempt(setting)
-        if setting.window_s is None:
-            frame, results = yield from _acquire(setting, cfg)
-        else:
-            got, why = yield from _acquire_windowed(setting, cfg, st)
-            if got is None:
-                _record_missed(st, setting, why)
-                continue
-            frame, results = got
+        try:
+            frame, results = yield from _acquire(setting, cfg, st)
+        except _WindowMissed as e:
+            _record_missed(st, setting, str(e))
+            continue
         st.acquisitions += 1
         main[setting.index] = (setting, attempt, frame, results)
     for name in plan.entities:
@@ -330,13 +325,10 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
             groups.setdefault(s.index, (s, []))[1].append(name)
         for s, names in groups.values():
             attempt = st.next_attempt(s)
-            if s.window_s is None:
-                frame, results = yield from _acquire(s, cfg)
-            else:
-                got, _ = yield from _acquire_windowed(s, cfg, st)
-                if got is None:                       # closed meanwhile: no new look
-                    continue
-                frame, results = got
+            try:
+                frame, results = yield from _acquire(s, cfg, st)
+            except _WindowMissed:                     # closed meanwhile: no new look
+                continue
             st.acquisitions += 1
             yield from _record_and_decide(st, s, attempt, frame, results, names)
 
