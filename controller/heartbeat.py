@@ -26,7 +26,6 @@ import logging
 import math
 import threading
 import time
-from typing import Callable
 
 log = logging.getLogger("viper.heartbeat")
 
@@ -43,7 +42,7 @@ class Heartbeat:
     """
 
     def __init__(self, plc, period_s: float, *, signal: str = "heartbeat", rest_value: bool = False,
-                 clock: Callable[[], float] = time.monotonic, name: str = "heartbeat"):
+                 name: str = "heartbeat"):
         if isinstance(period_s, bool) or not isinstance(period_s, (int, float)) \
                 or not math.isfinite(period_s) or period_s <= 0:
             raise ValueError(f"heartbeat period_s {period_s!r} must be a finite number > 0")
@@ -54,7 +53,6 @@ class Heartbeat:
         self.period_s = float(period_s)
         self.signal = signal
         self.rest_value = bool(rest_value)
-        self.clock = clock
         self.name = name
         self.writes = 0
         self.failures = 0
@@ -134,12 +132,12 @@ class Heartbeat:
         self.writes += 1
 
     def _run(self) -> None:
-        nxt = self.clock()
+        clock = time.monotonic
+        nxt = clock()
         while not self._stop.is_set():
-            now = self.clock()
-            if now >= nxt:
+            if clock() >= nxt:
                 self._tick()
                 nxt += self.period_s
-                if nxt <= self.clock():               # a slow write: no catch-up burst
-                    nxt = self.clock() + self.period_s
-            self._stop.wait(max(0.0, nxt - self.clock()))
+                if nxt <= clock():                    # a slow write: no catch-up burst
+                    nxt = clock() + self.period_s
+            self._stop.wait(max(0.0, nxt - clock()))

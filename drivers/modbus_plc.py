@@ -11,6 +11,10 @@ failures two ways, both mapped here to ``drivers.errors``:
   Modbus exception code (2 illegal data address, 6 device busy, ...).
 
 32-bit values (``width: 2``) are two registers, high word first.
+
+Thread safe: the pymodbus sync client is not, so one lock serialises every
+request/reply (``_call``) and ``connect()``/``close()``. The controller's heartbeat
+thread (controller/heartbeat.py) shares the driver with the engine this way.
 """
 from __future__ import annotations
 
