@@ -94,6 +94,7 @@ def summary(plan, seconds: float) -> dict:
             "index": s.index, "camera_position_mm": W[:3, 3].round(2).tolist(),
             "viewing_direction": W[:3, 2].round(4).tolist(), "focus_distance_mm": s.focus_distance_mm,
             "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
+            "window_s": None if s.window_s is None else [float(v) for v in s.window_s],
             "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding}
                          for e in s.entities]})
     for u in plan.unmeasured:
@@ -155,10 +156,10 @@ def run(args) -> int:
         return _fail(f"{args.recipe}: {exc}")
     seconds = time.perf_counter() - t0
     summ = summary(plan, seconds)
-    if args.json:
-        print(json.dumps(summ, indent=1, default=float))
-    else:
+    if not args.json:
         print_table(summ)
+    elif window is None or not plan.complete:
+        print(json.dumps(summ, indent=1, default=float))
     if not plan.complete:
         names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
@@ -166,6 +167,8 @@ def run(args) -> int:
         plan, code = _schedule(args, recipe, plan, cell, tables, *window)
         if code:
             return code
+        if args.json:          # the summary of the plan as written: windowed settings included
+            print(json.dumps(summary(plan, time.perf_counter() - t0), indent=1, default=float))
     try:
         plan.dump(args.output)
     except OSError as exc:
@@ -220,6 +223,10 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
     from planner.optimize_mvp import schedule_for_recipe
     from planner.plan import apply_schedule
 
+    say = sys.stderr if args.json else sys.stdout      # --json: stdout holds the JSON summary only
+    if not obstacles:
+        print(f"viper: note: {args.cell} declares no obstacles: each group gets one setting over the "
+              "whole window", file=sys.stderr)
     entries, dicts = [], []
     for group in groups:
         try:
@@ -230,13 +237,13 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
         except ValueError as exc:
             return None, _fail(f"--window: {exc}")
         print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s) for "
-              f"{', '.join(d['entities'])}:")
+              f"{', '.join(d['entities'])}:", file=say)
         for e in sched.entries:
             st = e.setting.setting
             pos = [round(float(v), 1) for v in e.setting.viewpoint.position]
             ps = ", ".join(f"{x.name} P {x.probability:.4f}" for x in st.entities)
             print(f"  [{e.t0:g}, {e.t1:g}] s  camera at {pos}  focus counts {st.focus_counts}, aperture step "
-                  f"{st.aperture_step}; {ps}")
+                  f"{st.aperture_step}; {ps}", file=say)
         if not d["complete"]:
             return None, _fail(f"{args.recipe}: no schedule for {'+'.join(group)} covers [{t0:g}, {t1:g}] s down "
                                f"to {args.min_interval:g} s intervals ({d.get('message', '')}); no plan written", 3)
@@ -256,7 +263,7 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
         "message": "; ".join(d["message"] for d in dicts), "failed_at": None,
         "settings": sorted(flat, key=lambda x: x["setting_index"])}
     print(f"plan order: {len(entries)} windowed setting(s) first (by t0), then "
-          f"{len(out.settings) - len(entries)} ordinary setting(s)")
+          f"{len(out.settings) - len(entries)} ordinary setting(s)", file=say)
     for msg in occluded_unwindowed(out, recipe, obstacles, t0, t1):
         print(f"viper: warning: {msg}", file=sys.stderr)
     return out, 0

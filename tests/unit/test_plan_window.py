@@ -59,7 +59,7 @@ def bar_plan(tmp_path_factory):
     err, txt = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(txt):
         code = main(["plan", str(recipe), "--cell", str(cell), "--window", "0,10", "--min-interval", "1",
-                     "--schedule-entities", "floor_right,rim_back", "-o", str(out)])
+                     "--schedule-entities", "floor_right,rim_back", "--json", "-o", str(out)])
     return dict(code=code, err=err.getvalue(), out=txt.getvalue(), recipe=recipe, cell=cell, plan=out)
 
 
@@ -80,6 +80,11 @@ def test_moving_bar_window_writes_two_full_windowed_settings(bar_plan):
     assert [list(s["entities"]) for s in windowed] == [["floor_right"], ["rim_back"], ["floor_right"]]
     assert {n for s in sets[3:] for n in s["entities"]} == {"floor_front"}
     assert "setting 3 (no time window) sees floor_front through the swept volume of bar" in bar_plan["err"]
+    # --json: stdout is the summary of the plan as written (the schedule's text went to stderr)
+    import json
+    summ = json.loads(bar_plan["out"])
+    assert [s["window_s"] for s in summ["settings"]] == [[0.0, 5.0], [0.0, 10.0], [5.0, 10.0], None]
+    assert "schedule over [0, 10] s" in bar_plan["err"]
 
     # each windowed setting is a full sequencer setting, checked independently here:
     from controller.cmd_plan import load_cell
