@@ -230,8 +230,9 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
     entries, dicts = [], []
     for group in groups:
         try:
+            seed = recipe.planner.seed if args.seed is None else args.seed
             sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=group, cell=cell,
-                                           lens_tables=tables, seed=args.seed)
+                                           lens_tables=tables, seed=seed, rng=seed)
         except ConfigError as exc:
             return None, _fail(str(exc))
         except ValueError as exc:
