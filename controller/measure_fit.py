@@ -228,6 +228,23 @@ def graded_edge_model(params, x, y, tau, *, jacobian: bool = False):
     return b + b1 * tau + ct * E, J
 
 
+GRADED_CHI2 = 16.0      # score-test threshold for the two slopes (chi2, 2 dof: p ~ 3e-4)
+
+
+def level_gradient_significant(p, x, y, tau, r, threshold: float = GRADED_CHI2) -> bool:
+    """Score test of the constant-level fit ``p`` (slopes 0) against the graded model: the
+    residual sum of squares one Gauss-Newton step of all 7 parameters removes, in units of the
+    residual variance, against a chi-square threshold with 2 degrees of freedom."""
+    _, J = graded_edge_model(p, x, y, tau, jacobian=True)
+    m = r.size
+    s2 = float(r @ r) / max(m - 5, 1)
+    if s2 <= 0 or m < 20:
+        return False
+    coef, *_ = np.linalg.lstsq(J, r, rcond=None)
+    rest = r - J @ coef
+    return bool((float(r @ r) - float(rest @ rest)) / s2 > threshold)
+
+
 def _lm(params, x, y, v, tau, max_iter=30, graded=True):
     """Levenberg-Marquardt on the graded edge model (7 parameters; ``graded=False``: the
     slopes held at their start values, the constant-level step); stops when the line moves
@@ -374,19 +391,33 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     _, d0 = line_frame(theta)
     tau = ((x * d0[0] + y * d0[1]) - 0.5 * (t0 + t1)) / max(0.5 * (t1 - t0), 1.0)
     p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma, 0.0, 0.0], float)
-    keep = np.ones(x.size, bool)
-    total_it = 0
-    for k in range(max(1, reject_rounds)):
-        p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=max_iter, graded=graded)
-        total_it += it
-        if k == reject_rounds - 1:
-            break
-        res_all = v - graded_edge_model(p, xs, ys, tau)
-        scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
-        new = np.abs(res_all) <= reject_sd * scale
-        if np.array_equal(new, keep) or new.sum() < 20:
-            break
-        keep = new
+    def rounds(p, keep, with_slopes):
+        """LM fits with gross-residual rejection between them."""
+        its = 0
+        for k in range(max(1, reject_rounds)):
+            p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=max_iter,
+                                    graded=with_slopes)
+            its += it
+            if k == reject_rounds - 1:
+                break
+            res_all = v - graded_edge_model(p, xs, ys, tau)
+            scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
+            new = np.abs(res_all) <= reject_sd * scale
+            if np.array_equal(new, keep) or new.sum() < 20:
+                break
+            keep = new
+        return p, J, r, keep, its
+
+    # the constant step first; the slopes only where the data ask for them (each free slope
+    # costs precision in the line's angle: b1 tau is correlated with a rotation's c t phi(s))
+    p, J, r, keep, total_it = rounds(p, np.ones(x.size, bool), False)
+    use_slopes = False
+    if graded:
+        use_slopes = level_gradient_significant(p, xs[keep], ys[keep], tau[keep], r)
+        if use_slopes:
+            p, J, r, keep, it2 = rounds(p, keep, True)
+            total_it += it2
+    graded = use_slopes
     m = int(keep.sum())
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)
