@@ -233,9 +233,9 @@ def test_unreachable_scheduled_viewpoints_fail_the_schedule_with_the_reason():
     """With a cell, a viewpoint is accepted only as a full setting: an arm that cannot reach
     any of them leaves the schedule incomplete and says why (planner level: quick)."""
     from controller.recipe import load_recipe
-    from planner.kinematics import Cell, cell_kinematics_from_config
+    from planner.kinematics import cell_kinematics_from_config
     from planner.obstacles import parse_obstacles
-    from planner.optimize_mvp import schedule_for_recipe, setting_for_viewpoint
+    from planner.optimize_mvp import schedule_for_recipe
 
     recipe = load_recipe(str(ROOT / "config" / "recipes" / "pocket_block.yaml"))
     obs = parse_obstacles([BAR])
@@ -244,7 +244,7 @@ def test_unreachable_scheduled_viewpoints_fail_the_schedule_with_the_reason():
                                       [3000.0, -490.0, 0.0, 0, 0, 0], (60, 60, 110))
     s, d = schedule_for_recipe(recipe, obs, 0.0, 10.0, 2.5, entities=["floor_right"], cell=far,
                                workspace=(np.array([-600.0, -400.0, 0.0]), np.array([1000.0, 700.0, 900.0])))
-    assert not d["complete"] and "reach" in d["message"] and "arm cannot reach" in d["message"], d["message"]
+    assert not s.complete and not d["complete"] and "arm cannot reach" in d["message"], d["message"]
 
 
 def test_setting_for_viewpoint_reproduces_the_plan_and_refuses_a_low_probability(bar_plan):
