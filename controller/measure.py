@@ -89,7 +89,7 @@ class MeasureOptions:
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
-    min_corner_leverage_px: float = 20.0   # predicted length x sin(angle) of an adjacent edge for a corner
+    min_corner_leverage_px: float = 12.0   # predicted length x sin(angle) of an adjacent edge for a corner
     graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
     #                                   shading gradients); False: one constant step per edge
 
@@ -157,7 +157,7 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         t0, t1 = t_lim
     if init is None:
         cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                             spacing=max(2.0, (t1 - t0) / 60), max_stations=60)
+                             spacing=min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)), max_stations=60)
         if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
             # a low-contrast edge (two faces of similar shade): average the profiles over a
             # longer stretch of the edge; its noise falls as 1/sqrt(width)

@@ -9,6 +9,12 @@ had them:
   nearly straight corner). Adjacent edges closer than ~15 deg gave no corner, the extent
   fall-back is biased at a corner 76 deg off square, so the entity failed on every part.
   A corner at 14 deg is well conditioned for a 540-px adjacent edge (its sd is checked).
+- ``floor_right`` (10 DN: floor against the right pocket wall) ends 6 px from the image's
+  top border, where its one visible adjacent edge (floor_back, ~95 DN) runs 17 px to the
+  border. Its 7-px fitted stretch got 3 caliper stations (too few for a line) and its
+  leverage (17 px) was below the 20 px asked, so the endpoint fell back to the extent model,
+  trusted 8 deg off square, and came out 0.6 px (0.095 mm) off, reported ok. Short lines get
+  at least 6 stations now, and 12 px of leverage give a corner (0.04-0.15 px off).
 - the renderer's head-light shades a face with a gradient (n . l changes across it): an edge
   fitted with constant levels comes out tilted and shifted, and the two corners of one
   endpoint disagreed (top_front by 1 px, height by 2 px, pocket_depth by 0.4 px). The step
@@ -36,6 +42,8 @@ BEHIND_LEFT = ((-88.89, 919.84, 393.73), (0.3074, -0.8988, -0.3125), (-0.1011, 0
                ["rim_front", "top_front", "height"])
 FROM_RIGHT_BACK = ((387.57, 434.62, 781.85), (-0.5135, -0.3771, -0.7708), (0.6213, 0.4563, -0.637), 762.05,
                    ["pocket_depth", "top_left"])
+FROM_LEFT = ((-267.9, 125.83, 601.48), (0.6803, -0.0739, -0.7292), (-0.108, -0.9942, 0.0), 762.05,
+             ["floor_right"])
 
 
 def _pose(eye, axis, down):
@@ -69,7 +77,8 @@ def shoot(view):
     return _CACHE[view[0]]
 
 
-@pytest.mark.parametrize("view", [BEHIND_LEFT, FROM_RIGHT_BACK], ids=["behind_left", "from_right_back"])
+@pytest.mark.parametrize("view", [BEHIND_LEFT, FROM_RIGHT_BACK, FROM_LEFT],
+                         ids=["behind_left", "from_right_back", "from_left"])
 def test_every_planned_entity_is_measured_corner_to_corner(view):
     img, targets, K, T, truth = shoot(view)
     out = measure_edges(img, targets, K, T)
@@ -101,3 +110,16 @@ def test_constant_levels_fail_under_the_head_light_gradient(view, name):
     # with constant levels the two corners of an endpoint disagree (0.47-2.2 px); graded: <= 0.05 px
     assert not flat.ok and "corners found disagree" in flat.reason, flat.reason
     assert max(graded.quality["corner_spread_px"]) < 0.1
+
+
+def test_floor_right_short_adjacent_edge_at_the_border_gives_the_corner():
+    img, targets, K, T, truth = shoot(FROM_LEFT)
+    tr = truth["floor_right"]
+    old = measure_edges(img, targets, K, T, options=MeasureOptions(min_corner_leverage_px=20.0))["floor_right"]
+    assert old.quality["endpoint_method"][1] == "extent"
+    assert abs(old.length_mm - tr["length_mm"]) > 0.06            # the silent extent bias (0.095 mm)
+    m = measure_edges(img, targets, K, T)["floor_right"]
+    assert m.ok, m.reason
+    assert m.quality["endpoint_method"] == ["corner", "corner"]
+    assert float(np.hypot(*(np.asarray(m.quality["p2_px"]) - tr["p2_px"]))) < 0.2
+    assert abs(m.length_mm - tr["length_mm"]) <= BOUND_MM
