@@ -326,3 +326,14 @@ def test_apply_schedule_replaces_coverage_orders_by_time_and_renumbers():
         apply_schedule(plan, sched, ["a", "b"])
     with pytest.raises(ValueError, match="window_s"):
         apply_schedule(plan, [_ps(0, ["b"])], ["b"])
+
+
+def test_a_group_no_schedule_covers_exits_3_and_writes_no_plan(tmp_path, capsys):
+    """floor_front: at a 3 s minimum interval no accepted viewpoint covers [0, 5] s."""
+    recipe, cell, out = small_recipe(tmp_path), write_cell(tmp_path), tmp_path / "plan.yaml"
+    code = main(["plan", str(recipe), "--cell", str(cell), "--window", "0,10", "--min-interval", "3",
+                 "--schedule-entities", "floor_front", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3 and "no schedule for floor_front covers [0, 10] s" in err and "no plan written" in err
+    assert "[0, 5] s" in err and "Traceback" not in err
+    assert not out.exists()
