@@ -511,23 +511,32 @@ def report_pending(store: ResultsStore, cfg: CycleConfig):
     """Plan, before the first part: if the newest part row never got the PLC's
     acknowledge (the process died mid-cycle, or the PLC link failed) and the PLC
     still presents that part id, tell it the stored verdict instead of
-    inspecting the part again (no duplicate row). Returns the row id or None."""
+    inspecting the part again (no duplicate row). Returns (row id or None, re-armed):
+    re-armed False when the PLC kept presenting that part after its acknowledge."""
     last = store.last_part()
     if last is None or last["state"] != "done" or last["plc_acked"] == 1:
-        return None
+        return None, True
     sig = cfg.signals
     present = yield msgs.read(sig["part_present"])
     start = yield msgs.read(sig["start"])
     raw = yield msgs.read(sig["part_id_in"])
     if not (present and start) or str(raw) != str(last["part_id"]):
-        return None
+        return None, True
     code = ResultCode(last["result_code"])
     told, acked, err = yield from _report_to_plc(sig, raw, last["verdict"], code, cfg)
     if told is not None:
         store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=str(raw), acked=acked)
     if err is not None:
         raise err
-    return last["id"]
+    if acked:
+        # As between parts (see production): the PLC drops start before it presents the
+        # next part. Without this wait a torn read (part_present and start of the old part,
+        # ack of the new state) took the recovered part for a new one and recorded it twice
+        # (found by tests/system/test_restart_hil.py). A PLC that never re-arms is starved.
+        rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
+                                         on_timeout="return", or_differs=(sig["part_id_in"], str(raw)))
+        return last["id"], bool(rearmed)
+    return last["id"], True
 
 
 @dataclass
@@ -611,8 +620,9 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     outcomes: list[PartOutcome] = []
     error: BaseException | None = None
     try:
-        eng.run(report_pending(store, cfg))
-        ended = eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
+        _, rearmed = eng.run(report_pending(store, cfg))
+        ended = (eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
+                 if rearmed else "starved")
     except Interrupted as e:
         ended, error = ("aborted" if eng.state is State.ABORTED else "stopped"), e
     except Exception as e:          # StepFault, or a bug (the engine has Aborted with its reason)
