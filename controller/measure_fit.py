@@ -410,14 +410,13 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
 
     # the constant step first; the slopes only where the data ask for them (each free slope
     # costs precision in the line's angle: b1 tau is correlated with a rotation's c t phi(s))
-    p, J, r, keep, total_it = rounds(p, np.ones(x.size, bool), False)
-    use_slopes = False
+    keep = np.ones(x.size, bool)
+    total_it = 0
     if graded:
-        use_slopes = level_gradient_significant(p, xs[keep], ys[keep], tau[keep], r)
-        if use_slopes:
-            p, J, r, keep, it2 = rounds(p, keep, True)
-            total_it += it2
-    graded = use_slopes
+        p, J, r, cost, total_it = _lm(p, xs, ys, v, tau, max_iter=max_iter, graded=False)
+        graded = level_gradient_significant(p, xs, ys, tau, r)
+    p, J, r, keep, it2 = rounds(p, keep, graded)
+    total_it += it2
     m = int(keep.sum())
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)
