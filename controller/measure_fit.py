@@ -232,17 +232,22 @@ GRADED_CHI2 = 16.0      # score-test threshold for the two slopes (chi2, 2 dof: 
 
 
 def level_gradient_significant(p, x, y, tau, r, threshold: float = GRADED_CHI2) -> bool:
-    """Score test of the constant-level fit ``p`` (slopes 0) against the graded model: the
-    residual sum of squares one Gauss-Newton step of all 7 parameters removes, in units of the
-    residual variance, against a chi-square threshold with 2 degrees of freedom."""
+    """Do the data ask for the slopes? At the parameters ``p`` (slopes 0) with residuals r:
+    the residual sum of squares a Gauss-Newton step of all 7 parameters leaves, against that
+    of the 5 constant-step parameters; the difference, in units of the 7-parameter residual
+    variance, against a chi-square threshold with 2 degrees of freedom (a linearised
+    likelihood-ratio test, valid near the solution, e.g. from the caliper line)."""
     _, J = graded_edge_model(p, x, y, tau, jacobian=True)
     m = r.size
-    s2 = float(r @ r) / max(m - 5, 1)
-    if s2 <= 0 or m < 20:
+    if m < 20:
         return False
-    coef, *_ = np.linalg.lstsq(J, r, rcond=None)
-    rest = r - J @ coef
-    return bool((float(r @ r) - float(rest @ rest)) / s2 > threshold)
+    c7, *_ = np.linalg.lstsq(J, r, rcond=None)
+    c5, *_ = np.linalg.lstsq(J[:, :5], r, rcond=None)
+    r7, r5 = r - J @ c7, r - J[:, :5] @ c5
+    s2 = float(r7 @ r7) / max(m - 7, 1)
+    if s2 <= 0:
+        return False
+    return bool((float(r5 @ r5) - float(r7 @ r7)) / s2 > threshold)
 
 
 def _lm(params, x, y, v, tau, max_iter=30, graded=True):
@@ -408,15 +413,11 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
             keep = new
         return p, J, r, keep, its
 
-    # the constant step first; the slopes only where the data ask for them (each free slope
-    # costs precision in the line's angle: b1 tau is correlated with a rotation's c t phi(s))
-    keep = np.ones(x.size, bool)
-    total_it = 0
+    # the slopes only where the data ask for them (each free slope costs precision in the
+    # line's angle: b1 tau is correlated with a rotation's c t phi(s))
     if graded:
-        p, J, r, cost, total_it = _lm(p, xs, ys, v, tau, max_iter=max_iter, graded=False)
-        graded = level_gradient_significant(p, xs, ys, tau, r)
-    p, J, r, keep, it2 = rounds(p, keep, graded)
-    total_it += it2
+        graded = level_gradient_significant(p, xs, ys, tau, v - graded_edge_model(p, xs, ys, tau))
+    p, J, r, keep, total_it = rounds(p, np.ones(x.size, bool), graded)
     m = int(keep.sum())
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)
