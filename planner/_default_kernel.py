@@ -115,6 +115,23 @@ def kernel_cdf(x, sig, w1, w2):
     return min(1.0, max(0.0, v))
 
 
+FOLD_RATIO = 0.15
+
+
+@njit(cache=True)
+def fold_narrow_uniform(sig, w1, w2):
+    """(sig, w1, w2) with a triangular part at most FOLD_RATIO as wide as the other folded
+    into the Gaussian (variance w^2 / 6): kernel_cdf then needs 3 terms instead of 9.
+    The CDF moves by at most 5.3e-5 at the ratio 0.15 (2.4e-5 at 0.1), measured over
+    sig / w in [0, 0.5] (tests/unit/test_quantization.py pins it)."""
+    if w1 > 0.0 and w2 > 0.0:
+        if w1 <= FOLD_RATIO * w2:
+            return math.sqrt(sig * sig + w1 * w1 / 6.0), 0.0, w2
+        if w2 <= FOLD_RATIO * w1:
+            return math.sqrt(sig * sig + w2 * w2 / 6.0), w1, 0.0
+    return sig, w1, w2
+
+
 @njit(cache=True)
 def _interval(A, B, K, W):
     """{a in [-W, W] : A cos a + B sin a <= K} as (lo, hi), lo > hi when empty (see
@@ -413,6 +430,7 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
     P = 0.0
     Pin = 0.0
     n_x = glx.shape[0]
+    sigK, w1, w2 = fold_narrow_uniform(sigK, w1, w2)
     Wx = window * sx
     Wy = window * sy
     pts = np.empty((2, 3))

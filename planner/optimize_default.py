@@ -40,7 +40,9 @@ from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, s
 from planner.optimize_result import OptimizeResult
 from planner.problem import Problem, make_problem
 
-COARSE_QUADRATURE = {"n_z": 3, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n_xp": 2, "n_bisect": 3}
+# the search rule: dphi (which only moves endpoints across the sensor sides) with one node,
+# 6 x 4 nodes, a 3-node outer scan; the best points are re-scored with the full rule
+COARSE_QUADRATURE = {"n_z": 1, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n_xp": 2, "n_bisect": 3}
 # the first screen of the aimed starts: no dphi, 3 x 3 nodes, no outer splitting (ranks the
 # starts; about 4x cheaper than the coarse rule)
 SCREEN_QUADRATURE = {"n_z": 1, "n_x": 3, "n_y": 3, "n_moments": 3, "n_scan": 5, "n_xs": 1, "n_xp": 1}
@@ -194,7 +196,7 @@ def start_set(info: dict, n_directions: int = 96):
 
 
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
-                     n_directions: int = 96, n_runs: int = 3, population: int = 12, generations: int = 30,
+                     n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2, refine: int = 0,
                      coarse: bool = True,
                      feasibility_tol: float = 0.0, max_model_starts: int = 1024, screen_keep: int = 64,

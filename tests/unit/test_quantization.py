@@ -51,3 +51,20 @@ def test_compiled_kernel_matches_numpy_form():
         ref = q.cdf_gauss_plus_uniforms(xs, np.full(61, sig), np.tile([w1, w1, w2, w2], (61, 1)))
         got = np.array([kernel_cdf(x, sig, w1, w2) for x in xs])
         np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+def test_folding_a_narrow_uniform_moves_the_kernel_cdf_by_at_most_6e_5():
+    from planner._default_kernel import FOLD_RATIO, fold_narrow_uniform
+    xs = np.linspace(-1.6, 1.6, 1601)
+    worst = 0.0
+    for r in (0.05, 0.1, FOLD_RATIO):
+        for s in (0.0, 0.02, 0.05, 0.1, 0.2, 0.5):
+            for w1, w2 in ((r, 1.0), (1.0, r)):
+                sf, f1, f2 = fold_narrow_uniform(s, w1, w2)
+                assert min(f1, f2) == 0.0 and sf == pytest.approx(np.sqrt(s * s + r * r / 6))
+                exact = np.array([kernel_cdf(x, s, w1, w2) for x in xs])
+                folded = np.array([kernel_cdf(x, sf, f1, f2) for x in xs])
+                worst = max(worst, np.abs(exact - folded).max())
+    assert 1e-6 < worst < 6e-5
+    # wider than the ratio: left alone
+    assert fold_narrow_uniform(0.1, 0.2, 1.0) == (0.1, 0.2, 1.0)
