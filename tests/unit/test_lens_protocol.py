@@ -267,9 +267,11 @@ def test_calibration_beyond_learned_range_is_fault():
 
 
 def test_focus_by_distance(cal):
-    lens, t = make(CONNECT + INIT + [x("fa400", "DONE400,0"), x("pf", "400")], cal)
+    lens, t = make(CONNECT + INIT + [x("fa533", "DONE533,0"), x("pf", "533")], cal)
     lens.connect(); lens.initialize()
-    assert lens.set_focus_distance(450.0) == 400     # 300 + 400/800 * 300
+    # counts linear in 1/D between (0, 300 mm) and (800, 600 mm):
+    # 800 (1/300 - 1/450) / (1/300 - 1/600) = 533.3 -> 533 (linear in D would give 400)
+    assert lens.set_focus_distance(450.0) == 533
     with pytest.raises(SetpointOutOfRange, match="6000"):
         lens.set_focus_distance(6000.0)
     t.assert_done()
