@@ -74,7 +74,8 @@ def load_cell(path: str):
     from planner.kinematics import cell_kinematics_from_config
     c = load_cell_config(path)
     try:
-        cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh)
+        cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
+                                           joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm)
     except ValueError as exc:
         from drivers.errors import ConfigError
         raise ConfigError(path, "ur5e_dh", str(exc)) from None

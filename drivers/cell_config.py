@@ -212,12 +212,14 @@ class CellConfig:
     ur5e_dh: dict | None = None
     robot_error: dict | None = None       # translation_sd_mm, rotation_sd_rad, seed (per axis)
     obstacles: tuple = ()
+    clearance_mm: float = 10.0            # camera body to part, required by the planner
+    joint_limits_rad: tuple | None = None  # ((6 lower), (6 upper)); None: +-2 pi
     raw: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 # --------------------------------------------------------------------------- sections
 _TOP_KEYS = ("name", "robot", "lens", "camera", "plc", "home_pose", "tcp_T_cam", "base_T_part",
-             "pose_tolerance", "ur5e_dh", "camera_body", "robot_error", "obstacles")
+             "pose_tolerance", "ur5e_dh", "camera_body", "robot_error", "obstacles", "joint_limits_rad")
 
 
 def _check_host(c: _Checker, value, fld: str) -> str:
@@ -466,7 +468,19 @@ def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
     base_dir = os.path.dirname(os.path.abspath(file)) if not file.startswith("<") else os.getcwd()
     tol = c.mapping(d["pose_tolerance"], "pose_tolerance", allowed=("translation_mm", "rotation_rad"),
                     required=("translation_mm", "rotation_rad"))
-    body = c.mapping(d["camera_body"], "camera_body", allowed=("size_mm",), required=("size_mm",))
+    body = c.mapping(d["camera_body"], "camera_body", allowed=("size_mm", "clearance_mm"), required=("size_mm",))
+    clearance_mm = c.number(body.get("clearance_mm", 10.0), "camera_body.clearance_mm", lo=0, hi=1000)
+    joint_limits = None
+    if d.get("joint_limits_rad") is not None:
+        jl = c.mapping(d["joint_limits_rad"], "joint_limits_rad", allowed=("lower", "upper"),
+                       required=("lower", "upper"))
+        lo = c.vector(jl["lower"], "joint_limits_rad.lower", 6)
+        hi = c.vector(jl["upper"], "joint_limits_rad.upper", 6)
+        for j in range(6):
+            if not -2 * math.pi - 1e-9 <= lo[j] < hi[j] <= 2 * math.pi + 1e-9:
+                c.fail(f"joint_limits_rad.lower[{j}]",
+                       f"joint {j + 1}: need -2 pi <= lower < upper <= 2 pi, got [{lo[j]:g}, {hi[j]:g}]")
+        joint_limits = (tuple(lo), tuple(hi))
     ur5e_dh = None
     if d.get("ur5e_dh") is not None:
         dh = c.mapping(d["ur5e_dh"], "ur5e_dh", allowed=("a_mm", "d_mm", "alpha_rad"),
@@ -503,7 +517,7 @@ def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
             rotation_rad=c.number(tol["rotation_rad"], "pose_tolerance.rotation_rad", lo=0, lo_open=True)),
         camera_body_mm=c.vector(body["size_mm"], "camera_body.size_mm", 3, positive=True),
         ur5e_dh=ur5e_dh, robot_error=robot_error, obstacles=tuple(copy.deepcopy(obstacles)),
-        raw=copy.deepcopy(d))
+        clearance_mm=clearance_mm, joint_limits_rad=joint_limits, raw=copy.deepcopy(d))
 
 
 def load_cell_config(path: str | os.PathLike) -> CellConfig:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import copy
 import os
 
+import numpy as np
 import pytest
 import yaml
 
@@ -143,6 +144,11 @@ def test_unknown_keys(raw):
     ("robot_error.translation_sd_mm", -1, "robot_error.translation_sd_mm", "below the limit"),
     ("obstacles", "none", "obstacles", "expected a list"),
     ("camera.gain_db", True, "camera.gain_db", "expected a number"),
+    ("camera_body.clearance_mm", -5, "camera_body.clearance_mm", "below the limit"),
+    ("joint_limits_rad", {"lower": [0] * 6}, "joint_limits_rad.upper", "missing"),
+    ("joint_limits_rad", {"lower": [0] * 5, "upper": [1] * 6}, "joint_limits_rad.lower", "list of 6 numbers"),
+    ("joint_limits_rad", {"lower": [0] * 6, "upper": [1, 1, -1, 1, 1, 1]}, "joint_limits_rad.lower[2]", "lower < upper"),
+    ("joint_limits_rad", {"lower": [-7] + [0] * 5, "upper": [1] * 6}, "joint_limits_rad.lower[0]", "2 pi"),
 ])
 def test_bad_values(raw, path, value, field, reason):
     expect(mutate(raw, path, value), field, reason)
@@ -180,3 +186,25 @@ def test_robot_option_unknown_to_backend(raw):
     with pytest.raises(ConfigError) as ei:
         build_cell(cell)
     assert ei.value.field == "robot.options.warp_speed"
+
+
+def test_joint_limits_and_clearance_reach_the_planner(raw):
+    """camera_body.clearance_mm and joint_limits_rad: parsed, and `viper plan`'s cell uses them."""
+    from planner.kinematics import cell_kinematics_from_config, solutions_within_limits
+    d = copy.deepcopy(raw)
+    d["camera_body"]["clearance_mm"] = 25.0
+    d["joint_limits_rad"] = {"lower": [-3.2, -3.2, -1.2, -3.2, -3.2, -3.2], "upper": [3.2, 3.2, 1.2, 3.2, 3.2, 3.2]}
+    c = parse_cell_config(d, "cell.yaml")
+    assert c.clearance_mm == 25.0 and c.joint_limits_rad[1][2] == 1.2
+    cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
+                                       joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm)
+    assert cell.clearance_mm == 25.0
+    wide = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm)
+    home = cell.home_base_T_tcp
+    narrow_sols = solutions_within_limits(home, cell.arm)
+    wide_sols = solutions_within_limits(home, wide.arm)
+    assert 0 < len(narrow_sols) < len(wide_sols)
+    assert (np.abs(narrow_sols[:, 2]) <= 1.2).all() and (np.abs(wide_sols[:, 2]) > 1.2).any()
+    # defaults when absent
+    plain = parse_cell_config(copy.deepcopy(raw), "cell.yaml")
+    assert plain.clearance_mm == 10.0 and plain.joint_limits_rad is None
