@@ -199,7 +199,7 @@ def _wait_for_window(setting: Setting, cfg: CycleConfig, st: "_PartState"):
         now = st.elapsed()
         if now >= t0:
             break
-        yield msgs.timed_wait(t0 - now, poll_signal=cfg.signals["part_present"])
+        yield msgs.timed_wait(t0 - now)
     now = st.elapsed()
     if now < t0:
         raise _WindowMissed(f"setting {setting.index}: the wait for its window [{t0:g}, {t1:g}] s ended at "

@@ -16,8 +16,8 @@ re-raises it.
 
 Operator commands (:meth:`RunEngine.request`, thread- and signal-safe): Stop
 and Abort are raised into the plan as :class:`Interrupted` at the next message
-(or within one poll period of a wait); Hold and Suspend take effect at the next
-``checkpoint`` (between parts).
+(or within one poll period of a ``wait_signal``, one slice of a ``delay``); Hold
+and Suspend take effect at the next ``checkpoint`` (between parts).
 
 Recovery: Clear reconnects the devices and clears a protective stop where the
 robot allows it; Reset and Unhold reconnect, check the robot is ready, ask
@@ -28,6 +28,7 @@ nothing is replayed.
 from __future__ import annotations
 
 import contextlib
+import math
 import signal as _signal
 import threading
 import time
@@ -37,7 +38,7 @@ from typing import Any, Callable, Generator
 import numpy as np
 
 from controller import decision
-from controller.messages import COMMANDS, Interrupted, Msg, StepFault
+from controller.messages import COMMANDS, Interrupted, Msg, StepFault, check_delay
 from controller.packml import Command, IllegalCommand, PackMLMachine, State
 from controller.result_codes import ResultCode
 from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeout
@@ -87,7 +88,8 @@ def check_frame(frame, black_level: float, min_std: float) -> None:
 class RunEngine:
     def __init__(self, cell, *, measure: Callable | None = None,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-                 poll_s: float = 0.005, machine: PackMLMachine | None = None):
+                 poll_s: float = 0.005, machine: PackMLMachine | None = None,
+                 delay_slice_s: float = 0.02):
         for name in ("robot", "lens", "camera", "plc"):
             if not hasattr(cell, name):
                 raise TypeError(f"cell has no {name!r} device")
@@ -96,6 +98,9 @@ class RunEngine:
         self.clock = clock
         self.sleep = sleep
         self.poll_s = float(poll_s)
+        if not (math.isfinite(delay_slice_s) and delay_slice_s > 0):
+            raise ValueError(f"delay_slice_s must be a positive number of seconds, got {delay_slice_s!r}")
+        self.delay_slice_s = float(delay_slice_s)   # longest sleep of a delay between interrupt checks
         self.machine = machine or PackMLMachine()
         self.last_fault: str = ""
         self.arm_pose: np.ndarray | None = None     # where the arm was last seen
@@ -107,6 +112,7 @@ class RunEngine:
             "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
             "measure": self._measure, "decide": self._decide, "read": self._read,
             "write": self._write, "wait_signal": self._wait_signal, "checkpoint": self._checkpoint,
+            "delay": self._delay,
         }
         assert set(self._handlers) == COMMANDS
 
@@ -447,6 +453,30 @@ class RunEngine:
                                 f"PLC signals {conditions} not reached within {timeout:g} s (last {last})",
                                 device="plc")
             self.sleep(self.poll_s)
+
+    def _delay(self, seconds):
+        """Wait ``seconds`` on the engine's clock, touching no device: sleep slices of at
+        most ``delay_slice_s`` (the last one cut to what is left), Stop/Abort checked before
+        every slice and after the last, as ``wait_signal`` checks at every poll (raised as
+        Interrupted); Hold/Suspend stay pending for the next checkpoint. Returns the seconds
+        waited on the engine's clock. Bounded twice: the value (messages.check_delay: finite,
+        0..MAX_DELAY_S) and the number of slices (a clock that does not advance with
+        ``sleep`` is a FAULT_INTERNAL, not an endless loop)."""
+        try:
+            seconds = check_delay(seconds)
+        except ValueError as e:
+            raise StepFault(RC.FAULT_INTERNAL, str(e)) from e
+        start = self.clock()
+        deadline = start + seconds
+        max_slices = 2 * math.ceil(seconds / self.delay_slice_s) + 10
+        for _ in range(max_slices):
+            self._check_interrupt()
+            left = deadline - self.clock()
+            if left <= 0.0:
+                return self.clock() - start
+            self.sleep(min(self.delay_slice_s, left))
+        raise StepFault(RC.FAULT_INTERNAL, f"delay of {seconds:g} s: the engine's clock advanced only "
+                                           f"{self.clock() - start:g} s in {max_slices} sleeps")
 
     def _checkpoint(self):
         for cmd in list(self._requests):

@@ -24,22 +24,29 @@ command           arguments                                    result
 ``wait_signal``   {signal: value, ...}, timeout, on_timeout     True (False on timeout
                                                                 if on_timeout="return")
 ``checkpoint``    -                                             pending Hold/Suspend or None
+``delay``         seconds (finite, 0 <= s <= MAX_DELAY_S)       seconds waited (engine
+                                                                clock)
 ================  ===========================================  ======================
 
-:func:`timed_wait` is not a command of its own: it is a ``wait_signal`` on a condition
-that never holds, so the engine waits out the timeout with its own (injectable) clock
-and sleep, polling the named PLC signal and honouring Stop/Abort at every poll; it
-returns False. The sequencer waits for a setting's time window with it.
+``delay`` touches no device: the engine waits on its own (injectable) clock and sleep in
+slices of at most ``RunEngine.delay_slice_s``, checking Stop/Abort before every slice
+(as ``wait_signal`` does at every poll); Hold/Suspend stay pending for the next
+``checkpoint``. The sequencer waits for a setting's time window with
+:func:`timed_wait`, which is a ``delay``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from controller.result_codes import ResultCode
 
 COMMANDS = frozenset({"move", "set_lens", "capture", "measure", "decide", "read", "write",
-                      "wait_signal", "checkpoint"})
+                      "wait_signal", "checkpoint", "delay"})
+
+MAX_DELAY_S = 3600.0
+"""Hard upper bound of one ``delay`` (s): a longer wait is a plan error, not a wait."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,27 +142,31 @@ def checkpoint() -> Msg:
     return Msg("checkpoint")
 
 
-class _Never:
-    """A wanted signal value no reading equals (the condition of :func:`timed_wait`)."""
-
-    __slots__ = ()
-
-    def __eq__(self, other) -> bool:
-        return False
-
-    def __ne__(self, other) -> bool:
-        return True
-
-    __hash__ = object.__hash__
-
-    def __repr__(self) -> str:
-        return "<never>"
-
-
-NEVER = _Never()
+def check_delay(seconds) -> float:
+    """``seconds`` as a float if it is a finite number in [0, MAX_DELAY_S]; else ValueError
+    naming the value and the limit."""
+    if isinstance(seconds, bool):
+        raise ValueError(f"delay: seconds must be a number, got {seconds!r}")
+    try:
+        s = float(seconds)
+    except (TypeError, ValueError):
+        raise ValueError(f"delay: seconds must be a number, got {seconds!r}") from None
+    if not math.isfinite(s):
+        raise ValueError(f"delay: seconds must be finite, got {seconds!r}")
+    if s < 0:
+        raise ValueError(f"delay: seconds must be >= 0, got {seconds!r}")
+    if s > MAX_DELAY_S:
+        raise ValueError(f"delay: {s:g} s is above the limit of {MAX_DELAY_S:g} s for one wait")
+    return s
 
 
-def timed_wait(seconds: float, *, poll_signal: str) -> Msg:
-    """Wait ``seconds`` through the engine (a ``wait_signal`` on ``poll_signal`` == NEVER
-    with on_timeout="return"): interruptible by Stop/Abort, timed by the engine's clock."""
-    return wait_signal({poll_signal: NEVER}, timeout=seconds, on_timeout="return")
+def delay(seconds: float) -> Msg:
+    """Wait ``seconds`` on the engine's clock, touching no device; Stop/Abort end it
+    within one slice (raised into the plan as :class:`Interrupted`)."""
+    return Msg("delay", (check_delay(seconds),))
+
+
+def timed_wait(seconds: float, *, poll_signal: str | None = None) -> Msg:
+    """Wait ``seconds`` through the engine: a :func:`delay`. ``poll_signal`` is accepted
+    and ignored (the wait used to poll that PLC signal; it polls nothing now)."""
+    return delay(seconds)
