@@ -197,15 +197,19 @@ def start_set(info: dict, n_directions: int = 96):
 
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
                      n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
-                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 2, refine: int = 0,
+                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 12,
+                     polish_iter: int = 25, refine: int = 0,
                      coarse: bool = True,
                      feasibility_tol: float = 0.0, max_model_starts: int = 1024, screen_keep: int = 64,
                      full_starts: int = 32) -> OptimizeResult:
     """Minimise ``problem``'s objective (see the module docstring).
 
-    polish: finish with SLSQP (planner.optimize_nlp) from the best point and from the
-    ``polish_starts`` best distinct aimed starts; default: when the objective is the total
-    MSE (smooth and cheap with the paper model; the probabilities are left to CMA-ES).
+    polish: finish with SLSQP (planner.optimize_nlp): ``polish_iter`` iterations from the
+    best point and from each of the ``polish_starts`` best distinct aimed starts, then up to
+    100 from the best result; default: when the objective is the total MSE (smooth and
+    cheap with the paper model; the probabilities are left to CMA-ES). From most starts
+    SLSQP makes no progress (H12: 12 of 13), so many short runs find the basin that a few
+    long ones miss.
 
     starts: optional extra camera poses cam_T_world (n, 4, 4) to consider as starts (e.g.
     from a viewing-sphere sampling). rng: Generator or seed (the only randomness is
@@ -347,11 +351,16 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
                 msg += f", SLSQP refinement ({r.iterations} iterations)"
     if polish:
         # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
+        # (short runs from many points, then the best one to convergence: from most aimed
+        # starts SLSQP makes no progress and only burns its iterations)
         from planner.optimize_nlp import minimize_nlp
         for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
-            r = minimize_nlp(problem, x, maxiter=60)
+            r = minimize_nlp(problem, x, maxiter=polish_iter)
             if r.feasible and (not best[3] or r.objective < best[1]):
                 best = (r.x, r.objective, r.margins, True)
+        r = minimize_nlp(problem, best[0], maxiter=100)
+        if r.feasible and r.objective < best[1]:
+            best = (r.x, r.objective, r.margins, True)
         msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
     return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0,
                    screen.evaluations if screen is not search else 0)
