@@ -135,8 +135,10 @@ class EF232Controller:
         return self.focus_phys - self.counter_offset
 
     def f_number(self, step: int | None = None) -> float:
+        """The f-number at an aperture step: log-linear between table rows (the steps are
+        equal fractions of a stop), the rule of drivers/lens_calibration.py."""
         s = self.aperture_step if step is None else step
-        return float(np.interp(s, self._ap_steps, self._ap_f))
+        return float(np.exp(np.interp(s, self._ap_steps, np.log(self._ap_f))))
 
     def _fnum_field(self, step: int | None = None) -> str:
         return f"f{int(round(self.f_number(step) * 10))}"

@@ -357,3 +357,17 @@ def test_shipped_tables_are_helicoid_like():
         d = f * rows[:, 1] / (rows[:, 1] - f)
         slope = np.diff(d) / np.diff(rows[:, 0])
         assert np.all(np.abs(slope / slope.mean() - 1) < 0.25), (name, slope)
+
+
+def test_sim_lens_reports_f_numbers_by_the_same_rule():
+    """The simulated EF-232 controller's f-number (what the renderer uses and the driver
+    reads back) follows the calibration's log-linear rule, also on a two-row table where a
+    linear rule is 84 % off at mid-range."""
+    from sim.sim_lens import EF232Controller
+    from drivers.lens_calibration import LensCalibration as DriverCal
+    rows = [[0, 2.8], [80, 32.0]]
+    ctl = EF232Controller(aperture_max_step=80, f_number_table=rows)
+    cal = DriverCal.from_tables([[0, 300.0], [1600, 3000.0]], rows)
+    for step in (0, 13, 40, 67, 80):
+        assert ctl.f_number(step) == pytest.approx(cal.f_number_from_step(step), rel=1e-12)
+    assert ctl.f_number(40) == pytest.approx((2.8 * 32.0) ** 0.5, rel=1e-12)
