@@ -61,3 +61,25 @@ def test_viper_run_refuses_a_plan_from_another_recipe(tmp_path, capsys):
     code = main(["run", str(recipe), "--plan", str(plan), "--parts", "1", "--db", str(tmp_path / "r.db")])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("viper: ") and "Traceback" not in err
+
+
+def test_viper_run_refuses_a_plan_for_another_cell_geometry(tmp_path, capsys):
+    """The flange poses of a plan hold only for its hand-eye and fixture: another cell's plan
+    is refused before anything moves (exit 2, nothing recorded)."""
+    recipe = small_recipe(tmp_path)
+    plan = tmp_path / "plan.yaml"
+    sim = ROOT / "config" / "cells" / "sim.yaml"
+    assert main(["plan", str(recipe), "--cell", str(sim), "-o", str(plan)]) == 0
+    doc = yaml.safe_load(sim.read_text())
+    doc["tcp_T_cam"] = [0.0, 0.0, 75.0, 0.0, 0.0, 0.0]          # another hand-eye
+    other = tmp_path / "other_cell.yaml"
+    other.write_text(yaml.safe_dump(doc))
+    capsys.readouterr()
+    db = tmp_path / "r.db"
+    code = main(["run", str(recipe), "--cell", str(other), "--plan", str(plan), "--parts", "1", "--db", str(db)])
+    err = capsys.readouterr().err
+    assert code == 2 and "tcp_T_cam" in err and "planned for another cell" in err and "15.000 mm" in err, err
+    assert "Traceback" not in err and not db.exists()
+    # the same plan on its own cell is accepted
+    code = main(["run", str(recipe), "--cell", str(sim), "--plan", str(plan), "--parts", "1", "--db", str(db)])
+    assert code in (0, 1), capsys.readouterr().err
