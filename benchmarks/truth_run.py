@@ -1,0 +1,364 @@
+"""The truth run: ``viper run`` on the simulated cell with the REAL renderer and
+measurement, N parts of known true size, every verdict checked against the truth.
+
+    python benchmarks/truth_run.py [--parts 200] [--recipe config/recipes/stepped_block.yaml]
+                                   [--out results/truth_run] [--replan] [--seed S]
+
+The run goes through ``controller.cmd_run.run`` itself (the command's own argument
+parser, cell wiring, heartbeat, store and truth report); two of its helpers are
+wrapped for the duration of the call only to *observe* what they build: the
+simulated part supply (true size per part id) and the run summary. Nothing is
+replaced. The plan is computed once into ``<out>/plan.yaml`` and reused (``--replan``
+recomputes it); the results database is fresh on every run.
+
+Printed: parts, verdict and result-code counts, agreement with the truth, false
+accepts, false rejects, parts rejected as undecided, the measured error against the
+truth per entity, the rule's implied risks (controller.decision.rule_risks with the
+known prior of the simulated parts and the plan's error distribution; and what
+controller.report estimates from the database alone), the binomial check of the
+false accepts (and rejects) at 99 %, database rows vs parts, database vs what the
+simulated PLC recorded, wall time and time per part.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import math
+import sqlite3
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parents[1]
+RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
+CELL = ROOT / "config" / "cells" / "sim.yaml"
+CONFIDENCE = 0.99
+
+
+@contextlib.contextmanager
+def _observe_run():
+    """Wrap cmd_run's sim wiring and truth report to keep what they are given/build."""
+    from controller import cmd_run
+
+    seen: dict = {}
+    wire, report = cmd_run._wire_sim_cell, cmd_run._truth_report
+
+    def wire_and_keep(cell, cell_cfg, recipe, calibration, seed, args):
+        supply = wire(cell, cell_cfg, recipe, calibration, seed, args)
+        seen.update(cell=cell, supply=supply, seed=seed)
+        return supply
+
+    def report_and_keep(summary, supply):
+        seen["summary"] = summary
+        return report(summary, supply)
+
+    cmd_run._wire_sim_cell, cmd_run._truth_report = wire_and_keep, report_and_keep
+    try:
+        yield seen
+    finally:
+        cmd_run._wire_sim_cell, cmd_run._truth_report = wire, report
+
+
+def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | None = None,
+                replan: bool = False) -> Path:
+    """``<out>/plan.yaml``: planned once (as ``viper run`` plans), reused while its recipe
+    digest matches the recipe's."""
+    from controller import cmd_run
+    from controller.plan_model import Plan
+    from controller.recipe import load_recipe
+    from drivers.cell_config import load_cell_config
+
+    recipe = load_recipe(recipe_path)
+    path = out / "plan.yaml"
+    if path.is_file() and not replan:
+        try:
+            if Plan.load(path).recipe_digest == recipe.digest:
+                return path
+        except Exception:            # unreadable or stale cache: plan again
+            pass
+    ns = argparse.Namespace(plan=None, cell=str(cell_path), db=str(out / "viper.db"),
+                            optimizer="default", seed=seed)
+    _, src = cmd_run._plan(ns, recipe, load_cell_config(cell_path))
+    return Path(src)
+
+
+def part_risks(plan, supply, max_remeasure: int) -> dict:
+    """The rule's risks per entity (decision.rule_risks) with the simulated parts' known
+    prior: true length = s * (CAD length), s ~ N(1, scale_sd); error = the plan's error
+    distribution of the entity's best setting (the one measured first). Per part, the
+    union bound over the entities: P(part falsely accepted) <= sum of the entities'
+    false-accept risks (a part is falsely accepted only if some nonconforming entity
+    was accepted), likewise for false rejects."""
+    from controller import decision as dc
+
+    per = {}
+    for name, spec in plan.entities.items():
+        a, b, _, _ = supply.entities[name]
+        cad = float(np.linalg.norm(np.subtract(b, a)))
+        prior = dc.Gaussian(cad, cad * supply.scale_sd)
+        err = plan.candidates(name)[0].entities[name].error.distribution
+        per[name] = dc.rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, prior, err,
+                                  max_remeasure=max_remeasure)
+    return dict(per_entity=per,
+                false_accept=min(1.0, sum(r.false_accept for r in per.values())),
+                false_reject=min(1.0, sum(r.false_reject for r in per.values())))
+
+
+def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 6001, n_error: int = 1200) -> dict:
+    """The part-level risks without the union bound. The simulated part's entities share
+    one scale s ~ N(1, scale_sd), so they are not independent; given s every true length
+    is fixed and (assumption, as in rule_risks) the measurement errors of the entities
+    and attempts are independent. Per entity k and scale s:
+    a_k(s) = P(accept), u_k(s) = P(undecided) for one look (quadrature over the error's
+    CDF cells), P(accepted | s) = a_k (1 + u_k + ... + u_k^R); the part is accepted with
+    prod_k of that and conforms when every T_k = s L_k is within tolerance.
+    false accept = E[P(acc | s); s nonconforming], false reject = E[1 - P(acc | s); s conforming].
+    Also returns each entity's marginal false accept, an independent check of
+    decision.rule_risks (different grid and summation). Grids: s over +-7 sd in ``n_scale``
+    cells (the tolerance limits are not cell edges: with 2001 cells over +-8 sd the
+    marginal was 4.6 % low at scale sd 0.004; 6001 over +-7 sd is within 1 % of a 4x finer
+    grid), the error between its 1e-9 quantiles in ``n_error`` cells. Shapes: (S,) scale
+    cells, (S, E) measured lengths per entity."""
+    from controller import decision as dc
+
+    z_edges = np.linspace(-7.0, 7.0, n_scale + 1)
+    w = np.diff(stats.norm.cdf(z_edges))                          # (S,)
+    s = 1.0 + supply.scale_sd * (z_edges[:-1] + z_edges[1:]) / 2  # (S,)
+    p_acc = np.ones_like(s)
+    conf = np.ones(s.shape, bool)
+    marginal = {}
+    for name, spec in plan.entities.items():
+        a_, b_, _, _ = supply.entities[name]
+        T = s * float(np.linalg.norm(np.subtract(b_, a_)))        # (S,)
+        err = plan.candidates(name)[0].entities[name].error.distribution
+        lo, hi = dc.quantile(err, 1e-9), dc.quantile(err, 1 - 1e-9)
+        e_edges = np.linspace(lo, hi, n_error + 1)
+        we = np.diff(np.asarray(err.cdf(e_edges), float))        # (E,)
+        m = T[:, None] + ((e_edges[:-1] + e_edges[1:]) / 2)[None, :]   # (S, E)
+        pc = np.asarray(dc.p_conform(m, spec.nominal_mm, spec.tolerance_mm, err))
+        a = (pc >= spec.threshold).astype(float) @ we
+        u = ((pc < spec.threshold) & (1.0 - pc < spec.threshold)).astype(float) @ we
+        pa = a * sum(u ** r for r in range(max_remeasure + 1))
+        ck = np.abs(T - spec.nominal_mm) <= spec.tolerance_mm
+        marginal[name] = float(np.sum(w[~ck] * pa[~ck]))
+        p_acc = p_acc * pa
+        conf &= ck
+    return dict(false_accept=float(np.sum(w[~conf] * p_acc[~conf])),
+                false_reject=float(np.sum(w[conf] * (1.0 - p_acc[conf]))),
+                p_conforming=float(np.sum(w[conf])), p_accept=float(np.sum(w * p_acc)),
+                marginal_false_accept=marginal)
+
+
+def binomial_check(observed: int, n: int, p: float, confidence: float = CONFIDENCE) -> dict:
+    """Is ``observed`` events in ``n`` consistent with probability ``p`` at ``confidence``:
+    observed <= the binomial's ``confidence`` quantile; also P(X >= observed)."""
+    limit = int(stats.binom.ppf(confidence, n, p))
+    p_value = float(stats.binom.sf(observed - 1, n, p)) if observed > 0 else 1.0
+    return dict(observed=observed, n=n, p=p, expected=n * p, limit=limit, p_value=p_value,
+                consistent=observed <= limit)
+
+
+def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Path,
+              seed: int | None = None, scale_sd: float | None = None, replan: bool = False,
+              quiet: bool = False) -> dict:
+    """Run ``viper run`` for ``n_parts`` on the simulated cell and compare with the truth.
+    Returns the figures (see :func:`format_figures`)."""
+    from controller import cmd_run
+    from controller.cycle import CycleConfig
+    from controller.plan_model import Plan
+    from controller.report import build_report
+    from controller.store import ResultsStore
+    from drivers.cell_config import load_cell_config
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_plan = time.perf_counter()
+    plan_path = cached_plan(recipe, cell, out, seed=seed, replan=replan)
+    t_plan = time.perf_counter() - t_plan
+    db = out / "run" / "viper.db"
+    for p in (db, db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")):
+        p.unlink(missing_ok=True)
+
+    parser = argparse.ArgumentParser(prog="viper")
+    cmd_run.register(parser.add_subparsers(dest="cmd"))
+    argv = ["run", str(recipe), "--cell", str(cell), "--plan", str(plan_path), "--parts", str(n_parts),
+            "--db", str(db), "--images", "none"]
+    if seed is not None:
+        argv += ["--seed", str(seed)]
+    if scale_sd is not None:
+        argv += ["--scale-sd", repr(float(scale_sd))]
+    args = parser.parse_args(argv)
+
+    stdout = io.StringIO() if quiet else sys.stdout
+    t0 = time.perf_counter()
+    with _observe_run() as seen, contextlib.redirect_stdout(stdout):
+        code = args.func(args)
+    wall = time.perf_counter() - t0
+
+    summary, supply, cellobj = seen["summary"], seen["supply"], seen["cell"]
+    plan = Plan.load(plan_path)
+    cfg = CycleConfig.from_cell_config(load_cell_config(cell))
+    outcomes = summary.outcomes
+    n = len(outcomes)
+
+    # -- verdicts vs truth
+    fa = fr = agree = n_nonconf = 0
+    fa_ids, fr_ids = [], []
+    for o in outcomes:
+        truth = all(supply.conforms(int(o.part_id)).values())
+        passed = o.verdict == "pass"
+        n_nonconf += not truth
+        agree += truth == passed
+        if passed and not truth:
+            fa += 1
+            fa_ids.append(o.part_id)
+        if truth and not passed:
+            fr += 1
+            fr_ids.append(o.part_id)
+    codes = Counter(o.code.name for o in outcomes)
+    undecided = sum(1 for o in outcomes if o.code.name == "REJECT_UNDECIDED")
+
+    # -- database: rows, measurement errors against the truth, vs the PLC's record
+    con = sqlite3.connect(db)
+    con.row_factory = sqlite3.Row
+    rows = [dict(r) for r in con.execute("SELECT * FROM parts ORDER BY id")]
+    meas = [dict(r) for r in con.execute(
+        "SELECT p.part_id, m.* FROM measurements m JOIN parts p ON p.id = m.part_row ORDER BY m.id")]
+    con.close()
+    ids = Counter(r["part_id"] for r in rows)
+    remeasured = len({m["part_row"] for m in meas if m["attempt"] > 0})
+    errs: dict[str, list[tuple[float, float]]] = {}
+    failed_meas = 0
+    for m in meas:
+        if not m["ok"] or m["length_mm"] is None:
+            failed_meas += 1
+            continue
+        e = m["length_mm"] - supply.true_lengths(int(m["part_id"]))[m["entity"]]
+        errs.setdefault(m["entity"], []).append((e, m["planned_sd_mm"] or math.nan))
+    err_stats = {}
+    for name, v in sorted(errs.items()):
+        e = np.array([x[0] for x in v])
+        sd_plan = float(np.sqrt(np.nanmean(np.array([x[1] for x in v]) ** 2)))
+        err_stats[name] = dict(n=int(e.size), mean_mm=float(e.mean()),
+                               sd_mm=float(e.std(ddof=1)) if e.size > 1 else math.nan,
+                               planned_sd_mm=sd_plan, max_abs_z=float(np.max(np.abs(e)) / sd_plan))
+    plc = {int(r.part_id): r for r in cellobj.plc.feeder.results}
+    db_vs_plc_mismatch = []
+    for r in rows:
+        t = plc.get(int(r["part_id"]))
+        want = "pass" if r["verdict"] == "pass" else "fail"
+        ok = (t is not None and t.verdict == want and t.result_code == r["result_code"]
+              and r["plc_verdict"] == r["verdict"] and r["plc_result_code"] == r["result_code"]
+              and str(r["plc_part_id"]) == str(r["part_id"]) and r["plc_acked"] == 1 and t.acknowledged)
+        if not ok:
+            db_vs_plc_mismatch.append(r["part_id"])
+    outcome_vs_db = [o.part_id for o, r in zip(outcomes, rows)
+                     if (o.part_id, o.verdict, int(o.code)) != (r["part_id"], r["verdict"], r["result_code"])]
+
+    # -- the rule's risks: known prior (the sim's truth) and the report's estimate from the db
+    risks = part_risks(plan, supply, cfg.max_remeasure)
+    exact = part_risks_exact(plan, supply, cfg.max_remeasure)
+    store = ResultsStore(str(db), image_policy="none")
+    try:
+        rep = build_report(store, max_remeasure=cfg.max_remeasure)
+    finally:
+        store.close()
+    report_risks = {k: v.get("risks") for k, v in rep.summary["entities"].items()}
+
+    return dict(
+        exit_code=code, scale_sd=supply.scale_sd, parts=n, asked=n_parts, ended_by=summary.ended_by,
+        verdicts=dict(Counter(o.verdict for o in outcomes)), result_codes=dict(codes),
+        true_nonconforming=n_nonconf, agree=agree, false_accepts=fa, false_reject_count=fr,
+        false_accept_ids=fa_ids, false_reject_ids=fr_ids, undecided_rejected=undecided,
+        parts_remeasured=remeasured, failed_measurements=failed_meas, measurement_error=err_stats,
+        risks=risks, part_risks=exact, report_risks=report_risks,
+        binomial_fa=binomial_check(fa, n, exact["false_accept"]),
+        binomial_fr=binomial_check(fr, n, exact["false_reject"]),
+        binomial_fa_union=binomial_check(fa, n, risks["false_accept"]),
+        db_rows=len(rows), db_distinct_ids=len(ids), db_duplicate_ids=[k for k, c in ids.items() if c > 1],
+        db_not_done=[r["part_id"] for r in rows if r["state"] != "done"],
+        plc_results=len(plc), db_vs_plc_mismatch=db_vs_plc_mismatch, outcome_vs_db_mismatch=outcome_vs_db,
+        wall_s=wall, s_per_part=wall / max(n, 1), plan_s=t_plan, plan=str(plan_path), db=str(db),
+        cycle_median_ms=1e3 * float(np.median([o.cycle_time_s for o in outcomes])) if outcomes else math.nan,
+        cycle_max_ms=1e3 * float(max(o.cycle_time_s for o in outcomes)) if outcomes else math.nan)
+
+
+def format_figures(f: dict) -> str:
+    r = f["risks"]
+    lines = [
+        f"parts: {f['parts']} of {f['asked']} asked (ended: {f['ended_by']}, exit code {f['exit_code']})",
+        f"verdicts: {f['verdicts']}; result codes: {f['result_codes']}",
+        f"truth: {f['parts'] - f['true_nonconforming']} conforming, {f['true_nonconforming']} nonconforming "
+        f"(true size s * CAD, s ~ N(1, {f['scale_sd']:g}))",
+        f"agreement with the truth: {f['agree']}/{f['parts']}",
+        f"false accepts: {f['false_accepts']} {f['false_accept_ids'] or ''}",
+        f"false rejects: {f['false_reject_count']} {f['false_reject_ids'] or ''}",
+        f"rejected as undecided (after re-measuring): {f['undecided_rejected']}; parts with a re-measure: "
+        f"{f['parts_remeasured']}; failed measurements: {f['failed_measurements']}",
+        "measured - true length per entity (all ok records):",
+    ]
+    for name, e in f["measurement_error"].items():
+        lines.append(f"  {name}: n {e['n']}, mean {e['mean_mm']:+.4f} mm, sd {e['sd_mm']:.4f} mm "
+                     f"(planned sd {e['planned_sd_mm']:.4f}), max |err|/planned sd {e['max_abs_z']:.2f}")
+    lines.append("rule's implied risks (known prior s ~ N(1, scale_sd), plan's error), per entity:")
+    for name, x in r["per_entity"].items():
+        lines.append(f"  {name}: P(conf) {x.p_conforming:.4f}, false accept {x.false_accept:.2e}, "
+                     f"false reject {x.false_reject:.2e}, P(undecided first) {x.p_undecided_first:.3f}")
+    lines.append(f"per part (union bound): false accept <= {r['false_accept']:.2e}, "
+                 f"false reject <= {r['false_reject']:.2e}")
+    x = f["part_risks"]
+    lines.append(f"per part (common scale, exact): P(conforming) {x['p_conforming']:.4f}, P(accept) "
+                 f"{x['p_accept']:.4f}, false accept {x['false_accept']:.2e}, false reject {x['false_reject']:.3f}")
+    lines.append("  cross-check, marginal false accept per entity vs rule_risks: " + ", ".join(
+        f"{k} {v:.2e}/{r['per_entity'][k].false_accept:.2e}" for k, v in x["marginal_false_accept"].items()))
+    rr = {k: v for k, v in f["report_risks"].items() if isinstance(v, dict) and "false_accept" in v}
+    if rr:
+        lines.append("report's estimate from the db alone (controller.report): false accept per entity "
+                     + ", ".join(f"{k} {v['false_accept']:.1e}" for k, v in rr.items())
+                     + f"; sum {sum(v['false_accept'] for v in rr.values()):.2e}")
+    for key, what in (("binomial_fa", "false accepts"), ("binomial_fr", "false rejects"),
+                      ("binomial_fa_union", "false accepts against the union bound")):
+        b = f[key]
+        lines.append(f"binomial check of {what} at {CONFIDENCE:.0%}: observed {b['observed']}, expected "
+                     f"{b['expected']:.3f}, limit {b['limit']} -> "
+                     f"{'consistent' if b['consistent'] else 'NOT consistent'} (P(X >= obs) {b['p_value']:.3g})")
+    lines += [
+        f"db rows: {f['db_rows']} for {f['parts']} parts ({f['db_distinct_ids']} distinct ids, duplicates "
+        f"{f['db_duplicate_ids'] or 'none'}, not done {f['db_not_done'] or 'none'})",
+        f"db vs sim PLC record: {f['plc_results']} PLC results, mismatches {f['db_vs_plc_mismatch'] or 'none'}; "
+        f"outcomes vs db mismatches {f['outcome_vs_db_mismatch'] or 'none'}",
+        f"wall time {f['wall_s']:.1f} s, {f['s_per_part']:.2f} s/part (cycle median {f['cycle_median_ms']:.0f} ms, "
+        f"max {f['cycle_max_ms']:.0f} ms); plan {f['plan_s']:.1f} s ({f['plan']})",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--parts", type=int, default=200)
+    ap.add_argument("--recipe", default=str(RECIPE))
+    ap.add_argument("--cell", default=str(CELL))
+    ap.add_argument("--out", default=str(ROOT / "results" / "truth_run"))
+    ap.add_argument("--seed", type=int, default=None, help="planning and part seed (default: the recipe's)")
+    ap.add_argument("--scale-sd", type=float, default=None,
+                    help="relative sd of the parts' true size (default: viper run's, 0.0015)")
+    ap.add_argument("--replan", action="store_true", help="recompute the cached plan")
+    ap.add_argument("--quiet", action="store_true", help="no per-part lines")
+    a = ap.parse_args(argv)
+    if a.parts < 1:
+        print(f"truth_run: --parts must be >= 1, got {a.parts}", file=sys.stderr)
+        return 2
+    f = truth_run(a.parts, recipe=Path(a.recipe), cell=Path(a.cell), out=Path(a.out), seed=a.seed,
+                  scale_sd=a.scale_sd, replan=a.replan, quiet=a.quiet)
+    print("=" * 72)
+    print(format_figures(f))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
