@@ -88,6 +88,7 @@ class MeasureOptions:
     min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
+    max_extent_bias_px: float = 0.25  # ... and where its bias bound (extent_bias_px) is below this
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
     min_corner_leverage_px: float = 12.0   # predicted length x sin(angle) of an adjacent edge for a corner
     graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
@@ -177,8 +178,11 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
         if rl is None:
             line.reason = "too few edge points for a line"
             return
+        pred_frame = (th, rho)
         th, rho = rl[0], rl[1]
-        tv = cal.stations_t[cal.valid][rl[2]]
+        # the range and the stations in the fitted line's own arc positions (t_in_frame)
+        t0, t1 = t_in_frame((t0, t1), pred_frame, (th, rho))
+        tv = np.sort(t_positions(cal.stations_t[cal.valid][rl[2]], pred_frame, (th, rho)))
         spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
         f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
                      max_pixels=1500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
@@ -187,6 +191,7 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
             return
         # coarse fit (a sample of the band): line, levels and blur to start the fine fit
         line.fit, line.hw, line.t_fit = f, 3 * mb + 2, (t0, t1)
+        line.t_frame = (th, rho)
         return
     else:
         init_sigma = line.fit.params[4]
@@ -226,6 +231,26 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
     line.fit = f
     line.hw = hw
     line.t_fit = (t0, t1)
+    line.t_frame = (th, rho)
+
+
+def t_positions(ts, frame, new_frame) -> np.ndarray:
+    """Arc positions ts (n,) on the line ``frame`` of the points there, on ``new_frame``."""
+    n0, d0 = line_frame(frame[0])
+    _, d1 = line_frame(new_frame[0])
+    return float(frame[1]) * float(d1 @ n0) + np.asarray(ts, float) * float(d1 @ d0)
+
+
+def t_in_frame(t_lim, frame, new_frame):
+    """Arc positions (t0, t1) along the line ``frame`` = (theta, rho) of the same two points
+    projected on the line ``new_frame``. The arc position is measured from the image origin's
+    foot point, so a line refitted at a slightly different angle shifts it by |x| dtheta:
+    80 px at x ~ 1600 px for a 0.05 rad change, more than a short edge's length (a short
+    adjacent edge near the image border was then searched for away from itself)."""
+    n0, d0 = line_frame(frame[0])
+    _, d1 = line_frame(new_frame[0])
+    a, b = (float(d1 @ (frame[1] * n0 + t * d0)) for t in t_lim)
+    return (min(a, b), max(a, b))
 
 
 def _propagate_corner(l1: EdgeFit, l2: EdgeFit):
@@ -279,6 +304,37 @@ def _extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
     g0, g1 = g[i0] - 0.5 * full, g[i1] - 0.5 * full
     tt = ts[i0] + (ts[i1] - ts[i0]) * g0 / (g0 - g1) if g0 != g1 else ts[i0]
     return rho * n + tt * d
+
+
+def extent_bias_px(img, fit: EdgeFit, P, sign, off_deg) -> tuple[float, float]:
+    """Bound on the extent endpoint's bias (px) at a corner ``off_deg`` from square, and the
+    step beyond the end relative to the entity's contrast. The extent samples the image at
+    +-h across the line (h = 2 blur + 1 px, _extent_endpoint): past an adjacent edge that is
+    not square to the line, the two samples leave the entity's faces h tan(off) apart in t,
+    and the response crosses half its contrast up to that far from the corner. A region beyond
+    the end that differs from the entity's faces by r times the entity's contrast c spreads
+    its blurred step (sd sigma_e = sqrt(blur^2 + 1/12)) over the response wherever it exceeds
+    c / 2, up to sigma_e Phi^-1(1 - 1 / (2 r)) further. So
+
+        bias <= tan(off) (h + sigma_e max(0, Phi^-1(1 - 1 / (2 r)))).
+
+    (floor_right on the pocket block, 10 DN against a 95-DN region beyond, 8 deg off square:
+    0.6 px measured, 0.41 px by this bound; a 12-deg corner between faces of one contrast:
+    0.42 px.) sign as in _extent_endpoint (+1: the edge lies at t < t_end)."""
+    from scipy import ndimage
+    from scipy.special import ndtri
+    th, rho, lo, c, sg = (float(v) for v in fit.params)
+    n, d = line_frame(th)
+    h = 2.0 * max(sg, 0.5) + 1.0
+    us = np.arange(3.0, 7.01, 1.0) + 2.0 * max(sg, 0.5)
+    pts = (np.asarray(P, float)[None, None, :] + sign * us[:, None, None] * d
+           + np.array([-h, 0.0, h])[None, :, None] * n)                     # (5, 3, 2)
+    v = ndimage.map_coordinates(img, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1,
+                                output=np.float64, mode="nearest")
+    ratio = float(np.max(np.minimum(np.abs(v - lo), np.abs(v - lo - c))) / max(abs(c), 1e-9))
+    sig_e = math.sqrt(sg * sg + 1.0 / 12.0)
+    z = float(ndtri(1.0 - 1.0 / (2.0 * ratio))) if ratio > 0.5 else 0.0
+    return math.tan(math.radians(off_deg)) * (h + sig_e * max(z, 0.0)), ratio
 
 
 def _ndtr(x):
@@ -489,7 +545,8 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
             excl = [(float(lines[e].fit.params[0]), float(lines[e].fit.params[1]),
                      3.0 * max(float(lines[e].fit.params[4]), 0.3) + 1.5)
                     for e in owners.get(i, ()) if lines[e].fit is not None]
-            _fit_line(img, ln, opt, t_lim=ln.t_fit, init=(ln.fit.params[0], ln.fit.params[1]), exclude=excl)
+            init = (float(ln.fit.params[0]), float(ln.fit.params[1]))
+            _fit_line(img, ln, opt, t_lim=t_in_frame(ln.t_fit, ln.t_frame, init), init=init, exclude=excl)
 
     # ---- results
     border = opt.border_px
@@ -515,13 +572,14 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 reasons.append(info["reason"])
             if P is None:
                 meth = "extent"
+                ok_ext, off = True, None
                 if info["candidates"] or (tg.off_square_deg and tg.off_square_deg[k - 1] is not None):
                     ok_ext, off = extent_trusted(tg, k)
+                    why = ("the adjacent edges found are too short or too oblique for a corner"
+                           if info["weak"] else
+                           "the adjacent edges found cross the line far from the prediction"
+                           if info["far"] else "no adjacent edge found for a corner")
                     if not ok_ext:
-                        why = ("the adjacent edges found are too short or too oblique for a corner"
-                               if info["weak"] else
-                               "the adjacent edges found cross the line far from the prediction"
-                               if info["far"] else "no adjacent edge found for a corner")
                         reasons.append(f"endpoint {k}: {why}, and the extent model is biased at this "
                                        f"corner ({off:.0f} deg from square)")
                 _, d = line_frame(th)
@@ -532,6 +590,12 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                 if P is None:
                     reasons.append(f"endpoint {k}: edge end not found")
                     P = pred
+                elif ok_ext and off:
+                    bias, ratio = extent_bias_px(img, f, P, side, off)
+                    if bias > opt.max_extent_bias_px:
+                        reasons.append(f"endpoint {k}: {why}, and the extent model is biased by ~{bias:.2f} px "
+                                       f"here ({off:.0f} deg from square, an edge {ratio:.1f}x the entity's "
+                                       f"contrast beyond the end)")
             corner_info.append(info)
             far = float(np.hypot(*(np.asarray(P, float) - pred)))
             if far > 1.5 * opt.search_px + 1.0:

@@ -117,9 +117,41 @@ def test_floor_right_short_adjacent_edge_at_the_border_gives_the_corner():
     tr = truth["floor_right"]
     old = measure_edges(img, targets, K, T, options=MeasureOptions(min_corner_leverage_px=20.0))["floor_right"]
     assert old.quality["endpoint_method"][1] == "extent"
-    assert abs(old.length_mm - tr["length_mm"]) > 0.06            # the silent extent bias (0.095 mm)
+    # the extent endpoint is 0.6 px off (it was reported ok, 0.095 mm long); its bias bound
+    # (strong edge beyond a weak entity, 8 deg off square) now fails it
+    assert float(np.hypot(*(np.asarray(old.quality["p2_px"]) - tr["p2_px"]))) > 0.4
+    assert not old.ok and "extent model is biased by" in old.reason, old.reason
     m = measure_edges(img, targets, K, T)["floor_right"]
     assert m.ok, m.reason
     assert m.quality["endpoint_method"] == ["corner", "corner"]
     assert float(np.hypot(*(np.asarray(m.quality["p2_px"]) - tr["p2_px"]))) < 0.2
     assert abs(m.length_mm - tr["length_mm"]) <= BOUND_MM
+
+
+@pytest.mark.parametrize("rep", [1, 5, 6])
+def test_floor_right_at_displaced_poses_never_reports_the_biased_extent(rep):
+    """Robot-like pose error (0.1 mm, 0.2 mrad: twice the recipe's) and part scale (0.15 %):
+    the prediction is a few px off. The short adjacent line is fitted in its own arc
+    positions (the predicted line's were 80 px off along it at x ~ 1600 px), so the corner is
+    found; every endpoint reported is within 0.4 px of the truth (the extent was 0.6 px off)."""
+    from planner.geometry import matrix_from_pose6
+    r = load_recipe(ROOT / "config" / "recipes" / "pocket_block.yaml")
+    pm = mesh_from_recipe(r)
+    eye, axis, down, D, names = FROM_LEFT
+    T = _pose(eye, axis, down)
+    cam = r.camera
+    K = cam.intrinsics(image_distance_thin_lens(cam.focal_length_mm, D))
+    ents = {e.name: (e.a, e.b) for e in r.entities}
+    targets = plan_targets([(n, a, b) for n, (a, b) in ents.items()], names, T, K, (cam.height_px, cam.width_px),
+                           part=pm)
+    g = np.random.default_rng([99, rep])
+    dT = matrix_from_pose6(np.r_[g.normal(0, 0.1, 3), g.normal(0, 2e-4, 3)])
+    sc = 1 + 0.0015 * g.standard_normal()
+    res = render(Scene(pm.mesh.vertices * sc, pm.mesh.faces, entities={n: (a * sc, b * sc) for n, (a, b) in ents.items()}),
+                 cam, dT @ T, focus_distance_mm=D, f_number=8.0, exposure_us=2000, rng=g)
+    m = measure_edges(res.image, targets, K, T)["floor_right"]
+    tr = res.truth["entities"]["floor_right"]
+    assert m.ok, m.reason
+    assert m.quality["endpoint_method"] == ["corner", "corner"]
+    for k in ("p1", "p2"):
+        assert float(np.hypot(*(np.asarray(m.quality[k + "_px"]) - tr[k + "_px"]))) < 0.4, k
