@@ -31,6 +31,9 @@ def register(subparsers) -> None:
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
                    help="pose optimizer (default: the recipe's planner.optimizer, else 'default')")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the recipe's planner.seed)")
+    p.add_argument("--groups", choices=("auto", "aspect", "none"), default="auto",
+                   help="entity groups the optimizer also plans for: auto (every pair, for 3-5 entities), "
+                        "aspect (the candidate groups of the part's aspect graph, seed 001 sec. 3.4), none")
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
     p.add_argument("--window", metavar="T0,T1",
                    help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
@@ -152,7 +155,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     try:
         plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=_Progress(),
-                           lens_tables=tables)
+                           lens_tables=tables, groups=args.groups)
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
         return _fail(f"{args.recipe}: {exc}")
     seconds = time.perf_counter() - t0

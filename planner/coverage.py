@@ -397,6 +397,10 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
     or None. optimizer: default | nlp | ga | de, run for the whole set, each entity and
     (groups "auto", k <= 5) each pair; its results join the viewing-sphere candidates.
+    groups "aspect": instead of the pairs, the candidate groups of the part's entity-based
+    aspect graph (seed 001 sec. 3.4; the maximal sets of entities visible together from
+    one viewing domain), each optimized and sampled on its own viewing sphere; "none": the
+    set and the single entities only.
     progress: callable(fraction, text). Deterministic for a seed (default: the recipe's).
     lens_tables: {"focus": [[counts, mm], ...], "aperture": [[step, f_number], ...]} (the cell's
     lens calibration): each setting gets its lens commands (planner.lens_calibration); a
@@ -436,9 +440,23 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                                cell.camera_body_mm, cell.clearance_mm + 5.0)   # + half the sample spacing
 
     # ---- optimizer candidates: the set, each entity, pairs
+    if groups not in ("auto", "aspect", "none"):
+        raise ValueError(f"groups must be auto, aspect or none, got {groups!r}")
     subsets = [list(range(k))] + ([[j] for j in range(k)] if k > 1 else [])
+    extra_groups: list[list[int]] = []
     if groups == "auto" and 2 < k <= 5:
         subsets += [[i, j] for i in range(k) for j in range(i + 1, k)]
+    elif groups == "aspect":
+        if pm is None:
+            raise ValueError("groups 'aspect' needs the part mesh (the recipe's part.mesh)")
+        from planner.aspect_graph import aspect_graph_from_recipe, candidate_groups
+        say(0.02, "building the aspect graph")
+        graph = aspect_graph_from_recipe(recipe, part=pm)
+        for grp in candidate_groups(graph):
+            idx = sorted(names.index(n) for n in grp)
+            if 1 < len(idx) < k and idx not in extra_groups:
+                extra_groups.append(idx)
+        subsets += extra_groups
     opt_T, opt_src = [], []
     for n, sub in enumerate(subsets):
         say(0.05 + 0.55 * n / len(subsets), f"optimizing {'+'.join(names[j] for j in sub)}")
@@ -452,7 +470,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner.constraints import min_image_length_mm
     dmax = cam.d * recipe.requirements.min_feature_mm / min_image_length_mm(cam, recipe.requirements.min_image_length_mm)
     sph = []
-    for sub in [list(range(k))] + [[j] for j in range(k)]:
+    for sub in [list(range(k))] + [[j] for j in range(k)] + extra_groups:
         P_ = np.concatenate([A[sub], B[sub]])
         rho = float(np.max(np.linalg.norm(P_ - P_.mean(axis=0), axis=1)))
         d_lo = max(rho * cam.d / (0.9 * float(min(cam.half_extent_mm))), 2 * cam.focal_length_mm + rho)
@@ -537,7 +555,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         settings.append(st)
     model = {
         "error_model": recipe.planner.model, "objective": recipe.planner.objective, "optimizer": optimizer,
-        "seed": seed,
+        "seed": seed, "groups": groups,
         "parameters": {
             "accuracy": recipe.requirements.accuracy, "probability_threshold": thr,
             "min_feature_mm": recipe.requirements.min_feature_mm,

@@ -71,3 +71,31 @@ def test_bad_cell_exit_2(tmp_path, capsys):
     c.write_text("name: c\n")
     assert _run([str(r), "--cell", str(c), "-o", str(tmp_path / "p.yaml")]) == 2
     assert capsys.readouterr().err.startswith("viper: ")
+
+
+def test_groups_aspect_optimizes_the_aspect_graphs_candidate_groups(tmp_path, capsys):
+    """--groups aspect: the coverage starts from the aspect graph's domains (seed 001 sec. 3.4):
+    every candidate group (entities visible together from one domain) is optimized and
+    sampled as a unit; the plan records the choice."""
+    from controller.recipe import load_recipe
+    from planner.aspect_graph import aspect_graph_from_recipe, candidate_groups
+    from planner.coverage import plan_recipe
+    r = _recipe(tmp_path, "three", 2e-5, 0.95)
+    doc = yaml.safe_load(r.read_text())
+    # the four edges parallel to x: no viewpoint sees all four (each needs one of its two faces)
+    doc["entities"] += [{"name": n, "endpoints": [[0, y, z], [200, y, z]], "nominal_mm": 200.0, "tolerance_mm": 0.5}
+                        for n, y, z in (("top_back", 150, 100), ("bottom_back", 150, 0), ("bottom_front", 0, 0))]
+    r.write_text(yaml.safe_dump(doc))
+    recipe = load_recipe(r)
+    names = [e.name for e in recipe.entities]
+    groups = [g for g in candidate_groups(aspect_graph_from_recipe(recipe)) if 1 < len(g) < len(names)]
+    assert groups                                        # the box has domains seeing two of the three
+    seen = []
+    plan = plan_recipe(recipe, groups="aspect", progress=lambda f, text: seen.append(text))
+    optimized = {t.removeprefix("optimizing ") for t in seen if t.startswith("optimizing ")}
+    for g in groups:
+        assert "+".join(sorted(g, key=names.index)) in optimized
+    assert plan.complete and plan.model["groups"] == "aspect"
+    out = tmp_path / "plan.yaml"
+    assert _run([str(r), "-o", str(out), "--groups", "none"]) == 0
+    assert yaml.safe_load(out.read_text())["model"]["groups"] == "none"
