@@ -370,6 +370,8 @@ def _outer(pts, lo, hi, sx, sy, sensor, q1s, q2s, hs, Wy, d, L, dL, sigK, w1, w2
     c = 0.5 * (1.0 - 1.0 / (kappa * kappa)) / (sx * sx)
     va = _ndtr(lo / ks)
     vb = _ndtr(hi / ks)
+    if vb <= va:
+        return 0.0, 0.0
     nb = 0
     brk[0] = va
     if n_xs > 1:

@@ -454,6 +454,12 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     - mean and MSE of the length error (as the paper defines them, lost endpoints
       ignored) by a separate n_moments^2 Gauss-Hermite rule over (dpsi, dtheta).
     """
+    for name, v, lo in (("n_z", n_z, 1), ("n_x", n_x, 1), ("n_y", n_y, 1), ("n_moments", n_moments, 1),
+                        ("n_scan", n_scan, 2), ("n_xs", n_xs, 1), ("n_xp", n_xp, 1), ("n_bisect", n_bisect, 0)):
+        if int(v) != v or v < lo:
+            raise ValueError(f"default model: {name} must be an integer >= {lo}, got {v!r}")
+    if not (kappa >= 1.0 and np.isfinite(kappa)) or not (window > 0 and np.isfinite(window)):
+        raise ValueError(f"default model: kappa must be >= 1 and window > 0, got {kappa!r}, {window!r}")
     T, Ca, Cb, xa, xb, L, Lpx, gamma, dL, front, measurable = _prepare(cam_T_world, A, B, camera, accuracy)
     d = camera.d
     hx, hy = camera.half_extent_mm

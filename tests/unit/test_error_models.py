@@ -251,3 +251,10 @@ def test_bad_inputs_are_refused():
         em.evaluate(T, A, B, CAM, PoseError(), PIXEL, 0.98, "magic")
     with pytest.raises(ValueError, match="same shape"):
         em.evaluate(T, A, np.zeros((2, 3)), CAM, PoseError(), PIXEL, 0.98)
+
+
+@pytest.mark.parametrize("kw", [{"n_xp": 0}, {"n_scan": 1}, {"n_x": 2.5}, {"kappa": 0.5}, {"window": 0.0}])
+def test_default_model_refuses_bad_quadrature_settings(kw):
+    T, A, B = head_on()
+    with pytest.raises(ValueError, match="default model"):
+        em.evaluate(T, A, B, CAM, PoseError((0.03,) * 3, (0.003,) * 3), PIXEL, 0.98, "default", **kw)
