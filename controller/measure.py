@@ -471,10 +471,19 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                     info["far"] += 1          # another edge crossing the line elsewhere
                     continue
                 found.append((hit[2], hit[3], j))
+        def sd_of(f):
+            return float(np.sqrt(np.trace(f[1]) / 2)) if np.all(np.isfinite(f[1])) and np.trace(f[1]) >= 0 \
+                else math.inf
+        # a corner too uncertain to be an endpoint by itself (sd above max_endpoint_sd_px: a
+        # faint or short adjacent edge) is no check on a certain one either
+        sure = [f for f in found if sd_of(f) <= opt.max_endpoint_sd_px]
+        info["uncertain"] = len(found) - len(sure)
+        if sure:
+            found = sure
         info["found"] = len(found)
         if not found:
             return None, None, info
-        found.sort(key=lambda f: float(np.trace(f[1])) if np.all(np.isfinite(f[1])) else np.inf)
+        found.sort(key=sd_of)
         P, C, _ = found[0]
         if len(found) > 1:
             spread = max(float(np.hypot(*(f[0] - P))) for f in found[1:])
