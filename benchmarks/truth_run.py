@@ -109,7 +109,7 @@ def part_risks(plan, supply, max_remeasure: int) -> dict:
                 false_reject=min(1.0, sum(r.false_reject for r in per.values())))
 
 
-def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 6001, n_error: int = 1200) -> dict:
+def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_error: int = 800) -> dict:
     """The part-level risks without the union bound. The simulated part's entities share
     one scale s ~ N(1, scale_sd), so they are not independent; given s every true length
     is fixed and (assumption, as in rule_risks) the measurement errors of the entities
@@ -119,22 +119,29 @@ def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 6001, n_er
     prod_k of that and conforms when every T_k = s L_k is within tolerance.
     false accept = E[P(acc | s); s nonconforming], false reject = E[1 - P(acc | s); s conforming].
     Also returns each entity's marginal false accept, an independent check of
-    decision.rule_risks (different grid and summation). Grids: s over +-7 sd in ``n_scale``
-    cells (the tolerance limits are not cell edges: with 2001 cells over +-8 sd the
-    marginal was 4.6 % low at scale sd 0.004; 6001 over +-7 sd is within 1 % of a 4x finer
-    grid), the error between its 1e-9 quantiles in ``n_error`` cells. Shapes: (S,) scale
-    cells, (S, E) measured lengths per entity."""
+    decision.rule_risks (different grid and summation). Grids: s over +-7 sd in
+    ``n_scale`` cells plus, as extra cell edges, every entity's tolerance limits
+    (s = (nominal +- tol) / L), so no cell straddles a limit (without them the marginal
+    was 4.6 % low at scale sd 0.004 on 2001 cells); the error between its 1e-9 quantiles
+    in ``n_error`` cells. Shapes: (S,) scale cells, (S, E) measured lengths per entity."""
     from controller import decision as dc
 
+    cad = {}
+    breaks = []
+    for name, spec in plan.entities.items():
+        a_, b_, _, _ = supply.entities[name]
+        cad[name] = float(np.linalg.norm(np.subtract(b_, a_)))
+        for lim in (spec.nominal_mm - spec.tolerance_mm, spec.nominal_mm + spec.tolerance_mm):
+            breaks.append((lim / cad[name] - 1.0) / supply.scale_sd)
     z_edges = np.linspace(-7.0, 7.0, n_scale + 1)
+    z_edges = np.union1d(z_edges, [z for z in breaks if -7.0 < z < 7.0])
     w = np.diff(stats.norm.cdf(z_edges))                          # (S,)
     s = 1.0 + supply.scale_sd * (z_edges[:-1] + z_edges[1:]) / 2  # (S,)
     p_acc = np.ones_like(s)
     conf = np.ones(s.shape, bool)
     marginal = {}
     for name, spec in plan.entities.items():
-        a_, b_, _, _ = supply.entities[name]
-        T = s * float(np.linalg.norm(np.subtract(b_, a_)))        # (S,)
+        T = s * cad[name]                                         # (S,)
         err = plan.candidates(name)[0].entities[name].error.distribution
         lo, hi = dc.quantile(err, 1e-9), dc.quantile(err, 1 - 1e-9)
         e_edges = np.linspace(lo, hi, n_error + 1)
