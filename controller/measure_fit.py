@@ -415,9 +415,19 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
 
     # the slopes only where the data ask for them (each free slope costs precision in the
     # line's angle: b1 tau is correlated with a rotation's c t phi(s))
+    r0 = v - graded_edge_model(p, xs, ys, tau)
+    noise0 = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 0.3)
     if graded:
-        graded = level_gradient_significant(p, xs, ys, tau, v - graded_edge_model(p, xs, ys, tau))
+        graded = level_gradient_significant(p, xs, ys, tau, r0)
+    p_start = p.copy()
     p, J, r, keep, total_it = rounds(p, np.ones(x.size, bool), graded)
+    if graded and not (abs(p[6]) < abs(p[3]) <= 3.0 * abs(p_start[3]) + 3.0 * noise0):
+        # the contrast flips sign along the stretch (|c1| >= |c|) or ran off (a 4-DN edge
+        # between two dark pocket walls came back with a 716-DN "contrast"): not one step
+        # with a slow gradient; the constant step instead
+        graded = False
+        p, J, r, keep, it2 = rounds(p_start, np.ones(x.size, bool), False)
+        total_it += it2
     m = int(keep.sum())
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)

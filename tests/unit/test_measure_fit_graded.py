@@ -95,3 +95,11 @@ def test_gradient_test_needs_pixels():
     p = np.array([0.0, 10.0, 40.0, 70.0, 0.8, 0.0, 0.0])
     x = np.arange(10.0)
     assert not level_gradient_significant(p, x, x, np.zeros(10), np.zeros(10))
+
+
+def test_a_contrast_that_flips_along_the_edge_is_not_fitted_as_a_gradient():
+    """|c1| >= |c|: the polarity flips inside the stretch -- not one step with a slow gradient
+    (the measurement's model); the fit falls back to the constant step (slopes 0)."""
+    img = image((50.0, 50.0), (40.0, -25.0), seed=4)
+    f = fit(img, True)
+    assert np.all(f.slopes == 0.0)
