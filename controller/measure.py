@@ -446,7 +446,7 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         P None when no candidate adjacent line was found."""
         i = ent_line[tg.name]
         js = adj_line.get((tg.name, k), [])
-        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "spread_px": 0.0, "reason": ""}
+        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "faint": 0, "spread_px": 0.0, "reason": ""}
         if lines[i].fit is None:
             return None, None, info
         fi = lines[i].fit
@@ -454,6 +454,9 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
         for j in js:
             fj = lines[j].fit
             if fj is None:
+                continue
+            if abs(fj.params[3]) < opt.min_contrast_dn or abs(fj.params[3]) < opt.min_snr * fj.rms:
+                info["faint"] += 1            # an edge too faint to be measured gives no corner
                 continue
             sin_a = abs(math.sin(fi.params[0] - fj.params[0]))
             if sin_a < opt.min_corner_sin:
@@ -548,9 +551,12 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
     owners: dict[int, set] = {}
     for (name, _k), js in adj_line.items():
         for j in js:
-            owners.setdefault(j, set()).add(ent_line[name])
+            # the entity line, and the other adjacent edges leaving the same corner (a strong
+            # edge there spills into a faint one's band: a 4-DN pocket edge fitted 32 DN and a
+            # corner 1 px off next to the floor's 190-DN silhouette)
+            owners.setdefault(j, set()).update({ent_line[name], *js} - {j})
     for i, ln in enumerate(lines):            # adjacent-only edges: their predicted range,
-        if i not in fine and ln.fit is not None:   # clear of the entity edges they meet
+        if i not in fine and ln.fit is not None:   # clear of the edges they meet
             excl = [(float(lines[e].fit.params[0]), float(lines[e].fit.params[1]),
                      3.0 * max(float(lines[e].fit.params[4]), 0.3) + 1.5)
                     for e in owners.get(i, ()) if lines[e].fit is not None]
@@ -586,6 +592,8 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
                     ok_ext, off = extent_trusted(tg, k)
                     why = ("the adjacent edges found are too short or too oblique for a corner"
                            if info["weak"] else
+                           "the adjacent edges found are too faint for a corner"
+                           if info["faint"] else
                            "the adjacent edges found cross the line far from the prediction"
                            if info["far"] else "no adjacent edge found for a corner")
                     if not ok_ext:
