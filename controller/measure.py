@@ -226,7 +226,8 @@ def _fit_line(img, line: _Line, opt: MeasureOptions, t_lim=None, init=None, excl
                      max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
                      init_levels=(f.params[2], f.params[3]), graded=opt.graded_levels)
     if not f.ok:
-        line.reason = f.message
+        # the fine fit failed: the coarse start (no covariance) is no measurement either
+        line.reason, line.fit = f.message, None
         return
     line.fit = f
     line.hw = hw
