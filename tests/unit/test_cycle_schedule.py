@@ -133,9 +133,10 @@ def test_cycle_waits_through_the_engine_until_t0(rng, store):
     assert t_cap[1] >= t_cap[0]                          # the unwindowed setting after it
     assert 2.0 <= clock.slept < 2.0 + 0.2                # the engine's sleep did the waiting
     assert 2.0 <= o.cycle_time_s < 2.2                   # the cycle time is on the same clock
-    # the wait polled the PLC (part_present), it did not write anything
+    # the wait is the engine's delay: it did not poll the PLC meanwhile (one read of
+    # part_present for the trigger, none during the 2 s wait)
     polls = [c for c in cell.plc.calls if c == ("read", "part_present")]
-    assert len(polls) >= int(2.0 / POLL) - 1
+    assert len(polls) < int(2.0 / POLL) // 10, len(polls)
 
 
 def test_no_wait_when_the_window_is_already_open(rng, store):
