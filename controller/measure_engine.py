@@ -15,9 +15,9 @@ engine then fails safe), not an exception.
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import dataclasses
+import math
+from typing import Callable
 
 import numpy as np
 
@@ -63,7 +63,7 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
             d = camera.d
         else:
             D = float(focus_distance_mm(setting))
-            d = f * D / (D - f)
+            d = f * D / (D - f) if math.isfinite(D) else f      # thin lens; focused at infinity: d = f
         K = camera.intrinsics(d)
         unknown = [n for n in names if n not in entities]
         key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))

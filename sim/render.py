@@ -27,6 +27,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -410,7 +411,8 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
     else:
         if focus_distance_mm <= f:
             raise ValueError(f"focus_distance_mm: must exceed the focal length {f} mm, got {focus_distance_mm}")
-        d = f * focus_distance_mm / (focus_distance_mm - f)
+        d = (f * focus_distance_mm / (focus_distance_mm - f) if math.isfinite(focus_distance_mm)
+             else f)                                  # focused at infinity: d = f
     K = camera.intrinsics(d)
     W, H = camera.width_px, camera.height_px
     R, t = T[:3, :3], T[:3, 3]

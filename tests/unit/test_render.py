@@ -244,3 +244,13 @@ def test_render_camera_plugs_into_sim_camera(rng):
     assert f.meta["source"] == "render" and "truth" in f.meta
     assert f.image.shape == (240, 320)
     sc.close()
+
+
+def test_focus_at_infinity_puts_the_sensor_at_the_focal_length(rng):
+    """A lens table may end in an .inf row: focused at infinity the image distance is f (not
+    NaN), and the intrinsics follow."""
+    scene = Scene.from_trimesh(plate(), light=Light(direction_part=(0, 0, 1)), background=0.1)
+    r = render(scene, CAM, above(800.0), focus_distance_mm=float("inf"), f_number=8.0, rng=rng, noise=False)
+    K = np.asarray(r.truth["K"])
+    assert np.all(np.isfinite(K)) and K[0, 0] == pytest.approx(25.0 / 0.01)
+    assert np.isfinite(r.image).all()
