@@ -102,6 +102,7 @@ def test_window_round_trips_in_yaml_and_json(tmp_path):
     ([3.0, 3.0], "settings[0].window_s", "must end after it starts"),
     ([5.0, 2.0], "settings[0].window_s", "must end after it starts"),
     ([0.0, float("inf")], "settings[0].window_s[1]", "finite"),
+    ([4000.0, 4010.0], "settings[0].window_s[0]", "above the limit"),     # longer than the engine waits
 ])
 def test_bad_window_is_a_config_error_naming_the_field(value, field, reason):
     d = make_plan_dict()
