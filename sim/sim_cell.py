@@ -67,21 +67,12 @@ def emulator_true_pose(host: str, port: int = 29990, timeout_s: float = 2.0):
     """A callable returning the UR emulator's true base_T_tcp (mm): its control port's
     ``status`` (ground truth; a real controller has no such thing)."""
     import json
-    import socket
 
+    from sim.ur_emulator import control_request
     from sim.ur_kinematics import matrix_from_pose_vector
 
     def true_pose() -> np.ndarray:
-        with socket.create_connection((host, port), timeout=timeout_s) as s:
-            s.settimeout(timeout_s)
-            s.sendall(b"status\n")
-            buf = b""
-            while not buf.endswith(b"\n"):
-                chunk = s.recv(4096)
-                if not chunk:
-                    break
-                buf += chunk
-        T = matrix_from_pose_vector(json.loads(buf.decode())["true_pose"])
+        T = matrix_from_pose_vector(json.loads(control_request(host, port, "status", timeout_s))["true_pose"])
         T[:3, 3] *= 1000.0
         return T
 

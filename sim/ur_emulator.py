@@ -541,6 +541,23 @@ def main(argv=None) -> int:
     return 0
 
 
+def control_request(host: str, port: int, command: str, timeout: float = 5.0) -> str:
+    """One line to the emulator's control port and its one-line reply (stripped); a reply
+    starting with ``error`` raises RuntimeError. ``timeout`` bounds the connect and every read."""
+    with socket.create_connection((host, port), timeout=timeout) as s:
+        s.sendall((command + "\n").encode())
+        buf = b""
+        while not buf.endswith(b"\n"):
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            buf += chunk
+    reply = buf.decode().strip()
+    if reply.startswith("error"):
+        raise RuntimeError(f"emulator control {command!r}: {reply}")
+    return reply
+
+
 class EmulatorProcess:
     """Start ``python -m sim.ur_emulator`` as a subprocess and talk to its control port."""
 
@@ -570,18 +587,7 @@ class EmulatorProcess:
         raise RuntimeError(f"UR emulator on {self.host} did not become ready: {line!r}")
 
     def control(self, command: str, timeout: float = 5.0) -> str:
-        with socket.create_connection((self.host, self.control_port), timeout=timeout) as s:
-            s.sendall((command + "\n").encode())
-            buf = b""
-            while not buf.endswith(b"\n"):
-                chunk = s.recv(4096)
-                if not chunk:
-                    break
-                buf += chunk
-        reply = buf.decode().strip()
-        if reply.startswith("error"):
-            raise RuntimeError(f"emulator control {command!r}: {reply}")
-        return reply
+        return control_request(self.host, self.control_port, command, timeout)
 
     def stop(self, timeout: float = 5.0) -> None:
         if self.proc is None:
