@@ -419,19 +419,19 @@ def _outer(pts, lo, hi, sx, sy, sensor, q1s, q2s, hs, Wy, d, L, dL, sigK, w1, w2
 
 
 @njit(cache=True)
-def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gly, glwy,
+def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, n_x, gly, glwy,
                      window, sigK, w1, w2, n_scan, n_xp, tab_x, tab_w, n_xs, kappa, n_bisect):
     """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair.
 
     Ca, Cb: seed-frame endpoints (3,). tz, wz: Gauss-Hermite nodes/weights for dphi
-    (weights sum to 1); glx/gly: Gauss-Legendre nodes/weights on [-1, 1].
+    (weights sum to 1); n_x: the outer (dpsi) node count, over the rules of tab_x/tab_w;
+    gly/glwy: the inner Gauss-Legendre nodes/weights on [-1, 1].
     The outer dpsi range comes from the horizontal sensor sides only (dtheta, the inner
     angle, is what moves a point across the vertical sides); the inner dtheta interval
     is exact for all four sides.
     """
     P = 0.0
     Pin = 0.0
-    n_x = glx.shape[0]
     sigK, w1, w2 = fold_narrow_uniform(sigK, w1, w2)
     Wx = window * sx
     Wy = window * sy
@@ -533,7 +533,7 @@ def pair_probability(Ca, Cb, L, dL, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gl
 
 
 @njit(cache=True)
-def batch_probability(Ca, Cb, L, dL, ok, d, hx, hy, sx, sy, sz, tz, wz, glx, glwx, gly, glwy,
+def batch_probability(Ca, Cb, L, dL, ok, d, hx, hy, sx, sy, sz, tz, wz, n_x, gly, glwy,
                       window, sigK, w1, w2, n_scan, n_xp, tab_x, tab_w, n_xs, kappa, n_bisect):
     """pair_probability over flattened pairs: Ca, Cb (M, 3); the rest (M,)."""
     M = Ca.shape[0]
@@ -543,6 +543,6 @@ def batch_probability(Ca, Cb, L, dL, ok, d, hx, hy, sx, sy, sz, tz, wz, glx, glw
         if not ok[m]:
             continue
         P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], d, hx, hy, sx, sy, sz, tz, wz,
-                                        glx, glwx, gly, glwy, window, sigK[m], w1[m], w2[m], n_scan,
+                                        n_x, gly, glwy, window, sigK[m], w1[m], w2[m], n_scan,
                                         n_xp, tab_x, tab_w, n_xs, kappa, n_bisect)
     return P, Pin

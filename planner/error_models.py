@@ -488,7 +488,6 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
 
     # ---- nested quadrature for P (compiled loop, planner/_default_kernel.py)
     tz, wz = _gauss_hermite(n_z)
-    glx, glwx = _gauss_legendre(n_x)
     gly, glwy = _gauss_legendre(n_y)
     if pose_error.rotation_var_rad2[2] <= 0:
         tz, wz = np.zeros(1), np.ones(1)
@@ -497,7 +496,7 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     Pf, Pinf = batch_probability(
         np.ascontiguousarray(Ca_.reshape(flat, 3)), np.ascontiguousarray(Cb_.reshape(flat, 3)),
         L.ravel().astype(float), dL.ravel().astype(float), measurable.ravel(), float(d), float(hx), float(hy),
-        sx, sy, sz, tz, wz, glx, glwx, gly, glwy, float(window), np.ascontiguousarray(np.broadcast_to(sigK, L.shape)).ravel(),
+        sx, sy, sz, tz, wz, int(n_x), gly, glwy, float(window), np.ascontiguousarray(np.broadcast_to(sigK, L.shape)).ravel(),
         np.ascontiguousarray(widths[..., 0]).ravel(), np.ascontiguousarray(widths[..., 2]).ravel(), int(n_scan),
         int(n_xp), *_gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
     P = Pf.reshape(L.shape)
