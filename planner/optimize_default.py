@@ -264,7 +264,6 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         head = order[:screen_keep]
         f1, g1 = search.evaluate(X0[head])
         pen1, _ = _penalised(f1, g1, feasibility_tol)
-        pen0 = pen0.copy()
         pen0[head] = pen1
         order = np.r_[head[np.argsort(pen1, kind="stable")], order[screen_keep:]]
     # pick n_runs distinct starts (different viewing directions)
@@ -287,8 +286,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
             break
     chosen = picked[:n_runs]
     if not chosen:
-        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0,
-                       screen.evaluations if screen is not search else 0)
+        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0, screen)
     # ---- CMA-ES in local frames, all runs batched
     base = T0[chosen]
     scale = D0[chosen]
@@ -362,8 +360,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         if r.feasible and r.objective < best[1]:
             best = (r.x, r.objective, r.margins, True)
         msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
-    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0,
-                   screen.evaluations if screen is not search else 0)
+    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
 
 
 def _w(info):
@@ -379,14 +376,15 @@ def _local_pose(base_T, scale, U):
     return invert(dT) @ base_T
 
 
-def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0, extra_evals=0):
+def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0, screen):
     if best is None:
         x = 0.5 * (problem.lower + problem.upper)
         f, g = problem.evaluate(x[None])
         best = (x, f[0], g[0], False)
     x, f, g, feas = best
     evals = (problem.evaluations - ev0) + (search.evaluations - ev_s0 if search is not problem else 0)
-    evals += extra_evals
+    if screen is not search:                 # the screen is built afresh in each call
+        evals += screen.evaluations
     return OptimizeResult(x=np.asarray(x), objective=float(f), margins=np.asarray(g), success=bool(feas),
                           feasible=bool(feas), message=msg, evaluations=int(evals), iterations=int(iters),
                           time_s=time.perf_counter() - t0, method="default")
