@@ -92,21 +92,17 @@ def _check_camera(recipe, cell_cfg):
 def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
     """A plan's flange poses hold only for the hand-eye and fixture it was planned with:
     refuse a plan from another cell geometry before anything moves."""
+    from controller.engine import pose_error
     from drivers.errors import ConfigError
     from planner.geometry import matrix_from_pose6
 
-    checks = [("tcp_T_cam", plan.tcp_T_cam, cell_cfg.tcp_T_cam),
-              ("model.base_T_part", (plan.model or {}).get("base_T_part"), cell_cfg.base_T_part)]
-    for fld, planned, cell_pose in checks:
+    checks = [("tcp_T_cam", "tcp_T_cam", plan.tcp_T_cam, cell_cfg.tcp_T_cam),
+              ("model.base_T_part", "base_T_part", (plan.model or {}).get("base_T_part"), cell_cfg.base_T_part)]
+    for fld, name, planned, cell_pose in checks:
         if planned is None:
             continue
-        P = np.asarray(planned, float)
-        C = matrix_from_pose6(np.asarray(cell_pose, float))
-        dt = float(np.linalg.norm(P[:3, 3] - C[:3, 3]))
-        cosang = (np.trace(P[:3, :3].T @ C[:3, :3]) - 1.0) / 2.0
-        dr = float(np.arccos(np.clip(cosang, -1.0, 1.0)))
+        dt, dr = pose_error(np.asarray(planned, float), matrix_from_pose6(np.asarray(cell_pose, float)))
         if dt > 1e-3 or dr > 1e-6:
-            name = "tcp_T_cam" if fld == "tcp_T_cam" else "base_T_part"
             raise ConfigError(plan_src, fld, f"planned for another cell: differs from {cell_cfg.file}'s {name} "
                                              f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")
 
