@@ -475,6 +475,15 @@ def _no_wait(cfg: CycleConfig) -> CycleConfig:
     return c
 
 
+def _rearmed(cfg: CycleConfig, part_id: str):
+    """Plan step after an acknowledged part: wait (part_timeout_s) until the PLC drops start,
+    or presents another part id (a drop too short to be polled). -> False on the timeout."""
+    sig = cfg.signals
+    rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
+                                     on_timeout="return", or_differs=(sig["part_id_in"], part_id))
+    return bool(rearmed)
+
+
 def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, run_id: str,
                outcomes: list, on_part: Callable | None = None, clock: Callable[[], float] = time.monotonic):
     """Plan: n parts, with a checkpoint (Hold/Suspend point) between parts.
@@ -499,9 +508,7 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
             # too short to be polled), so a torn read of the old part's still-raised
             # part_present/start (three separate Modbus reads) cannot be taken for a new
             # part and its id read again.
-            sig = cfg.signals
-            rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
-                                             on_timeout="return", or_differs=(sig["part_id_in"], out.part_id))
+            rearmed = yield from _rearmed(cfg, out.part_id)
             if not rearmed:
                 return "starved"
     return "done"
@@ -533,9 +540,8 @@ def report_pending(store: ResultsStore, cfg: CycleConfig):
         # next part. Without this wait a torn read (part_present and start of the old part,
         # ack of the new state) took the recovered part for a new one and recorded it twice
         # (found by tests/system/test_restart_hil.py). A PLC that never re-arms is starved.
-        rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
-                                         on_timeout="return", or_differs=(sig["part_id_in"], str(raw)))
-        return last["id"], bool(rearmed)
+        rearmed = yield from _rearmed(cfg, str(raw))
+        return last["id"], rearmed
     return last["id"], True
 
 
