@@ -389,6 +389,60 @@ def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, 
                                           f"{asm.names[c]} (scaled margin {asm.margins[i, j, c]:+.3g})")
 
 
+SAMPLE_SPACING_MM = 10.0     # part surface samples for the camera-body clearance
+
+
+def clearance_cell(cell):
+    """``cell`` (planner.kinematics.Cell) with its required clearance raised by half the
+    surface-sample spacing: the samples can miss the true nearest point by up to that."""
+    from planner import kinematics
+    return kinematics.Cell(cell.arm, cell.tcp_T_cam, cell.base_T_part, cell.home_base_T_tcp,
+                           cell.camera_body_mm, cell.clearance_mm + 0.5 * SAMPLE_SPACING_MM)
+
+
+def planned_entities(asm, i: int, ents, A, B, names) -> list:
+    """The plan's per-entity record (planner.plan.PlannedEntity) of candidate ``i`` of an
+    assessment for the entities ``ents``: P, the error's mean and sd (sensor mm), MSE, dL,
+    image length, the binding constraint and its margin, and the object mm per image mm."""
+    from planner.plan import PlannedEntity
+    E = asm.errors
+    out = []
+    for j in ents:
+        mean, mse = float(E.mean_mm[i, j]), float(E.mse_mm2[i, j])
+        c = int(np.argmax(asm.margins[i, j, :NE]))
+        L_img = float(E.image_length_mm[i, j])
+        obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
+        out.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
+                                 float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
+                                 float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c]),
+                                 object_per_image=obj))
+    return out
+
+
+def home_joints(cell):
+    """The home pose's IK solution with the smallest total joint angle, or None."""
+    from planner import kinematics
+    hs = kinematics.solutions_within_limits(cell.home_base_T_tcp, cell.arm)
+    return hs[np.argmin(np.abs(hs).sum(axis=1))] if len(hs) else None
+
+
+def nearest_joints(sols, ref):
+    """The IK solution (row of ``sols``) with the smallest largest joint move from ``ref``."""
+    return sols[np.argmin(np.max(np.abs(sols - ref), axis=1))]
+
+
+def set_lens_command(st, op, lens_tables, cam) -> None:
+    """Give a planned setting its lens commands from the cell's tables for the optics ``op``
+    (planner.optics.solve_optics); raises planner.lens_calibration.LensRangeError when the
+    lens cannot be set so."""
+    from planner.lens_calibration import lens_command
+    cmd = lens_command(lens_tables["focus"], lens_tables["aperture"], float(op.d_optimal_mm[0]),
+                       float(op.a_max_mm[0]), cam.focal_length_mm, cam.c, f_number=cam.f_number)
+    st.focus_counts, st.aperture_step = int(cmd.focus_counts), int(cmd.aperture_setting)
+    st.focus_distance_mm, st.image_distance_mm, st.f_number = (cmd.focus_distance_mm,
+                                                               cmd.image_distance_mm, cmd.f_number)
+
+
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
                 progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
                 lens_tables: dict | None = None):
@@ -415,7 +469,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner import mesh as meshmod
     from planner.geometry import invert as _inv
     from planner.optimize_default import aimed_starts
-    from planner.plan import EntityRequirement, Plan, PlannedEntity, PlannedSetting, UnmeasuredEntity
+    from planner.plan import EntityRequirement, Plan, PlannedSetting, UnmeasuredEntity
     from planner.problem import problem_from_recipe
 
     say = progress or (lambda frac, text: None)
@@ -435,9 +489,8 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     pts = None
     if cell is not None and pm is not None:
         V, F = pm.mesh.vertices, pm.mesh.faces
-        pts = kinematics.surface_samples(V, F, spacing_mm=10.0, seed=seed)
-        cell = kinematics.Cell(cell.arm, cell.tcp_T_cam, cell.base_T_part, cell.home_base_T_tcp,
-                               cell.camera_body_mm, cell.clearance_mm + 5.0)   # + half the sample spacing
+        pts = kinematics.surface_samples(V, F, spacing_mm=SAMPLE_SPACING_MM, seed=seed)
+        cell = clearance_cell(cell)
 
     # ---- optimizer candidates: the set, each entity, pairs
     if groups not in ("auto", "aspect", "none"):
@@ -490,16 +543,12 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         unmeasured.append(UnmeasuredEntity(names[j], p, b, why))
     # ---- order
     chosen = list(cover.chosen)
-    home_q = None
-    if cell is not None:
-        hs = kinematics.solutions_within_limits(cell.home_base_T_tcp, cell.arm)
-        home_q = hs[np.argmin(np.abs(hs).sum(axis=1))] if len(hs) else None
+    home_q = home_joints(cell) if cell is not None else None
     qs = []
     for i in chosen:
         sols = asm.joints[i]
         if sols is not None and len(sols):
-            ref = home_q if home_q is not None else np.zeros(6)
-            qs.append(sols[np.argmin(np.max(np.abs(sols - ref), axis=1))])
+            qs.append(nearest_joints(sols, home_q if home_q is not None else np.zeros(6)))
         else:
             qs.append(None)
     if chosen and all(q is not None for q in qs) and home_q is not None:
@@ -516,41 +565,26 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         qmap = dict(zip(chosen, qs))
         tour_cost = tour_length(D, o) if chosen else None
     # ---- settings
-    E = asm.errors
     settings = []
     for n, i in enumerate(order):
         ents = [j for j in range(k) if cover.assignment[j] == i]
         S = np.array(ents)
         op = optics.solve_optics(T_all[i], A[S], B[S], cam)
-        pe = []
-        for j in ents:
-            mean = float(E.mean_mm[i, j])
-            mse = float(E.mse_mm2[i, j])
-            c = int(np.argmax(asm.margins[i, j, :NE]))
-            L_img = float(E.image_length_mm[i, j])
-            obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
-            pe.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
-                                    float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
-                                    float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c]),
-                                    object_per_image=obj))
+        pe = planned_entities(asm, i, ents, A, B, names)
         st = PlannedSetting(
             index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
             base_T_tcp=None if cell is None else cell.base_T_tcp_from_cam_T_part(T_all[i]),
             joints_rad=qmap.get(i), source=src[i])
         if lens_tables is not None:
-            from planner.lens_calibration import LensRangeError, lens_command
+            from planner.lens_calibration import LensRangeError
             try:
-                cmd = lens_command(lens_tables["focus"], lens_tables["aperture"], float(op.d_optimal_mm[0]),
-                                   float(op.a_max_mm[0]), cam.focal_length_mm, cam.c, f_number=cam.f_number)
+                set_lens_command(st, op, lens_tables, cam)
             except LensRangeError as exc:
                 for e in pe:
                     unmeasured.append(UnmeasuredEntity(e.name, e.probability, "lens",
                                                        f"the lens cannot be set for its best setting: {exc}"))
                 continue
-            st.focus_counts, st.aperture_step = int(cmd.focus_counts), int(cmd.aperture_setting)
-            st.focus_distance_mm, st.image_distance_mm, st.f_number = (cmd.focus_distance_mm,
-                                                                       cmd.image_distance_mm, cmd.f_number)
         st.index = len(settings)
         settings.append(st)
     model = {

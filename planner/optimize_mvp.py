@@ -179,9 +179,10 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
     links are not checked). visibility_model / part_points: for ALL recipe entities / the
     part's surface samples (None: built here). -> (planner.plan.PlannedSetting with index 0
     and ``window_s``, "") or (None, why it was refused)."""
-    from planner import kinematics, optics
-    from planner.coverage import NE, assess, covered_sets
-    from planner.plan import PlannedEntity, PlannedSetting
+    from planner import optics
+    from planner.coverage import (assess, clearance_cell, covered_sets, home_joints, nearest_joints,
+                                  planned_entities, set_lens_command)
+    from planner.plan import PlannedSetting
 
     A, B = recipe.endpoints
     names = [e.name for e in recipe.entities]
@@ -196,9 +197,7 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
         vm, pts = recipe_geometry(recipe)
         visibility_model = visibility_model if visibility_model is not None else vm
         part_points = part_points if part_points is not None else pts
-    kcell = kinematics.Cell(cell.arm, cell.tcp_T_cam, cell.base_T_part, cell.home_base_T_tcp,
-                            cell.camera_body_mm, cell.clearance_mm + 5.0)   # + half the sample spacing
-    asm = assess(T, recipe, visibility_model=visibility_model, cell=kcell, part_points=part_points, threshold=thr)
+    asm = assess(T, recipe, visibility_model=visibility_model, cell=clearance_cell(cell), part_points=part_points, threshold=thr)
     C = covered_sets(asm, T, recipe, thr)[0]
     bad = []
     for j in entities:
@@ -218,35 +217,19 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
         return None, "; ".join(bad)
     S = np.asarray(entities)
     op = optics.solve_optics(T[0], A[S], B[S], cam)
-    E = asm.errors
-    pe = []
-    for j in entities:
-        mean, mse = float(E.mean_mm[0, j]), float(E.mse_mm2[0, j])
-        c = int(np.argmax(asm.margins[0, j, :NE]))
-        L_img = float(E.image_length_mm[0, j])
-        obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
-        pe.append(PlannedEntity(names[j], float(asm.probability[0, j]), mean,
-                                float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[0, j]),
-                                float(E.image_length_px[0, j]), asm.names[c], float(asm.margins[0, j, c]),
-                                object_per_image=obj))
-    sols = asm.joints[0]
-    hs = kinematics.solutions_within_limits(cell.home_base_T_tcp, cell.arm)
-    ref = hs[np.argmin(np.abs(hs).sum(axis=1))] if len(hs) else np.zeros(6)
-    q = sols[np.argmin(np.max(np.abs(sols - ref), axis=1))]
+    pe = planned_entities(asm, 0, entities, A, B, names)
+    home_q = home_joints(cell)
+    q = nearest_joints(asm.joints[0], home_q if home_q is not None else np.zeros(6))
     st = PlannedSetting(index=0, cam_T_part=T[0], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
                         image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
                         base_T_tcp=cell.base_T_tcp_from_cam_T_part(T[0]), joints_rad=q, source=source,
                         window_s=None if window_s is None else (float(window_s[0]), float(window_s[1])))
     if lens_tables is not None:
-        from planner.lens_calibration import LensRangeError, lens_command
+        from planner.lens_calibration import LensRangeError
         try:
-            cmd = lens_command(lens_tables["focus"], lens_tables["aperture"], float(op.d_optimal_mm[0]),
-                               float(op.a_max_mm[0]), cam.focal_length_mm, cam.c, f_number=cam.f_number)
+            set_lens_command(st, op, lens_tables, cam)
         except LensRangeError as exc:
             return None, f"lens: the lens cannot be set for this setting: {exc}"
-        st.focus_counts, st.aperture_step = int(cmd.focus_counts), int(cmd.aperture_setting)
-        st.focus_distance_mm, st.image_distance_mm, st.f_number = (cmd.focus_distance_mm,
-                                                                   cmd.image_distance_mm, cmd.f_number)
     return st, ""
 
 
@@ -254,6 +237,7 @@ def recipe_geometry(recipe, seed: int | None = None) -> tuple:
     """(VisibilityModel of all the recipe's entities, part surface samples (n, 3) at 10 mm) --
     what planner.coverage.plan_recipe assesses settings with; (None, None) without a mesh."""
     from planner import kinematics
+    from planner.coverage import SAMPLE_SPACING_MM
     from planner.mesh import mesh_from_recipe
     from planner.visibility import VisibilityModel
 
@@ -263,7 +247,7 @@ def recipe_geometry(recipe, seed: int | None = None) -> tuple:
     A, B = recipe.endpoints
     vm = VisibilityModel(pm, A, B, [e.name for e in recipe.entities])
     seed = recipe.planner.seed if seed is None else int(seed)
-    pts = kinematics.surface_samples(pm.mesh.vertices, pm.mesh.faces, spacing_mm=10.0, seed=seed)
+    pts = kinematics.surface_samples(pm.mesh.vertices, pm.mesh.faces, spacing_mm=SAMPLE_SPACING_MM, seed=seed)
     return vm, pts
 
 
