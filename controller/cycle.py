@@ -20,7 +20,8 @@ wraps. The PLC handshake (names are the cell's named signals, see
      result_code, part_id, then result_valid = 1 and busy = 0;
   5. wait for ack = 1 (timeout); clear result_valid, pass and fail. The PLC
      drops start (and ack) before presenting the next part; the station waits for
-     start = 0 before it looks for the next trigger (edge-triggered start).
+     start = 0 before it looks for the next trigger (edge-triggered start), also
+     after a fault and after a run's last part, so the next run finds no stale trigger.
 
 Any fault: the engine has stopped what moved; the part is rejected with the
 code naming the cause, persisted, and the PLC told (best effort); then the
@@ -475,11 +476,13 @@ def _no_wait(cfg: CycleConfig) -> CycleConfig:
     return c
 
 
-def _rearmed(cfg: CycleConfig, part_id: str):
-    """Plan step after an acknowledged part: wait (part_timeout_s) until the PLC drops start,
-    or presents another part id (a drop too short to be polled). -> False on the timeout."""
+def _rearmed(cfg: CycleConfig, part_id: str, timeout_s: float | None = None):
+    """Plan step after an acknowledged part: wait (``timeout_s``, default part_timeout_s)
+    until the PLC drops start, or presents another part id (a drop too short to be
+    polled). -> False on the timeout."""
     sig = cfg.signals
-    rearmed = yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s,
+    rearmed = yield msgs.wait_signal({sig["start"]: False},
+                                     timeout=cfg.part_timeout_s if timeout_s is None else timeout_s,
                                      on_timeout="return", or_differs=(sig["part_id_in"], part_id))
     return bool(rearmed)
 
@@ -499,18 +502,21 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
         outcomes.append(out)
         if on_part is not None:
             on_part(out)
-        if out.fault is not None:
-            raise out.fault
-        done += 1
-        if done < n_parts and out.plc_acked:
+        last = out.fault is not None or done + 1 >= n_parts
+        if out.plc_acked:
             # The trigger is edge-triggered: after the acknowledge the PLC drops start before
             # presenting the next part. Wait for that (or for a new part id, if the drop was
             # too short to be polled), so a torn read of the old part's still-raised
             # part_present/start (three separate Modbus reads) cannot be taken for a new
-            # part and its id read again.
-            rearmed = yield from _rearmed(cfg, out.part_id)
-            if not rearmed:
+            # part and its id read again. Also after a fault or the run's last part, so
+            # that the next run does not find this part's stale trigger (then bounded by
+            # the acknowledge timeout, and the run ends as it would anyway).
+            rearmed = yield from _rearmed(cfg, out.part_id, cfg.ack_timeout_s if last else cfg.part_timeout_s)
+            if not rearmed and not last:
                 return "starved"
+        if out.fault is not None:
+            raise out.fault
+        done += 1
     return "done"
 
 

@@ -195,6 +195,22 @@ def test_fault_rejects_part_records_once_and_recovers(rng, store, inject, code, 
     assert store.count_parts() == 3
 
 
+def test_after_a_fault_the_next_run_does_not_take_the_faulted_parts_stale_trigger(rng, store):
+    """A slow PLC keeps part 2's part_present and start up for a few reads after its ack
+    cycle. The fault ends the run right after that ack; the next run must wait for the
+    re-arm, not inspect part 2 again (seen over the emulators as a duplicate row)."""
+    def inject(cell, meas):
+        cell.plc.start_hold_reads = 3
+        _black_frame(cell, meas)
+    cell, plan, meas, eng, s = one_fault_run(rng, store, inject)
+    check_fault_outcome(store, cell, s, RC.FAULT_BAD_FRAME, State.HELD)
+    cell.camera.hook = None
+    s2 = run_parts(cell, plan, "sha256:recipe-a", store, meas, 1, config=CFG, engine=eng)
+    assert s2.ended_by == "done", s2.reason
+    assert [r["part_id"] for r in store.parts()] == ["1", "2", "3"]
+    assert [t["part_id"] for t in cell.plc.told] == [1, 2, 3]
+
+
 def test_plc_disconnect_before_ack(rng, store):
     cell, plan, meas = setup(nominal_parts(3), rng)
 

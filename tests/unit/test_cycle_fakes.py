@@ -166,6 +166,9 @@ class FakePlc:
         self.auto_ack = True
         self.drop_link_on_result = False     # link dies right after result_valid rises
         self.on_present = None               # fn(part) when a part is presented
+        self.start_hold_reads = 0            # a slow PLC: after the ack cycle, part_present and start
+        #                                      stay up for this many reads of start (ack already 0)
+        self._hold = 0
         self._rearm = False
         self._present_next()
 
@@ -191,6 +194,12 @@ class FakePlc:
         if not self.connected:
             raise DeviceConnectionError("modbus link down", device="plc")
         value = self.sig[signal]
+        if self._hold and signal == "start":
+            self._hold -= 1
+            if not self._hold:
+                self.sig.update(start=0, part_present=0)
+                self._rearm = True
+            return value
         if self._rearm and signal == "start":
             # like a PLC scan: start stays low for at least the one read that saw it low,
             # then the next part is presented
@@ -217,6 +226,10 @@ class FakePlc:
             if self.auto_ack:
                 self.sig["ack"] = 1
         if signal == "result_valid" and not value and old and self.sig["ack"]:
+            if self.start_hold_reads:
+                self.sig["ack"] = 0
+                self._hold = self.start_hold_reads
+                return
             self.sig.update(ack=0, start=0, part_present=0)
             self._rearm = True               # the next part comes after start was seen low
 
