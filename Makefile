@@ -1,17 +1,19 @@
-# Everything viper needs is installed here, into .venv, by `make`.
+# Everything viper needs is installed here, into .venv, by `make`, at the exact versions
+# (and hashes) of requirements.lock. `make lock` refreshes the lock from pyproject.toml.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all setup demo test bench clean
+.PHONY: all setup demo test lint bench lock clean
 
 all: demo
 
-$(STAMP): pyproject.toml
+$(STAMP): requirements.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r requirements.lock
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m pip check
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -20,11 +22,24 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
-test: $(STAMP)
+# The whole suite (what .ci/run calls): lint, then every test.
+test: $(STAMP) lint
 	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+# Re-resolve every dependency (newest versions pyproject.toml allows, Python 3.11, x86_64
+# Linux) into requirements.lock, with hashes. uv only resolves here; pip installs.
+lock: $(STAMP)
+	$(PY) -m pip install --quiet uv==0.13.15
+	$(VENV)/bin/uv pip compile pyproject.toml requirements/build.in --extra test \
+	  --python-version 3.11 --python-platform x86_64-unknown-linux-gnu \
+	  --generate-hashes --no-header -o requirements.lock
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -111,7 +111,7 @@ def main(trials=12, seed=6):
           f"prediction off <= 3 px, {trials} images x 4 sides per group")
     print(f"{'noise%':>6} {'blur':>5} | {'RMS end':>8} {'CRB end':>8} {'ratio':>6} | "
           f"{'RMS len':>8} {'CRB len':>8} {'ratio':>6} | fails")
-    allE, allB, allL, allBL, worst = [], [], [], [], 0.0
+    allE, allL, worst = [], [], 0.0
     t = time.perf_counter()
     rows = []
     for nf in (0.005, 0.01, 0.02):

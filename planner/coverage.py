@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from planner.threads import single_threaded
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
@@ -443,6 +445,7 @@ def set_lens_command(st, op, lens_tables, cam) -> None:
                                                                cmd.image_distance_mm, cmd.f_number)
 
 
+@single_threaded
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
                 progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
                 lens_tables: dict | None = None):
@@ -668,6 +671,7 @@ def best_aimed_start(problem):
     return X[int(np.argmin(pen))]
 
 
+@single_threaded
 def optimize_de(problem, rng, *, popsize: int = 15, maxiter: int = 300, tol: float = 1e-6):
     """scipy.optimize.differential_evolution on the problem (vectorised; infeasible points
     ranked after feasible ones by their total violation). -> OptimizeResult."""

@@ -34,6 +34,8 @@ import time
 
 import numpy as np
 
+from planner.threads import single_threaded
+
 from planner.coverage import fibonacci_sphere
 from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, seed_pose_from_cam_T_world,
                               transform)
@@ -195,6 +197,7 @@ def start_set(info: dict, n_directions: int = 96):
     return np.concatenate([Ts, Tb]), np.concatenate([Ds, Db]), kind, target
 
 
+@single_threaded
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
                      n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 12,

@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from planner.threads import single_threaded
+
 from planner.optimize_result import OptimizeResult
 from planner.problem import Problem
 
@@ -54,6 +56,7 @@ def encode(X: np.ndarray, lower, upper, m: int) -> np.ndarray:
     return ((n[..., None] >> shifts) & 1).reshape(X.shape[0], 6 * m).astype(np.uint8)
 
 
+@single_threaded
 def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, pm: float = 0.1,
                 population: int = 100, bits: int = 12, delta: float | None = None, patience: int = 5,
                 max_generations: int = 1000, init_max_draws: int | None = None,

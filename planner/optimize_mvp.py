@@ -14,12 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.threads import single_threaded
+
 from planner import mvp
 from planner.geometry import seed_pose_from_cam_T_world
 from planner.optimize_result import OptimizeResult
 from planner.problem import Problem
 
 
+@single_threaded
 def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_starts: int = 6,
                  occluders=(), workspace=None, visibility_model=None, feasibility_tol: float = 0.0,
                  candidate_volume: mvp.CandidateVolume | None = None) -> OptimizeResult:

@@ -18,6 +18,8 @@ import time
 import warnings
 
 import numpy as np
+
+from planner.threads import single_threaded
 from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
 from planner.optimize_result import OptimizeResult
@@ -71,6 +73,7 @@ class _Cache:
         return self._jacobians(u)[1]
 
 
+@single_threaded
 def minimize_nlp(problem: Problem, x0, *, method: str = "SLSQP", maxiter: int = 300,
                  ftol: float = 1e-10, step: float = 1e-7, feasibility_tol: float = 1e-9) -> OptimizeResult:
     """Solve seed 000 eq. (31) (or any smooth problem) from ``x0`` (6,).

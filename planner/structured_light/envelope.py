@@ -48,7 +48,7 @@ class Envelope:
         the interior minimum of each piece's sinusoid).  Among equal minima
         (within 1e-12, e.g. two identical cameras 180 deg apart) the one
         nearest to ``prefer`` (rad) is returned."""
-        a, b, cc = self.A[self.curve], self.B[self.curve], self.C[self.curve]
+        a, b = self.A[self.curve], self.B[self.curve]
         tmin = np.mod(np.arctan2(b, a) + np.pi, TWO_PI)  # minimum of R cos(t - phi)
         inside = (tmin > self.start) & (tmin < self.end)
         cand_t = np.concatenate([self.start, self.end, tmin[inside]])

@@ -9,7 +9,7 @@ from planner.camera import CameraModel, seed_camera
 from planner.constraints import (all_margins, fov_cone_margin, fov_cone_set_margin, focus_margins,
                                  image_distance_for, min_image_length_mm, resolution_margin,
                                  sensor_margin)
-from planner.geometry import cam_T_world_look_at, invert, segment_image, transform
+from planner.geometry import cam_T_world_look_at, segment_image
 from planner.optics import depth_of_field, max_aperture, optimal_image_distance
 
 I4 = np.eye(4)      # camera at the world origin looking along +z (OpenCV axes)

@@ -12,7 +12,7 @@ import pytest
 from controller import cmd_view
 from controller.recipe import load_recipe
 from planner.constraints import all_margins, evaluate_constraints
-from planner.geometry import cam_T_world_from_seed_pose, invert, seed_pose_from_cam_T_world
+from planner.geometry import invert, seed_pose_from_cam_T_world
 from planner.mesh import mesh_from_recipe
 from planner.visibility import VisibilityModel
 

@@ -9,7 +9,6 @@ import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
 
 from controller.cycle import CycleConfig, run_parts
 from controller.packml import State

@@ -66,3 +66,17 @@ def test_aimed_starts_look_at_the_target():
     Xc = np.einsum("nij,j->ni", T[:, :3, :3], c) + T[:, :3, 3]
     assert np.allclose(Xc[:, :2], 0, atol=1e-9) and np.allclose(Xc[:, 2], D)
     assert D.max() <= 1500.0
+
+
+def test_result_independent_of_blas_thread_count():
+    """The shipped optimizer on H12+W10 (total MSE, where SLSQP's QP steps are many) gives the
+    same setting whether the caller's BLAS runs 1 or 2 threads: the planner pins its own."""
+    from threadpoolctl import threadpool_limits
+    A, B = HW
+    P1 = make_problem(A, B, seed_camera(), PE, MeasurementNoise(), 0.98, objective="total_mse", model="paper")
+    P2 = make_problem(A, B, seed_camera(), PE, MeasurementNoise(), 0.98, objective="total_mse", model="paper")
+    with threadpool_limits(limits=1):
+        r1 = optimize_default(P1, 3)
+    with threadpool_limits(limits=2):
+        r2 = optimize_default(P2, 3)
+    assert np.array_equal(r1.x, r2.x) and r1.objective == r2.objective
