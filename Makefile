@@ -10,6 +10,7 @@ STAMP  := $(VENV)/.installed
 all: demo
 
 $(STAMP): requirements.lock pyproject.toml
+	rm -rf *.egg-info   # a stale one in the work tree would shadow the installed entry points
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-hashes --no-deps -r requirements.lock
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .

@@ -1,7 +1,7 @@
 """Aspect graph, MVP optimizer and swept volumes: the figures of docs/aspect_and_mvp.md.
 
 - aspect graph build time and size for the example parts;
-- MVP (planner.optimize_mvp) against the shipped optimizer (planner.optimize_default) on the
+- MVP (planner.optimize.mvp) against the shipped optimizer (planner.optimize.default) on the
   candidate groups of the pocket block's aspect graph: objective (-min P, default model)
   reached, feasibility, wall time;
 - how conservative the swept volume is: its volume (Monte Carlo) against the volume the
@@ -27,9 +27,10 @@ from controller.recipe import load_recipe  # noqa: E402
 from planner.aspect_graph import aspect_graph_from_recipe, candidate_groups  # noqa: E402
 from planner.mesh import mesh_from_recipe  # noqa: E402
 from planner.obstacles import parse_obstacles, swept_volume  # noqa: E402
-from planner.optimize_default import optimize_default  # noqa: E402
-from planner.optimize_mvp import optimize_mvp, plan_schedule  # noqa: E402
-from planner.problem import problem_from_recipe  # noqa: E402
+from planner.optimize.default import optimize_default  # noqa: E402
+from planner.optimize.mvp import optimize_mvp  # noqa: E402
+from planner.schedule import plan_schedule  # noqa: E402
+from planner.optimize.problem import problem_from_recipe  # noqa: E402
 from planner.visibility import VisibilityModel  # noqa: E402
 
 

@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "unit"))
 
-from controller.cycle import CycleConfig, run_parts          # noqa: E402
+from controller.sequencer.cycle import CycleConfig, run_parts          # noqa: E402
 from controller.plan_model import Plan                        # noqa: E402
 from controller.store import ResultsStore                     # noqa: E402
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict  # noqa: E402

@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from planner.camera import CameraModel, seed_camera  # noqa: E402
-from planner.error_models import evaluate  # noqa: E402
+from planner.error_model.models import evaluate  # noqa: E402
 from planner.geometry import cam_T_world_look_at  # noqa: E402
 from planner.model import MeasurementNoise, PoseError  # noqa: E402
 

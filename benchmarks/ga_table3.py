@@ -22,11 +22,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner import error_models  # noqa: E402
+from planner.error_model import models as error_models  # noqa: E402
 from planner.camera import seed_camera  # noqa: E402
 from planner.model import MeasurementNoise, PoseError  # noqa: E402
-from planner.optimize_ga import optimize_ga  # noqa: E402
-from planner.problem import make_problem  # noqa: E402
+from planner.optimize.ga import optimize_ga  # noqa: E402
+from planner.optimize.problem import make_problem  # noqa: E402
 
 TABLE_III = [  # Pc, Pm, N, P(98 %), generations, seconds (seed 001 Table III)
     (0.9, 0.1, 110, 0.95, 104, 135), (0.9, 0.1, 100, 0.95, 105, 136), (0.9, 0.1, 90, 0.95, 109, 141),

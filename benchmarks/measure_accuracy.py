@@ -1,4 +1,4 @@
-"""Accuracy of controller.measure.measure_edges against the Cramer-Rao bound.
+"""Accuracy of controller.measure.edges.measure_edges against the Cramer-Rao bound.
 
 Rendered images with known truth: convex quadrilaterals with exact pixel-area coverage
 (sim/render_polygon.py), Gaussian blur (0.5, 1, 2 px), noise sd 0.5 / 1 / 2 % of the edge
@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from controller.measure import EdgeTarget, measure_edges
-from controller.measure_crb import polygon_bounds
+from controller.measure.edges import EdgeTarget, measure_edges
+from controller.measure.crb import polygon_bounds
 from sim.render_polygon import blurred_polygon_image, quantize
 
 W, H = 512, 480
@@ -78,7 +78,7 @@ def baseline_parabola(trials=12, seed=5, noise_frac=0.01, blur=1.0):
     """The classic alternative for scale: per caliper profile (every px, width 3) the
     gradient peak refined by a parabola, a robust TLS line through the peaks, corners by
     intersection. Same images and bound as one group of main()."""
-    from controller.measure_fit import caliper_points, intersect, line_frame, line_from_points, robust_line
+    from controller.measure.fit import caliper_points, intersect, line_frame, line_from_points, robust_line
     rng = np.random.default_rng(seed)
     sd = noise_frac * (HIGH - LOW)
     e2, b2 = [], []
@@ -138,17 +138,17 @@ def rendered_parts(trials=8, seed=7):
     """The pocket block rendered by sim/render.py (mesh, supersampled edges, thin-lens
     defocus, shot + read noise, 8 bit) from displaced poses; the four rim edges of the
     pocket, predicted from the planned pose. Bound: the closed-form corner bound
-    (planner/measurement_noise.py) with each edge's measured contrast, the true blur and the
+    (planner/error_model/measurement_noise.py) with each edge's measured contrast, the true blur and the
     sensor noise at the edge's mean level; the corner's 2-D variance is the sum of its two
     edges' (right-angle corners)."""
     from pathlib import Path
 
     import trimesh
 
-    from controller.measure import targets_from_cad
+    from controller.measure.edges import targets_from_cad
     from planner.camera import CameraModel
     from planner.geometry import cam_T_world_look_at, matrix_from_rotvec, transform
-    from planner.measurement_noise import corner_sd_bound_px
+    from planner.error_model.measurement_noise import corner_sd_bound_px
     from sim.render import Light, Scene, SensorModel, render
 
     root = Path(__file__).resolve().parents[1]

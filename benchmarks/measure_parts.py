@@ -4,7 +4,7 @@ The stepped and pocket blocks (config/recipes/*.yaml, their 2448 x 2048 camera) 
 at the views of tests/unit/test_measure_parts.py (the rounded poses of their plans), then
 at poses displaced from them (robot-like error, N renders per view, parts scaled with sd
 0.15 %), measured with the targets predicted at the undisplaced pose and corner candidates
-from controller/measure_corners.py. Prints per entity measured - truth (mm) at the planned
+from controller/measure/corners.py. Prints per entity measured - truth (mm) at the planned
 pose, and over the displaced renders the worst endpoint error (px, against the renderer's
 truth: independent of the pose error) of the entities reported ok, and the failure reasons.
 
@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT / "tests" / "unit"))
 
 from test_measure_parts import POCKET, STEPPED, cam_T_part  # noqa: E402
 
-from controller.measure import measure_edges, targets_from_cad  # noqa: E402
-from controller.measure_corners import adjacent_candidates  # noqa: E402
+from controller.measure.edges import measure_edges, targets_from_cad  # noqa: E402
+from controller.measure.corners import adjacent_candidates  # noqa: E402
 from controller.recipe import load_recipe  # noqa: E402
 from planner.geometry import image_distance_thin_lens, matrix_from_pose6  # noqa: E402
 from planner.mesh import mesh_from_recipe  # noqa: E402

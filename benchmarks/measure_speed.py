@@ -1,4 +1,4 @@
-"""Speed of controller.measure.measure_edges: 5 entities in a 5 MP image, one core.
+"""Speed of controller.measure.edges.measure_edges: 5 entities in a 5 MP image, one core.
 
 The example part (config/parts/pocket_block.stl) rendered by sim/render.py with the
 camera of config/recipes/pocket_block.yaml (2448 x 2048, 3.45 um, 16 mm, f/8) from 700 mm
@@ -23,7 +23,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
-from controller.measure import MeasureOptions, measure_edges, targets_from_cad  # noqa: E402
+from controller.measure.edges import MeasureOptions, measure_edges, targets_from_cad  # noqa: E402
 from planner.camera import CameraModel  # noqa: E402
 from planner.geometry import cam_T_world_look_at, matrix_from_rotvec, transform  # noqa: E402
 from sim.render import Light, Scene, render  # noqa: E402

@@ -26,15 +26,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner import error_models  # noqa: E402
+from planner.error_model import models as error_models  # noqa: E402
 from planner.camera import seed_camera  # noqa: E402
-from planner.coverage import best_aimed_start, optimize_de  # noqa: E402
+from planner.optimize.de import optimize_de  # noqa: E402
+from planner.optimize.run import best_aimed_start  # noqa: E402
 from planner.model import MeasurementNoise, PoseError  # noqa: E402
-from planner.optimize_default import optimize_default  # noqa: E402
-from planner.optimize_ga import optimize_ga  # noqa: E402
-from planner.optimize_mvp import optimize_mvp  # noqa: E402
-from planner.optimize_nlp import minimize_nlp  # noqa: E402
-from planner.problem import make_problem  # noqa: E402
+from planner.optimize.default import optimize_default  # noqa: E402
+from planner.optimize.ga import optimize_ga  # noqa: E402
+from planner.optimize.mvp import optimize_mvp  # noqa: E402
+from planner.optimize.nlp import minimize_nlp  # noqa: E402
+from planner.optimize.problem import make_problem  # noqa: E402
 
 H12 = (np.array([[0.0, 200.0, 400.0]]), np.array([[100.0, 200.0, 400.0]]))
 HW = (np.array([[0.0, 200.0, 400.0], [0.0, 200.0, 200.0]]), np.array([[100.0, 200.0, 400.0], [0.0, 200.0, 400.0]]))

@@ -4,7 +4,7 @@ measurement, N parts of known true size, every verdict checked against the truth
     python benchmarks/truth_run.py [--parts 200] [--recipe config/recipes/stepped_block.yaml]
                                    [--out results/truth_run] [--replan] [--seed S]
 
-The run goes through ``controller.cmd_run.run`` itself (the command's own argument
+The run goes through ``controller.cli.run.run`` itself (the command's own argument
 parser, cell wiring, heartbeat, store and truth report); two of its helpers are
 wrapped for the duration of the call only to *observe* what they build: the
 simulated part supply (true size per part id) and the run summary. Nothing is
@@ -43,7 +43,7 @@ CONFIDENCE = 0.99
 @contextlib.contextmanager
 def _observe_run():
     """Wrap cmd_run's sim wiring and truth report to keep what they are given/build."""
-    from controller import cmd_run
+    from controller.cli import run as cmd_run
 
     seen: dict = {}
     wire, report = cmd_run._wire_sim_cell, cmd_run._truth_report
@@ -68,7 +68,7 @@ def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | No
                 replan: bool = False) -> Path:
     """``<out>/plan.yaml``: planned once (as ``viper run`` plans), reused while its recipe
     digest matches the recipe's."""
-    from controller import cmd_run
+    from controller.cli import run as cmd_run
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
@@ -175,8 +175,8 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
               quiet: bool = False) -> dict:
     """Run ``viper run`` for ``n_parts`` on the simulated cell and compare with the truth.
     Returns the figures (see :func:`format_figures`)."""
-    from controller import cmd_run
-    from controller.cycle import CycleConfig
+    from controller.cli import run as cmd_run
+    from controller.sequencer.cycle import CycleConfig
     from controller.plan_model import Plan
     from controller.report import build_report
     from controller.store import ResultsStore

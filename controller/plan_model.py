@@ -231,7 +231,7 @@ def _window(r: _R, v, fld: str) -> tuple[float, float]:
     0 <= t0 <= MAX_DELAY_S (the engine's longest delay), t0 < t1."""
     if not isinstance(v, (list, tuple)) or len(v) != 2:
         r.fail(fld, f"expected [t0, t1] in seconds after the part trigger, got {v!r}")
-    from controller.messages import MAX_DELAY_S      # the engine's longest wait
+    from controller.sequencer.messages import MAX_DELAY_S      # the engine's longest wait
     t0 = r.number(v[0], fld + "[0]", lo=0, hi=MAX_DELAY_S)
     t1 = r.number(v[1], fld + "[1]")
     if not t1 > t0:

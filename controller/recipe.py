@@ -217,14 +217,14 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     if not isinstance(optimizer, str):
         c.add("planner.optimizer", f"must be a string, got {optimizer!r}")
     seed = c.number(pl.get("seed"), "planner.seed", lo=0, integer=True, default=0)
-    nz = c.mapping(pl.get("measurement_noise"), "planner.measurement_noise", NOISE_KEYS)
+    nz = c.mapping(pl.get("measurement_noise"), "planner.error_model.measurement_noise", NOISE_KEYS)
     noise = MeasurementNoise()
     nmodel = nz.get("model", "pixel")
-    sigma = c.number(nz.get("sigma_px"), "planner.measurement_noise.sigma_px", lo=0, default=0.0)
+    sigma = c.number(nz.get("sigma_px"), "planner.error_model.measurement_noise.sigma_px", lo=0, default=0.0)
     if nmodel not in ("pixel", "subpixel"):
-        c.add("planner.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
+        c.add("planner.error_model.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
     elif nmodel == "subpixel" and not nz.get("sigma_px"):
-        c.add("planner.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
+        c.add("planner.error_model.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
     elif sigma is not None:
         noise = MeasurementNoise(nmodel, sigma)
     options = PlannerOptions(model if model in MODELS else "default", noise,

@@ -32,7 +32,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from controller.result_codes import ResultCode
+from controller.sequencer.result_codes import ResultCode
 
 SCHEMA_VERSION = 1
 IMAGE_POLICIES = ("all", "failures", "none")

@@ -6,6 +6,8 @@ device or library produced it.
 """
 from __future__ import annotations
 
+from common.errors import ConfigError  # noqa: F401  (the one ConfigError, re-exported to drivers' users)
+
 
 class DeviceError(Exception):
     """Base of all device errors. ``device`` names the device (e.g. 'robot')."""
@@ -42,11 +44,3 @@ class SetpointOutOfRange(DeviceError, ValueError):
     """A set-point was refused before being sent: value and limit in the message."""
 
 
-class ConfigError(ValueError):
-    """A configuration file is invalid: names the file, the field and the reason."""
-
-    def __init__(self, file: str, field: str, reason: str):
-        super().__init__(f"{file}: {field}: {reason}")
-        self.file = file
-        self.field = field
-        self.reason = reason

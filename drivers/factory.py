@@ -1,25 +1,61 @@
 """Build a cell (robot, lens, camera, PLC) from a validated cell config.
 
 ``build_cell(cell_config)`` constructs every backend and connects nothing (each
-backend's ``connect()`` is separate). Backends by name:
+backend's ``connect()`` is separate). Backends are looked up by (kind, name) in one
+registry:
 
-    robot:  ur_rtde (drivers.ur_rtde_robot.URRtdeRobot) | sim (sim.sim_robot.SimRobot)
-    lens:   ef232 (drivers.ef232_lens.EF232Lens)         | sim (sim.sim_lens.SimLens)
-    camera: opencv | replay (drivers.opencv_camera)      | sim (sim.sim_camera.SimCamera)
-    plc:    modbus (drivers.modbus_plc.ModbusPlc)        | sim (sim.sim_plc.SimPlc)
+    robot:  ur_rtde (drivers.ur_rtde_robot.URRtdeRobot)
+    lens:   ef232 (drivers.ef232_lens.EF232Lens)
+    camera: opencv | replay (drivers.opencv_camera)
+    plc:    modbus (drivers.modbus_plc.ModbusPlc)
 
-Simulated backends live in sim/, which may import drivers but not the other way
-round at import time: they are imported here inside the function, by name.
+The real backends above register here. Other packages register theirs through the
+``viper.backends`` entry-point group (pyproject.toml): each entry point is a callable
+taking ``register_backend``; the simulated backends (``sim`` for every kind) come from
+``sim.backends:register``. drivers never imports sim: the link is declared in the
+package metadata, not written as an import or a module name in a string here.
 """
 from __future__ import annotations
 
-import importlib
 import inspect
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Callable
 
 from .cell_config import CellConfig, load_cell_config
 from .errors import ConfigError
+
+KINDS = ("robot", "lens", "camera", "plc")
+_BACKENDS: dict[tuple[str, str], Callable] = {}
+_plugins_loaded = False
+
+
+def register_backend(kind: str, name: str, builder: Callable) -> None:
+    """Register ``builder(cfg: CellConfig, **extra)`` as backend ``name`` of ``kind``."""
+    if kind not in KINDS:
+        raise ValueError(f"backend kind must be one of {KINDS}, got {kind!r}")
+    _BACKENDS[(kind, name)] = builder
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for ep in entry_points(group="viper.backends"):
+        ep.load()(register_backend)
+
+
+def backend_builder(cfg: CellConfig, kind: str, name: str) -> Callable:
+    """The registered builder of backend ``name`` for ``kind``; ConfigError naming the field."""
+    if (kind, name) not in _BACKENDS:
+        _load_plugins()
+    try:
+        return _BACKENDS[(kind, name)]
+    except KeyError:
+        known = sorted(n for k, n in _BACKENDS if k == kind)
+        raise ConfigError(cfg.file, f"{kind}.backend", f"no backend {name!r} is installed "
+                                                       f"(installed: {', '.join(known)})") from None
 
 
 @dataclass
@@ -45,39 +81,7 @@ class Cell:
             raise errors[0]
 
 
-def _import(cfg: CellConfig, field: str, module: str, attr: str):
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(cfg.file, field, f"backend needs {module}.{attr}, which is not available "
-                                           f"({exc})") from None
-
-
-def build_robot(cfg: CellConfig):
-    r = cfg.robot
-    if r.backend == "ur_rtde":
-        cls = _import(cfg, "robot.backend", "drivers.ur_rtde_robot", "URRtdeRobot")
-        kw = dict(name="robot", connect_timeout=r.connect_timeout_s, move_timeout=r.move_timeout_s)
-        if r.frequency_hz is not None:
-            kw["frequency_hz"] = r.frequency_hz
-        kw.update(r.options)
-        return cls(r.host, **_accepted(cls, kw, cfg, "robot.options"))
-    cls = _import(cfg, "robot.backend", "sim.sim_robot", "SimRobot")
-    if hasattr(cls, "from_cell_config"):
-        return cls.from_cell_config(cfg)
-    kin = _import(cfg, "robot.backend", "sim.ur_kinematics", "matrix_from_pose_vector")
-    PoseErrorModel = _import(cfg, "robot.backend", "sim.pose_error", "PoseErrorModel")
-    err = cfg.robot_error or {}
-    kw = dict(name="robot", move_timeout=r.move_timeout_s,
-              home=kin(cfg.home_pose),                      # mm + rotation vector -> 4x4 (mm)
-              tcp_T_frame=kin(cfg.tcp_T_cam),      # error applied in the camera frame (seeds)
-              error=PoseErrorModel.from_sd(err.get("translation_sd_mm", 0.0), err.get("rotation_sd_rad", 0.0)),
-              seed=err.get("seed", 0))
-    kw.update(r.options)
-    return cls(**_accepted(cls, kw, cfg, "robot.options"))
-
-
-def _accepted(cls, kw: dict, cfg: CellConfig, field: str) -> dict:
+def accepted_options(cls, kw: dict, cfg: CellConfig, field: str, options: dict) -> dict:
     """Keep the keyword arguments ``cls`` takes; an unknown *option* is a config error."""
     params = inspect.signature(cls).parameters
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
@@ -86,46 +90,78 @@ def _accepted(cls, kw: dict, cfg: CellConfig, field: str) -> dict:
     for k, v in kw.items():
         if k in params:
             out[k] = v
-        elif k in cfg.robot.options:
+        elif k in options:
             raise ConfigError(cfg.file, f"{field}.{k}", f"not an option of {cls.__name__} "
                               f"(options: {', '.join(p for p in params if p not in ('self', 'host'))})")
     return out
 
 
-def build_lens(cfg: CellConfig):
+def _ur_rtde_robot(cfg: CellConfig):
+    from .ur_rtde_robot import URRtdeRobot
+
+    r = cfg.robot
+    kw = dict(name="robot", connect_timeout=r.connect_timeout_s, move_timeout=r.move_timeout_s)
+    if r.frequency_hz is not None:
+        kw["frequency_hz"] = r.frequency_hz
+    kw.update(r.options)
+    return URRtdeRobot(r.host, **accepted_options(URRtdeRobot, kw, cfg, "robot.options", r.options))
+
+
+def _ef232_lens(cfg: CellConfig):
+    from .ef232_lens import EF232Lens
+
     c = cfg.lens
-    if c.backend == "ef232":
-        from .ef232_lens import EF232Lens
-        return EF232Lens(c.port, calibration=c.calibration, baudrate=c.baudrate, timeout_s=c.timeout_s,
-                         move_timeout_s=c.move_timeout_s, learn_timeout_s=c.learn_timeout_s,
-                         focus_tolerance_counts=c.focus_tolerance_counts, name="lens")
-    SimLens = _import(cfg, "lens.backend", "sim.sim_lens", "SimLens")
-    return SimLens.from_lens_config(c)
+    return EF232Lens(c.port, calibration=c.calibration, baudrate=c.baudrate, timeout_s=c.timeout_s,
+                     move_timeout_s=c.move_timeout_s, learn_timeout_s=c.learn_timeout_s,
+                     focus_tolerance_counts=c.focus_tolerance_counts, name="lens")
+
+
+def _opencv_camera(cfg: CellConfig, render: Callable | None = None):
+    from .opencv_camera import FrameChecks, OpenCVCamera
+
+    c = cfg.camera
+    return OpenCVCamera(c.source, exposure_us=c.exposure_us, gain_db=c.gain_db,
+                        exposure_unit_us=c.exposure_unit_us, capture_timeout_s=c.capture_timeout_s,
+                        grayscale=c.grayscale, checks=FrameChecks.from_camera_config(c), name="camera")
+
+
+def _replay_camera(cfg: CellConfig, render: Callable | None = None):
+    from .opencv_camera import FrameChecks, ReplayCamera
+
+    c = cfg.camera
+    return ReplayCamera(c.source, loop=c.loop, grayscale=c.grayscale, checks=FrameChecks.from_camera_config(c),
+                        name="camera")
+
+
+def _modbus_plc(cfg: CellConfig):
+    from .modbus_plc import ModbusPlc
+
+    c = cfg.plc
+    return ModbusPlc(c.host, c.port, signals=c.signals, device_id=c.device_id, timeout_s=c.timeout_s,
+                     retries=c.retries, name="plc")
+
+
+register_backend("robot", "ur_rtde", _ur_rtde_robot)
+register_backend("lens", "ef232", _ef232_lens)
+register_backend("camera", "opencv", _opencv_camera)
+register_backend("camera", "replay", _replay_camera)
+register_backend("plc", "modbus", _modbus_plc)
+
+
+def build_robot(cfg: CellConfig):
+    return backend_builder(cfg, "robot", cfg.robot.backend)(cfg)
+
+
+def build_lens(cfg: CellConfig):
+    return backend_builder(cfg, "lens", cfg.lens.backend)(cfg)
 
 
 def build_camera(cfg: CellConfig, render: Callable | None = None):
-    from .opencv_camera import FrameChecks, OpenCVCamera, ReplayCamera
-
-    c = cfg.camera
-    checks = FrameChecks.from_camera_config(c)
-    if c.backend == "opencv":
-        return OpenCVCamera(c.source, exposure_us=c.exposure_us, gain_db=c.gain_db,
-                            exposure_unit_us=c.exposure_unit_us, capture_timeout_s=c.capture_timeout_s,
-                            grayscale=c.grayscale, checks=checks, name="camera")
-    if c.backend == "replay":
-        return ReplayCamera(c.source, loop=c.loop, grayscale=c.grayscale, checks=checks, name="camera")
-    SimCamera = _import(cfg, "camera.backend", "sim.sim_camera", "SimCamera")
-    return SimCamera.from_camera_config(c, render=render)
+    return backend_builder(cfg, "camera", cfg.camera.backend)(cfg, render=render)
 
 
 def build_plc(cfg: CellConfig):
-    c = cfg.plc
-    if c.backend == "modbus":
-        from .modbus_plc import ModbusPlc
-        return ModbusPlc(c.host, c.port, signals=c.signals, device_id=c.device_id, timeout_s=c.timeout_s,
-                         retries=c.retries, name="plc")
-    SimPlc = _import(cfg, "plc.backend", "sim.sim_plc", "SimPlc")
-    return SimPlc.from_plc_config(c)
+    return backend_builder(cfg, "plc", cfg.plc.backend)(cfg)
 
 
 def build_cell(cell_config: CellConfig | str, *, render: Callable | None = None) -> Cell:

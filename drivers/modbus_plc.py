@@ -14,7 +14,7 @@ failures two ways, both mapped here to ``drivers.errors``:
 
 Thread safe: the pymodbus sync client is not, so one lock serialises every
 request/reply (``_call``) and ``connect()``/``close()``. The controller's heartbeat
-thread (controller/heartbeat.py) shares the driver with the engine this way.
+thread (controller/sequencer/heartbeat.py) shares the driver with the engine this way.
 """
 from __future__ import annotations
 

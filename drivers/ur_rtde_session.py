@@ -30,7 +30,7 @@ import numpy as np
 from drivers.errors import (DeviceConnectionError, DeviceError, DeviceFault, DeviceTimeout,
                             ProtocolError, SetpointOutOfRange)
 from drivers.protocols import RobotState
-from drivers.rotations import matrix_from_rotvec, rotvec_from_matrix
+from common.rotations import matrix_from_rotvec, rotvec_from_matrix
 
 RTDE_PORT, SCRIPT_PORT, DASHBOARD_PORT = 30004, 30003, 29999
 

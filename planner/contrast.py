@@ -12,7 +12,7 @@ An edge between two seen faces has contrast |s1 - s2|. With one seen face, the o
 side is whatever a sight line just past the edge hits (another part surface, or the
 background).
 
-What the edge measurement (controller/measure.py) needs, and so what the margin asks:
+What the edge measurement (controller/measure/edges.py) needs, and so what the margin asks:
 
 - enough contrast everywhere along the edge (``min_contrast``: the smallest contrast over
   the probes, in the edge's dominant polarity; negative where the polarity flips), and

@@ -20,23 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.threads import single_threaded
+from planner.optimize.threads import single_threaded
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
-from planner.geometry import cam_T_world_look_at
+from planner.geometry import cam_T_world_look_at, fibonacci_sphere
+from planner.optimize.run import run_optimizer
 
 
 # ------------------------------------------------------------------ candidates
-
-
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors (n, 3) (golden-angle spiral)."""
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    r = np.sqrt(np.maximum(0.0, 1 - z * z))
-    phi = np.pi * (3 - np.sqrt(5.0)) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
 
 
 def viewing_sphere_candidates(targets, radii, n_directions: int = 200, rolls=(0.0, np.pi / 2),
@@ -231,7 +223,7 @@ _FREE = 1e3      # margin of a pass/fail test that passes (never reported as bin
 @dataclass
 class Assessment:
     """Candidates assessed: probability (N, k), margins (N, k, c) (<= 0 holds; scaled),
-    names (c,), errors (planner.error_models.EntityErrors), joints (N,) list of IK solutions."""
+    names (c,), errors (planner.error_model.models.EntityErrors), joints (N,) list of IK solutions."""
 
     probability: np.ndarray
     margins: np.ndarray
@@ -248,7 +240,7 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
            model_kw=None, chunk: int = 512, threshold: float | None = None) -> Assessment:
     """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
 
-    Margins (scaled like planner.problem, <= 0 holds): resolution, sensor (the entity's
+    Margins (scaled like planner.optimize.problem, <= 0 holds): resolution, sensor (the entity's
     endpoints on the sensor), focus (the entity alone within the depth of field at the
     recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), contrast
     (planner.contrast: the predicted radiance difference across the edge under the camera's
@@ -260,7 +252,7 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     other constraints with P >= threshold; elsewhere they are 0 (not checked).
     """
     from planner import constraints as cons
-    from planner import error_models
+    from planner.error_model import models as error_models
     from planner.contrast import contrast_margin
     from planner.kinematics import ClearanceChecker, reachable
     from planner.mesh import mesh_from_recipe
@@ -333,7 +325,7 @@ def _inv_pose(T):
 def _concat_errors(errs):
     if len(errs) == 1:
         return errs[0]
-    from planner.error_models import EntityErrors
+    from planner.error_model.models import EntityErrors
     cat = {f: np.concatenate([getattr(e, f) for e in errs]) for f in
            ("image_length_mm", "image_length_px", "dL_mm", "mean_mm", "mse_mm2", "probability", "p_lost",
             "total_mse_mm2", "measurable")}
@@ -471,9 +463,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner import kinematics, optics
     from planner import mesh as meshmod
     from planner.geometry import invert as _inv
-    from planner.optimize_default import aimed_starts
+    from planner.optimize.default import aimed_starts
     from planner.plan import EntityRequirement, Plan, PlannedSetting, UnmeasuredEntity
-    from planner.problem import problem_from_recipe
+    from planner.optimize.problem import problem_from_recipe
 
     say = progress or (lambda frac, text: None)
     seed = recipe.planner.seed if seed is None else int(seed)
@@ -626,72 +618,4 @@ def _viper_version() -> str:
         return "unknown"
 
 
-from planner.optimize_result import OPTIMIZERS  # noqa: E402  (one list, shared with viper plan)
 
-
-def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_options=None):
-    """Run one of the optimizers on a problem -> OptimizeResult.
-
-    nlp starts from ``x0`` or, without one, from the best aimed start (seed 000 gives the
-    NLP a start; the aimed starts are the shipped optimizer's first stage). ga runs seed 001's
-    parameters (Pc 0.9, Pm 0.1, N 100) capped at 105 generations unless ``ga_options`` say
-    otherwise. de is scipy's differential_evolution on the same objective with the
-    constraints as penalties. mvp is seed 002's viewpoint synthesis (candidate volume,
-    farthest point from its boundary, minimal circumscribing cone, optics).
-    """
-    from planner.optimize_default import optimize_default
-    if name == "default":
-        return optimize_default(problem, rng)
-    if name == "ga":
-        from planner.optimize_ga import optimize_ga
-        opts = {"max_generations": 105, **(ga_options or {})}   # seed 001 Table III's 105 generations
-        return optimize_ga(problem, rng, **opts)
-    if name == "nlp":
-        from planner.optimize_nlp import minimize_nlp
-        if x0 is None:
-            x0 = best_aimed_start(problem)
-        return minimize_nlp(problem, x0)
-    if name == "de":
-        return optimize_de(problem, rng, **(de_options or {}))
-    if name == "mvp":
-        from planner.optimize_mvp import optimize_mvp     # seed 002 secs. 4-5 (planner/mvp.py)
-        return optimize_mvp(problem, rng)
-    raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {name!r}")
-
-
-def best_aimed_start(problem):
-    """The best of the shipped optimizer's aimed starts (seed pose), by the problem's objective."""
-    from planner.geometry import seed_pose_from_cam_T_world
-    from planner.optimize_default import start_set
-    i = problem.info
-    T, _, _, _ = start_set(i)
-    X = np.clip(seed_pose_from_cam_T_world(T, i["camera"].d), problem.lower, problem.upper)
-    f, g = problem.evaluate(X)
-    pen = np.where(np.all(g <= 0, axis=1), f, 1e6 + np.maximum(g, 0).sum(axis=1))
-    return X[int(np.argmin(pen))]
-
-
-@single_threaded
-def optimize_de(problem, rng, *, popsize: int = 15, maxiter: int = 300, tol: float = 1e-6):
-    """scipy.optimize.differential_evolution on the problem (vectorised; infeasible points
-    ranked after feasible ones by their total violation). -> OptimizeResult."""
-    import time as _time
-
-    from scipy.optimize import differential_evolution
-
-    from planner.optimize_result import OptimizeResult
-    t0 = _time.perf_counter()
-    ev0 = problem.evaluations
-
-    def fun(Xt):
-        f, g = problem.evaluate(np.asarray(Xt).T)
-        viol = np.maximum(g, 0).sum(axis=1)
-        return np.where(viol <= 0, f, 1e6 + viol)
-
-    r = differential_evolution(fun, list(zip(problem.lower, problem.upper)), vectorized=True, updating="deferred",
-                               popsize=popsize, maxiter=maxiter, tol=tol, seed=rng, polish=False)
-    f, g = problem.evaluate(r.x[None])
-    feas = bool(np.all(g[0] <= 0))
-    return OptimizeResult(x=r.x, objective=float(f[0]), margins=g[0], success=bool(r.success) and feas,
-                          feasible=feas, message=str(r.message), evaluations=problem.evaluations - ev0,
-                          iterations=int(r.nit), time_s=_time.perf_counter() - t0, method="de")

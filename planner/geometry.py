@@ -263,3 +263,12 @@ def segment_image(cam_T_world, A, B, image_distance, pixel_pitch):
         "z2": z2,
         "in_front": (z1 > 0) & (z2 > 0),
     }
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """n nearly uniform unit vectors (n, 3) (golden-angle spiral)."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    r = np.sqrt(np.maximum(0.0, 1 - z * z))
+    phi = np.pi * (3 - np.sqrt(5.0)) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)

@@ -40,7 +40,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation, Slerp
 
-from drivers.errors import ConfigError
+from common.errors import ConfigError
 
 
 # ------------------------------------------------------------------ format

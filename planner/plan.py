@@ -254,7 +254,7 @@ def _plain(v):
 
 def apply_schedule(plan: Plan, scheduled: list, entities) -> Plan:
     """The plan with scheduled settings (each a PlannedSetting with ``window_s``, e.g. from
-    planner.optimize_mvp.schedule_for_recipe with a cell) measuring ``entities`` (names).
+    planner.optimize.mvp.schedule_for_recipe with a cell) measuring ``entities`` (names).
 
     The scheduled settings replace the ordinary coverage of those entities: they are taken
     out of the ordinary settings (a setting left with no entity is dropped; its lens

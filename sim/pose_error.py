@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.rotations import matrix_from_rotvec, rotvec_from_matrix  # noqa: F401 (re-exported)
+from common.rotations import matrix_from_rotvec, rotvec_from_matrix  # noqa: F401 (re-exported)
 
 
 def _check_var(name: str, value) -> np.ndarray:

@@ -112,3 +112,42 @@ def _inv(T):
     out[:3, :3] = R.T
     out[:3, 3] = -R.T @ T[:3, 3]
     return out
+
+
+def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibration, tcp_T_cam, base_T_part,
+             seed: int, parts: int, scale_sd: float) -> PartSupply:
+    """``viper run`` on a cell whose camera is ``sim`` (entry point ``viper.sim_cell``): parts of
+    known true size, a feeder that presents exactly ``parts`` parts on the in-process PLC, and
+    the rendering camera in place of ``cell.camera``. Returns the part supply (the truth)."""
+    from sim.sim_camera import SimCamera
+    from sim.sim_plc import PartFeeder
+
+    supply = PartSupply(vertices, faces, entities, seed=seed, scale_sd=scale_sd)
+    if cell_cfg.plc.backend == "sim":     # the in-process PLC presents exactly `parts` parts
+        feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
+        first = int(feeder_cfg.get("first_part_id", 1001))
+        feeder = PartFeeder(list(range(first, first + parts)),
+                            result_timeout_s=float(feeder_cfg.get("result_timeout_s", 60.0)),
+                            ack_timeout_s=float(feeder_cfg.get("ack_timeout_s", 5.0)),
+                            interval_s=float(feeder_cfg.get("interval_s", 0.0)))
+        feeder.disconnect_hook = lambda: cell.plc.inject("disconnect")
+        cell.plc.feeder = feeder
+    hook = make_render_hook(supply=supply, camera_model=camera_model, robot=cell.robot, lens=cell.lens,
+                            calibration=calibration, plc=cell.plc, tcp_T_cam=tcp_T_cam, base_T_part=base_T_part,
+                            rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg))
+    cam = cell.camera
+    cell.camera = SimCamera(camera_model.width_px, camera_model.height_px, render=hook,
+                            exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,
+                            checks=cam.checks)
+    return supply
+
+
+def _true_pose_source(cell, cell_cfg):
+    """Where the renderer learns the arm's true pose: the in-process arm's true_pose(), or
+    the UR emulator's control port (``viper sim up``); a real arm cannot tell it."""
+    if hasattr(cell.robot, "true_pose"):
+        return cell.robot.true_pose
+    if cell_cfg.robot.backend == "ur_rtde":
+        return emulator_true_pose(cell_cfg.robot.host)
+    raise ValueError(f"camera.backend: a sim camera needs a simulated arm to know the true pose "
+                     f"(robot backend is {cell_cfg.robot.backend!r})")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from drivers.errors import ConfigError
+from common.errors import ConfigError
 
 from .gaussian_map import GaussianMap, GaussianMapError, gaussian_map_from_mesh
 from .intensity import OpticalModel

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
-from controller.cycle import CycleConfig, run_parts
-from controller.engine import RunEngine
-from controller.measurement_types import EntityMeasurement
-from controller.packml import Command, State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.engine import RunEngine
+from controller.measure.records import EntityMeasurement
+from controller.sequencer.packml import Command, State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from drivers.cell_config import parse_cell_config
 from drivers.factory import build_cell

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from controller.heartbeat import Heartbeat
+from controller.sequencer.heartbeat import Heartbeat
 from drivers.cell_config import load_cell_config
 from drivers.modbus_plc import ModbusPlc
 from sim.modbus_plc_server import ModbusPlcServer

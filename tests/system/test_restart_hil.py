@@ -2,7 +2,7 @@
 emulators: UR controller (subprocess, RTDE + dashboard), EF-232 (TCP), Modbus TCP PLC with
 its part feeder. The emulators belong to this test process and outlive the controller.
 
-The controller is a child process running ``controller.cycle.run_parts`` with the REAL
+The controller is a child process running ``controller.sequencer.cycle.run_parts`` with the REAL
 drivers built by ``drivers.factory.build_cell`` from a cell file, and the heartbeat exactly
 as ``viper run`` wires it (``Heartbeat.for_cell``). The camera is the in-process sim and
 the measurement a stand-in (nominal lengths): this is about the record, the PLC and the arm.
@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 import yaml
 
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from drivers.cell_config import parse_cell_config
 from sim.ef232_emulator import EF232Emulator
@@ -54,9 +54,9 @@ ENTITIES = {"width": dict(nominal_mm=25.0, tolerance_mm=0.01, threshold=0.95),
 CHILD = textwrap.dedent("""
     import json, sys
     import numpy as np
-    from controller.cycle import CycleConfig, run_parts
-    from controller.heartbeat import Heartbeat
-    from controller.measurement_types import EntityMeasurement
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.heartbeat import Heartbeat
+    from controller.measure.records import EntityMeasurement
     from controller.plan_model import Plan
     from controller.store import ResultsStore
     from drivers.cell_config import load_cell_config

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-CMD = [sys.executable, "-m", "controller.cmd_sim"]
+CMD = [sys.executable, "-m", "sim.cli"]
 
 
 def free_port() -> int:

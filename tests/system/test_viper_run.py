@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-from controller.cli import main
+from controller.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

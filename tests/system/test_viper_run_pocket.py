@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.cli import main
+from controller.cli.main import main
 from controller.recipe import load_recipe
 from planner.mesh import mesh_from_recipe
 from sim.sim_cell import PartSupply

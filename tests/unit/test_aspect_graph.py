@@ -180,7 +180,7 @@ def test_cli_table_json_and_picture(tmp_path, capsys):
     import argparse
     import json
 
-    from controller import cmd_aspect
+    from controller.cli import aspect as cmd_aspect
     parser = argparse.ArgumentParser()
     cmd_aspect.register(parser.add_subparsers())
     png = tmp_path / "aspect.png"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from controller.cli import main
+from controller.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 RECIPE = str(ROOT / "config" / "recipes" / "pocket_block.yaml")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller import cmd_view
+from controller.cli import view as cmd_view
 from controller.recipe import load_recipe
 from planner.constraints import all_margins, evaluate_constraints
 from planner.geometry import invert, seed_pose_from_cam_T_world

@@ -7,12 +7,12 @@ import pytest
 from scipy import stats
 
 from controller import decision as dc
-from controller.cycle import CycleConfig, run_parts
-from controller.engine import RunEngine
-from controller.measurement_types import EntityMeasurement
-from controller.packml import Command, IllegalCommand, State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.engine import RunEngine
+from controller.measure.records import EntityMeasurement
+from controller.sequencer.packml import Command, IllegalCommand, State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from drivers.errors import ConfigError, DeviceFault, DeviceTimeout
 from drivers.protocols import Frame
@@ -389,7 +389,7 @@ def test_ctrl_c_is_a_clean_stop(rng, store):
     import os
     import signal
 
-    from controller.engine import stop_on_sigint
+    from controller.sequencer.engine import stop_on_sigint
     cell, plan, meas = setup(nominal_parts(3), rng)
     eng = RunEngine(cell, measure=meas)
     cell.robot.move_hook = lambda n, t: os.kill(os.getpid(), signal.SIGINT) if n == 3 else None

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.measurement_types import EntityMeasurement
+from controller.measure.records import EntityMeasurement
 from drivers.errors import DeviceConnectionError, DeviceFault
 from drivers.protocols import Frame, LensPosition, RobotState
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from controller.cycle import CycleConfig
+from controller.sequencer.cycle import CycleConfig
 from controller.plan_model import Plan, check_plan_for_recipe
 from drivers.errors import ConfigError
 from test_cycle_fakes import make_plan_dict

@@ -10,10 +10,10 @@ import textwrap
 from pathlib import Path
 
 
-from controller.cycle import CycleConfig, run_parts
-from controller.packml import State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.packml import State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
 
@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 CHILD = textwrap.dedent("""
     import os, signal, sys
     import numpy as np
-    from controller.cycle import CycleConfig, run_parts
+    from controller.sequencer.cycle import CycleConfig, run_parts
     from controller.plan_model import Plan
     from controller.store import ResultsStore
     from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict

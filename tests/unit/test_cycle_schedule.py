@@ -8,11 +8,11 @@ import json
 import pytest
 import yaml
 
-from controller.cycle import CycleConfig, run_parts
-from controller.engine import RunEngine
-from controller.packml import Command, State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.engine import RunEngine
+from controller.sequencer.packml import Command, State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from drivers.errors import ConfigError
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
@@ -205,7 +205,7 @@ def test_a_window_already_past_is_not_even_moved_to(rng, store):
 def test_remeasure_uses_only_open_windows(rng, store):
     # height is undecided at its windowed setting; by the re-measure the window has closed
     cell, eng, clock, trig, caps, plan = rig(rng, [None, (0.0, 0.5)])
-    from controller.measurement_types import EntityMeasurement
+    from controller.measure.records import EntityMeasurement
     eng.measure.hook = lambda name, s: (EntityMeasurement(True, 0.0, 12.0 + 0.02, {})
                                         if name == "height" else None)   # on the limit: undecided
     moves = []

@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.cycle import CycleConfig, run_parts
-from controller.engine import RunEngine
-from controller.measurement_types import EntityMeasurement
-from controller.packml import Command, State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.engine import RunEngine
+from controller.measure.records import EntityMeasurement
+from controller.sequencer.packml import Command, State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from test_cycle_fakes import make_plan_dict
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller import messages as msgs
-from controller.engine import EngineStateError, RunEngine, check_frame, pose_error
-from controller.messages import Interrupted, StepFault
-from controller.packml import Command, State
-from controller.result_codes import ResultCode as RC
+from controller.sequencer import messages as msgs
+from controller.sequencer.engine import EngineStateError, RunEngine, check_frame, pose_error
+from controller.sequencer.messages import Interrupted, StepFault
+from controller.sequencer.packml import Command, State
+from controller.sequencer.result_codes import ResultCode as RC
 from drivers.errors import DeviceTimeout
 from drivers.protocols import Frame
 from test_cycle_fakes import FakeCell, make_parts

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from planner import error_models as em
+from planner.error_model import models as em
 from planner.camera import seed_camera
 from planner.geometry import cam_T_world_look_at
 from planner.model import MeasurementNoise, PoseError
-from planner.quantization import cdf_gauss_plus_uniforms, quantization_widths
+from planner.error_model.quantization import cdf_gauss_plus_uniforms, quantization_widths
 
 CAM = seed_camera()
 PIXEL = MeasurementNoise()

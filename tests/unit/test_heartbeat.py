@@ -1,4 +1,4 @@
-"""The PLC heartbeat (controller/heartbeat.py) and its cell-config key (plc.heartbeat_period_s):
+"""The PLC heartbeat (controller/sequencer/heartbeat.py) and its cell-config key (plc.heartbeat_period_s):
 toggling at the period, pausing while the link is down, surviving failed writes, stopping
 cleanly; and over the in-process simulated PLC while a production run shares the driver."""
 from __future__ import annotations
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
-from controller.cycle import CycleConfig, run_parts
-from controller.heartbeat import Heartbeat
-from controller.measurement_types import EntityMeasurement
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.heartbeat import Heartbeat
+from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan
 from drivers.cell_config import DEFAULT_HEARTBEAT_PERIOD_S, parse_cell_config
 from drivers.errors import ConfigError, DeviceConnectionError
@@ -217,8 +217,8 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
     PLC, and stops it (bit at rest, thread gone) when the run ends. The production loop is
     replaced by a stand-in that connects the PLC (as the engine's Reset does) and watches the
     coil toggle: this is about the wiring, not the cycle."""
-    import controller.cycle as cycle
-    from controller.cli import main
+    import controller.sequencer.cycle as cycle
+    from controller.cli.main import main
 
     raw = sim_raw()
     raw["plc"]["heartbeat_period_s"] = 0.01

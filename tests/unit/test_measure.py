@@ -1,13 +1,13 @@
-"""Edge measurement (controller/measure.py) on analytically rendered polygons with known truth."""
+"""Edge measurement (controller/measure/edges.py) on analytically rendered polygons with known truth."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from controller.measure import EdgeTarget, MeasureInputError, back_project_to_line, measure_edges
-from controller.measure_crb import polygon_bounds
-from controller.measure_model import step_response
+from controller.measure.edges import EdgeTarget, MeasureInputError, back_project_to_line, measure_edges
+from controller.measure.crb import polygon_bounds
+from controller.measure.model import step_response
 from sim.render_polygon import blurred_polygon_image, polygon_coverage, quantize
 
 W, H = 400, 360

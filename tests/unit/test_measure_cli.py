@@ -10,8 +10,8 @@ import pytest
 import trimesh
 import yaml
 
-from controller import cmd_measure
-from controller.measure_plan import load_measure_plan
+from controller.cli import measure as cmd_measure
+from controller.measure.plan import load_measure_plan
 from drivers.errors import ConfigError
 from planner.camera import CameraModel
 from planner.geometry import cam_T_world_look_at

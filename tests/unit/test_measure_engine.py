@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from controller.measure_engine import make_measure
+from controller.measure.engine import make_measure
 from drivers.protocols import Frame
 from planner.camera import CameraModel
 from planner.geometry import cam_T_world_look_at, invert, matrix_from_rotvec, transform

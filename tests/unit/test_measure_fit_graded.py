@@ -1,4 +1,4 @@
-"""The edge fit with levels that change along the edge (controller.measure_fit.graded_edge_model).
+"""The edge fit with levels that change along the edge (controller.measure.fit.graded_edge_model).
 
 Images from exact pixel-area coverage (sim/render_polygon.polygon_coverage, independent of
 the step model) of an oblique straight edge, with the dark level and the contrast changing
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.measure_fit import fit_edge, graded_edge_model, level_gradient_significant, line_frame
+from controller.measure.fit import fit_edge, graded_edge_model, level_gradient_significant, line_frame
 from sim.render_polygon import polygon_coverage
 
 H, W = 400, 160

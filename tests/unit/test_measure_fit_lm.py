@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.measure_fit import fit_edge
+from controller.measure.fit import fit_edge
 
 
 def sharp_edge_image(x0, slope, H=400, W=120, lo=20.0, hi=160.0, noise=1.0, seed=0):

@@ -1,4 +1,4 @@
-"""planner/measurement_noise.py: the closed-form bound against the numerical Cramer-Rao bound."""
+"""planner/error_model/measurement_noise.py: the closed-form bound against the numerical Cramer-Rao bound."""
 from __future__ import annotations
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from controller.measure_crb import polygon_bounds
-from planner.measurement_noise import EFFICIENCY_FACTOR, corner_sd_bound_px, subpixel_sigma_px
+from controller.measure.crb import polygon_bounds
+from planner.error_model.measurement_noise import EFFICIENCY_FACTOR, corner_sd_bound_px, subpixel_sigma_px
 
 
 def square(cx, cy, side, ang):

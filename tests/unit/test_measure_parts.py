@@ -1,7 +1,7 @@
 """Edge measurement on the rendered example parts (stepped block, pocket block) at fixed
 poses like the planner's: every entity is either measured within BOUND_MM of the rendered
 truth or failed with a reason -- never a silently wrong number. The endpoints come from the
-CAD's visible feature edges (controller/measure_corners.py) as corners.
+CAD's visible feature edges (controller/measure/corners.py) as corners.
 
 Poses: camera centre, optical axis and image-down direction in the part frame (mm), the
 rounded poses of the plans `viper run` makes for these recipes. Rendered with a 2x-binned
@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.measure import EdgeTarget, measure_edges, targets_from_cad
-from controller.measure_corners import adjacent_candidates, feature_edges
-from controller.measure_engine import make_measure
+from controller.measure.edges import EdgeTarget, measure_edges, targets_from_cad
+from controller.measure.corners import adjacent_candidates, feature_edges
+from controller.measure.engine import make_measure
 from controller.recipe import load_recipe
 from drivers.protocols import Frame
 from planner.camera import CameraModel

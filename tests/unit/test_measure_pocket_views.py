@@ -18,7 +18,7 @@ had them:
 - the renderer's head-light shades a face with a gradient (n . l changes across it): an edge
   fitted with constant levels comes out tilted and shifted, and the two corners of one
   endpoint disagreed (top_front by 1 px, height by 2 px, pocket_depth by 0.4 px). The step
-  model's levels vary linearly along the edge now (controller.measure_fit.graded_edge_model).
+  model's levels vary linearly along the edge now (controller.measure.fit.graded_edge_model).
 """
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.measure import MeasureOptions, measure_edges
-from controller.measure_engine import plan_targets
+from controller.measure.edges import MeasureOptions, measure_edges
+from controller.measure.engine import plan_targets
 from controller.recipe import load_recipe
 from planner.geometry import image_distance_thin_lens
 from planner.mesh import mesh_from_recipe

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from controller.cli import main
+from controller.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 RECIPE = str(ROOT / "config" / "recipes" / "stepped_block.yaml")

@@ -13,8 +13,8 @@ from planner.camera import CameraModel, seed_camera
 from planner.constraints import evaluate_constraints, fov_cone_margin, resolution_margin
 from planner.geometry import cam_T_world_look_at
 from planner.mesh import mesh_from_recipe
-from planner.optimize_mvp import optimize_mvp
-from planner.problem import problem_from_recipe
+from planner.optimize.mvp import optimize_mvp
+from planner.optimize.problem import problem_from_recipe
 from planner.visibility import VisibilityModel
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

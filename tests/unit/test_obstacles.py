@@ -12,7 +12,7 @@ from drivers.errors import ConfigError
 from planner.mesh import mesh_from_recipe
 from planner.obstacles import (check_min_interval, parse_obstacles, segment_meets_polytope, swept_volume,
                                temporal_interval_search)
-from planner.optimize_mvp import plan_schedule
+from planner.schedule import plan_schedule
 from planner.visibility import VisibilityModel
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -193,7 +193,7 @@ def test_obstacles_from_a_cell_config(tmp_path):
 def test_schedule_for_recipe_is_plan_ready():
     import json
 
-    from planner.optimize_mvp import schedule_for_recipe
+    from planner.schedule import schedule_for_recipe
     r = load_recipe(POCKET)
     obs = parse_obstacles([BAR])
     s, d = schedule_for_recipe(r, obs, 0.0, 10.0, 1.0, entities=["floor_right"])

@@ -4,11 +4,11 @@ and the coarse search quadrature close to the full model."""
 import numpy as np
 import pytest
 
-from planner import error_models
+from planner.error_model import models as error_models
 from planner.camera import seed_camera
 from planner.model import MeasurementNoise, PoseError
-from planner.optimize_default import aimed_starts, coarse_problem, optimize_default
-from planner.problem import make_problem
+from planner.optimize.default import aimed_starts, coarse_problem, optimize_default
+from planner.optimize.problem import make_problem
 
 H12 = (np.array([[0.0, 200.0, 400.0]]), np.array([[100.0, 200.0, 400.0]]))
 HW = (np.array([[0.0, 200.0, 400.0], [0.0, 200.0, 200.0]]), np.array([[100.0, 200.0, 400.0], [0.0, 200.0, 400.0]]))
@@ -30,7 +30,7 @@ def test_default_optimizer_claims_hold_under_monte_carlo(geom):
     assert abs(p_mc - p_claim) < 4 * se + 0.005, (p_mc, p_claim, se)
     # at least as good as the best aimed start (its first stage), up to the coarse search model's
     # ranking resolution
-    from planner.coverage import best_aimed_start
+    from planner.optimize.run import best_aimed_start
     f, g = P.evaluate(best_aimed_start(P))
     if np.all(g <= 0):
         assert -r.objective >= -f[0] - 1e-3

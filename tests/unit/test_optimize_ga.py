@@ -3,8 +3,8 @@ convergence on the population's total fitness, and the optimum of an analytic pr
 import numpy as np
 import pytest
 
-from planner.optimize_ga import decode, encode, optimize_ga
-from planner.problem import Problem
+from planner.optimize.ga import decode, encode, optimize_ga
+from planner.optimize.problem import Problem
 
 C = np.array([0.3, -0.2, 0.5, 0.1, -0.4, 0.2])
 

@@ -6,9 +6,9 @@ import pytest
 
 from planner.camera import seed_camera
 from planner.model import MeasurementNoise, PoseError
-from planner.optimize_default import optimize_default
-from planner.optimize_nlp import minimize_nlp
-from planner.problem import CONSTRAINT_SETS, Problem, make_problem
+from planner.optimize.default import optimize_default
+from planner.optimize.nlp import minimize_nlp
+from planner.optimize.problem import CONSTRAINT_SETS, Problem, make_problem
 
 H12 = (np.array([[0.0, 200.0, 400.0]]), np.array([[100.0, 200.0, 400.0]]))
 W10 = (np.array([[0.0, 200.0, 200.0]]), np.array([[0.0, 200.0, 400.0]]))

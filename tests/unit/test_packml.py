@@ -1,7 +1,7 @@
 """PackML table against an independent listing of ISA-TR88.00.02's state model."""
 import pytest
 
-from controller.packml import (COMMAND_TABLE, STATE_COMPLETE, Command, IllegalCommand,
+from controller.sequencer.packml import (COMMAND_TABLE, STATE_COMPLETE, Command, IllegalCommand,
                                PackMLMachine, State, allowed_commands)
 
 S, C = State, Command

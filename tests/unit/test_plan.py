@@ -3,7 +3,7 @@ sequencer's loader, determinism with a seed, infeasible recipes reported (not dr
 import numpy as np
 import pytest
 
-from planner import error_models
+from planner.error_model import models as error_models
 from planner.camera import seed_camera
 from planner.coverage import plan_recipe
 from planner.kinematics import cell_kinematics_from_config
@@ -128,7 +128,7 @@ def test_recipe_objectives_plan(objective, model):
 def test_sequencer_error_distribution_is_in_object_mm(box_plan):
     """The planner's error is on the sensor; the sequencer decides on object lengths, so the
     plan file scales it by the entity's object length over its image length."""
-    from planner.error_models import evaluate
+    from planner.error_model.models import evaluate
 
     recipe, plan = box_recipe(), box_plan
     d = plan.to_dict()

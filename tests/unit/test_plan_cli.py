@@ -5,7 +5,7 @@ import json
 
 import yaml
 
-from controller import cmd_plan
+from controller.cli import plan as cmd_plan
 
 BOX = {"vertices": [[0, 0, 0], [200, 0, 0], [200, 150, 0], [0, 150, 0], [0, 0, 100], [200, 0, 100],
                     [200, 150, 100], [0, 150, 100]],

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from controller.cli import main
+from controller.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 BAR = {"name": "bar", "box": [80, 1400, 60],
@@ -87,7 +87,7 @@ def test_moving_bar_window_writes_two_full_windowed_settings(bar_plan):
     assert "schedule over [0, 10] s" in bar_plan["err"]
 
     # each windowed setting is a full sequencer setting, checked independently here:
-    from controller.cmd_plan import load_cell
+    from controller.cli.plan import load_cell
     from controller.recipe import load_recipe
     from planner.geometry import invert
     from planner.kinematics import forward, solutions_within_limits
@@ -144,12 +144,12 @@ def test_moving_bar_plan_runs_in_the_simulated_cell_with_the_windows_honoured(ba
     in-process sim cell (rendered, measured). Obstacles are not rendered by sim/render.py:
     this checks the timing, not the occlusion. Fake engine clock: the 5 s wait is instant."""
     assert bar_plan["code"] == 0, bar_plan["err"]
-    from controller.cycle import CycleConfig, run_parts
-    from controller.engine import RunEngine
-    from controller.measure_engine import make_measure
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.engine import RunEngine
+    from controller.measure.engine import make_measure
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
-    from controller.result_codes import ResultCode as RC
+    from controller.sequencer.result_codes import ResultCode as RC
     from controller.store import ResultsStore
     from drivers.cell_config import load_cell_config
     from drivers.factory import build_cell
@@ -235,7 +235,7 @@ def test_unreachable_scheduled_viewpoints_fail_the_schedule_with_the_reason():
     from controller.recipe import load_recipe
     from planner.kinematics import cell_kinematics_from_config
     from planner.obstacles import parse_obstacles
-    from planner.optimize_mvp import schedule_for_recipe
+    from planner.schedule import schedule_for_recipe
 
     recipe = load_recipe(str(ROOT / "config" / "recipes" / "pocket_block.yaml"))
     obs = parse_obstacles([BAR])
@@ -252,9 +252,9 @@ def test_setting_for_viewpoint_reproduces_the_plan_and_refuses_a_low_probability
     P; under a much stricter accuracy the same pose is refused, naming P and the threshold."""
     import dataclasses
 
-    from controller.cmd_plan import load_cell
+    from controller.cli.plan import load_cell
     from controller.recipe import load_recipe
-    from planner.optimize_mvp import setting_for_viewpoint
+    from planner.schedule import setting_for_viewpoint
 
     doc = yaml.safe_load(bar_plan["plan"].read_text())
     recipe = load_recipe(str(bar_plan["recipe"]))

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from planner import quantization as q
-from planner._default_kernel import kernel_cdf
+from planner.error_model import quantization as q
+from planner.error_model.default_kernel import kernel_cdf
 
 
 def _triangle_pdf(x, r):
@@ -54,7 +54,7 @@ def test_compiled_kernel_matches_numpy_form():
 
 
 def test_folding_a_narrow_uniform_moves_the_kernel_cdf_by_at_most_6e_5():
-    from planner._default_kernel import FOLD_RATIO, fold_narrow_uniform
+    from planner.error_model.default_kernel import FOLD_RATIO, fold_narrow_uniform
     xs = np.linspace(-1.6, 1.6, 1601)
     worst = 0.0
     for r in (0.05, 0.1, FOLD_RATIO):

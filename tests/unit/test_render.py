@@ -102,7 +102,7 @@ def test_back_faces_and_pocket_walls(rng):
 
 
 def test_defocus_blur_follows_the_thin_lens(rng):
-    from controller.measure import EdgeTarget, measure_edges
+    from controller.measure.edges import EdgeTarget, measure_edges
     m = plate((40, 30, 5))
     T = above(600.0)
     scene = Scene.from_trimesh(m, light=Light(direction_part=(0, 0, 1)), background=0.1)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from controller import cmd_report
-from controller.cycle import CycleConfig, run_parts
+from controller.cli import report as cmd_report
+from controller.sequencer.cycle import CycleConfig, run_parts
 from controller.plan_model import Plan
 from controller.report import build_report, gauge_type1, process_capability, write_report
 from controller.store import ResultsStore

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from controller import cmd_setup
+from controller.cli import setup as cmd_setup
 from drivers.errors import ConfigError
 from planner.structured_light import config as slc
 

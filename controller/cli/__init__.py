@@ -1,0 +1,1 @@
+"""Command-line interface: `viper` (main.py) and one module per sub-command."""

@@ -1,0 +1,395 @@
+"""The ``viper`` command line.
+
+Subcommands are registered by small modules (``controller/cli/*.py``, each with
+``register(subparsers)``); this file owns the common ones (evaluate, curve, check)
+and turns every anticipated error into ``viper: <message>`` and a non-zero exit code.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import numpy as np
+
+from controller.cli import aspect as aspect_cmd
+from controller.cli import measure as measure_cmd
+from controller.cli import plan as plan_cmd
+from controller.cli import report as report_cmd
+from controller.cli import run as run_cmd
+from controller.cli import setup as setup_cmd
+from controller.cli import view as view_cmd
+from drivers.errors import ConfigError, DeviceError
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+# Subcommand modules; each registers itself. Commands of packages outside the controller
+# (``viper sim``: sim/cli.py) plug in through the ``viper.commands`` entry-point group.
+COMMAND_MODULES = (plan_cmd, run_cmd, view_cmd, measure_cmd, report_cmd, setup_cmd, aspect_cmd)
+
+CONVENTIONS = ("seed", "opencv", "ur")
+
+
+# ----------------------------------------------------------------- poses
+
+
+def parse_numbers(text: str, n: int, what: str) -> np.ndarray:
+    try:
+        vals = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise ValueError(f"{what}: expected {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{what}: expected {n} finite comma-separated numbers, got {text!r}")
+    return np.array(vals)
+
+
+def cam_T_part_from_args(args, recipe, cell=None) -> np.ndarray:
+    """The camera pose the user gave, as OpenCV cam_T_part.
+
+    --pose with --convention:
+      seed    (tx, ty, tz, phi, theta, psi): seed 000's convention (t the camera position, mm;
+              angles in rad; R = (Rz Ry Rx)^T).
+      opencv  (tx, ty, tz, rx, ry, rz): tvec (mm) and rvec of cam_T_part, as solvePnP returns them.
+      ur      (x, y, z, rx, ry, rz): the robot's base_T_tcp (mm, rotation vector); the cell's
+              hand-eye tcp_T_cam and fixture base_T_part complete the chain.
+    --look-from X,Y,Z: camera at that point (part frame, mm) looking at the entities' centroid.
+    """
+    from planner import geometry as g
+
+    if getattr(args, "look_from", None):
+        eye = parse_numbers(args.look_from, 3, "--look-from")
+        A, B = recipe.endpoints
+        target = np.vstack([A, B]).mean(axis=0)
+        if np.linalg.norm(eye - target) < 1e-6:
+            raise ValueError("--look-from: the camera cannot sit on the entities' centroid")
+        return g.cam_T_world_look_at(eye, target)
+    if not getattr(args, "pose", None):
+        raise ValueError("give --pose TX,TY,TZ,A,B,C (with --convention) or --look-from X,Y,Z")
+    p = parse_numbers(args.pose, 6, "--pose")
+    conv = args.convention
+    if conv == "seed":
+        return g.cam_T_world_from_seed_pose(p, recipe.camera.d)
+    if conv == "opencv":
+        return g.transform(g.matrix_from_rotvec(p[3:]), p[:3])
+    if conv == "ur":
+        tcp_T_cam, base_T_part = _cell_frames(cell)
+        base_T_tcp = g.matrix_from_pose6(p)
+        cam_T_base = g.invert(base_T_tcp @ tcp_T_cam)
+        return cam_T_base @ base_T_part
+    raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}, got {conv!r}")
+
+
+def _cell_frames(cell):
+    from planner import geometry as g
+
+    if cell is None:
+        return np.eye(4), np.eye(4)
+    raw = getattr(cell, "raw", cell)
+    get = (lambda k: raw.get(k)) if isinstance(raw, dict) else (lambda k: getattr(cell, k, None))
+    out = []
+    for key in ("tcp_T_cam", "base_T_part"):
+        v = get(key)
+        out.append(np.eye(4) if v is None else g.matrix_from_pose6(np.asarray(v, float)))
+    return tuple(out)
+
+
+def load_cell_or_none(path):
+    if not path:
+        return None
+    try:
+        from drivers.cell_config import load_cell_config
+    except ModuleNotFoundError:
+        raise ValueError("--cell: cell configs are not supported by this installation") from None
+    return load_cell_config(path)
+
+
+# ------------------------------------------------------------- evaluate
+
+
+def _fmt(v, spec):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return format(v, spec)
+
+
+def _num(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def evaluate_pose(recipe, cam_T_part, model):
+    from planner.error_model.models import evaluate
+
+    A, B = recipe.endpoints
+    res = evaluate(cam_T_part[None], A, B, recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
+                   recipe.requirements.accuracy, model, rng=np.random.default_rng(recipe.planner.seed))
+    thr = recipe.requirements.probability_threshold
+    ents = []
+    for j, e in enumerate(recipe.entities):
+        P = float(res.probability[0, j])
+        ents.append({
+            "name": e.name,
+            "image_length_mm": _num(res.image_length_mm[0, j]),
+            "image_length_px": _num(res.image_length_px[0, j]),
+            "tolerance_mm": _num(res.dL_mm[0, j]),
+            "mean_mm": _num(res.mean_mm[0, j]),
+            "mse_mm2": _num(res.mse_mm2[0, j]),
+            "probability": P,
+            "p_lost": _num(res.p_lost[0, j]),
+            "measurable": bool(res.measurable[0, j]),
+            "meets_threshold": bool(P >= thr),
+        })
+        if model == "montecarlo":
+            lo, hi = res.extra["probability_ci"][0, j]
+            ents[-1]["probability_ci95"] = [float(lo), float(hi)]
+    return {"model": model, "threshold": thr, "accuracy": recipe.requirements.accuracy,
+            "entities": ents, "total_mse_mm2": _num(res.total_mse_mm2[0]),
+            "all_meet_threshold": all(x["meets_threshold"] for x in ents)}
+
+
+def cmd_evaluate(args) -> int:
+    from controller.recipe import load_recipe
+
+    recipe = load_recipe(args.recipe)
+    cell = load_cell_or_none(getattr(args, "cell", None))
+    T = cam_T_part_from_args(args, recipe, cell)
+    out = evaluate_pose(recipe, T, args.model or recipe.planner.model)
+    out["pose"] = {"cam_T_part": T.tolist()}
+    try:
+        from planner.constraints import evaluate_constraints
+    except ModuleNotFoundError:
+        evaluate_constraints = None
+    if evaluate_constraints is not None:
+        extra = evaluate_constraints(T, recipe, lens_table=cell)
+        out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
+    if args.json:
+        print(json.dumps(out, indent=2, default=_json_default))
+        return EXIT_OK
+    print(f"recipe {recipe.name}: model {out['model']}, accuracy {recipe.requirements.accuracy}, "
+          f"threshold {out['threshold']}")
+    hdr = f"{'entity':<12}{'L mm':>9}{'L px':>8}{'dL mm':>10}{'mean mm':>11}{'MSE mm2':>11}{'P':>9}{'lost':>7}  ok"
+    print(hdr)
+    print("-" * len(hdr))
+    for e in out["entities"]:
+        print(f"{e['name']:<12}{_fmt(e['image_length_mm'], '9.4f')}{_fmt(e['image_length_px'], '8.1f')}"
+              f"{_fmt(e['tolerance_mm'], '10.5f')}{_fmt(e['mean_mm'], '11.2e')}{_fmt(e['mse_mm2'], '11.3e')}"
+              f"{e['probability']:9.4f}{_fmt(e['p_lost'], '7.3f')}  {'yes' if e['meets_threshold'] else 'NO'}")
+    print(f"total MSE (seed 000 eq. 23, summed as eq. 17): {_fmt(out['total_mse_mm2'], '.4e')} mm^2")
+    if "constraints" in out:
+        _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
+    if "lens" in out:
+        print("lens: " + ", ".join(f"{k} {_fmt_any(v)}" for k, v in out["lens"].items()))
+    print("verdict: " + ("every entity meets the threshold" if out["all_meet_threshold"]
+                         else "some entity misses the threshold"))
+    return EXIT_OK
+
+
+def _print_constraints(cons: dict, names: list[str]) -> None:
+    """Per-entity constraints as a table (rows: entities), set-level ones on a line each."""
+    per = {k: v for k, v in cons.items() if isinstance(v, dict) and set(v) <= set(names) and v}
+    print("constraints (margin <= 0 satisfied; visible: exact ray-cast test):")
+    if per:
+        cols = list(per)
+        print(f"  {'entity':<14}" + "".join(f"{c[:12]:>13}" for c in cols))
+        for n in names:
+            cells = []
+            for c in cols:
+                v = per[c].get(n)
+                cells.append(f"{('yes' if v else 'NO') if isinstance(v, bool) else _fmt_any(v):>13}")
+            print(f"  {n:<14}" + "".join(cells))
+    for k, v in cons.items():
+        if k not in per:
+            print(f"  {k:<28} {_fmt_margin(v)}")
+
+
+def _fmt_margin(m):
+    if isinstance(m, (list, tuple)):
+        return "[" + ", ".join(_fmt_any(v) for v in m) + "]"
+    if isinstance(m, dict):
+        return ", ".join(f"{k} {_fmt_any(v)}" for k, v in m.items())
+    return _fmt_any(m)
+
+
+def _fmt_any(v):
+    if isinstance(v, float):
+        return _fmt(v, ".4g")
+    return str(v)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating,)):
+        return _num(o)
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.bool_,)):
+        return bool(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+# ----------------------------------------------------------------- curve
+
+
+def cmd_curve(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from controller.recipe import load_recipe
+    from planner.error_model.models import evaluate, montecarlo_samples, seed_frame
+
+    recipe = load_recipe(args.recipe)
+    cell = load_cell_or_none(getattr(args, "cell", None))
+    T = cam_T_part_from_args(args, recipe, cell)
+    A, B = recipe.endpoints
+    cam, pe, noise = recipe.camera, recipe.pose_error, recipe.planner.measurement_noise
+    base = evaluate(T[None], A, B, cam, pe, noise, 0.5, "paper")
+    L = base.image_length_mm[0]
+    k = len(recipe.entities)
+    fig, axes = plt.subplots(1, k, figsize=(4.2 * k, 3.6), squeeze=False)
+    rng = np.random.default_rng(recipe.planner.seed)
+    Ca, Cb = seed_frame(T[None], A, cam.d)[0], seed_frame(T[None], B, cam.d)[0]
+    eps, ok, _ = montecarlo_samples(Ca, Cb, L, cam, pe, noise, rng, args.samples)
+    rows = []
+    for j, e in enumerate(recipe.entities):
+        ax = axes[0, j]
+        if not base.measurable[0, j]:
+            ax.set_title(f"{e.name}: not measurable from this pose")
+            continue
+        sd = math.sqrt(max(float(base.mse_mm2[0, j]), 1e-30))
+        dls = np.linspace(0.0, max(5 * sd, 0.03 * L[j]), 41)[1:]
+        accs = np.clip(1.0 - dls / L[j], 1e-9, 1 - 1e-12)
+        pp, pd = [], []
+        for a in accs:
+            pp.append(evaluate(T[None], A[j:j + 1], B[j:j + 1], cam, pe, noise, float(a), "paper").probability[0, 0])
+            pd.append(evaluate(T[None], A[j:j + 1], B[j:j + 1], cam, pe, noise, float(a), "default").probability[0, 0])
+        pm = [np.mean((np.abs(eps[:, j]) <= dl) & ok[:, j]) for dl in dls[::4]]
+        ax.plot(dls * 1e3, pp, "--", label="paper (seed 000)")
+        ax.plot(dls * 1e3, pd, "-", label="default")
+        ax.plot(dls[::4] * 1e3, pm, "o", ms=4, label=f"Monte Carlo ({args.samples:,})")
+        ax.axhline(recipe.requirements.probability_threshold, color="grey", lw=0.7)
+        ax.axvline((1 - recipe.requirements.accuracy) * L[j] * 1e3, color="grey", lw=0.7, ls=":")
+        ax.set_xlabel("tolerance dL on the image length (um)")
+        ax.set_ylabel("P(|eps| <= dL)")
+        ax.set_title(e.name)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        rows.append((e.name, dls, pp, pd))
+    axes[0, 0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"{recipe.name}: probability against tolerance (as seed 000 Fig. 4)")
+    fig.tight_layout()
+    out = Path(args.output)
+    if out.parent and not out.parent.exists():
+        raise ValueError(f"-o: folder {out.parent} does not exist")
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- check
+
+
+def cmd_check(args) -> int:
+    from controller.recipe import check_recipe
+
+    recipe, errors = check_recipe(args.recipe)
+    if args.cell:
+        try:
+            load_cell_or_none(args.cell)
+        except ConfigError as exc:
+            errors.append(exc)
+    if errors:
+        for e in errors:
+            print(f"viper: {e}", file=sys.stderr)
+        print(f"{len(errors)} problem(s) found", file=sys.stderr)
+        return EXIT_FAIL
+    for w in recipe.extra.get("mesh_warnings", []):
+        print(f"viper: warning: {args.recipe}: part.mesh: {w}", file=sys.stderr)
+    print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else ""))
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ main
+
+
+def add_pose_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pose", help="TX,TY,TZ,A,B,C (see --convention)")
+    p.add_argument("--convention", choices=CONVENTIONS, default="seed",
+                   help="seed: (tx,ty,tz,phi,theta,psi) mm/rad; opencv: tvec,rvec of cam_T_part; "
+                        "ur: base_T_tcp (mm, rotation vector) with the cell's hand-eye and fixture")
+    p.add_argument("--look-from", metavar="X,Y,Z", help="camera at X,Y,Z (part frame, mm) looking at the entities")
+    p.add_argument("--cell", help="cell config (for --convention ur and the lens table)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="viper", description="Inspection planning and cell control for "
+                                     "robotic dimensional gauging.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("evaluate", help="error model, constraints and lens settings of one camera pose")
+    p.add_argument("recipe")
+    add_pose_arguments(p)
+    p.add_argument("--model", choices=("paper", "default", "montecarlo"), help="error model (default: the recipe's)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("curve", help="P against dL per entity (as seed 000 Fig. 4), paper vs default vs Monte Carlo")
+    p.add_argument("recipe")
+    add_pose_arguments(p)
+    p.add_argument("-o", "--output", default="curve.png")
+    p.add_argument("--samples", type=int, default=200_000)
+    p.set_defaults(func=cmd_curve)
+
+    p = sub.add_parser("check", help="validate a recipe (and a cell config), listing every problem")
+    p.add_argument("recipe")
+    p.add_argument("--cell")
+    p.set_defaults(func=cmd_check)
+
+    for m in COMMAND_MODULES:
+        m.register(sub)
+    for ep in entry_points(group="viper.commands"):
+        ep.load()(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"viper: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"viper: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except DeviceError as exc:
+        print(f"viper: device error: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    except KeyboardInterrupt:
+        print("viper: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:          # a bug: never a traceback at the operator
+        import os
+        import tempfile
+        import traceback
+
+        if os.environ.get("VIPER_DEBUG"):
+            raise
+        fd, log = tempfile.mkstemp(prefix="viper-crash-", suffix=".log")
+        with os.fdopen(fd, "w") as fh:
+            traceback.print_exc(file=fh)
+        print(f"viper: internal error ({type(exc).__name__}: {exc}); details in {log} "
+              f"(set VIPER_DEBUG=1 to see the traceback)", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

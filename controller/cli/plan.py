@@ -1,0 +1,314 @@
+"""``viper plan``: the inspection plan of a recipe (sensor settings, lens, order).
+
+Exit codes: 0 a complete plan was written; 2 bad input (recipe, cell, options);
+3 the recipe cannot be fully planned (some entity has no setting meeting the
+threshold; the report names it, its best probability and the binding
+constraint), or with --window no schedule of full settings (reachable, P at the
+threshold, lens settable) covers the window -- no plan file is written then, so
+nothing claims success.
+
+--window T0,T1: the scheduled entities (--schedule-entities, default all) are
+measured by settings scheduled around the cell's moving obstacles, each with its
+time window (s after the part trigger) in the plan (``window_s``); they replace
+the ordinary settings for those entities and run first, sorted by t0.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from planner.optimize.result import OPTIMIZERS  # noqa: E402
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("plan", help="plan the sensor settings of a recipe", description=__doc__)
+    p.add_argument("recipe", help="recipe file (config/recipes/*.yaml)")
+    p.add_argument("--cell", help="cell config (config/cells/*.yaml): reachability, clearance, flange poses, "
+                                  "lens commands and the tour from the home pose")
+    p.add_argument("-o", "--output", default="plan.yaml", help="plan file to write (default plan.yaml; "
+                                                                ".json for JSON)")
+    p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
+                   help="pose optimizer (default: the recipe's planner.optimizer, else 'default')")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the recipe's planner.seed)")
+    p.add_argument("--groups", choices=("auto", "aspect", "none"), default="auto",
+                   help="entity groups the optimizer also plans for: auto (every pair, for 3-5 entities), "
+                        "aspect (the candidate groups of the part's aspect graph, seed 001 sec. 3.4), none")
+    p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
+    p.add_argument("--window", metavar="T0,T1",
+                   help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
+                        "(seed 002 sec. 3; needs --cell with obstacles)")
+    p.add_argument("--min-interval", type=float, default=1.0, metavar="S",
+                   help="shortest interval the temporal search may halve to (s, > 0; default 1)")
+    p.add_argument("--schedule-entities", metavar="NAMES",
+                   help="entities to schedule: comma-separated groups, each scheduled on its own; '+' joins "
+                        "entities that must share the scheduled settings (e.g. a+b,c; default: all, jointly)")
+    p.set_defaults(func=run)
+
+
+class _Progress:
+    def __init__(self, stream=None, width: int = 30):
+        stream = sys.stderr if stream is None else stream
+        self.s, self.w, self.tty = stream, width, stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last = ""
+
+    def __call__(self, frac: float, text: str):
+        n = int(round(frac * self.w))
+        line = f"[{'#' * n}{'.' * (self.w - n)}] {frac * 100:3.0f}% {time.perf_counter() - self.t0:6.1f} s  {text}"
+        if self.tty:
+            self.s.write("\r" + line[:120].ljust(len(self.last)))
+            self.last = line[:120]
+            if frac >= 1.0:
+                self.s.write("\n")
+        else:
+            self.s.write(line + "\n")
+        self.s.flush()
+
+
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"viper: {msg}", file=sys.stderr)
+    return code
+
+
+def load_cell(path: str):
+    """(planner.kinematics.Cell, lens tables dict) from a cell config file (ConfigError on bad input)."""
+    from drivers.cell_config import load_cell_config
+    from planner.kinematics import cell_kinematics_from_config
+    c = load_cell_config(path)
+    try:
+        cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
+                                           joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm)
+    except ValueError as exc:
+        from drivers.errors import ConfigError
+        raise ConfigError(path, "ur5e_dh", str(exc)) from None
+    return cell, c.lens.calibration.as_tables()
+
+
+def summary(plan, seconds: float) -> dict:
+    import numpy as np
+    from planner.geometry import invert
+    out = {"recipe": plan.recipe_name, "complete": plan.complete, "settings": [], "unmeasured": [],
+           "worst_probability": (plan.worst_probability if np.isfinite(plan.worst_probability) else None),
+           "planning_time_s": seconds,
+           "n_settings": len(plan.settings)}
+    for s in plan.settings:
+        W = invert(np.asarray(s.cam_T_part))
+        out["settings"].append({
+            "index": s.index, "camera_position_mm": W[:3, 3].round(2).tolist(),
+            "viewing_direction": W[:3, 2].round(4).tolist(), "focus_distance_mm": s.focus_distance_mm,
+            "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
+            "window_s": None if s.window_s is None else [float(v) for v in s.window_s],
+            "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding}
+                         for e in s.entities]})
+    for u in plan.unmeasured:
+        out["unmeasured"].append({"name": u.name, "best_probability": u.best_probability,
+                                  "binding": u.binding, "reason": u.reason})
+    return out
+
+
+def print_table(summ: dict, out=None) -> None:
+    out = sys.stdout if out is None else out
+    for s in summ["settings"]:
+        x, y, z = s["camera_position_mm"]
+        vx, vy, vz = s["viewing_direction"]
+        lens = f"focus {s['focus_distance_mm']:.1f} mm  f/{s['f_number']:.3g}"
+        if s["focus_counts"] is not None:
+            lens += f"  (counts {s['focus_counts']}, aperture step {s['aperture_step']})"
+        print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
+              f"{vz:+.3f}); {lens}", file=out)
+        print(f"    {'entity':<20} {'P':>10}  binding", file=out)
+        for e in s["entities"]:
+            print(f"    {e['name']:<20} {e['probability']:>10.6f}  {e['binding']}", file=out)
+    for u in summ["unmeasured"]:
+        print(f"NOT MEASURABLE: {u['name']}: best P {u['best_probability']:.4f}, binding {u['binding']}: "
+              f"{u['reason']}", file=out)
+    wp = summ["worst_probability"]
+    wp = "-" if wp is None else f"{wp:.6f}"
+    print(f"total: {summ['n_settings']} settings, worst P {wp}, planning time {summ['planning_time_s']:.1f} s, "
+          f"{'complete' if summ['complete'] else 'INCOMPLETE'}", file=out)
+
+
+def run(args) -> int:
+    from drivers.errors import ConfigError
+    from controller.recipe import load_recipe
+    try:
+        recipe = load_recipe(args.recipe)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    cell = tables = None
+    if args.cell:
+        try:
+            cell, tables = load_cell(args.cell)
+        except ConfigError as exc:
+            return _fail(str(exc))
+    optimizer = args.optimizer or (recipe.planner.optimizer if recipe.planner.optimizer in OPTIMIZERS
+                                   else "default")
+    if args.seed is not None and args.seed < 0:
+        return _fail(f"--seed must be >= 0, got {args.seed}")
+    window = None
+    if args.window:                          # checked before the (long) planning
+        window = _window_args(args, recipe)
+        if isinstance(window, int):
+            return window
+    from planner.coverage import plan_recipe
+    t0 = time.perf_counter()
+    try:
+        plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=_Progress(),
+                           lens_tables=tables, groups=args.groups)
+    except ValueError as exc:       # mesh problems (MeshError), bad geometry
+        return _fail(f"{args.recipe}: {exc}")
+    seconds = time.perf_counter() - t0
+    summ = summary(plan, seconds)
+    if not args.json:
+        print_table(summ)
+    elif window is None or not plan.complete:
+        print(json.dumps(summ, indent=1, default=float))
+    if not plan.complete:
+        names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
+        return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
+    if window is not None:
+        plan, code = _schedule(args, recipe, plan, cell, tables, *window)
+        if code:
+            return code
+        if args.json:          # the summary of the plan as written: windowed settings included
+            print(json.dumps(summary(plan, time.perf_counter() - t0), indent=1, default=float))
+    try:
+        plan.dump(args.output)
+    except OSError as exc:
+        return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
+    if cell is None:
+        print("viper: note: planned without a cell (--cell): no reachability check, flange poses or lens "
+              "commands; the sequencer will refuse this plan", file=sys.stderr)
+    print(f"plan written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _window_args(args, recipe):
+    """--window, --min-interval, --schedule-entities, --cell checked -> (t0, t1, entities,
+    obstacles), or the exit code of a failure."""
+    from drivers.errors import ConfigError
+    from drivers.cell_config import load_cell_config
+    from planner.obstacles import check_min_interval, obstacles_from_cell
+
+    if not args.cell:
+        return _fail("--window: needs --cell (the obstacles and their trajectories are in the cell config)")
+    try:
+        t0, t1 = (float(v) for v in args.window.split(","))
+    except ValueError:
+        return _fail(f"--window: expected T0,T1 in seconds, got {args.window!r}")
+    if not (t0 >= 0 and t1 > t0 and t1 < float("inf")):
+        return _fail(f"--window: need 0 <= T0 < T1 (seconds after the part trigger), got {args.window!r}")
+    try:
+        check_min_interval(args.min_interval, "<arguments>", "--min-interval")
+        obstacles = obstacles_from_cell(load_cell_config(args.cell))
+    except ConfigError as exc:
+        return _fail(str(exc))
+    if args.schedule_entities:
+        groups = [[e.strip() for e in g.split("+") if e.strip()] for g in args.schedule_entities.split(",")]
+    else:
+        groups = [[x.name for x in recipe.entities]]
+    flat = [e for g in groups for e in g]
+    unknown = [e for e in flat if e not in {x.name for x in recipe.entities}]
+    if unknown:
+        return _fail(f"--schedule-entities: unknown entit{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}")
+    if not all(groups) or len(set(flat)) != len(flat):
+        return _fail(f"--schedule-entities: an empty group or an entity named twice in {args.schedule_entities!r}")
+    return t0, t1, groups, obstacles
+
+
+def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
+    """--window: the temporal interval search against the cell's moving obstacles for each
+    group of entities, each viewpoint made a full sequencer setting
+    (planner.optimize.mvp.setting_for_viewpoint); the scheduled settings replace the
+    ordinary ones for their entities (planner.plan.apply_schedule) and the schedule is
+    recorded in ``model.schedule``. -> (plan, 0) or (None, exit code)."""
+    from drivers.errors import ConfigError
+    from planner.schedule import schedule_for_recipe
+    from planner.plan import apply_schedule
+
+    say = sys.stderr if args.json else sys.stdout      # --json: stdout holds the JSON summary only
+    if not obstacles:
+        print(f"viper: note: {args.cell} declares no obstacles: each group gets one setting over the "
+              "whole window", file=sys.stderr)
+    entries, dicts = [], []
+    for group in groups:
+        try:
+            seed = recipe.planner.seed if args.seed is None else args.seed
+            sched, d = schedule_for_recipe(recipe, obstacles, t0, t1, args.min_interval, entities=group, cell=cell,
+                                           lens_tables=tables, seed=seed, rng=seed)
+        except ConfigError as exc:
+            return None, _fail(str(exc))
+        except ValueError as exc:
+            return None, _fail(f"--window: {exc}")
+        print(f"schedule over [{t0:g}, {t1:g}] s against {len(obstacles)} moving obstacle(s) for "
+              f"{', '.join(d['entities'])}:", file=say)
+        for e in sched.entries:
+            st = e.setting.setting
+            pos = [round(float(v), 1) for v in e.setting.viewpoint.position]
+            ps = ", ".join(f"{x.name} P {x.probability:.4f}" for x in st.entities)
+            print(f"  [{e.t0:g}, {e.t1:g}] s  camera at {pos}  focus counts {st.focus_counts}, aperture step "
+                  f"{st.aperture_step}; {ps}", file=say)
+        if not d["complete"]:
+            return None, _fail(f"{args.recipe}: no schedule for {'+'.join(group)} covers [{t0:g}, {t1:g}] s down "
+                               f"to {args.min_interval:g} s intervals ({d.get('message', '')}); no plan written", 3)
+        for entry in d["settings"]:
+            entry["entities"] = list(d["entities"])
+        entries += sched.entries
+        dicts.append(d)
+    names = [n for d in dicts for n in d["entities"]]
+    out = apply_schedule(plan, [e.setting.setting for e in entries], names)
+    flat = [entry for d in dicts for entry in d["settings"]]
+    for entry, e in zip(flat, entries):
+        entry["setting_index"] = next(s.index for s in out.settings if s.window_s == e.setting.setting.window_s
+                                      and [x.name for x in s.entities] == entry["entities"])
+    out.model["schedule"] = {
+        "window_s": [float(t0), float(t1)], "min_interval_s": float(args.min_interval), "complete": True,
+        "entities": names, "groups": [list(d["entities"]) for d in dicts],
+        "message": "; ".join(d["message"] for d in dicts), "failed_at": None,
+        "settings": sorted(flat, key=lambda x: x["setting_index"])}
+    print(f"plan order: {len(entries)} windowed setting(s) first (by t0), then "
+          f"{len(out.settings) - len(entries)} ordinary setting(s)", file=say)
+    for msg in occluded_unwindowed(out, recipe, obstacles, t0, t1):
+        print(f"viper: warning: {msg}", file=sys.stderr)
+    return out, 0
+
+
+def occluded_unwindowed(plan, recipe, obstacles, t0: float, t1: float, n_points: int = 5) -> list[str]:
+    """Ordinary (unwindowed) settings whose sight lines to an entity (n_points along it) meet
+    a moving obstacle's swept volume over [t0, t1]: such a setting may be occluded when it
+    runs (the planner does not know when). One message per setting and entity."""
+    import numpy as np
+    from planner.geometry import invert
+    from planner.obstacles import swept_volumes
+
+    vols = swept_volumes(obstacles, t0, t1)
+    ends = {e.name: (np.asarray(e.a, float), np.asarray(e.b, float)) for e in recipe.entities}
+    s_ = np.linspace(0.0, 1.0, n_points)[:, None]
+    out = []
+    for st in plan.settings:
+        if st.window_s is not None:
+            continue
+        W = invert(np.asarray(st.cam_T_part, float))[:3, 3]
+        for e in st.entities:
+            a, b = ends[e.name]
+            targets = a + s_ * (b - a)
+            hit = [v.name for v in vols if v.occludes(np.repeat(W[None], n_points, 0), targets).any()]
+            if hit:
+                out.append(f"setting {st.index} (no time window) sees {e.name} through the swept volume of "
+                           f"{', '.join(hit)} over [{t0:g}, {t1:g}] s: it may be occluded when it runs; "
+                           f"schedule it (--schedule-entities) to be sure")
+    return out
+
+
+def main(argv=None) -> int:          # for running this command alone: python -m controller.cli.plan
+    import argparse
+    ap = argparse.ArgumentParser(prog="viper")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    register(sub)
+    args = ap.parse_args(["plan"] + list(sys.argv[1:] if argv is None else argv))
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

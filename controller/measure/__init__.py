@@ -1,0 +1,1 @@
+"""Measurement: sub-pixel edges, lines, corners and entity lengths from an image."""

@@ -1,0 +1,86 @@
+"""The engine's ``measure(frame, setting)`` built on controller.measure.edges.measure_edges.
+
+``make_measure(entities, camera, tcp_T_cam, base_T_part, focus_distance_mm=..., ...)``
+returns the callable the engine takes (controller/sequencer/engine.py: ``measure(frame, setting) ->
+{entity: EntityMeasurement}``). For each setting it forms the planned pose
+``cam_T_part = (base_T_tcp tcp_T_cam)^-1 base_T_part`` from the setting's planned
+``base_T_tcp``, the image distance from the lens focus (thin lens from the focus distance
+the calibration gives for ``setting.focus_counts``), predicts the entities' image segments,
+and measures them. With the part mesh (``part``, a planner.mesh.PartMesh), each entity
+endpoint also gets the CAD's feature edges that meet it and are visible from the planned pose
+as candidate adjacent edges (controller/measure/corners.py), so endpoints are corners
+(intersections of fitted lines) rather than the extent of the edge response; computed once
+per setting. A frame of the wrong size is a failed record for every entity (the
+engine then fails safe), not an exception.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+
+from controller.measure.corners import adjacent_candidates
+from controller.measure.edges import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
+from controller.measure.records import EntityMeasurement
+from planner.geometry import invert
+
+
+def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges=()):
+    """EdgeTargets of the entities ``names`` at the planned pose. ents: [(name, A, B)] (all the
+    recipe's entities: they also serve as adjacent edges). With the part mesh, its visible,
+    image-clipped feature edges are the corner candidates (an entity's full far end may be
+    hidden or off the image); without, corners come from the entities and ``adjacent_edges``."""
+    targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges,
+                                           corners=part is None) if t.name in names]
+    if part is not None:
+        cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
+        targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
+                                       off_square_deg=cands[t.name][1]) for t in targets]
+    return targets
+
+
+def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
+                 focus_distance_mm: Callable | None = None, adjacent_edges=(), part=None,
+                 options: MeasureOptions | None = None) -> Callable:
+    """entities: {name: (A (3,), B (3,))} in the part frame (mm); camera: CameraModel;
+    tcp_T_cam: hand-eye; base_T_part: fixture; focus_distance_mm(setting) -> D (mm), e.g.
+    ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d);
+    part: the PartMesh for the corner candidates (None: corners only between entities and
+    ``adjacent_edges``)."""
+    tcp_T_cam = np.asarray(tcp_T_cam, float)
+    base_T_part = np.asarray(base_T_part, float)
+    ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, (a, b) in entities.items()]
+    f = camera.focal_length_mm
+    shape = (camera.height_px, camera.width_px)
+    cache: dict = {}
+
+    def measure(frame, setting) -> dict:
+        names = list(setting.entities)
+        cam_T_part = invert(np.asarray(setting.base_T_tcp, float) @ tcp_T_cam) @ base_T_part
+        if focus_distance_mm is None:
+            d = camera.d
+        else:
+            D = float(focus_distance_mm(setting))
+            d = f * D / (D - f) if math.isfinite(D) else f      # thin lens; focused at infinity: d = f
+        K = camera.intrinsics(d)
+        unknown = [n for n in names if n not in entities]
+        key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))
+        targets = cache.get(key)
+        if targets is None:
+            # with the mesh, its visible, image-clipped feature edges are the corner candidates
+            # (an entity's full far end may be hidden or off the image)
+            targets = plan_targets(ents, names, cam_T_part, K, shape, part=part, adjacent_edges=adjacent_edges)
+            if len(cache) > 64:
+                cache.clear()
+            cache[key] = targets
+        out = {n: EntityMeasurement.failed(f"entity {n!r} has no CAD line", entity=n) for n in unknown}
+        try:
+            out.update(measure_edges(frame.image, targets, K, cam_T_part, options=options,
+                                     expected_shape=(camera.height_px, camera.width_px)))
+        except MeasureInputError as exc:
+            out.update({t.name: EntityMeasurement.failed(str(exc), entity=t.name) for t in targets})
+        return out
+
+    return measure

@@ -1,0 +1,1 @@
+"""The sequencer: PackML engine, messages, the inspection cycle, heartbeat, result codes."""

@@ -1,0 +1,521 @@
+"""RunEngine: runs inspection plans (generators of messages) on a cell.
+
+In the style of bluesky's RunEngine: a plan yields :class:`controller.sequencer.messages.Msg`;
+the engine performs it on the cell's devices and sends the result back. The
+engine owns the PackML machine (:mod:`controller.sequencer.packml`) and is the only code
+that touches devices during a run, through their capability protocols
+(:mod:`drivers.protocols`) and the PLC's named signals, never addresses.
+
+Faults. A failing step is classified into a :class:`ResultCode` naming the cause
+and raised into the plan as :class:`StepFault`, after the engine has stopped
+everything the plan moved. From then on the plan may only talk to the PLC (to
+report its part rejected); motion, lens and camera messages are refused. When
+the exception leaves the plan the machine goes to Held or Aborted
+(:attr:`ResultCode.fault_state`) with the reason, and :meth:`RunEngine.run`
+re-raises it.
+
+Operator commands (:meth:`RunEngine.request`, thread- and signal-safe): Stop
+and Abort are raised into the plan as :class:`Interrupted` at the next message
+(or within one poll period of a ``wait_signal``, one slice of a ``delay``); Hold
+and Suspend take effect at the next ``checkpoint`` (between parts).
+
+Recovery: Clear reconnects the devices and clears a protective stop where the
+robot allows it; Reset and Unhold reconnect, check the robot is ready, ask
+the arm where it is, and run the lens start-up (``initialize``) if it has not
+run since start, the last Clear or a lens fault. A plan's move always reads the arm's state and pose first;
+nothing is replayed.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import signal as _signal
+import threading
+import time
+from collections import deque
+from typing import Any, Callable, Generator
+
+import numpy as np
+
+from controller import decision
+from controller.sequencer.messages import COMMANDS, Interrupted, Msg, StepFault, check_delay
+from controller.sequencer.packml import Command, IllegalCommand, PackMLMachine, State
+from controller.sequencer.result_codes import ResultCode
+from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeout
+
+RC = ResultCode
+
+BAD_FRAME_CODES = frozenset({"black", "saturated", "format"})
+"""DeviceFault codes a camera backend uses when its own frame checks refuse a frame."""
+
+
+class EngineStateError(RuntimeError):
+    """A plan was given to the engine outside the Execute state."""
+
+
+def rotation_angle(a_R: np.ndarray, b_R: np.ndarray) -> float:
+    """Angle (rad) of the rotation taking a_R to b_R (both (3, 3))."""
+    c = (np.trace(a_R.T @ b_R) - 1.0) / 2.0
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def pose_error(target: np.ndarray, reached: np.ndarray) -> tuple[float, float]:
+    """(translation error mm, rotation error rad) between two (4, 4) base_T_tcp."""
+    t = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
+    return t, rotation_angle(target[:3, :3], reached[:3, :3])
+
+
+def check_frame(frame, black_level: float, min_std: float) -> None:
+    """Refuse an unusable frame (raises ValueError with the reason). Looks at a
+    1-in-4 subsample in each direction: cheap and enough to see black/flat."""
+    img = getattr(frame, "image", None)
+    if img is None:
+        raise ValueError("frame has no image")
+    img = np.asarray(img)
+    if img.ndim not in (2, 3) or img.shape[0] < 2 or img.shape[1] < 2:
+        raise ValueError(f"frame image has shape {img.shape}")
+    sub = img[::4, ::4].astype(np.float32, copy=False)
+    if not np.all(np.isfinite(sub)):
+        raise ValueError("frame has non-finite pixels")
+    mx = float(sub.max())
+    if mx <= black_level:
+        raise ValueError(f"black frame (max {mx:g} <= black level {black_level:g})")
+    sd = float(sub.std())
+    if sd < min_std:
+        raise ValueError(f"flat frame (pixel sd {sd:.3g} < {min_std:g})")
+
+
+class RunEngine:
+    def __init__(self, cell, *, measure: Callable | None = None,
+                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+                 poll_s: float = 0.005, machine: PackMLMachine | None = None,
+                 delay_slice_s: float = 0.02):
+        for name in ("robot", "lens", "camera", "plc"):
+            if not hasattr(cell, name):
+                raise TypeError(f"cell has no {name!r} device")
+        self.cell = cell
+        self.measure = measure
+        self.clock = clock
+        self.sleep = sleep
+        self.poll_s = float(poll_s)
+        if not (math.isfinite(delay_slice_s) and delay_slice_s > 0):
+            raise ValueError(f"delay_slice_s must be a positive number of seconds, got {delay_slice_s!r}")
+        self.delay_slice_s = float(delay_slice_s)   # longest sleep of a delay between interrupt checks
+        self.machine = machine or PackMLMachine()
+        self.last_fault: str = ""
+        self.arm_pose: np.ndarray | None = None     # where the arm was last seen
+        self._requests: deque[Command] = deque()
+        self._moved: list = []
+        self._faulted = False
+        self.lens_ready = False                     # lens.initialize() done since the last Clear
+        self._handlers = {
+            "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
+            "measure": self._measure, "decide": self._decide, "read": self._read,
+            "write": self._write, "wait_signal": self._wait_signal, "checkpoint": self._checkpoint,
+            "delay": self._delay,
+        }
+        assert set(self._handlers) == COMMANDS
+
+    @property
+    def state(self) -> State:
+        return self.machine.state
+
+    # ------------------------------------------------------------------ operator commands
+    def request(self, command: Command | str) -> None:
+        """Ask for Stop/Abort/Hold/Suspend while a plan runs (any thread, signal handler)."""
+        command = Command(command)
+        if command not in (Command.STOP, Command.ABORT, Command.HOLD, Command.SUSPEND):
+            raise ValueError(f"{command} cannot be requested during a run; use command()")
+        self._requests.append(command)
+
+    def command(self, command: Command | str, reason: str = "") -> State:
+        """Perform a PackML command with no plan running: the acting state's work
+        is done here and the machine ends in the next wait state. A failure of
+        that work aborts (Aborted, with the reason) and raises StepFault."""
+        command = Command(command)
+        acting = self.machine.command(command, reason or f"operator {command}")
+        try:
+            if acting is State.CLEARING:
+                self._connect_all()
+                self._clear_robot()
+                self.lens_ready = False
+                self._requests.clear()
+            elif acting in (State.RESETTING, State.UNHOLDING):
+                self._connect_all()
+                self._locate_arm()
+                self._init_lens()
+                self._requests.clear()
+            elif acting in (State.STOPPING, State.ABORTING):
+                self._halt_motion()
+                try:                                    # an operator Stop/Abort stops the arm, always
+                    self.cell.robot.stop()
+                except Exception:
+                    pass
+        except StepFault as f:
+            self._fail_to_aborted(f.reason)
+            raise
+        self.machine.complete()
+        return self.machine.state
+
+    def to_execute(self) -> State:
+        """Bring the machine to Execute from Stopped, Complete, Idle, Held or
+        Suspended (Reset/Start, Unhold, Unsuspend). Aborted needs Clear first."""
+        st = self.machine.state
+        if st is State.EXECUTE:
+            return st
+        if st in (State.STOPPED, State.COMPLETE):
+            self.command(Command.RESET)
+            st = self.machine.state
+        if st is State.IDLE:
+            return self.command(Command.START)
+        if st is State.HELD:
+            return self.command(Command.UNHOLD)
+        if st is State.SUSPENDED:
+            return self.command(Command.UNSUSPEND)
+        raise IllegalCommand(Command.START, st, self.machine.reason)
+
+    def complete_execute(self, reason: str = "production order done") -> State:
+        """Execute -> Completing -> Complete."""
+        if self.machine.state is State.EXECUTE:
+            self.machine.complete(reason)
+            self.machine.complete(reason)
+        return self.machine.state
+
+    # ------------------------------------------------------------------ running plans
+    def run(self, plan: Generator[Msg, Any, Any]) -> Any:
+        if self.machine.state is not State.EXECUTE:
+            raise EngineStateError(f"a plan runs only in Execute; the machine is {self.machine.state}")
+        self._moved = []
+        self._faulted = False
+        send: Any = None
+        exc: BaseException | None = None
+        while True:
+            try:
+                msg = plan.send(send) if exc is None else plan.throw(exc)
+            except StopIteration as stop:
+                return stop.value
+            except BaseException as e:
+                self._plan_failed(e)
+                raise
+            send, exc = None, None
+            try:
+                self._check_interrupt()
+                if self._faulted and msg.command in ("move", "set_lens", "capture"):
+                    raise StepFault(RC.FAULT_INTERNAL,
+                                    f"{msg.command} refused: the plan already faulted ({self.last_fault})")
+                handler = self._handlers.get(msg.command)
+                if handler is None:
+                    raise StepFault(RC.FAULT_INTERNAL, f"unknown plan message {msg.command!r}")
+                send = handler(*msg.args, **msg.kwargs)
+            except (StepFault, Interrupted) as e:
+                if isinstance(e, StepFault) and e.device == "lens":
+                    self.lens_ready = False
+                if not self._faulted:
+                    self._halt_motion()
+                    self._faulted = True
+                    self.last_fault = e.reason if isinstance(e, StepFault) else str(e)
+                exc = e
+            except BaseException:
+                self._halt_motion()
+                plan.close()
+                self._fail_to_aborted("interrupted by an exception outside the plan")
+                raise
+
+    def _check_interrupt(self) -> None:
+        for cmd in list(self._requests):
+            if cmd in (Command.STOP, Command.ABORT):
+                self._requests.remove(cmd)
+                raise Interrupted(str(cmd))
+
+    def _plan_failed(self, e: BaseException) -> None:
+        self._halt_motion()
+        if self.machine.state is not State.EXECUTE:
+            return
+        if isinstance(e, StepFault):
+            reason = e.reason
+            self.last_fault = reason
+            if e.code.fault_state == "Held":
+                self.machine.command(Command.HOLD, reason)
+                self.machine.complete(reason)
+                return
+            self._fail_to_aborted(reason)
+        elif isinstance(e, Interrupted):
+            self.last_fault = str(e)
+            if e.command == "Abort":
+                self._fail_to_aborted(str(e))
+            else:
+                self.machine.command(Command.STOP, str(e))
+                self.machine.complete(str(e))
+        else:
+            self._fail_to_aborted(f"{RC.FAULT_INTERNAL.name}: {type(e).__name__}: {e}")
+
+    def _fail_to_aborted(self, reason: str) -> None:
+        self.last_fault = reason
+        st = self.machine.state
+        if st is State.ABORTED:
+            return
+        if st is not State.ABORTING:
+            self.machine.command(Command.ABORT, reason)
+        self._halt_motion()
+        self.machine.complete(reason)
+
+    def _halt_motion(self) -> None:
+        """Stop everything the plan moved; a stop that fails is not fatal here."""
+        for dev in self._moved:
+            stop = getattr(dev, "stop", None)
+            if stop is None:
+                continue
+            try:
+                stop()
+            except Exception:
+                pass
+        self._moved = []
+
+    def _mark_moved(self, dev) -> None:
+        if not any(d is dev for d in self._moved):
+            self._moved.append(dev)
+
+    # ------------------------------------------------------------------ recovery work
+    def _connect_all(self) -> None:
+        for name, code in (("robot", RC.FAULT_ROBOT_CONNECTION), ("lens", RC.FAULT_LENS),
+                           ("camera", RC.FAULT_CAMERA), ("plc", RC.FAULT_PLC)):
+            dev = getattr(self.cell, name)
+            try:
+                dev.connect()
+            except Exception as e:
+                raise StepFault(code, f"{name} connect failed: {e}", device=name) from e
+
+    def _clear_robot(self) -> None:
+        robot = self.cell.robot
+        try:
+            st = robot.state()
+            if st.protective_stop:
+                robot.recover()
+        except Exception as e:
+            raise StepFault(self._robot_code(e), f"robot recovery failed: {e}", device="robot") from e
+
+    def _init_lens(self) -> None:
+        """The lens start-up sequence, once after start and after every Clear or lens fault."""
+        if self.lens_ready:
+            return
+        try:
+            self.cell.lens.initialize()
+        except DeviceTimeout as e:
+            raise StepFault(RC.FAULT_LENS_TIMEOUT, f"lens initialisation: {e}", device="lens") from e
+        except Exception as e:
+            raise StepFault(RC.FAULT_LENS, f"lens initialisation: {e}", device="lens") from e
+        self.lens_ready = True
+
+    def _locate_arm(self) -> None:
+        robot = self.cell.robot
+        try:
+            self._check_robot_ready(robot.state())
+            self.arm_pose = np.asarray(robot.pose(), dtype=float)
+        except StepFault:
+            raise
+        except Exception as e:
+            raise StepFault(self._robot_code(e), f"cannot locate the arm: {e}", device="robot") from e
+
+    # ------------------------------------------------------------------ handlers
+    @staticmethod
+    def _check_robot_ready(st) -> None:
+        if not st.connected:
+            raise StepFault(RC.FAULT_ROBOT_CONNECTION, f"robot not connected (mode {st.mode})", device="robot")
+        if st.emergency_stop:
+            raise StepFault(RC.FAULT_EMERGENCY_STOP, "robot in emergency stop", device="robot")
+        if st.protective_stop:
+            raise StepFault(RC.FAULT_PROTECTIVE_STOP, "robot in protective stop", device="robot")
+
+    def _robot_code(self, e: BaseException) -> ResultCode:
+        if isinstance(e, DeviceConnectionError):
+            return RC.FAULT_ROBOT_CONNECTION
+        try:
+            st = self.cell.robot.state()
+        except Exception:
+            return RC.FAULT_ROBOT_CONNECTION
+        if not st.connected:
+            return RC.FAULT_ROBOT_CONNECTION
+        if st.emergency_stop:
+            return RC.FAULT_EMERGENCY_STOP
+        if st.protective_stop:
+            return RC.FAULT_PROTECTIVE_STOP
+        if isinstance(e, DeviceTimeout):
+            return RC.FAULT_ROBOT_TIMEOUT
+        return RC.FAULT_ROBOT
+
+    def _move(self, base_T_tcp, *, speed, acceleration, timeout, tol_mm, tol_rad):
+        robot = self.cell.robot
+        target = np.asarray(base_T_tcp, dtype=float)
+        try:
+            self._check_robot_ready(robot.state())
+            self.arm_pose = np.asarray(robot.pose(), dtype=float)     # where is it, before moving
+            self._mark_moved(robot)
+            reached = np.asarray(robot.move_to(target, speed, acceleration, timeout), dtype=float)
+        except StepFault:
+            raise
+        except Exception as e:
+            raise StepFault(self._robot_code(e), f"move failed: {e}", device="robot") from e
+        self.arm_pose = reached
+        dt, dr = pose_error(target, reached)
+        if not (dt <= tol_mm and dr <= tol_rad):
+            raise StepFault(RC.FAULT_POSE_VERIFY,
+                            f"reached pose off by {dt:.4f} mm / {dr:.5f} rad "
+                            f"(tolerance {tol_mm} mm / {tol_rad} rad)", device="robot")
+        return reached
+
+    def _set_lens(self, focus_counts, *, f_number, step, focus_tol, f_number_tol):
+        lens = self.cell.lens
+        self._mark_moved(lens)
+        try:
+            got = int(lens.set_focus(int(focus_counts)))
+            if abs(got - int(focus_counts)) > focus_tol:
+                raise StepFault(RC.FAULT_LENS, f"focus read back {got} counts, asked {focus_counts} "
+                                               f"(tolerance {focus_tol})", device="lens")
+            pos = lens.set_aperture(f_number=f_number) if f_number is not None else lens.set_aperture(step=step)
+        except StepFault:
+            raise
+        except DeviceTimeout as e:
+            raise StepFault(RC.FAULT_LENS_TIMEOUT, f"lens: {e}", device="lens") from e
+        except Exception as e:
+            raise StepFault(RC.FAULT_LENS, f"lens: {e}", device="lens") from e
+        if step is not None and pos.aperture_step != step:
+            raise StepFault(RC.FAULT_LENS, f"aperture read back step {pos.aperture_step}, asked {step}",
+                            device="lens")
+        if f_number is not None and abs(pos.f_number - f_number) > f_number_tol * f_number:
+            raise StepFault(RC.FAULT_LENS, f"aperture read back f/{pos.f_number:g}, asked f/{f_number:g}",
+                            device="lens")
+        return pos
+
+    def _capture(self, *, timeout, black_level, min_std):
+        try:
+            frame = self.cell.camera.capture(timeout)
+        except DeviceTimeout as e:
+            raise StepFault(RC.FAULT_CAMERA_TIMEOUT, f"camera: {e}", device="camera") from e
+        except DeviceError as e:
+            bad = getattr(e, "code", None) in BAD_FRAME_CODES     # the backend's own frame checks
+            raise StepFault(RC.FAULT_BAD_FRAME if bad else RC.FAULT_CAMERA, f"camera: {e}",
+                            device="camera") from e
+        except Exception as e:
+            raise StepFault(RC.FAULT_CAMERA, f"camera: {e}", device="camera") from e
+        try:
+            check_frame(frame, black_level, min_std)
+        except ValueError as e:
+            raise StepFault(RC.FAULT_BAD_FRAME, str(e), device="camera") from e
+        return frame
+
+    def _measure(self, frame, setting):
+        if self.measure is None:
+            raise StepFault(RC.FAULT_INTERNAL, "no measure routine given to the engine")
+        try:
+            out = self.measure(frame, setting)
+            if isinstance(out, (list, tuple)):
+                out = {m.entity: m for m in out}
+            if not isinstance(out, dict):
+                raise TypeError(f"measure returned {type(out).__name__}, not a dict")
+            return out
+        except Exception as e:
+            raise StepFault(RC.FAULT_MEASUREMENT, f"measure: {type(e).__name__}: {e}") from e
+
+    def _decide(self, measured_mm, spec, error):
+        dist = getattr(error, "distribution", error)
+        return decision.decide(measured_mm, spec.nominal_mm, spec.tolerance_mm, spec.threshold, dist)
+
+    def _plc_call(self, fn, *args):
+        try:
+            return fn(*args)
+        except DeviceTimeout as e:
+            raise StepFault(RC.FAULT_PLC_TIMEOUT, f"plc: {e}", device="plc") from e
+        except Exception as e:
+            raise StepFault(RC.FAULT_PLC, f"plc: {e}", device="plc") from e
+
+    def _read(self, signal):
+        return self._plc_call(self.cell.plc.read, signal)
+
+    def _write(self, values: dict):
+        plc = self.cell.plc
+        for name, value in values.items():
+            self._plc_call(plc.write, name, value)
+
+    def _wait_signal(self, conditions: dict, *, timeout, on_timeout, or_differs=None):
+        plc = self.cell.plc
+        deadline = self.clock() + timeout
+        while True:
+            last = {n: self._plc_call(plc.read, n) for n in conditions}
+            if all(_signal_equal(last[n], v) for n, v in conditions.items()):
+                return True
+            if or_differs is not None and str(self._plc_call(plc.read, or_differs[0])) != str(or_differs[1]):
+                return True
+            self._check_interrupt()
+            if self.clock() >= deadline:
+                if on_timeout == "return":
+                    return False
+                raise StepFault(RC.FAULT_PLC_TIMEOUT,
+                                f"PLC signals {conditions} not reached within {timeout:g} s (last {last})",
+                                device="plc")
+            self.sleep(self.poll_s)
+
+    def _delay(self, seconds):
+        """Wait ``seconds`` on the engine's clock, touching no device: sleep slices of at
+        most ``delay_slice_s`` (the last one cut to what is left), Stop/Abort checked before
+        every slice and after the last, as ``wait_signal`` checks at every poll (raised as
+        Interrupted); Hold/Suspend stay pending for the next checkpoint. Returns the seconds
+        waited on the engine's clock. Bounded twice: the value (messages.check_delay: finite,
+        0..MAX_DELAY_S) and the number of slices (a clock that does not advance with
+        ``sleep`` is a FAULT_INTERNAL, not an endless loop)."""
+        try:
+            seconds = check_delay(seconds)
+        except ValueError as e:
+            raise StepFault(RC.FAULT_INTERNAL, str(e)) from e
+        start = self.clock()
+        deadline = start + seconds
+        max_slices = 2 * math.ceil(seconds / self.delay_slice_s) + 10
+        for _ in range(max_slices):
+            self._check_interrupt()
+            left = deadline - self.clock()
+            if left <= 0.0:
+                return self.clock() - start
+            self.sleep(min(self.delay_slice_s, left))
+        raise StepFault(RC.FAULT_INTERNAL, f"delay of {seconds:g} s: the engine's clock advanced only "
+                                           f"{self.clock() - start:g} s in {max_slices} sleeps")
+
+    def _checkpoint(self):
+        for cmd in list(self._requests):
+            if cmd in (Command.HOLD, Command.SUSPEND):
+                self._requests.remove(cmd)
+                self.machine.command(cmd, f"operator {cmd}")
+                self.machine.complete()
+                return str(cmd)
+        return None
+
+    def suspend(self, reason: str) -> State:
+        """Execute -> Suspending -> Suspended (e.g. starved of parts)."""
+        self.machine.command(Command.SUSPEND, reason)
+        self.machine.complete(reason)
+        return self.machine.state
+
+
+def _signal_equal(value, wanted) -> bool:
+    if isinstance(wanted, bool):
+        return bool(value) == wanted
+    return value == wanted
+
+
+@contextlib.contextmanager
+def stop_on_sigint(engine: RunEngine):
+    """Ctrl-C requests a clean Stop; a second Ctrl-C raises KeyboardInterrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hits = {"n": 0}
+
+    def handler(signum, frame):
+        hits["n"] += 1
+        if hits["n"] > 1:
+            raise KeyboardInterrupt
+        engine.request(Command.STOP)
+
+    old = _signal.signal(_signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        _signal.signal(_signal.SIGINT, old)

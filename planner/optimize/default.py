@@ -1,0 +1,393 @@
+"""The shipped pose optimizer: aimed starts, then CMA-ES in the camera's own frame.
+
+Why this design (measured in benchmarks/optimizers.py, docs/planning.md):
+
+- The good poses are few and structured: the entities centred in the image, at the
+  distance that trades quantization (a short image) against endpoints pushed off the
+  sensor by the rotation error (a long image), rolled to suit the sensor. A random
+  pose satisfies the constraints once in ~10^3 (seed 001's GA spends most of its time
+  finding feasible chromosomes). So the starts are *aimed*: look-at poses at the
+  entities' centre from a Fibonacci sphere of directions, at distances where the set
+  spans a given fraction of the sensor (capped by the resolution constraint), at
+  several rolls; the constraints (cheap) filter them and the objective ranks them in
+  one vectorised call.
+- The seed angles are singular at theta = +-pi/2 and periodic, so the local search
+  runs in the camera's own frame: u = (dp / D, dr) with dp a translation, dr a
+  rotation vector applied to the start pose (D its distance to the target), which
+  has no singularity near the start.
+- The objective (smallest probability, by quadrature) is smooth but costs ~3 ms per
+  vectorised call whatever the batch size up to ~50 rows, so a population method
+  that evaluates a whole generation per call beats finite-difference gradients
+  (7 rows per gradient, one call each) at equal calls. CMA-ES (Hansen's
+  (mu/mu_w, lambda) rules) from the best few distinct starts, all run in the same
+  calls; infeasible points are ranked after every feasible one by their violation.
+- The search uses the default model with a coarser quadrature (P within ~1e-5 of the
+  full rule near good poses, a few 1e-3 at poor ones; same ranking, see tests); the result is re-evaluated with the problem's own model, and the
+  returned point is the best under that model.
+
+Objective-agnostic: it minimises ``problem.evaluate``'s objective (total MSE, -sum P
+or -min P), so the same code serves every recipe objective.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from planner.optimize.threads import single_threaded
+
+from planner.geometry import fibonacci_sphere
+from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, seed_pose_from_cam_T_world,
+                              transform)
+from planner.optimize.result import OptimizeResult
+from planner.optimize.problem import Problem, make_problem
+
+# the search rule: dphi (which only moves endpoints across the sensor sides) with one node,
+# 6 x 4 nodes, a 3-node outer scan; the best points are re-scored with the full rule
+COARSE_QUADRATURE = {"n_z": 1, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n_xp": 2, "n_bisect": 3}
+# the first screen of the aimed starts: no dphi, 3 x 3 nodes, no outer splitting (ranks the
+# starts; about 4x cheaper than the coarse rule)
+SCREEN_QUADRATURE = {"n_z": 1, "n_x": 3, "n_y": 3, "n_moments": 3, "n_scan": 5, "n_xs": 1, "n_xp": 1}
+
+
+def coarse_problem(problem: Problem, quadrature: dict | None = None) -> Problem:
+    """The same problem with the default model's coarse quadrature (search only; default
+    COARSE_QUADRATURE); the problem itself when it was not built by
+    :func:`planner.optimize.problem.make_problem` or uses another model."""
+    i = problem.info
+    if i.get("model") != "default" or "A" not in i:
+        return problem
+    kw = dict(i.get("model_kw") or {})
+    for k, v in (quadrature or COARSE_QUADRATURE).items():
+        kw[k] = min(v, kw.get(k, v))
+    return make_problem(i["A"], i["B"], i["camera"], i["pose_error"], i["noise"], i["accuracy"],
+                        objective=i["objective"], model="default", constraints=i["constraints"],
+                        min_feature_mm=i["min_feature_mm"], min_image_length=i["min_image_length"],
+                        visibility_model=i["visibility_model"], bounds=(problem.lower, problem.upper),
+                        model_kw=kw, entity_names=problem.entity_names)
+
+
+def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
+                 rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
+                 target=None, distances=None, broadside: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
+    """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
+
+    Directions: a Fibonacci sphere of ``n_directions``, plus :func:`broadside_directions`
+    when ``broadside``.
+
+    Distances put the set's radius at ``fractions`` of the sensor's smaller half side
+    (D = rho d / (fraction h_min)); those beyond ``max_distance`` (the resolution limit)
+    are replaced by 0.97, 0.85 and 0.7 of it (or exactly ``distances``); the target is the centre
+    of the endpoints' bounding sphere (approximately: the mean of the endpoints)."""
+    P = np.concatenate([np.asarray(A, float).reshape(-1, 3), np.asarray(B, float).reshape(-1, 3)])
+    c = P.mean(axis=0) if target is None else np.asarray(target, float)
+    rho = max(float(np.max(np.linalg.norm(P - c, axis=1))), 1e-3)
+    h = float(min(camera.half_extent_mm))
+    D = np.array([rho * camera.d / (fr * h) for fr in fractions])
+    if max_distance is not None:
+        D = D[D < max_distance]
+        D = np.concatenate([D, max_distance * np.array([0.97, 0.85, 0.7])])
+    if distances is not None:
+        D = np.asarray(distances, float).reshape(-1)
+    D = np.unique(np.round(np.maximum(D, 2.0 * camera.focal_length_mm + rho), 6))
+    dirs = fibonacci_sphere(n_directions)
+    if broadside:
+        dirs = np.concatenate([dirs, broadside_directions(A, B)])
+    n_directions = dirs.shape[0]
+    eye = c + D[:, None, None] * dirs[None, :, :]
+    T = cam_T_world_look_at(eye.reshape(-1, 3), np.broadcast_to(c, (eye.size // 3, 3)))
+    dist = np.repeat(D, n_directions)
+    out, outd = [], []
+    for roll in rolls:
+        out.append(transform(matrix_from_rotvec([0.0, 0.0, roll]), np.zeros(3)) @ T)
+        outd.append(dist)
+    return np.concatenate(out), np.concatenate(outd), c
+
+
+def broadside_directions(A, B, n_circle: int = 12) -> np.ndarray:
+    """Viewing directions square to the entities: for each entity, ``n_circle`` directions on
+    the great circle perpendicular to it (the image is longest there); for each pair, the two
+    normals of the plane both span. -> (m, 3) unit vectors."""
+    A = np.asarray(A, float).reshape(-1, 3)
+    B = np.asarray(B, float).reshape(-1, 3)
+    U = B - A
+    U = U / np.maximum(np.linalg.norm(U, axis=1, keepdims=True), 1e-12)
+    out = []
+    ang = 2 * np.pi * np.arange(n_circle) / n_circle
+    for u in U:
+        a = np.eye(3)[int(np.argmin(np.abs(u)))]
+        e1 = np.cross(u, a)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        out.append(np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+    for i in range(len(U)):
+        for j in range(i + 1, len(U)):
+            nrm = np.cross(U[i], U[j])
+            if np.linalg.norm(nrm) > 1e-6:
+                nrm /= np.linalg.norm(nrm)
+                out.append(np.stack([nrm, -nrm]))
+    return np.concatenate(out) if out else np.empty((0, 3))
+
+
+class _CMA:
+    """Minimal (mu/mu_w, lambda)-CMA-ES (Hansen 2016, "The CMA Evolution Strategy: A Tutorial")."""
+
+    def __init__(self, mean, sigma, lam, rng):
+        n = mean.size
+        self.n, self.lam, self.rng = n, lam, rng
+        self.mu = lam // 2
+        w = np.log(self.mu + 0.5) - np.log(np.arange(1, self.mu + 1))
+        self.w = w / w.sum()
+        self.mueff = 1.0 / np.sum(self.w ** 2)
+        self.cc = (4 + self.mueff / n) / (n + 4 + 2 * self.mueff / n)
+        self.cs = (self.mueff + 2) / (n + self.mueff + 5)
+        self.c1 = 2 / ((n + 1.3) ** 2 + self.mueff)
+        self.cmu = min(1 - self.c1, 2 * (self.mueff - 2 + 1 / self.mueff) / ((n + 2) ** 2 + self.mueff))
+        self.damps = 1 + 2 * max(0.0, np.sqrt((self.mueff - 1) / (n + 1)) - 1) + self.cs
+        self.chin = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n * n))
+        self.m, self.sigma = mean.astype(float).copy(), float(sigma)
+        self.C = np.eye(n)
+        self.pc, self.ps = np.zeros(n), np.zeros(n)
+        self.B, self.Dg = np.eye(n), np.ones(n)
+        self.gen = 0
+
+    def ask(self):
+        self.z = self.rng.standard_normal((self.lam, self.n))
+        self.y = self.z * self.Dg @ self.B.T
+        return self.m + self.sigma * self.y
+
+    def tell(self, order):
+        n = self.n
+        ysel = self.y[order[: self.mu]]
+        zsel = self.z[order[: self.mu]]
+        yw = self.w @ ysel
+        self.m = self.m + self.sigma * yw
+        zw = self.w @ zsel
+        self.ps = (1 - self.cs) * self.ps + np.sqrt(self.cs * (2 - self.cs) * self.mueff) * (self.B @ zw)
+        self.gen += 1
+        hs = np.linalg.norm(self.ps) / np.sqrt(1 - (1 - self.cs) ** (2 * self.gen)) < (1.4 + 2 / (n + 1)) * self.chin
+        self.pc = (1 - self.cc) * self.pc + hs * np.sqrt(self.cc * (2 - self.cc) * self.mueff) * yw
+        rank_mu = (ysel.T * self.w) @ ysel
+        self.C = ((1 - self.c1 - self.cmu) * self.C + self.c1 * (np.outer(self.pc, self.pc)
+                  + (1 - hs) * self.cc * (2 - self.cc) * self.C) + self.cmu * rank_mu)
+        self.sigma *= np.exp((self.cs / self.damps) * (np.linalg.norm(self.ps) / self.chin - 1))
+        self.C = (self.C + self.C.T) / 2
+        ev, B = np.linalg.eigh(self.C)
+        self.Dg, self.B = np.sqrt(np.maximum(ev, 1e-20)), B
+
+
+def _penalised(f, g, tol):
+    viol = np.sum(np.maximum(g, 0.0), axis=1)
+    feas = viol <= tol
+    return np.where(feas, f, 1e6 + viol), feas
+
+
+def start_set(info: dict, n_directions: int = 96):
+    """The shipped optimizer's aimed starts for a problem built by make_problem: viewing-sphere
+    starts within the resolution-limited distance, plus broadside views (where the total MSE
+    is smallest: the longest image at the resolution limit). -> (cam_T_world (n,4,4),
+    distances (n,), kind (n,) 0 sphere / 1 broadside, target (3,))."""
+    d = info["camera"].d
+    cons_max = d * info["min_feature_mm"] / _w(info) if info.get("min_feature_mm") else None
+    Ts, Ds, target = aimed_starts(info["A"], info["B"], info["camera"], n_directions=n_directions,
+                                  max_distance=cons_max, broadside=False)
+    Tb, Db, _ = aimed_starts(info["A"], info["B"], info["camera"], n_directions=0,
+                             max_distance=cons_max, broadside=True)
+    kind = np.r_[np.zeros(len(Ts), int), np.ones(len(Tb), int)]
+    return np.concatenate([Ts, Tb]), np.concatenate([Ds, Db]), kind, target
+
+
+@single_threaded
+def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
+                     n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
+                     sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 12,
+                     polish_iter: int = 25, refine: int = 0,
+                     coarse: bool = True,
+                     feasibility_tol: float = 0.0, max_model_starts: int = 1024, screen_keep: int = 64,
+                     full_starts: int = 32) -> OptimizeResult:
+    """Minimise ``problem``'s objective (see the module docstring).
+
+    polish: finish with SLSQP (planner.optimize.nlp): ``polish_iter`` iterations from the
+    best point and from each of the ``polish_starts`` best distinct aimed starts, then up to
+    100 from the best result; default: when the objective is the total MSE (smooth and
+    cheap with the paper model; the probabilities are left to CMA-ES). From most starts
+    SLSQP makes no progress (H12: 12 of 13), so many short runs find the basin that a few
+    long ones miss.
+
+    starts: optional extra camera poses cam_T_world (n, 4, 4) to consider as starts (e.g.
+    from a viewing-sphere sampling). rng: Generator or seed (the only randomness is
+    CMA-ES's). Returns an OptimizeResult (never raises on failure: ``feasible`` False
+    when no start satisfies the constraints).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(rng)
+    ev0 = problem.evaluations
+    search = coarse_problem(problem) if coarse else problem
+    ev_s0 = search.evaluations
+    info = problem.info
+    d = info["camera"].d if "camera" in info else 25.0
+
+    def seed_of(T):
+        return seed_pose_from_cam_T_world(T, d)
+
+    # ---- aimed starts
+    if "A" in info:
+        T0, D0, kind, target = start_set(info, n_directions)
+    else:
+        T0, D0, target = np.empty((0, 4, 4)), np.empty(0), np.zeros(3)
+        kind = np.empty(0, int)
+    if starts is not None:
+        S = np.asarray(starts, float).reshape(-1, 4, 4)
+        T0 = np.concatenate([T0, S])
+        D0 = np.concatenate([D0, np.linalg.norm(invert(S)[:, :3, 3] - target, axis=1)])
+        kind = np.r_[kind, np.full(len(S), 2)]
+    if T0.shape[0] == 0:
+        raise ValueError("optimize_default needs a problem built by make_problem or explicit starts")
+    X0 = seed_of(T0)
+    inbox = np.all((X0 >= problem.lower) & (X0 <= problem.upper), axis=1)
+    T0, D0, X0, kind = T0[inbox], D0[inbox], X0[inbox], kind[inbox]
+    # constraints first (cheap): the error model only sees the starts that satisfy them,
+    # or, when none does, the least violating ones
+    margins_fn = info.get("margins")
+    if margins_fn is not None and len(X0):
+        g_only = margins_fn(X0)
+        viol = np.maximum(g_only, 0).sum(axis=1)
+        keep = np.flatnonzero(viol <= feasibility_tol)
+        if keep.size == 0:
+            keep = np.argsort(viol, kind="stable")[:max_model_starts]
+        elif keep.size > max_model_starts:
+            keep = keep[np.linspace(0, keep.size - 1, max_model_starts).round().astype(int)]
+        T0, D0, X0, kind = T0[keep], D0[keep], X0[keep], kind[keep]
+    # objective: a cheap screen of every start, the search model on the best screen_keep
+    screen = coarse_problem(problem, SCREEN_QUADRATURE) if (coarse and screen_keep) else search
+    f0, g0 = screen.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
+    pen0, feas0 = _penalised(f0, g0, feasibility_tol)
+    order = np.argsort(pen0, kind="stable")
+    if screen is not search and len(order) > 0:
+        head = order[:screen_keep]
+        f1, g1 = search.evaluate(X0[head])
+        pen1, _ = _penalised(f1, g1, feasibility_tol)
+        pen0[head] = pen1
+        order = np.r_[head[np.argsort(pen1, kind="stable")], order[screen_keep:]]
+    # pick n_runs distinct starts (different viewing directions)
+    if polish is None:
+        polish = info.get("objective") == "total_mse"
+    n_pick = max(n_runs, polish_starts if polish else 0)
+    picked: list[int] = []
+    # the best start of each kind (sphere, broadside, given) first: their basins differ
+    for kd in np.unique(kind):
+        of_kind = order[kind[order] == kd]
+        if of_kind.size and len(picked) < n_pick:
+            picked.append(int(of_kind[0]))
+    for i in order:
+        if int(i) in picked:
+            continue
+        zi = T0[i, 2, :3]
+        if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in picked):
+            picked.append(int(i))
+        if len(picked) >= n_pick:
+            break
+    chosen = picked[:n_runs]
+    if not chosen:
+        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0, screen)
+    # ---- CMA-ES in local frames, all runs batched
+    base = T0[chosen]
+    scale = D0[chosen]
+    runs = [_CMA(np.zeros(6), sigma0, population, rng) for _ in chosen]
+    best_u = [np.zeros(6) for _ in chosen]
+    best_pen = [pen0[i] for i in chosen]
+    since = [0] * len(chosen)
+    active = [True] * len(chosen)
+    gen = 0
+    for gen in range(1, generations + 1):
+        live = [r for r in range(len(runs)) if active[r]]
+        if not live:
+            break
+        U = np.stack([runs[r].ask() for r in live])                     # (R, lam, 6)
+        T = _local_pose(base[live][:, None], scale[live][:, None], U)
+        X = seed_of(T.reshape(-1, 4, 4))
+        f, g = search.evaluate(X)
+        out = ~np.all((X >= problem.lower) & (X <= problem.upper), axis=1)
+        pen, _ = _penalised(f, g, feasibility_tol)
+        pen = np.where(out, 2e6, pen).reshape(len(live), population)
+        for q, r in enumerate(live):
+            o = np.argsort(pen[q], kind="stable")
+            runs[r].tell(o)
+            if pen[q, o[0]] < best_pen[r] - 1e-12 * max(1.0, abs(best_pen[r])):
+                best_pen[r], best_u[r], since[r] = pen[q, o[0]], U[q, o[0]].copy(), 0
+            else:
+                since[r] += 1
+            if since[r] >= stall or runs[r].sigma < 1e-5:
+                active[r] = False
+    # ---- re-evaluate each run's best, its mean and its start with the problem's own model
+    cand = np.concatenate([np.stack(best_u), np.stack([r.m for r in runs]), np.zeros((len(runs), 6))])
+    Tc = _local_pose(np.concatenate([base] * 3)[:, None], np.concatenate([scale] * 3)[:, None],
+                     cand[:, None])[:, 0]
+    Xc = seed_of(Tc)
+    Xc = np.clip(Xc, problem.lower, problem.upper)
+    f, g = problem.evaluate(Xc)
+    pen, feas = _penalised(f, g, feasibility_tol)
+    i = int(np.argmin(pen))
+    msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
+           f"{gen} generations")
+    best = (Xc[i], f[i], g[i], bool(feas[i]))
+    # The search model ranks the aimed starts only approximately: score the best of them
+    # (up to full_starts, by the search model) with the problem's own model too, so the
+    # result is never worse than those starts.
+    top = order[:full_starts]
+    fs, gs = problem.evaluate(X0[top])
+    pens, feass = _penalised(fs, gs, feasibility_tol)
+    j = int(np.argmin(pens))
+    if pens[j] < pen[i]:
+        best = (X0[top][j], fs[j], gs[j], bool(feass[j]))
+        msg += "; an aimed start scored best under the full model"
+    if refine and best[3] and not polish:
+        # a short SLSQP on the search model from the best point; kept if the full model agrees
+        from planner.optimize.nlp import minimize_nlp
+        r = minimize_nlp(search, best[0], maxiter=refine)
+        if r.feasible:
+            fr, gr = problem.evaluate(r.x[None])
+            if np.all(gr[0] <= feasibility_tol) and fr[0] < best[1]:
+                best = (r.x, fr[0], gr[0], True)
+                msg += f", SLSQP refinement ({r.iterations} iterations)"
+    if polish:
+        # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
+        # (short runs from many points, then the best one to convergence: from most aimed
+        # starts SLSQP makes no progress and only burns its iterations)
+        from planner.optimize.nlp import minimize_nlp
+        for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
+            r = minimize_nlp(problem, x, maxiter=polish_iter)
+            if r.feasible and (not best[3] or r.objective < best[1]):
+                best = (r.x, r.objective, r.margins, True)
+        r = minimize_nlp(problem, best[0], maxiter=100)
+        if r.feasible and r.objective < best[1]:
+            best = (r.x, r.objective, r.margins, True)
+        msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
+    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
+
+
+def _w(info):
+    from planner.constraints import min_image_length_mm
+    return min_image_length_mm(info["camera"], info.get("min_image_length"))
+
+
+def _local_pose(base_T, scale, U):
+    """Camera poses perturbed in their own frame: u = (dp / D, dr). base (R, 1, 4, 4),
+    scale (R, 1), U (R, n, 6) -> (R, n, 4, 4); the new camera is base_T_new = exp(u) applied
+    on the camera side: cam_new_T_world = dT^-1 cam_T_world with dT = (rot(dr), D dp)."""
+    dT = transform(matrix_from_rotvec(U[..., 3:]), U[..., :3] * scale[..., None])
+    return invert(dT) @ base_T
+
+
+def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0, screen):
+    if best is None:
+        x = 0.5 * (problem.lower + problem.upper)
+        f, g = problem.evaluate(x[None])
+        best = (x, f[0], g[0], False)
+    x, f, g, feas = best
+    evals = (problem.evaluations - ev0) + (search.evaluations - ev_s0 if search is not problem else 0)
+    if screen is not search:                 # the screen is built afresh in each call
+        evals += screen.evaluations
+    return OptimizeResult(x=np.asarray(x), objective=float(f), margins=np.asarray(g), success=bool(feas),
+                          feasible=bool(feas), message=msg, evaluations=int(evals), iterations=int(iters),
+                          time_s=time.perf_counter() - t0, method="default")

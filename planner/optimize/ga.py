@@ -1,0 +1,191 @@
+"""The genetic algorithm of seed 001 sec. 4.1, as the paper describes it.
+
+- A chromosome is a sensor setting: six genes (tx, ty, tz, phi, theta, psi) of M
+  bits each, plain binary, decoded linearly onto the problem's bounds.
+- Initial population: N random chromosomes. The paper computes their fitness
+  and lets selection work; offspring violating the constraints are eliminated,
+  so here the initial population is drawn the same way (random chromosomes,
+  those violating the constraints discarded and redrawn) until N are feasible
+  (or ``init_max_draws`` is exhausted).
+- Fitness of chromosome i, eqs. (21)-(22): P_i = sum_j P(|eps_j| <= L_j (1 - A)).
+- Reproduction: N spins of a roulette wheel with slots proportional to P_i.
+- Crossover: each chromosome is selected with probability Pc; selected ones are
+  paired in order; each pair swaps the bits after one crossing point Y drawn
+  uniformly among the 6M - 1 interior positions (the paper writes "between 0 and
+  M - 1" with M the chromosome length); an offspring violating the constraints
+  is eliminated.
+- Mutation: every bit of every chromosome flips with probability Pm; a mutated
+  chromosome violating the constraints is eliminated.
+- Convergence: the total fitness of the population (taken after reproduction,
+  when it has N members) changes by less than delta for ``patience``
+  consecutive generations; ``max_generations`` caps the run.
+
+Reporting (not part of the dynamics): the result is the fittest feasible
+chromosome seen in any generation.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from planner.optimize.threads import single_threaded
+
+from planner.optimize.result import OptimizeResult
+from planner.optimize.problem import Problem
+
+
+def decode(bits: np.ndarray, lower, upper, m: int) -> np.ndarray:
+    """Chromosomes (N, 6m) of 0/1 -> decision vectors (N, 6): gene k (big-endian, m bits)
+    maps integer n in [0, 2^m - 1] to lower_k + n / (2^m - 1) (upper_k - lower_k)."""
+    b = np.asarray(bits, np.int64).reshape(-1, 6, m)
+    weights = 1 << np.arange(m - 1, -1, -1, dtype=np.int64)
+    n = b @ weights
+    lower = np.asarray(lower, float)
+    upper = np.asarray(upper, float)
+    return lower + n / float((1 << m) - 1) * (upper - lower)
+
+
+def encode(X: np.ndarray, lower, upper, m: int) -> np.ndarray:
+    """Decision vectors (N, 6) -> nearest chromosomes (N, 6m)."""
+    X = np.atleast_2d(np.asarray(X, float))
+    lower = np.asarray(lower, float)
+    upper = np.asarray(upper, float)
+    n = np.rint(np.clip((X - lower) / (upper - lower), 0, 1) * ((1 << m) - 1)).astype(np.int64)
+    shifts = np.arange(m - 1, -1, -1, dtype=np.int64)
+    return ((n[..., None] >> shifts) & 1).reshape(X.shape[0], 6 * m).astype(np.uint8)
+
+
+@single_threaded
+def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, pm: float = 0.1,
+                population: int = 100, bits: int = 12, delta: float | None = None, patience: int = 5,
+                max_generations: int = 1000, init_max_draws: int | None = None,
+                feasibility_tol: float = 0.0) -> OptimizeResult:
+    """Seed 001's GA over ``problem`` (fitness: ``problem.fitness``, eq. 22).
+
+    rng: numpy Generator (all randomness). delta: convergence threshold on the
+    population's total fitness (default 1e-3 of its largest possible change,
+    ``1e-3 * population * problem.info.get('fitness_max', 1)``).
+    Returns an OptimizeResult whose ``history`` holds per generation
+    (total fitness, best fitness, population after elimination).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError("rng must be a numpy.random.Generator")
+    for name, v in (("pc", pc), ("pm", pm)):
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {v}")
+    if population < 2 or bits < 1 or patience < 1:
+        raise ValueError("population >= 2, bits >= 1 and patience >= 1 are required")
+    t0 = time.perf_counter()
+    ev0 = problem.evaluations
+    n_pop, m = int(population), int(bits)
+    length = 6 * m
+    if delta is None:
+        delta = 1e-3 * n_pop * float(problem.info.get("fitness_max", 1.0))
+    if init_max_draws is None:
+        init_max_draws = 1000 * n_pop
+
+    best = {"fit": -np.inf, "bits": None}
+
+    def assess(chrom):
+        X = decode(chrom, problem.lower, problem.upper, m)
+        f, g, fit = problem.evaluate_with_fitness(X)
+        ok = np.all(g <= feasibility_tol, axis=1) & np.isfinite(fit)
+        fit = np.where(ok, np.maximum(fit, 0.0), 0.0)
+        if ok.any():
+            i = int(np.argmax(np.where(ok, fit, -np.inf)))
+            if fit[i] > best["fit"]:
+                best["fit"], best["bits"] = float(fit[i]), chrom[i].copy()
+        return ok, fit
+
+    # ---- initial population: random chromosomes, constraint violators redrawn
+    pop = np.empty((0, length), np.uint8)
+    fit = np.empty(0)
+    draws = 0
+    while pop.shape[0] < n_pop and draws < init_max_draws:
+        batch = min(max(n_pop, 256), init_max_draws - draws)
+        cand = rng.integers(0, 2, size=(batch, length), dtype=np.uint8)
+        draws += batch
+        ok, f = assess(cand)
+        pop = np.concatenate([pop, cand[ok]])[:n_pop]
+        fit = np.concatenate([fit, f[ok]])[:n_pop]
+    history: list = []
+    if pop.shape[0] == 0:
+        return _result(problem, None, m, "no feasible chromosome in the initial draws "
+                       f"({draws} random settings all violate a constraint)", False, 0, history, t0, ev0)
+    msg = ""
+    if pop.shape[0] < n_pop:
+        msg = f"initial population has only {pop.shape[0]} feasible of {n_pop} after {draws} draws; "
+
+    prev_total = None
+    calm = 0
+    converged = False
+    gen = 0
+    for gen in range(1, max_generations + 1):
+        # ---- reproduction: N spins of the roulette wheel
+        total_pool = fit.sum()
+        p = fit / total_pool if total_pool > 0 else np.full(fit.size, 1.0 / fit.size)
+        idx = rng.choice(fit.size, size=n_pop, p=p)
+        pop, fit = pop[idx], fit[idx]
+        total = float(fit.sum())
+        # ---- convergence on the population's total fitness
+        if prev_total is not None and abs(total - prev_total) < delta:
+            calm += 1
+        else:
+            calm = 0
+        prev_total = total
+        if calm >= patience:
+            history.append((total, best["fit"], n_pop))
+            converged = True
+            break
+        keep = np.ones(n_pop, bool)
+        # ---- crossover
+        sel = np.flatnonzero(rng.random(n_pop) < pc)
+        sel = sel[: sel.size - sel.size % 2]
+        new_bits, new_fit = [], []
+        if sel.size:
+            a, b = sel[0::2], sel[1::2]
+            y = rng.integers(1, length, size=a.size)
+            mask = np.arange(length)[None, :] >= y[:, None]
+            ca = np.where(mask, pop[b], pop[a])
+            cb = np.where(mask, pop[a], pop[b])
+            kids = np.concatenate([ca, cb])
+            ok, f = assess(kids)
+            keep[sel] = False                      # parents are replaced by their offspring
+            new_bits.append(kids[ok])
+            new_fit.append(f[ok])
+        survivors = np.concatenate([pop[keep]] + new_bits)
+        surv_fit = np.concatenate([fit[keep]] + new_fit)
+        # ---- mutation, bit by bit
+        flips = rng.random(survivors.shape) < pm
+        hit = flips.any(axis=1)
+        if hit.any():
+            mutants = survivors[hit] ^ flips[hit].astype(np.uint8)
+            ok, f = assess(mutants)
+            stay = ~hit
+            survivors = np.concatenate([survivors[stay], mutants[ok]])
+            surv_fit = np.concatenate([surv_fit[stay], f[ok]])
+        history.append((total, best["fit"], int(survivors.shape[0])))
+        if survivors.shape[0] == 0:
+            msg += f"generation {gen}: every chromosome was eliminated; kept the previous population; "
+            continue
+        pop, fit = survivors, surv_fit
+    if converged:
+        msg += f"converged: total fitness changed < {delta:g} for {patience} generations"
+    else:
+        msg += f"stopped at max_generations={max_generations} without convergence"
+    return _result(problem, best["bits"], m, msg, converged, gen, history, t0, ev0)
+
+
+def _result(problem, best_bits, m, msg, converged, gens, history, t0, ev0) -> OptimizeResult:
+    if best_bits is None:
+        x = 0.5 * (problem.lower + problem.upper)
+    else:
+        x = decode(best_bits[None, :], problem.lower, problem.upper, m)[0]
+    f, g = problem.evaluate(x[None, :])
+    feasible = best_bits is not None and bool(np.all(g[0] <= 0.0))
+    best_fit = max((h[1] for h in history), default=float("nan"))
+    return OptimizeResult(x=x, objective=float(f[0]), margins=g[0], success=converged and feasible,
+                          feasible=feasible, message=msg, evaluations=problem.evaluations - ev0,
+                          iterations=gens, time_s=time.perf_counter() - t0, method="ga",
+                          history=history, extra={"best_fitness": best_fit})

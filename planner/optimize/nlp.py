@@ -1,0 +1,122 @@
+"""VIPER's nonlinear program, seed 000 sec. 4 eq. (31), solved with scipy.
+
+Seed 000 minimises the total MSE E[eps^2](tx, ty, tz, phi, theta, psi) subject to
+the resolution (g1), focus (g2a, g2b), field-of-view (g3) and visibility (g4)
+constraints with the GRG2 package. Here SLSQP (default) or trust-constr takes
+GRG2's place, from a given start. The problem's objective is whatever the
+:class:`planner.optimize.problem.Problem` returns (total MSE for the seed-000
+reproduction; the same solver serves any smooth objective).
+
+Numerics: the solver works on the unit cube (decision vector scaled by the
+bounds) with the objective divided by its magnitude at the start; gradients of
+objective and constraints come from one vectorised batch of forward differences
+(7 rows per gradient). The result object never raises on non-convergence.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from planner.optimize.threads import single_threaded
+from scipy.optimize import Bounds, NonlinearConstraint, minimize
+
+from planner.optimize.result import OptimizeResult
+from planner.optimize.problem import Problem
+
+METHODS = ("SLSQP", "trust-constr")
+
+
+class _Cache:
+    """Evaluates value and forward-difference Jacobian of (objective, margins) in one batch."""
+
+    def __init__(self, problem: Problem, f_scale: float, step: float):
+        self.p = problem
+        self.f_scale = f_scale
+        self.h = step
+        self.key = None
+        self.key_jac = None
+        self.val = None
+        self.jac = None
+
+    def _values(self, u):
+        k = u.tobytes()
+        if k != self.key:
+            f, g = self.p.evaluate(self.p.unscale(u)[None, :])
+            self.key, self.val = k, (f[0] / self.f_scale, g[0])
+        return self.val
+
+    def _jacobians(self, u):
+        k = u.tobytes()
+        if k != self.key_jac:
+            U = np.repeat(u[None, :], 7, axis=0)
+            h = np.where(u + self.h <= 1.0, self.h, -self.h)   # stay inside the box
+            U[1:] += np.diag(h)
+            f, g = self.p.evaluate(self.p.unscale(U))
+            f = f / self.f_scale
+            self.key, self.val = k, (f[0], g[0])
+            self.key_jac = k
+            self.jac = ((f[1:] - f[0]) / h, ((g[1:] - g[0]) / h[:, None]).T)
+        return self.jac
+
+    def f(self, u):
+        return self._values(u)[0]
+
+    def g(self, u):
+        return self._values(u)[1]
+
+    def df(self, u):
+        return self._jacobians(u)[0]
+
+    def dg(self, u):
+        return self._jacobians(u)[1]
+
+
+@single_threaded
+def minimize_nlp(problem: Problem, x0, *, method: str = "SLSQP", maxiter: int = 300,
+                 ftol: float = 1e-10, step: float = 1e-7, feasibility_tol: float = 1e-9) -> OptimizeResult:
+    """Solve seed 000 eq. (31) (or any smooth problem) from ``x0`` (6,).
+
+    Returns an :class:`OptimizeResult`; ``success`` means the solver converged and the
+    point is feasible (every margin <= ``feasibility_tol``). Never raises on
+    non-convergence; bad arguments raise ValueError.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    t0 = time.perf_counter()
+    ev0 = problem.evaluations
+    x0 = np.asarray(x0, float).reshape(6)
+    u0 = np.clip(problem.scale(x0), 0.0, 1.0)
+    f0, _ = problem.evaluate(problem.unscale(u0)[None, :])
+    f_scale = float(abs(f0[0])) if np.isfinite(f0[0]) and abs(f0[0]) > 1e-300 else 1.0
+    cache = _Cache(problem, f_scale, step)
+    bounds = Bounds(np.zeros(6), np.ones(6))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            if method == "SLSQP":
+                cons = [{"type": "ineq", "fun": lambda u: -cache.g(u), "jac": lambda u: -cache.dg(u)}]
+                res = minimize(cache.f, u0, jac=cache.df, method="SLSQP", bounds=bounds,
+                               constraints=cons if problem.n_constraints else (),
+                               options={"maxiter": maxiter, "ftol": ftol})
+            else:
+                cons = [NonlinearConstraint(cache.g, -np.inf, 0.0, jac=cache.dg)] if problem.n_constraints else []
+                res = minimize(cache.f, u0, jac=cache.df, method="trust-constr", bounds=bounds,
+                               constraints=cons, options={"maxiter": maxiter, "gtol": 1e-10, "xtol": 1e-12})
+            u, msg, ok, nit = np.clip(res.x, 0, 1), str(res.message), bool(res.success), int(res.get("nit", 0))
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:  # solver breakdown
+            u, msg, ok, nit = u0, f"solver stopped: {exc}", False, 0
+    x = problem.unscale(u)
+    f, g = problem.evaluate(x[None, :])
+    f, g = float(f[0]), g[0]
+    feasible = bool(np.all(g <= feasibility_tol)) and np.isfinite(f)
+    # SLSQP can end on a worse, infeasible iterate: keep the start if it was better and feasible
+    f_start, g_start = problem.evaluate(x0[None, :])
+    if (not feasible or f > f_start[0]) and np.all(g_start[0] <= feasibility_tol) and (
+            not feasible or f_start[0] < f):
+        x, f, g, feasible = x0, float(f_start[0]), g_start[0], True
+        msg += " (kept the start: the solver's end point was not better)"
+    return OptimizeResult(x=x, objective=f, margins=g, success=ok and feasible, feasible=feasible,
+                          message=msg, evaluations=problem.evaluations - ev0, iterations=nit,
+                          time_s=time.perf_counter() - t0, method=f"nlp-{method.lower()}")
