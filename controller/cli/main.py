@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -24,7 +25,8 @@ from controller.cli import setup as setup_cmd
 from controller.cli import view as view_cmd
 from drivers.errors import ConfigError, DeviceError
 
-EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+# 0 done; 1 a run or device failure; 2 bad input; 3 incomplete plan (viper plan); 4 internal error
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_INTERNAL = 0, 1, 2, 3, 4
 
 # Subcommand modules; each registers itself. Commands of packages outside the controller
 # (``viper sim``: sim/cli.py) plug in through the ``viper.commands`` entry-point group.
@@ -134,7 +136,7 @@ def evaluate_pose(recipe, cam_T_part, model):
             "name": e.name,
             "image_length_mm": _num(res.image_length_mm[0, j]),
             "image_length_px": _num(res.image_length_px[0, j]),
-            "tolerance_mm": _num(res.dL_mm[0, j]),
+            "dl_sensor_mm": _num(res.dL_mm[0, j]),   # the seeds' dL: the error bound on the sensor
             "mean_mm": _num(res.mean_mm[0, j]),
             "mse_mm2": _num(res.mse_mm2[0, j]),
             "probability": P,
@@ -165,6 +167,8 @@ def cmd_evaluate(args) -> int:
     if evaluate_constraints is not None:
         extra = evaluate_constraints(T, recipe, lens_table=cell)
         out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
+        out["all_constraints_met"] = bool(extra["constraints"].get("satisfied", False))
+    out["verdict_ok"] = bool(out["all_meet_threshold"] and out.get("all_constraints_met", True))
     if args.json:
         print(json.dumps(out, indent=2, default=_json_default))
         return EXIT_OK
@@ -175,15 +179,18 @@ def cmd_evaluate(args) -> int:
     print("-" * len(hdr))
     for e in out["entities"]:
         print(f"{e['name']:<12}{_fmt(e['image_length_mm'], '9.4f')}{_fmt(e['image_length_px'], '8.1f')}"
-              f"{_fmt(e['tolerance_mm'], '10.5f')}{_fmt(e['mean_mm'], '11.2e')}{_fmt(e['mse_mm2'], '11.3e')}"
+              f"{_fmt(e['dl_sensor_mm'], '10.5f')}{_fmt(e['mean_mm'], '11.2e')}{_fmt(e['mse_mm2'], '11.3e')}"
               f"{e['probability']:9.4f}{_fmt(e['p_lost'], '7.3f')}  {'yes' if e['meets_threshold'] else 'NO'}")
     print(f"total MSE (seed 000 eq. 23, summed as eq. 17): {_fmt(out['total_mse_mm2'], '.4e')} mm^2")
     if "constraints" in out:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
     if "lens" in out:
         print("lens: " + ", ".join(f"{k} {_fmt_any(v)}" for k, v in out["lens"].items()))
-    print("verdict: " + ("every entity meets the threshold" if out["all_meet_threshold"]
-                         else "some entity misses the threshold"))
+    why = [w for w, bad in (("some entity misses the threshold", not out["all_meet_threshold"]),
+                            ("some constraint is not met (see the table)", not out.get("all_constraints_met", True)))
+           if bad]
+    print("verdict: " + ("every entity meets the threshold and every constraint holds" if not why
+                         else "; ".join(why)))
     return EXIT_OK
 
 
@@ -359,9 +366,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE_VALUE = re.compile(r"^-[\d.][\d.,eE+-]*$")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--pose -1,2,3,...`` -> ``--pose=-1,2,3,...``: argparse would take a value that starts
+    with '-' (and is not a lone number) for an option; a number list never is one."""
+    out: list[str] = []
+    for a in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_VALUE.match(a):
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
@@ -388,7 +410,7 @@ def main(argv=None) -> int:
             traceback.print_exc(file=fh)
         print(f"viper: internal error ({type(exc).__name__}: {exc}); details in {log} "
               f"(set VIPER_DEBUG=1 to see the traceback)", file=sys.stderr)
-        return 3
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

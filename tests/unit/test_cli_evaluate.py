@@ -17,7 +17,7 @@ def test_evaluate_json_has_the_documented_keys(capsys):
     out = json.loads(capsys.readouterr().out)
     assert {"entities", "total_mse_mm2"} <= set(out)
     e = out["entities"][0]
-    assert {"name", "image_length_mm", "tolerance_mm", "mean_mm", "mse_mm2", "probability", "meets_threshold"} <= set(e)
+    assert {"name", "image_length_mm", "dl_sensor_mm", "mean_mm", "mse_mm2", "probability", "meets_threshold"} <= set(e)
     assert 0.0 <= e["probability"] <= 1.0
 
 
@@ -67,3 +67,31 @@ def test_console_script_runs():
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "verdict" in r.stdout
+
+
+def test_evaluate_verdict_weighs_every_constraint(capsys):
+    """An occluded, out-of-focus pose is never 'every entity meets the threshold' (the old verdict
+    looked only at P): from below the table the part hides every edge."""
+    assert main(["evaluate", RECIPE, "--look-from", "200,150,-900", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["all_constraints_met"] is False and out["verdict_ok"] is False
+    assert main(["evaluate", RECIPE, "--look-from", "200,150,-900"]) == 0
+    assert "some constraint is not met" in capsys.readouterr().out
+
+
+def test_internal_error_has_its_own_exit_code(monkeypatch, capsys):
+    """A bug is exit 4 (not 3, which is viper plan's 'incomplete plan'), with a crash log."""
+    import controller.cli.main as m
+
+    def boom(*a, **k):
+        raise RuntimeError("planted bug")
+    monkeypatch.setattr(m, "evaluate_pose", boom)
+    assert main(["evaluate", RECIPE, "--look-from", "200,150,900"]) == m.EXIT_INTERNAL == 4
+    err = capsys.readouterr().err
+    assert "internal error" in err and "planted bug" in err and "Traceback" not in err
+
+
+def test_negative_numbers_are_values(capsys):
+    """`--pose -1,...` and `--look-from -200,...` are values, not options."""
+    assert main(["evaluate", RECIPE, "--look-from", "-200,-150,900", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["entities"]
