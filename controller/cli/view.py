@@ -26,7 +26,7 @@ import numpy as np
 
 from planner.geometry import cam_T_world_look_at as look_at  # noqa: F401 (also used by tests)
 
-CONVENTIONS = ("seed", "opencv", "ur")
+from controller.cli.poses import CONVENTIONS, cam_T_part_from_args, load_cell_or_none
 
 
 def register(subparsers) -> None:
@@ -70,10 +70,6 @@ def cam_T_part_of(args, recipe) -> np.ndarray:
         if np.linalg.norm(e - t) < 1e-9:
             raise ValueError("--look-at: eye and target coincide")
         return look_at(e, t)
-    from controller.cli.main import cam_T_part_from_args, load_cell_or_none
-
-    if isinstance(getattr(args, "pose", None), (list, tuple)):
-        args.pose = ",".join(args.pose)
     cell = load_cell_or_none(getattr(args, "cell", None))
     return cam_T_part_from_args(args, recipe, cell)
 

@@ -95,3 +95,14 @@ def test_negative_numbers_are_values(capsys):
     """`--pose -1,...` and `--look-from -200,...` are values, not options."""
     assert main(["evaluate", RECIPE, "--look-from", "-200,-150,900", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["entities"]
+
+
+def test_pose_has_one_form_everywhere(capsys):
+    """--pose takes six numbers comma- or space-separated, negative ones too, in evaluate as in view."""
+    assert main(["evaluate", RECIPE, "--pose", "200,150,1100,0,3.14159,0", "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)["pose"]
+    assert main(["evaluate", RECIPE, "--pose", "200", "150", "1100", "0", "3.14159", "0", "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)["pose"]
+    assert a == b
+    assert main(["evaluate", RECIPE, "--pose", "-200,150,1100,0,3.14159,0", "--json"]) == 0
+    assert main(["evaluate", RECIPE, "--pose", "-200", "150", "1100", "0", "3.14159", "0", "--json"]) == 0

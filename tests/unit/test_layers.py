@@ -60,10 +60,9 @@ def _imports(path: Path):
                 target = ".".join(base + ([node.module] if node.module else []))
             else:
                 target = node.module or ""
-            names = [target + "." + a.name for a in node.names] if node.module is None or node.level else []
             yield target, node.lineno, id(node) in top
-            for n in names:        # `from . import x` / `from .pkg import mod`: x may be a module
-                yield n, node.lineno, id(node) in top
+            for a in node.names:   # `from pkg import mod`: the name may be a module itself
+                yield "=" + target + "." + a.name, node.lineno, id(node) in top
 
 
 def _sources():
@@ -72,7 +71,10 @@ def _sources():
 
 
 def _resolve(name: str, known: set[str]) -> str | None:
-    """The viper module an import names (longest known prefix), or None for third-party."""
+    """The viper module an import names (longest known prefix), or None for third-party.
+    A name marked '=' (an imported name that may be a module) counts only as itself."""
+    if name.startswith("="):
+        return name[1:] if name[1:] in known else None
     parts = name.split(".")
     for k in range(len(parts), 0, -1):
         cand = ".".join(parts[:k])
@@ -130,4 +132,6 @@ def test_the_check_sees_function_level_and_relative_imports(tmp_path):
     src = ROOT / "drivers" / "factory.py"
     names = {n for n, _, _ in _imports(src)}
     assert "drivers.cell_config" in names            # `from .cell_config import ...`
+    main = {n for n, _, _ in _imports(ROOT / "controller" / "cli" / "main.py")}
+    assert "=controller.cli.view" in main            # `from controller.cli import view as view_cmd`
     assert any(not top for _, _, top in _imports(src))  # the backends' imports inside functions
