@@ -1,0 +1,228 @@
+"""One image line of a measurement: the caliper search and the fine fit of the blurred-step
+model along it (fit_line), its corner with another line (propagate_corner), and the
+extent endpoint where no corner is available (extent_endpoint, extent_bias_px)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.measure.fit import EdgeFit, caliper_points, fit_edge, intersect, line_frame, line_from_points, robust_line
+from controller.measure.targets import MeasureOptions
+
+
+@dataclass
+class Line:
+    p: np.ndarray
+    q: np.ndarray
+    fit: EdgeFit | None = None
+    reason: str = ""
+    valid_fraction: float = 0.0
+    n_points: int = 0
+    saturated: bool = False
+    noise_grad: float = 0.0       # robust sd of the caliper profile derivative (pass 1)
+
+
+def fit_line(img, line: Line, opt: MeasureOptions, t_lim=None, init=None, exclude=()):
+    """Find the edge near the segment line.p -> line.q; t_lim = (t0, t1) restricts the range."""
+    if init is None:
+        th, rho = line_from_points(line.p, line.q)
+    else:
+        th, rho = init
+    _, d = line_frame(th)
+    tp, tq = float(d @ line.p), float(d @ line.q)
+    L = tq - tp
+    if L < 6:
+        line.reason = "predicted segment shorter than 6 px"
+        return
+    sr, mb = opt.search_px, opt.max_blur_px
+    if t_lim is None:
+        m = min(sr + 2 * mb + 2, 0.3 * L)
+        t0, t1 = tp + m, tq - m
+    else:
+        t0, t1 = t_lim
+    if init is None:
+        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                             spacing=min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)), max_stations=60)
+        if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
+            # a low-contrast edge (two faces of similar shade): average the profiles over a
+            # longer stretch of the edge; its noise falls as 1/sqrt(width)
+            w = opt.wide_caliper_px
+            cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                                 spacing=max(float(w), (t1 - t0) / 60), max_stations=60, width=w)
+        line.cal_width = 3 if cal.valid.mean() >= opt.min_valid_fraction or (t1 - t0) <= 8 * opt.wide_caliper_px \
+            else opt.wide_caliper_px
+        line.valid_fraction = float(cal.valid.mean())
+        line.noise_grad = cal.noise_grad
+        line.n_points = int(cal.valid.sum())
+        if line.valid_fraction < opt.min_valid_fraction:
+            line.reason = (f"no edge found near the predicted segment ({line.n_points} of "
+                           f"{cal.valid.size} caliper stations)")
+            return
+        rl = robust_line(cal.points, ref_theta=th)
+        if rl is None:
+            line.reason = "too few edge points for a line"
+            return
+        pred_frame = (th, rho)
+        th, rho = rl[0], rl[1]
+        # the range and the stations in the fitted line's own arc positions (t_in_frame)
+        t0, t1 = t_in_frame((t0, t1), pred_frame, (th, rho))
+        tv = np.sort(t_positions(cal.stations_t[cal.valid][rl[2]], pred_frame, (th, rho)))
+        spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
+        f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
+                     max_pixels=1500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
+        if not f.ok:
+            line.reason = f.message
+            return
+        # coarse fit (a sample of the band): line, levels and blur to start the fine fit
+        line.fit, line.hw, line.t_fit = f, 3 * mb + 2, (t0, t1)
+        line.t_frame = (th, rho)
+        return
+    else:
+        init_sigma = line.fit.params[4]
+        c = line.fit.params[3]
+        # stations clear of the corners (the adjacent edges bend the profile there)
+        cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
+        w0 = getattr(line, "cal_width", 3)
+        w = max(5, w0)
+        gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
+        cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
+                             spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
+                             noise_grad=gn)
+        expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
+        # present: 40 % of the expected gradient and 4 sd of the (width-w) gradient noise
+        strong = cal.strength > max(0.4 * expected, 4.0 * gn)
+        if strong.mean() < opt.min_valid_fraction:
+            line.reason = f"edge response only along {strong.mean():.0%} of the edge"
+            line.fit = None
+            return
+        tv, spacing = cal.stations_t[strong], float(np.median(np.diff(cal.stations_t)))
+        line.stations = (cal.stations_t, strong)
+    hw = 3.5 * max(init_sigma, 0.3) + 2.0
+    f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
+                 max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
+                 init_levels=None if init is None else (line.fit.params[2], line.fit.params[3]),
+                 graded=opt.graded_levels)
+    if f.ok and 3.5 * max(f.params[4], 0.3) + 2.0 < hw - 1.0:
+        # the blur came out smaller than the start value: refit on the narrower band, so a
+        # neighbouring edge the wide band reached cannot pull the line
+        hw = 3.5 * max(f.params[4], 0.3) + 2.0
+        f = fit_edge(img, f.params[0], f.params[1], t0, t1, half_width=hw, init_sigma=f.params[4],
+                     max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
+                     init_levels=(f.params[2], f.params[3]), graded=opt.graded_levels)
+    if not f.ok:
+        # the fine fit failed: the coarse start (no covariance) is no measurement either
+        line.reason, line.fit = f.message, None
+        return
+    line.fit = f
+    line.hw = hw
+    line.t_fit = (t0, t1)
+    line.t_frame = (th, rho)
+
+
+def t_positions(ts, frame, new_frame) -> np.ndarray:
+    """Arc positions ts (n,) on the line ``frame`` of the points there, on ``new_frame``."""
+    n0, d0 = line_frame(frame[0])
+    _, d1 = line_frame(new_frame[0])
+    return float(frame[1]) * float(d1 @ n0) + np.asarray(ts, float) * float(d1 @ d0)
+
+
+def t_in_frame(t_lim, frame, new_frame):
+    """Arc positions (t0, t1) along the line ``frame`` = (theta, rho) of the same two points
+    projected on the line ``new_frame``. The arc position is measured from the image origin's
+    foot point, so a line refitted at a slightly different angle shifts it by |x| dtheta:
+    80 px at x ~ 1600 px for a 0.05 rad change, more than a short edge's length (a short
+    adjacent edge near the image border was then searched for away from itself)."""
+    n0, d0 = line_frame(frame[0])
+    _, d1 = line_frame(new_frame[0])
+    a, b = (float(d1 @ (frame[1] * n0 + t * d0)) for t in t_lim)
+    return (min(a, b), max(a, b))
+
+
+def propagate_corner(l1: EdgeFit, l2: EdgeFit):
+    """Corner point and its 2x2 covariance from two line fits (first-order)."""
+    a = np.array([l1.params[0], l1.params[1], l2.params[0], l2.params[1]])
+    def f(v):
+        return intersect((v[0], v[1]), (v[2], v[3]))[0]
+    P = f(a)
+    J = np.zeros((2, 4))
+    for i in range(4):
+        h = 1e-7 if i in (0, 2) else 1e-5
+        e = np.zeros(4)
+        e[i] = h
+        J[:, i] = (f(a + e) - f(a - e)) / (2 * h)
+    C = np.zeros((4, 4))
+    C[:2, :2] = l1.cov[:2, :2]
+    C[2:, 2:] = l2.cov[:2, :2]
+    return P, J @ C @ J.T, J
+
+
+def extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
+    """Where the edge response along the fitted line falls to half its plateau, near t_pred.
+    sign=+1: the edge lies at t < t_end (endpoint 2); -1: at t > t_end (endpoint 1)."""
+    from scipy import ndimage
+    th, rho, _, c, sg = fit.params
+    n, d = line_frame(th)
+    h = 2.0 * max(sg, 0.5) + 1.0
+    R = opt.search_px + 3 * opt.max_blur_px + 4
+    ts = np.arange(t_pred - R, t_pred + R + 0.01, 0.25)
+    base = rho * n + ts[:, None] * d
+    ws = np.array([-1.0, 0.0, 1.0])
+    def sample(off):
+        P = base[:, None, :] + off * n + ws[None, :, None] * n * 0.5
+        return ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
+                                       mode="nearest").reshape(P.shape[:2]).mean(1)
+    g = (sample(+h) - sample(-h)) * np.sign(c)
+    full = abs(c) * (2 * _ndtr(h / max(sg, 1e-3)) - 1)
+    inside = g >= 0.5 * full
+    if sign > 0:
+        idx = np.nonzero(~inside & (ts > ts[0] + 1))[0]
+        idx = idx[idx > 0]
+        k = idx[0] if idx.size else None
+        if k is None or not inside[k - 1]:
+            return None
+        i0, i1 = k - 1, k
+    else:
+        idx = np.nonzero(~inside[:-1] & inside[1:])[0]
+        if not idx.size:
+            return None
+        i0, i1 = idx[-1], idx[-1] + 1
+    g0, g1 = g[i0] - 0.5 * full, g[i1] - 0.5 * full
+    tt = ts[i0] + (ts[i1] - ts[i0]) * g0 / (g0 - g1) if g0 != g1 else ts[i0]
+    return rho * n + tt * d
+
+
+def extent_bias_px(img, fit: EdgeFit, P, sign, off_deg) -> tuple[float, float]:
+    """Bound on the extent endpoint's bias (px) at a corner ``off_deg`` from square, and the
+    step beyond the end relative to the entity's contrast. The extent samples the image at
+    +-h across the line (h = 2 blur + 1 px, extent_endpoint): past an adjacent edge that is
+    not square to the line, the two samples leave the entity's faces h tan(off) apart in t,
+    and the response crosses half its contrast up to that far from the corner. A region beyond
+    the end that differs from the entity's faces by r times the entity's contrast c spreads
+    its blurred step (sd sigma_e = sqrt(blur^2 + 1/12)) over the response wherever it exceeds
+    c / 2, up to sigma_e Phi^-1(1 - 1 / (2 r)) further. So
+
+        bias <= tan(off) (h + sigma_e max(0, Phi^-1(1 - 1 / (2 r)))).
+
+    (floor_right on the pocket block, 10 DN against a 95-DN region beyond, 8 deg off square:
+    0.6 px measured, 0.41 px by this bound; a 12-deg corner between faces of one contrast:
+    0.42 px.) sign as in extent_endpoint (+1: the edge lies at t < t_end)."""
+    from scipy import ndimage
+    from scipy.special import ndtri
+    th, rho, lo, c, sg = (float(v) for v in fit.params)
+    n, d = line_frame(th)
+    h = 2.0 * max(sg, 0.5) + 1.0
+    us = np.arange(3.0, 7.01, 1.0) + 2.0 * max(sg, 0.5)
+    pts = (np.asarray(P, float)[None, None, :] + sign * us[:, None, None] * d
+           + np.array([-h, 0.0, h])[None, :, None] * n)                     # (5, 3, 2)
+    v = ndimage.map_coordinates(img, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1,
+                                output=np.float64, mode="nearest")
+    ratio = float(np.max(np.minimum(np.abs(v - lo), np.abs(v - lo - c))) / max(abs(c), 1e-9))
+    sig_e = math.sqrt(sg * sg + 1.0 / 12.0)
+    z = float(ndtri(1.0 - 1.0 / (2.0 * ratio))) if ratio > 0.5 else 0.0
+    return math.tan(math.radians(off_deg)) * (h + sig_e * max(z, 0.0)), ratio
+
+
+def _ndtr(x):
+    return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))

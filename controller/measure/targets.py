@@ -1,0 +1,65 @@
+"""What a measurement expects (EdgeTarget), how it measures (MeasureOptions), and the error
+for an image that cannot be measured at all (MeasureInputError)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class MeasureInputError(ValueError):
+    """The image or the targets cannot be measured at all (wrong shape, dtype, empty)."""
+
+
+@dataclass(frozen=True)
+class EdgeTarget:
+    """What the plan expects to see. Pixel coordinates (x = column, y = row), OpenCV centres.
+
+    adjacent1_px / adjacent2_px: a predicted point on the adjacent edge that leaves endpoint
+    1 / 2 (e.g. that edge's other end); the endpoint is then found as a corner.
+    cad_a / cad_b: the entity's endpoints in the part frame (mm), for the length in mm.
+    corners1_px / corners2_px: further candidate adjacent edges at endpoint 1 / 2 (their far
+    points), e.g. the CAD's visible feature edges (controller/measure/corners.py). Every
+    candidate found in the image gives a corner; the best-conditioned one is the endpoint,
+    and two or more must agree. With candidates given but none found, the endpoint falls
+    back to the extent model, trusted only at a near-right corner in the image
+    (``off_square_deg`` when the CAD gives it, else the candidates' predicted directions).
+    """
+    name: str
+    p1_px: tuple
+    p2_px: tuple
+    cad_a: tuple | None = None
+    cad_b: tuple | None = None
+    adjacent1_px: tuple | None = None
+    adjacent2_px: tuple | None = None
+    corners1_px: tuple = ()
+    corners2_px: tuple = ()
+    off_square_deg: tuple = (None, None)   # per endpoint, from the CAD: the visible adjacent
+    #   edges' largest deviation from a right angle in the image (None: not known)
+
+    def candidates(self, k: int) -> list:
+        """Far points of every candidate adjacent edge at endpoint k (1 or 2)."""
+        first = self.adjacent1_px if k == 1 else self.adjacent2_px
+        more = self.corners1_px if k == 1 else self.corners2_px
+        return ([first] if first is not None else []) + [c for c in more if c is not None]
+
+
+@dataclass(frozen=True)
+class MeasureOptions:
+    search_px: float = 4.0            # how far the prediction may be off (px)
+    max_blur_px: float = 3.0          # largest blur sd expected (px)
+    border_px: float = 2.0            # endpoints closer than this (plus 2 blur sd) to the border fail
+    min_snr: float = 5.0              # contrast / residual sd
+    min_contrast_dn: float = 4.0
+    min_valid_fraction: float = 0.4   # of caliper stations with a significant edge
+    end_valid_fraction: float = 0.5   # of stations in the last 10 % at each end (else occluded)
+    max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first)
+    saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
+    bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
+    wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
+    min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
+    corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
+    extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
+    max_extent_bias_px: float = 0.25  # ... and where its bias bound (extent_bias_px) is below this
+    max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
+    min_corner_leverage_px: float = 12.0   # predicted length x sin(angle) of an adjacent edge for a corner
+    graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
+    #                                   shading gradients); False: one constant step per edge
