@@ -33,7 +33,7 @@ from controller.measure.fit import line_frame, line_from_points
 from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, propagate_corner,
                                       t_in_frame)
 from controller.measure.records import EntityMeasurement
-from controller.measure.targets import EdgeTarget, MeasureInputError, MeasureOptions
+from controller.measure.targets import EdgeTarget, MeasureInputError, MeasureOptions, targets_from_cad
 
 __all__ = ["EdgeTarget", "MeasureInputError", "MeasureOptions", "back_project_to_line", "measure_edges",
            "targets_from_cad"]
@@ -479,40 +479,3 @@ class _Measurement:
             sd = _sd_of_cov(C)
             if sd > self.opt.max_endpoint_sd_px:
                 reasons.append(f"endpoint {k}: corner uncertain (sd {sd:.2f} px > {self.opt.max_endpoint_sd_px:g})")
-
-
-def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True, adjacent_edges=()):
-    """EdgeTargets for CAD entities [(name, A (3,), B (3,))] at the planned pose.
-
-    With ``corners``, an entity endpoint shared with another entity, or with one of the
-    extra CAD edges ``adjacent_edges`` [(A, B), ...] (used only to find corners), gets that
-    edge's far end as its adjacent edge (a polygon's sides find their corners from each
-    other)."""
-    K = np.asarray(K, float)
-    T = np.asarray(cam_T_part, float)
-
-    def px(X):
-        Xc = T[:3, :3] @ np.asarray(X, float) + T[:3, 3]
-        if Xc[2] <= 0:
-            return (math.nan, math.nan)
-        u = K @ (Xc / Xc[2])
-        return (float(u[0]), float(u[1]))
-
-    ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, a, b in entities]
-    out = []
-    for name, A, B in ents:
-        adj = [None, None]
-        if corners:
-            for k, E in enumerate((A, B)):
-                extra = [("", np.asarray(a, float), np.asarray(b, float)) for a, b in adjacent_edges]
-                for other, A2, B2 in ents + extra:
-                    if other == name:
-                        continue
-                    if np.linalg.norm(A2 - E) < 1e-6:
-                        adj[k] = px(B2)
-                    elif np.linalg.norm(B2 - E) < 1e-6:
-                        adj[k] = px(A2)
-                    if adj[k] is not None:
-                        break
-        out.append(EdgeTarget(name, px(A), px(B), tuple(A), tuple(B), adj[0], adj[1]))
-    return out

@@ -2,7 +2,10 @@
 for an image that cannot be measured at all (MeasureInputError)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 class MeasureInputError(ValueError):
@@ -63,3 +66,40 @@ class MeasureOptions:
     min_corner_leverage_px: float = 12.0   # predicted length x sin(angle) of an adjacent edge for a corner
     graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
     #                                   shading gradients); False: one constant step per edge
+
+
+def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True, adjacent_edges=()):
+    """EdgeTargets for CAD entities [(name, A (3,), B (3,))] at the planned pose.
+
+    With ``corners``, an entity endpoint shared with another entity, or with one of the
+    extra CAD edges ``adjacent_edges`` [(A, B), ...] (used only to find corners), gets that
+    edge's far end as its adjacent edge (a polygon's sides find their corners from each
+    other)."""
+    K = np.asarray(K, float)
+    T = np.asarray(cam_T_part, float)
+
+    def px(X):
+        Xc = T[:3, :3] @ np.asarray(X, float) + T[:3, 3]
+        if Xc[2] <= 0:
+            return (math.nan, math.nan)
+        u = K @ (Xc / Xc[2])
+        return (float(u[0]), float(u[1]))
+
+    ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, a, b in entities]
+    out = []
+    for name, A, B in ents:
+        adj = [None, None]
+        if corners:
+            for k, E in enumerate((A, B)):
+                extra = [("", np.asarray(a, float), np.asarray(b, float)) for a, b in adjacent_edges]
+                for other, A2, B2 in ents + extra:
+                    if other == name:
+                        continue
+                    if np.linalg.norm(A2 - E) < 1e-6:
+                        adj[k] = px(B2)
+                    elif np.linalg.norm(B2 - E) < 1e-6:
+                        adj[k] = px(A2)
+                    if adj[k] is not None:
+                        break
+        out.append(EdgeTarget(name, px(A), px(B), tuple(A), tuple(B), adj[0], adj[1]))
+    return out
