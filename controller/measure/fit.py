@@ -321,7 +321,72 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     count kept). ``max_iter=0`` with ``init_sigma=None``: only the blur grid search and the
     linear fit of the levels (a quick start for a later fit). ``graded``: level and contrast
     vary linearly along the edge (graded_edge_model; False: constant, the plain step)."""
-    X, Y = band_pixels(theta, rho, t0, t1, half_width, img.shape)
+    X, Y = _fit_pixels(img.shape, theta, rho, t0, t1, half_width, exclude, t_keep, t_tol, max_pixels,
+                       init_sigma)
+    if X.size < 20:
+        return EdgeFit(False, message="too few pixels in the search band")
+    v = img[Y, X].astype(float)
+    x, y = X.astype(float), Y.astype(float)
+    n, _ = line_frame(theta)
+    s = x * n[0] + y * n[1] - rho
+    lo_side, hi_side = s < -1.5, s > 1.5
+    if lo_side.sum() < 5 or hi_side.sum() < 5:
+        return EdgeFit(False, message="search band does not straddle the edge")
+    if init_levels is not None:
+        b0, c0 = (float(u) for u in init_levels)
+    elif init_sigma is not None:
+        b0 = float(np.median(v[lo_side]))
+        c0 = float(np.median(v[hi_side])) - b0
+        if c0 == 0:
+            return EdgeFit(False, message="no contrast across the edge")
+    if init_sigma is None:                  # coarse search of the blur, levels by linear LS
+        start = _blur_grid_start(theta, rho, s, x, y, v)
+        if start is None:
+            return EdgeFit(False, message="too few pixels near the edge")
+        init_sigma, b0, c0 = start
+        if c0 == 0:
+            return EdgeFit(False, message="no contrast across the edge")
+    # centre the coordinates (well-conditioned theta/rho), fit, map back
+    xc, yc = float(x.mean()), float(y.mean())
+    xs, ys = x - xc, y - yc
+    if max_iter == 0:                       # start values only: no covariance
+        p = np.array([theta, rho, b0, c0, init_sigma], float)
+        r = v - edge_model(p, x, y)
+        return EdgeFit(True, params=p, rms=float(np.sqrt(r @ r / max(x.size - 5, 1))),
+                       n_pixels=int(x.size))
+    # tau: the position along the edge (-1 .. 1 over t0 .. t1), fixed per pixel
+    _, d0 = line_frame(theta)
+    tau = ((x * d0[0] + y * d0[1]) - 0.5 * (t0 + t1)) / max(0.5 * (t1 - t0), 1.0)
+    p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma, 0.0, 0.0], float)
+    fit = _RejectingFit(xs, ys, v, tau, max_iter=max_iter, reject_rounds=reject_rounds, reject_sd=reject_sd)
+
+    # the slopes only where the data ask for them (each free slope costs precision in the
+    # line's angle: b1 tau is correlated with a rotation's c t phi(s))
+    r0 = v - graded_edge_model(p, xs, ys, tau)
+    noise0 = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 0.3)
+    if graded:
+        graded = level_gradient_significant(p, xs, ys, tau, r0)
+    p_start = p.copy()
+    p, J, r, keep, total_it = fit(p, np.ones(x.size, bool), graded)
+    if graded and not (abs(p[6]) < abs(p[3]) <= 3.0 * abs(p_start[3]) + 3.0 * noise0):
+        # the contrast flips sign along the stretch (|c1| >= |c|) or ran off (a 4-DN edge
+        # between two dark pocket walls came back with a 716-DN "contrast"): not one step
+        # with a slow gradient; the constant step instead
+        graded = False
+        p, J, r, keep, it2 = fit(p_start, np.ones(x.size, bool), False)
+        total_it += it2
+    m = int(keep.sum())
+    cov, s2 = _covariance_in_image(p, J, r, m, graded, xc, yc)
+    ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
+    return EdgeFit(ok, params=p[:5], cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
+                   n_rejected=int(x.size - m), iterations=total_it,
+                   message="" if ok else "edge model fit did not converge", slopes=p[5:].copy())
+
+
+def _fit_pixels(shape, theta, rho, t0, t1, half_width, exclude, t_keep, t_tol, max_pixels, init_sigma):
+    """The band's pixels (X, Y) the fit uses: clear of the excluded lines, near the kept
+    stations, thinned to ``max_pixels``."""
+    X, Y = band_pixels(theta, rho, t0, t1, half_width, shape)
     for eth, erho, dist in exclude:
         keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
         X, Y = X[keep_px], Y[keep_px]
@@ -348,87 +413,61 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
             stride = int(np.ceil(X.size / max_pixels))
             sel = (key % stride) == 0
         X, Y = X[sel], Y[sel]
-    if X.size < 20:
-        return EdgeFit(False, message="too few pixels in the search band")
-    v = img[Y, X].astype(float)
-    x, y = X.astype(float), Y.astype(float)
-    n, _ = line_frame(theta)
-    s = x * n[0] + y * n[1] - rho
-    lo_side, hi_side = s < -1.5, s > 1.5
-    if lo_side.sum() < 5 or hi_side.sum() < 5:
-        return EdgeFit(False, message="search band does not straddle the edge")
-    if init_levels is not None:
-        b0, c0 = (float(u) for u in init_levels)
-    elif init_sigma is not None:
-        b0 = float(np.median(v[lo_side]))
-        c0 = float(np.median(v[hi_side])) - b0
-        if c0 == 0:
-            return EdgeFit(False, message="no contrast across the edge")
-    if init_sigma is None:                  # coarse search of the blur, levels by linear LS
-        # each candidate judged on its own band (|s| <= 3 sd + 2 px), by the mean squared
-        # residual: a neighbouring edge outside a sharp edge's band does not pull it wider
-        best = None
-        for sg in (SIGMA_MIN, 0.8, 2.0):
-            inb = np.abs(s) <= 3.0 * sg + 2.0
-            if inb.sum() < 20:
-                continue
-            E = edge_model((theta, rho, 0.0, 1.0, sg), x[inb], y[inb])
-            A = np.c_[np.ones_like(E), E]
-            coef, *_ = np.linalg.lstsq(A, v[inb], rcond=None)
-            rr = v[inb] - A @ coef
-            score = (rr @ rr) / inb.sum()
-            if best is None or score < best[0]:
-                best = (score, sg, coef)
-        if best is None:
-            return EdgeFit(False, message="too few pixels near the edge")
-        _, init_sigma, (b0, c0) = best
-        if c0 == 0:
-            return EdgeFit(False, message="no contrast across the edge")
-    # centre the coordinates (well-conditioned theta/rho), fit, map back
-    xc, yc = float(x.mean()), float(y.mean())
-    xs, ys = x - xc, y - yc
-    if max_iter == 0:                       # start values only: no covariance
-        p = np.array([theta, rho, b0, c0, init_sigma], float)
-        r = v - edge_model(p, x, y)
-        return EdgeFit(True, params=p, rms=float(np.sqrt(r @ r / max(x.size - 5, 1))),
-                       n_pixels=int(x.size))
-    # tau: the position along the edge (-1 .. 1 over t0 .. t1), fixed per pixel
-    _, d0 = line_frame(theta)
-    tau = ((x * d0[0] + y * d0[1]) - 0.5 * (t0 + t1)) / max(0.5 * (t1 - t0), 1.0)
-    p = np.array([theta, rho - (n[0] * xc + n[1] * yc), b0, c0, init_sigma, 0.0, 0.0], float)
-    def rounds(p, keep, with_slopes):
-        """LM fits with gross-residual rejection between them."""
+    return X, Y
+
+
+def _blur_grid_start(theta, rho, s, x, y, v):
+    """(blur sd, level, contrast) of the best of a coarse blur grid, levels by linear least
+    squares; None when no grid value has pixels enough. Each candidate is judged on its own
+    band (|s| <= 3 sd + 2 px) by the mean squared residual: a neighbouring edge outside a
+    sharp edge's band does not pull it wider."""
+    best = None
+    for sg in (SIGMA_MIN, 0.8, 2.0):
+        inb = np.abs(s) <= 3.0 * sg + 2.0
+        if inb.sum() < 20:
+            continue
+        E = edge_model((theta, rho, 0.0, 1.0, sg), x[inb], y[inb])
+        A = np.c_[np.ones_like(E), E]
+        coef, *_ = np.linalg.lstsq(A, v[inb], rcond=None)
+        rr = v[inb] - A @ coef
+        score = (rr @ rr) / inb.sum()
+        if best is None or score < best[0]:
+            best = (score, sg, coef)
+    if best is None:
+        return None
+    _, sg, (b0, c0) = best
+    return sg, b0, c0
+
+
+class _RejectingFit:
+    """LM fits of the (graded) edge model with gross-residual rejection between them."""
+
+    def __init__(self, xs, ys, v, tau, *, max_iter, reject_rounds, reject_sd):
+        self.xs, self.ys, self.v, self.tau = xs, ys, v, tau
+        self.max_iter, self.reject_rounds, self.reject_sd = max_iter, reject_rounds, reject_sd
+
+    def __call__(self, p, keep, with_slopes):
+        xs, ys, v, tau = self.xs, self.ys, self.v, self.tau
         its = 0
-        for k in range(max(1, reject_rounds)):
-            p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=max_iter,
+        for k in range(max(1, self.reject_rounds)):
+            p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=self.max_iter,
                                     graded=with_slopes)
             its += it
-            if k == reject_rounds - 1:
+            if k == self.reject_rounds - 1:
                 break
             res_all = v - graded_edge_model(p, xs, ys, tau)
             scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
-            new = np.abs(res_all) <= reject_sd * scale
+            new = np.abs(res_all) <= self.reject_sd * scale
             if np.array_equal(new, keep) or new.sum() < 20:
                 break
             keep = new
         return p, J, r, keep, its
 
-    # the slopes only where the data ask for them (each free slope costs precision in the
-    # line's angle: b1 tau is correlated with a rotation's c t phi(s))
-    r0 = v - graded_edge_model(p, xs, ys, tau)
-    noise0 = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 0.3)
-    if graded:
-        graded = level_gradient_significant(p, xs, ys, tau, r0)
-    p_start = p.copy()
-    p, J, r, keep, total_it = rounds(p, np.ones(x.size, bool), graded)
-    if graded and not (abs(p[6]) < abs(p[3]) <= 3.0 * abs(p_start[3]) + 3.0 * noise0):
-        # the contrast flips sign along the stretch (|c1| >= |c|) or ran off (a 4-DN edge
-        # between two dark pocket walls came back with a 716-DN "contrast"): not one step
-        # with a slow gradient; the constant step instead
-        graded = False
-        p, J, r, keep, it2 = rounds(p_start, np.ones(x.size, bool), False)
-        total_it += it2
-    m = int(keep.sum())
+
+def _covariance_in_image(p, J, r, m: int, graded: bool, xc: float, yc: float):
+    """The fit's covariance (5, 5) of line, levels and blur (slopes marginalised) in image
+    coordinates, and the residual variance; maps ``p``'s rho back from the centred frame in
+    place."""
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)
     s2 = float(r @ r) / dof
@@ -442,8 +481,6 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     Tm = np.eye(7)
     Tm[1, 0] = drho_dth
     p[1] = p[1] + np.cos(th) * xc + np.sin(th) * yc
-    cov = (Tm @ cov @ Tm.T)[:5, :5]          # the line's, levels' and blur's (slopes marginalised)
-    ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
-    return EdgeFit(ok, params=p[:5], cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
-                   n_rejected=int(x.size - m), iterations=total_it,
-                   message="" if ok else "edge model fit did not converge", slopes=p[5:].copy())
+    return (Tm @ cov @ Tm.T)[:5, :5], s2
+
+
