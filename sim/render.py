@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from sim.render_defocus import defocus_sparse, defocus_sparse_fine
+
 
 @dataclass(frozen=True)
 class Light:
@@ -270,113 +272,6 @@ def _supersample(ey, ex, S, uv, area, w, tris, facet_of_tri, shade, rng, sub=1):
     return out
 
 
-def _dilate(mask, r):
-    if r <= 0:
-        return mask
-    m = ndimage.maximum_filter1d(mask.view(np.uint8), 2 * r + 1, axis=1)
-    return ndimage.maximum_filter1d(m, 2 * r + 1, axis=0).view(bool)
-
-
-def _defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
-    """Depth-dependent Gaussian blur, evaluated only where the image is not locally uniform.
-
-    The scene image is flat away from ``edge`` pixels, and blurring leaves flat regions
-    unchanged, so only pixels within 4 sd of an edge pixel are recomputed, by a separable
-    gather with each output pixel's own sd (sd_x, sd_y in px from its depth). Returns a new
-    image. k_sigma(invz) -> blur sd in mm on the sensor (array)."""
-    H, W = img.shape
-    sig_mm = k_sigma(invz_filled[edge])
-    if sig_mm.size == 0:
-        return img
-    smax = float(sig_mm.max()) / min(pitch)
-    if smax < 0.05:
-        return img
-    R = int(np.ceil(4 * smax))
-    band = _dilate(edge, R)
-    hband = _dilate(band, 0) | ndimage.maximum_filter1d(band.view(np.uint8), 2 * R + 1, axis=0).view(bool)
-    ks = np.arange(-R, R + 1, dtype=np.float64)
-    # horizontal pass at hband pixels with the sd of the pixel itself
-    hy, hx = np.nonzero(hband)
-    sx = np.maximum(k_sigma(invz_filled[hy, hx]) / pitch[0], 1e-3)
-    wts = np.exp(-0.5 * (ks[None, :] / sx[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    cols = np.clip(hx[:, None] + ks.astype(np.int64)[None, :], 0, W - 1)
-    hb = img.copy()
-    hb[hy, hx] = np.einsum("ij,ij->i", wts, img[hy[:, None], cols])
-    # vertical pass at band pixels
-    by, bx = np.nonzero(band)
-    sy = np.maximum(k_sigma(invz_filled[by, bx]) / pitch[1], 1e-3)
-    wts = np.exp(-0.5 * (ks[None, :] / sy[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    rows = np.clip(by[:, None] + ks.astype(np.int64)[None, :], 0, H - 1)
-    out = img.copy()
-    out[by, bx] = np.einsum("ij,ij->i", wts, hb[rows, bx[:, None]])
-    return out
-
-
-def _defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
-    """As :func:`_defocus_sparse`, on a grid twice as fine, without building it.
-
-    The fine grid's value at sub-cell (yf, xf) is the pixel's value, or for edge pixels
-    (ey, ex) the mean of its own samples in that quarter (``sub_vals`` (n, 2, 2)). The
-    blur (sd in fine cells = 2 x the pixel sd) is gathered separably at the sub-cells of the
-    pixels that change; each output pixel is the mean of its four blurred sub-cells."""
-    H, W = img.shape
-    sig_mm = k_sigma(izf[em])
-    smax = 2.0 * float(sig_mm.max()) / min(pitch)          # in fine cells
-    Rf = int(np.ceil(3.5 * smax))
-    Rc = Rf // 2 + 1
-    band = _dilate(em, Rc)
-    hband = ndimage.maximum_filter1d(band.view(np.uint8), 2 * Rc + 1, axis=0).view(bool)
-    idx = np.full((H, W), -1, np.int64)
-    idx[ey, ex] = np.arange(ey.size)
-    ks = np.arange(-Rf, Rf + 1)
-
-    def F(yf, xf):
-        yf = np.clip(yf, 0, 2 * H - 1)
-        xf = np.clip(xf, 0, 2 * W - 1)
-        cy, cx = yf >> 1, xf >> 1
-        out = img[cy, cx].astype(np.float64)
-        k = idx[cy, cx]
-        e = k >= 0
-        out[e] = sub_vals[k[e], yf[e] & 1, xf[e] & 1]
-        return out
-
-    def cells(mask):
-        y, x = np.nonzero(mask)
-        yf = (2 * y[:, None] + np.array([0, 0, 1, 1])[None, :]).ravel()
-        xf = (2 * x[:, None] + np.array([0, 1, 0, 1])[None, :]).ravel()
-        return y, x, yf, xf
-
-    # horizontal pass at the sub-cells of hband, stored by (fine row, fine col) in a
-    # row-indexed table: position of every hband sub-cell
-    hy, hx, hyf, hxf = cells(hband)
-    sx = np.maximum(2.0 * k_sigma(izf[hy, hx]) / pitch[0], 1e-3)
-    sx = np.repeat(sx, 4)
-    wts = np.exp(-0.5 * (ks[None, :] / sx[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    vals = F(np.repeat(hyf[:, None], ks.size, 1), hxf[:, None] + ks[None, :])
-    hb_vals = np.einsum("ij,ij->i", wts, vals)
-    pos = np.full((H, W), -1, np.int64)
-    pos[hy, hx] = np.arange(hy.size)
-    # vertical pass at the sub-cells of band
-    by, bx, byf, bxf = cells(band)
-    sy = np.maximum(2.0 * k_sigma(izf[by, bx]) / pitch[1], 1e-3)
-    sy = np.repeat(sy, 4)
-    wts = np.exp(-0.5 * (ks[None, :] / sy[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    ry = np.clip(byf[:, None] + ks[None, :], 0, 2 * H - 1)
-    rx = np.repeat(bxf[:, None], ks.size, 1)
-    p = pos[ry >> 1, rx >> 1]
-    src = hb_vals[4 * p + 2 * (ry & 1) + (rx & 1)]
-    outf = np.einsum("ij,ij->i", wts, src)
-    out = img.astype(np.float64, copy=True)
-    out[by, bx] = outf.reshape(-1, 4).mean(1)
-    return out
-
-
-# ------------------------------------------------------------------------------ render
-
 @dataclass
 class RenderResult:
     image: np.ndarray            # (H, W) uint8 / uint16
@@ -406,29 +301,11 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
     N = float(camera.f_number if f_number is None else f_number)
     if N <= 0:
         raise ValueError(f"f_number: must be > 0, got {N}")
-    if focus_distance_mm is None:
-        d = camera.d
-    else:
-        if focus_distance_mm <= f:
-            raise ValueError(f"focus_distance_mm: must exceed the focal length {f} mm, got {focus_distance_mm}")
-        d = (f * focus_distance_mm / (focus_distance_mm - f) if math.isfinite(focus_distance_mm)
-             else f)                                  # focused at infinity: d = f
+    d = _image_distance(camera, focus_distance_mm)
     K = camera.intrinsics(d)
     W, H = camera.width_px, camera.height_px
-    R, t = T[:3, :3], T[:3, 3]
-    Xc = scene.vertices @ R.T + t
-    tri = Xc[scene.faces]                        # (m, 3, 3)
-    nc = scene.normals @ R.T
-    cen = tri.mean(1)
-    front = (np.einsum("ij,ij->i", nc, cen) < 0) & scene._keep & np.all(tri[:, :, 2] > 1e-3, axis=1)
-    z = tri[:, :, 2]
-    uv = np.empty(tri.shape[:2] + (2,))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv[..., 0] = K[0, 0] * tri[..., 0] / z + K[0, 2]
-        uv[..., 1] = K[1, 1] * tri[..., 1] / z + K[1, 2]
-        w = 1.0 / z
-    area = _tri_setup(uv, w)
-    tris = np.nonzero(front & (np.abs(area) > 1e-12))[0]
+    R = T[:3, :3]
+    uv, w, area, tris, nc = _project(scene, K, T)
     shade = _shader(scene, nc, tris, K, R)
     label, invz = _zbuffer_grid(uv, area, w, tris, scene.facet, H, W)
     img = shade(label, *np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32)))
@@ -474,14 +351,59 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
     blur_info = {}
     if izf is not None:
         if fine > 1 and sub_vals is not None:
-            img = _defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm)
+            img = defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm)
         else:
-            img = _defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
+            img = defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
         sg = k_sigma(invz[fg]) / camera.pixel_pitch_mm[0]
         blur_info = {"blur_sd_px_min": float(sg.min()), "blur_sd_px_max": float(sg.max())}
     radiance = img.copy() if keep_radiance else None
-    # sensor (float32: 5 MP in tens of ms)
     gain = 10.0 ** (gain_db / 20.0)
+    out = _sensor_readout(img, sensor, exposure_us, gain, N, noise, rng)
+    truth = entity_truth(scene, camera, T, K, d, N, uv, w, tris)
+    truth.update({"K": K.tolist(), "image_distance_mm": float(d), "f_number": N,
+                  "focus_distance_mm": None if focus_distance_mm is None else float(focus_distance_mm),
+                  "cam_T_part": T.tolist(), "exposure_us": float(exposure_us), "gain_db": float(gain_db),
+                  "dn_per_radiance": float(sensor.e_per_us_f1 * exposure_us / (N * N) * gain / sensor.e_per_dn),
+                  "bits": sensor.bits, **blur_info})
+    return RenderResult(out, truth, radiance)
+
+
+def _image_distance(camera, focus_distance_mm) -> float:
+    """Thin lens 1/f = 1/D + 1/d: the image distance d (mm) focused at D (None: the camera's
+    own image distance; infinity: d = f)."""
+    f = camera.focal_length_mm
+    if focus_distance_mm is None:
+        return camera.d
+    if focus_distance_mm <= f:
+        raise ValueError(f"focus_distance_mm: must exceed the focal length {f} mm, got {focus_distance_mm}")
+    return (f * focus_distance_mm / (focus_distance_mm - f) if math.isfinite(focus_distance_mm)
+            else f)                                  # focused at infinity: d = f
+
+
+def _project(scene: Scene, K, T):
+    """The mesh in the image: vertex pixels uv (m, 3, 2) and 1/z w (m, 3) per triangle, the
+    triangles' signed areas, the indices of the front-facing ones in front of the camera, and
+    the normals in the camera frame."""
+    R, t = T[:3, :3], T[:3, 3]
+    Xc = scene.vertices @ R.T + t
+    tri = Xc[scene.faces]                        # (m, 3, 3)
+    nc = scene.normals @ R.T
+    cen = tri.mean(1)
+    front = (np.einsum("ij,ij->i", nc, cen) < 0) & scene._keep & np.all(tri[:, :, 2] > 1e-3, axis=1)
+    z = tri[:, :, 2]
+    uv = np.empty(tri.shape[:2] + (2,))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv[..., 0] = K[0, 0] * tri[..., 0] / z + K[0, 2]
+        uv[..., 1] = K[1, 1] * tri[..., 1] / z + K[1, 2]
+        w = 1.0 / z
+    area = _tri_setup(uv, w)
+    tris = np.nonzero(front & (np.abs(area) > 1e-12))[0]
+    return uv, w, area, tris, nc
+
+
+def _sensor_readout(img, sensor: SensorModel, exposure_us, gain, N, noise: bool, rng):
+    """Radiance -> electrons (exposure, f-number), shot and read noise, full well, gain,
+    quantisation to the sensor's bits (float32: 5 MP in tens of ms)."""
     e = img.astype(np.float32) * np.float32(sensor.e_per_us_f1 * exposure_us / (N * N))
     if noise:
         var = (e if sensor.shot_noise else np.float32(0.0)) + np.float32(sensor.read_noise_e ** 2)
@@ -490,14 +412,7 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
     e *= np.float32(gain / sensor.e_per_dn)
     np.rint(e, out=e)
     np.clip(e, 0, sensor.top, out=e)
-    out = e.astype(np.uint8 if sensor.bits <= 8 else np.uint16)
-    truth = entity_truth(scene, camera, T, K, d, N, uv, w, tris)
-    truth.update({"K": K.tolist(), "image_distance_mm": float(d), "f_number": N,
-                  "focus_distance_mm": None if focus_distance_mm is None else float(focus_distance_mm),
-                  "cam_T_part": T.tolist(), "exposure_us": float(exposure_us), "gain_db": float(gain_db),
-                  "dn_per_radiance": float(sensor.e_per_us_f1 * exposure_us / (N * N) * gain / sensor.e_per_dn),
-                  "bits": sensor.bits, **blur_info})
-    return RenderResult(out, truth, radiance)
+    return e.astype(np.uint8 if sensor.bits <= 8 else np.uint16)
 
 
 def entity_truth(scene, camera, T, K, d, N, uv, w, tris):
