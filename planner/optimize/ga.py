@@ -85,30 +85,8 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
     if init_max_draws is None:
         init_max_draws = 1000 * n_pop
 
-    best = {"fit": -np.inf, "bits": None}
-
-    def assess(chrom):
-        X = decode(chrom, problem.lower, problem.upper, m)
-        f, g, fit = problem.evaluate_with_fitness(X)
-        ok = np.all(g <= feasibility_tol, axis=1) & np.isfinite(fit)
-        fit = np.where(ok, np.maximum(fit, 0.0), 0.0)
-        if ok.any():
-            i = int(np.argmax(np.where(ok, fit, -np.inf)))
-            if fit[i] > best["fit"]:
-                best["fit"], best["bits"] = float(fit[i]), chrom[i].copy()
-        return ok, fit
-
-    # ---- initial population: random chromosomes, constraint violators redrawn
-    pop = np.empty((0, length), np.uint8)
-    fit = np.empty(0)
-    draws = 0
-    while pop.shape[0] < n_pop and draws < init_max_draws:
-        batch = min(max(n_pop, 256), init_max_draws - draws)
-        cand = rng.integers(0, 2, size=(batch, length), dtype=np.uint8)
-        draws += batch
-        ok, f = assess(cand)
-        pop = np.concatenate([pop, cand[ok]])[:n_pop]
-        fit = np.concatenate([fit, f[ok]])[:n_pop]
+    assess = _Assessor(problem, m, feasibility_tol)
+    pop, fit, draws = _initial_population(rng, assess, n_pop, length, init_max_draws)
     history: list = []
     if pop.shape[0] == 0:
         return _result(problem, None, m, "no feasible chromosome in the initial draws "
@@ -135,37 +113,12 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
             calm = 0
         prev_total = total
         if calm >= patience:
-            history.append((total, best["fit"], n_pop))
+            history.append((total, assess.best_fit, n_pop))
             converged = True
             break
-        keep = np.ones(n_pop, bool)
-        # ---- crossover
-        sel = np.flatnonzero(rng.random(n_pop) < pc)
-        sel = sel[: sel.size - sel.size % 2]
-        new_bits, new_fit = [], []
-        if sel.size:
-            a, b = sel[0::2], sel[1::2]
-            y = rng.integers(1, length, size=a.size)
-            mask = np.arange(length)[None, :] >= y[:, None]
-            ca = np.where(mask, pop[b], pop[a])
-            cb = np.where(mask, pop[a], pop[b])
-            kids = np.concatenate([ca, cb])
-            ok, f = assess(kids)
-            keep[sel] = False                      # parents are replaced by their offspring
-            new_bits.append(kids[ok])
-            new_fit.append(f[ok])
-        survivors = np.concatenate([pop[keep]] + new_bits)
-        surv_fit = np.concatenate([fit[keep]] + new_fit)
-        # ---- mutation, bit by bit
-        flips = rng.random(survivors.shape) < pm
-        hit = flips.any(axis=1)
-        if hit.any():
-            mutants = survivors[hit] ^ flips[hit].astype(np.uint8)
-            ok, f = assess(mutants)
-            stay = ~hit
-            survivors = np.concatenate([survivors[stay], mutants[ok]])
-            surv_fit = np.concatenate([surv_fit[stay], f[ok]])
-        history.append((total, best["fit"], int(survivors.shape[0])))
+        survivors, surv_fit = _crossover(rng, pop, fit, pc, length, assess)
+        survivors, surv_fit = _mutate(rng, survivors, surv_fit, pm, assess)
+        history.append((total, assess.best_fit, int(survivors.shape[0])))
         if survivors.shape[0] == 0:
             msg += f"generation {gen}: every chromosome was eliminated; kept the previous population; "
             continue
@@ -174,7 +127,78 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
         msg += f"converged: total fitness changed < {delta:g} for {patience} generations"
     else:
         msg += f"stopped at max_generations={max_generations} without convergence"
-    return _result(problem, best["bits"], m, msg, converged, gen, history, t0, ev0)
+    return _result(problem, assess.best_bits, m, msg, converged, gen, history, t0, ev0)
+
+
+class _Assessor:
+    """Decode and evaluate chromosomes: feasible ones keep their fitness (eq. 22, floored at
+    0), violators get 0; remembers the best feasible chromosome seen."""
+
+    def __init__(self, problem: Problem, m: int, feasibility_tol: float):
+        self.problem, self.m, self.tol = problem, m, feasibility_tol
+        self.best_fit, self.best_bits = -np.inf, None
+
+    def __call__(self, chrom):
+        problem = self.problem
+        X = decode(chrom, problem.lower, problem.upper, self.m)
+        f, g, fit = problem.evaluate_with_fitness(X)
+        ok = np.all(g <= self.tol, axis=1) & np.isfinite(fit)
+        fit = np.where(ok, np.maximum(fit, 0.0), 0.0)
+        if ok.any():
+            i = int(np.argmax(np.where(ok, fit, -np.inf)))
+            if fit[i] > self.best_fit:
+                self.best_fit, self.best_bits = float(fit[i]), chrom[i].copy()
+        return ok, fit
+
+
+def _initial_population(rng, assess: _Assessor, n_pop: int, length: int, init_max_draws: int):
+    """Random chromosomes, constraint violators redrawn (up to ``init_max_draws`` draws)."""
+    pop = np.empty((0, length), np.uint8)
+    fit = np.empty(0)
+    draws = 0
+    while pop.shape[0] < n_pop and draws < init_max_draws:
+        batch = min(max(n_pop, 256), init_max_draws - draws)
+        cand = rng.integers(0, 2, size=(batch, length), dtype=np.uint8)
+        draws += batch
+        ok, f = assess(cand)
+        pop = np.concatenate([pop, cand[ok]])[:n_pop]
+        fit = np.concatenate([fit, f[ok]])[:n_pop]
+    return pop, fit, draws
+
+
+def _crossover(rng, pop, fit, pc: float, length: int, assess: _Assessor):
+    """One-point crossover of pairs drawn with probability pc; parents are replaced by their
+    feasible offspring (infeasible offspring are eliminated)."""
+    n_pop = pop.shape[0]
+    keep = np.ones(n_pop, bool)
+    sel = np.flatnonzero(rng.random(n_pop) < pc)
+    sel = sel[: sel.size - sel.size % 2]
+    new_bits, new_fit = [], []
+    if sel.size:
+        a, b = sel[0::2], sel[1::2]
+        y = rng.integers(1, length, size=a.size)
+        mask = np.arange(length)[None, :] >= y[:, None]
+        ca = np.where(mask, pop[b], pop[a])
+        cb = np.where(mask, pop[a], pop[b])
+        kids = np.concatenate([ca, cb])
+        ok, f = assess(kids)
+        keep[sel] = False                      # parents are replaced by their offspring
+        new_bits.append(kids[ok])
+        new_fit.append(f[ok])
+    return np.concatenate([pop[keep]] + new_bits), np.concatenate([fit[keep]] + new_fit)
+
+
+def _mutate(rng, survivors, surv_fit, pm: float, assess: _Assessor):
+    """Bit-by-bit mutation with probability pm; infeasible mutants are eliminated."""
+    flips = rng.random(survivors.shape) < pm
+    hit = flips.any(axis=1)
+    if hit.any():
+        mutants = survivors[hit] ^ flips[hit].astype(np.uint8)
+        ok, f = assess(mutants)
+        stay = ~hit
+        survivors = np.concatenate([survivors[stay], mutants[ok]])
+        surv_fit = np.concatenate([surv_fit[stay], f[ok]])
+    return survivors, surv_fit
 
 
 def _result(problem, best_bits, m, msg, converged, gens, history, t0, ev0) -> OptimizeResult:
