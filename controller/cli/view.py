@@ -134,10 +134,9 @@ def draw_view(cam_T_world, recipe, entities, mesh=None, n_samples: int = 17, mar
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from planner.constraints import all_margins
-    from planner.geometry import apply, invert
+    from planner.geometry import invert
     from planner.optics import solve_optics
     from planner.visibility import VisibilityModel
 
@@ -152,15 +151,29 @@ def draw_view(cam_T_world, recipe, entities, mesh=None, n_samples: int = 17, mar
                     margin_px=margin_px, visibility_model=vm, n_samples=n_samples)
     opt = solve_optics(T, A, B, cam)
     d = float(opt.d_optimal_mm[0]) if opt.valid[0] else cam.d
-    eye = invert(T)[:3, 3]
-    Rwc = invert(T)[:3, :3]                     # camera axes in world coordinates (columns)
 
     fig = plt.figure(figsize=(14, 6.5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
-    t = np.linspace(0, 1, n_samples)
+    colors = plt.cm.tab10(np.arange(len(A)) % 10)
+    _draw_scene(ax, invert(T), cam, opt, d, A, B, names, samp_vis, colors, mesh)
+    _draw_image(ax2, T, cam, d, A, B, names, samp_vis, colors, mesh, margin_px)
+    fnum = opt.f_number[0]
+    fig.suptitle(f"{recipe.name}: {_status(m, names)}\nfocus {opt.focus_distance_mm[0]:.1f} mm, f/{fnum:.2f} "
+                 f"(widest allowed f/{opt.f_number_min[0]:.2f}), depth {opt.depth_near_mm[0]:.1f}"
+                 f"..{opt.depth_far_mm[0]:.1f} mm, DOF {opt.dof_near_mm[0]:.1f}..{opt.dof_far_mm[0]:.1f} mm",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
 
-    # ---- 3-D scene
+
+def _draw_scene(ax, world_T_cam, cam, opt, d, A, B, names, samp_vis, colors, mesh) -> None:
+    """Left panel: the part, the camera, its frustum and the sight lines (dashed red: occluded)."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    eye = world_T_cam[:3, 3]
+    Rwc = world_T_cam[:3, :3]                   # camera axes in world coordinates (columns)
+    t = np.linspace(0, 1, samp_vis.shape[1])
     if mesh is not None:
         ax.add_collection3d(Poly3DCollection(mesh.triangles, facecolor=(0.7, 0.75, 0.85, 0.25),
                                              edgecolor=(0.4, 0.4, 0.5, 0.15), linewidths=0.3))
@@ -175,7 +188,6 @@ def draw_view(cam_T_world, recipe, entities, mesh=None, n_samples: int = 17, mar
     ax.scatter(*eye, color="tab:orange", s=30)
     ax.text(*eye, "  camera", fontsize=8, color="tab:orange")
     ax.quiver(*eye, *(Rwc[:, 2] * far * 0.25), color="tab:orange")
-    colors = plt.cm.tab10(np.arange(len(A)) % 10)
     for i in range(len(A)):
         P = A[i] + t[:, None] * (B[i] - A[i])
         for a, b, ok in _runs(samp_vis[i]):
@@ -201,8 +213,15 @@ def draw_view(cam_T_world, recipe, entities, mesh=None, n_samples: int = 17, mar
     ax.set_zlabel("z mm")
     ax.set_title("part, camera, frustum and sight lines (dashed red: occluded)", fontsize=9)
 
-    # ---- predicted image
+
+def _draw_image(ax2, T, cam, d, A, B, names, samp_vis, colors, mesh, margin_px) -> None:
+    """Right panel: the predicted image (feature edges grey, entities coloured, occluded dashed)."""
+    import matplotlib.pyplot as plt
+
+    from planner.geometry import apply
+
     W, H = cam.width_px, cam.height_px
+    t = np.linspace(0, 1, samp_vis.shape[1])
     ax2.add_patch(plt.Rectangle((-0.5, -0.5), W, H, fill=False, color="k", lw=1.2))
     if margin_px > 0:
         ax2.add_patch(plt.Rectangle((margin_px - 0.5, margin_px - 0.5), W - 2 * margin_px, H - 2 * margin_px,
@@ -236,15 +255,13 @@ def draw_view(cam_T_world, recipe, entities, mesh=None, n_samples: int = 17, mar
     ax2.set_ylabel("v px")
     ax2.set_title(f"predicted image {W} x {H} px at d = {d:.3f} mm (dashed: occluded)", fontsize=9)
 
+
+def _status(m, names) -> str:
+    """The constraints' verdict for the title."""
     bad = [k for k in ("resolution", "sensor", "fov_cone") if np.any(m[k] > 0)]
     bad += [k for k in ("focus_near", "focus_far") if m[k][0] > 0]
     if "visible" in m and not np.all(m["visible"]):
         bad.append("visibility (" + ", ".join(n for n, v in zip(names, m["visible"][0]) if not v) + ")")
-    status = "all constraints satisfied" if m["satisfied"][0] else "violated: " + "; ".join(bad)
-    fnum = opt.f_number[0]
-    fig.suptitle(f"{recipe.name}: {status}\nfocus {opt.focus_distance_mm[0]:.1f} mm, f/{fnum:.2f} "
-                 f"(widest allowed f/{opt.f_number_min[0]:.2f}), depth {opt.depth_near_mm[0]:.1f}"
-                 f"..{opt.depth_far_mm[0]:.1f} mm, DOF {opt.dof_near_mm[0]:.1f}..{opt.dof_far_mm[0]:.1f} mm",
-                 fontsize=10)
-    fig.tight_layout()
-    return fig
+    return "all constraints satisfied" if m["satisfied"][0] else "violated: " + "; ".join(bad)
+
+
