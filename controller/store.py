@@ -15,6 +15,15 @@ Life of a part row:
   ``in_progress`` as rejected ``ABORTED_RESTART``; a row is recovered once only
   (the update is conditional on the state).
 
+One owner: ``viper run`` takes the store's lease (:meth:`ResultsStore.acquire_lease`,
+controller/lease.py) before anything moves and holds it for the whole run; every write
+transaction checks it (a run whose lease was taken over cannot write; a store opened
+without a lease cannot write while a live run owns it).
+
+Latched fault: a run that ends Aborted by a fault latches it in the store
+(:meth:`ResultsStore.latch_fault`); the next ``viper run`` refuses to start until
+``viper run --clear`` (:meth:`ResultsStore.clear_fault`). Every latch and clear is kept.
+
 Images (policy ``all``, ``failures`` or ``none``) are written as PGM/PPM files
 (8- or 16-bit, lossless, readable by common image tools) under ``image_dir``
 before the rows that reference them are committed.
@@ -32,6 +41,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from controller.lease import DEFAULT_TTL_S, LEASE_SCHEMA, Lease, LeaseError, check_unowned
 from controller.sequencer.result_codes import ResultCode
 
 SCHEMA_VERSION = 1
@@ -84,7 +94,18 @@ CREATE TABLE IF NOT EXISTS measurements (
     measured_at REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS measurements_part ON measurements (part_row);
-"""
+CREATE TABLE IF NOT EXISTS station_fault (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    latched_at REAL NOT NULL,
+    run_id TEXT NOT NULL,
+    code INTEGER,
+    code_name TEXT,
+    device TEXT,
+    reason TEXT NOT NULL,
+    cleared_at REAL,
+    cleared_by_run TEXT
+);
+""" + LEASE_SCHEMA
 
 
 class StoreError(RuntimeError):
@@ -180,7 +201,8 @@ class ResultsStore:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
         self._db.execute("PRAGMA foreign_keys=ON")
-        with self._tx():
+        self.lease: Lease | None = None
+        with self._tx(check=False):
             for stmt in _SCHEMA.split(";"):
                 if stmt.strip():
                     self._db.execute(stmt)
@@ -188,12 +210,24 @@ class ResultsStore:
                              (str(SCHEMA_VERSION),))
 
     # ----- plumbing
-    def _tx(self):
+    def _tx(self, check: bool = True):
+        """A write transaction (BEGIN IMMEDIATE). ``check``: first make sure this store may
+        write (its lease is still its own; without a lease, no live run owns the store);
+        else StoreError, nothing written."""
         db = self._db
+        store = self
 
         class _Tx:
             def __enter__(self_inner):
                 db.execute("BEGIN IMMEDIATE")
+                if check:
+                    try:
+                        store._check_owner()
+                    except BaseException as e:
+                        db.execute("ROLLBACK")
+                        if isinstance(e, LeaseError):
+                            raise StoreError(str(e)) from e
+                        raise
 
             def __exit__(self_inner, et, ev, tb):
                 if et is None:
@@ -203,10 +237,36 @@ class ResultsStore:
                 return False
         return _Tx()
 
+    def _check_owner(self) -> None:
+        if self.lease is not None:
+            self.lease.check(self._db)
+        else:
+            check_unowned(self._db, str(self.path))
+
+    def acquire_lease(self, run_id: str, *, ttl_s: float = DEFAULT_TTL_S, on_lost=None,
+                      keep_alive: bool = True) -> Lease:
+        """Own the store for run ``run_id`` (controller/lease.py): raises
+        :class:`controller.lease.LeaseHeld` naming the live owner; takes over a stale
+        lease (``lease.taken_over`` says whose and why; logged in ``lease_log``); renews
+        it from a thread every ``ttl_s / 3`` until :meth:`release_lease` or :meth:`close`."""
+        if self.lease is not None and self.lease.lost is None:
+            raise LeaseError(f"{self.path}: this store already holds a lease (run {self.lease.run_id})")
+        self.lease = Lease.acquire(self._db, lambda: self._tx(check=False), str(self.path), run_id,
+                                   ttl_s=ttl_s, on_lost=on_lost, keep_alive=keep_alive)
+        return self.lease
+
+    def release_lease(self) -> None:
+        lease, self.lease = self.lease, None
+        if lease is not None and self._db is not None:
+            lease.release(self._db, lambda: self._tx(check=False))
+
     def close(self) -> None:
         if self._db is not None:
-            self._db.close()
-            self._db = None
+            try:
+                self.release_lease()
+            finally:
+                self._db.close()
+                self._db = None
 
     def __enter__(self):
         return self
@@ -323,6 +383,52 @@ class ResultsStore:
                     (int(code), code.name, "controller restarted while the part was in progress",
                      time.time(), r["id"]))
         return rows
+
+    # ----- latched fault (PackML Aborted, kept across processes)
+    def latch_fault(self, *, run_id: str, reason: str, code: ResultCode | None = None,
+                    device: str = "") -> int:
+        """Latch a fault that ended a run in Aborted: the next run needs ``--clear``.
+        An already latched fault stays (the first cause is the one to fix); returns its id."""
+        try:
+            with self._tx():
+                r = self._db.execute("SELECT id FROM station_fault WHERE cleared_at IS NULL "
+                                     "ORDER BY id LIMIT 1").fetchone()
+                if r is not None:
+                    return int(r["id"])
+                cur = self._db.execute(
+                    "INSERT INTO station_fault (latched_at, run_id, code, code_name, device, reason) "
+                    "VALUES (?, ?, ?, ?, ?, ?)",
+                    (time.time(), run_id, None if code is None else int(code),
+                     None if code is None else ResultCode(code).name, device, reason))
+                return int(cur.lastrowid)
+        except sqlite3.Error as e:
+            raise StoreError(f"cannot latch the fault: {e}") from e
+
+    def latched_fault(self) -> dict | None:
+        r = self._db.execute("SELECT * FROM station_fault WHERE cleared_at IS NULL ORDER BY id LIMIT 1").fetchone()
+        return dict(r) if r else None
+
+    def clear_fault(self, *, run_id: str) -> list[dict]:
+        """The operator's Clear: every latched fault is marked cleared by ``run_id``; returns them."""
+        try:
+            with self._tx():
+                rows = [dict(r) for r in self._db.execute(
+                    "SELECT * FROM station_fault WHERE cleared_at IS NULL ORDER BY id")]
+                self._db.execute("UPDATE station_fault SET cleared_at=?, cleared_by_run=? WHERE cleared_at IS NULL",
+                                 (time.time(), run_id))
+                return rows
+        except sqlite3.Error as e:
+            raise StoreError(f"cannot clear the latched fault: {e}") from e
+
+    def station_faults(self) -> list[dict]:
+        return [dict(r) for r in self._db.execute("SELECT * FROM station_fault ORDER BY id")]
+
+    def lease_owner(self) -> dict | None:
+        r = self._db.execute("SELECT * FROM lease WHERE name='results'").fetchone()
+        return dict(r) if r else None
+
+    def lease_log(self) -> list[dict]:
+        return [dict(r) for r in self._db.execute("SELECT * FROM lease_log ORDER BY id")]
 
     # ----- reading
     def part(self, row: int) -> dict | None:
