@@ -24,6 +24,8 @@ from controller.cli import run as run_cmd
 from controller.cli import setup as setup_cmd
 from controller.cli import view as view_cmd
 from controller.cli.poses import add_pose_arguments, cam_T_part_from_args, load_cell_or_none
+from controller.lease import LeaseError
+from controller.store import StoreError
 from drivers.errors import ConfigError, DeviceError
 
 # 0 done; 1 a run or device failure; 2 bad input; 3 incomplete plan (viper plan); 4 internal error
@@ -310,6 +312,9 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     except DeviceError as exc:
         print(f"viper: device error: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    except (StoreError, LeaseError) as exc:
+        print(f"viper: results store: {exc}", file=sys.stderr)
         return EXIT_FAIL
     except KeyboardInterrupt:
         print("viper: interrupted", file=sys.stderr)

@@ -33,6 +33,9 @@ def register(subparsers) -> None:
     p.add_argument("--image-dir", default=None, help="image folder (default: next to the database)")
     p.add_argument("--optimizer", default="default", help="planner optimizer when planning now")
     p.add_argument("--seed", type=int, default=None, help="seed for planning and the simulated parts")
+    p.add_argument("--clear", action="store_true",
+                   help="clear a latched fault first (PackML Clear: reconnect the devices, clear the "
+                        "robot's protective stop where it allows), then run")
     p.add_argument("--scale-sd", type=float, default=0.0015,
                    help="sim only: relative spread of the simulated parts' true size (default 0.0015)")
     p.set_defaults(func=run)
@@ -107,78 +110,195 @@ def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
                                              f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")
 
 
-def run(args) -> int:
-    from controller.sequencer.cycle import CycleConfig, run_parts
-    from controller.sequencer.engine import RunEngine, stop_on_sigint
-    from controller.sequencer.heartbeat import Heartbeat
-    from controller.measure.engine import make_measure
-    from planner.geometry import matrix_from_pose6
-    from planner.mesh import mesh_from_recipe
-    from controller.recipe import load_recipe
+def _say(*parts, file=None) -> None:
+    """print, but a closed terminal (SIGHUP) or pipe never turns into an error."""
+    try:
+        print(*parts, file=file or sys.stdout, flush=True)
+    except OSError:
+        pass
+
+
+def _new_run_id() -> str:
+    import uuid
+
+    return time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
+
+
+def _open_store(args, run_id: str):
+    """The results store, owned by this run (its lease), or RunRefused naming the owner."""
+    from controller.lease import LeaseHeld
     from controller.store import ResultsStore
-    from drivers.cell_config import load_cell_config
-    from drivers.factory import build_cell
-
-    if args.parts < 1:
-        raise ValueError(f"--parts: must be >= 1, got {args.parts}")
-    recipe = load_recipe(args.recipe)
-    cell_path = _cell_path(args)
-    cell_cfg = load_cell_config(cell_path)
-    _check_camera(recipe, cell_cfg)
-    plan, plan_src = _plan(args, recipe, cell_cfg)
-    _check_plan_cell(plan, cell_cfg, plan_src)
-    seed = recipe.planner.seed if args.seed is None else args.seed
-
-    cell = build_cell(cell_cfg)
-    calibration = cell_cfg.lens.calibration
-    supply = None
-    if cell_cfg.camera.backend == "sim":
-        supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
 
     Path(args.db).parent.mkdir(parents=True, exist_ok=True)
     image_dir = args.image_dir or str(Path(args.db).with_name("images"))
     store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images)
-    measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
-                           matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
-                           matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                           focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
-                           part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
-    config = CycleConfig.from_cell_config(cell_cfg)
-    engine = RunEngine(cell, measure=measure)
-    seen = []
-
-    def on_part(outcome):
-        line = outcome.line()
-        if supply is not None:
-            good = all(supply.conforms(int(outcome.part_id)).values())
-            line += f"   truth: {'in' if good else 'OUT of'} tolerance"
-        seen.append(outcome.part_id)
-        print(f"[{len(seen):>3}/{args.parts}] {line}", flush=True)
-
-    heartbeat = Heartbeat.for_cell(cell)
-    beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
-    print(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
-          f"({len(plan.settings)} settings); results -> {args.db}{beat}", flush=True)
     try:
-        if heartbeat is not None:
-            heartbeat.start()         # writes once the engine has connected the PLC (Reset)
-        with stop_on_sigint(engine):
-            summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
-                                config=config, engine=engine)
-    finally:
+        lease = store.acquire_lease(run_id, on_lost=lambda why: _say(
+            f"viper: {args.db}: this run lost its results-store lease ({why}); nothing more is "
+            f"written, the part in progress is rejected", file=sys.stderr))
+    except LeaseHeld as e:
+        store.close()
+        raise RunRefused(f"{e}. Nothing was moved.") from None
+    except BaseException:
+        store.close()
+        raise
+    if lease.taken_over is not None:
+        from controller.lease import describe_owner
+        owner, why = lease.taken_over
+        _say(f"viper: {args.db}: took over the results store from {describe_owner(owner)}: {why} "
+             f"(recorded in its lease_log)", file=sys.stderr)
+    return store
+
+
+class RunRefused(RuntimeError):
+    """viper run did not start (store owned by another run, latched fault): exit 1, nothing moved."""
+
+
+def _latch_text(f: dict) -> str:
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(f["latched_at"]))
+    return f"{f['reason']} (run {f['run_id']}, {when})"
+
+
+def run(args) -> int:
+    """``viper run``; signals as controller.sequencer.engine.OperatorSignals (SIGINT, SIGTERM, SIGHUP:
+    Stop, then Abort). Exit 0 when every part was done, 1 otherwise (stopped, starved,
+    fault, refused), 130 when a second signal aborted inside a device step."""
+    from controller.sequencer.engine import OperatorSignals
+
+    if args.parts < 1:
+        raise ValueError(f"--parts: must be >= 1, got {args.parts}")
+    with OperatorSignals() as signals:
         try:
-            if heartbeat is not None:
-                heartbeat.stop()      # before the PLC link closes: leaves the bit at 0
+            return _run(args, signals)
+        except RunRefused as e:
+            _say(f"viper: {e}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            got = ", ".join(signals.received) or "interrupt"
+            if signals.engine is None and not signals.detached:
+                _say(f"viper: {got} before the run started: nothing was moved", file=sys.stderr)
+            else:
+                _say(f"viper: aborted ({got}): a part in progress is left in progress; the next "
+                     f"`viper run` rejects it ABORTED_RESTART and tells the PLC", file=sys.stderr)
+            return 130
+
+
+def _run(args, signals) -> int:
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.engine import RunEngine
+    from controller.sequencer.heartbeat import Heartbeat
+    from controller.measure.engine import make_measure
+    from controller.sequencer.messages import StepFault
+    from controller.sequencer.packml import PackMLMachine, State
+    from controller.plan_model import Plan
+    from controller.recipe import load_recipe
+    from drivers.cell_config import load_cell_config
+    from drivers.factory import build_cell
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    recipe = load_recipe(args.recipe)
+    cell_path = _cell_path(args)
+    cell_cfg = load_cell_config(cell_path)
+    _check_camera(recipe, cell_cfg)
+    plan = plan_src = None
+    if args.plan:                       # checked before the store is touched
+        plan, plan_src = Plan.load(args.plan), args.plan
+        _check_plan_cell(plan, cell_cfg, plan_src)
+    run_id = _new_run_id()
+    store = _open_store(args, run_id)   # one owner per store: refused here, before anything moves
+    try:
+        latched = store.latched_fault()
+        if latched is not None and not args.clear:
+            raise RunRefused(f"the station is latched in Aborted: {_latch_text(latched)}. Nothing was moved. "
+                             f"Fix the cause, then start with `viper run ... --clear`")
+        if plan is None:
+            plan, plan_src = _plan(args, recipe, cell_cfg)
+            _check_plan_cell(plan, cell_cfg, plan_src)
+        seed = recipe.planner.seed if args.seed is None else args.seed
+
+        cell = build_cell(cell_cfg)
+        try:
+            calibration = cell_cfg.lens.calibration
+            supply = None
+            if cell_cfg.camera.backend == "sim":
+                supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
+            measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
+                                   matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                                   matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                                   focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
+                                   part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
+            config = CycleConfig.from_cell_config(cell_cfg)
+            # --clear: start from Aborted, as the latched machine was, so that Clear runs
+            engine = RunEngine(cell, measure=measure,
+                               machine=PackMLMachine(State.ABORTED) if args.clear else None)
+            seen = []
+
+            def on_part(outcome):
+                line = outcome.line()
+                if supply is not None:
+                    good = all(supply.conforms(int(outcome.part_id)).values())
+                    line += f"   truth: {'in' if good else 'OUT of'} tolerance"
+                seen.append(outcome.part_id)
+                _say(f"[{len(seen):>3}/{args.parts}] {line}")
+
+            heartbeat = Heartbeat.for_cell(cell)
+            beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
+            _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
+                 f"({len(plan.settings)} settings), run {run_id}; results -> {args.db}{beat}")
+            signals.attach(engine)
+            try:
+                if heartbeat is not None:
+                    heartbeat.start()         # writes once the engine has connected the PLC (Reset)
+                if args.clear:
+                    engine.command("Clear", "operator Clear (viper run --clear)")
+                    cleared = store.clear_fault(run_id=run_id)
+                    _say("cleared: " + ("; ".join(_latch_text(f) for f in cleared) if cleared
+                                        else "no fault was latched") + "; the cell's devices are connected")
+                summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
+                                    config=config, engine=engine, run_id=run_id)
+            except StepFault as f:            # the devices could not be brought up: nothing moved
+                _latch(store, run_id, f, engine)
+                dev, what = f.device or "cell", str(f)
+                if not what.startswith(dev):
+                    what = f"{dev}: {what}"
+                raise RunRefused(f"cannot start: {what} [{f.code.name}]. Nothing was moved. "
+                                 f"The fault is latched: fix the cause, then start with `viper run ... --clear`"
+                                 ) from None
+            finally:
+                signals.detach()              # cleaning up: later signals are noted, not raised
+                if heartbeat is not None:
+                    heartbeat.stop()          # before the PLC link closes: leaves the bit at 0
         finally:
             cell.close()
-            store.close()
-    print(summary.text())
-    if heartbeat is not None and heartbeat.failures:
-        print(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
-              file=sys.stderr)
-    if supply is not None:
-        _truth_report(summary, supply)
-    return 0 if summary.ended_by == "done" else 1
+        _say(summary.text())
+        if summary.ended_by == "fault" and summary.state is State.ABORTED:
+            _latch(store, run_id, summary.error, engine, reason=summary.reason)
+            _say("viper: the fault is latched: fix the cause, then start with `viper run ... --clear`",
+                 file=sys.stderr)
+        if heartbeat is not None and heartbeat.failures:
+            _say(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
+                 file=sys.stderr)
+        if supply is not None:
+            _truth_report(summary, supply)
+        return 0 if summary.ended_by == "done" else 1
+    finally:
+        store.close()                     # releases the lease
+
+
+def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> None:
+    """Latch a fault that left the machine Aborted (best effort: the store may be the fault)."""
+    from controller.sequencer.packml import State
+    from controller.store import StoreError
+
+    if engine.state is not State.ABORTED:
+        return
+    code = getattr(fault, "code", None)
+    try:
+        store.latch_fault(run_id=run_id, reason=reason or getattr(fault, "reason", None) or str(fault),
+                          code=code, device=getattr(fault, "device", "") or "")
+    except StoreError as e:
+        _say(f"viper: could not latch the fault in the store: {e}", file=sys.stderr)
 
 
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
@@ -219,5 +339,5 @@ def _truth_report(summary, supply):
         false_accept += passed and not truth
         false_reject += truth and not passed
     if n:
-        print(f"against the simulated truth: {agree}/{n} verdicts right, {false_accept} false accept(s), "
+        _say(f"against the simulated truth: {agree}/{n} verdicts right, {false_accept} false accept(s), "
               f"{false_reject} false reject(s)")

@@ -19,6 +19,16 @@ and Abort are raised into the plan as :class:`Interrupted` at the next message
 (or within one poll period of a ``wait_signal``, one slice of a ``delay``); Hold
 and Suspend take effect at the next ``checkpoint`` (between parts).
 
+Signals (:class:`OperatorSignals`, what ``viper run`` installs): SIGINT (Ctrl-C),
+SIGTERM and SIGHUP. The first is a clean Stop (:meth:`RunEngine.shutdown`: kept
+until a plan runs, never cleared by Reset or Clear); the second an Abort, and if
+the engine is then inside a device step that can block (a move, a lens move, a
+capture, connecting or initialising the devices) it raises KeyboardInterrupt there:
+the engine stops what moved, the part row stays ``in_progress`` and the next start
+rejects it ``ABORTED_RESTART`` and tells the PLC. A part is never finalised and then
+left untold by a signal: outside those device steps the Abort goes through the plan,
+which rejects the part and tells the PLC.
+
 Recovery: Clear reconnects the devices and clears a protective stop where the
 robot allows it; Reset and Unhold reconnect, check the robot is ready, ask
 the arm where it is, and run the lens start-up (``initialize``) if it has not
@@ -29,6 +39,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os as _os
 import signal as _signal
 import threading
 import time
@@ -46,6 +57,10 @@ from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeout
 RC = ResultCode
 
 BAD_FRAME_CODES = frozenset({"black", "saturated", "format"})
+
+INTERRUPTIBLE_STEPS = frozenset({"move", "set_lens", "capture"})
+"""Plan steps a second operator signal interrupts at once (they can block for their
+device's timeout); every other step (PLC, measure, decide) runs to its end first."""
 """DeviceFault codes a camera backend uses when its own frame checks refuse a frame."""
 
 
@@ -107,6 +122,9 @@ class RunEngine:
         self._requests: deque[Command] = deque()
         self._moved: list = []
         self._faulted = False
+        self.step: str | None = None                # the blocking device step in progress, if any
+        self._shutdown: Command | None = None       # Stop/Abort from a signal: sticky
+        self._shutdown_raised: set[Command] = set()
         self.lens_ready = False                     # lens.initialize() done since the last Clear
         self._handlers = {
             "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
@@ -128,6 +146,20 @@ class RunEngine:
             raise ValueError(f"{command} cannot be requested during a run; use command()")
         self._requests.append(command)
 
+    def shutdown(self, command: Command | str) -> None:
+        """Stop or Abort because the process is asked to end (signal-safe). Unlike
+        :meth:`request` it is not cleared by Clear/Reset/Unhold: it is raised into the
+        next plan that runs (once per command; Abort after Stop escalates)."""
+        command = Command(command)
+        if command not in (Command.STOP, Command.ABORT):
+            raise ValueError(f"shutdown takes Stop or Abort, not {command}")
+        if self._shutdown is not Command.ABORT:
+            self._shutdown = command
+
+    @property
+    def shutdown_requested(self) -> Command | None:
+        return self._shutdown
+
     def command(self, command: Command | str, reason: str = "") -> State:
         """Perform a PackML command with no plan running: the acting state's work
         is done here and the machine ends in the next wait state. A failure of
@@ -136,11 +168,13 @@ class RunEngine:
         acting = self.machine.command(command, reason or f"operator {command}")
         try:
             if acting is State.CLEARING:
+                self.step = "clear"
                 self._connect_all()
                 self._clear_robot()
                 self.lens_ready = False
                 self._requests.clear()
             elif acting in (State.RESETTING, State.UNHOLDING):
+                self.step = str(command).lower()
                 self._connect_all()
                 self._locate_arm()
                 self._init_lens()
@@ -154,6 +188,8 @@ class RunEngine:
         except StepFault as f:
             self._fail_to_aborted(f.reason)
             raise
+        finally:
+            self.step = None
         self.machine.complete()
         return self.machine.state
 
@@ -206,7 +242,11 @@ class RunEngine:
                 handler = self._handlers.get(msg.command)
                 if handler is None:
                     raise StepFault(RC.FAULT_INTERNAL, f"unknown plan message {msg.command!r}")
-                send = handler(*msg.args, **msg.kwargs)
+                self.step = msg.command if msg.command in INTERRUPTIBLE_STEPS else None
+                try:
+                    send = handler(*msg.args, **msg.kwargs)
+                finally:
+                    self.step = None
             except (StepFault, Interrupted) as e:
                 if isinstance(e, StepFault) and e.device == "lens":
                     self.lens_ready = False
@@ -215,13 +255,19 @@ class RunEngine:
                     self._faulted = True
                     self.last_fault = e.reason if isinstance(e, StepFault) else str(e)
                 exc = e
-            except BaseException:
+            except BaseException as e:
                 self._halt_motion()
                 plan.close()
-                self._fail_to_aborted("interrupted by an exception outside the plan")
+                self._fail_to_aborted(f"{RC.ABORTED_OPERATOR.name}: operator Abort (second interrupt) during "
+                                      f"{msg.command}" if isinstance(e, KeyboardInterrupt)
+                                      else "interrupted by an exception outside the plan")
                 raise
 
     def _check_interrupt(self) -> None:
+        sd = self._shutdown
+        if sd is not None and sd not in self._shutdown_raised:
+            self._shutdown_raised.add(sd)
+            raise Interrupted(str(sd))
         for cmd in list(self._requests):
             if cmd in (Command.STOP, Command.ABORT):
                 self._requests.remove(cmd)
@@ -241,7 +287,7 @@ class RunEngine:
             self._fail_to_aborted(reason)
         elif isinstance(e, Interrupted):
             self.last_fault = str(e)
-            if e.command == "Abort":
+            if e.command == "Abort" or self._shutdown is Command.ABORT:
                 self._fail_to_aborted(str(e))
             else:
                 self.machine.command(Command.STOP, str(e))
@@ -500,22 +546,82 @@ def _signal_equal(value, wanted) -> bool:
     return value == wanted
 
 
+OPERATOR_SIGNALS = tuple(getattr(_signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(_signal, n))
+
+
+def _say(text: str) -> None:
+    """Write to stderr from a signal handler: unbuffered (a buffered print there can
+    re-enter a print the main thread was in) and never raising (a hung-up terminal)."""
+    try:
+        _os.write(2, (text + "\n").encode("utf-8", "replace"))
+    except OSError:
+        pass
+
+
+class OperatorSignals:
+    """SIGINT (Ctrl-C), SIGTERM and SIGHUP while ``viper run`` runs (a context manager,
+    main thread only; elsewhere it does nothing). All three mean the same.
+
+    - No engine attached (set-up: loading, planning, connecting the store; nothing has
+      moved): the signal raises KeyboardInterrupt at once.
+    - Engine attached: the first signal is a clean Stop (:meth:`RunEngine.shutdown`):
+      the part in progress is rejected ``STOPPED_OPERATOR``, its row finalised, the PLC
+      told; state Stopped. The second and later are an Abort; inside a blocking device
+      step (:attr:`RunEngine.step`) they raise KeyboardInterrupt there (the engine stops
+      what moved; the row stays in progress for the next start to recover).
+    - Detached (:meth:`detach`, the run is over and cleaning up): noted, ignored.
+    ``received``: the signal names, in order."""
+
+    def __init__(self, engine: "RunEngine | None" = None, *, signals=OPERATOR_SIGNALS, say=_say):
+        self.engine = engine
+        self.signals = tuple(signals)
+        self.say = say
+        self.received: list[str] = []
+        self.detached = False
+        self._old: dict = {}
+
+    def attach(self, engine: "RunEngine") -> None:
+        self.engine = engine
+
+    def detach(self) -> None:
+        self.engine, self.detached = None, True
+
+    def __enter__(self) -> "OperatorSignals":
+        if threading.current_thread() is threading.main_thread():
+            for s in self.signals:
+                self._old[s] = _signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in self._old.items():
+            _signal.signal(s, old)
+        self._old = {}
+
+    def _handle(self, signum, frame) -> None:
+        name = _signal.Signals(signum).name
+        self.received.append(name)
+        eng = self.engine
+        if eng is None:
+            if self.detached:
+                self.say(f"viper: {name}: the run is already ending")
+                return
+            raise KeyboardInterrupt(name)
+        if len(self.received) == 1:
+            eng.shutdown(Command.STOP)
+            self.say(f"viper: {name}: stopping (the part in progress is rejected and reported to the PLC); "
+                     f"send it again to abort")
+            return
+        eng.shutdown(Command.ABORT)
+        step = eng.step
+        if step is not None:
+            self.say(f"viper: {name} again: aborting now, during {step}; the part in progress is left for "
+                     f"the next start, which rejects it and tells the PLC")
+            raise KeyboardInterrupt(name)
+        self.say(f"viper: {name} again: aborting (the part in progress is rejected and reported to the PLC)")
+
+
 @contextlib.contextmanager
 def stop_on_sigint(engine: RunEngine):
-    """Ctrl-C requests a clean Stop; a second Ctrl-C raises KeyboardInterrupt."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    hits = {"n": 0}
-
-    def handler(signum, frame):
-        hits["n"] += 1
-        if hits["n"] > 1:
-            raise KeyboardInterrupt
-        engine.request(Command.STOP)
-
-    old = _signal.signal(_signal.SIGINT, handler)
-    try:
-        yield
-    finally:
-        _signal.signal(_signal.SIGINT, old)
+    """Ctrl-C as :class:`OperatorSignals` handles it (SIGINT only): a clean Stop, then Abort."""
+    with OperatorSignals(engine, signals=(_signal.SIGINT,)) as sig:
+        yield sig
