@@ -170,7 +170,7 @@ def test_a_second_run_on_the_same_db_is_refused_and_the_first_loses_nothing(plan
     try:
         wait_until(lambda: alive(first) and [r["state"] for r in parts(db)] == ["in_progress"], 120,
                    "the first run's part 1001 in progress")
-        owner = query(db, "SELECT * FROM lease")[0]
+        owner = (query(db, "SELECT * FROM lease") or [{}])[0]
         second = subprocess.run(run_args(planned, write_cell(tmp_path / "fast.yaml"), db, 1),
                                 capture_output=True, text=True, timeout=120)
         out1, err1 = finish(first)
@@ -178,20 +178,22 @@ def test_a_second_run_on_the_same_db_is_refused_and_the_first_loses_nothing(plan
         if first.poll() is None:
             first.kill()
             first.communicate()
+    # the first run: every part it measured is recorded as measured, in its own run
+    rows = parts(db)
+    codes = [(r["part_id"], r["run_id"], r["result_name"]) for r in rows]
+    assert not {"ABORTED_RESTART", "FAULT_STORE"} & {r["result_name"] for r in rows}, codes
+    assert first.returncode == 0, out1 + err1
+    assert [(r["part_id"], r["state"], r["recovered"], r["run_id"]) for r in rows] == [
+        ("1001", "done", 0, owner.get("run_id")), ("1002", "done", 0, owner.get("run_id"))], codes
+    printed = re.findall(r"part\s+(\d+)\s+(PASS|REJECT)", out1)
+    assert [(r["part_id"], r["verdict"].upper()) for r in rows] == printed   # what it measured is stored
+    assert all(r["plc_verdict"] == r["verdict"] and r["plc_acked"] == 1 for r in rows)
+    # the second: refused before anything moved, naming the owner
     assert second.returncode == 1, second.stdout + second.stderr
     err = second.stderr
     assert f"run {owner['run_id']}" in err and f"pid {first.pid}" in err and f"host {socket.gethostname()}" in err
     assert "Nothing was moved" in err and "Traceback" not in err and "internal error" not in err
     assert "running" not in second.stdout                                  # it never started
-
-    assert first.returncode == 0, out1 + err1
-    rows = parts(db)
-    assert [(r["part_id"], r["state"], r["recovered"], r["run_id"]) for r in rows] == [
-        ("1001", "done", 0, owner["run_id"]), ("1002", "done", 0, owner["run_id"])]
-    assert not {RC.ABORTED_RESTART, RC.FAULT_STORE} & {r["result_code"] for r in rows}
-    printed = re.findall(r"part\s+(\d+)\s+(PASS|REJECT)", out1)
-    assert [(r["part_id"], r["verdict"].upper()) for r in rows] == printed                         # what it measured is stored
-    assert all(r["plc_verdict"] == r["verdict"] and r["plc_acked"] == 1 for r in rows)
     log = query(db, "SELECT * FROM lease_log ORDER BY id")
     assert [e["event"] for e in log] == ["acquired", "refused", "released"]
     assert log[0]["pid"] == log[2]["pid"] == first.pid != log[1]["pid"] and log[1]["prev_pid"] == first.pid
