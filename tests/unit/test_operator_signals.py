@@ -8,11 +8,11 @@ import signal
 
 import pytest
 
-from controller.cycle import CycleConfig, run_parts
-from controller.engine import OperatorSignals, RunEngine
-from controller.packml import Command, State
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.engine import OperatorSignals, RunEngine
+from controller.sequencer.packml import Command, State
 from controller.plan_model import Plan
-from controller.result_codes import ResultCode as RC
+from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
 
