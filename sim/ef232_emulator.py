@@ -28,10 +28,11 @@ import socket
 import sys
 import threading
 import time
+import traceback
 import tty
 from urllib.parse import urlparse
 
-from .sim_lens import EF232Controller
+from .sim_lens import Chunk, EF232Controller
 
 
 class _Channel:
@@ -73,6 +74,7 @@ class EF232Emulator:
         self._queue: list = []            # (due, seq, channel, bytes)
         self._seq = itertools.count()
         self._pending_drop = False
+        self.failure: str | None = None   # why the serving thread ended, if it did by itself
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -145,7 +147,21 @@ class EF232Emulator:
         self._master = self._slave = self._wake_r = self._wake_w = None
 
     # ------------------------------------------------------------------ loop
+    @property
+    def alive(self) -> bool:
+        """The serving thread is running (False before ``start``, after ``stop`` or a failure)."""
+        return self._thread is not None and self._thread.is_alive() and self.failure is None
+
     def _serve(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:     # recorded for whoever watches (EmulatedCell, viper sim up)
+            if not self._stop.is_set():
+                self.failure = f"EF-232 emulator thread died: {exc!r}"
+                print(f"ef232_emulator: {self.failure}\n{traceback.format_exc()}", file=sys.stderr,
+                      flush=True)
+
+    def _loop(self) -> None:
         while not self._stop.is_set():
             rlist = [self._wake_r]
             if self._pty_ch is not None:
@@ -159,7 +175,9 @@ class EF232Emulator:
             try:
                 ready, _, _ = select.select(rlist, [], [], timeout)
             except (OSError, ValueError):
-                break
+                if self._stop.is_set():      # stop() closed the fds under us
+                    return
+                raise
             for r in ready:
                 if r == self._wake_r:
                     os.read(self._wake_r, 64)
@@ -175,8 +193,15 @@ class EF232Emulator:
                         raise
                     self._feed(self._pty_ch, data)
                 elif self._listener is not None and r == self._listener:
-                    sock, _ = self._listener.accept()
-                    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                    try:
+                        sock, _ = self._listener.accept()
+                    except OSError:              # the peer gave up before the accept: keep listening
+                        continue
+                    try:
+                        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                    except OSError:
+                        sock.close()
+                        continue
                     if self._client is not None:       # one client at a time: newest wins
                         self._close_client()
                     self._client = _Channel("tcp", sock.fileno(), sock)
@@ -214,7 +239,12 @@ class EF232Emulator:
             now = time.monotonic()
             start = max(now, ch.busy_until)
             last = start
-            for chunk in self.controller.handle(text):
+            try:
+                chunks = self.controller.handle(text)
+            except Exception as exc:        # a line the state machine cannot take: ERR1, keep serving
+                print(f"ef232_emulator: line {line!r} answered ERR1: {exc!r}", file=sys.stderr, flush=True)
+                chunks = [Chunk(0.0, b"ERR1\r")]
+            for chunk in chunks:
                 due = start + chunk.delay_s
                 last = max(last, due)
                 heapq.heappush(self._queue, (due, next(self._seq), ch, chunk.data))
@@ -268,7 +298,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ef232 emulator: pty {emu.pty_path}  tcp {emu.socket_url}", flush=True)
     try:
         while not stop.wait(0.5):
-            pass
+            if not emu.alive:
+                print(f"ef232_emulator: {emu.failure or 'serving thread ended'}", file=sys.stderr, flush=True)
+                return 1
     finally:
         emu.stop()
     return 0

@@ -25,6 +25,7 @@ from drivers.ef232_lens import EF232Lens
 from drivers.lens_calibration import LensCalibration
 
 GARBLED = b"\xfe\x81#!\xff\r"
+_PRINTABLE = re.compile(r"[ -~]*")
 
 
 @dataclass
@@ -152,7 +153,18 @@ class EF232Controller:
 
     # ------------------------------------------------------------------ commands
     def handle(self, line: str) -> list[Chunk]:
-        """Answer one command line (without its ``\\r``)."""
+        """Answer one command line (without its ``\\r``).
+
+        A line with a byte that is not printable ASCII (noise, a wrong baud rate; it
+        arrives here as U+FFFD or a control character) is an unrecognised command:
+        ``ERR1``, echoed in verbose mode with each such character as ``?``. Replies are
+        always ASCII."""
+        if not _PRINTABLE.fullmatch(line):
+            line = "".join(ch if " " <= ch <= "~" else "?" for ch in line)
+            with self._lock:
+                self.log.append(line)
+                pre = [line] if self.verbose else []
+                return [Chunk(0.0, self._encode(pre + ["ERR1"]))]
         with self._lock:
             self.log.append(line)
             fault = self._take_fault(line)
@@ -178,7 +190,7 @@ class EF232Controller:
     @staticmethod
     def _encode(lines: list[str], crlf: bool = False) -> bytes:
         end = "\r\n" if crlf else "\r"
-        return "".join(s + end for s in lines).encode("ascii")
+        return "".join(s + end for s in lines).encode("ascii", "replace")
 
     def _execute(self, line: str) -> tuple[float, list[str]]:
         m = re.fullmatch(r"([a-z]{2})(.*)", line)

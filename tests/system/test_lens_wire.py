@@ -135,3 +135,49 @@ def test_line_noise_without_cr_is_answered_err1(emulator):
     lens = EF232Lens(emulator.socket_url, calibration=CAL, timeout_s=TIMEOUT)
     lens.connect()                           # the emulator is still in a clean state
     lens.close()
+
+
+@pytest.mark.parametrize("transport", ["pty", "socket"])
+@pytest.mark.parametrize("noise", [b"\xe9", b"fa1\xff00", b"\x00\x01sn", "f\u00e4".encode()])
+def test_a_non_ascii_byte_in_verbose_mode_is_err1_and_the_emulator_keeps_serving(emulator, transport, noise):
+    """Before, the echo of a non-ASCII byte could not be encoded: the serving thread died
+    with the port still open, and nothing answered again."""
+    import serial
+
+    url = emulator.pty_path if transport == "pty" else emulator.socket_url
+    port = serial.serial_for_url(url, timeout=1.0)
+    try:
+        port.write(b"rm1,0\r")
+        assert port.read_until(b"OK\r") == b"rm1,0\rOK\r"
+        port.write(noise + b"\r")
+        echo = noise.decode("ascii", "replace").replace("\ufffd", "?")
+        echo = "".join(c if " " <= c <= "~" else "?" for c in echo).encode()
+        assert port.read_until(b"ERR1\r") == echo + b"\rERR1\r"
+        port.write(b"sn\r")
+        assert port.read_until(b"10342\r") == b"sn\rOK\r10342\r"
+    finally:
+        port.close()
+    assert emulator.alive and emulator.failure is None
+    lens = EF232Lens(url, calibration=CAL, timeout_s=TIMEOUT, move_timeout_s=1.0, learn_timeout_s=1.0)
+    lens.connect()
+    try:
+        lens.initialize()
+        assert lens.set_focus(700) == 700
+    finally:
+        lens.close()
+
+
+def test_a_serving_thread_that_dies_is_recorded(emulator):
+    """Whatever kills the loop (here a failing flush) is kept in ``failure``; ``alive`` turns
+    False, which `viper sim up` watches (tests/system/test_sim_cli.py)."""
+    def broken():
+        raise RuntimeError("flush failed")
+
+    assert emulator.alive
+    emulator._flush_due = broken
+    emulator.drop_client()                    # wakes the loop
+    deadline = time.monotonic() + 5.0
+    while emulator.alive and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not emulator.alive
+    assert "RuntimeError('flush failed')" in emulator.failure
