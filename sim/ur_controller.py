@@ -10,10 +10,13 @@ moves, output_int_register_2 (bit 15 running, bits 16-23 a write counter, bits
 
 Motion: a smooth rest-to-rest profile with the duration of a trapezoidal one,
 times ``time_scale`` (0 = instant), to the commanded pose perturbed by the
-positioning error model of ``sim.pose_error`` (seed 000 eqs. 2-3). Joint angles
-by inverse kinematics (``sim.ur_kinematics``); during a linear move the reported
-joints are interpolated between the end configurations (the TCP pose is the
-exact Cartesian path). No sockets here.
+positioning error model of ``sim.pose_error`` (seed 000 eqs. 2-3). A joint target
+(moveJ) ends exactly at the commanded joints; one outside +-2 pi is refused (the
+program stops). A pose target gets its joints by closed-form inverse kinematics
+(``sim.ur_kinematics``, the solution within the joint limits nearest the current
+joints), computed outside the controller lock; no solution stops the program.
+During a linear move the reported joints are interpolated between the end
+configurations (the TCP pose is the exact Cartesian path). No sockets here.
 """
 from __future__ import annotations
 
@@ -77,6 +80,21 @@ class Motion:
     duration: float
     is_async: bool
     fault_at: float | None = None   # path fraction where a pending fault fires
+    path_E: np.ndarray | None = None   # movej: true pose = forward(q) @ path_E along the path
+
+
+@dataclass
+class MoveJob:
+    """A move command taken from the registers, solved outside the controller lock."""
+    kind: str                    # "movel" | "movej"
+    goal_T: np.ndarray           # commanded pose (m)
+    reached_T: np.ndarray        # commanded pose + positioning error
+    seed_q: np.ndarray
+    goal_q: np.ndarray | None    # a joint target (moveJ): exact, no IK
+    v: float
+    a: float
+    is_async: bool
+    program: int                 # program run it belongs to (a stop in between discards it)
 
 
 @dataclass
@@ -130,6 +148,7 @@ class Controller:
         self.in_int = [0] * 48
         self.in_double = [0.0] * 48
         self.executing_cmd = False
+        self.program_run = 0            # bumped at every program start and stop
         self.motion: Motion | None = None
         self.async_wr_count = 0
         self.async_op_id = 0
@@ -219,6 +238,7 @@ class Controller:
                     f"protective stop {self.protective_stopped}")
 
     def _start_program(self) -> None:
+        self.program_run += 1
         self.runtime_state = RUNTIME_PLAYING
         self.executing_cmd = False
         self._write_async(-1)
@@ -227,6 +247,7 @@ class Controller:
     def _stop_program(self, why: str) -> None:
         if self.runtime_state != RUNTIME_STOPPED:
             log(f"program stopped: {why}")
+        self.program_run += 1
         self.runtime_state = RUNTIME_STOPPED
         if self.motion is not None and self.motion.is_async:
             self._write_async(-1)
@@ -255,6 +276,9 @@ class Controller:
 
     # --- the control-script stand-in ---------------------------------------------
     def tick(self) -> None:
+        """One control cycle. A move's inverse kinematics runs after the lock is released
+        (``_solve``), so the RTDE streams, the dashboard and the control port never wait
+        for it; it is closed-form, so its time is bounded (well under a millisecond)."""
         with self.lock:
             self._advance_motion()
             if self.runtime_state != RUNTIME_PLAYING:
@@ -268,21 +292,51 @@ class Controller:
             if self.executing_cmd:
                 return
             self.executing_cmd = True
-            self._process(cmd)
+            job = self._process(cmd)
+        if job is not None:
+            self._solve(job)
+
+    def _solve(self, job: MoveJob) -> None:
+        goal_q = job.goal_q
+        if goal_q is None:
+            goal_q = kin.inverse(job.reached_T, job.seed_q, self.model)      # outside the lock
+        with self.lock:
+            if job.program != self.program_run or self.runtime_state != RUNTIME_PLAYING:
+                return                    # the program stopped while the move was being solved
+            if goal_q is None:
+                self._stop_program("inverse kinematics failed: no solution within the joint limits "
+                                   f"for pose {np.round(kin.pose_vector(job.goal_T), 6).tolist()}")
+                return
+            self._start_move(job, goal_q)
 
     def _pose_args(self) -> tuple[np.ndarray, float, float, bool]:
         p = np.array(self.in_double[0:6])
         return p, self.in_double[6], self.in_double[7], self.in_int[1] == 1
 
-    def _process(self, cmd: int) -> None:
+    def _process(self, cmd: int) -> MoveJob | None:
         if cmd in (CMD_MOVEJ, CMD_MOVEJ_IK, CMD_MOVEL, CMD_MOVEL_FK):
             p, v, a, is_async = self._pose_args()
+            kind = "movel" if cmd in (CMD_MOVEL, CMD_MOVEL_FK) else "movej"
+            seed, goal_q = self.q.copy(), None
             if cmd in (CMD_MOVEL, CMD_MOVEJ_IK):
                 goal_T = kin.matrix_from_pose_vector(p)
             else:
+                # a joint target: the controller refuses one outside the joint limits (a runtime
+                # error that stops the program), and a joint move ends exactly at it
+                if not (np.all(np.isfinite(p)) and np.all(np.abs(p) <= kin.JOINT_LIMIT_RAD)):
+                    self._stop_program(f"{'movej' if cmd == CMD_MOVEJ else 'movel'}: target joint "
+                                       f"position {np.round(p, 6).tolist()} outside the joint limits "
+                                       f"(+-{kin.JOINT_LIMIT_RAD:.6f} rad)")
+                    return None
                 goal_T = kin.forward(p, self.model)
-            kind = "movel" if cmd in (CMD_MOVEL, CMD_MOVEL_FK) else "movej"
-            self._start_move(kind, goal_T, v, a, is_async)
+                seed = p.copy()
+                if cmd == CMD_MOVEJ:
+                    goal_q = p.copy()
+            reached_T = goal_T
+            if not self.error.is_zero:
+                d = self.error.sample(self.rng)
+                reached_T = _m(apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm))
+            return MoveJob(kind, goal_T, reached_T, seed, goal_q, v, a, is_async, self.program_run)
         elif cmd in (CMD_STOPL, CMD_STOPJ):
             if self.motion is not None:
                 if self.motion.is_async:
@@ -300,17 +354,13 @@ class Controller:
         else:
             # A command this stand-in does not emulate: fail loudly like a script error.
             self._stop_program(f"command {cmd} is not emulated")
+        return None
 
-    def _start_move(self, kind: str, goal_T: np.ndarray, v: float, a: float, is_async: bool) -> None:
-        reached_T = goal_T
-        if not self.error.is_zero:
-            d = self.error.sample(self.rng)
-            reached_mm = apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm)
-            reached_T = _m(reached_mm)
-        goal_q = kin.inverse(reached_T, self.q, self.model)
-        if goal_q is None:
-            self._stop_program("inverse kinematics failed: pose unreachable")
-            return
+    def _start_move(self, job: MoveJob, goal_q: np.ndarray) -> None:
+        kind, goal_T, reached_T, v, a, is_async = (job.kind, job.goal_T, job.reached_T, job.v, job.a,
+                                                   job.is_async)
+        # a joint target keeps its joints exact; the positioning error then rides on the path
+        path_E = np.linalg.inv(goal_T) @ reached_T if job.goal_q is not None else None
         if kind == "movel":
             length = float(np.linalg.norm(reached_T[:3, 3] - self.T[:3, 3]))
             if length < 1e-6:
@@ -324,8 +374,8 @@ class Controller:
             # keep the reported pose continuous at the start of the move: the path runs from
             # the true start to the true goal, reported through the new move's error
             self.E = np.linalg.inv(goal_T) @ reached_T
-        self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), goal_q,
-                             self.now(), duration, is_async, fault_at)
+        self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), np.array(goal_q, float),
+                             self.now(), duration, is_async, fault_at, path_E)
         if is_async:
             self._write_async(0)
             self.out_int[0] = DONE
@@ -364,6 +414,8 @@ class Controller:
         self.q = m.start_q + s * (m.goal_q - m.start_q)
         if m.kind == "movej":
             self.T = kin.forward(self.q, self.model)
+            if m.path_E is not None:
+                self.T = self.T @ m.path_E
             return
         rel = rotvec_from_matrix(m.goal_T[:3, :3] @ m.start_T[:3, :3].T)
         t = np.eye(4)

@@ -99,6 +99,7 @@ class Server:
         self.listening = threading.Event()
         self.listening.set()
         self.recipe_lock = threading.Lock()
+        self.rtde_clients = 0        # live RTDE sessions (status on the control port)
         self._restore_timer: threading.Timer | None = None
         self.listeners: list[socket.socket] = []
 
@@ -167,8 +168,13 @@ class Server:
         finally:
             sock.close()
 
+    # A client that stops reading (its receive buffer full) blocks a send: after this long
+    # the session is closed, as a controller drops an RTDE client that cannot keep up.
+    SEND_TIMEOUT_S = 2.0
+
     def _guard(self, handler, conn: socket.socket, droppable: bool) -> None:
         gen = self.generation
+        conn.settimeout(self.SEND_TIMEOUT_S)      # every blocking call of a session is bounded
         try:
             if droppable and self.ctl.faults.silent:
                 self._silent(conn, gen)
@@ -176,6 +182,8 @@ class Server:
                 handler(conn, gen if droppable else None)
         except (ConnectionError, BrokenPipeError):
             pass
+        except TimeoutError:
+            log(f"session closed: the client did not read for {self.SEND_TIMEOUT_S:g} s")
         except Exception as exc:          # one bad client must not take the emulator down
             log(f"session closed: {exc!r}")
         finally:
@@ -216,6 +224,15 @@ class Server:
 
     # --- RTDE -------------------------------------------------------------------
     def _rtde_session(self, conn: socket.socket, gen: int) -> None:
+        with self.recipe_lock:
+            self.rtde_clients += 1
+        try:
+            self._rtde_serve(conn, gen)
+        finally:
+            with self.recipe_lock:
+                self.rtde_clients -= 1
+
+    def _rtde_serve(self, conn: socket.socket, gen: int) -> None:
         reader = wire.PacketReader()
         outputs: wire.Recipe | None = None
         inputs: dict[int, wire.Recipe] = {}
@@ -411,7 +428,8 @@ class Server:
                                    "safety_status_bits": snap["safety_status_bits"],
                                    "pose": snap["actual_TCP_pose"], "true_pose": snap["true_TCP_pose"],
                                    "moving": snap["moving"],
-                                   "listening": self.listening.is_set(), "silent": c.faults.silent})
+                                   "listening": self.listening.is_set(), "silent": c.faults.silent,
+                                   "rtde_clients": self.rtde_clients})
             if parts[0] == "restore":
                 self.restore()
                 return "ok"
@@ -574,17 +592,20 @@ class EmulatorProcess:
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=None,
                                      cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         deadline = time.monotonic() + self.ready_timeout
-        line = b""
-        while time.monotonic() < deadline:
-            r, _, _ = select.select([self.proc.stdout], [], [], 0.1)
-            if r:
-                line = self.proc.stdout.readline()
-                if line.startswith(b"READY"):
-                    return self
-                if not line:
-                    break
+        fd = self.proc.stdout.fileno()
+        buf = b""
+        while time.monotonic() < deadline:       # raw reads: a partial line cannot block
+            r, _, _ = select.select([fd], [], [], 0.1)
+            if not r:
+                continue
+            chunk = os.read(fd, 4096)
+            buf += chunk
+            if any(line.startswith(b"READY") for line in buf.split(b"\n")[:-1]):
+                return self
+            if not chunk:
+                break
         self.stop()
-        raise RuntimeError(f"UR emulator on {self.host} did not become ready: {line!r}")
+        raise RuntimeError(f"UR emulator on {self.host} did not become ready: {buf[-200:]!r}")
 
     def control(self, command: str, timeout: float = 5.0) -> str:
         return control_request(self.host, self.control_port, command, timeout)

@@ -1,9 +1,10 @@
 """Kinematic model of a UR e-Series arm for the simulated robots (metres, radians).
 
 Forward kinematics from the standard Denavit-Hartenberg parameters UR publishes
-for its arms (T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)); inverse kinematics by
-damped least squares from a seed configuration (the arm moves to the solution
-nearest where it is, as a controller's IK with a qnear does).
+for its arms (T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)); inverse kinematics in
+closed form (up to eight solutions, fixed work, no iteration), choosing the
+solution within the joint limits (+-2 pi) nearest a seed configuration, as a
+controller's IK with a qnear does.
 """
 from __future__ import annotations
 
@@ -64,58 +65,121 @@ def matrix_from_pose_vector(p) -> np.ndarray:
     return t
 
 
+JOINT_LIMIT_RAD = 2.0 * np.pi      # every joint of a UR e-Series arm: +-360 deg (data sheets)
+
+
+def _link(q: float, d: float, a: float, alpha: float) -> np.ndarray:
+    ct, st, ca, sa = np.cos(q), np.sin(q), np.cos(alpha), np.sin(alpha)
+    return np.array([[ct, -st * ca, st * sa, a * ct],
+                     [st, ct * ca, -ct * sa, a * st],
+                     [0.0, sa, ca, d],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+def _rigid_inverse(t: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = t[:3, :3].T
+    out[:3, 3] = -t[:3, :3].T @ t[:3, 3]
+    return out
+
+
 def _pose_residual(t_goal: np.ndarray, t: np.ndarray) -> np.ndarray:
     dp = t_goal[:3, 3] - t[:3, 3]
     dr = rotvec_from_matrix(t_goal[:3, :3] @ t[:3, :3].T)
     return np.r_[dp, dr]
 
 
+def inverse_all(t_goal: np.ndarray, model: str = "UR5e", q6_singular: float = 0.0,
+                tol: float = 1e-9) -> np.ndarray:
+    """Every joint solution (n, 6), n <= 8, angles in (-pi, pi], of base_T_tool0 = t_goal (m).
+
+    Closed form for the UR geometry (joints 2, 3, 4 parallel; DH alpha = [pi/2, 0, 0,
+    pi/2, -pi/2, 0], derived from the DH product of ``forward``): the origin of frame 5,
+    p5 = p - d6 z6, lies at height d4 along the joint-2 axis z1 = (sin q1, -cos q1, 0),
+    which gives q1 (two branches); z6 . z1 = cos q5 gives q5 (two); the tool axes seen
+    along z1, x6 . z1 = sin q5 cos q6 and y6 . z1 = -sin q5 sin q6, give q6; the planar
+    2R problem of frame 4 in frame 1 gives q3 (two), q2, and q2 + q3 + q4. At the wrist
+    singularity (sin q5 = 0) q4 and q6 turn about one axis: q6 is ``q6_singular``.
+    Fixed work (no iteration); every solution returned reproduces t_goal through
+    ``forward`` to ``tol`` (m and rad)."""
+    p = UR_MODELS[model]
+    d1, d4, d5, d6 = p.d[0], p.d[3], p.d[4], p.d[5]
+    a2, a3 = p.a[1], p.a[2]
+    t = np.asarray(t_goal, float)
+    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        return np.empty((0, 6))
+    z6 = t[:3, 2]
+    p5 = t[:3, 3] - d6 * z6
+    rho = float(np.hypot(p5[0], p5[1]))
+    if rho < abs(d4) or rho == 0.0:
+        return np.empty((0, 6))
+    psi = float(np.arctan2(p5[1], p5[0]))
+    b = float(np.arcsin(np.clip(d4 / rho, -1.0, 1.0)))
+    sols = []
+    for q1 in (psi + b, psi + np.pi - b):                 # rho sin(q1 - psi) = d4
+        z1 = np.array([np.sin(q1), -np.cos(q1), 0.0])
+        c5 = float(z6 @ z1)
+        if abs(c5) > 1.0 + 1e-12:
+            continue
+        a5 = float(np.arccos(np.clip(c5, -1.0, 1.0)))
+        for q5 in (a5, -a5):
+            s5 = np.sin(q5)
+            if abs(s5) < 1e-12:
+                q6 = q6_singular
+            else:
+                q6 = float(np.arctan2(-(t[:3, 1] @ z1) / s5, (t[:3, 0] @ z1) / s5))
+            t14 = (_rigid_inverse(_link(q1, d1, 0.0, p.alpha[0])) @ t
+                   @ _rigid_inverse(_link(q5, d5, 0.0, p.alpha[4]) @ _link(q6, d6, 0.0, p.alpha[5])))
+            x, y = t14[0, 3], t14[1, 3]
+            c3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+            if abs(c3) > 1.0 + 1e-12:
+                continue
+            a3c = float(np.arccos(np.clip(c3, -1.0, 1.0)))
+            for q3 in (a3c, -a3c):
+                q2 = np.arctan2(y, x) - np.arctan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))
+                q4 = np.arctan2(t14[1, 0], t14[0, 0]) - q2 - q3
+                q = (np.array([q1, q2, q3, q4, q5, q6]) + np.pi) % (2 * np.pi) - np.pi
+                q[q == -np.pi] = np.pi
+                r = _pose_residual(t, forward(q, model))
+                if np.max(np.abs(r)) <= tol:
+                    sols.append(q)
+    out: list[np.ndarray] = []
+    for q in sols:                                         # singular branches coincide
+        if all(np.max(np.abs((q - o + np.pi) % (2 * np.pi) - np.pi)) > 1e-9 for o in out):
+            out.append(q)
+    return np.array(out).reshape(-1, 6)
+
+
+def nearest_in_limits(q: np.ndarray, q_ref: np.ndarray, limit: float = JOINT_LIMIT_RAD) -> np.ndarray | None:
+    """q moved joint by joint by multiples of 2 pi to the value nearest q_ref inside
+    [-limit, limit]; None when a joint has no such value."""
+    out = np.empty(6)
+    for j in range(6):
+        k0 = np.round((q_ref[j] - q[j]) / (2 * np.pi))
+        opts = [q[j] + 2 * np.pi * k for k in (k0 - 1, k0, k0 + 1)
+                if -limit <= q[j] + 2 * np.pi * k <= limit]
+        if not opts:
+            return None
+        out[j] = min(opts, key=lambda v: abs(v - q_ref[j]))
+    return out
+
+
 def inverse(t_goal: np.ndarray, q_seed: np.ndarray, model: str = "UR5e",
-            tol: float = 1e-10, max_iter: int = 200) -> np.ndarray | None:
+            limit: float = JOINT_LIMIT_RAD) -> np.ndarray | None:
     """Joint angles reaching base_T_tool0 = t_goal (metres), nearest q_seed; None if unreachable.
 
-    Damped least squares from ``q_seed``; when that does not converge (it is local), from
-    each of the standard arm configurations (shoulder left/right, elbow up/down, wrist
-    flipped or not) in turn, keeping the solution nearest the seed."""
-    q = _inverse_from(t_goal, q_seed, model, tol, max_iter)
-    if q is not None:
-        return q
-    best = None
-    for seed in _CONFIG_SEEDS:
-        q = _inverse_from(t_goal, seed, model, tol, max_iter)
-        if q is not None:
-            q = np.asarray(q_seed, float) + (q - np.asarray(q_seed, float) + np.pi) % (2 * np.pi) - np.pi
-            if best is None or np.abs(q - q_seed).sum() < np.abs(best - q_seed).sum():
-                best = q
+    The closed-form solutions (``inverse_all``), each joint within +-``limit`` and as
+    near q_seed as a turn of 2 pi allows; of those the one with the smallest largest
+    joint move from q_seed (a controller's IK with a qnear). Bounded time: no iteration,
+    at most eight branches."""
+    q_seed = np.asarray(q_seed, float)
+    best, best_cost = None, np.inf
+    for q in inverse_all(t_goal, model, q6_singular=float(q_seed[5])):
+        q = nearest_in_limits(q, q_seed, limit)
+        if q is None:
+            continue
+        move = np.abs(q - q_seed)
+        cost = (float(move.max()), float(move.sum()))
+        if best is None or cost < best_cost:
+            best, best_cost = q, cost
     return best
-
-
-_CONFIG_SEEDS = [np.array([s, sh, el, w1, w2, 0.0])
-                 for s in (0.0, np.pi / 2, -np.pi / 2, np.pi)
-                 for sh, el in ((-1.5708, 1.5708), (-0.5, -1.5708))
-                 for w1, w2 in ((-1.5708, -1.5708), (-1.5708, 1.5708))]
-
-
-def _inverse_from(t_goal, q_seed, model, tol, max_iter):
-    q = np.array(q_seed, dtype=float)
-    lam = 1e-3
-    eps = 1e-7
-    err = _pose_residual(t_goal, forward(q, model))
-    for _ in range(max_iter):
-        if float(err @ err) < tol ** 2:
-            return q
-        jac = np.empty((6, 6))
-        for i in range(6):
-            dq = q.copy()
-            dq[i] += eps
-            jac[:, i] = (_pose_residual(forward(dq, model), forward(q, model))) / eps
-        step = np.linalg.solve(jac.T @ jac + lam * np.eye(6), jac.T @ err)
-        q_new = q + step
-        err_new = _pose_residual(t_goal, forward(q_new, model))
-        if err_new @ err_new < err @ err:
-            q, err, lam = q_new, err_new, max(lam / 3.0, 1e-9)
-        else:
-            lam *= 10.0
-            if lam > 1e6:
-                break
-    return q if float(err @ err) < 1e-12 else None

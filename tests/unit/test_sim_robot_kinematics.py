@@ -49,3 +49,38 @@ def test_pose_vector_round_trip(rng):
         t[:3, :3] = Rotation.random(random_state=rng).as_matrix()
         t[:3, 3] = rng.uniform(-1, 1, 3)
         np.testing.assert_allclose(kin.matrix_from_pose_vector(kin.pose_vector(t)), t, atol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["UR3e", "UR5e", "UR10e"])
+def test_closed_form_inverse_finds_the_configuration_and_only_true_solutions(rng, model):
+    """Checked through forward kinematics (the DH product): every solution reproduces the
+    pose, and the configuration the pose came from is among them."""
+    for _ in range(200):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        goal = kin.forward(q, model)
+        sols = kin.inverse_all(goal, model)
+        assert 1 <= len(sols) <= 8
+        for s in sols:
+            np.testing.assert_allclose(kin.forward(s, model), goal, atol=1e-9)
+        wrapped = (sols - q + np.pi) % (2 * np.pi) - np.pi
+        assert np.abs(wrapped).max(axis=1).min() < 1e-7
+
+
+def test_inverse_keeps_the_seed_turn_within_the_joint_limits(rng):
+    """A seed beyond pi (base at 5 rad, wrist at -5.5 rad) gets its own turn back, not the
+    wrapped angle; a joint cannot leave +-2 pi."""
+    q = np.array([5.0, -1.3, 1.4, -1.6 - 2 * np.pi + 2.0, -1.5, -5.5])
+    for _ in range(10):
+        seed = q + rng.uniform(-0.05, 0.05, 6)
+        np.testing.assert_allclose(kin.inverse(kin.forward(q), seed), q, atol=1e-9)
+    near_limit = kin.inverse(kin.forward(q), q + [1.5, 0, 0, 0, 0, 0])   # 6.5 rad is outside
+    assert np.all(np.abs(near_limit) <= kin.JOINT_LIMIT_RAD)
+    np.testing.assert_allclose(near_limit[0], 5.0, atol=1e-9)
+
+
+def test_inverse_at_the_wrist_singularity_keeps_the_seed_wrist():
+    q = np.array([0.3, -1.2, 1.5, -1.9, 0.0, 0.7])          # q5 = 0: q4 and q6 share one axis
+    sol = kin.inverse(kin.forward(q), q)
+    assert sol is not None
+    np.testing.assert_allclose(kin.forward(sol), kin.forward(q), atol=1e-9)
+    np.testing.assert_allclose(sol, q, atol=1e-7)
