@@ -4,22 +4,30 @@
 driver, the emulator it talks to:
 
 - robot ``ur_rtde``: ``python -m sim.ur_emulator --host <robot.host>`` as a
-  subprocess (ur_rtde's constructors hold the GIL, so never in-process), with the
-  cell's ``robot_error``; ready when it prints ``READY``;
+  subprocess (ur_rtde's constructors hold the GIL, so never in-process), starting
+  at the cell's ``home_pose``, with the cell's ``robot_error`` applied in the camera
+  frame (``tcp_T_cam``) as in the sim cell; ready when it prints ``READY`` (within
+  ``UR_READY_TIMEOUT_S``; a child that exits first is reported with its log);
 - lens ``ef232``: ``EF232Emulator`` on a pty and, for ``socket://`` ports, on that TCP
   port;
 - PLC ``modbus``: ``ModbusPlcServer`` on ``plc.host:plc.port`` with the part feeder
   of ``plc.sim.feeder``;
 - camera: there is no camera wire protocol to emulate; ``sim`` runs in-process.
 
+``EmulatedCell.failures()`` says which emulator has died since (the UR child
+exited, the EF-232 or PLC serving thread ended), each with the tail of its log;
+``EmulatedCell.watch(stop, duration)`` polls it until ``stop`` is set or the
+duration ends (``viper sim up`` reports what it returns and exits 1).
+
 ``check_cell(cell_config)`` builds the cell with the factory, connects each device
 and reports its state, one row per device.
 """
 from __future__ import annotations
 
+import collections
 import importlib.util
 import os
-import selectors
+import select
 import subprocess
 import sys
 import threading
@@ -31,6 +39,77 @@ from drivers.cell_config import CellConfig
 from drivers.errors import ConfigError, DeviceError
 
 UR_READY_TIMEOUT_S = 20.0
+LOG_TAIL_LINES = 20
+
+
+class ChildLog:
+    """The output (stdout + stderr) of a child process, read by a thread with raw reads and a
+    poll timeout, so neither a partial line nor a silent child blocks anyone; keeps the last
+    ``keep`` lines and the first line starting with ``ready_prefix``."""
+
+    def __init__(self, stream, keep: int = 200, ready_prefix: str = "READY", name: str = "child-log"):
+        self.lines: collections.deque[str] = collections.deque(maxlen=keep)
+        self.ready_prefix = ready_prefix
+        self.ready_line: str | None = None
+        self.ready = threading.Event()
+        self.eof = threading.Event()
+        self._fd = stream.fileno()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        buf = b""
+        try:
+            while not self._stop.is_set():
+                r, _, _ = select.select([self._fd], [], [], 0.2)
+                if not r:
+                    continue
+                try:
+                    chunk = os.read(self._fd, 65536)
+                except OSError:
+                    chunk = b""
+                if not chunk:
+                    break
+                *done, buf = (buf + chunk).split(b"\n")
+                for raw in done:
+                    self._add(raw)
+            if buf:
+                self._add(buf)
+        finally:
+            self.eof.set()
+
+    def _add(self, raw: bytes) -> None:
+        line = raw.decode("utf-8", "replace").rstrip("\r")
+        self.lines.append(line)
+        if self.ready_line is None and line.startswith(self.ready_prefix):
+            self.ready_line = line
+            self.ready.set()
+
+    def tail(self, n: int = LOG_TAIL_LINES) -> list[str]:
+        return list(self.lines)[-n:]
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._thread.join(timeout)
+
+
+@dataclass
+class Failure:
+    """An emulator that stopped serving: which device, what happened, the tail of its log."""
+    device: str
+    message: str
+    log: list[str]
+
+    def __str__(self) -> str:
+        text = f"{self.device}: {self.message}"
+        if self.log:
+            text += f"\n  last {len(self.log)} lines of its log:\n" + "\n".join("  | " + ln for ln in self.log)
+        return text
+
+
+def _csv(values) -> str:
+    return ",".join(repr(float(v)) for v in values)
 
 
 @dataclass
@@ -64,8 +143,7 @@ class EmulatedCell:
         self.feeder_fault = feeder_fault
         self.python = python
         self.ur_process: subprocess.Popen | None = None
-        self._ur_drain: threading.Thread | None = None
-        self.ur_output: list[str] = []
+        self.ur_log: ChildLog | None = None
         self.lens_emulator = None
         self.plc_server = None
         self.rows: list[Row] = []
@@ -95,46 +173,40 @@ class EmulatedCell:
         if importlib.util.find_spec("sim.ur_emulator") is None:
             return Row("robot", r.backend, r.host, "MISSING", "sim.ur_emulator is not available")
         err = self.cell.robot_error or {}
+        # --home / --error-frame take mm and a rotation vector, written with '=' (they start
+        # with a minus sign); the arm starts where the cell's plans start (home_pose)
         cmd = [self.python, "-m", "sim.ur_emulator", "--host", r.host,
+               f"--home={_csv(self.cell.home_pose)}", f"--error-frame={_csv(self.cell.tcp_T_cam)}",
                "--translation-sd", str(err.get("translation_sd_mm", 0.0)),
                "--rotation-sd", str(err.get("rotation_sd_rad", 0.0)),
                "--seed", str(err.get("seed", 0))]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.ur_process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                           stdin=subprocess.DEVNULL, text=True, env=env)
+                                           stdin=subprocess.DEVNULL, env=env)
+        self.ur_log = ChildLog(self.ur_process.stdout, name="ur-emulator-output")
         line = self._wait_ready(self.ur_process, UR_READY_TIMEOUT_S)
-        self._ur_drain = threading.Thread(target=self._drain, name="ur-emulator-output", daemon=True)
-        self._ur_drain.start()
         return Row("robot", r.backend, r.host, "UP", line.replace("READY ", ""))
 
-    def _wait_ready(self, proc: subprocess.Popen, timeout: float) -> str:
-        deadline = time.monotonic() + timeout
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        try:
-            while True:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise RuntimeError(f"UR emulator not ready within {timeout:g} s: "
-                                       + " | ".join(self.ur_output[-5:]))
-                if not sel.select(remaining):
-                    continue
-                line = proc.stdout.readline()
-                if not line:
-                    proc.wait(5)
-                    raise RuntimeError(f"UR emulator exited (code {proc.returncode}): "
-                                       + " | ".join(self.ur_output[-5:]))
-                line = line.rstrip("\n")
-                self.ur_output.append(line)
-                if line.startswith("READY"):
-                    return line
-        finally:
-            sel.close()
+    @property
+    def ur_output(self) -> list[str]:
+        """The UR emulator's output lines kept so far (the last 200)."""
+        return list(self.ur_log.lines) if self.ur_log is not None else []
 
-    def _drain(self) -> None:
-        for line in self.ur_process.stdout:
-            self.ur_output.append(line.rstrip("\n"))
-            del self.ur_output[:-200]
+    def _wait_ready(self, proc: subprocess.Popen, timeout: float) -> str:
+        """The child's READY line; RuntimeError naming the device, with the tail of its log,
+        when it exits first or is not ready within ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        host = self.cell.robot.host
+        while not self.ur_log.ready.wait(0.05):
+            if proc.poll() is not None:
+                self.ur_log.eof.wait(2.0)
+                raise RuntimeError(str(Failure("robot", f"UR emulator on {host} exited with code "
+                                                        f"{proc.returncode} before it was ready",
+                                               self.ur_log.tail())))
+            if time.monotonic() > deadline:
+                raise RuntimeError(str(Failure("robot", f"UR emulator on {host} not ready within "
+                                                        f"{timeout:g} s", self.ur_log.tail())))
+        return self.ur_log.ready_line
 
     # ------------------------------------------------------------------ lens
     def _start_lens(self) -> Row:
@@ -186,6 +258,36 @@ class EmulatedCell:
         return Row("plc", c.backend, f"{srv.host}:{srv.port}", "UP",
                    f"device {c.device_id}, feeding {n_parts} parts")
 
+    # ------------------------------------------------------------------ health
+    def failures(self) -> list[Failure]:
+        """The emulators that have stopped serving since ``start`` (empty: all well)."""
+        out = []
+        p = self.ur_process
+        if p is not None and p.poll() is not None:
+            self.ur_log.eof.wait(2.0)                   # the child's last words
+            how = f"killed by signal {-p.returncode}" if p.returncode < 0 else f"exited with code {p.returncode}"
+            out.append(Failure("robot", f"UR emulator on {self.cell.robot.host} {how}", self.ur_log.tail()))
+        lens = self.lens_emulator
+        if lens is not None and not lens.alive:
+            out.append(Failure("lens", lens.failure or "EF-232 emulator serving thread ended", []))
+        plc = self.plc_server
+        if plc is not None and not _serving(plc):
+            out.append(Failure("plc", "Modbus PLC emulator serving thread ended", []))
+        return out
+
+    def watch(self, stop: threading.Event, duration: float | None = None,
+              poll_s: float = 0.2) -> list[Failure]:
+        """Wait until ``stop`` is set or ``duration`` s pass (None: no limit), checking the
+        emulators every ``poll_s`` s; returns the failures that ended the wait (empty if none)."""
+        deadline = None if duration is None else time.monotonic() + duration
+        while True:
+            found = self.failures()
+            if found:
+                return found
+            step = poll_s if deadline is None else min(poll_s, deadline - time.monotonic())
+            if step <= 0 or stop.wait(step):
+                return []
+
     # ------------------------------------------------------------------ stop
     def stop(self) -> None:
         if self.plc_server is not None:
@@ -202,11 +304,22 @@ class EmulatedCell:
                     p.wait(10)
                 except subprocess.TimeoutExpired:
                     p.kill()
-                    p.wait(5)
-            if self._ur_drain is not None:
-                self._ur_drain.join(5)
-                self._ur_drain = None
+                    try:
+                        p.wait(5)
+                    except subprocess.TimeoutExpired:
+                        pass                     # unkillable: leave it to the OS, do not hang
+            if self.ur_log is not None:
+                self.ur_log.stop(5)
             p.stdout.close()
+
+
+def _serving(server) -> bool:
+    """A server object's serving thread is alive (its ``alive`` if it has one)."""
+    alive = getattr(server, "alive", None)
+    if alive is not None:
+        return bool(alive)
+    thread = getattr(server, "_thread", None)
+    return thread is None or thread.is_alive()
 
 
 # ---------------------------------------------------------------------- check

@@ -72,7 +72,12 @@ def cmd_up(args) -> int:
         print(f"cell {cell.name} ({args.cell}): emulators up")
         print(format_table(rows), flush=True)
         print("Ctrl-C stops.", flush=True)
-        stop.wait(args.duration)
+        failed = emu.watch(stop, args.duration)       # every emulator checked while it serves
+        if failed:
+            for f in failed:
+                _err(f"emulator down: {f}")
+            print("stopping the other emulators ...", flush=True)
+            return 1
         print("stopping emulators ...", flush=True)
     finally:
         emu.stop()

@@ -117,3 +117,93 @@ def test_port_in_use_is_a_clean_error(cell_file):
         res = run(["up", "--cell", str(cell_file), "--no-robot", "--duration", "1"])
     assert res.returncode == 1, res.stdout + res.stderr
     assert res.stderr.startswith("viper: cannot start") and "Traceback" not in res.stderr
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/children") as fh:
+            out += [int(c) for c in fh.read().split()]
+    return out
+
+
+def test_up_starts_the_arm_at_the_cells_home_pose(cell_file):
+    """Before, the arm started at UR's default home, and a run's first move from there could
+    abort: the emulator must start where the cell's plans start."""
+    import rtde_receive
+
+    from sim.ur_kinematics import matrix_from_pose_vector
+
+    with open(cell_file) as fh:
+        raw = yaml.safe_load(fh)
+    proc, banner = start_up(cell_file)
+    try:
+        r = rtde_receive.RTDEReceiveInterface(raw["robot"]["host"], -1.0, ["timestamp", "actual_TCP_pose"])
+        try:
+            got = matrix_from_pose_vector(r.getActualTCPPose())
+        finally:
+            r.disconnect()
+        home = raw["home_pose"]
+        want = matrix_from_pose_vector([v / 1000.0 for v in home[:3]] + list(home[3:]))
+        assert abs(got - want).max() < 1e-9, (got, want)
+    finally:
+        code, rest, err = stop(proc)
+    assert code == 0, err
+
+
+def test_up_reports_a_dead_ur_emulator_naming_the_device_with_its_log(cell_file):
+    """Before, `sim up` went on saying nothing while its UR child was dead."""
+    with open(cell_file) as fh:
+        host = yaml.safe_load(fh)["robot"]["host"]
+    proc, banner = start_up(cell_file)
+    try:
+        ur = [c for c in _children(proc.pid)
+              if "sim.ur_emulator" in open(f"/proc/{c}/cmdline").read().replace("\0", " ")]
+        assert len(ur) == 1, _children(proc.pid)
+        os.kill(ur[0], signal.SIGKILL)
+        rest, err = proc.communicate(timeout=30)
+    except BaseException:
+        proc.kill()
+        proc.communicate()
+        raise
+    assert proc.returncode == 1, rest + err
+    assert f"viper: emulator down: robot: UR emulator on {host} killed by signal 9" in err
+    assert "lines of its log" in err and f"| READY host={host}" in err      # the child's log tail
+    assert "Traceback" not in err
+
+
+def test_up_reports_a_ur_emulator_that_cannot_start_with_its_log(cell_file):
+    with open(cell_file) as fh:
+        raw = yaml.safe_load(fh)
+    raw["robot"]["host"] = "192.0.2.1"               # TEST-NET-1: not an address of this machine
+    cell_file.write_text(yaml.safe_dump(raw))
+    res = run(["up", "--cell", str(cell_file), "--duration", "1"])
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert "robot: UR emulator on 192.0.2.1 exited with code 3 before it was ready" in res.stderr
+    assert "| ur_emulator: cannot bind 192.0.2.1" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_a_dead_lens_emulator_is_reported_by_watch(cell_file):
+    """In-process: the EF-232 serving thread dies; watch() returns at once, naming the lens."""
+    import threading
+
+    from drivers.cell_config import load_cell_config
+    from sim.cell_runner import EmulatedCell
+
+    cell = load_cell_config(str(cell_file))
+    with EmulatedCell(cell, robot=False) as emu:
+        assert emu.failures() == []
+        stop_event = threading.Event()
+        assert emu.watch(stop_event, duration=0.3) == []          # healthy: waits the duration
+
+        def broken():
+            raise RuntimeError("flush failed")
+
+        emu.lens_emulator._flush_due = broken
+        emu.lens_emulator.drop_client()                           # wakes its loop
+        t0 = time.monotonic()
+        failed = emu.watch(stop_event, duration=20.0)
+        assert time.monotonic() - t0 < 15.0
+        assert [f.device for f in failed] == ["lens"]
+        assert "RuntimeError('flush failed')" in str(failed[0])
