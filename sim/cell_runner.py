@@ -104,7 +104,8 @@ class Failure:
     def __str__(self) -> str:
         text = f"{self.device}: {self.message}"
         if self.log:
-            text += f"\n  last {len(self.log)} lines of its log:\n" + "\n".join("  | " + ln for ln in self.log)
+            what = "line" if len(self.log) == 1 else f"{len(self.log)} lines"
+            text += f"\n  last {what} of its log:\n" + "\n".join("  | " + ln for ln in self.log)
         return text
 
 

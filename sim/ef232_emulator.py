@@ -14,6 +14,10 @@ Run as a process::
 
 Use in pytest as a context manager (``with EF232Emulator() as emu: ...``); ``stop()``
 joins the thread and closes every fd and socket.
+
+A bad line (a byte that is not printable ASCII, an over-long line) is answered
+``ERR1`` and serving goes on. Should the serving thread end by itself anyway,
+``alive`` turns False and ``failure`` says why (``viper sim up`` watches it).
 """
 from __future__ import annotations
 

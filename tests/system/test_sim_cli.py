@@ -168,7 +168,7 @@ def test_up_reports_a_dead_ur_emulator_naming_the_device_with_its_log(cell_file)
         raise
     assert proc.returncode == 1, rest + err
     assert f"viper: emulator down: robot: UR emulator on {host} killed by signal 9" in err
-    assert "lines of its log" in err and f"| READY host={host}" in err      # the child's log tail
+    assert "of its log:" in err and f"| READY host={host}" in err      # the child's log tail
     assert "Traceback" not in err
 
 
