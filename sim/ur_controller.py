@@ -278,7 +278,7 @@ class Controller:
     def tick(self) -> None:
         """One control cycle. A move's inverse kinematics runs after the lock is released
         (``_solve``), so the RTDE streams, the dashboard and the control port never wait
-        for it; it is closed-form, so its time is bounded (well under a millisecond)."""
+        for it; it is closed-form, so its time is bounded (about 2 ms here, at most eight branches)."""
         with self.lock:
             self._advance_motion()
             if self.runtime_state != RUNTIME_PLAYING:
