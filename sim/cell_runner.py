@@ -48,7 +48,8 @@ class ChildLog:
     ``keep`` lines and the first line starting with ``ready_prefix``."""
 
     def __init__(self, stream, keep: int = 200, ready_prefix: str = "READY", name: str = "child-log"):
-        self.lines: collections.deque[str] = collections.deque(maxlen=keep)
+        self._lines: collections.deque[str] = collections.deque(maxlen=keep)
+        self._lock = threading.Lock()
         self.ready_prefix = ready_prefix
         self.ready_line: str | None = None
         self.ready = threading.Event()
@@ -81,13 +82,19 @@ class ChildLog:
 
     def _add(self, raw: bytes) -> None:
         line = raw.decode("utf-8", "replace").rstrip("\r")
-        self.lines.append(line)
+        with self._lock:
+            self._lines.append(line)
         if self.ready_line is None and line.startswith(self.ready_prefix):
             self.ready_line = line
             self.ready.set()
 
+    @property
+    def lines(self) -> list[str]:
+        with self._lock:
+            return list(self._lines)
+
     def tail(self, n: int = LOG_TAIL_LINES) -> list[str]:
-        return list(self.lines)[-n:]
+        return self.lines[-n:]
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
@@ -191,7 +198,7 @@ class EmulatedCell:
     @property
     def ur_output(self) -> list[str]:
         """The UR emulator's output lines kept so far (the last 200)."""
-        return list(self.ur_log.lines) if self.ur_log is not None else []
+        return self.ur_log.lines if self.ur_log is not None else []
 
     def _wait_ready(self, proc: subprocess.Popen, timeout: float) -> str:
         """The child's READY line; RuntimeError naming the device, with the tail of its log,
