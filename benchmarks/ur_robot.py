@@ -17,7 +17,7 @@ import numpy as np
 
 from drivers.ur_rtde_robot import URRtdeRobot
 from sim import ur_rtde_wire as wire
-from sim.ur_emulator import EmulatorProcess
+from sim.ur_emulator_process import EmulatorProcess
 
 
 def _read_packet(s: socket.socket) -> tuple[int, bytes]:

@@ -68,7 +68,7 @@ def emulator_true_pose(host: str, port: int = 29990, timeout_s: float = 2.0):
     ``status`` (ground truth; a real controller has no such thing)."""
     import json
 
-    from sim.ur_emulator import control_request
+    from sim.ur_emulator_process import control_request
     from sim.ur_kinematics import matrix_from_pose_vector
 
     def true_pose() -> np.ndarray:

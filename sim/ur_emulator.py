@@ -42,11 +42,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import select
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
@@ -56,13 +54,11 @@ import numpy as np
 from sim import ur_kinematics as kin
 from sim import ur_rtde_wire as wire
 from sim.pose_error import PoseErrorModel
-from sim.ur_controller import (MODE_IDLE, MODE_POWER_OFF, MODE_RUNNING, ROBOT_MODE, RUNTIME_PAUSED,
-                               RUNTIME_PLAYING, Controller, Faults, log)
+from sim.ur_dashboard import dashboard_reply
+from sim.ur_controller import (Controller, Faults, log)
 
 RTDE_PORT, SCRIPT_PORT, DASHBOARD_PORT, CONTROL_PORT = 30004, 30003, 29999, 29990
 CONTROLLER_VERSION = (5, 15, 2, 1)
-POLYSCOPE_VERSION = "URSoftware 5.15.2.1 (Jun 18 2024)"
-SERIAL_NUMBER = "20235500001"
 
 VERBOSE = False
 
@@ -326,70 +322,7 @@ class Server:
                 return
 
     def dashboard(self, line: str) -> str:
-        c = self.ctl
-        with c.lock:
-            if line == "PolyscopeVersion":
-                return POLYSCOPE_VERSION
-            if line == "version":
-                return "Version information: " + POLYSCOPE_VERSION.split()[1]
-            if line == "get serial number":
-                return SERIAL_NUMBER
-            if line == "get robot model":
-                return c.model.rstrip("e")
-            if line == "is in remote control":
-                return "true" if c.remote else "false"
-            if line == "robotmode":
-                return "Robotmode: " + ROBOT_MODE.get(c.robot_mode, str(c.robot_mode))
-            if line in ("safetymode", "safetystatus"):
-                name = "PROTECTIVE_STOP" if c.protective_stopped else "NORMAL"
-                return ("Safetymode: " if line == "safetymode" else "Safetystatus: ") + name
-            if line == "power on":
-                if c.robot_mode == MODE_POWER_OFF:
-                    c.robot_mode = MODE_IDLE
-                return "Powering on"
-            if line == "power off":
-                c.robot_mode = MODE_POWER_OFF
-                c._stop_program("power off")
-                return "Powering off"
-            if line == "brake release":
-                if c.robot_mode in (MODE_IDLE, 4):
-                    c.robot_mode = MODE_RUNNING
-                return "Brake releasing"
-            if line == "unlock protective stop":
-                return c.unlock_protective_stop()
-            if line == "close safety popup":
-                return "closing safety popup"
-            if line == "close popup":
-                return "closing popup"
-            if line.startswith("popup "):
-                return "showing popup"
-            if line.startswith("addToLog "):
-                return "Added log message"
-            if line == "running":
-                return "Program running: " + ("true" if c.runtime_state == RUNTIME_PLAYING else "false")
-            if line == "programState":
-                return {RUNTIME_PLAYING: "PLAYING", RUNTIME_PAUSED: "PAUSED"}.get(
-                    c.runtime_state, "STOPPED") + " <unnamed>"
-            if line == "get loaded program":
-                return "No program loaded"
-            if line == "isProgramSaved":
-                return "true <unnamed>"
-            if line == "stop":
-                c._stop_program("dashboard stop")
-                return "Stopped"
-            if line == "pause":
-                if c.runtime_state != RUNTIME_PLAYING:
-                    return "Failed to execute: pause"
-                c.runtime_state = RUNTIME_PAUSED
-                return "Pausing program"
-            if line == "play":
-                if not c.script_loaded or c.robot_mode != MODE_RUNNING or c.protective_stopped:
-                    return "Failed to execute: play"
-                c._start_program()
-                return "Starting program"
-            if line == "quit":
-                return "Disconnected"
-            return f"could not understand: '{line}'"
+        return dashboard_reply(self.ctl, line)
 
     # --- script port --------------------------------------------------------------
     def _script_session(self, conn: socket.socket, gen: int) -> None:
@@ -557,78 +490,6 @@ def main(argv=None) -> int:
         pass
     server.stop_event.set()
     return 0
-
-
-def control_request(host: str, port: int, command: str, timeout: float = 5.0) -> str:
-    """One line to the emulator's control port and its one-line reply (stripped); a reply
-    starting with ``error`` raises RuntimeError. ``timeout`` bounds the connect and every read."""
-    with socket.create_connection((host, port), timeout=timeout) as s:
-        s.sendall((command + "\n").encode())
-        buf = b""
-        while not buf.endswith(b"\n"):
-            chunk = s.recv(4096)
-            if not chunk:
-                break
-            buf += chunk
-    reply = buf.decode().strip()
-    if reply.startswith("error"):
-        raise RuntimeError(f"emulator control {command!r}: {reply}")
-    return reply
-
-
-class EmulatorProcess:
-    """Start ``python -m sim.ur_emulator`` as a subprocess and talk to its control port."""
-
-    def __init__(self, host: str, *extra_args: str, control_port: int = CONTROL_PORT,
-                 python: str = sys.executable, ready_timeout: float = 10.0):
-        self.host = host
-        self.control_port = control_port
-        self.args = [python, "-m", "sim.ur_emulator", "--host", host,
-                     "--control-port", str(control_port), *extra_args]
-        self.ready_timeout = ready_timeout
-        self.proc: subprocess.Popen | None = None
-
-    def start(self) -> "EmulatorProcess":
-        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=None,
-                                     cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        deadline = time.monotonic() + self.ready_timeout
-        fd = self.proc.stdout.fileno()
-        buf = b""
-        while time.monotonic() < deadline:       # raw reads: a partial line cannot block
-            r, _, _ = select.select([fd], [], [], 0.1)
-            if not r:
-                continue
-            chunk = os.read(fd, 4096)
-            buf += chunk
-            if any(line.startswith(b"READY") for line in buf.split(b"\n")[:-1]):
-                return self
-            if not chunk:
-                break
-        self.stop()
-        raise RuntimeError(f"UR emulator on {self.host} did not become ready: {buf[-200:]!r}")
-
-    def control(self, command: str, timeout: float = 5.0) -> str:
-        return control_request(self.host, self.control_port, command, timeout)
-
-    def stop(self, timeout: float = 5.0) -> None:
-        if self.proc is None:
-            return
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout)
-        if self.proc.stdout is not None:
-            self.proc.stdout.close()
-        self.proc = None
-
-    def __enter__(self) -> "EmulatorProcess":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
 
 if __name__ == "__main__":

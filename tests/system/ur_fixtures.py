@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from sim.ur_emulator import EmulatorProcess
+from sim.ur_emulator_process import EmulatorProcess
 
 _counter = itertools.count()
 
