@@ -465,3 +465,15 @@ class ResultsStore:
 
     def count_parts(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM parts").fetchone()[0])
+
+
+# ----------------------------------------------------------------------------- part-id look-up
+# Added for the verdict handshake (controller/cycle.py): a repeated part id is found
+# before the part is inspected again.
+def rows_for_part_id(store: ResultsStore, part_id: str) -> list[dict]:
+    """Every row recorded for ``part_id``, oldest first; StoreError if it cannot be read."""
+    try:
+        return [dict(r) for r in store._db.execute(
+            "SELECT * FROM parts WHERE part_id=? ORDER BY id", (str(part_id),))]
+    except sqlite3.Error as e:
+        raise StoreError(f"cannot look up part id {part_id}: {e}") from e

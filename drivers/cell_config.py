@@ -30,13 +30,31 @@ PLC_TABLES = ("coil", "discrete_input", "holding_register", "input_register")
 WRITABLE_TABLES = ("coil", "holding_register")          # a Modbus client can write these
 BIT_TABLES = ("coil", "discrete_input")
 
-# Signals of the station <-> PLC handshake (docs/drivers.md). PLC-owned signals are
-# read by the station; station-owned ones are written by it, so they must sit in a
-# table a Modbus client can write.
+# Signals of the station <-> PLC handshake (docs/drivers.md, "Station <-> PLC handshake").
+# PLC-owned signals are read by the station; station-owned ones are written by it, so
+# they must sit in a table a Modbus client can write. Every one of them is needed: the
+# verdict handshake binds each verdict to one inspection by echoing the part id
+# (part_id_out) and the inspection id with it, and the PLC watches the heartbeat.
 PLC_OWNED_SIGNALS = ("part_present", "start", "part_id", "ack")
-STATION_OWNED_SIGNALS = ("busy", "result_valid", "pass", "fail", "result_code")
-OPTIONAL_STATION_SIGNALS = ("heartbeat",)
+STATION_OWNED_SIGNALS = ("busy", "result_valid", "pass", "fail", "result_code", "part_id_out",
+                         "inspection_id", "heartbeat")
+OPTIONAL_STATION_SIGNALS: tuple[str, ...] = ()
 BIT_SIGNALS = ("part_present", "start", "ack", "busy", "result_valid", "pass", "fail", "heartbeat")
+SIGNAL_PURPOSE = {
+    "part_present": "the PLC says a part is in the fixture",
+    "start": "the PLC's trigger",
+    "part_id": "the PLC's id of the part it presents",
+    "ack": "the PLC's acknowledge of a verdict",
+    "busy": "the station has taken the trigger",
+    "result_valid": "the verdict is valid",
+    "pass": "verdict bit",
+    "fail": "verdict bit",
+    "result_code": "the verdict's result code",
+    "part_id_out": "the part id echoed with every verdict",
+    "inspection_id": "the inspection id posted with every verdict",
+    "heartbeat": "the station's heartbeat the PLC watches",
+}
+REPEATED_PART_ID_POLICIES = ("reinspect", "report_stored")
 DEFAULT_HEARTBEAT_PERIOD_S = 0.5     # plc.heartbeat_period_s when 'heartbeat' is mapped and no period given
 
 
@@ -156,6 +174,7 @@ class SignalSpec:
     table: str                  # coil | discrete_input | holding_register | input_register
     address: int
     width: int = 1              # registers: 1 (16-bit) or 2 (32-bit, high word first)
+    flag: bool = False          # a bit signal held in a register: 0 or 1, read as a bool
 
     @property
     def writable(self) -> bool:
@@ -166,8 +185,13 @@ class SignalSpec:
         return self.table in BIT_TABLES
 
     @property
+    def boolean(self) -> bool:
+        """Read and written as a bool: a coil, a discrete input, or a flag register."""
+        return self.is_bit or self.flag
+
+    @property
     def max_value(self) -> int:
-        return 1 if self.is_bit else (1 << (16 * self.width)) - 1
+        return 1 if self.boolean else (1 << (16 * self.width)) - 1
 
 
 @dataclass(frozen=True)
@@ -181,6 +205,7 @@ class PlcConfig:
     retries: int = 0
     sim: dict = field(default_factory=dict)
     heartbeat_period_s: float | None = None   # toggle interval of 'heartbeat' (None: not configured)
+    repeated_part_id: str = "reinspect"       # policy for a part id the store already holds
 
     @property
     def heartbeat_interval_s(self) -> float | None:
@@ -396,7 +421,8 @@ def _parse_signals(c: _Checker, d) -> dict[str, SignalSpec]:
             c.fail(f"{fld}.width", f"a {table} is one bit; width must be 1, got {width}")
         if address + width - 1 > 65535:
             c.fail(f"{fld}.address", f"{address} + width {width} runs past the last address 65535")
-        out[name] = SignalSpec(name, table, address, width)
+        out[name] = SignalSpec(name, table, address, width,
+                               flag=name in BIT_SIGNALS and table not in BIT_TABLES)
     # overlapping addresses within one table
     by_table: dict[str, list[SignalSpec]] = {}
     for s in out.values():
@@ -410,7 +436,8 @@ def _parse_signals(c: _Checker, d) -> dict[str, SignalSpec]:
                        f"(addresses {a.address}..{a.address + a.width - 1})")
     for name in PLC_OWNED_SIGNALS + STATION_OWNED_SIGNALS:
         if name not in out:
-            c.fail(f"plc.signals.{name}", "missing (needed by the station/PLC handshake)")
+            c.fail(f"plc.signals.{name}", f"missing: the station/PLC handshake needs '{name}' "
+                   f"({SIGNAL_PURPOSE[name]}; docs/drivers.md)")
     for name in STATION_OWNED_SIGNALS + OPTIONAL_STATION_SIGNALS:
         if name in out and not out[name].writable:
             c.fail(f"plc.signals.{name}.table", f"the station writes '{name}', so it must be a "
@@ -418,13 +445,23 @@ def _parse_signals(c: _Checker, d) -> dict[str, SignalSpec]:
     for name in BIT_SIGNALS:
         if name in out and not out[name].is_bit and out[name].width != 1:
             c.fail(f"plc.signals.{name}.width", "a bit signal held in a register must have width 1")
+    for name in ("part_id", "part_id_out", "inspection_id", "result_code"):
+        if out[name].is_bit:
+            c.fail(f"plc.signals.{name}.table", f"'{name}' is a number: it must be a register, "
+                   f"not a {out[name].table}")
+    if out["part_id_out"].width < out["part_id"].width:
+        c.fail("plc.signals.part_id_out.width", f"width {out['part_id_out'].width} cannot echo "
+               f"'part_id' of width {out['part_id'].width}")
+    if out["inspection_id"].width != 2:
+        c.fail("plc.signals.inspection_id.width", "must be 2 (a 32-bit register pair): the inspection "
+               "id is monotonic over the results store's life and must not wrap at 65535")
     return out
 
 
 def _parse_plc(c: _Checker, d) -> PlcConfig:
     d = c.mapping(d, "plc", required=("backend", "signals"),
                   allowed=("backend", "host", "port", "device_id", "timeout_s", "retries", "signals", "sim",
-                           "heartbeat_period_s"))
+                           "heartbeat_period_s", "repeated_part_id"))
     backend = c.string(d["backend"], "plc.backend", choices=PLC_BACKENDS)
     host = None
     if backend == "modbus" and "host" not in d:
@@ -435,7 +472,7 @@ def _parse_plc(c: _Checker, d) -> PlcConfig:
     if "feeder" in sim:
         f = c.mapping(sim["feeder"], "plc.sim.feeder",
                       allowed=("parts", "first_part_id", "result_timeout_s", "ack_timeout_s",
-                               "interval_s"))
+                               "interval_s", "heartbeat_timeout_s"))
         if "parts" in f:
             c.number(f["parts"], "plc.sim.feeder.parts", lo=0, integer=True)
         if "first_part_id" in f:
@@ -443,19 +480,21 @@ def _parse_plc(c: _Checker, d) -> PlcConfig:
         for k in ("result_timeout_s", "ack_timeout_s", "interval_s"):
             if k in f:
                 c.number(f[k], f"plc.sim.feeder.{k}", lo=0)
+        if "heartbeat_timeout_s" in f:
+            c.number(f["heartbeat_timeout_s"], "plc.sim.feeder.heartbeat_timeout_s", lo=0, lo_open=True)
     signals = _parse_signals(c, d["signals"])
     heartbeat_period_s = None
     if "heartbeat_period_s" in d:
         heartbeat_period_s = c.number(d["heartbeat_period_s"], "plc.heartbeat_period_s", lo=0, lo_open=True)
-        if "heartbeat" not in signals:
-            c.fail("plc.heartbeat_period_s", "given, but plc.signals maps no 'heartbeat' signal to toggle")
     return PlcConfig(
         backend=backend, signals=signals, host=host,
         port=c.number(d.get("port", 502), "plc.port", lo=1, hi=65535, integer=True),
         device_id=c.number(d.get("device_id", 1), "plc.device_id", lo=0, hi=255, integer=True),
         timeout_s=c.number(d.get("timeout_s", 1.0), "plc.timeout_s", lo=0, lo_open=True),
         retries=c.number(d.get("retries", 0), "plc.retries", lo=0, hi=10, integer=True),
-        sim=copy.deepcopy(sim), heartbeat_period_s=heartbeat_period_s)
+        sim=copy.deepcopy(sim), heartbeat_period_s=heartbeat_period_s,
+        repeated_part_id=c.string(d.get("repeated_part_id", "reinspect"), "plc.repeated_part_id",
+                                  choices=REPEATED_PART_ID_POLICIES))
 
 
 # --------------------------------------------------------------------------- entry points

@@ -12,6 +12,13 @@ failures two ways, both mapped here to ``drivers.errors``:
 
 32-bit values (``width: 2``) are two registers, high word first.
 
+``read_many(names)`` is one consistent read of several signals: signals that sit
+next to each other in one table come in ONE request (the shipped cells put every
+PLC-owned handshake signal in one block of input registers for this); names that
+need more than one request are read round after round until two rounds in a row
+agree (at most ``MAX_ROUNDS``), so a value cannot come from before a PLC scan and
+another from after it.
+
 Thread safe: the pymodbus sync client is not, so one lock serialises every
 request/reply (``_call``) and ``connect()``/``close()``. The controller's heartbeat
 thread (controller/sequencer/heartbeat.py) shares the driver with the engine this way.
@@ -99,7 +106,16 @@ class ModbusPlc:
         regs = list(rr.registers)
         if len(regs) != s.width:
             raise ProtocolError(f"{signal}: expected {s.width} registers, got {len(regs)}", device=self.name)
-        return regs[0] if s.width == 1 else (regs[0] << 16) | regs[1]
+        return self._value(s, regs, 0)
+
+    def _value(self, s: SignalSpec, regs: list[int], i: int) -> int | bool:
+        v = regs[i] if s.width == 1 else (regs[i] << 16) | regs[i + 1]
+        if s.flag:
+            if v not in (0, 1):
+                raise ProtocolError(f"{s.name}: the flag register {s.table} {s.address} holds {v} "
+                                    f"(0 or 1 allowed)", device=self.name)
+            return bool(v)
+        return v
 
     def write(self, signal: str, value: int | bool) -> None:
         s = self.spec(signal)
@@ -115,6 +131,49 @@ class ModbusPlc:
 
     def read_all(self) -> dict[str, int | bool]:
         return {name: self.read(name) for name in self.signals}
+
+    MAX_ROUNDS = 10
+
+    def read_many(self, signals) -> dict[str, int | bool]:
+        """One consistent read of ``signals`` -> {name: value} (see the module doc)."""
+        names = list(dict.fromkeys(signals))
+        runs = signal_runs([self.spec(n) for n in names], self.signals.values())
+        prev = None
+        for _ in range(self.MAX_ROUNDS):
+            cur: dict[str, int | bool] = {}
+            for run in runs:
+                cur.update(self._read_run(run, names))
+            cur = {n: cur[n] for n in names}
+            if len(runs) == 1 or cur == prev:
+                return cur
+            prev = cur
+        raise ProtocolError(f"no consistent read of {', '.join(signals)} in {self.MAX_ROUNDS} rounds: "
+                            f"the values changed between the requests every time", device=self.name)
+
+    def _read_run(self, run: list[SignalSpec], wanted) -> dict[str, int | bool]:
+        first, last = run[0], run[-1]
+        count = last.address + last.width - first.address
+        fn = {"coil": "read_coils", "discrete_input": "read_discrete_inputs",
+              "holding_register": "read_holding_registers",
+              "input_register": "read_input_registers"}[first.table]
+        names = ", ".join(s.name for s in run)
+        rr = self._call(fn, first, first.address, count=count)
+        out: dict[str, int | bool] = {}
+        if first.is_bit:
+            bits = list(rr.bits or [])
+            if len(bits) < count:
+                raise ProtocolError(f"{names}: expected {count} bits, got {len(bits)}", device=self.name)
+            for s in run:
+                if s.name in wanted:
+                    out[s.name] = bool(bits[s.address - first.address])
+            return out
+        regs = list(rr.registers)
+        if len(regs) != count:
+            raise ProtocolError(f"{names}: expected {count} registers, got {len(regs)}", device=self.name)
+        for s in run:
+            if s.name in wanted:
+                out[s.name] = self._value(s, regs, s.address - first.address)
+        return out
 
     def _call(self, fn: str, s: SignalSpec, *args, **kw):
         from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
@@ -155,3 +214,37 @@ def check_signal_value(s: SignalSpec, value, *, device: str = "plc") -> int:
     if not 0 <= v <= s.max_value:
         raise SetpointOutOfRange(f"{s.name}: value {v} outside [0, {s.max_value}]", device=device)
     return v
+
+
+MAX_SPAN = {"coil": 2000, "discrete_input": 2000, "holding_register": 125, "input_register": 125}
+
+
+def signal_runs(specs, mapped=()) -> list[list[SignalSpec]]:
+    """Group signals into runs one Modbus request can read: same table, each starting
+    where the previous one ends -- bridging a gap with the ``mapped`` signals that fill
+    it (so a request never spans an unmapped address), up to the Modbus request size."""
+    wanted = {s.name for s in specs}
+    pool = {s.name: s for s in mapped}
+    pool.update({s.name: s for s in specs})
+    by_table: dict[str, list[SignalSpec]] = {}
+    for s in pool.values():
+        by_table.setdefault(s.table, []).append(s)
+    runs: list[list[SignalSpec]] = []
+    for table in sorted(by_table):
+        cur: list[SignalSpec] = []
+        for s in sorted(by_table[table], key=lambda s: s.address):
+            if cur and s.address == cur[-1].address + cur[-1].width and \
+                    s.address + s.width - cur[0].address <= MAX_SPAN[table]:
+                cur.append(s)
+            else:
+                if cur:
+                    runs.append(cur)
+                cur = [s]
+        if cur:
+            runs.append(cur)
+    out = []
+    for run in runs:                       # trim each run to its first..last wanted signal
+        idx = [i for i, s in enumerate(run) if s.name in wanted]
+        if idx:
+            out.append(run[idx[0]:idx[-1] + 1])
+    return out

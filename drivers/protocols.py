@@ -93,4 +93,7 @@ class Camera(Device, Protocol):
 class Plc(Device, Protocol):
     def read(self, signal: str) -> int | bool:
         """Read a named signal of the cell's register map."""
+    def read_many(self, signals) -> dict:
+        """One consistent read of several named signals -> {name: value}: no value is
+        from before a PLC update and another from after it."""
     def write(self, signal: str, value: int | bool) -> None: ...

@@ -1,9 +1,12 @@
 """Modbus TCP PLC emulator (pymodbus 3.16.1 server) with the cell's register map.
 
 Four separate tables (coils, discrete inputs, holding registers, input
-registers) sized to the map, served by ``pymodbus.server.ModbusTcpServer`` with a
-``SimDevice``; a ``PartFeeder`` (sim/sim_plc.py) runs in the server's event loop
-and plays the PLC side of the handshake on those registers. Faults:
+registers), served by ``pymodbus.server.ModbusTcpServer`` with a ``SimDevice``.
+Only the mapped addresses answer: a request that touches an address no signal of
+the map holds gets Modbus exception 2 (illegal data address), in every table (the
+pymodbus bit tables are padded to 16 bits; the padding does not answer). A
+``PartFeeder`` (sim/sim_plc.py) runs in the server's event loop and plays the PLC
+program of the verdict handshake on those registers. Faults:
 ``drop_connections()`` (close every client link), ``hang(True)`` (accept requests
 and never answer), ``exception_reply(code)`` (answer every request with Modbus
 exception ``code``), and the feeder's ``no_ack`` / ``disconnect_before_ack``.
@@ -31,11 +34,49 @@ import time
 from drivers.cell_config import SignalSpec
 from drivers.modbus_plc import check_signal_value
 
-from .sim_plc import PartFeeder
+from .sim_plc import FAULTS, PartFeeder
 
 _FC_READ = {"coil": 1, "discrete_input": 2, "holding_register": 3, "input_register": 4}
 _FC_WRITE = _FC_READ          # server-side access picks the table by a function code of it
 _FC_CLIENT_WRITE = {5: "coil", 15: "coil", 6: "holding_register", 16: "holding_register"}
+_FC_TABLE = {1: "coil", 5: "coil", 15: "coil", 2: "discrete_input", 3: "holding_register",
+             6: "holding_register", 16: "holding_register", 22: "holding_register", 23: "holding_register",
+             4: "input_register"}
+
+
+class _MappedOnly:
+    """The server's datastore, answering only the addresses the register map holds
+    (anything else: ExcCodes.ILLEGAL_ADDRESS), for client and PLC-side access alike."""
+
+    def __init__(self, inner, signals: dict[str, SignalSpec]):
+        self.inner = inner
+        self.mapped: dict[str, set[int]] = {t: set() for t in _FC_READ}
+        for s in signals.values():
+            self.mapped[s.table].update(range(s.address, s.address + s.width))
+
+    def _ok(self, func_code: int, address: int, count: int) -> bool:
+        table = _FC_TABLE.get(func_code)
+        if table is None:
+            return True                      # not a data-table request: pymodbus decides
+        m = self.mapped[table]
+        return count >= 1 and all(a in m for a in range(address, address + count))
+
+    async def async_getValues(self, device_id, func_code, address, count=1):
+        from pymodbus.constants import ExcCodes
+
+        if not self._ok(func_code, address, count):
+            return ExcCodes.ILLEGAL_ADDRESS
+        return await self.inner.async_getValues(device_id, func_code, address, count)
+
+    async def async_setValues(self, device_id, func_code, address, values):
+        from pymodbus.constants import ExcCodes
+
+        if not self._ok(func_code, address, len(values)):
+            return ExcCodes.ILLEGAL_ADDRESS
+        return await self.inner.async_setValues(device_id, func_code, address, values)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
 
 class _Snapshot:
@@ -139,7 +180,7 @@ class ModbusPlcServer:
         for s in self.signals.values():
             if s.table == table and address <= s.address and s.address + s.width <= end:
                 v = values[s.address - address: s.address - address + s.width]
-                if s.is_bit:
+                if s.boolean:
                     out.append((s.address, s.name, bool(v[0])))
                 else:
                     out.append((s.address, s.name, v[0] if s.width == 1 else (v[0] << 16) | v[1]))
@@ -161,7 +202,7 @@ class ModbusPlcServer:
     async def _get(self, name: str):
         s = self.signals[name]
         vals = await self._server.async_getValues(self.device_id, _FC_READ[s.table], s.address, s.width)
-        if s.is_bit:
+        if s.boolean:
             return bool(vals[0])
         return vals[0] if s.width == 1 else (vals[0] << 16) | vals[1]
 
@@ -232,6 +273,7 @@ class ModbusPlcServer:
         self._release = asyncio.Event()
         self._stopping = asyncio.Event()
         self._server = ModbusTcpServer(self._build_device(), address=(self.host, self.port))
+        self._server.context = _MappedOnly(self._server.context, self.signals)
         try:
             await self._server.serve_forever(background=True)
         except RuntimeError as exc:
@@ -262,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--host", default=None)
     p.add_argument("--port", type=int, default=None)
     p.add_argument("--parts", type=int, default=None, help="number of parts to feed (default plc.sim.feeder)")
-    p.add_argument("--fault", choices=("no_ack", "disconnect_before_ack"), default=None)
+    p.add_argument("--fault", choices=FAULTS, default=None, help="a PLC fault for every part (sim/sim_plc.py)")
     args = p.parse_args(argv)
     from drivers.cell_config import load_cell_config
     from drivers.errors import ConfigError
@@ -297,7 +339,8 @@ def main(argv: list[str] | None = None) -> int:
             while reported < len(feeder.results):
                 r = feeder.results[reported]
                 reported += 1
-                print(f"part {r.part_id}: {r.verdict} code {r.result_code} {r.note}".rstrip(), flush=True)
+                iid = f" inspection {r.inspection_id}" if r.latched else ""
+                print(f"part {r.part_id}: {r.verdict} code {r.result_code}{iid} {r.note}".rstrip(), flush=True)
     finally:
         srv.stop()
     return 0

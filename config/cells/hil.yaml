@@ -71,18 +71,23 @@ plc:
   timeout_s: 1.0
   retries: 0
   heartbeat_period_s: 0.5       # the station toggles 'heartbeat' this often while it runs
-  signals:                      # PLC-owned (station reads)
-    part_present: {table: discrete_input, address: 0}
-    start:        {table: discrete_input, address: 1}
-    ack:          {table: discrete_input, address: 2}
-    part_id:      {table: input_register, address: 0, width: 2}
+  repeated_part_id: reinspect   # a part id the results store already holds: reinspect | report_stored
+  signals:                      # the verdict handshake (docs/drivers.md); every signal is required
+    # PLC-owned (station reads): ONE block of input registers, so trigger, part present,
+    # acknowledge and part id come in one Modbus request (one consistent read)
+    part_present:  {table: input_register, address: 0}
+    start:         {table: input_register, address: 1}
+    ack:           {table: input_register, address: 2}
+    part_id:       {table: input_register, address: 3, width: 2}
     # station-owned (station writes)
-    busy:         {table: coil, address: 0}
-    result_valid: {table: coil, address: 1}
-    pass:         {table: coil, address: 2}
-    fail:         {table: coil, address: 3}
-    heartbeat:    {table: coil, address: 4}
-    result_code:  {table: holding_register, address: 0}
+    busy:          {table: coil, address: 0}
+    result_valid:  {table: coil, address: 1}
+    pass:          {table: coil, address: 2}
+    fail:          {table: coil, address: 3}
+    heartbeat:     {table: coil, address: 4}
+    result_code:   {table: holding_register, address: 0}
+    part_id_out:   {table: holding_register, address: 1, width: 2}   # the part id, echoed with the verdict
+    inspection_id: {table: holding_register, address: 3, width: 2}   # the inspection's id (results store)
   sim:
     feeder:                     # the emulated PLC presents parts 1001, 1002, ...
       parts: 3
@@ -90,6 +95,7 @@ plc:
       result_timeout_s: 60.0
       ack_timeout_s: 5.0
       interval_s: 0.5
+      heartbeat_timeout_s: 2.0  # the PLC's watchdog: a heartbeat frozen this long is a station fault
 
 home_pose: [-130.0, -490.0, 480.0, 0.0, 3.14159, 0.0]   # x y z mm, rotation vector rad (UR base)
 tcp_T_cam: [0.0, 0.0, 60.0, 0.0, 0.0, 0.0]             # hand-eye (camera in the tool frame)

@@ -2,13 +2,23 @@
 
 :func:`part_cycle` is a plan (a generator of messages for
 :class:`controller.sequencer.engine.RunEngine`); :func:`run_parts` is what ``viper run``
-wraps. The PLC handshake (names are the cell's named signals, see
-:class:`CycleConfig.signals`):
+wraps. The verdict handshake binds every verdict to one inspection (names are the
+cell's named signals, see :class:`CycleConfig.signals`; the timing diagram is in
+docs/drivers.md, "Station <-> PLC handshake"):
 
-  1. wait until part_present = 1, start = 1 and ack = 0 (timeout: starved);
-  2. read part_id; write busy = 1, result_valid = 0; the part row is written
-     ``in_progress``;
-  3. every setting in the plan's order: move (robot state checked, arm located,
+  1. every station output at rest (result_valid, pass, fail, busy = 0, result_code,
+     part_id_out, inspection_id = 0) -- before arming for each trigger, and at the
+     start of every run (after Reset, Unhold, a restart);
+  2. wait until part_present = 1, start = 1 and ack = 0, every poll ONE consistent
+     read of part_present, start, ack and part_id (timeout: starved). That read is
+     the trigger; its part id is the part's;
+  3. a part id the results store already holds is a repeated id: the cell's policy
+     (``plc.repeated_part_id``) either re-inspects it as a new attempt or reports the
+     stored verdict without inspecting; the new row says which and why;
+  4. the part row is written ``in_progress``; its row id is the **inspection id**
+     (monotonic, kept by the results store across restarts). The station posts
+     part_id_out = part id and inspection_id, then busy = 1;
+  5. every setting in the plan's order: move (robot state checked, arm located,
      reached pose verified), set lens focus and aperture (read back), capture
      (frame checked), measure; decide every entity, re-measure undecided ones
      (bounded), decide the part. A setting with a time window ``window_s``
@@ -16,12 +26,20 @@ wraps. The PLC handshake (names are the cell's named signals, see
      obstacles) captures no earlier than t0 (the engine waits) and must start its
      capture before t1; otherwise its entities fail once with
      REJECT_SCHEDULE_MISSED and the part is rejected;
-  4. finalise the part row (durable) -- then tell the PLC: pass, fail,
-     result_code, part_id, then result_valid = 1 and busy = 0;
-  5. wait for ack = 1 (timeout); clear result_valid, pass and fail. The PLC
+  6. finalise the part row (durable) -- then tell the PLC: pass, fail,
+     result_code, part_id_out, inspection_id; re-read part_present, start, ack and
+     part_id in one consistent read: if the part is gone or another is presented
+     the part gets NO verdict (its row says it was withdrawn, REJECT_WITHDRAWN);
+     an ack still 1 is waited out (it must be seen 0 after the verdict is posted);
+     only then result_valid = 1 and busy = 0;
+  7. wait for ack = 1 (timeout); clear result_valid, pass and fail. The PLC
      drops start (and ack) before presenting the next part; the station waits for
      start = 0 before it looks for the next trigger (edge-triggered start), also
      after a fault and after a run's last part, so the next run finds no stale trigger.
+
+A verdict once raised is never replaced by another for the same inspection: without
+the acknowledge the station withdraws it (result_valid = 0) and records what it
+raised; the PLC's fail-safe default (no valid verdict = reject) covers the part.
 
 Any fault: the engine has stopped what moved; the part is rejected with the
 code naming the cause, persisted, and the PLC told (best effort); then the
@@ -44,16 +62,17 @@ from controller.sequencer.messages import Interrupted, StepFault
 from controller.sequencer.packml import State
 from controller.plan_model import Plan, Setting, check_plan_for_recipe
 from controller.sequencer.result_codes import ResultCode
-from controller.store import MeasurementRecord, ResultsStore, StoreError
+from controller.store import MeasurementRecord, ResultsStore, StoreError, rows_for_part_id
 from drivers.errors import ConfigError
 
 RC = ResultCode
 
 DEFAULT_SIGNALS = {
-    "part_present": "part_present", "start": "start", "part_id_in": "part_id",
-    "part_id_out": None, "busy": "busy", "result_valid": "result_valid",
-    "pass": "pass", "fail": "fail", "result_code": "result_code", "ack": "ack",
+    "part_present": "part_present", "start": "start", "part_id_in": "part_id", "ack": "ack",
+    "busy": "busy", "result_valid": "result_valid", "pass": "pass", "fail": "fail",
+    "result_code": "result_code", "part_id_out": "part_id_out", "inspection_id": "inspection_id",
 }
+REPEATED_PART_ID_POLICIES = ("reinspect", "report_stored")
 
 
 @dataclass
@@ -72,7 +91,20 @@ class CycleConfig:
     part_timeout_s: float = 30.0        # wait for part_present + start (then: starved)
     ack_timeout_s: float = 5.0
     max_remeasure: int = 2
+    poll_s: float = 0.005               # PLC polling period of the handshake's own waits
+    repeated_part_id: str = "reinspect"  # reinspect | report_stored (a part id the store holds)
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
+
+    def rest_outputs(self) -> dict:
+        """Every station output of the handshake at rest, result_valid first."""
+        sig = self.signals
+        return {sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False, sig["busy"]: False,
+                sig["result_code"]: 0, sig["part_id_out"]: 0, sig["inspection_id"]: 0}
+
+    def trigger_signals(self) -> list[str]:
+        """What the one consistent read of the trigger reads."""
+        sig = self.signals
+        return [sig["part_present"], sig["start"], sig["ack"], sig["part_id_in"]]
 
     @classmethod
     def from_cell_config(cls, cell_cfg, **overrides) -> "CycleConfig":
@@ -89,6 +121,9 @@ class CycleConfig:
         cam = getattr(cell_cfg, "camera", None)
         if cam is not None and getattr(cam, "capture_timeout_s", None):
             kw["capture_timeout_s"] = float(cam.capture_timeout_s)
+        plc = getattr(cell_cfg, "plc", None)
+        if plc is not None and getattr(plc, "repeated_part_id", None):
+            kw["repeated_part_id"] = str(plc.repeated_part_id)
         kw.update(overrides)
         return cls(**kw)
 
@@ -101,9 +136,14 @@ class CycleConfig:
         for k, v in data.items():
             if k not in known:
                 raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(known)})")
+            if k == "repeated_part_id":
+                if v not in REPEATED_PART_ID_POLICIES:
+                    raise ConfigError(source, k, f"unknown policy {v!r} (choose one of: "
+                                                 f"{', '.join(REPEATED_PART_ID_POLICIES)})")
+                kw[k] = v
+                continue
             if k == "signals":
-                if not isinstance(v, dict) or not all((isinstance(x, str) and x) or
-                                                      (r == "part_id_out" and x is None) for r, x in v.items()):
+                if not isinstance(v, dict) or not all(isinstance(x, str) and x for x in v.values()):
                     raise ConfigError(source, "signals", "expected a mapping of role -> signal name")
                 bad = sorted(set(v) - set(DEFAULT_SIGNALS))
                 if bad:
@@ -143,6 +183,12 @@ class PartOutcome:
     settings_run: int
     plc_acked: bool
     fault: BaseException | None = None
+    note: str = ""             # repeated part id / withdrawn part: what the station did and why
+
+    @property
+    def inspection_id(self) -> int:
+        """The inspection id the verdict carried (the row id; 0: no row, nothing told)."""
+        return max(self.row, 0)
 
     @property
     def worst_entity(self) -> EntityResult | None:
@@ -162,7 +208,10 @@ class PartOutcome:
                 worst = f"{w.entity} {w.length_mm:.4f} mm P={w.p_conform:.3f} ({how})"
             else:
                 worst = f"{w.entity} ({how})"
-        ack = "" if self.plc_acked else "  [PLC did not acknowledge]"
+        if self.code is RC.REJECT_WITHDRAWN:
+            ack = "  [withdrawn by the PLC: no verdict given]"
+        else:
+            ack = "" if self.plc_acked else "  [PLC did not acknowledge]"
         return (f"part {self.part_id:>8}  {self.verdict.upper():6}  {self.code.name:26}  "
                 f"worst {worst}  {self.cycle_time_s * 1e3:.0f} ms{ack}")
 
@@ -368,27 +417,190 @@ def _part_verdict(st: _PartState) -> tuple[str, ResultCode, str]:
     raise AssertionError("unreachable")
 
 
-def _report_to_plc(sig: dict, part_id_raw, verdict: str, code: ResultCode, cfg: CycleConfig,
-                   retract: bool = False):
-    """Tell the PLC and wait for the acknowledge -> (told, acked, error).
-    ``told`` is (verdict, code) once result_valid may have been raised with it.
-    ``retract``: first drop result_valid (replacing an unacknowledged result)."""
+class _Trigger:
+    """The trigger as the one consistent read saw it: part id (raw and text)."""
+
+    def __init__(self, cfg: CycleConfig, snap: dict):
+        sig = cfg.signals
+        self.raw = snap[sig["part_id_in"]]
+        self.part_id = str(self.raw)
+
+    def changed(self, cfg: CycleConfig, snap: dict) -> str | None:
+        """Why ``snap`` is no longer this trigger (None: unchanged)."""
+        sig = cfg.signals
+        why = []
+        if not snap[sig["part_present"]]:
+            why.append("part_present 0")
+        if not snap[sig["start"]]:
+            why.append("start 0")
+        if str(snap[sig["part_id_in"]]) != self.part_id:
+            why.append(f"part id {snap[sig['part_id_in']]} presented")
+        return ", ".join(why) or None
+
+
+@dataclass
+class _Report:
+    told: tuple | None          # (verdict, code) once result_valid may have been raised with it
+    acked: bool
+    error: BaseException | None = None
+    withdrawn: str | None = None   # the part was gone before result_valid: why (nothing told)
+
+
+def _poll(cfg: CycleConfig, trig: _Trigger, clock, until: str, timeout_s: float):
+    """Poll the trigger's consistent read (one ``read_many`` each ``cfg.poll_s``) until ack
+    is 0 (``until="ack_low"``) or 1 (``"ack_high"``). -> (True, snapshot), or (False, why)
+    when the part is no longer the trigger's; StepFault FAULT_PLC_TIMEOUT on the timeout."""
+    sig = cfg.signals
+    want = until == "ack_high"
+    deadline = clock() + timeout_s
+    while True:
+        snap = yield msgs.read_many(cfg.trigger_signals())
+        if want and bool(snap[sig["ack"]]):
+            return True, snap
+        gone = trig.changed(cfg, snap)
+        if gone:
+            return False, gone
+        if not want and not snap[sig["ack"]]:
+            return True, snap
+        if clock() >= deadline:
+            what = ("the PLC did not acknowledge" if want else
+                    "ack stayed 1 from an earlier verdict (it must be seen 0 before a verdict is raised)")
+            raise StepFault(RC.FAULT_PLC_TIMEOUT, f"{what} within {timeout_s:g} s (part {trig.part_id})",
+                            device="plc")
+        yield msgs.delay(cfg.poll_s)
+
+
+def _arm(cfg: CycleConfig, trig: _Trigger, inspection_id: int):
+    """The station takes the trigger: the part id echo and the inspection id, then busy."""
+    sig = cfg.signals
+    yield msgs.write({sig["part_id_out"]: trig.raw, sig["inspection_id"]: int(inspection_id)})
+    yield msgs.write({sig["busy"]: True})
+
+
+def _report_to_plc(cfg: CycleConfig, trig: _Trigger, inspection_id: int, verdict: str, code: ResultCode,
+                   clock: Callable[[], float], on_told: Callable[[], None] | None = None):
+    """Post the verdict, re-check the trigger in one consistent read (and see ack 0), record
+    that it is being told (``on_told``: durable before result_valid rises), raise
+    result_valid, wait for the acknowledge -> _Report. A part gone or replaced before the
+    acknowledge is ``withdrawn`` (before result_valid: nothing was told)."""
+    sig = cfg.signals
     told = None
     try:
-        if retract:
-            yield msgs.write({sig["result_valid"]: False})
-        out = {sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
-               sig["result_code"]: int(code)}
-        if sig.get("part_id_out"):
-            out[sig["part_id_out"]] = part_id_raw        # echo, when the map has a station-side id
-        yield msgs.write(out)
+        yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
+                          sig["result_code"]: int(code), sig["part_id_out"]: trig.raw,
+                          sig["inspection_id"]: int(inspection_id)})
+        same, info = yield from _poll(cfg, trig, clock, "ack_low", cfg.ack_timeout_s)
+        if not same:
+            yield msgs.write(cfg.rest_outputs())         # nothing was told: take the posted data back
+            return _Report(None, False, None, info)
+        if on_told is not None:
+            try:
+                on_told()
+            except StoreError as e:
+                yield msgs.write(cfg.rest_outputs())
+                return _Report(None, False, StepFault(RC.FAULT_STORE, f"cannot record the report: {e}"))
         told = (verdict, code)       # from here on the PLC may have seen it
         yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
-        yield msgs.wait_signal({sig["ack"]: True}, timeout=cfg.ack_timeout_s)
+        acked, info = yield from _poll(cfg, trig, clock, "ack_high", cfg.ack_timeout_s)
+        if not acked:
+            # the PLC took the part away (or presented another) without acknowledging: it
+            # refuses a verdict that does not carry its part's id; withdraw ours
+            yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
+            return _Report(told, False, None, f"{info}, after result_valid was raised, not acknowledged")
         yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
-        return told, True, None
+        return _Report(told, True)
     except (StepFault, Interrupted) as e:
-        return told, False, e
+        return _Report(told, False, e)
+
+
+def _retract(cfg: CycleConfig, trig: _Trigger):
+    """No acknowledge seen: withdraw the raised verdict (result_valid = 0), never replace it.
+    -> True if the PLC had acknowledged it after all (ack 1 for the same part: a PLC raises
+    ack only while result_valid is 1)."""
+    sig = cfg.signals
+    try:
+        yield msgs.write({sig["result_valid"]: False})
+        snap = yield msgs.read_many(cfg.trigger_signals())
+        return bool(snap[sig["ack"]]) and trig.changed(cfg, snap) is None
+    except (StepFault, Interrupted):
+        return False
+
+
+def _tell(store: ResultsStore, cfg: CycleConfig, trig: _Trigger, row: int, verdict: str, code: ResultCode,
+          clock: Callable[[], float]):
+    """Tell the PLC a finalised row's verdict and record what happened ->
+    (verdict, code, acked, withdrawn note, error)."""
+    def told():
+        store.record_plc(row, verdict=verdict, code=code, part_id=trig.part_id, acked=False)
+
+    rep = yield from _report_to_plc(cfg, trig, row, verdict, code, clock, on_told=told)
+    if rep.withdrawn is not None:
+        when = "before its verdict was told" if rep.told is None else "before acknowledging its verdict"
+        note = (f"withdrawn by the PLC {when} ({rep.withdrawn}): no verdict given "
+                f"(measured {verdict} {code.name})")
+        try:
+            store.amend_fault(row, code=RC.REJECT_WITHDRAWN, reason=note)
+        except StoreError:
+            pass
+        return "reject", RC.REJECT_WITHDRAWN, False, note, None
+    acked, err = rep.acked, rep.error
+    if not acked and rep.told is not None:
+        # (acknowledged after all: recorded so; a link fault on the way still stops the cell)
+        acked = yield from _retract(cfg, trig)
+    if not acked:
+        why = err.reason if isinstance(err, StepFault) else str(err)
+        if rep.told is not None:
+            why += (f"; the raised verdict ({rep.told[0]}) was withdrawn (result_valid 0), not replaced: "
+                    f"unless the PLC latched it, its fail-safe default rejects the part")
+        if verdict == "pass":
+            code = err.code if err is not None else RC.FAULT_PLC
+            verdict = "reject"
+        try:
+            store.amend_fault(row, code=code, reason=f"no acknowledge from the PLC: {why}")
+        except StoreError:
+            pass
+    try:
+        if acked:
+            store.record_plc(row, verdict=rep.told[0], code=rep.told[1], part_id=trig.part_id, acked=True)
+    except StoreError:
+        pass
+    return verdict, code, acked, "", err
+
+
+def _store_fault(cfg: CycleConfig, trig: _Trigger, e: StoreError, t0: float, clock):
+    """Nothing durable: no inspection id, so no verdict (the PLC's fail-safe default
+    rejects the part); the cell stops."""
+    fault = StepFault(RC.FAULT_STORE, str(e))
+    try:
+        yield msgs.write(cfg.rest_outputs())
+    except (StepFault, Interrupted):
+        pass
+    return PartOutcome(-1, trig.part_id, "reject", RC.FAULT_STORE, fault.reason, {}, clock() - t0, 0,
+                       False, fault)
+
+
+def _report_stored(store: ResultsStore, cfg: CycleConfig, trig: _Trigger, prior: list[dict], run_id: str,
+                   plan: Plan, t0: float, clock, wall_clock):
+    """Policy ``report_stored``: a new row that carries the stored verdict and says why,
+    told to the PLC with its own inspection id; nothing moves."""
+    stored = prior[-1]
+    s_code = ResultCode(stored["result_code"])
+    verdict = stored["verdict"] if stored["verdict"] in ("pass", "reject") else "reject"
+    if verdict == "pass" and s_code is not RC.OK:
+        verdict = "reject"
+    note = (f"repeated part id {trig.part_id}: reported the stored verdict of row {stored['id']} "
+            f"({stored['verdict']} {s_code.name}), not inspected again (plc.repeated_part_id: report_stored; "
+            f"rows before: {', '.join(str(r['id']) for r in prior)})")
+    try:
+        row = store.begin_part(trig.part_id, recipe_digest=plan.recipe_digest, plan_digest=plan.plan_digest,
+                               run_id=run_id, started_at=wall_clock())
+        store.finalise_part(row, verdict=verdict, code=s_code, reason=note, ended_at=wall_clock())
+    except StoreError as e:
+        return (yield from _store_fault(cfg, trig, e, t0, clock))
+    yield from _arm(cfg, trig, row)
+    verdict, code, acked, wnote, err = yield from _tell(store, cfg, trig, row, verdict, s_code, clock)
+    return PartOutcome(row, trig.part_id, verdict, code, note + (f"; {wnote}" if wnote else ""), {},
+                       clock() - t0, 0, acked, err, note=note + (f"; {wnote}" if wnote else ""))
 
 
 def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
@@ -398,26 +610,32 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
     ``clock``: the cycle clock (s, monotonic; give the engine's) -- cycle time and
     the settings' time windows count from the part trigger on it."""
     sig = cfg.signals
-    arrived = yield msgs.wait_signal({sig["part_present"]: True, sig["start"]: True, sig["ack"]: False},
-                                     timeout=cfg.part_timeout_s, on_timeout="return")
-    if not arrived:
+    yield msgs.write(cfg.rest_outputs())                 # every output at rest before arming
+    snap = yield msgs.wait_signal({sig["part_present"]: True, sig["start"]: True, sig["ack"]: False},
+                                  timeout=cfg.part_timeout_s, on_timeout="return",
+                                  also=(sig["part_id_in"],))
+    if not snap:
         return None
     t0 = clock()
-    part_id_raw = yield msgs.read(sig["part_id_in"])
-    part_id = str(part_id_raw)
+    trig = _Trigger(cfg, snap)
+    part_id = trig.part_id
     st = _PartState(plan, clock, t0)
     fault: BaseException | None = None
+    note = ""
     try:
+        prior = rows_for_part_id(store, part_id)
+        if prior and cfg.repeated_part_id == "report_stored":
+            return (yield from _report_stored(store, cfg, trig, prior, run_id, plan, t0, clock, wall_clock))
+        if prior:
+            note = (f"repeated part id {part_id}: inspected again as attempt {len(prior) + 1} "
+                    f"(plc.repeated_part_id: reinspect; rows before: {', '.join(str(r['id']) for r in prior)}, "
+                    f"last {prior[-1]['verdict']} {prior[-1]['result_name']})")
         row = store.begin_part(part_id, recipe_digest=plan.recipe_digest,
                                plan_digest=plan.plan_digest, run_id=run_id, started_at=wall_clock())
     except StoreError as e:
-        # nothing durable: refuse the part and stop the cell
-        fault = StepFault(RC.FAULT_STORE, str(e))
-        told, acked, _ = yield from _report_to_plc(sig, part_id_raw, "reject", RC.FAULT_STORE, cfg)
-        return PartOutcome(-1, part_id, "reject", RC.FAULT_STORE, fault.reason, {},
-                           clock() - t0, 0, acked, fault)
+        return (yield from _store_fault(cfg, trig, e, t0, clock))
     try:
-        yield msgs.write({sig["busy"]: True, sig["result_valid"]: False})
+        yield from _arm(cfg, trig, row)
         yield from _inspect(plan, cfg, st)
         verdict, code, reason = _part_verdict(st)
     except (StepFault, Interrupted) as e:
@@ -427,37 +645,19 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
     except Exception as e:                                     # a bug: still fail safe
         fault = StepFault(RC.FAULT_INTERNAL, f"{type(e).__name__}: {e}")
         verdict, code, reason = "reject", RC.FAULT_INTERNAL, fault.reason
+    if note:
+        reason = f"{note}; {reason}" if reason else note
     try:
         store.finalise_part(row, verdict=verdict, code=code, reason=reason,
                             measurements=st.records, frames=st.frames, ended_at=wall_clock())
     except StoreError as e:
         verdict, code, reason = "reject", RC.FAULT_STORE, f"{RC.FAULT_STORE.name}: {e}"
         fault = fault or StepFault(RC.FAULT_STORE, str(e))
-    told, acked, plc_err = yield from _report_to_plc(sig, part_id_raw, verdict, code, cfg)
-    if not acked:
-        why = plc_err.reason if isinstance(plc_err, StepFault) else str(plc_err)
-        if verdict == "pass":
-            code = plc_err.code if plc_err is not None else RC.FAULT_PLC
-            verdict = "reject"
-            try:
-                store.amend_fault(row, code=code, reason=f"no acknowledge from the PLC: {why}")
-            except StoreError:
-                pass
-            # best effort: take the pass back (the link may be down)
-            told2, _, _ = yield from _report_to_plc(sig, part_id_raw, verdict, code,
-                                                    _no_wait(cfg), retract=True)
-            told = told2 or told
-        else:
-            try:
-                store.amend_fault(row, code=code, reason=f"no acknowledge from the PLC: {why}")
-            except StoreError:
-                pass
-        fault = fault or plc_err
-    try:
-        if told is not None:
-            store.record_plc(row, verdict=told[0], code=told[1], part_id=part_id, acked=acked)
-    except StoreError:
-        pass
+    verdict, code, acked, wnote, plc_err = yield from _tell(store, cfg, trig, row, verdict, code, clock)
+    if wnote:
+        reason = f"{reason}; {wnote}" if reason else wnote
+        note = f"{note}; {wnote}" if note else wnote
+    fault = fault or plc_err
     entities = {}
     for name in plan.entities:
         rec = st.final[name] or st.last[name]
@@ -467,13 +667,7 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
         entities[name] = EntityResult(name, rec.final_decision or rec.decision, rec.p_conform,
                                       rec.length_mm, n_att, rec.decision)
     return PartOutcome(row, part_id, verdict, code, reason, entities, clock() - t0,
-                       st.acquisitions, acked, fault)
-
-
-def _no_wait(cfg: CycleConfig) -> CycleConfig:
-    c = CycleConfig(**{f.name: getattr(cfg, f.name) for f in fields(CycleConfig)})
-    c.ack_timeout_s = min(cfg.ack_timeout_s, 0.05)
-    return c
+                       st.acquisitions, acked, fault, note=note)
 
 
 def _rearmed(cfg: CycleConfig, part_id: str, timeout_s: float | None = None):
@@ -506,11 +700,11 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
         if out.plc_acked:
             # The trigger is edge-triggered: after the acknowledge the PLC drops start before
             # presenting the next part. Wait for that (or for a new part id, if the drop was
-            # too short to be polled), so a torn read of the old part's still-raised
-            # part_present/start (three separate Modbus reads) cannot be taken for a new
-            # part and its id read again. Also after a fault or the run's last part, so
-            # that the next run does not find this part's stale trigger (then bounded by
-            # the acknowledge timeout, and the run ends as it would anyway).
+            # too short to be polled), so the old part's still-raised part_present/start
+            # cannot be taken for a new part and its id read again. Also after a fault or
+            # the run's last part, so that the next run does not find this part's stale
+            # trigger (then bounded by the acknowledge timeout, and the run ends as it
+            # would anyway).
             rearmed = yield from _rearmed(cfg, out.part_id, cfg.ack_timeout_s if last else cfg.part_timeout_s)
             if not rearmed and not last:
                 return "starved"
@@ -520,33 +714,54 @@ def production(plan: Plan, store: ResultsStore, cfg: CycleConfig, n_parts: int, 
     return "done"
 
 
-def report_pending(store: ResultsStore, cfg: CycleConfig):
-    """Plan, before the first part: if the newest part row never got the PLC's
-    acknowledge (the process died mid-cycle, or the PLC link failed) and the PLC
-    still presents that part id, tell it the stored verdict instead of
-    inspecting the part again (no duplicate row). Returns (row id or None, re-armed):
-    re-armed False when the PLC kept presenting that part after its acknowledge."""
+def report_pending(store: ResultsStore, cfg: CycleConfig, clock: Callable[[], float] = time.monotonic):
+    """Plan, at the start of every run (start, Reset, Unhold, restart), before the first part:
+
+    - every station output goes to rest (a result_valid left by a fault or a dead
+      process is withdrawn);
+    - if the newest row never got the acknowledge and the PLC still presents that part
+      id, it is told the stored verdict under the row's own inspection id instead of
+      inspecting the part again (no duplicate row) -- unless a DIFFERENT verdict was
+      raised for that inspection before: a verdict is never replaced, and the part is
+      then a repeated id for the cell's policy.
+
+    Returns (row id or None, re-armed): re-armed False when the PLC kept presenting that
+    part after its acknowledge."""
+    sig = cfg.signals
     last = store.last_part()
+    yield msgs.write(cfg.rest_outputs())
     if last is None or last["state"] != "done" or last["plc_acked"] == 1:
         return None, True
-    sig = cfg.signals
-    present = yield msgs.read(sig["part_present"])
-    start = yield msgs.read(sig["start"])
-    raw = yield msgs.read(sig["part_id_in"])
-    if not (present and start) or str(raw) != str(last["part_id"]):
-        return None, True
     code = ResultCode(last["result_code"])
-    told, acked, err = yield from _report_to_plc(sig, raw, last["verdict"], code, cfg)
-    if told is not None:
-        store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=str(raw), acked=acked)
-    if err is not None:
-        raise err
+    if last["plc_verdict"] is not None and (last["plc_verdict"], last["plc_result_code"]) != \
+            (last["verdict"], last["result_code"]):
+        return None, True
+    snap = yield msgs.read_many(cfg.trigger_signals())
+    trig = _Trigger(cfg, snap)
+    if not (snap[sig["part_present"]] and snap[sig["start"]]) or trig.part_id != str(last["part_id"]):
+        return None, True
+    yield from _arm(cfg, trig, last["id"])
+
+    def told():
+        store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=trig.part_id, acked=False)
+
+    rep = yield from _report_to_plc(cfg, trig, last["id"], last["verdict"], code, clock, on_told=told)
+    acked = rep.acked
+    if not acked and rep.told is not None and rep.withdrawn is None:
+        acked = yield from _retract(cfg, trig)
+    if acked:
+        store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=trig.part_id, acked=True)
+    if rep.withdrawn is not None:
+        yield msgs.write(cfg.rest_outputs())
+        return None, True
+    if not acked and rep.error is not None:
+        raise rep.error
     if acked:
         # As between parts (see production): the PLC drops start before it presents the
         # next part. Without this wait a torn read (part_present and start of the old part,
         # ack of the new state) took the recovered part for a new one and recorded it twice
         # (found by tests/system/test_restart_hil.py). A PLC that never re-arms is starved.
-        rearmed = yield from _rearmed(cfg, str(raw))
+        rearmed = yield from _rearmed(cfg, trig.part_id)
         return last["id"], rearmed
     return last["id"], True
 
@@ -628,11 +843,12 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore, measure: Callable, 
     if eng.measure is None:
         eng.measure = measure
     recovered = store.recover_in_progress()
+    eng.plc_rest_outputs = cfg.rest_outputs()       # written at Reset and Unhold
     eng.to_execute()
     outcomes: list[PartOutcome] = []
     error: BaseException | None = None
     try:
-        _, rearmed = eng.run(report_pending(store, cfg))
+        _, rearmed = eng.run(report_pending(store, cfg, clock=eng.clock))
         ended = (eng.run(production(plan, store, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
                  if rearmed else "starved")
     except Interrupted as e:

@@ -126,10 +126,14 @@ class RunEngine:
         self._shutdown: Command | None = None       # Stop/Abort from a signal: sticky
         self._shutdown_raised: set[Command] = set()
         self.lens_ready = False                     # lens.initialize() done since the last Clear
+        # station outputs at rest {signal: value}, written in order at Reset and Unhold (the
+        # sequencer sets them, controller.cycle.run_parts): a verdict left valid by a fault
+        # or a dead process is withdrawn before anything waits for a part
+        self.plc_rest_outputs: dict | None = None
         self._handlers = {
             "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
             "measure": self._measure, "decide": self._decide, "read": self._read,
-            "write": self._write, "wait_signal": self._wait_signal, "checkpoint": self._checkpoint,
+            "read_many": self._read_many, "write": self._write, "wait_signal": self._wait_signal, "checkpoint": self._checkpoint,
             "delay": self._delay,
         }
         assert set(self._handlers) == COMMANDS
@@ -176,6 +180,7 @@ class RunEngine:
             elif acting in (State.RESETTING, State.UNHOLDING):
                 self.step = str(command).lower()
                 self._connect_all()
+                self._clear_plc_outputs()
                 self._locate_arm()
                 self._init_lens()
                 self._requests.clear()
@@ -474,23 +479,31 @@ class RunEngine:
         except Exception as e:
             raise StepFault(RC.FAULT_PLC, f"plc: {e}", device="plc") from e
 
+    def _clear_plc_outputs(self) -> None:
+        if self.plc_rest_outputs:
+            self._write(self.plc_rest_outputs)
+
     def _read(self, signal):
         return self._plc_call(self.cell.plc.read, signal)
+
+    def _read_many(self, signals):
+        return self._plc_call(self.cell.plc.read_many, list(signals))
 
     def _write(self, values: dict):
         plc = self.cell.plc
         for name, value in values.items():
             self._plc_call(plc.write, name, value)
 
-    def _wait_signal(self, conditions: dict, *, timeout, on_timeout, or_differs=None):
+    def _wait_signal(self, conditions: dict, *, timeout, on_timeout, or_differs=None, also=None):
         plc = self.cell.plc
         deadline = self.clock() + timeout
+        names = list(dict.fromkeys([*conditions, *([or_differs[0]] if or_differs else []), *(also or ())]))
         while True:
-            last = {n: self._plc_call(plc.read, n) for n in conditions}
-            if all(_signal_equal(last[n], v) for n, v in conditions.items()):
-                return True
-            if or_differs is not None and str(self._plc_call(plc.read, or_differs[0])) != str(or_differs[1]):
-                return True
+            snap = self._plc_call(plc.read_many, names)       # one consistent read per poll
+            last = {n: snap[n] for n in conditions}
+            if all(_signal_equal(last[n], v) for n, v in conditions.items()) or \
+                    (or_differs is not None and str(snap[or_differs[0]]) != str(or_differs[1])):
+                return snap if also is not None else True
             self._check_interrupt()
             if self.clock() >= deadline:
                 if on_timeout == "return":

@@ -20,9 +20,14 @@ command           arguments                                    result
 ``measure``       frame, setting                               {entity: EntityMeasurement}
 ``decide``        measurement (mm), spec, error                Decision
 ``read``          signal                                        value
+``read_many``     [signal, ...]                                 {signal: value}: one
+                                                                consistent read
 ``write``         {signal: value, ...} (written in order)       None
-``wait_signal``   {signal: value, ...}, timeout, on_timeout     True (False on timeout
-                                                                if on_timeout="return")
+``wait_signal``   {signal: value, ...}, timeout, on_timeout,    True, or with
+                  or_differs, also                              ``also`` the snapshot
+                                                                {signal: value} that met
+                                                                it (False on timeout if
+                                                                on_timeout="return")
 ``checkpoint``    -                                             pending Hold/Suspend or None
 ``delay``         seconds (finite, 0 <= s <= MAX_DELAY_S)       seconds waited (engine
                                                                 clock)
@@ -42,7 +47,7 @@ from typing import Any
 
 from controller.sequencer.result_codes import ResultCode
 
-COMMANDS = frozenset({"move", "set_lens", "capture", "measure", "decide", "read", "write",
+COMMANDS = frozenset({"move", "set_lens", "capture", "measure", "decide", "read", "read_many", "write",
                       "wait_signal", "checkpoint", "delay"})
 
 MAX_DELAY_S = 3600.0
@@ -122,19 +127,28 @@ def read(signal: str) -> Msg:
     return Msg("read", (signal,))
 
 
+def read_many(signals) -> Msg:
+    """One consistent read of several PLC signals (the driver's ``read_many``)."""
+    return Msg("read_many", (tuple(signals),))
+
+
 def write(values: dict[str, Any]) -> Msg:
     return Msg("write", (dict(values),))
 
 
 def wait_signal(conditions: dict[str, Any], *, timeout: float, on_timeout: str = "raise",
-                or_differs: tuple[str, Any] | None = None) -> Msg:
+                or_differs: tuple[str, Any] | None = None, also: tuple[str, ...] | None = None) -> Msg:
     """Wait until every signal in ``conditions`` has its value, or (``or_differs`` =
-    (signal, value)) until that signal reads something other than ``value``."""
+    (signal, value)) until that signal reads something other than ``value``. Every poll
+    is ONE consistent read (``read_many``) of the conditions' signals, the ``or_differs``
+    signal and the ``also`` signals; with ``also`` the result is that read's snapshot."""
     if on_timeout not in ("raise", "return"):
         raise ValueError(f"wait_signal: on_timeout must be 'raise' or 'return', got {on_timeout!r}")
     kw = dict(timeout=_require_timeout("wait_signal", timeout), on_timeout=on_timeout)
     if or_differs is not None:
         kw["or_differs"] = tuple(or_differs)
+    if also is not None:
+        kw["also"] = tuple(also)
     return Msg("wait_signal", (dict(conditions),), kw)
 
 

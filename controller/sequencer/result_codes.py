@@ -20,6 +20,7 @@ class ResultCode(IntEnum):
     REJECT_UNDECIDED = 2
     REJECT_MEASUREMENT_FAILED = 3
     REJECT_SCHEDULE_MISSED = 4
+    REJECT_WITHDRAWN = 5
 
     FAULT_ROBOT_CONNECTION = 10
     FAULT_PROTECTIVE_STOP = 11
@@ -81,6 +82,8 @@ _DESCRIPTIONS = {
     ResultCode.REJECT_MEASUREMENT_FAILED: "an entity could not be measured (failed measurement never accepts)",
     ResultCode.REJECT_SCHEDULE_MISSED: "a scheduled setting could not capture within its time window "
                                        "(its entities fail; the part is rejected)",
+    ResultCode.REJECT_WITHDRAWN: "the PLC withdrew the part (or replaced it) before its verdict: no verdict "
+                                 "was given (the PLC's fail-safe default rejects it)",
     ResultCode.FAULT_ROBOT_CONNECTION: "robot connection lost or refused",
     ResultCode.FAULT_PROTECTIVE_STOP: "robot in protective stop",
     ResultCode.FAULT_EMERGENCY_STOP: "robot emergency stop",

@@ -204,4 +204,12 @@ def test_hil_plc_disconnect_before_ack(hil, tmp_path, rng):
         s = run_parts(h.cell, plan, None, store, StandInMeasure(rng), 2, config=ccfg)
         assert s.state is State.HELD and "FAULT_PLC" in s.reason, s.reason
         (r,) = store.parts()
-        assert r["verdict"] == "reject" and r["result_name"].startswith("FAULT_PLC") and r["plc_acked"] == 0
+        # the PLC latched the pass it was told; the row says it told pass, and whether the
+        # acknowledge was seen (re-read after the link came back) or not (then rejected)
+        (latched,) = [x for x in wait_results(h.feeder, 1) if x.latched]
+        assert (latched.part_id, latched.verdict, latched.inspection_id) == (1001, "pass", r["id"])
+        assert r["plc_verdict"] == "pass"
+        if r["plc_acked"] == 1:
+            assert r["verdict"] == "pass"
+        else:
+            assert r["verdict"] == "reject" and r["result_name"].startswith("FAULT_PLC")

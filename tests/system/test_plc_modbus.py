@@ -68,17 +68,23 @@ def test_refusals_without_io(plc):
         plc.read("no_such_signal")
 
 
+def take_trigger(plc, iid):
+    """The station's side: wait for the trigger, post the echo and the inspection id, busy."""
+    wait_for(plc, "start", True, 2.0)
+    wait_for(plc, "ack", False, 2.0)
+    pid = plc.read_many(["part_present", "start", "ack", "part_id"])["part_id"]
+    plc.write("part_id_out", pid); plc.write("inspection_id", iid); plc.write("busy", True)
+    return pid
+
+
 def test_full_handshake_with_feeder():
     feeder = PartFeeder([1001, 1002], interval_s=0.02, result_timeout_s=5)
     with make_server(feeder) as srv:
         plc = ModbusPlc("127.0.0.1", srv.port, signals=SIGNALS, timeout_s=TIMEOUT)
         plc.connect()
         try:
-            for verdict in (True, False):
-                wait_for(plc, "start", True, 2.0)
-                wait_for(plc, "ack", False, 2.0)
-                pid = plc.read("part_id")
-                plc.write("busy", True)
+            for iid, verdict in ((41, True), (42, False)):
+                pid = take_trigger(plc, iid)
                 plc.write("pass", verdict); plc.write("fail", not verdict)
                 plc.write("result_code", pid % 1000)
                 plc.write("result_valid", True); plc.write("busy", False)
@@ -87,7 +93,63 @@ def test_full_handshake_with_feeder():
                 wait_for(plc, "ack", False, 2.0)
         finally:
             plc.close()
-    assert [(r.part_id, r.verdict, r.result_code) for r in feeder.results] == [(1001, "pass", 1), (1002, "fail", 2)]
+    assert [(r.part_id, r.verdict, r.result_code, r.inspection_id) for r in feeder.results] == \
+        [(1001, "pass", 1, 41), (1002, "fail", 2, 42)]
+
+
+def test_only_mapped_addresses_answer():
+    """The coil and discrete-input tables used to answer beyond the map (pymodbus pads bit
+    blocks to 16): every table answers only the addresses a signal holds, exception 2 else."""
+    from pymodbus.client import ModbusTcpClient
+
+    with make_server() as srv:
+        c = ModbusTcpClient("127.0.0.1", port=srv.port, timeout=TIMEOUT, retries=0)
+        assert c.connect()
+        try:
+            ok = [("read_coils", 0, 5), ("read_holding_registers", 0, 5), ("read_input_registers", 0, 5),
+                  ("read_coils", 4, 1), ("read_input_registers", 3, 2)]
+            for fn, addr, n in ok:
+                assert not getattr(c, fn)(addr, count=n).isError(), (fn, addr, n)
+            bad = [("read_coils", 5, 1), ("read_coils", 0, 6), ("read_coils", 15, 1),
+                   ("read_discrete_inputs", 0, 1), ("read_discrete_inputs", 3, 1),
+                   ("read_holding_registers", 5, 1), ("read_holding_registers", 4, 2),
+                   ("read_input_registers", 5, 1), ("read_input_registers", 0, 6)]
+            for fn, addr, n in bad:
+                rr = getattr(c, fn)(addr, count=n)
+                assert rr.isError() and rr.exception_code == 2, (fn, addr, n, rr)
+            for rr in (c.write_coil(5, True), c.write_coils(3, [True, True, True]), c.write_register(5, 1),
+                       c.write_registers(4, [1, 2])):
+                assert rr.isError() and rr.exception_code == 2, rr
+            assert srv.writes() == []                               # nothing refused was written
+            assert not c.write_coils(0, [True, False, True, False, True]).isError()
+        finally:
+            c.close()
+
+
+def test_read_many_is_one_request_for_a_block_and_consistent_across_tables(plc, server):
+    server.set("part_id", 0xDEADBEEF)
+    server.set("start", True)
+    server.set("part_present", True)
+    assert plc.read_many(["part_present", "start", "ack", "part_id"]) == \
+        {"part_present": True, "start": True, "ack": False, "part_id": 0xDEADBEEF}
+    plc.write("result_valid", True)
+    assert plc.read_many(["result_valid", "part_id", "busy"]) == \
+        {"result_valid": True, "part_id": 0xDEADBEEF, "busy": False}
+    from drivers.modbus_plc import signal_runs
+    runs = signal_runs([SIGNALS[n] for n in ("part_present", "start", "ack", "part_id")])
+    assert [[s.name for s in r] for r in runs] == [["part_present", "start", "ack", "part_id"]]
+
+
+def test_a_flag_register_holding_another_value_is_a_protocol_error(plc, server):
+    from drivers.errors import ProtocolError
+
+    async def poke():
+        await server._server.async_setValues(server.device_id, 4, SIGNALS["start"].address, [2])
+    server._call(poke())
+    with pytest.raises(ProtocolError, match="start: the flag register input_register 1 holds 2"):
+        plc.read("start")
+    with pytest.raises(ProtocolError, match="holds 2"):
+        plc.read_many(["part_present", "start"])
 
 
 def test_no_answer_is_timeout_within_timeout(plc, server):
@@ -125,7 +187,7 @@ def test_disconnect_before_ack():
         plc = ModbusPlc("127.0.0.1", srv.port, signals=SIGNALS, timeout_s=TIMEOUT)
         plc.connect()
         try:
-            wait_for(plc, "start", True, 2.0)
+            take_trigger(plc, 1)
             plc.write("pass", True); plc.write("result_valid", True)
             with pytest.raises(DeviceConnectionError):
                 wait_for(plc, "ack", True, 2.0)
@@ -139,7 +201,7 @@ def test_no_ack_ends_in_timeout():
         plc = ModbusPlc("127.0.0.1", srv.port, signals=SIGNALS, timeout_s=TIMEOUT)
         plc.connect()
         try:
-            wait_for(plc, "start", True, 2.0)
+            take_trigger(plc, 1)
             plc.write("fail", True); plc.write("result_valid", True)
             t0 = time.monotonic()
             with pytest.raises(DeviceTimeout):

@@ -218,6 +218,19 @@ def write_plan(path, home: np.ndarray) -> list[np.ndarray]:
     return poses
 
 
+def verdicts_on_the_wire(writes) -> list[tuple]:
+    """(part_id_out, inspection_id, result_code) as they stood at each rising edge of
+    result_valid in the server's write log."""
+    cur = {"part_id_out": 0, "inspection_id": 0, "result_code": 0, "result_valid": False}
+    out = []
+    for _, name, value in writes:
+        if name == "result_valid" and value and not cur["result_valid"]:
+            out.append((cur["part_id_out"], cur["inspection_id"], cur["result_code"]))
+        if name in cur:
+            cur[name] = value
+    return out
+
+
 def start_child(cell_path, plan_path, db, n_parts):
     return subprocess.Popen([sys.executable, "-c", CHILD, str(cell_path), str(plan_path), str(db), str(n_parts)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -338,8 +351,9 @@ def test_sigkill_then_restart_over_the_emulators(emulators, tmp_path, kill_point
     for r, p in zip(feeder.results, rows):
         assert str(r.part_id) == p["part_id"] and r.result_code == p["result_code"] == p["plc_result_code"]
         assert (r.verdict == "pass") == (p["verdict"] == "pass") == (p["plc_verdict"] == "pass")
-    # one verdict per part on the wire: result_code written once per part, in order
-    assert [v for _, n, v in plc.writes() if n == "result_code"] == [int(RC.OK), int(code2), int(RC.OK)]
+    # one verdict per part on the wire, each bound to its inspection (part id echo and
+    # inspection id = the row's id), in order
+    assert verdicts_on_the_wire(plc.writes()) == [(int(p["part_id"]), p["id"], p["result_code"]) for p in rows]
 
     # the heartbeat ran again while the restarted controller was alive, and rests at 0 after it
     assert len([w for w in plc.writes("heartbeat") if w[0] > t_restart]) >= 3

@@ -80,13 +80,16 @@ def test_missing_section(raw):
 
 
 def test_overlapping_registers(raw):
-    # part_id is a 32-bit input register at 0..1; result code squeezed in at 1 of the same table
-    d = mutate(raw, "plc.signals.extra", {"table": "input_register", "address": 1})
+    # part_id is a 32-bit input register at 3..4; another signal squeezed in at 4 of the same table
+    d = mutate(raw, "plc.signals.extra", {"table": "input_register", "address": 4})
     e = expect(d, "plc.signals.extra.address", "overlaps signal 'part_id'")
-    assert "0..1" in e.reason
+    assert "3..4" in e.reason
     d = mutate(raw, "plc.signals.fail", {"table": "coil", "address": 2})
     expect(d, "plc.signals.fail.address", "overlaps signal 'pass'")
-
+    # the handshake's own outputs: the part id echo and the inspection id on the same registers
+    d = mutate(raw, "plc.signals.inspection_id", {"table": "holding_register", "address": 2, "width": 2})
+    e = expect(d, "plc.signals.inspection_id.address", "overlaps signal 'part_id_out'")
+    assert "1..2" in e.reason
 
 def test_same_address_in_different_tables_is_fine(raw):
     d = mutate(raw, "plc.signals.result_code", {"table": "holding_register", "address": 0})
@@ -100,6 +103,48 @@ def test_station_signal_must_be_writable(raw):
 
 def test_missing_handshake_signal(raw):
     expect(mutate(raw, "plc.signals.ack", delete=True), "plc.signals.ack", "missing")
+
+
+@pytest.mark.parametrize("name,what", [("part_id_out", "the part id echoed with every verdict"),
+                                       ("inspection_id", "the inspection id posted with every verdict"),
+                                       ("heartbeat", "heartbeat the PLC watches")])
+def test_the_verdict_handshake_needs_its_signals(tmp_path, raw, name, what):
+    """A register map without a signal the verdict handshake needs: an error naming the
+    file and the signal, from load_cell_config as from parse_cell_config."""
+    d = mutate(raw, f"plc.signals.{name}", delete=True)
+    d["plc"].pop("heartbeat_period_s", None)
+    e = expect(d, f"plc.signals.{name}", "missing")
+    assert f"needs '{name}'" in e.reason and what in e.reason
+    f = tmp_path / "my_cell.yaml"
+    f.write_text(yaml.safe_dump(d))
+    with pytest.raises(ConfigError) as ei:
+        load_cell_config(f)
+    assert str(f) in str(ei.value) and f"plc.signals.{name}" in str(ei.value)
+
+
+@pytest.mark.parametrize("name,spec,field,reason", [
+    ("part_id_out", {"table": "holding_register", "address": 1}, "width", "cannot echo 'part_id' of width 2"),
+    ("inspection_id", {"table": "holding_register", "address": 3}, "width", "must be 2"),
+    ("part_id_out", {"table": "coil", "address": 7}, "table", "must be a register"),
+    ("inspection_id", {"table": "input_register", "address": 7, "width": 2}, "table",
+     "must be a coil or holding_register"),
+])
+def test_handshake_signal_of_the_wrong_kind(raw, name, spec, field, reason):
+    expect(mutate(raw, f"plc.signals.{name}", spec), f"plc.signals.{name}.{field}", reason)
+
+
+def test_repeated_part_id_policy(raw):
+    assert parse(raw).plc.repeated_part_id == "reinspect"
+    assert parse(mutate(raw, "plc.repeated_part_id", "report_stored")).plc.repeated_part_id == "report_stored"
+    assert parse(mutate(raw, "plc.repeated_part_id", delete=True)).plc.repeated_part_id == "reinspect"
+    expect(mutate(raw, "plc.repeated_part_id", "ignore"), "plc.repeated_part_id", "unknown value 'ignore'")
+
+
+def test_flag_registers_read_as_bools(raw):
+    cell = parse(raw)
+    sig = cell.plc.signals
+    assert sig["start"].table == "input_register" and sig["start"].flag and sig["start"].max_value == 1
+    assert not sig["part_id"].flag and not sig["busy"].flag and sig["busy"].boolean
 
 
 @pytest.mark.parametrize("spec,field,reason", [

@@ -245,9 +245,12 @@ def test_ack_timeout_turns_pass_into_reject(rng, store):
     assert s.state is State.HELD and "FAULT_PLC_TIMEOUT" in s.reason
     (r,) = store.parts()
     assert r["verdict"] == "reject" and r["result_name"] == "FAULT_PLC_TIMEOUT"
-    # the pass was taken back: the last thing the PLC saw is the reject
-    assert cell.plc.told[-1]["fail"] == 1 and cell.plc.told[-1]["result_code"] == int(RC.FAULT_PLC_TIMEOUT)
-    assert r["plc_verdict"] == "reject"
+    # the pass was withdrawn (result_valid 0), never replaced by another verdict for the same
+    # inspection: the PLC's fail-safe default rejects the part; the row says what was raised
+    assert len(cell.plc.told) == 1 and cell.plc.told[0]["pass_"] == 1
+    assert cell.plc.sig["result_valid"] == 0
+    assert r["plc_verdict"] == "pass" and r["plc_acked"] == 0
+    assert "withdrawn (result_valid 0), not replaced" in r["reason"]
 
 
 def test_failed_measurement_never_accepts_and_is_bounded(rng, store):
@@ -408,7 +411,7 @@ def test_stale_trigger_after_the_acknowledge_is_not_a_new_part(rng, store):
     cell, plan, meas = setup(nominal_parts(3), rng)
     plc = cell.plc
     state = {"stale_reads": 0}
-    real_write, real_read = plc.write, plc.read
+    real_write, real_read = plc.write, plc._read
 
     def write(signal, value):
         if signal == "result_valid" and not value and plc.sig["ack"]:
@@ -419,15 +422,15 @@ def test_stale_trigger_after_the_acknowledge_is_not_a_new_part(rng, store):
             return
         real_write(signal, value)
 
-    def read(signal):
-        if state["stale_reads"] and signal == "start":
+    def read(names):                 # every read and read_many of the fake goes through _read
+        if state["stale_reads"] and "start" in names:
             state["stale_reads"] -= 1
             if state["stale_reads"] == 0:
                 plc.sig.update(start=0, part_present=0)
                 plc._present_next()
-        return real_read(signal)
+        return real_read(names)
 
-    plc.write, plc.read = write, read
+    plc.write, plc._read = write, read
     s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=CFG)
     assert s.ended_by == "done", s.reason
     assert [p["part_id"] for p in store.parts()] == ["1", "2", "3"]

@@ -159,8 +159,9 @@ class FakePlc:
         self.calls: list = []
         self.parts = list(parts)
         self.sig = {n: 0 for n in ("part_present", "start", "part_id", "busy", "result_valid",
-                                   "pass", "fail", "result_code", "ack")}
+                                   "pass", "fail", "result_code", "ack", "part_id_out", "inspection_id")}
         self.told: list[dict] = []           # one entry per result_valid rising edge
+        self.told_ids: list[tuple] = []      # (part_id_out, inspection_id) of each entry of told
         self.current: FakePart | None = None
         self.connected = True
         self.auto_ack = True
@@ -191,21 +192,31 @@ class FakePlc:
 
     def read(self, signal):
         self.calls.append(("read", signal))
+        return self._read([signal])[signal]
+
+    def read_many(self, signals):
+        """One consistent read: all values first, then the PLC scan a read of start causes."""
+        self.calls.append(("read_many", tuple(signals)))
+        return self._read(list(signals))
+
+    def _read(self, names):
         if not self.connected:
             raise DeviceConnectionError("modbus link down", device="plc")
-        value = self.sig[signal]
-        if self._hold and signal == "start":
+        values = {n: self.sig[n] for n in names}
+        if "start" not in names:
+            return values
+        if self._hold:
             self._hold -= 1
             if not self._hold:
                 self.sig.update(start=0, part_present=0)
                 self._rearm = True
-            return value
-        if self._rearm and signal == "start":
+            return values
+        if self._rearm:
             # like a PLC scan: start stays low for at least the one read that saw it low,
             # then the next part is presented
             self._rearm = False
             self._present_next()
-        return value
+        return values
 
     PLC_OWNED = ("part_present", "start", "ack", "part_id")
 
@@ -220,6 +231,7 @@ class FakePlc:
         if signal == "result_valid" and value and not old:
             self.told.append(dict(part_id=self.sig["part_id"], pass_=self.sig["pass"],
                                   fail=self.sig["fail"], result_code=self.sig["result_code"]))
+            self.told_ids.append((self.sig["part_id_out"], self.sig["inspection_id"]))
             if self.drop_link_on_result:
                 self.connected = False
                 return

@@ -60,15 +60,15 @@ def rig(rng, windows, n_parts=1):
     cell = FakeCell(make_parts(n_parts, lambda k: {"width": 25.0, "height": 12.0}), rng)
     clock = FakeClock()
     eng = RunEngine(cell, measure=FakeMeasure(cell, rng), clock=clock.now, sleep=clock.sleep, poll_s=POLL)
-    # the cycle starts when the station reads the part id (right after the trigger)
+    # the cycle starts when the station reads the part id with the trigger (one consistent read)
     trig, caps = [], []
-    read = cell.plc.read
+    read_many = cell.plc.read_many
 
-    def plc_read(signal):
-        if signal == "part_id" and cell.plc.sig["busy"] == 0 and cell.plc.sig["result_valid"] == 0:
+    def plc_read_many(signals):
+        if "part_id" in signals and cell.plc.sig["busy"] == 0 and cell.plc.sig["result_valid"] == 0:
             trig.append(clock.t)
-        return read(signal)
-    cell.plc.read = plc_read
+        return read_many(signals)
+    cell.plc.read_many = plc_read_many
     cell.camera.hook = lambda n: caps.append(clock.t)
     return cell, eng, clock, trig, caps, Plan.from_dict(windowed_plan_dict(windows))
 
@@ -135,8 +135,10 @@ def test_cycle_waits_through_the_engine_until_t0(rng, store):
     assert 2.0 <= clock.slept < 2.0 + 0.2                # the engine's sleep did the waiting
     assert 2.0 <= o.cycle_time_s < 2.2                   # the cycle time is on the same clock
     # the wait is the engine's delay: it did not poll the PLC meanwhile (one read of
-    # part_present for the trigger, none during the 2 s wait)
-    polls = [c for c in cell.plc.calls if c == ("read", "part_present")]
+    # part_present with the trigger, two more around the verdict, none during the 2 s wait)
+    polls = [c for c in cell.plc.calls
+             if c == ("read", "part_present") or (c[0] == "read_many" and "part_present" in c[1])]
+    assert polls
     assert len(polls) < int(2.0 / POLL) // 10, len(polls)
 
 

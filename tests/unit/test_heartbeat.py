@@ -134,10 +134,11 @@ def test_cell_config_period_and_default():
     cfg = parse_cell_config(raw, "sim.yaml")
     assert cfg.plc.heartbeat_period_s is None
     assert cfg.plc.heartbeat_interval_s == DEFAULT_HEARTBEAT_PERIOD_S
+    assert Heartbeat.for_cell(build_cell(cfg)).period_s == DEFAULT_HEARTBEAT_PERIOD_S
+    # a map without 'heartbeat' is refused: the verdict handshake needs it (the PLC watches it)
     del raw["plc"]["signals"]["heartbeat"]
-    cfg = parse_cell_config(raw, "sim.yaml")
-    assert cfg.plc.heartbeat_interval_s is None
-    assert Heartbeat.for_cell(build_cell(cfg)) is None
+    with pytest.raises(ConfigError, match="plc.signals.heartbeat: missing"):
+        parse_cell_config(raw, "sim.yaml")
 
 
 @pytest.mark.parametrize("value,reason", [(0, "below the limit > 0"), (-1.0, "below the limit > 0"),
@@ -152,12 +153,12 @@ def test_cell_config_bad_period(value, reason):
     assert "cell.yaml" in msg and "plc.heartbeat_period_s" in msg and reason in msg, msg
 
 
-def test_cell_config_period_without_a_heartbeat_signal():
+def test_cell_config_without_a_heartbeat_signal():
     raw = sim_raw()
     del raw["plc"]["signals"]["heartbeat"]
     with pytest.raises(ConfigError) as ei:
         parse_cell_config(raw, "cell.yaml")
-    assert "plc.heartbeat_period_s" in str(ei.value) and "no 'heartbeat'" in str(ei.value)
+    assert "plc.signals.heartbeat" in str(ei.value) and "needs 'heartbeat'" in str(ei.value)
 
 
 # ----------------------------------------------------------------------------- in-process sim PLC
