@@ -457,3 +457,37 @@ class SimPlc:
         """Let the feeder advance (done on every read/write)."""
         if self.feeder is not None:
             self.feeder.step(self.table)
+
+
+def verdict_violations(results: list[PartResult], rows: list[dict]) -> list[str]:
+    """The verdict invariant checked from the PLC's side (tests, benchmarks/soak.py):
+    every verdict the PLC latched belongs to exactly one results-store row (plain dicts of
+    the parts table) with its inspection id, the same part id, and a told verdict and
+    code equal to what the PLC latched; every row that says the PLC acknowledged it has
+    its latched verdict. -> the violations, one line each (empty: none)."""
+    by_id = {int(r["id"]): r for r in rows}
+    out: list[str] = []
+    seen: dict[int, PartResult] = {}
+    for r in results:
+        if not r.latched:
+            continue
+        iid = r.inspection_id
+        if iid in seen:
+            out.append(f"inspection {iid} latched twice: parts {seen[iid].part_id} and {r.part_id}")
+            continue
+        seen[iid] = r
+        row = by_id.get(iid)
+        if row is None:
+            out.append(f"part {r.part_id}: latched {r.verdict} under inspection {iid}, which has no row")
+            continue
+        if row["part_id"] != str(r.part_id):
+            out.append(f"part {r.part_id}: latched the verdict of inspection {iid}, a row of part {row['part_id']}")
+        told = {"pass": "pass", "reject": "fail"}.get(row["plc_verdict"])
+        if told != r.verdict or row["plc_result_code"] != r.result_code:
+            out.append(f"part {r.part_id}: latched {r.verdict} {r.result_code}, row {iid} says it told "
+                       f"{row['plc_verdict']} {row['plc_result_code']}")
+    for row in rows:
+        if row.get("plc_acked") == 1 and int(row["id"]) not in seen:
+            out.append(f"row {row['id']} (part {row['part_id']}) says the PLC acknowledged it; the PLC latched "
+                       f"no verdict under that inspection")
+    return out
