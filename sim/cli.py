@@ -11,6 +11,8 @@ import signal
 import sys
 import threading
 
+from sim.sim_plc import FAULTS
+
 DEFAULT_CELL = "config/cells/hil.yaml"
 
 
@@ -23,8 +25,8 @@ def register(subparsers) -> None:
     up.add_argument("--cell", default=DEFAULT_CELL, help=f"cell config (default {DEFAULT_CELL})")
     up.add_argument("--no-robot", action="store_true", help="do not start the UR emulator")
     up.add_argument("--parts", type=int, default=None, help="parts the emulated PLC feeds (default plc.sim.feeder.parts)")
-    up.add_argument("--feeder-fault", choices=("no_ack", "disconnect_before_ack"), default=None,
-                    help="inject a PLC handshake fault")
+    up.add_argument("--feeder-fault", choices=FAULTS, default=None,
+                    help="inject a PLC handshake fault for every part (sim/sim_plc.py)")
     up.add_argument("--duration", type=float, default=None, help="stop by itself after this many seconds")
     up.set_defaults(func=cmd_up)
     ck = sub.add_parser("check", help="connect every driver of the cell and print each device's state")
