@@ -81,6 +81,7 @@ class PartResult:
     n: int = 0                         # presentation number (part ids may repeat)
     fault: str | None = None           # the fault injected for this presentation
     refused: list[str] = field(default_factory=list)   # verdicts the PLC refused, and why
+    taken: list[int] = field(default_factory=list)     # inspection ids the station posted with busy
 
 
 class _Current:
@@ -90,6 +91,7 @@ class _Current:
         self.repeat = repeat            # a duplicate trigger's second presentation
         self.iid_busy: int | None = None    # the inspection id posted with busy's last rising edge
         self.busy_last = False
+        self.taken: list[int] = []
         self.t_busy: float | None = None
         self.refused: list[str] = []
         self.pending: PartResult | None = None
@@ -250,6 +252,7 @@ class PartFeeder:
         self._presented.append(pid)
         self._cur = _Current(pid, n, None if repeat else self._fault_for(n, pid), now,
                              rv_low=not sig.get("result_valid"), repeat=repeat)
+        self._cur.busy_last = bool(sig.get("busy"))    # a busy still high from before is no edge
         sig.set("part_id", pid)
         sig.set("part_present", True)
         sig.set("ack", False)
@@ -264,6 +267,7 @@ class PartFeeder:
         busy = bool(sig.get("busy"))
         if busy and not cur.busy_last:                 # busy rising: the station took the trigger
             cur.iid_busy, cur.t_busy = int(sig.get("inspection_id")), now
+            cur.taken.append(cur.iid_busy)
         cur.busy_last = busy
         if cur.fault == "withdraw" and cur.t_busy is not None and now - cur.t_busy >= self.withdraw_after_s:
             self._finish(sig, now, self._result(cur, "withdrawn", now, "withdrawn by the PLC mid-cycle "
@@ -330,6 +334,7 @@ class PartFeeder:
         sig.set("part_present", False)
         result.t_end = now
         result.refused = list(cur.refused)
+        result.taken = list(cur.taken)
         self.results.append(result)
         self._cur = None
         self._state, self._t = "idle", now

@@ -115,7 +115,7 @@ class IndependentPlc:
     def run_part(self, part_id: int, *, withdraw: bool = False, timeout_s: float = 120.0) -> None:
         self.present(part_id)
         deadline = time.monotonic() + timeout_s
-        busy_was, rv_low, iid_busy = False, False, None
+        busy_was, rv_low, iid_busy = self.station()["busy"], False, None   # an edge, not a level
         while time.monotonic() < deadline:
             s = self.station()
             if s["busy"] and not busy_was:

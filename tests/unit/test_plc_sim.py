@@ -163,6 +163,27 @@ def test_a_verdict_with_the_wrong_part_id_or_inspection_id_is_refused():
     assert t.get("ack") is True
 
 
+def test_busy_left_high_is_no_trigger_acknowledge():
+    """busy still high from the last part (a station finishing a withdrawn part) when the
+    next part is presented: no rising edge, its inspection id is not taken for the part."""
+    t = SignalTable(SIGNALS)
+    f = PartFeeder([1003], interval_s=0.0)
+    arm(t, 106, pid=1002)
+    f.step(t, 0.0)
+    f.step(t, 0.1)
+    clear(t)
+    t.set("inspection_id", 0)
+    f.step(t, 0.2)
+    arm(t, 107)
+    f.step(t, 0.3)
+    verdict(t, True, 0)
+    f.step(t, 0.4)
+    assert t.get("ack") is True
+    clear(t)
+    f.step(t, 0.5)
+    assert f.results[0].taken == [107] and f.results[0].inspection_id == 107
+
+
 def test_heartbeat_watchdog():
     t = SignalTable(SIGNALS)
     f = PartFeeder([1, 2], heartbeat_timeout_s=1.0, interval_s=0.0)
