@@ -468,7 +468,7 @@ class ResultsStore:
 
 
 # ----------------------------------------------------------------------------- part-id look-up
-# Added for the verdict handshake (controller/cycle.py): a repeated part id is found
+# Added for the verdict handshake (controller/sequencer/cycle.py): a repeated part id is found
 # before the part is inspected again.
 def rows_for_part_id(store: ResultsStore, part_id: str) -> list[dict]:
     """Every row recorded for ``part_id``, oldest first; StoreError if it cannot be read."""

@@ -9,14 +9,16 @@ pymodbus bit tables are padded to 16 bits; the padding does not answer). A
 program of the verdict handshake on those registers. Faults:
 ``drop_connections()`` (close every client link), ``hang(True)`` (accept requests
 and never answer), ``exception_reply(code)`` (answer every request with Modbus
-exception ``code``), and the feeder's ``no_ack`` / ``disconnect_before_ack``.
+exception ``code``), and the PLC program's own faults (``sim.sim_plc.FAULTS``:
+withdraw, no / slow / lost acknowledge, disconnect before / after the acknowledge,
+duplicate trigger, restart reusing ids).
 Inspection: ``writes()`` is the log of every client write the server answered,
 ``(monotonic time, signal name, value)`` in arrival order (what the PLC saw, for
 tests: e.g. the heartbeat's toggles, or the verdict bits of one part).
 
 Runnable as a process::
 
-    python -m sim.modbus_plc_server --cell config/cells/hil.yaml [--parts N]
+    python -m sim.modbus_plc_server --cell config/cells/hil.yaml [--parts N] [--fault FAULT]
 
 and as a pytest fixture (``with ModbusPlcServer(signals) as srv: srv.port``); the
 server runs in its own thread and event loop, and ``stop()`` joins it.
