@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import yaml
 
+from common.errors import ConfigError
+from common.yamlio import load_config_file
 from controller import decision
-from drivers.errors import ConfigError
 
 
 # --------------------------------------------------------------------------- value objects
@@ -93,17 +93,8 @@ class Plan:
     # ----- files
     @classmethod
     def load(cls, path: str | Path) -> "Plan":
-        path = Path(path)
         name = str(path)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise ConfigError(name, "(file)", f"cannot read: {e.strerror or e}") from None
-        try:
-            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-        except (yaml.YAMLError, json.JSONDecodeError) as e:
-            raise ConfigError(name, "(syntax)", str(e).replace("\n", " ")) from None
-        return cls.from_dict(data, source=name)
+        return cls.from_dict(load_config_file(name), source=name)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "<plan>") -> "Plan":

@@ -1,8 +1,9 @@
 """Recipe files (config/recipes/*.yaml): load, validate, turn into planner.model.Recipe.
 
 Every problem is reported as ``ConfigError(file, field, reason)``; ``check_recipe``
-collects all of them instead of stopping at the first. YAML is read with
-``yaml.safe_load`` (no object construction).
+collects all of them instead of stopping at the first. YAML is read by
+common.yamlio (safe loader; duplicate keys, non-UTF-8 text, alias bombs and oversized
+files are refused naming the file).
 """
 from __future__ import annotations
 
@@ -13,9 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
-
-from drivers.errors import ConfigError
+from common.errors import ConfigError
+from common.yamlio import load_config_file
 from planner.camera import CameraModel
 from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
 
@@ -91,18 +91,7 @@ def _digest(doc: Any) -> str:
 
 
 def _read_yaml(path: Path) -> Any:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(str(path), "(file)", "not found") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "(file)", f"cannot be read: {exc.strerror}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark else "(yaml)"
-        raise ConfigError(str(path), where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from None
+    return load_config_file(path, json_suffix=False)
 
 
 def check_recipe(path: str | Path, config_root: str | Path | None = None, *,

@@ -1,6 +1,6 @@
 """Cell config (config/cells/*.yaml): load, validate, expose as frozen dataclasses.
 
-``load_cell_config(path)`` reads the YAML with ``yaml.safe_load`` and returns a
+``load_cell_config(path)`` reads the YAML with common.yamlio (safe) and returns a
 ``CellConfig``; every problem raises ``ConfigError(file, field, reason)`` with a
 dotted field path (``plc.signals.part_id.address``). Unknown keys are errors
 (a typo must not silently fall back to a default). The format is documented in
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import urlparse
 
-import yaml
+from common.yamlio import load_config_file
 
 from .errors import ConfigError
 from .lens_calibration import LensCalibration
@@ -562,17 +562,7 @@ def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
 def load_cell_config(path: str | os.PathLike) -> CellConfig:
     """Read and validate a cell config file. Raises ConfigError (never a bare traceback)."""
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            raw = yaml.safe_load(fh)
-    except FileNotFoundError:
-        raise ConfigError(path, "(file)", "not found") from None
-    except OSError as exc:
-        raise ConfigError(path, "(file)", f"cannot read: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
-        raise ConfigError(path, where, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    raw = load_config_file(path, json_suffix=False)
     if raw is None:
         raise ConfigError(path, "(file)", "empty")
     return parse_cell_config(raw, path)

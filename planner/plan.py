@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from common.yamlio import load_config_file
+
 PLAN_FORMAT = "viper-plan/1"
 
 
@@ -211,10 +213,8 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | Path) -> "Plan":
-        path = Path(path)
-        text = path.read_text()
-        d = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-        return cls.from_dict(d)
+        """Read a plan file (common.yamlio: ConfigError naming the file on unreadable input)."""
+        return cls.from_dict(load_config_file(path))
 
 
 def content_digest(d: dict) -> str:

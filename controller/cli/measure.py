@@ -129,15 +129,11 @@ def format_table(results) -> str:
 
 def _load_plan(args):
     """A `viper plan` plan (needs --recipe) or a measurement plan, by its format."""
-    import yaml
-
+    from common.yamlio import load_config_file
     from controller.measure.plan import load_measure_plan, measure_plan_from_viper_plan
     from drivers.errors import ConfigError
 
-    try:
-        raw = yaml.safe_load(Path(args.plan).read_text())
-    except (OSError, yaml.YAMLError):
-        raw = None                          # load_measure_plan names the problem
+    raw = load_config_file(args.plan, json_suffix=False)      # ConfigError naming the file
     if isinstance(raw, dict) and isinstance(raw.get("model"), dict) and \
             str(raw["model"].get("format", "")).startswith("viper-plan/"):
         if not args.recipe:

@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
-import yaml
 
+from common.errors import ConfigError
+from common.yamlio import load_config_file
 from controller.measure.edges import MeasureOptions
-from drivers.errors import ConfigError
 from planner.camera import CameraModel
 from planner.geometry import matrix_from_pose6
 
@@ -86,14 +85,7 @@ def _keys(d, allowed, file, fld):
 
 def load_measure_plan(path) -> MeasurePlan:
     file = str(path)
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(file, "(file)", "not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(file, "(file)", f"cannot read: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(file, "(file)", f"not valid YAML: {exc}") from None
+    raw = load_config_file(file, json_suffix=False)
     _keys(raw, ("camera", "entities", "adjacent_edges", "settings", "measure", "name"), file, "(top level)")
     # camera
     cam = raw.get("camera")
@@ -215,6 +207,8 @@ def measure_plan_from_viper_plan(plan_path, recipe) -> MeasurePlan:
     file = str(plan_path)
     try:
         pl = PlannerPlan.load(plan_path)
+    except ConfigError:
+        raise
     except (OSError, ValueError, KeyError) as exc:
         raise ConfigError(file, "(file)", f"not a readable viper plan: {exc}") from None
     if recipe.digest and pl.recipe_digest not in (recipe.digest, f"sha256:{recipe.digest}"):

@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from common.errors import ConfigError
+from common.yamlio import load_config_file
 
 from .gaussian_map import GaussianMap, GaussianMapError, gaussian_map_from_mesh
 from .intensity import OpticalModel
@@ -312,15 +312,7 @@ def parse(recipe: dict, file: str) -> StructuredLightConfig:
 def load(path: str | Path) -> StructuredLightConfig:
     """Read a recipe file (YAML) and validate its structured-light inputs."""
     file = str(path)
-    try:
-        text = Path(file).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(file, "(file)", f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(file, "(file)", f"invalid YAML: {exc}") from None
-    return parse(data, file)
+    return parse(load_config_file(file, json_suffix=False), file)
 
 
 def check_map(cfg: StructuredLightConfig) -> GaussianMap:

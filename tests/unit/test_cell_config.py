@@ -206,7 +206,7 @@ def test_file_errors(tmp_path):
     p.write_text("robot: [unclosed\n")
     with pytest.raises(ConfigError) as ei:
         load_cell_config(p)
-    assert "not valid YAML" in ei.value.reason and ei.value.field.startswith("line")
+    assert "invalid YAML" in ei.value.reason and ei.value.field.startswith("line")
     p.write_text("")
     with pytest.raises(ConfigError, match="empty"):
         load_cell_config(p)

@@ -86,10 +86,10 @@ def test_unmeasured_entity_and_file_errors(tmp_path):
     d["settings"][1]["entities"] = {"width": copy.deepcopy(d["settings"][0]["entities"]["width"])}
     with pytest.raises(ConfigError, match="entities.height: no setting"):
         Plan.from_dict(d)
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="not found"):
         Plan.load(tmp_path / "missing.yaml")
     (tmp_path / "evil.yaml").write_text("!!python/object/apply:os.system ['true']\n")
-    with pytest.raises(ConfigError, match=r"\(syntax\)"):          # safe loading only
+    with pytest.raises(ConfigError, match=r"line 1, column 1: invalid YAML"):          # safe loading only
         Plan.load(tmp_path / "evil.yaml")
 
 

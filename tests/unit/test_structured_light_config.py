@@ -66,7 +66,7 @@ def test_bad_yaml_and_missing_file(tmp_path):
     p.write_text("part: [unclosed\n")
     with pytest.raises(ConfigError, match="invalid YAML"):
         slc.load(p)
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="not found"):
         slc.load(tmp_path / "missing.yaml")
 
 
