@@ -17,9 +17,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from common.errors import ConfigError
+from common.errors import ConfigError, unknown_key_reason
+from common.limits import THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from controller import decision
+from planner.plan import content_digest
 
 
 # --------------------------------------------------------------------------- value objects
@@ -83,6 +85,8 @@ class Plan:
     entities: dict[str, EntitySpec]
     model: dict = field(default_factory=dict)
     tcp_T_cam: np.ndarray | None = None
+    stated_digest: bool = field(default=False, compare=False)   # the file stated its plan_digest
+                                                                 # (and it matched the content)
 
     def candidates(self, entity: str) -> list[Setting]:
         """Settings that measure ``entity``, best planned probability first
@@ -142,11 +146,15 @@ class Plan:
         return "sha256:" + hashlib.sha256(blob).hexdigest()
 
 
-def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>") -> None:
+def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>", *,
+                          recipe_name: str | None = None, recipe_source: str | None = None) -> None:
     """A plan made for another recipe is refused before any motion."""
     if plan.recipe_digest != recipe_digest:
+        made_for = f"{recipe_name!r} (digest {plan.recipe_digest!r})" if recipe_name else repr(plan.recipe_digest)
+        this = f"{recipe_source} (digest {recipe_digest!r})" if recipe_source else repr(recipe_digest)
         raise ConfigError(source, "recipe_digest",
-                          f"plan was made for recipe {plan.recipe_digest!r}, not for this recipe {recipe_digest!r}")
+                          f"plan was made for recipe {made_for}, not for this recipe {this}; "
+                          f"re-plan with `viper plan`")
 
 
 # --------------------------------------------------------------------------- parsing
@@ -165,7 +173,7 @@ class _R:
             self.fail(fld or "(top level)", f"expected a mapping, got {type(v).__name__}")
         unknown = sorted(set(map(str, v)) - required - optional)
         if unknown:
-            self.fail(_join(fld, unknown[0]), f"unknown key (allowed: {', '.join(sorted(required | optional))})")
+            self.fail(_join(fld, unknown[0]), unknown_key_reason(unknown[0], required | optional))
         for k in sorted(required):
             if k not in v:
                 self.fail(_join(fld, k), "missing")
@@ -238,6 +246,8 @@ def _parse_plan(data: Any, source: str) -> Plan:
     model = top.get("model") or {}
     if not isinstance(model, dict):
         r.fail("model", "expected a mapping")
+    if model.get("base_T_part") is not None:          # the fixture the plan was made for
+        r.transform(model["base_T_part"], "model.base_T_part")
     tcp_T_cam = r.transform(top["tcp_T_cam"], "tcp_T_cam") if "tcp_T_cam" in top else None
 
     ents_raw = top["entities"]
@@ -251,7 +261,8 @@ def _parse_plan(data: Any, source: str) -> Plan:
             str(name),
             r.number(spec["nominal_mm"], f + ".nominal_mm", lo=0, lo_open=True),
             r.number(spec["tolerance_mm"], f + ".tolerance_mm", lo=0, lo_open=True),
-            r.number(spec["threshold"], f + ".threshold", lo=0.5, hi=1.0, lo_open=True, hi_open=True))
+            r.number(spec["threshold"], f + ".threshold", lo=THRESHOLD_RANGE[0], hi=THRESHOLD_RANGE[1],
+                     lo_open=True, hi_open=True))
 
     sets_raw = top["settings"]
     if not isinstance(sets_raw, list) or not sets_raw:
@@ -317,6 +328,12 @@ def _parse_plan(data: Any, source: str) -> Plan:
         r.fail(f"entities.{unmeasured[0]}", "no setting of the plan measures this entity")
     plan = Plan("", recipe_digest, tuple(settings), entities, dict(model), tcp_T_cam)
     digest = top.get("plan_digest")
-    digest = r.string(digest, "plan_digest") if digest is not None else plan.content_digest()
-    object.__setattr__(plan, "plan_digest", digest)
+    if digest is not None:
+        digest = r.string(digest, "plan_digest")
+        content = content_digest(top)
+        if digest != content:
+            r.fail("plan_digest", f"{digest!r} does not match the plan's content ({content!r}): the file was "
+                                  "changed after it was planned; re-plan with `viper plan`")
+        object.__setattr__(plan, "stated_digest", True)
+    object.__setattr__(plan, "plan_digest", digest if digest is not None else plan.content_digest())
     return plan

@@ -149,7 +149,15 @@ register_backend("plc", "modbus", _modbus_plc)
 
 
 def build_robot(cfg: CellConfig):
-    return backend_builder(cfg, "robot", cfg.robot.backend)(cfg)
+    builder = backend_builder(cfg, "robot", cfg.robot.backend)
+    if not cfg.robot.options:
+        return builder(cfg)
+    try:
+        return builder(cfg)
+    except (TypeError, ValueError) as exc:      # a value in robot.options the backend refuses
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(cfg.file, "robot.options", f"refused by the {cfg.robot.backend} backend: {exc}") from None
 
 
 def build_lens(cfg: CellConfig):

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from common.errors import ConfigError
 from common.yamlio import load_config_file
 
 PLAN_FORMAT = "viper-plan/1"
@@ -213,8 +214,16 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | Path) -> "Plan":
-        """Read a plan file (common.yamlio: ConfigError naming the file on unreadable input)."""
-        return cls.from_dict(load_config_file(path))
+        """Read a plan file (common.yamlio: ConfigError naming the file on unreadable input);
+        a stated ``plan_digest`` must match the content (a plan edited after planning is refused)."""
+        d = load_config_file(path)
+        if isinstance(d, dict) and "plan_digest" in d:
+            content = content_digest(d)
+            if d["plan_digest"] != content:
+                raise ConfigError(str(path), "plan_digest", f"{d['plan_digest']!r} does not match the plan's "
+                                  f"content ({content!r}): the file was changed after it was planned; "
+                                  "re-plan with `viper plan`")
+        return cls.from_dict(d)
 
 
 def content_digest(d: dict) -> str:

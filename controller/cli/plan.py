@@ -72,17 +72,25 @@ def _fail(msg: str, code: int = 2) -> int:
 
 
 def load_cell(path: str):
-    """(planner.kinematics.Cell, lens tables dict) from a cell config file (ConfigError on bad input)."""
+    """(planner.kinematics.Cell, lens tables dict) from a cell config file (ConfigError on bad
+    input, an unreachable home pose included)."""
+    from controller.plan_checks import cell_kinematics
     from drivers.cell_config import load_cell_config
-    from planner.kinematics import cell_kinematics_from_config
     c = load_cell_config(path)
-    try:
-        cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
-                                           joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm)
-    except ValueError as exc:
-        from drivers.errors import ConfigError
-        raise ConfigError(path, "ur5e_dh", str(exc)) from None
-    return cell, c.lens.calibration.as_tables()
+    return cell_kinematics(c), c.lens.calibration.as_tables()
+
+
+def warn_mesh(recipe, path, out=None) -> None:
+    """Print the part mesh's problems the loader worked around (holes, winding, normals), once:
+    the planner's own MeshWarnings about the same mesh are silenced afterwards."""
+    import warnings
+
+    from planner.mesh import MeshWarning
+
+    inline = f"{recipe.source}: part: "
+    for w in recipe.extra.get("mesh_warnings", []):
+        print(f"viper: warning: {path}: part.mesh: {w.removeprefix(inline)}", file=out or sys.stderr)
+    warnings.simplefilter("ignore", MeshWarning)
 
 
 def summary(plan, seconds: float) -> dict:
@@ -136,6 +144,7 @@ def run(args) -> int:
         recipe = load_recipe(args.recipe)
     except ConfigError as exc:
         return _fail(str(exc))
+    warn_mesh(recipe, args.recipe)
     cell = tables = None
     if args.cell:
         try:

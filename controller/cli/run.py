@@ -11,7 +11,6 @@ summary compares every verdict with the truth.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -56,10 +55,11 @@ def _plan(args, recipe, cell_cfg):
 
     if args.plan:
         return Plan.load(args.plan), args.plan
-    from controller.cli.plan import load_cell
+    from controller.cli.plan import load_cell, warn_mesh
     from planner.coverage import plan_recipe
 
     kin, tables = load_cell(_cell_path(args))
+    warn_mesh(recipe, args.recipe)
     print(f"planning {recipe.name} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     planned = plan_recipe(recipe, cell=kin, optimizer=args.optimizer, seed=args.seed, lens_tables=tables)
@@ -73,23 +73,6 @@ def _plan(args, recipe, cell_cfg):
     print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}",
           file=sys.stderr, flush=True)
     return Plan.load(out), str(out)
-
-
-def _check_camera(recipe, cell_cfg):
-    """A real camera must be the one the recipe (and so the plan) was computed for."""
-    if cell_cfg.camera.backend == "sim":
-        return
-    intr = getattr(cell_cfg.camera, "intrinsics", None)
-    if intr is None:
-        return
-    rc = recipe.camera
-    pairs = [("width_px", rc.width_px), ("height_px", rc.height_px), ("focal_length_mm", rc.focal_length_mm)]
-    for fld, want in pairs:
-        have = getattr(intr, fld, None)
-        if have is not None and not math.isclose(float(have), float(want), rel_tol=1e-6):
-            from drivers.errors import ConfigError
-            raise ConfigError(cell_cfg.source if hasattr(cell_cfg, "source") else "cell",
-                              f"camera.intrinsics.{fld}", f"{have} differs from the recipe's {want}")
 
 
 def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
@@ -190,6 +173,7 @@ def _run(args, signals) -> int:
     from controller.measure.engine import make_measure
     from controller.sequencer.messages import StepFault
     from controller.sequencer.packml import PackMLMachine, State
+    from controller.plan_checks import check_camera, check_plan
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
@@ -200,11 +184,12 @@ def _run(args, signals) -> int:
     recipe = load_recipe(args.recipe)
     cell_path = _cell_path(args)
     cell_cfg = load_cell_config(cell_path)
-    _check_camera(recipe, cell_cfg)
+    check_camera(recipe, cell_cfg)
     plan = plan_src = None
     if args.plan:                       # checked before the store is touched
         plan, plan_src = Plan.load(args.plan), args.plan
         _check_plan_cell(plan, cell_cfg, plan_src)
+        plan = check_plan(plan, recipe, cell_cfg, plan_src)   # the recipe's tolerances; set-points in the cell
     run_id = _new_run_id()
     store = _open_store(args, run_id)   # one owner per store: refused here, before anything moves
     try:
@@ -215,6 +200,7 @@ def _run(args, signals) -> int:
         if plan is None:
             plan, plan_src = _plan(args, recipe, cell_cfg)
             _check_plan_cell(plan, cell_cfg, plan_src)
+            plan = check_plan(plan, recipe, cell_cfg, plan_src)
         seed = recipe.planner.seed if args.seed is None else args.seed
 
         cell = build_cell(cell_cfg)

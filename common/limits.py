@@ -1,0 +1,12 @@
+"""Ranges that more than one loader checks, defined once (the recipe checks them; plans,
+cell configs and the decision refer to the same numbers)."""
+from __future__ import annotations
+
+# The decision threshold t: accept when P(conform) >= t, reject when P(not conform) >= t.
+# At or below 0.5 one measurement could be both; at 1 nothing is ever decided. Open interval.
+THRESHOLD_RANGE = (0.5, 1.0)
+
+# Sensor size: the largest area-scan sensors sold are ~150 MP (14204 x 10652 px); a bigger
+# number is a typo, and the simulated camera would try to allocate it.
+MAX_SENSOR_SIDE_PX = 30_000
+MAX_SENSOR_PIXELS = 250_000_000

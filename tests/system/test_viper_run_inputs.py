@@ -1,0 +1,95 @@
+"""`viper run --plan` on the simulated cell: a plan that does not match its recipe, its own
+digest or the cell's limits is refused before anything moves (exit 2, the plan file and the
+field named, no results store opened), and a recipe's threshold range is checked at the recipe."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from controller.cli.main import main
+from planner.plan import content_digest
+from test_viper_run import small_recipe
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "config" / "cells" / "sim.yaml"
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("planned")
+    recipe = small_recipe(tmp)
+    plan = tmp / "plan.yaml"
+    assert main(["plan", str(recipe), "--cell", str(SIM), "-o", str(plan)]) == 0
+    return recipe, yaml.safe_load(plan.read_text())
+
+
+def run(tmp_path, recipe, doc, capsys, *, redigest=False):
+    if redigest:
+        doc["plan_digest"] = content_digest(doc)
+    plan = tmp_path / "edited_plan.yaml"
+    plan.write_text(yaml.safe_dump(doc, sort_keys=False))
+    db = tmp_path / "r.db"
+    capsys.readouterr()
+    code = main(["run", str(recipe), "--cell", str(SIM), "--plan", str(plan), "--parts", "1", "--db", str(db)])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and "internal error" not in err
+    assert not db.exists() and "running" not in out         # refused before the cell ran
+    return code, err, str(plan)
+
+
+def test_loosened_tolerance_is_refused_by_the_digest(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    for e in doc["entities"].values():
+        e["tolerance_mm"] = 25.0
+    code, err, plan = run(tmp_path, recipe, doc, capsys)
+    assert code == 2 and f"viper: {plan}: plan_digest: " in err and "does not match" in err, err
+
+
+def test_loosened_tolerance_with_a_recomputed_digest_is_refused_by_the_recipe(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    name = next(iter(doc["entities"]))
+    doc["entities"][name]["tolerance_mm"] = 25.0
+    code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
+    assert code == 2 and f"viper: {plan}: entities.{name}.tolerance_mm: 25 differs from the recipe's" in err, err
+
+
+@pytest.mark.parametrize("key,value,field", [
+    ("focus_counts", 99999, "settings[0].focus_counts"),
+    ("aperture_step", 999, "settings[0].aperture_step"),
+])
+def test_lens_setpoint_outside_the_cell_is_refused_before_motion(tmp_path, planned, capsys, key, value, field):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["settings"][0][key] = value
+    code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
+    assert code == 2 and f"viper: {plan}: {field}: {value} outside the lens" in err, err
+
+
+def test_unreachable_pose_is_refused_before_motion(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["settings"][-1]["base_T_tcp"][0][3] += 4000.0
+    code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
+    n = len(doc["settings"]) - 1
+    assert code == 2 and f"viper: {plan}: settings[{n}].base_T_tcp: " in err and "not reachable" in err, err
+
+
+def test_a_plan_for_another_recipe_names_the_plan_file(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["recipe_digest"] = "0" * 64
+    code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
+    assert code == 2 and f"viper: {plan}: recipe_digest: plan was made for recipe 'pocket_block'" in err, err
+
+
+def test_a_2x3_base_T_part_is_a_clear_error(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["model"]["base_T_part"] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
+    assert code == 2 and f"viper: {plan}: model.base_T_part: expected a 4x4 matrix" in err, err
+
