@@ -29,6 +29,8 @@ from typing import Callable, Protocol, runtime_checkable
 import numpy as np
 from scipy import optimize, signal, special
 
+from common.limits import THRESHOLD_RANGE
+
 ACCEPT, REJECT, UNDECIDED, FAILED = "accept", "reject", "undecided", "failed"
 
 
@@ -166,8 +168,9 @@ def check_threshold(threshold: float) -> float:
     """The decision threshold must lie in (0.5, 1): at or below 0.5 both accept
     and reject could hold; 1 would never accept."""
     t = float(threshold)
-    if not (0.5 < t < 1.0):
-        raise ValueError(f"threshold {threshold!r} outside the open interval (0.5, 1)")
+    lo, hi = THRESHOLD_RANGE
+    if not (lo < t < hi):
+        raise ValueError(f"threshold {threshold!r} outside the open interval ({lo:g}, {hi:g})")
     return t
 
 

@@ -14,10 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from common.errors import ConfigError
+from common.errors import ConfigError, did_you_mean, unknown_key_reason
+from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from planner.camera import CameraModel
 from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
+from planner.optimize.result import OPTIMIZERS
 
 TOP_KEYS = {"name", "part", "entities", "requirements", "camera", "robot_error", "planner",
             "structured_light", "description"}
@@ -50,7 +52,7 @@ class _Collector:
             return {}
         for k in value:
             if k not in allowed:
-                self.add(f"{field}.{k}" if field else str(k), f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                self.add(f"{field}.{k}" if field else str(k), unknown_key_reason(k, allowed))
         for k in sorted(required):
             if k not in value:
                 self.add(f"{field}.{k}" if field else k, "missing")
@@ -150,6 +152,9 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
                 raise ValueError("part.faces: must be a list of [i, j, k] triangles")
             if faces.min() < 0 or faces.max() >= len(verts):
                 raise ValueError(f"part.faces: vertex index out of range 0..{len(verts) - 1}")
+            bad = np.flatnonzero(~np.all(np.isfinite(verts), axis=1))
+            if len(bad):
+                raise ValueError(f"part.vertices[{bad[0]}]: must be finite numbers, got {verts[bad[0]].tolist()}")
         except (TypeError, ValueError) as exc:
             msg = str(exc)
             fld, _, reason = msg.partition(": ") if msg.startswith("part.") else ("part.vertices", "", msg)
@@ -163,8 +168,12 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     if pitch and min(pitch) <= 0:
         c.add("camera.pixel_pitch_mm", f"must be positive, got {pitch}")
         pitch = None
-    w_px = c.number(cam.get("width_px"), "camera.width_px", lo=1, integer=True)
-    h_px = c.number(cam.get("height_px"), "camera.height_px", lo=1, integer=True)
+    w_px = c.number(cam.get("width_px"), "camera.width_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
+    h_px = c.number(cam.get("height_px"), "camera.height_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
+    if w_px and h_px and w_px * h_px > MAX_SENSOR_PIXELS:
+        c.add("camera.width_px", f"{w_px} x {h_px} px = {w_px * h_px / 1e6:g} MP is above the limit of "
+                                 f"{MAX_SENSOR_PIXELS / 1e6:g} MP")
+        w_px = None
     f = c.number(cam.get("focal_length_mm"), "camera.focal_length_mm", lo=0, lo_open=True)
     fnum = c.number(cam.get("f_number"), "camera.f_number", lo=0, lo_open=True, default=16.0)
     d_img = c.number(cam.get("image_distance_mm"), "camera.image_distance_mm", lo=0, lo_open=True)
@@ -185,8 +194,9 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     # requirements
     req = c.mapping(doc.get("requirements"), "requirements", REQ_KEYS, {"accuracy", "probability_threshold"})
     acc = c.number(req.get("accuracy"), "requirements.accuracy", lo=0, hi=1, lo_open=True, hi_open=True)
-    thr = c.number(req.get("probability_threshold"), "requirements.probability_threshold", lo=0, hi=1,
-                   lo_open=True, hi_open=True)
+    # the one check of the threshold's range: plans and decisions take it from here
+    thr = c.number(req.get("probability_threshold"), "requirements.probability_threshold",
+                   lo=THRESHOLD_RANGE[0], hi=THRESHOLD_RANGE[1], lo_open=True, hi_open=True)
     lmin = c.number(req.get("min_feature_mm"), "requirements.min_feature_mm", lo=0, lo_open=True, default=1.0)
     wmin = c.number(req.get("min_image_length_mm"), "requirements.min_image_length_mm", lo=0, lo_open=True)
     cmin = c.number(req.get("min_edge_contrast"), "requirements.min_edge_contrast", lo=0, hi=1, hi_open=True,
@@ -198,27 +208,29 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     pl = c.mapping(doc.get("planner"), "planner", PLAN_KEYS)
     model = pl.get("model", "default")
     if model not in MODELS:
-        c.add("planner.model", f"must be one of {', '.join(MODELS)}, got {model!r}")
+        c.add("planner.model", f"must be one of {', '.join(MODELS)}, got {model!r}{did_you_mean(model, MODELS)}")
     objective = pl.get("objective", "min_probability")
     if objective not in OBJECTIVES:
-        c.add("planner.objective", f"must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+        c.add("planner.objective", f"must be one of {', '.join(OBJECTIVES)}, got {objective!r}"
+                                   f"{did_you_mean(objective, OBJECTIVES)}")
     optimizer = pl.get("optimizer", "default")
-    if not isinstance(optimizer, str):
-        c.add("planner.optimizer", f"must be a string, got {optimizer!r}")
+    if optimizer not in OPTIMIZERS:
+        c.add("planner.optimizer", f"must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}"
+                                   f"{did_you_mean(optimizer, OPTIMIZERS)}")
     seed = c.number(pl.get("seed"), "planner.seed", lo=0, integer=True, default=0)
-    nz = c.mapping(pl.get("measurement_noise"), "planner.error_model.measurement_noise", NOISE_KEYS)
+    nz = c.mapping(pl.get("measurement_noise"), "planner.measurement_noise", NOISE_KEYS)
     noise = MeasurementNoise()
     nmodel = nz.get("model", "pixel")
-    sigma = c.number(nz.get("sigma_px"), "planner.error_model.measurement_noise.sigma_px", lo=0, default=0.0)
+    sigma = c.number(nz.get("sigma_px"), "planner.measurement_noise.sigma_px", lo=0, default=0.0)
     if nmodel not in ("pixel", "subpixel"):
-        c.add("planner.error_model.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
+        c.add("planner.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
     elif nmodel == "subpixel" and not nz.get("sigma_px"):
-        c.add("planner.error_model.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
+        c.add("planner.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
     elif sigma is not None:
         noise = MeasurementNoise(nmodel, sigma)
     options = PlannerOptions(model if model in MODELS else "default", noise,
                              objective if objective in OBJECTIVES else "min_probability",
-                             optimizer if isinstance(optimizer, str) else "default", seed or 0)
+                             optimizer if optimizer in OPTIMIZERS else "default", seed or 0)
 
     # entities
     ents = []
@@ -255,6 +267,10 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
                             pts = (np.array(a), np.array(b))
             nom = c.number(e.get("nominal_mm"), f"{fld}.nominal_mm", lo=0, lo_open=True)
             tol = c.number(e.get("tolerance_mm"), f"{fld}.tolerance_mm", lo=0, lo_open=True)
+            if nom is not None and tol is not None and tol >= nom:
+                c.add(f"{fld}.tolerance_mm", f"{tol:g} mm is not smaller than the nominal {nom:g} mm "
+                                             f"(a tolerance is +- around the nominal length)")
+                tol = None
             if pts is not None and nom is not None and tol is not None and isinstance(en, str):
                 geo = float(np.linalg.norm(pts[1] - pts[0]))
                 if abs(geo - nom) > max(tol, 1e-6 * nom) * 10:

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import urlparse
 
+from common.errors import unknown_key_reason, unknown_value_reason
+from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
 from common.yamlio import load_config_file
 
 from .errors import ConfigError
@@ -78,8 +80,7 @@ class _Checker:
         if allowed is not None:
             unknown = sorted(set(value) - set(allowed))
             if unknown:
-                self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0],
-                          f"unknown key (allowed: {', '.join(allowed)})")
+                self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0], unknown_key_reason(unknown[0], allowed))
         for k in required:
             if k not in value:
                 self.fail(f"{fld}.{k}" if fld else k, "missing")
@@ -103,7 +104,7 @@ class _Checker:
         if not isinstance(value, str) or not value:
             self.fail(fld, f"expected a non-empty string, got {value!r}")
         if choices is not None and value not in choices:
-            self.fail(fld, f"unknown value {value!r} (choose one of: {', '.join(choices)})")
+            self.fail(fld, unknown_value_reason(value, choices))
         return value
 
     def boolean(self, value, fld: str) -> bool:
@@ -349,10 +350,13 @@ def _parse_intrinsics(c: _Checker, d) -> CameraIntrinsics:
         if v > 1.0:
             c.fail(f"camera.intrinsics.pixel_pitch_mm[{i}]", f"{v:g} mm is above the limit <= 1 mm "
                    "(pixel pitch is given in mm, e.g. 0.0055)")
+    w = c.number(d["width_px"], "camera.intrinsics.width_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
+    h = c.number(d["height_px"], "camera.intrinsics.height_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
+    if w * h > MAX_SENSOR_PIXELS:
+        c.fail("camera.intrinsics.width_px", f"{w} x {h} px = {w * h / 1e6:g} MP is above the limit of "
+                                             f"{MAX_SENSOR_PIXELS / 1e6:g} MP")
     return CameraIntrinsics(
-        pixel_pitch_mm=pp,
-        width_px=c.number(d["width_px"], "camera.intrinsics.width_px", lo=1, integer=True),
-        height_px=c.number(d["height_px"], "camera.intrinsics.height_px", lo=1, integer=True),
+        pixel_pitch_mm=pp, width_px=w, height_px=h,
         focal_length_mm=c.number(d["focal_length_mm"], "camera.intrinsics.focal_length_mm",
                                  lo=0, lo_open=True))
 

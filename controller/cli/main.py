@@ -243,8 +243,8 @@ def cmd_check(args) -> int:
             print(f"viper: {e}", file=sys.stderr)
         print(f"{len(errors)} problem(s) found", file=sys.stderr)
         return EXIT_FAIL
-    for w in recipe.extra.get("mesh_warnings", []):
-        print(f"viper: warning: {args.recipe}: part.mesh: {w}", file=sys.stderr)
+    from controller.cli.plan import warn_mesh
+    warn_mesh(recipe, args.recipe)
     print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else ""))
     return EXIT_OK
 

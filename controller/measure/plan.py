@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from common.errors import ConfigError
+from common.errors import ConfigError, unknown_key_reason
 from common.yamlio import load_config_file
 from controller.measure.edges import MeasureOptions
 from planner.camera import CameraModel
@@ -80,7 +80,8 @@ def _keys(d, allowed, file, fld):
         raise ConfigError(file, fld, f"expected a mapping, got {type(d).__name__}")
     extra = sorted(set(d) - set(allowed))
     if extra:
-        raise ConfigError(file, fld, f"unknown key(s) {', '.join(map(str, extra))} (allowed: {', '.join(allowed)})")
+        field = f"{fld}.{extra[0]}" if fld != "(top level)" else str(extra[0])
+        raise ConfigError(file, field, unknown_key_reason(extra[0], allowed))
 
 
 def load_measure_plan(path) -> MeasurePlan:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from common.errors import ConfigError
+from common.errors import ConfigError, unknown_key_reason
 from common.yamlio import load_config_file
 
 from .gaussian_map import GaussianMap, GaussianMapError, gaussian_map_from_mesh
@@ -70,7 +70,7 @@ class _V:
             raise self.err(field, f"expected a mapping, got {type(obj).__name__}")
         extra = set(obj) - allowed
         if extra:
-            raise self.err(f"{field}.{sorted(extra)[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            raise self.err(f"{field}.{sorted(extra)[0]}", unknown_key_reason(sorted(extra)[0], allowed))
         missing = required - set(obj)
         if missing:
             raise self.err(f"{field}.{sorted(missing)[0]}", "required")

@@ -93,3 +93,16 @@ def test_a_2x3_base_T_part_is_a_clear_error(tmp_path, planned, capsys):
     code, err, plan = run(tmp_path, recipe, doc, capsys, redigest=True)
     assert code == 2 and f"viper: {plan}: model.base_T_part: expected a 4x4 matrix" in err, err
 
+
+def test_threshold_range_is_checked_once_at_the_recipe(tmp_path, capsys):
+    recipe = small_recipe(tmp_path)
+    doc = yaml.safe_load(recipe.read_text())
+    doc["requirements"]["probability_threshold"] = 0.4
+    recipe.write_text(yaml.safe_dump(doc))
+    field = f"viper: {recipe}: requirements.probability_threshold: must be > 0.5"
+    assert main(["check", str(recipe)]) == 1
+    assert field in capsys.readouterr().err
+    # viper run stops at the recipe, before planning
+    assert main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(tmp_path / "r.db")]) == 2
+    out, err = capsys.readouterr()
+    assert field in err and "planning" not in err and not (tmp_path / "r.db").exists()

@@ -176,6 +176,19 @@ def test_unknown_keys(raw):
     expect(mutate(raw, "colour", "red"), "colour", "unknown key")
 
 
+def test_unknown_keys_and_values_suggest_the_closest(raw):
+    expect(mutate(raw, "lens.baudrat", 9600), "lens.baudrat", "unknown key (did you mean 'baudrate'?)")
+    expect(mutate(raw, "pose_tolerence", {}), "pose_tolerence", "did you mean 'pose_tolerance'?")
+    expect(mutate(raw, "robot.backend", "ur_rtd"), "robot.backend", "unknown value 'ur_rtd' (did you mean 'ur_rtde'?)")
+
+
+@pytest.mark.parametrize("w,h,reason", [(200_000, 200_000, "above the limit <= 30000"),
+                                        (20_000, 20_000, "above the limit of 250 MP")])
+def test_sensor_size_is_bounded(raw, w, h, reason):
+    expect(mutate(mutate(raw, "camera.intrinsics.width_px", w), "camera.intrinsics.height_px", h),
+           "camera.intrinsics.width_px", reason)
+
+
 @pytest.mark.parametrize("path,value,field,reason", [
     ("home_pose", [1, 2, 3], "home_pose", "list of 6 numbers"),
     ("tcp_T_cam", [0, 0, "x", 0, 0, 0], "tcp_T_cam[2]", "expected a number"),

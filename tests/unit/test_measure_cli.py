@@ -119,7 +119,7 @@ def test_unreadable_image_and_black_frame(rendered, capsys, tmp_path):
     (lambda p: p["settings"][0].update(entities=["nope"]), "settings[0].entities"),
     (lambda p: p["settings"][0].update(cam_T_part=[[1, 0], [0, 1]]), "settings[0].cam_T_part"),
     (lambda p: p["settings"][0].update(pose=[0, 0, 0, 0, 0, 0]), "settings[0]"),
-    (lambda p: p.update(extra=1), "(top level)"),
+    (lambda p: p.update(extra=1), "extra"),
     (lambda p: p["settings"][0].update(focus_distance_mm=5.0), "settings[0].focus_distance_mm"),
     (lambda p: p.update(measure={"search_px": "lots"}), "measure"),
 ])

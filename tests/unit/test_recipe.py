@@ -42,6 +42,23 @@ def test_good_recipe_loads(tmp_path):
     (lambda s: s.replace("nominal_mm: 100", "nominal_mm: 180"), "nominal_mm", "disagrees"),
     (lambda s: s.replace("camera:", "kamera:"), "camera", "missing"),
     (lambda s: s + "planner: {model: magic}\n", "planner.model", "must be one of"),
+    # values that used to be accepted and used
+    (lambda s: s.replace("tolerance_mm: 0.5", "tolerance_mm: 120"), "(E1).tolerance_mm", "not smaller than the nominal"),
+    (lambda s: s + "planner: {optimizer: defualt}\n", "planner.optimizer", "did you mean 'default'?"),
+    (lambda s: s.replace("width_px: 512, height_px: 480", "width_px: 200000, height_px: 200000"),
+     "camera.width_px", "<= 30000"),
+    (lambda s: s.replace("width_px: 512, height_px: 480", "width_px: 20000, height_px: 20000"),
+     "camera.width_px", "above the limit of 250 MP"),
+    (lambda s: s + "planner: {measurement_noise: {model: gauss}}\n", "planner.measurement_noise.model", "subpixel"),
+    # the threshold's one range, (0.5, 1), checked here and nowhere looser
+    (lambda s: s.replace("probability_threshold: 0.95", "probability_threshold: 0.4"),
+     "requirements.probability_threshold", "must be > 0.5"),
+    (lambda s: s.replace("probability_threshold: 0.95", "probability_threshold: 0.5"),
+     "requirements.probability_threshold", "must be > 0.5"),
+    # did-you-mean for unknown keys
+    (lambda s: s.replace("tolerance_mm: 0.5", "tolerence_mm: 0.5"), "entities[0].tolerence_mm",
+     "unknown key (did you mean 'tolerance_mm'?)"),
+    (lambda s: s.replace("requirements:", "requirments:"), "requirments", "did you mean 'requirements'?"),
 ])
 def test_bad_recipes_name_field_and_reason(tmp_path, mutate, field, reason):
     p = write(tmp_path, mutate(GOOD))
@@ -97,3 +114,37 @@ def test_entity_off_the_mesh_is_named(tmp_path):
     recipe, errors = check_recipe(p)
     assert recipe is None
     assert any("floor_front" in e.field and "from the part surface" in e.reason for e in errors), errors
+
+
+INLINE = """
+part:
+  vertices: [[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0], [0, 0, 50], [100, 0, 50], [100, 100, 50], [0, 100, 50]]
+  faces: [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5],
+          [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]]
+"""
+
+
+def test_nan_vertex_in_an_inline_mesh_is_refused(tmp_path):
+    p = write(tmp_path, GOOD + INLINE.replace("[100, 100, 50]", "[.nan, 100, 50]"))
+    recipe, errors = check_recipe(p)
+    assert recipe is None
+    assert [(e.field, e.reason) for e in errors] == [("part.vertices[6]", "must be finite numbers, got [nan, 100.0, 50.0]")]
+    assert check_recipe(write(tmp_path, GOOD + INLINE))[1] == []
+
+
+def test_a_mesh_with_a_hole_is_planned_with_a_warning(tmp_path, capsys):
+    from controller.cli.main import main
+
+    holed = INLINE.replace("[4, 5, 6], [4, 6, 7], ", "")          # the top face is missing
+    p = write(tmp_path, GOOD + holed)
+    recipe, errors = check_recipe(p)
+    assert not errors and any("not watertight" in w for w in recipe.extra["mesh_warnings"])
+    main(["plan", str(p), "-o", str(tmp_path / "plan.yaml")])
+    err = capsys.readouterr().err
+    assert f"viper: warning: {p}: part.mesh: " in err and "not watertight" in err, err
+
+
+def test_did_you_mean_is_only_offered_when_close(tmp_path):
+    _, errors = check_recipe(write(tmp_path, GOOD + "zzz: 1\n"))
+    (e,) = errors
+    assert e.field == "zzz" and e.reason.startswith("unknown key (allowed: ") and "did you mean" not in e.reason

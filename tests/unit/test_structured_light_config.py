@@ -40,6 +40,8 @@ def test_example_recipe_loads():
     (lambda d: d.pop("structured_light"), "structured_light", "required"),
     (lambda d: d["structured_light"]["diffuse"]["regions"][0].update(kd=0), "regions[0].kd", "> 0.0"),
     (lambda d: d["structured_light"]["sensor"].update(focus=3), "sensor.focus", "unknown key"),
+    (lambda d: d["structured_light"]["sensor"].update(camera=[]), "sensor.camera",
+     "unknown key (did you mean 'cameras'?)"),
     (lambda d: d["structured_light"]["sensor"]["cameras"][1].pop("baseline_mm"), "cameras[1].baseline_mm",
      "required"),
     (lambda d: d["structured_light"]["surfaces"].update(axis=[0, 0, 0]), "surfaces.axis", "zero"),
