@@ -234,10 +234,16 @@ def cmd_check(args) -> int:
 
     recipe, errors = check_recipe(args.recipe)
     if args.cell:
-        try:
-            load_cell_or_none(args.cell)
-        except ConfigError as exc:
-            errors.append(exc)
+        from controller.plan_checks import cell_kinematics
+        from drivers.cell_config import check_cell_config
+
+        cell, cell_errors = check_cell_config(args.cell)
+        errors += cell_errors
+        if cell is not None:
+            try:
+                cell_kinematics(cell)                  # a home pose the arm cannot reach
+            except ConfigError as exc:
+                errors.append(exc)
     if errors:
         for e in errors:
             print(f"viper: {e}", file=sys.stderr)

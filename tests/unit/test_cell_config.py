@@ -266,3 +266,36 @@ def test_joint_limits_and_clearance_reach_the_planner(raw):
     # defaults when absent
     plain = parse_cell_config(copy.deepcopy(raw), "cell.yaml")
     assert plain.clearance_mm == 10.0 and plain.joint_limits_rad is None
+
+
+def test_every_section_problem_is_listed_in_one_pass(raw, tmp_path, capsys):
+    from controller.cli.main import main
+    from drivers.cell_config import check_cell_config_dict
+
+    d = mutate(raw, "lens.baudrat", 9600)
+    d = mutate(d, "camera.gain_db", 99)
+    d = mutate(d, "home_pose", [1, 2])
+    d = mutate(d, "colour", "red")
+    del d["pose_tolerance"]
+    cfg, errors = check_cell_config_dict(d, "cell.yaml")
+    assert cfg is None
+    assert [e.field for e in errors] == ["colour", "pose_tolerance", "lens.baudrat", "camera.gain_db", "home_pose"]
+    assert all(e.file == "cell.yaml" for e in errors)
+    with pytest.raises(ConfigError, match="colour: unknown key"):
+        parse_cell_config(d, "cell.yaml")
+    p = tmp_path / "cell.yaml"
+    p.write_text(yaml.safe_dump(d))
+    recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
+    assert main(["check", recipe, "--cell", str(p)]) == 1
+    err = capsys.readouterr().err
+    assert "5 problem(s) found" in err and f"viper: {p}: camera.gain_db: " in err
+
+
+def test_viper_check_refuses_an_unreachable_home_pose(raw, tmp_path, capsys):
+    from controller.cli.main import main
+
+    p = tmp_path / "cell.yaml"
+    p.write_text(yaml.safe_dump(mutate(raw, "home_pose", [3000.0, 0.0, 480.0, 0.0, 3.14159, 0.0])))
+    recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
+    assert main(["check", recipe, "--cell", str(p)]) == 1
+    assert f"viper: {p}: home_pose: " in capsys.readouterr().err

@@ -195,3 +195,22 @@ def test_bad_robot_option_value_names_the_field(tmp_path):
         build_cell(cfg)
     assert (ei.value.file, ei.value.field) == (str(tmp_path / "c.yaml"), "robot.options")
     assert "commanded" in ei.value.reason
+
+
+def test_viper_measure_refuses_an_edited_plan(tmp_path, recipe):
+    from controller.measure.plan import measure_plan_from_viper_plan
+    from planner import plan as pp
+
+    setting = pp.PlannedSetting(index=0, cam_T_part=np.eye(4), focus_distance_mm=400.0, image_distance_mm=26.7,
+                                f_number=8.0, entities=[pp.PlannedEntity("width", 0.97, 0.0, 0.002, 4e-6, 0.005,
+                                                                         480.0)])
+    plan = pp.Plan("two_lengths", recipe.digest, [setting], [pp.EntityRequirement("width", 25.0, 0.01, 0.95)])
+    p = tmp_path / "plan.yaml"
+    plan.dump(p)
+    assert measure_plan_from_viper_plan(p, recipe).settings[0].entities == ("width",)
+    d = yaml.safe_load(p.read_text())
+    d["model"]["settings"][0]["cam_T_part"][0][3] = 30.0          # the camera pose moved by hand
+    p.write_text(yaml.safe_dump(d))
+    with pytest.raises(ConfigError) as ei:
+        measure_plan_from_viper_plan(p, recipe)
+    assert (ei.value.file, ei.value.field) == (str(p), "plan_digest")
