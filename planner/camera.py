@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
+
 
 @dataclass(frozen=True)
 class CameraModel:
@@ -33,6 +35,10 @@ class CameraModel:
             (rx > 0 and ry > 0, "pixel_pitch_mm", f"must be positive, got {self.pixel_pitch_mm}"),
             (self.width_px > 0 and self.height_px > 0, "width_px/height_px",
              f"must be positive, got {self.width_px} x {self.height_px}"),
+            (max(self.width_px, self.height_px) <= MAX_SENSOR_SIDE_PX
+             and self.width_px * self.height_px <= MAX_SENSOR_PIXELS, "width_px",
+             f"{self.width_px} x {self.height_px} px is above the limit of {MAX_SENSOR_SIDE_PX} px a side "
+             f"and {MAX_SENSOR_PIXELS / 1e6:g} MP"),
             (self.focal_length_mm > 0, "focal_length_mm", f"must be positive, got {self.focal_length_mm}"),
             (self.f_number > 0, "f_number", f"must be positive, got {self.f_number}"),
         ]

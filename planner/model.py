@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.limits import THRESHOLD_RANGE
 from planner.camera import CameraModel
 
 
@@ -75,8 +76,10 @@ class Requirements:
     def __post_init__(self):
         if not (0.0 < self.accuracy < 1.0):
             raise ValueError(f"requirements.accuracy: must be in (0, 1), got {self.accuracy}")
-        if not (0.0 < self.probability_threshold < 1.0):
-            raise ValueError(f"requirements.probability_threshold: must be in (0, 1), got {self.probability_threshold}")
+        lo, hi = THRESHOLD_RANGE            # the one range (common/limits.py), as the recipe checks it
+        if not (lo < self.probability_threshold < hi):
+            raise ValueError(f"requirements.probability_threshold: must be in ({lo:g}, {hi:g}), "
+                             f"got {self.probability_threshold}")
         if not self.min_feature_mm > 0:
             raise ValueError(f"requirements.min_feature_mm: must be > 0, got {self.min_feature_mm}")
         if not (0.0 <= self.min_edge_contrast < 1.0):

@@ -148,3 +148,22 @@ def test_did_you_mean_is_only_offered_when_close(tmp_path):
     _, errors = check_recipe(write(tmp_path, GOOD + "zzz: 1\n"))
     (e,) = errors
     assert e.field == "zzz" and e.reason.startswith("unknown key (allowed: ") and "did you mean" not in e.reason
+
+
+def test_threshold_and_sensor_limits_are_the_same_everywhere(tmp_path):
+    """One range per quantity (common/limits.py): the planner's own value objects agree with the
+    recipe loader, so no later stage accepts what the recipe refused (or the reverse)."""
+    from common.limits import THRESHOLD_RANGE
+    from controller.decision import check_threshold
+    from planner.camera import CameraModel
+    from planner.model import Requirements
+
+    assert THRESHOLD_RANGE == (0.5, 1.0)
+    for t in (0.4, 0.5, 1.0):
+        with pytest.raises(ValueError, match="probability_threshold"):
+            Requirements(0.98, t)
+        with pytest.raises(ValueError):
+            check_threshold(t)
+    with pytest.raises(ValueError, match="camera.width_px: 200000 x 200000 px is above the limit"):
+        CameraModel((0.01, 0.01), 200_000, 200_000, 25.0)
+    CameraModel((0.00345, 0.00345), 14204, 10652, 25.0)        # a 151 MP sensor is fine
