@@ -225,11 +225,25 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
     raw["plc"]["heartbeat_period_s"] = 0.01
     cell_path = tmp_path / "cell.yaml"
     cell_path.write_text(yaml.safe_dump(raw))
+    # a plan viper run accepts for the recipe and cell (plan_checks): the recipe's digest and
+    # entities, a reachable flange pose (the home pose), lens set-points in range, its own digest
+    from controller.recipe import load_recipe
+    from planner.geometry import matrix_from_pose6
+    from planner.plan import content_digest
+
+    recipe_path = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
+    recipe = load_recipe(recipe_path)
+    thr = recipe.requirements.probability_threshold
+    doc = dict(recipe_digest=recipe.digest,
+               entities={e.name: dict(nominal_mm=e.nominal_mm, tolerance_mm=e.tolerance_mm, threshold=thr)
+                         for e in recipe.entities},
+               settings=[dict(index=0, base_T_tcp=matrix_from_pose6(np.asarray(raw["home_pose"], float)).tolist(),
+                              focus_counts=600, aperture_step=16,
+                              entities={e.name: dict(mean_mm=0.0, sd_mm=0.001, p_planned=0.99)
+                                        for e in recipe.entities})])
+    doc["plan_digest"] = content_digest(doc)
     plan_path = tmp_path / "plan.yaml"
-    plan_path.write_text(yaml.safe_dump(dict(
-        recipe_digest="sha256:any", entities={"width": dict(nominal_mm=25.0, tolerance_mm=0.05, threshold=0.9)},
-        settings=[dict(index=0, base_T_tcp=np.eye(4).tolist(), focus_counts=600, aperture_step=16,
-                       entities={"width": dict(mean_mm=0.0, sd_mm=0.001, p_planned=0.99)})])))
+    plan_path.write_text(yaml.safe_dump(doc))
     seen = {}
 
     def stand_in(cell, plan, recipe, store, measure, n_parts, on_part=None, *, config=None, engine=None,
@@ -246,7 +260,7 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
         return cycle.RunSummary([], "done", cycle.State.COMPLETE, "", [], "test-run")
 
     monkeypatch.setattr(cycle, "run_parts", stand_in)
-    code = main(["run", os.path.join(ROOT, "config", "recipes", "stepped_block.yaml"), "--cell", str(cell_path),
+    code = main(["run", recipe_path, "--cell", str(cell_path),
                  "--plan", str(plan_path), "--parts", "1", "--db", str(tmp_path / "r.db")])
     out = capsys.readouterr()
     assert code == 0, out.err
