@@ -10,3 +10,6 @@ THRESHOLD_RANGE = (0.5, 1.0)
 # number is a typo, and the simulated camera would try to allocate it.
 MAX_SENSOR_SIDE_PX = 30_000
 MAX_SENSOR_PIXELS = 250_000_000
+
+# Pixel pitch is given in mm: a value above 1 mm is a pitch written in micrometres.
+MAX_PIXEL_PITCH_MM = 1.0

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 from common.errors import ConfigError, did_you_mean, unknown_key_reason
-from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
+from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from planner.camera import CameraModel
 from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
@@ -56,6 +56,8 @@ class _Collector:
         for k in sorted(required):
             if k not in value:
                 self.add(f"{field}.{k}" if field else k, "missing")
+            elif value[k] is None:          # `key:` with nothing after it
+                self.add(f"{field}.{k}" if field else k, "missing (the key has no value)")
         return value
 
     def number(self, value, field: str, *, lo=None, hi=None, lo_open=False, hi_open=False,
@@ -84,7 +86,11 @@ class _Collector:
         if not isinstance(value, (list, tuple)) or len(value) != n:
             self.add(field, f"must be a list of {n} numbers, got {value!r}")
             return None
-        out = [self.number(v, f"{field}[{i}]", lo=lo) for i, v in enumerate(value)]
+        out = []
+        for i, v in enumerate(value):
+            if v is None:
+                self.add(f"{field}[{i}]", "must be a number, got None")
+            out.append(self.number(v, f"{field}[{i}]", lo=lo))
         return None if any(v is None for v in out) else out
 
 
@@ -167,6 +173,10 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     pitch = c.vector(cam.get("pixel_pitch_mm"), "camera.pixel_pitch_mm", 2, lo=0) if "pixel_pitch_mm" in cam else None
     if pitch and min(pitch) <= 0:
         c.add("camera.pixel_pitch_mm", f"must be positive, got {pitch}")
+        pitch = None
+    if pitch and max(pitch) > MAX_PIXEL_PITCH_MM:
+        c.add("camera.pixel_pitch_mm", f"{pitch} mm is above the limit <= {MAX_PIXEL_PITCH_MM:g} mm "
+                                       f"(pixel pitch is given in mm, e.g. 0.00345)")
         pitch = None
     w_px = c.number(cam.get("width_px"), "camera.width_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
     h_px = c.number(cam.get("height_px"), "camera.height_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
@@ -282,7 +292,9 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     if "structured_light" in doc:
         extra["structured_light"] = doc["structured_light"]
 
-    if c.errors or None in (camera, pose_error, requirements):
+    if not c.errors and (None in (camera, pose_error, requirements) or len(ents) != len(raw_ents or ())):
+        c.add("(recipe)", "incomplete: a required value is missing or empty")   # never a silent None
+    if c.errors:
         return None, c.errors
     recipe = Recipe(name=name, entities=tuple(ents), camera=camera, pose_error=pose_error,
                     requirements=requirements, planner=options, mesh_path=mesh_path,

@@ -17,7 +17,7 @@ from typing import Any
 from urllib.parse import urlparse
 
 from common.errors import unknown_key_reason, unknown_value_reason
-from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
+from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
 from common.yamlio import load_config_file
 
 from .errors import ConfigError
@@ -347,8 +347,8 @@ def _parse_intrinsics(c: _Checker, d) -> CameraIntrinsics:
                   allowed=("pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"))
     pp = c.vector(d["pixel_pitch_mm"], "camera.intrinsics.pixel_pitch_mm", 2, positive=True)
     for i, v in enumerate(pp):
-        if v > 1.0:
-            c.fail(f"camera.intrinsics.pixel_pitch_mm[{i}]", f"{v:g} mm is above the limit <= 1 mm "
+        if v > MAX_PIXEL_PITCH_MM:
+            c.fail(f"camera.intrinsics.pixel_pitch_mm[{i}]", f"{v:g} mm is above the limit <= {MAX_PIXEL_PITCH_MM:g} mm "
                    "(pixel pitch is given in mm, e.g. 0.0055)")
     w = c.number(d["width_px"], "camera.intrinsics.width_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)
     h = c.number(d["height_px"], "camera.intrinsics.height_px", lo=1, hi=MAX_SENSOR_SIDE_PX, integer=True)

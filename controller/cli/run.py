@@ -59,7 +59,7 @@ def _plan(args, recipe, cell_cfg):
     from planner.coverage import plan_recipe
 
     kin, tables = load_cell(_cell_path(args))
-    warn_mesh(recipe, args.recipe)
+    warn_mesh(recipe, getattr(args, "recipe", None) or recipe.source)
     print(f"planning {recipe.name} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     planned = plan_recipe(recipe, cell=kin, optimizer=args.optimizer, seed=args.seed, lens_tables=tables)

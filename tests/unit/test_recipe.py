@@ -55,6 +55,12 @@ def test_good_recipe_loads(tmp_path):
      "requirements.probability_threshold", "must be > 0.5"),
     (lambda s: s.replace("probability_threshold: 0.95", "probability_threshold: 0.5"),
      "requirements.probability_threshold", "must be > 0.5"),
+    # an empty value is not a silent default: the entity (or the camera) would vanish
+    (lambda s: s.replace("tolerance_mm: 0.5", "tolerance_mm: null"), "entities[0].tolerance_mm", "missing"),
+    (lambda s: s.replace("width_px: 512", "width_px: null"), "camera.width_px", "missing"),
+    (lambda s: s.replace("[[0, 0, 0], [100, 0, 0]]", "[[0, null, 0], [100, 0, 0]]"), "endpoints[0][1]",
+     "must be a number, got None"),
+    (lambda s: s.replace("[0.01, 0.013]", "[10, 13]"), "camera.pixel_pitch_mm", "given in mm"),
     # did-you-mean for unknown keys
     (lambda s: s.replace("tolerance_mm: 0.5", "tolerence_mm: 0.5"), "entities[0].tolerence_mm",
      "unknown key (did you mean 'tolerance_mm'?)"),
