@@ -478,7 +478,7 @@ def _parse_plc(c: _Checker, d) -> PlcConfig:
                       allowed=("parts", "first_part_id", "result_timeout_s", "ack_timeout_s",
                                "interval_s", "heartbeat_timeout_s"))
         if "parts" in f:
-            c.number(f["parts"], "plc.sim.feeder.parts", lo=0, integer=True)
+            c.number(f["parts"], "plc.sim.feeder.parts", lo=0, hi=10**9, integer=True)
         if "first_part_id" in f:
             c.number(f["first_part_id"], "plc.sim.feeder.first_part_id", lo=0, hi=2**32 - 1, integer=True)
         for k in ("result_timeout_s", "ack_timeout_s", "interval_s"):
@@ -539,13 +539,13 @@ def _parse_dh(c: _Checker, d) -> dict:
 
 
 def _parse_robot_error(c: _Checker, d) -> dict:
-    re_ = c.mapping(d, "robot_error", allowed=("translation_sd_mm", "rotation_sd_rad", "seed"))
-    for k in ("translation_sd_mm", "rotation_sd_rad"):
+    re_ = copy.deepcopy(c.mapping(d, "robot_error", allowed=("translation_sd_mm", "rotation_sd_rad", "seed")))
+    for k, hi in (("translation_sd_mm", 100.0), ("rotation_sd_rad", 1.0)):    # sd of a positioning error
         if k in re_:
-            c.number(re_[k], f"robot_error.{k}", lo=0)
+            re_[k] = c.number(re_[k], f"robot_error.{k}", lo=0, hi=hi)
     if "seed" in re_:
-        c.number(re_["seed"], "robot_error.seed", lo=0, integer=True)
-    return copy.deepcopy(re_)
+        re_["seed"] = c.number(re_["seed"], "robot_error.seed", lo=0, hi=2**32 - 1, integer=True)
+    return re_
 
 
 def _parse_obstacles(c: _Checker, d) -> tuple:

@@ -200,6 +200,8 @@ def test_sensor_size_is_bounded(raw, w, h, reason):
     ("lens.port", "socket://localhost", "lens.port", "needs host and port"),
     ("robot.host", "bad host", "robot.host", "not a host"),
     ("robot_error.translation_sd_mm", -1, "robot_error.translation_sd_mm", "below the limit"),
+    ("robot_error", {"translation_sd_mm": 1e308}, "robot_error.translation_sd_mm", "above the limit <= 100"),
+    ("robot_error", {"seed": 1e308}, "robot_error.seed", "above the limit"),
     ("obstacles", "none", "obstacles", "expected a list"),
     ("camera.gain_db", True, "camera.gain_db", "expected a number"),
     ("camera_body.clearance_mm", -5, "camera_body.clearance_mm", "below the limit"),
