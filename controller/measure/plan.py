@@ -62,7 +62,10 @@ class MeasurePlan:
 
 
 def _point3(v, file, fld):
-    a = np.asarray(v, float) if isinstance(v, (list, tuple)) else None
+    try:
+        a = np.asarray(v, float) if isinstance(v, (list, tuple)) else None
+    except (TypeError, ValueError):
+        a = None
     if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ConfigError(file, fld, f"expected [x, y, z] in mm, got {v!r}")
     return a
@@ -124,6 +127,8 @@ def load_measure_plan(path) -> MeasurePlan:
             raise ConfigError(file, f"{fld}.endpoints", "the two endpoints coincide")
         entities[name] = (A, B)
     adj = []
+    if not isinstance(raw.get("adjacent_edges") or [], list):
+        raise ConfigError(file, "adjacent_edges", "expected a list of edges [[x, y, z], [x, y, z]]")
     for i, e in enumerate(raw.get("adjacent_edges") or []):
         adj.append(_segment(e, file, f"adjacent_edges[{i}]"))
     # settings

@@ -120,6 +120,8 @@ def test_unreadable_image_and_black_frame(rendered, capsys, tmp_path):
     (lambda p: p["settings"][0].update(cam_T_part=[[1, 0], [0, 1]]), "settings[0].cam_T_part"),
     (lambda p: p["settings"][0].update(pose=[0, 0, 0, 0, 0, 0]), "settings[0]"),
     (lambda p: p.update(extra=1), "extra"),
+    (lambda p: p["entities"][0].update(endpoints=[[0, "x", 0], [1, 0, 0]]), "entities[0].endpoints[0]"),
+    (lambda p: p.update(adjacent_edges=5), "adjacent_edges"),
     (lambda p: p["settings"][0].update(focus_distance_mm=5.0), "settings[0].focus_distance_mm"),
     (lambda p: p.update(measure={"search_px": "lots"}), "measure"),
 ])
