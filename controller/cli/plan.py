@@ -151,8 +151,7 @@ def run(args) -> int:
             cell, tables = load_cell(args.cell)
         except ConfigError as exc:
             return _fail(str(exc))
-    optimizer = args.optimizer or (recipe.planner.optimizer if recipe.planner.optimizer in OPTIMIZERS
-                                   else "default")
+    optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load
     if args.seed is not None and args.seed < 0:
         return _fail(f"--seed must be >= 0, got {args.seed}")
     window = None

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.optimize.result import OPTIMIZERS
+
 DEFAULT_CELL = "config/cells/sim.yaml"
 
 
@@ -30,7 +32,8 @@ def register(subparsers) -> None:
     p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
                    help="which images to keep (default: failures)")
     p.add_argument("--image-dir", default=None, help="image folder (default: next to the database)")
-    p.add_argument("--optimizer", default="default", help="planner optimizer when planning now")
+    p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
+                   help="planner optimizer when planning now (default: the recipe's planner.optimizer)")
     p.add_argument("--seed", type=int, default=None, help="seed for planning and the simulated parts")
     p.add_argument("--clear", action="store_true",
                    help="clear a latched fault first (PackML Clear: reconnect the devices, clear the "
@@ -62,7 +65,8 @@ def _plan(args, recipe, cell_cfg):
     warn_mesh(recipe, getattr(args, "recipe", None) or recipe.source)
     print(f"planning {recipe.name} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    planned = plan_recipe(recipe, cell=kin, optimizer=args.optimizer, seed=args.seed, lens_tables=tables)
+    optimizer = getattr(args, "optimizer", None) or recipe.planner.optimizer
+    planned = plan_recipe(recipe, cell=kin, optimizer=optimizer, seed=args.seed, lens_tables=tables)
     if not planned.complete:
         missing = ", ".join(u.name for u in planned.unmeasured) or "?"
         raise ValueError(f"the plan is incomplete: no setting measures {missing} at the threshold; "

@@ -106,3 +106,17 @@ def test_threshold_range_is_checked_once_at_the_recipe(tmp_path, capsys):
     assert main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(tmp_path / "r.db")]) == 2
     out, err = capsys.readouterr()
     assert field in err and "planning" not in err and not (tmp_path / "r.db").exists()
+
+
+def test_a_misspelt_optimizer_is_refused_not_replaced(tmp_path, capsys):
+    recipe = small_recipe(tmp_path)
+    with pytest.raises(SystemExit) as ei:            # argparse: exit 2, the choices listed
+        main(["run", str(recipe), "--optimizer", "defualt", "--parts", "1", "--db", str(tmp_path / "r.db")])
+    assert ei.value.code == 2 and "invalid choice: 'defualt'" in capsys.readouterr().err
+    doc = yaml.safe_load(recipe.read_text())
+    doc.setdefault("planner", {})["optimizer"] = "defualt"
+    recipe.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(recipe), "--parts", "1", "--db", str(tmp_path / "r.db")]) == 2
+    err = capsys.readouterr().err
+    assert f"viper: {recipe}: planner.optimizer: " in err and "did you mean 'default'?" in err
+    assert not (tmp_path / "r.db").exists()
