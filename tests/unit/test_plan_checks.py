@@ -166,6 +166,18 @@ def test_unreachable_home_pose_is_refused_naming_the_cell(tmp_path):
     assert len(cell_kinematics(load_cell_config(SIM)).arm.q_min) == 6
 
 
+def test_viper_plan_refuses_an_unreachable_home_pose_before_planning(tmp_path, recipe, capsys):
+    from controller.cli.main import main
+
+    doc = yaml.safe_load(SIM.read_text())
+    doc["home_pose"] = [3000.0, 0.0, 480.0, 0.0, 3.14159, 0.0]
+    far = tmp_path / "far.yaml"
+    far.write_text(yaml.safe_dump(doc))
+    assert main(["plan", recipe.source, "--cell", str(far), "-o", str(tmp_path / "p.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert f"viper: {far}: home_pose: " in err and "not reachable" in err and not (tmp_path / "p.yaml").exists()
+
+
 def test_camera_mismatch_names_the_cell_file_and_field(tmp_path, recipe):
     doc = yaml.safe_load(SIM.read_text())
     doc["camera"]["backend"] = "opencv"
