@@ -94,7 +94,7 @@ def load_yaml_text(text: str, name: str, *, max_nodes: int = MAX_EXPANDED_NODES)
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_tree(node, max_nodes)
+        _check_tree(node, max_nodes, loader)
         return loader.construct_document(node)
     except _Refused as exc:
         raise ConfigError(name, exc.field, exc.reason) from None
@@ -117,9 +117,10 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _check_tree(root, max_nodes: int) -> None:
+def _check_tree(root, max_nodes: int, loader) -> None:
     """Duplicate keys, nesting depth and the expanded size, visiting each node once
-    (aliases share nodes; their expanded size is memoised)."""
+    (aliases share nodes; their expanded size is memoised). Keys are compared as the
+    constructed mapping would compare them (``yes`` and ``true``, ``1`` and ``0x1``, are one key)."""
     size: dict[int, int] = {}
     active: set[int] = set()
 
@@ -134,14 +135,18 @@ def _check_tree(root, max_nodes: int) -> None:
         total = 1
         if isinstance(node, yaml.MappingNode):
             active.add(nid)
-            seen: dict[tuple, int] = {}
+            seen: dict = {}
             for k, v in node.value:
                 if k.tag == _MERGE_TAG:
                     total += visit(v, path, depth + 1)
                     continue
                 if isinstance(k, yaml.ScalarNode):
-                    ident = (k.tag, k.value)
+                    ident = loader.construct_object(k)      # a scalar: cached, reused later
                     line = k.start_mark.line + 1
+                    try:
+                        hash(ident)
+                    except TypeError:
+                        ident = (k.tag, k.value)
                     if ident in seen:
                         raise _Refused(_join(path, k.value),
                                        f"duplicate key {k.value!r} (lines {seen[ident]} and {line}); "

@@ -105,3 +105,11 @@ def test_json_duplicate_key(tmp_path):
     with pytest.raises(ConfigError) as ei:
         RunPlan.load(p)
     assert ei.value.file == str(p) and ei.value.field == "c" and "lines 2 and 3" in ei.value.reason
+
+
+def test_keys_equal_after_construction_are_duplicates():
+    """As the constructed dict compares them: yes/true, 1/0x1 are one key."""
+    for text, key in (("a:\n  yes: 1\n  true: 2\n", "a.true"), ("1: a\n0x1: b\n", "0x1")):
+        with pytest.raises(ConfigError) as ei:
+            load_yaml_text(text, "f.yaml")
+        assert ei.value.field == key and "duplicate key" in ei.value.reason
