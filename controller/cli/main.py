@@ -233,6 +233,7 @@ def cmd_check(args) -> int:
     from controller.recipe import check_recipe
 
     recipe, errors = check_recipe(args.recipe)
+    cell = None
     if args.cell:
         from controller.plan_checks import cell_kinematics
         from drivers.cell_config import check_cell_config
@@ -244,6 +245,9 @@ def cmd_check(args) -> int:
                 cell_kinematics(cell)                  # a home pose the arm cannot reach
             except ConfigError as exc:
                 errors.append(exc)
+                cell = None
+    if args.plan:
+        errors += _check_plan_file(args.plan, recipe, cell, bool(args.cell))
     if errors:
         for e in errors:
             print(f"viper: {e}", file=sys.stderr)
@@ -251,8 +255,33 @@ def cmd_check(args) -> int:
         return EXIT_FAIL
     from controller.cli.plan import warn_mesh
     warn_mesh(recipe, args.recipe)
-    print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else ""))
+    print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else "")
+          + (f"; {args.plan}: ok" if args.plan else ""))
+    if args.plan and not args.cell:
+        print(f"viper: note: {args.plan}: set-points not checked against a cell (give --cell)", file=sys.stderr)
     return EXIT_OK
+
+
+def _check_plan_file(path, recipe, cell, cell_given: bool) -> list:
+    """The checks `viper run --plan` makes before anything moves (controller/plan_checks.py)."""
+    from controller.cli.run import _check_plan_cell
+    from controller.plan_checks import bind_to_recipe, check_plan
+    from controller.plan_model import Plan, check_plan_for_recipe
+
+    try:
+        plan = Plan.load(path)
+        if recipe is None:
+            return []                  # the recipe's own problems are listed already
+        if cell is not None:
+            _check_plan_cell(plan, cell, path)
+            check_plan(plan, recipe, cell, path)
+        elif not cell_given:
+            check_plan_for_recipe(plan, recipe.digest, path, recipe_name=(plan.model or {}).get("recipe_name"),
+                                  recipe_source=recipe.source)
+            bind_to_recipe(plan, recipe, path)
+    except ConfigError as exc:
+        return [exc]
+    return []
 
 
 # ------------------------------------------------------------------ main
@@ -278,9 +307,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=200_000)
     p.set_defaults(func=cmd_curve)
 
-    p = sub.add_parser("check", help="validate a recipe (and a cell config), listing every problem")
+    p = sub.add_parser("check", help="validate a recipe (and a cell config, and a plan as `viper run` would), "
+                                     "listing every problem")
     p.add_argument("recipe")
     p.add_argument("--cell")
+    p.add_argument("--plan", help="a plan file: its digest, the recipe's authority and (with --cell) every "
+                                  "set-point against the cell")
     p.set_defaults(func=cmd_check)
 
     for m in COMMAND_MODULES:

@@ -120,3 +120,19 @@ def test_a_misspelt_optimizer_is_refused_not_replaced(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"viper: {recipe}: planner.optimizer: " in err and "did you mean 'default'?" in err
     assert not (tmp_path / "r.db").exists()
+
+
+def test_viper_check_makes_the_checks_viper_run_makes(tmp_path, planned, capsys):
+    recipe, doc = planned
+    good = tmp_path / "plan.yaml"
+    good.write_text(yaml.safe_dump(doc, sort_keys=False))
+    capsys.readouterr()
+    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(good)]) == 0
+    assert f"{good}: ok" in capsys.readouterr().out
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["settings"][0]["focus_counts"] = 99999
+    doc["plan_digest"] = content_digest(doc)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 1
+    assert f"viper: {bad}: settings[0].focus_counts: 99999 outside the lens" in capsys.readouterr().err
