@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from common.errors import ConfigError, did_you_mean, unknown_key_reason
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
 from common.yamlio import load_config_file

@@ -60,9 +60,9 @@ class MeasurementNoise:
 
     def __post_init__(self):
         if self.model not in ("pixel", "subpixel"):
-            raise ValueError(f"planner.error_model.measurement_noise.model: must be 'pixel' or 'subpixel', got {self.model!r}")
+            raise ValueError(f"planner.measurement_noise.model: must be 'pixel' or 'subpixel', got {self.model!r}")
         if not (np.isfinite(self.sigma_px) and self.sigma_px >= 0):
-            raise ValueError(f"planner.error_model.measurement_noise.sigma_px: must be >= 0, got {self.sigma_px}")
+            raise ValueError(f"planner.measurement_noise.sigma_px: must be >= 0, got {self.sigma_px}")
 
 
 @dataclass(frozen=True)
