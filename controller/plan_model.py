@@ -159,6 +159,16 @@ def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>"
 
 # --------------------------------------------------------------------------- parsing
 
+class PlanErrors(ConfigError):
+    """Several problems of one plan file, found in one pass: behaves as the first
+    (file, field, reason); ``errors`` lists them all."""
+
+    def __init__(self, errors: list[ConfigError]):
+        first = errors[0]
+        super().__init__(first.file, first.field, first.reason)
+        self.errors = list(errors)
+
+
 class _R:
     """Field access with errors naming file and dotted field path."""
 
@@ -238,6 +248,62 @@ def _window(r: _R, v, fld: str) -> tuple[float, float]:
     return t0, t1
 
 
+def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, seen_idx: set) -> Setting:
+    """``settings[i]`` of a plan file (``settings``: the ones parsed before it)."""
+    f = f"settings[{i}]"
+    r.mapping(s, f, {"index", "focus_counts", "entities"},
+              {"base_T_tcp", "base_T_cam", "aperture_step", "f_number", "window_s"})
+    idx = r.integer(s["index"], f + ".index", lo=0)
+    if idx in seen_idx:
+        r.fail(f + ".index", f"index {idx} used twice")
+    seen_idx.add(idx)
+    if ("base_T_tcp" in s) == ("base_T_cam" in s):
+        r.fail(f + ".base_T_tcp", "give exactly one of base_T_tcp and base_T_cam")
+    if "base_T_tcp" in s:
+        pose = r.transform(s["base_T_tcp"], f + ".base_T_tcp")
+    else:
+        if tcp_T_cam is None:
+            r.fail(f + ".base_T_cam", "a camera pose needs the plan's tcp_T_cam (hand-eye)")
+        pose = r.transform(s["base_T_cam"], f + ".base_T_cam") @ np.linalg.inv(tcp_T_cam)
+    focus = r.integer(s["focus_counts"], f + ".focus_counts")
+    if ("aperture_step" in s) == ("f_number" in s):
+        r.fail(f + ".aperture_step", "give exactly one of aperture_step and f_number")
+    step = r.integer(s["aperture_step"], f + ".aperture_step", lo=0) if "aperture_step" in s else None
+    fnum = r.number(s["f_number"], f + ".f_number", lo=0, lo_open=True) if "f_number" in s else None
+    se_raw = s["entities"]
+    if not isinstance(se_raw, dict) or not se_raw:
+        r.fail(f + ".entities", "expected a non-empty mapping of entity name -> error model")
+    sents: dict[str, SettingEntity] = {}
+    for name, em in se_raw.items():
+        g = f"{f}.entities.{name}"
+        if str(name) not in entities:
+            r.fail(g, f"entity {name!r} is not in the plan's entities ({', '.join(entities)})")
+        r.mapping(em, g, {"mean_mm", "sd_mm", "p_planned"}, {"quantiles"})
+        mean = r.number(em["mean_mm"], g + ".mean_mm")
+        sd = r.number(em["sd_mm"], g + ".sd_mm", lo=0)
+        pp = r.number(em["p_planned"], g + ".p_planned", lo=0, hi=1)
+        quants: tuple = ()
+        if "quantiles" in em:
+            q = em["quantiles"]
+            if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
+                r.fail(g + ".quantiles", "expected a list of at least two [p, x_mm] pairs")
+            quants = tuple((r.number(p, f"{g}.quantiles[{k}][0]", lo=0, hi=1),
+                            r.number(x, f"{g}.quantiles[{k}][1]")) for k, (p, x) in enumerate(q))
+        try:
+            err = ErrorModel(mean, sd, quants)
+        except ValueError as e:
+            r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
+        sents[str(name)] = SettingEntity(str(name), err, pp)
+    window = _window(r, s["window_s"], f + ".window_s") if "window_s" in s else None
+    if window is not None:
+        prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
+        if prev and window[0] < prev[-1][1][0]:
+            r.fail(f + ".window_s", f"opens at {window[0]:g} s, before settings[{prev[-1][0]}] "
+                                    f"(opens at {prev[-1][1][0]:g} s): the sequencer runs the settings "
+                                    "in file order, so windowed settings must be sorted by t0")
+    return Setting(idx, pose, focus, step, fnum, sents, window)
+
+
 def _parse_plan(data: Any, source: str) -> Plan:
     r = _R(source)
     top = r.mapping(data, "", {"recipe_digest", "entities", "settings"},
@@ -254,74 +320,34 @@ def _parse_plan(data: Any, source: str) -> Plan:
     if not isinstance(ents_raw, dict) or not ents_raw:
         r.fail("entities", "expected a non-empty mapping of entity name -> spec")
     entities: dict[str, EntitySpec] = {}
-    for name, spec in ents_raw.items():
+    errors: list[ConfigError] = []
+    for name, spec in ents_raw.items():           # every entity's first problem, in one pass
         f = f"entities.{name}"
-        r.mapping(spec, f, {"nominal_mm", "tolerance_mm", "threshold"}, set())
-        entities[str(name)] = EntitySpec(
-            str(name),
-            r.number(spec["nominal_mm"], f + ".nominal_mm", lo=0, lo_open=True),
-            r.number(spec["tolerance_mm"], f + ".tolerance_mm", lo=0, lo_open=True),
-            r.number(spec["threshold"], f + ".threshold", lo=THRESHOLD_RANGE[0], hi=THRESHOLD_RANGE[1],
-                     lo_open=True, hi_open=True))
+        try:
+            r.mapping(spec, f, {"nominal_mm", "tolerance_mm", "threshold"}, set())
+            entities[str(name)] = EntitySpec(
+                str(name),
+                r.number(spec["nominal_mm"], f + ".nominal_mm", lo=0, lo_open=True),
+                r.number(spec["tolerance_mm"], f + ".tolerance_mm", lo=0, lo_open=True),
+                r.number(spec["threshold"], f + ".threshold", lo=THRESHOLD_RANGE[0], hi=THRESHOLD_RANGE[1],
+                         lo_open=True, hi_open=True))
+        except ConfigError as exc:
+            errors.append(exc)
+    if errors:
+        raise PlanErrors(errors)
 
     sets_raw = top["settings"]
     if not isinstance(sets_raw, list) or not sets_raw:
         r.fail("settings", "expected a non-empty list of sensor settings")
     settings: list[Setting] = []
     seen_idx: set[int] = set()
-    for i, s in enumerate(sets_raw):
-        f = f"settings[{i}]"
-        r.mapping(s, f, {"index", "focus_counts", "entities"},
-                  {"base_T_tcp", "base_T_cam", "aperture_step", "f_number", "window_s"})
-        idx = r.integer(s["index"], f + ".index", lo=0)
-        if idx in seen_idx:
-            r.fail(f + ".index", f"index {idx} used twice")
-        seen_idx.add(idx)
-        if ("base_T_tcp" in s) == ("base_T_cam" in s):
-            r.fail(f + ".base_T_tcp", "give exactly one of base_T_tcp and base_T_cam")
-        if "base_T_tcp" in s:
-            pose = r.transform(s["base_T_tcp"], f + ".base_T_tcp")
-        else:
-            if tcp_T_cam is None:
-                r.fail(f + ".base_T_cam", "a camera pose needs the plan's tcp_T_cam (hand-eye)")
-            pose = r.transform(s["base_T_cam"], f + ".base_T_cam") @ np.linalg.inv(tcp_T_cam)
-        focus = r.integer(s["focus_counts"], f + ".focus_counts")
-        if ("aperture_step" in s) == ("f_number" in s):
-            r.fail(f + ".aperture_step", "give exactly one of aperture_step and f_number")
-        step = r.integer(s["aperture_step"], f + ".aperture_step", lo=0) if "aperture_step" in s else None
-        fnum = r.number(s["f_number"], f + ".f_number", lo=0, lo_open=True) if "f_number" in s else None
-        se_raw = s["entities"]
-        if not isinstance(se_raw, dict) or not se_raw:
-            r.fail(f + ".entities", "expected a non-empty mapping of entity name -> error model")
-        sents: dict[str, SettingEntity] = {}
-        for name, em in se_raw.items():
-            g = f"{f}.entities.{name}"
-            if str(name) not in entities:
-                r.fail(g, f"entity {name!r} is not in the plan's entities ({', '.join(entities)})")
-            r.mapping(em, g, {"mean_mm", "sd_mm", "p_planned"}, {"quantiles"})
-            mean = r.number(em["mean_mm"], g + ".mean_mm")
-            sd = r.number(em["sd_mm"], g + ".sd_mm", lo=0)
-            pp = r.number(em["p_planned"], g + ".p_planned", lo=0, hi=1)
-            quants: tuple = ()
-            if "quantiles" in em:
-                q = em["quantiles"]
-                if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
-                    r.fail(g + ".quantiles", "expected a list of at least two [p, x_mm] pairs")
-                quants = tuple((r.number(p, f"{g}.quantiles[{k}][0]", lo=0, hi=1),
-                                r.number(x, f"{g}.quantiles[{k}][1]")) for k, (p, x) in enumerate(q))
-            try:
-                err = ErrorModel(mean, sd, quants)
-            except ValueError as e:
-                r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
-            sents[str(name)] = SettingEntity(str(name), err, pp)
-        window = _window(r, s["window_s"], f + ".window_s") if "window_s" in s else None
-        if window is not None:
-            prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
-            if prev and window[0] < prev[-1][1][0]:
-                r.fail(f + ".window_s", f"opens at {window[0]:g} s, before settings[{prev[-1][0]}] "
-                                        f"(opens at {prev[-1][1][0]:g} s): the sequencer runs the settings "
-                                        "in file order, so windowed settings must be sorted by t0")
-        settings.append(Setting(idx, pose, focus, step, fnum, sents, window))
+    for i, s in enumerate(sets_raw):          # every setting's first problem, in one pass
+        try:
+            settings.append(_parse_setting(r, i, s, entities, tcp_T_cam, settings, seen_idx))
+        except ConfigError as exc:
+            errors.append(exc)
+    if errors:
+        raise PlanErrors(errors)
 
     unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
     if unmeasured:

@@ -280,7 +280,7 @@ def _check_plan_file(path, recipe, cell, cell_given: bool) -> list:
                                   recipe_source=recipe.source)
             bind_to_recipe(plan, recipe, path)
     except ConfigError as exc:
-        return [exc]
+        return list(getattr(exc, "errors", [exc]))      # PlanErrors: every setting's problem
     return []
 
 

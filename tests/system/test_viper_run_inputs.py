@@ -136,3 +136,19 @@ def test_viper_check_makes_the_checks_viper_run_makes(tmp_path, planned, capsys)
     bad.write_text(yaml.safe_dump(doc, sort_keys=False))
     assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 1
     assert f"viper: {bad}: settings[0].focus_counts: 99999 outside the lens" in capsys.readouterr().err
+
+
+def test_viper_check_lists_every_bad_setting_of_a_plan(tmp_path, planned, capsys):
+    recipe, doc = planned
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    doc["settings"][0]["focus_counts"] = 1.5
+    doc["settings"][-1]["aperture_step"] = -3
+    doc["plan_digest"] = content_digest(doc)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(doc, sort_keys=False))
+    capsys.readouterr()
+    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 1
+    err = capsys.readouterr().err
+    n = len(doc["settings"]) - 1
+    assert f"viper: {bad}: settings[0].focus_counts: " in err and f"viper: {bad}: settings[{n}].aperture_step: " in err
+    assert "2 problem(s) found" in err

@@ -55,6 +55,22 @@ def mutate(path, value=None, delete=False):
     return d
 
 
+def test_every_setting_problem_is_found_in_one_pass():
+    from controller.plan_model import PlanErrors
+
+    d = mutate(["settings", 0, "focus_counts"], 12.5)
+    d["settings"][1]["aperture_step"] = -1
+    with pytest.raises(PlanErrors) as ei:
+        Plan.from_dict(d, source="p.yaml")
+    assert [e.field for e in ei.value.errors] == ["settings[0].focus_counts", "settings[1].aperture_step"]
+    assert (ei.value.file, ei.value.field) == ("p.yaml", "settings[0].focus_counts")   # reads as the first
+    d = mutate(["entities", "width", "threshold"], 2.0)
+    d["entities"]["height"]["tolerance_mm"] = -1
+    with pytest.raises(PlanErrors) as ei:
+        Plan.from_dict(d, source="p.yaml")
+    assert [e.field for e in ei.value.errors] == ["entities.width.threshold", "entities.height.tolerance_mm"]
+
+
 @pytest.mark.parametrize("data,field,reason", [
     (mutate(["recipe_digest"], delete=True), "recipe_digest", "missing"),
     (mutate(["colour"], "red"), "colour", "unknown key"),
