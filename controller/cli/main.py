@@ -246,6 +246,12 @@ def cmd_check(args) -> int:
             except ConfigError as exc:
                 errors.append(exc)
                 cell = None
+    if recipe is not None and "structured_light" in recipe.extra:
+        from planner.structured_light import config as slc
+        try:                          # the section `viper setup --sensor structured-light` reads
+            slc.load(args.recipe)
+        except ConfigError as exc:
+            errors.append(exc)
     if args.plan:
         errors += _check_plan_file(args.plan, recipe, cell, bool(args.cell))
     if errors:

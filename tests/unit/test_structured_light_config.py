@@ -112,3 +112,23 @@ def test_example_is_also_a_valid_full_recipe():
 
     r = load_recipe(RECIPE)
     assert r.mesh_path == str(MESH) and "structured_light" in r.extra
+
+
+def test_viper_check_checks_the_structured_light_section(tmp_path, capsys):
+    import shutil
+
+    from controller.cli.main import main
+
+    (tmp_path / "config" / "parts").mkdir(parents=True)
+    (tmp_path / "config" / "recipes").mkdir()
+    shutil.copy(MESH, tmp_path / "config" / "parts")
+    data = yaml.safe_load(RECIPE.read_text())
+    ok = tmp_path / "config" / "recipes" / "ok.yaml"
+    ok.write_text(yaml.safe_dump(data))
+    assert main(["check", str(ok)]) == 0
+    data["structured_light"]["sensor"]["standof_mm"] = 400
+    p = tmp_path / "config" / "recipes" / "r.yaml"
+    p.write_text(yaml.safe_dump(data))
+    assert main(["check", str(p)]) == 1
+    err = capsys.readouterr().err
+    assert f"viper: {p}: structured_light.sensor.standof_mm: unknown key (did you mean 'standoff_mm'?)" in err
