@@ -18,8 +18,9 @@ from urllib.parse import urlparse
 
 import yaml
 
+from common.lens_table import LensTable
+
 from .errors import ConfigError
-from .lens_calibration import LensCalibration
 
 ROBOT_BACKENDS = ("ur_rtde", "sim")
 LENS_BACKENDS = ("ef232", "sim")
@@ -132,7 +133,7 @@ class RobotConfig:
 @dataclass(frozen=True)
 class LensConfig:
     backend: str
-    calibration: LensCalibration
+    calibration: LensTable
     port: str | None = None            # device path or socket://host:port
     baudrate: int = 115200
     timeout_s: float = 1.0             # per exchange (a reply line)
@@ -305,7 +306,7 @@ def _parse_lens(c: _Checker, d) -> LensConfig:
     cal = c.mapping(d["calibration"], "lens.calibration", allowed=("focus", "aperture"),
                     required=("focus", "aperture"))
     try:
-        calibration = LensCalibration.from_tables(cal["focus"], cal["aperture"])
+        calibration = LensTable.from_tables(cal["focus"], cal["aperture"])
     except ValueError as exc:
         msg = str(exc)
         sub, _, reason = msg.partition(": ")

@@ -19,9 +19,10 @@ import threading
 import time
 from typing import Callable, Protocol
 
+from common.lens_table import LensRangeError, LensTable
+
 from .errors import (DeviceConnectionError, DeviceFault, DeviceTimeout, ProtocolError,
                      SetpointOutOfRange)
-from .lens_calibration import LensCalibration
 from .protocols import LensPosition
 
 # EF-232 error codes (controller manual); anything else is reported by number.
@@ -79,7 +80,7 @@ class EF232Lens:
     set-point is a fault (the EF-232 lands on the count for absolute moves).
     """
 
-    def __init__(self, port: str | None = None, *, calibration: LensCalibration | None = None,
+    def __init__(self, port: str | None = None, *, calibration: LensTable | None = None,
                  baudrate: int = 115200, timeout_s: float = 1.0, move_timeout_s: float = 15.0,
                  learn_timeout_s: float = 60.0, focus_tolerance_counts: int = 0,
                  transport: SerialTransport | None = None,
@@ -197,7 +198,11 @@ class EF232Lens:
         if self.calibration is None:
             raise DeviceFault("no calibration table: cannot focus by distance", device=self.name,
                               code="calibration")
-        return self.set_focus(int(round(self.calibration.counts_from_distance(distance_mm))))
+        try:
+            counts = self.calibration.counts_from_distance(distance_mm)
+        except LensRangeError as exc:
+            raise SetpointOutOfRange(str(exc), device=self.name) from exc
+        return self.set_focus(int(round(counts)))
 
     def set_aperture(self, f_number: float | None = None, step: int | None = None) -> LensPosition:
         """Absolute aperture move by f-number (through the table) or by step; verified by ``pa``."""
@@ -245,7 +250,10 @@ class EF232Lens:
             if cal is None:
                 raise DeviceFault("no calibration table: cannot set an f-number", device=self.name,
                                   code="calibration")
-            return int(round(cal.step_from_f_number(f_number)))   # raises SetpointOutOfRange
+            try:
+                return int(round(cal.step_from_f_number(f_number)))
+            except LensRangeError as exc:
+                raise SetpointOutOfRange(str(exc), device=self.name) from exc
         if isinstance(step, bool) or not float(step).is_integer():
             raise SetpointOutOfRange(f"aperture step must be an integer, got {step!r}", device=self.name)
         step = int(step)

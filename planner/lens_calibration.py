@@ -1,21 +1,11 @@
-"""Lens calibration model: focus counts <-> focus distance, aperture step <-> f-number,
-and the lens commands for a planned (d_optimal, a_max).
+"""Lens commands for a planned (d_optimal, a_max): focus counts and aperture step.
 
-Pure functions of the cell config's plain tables (``lens.calibration`` of
-config/cells/*.yaml; the driver side parses the same tables in
-drivers/lens_calibration.py)::
-
-    focus:    [[counts, distance_mm], ...]   counts strictly increasing, distance strictly
-                                             monotone (either direction); .inf allowed
-    aperture: [[step, f_number], ...]        step strictly increasing, f-number strictly
-                                             increasing (as the EF-232 reports it, ``ma<n>``
-                                             -> ``DONE<n>,f<fnum>``)
-
-Interpolation: focus counts are linear in 1/D between rows (a focusing helicoid moves
-the lens, i.e. the image distance, about linearly, and 1/d = 1/f - 1/D), which also
-admits an ``.inf`` row. Aperture: f-number is log-linear in step between rows (the
-controller's steps are equal fractions of a stop). Nothing is extrapolated: values
-outside the table raise :class:`LensRangeError` naming the value and the limit.
+The tables and their interpolation rule (1/D linear in focus counts, log N linear in
+aperture step, nothing extrapolated) are common/lens_table.py's, the one rule the driver,
+the cell config and the simulated lens use too; :class:`LensRangeError` and
+:class:`LensTableError` are re-exported from there. The plain tables are the cell
+config's ``lens.calibration`` (``focus: [[counts, distance_mm], ...]``,
+``aperture: [[step, f_number], ...]``).
 
 Distances are object distances from the front nodal point along the axis, the D of
 the thin lens 1/f = 1/D + 1/d, in mm.
@@ -27,128 +17,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from common.lens_table import LensRangeError, LensTable, LensTableError
 from planner.optics import depth_of_field
 
-
-class LensTableError(ValueError):
-    """A calibration table is malformed; the message names the table and the row."""
-
-
-class LensRangeError(ValueError):
-    """A requested focus or aperture is outside what the calibrated lens can do."""
-
-
-def _table(rows, name, xname, yname, allow_inf_y=False):
-    if not isinstance(rows, (list, tuple)) or len(rows) < 2:
-        raise LensTableError(f"{name}: needs at least 2 rows of [{xname}, {yname}], got {rows!r}")
-    xs, ys = [], []
-    for i, row in enumerate(rows):
-        if (not isinstance(row, (list, tuple)) or len(row) != 2
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in row)):
-            raise LensTableError(f"{name}[{i}]: expected [{xname}, {yname}] as two numbers, got {row!r}")
-        x, y = float(row[0]), float(row[1])
-        if not math.isfinite(x) or math.isnan(y) or (math.isinf(y) and not (allow_inf_y and y > 0)):
-            raise LensTableError(f"{name}[{i}]: values must be finite, got {row!r}")
-        if x != int(x) or x < 0:
-            raise LensTableError(f"{name}[{i}]: {xname} must be an integer >= 0, got {row[0]!r}")
-        if not y > 0:
-            raise LensTableError(f"{name}[{i}]: {yname} must be > 0, got {row[1]!r}")
-        xs.append(x)
-        ys.append(y)
-    for i in range(1, len(xs)):
-        if not xs[i] > xs[i - 1]:
-            raise LensTableError(f"{name}[{i}]: {xname} {xs[i]:g} does not increase "
-                                 f"(previous row has {xs[i - 1]:g})")
-    return np.array(xs), np.array(ys)
-
-
-@dataclass(frozen=True)
-class LensTable:
-    """Validated calibration tables (float arrays)."""
-
-    focus_counts: np.ndarray
-    focus_inv_distance: np.ndarray      # 1/D (1/mm), strictly monotone
-    aperture_steps: np.ndarray
-    log_f_numbers: np.ndarray           # log N, strictly increasing
-
-    @property
-    def focus_distance_mm(self) -> np.ndarray:
-        with np.errstate(divide="ignore"):
-            return 1.0 / self.focus_inv_distance
-
-    @property
-    def f_numbers(self) -> np.ndarray:
-        return np.exp(self.log_f_numbers)
-
-
-def lens_table_from_rows(focus_rows, aperture_rows) -> LensTable:
-    """Parse and check both tables; :class:`LensTableError` names the offending row.
-
-    The focus distance must be strictly monotone in counts (one direction throughout),
-    the f-number strictly increasing in step.
-    """
-    fc, fd = _table(focus_rows, "lens.calibration.focus", "counts", "distance_mm", allow_inf_y=True)
-    inv = 1.0 / fd
-    sgn = np.sign(inv[1] - inv[0])
-    for i in range(1, len(inv)):
-        s = np.sign(inv[i] - inv[i - 1])
-        if s == 0 or s != sgn:
-            raise LensTableError(
-                f"lens.calibration.focus[{i}]: distance {fd[i]:g} mm breaks the monotone order "
-                f"(row {i - 1} has {fd[i - 1]:g} mm, rows 0-1 go {'down' if sgn > 0 else 'up'})")
-    st, fn = _table(aperture_rows, "lens.calibration.aperture", "step", "f_number")
-    for i in range(1, len(fn)):
-        if not fn[i] > fn[i - 1]:
-            raise LensTableError(f"lens.calibration.aperture[{i}]: f-number {fn[i]:g} does not increase "
-                                 f"(row {i - 1} has f/{fn[i - 1]:g})")
-    return LensTable(fc, inv, st, np.log(fn))
-
-
-def _as_table(table_or_rows) -> LensTable:
-    return table_or_rows if isinstance(table_or_rows, LensTable) else lens_table_from_rows(*table_or_rows)
-
-
-def distance_from_counts(table: LensTable, counts):
-    """Focus distance (mm) at encoder ``counts`` (interpolated in 1/D). Scalar or array."""
-    c = np.asarray(counts, float)
-    lo, hi = table.focus_counts[0], table.focus_counts[-1]
-    if np.any((c < lo) | (c > hi)):
-        raise LensRangeError(f"focus counts {c} outside the calibrated range [{lo:g}, {hi:g}]")
-    inv = np.interp(c, table.focus_counts, table.focus_inv_distance)
-    with np.errstate(divide="ignore"):
-        return 1.0 / inv
-
-
-def counts_from_distance(table: LensTable, distance_mm):
-    """Encoder counts (float) that focus at ``distance_mm`` (interpolated in 1/D)."""
-    D = np.asarray(distance_mm, float)
-    with np.errstate(divide="ignore"):
-        inv = 1.0 / D
-    xi, xc = table.focus_inv_distance, table.focus_counts
-    if xi[0] > xi[-1]:
-        xi, xc = xi[::-1], xc[::-1]
-    if np.any((inv < xi[0]) | (inv > xi[-1])) or np.any(D <= 0):
-        dmin, dmax = 1.0 / xi[-1], (1.0 / xi[0] if xi[0] > 0 else np.inf)
-        raise LensRangeError(f"focus distance {D} mm outside the calibrated range [{dmin:g}, {dmax:g}] mm")
-    return np.interp(inv, xi, xc)
-
-
-def f_number_from_step(table: LensTable, step):
-    """f-number at aperture ``step`` (log-linear between rows)."""
-    s = np.asarray(step, float)
-    lo, hi = table.aperture_steps[0], table.aperture_steps[-1]
-    if np.any((s < lo) | (s > hi)):
-        raise LensRangeError(f"aperture step {s} outside the lens range [{lo:g}, {hi:g}]")
-    return np.exp(np.interp(s, table.aperture_steps, table.log_f_numbers))
-
-
-def step_from_f_number(table: LensTable, f_number):
-    """Aperture step (float) giving ``f_number``."""
-    n = np.asarray(f_number, float)
-    lo, hi = table.f_numbers[0], table.f_numbers[-1]
-    if np.any((n < lo * (1 - 1e-12)) | (n > hi * (1 + 1e-12))):
-        raise LensRangeError(f"f-number {n} outside the lens range [f/{lo:g}, f/{hi:g}]")
-    return np.interp(np.log(n), table.log_f_numbers, table.aperture_steps)
+__all__ = ["LensCommand", "LensRangeError", "LensTableError", "depth_range_from_optics", "lens_command"]
 
 
 @dataclass(frozen=True)
@@ -209,7 +81,7 @@ def lens_command(focus_rows, aperture_rows, d_optimal: float, a_max: float, f: f
     Raises :class:`LensRangeError` when the focus distance is outside the calibrated
     range or the lens cannot stop down far enough, :class:`LensTableError` for bad tables.
     """
-    table = lens_table_from_rows(focus_rows, aperture_rows)
+    table = LensTable.from_tables(focus_rows, aperture_rows)
     if not (math.isfinite(d_optimal) and d_optimal > f):
         raise LensRangeError(f"d_optimal {d_optimal} mm: no real image (must exceed f = {f} mm)")
     if not a_max > 0:
@@ -218,20 +90,20 @@ def lens_command(focus_rows, aperture_rows, d_optimal: float, a_max: float, f: f
     n_min = f / a_max
     target_n = max(n_min, f_number or 0.0)
     D_target = f * d_optimal / (d_optimal - f)
-    cf = float(counts_from_distance(table, D_target))
+    cf = float(table.counts_from_distance(D_target))
     lo_c, hi_c = int(table.focus_counts[0]), int(table.focus_counts[-1])
     cands = sorted({min(max(math.floor(cf), lo_c), hi_c), min(max(math.ceil(cf), lo_c), hi_c)},
                    key=lambda k: abs(k - cf))
     steps = np.arange(int(table.aperture_steps[0]), int(table.aperture_steps[-1]) + 1)
-    fnums = f_number_from_step(table, steps)
+    fnums = table.f_number_from_step(steps)
     ok_steps = steps[fnums >= target_n * (1 - 1e-12)]
     if ok_steps.size == 0:
         raise LensRangeError(f"needs f/{target_n:.3g} or smaller, the lens stops down only to f/{fnums[-1]:.3g}")
     for s in ok_steps:
-        n = float(f_number_from_step(table, s))
+        n = float(table.f_number_from_step(s))
         best = None
         for k in cands:
-            D = float(distance_from_counts(table, k))
+            D = float(table.distance_from_counts(k))
             d = f * D / (D - f) if math.isfinite(D) else f
             D1, D2 = depth_of_field(f / n, f, d, c)
             near, far = Dn - float(D2), float(D1) - Dfar

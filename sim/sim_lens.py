@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.lens_table import LensTable, log_linear
 from drivers.ef232_lens import EF232Lens
-from drivers.lens_calibration import LensCalibration
 
 GARBLED = b"\xfe\x81#!\xff\r"
 _PRINTABLE = re.compile(r"[ -~]*")
@@ -79,7 +79,7 @@ class EF232Controller:
     @classmethod
     def from_lens_config(cls, lens_cfg, **overrides) -> "EF232Controller":
         """Build from a ``drivers.cell_config.LensConfig`` (its ``sim`` section and table)."""
-        cal: LensCalibration = lens_cfg.calibration
+        cal: LensTable = lens_cfg.calibration
         sim = dict(lens_cfg.sim)
         kw = dict(
             focus_range_counts=sim.get("focus_range_counts", cal.focus_count_range[1]),
@@ -137,9 +137,9 @@ class EF232Controller:
 
     def f_number(self, step: int | None = None) -> float:
         """The f-number at an aperture step: log-linear between table rows (the steps are
-        equal fractions of a stop), the rule of drivers/lens_calibration.py."""
+        equal fractions of a stop), the rule of common/lens_table.py."""
         s = self.aperture_step if step is None else step
-        return float(np.exp(np.interp(s, self._ap_steps, np.log(self._ap_f))))
+        return float(log_linear(s, self._ap_steps, self._ap_f))
 
     def _fnum_field(self, step: int | None = None) -> str:
         return f"f{int(round(self.f_number(step) * 10))}"
@@ -329,7 +329,7 @@ class SimLens(EF232Lens):
     ``controller`` is exposed for fault injection (``sim_lens.controller.remove_lens()``).
     """
 
-    def __init__(self, calibration: LensCalibration | None = None, *,
+    def __init__(self, calibration: LensTable | None = None, *,
                  controller: EF232Controller | None = None, timeout_s: float = 0.2,
                  name: str = "lens", **controller_kw):
         if controller is None:

@@ -7,11 +7,11 @@ import pytest
 
 from drivers.ef232_lens import EF232Lens
 from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, ProtocolError, SetpointOutOfRange
-from drivers.lens_calibration import LensCalibration
+from common.lens_table import LensTable
 from sim.ef232_emulator import EF232Emulator
 from sim.sim_lens import EF232Controller
 
-CAL = LensCalibration.from_tables([[0, 300.0], [800, 600.0], [1500, 5000.0]],
+CAL = LensTable.from_tables([[0, 300.0], [800, 600.0], [1500, 5000.0]],
                                   [[0, 2.8], [40, 8.0], [80, 32.0]])
 TIMEOUT = 0.3
 

@@ -141,8 +141,8 @@ def test_fixed_focus_recipe_uses_the_camera_image_distance(pocket):
 def test_lens_table_from_the_cell_config_objects(pocket):
     from types import SimpleNamespace
     from planner.constraints import lens_tables_of
-    from drivers.lens_calibration import LensCalibration
-    cal = LensCalibration.from_tables([[0, 150.0], [3000, 5000.0]], [[0, 1.4], [56, 16.0]])
+    from common.lens_table import LensTable
+    cal = LensTable.from_tables([[0, 150.0], [3000, 5000.0]], [[0, 1.4], [56, 16.0]])
     cell = SimpleNamespace(lens=SimpleNamespace(calibration=cal))
     want = cal.as_tables()
     for obj in (want, cal, cell.lens, cell, {"calibration": want}):

@@ -28,7 +28,6 @@ SIM_MAY_USE_DRIVERS = {"drivers.protocols", "drivers.errors", "drivers.cell_conf
 # Known imports past that contract, each with its reason; the list may only shrink.
 SIM_DRIVER_DEBT = {
     ("sim.sim_lens", "drivers.ef232_lens"): "SimLens is the real EF-232 driver over an in-memory transport",
-    ("sim.sim_lens", "drivers.lens_calibration"): "lens table rule (to move to common with the planner's copy)",
     ("sim.sim_camera", "drivers.opencv_camera"): "the camera's frame checks (FrameChecks, check_frame)",
     ("sim.modbus_plc_server", "drivers.modbus_plc"): "check_signal_value of the register map",
     ("sim.sim_plc", "drivers.modbus_plc"): "check_signal_value of the register map",

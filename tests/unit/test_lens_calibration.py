@@ -1,14 +1,18 @@
-"""planner/lens_calibration.py: tables, interpolation, and (d_optimal, a_max) -> lens commands."""
+"""common/lens_table.py (tables, the interpolation rule, refusals) and planner/lens_calibration.py
+((d_optimal, a_max) -> lens commands). The planner, the EF-232 driver, the cell config and the
+simulated lens share the one LensTable, so the focus count the planner computes for a distance is
+the count at which the driver, the simulated lens and the renderer see that distance."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from planner.lens_calibration import (LensRangeError, LensTableError, counts_from_distance,
-                                      depth_range_from_optics, distance_from_counts, f_number_from_step,
-                                      lens_command, lens_table_from_rows, step_from_f_number)
+from common.lens_table import LensRangeError, LensTable, LensTableError
+from planner.lens_calibration import depth_range_from_optics, lens_command
 from planner.optics import depth_of_field, max_aperture, optimal_image_distance
 
 F, C = 16.0, 0.00345
@@ -19,21 +23,21 @@ APERTURE = [[0, 1.4], [56, 16.0]]
 
 
 def test_tables_parse_and_interpolate_in_inverse_distance():
-    t = lens_table_from_rows(FOCUS, APERTURE)
-    assert distance_from_counts(t, 500) == pytest.approx(200.0)
-    mid = distance_from_counts(t, 850)
+    t = LensTable.from_tables(FOCUS, APERTURE)
+    assert t.distance_from_counts(500) == pytest.approx(200.0)
+    mid = t.distance_from_counts(850)
     assert 1 / mid == pytest.approx((1 / 200 + 1 / 300) / 2)
-    assert distance_from_counts(t, 3000) == math.inf
+    assert t.distance_from_counts(3000) == math.inf
     for D in (150.0, 233.3, 777.0, 5000.0):
-        assert distance_from_counts(t, counts_from_distance(t, D)) == pytest.approx(D)
-    assert f_number_from_step(t, 0) == pytest.approx(1.4)
-    assert f_number_from_step(t, 28) == pytest.approx(np.sqrt(1.4 * 16))      # log-linear
-    assert step_from_f_number(t, f_number_from_step(t, 17.3)) == pytest.approx(17.3)
+        assert t.distance_from_counts(t.counts_from_distance(D)) == pytest.approx(D)
+    assert t.f_number_from_step(0) == pytest.approx(1.4)
+    assert t.f_number_from_step(28) == pytest.approx(np.sqrt(1.4 * 16))      # log-linear
+    assert t.step_from_f_number(t.f_number_from_step(17.3)) == pytest.approx(17.3)
 
 
 @pytest.mark.parametrize("rows,match", [
-    ([[0, 150.0], [500, 200.0], [1200, 190.0], [2000, 600.0]], r"focus\[2\]: distance 190 mm breaks the monotone"),
-    ([[0, 150.0], [500, 200.0], [500, 300.0]], r"focus\[2\]: counts 500 does not increase"),
+    ([[0, 150.0], [500, 200.0], [1200, 190.0], [2000, 600.0]], r"focus\[2\]: distance_mm 190 breaks monotonicity"),
+    ([[0, 150.0], [500, 200.0], [500, 300.0]], r"focus\[2\]: counts 500 is not greater than"),
     ([[0, 150.0], [500, -2.0]], r"focus\[1\]: distance_mm must be > 0"),
     ([[0, 150.0], [10.5, 200.0]], r"focus\[1\]: counts must be an integer"),
     ([[0, 150.0], "x"], r"focus\[1\]: expected \[counts, distance_mm\]"),
@@ -41,18 +45,18 @@ def test_tables_parse_and_interpolate_in_inverse_distance():
 ])
 def test_bad_focus_tables_name_the_row(rows, match):
     with pytest.raises(LensTableError, match=match):
-        lens_table_from_rows(rows, APERTURE)
+        LensTable.from_tables(rows, APERTURE)
 
 
 def test_bad_aperture_table_names_the_row():
-    with pytest.raises(LensTableError, match=r"aperture\[2\]: f-number 2 does not increase"):
-        lens_table_from_rows(FOCUS, [[0, 1.4], [8, 2.8], [16, 2.0]])
+    with pytest.raises(LensTableError, match=r"aperture\[2\]: f_number 2 breaks monotonicity"):
+        LensTable.from_tables(FOCUS, [[0, 1.4], [8, 2.8], [16, 2.0]])
 
 
 def test_decreasing_distance_tables_work():
     rows = [[0, math.inf], [400, 1500.0], [1000, 600.0], [3000, 150.0]]
-    t = lens_table_from_rows(rows, APERTURE)
-    assert distance_from_counts(t, counts_from_distance(t, 800.0)) == pytest.approx(800.0)
+    t = LensTable.from_tables(rows, APERTURE)
+    assert t.distance_from_counts(t.counts_from_distance(800.0)) == pytest.approx(800.0)
 
 
 def test_out_of_range_is_refused():
@@ -60,11 +64,11 @@ def test_out_of_range_is_refused():
     with pytest.raises(LensRangeError, match="stops down only to f/16"):
         lens_command(FOCUS, APERTURE, float(optimal_image_distance(250.0, 1000.0, F)),
                      float(max_aperture(250.0, 1000.0, F, C)), F, C)
-    t = lens_table_from_rows(FOCUS, APERTURE)
+    t = LensTable.from_tables(FOCUS, APERTURE)
     with pytest.raises(LensRangeError, match="outside the calibrated range"):
-        counts_from_distance(t, 100.0)
+        t.counts_from_distance(100.0)
     with pytest.raises(LensRangeError, match="outside the calibrated range"):
-        distance_from_counts(t, 3001)
+        t.distance_from_counts(3001)
     with pytest.raises(LensRangeError, match="f/22"):
         lens_command(FOCUS, APERTURE, 16.4, 16 / 22.0, F, C)
 
@@ -89,8 +93,8 @@ def test_lens_command_is_never_wider_than_a_max(Dn, Dfar):
     assert cmd.f_number_min == pytest.approx(F / a)
     _check_command(cmd, Dn, Dfar)
     # the aperture step is the widest allowed one (or one more after focus rounding)
-    t = lens_table_from_rows(FOCUS, APERTURE)
-    widest = math.ceil(step_from_f_number(t, max(F / a, 1.4)) - 1e-9)
+    t = LensTable.from_tables(FOCUS, APERTURE)
+    widest = math.ceil(t.step_from_f_number(max(F / a, 1.4)) - 1e-9)
     assert cmd.aperture_setting in (widest, widest + 1, widest + 2)
 
 
@@ -104,8 +108,8 @@ def test_preferred_f_number_is_kept_when_it_is_safe():
 
 def test_focus_rounding_that_breaks_the_dof_stops_down_further():
     # a_max exactly on a table step: no slack, so rounding the focus counts must be paid for
-    t = lens_table_from_rows(FOCUS, APERTURE)
-    n_step = float(f_number_from_step(t, 20))
+    t = LensTable.from_tables(FOCUS, APERTURE)
+    n_step = float(t.f_number_from_step(20))
     Dn = 500.0
     # choose Dfar so that f / a_max == f-number at step 20 exactly
     from scipy.optimize import brentq
@@ -114,13 +118,13 @@ def test_focus_rounding_that_breaks_the_dof_stops_down_further():
     cmd = lens_command(FOCUS, APERTURE, d, float(max_aperture(Dn, Dfar, F, C)), F, C)
     _check_command(cmd, Dn, Dfar)
     assert cmd.aperture_setting >= 20
-    cf = counts_from_distance(t, F * d / (d - F))
+    cf = t.counts_from_distance(F * d / (d - F))
     if abs(cf - round(cf)) > 1e-6:
         assert cmd.aperture_setting > 20
 
 
-def test_accepts_drivers_style_tables():
-    # the driver helper's table form has the same rows (counts, mm) / (step, f-number)
+def test_accepts_a_two_row_table():
+    # the cell config's plain rows (counts, mm) / (step, f-number), two of each
     rows = {"focus": [[0, 150.0], [3000, 5000.0]], "aperture": [[0, 1.4], [56, 16.0]]}
     d = float(optimal_image_distance(600.0, 700.0, F))
     cmd = lens_command(rows["focus"], rows["aperture"], d, float(max_aperture(600.0, 700.0, F, C)), F, C)
@@ -129,17 +133,12 @@ def test_accepts_drivers_style_tables():
                                   "image_distance_mm", "f_number"}
 
 
-# ---- the driver's twin (drivers/lens_calibration.py) uses the same rule ------------------
+# ---- the one rule, against the segment formulas written out ------------------------------
 # The planner converts the plan's focus distance to counts; the driver (and the simulated
-# lens, whose focus the renderer uses) converts counts back to a distance. Both must use
-# one rule or the lens lands somewhere the planner did not plan for.
-
-from pathlib import Path  # noqa: E402
-
-import yaml  # noqa: E402
-
-from drivers.errors import SetpointOutOfRange  # noqa: E402
-from drivers.lens_calibration import LensCalibration  # noqa: E402
+# lens, whose focus the renderer uses) converts counts back to a distance, all through
+# common.lens_table. Here that implementation is checked against the rule computed
+# independently, row segment by row segment in plain Python (no np.interp), on the shipped
+# cells' tables, a table with an .inf row and a decreasing-distance table.
 
 CELLS = Path(__file__).resolve().parents[2] / "config" / "cells"
 DECREASING = [[0, math.inf], [400, 1500.0], [1000, 600.0], [1800, 300.0], [3000, 150.0]]
@@ -161,6 +160,36 @@ TABLES = {
 RTOL = 1e-9
 
 
+def _segment(v, lo_hi):
+    """Index i and fraction t of v on the segment [a_i, a_(i+1)] of the monotone list lo_hi."""
+    for i in range(len(lo_hi) - 1):
+        a, b = lo_hi[i], lo_hi[i + 1]
+        if min(a, b) <= v <= max(a, b):
+            return i, (v - a) / (b - a)
+    raise AssertionError(f"{v} outside {lo_hi}")
+
+
+def _ref_distance(rows, c):          # 1/D linear in counts
+    i, t = _segment(c, [r[0] for r in rows])
+    inv = (1 - t) / rows[i][1] + t / rows[i + 1][1]        # 1/inf == 0.0
+    return math.inf if inv == 0 else 1 / inv
+
+
+def _ref_counts(rows, D):
+    i, t = _segment(1 / D, [1 / r[1] for r in rows])
+    return rows[i][0] + t * (rows[i + 1][0] - rows[i][0])
+
+
+def _ref_f_number(rows, s):          # log N linear in step: N_i^(1-t) N_(i+1)^t
+    i, t = _segment(s, [r[0] for r in rows])
+    return rows[i][1] ** (1 - t) * rows[i + 1][1] ** t
+
+
+def _ref_step(rows, n):
+    i, t = _segment(math.log(n), [math.log(r[1]) for r in rows])
+    return rows[i][0] + t * (rows[i + 1][0] - rows[i][0])
+
+
 def _assert_rel(a, b, rtol=RTOL):
     a, b = np.asarray(a, float), np.asarray(b, float)
     assert a.shape == b.shape
@@ -169,58 +198,56 @@ def _assert_rel(a, b, rtol=RTOL):
     assert np.all(same), f"worst: {a[~same][:3]} vs {b[~same][:3]}"
 
 
-def _samples(rng, table, driver):
+def _samples(rng, t):
     """Random counts, distances, steps, f-numbers inside the table, plus its rows."""
-    c_lo, c_hi = driver.focus_count_range
+    c_lo, c_hi = t.focus_count_range
     counts = np.concatenate([rng.uniform(c_lo, c_hi, 400), rng.integers(c_lo, c_hi + 1, 100),
-                             table.focus_counts])
-    inv = 1.0 / driver.focus_distance_mm
-    d_lo, d_hi = driver.focus_distance_range_mm
+                             t.focus_counts])
+    inv = 1.0 / t.focus_distance_mm
+    d_lo, d_hi = t.focus_distance_range_mm
     with np.errstate(divide="ignore"):
         dist = np.concatenate([1.0 / rng.uniform(inv.min(), inv.max(), 300),     # uniform in 1/D
                                rng.uniform(d_lo, min(d_hi, 20 * d_lo), 200),    # uniform in D
-                               driver.focus_distance_mm])
-    s_lo, s_hi = driver.aperture_step_range
+                               t.focus_distance_mm])
+    s_lo, s_hi = t.aperture_step_range
     steps = np.concatenate([rng.uniform(s_lo, s_hi, 300), np.arange(s_lo, s_hi + 1)])
-    n_lo, n_hi = driver.f_number_range
+    n_lo, n_hi = t.f_number_range
     fnums = np.concatenate([np.exp(rng.uniform(np.log(n_lo), np.log(n_hi), 300)),
-                            rng.uniform(n_lo, n_hi, 100), driver.aperture_f_numbers])
+                            rng.uniform(n_lo, n_hi, 100), t.aperture_f_numbers])
     return counts, dist, steps, fnums
 
 
 @pytest.mark.parametrize("name", list(TABLES))
-def test_planner_and_driver_conversions_agree(name, rng):
+def test_conversions_follow_the_segment_formulas(name, rng):
     focus, aperture = TABLES[name]
-    table = lens_table_from_rows(focus, aperture)
-    drv = LensCalibration.from_tables(focus, aperture)
-    counts, dist, steps, fnums = _samples(rng, table, drv)
-    # counts -> distance and back, distance -> counts and back
-    _assert_rel(drv.distance_from_counts(counts), distance_from_counts(table, counts))
-    _assert_rel(drv.counts_from_distance(dist), counts_from_distance(table, dist))
-    _assert_rel(drv.f_number_from_step(steps), f_number_from_step(table, steps))
-    _assert_rel(drv.step_from_f_number(fnums), step_from_f_number(table, fnums))
+    t = LensTable.from_tables(focus, aperture)
+    counts, dist, steps, fnums = _samples(rng, t)
+    _assert_rel(t.distance_from_counts(counts), [_ref_distance(focus, c) for c in counts])
+    _assert_rel(t.counts_from_distance(dist), [_ref_counts(focus, D) for D in dist])
+    _assert_rel(t.f_number_from_step(steps), [_ref_f_number(aperture, s) for s in steps])
+    _assert_rel(t.step_from_f_number(fnums), [_ref_step(aperture, n) for n in fnums])
     # scalars give the same as arrays, as floats
     k = int(counts[7])
-    assert isinstance(drv.distance_from_counts(k), float)
-    assert drv.distance_from_counts(k) == drv.distance_from_counts(np.array([k]))[0]
-    # round trips (the driver on its own)
-    span_c = float(np.ptp(drv.focus_counts))
-    np.testing.assert_allclose(drv.counts_from_distance(drv.distance_from_counts(counts)), counts,
+    assert isinstance(t.distance_from_counts(k), float)
+    assert t.distance_from_counts(k) == t.distance_from_counts(np.array([k]))[0]
+    # round trips
+    span_c = float(np.ptp(t.focus_counts))
+    np.testing.assert_allclose(t.counts_from_distance(t.distance_from_counts(counts)), counts,
                                rtol=0, atol=1e-9 * span_c)
-    _assert_rel(drv.distance_from_counts(drv.counts_from_distance(dist)), dist)
-    np.testing.assert_allclose(drv.step_from_f_number(drv.f_number_from_step(steps)), steps,
-                               rtol=0, atol=1e-9 * float(np.ptp(drv.aperture_steps)))
-    _assert_rel(drv.f_number_from_step(drv.step_from_f_number(fnums)), fnums)
+    _assert_rel(t.distance_from_counts(t.counts_from_distance(dist)), dist)
+    np.testing.assert_allclose(t.step_from_f_number(t.f_number_from_step(steps)), steps,
+                               rtol=0, atol=1e-9 * float(np.ptp(t.aperture_steps)))
+    _assert_rel(t.f_number_from_step(t.step_from_f_number(fnums)), fnums)
     # the table rows come back exactly
-    assert np.array_equal(drv.distance_from_counts(drv.focus_counts), drv.focus_distance_mm)
-    assert np.array_equal(drv.counts_from_distance(drv.focus_distance_mm), drv.focus_counts)
-    assert np.array_equal(drv.f_number_from_step(drv.aperture_steps), drv.aperture_f_numbers)
-    assert np.array_equal(drv.step_from_f_number(drv.aperture_f_numbers), drv.aperture_steps)
+    assert np.array_equal(t.distance_from_counts(t.focus_counts), t.focus_distance_mm)
+    assert np.array_equal(t.counts_from_distance(t.focus_distance_mm), t.focus_counts)
+    assert np.array_equal(t.f_number_from_step(t.aperture_steps), t.aperture_f_numbers)
+    assert np.array_equal(t.step_from_f_number(t.aperture_f_numbers), t.aperture_steps)
 
 
-def test_driver_rule_between_rows_by_hand():
-    """Independent of both implementations: the segment formulas written out."""
-    drv = LensCalibration.from_tables(*TABLES["sim.yaml"])
+def test_rule_between_rows_by_hand():
+    """The segment formulas evaluated by hand at a few points."""
+    drv = LensTable.from_tables(*TABLES["sim.yaml"])
     # counts 1008 between rows (1000, 570 mm) and (1200, 800 mm): 1/D linear in counts
     t = 8 / 200
     D = 1 / ((1 - t) / 570.0 + t / 800.0)
@@ -231,57 +258,54 @@ def test_driver_rule_between_rows_by_hand():
     assert drv.f_number_from_step(36) == pytest.approx(math.sqrt(8 * 11), rel=1e-12)
     assert drv.step_from_f_number(math.sqrt(8 * 11)) == pytest.approx(36, rel=1e-12)
     # the .inf row: 1/D = 0 at counts 3000, 1/D halfway at 2800 of (2600, 1500 mm) .. (3000, inf)
-    inf = LensCalibration.from_tables(FOCUS, APERTURE)
+    inf = LensTable.from_tables(FOCUS, APERTURE)
     assert inf.distance_from_counts(3000) == math.inf and inf.counts_from_distance(math.inf) == 3000
     assert inf.distance_from_counts(2800) == pytest.approx(3000.0, rel=1e-12)
     assert inf.focus_distance_range_mm == (150.0, math.inf)
-    dec = LensCalibration.from_tables(DECREASING, SIM_APERTURE)
+    dec = LensTable.from_tables(DECREASING, SIM_APERTURE)
     assert dec.distance_from_counts(0) == math.inf and dec.distance_from_counts(200) == pytest.approx(3000.0)
     assert dec.counts_from_distance(1 / (0.5 / 600 + 0.5 / 300)) == pytest.approx(1400.0)
 
 
 @pytest.mark.parametrize("name", list(TABLES))
-def test_planner_and_driver_refuse_the_same_values(name):
+def test_values_outside_the_table_are_refused_at_its_limits(name):
     focus, aperture = TABLES[name]
-    table = lens_table_from_rows(focus, aperture)
-    drv = LensCalibration.from_tables(focus, aperture)
-    c_lo, c_hi = drv.focus_count_range
-    d_lo, d_hi = drv.focus_distance_range_mm
-    s_lo, s_hi = drv.aperture_step_range
-    n_lo, n_hi = drv.f_number_range
-    cases = [(drv.distance_from_counts, distance_from_counts, c_lo, [c_lo - 1, c_hi + 0.5],
+    t = LensTable.from_tables(focus, aperture)
+    c_lo, c_hi = t.focus_count_range
+    d_lo, d_hi = t.focus_distance_range_mm
+    s_lo, s_hi = t.aperture_step_range
+    n_lo, n_hi = t.f_number_range
+    assert (c_lo, c_hi) == (focus[0][0], focus[-1][0]) and (s_lo, s_hi) == (aperture[0][0], aperture[-1][0])
+    assert (d_lo, d_hi) == (min(r[1] for r in focus), max(r[1] for r in focus))
+    cases = [(t.distance_from_counts, c_lo, [c_lo - 1, c_hi + 0.5, math.nan],
               rf"focus counts .* outside the calibrated range \[{c_lo}, {c_hi}\]"),
-             (drv.counts_from_distance, counts_from_distance, d_lo,
-              [d_lo * 0.999] + ([d_hi * 1.001] if math.isfinite(d_hi) else []),
+             (t.counts_from_distance, d_lo, [d_lo * 0.999, math.nan] + ([d_hi * 1.001] if math.isfinite(d_hi) else []),
               r"focus distance .* mm outside the calibrated range \["),
-             (drv.f_number_from_step, f_number_from_step, s_hi, [s_lo - 1, s_hi + 1],
+             (t.f_number_from_step, s_hi, [s_lo - 1, s_hi + 1, math.nan],
               rf"aperture step .* outside the lens range \[{s_lo}, {s_hi}\]"),
-             (drv.step_from_f_number, step_from_f_number, n_hi, [n_lo * 0.99, n_hi * 1.01],
+             (t.step_from_f_number, n_hi, [n_lo * 0.99, n_hi * 1.01, math.nan],
               rf"f-number .* outside the lens range \[f/{n_lo:g}, f/{n_hi:g}\]")]
-    for d_fn, p_fn, ok, values, match in cases:
-        d_fn(ok)
-        p_fn(table, ok)                                        # the limit itself is accepted
+    for fn, ok, values, match in cases:
+        fn(ok)                                                 # the limit itself is accepted
         for v in values:
-            with pytest.raises(SetpointOutOfRange, match=match):
-                d_fn(v)
-            with pytest.raises(SetpointOutOfRange, match=match):
-                d_fn(np.array([ok, v]))                         # in an array too
-            with pytest.raises(LensRangeError):
-                p_fn(table, v)
+            with pytest.raises(LensRangeError, match=match):
+                fn(v)
+            with pytest.raises(LensRangeError, match=match):
+                fn(np.array([ok, v]))                          # in an array too
 
 
-def test_driver_range_error_names_value_and_limit():
-    drv = LensCalibration.from_tables(*TABLES["sim.yaml"])
-    with pytest.raises(SetpointOutOfRange, match=r"focus counts 1521 outside the calibrated range \[0, 1520\]"):
+def test_range_error_names_value_and_limit():
+    drv = LensTable.from_tables(*TABLES["sim.yaml"])
+    with pytest.raises(LensRangeError, match=r"focus counts 1521 outside the calibrated range \[0, 1520\]"):
         drv.distance_from_counts(1521)
-    with pytest.raises(SetpointOutOfRange, match=r"focus distance 200 mm outside the calibrated range "
+    with pytest.raises(LensRangeError, match=r"focus distance 200 mm outside the calibrated range "
                                                  r"\[250, 3000\] mm"):
         drv.counts_from_distance([300.0, 200.0])
-    with pytest.raises(SetpointOutOfRange, match=r"f-number 1.4 outside the lens range \[f/2.8, f/32\]"):
+    with pytest.raises(LensRangeError, match=r"f-number 1.4 outside the lens range \[f/2.8, f/32\]"):
         drv.step_from_f_number(1.4)
-    with pytest.raises(SetpointOutOfRange, match=r"aperture step 65 outside the lens range \[0, 64\]"):
+    with pytest.raises(LensRangeError, match=r"aperture step 65 outside the lens range \[0, 64\]"):
         drv.f_number_from_step(65)
-    with pytest.raises(SetpointOutOfRange, match=r"focus distance nan mm"):      # NaN never passes
+    with pytest.raises(LensRangeError, match=r"focus distance nan mm"):      # NaN never passes
         drv.counts_from_distance(float("nan"))
 
 
@@ -297,16 +321,16 @@ def test_driver_range_error_names_value_and_limit():
     ([[0, 150.0], [0, 200.0]], r"focus\[1\]: counts 0 is not greater than the previous row's 0"),
     ([[0, 150.0]], r"focus: needs at least 2 rows"),
 ])
-def test_driver_bad_focus_tables_name_the_row(rows, match):
-    with pytest.raises(ValueError, match=match):
-        LensCalibration.from_tables(rows, APERTURE)
+def test_bad_focus_tables_name_the_row_in_detail(rows, match):
+    with pytest.raises(LensTableError, match=match):
+        LensTable.from_tables(rows, APERTURE)
 
 
-def test_driver_bad_aperture_tables_name_the_row():
-    with pytest.raises(ValueError, match=r"aperture\[1\]: values must be finite"):
-        LensCalibration.from_tables(FOCUS, [[0, 1.4], [56, math.inf]])
-    with pytest.raises(ValueError, match=r"aperture\[2\]: f_number 2 breaks monotonicity"):
-        LensCalibration.from_tables(FOCUS, [[0, 1.4], [8, 2.8], [16, 2.0]])
+def test_bad_aperture_tables_name_the_row_in_detail():
+    with pytest.raises(LensTableError, match=r"aperture\[1\]: values must be finite"):
+        LensTable.from_tables(FOCUS, [[0, 1.4], [56, math.inf]])
+    with pytest.raises(LensTableError, match=r"aperture\[2\]: f_number 2 breaks monotonicity"):
+        LensTable.from_tables(FOCUS, [[0, 1.4], [8, 2.8], [16, 2.0]])
 
 
 def test_the_rule_matches_a_thin_lens_on_a_helicoid():
@@ -331,7 +355,7 @@ def test_the_rule_matches_a_thin_lens_on_a_helicoid():
     for n_rows, inv_bound in ((3, 0.025), (5, 0.01), (9, 0.003)):
         rc = np.linspace(0, counts_far, n_rows).round()
         rows = [[int(k), float(truth(k))] for k in rc]
-        drv = LensCalibration.from_tables(rows, APERTURE)
+        drv = LensTable.from_tables(rows, APERTURE)
         D = truth(c)
         err_inv = np.max(np.abs(drv.distance_from_counts(c) - D) / D)
         err_lin = np.max(np.abs(np.interp(c, rc, truth(rc)) - D) / D)     # the old rule
@@ -364,10 +388,9 @@ def test_sim_lens_reports_f_numbers_by_the_same_rule():
     reads back) follows the calibration's log-linear rule, also on a two-row table where a
     linear rule is 84 % off at mid-range."""
     from sim.sim_lens import EF232Controller
-    from drivers.lens_calibration import LensCalibration as DriverCal
     rows = [[0, 2.8], [80, 32.0]]
     ctl = EF232Controller(aperture_max_step=80, f_number_table=rows)
-    cal = DriverCal.from_tables([[0, 300.0], [1600, 3000.0]], rows)
+    cal = LensTable.from_tables([[0, 300.0], [1600, 3000.0]], rows)
     for step in (0, 13, 40, 67, 80):
         assert ctl.f_number(step) == pytest.approx(cal.f_number_from_step(step), rel=1e-12)
     assert ctl.f_number(40) == pytest.approx((2.8 * 32.0) ** 0.5, rel=1e-12)

@@ -9,7 +9,7 @@ import pytest
 
 from drivers.ef232_lens import EF232Lens
 from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, ProtocolError, SetpointOutOfRange
-from drivers.lens_calibration import LensCalibration
+from common.lens_table import LensTable
 
 
 class ScriptedTransport:
@@ -70,7 +70,7 @@ INIT = [x("id", "100mm,f28"), x("in", "DONE"), x("pa", "0,f28"), x("mz", "DONE-1
 
 @pytest.fixture
 def cal():
-    return LensCalibration.from_tables([[0, 300.0], [800, 600.0], [1600, 5000.0]],
+    return LensTable.from_tables([[0, 300.0], [800, 600.0], [1600, 5000.0]],
                                        [[0, 2.8], [40, 8.0], [80, 32.0]])
 
 
@@ -257,7 +257,7 @@ def test_wrong_echo_is_protocol_error(cal):
 
 
 def test_calibration_beyond_learned_range_is_fault():
-    cal = LensCalibration.from_tables([[0, 300.0], [2000, 5000.0]], [[0, 2.8], [80, 32.0]])
+    cal = LensTable.from_tables([[0, 300.0], [2000, 5000.0]], [[0, 2.8], [80, 32.0]])
     lens, t = make(CONNECT + INIT, cal)
     lens.connect()
     with pytest.raises(DeviceFault, match="recalibrate"):

@@ -111,8 +111,7 @@ def test_moving_bar_window_writes_two_full_windowed_settings(bar_plan):
         np.testing.assert_allclose(forward(q, kin.arm), base_T_tcp, atol=1e-6)
         assert len(solutions_within_limits(base_T_tcp, kin.arm))
         # lens: the focus counts give the planned focus distance through the cell's table,
-        # interpolated in 1/D as the planner does (NB drivers.lens_calibration interpolates the
-        # same table linearly in D: up to a few % apart between rows -- reported, not ours)
+        # interpolated in 1/D (common.lens_table's rule, which the planner and the driver share)
         rows = np.array(calib.as_tables()["focus"], float)
         D = 1.0 / float(np.interp(s["focus_counts"], rows[:, 0], 1.0 / rows[:, 1]))
         assert D == pytest.approx(x["focus_distance_mm"], rel=1e-9)
