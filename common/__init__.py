@@ -1,2 +1,3 @@
 """Pure leaf package shared by every layer (numpy/scipy only, imports nothing of viper):
-configuration errors, rotations and rigid transforms, units, lens tables, robot DH data."""
+errors.py (ConfigError), transforms.py (rotations and rigid transforms on scipy's Rotation),
+lens_table.py (focus and aperture calibration tables); later units and robot DH data."""

@@ -24,10 +24,10 @@ import time
 
 import numpy as np
 
+from common.transforms import matrix_from_pose6, pose6_from_matrix
 from drivers.errors import (DeviceConnectionError, DeviceError, DeviceFault, DeviceTimeout,
                             ProtocolError, SetpointOutOfRange)
 from drivers.protocols import RobotState
-from common.rotations import matrix_from_rotvec, rotvec_from_matrix
 from drivers.ur_rtde_probe import probe_controller
 
 
@@ -50,8 +50,9 @@ RECEIVE_VARIABLES = ["timestamp", "actual_TCP_pose", "actual_q", "robot_mode", "
 
 def pose_vector_from_matrix(base_T_tcp: np.ndarray) -> list[float]:
     """4x4 (mm) -> UR pose [x, y, z, rx, ry, rz] (metres, rotation vector)."""
-    t = np.asarray(base_T_tcp, float)
-    return [*(t[:3, 3] / 1000.0).tolist(), *rotvec_from_matrix(t[:3, :3]).tolist()]
+    p = pose6_from_matrix(base_T_tcp)
+    p[:3] /= 1000.0
+    return p.tolist()
 
 
 def matrix_from_pose_vector(pose) -> np.ndarray:
@@ -59,10 +60,7 @@ def matrix_from_pose_vector(pose) -> np.ndarray:
     p = np.asarray(pose, float)
     if p.shape != (6,) or not np.all(np.isfinite(p)):
         raise ProtocolError(f"controller sent an invalid pose {p.tolist()}", device="robot")
-    t = np.eye(4)
-    t[:3, :3] = matrix_from_rotvec(p[3:])
-    t[:3, 3] = p[:3] * 1000.0
-    return t
+    return matrix_from_pose6(np.r_[p[:3] * 1000.0, p[3:]])
 
 
 def check_transform(name: str, t, device: str = "robot") -> np.ndarray:

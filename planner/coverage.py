@@ -24,7 +24,7 @@ from planner.optimize.threads import single_threaded
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
-from planner.geometry import cam_T_world_look_at, fibonacci_sphere
+from planner.geometry import cam_T_world_look_at, fibonacci_sphere, rz, transform
 from planner.optimize.run import run_optimizer
 
 
@@ -47,9 +47,7 @@ def viewing_sphere_candidates(targets, radii, n_directions: int = 200, rolls=(0.
     T = cam_T_world_look_at(eye.reshape(-1, 3), tgt.reshape(-1, 3), up)
     out = []
     for roll in rolls:
-        c, s = np.cos(roll), np.sin(roll)
-        Rz = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-        out.append(Rz @ T)
+        out.append(transform(rz(roll), np.zeros(3)) @ T)
     return np.concatenate(out)
 
 

@@ -21,128 +21,20 @@ All functions are vectorised: leading dimensions broadcast.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+# Rotations and rigid transforms are common/transforms.py's (scipy Rotation underneath);
+# they are re-exported here because most of the planner and its callers use them by
+# these names.
+from common.transforms import (apply, invert, matrix_from_pose6, matrix_from_rotvec,  # noqa: F401
+                               matrix_from_seed_angles, pose6_from_matrix, rotvec_from_matrix, rx, ry, rz,
+                               seed_angles_from_matrix, transform)
 
 # ---------------------------------------------------------------- rotations
-
-
-def _rx(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
-
-
-def _ry(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
-def _rz(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def rx(a):
-    """Rotation about x by ``a`` (rad); shape (...) -> (..., 3, 3)."""
-    return _rx(np.asarray(a, float))
-
-
-def ry(a):
-    """Rotation about y by ``a`` (rad); shape (...) -> (..., 3, 3)."""
-    return _ry(np.asarray(a, float))
-
-
-def rz(a):
-    """Rotation about z by ``a`` (rad); shape (...) -> (..., 3, 3)."""
-    return _rz(np.asarray(a, float))
-
-
-def matrix_from_rotvec(rotvec):
-    """Rotation matrix from a rotation vector (axis * angle, rad). (..., 3) -> (..., 3, 3)."""
-    rv = np.asarray(rotvec, float)
-    flat = Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix()
-    return flat.reshape(rv.shape[:-1] + (3, 3))
-
-
-def rotvec_from_matrix(R):
-    """Rotation vector from a rotation matrix. (..., 3, 3) -> (..., 3)."""
-    R = np.asarray(R, float)
-    flat = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec()
-    return flat.reshape(R.shape[:-2] + (3,))
-
-
-def matrix_from_seed_angles(phi, theta, psi):
-    """World->camera rotation of the seeds: ``R = (Rz(phi) Ry(theta) Rx(psi))^T``.
-
-    seed 000 sec. 6: "phi about z, then theta about y, then psi about x, with
-    respect to the current coordinate axes". Shapes (...) -> (..., 3, 3).
-    """
-    M = rz(phi) @ ry(theta) @ rx(psi)
-    return np.swapaxes(M, -1, -2)
-
-
-def seed_angles_from_matrix(R):
-    """Inverse of :func:`matrix_from_seed_angles`: (..., 3, 3) -> (phi, theta, psi).
-
-    theta is returned in [-pi/2, pi/2]; at gimbal lock (|theta| = pi/2) psi = 0.
-    """
-    M = np.swapaxes(np.asarray(R, float), -1, -2)  # Rz Ry Rx
-    theta = np.arcsin(np.clip(-M[..., 2, 0], -1.0, 1.0))
-    cos_t = np.cos(theta)
-    lock = np.abs(cos_t) < 1e-9
-    phi = np.where(lock, np.arctan2(-M[..., 0, 1], M[..., 1, 1]), np.arctan2(M[..., 1, 0], M[..., 0, 0]))
-    psi = np.where(lock, 0.0, np.arctan2(M[..., 2, 1], M[..., 2, 2]))
-    return phi, theta, psi
 
 
 def viewing_direction_from_seed_angles(phi, theta, psi):
     """Viewing vector (r31, r32, r33) of seed 000 eq. (24): the third row of R. (...) -> (..., 3)."""
     return matrix_from_seed_angles(phi, theta, psi)[..., 2, :]
-
-
-# --------------------------------------------------------------- transforms
-
-
-def transform(R, t):
-    """4x4 transform from rotation (..., 3, 3) and translation (..., 3)."""
-    R = np.asarray(R, float)
-    t = np.asarray(t, float)
-    shape = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
-    T = np.zeros(shape + (4, 4))
-    T[..., :3, :3] = R
-    T[..., :3, 3] = t
-    T[..., 3, 3] = 1.0
-    return T
-
-
-def invert(a_T_b):
-    """b_T_a from a_T_b (rigid transforms). (..., 4, 4) -> (..., 4, 4)."""
-    T = np.asarray(a_T_b, float)
-    R = T[..., :3, :3]
-    t = T[..., :3, 3]
-    Rt = np.swapaxes(R, -1, -2)
-    return transform(Rt, -np.einsum("...ij,...j->...i", Rt, t))
-
-
-def apply(a_T_b, X_b):
-    """Map points: X_a = a_T_b X_b. a_T_b (..., 4, 4), X_b (..., 3) -> (..., 3)."""
-    T = np.asarray(a_T_b, float)
-    X = np.asarray(X_b, float)
-    return np.einsum("...ij,...j->...i", T[..., :3, :3], X) + T[..., :3, 3]
-
-
-def matrix_from_pose6(pose):
-    """4x4 transform from (x, y, z, rx, ry, rz): mm and a rotation vector (UR's form)."""
-    p = np.asarray(pose, float)
-    return transform(matrix_from_rotvec(p[..., 3:6]), p[..., :3])
-
-
-def pose6_from_matrix(T):
-    """(x, y, z, rx, ry, rz) from a 4x4 transform (mm, rotation vector)."""
-    T = np.asarray(T, float)
-    return np.concatenate([T[..., :3, 3], rotvec_from_matrix(T[..., :3, :3])], axis=-1)
 
 
 # ------------------------------------------------------ the two conventions

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from planner.constraints import all_margins
-from planner.geometry import cam_T_world_look_at
+from planner.geometry import cam_T_world_look_at, rz
 from planner.optics import solve_optics
 from planner.mvp_volume import (CandidateVolume, minimal_cone, resolution_angle, subtended_angle,  # noqa: F401
                                 torus_radii, torus_radii_seed)   # (planner.mvp is where callers find seed 002's functions)
@@ -104,8 +104,7 @@ class Viewpoint:
 def _roll_pose(p, v, roll):
     up0 = np.array([0.0, 0.0, 1.0]) if abs(v[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
     T = cam_T_world_look_at(p, p + v, up0)
-    c, s = np.cos(roll), np.sin(roll)
-    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    Rz = rz(roll)
     out = T.copy()
     out[:3, :3] = Rz @ T[:3, :3]
     out[:3, 3] = Rz @ T[:3, 3]

@@ -34,7 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.rotations import matrix_from_rotvec, rotvec_from_matrix  # noqa: F401 (re-exported)
+from common.transforms import (invert, matrix_from_pose6, matrix_from_rotvec,  # noqa: F401 (re-exported)
+                               pose6_from_matrix, rotvec_from_matrix)
 
 
 def _check_var(name: str, value) -> np.ndarray:
@@ -107,23 +108,10 @@ def rigid_from_differential(d: np.ndarray) -> np.ndarray:
     """Exact rigid motion D with D = I + Delta (seed 000 eq. (2)) to first order.
 
     d: (..., 6) = (dx, dy, dz, dpsi, dtheta, dphi) -> (..., 4, 4); rotation
-    exp(skew(dpsi, dtheta, dphi)), translation (dx, dy, dz).
+    exp(skew(dpsi, dtheta, dphi)), translation (dx, dy, dz): d read as a pose6 whose rotation
+    vector is (dpsi, dtheta, dphi).
     """
-    d = np.asarray(d, dtype=float)
-    out = np.zeros(d.shape[:-1] + (4, 4))
-    out[..., :3, :3] = matrix_from_rotvec(d[..., 3:])
-    out[..., :3, 3] = d[..., :3]
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def _inv_rigid(t: np.ndarray) -> np.ndarray:
-    out = np.zeros_like(t)
-    rt = np.swapaxes(t[..., :3, :3], -1, -2)
-    out[..., :3, :3] = rt
-    out[..., :3, 3] = -(rt @ t[..., :3, 3:4])[..., 0]
-    out[..., 3, 3] = 1.0
-    return out
+    return matrix_from_pose6(d)
 
 
 def apply_differential(base_T_tcp: np.ndarray, d: np.ndarray,
@@ -135,8 +123,8 @@ def apply_differential(base_T_tcp: np.ndarray, d: np.ndarray,
     """
     base_T_tcp = np.asarray(base_T_tcp, dtype=float)
     f = np.eye(4) if tcp_T_frame is None else np.asarray(tcp_T_frame, dtype=float)
-    d_inv = _inv_rigid(rigid_from_differential(d))
-    return base_T_tcp @ f @ d_inv @ _inv_rigid(f)
+    d_inv = invert(rigid_from_differential(d))
+    return base_T_tcp @ f @ d_inv @ invert(f)
 
 
 def differential_from_poses(base_T_cmd: np.ndarray, base_T_reached: np.ndarray,
@@ -144,8 +132,8 @@ def differential_from_poses(base_T_cmd: np.ndarray, base_T_reached: np.ndarray,
     """Inverse of ``apply_differential``: the (6,) differential between two poses."""
     f = np.eye(4) if tcp_T_frame is None else np.asarray(tcp_T_frame, dtype=float)
     # base_T_reached = base_T_cmd f D^-1 f^-1  ->  D = f^-1 base_T_reached^-1 base_T_cmd f
-    dmat = _inv_rigid(f) @ _inv_rigid(np.asarray(base_T_reached, float)) @ np.asarray(base_T_cmd, float) @ f
-    return np.r_[dmat[:3, 3], rotvec_from_matrix(dmat[:3, :3])]
+    dmat = invert(f) @ invert(base_T_reached) @ np.asarray(base_T_cmd, float) @ f
+    return pose6_from_matrix(dmat)
 
 
 def perturb_pose(base_T_tcp: np.ndarray, model: PoseErrorModel, rng: np.random.Generator,

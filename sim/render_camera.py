@@ -21,17 +21,10 @@ from typing import Callable
 
 import numpy as np
 
+from common.transforms import invert
 from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, SetpointOutOfRange
 from drivers.protocols import Frame
 from sim.render import Scene, SensorModel, render
-
-
-def _invert(T):
-    R, t = T[:3, :3], T[:3, 3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ t
-    return out
 
 
 class RenderCamera:
@@ -85,7 +78,7 @@ class RenderCamera:
             raise DeviceFault(f"pose source failed: {exc}", device=self.name) from exc
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise DeviceFault(f"pose source returned an invalid transform (shape {T.shape})", device=self.name)
-        return _invert(T) @ self.base_T_part if self.pose_kind == "base_T_cam" else T
+        return invert(T) @ self.base_T_part if self.pose_kind == "base_T_cam" else T
 
     def lens_state(self) -> tuple[float, float]:
         try:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.transforms import invert
 from sim.render import Scene, render
 
 
@@ -93,7 +94,7 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
         part_id = int(plc.read("part_id"))
         base_T_tcp = true_pose()
         base_T_cam = base_T_tcp @ tcp_T_cam
-        cam_T_part = _inv(base_T_cam) @ base_T_part
+        cam_T_part = invert(base_T_cam) @ base_T_part
         pos = lens.position()
         focus_mm = float(calibration.distance_from_counts(pos.focus_counts))
         res = render(supply.scene(part_id), camera_model, cam_T_part, focus_distance_mm=focus_mm,
@@ -104,14 +105,6 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
         return res.image, meta
 
     return hook
-
-
-def _inv(T):
-    R = T[:3, :3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ T[:3, 3]
-    return out
 
 
 def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibration, tcp_T_cam, base_T_part,

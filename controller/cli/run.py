@@ -95,7 +95,7 @@ def _check_camera(recipe, cell_cfg):
 def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
     """A plan's flange poses hold only for the hand-eye and fixture it was planned with:
     refuse a plan from another cell geometry before anything moves."""
-    from controller.sequencer.engine import pose_error
+    from common.transforms import pose_distance
     from drivers.errors import ConfigError
     from planner.geometry import matrix_from_pose6
 
@@ -104,7 +104,7 @@ def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
     for fld, name, planned, cell_pose in checks:
         if planned is None:
             continue
-        dt, dr = pose_error(np.asarray(planned, float), matrix_from_pose6(np.asarray(cell_pose, float)))
+        dt, dr = pose_distance(np.asarray(planned, float), matrix_from_pose6(np.asarray(cell_pose, float)))
         if dt > 1e-3 or dr > 1e-6:
             raise ConfigError(plan_src, fld, f"planned for another cell: differs from {cell_cfg.file}'s {name} "
                                              f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")

@@ -48,6 +48,7 @@ from typing import Any, Callable, Generator
 
 import numpy as np
 
+from common.transforms import pose_distance
 from controller import decision
 from controller.sequencer.messages import COMMANDS, Interrupted, Msg, StepFault, check_delay
 from controller.sequencer.packml import Command, IllegalCommand, PackMLMachine, State
@@ -66,18 +67,6 @@ device's timeout); every other step (PLC, measure, decide) runs to its end first
 
 class EngineStateError(RuntimeError):
     """A plan was given to the engine outside the Execute state."""
-
-
-def rotation_angle(a_R: np.ndarray, b_R: np.ndarray) -> float:
-    """Angle (rad) of the rotation taking a_R to b_R (both (3, 3))."""
-    c = (np.trace(a_R.T @ b_R) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
-
-
-def pose_error(target: np.ndarray, reached: np.ndarray) -> tuple[float, float]:
-    """(translation error mm, rotation error rad) between two (4, 4) base_T_tcp."""
-    t = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
-    return t, rotation_angle(target[:3, :3], reached[:3, :3])
 
 
 def check_frame(frame, black_level: float, min_std: float) -> None:
@@ -407,7 +396,7 @@ class RunEngine:
         except Exception as e:
             raise StepFault(self._robot_code(e), f"move failed: {e}", device="robot") from e
         self.arm_pose = reached
-        dt, dr = pose_error(target, reached)
+        dt, dr = pose_distance(target, reached)      # mm, rad
         if not (dt <= tol_mm and dr <= tol_rad):
             raise StepFault(RC.FAULT_POSE_VERIFY,
                             f"reached pose off by {dt:.4f} mm / {dr:.5f} rad "

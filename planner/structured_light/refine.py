@@ -23,7 +23,9 @@ from scipy.optimize import minimize
 
 from .envelope import envelope_minimum
 from .intensity import OpticalModel, setup_figures
-from .rig import Setup, rig_from_angles, rotation_about
+from common.transforms import matrix_from_rotvec
+
+from .rig import Setup, rig_from_angles
 from .twist import max_chord2, min_max_twist, rotation_distance_coefficients, view_angle_from_chord
 
 
@@ -59,11 +61,6 @@ def _descend(points: np.ndarray, setup: Setup, max_sweeps: int, tol: float
     return setup, cur, max_sweeps, hist, False
 
 
-def _rotvec_matrix(r: np.ndarray) -> np.ndarray:
-    a = float(np.linalg.norm(r))
-    return np.eye(3) if a < 1e-15 else rotation_about(r / a, a)
-
-
 def polish_minmax(points: np.ndarray, setup: Setup, maxiter: int = 200) -> tuple[Setup, float]:
     """Local min-max polish by SLSQP on the epigraph: min t subject to
     ||P_j R(r) C_k||^2 <= t for every hull point and camera, over the rotation
@@ -75,13 +72,13 @@ def polish_minmax(points: np.ndarray, setup: Setup, maxiter: int = 200) -> tuple
     cur = max_chord2(P, C0)
 
     def chords(x):
-        return (2.0 - 2.0 * (C0 @ _rotvec_matrix(x[:3]).T) @ P.T).reshape(-1)
+        return (2.0 - 2.0 * (C0 @ matrix_from_rotvec(x[:3]).T) @ P.T).reshape(-1)
 
     res = minimize(lambda x: x[3], np.array([0.0, 0.0, 0.0, cur]),
                    jac=lambda x: np.array([0.0, 0.0, 0.0, 1.0]), method="SLSQP",
                    constraints=[{"type": "ineq", "fun": lambda x: x[3] - chords(x)}],
                    options={"maxiter": maxiter, "ftol": 1e-14})
-    R = _rotvec_matrix(res.x[:3])
+    R = matrix_from_rotvec(res.x[:3])
     val = max_chord2(P, C0 @ R.T)
     if np.all(np.isfinite(res.x)) and val < cur:
         return replace(setup, part_R_rig=R @ setup.part_R_rig), val

@@ -23,13 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-
-def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues rotation matrix (3, 3) about unit ``axis`` (3,) by ``angle`` rad."""
-    u = np.asarray(axis, dtype=float)
-    u = u / np.linalg.norm(u)
-    K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+from common.transforms import rotation_about, rz
 
 
 def laser_from_angles(elevation: float, azimuth: float) -> np.ndarray:
@@ -44,8 +38,7 @@ def rig_from_angles(elevation: float, azimuth: float, twist: float) -> np.ndarra
     east = np.array([-np.sin(azimuth), np.cos(azimuth), 0.0])
     north = np.cross(L, east)
     base = np.stack([east, north, L], axis=1)
-    c, s = np.cos(twist), np.sin(twist)
-    return base @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    return base @ rz(twist)
 
 
 def angles_from_rig(part_R_rig: np.ndarray) -> tuple[float, float, float]:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from controller.sequencer import messages as msgs
-from controller.sequencer.engine import EngineStateError, RunEngine, check_frame, pose_error
+from common.transforms import pose_distance
+from controller.sequencer.engine import EngineStateError, RunEngine, check_frame
 from controller.sequencer.messages import Interrupted, StepFault
 from controller.sequencer.packml import Command, State
 from controller.sequencer.result_codes import ResultCode as RC
@@ -159,7 +160,7 @@ def test_check_frame_and_pose_error():
     c, s = np.cos(0.01), np.sin(0.01)
     b[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
     b[:3, 3] = [0.3, 0.4, 0]
-    dt, dr = pose_error(a, b)
+    dt, dr = pose_distance(a, b)
     assert dt == pytest.approx(0.5) and dr == pytest.approx(0.01)
 
 
