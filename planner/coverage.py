@@ -24,7 +24,7 @@ from planner.optimize.threads import single_threaded
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
-from planner.geometry import cam_T_world_look_at, fibonacci_sphere, rz, transform
+from planner.geometry import cam_T_world_look_at, fibonacci_sphere, invert, rz, transform
 from planner.optimize.run import run_optimizer
 
 
@@ -300,8 +300,8 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
                               + cell.base_T_part[2, 3])) if part_points is not None
                  else float(cell.base_T_part[2, 3]))
         for i in live:
-            base_T_cam = cell.base_T_part @ _inv_pose(T[i])
-            base_T_tcp = base_T_cam @ _inv_pose(cell.tcp_T_cam)
+            base_T_cam = cell.base_T_part @ invert(T[i])
+            base_T_tcp = base_T_cam @ invert(cell.tcp_T_cam)
             above = min(base_T_cam[2, 3], base_T_tcp[2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
             ok, sols = reachable(cell, T[i]) if above else (False, np.empty((0, 6)))
             M[i, :, NE] = -_FREE if ok else 1.0
@@ -313,11 +313,6 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
             M[live, :, NE + 1] = ((need - clr) / 10.0)[:, None]
     return Assessment(P, M, names, _concat_errors(errs), joints)
-
-
-def _inv_pose(T):
-    from planner.geometry import invert
-    return invert(np.asarray(T, float))
 
 
 def _concat_errors(errs):
