@@ -293,7 +293,7 @@ def _num(x):
 
 def lens_tables_of(obj) -> dict | None:
     """``{"focus": rows, "aperture": rows}`` from a plain dict, an object with ``as_tables()``
-    (drivers' LensCalibration), or one holding it as ``.calibration`` (LensConfig) or
+    (common.lens_table.LensTable), or one holding it as ``.calibration`` (LensConfig) or
     ``.lens.calibration`` (CellConfig). None -> None; anything else -> ValueError."""
     if obj is None:
         return None
@@ -316,7 +316,7 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     cam_T_world (4, 4); recipe: :class:`planner.model.Recipe`; mesh: a
     :class:`planner.mesh.PartMesh` (default: loaded from the recipe's part, if it has
     one; no visibility otherwise); lens_table: ``{"focus": [[counts, mm], ...],
-    "aperture": [[step, f_number], ...]}``, or the drivers' LensCalibration, LensConfig or
+    "aperture": [[step, f_number], ...]}``, or a common.lens_table.LensTable, LensConfig or
     the whole CellConfig (see :func:`lens_tables_of`) -- without it the lens commands are None.
     The margins use the pose's d_optimal, or the camera's fixed image distance when the
     recipe sets ``camera.image_distance_mm`` (a fixed-focus lens).
