@@ -14,13 +14,27 @@ Conventions:
 Every function broadcasts over leading dimensions ``...``. Rotation vectors and Euler
 angles go through :class:`scipy.spatial.transform.Rotation`; ``rx``/``ry``/``rz`` are the
 elementary matrices written out (the error model evaluates them on large grids).
+
+Two costs shape the scipy calls. Importing scipy.spatial takes about 1 s (3-4 s on a loaded
+machine), so it is imported on first use, not with this module: the RTDE driver's host
+process and the emulators start within deadlines. And a matrix given to scipy is taken as
+a rotation (``assume_valid``), because scipy's own check costs about 10x the conversion
+(0.4 ms against 0.04 ms for one matrix, which the emulator's inverse kinematics calls in
+its loop). Inputs are products of rotations (orthonormal to rounding) or set-points the
+driver checked (orthonormal to 1e-6); for those scipy's check would leave them unchanged
+(its tolerance is 1e-12) or change the result by the same order as the deviation.
 """
 from __future__ import annotations
 
 import warnings
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+
+def _rotation():
+    """scipy's Rotation class, imported on first use (see the module docstring)."""
+    from scipy.spatial.transform import Rotation
+    return Rotation
 
 # ---------------------------------------------------------------- rotations
 
@@ -52,16 +66,16 @@ def rz(a):
 def matrix_from_rotvec(rotvec):
     """Rotation matrix from a rotation vector (axis * angle, rad): (..., 3) -> (..., 3, 3)."""
     rv = np.asarray(rotvec, float)
-    flat = Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix()
+    flat = _rotation().from_rotvec(rv.reshape(-1, 3)).as_matrix()
     return flat.reshape(rv.shape[:-1] + (3, 3))
 
 
 def rotvec_from_matrix(R):
     """Rotation vector (angle in [0, pi]) from a rotation matrix: (..., 3, 3) -> (..., 3).
 
-    A matrix that is not quite orthonormal is taken as its nearest rotation."""
+    R must be a rotation (orthonormal, det +1, to rounding); it is not re-orthonormalized."""
     R = np.asarray(R, float)
-    flat = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec()
+    flat = _rotation().from_matrix(R.reshape(-1, 3, 3), assume_valid=True).as_rotvec()
     return flat.reshape(R.shape[:-2] + (3,))
 
 
@@ -73,10 +87,11 @@ def rotation_about(axis, angle):
 
 
 def rotation_angle(a_R, b_R):
-    """Angle (rad, in [0, pi]) of the rotation taking a_R to b_R: (..., 3, 3) x2 -> (...)."""
+    """Angle (rad, in [0, pi]) of the rotation taking a_R to b_R: (..., 3, 3) x2 -> (...).
+    Both must be rotations (see :func:`rotvec_from_matrix`)."""
     a_R, b_R = np.asarray(a_R, float), np.asarray(b_R, float)
     rel = np.swapaxes(a_R, -1, -2) @ b_R
-    flat = Rotation.from_matrix(rel.reshape(-1, 3, 3)).magnitude()
+    flat = _rotation().from_matrix(rel.reshape(-1, 3, 3), assume_valid=True).magnitude()
     return flat.reshape(rel.shape[:-2])
 
 
@@ -87,7 +102,7 @@ def matrix_from_seed_angles(phi, theta, psi):
     the current coordinate axes" (intrinsic z-y-x). Shapes (...) -> (..., 3, 3).
     """
     ang = np.stack(np.broadcast_arrays(*(np.asarray(v, float) for v in (phi, theta, psi))), -1)
-    M = Rotation.from_euler("ZYX", ang.reshape(-1, 3)).as_matrix().reshape(ang.shape[:-1] + (3, 3))
+    M = _rotation().from_euler("ZYX", ang.reshape(-1, 3)).as_matrix().reshape(ang.shape[:-1] + (3, 3))
     return np.swapaxes(M, -1, -2)
 
 
@@ -99,7 +114,7 @@ def seed_angles_from_matrix(R):
     M = np.swapaxes(np.asarray(R, float), -1, -2)  # Rz Ry Rx
     with warnings.catch_warnings():                  # at gimbal lock scipy warns and sets psi = 0
         warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
-        ang = Rotation.from_matrix(M.reshape(-1, 3, 3)).as_euler("ZYX")
+        ang = _rotation().from_matrix(M.reshape(-1, 3, 3), assume_valid=True).as_euler("ZYX")
     ang = ang.reshape(M.shape[:-2] + (3,))
     return ang[..., 0], ang[..., 1], ang[..., 2]
 

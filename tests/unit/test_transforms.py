@@ -151,3 +151,25 @@ def test_pose_distance(rng):
         assert r == pytest.approx(ang, abs=1e-12)
         t2, r2 = tf.pose_distance(a @ d, a)                  # symmetric
         assert t2 == pytest.approx(t) and r2 == pytest.approx(r, abs=1e-12)
+
+
+def test_importing_the_driver_side_does_not_load_scipy_spatial():
+    """scipy.spatial takes ~1 s to import (3-4 s on a loaded machine): the RTDE driver's host
+    process and the emulators import common.transforms and must start within their deadlines,
+    so scipy is loaded on the first rotation conversion, not on import."""
+    import subprocess
+    import sys
+    code = ("import sys, common.transforms, drivers.ur_rtde_session, sim.pose_error; "
+            "assert 'scipy.spatial' not in sys.modules, 'loaded'; "
+            "common.transforms.rotvec_from_matrix(common.transforms.rx(0.1)); "
+            "assert 'scipy.spatial' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_matrices_are_taken_as_rotations_without_reprojection(rng):
+    """assume_valid: a product of rotations (orthonormal to rounding) converts exactly as
+    with scipy's own check, which leaves such a matrix unchanged."""
+    from scipy.spatial.transform import Rotation
+    R = tf.matrix_from_rotvec(_rotvecs(rng, 50))
+    R = R @ tf.matrix_from_rotvec(rng.normal(size=(50, 3)))
+    np.testing.assert_array_equal(tf.rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec())
