@@ -11,18 +11,16 @@ Conventions:
   with respect to the current coordinate axes"): world->camera rotation
   ``R = (Rz(phi) Ry(theta) Rx(psi))^T``, i.e. the transpose of scipy's intrinsic "ZYX".
 
-Every function broadcasts over leading dimensions ``...``. Rotation vectors and Euler
-angles go through :class:`scipy.spatial.transform.Rotation`; ``rx``/``ry``/``rz`` are the
-elementary matrices written out (the error model evaluates them on large grids).
+Every function broadcasts over leading dimensions ``...``.
 
-Two costs shape the scipy calls. Importing scipy.spatial takes about 1 s (3-4 s on a loaded
-machine), so it is imported on first use, not with this module: the RTDE driver's host
-process and the emulators start within deadlines. And a matrix given to scipy is taken as
-a rotation (``assume_valid``), because scipy's own check costs about 10x the conversion
-(0.4 ms against 0.04 ms for one matrix, which the emulator's inverse kinematics calls in
-its loop). Inputs are products of rotations (orthonormal to rounding) or set-points the
-driver checked (orthonormal to 1e-6); for those scipy's check would leave them unchanged
-(its tolerance is 1e-12) or change the result by the same order as the deviation.
+Rotation vector <-> matrix and the rotation angle are written out in numpy (Rodrigues'
+formula and its inverse, with series near 0 and the symmetric part near pi), checked
+against scipy's Rotation in tests/unit/test_transforms.py. They run in the RTDE driver's
+host process and in the UR emulator's streaming and IK loops on one pose at a time, where
+scipy costs too much: importing scipy.spatial takes about 1 s (3-4 s on a loaded machine)
+in a process that otherwise needs only numpy, and one ``Rotation.from_matrix`` call about
+0.4 ms against 0.03 ms here. The seeds' angles, used by the planner only, go through
+scipy's Rotation (intrinsic "ZYX"), imported on first use.
 """
 from __future__ import annotations
 
@@ -35,6 +33,7 @@ def _rotation():
     """scipy's Rotation class, imported on first use (see the module docstring)."""
     from scipy.spatial.transform import Rotation
     return Rotation
+
 
 # ---------------------------------------------------------------- rotations
 
@@ -63,20 +62,63 @@ def rz(a):
     return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
 
 
+def _skew(w):
+    """Cross-product matrix [w]x: (..., 3) -> (..., 3, 3)."""
+    k = np.zeros(w.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2] = -w[..., 2], w[..., 1]
+    k[..., 1, 0], k[..., 1, 2] = w[..., 2], -w[..., 0]
+    k[..., 2, 0], k[..., 2, 1] = -w[..., 1], w[..., 0]
+    return k
+
+
 def matrix_from_rotvec(rotvec):
-    """Rotation matrix from a rotation vector (axis * angle, rad): (..., 3) -> (..., 3, 3)."""
-    rv = np.asarray(rotvec, float)
-    flat = _rotation().from_rotvec(rv.reshape(-1, 3)).as_matrix()
-    return flat.reshape(rv.shape[:-1] + (3, 3))
+    """Rotation matrix from a rotation vector (axis * angle, rad): (..., 3) -> (..., 3, 3).
+
+    Rodrigues: R = I + sin(a)/a [w]x + (1 - cos(a))/a^2 [w]x^2, a = |w| (series below 1e-8).
+    """
+    w = np.asarray(rotvec, float)
+    theta = np.linalg.norm(w, axis=-1)[..., None, None]
+    k = _skew(w)
+    small = theta < 1e-8
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta ** 2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
+    return np.eye(3) + a * k + b * (k @ k)
+
+
+def _angle_and_axis_part(R):
+    """(angle in [0, pi], v = 2 sin(angle) axis) of rotations R (..., 3, 3)."""
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    s = np.linalg.norm(v, axis=-1) / 2.0                     # sin(angle)
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0        # cos(angle)
+    return np.arctan2(s, c), v                               # atan2: accurate over [0, pi]
 
 
 def rotvec_from_matrix(R):
     """Rotation vector (angle in [0, pi]) from a rotation matrix: (..., 3, 3) -> (..., 3).
 
-    R must be a rotation (orthonormal, det +1, to rounding); it is not re-orthonormalized."""
+    R must be a rotation (orthonormal, det +1, to rounding). Away from pi the axis is the
+    antisymmetric part of R; near pi (cos < -1/2) it is the largest column of the symmetric
+    part R + R^T - (tr R - 1) I = 2 (1 - cos) axis axis^T, signed like the antisymmetric part.
+    """
     R = np.asarray(R, float)
-    flat = _rotation().from_matrix(R.reshape(-1, 3, 3), assume_valid=True).as_rotvec()
-    return flat.reshape(R.shape[:-2] + (3,))
+    angle, v = _angle_and_axis_part(R)
+    s = np.linalg.norm(v, axis=-1) / 2.0
+    c = np.cos(angle)
+    small = angle < 1e-6
+    safe_s = np.where(small | (s == 0), 1.0, s)
+    regular = np.where(small[..., None], v / 2.0 * (1.0 + angle[..., None] ** 2 / 6.0),
+                       v / (2.0 * safe_s[..., None]) * angle[..., None])
+    near_pi = c <= -0.5
+    if not np.any(near_pi):
+        return regular
+    m = R + np.swapaxes(R, -1, -2) - (np.trace(R, axis1=-2, axis2=-1) - 1.0)[..., None, None] * np.eye(3)
+    i = np.argmax(np.diagonal(m, axis1=-2, axis2=-1), axis=-1)
+    col = np.take_along_axis(m, i[..., None, None], axis=-1)[..., 0]
+    n = np.linalg.norm(col, axis=-1, keepdims=True)
+    axis = col / np.where(n > 0, n, 1.0)                     # n = 0 only where not near pi
+    axis = np.where((np.sum(axis * v, axis=-1) < 0)[..., None], -axis, axis)
+    return np.where(near_pi[..., None], axis * angle[..., None], regular)
 
 
 def rotation_about(axis, angle):
@@ -90,9 +132,7 @@ def rotation_angle(a_R, b_R):
     """Angle (rad, in [0, pi]) of the rotation taking a_R to b_R: (..., 3, 3) x2 -> (...).
     Both must be rotations (see :func:`rotvec_from_matrix`)."""
     a_R, b_R = np.asarray(a_R, float), np.asarray(b_R, float)
-    rel = np.swapaxes(a_R, -1, -2) @ b_R
-    flat = _rotation().from_matrix(rel.reshape(-1, 3, 3), assume_valid=True).magnitude()
-    return flat.reshape(rel.shape[:-2])
+    return _angle_and_axis_part(np.swapaxes(a_R, -1, -2) @ b_R)[0]
 
 
 def matrix_from_seed_angles(phi, theta, psi):

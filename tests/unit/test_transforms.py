@@ -153,23 +153,30 @@ def test_pose_distance(rng):
         assert t2 == pytest.approx(t) and r2 == pytest.approx(r, abs=1e-12)
 
 
-def test_importing_the_driver_side_does_not_load_scipy_spatial():
+def test_the_driver_and_emulator_side_never_load_scipy_spatial():
     """scipy.spatial takes ~1 s to import (3-4 s on a loaded machine): the RTDE driver's host
-    process and the emulators import common.transforms and must start within their deadlines,
-    so scipy is loaded on the first rotation conversion, not on import."""
+    process and the UR emulator convert poses with common.transforms without loading it."""
     import subprocess
     import sys
-    code = ("import sys, common.transforms, drivers.ur_rtde_session, sim.pose_error; "
-            "assert 'scipy.spatial' not in sys.modules, 'loaded'; "
-            "common.transforms.rotvec_from_matrix(common.transforms.rx(0.1)); "
-            "assert 'scipy.spatial' in sys.modules")
+    code = ("import sys, numpy as np, common.transforms as tf, drivers.ur_rtde_session as s, sim.pose_error; "
+            "T = tf.matrix_from_pose6([1.0, 2.0, 3.0, 0.1, 3.1, 0.2]); "
+            "s.matrix_from_pose_vector(s.pose_vector_from_matrix(T)); tf.pose_distance(T, T); "
+            "assert 'scipy.spatial' not in sys.modules, 'loaded'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
-def test_matrices_are_taken_as_rotations_without_reprojection(rng):
-    """assume_valid: a product of rotations (orthonormal to rounding) converts exactly as
-    with scipy's own check, which leaves such a matrix unchanged."""
+def test_against_scipy_rotation(rng):
+    """The numpy conversions agree with scipy's Rotation (an independent implementation),
+    batched, including angles near 0 and pi and products of many rotations."""
     from scipy.spatial.transform import Rotation
-    R = tf.matrix_from_rotvec(_rotvecs(rng, 50))
-    R = R @ tf.matrix_from_rotvec(rng.normal(size=(50, 3)))
-    np.testing.assert_array_equal(tf.rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec())
+    w = _rotvecs(rng, 400)
+    np.testing.assert_allclose(tf.matrix_from_rotvec(w), Rotation.from_rotvec(w).as_matrix(), atol=1e-15)
+    R = tf.matrix_from_rotvec(w) @ tf.matrix_from_rotvec(rng.normal(size=(400, 3)))
+    mine, ref = tf.rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec()
+    # equal up to the sign ambiguity at exactly pi
+    same = np.all(np.isclose(mine, ref, rtol=0, atol=1e-12), axis=1)
+    flip = np.all(np.isclose(mine, -ref, rtol=0, atol=1e-12), axis=1) & (np.linalg.norm(ref, axis=1) > np.pi - 1e-9)
+    assert np.all(same | flip)
+    A = tf.matrix_from_rotvec(rng.normal(size=(400, 3)))
+    np.testing.assert_allclose(tf.rotation_angle(A, R), (Rotation.from_matrix(A).inv() * Rotation.from_matrix(R))
+                               .magnitude(), atol=1e-12)
