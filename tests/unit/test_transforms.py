@@ -1,6 +1,6 @@
 """common/transforms.py against independent computations: Rodrigues' formula written out,
-the elementary rotations from their action on the axes, np.linalg.inv, round trips, and
-rotation vectors near pi."""
+scipy's Rotation, the elementary rotations from their action on the axes, np.linalg.inv,
+round trips, and rotation vectors near pi."""
 from __future__ import annotations
 
 import warnings
