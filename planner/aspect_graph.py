@@ -158,7 +158,7 @@ def partition_planes(part: PartMesh, A, B, names=None) -> list[PartitionPlane]:
         raw.append((n, -float(n @ t[0]), "face", "face plane"))
     E = _sharp_edges(m)
     verts = np.unique(E.reshape(-1))
-    ends = {}
+    ends: dict[tuple[float, ...], tuple[np.ndarray, str]] = {}
     for i, (a, b) in enumerate(zip(A, B)):
         ends.setdefault(tuple(np.round(a, 9)), (a, names[i]))
         ends.setdefault(tuple(np.round(b, 9)), (b, names[i]))
@@ -429,7 +429,8 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     order = sorted(uniq, key=lambda r: (-int(vis[r].sum()), [not v for v in vis[r]], r))
     dom_of_root = {r: i for i, r in enumerate(order)}
     dom = np.array([dom_of_root[r] for r in roots])
-    adj, bnd = set(), {i: set() for i in range(len(order))}
+    adj: set[tuple[int, int]] = set()
+    bnd: dict[int, set[tuple[int, int]]] = {i: set() for i in range(len(order))}
     signs_c = S[rep] > 0
     for i, j in cp:
         di, dj = dom[i], dom[j]
@@ -480,7 +481,7 @@ def candidate_groups(graph: AspectGraph) -> list[list[str]]:
     sets = {frozenset(d.visible) for d in graph.domains if d.visible}
     maximal = [s for s in sets if not any(s < t for t in sets)]
     order = {n: i for i, n in enumerate(graph.entity_names)}
-    groups = [sorted(s, key=order.get) for s in maximal]
+    groups = [sorted(s, key=order.__getitem__) for s in maximal]
     groups.sort(key=lambda g: (-len(g), [order[n] for n in g]))
     return groups
 

@@ -22,6 +22,8 @@ rectangle in pixels, visibility in radians (see :data:`UNITS`).
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from planner.camera import CameraModel
@@ -343,7 +345,8 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     m = all_margins(T, A, B, cam, recipe.requirements.min_feature_mm,
                     recipe.requirements.min_image_length_mm, image_distance="camera" if fixed else None,
                     margin_px=margin_px, visibility_model=vm, visibility="both", n_samples=n_samples)
-    cons, sat = {}, {}
+    cons: dict[str, Any] = {}
+    sat: dict[str, bool] = {}
     for key, val in m.items():
         if key == "satisfied":
             continue
@@ -369,6 +372,7 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
             "f_number": optics["f_number"], "focus_counts": None, "aperture_setting": None}
     if lens_table is not None and bool(opt.valid[0]):
         tables = lens_tables_of(lens_table)
+        assert tables is not None                   # None only for lens_table None
         try:
             cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
                                                 float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,

@@ -17,6 +17,7 @@ their order.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ def minimum_cover(covers, probability, time_limit_s: float = 30.0) -> Cover:
     # variables: x (n), y (m), t (1)
     cost = np.zeros(n + m + 1)
     cost[-1] = -1.0
-    rows = []
+    rows: list[tuple[Any, float, float]] = []
     # sum x = n*
     rows.append((coo_matrix(np.r_[np.ones(n), np.zeros(m + 1)][None, :]), n_star, n_star))
     # y_e - x_i <= 0
@@ -176,14 +177,14 @@ def tour(cost, start: int = 0) -> np.ndarray:
     n = D.shape[0]
     if n <= 2:
         return np.r_[start, [i for i in range(n) if i != start]].astype(int)
-    order = [start]
+    path = [start]
     left = set(range(n)) - {start}
     while left:
-        last = order[-1]
+        last = path[-1]
         nxt = min(left, key=lambda j: (D[last, j], j))
-        order.append(nxt)
+        path.append(nxt)
         left.remove(nxt)
-    order = np.array(order)
+    order = np.array(path)
     improved = True
     while improved:
         improved = False
@@ -319,7 +320,7 @@ def _concat_errors(errs):
     if len(errs) == 1:
         return errs[0]
     from planner.error_model.models import EntityErrors
-    cat = {f: np.concatenate([getattr(e, f) for e in errs]) for f in
+    cat: dict[str, Any] = {f: np.concatenate([getattr(e, f) for e in errs]) for f in
            ("image_length_mm", "image_length_px", "dL_mm", "mean_mm", "mse_mm2", "probability", "p_lost",
             "total_mse_mm2", "measurable")}
     return EntityErrors(errs[0].model, **cat)
@@ -503,6 +504,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         say(0.05 + 0.55 * n / len(subsets), f"optimizing {'+'.join(names[j] for j in sub)}")
         prob = problem_from_recipe(recipe, entities=sub)
         res = run_optimizer(prob, optimizer, rng, ga_options=ga_options)
+        assert prob.cam_T_world_fn is not None          # problem_from_recipe sets it
         opt_T.append(prob.cam_T_world_fn(res.x[None])[0])
         opt_src.append(f"{res.method}:{'+'.join(names[j] for j in sub)}")
     # ---- viewing-sphere candidates around the set and each entity, at distances from the one
@@ -544,16 +546,16 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         D = joint_travel_cost(Q)
         order = [chosen[i - 1] for i in tour(D, 0)[1:]]
         qmap = dict(zip(chosen, qs))
-        tour_cost = tour_length(D, tour(D, 0))
+        tour_cost: float | None = tour_length(D, tour(D, 0))
     else:
         pos = np.array([_inv(T_all[i])[:3, 3] for i in chosen]).reshape(-1, 3)
         D = np.linalg.norm(pos[:, None] - pos[None], axis=-1) if chosen else np.zeros((0, 0))
-        o = tour(D, 0) if chosen else []
+        o: np.ndarray | list[int] = tour(D, 0) if chosen else []
         order = [chosen[i] for i in o]
         qmap = dict(zip(chosen, qs))
         tour_cost = tour_length(D, o) if chosen else None
     # ---- settings
-    settings = []
+    settings: list[PlannedSetting] = []
     for n, i in enumerate(order):
         ents = [j for j in range(k) if cover.assignment[j] == i]
         S = np.array(ents)

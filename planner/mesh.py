@@ -22,9 +22,13 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import trimesh
+
+if TYPE_CHECKING:
+    from trimesh.ray.ray_triangle import RayMeshIntersector
 
 try:  # optional accelerated ray engine
     from embreex import mesh_construction as _embree_mesh
@@ -58,8 +62,8 @@ class PartMesh:
     warnings: list[str] = field(default_factory=list)
     engine: str = "rtree"
     tol_mm: float = 1e-3
-    _scene: object = field(default=None, repr=False)
-    _rti: object = field(default=None, repr=False)
+    _scene: Any = field(default=None, repr=False)    # embreex.rtcore_scene.EmbreeScene (untyped)
+    _rti: RayMeshIntersector | None = field(default=None, repr=False)
 
     @property
     def triangles(self) -> np.ndarray:
@@ -103,6 +107,7 @@ class PartMesh:
         if self.engine == "numpy":
             out[live] = _segments_hit(self.triangles, o[live], dirs, tol, tfar)
             return out
+        assert self._rti is not None, "engine 'rtree' builds its intersector in _build"
         locs, iray, _ = self._rti.intersects_location(o[live], dirs, multiple_hits=True)
         if len(iray):
             s = np.einsum("ij,ij->i", locs - o[live][iray], dirs[iray])
@@ -282,18 +287,18 @@ def edge_faces(pm: PartMesh, a, b, n_probe: int = 5) -> EdgeFaces:
     in_plane = (np.abs(np.einsum("tj,tj->t", n, a - tri[:, 0])) < tol) & \
                (np.abs(np.einsum("tj,tj->t", n, b - tri[:, 0])) < tol)
     idx = np.flatnonzero(in_plane)
-    touching = []
+    touching: list[int] = []
     for t in idx:
         cp = trimesh.triangles.closest_point(np.repeat(tri[t][None], n_probe, 0), probes)
         if np.any(np.linalg.norm(cp - probes, axis=1) < tol):
-            touching.append(t)
+            touching.append(int(t))
     groups: list[tuple[np.ndarray, int]] = []
-    for t in touching:
+    for ti in touching:
         for g, (nn, _) in enumerate(groups):
-            if nn @ n[t] > 1 - 1e-6:
+            if nn @ n[ti] > 1 - 1e-6:
                 break
         else:
-            groups.append((n[t], t))
+            groups.append((n[ti], ti))
     if len(groups) == 1:
         return EdgeFaces("face", groups[0][0][None, :])
     if len(groups) != 2:

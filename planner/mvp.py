@@ -55,7 +55,7 @@ def farthest_points(cv: CandidateVolume, n_starts: int = 6, rng=None, iterations
     D0 = cv.distance(P0)
     evals = len(P0)
     order = np.argsort(-D0, kind="stable")
-    chosen = []
+    chosen: list[int] = []
     for i in order:
         u = P0[i] - cv.centre
         u /= np.linalg.norm(u)

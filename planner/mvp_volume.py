@@ -278,7 +278,7 @@ class CandidateVolume:
         """Estimated distance from the boundary (> 0 inside V_c, < 0 outside). (M,)."""
         P = np.asarray(P, float).reshape(-1, 3)
         t = self.terms(P)
-        d = np.minimum.reduce([t["fr"].min(axis=1), t["fov_sphere"], t["front"].min(axis=1),
+        d: np.ndarray = np.minimum.reduce([t["fr"].min(axis=1), t["fov_sphere"], t["front"].min(axis=1),
                                t["visibility"], t["workspace"]])
         vis = self.visible(P)
         return np.where(vis, d, np.minimum(d, -1e-3))

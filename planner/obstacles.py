@@ -126,7 +126,7 @@ def parse_obstacles(raw, file: str = "<cell config>", base_dir: str | None = Non
             full = path if os.path.isabs(path) else os.path.join(base_dir, path)
             try:
                 import trimesh
-                m = trimesh.load(full, force="mesh")
+                m = trimesh.load_mesh(full)   # what trimesh.load(force="mesh") wraps
                 verts = np.asarray(m.vertices, float)
             except Exception as exc:  # noqa: BLE001 - any load failure is a config error
                 raise ConfigError(file, f"{fld}.mesh", f"cannot load {full}: {exc}") from None
@@ -135,7 +135,8 @@ def parse_obstacles(raw, file: str = "<cell config>", base_dir: str | None = Non
         traj = item.get("trajectory")
         if not isinstance(traj, list) or not traj:
             raise ConfigError(file, f"{fld}.trajectory", "required: a non-empty list of {t, pose}")
-        ts, ps = [], []
+        ts: list[float] = []
+        ps: list[np.ndarray] = []
         for j, k in enumerate(traj):
             kf = f"{fld}.trajectory[{j}]"
             if not isinstance(k, dict) or set(k) != {"t", "pose"}:

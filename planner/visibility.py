@@ -107,7 +107,7 @@ class VisibilityModel:
 
     def visible(self, cam_T_world, n_samples: int = 9) -> np.ndarray:
         """Exact boolean visibility of each whole entity. -> (N, k) bool."""
-        return self.sample_visibility(cam_T_world, n_samples).all(axis=2)
+        return np.all(self.sample_visibility(cam_T_world, n_samples), axis=2)
 
     # ------------------------------------------------------------- smooth
     def _incident_mask(self, n_samples: int) -> np.ndarray:
@@ -189,9 +189,9 @@ def _signed_angle_to_spherical_triangles(x, V):
     """
     a, b, c = V[..., 0, :], V[..., 1, :], V[..., 2, :]
     xs = x[:, :, :, None, :]                                         # (N, k, n, 1, 3)
-    inside = None
-    dist_in = None
-    dist_out = None
+    inside: np.ndarray | None = None
+    dist_in: np.ndarray | None = None
+    dist_out: np.ndarray | None = None
     for p, q, r in ((a, b, c), (b, c, a), (c, a, b)):
         m = np.cross(p, q)
         mn = np.linalg.norm(m, axis=-1, keepdims=True)
@@ -209,4 +209,5 @@ def _signed_angle_to_spherical_triangles(x, V):
         inside = ins if inside is None else inside & ins
         dist_in = ang_gc if dist_in is None else np.minimum(dist_in, ang_gc)
         dist_out = arc if dist_out is None else np.minimum(dist_out, arc)
+    assert inside is not None and dist_in is not None and dist_out is not None   # three edges ran
     return np.where(inside, -dist_in, dist_out)

@@ -407,7 +407,7 @@ def _gauss_legendre(n):
     return _GH_CACHE[("l", n)]
 
 
-def _gauss_legendre_table(n_max):
+def _gauss_legendre_table(n_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre rules of 1..n_max-1 nodes as two (n_max, n_max) arrays: row n holds
     the n-node rule's nodes / weights in its first n entries."""
     if ("t", n_max) not in _GH_CACHE:

@@ -69,7 +69,7 @@ def coarse_problem(problem: Problem, quadrature: dict | None = None) -> Problem:
 
 def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
                  rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
-                 target=None, distances=None, broadside: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
+                 target=None, distances=None, broadside: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
 
     Directions: a Fibonacci sphere of ``n_directions``, plus :func:`broadside_directions`
@@ -344,24 +344,24 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     if refine and best[3] and not polish:
         # a short SLSQP on the search model from the best point; kept if the full model agrees
         from planner.optimize.nlp import minimize_nlp
-        r = minimize_nlp(search, best[0], maxiter=refine)
-        if r.feasible:
-            fr, gr = problem.evaluate(r.x[None])
+        res = minimize_nlp(search, best[0], maxiter=refine)
+        if res.feasible:
+            fr, gr = problem.evaluate(res.x[None])
             if np.all(gr[0] <= feasibility_tol) and fr[0] < best[1]:
-                best = (r.x, fr[0], gr[0], True)
-                msg += f", SLSQP refinement ({r.iterations} iterations)"
+                best = (res.x, fr[0], gr[0], True)
+                msg += f", SLSQP refinement ({res.iterations} iterations)"
     if polish:
         # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
         # (short runs from many points, then the best one to convergence: from most aimed
         # starts SLSQP makes no progress and only burns its iterations)
         from planner.optimize.nlp import minimize_nlp
         for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
-            r = minimize_nlp(problem, x, maxiter=polish_iter)
-            if r.feasible and (not best[3] or r.objective < best[1]):
-                best = (r.x, r.objective, r.margins, True)
-        r = minimize_nlp(problem, best[0], maxiter=100)
-        if r.feasible and r.objective < best[1]:
-            best = (r.x, r.objective, r.margins, True)
+            res = minimize_nlp(problem, x, maxiter=polish_iter)
+            if res.feasible and (not best[3] or res.objective < best[1]):
+                best = (res.x, res.objective, res.margins, True)
+        res = minimize_nlp(problem, best[0], maxiter=100)
+        if res.feasible and res.objective < best[1]:
+            best = (res.x, res.objective, res.margins, True)
         msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
     return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -35,10 +36,10 @@ class _Cache:
         self.p = problem
         self.f_scale = f_scale
         self.h = step
-        self.key = None
-        self.key_jac = None
-        self.val = None
-        self.jac = None
+        self.key: bytes | None = None
+        self.key_jac: bytes | None = None
+        self.val: tuple[Any, Any] | None = None       # (scaled f, g) at u = key
+        self.jac: tuple[Any, Any] | None = None       # (df, dg) at u = key_jac
 
     def _values(self, u):
         k = u.tobytes()
@@ -108,8 +109,8 @@ def minimize_nlp(problem: Problem, x0, *, method: str = "SLSQP", maxiter: int = 
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:  # solver breakdown
             u, msg, ok, nit = u0, f"solver stopped: {exc}", False, 0
     x = problem.unscale(u)
-    f, g = problem.evaluate(x[None, :])
-    f, g = float(f[0]), g[0]
+    fx, gx = problem.evaluate(x[None, :])
+    f, g = float(fx[0]), gx[0]
     feasible = bool(np.all(g <= feasibility_tol)) and np.isfinite(f)
     # SLSQP can end on a worse, infeasible iterate: keep the start if it was better and feasible
     f_start, g_start = problem.evaluate(x0[None, :])

@@ -7,6 +7,7 @@ load the mesh (STL/OBJ/PLY), named by ``part.mesh`` relative to the recipe.
 from __future__ import annotations
 
 import math
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,7 +66,8 @@ class _V:
     def err(self, field: str, reason: str) -> ConfigError:
         return ConfigError(self.file, field, reason)
 
-    def mapping(self, obj: Any, field: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+    def mapping(self, obj: Any, field: str, allowed: AbstractSet[str],
+                required: AbstractSet[str] = frozenset()) -> dict:
         if not isinstance(obj, dict):
             raise self.err(field, f"expected a mapping, got {type(obj).__name__}")
         extra = set(obj) - allowed

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def received_intensity(cos_view: np.ndarray, kd: np.ndarray, k_c: float, standoff: np.ndarray,
-                       baseline: np.ndarray) -> np.ndarray:
+def received_intensity(cos_view: np.ndarray, kd: np.ndarray, k_c: float, standoff: np.ndarray | float,
+                       baseline: np.ndarray | float) -> np.ndarray:
     """Seed 003 eq. (1): I = cos^2(theta) k_c / ((D_SD^2 + D_BD^2) k_d).
 
     cos_view : cosine of the camera view angle (any shape); kd : diffuse
@@ -128,7 +128,7 @@ def setup_figures(normals: np.ndarray, kd: np.ndarray, areas: np.ndarray, geomet
     S, m = cameras.shape[:2]
     standoffs = np.broadcast_to(np.asarray(standoffs, dtype=float), (S,))
     baselines = np.broadcast_to(np.asarray(baselines, dtype=float), (S, m))
-    out = {k: [] for k in Figures.__dataclass_fields__}
+    out: dict[str, list[np.ndarray]] = {k: [] for k in Figures.__dataclass_fields__}
     total_area = float(np.sum(areas))
     for s0 in range(0, S, chunk):
         sl = slice(s0, min(S, s0 + chunk))

@@ -209,15 +209,15 @@ def spherical_convex_hull_gnomonic(points: np.ndarray, tol: float = 1e-9) -> Sph
 
 def same_cycle(a: np.ndarray, b: np.ndarray) -> bool:
     """True if index sequences a and b are the same cyclic sequence (same orientation)."""
-    a = [int(x) for x in a]
-    b = [int(x) for x in b]
-    if len(a) != len(b):
+    la = [int(x) for x in a]
+    lb = [int(x) for x in b]
+    if len(la) != len(lb):
         return False
-    if not a:
+    if not la:
         return True
-    if len(a) <= 2:
-        return sorted(a) == sorted(b)
-    if a[0] not in b:
+    if len(la) <= 2:
+        return sorted(la) == sorted(lb)
+    if la[0] not in lb:
         return False
-    k = b.index(a[0])
-    return b[k:] + b[:k] == a
+    k = lb.index(la[0])
+    return lb[k:] + lb[:k] == la

@@ -18,7 +18,7 @@ from .envelope import Envelope, upper_envelope
 from .gaussian_map import unit_rows
 
 
-def view_angle_from_chord(d2: np.ndarray) -> np.ndarray:
+def view_angle_from_chord(d2: np.ndarray | float) -> np.ndarray:
     """Seed 003 sec. 3: theta = 2 asin(d / 2) for the chord d between two unit
     vectors; takes the squared chord d2 (any shape), returns rad."""
     return 2.0 * np.arcsin(np.clip(np.sqrt(np.clip(d2, 0.0, 4.0)) / 2.0, 0.0, 1.0))
