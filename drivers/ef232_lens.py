@@ -126,6 +126,7 @@ class EF232Lens:
             elif self._transport_factory is not None:
                 self._t = self._transport_factory()
             else:
+                assert self.port is not None            # __init__: a port, a transport or a factory
                 self._t = open_serial(self.port, self.baudrate, self.timeout_s)
             try:
                 self._set_verbose()
@@ -188,7 +189,7 @@ class EF232Lens:
             if abs(pos - counts) > self.focus_tolerance_counts:
                 raise DeviceFault(f"focus read back {pos} counts after a move to {counts} "
                                   f"(reply said {reached})", device=self.name, code="readback")
-            if stop and 0 < counts < self.focus_range:
+            if stop and self.focus_range is not None and 0 < counts < self.focus_range:
                 raise DeviceFault(f"focus move to {counts} hit a stop inside the learned range "
                                   f"[0, {self.focus_range}]: relearn", device=self.name, code=4)
             return pos
@@ -263,9 +264,11 @@ class EF232Lens:
                                      device=self.name)
         return step
 
-    def _require_connected(self) -> None:
-        if self._t is None:
+    def _require_connected(self) -> SerialTransport:
+        t = self._t
+        if t is None:
             raise DeviceConnectionError("not connected (call connect())", device=self.name)
+        return t
 
     def _require_initialized(self) -> None:
         if self.focus_range is None:
@@ -275,7 +278,7 @@ class EF232Lens:
     # ------------------------------------------------------------------ exchanges
     def _set_verbose(self) -> None:
         """``rm1,0``; the controller may have been terse, so accept an echo or not."""
-        self._t.reset_input_buffer()
+        self._require_connected().reset_input_buffer()
         self._write("rm1,0")
         deadline = time.monotonic() + self.timeout_s
         line = self._readline(deadline)
@@ -317,7 +320,7 @@ class EF232Lens:
     def _exchange(self, cmd: str, n_results: int, timeout: float) -> list[str]:
         """Send ``cmd``; check the echo and ``OK``; return ``n_results`` result lines."""
         if self._resync:
-            self._t.reset_input_buffer()
+            self._require_connected().reset_input_buffer()
             self._resync = False
         self._write(cmd)
         line = self._readline(time.monotonic() + self.timeout_s)
@@ -348,13 +351,15 @@ class EF232Lens:
             raise DeviceFault(f"{cmd!r} failed: {what}", device=self.name, code=code)
 
     def _write(self, cmd: str) -> None:
+        t = self._require_connected()
         try:
-            self._t.write(cmd.encode("ascii") + b"\r")
+            t.write(cmd.encode("ascii") + b"\r")
         except Exception as exc:
             raise self._io_error(exc, f"writing {cmd!r}") from None
 
     def _readline(self, deadline: float) -> str:
         """One reply line (unsolicited notices skipped), before ``deadline``."""
+        t = self._require_connected()
         while True:
             buf = b""
             while not buf.endswith(b"\r"):
@@ -364,8 +369,8 @@ class EF232Lens:
                     got = f" (partial {buf!r})" if buf.strip() else ""
                     raise DeviceTimeout(f"no reply within the timeout{got}", device=self.name)
                 try:
-                    self._t.timeout = remaining
-                    chunk = self._t.read_until(b"\r")
+                    t.timeout = remaining
+                    chunk = t.read_until(b"\r")
                 except Exception as exc:
                     raise self._io_error(exc, "reading") from None
                 buf += chunk

@@ -24,6 +24,7 @@ from typing import Callable
 
 from .cell_config import CellConfig, load_cell_config
 from .errors import ConfigError
+from .protocols import Camera, Device, Lens, Plc, Robot
 
 KINDS = ("robot", "lens", "camera", "plc")
 _BACKENDS: dict[tuple[str, str], Callable] = {}
@@ -61,12 +62,12 @@ def backend_builder(cfg: CellConfig, kind: str, name: str) -> Callable:
 @dataclass
 class Cell:
     config: CellConfig
-    robot: object
-    lens: object
-    camera: object
-    plc: object
+    robot: Robot
+    lens: Lens
+    camera: Camera
+    plc: Plc
 
-    def devices(self) -> dict[str, object]:
+    def devices(self) -> dict[str, Device]:
         return {"robot": self.robot, "lens": self.lens, "camera": self.camera, "plc": self.plc}
 
     def close(self) -> None:
@@ -104,6 +105,7 @@ def _ur_rtde_robot(cfg: CellConfig):
     if r.frequency_hz is not None:
         kw["frequency_hz"] = r.frequency_hz
     kw.update(r.options)
+    assert r.host is not None                  # cell_config requires robot.host for ur_rtde
     return URRtdeRobot(r.host, **accepted_options(URRtdeRobot, kw, cfg, "robot.options", r.options))
 
 
@@ -120,6 +122,7 @@ def _opencv_camera(cfg: CellConfig, render: Callable | None = None):
     from .opencv_camera import FrameChecks, OpenCVCamera
 
     c = cfg.camera
+    assert c.source is not None                # cell_config requires camera.source for opencv
     return OpenCVCamera(c.source, exposure_us=c.exposure_us, gain_db=c.gain_db,
                         exposure_unit_us=c.exposure_unit_us, capture_timeout_s=c.capture_timeout_s,
                         grayscale=c.grayscale, checks=FrameChecks.from_camera_config(c), name="camera")
@@ -129,6 +132,7 @@ def _replay_camera(cfg: CellConfig, render: Callable | None = None):
     from .opencv_camera import FrameChecks, ReplayCamera
 
     c = cfg.camera
+    assert isinstance(c.source, str)           # cell_config requires a path for replay
     return ReplayCamera(c.source, loop=c.loop, grayscale=c.grayscale, checks=FrameChecks.from_camera_config(c),
                         name="camera")
 
@@ -137,6 +141,7 @@ def _modbus_plc(cfg: CellConfig):
     from .modbus_plc import ModbusPlc
 
     c = cfg.plc
+    assert c.host is not None                  # cell_config requires plc.host for modbus
     return ModbusPlc(c.host, c.port, signals=c.signals, device_id=c.device_id, timeout_s=c.timeout_s,
                      retries=c.retries, name="plc")
 

@@ -27,9 +27,13 @@ from __future__ import annotations
 
 import numbers
 import threading
+from typing import TYPE_CHECKING
 
 from .cell_config import SignalSpec
 from .errors import DeviceConnectionError, DeviceFault, DeviceTimeout, ProtocolError, SetpointOutOfRange
+
+if TYPE_CHECKING:
+    from pymodbus.client import ModbusTcpClient
 
 MODBUS_EXCEPTIONS = {
     1: "illegal function", 2: "illegal data address", 3: "illegal data value",
@@ -51,7 +55,7 @@ class ModbusPlc:
         self.device_id = device_id
         self.timeout_s = timeout_s
         self.retries = retries
-        self._client = None
+        self._client: ModbusTcpClient | None = None
         self._lock = threading.Lock()
 
     @property
@@ -198,7 +202,7 @@ class ModbusPlc:
             raise DeviceTimeout(f"{s.name}: no answer", device=self.name)
         if rr.isError():
             code = getattr(rr, "exception_code", None)
-            what = MODBUS_EXCEPTIONS.get(code, "exception reply")
+            what = MODBUS_EXCEPTIONS.get(code, "exception reply") if isinstance(code, int) else "exception reply"
             raise DeviceFault(f"{s.name} ({s.table} {s.address}): {what}", device=self.name, code=code)
         return rr
 

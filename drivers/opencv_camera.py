@@ -23,11 +23,15 @@ import threading
 import time
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import DeviceConnectionError, DeviceFault, DeviceTimeout
 from .protocols import Frame
+
+if TYPE_CHECKING:
+    import cv2
 
 IMAGE_EXTENSIONS = (".png", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".jpg", ".jpeg")
 
@@ -103,7 +107,7 @@ class OpenCVCamera:
         self.grayscale = grayscale
         self.checks = checks
         self.applied: dict[str, float | None] = {"exposure_us": None, "gain_db": None}
-        self._cap = None
+        self._cap: cv2.VideoCapture | None = None
         self._pool: concurrent.futures.ThreadPoolExecutor | None = None
         self._frame_id = 0
         self._lock = threading.Lock()
@@ -144,9 +148,8 @@ class OpenCVCamera:
         if exposure_us <= 0:
             from .errors import SetpointOutOfRange
             raise SetpointOutOfRange(f"exposure {exposure_us} us is below the limit > 0", device=self.name)
-        self._require()
+        cap, _ = self._require()
         self.exposure_us, self.gain_db = float(exposure_us), float(gain_db)
-        cap = self._cap
         want_e = exposure_us / self.exposure_unit_us
         cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 1)       # V4L2: 1 = manual; ignored elsewhere
         ok_e = cap.set(cv2.CAP_PROP_EXPOSURE, want_e)
@@ -165,9 +168,9 @@ class OpenCVCamera:
                           RuntimeWarning, stacklevel=2)
 
     def capture(self, timeout: float | None = None) -> Frame:
-        self._require()
+        cap, pool = self._require()
         timeout = self.capture_timeout_s if timeout is None else timeout
-        fut = self._pool.submit(self._cap.read)
+        fut = pool.submit(cap.read)
         try:
             ok, image = fut.result(timeout)
         except concurrent.futures.TimeoutError:
@@ -186,9 +189,12 @@ class OpenCVCamera:
                      meta={"source": self.source, "exposure_applied_us": self.applied["exposure_us"],
                            "gain_applied_db": self.applied["gain_db"]})
 
-    def _require(self) -> None:
-        if self._cap is None:
+    def _require(self) -> tuple[cv2.VideoCapture, concurrent.futures.ThreadPoolExecutor]:
+        """The open capture and its reader thread; DeviceConnectionError when not connected."""
+        cap, pool = self._cap, self._pool
+        if cap is None or pool is None:
             raise DeviceConnectionError("not connected (call connect())", device=self.name)
+        return cap, pool
 
 
 class ReplayCamera:
@@ -253,7 +259,7 @@ class ReplayCamera:
                 f = self._video.capture(timeout)
             except DeviceFault as exc:
                 if exc.code == "empty" and self.loop and self._video._frame_id > 0:
-                    self._video._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    self._video._require()[0].set(cv2.CAP_PROP_POS_FRAMES, 0)
                     f = self._video.capture(timeout)
                 else:
                     raise

@@ -85,11 +85,13 @@ class _Host:
         self.call("init", self.session_kwargs, timeout=timeout)
 
     def call(self, op: str, *args, timeout: float, **kwargs):
-        if not self.alive:
+        proc = self.proc
+        if not self.alive or proc is None:
             raise DeviceConnectionError("not connected (call connect())", device=self.name)
+        assert proc.stdin is not None and proc.stdout is not None      # start() opens both pipes
         try:
-            _write_frame(self.proc.stdin.fileno(), (op, args, kwargs))
-            reply = _read_frame(self.proc.stdout.fileno(), time.monotonic() + timeout)
+            _write_frame(proc.stdin.fileno(), (op, args, kwargs))
+            reply = _read_frame(proc.stdout.fileno(), time.monotonic() + timeout)
         except TimeoutError:
             self.kill()
             raise DeviceTimeout(f"ur_rtde did not complete {op} within {timeout:.1f} s; its host "
@@ -118,7 +120,8 @@ class _Host:
         rc = proc.wait()
         for f in (proc.stdin, proc.stdout):
             try:
-                f.close()
+                if f is not None:
+                    f.close()
             except OSError:
                 pass
         return rc
@@ -130,7 +133,7 @@ class _Host:
             except DeviceError:
                 pass
         proc = self.proc
-        if proc is not None:
+        if proc is not None and proc.stdin is not None:
             try:
                 proc.stdin.close()           # the child exits on end of input
                 proc.wait(timeout)
@@ -154,7 +157,9 @@ def serve(in_fd: int = 0) -> int:
         try:
             if op == "init":
                 session = URRtdeSession(**args[0])
-                result = None
+                result: object = None
+            elif session is None:
+                raise RuntimeError(f"{op} before init")
             elif op == "is_connected":
                 result = session.is_connected
             elif op == "controller_info":

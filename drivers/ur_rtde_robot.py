@@ -35,6 +35,8 @@ Robustness (docs/ur_robot.md has the full list):
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from drivers.errors import DeviceError
@@ -66,7 +68,7 @@ class URRtdeRobot:
                  isolation: str = "process"):
         if isolation not in ("process", "inline"):
             raise ValueError(f"isolation must be 'process' or 'inline', got {isolation!r}")
-        kwargs = dict(name=name, connect_timeout=connect_timeout, move_timeout=move_timeout,
+        kwargs: dict[str, Any] = dict(name=name, connect_timeout=connect_timeout, move_timeout=move_timeout,
                       reach_mm=reach_mm, auto_power_on=auto_power_on, stale_after=stale_after,
                       stop_deceleration_mm_s2=stop_deceleration_mm_s2, frequency_hz=frequency_hz)
         session = URRtdeSession(host, **kwargs)          # validates the arguments, no I/O
@@ -82,19 +84,24 @@ class URRtdeRobot:
         self.stale_after = float(stale_after)
         self.controller_info: dict = {}
 
+    def _proc(self) -> _Host:
+        """The host process of isolation "process" (__init__ makes exactly one of it and _inline)."""
+        assert self._host is not None
+        return self._host
+
     def _call(self, op: str, *args, timeout: float, **kwargs):
         if self._inline is not None:
             return getattr(self._inline, op)(*args, **kwargs)
-        return self._host.call(op, *args, timeout=timeout, **kwargs)
+        return self._proc().call(op, *args, timeout=timeout, **kwargs)
 
     @property
     def is_connected(self) -> bool:
         if self._inline is not None:
             return self._inline.is_connected
-        if not self._host.alive:
+        if not self._proc().alive:
             return False
         try:
-            return bool(self._host.call("is_connected", timeout=self.MARGIN_S))
+            return bool(self._proc().call("is_connected", timeout=self.MARGIN_S))
         except DeviceError:
             return False
 
@@ -105,14 +112,14 @@ class URRtdeRobot:
             return
         budget = 3 * self.connect_timeout + self.MARGIN_S   # probe + dashboard + constructors
         for attempt in (1, 2):
-            if not self._host.alive:
-                self._host.start(timeout=self.MARGIN_S + 5.0)
+            if not self._proc().alive:
+                self._proc().start(timeout=self.MARGIN_S + 5.0)
             try:
-                self._host.call("connect", timeout=budget)
-                self.controller_info = self._host.call("controller_info", timeout=self.MARGIN_S)
+                self._proc().call("connect", timeout=budget)
+                self.controller_info = self._proc().call("controller_info", timeout=self.MARGIN_S)
                 return
             except DeviceError as exc:
-                self._host.stop(timeout=self.MARGIN_S)    # a failed connect leaves nothing behind
+                self._proc().stop(timeout=self.MARGIN_S)    # a failed connect leaves nothing behind
                 # ur_rtde may crash tearing down a session it was reconnecting by itself:
                 # one fresh host process is worth a try
                 if attempt == 2 or exc.code != "HOST_DIED":
@@ -122,10 +129,10 @@ class URRtdeRobot:
         if self._inline is not None:
             self._inline.close()
         else:
-            self._host.stop(timeout=self.MARGIN_S)
+            self._proc().stop(timeout=self.MARGIN_S)
 
     def state(self) -> RobotState:
-        if self._inline is None and not self._host.alive:
+        if self._inline is None and not self._proc().alive:
             return RobotState(connected=False, mode="DISCONNECTED", protective_stop=False,
                               emergency_stop=False, program_running=False)
         return self._call("state", timeout=self.MARGIN_S)

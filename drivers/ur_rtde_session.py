@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
@@ -133,9 +134,10 @@ class URRtdeSession:
         self.stale_after = float(stale_after)
         self.stop_deceleration_mm_s2 = float(stop_deceleration_mm_s2)
         self.controller_info: dict = {}
-        self._control = None
-        self._receive = None
-        self._dashboard = None
+        # ur_rtde's interfaces are compiled extensions without type information
+        self._control: Any = None       # rtde_control.RTDEControlInterface
+        self._receive: Any = None       # rtde_receive.RTDEReceiveInterface
+        self._dashboard: Any = None     # dashboard_client.DashboardClient
 
     # --- errors -------------------------------------------------------------------
     def _err(self, cls, msg: str, code=None) -> DeviceError:
