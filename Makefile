@@ -23,12 +23,15 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
-# The whole suite (what .ci/run calls): lint, then every test.
+# The whole suite (what .ci/run calls): lint (ruff + mypy), then every test.
 test: $(STAMP) lint
 	$(PY) -m pytest
 
+# ruff, then mypy on the packages ([tool.mypy] in pyproject.toml: strict on common/, the
+# type-check debt listed there may only shrink)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 
 bench: $(STAMP)

@@ -36,7 +36,8 @@ ACCEPT, REJECT, UNDECIDED, FAILED = "accept", "reject", "undecided", "failed"
 
 @runtime_checkable
 class ErrorDistribution(Protocol):
-    mean: float
+    @property
+    def mean(self) -> float: ...
 
     def cdf(self, x): ...
 

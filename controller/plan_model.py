@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NoReturn
 
 import numpy as np
 
@@ -50,7 +50,7 @@ class ErrorModel:
         if self.distribution is None:
             if self.quantiles:
                 p, x = zip(*self.quantiles)
-                dist = decision.QuantileTable(p, x, mean=self.mean_mm)
+                dist: decision.ErrorDistribution = decision.QuantileTable(p, x, mean=self.mean_mm)
             elif self.cdf is not None:
                 dist = decision.CdfDistribution(self.cdf, self.mean_mm)
             else:
@@ -175,7 +175,7 @@ class _R:
     def __init__(self, source: str):
         self.source = source
 
-    def fail(self, fld: str, reason: str):
+    def fail(self, fld: str, reason: str) -> NoReturn:
         raise ConfigError(self.source, fld, reason)
 
     def mapping(self, v, fld, required: set[str], optional: set[str]) -> dict:

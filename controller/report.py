@@ -152,11 +152,11 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
         if prod_x.size >= 3 and planned_sd > 0:
             process_sd = math.sqrt(max(cap["sd"] ** 2 - planned_sd ** 2, (planned_sd * 1e-3) ** 2))
             try:
-                r = decision.rule_risks(nominal, tol, rows[-1]["threshold"],
-                                        decision.Gaussian(cap["mean"], process_sd),
-                                        decision.Gaussian(planned_mean, planned_sd),
-                                        max_remeasure=max_remeasure)
-                risks = r.as_dict() | {"process_mean_mm": cap["mean"], "process_sd_mm": process_sd}
+                rr = decision.rule_risks(nominal, tol, rows[-1]["threshold"],
+                                         decision.Gaussian(cap["mean"], process_sd),
+                                         decision.Gaussian(planned_mean, planned_sd),
+                                         max_remeasure=max_remeasure)
+                risks = rr.as_dict() | {"process_mean_mm": cap["mean"], "process_sd_mm": process_sd}
             except ValueError as e:
                 risks = {"error": str(e)}
         drift = any(g["vs_planned"]["flag"] or g.get("bias_flag", False) for g in type1.values()) \

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -327,8 +328,8 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         smax = float(k_sigma(invz[em & fg]).max()) / min(camera.pixel_pitch_mm) if (em & fg).any() else 0.0
         # background next to a silhouette takes the depth of the nearest surface (the part's
         # edge spreads over it with its own blur circle); far from the part, the median
-        R = int(np.ceil(4 * smax)) + 1
-        near = ndimage.maximum_filter(invz, size=2 * R + 1) if smax >= 0.05 else invz
+        r_px = int(np.ceil(4 * smax)) + 1
+        near = ndimage.maximum_filter(invz, size=2 * r_px + 1) if smax >= 0.05 else invz
         izf = np.where(fg, invz, np.where(near > 0, near, med))
     # a blur of 0.4-1 px is applied on a grid twice as fine (sub-cells of the edge pixels
     # from the same samples): a Gaussian that narrow, sampled at whole pixels, aliases and
@@ -406,6 +407,7 @@ def _sensor_readout(img, sensor: SensorModel, exposure_us, gain, N, noise: bool,
     quantisation to the sensor's bits (float32: 5 MP in tens of ms)."""
     e = img.astype(np.float32) * np.float32(sensor.e_per_us_f1 * exposure_us / (N * N))
     if noise:
+        assert rng is not None                      # checked on entry: noise needs an rng
         var = (e if sensor.shot_noise else np.float32(0.0)) + np.float32(sensor.read_noise_e ** 2)
         e += np.sqrt(var) * rng.standard_normal(e.shape, dtype=np.float32)
     np.clip(e, 0.0, sensor.full_well_e, out=e)
@@ -422,7 +424,7 @@ def entity_truth(scene, camera, T, K, d, N, uv, w, tris):
     area = _tri_setup(uv, w)
     ents = {}
     for name, (A, B) in scene.entities.items():
-        rec = {"length_mm": float(np.linalg.norm(np.asarray(B, float) - np.asarray(A, float)))}
+        rec: dict[str, Any] = {"length_mm": float(np.linalg.norm(np.asarray(B, float) - np.asarray(A, float)))}
         pts = []
         for key, X in (("p1", A), ("p2", B)):
             Xc = T[:3, :3] @ np.asarray(X, float) + T[:3, 3]

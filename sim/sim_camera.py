@@ -43,7 +43,7 @@ class SimCamera:
         self.noise_dn = float(noise_dn)
         self.checks = checks
         self._rng = np.random.default_rng(seed)
-        self._pattern = None
+        self._pattern: np.ndarray | None = None
         self._frame_id = 0
         self._connected = False
         self._fault: str | None = None

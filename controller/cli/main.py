@@ -87,14 +87,11 @@ def cmd_evaluate(args) -> int:
     T = cam_T_part_from_args(args, recipe, cell)
     out = evaluate_pose(recipe, T, args.model or recipe.planner.model)
     out["pose"] = {"cam_T_part": T.tolist()}
-    try:
-        from planner.constraints import evaluate_constraints
-    except ModuleNotFoundError:
-        evaluate_constraints = None
-    if evaluate_constraints is not None:
-        extra = evaluate_constraints(T, recipe, lens_table=cell)
-        out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
-        out["all_constraints_met"] = bool(extra["constraints"].get("satisfied", False))
+    from planner.constraints import evaluate_constraints
+
+    extra = evaluate_constraints(T, recipe, lens_table=cell)
+    out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
+    out["all_constraints_met"] = bool(extra["constraints"].get("satisfied", False))
     out["verdict_ok"] = bool(out["all_meet_threshold"] and out.get("all_constraints_met", True))
     if args.json:
         print(json.dumps(out, indent=2, default=_json_default))
@@ -259,6 +256,7 @@ def cmd_check(args) -> int:
             print(f"viper: {e}", file=sys.stderr)
         print(f"{len(errors)} problem(s) found", file=sys.stderr)
         return EXIT_FAIL
+    assert recipe is not None                   # check_recipe returns one when it found no problem
     from controller.cli.plan import warn_mesh
     warn_mesh(recipe, args.recipe)
     print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else "")

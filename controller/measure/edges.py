@@ -26,6 +26,7 @@ flags. Everything is JSON-serialisable.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -301,6 +302,7 @@ class _Measurement:
 
     def _fine_fit_entity(self, tg, i: int) -> None:
         opt, ln = self.opt, self.lines[i]
+        assert ln.fit is not None                 # fine_fits passes the lines with a coarse fit
         th, rho = ln.fit.params[0], ln.fit.params[1]
         _, d = line_frame(th)
         ts, excl = [], []
@@ -330,7 +332,7 @@ class _Measurement:
             return EntityMeasurement.failed(ln.reason or "edge not found", entity=tg.name)
         f = ln.fit
         th, rho, lo, c, sgm = (float(v) for v in f.params)
-        q = {"contrast_dn": abs(c), "background_dn": lo, "blur_px": sgm, "fit_rms_dn": f.rms,
+        q: dict[str, Any] = {"contrast_dn": abs(c), "background_dn": lo, "blur_px": sgm, "fit_rms_dn": f.rms,
              "snr": abs(c) / max(f.rms, 1e-9), "n_edge_points": ln.n_points, "n_pixels": f.n_pixels,
              "n_rejected": f.n_rejected, "valid_fraction": ln.valid_fraction}
         reasons: list[str] = []
@@ -426,7 +428,7 @@ class _Measurement:
                 reasons.append(f"endpoint {k} within {margin:.1f} px of the image border")
         q["near_border"] = near
 
-    def _check_levels(self, ln, th, rho, c, q, reasons) -> None:
+    def _check_levels(self, ln: Line, th, rho, c, q, reasons) -> None:
         """Saturation in the fitted band, contrast and SNR."""
         opt, img, top = self.opt, self.img, self.top
         if np.isfinite(top):

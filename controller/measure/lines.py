@@ -22,6 +22,11 @@ class Line:
     n_points: int = 0
     saturated: bool = False
     noise_grad: float = 0.0       # robust sd of the caliper profile derivative (pass 1)
+    cal_width: int = 3            # caliper width of pass 1 (px): 3, or wide for a low-contrast edge
+    hw: float = 0.0               # half width of the fitted band (px)
+    t_fit: tuple[float, float] = (0.0, 0.0)       # arc range of the fit on t_frame
+    t_frame: tuple[float, float] = (0.0, 0.0)     # (theta, rho) of the line the range is on
+    stations: tuple[np.ndarray, np.ndarray] | None = None   # fine pass: (station t, strong)
 
 
 def fit_line(img, line: Line, opt: MeasureOptions, t_lim=None, init=None, exclude=()):
@@ -80,6 +85,7 @@ def fit_line(img, line: Line, opt: MeasureOptions, t_lim=None, init=None, exclud
         line.t_frame = (th, rho)
         return
     else:
+        assert line.fit is not None       # a fine pass (init given) starts from the coarse fit
         init_sigma = line.fit.params[4]
         c = line.fit.params[3]
         # stations clear of the corners (the adjacent edges bend the profile there)

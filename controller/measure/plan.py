@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -197,8 +198,9 @@ def load_measure_plan(path) -> MeasurePlan:
     allowed = [f.name for f in fields(MeasureOptions)]
     _keys(mo, allowed, file, "measure")
     try:
-        options = MeasureOptions(**{k: (None if v is None else type(getattr(MeasureOptions(), k) or 0)(v))
-                                    for k, v in mo.items()})
+        kw: dict[str, Any] = {k: (None if v is None else type(getattr(MeasureOptions(), k) or 0)(v))
+                              for k, v in mo.items()}
+        options = MeasureOptions(**kw)
     except (TypeError, ValueError) as exc:
         raise ConfigError(file, "measure", str(exc)) from None
     return MeasurePlan(camera, entities, tuple(adj), settings, options, source=file)

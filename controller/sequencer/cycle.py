@@ -244,6 +244,7 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "_PartState"):
 def _wait_for_window(setting: Setting, cfg: CycleConfig, st: "_PartState"):
     """Wait until the cycle time reaches the window's t0 (engine wait, timeout t0 - now);
     raise _WindowMissed if the capture cannot start before t1."""
+    assert setting.window_s is not None            # the caller waits only for a windowed setting
     t0, t1 = setting.window_s
     for _ in range(3):         # the engine times the wait with its clock; re-check on the cycle's
         now = st.elapsed()

@@ -119,7 +119,7 @@ class RunEngine:
         # sequencer sets them, controller.cycle.run_parts): a verdict left valid by a fault
         # or a dead process is withdrawn before anything waits for a part
         self.plc_rest_outputs: dict | None = None
-        self._handlers = {
+        self._handlers: dict[str, Callable[..., Any]] = {
             "move": self._move, "set_lens": self._set_lens, "capture": self._capture,
             "measure": self._measure, "decide": self._decide, "read": self._read,
             "read_many": self._read_many, "write": self._write, "wait_signal": self._wait_signal, "checkpoint": self._checkpoint,
