@@ -18,10 +18,18 @@ The part that builds a Problem from a Recipe (error model + constraints) is
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from planner.camera import CameraModel
+    from planner.error_model.models import EntityErrors
+    from planner.model import MeasurementNoise, PoseError
+    from planner.visibility import VisibilityModel
 
 ANGLE_BOUNDS = (np.array([-np.pi, -np.pi / 2, -np.pi]), np.array([np.pi, np.pi / 2, np.pi]))
 
@@ -49,17 +57,17 @@ class Problem:
     cam_T_world_fn: Callable[[np.ndarray], np.ndarray] | None = None
     objective_name: str = "objective"
     entity_names: tuple[str, ...] = ()
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
     evaluations: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.lower = np.asarray(self.lower, float).reshape(6)
         self.upper = np.asarray(self.upper, float).reshape(6)
         if not np.all(self.upper > self.lower):
             raise ValueError(f"problem bounds: upper {self.upper} must exceed lower {self.lower}")
 
     # ----------------------------------------------------------------- calls
-    def evaluate(self, X) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """X (N, 6) or (6,) -> (objective (N,), margins (N, m)). Counts evaluations."""
         X = np.atleast_2d(np.asarray(X, float))
         self.evaluations += X.shape[0]
@@ -68,13 +76,13 @@ class Problem:
         g = np.asarray(g, float).reshape(X.shape[0], -1)
         return f, g
 
-    def objective(self, X) -> np.ndarray:
+    def objective(self, X: npt.ArrayLike) -> np.ndarray:
         return self.evaluate(X)[0]
 
-    def constraints(self, X) -> np.ndarray:
+    def constraints(self, X: npt.ArrayLike) -> np.ndarray:
         return self.evaluate(X)[1]
 
-    def fitness(self, X) -> np.ndarray:
+    def fitness(self, X: npt.ArrayLike) -> np.ndarray:
         """GA fitness (N,), seed 001 eq. (22)."""
         if self.fitness_fn is None:
             raise ValueError("this problem defines no fitness (no per-entity probabilities)")
@@ -82,7 +90,7 @@ class Problem:
         self.evaluations += X.shape[0]
         return np.asarray(self.fitness_fn(X), float).reshape(X.shape[0])
 
-    def evaluate_with_fitness(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate_with_fitness(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(objective, margins, fitness) of X; one evaluation per row if the problem
         provides ``info['evaluate_all']`` (shared work), else two."""
         X = np.atleast_2d(np.asarray(X, float))
@@ -99,15 +107,18 @@ class Problem:
     def n_constraints(self) -> int:
         return len(self.constraint_names)
 
-    def clip(self, X) -> np.ndarray:
-        return np.clip(np.asarray(X, float), self.lower, self.upper)
+    def clip(self, X: npt.ArrayLike) -> np.ndarray:
+        out: np.ndarray = np.clip(np.asarray(X, float), self.lower, self.upper)
+        return out
 
-    def scale(self, X) -> np.ndarray:
+    def scale(self, X: npt.ArrayLike) -> np.ndarray:
         """Decision vectors -> unit cube."""
-        return (np.asarray(X, float) - self.lower) / (self.upper - self.lower)
+        out: np.ndarray = (np.asarray(X, float) - self.lower) / (self.upper - self.lower)
+        return out
 
-    def unscale(self, U) -> np.ndarray:
-        return self.lower + np.asarray(U, float) * (self.upper - self.lower)
+    def unscale(self, U: npt.ArrayLike) -> np.ndarray:
+        out: np.ndarray = self.lower + np.asarray(U, float) * (self.upper - self.lower)
+        return out
 
 
 # ====================================================================== adapter
@@ -123,10 +134,14 @@ CONSTRAINT_SETS = {
 _SCALE = {"resolution": "w", "focus": 100.0, "fov_cone": 10.0, "sensor": 50.0, "visibility": 0.1}
 
 
-def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective: str = "min_probability",
-                 model: str = "default", constraints=CONSTRAINT_SETS["default"], min_feature_mm: float = 1.0,
-                 min_image_length=None, visibility_model=None, bounds=None, model_kw=None,
-                 resolution_placement: str = "worst", entity_names=(), rng_seed: int = 0) -> Problem:
+def make_problem(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, pose_error: PoseError,
+                 noise: MeasurementNoise, accuracy: float, *, objective: str = "min_probability",
+                 model: str = "default", constraints: Iterable[str] = CONSTRAINT_SETS["default"],
+                 min_feature_mm: float = 1.0, min_image_length: float | None = None,
+                 visibility_model: VisibilityModel | None = None,
+                 bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None, model_kw: dict[str, Any] | None = None,
+                 resolution_placement: str = "worst", entity_names: Sequence[str] = (),
+                 rng_seed: int = 0) -> Problem:
     """A :class:`Problem` for entities A->B (k, 3) seen by ``camera``.
 
     Decision vector: seed pose (tx, ty, tz, phi, theta, psi) in the part frame, mapped to the
@@ -184,11 +199,12 @@ def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective:
         else:
             names.append(c)
 
-    def poses(X):
-        return cam_T_world_from_seed_pose(X, d)
+    def poses(X: np.ndarray) -> np.ndarray:
+        T: np.ndarray = cam_T_world_from_seed_pose(X, d)
+        return T
 
-    def margins(T):
-        cols = []
+    def margins(T: np.ndarray) -> np.ndarray:
+        cols: list[np.ndarray] = []
         dd = cons.image_distance_for(T, A, B, camera)
         for c in constraints:
             if c == "resolution":
@@ -202,25 +218,28 @@ def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective:
             elif c == "sensor":
                 cols.append(cons.sensor_margin(T, A, B, camera, dd) / _SCALE["sensor"])
             elif c == "visibility":
+                assert visibility_model is not None       # checked on entry
                 cols.append(visibility_model.smooth_margin(T) / _SCALE["visibility"])
         return np.concatenate(cols, axis=1) if cols else np.zeros((T.shape[0], 0))
 
-    def errors(T):
+    def errors(T: np.ndarray) -> EntityErrors:
         return error_models.evaluate(T, A, B, camera, pose_error, noise, accuracy, model=model, **kw)
 
-    def objective_of(E):
+    def objective_of(E: EntityErrors) -> np.ndarray:
         if objective == "total_mse":
             f = E.total_mse_mm2
-            return np.where(np.isfinite(f), f, 1e6)
+            mse: np.ndarray = np.where(np.isfinite(f), f, 1e6)
+            return mse
         P = np.nan_to_num(E.probability)
-        return -P.min(axis=1) if objective == "min_probability" else -P.sum(axis=1)
+        neg: np.ndarray = -P.min(axis=1) if objective == "min_probability" else -P.sum(axis=1)
+        return neg
 
-    def evaluate_all(X):
+    def evaluate_all(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T = poses(X)
         E = errors(T)
         return objective_of(E), margins(T), np.nan_to_num(E.probability).sum(axis=1)
 
-    def evaluate_fn(X):
+    def evaluate_fn(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         T = poses(X)
         return objective_of(errors(T)), margins(T)
 
@@ -237,9 +256,11 @@ def make_problem(A, B, camera, pose_error, noise, accuracy: float, *, objective:
                          "visibility_model": visibility_model, "model_kw": kw})
 
 
-def problem_from_recipe(recipe, *, entities=None, objective: str | None = None, model: str | None = None,
-                        constraints=CONSTRAINT_SETS["default"], visibility_model=None, bounds=None,
-                        model_kw=None) -> Problem:
+def problem_from_recipe(recipe: Any, *, entities: Iterable[int | str] | None = None, objective: str | None = None,
+                        model: str | None = None, constraints: Iterable[str] = CONSTRAINT_SETS["default"],
+                        visibility_model: VisibilityModel | None = None,
+                        bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                        model_kw: dict[str, Any] | None = None) -> Problem:
     """A :class:`Problem` for (a subset of) a recipe's entities.
 
     entities: indices or names (default: all). objective/model default to the recipe's

@@ -7,6 +7,7 @@ failure.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -39,8 +40,8 @@ class OptimizeResult:
     iterations: int
     time_s: float
     method: str
-    history: list = field(default_factory=list)
-    extra: dict = field(default_factory=dict)
+    history: list[Any] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def max_violation(self) -> float:

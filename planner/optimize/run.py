@@ -1,13 +1,18 @@
 """Run one of the planner's optimizers by name (``viper plan --optimizer``)."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from planner.optimize.de import optimize_de
-from planner.optimize.result import OPTIMIZERS
+from planner.optimize.problem import Problem
+from planner.optimize.result import OPTIMIZERS, OptimizeResult
 
 
-def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_options=None):
+def run_optimizer(problem: Problem, name: str, rng: np.random.Generator, *, x0: np.ndarray | None = None,
+                  ga_options: dict[str, Any] | None = None,
+                  de_options: dict[str, Any] | None = None) -> OptimizeResult:
     """Run one of the optimizers on a problem -> OptimizeResult.
 
     nlp starts from ``x0`` or, without one, from the best aimed start (seed 000 gives the
@@ -37,7 +42,7 @@ def run_optimizer(problem, name: str, rng, *, x0=None, ga_options=None, de_optio
     raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {name!r}")
 
 
-def best_aimed_start(problem):
+def best_aimed_start(problem: Problem) -> np.ndarray:
     """The best of the shipped optimizer's aimed starts (seed pose), by the problem's objective."""
     from planner.geometry import seed_pose_from_cam_T_world
     from planner.optimize.default import start_set
@@ -46,4 +51,5 @@ def best_aimed_start(problem):
     X = np.clip(seed_pose_from_cam_T_world(T, i["camera"].d), problem.lower, problem.upper)
     f, g = problem.evaluate(X)
     pen = np.where(np.all(g <= 0, axis=1), f, 1e6 + np.maximum(g, 0).sum(axis=1))
-    return X[int(np.argmin(pen))]
+    best: np.ndarray = X[int(np.argmin(pen))]
+    return best

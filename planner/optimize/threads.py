@@ -9,17 +9,18 @@ one thread also costs nothing measurable. ``single_threaded`` pins it for the ca
 from __future__ import annotations
 
 import functools
-from typing import Callable, TypeVar
+from typing import Callable, ParamSpec, TypeVar
 
 from threadpoolctl import threadpool_limits
 
-F = TypeVar("F", bound=Callable)
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
-def single_threaded(fn: F) -> F:
+def single_threaded(fn: Callable[P, R]) -> Callable[P, R]:
     """Decorator: run ``fn`` with every BLAS and OpenMP pool limited to one thread."""
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         with threadpool_limits(limits=1):
             return fn(*args, **kwargs)
-    return wrapper  # type: ignore[return-value]
+    return wrapper
