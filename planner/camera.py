@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
 
@@ -29,7 +30,7 @@ class CameraModel:
     f_number: float = 16.0
     blur_circle_mm: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         rx, ry = self.pixel_pitch_mm
         checks = [
             (rx > 0 and ry > 0, "pixel_pitch_mm", f"must be positive, got {self.pixel_pitch_mm}"),
@@ -79,7 +80,7 @@ class CameraModel:
                          [0.0, d / ry, (self.height_px - 1) / 2.0],
                          [0.0, 0.0, 1.0]])
 
-    def px_from_mm(self, xy_mm):
+    def px_from_mm(self, xy_mm: npt.ArrayLike) -> np.ndarray:
         """Sensor mm (relative to the principal point) -> pixel coordinates (OpenCV: centre of
         pixel (0,0) at (0,0)). (..., 2) -> (..., 2)."""
         xy = np.asarray(xy_mm, float)
@@ -87,7 +88,7 @@ class CameraModel:
         return np.stack([xy[..., 0] / rx + (self.width_px - 1) / 2.0,
                          xy[..., 1] / ry + (self.height_px - 1) / 2.0], -1)
 
-    def mm_from_px(self, uv_px):
+    def mm_from_px(self, uv_px: npt.ArrayLike) -> np.ndarray:
         uv = np.asarray(uv_px, float)
         rx, ry = self.pixel_pitch_mm
         return np.stack([(uv[..., 0] - (self.width_px - 1) / 2.0) * rx,

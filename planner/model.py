@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ class PoseError:
     translation_var_mm2: tuple[float, float, float] = (0.03, 0.03, 0.03)
     rotation_var_rad2: tuple[float, float, float] = (0.0003, 0.0003, 0.0003)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for fld in ("translation_var_mm2", "rotation_var_rad2"):
             v = np.asarray(getattr(self, fld), float)
             if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v < 0):
@@ -58,7 +59,7 @@ class MeasurementNoise:
     model: str = "pixel"
     sigma_px: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.model not in ("pixel", "subpixel"):
             raise ValueError(f"planner.measurement_noise.model: must be 'pixel' or 'subpixel', got {self.model!r}")
         if not (np.isfinite(self.sigma_px) and self.sigma_px >= 0):
@@ -73,7 +74,7 @@ class Requirements:
     min_image_length_mm: float | None = None  # w of eq. (26); default: pixel diagonal
     min_edge_contrast: float = 0.0         # radiance difference across an edge (planner.contrast); 0: off
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (0.0 < self.accuracy < 1.0):
             raise ValueError(f"requirements.accuracy: must be in (0, 1), got {self.accuracy}")
         lo, hi = THRESHOLD_RANGE            # the one range (common/limits.py), as the recipe checks it
@@ -108,7 +109,7 @@ class Recipe:
     mesh_faces: np.ndarray | None = None
     source: str = ""                       # file the recipe came from
     digest: str = ""                       # sha256 of the canonical recipe content
-    extra: dict = field(default_factory=dict)   # validated sections owned by other modules
+    extra: dict[str, Any] = field(default_factory=dict)   # validated sections owned by other modules
 
     def entity(self, name: str) -> Entity:
         for e in self.entities:

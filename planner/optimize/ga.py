@@ -28,6 +28,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.optimize.threads import single_threaded
 
@@ -35,25 +36,27 @@ from planner.optimize.result import OptimizeResult
 from planner.optimize.problem import Problem
 
 
-def decode(bits: np.ndarray, lower, upper, m: int) -> np.ndarray:
+def decode(bits: np.ndarray, lower: npt.ArrayLike, upper: npt.ArrayLike, m: int) -> np.ndarray:
     """Chromosomes (N, 6m) of 0/1 -> decision vectors (N, 6): gene k (big-endian, m bits)
     maps integer n in [0, 2^m - 1] to lower_k + n / (2^m - 1) (upper_k - lower_k)."""
     b = np.asarray(bits, np.int64).reshape(-1, 6, m)
     weights = 1 << np.arange(m - 1, -1, -1, dtype=np.int64)
     n = b @ weights
-    lower = np.asarray(lower, float)
-    upper = np.asarray(upper, float)
-    return lower + n / float((1 << m) - 1) * (upper - lower)
+    lo = np.asarray(lower, float)
+    hi = np.asarray(upper, float)
+    X: np.ndarray = lo + n / float((1 << m) - 1) * (hi - lo)
+    return X
 
 
-def encode(X: np.ndarray, lower, upper, m: int) -> np.ndarray:
+def encode(X: np.ndarray, lower: npt.ArrayLike, upper: npt.ArrayLike, m: int) -> np.ndarray:
     """Decision vectors (N, 6) -> nearest chromosomes (N, 6m)."""
     X = np.atleast_2d(np.asarray(X, float))
-    lower = np.asarray(lower, float)
-    upper = np.asarray(upper, float)
-    n = np.rint(np.clip((X - lower) / (upper - lower), 0, 1) * ((1 << m) - 1)).astype(np.int64)
+    lo = np.asarray(lower, float)
+    hi = np.asarray(upper, float)
+    n = np.rint(np.clip((X - lo) / (hi - lo), 0, 1) * ((1 << m) - 1)).astype(np.int64)
     shifts = np.arange(m - 1, -1, -1, dtype=np.int64)
-    return ((n[..., None] >> shifts) & 1).reshape(X.shape[0], 6 * m).astype(np.uint8)
+    bits: np.ndarray = ((n[..., None] >> shifts) & 1).reshape(X.shape[0], 6 * m).astype(np.uint8)
+    return bits
 
 
 @single_threaded
@@ -87,7 +90,7 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
 
     assess = _Assessor(problem, m, feasibility_tol)
     pop, fit, draws = _initial_population(rng, assess, n_pop, length, init_max_draws)
-    history: list = []
+    history: list[tuple[float, float, int]] = []
     if pop.shape[0] == 0:
         return _result(problem, None, m, "no feasible chromosome in the initial draws "
                        f"({draws} random settings all violate a constraint)", False, 0, history, t0, ev0)
@@ -136,9 +139,10 @@ class _Assessor:
 
     def __init__(self, problem: Problem, m: int, feasibility_tol: float):
         self.problem, self.m, self.tol = problem, m, feasibility_tol
-        self.best_fit, self.best_bits = -np.inf, None
+        self.best_fit: float = -np.inf
+        self.best_bits: np.ndarray | None = None
 
-    def __call__(self, chrom):
+    def __call__(self, chrom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         problem = self.problem
         X = decode(chrom, problem.lower, problem.upper, self.m)
         f, g, fit = problem.evaluate_with_fitness(X)
@@ -151,7 +155,8 @@ class _Assessor:
         return ok, fit
 
 
-def _initial_population(rng, assess: _Assessor, n_pop: int, length: int, init_max_draws: int):
+def _initial_population(rng: np.random.Generator, assess: _Assessor, n_pop: int, length: int,
+                        init_max_draws: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Random chromosomes, constraint violators redrawn (up to ``init_max_draws`` draws)."""
     pop = np.empty((0, length), np.uint8)
     fit = np.empty(0)
@@ -166,14 +171,16 @@ def _initial_population(rng, assess: _Assessor, n_pop: int, length: int, init_ma
     return pop, fit, draws
 
 
-def _crossover(rng, pop, fit, pc: float, length: int, assess: _Assessor):
+def _crossover(rng: np.random.Generator, pop: np.ndarray, fit: np.ndarray, pc: float, length: int,
+               assess: _Assessor) -> tuple[np.ndarray, np.ndarray]:
     """One-point crossover of pairs drawn with probability pc; parents are replaced by their
     feasible offspring (infeasible offspring are eliminated)."""
     n_pop = pop.shape[0]
     keep = np.ones(n_pop, bool)
     sel = np.flatnonzero(rng.random(n_pop) < pc)
     sel = sel[: sel.size - sel.size % 2]
-    new_bits, new_fit = [], []
+    new_bits: list[np.ndarray] = []
+    new_fit: list[np.ndarray] = []
     if sel.size:
         a, b = sel[0::2], sel[1::2]
         y = rng.integers(1, length, size=a.size)
@@ -188,7 +195,8 @@ def _crossover(rng, pop, fit, pc: float, length: int, assess: _Assessor):
     return np.concatenate([pop[keep]] + new_bits), np.concatenate([fit[keep]] + new_fit)
 
 
-def _mutate(rng, survivors, surv_fit, pm: float, assess: _Assessor):
+def _mutate(rng: np.random.Generator, survivors: np.ndarray, surv_fit: np.ndarray, pm: float,
+            assess: _Assessor) -> tuple[np.ndarray, np.ndarray]:
     """Bit-by-bit mutation with probability pm; infeasible mutants are eliminated."""
     flips = rng.random(survivors.shape) < pm
     hit = flips.any(axis=1)
@@ -201,7 +209,8 @@ def _mutate(rng, survivors, surv_fit, pm: float, assess: _Assessor):
     return survivors, surv_fit
 
 
-def _result(problem, best_bits, m, msg, converged, gens, history, t0, ev0) -> OptimizeResult:
+def _result(problem: Problem, best_bits: np.ndarray | None, m: int, msg: str, converged: bool, gens: int,
+            history: list[tuple[float, float, int]], t0: float, ev0: int) -> OptimizeResult:
     if best_bits is None:
         x = 0.5 * (problem.lower + problem.upper)
     else:

@@ -10,8 +10,11 @@ the best problem objective among those satisfying the problem's constraints is r
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.optimize.threads import single_threaded
 
@@ -20,10 +23,16 @@ from planner.geometry import seed_pose_from_cam_T_world
 from planner.optimize.result import OptimizeResult
 from planner.optimize.problem import Problem
 
+if TYPE_CHECKING:
+    from planner.obstacles import Obstacle
+    from planner.visibility import VisibilityModel
+
 
 @single_threaded
 def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_starts: int = 6,
-                 occluders=(), workspace=None, visibility_model=None, feasibility_tol: float = 0.0,
+                 occluders: Sequence[Obstacle] = (),
+                 workspace: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                 visibility_model: VisibilityModel | None = None, feasibility_tol: float = 0.0,
                  candidate_volume: mvp.CandidateVolume | None = None) -> OptimizeResult:
     """Run seed 002's 10 steps on a problem built by :func:`planner.optimize.problem.make_problem`.
 

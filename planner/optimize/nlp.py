@@ -19,6 +19,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.optimize.threads import single_threaded
 from scipy.optimize import Bounds, NonlinearConstraint, minimize
@@ -41,14 +42,15 @@ class _Cache:
         self.val: tuple[Any, Any] | None = None       # (scaled f, g) at u = key
         self.jac: tuple[Any, Any] | None = None       # (df, dg) at u = key_jac
 
-    def _values(self, u):
+    def _values(self, u: np.ndarray) -> tuple[Any, Any]:
         k = u.tobytes()
         if k != self.key:
             f, g = self.p.evaluate(self.p.unscale(u)[None, :])
             self.key, self.val = k, (f[0] / self.f_scale, g[0])
+        assert self.val is not None
         return self.val
 
-    def _jacobians(self, u):
+    def _jacobians(self, u: np.ndarray) -> tuple[Any, Any]:
         k = u.tobytes()
         if k != self.key_jac:
             U = np.repeat(u[None, :], 7, axis=0)
@@ -59,23 +61,24 @@ class _Cache:
             self.key, self.val = k, (f[0], g[0])
             self.key_jac = k
             self.jac = ((f[1:] - f[0]) / h, ((g[1:] - g[0]) / h[:, None]).T)
+        assert self.jac is not None
         return self.jac
 
-    def f(self, u):
+    def f(self, u: np.ndarray) -> Any:
         return self._values(u)[0]
 
-    def g(self, u):
+    def g(self, u: np.ndarray) -> Any:
         return self._values(u)[1]
 
-    def df(self, u):
+    def df(self, u: np.ndarray) -> Any:
         return self._jacobians(u)[0]
 
-    def dg(self, u):
+    def dg(self, u: np.ndarray) -> Any:
         return self._jacobians(u)[1]
 
 
 @single_threaded
-def minimize_nlp(problem: Problem, x0, *, method: str = "SLSQP", maxiter: int = 300,
+def minimize_nlp(problem: Problem, x0: npt.ArrayLike, *, method: str = "SLSQP", maxiter: int = 300,
                  ftol: float = 1e-10, step: float = 1e-7, feasibility_tol: float = 1e-9) -> OptimizeResult:
     """Solve seed 000 eq. (31) (or any smooth problem) from ``x0`` (6,).
 

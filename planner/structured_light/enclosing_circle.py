@@ -27,7 +27,8 @@ class Cap:
 
     def contains(self, pts: np.ndarray, tol: float = 1e-12) -> np.ndarray:
         """(n,) bool for unit pts (n, 3)."""
-        return pts @ self.center >= np.cos(self.radius) - tol
+        inside: np.ndarray = pts @ self.center >= np.cos(self.radius) - tol
+        return inside
 
 
 def _cap1(p: np.ndarray) -> Cap:

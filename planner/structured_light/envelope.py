@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 TWO_PI = 2.0 * np.pi
 
@@ -41,7 +42,8 @@ class Envelope:
         t = np.mod(np.asarray(t, dtype=float), TWO_PI)
         k = np.clip(np.searchsorted(self.end, t, side="right"), 0, self.curve.size - 1)
         c = self.curve[k]
-        return self.A[c] * np.cos(t) + self.B[c] * np.sin(t) + self.C[c]
+        v: np.ndarray = self.A[c] * np.cos(t) + self.B[c] * np.sin(t) + self.C[c]
+        return v
 
     def minimum(self, prefer: float | None = None) -> tuple[float, float]:
         """(t*, value) of the envelope minimum, exact per piece (end points and
@@ -62,13 +64,15 @@ class Envelope:
         return float(np.mod(cand_t[k], TWO_PI)), float(vals[k])
 
 
-def sinusoid_values(A, B, C, t):
+def sinusoid_values(A: npt.ArrayLike, B: npt.ArrayLike, C: npt.ArrayLike, t: npt.ArrayLike) -> np.ndarray:
     """(n, len(t)) values of the sinusoids at angles t (for dense scans)."""
-    t = np.asarray(t, dtype=float)
-    return np.asarray(A)[:, None] * np.cos(t) + np.asarray(B)[:, None] * np.sin(t) + np.asarray(C)[:, None]
+    tt = np.asarray(t, dtype=float)
+    v: np.ndarray = (np.asarray(A)[:, None] * np.cos(tt) + np.asarray(B)[:, None] * np.sin(tt)
+                     + np.asarray(C)[:, None])
+    return v
 
 
-def _highest_at(t: float, A, B, C, cand: np.ndarray, tol: float) -> int:
+def _highest_at(t: float, A: np.ndarray, B: np.ndarray, C: np.ndarray, cand: np.ndarray, tol: float) -> int:
     """Index in ``cand`` of the curve highest just after t: by value, then slope, then curvature."""
     ct, st = np.cos(t), np.sin(t)
     keys = [A[cand] * ct + B[cand] * st + C[cand],

@@ -28,7 +28,8 @@ def ridge_height(x: np.ndarray, y: np.ndarray, h0: float = H0, h1: float = H1, s
     """Top surface height z(x, y) in mm (arrays broadcast)."""
     s = np.clip((y - 20.0) / 60.0, 0.0, 1.0)
     crown = (h0 + (h1 - h0) * x / 120.0) * (np.sin(np.pi * s) + skew * np.sin(2 * np.pi * s))
-    return crown - np.maximum(0.0, x - chamfer_x) * np.tan(np.radians(chamfer_deg))
+    z: np.ndarray = crown - np.maximum(0.0, x - chamfer_x) * np.tan(np.radians(chamfer_deg))
+    return z
 
 
 def ridge_part_mesh(nx: int = 49, ny: int = 41, thickness: float = 20.0) -> tuple[np.ndarray, np.ndarray]:

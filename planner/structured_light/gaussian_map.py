@@ -61,7 +61,8 @@ def unit_rows(v: np.ndarray, name: str = "vectors") -> np.ndarray:
     norm = np.linalg.norm(v, axis=1)
     if np.any(norm <= 1e-300):
         raise ValueError(f"{name}: row {int(np.argmin(norm))} has zero length")
-    return v / norm[:, None]
+    unit: np.ndarray = v / norm[:, None]
+    return unit
 
 
 def merge_normals(normals: np.ndarray, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -153,7 +154,8 @@ def sample_cap(center: np.ndarray, radius: float, n: int, rng: np.random.Generat
     phi = rng.uniform(0.0, 2 * np.pi, n)
     s = np.sqrt(1 - z * z)
     e1, e2 = tangent_frame(c)
-    return z[:, None] * c + s[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    pts: np.ndarray = z[:, None] * c + s[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    return pts
 
 
 def tangent_frame(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

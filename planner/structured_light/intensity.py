@@ -9,6 +9,7 @@ Batched over S setups: lasers (S, 3), cameras (S, m, 3), distances (S, m).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,8 @@ def received_intensity(cos_view: np.ndarray, kd: np.ndarray, k_c: float, standof
     angle -- the over-saturation of seed 003 Fig. 1); this module follows the
     paper.  Only visible points (cos_view > 0) are meaningful.
     """
-    return np.asarray(cos_view) ** 2 * k_c / ((np.asarray(standoff) ** 2 + np.asarray(baseline) ** 2) * kd)
+    I: np.ndarray = np.asarray(cos_view) ** 2 * k_c / ((np.asarray(standoff) ** 2 + np.asarray(baseline) ** 2) * kd)
+    return I
 
 
 def dynamic_range(intensity: np.ndarray, visible: np.ndarray | None = None, axis: int = -1) -> np.ndarray:
@@ -109,7 +111,7 @@ class Figures:
     coverage: np.ndarray
     feasible: np.ndarray
 
-    def row(self, s: int) -> dict:
+    def row(self, s: int) -> dict[str, Any]:
         return {k: np.asarray(getattr(self, k))[s] for k in self.__dataclass_fields__}
 
 

@@ -9,6 +9,7 @@ constrained   sec. 4.4 grid around the free optimum under the optical limits.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -38,12 +39,13 @@ class SetupStudy:
     near_twist: TwistResult
     refine: RefineResult
     grid: GridResult
-    setups: dict
-    figures: dict
+    setups: dict[str, Setup | None]
+    figures: dict[str, dict[str, Any] | None]
 
     @property
     def hull_points(self) -> np.ndarray:
-        return self.gmap.points[self.hull.vertices]
+        pts: np.ndarray = self.gmap.points[self.hull.vertices]
+        return pts
 
 
 def _antipodal_faces(gmap: GaussianMap, tol: float = 1e-6) -> tuple[int, int] | None:
@@ -80,7 +82,7 @@ def hull_of_map(gmap: GaussianMap) -> tuple[SphericalHull, SphericalHull, bool]:
     return hull, check, agrees
 
 
-def figures_of(gmap: GaussianMap, geometry: np.ndarray, setup: Setup, model: OpticalModel) -> dict:
+def figures_of(gmap: GaussianMap, geometry: np.ndarray, setup: Setup, model: OpticalModel) -> dict[str, Any]:
     """Figures (intensity.Figures.row) of one setup."""
     f = setup_figures(gmap.normals, gmap.kd, gmap.areas, geometry, setup.laser[None], setup.cameras[None],
                       np.array([setup.standoff]), setup.baselines[None], model)
@@ -113,13 +115,13 @@ def four_setups(gmap: GaussianMap, geometry: np.ndarray, existing: Setup, model:
     return SetupStudy(gmap, hull, check, agrees, cap, tw, ref, gres, setups, figs)
 
 
-def table(study: SetupStudy) -> list[dict]:
+def table(study: SetupStudy) -> list[dict[str, Any]]:
     """Rows of seed 003 Table 1 (plus standoff, baseline, coverage, feasible),
     one dict per setup name with angles in degrees."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in SETUP_NAMES:
         s, f = study.setups[name], study.figures[name]
-        if s is None:
+        if s is None or f is None:
             rows.append({"setup": name, "available": False, "message": study.grid.message})
             continue
         el, az, tw = (float(np.degrees(x)) for x in s.angles())

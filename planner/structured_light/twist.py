@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .envelope import Envelope, upper_envelope
 from .gaussian_map import unit_rows
@@ -21,7 +22,8 @@ from .gaussian_map import unit_rows
 def view_angle_from_chord(d2: np.ndarray | float) -> np.ndarray:
     """Seed 003 sec. 3: theta = 2 asin(d / 2) for the chord d between two unit
     vectors; takes the squared chord d2 (any shape), returns rad."""
-    return 2.0 * np.arcsin(np.clip(np.sqrt(np.clip(d2, 0.0, 4.0)) / 2.0, 0.0, 1.0))
+    theta: np.ndarray = 2.0 * np.arcsin(np.clip(np.sqrt(np.clip(d2, 0.0, 4.0)) / 2.0, 0.0, 1.0))
+    return theta
 
 
 def chord2_from_angle(theta: np.ndarray) -> np.ndarray:
@@ -113,10 +115,10 @@ class TwistResult:
     max_chord2: float
     max_view_angle: float
     envelope: Envelope
-    camera_envelopes: tuple
+    camera_envelopes: tuple[Envelope, ...]
 
 
-def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets,
+def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas: npt.ArrayLike, offsets: npt.ArrayLike,
                   prefer: float | None = None) -> TwistResult:
     """Seed 003 Algorithm 4 (minimal maximum angle distance) for m cameras.
 
@@ -155,7 +157,8 @@ def min_max_twist(points: np.ndarray, laser: np.ndarray, deltas, offsets,
     return TwistResult(float(t), float(v), float(view_angle_from_chord(v)), merged, tuple(cam_envs))
 
 
-def _full(P, laser, d, o):
+def _full(P: np.ndarray, laser: np.ndarray, d: np.ndarray,
+          o: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Coefficients of all m * n shifted curves (for the merged envelope's indices)."""
     As, Bs, Cs = [], [], []
     for k in range(d.size):
