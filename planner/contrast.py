@@ -27,15 +27,23 @@ What the edge measurement (controller/measure/edges.py) needs, and so what the m
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+import numpy.typing as npt
 
 from planner.geometry import invert
+
+if TYPE_CHECKING:
+    from planner.mesh import PartMesh
 
 DEFAULT_SHADING = dict(ambient=0.15, diffuse=0.85, albedo=0.8, background=0.08)
 
 
-def edge_contrast(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=0.8,
-                  background=0.08, beyond_mm: float = 0.5, probes=(0.05, 0.25, 0.5, 0.75, 0.95)) -> np.ndarray:
+def edge_contrast(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, part: PartMesh, *,
+                  ambient: float = 0.15, diffuse: float = 0.85, albedo: float = 0.8, background: float = 0.08,
+                  beyond_mm: float = 0.5, probes: Sequence[float] = (0.05, 0.25, 0.5, 0.75, 0.95)) -> np.ndarray:
     """Predicted radiance difference across each entity under the head-light.
 
     cam_T_part (N, 4, 4); A, B (k, 3); part: planner.mesh.PartMesh. -> (N, k). Entities not
@@ -50,9 +58,10 @@ def edge_contrast(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=
                                background=background, beyond_mm=beyond_mm, probes=probes)[0]
 
 
-def edge_contrast_range(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, albedo=0.8,
-                        background=0.08, beyond_mm: float = 0.5,
-                        probes=(0.05, 0.25, 0.5, 0.75, 0.95)) -> tuple[np.ndarray, np.ndarray]:
+def edge_contrast_range(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, part: PartMesh, *,
+                        ambient: float = 0.15, diffuse: float = 0.85, albedo: float = 0.8,
+                        background: float = 0.08, beyond_mm: float = 0.5,
+                        probes: Sequence[float] = (0.05, 0.25, 0.5, 0.75, 0.95)) -> tuple[np.ndarray, np.ndarray]:
     """(smallest, largest) predicted contrast along each entity, in its dominant polarity.
 
     Same inputs as :func:`edge_contrast`; -> two (N, k) arrays (+inf, +inf: not constrained).
@@ -60,24 +69,25 @@ def edge_contrast_range(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, a
     from planner.mesh import edge_faces
 
     T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
+    Aa = np.asarray(A, float).reshape(-1, 3)
+    Ba = np.asarray(B, float).reshape(-1, 3)
     C = invert(T)[:, :3, 3]                                    # camera centres (N, 3)
-    N, k = T.shape[0], A.shape[0]
+    N, k = T.shape[0], Aa.shape[0]
     lo = np.full((N, k), np.inf)
     hi = np.full((N, k), np.inf)
 
-    def shade(n, l):
-        return albedo * (ambient + diffuse * np.maximum(np.einsum("...i,...i->...", n, l), 0.0))
+    def shade(n: np.ndarray, l: np.ndarray) -> np.ndarray:
+        radiance: np.ndarray = albedo * (ambient + diffuse * np.maximum(np.einsum("...i,...i->...", n, l), 0.0))
+        return radiance
 
     tri_normals = part.face_normals
     for j in range(k):
-        ef = edge_faces(part, A[j], B[j])
+        ef = edge_faces(part, Aa[j], Ba[j])
         if ef.kind not in ("convex", "concave"):
             continue
         n1, n2 = ef.normals
-        e = (B[j] - A[j]) / np.linalg.norm(B[j] - A[j])
-        S = np.array([_contrast_at(A[j] + t * (B[j] - A[j]), e, n1, n2, ef.kind, C, part, tri_normals,
+        e = (Ba[j] - Aa[j]) / np.linalg.norm(Ba[j] - Aa[j])
+        S = np.array([_contrast_at(Aa[j] + t * (Ba[j] - Aa[j]), e, n1, n2, ef.kind, C, part, tri_normals,
                                    shade, background, beyond_mm) for t in probes])     # (probes, N)
         # one polarity along the edge (the edge measurement fits one step): the contrast that
         # counts is the smallest signed value in the dominant polarity (negative: it flips)
@@ -87,7 +97,9 @@ def edge_contrast_range(cam_T_part, A, B, part, *, ambient=0.15, diffuse=0.85, a
     return lo, hi
 
 
-def _contrast_at(M, e, n1, n2, kind, C, part, tri_normals, shade, background, beyond_mm):
+def _contrast_at(M: np.ndarray, e: np.ndarray, n1: np.ndarray, n2: np.ndarray, kind: str, C: np.ndarray,
+                 part: PartMesh, tri_normals: np.ndarray, shade: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 background: float, beyond_mm: float) -> np.ndarray:
     """Signed contrast (N,) at the edge point M for every camera centre C (N, 3): the radiance
     on face 1's side of the edge minus that on face 2's side (a hidden face's side shows what
     the sight line past the edge hits)."""
@@ -95,7 +107,7 @@ def _contrast_at(M, e, n1, n2, kind, C, part, tri_normals, shade, background, be
     L = L / np.linalg.norm(L, axis=1, keepdims=True)        # edge -> camera (N, 3)
     c1, c2 = L @ n1, L @ n2
     s1, s2 = shade(n1, L), shade(n2, L)
-    res = np.where((c1 > 0) & (c2 > 0), s1 - s2, 0.0)
+    res: np.ndarray = np.where((c1 > 0) & (c2 > 0), s1 - s2, 0.0)
     one = (c1 > 0) ^ (c2 > 0)
     if np.any(one):
         idx = np.flatnonzero(one)
@@ -118,8 +130,8 @@ def _contrast_at(M, e, n1, n2, kind, C, part, tri_normals, shade, background, be
     return res
 
 
-def contrast_margin(cam_T_part, A, B, part, min_contrast: float, *, min_ratio: float = 0.5,
-                    **shading) -> np.ndarray:
+def contrast_margin(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, part: PartMesh,
+                    min_contrast: float, *, min_ratio: float = 0.5, **shading: Any) -> np.ndarray:
     """Scaled margin (<= 0 holds) of the edge's contrast for the edge measurement. (N, k).
 
     max((min_contrast - c_min) / min_contrast, (min_ratio - c_min / c_max) / min_ratio), with
@@ -134,4 +146,5 @@ def contrast_margin(cam_T_part, A, B, part, min_contrast: float, *, min_ratio: f
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(hi > 0, lo / np.where(hi > 0, hi, 1.0), -1.0)
         m = np.maximum(m, (min_ratio - ratio) / min_ratio)
-    return np.where(np.isfinite(lo), m, -1000.0)
+    margin: np.ndarray = np.where(np.isfinite(lo), m, -1000.0)
+    return margin

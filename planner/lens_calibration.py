@@ -110,10 +110,10 @@ def lens_command(focus_rows, aperture_rows, d_optimal: float, a_max: float, f: f
             if near >= 0 and far >= 0 and (best is None or min(near, far) > min(best[4], best[5])):
                 best = (k, D, d, float(D2), near, far, float(D1))
         if best is not None:
-            k, D, d, D2, near, far, D1 = best
+            k, D, d, dof_near, near, far, dof_far = best
             return LensCommand(focus_counts=int(k), aperture_setting=int(s), focus_distance_mm=D,
                                image_distance_mm=d, f_number=n, f_number_min=n_min, depth_near_mm=Dn,
-                               depth_far_mm=Dfar, dof_near_mm=D2, dof_far_mm=D1, near_slack_mm=near,
+                               depth_far_mm=Dfar, dof_near_mm=dof_near, dof_far_mm=dof_far, near_slack_mm=near,
                                far_slack_mm=far, f_number_slack=n - n_min)
     raise LensRangeError(f"no aperture step up to f/{fnums[-1]:.3g} keeps depths [{Dn:.1f}, {Dfar:.1f}] mm "
                          f"in focus at the nearest focus counts {cands}")

@@ -24,27 +24,28 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.camera import CameraModel
 
 
-def camera_points(cam_T_world, A, B):
+def camera_points(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Entity endpoints in the camera frame.
 
     cam_T_world (N, 4, 4) or (4, 4); A, B (k, 3) world mm ->
     (XA, XB) each (N, k, 3) (N = 1 for a single pose).
     """
     T = np.asarray(cam_T_world, float).reshape(-1, 4, 4)
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
+    a = np.asarray(A, float).reshape(-1, 3)
+    b = np.asarray(B, float).reshape(-1, 3)
     R = T[:, None, :3, :3]
     t = T[:, None, :3, 3]
-    XA = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], A.shape[0], 3, 3)), A) + t
-    XB = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], B.shape[0], 3, 3)), B) + t
+    XA: np.ndarray = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], a.shape[0], 3, 3)), a) + t
+    XB: np.ndarray = np.einsum("nkij,kj->nki", np.broadcast_to(R, (T.shape[0], b.shape[0], 3, 3)), b) + t
     return XA, XB
 
 
-def depth_range(cam_T_world, A, B):
+def depth_range(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Depths along the optical axis of the nearest and farthest entity points.
 
     (r_c - r_v) . v and (r_f - r_v) . v of seed 002 eq. (11) / seed 000 eq. (27).
@@ -56,7 +57,8 @@ def depth_range(cam_T_world, A, B):
     return z.min(axis=1), z.max(axis=1)
 
 
-def depth_of_field(aperture_mm, f, d, c):
+def depth_of_field(aperture_mm: npt.ArrayLike, f: npt.ArrayLike, d: npt.ArrayLike,
+                   c: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Far and near limits (D1, D2) of the depth of field.
 
     seed 002 eqs. (3)-(4) = seed 000 eq. (28)::
@@ -69,17 +71,17 @@ def depth_of_field(aperture_mm, f, d, c):
     Broadcasts; returns (D1, D2).
     """
     a = np.asarray(aperture_mm, float)
-    f = np.asarray(f, float)
-    d = np.asarray(d, float)
-    c = np.asarray(c, float)
-    den_far = a * (d - f) - c * f
+    fa = np.asarray(f, float)
+    da = np.asarray(d, float)
+    ca = np.asarray(c, float)
+    den_far = a * (da - fa) - ca * fa
     with np.errstate(divide="ignore", invalid="ignore"):
-        D1 = np.where(den_far > 0, a * f * d / np.where(den_far > 0, den_far, 1.0), np.inf)
-        D2 = a * f * d / (a * (d - f) + c * f)
+        D1: np.ndarray = np.where(den_far > 0, a * fa * da / np.where(den_far > 0, den_far, 1.0), np.inf)
+        D2: np.ndarray = a * fa * da / (a * (da - fa) + ca * fa)
     return D1, D2
 
 
-def optimal_image_distance(D_near, D_far, f):
+def optimal_image_distance(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: npt.ArrayLike) -> np.ndarray:
     """d_optimal of seed 002 eq. (11)::
 
         d = 2 Dmax f (Dmax - Df) / (2 Dmax (Dmax - f - Df) + f Df),
@@ -92,16 +94,17 @@ def optimal_image_distance(D_near, D_far, f):
     """
     Dn = np.asarray(D_near, float)
     Dmax = np.asarray(D_far, float)
-    f = np.asarray(f, float)
+    fa = np.asarray(f, float)
     Df = Dmax - Dn
-    den = 2.0 * Dmax * (Dmax - f - Df) + f * Df
-    ok = (den > 0) & (Dn > f)
+    den = 2.0 * Dmax * (Dmax - fa - Df) + fa * Df
+    ok = (den > 0) & (Dn > fa)
     with np.errstate(divide="ignore", invalid="ignore"):
-        d = 2.0 * Dmax * f * (Dmax - Df) / np.where(ok, den, 1.0)
-    return np.where(ok, d, np.nan)
+        d = 2.0 * Dmax * fa * (Dmax - Df) / np.where(ok, den, 1.0)
+    out: np.ndarray = np.where(ok, d, np.nan)
+    return out
 
 
-def image_distance_seed000_eq25(D_near, D_far, f):
+def image_distance_seed000_eq25(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: float) -> np.ndarray:
     """Seed 000 eq. (25) AS PRINTED: ``2 Dmax f (Dmax - Df) / (2 Dmax (Dmax - f - Df) + Df)``.
 
     Wrong: the last term must be ``f Df`` (seed 002 eq. (11), see
@@ -111,10 +114,11 @@ def image_distance_seed000_eq25(D_near, D_far, f):
     Dn = np.asarray(D_near, float)
     Dmax = np.asarray(D_far, float)
     Df = Dmax - Dn
-    return 2.0 * Dmax * f * (Dmax - Df) / (2.0 * Dmax * (Dmax - f - Df) + Df)
+    d: np.ndarray = 2.0 * Dmax * f * (Dmax - Df) / (2.0 * Dmax * (Dmax - f - Df) + Df)
+    return d
 
 
-def max_aperture(D_near, D_far, f, c):
+def max_aperture(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: npt.ArrayLike, c: npt.ArrayLike) -> np.ndarray:
     """a_max of seed 002 eq. (12)::
 
         a_max = (2 c Dmax (Dmax - f - Df) + f c Df) / (f Df)
@@ -125,27 +129,30 @@ def max_aperture(D_near, D_far, f, c):
     """
     Dn = np.asarray(D_near, float)
     Dmax = np.asarray(D_far, float)
-    f = np.asarray(f, float)
-    c = np.asarray(c, float)
+    fa = np.asarray(f, float)
+    ca = np.asarray(c, float)
     Df = Dmax - Dn
-    num = 2.0 * c * Dmax * (Dmax - f - Df) + f * c * Df
-    ok = (num > 0) & (Dn > f)
+    num = 2.0 * ca * Dmax * (Dmax - fa - Df) + fa * ca * Df
+    ok = (num > 0) & (Dn > fa)
     with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.where(Df > 0, num / (f * np.where(Df > 0, Df, 1.0)), np.inf)
-    return np.where(ok, a, np.nan)
+        a = np.where(Df > 0, num / (fa * np.where(Df > 0, Df, 1.0)), np.inf)
+    out: np.ndarray = np.where(ok, a, np.nan)
+    return out
 
 
-def fov_angle(image_distance, min_sensor_side_mm):
+def fov_angle(image_distance: npt.ArrayLike, min_sensor_side_mm: npt.ArrayLike) -> np.ndarray:
     """Full field-of-view angle alpha = 2 atan(I_min / (2 d)): seed 000 eq. (30) = seed 002 eq. (5)."""
-    return 2.0 * np.arctan(np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float)))
+    alpha: np.ndarray = 2.0 * np.arctan(np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float)))
+    return alpha
 
 
-def focus_distance(f, d):
+def focus_distance(f: npt.ArrayLike, d: npt.ArrayLike) -> np.ndarray:
     """Object distance in focus for image distance d (thin lens, D = f d / (d - f)); NaN if d <= f."""
-    f = np.asarray(f, float)
-    d = np.asarray(d, float)
+    fa = np.asarray(f, float)
+    da = np.asarray(d, float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(d > f, f * d / (d - f), np.nan)
+        D: np.ndarray = np.where(da > fa, fa * da / (da - fa), np.nan)
+    return D
 
 
 @dataclass(frozen=True)
@@ -176,7 +183,7 @@ class Optics:
     valid: np.ndarray
 
 
-def solve_optics(cam_T_world, A, B, camera: CameraModel) -> Optics:
+def solve_optics(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel) -> Optics:
     """Optics of N poses seeing entities A->B (seed 002 sec. 4.5 and sec. 5 steps 9-10).
 
     cam_T_world (N, 4, 4) or (4, 4); A, B (k, 3); returns :class:`Optics` of (N,) arrays.
