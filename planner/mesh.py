@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
 if TYPE_CHECKING:
@@ -68,7 +70,8 @@ class PartMesh:
     @property
     def triangles(self) -> np.ndarray:
         """(T, 3, 3) triangle vertices."""
-        return self.mesh.triangles
+        tri: np.ndarray = self.mesh.triangles
+        return tri
 
     @property
     def face_normals(self) -> np.ndarray:
@@ -78,7 +81,7 @@ class PartMesh:
     def scale(self) -> float:
         return float(np.linalg.norm(self.mesh.extents))
 
-    def occluded(self, origins, targets, tol_mm: float | None = None) -> np.ndarray:
+    def occluded(self, origins: npt.ArrayLike, targets: npt.ArrayLike, tol_mm: float | None = None) -> np.ndarray:
         """Is the segment origin -> target cut by a triangle before the target?
 
         origins, targets (M, 3) -> (M,) bool. A hit within ``tol_mm`` (default
@@ -120,7 +123,8 @@ class PartMesh:
 NUMPY_MAX_TRIANGLES = 5000
 
 
-def _segments_hit(tri, O, D, tnear, tfar, budget: int = 4_000_000) -> np.ndarray:
+def _segments_hit(tri: np.ndarray, O: np.ndarray, D: np.ndarray, tnear: float, tfar: np.ndarray,
+                  budget: int = 4_000_000) -> np.ndarray:
     """Brute-force Moller-Trumbore over every triangle, float64, chunked: does the ray
     O + s D (unit D) hit a triangle with tnear < s < tfar? (M,) bool."""
     v0 = tri[:, 0]
@@ -182,7 +186,7 @@ def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
     return pm
 
 
-def load_mesh(path, engine: str | None = None) -> PartMesh:
+def load_mesh(path: str | Path, engine: str | None = None) -> PartMesh:
     """Load a mesh file (.stl, .obj, .ply, .off), merge vertices, check it.
 
     engine: "embree", "rtree", "numpy" or None (embree when installed, else numpy brute force
@@ -203,7 +207,8 @@ def load_mesh(path, engine: str | None = None) -> PartMesh:
     return _build(mesh, str(p), engine)
 
 
-def mesh_from_arrays(vertices, faces, source: str = "(inline mesh)", engine: str | None = None) -> PartMesh:
+def mesh_from_arrays(vertices: npt.ArrayLike, faces: npt.ArrayLike, source: str = "(inline mesh)",
+                     engine: str | None = None) -> PartMesh:
     """A PartMesh from vertex (V, 3) and face (F, 3) arrays (e.g. a recipe's inline part)."""
     v = np.asarray(vertices, float)
     f = np.asarray(faces, int)
@@ -214,10 +219,10 @@ def mesh_from_arrays(vertices, faces, source: str = "(inline mesh)", engine: str
     return _build(trimesh.Trimesh(v, f, process=True), source, engine)
 
 
-_CACHE: dict = {}
+_CACHE: dict[tuple[str, int, str | None], PartMesh] = {}
 
 
-def mesh_from_recipe(recipe, engine: str | None = None) -> PartMesh | None:
+def mesh_from_recipe(recipe: Any, engine: str | None = None) -> PartMesh | None:
     """The recipe's part mesh (file or inline), or None when it has none. Files are cached."""
     if getattr(recipe, "mesh_path", None):
         try:
@@ -233,27 +238,28 @@ def mesh_from_recipe(recipe, engine: str | None = None) -> PartMesh | None:
     return None
 
 
-def surface_distance(pm: PartMesh, points) -> np.ndarray:
+def surface_distance(pm: PartMesh, points: npt.ArrayLike) -> np.ndarray:
     """Unsigned distance (mm) from points (M, 3) to the surface. -> (M,)."""
     pts = np.asarray(points, float).reshape(-1, 3)
     _, dist, _ = trimesh.proximity.closest_point(pm.mesh, pts)
     return np.asarray(dist)
 
 
-def check_entities_on_mesh(pm: PartMesh, A, B, names, tol_mm: float | None = None) -> np.ndarray:
+def check_entities_on_mesh(pm: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names: Sequence[str],
+                           tol_mm: float | None = None) -> np.ndarray:
     """Raise MeshError naming the first entity with an endpoint off the surface.
 
     A, B (k, 3); names (k,); tol_mm default: max(0.01 mm, 1e-4 of the part size).
     Returns the (k, 2) endpoint distances.
     """
     tol = max(0.01, 1e-4 * pm.scale) if tol_mm is None else float(tol_mm)
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
-    dist = surface_distance(pm, np.concatenate([A, B])).reshape(2, -1).T
+    Aa = np.asarray(A, float).reshape(-1, 3)
+    Ba = np.asarray(B, float).reshape(-1, 3)
+    dist = surface_distance(pm, np.concatenate([Aa, Ba])).reshape(2, -1).T
     for i, name in enumerate(names):
         for j, which in enumerate(("endpoints[0]", "endpoints[1]")):
             if dist[i, j] > tol:
-                P = (A, B)[j][i]
+                P = (Aa, Ba)[j][i]
                 raise MeshError(f"entity {name!r}: {which} {np.round(P, 4).tolist()} is {dist[i, j]:.4g} mm "
                                 f"from the part surface (tolerance {tol:g} mm)")
     return dist
@@ -273,7 +279,7 @@ class EdgeFaces:
     normals: np.ndarray
 
 
-def edge_faces(pm: PartMesh, a, b, n_probe: int = 5) -> EdgeFaces:
+def edge_faces(pm: PartMesh, a: npt.ArrayLike, b: npt.ArrayLike, n_probe: int = 5) -> EdgeFaces:
     """Classify the entity a->b against the mesh faces it lies on."""
     a = np.asarray(a, float)
     b = np.asarray(b, float)
@@ -310,7 +316,7 @@ def edge_faces(pm: PartMesh, a, b, n_probe: int = 5) -> EdgeFaces:
     return EdgeFaces(kind, np.stack([n1, n2]))
 
 
-def check_recipe_mesh(recipe, engine: str | None = None):
+def check_recipe_mesh(recipe: Any, engine: str | None = None) -> tuple[list[tuple[str, str]], list[str]]:
     """Check a recipe's part mesh and entities; for ``viper check`` / the recipe loader.
 
     Returns ``(errors, warnings)``: errors as ``(field, reason)`` pairs naming the recipe

@@ -26,7 +26,11 @@ boundary.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
 from planner.geometry import invert
@@ -43,7 +47,8 @@ class VisibilityModel:
     (``check=False`` skips that, e.g. for entities on other parts of a scene).
     """
 
-    def __init__(self, part: PartMesh, A, B, names=None, check: bool = True):
+    def __init__(self, part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names: Iterable[str] | None = None,
+                 check: bool = True) -> None:
         self.part = part
         self.A = np.asarray(A, float).reshape(-1, 3)
         self.B = np.asarray(B, float).reshape(-1, 3)
@@ -52,7 +57,8 @@ class VisibilityModel:
         if check:
             check_entities_on_mesh(part, self.A, self.B, self.names)
         self.faces = [edge_faces(part, a, b) for a, b in zip(self.A, self.B)]
-        self._incident: dict = {}
+        # n_samples -> incident mask; ("q", n_samples) -> (raw, unit) rays to the triangles
+        self._incident: dict[int | tuple[str, int], Any] = {}
 
     # ------------------------------------------------------------ helpers
     def samples(self, n_samples: int) -> np.ndarray:
@@ -60,13 +66,15 @@ class VisibilityModel:
         if int(n_samples) != n_samples or n_samples < 2:
             raise ValueError(f"n_samples: must be an integer >= 2, got {n_samples!r}")
         t = np.linspace(0.0, 1.0, n_samples)
-        return self.A[:, None, :] + t[None, :, None] * (self.B - self.A)[:, None, :]
+        pts: np.ndarray = self.A[:, None, :] + t[None, :, None] * (self.B - self.A)[:, None, :]
+        return pts
 
-    def _origins(self, cam_T_world) -> np.ndarray:
+    def _origins(self, cam_T_world: npt.ArrayLike) -> np.ndarray:
         T = np.asarray(cam_T_world, float).reshape(-1, 4, 4)
-        return invert(T)[:, :3, 3]
+        O: np.ndarray = invert(T)[:, :3, 3]
+        return O
 
-    def _halfspace_sines(self, O) -> list:
+    def _halfspace_sines(self, O: np.ndarray) -> list[np.ndarray]:
         """Per entity, (N, m) sines of elevation of r_v above each bounding plane."""
         mid = 0.5 * (self.A + self.B)
         out = []
@@ -76,7 +84,7 @@ class VisibilityModel:
             out.append(w @ ef.normals.T)
         return out
 
-    def front_side(self, cam_T_world) -> np.ndarray:
+    def front_side(self, cam_T_world: npt.ArrayLike) -> np.ndarray:
         """The half-space test alone (condition 1). -> (N, k) bool."""
         O = self._origins(cam_T_world)
         res = np.ones((len(O), len(self.A)), bool)
@@ -90,7 +98,7 @@ class VisibilityModel:
         return res
 
     # -------------------------------------------------------------- exact
-    def sample_visibility(self, cam_T_world, n_samples: int = 9) -> np.ndarray:
+    def sample_visibility(self, cam_T_world: npt.ArrayLike, n_samples: int = 9) -> np.ndarray:
         """Per sample point: front side and unoccluded. -> (N, k, n) bool."""
         O = self._origins(cam_T_world)
         N, k = len(O), len(self.A)
@@ -105,9 +113,10 @@ class VisibilityModel:
             out[ii, jj] = ~occ
         return out
 
-    def visible(self, cam_T_world, n_samples: int = 9) -> np.ndarray:
+    def visible(self, cam_T_world: npt.ArrayLike, n_samples: int = 9) -> np.ndarray:
         """Exact boolean visibility of each whole entity. -> (N, k) bool."""
-        return np.all(self.sample_visibility(cam_T_world, n_samples), axis=2)
+        vis: np.ndarray = np.all(self.sample_visibility(cam_T_world, n_samples), axis=2)
+        return vis
 
     # ------------------------------------------------------------- smooth
     def _incident_mask(self, n_samples: int) -> np.ndarray:
@@ -125,9 +134,10 @@ class VisibilityModel:
             plane = np.abs(np.einsum("tj,ptj->pt", self.part.face_normals, P[:, None, :] - tri[None, :, 0]))
             mask = (dist < tol) | (plane < tol)
             self._incident[n_samples] = mask.reshape(len(self.A), n_samples, T)
-        return self._incident[n_samples]
+        incident: np.ndarray = self._incident[n_samples]
+        return incident
 
-    def smooth_margin(self, cam_T_world, n_samples: int = 9, chunk: int = 64) -> np.ndarray:
+    def smooth_margin(self, cam_T_world: npt.ArrayLike, n_samples: int = 9, chunk: int = 64) -> np.ndarray:
         """Continuous visibility margin in radians (<= 0 visible). -> (N, k).
 
         Cost and memory grow with poses x entities x samples x triangles; poses are
@@ -140,7 +150,7 @@ class VisibilityModel:
             out[s:s + step] = self._smooth_chunk(O[s:s + step], n_samples)
         return out
 
-    def _rays_to_triangles(self, n_samples: int):
+    def _rays_to_triangles(self, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
         """Pose-independent (k, n, T, 3, 3) vectors from each sample to each triangle vertex,
         raw and unit. Cached."""
         key = ("q", n_samples)
@@ -149,9 +159,10 @@ class VisibilityModel:
             Q = self.part.triangles[None, None, :, :, :] - P[:, :, None, None, :]
             qn = np.linalg.norm(Q, axis=-1, keepdims=True)
             self._incident[key] = (Q, Q / np.where(qn > 0, qn, 1.0))
-        return self._incident[key]
+        rays: tuple[np.ndarray, np.ndarray] = self._incident[key]
+        return rays
 
-    def _smooth_chunk(self, O, n_samples):
+    def _smooth_chunk(self, O: np.ndarray, n_samples: int) -> np.ndarray:
         P = self.samples(n_samples)                                  # (k, n, 3)
         inc = self._incident_mask(n_samples)                         # (k, n, T)
         Qraw, Q = self._rays_to_triangles(n_samples)                 # (k, n, T, 3, 3)
@@ -177,10 +188,11 @@ class VisibilityModel:
                 local[:, i] = -s.max(axis=-1)
             else:
                 local[:, i] = -s.min(axis=-1)
-        return np.maximum(occ, local).max(axis=-1)
+        margin: np.ndarray = np.maximum(occ, local).max(axis=-1)
+        return margin
 
 
-def _signed_angle_to_spherical_triangles(x, V):
+def _signed_angle_to_spherical_triangles(x: np.ndarray, V: np.ndarray) -> np.ndarray:
     """Signed angle (rad) from unit vectors x to spherical triangles: > 0 outside, < 0 inside.
 
     x (N, k, n, 3); V (k, n, T, 3, 3) unit vertices. -> (N, k, n, T).
@@ -210,4 +222,5 @@ def _signed_angle_to_spherical_triangles(x, V):
         dist_in = ang_gc if dist_in is None else np.minimum(dist_in, ang_gc)
         dist_out = arc if dist_out is None else np.minimum(dist_out, arc)
     assert inside is not None and dist_in is not None and dist_out is not None   # three edges ran
-    return np.where(inside, -dist_in, dist_out)
+    signed: np.ndarray = np.where(inside, -dist_in, dist_out)
+    return signed
