@@ -2,16 +2,33 @@
 entity set within a time window, turned into plan settings (``viper plan --window``)."""
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from planner import mvp
 
+if TYPE_CHECKING:
+    from planner.camera import CameraModel
+    from planner.kinematics import Cell
+    from planner.mesh import PartMesh
+    from planner.obstacles import Obstacle, Schedule, SweptVolume
+    from planner.plan import PlannedSetting
+    from planner.visibility import VisibilityModel
 
-def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s: float, *,
-                  min_feature_mm: float = 1.0, min_image_length=None, visibility_model=None, workspace=None,
-                  n_starts: int = 6, rng=0, max_step_rad: float = np.radians(5.0), convert=None):
+    # convert(viewpoint, t0, t1, occluders) -> (setting | None, reason)
+    Converter = Callable[[mvp.Viewpoint, float, float, Sequence[SweptVolume]], tuple[Any, str]]
+
+
+def plan_schedule(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, obstacles: Sequence[Obstacle],
+                  t0: float, t1: float, min_interval_s: float, *, min_feature_mm: float = 1.0,
+                  min_image_length: float | None = None, visibility_model: VisibilityModel | None = None,
+                  workspace: tuple[npt.ArrayLike, npt.ArrayLike] | None = None, n_starts: int = 6,
+                  rng: np.random.Generator | int | None = 0, max_step_rad: float = np.radians(5.0),
+                  convert: Converter | None = None) -> Schedule:
     """Seed 002 sec. 3.2 with MVP viewpoints: a :class:`planner.obstacles.Schedule` whose
     settings are :class:`planner.mvp.Viewpoint` (each valid over its whole interval against
     the obstacles' swept volumes). Raises ConfigError for a minimum interval <= 0.
@@ -25,7 +42,7 @@ def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s:
 
     refused: list[str] = []
 
-    def plan_fn(occ, a, b):
+    def plan_fn(occ: Sequence[SweptVolume], a: float, b: float) -> Any:
         cv = mvp.CandidateVolume(A, B, camera, min_feature_mm, min_image_length, visibility_model, occ, workspace)
         sols, _ = mvp.synthesize(cv, n_starts=n_starts, rng=rng,
                                  fixed_image_distance=camera.image_distance_mm is not None)
@@ -46,7 +63,7 @@ def plan_schedule(A, B, camera, obstacles, t0: float, t1: float, min_interval_s:
     return sched
 
 
-def viewpoint_to_dict(v) -> dict:
+def viewpoint_to_dict(v: mvp.Viewpoint | ScheduledView) -> dict[str, Any]:
     """JSON-ready form of a viewpoint (or of a :class:`ScheduledView`'s) for a plan's schedule."""
     if isinstance(v, ScheduledView):
         v = v.viewpoint
@@ -59,10 +76,10 @@ class ScheduledView:
     """A scheduled MVP viewpoint and the full sequencer setting made of it (its window set)."""
 
     viewpoint: mvp.Viewpoint
-    setting: object              # planner.plan.PlannedSetting
+    setting: PlannedSetting
 
 
-def reach_box(cell) -> tuple:
+def reach_box(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     """A box (lo (3,), hi (3,)) in the part frame holding every camera position the arm of
     ``cell`` (planner.kinematics.Cell) can reach: a cube around the shoulder (base frame
     (0, 0, d1)) of half-side = the sum of the arm's link lengths and offsets plus the
@@ -76,7 +93,8 @@ def reach_box(cell) -> tuple:
     return lo, hi
 
 
-def body_clear_of(cam_T_part, camera_body_mm, occluders, clearance_mm: float) -> tuple:
+def body_clear_of(cam_T_part: npt.ArrayLike, camera_body_mm: Sequence[float], occluders: Iterable[SweptVolume],
+                  clearance_mm: float) -> tuple[bool, str]:
     """Is the camera body (planner.kinematics.body_box_cam, at cam_T_part (4, 4)) at least
     ``clearance_mm`` clear of every swept volume in ``occluders``? Conservative: a piece
     counts as clear only if one of its (grown) face planes has all eight body corners at
@@ -96,8 +114,11 @@ def body_clear_of(cam_T_part, camera_body_mm, occluders, clearance_mm: float) ->
     return True, ""
 
 
-def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=None, visibility_model=None,
-                          part_points=None, source: str = "schedule", window_s=None, occluders=()) -> tuple:
+def setting_for_viewpoint(recipe: Any, cam_T_part: npt.ArrayLike, entities: Sequence[int], *, cell: Cell,
+                          lens_tables: Any = None, visibility_model: VisibilityModel | None = None,
+                          part_points: np.ndarray | None = None, source: str = "schedule",
+                          window_s: tuple[float, float] | None = None,
+                          occluders: Iterable[SweptVolume] = ()) -> tuple[PlannedSetting | None, str]:
     """A camera pose (4, 4; part frame, OpenCV) as a full sequencer setting for ``entities``
     (indices into recipe.entities), checked exactly like the planner's ordinary settings
     (planner.coverage.assess and covered_sets): every constraint of the recipe (resolution,
@@ -132,7 +153,7 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
         part_points = part_points if part_points is not None else pts
     asm = assess(T, recipe, visibility_model=visibility_model, cell=clearance_cell(cell), part_points=part_points, threshold=thr)
     C = covered_sets(asm, T, recipe, thr)[0]
-    bad = []
+    bad: list[str] = []
     for j in entities:
         if C[j]:
             continue
@@ -166,7 +187,7 @@ def setting_for_viewpoint(recipe, cam_T_part, entities, *, cell, lens_tables=Non
     return st, ""
 
 
-def recipe_geometry(recipe, seed: int | None = None) -> tuple:
+def recipe_geometry(recipe: Any, seed: int | None = None) -> tuple[VisibilityModel | None, np.ndarray | None]:
     """(VisibilityModel of all the recipe's entities, part surface samples (n, 3) at 10 mm) --
     what planner.coverage.plan_recipe assesses settings with; (None, None) without a mesh."""
     from planner import kinematics
@@ -184,8 +205,11 @@ def recipe_geometry(recipe, seed: int | None = None) -> tuple:
     return vm, pts
 
 
-def schedule_for_recipe(recipe, obstacles, t0: float, t1: float, min_interval_s: float, *, entities=None,
-                        part=None, workspace=None, rng=0, cell=None, lens_tables=None, seed: int | None = None) -> tuple:
+def schedule_for_recipe(recipe: Any, obstacles: Sequence[Obstacle], t0: float, t1: float, min_interval_s: float, *,
+                        entities: Iterable[int | str] | None = None, part: PartMesh | None = None,
+                        workspace: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                        rng: np.random.Generator | int | None = 0, cell: Cell | None = None, lens_tables: Any = None,
+                        seed: int | None = None) -> tuple[Schedule, dict[str, Any]]:
     """The schedule of a recipe's entities (default: all; names or indices) over [t0, t1] s
     against ``obstacles`` (a list of planner.obstacles.Obstacle, e.g. ``obstacles_from_cell(cell)``).
 
@@ -210,17 +234,19 @@ def schedule_for_recipe(recipe, obstacles, t0: float, t1: float, min_interval_s:
     A, B = A[idx], B[idx]
     part = part if part is not None else mesh_from_recipe(recipe)
     vm = VisibilityModel(part, A, B, [names_all[i] for i in idx]) if part is not None else None
-    convert = None
+    convert: Converter | None = None
     if cell is not None:
         if workspace is None:
             workspace = reach_box(cell)
         vm_all, pts = recipe_geometry(recipe, seed)
 
-        def convert(v, a, b, occ):
+        def convert_fn(v: mvp.Viewpoint, a: float, b: float,
+                       occ: Sequence[SweptVolume]) -> tuple[ScheduledView | None, str]:
             st, why = setting_for_viewpoint(recipe, v.cam_T_world, idx, cell=cell, lens_tables=lens_tables,
                                             visibility_model=vm_all, part_points=pts,
                                             source=f"schedule:[{a:g},{b:g}]s", window_s=(a, b), occluders=occ)
             return (None, why) if st is None else (ScheduledView(v, st), "")
+        convert = convert_fn
     s = plan_schedule(A, B, recipe.camera, obstacles, t0, t1, min_interval_s,
                       min_feature_mm=recipe.requirements.min_feature_mm,
                       min_image_length=recipe.requirements.min_image_length_mm, visibility_model=vm,
