@@ -142,7 +142,8 @@ def max_aperture(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: npt.ArrayLike, 
 
 def fov_angle(image_distance: npt.ArrayLike, min_sensor_side_mm: npt.ArrayLike) -> np.ndarray:
     """Full field-of-view angle alpha = 2 atan(I_min / (2 d)): seed 000 eq. (30) = seed 002 eq. (5)."""
-    alpha: np.ndarray = 2.0 * np.arctan(np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float)))
+    half: np.ndarray = np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float))
+    alpha: np.ndarray = 2.0 * np.arctan(half)
     return alpha
 
 
