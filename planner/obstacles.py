@@ -34,9 +34,12 @@ Temporal interval search: seed 002 sec. 3.2 (:func:`temporal_interval_search`).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -59,36 +62,39 @@ class Obstacle:
     positions: np.ndarray
     rotations: np.ndarray
 
-    def pose_at(self, t) -> tuple[np.ndarray, np.ndarray]:
+    def pose_at(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(R (n, 3, 3), p (n, 3)) of part_T_obstacle at times t (n,) (held outside the knots)."""
-        t = np.clip(np.atleast_1d(np.asarray(t, float)), self.times[0], self.times[-1])
+        tt = np.clip(np.atleast_1d(np.asarray(t, float)), self.times[0], self.times[-1])
+        R: np.ndarray
         if len(self.times) == 1:
-            R = np.repeat(Rotation.from_rotvec(self.rotations[0]).as_matrix()[None], len(t), 0)
-            return R, np.repeat(self.positions[:1], len(t), 0)
+            R = np.repeat(Rotation.from_rotvec(self.rotations[0]).as_matrix()[None], len(tt), 0)
+            return R, np.repeat(self.positions[:1], len(tt), 0)
         slerp = Slerp(self.times, Rotation.from_rotvec(self.rotations))
-        R = slerp(t).as_matrix()
-        p = np.stack([np.interp(t, self.times, self.positions[:, j]) for j in range(3)], -1)
+        R = slerp(tt).as_matrix()
+        p = np.stack([np.interp(tt, self.times, self.positions[:, j]) for j in range(3)], -1)
         return R, p
 
-    def vertices_at(self, t) -> np.ndarray:
+    def vertices_at(self, t: npt.ArrayLike) -> np.ndarray:
         """Vertices in the part frame at times t (n,). -> (n, V, 3)."""
         R, p = self.pose_at(t)
-        return np.einsum("nij,vj->nvi", R, self.vertices) + p[:, None, :]
+        V: np.ndarray = np.einsum("nij,vj->nvi", R, self.vertices) + p[:, None, :]
+        return V
 
-    def contains(self, points, t) -> np.ndarray:
+    def contains(self, points: npt.ArrayLike, t: float) -> np.ndarray:
         """Points (M, 3) inside the obstacle's convex hull at time t (scalar). -> (M,) bool."""
         V = self.vertices_at([t])[0]
         h = ConvexHull(V)
         P = np.asarray(points, float).reshape(-1, 3)
-        return np.all(P @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9, axis=1)
+        inside: np.ndarray = np.all(P @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9, axis=1)
+        return inside
 
 
-def _box_vertices(size) -> np.ndarray:
+def _box_vertices(size: npt.ArrayLike) -> np.ndarray:
     s = np.asarray(size, float) / 2.0
     return np.array([[x, y, z] for x in (-s[0], s[0]) for y in (-s[1], s[1]) for z in (-s[2], s[2])])
 
 
-def parse_obstacles(raw, file: str = "<cell config>", base_dir: str | None = None,
+def parse_obstacles(raw: Any, file: str = "<cell config>", base_dir: str | None = None,
                     field_prefix: str = "obstacles") -> list[Obstacle]:
     """Validate the ``obstacles:`` list; every problem -> ConfigError(file, field, reason)."""
     if raw is None:
@@ -155,12 +161,12 @@ def parse_obstacles(raw, file: str = "<cell config>", base_dir: str | None = Non
     return out
 
 
-def obstacles_from_cell(cell) -> list[Obstacle]:
+def obstacles_from_cell(cell: Any) -> list[Obstacle]:
     """The obstacles of a drivers.cell_config.CellConfig (validated here)."""
     return parse_obstacles(list(cell.obstacles), file=cell.file)
 
 
-def check_min_interval(value, file: str = "<arguments>", fld: str = "min_interval_s") -> float:
+def check_min_interval(value: Any, file: str = "<arguments>", fld: str = "min_interval_s") -> float:
     """The minimum interval of the temporal search: a finite number > 0 s."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not np.isfinite(value):
         raise ConfigError(file, fld, f"expected a finite number of seconds, got {value!r}")
@@ -169,7 +175,7 @@ def check_min_interval(value, file: str = "<arguments>", fld: str = "min_interva
     return float(value)
 
 
-def _vector(v, n, file, fld) -> np.ndarray:
+def _vector(v: Any, n: int, file: str, fld: str) -> np.ndarray:
     if not isinstance(v, (list, tuple)) or len(v) != n:
         raise ConfigError(file, fld, f"expected a list of {n} numbers, got {v!r}")
     for x in v:
@@ -188,10 +194,11 @@ class ConvexPiece:
     planes: np.ndarray
     points: np.ndarray
 
-    def signed(self, X) -> np.ndarray:
+    def signed(self, X: npt.ArrayLike) -> np.ndarray:
         """max_i (n_i . x + b_i) for X (M, 3): <= 0 inside; outside it is <= the true distance."""
-        X = np.asarray(X, float).reshape(-1, 3)
-        return (X @ self.planes[:, :3].T + self.planes[:, 3]).max(axis=1)
+        P = np.asarray(X, float).reshape(-1, 3)
+        d: np.ndarray = (P @ self.planes[:, :3].T + self.planes[:, 3]).max(axis=1)
+        return d
 
 
 @dataclass
@@ -201,18 +208,18 @@ class SweptVolume:
     name: str
     t0: float
     t1: float
-    pieces: list = field(default_factory=list)
+    pieces: list[ConvexPiece] = field(default_factory=list)
     sample_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     growth_mm: float = 0.0
 
-    def contains(self, X) -> np.ndarray:
-        X = np.asarray(X, float).reshape(-1, 3)
-        out = np.zeros(len(X), bool)
+    def contains(self, X: npt.ArrayLike) -> np.ndarray:
+        P = np.asarray(X, float).reshape(-1, 3)
+        out = np.zeros(len(P), bool)
         for p in self.pieces:
-            out |= p.signed(X) <= 1e-6
+            out |= p.signed(P) <= 1e-6
         return out
 
-    def occludes(self, origins, targets) -> np.ndarray:
+    def occludes(self, origins: npt.ArrayLike, targets: npt.ArrayLike) -> np.ndarray:
         """Does the segment origin -> target (M, 3) each meet the volume? -> (M,) bool."""
         O = np.asarray(origins, float).reshape(-1, 3)
         D = np.asarray(targets, float).reshape(-1, 3) - O
@@ -221,7 +228,7 @@ class SweptVolume:
             out |= segment_meets_polytope(O, D, p.planes)
         return out
 
-    def clearance(self, origins, targets, n: int = 17) -> np.ndarray:
+    def clearance(self, origins: npt.ArrayLike, targets: npt.ArrayLike, n: int = 17) -> np.ndarray:
         """Lower-bound estimate of how far the segments pass from the volume (mm, < 0 inside)."""
         O = np.asarray(origins, float).reshape(-1, 3)
         T = np.asarray(targets, float).reshape(-1, 3)
@@ -233,7 +240,7 @@ class SweptVolume:
         return best
 
 
-def segment_meets_polytope(O, D, planes) -> np.ndarray:
+def segment_meets_polytope(O: np.ndarray, D: np.ndarray, planes: np.ndarray) -> np.ndarray:
     """Cyrus-Beck clipping: does O + s D, s in [0, 1], meet {n.x + b <= 0}? (M,) bool."""
     n, b = planes[:, :3], planes[:, 3]
     num = -(O @ n.T + b)            # need s (n.D) <= num
@@ -243,10 +250,11 @@ def segment_meets_polytope(O, D, planes) -> np.ndarray:
     lo = np.where(den < 0, r, -np.inf).max(axis=1)
     hi = np.where(den > 0, r, np.inf).min(axis=1)
     parallel_out = np.any((den == 0) & (num < 0), axis=1)
-    return (np.maximum(lo, 0.0) <= np.minimum(hi, 1.0)) & ~parallel_out
+    meets: np.ndarray = (np.maximum(lo, 0.0) <= np.minimum(hi, 1.0)) & ~parallel_out
+    return meets
 
 
-def _hull_planes(points, grow: float) -> np.ndarray:
+def _hull_planes(points: np.ndarray, grow: float) -> np.ndarray:
     """Face planes of the convex hull, moved out by ``grow`` (and by a micrometre when Qhull
     had to joggle degenerate input, so the hull still contains every point)."""
     from scipy.spatial import QhullError
@@ -258,7 +266,8 @@ def _hull_planes(points, grow: float) -> np.ndarray:
         extra = 1e-3 + 1e-9 * float(np.abs(points).max())
     eq = h.equations.copy()
     eq[:, 3] -= grow + extra
-    return eq
+    planes: np.ndarray = eq
+    return planes
 
 
 def swept_volume(obstacle: Obstacle, t0: float, t1: float, max_step_rad: float = np.radians(5.0)) -> SweptVolume:
@@ -300,7 +309,7 @@ def swept_volume(obstacle: Obstacle, t0: float, t1: float, max_step_rad: float =
                        growth_mm=gmax)
 
 
-def swept_volumes(obstacles, t0: float, t1: float, **kw) -> list[SweptVolume]:
+def swept_volumes(obstacles: Iterable[Obstacle], t0: float, t1: float, **kw: Any) -> list[SweptVolume]:
     return [swept_volume(o, t0, t1, **kw) for o in obstacles]
 
 
@@ -311,7 +320,7 @@ def swept_volumes(obstacles, t0: float, t1: float, **kw) -> list[SweptVolume]:
 class ScheduleEntry:
     t0: float
     t1: float
-    setting: object
+    setting: Any
 
 
 @dataclass
@@ -319,19 +328,20 @@ class Schedule:
     """Settings with their time intervals; ``complete`` False when a sub-interval shorter
     than the minimum could not be planned (``failed_at``: its start, ``message`` why)."""
 
-    entries: list
+    entries: list[ScheduleEntry]
     complete: bool
     message: str = ""
     failed_at: float | None = None
-    attempts: list = field(default_factory=list)    # (t0, t1, ok) of every interval tried
+    attempts: list[tuple[float, float, bool]] = field(default_factory=list)    # every interval tried
 
-    def as_dict(self, setting_to_dict=None) -> dict:
+    def as_dict(self, setting_to_dict: Callable[[Any], Any] | None = None) -> dict[str, Any]:
         conv = setting_to_dict or (lambda s: s)
         return {"complete": self.complete, "message": self.message, "failed_at": self.failed_at,
                 "settings": [{"t0_s": e.t0, "t1_s": e.t1, "setting": conv(e.setting)} for e in self.entries]}
 
 
-def temporal_interval_search(plan_fn, obstacles, t0: float, t1: float, min_interval_s: float,
+def temporal_interval_search(plan_fn: Callable[[list[SweptVolume], float, float], Any], obstacles: Sequence[Obstacle],
+                             t0: float, t1: float, min_interval_s: float,
                              max_step_rad: float = np.radians(5.0)) -> Schedule:
     """Temporal interval search, seed 002 sec. 3.2 steps 1-5.
 
