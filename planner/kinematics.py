@@ -18,9 +18,12 @@ arguments (see :func:`cell_kinematics_from_config`, which takes the raw dict).
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.geometry import apply, invert, matrix_from_pose6
 
@@ -36,13 +39,13 @@ UR5E_JOINT_LIMITS = (tuple([-2 * np.pi] * 6), tuple([2 * np.pi] * 6))
 class Arm:
     """A 6-axis UR-type arm: DH parameters (mm, rad) and joint limits (rad)."""
 
-    d: tuple = UR5E_D_MM
-    a: tuple = UR5E_A_MM
-    alpha: tuple = UR5E_ALPHA_RAD
-    q_min: tuple = UR5E_JOINT_LIMITS[0]
-    q_max: tuple = UR5E_JOINT_LIMITS[1]
+    d: tuple[float, ...] = UR5E_D_MM
+    a: tuple[float, ...] = UR5E_A_MM
+    alpha: tuple[float, ...] = UR5E_ALPHA_RAD
+    q_min: tuple[float, ...] = UR5E_JOINT_LIMITS[0]
+    q_max: tuple[float, ...] = UR5E_JOINT_LIMITS[1]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("d", "a", "alpha", "q_min", "q_max"):
             v = np.asarray(getattr(self, name), float)
             if v.shape != (6,) or not np.all(np.isfinite(v)):
@@ -56,12 +59,12 @@ class Arm:
                              "(alpha = [pi/2, 0, 0, pi/2, -pi/2, 0], a1 = a4 = a5 = a6 = 0, d2 = d3 = 0)")
 
 
-def _dh(q, d, a, alpha):
+def _dh(q: npt.ArrayLike, d: float, a: float, alpha: float) -> np.ndarray:
     """One DH link transform, q (...) -> (..., 4, 4)."""
-    q = np.asarray(q, float)
-    ct, st = np.cos(q), np.sin(q)
+    qa = np.asarray(q, float)
+    ct, st = np.cos(qa), np.sin(qa)
     ca, sa = np.cos(alpha), np.sin(alpha)
-    T = np.zeros(q.shape + (4, 4))
+    T = np.zeros(qa.shape + (4, 4))
     T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
     T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
     T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
@@ -69,20 +72,21 @@ def _dh(q, d, a, alpha):
     return T
 
 
-def forward(q, arm: Arm = Arm()) -> np.ndarray:
+def forward(q: npt.ArrayLike, arm: Arm = Arm()) -> np.ndarray:
     """base_T_tool0 for joint angles q (..., 6) -> (..., 4, 4) mm."""
-    q = np.asarray(q, float)
-    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
+    qa = np.asarray(q, float)
+    T = np.broadcast_to(np.eye(4), qa.shape[:-1] + (4, 4)).copy()
     for i in range(6):
-        T = T @ _dh(q[..., i], arm.d[i], arm.a[i], arm.alpha[i])
+        T = T @ _dh(qa[..., i], arm.d[i], arm.a[i], arm.alpha[i])
     return T
 
 
-def _wrap(q):
-    return (np.asarray(q) + np.pi) % (2 * np.pi) - np.pi
+def _wrap(q: npt.ArrayLike) -> np.ndarray:
+    w: np.ndarray = (np.asarray(q) + np.pi) % (2 * np.pi) - np.pi
+    return w
 
 
-def inverse(base_T_tool0, arm: Arm = Arm(), tol_mm: float = 1e-6) -> np.ndarray:
+def inverse(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float = 1e-6) -> np.ndarray:
     """All analytic IK solutions of one flange pose: (4, 4) -> (n, 6), n <= 8, angles in (-pi, pi].
 
     Near-singular branches (wrist q5 = 0, boundary of the workspace) are solved
@@ -94,7 +98,7 @@ def inverse(base_T_tool0, arm: Arm = Arm(), tol_mm: float = 1e-6) -> np.ndarray:
     p06 = T[:3, 3]
     p05 = p06 - d6 * T[:3, 2]
     r = np.hypot(p05[0], p05[1])
-    sols = []
+    sols: list[np.ndarray] = []
     if r < abs(d4) - 1e-12:
         return np.empty((0, 6))
     psi = np.arctan2(p05[1], p05[0])
@@ -139,22 +143,24 @@ def inverse(base_T_tool0, arm: Arm = Arm(), tol_mm: float = 1e-6) -> np.ndarray:
     for i in range(1, len(S)):
         if all(np.max(np.abs(_wrap(S[i] - S[j]))) > 1e-9 for j in keep):
             keep.append(i)
-    return S[keep]
+    out: np.ndarray = S[keep]
+    return out
 
 
-def within_limits(q, arm: Arm = Arm()) -> np.ndarray:
+def within_limits(q: npt.ArrayLike, arm: Arm = Arm()) -> np.ndarray:
     """q (..., 6) -> (...) bool: every joint inside [q_min, q_max]."""
-    q = np.asarray(q, float)
-    return np.all((q >= np.asarray(arm.q_min)) & (q <= np.asarray(arm.q_max)), axis=-1)
+    qa = np.asarray(q, float)
+    ok: np.ndarray = np.all((qa >= np.asarray(arm.q_min)) & (qa <= np.asarray(arm.q_max)), axis=-1)
+    return ok
 
 
-def solutions_within_limits(base_T_tool0, arm: Arm = Arm()) -> np.ndarray:
+def solutions_within_limits(base_T_tool0: npt.ArrayLike, arm: Arm = Arm()) -> np.ndarray:
     """IK solutions (n, 6), each moved by multiples of 2 pi into the joint limits where possible
     (the copy nearest zero); solutions that cannot be brought inside are dropped."""
-    out = []
+    out: list[list[float]] = []
     lo, hi = np.asarray(arm.q_min), np.asarray(arm.q_max)
     for q in inverse(base_T_tool0, arm):
-        cand = []
+        cand: list[float] = []
         for j in range(6):
             opts = [q[j] + 2 * np.pi * k for k in (-1, 0, 1) if lo[j] <= q[j] + 2 * np.pi * k <= hi[j]]
             if not opts:
@@ -176,21 +182,24 @@ class Cell:
     tcp_T_cam: np.ndarray = field(default_factory=lambda: np.eye(4))
     base_T_part: np.ndarray = field(default_factory=lambda: np.eye(4))
     home_base_T_tcp: np.ndarray = field(default_factory=lambda: np.eye(4))
-    camera_body_mm: tuple = (60.0, 60.0, 120.0)
+    camera_body_mm: tuple[float, ...] = (60.0, 60.0, 120.0)
     clearance_mm: float = 10.0
 
-    def base_T_tcp_from_cam_T_part(self, cam_T_part) -> np.ndarray:
+    def base_T_tcp_from_cam_T_part(self, cam_T_part: npt.ArrayLike) -> np.ndarray:
         """The flange pose putting the camera at cam_T_part: (..., 4, 4) -> (..., 4, 4).
         base_T_tcp = base_T_part part_T_cam cam_T_tcp."""
-        return self.base_T_part @ invert(cam_T_part) @ invert(self.tcp_T_cam)
+        T: np.ndarray = self.base_T_part @ invert(cam_T_part) @ invert(self.tcp_T_cam)
+        return T
 
-    def cam_T_part_from_base_T_tcp(self, base_T_tcp) -> np.ndarray:
+    def cam_T_part_from_base_T_tcp(self, base_T_tcp: npt.ArrayLike) -> np.ndarray:
         """Inverse of :meth:`base_T_tcp_from_cam_T_part`."""
-        return invert(invert(self.base_T_part) @ np.asarray(base_T_tcp, float) @ self.tcp_T_cam)
+        T: np.ndarray = invert(invert(self.base_T_part) @ np.asarray(base_T_tcp, float) @ self.tcp_T_cam)
+        return T
 
 
-def cell_kinematics_from_config(home_pose, tcp_T_cam, base_T_part, camera_body_mm,
-                                ur5e_dh: dict | None = None, joint_limits_rad=None,
+def cell_kinematics_from_config(home_pose: npt.ArrayLike, tcp_T_cam: npt.ArrayLike, base_T_part: npt.ArrayLike,
+                                camera_body_mm: Iterable[float], ur5e_dh: dict[str, Any] | None = None,
+                                joint_limits_rad: tuple[Iterable[float], Iterable[float]] | None = None,
                                 clearance_mm: float = 10.0) -> Cell:
     """Build a :class:`Cell` from the cell config's plain values (drivers.cell_config.CellConfig
     fields): poses as (x, y, z mm, rx, ry, rz rotation vector); ``ur5e_dh`` the optional
@@ -208,7 +217,7 @@ def cell_kinematics_from_config(home_pose, tcp_T_cam, base_T_part, camera_body_m
                 clearance_mm=float(clearance_mm))
 
 
-def reachable(cell: Cell, cam_T_part) -> tuple[bool, np.ndarray]:
+def reachable(cell: Cell, cam_T_part: npt.ArrayLike) -> tuple[bool, np.ndarray]:
     """Can the arm put the camera at cam_T_part (4, 4)? -> (ok, joint solutions (n, 6) within limits)."""
     sols = solutions_within_limits(cell.base_T_tcp_from_cam_T_part(np.asarray(cam_T_part, float)), cell.arm)
     return bool(len(sols)), sols
@@ -217,7 +226,7 @@ def reachable(cell: Cell, cam_T_part) -> tuple[bool, np.ndarray]:
 # ---------------------------------------------------------- camera-body clearance
 
 
-def body_box_cam(camera_body_mm) -> tuple[np.ndarray, np.ndarray]:
+def body_box_cam(camera_body_mm: Iterable[float]) -> tuple[np.ndarray, np.ndarray]:
     """The camera body as an axis-aligned box in the OpenCV camera frame: width x height x
     length (mm), centred on the optical axis, from the pinhole (z = 0) back to z = -length.
     Returns (lo (3,), hi (3,))."""
@@ -225,7 +234,7 @@ def body_box_cam(camera_body_mm) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-w / 2, -h / 2, -length]), np.array([w / 2, h / 2, 0.0])
 
 
-def box_distance(points, lo, hi) -> np.ndarray:
+def box_distance(points: npt.ArrayLike, lo: npt.ArrayLike, hi: npt.ArrayLike) -> np.ndarray:
     """Signed distance of points (..., 3) to the box [lo, hi] (negative inside)."""
     p = np.asarray(points, float)
     c = (np.asarray(lo) + np.asarray(hi)) / 2
@@ -233,10 +242,12 @@ def box_distance(points, lo, hi) -> np.ndarray:
     q = np.abs(p - c) - e
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
     inside = np.minimum(np.max(q, axis=-1), 0.0)
-    return outside + inside
+    d: np.ndarray = outside + inside
+    return d
 
 
-def surface_samples(vertices, faces, spacing_mm: float = 5.0, seed: int = 0) -> np.ndarray:
+def surface_samples(vertices: npt.ArrayLike, faces: npt.ArrayLike, spacing_mm: float = 5.0,
+                    seed: int = 0) -> np.ndarray:
     """Points covering a triangle mesh (vertices, edge midpoints and area-weighted samples
     about ``spacing_mm`` apart); deterministic for a seed. -> (n, 3)."""
     V = np.asarray(vertices, float)
@@ -254,14 +265,16 @@ def surface_samples(vertices, faces, spacing_mm: float = 5.0, seed: int = 0) -> 
     return np.concatenate([V, mids.reshape(-1, 3), pts])
 
 
-def body_clearance(cam_T_part, part_points, camera_body_mm) -> np.ndarray:
+def body_clearance(cam_T_part: npt.ArrayLike, part_points: npt.ArrayLike,
+                   camera_body_mm: Iterable[float]) -> np.ndarray:
     """Smallest distance (mm) from the camera body box to the part's surface points, for
     camera poses cam_T_part (N, 4, 4); part_points (n, 3) from :func:`surface_samples`.
     -> (N,). Points are a sampling, so the true clearance can be smaller by up to about
     half the sample spacing: keep the required clearance above that."""
     lo, hi = body_box_cam(camera_body_mm)
     P = apply(np.asarray(cam_T_part)[:, None, :, :], np.asarray(part_points)[None, :, :])
-    return box_distance(P, lo, hi).min(axis=1)
+    d: np.ndarray = box_distance(P, lo, hi).min(axis=1)
+    return d
 
 
 class ClearanceChecker:
@@ -273,7 +286,7 @@ class ClearanceChecker:
     a lower bound that is >= ``need_mm`` (the nearest point's distance minus the half diagonal).
     """
 
-    def __init__(self, part_points, camera_body_mm):
+    def __init__(self, part_points: npt.ArrayLike, camera_body_mm: Iterable[float]) -> None:
         from scipy.spatial import cKDTree
         self.points = np.asarray(part_points, float)
         self.tree = cKDTree(self.points)
@@ -281,7 +294,7 @@ class ClearanceChecker:
         self.centre_cam = (self.lo + self.hi) / 2
         self.radius = float(np.linalg.norm(self.hi - self.lo) / 2)
 
-    def clearance(self, cam_T_part, need_mm: float) -> np.ndarray:
+    def clearance(self, cam_T_part: npt.ArrayLike, need_mm: float) -> np.ndarray:
         T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
         part_T_cam = invert(T)
         centres = apply(part_T_cam, self.centre_cam)
@@ -294,4 +307,5 @@ class ClearanceChecker:
             if idx:
                 P = apply(T[i], self.points[idx])
                 out[i] = box_distance(P, self.lo, self.hi).min()
-        return out
+        clear: np.ndarray = out
+        return clear
