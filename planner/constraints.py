@@ -22,11 +22,16 @@ rectangle in pixels, visibility in radians (see :data:`UNITS`).
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.camera import CameraModel
+
+if TYPE_CHECKING:
+    from planner.mesh import PartMesh
+    from planner.visibility import VisibilityModel
 from planner.optics import (camera_points, depth_of_field, depth_range, fov_angle,
                             optimal_image_distance, solve_optics)
 
@@ -43,17 +48,19 @@ UNITS = {
 # --------------------------------------------------------------- helpers
 
 
-def _poses(cam_T_world) -> np.ndarray:
+def _poses(cam_T_world: npt.ArrayLike) -> np.ndarray:
     return np.asarray(cam_T_world, float).reshape(-1, 4, 4)
 
 
-def image_distance_for(cam_T_world, A, B, camera: CameraModel, image_distance=None) -> np.ndarray:
+def image_distance_for(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                       image_distance: npt.ArrayLike | None = None) -> np.ndarray:
     """The image distance (N,) the constraints use (see the module docstring)."""
     n = _poses(cam_T_world).shape[0]
     if image_distance is None:
         Dn, Df = depth_range(cam_T_world, A, B)
         d = optimal_image_distance(Dn, Df, camera.focal_length_mm)
-        return np.where(np.isfinite(d), d, camera.d)
+        best: np.ndarray = np.where(np.isfinite(d), d, camera.d)
+        return best
     if isinstance(image_distance, str):
         if image_distance != "camera":
             raise ValueError(f"image_distance: expected None, 'camera' or a number, got {image_distance!r}")
@@ -64,7 +71,7 @@ def image_distance_for(cam_T_world, A, B, camera: CameraModel, image_distance=No
     return d
 
 
-def min_image_length_mm(camera: CameraModel, min_image_length=None) -> float:
+def min_image_length_mm(camera: CameraModel, min_image_length: float | None = None) -> float:
     """w of seed 000 eq. (26): the given value, or the pixel diagonal (seed 000 sec. 6)."""
     if min_image_length is not None:
         return float(min_image_length)
@@ -75,8 +82,9 @@ def min_image_length_mm(camera: CameraModel, min_image_length=None) -> float:
 # ------------------------------------------------------------ resolution
 
 
-def resolution_margin(cam_T_world, A, B, camera: CameraModel, min_feature_mm: float,
-                      min_image_length=None, image_distance=None, placement: str = "worst"):
+def resolution_margin(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                      min_feature_mm: float, min_image_length: float | None = None,
+                      image_distance: npt.ArrayLike | None = None, placement: str = "worst") -> np.ndarray:
     """Resolution, seed 000 eq. (26) / seed 002 eq. (1), per entity. -> (N, k) sensor mm.
 
     Seed 002 eq. (1) gives the image length of a segment of length l along the entity
@@ -118,14 +126,16 @@ def resolution_margin(cam_T_world, A, B, camera: CameraModel, min_feature_mm: fl
     ok = (np.minimum(za, zb) > f) & (den > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         wl = d * l * num / np.where(ok, den, 1.0)
-    return np.where(ok, w - wl, w)
+    margin: np.ndarray = np.where(ok, w - wl, w)
+    return margin
 
 
 # ----------------------------------------------------------------- focus
 
 
-def focus_margins(cam_T_world, A, B, camera: CameraModel, image_distance=None,
-                  f_number=None, form: str = "finite"):
+def focus_margins(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                  image_distance: npt.ArrayLike | None = None, f_number: npt.ArrayLike | None = None,
+                  form: str = "finite") -> tuple[np.ndarray, np.ndarray]:
     """Focus / depth of field, seed 000 eqs. (27)-(28), for the set. -> (near (N,), far (N,)) mm.
 
     Seed 000 eq. (27)::
@@ -175,7 +185,8 @@ def focus_margins(cam_T_world, A, B, camera: CameraModel, image_distance=None,
 # ---------------------------------------------------------- field of view
 
 
-def fov_cone_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None):
+def fov_cone_margin(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                    image_distance: npt.ArrayLike | None = None) -> np.ndarray:
     """Field of view as a cone, seed 000 eqs. (29)-(30), per entity. -> (N, k) mm.
 
     ``g3 = |r_m - r_v| cos(alpha/2) - (r_m - r_v).v``, alpha = 2 atan(I_min / 2d), with
@@ -189,15 +200,19 @@ def fov_cone_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None)
     ca = np.cos(fov_angle(d, min(camera.sensor_mm)) / 2.0)[:, None]
     gA = np.linalg.norm(XA, axis=-1) * ca - XA[..., 2]
     gB = np.linalg.norm(XB, axis=-1) * ca - XB[..., 2]
-    return np.maximum(gA, gB)
+    g: np.ndarray = np.maximum(gA, gB)
+    return g
 
 
-def fov_cone_set_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None):
+def fov_cone_set_margin(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                        image_distance: npt.ArrayLike | None = None) -> np.ndarray:
     """seed 000 eq. (29) for the whole set: the max over entities. -> (N,) mm."""
-    return fov_cone_margin(cam_T_world, A, B, camera, image_distance).max(axis=1)
+    g: np.ndarray = fov_cone_margin(cam_T_world, A, B, camera, image_distance).max(axis=1)
+    return g
 
 
-def sensor_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None, margin_px: float = 0.0):
+def sensor_margin(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                  image_distance: npt.ArrayLike | None = None, margin_px: float = 0.0) -> np.ndarray:
     """Both endpoints inside the real (rectangular) sensor, per entity. -> (N, k) pixels.
 
     Pixel centres are at integer coordinates 0..W-1 (OpenCV), so the sensor spans
@@ -214,7 +229,7 @@ def sensor_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None, m
     hh = camera.height_px / 2.0 - margin_px
     f = camera.focal_length_mm
     big = float(max(camera.width_px, camera.height_px))
-    out = None
+    out: np.ndarray | None = None
     for X in (XA, XB):
         z = X[..., 2]
         ok = z > f
@@ -222,13 +237,14 @@ def sensor_margin(cam_T_world, A, B, camera: CameraModel, image_distance=None, m
         g = np.maximum(np.abs(X[..., 0]) * s / rx - hw, np.abs(X[..., 1]) * s / ry - hh)
         g = np.where(ok, g, big * (1.0 + (f - z) / f))
         out = g if out is None else np.maximum(out, g)
+    assert out is not None                       # both endpoints ran
     return out
 
 
 # ------------------------------------------------------------ visibility
 
 
-def visibility_margin(cam_T_world, visibility_model, n_samples: int = 9):
+def visibility_margin(cam_T_world: npt.ArrayLike, visibility_model: VisibilityModel, n_samples: int = 9) -> np.ndarray:
     """Smooth visibility margin (rad, <= 0 visible) per entity. -> (N, k).
 
     The signed angular depth of the worst sight line from the front nodal point to the
@@ -241,7 +257,7 @@ def visibility_margin(cam_T_world, visibility_model, n_samples: int = 9):
     return visibility_model.smooth_margin(cam_T_world, n_samples=n_samples)
 
 
-def visibility_exact(cam_T_world, visibility_model, n_samples: int = 9):
+def visibility_exact(cam_T_world: npt.ArrayLike, visibility_model: VisibilityModel, n_samples: int = 9) -> np.ndarray:
     """Exact boolean visibility (ray casting) per entity. -> (N, k) bool."""
     return visibility_model.visible(cam_T_world, n_samples=n_samples)
 
@@ -249,9 +265,11 @@ def visibility_exact(cam_T_world, visibility_model, n_samples: int = 9):
 # ------------------------------------------------------------ everything
 
 
-def all_margins(cam_T_world, A, B, camera: CameraModel, min_feature_mm: float = 1.0,
-                min_image_length=None, image_distance=None, margin_px: float = 0.0,
-                visibility_model=None, visibility: str = "exact", n_samples: int = 9):
+def all_margins(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel,
+                min_feature_mm: float = 1.0, min_image_length: float | None = None,
+                image_distance: npt.ArrayLike | None = None, margin_px: float = 0.0,
+                visibility_model: VisibilityModel | None = None, visibility: str = "exact",
+                n_samples: int = 9) -> dict[str, Any]:
     """Every constraint at once. -> dict name -> array, plus ``satisfied`` (N,) bool.
 
     Keys: ``resolution`` (N, k), ``focus_near`` (N,), ``focus_far`` (N,), ``fov_cone``
@@ -264,7 +282,7 @@ def all_margins(cam_T_world, A, B, camera: CameraModel, min_feature_mm: float = 
     """
     T = _poses(cam_T_world)
     d = image_distance_for(T, A, B, camera, image_distance)
-    out = {
+    out: dict[str, Any] = {
         "resolution": resolution_margin(T, A, B, camera, min_feature_mm, min_image_length, d),
         "focus_near": None,
         "focus_far": None,
@@ -288,12 +306,12 @@ def all_margins(cam_T_world, A, B, camera: CameraModel, min_feature_mm: float = 
     return out
 
 
-def _num(x):
-    x = float(x)
-    return x if np.isfinite(x) else None
+def _num(x: Any) -> float | None:
+    v = float(x)
+    return v if np.isfinite(v) else None
 
 
-def lens_tables_of(obj) -> dict | None:
+def lens_tables_of(obj: Any) -> dict[str, Any] | None:
     """``{"focus": rows, "aperture": rows}`` from a plain dict, an object with ``as_tables()``
     (common.lens_table.LensTable), or one holding it as ``.calibration`` (LensConfig) or
     ``.lens.calibration`` (CellConfig). None -> None; anything else -> ValueError."""
@@ -311,8 +329,8 @@ def lens_tables_of(obj) -> dict | None:
     raise ValueError(f"lens_table: expected focus/aperture tables, got {type(obj).__name__}")
 
 
-def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin_px: float = 0.0,
-                         n_samples: int = 9) -> dict:
+def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh | None = None, lens_table: Any = None,
+                         margin_px: float = 0.0, n_samples: int = 9) -> dict[str, Any]:
     """Constraint margins and lens settings of one pose of a recipe, JSON-ready.
 
     cam_T_world (4, 4); recipe: :class:`planner.model.Recipe`; mesh: a
@@ -368,8 +386,9 @@ def evaluate_constraints(cam_T_world, recipe, mesh=None, lens_table=None, margin
     optics = {k: _num(getattr(opt, k)[0]) for k in ("depth_near_mm", "depth_far_mm", "d_optimal_mm", "a_max_mm",
                                                    "f_number_min", "f_number", "focus_distance_mm",
                                                    "dof_near_mm", "dof_far_mm", "fov_angle_rad")}
-    lens = {"focus_distance_mm": optics["focus_distance_mm"], "image_distance_mm": optics["d_optimal_mm"],
-            "f_number": optics["f_number"], "focus_counts": None, "aperture_setting": None}
+    lens: dict[str, Any] = {"focus_distance_mm": optics["focus_distance_mm"],
+                            "image_distance_mm": optics["d_optimal_mm"], "f_number": optics["f_number"],
+                            "focus_counts": None, "aperture_setting": None}
     if lens_table is not None and bool(opt.valid[0]):
         tables = lens_tables_of(lens_table)
         assert tables is not None                   # None only for lens_table None
