@@ -31,8 +31,11 @@ or -min P), so the same code serves every recipe objective.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.optimize.threads import single_threaded
 
@@ -42,6 +45,12 @@ from planner.geometry import (cam_T_world_look_at, invert, matrix_from_rotvec, s
 from planner.optimize.result import OptimizeResult
 from planner.optimize.problem import Problem, make_problem
 
+if TYPE_CHECKING:
+    from planner.camera import CameraModel
+
+# (x, objective, margins, feasible) of the best point so far
+Best = tuple[np.ndarray, float, np.ndarray, bool]
+
 # the search rule: dphi (which only moves endpoints across the sensor sides) with one node,
 # 6 x 4 nodes, a 3-node outer scan; the best points are re-scored with the full rule
 COARSE_QUADRATURE = {"n_z": 1, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n_xp": 2, "n_bisect": 3}
@@ -50,7 +59,7 @@ COARSE_QUADRATURE = {"n_z": 1, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n
 SCREEN_QUADRATURE = {"n_z": 1, "n_x": 3, "n_y": 3, "n_moments": 3, "n_scan": 5, "n_xs": 1, "n_xp": 1}
 
 
-def coarse_problem(problem: Problem, quadrature: dict | None = None) -> Problem:
+def coarse_problem(problem: Problem, quadrature: dict[str, int] | None = None) -> Problem:
     """The same problem with the default model's coarse quadrature (search only; default
     COARSE_QUADRATURE); the problem itself when it was not built by
     :func:`planner.optimize.problem.make_problem` or uses another model."""
@@ -67,9 +76,11 @@ def coarse_problem(problem: Problem, quadrature: dict | None = None) -> Problem:
                         model_kw=kw, entity_names=problem.entity_names)
 
 
-def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45, 0.7),
-                 rolls=(0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance=None,
-                 target=None, distances=None, broadside: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def aimed_starts(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, *, n_directions: int = 96,
+                 fractions: Sequence[float] = (0.25, 0.45, 0.7),
+                 rolls: Sequence[float] = (0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4), max_distance: float | None = None,
+                 target: npt.ArrayLike | None = None, distances: npt.ArrayLike | None = None,
+                 broadside: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Look-at poses at the entities: (cam_T_world (n, 4, 4), distances (n,), target (3,)).
 
     Directions: a Fibonacci sphere of ``n_directions``, plus :func:`broadside_directions`
@@ -104,15 +115,13 @@ def aimed_starts(A, B, camera, *, n_directions: int = 96, fractions=(0.25, 0.45,
     return np.concatenate(out), np.concatenate(outd), c
 
 
-def broadside_directions(A, B, n_circle: int = 12) -> np.ndarray:
+def broadside_directions(A: npt.ArrayLike, B: npt.ArrayLike, n_circle: int = 12) -> np.ndarray:
     """Viewing directions square to the entities: for each entity, ``n_circle`` directions on
     the great circle perpendicular to it (the image is longest there); for each pair, the two
     normals of the plane both span. -> (m, 3) unit vectors."""
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
-    U = B - A
+    U = np.asarray(B, float).reshape(-1, 3) - np.asarray(A, float).reshape(-1, 3)
     U = U / np.maximum(np.linalg.norm(U, axis=1, keepdims=True), 1e-12)
-    out = []
+    out: list[np.ndarray] = []
     ang = 2 * np.pi * np.arange(n_circle) / n_circle
     for u in U:
         a = np.eye(3)[int(np.argmin(np.abs(u)))]
@@ -132,7 +141,7 @@ def broadside_directions(A, B, n_circle: int = 12) -> np.ndarray:
 class _CMA:
     """Minimal (mu/mu_w, lambda)-CMA-ES (Hansen 2016, "The CMA Evolution Strategy: A Tutorial")."""
 
-    def __init__(self, mean, sigma, lam, rng):
+    def __init__(self, mean: np.ndarray, sigma: float, lam: int, rng: np.random.Generator) -> None:
         n = mean.size
         self.n, self.lam, self.rng = n, lam, rng
         self.mu = lam // 2
@@ -151,12 +160,13 @@ class _CMA:
         self.B, self.Dg = np.eye(n), np.ones(n)
         self.gen = 0
 
-    def ask(self):
+    def ask(self) -> np.ndarray:
         self.z = self.rng.standard_normal((self.lam, self.n))
         self.y = self.z * self.Dg @ self.B.T
-        return self.m + self.sigma * self.y
+        X: np.ndarray = self.m + self.sigma * self.y
+        return X
 
-    def tell(self, order):
+    def tell(self, order: np.ndarray) -> None:
         n = self.n
         ysel = self.y[order[: self.mu]]
         zsel = self.z[order[: self.mu]]
@@ -176,13 +186,13 @@ class _CMA:
         self.Dg, self.B = np.sqrt(np.maximum(ev, 1e-20)), B
 
 
-def _penalised(f, g, tol):
+def _penalised(f: np.ndarray, g: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     viol = np.sum(np.maximum(g, 0.0), axis=1)
     feas = viol <= tol
     return np.where(feas, f, 1e6 + viol), feas
 
 
-def start_set(info: dict, n_directions: int = 96):
+def start_set(info: dict[str, Any], n_directions: int = 96) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The shipped optimizer's aimed starts for a problem built by make_problem: viewing-sphere
     starts within the resolution-limited distance, plus broadside views (where the total MSE
     is smallest: the longest image at the resolution limit). -> (cam_T_world (n,4,4),
@@ -198,7 +208,7 @@ def start_set(info: dict, n_directions: int = 96):
 
 
 @single_threaded
-def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts=None,
+def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts: npt.ArrayLike | None = None,
                      n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
                      sigma0: float = 0.005, stall: int = 6, polish: bool | None = None, polish_starts: int = 12,
                      polish_iter: int = 25, refine: int = 0,
@@ -227,8 +237,9 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     info = problem.info
     d = info["camera"].d if "camera" in info else 25.0
 
-    def seed_of(T):
-        return seed_pose_from_cam_T_world(T, d)
+    def seed_of(T: np.ndarray) -> np.ndarray:
+        X: np.ndarray = seed_pose_from_cam_T_world(T, d)
+        return X
 
     # ---- aimed starts
     if "A" in info:
@@ -330,7 +341,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     i = int(np.argmin(pen))
     msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
            f"{gen} generations")
-    best = (Xc[i], f[i], g[i], bool(feas[i]))
+    best: Best = (Xc[i], f[i], g[i], bool(feas[i]))
     # The search model ranks the aimed starts only approximately: score the best of them
     # (up to full_starts, by the search model) with the problem's own model too, so the
     # result is never worse than those starts.
@@ -366,24 +377,26 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
 
 
-def _w(info):
+def _w(info: dict[str, Any]) -> float:
     from planner.constraints import min_image_length_mm
     return min_image_length_mm(info["camera"], info.get("min_image_length"))
 
 
-def _local_pose(base_T, scale, U):
+def _local_pose(base_T: np.ndarray, scale: np.ndarray, U: np.ndarray) -> np.ndarray:
     """Camera poses perturbed in their own frame: u = (dp / D, dr). base (R, 1, 4, 4),
     scale (R, 1), U (R, n, 6) -> (R, n, 4, 4); the new camera is base_T_new = exp(u) applied
     on the camera side: cam_new_T_world = dT^-1 cam_T_world with dT = (rot(dr), D dp)."""
     dT = transform(matrix_from_rotvec(U[..., 3:]), U[..., :3] * scale[..., None])
-    return invert(dT) @ base_T
+    T: np.ndarray = invert(dT) @ base_T
+    return T
 
 
-def _finish(problem, best, msg, iters, t0, ev0, search, ev_s0, screen):
+def _finish(problem: Problem, best: Best | None, msg: str, iters: int, t0: float, ev0: int, search: Problem,
+            ev_s0: int, screen: Problem) -> OptimizeResult:
     if best is None:
-        x = 0.5 * (problem.lower + problem.upper)
-        f, g = problem.evaluate(x[None])
-        best = (x, f[0], g[0], False)
+        x0 = 0.5 * (problem.lower + problem.upper)
+        f0, g0 = problem.evaluate(x0[None])
+        best = (x0, f0[0], g0[0], False)
     x, f, g, feas = best
     evals = (problem.evaluations - ev0) + (search.evaluations - ev_s0 if search is not problem else 0)
     if screen is not search:                 # the screen is built afresh in each call
