@@ -172,7 +172,7 @@ class EF232Controller:
                 return []
             if fault is not None and fault.kind == "garbled":
                 return [Chunk(0.0, GARBLED)]
-            pre: list[str] = [line] if self.verbose or line.startswith("rm") else []
+            pre = [line] if self.verbose or line.startswith("rm") else []
             try:
                 if fault is not None and fault.kind == "error":
                     raise _Err(fault.code)

@@ -173,7 +173,8 @@ def inverse(t_goal: np.ndarray, q_seed: np.ndarray, model: str = "UR5e",
     joint move from q_seed (a controller's IK with a qnear). Bounded time: no iteration,
     at most eight branches."""
     q_seed = np.asarray(q_seed, float)
-    best, best_cost = None, np.inf
+    best: np.ndarray | None = None
+    best_cost = (np.inf, np.inf)
     for q in inverse_all(t_goal, model, q6_singular=float(q_seed[5])):
         q = nearest_in_limits(q, q_seed, limit)
         if q is None:
