@@ -33,10 +33,15 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from urllib.parse import urlparse
 
 from drivers.cell_config import CellConfig
 from drivers.errors import ConfigError, DeviceError
+
+if TYPE_CHECKING:
+    from .ef232_emulator import EF232Emulator
+    from .modbus_plc_server import ModbusPlcServer
 
 UR_READY_TIMEOUT_S = 20.0
 LOG_TAIL_LINES = 20
@@ -152,8 +157,8 @@ class EmulatedCell:
         self.python = python
         self.ur_process: subprocess.Popen | None = None
         self.ur_log: ChildLog | None = None
-        self.lens_emulator = None
-        self.plc_server = None
+        self.lens_emulator: EF232Emulator | None = None
+        self.plc_server: ModbusPlcServer | None = None
         self.rows: list[Row] = []
 
     def __enter__(self) -> "EmulatedCell":
@@ -176,14 +181,16 @@ class EmulatedCell:
         r = self.cell.robot
         if r.backend != "ur_rtde":
             return Row("robot", r.backend, "in-process", "-", "simulated in the controller process")
+        host = r.host
+        assert host is not None                  # cell_config requires robot.host for ur_rtde
         if not self.want_robot:
-            return Row("robot", r.backend, r.host, "SKIPPED", "UR emulator not started (--no-robot)")
+            return Row("robot", r.backend, host, "SKIPPED", "UR emulator not started (--no-robot)")
         if importlib.util.find_spec("sim.ur_emulator") is None:
-            return Row("robot", r.backend, r.host, "MISSING", "sim.ur_emulator is not available")
+            return Row("robot", r.backend, host, "MISSING", "sim.ur_emulator is not available")
         err = self.cell.robot_error or {}
         # --home / --error-frame take mm and a rotation vector, written with '=' (they start
         # with a minus sign); the arm starts where the cell's plans start (home_pose)
-        cmd = [self.python, "-m", "sim.ur_emulator", "--host", r.host,
+        cmd = [self.python, "-m", "sim.ur_emulator", "--host", host,
                f"--home={_csv(self.cell.home_pose)}", f"--error-frame={_csv(self.cell.tcp_T_cam)}",
                "--translation-sd", str(err.get("translation_sd_mm", 0.0)),
                "--rotation-sd", str(err.get("rotation_sd_rad", 0.0)),
@@ -192,29 +199,29 @@ class EmulatedCell:
         self.ur_process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                            stdin=subprocess.DEVNULL, env=env)
         self.ur_log = ChildLog(self.ur_process.stdout, name="ur-emulator-output")
-        line = self._wait_ready(self.ur_process, UR_READY_TIMEOUT_S)
-        return Row("robot", r.backend, r.host, "UP", line.replace("READY ", ""))
+        line = self._wait_ready(self.ur_process, self.ur_log, UR_READY_TIMEOUT_S)
+        return Row("robot", r.backend, host, "UP", line.replace("READY ", ""))
 
     @property
     def ur_output(self) -> list[str]:
         """The UR emulator's output lines kept so far (the last 200)."""
         return self.ur_log.lines if self.ur_log is not None else []
 
-    def _wait_ready(self, proc: subprocess.Popen, timeout: float) -> str:
+    def _wait_ready(self, proc: subprocess.Popen, log: ChildLog, timeout: float) -> str:
         """The child's READY line; RuntimeError naming the device, with the tail of its log,
         when it exits first or is not ready within ``timeout`` s."""
         deadline = time.monotonic() + timeout
         host = self.cell.robot.host
-        while not self.ur_log.ready.wait(0.05):
+        while not log.ready.wait(0.05):
             if proc.poll() is not None:
-                self.ur_log.eof.wait(2.0)
+                log.eof.wait(2.0)
                 raise RuntimeError(str(Failure("robot", f"UR emulator on {host} exited with code "
                                                         f"{proc.returncode} before it was ready",
-                                               self.ur_log.tail())))
+                                               log.tail())))
             if time.monotonic() > deadline:
                 raise RuntimeError(str(Failure("robot", f"UR emulator on {host} not ready within "
-                                                        f"{timeout:g} s", self.ur_log.tail())))
-        return self.ur_log.ready_line
+                                                        f"{timeout:g} s", log.tail())))
+        return log.ready_line or ""
 
     # ------------------------------------------------------------------ lens
     def _start_lens(self) -> Row:
@@ -224,8 +231,9 @@ class EmulatedCell:
         from .ef232_emulator import EF232Emulator
         from .sim_lens import EF232Controller
 
-        host = port = None
-        if c.port.startswith("socket://"):
+        host: str | None = None
+        port: int | None = None
+        if c.port is not None and c.port.startswith("socket://"):
             u = urlparse(c.port)
             host, port = u.hostname, u.port
         emu = EF232Emulator(EF232Controller.from_lens_config(c), tcp_host=host or "127.0.0.1",
@@ -235,7 +243,7 @@ class EmulatedCell:
         except OSError as exc:
             raise OSError(f"lens emulator cannot bind {host}:{port}: {exc.strerror or exc}") from None
         self.lens_emulator = emu
-        addr = emu.socket_url or emu.pty_path
+        addr = emu.socket_url or emu.pty_path or "-"
         note = f"pty {emu.pty_path}"
         if port is None:
             note += f" (lens.port is {c.port}: point it at the pty to use the emulator)"
@@ -260,6 +268,7 @@ class EmulatedCell:
             feeder_cfg["parts"] = self.parts
         feeder = PartFeeder.from_config(feeder_cfg, fault=self.feeder_fault)
         n_parts = len(feeder.part_ids)
+        assert c.host is not None                # cell_config requires plc.host for modbus
         srv = ModbusPlcServer(c.signals, host=c.host, port=c.port, device_id=c.device_id, feeder=feeder)
         srv.start()
         self.plc_server = srv
@@ -272,6 +281,7 @@ class EmulatedCell:
         out = []
         p = self.ur_process
         if p is not None and p.poll() is not None:
+            assert self.ur_log is not None              # started with ur_process
             self.ur_log.eof.wait(2.0)                   # the child's last words
             how = f"killed by signal {-p.returncode}" if p.returncode < 0 else f"exited with code {p.returncode}"
             out.append(Failure("robot", f"UR emulator on {self.cell.robot.host} {how}", self.ur_log.tail()))
@@ -318,7 +328,8 @@ class EmulatedCell:
                         pass                     # unkillable: leave it to the OS, do not hang
             if self.ur_log is not None:
                 self.ur_log.stop(5)
-            p.stdout.close()
+            if p.stdout is not None:
+                p.stdout.close()
 
 
 def _serving(server) -> bool:

@@ -67,12 +67,14 @@ class EF232Emulator:
         self.controller = controller or EF232Controller()
         self._tcp_addr = (tcp_host, tcp_port) if tcp_port is not None else None
         self._use_pty = pty
-        self._master = self._slave = None
+        self._master: int | None = None
+        self._slave: int | None = None
         self.pty_path: str | None = None
         self._listener: socket.socket | None = None
         self._client: _Channel | None = None
         self._pty_ch: _Channel | None = None
-        self._wake_r = self._wake_w = None
+        self._wake_r: int | None = None
+        self._wake_w: int | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._queue: list = []            # (due, seq, channel, bytes)
@@ -93,10 +95,10 @@ class EF232Emulator:
             return self
         try:
             if self._use_pty:
-                self._master, self._slave = os.openpty()
-                tty.setraw(self._slave)
-                self.pty_path = os.ttyname(self._slave)
-                self._pty_ch = _Channel("pty", self._master)
+                master, slave = self._master, self._slave = os.openpty()
+                tty.setraw(slave)
+                self.pty_path = os.ttyname(slave)
+                self._pty_ch = _Channel("pty", master)
             if self._tcp_addr is not None:
                 ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
                 ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -166,13 +168,15 @@ class EF232Emulator:
                       flush=True)
 
     def _loop(self) -> None:
+        wake_r, master, pty_ch = self._wake_r, self._master, self._pty_ch
+        assert wake_r is not None                       # start() opens the wake pipe first
         while not self._stop.is_set():
-            rlist = [self._wake_r]
-            if self._pty_ch is not None:
-                rlist.append(self._master)
+            rlist: list[int | socket.socket] = [wake_r]
+            if pty_ch is not None and master is not None:
+                rlist.append(master)
             if self._listener is not None:
                 rlist.append(self._listener)
-            if self._client is not None:
+            if self._client is not None and self._client.sock is not None:
                 rlist.append(self._client.sock)
             now = time.monotonic()
             timeout = max(0.0, self._queue[0][0] - now) if self._queue else 0.5
@@ -183,19 +187,19 @@ class EF232Emulator:
                     return
                 raise
             for r in ready:
-                if r == self._wake_r:
-                    os.read(self._wake_r, 64)
+                if r == wake_r:
+                    os.read(wake_r, 64)
                     if self._pending_drop and self._client is not None:
                         self._close_client()
                     self._pending_drop = False
-                elif r == self._master:
+                elif pty_ch is not None and master is not None and r == master:
                     try:
-                        data = os.read(self._master, 4096)
+                        data = os.read(master, 4096)
                     except OSError as exc:
                         if exc.errno == errno.EIO:
                             continue
                         raise
-                    self._feed(self._pty_ch, data)
+                    self._feed(pty_ch, data)
                 elif self._listener is not None and r == self._listener:
                     try:
                         sock, _ = self._listener.accept()
@@ -225,7 +229,8 @@ class EF232Emulator:
         ch, self._client = self._client, None
         if ch is not None:
             ch.alive = False
-            ch.sock.close()
+            if ch.sock is not None:
+                ch.sock.close()
         self._queue = [q for q in self._queue if q[2].alive]
         heapq.heapify(self._queue)
 
@@ -288,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         controller = EF232Controller.from_lens_config(cell.lens)
         if cell.lens.port and cell.lens.port.startswith("socket://"):
             u = urlparse(cell.lens.port)
-            host, port = u.hostname, u.port
+            host, port = u.hostname or host, u.port if u.port is not None else port
     host = args.host or host
     port = args.port if args.port is not None else port
     stop = threading.Event()

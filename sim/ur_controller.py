@@ -24,6 +24,7 @@ import math
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,7 +154,7 @@ class Controller:
         self.async_wr_count = 0
         self.async_op_id = 0
         self.faults = Faults()
-        self.on_drop = None          # callable(downtime) set by the server
+        self.on_drop: Callable[[float | None], None] | None = None   # set by the server
         self._write_async(-1)
 
     # --- time ---------------------------------------------------------------

@@ -46,6 +46,7 @@ class EmulatorProcess:
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=None,
                                      cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         deadline = time.monotonic() + self.ready_timeout
+        assert self.proc.stdout is not None          # stdout=PIPE
         fd = self.proc.stdout.fileno()
         buf = b""
         while time.monotonic() < deadline:       # raw reads: a partial line cannot block
