@@ -197,6 +197,7 @@ class ResultsStore:
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
+        self._closed = False                        # close() done: every use raises sqlite3.ProgrammingError
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
@@ -257,16 +258,16 @@ class ResultsStore:
 
     def release_lease(self) -> None:
         lease, self.lease = self.lease, None
-        if lease is not None and self._db is not None:
+        if lease is not None and not self._closed:
             lease.release(self._db, lambda: self._tx(check=False))
 
     def close(self) -> None:
-        if self._db is not None:
+        if not self._closed:
             try:
                 self.release_lease()
             finally:
                 self._db.close()
-                self._db = None
+                self._closed = True
 
     def __enter__(self):
         return self
@@ -287,6 +288,7 @@ class ResultsStore:
                     "VALUES (?, ?, ?, ?, ?, 'in_progress')",
                     (str(part_id), run_id, recipe_digest, plan_digest,
                      time.time() if started_at is None else started_at))
+                assert cur.lastrowid is not None        # set by the INSERT
                 return int(cur.lastrowid)
         except sqlite3.Error as e:
             raise StoreError(f"cannot record the start of part {part_id}: {e}") from e
@@ -400,6 +402,7 @@ class ResultsStore:
                     "VALUES (?, ?, ?, ?, ?, ?)",
                     (time.time(), run_id, None if code is None else int(code),
                      None if code is None else ResultCode(code).name, device, reason))
+                assert cur.lastrowid is not None        # set by the INSERT
                 return int(cur.lastrowid)
         except sqlite3.Error as e:
             raise StoreError(f"cannot latch the fault: {e}") from e
@@ -436,7 +439,8 @@ class ResultsStore:
         return dict(r) if r else None
 
     def parts(self, since: float | None = None) -> list[dict]:
-        q, args = "SELECT * FROM parts", ()
+        q = "SELECT * FROM parts"
+        args: tuple[float, ...] = ()
         if since is not None:
             q, args = q + " WHERE started_at >= ?", (since,)
         return [dict(r) for r in self._db.execute(q + " ORDER BY id", args)]

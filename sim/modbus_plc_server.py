@@ -32,11 +32,16 @@ import signal
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, cast
 
 from drivers.cell_config import SignalSpec
 from drivers.modbus_plc import check_signal_value
 
 from .sim_plc import FAULTS, PartFeeder
+
+if TYPE_CHECKING:
+    from pymodbus.datastore import ModbusServerContext
+    from pymodbus.server import ModbusTcpServer
 
 _FC_READ = {"coil": 1, "discrete_input": 2, "holding_register": 3, "input_register": 4}
 _FC_WRITE = _FC_READ          # server-side access picks the table by a function code of it
@@ -108,7 +113,7 @@ class ModbusPlcServer:
             feeder.disconnect_hook = self._drop_connections_in_loop
         self.step_s = step_s
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._server = None
+        self._server: ModbusTcpServer | None = None
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
@@ -201,9 +206,14 @@ class ModbusPlcServer:
             raise RuntimeError("server not started")
         return asyncio.run_coroutine_threadsafe(coro, self._loop).result(timeout)
 
+    def _srv(self) -> ModbusTcpServer:
+        if self._server is None:
+            raise RuntimeError("server not started")
+        return self._server
+
     async def _get(self, name: str):
         s = self.signals[name]
-        vals = await self._server.async_getValues(self.device_id, _FC_READ[s.table], s.address, s.width)
+        vals = await self._srv().async_getValues(self.device_id, _FC_READ[s.table], s.address, s.width)
         if s.boolean:
             return bool(vals[0])
         return vals[0] if s.width == 1 else (vals[0] << 16) | vals[1]
@@ -211,19 +221,20 @@ class ModbusPlcServer:
     async def _set(self, name: str, value) -> None:
         s = self.signals[name]
         v = check_signal_value(s, value)
+        values: list[bool] | list[int]
         if s.is_bit:
             values = [bool(v)]
         elif s.width == 1:
             values = [v]
         else:
             values = [(v >> 16) & 0xFFFF, v & 0xFFFF]
-        await self._server.async_setValues(self.device_id, _FC_WRITE[s.table], s.address, values)
+        await self._srv().async_setValues(self.device_id, _FC_WRITE[s.table], s.address, values)
 
     async def _drop_async(self) -> None:
         self._drop_connections_in_loop()
 
     def _drop_connections_in_loop(self) -> None:
-        for conn in list(self._server.active_connections.values()):
+        for conn in list(self._srv().active_connections.values()):
             conn.close()
 
     def _release_waiters(self) -> None:
@@ -251,7 +262,7 @@ class ModbusPlcServer:
     async def _action(self, function_code, start_address, address, count, registers, set_values):
         from pymodbus.constants import ExcCodes
 
-        if self._hang:
+        if self._hang and self._release is not None:
             await self._release.wait()
         if self._exc_code is not None:
             return ExcCodes(self._exc_code)
@@ -273,30 +284,32 @@ class ModbusPlcServer:
 
         self._loop = asyncio.get_running_loop()
         self._release = asyncio.Event()
-        self._stopping = asyncio.Event()
-        self._server = ModbusTcpServer(self._build_device(), address=(self.host, self.port))
-        self._server.context = _MappedOnly(self._server.context, self.signals)
+        stopping = self._stopping = asyncio.Event()
+        server = self._server = ModbusTcpServer(self._build_device(), address=(self.host, self.port))
+        # _MappedOnly is a duck-typed proxy of the context (the two coroutines the server calls)
+        server.context = cast("ModbusServerContext", _MappedOnly(server.context, self.signals))
         try:
-            await self._server.serve_forever(background=True)
+            await server.serve_forever(background=True)
         except RuntimeError as exc:
             raise OSError(f"cannot listen on {self.host}:{self.port}") from exc
-        self.port = self._server.transport.sockets[0].getsockname()[1]
+        listener = cast(asyncio.Server, server.transport)      # a listening server's transport
+        self.port = listener.sockets[0].getsockname()[1]
         self._ready.set()
         try:
-            while not self._stopping.is_set():
+            while not stopping.is_set():
                 if self.feeder is not None:
                     snap = _Snapshot({n: await self._get(n) for n in self.signals})
                     self.feeder.step(snap, time.monotonic())
                     for name, value in snap.changed.items():
                         await self._set(name, value)
                 try:
-                    await asyncio.wait_for(self._stopping.wait(), self.step_s)
+                    await asyncio.wait_for(stopping.wait(), self.step_s)
                 except asyncio.TimeoutError:
                     pass
         finally:
             self._release.set()
             self._drop_connections_in_loop()
-            await self._server.shutdown()
+            await server.shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:
