@@ -48,9 +48,13 @@ a point between samples is hidden; the tests check agreement away from those ban
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+import trimesh
 
 from planner.geometry import transform
 from planner.mesh import PartMesh
@@ -78,35 +82,36 @@ class ViewingDomain:
     the sphere it covers (estimated on a Fibonacci grid)."""
 
     index: int
-    visible: tuple
-    cells: list
-    boundary: list
+    visible: tuple[str, ...]
+    cells: list[int]
+    boundary: list[tuple[int, int]]
     point: np.ndarray
     area_fraction: float = 0.0
 
 
 @dataclass
 class AspectGraph:
-    entity_names: tuple
-    planes: list
-    domains: list
-    adjacency: list
+    entity_names: tuple[str, ...]
+    planes: list[PartitionPlane]
+    domains: list[ViewingDomain]
+    adjacency: list[tuple[int, int]]
     centre: np.ndarray
     radius: float
-    cell_domain: dict = field(repr=False, default_factory=dict)
+    cell_domain: dict[bytes, int] = field(repr=False, default_factory=dict)
     n_cells: int = 0
-    never_visible: tuple = ()
+    never_visible: tuple[str, ...] = ()
     space: bool = False
 
-    def signs(self, X) -> np.ndarray:
+    def signs(self, X: npt.ArrayLike) -> np.ndarray:
         N = np.array([p.normal for p in self.planes]).reshape(-1, 3)
         b = np.array([p.offset for p in self.planes])
-        return np.asarray(X, float).reshape(-1, 3) @ N.T + b > 0
+        s: np.ndarray = np.asarray(X, float).reshape(-1, 3) @ N.T + b > 0
+        return s
 
-    def cell_of(self, X) -> list:
+    def cell_of(self, X: npt.ArrayLike) -> list[bytes]:
         return [r.tobytes() for r in np.packbits(self.signs(X), axis=1)]
 
-    def domain_of(self, X) -> np.ndarray:
+    def domain_of(self, X: npt.ArrayLike) -> np.ndarray:
         """Domain index of viewpoints X (M, 3) (-1 if their sign vector is not a known cell)."""
         return np.array([self.cell_domain.get(k, -1) for k in self.cell_of(X)], int)
 
@@ -114,7 +119,7 @@ class AspectGraph:
         """Rows (node, visible entities) as seed 001 Tables I-II (nodes numbered from 1)."""
         return [(d.index + 1, ", ".join(d.visible) if d.visible else "None") for d in self.domains]
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {"centre_mm": self.centre.tolist(), "radius_mm": self.radius, "space": self.space, "entities": list(self.entity_names),
                 "planes": len(self.planes), "cells": self.n_cells, "never_visible": list(self.never_visible),
                 "nodes": [{"node": d.index + 1, "visible": list(d.visible), "cells": len(d.cells),
@@ -127,7 +132,7 @@ class AspectGraph:
 # ----------------------------------------------------------------- planes
 
 
-def _sharp_edges(mesh) -> np.ndarray:
+def _sharp_edges(mesh: trimesh.Trimesh) -> np.ndarray:
     ang = mesh.face_adjacency_angles
     E = [mesh.face_adjacency_edges[ang > 1e-6]]
     es = np.sort(mesh.edges, axis=1)
@@ -136,7 +141,7 @@ def _sharp_edges(mesh) -> np.ndarray:
     return np.concatenate(E).reshape(-1, 2)
 
 
-def _plane(p0, p1, p2, scale):
+def _plane(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, scale: float) -> tuple[np.ndarray, float] | None:
     n = np.cross(p1 - p0, p2 - p0)
     nn = np.linalg.norm(n)
     if nn < 1e-9 * scale * scale:
@@ -145,11 +150,12 @@ def _plane(p0, p1, p2, scale):
     return n, -float(n @ p0)
 
 
-def partition_planes(part: PartMesh, A, B, names=None) -> list[PartitionPlane]:
+def partition_planes(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike,
+                     names: Iterable[str] | None = None) -> list[PartitionPlane]:
     """Types A, B, C of the module docstring for entities A->B (k, 3), deduplicated."""
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
-    names = list(names) if names is not None else [f"e{i + 1}" for i in range(len(A))]
+    Aa = np.asarray(A, float).reshape(-1, 3)
+    Ba = np.asarray(B, float).reshape(-1, 3)
+    nm_list = list(names) if names is not None else [f"e{i + 1}" for i in range(len(Aa))]
     m = part.mesh
     scale = part.scale
     V = np.asarray(m.vertices, float)
@@ -159,51 +165,55 @@ def partition_planes(part: PartMesh, A, B, names=None) -> list[PartitionPlane]:
     E = _sharp_edges(m)
     verts = np.unique(E.reshape(-1))
     ends: dict[tuple[float, ...], tuple[np.ndarray, str]] = {}
-    for i, (a, b) in enumerate(zip(A, B)):
-        ends.setdefault(tuple(np.round(a, 9)), (a, names[i]))
-        ends.setdefault(tuple(np.round(b, 9)), (b, names[i]))
+    for i, (a, b) in enumerate(zip(Aa, Ba)):
+        ends.setdefault(tuple(np.round(a, 9)), (a, nm_list[i]))
+        ends.setdefault(tuple(np.round(b, 9)), (b, nm_list[i]))
     for X, nm in ends.values():
         for e0, e1 in E:
             pl = _plane(X, V[e0], V[e1], scale)
             if pl is not None:
                 raw.append((pl[0], pl[1], "endpoint-edge", f"endpoint of {nm} + edge"))
-    for i, (a, b) in enumerate(zip(A, B)):
+    for i, (a, b) in enumerate(zip(Aa, Ba)):
         for v in verts:
             pl = _plane(a, b, V[v], scale)
             if pl is not None:
-                raw.append((pl[0], pl[1], "entity-vertex", f"{names[i]} + vertex"))
-    out, seen = [], set()
-    for n, b, kind, src in raw:
+                raw.append((pl[0], pl[1], "entity-vertex", f"{nm_list[i]} + vertex"))
+    out: list[PartitionPlane] = []
+    seen: set[tuple[float, ...]] = set()
+    for n, off, kind, src in raw:
         k = np.flatnonzero(np.abs(n) > 1e-9)[0]
         if n[k] < 0:
-            n, b = -n, -b
-        key = tuple(np.round(n, 7)) + (round(b / max(scale, 1.0), 7),)
+            n, off = -n, -off
+        key = tuple(np.round(n, 7)) + (round(off / max(scale, 1.0), 7),)
         if key in seen:
             continue
         seen.add(key)
-        out.append(PartitionPlane(np.asarray(n, float), float(b), kind, src))
+        out.append(PartitionPlane(np.asarray(n, float), float(off), kind, src))
     return out
 
 
 # ------------------------------------------------------------ arrangement
 
 
-def _tangent_frame(r):
+def _tangent_frame(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = np.cross(r, a)
     e1 /= np.linalg.norm(e1)
     return e1, np.cross(r, e1)
 
 
-def _onto_sphere(X, c, R):
+def _onto_sphere(X: np.ndarray, c: np.ndarray, R: float) -> np.ndarray:
     D = X - c
-    return c + R * D / np.linalg.norm(D, axis=-1, keepdims=True)
+    P: np.ndarray = c + R * D / np.linalg.norm(D, axis=-1, keepdims=True)
+    return P
 
 
-def _arrangement_probes(N, b, c, R, eps):
+def _arrangement_probes(N: np.ndarray, b: np.ndarray, c: np.ndarray, R: float,
+                        eps: float) -> tuple[np.ndarray, np.ndarray]:
     """Probe points and adjacent probe pairs of the arrangement of planes (N, b) on the sphere."""
     n = len(N)
-    probes, pairs = [], []
+    probes: list[np.ndarray] = []
+    pairs: list[tuple[int, int]] = []
     dist_c = N @ c + b
     live = np.abs(dist_c) < R
     # vertices: pairwise circle intersections
@@ -264,7 +274,8 @@ def _arrangement_probes(N, b, c, R, eps):
     return np.concatenate(probes), np.array(pairs, int).reshape(-1, 2)
 
 
-def _deepen(X, signs, N, b, c, R, min_depth):
+def _deepen(X: np.ndarray, signs: np.ndarray, N: np.ndarray, b: np.ndarray, c: np.ndarray, R: float,
+            min_depth: float) -> np.ndarray:
     """Move each cell's representative viewpoint to (near) the centre of its cell: for cells
     whose point is closer than ``min_depth`` to a plane, the LP max t s.t.
     s_i (n_i . (x + a e1 + b e2) + b_i) >= t over the tangent plane at x (then projected back
@@ -291,7 +302,8 @@ def _deepen(X, signs, N, b, c, R, min_depth):
     return X
 
 
-def _space_probes(N, b, lo, hi, eps):
+def _space_probes(N: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  eps: float) -> tuple[np.ndarray, np.ndarray]:
     """Probes of the arrangement of planes (N, b) in the box [lo, hi]: around every vertex
     (three planes, box faces included) the planes through it cut a small sphere in great
     circles, whose own arrangement is probed as on the viewing sphere. Every bounded cell
@@ -306,7 +318,9 @@ def _space_probes(N, b, lo, hi, eps):
     tol = 1e-9 * float(np.max(hi - lo))
     V = V[np.all((V >= lo - tol) & (V <= hi + tol), axis=1)]
     V = np.unique(np.round(V / tol), axis=0) * tol if len(V) else V
-    probes, pairs, base = [], [], 0
+    probes: list[np.ndarray] = []
+    pairs: list[np.ndarray] = []
+    base = 0
     for v in V:
         through = np.flatnonzero(np.abs(NB @ v + bB) < 10 * tol)
         Nt = NB[through]
@@ -322,7 +336,7 @@ def _space_probes(N, b, lo, hi, eps):
     return P[keep], new[pr]
 
 
-def _chebyshev(signs, N, b, lo, hi):
+def _chebyshev(signs: np.ndarray, N: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Centre of each convex cell (sign vector) of the arrangement inside the box: the LP
     max t s.t. s_i (n_i . x + b_i) >= t, lo <= x <= hi. -> (cells, 3)."""
     from scipy.optimize import linprog
@@ -337,7 +351,8 @@ def _chebyshev(signs, N, b, lo, hi):
     return out
 
 
-def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=None, n_samples: int = 17,
+def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names: Iterable[str] | None = None,
+                       centre: npt.ArrayLike | None = None, radius: float | None = None, n_samples: int = 17,
                        eps: float | None = None, area_samples: int = 20000, max_planes: int = 600,
                        space: bool = False) -> AspectGraph:
     """The entity-based aspect graph of entities A->B (k, 3) on the viewing sphere, or, with
@@ -350,21 +365,21 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     Raises AspectGraphError when no entity is visible from anywhere on the sphere, ValueError
     for a sphere that does not enclose the part.
     """
-    A = np.asarray(A, float).reshape(-1, 3)
-    B = np.asarray(B, float).reshape(-1, 3)
-    names = tuple(names) if names is not None else tuple(f"e{i + 1}" for i in range(len(A)))
+    Aa = np.asarray(A, float).reshape(-1, 3)
+    Ba = np.asarray(B, float).reshape(-1, 3)
+    nm = tuple(names) if names is not None else tuple(f"e{i + 1}" for i in range(len(Aa)))
     bounds = part.mesh.bounds
     c = 0.5 * (bounds[0] + bounds[1]) if centre is None else np.asarray(centre, float)
     R = float(2.0 * np.linalg.norm(bounds[1] - bounds[0]) / 2.0 if radius is None else radius)
     if not R > 0:
         raise ValueError(f"viewing sphere radius must be > 0 mm, got {radius}")
-    far = np.max(np.linalg.norm(np.concatenate([A, B, part.mesh.vertices]) - c, axis=1))
+    far = np.max(np.linalg.norm(np.concatenate([Aa, Ba, part.mesh.vertices]) - c, axis=1))
     if R <= far:
         raise ValueError(f"viewing sphere radius {R:g} mm must exceed the part's extent {far:.1f} mm "
                                f"from the centre")
     eps = 1e-6 * R if eps is None else float(eps)
-    vm = VisibilityModel(part, A, B, names)
-    planes = partition_planes(part, A, B, names)
+    vm = VisibilityModel(part, Aa, Ba, nm)
+    planes = partition_planes(part, Aa, Ba, nm)
     if len(planes) > max_planes:
         raise AspectGraphError(f"{len(planes)} partition planes (limit {max_planes}): the mesh has too many sharp "
                                f"edges for the exact construction; simplify the part mesh (merge coplanar faces, "
@@ -375,7 +390,7 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     P, pairs = _space_probes(N, b, lo, hi, eps) if space else _arrangement_probes(N, b, c, R, eps)
     S = P @ N.T + b
     keys = [r.tobytes() for r in np.packbits(S > 0, axis=1)]
-    cell_id: dict = {}
+    cell_id: dict[bytes, int] = {}
     cid = np.array([cell_id.setdefault(k, len(cell_id)) for k in keys])
     n_cells = len(cell_id)
     # deepest probe of each cell
@@ -409,7 +424,7 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     # merge adjacent cells with equal visible sets (union-find)
     parent = np.arange(n_cells)
 
-    def find(i):
+    def find(i: int) -> int:
         while parent[i] != i:
             parent[i] = parent[parent[i]]
             i = parent[i]
@@ -441,14 +456,14 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
                 bnd[di].add((int(pidx), 1 if signs_c[i][pidx] else -1))
                 bnd[dj].add((int(pidx), 1 if signs_c[j][pidx] else -1))
     cell_domain = {k: int(dom[v]) for k, v in cell_id.items()}
-    domains = []
+    domains: list[ViewingDomain] = []
     for r, i in dom_of_root.items():
         cells = np.flatnonzero(dom == i)
         deepest = cells[np.argmax(best[cells])]
-        domains.append(ViewingDomain(i, tuple(n for n, v in zip(names, vis[r]) if v), cells.tolist(),
+        domains.append(ViewingDomain(i, tuple(n for n, v in zip(nm, vis[r]) if v), cells.tolist(),
                                      sorted(bnd[i]), X[deepest]))
     domains.sort(key=lambda d: d.index)
-    g = AspectGraph(names, planes, domains, sorted(adj), c, R, cell_domain, n_cells, space=bool(space))
+    g = AspectGraph(nm, planes, domains, sorted(adj), c, R, cell_domain, n_cells, space=bool(space))
     if area_samples:
         from planner.mvp import fibonacci_sphere
         G = (np.random.default_rng(0).uniform(lo, hi, size=(area_samples, 3)) if space
@@ -459,13 +474,13 @@ def build_aspect_graph(part: PartMesh, A, B, names=None, centre=None, radius=Non
     seen = np.any(vis, axis=0)
     if not seen.any():
         raise AspectGraphError(f"no entity is visible from anywhere on the viewing sphere (radius {R:g} mm about "
-                               f"{np.round(c, 1).tolist()}): entities {', '.join(names)} are hidden by the part "
+                               f"{np.round(c, 1).tolist()}): entities {', '.join(nm)} are hidden by the part "
                                f"or lie inside it")
-    g.never_visible = tuple(n for n, s in zip(names, seen) if not s)
+    g.never_visible = tuple(n for n, s in zip(nm, seen) if not s)
     return g
 
 
-def aspect_graph_from_recipe(recipe, part: PartMesh | None = None, **kw) -> AspectGraph:
+def aspect_graph_from_recipe(recipe: Any, part: PartMesh | None = None, **kw: Any) -> AspectGraph:
     """The aspect graph of a recipe's entities against its part mesh."""
     from planner.mesh import mesh_from_recipe
     part = part if part is not None else mesh_from_recipe(recipe)
@@ -486,7 +501,7 @@ def candidate_groups(graph: AspectGraph) -> list[list[str]]:
     return groups
 
 
-def domain_directions(graph: AspectGraph, entities) -> np.ndarray:
+def domain_directions(graph: AspectGraph, entities: Iterable[str]) -> np.ndarray:
     """Unit viewing directions (n, 3) (from the sphere's centre to each domain's deepest
     representative viewpoint) of the domains that see every entity in ``entities``: aim
     directions for the coverage step's candidates of that group. Empty (0, 3) if none."""
@@ -498,4 +513,5 @@ def domain_directions(graph: AspectGraph, entities) -> np.ndarray:
     if not P:
         return np.zeros((0, 3))
     U = np.asarray(P) - graph.centre
-    return U / np.linalg.norm(U, axis=1, keepdims=True)
+    dirs: np.ndarray = U / np.linalg.norm(U, axis=1, keepdims=True)
+    return dirs

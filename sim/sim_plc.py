@@ -201,14 +201,17 @@ class PartFeeder:
 
     def _step(self, sig: SignalStore, now: float) -> None:
         st = self._state
-        if st == "offline":
-            if now - self._t >= self.restart_s:
-                self._state, self._t = "idle", now
-            return
         if st == "idle":
             self._present(sig, now)
             return
+        t = self._t
+        assert t is not None                        # set by every state change out of idle
+        if st == "offline":
+            if now - t >= self.restart_s:
+                self._state, self._t = "idle", now
+            return
         cur = self._cur
+        assert cur is not None                      # a part is presented in every other state
         if not self._station_alive(now):
             self.station_faults.append((now, cur.part_id))
             if cur.pending is not None and cur.pending.latched:
@@ -226,17 +229,19 @@ class PartFeeder:
                 cur.pending, cur.fields = None, None
                 cur.rv_low = not sig.get("result_valid")
                 self._state = "wait_result"
-            elif now - self._t >= self.slow_ack_s:
+            elif now - t >= self.slow_ack_s:
                 self._latch(sig, now, cur, ack=True)
         elif st == "wait_clear":
             if cur.drop_pending:
                 cur.drop_pending = False
                 if self.disconnect_hook is not None:
                     self.disconnect_hook()
-            if not sig.get("result_valid") or now - self._t > self.ack_timeout_s:
+            if not sig.get("result_valid") or now - t > self.ack_timeout_s:
+                assert cur.pending is not None      # latched on the way into wait_clear
                 self._finish(sig, now, cur.pending)
         elif st == "no_ack":
-            if now - self._t > self.ack_timeout_s:
+            if now - t > self.ack_timeout_s:
+                assert cur.pending is not None      # latched on the way into no_ack
                 self._finish(sig, now, cur.pending)
 
     def _present(self, sig: SignalStore, now: float) -> None:
@@ -318,6 +323,7 @@ class PartFeeder:
 
     def _latch(self, sig: SignalStore, now: float, cur: _Current, *, ack: bool) -> None:
         r = cur.pending
+        assert r is not None and r.inspection_id is not None   # a verdict taken with its inspection id
         r.latched, r.acknowledged, r.t_end = True, ack, now
         self._latched_iids.add(r.inspection_id)
         if ack:
@@ -329,6 +335,7 @@ class PartFeeder:
 
     def _finish(self, sig: SignalStore, now: float, result: PartResult) -> None:
         cur = self._cur
+        assert cur is not None
         sig.set("start", False)
         sig.set("ack", False)
         sig.set("part_present", False)
@@ -472,7 +479,7 @@ def verdict_violations(results: list[PartResult], rows: list[dict]) -> list[str]
     its latched verdict. -> the violations, one line each (empty: none)."""
     by_id = {int(r["id"]): r for r in rows}
     out: list[str] = []
-    seen: dict[int, PartResult] = {}
+    seen: dict[int | None, PartResult] = {}
     for r in results:
         if not r.latched:
             continue
@@ -481,7 +488,7 @@ def verdict_violations(results: list[PartResult], rows: list[dict]) -> list[str]
             out.append(f"inspection {iid} latched twice: parts {seen[iid].part_id} and {r.part_id}")
             continue
         seen[iid] = r
-        row = by_id.get(iid)
+        row = by_id.get(iid) if iid is not None else None
         if row is None:
             out.append(f"part {r.part_id}: latched {r.verdict} under inspection {iid}, which has no row")
             continue
