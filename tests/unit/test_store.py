@@ -102,3 +102,12 @@ def test_bad_policy_and_pnm_shape(tmp_path):
         ResultsStore(tmp_path / "a.db", image_policy="some")
     with pytest.raises(ValueError, match="shape"):
         write_pnm(tmp_path / "x.pgm", np.zeros((2, 2, 2), np.uint8))
+
+
+def test_closed_store_refuses_writes_as_a_store_error(tmp_path):
+    # a write after close() is a StoreError (the part is rejected), not an AttributeError
+    s = ResultsStore(tmp_path / "a.db")
+    s.close()
+    s.close()                                                   # idempotent
+    with pytest.raises(StoreError, match="cannot record the start of part 1"):
+        s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run1")
