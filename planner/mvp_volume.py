@@ -35,15 +35,22 @@ Every equation of the seed lives in its own function, cited.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import minimize
 
 from planner.camera import CameraModel
 from planner.constraints import min_image_length_mm
 from planner.geometry import transform
 from planner.optics import fov_angle
+
+if TYPE_CHECKING:
+    from planner.obstacles import SweptVolume
+    from planner.visibility import VisibilityModel
 
 
 # ----------------------------------------------------------- seed equations
@@ -96,15 +103,16 @@ def fov_sphere_radius(R_f: float, alpha: float) -> float:
     return float(R_f / np.sin(alpha / 2.0))
 
 
-def subtended_angle(P, S0, S1) -> np.ndarray:
+def subtended_angle(P: np.ndarray, S0: np.ndarray, S1: np.ndarray) -> np.ndarray:
     """Angle (rad) under which segment S0-S1 is seen from points P (M, 3). -> (M,)."""
     a = S0 - P
     b = S1 - P
     c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-    return np.arccos(np.clip(c, -1.0, 1.0))
+    ang: np.ndarray = np.arccos(np.clip(c, -1.0, 1.0))
+    return ang
 
 
-def minimal_cone(apex, points) -> tuple[np.ndarray, float]:
+def minimal_cone(apex: npt.ArrayLike, points: npt.ArrayLike) -> tuple[np.ndarray, float]:
     """Minimal circumscribing cone (seed 002 sec. 4.4 and sec. 5 step 8): the axis v and the
     half-angle gamma/2 of the narrowest cone with apex ``apex`` (3,) containing ``points``
     (n, 3). The directions u_j must lie in an open hemisphere. Solved exactly as the convex
@@ -138,7 +146,7 @@ class _Segment:
     Ha: float
 
 
-def _meridian(P, S0, S1):
+def _meridian(P: np.ndarray, S0: np.ndarray, S1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = 0.5 * (S0 + S1)
     e = (S1 - S0) / np.linalg.norm(S1 - S0)
     q = P - m
@@ -157,8 +165,10 @@ class CandidateVolume:
     entity for the ray tests. d = the camera's d (seed 002's d ~ f); step 10 re-checks.
     """
 
-    def __init__(self, A, B, camera: CameraModel, min_feature_mm: float = 1.0, min_image_length=None,
-                 visibility_model=None, occluders=(), workspace=None, n_samples: int = 9):
+    def __init__(self, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, min_feature_mm: float = 1.0,
+                 min_image_length: float | None = None, visibility_model: VisibilityModel | None = None,
+                 occluders: Iterable[SweptVolume] = (), workspace: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                 n_samples: int = 9) -> None:
         self.A = np.asarray(A, float).reshape(-1, 3)
         self.B = np.asarray(B, float).reshape(-1, 3)
         self.camera = camera
@@ -193,10 +203,10 @@ class CandidateVolume:
         """Largest distance from the centre of any point of V_FR (footnote 8's H + R)."""
         return float(min(np.linalg.norm(0.5 * (s.S0 + s.S1) - self.centre) + s.H + s.R for s in self.segments))
 
-    def fr_terms(self, P) -> np.ndarray:
+    def fr_terms(self, P: npt.ArrayLike) -> np.ndarray:
         """(M, 2 n_seg + 1): torus (inside > 0), spindle (outside > 0) per segment, near."""
         P = np.asarray(P, float).reshape(-1, 3)
-        cols = []
+        cols: list[np.ndarray] = []
         for s in self.segments:
             rho, z = _meridian(P, s.S0, s.S1)
             cols.append(s.R - np.hypot(rho - s.H, z))
@@ -206,19 +216,21 @@ class CandidateVolume:
         cols.append(near)
         return np.stack(cols, axis=1)
 
-    def fr_exact(self, P) -> np.ndarray:
+    def fr_exact(self, P: npt.ArrayLike) -> np.ndarray:
         """Exact V_FR membership by the subtended angles (no distance estimate). -> (M,) bool."""
         P = np.asarray(P, float).reshape(-1, 3)
         ok = np.ones(len(P), bool)
         for s in self.segments:
             lam = subtended_angle(P, s.S0, s.S1)
             ok &= (lam >= self.lam) & (lam <= self.alpha)
-        return ok & (self.fr_terms(P)[:, -1] > 0)
+        inside: np.ndarray = ok & (self.fr_terms(P)[:, -1] > 0)
+        return inside
 
-    def sphere_term(self, P) -> np.ndarray:
-        return np.linalg.norm(np.asarray(P, float).reshape(-1, 3) - self.centre, axis=1) - self.sphere_radius
+    def sphere_term(self, P: npt.ArrayLike) -> np.ndarray:
+        g: np.ndarray = np.linalg.norm(np.asarray(P, float).reshape(-1, 3) - self.centre, axis=1) - self.sphere_radius
+        return g
 
-    def front_terms(self, P) -> np.ndarray:
+    def front_terms(self, P: npt.ArrayLike) -> np.ndarray:
         """(M, k) signed distance to the front half-space(s) of each entity (> 0 in front)."""
         P = np.asarray(P, float).reshape(-1, 3)
         out = np.full((len(P), len(self.A)), np.inf)
@@ -232,11 +244,12 @@ class CandidateVolume:
             out[:, i] = s[:, 0] if ef.kind == "face" else (s.max(axis=1) if ef.kind == "convex" else s.min(axis=1))
         return out
 
-    def _poses(self, P):
+    def _poses(self, P: npt.ArrayLike) -> np.ndarray:
         P = np.asarray(P, float).reshape(-1, 3)
-        return transform(np.broadcast_to(np.eye(3), (len(P), 3, 3)), -P)
+        T: np.ndarray = transform(np.broadcast_to(np.eye(3), (len(P), 3, 3)), -P)
+        return T
 
-    def visible(self, P) -> np.ndarray:
+    def visible(self, P: npt.ArrayLike) -> np.ndarray:
         """Exact: every entity visible (part mesh) and no sight line through an obstacle. (M,) bool."""
         P = np.asarray(P, float).reshape(-1, 3)
         ok = np.ones(len(P), bool)
@@ -248,7 +261,7 @@ class CandidateVolume:
             ok &= ~hit.any(axis=1)
         return ok
 
-    def visibility_estimate(self, P) -> np.ndarray:
+    def visibility_estimate(self, P: npt.ArrayLike) -> np.ndarray:
         """Signed distance estimate of the visibility part (mm, > 0 visible)."""
         P = np.asarray(P, float).reshape(-1, 3)
         est = np.full(len(P), np.inf)
@@ -262,35 +275,39 @@ class CandidateVolume:
             est = np.minimum(est, cl.min(axis=1))
         return est
 
-    def workspace_term(self, P) -> np.ndarray:
+    def workspace_term(self, P: npt.ArrayLike) -> np.ndarray:
         P = np.asarray(P, float).reshape(-1, 3)
         if self.workspace is None:
             return np.full(len(P), np.inf)
         lo, hi = self.workspace
-        return np.minimum((P - lo).min(axis=1), (hi - P).min(axis=1))
+        g: np.ndarray = np.minimum((P - lo).min(axis=1), (hi - P).min(axis=1))
+        return g
 
-    def terms(self, P) -> dict:
+    def terms(self, P: npt.ArrayLike) -> dict[str, np.ndarray]:
         """All implicit functions at P (M, 3): name -> (M,) or (M, j) (> 0 inside)."""
         return {"fr": self.fr_terms(P), "fov_sphere": self.sphere_term(P), "front": self.front_terms(P),
                 "visibility": self.visibility_estimate(P), "workspace": self.workspace_term(P)}
 
-    def distance(self, P) -> np.ndarray:
+    def distance(self, P: npt.ArrayLike) -> np.ndarray:
         """Estimated distance from the boundary (> 0 inside V_c, < 0 outside). (M,)."""
         P = np.asarray(P, float).reshape(-1, 3)
         t = self.terms(P)
         d: np.ndarray = np.minimum.reduce([t["fr"].min(axis=1), t["fov_sphere"], t["front"].min(axis=1),
-                               t["visibility"], t["workspace"]])
+                                           t["visibility"], t["workspace"]])
         vis = self.visible(P)
-        return np.where(vis, d, np.minimum(d, -1e-3))
+        dist: np.ndarray = np.where(vis, d, np.minimum(d, -1e-3))
+        return dist
 
-    def contains(self, P) -> np.ndarray:
+    def contains(self, P: npt.ArrayLike) -> np.ndarray:
         """Exact membership in V_c. (M,) bool."""
         P = np.asarray(P, float).reshape(-1, 3)
-        return (self.fr_exact(P) & (self.sphere_term(P) > 0) & np.all(self.front_terms(P) > 0, axis=1)
-                & (self.workspace_term(P) > 0) & self.visible(P))
+        inside: np.ndarray = (self.fr_exact(P) & (self.sphere_term(P) > 0)
+                              & np.all(self.front_terms(P) > 0, axis=1)
+                              & (self.workspace_term(P) > 0) & self.visible(P))
+        return inside
 
 
-def _enclosing_sphere(X) -> tuple[np.ndarray, float]:
+def _enclosing_sphere(X: npt.ArrayLike) -> tuple[np.ndarray, float]:
     """A small sphere containing the points (minimal enclosing sphere by a convex program)."""
     X = np.asarray(X, float)
     c0 = 0.5 * (X.min(axis=0) + X.max(axis=0))

@@ -24,13 +24,13 @@ from planner.optimize.result import OptimizeResult
 from planner.optimize.problem import Problem
 
 if TYPE_CHECKING:
-    from planner.obstacles import Obstacle
+    from planner.obstacles import SweptVolume
     from planner.visibility import VisibilityModel
 
 
 @single_threaded
 def optimize_mvp(problem: Problem, rng: np.random.Generator | int = 0, *, n_starts: int = 6,
-                 occluders: Sequence[Obstacle] = (),
+                 occluders: Sequence[SweptVolume] = (),
                  workspace: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
                  visibility_model: VisibilityModel | None = None, feasibility_tol: float = 0.0,
                  candidate_volume: mvp.CandidateVolume | None = None) -> OptimizeResult:
