@@ -42,7 +42,7 @@ class _Refused(Exception):
         self.reason = reason
 
 
-def read_text(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES) -> str:
+def read_text(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> str:
     """The file's text, decoded as UTF-8 (a UTF-8 byte-order mark is dropped).
     ConfigError naming the file when it is missing, unreadable, too large or not UTF-8."""
     name = os.fspath(path)
@@ -77,7 +77,7 @@ def read_text(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES) -> st
     return text
 
 
-def load_config_file(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
+def load_config_file(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES,
                      max_nodes: int = MAX_EXPANDED_NODES, json_suffix: bool = True) -> Any:
     """Parse a config file (YAML, or JSON when it ends in ``.json`` and ``json_suffix``)."""
     name = os.fspath(path)
@@ -109,7 +109,7 @@ def load_yaml_text(text: str, name: str, *, max_nodes: int = MAX_EXPANDED_NODES)
         loader.dispose()
 
 
-def _key_text(node) -> str:
+def _key_text(node: yaml.ScalarNode | yaml.SequenceNode | yaml.MappingNode) -> str:
     return str(node.value) if isinstance(node, yaml.ScalarNode) else f"<{node.id} key>"
 
 
@@ -117,14 +117,14 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _check_tree(root, max_nodes: int, loader) -> None:
+def _check_tree(root: yaml.Node, max_nodes: int, loader: yaml.SafeLoader) -> None:
     """Duplicate keys, nesting depth and the expanded size, visiting each node once
     (aliases share nodes; their expanded size is memoised). Keys are compared as the
     constructed mapping would compare them (``yes`` and ``true``, ``1`` and ``0x1``, are one key)."""
     size: dict[int, int] = {}
     active: set[int] = set()
 
-    def visit(node, path: str, depth: int) -> int:
+    def visit(node: yaml.Node, path: str, depth: int) -> int:
         nid = id(node)
         if nid in size:
             return size[nid]
@@ -135,7 +135,7 @@ def _check_tree(root, max_nodes: int, loader) -> None:
         total = 1
         if isinstance(node, yaml.MappingNode):
             active.add(nid)
-            seen: dict = {}
+            seen: dict[Any, int] = {}
             for k, v in node.value:
                 if k.tag == _MERGE_TAG:
                     total += visit(v, path, depth + 1)
@@ -171,8 +171,8 @@ def _check_tree(root, max_nodes: int, loader) -> None:
 
 def load_json_text(text: str, name: str) -> Any:
     """Parse JSON, refusing a key given twice in one object (the field names the key)."""
-    def pairs(items):
-        out: dict = {}
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
         for k, v in items:
             if k in out:
                 lines = [text.count("\n", 0, m.start()) + 1
