@@ -11,6 +11,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
+from collections.abc import Set as AbstractSet
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,8 @@ class _Collector:
     def add(self, field: str, reason: str):
         self.errors.append(ConfigError(self.file, field, reason))
 
-    def mapping(self, value, field: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+    def mapping(self, value: Any, field: str, allowed: AbstractSet[str],
+                required: AbstractSet[str] = frozenset()) -> dict[str, Any]:
         if value is None:
             value = {}
         if not isinstance(value, dict):
@@ -189,7 +191,7 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     fnum = c.number(cam.get("f_number"), "camera.f_number", lo=0, lo_open=True, default=16.0)
     d_img = c.number(cam.get("image_distance_mm"), "camera.image_distance_mm", lo=0, lo_open=True)
     blur = c.number(cam.get("blur_circle_mm"), "camera.blur_circle_mm", lo=0, lo_open=True)
-    if None not in (pitch, w_px, h_px, f):
+    if pitch is not None and w_px is not None and h_px is not None and f is not None:
         try:
             camera = CameraModel(tuple(pitch), w_px, h_px, f, d_img, fnum, blur)
         except ValueError as exc:
@@ -293,9 +295,11 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     if "structured_light" in doc:
         extra["structured_light"] = doc["structured_light"]
 
-    if not c.errors and (None in (camera, pose_error, requirements) or len(ents) != len(raw_ents or ())):
-        c.add("(recipe)", "incomplete: a required value is missing or empty")   # never a silent None
     if c.errors:
+        return None, c.errors
+    if (not isinstance(name, str) or camera is None or pose_error is None or requirements is None
+            or len(ents) != len(raw_ents or ())):
+        c.add("(recipe)", "incomplete: a required value is missing or empty")   # never a silent None
         return None, c.errors
     recipe = Recipe(name=name, entities=tuple(ents), camera=camera, pose_error=pose_error,
                     requirements=requirements, planner=options, mesh_path=mesh_path,
@@ -317,6 +321,7 @@ def load_recipe(path: str | Path, config_root: str | Path | None = None, *, chec
     recipe, errors = check_recipe(path, config_root, check_mesh=check_mesh)
     if errors:
         raise errors[0]
+    assert recipe is not None                   # a recipe whenever there is no problem
     return recipe
 
 

@@ -13,7 +13,7 @@ import copy
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, NoReturn, overload
 from urllib.parse import urlparse
 
 from common.errors import unknown_key_reason, unknown_value_reason
@@ -68,7 +68,7 @@ class _Checker:
     def __init__(self, file: str):
         self.file = file
 
-    def fail(self, fld: str, reason: str):
+    def fail(self, fld: str, reason: str) -> NoReturn:
         raise ConfigError(self.file, fld, reason)
 
     def mapping(self, value, fld: str, *, allowed: tuple[str, ...] | None = None,
@@ -87,7 +87,15 @@ class _Checker:
                 self.fail(f"{fld}.{k}" if fld else k, "missing")
         return value
 
-    def number(self, value, fld: str, *, lo: float | None = None, hi: float | None = None,
+    @overload
+    def number(self, value: Any, fld: str, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, integer: Literal[True]) -> int: ...
+
+    @overload
+    def number(self, value: Any, fld: str, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, integer: Literal[False] = False) -> float: ...
+
+    def number(self, value: Any, fld: str, *, lo: float | None = None, hi: float | None = None,
                lo_open: bool = False, integer: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(fld, f"expected a number, got {value!r}")
@@ -357,7 +365,7 @@ def _parse_intrinsics(c: _Checker, d) -> CameraIntrinsics:
         c.fail("camera.intrinsics.width_px", f"{w} x {h} px = {w * h / 1e6:g} MP is above the limit of "
                                              f"{MAX_SENSOR_PIXELS / 1e6:g} MP")
     return CameraIntrinsics(
-        pixel_pitch_mm=pp, width_px=w, height_px=h,
+        pixel_pitch_mm=(pp[0], pp[1]), width_px=w, height_px=h,
         focal_length_mm=c.number(d["focal_length_mm"], "camera.intrinsics.focal_length_mm",
                                  lo=0, lo_open=True))
 
@@ -369,7 +377,7 @@ def _parse_camera(c: _Checker, d, base_dir: str) -> CameraConfig:
                            "max_black_fraction", "max_saturated_fraction", "loop", "grayscale",
                            "intrinsics", "sim"))
     backend = c.string(d["backend"], "camera.backend", choices=CAMERA_BACKENDS)
-    source = None
+    source: int | str | None = None
     if backend in ("opencv", "replay") and "source" not in d:
         c.fail("camera.source", "missing (device index, device path, video file, image "
                                 "pattern, or for replay a folder)")
@@ -518,7 +526,8 @@ def _parse_pose_tolerance(c: _Checker, d) -> PoseTolerance:
 def _parse_camera_body(c: _Checker, d) -> tuple[tuple[float, float, float], float]:
     body = c.mapping(d, "camera_body", allowed=("size_mm", "clearance_mm"), required=("size_mm",))
     clearance_mm = c.number(body.get("clearance_mm", 10.0), "camera_body.clearance_mm", lo=0, hi=1000)
-    return c.vector(body["size_mm"], "camera_body.size_mm", 3, positive=True), clearance_mm
+    x, y, z = c.vector(body["size_mm"], "camera_body.size_mm", 3, positive=True)
+    return (x, y, z), clearance_mm
 
 
 def _parse_joint_limits(c: _Checker, d) -> tuple:
@@ -611,6 +620,7 @@ def parse_cell_config(raw: Any, file: str = "<cell config>") -> CellConfig:
     cfg, errors = check_cell_config_dict(raw, file)
     if errors:
         raise errors[0]
+    assert cfg is not None                      # a config whenever there is no problem
     return cfg
 
 
@@ -631,4 +641,5 @@ def load_cell_config(path: str | os.PathLike) -> CellConfig:
     cfg, errors = check_cell_config(path)
     if errors:
         raise errors[0]
+    assert cfg is not None                      # a config whenever there is no problem
     return cfg
