@@ -33,9 +33,12 @@ thin lens 1/f = 1/D + 1/d, in mm. numpy only.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, overload
 
 import numpy as np
+import numpy.typing as npt
 
 # relative slack on the f-number range check: f_number_from_step is exp(log N), which may
 # come back one ulp outside the table at its last row
@@ -53,20 +56,20 @@ class LensRangeError(ValueError):
 
 
 # ---- the interpolation rule ----------------------------------------------------------
-def inverse_linear(x, xp, yp):
+def inverse_linear(x: npt.ArrayLike, xp: np.ndarray, yp: np.ndarray) -> np.ndarray:
     """y at x with 1/y piecewise linear in x between rows (the focus rule).
 
     x: array (...); xp: strictly increasing (N,); yp: > 0, strictly monotone, +inf
     allowed (N,). Returns a float array (...) (+inf where 1/y is 0). At a row the row's
     own y is returned exactly. No range check here.
     """
-    x = np.asarray(x, float)
+    xa = np.asarray(x, float)
     with np.errstate(divide="ignore"):
-        out = 1.0 / np.interp(x, xp, 1.0 / yp)
-    return _snap_rows(out, x, xp, yp)
+        out = 1.0 / np.interp(xa, xp, 1.0 / yp)
+    return _snap_rows(out, xa, xp, yp)
 
 
-def inverse_linear_x(y, xp, yp):
+def inverse_linear_x(y: npt.ArrayLike, xp: np.ndarray, yp: npt.ArrayLike) -> np.ndarray:
     """The x at which :func:`inverse_linear` gives y: x is piecewise linear in 1/y.
 
     y: array (...) > 0 (+inf allowed); xp, yp as in :func:`inverse_linear`. Returns (...).
@@ -76,34 +79,37 @@ def inverse_linear_x(y, xp, yp):
         inv = 1.0 / np.asarray(y, float)
     if inv_p[0] > inv_p[-1]:                 # np.interp needs increasing abscissae
         inv_p, xp = inv_p[::-1], xp[::-1]
-    return np.interp(inv, inv_p, xp)
+    x: np.ndarray = np.interp(inv, inv_p, xp)
+    return x
 
 
-def log_linear(x, xp, yp):
+def log_linear(x: npt.ArrayLike, xp: np.ndarray, yp: np.ndarray) -> np.ndarray:
     """y at x with log y piecewise linear in x between rows (the aperture rule).
 
     x: array (...); xp strictly increasing (N,); yp > 0 strictly increasing (N,).
     Returns (...). At a row the row's own y is returned exactly. No range check here.
     """
-    x = np.asarray(x, float)
-    out = np.exp(np.interp(x, xp, np.log(yp)))
-    return _snap_rows(out, x, xp, yp)
+    xa = np.asarray(x, float)
+    out = np.exp(np.interp(xa, xp, np.log(yp)))
+    return _snap_rows(out, xa, xp, yp)
 
 
-def log_linear_x(y, xp, yp):
+def log_linear_x(y: npt.ArrayLike, xp: np.ndarray, yp: np.ndarray) -> np.ndarray:
     """The x at which :func:`log_linear` gives y: x is piecewise linear in log y. (...) -> (...)."""
-    return np.interp(np.log(np.asarray(y, float)), np.log(yp), xp)
+    x: np.ndarray = np.interp(np.log(np.asarray(y, float)), np.log(yp), xp)
+    return x
 
 
-def _snap_rows(out, x, xp, yp):
+def _snap_rows(out: np.ndarray, x: np.ndarray, xp: np.ndarray, yp: np.ndarray) -> np.ndarray:
     """out, except the table's own y where x is exactly a table abscissa (1/(1/y) and
     exp(log y) may be an ulp off y)."""
     idx = np.clip(np.searchsorted(xp, x), 0, len(xp) - 1)
-    return np.where(xp[idx] == x, yp[idx], out)
+    snapped: np.ndarray = np.where(xp[idx] == x, yp[idx], out)
+    return snapped
 
 
 # ---- the tables ----------------------------------------------------------------------
-def _check_table(rows, name: str, *, x_name: str, y_name: str,
+def _check_table(rows: Any, name: str, *, x_name: str, y_name: str,
                  y_increasing: bool | None, allow_inf_y: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Validate a 2-column table; :class:`LensTableError` names the row on failure.
 
@@ -161,7 +167,7 @@ class LensTable:
     aperture_f_numbers: np.ndarray
 
     @classmethod
-    def from_tables(cls, focus_rows, aperture_rows) -> "LensTable":
+    def from_tables(cls, focus_rows: Any, aperture_rows: Any) -> "LensTable":
         """Parse the two plain tables; :class:`LensTableError` names the wrong row."""
         fc, fd = _check_table(focus_rows, "focus", x_name="counts", y_name="distance_mm",
                               y_increasing=None, allow_inf_y=True)
@@ -188,7 +194,13 @@ class LensTable:
         return float(self.aperture_f_numbers[0]), float(self.aperture_f_numbers[-1])
 
     # ---- focus ----------------------------------------------------------------
-    def distance_from_counts(self, counts):
+    @overload
+    def distance_from_counts(self, counts: float) -> float: ...
+
+    @overload
+    def distance_from_counts(self, counts: np.ndarray) -> np.ndarray: ...
+
+    def distance_from_counts(self, counts: float | np.ndarray) -> float | np.ndarray:
         """Focus distance (mm, inf at an .inf row) at encoder ``counts``, 1/D linear in
         counts between rows; scalar or array (...) -> same shape."""
         lo, hi = self.focus_count_range
@@ -196,7 +208,13 @@ class LensTable:
                             lambda v: f"focus counts {v:g} outside the calibrated range [{lo}, {hi}]")
         return _out(inverse_linear(a, self.focus_counts, self.focus_distance_mm))
 
-    def counts_from_distance(self, distance_mm):
+    @overload
+    def counts_from_distance(self, distance_mm: float) -> float: ...
+
+    @overload
+    def counts_from_distance(self, distance_mm: np.ndarray) -> np.ndarray: ...
+
+    def counts_from_distance(self, distance_mm: float | np.ndarray) -> float | np.ndarray:
         """Encoder counts (float; round before sending) focusing at ``distance_mm``,
         counts linear in 1/D between rows; scalar or array (...) -> same shape."""
         lo, hi = self.focus_distance_range_mm
@@ -206,7 +224,13 @@ class LensTable:
         return _out(inverse_linear_x(a, self.focus_counts, self.focus_distance_mm))
 
     # ---- aperture -------------------------------------------------------------
-    def f_number_from_step(self, step):
+    @overload
+    def f_number_from_step(self, step: float) -> float: ...
+
+    @overload
+    def f_number_from_step(self, step: np.ndarray) -> np.ndarray: ...
+
+    def f_number_from_step(self, step: float | np.ndarray) -> float | np.ndarray:
         """f-number at aperture ``step``, log N linear in step between rows; scalar or
         array (...) -> same shape."""
         lo, hi = self.aperture_step_range
@@ -214,7 +238,13 @@ class LensTable:
                             lambda v: f"aperture step {v:g} outside the lens range [{lo}, {hi}]")
         return _out(log_linear(a, self.aperture_steps, self.aperture_f_numbers))
 
-    def step_from_f_number(self, f_number):
+    @overload
+    def step_from_f_number(self, f_number: float) -> float: ...
+
+    @overload
+    def step_from_f_number(self, f_number: np.ndarray) -> np.ndarray: ...
+
+    def step_from_f_number(self, f_number: float | np.ndarray) -> float | np.ndarray:
         """Aperture step (float; round before sending) for ``f_number``, step linear in
         log N between rows; scalar or array (...) -> same shape."""
         lo, hi = self.f_number_range
@@ -222,7 +252,7 @@ class LensTable:
                             lambda v: f"f-number {v:g} outside the lens range [f/{lo:g}, f/{hi:g}]")
         return _out(log_linear_x(a, self.aperture_steps, self.aperture_f_numbers))
 
-    def as_tables(self) -> dict:
+    def as_tables(self) -> dict[str, list[list[float]]]:
         """The plain-table form (as in the cell config)."""
         return {
             "focus": [[int(c), float(d)] for c, d in zip(self.focus_counts, self.focus_distance_mm)],
@@ -230,7 +260,7 @@ class LensTable:
         }
 
 
-def _refuse_outside(x, lo, hi, message) -> np.ndarray:
+def _refuse_outside(x: npt.ArrayLike, lo: float, hi: float, message: Callable[[float], str]) -> np.ndarray:
     """x as a float array, refusing values outside [lo, hi] (and NaN) with
     LensRangeError(message(first offending value)); never clips."""
     a = np.asarray(x, dtype=float)
@@ -240,6 +270,7 @@ def _refuse_outside(x, lo, hi, message) -> np.ndarray:
     return a
 
 
-def _out(v):
-    v = np.asarray(v, float)
-    return float(v) if v.ndim == 0 else v
+def _out(v: npt.ArrayLike) -> float | np.ndarray:
+    """A scalar input's result as a float, an array's as the array."""
+    a = np.asarray(v, float)
+    return float(a) if a.ndim == 0 else a
