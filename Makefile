@@ -27,8 +27,8 @@ demo: $(STAMP)
 test: $(STAMP) lint
 	$(PY) -m pytest
 
-# ruff, then mypy on the packages ([tool.mypy] in pyproject.toml: strict on common/, the
-# type-check debt listed there may only shrink)
+# ruff, then mypy on the packages ([tool.mypy] in pyproject.toml: strict on common/ and most
+# of planner/, every module checked; its type-check debt list may only shrink, empty today)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
