@@ -21,6 +21,7 @@ All functions are vectorised: leading dimensions broadcast.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 # Rotations and rigid transforms are common/transforms.py's (scipy Rotation underneath);
 # they are re-exported here because most of the planner and its callers use them by
@@ -29,18 +30,27 @@ from common.transforms import (apply, invert, matrix_from_pose6, matrix_from_rot
                                matrix_from_seed_angles, pose6_from_matrix, rotvec_from_matrix, rx, ry, rz,
                                seed_angles_from_matrix, transform)
 
+__all__ = [  # the re-exported names (for type checkers) and this module's own
+    "apply", "invert", "matrix_from_pose6", "matrix_from_rotvec", "matrix_from_seed_angles", "pose6_from_matrix",
+    "rotvec_from_matrix", "rx", "ry", "rz", "seed_angles_from_matrix", "transform",
+    "viewing_direction_from_seed_angles", "cam_T_world_from_seed_pose", "seed_pose_from_cam_T_world",
+    "cam_T_world_look_at", "image_distance_thin_lens", "focus_distance_thin_lens", "project_cam",
+    "segment_image", "fibonacci_sphere",
+]
+
 # ---------------------------------------------------------------- rotations
 
 
-def viewing_direction_from_seed_angles(phi, theta, psi):
+def viewing_direction_from_seed_angles(phi: npt.ArrayLike, theta: npt.ArrayLike, psi: npt.ArrayLike) -> np.ndarray:
     """Viewing vector (r31, r32, r33) of seed 000 eq. (24): the third row of R. (...) -> (..., 3)."""
-    return matrix_from_seed_angles(phi, theta, psi)[..., 2, :]
+    v: np.ndarray = matrix_from_seed_angles(phi, theta, psi)[..., 2, :]
+    return v
 
 
 # ------------------------------------------------------ the two conventions
 
 
-def cam_T_world_from_seed_pose(pose, f):
+def cam_T_world_from_seed_pose(pose: npt.ArrayLike, f: npt.ArrayLike) -> np.ndarray:
     """OpenCV ``cam_T_world`` from a seed pose (tx, ty, tz, phi, theta, psi).
 
     ``f`` is the distance from the seed camera origin (the image-plane centre)
@@ -55,7 +65,7 @@ def cam_T_world_from_seed_pose(pose, f):
     return transform(R, d)
 
 
-def seed_pose_from_cam_T_world(cam_T_world, f):
+def seed_pose_from_cam_T_world(cam_T_world: npt.ArrayLike, f: npt.ArrayLike) -> np.ndarray:
     """Inverse of :func:`cam_T_world_from_seed_pose`. (..., 4, 4) -> (..., 6)."""
     T = np.asarray(cam_T_world, float)
     R = T[..., :3, :3]
@@ -65,56 +75,58 @@ def seed_pose_from_cam_T_world(cam_T_world, f):
     return np.concatenate([t, np.stack([phi, theta, psi], -1)], axis=-1)
 
 
-def cam_T_world_look_at(eye, target, up=(0.0, 0.0, 1.0)):
+def cam_T_world_look_at(eye: npt.ArrayLike, target: npt.ArrayLike,
+                        up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """OpenCV ``cam_T_world`` of a camera at ``eye`` looking at ``target``.
 
     The image y axis (down) is chosen opposite to ``up`` projected on the image
     plane; when the view is parallel to ``up``, world x is used instead.
     eye, target (..., 3) -> (..., 4, 4).
     """
-    eye = np.asarray(eye, float)
-    target = np.asarray(target, float)
-    z = target - eye
+    e = np.asarray(eye, float)
+    z = np.asarray(target, float) - e
     z = z / np.linalg.norm(z, axis=-1, keepdims=True)
-    up = np.broadcast_to(np.asarray(up, float), z.shape)
+    u = np.broadcast_to(np.asarray(up, float), z.shape)
     alt = np.broadcast_to(np.asarray([1.0, 0.0, 0.0]), z.shape)
-    par = np.abs(np.sum(up * z, -1, keepdims=True)) > 1 - 1e-9
-    up = np.where(par, alt, up)
-    x = np.cross(z, up)             # image x right: y = z cross x then points against `up`
+    par = np.abs(np.sum(u * z, -1, keepdims=True)) > 1 - 1e-9
+    u = np.where(par, alt, u)
+    x = np.cross(z, u)             # image x right: y = z cross x then points against `up`
     x = x / np.linalg.norm(x, axis=-1, keepdims=True)
     y = np.cross(z, x)
     R = np.stack([x, y, z], axis=-2)  # rows: camera axes in world coordinates
-    return transform(R, -np.einsum("...ij,...j->...i", R, eye))
+    return transform(R, -np.einsum("...ij,...j->...i", R, e))
 
 
 # ------------------------------------------------------------------- optics
 
 
-def image_distance_thin_lens(f, D):
+def image_distance_thin_lens(f: npt.ArrayLike, D: npt.ArrayLike) -> np.ndarray:
     """Thin lens 1/f = 1/D + 1/d solved for the image distance d = f D / (D - f).
 
     ``D`` is the object (focus) distance from the front nodal point, D > f.
     """
-    f = np.asarray(f, float)
-    D = np.asarray(D, float)
-    if np.any(D <= f):
-        raise ValueError(f"object distance must exceed the focal length {f} mm; got {D} mm")
-    return f * D / (D - f)
+    fa = np.asarray(f, float)
+    Da = np.asarray(D, float)
+    if np.any(Da <= fa):
+        raise ValueError(f"object distance must exceed the focal length {fa} mm; got {Da} mm")
+    d: np.ndarray = fa * Da / (Da - fa)
+    return d
 
 
-def focus_distance_thin_lens(f, d):
+def focus_distance_thin_lens(f: npt.ArrayLike, d: npt.ArrayLike) -> np.ndarray:
     """Thin lens solved for the object distance D = f d / (d - f), d > f."""
-    f = np.asarray(f, float)
-    d = np.asarray(d, float)
-    if np.any(d <= f):
-        raise ValueError(f"image distance must exceed the focal length {f} mm; got {d} mm")
-    return f * d / (d - f)
+    fa = np.asarray(f, float)
+    da = np.asarray(d, float)
+    if np.any(da <= fa):
+        raise ValueError(f"image distance must exceed the focal length {fa} mm; got {da} mm")
+    D: np.ndarray = fa * da / (da - fa)
+    return D
 
 
 # --------------------------------------------------------------- projection
 
 
-def project_cam(X_cam, image_distance):
+def project_cam(X_cam: npt.ArrayLike, image_distance: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Pinhole projection of camera-frame points to sensor mm (OpenCV orientation).
 
     X_cam (..., 3) -> (xy_mm (..., 2), z (...)). Points with z <= 0 are behind the
@@ -127,7 +139,8 @@ def project_cam(X_cam, image_distance):
     return X[..., :2] * scale[..., None], z
 
 
-def segment_image(cam_T_world, A, B, image_distance, pixel_pitch):
+def segment_image(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, image_distance: npt.ArrayLike,
+                  pixel_pitch: npt.ArrayLike) -> dict[str, np.ndarray]:
     """Image of the 3-D segment AB: endpoints, length and angle.
 
     seed 000 eq. (13): tan(gamma) = (v1 - v2)/(u1 - u2), here gamma =
