@@ -321,3 +321,247 @@ def rule_risks(nominal_mm: float, tolerance_mm: float, threshold: float, prior, 
         p_accept=float(np.sum(pt * p_acc_t)),
         p_undecided_first=float(np.sum(pt * u)),
         acceptance_zone_mm=zone_t, max_remeasure=int(max_remeasure))
+
+
+# --------------------------------------------------------------------------- correlated looks
+
+IN_PLACE, MOVE_AWAY, NEXT_SETTING = "in_place", "move_away", "next_setting"
+# A repeated look at the same setting is worth its cycle time only if the mean of two looks
+# has a clearly smaller error sd than one look: at least this relative reduction.
+MIN_GAIN = 0.05
+
+
+@dataclass(frozen=True)
+class ErrorSplit:
+    """One entity's error at one setting, split by what repeated looks share (mm):
+
+        e = mean + F + M + I
+
+    F (``fixed_sd_mm``): common to every look at this setting of this part, also after
+    moving away and back (the per-pose systematic robot error, calibration, the edge's
+    own systematic localisation error);
+    M (``move_sd_mm``): common to looks taken without moving, drawn anew when the arm
+    moves away and comes back (robot repeatability);
+    I (``independent_sd_mm``): drawn anew by every capture (sensor noise).
+    Each is Gaussian with mean 0; ``shared_sd_mm`` = sqrt(F^2 + M^2) is what looks at the
+    same setting share when the arm does not move."""
+    mean_mm: float
+    fixed_sd_mm: float
+    move_sd_mm: float
+    independent_sd_mm: float
+    source: str = "planned"       # where the split comes from (planned | certified | all-shared fallback)
+
+    def __post_init__(self):
+        for k in ("fixed_sd_mm", "move_sd_mm", "independent_sd_mm"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"ErrorSplit: {k} must be finite and >= 0, got {v!r}")
+
+    @classmethod
+    def all_shared(cls, mean_mm: float, sd_mm: float) -> "ErrorSplit":
+        """No split known: the whole error is shared by repeated looks (conservative: a
+        repeated look then adds nothing, and the rule does not count on averaging)."""
+        return cls(float(mean_mm), float(sd_mm), 0.0, 0.0, "all-shared fallback")
+
+    @property
+    def shared_sd_mm(self) -> float:
+        return math.hypot(self.fixed_sd_mm, self.move_sd_mm)
+
+    @property
+    def sd_mm(self) -> float:
+        return math.sqrt(self.fixed_sd_mm ** 2 + self.move_sd_mm ** 2 + self.independent_sd_mm ** 2)
+
+    def components(self, mode: str) -> tuple[float, float]:
+        """(sd shared by the looks, sd drawn anew per look) for re-looks in ``mode``."""
+        if mode == MOVE_AWAY:
+            return self.fixed_sd_mm, math.hypot(self.move_sd_mm, self.independent_sd_mm)
+        return self.shared_sd_mm, self.independent_sd_mm
+
+    def looks_sd(self, k: int, mode: str = IN_PLACE) -> float:
+        """sd of the error of the mean of ``k`` looks at this setting (``mode``: the arm stays,
+        in_place, or moves away and back before every repeated look, move_away)."""
+        shared, per_look = self.components(mode)
+        return math.sqrt(shared ** 2 + per_look ** 2 / max(int(k), 1))
+
+    def remeasure_mode(self) -> str:
+        """How to look again at this setting: ``move_away`` only where moving away and back
+        decorrelates the error enough to matter (the mean of two looks has at least MIN_GAIN
+        less sd than staying), else ``in_place`` if staying and capturing again helps by
+        MIN_GAIN, else ``next_setting`` (a repeated look here would share nearly all of its
+        error with the first)."""
+        one = self.sd_mm
+        if one == 0:
+            return NEXT_SETTING
+        stay, move = self.looks_sd(2, IN_PLACE), self.looks_sd(2, MOVE_AWAY)
+        if move <= (1 - MIN_GAIN) * stay and move <= (1 - MIN_GAIN) * one:
+            return MOVE_AWAY
+        if stay <= (1 - MIN_GAIN) * one:
+            return IN_PLACE
+        return NEXT_SETTING
+
+    def distribution_of_mean(self, k: int, mode: str, single=None):
+        """Error distribution of the mean of ``k`` looks. For k = 1 the setting's own
+        distribution ``single`` (quantile table or Gaussian) when given; for k > 1 that
+        distribution scaled about its mean by looks_sd(k) / sd (a Gaussian when it has no
+        quantiles)."""
+        if k <= 1 and single is not None:
+            return single
+        sd = self.looks_sd(k, mode)
+        if isinstance(single, QuantileTable) and self.sd_mm > 0:
+            f = sd / self.sd_mm
+            p, x = single._p[1:-1], single._x[1:-1]
+            if p.size >= 2:
+                return QuantileTable(p, single.mean + f * (x - single.mean), mean=single.mean)
+        return Gaussian(self.mean_mm, sd)
+
+
+def split_from_fields(mean_mm: float, sd_mm: float, shared_sd_mm: float | None = None,
+                      independent_sd_mm: float | None = None, budget: dict | None = None,
+                      source: str = "planned") -> ErrorSplit:
+    """The split of a plan's error model. ``shared_sd_mm`` / ``independent_sd_mm`` (the
+    planner's: common to repeated looks at the same setting, and drawn per look) when
+    given; the part of the shared one that moving away and back draws anew is the
+    budget's robot-repeatability term (budget names containing 'repeatab'), capped at the
+    shared sd. Without a split the whole error is shared (:meth:`ErrorSplit.all_shared`)."""
+    if shared_sd_mm is None and independent_sd_mm is None:
+        return ErrorSplit.all_shared(mean_mm, sd_mm)
+    shared = float(shared_sd_mm) if shared_sd_mm is not None else math.sqrt(
+        max(sd_mm ** 2 - float(independent_sd_mm) ** 2, 0.0))
+    indep = float(independent_sd_mm) if independent_sd_mm is not None else math.sqrt(
+        max(sd_mm ** 2 - shared ** 2, 0.0))
+    move = 0.0
+    for name, v in (budget or {}).items():
+        if "repeatab" in str(name).lower():
+            move = math.hypot(move, float(v))
+    move = min(move, shared)
+    fixed = math.sqrt(max(shared ** 2 - move ** 2, 0.0))
+    return ErrorSplit(float(mean_mm), fixed, move, indep, source)
+
+
+def _acceptance_by_c(c: np.ndarray, nominal_mm: float, tol: float, t: float, split: ErrorSplit,
+                     mode: str, max_remeasure: int, single=None) -> tuple[np.ndarray, np.ndarray]:
+    """P(accept) and P(undecided at the first look) of the averaging rule, given
+    c = true length + mean + the looks' shared error, for every c.
+
+    Look k (k = 1 .. R + 1) decides on the mean of the k looks so far,
+    x_k = c + (J_1 + ... + J_k) / k, J iid N(0, per-look sd), with the distribution of
+    that mean (:meth:`ErrorSplit.distribution_of_mean`); a look that is decisive ends the
+    entity. The running sum's density is carried on a grid (step per-look sd / 10) and
+    convolved with J's weights for every further look."""
+    _, sj = split.components(mode)
+    dists = [split.distribution_of_mean(k, mode, single) for k in range(1, max_remeasure + 2)]
+
+    def regions(x, k):
+        pc = np.asarray(p_conform(x, nominal_mm, tol, dists[k - 1]))
+        return (pc >= t).astype(float), ((pc < t) & (1.0 - pc < t)).astype(float)
+
+    # the mean error of the decision distributions is the split's mean: c already holds it
+    if sj == 0:
+        a, u = regions(c, 1)
+        return a, u
+    hs = sj / 10
+    n = int(math.ceil(7 * sj / hs))
+    s1 = hs * np.arange(-n, n + 1)
+    w = np.diff(special.ndtr((np.append(s1 - hs / 2, s1[-1] + hs / 2)) / sj))
+    w /= w.sum()
+    acc = np.zeros(c.size)
+    x = c[:, None] + s1[None, :]
+    a1, u1 = regions(x, 1)
+    acc += a1 @ w
+    p_und_first = u1 @ w
+    r = u1 * w[None, :]              # density of the running sum on the still-undecided paths
+    s = s1
+    for k in range(2, max_remeasure + 2):
+        r = signal.fftconvolve(r, w[None, :], mode="full", axes=1)
+        r = np.clip(r, 0.0, None)
+        s = hs * (np.arange(r.shape[1]) - (r.shape[1] - 1) // 2)
+        ak, uk = regions(c[:, None] + s[None, :] / k, k)
+        acc += np.sum(r * ak, axis=1)
+        r = r * uk
+        # drop negligible tails of the running sum to keep the grid small
+        keep = np.nonzero(r.max(axis=0) > 1e-14)[0]
+        if keep.size == 0:
+            break
+        lo, hi = keep[0], keep[-1]
+        r = r[:, lo:hi + 1]
+        # keep the grid centred: pad symmetrically so index (size-1)//2 is s = 0 again
+        centre = (len(s) - 1) // 2
+        left, right = centre - lo, hi - centre
+        m = max(left, right)
+        pad_l, pad_r = m - left, m - right
+        r = np.pad(r, ((0, 0), (pad_l, pad_r)))
+    return np.clip(acc, 0.0, 1.0), p_und_first
+
+
+def correlated_rule_risks(nominal_mm: float, tolerance_mm: float, threshold: float, prior,
+                          split: ErrorSplit, max_remeasure: int = 0, mode: str | None = None,
+                          single=None, cells_per_tolerance: int = 400) -> RuleRisks:
+    """False-accept and false-reject risks of the rule with correlated re-measurement.
+
+    True length T ~ ``prior``; every look at the setting carries the same shared error
+    (``split.components(mode)[0]``, Gaussian) plus its own per-look error; the rule decides
+    look k on the mean of the k looks so far with the distribution of that mean (a
+    repeated look at the same setting averages only the per-look part), up to
+    ``max_remeasure`` repeated looks, then rejects (fail safe). ``mode``: in_place or
+    move_away (default: ``split.remeasure_mode()``; next_setting is scored as in_place,
+    i.e. what looking again here would give). ``single``: the distribution the first look
+    is decided with (default Gaussian(mean, sd) of the split).
+    P(accept | T) = E_S[g(T + mean + S)] with g from :func:`_acceptance_by_c`."""
+    t = check_threshold(threshold)
+    tol = check_tolerance(tolerance_mm)
+    if max_remeasure < 0:
+        raise ValueError(f"max_remeasure {max_remeasure} must be >= 0")
+    mode = mode or split.remeasure_mode()
+    if mode == NEXT_SETTING:
+        mode = IN_PLACE
+    ss, sj = split.components(mode)
+    sd = split.sd_mm
+    eps = 1e-10
+    t_lo, t_hi = quantile(prior, eps), quantile(prior, 1 - eps)
+    p_scale = max(quantile(prior, 0.8413) - quantile(prior, 0.1587), 0.0) / 2
+    scales = [2 * tol / cells_per_tolerance] + [s / 20 for s in (ss, p_scale, sd) if s > 0]
+    h = min(scales)
+    n_tol = max(int(math.ceil(2 * tol / h)), 1)
+    h = 2 * tol / n_tol
+    lsl, usl = nominal_mm - tol, nominal_mm + tol
+    k_lo = int(math.floor((min(t_lo, lsl) - lsl) / h)) - 1
+    k_hi = int(math.ceil((max(t_hi, usl) - lsl) / h)) + 1
+    if k_hi - k_lo > 4_000_000:
+        raise ValueError("correlated_rule_risks: prior spread too wide for the error scale (grid > 4e6 cells)")
+    t_edges = lsl + h * np.arange(k_lo, k_hi + 1)
+    pt = np.diff(np.asarray(prior.cdf(t_edges), dtype=float))
+    t_mid = (t_edges[:-1] + t_edges[1:]) / 2
+    shared = Gaussian(split.mean_mm, ss)
+    e_lo, e_hi = quantile(shared, eps), quantile(shared, 1 - eps)
+    j_lo = int(math.floor(e_lo / h)) - 1
+    j_hi = int(math.ceil(e_hi / h)) + 1
+    e_edges = h * (np.arange(j_lo, j_hi + 1) - 0.5)
+    we = np.diff(np.asarray(shared.cdf(e_edges), dtype=float))
+    e_mid = (e_edges[:-1] + e_edges[1:]) / 2
+    m = t_mid[0] + e_mid[0] + h * np.arange(t_mid.size + e_mid.size - 1)
+    # g is 0 far outside the band (every look rejects) and needs the grid only where it moves
+    reach = 9 * max(sd, h) + 9 * sj * math.sqrt(max_remeasure + 1)
+    inside = (m > lsl - reach) & (m < usl + reach)
+    g = np.zeros(m.size)
+    u1 = np.zeros(m.size)
+    if inside.any():
+        g[inside], u1[inside] = _acceptance_by_c(m[inside], nominal_mm, tol, t, split, mode,
+                                                 max_remeasure, single)
+    p_acc_t = np.clip(signal.correlate(g, we, mode="valid", method="auto"), 0.0, 1.0)
+    u = np.clip(signal.correlate(u1, we, mode="valid", method="auto"), 0.0, 1.0)
+    conf = (t_mid >= lsl) & (t_mid <= usl)
+    p_conf = float(np.sum(pt[conf]))
+    p_non = float(np.sum(pt[~conf]))
+    fa = float(np.sum(pt[~conf] * p_acc_t[~conf]))
+    fr = float(np.sum(pt[conf] * (1.0 - p_acc_t[conf])))
+    first = single if single is not None else Gaussian(split.mean_mm, sd)
+    zone_pc = np.asarray(p_conform(m, nominal_mm, tol, first))
+    zone = m[zone_pc >= t]
+    zone_t = (float(zone.min() - h / 2), float(zone.max() + h / 2)) if zone.size else (math.nan, math.nan)
+    return RuleRisks(
+        false_accept=fa, false_reject=fr, p_conforming=p_conf,
+        false_accept_given_nonconforming=fa / p_non if p_non > 0 else 0.0,
+        false_reject_given_conforming=fr / p_conf if p_conf > 0 else 0.0,
+        p_accept=float(np.sum(pt * p_acc_t)),
+        p_undecided_first=float(np.sum(pt * u)),
+        acceptance_zone_mm=zone_t, max_remeasure=int(max_remeasure))

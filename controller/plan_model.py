@@ -58,11 +58,43 @@ class ErrorModel:
             object.__setattr__(self, "distribution", dist)
 
 
+# Optional per-setting entity fields the planner writes (error budget, tolerance basis): kept
+# and written back as they are; shared_sd_mm / independent_sd_mm / budget feed the split.
+PLANNER_ENTITY_FIELDS = {"basis", "tolerance_mm", "k", "u95_mm", "tur", "probability", "budget",
+                         "shared_sd_mm", "independent_sd_mm", "predicted_cg", "false_reject_rate",
+                         "false_accept_rate"}
+CERTIFIED_ENTITY_FIELDS = {"mean_mm", "sd_mm", "shared_sd_mm", "move_sd_mm", "independent_sd_mm", "n"}
+CERTIFIED_ENTITY_EXTRA = {"quantiles", "planned_sd_mm", "ratio", "bias_mm", "cg", "cgk", "gof_p", "gof", "reference_mm"}
+
+
 @dataclass(frozen=True)
 class SettingEntity:
     name: str
     error: ErrorModel
     p_planned: float          # planned probability that |error| is within the accuracy asked
+    planner: dict = field(default_factory=dict, compare=False)   # PLANNER_ENTITY_FIELDS given
+    certified: ErrorModel | None = None        # from a gauge study (plan's certification block)
+    certified_split: decision.ErrorSplit | None = field(default=None, compare=False)
+    capability: dict = field(default_factory=dict, compare=False)  # model.capability's split fields
+
+    @property
+    def split(self) -> decision.ErrorSplit:
+        """The planned split into shared and per-look parts (decision.split_from_fields):
+        the planner's shared_sd_mm / independent_sd_mm / budget (this entry's own fields,
+        else the plan's model.capability record for this setting), else all shared."""
+        p = {**self.capability, **self.planner}
+        return decision.split_from_fields(self.error.mean_mm, self.error.sd_mm, p.get("shared_sd_mm"),
+                                          p.get("independent_sd_mm"), p.get("budget"))
+
+    @property
+    def decision_error(self) -> ErrorModel:
+        """What the decision uses: the certified distribution when the plan has one, else
+        the planned one."""
+        return self.certified if self.certified is not None else self.error
+
+    @property
+    def decision_split(self) -> decision.ErrorSplit:
+        return self.certified_split if self.certified_split is not None else self.split
 
 
 @dataclass(frozen=True)
@@ -87,6 +119,12 @@ class Plan:
     tcp_T_cam: np.ndarray | None = None
     stated_digest: bool = field(default=False, compare=False)   # the file stated its plan_digest
                                                                  # (and it matched the content)
+    certification: dict | None = None     # the gauge study's block (viper study), as in the file
+    uncertified: str = field(default="", compare=False)   # content digest of the file without it
+
+    @property
+    def certified(self) -> bool:
+        return self.certification is not None
 
     def candidates(self, entity: str) -> list[Setting]:
         """Settings that measure ``entity``, best planned probability first
@@ -116,6 +154,8 @@ class Plan:
             out["model"] = self.model
         if self.tcp_T_cam is not None:
             out["tcp_T_cam"] = np.asarray(self.tcp_T_cam).tolist()
+        if self.certification is not None:
+            out["certification"] = self.certification
         for s in self.settings:
             d: dict[str, Any] = {"index": s.index, "base_T_tcp": np.asarray(s.base_T_tcp).tolist(),
                                  "focus_counts": s.focus_counts}
@@ -134,6 +174,7 @@ class Plan:
                                       "p_planned": se.p_planned}
                 if se.error.quantiles:
                     ed["quantiles"] = [list(q) for q in se.error.quantiles]
+                ed.update(se.planner)
                 d["entities"][n] = ed
             out["settings"].append(d)
         return out
@@ -144,6 +185,15 @@ class Plan:
         d.pop("plan_digest", None)
         blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
         return "sha256:" + hashlib.sha256(blob).hexdigest()
+
+    def uncertified_digest(self) -> str:
+        """What a gauge study certifies: the content digest (planner.plan.content_digest) of
+        the plan file without its ``certification`` block (as read; else from to_dict)."""
+        if self.uncertified:
+            return self.uncertified
+        d = self.to_dict()
+        d.pop("certification", None)
+        return content_digest(d)
 
 
 def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>", *,
@@ -248,6 +298,13 @@ def _window(r: _R, v, fld: str) -> tuple[float, float]:
     return t0, t1
 
 
+def _quantiles(r: _R, q, fld: str) -> tuple:
+    if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
+        r.fail(fld, "expected a list of at least two [p, x_mm] pairs")
+    return tuple((r.number(p, f"{fld}[{k}][0]", lo=0, hi=1), r.number(x, f"{fld}[{k}][1]"))
+                 for k, (p, x) in enumerate(q))
+
+
 def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, seen_idx: set) -> Setting:
     """``settings[i]`` of a plan file (``settings``: the ones parsed before it)."""
     f = f"settings[{i}]"
@@ -278,22 +335,25 @@ def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, 
         g = f"{f}.entities.{name}"
         if str(name) not in entities:
             r.fail(g, f"entity {name!r} is not in the plan's entities ({', '.join(entities)})")
-        r.mapping(em, g, {"mean_mm", "sd_mm", "p_planned"}, {"quantiles"})
+        r.mapping(em, g, {"mean_mm", "sd_mm", "p_planned"}, {"quantiles"} | PLANNER_ENTITY_FIELDS)
+        planner_fields = {k: em[k] for k in PLANNER_ENTITY_FIELDS if k in em}
+        for k in ("shared_sd_mm", "independent_sd_mm"):
+            if k in em:
+                r.number(em[k], f"{g}.{k}", lo=0)
+        if "budget" in em:
+            if not isinstance(em["budget"], dict):
+                r.fail(g + ".budget", "expected a mapping of term name -> sd_mm")
+            for bk, bv in em["budget"].items():
+                r.number(bv, f"{g}.budget.{bk}", lo=0)
         mean = r.number(em["mean_mm"], g + ".mean_mm")
         sd = r.number(em["sd_mm"], g + ".sd_mm", lo=0)
         pp = r.number(em["p_planned"], g + ".p_planned", lo=0, hi=1)
-        quants: tuple = ()
-        if "quantiles" in em:
-            q = em["quantiles"]
-            if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
-                r.fail(g + ".quantiles", "expected a list of at least two [p, x_mm] pairs")
-            quants = tuple((r.number(p, f"{g}.quantiles[{k}][0]", lo=0, hi=1),
-                            r.number(x, f"{g}.quantiles[{k}][1]")) for k, (p, x) in enumerate(q))
+        quants = _quantiles(r, em["quantiles"], g + ".quantiles") if "quantiles" in em else ()
         try:
             err = ErrorModel(mean, sd, quants)
         except ValueError as e:
             r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
-        sents[str(name)] = SettingEntity(str(name), err, pp)
+        sents[str(name)] = SettingEntity(str(name), err, pp, planner_fields)
     window = _window(r, s["window_s"], f + ".window_s") if "window_s" in s else None
     if window is not None:
         prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
@@ -307,7 +367,7 @@ def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, 
 def _parse_plan(data: Any, source: str) -> Plan:
     r = _R(source)
     top = r.mapping(data, "", {"recipe_digest", "entities", "settings"},
-                    {"plan_digest", "model", "tcp_T_cam"})
+                    {"plan_digest", "model", "tcp_T_cam", "certification"})
     recipe_digest = r.string(top["recipe_digest"], "recipe_digest")
     model = top.get("model") or {}
     if not isinstance(model, dict):
@@ -349,10 +409,14 @@ def _parse_plan(data: Any, source: str) -> Plan:
     if errors:
         raise PlanErrors(errors)
 
+    settings = _with_capability(r, settings, model.get("capability"))
     unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
     if unmeasured:
         r.fail(f"entities.{unmeasured[0]}", "no setting of the plan measures this entity")
-    plan = Plan("", recipe_digest, tuple(settings), entities, dict(model), tcp_T_cam)
+    uncertified = content_digest({k: v for k, v in top.items() if k not in ("certification", "plan_digest")})
+    plan = Plan("", recipe_digest, tuple(settings), entities, dict(model), tcp_T_cam, uncertified=uncertified)
+    if "certification" in top:
+        plan = _certify(r, plan, top["certification"])
     digest = top.get("plan_digest")
     if digest is not None:
         digest = r.string(digest, "plan_digest")
@@ -363,3 +427,102 @@ def _parse_plan(data: Any, source: str) -> Plan:
         object.__setattr__(plan, "stated_digest", True)
     object.__setattr__(plan, "plan_digest", digest if digest is not None else plan.content_digest())
     return plan
+
+
+def _with_capability(r: _R, settings: list, cap) -> list:
+    """The planner's capability record (``model.capability.entities.NAME``, docs/planning.md):
+    its split fields (shared_sd_mm, independent_sd_mm, budget) join the setting entity it
+    names (``setting``), unless that entity's own fields give them."""
+    if not isinstance(cap, dict) or not isinstance(cap.get("entities"), dict):
+        return settings
+    by_index = {s.index: s for s in settings}
+    out = {s.index: s for s in settings}
+    for name, rec in cap["entities"].items():
+        f = f"model.capability.entities.{name}"
+        if not isinstance(rec, dict) or "setting" not in rec:
+            continue
+        idx = r.integer(rec["setting"], f + ".setting", lo=0)
+        s = by_index.get(idx)
+        if s is None or str(name) not in s.entities:
+            r.fail(f + ".setting", f"setting {idx} of the plan does not measure {name!r}")
+        fields_ = {}
+        for k in ("shared_sd_mm", "independent_sd_mm"):
+            if rec.get(k) is not None:
+                fields_[k] = r.number(rec[k], f"{f}.{k}", lo=0)
+        if isinstance(rec.get("budget"), dict):
+            fields_["budget"] = {str(bk): r.number(bv, f"{f}.budget.{bk}", lo=0)
+                                 for bk, bv in rec["budget"].items() if bv is not None}
+        se = out[idx].entities[str(name)]
+        ents = dict(out[idx].entities)
+        ents[str(name)] = SettingEntity(se.name, se.error, se.p_planned, se.planner, se.certified,
+                                        se.certified_split, fields_)
+        o = out[idx]
+        out[idx] = Setting(o.index, o.base_T_tcp, o.focus_counts, o.aperture_step, o.f_number, ents, o.window_s)
+    return [out[s.index] for s in settings]
+
+
+CERTIFICATION_KEYS = {"kind", "date", "n", "cell", "certifies", "settings"}
+CERTIFICATION_OPTIONAL = {"cell_name", "seed", "note", "reference"}
+
+
+def _certify(r: _R, plan: Plan, block: Any) -> Plan:
+    """Attach a gauge study's certified distributions (``certification``, written by
+    ``viper study``) to the plan's setting entities. The block must certify this very plan
+    (``certifies``: the content digest without the block), name a kind (virtual: the
+    simulated cell; type1: a master part on a real cell), a date, the repeats n, the cell;
+    and give, per setting index and entity, mean_mm, sd_mm, the split and n."""
+    f = "certification"
+    r.mapping(block, f, CERTIFICATION_KEYS, CERTIFICATION_OPTIONAL)
+    if block["kind"] not in ("virtual", "type1"):
+        r.fail(f + ".kind", f"expected virtual or type1, got {block['kind']!r}")
+    r.string(block["date"], f + ".date")
+    r.integer(block["n"], f + ".n", lo=2)
+    r.string(block["cell"], f + ".cell")
+    want = plan.uncertified_digest()
+    if r.string(block["certifies"], f + ".certifies") != want:
+        r.fail(f + ".certifies", f"the study certified another plan ({block['certifies']}); this plan is {want}: "
+                                 "it changed after the study, run `viper study` again")
+    sets = block["settings"]
+    if not isinstance(sets, list) or not sets:
+        r.fail(f + ".settings", "expected a non-empty list of {index, entities}")
+    by_index = {s.index: s for s in plan.settings}
+    certified: dict[tuple[int, str], tuple[ErrorModel, decision.ErrorSplit]] = {}
+    for i, cs in enumerate(sets):
+        g = f"{f}.settings[{i}]"
+        r.mapping(cs, g, {"index", "entities"}, set())
+        idx = r.integer(cs["index"], g + ".index", lo=0)
+        if idx not in by_index:
+            r.fail(g + ".index", f"the plan has no setting {idx}")
+        ents = cs["entities"]
+        if not isinstance(ents, dict):
+            r.fail(g + ".entities", "expected a mapping of entity name -> certified distribution")
+        for name, ce in ents.items():
+            h = f"{g}.entities.{name}"
+            if str(name) not in by_index[idx].entities:
+                r.fail(h, f"setting {idx} does not measure {name!r}")
+            r.mapping(ce, h, CERTIFIED_ENTITY_FIELDS, CERTIFIED_ENTITY_EXTRA)
+            mean = r.number(ce["mean_mm"], h + ".mean_mm")
+            sd = r.number(ce["sd_mm"], h + ".sd_mm", lo=0)
+            parts = [r.number(ce[k], f"{h}.{k}", lo=0) for k in ("shared_sd_mm", "move_sd_mm", "independent_sd_mm")]
+            r.integer(ce["n"], h + ".n", lo=2)
+            shared, move, indep = parts
+            if move > shared * (1 + 1e-9):
+                r.fail(h + ".move_sd_mm", f"{move} exceeds shared_sd_mm {shared}")
+            fixed = math.sqrt(max(shared ** 2 - move ** 2, 0.0))
+            quants = _quantiles(r, ce["quantiles"], h + ".quantiles") if "quantiles" in ce else ()
+            try:
+                em = ErrorModel(mean, sd, quants)
+            except ValueError as e:
+                r.fail(h + (".quantiles" if quants else ".sd_mm"), str(e))
+            certified[(idx, str(name))] = (em, decision.ErrorSplit(mean, fixed, move, indep, "certified"))
+    settings = []
+    for s in plan.settings:
+        ents = {}
+        for n, se in s.entities.items():
+            c = certified.get((s.index, n))
+            ents[n] = se if c is None else SettingEntity(se.name, se.error, se.p_planned, se.planner, c[0], c[1],
+                                                         se.capability)
+        settings.append(Setting(s.index, s.base_T_tcp, s.focus_counts, s.aperture_step, s.f_number, ents,
+                                s.window_s))
+    return Plan("", plan.recipe_digest, tuple(settings), plan.entities, plan.model, plan.tcp_T_cam,
+                certification=dict(block), uncertified=plan.uncertified)

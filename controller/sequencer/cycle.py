@@ -55,7 +55,8 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from controller.sequencer import messages as msgs
-from controller.decision import ACCEPT, FAILED, REJECT
+from controller.sequencer import remeasure
+from controller.decision import ACCEPT, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT
 from controller.sequencer.engine import RunEngine
 from controller.measure.records import EntityMeasurement
 from controller.sequencer.messages import Interrupted, StepFault
@@ -93,6 +94,7 @@ class CycleConfig:
     max_remeasure: int = 2
     poll_s: float = 0.005               # PLC polling period of the handshake's own waits
     repeated_part_id: str = "reinspect"  # reinspect | report_stored (a part id the store holds)
+    remeasure_away_mm: float = 20.0     # retract along the flange's -z to move away and back
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
 
     def rest_outputs(self) -> dict:
@@ -220,7 +222,7 @@ class _WindowMissed(Exception):
     """A windowed setting could not capture inside its window (the message says why)."""
 
 
-def _acquire(setting: Setting, cfg: CycleConfig, st: "_PartState"):
+def _acquire(setting: Setting, cfg: CycleConfig, st: "_PartState", mode: str | None = None):
     """move, set lens, capture, measure one setting -> (frame, {entity: EntityMeasurement}).
     A setting with a time window [t0, t1] (s after the part trigger) is not moved to once
     t1 has passed, waits (through the engine) until t0 after the lens, and captures only
@@ -229,10 +231,19 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "_PartState"):
     if window is not None and st.elapsed() >= window[1]:
         raise _WindowMissed(f"window [{window[0]:g}, {window[1]:g}] s of setting {setting.index} already "
                             f"past at {st.elapsed():.3f} s (not moved there)")
-    yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                    timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
-    yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
-                        focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
+    here = st.at == setting.index            # the arm and lens are still at this setting
+    if here and mode == MOVE_AWAY:           # re-measure: move away and back (draws repeatability anew)
+        st.at = None
+        yield msgs.move(remeasure.away_pose(setting.base_T_tcp, cfg.remeasure_away_mm), speed=cfg.speed_mm_s,
+                        acceleration=cfg.acceleration_mm_s2, timeout=cfg.move_timeout_s,
+                        tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+    if not (here and mode not in (None, MOVE_AWAY)):  # in place: capture again without moving
+        st.at = None
+        yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
+                        timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+        yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
+                            focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
+        st.at = setting.index
     if window is not None:
         yield from _wait_for_window(setting, cfg, st)
     frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
@@ -275,6 +286,9 @@ class _PartState:
         self.last: dict[str, MeasurementRecord | None] = {e: None for e in plan.entities}
         self.attempts: dict[int, int] = {}
         self.acquisitions = 0
+        self.at: int | None = None                  # the setting the arm and lens are at
+        self.looks: dict[tuple[str, int], list[float]] = {}   # (entity, setting) -> usable lengths
+        self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
 
     def next_attempt(self, setting: Setting) -> int:
         a = self.attempts.get(setting.index, -1) + 1
@@ -299,7 +313,7 @@ def _record_missed(st: _PartState, setting: Setting, why: str) -> None:
         if st.final[name] is not None:
             continue
         spec = st.plan.entities[name]
-        err = setting.entities[name].error
+        err = setting.entities[name].decision_error
         rec = MeasurementRecord(
             entity=name, setting_index=setting.index, attempt=st.attempts.get(setting.index, 0), ok=False,
             length_px=math.nan, length_mm=math.nan, quality={}, p_conform=math.nan, decision=FAILED,
@@ -318,19 +332,26 @@ def _record_and_decide(st: _PartState, setting: Setting, attempt: int, frame, re
     st.frames[key] = frame
     for name in entities:
         spec = st.plan.entities[name]
-        err = setting.entities[name].error
+        err = setting.entities[name].decision_error
         m = results.get(name)
         if not isinstance(m, EntityMeasurement):
             m = EntityMeasurement.failed("measurement routine returned no result for this entity"
                                          if m is None else f"not an EntityMeasurement: {type(m).__name__}")
+        quality = m.quality
         if m.usable:
-            d = yield msgs.decide(m.length_mm, spec, err)
+            looks = st.looks.setdefault((name, setting.index), [])
+            looks.append(m.length_mm)       # a repeated look at a setting decides on the looks' mean
+            length, dist, note = remeasure.decision_input(setting, name, looks,
+                                                          st.modes.get((name, setting.index)))
+            if note is not None:
+                quality = {**(m.quality or {}), "remeasure": note}
+            d = yield msgs.decide(length, spec, dist)
         else:
             d = None
         verdict = d.verdict if d is not None else FAILED
         rec = MeasurementRecord(
             entity=name, setting_index=setting.index, attempt=attempt, ok=m.usable,
-            length_px=m.length_px, length_mm=m.length_mm, quality=m.quality,
+            length_px=m.length_px, length_mm=m.length_mm, quality=quality,
             p_conform=d.p_conform if d is not None else math.nan, decision=verdict,
             nominal_mm=spec.nominal_mm, tolerance_mm=spec.tolerance_mm, threshold=spec.threshold,
             planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=m.reason, frame_key=key)
@@ -367,17 +388,19 @@ def _inspect(plan: Plan, cfg: CycleConfig, st: _PartState):
         pending = st.pending()
         if not pending:
             break
-        groups: dict[int, tuple[Setting, list[str]]] = {}
+        groups: dict[tuple[int, str], tuple[Setting, list[str]]] = {}
         for name in pending:
-            cands = [c for c in plan.candidates(name) if st.usable(c)]
-            if not cands:                             # only closed windows left: stays undecided
+            chosen = remeasure.choose(plan, name, rnd, st.usable)
+            if chosen is None:                        # only closed windows left: stays undecided
                 continue
-            s = cands[rnd % len(cands)]               # same setting first, then the next-best
-            groups.setdefault(s.index, (s, []))[1].append(name)
-        for s, names in groups.values():
+            s, mode = chosen                          # best setting again (in place / away and back)
+            if mode != NEXT_SETTING:                  # or the next-best (remeasure.py)
+                st.modes[(name, s.index)] = mode
+            groups.setdefault((s.index, mode), (s, []))[1].append(name)
+        for (_, mode), (s, names) in groups.items():
             attempt = st.next_attempt(s)
             try:
-                frame, results = yield from _acquire(s, cfg, st)
+                frame, results = yield from _acquire(s, cfg, st, mode)
             except _WindowMissed:                     # closed meanwhile: no new look
                 continue
             st.acquisitions += 1

@@ -1,7 +1,6 @@
 """Part cycle and production loop on FAKE devices (tests/unit/test_cycle_fakes.py)."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from scipy import stats
@@ -277,7 +276,15 @@ def test_undecided_remeasures_then_rejects(rng, store):
     (o,) = s.outcomes
     assert o.code is RC.REJECT_UNDECIDED and o.entities["width"].attempts == 1 + CFG.max_remeasure
     assert o.worst_entity.entity == "width"
-    assert cell.robot.calls.count("move") == 2 + CFG.max_remeasure == o.settings_run
+    assert o.settings_run == 2 + CFG.max_remeasure
+    # the plan has no error split: all shared, one setting measures width -> the first
+    # re-measure moves back to it, the second captures again in place (no move: the looks
+    # would share all of their error anyway); each re-look is decided on the looks' mean
+    assert cell.robot.calls.count("move") == 3
+    ms = [m for m in store.measurements() if m["entity"] == "width"]
+    notes = [(m["quality"] or {}).get("remeasure") for m in ms]
+    assert notes[0] is None and [n["looks"] for n in notes[1:]] == [2, 3]
+    assert all(n["mode"] == "in_place" and n["split"] == "all-shared fallback" for n in notes[1:])
 
 
 def test_remeasure_accepts_when_second_look_is_clear(rng, store):
@@ -339,14 +346,19 @@ def test_decisions_agree_with_truth_within_rule_risks(rng, store):
     n = 200
     proc = {"width": dc.Gaussian(25.0, 0.006), "height": dc.Gaussian(12.0, 0.01)}
     truths = [{k: float(d.sample(rng, None)) for k, d in proc.items()} for _ in range(n)]
-    cell, plan, meas = setup(make_parts(n, lambda k: truths[k]), rng)
+    # width's error splits into a part its looks share and a part per look (the fake draws
+    # it so); height's plan has no split: all shared, and so the fake's repeated looks
+    plan_dict = make_plan_dict()
+    plan_dict["settings"][0]["entities"]["width"].update(shared_sd_mm=0.0012, independent_sd_mm=0.0016)
+    cell, plan, meas = setup(make_parts(n, lambda k: truths[k]), rng, plan_dict)
     s = run_parts(cell, plan, "sha256:recipe-a", store, meas, n, config=CFG)
     assert s.ended_by == "done" and len(s.outcomes) == n and store.count_parts() == n
     p_fa = p_fr = 0.0          # per part: union bound over the entities
     for name, spec in plan.entities.items():
-        err = plan.candidates(name)[0].entities[name].error.distribution
-        r = dc.rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, proc[name], err,
-                          max_remeasure=CFG.max_remeasure)
+        se = plan.candidates(name)[0].entities[name]
+        r = dc.correlated_rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, proc[name],
+                                     se.decision_split, max_remeasure=CFG.max_remeasure,
+                                     single=se.error.distribution)
         p_fa += r.false_accept
         p_fr += r.false_reject
     false_acc = false_rej = n_nonconf = 0

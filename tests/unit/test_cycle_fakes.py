@@ -255,8 +255,11 @@ class FakeCell:
 
 
 class FakeMeasure:
-    """measure(frame, setting): truth of the part in the station + an error drawn
-    from the setting's planned error distribution (independent per call)."""
+    """measure(frame, setting): truth of the part in the station + an error as the plan
+    describes it: with a split (shared_sd_mm / independent_sd_mm), a shared part drawn
+    once per (part, setting, entity) plus a part drawn per call; without one the whole
+    error is shared (drawn once per part, setting and entity from the setting's
+    distribution), as the decision then assumes."""
 
     def __init__(self, cell: FakeCell, rng: np.random.Generator, px_per_mm: float = 50.0):
         self.cell = cell
@@ -264,6 +267,7 @@ class FakeMeasure:
         self.px_per_mm = px_per_mm
         self.hook = None             # fn(entity, setting) -> None | EntityMeasurement | raise
         self.calls = 0
+        self.shared: dict = {}       # (part id, setting index, entity) -> shared error
 
     def __call__(self, frame, setting):
         self.calls += 1
@@ -275,8 +279,17 @@ class FakeMeasure:
                 if forced is not None:
                     out[name] = forced
                     continue
-            dist = se.error.distribution
-            e = float(dist.sample(self.rng, None)) if hasattr(dist, "sample") else 0.0
+            split = se.decision_split
+            key = (part.part_id, setting.index, name)
+            if split.source == "all-shared fallback":
+                if key not in self.shared:
+                    dist = se.error.distribution
+                    self.shared[key] = float(dist.sample(self.rng, None)) if hasattr(dist, "sample") else 0.0
+                e = self.shared[key]
+            else:
+                if key not in self.shared:
+                    self.shared[key] = float(self.rng.normal(0.0, split.shared_sd_mm))
+                e = split.mean_mm + self.shared[key] + float(self.rng.normal(0.0, split.independent_sd_mm))
             mm = part.truth_mm[name] + e
             out[name] = EntityMeasurement(True, mm * self.px_per_mm, mm, {"contrast": 0.8})
         return out

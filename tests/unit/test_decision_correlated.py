@@ -1,0 +1,100 @@
+"""Correlated re-measurement: the rule's risks against a Monte Carlo of the rule.
+
+The Monte Carlo is written here from the rule's definition (scipy's normal CDF, explicit
+loops over looks), not from controller.decision's grids."""
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from controller import decision as dc
+
+
+def _mc_rule(rng, n, nominal, tol, t, prior_sd, mean, shared_sd, per_look_sd, max_remeasure):
+    """Simulate the rule: T ~ N(nominal, prior_sd); every look e = mean + S + J_k (S shared,
+    J per look); look k decides on the mean of the k looks with N(mean, sqrt(S^2 + J^2/k))."""
+    T = rng.normal(nominal, prior_sd, n)
+    S = rng.normal(0.0, shared_sd, n)
+    total = np.zeros(n)
+    accepted = np.zeros(n, bool)
+    open_ = np.ones(n, bool)
+    first_undecided = None
+    for k in range(1, max_remeasure + 2):
+        total += rng.normal(0.0, per_look_sd, n) if per_look_sd > 0 else 0.0
+        xbar = T + mean + S + total / k
+        sd_k = math.sqrt(shared_sd ** 2 + per_look_sd ** 2 / k)
+        pc = stats.norm.cdf(xbar - nominal + tol, mean, sd_k) - stats.norm.cdf(xbar - nominal - tol, mean, sd_k)
+        acc = open_ & (pc >= t)
+        rej = open_ & (1 - pc >= t)
+        accepted |= acc
+        open_ &= ~(acc | rej)
+        if k == 1:
+            first_undecided = open_.mean()
+    conf = np.abs(T - nominal) <= tol
+    fa = np.mean(accepted & ~conf)
+    fr = np.mean(~accepted & conf)
+    return fa, fr, first_undecided
+
+
+@pytest.mark.parametrize("shared,per_look,mode_sd", [
+    (0.004, 0.003, None),        # strongly correlated looks (rho = 0.64)
+    (0.001, 0.005, None),        # nearly independent looks
+    (0.005, 0.0, None),          # everything shared: a repeated look changes nothing
+])
+@pytest.mark.parametrize("max_remeasure", [0, 2])
+def test_correlated_rule_risks_against_monte_carlo(shared, per_look, mode_sd, max_remeasure):
+    nominal, tol, t, prior_sd, mean = 50.0, 0.012, 0.95, 0.01, 0.0008
+    split = dc.ErrorSplit(mean, shared, 0.0, per_look)
+    got = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split,
+                                   max_remeasure=max_remeasure, mode=dc.IN_PLACE)
+    rng = np.random.default_rng(12)
+    n = 400_000
+    fa, fr, und = _mc_rule(rng, n, nominal, tol, t, prior_sd, mean, shared, per_look, max_remeasure)
+    for name, mc, want in (("false_accept", fa, got.false_accept), ("false_reject", fr, got.false_reject),
+                           ("p_undecided_first", und, got.p_undecided_first)):
+        se = math.sqrt(max(want * (1 - want), 1e-12) / n)
+        assert abs(mc - want) <= 4 * se + 2e-4, (name, mc, want)
+
+
+def test_move_away_mode_draws_the_repeatability_anew():
+    # a large repeatability part: moving away and back decorrelates, the rule says so
+    split = dc.ErrorSplit(0.0, 0.001, 0.004, 0.001)
+    assert split.remeasure_mode() == dc.MOVE_AWAY
+    assert split.looks_sd(2, dc.MOVE_AWAY) < split.looks_sd(2, dc.IN_PLACE) < split.sd_mm
+    nominal, tol, t, prior_sd = 50.0, 0.012, 0.95, 0.01
+    got = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split, max_remeasure=2)
+    rng = np.random.default_rng(3)
+    n = 400_000
+    fa, fr, _ = _mc_rule(rng, n, nominal, tol, t, prior_sd, 0.0, 0.001, math.hypot(0.004, 0.001), 2)
+    assert abs(fr - got.false_reject) <= 4 * math.sqrt(got.false_reject / n) + 2e-4
+    assert abs(fa - got.false_accept) <= 4 * math.sqrt(max(got.false_accept, 1e-9) / n) + 2e-4
+    stay = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split, max_remeasure=2,
+                                    mode=dc.IN_PLACE)
+    assert got.false_reject < stay.false_reject
+
+
+def test_independence_assumption_overstates_the_remeasure_gain():
+    # the old rule's risk (looks independent) predicts more accepted re-measures than the
+    # correlated truth gives
+    nominal, tol, t, prior_sd = 50.0, 0.012, 0.95, 0.01
+    split = dc.ErrorSplit(0.0, 0.0045, 0.0, 0.002)
+    marginal = dc.Gaussian(0.0, split.sd_mm)
+    old = dc.rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), marginal, max_remeasure=2)
+    new = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split, max_remeasure=2)
+    assert new.false_reject > old.false_reject + 0.01
+
+
+def test_modes_and_fallback():
+    assert dc.ErrorSplit.all_shared(0.0, 0.01).remeasure_mode() == dc.NEXT_SETTING
+    assert dc.ErrorSplit(0.0, 0.001, 0.0, 0.01).remeasure_mode() == dc.IN_PLACE
+    s = dc.split_from_fields(0.001, 0.01)
+    assert s.source == "all-shared fallback" and s.shared_sd_mm == pytest.approx(0.01)
+    s = dc.split_from_fields(0.0, 0.01, shared_sd_mm=0.008, independent_sd_mm=0.006,
+                             budget={"robot_repeatability": 0.005, "robot_systematic": 0.006})
+    assert s.move_sd_mm == pytest.approx(0.005) and s.fixed_sd_mm == pytest.approx(math.sqrt(0.008**2 - 0.005**2))
+    q = dc.QuantileTable([0.01, 0.5, 0.99], [-0.02, 0.0, 0.03], mean=0.001)
+    d2 = s.distribution_of_mean(2, dc.IN_PLACE, q)
+    assert isinstance(d2, dc.QuantileTable) and d2.mean == pytest.approx(0.001)
+    with pytest.raises(ValueError, match="independent_sd_mm"):
+        dc.ErrorSplit(0.0, 0.0, 0.0, -1.0)
