@@ -205,6 +205,9 @@ def _run(args, signals) -> int:
             plan, plan_src = _plan(args, recipe, cell_cfg)
             _check_plan_cell(plan, cell_cfg, plan_src)
             plan = check_plan(plan, recipe, cell_cfg, plan_src)
+        if not plan.certified:
+            _say(f"viper: warning: {plan_src} is not certified by a gauge study (`viper study`): the decision "
+                 "uses the planned error distribution", file=sys.stderr)
         seed = recipe.planner.seed if args.seed is None else args.seed
 
         cell = build_cell(cell_cfg)

@@ -1,0 +1,234 @@
+"""``viper study``: a gauge study of a plan's settings, certifying the error distribution the
+decision then uses.
+
+On the simulated cell (camera backend ``sim``) it is a virtual study: every repeat takes a
+new simulated part of known true size (sim.sim_cell via the ``viper.sim_cell`` entry point,
+as ``viper run`` wires it), the arm's sampled positioning error and rendered images; the
+error of a look is measured minus true. On a real cell it is a type-1 study: the master
+part of known size (``--master ENTITY=MM`` for every entity) measured N times. Either way
+each setting is looked at three times per repeat (controller/sequencer/study.py), the
+errors fitted (controller/measure/study.py), compared with the plan, and written into the
+plan as its ``certification`` block (kind, date, n, cell, the plan digest it certifies).
+
+Refused before anything moves: a plan for another recipe (digest), for another cell's
+hand-eye or fixture, a real camera that differs from the recipe's, a real cell without a
+master size for every entity.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import yaml
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("study", help="gauge study of a plan on the cell; certifies its error distribution")
+    p.add_argument("recipe")
+    p.add_argument("--plan", required=True, help="the plan file to study and certify (written in place unless -o)")
+    p.add_argument("--cell", default=None, help="cell config (default config/cells/sim.yaml)")
+    p.add_argument("--repeats", type=int, default=10, help="repeats of every setting (default 10, >= 2)")
+    p.add_argument("--master", action="append", default=[], metavar="ENTITY=MM",
+                   help="real cell: the master part's certified length of an entity (give every entity)")
+    p.add_argument("-o", "--output", default=None, help="write the certified plan here instead of --plan")
+    p.add_argument("--seed", type=int, default=None, help="sim: seed of the simulated parts")
+    p.add_argument("--scale-sd", type=float, default=0.0015, help="sim: relative spread of the simulated parts")
+    p.add_argument("--json", action="store_true", help="per entity figures as JSON")
+    p.set_defaults(func=run)
+
+
+def _masters(items, plan) -> dict[str, float]:
+    out = {}
+    for it in items:
+        name, sep, val = it.partition("=")
+        if not sep:
+            raise ValueError(f"--master: expected ENTITY=MM, got {it!r}")
+        if name not in plan.entities:
+            raise ValueError(f"--master: {name!r} is not an entity of the plan ({', '.join(plan.entities)})")
+        try:
+            v = float(val)
+        except ValueError:
+            raise ValueError(f"--master {name}: expected a length in mm, got {val!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"--master {name}: the length must be finite and > 0, got {val!r}")
+        out[name] = v
+    return out
+
+
+def _load_raw(path: Path) -> dict:
+    text = path.read_text()
+    return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+
+
+def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
+    """Write the plan ``src`` with ``block`` as its certification to ``dst`` (digest
+    recomputed); returns the new plan digest."""
+    from controller.plan_model import Plan
+
+    raw = _load_raw(src)
+    raw.pop("certification", None)
+    raw.pop("plan_digest", None)
+    block = dict(block, certifies=Plan.from_dict(raw, str(src)).uncertified_digest())
+    raw["certification"] = block
+    plan = Plan.from_dict(raw, str(dst))
+    raw["plan_digest"] = plan.content_digest()
+    text = (json.dumps(raw, indent=1) + "\n" if dst.suffix.lower() == ".json"
+            else yaml.safe_dump(raw, sort_keys=False, default_flow_style=None, width=120))
+    tmp = dst.with_name(dst.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(dst)
+    return raw["plan_digest"]
+
+
+def run(args) -> int:
+    from controller.cli import run as run_cmd
+    from controller.measure import study as st
+    from controller.measure.engine import make_measure
+    from controller.plan_model import Plan, check_plan_for_recipe
+    from controller.recipe import load_recipe
+    from controller.sequencer.cycle import CycleConfig
+    from controller.sequencer.engine import RunEngine
+    from controller.sequencer.study import StudyAborted, length_or_nan, study
+    from drivers.cell_config import load_cell_config
+    from drivers.factory import build_cell
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    if args.repeats < 2:
+        raise ValueError(f"--repeats: a study needs at least 2 repeats, got {args.repeats}")
+    recipe = load_recipe(args.recipe)
+    cell_path = run_cmd._cell_path(args)
+    cell_cfg = load_cell_config(cell_path)
+    plan_path = Path(args.plan)
+    plan = Plan.load(plan_path)
+    # refused before motion: another recipe, another cell geometry, another camera
+    check_plan_for_recipe(plan, recipe.digest, str(plan_path))
+    run_cmd._check_camera(recipe, cell_cfg)
+    run_cmd._check_plan_cell(plan, cell_cfg, str(plan_path))
+    virtual = cell_cfg.camera.backend == "sim"
+    masters = _masters(args.master, plan)
+    if virtual and masters:
+        raise ValueError("--master: the simulated cell knows every part's true size; give no master")
+    if not virtual:
+        missing = [n for n in plan.entities if n not in masters]
+        if missing:
+            raise ValueError(f"--master: a type-1 study on a real cell needs the master part's length of every "
+                             f"entity; missing {', '.join(missing)}. Nothing was moved.")
+    seed = recipe.planner.seed if args.seed is None else args.seed
+
+    cell = build_cell(cell_cfg)
+    calibration = cell_cfg.lens.calibration
+    supply = None
+    parts = args.repeats if virtual else 1
+    if virtual:
+        ns = SimpleNamespace(parts=parts, scale_sd=args.scale_sd)
+        supply = run_cmd._wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, ns)
+    measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
+                           matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                           matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                           focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
+                           part=mesh_from_recipe(recipe))
+    cfg = CycleConfig.from_cell_config(cell_cfg)
+    cells: dict[tuple[int, str], st.Cell] = {}
+    failed_looks = [0]
+
+    def on_look(r, pid, setting, look, results):
+        truth = supply.true_lengths(int(pid)) if supply is not None else masters
+        for name in setting.entities:
+            length = length_or_nan(results.get(name) if isinstance(results, dict) else None)
+            failed_looks[0] += not math.isfinite(length)
+            c = cells.setdefault((setting.index, name), st.Cell(setting.index, name))
+            c.add(look, length - truth[name])
+
+    def on_repeat(r):
+        print(f"study: repeat {r + 1}/{args.repeats} done", file=sys.stderr, flush=True)
+
+    kind = "virtual" if virtual else "type1"
+    print(f"study ({kind}) of {plan_path} on {cell_cfg.name}: {args.repeats} repeats x {len(plan.settings)} "
+          f"settings x 3 looks", file=sys.stderr, flush=True)
+    engine = RunEngine(cell, measure=measure)
+    try:
+        engine.to_execute()
+        engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=virtual, on_look=on_look,
+                         on_repeat=on_repeat))
+        engine.complete_execute("gauge study done")
+    except StudyAborted as e:
+        print(f"viper: study stopped: {e}; the plan was not changed", file=sys.stderr)
+        return 1
+    except Exception as e:           # a device fault: the engine stopped the cell
+        reason = getattr(e, "reason", None) or str(e)
+        print(f"viper: study stopped by a fault: {reason}; the plan was not changed", file=sys.stderr)
+        return 1
+    finally:
+        cell.close()
+
+    fits = {}
+    block_settings = []
+    for s in plan.settings:
+        ents = {}
+        for name, se in s.entities.items():
+            c = cells.get((s.index, name), st.Cell(s.index, name))
+            f = st.fit_cell(c, plan.entities[name].tolerance_mm, se.error.mean_mm, se.error.sd_mm, se.split)
+            fits[(s.index, name)] = f
+            if f["certified"] is not None:
+                ents[name] = f["certified"]
+        if ents:
+            block_settings.append({"index": s.index, "entities": ents})
+    if not block_settings:
+        print("viper: no entity had two usable looks: nothing certified, the plan was not changed", file=sys.stderr)
+        return 1
+    block = {"kind": kind, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+             "n": int(args.repeats), "cell": str(cell_path), "cell_name": cell_cfg.name, "certifies": "",
+             "settings": block_settings}
+    if virtual:
+        block["seed"] = int(seed)
+    else:
+        block["reference"] = {k: float(v) for k, v in masters.items()}
+    out = Path(args.output) if args.output else plan_path
+    digest = certify_plan_file(plan_path, out, block)
+
+    per_entity = {}
+    for name in plan.entities:
+        best = plan.candidates(name)[0]
+        f = fits[(best.index, name)]
+        per_entity[name] = {k: _clean(f.get(k)) for k in (
+            "setting", "planned_sd_mm", "observed_sd_mm", "ratio", "bias_mm", "cg", "cgk", "n", "gof_p",
+            "shared_sd_mm", "move_sd_mm", "independent_sd_mm")}
+        per_entity[name]["certified_sd_mm"] = _clean((f["certified"] or {}).get("sd_mm"))
+    uncertified = [f"{n}@{i}" for (i, n), f in fits.items() if f["certified"] is None]
+    if args.json:
+        print(json.dumps({"plan": str(out), "plan_digest": digest, "kind": kind, "cell": cell_cfg.name,
+                          "repeats": args.repeats, "failed_looks": failed_looks[0], "uncertified": uncertified,
+                          "entities": per_entity,
+                          "settings": [{"index": i, "entity": n, **{k: _clean(v) for k, v in f.items()
+                                                                     if k != "certified"}}
+                                       for (i, n), f in fits.items()]}, indent=1))
+    else:
+        print(f"{'entity':12} {'set':>3} {'n':>3} {'planned sd':>11} {'observed sd':>12} {'ratio':>6} "
+              f"{'bias':>9} {'Cg':>6} {'Cgk':>6} {'SW p':>6} {'certified sd':>13}")
+        for name, e in per_entity.items():
+            print(f"{name:12} {e['setting']:>3} {e['n']:>3} {_num(e['planned_sd_mm'], 11, 5)} "
+                  f"{_num(e['observed_sd_mm'], 12, 5)} {_num(e['ratio'], 6, 2)} {_num(e['bias_mm'], 9, 5)} "
+                  f"{_num(e['cg'], 6, 2)} {_num(e['cgk'], 6, 2)} {_num(e['gof_p'], 6, 2)} "
+                  f"{_num(e['certified_sd_mm'], 13, 5)}")
+        if uncertified:
+            print(f"not certified (too few usable looks): {', '.join(uncertified)}")
+        print(f"certified ({kind}, n {args.repeats}) -> {out} ({digest})")
+    return 0
+
+
+def _clean(v):
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _num(v, w, d):
+    return f"{v:>{w}.{d}f}" if isinstance(v, (int, float)) and v is not None else f"{'-':>{w}}"
