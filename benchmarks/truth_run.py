@@ -3,6 +3,12 @@ measurement, N parts of known true size, every verdict checked against the truth
 
     python benchmarks/truth_run.py [--parts 200] [--recipe config/recipes/stepped_block.yaml]
                                    [--out results/truth_run] [--replan] [--seed S]
+                                   [--study N] [--json]
+
+``--study N`` certifies the cached plan first (``viper study --repeats N`` on the same
+cell, into ``<out>/plan_certified.yaml``, reused while it certifies the current plan) and
+runs the certified plan. ``--json`` prints the issue-13 keys (``json_figures``) on stdout
+and the full figures on stderr.
 
 The run goes through ``controller.cli.run.run`` itself (the command's own argument
 parser, cell wiring, heartbeat, store and truth report); two of its helpers are
@@ -24,6 +30,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
 import math
 import sqlite3
 import sys
@@ -88,9 +95,13 @@ def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | No
 
 
 def part_risks(plan, supply, max_remeasure: int) -> dict:
-    """The rule's risks per entity (decision.rule_risks) with the simulated parts' known
-    prior: true length = s * (CAD length), s ~ N(1, scale_sd); error = the plan's error
-    distribution of the entity's best setting (the one measured first). Per part, the
+    """The rule's risks per entity (decision.correlated_rule_risks: repeated looks share
+    their error as the split of the entity's best setting says, certified or planned; all
+    shared without a split) with the simulated parts' known prior: true length = s * (CAD
+    length), s ~ N(1, scale_sd); error = the decision's distribution at the entity's best
+    setting (the one measured first). A re-measure the rule takes at the next setting is
+    scored as a look at the best one (for an all-shared split: no gain, so the predicted
+    false rejects are an upper estimate). Per part, the
     union bound over the entities: P(part falsely accepted) <= sum of the entities'
     false-accept risks (a part is falsely accepted only if some nonconforming entity
     was accepted), likewise for false rejects."""
@@ -101,9 +112,10 @@ def part_risks(plan, supply, max_remeasure: int) -> dict:
         a, b, _, _ = supply.entities[name]
         cad = float(np.linalg.norm(np.subtract(b, a)))
         prior = dc.Gaussian(cad, cad * supply.scale_sd)
-        err = plan.candidates(name)[0].entities[name].error.distribution
-        per[name] = dc.rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, prior, err,
-                                  max_remeasure=max_remeasure)
+        se = plan.candidates(name)[0].entities[name]
+        per[name] = dc.correlated_rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, prior,
+                                             se.decision_split, max_remeasure=max_remeasure,
+                                             single=se.decision_error.distribution)
     return dict(per_entity=per,
                 false_accept=min(1.0, sum(r.false_accept for r in per.values())),
                 false_reject=min(1.0, sum(r.false_reject for r in per.values())))
@@ -112,11 +124,11 @@ def part_risks(plan, supply, max_remeasure: int) -> dict:
 def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_error: int = 800) -> dict:
     """The part-level risks without the union bound. The simulated part's entities share
     one scale s ~ N(1, scale_sd), so they are not independent; given s every true length
-    is fixed and (assumption, as in rule_risks) the measurement errors of the entities
-    and attempts are independent. Per entity k and scale s:
-    a_k(s) = P(accept), u_k(s) = P(undecided) for one look (quadrature over the error's
-    CDF cells), P(accepted | s) = a_k (1 + u_k + ... + u_k^R); the part is accepted with
-    prod_k of that and conforms when every T_k = s L_k is within tolerance.
+    is fixed and (assumption) the measurement errors of different entities are independent;
+    an entity's repeated looks share their error as its split says. Per entity k and scale
+    s: P_k(accepted | s) = decision.accept_given_true(s L_k) (the rule with correlated
+    looks); the part is accepted with prod_k of that and conforms when every T_k = s L_k is
+    within tolerance.
     false accept = E[P(acc | s); s nonconforming], false reject = E[1 - P(acc | s); s conforming].
     Also returns each entity's marginal false accept, an independent check of
     decision.rule_risks (different grid and summation). Grids: s over +-7 sd in
@@ -142,15 +154,9 @@ def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_er
     marginal = {}
     for name, spec in plan.entities.items():
         T = s * cad[name]                                         # (S,)
-        err = plan.candidates(name)[0].entities[name].error.distribution
-        lo, hi = dc.quantile(err, 1e-9), dc.quantile(err, 1 - 1e-9)
-        e_edges = np.linspace(lo, hi, n_error + 1)
-        we = np.diff(np.asarray(err.cdf(e_edges), float))        # (E,)
-        m = T[:, None] + ((e_edges[:-1] + e_edges[1:]) / 2)[None, :]   # (S, E)
-        pc = np.asarray(dc.p_conform(m, spec.nominal_mm, spec.tolerance_mm, err))
-        a = (pc >= spec.threshold).astype(float) @ we
-        u = ((pc < spec.threshold) & (1.0 - pc < spec.threshold)).astype(float) @ we
-        pa = a * sum(u ** r for r in range(max_remeasure + 1))
+        se = plan.candidates(name)[0].entities[name]
+        pa = dc.accept_given_true(T, spec.nominal_mm, spec.tolerance_mm, spec.threshold, se.decision_split,
+                                  max_remeasure, single=se.decision_error.distribution)
         ck = np.abs(T - spec.nominal_mm) <= spec.tolerance_mm
         marginal[name] = float(np.sum(w[~ck] * pa[~ck]))
         p_acc = p_acc * pa
@@ -163,16 +169,43 @@ def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_er
 
 def binomial_check(observed: int, n: int, p: float, confidence: float = CONFIDENCE) -> dict:
     """Is ``observed`` events in ``n`` consistent with probability ``p`` at ``confidence``:
-    observed <= the binomial's ``confidence`` quantile; also P(X >= observed)."""
+    observed <= the binomial's ``confidence`` quantile; also P(X >= observed) and the
+    two-sided p-value 2 min(P(X <= observed), P(X >= observed)) (capped at 1)."""
     limit = int(stats.binom.ppf(confidence, n, p))
     p_value = float(stats.binom.sf(observed - 1, n, p)) if observed > 0 else 1.0
+    two = min(1.0, 2 * min(float(stats.binom.cdf(observed, n, p)), p_value))
     return dict(observed=observed, n=n, p=p, expected=n * p, limit=limit, p_value=p_value,
-                consistent=observed <= limit)
+                p_two_sided=two, consistent=observed <= limit)
+
+
+def certified_plan(recipe_path: Path, cell_path: Path, plan_path: Path, repeats: int, *,
+                   seed: int | None = None) -> Path:
+    """``<plan>_certified.yaml``: the plan after ``viper study --repeats N`` on the cell,
+    reused while it certifies the current plan with that many repeats."""
+    from controller.cli.main import main as viper
+    from controller.plan_model import Plan
+
+    out = plan_path.with_name(plan_path.stem + "_certified.yaml")
+    if out.is_file():
+        try:
+            p = Plan.load(out)
+            if (p.certification["certifies"] == Plan.load(plan_path).uncertified_digest()
+                    and p.certification["n"] == repeats):
+                return out
+        except Exception:
+            pass
+    argv = ["study", str(recipe_path), "--plan", str(plan_path), "--cell", str(cell_path),
+            "--repeats", str(repeats), "-o", str(out)]
+    if seed is not None:
+        argv += ["--seed", str(seed)]
+    if viper(argv) != 0:
+        raise RuntimeError("viper study failed; see above")
+    return out
 
 
 def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Path,
               seed: int | None = None, scale_sd: float | None = None, replan: bool = False,
-              quiet: bool = False) -> dict:
+              quiet: bool = False, study_repeats: int = 0) -> dict:
     """Run ``viper run`` for ``n_parts`` on the simulated cell and compare with the truth.
     Returns the figures (see :func:`format_figures`)."""
     from controller.cli import run as cmd_run
@@ -186,6 +219,9 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
     out.mkdir(parents=True, exist_ok=True)
     t_plan = time.perf_counter()
     plan_path = cached_plan(recipe, cell, out, seed=seed, replan=replan)
+    if study_repeats:
+        with contextlib.redirect_stdout(io.StringIO() if quiet else sys.stdout):
+            plan_path = certified_plan(recipe, cell, plan_path, study_repeats, seed=seed)
     t_plan = time.perf_counter() - t_plan
     db = out / "run" / "viper.db"
     for p in (db, db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")):
@@ -291,6 +327,9 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
         db_not_done=[r["part_id"] for r in rows if r["state"] != "done"],
         plc_results=len(plc), db_vs_plc_mismatch=db_vs_plc_mismatch, outcome_vs_db_mismatch=outcome_vs_db,
         wall_s=wall, s_per_part=wall / max(n, 1), plan_s=t_plan, plan=str(plan_path), db=str(db),
+        certified=plan.certified, remeasure_modes=dict(Counter(
+            (m["quality"] and json.loads(m["quality"]).get("remeasure", {}).get("mode")) or "-"
+            for m in meas if m["attempt"] > 0)),
         cycle_median_ms=1e3 * float(np.median([o.cycle_time_s for o in outcomes])) if outcomes else math.nan,
         cycle_max_ms=1e3 * float(max(o.cycle_time_s for o in outcomes)) if outcomes else math.nan)
 
@@ -356,15 +395,46 @@ def main(argv=None) -> int:
                     help="relative sd of the parts' true size (default: viper run's, 0.0015)")
     ap.add_argument("--replan", action="store_true", help="recompute the cached plan")
     ap.add_argument("--quiet", action="store_true", help="no per-part lines")
+    ap.add_argument("--study", type=int, default=0, metavar="N",
+                    help="certify the plan first with `viper study --repeats N` (default: run the plan as planned)")
+    ap.add_argument("--json", action="store_true", help="print the run's counts and predictions as JSON")
     a = ap.parse_args(argv)
     if a.parts < 1:
         print(f"truth_run: --parts must be >= 1, got {a.parts}", file=sys.stderr)
         return 2
     f = truth_run(a.parts, recipe=Path(a.recipe), cell=Path(a.cell), out=Path(a.out), seed=a.seed,
-                  scale_sd=a.scale_sd, replan=a.replan, quiet=a.quiet)
+                  scale_sd=a.scale_sd, replan=a.replan, quiet=a.quiet or a.json, study_repeats=a.study)
+    if a.json:
+        print(format_figures(f), file=sys.stderr)        # the full figures, for the record
+        print(json.dumps(json_figures(f), indent=1))
+        return 0
     print("=" * 72)
     print(format_figures(f))
     return 0
+
+
+def json_figures(f: dict) -> dict:
+    """The issue-13 keys: counts of the run and the rule's predictions. predicted_false_rejects
+    = parts x the exact per-part false-reject risk (common scale); binomial_p_false_rejects =
+    two-sided binomial p-value of the observed count at that risk; per_entity planned_sd_mm
+    = RMS of the stored rows' decision sd (certified when the plan is), observed_sd_mm = sd
+    of measured - true over every ok record."""
+    def clean(v):
+        return v if not isinstance(v, float) or math.isfinite(v) else None
+    return {
+        "parts": f["parts"], "conforming": f["parts"] - f["true_nonconforming"],
+        "false_accepts": f["false_accepts"], "false_rejects": f["false_reject_count"],
+        "predicted_false_rejects": f["binomial_fr"]["expected"],
+        "predicted_false_accepts": f["binomial_fa"]["expected"],
+        "binomial_p_false_rejects": f["binomial_fr"]["p_two_sided"],
+        "binomial_p_false_accepts": f["binomial_fa"]["p_two_sided"],
+        "certified": f["certified"], "scale_sd": f["scale_sd"], "ended_by": f["ended_by"],
+        "result_codes": f["result_codes"], "remeasure_modes": f["remeasure_modes"],
+        "per_entity": {k: {"planned_sd_mm": clean(e["planned_sd_mm"]), "observed_sd_mm": clean(e["sd_mm"]),
+                           "mean_error_mm": clean(e["mean_mm"]), "n": e["n"]}
+                       for k, e in f["measurement_error"].items()},
+        "wall_s": f["wall_s"], "plan": f["plan"],
+    }
 
 
 if __name__ == "__main__":

@@ -565,3 +565,39 @@ def correlated_rule_risks(nominal_mm: float, tolerance_mm: float, threshold: flo
         p_accept=float(np.sum(pt * p_acc_t)),
         p_undecided_first=float(np.sum(pt * u)),
         acceptance_zone_mm=zone_t, max_remeasure=int(max_remeasure))
+
+
+def accept_given_true(true_mm, nominal_mm: float, tolerance_mm: float, threshold: float, split: ErrorSplit,
+                      max_remeasure: int = 0, mode: str | None = None, single=None,
+                      cells_per_tolerance: int = 400, n_shared: int = 241) -> np.ndarray:
+    """P(the rule accepts | true length) for every value of ``true_mm`` (array), the rule of
+    :func:`correlated_rule_risks`: g(c) (:func:`_acceptance_by_c`) on a grid of c = true +
+    mean + shared error, interpolated, and averaged over the shared error (Gaussian, cell
+    weights from its CDF over +-8 sd in ``n_shared`` cells)."""
+    t = check_threshold(threshold)
+    tol = check_tolerance(tolerance_mm)
+    mode = mode or split.remeasure_mode()
+    if mode == NEXT_SETTING:
+        mode = IN_PLACE
+    ss, sj = split.components(mode)
+    T = np.asarray(true_mm, dtype=float)
+    flat = T.ravel()
+    sd = split.sd_mm
+    if ss > 0:
+        z = np.linspace(-8.0, 8.0, n_shared + 1)
+        w = np.diff(special.ndtr(z))
+        w /= w.sum()
+        S = ss * (z[:-1] + z[1:]) / 2
+    else:
+        w, S = np.ones(1), np.zeros(1)
+    h = min([2 * tol / cells_per_tolerance] + [x / 20 for x in (sd, sj) if x > 0])
+    reach = 9 * max(sd, h) + 9 * sj * math.sqrt(max_remeasure + 1)
+    lo = max(flat.min() + split.mean_mm + S[0], nominal_mm - tol - reach)
+    hi = min(flat.max() + split.mean_mm + S[-1], nominal_mm + tol + reach)
+    out = np.zeros(flat.size)
+    if hi > lo:
+        c = np.arange(lo - h, hi + 2 * h, h)
+        g, _ = _acceptance_by_c(c, nominal_mm, tol, t, split, mode, max_remeasure, single)
+        x = flat[:, None] + split.mean_mm + S[None, :]
+        out = np.interp(x, c, g, left=0.0, right=0.0) @ w
+    return np.clip(out, 0.0, 1.0).reshape(T.shape)

@@ -98,3 +98,34 @@ def test_modes_and_fallback():
     assert isinstance(d2, dc.QuantileTable) and d2.mean == pytest.approx(0.001)
     with pytest.raises(ValueError, match="independent_sd_mm"):
         dc.ErrorSplit(0.0, 0.0, 0.0, -1.0)
+
+
+def test_accept_given_true_matches_the_risks_and_a_monte_carlo():
+    nominal, tol, t, prior_sd = 50.0, 0.012, 0.95, 0.01
+    split = dc.ErrorSplit(0.0005, 0.003, 0.0, 0.003)
+    # at three true lengths: against a Monte Carlo of the rule (prior_sd 0 pins T)
+    rng = np.random.default_rng(8)
+    for T in (49.990, 50.004, 50.011):
+        got = float(dc.accept_given_true(np.array([T]), nominal, tol, t, split, 2, mode=dc.IN_PLACE)[0])
+        n = 200_000
+        S = rng.normal(0, 0.003, n)
+        tot = np.zeros(n)
+        acc = np.zeros(n, bool)
+        open_ = np.ones(n, bool)
+        for k in range(1, 4):
+            tot += rng.normal(0, 0.003, n)
+            xbar = T + 0.0005 + S + tot / k
+            sdk = math.sqrt(0.003 ** 2 + 0.003 ** 2 / k)
+            pc = stats.norm.cdf(xbar - nominal + tol, 0.0005, sdk) - stats.norm.cdf(xbar - nominal - tol, 0.0005, sdk)
+            a, r = open_ & (pc >= t), open_ & (1 - pc >= t)
+            acc |= a
+            open_ &= ~(a | r)
+        mc = acc.mean()
+        assert abs(got - mc) <= 4 * math.sqrt(max(mc * (1 - mc), 1e-6) / n) + 1e-3, (T, got, mc)
+    # integrated over the prior it gives correlated_rule_risks' P(accept)
+    z = np.linspace(-8, 8, 4001)
+    Tg = nominal + prior_sd * z
+    w = stats.norm.pdf(z) * (z[1] - z[0])
+    pa = float(np.sum(w * dc.accept_given_true(Tg, nominal, tol, t, split, 2)))
+    r = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split, 2)
+    assert pa == pytest.approx(r.p_accept, rel=5e-3)
