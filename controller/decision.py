@@ -418,11 +418,15 @@ class ErrorSplit:
 def split_from_fields(mean_mm: float, sd_mm: float, shared_sd_mm: float | None = None,
                       independent_sd_mm: float | None = None, budget: dict | None = None,
                       source: str = "planned") -> ErrorSplit:
-    """The split of a plan's error model. ``shared_sd_mm`` / ``independent_sd_mm`` (the
-    planner's: common to repeated looks at the same setting, and drawn per look) when
-    given; the part of the shared one that moving away and back draws anew is the
-    budget's robot-repeatability term (budget names containing 'repeatab'), capped at the
-    shared sd. Without a split the whole error is shared (:meth:`ErrorSplit.all_shared`)."""
+    """The split of a plan's error model, in the planner's terms (docs/planning.md, "The
+    capability record"): ``shared_sd_mm`` is common to every look at the setting, also after
+    moving away and back (robot_systematic, quantization, lens, calibration);
+    ``independent_sd_mm`` is new at every look that moves away and back
+    (robot_repeatability, localisation). Of the independent part, the budget's
+    robot-repeatability term (names containing 'repeatab', capped at independent_sd_mm) is
+    shared by looks taken without moving (M); the rest is new at every capture (I). A
+    missing one of the two is what sd_mm leaves. Without either the whole error is shared
+    (:meth:`ErrorSplit.all_shared`)."""
     if shared_sd_mm is None and independent_sd_mm is None:
         return ErrorSplit.all_shared(mean_mm, sd_mm)
     shared = float(shared_sd_mm) if shared_sd_mm is not None else math.sqrt(
@@ -433,9 +437,9 @@ def split_from_fields(mean_mm: float, sd_mm: float, shared_sd_mm: float | None =
     for name, v in (budget or {}).items():
         if "repeatab" in str(name).lower():
             move = math.hypot(move, float(v))
-    move = min(move, shared)
-    fixed = math.sqrt(max(shared ** 2 - move ** 2, 0.0))
-    return ErrorSplit(float(mean_mm), fixed, move, indep, source)
+    move = min(move, indep)
+    per_capture = math.sqrt(max(indep ** 2 - move ** 2, 0.0))
+    return ErrorSplit(float(mean_mm), shared, move, per_capture, source)
 
 
 def _acceptance_by_c(c: np.ndarray, nominal_mm: float, tol: float, t: float, split: ErrorSplit,

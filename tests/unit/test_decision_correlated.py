@@ -90,9 +90,13 @@ def test_modes_and_fallback():
     assert dc.ErrorSplit(0.0, 0.001, 0.0, 0.01).remeasure_mode() == dc.IN_PLACE
     s = dc.split_from_fields(0.001, 0.01)
     assert s.source == "all-shared fallback" and s.shared_sd_mm == pytest.approx(0.01)
+    # the planner's terms: shared = common also after moving away and back; independent =
+    # new after moving away and back, of which robot_repeatability stays with a look in place
     s = dc.split_from_fields(0.0, 0.01, shared_sd_mm=0.008, independent_sd_mm=0.006,
                              budget={"robot_repeatability": 0.005, "robot_systematic": 0.006})
-    assert s.move_sd_mm == pytest.approx(0.005) and s.fixed_sd_mm == pytest.approx(math.sqrt(0.008**2 - 0.005**2))
+    assert s.fixed_sd_mm == pytest.approx(0.008) and s.move_sd_mm == pytest.approx(0.005)
+    assert s.independent_sd_mm == pytest.approx(math.sqrt(0.006**2 - 0.005**2))
+    assert s.sd_mm == pytest.approx(0.01) and s.source == "planned"
     q = dc.QuantileTable([0.01, 0.5, 0.99], [-0.02, 0.0, 0.03], mean=0.001)
     d2 = s.distribution_of_mean(2, dc.IN_PLACE, q)
     assert isinstance(d2, dc.QuantileTable) and d2.mean == pytest.approx(0.001)

@@ -150,3 +150,26 @@ def test_study_certified_distribution_is_the_predictive_t():
     one = st.Cell(0, "e")
     one.add("tour", 0.01)
     assert st.fit_cell(one, 0.05, 0.0, 0.01)["certified"] is None
+
+
+def test_split_from_the_planners_capability_record():
+    d = make_plan_dict()
+    d["model"]["capability"] = {"certified": False, "entities": {"width": {
+        "setting": 0, "sd_mm": 0.002, "shared_sd_mm": 0.0012, "independent_sd_mm": 0.0016,
+        "budget": {"robot_repeatability": 0.001, "robot_systematic": 0.0012, "localisation": 0.00125}}}}
+    plan = Plan.from_dict(copy.deepcopy(d))
+    sp = plan.settings[0].entities["width"].decision_split
+    assert sp.source == "planned" and sp.fixed_sd_mm == pytest.approx(0.0012)
+    assert sp.move_sd_mm == pytest.approx(0.001)
+    assert sp.independent_sd_mm == pytest.approx(math.sqrt(0.0016 ** 2 - 0.001 ** 2))
+    assert plan.settings[1].entities["height"].decision_split.source == "all-shared fallback"
+    # the record stays under model: the settings' layout (and what to_dict writes) is unchanged
+    assert "shared_sd_mm" not in plan.to_dict()["settings"][0]["entities"]["width"]
+    d["model"]["capability"]["entities"]["width"]["setting"] = 1
+    with pytest.raises(ConfigError) as ei:
+        Plan.from_dict(d, "p.yaml")
+    assert ei.value.field == "model.capability.entities.width.setting"
+    d["model"]["capability"]["entities"]["width"].update(setting=0, shared_sd_mm=-0.1)
+    with pytest.raises(ConfigError) as ei:
+        Plan.from_dict(d, "p.yaml")
+    assert ei.value.field == "model.capability.entities.width.shared_sd_mm"
