@@ -117,6 +117,12 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
         seen.add(key)
         if m["attempt"] == 0 and m["ok"] and m["length_mm"] is not None:
             finals.setdefault(m["entity"], []).append(m)
+    modes: dict[str, dict[str, int]] = {}          # entity -> re-measure mode -> looks
+    for m in ms:
+        note = (m.get("quality") or {}).get("remeasure") if isinstance(m.get("quality"), dict) else None
+        if note:                                   # a repeated look at a setting (cycle rule)
+            modes.setdefault(m["entity"], {}).setdefault(note["mode"], 0)
+            modes[m["entity"]][note["mode"]] += 1
     entities: dict[str, Any] = {}
     for name, rows in finals.items():
         nominal, tol = rows[-1]["nominal_mm"], rows[-1]["tolerance_mm"]
@@ -167,7 +173,7 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
             n_out_of_tolerance_measured=int(np.sum((x < lsl) | (x > usl))),
             planned_mean_mm=planned_mean, planned_sd_mm=planned_sd,
             type1=type1, production=cap, production_vs_planned=prod_vs, drift_flag=bool(drift),
-            risks=risks)
+            risks=risks, remeasure_modes=modes.get(name, {}))
     summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
                    by_result_code=by_code, since=since,
                    first_start=parts[0]["started_at"] if parts else None,
@@ -273,6 +279,8 @@ def format_summary(rep: Report) -> str:
             ref = "nominal" if g["reference_is_nominal"] else f"{g['reference_mm']:g} mm"
             lines.append(f"  type-1 part {pid}: n {g['n']}, Cg {g['cg']:.2f}, Cgk {g['cgk']:.2f} "
                          f"(reference {ref}), observed/planned sd {g['vs_planned']['ratio']:.2f}")
+        if e.get("remeasure_modes"):
+            lines.append("  re-measure looks: " + ", ".join(f"{k} {v}" for k, v in sorted(e["remeasure_modes"].items())))
         r = e["risks"]
         if r and "false_accept" in r:
             lines.append(f"  rule risks: false accept {r['false_accept']:.2e}, false reject "

@@ -171,10 +171,12 @@ class FakePlc:
         #                                      stay up for this many reads of start (ack already 0)
         self._hold = 0
         self._rearm = False
+        self.presented = 0                   # presentations so far (a part id may come again)
         self._present_next()
 
     def _present_next(self):
         if self.parts:
+            self.presented += 1
             self.current = self.parts.pop(0)
             self.sig.update(part_present=1, start=1, part_id=self.current.part_id, ack=0)
             if self.on_present:
@@ -257,9 +259,9 @@ class FakeCell:
 class FakeMeasure:
     """measure(frame, setting): truth of the part in the station + an error as the plan
     describes it: with a split (shared_sd_mm / independent_sd_mm), a shared part drawn
-    once per (part, setting, entity) plus a part drawn per call; without one the whole
-    error is shared (drawn once per part, setting and entity from the setting's
-    distribution), as the decision then assumes."""
+    once per (presentation of a part, setting, entity) plus a part drawn per call; without
+    one the whole error is shared (drawn once per presentation, setting and entity from the
+    setting's distribution), as the decision then assumes."""
 
     def __init__(self, cell: FakeCell, rng: np.random.Generator, px_per_mm: float = 50.0):
         self.cell = cell
@@ -280,7 +282,7 @@ class FakeMeasure:
                     out[name] = forced
                     continue
             split = se.decision_split
-            key = (part.part_id, setting.index, name)
+            key = (self.cell.plc.presented, setting.index, name)     # this presentation of the part
             if split.source == "all-shared fallback":
                 if key not in self.shared:
                     dist = se.error.distribution

@@ -114,3 +114,18 @@ def test_parse_since():
     assert cmd_report.parse_since("2h", now=10_000.0) == 10_000.0 - 7200
     assert cmd_report.parse_since(None) is None
     assert math.isfinite(cmd_report.parse_since("2026-12-01T08:00"))
+
+
+def test_report_counts_the_remeasure_modes(tmp_path, rng):
+    from controller.measure.records import EntityMeasurement
+    parts = [FakePart(1, {"width": 25.01, "height": 12.0})]
+    cell = FakeCell(parts, rng)
+    plan = Plan.from_dict(make_plan_dict())
+    meas = FakeMeasure(cell, rng)
+    meas.hook = lambda e, s: EntityMeasurement(True, 0.0, 25.0105, {}) if e == "width" else None
+    with ResultsStore(tmp_path / "r.db") as store:
+        run_parts(cell, plan, None, store, meas, 1, config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2,
+                                                                        max_remeasure=2))
+        rep = build_report(store)
+    assert rep.summary["entities"]["width"]["remeasure_modes"] == {"in_place": 2}
+    assert rep.summary["entities"]["height"]["remeasure_modes"] == {}
