@@ -523,7 +523,10 @@ def correlated_rule_risks(nominal_mm: float, tolerance_mm: float, threshold: flo
     eps = 1e-10
     t_lo, t_hi = quantile(prior, eps), quantile(prior, 1 - eps)
     p_scale = max(quantile(prior, 0.8413) - quantile(prior, 0.1587), 0.0) / 2
-    scales = [2 * tol / cells_per_tolerance] + [s / 20 for s in (ss, p_scale, sd) if s > 0]
+    # a shared part below 1/20 of the error's sd is resolved by no grid that matters here: the
+    # step follows the tolerance, the prior and the whole error (the CDF cell weights put a
+    # narrow shared part into one or two cells)
+    scales = [2 * tol / cells_per_tolerance] + [s / 20 for s in (ss, p_scale, sd) if s > sd / 20]
     h = min(scales)
     n_tol = max(int(math.ceil(2 * tol / h)), 1)
     h = 2 * tol / n_tol

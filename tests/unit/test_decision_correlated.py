@@ -133,3 +133,13 @@ def test_accept_given_true_matches_the_risks_and_a_monte_carlo():
     pa = float(np.sum(w * dc.accept_given_true(Tg, nominal, tol, t, split, 2)))
     r = dc.correlated_rule_risks(nominal, tol, t, dc.Gaussian(nominal, prior_sd), split, 2)
     assert pa == pytest.approx(r.p_accept, rel=5e-3)
+
+
+def test_a_nearly_vanishing_shared_part_does_not_blow_up_the_grid():
+    # a certified split where moving away and back draws nearly all of the error anew
+    nominal, tol, t, prior = 200.0, 0.5, 0.95, dc.Gaussian(200.0, 0.3)
+    tiny = dc.ErrorSplit(-0.02, 1e-7, 0.0415, 0.002)
+    zero = dc.ErrorSplit(-0.02, 0.0, 0.0415, 0.002)
+    a = dc.correlated_rule_risks(nominal, tol, t, prior, tiny, 2, mode=dc.MOVE_AWAY)
+    b = dc.correlated_rule_risks(nominal, tol, t, prior, zero, 2, mode=dc.MOVE_AWAY)
+    assert a.false_reject == pytest.approx(b.false_reject, rel=1e-3, abs=1e-6)
