@@ -73,6 +73,9 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
     raw = _load_raw(src)
     raw.pop("certification", None)
     raw.pop("plan_digest", None)
+    cap = (raw.get("model") or {}).get("capability")
+    if isinstance(cap, dict) and "certified" in cap:      # the planner's record says so too
+        cap["certified"] = True                            # (docs/planning.md)
     block = dict(block, certifies=Plan.from_dict(raw, str(src)).uncertified_digest())
     raw["certification"] = block
     plan = Plan.from_dict(raw, str(dst))

@@ -107,6 +107,12 @@ def test_certify_plan_file_writes_a_loadable_certified_plan(tmp_path):
     plan = Plan.load(out)
     assert plan.certified and plan.plan_digest == digest == plan.content_digest()
     assert plan.certification["certifies"] == Plan.load(src).uncertified_digest()
+    # the planner's capability record is marked certified too
+    d = make_plan_dict()
+    d["model"]["capability"] = {"certified": False, "entities": {}}
+    src.write_text(yaml.safe_dump(d))
+    certify_plan_file(src, out, {k: v for k, v in block.items() if k != "certifies"})
+    assert Plan.load(out).model["capability"]["certified"] is True and Plan.load(out).certified
     # certifying again replaces the block
     digest2 = certify_plan_file(out, out, dict(block, n=12))
     assert Plan.load(out).certification["n"] == 12 and digest2 != digest
