@@ -10,10 +10,11 @@ has a gauge study, else the planner's, else all shared). So:
   stays) or **moving away and back** (a retract of ``CycleConfig.remeasure_away_mm``
   along the flange's -z, then the setting again) only where that draws the robot's
   repeatability anew and so lowers the mean's sd (ErrorSplit.remeasure_mode);
-- where neither helps (the error is nearly all shared, e.g. a plan without a split) it
-  goes to the next-best setting measuring the entity, judged on its own; with no other
-  setting it captures again in place (the cheapest look; the mean is then judged with the
-  full sd, which is conservative).
+- where neither helps by the split (the error is nearly all shared, e.g. a plan without a
+  split) it goes to the next-best setting measuring the entity; with no other setting it
+  moves away and back: the split counts on nothing from that look (the mean is judged with
+  the full sd, which is conservative), but of the physical choices it is the one most
+  likely to draw part of the error anew (the robot's repeatability).
 
 The mode taken is written into the measurement row (``quality.remeasure``: mode, looks
 averaged, mean length, sd decided with).
@@ -36,9 +37,9 @@ def choose(plan, name: str, rnd: int, usable) -> tuple | None:
     if mode != decision.NEXT_SETTING:
         return best, mode
     if len(cands) == 1:
-        return best, decision.IN_PLACE
+        return best, decision.MOVE_AWAY
     s = cands[(rnd + 1) % len(cands)]
-    return s, decision.IN_PLACE if s.index == best.index else decision.NEXT_SETTING
+    return s, decision.MOVE_AWAY if s.index == best.index else decision.NEXT_SETTING
 
 
 def away_pose(base_T_tcp: np.ndarray, away_mm: float) -> np.ndarray:

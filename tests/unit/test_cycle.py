@@ -278,13 +278,14 @@ def test_undecided_remeasures_then_rejects(rng, store):
     assert o.worst_entity.entity == "width"
     assert o.settings_run == 2 + CFG.max_remeasure
     # the plan has no error split: all shared, one setting measures width -> the first
-    # re-measure moves back to it, the second captures again in place (no move: the looks
-    # would share all of their error anyway); each re-look is decided on the looks' mean
-    assert cell.robot.calls.count("move") == 3
+    # re-measure moves back to it (the arm is at the other setting), the second moves away
+    # and back (2 moves); each re-look is decided on the mean of the looks, with the full sd
+    assert cell.robot.calls.count("move") == 2 + 1 + 2
     ms = [m for m in store.measurements() if m["entity"] == "width"]
     notes = [(m["quality"] or {}).get("remeasure") for m in ms]
     assert notes[0] is None and [n["looks"] for n in notes[1:]] == [2, 3]
-    assert all(n["mode"] == "in_place" and n["split"] == "all-shared fallback" for n in notes[1:])
+    assert all(n["mode"] == "move_away" and n["split"] == "all-shared fallback" for n in notes[1:])
+    assert all(n["decision_sd_mm"] == pytest.approx(0.002) for n in notes[1:])
 
 
 def test_remeasure_accepts_when_second_look_is_clear(rng, store):

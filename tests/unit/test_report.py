@@ -127,5 +127,5 @@ def test_report_counts_the_remeasure_modes(tmp_path, rng):
         run_parts(cell, plan, None, store, meas, 1, config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2,
                                                                         max_remeasure=2))
         rep = build_report(store)
-    assert rep.summary["entities"]["width"]["remeasure_modes"] == {"in_place": 2}
+    assert rep.summary["entities"]["width"]["remeasure_modes"] == {"move_away": 2}
     assert rep.summary["entities"]["height"]["remeasure_modes"] == {}
