@@ -27,7 +27,13 @@ def test_viper_run_stepped_block_measures_every_entity_and_agrees_with_the_truth
     assert code in (0, 1), out
     m = re.search(r"against the simulated truth: (\d+)/(\d+) verdicts right, (\d+) false accept", out)
     assert m, out
-    assert m.group(1) == m.group(2) == "3" and m.group(3) == "0", out
+    # no false accept; the plan is not certified, so the rule decides with the planned
+    # distribution and, having no split, counts on nothing from a re-measure (the mean of the
+    # looks is judged with the full planned sd): a good part near a limit may stay undecided
+    # (REJECT_UNDECIDED), never be rejected as out of tolerance
+    assert m.group(2) == "3" and m.group(3) == "0", out
+    n_fr = 3 - int(m.group(1))
+    assert n_fr <= 1, out
 
     r = load_recipe(RECIPE)
     pm = mesh_from_recipe(r)
@@ -39,6 +45,9 @@ def test_viper_run_stepped_block_measures_every_entity_and_agrees_with_the_truth
     rows = [dict(x) for x in con.execute(
         "SELECT p.part_id, m.* FROM measurements m JOIN parts p ON p.id = m.part_row")]
     assert {x["entity"] for x in rows} == {e.name for e in r.entities}
+    for p in con.execute("SELECT part_id, verdict, result_name FROM parts"):
+        if p["verdict"] != "pass" and all(supply.conforms(int(p["part_id"])).values()):
+            assert p["result_name"] == "REJECT_UNDECIDED", dict(p)
     for x in rows:
         assert x["ok"], (x["entity"], x["reason"])               # no failed measurement
         truth = supply.true_lengths(int(x["part_id"]))[x["entity"]]
