@@ -69,6 +69,7 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
     """Write the plan ``src`` with ``block`` as its certification to ``dst`` (digest
     recomputed); returns the new plan digest."""
     from controller.plan_model import Plan
+    from planner.plan import content_digest
 
     raw = _load_raw(src)
     raw.pop("certification", None)
@@ -76,10 +77,10 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
     cap = (raw.get("model") or {}).get("capability")
     if isinstance(cap, dict) and "certified" in cap:      # the planner's record says so too
         cap["certified"] = True                            # (docs/planning.md)
-    block = dict(block, certifies=Plan.from_dict(raw, str(src)).uncertified_digest())
+    block = dict(block, certifies=content_digest(raw))      # the plan file without the block
     raw["certification"] = block
-    plan = Plan.from_dict(raw, str(dst))
-    raw["plan_digest"] = plan.content_digest()
+    raw["plan_digest"] = content_digest(raw)                # what Plan.load checks
+    Plan.from_dict(raw, str(dst))                           # the certified plan loads
     text = (json.dumps(raw, indent=1) + "\n" if dst.suffix.lower() == ".json"
             else yaml.safe_dump(raw, sort_keys=False, default_flow_style=None, width=120))
     tmp = dst.with_name(dst.name + ".tmp")
@@ -92,7 +93,8 @@ def run(args) -> int:
     from controller.cli import run as run_cmd
     from controller.measure import study as st
     from controller.measure.engine import make_measure
-    from controller.plan_model import Plan, check_plan_for_recipe
+    from controller.plan_checks import check_camera, check_plan
+    from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from controller.sequencer.cycle import CycleConfig
     from controller.sequencer.engine import RunEngine
@@ -109,10 +111,11 @@ def run(args) -> int:
     cell_cfg = load_cell_config(cell_path)
     plan_path = Path(args.plan)
     plan = Plan.load(plan_path)
-    # refused before motion: another recipe, another cell geometry, another camera
-    check_plan_for_recipe(plan, recipe.digest, str(plan_path))
-    run_cmd._check_camera(recipe, cell_cfg)
+    # refused before motion, through viper run's gate: another camera, another cell geometry,
+    # another recipe (digest, entities, tolerances), set-points outside the cell
+    check_camera(recipe, cell_cfg)
     run_cmd._check_plan_cell(plan, cell_cfg, str(plan_path))
+    plan = check_plan(plan, recipe, cell_cfg, str(plan_path))
     virtual = cell_cfg.camera.backend == "sim"
     masters = _masters(args.master, plan)
     if virtual and masters:
@@ -158,7 +161,7 @@ def run(args) -> int:
     try:
         engine.to_execute()
         engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=virtual, on_look=on_look,
-                         on_repeat=on_repeat))
+                         on_repeat=on_repeat, clock=engine.clock))
         engine.complete_execute("gauge study done")
     except StudyAborted as e:
         print(f"viper: study stopped: {e}; the plan was not changed", file=sys.stderr)

@@ -6,15 +6,18 @@ Per repeat, for every planned setting in the plan's order, three looks of its en
 (capture again, nothing moves) and ``away`` (retract ``cfg.remeasure_away_mm`` along the
 flange's -z, come back, capture): what a repeated look shares and what it draws anew.
 
-Parts come through the PLC handshake, as in production: wait for part_present + start
-(``cfg.part_timeout_s``), read the part id, busy; after its looks the part is reported
-**fail** with REJECT_UNDECIDED (a study part is never released as good), acknowledged,
-and the PLC re-arms. ``new_part_each_repeat``: a virtual study takes a new simulated
+Parts come through the PLC handshake, as in production (cycle.py's trigger, arm and
+report steps): the trigger's consistent read, part id echo and inspection id, busy; after
+its looks the part is reported **fail** with REJECT_UNDECIDED (a study part is never
+released as good), acknowledged, and the PLC re-arms. A study part is not a results-store
+row, so its inspection ids come from their own range (``STUDY_ID_BASE`` + a per-study
+offset). ``new_part_each_repeat``: a virtual study takes a new simulated
 part per repeat (sampled part); a type-1 study measures the one master part N times.
 """
 from __future__ import annotations
 
 import math
+import time
 
 from controller.sequencer import messages as msgs
 from controller.sequencer import remeasure
@@ -25,26 +28,43 @@ class StudyAborted(Exception):
     """The study could not go on (no part presented, no acknowledge); the message says why."""
 
 
-def _handshake_in(sig, cfg):
-    ok = yield msgs.wait_signal({sig["part_present"]: True, sig["start"]: True, sig["ack"]: False},
-                                timeout=cfg.part_timeout_s, on_timeout="return")
-    if not ok:
+# A study part is no results-store row: its inspection ids come from their own range of the
+# 32-bit register, distinct per study (seconds since the epoch) and repeat, never 0.
+STUDY_ID_BASE = 0x40000000
+
+
+def study_inspection_ids(now_s: float, repeats: int) -> list[int]:
+    base = STUDY_ID_BASE + (int(now_s) * 64) % (0x3FFFFFFF - 64 - max(repeats, 1))
+    return [base + 1 + k for k in range(repeats)]
+
+
+def _handshake_in(cfg, iid: int):
+    """Outputs at rest, the trigger (one consistent read), then the station takes it (part id
+    echo, inspection id, busy) as in production (controller/sequencer/cycle.py)."""
+    from controller.sequencer import cycle as cy
+
+    sig = cfg.signals
+    yield msgs.write(cfg.rest_outputs())
+    snap = yield msgs.wait_signal({sig["part_present"]: True, sig["start"]: True, sig["ack"]: False},
+                                  timeout=cfg.part_timeout_s, on_timeout="return", also=(sig["part_id_in"],))
+    if not snap:
         raise StudyAborted(f"no part presented within {cfg.part_timeout_s:g} s")
-    pid = yield msgs.read(sig["part_id_in"])
-    yield msgs.write({sig["busy"]: True, sig["result_valid"]: False})
-    return pid
+    trig = cy._Trigger(cfg, snap)
+    yield from cy._arm(cfg, trig, iid)
+    return trig
 
 
-def _handshake_out(sig, cfg):
-    code = int(ResultCode.REJECT_UNDECIDED)
-    yield msgs.write({sig["pass"]: False, sig["fail"]: True, sig["result_code"]: code})
-    yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
-    acked = yield msgs.wait_signal({sig["ack"]: True}, timeout=cfg.ack_timeout_s, on_timeout="return")
-    yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
-    if not acked:
-        raise StudyAborted(f"the PLC did not acknowledge within {cfg.ack_timeout_s:g} s")
-    # the PLC drops start before it presents the next part
-    yield msgs.wait_signal({sig["start"]: False}, timeout=cfg.part_timeout_s, on_timeout="return")
+def _handshake_out(cfg, trig, iid: int, clock):
+    """Report the study part as a reject (REJECT_UNDECIDED), wait for the acknowledge and the
+    PLC's re-arm, as production does."""
+    from controller.sequencer import cycle as cy
+
+    rep = yield from cy._report_to_plc(cfg, trig, iid, "reject", ResultCode.REJECT_UNDECIDED, clock)
+    if not rep.acked:
+        why = rep.withdrawn or (getattr(rep.error, "reason", None) or str(rep.error) if rep.error else "no acknowledge")
+        raise StudyAborted(f"the PLC did not take the study part's result: {why}")
+    if not (yield from cy._rearmed(cfg, trig.part_id)):
+        raise StudyAborted(f"the PLC did not re-arm (start stayed 1) within {cfg.part_timeout_s:g} s")
 
 
 def _move_lens(setting, cfg, pose=None):
@@ -58,29 +78,30 @@ def _look(setting, cfg):
     return (yield msgs.measure(frame, setting))
 
 
-def study(plan, cfg, repeats: int, *, new_part_each_repeat: bool = True, on_look=None, on_repeat=None):
+def study(plan, cfg, repeats: int, *, new_part_each_repeat: bool = True, on_look=None, on_repeat=None,
+          clock=time.monotonic, inspection_ids=None):
     """Plan: ``repeats`` rounds of the three looks at every setting. ``on_look(repeat,
     part_id, setting, look, results)`` gets every measurement ({entity: EntityMeasurement});
-    ``on_repeat(repeat)`` after each round. Returns the number of rounds done."""
-    sig = cfg.signals
-    pid = None
+    ``on_repeat(repeat)`` after each round. ``clock``: the engine's. Returns the rounds done."""
+    ids = inspection_ids or study_inspection_ids(time.time(), repeats)
+    trig = None
     for r in range(repeats):
         if new_part_each_repeat or r == 0:
-            pid = yield from _handshake_in(sig, cfg)
+            trig = yield from _handshake_in(cfg, ids[r])
         for setting in plan.settings:
             yield from _move_lens(setting, cfg)
             yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
                                 focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, pid, setting, "tour", res)
+            on_look and on_look(r, trig.part_id, setting, "tour", res)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, pid, setting, "in_place", res)
+            on_look and on_look(r, trig.part_id, setting, "in_place", res)
             yield from _move_lens(setting, cfg, remeasure.away_pose(setting.base_T_tcp, cfg.remeasure_away_mm))
             yield from _move_lens(setting, cfg)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, pid, setting, "away", res)
+            on_look and on_look(r, trig.part_id, setting, "away", res)
         if new_part_each_repeat or r == repeats - 1:
-            yield from _handshake_out(sig, cfg)
+            yield from _handshake_out(cfg, trig, ids[r], clock)
         on_repeat and on_repeat(r)
     return repeats
 
