@@ -429,10 +429,14 @@ def split_from_fields(mean_mm: float, sd_mm: float, shared_sd_mm: float | None =
     (:meth:`ErrorSplit.all_shared`)."""
     if shared_sd_mm is None and independent_sd_mm is None:
         return ErrorSplit.all_shared(mean_mm, sd_mm)
-    shared = float(shared_sd_mm) if shared_sd_mm is not None else math.sqrt(
-        max(sd_mm ** 2 - float(independent_sd_mm) ** 2, 0.0))
-    indep = float(independent_sd_mm) if independent_sd_mm is not None else math.sqrt(
-        max(sd_mm ** 2 - shared ** 2, 0.0))
+    if shared_sd_mm is not None:
+        shared = float(shared_sd_mm)
+        indep = float(independent_sd_mm) if independent_sd_mm is not None else math.sqrt(
+            max(sd_mm ** 2 - shared ** 2, 0.0))
+    else:
+        assert independent_sd_mm is not None
+        indep = float(independent_sd_mm)
+        shared = math.sqrt(max(sd_mm ** 2 - indep ** 2, 0.0))
     move = 0.0
     for name, v in (budget or {}).items():
         if "repeatab" in str(name).lower():

@@ -445,7 +445,7 @@ def _with_capability(r: _R, settings: list, cap) -> list:
         s = by_index.get(idx)
         if s is None or str(name) not in s.entities:
             r.fail(f + ".setting", f"setting {idx} of the plan does not measure {name!r}")
-        fields_ = {}
+        fields_: dict[str, Any] = {}
         for k in ("shared_sd_mm", "independent_sd_mm"):
             if rec.get(k) is not None:
                 fields_[k] = r.number(rec[k], f"{f}.{k}", lo=0)

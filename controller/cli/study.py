@@ -217,11 +217,11 @@ def run(args) -> int:
     else:
         print(f"{'entity':12} {'set':>3} {'n':>3} {'planned sd':>11} {'observed sd':>12} {'ratio':>6} "
               f"{'bias':>9} {'Cg':>6} {'Cgk':>6} {'SW p':>6} {'certified sd':>13}")
-        for name, e in per_entity.items():
-            print(f"{name:12} {e['setting']:>3} {e['n']:>3} {_num(e['planned_sd_mm'], 11, 5)} "
-                  f"{_num(e['observed_sd_mm'], 12, 5)} {_num(e['ratio'], 6, 2)} {_num(e['bias_mm'], 9, 5)} "
-                  f"{_num(e['cg'], 6, 2)} {_num(e['cgk'], 6, 2)} {_num(e['gof_p'], 6, 2)} "
-                  f"{_num(e['certified_sd_mm'], 13, 5)}")
+        for name, ent in per_entity.items():
+            print(f"{name:12} {ent['setting']:>3} {ent['n']:>3} {_num(ent['planned_sd_mm'], 11, 5)} "
+                  f"{_num(ent['observed_sd_mm'], 12, 5)} {_num(ent['ratio'], 6, 2)} {_num(ent['bias_mm'], 9, 5)} "
+                  f"{_num(ent['cg'], 6, 2)} {_num(ent['cgk'], 6, 2)} {_num(ent['gof_p'], 6, 2)} "
+                  f"{_num(ent['certified_sd_mm'], 13, 5)}")
         if uncertified:
             print(f"not certified (too few usable looks): {', '.join(uncertified)}")
         print(f"certified ({kind}, n {args.repeats}) -> {out} ({digest})")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -64,7 +65,8 @@ def fit_cell(c: Cell, tolerance_mm: float, planned_mean_mm: float, planned_sd_mm
     e = np.asarray(c.errors["tour"], float)
     e = e[np.isfinite(e)]
     n = int(e.size)
-    out = {"setting": c.setting, "n": n, "planned_mean_mm": planned_mean_mm, "planned_sd_mm": planned_sd_mm}
+    out: dict[str, Any] = {"setting": c.setting, "n": n, "planned_mean_mm": planned_mean_mm,
+                           "planned_sd_mm": planned_sd_mm}
     if planned_split is not None:
         out["planned_shared_sd_mm"] = planned_split.shared_sd_mm
         out["planned_independent_sd_mm"] = planned_split.independent_sd_mm

@@ -88,18 +88,20 @@ def study(plan, cfg, repeats: int, *, new_part_each_repeat: bool = True, on_look
     for r in range(repeats):
         if new_part_each_repeat or r == 0:
             trig = yield from _handshake_in(cfg, ids[r])
+        assert trig is not None
+        pid = trig.part_id
         for setting in plan.settings:
             yield from _move_lens(setting, cfg)
             yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
                                 focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, trig.part_id, setting, "tour", res)
+            on_look and on_look(r, pid, setting, "tour", res)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, trig.part_id, setting, "in_place", res)
+            on_look and on_look(r, pid, setting, "in_place", res)
             yield from _move_lens(setting, cfg, remeasure.away_pose(setting.base_T_tcp, cfg.remeasure_away_mm))
             yield from _move_lens(setting, cfg)
             res = yield from _look(setting, cfg)
-            on_look and on_look(r, trig.part_id, setting, "away", res)
+            on_look and on_look(r, pid, setting, "away", res)
         if new_part_each_repeat or r == repeats - 1:
             yield from _handshake_out(cfg, trig, ids[r], clock)
         on_repeat and on_repeat(r)
