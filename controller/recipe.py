@@ -20,19 +20,22 @@ from common.errors import ConfigError, did_you_mean, unknown_key_reason
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from planner.camera import CameraModel
-from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
+from planner.model import (BASES, DEFAULT_CAPABILITY, NOISE_MODELS, Entity, MeasurementNoise, PlannerOptions,
+                           PoseError, Recipe, Requirements)
 from planner.optimize.result import OPTIMIZERS
 
 TOP_KEYS = {"name", "part", "entities", "requirements", "camera", "robot_error", "planner",
             "structured_light", "description"}
 PART_KEYS = {"mesh", "vertices", "faces", "units"}
 ENTITY_KEYS = {"name", "endpoints", "nominal_mm", "tolerance_mm", "description"}
-REQ_KEYS = {"accuracy", "probability_threshold", "min_feature_mm", "min_image_length_mm", "min_edge_contrast"}
+REQ_KEYS = {"accuracy", "probability_threshold", "min_feature_mm", "min_image_length_mm", "min_edge_contrast",
+            "basis", "capability", "process_sd_mm", "process_relative_sd"}
 CAM_KEYS = {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm", "f_number",
             "image_distance_mm", "blur_circle_mm"}
-ERR_KEYS = {"translation_var_mm2", "rotation_var_rad2"}
+ERR_KEYS = {"translation_var_mm2", "rotation_var_rad2", "repeatability"}
+REP_KEYS = {"translation_var_mm2", "rotation_var_rad2"}
 PLAN_KEYS = {"model", "measurement_noise", "objective", "optimizer", "seed"}
-NOISE_KEYS = {"model", "sigma_px"}
+NOISE_KEYS = {"model", "sigma_px", "dn_per_radiance_f8", "e_per_dn", "read_noise_e", "contrast", "floor_px"}
 MODELS = ("default", "paper", "montecarlo")
 OBJECTIVES = ("min_probability", "total_mse", "sum_probability")
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
@@ -199,14 +202,40 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
             c.add(fld, reason)
 
     # robot error
-    err = c.mapping(doc.get("robot_error"), "robot_error", ERR_KEYS, ERR_KEYS)
+    err = c.mapping(doc.get("robot_error"), "robot_error", ERR_KEYS, {"translation_var_mm2", "rotation_var_rad2"})
     tv = c.vector(err.get("translation_var_mm2"), "robot_error.translation_var_mm2", 3, lo=0) if "translation_var_mm2" in err else None
     rv = c.vector(err.get("rotation_var_rad2"), "robot_error.rotation_var_rad2", 3, lo=0) if "rotation_var_rad2" in err else None
-    pose_error = PoseError(tuple(tv), tuple(rv)) if tv and rv else None
+    rep = c.mapping(err.get("repeatability"), "robot_error.repeatability", REP_KEYS) if "repeatability" in err else {}
+    rtv = (c.vector(rep.get("translation_var_mm2"), "robot_error.repeatability.translation_var_mm2", 3, lo=0)
+           if "translation_var_mm2" in rep else None)
+    rrv = (c.vector(rep.get("rotation_var_rad2"), "robot_error.repeatability.rotation_var_rad2", 3, lo=0)
+           if "rotation_var_rad2" in rep else None)
+    pose_error = None
+    if tv and rv:
+        try:
+            pose_error = PoseError(tuple(tv), tuple(rv), None if rtv is None else tuple(rtv),
+                                   None if rrv is None else tuple(rrv))
+        except ValueError as exc:
+            fld, _, reason = str(exc).partition(": ")
+            c.add(fld, reason)
 
     # requirements
-    req = c.mapping(doc.get("requirements"), "requirements", REQ_KEYS, {"accuracy", "probability_threshold"})
-    acc = c.number(req.get("accuracy"), "requirements.accuracy", lo=0, hi=1, lo_open=True, hi_open=True)
+    req = c.mapping(doc.get("requirements"), "requirements", REQ_KEYS, {"probability_threshold"})
+    basis = req.get("basis", "tolerance")
+    if basis not in BASES:
+        c.add("requirements.basis", f"must be one of {', '.join(BASES)}, got {basis!r}")
+        basis = "tolerance"
+    if basis == "relative" and "accuracy" not in req:
+        c.add("requirements.accuracy", "missing (the relative basis needs it: dL = (1 - accuracy) x length)")
+    if basis == "tolerance" and "accuracy" in req:
+        c.add("requirements.accuracy", "only used with basis: relative (the tolerance basis plans on "
+                                       "capability x tolerance_mm); remove it or set basis: relative")
+    acc = c.number(req.get("accuracy"), "requirements.accuracy", lo=0, hi=1, lo_open=True, hi_open=True,
+                   default=0.98)
+    cap = c.number(req.get("capability"), "requirements.capability", lo=0, hi=1, lo_open=True,
+                   default=DEFAULT_CAPABILITY)
+    if basis == "relative" and "capability" in req:
+        c.add("requirements.capability", "only used with basis: tolerance")
     # the one check of the threshold's range: plans and decisions take it from here
     thr = c.number(req.get("probability_threshold"), "requirements.probability_threshold",
                    lo=THRESHOLD_RANGE[0], hi=THRESHOLD_RANGE[1], lo_open=True, hi_open=True)
@@ -214,7 +243,20 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     wmin = c.number(req.get("min_image_length_mm"), "requirements.min_image_length_mm", lo=0, lo_open=True)
     cmin = c.number(req.get("min_edge_contrast"), "requirements.min_edge_contrast", lo=0, hi=1, hi_open=True,
                     default=0.0)
-    requirements = (Requirements(acc, thr, lmin, wmin, cmin if cmin is not None else 0.0)
+    psd = None
+    if "process_sd_mm" in req:
+        raw = req["process_sd_mm"]
+        if not isinstance(raw, dict) or not raw:
+            c.add("requirements.process_sd_mm", "must be a mapping of entity name -> sd (mm)")
+        else:
+            psd = {}
+            for k_, v in raw.items():
+                x = c.number(v, f"requirements.process_sd_mm.{k_}", lo=0)
+                if x is not None:
+                    psd[str(k_)] = x
+    prel = c.number(req.get("process_relative_sd"), "requirements.process_relative_sd", lo=0)
+    requirements = (Requirements(acc, thr, lmin, wmin, cmin if cmin is not None else 0.0, basis,
+                                 cap if cap is not None else DEFAULT_CAPABILITY, psd, prel)
                     if acc is not None and thr is not None else None)
 
     # planner
@@ -231,16 +273,31 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         c.add("planner.optimizer", f"must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}"
                                    f"{did_you_mean(optimizer, OPTIMIZERS)}")
     seed = c.number(pl.get("seed"), "planner.seed", lo=0, integer=True, default=0)
-    nz = c.mapping(pl.get("measurement_noise"), "planner.measurement_noise", NOISE_KEYS)
+    F = "planner.measurement_noise"
+    nz = c.mapping(pl.get("measurement_noise"), F, NOISE_KEYS)
     noise = MeasurementNoise()
     nmodel = nz.get("model", "pixel")
-    sigma = c.number(nz.get("sigma_px"), "planner.measurement_noise.sigma_px", lo=0, default=0.0)
-    if nmodel not in ("pixel", "subpixel"):
-        c.add("planner.measurement_noise.model", f"must be 'pixel' or 'subpixel', got {nmodel!r}")
+    sigma = c.number(nz.get("sigma_px"), F + ".sigma_px", lo=0, default=0.0)
+    edge_kw = {}
+    for key, lo, lo_open in (("dn_per_radiance_f8", 0, True), ("e_per_dn", 0, True), ("read_noise_e", 0, False),
+                             ("contrast", 0, True), ("floor_px", 0, False)):
+        if key in nz:
+            if nmodel != "edge":
+                c.add(f"{F}.{key}", "only used by the edge model")
+            v = c.number(nz[key], f"{F}.{key}", lo=lo, lo_open=lo_open)
+            if v is not None:
+                edge_kw[key] = v
+    if nmodel not in NOISE_MODELS:
+        c.add(F + ".model", f"must be one of {', '.join(NOISE_MODELS)}, got {nmodel!r}")
     elif nmodel == "subpixel" and not nz.get("sigma_px"):
-        c.add("planner.measurement_noise.sigma_px", "required (> 0) for the subpixel model")
+        c.add(F + ".sigma_px", "required (> 0) for the subpixel model")
+    elif nmodel == "edge" and "sigma_px" in nz:
+        c.add(F + ".sigma_px", "the edge model computes it per setting (use floor_px for a floor)")
     elif sigma is not None:
-        noise = MeasurementNoise(nmodel, sigma)
+        noise = MeasurementNoise(nmodel, sigma, **edge_kw)
+        if nmodel == "edge":
+            from planner.error_model.measurement_noise import nominal_edge_sigma_px
+            noise = MeasurementNoise(nmodel, nominal_edge_sigma_px(noise, camera) if camera else 0.05, **edge_kw)
     options = PlannerOptions(model if model in MODELS else "default", noise,
                              objective if objective in OBJECTIVES else "min_probability",
                              optimizer if optimizer in OPTIMIZERS else "default", seed or 0)
@@ -290,6 +347,18 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
                     c.add(f"{fld}.nominal_mm", f"{nom} mm disagrees with the endpoint distance {geo:.4f} mm "
                                                f"by more than 10 tolerances")
                 ents.append(Entity(en, pts[0], pts[1], nom, tol))
+
+    if requirements is not None and ents:
+        names = {e.name for e in ents}
+        for k_ in sorted(set(psd or {}) - names):
+            c.add(f"requirements.process_sd_mm.{k_}", f"no entity named {k_!r}")
+        if basis == "tolerance" and prel is None:
+            for e in ents:
+                if e.name not in (psd or {}):
+                    c.add("requirements.process_sd_mm", f"missing for entity {e.name!r} (the tolerance basis "
+                                                        "predicts false-reject/accept rates from it; or give "
+                                                        "requirements.process_relative_sd)")
+                    break
 
     extra = {}
     if "structured_light" in doc:

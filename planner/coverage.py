@@ -213,7 +213,7 @@ def joint_travel_cost(Q) -> np.ndarray:
 
 # ================================================================ the whole plan
 
-PER_ENTITY = ("resolution", "sensor", "focus", "visibility", "contrast")
+PER_ENTITY = ("resolution", "sensor", "focus", "visibility", "contrast", "lens")
 NE = len(PER_ENTITY)
 PER_POSE = ("reach", "clearance")
 _FREE = 1e3      # margin of a pass/fail test that passes (never reported as binding)
@@ -236,7 +236,8 @@ class Assessment:
 
 
 def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
-           model_kw=None, chunk: int = 512, threshold: float | None = None) -> Assessment:
+           model_kw=None, chunk: int = 512, threshold: float | None = None,
+           lens_tables: dict | None = None) -> Assessment:
     """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
 
     Margins (scaled like planner.optimize.problem, <= 0 holds): resolution, sensor (the entity's
@@ -283,11 +284,16 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             M[sl, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
         if part is not None and req.min_edge_contrast > 0:
             M[sl, :, 4] = contrast_margin(Ts, A, B, part, req.min_edge_contrast)
+        sig = edge_sigma(Ts, recipe, part) if recipe.planner.measurement_noise.model == "edge" else None
+        if lens_tables is not None:
+            M[sl, :, 5] = _lens_margin(Ts, A, B, cam, lens_tables)
         E = error_models.evaluate(Ts, A, B, cam, recipe.pose_error, recipe.planner.measurement_noise,
-                                  req.accuracy, model=model or recipe.planner.model,
+                                  recipe.accuracy_for(), model=model or recipe.planner.model,
                                   **({"rng": recipe.planner.seed, "samples": 20_000}
                                      if (model or recipe.planner.model) == "montecarlo" else {}),
-                                  **(model_kw or {}))
+                                  sigma_px=sig, **(model_kw or {}))
+        if sig is not None:
+            E.extra["sigma_px"] = sig
         P[sl] = np.nan_to_num(E.probability)
         errs.append(E)
     joints: list = [None] * N
@@ -314,6 +320,60 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
             clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
             M[live, :, NE + 1] = ((need - clr) / 10.0)[:, None]
     return Assessment(P, M, names, _concat_errors(errs), joints)
+
+
+SIGMA_CAP_PX = 100.0    # an edge without contrast: the edge model's sd is capped here (P ~ 0)
+
+
+def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_mm=None, f_number=None):
+    """The ``edge`` noise model's sd (px per endpoint coordinate) for N poses and the
+    recipe's entities (or ``entities``, indices): contrast from planner.contrast (the
+    fallback ``contrast`` where no mesh or no two-face edge predicts it; an edge whose
+    contrast vanishes or flips polarity gets SIGMA_CAP_PX), the entity's image length, and
+    the blur: with the setting's optics (``image_distance_mm``, ``f_number``) the circle of
+    confusion at the entity's endpoints (the larger), else the camera's allowed blur circle
+    (the depth-of-field limit every candidate satisfies: conservative). -> (N, k)."""
+    from planner.error_model.measurement_noise import blur_px_at, edge_sigma_px
+    from planner.error_model.models import image_lengths_px
+    from planner.geometry import apply
+
+    T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+    A, B = recipe.endpoints
+    if entities is not None:
+        A, B = A[list(entities)], B[list(entities)]
+    cam = recipe.camera
+    noise = recipe.planner.measurement_noise
+    Lpx = image_lengths_px(T, A, B, cam)
+    if part is not None:
+        from planner.contrast import edge_contrast
+        c = edge_contrast(T, A, B, part)
+        c = np.where(np.isinf(c), noise.contrast, c)
+    else:
+        c = np.full(Lpx.shape, noise.contrast)
+    pitch = float(np.mean(cam.pixel_pitch_mm))
+    N = cam.f_number if f_number is None else float(f_number)
+    if image_distance_mm is None:
+        blur = np.full(Lpx.shape, cam.c / 4.0 / pitch)
+    else:
+        za = apply(T[:, None], A[None])[..., 2]
+        zb = apply(T[:, None], B[None])[..., 2]
+        blur = np.maximum(blur_px_at(za, cam.focal_length_mm, image_distance_mm, N, pitch),
+                          blur_px_at(zb, cam.focal_length_mm, image_distance_mm, N, pitch))
+    sig = edge_sigma_px(Lpx, np.where(c > 0, c, 0.0), blur, N, noise)
+    return np.minimum(sig, SIGMA_CAP_PX)
+
+
+def _lens_margin(T, A, B, cam, lens_tables) -> np.ndarray:
+    """(N, k) scaled margin (<= 0 holds) of each entity's own focus distance (seed 002 eq. 11)
+    against the range the lens's focus table covers: (outside by mm) / 100."""
+    from planner import optics
+    D = np.asarray([row[1] for row in lens_tables["focus"]], float)
+    lo, hi = float(D.min()), float(D.max())
+    out = np.empty((T.shape[0], A.shape[0]))
+    for j in range(A.shape[0]):
+        fd = optics.solve_optics(T, A[j:j + 1], B[j:j + 1], cam).focus_distance_mm
+        out[:, j] = np.where(np.isfinite(fd), np.maximum(lo - fd, fd - hi) / 100.0, 1.0)
+    return out
 
 
 def _concat_errors(errs):
@@ -523,14 +583,15 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph)
     src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))
     say(0.7, f"assessing {T_all.shape[0]} candidate settings")
-    asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr)
+    asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr,
+                 lens_tables=lens_tables)
     covers = covered_sets(asm, T_all, recipe, thr)
     say(0.85, "choosing the fewest settings (MILP)")
     cover = minimum_cover(covers, asm.probability)
     unmeasured = []
     for j in cover.uncovered:
         b, p, why = binding_constraint(asm, int(j), thr)
-        unmeasured.append(UnmeasuredEntity(names[j], p, b, why))
+        unmeasured.append(UnmeasuredEntity(names[j], p, b, why, **_best_u95(asm, T_all, recipe, int(j), b)))
     # ---- order
     chosen = list(cover.chosen)
     home_q = home_joints(cell) if cell is not None else None
@@ -561,6 +622,15 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         S = np.array(ents)
         op = optics.solve_optics(T_all[i], A[S], B[S], cam)
         pe = planned_entities(asm, i, ents, A, B, names)
+        if recipe.planner.measurement_noise.model == "edge":
+            pe, short = _edge_at_setting(T_all[i], ents, pe, op, recipe, pm, thr)
+            for e in short:
+                unmeasured.append(UnmeasuredEntity(
+                    e.name, e.probability, "localisation",
+                    f"at the setting's focus and f/{float(op.f_number[0]):.3g} the edge localisation "
+                    f"({e.sigma_px:.3f} px) leaves P = {e.probability:.4f} below the threshold {thr}"))
+            if not pe:
+                continue
         st = PlannedSetting(
             index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
@@ -577,20 +647,23 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                 continue
         st.index = len(settings)
         settings.append(st)
+    say(0.95, "error budgets and coverage intervals")
+    capability = capability_of(settings, recipe)
     model = {
         "error_model": recipe.planner.model, "objective": recipe.planner.objective, "optimizer": optimizer,
         "seed": seed, "groups": groups,
         "parameters": {
+            "basis": recipe.requirements.basis, "capability": recipe.requirements.capability,
             "accuracy": recipe.requirements.accuracy, "probability_threshold": thr,
             "min_feature_mm": recipe.requirements.min_feature_mm,
             "translation_var_mm2": list(recipe.pose_error.translation_var_mm2),
             "rotation_var_rad2": list(recipe.pose_error.rotation_var_rad2),
-            "measurement_noise": {"model": recipe.planner.measurement_noise.model,
-                                  "sigma_px": recipe.planner.measurement_noise.sigma_px},
+            "measurement_noise": _noise_record(recipe.planner.measurement_noise),
             "camera": {"pixel_pitch_mm": list(cam.pixel_pitch_mm), "width_px": cam.width_px,
                        "height_px": cam.height_px, "focal_length_mm": cam.focal_length_mm,
                        "f_number": cam.f_number},
         },
+        "capability": capability,
         "candidates": int(T_all.shape[0]), "cover_optimal": bool(cover.optimal),
         "versions": {"viper": _viper_version(), "numpy": np.__version__, "scipy": scipy.__version__,
                      "python": platform.python_version()},
@@ -603,6 +676,83 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                 home_base_T_tcp=None if cell is None else cell.home_base_T_tcp, tour_cost=tour_cost)
     say(1.0, "done")
     return plan
+
+
+def _best_u95(asm, T_all, recipe, j: int, binding: str) -> dict:
+    """For an entity no setting measures at the threshold because of its probability: the
+    coverage half-width U95 (object mm) at the constraint-satisfying candidate with the best P,
+    and the requirement it misses (the exit-3 report names both)."""
+    from planner.capability import coverage_halfwidth
+    feas = asm.feasible[:, j]
+    if binding != "probability" or not feas.any():
+        return {}
+    i = int(np.flatnonzero(feas)[np.argmax(asm.probability[feas, j])])
+    u = coverage_halfwidth(T_all[i], recipe, j, 0.95)
+    E = asm.errors
+    L_img = float(E.image_length_mm[i, j])
+    opi = recipe.entities[j].length_mm / L_img if L_img > 0 else float("nan")
+    return {"best_u95_mm": u if np.isfinite(u) else None,
+            "requirement_mm": float(E.dL_mm[i, j] * opi)}
+
+
+def _edge_at_setting(T, ents, pe, op, recipe, part, thr):
+    """The edge model at the chosen setting's optics (its focus and f-number, not the
+    candidate's conservative blur): each entity's sd, P, mean and sd re-evaluated. -> (kept,
+    entities whose P fell below the threshold)."""
+    from planner.error_model import models as error_models
+    A, B = recipe.endpoints
+    sig = edge_sigma(T[None], recipe, part, entities=ents, image_distance_mm=float(op.d_optimal_mm[0]),
+                     f_number=float(op.f_number[0]))
+    E = error_models.evaluate(T[None], A[ents], B[ents], recipe.camera, recipe.pose_error,
+                              recipe.planner.measurement_noise, recipe.accuracy_for(ents), model=recipe.planner.model,
+                              sigma_px=sig, **({"rng": recipe.planner.seed, "samples": 20_000}
+                                               if recipe.planner.model == "montecarlo" else {}))
+    kept, short = [], []
+    for n, e in enumerate(pe):
+        mean, mse = float(E.mean_mm[0, n]), float(E.mse_mm2[0, n])
+        e.probability = float(np.nan_to_num(E.probability[0, n]))
+        e.mean_mm, e.mse_mm2 = mean, mse
+        e.sd_mm = float(np.sqrt(max(mse - mean * mean, 0.0)))
+        e.sigma_px = float(sig[0, n])
+        (kept if e.probability >= thr else short).append(e)
+    return kept, short
+
+
+def _noise_record(noise) -> dict:
+    """The noise model's parameters for the plan file (the edge model's image formation too)."""
+    from dataclasses import asdict
+    d = asdict(noise)
+    return d if noise.model == "edge" else {"model": d["model"], "sigma_px": d["sigma_px"]}
+
+
+def capability_of(settings, recipe) -> dict:
+    """The plan's capability record (model.capability, docs/planning.md) for its settings."""
+    from planner.capability import entity_record
+    from planner.risk import MAX_REMEASURE, entity_risks, part_risks
+    names = [e.name for e in recipe.entities]
+    req = recipe.requirements
+    ents = {}
+    for st in settings:
+        for pe in st.entities:
+            j = names.index(pe.name)
+            rec = entity_record(st.cam_T_part, recipe, j, pe.probability, pe.mean_mm * pe.object_per_image,
+                                setting=st.index, sigma_px=pe.sigma_px)
+            rec["requirement_mm"] = float(pe.dL_mm * pe.object_per_image)   # dL on the object
+            psd = recipe.process_sd(j)
+            rec["process_sd_mm"] = psd
+            if psd is not None:
+                r = entity_risks(recipe.entities[j].tolerance_mm, req.probability_threshold, psd,
+                                 rec["shared_sd_mm"], rec["independent_sd_mm"])
+                rec["false_reject_rate"], rec["false_accept_rate"] = r["false_reject_rate"], r["false_accept_rate"]
+                rec["p_conforming"], rec["p_accept"] = r["p_conforming"], r["p_accept"]
+            ents[pe.name] = rec
+    out = {"basis": req.basis, "k": req.capability if req.basis == "tolerance" else None,
+           "threshold": req.probability_threshold, "certified": False, "max_remeasure": MAX_REMEASURE,
+           "entities": {n: ents[n] for n in names if n in ents}}
+    recs = list(out["entities"].values())
+    if recs and all("false_reject_rate" in r for r in recs):
+        out.update(part_risks(recs))
+    return out
 
 
 def _viper_version() -> str:

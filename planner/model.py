@@ -25,6 +25,12 @@ class Entity:
         return float(np.linalg.norm(np.asarray(self.b) - np.asarray(self.a)))
 
 
+# UR5e (ISO 9283) pose repeatability +-0.03 mm (about 3 sd): sd 0.01 mm per axis; in rotation
+# the same 0.01 mm over a 300 mm lever, sd 3.3e-5 rad (1.1e-9 rad^2).
+UR5E_REPEATABILITY_TRANSLATION_VAR_MM2 = (1.0e-4, 1.0e-4, 1.0e-4)
+UR5E_REPEATABILITY_ROTATION_VAR_RAD2 = (1.1e-9, 1.1e-9, 1.1e-9)
+
+
 @dataclass(frozen=True)
 class PoseError:
     """Robot positioning error as seeds 000/001 model it: independent zero-mean Gaussian
@@ -33,12 +39,42 @@ class PoseError:
 
     translation_var_mm2: tuple[float, float, float] = (0.03, 0.03, 0.03)
     rotation_var_rad2: tuple[float, float, float] = (0.0003, 0.0003, 0.0003)
+    # The random (repeatability) part of the totals above, new at every move; the rest is the
+    # systematic per-pose part (kinematic model, hand-eye, fixture), the same every time the
+    # arm returns to the pose. None: the UR5e-class default (UR5E_REPEATABILITY_*), capped at
+    # the totals.
+    repeatability_translation_var_mm2: tuple[float, float, float] | None = None
+    repeatability_rotation_var_rad2: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        for fld in ("translation_var_mm2", "rotation_var_rad2"):
+        for fld in ("translation_var_mm2", "rotation_var_rad2", "repeatability_translation_var_mm2",
+                    "repeatability_rotation_var_rad2"):
+            if getattr(self, fld) is None:
+                continue
             v = np.asarray(getattr(self, fld), float)
             if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v < 0):
                 raise ValueError(f"robot_error.{fld}: must be three finite variances >= 0, got {getattr(self, fld)}")
+        for tot, rep in (("translation_var_mm2", "repeatability_translation_var_mm2"),
+                         ("rotation_var_rad2", "repeatability_rotation_var_rad2")):
+            if getattr(self, rep) is not None and np.any(np.asarray(getattr(self, rep)) > np.asarray(getattr(self, tot))):
+                raise ValueError(f"robot_error.repeatability.{tot}: the random part cannot exceed the total "
+                                 f"robot_error.{tot} {list(getattr(self, tot))}, got {list(getattr(self, rep))}")
+
+    @property
+    def random(self) -> "PoseError":
+        """The repeatability part (drawn anew at every move)."""
+        tr = self.repeatability_translation_var_mm2
+        rr = self.repeatability_rotation_var_rad2
+        tr = np.minimum(self.translation_var_mm2, UR5E_REPEATABILITY_TRANSLATION_VAR_MM2) if tr is None else tr
+        rr = np.minimum(self.rotation_var_rad2, UR5E_REPEATABILITY_ROTATION_VAR_RAD2) if rr is None else rr
+        return PoseError(tuple(float(v) for v in tr), tuple(float(v) for v in rr))
+
+    @property
+    def systematic(self) -> "PoseError":
+        """The per-pose systematic part: the totals minus the repeatability."""
+        r = self.random
+        return PoseError(tuple(float(a - b) for a, b in zip(self.translation_var_mm2, r.translation_var_mm2)),
+                         tuple(float(a - b) for a, b in zip(self.rotation_var_rad2, r.rotation_var_rad2)))
 
     @property
     def covariance6(self) -> np.ndarray:
@@ -58,25 +94,65 @@ class MeasurementNoise:
 
     model: str = "pixel"
     sigma_px: float = 0.0
+    # ``edge``: viper's sub-pixel edge fit, sd per setting and entity from the Cramer-Rao bound
+    # (planner.error_model.measurement_noise.edge_sigma_px) of the predicted contrast, blur at
+    # the setting's focus and f-number, sensor noise and the edge's length in px. sigma_px is
+    # then the nominal value the optimizers use; the image formation:
+    dn_per_radiance_f8: float = 166.0     # DN per unit radiance at f/8 (the sim cell: 2000 us, 0 dB)
+    e_per_dn: float = 47.06               # electrons per DN (shot noise)
+    read_noise_e: float = 8.0
+    contrast: float = 0.3                 # radiance step where no part mesh predicts it
+    floor_px: float = 0.0                 # added in quadrature: what the image model does not hold
 
     def __post_init__(self) -> None:
-        if self.model not in ("pixel", "subpixel"):
-            raise ValueError(f"planner.measurement_noise.model: must be 'pixel' or 'subpixel', got {self.model!r}")
-        if not (np.isfinite(self.sigma_px) and self.sigma_px >= 0):
-            raise ValueError(f"planner.measurement_noise.sigma_px: must be >= 0, got {self.sigma_px}")
+        if self.model not in NOISE_MODELS:
+            raise ValueError(f"planner.measurement_noise.model: must be one of {', '.join(NOISE_MODELS)}, "
+                             f"got {self.model!r}")
+        for fld in ("sigma_px", "floor_px"):
+            v = getattr(self, fld)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"planner.measurement_noise.{fld}: must be >= 0, got {v}")
+        for fld in ("dn_per_radiance_f8", "e_per_dn", "contrast"):
+            v = getattr(self, fld)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"planner.measurement_noise.{fld}: must be > 0, got {v}")
+        if not (np.isfinite(self.read_noise_e) and self.read_noise_e >= 0):
+            raise ValueError(f"planner.measurement_noise.read_noise_e: must be >= 0, got {self.read_noise_e}")
+
+
+BASES = ("tolerance", "relative")
+NOISE_MODELS = ("pixel", "subpixel", "edge")
+DEFAULT_CAPABILITY = 0.25   # U95 <= tolerance / 4: a test-uncertainty ratio of 4 (docs/planning.md)
 
 
 @dataclass(frozen=True)
 class Requirements:
-    accuracy: float = 0.98                 # dL = (1 - accuracy) L, seed 000 eq. (40)
+    """What the plan must certify per entity.
+
+    ``basis`` ``tolerance`` (default): P(|eps| <= capability x tolerance_mm) >= threshold,
+    eps the object-length error (mm); with threshold 0.95 that is U95 <= k x tolerance_mm.
+    ``relative`` (the seeds'): P(|eps| <= dL) >= threshold with dL = (1 - accuracy) x the
+    image length (seed 000 eq. 40), used to reproduce seed 000 Tables 1-2."""
+
+    accuracy: float = 0.98                 # dL = (1 - accuracy) L, seed 000 eq. (40) (relative basis)
     probability_threshold: float = 0.95
     min_feature_mm: float = 1.0            # l of seed 000 eq. (26)
     min_image_length_mm: float | None = None  # w of eq. (26); default: pixel diagonal
     min_edge_contrast: float = 0.0         # radiance difference across an edge (planner.contrast); 0: off
+    basis: str = "tolerance"               # tolerance | relative
+    capability: float = DEFAULT_CAPABILITY  # k: the requirement is |eps| <= k x tolerance_mm
+    # the production spread the predicted false-reject / false-accept rates assume: sd of the
+    # true length about nominal, per entity (mm) or recipe-wide as a fraction of the nominal
+    process_sd_mm: dict | None = None
+    process_relative_sd: float | None = None
 
     def __post_init__(self) -> None:
         if not (0.0 < self.accuracy < 1.0):
             raise ValueError(f"requirements.accuracy: must be in (0, 1), got {self.accuracy}")
+        if self.basis not in BASES:
+            raise ValueError(f"requirements.basis: must be one of {', '.join(BASES)}, got {self.basis!r}")
+        if not (0.0 < self.capability <= 1.0):
+            raise ValueError(f"requirements.capability: must be in (0, 1], got {self.capability}")
         lo, hi = THRESHOLD_RANGE            # the one range (common/limits.py), as the recipe checks it
         if not (lo < self.probability_threshold < hi):
             raise ValueError(f"requirements.probability_threshold: must be in ({lo:g}, {hi:g}), "
@@ -116,6 +192,31 @@ class Recipe:
             if e.name == name:
                 return e
         raise KeyError(name)
+
+    def accuracy_for(self, entities=None) -> np.ndarray:
+        """Per-entity ``accuracy`` for the error models (dL = (1 - accuracy) x image length).
+
+        Relative basis: the recipe's accuracy for every entity (seed 000 eq. 40). Tolerance
+        basis: 1 - k tolerance_mm / length_mm, so that dL on the sensor is k tolerance_mm
+        scaled by the entity's image-to-object ratio (image length / object length), i.e.
+        the bound is k tolerance_mm on the object length. entities: indices (default all).
+        -> (k,)."""
+        idx = range(len(self.entities)) if entities is None else entities
+        ents = [self.entities[int(i)] for i in idx]
+        req = self.requirements
+        if req.basis == "relative":
+            return np.full(len(ents), float(req.accuracy))
+        return np.array([1.0 - req.capability * e.tolerance_mm / e.length_mm for e in ents], float)
+
+    def process_sd(self, j: int) -> float | None:
+        """The process sd (mm) of entity j: requirements.process_sd_mm[name], else
+        process_relative_sd x nominal_mm, else None (no risks predicted)."""
+        req, e = self.requirements, self.entities[int(j)]
+        if req.process_sd_mm and e.name in req.process_sd_mm:
+            return float(req.process_sd_mm[e.name])
+        if req.process_relative_sd is not None:
+            return float(req.process_relative_sd * e.nominal_mm)
+        return None
 
     @property
     def endpoints(self) -> tuple[np.ndarray, np.ndarray]:

@@ -53,6 +53,7 @@ class PlannedEntity:
     binding: str = ""
     margin: float = float("nan")
     object_per_image: float = 1.0     # object mm per sensor mm of this entity at this setting
+    sigma_px: float | None = None     # the edge model's localisation sd at this setting (px)
 
 
 @dataclass
@@ -82,6 +83,8 @@ class UnmeasuredEntity:
     best_probability: float
     binding: str
     reason: str
+    best_u95_mm: float | None = None     # U95 (object mm) at the best setting found (binding "probability")
+    requirement_mm: float | None = None  # the bound it misses (k x tolerance_mm on the tolerance basis)
 
 
 @dataclass
@@ -146,13 +149,17 @@ class Plan:
                                       "object_per_image": _f(e.object_per_image),
                                       "mse_mm2": _f(e.mse_mm2), "dL_mm": _f(e.dL_mm),
                                       "image_length_px": _f(e.image_length_px), "binding": e.binding,
-                                      "margin": _f(e.margin)} for e in s.entities}})
+                                      "margin": _f(e.margin),
+                                      **({} if e.sigma_px is None else {"sigma_px": _f(e.sigma_px)})}
+                             for e in s.entities}})
         model = dict(self.model)
         model.update({
             "format": PLAN_FORMAT, "recipe_name": self.recipe_name, "complete": self.complete,
             "worst_probability": _f(self.worst_probability),
             "unmeasured": [{"name": u.name, "best_probability": _f(u.best_probability),
-                            "binding": u.binding, "reason": u.reason} for u in self.unmeasured],
+                            "binding": u.binding, "reason": u.reason,
+                            **({"best_u95_mm": u.best_u95_mm, "requirement_mm": u.requirement_mm}
+                               if u.requirement_mm is not None else {})} for u in self.unmeasured],
             "settings": extra_settings,
             "base_T_part": None if self.base_T_part is None else _m(self.base_T_part),
             "home_base_T_tcp": None if self.home_base_T_tcp is None else _m(self.home_base_T_tcp),
@@ -188,7 +195,8 @@ class Plan:
                                   mse_mm2=x["entities"][n]["mse_mm2"], dL_mm=x["entities"][n]["dL_mm"],
                                   image_length_px=x["entities"][n]["image_length_px"],
                                   binding=x["entities"][n]["binding"], margin=x["entities"][n]["margin"],
-                                  object_per_image=x["entities"][n]["object_per_image"])
+                                  object_per_image=x["entities"][n]["object_per_image"],
+                                  sigma_px=x["entities"][n].get("sigma_px"))
                     for n, e in s["entities"].items()]
             settings.append(PlannedSetting(
                 index=s["index"], cam_T_part=np.array(x["cam_T_part"]), entities=ents,

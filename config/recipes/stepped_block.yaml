@@ -14,7 +14,12 @@ entities:
   - {name: e5, endpoints: [[300, 0, 75], [300, 200, 75]], nominal_mm: 200.0, tolerance_mm: 0.5}
   - {name: e6, endpoints: [[150, 0, 75], [150, 0, 150]], nominal_mm: 75.0, tolerance_mm: 0.3}
   - {name: e7, endpoints: [[300, 0, 0], [300, 0, 75]], nominal_mm: 75.0, tolerance_mm: 0.3}
-requirements: {accuracy: 0.98, probability_threshold: 0.95, min_feature_mm: 1.0}
+requirements: {probability_threshold: 0.95, capability: 0.25, process_relative_sd: 0.001, min_feature_mm: 1.0}
 camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, focal_length_mm: 16, f_number: 8}
 robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
-planner: {model: default, measurement_noise: {model: pixel}, objective: min_probability, seed: 0}
+# Planning basis: the tolerance (requirements.basis default): U95 <= tolerance_mm / 4 per entity.
+# Edge localisation: the edge model (Cramer-Rao bound of the corner fit x viper's fitter efficiency,
+# planner/error_model/measurement_noise.py) plus floor_px 0.1 px per endpoint coordinate, provisional:
+# a 20-part truth run of the stepped block (benchmarks/truth_run.py) measured 2-4x the bound alone,
+# most on foreshortened edges (acute image corners, which the bound does not yet model).
+planner: {model: default, measurement_noise: {model: edge, floor_px: 0.1}, objective: min_probability, seed: 0}

@@ -54,8 +54,13 @@ def evaluate_pose(recipe, cam_T_part, model):
     from planner.error_model.models import evaluate
 
     A, B = recipe.endpoints
+    sig = None
+    if recipe.planner.measurement_noise.model == "edge":      # the edge model's sd at this pose
+        from planner.coverage import edge_sigma
+        from planner.mesh import mesh_from_recipe
+        sig = edge_sigma(cam_T_part[None], recipe, mesh_from_recipe(recipe))
     res = evaluate(cam_T_part[None], A, B, recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
-                   recipe.requirements.accuracy, model, rng=np.random.default_rng(recipe.planner.seed))
+                   recipe.accuracy_for(), model, rng=np.random.default_rng(recipe.planner.seed), sigma_px=sig)
     thr = recipe.requirements.probability_threshold
     ents = []
     for j, e in enumerate(recipe.entities):
@@ -75,9 +80,25 @@ def evaluate_pose(recipe, cam_T_part, model):
         if model == "montecarlo":
             lo, hi = res.extra["probability_ci"][0, j]
             ents[-1]["probability_ci95"] = [float(lo), float(hi)]
+        if res.measurable[0, j]:
+            ents[-1].update(_capability(cam_T_part, recipe, j, res, None if sig is None else sig[0, j], model))
     return {"model": model, "threshold": thr, "accuracy": recipe.requirements.accuracy,
+            "basis": recipe.requirements.basis, "k": recipe.requirements.capability,
             "entities": ents, "total_mse_mm2": _num(res.total_mse_mm2[0]),
             "all_meet_threshold": all(x["meets_threshold"] for x in ents)}
+
+
+def _capability(cam_T_part, recipe, j, res, sigma_px, model):
+    """Entity j's budget (object mm), U95, TUR and the bound P is taken on (object mm)."""
+    from planner.capability import coverage_halfwidth, error_budget, split
+    bud = error_budget(cam_T_part, recipe, j, model=model, sigma_px=sigma_px)
+    sd, sh, ind = split(bud)
+    u95 = coverage_halfwidth(cam_T_part, recipe, j, 0.95, model=model, sigma_px=sigma_px)
+    opi = recipe.entities[j].length_mm / float(res.image_length_mm[0, j])
+    tol = recipe.entities[j].tolerance_mm
+    return {"basis": recipe.requirements.basis, "requirement_mm": _num(res.dL_mm[0, j] * opi),
+            "u95_mm": _num(u95), "tur": _num(tol / u95) if 0 < u95 < math.inf else None, "budget": bud, "sd_mm": sd,
+            "shared_sd_mm": sh, "independent_sd_mm": ind}
 
 
 def cmd_evaluate(args) -> int:
@@ -97,8 +118,10 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2, default=_json_default))
         return EXIT_OK
-    print(f"recipe {recipe.name}: model {out['model']}, accuracy {recipe.requirements.accuracy}, "
-          f"threshold {out['threshold']}")
+    req = recipe.requirements
+    basis = (f"tolerance basis, k {req.capability}" if req.basis == "tolerance" else f"accuracy {req.accuracy}")
+    print(f"recipe {recipe.name}: model {out['model']}, {basis}, threshold {out['threshold']} "
+          f"(dL: the bound on the image length, mm)")
     hdr = f"{'entity':<12}{'L mm':>9}{'L px':>8}{'dL mm':>10}{'mean mm':>11}{'MSE mm2':>11}{'P':>9}{'lost':>7}  ok"
     print(hdr)
     print("-" * len(hdr))
@@ -106,6 +129,14 @@ def cmd_evaluate(args) -> int:
         print(f"{e['name']:<12}{_fmt(e['image_length_mm'], '9.4f')}{_fmt(e['image_length_px'], '8.1f')}"
               f"{_fmt(e['dl_sensor_mm'], '10.5f')}{_fmt(e['mean_mm'], '11.2e')}{_fmt(e['mse_mm2'], '11.3e')}"
               f"{e['probability']:9.4f}{_fmt(e['p_lost'], '7.3f')}  {'yes' if e['meets_threshold'] else 'NO'}")
+    print(f"capability ({recipe.requirements.basis} basis; object mm):")
+    for e in out["entities"]:
+        if "budget" in e:
+            b = e["budget"]
+            print(f"  {e['name']:<12} bound {_fmt(e['requirement_mm'], '.4f')}  U95 {_fmt(e['u95_mm'], '.4f')}  "
+                  f"TUR {_fmt(e['tur'], '.1f')}  sd {e['sd_mm']:.4f} = robot rep {b['robot_repeatability']:.4f} "
+                  f"/ sys {b['robot_systematic']:.4f}, localisation {b['localisation']:.4f}, quantization "
+                  f"{b['quantization']:.4f}, lens {b['lens']:.1f}, calibration {b['calibration']:.1f}")
     print(f"total MSE (seed 000 eq. 23, summed as eq. 17): {_fmt(out['total_mse_mm2'], '.4e')} mm^2")
     if "constraints" in out:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
@@ -205,7 +236,7 @@ def cmd_curve(args) -> int:
         ax.plot(dls * 1e3, pd, "-", label="default")
         ax.plot(dls[::4] * 1e3, pm, "o", ms=4, label=f"Monte Carlo ({args.samples:,})")
         ax.axhline(recipe.requirements.probability_threshold, color="grey", lw=0.7)
-        ax.axvline((1 - recipe.requirements.accuracy) * L[j] * 1e3, color="grey", lw=0.7, ls=":")
+        ax.axvline((1 - recipe.accuracy_for([j])[0]) * L[j] * 1e3, color="grey", lw=0.7, ls=":")
         ax.set_xlabel("tolerance dL on the image length (um)")
         ax.set_ylabel("P(|eps| <= dL)")
         ax.set_title(e.name)

@@ -96,6 +96,8 @@ def warn_mesh(recipe, path, out=None) -> None:
 def summary(plan, seconds: float) -> dict:
     import numpy as np
     from planner.geometry import invert
+    cap = plan.model.get("capability", {}) or {}
+    tol = {e.name: e.tolerance_mm for e in plan.entities}
     out = {"recipe": plan.recipe_name, "complete": plan.complete, "settings": [], "unmeasured": [],
            "worst_probability": (plan.worst_probability if np.isfinite(plan.worst_probability) else None),
            "planning_time_s": seconds,
@@ -107,12 +109,27 @@ def summary(plan, seconds: float) -> dict:
             "viewing_direction": W[:3, 2].round(4).tolist(), "focus_distance_mm": s.focus_distance_mm,
             "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
             "window_s": None if s.window_s is None else [float(v) for v in s.window_s],
-            "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding}
+            "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding,
+                          **_capability_keys(cap.get("entities", {}).get(e.name, {}))}
                          for e in s.entities]})
     for u in plan.unmeasured:
         out["unmeasured"].append({"name": u.name, "best_probability": u.best_probability,
-                                  "binding": u.binding, "reason": u.reason})
+                                  "binding": u.binding, "reason": u.reason,
+                                  "best_u95_mm": u.best_u95_mm, "requirement_mm": u.requirement_mm,
+                                  "tolerance_mm": tol.get(u.name)})
+    for key in ("certified", "false_reject_rate", "false_accept_rate", "p_conforming", "basis", "k"):
+        if key in cap:
+            out[key] = cap[key]
     return out
+
+
+CAPABILITY_KEYS = ("basis", "tolerance_mm", "k", "requirement_mm", "u95_mm", "tur", "predicted_cg", "budget",
+                   "shared_sd_mm", "independent_sd_mm", "process_sd_mm", "false_reject_rate", "false_accept_rate")
+
+
+def _capability_keys(rec: dict) -> dict:
+    """The per-entity keys of `viper plan --json` from the plan's capability record."""
+    return {k: rec[k] for k in CAPABILITY_KEYS if k in rec}
 
 
 def print_table(summ: dict, out=None) -> None:
@@ -125,16 +142,45 @@ def print_table(summ: dict, out=None) -> None:
             lens += f"  (counts {s['focus_counts']}, aperture step {s['aperture_step']})"
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
-        print(f"    {'entity':<20} {'P':>10}  binding", file=out)
+        print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "
+              f"budget sd um (robot rep/sys, localisation, quantization)  binding", file=out)
         for e in s["entities"]:
-            print(f"    {e['name']:<20} {e['probability']:>10.6f}  {e['binding']}", file=out)
+            b = e.get("budget") or {}
+            bud = "/".join(_fmt_um(b.get(t)) for t in ("robot_repeatability", "robot_systematic", "localisation",
+                                                       "quantization"))
+            print(f"    {e['name']:<16} {_fmt(e.get('tolerance_mm'), '7.3f')} {_fmt(e.get('requirement_mm'), '9.4f')} "
+                  f"{e['probability']:>9.6f} {_fmt(e.get('u95_mm'), '8.4f')} {_fmt(e.get('tur'), '6.1f')} "
+                  f"{_fmt(e.get('predicted_cg'), '6.2f')}  {bud:<57} {e['binding']}", file=out)
+            if e.get("false_reject_rate") is not None:
+                print(f"    {'':<16} process sd {e['process_sd_mm']:.4f} mm: predicted false rejects "
+                      f"{100 * e['false_reject_rate']:.3g} % of good parts, false accepts "
+                      f"{e['false_accept_rate']:.2e} per part", file=out)
     for u in summ["unmeasured"]:
-        print(f"NOT MEASURABLE: {u['name']}: best P {u['best_probability']:.4f}, binding {u['binding']}: "
+        extra = ""
+        if u.get("requirement_mm") is not None:
+            u95 = "inf (lost endpoints)" if u.get("best_u95_mm") is None else f"{u['best_u95_mm']:.4f} mm"
+            extra = (f"; best achievable U95 {u95} against the bound {u['requirement_mm']:.4f} mm "
+                     f"(tolerance {u['tolerance_mm']:g} mm)")
+        print(f"NOT MEASURABLE: {u['name']}: best P {u['best_probability']:.4f}, binding {u['binding']}{extra}: "
               f"{u['reason']}", file=out)
+    if summ.get("false_reject_rate") is not None:
+        print(f"per part: this plan scraps {100 * summ['false_reject_rate']:.3g} % of good parts and accepts "
+              f"{summ['false_accept_rate']:.2e} nonconforming parts per part inspected (predicted, process "
+              f"spread of the recipe; {'certified' if summ.get('certified') else 'not yet certified by a study'})",
+              file=out)
     wp = summ["worst_probability"]
     wp = "-" if wp is None else f"{wp:.6f}"
     print(f"total: {summ['n_settings']} settings, worst P {wp}, planning time {summ['planning_time_s']:.1f} s, "
           f"{'complete' if summ['complete'] else 'INCOMPLETE'}", file=out)
+
+
+def _fmt(v, spec: str) -> str:
+    width = int(spec.split(".")[0]) if spec.split(".")[0] else 0
+    return format(v, spec) if isinstance(v, (int, float)) and v == v else "-".rjust(width)
+
+
+def _fmt_um(v) -> str:
+    return "-" if v is None else f"{v * 1e3:.1f}"
 
 
 def run(args) -> int:
@@ -173,7 +219,7 @@ def run(args) -> int:
     elif window is None or not plan.complete:
         print(json.dumps(summ, indent=1, default=float))
     if not plan.complete:
-        names = ", ".join(u.name for u in plan.unmeasured) or "(no setting found)"
+        names = ", ".join(_unmeasured_text(u, plan) for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
     if window is not None:
         plan, code = _schedule(args, recipe, plan, cell, tables, *window)
@@ -190,6 +236,17 @@ def run(args) -> int:
               "commands; the sequencer will refuse this plan", file=sys.stderr)
     print(f"plan written to {args.output}", file=sys.stderr)
     return 0
+
+
+def _unmeasured_text(u, plan) -> str:
+    """One unmeasured entity for the exit-3 line: its name, best P and, when the probability
+    binds, the best achievable U95 against the bound and the tolerance."""
+    if u.requirement_mm is None:
+        return f"{u.name}: best P {u.best_probability:.4f}, binding {u.binding}"
+    tol = next((e.tolerance_mm for e in plan.entities if e.name == u.name), float("nan"))
+    u95 = "inf" if u.best_u95_mm is None else f"{u.best_u95_mm:.4f} mm"
+    return (f"{u.name}: best P {u.best_probability:.4f} of |error| <= {u.requirement_mm:.4f} mm, best U95 {u95}, "
+            f"tolerance {tol:g} mm")
 
 
 def _window_args(args, recipe):

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 # measured by benchmarks/measure_accuracy.py (pooled over 9 noise/blur groups, 12 quads each):
 # RMS endpoint error / Cramer-Rao bound. See docs/measurement.md for the table.
 EFFICIENCY_FACTOR = 1.12
@@ -64,3 +66,57 @@ def subpixel_sigma_px(length_px: float, contrast: float, blur_px: float, noise_s
     if not (math.isfinite(floor_px) and floor_px >= 0):
         raise ValueError(f"floor_px: must be >= 0, got {floor_px!r}")
     return math.hypot(EFFICIENCY_FACTOR * b, floor_px)
+
+
+# ------------------------------------------------------------------ the ``edge`` model
+
+MID_GREY = 0.5      # radiance of the level the sensor noise is taken at (the exposure's mid-grey)
+
+
+def _noise_dn(noise, f_number):
+    """Sensor noise sd (DN) at mid-grey for the f-number: shot (level / e_per_dn) + read."""
+    level = MID_GREY * noise.dn_per_radiance_f8 * (8.0 / f_number) ** 2
+    return math.sqrt(level / noise.e_per_dn + (noise.read_noise_e / noise.e_per_dn) ** 2)
+
+
+def edge_sigma_px(length_px, contrast, blur_px, f_number, noise):
+    """sd (px per endpoint coordinate) of viper's edge fit for the ``edge`` noise model:
+    :func:`subpixel_sigma_px` (the Cramer-Rao bound of a corner of two edges times the
+    fitter's measured EFFICIENCY_FACTOR, with ``noise.floor_px`` in quadrature) for
+
+    - length_px: the entity's image length (px); both edges of the corner are taken that
+      long (the adjacent edge is not known to the planner);
+    - contrast: the radiance step across the edge (planner.contrast), in DN as
+      contrast x dn_per_radiance_f8 x (8 / N)^2 (exposure fixed, the image darkens with the
+      f-number squared);
+    - blur_px: the Gaussian blur sd (px) at the setting's focus: circle of confusion / 4;
+    - the sensor noise at mid-grey (shot + read, :func:`_noise_dn`).
+
+    Arrays broadcast; non-finite or non-positive inputs (an unmeasurable entity) give +inf."""
+    L, c, b, N = np.broadcast_arrays(*(np.asarray(v, float) for v in (length_px, contrast, blur_px, f_number)))
+    out = np.full(L.shape, np.inf)
+    for idx in np.ndindex(L.shape):
+        cdn = abs(c[idx]) * noise.dn_per_radiance_f8 * (8.0 / N[idx]) ** 2
+        if not (L[idx] > 0 and cdn > 0 and np.isfinite(L[idx]) and np.isfinite(cdn) and b[idx] >= 0):
+            continue
+        out[idx] = subpixel_sigma_px(float(L[idx]), float(cdn), float(b[idx]), _noise_dn(noise, float(N[idx])),
+                                     floor_px=noise.floor_px)
+    return out
+
+
+def blur_px_at(depth_mm, focal_length_mm, image_distance_mm, f_number, pitch_mm):
+    """Gaussian blur sd (px) of a point at ``depth_mm`` with the lens at ``image_distance_mm``:
+    thin-lens circle of confusion c = (f / N) |d - d_z| / d_z, d_z = f z / (z - f), taken as a
+    Gaussian of sd c / 4 (the rendering camera's rule, sim/render.py)."""
+    z = np.asarray(depth_mm, float)
+    f = focal_length_mm
+    dz = f * z / (z - f)
+    c = (f / f_number) * np.abs(image_distance_mm - dz) / dz
+    return c / 4.0 / pitch_mm
+
+
+def nominal_edge_sigma_px(noise, camera, length_px: float = 500.0) -> float:
+    """The edge model's nominal sd (the optimizers' value): a 500 px edge of the fallback
+    contrast at the camera's f-number, blurred by the allowed blur circle (camera.c / 4)."""
+    blur = camera.c / 4.0 / float(np.mean(camera.pixel_pitch_mm))
+    return float(edge_sigma_px(length_px, noise.contrast, blur, camera.f_number, noise))

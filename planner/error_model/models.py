@@ -113,7 +113,8 @@ def _prepare(cam_T_world, A, B, camera, accuracy):
     B = np.asarray(B, float).reshape(-1, 3)
     if A.shape != B.shape:
         raise ValueError(f"A and B must have the same shape, got {A.shape} and {B.shape}")
-    if not (0.0 < accuracy < 1.0):
+    acc = np.asarray(accuracy, float)
+    if not np.all((0.0 < acc) & (acc < 1.0)):
         raise ValueError(f"accuracy must be in (0, 1), got {accuracy}")
     d = camera.d
     Ca, Cb = seed_frame(T, A, d), seed_frame(T, B, d)
@@ -127,11 +128,100 @@ def _prepare(cam_T_world, A, B, camera, accuracy):
     L = np.where(front, L, 0.0)
     Lpx = np.where(front, Lpx, 0.0)
     gamma = np.arctan2(np.nan_to_num(diff[..., 1]), np.nan_to_num(diff[..., 0]))
-    dL = (1.0 - accuracy) * L          # seed 000 eq. (40)
+    dL = np.broadcast_to((1.0 - acc) * L, L.shape).copy()   # seed 000 eq. (40); acc scalar or per entity
     return T, Ca, Cb, xa, xb, L, Lpx, gamma, dL, front, measurable
 
 
-def _kernel(gamma, camera, noise, extra_var):
+def _sigma(noise, sigma_px):
+    """The sub-pixel sd per endpoint coordinate: the caller's per (N, k) values (the ``edge``
+    model's Cramer-Rao sd, planner.error_model.measurement_noise) or the model's own."""
+    return noise.sigma_px if sigma_px is None else np.asarray(sigma_px, float)
+
+
+def image_lengths_px(cam_T_world, A, B, camera) -> np.ndarray:
+    """Nominal image length (px) of k entities from N poses (0 behind the camera). -> (N, k)."""
+    return _prepare(cam_T_world, A, B, camera, 0.5)[6]
+
+
+LATTICE_MAX_JITTER_PX = 2.0   # beyond this sd of the length the lattice is sampled at every phase: eq. 19
+LATTICE_MAX_OFFSETS = 32      # lattice points per axis side the law is summed over (else eq. 19)
+
+
+def shared_grid_lattice(xym, diff, L, dL, wmm, Ca_, Cb_, xa0, xb0, jac_t, tv, sd_phi, camera):
+    """P, mean and MSE of the length measured on ONE pixel grid (both endpoints rounded on the
+    same sensor, a uniformly random grid phase per axis), under the pose error.
+
+    Measured axis lengths are whole pixels: with the image vector's axis length q (px) the
+    measurement is n with probability tent(q - n) = max(0, 1 - |q - n|) (seed-notes: a still
+    segment gives two values, variance alpha (1 - alpha) r^2). The pose error moves q: the
+    rotations about x and y by the moments' Gauss-Hermite nodes (``xym``, exact projection),
+    the translations (exact gradient) and the rotation about the optical axis (which turns the
+    vector) as a Gaussian of sd s per axis, so each axis' lattice law is the tent convolved with
+    N(0, s^2): J(y + 1) - 2 J(y) + J(y - 1), J(y) = E[(y + G)_+]. P sums the joint lattice
+    probabilities of the lattice lengths hypot(n_x r_x, n_y r_y) within L +- dL.
+
+    Used where the sd of the length and the spread of the Gauss-Hermite nodes (rotations about
+    x and y) are at most LATTICE_MAX_JITTER_PX and the per-axis law fits
+    in LATTICE_MAX_OFFSETS lattice points (``use``); beyond it every phase is sampled and the
+    independent-phase law of eq. 19 is the limit.
+    -> (use (N, k) bool, P, mean, mse) with mean and MSE of the length error (mm)."""
+    from planner.error_model.quantization import _iterated_normal_cdf
+
+    pitch = np.asarray(camera.pixel_pitch_mm, float)
+    dv = xym[..., 0, :] - xym[..., 1, :]                              # (N, k, n, n, 2) node image vectors
+    q = np.abs(np.nan_to_num(dv)) / pitch                             # px per axis
+    Jv = jac_t(Ca_, xa0) - jac_t(Cb_, xb0)                            # (N, k, 2, 3)
+    var_ax = np.einsum("...ij,j,...ij->...i", Jv, tv, Jv) / pitch ** 2
+    d0 = np.nan_to_num(diff)
+    var_ax = var_ax + (sd_phi ** 2) * (d0[..., ::-1] / pitch) ** 2     # the image turned by dphi
+    s_ax = np.sqrt(var_ax)                                            # (N, k, 2)
+    spread = np.max(np.abs(q - np.abs(d0[..., None, None, :]) / pitch), axis=(-2, -3))   # node spread (px)
+    need = np.ceil(spread + 8.5 * s_ax + 2.0)                         # lattice offsets to cover, per axis
+    L_img = np.maximum(L, 1e-300)
+    radial = np.sqrt(np.sum(wmm * (np.hypot(np.nan_to_num(dv[..., 0]), np.nan_to_num(dv[..., 1]))
+                                   - L[..., None, None]) ** 2, axis=(-1, -2))
+                     + np.sum((d0 / L_img[..., None]) ** 2 * var_ax * pitch ** 2, -1)) / min(pitch)
+    use = ((radial <= LATTICE_MAX_JITTER_PX) & np.all(spread <= LATTICE_MAX_JITTER_PX, axis=-1)
+           & np.all(need <= LATTICE_MAX_OFFSETS, axis=-1))
+    P = np.zeros(L.shape)
+    mean = np.zeros(L.shape)
+    mse = np.zeros(L.shape)
+    if not np.any(use):
+        return use, P, mean, mse
+    # pairs in buckets of the lattice reach they need (the cost goes with its square)
+    flat_use = use.ravel()
+    reach = np.max(need, axis=-1).ravel()
+    qf = q.reshape((-1,) + q.shape[2:])                               # (F, n, n, 2)
+    sf = s_ax.reshape(-1, 2)
+    cf = np.floor(np.abs(d0) / pitch).reshape(-1, 2)
+    Lf, dLf = L.ravel(), dL.ravel()
+    Pf, mf, m2f = np.zeros(L.size), np.zeros(L.size), np.zeros(L.size)
+    lo = 0
+    for W in (4, 8, 16, LATTICE_MAX_OFFSETS):
+        sel = np.flatnonzero(flat_use & (reach > lo) & (reach <= W))
+        lo = W
+        if sel.size == 0:
+            continue
+        off = np.arange(-W, W + 1)                                    # lattice offsets around the nominal
+        n_ax = cf[sel][..., None] + off                               # (S, 2, M)
+        # J at q - n for n = c - W - 1 .. c + W + 1 once: J(y + 1), J(y), J(y - 1) are its shifts
+        ext = cf[sel][..., None] + np.arange(-W - 1, W + 2)           # (S, 2, M + 2)
+        y = qf[sel][..., None] - ext[:, None, None, :, :]             # (S, n, n, 2, M + 2)
+        Jy = _iterated_normal_cdf(y, np.broadcast_to(sf[sel][:, None, None, :, None], y.shape), 1)
+        tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]       # y + 1, y, y - 1 for n = c + off
+        # the two axes move together at a node: sum the joint law node by node
+        joint = np.einsum("ab,sabi,sabj->sij", wmm, tent[..., 0, :], tent[..., 1, :], optimize=True)
+        Lat = np.hypot(n_ax[:, 0, :, None] * pitch[0], n_ax[:, 1, None, :] * pitch[1])   # (S, M, M)
+        err = Lat - Lf[sel, None, None]
+        inside = np.abs(err) <= dLf[sel, None, None]
+        Pf[sel] = np.sum(joint * inside, axis=(-1, -2))
+        mf[sel] = np.sum(joint * err, axis=(-1, -2))
+        m2f[sel] = np.sum(joint * err * err, axis=(-1, -2))
+    P, mean, mse = Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
+    return use, np.clip(P, 0.0, 1.0), mean, mse
+
+
+def _kernel(gamma, camera, noise, extra_var, sigma_px=None):
     """Quantization + Gaussian kernel of the length error: (sigma, widths) for
     cdf_gauss_plus_uniforms, and its variance."""
     rx_, ry_ = camera.pixel_pitch_mm
@@ -141,9 +231,35 @@ def _kernel(gamma, camera, noise, extra_var):
         sig2 = extra_var
     else:
         widths = np.zeros(np.shape(gamma) + (4,))
-        var_q = quantization_variance_subpixel(gamma, rx_, ry_, noise.sigma_px)
+        var_q = np.broadcast_to(quantization_variance_subpixel(gamma, rx_, ry_, _sigma(noise, sigma_px)),
+                                np.shape(gamma))
         sig2 = extra_var + var_q
     return np.sqrt(sig2), widths, var_q
+
+
+def shared_grid_atoms(diff_mm, camera):
+    """The length error of whole-pixel localisation on ONE pixel grid (both endpoints rounded
+    on the same sensor), for a fixed segment: its four values and their probabilities.
+
+    diff_mm (..., 2): image vector a - b (mm). Per axis the projected length is n + alpha px;
+    with a uniformly random grid phase shared by both endpoints the measured length is n px
+    with probability 1 - alpha and n + 1 px with probability alpha (seed-notes: two-valued,
+    variance alpha (1 - alpha) r^2, against the independent-phase r^2 / 6 of seed 000 eq. 20).
+    The two axes have independent phases. -> (atoms (..., 4) mm: measured length - true
+    length, exact (hypot of the measured axis lengths); weights (..., 4))."""
+    pitch = np.asarray(camera.pixel_pitch_mm, float)
+    q = np.abs(np.asarray(diff_mm, float)) / pitch                 # (..., 2) px per axis
+    n = np.floor(q)
+    alpha = q - n
+    L = np.hypot(diff_mm[..., 0], diff_mm[..., 1])
+    atoms, weights = [], []
+    for ex in (0, 1):
+        for ey in (0, 1):
+            wx = alpha[..., 0] if ex else 1.0 - alpha[..., 0]
+            wy = alpha[..., 1] if ey else 1.0 - alpha[..., 1]
+            atoms.append(np.hypot((n[..., 0] + ex) * pitch[0], (n[..., 1] + ey) * pitch[1]) - L)
+            weights.append(wx * wy)
+    return np.stack(atoms, -1), np.stack(weights, -1)
 
 
 # ------------------------------------------------------------- paper model
@@ -278,8 +394,12 @@ def probability_within_cf(dL, eta, var_d, gamma, rx, ry, var_g=0.0, pixel=True, 
     return np.clip(out, 0.0, 1.0).reshape(shape)
 
 
-def paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy):
-    """seed 000's model: eqs. (1)-(23) for the moments, eq. (34) with (36)-(39) for P."""
+def paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px=None):
+    """seed 000's model: eqs. (1)-(23) for the moments, eq. (34) with (36)-(39) for P.
+
+    The pixel model here is the paper's: an independent random sub-pixel phase per endpoint
+    (eqs. 18-20, 37-38), as printed; the default and Monte Carlo models put both endpoints on
+    one pixel grid (:func:`shared_grid_atoms`)."""
     T, Ca, Cb, xa, xb, L, Lpx, gamma, dL, front, measurable = _prepare(cam_T_world, A, B, camera, accuracy)
     cov6 = pose_error.covariance6
     f = camera.d
@@ -290,7 +410,7 @@ def paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy):
         var_q = quantization_variance_pixel(gamma_p, rx_, ry_)           # eq. (20)
         var_g = 0.0
     else:
-        var_q = quantization_variance_subpixel(gamma_p, rx_, ry_, noise.sigma_px)
+        var_q = quantization_variance_subpixel(gamma_p, rx_, ry_, _sigma(noise, sigma_px))
         var_g = var_q
     P = probability_within_cf(dL, M, var_d, gamma_p, rx_, ry_, var_g=var_g, pixel=noise.model == "pixel")
     mse = var_d + M ** 2 + var_q                                         # eq. (23) per entity
@@ -305,7 +425,7 @@ def paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy):
 
 
 def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, rng=None,
-                     samples=200_000, motion="exact", chunk=250_000):
+                     samples=200_000, motion="exact", chunk=250_000, grid="shared", sigma_px=None):
     """Ground truth by simulation (see module docstring). Per pose, ``samples`` displaced
     poses shared by all entities of that pose (they share the robot's error).
 
@@ -326,7 +446,9 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
         done = 0
         while done < samples:
             m = min(chunk, samples - done)
-            eps, ok, okfront = montecarlo_samples(Ca[n], Cb[n], L[n], camera, pose_error, noise, rng, m, motion)
+            sg = None if sigma_px is None else np.broadcast_to(np.asarray(sigma_px, float), (N, k))[n]
+            eps, ok, okfront = montecarlo_samples(Ca[n], Cb[n], L[n], camera, pose_error, noise, rng, m, motion,
+                                                  grid=grid, sigma_px=sg)
             within = np.abs(eps) <= dL[n]
             hits[n] += np.sum(within & ok, axis=0)
             hits_nl[n] += np.sum(within & okfront, axis=0)
@@ -351,17 +473,23 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
                         extra={"probability_ci": np.stack([centre - half, centre + half], -1),
                                "probability_se": np.sqrt(P * (1 - P) / samples),
                                "probability_no_lost": np.where(measurable, hits_nl / samples, 0.0),
-                               "samples": samples, "motion": motion})
+                               "samples": samples, "motion": motion, "grid": grid})
 
 
-def montecarlo_samples(Ca, Cb, L, camera, pose_error, noise, rng, samples, motion="exact"):
+def montecarlo_samples(Ca, Cb, L, camera, pose_error, noise, rng, samples, motion="exact", *,
+                       grid="shared", sigma_px=None):
     """Draw ``samples`` displaced measurements of k entities seen from one pose.
 
     Ca, Cb (k, 3) seed frame; L (k,) nominal image length. Returns (eps (S, k) length
     error in mm, ok (S, k) both endpoints on the sensor and in front, okfront (S, k) in
-    front only). Quantization: each endpoint coordinate rounded to the pixel grid with an
-    independent uniform sub-pixel phase (pixel model), or Gaussian noise (subpixel).
+    front only). Quantization (pixel model): every endpoint coordinate rounded to the pixel
+    grid; ``grid="shared"`` (default, a real sensor): one uniform random grid phase per
+    sample and axis for every endpoint of the image; ``"independent"``: an independent phase
+    per endpoint, the assumption of seed 000 eqs. 18-20. Or Gaussian noise (subpixel / edge
+    models: ``sigma_px`` per entity (k,) or the model's own).
     """
+    if grid not in ("shared", "independent"):
+        raise ValueError(f"grid must be 'shared' or 'independent', got {grid!r}")
     d = camera.d
     sd = np.sqrt(np.concatenate([pose_error.rotation_var_rad2, pose_error.translation_var_mm2]))
     xi = rng.standard_normal((samples, 6)) * sd
@@ -376,13 +504,17 @@ def montecarlo_samples(Ca, Cb, L, camera, pose_error, noise, rng, samples, motio
     ok = okfront & inside(xa) & inside(xb)
     pitch = np.asarray(camera.pixel_pitch_mm)
     if noise.model == "pixel":
+        shared = rng.random((samples, 1, 2)) if grid == "shared" else None
+
         def measure(p):
             q = p / pitch
-            phase = rng.random(q.shape)
+            phase = shared if shared is not None else rng.random(q.shape)
             return (np.round(q + phase) - phase) * pitch
     else:
+        sg = np.broadcast_to(np.asarray(_sigma(noise, sigma_px), float), (Ca.shape[0],))[None, :, None]
+
         def measure(p):
-            return p + rng.standard_normal(p.shape) * noise.sigma_px * pitch
+            return p + rng.standard_normal(p.shape) * sg * pitch
     ma, mb = measure(np.nan_to_num(xa)), measure(np.nan_to_num(xb))
     dd = ma - mb
     eps = np.hypot(dd[..., 0], dd[..., 1]) - L
@@ -420,7 +552,8 @@ def _gauss_legendre_table(n_max: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z=3, n_x=10, n_y=6,
-                  n_moments=5, window=6.0, n_scan=9, n_xs=5, n_xp=5, kappa=2.0, n_bisect=5):
+                  n_moments=5, window=6.0, n_scan=9, n_xs=5, n_xp=5, kappa=2.0, n_bisect=5, grid="shared",
+                  sigma_px=None):
     """The shipped error model: all orders in the rotations, exact sensor boundaries,
     exact quantization kernel.
 
@@ -446,9 +579,16 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
       microns): a Gaussian of variance g^T Sigma_t g with g the exact gradient at the
       nominal pose; their effect on the sensor boundary (a few microns against a
       rotational image shift of ~f sigma_rot) is neglected.
-    - Quantization: eq. (19)'s sum of four uniforms (pixel model) or a Gaussian
-      (subpixel), combined with the translation Gaussian by the exact closed-form CDF
-      (``kernel_cdf``, the scalar twin of :func:`planner.error_model.quantization.cdf_gauss_plus_uniforms`).
+    - Quantization (pixel model): both endpoints on one pixel grid (``grid="shared"``, the
+      default): the length error takes the four values of :func:`shared_grid_atoms` (from the
+      nominal projection), so P is the weighted sum of four runs with the nominal length
+      shifted by each value and the translation Gaussian as the kernel. This holds while the
+      pose jitter moves the length by well under a pixel; from 0.25 to 1 px of jitter sd it is
+      blended into the independent-phase law, which the shared lattice tends to once the
+      jitter samples every phase. ``grid="independent"``:
+      eq. (19)'s sum of four uniforms (the seeds' independent phases). Sub-pixel noise: a
+      Gaussian. Kernels by the exact closed-form CDF (``kernel_cdf``, the scalar twin of
+      :func:`planner.error_model.quantization.cdf_gauss_plus_uniforms`).
     - P = sum over nodes of weight x P(|eps_node + kernel| <= dL); nodes off the sensor
       carry no weight, so lost endpoints count as failures; p_lost = 1 - sum of weights.
     - mean and MSE of the length error (as the paper defines them, lost endpoints
@@ -484,25 +624,12 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     u = diff0 / np.maximum(L0, 1e-300)[..., None]
     g_t = np.einsum("...i,...ij->...j", u, jac_t(Ca_, xa0) - jac_t(Cb_, xb0))
     var_t = np.sum(g_t * g_t * tv, -1)
-    sigK, widths, var_q = _kernel(gamma, camera, noise, var_t)
+    if grid not in ("shared", "independent"):
+        raise ValueError(f"grid must be 'shared' or 'independent', got {grid!r}")
+    sigK, widths, var_q = _kernel(gamma, camera, noise, var_t, sigma_px)
 
-    # ---- nested quadrature for P (compiled loop, planner/error_model/default_kernel.py)
-    tz, wz = _gauss_hermite(n_z)
-    gly, glwy = _gauss_legendre(n_y)
-    if pose_error.rotation_var_rad2[2] <= 0:
-        tz, wz = np.zeros(1), np.ones(1)
+    # ---- moments of the displacement error (lost endpoints ignored, as the paper defines the MSE)
     pts = np.stack([Ca_, Cb_], axis=-2)                       # (N, k, 2, 3)
-    flat = L.size
-    Pf, Pinf = batch_probability(
-        np.ascontiguousarray(Ca_.reshape(flat, 3)), np.ascontiguousarray(Cb_.reshape(flat, 3)),
-        L.ravel().astype(float), dL.ravel().astype(float), measurable.ravel(), float(d), float(hx), float(hy),
-        sx, sy, sz, tz, wz, int(n_x), gly, glwy, float(window), np.ascontiguousarray(np.broadcast_to(sigK, L.shape)).ravel(),
-        np.ascontiguousarray(widths[..., 0]).ravel(), np.ascontiguousarray(widths[..., 2]).ravel(), int(n_scan),
-        int(n_xp), *_gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
-    P = Pf.reshape(L.shape)
-    Pin = Pinf.reshape(L.shape)
-
-    # ---- moments (lost endpoints ignored, as the paper defines the MSE)
     tm, wm = _gauss_hermite(n_moments)
     axm = sr[0] * tm
     aym = sr[1] * tm
@@ -512,8 +639,41 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     Lm = np.hypot(xym[..., 0, 0] - xym[..., 1, 0], xym[..., 0, 1] - xym[..., 1, 1])
     em = np.nan_to_num(Lm - L[..., None, None])
     wmm = wm[:, None] * wm[None, :]
-    mean = np.sum(wmm * em, axis=(-1, -2))
+    mean_d = np.sum(wmm * em, axis=(-1, -2))
+    var_d = np.maximum(np.sum(wmm * em * em, axis=(-1, -2)) - mean_d ** 2, 0.0)
+
+    # ---- quantization on one pixel grid (pixel model, grid "shared"): see shared_grid_lattice
+    lattice = None
+    if noise.model == "pixel" and grid == "shared":
+        lattice = shared_grid_lattice(xym, xa - xb, L, dL, wmm, Ca_, Cb_, xa0, xb0, jac_t, tv, sr[2], camera)
+    runs = [(np.zeros(L.shape), np.ones(L.shape), sigK, widths)]
+    # ---- nested quadrature for P (compiled loop, planner/error_model/default_kernel.py)
+    tz, wz = _gauss_hermite(n_z)
+    gly, glwy = _gauss_legendre(n_y)
+    if pose_error.rotation_var_rad2[2] <= 0:
+        tz, wz = np.zeros(1), np.ones(1)
+    flat = L.size
+    P = np.zeros(L.shape)
+    for shift, weight, sig_run, w_run in runs:
+        Pf, Pinf = batch_probability(
+            np.ascontiguousarray(Ca_.reshape(flat, 3)), np.ascontiguousarray(Cb_.reshape(flat, 3)),
+            (L - shift).ravel().astype(float), dL.ravel().astype(float), measurable.ravel(), float(d),
+            float(hx), float(hy), sx, sy, sz, tz, wz, int(n_x), gly, glwy, float(window),
+            np.ascontiguousarray(np.broadcast_to(sig_run, L.shape)).ravel(),
+            np.ascontiguousarray(w_run[..., 0]).ravel(), np.ascontiguousarray(w_run[..., 2]).ravel(), int(n_scan),
+            int(n_xp), *_gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
+        P += weight * Pf.reshape(L.shape)
+    Pin = Pinf.reshape(L.shape)
+    mean = mean_d
     mse = np.sum(wmm * em * em, axis=(-1, -2)) + var_t + var_q
+    if lattice is not None:
+        use, P_lat, mean_lat, mse_lat = lattice
+        # on the lattice the robot's error only moves the odds between neighbouring lattice
+        # lengths; lost endpoints (the nested quadrature's sensor sides) are taken as independent
+        P = np.where(use, P_lat * np.clip(Pin, 0.0, 1.0), P)
+        mean = np.where(use, mean_lat, mean)
+        mse = np.where(use, mse_lat, mse)
+        var_q = np.where(use, np.maximum(mse_lat - mean_lat ** 2 - (var_d + var_t), 0.0), var_q)
     m = measurable
     # total for the set (eq. 17 style, summing the errors of all entities): needs the
     # cross-moments; the entities share the rotation nodes, so sum the node errors first.
@@ -531,16 +691,23 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
 
 
 def evaluate(cam_T_world, A, B, camera: CameraModel, pose_error: PoseError, noise: MeasurementNoise,
-             accuracy: float, model: str = "default", rng=None, **kw) -> EntityErrors:
+             accuracy: float, model: str = "default", rng=None, sigma_px=None, **kw) -> EntityErrors:
     """Evaluate an error model for N poses x k entities. See the module docstring.
 
     cam_T_world (N, 4, 4) or (4, 4) OpenCV; A, B (k, 3) entity endpoints in the same world
-    frame (mm). Returns :class:`EntityErrors`.
+    frame (mm). accuracy: a number, or per entity (k,) / per pose and entity (N, k) (the
+    tolerance basis: ``Recipe.accuracy_for``); dL = (1 - accuracy) x image length.
+    sigma_px: sub-pixel sd per endpoint coordinate, broadcastable to (N, k), for the
+    subpixel / edge noise models (the edge model's per-setting bound); default the model's.
+    Returns :class:`EntityErrors`.
     """
+    if sigma_px is not None and noise.model == "pixel":
+        raise ValueError("sigma_px: only for the subpixel and edge measurement-noise models")
     if model == "default":
-        return default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, **kw)
+        return default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px=sigma_px, **kw)
     if model == "paper":
-        return paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy)
+        return paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px=sigma_px)
     if model == "montecarlo":
-        return montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, rng=rng, **kw)
+        return montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, rng=rng,
+                                sigma_px=sigma_px, **kw)
     raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")

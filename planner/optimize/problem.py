@@ -276,7 +276,7 @@ def problem_from_recipe(recipe: Any, *, entities: Iterable[int | str] | None = N
     cons_ = tuple(constraints) + (("visibility",) if visibility_model is not None
                                   and "visibility" not in constraints else ())
     return make_problem(A[idx], B[idx], recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
-                        recipe.requirements.accuracy, objective=objective or recipe.planner.objective,
+                        recipe.accuracy_for(idx), objective=objective or recipe.planner.objective,
                         model=model or recipe.planner.model, constraints=cons_,
                         min_feature_mm=recipe.requirements.min_feature_mm,
                         min_image_length=recipe.requirements.min_image_length_mm,

@@ -48,7 +48,7 @@ def test_bad_arguments_give_a_clear_error_and_no_traceback(capsys, argv, needle)
 def test_check_lists_problems(tmp_path, capsys):
     bad = tmp_path / "config" / "bad.yaml"
     bad.parent.mkdir()
-    bad.write_text("name: x\nrequirements: {accuracy: 1.5, probability_threshold: 0.95}\n")
+    bad.write_text("name: x\nrequirements: {basis: relative, accuracy: 1.5, probability_threshold: 0.95}\n")
     assert main(["check", str(bad)]) == 1
     err = capsys.readouterr().err
     assert "requirements.accuracy" in err and "camera" in err

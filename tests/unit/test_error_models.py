@@ -113,16 +113,19 @@ def test_total_mse_keeps_the_covariance_between_entities(rng):
 
 
 def test_pixel_quantization_only_matches_the_triangular_law(rng):
-    """No pose error, an axis-aligned segment: P(|T| <= dL) = 1 - (1 - dL/r)^2 (T triangular on [-r, r])."""
+    """No pose error, an axis-aligned segment, independent sub-pixel phases per endpoint (seed 000's
+    assumption, grid="independent"): P(|T| <= dL) = 1 - (1 - dL/r)^2 (T triangular on [-r, r]).
+    The shared grid of a real sensor: tests/unit/test_shared_grid.py."""
     T, A, B = head_on(1000.0, 40.0)            # L = 80 mm * 25/1000 on the sensor
     L = 80.0 * CAM.d / 1000.0
     dL = 0.5 * CAM.pixel_pitch_mm[0]
     acc = 1.0 - dL / L
     pe = PoseError((0.0,) * 3, (0.0,) * 3)
     exact = 1.0 - (1.0 - 0.5) ** 2
-    for model in ("default", "paper"):
-        assert em.evaluate(T, A, B, CAM, pe, PIXEL, acc, model).probability[0, 0] == pytest.approx(exact, abs=1e-3)
-    mc = em.evaluate(T, A, B, CAM, pe, PIXEL, acc, "montecarlo", rng=rng, samples=400_000)
+    assert em.evaluate(T, A, B, CAM, pe, PIXEL, acc, "paper").probability[0, 0] == pytest.approx(exact, abs=1e-3)
+    assert em.evaluate(T, A, B, CAM, pe, PIXEL, acc, "default", grid="independent").probability[0, 0] == \
+        pytest.approx(exact, abs=1e-3)
+    mc = em.evaluate(T, A, B, CAM, pe, PIXEL, acc, "montecarlo", rng=rng, samples=400_000, grid="independent")
     assert abs(mc.probability[0, 0] - exact) < 4 * mc.extra["probability_se"][0, 0]
 
 

@@ -23,7 +23,7 @@ def box_recipe(rot_var=2e-5, threshold=0.95, extra_entities=(), vertices=BOX_V, 
     ents += list(extra_entities)
     return Recipe(name=name, entities=tuple(ents), camera=seed_camera(),
                   pose_error=PoseError((0.03, 0.03, 0.03), (rot_var,) * 3),
-                  requirements=Requirements(0.98, threshold, 1.0),
+                  requirements=Requirements(0.98, threshold, 1.0, basis="relative"),
                   planner=PlannerOptions("default", MeasurementNoise(), "min_probability", "default", 0),
                   mesh_vertices=vertices, mesh_faces=faces, source="test", digest="sha256:test-" + name)
 

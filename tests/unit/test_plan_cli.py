@@ -3,6 +3,7 @@ for an infeasible one, ``viper: ...`` and exit 2 for bad input."""
 import argparse
 import json
 
+import pytest
 import yaml
 
 from controller.cli import plan as cmd_plan
@@ -17,7 +18,7 @@ def _recipe(tmp_path, name, rot_var, threshold):
     doc = {"name": name, "part": BOX,
            "entities": [{"name": "top_front", "endpoints": [[0, 0, 100], [200, 0, 100]], "nominal_mm": 200.0,
                          "tolerance_mm": 0.5}],
-           "requirements": {"accuracy": 0.98, "probability_threshold": threshold, "min_feature_mm": 1.0},
+           "requirements": {"basis": "relative", "accuracy": 0.98, "probability_threshold": threshold, "min_feature_mm": 1.0},
            "camera": {"pixel_pitch_mm": [0.01, 0.013], "width_px": 512, "height_px": 480, "focal_length_mm": 25,
                       "f_number": 16},
            "robot_error": {"translation_var_mm2": [0.03] * 3, "rotation_var_rad2": [rot_var] * 3},
@@ -99,3 +100,34 @@ def test_groups_aspect_optimizes_the_aspect_graphs_candidate_groups(tmp_path, ca
     out = tmp_path / "plan.yaml"
     assert _run([str(r), "-o", str(out), "--groups", "none"]) == 0
     assert yaml.safe_load(out.read_text())["model"]["groups"] == "none"
+
+
+def test_tolerance_too_small_exit_3_names_entity_u95_and_tolerance(tmp_path, capsys):
+    """Tolerance basis: a tolerance no pose can meet -> exit 3, the entity, the best achievable U95
+    and the tolerance named, no plan file; the plan JSON of a feasible one carries the capability keys."""
+    r = _recipe(tmp_path, "tiny", 2e-5, 0.95)
+    doc = yaml.safe_load(r.read_text())
+    doc["requirements"] = {"probability_threshold": 0.95, "min_feature_mm": 1.0, "process_sd_mm": {"top_front": 0.2}}
+    doc["robot_error"] = {"translation_var_mm2": [0.0025] * 3, "rotation_var_rad2": [1e-8] * 3}
+    doc["planner"]["measurement_noise"] = {"model": "subpixel", "sigma_px": 0.1}
+    doc["entities"][0]["tolerance_mm"] = 0.002
+    r.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "plan.yaml"
+    assert _run([str(r), "-o", str(out)]) == 3
+    cap = capsys.readouterr()
+    assert "top_front" in cap.err and "best U95" in cap.err and "tolerance 0.002 mm" in cap.err, cap.err
+    assert "NOT MEASURABLE: top_front" in cap.out and "best achievable U95" in cap.out
+    assert not out.exists()
+    doc["entities"][0]["tolerance_mm"] = 0.5
+    r.write_text(yaml.safe_dump(doc))
+    assert _run([str(r), "-o", str(out), "--json"]) == 0
+    summ = json.loads(capsys.readouterr().out)
+    e = summ["settings"][0]["entities"][0]
+    assert e["basis"] == "tolerance" and e["k"] == 0.25 and e["tolerance_mm"] == 0.5
+    assert e["requirement_mm"] == pytest.approx(0.125) and 0 < e["u95_mm"] <= 0.125
+    assert e["tur"] == pytest.approx(0.5 / e["u95_mm"]) and e["probability"] >= 0.95
+    assert set(e["budget"]) >= {"robot_repeatability", "robot_systematic", "localisation", "lens", "calibration"}
+    assert summ["certified"] is False and 0 < summ["false_reject_rate"] < 0.5 and summ["false_accept_rate"] >= 0
+    assert e["false_reject_rate"] == pytest.approx(summ["false_reject_rate"])
+    cap_rec = yaml.safe_load(out.read_text())["model"]["capability"]["entities"]["top_front"]
+    assert cap_rec["shared_sd_mm"] > 0 and cap_rec["independent_sd_mm"] > 0

@@ -38,6 +38,9 @@ def small_recipe(tmp_path: Path) -> Path:
     doc = yaml.safe_load((ROOT / "config" / "recipes" / "pocket_block.yaml").read_text())
     doc["entities"] = [e for e in doc["entities"] if e["name"] in ("floor_front", "floor_right", "rim_back")]
     doc["camera"].update(pixel_pitch_mm=[0.0069, 0.0069], width_px=1224, height_px=1024)
+    # the binned sensor's pixels are twice as coarse: plan on U95 <= tolerance / 2 (TUR 2) so the
+    # scheduling, not the capability, is what these tests exercise
+    doc["requirements"]["capability"] = 0.5
     p = cfg / "recipes" / "small.yaml"
     p.write_text(yaml.safe_dump(doc))
     return p
@@ -248,7 +251,7 @@ def test_unreachable_scheduled_viewpoints_fail_the_schedule_with_the_reason():
 
 def test_setting_for_viewpoint_reproduces_the_plan_and_refuses_a_low_probability(bar_plan):
     """The plan's first windowed pose, converted again: the same flange pose, lens commands and
-    P; under a much stricter accuracy the same pose is refused, naming P and the threshold."""
+    P; under a much stricter capability the same pose is refused, naming P and the threshold."""
     import dataclasses
 
     from controller.cli.plan import load_cell
@@ -266,7 +269,7 @@ def test_setting_for_viewpoint_reproduces_the_plan_and_refuses_a_low_probability
     np.testing.assert_allclose(st.base_T_tcp, s0["base_T_tcp"], atol=1e-9)
     assert (st.focus_counts, st.aperture_step, st.window_s) == (s0["focus_counts"], s0["aperture_step"], (0.0, 5.0))
     assert st.entities[0].probability == pytest.approx(s0["entities"]["floor_right"]["p_planned"])
-    strict = dataclasses.replace(recipe, requirements=dataclasses.replace(recipe.requirements, accuracy=0.99999))
+    strict = dataclasses.replace(recipe, requirements=dataclasses.replace(recipe.requirements, capability=1e-5))
     st, why = setting_for_viewpoint(strict, T, [j], cell=kin, lens_tables=tables)
     assert st is None and "floor_right: P = " in why and "below the threshold 0.95" in why, why
 

@@ -11,7 +11,7 @@ GOOD = """
 name: t
 entities:
   - {name: E1, endpoints: [[0, 0, 0], [100, 0, 0]], nominal_mm: 100, tolerance_mm: 0.5}
-requirements: {accuracy: 0.98, probability_threshold: 0.95}
+requirements: {basis: relative, accuracy: 0.98, probability_threshold: 0.95}
 camera: {pixel_pitch_mm: [0.01, 0.013], width_px: 512, height_px: 480, focal_length_mm: 25}
 robot_error: {translation_var_mm2: [0.03, 0.03, 0.03], rotation_var_rad2: [0.0003, 0.0003, 0.0003]}
 """

@@ -1,0 +1,96 @@
+"""One pixel grid for both endpoints (seed-notes): the pixel model's length error of a fixed,
+axis-aligned segment takes two values, -alpha r (probability 1 - alpha) and (1 - alpha) r
+(probability alpha), variance alpha (1 - alpha) r^2 -- not the r^2 / 6 of independent phases
+(seed 000 eq. 20). Closed form against the Monte Carlo and the default model; shared and
+independent simulations differ where they should and agree where they should."""
+import numpy as np
+import pytest
+
+from planner.camera import seed_camera
+from planner.error_model.models import evaluate, montecarlo_samples, seed_frame, shared_grid_atoms
+from planner.model import MeasurementNoise, PoseError
+
+CAM = seed_camera()                  # r_x 0.01 mm, r_y 0.013 mm, f 25 mm
+NOISE = MeasurementNoise("pixel")
+STILL = PoseError((0.0,) * 3, (0.0,) * 3)
+
+
+def _segment(alpha_px: float, n_px: int = 40):
+    """A pose looking straight down (OpenCV: z along the optical axis) and an x-aligned segment
+    whose image is n_px + alpha_px pixels long."""
+    T = np.eye(4)
+    T[2, 3] = 500.0
+    d = CAM.d
+    Z = 500.0
+    L_img = (n_px + alpha_px) * CAM.pixel_pitch_mm[0]
+    half = 0.5 * L_img * (Z - 0.0) / d      # object half-length: x_img = d X / Z (seed frame C3 - d = Z)
+    A = np.array([[-half + 1.3, 0.7, 0.0]])
+    B = np.array([[half + 1.3, 0.7, 0.0]])
+    return T, A, B
+
+
+def _mc(T, A, B, pe, grid, n=200_000, seed=0):
+    Ca, Cb = seed_frame(T[None], A, CAM.d)[0], seed_frame(T[None], B, CAM.d)[0]
+    L = evaluate(T[None], A, B, CAM, STILL, MeasurementNoise("subpixel", 0.0), 0.5, "paper").image_length_mm[0]
+    eps, ok, _ = montecarlo_samples(Ca, Cb, L, CAM, pe, NOISE, np.random.default_rng(seed), n, grid=grid)
+    assert ok.all()
+    return eps[:, 0], L[0]
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.5, 0.85])
+def test_shared_grid_is_two_valued_with_the_closed_form_law(alpha):
+    T, A, B = _segment(alpha)
+    r = CAM.pixel_pitch_mm[0]
+    eps, L = _mc(T, A, B, STILL, "shared")
+    a = (L / r) % 1.0
+    assert a == pytest.approx(alpha, abs=1e-6)
+    vals = np.unique(np.round(eps / r, 6))
+    np.testing.assert_allclose(vals, [-a, 1 - a], atol=1e-5)
+    frac_up = np.mean(eps > 0)
+    assert frac_up == pytest.approx(a, abs=4 * np.sqrt(a * (1 - a) / eps.size))
+    assert np.var(eps) == pytest.approx(a * (1 - a) * r * r, rel=0.02)
+    # the closed form the default model uses
+    atoms, w = shared_grid_atoms(np.array([L, 0.0]), CAM)
+    assert np.sum(w * atoms ** 2) == pytest.approx(a * (1 - a) * r * r, rel=1e-9)
+    # independent phases: triangular on [-r, r], variance r^2 / 6 whatever alpha
+    eps_i, _ = _mc(T, A, B, STILL, "independent")
+    assert np.var(eps_i) == pytest.approx(r * r / 6, rel=0.02)
+
+
+def test_default_model_shared_grid_probability_matches_the_closed_form_and_mc():
+    """alpha = 0.3, dL = 0.5 px: the shared grid gives P = 1 - alpha = 0.7 exactly (the error is
+    -0.3 px or +0.7 px); independent phases would give 1 - 0.5^2 = 0.75."""
+    T, A, B = _segment(0.3)
+    r = CAM.pixel_pitch_mm[0]
+    L = 40.3 * r
+    acc = 1.0 - 0.5 * r / L
+    P = evaluate(T[None], A, B, CAM, STILL, NOISE, acc, "default").probability[0, 0]
+    assert P == pytest.approx(0.7, abs=1e-5)
+    P_ind = evaluate(T[None], A, B, CAM, STILL, NOISE, acc, "default", grid="independent").probability[0, 0]
+    assert P_ind == pytest.approx(0.75, abs=1e-3)
+    mc = evaluate(T[None], A, B, CAM, STILL, NOISE, acc, "montecarlo", rng=1, samples=100_000)
+    assert abs(mc.probability[0, 0] - 0.7) < 4 * mc.extra["probability_se"][0, 0] + 1e-9
+
+
+def test_shared_and_independent_differ_for_short_images_and_agree_with_pose_jitter_on_the_mean_square():
+    """With a little pose jitter (shop-floor robot) the shared grid still decides P for a
+    tolerance under ~1.5 px: the default model follows the shared-grid Monte Carlo, not the
+    independent one; the paper model (independent phases, as printed) differs."""
+    T, A, B = _segment(0.3, n_px=20)
+    pe = PoseError((0.0025,) * 3, (1e-8,) * 3)
+    r = CAM.pixel_pitch_mm[0]
+    L = 20.3 * r
+    acc = 1.0 - 0.5 * r / L
+    shared = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "montecarlo", rng=2, samples=200_000)
+    indep = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "montecarlo", rng=2, samples=200_000, grid="independent")
+    dflt = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "default").probability[0, 0]
+    ps, pi = shared.probability[0, 0], indep.probability[0, 0]
+    assert abs(ps - pi) > 0.03                        # they differ where they should
+    assert abs(dflt - ps) < 0.01 and abs(dflt - pi) > 0.03
+    # a long image and a wide tolerance: both give P ~ 1, no difference to see
+    T2, A2, B2 = _segment(0.3, n_px=300)
+    acc2 = 1.0 - 3.0 * r / (300.3 * r)
+    s2 = evaluate(T2[None], A2, B2, CAM, pe, NOISE, acc2, "montecarlo", rng=3, samples=50_000).probability[0, 0]
+    i2 = evaluate(T2[None], A2, B2, CAM, pe, NOISE, acc2, "montecarlo", rng=3, samples=50_000,
+                  grid="independent").probability[0, 0]
+    assert s2 == pytest.approx(1.0) and i2 == pytest.approx(1.0)
