@@ -111,7 +111,7 @@ def part_risks(plan, supply, max_remeasure: int) -> dict:
     for name, spec in plan.entities.items():
         a, b, _, _ = supply.entities[name]
         cad = float(np.linalg.norm(np.subtract(b, a)))
-        prior = dc.Gaussian(cad, cad * supply.scale_sd)
+        prior = dc.Gaussian(cad, float(np.hypot(cad * supply.scale_sd, (supply.entity_sd or {}).get(name, 0.0))))
         se = plan.candidates(name)[0].entities[name]
         per[name] = dc.correlated_rule_risks(spec.nominal_mm, spec.tolerance_mm, spec.threshold, prior,
                                              se.decision_split, max_remeasure=max_remeasure,
@@ -138,6 +138,16 @@ def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_er
     in ``n_error`` cells. Shapes: (S,) scale cells, (S, E) measured lengths per entity."""
     from controller import decision as dc
 
+    if supply.scale_sd == 0:
+        # no common scale: the entities' true lengths are independent (per-entity process
+        # spread), so the part's risks are products of the entities' (decision.rule_risks)
+        per = part_risks(plan, supply, max_remeasure)["per_entity"]
+        pc = float(np.prod([r.p_conforming for r in per.values()]))
+        keep = float(np.prod([1.0 - r.false_reject_given_conforming for r in per.values()]))
+        pa = float(np.prod([r.p_accept for r in per.values()]))
+        acc_conf = float(np.prod([(1.0 - r.false_reject_given_conforming) * r.p_conforming for r in per.values()]))
+        return dict(false_accept=max(pa - acc_conf, 0.0), false_reject=pc * (1.0 - keep), p_conforming=pc,
+                    p_accept=pa, marginal_false_accept={n: r.false_accept for n, r in per.items()})
     cad = {}
     breaks = []
     for name, spec in plan.entities.items():
@@ -340,7 +350,7 @@ def format_figures(f: dict) -> str:
         f"parts: {f['parts']} of {f['asked']} asked (ended: {f['ended_by']}, exit code {f['exit_code']})",
         f"verdicts: {f['verdicts']}; result codes: {f['result_codes']}",
         f"truth: {f['parts'] - f['true_nonconforming']} conforming, {f['true_nonconforming']} nonconforming "
-        f"(true size s * CAD, s ~ N(1, {f['scale_sd']:g}))",
+        f"(true size s * CAD, s ~ N(1, {f['scale_sd']:g}), plus per-entity deviations of the recipe's process sd)",
         f"agreement with the truth: {f['agree']}/{f['parts']}",
         f"false accepts: {f['false_accepts']} {f['false_accept_ids'] or ''}",
         f"false rejects: {f['false_reject_count']} {f['false_reject_ids'] or ''}",

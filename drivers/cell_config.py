@@ -245,7 +245,7 @@ class CellConfig:
     pose_tolerance: PoseTolerance
     camera_body_mm: tuple[float, float, float]
     ur5e_dh: dict | None = None
-    robot_error: dict | None = None       # translation_sd_mm, rotation_sd_rad, seed (per axis)
+    robot_error: dict | None = None       # translation_sd_mm, rotation_sd_rad (random), systematic_*, seed
     obstacles: tuple = ()
     clearance_mm: float = 10.0            # camera body to part, required by the planner
     joint_limits_rad: tuple | None = None  # ((6 lower), (6 upper)); None: +-2 pi
@@ -549,8 +549,11 @@ def _parse_dh(c: _Checker, d) -> dict:
 
 
 def _parse_robot_error(c: _Checker, d) -> dict:
-    re_ = copy.deepcopy(c.mapping(d, "robot_error", allowed=("translation_sd_mm", "rotation_sd_rad", "seed")))
-    for k, hi in (("translation_sd_mm", 100.0), ("rotation_sd_rad", 1.0)):    # sd of a positioning error
+    re_ = copy.deepcopy(c.mapping(d, "robot_error", allowed=("translation_sd_mm", "rotation_sd_rad",
+                                                              "systematic_translation_sd_mm",
+                                                              "systematic_rotation_sd_rad", "seed")))
+    for k, hi in (("translation_sd_mm", 100.0), ("rotation_sd_rad", 1.0),    # sd of a positioning error:
+                  ("systematic_translation_sd_mm", 100.0), ("systematic_rotation_sd_rad", 1.0)):  # random, per pose
         if k in re_:
             re_[k] = c.number(re_[k], f"robot_error.{k}", lo=0, hi=hi)
     if "seed" in re_:

@@ -7,8 +7,20 @@ from typing import Callable
 from drivers.factory import accepted_options
 
 
-def _robot(cfg):
+def _pose_error(err: dict):
+    """The sim arm's positioning error from the cell's robot_error: random repeatability
+    (translation_sd_mm, rotation_sd_rad) plus the per-pose systematic part
+    (systematic_translation_sd_mm, systematic_rotation_sd_rad), per axis."""
+    from dataclasses import replace
+
     from sim.pose_error import PoseErrorModel
+    m = PoseErrorModel.from_sd(err.get("translation_sd_mm", 0.0), err.get("rotation_sd_rad", 0.0))
+    st, sr = float(err.get("systematic_translation_sd_mm", 0.0)), float(err.get("systematic_rotation_sd_rad", 0.0))
+    return replace(m, systematic_translation_var=(st * st,) * 3, systematic_rotation_var=(sr * sr,) * 3,
+                   systematic_seed=int(err.get("seed", 0)))
+
+
+def _robot(cfg):
     from sim.sim_robot import SimRobot
     from sim.ur_kinematics import matrix_from_pose_vector
 
@@ -17,7 +29,7 @@ def _robot(cfg):
     kw = dict(name="robot", move_timeout=r.move_timeout_s,
               home=matrix_from_pose_vector(cfg.home_pose),      # mm + rotation vector -> 4x4 (mm)
               tcp_T_frame=matrix_from_pose_vector(cfg.tcp_T_cam),  # error applied in the camera frame (seeds)
-              error=PoseErrorModel.from_sd(err.get("translation_sd_mm", 0.0), err.get("rotation_sd_rad", 0.0)),
+              error=_pose_error(err),
               seed=err.get("seed", 0))
     kw.update(r.options)
     return SimRobot(**accepted_options(SimRobot, kw, cfg, "robot.options", r.options))

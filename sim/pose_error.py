@@ -59,12 +59,27 @@ class PoseErrorModel:
     """
     translation_var: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotation_var: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # The per-pose systematic part (kinematic model, hand-eye, fixture): a fixed differential for
+    # each commanded pose, the same every time the arm returns there (drawn from a generator
+    # seeded by systematic_seed and the pose rounded to 0.01 mm / 1e-5 rad), on top of the
+    # random repeatability above.
+    systematic_translation_var: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    systematic_rotation_var: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    systematic_seed: int = 0
 
     def __post_init__(self):
-        object.__setattr__(self, "translation_var",
-                           tuple(_check_var("translation_var", self.translation_var).tolist()))
-        object.__setattr__(self, "rotation_var",
-                           tuple(_check_var("rotation_var", self.rotation_var).tolist()))
+        for fld in ("translation_var", "rotation_var", "systematic_translation_var", "systematic_rotation_var"):
+            object.__setattr__(self, fld, tuple(_check_var(fld, getattr(self, fld)).tolist()))
+
+    def systematic(self, base_T_tcp: np.ndarray) -> np.ndarray:
+        """The systematic differential (6,) of the commanded pose (zeros without one)."""
+        sd = np.sqrt(np.r_[self.systematic_translation_var, self.systematic_rotation_var])
+        if not np.any(sd):
+            return np.zeros(6)
+        T = np.asarray(base_T_tcp, float)
+        key = np.r_[np.round(T[:3, 3] / 0.01), np.round(rotvec_from_matrix(T[:3, :3]) / 1e-5)].astype(np.int64)
+        rng = np.random.default_rng([int(self.systematic_seed), *[int(k) & 0x7FFFFFFF for k in key]])
+        return rng.standard_normal(6) * sd
 
     @classmethod
     def from_sd(cls, translation_sd_mm: float = 0.0, rotation_sd_rad: float = 0.0) -> "PoseErrorModel":
@@ -75,7 +90,8 @@ class PoseErrorModel:
 
     @property
     def is_zero(self) -> bool:
-        return not any(self.translation_var) and not any(self.rotation_var)
+        return not any(self.translation_var + self.rotation_var + self.systematic_translation_var
+                       + self.systematic_rotation_var)
 
     @property
     def sd(self) -> np.ndarray:
@@ -139,7 +155,7 @@ def differential_from_poses(base_T_cmd: np.ndarray, base_T_reached: np.ndarray,
 def perturb_pose(base_T_tcp: np.ndarray, model: PoseErrorModel, rng: np.random.Generator,
                  tcp_T_frame: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Sample one positioning error and apply it: returns (reached base_T_tcp, d (6,))."""
-    d = model.sample(rng)
+    d = model.sample(rng) + model.systematic(base_T_tcp)
     if model.is_zero:
         return np.array(base_T_tcp, dtype=float), d
     return apply_differential(base_T_tcp, d, tcp_T_frame), d

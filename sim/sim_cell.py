@@ -1,10 +1,13 @@
 """The in-process simulated cell that ``viper run`` uses by default.
 
-- :class:`PartSupply`: the simulated parts. Each part id gets a true size: the CAD
-  part scaled about its centroid by ``1 + N(0, scale_sd)``, drawn from a generator
-  seeded by (seed, part id), so a run is reproducible and the truth of every verdict
-  can be checked afterwards. A uniform scale changes every entity's length by the same
-  factor; with the default spread some parts fall outside their tolerances.
+- :class:`PartSupply`: the simulated parts. Each part id gets a true shape, drawn from a
+  generator seeded by (seed, part id), so a run is reproducible and the truth of every
+  verdict can be checked afterwards: independent per-entity length deviations
+  N(0, entity_sd[name]^2) (the recipe's process spread, ``requirements.process_sd_mm`` /
+  ``process_relative_sd``), realised by the smallest displacement of the mesh vertices that
+  gives every entity its deviation (first order; the true lengths are then measured on the
+  displaced mesh, exactly), and an optional common scale ``1 + N(0, scale_sd)`` about the
+  centroid.
 - :func:`make_render_hook`: the rendering camera's callable for ``sim.sim_camera``. It
   renders the part the PLC presents, from the pose the simulated arm *actually* holds
   (commanded pose + positioning error, ``SimRobot.true_pose()``), with the lens's
@@ -32,20 +35,68 @@ class PartSupply:
     entities: dict                 # name -> (A, B, nominal_mm, tolerance_mm)
     seed: int = 0
     scale_sd: float = 0.0015
+    entity_sd: dict | None = None          # name -> sd (mm) of the independent length deviation
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, float)
         self.faces = np.asarray(self.faces, np.int64)
         self.centroid = self.vertices.mean(axis=0)
+        if not (np.isfinite(self.scale_sd) and self.scale_sd >= 0):
+            raise ValueError(f"scale_sd: must be >= 0, got {self.scale_sd!r}")
+        self._names = list(self.entities)
+        sd = self.entity_sd or {}
+        bad = {n: v for n, v in sd.items() if n not in self.entities or not (np.isfinite(v) and v >= 0)}
+        if bad:
+            raise ValueError(f"entity_sd: unknown entity or sd < 0: {bad}")
+        self._sd = np.array([float(sd.get(n, 0.0)) for n in self._names])
+        self._basis = None
+        if np.any(self._sd > 0):
+            self._basis = self._deviation_basis()
+
+    def _deviation_basis(self) -> np.ndarray:
+        """(3V, k): vertex displacement per unit length change of each entity, the minimum-norm
+        solution of J dv = e_j, J the (k, 3V) first-order length map (endpoints are vertices)."""
+        V = self.vertices
+        J = np.zeros((len(self._names), V.size))
+        self._idx = {}
+        for j, n in enumerate(self._names):
+            a, b = (np.asarray(p, float) for p in self.entities[n][:2])
+            ia, ib = (int(np.argmin(np.linalg.norm(V - p, axis=1))) for p in (a, b))
+            if np.linalg.norm(V[ia] - a) > 1e-6 or np.linalg.norm(V[ib] - b) > 1e-6:
+                raise ValueError(f"entity_sd: {n}: the endpoints are not mesh vertices (cannot deform it alone)")
+            self._idx[n] = (ia, ib)
+            u = (b - a) / np.linalg.norm(b - a)
+            J[j, 3 * ib:3 * ib + 3] += u
+            J[j, 3 * ia:3 * ia + 3] -= u
+        return np.linalg.pinv(J)
 
     def scale(self, part_id: int) -> float:
         rng = np.random.default_rng([int(self.seed), int(part_id)])
         return float(1.0 + self.scale_sd * rng.standard_normal())
 
-    def true_lengths(self, part_id: int) -> dict[str, float]:
+    def deviations(self, part_id: int) -> np.ndarray:
+        """(k,) the drawn per-entity deviations (mm, first order) of part ``part_id``."""
+        rng = np.random.default_rng([int(self.seed), int(part_id), 1])
+        return self._sd * rng.standard_normal(len(self._sd))
+
+    def true_vertices(self, part_id: int) -> np.ndarray:
         s = self.scale(part_id)
-        return {n: s * float(np.linalg.norm(np.subtract(b, a))) for n, (a, b, _, _) in self.entities.items()}
+        V = self.vertices
+        if self._basis is not None:
+            V = V + (self._basis @ self.deviations(part_id)).reshape(V.shape)
+        return self.centroid + s * (V - self.centroid)
+
+    def _true_endpoints(self, part_id: int) -> dict:
+        s = self.scale(part_id)
+        if self._basis is None:
+            return {n: tuple(self.centroid + s * (np.asarray(p, float) - self.centroid) for p in (a, b))
+                    for n, (a, b, _, _) in self.entities.items()}
+        V = self.true_vertices(part_id)
+        return {n: (V[ia], V[ib]) for n, (ia, ib) in self._idx.items()}
+
+    def true_lengths(self, part_id: int) -> dict[str, float]:
+        return {n: float(np.linalg.norm(b - a)) for n, (a, b) in self._true_endpoints(part_id).items()}
 
     def conforms(self, part_id: int) -> dict[str, bool]:
         L = self.true_lengths(part_id)
@@ -53,11 +104,8 @@ class PartSupply:
 
     def scene(self, part_id: int) -> Scene:
         if part_id not in self._cache:
-            s = self.scale(part_id)
-            v = self.centroid + s * (self.vertices - self.centroid)
-            ents = {n: (self.centroid + s * (np.asarray(a) - self.centroid),
-                        self.centroid + s * (np.asarray(b) - self.centroid))
-                    for n, (a, b, _, _) in self.entities.items()}
+            v = self.true_vertices(part_id)
+            ents = self._true_endpoints(part_id)
             if len(self._cache) > 8:
                 self._cache.clear()
             self._cache[part_id] = Scene(v, self.faces, entities=ents)
@@ -108,14 +156,14 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
 
 
 def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibration, tcp_T_cam, base_T_part,
-             seed: int, parts: int, scale_sd: float) -> PartSupply:
+             seed: int, parts: int, scale_sd: float, entity_sd: dict | None = None) -> PartSupply:
     """``viper run`` on a cell whose camera is ``sim`` (entry point ``viper.sim_cell``): parts of
     known true size, a feeder that presents exactly ``parts`` parts on the in-process PLC, and
     the rendering camera in place of ``cell.camera``. Returns the part supply (the truth)."""
     from sim.sim_camera import SimCamera
     from sim.sim_plc import PartFeeder
 
-    supply = PartSupply(vertices, faces, entities, seed=seed, scale_sd=scale_sd)
+    supply = PartSupply(vertices, faces, entities, seed=seed, scale_sd=scale_sd, entity_sd=entity_sd)
     if cell_cfg.plc.backend == "sim":     # the in-process PLC presents exactly `parts` parts
         feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
         first = int(feeder_cfg.get("first_part_id", 1001))

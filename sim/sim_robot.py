@@ -210,7 +210,7 @@ class SimRobot:
         if st.protective_stop:
             raise DeviceFault("protective stop active; recover() first", device=self.name,
                               code="PROTECTIVE_STOP")
-        d = self.error.sample(self.rng)
+        d = self.error.sample(self.rng) + self.error.systematic(target)
         reached = target if self.error.is_zero else apply_differential(target, d, self.tcp_T_frame)
         start = self._pose
         start_rep = self._reported

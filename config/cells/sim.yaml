@@ -87,8 +87,11 @@ base_T_part: [-130.0, -490.0, 0.0, 0.0, 0.0, 0.0]      # fixture pose in the bas
 pose_tolerance: {translation_mm: 0.2, rotation_rad: 0.002}
 camera_body: {size_mm: [60.0, 60.0, 110.0]}
 robot_error:                     # positioning error of every move, per axis, applied by the sim robot:
-  translation_sd_mm: 0.05        #   a UR5e-class arm with hand-eye and fixture uncertainty, as the
-  rotation_sd_rad: 0.0001        #   example recipes assume (0.0025 mm^2, 1e-8 rad^2). The seeds'
-                                 #   0.1732 mm / 0.01732 rad moves the image by dozens of pixels.
+  translation_sd_mm: 0.01        #   random repeatability: UR5e ISO 9283 +-0.03 mm (sd 0.01 mm; 0.01 mm
+  rotation_sd_rad: 3.3e-5        #   over a 300 mm lever in rotation), drawn at every move, plus
+  systematic_translation_sd_mm: 0.049   # a per-pose systematic part (kinematics, hand-eye, fixture),
+  systematic_rotation_sd_rad: 9.4e-5    # the same at every return to a pose: in total the example
+                                 #   recipes' 0.0025 mm^2 and 1e-8 rad^2. The seeds' 0.1732 mm / 0.01732 rad
+                                 #   moves the image by dozens of pixels.
   seed: 0
 obstacles: []

@@ -38,8 +38,10 @@ def register(subparsers) -> None:
     p.add_argument("--clear", action="store_true",
                    help="clear a latched fault first (PackML Clear: reconnect the devices, clear the "
                         "robot's protective stop where it allows), then run")
-    p.add_argument("--scale-sd", type=float, default=0.0015,
-                   help="sim only: relative spread of the simulated parts' true size (default 0.0015)")
+    p.add_argument("--scale-sd", type=float, default=None,
+                   help="sim only: relative spread of a common scale of the simulated parts' true size "
+                        "(default 0 when the recipe gives its process spread, which the parts then follow "
+                        "per entity; else 0.0015)")
     p.set_defaults(func=run)
 
 
@@ -317,7 +319,16 @@ def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
                             calibration=calibration,
                             tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                             base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                            seed=seed, parts=args.parts, scale_sd=args.scale_sd)
+                            seed=seed, parts=args.parts, **_part_spread(recipe, args.scale_sd))
+
+
+def _part_spread(recipe, scale_sd):
+    """The simulated parts' spread: per entity the recipe's process sd (requirements.process_sd_mm
+    / process_relative_sd), plus the common scale --scale-sd (default 0 then, else 0.0015)."""
+    sds = {e.name: recipe.process_sd(j) for j, e in enumerate(recipe.entities)}
+    entity_sd = {n: v for n, v in sds.items() if v is not None} or None
+    return {"entity_sd": entity_sd,
+            "scale_sd": float(scale_sd) if scale_sd is not None else (0.0 if entity_sd else 0.0015)}
 
 
 def _truth_report(summary, supply):
