@@ -121,7 +121,7 @@ def part_risks(plan, supply, max_remeasure: int) -> dict:
                 false_reject=min(1.0, sum(r.false_reject for r in per.values())))
 
 
-def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 2001, n_error: int = 800) -> dict:
+def part_risks_exact(plan, supply, max_remeasure: int, n_scale: int = 4001, n_error: int = 2000) -> dict:
     """The part-level risks without the union bound. The simulated part's entities share
     one scale s ~ N(1, scale_sd), so they are not independent; given s every true length
     is fixed and (assumption) the measurement errors of different entities are independent;
@@ -324,7 +324,7 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
     report_risks = {k: v.get("risks") for k, v in rep.summary["entities"].items()}
 
     return dict(
-        exit_code=code, scale_sd=supply.scale_sd, parts=n, asked=n_parts, ended_by=summary.ended_by,
+        exit_code=code, scale_sd=supply.scale_sd, entity_spread=bool(supply.entity_sd), parts=n, asked=n_parts, ended_by=summary.ended_by,
         verdicts=dict(Counter(o.verdict for o in outcomes)), result_codes=dict(codes),
         true_nonconforming=n_nonconf, agree=agree, false_accepts=fa, false_reject_count=fr,
         false_accept_ids=fa_ids, false_reject_ids=fr_ids, undecided_rejected=undecided,
@@ -350,7 +350,7 @@ def format_figures(f: dict) -> str:
         f"parts: {f['parts']} of {f['asked']} asked (ended: {f['ended_by']}, exit code {f['exit_code']})",
         f"verdicts: {f['verdicts']}; result codes: {f['result_codes']}",
         f"truth: {f['parts'] - f['true_nonconforming']} conforming, {f['true_nonconforming']} nonconforming "
-        f"(true size s * CAD, s ~ N(1, {f['scale_sd']:g}), plus per-entity deviations of the recipe's process sd)",
+        f"(true size s * CAD, s ~ N(1, {f['scale_sd']:g}){', plus per-entity deviations of the recipe process sd' if f.get('entity_spread') else ''})",
         f"agreement with the truth: {f['agree']}/{f['parts']}",
         f"false accepts: {f['false_accepts']} {f['false_accept_ids'] or ''}",
         f"false rejects: {f['false_reject_count']} {f['false_reject_ids'] or ''}",

@@ -19,7 +19,8 @@ camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, fo
 robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
 # Planning basis: the tolerance (requirements.basis default): U95 <= tolerance_mm / 4 per entity.
 # Edge localisation: the edge model (Cramer-Rao bound of the corner fit x viper's fitter efficiency,
-# planner/error_model/measurement_noise.py) plus floor_px 0.1 px per endpoint coordinate, provisional:
-# a 20-part truth run of the stepped block (benchmarks/truth_run.py) measured 2-4x the bound alone,
-# most on foreshortened edges (acute image corners, which the bound does not yet model).
-planner: {model: default, measurement_noise: {model: edge, floor_px: 0.1}, objective: min_probability, seed: 0}
+# planner/error_model/measurement_noise.py) plus floor_px 0.2 px per endpoint coordinate: truth runs of
+# this part (benchmarks/truth_run.py, 2026-12-19) measured 2-4x the bound alone (20 parts, no floor)
+# and up to 1.9x the budget with floor_px 0.1 (40 parts: e1, e6), most on foreshortened edges (acute
+# image corners, which the bound does not yet model). A gauge study's certified figures replace it.
+planner: {model: default, measurement_noise: {model: edge, floor_px: 0.2}, objective: min_probability, seed: 0}

@@ -39,9 +39,9 @@ def register(subparsers) -> None:
                    help="clear a latched fault first (PackML Clear: reconnect the devices, clear the "
                         "robot's protective stop where it allows), then run")
     p.add_argument("--scale-sd", type=float, default=None,
-                   help="sim only: relative spread of a common scale of the simulated parts' true size "
-                        "(default 0 when the recipe gives its process spread, which the parts then follow "
-                        "per entity; else 0.0015)")
+                   help="sim only: the simulated parts differ from CAD by one common scale of this relative "
+                        "spread only (the seeds' model). Default: independent per-entity deviations from the "
+                        "recipe's process spread (requirements.process_sd_mm / process_relative_sd), else 0.0015")
     p.set_defaults(func=run)
 
 
@@ -323,12 +323,13 @@ def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
 
 
 def _part_spread(recipe, scale_sd):
-    """The simulated parts' spread: per entity the recipe's process sd (requirements.process_sd_mm
-    / process_relative_sd), plus the common scale --scale-sd (default 0 then, else 0.0015)."""
+    """The simulated parts' spread: --scale-sd given, a common scale only; else per entity the
+    recipe's process sd (requirements.process_sd_mm / process_relative_sd), else the scale 0.0015."""
+    if scale_sd is not None:
+        return {"entity_sd": None, "scale_sd": float(scale_sd)}
     sds = {e.name: recipe.process_sd(j) for j, e in enumerate(recipe.entities)}
     entity_sd = {n: v for n, v in sds.items() if v is not None} or None
-    return {"entity_sd": entity_sd,
-            "scale_sd": float(scale_sd) if scale_sd is not None else (0.0 if entity_sd else 0.0015)}
+    return {"entity_sd": entity_sd, "scale_sd": 0.0 if entity_sd else 0.0015}
 
 
 def _truth_report(summary, supply):
