@@ -3,6 +3,7 @@ digest or the cell's limits is refused before anything moves (exit 2, the plan f
 field named, no results store opened), and a recipe's threshold range is checked at the recipe."""
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import pytest
@@ -141,6 +142,8 @@ def test_viper_check_makes_the_checks_viper_run_makes(tmp_path, planned, capsys)
 def test_viper_check_lists_every_bad_setting_of_a_plan(tmp_path, planned, capsys):
     recipe, doc = planned
     doc = yaml.safe_load(yaml.safe_dump(doc))
+    if len(doc["settings"]) == 1:       # one setting covers this recipe: give the plan a second one
+        doc["settings"].append(dict(copy.deepcopy(doc["settings"][0]), index=1))
     doc["settings"][0]["focus_counts"] = 1.5
     doc["settings"][-1]["aperture_step"] = -3
     doc["plan_digest"] = content_digest(doc)

@@ -28,7 +28,7 @@ name: two_lengths
 entities:
   - {name: width, endpoints: [[0, 0, 0], [25, 0, 0]], nominal_mm: 25, tolerance_mm: 0.01}
   - {name: height, endpoints: [[0, 0, 0], [0, 12, 0]], nominal_mm: 12, tolerance_mm: 0.02}
-requirements: {accuracy: 0.98, probability_threshold: 0.95}
+requirements: {basis: relative, accuracy: 0.98, probability_threshold: 0.95}
 camera: {pixel_pitch_mm: [0.01, 0.013], width_px: 512, height_px: 480, focal_length_mm: 25}
 robot_error: {translation_var_mm2: [0.03, 0.03, 0.03], rotation_var_rad2: [0.0003, 0.0003, 0.0003]}
 """
