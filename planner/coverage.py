@@ -707,7 +707,8 @@ def _edge_at_setting(T, ents, pe, op, recipe, part, thr):
                               recipe.planner.measurement_noise, recipe.accuracy_for(ents), model=recipe.planner.model,
                               sigma_px=sig, **({"rng": recipe.planner.seed, "samples": 20_000}
                                                if recipe.planner.model == "montecarlo" else {}))
-    kept, short = [], []
+    kept: list = []
+    short: list = []
     for n, e in enumerate(pe):
         mean, mse = float(E.mean_mm[0, n]), float(E.mse_mm2[0, n])
         e.probability = float(np.nan_to_num(E.probability[0, n]))

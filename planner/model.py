@@ -1,6 +1,7 @@
 """Plain data the planner works on (no I/O: the YAML loader is controller/recipe.py)."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,18 +64,24 @@ class PoseError:
     @property
     def random(self) -> "PoseError":
         """The repeatability part (drawn anew at every move)."""
-        tr = self.repeatability_translation_var_mm2
-        rr = self.repeatability_rotation_var_rad2
-        tr = np.minimum(self.translation_var_mm2, UR5E_REPEATABILITY_TRANSLATION_VAR_MM2) if tr is None else tr
-        rr = np.minimum(self.rotation_var_rad2, UR5E_REPEATABILITY_ROTATION_VAR_RAD2) if rr is None else rr
-        return PoseError(tuple(float(v) for v in tr), tuple(float(v) for v in rr))
+        def part(given: tuple[float, float, float] | None, total: tuple[float, float, float],
+                 default: tuple[float, float, float]) -> tuple[float, float, float]:
+            v = np.minimum(total, default) if given is None else np.asarray(given, float)
+            return (float(v[0]), float(v[1]), float(v[2]))
+        return PoseError(part(self.repeatability_translation_var_mm2, self.translation_var_mm2,
+                              UR5E_REPEATABILITY_TRANSLATION_VAR_MM2),
+                         part(self.repeatability_rotation_var_rad2, self.rotation_var_rad2,
+                              UR5E_REPEATABILITY_ROTATION_VAR_RAD2))
 
     @property
     def systematic(self) -> "PoseError":
         """The per-pose systematic part: the totals minus the repeatability."""
         r = self.random
-        return PoseError(tuple(float(a - b) for a, b in zip(self.translation_var_mm2, r.translation_var_mm2)),
-                         tuple(float(a - b) for a, b in zip(self.rotation_var_rad2, r.rotation_var_rad2)))
+
+        def diff(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+            return (float(a[0] - b[0]), float(a[1] - b[1]), float(a[2] - b[2]))
+        return PoseError(diff(self.translation_var_mm2, r.translation_var_mm2),
+                         diff(self.rotation_var_rad2, r.rotation_var_rad2))
 
     @property
     def covariance6(self) -> np.ndarray:
@@ -143,7 +150,7 @@ class Requirements:
     capability: float = DEFAULT_CAPABILITY  # k: the requirement is |eps| <= k x tolerance_mm
     # the production spread the predicted false-reject / false-accept rates assume: sd of the
     # true length about nominal, per entity (mm) or recipe-wide as a fraction of the nominal
-    process_sd_mm: dict | None = None
+    process_sd_mm: dict[str, float] | None = None
     process_relative_sd: float | None = None
 
     def __post_init__(self) -> None:
@@ -193,7 +200,7 @@ class Recipe:
                 return e
         raise KeyError(name)
 
-    def accuracy_for(self, entities=None) -> np.ndarray:
+    def accuracy_for(self, entities: "Sequence[int] | None" = None) -> np.ndarray:
         """Per-entity ``accuracy`` for the error models (dL = (1 - accuracy) x image length).
 
         Relative basis: the recipe's accuracy for every entity (seed 000 eq. 40). Tolerance

@@ -26,8 +26,14 @@ so the model's sigma is the bound times that factor. Corners at angle alpha scal
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from planner.camera import CameraModel
+    from planner.model import MeasurementNoise
 
 # measured by benchmarks/measure_accuracy.py (pooled over 9 noise/blur groups, 12 quads each):
 # RMS endpoint error / Cramer-Rao bound. See docs/measurement.md for the table.
@@ -73,13 +79,14 @@ def subpixel_sigma_px(length_px: float, contrast: float, blur_px: float, noise_s
 MID_GREY = 0.5      # radiance of the level the sensor noise is taken at (the exposure's mid-grey)
 
 
-def _noise_dn(noise, f_number):
+def _noise_dn(noise: "MeasurementNoise", f_number: float) -> float:
     """Sensor noise sd (DN) at mid-grey for the f-number: shot (level / e_per_dn) + read."""
     level = MID_GREY * noise.dn_per_radiance_f8 * (8.0 / f_number) ** 2
     return math.sqrt(level / noise.e_per_dn + (noise.read_noise_e / noise.e_per_dn) ** 2)
 
 
-def edge_sigma_px(length_px, contrast, blur_px, f_number, noise):
+def edge_sigma_px(length_px: "ArrayLike", contrast: "ArrayLike", blur_px: "ArrayLike", f_number: "ArrayLike",
+                  noise: "MeasurementNoise") -> np.ndarray:
     """sd (px per endpoint coordinate) of viper's edge fit for the ``edge`` noise model:
     :func:`subpixel_sigma_px` (the Cramer-Rao bound of a corner of two edges times the
     fitter's measured EFFICIENCY_FACTOR, with ``noise.floor_px`` in quadrature) for
@@ -104,7 +111,8 @@ def edge_sigma_px(length_px, contrast, blur_px, f_number, noise):
     return out
 
 
-def blur_px_at(depth_mm, focal_length_mm, image_distance_mm, f_number, pitch_mm):
+def blur_px_at(depth_mm: "ArrayLike", focal_length_mm: float, image_distance_mm: float, f_number: float,
+               pitch_mm: float) -> np.ndarray:
     """Gaussian blur sd (px) of a point at ``depth_mm`` with the lens at ``image_distance_mm``:
     thin-lens circle of confusion c = (f / N) |d - d_z| / d_z, d_z = f z / (z - f), taken as a
     Gaussian of sd c / 4 (the rendering camera's rule, sim/render.py)."""
@@ -115,7 +123,7 @@ def blur_px_at(depth_mm, focal_length_mm, image_distance_mm, f_number, pitch_mm)
     return c / 4.0 / pitch_mm
 
 
-def nominal_edge_sigma_px(noise, camera, length_px: float = 500.0) -> float:
+def nominal_edge_sigma_px(noise: "MeasurementNoise", camera: "CameraModel", length_px: float = 500.0) -> float:
     """The edge model's nominal sd (the optimizers' value): a 500 px edge of the fallback
     contrast at the camera's f-number, blurred by the allowed blur circle (camera.c / 4)."""
     blur = camera.c / 4.0 / float(np.mean(camera.pixel_pitch_mm))
