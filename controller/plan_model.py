@@ -188,12 +188,10 @@ class Plan:
 
     def uncertified_digest(self) -> str:
         """What a gauge study certifies: the content digest (planner.plan.content_digest) of
-        the plan file without its ``certification`` block (as read; else from to_dict)."""
+        the plan file as studied (:func:`_as_studied`; as read, else from to_dict)."""
         if self.uncertified:
             return self.uncertified
-        d = self.to_dict()
-        d.pop("certification", None)
-        return content_digest(d)
+        return content_digest(_as_studied(self.to_dict()))
 
 
 def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>", *,
@@ -413,7 +411,7 @@ def _parse_plan(data: Any, source: str) -> Plan:
     unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
     if unmeasured:
         r.fail(f"entities.{unmeasured[0]}", "no setting of the plan measures this entity")
-    uncertified = content_digest({k: v for k, v in top.items() if k not in ("certification", "plan_digest")})
+    uncertified = content_digest(_as_studied(top))
     plan = Plan("", recipe_digest, tuple(settings), entities, dict(model), tcp_T_cam, uncertified=uncertified)
     if "certification" in top:
         plan = _certify(r, plan, top["certification"])
@@ -427,6 +425,18 @@ def _parse_plan(data: Any, source: str) -> Plan:
         object.__setattr__(plan, "stated_digest", True)
     object.__setattr__(plan, "plan_digest", digest if digest is not None else plan.content_digest())
     return plan
+
+
+def _as_studied(top: dict) -> dict:
+    """The plan file as a gauge study saw it: without ``certification`` and ``plan_digest``,
+    and with the planner's ``model.capability.certified`` false (the study sets it true
+    when it writes the block; controller/cli/study.py certify_plan_file)."""
+    d = {k: v for k, v in top.items() if k not in ("certification", "plan_digest")}
+    model = d.get("model")
+    cap = model.get("capability") if isinstance(model, dict) else None
+    if isinstance(model, dict) and isinstance(cap, dict) and "certified" in cap:
+        d["model"] = dict(model, capability=dict(cap, certified=False))
+    return d
 
 
 def _with_capability(r: _R, settings: list, cap) -> list:

@@ -290,6 +290,7 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
     recorded in ``model.schedule``. -> (plan, 0) or (None, exit code)."""
     from drivers.errors import ConfigError
     from planner.schedule import schedule_for_recipe
+    from planner.coverage import capability_of
     from planner.plan import apply_schedule
 
     say = sys.stderr if args.json else sys.stdout      # --json: stdout holds the JSON summary only
@@ -323,6 +324,10 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
         dicts.append(d)
     names = [n for d in dicts for n in d["entities"]]
     out = apply_schedule(plan, [e.setting.setting for e in entries], names)
+    # the capability record describes the settings as written: the windowed ones at their own
+    # poses, the ordinary ones under their new indices (a stale record would name settings
+    # that no longer measure its entities, and the decision reads its split there)
+    out.model["capability"] = capability_of(out.settings, recipe)
     flat = [entry for d in dicts for entry in d["settings"]]
     for entry, e in zip(flat, entries):
         entry["setting_index"] = next(s.index for s in out.settings if s.window_s == e.setting.setting.window_s

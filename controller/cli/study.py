@@ -75,9 +75,12 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
     raw.pop("certification", None)
     raw.pop("plan_digest", None)
     cap = (raw.get("model") or {}).get("capability")
-    if isinstance(cap, dict) and "certified" in cap:      # the planner's record says so too
-        cap["certified"] = True                            # (docs/planning.md)
+    marked = isinstance(cap, dict) and "certified" in cap
+    if isinstance(cap, dict) and marked:                                              # `certifies` is the plan as planned:
+        cap["certified"] = False                            # (controller.plan_model._as_studied)
     block = dict(block, certifies=content_digest(raw))      # the plan file without the block
+    if isinstance(cap, dict) and marked:                    # the planner's record says so too
+        cap["certified"] = True                             # (docs/planning.md)
     raw["certification"] = block
     raw["plan_digest"] = content_digest(raw)                # what Plan.load checks
     Plan.from_dict(raw, str(dst))                           # the certified plan loads

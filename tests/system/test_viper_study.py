@@ -38,18 +38,30 @@ def test_virtual_study_certifies_the_plan_and_run_decides_with_it(planned, capsy
     assert code == 0, out
     doc = json.loads(out)
     assert set(doc["entities"]) == {"floor_front", "floor_left", "rim_back"}
+    # An entity whose every look failed is not certified, and the study says so (on the
+    # tolerance-basis plan of this binned recipe rim_back shares the overhead setting, where
+    # its corners fail: docs/planning.md, what is not done); every other one is.
+    certified = set()
     for name, e in doc["entities"].items():
         assert KEYS <= set(e), name
+        if e["n"] == 0:
+            assert f"{name}@{e['setting']}" in doc["uncertified"] and e["observed_sd_mm"] is None
+            continue
+        certified.add(name)
         assert e["n"] == 2 and e["planned_sd_mm"] > 0 and e["observed_sd_mm"] >= 0
         assert e["ratio"] == pytest.approx(e["observed_sd_mm"] / e["planned_sd_mm"])
         assert abs(e["bias_mm"]) < 1.0                    # rendered and measured, not a planned number
+    assert len(certified) >= 2 and len(doc["uncertified"]) == 3 - len(certified)
     p = Plan.load(cert)
     assert p.certified and p.certification["kind"] == "virtual" and p.certification["n"] == 2
     assert p.certification["cell"] == str(SIM) and p.certification["date"].endswith("Z")
     assert p.certification["certifies"] == Plan.load(plan).uncertified_digest()
     for s in p.settings:
         for name, se in s.entities.items():
-            assert se.decision_error is se.certified and se.decision_split.source == "certified"
+            if name in certified:
+                assert se.decision_error is se.certified and se.decision_split.source == "certified"
+            else:
+                assert se.certified is None and se.decision_error is not None
     assert not Plan.load(plan).certified                    # -o: the input plan is unchanged
 
     # viper run: no warning with the certified plan; the rows carry the certified sd
@@ -61,8 +73,8 @@ def test_virtual_study_certifies_the_plan_and_run_decides_with_it(planned, capsy
     rows = con.execute("SELECT entity, setting_index, planned_sd_mm FROM measurements").fetchall()
     assert rows
     for entity, idx, sd in rows:
-        want = next(s for s in p.settings if s.index == idx).entities[entity].certified.sd_mm
-        assert sd == pytest.approx(want)
+        se = next(s for s in p.settings if s.index == idx).entities[entity]
+        assert sd == pytest.approx((se.certified or se.decision_error).sd_mm)
 
 
 def test_run_warns_once_on_an_uncertified_plan(planned, capsys):
