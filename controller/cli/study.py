@@ -37,7 +37,9 @@ def register(subparsers) -> None:
                    help="real cell: the master part's certified length of an entity (give every entity)")
     p.add_argument("-o", "--output", default=None, help="write the certified plan here instead of --plan")
     p.add_argument("--seed", type=int, default=None, help="sim: seed of the simulated parts")
-    p.add_argument("--scale-sd", type=float, default=0.0015, help="sim: relative spread of the simulated parts")
+    p.add_argument("--scale-sd", type=float, default=None,
+                   help="sim: parts with a common relative scale only (default: per-entity deviations drawn "
+                        "from the recipe's process spread, as viper run draws them)")
     p.add_argument("--json", action="store_true", help="per entity figures as JSON")
     p.set_defaults(func=run)
 

@@ -159,7 +159,8 @@ def band_pixels(theta, rho, t0, t1, half_width, shape):
     n, d = line_frame(theta)
     if abs(n[1]) >= abs(n[0]):           # line more horizontal: walk the columns
         ends = np.array([rho * n + t * d for t in (t0, t1)])
-        xs = np.arange(np.floor(ends[:, 0].min() - half_width), np.ceil(ends[:, 0].max() + half_width) + 1)
+        xs = np.arange(max(np.floor(ends[:, 0].min() - half_width), 0.0),      # in the image only: a far
+                       min(np.ceil(ends[:, 0].max() + half_width), W - 1.0) + 1)   # t0/t1 allocates nothing
         yc = (rho - xs * n[0]) / n[1]
         span = half_width / abs(n[1])
         offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
@@ -167,7 +168,8 @@ def band_pixels(theta, rho, t0, t1, half_width, shape):
         Y = np.round(yc)[:, None] + offs[None, :]
     else:
         ends = np.array([rho * n + t * d for t in (t0, t1)])
-        ys = np.arange(np.floor(ends[:, 1].min() - half_width), np.ceil(ends[:, 1].max() + half_width) + 1)
+        ys = np.arange(max(np.floor(ends[:, 1].min() - half_width), 0.0),
+                       min(np.ceil(ends[:, 1].max() + half_width), H - 1.0) + 1)
         xc = (rho - ys * n[1]) / n[0]
         span = half_width / abs(n[0])
         offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)

@@ -35,3 +35,19 @@ def test_fit_moves_a_sharp_edge_from_an_offset_start(x0, offset):
     for y in (20.0, 380.0):                      # the fitted line at both ends of the stretch
         x_fit = (f.params[1] - np.sin(f.params[0]) * y) / np.cos(f.params[0])
         assert abs(x_fit - (x0 + slope * y)) < 0.02, (y, x_fit, x0 + slope * y)
+
+
+def test_band_pixels_with_a_far_end_allocates_only_the_image():
+    """A line end far outside the image (a corner found where two nearly parallel edges
+    cross) used to size the column walk by t0..t1: a 200-part truth run died with
+    "Unable to allocate 342 GiB" in the measure step. The band is the same as with the
+    ends at the image border, for a near-horizontal and a near-vertical line."""
+    import numpy as np
+
+    from controller.measure.fit import band_pixels
+    shape = (120, 160)
+    for theta in (1.5, 0.07):                      # normal near y (walks columns), near x (rows)
+        near = band_pixels(theta, 60.0, -400.0, 400.0, 3.0, shape)
+        far = band_pixels(theta, 60.0, -4e10, 4e10, 3.0, shape)
+        assert near[0].size > 100
+        assert np.array_equal(near[0], far[0]) and np.array_equal(near[1], far[1])
