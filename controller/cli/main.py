@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.cli.text import plain_parser
 from controller.cli import aspect as aspect_cmd
 from controller.cli import measure as measure_cmd
 from controller.cli import plan as plan_cmd
@@ -355,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
         m.register(sub)
     for ep in entry_points(group="viper.commands"):
         ep.load()(sub)
+    plain_parser(parser)              # no paper citations in the operator's --help (docstrings keep them)
     return parser
 
 
