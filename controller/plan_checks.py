@@ -1,11 +1,12 @@
 """What a plan must satisfy before a part is taken: the recipe is the authority.
 
 ``check_plan(plan, recipe, cell_cfg, source)`` is the one gate `viper run` passes a plan
-through (loaded from a file or planned now), before the heartbeat starts and before any
-device is built:
+through (loaded from a file, or planned now and handed on in memory), before the heartbeat
+starts and before any device is built:
 
-1. the plan states its ``plan_digest`` and it matches the content (checked when the file is
-   parsed, controller/plan_model.py; a plan file without one is refused here);
+1. the plan states its ``plan_digest`` and it matches the content (checked when the plan is
+   parsed, controller/plan_model.py, from a file or in memory; a plan without one is refused
+   here);
 2. the plan's ``recipe_digest`` is the recipe's (a plan of another recipe is refused,
    naming the recipe it was made for);
 3. the entities, tolerances and threshold the sequencer decides with are the recipe's: a

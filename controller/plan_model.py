@@ -1,27 +1,37 @@
-"""The Plan the sequencer runs: sensor settings in order, entities, error models.
+"""The one model of an inspection plan as it is read: schema, loader and digest.
 
-The planner fills it; it is a YAML/JSON file that can be computed offline,
-reviewed and loaded (:meth:`Plan.load`, :meth:`Plan.from_dict`). Every problem
-with a file is a :class:`drivers.errors.ConfigError` naming the file, the field
-(a dotted path such as ``settings[1].entities.slot.sd_mm``) and the reason.
-The format is documented in docs/sequencer.md.
+``viper plan`` builds a :class:`planner.plan.Plan` and writes its ``to_dict`` (the layout of
+docs/sequencer.md). Every reader of a plan (``viper run``, ``check``, ``study``, ``measure``)
+reads it here: :meth:`Plan.load` (a file), :meth:`Plan.from_dict` (a document) and
+:meth:`Plan.from_planned` (the planner's Plan in memory: ``viper run`` planning now, with no
+file read back) run one parser and give the same Plan for the same content. The digest is
+:func:`planner.plan.content_digest`; a stated ``plan_digest`` must match the content. Every
+problem is a :class:`common.errors.ConfigError` naming the file, the dotted field
+(``settings[1].entities.slot.sd_mm``; controller/plan_reader.py) and the reason.
+
+``motion=True`` (the default): every setting needs its flange pose and focus counts;
+``viper measure`` also reads a plan made without a cell (``motion=False``). A ``viper plan``
+file (``model.format``) gives each setting's camera pose and image distance
+(``model.settings``), checked here.
 """
 from __future__ import annotations
 
-import hashlib
-import json
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, NoReturn
+from typing import Any, Callable
 
 import numpy as np
 
-from common.errors import ConfigError, unknown_key_reason
+from common.errors import ConfigError
 from common.limits import THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from controller import decision
-from planner.plan import content_digest
+from controller.plan_reader import FieldReader, PlanErrors
+from planner.plan import PLAN_FORMAT, content_digest
+
+__all__ = ["EntitySpec", "ErrorModel", "SettingEntity", "Setting", "Plan", "PlanErrors", "check_plan_for_recipe"]
 
 
 # --------------------------------------------------------------------------- value objects
@@ -100,13 +110,16 @@ class SettingEntity:
 @dataclass(frozen=True)
 class Setting:
     index: int
-    base_T_tcp: np.ndarray    # (4, 4) mm
-    focus_counts: int
+    base_T_tcp: np.ndarray    # (4, 4) mm. This and focus_counts are None only in a plan read
+    focus_counts: int         # with motion=False (viper measure), which never reaches the cycle
     aperture_step: int | None
     f_number: float | None
     entities: dict[str, SettingEntity]
     window_s: tuple[float, float] | None = None   # [t0, t1] s after the part trigger: capture
                                                   # starts no earlier than t0 and before t1
+    cam_T_part: np.ndarray | None = field(default=None, compare=False)   # (4, 4) camera pose, part
+    image_distance_mm: float | None = field(default=None, compare=False)  # frame (viper plan files)
+    focus_distance_mm: float | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -132,15 +145,27 @@ class Plan:
         cands = [s for s in self.settings if entity in s.entities]
         return sorted(cands, key=lambda s: -s.entities[entity].p_planned)
 
+    @property
+    def recipe_name(self) -> str:
+        """The recipe the plan was made for, as the planner recorded it ('' if not)."""
+        return str((self.model or {}).get("recipe_name") or "")
+
     # ----- files
     @classmethod
-    def load(cls, path: str | Path) -> "Plan":
+    def load(cls, path: str | Path, *, motion: bool = True) -> "Plan":
+        """The plan file ``path`` (YAML, or JSON for .json; common.yamlio's safe reader)."""
         name = str(path)
-        return cls.from_dict(load_config_file(name), source=name)
+        return cls.from_dict(load_config_file(name), source=name, motion=motion)
 
     @classmethod
-    def from_dict(cls, data: Any, source: str = "<plan>") -> "Plan":
-        return _parse_plan(data, source)
+    def from_dict(cls, data: Any, source: str = "<plan>", *, motion: bool = True) -> "Plan":
+        return _parse_plan(data, source, motion)
+
+    @classmethod
+    def from_planned(cls, planned, source: str = "<planned>") -> "Plan":
+        """The planner's Plan (planner.plan.Plan) in memory, through the same parser and
+        digest as its file: ``source`` names the file it was also written to, if any."""
+        return _parse_plan(planned.to_dict(), source, True)
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {
@@ -157,8 +182,11 @@ class Plan:
         if self.certification is not None:
             out["certification"] = self.certification
         for s in self.settings:
-            d: dict[str, Any] = {"index": s.index, "base_T_tcp": np.asarray(s.base_T_tcp).tolist(),
-                                 "focus_counts": s.focus_counts}
+            d: dict[str, Any] = {"index": s.index}
+            if s.base_T_tcp is not None:
+                d["base_T_tcp"] = np.asarray(s.base_T_tcp).tolist()
+            if s.focus_counts is not None:
+                d["focus_counts"] = s.focus_counts
             if s.aperture_step is not None:
                 d["aperture_step"] = s.aperture_step
             else:
@@ -180,11 +208,8 @@ class Plan:
         return out
 
     def content_digest(self) -> str:
-        """sha256 of the canonical JSON of the plan without its own digest."""
-        d = self.to_dict()
-        d.pop("plan_digest", None)
-        blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
-        return "sha256:" + hashlib.sha256(blob).hexdigest()
+        """The plan's content digest (planner.plan.content_digest of :meth:`to_dict`)."""
+        return content_digest(self.to_dict())
 
     def uncertified_digest(self) -> str:
         """What a gauge study certifies: the content digest (planner.plan.content_digest) of
@@ -205,127 +230,44 @@ def check_plan_for_recipe(plan: Plan, recipe_digest: str, source: str = "<plan>"
                           f"re-plan with `viper plan`")
 
 
-# --------------------------------------------------------------------------- parsing
-
-class PlanErrors(ConfigError):
-    """Several problems of one plan file, found in one pass: behaves as the first
-    (file, field, reason); ``errors`` lists them all."""
-
-    def __init__(self, errors: list[ConfigError]):
-        first = errors[0]
-        super().__init__(first.file, first.field, first.reason)
-        self.errors = list(errors)
-
-
-class _R:
-    """Field access with errors naming file and dotted field path."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, fld: str, reason: str) -> NoReturn:
-        raise ConfigError(self.source, fld, reason)
-
-    def mapping(self, v, fld, required: set[str], optional: set[str]) -> dict:
-        if not isinstance(v, dict):
-            self.fail(fld or "(top level)", f"expected a mapping, got {type(v).__name__}")
-        unknown = sorted(set(map(str, v)) - required - optional)
-        if unknown:
-            self.fail(_join(fld, unknown[0]), unknown_key_reason(unknown[0], required | optional))
-        for k in sorted(required):
-            if k not in v:
-                self.fail(_join(fld, k), "missing")
-        return v
-
-    def number(self, v, fld, *, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.fail(fld, f"expected a number, got {type(v).__name__} {v!r}")
-        x = float(v)
-        if not math.isfinite(x):
-            self.fail(fld, f"must be finite, got {v!r}")
-        if lo is not None and (x < lo or (lo_open and x == lo)):
-            self.fail(fld, f"{v!r} below the limit {'>' if lo_open else '>='} {lo}")
-        if hi is not None and (x > hi or (hi_open and x == hi)):
-            self.fail(fld, f"{v!r} above the limit {'<' if hi_open else '<='} {hi}")
-        return x
-
-    def integer(self, v, fld, lo=None) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.fail(fld, f"expected an integer, got {type(v).__name__} {v!r}")
-        if lo is not None and v < lo:
-            self.fail(fld, f"{v!r} below the limit >= {lo}")
-        return int(v)
-
-    def string(self, v, fld) -> str:
-        if not isinstance(v, str) or not v.strip():
-            self.fail(fld, f"expected a non-empty string, got {type(v).__name__} {v!r}")
-        return v
-
-    def transform(self, v, fld) -> np.ndarray:
-        try:
-            a = np.array(v, dtype=float)
-        except (TypeError, ValueError):
-            self.fail(fld, "expected a 4x4 matrix of numbers (mm)")
-        if a.shape != (4, 4):
-            self.fail(fld, f"expected a 4x4 matrix, got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            self.fail(fld, "matrix has non-finite entries")
-        if not np.allclose(a[3], [0, 0, 0, 1], atol=1e-9):
-            self.fail(fld, f"last row must be [0, 0, 0, 1], got {a[3].tolist()}")
-        r = a[:3, :3]
-        orth = float(np.max(np.abs(r.T @ r - np.eye(3))))
-        if orth > 1e-6 or np.linalg.det(r) < 0:
-            self.fail(fld, f"rotation part is not a proper rotation (|R^T R - I| = {orth:.2e})")
-        return a
-
-
-def _join(prefix: str, key: str) -> str:
-    return f"{prefix}.{key}" if prefix else str(key)
-
-
-def _window(r: _R, v, fld: str) -> tuple[float, float]:
-    """A setting's time window [t0, t1] (s after the part trigger): two numbers,
-    0 <= t0 <= MAX_DELAY_S (the engine's longest delay), t0 < t1."""
-    if not isinstance(v, (list, tuple)) or len(v) != 2:
-        r.fail(fld, f"expected [t0, t1] in seconds after the part trigger, got {v!r}")
-    from controller.sequencer.messages import MAX_DELAY_S      # the engine's longest wait
-    t0 = r.number(v[0], fld + "[0]", lo=0, hi=MAX_DELAY_S)
-    t1 = r.number(v[1], fld + "[1]")
-    if not t1 > t0:
-        r.fail(fld, f"the window must end after it starts: [{t0:g}, {t1:g}] s")
-    return t0, t1
-
-
-def _quantiles(r: _R, q, fld: str) -> tuple:
-    if not isinstance(q, list) or len(q) < 2 or not all(isinstance(x, list) and len(x) == 2 for x in q):
-        r.fail(fld, "expected a list of at least two [p, x_mm] pairs")
-    return tuple((r.number(p, f"{fld}[{k}][0]", lo=0, hi=1), r.number(x, f"{fld}[{k}][1]"))
-                 for k, (p, x) in enumerate(q))
-
-
-def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, seen_idx: set) -> Setting:
+def _parse_setting(r: FieldReader, i: int, s, entities: dict, tcp_T_cam, settings: list, seen_idx: set,
+                   motion: bool = True) -> Setting:
     """``settings[i]`` of a plan file (``settings``: the ones parsed before it)."""
     f = f"settings[{i}]"
-    r.mapping(s, f, {"index", "focus_counts", "entities"},
-              {"base_T_tcp", "base_T_cam", "aperture_step", "f_number", "window_s"})
+    r.mapping(s, f, {"index", "entities"} | ({"focus_counts"} if motion else set()),
+              {"base_T_tcp", "base_T_cam", "aperture_step", "f_number", "window_s", "focus_counts"})
     idx = r.integer(s["index"], f + ".index", lo=0)
     if idx in seen_idx:
         r.fail(f + ".index", f"index {idx} used twice")
     seen_idx.add(idx)
-    if ("base_T_tcp" in s) == ("base_T_cam" in s):
+    given = ("base_T_tcp" in s) + ("base_T_cam" in s)
+    if given == 2 or (motion and given == 0):
         r.fail(f + ".base_T_tcp", "give exactly one of base_T_tcp and base_T_cam")
+    pose: np.ndarray | None = None
     if "base_T_tcp" in s:
         pose = r.transform(s["base_T_tcp"], f + ".base_T_tcp")
-    else:
+    elif "base_T_cam" in s:
         if tcp_T_cam is None:
             r.fail(f + ".base_T_cam", "a camera pose needs the plan's tcp_T_cam (hand-eye)")
         pose = r.transform(s["base_T_cam"], f + ".base_T_cam") @ np.linalg.inv(tcp_T_cam)
-    focus = r.integer(s["focus_counts"], f + ".focus_counts")
+    focus = r.integer(s["focus_counts"], f + ".focus_counts") if "focus_counts" in s else None
     if ("aperture_step" in s) == ("f_number" in s):
         r.fail(f + ".aperture_step", "give exactly one of aperture_step and f_number")
     step = r.integer(s["aperture_step"], f + ".aperture_step", lo=0) if "aperture_step" in s else None
     fnum = r.number(s["f_number"], f + ".f_number", lo=0, lo_open=True) if "f_number" in s else None
-    se_raw = s["entities"]
+    sents = _parse_setting_entities(r, f, s["entities"], entities)
+    window = r.window(s["window_s"], f + ".window_s") if "window_s" in s else None
+    if window is not None:
+        prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
+        if prev and window[0] < prev[-1][1][0]:
+            r.fail(f + ".window_s", f"opens at {window[0]:g} s, before settings[{prev[-1][0]}] "
+                                    f"(opens at {prev[-1][1][0]:g} s): the sequencer runs the settings "
+                                    "in file order, so windowed settings must be sorted by t0")
+    return Setting(idx, pose, focus, step, fnum, sents, window)   # type: ignore[arg-type]  # motion=False
+
+
+def _parse_setting_entities(r: FieldReader, f: str, se_raw, entities: dict) -> dict[str, SettingEntity]:
+    """``settings[i].entities``: per entity the planned error model and probability."""
     if not isinstance(se_raw, dict) or not se_raw:
         r.fail(f + ".entities", "expected a non-empty mapping of entity name -> error model")
     sents: dict[str, SettingEntity] = {}
@@ -346,24 +288,44 @@ def _parse_setting(r: _R, i: int, s, entities: dict, tcp_T_cam, settings: list, 
         mean = r.number(em["mean_mm"], g + ".mean_mm")
         sd = r.number(em["sd_mm"], g + ".sd_mm", lo=0)
         pp = r.number(em["p_planned"], g + ".p_planned", lo=0, hi=1)
-        quants = _quantiles(r, em["quantiles"], g + ".quantiles") if "quantiles" in em else ()
+        quants = r.quantiles(em["quantiles"], g + ".quantiles") if "quantiles" in em else ()
         try:
             err = ErrorModel(mean, sd, quants)
         except ValueError as e:
             r.fail(g + (".quantiles" if quants else ".sd_mm"), str(e))
         sents[str(name)] = SettingEntity(str(name), err, pp, planner_fields)
-    window = _window(r, s["window_s"], f + ".window_s") if "window_s" in s else None
-    if window is not None:
-        prev = [(j, w) for j, w in enumerate(x.window_s for x in settings) if w is not None]
-        if prev and window[0] < prev[-1][1][0]:
-            r.fail(f + ".window_s", f"opens at {window[0]:g} s, before settings[{prev[-1][0]}] "
-                                    f"(opens at {prev[-1][1][0]:g} s): the sequencer runs the settings "
-                                    "in file order, so windowed settings must be sorted by t0")
-    return Setting(idx, pose, focus, step, fnum, sents, window)
+    return sents
 
 
-def _parse_plan(data: Any, source: str) -> Plan:
-    r = _R(source)
+def _with_planned_poses(r: FieldReader, settings: list[Setting], model: dict) -> list[Setting]:
+    """A ``viper plan`` file (``model.format``): each setting's camera pose ``cam_T_part`` and
+    image / focus distance from ``model.settings`` (matched by index), checked and joined to
+    the setting; a setting without a record there keeps None (``viper measure`` refuses it)."""
+    fmt = model.get("format")
+    if fmt is None:
+        return settings
+    if fmt != PLAN_FORMAT:
+        r.fail("model.format", f"expected {PLAN_FORMAT!r} (a plan from `viper plan`), got {fmt!r}")
+    extra = model.get("settings")
+    if not isinstance(extra, list):
+        r.fail("model.settings", "expected a list of {index, cam_T_part, image_distance_mm, ...}")
+    poses: dict[int, dict[str, Any]] = {}
+    for k, x in enumerate(extra):
+        g = f"model.settings[{k}]"
+        if not isinstance(x, dict):
+            r.fail(g, f"expected a mapping, got {type(x).__name__}")
+        for key in ("index", "cam_T_part", "image_distance_mm", "focus_distance_mm"):
+            if key not in x:
+                r.fail(f"{g}.{key}", "missing")
+        poses[r.integer(x["index"], g + ".index", lo=0)] = {
+            "cam_T_part": r.transform(x["cam_T_part"], g + ".cam_T_part"),
+            "image_distance_mm": r.number(x["image_distance_mm"], g + ".image_distance_mm", lo=0, lo_open=True),
+            "focus_distance_mm": r.number(x["focus_distance_mm"], g + ".focus_distance_mm", lo=0, lo_open=True)}
+    return [dataclasses.replace(s, **poses[s.index]) if s.index in poses else s for s in settings]
+
+
+def _parse_plan(data: Any, source: str, motion: bool = True) -> Plan:
+    r = FieldReader(source)
     top = r.mapping(data, "", {"recipe_digest", "entities", "settings"},
                     {"plan_digest", "model", "tcp_T_cam", "certification"})
     recipe_digest = r.string(top["recipe_digest"], "recipe_digest")
@@ -401,13 +363,13 @@ def _parse_plan(data: Any, source: str) -> Plan:
     seen_idx: set[int] = set()
     for i, s in enumerate(sets_raw):          # every setting's first problem, in one pass
         try:
-            settings.append(_parse_setting(r, i, s, entities, tcp_T_cam, settings, seen_idx))
+            settings.append(_parse_setting(r, i, s, entities, tcp_T_cam, settings, seen_idx, motion))
         except ConfigError as exc:
             errors.append(exc)
     if errors:
         raise PlanErrors(errors)
 
-    settings = _with_capability(r, settings, model.get("capability"))
+    settings = _with_planned_poses(r, _with_capability(r, settings, model.get("capability")), model)
     unmeasured = [n for n in entities if not any(n in s.entities for s in settings)]
     if unmeasured:
         r.fail(f"entities.{unmeasured[0]}", "no setting of the plan measures this entity")
@@ -439,7 +401,7 @@ def _as_studied(top: dict) -> dict:
     return d
 
 
-def _with_capability(r: _R, settings: list, cap) -> list:
+def _with_capability(r: FieldReader, settings: list, cap) -> list:
     """The planner's capability record (``model.capability.entities.NAME``, docs/planning.md):
     its split fields (shared_sd_mm, independent_sd_mm, budget) join the setting entity it
     names (``setting``), unless that entity's own fields give them."""
@@ -466,8 +428,7 @@ def _with_capability(r: _R, settings: list, cap) -> list:
         ents = dict(out[idx].entities)
         ents[str(name)] = SettingEntity(se.name, se.error, se.p_planned, se.planner, se.certified,
                                         se.certified_split, fields_)
-        o = out[idx]
-        out[idx] = Setting(o.index, o.base_T_tcp, o.focus_counts, o.aperture_step, o.f_number, ents, o.window_s)
+        out[idx] = dataclasses.replace(out[idx], entities=ents)
     return [out[s.index] for s in settings]
 
 
@@ -475,7 +436,7 @@ CERTIFICATION_KEYS = {"kind", "date", "n", "cell", "certifies", "settings"}
 CERTIFICATION_OPTIONAL = {"cell_name", "seed", "note", "reference"}
 
 
-def _certify(r: _R, plan: Plan, block: Any) -> Plan:
+def _certify(r: FieldReader, plan: Plan, block: Any) -> Plan:
     """Attach a gauge study's certified distributions (``certification``, written by
     ``viper study``) to the plan's setting entities. The block must certify this very plan
     (``certifies``: the content digest without the block), name a kind (virtual: the
@@ -519,7 +480,7 @@ def _certify(r: _R, plan: Plan, block: Any) -> Plan:
             if move > shared * (1 + 1e-9):
                 r.fail(h + ".move_sd_mm", f"{move} exceeds shared_sd_mm {shared}")
             fixed = math.sqrt(max(shared ** 2 - move ** 2, 0.0))
-            quants = _quantiles(r, ce["quantiles"], h + ".quantiles") if "quantiles" in ce else ()
+            quants = r.quantiles(ce["quantiles"], h + ".quantiles") if "quantiles" in ce else ()
             try:
                 em = ErrorModel(mean, sd, quants)
             except ValueError as e:
@@ -532,7 +493,6 @@ def _certify(r: _R, plan: Plan, block: Any) -> Plan:
             c = certified.get((s.index, n))
             ents[n] = se if c is None else SettingEntity(se.name, se.error, se.p_planned, se.planner, c[0], c[1],
                                                          se.capability)
-        settings.append(Setting(s.index, s.base_T_tcp, s.focus_counts, s.aperture_step, s.f_number, ents,
-                                s.window_s))
+        settings.append(dataclasses.replace(s, entities=ents))
     return Plan("", plan.recipe_digest, tuple(settings), plan.entities, plan.model, plan.tcp_T_cam,
                 certification=dict(block), uncertified=plan.uncertified)

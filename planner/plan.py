@@ -7,13 +7,15 @@ measures with their planned probability, binding constraint and predicted error
 distribution, the entities no setting can measure (plan incomplete), and the
 model, parameters, versions and seed that produced it.
 
-The file layout is the sequencer's (controller/plan_model.py loads it): the
-top level holds ``recipe_digest``, ``entities``, ``settings``, ``tcp_T_cam``,
-``plan_digest`` and ``model``; everything the sequencer does not read (camera
-poses, joints, focus distance, binding constraints, the unmeasured entities,
-versions, seed) lives under ``model`` so the sequencer's strict key checks
-pass. A plan made without a cell has no flange poses and a plan made without a
-lens table has no focus counts: the sequencer refuses both, by design.
+The file layout is the sequencer's. The one loader of a plan (schema, checks, digest) is
+controller/plan_model.py; ``viper run`` hands a Plan planned now to it in memory
+(``controller.plan_model.Plan.from_planned``), and :func:`content_digest` is the digest rule
+of both sides. The top level holds ``recipe_digest``, ``entities``, ``settings``,
+``tcp_T_cam``, ``plan_digest`` and ``model``; what the sequencer does not run by (camera
+poses, joints, focus distance, binding constraints, the unmeasured entities, versions,
+seed) lives under ``model`` (the loader checks the camera poses and image distances there,
+which ``viper measure`` uses). A plan made without a cell has no flange poses and a plan
+made without a lens table has no focus counts: ``viper run`` refuses both, by design.
 A setting scheduled around moving obstacles (``viper plan --window``) carries
 ``window_s`` [t0, t1] (s after the part trigger) in the sequencer's layout;
 :func:`apply_schedule` puts such settings into a plan.
@@ -30,8 +32,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from common.errors import ConfigError
-from common.yamlio import load_config_file
 
 PLAN_FORMAT = "viper-plan/1"
 
@@ -179,59 +179,6 @@ class Plan:
         text = (json.dumps(d, indent=1, sort_keys=False) + "\n" if path.suffix.lower() == ".json"
                 else yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=120))
         path.write_text(text)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Plan":
-        """Read back what :meth:`to_dict` wrote (raises ValueError on a foreign layout)."""
-        model = dict(d.get("model") or {})
-        if model.get("format") != PLAN_FORMAT:
-            raise ValueError(f"not a {PLAN_FORMAT} plan (model.format = {model.get('format')!r})")
-        extra = {s["index"]: s for s in model.pop("settings")}
-        settings = []
-        for s in d["settings"]:
-            x = extra[s["index"]]
-            ents = [PlannedEntity(name=n, probability=e["p_planned"], mean_mm=x["entities"][n]["image_mean_mm"],
-                                  sd_mm=x["entities"][n]["image_sd_mm"],
-                                  mse_mm2=x["entities"][n]["mse_mm2"], dL_mm=x["entities"][n]["dL_mm"],
-                                  image_length_px=x["entities"][n]["image_length_px"],
-                                  binding=x["entities"][n]["binding"], margin=x["entities"][n]["margin"],
-                                  object_per_image=x["entities"][n]["object_per_image"],
-                                  sigma_px=x["entities"][n].get("sigma_px"))
-                    for n, e in s["entities"].items()]
-            settings.append(PlannedSetting(
-                index=s["index"], cam_T_part=np.array(x["cam_T_part"]), entities=ents,
-                focus_distance_mm=x["focus_distance_mm"], image_distance_mm=x["image_distance_mm"],
-                f_number=x["f_number"],
-                base_T_tcp=np.array(s["base_T_tcp"]) if "base_T_tcp" in s else None,
-                joints_rad=None if x["joints_rad"] is None else np.array(x["joints_rad"]),
-                focus_counts=s.get("focus_counts"), aperture_step=s.get("aperture_step"), source=x["source"],
-                window_s=tuple(s["window_s"]) if "window_s" in s else None))
-        unmeasured = [UnmeasuredEntity(**u) for u in model.pop("unmeasured")]
-        bp = model.pop("base_T_part")
-        home = model.pop("home_base_T_tcp")
-        tc = model.pop("tour_cost")
-        name = model.pop("recipe_name")
-        for k in ("format", "complete", "worst_probability"):
-            model.pop(k, None)
-        return cls(recipe_name=name, recipe_digest=d["recipe_digest"], settings=settings,
-                   entities=[EntityRequirement(n, **e) for n, e in d["entities"].items()],
-                   unmeasured=unmeasured, model=model,
-                   tcp_T_cam=np.array(d["tcp_T_cam"]) if "tcp_T_cam" in d else None,
-                   base_T_part=None if bp is None else np.array(bp),
-                   home_base_T_tcp=None if home is None else np.array(home), tour_cost=tc)
-
-    @classmethod
-    def load(cls, path: str | Path) -> "Plan":
-        """Read a plan file (common.yamlio: ConfigError naming the file on unreadable input);
-        a stated ``plan_digest`` must match the content (a plan edited after planning is refused)."""
-        d = load_config_file(path)
-        if isinstance(d, dict) and "plan_digest" in d:
-            content = content_digest(d)
-            if d["plan_digest"] != content:
-                raise ConfigError(str(path), "plan_digest", f"{d['plan_digest']!r} does not match the plan's "
-                                  f"content ({content!r}): the file was changed after it was planned; "
-                                  "re-plan with `viper plan`")
-        return cls.from_dict(d)
 
 
 def content_digest(d: dict) -> str:

@@ -54,13 +54,13 @@ def _cell_path(args) -> str:
     return str(Path(__file__).resolve().parents[1] / DEFAULT_CELL)
 
 
-def _plan(args, recipe, cell_cfg):
-    """The plan the sequencer runs (controller.plan_model.Plan), planning now if needed."""
-    from controller.plan_model import Plan
-
-    if args.plan:
-        return Plan.load(args.plan), args.plan
+def _plan_now(args, recipe):
+    """Plan now (no --plan): the plan the sequencer runs (controller.plan_model.Plan) and its
+    file. The planner's Plan passes to the run in memory, through the one loader's checks
+    and digest (Plan.from_planned); the file next to the database is written for the record
+    and not read back."""
     from controller.cli.plan import load_cell, warn_mesh
+    from controller.plan_model import Plan
     from planner.coverage import plan_recipe
 
     kin, tables = load_cell(_cell_path(args))
@@ -78,7 +78,7 @@ def _plan(args, recipe, cell_cfg):
     planned.dump(out)
     print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}",
           file=sys.stderr, flush=True)
-    return Plan.load(out), str(out)
+    return Plan.from_planned(planned, source=str(out)), str(out)
 
 
 def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
@@ -173,29 +173,18 @@ def run(args) -> int:
 
 
 def _run(args, signals) -> int:
-    from controller.sequencer.cycle import CycleConfig, run_parts
-    from controller.sequencer.engine import RunEngine
-    from controller.sequencer.heartbeat import Heartbeat
-    from controller.measure.engine import make_measure
-    from controller.sequencer.messages import StepFault
-    from controller.sequencer.packml import PackMLMachine, State
-    from controller.plan_checks import check_camera, check_plan
+    """Everything `viper run` checks before anything moves, then the run (:func:`_run_cell`)."""
+    from controller.plan_checks import check_camera
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
-    from drivers.factory import build_cell
-    from planner.geometry import matrix_from_pose6
-    from planner.mesh import mesh_from_recipe
 
     recipe = load_recipe(args.recipe)
-    cell_path = _cell_path(args)
-    cell_cfg = load_cell_config(cell_path)
+    cell_cfg = load_cell_config(_cell_path(args))
     check_camera(recipe, cell_cfg)
-    plan = plan_src = None
+    plan, plan_src = None, ""
     if args.plan:                       # checked before the store is touched
-        plan, plan_src = Plan.load(args.plan), args.plan
-        _check_plan_cell(plan, cell_cfg, plan_src)
-        plan = check_plan(plan, recipe, cell_cfg, plan_src)   # the recipe's tolerances; set-points in the cell
+        plan, plan_src = _gate(Plan.load(args.plan), args.plan, recipe, cell_cfg)
     run_id = _new_run_id()
     store = _open_store(args, run_id)   # one owner per store: refused here, before anything moves
     try:
@@ -203,82 +192,113 @@ def _run(args, signals) -> int:
         if latched is not None and not args.clear:
             raise RunRefused(f"the station is latched in Aborted: {_latch_text(latched)}. Nothing was moved. "
                              f"Fix the cause, then start with `viper run ... --clear`")
-        if plan is None:
-            plan, plan_src = _plan(args, recipe, cell_cfg)
-            _check_plan_cell(plan, cell_cfg, plan_src)
-            plan = check_plan(plan, recipe, cell_cfg, plan_src)
+        if plan is None:                # planned now: the same gate, on the plan in memory
+            planned, planned_src = _plan_now(args, recipe)
+            plan, plan_src = _gate(planned, planned_src, recipe, cell_cfg)
         if not plan.certified:
             _say(f"viper: warning: {plan_src} is not certified by a gauge study (`viper study`): the decision "
                  "uses the planned error distribution", file=sys.stderr)
-        seed = recipe.planner.seed if args.seed is None else args.seed
-
-        cell = build_cell(cell_cfg)
-        try:
-            calibration = cell_cfg.lens.calibration
-            supply = None
-            if cell_cfg.camera.backend == "sim":
-                supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
-            measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
-                                   matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
-                                   matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                                   focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
-                                   part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
-            config = CycleConfig.from_cell_config(cell_cfg)
-            # --clear: start from Aborted, as the latched machine was, so that Clear runs
-            engine = RunEngine(cell, measure=measure,
-                               machine=PackMLMachine(State.ABORTED) if args.clear else None)
-            seen = []
-
-            def on_part(outcome):
-                line = outcome.line()
-                if supply is not None:
-                    good = all(supply.conforms(int(outcome.part_id)).values())
-                    line += f"   truth: {'in' if good else 'OUT of'} tolerance"
-                seen.append(outcome.part_id)
-                _say(f"[{len(seen):>3}/{args.parts}] {line}")
-
-            heartbeat = Heartbeat.for_cell(cell)
-            beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
-            _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
-                 f"({len(plan.settings)} settings), run {run_id}; results -> {args.db}{beat}")
-            signals.attach(engine)
-            try:
-                if heartbeat is not None:
-                    heartbeat.start()         # writes once the engine has connected the PLC (Reset)
-                if args.clear:
-                    engine.command("Clear", "operator Clear (viper run --clear)")
-                    cleared = store.clear_fault(run_id=run_id)
-                    _say("cleared: " + ("; ".join(_latch_text(f) for f in cleared) if cleared
-                                        else "no fault was latched") + "; the cell's devices are connected")
-                summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
-                                    config=config, engine=engine, run_id=run_id)
-            except StepFault as f:            # the devices could not be brought up: nothing moved
-                _latch(store, run_id, f, engine)
-                dev, what = f.device or "cell", str(f)
-                if not what.startswith(dev):
-                    what = f"{dev}: {what}"
-                raise RunRefused(f"cannot start: {what} [{f.code.name}]. Nothing was moved. "
-                                 f"The fault is latched: fix the cause, then start with `viper run ... --clear`"
-                                 ) from None
-            finally:
-                signals.detach()              # cleaning up: later signals are noted, not raised
-                if heartbeat is not None:
-                    heartbeat.stop()          # before the PLC link closes: leaves the bit at 0
-        finally:
-            cell.close()
-        _say(summary.text())
-        if summary.ended_by == "fault" and summary.state is State.ABORTED:
-            _latch(store, run_id, summary.error, engine, reason=summary.reason)
-            _say("viper: the fault is latched: fix the cause, then start with `viper run ... --clear`",
-                 file=sys.stderr)
-        if heartbeat is not None and heartbeat.failures:
-            _say(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
-                 file=sys.stderr)
-        if supply is not None:
-            _truth_report(summary, supply)
-        return 0 if summary.ended_by == "done" else 1
+        return _run_cell(args, signals, recipe, cell_cfg, plan, plan_src, store, run_id)
     finally:
         store.close()                     # releases the lease
+
+
+def _gate(plan, plan_src: str, recipe, cell_cfg):
+    """The checks before motion (another cell geometry; controller/plan_checks.py:check_plan:
+    the recipe's authority, every set-point in the cell) -> (the plan bound to the recipe, its source)."""
+    from controller.plan_checks import check_plan
+
+    _check_plan_cell(plan, cell_cfg, plan_src)
+    return check_plan(plan, recipe, cell_cfg, plan_src), plan_src
+
+
+def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_id: str) -> int:
+    """Build the cell, run ``args.parts`` parts with ``plan``, report; exit code 0 or 1."""
+    from controller.measure.engine import make_measure
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.engine import RunEngine
+    from controller.sequencer.heartbeat import Heartbeat
+    from controller.sequencer.messages import StepFault
+    from controller.sequencer.packml import PackMLMachine, State
+    from drivers.factory import build_cell
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    seed = recipe.planner.seed if args.seed is None else args.seed
+
+    cell = build_cell(cell_cfg)
+    try:
+        calibration = cell_cfg.lens.calibration
+        supply = None
+        if cell_cfg.camera.backend == "sim":
+            supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
+        measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
+                               matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                               matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                               focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
+                               part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
+        config = CycleConfig.from_cell_config(cell_cfg)
+        # --clear: start from Aborted, as the latched machine was, so that Clear runs
+        engine = RunEngine(cell, measure=measure,
+                           machine=PackMLMachine(State.ABORTED) if args.clear else None)
+        seen = []
+
+        def on_part(outcome):
+            line = outcome.line()
+            if supply is not None:
+                good = all(supply.conforms(int(outcome.part_id)).values())
+                line += f"   truth: {'in' if good else 'OUT of'} tolerance"
+            seen.append(outcome.part_id)
+            _say(f"[{len(seen):>3}/{args.parts}] {line}")
+
+        heartbeat = Heartbeat.for_cell(cell)
+        beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
+        _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
+             f"({len(plan.settings)} settings), run {run_id}; results -> {args.db}{beat}")
+        signals.attach(engine)
+        try:
+            if heartbeat is not None:
+                heartbeat.start()         # writes once the engine has connected the PLC (Reset)
+            if args.clear:
+                engine.command("Clear", "operator Clear (viper run --clear)")
+                cleared = store.clear_fault(run_id=run_id)
+                _say("cleared: " + ("; ".join(_latch_text(f) for f in cleared) if cleared
+                                    else "no fault was latched") + "; the cell's devices are connected")
+            summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
+                                config=config, engine=engine, run_id=run_id)
+        except StepFault as f:            # the devices could not be brought up: nothing moved
+            _latch(store, run_id, f, engine)
+            dev, what = f.device or "cell", str(f)
+            if not what.startswith(dev):
+                what = f"{dev}: {what}"
+            raise RunRefused(f"cannot start: {what} [{f.code.name}]. Nothing was moved. "
+                             f"The fault is latched: fix the cause, then start with `viper run ... --clear`"
+                             ) from None
+        finally:
+            signals.detach()              # cleaning up: later signals are noted, not raised
+            if heartbeat is not None:
+                heartbeat.stop()          # before the PLC link closes: leaves the bit at 0
+    finally:
+        cell.close()
+    return _report(summary, store, run_id, engine, heartbeat, supply)
+
+
+def _report(summary, store, run_id: str, engine, heartbeat, supply) -> int:
+    """The run's summary (a fault that left the cell Aborted latched, heartbeat failures, the
+    simulated truth); exit code 0 when every part was done, else 1."""
+    from controller.sequencer.packml import State
+
+    _say(summary.text())
+    if summary.ended_by == "fault" and summary.state is State.ABORTED:
+        _latch(store, run_id, summary.error, engine, reason=summary.reason)
+        _say("viper: the fault is latched: fix the cause, then start with `viper run ... --clear`",
+             file=sys.stderr)
+    if heartbeat is not None and heartbeat.failures:
+        _say(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
+             file=sys.stderr)
+    if supply is not None:
+        _truth_report(summary, supply)
+    return 0 if summary.ended_by == "done" else 1
 
 
 def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> None:

@@ -17,7 +17,9 @@ measure: {search_px: 4.0}       # optional MeasureOptions overrides
 ```
 
 ``load_measure_plan(path)`` is the one function that reads it; every problem is a
-``ConfigError(file, field, reason)``.
+``ConfigError(file, field, reason)``. A plan from ``viper plan`` is not this format: it is read
+by the one plan loader (controller.plan_model.Plan.load) and, with its recipe, turned into a
+MeasurePlan by ``measure_plan_from_viper_plan``.
 """
 from __future__ import annotations
 
@@ -89,11 +91,30 @@ def _keys(d, allowed, file, fld):
 
 
 def load_measure_plan(path) -> MeasurePlan:
+    """The hand-written measurement plan ``path`` (the format above); ConfigError(file, field,
+    reason) on every problem."""
     file = str(path)
     raw = load_config_file(file, json_suffix=False)
     _keys(raw, ("camera", "entities", "adjacent_edges", "settings", "measure", "name"), file, "(top level)")
-    # camera
-    cam = raw.get("camera")
+    camera = _camera(raw.get("camera"), file)
+    entities = _entities(raw.get("entities"), file)
+    adj = []
+    if not isinstance(raw.get("adjacent_edges") or [], list):
+        raise ConfigError(file, "adjacent_edges", "expected a list of edges [[x, y, z], [x, y, z]]")
+    for i, e in enumerate(raw.get("adjacent_edges") or []):
+        adj.append(_segment(e, file, f"adjacent_edges[{i}]"))
+    sets_raw = raw.get("settings")
+    if not isinstance(sets_raw, list) or not sets_raw:
+        raise ConfigError(file, "settings", "expected a non-empty list")
+    settings: dict[int, MeasureSetting] = {}
+    for i, st in enumerate(sets_raw):
+        s = _setting(st, f"settings[{i}]", file, camera, entities, settings)
+        settings[s.index] = s
+    return MeasurePlan(camera, entities, tuple(adj), settings, _options(raw.get("measure") or {}, file),
+                       source=file)
+
+
+def _camera(cam, file) -> CameraModel:
     ckeys = ("pixel_pitch_mm", "width_px", "height_px", "focal_length_mm", "f_number")
     _keys(cam, ckeys, file, "camera")
     missing = [k for k in ckeys[:4] if k not in cam]
@@ -103,15 +124,16 @@ def load_measure_plan(path) -> MeasurePlan:
         pp = cam["pixel_pitch_mm"]
         if not (isinstance(pp, (list, tuple)) and len(pp) == 2):
             raise ValueError(f"camera.pixel_pitch_mm: expected [rx, ry], got {pp!r}")
-        camera = CameraModel(pixel_pitch_mm=(float(pp[0]), float(pp[1])), width_px=int(cam["width_px"]),
-                             height_px=int(cam["height_px"]), focal_length_mm=float(cam["focal_length_mm"]),
-                             f_number=float(cam.get("f_number", 16.0)))
+        return CameraModel(pixel_pitch_mm=(float(pp[0]), float(pp[1])), width_px=int(cam["width_px"]),
+                           height_px=int(cam["height_px"]), focal_length_mm=float(cam["focal_length_mm"]),
+                           f_number=float(cam.get("f_number", 16.0)))
     except (TypeError, ValueError) as exc:
         msg = str(exc)
         fld, _, why = msg.partition(": ") if msg.startswith("camera.") else ("camera", "", msg)
         raise ConfigError(file, fld, why or msg) from None
-    # entities
-    ents_raw = raw.get("entities")
+
+
+def _entities(ents_raw, file) -> dict:
     if not isinstance(ents_raw, list) or not ents_raw:
         raise ConfigError(file, "entities", "expected a non-empty list of {name, endpoints}")
     entities = {}
@@ -127,102 +149,110 @@ def load_measure_plan(path) -> MeasurePlan:
         if np.linalg.norm(B - A) <= 0:
             raise ConfigError(file, f"{fld}.endpoints", "the two endpoints coincide")
         entities[name] = (A, B)
-    adj = []
-    if not isinstance(raw.get("adjacent_edges") or [], list):
-        raise ConfigError(file, "adjacent_edges", "expected a list of edges [[x, y, z], [x, y, z]]")
-    for i, e in enumerate(raw.get("adjacent_edges") or []):
-        adj.append(_segment(e, file, f"adjacent_edges[{i}]"))
-    # settings
-    sets_raw = raw.get("settings")
-    if not isinstance(sets_raw, list) or not sets_raw:
-        raise ConfigError(file, "settings", "expected a non-empty list")
-    settings = {}
-    for i, st in enumerate(sets_raw):
-        fld = f"settings[{i}]"
-        _keys(st, ("index", "cam_T_part", "pose", "image_distance_mm", "focus_distance_mm", "entities",
-                   "f_number"), file, fld)
-        idx = st.get("index")
-        if not isinstance(idx, int) or isinstance(idx, bool):
-            raise ConfigError(file, f"{fld}.index", f"expected an integer, got {idx!r}")
-        if idx in settings:
-            raise ConfigError(file, f"{fld}.index", f"duplicate setting index {idx}")
-        if ("cam_T_part" in st) == ("pose" in st):
-            raise ConfigError(file, fld, "give exactly one of cam_T_part (4x4) or pose [x, y, z, rx, ry, rz]")
-        if "cam_T_part" in st:
-            try:
-                T = np.asarray(st["cam_T_part"], float)
-            except (TypeError, ValueError):
-                T = np.zeros(0)
-            if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-                raise ConfigError(file, f"{fld}.cam_T_part", "expected a finite 4x4 matrix")
-            R = T[:3, :3]
-            if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 \
-                    or not np.allclose(T[3], [0, 0, 0, 1]):
-                raise ConfigError(file, f"{fld}.cam_T_part", "not a rigid transform (rotation must be orthonormal, "
-                                  "last row 0 0 0 1)")
-        else:
-            try:
-                p = np.asarray(st["pose"], float)
-            except (TypeError, ValueError):
-                p = np.zeros(0)
-            if p.shape != (6,) or not np.all(np.isfinite(p)):
-                raise ConfigError(file, f"{fld}.pose", "expected [x, y, z, rx, ry, rz] (mm, rotation vector)")
-            T = matrix_from_pose6(p)
-        f = camera.focal_length_mm
-        if "image_distance_mm" in st and "focus_distance_mm" in st:
-            raise ConfigError(file, fld, "give image_distance_mm or focus_distance_mm, not both")
-        d = f
-        try:
-            if "image_distance_mm" in st:
-                d = float(st["image_distance_mm"])
-                if not (math.isfinite(d) and d >= f):
-                    raise ConfigError(file, f"{fld}.image_distance_mm", f"must be >= the focal length {f} mm, got {d}")
-            elif "focus_distance_mm" in st:
-                D = float(st["focus_distance_mm"])
-                if not (math.isfinite(D) and D > f):
-                    raise ConfigError(file, f"{fld}.focus_distance_mm", f"must exceed the focal length {f} mm, got {D}")
-                d = f * D / (D - f)
-        except ConfigError:
-            raise
-        except (TypeError, ValueError):
-            raise ConfigError(file, fld, "image_distance_mm / focus_distance_mm must be numbers") from None
-        names = st.get("entities")
-        if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-            raise ConfigError(file, f"{fld}.entities", "expected a non-empty list of entity names")
-        unknown = [n for n in names if n not in entities]
-        if unknown:
-            raise ConfigError(file, f"{fld}.entities", f"unknown entity {unknown[0]!r} (have {', '.join(entities)})")
-        settings[idx] = MeasureSetting(idx, T, d, tuple(names))
-    # options
-    mo = raw.get("measure") or {}
+    return entities
+
+
+def _setting(st, fld, file, camera: CameraModel, entities: dict, settings: dict) -> MeasureSetting:
+    """``settings[i]``: index, camera pose (cam_T_part or pose), image distance, entities."""
+    _keys(st, ("index", "cam_T_part", "pose", "image_distance_mm", "focus_distance_mm", "entities",
+               "f_number"), file, fld)
+    idx = st.get("index")
+    if not isinstance(idx, int) or isinstance(idx, bool):
+        raise ConfigError(file, f"{fld}.index", f"expected an integer, got {idx!r}")
+    if idx in settings:
+        raise ConfigError(file, f"{fld}.index", f"duplicate setting index {idx}")
+    if ("cam_T_part" in st) == ("pose" in st):
+        raise ConfigError(file, fld, "give exactly one of cam_T_part (4x4) or pose [x, y, z, rx, ry, rz]")
+    T = _cam_T_part(st["cam_T_part"], file, f"{fld}.cam_T_part") if "cam_T_part" in st else \
+        _pose6(st["pose"], file, f"{fld}.pose")
+    d = _image_distance(st, fld, file, camera.focal_length_mm)
+    names = st.get("entities")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise ConfigError(file, f"{fld}.entities", "expected a non-empty list of entity names")
+    unknown = [n for n in names if n not in entities]
+    if unknown:
+        raise ConfigError(file, f"{fld}.entities", f"unknown entity {unknown[0]!r} (have {', '.join(entities)})")
+    return MeasureSetting(idx, T, d, tuple(names))
+
+
+def _cam_T_part(v, file, fld) -> np.ndarray:
+    try:
+        T = np.asarray(v, float)
+    except (TypeError, ValueError):
+        T = np.zeros(0)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ConfigError(file, fld, "expected a finite 4x4 matrix")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 \
+            or not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ConfigError(file, fld, "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)")
+    return T
+
+
+def _pose6(v, file, fld) -> np.ndarray:
+    try:
+        p = np.asarray(v, float)
+    except (TypeError, ValueError):
+        p = np.zeros(0)
+    if p.shape != (6,) or not np.all(np.isfinite(p)):
+        raise ConfigError(file, fld, "expected [x, y, z, rx, ry, rz] (mm, rotation vector)")
+    return matrix_from_pose6(p)
+
+
+def _image_distance(st, fld, file, f: float) -> float:
+    """image_distance_mm, or the thin-lens image distance of focus_distance_mm; default f."""
+    if "image_distance_mm" in st and "focus_distance_mm" in st:
+        raise ConfigError(file, fld, "give image_distance_mm or focus_distance_mm, not both")
+    try:
+        if "image_distance_mm" in st:
+            d = float(st["image_distance_mm"])
+            if not (math.isfinite(d) and d >= f):
+                raise ConfigError(file, f"{fld}.image_distance_mm", f"must be >= the focal length {f} mm, got {d}")
+            return d
+        if "focus_distance_mm" in st:
+            D = float(st["focus_distance_mm"])
+            if not (math.isfinite(D) and D > f):
+                raise ConfigError(file, f"{fld}.focus_distance_mm", f"must exceed the focal length {f} mm, got {D}")
+            return f * D / (D - f)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError):
+        raise ConfigError(file, fld, "image_distance_mm / focus_distance_mm must be numbers") from None
+    return f
+
+
+def _options(mo, file) -> MeasureOptions:
     allowed = [f.name for f in fields(MeasureOptions)]
     _keys(mo, allowed, file, "measure")
     try:
         kw: dict[str, Any] = {k: (None if v is None else type(getattr(MeasureOptions(), k) or 0)(v))
                               for k, v in mo.items()}
-        options = MeasureOptions(**kw)
+        return MeasureOptions(**kw)
     except (TypeError, ValueError) as exc:
         raise ConfigError(file, "measure", str(exc)) from None
-    return MeasurePlan(camera, entities, tuple(adj), settings, options, source=file)
 
 
 def measure_plan_from_viper_plan(plan_path, recipe) -> MeasurePlan:
     """A plan written by ``viper plan`` (format viper-plan/1) with its recipe (camera,
-    entity lines, part mesh) as a MeasurePlan. ConfigError on a plan of another recipe."""
+    entity lines, part mesh) as a MeasurePlan. The plan is read by the one plan loader
+    (controller.plan_model.Plan.load; a plan without a cell is fine here); ConfigError on a
+    plan of another recipe."""
+    from controller.plan_model import Plan
     from planner.mesh import mesh_from_recipe
-    from planner.plan import Plan as PlannerPlan
 
     file = str(plan_path)
-    try:
-        pl = PlannerPlan.load(plan_path)
-    except ConfigError:
-        raise
-    except (OSError, ValueError, KeyError) as exc:
-        raise ConfigError(file, "(file)", f"not a readable viper plan: {exc}") from None
+    pl = Plan.load(plan_path, motion=False)
+    if pl.model.get("format") is None:
+        raise ConfigError(file, "model.format", "missing: not a plan from `viper plan`")
     if recipe.digest and pl.recipe_digest not in (recipe.digest, f"sha256:{recipe.digest}"):
         raise ConfigError(file, "recipe_digest", f"the plan was made for another recipe than {recipe.source}")
-    settings = {s.index: MeasureSetting(s.index, np.asarray(s.cam_T_part, float), float(s.image_distance_mm),
-                                        tuple(e.name for e in s.entities)) for s in pl.settings}
+    settings = {}
+    for i, s in enumerate(pl.settings):
+        if s.cam_T_part is None or s.image_distance_mm is None:
+            raise ConfigError(file, "model.settings", f"no camera pose (cam_T_part, image_distance_mm) for "
+                                                      f"settings[{i}] (index {s.index})")
+        settings[s.index] = MeasureSetting(s.index, np.asarray(s.cam_T_part, float), float(s.image_distance_mm),
+                                           tuple(s.entities))
     return MeasurePlan(camera=recipe.camera, entities={e.name: (np.asarray(e.a, float), np.asarray(e.b, float))
                                                        for e in recipe.entities},
                        adjacent_edges=(), settings=settings, options=MeasureOptions(), source=file,

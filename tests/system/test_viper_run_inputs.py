@@ -155,3 +155,73 @@ def test_viper_check_lists_every_bad_setting_of_a_plan(tmp_path, planned, capsys
     n = len(doc["settings"]) - 1
     assert f"viper: {bad}: settings[0].focus_counts: " in err and f"viper: {bad}: settings[{n}].aperture_step: " in err
     assert "2 problem(s) found" in err
+
+
+@pytest.fixture(scope="module")
+def planned_now(tmp_path_factory):
+    """What `viper run` plans for the small recipe when it is given no --plan (same call)."""
+    from controller.cli.plan import load_cell
+    from controller.recipe import load_recipe
+    from planner.coverage import plan_recipe
+
+    recipe = small_recipe(tmp_path_factory.mktemp("now"))
+    r = load_recipe(recipe)
+    kin, tables = load_cell(str(SIM))
+    return recipe, plan_recipe(r, cell=kin, optimizer=r.planner.optimizer, lens_tables=tables)
+
+
+def _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe):
+    """`viper run` without --plan, planning returning ``planned_plan``; the plan file it writes
+    is poisoned the moment it is written and Plan.load fails the test: the run must use the
+    plan in memory. -> (exit code, stdout, stderr, the file's text as written, its path)."""
+    from controller import plan_model
+    from planner import coverage, plan as planner_plan
+
+    written = {}
+    real_dump = planner_plan.Plan.dump
+
+    def dump_then_poison(self, path):
+        real_dump(self, path)
+        written[str(path)] = Path(path).read_text()
+        Path(path).write_text("settings: [unclosed\n")          # a re-read would be a YAML error
+
+    def no_load(cls, *a, **k):
+        raise AssertionError(f"viper run read a plan file back: {a}")
+
+    monkeypatch.setattr(coverage, "plan_recipe", lambda *a, **k: copy.deepcopy(planned_plan))
+    monkeypatch.setattr(planner_plan.Plan, "dump", dump_then_poison)
+    monkeypatch.setattr(plan_model.Plan, "load", classmethod(no_load))
+    db = tmp_path / "out" / "r.db"
+    code = main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(db)])
+    out, err = capsys.readouterr()
+    path = str(db.with_name("plan.yaml"))
+    return code, out, err, written.get(path), path
+
+
+def test_viper_run_planning_now_hands_the_plan_on_in_memory(tmp_path, monkeypatch, planned_now, capsys):
+    import sqlite3
+
+    recipe, planned_plan = planned_now
+    code, out, err, text, path = _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe)
+    assert code in (0, 1) and "running 1 part(s)" in out and "Traceback" not in err, err
+    assert text is not None, "the plan file for the record was not written"
+    digest = yaml.safe_load(text)["plan_digest"]
+    assert digest == planned_plan.to_dict()["plan_digest"]
+    rows = sqlite3.connect(Path(path).with_name("r.db")).execute("SELECT plan_digest FROM parts").fetchall()
+    assert rows == [(digest,)]          # the part records the digest of the file written for the record
+
+
+@pytest.mark.parametrize("edit, field, words", [
+    (lambda p: setattr(p.entities[0], "tolerance_mm", 25.0), "entities.{e0}.tolerance_mm", "differs from the recipe's"),
+    (lambda p: setattr(p.settings[0], "focus_counts", 99999), "settings[0].focus_counts", "outside the lens"),
+    (lambda p: setattr(p, "recipe_digest", "sha256:" + "0" * 64), "recipe_digest", "plan was made for recipe"),
+], ids=["tolerance", "focus_counts", "recipe_digest"])
+def test_the_gate_checks_the_plan_in_memory_before_motion(tmp_path, monkeypatch, planned_now, capsys, edit, field,
+                                                          words):
+    recipe, planned_plan = planned_now
+    bad = copy.deepcopy(planned_plan)
+    edit(bad)
+    code, out, err, text, path = _run_planning_now(tmp_path, monkeypatch, capsys, bad, recipe)
+    field = field.format(e0=bad.entities[0].name)
+    assert code == 2 and f"viper: {path}: {field}: " in err and words in err, err
+    assert "running" not in out and "Traceback" not in err

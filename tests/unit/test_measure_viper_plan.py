@@ -19,7 +19,7 @@ def planned(tmp_path_factory):
     assert main(["plan", RECIPE, "--cell", str(ROOT / "config" / "cells" / "sim.yaml"), "-o", str(plan)]) == 0
     from controller.recipe import load_recipe
     from planner.mesh import mesh_from_recipe
-    from planner.plan import Plan
+    from controller.plan_model import Plan
     from sim.render import Scene, render
 
     r = load_recipe(RECIPE)
@@ -29,7 +29,7 @@ def planned(tmp_path_factory):
                  f_number=8.0, exposure_us=2000, rng=np.random.default_rng(1)).image
     png = d / "frame.png"
     cv2.imwrite(str(png), img)
-    return plan, png, [e.name for e in s.entities], r
+    return plan, png, list(s.entities), r
 
 
 def test_measures_a_viper_plan_setting_with_its_recipe(planned, capsys):

@@ -8,7 +8,6 @@ from planner.camera import seed_camera
 from planner.coverage import plan_recipe
 from planner.kinematics import cell_kinematics_from_config
 from planner.model import Entity, MeasurementNoise, PlannerOptions, PoseError, Recipe, Requirements
-from planner.plan import Plan
 
 BOX_V = np.array([[0, 0, 0], [200, 0, 0], [200, 150, 0], [0, 150, 0],
                   [0, 0, 100], [200, 0, 100], [200, 150, 100], [0, 150, 100]], float)
@@ -53,13 +52,23 @@ def test_plan_complete_and_claims_hold_under_monte_carlo(box_plan):
 
 
 def test_plan_file_round_trip(box_plan, tmp_path):
-    p = tmp_path / "plan.yaml"
-    box_plan.dump(p)
-    q = Plan.load(p)
-    assert q.to_dict() == box_plan.to_dict()
-    pj = tmp_path / "plan.json"
-    box_plan.dump(pj)
-    assert Plan.load(pj).to_dict() == box_plan.to_dict()
+    """The planner writes, the one loader (controller.plan_model) reads: same content digest,
+    same settings, camera poses and error models, from YAML, JSON and in memory."""
+    from controller.plan_model import Plan as SeqPlan
+    want = box_plan.to_dict()
+    for name in ("plan.yaml", "plan.json"):
+        p = tmp_path / name
+        box_plan.dump(p)
+        q = SeqPlan.load(p, motion=False)          # the box plan has no cell: no flange poses
+        assert q.stated_digest and q.plan_digest == q.content_digest() == want["plan_digest"]
+        assert q.to_dict() == SeqPlan.from_dict(want, motion=False).to_dict()
+        for s, t in zip(q.settings, box_plan.settings):
+            assert s.index == t.index and list(s.entities) == [e.name for e in t.entities]
+            np.testing.assert_array_equal(s.cam_T_part, t.cam_T_part)
+            assert (s.image_distance_mm, s.focus_distance_mm) == (t.image_distance_mm, t.focus_distance_mm)
+            for e in t.entities:
+                assert s.entities[e.name].error.sd_mm == pytest.approx(e.sd_mm * e.object_per_image, rel=1e-12)
+                assert s.entities[e.name].p_planned == e.probability
 
 
 def test_same_inputs_and_seed_give_the_same_plan(box_plan):

@@ -323,7 +323,7 @@ def test_apply_schedule_replaces_coverage_orders_by_time_and_renumbers():
     from controller.plan_model import Plan as SeqPlan
     seq = SeqPlan.from_dict(out.to_dict())
     assert [s.window_s for s in seq.settings] == [(0.0, 5.0), (0.0, 10.0), (5.0, 10.0), None, None]
-    assert Plan.from_dict(out.to_dict()).to_dict() == out.to_dict()
+    assert seq.stated_digest and seq.content_digest() == seq.plan_digest == out.to_dict()["plan_digest"]
     with pytest.raises(ValueError, match="no scheduled setting measures a"):
         apply_schedule(plan, sched, ["a", "b"])
     with pytest.raises(ValueError, match="window_s"):

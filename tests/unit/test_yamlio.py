@@ -10,14 +10,13 @@ from controller.measure.plan import load_measure_plan
 from controller.plan_model import Plan as RunPlan
 from controller.recipe import load_recipe
 from drivers.cell_config import load_cell_config
-from planner.plan import Plan as PlannerPlan
 from planner.structured_light import config as slc
 
 LOADERS = {
     "recipe": load_recipe,
     "cell": load_cell_config,
     "run plan": RunPlan.load,
-    "planner plan": PlannerPlan.load,
+    "viper plan, no cell": lambda p: RunPlan.load(p, motion=False),
     "measure plan": load_measure_plan,
     "structured light": slc.load,
 }
