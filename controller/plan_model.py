@@ -29,20 +29,14 @@ from common.limits import THRESHOLD_RANGE
 from common.yamlio import load_config_file
 from controller import decision
 from controller.plan_reader import FieldReader, PlanErrors
-from planner.plan import PLAN_FORMAT, content_digest
+from planner.plan import PLAN_FORMAT, EntityRequirement, content_digest
 
 __all__ = ["EntitySpec", "ErrorModel", "SettingEntity", "Setting", "Plan", "PlanErrors", "check_plan_for_recipe"]
 
 
 # --------------------------------------------------------------------------- value objects
 
-@dataclass(frozen=True)
-class EntitySpec:
-    """An inspected entity (a length): nominal +- tolerance, decision threshold."""
-    name: str
-    nominal_mm: float
-    tolerance_mm: float
-    threshold: float
+EntitySpec = EntityRequirement     # an inspected entity: name, nominal_mm, tolerance_mm, threshold
 
 
 @dataclass(frozen=True)

@@ -87,8 +87,10 @@ class UnmeasuredEntity:
     requirement_mm: float | None = None  # the bound it misses (k x tolerance_mm on the tolerance basis)
 
 
-@dataclass
+@dataclass(frozen=True)
 class EntityRequirement:
+    """An inspected entity (a length): nominal +- tolerance, decision threshold. The one record
+    of it: the planner's Plan and the plan as read (controller.plan_model.EntitySpec) share it."""
     name: str
     nominal_mm: float
     tolerance_mm: float

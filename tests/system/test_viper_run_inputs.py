@@ -4,6 +4,7 @@ field named, no results store opened), and a recipe's threshold range is checked
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -212,7 +213,8 @@ def test_viper_run_planning_now_hands_the_plan_on_in_memory(tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize("edit, field, words", [
-    (lambda p: setattr(p.entities[0], "tolerance_mm", 25.0), "entities.{e0}.tolerance_mm", "differs from the recipe's"),
+    (lambda p: p.entities.__setitem__(0, dataclasses.replace(p.entities[0], tolerance_mm=25.0)),
+     "entities.{e0}.tolerance_mm", "differs from the recipe's"),
     (lambda p: setattr(p.settings[0], "focus_counts", 99999), "settings[0].focus_counts", "outside the lens"),
     (lambda p: setattr(p, "recipe_digest", "sha256:" + "0" * 64), "recipe_digest", "plan was made for recipe"),
 ], ids=["tolerance", "focus_counts", "recipe_digest"])
