@@ -77,7 +77,8 @@ plc:
     feeder:                     # the simulated PLC presents parts 1001, 1002, ...
       parts: 5
       first_part_id: 1001
-      result_timeout_s: 60.0
+      result_timeout_s: 300.0     # a gauge study's part takes 3 looks per setting: the pocket block's 7 settings
+                                  # took over 60 s on a loaded 2-core machine and the PLC withdrew the part
       ack_timeout_s: 5.0
       interval_s: 0.1
 
