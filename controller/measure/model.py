@@ -74,6 +74,9 @@ def step_response(s, theta, sigma, *, derivatives: bool = False):
 
 
 _TABLE_STEP = 0.04
+# edge_model's table never reaches beyond this (sigma, px): there the step response is
+# saturated to 1e-30, and every pixel of a real fit's band (|s| <= its half width) is inside
+_SATURATED_AT_SIGMA, _SATURATED_AT_PX = 64.0, 64.0
 
 
 def step_table(theta, sigma, s_max):
@@ -96,9 +99,18 @@ def edge_model(params, x, y, *, jacobian: bool = False):
     ct, st = np.cos(th), np.sin(th)
     s = x * ct + y * st - rho
     if s.size > 1500:                      # tabulate E(s) once, interpolate per pixel
+        # E is 0 or 1 (to 1e-30) beyond a few sigma of the footprint: a table out to every
+        # pixel of a line the fit has thrown far away (an LM trial step) would be huge (a
+        # study died allocating 739 MiB); beyond _SATURATED_AT the table's end value is exact
+        cap = _SATURATED_AT_SIGMA * max(float(sg), 1e-3) + _SATURATED_AT_PX
         smax = float(np.max(np.abs(s)))
+        if smax > cap:
+            smax = cap
+            s_tab = np.clip(s, -cap, cap)
+        else:
+            s_tab = s
         grid, tE, tdE, tdS = step_table(th, sg, smax)
-        pos = (s - grid[0]) * (1.0 / _TABLE_STEP)
+        pos = (s_tab - grid[0]) * (1.0 / _TABLE_STEP)
         i = np.minimum(pos.astype(np.intp), grid.size - 2)
         fr = pos - i
 

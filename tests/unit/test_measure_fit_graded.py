@@ -103,3 +103,28 @@ def test_a_contrast_that_flips_along_the_edge_is_not_fitted_as_a_gradient():
     img = image((50.0, 50.0), (40.0, -25.0), seed=4)
     f = fit(img, True)
     assert np.all(f.slopes == 0.0)
+
+
+def test_edge_model_far_line_tabulates_only_the_saturated_range():
+    """An LM trial step can throw the line millions of px away; the table of E(s) used to
+    reach every pixel's s (a 200-part study died allocating 739 MiB). Past the footprint E is
+    saturated: the model must equal the exact step response there, without the big table."""
+    import tracemalloc
+
+    import numpy as np
+
+    from controller.measure.model import edge_model, step_response
+    yy, xx = np.mgrid[0:60, 0:60]
+    x, y = xx.ravel().astype(float), yy.ravel().astype(float)
+    for rho in (30.0, 400.0, -2.5e7):
+        params = (0.3, rho, 10.0, 100.0, 0.8)
+        tracemalloc.start()
+        I, J = edge_model(params, x, y, jacobian=True)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < 50e6, peak
+        s = x * np.cos(0.3) + y * np.sin(0.3) - rho
+        # the closed form cancels catastrophically at |s| ~ 1e7 (u^2 terms of 1e15): there the
+        # saturated level lo + c is the exact value
+        exact = np.full(s.shape, 110.0) if abs(rho) > 1e6 else 10.0 + 100.0 * step_response(s, 0.3, 0.8)
+        assert np.max(np.abs(I - exact)) < 1e-4 and np.all(np.isfinite(J))
