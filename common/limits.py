@@ -13,3 +13,8 @@ MAX_SENSOR_PIXELS = 250_000_000
 
 # Pixel pitch is given in mm: a value above 1 mm is a pitch written in micrometres.
 MAX_PIXEL_PITCH_MM = 1.0
+
+# Hard upper bound of one ``delay`` of the sequencer (s): a longer wait is a plan error, not a
+# wait. The engine's messages (controller/sequencer/messages.py) and a plan's ``window_s``
+# (planner/plan_reader.py) check it.
+MAX_DELAY_S = 3600.0

@@ -518,7 +518,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner import mesh as meshmod
     from planner.geometry import invert as _inv
     from planner.optimize.default import aimed_starts
-    from planner.plan import EntityRequirement, Plan, PlannedSetting, UnmeasuredEntity
+    from planner.plan import EntityRequirement, PlanBuilder as Plan, PlannedSetting, UnmeasuredEntity
     from planner.optimize.problem import problem_from_recipe
 
     say = progress or (lambda frac, text: None)

@@ -1,16 +1,19 @@
-"""The inspection plan the planner produces, and its YAML/JSON file.
+"""The planner's builder of an inspection plan, and its YAML/JSON file.
 
-A :class:`Plan` is the ordered list of sensor settings (camera pose in the part
-frame and, with a cell, the flange pose and joint angles; lens focus and
-f-number and, with a lens table, the lens commands), the entities each setting
-measures with their planned probability, binding constraint and predicted error
-distribution, the entities no setting can measure (plan incomplete), and the
-model, parameters, versions and seed that produced it.
+A :class:`PlanBuilder` is what the planner produces (planner/coverage.py:plan_recipe): the
+ordered list of sensor settings (camera pose in the part frame and, with a cell, the flange
+pose and joint angles; lens focus and f-number and, with a lens table, the lens commands), the
+entities each setting measures with their planned probability, binding constraint and
+predicted error distribution, the entities no setting can measure (plan incomplete), and the
+model, parameters, versions and seed that produced it. It writes the plan file
+(:meth:`PlanBuilder.dump`) and gives the one plan in memory (:meth:`PlanBuilder.plan`).
 
-The file layout is the sequencer's. The one loader of a plan (schema, checks, digest) is
-controller/plan_model.py; ``viper run`` hands a Plan planned now to it in memory
-(``controller.plan_model.Plan.from_planned``), and :func:`content_digest` is the digest rule
-of both sides. The top level holds ``recipe_digest``, ``entities``, ``settings``,
+The plan itself, the one class every consumer uses, is :class:`planner.plan_model.Plan`
+(also importable from here): its schema, loader and digest, which ``viper run``, ``check``,
+``study`` and ``measure`` share. :meth:`PlanBuilder.plan` hands the builder's document to its
+parser in memory (no file is written or read), and :func:`content_digest`
+(planner/plan_records.py) is the digest rule of both. The file layout is the sequencer's.
+The top level holds ``recipe_digest``, ``entities``, ``settings``,
 ``tcp_T_cam``, ``plan_digest`` and ``model``; what the sequencer does not run by (camera
 poses, joints, focus distance, binding constraints, the unmeasured entities, versions,
 seed) lives under ``model`` (the loader checks the camera poses and image distances there,
@@ -23,7 +26,6 @@ No timestamps or timings are written: the same inputs and seed give the same fil
 """
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,8 +34,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from planner.plan_model import Plan
+from planner.plan_records import PLAN_FORMAT, EntityRequirement, content_digest
 
-PLAN_FORMAT = "viper-plan/1"
+__all__ = ["PLAN_FORMAT", "EntityRequirement", "Plan", "PlanBuilder", "PlannedEntity", "PlannedSetting",
+           "UnmeasuredEntity", "apply_schedule", "content_digest"]
 
 
 @dataclass
@@ -87,18 +92,11 @@ class UnmeasuredEntity:
     requirement_mm: float | None = None  # the bound it misses (k x tolerance_mm on the tolerance basis)
 
 
-@dataclass(frozen=True)
-class EntityRequirement:
-    """An inspected entity (a length): nominal +- tolerance, decision threshold. The one record
-    of it: the planner's Plan and the plan as read (controller.plan_model.EntitySpec) share it."""
-    name: str
-    nominal_mm: float
-    tolerance_mm: float
-    threshold: float
-
-
 @dataclass
-class Plan:
+class PlanBuilder:
+    """The planner's result for a recipe (planner/coverage.py:plan_recipe), complete or not:
+    it writes the plan file (:meth:`dump`) and, when complete, gives the one
+    :class:`planner.plan_model.Plan` (:meth:`plan`)."""
     recipe_name: str
     recipe_digest: str
     settings: list[PlannedSetting]
@@ -182,12 +180,12 @@ class Plan:
                 else yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=120))
         path.write_text(text)
 
-
-def content_digest(d: dict) -> str:
-    """sha256 of the canonical JSON of a plan dict without its own digest (the sequencer's rule)."""
-    d = {k: v for k, v in d.items() if k != "plan_digest"}
-    blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
-    return "sha256:" + hashlib.sha256(blob).hexdigest()
+    def plan(self, source: str = "<planned>") -> Plan:
+        """The one plan (planner.plan_model.Plan) of this builder's document, in memory: the
+        same parser, checks and digest as its file (``source`` names the file it was also
+        written to, if any). Refused (ConfigError) as its file would be: an incomplete plan
+        (an entity no setting measures), a plan made without a cell or a lens table."""
+        return Plan.from_planned(self, source)
 
 
 def _f(v) -> float | None:
@@ -218,7 +216,7 @@ def _plain(v):
     return v
 
 
-def apply_schedule(plan: Plan, scheduled: list, entities) -> Plan:
+def apply_schedule(plan: PlanBuilder, scheduled: list, entities) -> PlanBuilder:
     """The plan with scheduled settings (each a PlannedSetting with ``window_s``, e.g. from
     planner.optimize.mvp.schedule_for_recipe with a cell) measuring ``entities`` (names).
 
@@ -228,7 +226,7 @@ def apply_schedule(plan: Plan, scheduled: list, entities) -> Plan:
     windowed settings first, sorted by t0 (their deadlines come first; an unwindowed
     setting has none), then the ordinary settings in their tour order; indices are
     renumbered 0..n-1. The tour cost no longer describes the order and is cleared.
-    Returns a new Plan; ``plan`` is not changed."""
+    Returns a new PlanBuilder; ``plan`` is not changed."""
     import copy
 
     names = set(entities)

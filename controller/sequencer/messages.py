@@ -45,13 +45,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from common.limits import MAX_DELAY_S      # one delay's upper bound (a plan's window_s too)
 from controller.sequencer.result_codes import ResultCode
 
 COMMANDS = frozenset({"move", "set_lens", "capture", "measure", "decide", "read", "read_many", "write",
                       "wait_signal", "checkpoint", "delay"})
-
-MAX_DELAY_S = 3600.0
-"""Hard upper bound of one ``delay`` (s): a longer wait is a plan error, not a wait."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -179,7 +179,7 @@ def _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe):
     from planner import coverage, plan as planner_plan
 
     written = {}
-    real_dump = planner_plan.Plan.dump
+    real_dump = planner_plan.PlanBuilder.dump
 
     def dump_then_poison(self, path):
         real_dump(self, path)
@@ -190,7 +190,7 @@ def _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe):
         raise AssertionError(f"viper run read a plan file back: {a}")
 
     monkeypatch.setattr(coverage, "plan_recipe", lambda *a, **k: copy.deepcopy(planned_plan))
-    monkeypatch.setattr(planner_plan.Plan, "dump", dump_then_poison)
+    monkeypatch.setattr(planner_plan.PlanBuilder, "dump", dump_then_poison)
     monkeypatch.setattr(plan_model.Plan, "load", classmethod(no_load))
     db = tmp_path / "out" / "r.db"
     code = main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(db)])

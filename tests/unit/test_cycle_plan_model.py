@@ -137,7 +137,7 @@ def test_loads_the_planners_plan_file(tmp_path):
         index=0, cam_T_part=np.eye(4), focus_distance_mm=400.0, image_distance_mm=26.7, f_number=8.0,
         base_T_tcp=pose, focus_counts=812, aperture_step=32,
         entities=[pp.PlannedEntity("slot", 0.97, 0.0004, 0.002, 4.2e-6, 0.005, 480.0, "resolution", 0.3)])
-    plan = pp.Plan("block", "sha256:rec", [setting], [pp.EntityRequirement("slot", 25.0, 0.01, 0.95)],
+    plan = pp.PlanBuilder("block", "sha256:rec", [setting], [pp.EntityRequirement("slot", 25.0, 0.01, 0.95)],
                    model={"error_model": "seed000"}, tcp_T_cam=np.eye(4))
     for name in ("p.yaml", "p.json"):
         plan.dump(tmp_path / name)

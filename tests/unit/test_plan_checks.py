@@ -216,7 +216,7 @@ def test_viper_measure_refuses_an_edited_plan(tmp_path, recipe):
     setting = pp.PlannedSetting(index=0, cam_T_part=np.eye(4), focus_distance_mm=400.0, image_distance_mm=26.7,
                                 f_number=8.0, entities=[pp.PlannedEntity("width", 0.97, 0.0, 0.002, 4e-6, 0.005,
                                                                          480.0)])
-    plan = pp.Plan("two_lengths", recipe.digest, [setting], [pp.EntityRequirement("width", 25.0, 0.01, 0.95)])
+    plan = pp.PlanBuilder("two_lengths", recipe.digest, [setting], [pp.EntityRequirement("width", 25.0, 0.01, 0.95)])
     p = tmp_path / "plan.yaml"
     plan.dump(p)
     assert measure_plan_from_viper_plan(p, recipe).settings[0].entities == ("width",)

@@ -14,7 +14,7 @@ from controller.plan_model import Plan
 from planner import plan as pp
 
 
-def planned(cell: bool = True) -> pp.Plan:
+def planned(cell: bool = True) -> pp.PlanBuilder:
     pose = np.eye(4)
     pose[:3, 3] = [100.0, -50.0, 400.0]
     cam = np.eye(4)
@@ -24,7 +24,7 @@ def planned(cell: bool = True) -> pp.Plan:
     lens = dict(base_T_tcp=pose, focus_counts=812, aperture_step=32) if cell else {}
     setting = pp.PlannedSetting(index=0, cam_T_part=cam, focus_distance_mm=400.0, image_distance_mm=26.7,
                                 f_number=8.0, entities=ents, **lens)
-    return pp.Plan("block", "sha256:rec", [setting],
+    return pp.PlanBuilder("block", "sha256:rec", [setting],
                    [pp.EntityRequirement("slot", 25.0, 0.01, 0.95), pp.EntityRequirement("rim", 80.0, 0.05, 0.95)],
                    model={"error_model": "seed000"}, tcp_T_cam=np.eye(4) if cell else None)
 
@@ -148,3 +148,70 @@ def test_a_hand_written_plan_needs_no_planner_record():
     d["model"] = {}
     plan = Plan.from_dict(_redigest(d), "p.yaml")
     assert plan.settings[0].cam_T_part is None and plan.settings[0].focus_counts == 812
+
+
+# ----------------------------------------------------------------- one Plan class (issue 15 item 3)
+
+def test_one_plan_class_under_every_import_path():
+    """The plan the planner's builder gives and the plan viper run / check / study / measure read
+    are one class, with one set of records, whichever module a caller imports them from."""
+    from controller import plan_model as cpm
+    from planner import plan_model as ppm, plan_reader, plan_records as rec
+    assert cpm.Plan is ppm.Plan is pp.Plan
+    for name in ("Setting", "SettingEntity", "ErrorModel", "EntitySpec"):
+        assert getattr(cpm, name) is getattr(rec, name), name
+    assert cpm.EntitySpec is pp.EntityRequirement is rec.EntityRequirement
+    assert cpm.PlanErrors is plan_reader.PlanErrors and cpm.check_plan_for_recipe is ppm.check_plan_for_recipe
+    assert pp.content_digest is rec.content_digest and pp.PLAN_FORMAT == rec.PLAN_FORMAT == "viper-plan/1"
+    assert not issubclass(pp.PlanBuilder, ppm.Plan) and not hasattr(pp.PlanBuilder, "load")
+
+
+def test_the_builder_gives_the_plan_in_memory_without_yaml(tmp_path, monkeypatch):
+    """PlanBuilder.plan: the same Plan as its file read back, with no YAML written or read."""
+    builder = planned()
+    builder.dump(tmp_path / "p.yaml")
+    from_file = Plan.load(tmp_path / "p.yaml")
+
+    def no_yaml(*a, **k):
+        raise AssertionError("the builder's plan went through YAML")
+
+    import common.yamlio
+    import planner.plan_model
+    for mod, name in ((yaml, "safe_load"), (yaml, "safe_dump"), (yaml, "load"), (yaml, "dump"),
+                      (common.yamlio, "load_config_file"), (planner.plan_model, "load_config_file")):
+        monkeypatch.setattr(mod, name, no_yaml)
+    mem = builder.plan(source="plan.yaml")
+    assert isinstance(mem, Plan) and mem.stated_digest
+    assert mem.plan_digest == from_file.plan_digest == builder.to_dict()["plan_digest"]
+    assert mem.to_dict() == from_file.to_dict() == Plan.from_planned(builder).to_dict()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.yaml"]
+
+
+def test_the_builder_refuses_what_its_file_would_be_refused_for():
+    """An incomplete plan (an entity no setting measures) and a plan made without a cell are no
+    plan to run: PlanBuilder.plan refuses them with the loader's file, field and reason."""
+    incomplete = planned()
+    incomplete.entities.append(pp.EntityRequirement("depth", 12.0, 0.02, 0.95))
+    with pytest.raises(ConfigError) as e:
+        incomplete.plan(source="mem.yaml")
+    assert (e.value.file, e.value.field) == ("mem.yaml", "entities.depth")
+    assert "no setting of the plan measures this entity" in e.value.reason
+    with pytest.raises(ConfigError) as e:
+        planned(cell=False).plan()
+    assert e.value.file == "<planned>" and e.value.field.startswith("settings[0].")
+
+
+def test_the_plan_decides_with_the_shared_distributions():
+    """A setting entity's error distribution and split are the planner's distribution types,
+    which controller.decision re-exports under its old names and decides with."""
+    from controller import decision as dc
+    from planner.error_model import distributions as dist
+    for name in ("Gaussian", "QuantileTable", "CdfDistribution", "ErrorSplit", "ErrorDistribution",
+                 "split_from_fields", "quantile", "IN_PLACE", "MOVE_AWAY", "NEXT_SETTING", "MIN_GAIN"):
+        assert getattr(dc, name) is getattr(dist, name), name
+    se = planned().plan().settings[0].entities["slot"]
+    assert isinstance(se.error.distribution, dist.Gaussian)
+    assert se.error.distribution == dist.Gaussian(0.0004 * 1.5, 0.002 * 1.5)
+    assert isinstance(se.decision_split, dist.ErrorSplit) and se.decision_split.source == "all-shared fallback"
+    assert dc.decide(25.0, 25.0, 0.01, 0.95, se.decision_error.distribution).verdict == dc.ACCEPT
+    assert dc.decide(25.02, 25.0, 0.01, 0.95, se.decision_error.distribution).verdict == dc.REJECT

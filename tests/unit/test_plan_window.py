@@ -307,9 +307,9 @@ def _ps(index, names, window=None):
 
 
 def test_apply_schedule_replaces_coverage_orders_by_time_and_renumbers():
-    from planner.plan import EntityRequirement, Plan, apply_schedule
+    from planner.plan import EntityRequirement, PlanBuilder, apply_schedule
     names = ["a", "b", "c", "d"]
-    plan = Plan("r", "sha256:x", [_ps(0, ["a", "b"]), _ps(1, ["c"]), _ps(2, ["d"])],
+    plan = PlanBuilder("r", "sha256:x", [_ps(0, ["a", "b"]), _ps(1, ["c"]), _ps(2, ["d"])],
                 [EntityRequirement(n, 10.0, 0.1, 0.95) for n in names], model={"k": 1}, tour_cost=3.0)
     sched = [_ps(0, ["c"], (5.0, 10.0)), _ps(0, ["b"], (0.0, 10.0)), _ps(0, ["c"], (0.0, 5.0))]
     out = apply_schedule(plan, sched, ["b", "c"])

@@ -1,4 +1,4 @@
-"""Field access for the one plan loader (controller/plan_model.py): every problem is a
+"""Field access for the one plan loader (planner/plan_model.py): every problem is a
 :class:`common.errors.ConfigError` naming the file, the dotted field
 (``settings[1].entities.slot.sd_mm``) and the reason.
 """
@@ -10,6 +10,7 @@ from typing import NoReturn
 import numpy as np
 
 from common.errors import ConfigError, unknown_key_reason
+from common.limits import MAX_DELAY_S      # the engine's longest wait (controller/sequencer/messages.py)
 
 
 class PlanErrors(ConfigError):
@@ -92,7 +93,6 @@ class FieldReader:
         0 <= t0 <= MAX_DELAY_S (the engine's longest delay), t0 < t1."""
         if not isinstance(v, (list, tuple)) or len(v) != 2:
             self.fail(fld, f"expected [t0, t1] in seconds after the part trigger, got {v!r}")
-        from controller.sequencer.messages import MAX_DELAY_S      # the engine's longest wait
         t0 = self.number(v[0], fld + "[0]", lo=0, hi=MAX_DELAY_S)
         t1 = self.number(v[1], fld + "[1]")
         if not t1 > t0:
