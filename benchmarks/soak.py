@@ -38,20 +38,24 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "unit"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from controller.measure.records import EntityMeasurement          # noqa: E402
 from controller.plan_model import Plan                             # noqa: E402
 from controller.sequencer.cycle import CycleConfig, run_parts      # noqa: E402
 from controller.sequencer.engine import RunEngine                  # noqa: E402
+from controller.sequencer.messages import StepFault                 # noqa: E402
 from controller.sequencer.packml import Command, State             # noqa: E402
 from controller.store import ResultsStore                          # noqa: E402
 from drivers.cell_config import load_cell_config                   # noqa: E402
-from sim.sim_plc import PartFeeder, SimPlc, verdict_violations     # noqa: E402
+from sim.sim_plc import PartFeeder, SimPlc                          # noqa: E402
+from soaklib.checks import (CALLS_PER_PART, DEVICE_FAULTS, PLC_FAULTS, check_record,  # noqa: E402
+                            device_fault_violations, true_lengths)
 from test_cycle_fakes import FakeCell, make_plan_dict              # noqa: E402
 
-FAULT_KINDS = ("withdraw", "disconnect_before_ack", "disconnect_after_ack", "ack_loss", "slow_ack", "no_ack",
-               "duplicate_trigger", "restart_reuse_ids")
+FAULT_KINDS = PLC_FAULTS + tuple(DEVICE_FAULTS)
 ACK_TIMEOUT_S = 0.08          # the station's acknowledge timeout in the soak
+MAX_CLEARS = 5                # an operator's Clear attempts after an Abort (a robot refusing to reconnect)
 
 
 class TruthMeasure:
@@ -62,8 +66,7 @@ class TruthMeasure:
         self.plan, self.feeder, self.seed = plan, feeder, seed
 
     def truth(self, part_id: int) -> dict:
-        rng = np.random.default_rng([self.seed, part_id])
-        return {n: e.nominal_mm + rng.normal(0.0, 0.6 * e.tolerance_mm) for n, e in self.plan.entities.items()}
+        return true_lengths(self.plan.entities, self.seed, part_id)
 
     def __call__(self, frame, setting):
         pid = self.feeder.current_part_id or 0
@@ -73,17 +76,50 @@ class TruthMeasure:
                 for n, se in setting.entities.items()}
 
 
+def _arm_device_fault(cell: FakeCell, kind: str, rng: np.random.Generator) -> None:
+    """Arm ``kind`` on its fake for a random moment of the part: which of the part's moves,
+    lens moves or captures (a robot drop is refused reconnection 0-2 times)."""
+    device, fault, _ = DEVICE_FAULTS[kind]
+    after = int(rng.integers(CALLS_PER_PART[device]))
+    dev = getattr(cell, device)
+    if device == "robot":
+        dev.inject(fault, after=after, refuse_connects=int(rng.integers(3)) if fault == "drop" else 0)
+    else:
+        dev.inject(fault, after=after)
+
+
+def _recover(eng: RunEngine, s) -> int:
+    """As an operator: an Aborted cell is Cleared (again if the robot refuses to reconnect);
+    a Held one is Unheld by the next run. -> the Clear attempts made."""
+    n = 0
+    while eng.state is State.ABORTED and n < MAX_CLEARS:
+        n += 1
+        try:
+            eng.command(Command.CLEAR)
+        except StepFault:
+            pass
+    return n
+
+
 def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Path, max_s: float) -> dict:
+    """The in-process soak: PLC and device faults, one process (see the module doc)."""
     rng = np.random.default_rng(seed)
     injected: collections.Counter = collections.Counter()
     slow = []
     plc: list[PartFeeder] = []
+    fired: list[dict] = []
+    cell = FakeCell([], rng)
 
     def fault_for(n: int, part_id: int):
         """Called by the PLC program when it presents a part (presentation n)."""
+        for dev in (cell.robot, cell.lens, cell.camera):
+            dev.disarm()                         # a device fault armed for a part never reached
         if rng.random() >= fault_rate:
             return None
         f = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
+        if f in DEVICE_FAULTS:
+            _arm_device_fault(cell, f, rng)
+            return None
         injected[f] += 1
         if f == "slow_ack":                      # half of them slower than the station waits
             beyond = bool(rng.random() < 0.5)
@@ -91,25 +127,37 @@ def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Pat
             plc[0].slow_ack_s = 2.5 * ACK_TIMEOUT_S if beyond else 0.3 * ACK_TIMEOUT_S
         return f
 
+    def on_fault(device: str, fault: str):
+        kind = next(k for k, (d, f, _) in DEVICE_FAULTS.items() if (d, f) == (device, fault))
+        injected[kind] += 1
+        cur = feeder.current_presentation
+        _, pid, taken = cur if cur is not None else (None, None, [])
+        fired.append(dict(kind=kind, part_id=pid, iid=taken[-1] if taken else None))
+
     feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=2.0, ack_timeout_s=0.12,
                         interval_s=0.003, faults=fault_for, withdraw_after_s=0.0, slow_ack_s=0.03,
                         reuse_ids=2, restart_s=0.02)
     plc.append(feeder)
-    cell = FakeCell([], rng)
+    for dev in (cell.robot, cell.lens, cell.camera):
+        dev.on_fault = on_fault
     cell.plc = SimPlc(load_cell_config(str(ROOT / "config" / "cells" / "sim.yaml")).plc.signals, feeder=feeder)
     plan = Plan.from_dict(make_plan_dict())
     measure = TruthMeasure(plan, feeder, seed)
     cfg = CycleConfig(part_timeout_s=0.5, ack_timeout_s=ACK_TIMEOUT_S, repeated_part_id=policy)
     eng = RunEngine(cell, measure=measure)
     store = ResultsStore(folder / "soak.db", image_policy="none")
-    runs = collections.Counter()
+    runs: collections.Counter = collections.Counter()
+    fault_states: dict[int, str] = {}            # inspection id -> the state its fault left the cell in
+    clears = 0
     t0 = time.monotonic()
     try:
         while time.monotonic() - t0 < max_s:
             s = run_parts(cell, plan, None, store, measure, 10 ** 6, config=cfg, engine=eng)
             runs[s.ended_by] += 1
-            if s.state is State.ABORTED:
-                eng.command(Command.CLEAR)
+            for o in s.outcomes:
+                if o.fault is not None:
+                    fault_states[o.row] = s.state.value
+            clears += _recover(eng, s)
             if s.ended_by == "starved" and feeder.done:
                 break
         rows = store.parts()
@@ -117,61 +165,89 @@ def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Pat
         store.close()
     elapsed = time.monotonic() - t0
     results = list(feeder.results)
-    by_id = {int(r["id"]): r for r in rows}
-    lost = [(r.part_id, iid) for r in results for iid in r.taken
-            if iid not in by_id or by_id[iid]["part_id"] != str(r.part_id) or by_id[iid]["state"] != "done"]
-    in_progress = [r for r in rows if r["state"] != "done"]
-    per_id: dict[str, list[dict]] = collections.defaultdict(list)
-    for r in rows:
-        per_id[r["part_id"]].append(r)
-    duplicates = [r for rs in per_id.values() for r in rs[1:] if "repeated part id" not in (r["reason"] or "")]
-    violations = verdict_violations(results, rows)
-    return dict(
-        parts=n_parts, presentations=len(results), rows=len(rows), elapsed_s=elapsed,
-        latched=sum(1 for r in results if r.latched), acknowledged=sum(1 for r in results if r.acknowledged),
-        plc_outcomes=collections.Counter(r.verdict for r in results),
-        row_codes=collections.Counter(r["result_name"] for r in rows),
-        faults=dict(injected), faults_total=sum(injected.values()), slow_beyond_timeout=sum(slow),
-        plc_restarts=feeder.restarts, repeated_ids=sum(len(rs) - 1 for rs in per_id.values()),
-        runs=dict(runs), violations=violations, records_lost=lost, in_progress=len(in_progress),
-        duplicates=len(duplicates), refused=sum(len(r.refused) for r in results),
-        unfinished=not feeder.done)
+    out = check_record(results, rows)
+    out.update(parts=n_parts, elapsed_s=elapsed, faults=dict(injected), faults_total=sum(injected.values()),
+               slow_beyond_timeout=sum(slow), plc_restarts=feeder.restarts, runs=dict(runs), clears=clears,
+               fail_safe=device_fault_violations(fired, results, rows, fault_states),
+               unfinished=not feeder.done)
+    return out
+
+
+def report(name: str, f: dict) -> bool:
+    """Print one phase's counts; -> True if it found anything wrong."""
+    print(f"== {name}: {f['parts']} parts in {f['elapsed_s']:.0f} s"
+          f"{'  -- NOT FINISHED (time limit)' if f['unfinished'] else ''}")
+    print(f"PLC: {f['presentations']} presentations, {f['latched']} verdicts latched ({f['acknowledged']} "
+          f"acknowledged), outcomes {dict(f['plc_outcomes'])}, {f['refused']} verdicts refused, "
+          f"{f['plc_restarts']} PLC restarts")
+    print(f"faults injected: {f['faults_total']} {dict(sorted(f['faults'].items()))}")
+    if "kills" in f:
+        print(f"kills: {sum(f['kills'].values())} at {dict(sorted(f['kill_moments'].items()))} (drawn but the "
+              f"moment never came: {dict(f['kills_not_reached'])}); {f['starts']} station starts, "
+              f"{f['lease_takeovers']} stale leases taken over ({f['lease_log_takeovers']} in lease_log), "
+              f"{f['lease_left']} lease rows left, {f['recovered']} rows recovered ABORTED_RESTART, "
+              f"{f['station_faults']} PLC watchdog station faults, {len(f['unexpected_exits'])} unexpected exits")
+    print(f"station: {f['rows']} rows, codes {dict(sorted(f['row_codes'].items()))}, "
+          f"{f['repeated_ids']} rows of repeated part ids"
+          + (f", runs ended {dict(f['runs'])}, {f['clears']} Clears" if "runs" in f else ""))
+    print(f"invariant violations: {len(f['violations'])}; fail-safe violations: {len(f['fail_safe'])}; "
+          f"records lost: {len(f['records_lost'])}; rows in progress: {f['in_progress']}; "
+          f"duplicates without a why: {f['duplicates']}")
+    for what in ("violations", "fail_safe", "records_lost", "unexpected_exits", "emulator_failures"):
+        for v in f.get(what, [])[:20]:
+            print(f"  {what}: {v}")
+    return bool(f["violations"] or f["fail_safe"] or f["records_lost"] or f["in_progress"] or f["duplicates"]
+                or f["unfinished"] or f.get("unexpected_exits") or f.get("emulator_failures")
+                or f.get("lease_left") or f.get("lease_takeovers", 0) < sum(f.get("kills", {}).values()))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python benchmarks/soak.py", description=__doc__.split("\n")[0])
-    ap.add_argument("--parts", type=int, default=1000)
+    ap.add_argument("--parts", type=int, default=1000, help="parts of the in-process soak (0: skip it)")
     ap.add_argument("--fault-rate", type=float, default=0.2)
+    ap.add_argument("--kill-parts", type=int, default=200, help="parts of the kill/restart soak (0: skip it)")
+    ap.add_argument("--kill-rate", type=float, default=0.1)
+    ap.add_argument("--emulators", action="store_true", help="also soak over the emulators")
+    ap.add_argument("--emulator-parts", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--policy", choices=("reinspect", "report_stored"), default="reinspect")
-    ap.add_argument("--dir", default=None, help="folder of the results store (default: a temporary folder)")
-    ap.add_argument("--max-minutes", type=float, default=30.0)
+    ap.add_argument("--dir", default=None, help="folder of the results stores (default: a temporary folder)")
+    ap.add_argument("--max-minutes", type=float, default=30.0, help="per phase")
     a = ap.parse_args(argv)
-    if a.parts < 1 or not 0 <= a.fault_rate <= 1:
-        print("soak: --parts must be >= 1 and --fault-rate in [0, 1]", file=sys.stderr)
+    if min(a.parts, a.kill_parts, a.emulator_parts) < 0 or not 0 <= a.fault_rate <= 1 \
+            or not 0 <= a.kill_rate <= 1 or a.fault_rate + a.kill_rate > 1:
+        print("soak: part counts must be >= 0, --fault-rate and --kill-rate in [0, 1] (sum <= 1)", file=sys.stderr)
         return 2
+    max_s = 60 * a.max_minutes
+    print(f"soak: seed {a.seed}, fault rate {a.fault_rate:g}, kill rate {a.kill_rate:g}, policy {a.policy}")
+    phases = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(a.dir) if a.dir else Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
-        f = soak(a.parts, fault_rate=a.fault_rate, seed=a.seed, policy=a.policy, folder=folder,
-                 max_s=60 * a.max_minutes)
-    print(f"soak: {f['parts']} parts (seed {a.seed}, fault rate {a.fault_rate:g}, policy {a.policy}) in "
-          f"{f['elapsed_s']:.0f} s{'  -- NOT FINISHED (time limit)' if f['unfinished'] else ''}")
-    print(f"PLC: {f['presentations']} presentations, {f['latched']} verdicts latched ({f['acknowledged']} "
-          f"acknowledged), outcomes {dict(f['plc_outcomes'])}, {f['refused']} verdicts refused, "
-          f"{f['plc_restarts']} PLC restarts")
-    print(f"faults injected: {f['faults_total']} {dict(sorted(f['faults'].items()))} "
-          f"(slow acks beyond the station's timeout: {f['slow_beyond_timeout']})")
-    print(f"station: {f['rows']} rows, codes {dict(sorted(f['row_codes'].items()))}, "
-          f"{f['repeated_ids']} rows of repeated part ids, runs ended {dict(f['runs'])}")
-    print(f"invariant violations: {len(f['violations'])}; records lost: {len(f['records_lost'])}; "
-          f"rows in progress: {f['in_progress']}; duplicates without a why: {f['duplicates']}")
-    for v in f["violations"][:20]:
-        print("  violation:", v)
-    for v in f["records_lost"][:20]:
-        print("  lost:", v)
-    bad = f["violations"] or f["records_lost"] or f["in_progress"] or f["duplicates"] or f["unfinished"]
-    return 1 if bad else 0
+        if a.parts:
+            phases.append(("in-process (SimPlc, fake devices)", soak(
+                a.parts, fault_rate=a.fault_rate, seed=a.seed, policy=a.policy, folder=folder, max_s=max_s)))
+        if a.kill_parts:
+            from soaklib.kill import kill_soak
+            phases.append(("kill/restart (station process SIGKILLed; fake devices, Modbus TCP PLC)", kill_soak(
+                a.kill_parts, folder=folder / "kill", seed=a.seed, fault_rate=a.fault_rate, kill_rate=a.kill_rate,
+                device_fault_rate=a.fault_rate, policy=a.policy, max_s=max_s)))
+        if a.emulators and a.emulator_parts:
+            from soaklib.emulators import emulator_soak
+            phases.append(("emulators (ur_rtde + UR emulator, EF-232 over a pty, Modbus TCP; killed)", emulator_soak(
+                a.emulator_parts, folder=folder / "emulators", seed=a.seed, fault_rate=a.fault_rate,
+                kill_rate=a.kill_rate, max_s=max_s)))
+    bad = [report(name, f) for name, f in phases]
+    faults: collections.Counter = collections.Counter()
+    for _, f in phases:
+        faults.update(f["faults"])
+    tot = {k: sum(len(f[k]) if isinstance(f[k], list) else f[k] for _, f in phases)
+           for k in ("parts", "violations", "fail_safe", "records_lost", "duplicates", "in_progress")}
+    print(f"== total: {tot['parts']} parts, {sum(faults.values())} faults {dict(sorted(faults.items()))}; "
+          f"invariant violations {tot['violations']}, fail-safe violations {tot['fail_safe']}, records lost "
+          f"{tot['records_lost']}, duplicates {tot['duplicates']}, rows in progress {tot['in_progress']}"
+          f"{'  -- FAILED' if any(bad) else ''}")
+    return 1 if any(bad) else 0
 
 
 if __name__ == "__main__":

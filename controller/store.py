@@ -280,14 +280,16 @@ class ResultsStore:
 
     # ----- writing
     def begin_part(self, part_id: str, *, recipe_digest: str, plan_digest: str, run_id: str,
-                   started_at: float | None = None) -> int:
+                   started_at: float | None = None, reason: str | None = None) -> int:
+        """A part row ``in_progress``; ``reason``: why the row exists, from its start (a
+        repeated part id's new attempt), kept if the process dies before it is finalised."""
         try:
             with self._tx():
                 cur = self._db.execute(
-                    "INSERT INTO parts (part_id, run_id, recipe_digest, plan_digest, started_at, state) "
-                    "VALUES (?, ?, ?, ?, ?, 'in_progress')",
+                    "INSERT INTO parts (part_id, run_id, recipe_digest, plan_digest, started_at, state, reason) "
+                    "VALUES (?, ?, ?, ?, ?, 'in_progress', ?)",
                     (str(part_id), run_id, recipe_digest, plan_digest,
-                     time.time() if started_at is None else started_at))
+                     time.time() if started_at is None else started_at, reason))
                 assert cur.lastrowid is not None        # set by the INSERT
                 return int(cur.lastrowid)
         except sqlite3.Error as e:
@@ -373,7 +375,9 @@ class ResultsStore:
             raise StoreError(f"cannot amend part row {row}: {e}") from e
 
     def recover_in_progress(self) -> list[dict]:
-        """Mark every in-progress part rejected ABORTED_RESTART; returns them (once)."""
+        """Mark every in-progress part rejected ABORTED_RESTART; returns them (once). The
+        reason is appended to what the row said at its start (a repeated part id's attempt
+        must still say why it is a second verdict for that id)."""
         code = ResultCode.ABORTED_RESTART
         with self._tx():
             rows = [dict(r) for r in self._db.execute(
@@ -381,7 +385,8 @@ class ResultsStore:
             for r in rows:
                 self._db.execute(
                     "UPDATE parts SET state='done', verdict='reject', result_code=?, result_name=?, "
-                    "reason=?, ended_at=?, recovered=1 WHERE id=? AND state='in_progress'",
+                    "reason=COALESCE(reason || '; ', '') || ?, ended_at=?, recovered=1 "
+                    "WHERE id=? AND state='in_progress'",
                     (int(code), code.name, "controller restarted while the part was in progress",
                      time.time(), r["id"]))
         return rows

@@ -159,6 +159,13 @@ class PartFeeder:
     def current_part_id(self) -> int | None:
         return self._cur.part_id if self._cur is not None else None
 
+    @property
+    def current_presentation(self) -> tuple[int, int, list[int]] | None:
+        """(presentation number, part id, inspection ids the station took with busy) of
+        the part presented now; None between parts."""
+        cur = self._cur
+        return None if cur is None else (cur.n, cur.part_id, list(cur.taken))
+
     def latched(self) -> list[PartResult]:
         """The verdicts this PLC took (one per part it booked pass or fail), oldest first."""
         return [r for r in list(self.results) if r.latched]

@@ -654,8 +654,8 @@ def part_cycle(plan: Plan, store: ResultsStore, cfg: CycleConfig, run_id: str,
             note = (f"repeated part id {part_id}: inspected again as attempt {len(prior) + 1} "
                     f"(plc.repeated_part_id: reinspect; rows before: {', '.join(str(r['id']) for r in prior)}, "
                     f"last {prior[-1]['verdict']} {prior[-1]['result_name']})")
-        row = store.begin_part(part_id, recipe_digest=plan.recipe_digest,
-                               plan_digest=plan.plan_digest, run_id=run_id, started_at=wall_clock())
+        row = store.begin_part(part_id, recipe_digest=plan.recipe_digest, plan_digest=plan.plan_digest,
+                               run_id=run_id, started_at=wall_clock(), reason=note or None)
     except StoreError as e:
         return (yield from _store_fault(cfg, trig, e, t0, clock))
     try:

@@ -13,8 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.measure.records import EntityMeasurement
-from drivers.errors import DeviceConnectionError, DeviceFault
+from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout
 from drivers.protocols import Frame, LensPosition, RobotState
+
+ROBOT_FAULTS = ("drop", "protective_stop")
+LENS_FAULTS = ("error", "timeout")
+CAMERA_FAULTS = ("timeout",)
 
 
 class FakeRobot:
@@ -29,9 +33,48 @@ class FakeRobot:
         self.move_hook = None        # fn(n_move, target) -> None | raise; may change state
         self.reach_offset_mm = 0.0
         self.n_moves = 0
+        self.move_s = 0.0            # a move takes this long (a soak's kill lands mid-move)
+        self.on_fault = None         # fn(device, fault) when an injected fault fires
+        self.armed: list | None = None           # [fault, moves to let pass first] (inject)
+        self.refuse_connects = 0     # connect() calls still refused (after a drop: controller rebooting)
+
+    def inject(self, fault: str, after: int = 0, refuse_connects: int = 0):
+        """Arm a one-shot fault for the (after + 1)-th move from now, raised as the driver
+        does (drivers/errors.py): ``drop`` -- the connection is lost mid-move (the arm stops
+        half-way; DeviceConnectionError; the next ``refuse_connects`` connects are refused);
+        ``protective_stop`` -- a protective stop mid-move (DeviceFault; state says so
+        until ``recover``)."""
+        if fault not in ROBOT_FAULTS:
+            raise ValueError(f"unknown robot fault {fault!r} (faults: {', '.join(ROBOT_FAULTS)})")
+        self.armed = [fault, int(after), int(refuse_connects)]
+
+    def disarm(self):
+        self.armed = None
+
+    def _injected(self, target):
+        if self.armed is None:
+            return
+        if self.armed[1] > 0:
+            self.armed[1] -= 1
+            return
+        fault, _, refuse = self.armed
+        self.armed = None
+        half = self._pose.copy()
+        half[:3, 3] = 0.5 * (half[:3, 3] + np.asarray(target, dtype=float)[:3, 3])
+        self._pose = half                        # stopped on the way
+        if self.on_fault:
+            self.on_fault("robot", fault)
+        if fault == "drop":
+            self.connected, self.refuse_connects = False, refuse
+            raise DeviceConnectionError("connection lost during move (RTDE stream dropped)", device="robot")
+        self.protective_stop = True
+        raise DeviceFault("move stopped: protective stop", device="robot", code="protective_stop")
 
     def connect(self):
         self.calls.append("connect")
+        if self.refuse_connects > 0:
+            self.refuse_connects -= 1
+            raise DeviceConnectionError("connection refused (controller restarting)", device="robot")
         self.connected = True
 
     def close(self):
@@ -53,6 +96,9 @@ class FakeRobot:
         self.n_moves += 1
         if self.move_hook is not None:
             self.move_hook(self.n_moves, base_T_tcp)
+        if self.move_s:
+            time.sleep(self.move_s)
+        self._injected(base_T_tcp)
         if not self.connected:
             raise DeviceConnectionError("connection lost during move", device="robot")
         if self.protective_stop:
@@ -78,6 +124,33 @@ class FakeLens:
         self.focus = 0
         self.step = 0
         self.hook = None             # fn(call_name) -> None | raise
+        self.on_fault = None         # fn(device, fault) when an injected fault fires
+        self.armed: list | None = None           # [fault, lens moves to let pass first] (inject)
+
+    def inject(self, fault: str, after: int = 0):
+        """Arm a one-shot fault for the (after + 1)-th focus/aperture move from now, raised
+        as the EF-232 driver does: ``error`` -- the lens answers with an error reply
+        (DeviceFault); ``timeout`` -- it does not answer (DeviceTimeout)."""
+        if fault not in LENS_FAULTS:
+            raise ValueError(f"unknown lens fault {fault!r} (faults: {', '.join(LENS_FAULTS)})")
+        self.armed = [fault, int(after)]
+
+    def disarm(self):
+        self.armed = None
+
+    def _injected(self, call):
+        if self.armed is None:
+            return
+        if self.armed[1] > 0:
+            self.armed[1] -= 1
+            return
+        fault = self.armed[0]
+        self.armed = None
+        if self.on_fault:
+            self.on_fault("lens", fault)
+        if fault == "timeout":
+            raise DeviceTimeout(f"no reply to {call} within 1 s", device="lens")
+        raise DeviceFault(f"{call} refused: error reply", device="lens", code="ERR")
 
     def connect(self):
         self.calls.append("connect")
@@ -96,6 +169,7 @@ class FakeLens:
         self.calls.append("set_focus")
         if self.hook:
             self.hook("set_focus")
+        self._injected("set_focus")
         self.focus = int(counts)
         return self.focus
 
@@ -103,6 +177,7 @@ class FakeLens:
         self.calls.append("set_aperture")
         if self.hook:
             self.hook("set_aperture")
+        self._injected("set_aperture")
         if step is not None:
             self.step = int(step)
         else:
@@ -122,6 +197,18 @@ class FakeCamera:
         self.image = rng.integers(20, 200, size=shape, dtype=np.uint8)
         self.hook = None             # fn(n_capture) -> None | Frame | raise
         self.n = 0
+        self.on_fault = None         # fn(device, fault) when an injected fault fires
+        self.armed: list | None = None           # [fault, captures to let pass first] (inject)
+
+    def inject(self, fault: str, after: int = 0):
+        """Arm a one-shot fault for the (after + 1)-th capture from now: ``timeout`` -- no
+        frame within the capture timeout (DeviceTimeout, as the camera drivers raise)."""
+        if fault not in CAMERA_FAULTS:
+            raise ValueError(f"unknown camera fault {fault!r} (faults: {', '.join(CAMERA_FAULTS)})")
+        self.armed = [fault, int(after)]
+
+    def disarm(self):
+        self.armed = None
 
     def connect(self):
         self.calls.append("connect")
@@ -135,6 +222,14 @@ class FakeCamera:
     def capture(self, timeout=None):
         self.calls.append("capture")
         self.n += 1
+        if self.armed is not None:
+            if self.armed[1] > 0:
+                self.armed[1] -= 1
+            else:
+                self.armed = None
+                if self.on_fault:
+                    self.on_fault("camera", "timeout")
+                raise DeviceTimeout(f"no frame within {timeout if timeout is not None else 2.0:g} s", device="camera")
         if self.hook:
             out = self.hook(self.n)
             if out is not None:
@@ -337,3 +432,47 @@ def test_fakes_behave_as_documented(rng):
     target[2, 3] = 5
     np.testing.assert_array_equal(r.move_to(target, 1, 1), target)
     assert r.calls == ["move"]
+
+
+def test_injected_faults_fire_once_with_the_drivers_errors():
+    import pytest
+    fired = []
+    r = FakeRobot()
+    r.on_fault = lambda dev, f: fired.append((dev, f))
+    target = np.eye(4)
+    target[0, 3] = 10.0
+    r.inject("drop", after=1, refuse_connects=1)
+    r.move_to(target, 1, 1)                                   # the first move passes
+    with pytest.raises(DeviceConnectionError):
+        r.move_to(2 * target, 1, 1)
+    assert not r.state().connected
+    with pytest.raises(DeviceConnectionError):
+        r.connect()                                           # refused once, then back
+    r.connect()
+    np.testing.assert_allclose(r.pose()[0, 3], 15.0)          # stopped half-way
+    r.inject("protective_stop")
+    with pytest.raises(DeviceFault):
+        r.move_to(target, 1, 1)
+    assert r.state().protective_stop
+    r.recover()
+    r.move_to(target, 1, 1)                                   # one-shot
+    lens = FakeLens()
+    lens.on_fault = lambda dev, f: fired.append((dev, f))
+    lens.inject("timeout", after=1)
+    lens.set_focus(10)
+    with pytest.raises(DeviceTimeout):
+        lens.set_aperture(step=8)
+    lens.inject("error")
+    with pytest.raises(DeviceFault) as e:
+        lens.set_focus(5)
+    assert not isinstance(e.value, DeviceTimeout) and e.value.device == "lens"
+    cam = FakeCamera()
+    cam.on_fault = lambda dev, f: fired.append((dev, f))
+    cam.inject("timeout")
+    with pytest.raises(DeviceTimeout):
+        cam.capture(0.5)
+    cam.capture(0.5)
+    assert fired == [("robot", "drop"), ("robot", "protective_stop"), ("lens", "timeout"), ("lens", "error"),
+                     ("camera", "timeout")]
+    with pytest.raises(ValueError):
+        r.inject("explode")

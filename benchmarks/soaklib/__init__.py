@@ -1,0 +1,1 @@
+"""Pieces of benchmarks/soak.py: the checks, the kill/restart phase and its station process."""

@@ -1,0 +1,66 @@
+"""Found by the kill/restart soak (benchmarks/soak_kill.py): a repeated part id's new
+attempt killed mid-inspection was recovered ABORTED_RESTART with the reason "controller
+restarted while the part was in progress" only -- a second final verdict for the part id
+with no row saying why (issue 14, item 4). The row now says why it exists from its start,
+and the recovery appends to that."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+from controller.plan_model import Plan
+from controller.sequencer.cycle import CycleConfig, run_parts
+from controller.sequencer.result_codes import ResultCode as RC
+from controller.store import ResultsStore
+from test_cycle_fakes import FakeCell, FakeMeasure, FakePart, make_plan_dict
+
+HERE = Path(__file__).resolve().parent
+TRUTH = {"width": 25.0, "height": 12.0}
+
+CHILD = textwrap.dedent("""
+    import os, signal, sys
+    import numpy as np
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.plan_model import Plan
+    from controller.store import ResultsStore
+    from test_cycle_fakes import FakeCell, FakeMeasure, FakePart, make_plan_dict
+    rng = np.random.default_rng(5)
+    truth = {"width": 25.0, "height": 12.0}
+    cell = FakeCell([FakePart(7, truth), FakePart(7, truth)], rng)     # part 7 presented twice
+    def hook(n):
+        if n == 3:                       # first capture of the second presentation
+            os.kill(os.getpid(), signal.SIGKILL)
+    cell.camera.hook = hook
+    store = ResultsStore(sys.argv[1])
+    run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 2,
+              config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+    print("not killed")
+""")
+
+
+def test_a_killed_attempt_of_a_repeated_part_id_still_says_why(tmp_path, rng):
+    db = tmp_path / "r.db"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(db)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    with ResultsStore(db) as store:
+        rows = store.parts()
+        assert [(r["part_id"], r["state"]) for r in rows] == [("7", "done"), ("7", "in_progress")]
+        assert "repeated part id 7" in rows[1]["reason"]          # said from the row's start
+        # restart: the PLC still presents part 7 (its second presentation)
+        cell = FakeCell([FakePart(7, TRUTH)], rng)
+        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
+                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        assert [r["id"] for r in s.recovered] == [rows[1]["id"]]
+        r1, r2 = store.parts()
+    assert (r2["verdict"], r2["result_code"], r2["recovered"]) == ("reject", int(RC.ABORTED_RESTART), 1)
+    assert "repeated part id 7: inspected again as attempt 2" in r2["reason"]
+    assert "controller restarted while the part was in progress" in r2["reason"]
+    assert r1["reason"] in (None, "")                             # the first row needs no why
+    # the PLC was told the recovered row's reject under its own inspection id, nothing re-inspected
+    assert cell.plc.told_ids == [(7, r2["id"])] and cell.plc.told[0]["result_code"] == int(RC.ABORTED_RESTART)
