@@ -1,28 +1,50 @@
-"""Soak of the verdict handshake with faults at the PLC boundary (issue 14, part 7; the
-in-process part).
+"""Soak of the verdict handshake with fault injection (issue 14, item 7).
 
-    python benchmarks/soak.py [--parts 1000] [--fault-rate 0.2] [--seed 0] [--policy reinspect]
+    python benchmarks/soak.py [--parts 1000] [--fault-rate 0.2] [--kill-parts 200] [--kill-rate 0.1]
+                              [--emulators [--emulator-parts 60]] [--seed 0] [--policy reinspect]
                               [--dir DIR] [--max-minutes 30]
 
-The station is the production sequencer (controller.sequencer.cycle.run_parts on the
-engine, with the results store on disk: WAL, synchronous=FULL); the PLC is the in-process
-SimPlc running the PLC program of sim/sim_plc.py (PartFeeder). Robot, lens and camera are
-the instant FAKES of tests/unit/test_cycle_fakes.py, the measurement the part's true
-length (drawn per part id, some out of tolerance) plus noise: this soaks the handshake,
-not the optics. A fault is drawn for a presentation with probability --fault-rate, evenly
-among: withdraw (the PLC takes the part away after the station took it), disconnect
-before / after the acknowledge, ack loss (latched, the acknowledge never seen), slow ack
-(sometimes slower than the station's acknowledge timeout), no ack, duplicate trigger and
-a PLC restart that reuses its ids (repeated part ids). A fault that holds the cell is
-followed by Unhold, an Abort by Clear, as an operator would.
+Three phases, each on its own results store (on disk: WAL, synchronous=FULL), each with the
+production sequencer (controller.sequencer.cycle.run_parts on the engine) and the PLC
+program of sim/sim_plc.py (PartFeeder):
 
-Checked at the end, from the PLC's side (sim.sim_plc.verdict_violations): every verdict
-the PLC latched belongs to exactly one row with the same part id and inspection id, and
-is what that row says it told the PLC; every row recorded acknowledged was latched.
-Also: records lost (an inspection the station took -- busy with an inspection id --
-without a finished row of that part), rows left in progress, and duplicates (a second
-final verdict for a part id whose row does not say why). Prints the counts; exit 1 on any
-violation.
+1. **in process** (``--parts``): the PLC is the in-process SimPlc; robot, lens and camera
+   the instant FAKES of tests/unit/test_cycle_fakes.py; the measurement the part's true
+   length (drawn per part id, some out of tolerance) plus noise: this soaks the handshake
+   and the fault paths, not the optics. A fault is drawn per presentation with
+   probability --fault-rate, evenly among the PLC faults -- withdraw (the PLC takes the
+   part away after the station took it), disconnect before / after the acknowledge, ack
+   loss (latched, the acknowledge never seen), slow ack (half of them slower than the
+   station's acknowledge timeout), no ack, duplicate trigger, a PLC restart that reuses
+   its ids -- and the device faults, injected through the fakes' own hooks at a random
+   one of the part's moves / lens moves / captures and raised as the drivers raise them
+   (drivers/errors.py), so the engine's real fault path runs: robot drop (connection
+   lost mid-move; the reconnect refused 0-2 times), protective stop mid-move, lens error
+   reply, lens timeout, camera timeout. A fault that holds the cell is followed by
+   Unhold, an Abort by Clear (again while the robot refuses), as an operator would.
+2. **kill/restart** (``--kill-parts``, soaklib/kill.py): the station runs in a child
+   process (soaklib/station.py: lease, heartbeat, run_parts, as ``viper run``) on the
+   fakes and the real Modbus PLC driver; the PLC is a Modbus TCP server on loopback in
+   this process. Per presentation, with probability --kill-rate, the child is SIGKILLed
+   mid-move, after the result is durable but before the PLC is told, mid-acknowledge or
+   at a random moment, and restarted at once on the same store and PLC (stale lease taken
+   over, ABORTED_RESTART, report_pending); PLC and device faults in between.
+3. **emulators** (``--emulators``, soaklib/emulators.py): as 2, on the real drivers of
+   config/cells/hil.yaml against the UR emulator, the EF-232 emulator's pty and the Modbus
+   server (as ``viper sim up`` + the hil cell); PLC faults and kills only.
+
+Checked at the end of each phase, from the PLC's side (soaklib/checks.py,
+sim.sim_plc.verdict_violations): every verdict the PLC latched belongs to exactly one row
+with the same part id and inspection id, and is what that row says it told the PLC; every
+row recorded acknowledged was latched. Fail safe for every device fault that fired: its
+row finalised and rejected with the fault's code (REJECT_WITHDRAWN if the PLC took the
+part away first, ABORTED_RESTART if killed first), no pass latched for it, the cell Held
+or Aborted as the code says. Also: records lost (an inspection the station took -- busy
+with an inspection id -- without a finished row of that part), rows left in progress,
+duplicates (a second final verdict for a part id whose row does not say why), passes the
+PLC never latched (a row saying pass for a part the PLC's fail-safe default rejected), and
+for the kills: one stale-lease take-over per kill, no lease left. Prints the counts; exit 1 on
+any violation.
 """
 from __future__ import annotations
 
@@ -192,11 +214,13 @@ def report(name: str, f: dict) -> bool:
           + (f", runs ended {dict(f['runs'])}, {f['clears']} Clears" if "runs" in f else ""))
     print(f"invariant violations: {len(f['violations'])}; fail-safe violations: {len(f['fail_safe'])}; "
           f"records lost: {len(f['records_lost'])}; rows in progress: {f['in_progress']}; "
-          f"duplicates without a why: {f['duplicates']}")
-    for what in ("violations", "fail_safe", "records_lost", "unexpected_exits", "emulator_failures"):
+          f"duplicates without a why: {f['duplicates']}; passes the PLC never latched: {len(f['pass_not_latched'])}")
+    for what in ("violations", "fail_safe", "records_lost", "pass_not_latched", "unexpected_exits",
+                 "emulator_failures"):
         for v in f.get(what, [])[:20]:
             print(f"  {what}: {v}")
     return bool(f["violations"] or f["fail_safe"] or f["records_lost"] or f["in_progress"] or f["duplicates"]
+                or f["pass_not_latched"]
                 or f["unfinished"] or f.get("unexpected_exits") or f.get("emulator_failures")
                 or f.get("lease_left") or f.get("lease_takeovers", 0) < sum(f.get("kills", {}).values()))
 
@@ -242,10 +266,12 @@ def main(argv=None) -> int:
     for _, f in phases:
         faults.update(f["faults"])
     tot = {k: sum(len(f[k]) if isinstance(f[k], list) else f[k] for _, f in phases)
-           for k in ("parts", "violations", "fail_safe", "records_lost", "duplicates", "in_progress")}
+           for k in ("parts", "violations", "fail_safe", "records_lost", "duplicates", "in_progress",
+                     "pass_not_latched")}
     print(f"== total: {tot['parts']} parts, {sum(faults.values())} faults {dict(sorted(faults.items()))}; "
           f"invariant violations {tot['violations']}, fail-safe violations {tot['fail_safe']}, records lost "
-          f"{tot['records_lost']}, duplicates {tot['duplicates']}, rows in progress {tot['in_progress']}"
+          f"{tot['records_lost']}, duplicates {tot['duplicates']}, rows in progress {tot['in_progress']}, "
+          f"passes the PLC never latched {tot['pass_not_latched']}"
           f"{'  -- FAILED' if any(bad) else ''}")
     return 1 if any(bad) else 0
 

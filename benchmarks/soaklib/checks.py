@@ -81,7 +81,12 @@ def check_record(results, rows: list[dict]) -> dict:
     for r in rows:
         per_id[r["part_id"]].append(r)
     duplicates = [r for rs in per_id.values() for r in rs[1:] if "repeated part id" not in (r["reason"] or "")]
-    return dict(violations=verdict_violations(results, rows), records_lost=lost,
+    latched_pass = {r.inspection_id for r in results if r.latched and r.verdict == "pass"}
+    # a row that says pass for an inspection whose pass the PLC never latched (its fail-safe
+    # default rejected the part): the record says a rejected part passed (found by the kill
+    # soak after a restart; a live run records an unacknowledged verdict as a reject)
+    unconfirmed = [int(r["id"]) for r in rows if r["verdict"] == "pass" and int(r["id"]) not in latched_pass]
+    return dict(violations=verdict_violations(results, rows), records_lost=lost, pass_not_latched=unconfirmed,
                 in_progress=sum(1 for r in rows if r["state"] != "done"), duplicates=len(duplicates),
                 repeated_ids=sum(len(rs) - 1 for rs in per_id.values()),
                 latched=sum(1 for r in results if r.latched), acknowledged=sum(1 for r in results if r.acknowledged),

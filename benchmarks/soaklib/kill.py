@@ -12,8 +12,9 @@ Kill moments (drawn per presentation with probability ``kill_rate``):
 ``kill_durable_not_told``  the PLC server stops answering once the station took the part,
                            so its verdict write hangs; the kill comes once the part's row is
                            final in the store ("durable before the PLC is told")
-``kill_mid_ack``           the PLC is slow to acknowledge (slow_ack); the kill comes while
-                           result_valid is up and not yet acknowledged
+``kill_mid_ack``           the PLC is slow to acknowledge (slow_ack, 0.8 of the station's
+                           acknowledge timeout); the kill comes while result_valid is up
+                           and not yet acknowledged
 ``kill_random``            a uniform random delay (0-0.12 s, about one fake cycle) after the station took the part
 =========================  ==============================================================
 
@@ -138,7 +139,7 @@ class Killer:
             with self.lock:
                 self.pending = dict(kind=kind, n=n, part_id=part_id, delay=float(self.rng.uniform(0, 0.12)))
             if kind == "kill_mid_ack":
-                feeder.slow_ack_s = 5.0         # the station withdraws it first, unless killed
+                feeder.slow_ack_s = self.slow_ack_s[1] * 0.4   # within the station's wait: the kill comes first
                 return "slow_ack"
             return None
         if r < self.kill_rate + self.fault_rate and self.plc_faults:
@@ -190,6 +191,74 @@ def _moment(db: Path, iid: int | None) -> str:
     return "verdict told, not acknowledged" if not row["plc_acked"] else "acknowledged"
 
 
+class _Drive:
+    """The station's life: started, killed at the drawn moments, restarted; its events."""
+
+    def __init__(self, argv: list[str], killer: Killer, server: ModbusPlcServer, feeder: PartFeeder, db: Path):
+        self.argv, self.killer, self.server, self.feeder, self.db = argv, killer, server, feeder, db
+        self.log: list[dict] = []
+        self.kills: collections.Counter = collections.Counter()
+        self.moments: collections.Counter = collections.Counter()
+        self.missed: collections.Counter = collections.Counter()
+        self.killed_iids: set[int] = set()
+        self.unexpected: list[str] = []
+        self.moves: set[int] = set()          # inspection ids the station has started a move for
+        self.starts = 0
+        self.st = self._start()
+
+    def _start(self) -> Station:
+        self.starts += 1
+        return Station(self.argv, self.log)
+
+    def run(self, max_s: float) -> bool:
+        """Until the PLC has presented every part and the station ended by itself (True),
+        or ``max_s`` (False)."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < max_s:
+            while not self.st.events.empty():
+                ev = self.st.events.get()
+                if ev["ev"] == "move" and ev.get("iid"):
+                    self.moves.add(int(ev["iid"]))
+            if self.st.proc.poll() is not None:
+                if self.feeder.done and self.st.proc.returncode == 0:
+                    return True
+                self.unexpected.append(f"station exited {self.st.proc.returncode}: "
+                                       f"{''.join(self.st.err[-5:])[-600:]}")
+                if len(self.unexpected) > 5:
+                    return False
+                self.st = self._start()
+                continue
+            with self.killer.lock:
+                p = self.killer.pending
+            if p is not None:
+                self._pending(p)
+            time.sleep(0.003)
+        if self.st.proc.poll() is None:
+            self.st.kill()
+        return False
+
+    def _pending(self, p: dict) -> None:
+        ready = _kill_ready(p, self.server, self.feeder, self.moves, self.db)
+        if ready is False:
+            return
+        if ready is None:
+            self.missed[p["kind"]] += 1
+        else:
+            cur = self.feeder.current_presentation
+            iid = cur[2][-1] if cur and cur[2] else None
+            self.st.kill()
+            self.kills[p["kind"]] += 1
+            self.moments[_moment(self.db, iid)] += 1
+            if iid:
+                self.killed_iids.add(iid)
+        if p.get("hung"):
+            self.server.hang(False)
+        with self.killer.lock:
+            self.killer.pending = None
+        if ready:
+            self.st = self._start()
+
+
 def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 0.1, kill_rate: float = 0.1,
               device_fault_rate: float = 0.1, policy: str = "reinspect", max_s: float = 600.0,
               cell_file: Path | None = None, fakes: bool = True, plan_file: Path | None = None,
@@ -197,26 +266,18 @@ def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 
               plc_faults=PLC_FAULTS, part_timeout_s: float = 1.0) -> dict:
     """Run ``n_parts`` parts through killed and restarted stations; -> the counts (see soak.py)."""
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
     db = folder / "soak-kill.db"
     feeder_ref: list = []
-    killer = Killer(rng, feeder_ref, fault_rate=fault_rate, kill_rate=kill_rate, plc_faults=plc_faults,
-                    slow_ack_s=(0.05, 2.0 * ack_timeout_s))
-    feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=20.0, ack_timeout_s=0.5,
+    killer = Killer(np.random.default_rng(seed), feeder_ref, fault_rate=fault_rate, kill_rate=kill_rate,
+                    plc_faults=plc_faults, slow_ack_s=(0.05, 2.0 * ack_timeout_s))
+    feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=10.0, ack_timeout_s=0.5,
                         interval_s=0.005, faults=killer, heartbeat_timeout_s=1.0, withdraw_after_s=0.0,
                         reuse_ids=2, restart_s=0.05)
     feeder_ref.append(feeder)
     cell_file = cell_file or ROOT / "config" / "cells" / "hil.yaml"
-    raw = yaml.safe_load(cell_file.read_text())
-    signals = parse_cell_config(raw, str(cell_file)).plc.signals
+    signals = parse_cell_config(yaml.safe_load(cell_file.read_text()), str(cell_file)).plc.signals
     server = ModbusPlcServer(signals, host="127.0.0.1", port=0, feeder=feeder).start()
-    log: list[dict] = []
-    kills: collections.Counter = collections.Counter()
-    moments: collections.Counter = collections.Counter()
-    killed_iids: set[int] = set()
-    missed: collections.Counter = collections.Counter()
-    unexpected: list[str] = []
     t0 = time.monotonic()
     try:
         cell_path = write_cell(folder, server.port, cell_file, cell_overrides)
@@ -229,69 +290,34 @@ def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 
                 "--device-fault-rate", str(device_fault_rate if fakes else 0.0), "--move-s", str(move_s),
                 "--policy", policy, "--ack-timeout-s", str(ack_timeout_s),
                 "--part-timeout-s", str(part_timeout_s)] + (["--fakes"] if fakes else [])
-        st = Station(argv, log)
-        starts = 1
-        moves: set[int] = set()
-        while time.monotonic() - t0 < max_s:
-            while not st.events.empty():
-                ev = st.events.get()
-                if ev["ev"] == "move" and ev.get("iid"):
-                    moves.add(int(ev["iid"]))
-            if st.proc.poll() is not None:
-                if feeder.done and st.proc.returncode == 0:
-                    break
-                unexpected.append(f"station exited {st.proc.returncode}: {''.join(st.err[-5:])[-600:]}")
-                if len(unexpected) > 5:
-                    break
-                st, starts = Station(argv, log), starts + 1
-                continue
-            with killer.lock:
-                p = killer.pending
-            if p is not None:
-                ready = _kill_ready(p, server, feeder, moves, db)
-                if ready is None:
-                    missed[p["kind"]] += 1
-                if ready is not None and ready:
-                    cur = feeder.current_presentation
-                    iid = cur[2][-1] if cur and cur[2] else None
-                    st.kill()
-                    kills[p["kind"]] += 1
-                    moments[_moment(db, iid)] += 1
-                    if iid:
-                        killed_iids.add(iid)
-                if ready is None or ready:
-                    if p.get("hung"):
-                        server.hang(False)
-                    with killer.lock:
-                        killer.pending = None
-                    if ready:
-                        st, starts = Station(argv, log), starts + 1
-            time.sleep(0.003)
-        finished = st.proc.poll() is not None and feeder.done
-        if st.proc.poll() is None:
-            st.kill()
+        d = _Drive(argv, killer, server, feeder, db)
+        finished = d.run(max_s)
     finally:
         server.hang(False)
         server.stop()
-    elapsed = time.monotonic() - t0
+    return _summary(d, killer, feeder, db, n_parts=n_parts, elapsed_s=time.monotonic() - t0,
+                    finished=finished and feeder.done)
+
+
+def _summary(d: _Drive, killer: Killer, feeder: PartFeeder, db: Path, *, n_parts: int, elapsed_s: float,
+             finished: bool) -> dict:
     rows = db_rows(db)
     results = list(feeder.results)
     out = check_record(results, rows)
-    fired = [dict(kind=e["kind"], part_id=e["part"], iid=e["iid"] or None) for e in log if e["ev"] == "fault"]
-    device = collections.Counter(f["kind"] for f in fired)
-    fault_states: dict | None = None        # a kill can come between a fault and its run's end: not checked
-    takeovers = sum(1 for e in log if e["ev"] == "start" and e.get("taken_over"))
+    fired = [dict(kind=e["kind"], part_id=e["part"], iid=e["iid"] or None) for e in d.log if e["ev"] == "fault"]
+    faults = killer.injected + d.kills + collections.Counter(f["kind"] for f in fired)
     llog = lease_log(db) if db.exists() else []
-    out.update(parts=n_parts, elapsed_s=elapsed, faults=dict(killer.injected + kills + device),
-               faults_total=sum((killer.injected + kills + device).values()), kills=dict(kills),
-               kill_moments=dict(moments), kills_not_reached=dict(missed), starts=starts,
-               lease_takeovers=takeovers, lease_log_takeovers=sum(1 for r in llog if r["event"] == "taken_over"),
-               lease_left=_lease_left(db), unexpected_exits=unexpected, plc_restarts=feeder.restarts,
+    # (the cell's state after a device fault is not checked here: a kill may come first)
+    out.update(parts=n_parts, elapsed_s=elapsed_s, faults=dict(faults), faults_total=sum(faults.values()),
+               kills=dict(d.kills), kill_moments=dict(d.moments), kills_not_reached=dict(d.missed),
+               starts=d.starts, lease_takeovers=sum(1 for e in d.log if e["ev"] == "start" and e.get("taken_over")),
+               lease_log_takeovers=sum(1 for r in llog if r["event"] == "taken_over"),
+               lease_left=_lease_left(db), unexpected_exits=d.unexpected, plc_restarts=feeder.restarts,
                station_faults=len(feeder.station_faults),
                fail_safe=device_fault_violations([f for f in fired if f["kind"] in DEVICE_FAULTS], results, rows,
-                                                 fault_states, frozenset(killed_iids)),
-               recovered=sum(1 for r in rows if r["recovered"]),
-               unfinished=not finished, _results=results, _rows=rows, _log=log)  # (_: for debugging)
+                                                 None, frozenset(d.killed_iids)),
+               recovered=sum(1 for r in rows if r["recovered"]), unfinished=not finished,
+               _results=results, _rows=rows, _log=d.log)          # (_: for debugging)
     return out
 
 

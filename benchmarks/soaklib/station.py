@@ -113,6 +113,30 @@ def build(args, cfg):
     return cell, plc, fakes
 
 
+def operate(eng: RunEngine, run, idle_runs: int) -> None:
+    """Runs (``run()`` -> RunSummary) until ``idle_runs`` in a row starved with no part; after
+    each, as an operator: an Aborted cell is Cleared (again if a device still refuses), a
+    Held one is Unheld by the next run."""
+    idle = 0
+    while idle < idle_runs:
+        try:
+            s = run()
+        except StepFault as e:              # Reset/Unhold failed (a device still down): Aborted
+            emit(ev="run", ended_by="start_fault", state=eng.state.value, reason=str(e), recovered=[])
+            idle = 0
+        else:
+            emit(ev="run", ended_by=s.ended_by, state=s.state.value, reason=s.reason,
+                 recovered=[r["id"] for r in s.recovered], faulted=[o.row for o in s.outcomes if o.fault is not None])
+            idle = idle + 1 if s.ended_by == "starved" and not s.outcomes else 0
+        for _ in range(5):
+            if eng.state is not State.ABORTED:
+                break
+            try:
+                eng.command(Command.CLEAR)
+            except StepFault:
+                time.sleep(0.05)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python benchmarks/soaklib/station.py", description=__doc__.split("\n")[0])
     ap.add_argument("--cell", required=True)
@@ -163,29 +187,12 @@ def main(argv=None) -> int:
                                         repeated_part_id=args.policy)
     eng = RunEngine(cell, measure=measure)
     heartbeat = Heartbeat.for_cell(cell)
-    idle = 0
     try:
         if heartbeat is not None:
             heartbeat.start()
         arm_next()
-        while idle < args.idle_runs:
-            try:
-                s = run_parts(cell, plan, None, store, measure, 10 ** 6, on_part, config=ccfg, engine=eng)
-            except StepFault as e:              # Reset/Unhold failed (a device still down): Aborted
-                emit(ev="run", ended_by="start_fault", state=eng.state.value, reason=str(e), recovered=[])
-                idle = 0
-            else:
-                emit(ev="run", ended_by=s.ended_by, state=s.state.value, reason=s.reason,
-                     recovered=[r["id"] for r in s.recovered],
-                     faulted=[o.row for o in s.outcomes if o.fault is not None])
-                idle = idle + 1 if s.ended_by == "starved" and not s.outcomes else 0
-            for _ in range(5):                  # the operator clears an Aborted cell
-                if eng.state is not State.ABORTED:
-                    break
-                try:
-                    eng.command(Command.CLEAR)
-                except StepFault:
-                    time.sleep(0.05)
+        operate(eng, lambda: run_parts(cell, plan, None, store, measure, 10 ** 6, on_part, config=ccfg,
+                                       engine=eng), args.idle_runs)
     finally:
         if heartbeat is not None:
             heartbeat.stop()

@@ -763,6 +763,7 @@ def report_pending(store: ResultsStore, cfg: CycleConfig, clock: Callable[[], fl
     snap = yield msgs.read_many(cfg.trigger_signals())
     trig = _Trigger(cfg, snap)
     if not (snap[sig["part_present"]] and snap[sig["start"]]) or trig.part_id != str(last["part_id"]):
+        _unconfirmed_pass(store, last, trig)
         return None, True
     yield from _arm(cfg, trig, last["id"])
 
@@ -788,6 +789,25 @@ def report_pending(store: ResultsStore, cfg: CycleConfig, clock: Callable[[], fl
         rearmed = yield from _rearmed(cfg, trig.part_id)
         return last["id"], rearmed
     return last["id"], True
+
+
+def _unconfirmed_pass(store: ResultsStore, last: dict, trig: _Trigger) -> None:
+    """The newest row passed but its verdict was never acknowledged (the process died before
+    or while telling it) and the PLC no longer presents the part: its fail-safe default
+    rejected it. The row becomes a reject as :func:`_tell` records an unacknowledged
+    verdict, saying why (found by benchmarks/soak.py: the PLC's watchdog had rejected the
+    part of a station killed after its row was final, and the row still said pass)."""
+    if last["verdict"] != "pass":
+        return
+    told = "never told" if last["plc_verdict"] is None else f"told {last['plc_verdict']}, not acknowledged"
+    try:
+        store.amend_fault(last["id"], code=RC.ABORTED_RESTART,
+                          reason=f"no acknowledge from the PLC: the station restarted before the PLC acknowledged "
+                                 f"this verdict ({told}) and the PLC no longer presents part {last['part_id']} "
+                                 f"(it presents {trig.part_id if trig.raw else 'none'}): unless the PLC latched "
+                                 f"it, its fail-safe default rejected the part")
+    except StoreError:
+        pass
 
 
 @dataclass

@@ -1,5 +1,7 @@
-"""benchmarks/soak.py in small: faults at the PLC boundary at a high rate, the verdict
-invariant checked from the PLC's side (the soak itself is a benchmark, run once)."""
+"""benchmarks/soak.py in small: faults at the PLC boundary and in the devices at a high rate,
+and a few SIGKILLs of the station process, the verdict invariant checked from the PLC's side
+(the soak itself is a benchmark, run once). No timing asserts: under load a kill's moment
+may not come (counted, not failed)."""
 from __future__ import annotations
 
 import sys
@@ -9,12 +11,29 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import soak  # noqa: E402
+from soaklib.checks import DEVICE_FAULTS  # noqa: E402
+from soaklib.kill import kill_soak  # noqa: E402
 
 
 def test_small_soak_keeps_the_invariant(tmp_path):
     f = soak.soak(60, fault_rate=0.5, seed=11, policy="reinspect", folder=tmp_path, max_s=90)
     assert not f["unfinished"]
-    assert f["faults_total"] >= 15 and len(f["faults"]) >= 5
+    assert f["faults_total"] >= 15 and len(f["faults"]) >= 8
+    device = {k: n for k, n in f["faults"].items() if k in DEVICE_FAULTS}
+    assert len(device) >= 3, f["faults"]                  # device faults fired, each kind its own code
     assert f["violations"] == [] and f["records_lost"] == []
-    assert f["in_progress"] == 0 and f["duplicates"] == 0
+    assert f["fail_safe"] == []                           # every device fault: row rejected, PLC no pass
+    assert f["in_progress"] == 0 and f["duplicates"] == 0 and f["pass_not_latched"] == []
     assert f["latched"] >= 50
+
+
+def test_small_kill_soak_recovers_every_kill(tmp_path):
+    f = kill_soak(25, folder=tmp_path, seed=4, fault_rate=0.15, kill_rate=0.3, device_fault_rate=0.15,
+                  max_s=120)
+    assert not f["unfinished"] and f["unexpected_exits"] == []
+    kills = sum(f["kills"].values())
+    assert kills + sum(f["kills_not_reached"].values()) >= 3 and kills >= 1, f["kills"]
+    assert f["starts"] == kills + 1                        # one restart per kill, on the same store
+    assert f["lease_takeovers"] == kills == f["lease_log_takeovers"] and f["lease_left"] == 0
+    assert f["violations"] == [] and f["records_lost"] == [] and f["fail_safe"] == []
+    assert f["in_progress"] == 0 and f["duplicates"] == 0 and f["pass_not_latched"] == []

@@ -1,8 +1,14 @@
-"""Found by the kill/restart soak (benchmarks/soak_kill.py): a repeated part id's new
-attempt killed mid-inspection was recovered ABORTED_RESTART with the reason "controller
-restarted while the part was in progress" only -- a second final verdict for the part id
-with no row saying why (issue 14, item 4). The row now says why it exists from its start,
-and the recovery appends to that."""
+"""The record after a restart, two findings of the kill/restart soak (benchmarks/soak.py,
+soaklib/kill.py), each failing before its fix:
+
+- a repeated part id's new attempt killed mid-inspection was recovered ABORTED_RESTART with
+  the reason "controller restarted while the part was in progress" only -- a second final
+  verdict for the part id with no row saying why (issue 14, item 4). The row now says why
+  it exists from its start, and the recovery appends to that;
+- a station killed after its row was final (pass) but before the PLC acknowledged it,
+  restarted after the PLC's watchdog had rejected the part: the row still said pass for a
+  part the PLC rejected. It now becomes a reject saying why, as an unacknowledged verdict
+  is recorded in a live run."""
 from __future__ import annotations
 
 import os
@@ -64,3 +70,37 @@ def test_a_killed_attempt_of_a_repeated_part_id_still_says_why(tmp_path, rng):
     assert r1["reason"] in (None, "")                             # the first row needs no why
     # the PLC was told the recovered row's reject under its own inspection id, nothing re-inspected
     assert cell.plc.told_ids == [(7, r2["id"])] and cell.plc.told[0]["result_code"] == int(RC.ABORTED_RESTART)
+
+
+def _died_after_durable(store: ResultsStore, part_id: str) -> int:
+    """The record a station leaves when killed after finalising a passing part, before telling
+    the PLC (what tests/system/test_restart_hil.py's ``durable_not_told`` kill leaves)."""
+    plan = Plan.from_dict(make_plan_dict())
+    row = store.begin_part(part_id, recipe_digest=plan.recipe_digest, plan_digest=plan.plan_digest, run_id="dead")
+    store.finalise_part(row, verdict="pass", code=RC.OK, reason="")
+    return row
+
+
+def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(tmp_path, rng):
+    with ResultsStore(tmp_path / "r.db") as store:
+        row = _died_after_durable(store, "7")
+        cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC's watchdog rejected 7: next part
+        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
+                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        assert s.ended_by == "done" and s.recovered == []
+        r7, r8 = store.parts()
+    assert r7["id"] == row and (r7["verdict"], r7["result_code"]) == ("reject", int(RC.ABORTED_RESTART))
+    assert "never told" in r7["reason"] and "no longer presents part 7" in r7["reason"]
+    assert r7["plc_verdict"] is None and not r7["plc_acked"]     # what the PLC was told: nothing
+    assert cell.plc.told_ids == [(8, r8["id"])] and r8["part_id"] == "8" and r8["plc_acked"] == 1
+
+
+def test_a_final_pass_still_presented_is_told_not_amended(tmp_path, rng):
+    with ResultsStore(tmp_path / "r.db") as store:
+        row = _died_after_durable(store, "7")
+        cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
+        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        (r7,) = store.parts()
+    assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 1)
+    assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
