@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Set as AbstractSet
 from typing import Any
@@ -116,6 +117,10 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     ``config/`` ancestor if there is one, else the recipe's own folder). ``check_mesh``:
     also load the part mesh and check every entity endpoint lies on it (mesh problems that
     were worked around land in ``recipe.extra["mesh_warnings"]``).
+
+    The sections are checked in the file's reading order (top level, part, camera, robot
+    error, requirements, planner, entities, then the entities against the requirements),
+    each by its own function below, all into one collector.
     """
     path = Path(path)
     try:
@@ -131,9 +136,48 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     if "name" in doc and (not isinstance(name, str) or not name.strip()):
         c.add("name", "must be a non-empty string")
 
-    # part
     root = Path(config_root).resolve() if config_root else _default_root(path)
-    part = c.mapping(doc.get("part"), "part", PART_KEYS)
+    mesh_path, verts, faces = _check_part(c, doc.get("part"), path, root)
+    camera = _check_camera(c, doc.get("camera"))
+    pose_error = _check_robot_error(c, doc.get("robot_error"))
+    req = _check_requirements(c, doc.get("requirements"))
+    options = _check_planner(c, doc.get("planner"), camera)
+    raw_ents = doc.get("entities")
+    ents: list[Entity] = []
+    if "entities" in doc:
+        ents, raw_ents = _check_entities(c, raw_ents)
+    if req.requirements is not None and ents:
+        _check_process_sd(c, req, ents)
+
+    extra = {}
+    if "structured_light" in doc:
+        extra["structured_light"] = doc["structured_light"]
+
+    if c.errors:
+        return None, c.errors
+    if (not isinstance(name, str) or camera is None or pose_error is None or req.requirements is None
+            or len(ents) != len(raw_ents or ())):
+        c.add("(recipe)", "incomplete: a required value is missing or empty")   # never a silent None
+        return None, c.errors
+    recipe = Recipe(name=name, entities=tuple(ents), camera=camera, pose_error=pose_error,
+                    requirements=req.requirements, planner=options, mesh_path=mesh_path,
+                    mesh_vertices=verts, mesh_faces=faces, source=str(path.resolve()),
+                    digest=_digest(doc), extra=extra)
+    if check_mesh and (mesh_path or verts is not None):
+        # the part mesh itself: loadable, and every entity endpoint on its surface
+        from planner.mesh import check_recipe_mesh
+
+        mesh_errors, mesh_warnings = check_recipe_mesh(recipe)
+        if mesh_errors:
+            return None, [ConfigError(str(path), f, r) for f, r in mesh_errors]
+        extra["mesh_warnings"] = list(mesh_warnings)
+    return recipe, []
+
+
+def _check_part(c: _Collector, raw: Any, path: Path, root: Path) -> tuple[str | None, Any, Any]:
+    """``part``: a mesh file inside ``root`` or inline vertices + faces. -> (mesh path or
+    None, vertices (n, 3) or None, faces (m, 3) or None)."""
+    part = c.mapping(raw, "part", PART_KEYS)
     mesh_path = None
     verts = faces = None
     if part.get("units", "mm") != "mm":
@@ -172,9 +216,13 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
             fld, _, reason = msg.partition(": ") if msg.startswith("part.") else ("part.vertices", "", msg)
             c.add(fld, reason or msg)
             verts = faces = None
+    return mesh_path, verts, faces
 
-    # camera
-    cam = c.mapping(doc.get("camera"), "camera", CAM_KEYS, {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"})
+
+def _check_camera(c: _Collector, raw: Any) -> CameraModel | None:
+    """``camera``: pitch, sensor size (each side and the pixel count capped), lens. -> the
+    camera model, or None when a required value is missing or bad."""
+    cam = c.mapping(raw, "camera", CAM_KEYS, {"pixel_pitch_mm", "width_px", "height_px", "focal_length_mm"})
     camera = None
     pitch = c.vector(cam.get("pixel_pitch_mm"), "camera.pixel_pitch_mm", 2, lo=0) if "pixel_pitch_mm" in cam else None
     if pitch and min(pitch) <= 0:
@@ -200,9 +248,12 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         except ValueError as exc:
             fld, _, reason = str(exc).partition(": ")
             c.add(fld, reason)
+    return camera
 
-    # robot error
-    err = c.mapping(doc.get("robot_error"), "robot_error", ERR_KEYS, {"translation_var_mm2", "rotation_var_rad2"})
+
+def _check_robot_error(c: _Collector, raw: Any) -> PoseError | None:
+    """``robot_error``: the pose error's variances (and its repeatability). -> PoseError or None."""
+    err = c.mapping(raw, "robot_error", ERR_KEYS, {"translation_var_mm2", "rotation_var_rad2"})
     tv = c.vector(err.get("translation_var_mm2"), "robot_error.translation_var_mm2", 3, lo=0) if "translation_var_mm2" in err else None
     rv = c.vector(err.get("rotation_var_rad2"), "robot_error.rotation_var_rad2", 3, lo=0) if "rotation_var_rad2" in err else None
     rep = c.mapping(err.get("repeatability"), "robot_error.repeatability", REP_KEYS) if "repeatability" in err else {}
@@ -218,9 +269,23 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         except ValueError as exc:
             fld, _, reason = str(exc).partition(": ")
             c.add(fld, reason)
+    return pose_error
 
-    # requirements
-    req = c.mapping(doc.get("requirements"), "requirements", REQ_KEYS, {"probability_threshold"})
+
+@dataclass(frozen=True)
+class _Req:
+    """The requirements section as checked: the record (None when incomplete) and the values
+    the entity cross-check needs."""
+    requirements: Requirements | None
+    basis: str
+    process_sd: dict[str, float] | None
+    process_relative_sd: float | None
+
+
+def _check_requirements(c: _Collector, raw: Any) -> _Req:
+    """``requirements``: basis, accuracy or capability, the threshold (its one range check),
+    the image and contrast minima, the process spread."""
+    req = c.mapping(raw, "requirements", REQ_KEYS, {"probability_threshold"})
     basis = req.get("basis", "tolerance")
     if basis not in BASES:
         c.add("requirements.basis", f"must be one of {', '.join(BASES)}, got {basis!r}")
@@ -245,12 +310,12 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
                     default=0.0)
     psd = None
     if "process_sd_mm" in req:
-        raw = req["process_sd_mm"]
-        if not isinstance(raw, dict) or not raw:
+        raw_sd = req["process_sd_mm"]
+        if not isinstance(raw_sd, dict) or not raw_sd:
             c.add("requirements.process_sd_mm", "must be a mapping of entity name -> sd (mm)")
         else:
             psd = {}
-            for k_, v in raw.items():
+            for k_, v in raw_sd.items():
                 x = c.number(v, f"requirements.process_sd_mm.{k_}", lo=0)
                 if x is not None:
                     psd[str(k_)] = x
@@ -258,9 +323,13 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
     requirements = (Requirements(acc, thr, lmin, wmin, cmin if cmin is not None else 0.0, basis,
                                  cap if cap is not None else DEFAULT_CAPABILITY, psd, prel)
                     if acc is not None and thr is not None else None)
+    return _Req(requirements, basis, psd, prel)
 
-    # planner
-    pl = c.mapping(doc.get("planner"), "planner", PLAN_KEYS)
+
+def _check_planner(c: _Collector, raw: Any, camera: CameraModel | None) -> PlannerOptions:
+    """``planner``: error model, objective, optimizer, seed and measurement noise (an unknown
+    choice is reported and the default planned with, so the other checks still run)."""
+    pl = c.mapping(raw, "planner", PLAN_KEYS)
     model = pl.get("model", "default")
     if model not in MODELS:
         c.add("planner.model", f"must be one of {', '.join(MODELS)}, got {model!r}{did_you_mean(model, MODELS)}")
@@ -273,8 +342,17 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         c.add("planner.optimizer", f"must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}"
                                    f"{did_you_mean(optimizer, OPTIMIZERS)}")
     seed = c.number(pl.get("seed"), "planner.seed", lo=0, integer=True, default=0)
+    noise = _check_noise(c, pl.get("measurement_noise"), camera)
+    return PlannerOptions(model if model in MODELS else "default", noise,
+                          objective if objective in OBJECTIVES else "min_probability",
+                          optimizer if optimizer in OPTIMIZERS else "default", seed or 0)
+
+
+def _check_noise(c: _Collector, raw: Any, camera: CameraModel | None) -> MeasurementNoise:
+    """``planner.measurement_noise``: the model and its parameters (the edge model's only
+    with it). -> the noise (the default one when the section has a problem)."""
     F = "planner.measurement_noise"
-    nz = c.mapping(pl.get("measurement_noise"), F, NOISE_KEYS)
+    nz = c.mapping(raw, F, NOISE_KEYS)
     noise = MeasurementNoise()
     nmodel = nz.get("model", "pixel")
     sigma = c.number(nz.get("sigma_px"), F + ".sigma_px", lo=0, default=0.0)
@@ -298,91 +376,80 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         if nmodel == "edge":
             from planner.error_model.measurement_noise import nominal_edge_sigma_px
             noise = MeasurementNoise(nmodel, nominal_edge_sigma_px(noise, camera) if camera else 0.05, **edge_kw)
-    options = PlannerOptions(model if model in MODELS else "default", noise,
-                             objective if objective in OBJECTIVES else "min_probability",
-                             optimizer if optimizer in OPTIMIZERS else "default", seed or 0)
+    return noise
 
-    # entities
-    ents = []
-    raw_ents = doc.get("entities")
-    if "entities" in doc:
-        if not isinstance(raw_ents, list) or not raw_ents:
-            c.add("entities", "must be a non-empty list")
-            raw_ents = []
-        seen = set()
-        for i, e in enumerate(raw_ents):
-            fld = f"entities[{i}]"
-            e = c.mapping(e, fld, ENTITY_KEYS, {"name", "endpoints", "nominal_mm", "tolerance_mm"})
-            en = e.get("name")
-            if "name" in e:
-                if not isinstance(en, str) or not en:
-                    c.add(f"{fld}.name", "must be a non-empty string")
-                elif en in seen:
-                    c.add(f"{fld}.name", f"duplicate entity name {en!r}")
+
+def _check_entities(c: _Collector, raw_ents: Any) -> tuple[list[Entity], Any]:
+    """``entities``: a non-empty list of named, distinct entities. -> (the entities that
+    passed, the list as read: [] when it was not a non-empty list)."""
+    ents: list[Entity] = []
+    if not isinstance(raw_ents, list) or not raw_ents:
+        c.add("entities", "must be a non-empty list")
+        raw_ents = []
+    seen: set[str] = set()
+    for i, e in enumerate(raw_ents):
+        ent = _check_entity(c, i, e, seen)
+        if ent is not None:
+            ents.append(ent)
+    return ents, raw_ents
+
+
+def _check_entity(c: _Collector, i: int, raw: Any, seen: set[str]) -> Entity | None:
+    """``entities[i]``: name (added to ``seen``), two distinct endpoints, nominal and
+    tolerance, the nominal within 10 tolerances of the endpoint distance."""
+    fld = f"entities[{i}]"
+    e = c.mapping(raw, fld, ENTITY_KEYS, {"name", "endpoints", "nominal_mm", "tolerance_mm"})
+    en = e.get("name")
+    if "name" in e:
+        if not isinstance(en, str) or not en:
+            c.add(f"{fld}.name", "must be a non-empty string")
+        elif en in seen:
+            c.add(f"{fld}.name", f"duplicate entity name {en!r}")
+        else:
+            seen.add(en)
+            fld = f"entities[{i}] ({en})"
+    ep = e.get("endpoints")
+    pts = None
+    if "endpoints" in e:
+        if not isinstance(ep, list) or len(ep) != 2:
+            c.add(f"{fld}.endpoints", "must be two [x, y, z] points")
+        else:
+            a = c.vector(ep[0], f"{fld}.endpoints[0]", 3)
+            b = c.vector(ep[1], f"{fld}.endpoints[1]", 3)
+            if a and b:
+                if np.linalg.norm(np.subtract(a, b)) <= 1e-9:
+                    c.add(f"{fld}.endpoints", "degenerate: the two endpoints coincide")
                 else:
-                    seen.add(en)
-                    fld = f"entities[{i}] ({en})"
-            ep = e.get("endpoints")
-            pts = None
-            if "endpoints" in e:
-                if not isinstance(ep, list) or len(ep) != 2:
-                    c.add(f"{fld}.endpoints", "must be two [x, y, z] points")
-                else:
-                    a = c.vector(ep[0], f"{fld}.endpoints[0]", 3)
-                    b = c.vector(ep[1], f"{fld}.endpoints[1]", 3)
-                    if a and b:
-                        if np.linalg.norm(np.subtract(a, b)) <= 1e-9:
-                            c.add(f"{fld}.endpoints", "degenerate: the two endpoints coincide")
-                        else:
-                            pts = (np.array(a), np.array(b))
-            nom = c.number(e.get("nominal_mm"), f"{fld}.nominal_mm", lo=0, lo_open=True)
-            tol = c.number(e.get("tolerance_mm"), f"{fld}.tolerance_mm", lo=0, lo_open=True)
-            if nom is not None and tol is not None and tol >= nom:
-                c.add(f"{fld}.tolerance_mm", f"{tol:g} mm is not smaller than the nominal {nom:g} mm "
-                                             f"(a tolerance is +- around the nominal length)")
-                tol = None
-            if pts is not None and nom is not None and tol is not None and isinstance(en, str):
-                geo = float(np.linalg.norm(pts[1] - pts[0]))
-                if abs(geo - nom) > max(tol, 1e-6 * nom) * 10:
-                    c.add(f"{fld}.nominal_mm", f"{nom} mm disagrees with the endpoint distance {geo:.4f} mm "
-                                               f"by more than 10 tolerances")
-                ents.append(Entity(en, pts[0], pts[1], nom, tol))
+                    pts = (np.array(a), np.array(b))
+    nom = c.number(e.get("nominal_mm"), f"{fld}.nominal_mm", lo=0, lo_open=True)
+    tol = c.number(e.get("tolerance_mm"), f"{fld}.tolerance_mm", lo=0, lo_open=True)
+    if nom is not None and tol is not None and tol >= nom:
+        c.add(f"{fld}.tolerance_mm", f"{tol:g} mm is not smaller than the nominal {nom:g} mm "
+                                     f"(a tolerance is +- around the nominal length)")
+        tol = None
+    if pts is not None and nom is not None and tol is not None and isinstance(en, str):
+        geo = float(np.linalg.norm(pts[1] - pts[0]))
+        if abs(geo - nom) > max(tol, 1e-6 * nom) * 10:
+            c.add(f"{fld}.nominal_mm", f"{nom} mm disagrees with the endpoint distance {geo:.4f} mm "
+                                       f"by more than 10 tolerances")
+        return Entity(en, pts[0], pts[1], nom, tol)
+    return None
 
-    if requirements is not None and ents:
-        names = {e.name for e in ents}
-        for k_ in sorted(set(psd or {}) - names):
-            c.add(f"requirements.process_sd_mm.{k_}", f"no entity named {k_!r}")
-        if basis == "tolerance" and prel is None:
-            for e in ents:
-                if e.name not in (psd or {}):
-                    c.add("requirements.process_sd_mm", f"missing for entity {e.name!r} (the tolerance basis "
-                                                        "predicts false-reject/accept rates from it; or give "
-                                                        "requirements.process_relative_sd)")
-                    break
 
-    extra = {}
-    if "structured_light" in doc:
-        extra["structured_light"] = doc["structured_light"]
-
-    if c.errors:
-        return None, c.errors
-    if (not isinstance(name, str) or camera is None or pose_error is None or requirements is None
-            or len(ents) != len(raw_ents or ())):
-        c.add("(recipe)", "incomplete: a required value is missing or empty")   # never a silent None
-        return None, c.errors
-    recipe = Recipe(name=name, entities=tuple(ents), camera=camera, pose_error=pose_error,
-                    requirements=requirements, planner=options, mesh_path=mesh_path,
-                    mesh_vertices=verts, mesh_faces=faces, source=str(path.resolve()),
-                    digest=_digest(doc), extra=extra)
-    if check_mesh and (mesh_path or verts is not None):
-        # the part mesh itself: loadable, and every entity endpoint on its surface
-        from planner.mesh import check_recipe_mesh
-
-        mesh_errors, mesh_warnings = check_recipe_mesh(recipe)
-        if mesh_errors:
-            return None, [ConfigError(str(path), f, r) for f, r in mesh_errors]
-        extra["mesh_warnings"] = list(mesh_warnings)
-    return recipe, []
+def _check_process_sd(c: _Collector, req: _Req, ents: list[Entity]) -> None:
+    """The process spread against the entities: every named entity exists; the tolerance
+    basis needs a spread for each (or the relative one)."""
+    psd, prel = req.process_sd, req.process_relative_sd
+    names = {e.name for e in ents}
+    for k_ in sorted(set(psd or {}) - names):
+        c.add(f"requirements.process_sd_mm.{k_}", f"no entity named {k_!r}")
+    if req.basis == "tolerance" and prel is None:
+        for e in ents:
+            if e.name not in (psd or {}):
+                c.add("requirements.process_sd_mm", f"missing for entity {e.name!r} (the tolerance basis "
+                                                    "predicts false-reject/accept rates from it; or give "
+                                                    "requirements.process_relative_sd)")
+                break
 
 
 def load_recipe(path: str | Path, config_root: str | Path | None = None, *, check_mesh: bool = True) -> Recipe:
