@@ -31,6 +31,7 @@ or -min P), so the same code serves every recipe objective.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -207,6 +208,16 @@ def start_set(info: dict[str, Any], n_directions: int = 96) -> tuple[np.ndarray,
     return np.concatenate([Ts, Tb]), np.concatenate([Ds, Db]), kind, target
 
 
+@dataclass(frozen=True)
+class _Starts:
+    """Aimed starts kept for the search: cam_T_world (n, 4, 4), distance to the target (n,),
+    seed pose (n, 6), kind (n,) 0 sphere / 1 broadside / 2 given."""
+    T: np.ndarray
+    D: np.ndarray
+    X: np.ndarray
+    kind: np.ndarray
+
+
 @single_threaded
 def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, starts: npt.ArrayLike | None = None,
                      n_directions: int = 96, n_runs: int = 2, population: int = 10, generations: int = 15,
@@ -237,11 +248,51 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
     info = problem.info
     d = info["camera"].d if "camera" in info else 25.0
 
-    def seed_of(T: np.ndarray) -> np.ndarray:
-        X: np.ndarray = seed_pose_from_cam_T_world(T, d)
-        return X
+    st = _feasible_starts(problem, d, starts, n_directions, feasibility_tol, max_model_starts)
+    # objective: a cheap screen of every start, the search model on the best screen_keep
+    screen = coarse_problem(problem, SCREEN_QUADRATURE) if (coarse and screen_keep) else search
+    pen0, feas0, order = _rank_starts(problem, screen, search, st.X, feasibility_tol, screen_keep)
+    if polish is None:
+        polish = info.get("objective") == "total_mse"
+    picked = _distinct_starts(st, order, max(n_runs, polish_starts if polish else 0))
+    chosen = picked[:n_runs]
+    if not chosen:
+        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0, screen)
+    base, scale = st.T[chosen], st.D[chosen]
+    runs, best_u, gen = _cma_search(problem, search, base, scale, [pen0[i] for i in chosen], rng, d,
+                                    sigma0=sigma0, population=population, generations=generations, stall=stall,
+                                    feasibility_tol=feasibility_tol)
+    best, best_pen = _best_of_runs(problem, base, scale, runs, best_u, d, feasibility_tol)
+    msg = (f"{len(st.X)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
+           f"{gen} generations")
+    # The search model ranks the aimed starts only approximately: score the best of them
+    # (up to full_starts, by the search model) with the problem's own model too, so the
+    # result is never worse than those starts.
+    top = order[:full_starts]
+    fs, gs = problem.evaluate(st.X[top])
+    pens, feass = _penalised(fs, gs, feasibility_tol)
+    j = int(np.argmin(pens))
+    if pens[j] < best_pen:
+        best = (st.X[top][j], fs[j], gs[j], bool(feass[j]))
+        msg += "; an aimed start scored best under the full model"
+    if refine and best[3] and not polish:
+        best, msg = _refine(problem, search, best, msg, refine, feasibility_tol)
+    if polish:
+        best, msg = _polish(problem, best, msg, [st.X[j] for j in picked[:polish_starts]], polish_iter)
+    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
 
-    # ---- aimed starts
+
+def _seed_of(T: np.ndarray, d: float) -> np.ndarray:
+    X: np.ndarray = seed_pose_from_cam_T_world(T, d)
+    return X
+
+
+def _feasible_starts(problem: Problem, d: float, starts: npt.ArrayLike | None, n_directions: int,
+                     feasibility_tol: float, max_model_starts: int) -> _Starts:
+    """The aimed starts (and the given ones) inside the bounds; the constraints first (cheap):
+    the error model only sees the starts that satisfy them (at most ``max_model_starts``,
+    evenly spread), or, when none does, the least violating ones."""
+    info = problem.info
     if "A" in info:
         T0, D0, kind, target = start_set(info, n_directions)
     else:
@@ -254,11 +305,9 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         kind = np.r_[kind, np.full(len(S), 2)]
     if T0.shape[0] == 0:
         raise ValueError("optimize_default needs a problem built by make_problem or explicit starts")
-    X0 = seed_of(T0)
+    X0 = _seed_of(T0, d)
     inbox = np.all((X0 >= problem.lower) & (X0 <= problem.upper), axis=1)
     T0, D0, X0, kind = T0[inbox], D0[inbox], X0[inbox], kind[inbox]
-    # constraints first (cheap): the error model only sees the starts that satisfy them,
-    # or, when none does, the least violating ones
     margins_fn = info.get("margins")
     if margins_fn is not None and len(X0):
         g_only = margins_fn(X0)
@@ -269,8 +318,13 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         elif keep.size > max_model_starts:
             keep = keep[np.linspace(0, keep.size - 1, max_model_starts).round().astype(int)]
         T0, D0, X0, kind = T0[keep], D0[keep], X0[keep], kind[keep]
-    # objective: a cheap screen of every start, the search model on the best screen_keep
-    screen = coarse_problem(problem, SCREEN_QUADRATURE) if (coarse and screen_keep) else search
+    return _Starts(T0, D0, X0, kind)
+
+
+def _rank_starts(problem: Problem, screen: Problem, search: Problem, X0: np.ndarray, feasibility_tol: float,
+                 screen_keep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Penalised objective of every start by the screen, the best ``screen_keep`` re-scored by
+    the search model. -> (penalised objective (n,), feasible by the screen (n,), order best first)."""
     f0, g0 = screen.evaluate(X0) if len(X0) else (np.empty(0), np.empty((0, problem.n_constraints)))
     pen0, feas0 = _penalised(f0, g0, feasibility_tol)
     order = np.argsort(pen0, kind="stable")
@@ -280,35 +334,39 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
         pen1, _ = _penalised(f1, g1, feasibility_tol)
         pen0[head] = pen1
         order = np.r_[head[np.argsort(pen1, kind="stable")], order[screen_keep:]]
-    # pick n_runs distinct starts (different viewing directions)
-    if polish is None:
-        polish = info.get("objective") == "total_mse"
-    n_pick = max(n_runs, polish_starts if polish else 0)
+    return pen0, feas0, order
+
+
+def _distinct_starts(st: _Starts, order: np.ndarray, n_pick: int) -> list[int]:
+    """Up to ``n_pick`` starts in ``order`` with different viewing directions (or distances):
+    the best start of each kind (sphere, broadside, given) first, their basins differ."""
     picked: list[int] = []
-    # the best start of each kind (sphere, broadside, given) first: their basins differ
-    for kd in np.unique(kind):
-        of_kind = order[kind[order] == kd]
+    for kd in np.unique(st.kind):
+        of_kind = order[st.kind[order] == kd]
         if of_kind.size and len(picked) < n_pick:
             picked.append(int(of_kind[0]))
     for i in order:
         if int(i) in picked:
             continue
-        zi = T0[i, 2, :3]
-        if all(np.dot(zi, T0[j, 2, :3]) < np.cos(0.3) or abs(D0[i] - D0[j]) > 0.2 * D0[j] for j in picked):
+        zi = st.T[i, 2, :3]
+        if all(np.dot(zi, st.T[j, 2, :3]) < np.cos(0.3) or abs(st.D[i] - st.D[j]) > 0.2 * st.D[j] for j in picked):
             picked.append(int(i))
         if len(picked) >= n_pick:
             break
-    chosen = picked[:n_runs]
-    if not chosen:
-        return _finish(problem, None, "no start inside the bounds", 0, t0, ev0, search, ev_s0, screen)
-    # ---- CMA-ES in local frames, all runs batched
-    base = T0[chosen]
-    scale = D0[chosen]
-    runs = [_CMA(np.zeros(6), sigma0, population, rng) for _ in chosen]
-    best_u = [np.zeros(6) for _ in chosen]
-    best_pen = [pen0[i] for i in chosen]
-    since = [0] * len(chosen)
-    active = [True] * len(chosen)
+    return picked
+
+
+def _cma_search(problem: Problem, search: Problem, base: np.ndarray, scale: np.ndarray, start_pen: list[float],
+                rng: np.random.Generator, d: float, *, sigma0: float, population: int, generations: int,
+                stall: int, feasibility_tol: float) -> tuple[list[_CMA], list[np.ndarray], int]:
+    """CMA-ES in the starts' local frames, all runs batched in one call per generation; a run
+    stops after ``stall`` generations without progress. -> (runs, each run's best u, the
+    last generation)."""
+    runs = [_CMA(np.zeros(6), sigma0, population, rng) for _ in range(len(base))]
+    best_u = [np.zeros(6) for _ in runs]
+    best_pen = list(start_pen)
+    since = [0] * len(runs)
+    active = [True] * len(runs)
     gen = 0
     for gen in range(1, generations + 1):
         live = [r for r in range(len(runs)) if active[r]]
@@ -316,7 +374,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
             break
         U = np.stack([runs[r].ask() for r in live])                     # (R, lam, 6)
         T = _local_pose(base[live][:, None], scale[live][:, None], U)
-        X = seed_of(T.reshape(-1, 4, 4))
+        X = _seed_of(T.reshape(-1, 4, 4), d)
         f, g = search.evaluate(X)
         out = ~np.all((X >= problem.lower) & (X <= problem.upper), axis=1)
         pen, _ = _penalised(f, g, feasibility_tol)
@@ -330,51 +388,51 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
                 since[r] += 1
             if since[r] >= stall or runs[r].sigma < 1e-5:
                 active[r] = False
-    # ---- re-evaluate each run's best, its mean and its start with the problem's own model
+    return runs, best_u, gen
+
+
+def _best_of_runs(problem: Problem, base: np.ndarray, scale: np.ndarray, runs: list[_CMA],
+                  best_u: list[np.ndarray], d: float, feasibility_tol: float) -> tuple[Best, float]:
+    """Each run's best, its mean and its start re-evaluated with the problem's own model.
+    -> (the best of them, its penalised objective)."""
     cand = np.concatenate([np.stack(best_u), np.stack([r.m for r in runs]), np.zeros((len(runs), 6))])
     Tc = _local_pose(np.concatenate([base] * 3)[:, None], np.concatenate([scale] * 3)[:, None],
                      cand[:, None])[:, 0]
-    Xc = seed_of(Tc)
+    Xc = _seed_of(Tc, d)
     Xc = np.clip(Xc, problem.lower, problem.upper)
     f, g = problem.evaluate(Xc)
     pen, feas = _penalised(f, g, feasibility_tol)
     i = int(np.argmin(pen))
-    msg = (f"{len(X0)} aimed starts ({int(feas0.sum())} feasible), {len(chosen)} CMA-ES runs, "
-           f"{gen} generations")
-    best: Best = (Xc[i], f[i], g[i], bool(feas[i]))
-    # The search model ranks the aimed starts only approximately: score the best of them
-    # (up to full_starts, by the search model) with the problem's own model too, so the
-    # result is never worse than those starts.
-    top = order[:full_starts]
-    fs, gs = problem.evaluate(X0[top])
-    pens, feass = _penalised(fs, gs, feasibility_tol)
-    j = int(np.argmin(pens))
-    if pens[j] < pen[i]:
-        best = (X0[top][j], fs[j], gs[j], bool(feass[j]))
-        msg += "; an aimed start scored best under the full model"
-    if refine and best[3] and not polish:
-        # a short SLSQP on the search model from the best point; kept if the full model agrees
-        from planner.optimize.nlp import minimize_nlp
-        res = minimize_nlp(search, best[0], maxiter=refine)
-        if res.feasible:
-            fr, gr = problem.evaluate(res.x[None])
-            if np.all(gr[0] <= feasibility_tol) and fr[0] < best[1]:
-                best = (res.x, fr[0], gr[0], True)
-                msg += f", SLSQP refinement ({res.iterations} iterations)"
-    if polish:
-        # smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
-        # (short runs from many points, then the best one to convergence: from most aimed
-        # starts SLSQP makes no progress and only burns its iterations)
-        from planner.optimize.nlp import minimize_nlp
-        for x in [best[0]] + [X0[j] for j in picked[:polish_starts]]:
-            res = minimize_nlp(problem, x, maxiter=polish_iter)
-            if res.feasible and (not best[3] or res.objective < best[1]):
-                best = (res.x, res.objective, res.margins, True)
-        res = minimize_nlp(problem, best[0], maxiter=100)
-        if res.feasible and res.objective < best[1]:
+    return (Xc[i], f[i], g[i], bool(feas[i])), pen[i]
+
+
+def _refine(problem: Problem, search: Problem, best: Best, msg: str, refine: int,
+            feasibility_tol: float) -> tuple[Best, str]:
+    """A short SLSQP on the search model from the best point; kept if the full model agrees."""
+    from planner.optimize.nlp import minimize_nlp
+    res = minimize_nlp(search, best[0], maxiter=refine)
+    if res.feasible:
+        fr, gr = problem.evaluate(res.x[None])
+        if np.all(gr[0] <= feasibility_tol) and fr[0] < best[1]:
+            best = (res.x, fr[0], gr[0], True)
+            msg += f", SLSQP refinement ({res.iterations} iterations)"
+    return best, msg
+
+
+def _polish(problem: Problem, best: Best, msg: str, starts: list[np.ndarray], polish_iter: int) -> tuple[Best, str]:
+    """Smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
+    (short runs from many points, then the best one to convergence: from most aimed starts
+    SLSQP makes no progress and only burns its iterations)."""
+    from planner.optimize.nlp import minimize_nlp
+    for x in [best[0]] + starts:
+        res = minimize_nlp(problem, x, maxiter=polish_iter)
+        if res.feasible and (not best[3] or res.objective < best[1]):
             best = (res.x, res.objective, res.margins, True)
-        msg += f", SLSQP polish from {1 + len(picked[:polish_starts])} points"
-    return _finish(problem, best, msg, gen, t0, ev0, search, ev_s0, screen)
+    res = minimize_nlp(problem, best[0], maxiter=100)
+    if res.feasible and res.objective < best[1]:
+        best = (res.x, res.objective, res.margins, True)
+    msg += f", SLSQP polish from {1 + len(starts)} points"
+    return best, msg
 
 
 def _w(info: dict[str, Any]) -> float:

@@ -167,29 +167,86 @@ def make_problem(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, pose_e
     A = np.asarray(A, float).reshape(-1, 3)
     B = np.asarray(B, float).reshape(-1, 3)
     k = A.shape[0]
+    constraints = _checked_constraints(constraints, visibility_model)
+    w = cons.min_image_length_mm(camera, min_image_length)
+    d = camera.d
+    kw = _model_kw(model, model_kw, rng_seed)
+    if bounds is None:
+        lower, upper = _default_bounds(A, B, d * float(min_feature_mm) / w)
+    else:
+        lower, upper = (np.asarray(b, float) for b in bounds)
+
+    def poses(X: np.ndarray) -> np.ndarray:
+        T: np.ndarray = cam_T_world_from_seed_pose(X, d)
+        return T
+
+    margins = _margins_fn(A, B, camera, constraints, w, min_feature_mm=min_feature_mm,
+                          min_image_length=min_image_length, resolution_placement=resolution_placement,
+                          visibility_model=visibility_model)
+
+    def errors(T: np.ndarray) -> EntityErrors:
+        return error_models.evaluate(T, A, B, camera, pose_error, noise, accuracy, model=model, **kw)
+
+    objective_of = _objective_fn(objective)
+
+    def evaluate_all(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = poses(X)
+        E = errors(T)
+        return objective_of(E), margins(T), np.nan_to_num(E.probability).sum(axis=1)
+
+    def evaluate_fn(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        T = poses(X)
+        return objective_of(errors(T)), margins(T)
+
+    return Problem(lower=lower, upper=upper, evaluate_fn=evaluate_fn,
+                   constraint_names=_constraint_names(constraints, k),
+                   fitness_fn=lambda X: np.nan_to_num(errors(poses(X)).probability).sum(axis=1),
+                   probabilities_fn=lambda X: errors(poses(X)).probability, cam_T_world_fn=poses,
+                   objective_name=objective if objective == "total_mse" else f"-{objective}",
+                   entity_names=tuple(entity_names) or tuple(f"e{j}" for j in range(k)),
+                   info={"evaluate_all": evaluate_all, "fitness_max": float(k), "A": A, "B": B,
+                         "margins": lambda X: margins(poses(np.atleast_2d(np.asarray(X, float)))),
+                         "camera": camera, "pose_error": pose_error, "noise": noise, "accuracy": accuracy,
+                         "model": model, "objective": objective, "constraints": constraints,
+                         "min_feature_mm": min_feature_mm, "min_image_length": min_image_length,
+                         "visibility_model": visibility_model, "model_kw": kw})
+
+
+def _checked_constraints(constraints: Iterable[str], visibility_model: VisibilityModel | None) -> tuple[str, ...]:
+    """The constraint names, each known; visibility only with a visibility model."""
     constraints = tuple(constraints)
     for c in constraints:
         if c not in _SCALE:
             raise ValueError(f"unknown constraint {c!r} (known: {', '.join(_SCALE)})")
     if "visibility" in constraints and visibility_model is None:
         raise ValueError("the visibility constraint needs a visibility_model")
-    w = cons.min_image_length_mm(camera, min_image_length)
-    d = camera.d
+    return constraints
+
+
+def _model_kw(model: str, model_kw: dict[str, Any] | None, rng_seed: int) -> dict[str, Any]:
+    """The error model's keyword arguments: ``model_kw``, and for the Monte Carlo model common
+    random numbers (the same seed at every call) that keep the objective deterministic and
+    5000 samples per pose that keep an optimizer's thousands of poses affordable."""
     kw = dict(model_kw or {})
     if model == "montecarlo":
-        # common random numbers (the same seed at every call) keep the objective deterministic;
-        # 5000 samples per pose keep an optimizer's thousands of poses affordable
         kw.setdefault("rng", rng_seed)
         kw.setdefault("samples", 5000)
-    if bounds is None:
-        centre = 0.5 * (A + B).mean(axis=0)
-        extent = float(np.max(np.linalg.norm(np.concatenate([A, B]) - centre, axis=1)))
-        r = d * float(min_feature_mm) / w + extent
-        lower = np.r_[centre - r, ANGLE_BOUNDS[0]]
-        upper = np.r_[centre + r, ANGLE_BOUNDS[1]]
-    else:
-        lower, upper = (np.asarray(b, float) for b in bounds)
+    return kw
 
+
+def _default_bounds(A: np.ndarray, B: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The angle ranges, and a box around the entities' centroid: ``reach`` (the resolution
+    limit's distance, d l / w) plus the entities' extent."""
+    centre = 0.5 * (A + B).mean(axis=0)
+    extent = float(np.max(np.linalg.norm(np.concatenate([A, B]) - centre, axis=1)))
+    r = reach + extent
+    lower = np.r_[centre - r, ANGLE_BOUNDS[0]]
+    upper = np.r_[centre + r, ANGLE_BOUNDS[1]]
+    return lower, upper
+
+
+def _constraint_names(constraints: tuple[str, ...], k: int) -> tuple[str, ...]:
+    """The margin columns' names: one per entity for resolution, sensor and visibility."""
     names: list[str] = []
     for c in constraints:
         if c in ("resolution", "sensor", "visibility"):
@@ -198,10 +255,15 @@ def make_problem(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, pose_e
             names += ["focus_near", "focus_far"]
         else:
             names.append(c)
+    return tuple(names)
 
-    def poses(X: np.ndarray) -> np.ndarray:
-        T: np.ndarray = cam_T_world_from_seed_pose(X, d)
-        return T
+
+def _margins_fn(A: np.ndarray, B: np.ndarray, camera: CameraModel, constraints: tuple[str, ...], w: float, *,
+                min_feature_mm: float, min_image_length: float | None, resolution_placement: str,
+                visibility_model: VisibilityModel | None) -> Callable[[np.ndarray], np.ndarray]:
+    """cam_T_world (N, 4, 4) -> the scaled constraint margins (N, m), columns as named by
+    :func:`_constraint_names`."""
+    from planner import constraints as cons
 
     def margins(T: np.ndarray) -> np.ndarray:
         cols: list[np.ndarray] = []
@@ -218,13 +280,16 @@ def make_problem(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, pose_e
             elif c == "sensor":
                 cols.append(cons.sensor_margin(T, A, B, camera, dd) / _SCALE["sensor"])
             elif c == "visibility":
-                assert visibility_model is not None       # checked on entry
+                assert visibility_model is not None       # checked by make_problem
                 cols.append(visibility_model.smooth_margin(T) / _SCALE["visibility"])
         return np.concatenate(cols, axis=1) if cols else np.zeros((T.shape[0], 0))
 
-    def errors(T: np.ndarray) -> EntityErrors:
-        return error_models.evaluate(T, A, B, camera, pose_error, noise, accuracy, model=model, **kw)
+    return margins
 
+
+def _objective_fn(objective: str) -> Callable[[EntityErrors], np.ndarray]:
+    """The entities' errors -> the objective to minimise: the total MSE (non-finite as 1e6),
+    or minus the smallest or the summed probability."""
     def objective_of(E: EntityErrors) -> np.ndarray:
         if objective == "total_mse":
             f = E.total_mse_mm2
@@ -234,26 +299,7 @@ def make_problem(A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel, pose_e
         neg: np.ndarray = -P.min(axis=1) if objective == "min_probability" else -P.sum(axis=1)
         return neg
 
-    def evaluate_all(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = poses(X)
-        E = errors(T)
-        return objective_of(E), margins(T), np.nan_to_num(E.probability).sum(axis=1)
-
-    def evaluate_fn(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        T = poses(X)
-        return objective_of(errors(T)), margins(T)
-
-    return Problem(lower=lower, upper=upper, evaluate_fn=evaluate_fn, constraint_names=tuple(names),
-                   fitness_fn=lambda X: np.nan_to_num(errors(poses(X)).probability).sum(axis=1),
-                   probabilities_fn=lambda X: errors(poses(X)).probability, cam_T_world_fn=poses,
-                   objective_name=objective if objective == "total_mse" else f"-{objective}",
-                   entity_names=tuple(entity_names) or tuple(f"e{j}" for j in range(k)),
-                   info={"evaluate_all": evaluate_all, "fitness_max": float(k), "A": A, "B": B,
-                         "margins": lambda X: margins(poses(np.atleast_2d(np.asarray(X, float)))),
-                         "camera": camera, "pose_error": pose_error, "noise": noise, "accuracy": accuracy,
-                         "model": model, "objective": objective, "constraints": constraints,
-                         "min_feature_mm": min_feature_mm, "min_image_length": min_image_length,
-                         "visibility_model": visibility_model, "model_kw": kw})
+    return objective_of
 
 
 def problem_from_recipe(recipe: Any, *, entities: Iterable[int | str] | None = None, objective: str | None = None,
