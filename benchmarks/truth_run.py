@@ -78,7 +78,6 @@ def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | No
     from controller.cli import run as cmd_run
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
-    from drivers.cell_config import load_cell_config
 
     recipe = load_recipe(recipe_path)
     path = out / "plan.yaml"
@@ -90,7 +89,7 @@ def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | No
             pass
     ns = argparse.Namespace(plan=None, cell=str(cell_path), db=str(out / "viper.db"),
                             optimizer="default", seed=seed)
-    _, src = cmd_run._plan(ns, recipe, load_cell_config(cell_path))
+    _, src = cmd_run._plan_now(ns, recipe)
     return Path(src)
 
 
