@@ -217,7 +217,6 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
               quiet: bool = False, study_repeats: int = 0) -> dict:
     """Run ``viper run`` for ``n_parts`` on the simulated cell and compare with the truth.
     Returns the figures (see :func:`format_figures`)."""
-    from controller.cli import run as cmd_run
     from controller.sequencer.cycle import CycleConfig
     from controller.plan_model import Plan
     from controller.report import build_report
@@ -235,6 +234,57 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
     db = out / "run" / "viper.db"
     for p in (db, db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")):
         p.unlink(missing_ok=True)
+    code, seen, wall = _run_viper(recipe, cell, plan_path, n_parts, db, seed=seed, scale_sd=scale_sd, quiet=quiet)
+
+    summary, supply, cellobj = seen["summary"], seen["supply"], seen["cell"]
+    plan = Plan.load(plan_path)
+    cfg = CycleConfig.from_cell_config(load_cell_config(cell))
+    outcomes = summary.outcomes
+    n = len(outcomes)
+    vt = _verdicts_vs_truth(outcomes, supply)
+    dbf = _database_figures(db, supply, cellobj, outcomes)
+    rows, meas, ids = dbf["rows"], dbf["meas"], dbf["ids"]
+
+    # -- the rule's risks: known prior (the sim's truth) and the report's estimate from the db
+    risks = part_risks(plan, supply, cfg.max_remeasure)
+    exact = part_risks_exact(plan, supply, cfg.max_remeasure)
+    store = ResultsStore(str(db), image_policy="none")
+    try:
+        rep = build_report(store, max_remeasure=cfg.max_remeasure)
+    finally:
+        store.close()
+    report_risks = {k: v.get("risks") for k, v in rep.summary["entities"].items()}
+    fa, fr = vt["false_accepts"], vt["false_reject_count"]
+
+    return dict(
+        exit_code=code, scale_sd=supply.scale_sd, entity_spread=bool(supply.entity_sd), parts=n, asked=n_parts, ended_by=summary.ended_by,
+        verdicts=dict(Counter(o.verdict for o in outcomes)), result_codes=vt["result_codes"],
+        true_nonconforming=vt["true_nonconforming"], agree=vt["agree"], false_accepts=fa, false_reject_count=fr,
+        false_accept_ids=vt["false_accept_ids"], false_reject_ids=vt["false_reject_ids"],
+        undecided_rejected=vt["undecided_rejected"],
+        parts_remeasured=dbf["parts_remeasured"], failed_measurements=dbf["failed_measurements"],
+        measurement_error=dbf["measurement_error"],
+        risks=risks, part_risks=exact, report_risks=report_risks,
+        binomial_fa=binomial_check(fa, n, exact["false_accept"]),
+        binomial_fr=binomial_check(fr, n, exact["false_reject"]),
+        binomial_fa_union=binomial_check(fa, n, risks["false_accept"]),
+        db_rows=len(rows), db_distinct_ids=len(ids), db_duplicate_ids=[k for k, c in ids.items() if c > 1],
+        db_not_done=[r["part_id"] for r in rows if r["state"] != "done"],
+        plc_results=dbf["plc_results"], db_vs_plc_mismatch=dbf["db_vs_plc_mismatch"],
+        outcome_vs_db_mismatch=dbf["outcome_vs_db_mismatch"],
+        wall_s=wall, s_per_part=wall / max(n, 1), plan_s=t_plan, plan=str(plan_path), db=str(db),
+        certified=plan.certified, remeasure_modes=dict(Counter(
+            (m["quality"] and json.loads(m["quality"]).get("remeasure", {}).get("mode")) or "-"
+            for m in meas if m["attempt"] > 0)),
+        cycle_median_ms=1e3 * float(np.median([o.cycle_time_s for o in outcomes])) if outcomes else math.nan,
+        cycle_max_ms=1e3 * float(max(o.cycle_time_s for o in outcomes)) if outcomes else math.nan)
+
+
+def _run_viper(recipe: Path, cell: Path, plan_path: Path, n_parts: int, db: Path, *, seed: int | None,
+               scale_sd: float | None, quiet: bool) -> tuple[int, dict, float]:
+    """``viper run`` through the command's own parser, observed (:func:`_observe_run`).
+    -> (exit code, what it built: cell, supply, seed, summary; wall time s)."""
+    from controller.cli import run as cmd_run
 
     parser = argparse.ArgumentParser(prog="viper")
     cmd_run.register(parser.add_subparsers(dest="cmd"))
@@ -250,15 +300,12 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
     t0 = time.perf_counter()
     with _observe_run() as seen, contextlib.redirect_stdout(stdout):
         code = args.func(args)
-    wall = time.perf_counter() - t0
+    return code, seen, time.perf_counter() - t0
 
-    summary, supply, cellobj = seen["summary"], seen["supply"], seen["cell"]
-    plan = Plan.load(plan_path)
-    cfg = CycleConfig.from_cell_config(load_cell_config(cell))
-    outcomes = summary.outcomes
-    n = len(outcomes)
 
-    # -- verdicts vs truth
+def _verdicts_vs_truth(outcomes: list, supply) -> dict:
+    """Each part's verdict against its true conformance: agreement, false accepts and
+    rejects (with the part ids), result codes, parts rejected as undecided."""
     fa = fr = agree = n_nonconf = 0
     fa_ids, fr_ids = [], []
     for o in outcomes:
@@ -274,8 +321,15 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
             fr_ids.append(o.part_id)
     codes = Counter(o.code.name for o in outcomes)
     undecided = sum(1 for o in outcomes if o.code.name == "REJECT_UNDECIDED")
+    return dict(result_codes=dict(codes), true_nonconforming=n_nonconf, agree=agree, false_accepts=fa,
+                false_reject_count=fr, false_accept_ids=fa_ids, false_reject_ids=fr_ids,
+                undecided_rejected=undecided)
 
-    # -- database: rows, measurement errors against the truth, vs the PLC's record
+
+def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
+    """The results database: its rows and measurements, the measured lengths' errors against
+    the truth per entity, and the rows against what the simulated PLC recorded and against
+    the run's outcomes."""
     con = sqlite3.connect(db)
     con.row_factory = sqlite3.Row
     rows = [dict(r) for r in con.execute("SELECT * FROM parts ORDER BY id")]
@@ -311,36 +365,9 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
             db_vs_plc_mismatch.append(r["part_id"])
     outcome_vs_db = [o.part_id for o, r in zip(outcomes, rows)
                      if (o.part_id, o.verdict, int(o.code)) != (r["part_id"], r["verdict"], r["result_code"])]
-
-    # -- the rule's risks: known prior (the sim's truth) and the report's estimate from the db
-    risks = part_risks(plan, supply, cfg.max_remeasure)
-    exact = part_risks_exact(plan, supply, cfg.max_remeasure)
-    store = ResultsStore(str(db), image_policy="none")
-    try:
-        rep = build_report(store, max_remeasure=cfg.max_remeasure)
-    finally:
-        store.close()
-    report_risks = {k: v.get("risks") for k, v in rep.summary["entities"].items()}
-
-    return dict(
-        exit_code=code, scale_sd=supply.scale_sd, entity_spread=bool(supply.entity_sd), parts=n, asked=n_parts, ended_by=summary.ended_by,
-        verdicts=dict(Counter(o.verdict for o in outcomes)), result_codes=dict(codes),
-        true_nonconforming=n_nonconf, agree=agree, false_accepts=fa, false_reject_count=fr,
-        false_accept_ids=fa_ids, false_reject_ids=fr_ids, undecided_rejected=undecided,
-        parts_remeasured=remeasured, failed_measurements=failed_meas, measurement_error=err_stats,
-        risks=risks, part_risks=exact, report_risks=report_risks,
-        binomial_fa=binomial_check(fa, n, exact["false_accept"]),
-        binomial_fr=binomial_check(fr, n, exact["false_reject"]),
-        binomial_fa_union=binomial_check(fa, n, risks["false_accept"]),
-        db_rows=len(rows), db_distinct_ids=len(ids), db_duplicate_ids=[k for k, c in ids.items() if c > 1],
-        db_not_done=[r["part_id"] for r in rows if r["state"] != "done"],
-        plc_results=len(plc), db_vs_plc_mismatch=db_vs_plc_mismatch, outcome_vs_db_mismatch=outcome_vs_db,
-        wall_s=wall, s_per_part=wall / max(n, 1), plan_s=t_plan, plan=str(plan_path), db=str(db),
-        certified=plan.certified, remeasure_modes=dict(Counter(
-            (m["quality"] and json.loads(m["quality"]).get("remeasure", {}).get("mode")) or "-"
-            for m in meas if m["attempt"] > 0)),
-        cycle_median_ms=1e3 * float(np.median([o.cycle_time_s for o in outcomes])) if outcomes else math.nan,
-        cycle_max_ms=1e3 * float(max(o.cycle_time_s for o in outcomes)) if outcomes else math.nan)
+    return dict(rows=rows, meas=meas, ids=ids, parts_remeasured=remeasured, failed_measurements=failed_meas,
+                measurement_error=err_stats, plc_results=len(plc), db_vs_plc_mismatch=db_vs_plc_mismatch,
+                outcome_vs_db_mismatch=outcome_vs_db)
 
 
 def format_figures(f: dict) -> str:
