@@ -41,7 +41,7 @@ def study_inspection_ids(now_s: float, repeats: int) -> list[int]:
 def _handshake_in(cfg, iid: int):
     """Outputs at rest, the trigger (one consistent read), then the station takes it (part id
     echo, inspection id, busy) as in production (controller/sequencer/cycle.py)."""
-    from controller.sequencer import cycle as cy
+    from controller.sequencer import handshake as hs
 
     sig = cfg.signals
     yield msgs.write(cfg.rest_outputs())
@@ -49,21 +49,21 @@ def _handshake_in(cfg, iid: int):
                                   timeout=cfg.part_timeout_s, on_timeout="return", also=(sig["part_id_in"],))
     if not snap:
         raise StudyAborted(f"no part presented within {cfg.part_timeout_s:g} s")
-    trig = cy._Trigger(cfg, snap)
-    yield from cy._arm(cfg, trig, iid)
+    trig = hs.Trigger(cfg, snap)
+    yield from hs.arm(cfg, trig, iid)
     return trig
 
 
 def _handshake_out(cfg, trig, iid: int, clock):
     """Report the study part as a reject (REJECT_UNDECIDED), wait for the acknowledge and the
     PLC's re-arm, as production does."""
-    from controller.sequencer import cycle as cy
+    from controller.sequencer import handshake as hs
 
-    rep = yield from cy._report_to_plc(cfg, trig, iid, "reject", ResultCode.REJECT_UNDECIDED, clock)
+    rep = yield from hs.report_to_plc(cfg, trig, iid, "reject", ResultCode.REJECT_UNDECIDED, clock)
     if not rep.acked:
         why = rep.withdrawn or (getattr(rep.error, "reason", None) or str(rep.error) if rep.error else "no acknowledge")
         raise StudyAborted(f"the PLC did not take the study part's result: {why}")
-    if not (yield from cy._rearmed(cfg, trig.part_id)):
+    if not (yield from hs.rearmed(cfg, trig.part_id)):
         raise StudyAborted(f"the PLC did not re-arm (start stayed 1) within {cfg.part_timeout_s:g} s")
 
 
