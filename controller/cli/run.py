@@ -42,6 +42,8 @@ def register(subparsers) -> None:
                    help="sim only: the simulated parts differ from CAD by one common scale of this relative "
                         "spread only (the seeds' model). Default: independent per-entity deviations from the "
                         "recipe's process spread (requirements.process_sd_mm / process_relative_sd), else 0.0015")
+    p.add_argument("--looks", action="store_true",
+                   help="also print a line per look (one entity measured from one setting) as it is decided")
     p.set_defaults(func=run)
 
 
@@ -139,6 +141,44 @@ def _open_store(args, run_id: str):
     return store
 
 
+class LiveLines:
+    """The live display: a subscriber of the cycle's document stream
+    (controller/sequencer/documents.py). A line per part from its ``stop`` document (with
+    the simulated truth on the simulated cell), and with ``looks`` a line per look from
+    each ``event`` as it arrives."""
+
+    def __init__(self, n_parts: int, supply=None, *, looks: bool = False, say=None):
+        self.n_parts, self.supply, self.looks = n_parts, supply, looks
+        self.say = say or _say
+        self.parts = 0
+
+    def __call__(self, doc: dict) -> None:
+        if doc["type"] == "event" and self.looks:
+            self.say(self.look_line(doc["data"]))
+        elif doc["type"] == "stop":
+            from controller.sequencer.outcome import PartOutcome
+
+            self.parts += 1
+            self.say(f"[{self.parts:>3}/{self.n_parts}] {PartOutcome.from_stop(doc).line()}{self._truth(doc)}")
+
+    @staticmethod
+    def look_line(m: dict) -> str:
+        where = f"setting {m['setting_index']} look {m['attempt'] + 1}"
+        if not m["ok"]:
+            return f"        {m['entity']:<12} {where}: {m['decision']} ({m['reason'] or 'no reason given'})"
+        return (f"        {m['entity']:<12} {where}: {m['length_mm']:.4f} mm  P={m['p_conform']:.3f}  "
+                f"{m['decision']}" + (" (final)" if m["final"] else ""))
+
+    def _truth(self, doc: dict) -> str:
+        if self.supply is None:
+            return ""
+        try:
+            good = all(self.supply.conforms(int(doc["part_id"])).values())
+        except (KeyError, ValueError) as e:
+            return f"   truth: unknown ({e})"
+        return f"   truth: {'in' if good else 'OUT of'} tolerance"
+
+
 class RunRefused(RuntimeError):
     """viper run did not start (store owned by another run, latched fault): exit 1, nothing moved."""
 
@@ -216,6 +256,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
     """Build the cell, run ``args.parts`` parts with ``plan``, report; exit code 0 or 1."""
     from controller.measure.engine import make_measure
     from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.documents import Dispatcher
     from controller.sequencer.engine import RunEngine
     from controller.sequencer.heartbeat import Heartbeat
     from controller.sequencer.messages import StepFault
@@ -241,16 +282,8 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
         # --clear: start from Aborted, as the latched machine was, so that Clear runs
         engine = RunEngine(cell, measure=measure,
                            machine=PackMLMachine(State.ABORTED) if args.clear else None)
-        seen = []
-
-        def on_part(outcome):
-            line = outcome.line()
-            if supply is not None:
-                good = all(supply.conforms(int(outcome.part_id)).values())
-                line += f"   truth: {'in' if good else 'OUT of'} tolerance"
-            seen.append(outcome.part_id)
-            _say(f"[{len(seen):>3}/{args.parts}] {line}")
-
+        docs = Dispatcher()                # the store becomes its recorder in run_parts
+        docs.subscribe(LiveLines(args.parts, supply, looks=args.looks))
         heartbeat = Heartbeat.for_cell(cell)
         beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
         _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
@@ -264,8 +297,8 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
                 cleared = store.clear_fault(run_id=run_id)
                 _say("cleared: " + ("; ".join(_latch_text(f) for f in cleared) if cleared
                                     else "no fault was latched") + "; the cell's devices are connected")
-            summary = run_parts(cell, plan, recipe, store, measure, args.parts, on_part=on_part,
-                                config=config, engine=engine, run_id=run_id)
+            summary = run_parts(cell, plan, recipe, store, measure, args.parts, config=config, engine=engine,
+                                run_id=run_id, docs=docs)
         except StepFault as f:            # the devices could not be brought up: nothing moved
             _latch(store, run_id, f, engine)
             dev, what = f.device or "cell", str(f)

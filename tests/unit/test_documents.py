@@ -198,3 +198,25 @@ def test_dispatcher_refuses_bad_input_and_passes_on_a_refused_document():
     with pytest.raises(Refused, match="not an inspection id") as e:
         d2.emit("start", part_id="1")
     assert e.value.doc is rec.docs[0] and rec.docs[0]["inspection_id"] == 0 and "refused" in rec.docs[0]
+
+
+def test_viper_runs_live_lines_come_from_the_stream_as_documents_arrive(rng):
+    from controller.cli.run import LiveLines
+
+    lines: list[str] = []
+    docs = Dispatcher()
+    live = LiveLines(3, looks=True, say=lines.append)
+    rec = Collector()
+    docs.subscribe(live)
+    docs.subscribe(rec)
+    looks_before_stop = []
+    docs.subscribe(lambda d: looks_before_stop.append(len(lines)) if d["type"] == "stop" else None)
+    cell, s = run(rng, docs=docs, n=3)
+    part_lines = [ln for ln in lines if ln.startswith("[")]
+    assert part_lines == [f"[{k:>3}/3] {o.line()}" for k, o in enumerate(s.outcomes, 1)]
+    look_lines = [ln for ln in lines if not ln.startswith("[")]
+    assert len(look_lines) == len(rec.of("event"))
+    assert look_lines[0].split()[:5] == ["width", "setting", "0", "look", "1:"] and " mm  P=" in look_lines[0]
+    # each part's line is printed when its stop arrives, after its looks, before the next part's
+    first_stop = looks_before_stop[0]
+    assert lines[first_stop - 1].startswith("[  1/3]") and not lines[first_stop - 2].startswith("[")
