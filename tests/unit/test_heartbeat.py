@@ -247,7 +247,7 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
     seen = {}
 
     def stand_in(cell, plan, recipe, store, measure, n_parts, on_part=None, *, config=None, engine=None,
-                 run_id=None):
+                 run_id=None, docs=None):
         cell.plc.connect()
         values = set()
         deadline = time.monotonic() + 5.0
