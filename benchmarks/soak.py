@@ -214,7 +214,8 @@ def report(name: str, f: dict) -> bool:
           + (f", runs ended {dict(f['runs'])}, {f['clears']} Clears" if "runs" in f else ""))
     print(f"invariant violations: {len(f['violations'])}; fail-safe violations: {len(f['fail_safe'])}; "
           f"records lost: {len(f['records_lost'])}; rows in progress: {f['in_progress']}; "
-          f"duplicates without a why: {f['duplicates']}; passes the PLC never latched: {len(f['pass_not_latched'])}")
+          f"duplicates without a why: {f['duplicates']}; passes the PLC never latched: {len(f['pass_not_latched'])} "
+          f"(and {len(f.get('pass_unconfirmed_declared', []))} declared unconfirmed by their rows)")
     for what in ("violations", "fail_safe", "records_lost", "pass_not_latched", "unexpected_exits",
                  "emulator_failures"):
         for v in f.get(what, [])[:20]:

@@ -374,6 +374,15 @@ class ResultsStore:
         except sqlite3.Error as e:
             raise StoreError(f"cannot amend part row {row}: {e}") from e
 
+    def append_reason(self, row: int, note: str) -> None:
+        """Add ``note`` to a finalised part's reason (its verdict unchanged)."""
+        try:
+            with self._tx():
+                self._db.execute("UPDATE parts SET reason=COALESCE(NULLIF(reason, '') || '; ', '') || ? "
+                                 "WHERE id=? AND state='done'", (note, row))
+        except sqlite3.Error as e:
+            raise StoreError(f"cannot annotate part row {row}: {e}") from e
+
     def recover_in_progress(self) -> list[dict]:
         """Mark every in-progress part rejected ABORTED_RESTART; returns them (once). The
         reason is appended to what the row said at its start (a repeated part id's attempt

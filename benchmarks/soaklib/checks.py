@@ -6,6 +6,7 @@ import collections
 
 import numpy as np
 
+from controller.sequencer.cycle import UNCONFIRMED
 from controller.sequencer.result_codes import ResultCode as RC
 from sim.sim_plc import verdict_violations
 
@@ -85,8 +86,14 @@ def check_record(results, rows: list[dict]) -> dict:
     # a row that says pass for an inspection whose pass the PLC never latched (its fail-safe
     # default rejected the part): the record says a rejected part passed (found by the kill
     # soak after a restart; a live run records an unacknowledged verdict as a reject)
-    unconfirmed = [int(r["id"]) for r in rows if r["verdict"] == "pass" and int(r["id"]) not in latched_pass]
+    # -- unless the row itself says the PLC never confirmed it (told, then the station was
+    # killed before the acknowledge: controller.sequencer.cycle._unconfirmed_pass); those are
+    # counted apart, as declared
+    not_latched = [r for r in rows if r["verdict"] == "pass" and int(r["id"]) not in latched_pass]
+    declared = [int(r["id"]) for r in not_latched if not r["plc_acked"] and UNCONFIRMED in (r["reason"] or "")]
+    unconfirmed = [int(r["id"]) for r in not_latched if int(r["id"]) not in declared]
     return dict(violations=verdict_violations(results, rows), records_lost=lost, pass_not_latched=unconfirmed,
+                pass_unconfirmed_declared=declared,
                 in_progress=sum(1 for r in rows if r["state"] != "done"), duplicates=len(duplicates),
                 repeated_ids=sum(len(rs) - 1 for rs in per_id.values()),
                 latched=sum(1 for r in results if r.latched), acknowledged=sum(1 for r in results if r.acknowledged),

@@ -357,23 +357,38 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
 
 def _unconfirmed_pass(store: ResultsStore, last: dict, trig: Trigger) -> None:
     """The newest row passed but its verdict was never acknowledged (the process died before
-    or while telling it) and the PLC no longer presents the part: its fail-safe default
-    rejected it. The row becomes a reject as :func:`_tell` records an unacknowledged
-    verdict, saying why (found by benchmarks/soak.py: the PLC's watchdog had rejected the
-    part of a station killed after its row was final, and the row still said pass)."""
+    or while telling it) and the PLC no longer presents the part.
+
+    - Never told (no ``result_valid`` was raised for it): the PLC cannot have latched the
+      pass, its fail-safe default rejected the part; the row becomes a reject saying why
+      (found by benchmarks/soak.py: the PLC's watchdog had rejected the part of a station
+      killed after its row was final, and the row still said pass).
+    - Told, not acknowledged (killed with ``result_valid`` up): a correct PLC program may
+      have latched that verdict (part id and inspection id match) or rejected the part on
+      its heartbeat watchdog; the station cannot tell which. The row keeps the inspection's
+      verdict and what the PLC was told (``plc_acked`` 0) and says that the disposition is
+      the PLC's to confirm (tests/system/test_verdict_handshake_modbus.py: the PLC latched
+      the pass; recording a reject would contradict the part that shipped)."""
     if last["verdict"] != "pass":
         return
-    told = "never told" if last["plc_verdict"] is None else f"told {last['plc_verdict']}, not acknowledged"
+    presents = trig.part_id if trig.raw else "none"
     try:
-        store.amend_fault(last["id"], code=RC.ABORTED_RESTART,
-                          reason=f"no acknowledge from the PLC: the station restarted before the PLC acknowledged "
-                                 f"this verdict ({told}) and the PLC no longer presents part {last['part_id']} "
-                                 f"(it presents {trig.part_id if trig.raw else 'none'}): unless the PLC latched "
-                                 f"it, its fail-safe default rejected the part")
+        if last["plc_verdict"] is None:
+            store.amend_fault(last["id"], code=RC.ABORTED_RESTART,
+                              reason=f"no acknowledge from the PLC: the station restarted before telling this "
+                                     f"verdict (never told) and the PLC no longer presents part {last['part_id']} "
+                                     f"(it presents {presents}): its fail-safe default rejected the part")
+        else:
+            store.append_reason(last["id"], f"{UNCONFIRMED}: the station restarted after telling the PLC "
+                                            f"{last['plc_verdict']} and before its acknowledge; the PLC no longer "
+                                            f"presents part {last['part_id']} (it presents {presents}): it latched "
+                                            f"this verdict or its fail-safe default rejected the part")
     except StoreError:
         pass
 
 
+# the note on a row whose told verdict the PLC never acknowledged (a station killed in between)
+UNCONFIRMED = "verdict unconfirmed by the PLC"
 
 def _recipe_digest(recipe) -> str | None:
     if recipe is None:

@@ -151,6 +151,8 @@ def test_a_killed_stations_result_valid_is_no_verdict_for_any_later_part(tmp_pat
     assert strict_violations(feeder, rows) == []
     # 1002: finalised and told (recorded before result_valid rose), its acknowledge never seen
     assert rows[1]["verdict"] == "pass" and rows[1]["plc_verdict"] == "pass" and rows[1]["plc_acked"] == 0
+    # ... and the row says so: the PLC latched it (as here) or its watchdog rejected the part
+    assert "verdict unconfirmed by the PLC" in rows[1]["reason"]
     assert feeder.results[1].inspection_id == rows[1]["id"] and not feeder.results[2].refused
 
 

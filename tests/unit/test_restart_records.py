@@ -7,8 +7,9 @@ soaklib/kill.py), each failing before its fix:
   it exists from its start, and the recovery appends to that;
 - a station killed after its row was final (pass) but before the PLC acknowledged it,
   restarted after the PLC's watchdog had rejected the part: the row still said pass for a
-  part the PLC rejected. It now becomes a reject saying why, as an unacknowledged verdict
-  is recorded in a live run."""
+  part the PLC rejected. It now becomes a reject saying why (never told: the PLC cannot
+  have latched it). A row told but not acknowledged keeps its verdict and says that the PLC
+  has not confirmed it (it may have latched it: tests/system/test_verdict_handshake_modbus.py)."""
 from __future__ import annotations
 
 import os
@@ -104,3 +105,18 @@ def test_a_final_pass_still_presented_is_told_not_amended(tmp_path, rng):
         (r7,) = store.parts()
     assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 1)
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
+
+
+def test_a_told_pass_never_acknowledged_keeps_its_verdict_and_says_unconfirmed(tmp_path, rng):
+    from controller.sequencer.cycle import UNCONFIRMED
+    with ResultsStore(tmp_path / "r.db") as store:
+        row = _died_after_durable(store, "7")
+        store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
+        cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC has moved on
+        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
+                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        assert s.ended_by == "done"
+        r7, r8 = store.parts()
+    assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 0)
+    assert UNCONFIRMED in r7["reason"] and "no longer presents part 7" in r7["reason"]
+    assert cell.plc.told_ids == [(8, r8["id"])]
