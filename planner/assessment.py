@@ -1,0 +1,285 @@
+"""Candidate assessment (planner.coverage, step 2): for every candidate camera pose and
+entity the error model's P and every constraint's margin; the entities each candidate
+covers at the threshold; why an entity no candidate covers is not measured; the plan's
+per-entity record of a chosen candidate."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planner.geometry import invert
+
+PER_ENTITY = ("resolution", "sensor", "focus", "visibility", "contrast", "lens")
+NE = len(PER_ENTITY)
+PER_POSE = ("reach", "clearance")
+_FREE = 1e3      # margin of a pass/fail test that passes (never reported as binding)
+
+
+@dataclass
+class Assessment:
+    """Candidates assessed: probability (N, k), margins (N, k, c) (<= 0 holds; scaled),
+    names (c,), errors (planner.error_model.models.EntityErrors), joints (N,) list of IK solutions."""
+
+    probability: np.ndarray
+    margins: np.ndarray
+    names: tuple
+    errors: object
+    joints: list
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return np.all(self.margins <= 0, axis=-1)
+
+
+def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
+           model_kw=None, chunk: int = 512, threshold: float | None = None,
+           lens_tables: dict | None = None) -> Assessment:
+    """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
+
+    Margins (scaled like planner.optimize.problem, <= 0 holds): resolution, sensor (the entity's
+    endpoints on the sensor), focus (the entity alone within the depth of field at the
+    recipe's f-number), visibility (exact ray casting: -1000 visible, +1 hidden), contrast
+    (planner.contrast: the predicted radiance difference across the edge under the camera's
+    head-light against requirements.min_edge_contrast, scaled by it), reach (the
+    camera and the flange stay above the fixture plane -- the part's lowest point -- by half
+    the camera body's width, and the arm reaches the pose within its joint limits: -1000 / +1), clearance ((required -
+    actual) / 10 mm between the camera body and the part's surface samples). Reach and
+    clearance are only computed (with a ``threshold``) where some entity satisfies the
+    other constraints with P >= threshold; elsewhere they are 0 (not checked).
+    """
+    from planner.mesh import mesh_from_recipe
+
+    part = mesh_from_recipe(recipe)
+
+    T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+    N, k = T.shape[0], recipe.endpoints[0].shape[0]
+    names = PER_ENTITY + PER_POSE
+    M = np.full((N, k, len(names)), -_FREE)
+    P = np.zeros((N, k))
+    errs = []
+    for s in range(0, N, chunk):
+        Ts = T[s:s + chunk]
+        sl = slice(s, s + Ts.shape[0])
+        M[sl, :, :NE] = _entity_margins(Ts, recipe, part, visibility_model, lens_tables)
+        E = _chunk_errors(Ts, recipe, part, model, model_kw)
+        P[sl] = np.nan_to_num(E.probability)
+        errs.append(E)
+    joints: list = [None] * N
+    if cell is not None:
+        joints = _pose_margins(M, P, T, cell, part_points, threshold)
+    return Assessment(P, M, names, _concat_errors(errs), joints)
+
+
+def _entity_margins(Ts, recipe, part, visibility_model, lens_tables) -> np.ndarray:
+    """(n, k, NE) scaled margins of the per-entity constraints (PER_ENTITY) at poses Ts; a
+    constraint the recipe does not set (no visibility model, no mesh or contrast, no lens
+    tables) passes (-_FREE). See :func:`assess`."""
+    from planner import constraints as cons
+    from planner.contrast import contrast_margin
+
+    A, B = recipe.endpoints
+    cam = recipe.camera
+    req = recipe.requirements
+    w = cons.min_image_length_mm(cam, req.min_image_length_mm)
+    M = np.full((Ts.shape[0], A.shape[0], NE), -_FREE)
+    for j in range(A.shape[0]):
+        a, b = A[j:j + 1], B[j:j + 1]
+        dd = cons.image_distance_for(Ts, a, b, cam)
+        M[:, j, 0] = cons.resolution_margin(Ts, a, b, cam, req.min_feature_mm, req.min_image_length_mm,
+                                            dd)[:, 0] / w
+        M[:, j, 1] = cons.sensor_margin(Ts, a, b, cam, dd)[:, 0] / 50.0
+        fn, ff = cons.focus_margins(Ts, a, b, cam)
+        M[:, j, 2] = np.maximum(fn, ff) / 100.0
+    if visibility_model is not None:
+        M[:, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
+    if part is not None and req.min_edge_contrast > 0:
+        M[:, :, 4] = contrast_margin(Ts, A, B, part, req.min_edge_contrast)
+    if lens_tables is not None:
+        M[:, :, 5] = _lens_margin(Ts, A, B, cam, lens_tables)
+    return M
+
+
+def _chunk_errors(Ts, recipe, part, model, model_kw):
+    """The recipe's error model (or ``model``) at poses Ts for all entities, with the edge
+    noise model's sd per pose and entity (kept in ``extra["sigma_px"]``)."""
+    from planner.error_model import models as error_models
+
+    A, B = recipe.endpoints
+    sig = edge_sigma(Ts, recipe, part) if recipe.planner.measurement_noise.model == "edge" else None
+    E = error_models.evaluate(Ts, A, B, recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
+                              recipe.accuracy_for(), model=model or recipe.planner.model,
+                              **({"rng": recipe.planner.seed, "samples": 20_000}
+                                 if (model or recipe.planner.model) == "montecarlo" else {}),
+                              sigma_px=sig, **(model_kw or {}))
+    if sig is not None:
+        E.extra["sigma_px"] = sig
+    return E
+
+
+def _pose_margins(M, P, T, cell, part_points, threshold) -> list:
+    """Fill the per-pose margins (PER_POSE: reach, clearance) of M in place where some entity
+    satisfies the per-entity constraints (and, with a ``threshold``, P >= threshold); 0
+    (not checked) elsewhere. -> per pose its IK solutions within limits (None: not checked)."""
+    from planner.kinematics import ClearanceChecker, reachable
+
+    N = T.shape[0]
+    joints: list = [None] * N
+    useful = np.all(M[:, :, :NE] <= 0, axis=-1)
+    if threshold is not None:
+        useful &= P >= threshold
+    live = np.flatnonzero(np.any(useful, axis=1))
+    # the part stands on the fixture plane (its lowest point): camera and flange stay above it
+    floor = (float(np.min((cell.base_T_part[:3, :3] @ np.asarray(part_points, float).T)[2]
+                          + cell.base_T_part[2, 3])) if part_points is not None
+             else float(cell.base_T_part[2, 3]))
+    for i in live:
+        base_T_cam = cell.base_T_part @ invert(T[i])
+        base_T_tcp = base_T_cam @ invert(cell.tcp_T_cam)
+        above = min(base_T_cam[2, 3], base_T_tcp[2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
+        ok, sols = reachable(cell, T[i]) if above else (False, np.empty((0, 6)))
+        M[i, :, NE] = -_FREE if ok else 1.0
+        joints[i] = sols
+    # poses where no entity is measurable anyway are not checked (margin 0: unknown)
+    M[np.setdiff1d(np.arange(N), live), :, NE:] = 0.0
+    if part_points is not None and live.size:
+        need = cell.clearance_mm
+        clr = ClearanceChecker(part_points, cell.camera_body_mm).clearance(T[live], need)
+        M[live, :, NE + 1] = ((need - clr) / 10.0)[:, None]
+    return joints
+
+
+SIGMA_CAP_PX = 100.0    # an edge without contrast: the edge model's sd is capped here (P ~ 0)
+
+
+def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_mm=None, f_number=None):
+    """The ``edge`` noise model's sd (px per endpoint coordinate) for N poses and the
+    recipe's entities (or ``entities``, indices): contrast from planner.contrast (the
+    fallback ``contrast`` where no mesh or no two-face edge predicts it; an edge whose
+    contrast vanishes or flips polarity gets SIGMA_CAP_PX), the entity's image length, and
+    the blur: with the setting's optics (``image_distance_mm``, ``f_number``) the circle of
+    confusion at the entity's endpoints (the larger), else the camera's allowed blur circle
+    (the depth-of-field limit every candidate satisfies: conservative). -> (N, k)."""
+    from planner.error_model.measurement_noise import blur_px_at, edge_sigma_px
+    from planner.error_model.models import image_lengths_px
+    from planner.geometry import apply
+
+    T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+    A, B = recipe.endpoints
+    if entities is not None:
+        A, B = A[list(entities)], B[list(entities)]
+    cam = recipe.camera
+    noise = recipe.planner.measurement_noise
+    Lpx = image_lengths_px(T, A, B, cam)
+    if part is not None:
+        from planner.contrast import edge_contrast
+        c = edge_contrast(T, A, B, part)
+        c = np.where(np.isinf(c), noise.contrast, c)
+    else:
+        c = np.full(Lpx.shape, noise.contrast)
+    pitch = float(np.mean(cam.pixel_pitch_mm))
+    N = cam.f_number if f_number is None else float(f_number)
+    if image_distance_mm is None:
+        blur = np.full(Lpx.shape, cam.c / 4.0 / pitch)
+    else:
+        za = apply(T[:, None], A[None])[..., 2]
+        zb = apply(T[:, None], B[None])[..., 2]
+        blur = np.maximum(blur_px_at(za, cam.focal_length_mm, image_distance_mm, N, pitch),
+                          blur_px_at(zb, cam.focal_length_mm, image_distance_mm, N, pitch))
+    sig = edge_sigma_px(Lpx, np.where(c > 0, c, 0.0), blur, N, noise)
+    return np.minimum(sig, SIGMA_CAP_PX)
+
+
+def _lens_margin(T, A, B, cam, lens_tables) -> np.ndarray:
+    """(N, k) scaled margin (<= 0 holds) of each entity's own focus distance (seed 002 eq. 11)
+    against the range the lens's focus table covers: (outside by mm) / 100."""
+    from planner import optics
+    D = np.asarray([row[1] for row in lens_tables["focus"]], float)
+    lo, hi = float(D.min()), float(D.max())
+    out = np.empty((T.shape[0], A.shape[0]))
+    for j in range(A.shape[0]):
+        fd = optics.solve_optics(T, A[j:j + 1], B[j:j + 1], cam).focus_distance_mm
+        out[:, j] = np.where(np.isfinite(fd), np.maximum(lo - fd, fd - hi) / 100.0, 1.0)
+    return out
+
+
+def _concat_errors(errs):
+    if len(errs) == 1:
+        return errs[0]
+    from planner.error_model.models import EntityErrors
+    cat: dict[str, Any] = {f: np.concatenate([getattr(e, f) for e in errs]) for f in
+           ("image_length_mm", "image_length_px", "dL_mm", "mean_mm", "mse_mm2", "probability", "p_lost",
+            "total_mse_mm2", "measurable")}
+    return EntityErrors(errs[0].model, **cat)
+
+
+def _focus_ok(T, A, B, camera) -> bool:
+    from planner import constraints as cons
+    fn, ff = cons.focus_margins(T[None], A, B, camera)
+    return bool(fn[0] <= 0 and ff[0] <= 0)
+
+
+def covered_sets(asm: Assessment, T, recipe, threshold: float) -> np.ndarray:
+    """covers (N, k): entity j measured at candidate i (constraints hold and P >= threshold),
+    with the entities of one candidate jointly in focus (the depth of field must hold them
+    all: entities are dropped, farthest from the set's median depth first, until it does)."""
+    A, B = recipe.endpoints
+    C = asm.feasible & (asm.probability >= threshold)
+    multi = np.flatnonzero(C.sum(axis=1) >= 2)
+    for i in multi:
+        S = list(np.flatnonzero(C[i]))
+        Xa = (T[i, :3, :3] @ A[S].T).T + T[i, :3, 3]
+        Xb = (T[i, :3, :3] @ B[S].T).T + T[i, :3, 3]
+        zc = 0.5 * (Xa[:, 2] + Xb[:, 2])
+        while len(S) >= 2 and not _focus_ok(T[i], A[S], B[S], recipe.camera):
+            med = np.median(zc)
+            drop = int(np.argmax(np.abs(zc - med)))
+            C[i, S[drop]] = False
+            del S[drop]
+            zc = np.delete(zc, drop)
+    return C
+
+
+def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, float, str]:
+    """Why entity j cannot be measured: (binding constraint, best P, reason)."""
+    feas = asm.feasible[:, j]
+    P = asm.probability[:, j]
+    if feas.any():
+        best = float(P[feas].max())
+        return "probability", best, (f"best P = {best:.4f} below the threshold {threshold} at every setting "
+                                     "that satisfies the constraints")
+    bad = asm.margins[:, j, :] > 0
+    alone = bad & (bad.sum(axis=1, keepdims=True) == 1) & (P >= threshold)[:, None]
+    if alone.any():
+        # the constraint that by itself rules out the most settings where P would be enough
+        counts = alone.sum(axis=0)
+        c = int(np.argmax(counts))
+        best = float(P[alone[:, c]].max())
+        return asm.names[c], best, (f"{asm.names[c]} alone rules out {int(counts[c])} candidate settings "
+                                    f"that meet the threshold otherwise (best P there {best:.4f})")
+    viol = np.maximum(asm.margins[:, j, :], 0.0)
+    i = int(np.argmin(viol.sum(axis=1)))
+    c = int(np.argmax(viol[i]))
+    return asm.names[c], float(P.max()), (f"no setting satisfies the constraints; the closest violates "
+                                          f"{asm.names[c]} (scaled margin {asm.margins[i, j, c]:+.3g})")
+
+
+
+def planned_entities(asm, i: int, ents, A, B, names) -> list:
+    """The plan's per-entity record (planner.plan.PlannedEntity) of candidate ``i`` of an
+    assessment for the entities ``ents``: P, the error's mean and sd (sensor mm), MSE, dL,
+    image length, the binding constraint and its margin, and the object mm per image mm."""
+    from planner.plan import PlannedEntity
+    E = asm.errors
+    out = []
+    for j in ents:
+        mean, mse = float(E.mean_mm[i, j]), float(E.mse_mm2[i, j])
+        c = int(np.argmax(asm.margins[i, j, :NE]))
+        L_img = float(E.image_length_mm[i, j])
+        obj = float(np.linalg.norm(B[j] - A[j])) / L_img if L_img > 0 else float("nan")
+        out.append(PlannedEntity(names[j], float(asm.probability[i, j]), mean,
+                                 float(np.sqrt(max(mse - mean * mean, 0.0))), mse, float(E.dL_mm[i, j]),
+                                 float(E.image_length_px[i, j]), asm.names[c], float(asm.margins[i, j, c]),
+                                 object_per_image=obj))
+    return out
