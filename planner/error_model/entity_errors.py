@@ -1,0 +1,23 @@
+"""The error models' result record (planner.error_model.models.evaluate)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class EntityErrors:
+    """Per pose (N) and entity (k). Lengths in mm on the sensor."""
+
+    model: str
+    image_length_mm: np.ndarray     # (N, k) nominal image length L
+    image_length_px: np.ndarray     # (N, k)
+    dL_mm: np.ndarray               # (N, k) tolerance on the image length, (1 - accuracy) L (eq. 40)
+    mean_mm: np.ndarray             # (N, k) mean length error (NaN where not measurable)
+    mse_mm2: np.ndarray             # (N, k) mean squared length error (NaN where not measurable)
+    probability: np.ndarray         # (N, k) P(|eps| <= dL), failed measurements count against it
+    p_lost: np.ndarray              # (N, k) P(an endpoint leaves the sensor or goes behind the camera)
+    total_mse_mm2: np.ndarray       # (N,)  eq. (17) + (22) + (23) for the set
+    measurable: np.ndarray          # (N, k) bool: in front of the camera and at least a pixel long
+    extra: dict = field(default_factory=dict)

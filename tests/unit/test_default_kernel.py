@@ -1,0 +1,48 @@
+"""The default model's compiled kernel: numba's on-disk cache is keyed on the defining file
+only, so the digest of the kernel's compiled dependencies must be written into
+default_kernel.py (a change there then changes that file and invalidates its cache)."""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from planner.error_model import default_kernel, normal_kernel, sensor_sides
+
+
+def _digest() -> str:
+    h = hashlib.sha256()
+    for mod in (normal_kernel, sensor_sides):
+        h.update(Path(mod.__file__).read_bytes())
+    return h.hexdigest()
+
+
+def test_kernel_sources_digest_is_current():
+    assert default_kernel.KERNEL_SOURCES_DIGEST == _digest(), (
+        "planner/error_model/normal_kernel.py or sensor_sides.py changed: set KERNEL_SOURCES_DIGEST in "
+        f"planner/error_model/default_kernel.py to {_digest()!r} (numba would keep the compiled kernel "
+        "cached from the old sources otherwise)")
+
+
+def test_pair_probability_takes_the_records():
+    """One pair far from the sensor sides under a small rotation error: P(|eps| <= dL) is the
+    kernel's mass within +-dL (the fast path), and nothing is lost."""
+    d = 25.0
+    Ca = np.array([-0.5, 0.0, 525.0])
+    Cb = np.array([0.5, 0.0, 525.0])
+    tz, wz = np.polynomial.hermite_e.hermegauss(3)
+    gly, glwy = np.polynomial.legendre.leggauss(6)
+    tab_x = np.zeros((32, 32))
+    tab_w = np.zeros((32, 32))
+    for n in range(1, 32):
+        tab_x[n, :n], tab_w[n, :n] = np.polynomial.legendre.leggauss(n)
+    rules = default_kernel.Rules(1e-4, 1e-4, 1e-4, tz, wz / wz.sum(), 10, gly, glwy, 6.0, 9, 5, tab_x, tab_w,
+                                 5, 2.0, 5)
+    sensor = default_kernel.Sensor(d, 2.56, 2.4)
+    L = 0.05                                    # image length of the 1 mm segment at 500 mm (mm)
+    sig = 0.002
+    P, Pin = default_kernel.pair_probability(Ca, Cb, L, 0.004, sig, 0.0, 0.0, sensor, rules)
+    assert Pin == 1.0
+    within = default_kernel.kernel_cdf(0.004, sig, 0.0, 0.0) - default_kernel.kernel_cdf(-0.004, sig, 0.0, 0.0)
+    assert abs(P - within) < 1e-3
