@@ -54,25 +54,20 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import trimesh
 
+from planner.aspect_arrangement import arrangement_probes, chebyshev_centres, deepen, onto_sphere, space_probes
+from planner.aspect_planes import PartitionPlane, partition_planes
 from planner.geometry import transform
 from planner.mesh import PartMesh
 from planner.visibility import VisibilityModel
 
+# the names planner.aspect_graph has always offered (the planes are built in planner.aspect_planes)
+__all__ = ["AspectGraph", "AspectGraphError", "PartitionPlane", "ViewingDomain", "aspect_graph_from_recipe",
+           "build_aspect_graph", "candidate_groups", "domain_directions", "partition_planes"]
+
 
 class AspectGraphError(ValueError):
     """The aspect graph cannot be built (the message says why)."""
-
-
-@dataclass(frozen=True)
-class PartitionPlane:
-    """n . x + b = 0 (|n| = 1). kind: 'face' (type A), 'endpoint-edge' (B), 'entity-vertex' (C)."""
-
-    normal: np.ndarray
-    offset: float
-    kind: str
-    source: str
 
 
 @dataclass
@@ -129,227 +124,6 @@ class AspectGraph:
                 "candidate_groups": candidate_groups(self)}
 
 
-# ----------------------------------------------------------------- planes
-
-
-def _sharp_edges(mesh: trimesh.Trimesh) -> np.ndarray:
-    ang = mesh.face_adjacency_angles
-    E = [mesh.face_adjacency_edges[ang > 1e-6]]
-    es = np.sort(mesh.edges, axis=1)
-    u, cnt = np.unique(es, axis=0, return_counts=True)
-    E.append(u[cnt == 1])                    # open boundary edges
-    return np.concatenate(E).reshape(-1, 2)
-
-
-def _plane(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, scale: float) -> tuple[np.ndarray, float] | None:
-    n = np.cross(p1 - p0, p2 - p0)
-    nn = np.linalg.norm(n)
-    if nn < 1e-9 * scale * scale:
-        return None
-    n = n / nn
-    return n, -float(n @ p0)
-
-
-def partition_planes(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike,
-                     names: Iterable[str] | None = None) -> list[PartitionPlane]:
-    """Types A, B, C of the module docstring for entities A->B (k, 3), deduplicated."""
-    Aa = np.asarray(A, float).reshape(-1, 3)
-    Ba = np.asarray(B, float).reshape(-1, 3)
-    nm_list = list(names) if names is not None else [f"e{i + 1}" for i in range(len(Aa))]
-    m = part.mesh
-    scale = part.scale
-    V = np.asarray(m.vertices, float)
-    raw: list[tuple[np.ndarray, float, str, str]] = []
-    for n, t in zip(m.face_normals, m.triangles):
-        raw.append((n, -float(n @ t[0]), "face", "face plane"))
-    E = _sharp_edges(m)
-    verts = np.unique(E.reshape(-1))
-    ends: dict[tuple[float, ...], tuple[np.ndarray, str]] = {}
-    for i, (a, b) in enumerate(zip(Aa, Ba)):
-        ends.setdefault(tuple(np.round(a, 9)), (a, nm_list[i]))
-        ends.setdefault(tuple(np.round(b, 9)), (b, nm_list[i]))
-    for X, nm in ends.values():
-        for e0, e1 in E:
-            pl = _plane(X, V[e0], V[e1], scale)
-            if pl is not None:
-                raw.append((pl[0], pl[1], "endpoint-edge", f"endpoint of {nm} + edge"))
-    for i, (a, b) in enumerate(zip(Aa, Ba)):
-        for v in verts:
-            pl = _plane(a, b, V[v], scale)
-            if pl is not None:
-                raw.append((pl[0], pl[1], "entity-vertex", f"{nm_list[i]} + vertex"))
-    out: list[PartitionPlane] = []
-    seen: set[tuple[float, ...]] = set()
-    for n, off, kind, src in raw:
-        k = np.flatnonzero(np.abs(n) > 1e-9)[0]
-        if n[k] < 0:
-            n, off = -n, -off
-        key = tuple(np.round(n, 7)) + (round(off / max(scale, 1.0), 7),)
-        if key in seen:
-            continue
-        seen.add(key)
-        out.append(PartitionPlane(np.asarray(n, float), float(off), kind, src))
-    return out
-
-
-# ------------------------------------------------------------ arrangement
-
-
-def _tangent_frame(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(r, a)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(r, e1)
-
-
-def _onto_sphere(X: np.ndarray, c: np.ndarray, R: float) -> np.ndarray:
-    D = X - c
-    P: np.ndarray = c + R * D / np.linalg.norm(D, axis=-1, keepdims=True)
-    return P
-
-
-def _arrangement_probes(N: np.ndarray, b: np.ndarray, c: np.ndarray, R: float,
-                        eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Probe points and adjacent probe pairs of the arrangement of planes (N, b) on the sphere."""
-    n = len(N)
-    probes: list[np.ndarray] = []
-    pairs: list[tuple[int, int]] = []
-    dist_c = N @ c + b
-    live = np.abs(dist_c) < R
-    # vertices: pairwise circle intersections
-    I, J = np.triu_indices(n, 1)
-    keep = live[I] & live[J]
-    I, J = I[keep], J[keep]
-    D = np.cross(N[I], N[J])
-    dn = np.linalg.norm(D, axis=1)
-    ok = dn > 1e-10
-    I, J, D, dn = I[ok], J[ok], D[ok], dn[ok]
-    D = D / dn[:, None]
-    M = np.stack([N[I], N[J], D], axis=1)                     # (p, 3, 3)
-    rhs = np.stack([-b[I], -b[J], np.einsum("pj,j->p", D, c)], axis=1)
-    x0 = np.linalg.solve(M, rhs[..., None])[..., 0]
-    h2 = R * R - np.sum((x0 - c) ** 2, axis=1)
-    has = h2 > 0
-    h = np.sqrt(np.where(has, h2, 0.0))
-    Vx = np.concatenate([x0[has] + h[has, None] * D[has], x0[has] - h[has, None] * D[has]])
-    if len(Vx):
-        Vx = np.unique(np.round(Vx / (eps * 1e-3), 0), axis=0) * (eps * 1e-3)
-    tol = 20 * eps
-    base = 0
-    for x in Vx:
-        s = N @ x + b
-        through = np.flatnonzero(np.abs(s) < tol)
-        if len(through) < 2:
-            continue
-        r = (x - c) / R
-        e1, e2 = _tangent_frame(r)
-        T = np.cross(r, N[through])
-        th = np.arctan2(T @ e2, T @ e1)
-        th = np.sort(np.mod(np.concatenate([th, th + np.pi]), 2 * np.pi))
-        th = th[np.r_[True, np.diff(th) > 1e-9]]
-        if len(th) > 1 and th[-1] - th[0] > 2 * np.pi - 1e-9:
-            th = th[:-1]
-        gaps = np.diff(np.r_[th, th[0] + 2 * np.pi])
-        mids = th + gaps / 2
-        P = x + eps * (np.outer(np.cos(mids), e1) + np.outer(np.sin(mids), e2))
-        P = _onto_sphere(P, c, R)
-        probes.append(P)
-        k = len(P)
-        pairs += [(base + q, base + (q + 1) % k) for q in range(k)] if k > 1 else []
-        base += k
-    # circles (with or without vertices): a probe on each side at three points
-    for i in np.flatnonzero(live):
-        foot = c - dist_c[i] * N[i]
-        rr = np.sqrt(max(R * R - dist_c[i] ** 2, 0.0))
-        e1, e2 = _tangent_frame(N[i])
-        for ang in (0.3, 2.4, 4.4):
-            x = foot + rr * (np.cos(ang) * e1 + np.sin(ang) * e2)
-            P = _onto_sphere(np.stack([x + eps * N[i], x - eps * N[i]]), c, R)
-            probes.append(P)
-            pairs.append((base, base + 1))
-            base += 2
-    # one point far from everything in case there are no planes at all
-    probes.append((c + R * np.array([0.0, 0.0, 1.0]))[None])
-    base += 1
-    return np.concatenate(probes), np.array(pairs, int).reshape(-1, 2)
-
-
-def _deepen(X: np.ndarray, signs: np.ndarray, N: np.ndarray, b: np.ndarray, c: np.ndarray, R: float,
-            min_depth: float) -> np.ndarray:
-    """Move each cell's representative viewpoint to (near) the centre of its cell: for cells
-    whose point is closer than ``min_depth`` to a plane, the LP max t s.t.
-    s_i (n_i . (x + a e1 + b e2) + b_i) >= t over the tangent plane at x (then projected back
-    on the sphere, kept only if it stays in the cell and is deeper). The ray test is unreliable
-    for sight lines grazing a face, which is what a point next to a partition plane sees."""
-    from scipy.optimize import linprog
-    if N.shape[0] == 0:
-        return X
-    X = X.copy()
-    depth = np.abs(X @ N.T + b).min(axis=1)
-    for q in np.flatnonzero(depth < min_depth):
-        sg = np.where(signs[q], 1.0, -1.0)
-        e1, e2 = _tangent_frame((X[q] - c) / R)
-        A_ub = -np.stack([sg * (N @ e1), sg * (N @ e2), -np.ones(len(N))], 1)
-        b_ub = sg * (N @ X[q] + b)
-        res = linprog([0, 0, -1], A_ub=A_ub, b_ub=b_ub, method="highs",
-                      bounds=[(-0.3 * R, 0.3 * R), (-0.3 * R, 0.3 * R), (None, 0.05 * R)])
-        if not res.success:
-            continue
-        x = _onto_sphere(X[q] + res.x[0] * e1 + res.x[1] * e2, c, R)
-        sx = x @ N.T + b
-        if np.array_equal(sx > 0, signs[q]) and np.abs(sx).min() > depth[q]:
-            X[q] = x
-    return X
-
-
-def _space_probes(N: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                  eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Probes of the arrangement of planes (N, b) in the box [lo, hi]: around every vertex
-    (three planes, box faces included) the planes through it cut a small sphere in great
-    circles, whose own arrangement is probed as on the viewing sphere. Every bounded cell
-    has a vertex, so every cell inside the box is met. -> (probes inside the box, pairs)."""
-    from itertools import combinations
-    NB = np.concatenate([N, np.eye(3), -np.eye(3)])
-    bB = np.concatenate([b, -hi, lo])
-    idx = np.array(list(combinations(range(len(NB)), 3)), int).reshape(-1, 3)
-    M = NB[idx]
-    ok = np.abs(np.linalg.det(M)) > 1e-10
-    V = np.linalg.solve(M[ok], -bB[idx[ok]][..., None])[..., 0]
-    tol = 1e-9 * float(np.max(hi - lo))
-    V = V[np.all((V >= lo - tol) & (V <= hi + tol), axis=1)]
-    V = np.unique(np.round(V / tol), axis=0) * tol if len(V) else V
-    probes: list[np.ndarray] = []
-    pairs: list[np.ndarray] = []
-    base = 0
-    for v in V:
-        through = np.flatnonzero(np.abs(NB @ v + bB) < 10 * tol)
-        Nt = NB[through]
-        Pl, pl = _arrangement_probes(Nt, -(Nt @ v), v, eps, eps * 1e-3)
-        probes.append(Pl)
-        pairs.append(pl + base)
-        base += len(Pl)
-    P = np.concatenate(probes) if probes else np.zeros((0, 3))
-    pr = np.concatenate(pairs) if pairs else np.zeros((0, 2), int)
-    keep = np.all((P > lo) & (P < hi), axis=1)
-    new = np.cumsum(keep) - 1
-    pr = pr[keep[pr[:, 0]] & keep[pr[:, 1]]]
-    return P[keep], new[pr]
-
-
-def _chebyshev(signs: np.ndarray, N: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Centre of each convex cell (sign vector) of the arrangement inside the box: the LP
-    max t s.t. s_i (n_i . x + b_i) >= t, lo <= x <= hi. -> (cells, 3)."""
-    from scipy.optimize import linprog
-    out = np.zeros((len(signs), 3))
-    span = float(np.max(hi - lo))
-    for q, sgb in enumerate(signs):
-        sg = np.where(sgb, 1.0, -1.0)
-        A_ub = np.concatenate([-(sg[:, None] * N), np.ones((len(N), 1))], axis=1)
-        res = linprog([0, 0, 0, -1], A_ub=A_ub, b_ub=sg * b, method="highs",
-                      bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2]), (None, span)])
-        out[q] = res.x[:3] if res.success else 0.5 * (lo + hi)
-    return out
-
 
 def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names: Iterable[str] | None = None,
                        centre: npt.ArrayLike | None = None, radius: float | None = None, n_samples: int = 17,
@@ -368,15 +142,7 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
     Aa = np.asarray(A, float).reshape(-1, 3)
     Ba = np.asarray(B, float).reshape(-1, 3)
     nm = tuple(names) if names is not None else tuple(f"e{i + 1}" for i in range(len(Aa)))
-    bounds = part.mesh.bounds
-    c = 0.5 * (bounds[0] + bounds[1]) if centre is None else np.asarray(centre, float)
-    R = float(2.0 * np.linalg.norm(bounds[1] - bounds[0]) / 2.0 if radius is None else radius)
-    if not R > 0:
-        raise ValueError(f"viewing sphere radius must be > 0 mm, got {radius}")
-    far = np.max(np.linalg.norm(np.concatenate([Aa, Ba, part.mesh.vertices]) - c, axis=1))
-    if R <= far:
-        raise ValueError(f"viewing sphere radius {R:g} mm must exceed the part's extent {far:.1f} mm "
-                               f"from the centre")
+    c, R = _viewing_sphere(part, Aa, Ba, centre, radius)
     eps = 1e-6 * R if eps is None else float(eps)
     vm = VisibilityModel(part, Aa, Ba, nm)
     planes = partition_planes(part, Aa, Ba, nm)
@@ -387,12 +153,58 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
     N = np.array([p.normal for p in planes]).reshape(-1, 3)
     b = np.array([p.offset for p in planes])
     lo, hi = c - R, c + R
-    P, pairs = _space_probes(N, b, lo, hi, eps) if space else _arrangement_probes(N, b, c, R, eps)
+    P, pairs = space_probes(N, b, lo, hi, eps) if space else arrangement_probes(N, b, c, R, eps)
     S = P @ N.T + b
     keys = [r.tobytes() for r in np.packbits(S > 0, axis=1)]
     cell_id: dict[bytes, int] = {}
     cid = np.array([cell_id.setdefault(k, len(cell_id)) for k in keys])
     n_cells = len(cell_id)
+    X, best, signs_c = _cell_points(P, S, cid, n_cells, N, b, c, R, space)
+    Tw = transform(np.broadcast_to(np.eye(3), (n_cells, 3, 3)), -X)
+    with np.errstate(invalid="ignore", divide="ignore"):          # a cell centre may sit on an entity
+        vis = vm.visible(Tw, n_samples=n_samples)                 # (cells, k)
+    cp, roots = _merge_cells(cid, pairs, vis, n_cells)
+    domains, adj, dom = _domains(roots, vis, cp, signs_c, best, X, nm)
+    cell_domain = {k: int(dom[v]) for k, v in cell_id.items()}
+    g = AspectGraph(nm, planes, domains, sorted(adj), c, R, cell_domain, n_cells, space=bool(space))
+    if area_samples:
+        from planner.mvp import fibonacci_sphere
+        G = (np.random.default_rng(0).uniform(lo, hi, size=(area_samples, 3)) if space
+             else c + R * fibonacci_sphere(area_samples))
+        dg = g.domain_of(G)
+        for d in g.domains:
+            d.area_fraction = float(np.mean(dg == d.index))
+    seen = np.any(vis, axis=0)
+    if not seen.any():
+        raise AspectGraphError(f"no entity is visible from anywhere on the viewing sphere (radius {R:g} mm about "
+                               f"{np.round(c, 1).tolist()}): entities {', '.join(nm)} are hidden by the part "
+                               f"or lie inside it")
+    g.never_visible = tuple(n for n, s in zip(nm, seen) if not s)
+    return g
+
+
+def _viewing_sphere(part: PartMesh, Aa: np.ndarray, Ba: np.ndarray, centre: npt.ArrayLike | None,
+                    radius: float | None) -> tuple[np.ndarray, float]:
+    """The viewing sphere's centre and radius (defaults: see :func:`build_aspect_graph`);
+    ValueError for a radius that is not positive or does not enclose the part."""
+    bounds = part.mesh.bounds
+    c = 0.5 * (bounds[0] + bounds[1]) if centre is None else np.asarray(centre, float)
+    R = float(2.0 * np.linalg.norm(bounds[1] - bounds[0]) / 2.0 if radius is None else radius)
+    if not R > 0:
+        raise ValueError(f"viewing sphere radius must be > 0 mm, got {radius}")
+    far = np.max(np.linalg.norm(np.concatenate([Aa, Ba, part.mesh.vertices]) - c, axis=1))
+    if R <= far:
+        raise ValueError(f"viewing sphere radius {R:g} mm must exceed the part's extent {far:.1f} mm "
+                               f"from the centre")
+    return c, R
+
+
+def _cell_points(P: np.ndarray, S: np.ndarray, cid: np.ndarray, n_cells: int, N: np.ndarray, b: np.ndarray,
+                 c: np.ndarray, R: float, space: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A representative viewpoint deep inside each cell: the mean of its probes P if it stays
+    in the cell and is deeper than its deepest probe, else that probe; then moved off the planes
+    (deepen on the sphere, the Chebyshev centre in space). -> (points (cells, 3), their depth
+    (the deepest probe's on the sphere), the cells' sign vectors (cells, planes))."""
     # deepest probe of each cell
     depth = np.abs(S).min(axis=1) if S.shape[1] else np.ones(len(P))
     rep = np.full(n_cells, -1)
@@ -406,22 +218,25 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
     np.add.at(sums, cid, P)
     Mc = sums / np.bincount(cid, minlength=n_cells)[:, None]     # in space: inside the convex cell
     if not space:
-        Mc = _onto_sphere(Mc, c, R)
+        Mc = onto_sphere(Mc, c, R)
     Sm = Mc @ N.T + b
     same = np.all((Sm > 0) == (S[rep] > 0), axis=1) & (np.abs(Sm).min(axis=1) > best) if S.shape[1] else \
         np.ones(n_cells, bool)
     X = np.where(same[:, None], Mc, P[rep])
     if space:
         if N.shape[0]:
+            lo, hi = c - R, c + R
             shallow = np.flatnonzero(np.abs(X @ N.T + b).min(axis=1) < 1e-3 * R)
-            X[shallow] = _chebyshev((S[rep] > 0)[shallow], N, b, lo, hi)
+            X[shallow] = chebyshev_centres((S[rep] > 0)[shallow], N, b, lo, hi)
             best = np.abs(X @ N.T + b).min(axis=1)
     else:
-        X = _deepen(X, S[rep] > 0, N, b, c, R, min_depth=1e-3 * R)
-    Tw = transform(np.broadcast_to(np.eye(3), (n_cells, 3, 3)), -X)
-    with np.errstate(invalid="ignore", divide="ignore"):          # a cell centre may sit on an entity
-        vis = vm.visible(Tw, n_samples=n_samples)                 # (cells, k)
-    # merge adjacent cells with equal visible sets (union-find)
+        X = deepen(X, S[rep] > 0, N, b, c, R, min_depth=1e-3 * R)
+    return X, best, S[rep] > 0
+
+
+def _merge_cells(cid: np.ndarray, pairs: np.ndarray, vis: np.ndarray, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """Adjacent cells (probe pairs in different cells) with equal visible sets merged
+    (union-find). -> (adjacent cell pairs (p, 2), each cell's root cell)."""
     parent = np.arange(n_cells)
 
     def find(i: int) -> int:
@@ -439,14 +254,19 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
             if ri != rj:
                 parent[max(ri, rj)] = min(ri, rj)
     roots = np.array([find(i) for i in range(n_cells)])
-    # order domains: more visible entities first, then by name list
+    return cp, roots
+
+
+def _domains(roots: np.ndarray, vis: np.ndarray, cp: np.ndarray, signs_c: np.ndarray, best: np.ndarray,
+             X: np.ndarray, nm: tuple[str, ...]) -> tuple[list[ViewingDomain], set[tuple[int, int]], np.ndarray]:
+    """The viewing domains (merged cells), more visible entities first, then by the name list;
+    their adjacency and reduced boundaries. -> (domains, adjacency, each cell's domain)."""
     uniq = list(dict.fromkeys(roots.tolist()))
     order = sorted(uniq, key=lambda r: (-int(vis[r].sum()), [not v for v in vis[r]], r))
     dom_of_root = {r: i for i, r in enumerate(order)}
     dom = np.array([dom_of_root[r] for r in roots])
     adj: set[tuple[int, int]] = set()
     bnd: dict[int, set[tuple[int, int]]] = {i: set() for i in range(len(order))}
-    signs_c = S[rep] > 0
     for i, j in cp:
         di, dj = dom[i], dom[j]
         if di != dj:
@@ -455,7 +275,6 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
             for pidx in diff:
                 bnd[di].add((int(pidx), 1 if signs_c[i][pidx] else -1))
                 bnd[dj].add((int(pidx), 1 if signs_c[j][pidx] else -1))
-    cell_domain = {k: int(dom[v]) for k, v in cell_id.items()}
     domains: list[ViewingDomain] = []
     for r, i in dom_of_root.items():
         cells = np.flatnonzero(dom == i)
@@ -463,21 +282,7 @@ def build_aspect_graph(part: PartMesh, A: npt.ArrayLike, B: npt.ArrayLike, names
         domains.append(ViewingDomain(i, tuple(n for n, v in zip(nm, vis[r]) if v), cells.tolist(),
                                      sorted(bnd[i]), X[deepest]))
     domains.sort(key=lambda d: d.index)
-    g = AspectGraph(nm, planes, domains, sorted(adj), c, R, cell_domain, n_cells, space=bool(space))
-    if area_samples:
-        from planner.mvp import fibonacci_sphere
-        G = (np.random.default_rng(0).uniform(lo, hi, size=(area_samples, 3)) if space
-             else c + R * fibonacci_sphere(area_samples))
-        dg = g.domain_of(G)
-        for d in g.domains:
-            d.area_fraction = float(np.mean(dg == d.index))
-    seen = np.any(vis, axis=0)
-    if not seen.any():
-        raise AspectGraphError(f"no entity is visible from anywhere on the viewing sphere (radius {R:g} mm about "
-                               f"{np.round(c, 1).tolist()}): entities {', '.join(nm)} are hidden by the part "
-                               f"or lie inside it")
-    g.never_visible = tuple(n for n, s in zip(nm, seen) if not s)
-    return g
+    return domains, adj, dom
 
 
 def aspect_graph_from_recipe(recipe: Any, part: PartMesh | None = None, **kw: Any) -> AspectGraph:

@@ -216,7 +216,7 @@ def test_domain_directions_see_their_group(cube_graph):
 def test_every_cell_centre_sees_its_domain(recipe, stepped_graph):
     """Exhaustive over the arrangement: at the LP centre of every cell (its deepest point on the
     sphere) the exact 33-sample ray test gives the visible set of the cell's domain."""
-    from planner import aspect_graph as ag
+    from planner import aspect_arrangement as ag
     r = load_recipe(recipe)
     g = stepped_graph if recipe == STEPPED else aspect_graph_from_recipe(r)
     pm = mesh_from_recipe(r)
@@ -224,14 +224,14 @@ def test_every_cell_centre_sees_its_domain(recipe, stepped_graph):
     names = [e.name for e in r.entities]
     N = np.array([p.normal for p in g.planes])
     b = np.array([p.offset for p in g.planes])
-    P, _ = ag._arrangement_probes(N, b, g.centre, g.radius, 1e-6 * g.radius)
+    P, _ = ag.arrangement_probes(N, b, g.centre, g.radius, 1e-6 * g.radius)
     S = P @ N.T + b
     first: dict = {}
     for q, k in enumerate(r_.tobytes() for r_ in np.packbits(S > 0, axis=1)):
         first.setdefault(k, q)
     qs = np.array(list(first.values()))
     assert len(qs) == g.n_cells
-    X = ag._deepen(P[qs], S[qs] > 0, N, b, g.centre, g.radius, min_depth=np.inf)
+    X = ag.deepen(P[qs], S[qs] > 0, N, b, g.centre, g.radius, min_depth=np.inf)
     assert np.mean(np.abs(X @ N.T + b).min(axis=1) > 1e-3) > 0.99     # a few slivers stay thin
     vis = VisibilityModel(pm, A, B, names).visible(transform(np.broadcast_to(np.eye(3), (len(X), 3, 3)), -X),
                                                    n_samples=33)
