@@ -114,7 +114,7 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach):
 
 
 @njit(cache=True)
-def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan, work):
+def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work):
     """Integral over the inner angle of phi * P(|eps + kernel| <= dL) on [loy, hiy].
 
     When the displaced length varies much more than the kernel is wide, h is a near-step
@@ -122,6 +122,7 @@ def _inner(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, n_scan, work):
     between them contribute their exact Gaussian mass (h = 1 or 0), and only a
     neighbourhood of each crossing as wide as the kernel is integrated by Gauss-Legendre.
     """
+    sy, gly, glwy, n_scan = rules.sy, rules.gly, rules.glwy, rules.n_scan
     reach = w1 + w2 + 12.0 * sigK
     xs = work[0]
     gs = work[1]
@@ -288,7 +289,7 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk):
             if hiy <= loy:
                 continue
             Pin += wx * (ndtr(hiy / sy) - ndtr(loy / sy))
-            P += wx * _inner(V, loy, hiy, sy, rules.gly, rules.glwy, d, L, dL, sigK, w1, w2, rules.n_scan, work)
+            P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work)
     return P, Pin
 
 
