@@ -8,7 +8,9 @@ on disk); numpy's array temporaries made the same algorithm about 10x slower.
 
 The camera and the quadrature rules travel as records (:class:`Sensor`, :class:`Rules`,
 sensor_sides.Sides: numba NamedTuples); the per-node functions called thousands of times a
-pair (_eps, _h, _gl_piece) keep scalar arguments.
+pair (_eps, _h, _gl_piece) keep scalar arguments. The pieces split out of pair_probability and
+_outer for length are inlined by numba (``inline="always"``): as separate calls they cost
+1-2 % of the kernel's time.
 
 numba's on-disk cache is keyed on the defining file only (numba does not track a compiled
 function's callees in other files), and the compiled pair_probability embeds the functions
@@ -209,7 +211,7 @@ def _signature(V, loy, hiy, d, L, dL, n_scan):
         gprev = g
     return 2 * nr + first
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk):
     """Where the inner integrand's structure (:func:`_signature`) changes along the outer
     variable v in [va, vb]: a scan of ``rules.n_xs`` nodes, each change bisected
@@ -293,7 +295,7 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk):
     return P, Pin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clear_of_sides(pts, sensor, rules):
     """True when no endpoint can reach a sensor side within the integration window (a bound
     on the image motion under rotations of up to ``rules.window`` sigmas)."""
@@ -311,7 +313,7 @@ def _clear_of_sides(pts, sensor, rules):
     return clear
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _folded_probability(pts, d, L, dL, sigK, w1, w2, sx, sy, V):
     """When the rotations move the length by much less than the kernel is wide (a shop-floor
     arm): the length error's mean and variance over a 3 x 3 Gauss-Hermite stencil folded into
@@ -334,7 +336,7 @@ def _folded_probability(pts, d, L, dL, sigK, w1, w2, sx, sy, V):
     return False, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _outer_support(pts, sides, Wx, sx, V):
     """The dpsi range in which both endpoints can stay on the sensor at one dphi node -> (lo,
     hi), hi <= lo when empty. The horizontal sides at dtheta = 0 estimate it; with dphi != 0
