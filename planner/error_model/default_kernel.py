@@ -8,9 +8,11 @@ on disk); numpy's array temporaries made the same algorithm about 10x slower.
 
 The camera and the quadrature rules travel as records (:class:`Sensor`, :class:`Rules`,
 sensor_sides.Sides: numba NamedTuples); the per-node functions called thousands of times a
-pair (_eps, _h, _gl_piece) keep scalar arguments. The pieces split out of pair_probability and
-_outer for length are inlined by numba (``inline="always"``): as separate calls they cost
-1-2 % of the kernel's time.
+pair (_eps, _h, _gl_piece) keep scalar arguments. numba inlines (``inline="always"``)
+pair_probability and _outer into batch_probability, and the pieces split out of them for
+length: as separate calls taking the records they cost 1-2 % of the kernel's time on the
+full quadrature and 10 % on the fast path; inlined, the kernel is as fast as the one long
+function was (faster on the fast path), for about 1 s more of first compilation.
 
 numba's on-disk cache is keyed on the defining file only (numba does not track a compiled
 function's callees in other files), and the compiled pair_probability embeds the functions
@@ -246,7 +248,7 @@ def _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk):
     return nb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk):
     """int_lo^hi phi(ax/sx)/sx F(ax) d ax, F the inner integral -> (P, Pin) before the dphi
     weight.
@@ -383,7 +385,7 @@ def _outer_support(pts, sides, Wx, sx, V):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules):
     """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair.
 
