@@ -37,59 +37,32 @@ nothing is replayed.
 """
 from __future__ import annotations
 
-import contextlib
 import math
-import os as _os
-import signal as _signal
-import threading
 import time
 from collections import deque
 from typing import Any, Callable, Generator
 
 import numpy as np
 
-from common.transforms import pose_distance
-from controller import decision
 from controller.sequencer.messages import COMMANDS, Interrupted, Msg, StepFault, check_delay
 from controller.sequencer.packml import Command, IllegalCommand, PackMLMachine, State
+from controller.sequencer.device_steps import BAD_FRAME_CODES, DeviceSteps, check_frame  # noqa: F401 (re-exported)
+from controller.sequencer.operator_signals import (  # noqa: F401 (re-exported: moved out of this module)
+    OPERATOR_SIGNALS, OperatorSignals, _say, stop_on_sigint)
 from controller.sequencer.result_codes import ResultCode
-from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeout
 
 RC = ResultCode
-
-BAD_FRAME_CODES = frozenset({"black", "saturated", "format"})
 
 INTERRUPTIBLE_STEPS = frozenset({"move", "set_lens", "capture"})
 """Plan steps a second operator signal interrupts at once (they can block for their
 device's timeout); every other step (PLC, measure, decide) runs to its end first."""
-"""DeviceFault codes a camera backend uses when its own frame checks refuse a frame."""
 
 
 class EngineStateError(RuntimeError):
     """A plan was given to the engine outside the Execute state."""
 
 
-def check_frame(frame, black_level: float, min_std: float) -> None:
-    """Refuse an unusable frame (raises ValueError with the reason). Looks at a
-    1-in-4 subsample in each direction: cheap and enough to see black/flat."""
-    img = getattr(frame, "image", None)
-    if img is None:
-        raise ValueError("frame has no image")
-    img = np.asarray(img)
-    if img.ndim not in (2, 3) or img.shape[0] < 2 or img.shape[1] < 2:
-        raise ValueError(f"frame image has shape {img.shape}")
-    sub = img[::4, ::4].astype(np.float32, copy=False)
-    if not np.all(np.isfinite(sub)):
-        raise ValueError("frame has non-finite pixels")
-    mx = float(sub.max())
-    if mx <= black_level:
-        raise ValueError(f"black frame (max {mx:g} <= black level {black_level:g})")
-    sd = float(sub.std())
-    if sd < min_std:
-        raise ValueError(f"flat frame (pixel sd {sd:.3g} < {min_std:g})")
-
-
-class RunEngine:
+class RunEngine(DeviceSteps):
     def __init__(self, cell, *, measure: Callable | None = None,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
                  poll_s: float = 0.005, machine: PackMLMachine | None = None,
@@ -311,178 +284,6 @@ class RunEngine:
                 pass
         self._moved = []
 
-    def _mark_moved(self, dev) -> None:
-        if not any(d is dev for d in self._moved):
-            self._moved.append(dev)
-
-    # ------------------------------------------------------------------ recovery work
-    def _connect_all(self) -> None:
-        for name, code in (("robot", RC.FAULT_ROBOT_CONNECTION), ("lens", RC.FAULT_LENS),
-                           ("camera", RC.FAULT_CAMERA), ("plc", RC.FAULT_PLC)):
-            dev = getattr(self.cell, name)
-            try:
-                dev.connect()
-            except Exception as e:
-                raise StepFault(code, f"{name} connect failed: {e}", device=name) from e
-
-    def _clear_robot(self) -> None:
-        robot = self.cell.robot
-        try:
-            st = robot.state()
-            if st.protective_stop:
-                robot.recover()
-        except Exception as e:
-            raise StepFault(self._robot_code(e), f"robot recovery failed: {e}", device="robot") from e
-
-    def _init_lens(self) -> None:
-        """The lens start-up sequence, once after start and after every Clear or lens fault."""
-        if self.lens_ready:
-            return
-        try:
-            self.cell.lens.initialize()
-        except DeviceTimeout as e:
-            raise StepFault(RC.FAULT_LENS_TIMEOUT, f"lens initialisation: {e}", device="lens") from e
-        except Exception as e:
-            raise StepFault(RC.FAULT_LENS, f"lens initialisation: {e}", device="lens") from e
-        self.lens_ready = True
-
-    def _locate_arm(self) -> None:
-        robot = self.cell.robot
-        try:
-            self._check_robot_ready(robot.state())
-            self.arm_pose = np.asarray(robot.pose(), dtype=float)
-        except StepFault:
-            raise
-        except Exception as e:
-            raise StepFault(self._robot_code(e), f"cannot locate the arm: {e}", device="robot") from e
-
-    # ------------------------------------------------------------------ handlers
-    @staticmethod
-    def _check_robot_ready(st) -> None:
-        if not st.connected:
-            raise StepFault(RC.FAULT_ROBOT_CONNECTION, f"robot not connected (mode {st.mode})", device="robot")
-        if st.emergency_stop:
-            raise StepFault(RC.FAULT_EMERGENCY_STOP, "robot in emergency stop", device="robot")
-        if st.protective_stop:
-            raise StepFault(RC.FAULT_PROTECTIVE_STOP, "robot in protective stop", device="robot")
-
-    def _robot_code(self, e: BaseException) -> ResultCode:
-        if isinstance(e, DeviceConnectionError):
-            return RC.FAULT_ROBOT_CONNECTION
-        try:
-            st = self.cell.robot.state()
-        except Exception:
-            return RC.FAULT_ROBOT_CONNECTION
-        if not st.connected:
-            return RC.FAULT_ROBOT_CONNECTION
-        if st.emergency_stop:
-            return RC.FAULT_EMERGENCY_STOP
-        if st.protective_stop:
-            return RC.FAULT_PROTECTIVE_STOP
-        if isinstance(e, DeviceTimeout):
-            return RC.FAULT_ROBOT_TIMEOUT
-        return RC.FAULT_ROBOT
-
-    def _move(self, base_T_tcp, *, speed, acceleration, timeout, tol_mm, tol_rad):
-        robot = self.cell.robot
-        target = np.asarray(base_T_tcp, dtype=float)
-        try:
-            self._check_robot_ready(robot.state())
-            self.arm_pose = np.asarray(robot.pose(), dtype=float)     # where is it, before moving
-            self._mark_moved(robot)
-            reached = np.asarray(robot.move_to(target, speed, acceleration, timeout), dtype=float)
-        except StepFault:
-            raise
-        except Exception as e:
-            raise StepFault(self._robot_code(e), f"move failed: {e}", device="robot") from e
-        self.arm_pose = reached
-        dt, dr = pose_distance(target, reached)      # mm, rad
-        if not (dt <= tol_mm and dr <= tol_rad):
-            raise StepFault(RC.FAULT_POSE_VERIFY,
-                            f"reached pose off by {dt:.4f} mm / {dr:.5f} rad "
-                            f"(tolerance {tol_mm} mm / {tol_rad} rad)", device="robot")
-        return reached
-
-    def _set_lens(self, focus_counts, *, f_number, step, focus_tol, f_number_tol):
-        lens = self.cell.lens
-        self._mark_moved(lens)
-        try:
-            got = int(lens.set_focus(int(focus_counts)))
-            if abs(got - int(focus_counts)) > focus_tol:
-                raise StepFault(RC.FAULT_LENS, f"focus read back {got} counts, asked {focus_counts} "
-                                               f"(tolerance {focus_tol})", device="lens")
-            pos = lens.set_aperture(f_number=f_number) if f_number is not None else lens.set_aperture(step=step)
-        except StepFault:
-            raise
-        except DeviceTimeout as e:
-            raise StepFault(RC.FAULT_LENS_TIMEOUT, f"lens: {e}", device="lens") from e
-        except Exception as e:
-            raise StepFault(RC.FAULT_LENS, f"lens: {e}", device="lens") from e
-        if step is not None and pos.aperture_step != step:
-            raise StepFault(RC.FAULT_LENS, f"aperture read back step {pos.aperture_step}, asked {step}",
-                            device="lens")
-        if f_number is not None and abs(pos.f_number - f_number) > f_number_tol * f_number:
-            raise StepFault(RC.FAULT_LENS, f"aperture read back f/{pos.f_number:g}, asked f/{f_number:g}",
-                            device="lens")
-        return pos
-
-    def _capture(self, *, timeout, black_level, min_std):
-        try:
-            frame = self.cell.camera.capture(timeout)
-        except DeviceTimeout as e:
-            raise StepFault(RC.FAULT_CAMERA_TIMEOUT, f"camera: {e}", device="camera") from e
-        except DeviceError as e:
-            bad = getattr(e, "code", None) in BAD_FRAME_CODES     # the backend's own frame checks
-            raise StepFault(RC.FAULT_BAD_FRAME if bad else RC.FAULT_CAMERA, f"camera: {e}",
-                            device="camera") from e
-        except Exception as e:
-            raise StepFault(RC.FAULT_CAMERA, f"camera: {e}", device="camera") from e
-        try:
-            check_frame(frame, black_level, min_std)
-        except ValueError as e:
-            raise StepFault(RC.FAULT_BAD_FRAME, str(e), device="camera") from e
-        return frame
-
-    def _measure(self, frame, setting):
-        if self.measure is None:
-            raise StepFault(RC.FAULT_INTERNAL, "no measure routine given to the engine")
-        try:
-            out = self.measure(frame, setting)
-            if isinstance(out, (list, tuple)):
-                out = {m.entity: m for m in out}
-            if not isinstance(out, dict):
-                raise TypeError(f"measure returned {type(out).__name__}, not a dict")
-            return out
-        except Exception as e:
-            raise StepFault(RC.FAULT_MEASUREMENT, f"measure: {type(e).__name__}: {e}") from e
-
-    def _decide(self, measured_mm, spec, error):
-        dist = getattr(error, "distribution", error)
-        return decision.decide(measured_mm, spec.nominal_mm, spec.tolerance_mm, spec.threshold, dist)
-
-    def _plc_call(self, fn, *args):
-        try:
-            return fn(*args)
-        except DeviceTimeout as e:
-            raise StepFault(RC.FAULT_PLC_TIMEOUT, f"plc: {e}", device="plc") from e
-        except Exception as e:
-            raise StepFault(RC.FAULT_PLC, f"plc: {e}", device="plc") from e
-
-    def _clear_plc_outputs(self) -> None:
-        if self.plc_rest_outputs:
-            self._write(self.plc_rest_outputs)
-
-    def _read(self, signal):
-        return self._plc_call(self.cell.plc.read, signal)
-
-    def _read_many(self, signals):
-        return self._plc_call(self.cell.plc.read_many, list(signals))
-
-    def _write(self, values: dict):
-        plc = self.cell.plc
-        for name, value in values.items():
-            self._plc_call(plc.write, name, value)
-
     def _wait_signal(self, conditions: dict, *, timeout, on_timeout, or_differs=None, also=None):
         plc = self.cell.plc
         deadline = self.clock() + timeout
@@ -546,84 +347,3 @@ def _signal_equal(value, wanted) -> bool:
     if isinstance(wanted, bool):
         return bool(value) == wanted
     return value == wanted
-
-
-OPERATOR_SIGNALS = tuple(getattr(_signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(_signal, n))
-
-
-def _say(text: str) -> None:
-    """Write to stderr from a signal handler: unbuffered (a buffered print there can
-    re-enter a print the main thread was in) and never raising (a hung-up terminal)."""
-    try:
-        _os.write(2, (text + "\n").encode("utf-8", "replace"))
-    except OSError:
-        pass
-
-
-class OperatorSignals:
-    """SIGINT (Ctrl-C), SIGTERM and SIGHUP while ``viper run`` runs (a context manager,
-    main thread only; elsewhere it does nothing). All three mean the same.
-
-    - No engine attached (set-up: loading, planning, connecting the store; nothing has
-      moved): the signal raises KeyboardInterrupt at once.
-    - Engine attached: the first signal is a clean Stop (:meth:`RunEngine.shutdown`):
-      the part in progress is rejected ``STOPPED_OPERATOR``, its row finalised, the PLC
-      told; state Stopped. The second and later are an Abort; inside a blocking device
-      step (:attr:`RunEngine.step`) they raise KeyboardInterrupt there (the engine stops
-      what moved; the row stays in progress for the next start to recover).
-    - Detached (:meth:`detach`, the run is over and cleaning up): noted, ignored.
-    ``received``: the signal names, in order."""
-
-    def __init__(self, engine: "RunEngine | None" = None, *, signals=OPERATOR_SIGNALS, say=_say):
-        self.engine = engine
-        self.signals = tuple(signals)
-        self.say = say
-        self.received: list[str] = []
-        self.detached = False
-        self._old: dict = {}
-
-    def attach(self, engine: "RunEngine") -> None:
-        self.engine = engine
-
-    def detach(self) -> None:
-        self.engine, self.detached = None, True
-
-    def __enter__(self) -> "OperatorSignals":
-        if threading.current_thread() is threading.main_thread():
-            for s in self.signals:
-                self._old[s] = _signal.signal(s, self._handle)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for s, old in self._old.items():
-            _signal.signal(s, old)
-        self._old = {}
-
-    def _handle(self, signum, frame) -> None:
-        name = _signal.Signals(signum).name
-        self.received.append(name)
-        eng = self.engine
-        if eng is None:
-            if self.detached:
-                self.say(f"viper: {name}: the run is already ending")
-                return
-            raise KeyboardInterrupt(name)
-        if len(self.received) == 1:
-            eng.shutdown(Command.STOP)
-            self.say(f"viper: {name}: stopping (the part in progress is rejected and reported to the PLC); "
-                     f"send it again to abort")
-            return
-        eng.shutdown(Command.ABORT)
-        step = eng.step
-        if step is not None:
-            self.say(f"viper: {name} again: aborting now, during {step}; the part in progress is left for "
-                     f"the next start, which rejects it and tells the PLC")
-            raise KeyboardInterrupt(name)
-        self.say(f"viper: {name} again: aborting (the part in progress is rejected and reported to the PLC)")
-
-
-@contextlib.contextmanager
-def stop_on_sigint(engine: RunEngine):
-    """Ctrl-C as :class:`OperatorSignals` handles it (SIGINT only): a clean Stop, then Abort."""
-    with OperatorSignals(engine, signals=(_signal.SIGINT,)) as sig:
-        yield sig
