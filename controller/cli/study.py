@@ -95,29 +95,44 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
 
 
 def run(args) -> int:
+    if args.repeats < 2:
+        raise ValueError(f"--repeats: a study needs at least 2 repeats, got {args.repeats}")
+    ctx = _checked_inputs(args)
+    cells, failed_looks = _measure(args, ctx)
+    if cells is None:
+        return 1
+    fits, block_settings = _fits(ctx.plan, cells)
+    if not block_settings:
+        print("viper: no entity had two usable looks: nothing certified, the plan was not changed", file=sys.stderr)
+        return 1
+    block = {"kind": ctx.kind, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+             "n": int(args.repeats), "cell": str(ctx.cell_path), "cell_name": ctx.cell_cfg.name, "certifies": "",
+             "settings": block_settings}
+    if ctx.virtual:
+        block["seed"] = int(ctx.seed)
+    else:
+        block["reference"] = {k: float(v) for k, v in ctx.masters.items()}
+    out = Path(args.output) if args.output else ctx.plan_path
+    digest = certify_plan_file(ctx.plan_path, out, block)
+    _print_results(args, ctx, fits, failed_looks, out, digest)
+    return 0
+
+
+def _checked_inputs(args) -> SimpleNamespace:
+    """Recipe, cell and plan, refused before motion through viper run's gate (another camera,
+    another cell geometry, another recipe: digest, entities, tolerances; set-points outside
+    the cell), and the study's kind: virtual on the sim cell, type-1 with --master."""
     from controller.cli import run as run_cmd
-    from controller.measure import study as st
-    from controller.measure.engine import make_measure
     from controller.plan_checks import check_camera, check_plan
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
-    from controller.sequencer.cycle import CycleConfig
-    from controller.sequencer.engine import RunEngine
-    from controller.sequencer.study import StudyAborted, length_or_nan, study
     from drivers.cell_config import load_cell_config
-    from drivers.factory import build_cell
-    from planner.geometry import matrix_from_pose6
-    from planner.mesh import mesh_from_recipe
 
-    if args.repeats < 2:
-        raise ValueError(f"--repeats: a study needs at least 2 repeats, got {args.repeats}")
     recipe = load_recipe(args.recipe)
     cell_path = run_cmd._cell_path(args)
     cell_cfg = load_cell_config(cell_path)
     plan_path = Path(args.plan)
     plan = Plan.load(plan_path)
-    # refused before motion, through viper run's gate: another camera, another cell geometry,
-    # another recipe (digest, entities, tolerances), set-points outside the cell
     check_camera(recipe, cell_cfg)
     run_cmd._check_plan_cell(plan, cell_cfg, str(plan_path))
     plan = check_plan(plan, recipe, cell_cfg, str(plan_path))
@@ -131,14 +146,30 @@ def run(args) -> int:
             raise ValueError(f"--master: a type-1 study on a real cell needs the master part's length of every "
                              f"entity; missing {', '.join(missing)}. Nothing was moved.")
     seed = recipe.planner.seed if args.seed is None else args.seed
+    return SimpleNamespace(recipe=recipe, cell_path=cell_path, cell_cfg=cell_cfg, plan_path=plan_path, plan=plan,
+                           virtual=virtual, masters=masters, seed=seed, kind="virtual" if virtual else "type1")
 
+
+def _measure(args, ctx):
+    """The looks of the study on the cell -> ({(setting, entity): Cell}, failed looks), or
+    (None, n) when the study stopped (said on stderr; the plan is not changed)."""
+    from controller.cli import run as run_cmd
+    from controller.measure import study as st
+    from controller.measure.engine import make_measure
+    from controller.sequencer.cycle import CycleConfig
+    from controller.sequencer.engine import RunEngine
+    from controller.sequencer.study import StudyAborted, length_or_nan, study
+    from drivers.factory import build_cell
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    recipe, cell_cfg, plan = ctx.recipe, ctx.cell_cfg, ctx.plan
     cell = build_cell(cell_cfg)
     calibration = cell_cfg.lens.calibration
     supply = None
-    parts = args.repeats if virtual else 1
-    if virtual:
-        ns = SimpleNamespace(parts=parts, scale_sd=args.scale_sd)
-        supply = run_cmd._wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, ns)
+    if ctx.virtual:
+        ns = SimpleNamespace(parts=args.repeats, scale_sd=args.scale_sd)
+        supply = run_cmd._wire_sim_cell(cell, cell_cfg, recipe, calibration, ctx.seed, ns)
     measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
                            matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                            matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
@@ -149,7 +180,7 @@ def run(args) -> int:
     failed_looks = [0]
 
     def on_look(r, pid, setting, look, results):
-        truth = supply.true_lengths(int(pid)) if supply is not None else masters
+        truth = supply.true_lengths(int(pid)) if supply is not None else ctx.masters
         for name in setting.entities:
             length = length_or_nan(results.get(name) if isinstance(results, dict) else None)
             failed_looks[0] += not math.isfinite(length)
@@ -159,24 +190,30 @@ def run(args) -> int:
     def on_repeat(r):
         print(f"study: repeat {r + 1}/{args.repeats} done", file=sys.stderr, flush=True)
 
-    kind = "virtual" if virtual else "type1"
-    print(f"study ({kind}) of {plan_path} on {cell_cfg.name}: {args.repeats} repeats x {len(plan.settings)} "
-          f"settings x 3 looks", file=sys.stderr, flush=True)
+    print(f"study ({ctx.kind}) of {ctx.plan_path} on {cell_cfg.name}: {args.repeats} repeats x "
+          f"{len(plan.settings)} settings x 3 looks", file=sys.stderr, flush=True)
     engine = RunEngine(cell, measure=measure)
     try:
         engine.to_execute()
-        engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=virtual, on_look=on_look,
+        engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=ctx.virtual, on_look=on_look,
                          on_repeat=on_repeat, clock=engine.clock))
         engine.complete_execute("gauge study done")
     except StudyAborted as e:
         print(f"viper: study stopped: {e}; the plan was not changed", file=sys.stderr)
-        return 1
+        return None, failed_looks[0]
     except Exception as e:           # a device fault: the engine stopped the cell
         reason = getattr(e, "reason", None) or str(e)
         print(f"viper: study stopped by a fault: {reason}; the plan was not changed", file=sys.stderr)
-        return 1
+        return None, failed_looks[0]
     finally:
         cell.close()
+    return cells, failed_looks[0]
+
+
+def _fits(plan, cells):
+    """Each (setting, entity) fitted (controller.measure.study.fit_cell) -> (fits, the
+    certification block's settings: the certified entities of every setting)."""
+    from controller.measure import study as st
 
     fits = {}
     block_settings = []
@@ -190,19 +227,13 @@ def run(args) -> int:
                 ents[name] = f["certified"]
         if ents:
             block_settings.append({"index": s.index, "entities": ents})
-    if not block_settings:
-        print("viper: no entity had two usable looks: nothing certified, the plan was not changed", file=sys.stderr)
-        return 1
-    block = {"kind": kind, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-             "n": int(args.repeats), "cell": str(cell_path), "cell_name": cell_cfg.name, "certifies": "",
-             "settings": block_settings}
-    if virtual:
-        block["seed"] = int(seed)
-    else:
-        block["reference"] = {k: float(v) for k, v in masters.items()}
-    out = Path(args.output) if args.output else plan_path
-    digest = certify_plan_file(plan_path, out, block)
+    return fits, block_settings
 
+
+def _print_results(args, ctx, fits, failed_looks, out, digest) -> None:
+    """Per entity at its best setting: planned vs observed sd, ratio, bias, Cg/Cgk, normality;
+    as a table or (--json) the issue-13 keys."""
+    plan, kind = ctx.plan, ctx.kind
     per_entity = {}
     for name in plan.entities:
         best = plan.candidates(name)[0]
@@ -213,24 +244,23 @@ def run(args) -> int:
         per_entity[name]["certified_sd_mm"] = _clean((f["certified"] or {}).get("sd_mm"))
     uncertified = [f"{n}@{i}" for (i, n), f in fits.items() if f["certified"] is None]
     if args.json:
-        print(json.dumps({"plan": str(out), "plan_digest": digest, "kind": kind, "cell": cell_cfg.name,
-                          "repeats": args.repeats, "failed_looks": failed_looks[0], "uncertified": uncertified,
+        print(json.dumps({"plan": str(out), "plan_digest": digest, "kind": kind, "cell": ctx.cell_cfg.name,
+                          "repeats": args.repeats, "failed_looks": failed_looks, "uncertified": uncertified,
                           "entities": per_entity,
                           "settings": [{"index": i, "entity": n, **{k: _clean(v) for k, v in f.items()
                                                                      if k != "certified"}}
                                        for (i, n), f in fits.items()]}, indent=1))
-    else:
-        print(f"{'entity':12} {'set':>3} {'n':>3} {'planned sd':>11} {'observed sd':>12} {'ratio':>6} "
-              f"{'bias':>9} {'Cg':>6} {'Cgk':>6} {'SW p':>6} {'certified sd':>13}")
-        for name, ent in per_entity.items():
-            print(f"{name:12} {ent['setting']:>3} {ent['n']:>3} {_num(ent['planned_sd_mm'], 11, 5)} "
-                  f"{_num(ent['observed_sd_mm'], 12, 5)} {_num(ent['ratio'], 6, 2)} {_num(ent['bias_mm'], 9, 5)} "
-                  f"{_num(ent['cg'], 6, 2)} {_num(ent['cgk'], 6, 2)} {_num(ent['gof_p'], 6, 2)} "
-                  f"{_num(ent['certified_sd_mm'], 13, 5)}")
-        if uncertified:
-            print(f"not certified (too few usable looks): {', '.join(uncertified)}")
-        print(f"certified ({kind}, n {args.repeats}) -> {out} ({digest})")
-    return 0
+        return
+    print(f"{'entity':12} {'set':>3} {'n':>3} {'planned sd':>11} {'observed sd':>12} {'ratio':>6} "
+          f"{'bias':>9} {'Cg':>6} {'Cgk':>6} {'SW p':>6} {'certified sd':>13}")
+    for name, ent in per_entity.items():
+        print(f"{name:12} {ent['setting']:>3} {ent['n']:>3} {_num(ent['planned_sd_mm'], 11, 5)} "
+              f"{_num(ent['observed_sd_mm'], 12, 5)} {_num(ent['ratio'], 6, 2)} {_num(ent['bias_mm'], 9, 5)} "
+              f"{_num(ent['cg'], 6, 2)} {_num(ent['cgk'], 6, 2)} {_num(ent['gof_p'], 6, 2)} "
+              f"{_num(ent['certified_sd_mm'], 13, 5)}")
+    if uncertified:
+        print(f"not certified (too few usable looks): {', '.join(uncertified)}")
+    print(f"certified ({kind}, n {args.repeats}) -> {out} ({digest})")
 
 
 def _clean(v):
