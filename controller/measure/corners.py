@@ -7,7 +7,8 @@ gets, as candidate adjacent edges, the mesh's feature edges leaving it (dihedral
 ``min_angle_deg``), kept only where they are visible from the planned pose: at least one
 of the edge's two faces faces the camera, and the part of the edge next to the corner is not
 occluded (ray cast from the camera centre). Each candidate is cut to its visible, in-image
-prefix from the corner.
+prefix from the corner, and that to where the surfaces seen beside it stay those seen near
+the corner (its contrast, and so the line fitted to it, would change beyond).
 
 ``feature_edges(mesh, min_angle_deg=20)`` -> (E (m, 2) vertex indices, N1 (m, 3), N2 (m, 3)).
 ``adjacent_candidates(part, entities, cam_T_part, K, shape)`` -> {name: ((cands1, cands2),
@@ -42,17 +43,20 @@ def _project(K, T, X):
 
 def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: float = 20.0,
                         collinear_deg: float = 5.0, n_samples: int = 12, min_len_px: float = 10.0,
-                        margin_px: float = 5.0) -> dict:
+                        margin_px: float = 5.0, beside_px: float = 4.0) -> dict:
     """Visible adjacent feature edges at every entity endpoint.
 
     part: planner.mesh.PartMesh (occlusion by ray casting) in the part frame.
     entities: [(name, A (3,), B (3,))]; cam_T_part (4, 4) the planned pose; K (3, 3);
     shape (H, W) of the image. Returns {name: ((far points (x, y) at A, at B), (off_A, off_B))}.
     A candidate whose visible, in-image prefix from the corner is shorter than
-    ``min_len_px`` is dropped (too short to fit a line to).
+    ``min_len_px`` is dropped (too short to fit a line to). The prefix also ends where the
+    surface seen beside the edge (``beside_px`` either side of it in the image) changes
+    (_same_surroundings).
     """
     mesh = part.mesh
     V = np.asarray(mesh.vertices, float)
+    labels = _surface_labels(mesh)
     E, N1, N2 = feature_edges(mesh, min_angle_deg)
     T = np.asarray(cam_T_part, float)
     K = np.asarray(K, float)
@@ -100,6 +104,9 @@ def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: 
                 if not ok[0]:
                     continue
                 m = len(ok) if ok.all() else int(np.argmin(ok))   # visible prefix
+                m = _same_surroundings(part, o, T, K, uv[:m], uv0[0], labels, beside_px, 2.0 * min_len_px, m)
+                if m == 0:
+                    continue
                 if np.hypot(*(uv[m - 1] - uv0[0])) < min_len_px:
                     continue
                 cands.append((float(uv[m - 1, 0]), float(uv[m - 1, 1])))
@@ -107,3 +114,47 @@ def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: 
             offs.append(off)
         out[name] = ((res[0], res[1]), (offs[0], offs[1]))
     return out
+
+
+def _surface_labels(mesh) -> np.ndarray:
+    """(F,) a label per triangle: its facet (coplanar neighbours share one), else its own."""
+    lab = np.arange(len(mesh.faces)) + len(mesh.facets)
+    for i, fc in enumerate(mesh.facets):
+        lab[fc] = i
+    return lab
+
+
+def _same_surroundings(part, o, T, K, uv, uv0, labels, beside_px: float, near_px: float, m: int) -> int:
+    """How many of the prefix samples ``uv`` (m, 2) along an adjacent edge, from its corner
+    ``uv0``, see the same surfaces beside the edge as near the corner: the first triangle (or
+    nothing) hit by the rays through the image points ``beside_px`` either side of the edge.
+    Where they change, the edge's contrast changes (its step model no longer fits), so the
+    line fit that makes the corner stops there. The stepped block from directly above its
+    riser: beside the top face's edge is the floor (a silhouette, 118 DN) for the first 84 px
+    from e1's far corner, then the lower top face (one shade, the riser a 1-px dark sliver);
+    fitted over both, the adjacent line tilted and the corner came out 0.8-1.8 px off.
+    Samples nearer the corner than ``near_px`` (twice the shortest line fitted) are kept
+    and do not set the reference: there the rays beside the edge fall on the surfaces around
+    the corner (the pocket block's top_front: another face for the first 8 px of the block's
+    vertical edge, which the corner needs)."""
+    if m < 2:
+        return m
+    w = uv[m - 1] - uv0
+    if np.hypot(*w) < 1e-9:
+        return m
+    nrm = np.array([-w[1], w[0]]) / np.hypot(*w)
+    dist = np.hypot(*(uv - uv0).T)
+    r0 = max(2.0 * beside_px, near_px)
+    ref = int(np.argmax(dist >= r0)) if np.any(dist >= r0) else m
+    if ref >= m - 1:
+        return m
+    pts = np.concatenate([uv[ref:] + beside_px * nrm, uv[ref:] - beside_px * nrm])
+    ray_c = np.column_stack([(pts - K[:2, 2]) / [K[0, 0], K[1, 1]], np.ones(len(pts))])
+    dirs = ray_c @ T[:3, :3]                             # camera -> part frame (R^T d)
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    tri = np.asarray(part.mesh.ray.intersects_first(np.repeat(o[None], len(pts), 0), dirs))
+    lab = np.where(tri >= 0, labels[np.clip(tri, 0, None)], -1)
+    n = len(uv) - ref
+    side = np.stack([lab[:n], lab[n:]], 1)
+    diff = np.any(side != side[0], axis=1)
+    return m if not diff.any() else ref + int(np.argmax(diff))

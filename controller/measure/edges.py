@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.measure.fit import intersect, line_frame, line_from_points
+from controller.measure.fit import line_frame, line_from_points
 from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, propagate_corner,
-                                      t_in_frame)
+                                      response_near, t_in_frame)
 from controller.measure.records import EntityMeasurement
 from controller.measure.targets import EdgeTarget, MeasureInputError, MeasureOptions, targets_from_cad
 
@@ -247,7 +247,7 @@ class _Measurement:
             if float(np.hypot(*(lines[j].q - lines[j].p))) * sin_a < opt.min_corner_leverage_px:
                 info["weak"] += 1             # too short a stretch of too oblique an edge
                 continue
-            if not self._reaches_corner(lines[j], fi):
+            if not response_near(lines[j], fi, opt.end_valid_fraction):
                 info["unseen"] += 1           # no edge response near the corner: extrapolated
                 continue
             hit = self.corner_cache.get((i, j))
@@ -260,27 +260,6 @@ class _Measurement:
                     continue
                 found.append((hit[2], hit[3], j))
         return found
-
-    def _reaches_corner(self, adj: Line, fi) -> bool:
-        """Whether the adjacent edge's response is present next to its corner with the entity
-        line (fit ``fi``): of its fine-pass stations, the 10 % nearest the corner (at least 3)
-        must be at least ``end_valid_fraction`` strong, the test an entity's own endpoints get
-        (_check_occlusion). An adjacent edge seen only away from the corner gives a corner by
-        extrapolation from where it was seen, and the edge there need not be the one that
-        reaches the corner: the stepped block's riser, seen edge-on from above, is a 1-px dark
-        sliver between two faces of one shade along most of the top face's edge and a
-        silhouette only near its ends; the step fitted to the sliver missed the silhouette
-        next to the corner and put the corner 1.8 px beyond it. No fine pass yet: True."""
-        st, fj = adj.stations, adj.fit
-        if st is None or st[0].size < 6 or fj is None:
-            return True
-        ts, strong = st
-        P = intersect((fi.params[0], fi.params[1]), (fj.params[0], fj.params[1]))[0]
-        if not np.all(np.isfinite(P)):
-            return True
-        tP = float(line_frame(adj.t_frame[0])[1] @ P)          # the stations' arc positions are on t_frame
-        near = np.argsort(np.abs(ts - tP))[:max(3, int(0.1 * ts.size))]
-        return bool(strong[near].mean() >= self.opt.end_valid_fraction)
 
     def extent_trusted(self, tg, k):
         """The extent model is unbiased only where the visible adjacent edges meet the entity at

@@ -164,6 +164,28 @@ def propagate_corner(l1: EdgeFit, l2: EdgeFit):
     return P, J @ C @ J.T, J
 
 
+def response_near(adj: Line, fi: EdgeFit, end_valid_fraction: float) -> bool:
+    """Whether the adjacent edge ``adj`` has edge response next to its corner with the line of
+    fit ``fi``: of its fine-pass stations, the 10 % nearest the corner (at least 3) must be
+    at least ``end_valid_fraction`` strong, the test an entity's own endpoints get
+    (edges._check_occlusion). An adjacent edge seen only away from the corner gives a corner
+    by extrapolation from where it was seen, and the edge there need not be the one that
+    reaches the corner: the stepped block's riser, seen edge-on from above, is a 1-px dark
+    sliver between two faces of one shade along most of the top face's edge and a
+    silhouette only near its ends; the step fitted to the sliver missed the silhouette next
+    to the corner and put the corner 1.8 px beyond it. No fine pass yet (no stations): True."""
+    st, fj = adj.stations, adj.fit
+    if st is None or st[0].size < 6 or fj is None:
+        return True
+    ts, strong = st
+    P = intersect((fi.params[0], fi.params[1]), (fj.params[0], fj.params[1]))[0]
+    if not np.all(np.isfinite(P)):
+        return True
+    tP = float(line_frame(adj.t_frame[0])[1] @ P)          # the stations' arc positions are on t_frame
+    near = np.argsort(np.abs(ts - tP))[:max(3, int(0.1 * ts.size))]
+    return bool(strong[near].mean() >= end_valid_fraction)
+
+
 def extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
     """Where the edge response along the fitted line falls to half its plateau, near t_pred.
     sign=+1: the edge lies at t < t_end (endpoint 2); -1: at t > t_end (endpoint 1)."""
