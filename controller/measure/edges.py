@@ -32,7 +32,7 @@ import numpy as np
 
 from controller.measure.fit import line_frame, line_from_points
 from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, propagate_corner,
-                                      t_in_frame)
+                                      response_near, t_in_frame)
 from controller.measure.records import EntityMeasurement
 from controller.measure.targets import EdgeTarget, MeasureInputError, MeasureOptions, targets_from_cad
 
@@ -204,7 +204,8 @@ class _Measurement:
         opt, lines = self.opt, self.lines
         i = self.ent_line[tg.name]
         js = self.adj_line.get((tg.name, k), [])
-        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "faint": 0, "spread_px": 0.0, "reason": ""}
+        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "faint": 0, "unseen": 0, "spread_px": 0.0,
+                "reason": ""}
         if lines[i].fit is None:
             return None, None, info
         found = self._corner_candidates(tg, k, i, js, info)
@@ -245,6 +246,9 @@ class _Measurement:
                 continue
             if float(np.hypot(*(lines[j].q - lines[j].p))) * sin_a < opt.min_corner_leverage_px:
                 info["weak"] += 1             # too short a stretch of too oblique an edge
+                continue
+            if not response_near(lines[j], fi, opt.end_valid_fraction):
+                info["unseen"] += 1           # no edge response near the corner: extrapolated
                 continue
             hit = self.corner_cache.get((i, j))
             if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
@@ -390,7 +394,9 @@ class _Measurement:
                    "the adjacent edges found are too faint for a corner"
                    if info["faint"] else
                    "the adjacent edges found cross the line far from the prediction"
-                   if info["far"] else "no adjacent edge found for a corner")
+                   if info["far"] else
+                   "the adjacent edges found show no edge response next to the corner"
+                   if info["unseen"] else "no adjacent edge found for a corner")
             if not ok_ext:
                 reasons.append(f"endpoint {k}: {why}, and the extent model is biased at this "
                                f"corner ({off:.0f} deg from square)")
