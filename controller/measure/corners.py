@@ -157,4 +157,17 @@ def _same_surroundings(part, o, T, K, uv, uv0, labels, beside_px: float, near_px
     n = len(uv) - ref
     side = np.stack([lab[:n], lab[n:]], 1)
     diff = np.any(side != side[0], axis=1)
-    return m if not diff.any() else ref + int(np.argmax(diff))
+    if not diff.any():
+        return m
+    cut = ref + int(np.argmax(diff))
+    # a cut that leaves less than KEEP_MIN_PX of line keeps the whole prefix (as before the
+    # check): the samples are geometric, so the cut lands far inside the change, and a line
+    # that short makes no corner at all (the moving-bar plan's rim_back: 331 px cut to 25 px
+    # where the far side passes from the pocket wall to its floor, and the corner, right
+    # before, was lost: tests/unit/test_plan_window.py)
+    if np.hypot(*(uv[cut - 1] - uv0)) < KEEP_MIN_PX:
+        return m
+    return cut
+
+
+KEEP_MIN_PX = 40.0
