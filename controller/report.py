@@ -108,6 +108,26 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
     for p in parts:
         id_count[p["part_id"]] = id_count.get(p["part_id"], 0) + 1
     part_of = {p["id"]: p for p in parts}
+    finals = _primary_records(ms)
+    modes = _remeasure_modes(ms)
+    entities: dict[str, Any] = {}
+    for name, rows in finals.items():
+        type1_of = {r["id"]: part_of[r["part_row"]]["part_id"] for r in rows
+                    if id_count[part_of[r["part_row"]]["part_id"]] >= type1_min}
+        entities[name] = _entity_figures(rows, type1_of, references.get(name), alpha, max_remeasure)
+        entities[name]["remeasure_modes"] = modes.get(name, {})
+    summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
+                   by_result_code=by_code, since=since,
+                   first_start=parts[0]["started_at"] if parts else None,
+                   last_start=parts[-1]["started_at"] if parts else None,
+                   type1_min=type1_min, alpha=alpha, max_remeasure_assumed=max_remeasure,
+                   entities=entities)
+    return Report(summary, parts, ms, finals)
+
+
+def _primary_records(ms) -> dict[str, list[dict]]:
+    """entity -> each part's primary measurement (the first record of the part and entity,
+    the best setting's, attempt 0, ok), in measurement order."""
     finals: dict[str, list[dict]] = {}
     seen: set[tuple[int, str]] = set()
     for m in ms:                      # ordered by id: the first record is the best setting's
@@ -117,70 +137,77 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
         seen.add(key)
         if m["attempt"] == 0 and m["ok"] and m["length_mm"] is not None:
             finals.setdefault(m["entity"], []).append(m)
-    modes: dict[str, dict[str, int]] = {}          # entity -> re-measure mode -> looks
+    return finals
+
+
+def _remeasure_modes(ms) -> dict[str, dict[str, int]]:
+    """entity -> re-measure mode -> looks (the cycle rule's notes on repeated looks)."""
+    modes: dict[str, dict[str, int]] = {}
     for m in ms:
         note = (m.get("quality") or {}).get("remeasure") if isinstance(m.get("quality"), dict) else None
         if note:                                   # a repeated look at a setting (cycle rule)
             modes.setdefault(m["entity"], {}).setdefault(note["mode"], 0)
             modes[m["entity"]][note["mode"]] += 1
-    entities: dict[str, Any] = {}
-    for name, rows in finals.items():
-        nominal, tol = rows[-1]["nominal_mm"], rows[-1]["tolerance_mm"]
-        lsl, usl = nominal - tol, nominal + tol
-        x = np.array([r["length_mm"] for r in rows])
-        planned_sd = float(np.sqrt(np.mean([(r["planned_sd_mm"] or 0.0) ** 2 for r in rows])))
-        planned_mean = float(np.mean([r["planned_mean_mm"] or 0.0 for r in rows]))
-        groups: dict[str, list[float]] = {}
-        prod: list[float] = []
-        for r in rows:
-            pid = part_of[r["part_row"]]["part_id"]
-            if id_count[pid] >= type1_min:
-                groups.setdefault(pid, []).append(r["length_mm"])
-            else:
-                prod.append(r["length_mm"])
-        ref = references.get(name)
-        type1 = {}
-        for pid, vals in groups.items():
-            g = gauge_type1(vals, tol, nominal if ref is None else ref)
-            g["reference_mm"] = nominal if ref is None else ref
-            g["reference_is_nominal"] = ref is None
-            g["vs_planned"] = scatter_vs_planned(vals, planned_sd, alpha)
-            if ref is not None and planned_sd > 0:
-                z = (np.mean(vals) - ref - planned_mean) / (planned_sd / math.sqrt(len(vals)))
-                g["bias_mm"] = float(np.mean(vals) - ref)
-                g["bias_z"] = float(z)
-                g["bias_flag"] = bool(abs(z) > 3)
-            type1[pid] = g
-        prod_x = np.array(prod)
-        cap = process_capability(prod_x, lsl, usl)
-        prod_vs = scatter_vs_planned(prod_x, planned_sd, alpha, two_sided=False)
-        risks = None
-        if prod_x.size >= 3 and planned_sd > 0:
-            process_sd = math.sqrt(max(cap["sd"] ** 2 - planned_sd ** 2, (planned_sd * 1e-3) ** 2))
-            try:
-                rr = decision.rule_risks(nominal, tol, rows[-1]["threshold"],
-                                         decision.Gaussian(cap["mean"], process_sd),
-                                         decision.Gaussian(planned_mean, planned_sd),
-                                         max_remeasure=max_remeasure)
-                risks = rr.as_dict() | {"process_mean_mm": cap["mean"], "process_sd_mm": process_sd}
-            except ValueError as e:
-                risks = {"error": str(e)}
-        drift = any(g["vs_planned"]["flag"] or g.get("bias_flag", False) for g in type1.values()) \
-            or prod_vs["flag"]
-        entities[name] = dict(
-            nominal_mm=nominal, tolerance_mm=tol, lsl_mm=lsl, usl_mm=usl, threshold=rows[-1]["threshold"],
-            n=int(x.size), mean_mm=float(x.mean()), sd_mm=_sd(x),
-            n_out_of_tolerance_measured=int(np.sum((x < lsl) | (x > usl))),
-            planned_mean_mm=planned_mean, planned_sd_mm=planned_sd,
-            type1=type1, production=cap, production_vs_planned=prod_vs, drift_flag=bool(drift),
-            risks=risks, remeasure_modes=modes.get(name, {}))
-    summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
-                   by_result_code=by_code, since=since,
-                   first_start=parts[0]["started_at"] if parts else None,
-                   last_start=parts[-1]["started_at"] if parts else None,
-                   type1_min=type1_min, alpha=alpha, max_remeasure_assumed=max_remeasure,
-                   entities=entities)
-    return Report(summary, parts, ms, finals)
+    return modes
+
+
+def _entity_figures(rows, type1_of: dict, ref, alpha: float, max_remeasure: int) -> dict:
+    """One entity's figures from its primary records: type-1 groups (``type1_of``: record id ->
+    part id, for the part ids measured often enough), production capability, planned vs
+    observed, the rule's risks, the drift flag."""
+    nominal, tol = rows[-1]["nominal_mm"], rows[-1]["tolerance_mm"]
+    lsl, usl = nominal - tol, nominal + tol
+    x = np.array([r["length_mm"] for r in rows])
+    planned_sd = float(np.sqrt(np.mean([(r["planned_sd_mm"] or 0.0) ** 2 for r in rows])))
+    planned_mean = float(np.mean([r["planned_mean_mm"] or 0.0 for r in rows]))
+    groups: dict[str, list[float]] = {}
+    prod: list[float] = []
+    for r in rows:
+        if r["id"] in type1_of:
+            groups.setdefault(type1_of[r["id"]], []).append(r["length_mm"])
+        else:
+            prod.append(r["length_mm"])
+    type1 = {pid: _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha)
+             for pid, vals in groups.items()}
+    prod_x = np.array(prod)
+    cap = process_capability(prod_x, lsl, usl)
+    prod_vs = scatter_vs_planned(prod_x, planned_sd, alpha, two_sided=False)
+    risks = None
+    if prod_x.size >= 3 and planned_sd > 0:
+        process_sd = math.sqrt(max(cap["sd"] ** 2 - planned_sd ** 2, (planned_sd * 1e-3) ** 2))
+        try:
+            rr = decision.rule_risks(nominal, tol, rows[-1]["threshold"],
+                                     decision.Gaussian(cap["mean"], process_sd),
+                                     decision.Gaussian(planned_mean, planned_sd),
+                                     max_remeasure=max_remeasure)
+            risks = rr.as_dict() | {"process_mean_mm": cap["mean"], "process_sd_mm": process_sd}
+        except ValueError as e:
+            risks = {"error": str(e)}
+    drift = any(g["vs_planned"]["flag"] or g.get("bias_flag", False) for g in type1.values()) \
+        or prod_vs["flag"]
+    return dict(
+        nominal_mm=nominal, tolerance_mm=tol, lsl_mm=lsl, usl_mm=usl, threshold=rows[-1]["threshold"],
+        n=int(x.size), mean_mm=float(x.mean()), sd_mm=_sd(x),
+        n_out_of_tolerance_measured=int(np.sum((x < lsl) | (x > usl))),
+        planned_mean_mm=planned_mean, planned_sd_mm=planned_sd,
+        type1=type1, production=cap, production_vs_planned=prod_vs, drift_flag=bool(drift),
+        risks=risks)
+
+
+def _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha) -> dict:
+    """A type-1 group (one part id measured repeatedly): Cg/Cgk against the reference (the
+    nominal, said so, if none), its scatter against the planned sd, its bias against the
+    planned mean when a reference is given (|z| > 3 flags)."""
+    g = gauge_type1(vals, tol, nominal if ref is None else ref)
+    g["reference_mm"] = nominal if ref is None else ref
+    g["reference_is_nominal"] = ref is None
+    g["vs_planned"] = scatter_vs_planned(vals, planned_sd, alpha)
+    if ref is not None and planned_sd > 0:
+        z = (np.mean(vals) - ref - planned_mean) / (planned_sd / math.sqrt(len(vals)))
+        g["bias_mm"] = float(np.mean(vals) - ref)
+        g["bias_z"] = float(z)
+        g["bias_flag"] = bool(abs(z) > 3)
+    return g
 
 
 def _json_clean(o):
