@@ -48,63 +48,77 @@ def fit_line(img, line: Line, opt: MeasureOptions, t_lim=None, init=None, exclud
     else:
         t0, t1 = t_lim
     if init is None:
-        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                             spacing=min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)), max_stations=60)
-        if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
-            # a low-contrast edge (two faces of similar shade): average the profiles over a
-            # longer stretch of the edge; its noise falls as 1/sqrt(width)
-            w = opt.wide_caliper_px
-            cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                                 spacing=max(float(w), (t1 - t0) / 60), max_stations=60, width=w)
-        line.cal_width = 3 if cal.valid.mean() >= opt.min_valid_fraction or (t1 - t0) <= 8 * opt.wide_caliper_px \
-            else opt.wide_caliper_px
-        line.valid_fraction = float(cal.valid.mean())
-        line.noise_grad = cal.noise_grad
-        line.n_points = int(cal.valid.sum())
-        if line.valid_fraction < opt.min_valid_fraction:
-            line.reason = (f"no edge found near the predicted segment ({line.n_points} of "
-                           f"{cal.valid.size} caliper stations)")
-            return
-        rl = robust_line(cal.points, ref_theta=th)
-        if rl is None:
-            line.reason = "too few edge points for a line"
-            return
-        pred_frame = (th, rho)
-        th, rho = rl[0], rl[1]
-        # the range and the stations in the fitted line's own arc positions (t_in_frame)
-        t0, t1 = t_in_frame((t0, t1), pred_frame, (th, rho))
-        tv = np.sort(t_positions(cal.stations_t[cal.valid][rl[2]], pred_frame, (th, rho)))
-        spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
-        f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
-                     max_pixels=1500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
-        if not f.ok:
-            line.reason = f.message
-            return
-        # coarse fit (a sample of the band): line, levels and blur to start the fine fit
-        line.fit, line.hw, line.t_fit = f, 3 * mb + 2, (t0, t1)
-        line.t_frame = (th, rho)
-        return
+        _coarse_fit(img, line, opt, th, rho, t0, t1)
     else:
-        assert line.fit is not None       # a fine pass (init given) starts from the coarse fit
-        init_sigma = line.fit.params[4]
-        c = line.fit.params[3]
-        # stations clear of the corners (the adjacent edges bend the profile there)
-        cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
-        w0 = getattr(line, "cal_width", 3)
-        w = max(5, w0)
-        gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
-        cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
-                             spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
-                             noise_grad=gn)
-        expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
-        # present: 40 % of the expected gradient and 4 sd of the (width-w) gradient noise
-        strong = cal.strength > max(0.4 * expected, 4.0 * gn)
-        if strong.mean() < opt.min_valid_fraction:
-            line.reason = f"edge response only along {strong.mean():.0%} of the edge"
-            line.fit = None
-            return
-        tv, spacing = cal.stations_t[strong], float(np.median(np.diff(cal.stations_t)))
-        line.stations = (cal.stations_t, strong)
+        _fine_fit(img, line, opt, th, rho, t0, t1, init, exclude)
+
+
+def _coarse_fit(img, line: Line, opt: MeasureOptions, th, rho, t0, t1) -> None:
+    """Pass 1: caliper points near the predicted segment (a wide caliper for a low-contrast
+    edge), a robust line through them, then a joint fit on a sample of the band: the line,
+    levels and blur that start the fine fit."""
+    sr, mb = opt.search_px, opt.max_blur_px
+    cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                         spacing=min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)), max_stations=60)
+    if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
+        # a low-contrast edge (two faces of similar shade): average the profiles over a
+        # longer stretch of the edge; its noise falls as 1/sqrt(width)
+        w = opt.wide_caliper_px
+        cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
+                             spacing=max(float(w), (t1 - t0) / 60), max_stations=60, width=w)
+    line.cal_width = 3 if cal.valid.mean() >= opt.min_valid_fraction or (t1 - t0) <= 8 * opt.wide_caliper_px \
+        else opt.wide_caliper_px
+    line.valid_fraction = float(cal.valid.mean())
+    line.noise_grad = cal.noise_grad
+    line.n_points = int(cal.valid.sum())
+    if line.valid_fraction < opt.min_valid_fraction:
+        line.reason = (f"no edge found near the predicted segment ({line.n_points} of "
+                       f"{cal.valid.size} caliper stations)")
+        return
+    rl = robust_line(cal.points, ref_theta=th)
+    if rl is None:
+        line.reason = "too few edge points for a line"
+        return
+    pred_frame = (th, rho)
+    th, rho = rl[0], rl[1]
+    # the range and the stations in the fitted line's own arc positions (t_in_frame)
+    t0, t1 = t_in_frame((t0, t1), pred_frame, (th, rho))
+    tv = np.sort(t_positions(cal.stations_t[cal.valid][rl[2]], pred_frame, (th, rho)))
+    spacing = float(np.median(np.diff(cal.stations_t))) if cal.stations_t.size > 1 else 1.0
+    f = fit_edge(img, th, rho, t0, t1, half_width=3 * mb + 2, init_sigma=None,
+                 max_pixels=1500, t_keep=tv, t_tol=0.75 * spacing, reject_rounds=1, max_iter=0)
+    if not f.ok:
+        line.reason = f.message
+        return
+    # coarse fit (a sample of the band): line, levels and blur to start the fine fit
+    line.fit, line.hw, line.t_fit = f, 3 * mb + 2, (t0, t1)
+    line.t_frame = (th, rho)
+
+
+def _fine_fit(img, line: Line, opt: MeasureOptions, th, rho, t0, t1, init, exclude) -> None:
+    """Pass 2: from the coarse fit, the stations clear of the corners where the edge response
+    is present, then the joint model fit on the band (refitted on a narrower band when the
+    blur came out smaller than its start value)."""
+    assert line.fit is not None       # a fine pass (init given) starts from the coarse fit
+    init_sigma = line.fit.params[4]
+    c = line.fit.params[3]
+    # stations clear of the corners (the adjacent edges bend the profile there)
+    cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
+    w0 = getattr(line, "cal_width", 3)
+    w = max(5, w0)
+    gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
+    cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
+                         spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
+                         noise_grad=gn)
+    expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
+    # present: 40 % of the expected gradient and 4 sd of the (width-w) gradient noise
+    strong = cal.strength > max(0.4 * expected, 4.0 * gn)
+    if strong.mean() < opt.min_valid_fraction:
+        line.reason = f"edge response only along {strong.mean():.0%} of the edge"
+        line.fit = None
+        return
+    tv, spacing = cal.stations_t[strong], float(np.median(np.diff(cal.stations_t)))
+    line.stations = (cal.stations_t, strong)
     hw = 3.5 * max(init_sigma, 0.3) + 2.0
     f = fit_edge(img, th, rho, t0, t1, half_width=hw, init_sigma=init_sigma,
                  max_pixels=opt.max_pixels_per_edge, exclude=exclude, t_keep=tv, t_tol=0.75 * spacing,
