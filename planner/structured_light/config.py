@@ -242,8 +242,33 @@ def parse(recipe: dict, file: str) -> StructuredLightConfig:
     selected = _select(v, sec.get("surfaces"), normals, centroids)
     kd, region = _diffuse(v, sec.get("diffuse"), normals, centroids)
 
+    sd, names, bds, offs, model = _sensor(v, sec["sensor"])
+
+    ef = f"{SECTION}.existing"
+    ex = v.mapping(sec["existing"], ef, {"elevation_deg", "azimuth_deg", "twist_deg"},
+                   {"elevation_deg", "azimuth_deg"})
+    existing = make_setup(math.radians(v.number(ex["elevation_deg"], f"{ef}.elevation_deg", -90.0, 90.0)),
+                          math.radians(v.number(ex["azimuth_deg"], f"{ef}.azimuth_deg", -360.0, 360.0)),
+                          math.radians(v.number(ex.get("twist_deg"), f"{ef}.twist_deg", -360.0, 360.0,
+                                                default=0.0)),
+                          sd, bds, offs)
+
+    rf = f"{SECTION}.refine"
+    ref = v.mapping(sec.get("refine", {}), rf, {"perturbations", "perturbation_deg", "seed"})
+    grid = _grid(v, sec.get("grid", {}))
+    return StructuredLightConfig(
+        file=file, mesh_path=path, vertices=verts, faces=faces, selected=selected, kd=kd, region=region,
+        camera_names=tuple(names), existing=existing, model=model, grid=grid,
+        perturbations=v.integer(ref.get("perturbations"), f"{rf}.perturbations", 0, default=8),
+        perturbation_deg=v.number(ref.get("perturbation_deg"), f"{rf}.perturbation_deg", 0.0, 90.0,
+                                  lo_open=True, default=10.0),
+        seed=v.integer(ref.get("seed"), f"{rf}.seed", 0, default=0))
+
+
+def _sensor(v: "_V", raw: Any) -> tuple:
+    """The sensor section: standoff, cameras (names, baselines, twist offsets), optical model."""
     sf = f"{SECTION}.sensor"
-    sen = v.mapping(sec["sensor"], sf, {"standoff_mm", "k_c", "cameras", "depth_of_field_mm",
+    sen = v.mapping(raw, sf, {"standoff_mm", "k_c", "cameras", "depth_of_field_mm",
                                         "max_magnification_error_pct", "min_sensitivity",
                                         "min_triangulation_deg"}, {"standoff_mm", "cameras"})
     sd = v.number(sen["standoff_mm"], f"{sf}.standoff_mm", 0.0, lo_open=True)
@@ -270,20 +295,14 @@ def parse(recipe: dict, file: str) -> StructuredLightConfig:
         min_sensitivity=v.number(sen.get("min_sensitivity"), f"{sf}.min_sensitivity", 0.0, default=0.0),
         min_triangulation_deg=v.number(sen.get("min_triangulation_deg"), f"{sf}.min_triangulation_deg",
                                        0.0, 89.0, default=0.0))
+    return sd, names, bds, offs, model
 
-    ef = f"{SECTION}.existing"
-    ex = v.mapping(sec["existing"], ef, {"elevation_deg", "azimuth_deg", "twist_deg"},
-                   {"elevation_deg", "azimuth_deg"})
-    existing = make_setup(math.radians(v.number(ex["elevation_deg"], f"{ef}.elevation_deg", -90.0, 90.0)),
-                          math.radians(v.number(ex["azimuth_deg"], f"{ef}.azimuth_deg", -360.0, 360.0)),
-                          math.radians(v.number(ex.get("twist_deg"), f"{ef}.twist_deg", -360.0, 360.0,
-                                                default=0.0)),
-                          sd, bds, offs)
 
-    rf = f"{SECTION}.refine"
-    ref = v.mapping(sec.get("refine", {}), rf, {"perturbations", "perturbation_deg", "seed"})
+def _grid(v: "_V", raw: Any) -> "GridSpec":
+    """The grid section of the setup search (half width, step, standoffs, baseline scales),
+    refused when it has more than 200000 points."""
     gf = f"{SECTION}.grid"
-    gr = v.mapping(sec.get("grid", {}), gf, {"half_width_deg", "step_deg", "standoffs_mm", "baseline_scales"})
+    gr = v.mapping(raw, gf, {"half_width_deg", "step_deg", "standoffs_mm", "baseline_scales"})
 
     def num_list(obj, field, default):
         if obj is None:
@@ -302,13 +321,7 @@ def parse(recipe: dict, file: str) -> StructuredLightConfig:
         * max(1, len(grid.standoffs_mm)) * len(grid.baseline_scales)
     if npts > 200_000:
         raise v.err(gf, f"{npts} grid points: too many (limit 200000); widen step_deg or narrow the lists")
-    return StructuredLightConfig(
-        file=file, mesh_path=path, vertices=verts, faces=faces, selected=selected, kd=kd, region=region,
-        camera_names=tuple(names), existing=existing, model=model, grid=grid,
-        perturbations=v.integer(ref.get("perturbations"), f"{rf}.perturbations", 0, default=8),
-        perturbation_deg=v.number(ref.get("perturbation_deg"), f"{rf}.perturbation_deg", 0.0, 90.0,
-                                  lo_open=True, default=10.0),
-        seed=v.integer(ref.get("seed"), f"{rf}.seed", 0, default=0))
+    return grid
 
 
 def load(path: str | Path) -> StructuredLightConfig:
