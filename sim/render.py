@@ -314,23 +314,9 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         supersample = 16 if W * H <= 1_500_000 else 8
     S = int(supersample)
     em = _edge_mask(label, uv, tris) if tris.size else np.zeros((H, W), bool)
-    # defocus: blur sd (sensor mm) = c / 4, c = A |d/f - 1 - d / z| is linear in 1/z
     fg = invz > 0
-    A = f / N
-    izf = None
-    smax = 0.0
-    if defocus and fg.any():
-        sub_fg = fg[::7, ::7]
-        med = np.median(invz[::7, ::7][sub_fg]) if sub_fg.any() else invz[fg].mean()
-
-        def k_sigma(iz):
-            return 0.25 * A * np.abs(d / f - 1.0 - d * iz)
-        smax = float(k_sigma(invz[em & fg]).max()) / min(camera.pixel_pitch_mm) if (em & fg).any() else 0.0
-        # background next to a silhouette takes the depth of the nearest surface (the part's
-        # edge spreads over it with its own blur circle); far from the part, the median
-        r_px = int(np.ceil(4 * smax)) + 1
-        near = ndimage.maximum_filter(invz, size=2 * r_px + 1) if smax >= 0.05 else invz
-        izf = np.where(fg, invz, np.where(near > 0, near, med))
+    izf, k_sigma, smax = _defocus_depths(invz, em, fg, f / N, d, f, camera) if defocus and fg.any() \
+        else (None, None, 0.0)
     # a blur of 0.4-1 px is applied on a grid twice as fine (sub-cells of the edge pixels
     # from the same samples): a Gaussian that narrow, sampled at whole pixels, aliases and
     # shifts edges by a few hundredths of a pixel depending on their sub-pixel phase (below
@@ -350,7 +336,7 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
         else:
             img[ey, ex] = vals
     blur_info = {}
-    if izf is not None:
+    if izf is not None and k_sigma is not None:
         if fine > 1 and sub_vals is not None:
             img = defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm)
         else:
@@ -367,6 +353,22 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
                   "dn_per_radiance": float(sensor.e_per_us_f1 * exposure_us / (N * N) * gain / sensor.e_per_dn),
                   "bits": sensor.bits, **blur_info})
     return RenderResult(out, truth, radiance)
+
+
+def _defocus_depths(invz, em, fg, A, d, f, camera):
+    """Defocus: blur sd (sensor mm) = c / 4, c = A |d/f - 1 - d / z|, linear in 1/z. ->
+    (inverse depth per pixel for the blur, with the background next to a silhouette at the
+    depth of the nearest surface (the part's edge spreads over it with its own blur circle)
+    and, far from the part, the median; k_sigma(1/z); the largest blur at an edge pixel, px)."""
+    sub_fg = fg[::7, ::7]
+    med = np.median(invz[::7, ::7][sub_fg]) if sub_fg.any() else invz[fg].mean()
+
+    def k_sigma(iz):
+        return 0.25 * A * np.abs(d / f - 1.0 - d * iz)
+    smax = float(k_sigma(invz[em & fg]).max()) / min(camera.pixel_pitch_mm) if (em & fg).any() else 0.0
+    r_px = int(np.ceil(4 * smax)) + 1
+    near = ndimage.maximum_filter(invz, size=2 * r_px + 1) if smax >= 0.05 else invz
+    return np.where(fg, invz, np.where(near > 0, near, med)), k_sigma, smax
 
 
 def _image_distance(camera, focus_distance_mm) -> float:
