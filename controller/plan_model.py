@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from planner.plan_certification import (CERTIFICATION_KEYS, CERTIFICATION_OPTIONAL,  # noqa: F401
                                         CERTIFIED_ENTITY_EXTRA, CERTIFIED_ENTITY_FIELDS)
-from planner.plan_certification import as_studied as _as_studied  # noqa: F401  (controller/cli/study.py)
 from planner.plan_model import Plan, check_plan_for_recipe
 from planner.plan_reader import FieldReader, PlanErrors  # noqa: F401
 from planner.plan_records import PLANNER_ENTITY_FIELDS, EntitySpec, ErrorModel, Setting, SettingEntity  # noqa: F401

@@ -72,16 +72,14 @@ def certify_plan_file(src: Path, dst: Path, block: dict) -> str:
     recomputed); returns the new plan digest."""
     from controller.plan_model import Plan
     from planner.plan import content_digest
+    from planner.plan_certification import as_studied
 
     raw = _load_raw(src)
     raw.pop("certification", None)
     raw.pop("plan_digest", None)
+    block = dict(block, certifies=content_digest(as_studied(raw)))     # the plan as planned, as Plan.load sees it
     cap = (raw.get("model") or {}).get("capability")
-    marked = isinstance(cap, dict) and "certified" in cap
-    if isinstance(cap, dict) and marked:                                              # `certifies` is the plan as planned:
-        cap["certified"] = False                            # (controller.plan_model._as_studied)
-    block = dict(block, certifies=content_digest(raw))      # the plan file without the block
-    if isinstance(cap, dict) and marked:                    # the planner's record says so too
+    if isinstance(cap, dict) and "certified" in cap:       # the planner's record says so too
         cap["certified"] = True                             # (docs/planning.md)
     raw["certification"] = block
     raw["plan_digest"] = content_digest(raw)                # what Plan.load checks
