@@ -6,7 +6,9 @@ signal store: the same logic drives the in-process ``SimPlc`` (stepped on every
 read/write) and the Modbus server (stepped by a task in the server's event loop).
 
 Per part it sets ``part_id`` and ``part_present``, raises ``start``; when the
-station raises ``busy`` it takes the ``inspection_id`` the station posted with it;
+station raises ``busy`` it takes the ``inspection_id`` the station posted with it (or,
+when busy's low between two parts was shorter than a scan, the first new inspection id
+seen with ``busy`` and this part's ``part_id_out``);
 it accepts a verdict only
 
 - on a fresh toggle of ``result_valid`` (seen 0 after the trigger, then 1: a
@@ -126,6 +128,7 @@ class PartFeeder:
         self._n = 0
         self._presented: list[int] = []          # ids presented since the PLC's last (re)start
         self._latched_iids: set[int] = set()
+        self._taken_iids: set[int] = set()       # inspection ids taken with busy since the (re)start
         self._hb_last = None
         self._hb_t: float | None = None
         self._hb_alive_seen = False
@@ -274,9 +277,16 @@ class PartFeeder:
 
     def _wait_result(self, sig: SignalStore, now: float, cur: _Current) -> None:
         busy = bool(sig.get("busy"))
-        if busy and not cur.busy_last:                 # busy rising: the station took the trigger
-            cur.iid_busy, cur.t_busy = int(sig.get("inspection_id")), now
+        iid_now = int(sig.get("inspection_id"))
+        echo = busy and cur.iid_busy is None and int(sig.get("part_id_out")) == cur.part_id \
+            and iid_now != 0 and iid_now not in self._taken_iids
+        if (busy and not cur.busy_last) or echo:
+            # busy rising: the station took the trigger; or busy seen with this part's echo and
+            # a new inspection id (busy's low between a withdrawn part and this one can be
+            # shorter than a scan)
+            cur.iid_busy, cur.t_busy = iid_now, now
             cur.taken.append(cur.iid_busy)
+            self._taken_iids.add(iid_now)
         cur.busy_last = busy
         if cur.fault == "withdraw" and cur.t_busy is not None and now - cur.t_busy >= self.withdraw_after_s:
             self._finish(sig, now, self._result(cur, "withdrawn", now, "withdrawn by the PLC mid-cycle "
@@ -362,6 +372,7 @@ class PartFeeder:
         self.part_ids[:0] = self._presented[:self.reuse_ids]
         self._presented = []
         self._latched_iids = set()
+        self._taken_iids = set()
         self._hb_last, self._hb_t = None, None
         self._state, self._t = "offline", now
 

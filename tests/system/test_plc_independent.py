@@ -84,6 +84,7 @@ class IndependentPlc:
         self.latched: list[dict] = []
         self.withdrawn: list[int] = []
         self.refused: list[str] = []
+        self.taken: set[int] = set()        # inspection ids taken with busy
         self.heartbeat_changes = 0
         self._hb = None
 
@@ -118,8 +119,11 @@ class IndependentPlc:
         busy_was, rv_low, iid_busy = self.station()["busy"], False, None   # an edge, not a level
         while time.monotonic() < deadline:
             s = self.station()
-            if s["busy"] and not busy_was:
+            echo = s["busy"] and iid_busy is None and s["part_id_out"] == part_id and \
+                s["inspection_id"] != 0 and s["inspection_id"] not in self.taken
+            if (s["busy"] and not busy_was) or echo:   # echo: busy's low after a withdrawn part was shorter than our poll
                 iid_busy = s["inspection_id"]
+                self.taken.add(iid_busy)
                 if withdraw:                                     # take the part away mid-cycle
                     self.clear()
                     self.withdrawn.append(part_id)
@@ -145,7 +149,8 @@ class IndependentPlc:
                 time.sleep(0.1)                                  # start low for a while
                 return
             time.sleep(0.01)
-        raise AssertionError(f"part {part_id}: no valid verdict within {timeout_s} s (fail safe: reject)")
+        raise AssertionError(f"part {part_id}: no valid verdict within {timeout_s} s (fail safe: reject); "
+                             f"refused: {self.refused}")
 
     def close(self) -> None:
         self.c.close()

@@ -184,6 +184,27 @@ def test_busy_left_high_is_no_trigger_acknowledge():
     assert f.results[0].taken == [107] and f.results[0].inspection_id == 107
 
 
+def test_busy_low_shorter_than_a_scan_takes_the_trigger_by_its_echo():
+    """The station ends a withdrawn part (busy 1, echo 1002) and takes the next part's trigger
+    between two PLC scans: busy is never seen 0. The first scan showing busy with this part's
+    echo and a new inspection id takes it; the echo of the old part does not."""
+    t = SignalTable(SIGNALS)
+    f = PartFeeder([1003], interval_s=0.0)
+    arm(t, 106, pid=1002)
+    f.step(t, 0.0)                                           # 1003 presented; busy high for 1002
+    f.step(t, 0.1)
+    assert f.current_presentation[2] == []                       # the old echo is not this part's
+    arm(t, 107)                                              # busy stays 1: no edge
+    f.step(t, 0.2)
+    assert f.current_presentation[2] == [107]
+    verdict(t, True, 0)
+    f.step(t, 0.3)
+    assert t.get("ack") is True
+    clear(t)
+    f.step(t, 0.4)
+    assert f.results[0].inspection_id == 107 and f.results[0].refused == []
+
+
 def test_heartbeat_watchdog():
     t = SignalTable(SIGNALS)
     f = PartFeeder([1, 2], heartbeat_timeout_s=1.0, interval_s=0.0)
