@@ -103,9 +103,13 @@ class PartMesh:
             # float32: widen the tolerance by a few ulps of the coordinates involved
             ulp = 4e-7 * (np.abs(o[live]).max(axis=1) + np.abs(t[live]).max(axis=1) + dist[live])
             start = o[live] + dirs * tol          # tnear = tol: skip hits at the origin
-            res = self._scene.run(start.astype(np.float32), dirs.astype(np.float32),
-                                  dists=(tfar - tol - ulp).astype(np.float32), query="OCCLUDED")
-            out[live] = np.asarray(res) != -1
+            start32, dirs32 = start.astype(np.float32), dirs.astype(np.float32)
+            dists32 = (tfar - tol - ulp).astype(np.float32)
+            hit = np.asarray(self._scene.run(start32, dirs32, dists=dists32, query="OCCLUDED")) != -1
+            if np.any(hit):
+                hit[hit] = self._grazing_recheck(start32[hit], dirs32[hit], dists32[hit],
+                                                 o[live][hit], dirs[hit], t[live][hit], tol, tfar[hit])
+            out[live] = hit
             return out
         if self.engine == "numpy":
             out[live] = _segments_hit(self.triangles, o[live], dirs, tol, tfar)
@@ -119,14 +123,43 @@ class PartMesh:
             out[idx[np.unique(iray[hit])]] = True
         return out
 
+    def _grazing_recheck(self, start32: np.ndarray, dirs32: np.ndarray, dists32: np.ndarray, o: np.ndarray,
+                         dirs: np.ndarray, targets: np.ndarray, tol: float, tfar: np.ndarray) -> np.ndarray:
+        """Rays Embree (float32) found occluded: are they, in float64? -> (M,) bool.
+
+        A triangle whose plane passes through the target cannot occlude it: the segment
+        meets that plane once, at the target (the origin is off the plane, or the
+        half-space test has refused the pose). At a grazing sight line float32 rounding
+        moves that crossing by up to ulp / sin(elevation) along the ray -- 0.2 mm at
+        0.2 mm over 800 mm -- past the tolerance, so Embree reports the faces an edge lies
+        on as occluders. A ray whose first hit is such a triangle is re-cast in float64
+        against every triangle whose plane does not pass through its target; any other
+        first hit is a real occluder (float32 error near that hit is far below the
+        clearance it leaves)."""
+        first = np.asarray(self._scene.run(start32, dirs32, dists=dists32, query="INTERSECT"))
+        tri = self.triangles
+        n = self.face_normals
+        own = first >= 0
+        through = np.zeros(len(first), bool)
+        idx = first[own]
+        through[own] = np.abs(np.einsum("mj,mj->m", n[idx], targets[own] - tri[idx, 0])) < tol
+        out = np.ones(len(first), bool)
+        if np.any(through):
+            out[through] = _segments_hit(tri, o[through], dirs[through], tol, tfar[through],
+                                         skip_through=targets[through], skip_tol=tol, normals=n)
+        return out
+
 
 NUMPY_MAX_TRIANGLES = 5000
 
 
 def _segments_hit(tri: np.ndarray, O: np.ndarray, D: np.ndarray, tnear: float, tfar: np.ndarray,
-                  budget: int = 4_000_000) -> np.ndarray:
+                  budget: int = 4_000_000, skip_through: np.ndarray | None = None, skip_tol: float = 0.0,
+                  normals: np.ndarray | None = None) -> np.ndarray:
     """Brute-force Moller-Trumbore over every triangle, float64, chunked: does the ray
-    O + s D (unit D) hit a triangle with tnear < s < tfar? (M,) bool."""
+    O + s D (unit D) hit a triangle with tnear < s < tfar? (M,) bool. ``skip_through``
+    (M, 3): per ray, triangles whose plane (``normals``) passes within ``skip_tol`` of
+    that point do not count."""
     v0 = tri[:, 0]
     e1 = tri[:, 1] - v0
     e2 = tri[:, 2] - v0
@@ -144,6 +177,9 @@ def _segments_hit(tri: np.ndarray, O: np.ndarray, D: np.ndarray, tnear: float, t
         v = inv * np.einsum("mj,mtj->mt", d, q)
         t = inv * np.einsum("tj,mtj->mt", e2, q)
         hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tnear) & (t < tf[:, None])
+        if skip_through is not None and normals is not None:
+            plane = np.einsum("tj,mtj->mt", normals, skip_through[a:a + step, None, :] - v0[None])
+            hit &= np.abs(plane) >= skip_tol
         out[a:a + step] = hit.any(axis=1)
     return out
 

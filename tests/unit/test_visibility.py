@@ -194,3 +194,34 @@ def test_stepped_block_exact_and_smooth_agree(rng):
     clear = np.abs(sm) > 0.01
     assert 0.2 < vis.mean() < 0.9
     assert np.mean((sm[clear] <= 0) == vis[clear]) > 0.99
+
+
+def test_no_false_occlusion_at_grazing_sight_lines():
+    """A camera 0.2 mm above the top face's plane, 800 mm out (elevation 2.5e-4 rad): the top
+    edges are in front of both their faces and nothing lies between; float32 rays used to
+    count the top face itself as the occluder (issue: `viper evaluate pocket_block
+    --look-from=200,800,200.2` said top_front and top_left hidden)."""
+    eng = {e: load_mesh(PARTS / "pocket_block.stl", engine=e) for e in ("embree", "numpy")}
+    left = ([0, 0, 200], [0, 300, 200])
+    for e, pm in eng.items():
+        vm = model(pm, TOP_FRONT, left)
+        T = look([[200, 800, 200.2]], target=(200, 150, 200))
+        assert vm.visible(T).tolist() == [[True, True]], e
+        assert (vm.smooth_margin(T) <= 0).all()
+
+
+def test_engines_agree_at_grazing_heights(rng):
+    """Float32 (Embree) against float64 (numpy) on sight lines skimming the top face and the
+    pocket rim at 0.01-1 mm above or below their planes, from far and near."""
+    eng = {e: load_mesh(PARTS / "pocket_block.stl", engine=e) for e in ("embree", "numpy")}
+    n = 4000
+    far = rng.uniform(300, 3000, n)
+    ang = rng.uniform(0, 2 * np.pi, n)
+    z = 200 + rng.choice([-1, 1], n) * 10 ** rng.uniform(-2, 0, n)
+    O = np.c_[200 + far * np.cos(ang), 150 + far * np.sin(ang), z]
+    P = np.c_[rng.uniform(0, 400, n), rng.uniform(0, 300, n), np.full(n, 200.0)]
+    on_rim = rng.random(n) < 0.5                       # targets on the top face's edges and the rim
+    P[on_rim, 1] = rng.choice([0.0, 300.0, 75.0, 225.0], on_rim.sum())
+    res = {e: pm.occluded(O, P) for e, pm in eng.items()}
+    assert 0.1 < res["numpy"].mean() < 0.9             # both outcomes are exercised
+    assert (res["embree"] == res["numpy"]).mean() >= 0.999, np.flatnonzero(res["embree"] != res["numpy"])[:10]
