@@ -1,7 +1,7 @@
 """The shipped error model (``default``): all orders in the rotations, exact sensor
 boundaries, exact quantization kernel (:func:`default_model`).
 
-Method (why: ../shared/seed-notes.md lists what the paper model misses at seed 001's
+Method (why: docs/references.md lists what the paper model misses at seed 001's
 rotation variance — second-order length terms, skew, lost endpoints; Monte Carlo is
 exact but needs ~10^5 samples for 0.005; a sampling rule on fixed nodes cannot resolve
 the sensor boundary, a discontinuity. So the boundary is solved in closed form and the
@@ -156,6 +156,7 @@ def _combine(im: Projection, nom: Nominal, mo: Moments, P, Pin, var_q, lattice, 
     gsum = np.sum(np.where(m[..., None], nom.g_t, 0.0), axis=1)
     total = (np.sum(wmm * esum * esum, axis=(-1, -2)) + np.sum(gsum * gsum * tv, -1)
              + np.sum(np.where(m, var_q, 0.0), -1))
+    total = np.where(m.all(axis=-1), total, np.inf)       # see EntityErrors.total_mse_mm2
     return EntityErrors("default", L, im.Lpx, im.dL, np.where(m, mean, np.nan), np.where(m, mse, np.nan),
                         np.where(m, np.clip(P, 0.0, 1.0), 0.0), np.where(m, np.clip(1.0 - Pin, 0.0, 1.0), 1.0),
                         total, m, extra={"sd_translation_mm": np.sqrt(nom.var_t)})

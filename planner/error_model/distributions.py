@@ -5,7 +5,7 @@ repeated looks share: pure numerics, shared by the planner and the plan as read
 Distributions are small objects with a vectorised ``cdf(x)``, ``ppf(p)`` and a ``mean``
 (:class:`Gaussian`, :class:`QuantileTable`, :class:`CdfDistribution`); anything with ``cdf``
 and ``mean`` works (:class:`ErrorDistribution`). :class:`ErrorSplit` is one entity's error at
-one setting, e = mean + F + M + I (/work/shared/design.md, "Decision rule"; docs/planning.md,
+one setting, e = mean + F + M + I (docs/planning.md,
 "The capability record"), and :func:`split_from_fields` reads it from a plan's fields.
 """
 from __future__ import annotations

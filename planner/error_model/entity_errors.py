@@ -18,6 +18,8 @@ class EntityErrors:
     mse_mm2: np.ndarray             # (N, k) mean squared length error (NaN where not measurable)
     probability: np.ndarray         # (N, k) P(|eps| <= dL), failed measurements count against it
     p_lost: np.ndarray              # (N, k) P(an endpoint leaves the sensor or goes behind the camera)
-    total_mse_mm2: np.ndarray       # (N,)  eq. (17) + (22) + (23) for the set
+    total_mse_mm2: np.ndarray       # (N,)  eq. (17) + (22) + (23) for the set; +inf where an entity
+                                    #       of the set is not measurable (never a good total: a set
+                                    #       with nothing measurable used to sum to 0.0)
     measurable: np.ndarray          # (N, k) bool: in front of the camera and at least a pixel long
     extra: dict = field(default_factory=dict)

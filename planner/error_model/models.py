@@ -3,7 +3,7 @@
 Three models, one interface (:func:`evaluate`):
 
 ``paper``       seed 000 eqs. (1)-(23) and (32)-(40) as the paper intends, with the slips
-                listed in ../shared/seed-notes.md corrected (and flagged where they are).
+                listed in docs/references.md corrected (and flagged where they are).
                 First order, Gaussian displacement; ignores lost endpoints.
 ``montecarlo``  ground truth: displaced poses drawn (exact rotations, or the differential
                 motion of eqs. 2-3), exact projection, endpoints rounded to the pixel grid

@@ -28,6 +28,7 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
     s1 = np.zeros((N, k))
     s2 = np.zeros((N, k))
     cnt = np.zeros((N, k))
+    tot = np.zeros(N)          # sum over samples of (the set's summed error)^2: eq. (17)'s total
     for n in range(N):
         done = 0
         while done < samples:
@@ -43,6 +44,7 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
             s1[n] += e.sum(0)
             s2[n] += (e * e).sum(0)
             cnt[n] += okfront.sum(0)
+            tot[n] += np.sum(np.sum(e, axis=1) ** 2)
             done += m
     P = hits / samples
     z = 1.959963984540054
@@ -53,7 +55,7 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
         mean = np.where(measurable & (cnt > 0), s1 / cnt, np.nan)
         mse = np.where(measurable & (cnt > 0), s2 / cnt, np.nan)
     P = np.where(measurable, P, 0.0)
-    total = np.full(N, np.nan)
+    total = np.where(measurable.all(axis=1), tot / samples, np.inf)   # see EntityErrors.total_mse_mm2
     return EntityErrors("montecarlo", L, Lpx, dL, mean, mse, P, np.where(measurable, lost / samples, 1.0),
                         total, measurable,
                         extra={"probability_ci": np.stack([centre - half, centre + half], -1),

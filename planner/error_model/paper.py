@@ -1,5 +1,5 @@
 """seed 000's error model (``paper``): eqs. (1)-(23) for the moments of the length error,
-eq. (34) with (36)-(39) for P, with the slips listed in ../shared/seed-notes.md corrected
+eq. (34) with (36)-(39) for P, with the slips listed in docs/references.md corrected
 (and flagged where they are). First order, Gaussian displacement; ignores lost endpoints."""
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ def paper_lambdas(C, f):
     """seed 000 eq. (8): coefficients of zeta, xi, chi (eq. 9) on (dpsi, dtheta, dphi, dx, dy, dz, 1).
 
     Corrected: lambda20 = -(f - C3) (the paper prints f - C3; only the negative makes
-    zeta/chi equal u' - u of eq. 6 exactly, ../shared/seed-notes.md).
+    zeta/chi equal u' - u of eq. 6 exactly, docs/references.md).
     C (..., 3) seed frame; f the projection distance. Returns (..., 3, 7) for (zeta, xi, chi).
     Signs follow the paper's inverted image u = f C1/(f - C3).
     """
@@ -35,7 +35,7 @@ def paper_point_moments(C, f, cov6):
     -Cov(x, y)/eta_y^2, and the Jacobian J_div = (1/eta_y, -eta_x/eta_y^2 = 0).
     Note: eq. (10)'s variance sigma_x^2/eta_y^2 is first order; the paper's sentence that
     the chain "is equivalent to a second order Taylor series" is not right
-    (../shared/seed-notes.md).
+    (docs/references.md).
     Returns (a (..., 2, 6): d(eps_du, eps_dv)/d xi, mean (..., 2)), in the paper's u, v.
     """
     lam = paper_lambdas(C, f)
@@ -162,6 +162,7 @@ def paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px
     mse = var_d + M ** 2 + var_q                                         # eq. (23) per entity
     m = measurable
     total = paper_total_mse(np.where(m[..., None], a, 0.0), np.where(m, M, 0.0), np.where(m, var_q, 0.0), cov6)
+    total = np.where(m.all(axis=-1), total, np.inf)       # see EntityErrors.total_mse_mm2
     return EntityErrors("paper", L, Lpx, dL, np.where(m, M, np.nan), np.where(m, mse, np.nan),
                         np.where(m, P, 0.0), np.full(L.shape, np.nan), total, m,
                         extra={"sd_displacement_mm": np.sqrt(var_d), "var_quantization_mm2": var_q})

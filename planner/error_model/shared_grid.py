@@ -1,6 +1,6 @@
 """Quantization on one pixel grid: both endpoints of an image rounded on the same sensor (a
 uniformly random grid phase per axis, shared), as a real sensor does, instead of the
-independent phases of seed 000 eqs. 18-20 (../shared/seed-notes.md)."""
+independent phases of seed 000 eqs. 18-20 (docs/references.md)."""
 from __future__ import annotations
 
 import numpy as np

@@ -226,6 +226,33 @@ def test_camera_looking_away_gives_p_zero_not_nan(rng, model):
     assert np.isfinite(r.probability).all()
 
 
+@pytest.mark.parametrize("model", em.MODELS)
+def test_a_set_with_an_unmeasurable_entity_has_no_finite_total_mse(rng, model):
+    """Nothing measurable (or one entity of the set not measurable) is never a good total MSE:
+    +inf, not the 0.0 of an empty sum that a total-MSE objective would take for perfect."""
+    kw = {"samples": 2000} if model == "montecarlo" else {}
+    away = cam_T_world_look_at([0.0, 0.0, -1000.0], [0.0, 0.0, -2000.0])
+    T, A, B = head_on()
+    A2, B2 = np.vstack([A, [[0.0, 0, 0]]]), np.vstack([B, [[0.0, 0, 50.0]]])   # + one end-on segment
+    r = em.evaluate(np.stack([away, T, T]), A2, B2, CAM, PoseError(), PIXEL, 0.98, model, rng=rng, **kw)
+    assert r.total_mse_mm2[0] == np.inf and r.total_mse_mm2[1] == np.inf
+    one = em.evaluate(T, A, B, CAM, PoseError(), PIXEL, 0.98, model, rng=rng, **kw)
+    assert 0 < one.total_mse_mm2[0] < np.inf
+
+
+def test_montecarlo_total_mse_is_the_summed_errors_mse(rng):
+    """The Monte Carlo's total MSE (it was NaN): the simulated MSE of the summed length errors,
+    against the paper model's eq. (17) where the first-order model holds."""
+    T = cam_T_world_look_at([0.0, 0.0, -800.0], [0.0, 0.0, 0.0], up=(0.0, -1.0, 0.0))
+    A = np.array([[-40.0, -20.0, 0.0], [-30.0, 25.0, 10.0]])
+    B = np.array([[40.0, -20.0, 20.0], [35.0, 20.0, -10.0]])
+    pe = PoseError((0.03,) * 3, (1e-6,) * 3)
+    noise = MeasurementNoise("subpixel", 1e-6)
+    paper = em.evaluate(T, A, B, CAM, pe, noise, 0.98, "paper")
+    mc = em.evaluate(T, A, B, CAM, pe, noise, 0.98, "montecarlo", rng=rng, samples=200_000, motion="differential")
+    assert mc.total_mse_mm2[0] == pytest.approx(paper.total_mse_mm2[0], rel=0.03)
+
+
 @pytest.mark.parametrize("model", ("default", "paper"))
 def test_end_on_segment_cannot_be_measured(model):
     T = cam_T_world_look_at([0.0, 0.0, -1000.0], [0.0, 0.0, 0.0])
