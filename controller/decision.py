@@ -1,6 +1,6 @@
 """Guard-banded conformance decision and the risks it implies.
 
-The rule (/work/shared/design.md, "Decision rule"; in the spirit of ISO
+The rule (in the spirit of ISO
 14253-1 and JCGM 106): a measured length m carries an error e with the
 planner's distribution F (m = true + e, F includes the planner's mean, i.e.
 its bias). The probability that the part conforms is

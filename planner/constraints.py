@@ -144,7 +144,7 @@ def focus_margins(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike
 
     with D1, D2 of eq. (28) (:func:`planner.optics.depth_of_field`) at aperture
     a = f / f_number (default: the camera's) and image distance d (default d_optimal
-    of seed 002 eq. (11), not seed 000 eq. (25): see shared/seed-notes.md). With d_optimal
+    of seed 002 eq. (11), not seed 000 eq. (25): see docs/references.md). With d_optimal
     both margins are <= 0 exactly when a <= a_max of seed 002 eq. (12).
 
     form ``"seed"``: eq. (27) verbatim (g2b = -inf beyond the hyperfocal distance).

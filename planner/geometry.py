@@ -1,6 +1,6 @@
 """Frames, rotations, the two pose conventions, and projection.
 
-Conventions (../shared/design.md):
+Conventions:
 
 - ``a_T_b`` is a 4x4 homogeneous transform mapping coordinates in frame b to
   frame a. Millimetres and radians.
