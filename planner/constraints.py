@@ -369,7 +369,9 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
         if key == "satisfied":
             continue
         arr = np.asarray(val)[0]
-        if key == "visible":
+        if key == "visible":          # unoccluded AND in front of the camera (both endpoints z > 0)
+            XA, XB = camera_points(T, A, B)
+            arr = arr & (XA[0, :, 2] > 0) & (XB[0, :, 2] > 0)
             cons[key] = {n: bool(v) for n, v in zip(names, arr)}
             sat[key] = bool(np.all(arr))
         elif arr.ndim == 0:
@@ -381,7 +383,7 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     cons["satisfied"] = bool(m["satisfied"][0])
     units = {k: UNITS[k] for k in cons if k in UNITS}
     if "visible" in cons:
-        units["visible"] = "bool (exact ray casting from the front nodal point)"
+        units["visible"] = "bool (in front of the camera and unoccluded: exact ray casting from the front nodal point)"
     opt = solve_optics(T, A, B, cam)
     optics = {k: _num(getattr(opt, k)[0]) for k in ("depth_near_mm", "depth_far_mm", "d_optimal_mm", "a_max_mm",
                                                    "f_number_min", "f_number", "focus_distance_mm",

@@ -140,6 +140,8 @@ def print_table(summ: dict, out=None) -> None:
         lens = f"focus {s['focus_distance_mm']:.1f} mm  f/{s['f_number']:.3g}"
         if s["focus_counts"] is not None:
             lens += f"  (counts {s['focus_counts']}, aperture step {s['aperture_step']})"
+        if s.get("window_s"):
+            lens += f"; window [{s['window_s'][0]:g}, {s['window_s'][1]:g}] s"
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
         print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "
@@ -214,10 +216,8 @@ def run(args) -> int:
         return _fail(f"{args.recipe}: {exc}")
     seconds = time.perf_counter() - t0
     summ = summary(plan, seconds)
-    if not args.json:
-        print_table(summ)
-    elif window is None or not plan.complete:
-        print(json.dumps(summ, indent=1, default=float))
+    if window is None or not plan.complete:  # with --window: the plan as written, once scheduled
+        _show(summ, args.json)
     if not plan.complete:
         names = ", ".join(_unmeasured_text(u, plan) for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
@@ -225,8 +225,8 @@ def run(args) -> int:
         plan, code = _schedule(args, recipe, plan, cell, tables, *window)
         if code:
             return code
-        if args.json:          # the summary of the plan as written: windowed settings included
-            print(json.dumps(summary(plan, time.perf_counter() - t0), indent=1, default=float))
+        summ = summary(plan, time.perf_counter() - t0)   # the plan as written: windowed settings included
+        _show(summ, args.json)
     try:
         plan.dump(args.output)
     except OSError as exc:
@@ -236,6 +236,13 @@ def run(args) -> int:
               "commands; the sequencer will refuse this plan", file=sys.stderr)
     print(f"plan written to {args.output}", file=sys.stderr)
     return 0
+
+
+def _show(summ: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summ, indent=1, default=float))
+    else:
+        print_table(summ)
 
 
 def _unmeasured_text(u, plan) -> str:

@@ -106,3 +106,19 @@ def test_pose_has_one_form_everywhere(capsys):
     assert a == b
     assert main(["evaluate", RECIPE, "--pose", "-200,150,1100,0,3.14159,0", "--json"]) == 0
     assert main(["evaluate", RECIPE, "--pose", "-200", "150", "1100", "0", "3.14159", "0", "--json"]) == 0
+
+
+def test_entities_behind_the_camera_are_not_visible():
+    """The visible column is "in front of the camera and unoccluded": a camera above the part
+    looking up, away from it, sees nothing (the sight lines alone are clear)."""
+    from controller.recipe import load_recipe
+    from planner.constraints import evaluate_constraints
+    from planner.geometry import cam_T_world_look_at
+
+    recipe = load_recipe(RECIPE)
+    away = cam_T_world_look_at([200.0, 150.0, 900.0], [200.0, 150.0, 2000.0])
+    cons = evaluate_constraints(away, recipe)["constraints"]
+    assert not any(cons["visible"].values()) and cons["satisfied"] is False
+    toward = cam_T_world_look_at([200.0, 150.0, 900.0], [200.0, 150.0, 100.0])
+    vis = evaluate_constraints(toward, recipe)["constraints"]["visible"]
+    assert vis["floor_front"] and vis["top_front"]

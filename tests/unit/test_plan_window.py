@@ -141,6 +141,28 @@ def test_moving_bar_window_writes_two_full_windowed_settings(bar_plan):
     assert any(blocked)
 
 
+def test_text_output_is_the_plan_as_written(bar_plan, tmp_path):
+    """Without --json, `viper plan --window` prints the settings of the file it writes (the
+    windowed ones included, numbered as in the file), not the plan from before scheduling."""
+    import contextlib
+    import io
+    out = tmp_path / "plan.yaml"
+    err, txt = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(txt):
+        code = main(["plan", str(bar_plan["recipe"]), "--cell", str(bar_plan["cell"]), "--window", "0,10",
+                     "--min-interval", "1", "--schedule-entities", "floor_right,rim_back", "-o", str(out)])
+    assert code == 0, err.getvalue()
+    written = yaml.safe_load(out.read_text())["settings"]
+    lines = [ln for ln in txt.getvalue().splitlines() if ln.startswith("setting ")]
+    assert [ln.split(":")[0] for ln in lines] == [f"setting {i}" for i in range(len(written))]
+    for ln, s in zip(lines, written):
+        if "window_s" in s:
+            assert f"window [{s['window_s'][0]:g}, {s['window_s'][1]:g}] s" in ln
+        else:
+            assert "window" not in ln
+    assert sum("window_s" in s for s in written) == 3
+
+
 def test_moving_bar_plan_runs_in_the_simulated_cell_with_the_windows_honoured(bar_plan, tmp_path):
     """The plan `viper plan --window` wrote, loaded by the sequencer, one part on the
     in-process sim cell (rendered, measured). Obstacles are not rendered by sim/render.py:
