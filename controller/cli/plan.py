@@ -18,6 +18,7 @@ import json
 import sys
 import time
 
+from controller.cli.defaults import DEFAULT_CELL, cell_path  # noqa: E402
 from planner.optimize.result import OPTIMIZERS  # noqa: E402
 
 
@@ -25,7 +26,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="plan the sensor settings of a recipe", description=__doc__)
     p.add_argument("recipe", help="recipe file (config/recipes/*.yaml)")
     p.add_argument("--cell", help="cell config (config/cells/*.yaml): reachability, clearance, flange poses, "
-                                  "lens commands and the tour from the home pose")
+                                  f"lens commands and the tour from the home pose (default {DEFAULT_CELL}, the "
+                                  "cell `viper run` uses)")
+    p.add_argument("--no-cell", action="store_true",
+                   help="plan for no cell: no reachability, flange poses or lens commands (a plan the sequencer "
+                        "refuses; for studying the optics alone)")
     p.add_argument("-o", "--output", default="plan.yaml", help="plan file to write (default plan.yaml; "
                                                                 ".json for JSON)")
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
@@ -194,9 +199,13 @@ def run(args) -> int:
         return _fail(str(exc))
     warn_mesh(recipe, args.recipe)
     cell = tables = None
-    if args.cell:
+    if args.cell and args.no_cell:
+        return _fail("--cell and --no-cell: give one")
+    if not args.no_cell:
+        if not args.cell:
+            print(f"viper: planning for the default cell {DEFAULT_CELL} (--cell FILE for another)", file=sys.stderr)
         try:
-            cell, tables = load_cell(args.cell)
+            cell, tables = load_cell(cell_path(args.cell))
         except ConfigError as exc:
             return _fail(str(exc))
     optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load
@@ -232,7 +241,7 @@ def run(args) -> int:
     except OSError as exc:
         return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
     if cell is None:
-        print("viper: note: planned without a cell (--cell): no reachability check, flange poses or lens "
+        print("viper: note: planned without a cell (--no-cell): no reachability check, flange poses or lens "
               "commands; the sequencer will refuse this plan", file=sys.stderr)
     print(f"plan written to {args.output}", file=sys.stderr)
     return 0

@@ -17,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.cli.defaults import DEFAULT_CELL, cell_path
 from planner.optimize.result import OPTIMIZERS
-
-DEFAULT_CELL = "config/cells/sim.yaml"
 
 
 def register(subparsers) -> None:
@@ -48,12 +47,7 @@ def register(subparsers) -> None:
 
 
 def _cell_path(args) -> str:
-    if args.cell:
-        return args.cell
-    here = Path(DEFAULT_CELL)
-    if here.is_file():
-        return str(here)
-    return str(Path(__file__).resolve().parents[1] / DEFAULT_CELL)
+    return cell_path(args.cell)
 
 
 def _plan_now(args, recipe):

@@ -2,11 +2,14 @@
 for an infeasible one, ``viper: ...`` and exit 2 for bad input."""
 import argparse
 import json
+from pathlib import Path
 
 import pytest
 import yaml
 
 from controller.cli import plan as cmd_plan
+
+ROOT = Path(__file__).resolve().parents[2]
 
 BOX = {"vertices": [[0, 0, 0], [200, 0, 0], [200, 150, 0], [0, 150, 0], [0, 0, 100], [200, 0, 100],
                     [200, 150, 100], [0, 150, 100]],
@@ -98,7 +101,7 @@ def test_groups_aspect_optimizes_the_aspect_graphs_candidate_groups(tmp_path, ca
         assert "+".join(sorted(g, key=names.index)) in optimized
     assert plan.complete and plan.model["groups"] == "aspect"
     out = tmp_path / "plan.yaml"
-    assert _run([str(r), "-o", str(out), "--groups", "none"]) == 0
+    assert _run([str(r), "-o", str(out), "--groups", "none", "--no-cell"]) == 0   # bottom edges: no cell reaches them
     assert yaml.safe_load(out.read_text())["model"]["groups"] == "none"
 
 
@@ -131,3 +134,19 @@ def test_tolerance_too_small_exit_3_names_entity_u95_and_tolerance(tmp_path, cap
     assert e["false_reject_rate"] == pytest.approx(summ["false_reject_rate"])
     cap_rec = yaml.safe_load(out.read_text())["model"]["capability"]["entities"]["top_front"]
     assert cap_rec["shared_sd_mm"] > 0 and cap_rec["independent_sd_mm"] > 0
+
+
+def test_plan_without_cell_plans_for_the_default_cell_viper_run_uses(tmp_path, capsys):
+    """`viper plan` with no --cell plans for config/cells/sim.yaml, the cell `viper run` uses:
+    flange poses and lens commands in every setting (a plan `viper run --plan` accepts);
+    --no-cell keeps the optics-only plan, with its note."""
+    recipe = str(ROOT / "config" / "recipes" / "shiny_part.yaml")
+    out = tmp_path / "p.yaml"
+    assert _run([recipe, "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "planning for the default cell config/cells/sim.yaml" in err and "planned without a cell" not in err
+    sets = yaml.safe_load(out.read_text())["settings"]
+    assert sets and all(s.get("focus_counts") is not None and s.get("base_T_tcp") is not None for s in sets)
+    assert _run([recipe, "-o", str(out), "--no-cell"]) == 0
+    assert "planned without a cell (--no-cell)" in capsys.readouterr().err
+    assert _run([recipe, "-o", str(out), "--no-cell", "--cell", "config/cells/sim.yaml"]) == 2
