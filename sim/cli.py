@@ -19,7 +19,7 @@ DEFAULT_CELL = "config/cells/hil.yaml"
 def register(subparsers) -> None:
     p = subparsers.add_parser("sim", help="wire-level emulators of a cell (up) and a driver check (check)",
                               description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="sim_command", metavar="{up,check}")
+    sub = p.add_subparsers(dest="sim_command", metavar="{up,check,charuco}")
     sub.required = True
     up = sub.add_parser("up", help="start every emulator of the cell; Ctrl-C (SIGINT/SIGTERM) stops them")
     up.add_argument("--cell", default=DEFAULT_CELL, help=f"cell config (default {DEFAULT_CELL})")
@@ -34,6 +34,20 @@ def register(subparsers) -> None:
     ck.add_argument("--initialize-lens", action="store_true",
                     help="also run the lens start-up sequence (learns the focus range)")
     ck.set_defaults(func=cmd_check)
+    ch = sub.add_parser("charuco", help="simulated images of a ChArUco target for `viper calibrate intrinsics`, "
+                                        "from a camera of known intrinsics (the cell's, with distortion)")
+    ch.add_argument("--target", required=True, help="target file (config/targets/*.yaml)")
+    ch.add_argument("--cell", default="config/cells/sim.yaml", help="cell whose camera.intrinsics are the truth "
+                                                                    "(default config/cells/sim.yaml)")
+    ch.add_argument("-o", "--output", required=True, help="folder for the images and truth.yaml")
+    ch.add_argument("--views", type=int, default=15, help="number of images (default 15)")
+    ch.add_argument("--seed", type=int, default=0)
+    ch.add_argument("--distortion", default="-0.3,0.5,0.0005,-0.0003", metavar="K1,K2,P1,P2",
+                    help="the true lens distortion (default -0.3,0.5,0.0005,-0.0003)")
+    ch.add_argument("--principal-offset", default="3,-2", metavar="DX,DY",
+                    help="true principal point minus the image centre, px (default 3,-2)")
+    ch.add_argument("--noise-dn", type=float, default=1.0, help="sensor noise sd in DN (default 1)")
+    ch.set_defaults(func=cmd_charuco)
 
 
 def _err(msg: str) -> None:
@@ -118,3 +132,45 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def cmd_charuco(args) -> int:
+    """Write --views images of the target seen by the cell's camera with the given distortion
+    and principal point, and truth.yaml with the true camera matrix, distortion and poses."""
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+    import yaml
+
+    from common.charuco import load_target
+    from drivers.errors import ConfigError
+    from sim.charuco_views import camera_matrix, render_views
+
+    try:
+        target = load_target(args.target)
+        cam = _load(args.cell).camera.intrinsics
+        dist = np.array([float(v) for v in args.distortion.split(",")] + [0.0])
+        off = tuple(float(v) for v in args.principal_offset.split(","))
+    except ConfigError as exc:
+        _err(str(exc))
+        return 2
+    except ValueError:
+        _err("--distortion takes K1,K2,P1,P2 and --principal-offset DX,DY (numbers)")
+        return 2
+    if len(dist) != 5 or len(off) != 2 or not 1 <= args.views <= 500:
+        _err("--distortion takes 4 numbers, --principal-offset 2, --views 1..500")
+        return 2
+    size = (cam.width_px, cam.height_px)
+    K = camera_matrix(cam.focal_length_mm, tuple(cam.pixel_pitch_mm), size, off)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    views = render_views(target, K, dist, size, args.views, seed=args.seed, noise_dn=args.noise_dn)
+    for v in views:
+        cv2.imwrite(str(out / f"{v.name}.png"), v.image)
+    truth = {"camera_matrix": K.tolist(), "distortion": dist.tolist(), "image_size": list(size),
+             "target": target.record(), "seed": args.seed,
+             "cam_T_board": {v.name: v.cam_T_board.tolist() for v in views}}
+    (out / "truth.yaml").write_text(yaml.safe_dump(truth, sort_keys=False))
+    print(f"{len(views)} images of {target.name} in {out} (truth: {out / 'truth.yaml'})", file=sys.stderr)
+    return 0

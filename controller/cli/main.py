@@ -24,6 +24,7 @@ from controller.cli import report as report_cmd
 from controller.cli import run as run_cmd
 from controller.cli import setup as setup_cmd
 from controller.cli import study as study_cmd
+from controller.cli import calibrate as calibrate_cmd
 from controller.cli import view as view_cmd
 from controller.cli.poses import add_pose_arguments, cam_T_part_from_args, load_cell_or_none
 from controller.lease import LeaseError
@@ -35,7 +36,8 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_INTERNAL = 0, 1, 2, 3, 4
 
 # Subcommand modules; each registers itself. Commands of packages outside the controller
 # (``viper sim``: sim/cli.py) plug in through the ``viper.commands`` entry-point group.
-COMMAND_MODULES = (plan_cmd, run_cmd, view_cmd, measure_cmd, report_cmd, setup_cmd, aspect_cmd, study_cmd)
+COMMAND_MODULES = (plan_cmd, run_cmd, view_cmd, measure_cmd, report_cmd, setup_cmd, aspect_cmd, study_cmd,
+                   calibrate_cmd)
 
 # ------------------------------------------------------------- evaluate
 

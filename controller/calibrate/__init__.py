@@ -1,0 +1,1 @@
+"""Commissioning: the camera calibrated from images of a ChArUco target (intrinsics.py)."""

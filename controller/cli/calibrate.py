@@ -1,0 +1,141 @@
+"""``viper calibrate``: commissioning the camera (docs/commissioning.md).
+
+    viper calibrate target config/targets/charuco_9x7_10mm.yaml -o target.png   # the target to print
+    viper calibrate intrinsics IMAGES_OR_FOLDERS --target TARGET [-o calibration.yaml] [--json]
+
+``intrinsics`` detects the ChArUco target in every image, solves the camera matrix and the
+distortion with each parameter's sd, the reprojection RMS and the target's coverage of the
+image, and writes the calibration with its provenance (date, target, every image with its
+digest). A calibration outside the limits (too few views, poor coverage, RMS too high,
+images of different sizes) is refused with the reason and nothing is written: exit 2.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("calibrate", help="commissioning: calibrate the camera from images of a ChArUco "
+                                                "target", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="calibrate_command", metavar="{intrinsics,target}")
+    sub.required = True
+    i = sub.add_parser("intrinsics", help="camera matrix and distortion from ChArUco images")
+    i.add_argument("images", nargs="+", help="image files, or folders of them (png, pgm, tif, bmp, jpg)")
+    i.add_argument("--target", required=True, help="target file (config/targets/*.yaml)")
+    i.add_argument("-o", "--output", default="calibration.yaml", help="calibration file to write "
+                                                                      "(default calibration.yaml)")
+    i.add_argument("--json", action="store_true", help="print the calibration as JSON")
+    i.add_argument("--min-views", type=int, default=8, help="usable views needed (default 8)")
+    i.add_argument("--max-rms", type=float, default=0.5, help="largest reprojection RMS in px (default 0.5)")
+    i.add_argument("--min-coverage", type=float, default=0.6,
+                   help="smallest fraction of the image's 6 x 6 cells the target must touch (default 0.6)")
+    i.add_argument("--free-k3", action="store_true", help="also solve k3 (wide-angle lenses)")
+    i.set_defaults(func=cmd_intrinsics)
+    t = sub.add_parser("target", help="write the printable image of a target file")
+    t.add_argument("target", help="target file (config/targets/*.yaml)")
+    t.add_argument("-o", "--output", default="target.png")
+    t.add_argument("--px-per-mm", type=float, default=10.0, help="print resolution (default 10 px/mm)")
+    t.set_defaults(func=cmd_target)
+
+
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"viper: {msg}", file=sys.stderr)
+    return code
+
+
+def image_files(args_images: list[str]) -> list[Path]:
+    """The image files named, folders expanded (sorted); ValueError naming a missing path."""
+    out: list[Path] = []
+    for a in args_images:
+        p = Path(a)
+        if p.is_dir():
+            out.extend(sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES))
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise ValueError(f"{a}: no such file or folder")
+    return out
+
+
+def read_images(paths: list[Path]) -> list[tuple[str, Any]]:
+    import cv2
+
+    images = []
+    for p in paths:
+        img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise ValueError(f"{p}: not a readable image")
+        images.append((p.name, img))
+    return images
+
+
+def cmd_intrinsics(args) -> int:
+    import yaml
+
+    from common.charuco import load_target
+    from common.errors import ConfigError
+    from controller.calibrate.intrinsics import CalibrationRefused, Limits, calibrate_intrinsics
+
+    try:
+        target = load_target(args.target)
+        images = read_images(image_files(args.images))
+    except (ConfigError, ValueError) as exc:
+        return _fail(str(exc))
+    if not (args.min_views >= 3 and args.max_rms > 0 and 0 < args.min_coverage <= 1):
+        return _fail("--min-views must be >= 3, --max-rms > 0 and --min-coverage in (0, 1]")
+    limits = Limits(min_views=args.min_views, max_rms_px=args.max_rms, min_coverage=args.min_coverage)
+    try:
+        res = calibrate_intrinsics(images, target, limits=limits, fix_k3=not args.free_k3)
+    except CalibrationRefused as exc:
+        for name, why in exc.dropped:
+            print(f"  dropped {name}: {why}", file=sys.stderr)
+        return _fail(f"calibration refused: {exc.reason}; nothing written")
+    rec = res.record(images)
+    try:
+        Path(args.output).write_text(yaml.safe_dump({"camera_calibration": rec}, sort_keys=False))
+    except OSError as exc:
+        return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
+    if args.json:
+        print(json.dumps(rec, indent=1))
+    else:
+        _print(res)
+    print(f"calibration written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _print(res) -> None:
+    K, d, sd = res.camera_matrix, res.distortion, res.sd
+    print(f"{len(res.views)} views, {sum(v['corners'] for v in res.views)} corners, reprojection RMS "
+          f"{res.rms_px:.3f} px, coverage {100 * res.coverage:.0f} % of the image")
+    for name, val in (("fx", K[0, 0]), ("fy", K[1, 1]), ("cx", K[0, 2]), ("cy", K[1, 2])):
+        print(f"  {name} {val:10.2f} px   sd {sd[name]:.2f} px")
+    for i, name in enumerate(("k1", "k2", "p1", "p2", "k3")):
+        print(f"  {name} {d[i]:+10.5f}      sd {sd[name]:.5f}" + ("  (fixed)" if name == "k3" and res.fix_k3 else ""))
+    for name, why in res.dropped:
+        print(f"  dropped {name}: {why}")
+
+
+def cmd_target(args) -> int:
+    import cv2
+
+    from common.charuco import load_target
+    from common.errors import ConfigError
+
+    try:
+        target = load_target(args.target)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    if not (1 <= args.px_per_mm <= 100):
+        return _fail(f"--px-per-mm must be within 1..100, got {args.px_per_mm:g}")
+    img = target.image(args.px_per_mm, margin_mm=5.0)
+    if not cv2.imwrite(args.output, img):
+        return _fail(f"cannot write {args.output}")
+    w, h = target.size_mm
+    print(f"{args.output}: {img.shape[1]} x {img.shape[0]} px at {args.px_per_mm:g} px/mm; print so that the board "
+          f"is {w:g} x {h:g} mm (5 mm margin) and measure one square ({target.square_mm:g} mm)", file=sys.stderr)
+    return 0
