@@ -99,6 +99,7 @@ class PartState:
         self.at: int | None = None                  # the setting the arm and lens are at
         self.looks: dict[tuple[str, int], list[float]] = {}   # (entity, setting) -> usable lengths
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
+        self.failed_at: dict[str, set[int]] = {}     # entity -> settings where its measurement failed
 
     def next_attempt(self, setting: Setting) -> int:
         a = self.attempts.get(setting.index, -1) + 1
@@ -184,6 +185,8 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             p_conform=d.p_conform if d is not None else math.nan, decision=verdict,
             nominal_mm=spec.nominal_mm, tolerance_mm=spec.tolerance_mm, threshold=spec.threshold,
             planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=m.reason, frame_key=key)
+        if verdict == FAILED:
+            st.failed_at.setdefault(name, set()).add(setting.index)
         if st.final[name] is None:
             st.last[name] = rec
             if verdict in (ACCEPT, REJECT):
@@ -220,8 +223,11 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             break
         groups: dict[tuple[int, str], tuple[Setting, list[str]]] = {}
         for name in pending:
-            chosen = remeasure.choose(plan, name, rnd, st.usable)
-            if chosen is None:                        # only closed windows left: stays undecided
+            # a failed measurement is not re-measured at the view it failed at (the same
+            # image geometry fails the same way); only at another setting that measures it
+            failed = st.failed_at.get(name, set())
+            chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed)
+            if chosen is None:                        # only closed windows or failed views left
                 continue
             s, mode = chosen                          # best setting again (in place / away and back)
             if mode != NEXT_SETTING:                  # or the next-best (remeasure.py)
@@ -254,7 +260,8 @@ def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
             rec.final, rec.final_decision = True, REJECT
             st.final[name] = rec
             if rec.decision == FAILED:
-                problems.append(f"{name}: measurement failed ({rec.reason or 'no reason given'})")
+                problems.append(f"{name}: measurement failed ({rec.reason or 'no reason given'}; not re-measured "
+                                f"at the view it failed at)")
                 codes.append(RC.REJECT_MEASUREMENT_FAILED)
             else:
                 problems.append(f"{name}: undecided (P conform {rec.p_conform:.3f})")

@@ -260,12 +260,36 @@ def test_failed_measurement_never_accepts_and_is_bounded(rng, store):
     assert s.ended_by == "done"                                     # a reject, not a fault
     assert [o.code for o in s.outcomes] == [RC.REJECT_MEASUREMENT_FAILED] * 2
     ms = [m for m in store.measurements() if m["entity"] == "width"]
-    assert len(ms) == 2 * (1 + CFG.max_remeasure)
+    # one look per part: a failed measurement is not re-measured at the view it failed at
+    # (width has one setting), where it used to be re-measured max_remeasure times in vain
+    assert len(ms) == 2 and CFG.max_remeasure >= 1
     assert all(m["decision"] == "failed" and m["p_conform"] is None for m in ms)
+    assert all("not re-measured at the view it failed at" in o.reason for o in s.outcomes)
     finals = [m for m in ms if m["final"]]
     assert len(finals) == 2 and all(m["final_decision"] == "reject" for m in finals)
     assert all(m["image_ref"] for m in ms)                          # failures are imaged
     assert (store.image_dir / ms[0]["image_ref"]).read_bytes().startswith(b"P5\n64 48\n255\n")
+
+
+def test_a_failed_view_is_not_retried_but_another_setting_is(rng, store):
+    """width measured by both settings: failing at setting 0 (the best), it is decided at setting
+    1 and never looked at again at 0; failing at both, it gets one look at each and no more."""
+    d = make_plan_dict()
+    d["settings"][1]["entities"]["width"] = dict(d["settings"][0]["entities"]["width"], p_planned=0.96)
+    cell, plan, meas = setup(nominal_parts(2), rng, d)
+    meas.hook = lambda entity, setting: (EntityMeasurement.failed("no adjacent edge found for a corner")
+                                        if entity == "width" and setting.index == 0 else None)
+    s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 2, config=CFG)
+    assert [o.verdict for o in s.outcomes] == ["pass", "pass"]
+    ms = [m for m in store.measurements() if m["entity"] == "width"]
+    assert [m["setting_index"] for m in ms] == [0, 1, 0, 1]
+    cell, plan, meas = setup(nominal_parts(1, start_id=10), rng, d)
+    meas.hook = lambda entity, setting: (EntityMeasurement.failed("no adjacent edge found for a corner")
+                                        if entity == "width" else None)
+    s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 1, config=CFG)
+    assert [o.code for o in s.outcomes] == [RC.REJECT_MEASUREMENT_FAILED]
+    last = [m for m in store.measurements() if m["entity"] == "width"][4:]
+    assert sorted(m["setting_index"] for m in last) == [0, 1]
 
 
 def test_undecided_remeasures_then_rejects(rng, store):
