@@ -345,9 +345,10 @@ class _Measurement:
             P, C, meth, info = self._endpoint(tg, k, f, th, reasons)
             corner_info.append(info)
             far = float(np.hypot(*(np.asarray(P, float) - _pred(tg, k))))
-            if far > 1.5 * self.opt.search_px + 1.0:
-                reasons.append(f"endpoint {k} found {far:.1f} px from the prediction (more than the "
-                               f"{self.opt.search_px:g} px search allows)")
+            limit = 1.5 * self.opt.search_px + 1.0
+            if far > limit:
+                reasons.append(f"endpoint {k} found {far:.1f} px from the prediction (limit {limit:g} px: "
+                               f"1.5 x the {self.opt.search_px:g} px search + 1)")
             ends.append(np.asarray(P, float))
             covs.append(C)
             methods.append(meth)
