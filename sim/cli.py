@@ -130,10 +130,6 @@ def main(argv: list[str] | None = None) -> int:
     return args.func(args)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
-
-
 def cmd_charuco(args) -> int:
     """Write --views images of the target seen by the cell's camera with the given distortion
     and principal point, and truth.yaml with the true camera matrix, distortion and poses."""
@@ -174,3 +170,7 @@ def cmd_charuco(args) -> int:
     (out / "truth.yaml").write_text(yaml.safe_dump(truth, sort_keys=False))
     print(f"{len(views)} images of {target.name} in {out} (truth: {out / 'truth.yaml'})", file=sys.stderr)
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
