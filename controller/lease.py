@@ -39,11 +39,16 @@ Protocol (each step one transaction):
   therefore cannot write another row: its part fails ``FAULT_STORE`` (rejected).
 - **release**: ``DELETE ... WHERE token = <mine>`` at the end of the run.
 
-On PostgreSQL the statements run unchanged under READ COMMITTED apart from the
-placeholder style; there the time should be the server's (``now()``), so that the
-hosts' clocks do not matter. SQLite takes ``BEGIN IMMEDIATE`` (the write lock) for
-each transaction, so the read and the write of an acquisition are not interleaved
-with another writer's.
+The SQL differences are a :class:`LeaseDialect`. SQLite takes ``BEGIN IMMEDIATE`` (the
+write lock) for each transaction, so the read and the write of an acquisition are not
+interleaved with another writer's; one lease per file (``name = 'results'``). On
+PostgreSQL (controller/store/backends.py) the lease is per cell (``name`` = the cell's
+name: several cells write one database, one owner each), the transactions are READ
+COMMITTED and every read of the lease row in a write transaction is ``SELECT ... FOR
+UPDATE``: the row stays locked until the transaction ends, so a take-over waits for the
+write it fences and two acquirers cannot both see "no owner" and both win (the insert is
+``ON CONFLICT DO NOTHING``; the loser reads the winner's row). The time there is the
+server's (``clock_timestamp()``), so that the hosts' clocks do not matter.
 """
 from __future__ import annotations
 
@@ -55,7 +60,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 LEASE_NAME = "results"
 DEFAULT_TTL_S = 30.0
@@ -88,6 +93,29 @@ CREATE TABLE IF NOT EXISTS lease_log (
     reason TEXT NOT NULL DEFAULT ''
 )
 """
+
+
+@dataclass(frozen=True)
+class LeaseDialect:
+    """How one backend's SQL takes the lease (module doc): SQLite's by default."""
+    name: str = LEASE_NAME                  # the lease row's key: 'results' (SQLite), the cell (PostgreSQL)
+    for_update: str = ""                    # appended to every read of the row in a write transaction
+    begin: str = "BEGIN IMMEDIATE"
+    errors: tuple[type[BaseException], ...] = (sqlite3.Error,)
+    server_clock: bool = False              # the time is the database server's
+
+    def select(self) -> str:
+        return "SELECT * FROM lease WHERE name=?" + self.for_update
+
+    def now(self, db: Any, clock: Callable[[], float]) -> float:
+        if not self.server_clock:
+            return clock()
+        row = _row(db.execute("SELECT EXTRACT(EPOCH FROM clock_timestamp()) AS t"))
+        assert row is not None
+        return float(row["t"])
+
+
+SQLITE = LeaseDialect()
 
 
 class LeaseError(RuntimeError):
@@ -206,7 +234,9 @@ def _row(cur) -> dict | None:
     r = cur.fetchone()
     if r is None:
         return None
-    return dict(zip([d[0] for d in cur.description], r))
+    if isinstance(r, (tuple, list)):
+        return dict(zip([d[0] for d in cur.description], r))
+    return dict(r)                          # sqlite3.Row, or psycopg's dict row
 
 
 class Lease:
@@ -218,8 +248,12 @@ class Lease:
 
     def __init__(self, path: str, token: str, ident: Identity, run_id: str, ttl_s: float,
                  taken_over: tuple[dict, str] | None, on_lost: Callable[[str], None] | None,
-                 clock: Callable[[], float]):
+                 clock: Callable[[], float], dialect: LeaseDialect = SQLITE,
+                 connect: Callable[[], Any] | None = None):
         self.path = path
+        self.dialect = dialect
+        self.connect = connect or (lambda: sqlite3.connect(path, timeout=max(1.0, ttl_s / 3),
+                                                           isolation_level=None))
         self.token = token
         self.identity = ident
         self.run_id = run_id
@@ -235,83 +269,94 @@ class Lease:
 
     # ---- acquiring
     @classmethod
-    def acquire(cls, db: sqlite3.Connection, tx, path: str, run_id: str, *, ttl_s: float = DEFAULT_TTL_S,
+    def acquire(cls, db: Any, tx, path: str, run_id: str, *, ttl_s: float = DEFAULT_TTL_S,
                 ident: Identity | None = None, on_lost: Callable[[str], None] | None = None,
-                clock: Callable[[], float] = time.time, keep_alive: bool = True) -> "Lease":
+                clock: Callable[[], float] = time.time, keep_alive: bool = True,
+                dialect: LeaseDialect = SQLITE, connect: Callable[[], Any] | None = None) -> "Lease":
         """Take the lease in one transaction (``tx()``: the store's transaction context) on
         ``db``; raise :class:`LeaseHeld` naming the live owner. ``keep_alive``: renew it
-        from a thread until :meth:`release`."""
+        from a thread (on its own connection, ``connect()``) until :meth:`release`."""
         if not (ttl_s > 0):
             raise ValueError(f"lease ttl_s must be > 0, got {ttl_s!r}")
         ident = ident or Identity.here()
         token = secrets.token_hex(16)
         refused: LeaseHeld | None = None
         taken: tuple[dict, str] | None = None
+        d = dialect
         with tx():
-            now = clock()
-            owner = _row(db.execute("SELECT * FROM lease WHERE name=?", (LEASE_NAME,)))
+            now = d.now(db, clock)
+            owner = _row(db.execute(d.select(), (d.name,)))
             values = (token, ident.host, ident.local_key, ident.pid, ident.pid_start, run_id, now, now,
                       now + ttl_s)
             if owner is None:
-                db.execute("INSERT INTO lease (name, token, host, local_key, pid, pid_start, run_id, "
-                           "acquired_at, renewed_at, expires_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                           (LEASE_NAME, *values))
-                cls._log(db, now, "acquired", run_id, ident, token)
-            else:
+                n = db.execute("INSERT INTO lease (name, token, host, local_key, pid, pid_start, run_id, "
+                               "acquired_at, renewed_at, expires_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                               "ON CONFLICT (name) DO NOTHING", (d.name, *values)).rowcount
+                if n != 1:                           # another run inserted it first: it is the owner
+                    owner = _row(db.execute(d.select(), (d.name,)))
+                    if owner is None:
+                        raise LeaseError(f"{path}: the lease row appeared and vanished meanwhile; start again")
+                else:
+                    cls._log(db, d, now, "acquired", run_id, ident, token)
+            if owner is not None:
                 why = staleness(owner, now=now, host=ident.host, key=ident.local_key)
                 if why is None:
                     hint = ("it is alive on this host but its lease expired without renewal: it may be "
                             "hung; stop it, then start again") if alive_but_expired(owner, now=now) else \
                         "stop that run first, or use another database"
                     refused = LeaseHeld(path, owner, hint)
-                    cls._log(db, now, "refused", run_id, ident, None, owner, hint)
+                    cls._log(db, d, now, "refused", run_id, ident, None, owner, hint)
                 else:
                     n = db.execute("UPDATE lease SET token=?, host=?, local_key=?, pid=?, pid_start=?, run_id=?, "
                                    "acquired_at=?, renewed_at=?, expires_at=? WHERE name=? AND token=?",
-                                   (*values, LEASE_NAME, owner["token"])).rowcount
+                                   (*values, d.name, owner["token"])).rowcount
                     if n != 1:                       # another run took it first (server DB race)
                         raise LeaseError(f"{path}: the stale lease of {describe_owner(owner)} was taken "
                                          f"over by another run at the same time; start again")
                     taken = (owner, why)
-                    cls._log(db, now, "taken_over", run_id, ident, token, owner, why)
+                    cls._log(db, d, now, "taken_over", run_id, ident, token, owner, why)
         if refused is not None:
             raise refused
-        lease = cls(path, token, ident, run_id, float(ttl_s), taken, on_lost, clock)
+        lease = cls(path, token, ident, run_id, float(ttl_s), taken, on_lost, clock, d, connect)
         if keep_alive:
             lease._start_keeper()
         return lease
 
     @staticmethod
-    def _log(db, now, event, run_id, ident: Identity, token, prev: dict | None = None, reason: str = ""):
+    def _log(db, d: LeaseDialect, now, event, run_id, ident: Identity, token, prev: dict | None = None,
+             reason: str = ""):
         prev = prev or {}
-        db.execute("INSERT INTO lease_log (at, event, run_id, host, pid, token, prev_run_id, prev_host, "
-                   "prev_pid, prev_token, reason) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                   (now, event, run_id, ident.host, ident.pid, token, prev.get("run_id"), prev.get("host"),
-                    prev.get("pid"), prev.get("token"), reason))
+        db.execute("INSERT INTO lease_log (name, at, event, run_id, host, pid, token, prev_run_id, prev_host, "
+                   "prev_pid, prev_token, reason) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                   (d.name, now, event, run_id, ident.host, ident.pid, token, prev.get("run_id"),
+                    prev.get("host"), prev.get("pid"), prev.get("token"), reason))
 
     # ---- holding
-    def check(self, db: sqlite3.Connection) -> None:
-        """Inside a write transaction: raise LeaseLost unless the row is still ours."""
+    def check(self, db: Any) -> None:
+        """Inside a write transaction: raise LeaseLost unless the row is still ours (on
+        PostgreSQL the row stays locked until the transaction ends: no take-over between
+        this check and the commit)."""
         if self.lost is not None:
             raise LeaseLost(f"{self.path}: this run's lease was lost: {self.lost}")
-        owner = _row(db.execute("SELECT * FROM lease WHERE name=?", (LEASE_NAME,)))
+        owner = _row(db.execute(self.dialect.select(), (self.dialect.name,)))
         if owner is None or owner["token"] != self.token:
             self._mark_lost("taken over by " + describe_owner(owner) if owner else "the lease row is gone")
             raise LeaseLost(f"{self.path}: this run's lease was lost: {self.lost}")
 
-    def renew(self, db: sqlite3.Connection) -> bool:
+    def renew(self, db: Any) -> bool:
         """Move the expiry on (one transaction on ``db``); False once the lease is lost."""
         if self.lost is not None:
             return False
-        db.execute("BEGIN IMMEDIATE")
+        d = self.dialect
+        db.execute(d.begin)
         try:
-            now = self.clock()
+            now = d.now(db, self.clock)
             n = db.execute("UPDATE lease SET renewed_at=?, expires_at=? WHERE name=? AND token=?",
-                           (now, now + self.ttl_s, LEASE_NAME, self.token)).rowcount
+                           (now, now + self.ttl_s, d.name, self.token)).rowcount
             if n != 1:
-                owner = _row(db.execute("SELECT * FROM lease WHERE name=?", (LEASE_NAME,)))
+                owner = _row(db.execute(d.select(), (d.name,)))
                 why = ("taken over by " + describe_owner(owner)) if owner else "the lease row is gone"
-                self._log(db, now, "lost", self.run_id, self.identity, self.token, owner, why)
+                self._log(db, d, now, "lost", self.run_id, self.identity, self.token, owner, why)
                 db.execute("COMMIT")
                 self._mark_lost(why)
                 return False
@@ -336,19 +381,24 @@ class Lease:
         self._thread.start()
 
     def _keep(self) -> None:
-        db = sqlite3.connect(self.path, timeout=max(1.0, self.ttl_s / 3), isolation_level=None)
+        db = None
         try:
             period = self.ttl_s / 3.0
             while not self._stop.wait(period):
                 try:
+                    db = db or self.connect()
                     if not self.renew(db):
                         return
-                except sqlite3.Error:
-                    self.renew_failures += 1   # busy or I/O: try again next period
+                except self.dialect.errors + (OSError, RuntimeError):   # RuntimeError: cannot connect
+                    self.renew_failures += 1   # busy, I/O, server away: try again next period
+                    if self.dialect.server_clock and db is not None:
+                        db.close()             # the connection may be broken: a new one next period
+                        db = None
         finally:
-            db.close()
+            if db is not None:
+                db.close()
 
-    def release(self, db: sqlite3.Connection, tx) -> None:
+    def release(self, db: Any, tx) -> None:
         """Stop renewing and delete the row if it is still ours (logged)."""
         self._stop.set()
         if self._thread is not None:
@@ -357,18 +407,20 @@ class Lease:
         if self.lost is not None:
             return
         with tx():
-            n = db.execute("DELETE FROM lease WHERE name=? AND token=?", (LEASE_NAME, self.token)).rowcount
+            d = self.dialect
+            n = db.execute("DELETE FROM lease WHERE name=? AND token=?", (d.name, self.token)).rowcount
             if n == 1:
-                self._log(db, self.clock(), "released", self.run_id, self.identity, self.token)
+                self._log(db, d, d.now(db, self.clock), "released", self.run_id, self.identity, self.token)
         self.lost = "released"
 
 
-def check_unowned(db: sqlite3.Connection, path: str, *, clock: Callable[[], float] = time.time) -> None:
+def check_unowned(db: Any, path: str, *, clock: Callable[[], float] = time.time,
+                  dialect: LeaseDialect = SQLITE) -> None:
     """Inside a write transaction of a store that holds no lease: raise LeaseHeld if a live
     run owns the store (a lease-less writer may not touch another run's rows)."""
-    owner = _row(db.execute("SELECT * FROM lease WHERE name=?", (LEASE_NAME,)))
+    owner = _row(db.execute(dialect.select(), (dialect.name,)))
     if owner is None:
         return
     ident = Identity(socket.gethostname(), local_key(), os.getpid(), None)
-    if staleness(owner, now=clock(), host=ident.host, key=ident.local_key) is None:
+    if staleness(owner, now=dialect.now(db, clock), host=ident.host, key=ident.local_key) is None:
         raise LeaseHeld(path, owner, "this store was opened without a lease and may not write")

@@ -79,3 +79,7 @@ def no_leaks(request):
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "allow_leaks: test may leave threads/sockets (must say why)")
+
+
+# The PostgreSQL server of the store tests (a session fixture: started once, stopped at the end).
+from pg_cluster import pg_cluster, pg_url, store_target  # noqa: E402,F401

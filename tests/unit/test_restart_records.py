@@ -19,6 +19,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from controller.plan_model import Plan
 from controller.sequencer.cycle import CycleConfig, run_parts
 from controller.sequencer.result_codes import ResultCode as RC
@@ -49,8 +51,12 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def test_a_killed_attempt_of_a_repeated_part_id_still_says_why(tmp_path, rng):
-    db = tmp_path / "r.db"
+@pytest.fixture
+def db(store_target):
+    return store_target
+
+
+def test_a_killed_attempt_of_a_repeated_part_id_still_says_why(db, rng):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-c", CHILD, str(db)], env=env, capture_output=True,
                           text=True, timeout=60)
@@ -82,8 +88,8 @@ def _died_after_durable(store: ResultsStore, part_id: str) -> int:
     return row
 
 
-def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(tmp_path, rng):
-    with ResultsStore(tmp_path / "r.db") as store:
+def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(db, rng):
+    with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC's watchdog rejected 7: next part
         s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
@@ -96,8 +102,8 @@ def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(tmp_path, rng):
     assert cell.plc.told_ids == [(8, r8["id"])] and r8["part_id"] == "8" and r8["plc_acked"] == 1
 
 
-def test_a_final_pass_still_presented_is_told_not_amended(tmp_path, rng):
-    with ResultsStore(tmp_path / "r.db") as store:
+def test_a_final_pass_still_presented_is_told_not_amended(db, rng):
+    with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
         run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
@@ -107,9 +113,9 @@ def test_a_final_pass_still_presented_is_told_not_amended(tmp_path, rng):
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
 
 
-def test_a_told_pass_never_acknowledged_keeps_its_verdict_and_says_unconfirmed(tmp_path, rng):
+def test_a_told_pass_never_acknowledged_keeps_its_verdict_and_says_unconfirmed(db, rng):
     from controller.sequencer.cycle import UNCONFIRMED
-    with ResultsStore(tmp_path / "r.db") as store:
+    with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
         cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC has moved on

@@ -1,7 +1,9 @@
 """One owner per results store (controller/lease.py): a lease row held for the whole run,
 refused to a second owner with a message naming the first, taken over when stale (owner
 process gone on this host, or expired on another host), fenced on every write, and
-released at the end. Also the latched fault kept in the store (viper run --clear)."""
+released at the end. Also the latched fault kept in the store (viper run --clear).
+Every test runs on both backends (``db``: a SQLite file, then a PostgreSQL database, where
+the lease is the cell's: the store's default cell here)."""
 from __future__ import annotations
 
 import os
@@ -25,6 +27,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def raw(db, sql, args=()):
+    """``sql`` on a connection of its own (another process's view of the database)."""
+    if str(db).startswith("postgresql://"):
+        import psycopg
+
+        with psycopg.connect(str(db), autocommit=True, connect_timeout=10) as con:
+            cur = con.execute(sql.replace("?", "%s"), args or None)
+            return cur.fetchall() if cur.description else []
     con = sqlite3.connect(db, isolation_level=None)
     try:
         return con.execute(sql, args).fetchall()
@@ -33,8 +42,8 @@ def raw(db, sql, args=()):
 
 
 @pytest.fixture
-def db(tmp_path):
-    return tmp_path / "r.db"
+def db(store_target):
+    return store_target
 
 
 def test_second_owner_is_refused_with_host_pid_and_run_id(db):
@@ -191,7 +200,7 @@ def test_a_run_whose_lease_was_taken_over_cannot_write_any_more(db):
         assert lease.lost and "run new" in lease.lost
         with pytest.raises(StoreError, match="lease was lost"):
             old.begin_part("1002", recipe_digest="r", plan_digest="p", run_id="old")
-        con = sqlite3.connect(db, isolation_level=None)
+        con = old.backend.lease_connect()
         assert lease.renew(con) is False
         con.close()
         assert [r["state"] for r in new.parts()] == ["in_progress"]
