@@ -94,30 +94,40 @@ class Report:
 
 def build_report(store: ResultsStore, since: float | None = None, *, type1_min: int = 10,
                  references: dict[str, float] | None = None, alpha: float = 0.01,
-                 max_remeasure: int = 2) -> Report:
+                 max_remeasure: int = 2, cell: str | None = None) -> Report:
+    """``cell``: that cell's parts only (default: every cell of the store). A type-1 group is
+    one part id of one cell (two cells' part ids are not the same part)."""
     references = references or {}
-    parts = store.parts(since)
-    ms = store.measurements(since)
+    parts = store.parts(since, cell=cell)
+    ms = store.measurements(since, cell=cell)
     n = len(parts)
     n_pass = sum(1 for p in parts if p["verdict"] == "pass")
     by_code: dict[str, int] = {}
     for p in parts:
         key = p["result_name"] or "IN_PROGRESS"
         by_code[key] = by_code.get(key, 0) + 1
+    by_cell: dict[str, int] = {}
+    for p in parts:
+        by_cell[p.get("cell", "")] = by_cell.get(p.get("cell", ""), 0) + 1
+    several = len(by_cell) > 1
+
+    def group(p: dict) -> str:                # the type-1 group of a part row: its id in its cell
+        return f"{p.get('cell', '')}:{p['part_id']}" if several else str(p["part_id"])
+
     id_count: dict[str, int] = {}
     for p in parts:
-        id_count[p["part_id"]] = id_count.get(p["part_id"], 0) + 1
+        id_count[group(p)] = id_count.get(group(p), 0) + 1
     part_of = {p["id"]: p for p in parts}
     finals = _primary_records(ms)
     modes = _remeasure_modes(ms)
     entities: dict[str, Any] = {}
     for name, rows in finals.items():
-        type1_of = {r["id"]: part_of[r["part_row"]]["part_id"] for r in rows
-                    if id_count[part_of[r["part_row"]]["part_id"]] >= type1_min}
+        type1_of = {r["id"]: group(part_of[r["part_row"]]) for r in rows
+                    if id_count[group(part_of[r["part_row"]])] >= type1_min}
         entities[name] = _entity_figures(rows, type1_of, references.get(name), alpha, max_remeasure)
         entities[name]["remeasure_modes"] = modes.get(name, {})
     summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
-                   by_result_code=by_code, since=since,
+                   by_result_code=by_code, since=since, cell=cell, by_cell=by_cell,
                    first_start=parts[0]["started_at"] if parts else None,
                    last_start=parts[-1]["started_at"] if parts else None,
                    type1_min=type1_min, alpha=alpha, max_remeasure_assumed=max_remeasure,
@@ -295,8 +305,11 @@ def format_summary(rep: Report) -> str:
     s = rep.summary
     if not s["n_parts"]:
         return "no parts in the selection"
-    lines = [f"parts {s['n_parts']}, pass {s['n_pass']}, yield {100 * s['yield_']:.1f} %",
+    lines = [f"parts {s['n_parts']}, pass {s['n_pass']}, yield {100 * s['yield_']:.1f} %"
+             + (f" (cell {s['cell']})" if s.get("cell") else ""),
              "by result code: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_result_code"].items()))]
+    if len(s.get("by_cell", {})) > 1:
+        lines.append("by cell: " + ", ".join(f"{k or '(none)'} {v}" for k, v in sorted(s["by_cell"].items())))
     for name, e in s["entities"].items():
         c = e["production"]
         lines.append(f"{name}: n {e['n']}, mean {e['mean_mm']:.4f} mm, sd {e['sd_mm']:.4f} mm, "

@@ -6,7 +6,6 @@ import re
 import sys
 import time
 from datetime import datetime
-from pathlib import Path
 
 DEFAULT_DB = "results/viper.db"
 
@@ -39,7 +38,10 @@ def _reference(text: str) -> tuple[str, float]:
 def register(subparsers) -> None:
     p = subparsers.add_parser("report", help="report on the results store (plots, CSV, JSON)",
                               description=__doc__)
-    p.add_argument("--db", default=DEFAULT_DB, help=f"results database (default {DEFAULT_DB})")
+    p.add_argument("--db", default=DEFAULT_DB,
+                   help=f"results store: a SQLite file, sqlite:///PATH or postgresql://USER@HOST/DB "
+                        f"(default {DEFAULT_DB})")
+    p.add_argument("--cell", default=None, help="only this cell's parts (default: every cell in the store)")
     p.add_argument("--since", help="only parts started since: ISO date/time or age (30m, 12h, 7d)")
     p.add_argument("-o", "--out", default="report", help="output folder (default report/)")
     p.add_argument("--type1-min", type=int, default=10,
@@ -53,25 +55,34 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from controller.report import build_report, format_summary, write_report
-    from controller.store import ResultsStore
+    from controller.store import ResultsStore, StoreOpenError
+    from controller.store.backends import SqliteBackend, backend_for
 
     try:
         since = parse_since(args.since)
     except ValueError as e:
         print(f"viper: {e}", file=sys.stderr)
         return 2
-    db = Path(args.db)
-    if not db.is_file():
-        print(f"viper: results database not found: {db}", file=sys.stderr)
-        return 2
     if args.type1_min < 2:
         print(f"viper: --type1-min {args.type1_min} must be >= 2", file=sys.stderr)
         return 2
     try:
-        with ResultsStore(db, image_policy="none") as store:
-            rep = build_report(store, since, type1_min=args.type1_min,
+        backend = backend_for(args.db, timeout_s=10.0, cell=None)
+        if isinstance(backend, SqliteBackend) and not backend.path.is_file():
+            print(f"viper: results database not found: {backend.path}", file=sys.stderr)
+            return 2
+        with ResultsStore(args.db, image_policy="none") as store:
+            if args.cell is not None and args.cell not in store.cells():
+                known = ", ".join(repr(c) for c in store.cells()) or "none"
+                print(f"viper: {store.name}: --cell {args.cell!r}: no part of that cell in the store "
+                      f"(cells: {known})", file=sys.stderr)
+                return 2
+            rep = build_report(store, since, type1_min=args.type1_min, cell=args.cell,
                                references=dict(args.reference), max_remeasure=args.max_remeasure)
         files = write_report(rep, args.out)
+    except StoreOpenError as e:   # a bad URL, no server, refused credentials, a newer schema
+        print(f"viper: {e}", file=sys.stderr)
+        return 2
     except Exception as e:      # a damaged database or an unwritable folder: say which
         print(f"viper: report failed: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

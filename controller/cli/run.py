@@ -27,10 +27,13 @@ def register(subparsers) -> None:
     p.add_argument("--cell", default=None, help=f"cell config (default {DEFAULT_CELL})")
     p.add_argument("--plan", help="a plan file from `viper plan` (default: plan now)")
     p.add_argument("--parts", type=int, default=5, help="number of parts (default 5)")
-    p.add_argument("--db", default="results/viper.db", help="SQLite results store (default results/viper.db)")
+    p.add_argument("--db", default="results/viper.db",
+                   help="results store: a SQLite file, sqlite:///PATH, or postgresql://USER@HOST[:PORT]/DB "
+                        "(several cells share one; rows carry the cell's name) (default results/viper.db)")
     p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
                    help="which images to keep (default: failures)")
-    p.add_argument("--image-dir", default=None, help="image folder (default: next to the database)")
+    p.add_argument("--image-dir", default=None,
+                   help="image folder (default: next to the SQLite file; results/images for a server database)")
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
                    help="planner optimizer when planning now (default: the recipe's planner.optimizer)")
     p.add_argument("--seed", type=int, default=None, help="seed for planning and the simulated parts")
@@ -69,7 +72,7 @@ def _plan_now(args, recipe):
         missing = ", ".join(u.name for u in planned.unmeasured) or "?"
         raise ValueError(f"the plan is incomplete: no setting measures {missing} at the threshold; "
                          f"run `viper plan` for the report. Nothing was moved.")
-    out = Path(args.db).with_name("plan.yaml")
+    out = _local_dir(args.db) / "plan.yaml"
     out.parent.mkdir(parents=True, exist_ok=True)
     planned.dump(out)
     print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}",
@@ -109,17 +112,28 @@ def _new_run_id() -> str:
     return time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
 
 
-def _open_store(args, run_id: str):
-    """The results store, owned by this run (its lease), or RunRefused naming the owner."""
+def _local_dir(db: str) -> Path:
+    """Where files beside the store go (the plan planned now, images): the SQLite file's
+    folder; results/ for a server database."""
+    from controller.store.backends import SqliteBackend, backend_for
+
+    backend = backend_for(db, timeout_s=1.0, cell=None)
+    return backend.path.parent if isinstance(backend, SqliteBackend) else Path("results")
+
+
+def _open_store(args, run_id: str, cell: str):
+    """The results store, owned by this run (its lease; on a server database, the lease of
+    ``cell``), or RunRefused naming the owner; StoreOpenError (exit 2) if it cannot be opened."""
     from controller.lease import LeaseHeld
     from controller.store import ResultsStore
 
-    Path(args.db).parent.mkdir(parents=True, exist_ok=True)
-    image_dir = args.image_dir or str(Path(args.db).with_name("images"))
-    store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images)
+    here = _local_dir(args.db)
+    here.mkdir(parents=True, exist_ok=True)
+    image_dir = args.image_dir or str(here / "images")
+    store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images, cell=cell)
     try:
         lease = store.acquire_lease(run_id, on_lost=lambda why: _say(
-            f"viper: {args.db}: this run lost its results-store lease ({why}); nothing more is "
+            f"viper: {store.name}: this run lost its results-store lease ({why}); nothing more is "
             f"written, the part in progress is rejected", file=sys.stderr))
     except LeaseHeld as e:
         store.close()
@@ -130,7 +144,7 @@ def _open_store(args, run_id: str):
     if lease.taken_over is not None:
         from controller.lease import describe_owner
         owner, why = lease.taken_over
-        _say(f"viper: {args.db}: took over the results store from {describe_owner(owner)}: {why} "
+        _say(f"viper: {store.name}: took over the results store from {describe_owner(owner)}: {why} "
              f"(recorded in its lease_log)", file=sys.stderr)
     return store
 
@@ -187,6 +201,7 @@ def run(args) -> int:
     Stop, then Abort). Exit 0 when every part was done, 1 otherwise (stopped, starved,
     fault, refused), 130 when a second signal aborted inside a device step."""
     from controller.sequencer.engine import OperatorSignals
+    from controller.store import StoreOpenError
 
     if args.parts < 1:
         raise ValueError(f"--parts: must be >= 1, got {args.parts}")
@@ -196,6 +211,9 @@ def run(args) -> int:
         except RunRefused as e:
             _say(f"viper: {e}", file=sys.stderr)
             return 1
+        except StoreOpenError as e:     # bad URL, no server, refused credentials, newer schema
+            _say(f"viper: {e}. Nothing was moved.", file=sys.stderr)
+            return 2
         except KeyboardInterrupt:
             got = ", ".join(signals.received) or "interrupt"
             if signals.engine is None and not signals.detached:
@@ -220,7 +238,7 @@ def _run(args, signals) -> int:
     if args.plan:                       # checked before the store is touched
         plan, plan_src = _gate(Plan.load(args.plan), args.plan, recipe, cell_cfg)
     run_id = _new_run_id()
-    store = _open_store(args, run_id)   # one owner per store: refused here, before anything moves
+    store = _open_store(args, run_id, cell_cfg.name)   # one owner: refused here, before anything moves
     try:
         latched = store.latched_fault()
         if latched is not None and not args.clear:
@@ -281,7 +299,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
         heartbeat = Heartbeat.for_cell(cell)
         beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
         _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
-             f"({len(plan.settings)} settings), run {run_id}; results -> {args.db}{beat}")
+             f"({len(plan.settings)} settings), run {run_id}; results -> {store.name}{beat}")
         signals.attach(engine)
         try:
             if heartbeat is not None:

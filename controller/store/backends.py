@@ -15,6 +15,7 @@ without its password.
 from __future__ import annotations
 
 import math
+import re
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from urllib.parse import urlsplit
 from controller.lease import LeaseDialect
 from controller.store.records import StoreOpenError
 
+_USERINFO = re.compile(r"(://[^:/@\s\"]*:)[^@\s\"]*@")
 URL_FORMS = "a file path, sqlite:///PATH or postgresql://[USER[:PASSWORD]@]HOST[:PORT]/DBNAME"
 
 
@@ -41,11 +43,18 @@ class SqliteBackend:
     def connect(self) -> sqlite3.Connection:
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
-        db = sqlite3.connect(str(self.path), timeout=self.timeout_s, isolation_level=None)
-        db.row_factory = sqlite3.Row
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute("PRAGMA synchronous=FULL")
-        db.execute("PRAGMA foreign_keys=ON")
+        try:
+            db = sqlite3.connect(str(self.path), timeout=self.timeout_s, isolation_level=None)
+        except sqlite3.Error as e:
+            raise StoreOpenError(f"{self.name}: cannot open the results database: {e}") from None
+        try:
+            db.row_factory = sqlite3.Row
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=FULL")
+            db.execute("PRAGMA foreign_keys=ON")
+        except sqlite3.Error as e:               # not a database, locked, read-only
+            db.close()
+            raise StoreOpenError(f"{self.name}: cannot open the results database: {e}") from None
         return db
 
     def lease_connect(self) -> sqlite3.Connection:
@@ -123,7 +132,7 @@ class PostgresBackend:
         for secret in secrets:
             if secret:
                 text = text.replace(str(secret), "***")
-        return text
+        return _USERINFO.sub(r"\1***@", text)       # a URL libpq quotes back, even one it cannot parse
 
     def connect(self) -> _PgConnection:
         import psycopg
@@ -139,7 +148,7 @@ class PostgresBackend:
                                            f"-c synchronous_commit=on -c TimeZone=UTC")
         except psycopg.Error as e:
             raise StoreOpenError(f"{self.name}: cannot connect to the results database: "
-                                 f"{self._clean(e)}. Nothing was moved.") from None
+                                 f"{self._clean(e)}") from None
         return _PgConnection(conn)
 
     lease_connect = connect
@@ -163,7 +172,7 @@ def redact(url: str) -> str:
                          for q in parts.query.split("&")) if parts.query else ""
         return parts._replace(netloc=netloc, query=query).geturl()
     except ValueError:
-        return url.split("://", 1)[0] + "://***"
+        return _USERINFO.sub(r"\1***@", url)
 
 
 def backend_for(target: str | Path, *, timeout_s: float, cell: str | None) -> SqliteBackend | PostgresBackend:

@@ -116,7 +116,7 @@ def migrate(db, dialect: str, name: str) -> tuple[int, int]:
     if found > SCHEMA_VERSION:
         raise StoreOpenError(f"{name}: schema version {found} is newer than this viper's {SCHEMA_VERSION}: "
                              f"the database was written by a newer viper; upgrade viper to use it "
-                             f"(nothing was changed, nothing was moved)")
+                             f"(nothing was changed)")
     if found == 0:
         for stmt in statements(BASE_V1):
             db.execute(ddl(stmt, dialect))
