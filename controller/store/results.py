@@ -54,7 +54,7 @@ import numpy as np
 
 from controller.lease import DEFAULT_TTL_S, Lease, LeaseError, check_unowned
 from controller.sequencer.result_codes import ResultCode
-from controller.store import schema
+from controller.store.schema import migrate
 from controller.store.backends import PostgresBackend, SqliteBackend, backend_for
 from controller.store.records import (MeasurementRecord, StoreError, StoreOpenError, _json_safe, _num,
                                       write_pnm)
@@ -139,7 +139,7 @@ class ResultsStore:
         try:
             with self._tx(check=False):
                 self.backend.schema_lock(self._db)
-                found, _ = schema.migrate(self._db, self.backend.dialect, self.name)
+                found, _ = migrate(self._db, self.backend.dialect, self.name)
                 return found
         except self.backend.errors as e:
             raise StoreOpenError(f"{self.name}: cannot open the results store: {' '.join(str(e).split())}"
@@ -192,6 +192,8 @@ class ResultsStore:
         if not self._closed:
             try:
                 self.release_lease()
+            except self.backend.errors:
+                pass        # the connection is gone: the lease is taken over once this process ends
             finally:
                 self._db.close()
                 self._closed = True

@@ -147,3 +147,21 @@ def test_the_right_password_authenticates_and_a_missing_right_is_named(pg_cluste
     url = pg_cluster.url("postgres", PW_USER, PW_PASSWORD)
     with pytest.raises(StoreOpenError, match="permission denied"):      # authenticated; no CREATE right
         ResultsStore(url)
+
+
+def test_a_lost_server_connection_makes_the_next_write_a_store_error(pg_url):
+    """The server ends the store's session mid-run (a restart, a network cut): the next
+    write is a StoreError (the cycle rejects the part FAULT_STORE), never a silent loss."""
+    import psycopg
+
+    with ResultsStore(pg_url, cell="A", image_policy="none") as s:
+        s.acquire_lease("run", keep_alive=False)
+        row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
+        pid = s._db.execute("SELECT pg_backend_pid() AS p").fetchone()["p"]
+        with psycopg.connect(pg_url, autocommit=True, connect_timeout=10) as other:
+            other.execute("SELECT pg_terminate_backend(%s)", (pid,))
+        with pytest.raises(StoreError, match=f"cannot finalise part row {row}"):
+            s.finalise_part(row, verdict="pass", code=RC.OK, reason="")
+        s.close()                                       # no error: the lease stays until this process ends
+    with ResultsStore(pg_url, cell="A") as again:
+        assert again.part(row)["state"] == "in_progress"          # recovered ABORTED_RESTART next run
