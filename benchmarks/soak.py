@@ -2,6 +2,7 @@
 
     python benchmarks/soak.py [--parts 1000] [--fault-rate 0.2] [--kill-parts 200] [--kill-rate 0.1]
                               [--emulators [--emulator-parts 60]] [--seed 0] [--policy reinspect]
+                              [--cells N [--cell-parts 300] [--db-url postgresql://...]]
                               [--dir DIR] [--max-minutes 30]
 
 Three phases, each on its own results store (on disk: WAL, synchronous=FULL), each with the
@@ -32,6 +33,11 @@ program of sim/sim_plc.py (PartFeeder):
 3. **emulators** (``--emulators``, soaklib/emulators.py): as 2, on the real drivers of
    config/cells/hil.yaml against the UR emulator, the EF-232 emulator's pty and the Modbus
    server (as ``viper sim up`` + the hil cell); PLC faults and kills only.
+4. **cells** (``--cells N``, soaklib/cells.py): N stations as in 1 at once, each a cell of
+   one PostgreSQL database (``--db-url``, default a throwaway server started as the tests
+   start it) holding its cell's lease; each cell checked as in 1, then the database
+   against the union of the cells (unique ids, every row one cell's, the report's counts
+   the cells' together).
 
 Checked at the end of each phase, from the PLC's side (soaklib/checks.py,
 sim.sim_plc.verdict_violations): every verdict the PLC latched belongs to exactly one row
@@ -123,8 +129,11 @@ def _recover(eng: RunEngine, s) -> int:
     return n
 
 
-def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Path, max_s: float) -> dict:
-    """The in-process soak: PLC and device faults, one process (see the module doc)."""
+def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Path, max_s: float,
+         store_target: str | None = None, cell_name: str | None = None) -> dict:
+    """The in-process soak: PLC and device faults, one process (see the module doc).
+    ``store_target``/``cell_name``: the results store (default a SQLite file in ``folder``) and the
+    cell this station is in it (then it holds the cell's lease, as ``viper run``)."""
     rng = np.random.default_rng(seed)
     injected: collections.Counter = collections.Counter()
     slow = []
@@ -167,7 +176,9 @@ def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Pat
     measure = TruthMeasure(plan, feeder, seed)
     cfg = CycleConfig(part_timeout_s=0.5, ack_timeout_s=ACK_TIMEOUT_S, repeated_part_id=policy)
     eng = RunEngine(cell, measure=measure)
-    store = ResultsStore(folder / "soak.db", image_policy="none")
+    store = ResultsStore(store_target or folder / "soak.db", image_policy="none", cell=cell_name)
+    if cell_name is not None:
+        store.acquire_lease(f"soak-{cell_name}")
     runs: collections.Counter = collections.Counter()
     fault_states: dict[int, str] = {}            # inspection id -> the state its fault left the cell in
     clears = 0
@@ -182,7 +193,7 @@ def soak(n_parts: int, *, fault_rate: float, seed: int, policy: str, folder: Pat
             clears += _recover(eng, s)
             if s.ended_by == "starved" and feeder.done:
                 break
-        rows = store.parts()
+        rows = store.parts(cell=cell_name) if cell_name is not None else store.parts()
     finally:
         store.close()
     elapsed = time.monotonic() - t0
@@ -236,6 +247,11 @@ def main(argv=None) -> int:
     ap.add_argument("--emulator-parts", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--policy", choices=("reinspect", "report_stored"), default="reinspect")
+    ap.add_argument("--cells", type=int, default=0,
+                    help="also run this many in-process stations at once as cells of one PostgreSQL database")
+    ap.add_argument("--cell-parts", type=int, default=300, help="parts per cell of --cells")
+    ap.add_argument("--db-url", default=None,
+                    help="the PostgreSQL database of --cells (default: a throwaway server, tests/pg_cluster.py)")
     ap.add_argument("--dir", default=None, help="folder of the results stores (default: a temporary folder)")
     ap.add_argument("--max-minutes", type=float, default=30.0, help="per phase")
     a = ap.parse_args(argv)
@@ -257,6 +273,10 @@ def main(argv=None) -> int:
             phases.append(("kill/restart (station process SIGKILLed; fake devices, Modbus TCP PLC)", kill_soak(
                 a.kill_parts, folder=folder / "kill", seed=a.seed, fault_rate=a.fault_rate, kill_rate=a.kill_rate,
                 device_fault_rate=a.fault_rate, policy=a.policy, max_s=max_s)))
+        if a.cells:
+            from soaklib.cells import cells_soak
+            phases.extend(cells_soak(a.cells, a.cell_parts, url=a.db_url, fault_rate=a.fault_rate, seed=a.seed,
+                                     policy=a.policy, folder=folder / "cells", max_s=max_s))
         if a.emulators and a.emulator_parts:
             from soaklib.emulators import emulator_soak
             phases.append(("emulators (ur_rtde + UR emulator, EF-232 over a pty, Modbus TCP; killed)", emulator_soak(

@@ -37,3 +37,20 @@ def test_small_kill_soak_recovers_every_kill(tmp_path):
     assert f["lease_takeovers"] == kills == f["lease_log_takeovers"] and f["lease_left"] == 0
     assert f["violations"] == [] and f["records_lost"] == [] and f["fail_safe"] == []
     assert f["in_progress"] == 0 and f["duplicates"] == 0 and f["pass_not_latched"] == []
+
+
+def test_three_cells_on_one_postgres_database_keep_the_invariant(pg_url, tmp_path):
+    """benchmarks/soak.py --cells in small: three stations at once, each a cell of one
+    database holding its cell's lease, faults at a high rate; each cell's record checked
+    from its PLC's side, the database against the union of the cells."""
+    from soaklib.cells import cells_soak
+
+    phases = cells_soak(3, 20, url=pg_url, fault_rate=0.4, seed=3, policy="reinspect", folder=tmp_path,
+                        max_s=90)
+    assert len(phases) == 3
+    for _, f in phases:
+        assert not f["unfinished"] and f["violations"] == [] and f["records_lost"] == []
+        assert f["fail_safe"] == [] and f["in_progress"] == 0 and f["duplicates"] == 0
+    union = phases[-1][1]["union"]
+    assert union["problems"] == [] and set(union["by_cell"]) == {"cell1", "cell2", "cell3"}
+    assert union["rows"] == sum(f["rows"] for _, f in phases) == union["report_parts"]
