@@ -17,6 +17,7 @@ import itertools
 import os
 import pwd
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -90,13 +91,26 @@ class PgCluster:
             os.chown(path, pw.pw_uid, pw.pw_gid)
 
     def stop(self) -> None:
+        """Stop the server: ``immediate`` (no shutdown checkpoint: the cluster is deleted
+        next, and a checkpoint over every test's database can outlast a timeout on a loaded
+        machine); if pg_ctl fails, SIGKILL the postmaster (its pid from postmaster.pid)."""
         try:
             if self.started:
-                self._run(str(PG_BIN / "pg_ctl"), "-D", str(self.data), "-m", "fast", "-w", "-t", "30", "stop",
-                          timeout=40)
+                try:
+                    self._run(str(PG_BIN / "pg_ctl"), "-D", str(self.data), "-m", "immediate", "-w", "-t", "30",
+                              "stop", timeout=40)
+                except (RuntimeError, subprocess.TimeoutExpired):
+                    self._kill_postmaster()
                 self.started = False
         finally:
             shutil.rmtree(self.base, ignore_errors=True)
+
+    def _kill_postmaster(self) -> None:
+        try:
+            pid = int((self.data / "postmaster.pid").read_text().split()[0])
+            os.kill(pid, signal.SIGKILL)
+        except (OSError, ValueError, IndexError):
+            pass                            # already gone
 
     def url(self, dbname: str = "postgres", user: str = SUPERUSER, password: str | None = None) -> str:
         cred = user if password is None else f"{user}:{password}"
@@ -114,6 +128,11 @@ class PgCluster:
             con.execute(f"CREATE DATABASE {name}")
         return self.url(name)
 
+    def drop_database(self, url: str) -> None:
+        """Drop a database of :meth:`new_database` (its sessions ended first)."""
+        with self.connect("postgres") as con:
+            con.execute(f"DROP DATABASE IF EXISTS {url.rsplit('/', 1)[1]} WITH (FORCE)")
+
 
 @pytest.fixture(scope="session")
 def pg_cluster():
@@ -128,9 +147,11 @@ def pg_cluster():
 
 
 @pytest.fixture
-def pg_url(pg_cluster) -> str:
-    """A new empty database on the session's server."""
-    return pg_cluster.new_database()
+def pg_url(pg_cluster):
+    """A new empty database on the session's server, dropped after the test."""
+    url = pg_cluster.new_database()
+    yield url
+    pg_cluster.drop_database(url)
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

@@ -127,9 +127,7 @@ def _open_store(args, run_id: str, cell: str):
     from controller.lease import LeaseHeld
     from controller.store import ResultsStore
 
-    here = _local_dir(args.db)
-    here.mkdir(parents=True, exist_ok=True)
-    image_dir = args.image_dir or str(here / "images")
+    image_dir = args.image_dir or str(_local_dir(args.db) / "images")   # made when an image is kept
     store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images, cell=cell)
     try:
         lease = store.acquire_lease(run_id, on_lost=lambda why: _say(
