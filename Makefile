@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all setup demo test lint bench lock clean
+.PHONY: all setup demo test lint bench lock clean chromium
 
 all: demo
 
@@ -24,8 +24,14 @@ demo: $(STAMP)
 	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
 # The whole suite (what .ci/run calls): lint (ruff + mypy), then every test.
-test: $(STAMP) lint
+test: $(STAMP) lint chromium
 	$(PY) -m pytest
+
+# Debian's chromium for the HMI's browser tests (tests/system/test_hmi_browser.py drives it with
+# playwright): installed when missing (needs root, as CI runs), nothing to do when present.
+chromium:
+	@command -v chromium >/dev/null || (apt-get update && DEBIAN_FRONTEND=noninteractive \
+	  apt-get install -y --no-install-recommends chromium)
 
 # ruff, then mypy on the packages ([tool.mypy] in pyproject.toml: strict on common/ and most
 # of planner/, every module checked; its type-check debt list may only shrink, empty today)

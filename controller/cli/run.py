@@ -15,10 +15,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from controller.cli.defaults import DEFAULT_CELL, cell_path
+from controller.run_setup import (build_run_cell, check_plan_cell, gate_plan, latch_text, new_run_id, part_spread,
+                                  wire_sim_cell)
 from planner.optimize.result import OPTIMIZERS
+
+# the names this module had before they moved to controller/run_setup.py (shared with `viper hmi`)
+_check_plan_cell, _gate, _new_run_id, _latch_text, _part_spread = (check_plan_cell, gate_plan, new_run_id,
+                                                                  latch_text, part_spread)
 
 
 def register(subparsers) -> None:
@@ -77,36 +81,12 @@ def _plan_now(args, recipe):
     return Plan.from_planned(planned, source=str(out)), str(out)
 
 
-def _check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
-    """A plan's flange poses hold only for the hand-eye and fixture it was planned with:
-    refuse a plan from another cell geometry before anything moves."""
-    from common.transforms import pose_distance
-    from drivers.errors import ConfigError
-    from planner.geometry import matrix_from_pose6
-
-    checks = [("tcp_T_cam", "tcp_T_cam", plan.tcp_T_cam, cell_cfg.tcp_T_cam),
-              ("model.base_T_part", "base_T_part", (plan.model or {}).get("base_T_part"), cell_cfg.base_T_part)]
-    for fld, name, planned, cell_pose in checks:
-        if planned is None:
-            continue
-        dt, dr = pose_distance(np.asarray(planned, float), matrix_from_pose6(np.asarray(cell_pose, float)))
-        if dt > 1e-3 or dr > 1e-6:
-            raise ConfigError(plan_src, fld, f"planned for another cell: differs from {cell_cfg.file}'s {name} "
-                                             f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")
-
-
 def _say(*parts, file=None) -> None:
     """print, but a closed terminal (SIGHUP) or pipe never turns into an error."""
     try:
         print(*parts, file=file or sys.stdout, flush=True)
     except OSError:
         pass
-
-
-def _new_run_id() -> str:
-    import uuid
-
-    return time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
 
 
 def _open_store(args, run_id: str):
@@ -177,11 +157,6 @@ class RunRefused(RuntimeError):
     """viper run did not start (store owned by another run, latched fault): exit 1, nothing moved."""
 
 
-def _latch_text(f: dict) -> str:
-    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(f["latched_at"]))
-    return f"{f['reason']} (run {f['run_id']}, {when})"
-
-
 def run(args) -> int:
     """``viper run``; signals as controller.sequencer.engine.OperatorSignals (SIGINT, SIGTERM, SIGHUP:
     Stop, then Abort). Exit 0 when every part was done, 1 otherwise (stopped, starved,
@@ -237,42 +212,20 @@ def _run(args, signals) -> int:
         store.close()                     # releases the lease
 
 
-def _gate(plan, plan_src: str, recipe, cell_cfg):
-    """The checks before motion (another cell geometry; controller/plan_checks.py:check_plan:
-    the recipe's authority, every set-point in the cell) -> (the plan bound to the recipe, its source)."""
-    from controller.plan_checks import check_plan
-
-    _check_plan_cell(plan, cell_cfg, plan_src)
-    return check_plan(plan, recipe, cell_cfg, plan_src), plan_src
-
-
 def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_id: str) -> int:
     """Build the cell, run ``args.parts`` parts with ``plan``, report; exit code 0 or 1."""
-    from controller.measure.engine import make_measure
-    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.cycle import run_parts
     from controller.sequencer.documents import Dispatcher
     from controller.sequencer.engine import RunEngine
     from controller.sequencer.heartbeat import Heartbeat
     from controller.sequencer.messages import StepFault
     from controller.sequencer.packml import PackMLMachine, State
-    from drivers.factory import build_cell
-    from planner.geometry import matrix_from_pose6
-    from planner.mesh import mesh_from_recipe
 
     seed = recipe.planner.seed if args.seed is None else args.seed
 
-    cell = build_cell(cell_cfg)
+    built = build_run_cell(cell_cfg, recipe, seed=seed, parts=args.parts, scale_sd=args.scale_sd)
+    cell, measure, supply, config = built.cell, built.measure, built.supply, built.config
     try:
-        calibration = cell_cfg.lens.calibration
-        supply = None
-        if cell_cfg.camera.backend == "sim":
-            supply = _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args)
-        measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
-                               matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
-                               matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                               focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
-                               part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
-        config = CycleConfig.from_cell_config(cell_cfg)
         # --clear: start from Aborted, as the latched machine was, so that Clear runs
         engine = RunEngine(cell, measure=measure,
                            machine=PackMLMachine(State.ABORTED) if args.clear else None)
@@ -344,39 +297,8 @@ def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> None
 
 
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
-    """Sim camera: parts of known true size (a function of the part id the PLC presents),
-    rendered with the recipe's camera from the arm's true pose. The wiring belongs to sim
-    (``viper.sim_cell`` entry point: sim.sim_cell.wire_run); this passes it what only the
-    controller knows (the recipe's mesh, entities and camera, the cell's frames)."""
-    from importlib.metadata import entry_points
-
-    from planner.geometry import matrix_from_pose6
-    from planner.mesh import mesh_from_recipe
-
-    mesh = mesh_from_recipe(recipe)
-    if mesh is None:
-        raise ValueError(f"{recipe.source}: part.mesh: the simulated cell needs the part's mesh to render it")
-    wiring = [ep for ep in entry_points(group="viper.sim_cell") if ep.name == "wire_run"]
-    if not wiring:
-        raise ValueError("camera.backend: a sim camera needs the simulated cell (package sim), "
-                         "which is not installed")
-    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in recipe.entities}
-    return wiring[0].load()(cell, cell_cfg, vertices=np.asarray(mesh.mesh.vertices),
-                            faces=np.asarray(mesh.mesh.faces), entities=ents, camera_model=recipe.camera,
-                            calibration=calibration,
-                            tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
-                            base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                            seed=seed, parts=args.parts, **_part_spread(recipe, args.scale_sd))
-
-
-def _part_spread(recipe, scale_sd):
-    """The simulated parts' spread: --scale-sd given, a common scale only; else per entity the
-    recipe's process sd (requirements.process_sd_mm / process_relative_sd), else the scale 0.0015."""
-    if scale_sd is not None:
-        return {"entity_sd": None, "scale_sd": float(scale_sd)}
-    sds = {e.name: recipe.process_sd(j) for j, e in enumerate(recipe.entities)}
-    entity_sd = {n: v for n, v in sds.items() if v is not None} or None
-    return {"entity_sd": entity_sd, "scale_sd": 0.0 if entity_sd else 0.0015}
+    """controller.run_setup.wire_sim_cell with ``args.parts`` and ``args.scale_sd`` (viper study)."""
+    return wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args.parts, args.scale_sd)
 
 
 def _truth_report(summary, supply):

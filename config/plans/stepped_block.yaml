@@ -1,0 +1,304 @@
+recipe_digest: 3605406b4e2add7a56e3fe1a939f17a53670496de2282f74957871907787b983
+entities:
+  e1: {nominal_mm: 150.0, tolerance_mm: 0.4, threshold: 0.95}
+  e2: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e3: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e4: {nominal_mm: 150.0, tolerance_mm: 0.4, threshold: 0.95}
+  e5: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e6: {nominal_mm: 75.0, tolerance_mm: 0.3, threshold: 0.95}
+  e7: {nominal_mm: 75.0, tolerance_mm: 0.3, threshold: 0.95}
+settings:
+- index: 0
+  base_T_tcp:
+  - [-0.024464057634466553, -0.9720304269490434, -0.23357730833562992, 235.4139480416537]
+  - [-0.10125316947385866, 0.23485495329087785, -0.9667424406667154, 91.1528688325554]
+  - [0.994559855190001, -1.1041832505998006e-16, -0.10416666666666667, 137.61932302083332]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 959
+  aperture_step: 32
+  entities:
+    e4: {mean_mm: 2.3663085759296483e-06, sd_mm: 0.03680299502528769, p_planned: 0.9934157252602391}
+    e7: {mean_mm: 1.2072128032481288e-06, sd_mm: 0.03341506124569682, p_planned: 0.9751995490966495}
+- index: 1
+  base_T_tcp:
+  - [1.0, -1.1102230246251565e-16, 1.239771885212933e-16, 19.999999999999908]
+  - [-1.1102230246251565e-16, -1.0, 0.0, -390.0]
+  - [1.239771885212933e-16, -1.376423292246335e-32, -1.0, 822.748523]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1083
+  aperture_step: 32
+  entities:
+    e1: {mean_mm: 2.478151545349511e-06, sd_mm: 0.039570919482108474, p_planned: 0.9885211385247671}
+    e5: {mean_mm: 3.27804753612333e-06, sd_mm: 0.04460722845310323, p_planned: 0.9949250330602569}
+- index: 2
+  base_T_tcp:
+  - [0.002726621360868514, 0.03782084411921599, -0.9992808160302411, 531.7653647626737]
+  - [0.9998245166210062, 0.01841749613872054, 0.0034251714630775254, -386.83711763998923]
+  - [0.018533793446721125, -0.9991147980017563, -0.03776398965130798, 109.34173752900341]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 802
+  aperture_step: 32
+  entities:
+    e2: {mean_mm: 3.295142994540263e-06, sd_mm: 0.035414241761631424, p_planned: 0.9995838956266931}
+    e3: {mean_mm: 3.243009498303998e-06, sd_mm: 0.035367264224398925, p_planned: 0.9995912078955637}
+    e6: {mean_mm: 1.2503124728302624e-06, sd_mm: 0.028769367975820463, p_planned: 0.9908644482814712}
+model:
+  error_model: default
+  objective: min_probability
+  optimizer: default
+  seed: 0
+  groups: auto
+  parameters:
+    basis: tolerance
+    capability: 0.25
+    accuracy: 0.98
+    probability_threshold: 0.95
+    min_feature_mm: 1.0
+    translation_var_mm2: [0.0025, 0.0025, 0.0025]
+    rotation_var_rad2: [1.0e-08, 1.0e-08, 1.0e-08]
+    measurement_noise: {model: edge, sigma_px: 0.2000256880556119, dn_per_radiance_f8: 166.0, e_per_dn: 47.06, read_noise_e: 8.0,
+      contrast: 0.3, floor_px: 0.2}
+    camera:
+      pixel_pitch_mm: [0.00345, 0.00345]
+      width_px: 2448
+      height_px: 2048
+      focal_length_mm: 16.0
+      f_number: 8.0
+  capability:
+    basis: tolerance
+    k: 0.25
+    threshold: 0.95
+    certified: false
+    max_remeasure: 2
+    entities:
+      e1:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.4
+        k: 0.25
+        requirement_mm: 0.10000000000000565
+        probability: 0.9885211385247671
+        u95_mm: 0.07756593733845508
+        tur: 5.1569028071512895
+        predicted_cg: 0.6738955533665978
+        mean_mm: 2.478151545349511e-06
+        sd_mm: 0.03957091945991823
+        budget: {robot_repeatability: 0.00285219298898807, robot_systematic: 0.012694762614318744, localisation: 0.03737065244577619,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.012694762614318744
+        independent_sd_mm: 0.03747933656122305
+        process_sd_mm: 0.15
+        false_reject_rate: 0.009323763107978836
+        false_accept_rate: 0.00026630797827958106
+        p_conforming: 0.9923240712844806
+        p_accept: 0.9833381846957587
+      e2:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.9995838956266931
+        u95_mm: 0.0694361125452576
+        tur: 7.200863954964446
+        predicted_cg: 0.9412409163326215
+        mean_mm: 3.295142994540263e-06
+        sd_mm: 0.03541424172592365
+        budget: {robot_repeatability: 0.004535587214315347, robot_systematic: 0.021930170811217, localisation: 0.027434732982741728,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.021930170811217
+        independent_sd_mm: 0.027807123641487942
+        process_sd_mm: 0.2
+        false_reject_rate: 0.009480021345667502
+        false_accept_rate: 0.00028057278886038694
+        p_conforming: 0.987650665695188
+        p_accept: 0.9785682890911952
+      e3:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999735
+        probability: 0.9995912078955637
+        u95_mm: 0.06932091546667901
+        tur: 7.21283030718685
+        predicted_cg: 0.9424911452863804
+        mean_mm: 3.243009498303998e-06
+        sd_mm: 0.03536726419133077
+        budget: {robot_repeatability: 0.004426200639885277, robot_systematic: 0.021658200049245693, localisation: 0.02760750794442919,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.021658200049245693
+        independent_sd_mm: 0.027960074159526862
+        process_sd_mm: 0.2
+        false_reject_rate: 0.009411044413455496
+        false_accept_rate: 0.00028093568211235386
+        p_conforming: 0.987650665695188
+        p_accept: 0.978636777097464
+      e4:
+        setting: 0
+        basis: tolerance
+        tolerance_mm: 0.4
+        k: 0.25
+        requirement_mm: 0.10000000000000564
+        probability: 0.9934157252602391
+        u95_mm: 0.07216338548105006
+        tur: 5.5429771945086905
+        predicted_cg: 0.7245787105219993
+        mean_mm: 2.3663085759296483e-06
+        sd_mm: 0.036802995008583035
+        budget: {robot_repeatability: 0.002857496426131775, robot_systematic: 0.013995288751600901, localisation: 0.033917945818338485,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.013995288751600901
+        independent_sd_mm: 0.03403810121556579
+        process_sd_mm: 0.15
+        false_reject_rate: 0.00858893763843159
+        false_accept_rate: 0.00025241278318927036
+        p_conforming: 0.9923240712844806
+        p_accept: 0.984053474502293
+      e5:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.9949250330602569
+        u95_mm: 0.08746816714491955
+        tur: 5.7163653511978465
+        predicted_cg: 0.7472630448487356
+        mean_mm: 3.27804753612333e-06
+        sd_mm: 0.04460722842259758
+        budget: {robot_repeatability: 0.0032480343228215034, robot_systematic: 0.01482886435957324, localisation: 0.04194472413056199,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.01482886435957324
+        independent_sd_mm: 0.04207029366846844
+        process_sd_mm: 0.2
+        false_reject_rate: 0.01096024235776492
+        false_accept_rate: 0.00035068022522535244
+        p_conforming: 0.987650665695188
+        p_accept: 0.9771764552595861
+      e6:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.3
+        k: 0.25
+        requirement_mm: 0.07500000000000007
+        probability: 0.9908644482814712
+        u95_mm: 0.0564008271143073
+        tur: 5.319070931211547
+        predicted_cg: 0.6951838504696727
+        mean_mm: 1.2503124728302624e-06
+        sd_mm: 0.02876936796861408
+        budget: {robot_repeatability: 0.001784362793012, robot_systematic: 0.008367116771546787, localisation: 0.027467871043598057,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.008367116771546787
+        independent_sd_mm: 0.027525767750324753
+        process_sd_mm: 0.075
+        false_reject_rate: 0.0003505473652422486
+        false_accept_rate: 3.5182647710101628e-06
+        p_conforming: 0.9999371914097206
+        p_accept: 0.999590184326635
+      e7:
+        setting: 0
+        basis: tolerance
+        tolerance_mm: 0.3
+        k: 0.25
+        requirement_mm: 0.07500000000000007
+        probability: 0.9751995490966495
+        u95_mm: 0.06549291521526286
+        tur: 4.580648135969464
+        predicted_cg: 0.5985324957564221
+        mean_mm: 1.2072128032481288e-06
+        sd_mm: 0.03341506124028255
+        budget: {robot_repeatability: 0.0015016455346863712, robot_systematic: 0.007090716051609564, localisation: 0.03261952060125096,
+          quantization: 0.0, lens: 0.0, calibration: 0.0}
+        shared_sd_mm: 0.007090716051609564
+        independent_sd_mm: 0.032654066570142214
+        process_sd_mm: 0.075
+        false_reject_rate: 0.0004976610134534085
+        false_accept_rate: 3.83623078992134e-06
+        p_conforming: 0.9999371914097206
+        p_accept: 0.9994433978844438
+    false_reject_rate: 0.04766987040861215
+    false_accept_rate: 0.001326670734486668
+    p_conforming: 0.9485551331128859
+  candidates: 8184
+  cover_optimal: true
+  versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  format: viper-plan/1
+  recipe_name: stepped_block
+  complete: true
+  worst_probability: 0.9751995490966495
+  unmeasured: []
+  settings:
+  - index: 0
+    cam_T_part:
+    - [-0.024464057634466553, -0.10125316947385866, 0.994559855190001, -69.08757617149509]
+    - [-0.9720304269490434, 0.23485495329087785, -1.1041832505998006e-16, 218.70684606353475]
+    - [-0.23357730833562992, -0.9667424406667154, -0.10416666666666667, 601.5128953755167]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [1.0575012220955706, -2.428412077262205, -2.3358152470630187, 1.7310709273622376, -1.296112361826292, -1.6003161255245948]
+    focus_distance_mm: 540.4551201011378
+    image_distance_mm: 16.48812565687343
+    f_number: 8.0
+    source: sphere
+    entities:
+      e4: {image_mean_mm: 6.810045990790789e-08, image_sd_mm: 0.0010591606321782823, object_per_image: 34.74732151779302,
+        mse_mm2: 1.1218212493939712e-06, dL_mm: 0.0028779196678166623, image_length_px: 1251.2694207897825, binding: focus,
+        margin: -0.12266047338343583, sigma_px: 0.20006638105056374}
+      e7: {image_mean_mm: 3.613828436038458e-08, image_sd_mm: 0.0010002900747636103, object_per_image: 33.40537119054541,
+        mse_mm2: 1.0005802349765647e-06, dL_mm: 0.0022451479306186254, image_length_px: 650.76751612134, binding: focus, margin: -0.248151752150535,
+        sigma_px: 0.20013690495348924}
+  - index: 1
+    cam_T_part:
+    - [1.0, -1.1102230246251565e-16, 1.239771885212933e-16, -150.0]
+    - [-1.1102230246251565e-16, -1.0, -1.376423292246335e-32, 100.00000000000001]
+    - [1.239771885212933e-16, 0.0, -1.0, 762.748523]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-1.1712102812873693, -2.0717255027918107, 0.3389390276129749, -2.979602505205854, 1.5707963267948966, -2.742006608082266]
+    focus_distance_mm: 647.2216308281882
+    image_distance_mm: 16.405562780958753
+    f_number: 8.0
+    source: sphere
+    entities:
+      e1: {image_mean_mm: 6.470913145814662e-08, image_sd_mm: 0.00103327007401654, object_per_image: 38.2967826875, mse_mm2: 1.0676470500454179e-06,
+        dL_mm: 0.0026111854046853254, image_length_px: 1135.298002037034, binding: focus, margin: -0.3942237117011837, sigma_px: 0.20000198077258122}
+      e5: {image_mean_mm: 7.626153866414524e-08, image_sd_mm: 0.0010377567255780958, object_per_image: 42.9842826875, mse_mm2: 1.0769390272983934e-06,
+        dL_mm: 0.0029080396876402415, image_length_px: 1348.65608702159, binding: focus, margin: -0.49808734003008115, sigma_px: 0.20000164410175506}
+  - index: 2
+    cam_T_part:
+    - [0.002726621360868514, 0.9998245166210062, 0.018533793446721125, -106.97567974674041]
+    - [0.03782084411921599, 0.01841749613872054, -0.9991147980017563, 82.31642131274134]
+    - [-0.9992808160302411, 0.0034251714630775254, -0.03776398965130798, 605.0652634043876]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-0.3691645156564034, 2.5422966292422506, 0.8326960128567586, -0.19295461283725146, -1.2053325955149254, -0.03300943243096821]
+    focus_distance_mm: 450.9493670886076
+    image_distance_mm: 16.588574255696866
+    f_number: 8.0
+    source: default:e3
+    entities:
+      e2: {image_mean_mm: 1.1720320376490653e-07, image_sd_mm: 0.0012596304925902764, object_per_image: 28.114786018561965,
+        mse_mm2: 1.586668991599813e-06, dL_mm: 0.0044460590920901814, image_length_px: 2061.9404485056352, binding: focus,
+        margin: -0.20667562309441279, sigma_px: 0.20000085961607741}
+      e3: {image_mean_mm: 1.1462716227634571e-07, image_sd_mm: 0.0012500885790315212, object_per_image: 28.291806530861148,
+        mse_mm2: 1.5627214685644344e-06, dL_mm: 0.004418240307972041, image_length_px: 2049.0389834073667, binding: focus,
+        margin: -0.20938059597444864, sigma_px: 0.20000112259544325}
+      e6: {image_mean_mm: 4.441837561739688e-08, image_sd_mm: 0.0010220553827895657, object_per_image: 28.148541126311823,
+        mse_mm2: 1.0445972074621177e-06, dL_mm: 0.0026644364858359883, image_length_px: 772.3004306770974, binding: focus,
+        margin: -0.19604113391606462, sigma_px: 0.20000231177868136}
+  base_T_part:
+  - [1.0, 0.0, 0.0, -130.0]
+  - [0.0, 1.0, 0.0, -490.0]
+  - [0.0, 0.0, 1.0, 0.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  home_base_T_tcp:
+  - [-0.9999999999964793, 0.0, 2.65358979335273e-06, -130.0]
+  - [0.0, 1.0, 0.0, -490.0]
+  - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  tour_cost: 14.295404271106609
+tcp_T_cam:
+- [1.0, 0.0, 0.0, 0.0]
+- [0.0, 1.0, 0.0, 0.0]
+- [0.0, 0.0, 1.0, 60.0]
+- [0.0, 0.0, 0.0, 1.0]
+plan_digest: sha256:b3b5e64621e74bef0ca97fedb90d566b0dfa0e8fd006fa77b7d63243c43f0eda

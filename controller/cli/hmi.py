@@ -1,0 +1,97 @@
+"""``viper hmi``: the operator's station in a browser (controller/hmi/, docs/hmi.md).
+
+Serves the run screen on http://HOST:PORT (loopback by default) until Ctrl-C / SIGTERM,
+which stops a run in progress as ``viper run``'s first signal does (the part in progress is
+rejected STOPPED_OPERATOR and reported), then closes the devices and the store.
+``--add-user NAME --role ROLE`` adds a user to the users file and exits (the password is
+read from the terminal, or from the first line of stdin when it is not a terminal).
+"""
+from __future__ import annotations
+
+import getpass
+import sys
+from pathlib import Path
+
+from controller.cli.defaults import DEFAULT_CELL, cell_path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("hmi", help="the operator's station: run screen in a browser (default: the "
+                                          "simulated cell, http://127.0.0.1:8080)")
+    p.add_argument("--cell", default=None, help=f"cell config (default {DEFAULT_CELL})")
+    p.add_argument("--db", default="results/viper.db", help="SQLite results store (default results/viper.db)")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this host only)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--config", default=None, help="folder of recipes/ and plans/ to choose from (default config)")
+    p.add_argument("--users", default=None, help="users file (default: hmi_users.json beside the database)")
+    p.add_argument("--audit", default=None, help="audit log (default: hmi_audit.jsonl beside the database)")
+    p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
+                   help="which images to keep (default: failures)")
+    p.add_argument("--add-user", metavar="NAME", help="add (or replace) a user in the users file, then exit")
+    p.add_argument("--role", choices=("operator", "engineer"), default="operator",
+                   help="the role of --add-user (default operator)")
+    p.set_defaults(func=run)
+
+
+def _config_dir(arg: str | None) -> Path:
+    if arg:
+        return Path(arg)
+    here = Path("config")
+    return here if here.is_dir() else Path(__file__).resolve().parents[2] / "config"
+
+
+def _add_user(users, name: str, role: str) -> int:
+    if sys.stdin.isatty():
+        pw = getpass.getpass(f"password for {name}: ")
+        if getpass.getpass("again: ") != pw:
+            raise ValueError("password: the two entries differ")
+    else:
+        pw = sys.stdin.readline().rstrip("\n")
+    users.add(name, role, pw)
+    print(f"{users.path}: user {name!r} (role {role}) written")
+    return 0
+
+
+def run(args) -> int:
+    from controller.hmi.audit import AuditLog
+    from controller.hmi.users import Users, first_start
+
+    db_dir = Path(args.db).parent
+    users = Users(args.users or db_dir / "hmi_users.json")
+    if args.add_user:
+        return _add_user(users, args.add_user, args.role)
+    if not (0 < args.port < 65536):
+        raise ValueError(f"--port: {args.port} is not a TCP port")
+    password = first_start(users)
+    if password is not None:
+        print(f"viper hmi: created {users.path} with user 'engineer' (role engineer), password: {password}\n"
+              f"  (shown this once; add users with `viper hmi --add-user NAME --role operator|engineer`)",
+              file=sys.stderr, flush=True)
+    return serve(args, users, AuditLog(args.audit or db_dir / "hmi_audit.jsonl"))
+
+
+def serve(args, users, audit) -> int:
+    import uvicorn
+
+    from controller.hmi.app import create_app
+    from controller.hmi.station import Refused, Station
+
+    station = Station(cell_path(args.cell), args.db, image_policy=args.images)
+    try:
+        station.start()
+    except Refused as e:
+        print(f"viper: {e.message}", file=sys.stderr)
+        return 1
+    try:
+        app = create_app(station, users, audit, _config_dir(args.config))
+        where = f"http://{args.host}:{args.port}/"
+        print(f"viper hmi: {station.cell_cfg.name} cell, results -> {args.db}, audit -> {audit.path}; "
+              f"serving {where} (Ctrl-C to end)", file=sys.stderr, flush=True)
+        if args.host not in ("127.0.0.1", "localhost", "::1"):
+            print(f"viper hmi: warning: serving on {args.host}: other hosts can reach the login page (plain HTTP)",
+                  file=sys.stderr, flush=True)
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning", ws="websockets-sansio")
+        app.state.parts_reader.close()
+    finally:
+        station.close()
+    return 0

@@ -1,0 +1,243 @@
+"""The HMI's web application (FastAPI): the page, its JSON API and its web socket.
+
+Every ``/api`` route but ``/api/login`` needs a session (Starlette's SessionMiddleware: a
+cookie signed with a key made at start, HttpOnly, SameSite=strict; a restart logs everyone
+out); without one it answers 401, the web socket closes with code 4401. Selecting the
+recipe and plan is an engineer's action (403 for an operator). Every action is written to
+the audit log with its user and outcome, refusals included.
+"""
+from __future__ import annotations
+
+import asyncio
+import secrets
+import sqlite3
+import threading
+from pathlib import Path
+
+from fastapi import Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel
+from starlette.middleware.sessions import SessionMiddleware
+
+from controller.hmi.audit import AuditLog
+from controller.hmi.station import Refused, Station
+from controller.hmi.users import Users
+
+STATIC = Path(__file__).with_name("static")
+SESSION_S = 8 * 3600
+PUSH_PERIOD_S = 0.2
+
+
+class Login(BaseModel):
+    user: str
+    password: str
+
+
+class CommandBody(BaseModel):
+    command: str
+    parts: int | None = None
+
+
+class SelectBody(BaseModel):
+    recipe: str
+    plan: str
+
+
+class PartsReader:
+    """The last parts, read from the results database (read-only SQLite connection of its
+    own: the store's connection belongs to the station's worker thread)."""
+
+    COLUMNS = ("id", "part_id", "run_id", "started_at", "ended_at", "state", "verdict", "result_name", "reason",
+               "plc_acked")
+
+    def __init__(self, db: str):
+        self.db = db
+        self._lock = threading.Lock()
+        self._conn: sqlite3.Connection | None = None
+
+    def last(self, limit: int = 20) -> list[dict]:
+        with self._lock:
+            if self._conn is None:
+                self._conn = sqlite3.connect(f"file:{Path(self.db).resolve()}?mode=ro", uri=True,
+                                             check_same_thread=False, timeout=5.0)
+                self._conn.row_factory = sqlite3.Row
+            rows = self._conn.execute(f"SELECT {', '.join(self.COLUMNS)} FROM parts ORDER BY id DESC LIMIT ?",
+                                      (int(limit),)).fetchall()
+            return [dict(r) for r in rows]
+
+    def close(self) -> None:
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+                self._conn = None
+
+
+def choices(config_dir: Path) -> dict:
+    """The recipes (config/recipes/*.yaml) and plans (config/plans/*.yaml) to choose from."""
+    def names(sub: str) -> list[str]:
+        d = config_dir / sub
+        return sorted(p.name for p in d.glob("*.yaml")) if d.is_dir() else []
+    return {"recipes": names("recipes"), "plans": names("plans")}
+
+
+def _chosen(config_dir: Path, sub: str, name: str) -> str:
+    if name not in choices(config_dir)[sub]:
+        raise HTTPException(422, {"message": f"{sub[:-1]} {name!r}: not one of {config_dir / sub}/*.yaml",
+                                  "file": str(config_dir / sub / name), "field": sub[:-1],
+                                  "reason": "no such file"})
+    return str(config_dir / sub / name)
+
+
+class _Ctx:
+    """What the routes share: the station, the users, the audit log, the choices' folder."""
+
+    def __init__(self, station: Station, users: Users, audit: AuditLog, config_dir: Path):
+        self.station, self.users, self.audit, self.cfg = station, users, audit, config_dir
+        self.parts = PartsReader(station.db)
+
+    @staticmethod
+    def user(request: Request) -> dict:
+        u = request.session.get("user")
+        if not u:
+            raise HTTPException(401, "log in first")
+        return u
+
+    def log(self, u: dict, action: str, outcome: str, **detail) -> None:
+        self.audit.write(user=u["name"], role=u["role"], action=action, outcome=outcome,
+                         state=str(self.station.machine.state), **detail)
+
+    def refused(self, u: dict, action: str, e: Refused, **detail) -> JSONResponse:
+        self.log(u, action, "refused", message=e.message, **detail)
+        return JSONResponse({"message": e.message, **e.detail}, status_code=e.status)
+
+    def state(self) -> dict:
+        return {**self.station.snapshot(), "parts": self.parts.last()}
+
+
+def create_app(station: Station, users: Users, audit: AuditLog, config_dir: str | Path,
+               *, secret: str | None = None) -> FastAPI:
+    app = FastAPI(title="viper HMI", docs_url=None, redoc_url=None, openapi_url=None)
+    app.add_middleware(SessionMiddleware, secret_key=secret or secrets.token_urlsafe(32),
+                       session_cookie="viper_hmi", max_age=SESSION_S, same_site="strict", https_only=False)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    ctx = _Ctx(station, users, audit, Path(config_dir))
+    app.state.parts_reader = ctx.parts
+    _session_routes(app, ctx)
+    _station_routes(app, ctx)
+    _live_route(app, ctx)
+    return app
+
+
+def _session_routes(app: FastAPI, ctx: _Ctx) -> None:
+    user = ctx.user
+
+    @app.get("/")
+    def index():
+        return FileResponse(STATIC / "index.html")
+
+    @app.post("/api/login")
+    def login(body: Login, request: Request):
+        who = ctx.users.check(body.user, body.password)
+        st = str(ctx.station.machine.state)
+        if who is None:
+            ctx.audit.write(user=body.user, role="", action="login", outcome="refused", state=st)
+            raise HTTPException(401, "unknown user or wrong password")
+        request.session.clear()
+        request.session["user"] = {"name": who.name, "role": who.role}
+        ctx.audit.write(user=who.name, role=who.role, action="login", outcome="ok", state=st)
+        return {"name": who.name, "role": who.role}
+
+    @app.post("/api/logout")
+    def logout(request: Request, u: dict = Depends(user)):
+        ctx.log(u, "logout", "ok")
+        request.session.clear()
+        return {"ok": True}
+
+    @app.get("/api/me")
+    def me(u: dict = Depends(user)):
+        return u
+
+
+def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
+    user, station = ctx.user, ctx.station
+
+    @app.get("/api/state")
+    def state(u: dict = Depends(user)):
+        return {**ctx.state(), "user": u}
+
+    @app.get("/api/choices")
+    def get_choices(u: dict = Depends(user)):
+        return choices(ctx.cfg)
+
+    @app.get("/api/parts")
+    def get_parts(limit: int = 20, u: dict = Depends(user)):
+        return ctx.parts.last(max(1, min(int(limit), 1000)))
+
+    @app.post("/api/select")
+    def select(body: SelectBody, u: dict = Depends(user)):
+        detail = {"recipe": body.recipe, "plan": body.plan}
+        if u["role"] != "engineer":
+            return ctx.refused(u, "select", Refused(403, "selecting the recipe and plan is an engineer's action"),
+                               **detail)
+        try:
+            fut = station.select(_chosen(ctx.cfg, "recipes", body.recipe), _chosen(ctx.cfg, "plans", body.plan),
+                                 u["name"])
+        except Refused as e:
+            return ctx.refused(u, "select", e, **detail)
+        except HTTPException as e:
+            ctx.log(u, "select", "refused", message=str(e.detail), **detail)
+            raise
+        try:
+            fut.result(timeout=120)
+        except Exception as e:
+            ctx.log(u, "select", "failed", message=str(e), **detail)
+            return JSONResponse({"message": f"the cell could not be built for {body.recipe}: {e}",
+                                 "file": body.recipe, "field": "", "reason": str(e)}, status_code=422)
+        ctx.log(u, "select", "accepted", **detail)
+        return station.snapshot()["selection"]
+
+    @app.post("/api/command")
+    def command(body: CommandBody, u: dict = Depends(user)):
+        detail = {"command": body.command, **({"parts": body.parts} if body.parts is not None else {})}
+        try:
+            outcome = station.command(body.command, u["name"], parts=body.parts)
+        except Refused as e:
+            return ctx.refused(u, "command", e, **detail)
+        ctx.log(u, "command", outcome, **detail)
+        return JSONResponse({"outcome": outcome, "state": str(station.machine.state)}, status_code=202)
+
+    @app.post("/api/alarms/{alarm_id}/ack")
+    def ack(alarm_id: int, u: dict = Depends(user)):
+        a = station.live.ack(alarm_id, u["name"])
+        if a is None:
+            raise HTTPException(404, f"no alarm {alarm_id}")
+        ctx.log(u, "ack", "ok", alarm=alarm_id, code=a.code, device=a.device)
+        return {"id": a.id, "acked_by": a.acked_by}
+
+
+def _live_route(app: FastAPI, ctx: _Ctx) -> None:
+    @app.websocket("/ws")
+    async def ws(websocket: WebSocket):
+        """A snapshot whenever the station's live version moved (polled every PUSH_PERIOD_S)."""
+        if not websocket.session.get("user"):
+            await websocket.close(code=4401)
+            return
+        await websocket.accept()
+        seen = -1
+        recv = asyncio.ensure_future(websocket.receive())      # notices a browser that went away
+        try:
+            while True:
+                v = ctx.station.live.version
+                if v != seen:
+                    seen = v
+                    await websocket.send_json(await asyncio.to_thread(ctx.state))
+                done, _ = await asyncio.wait({recv}, timeout=PUSH_PERIOD_S)
+                if recv in done:
+                    if recv.result()["type"] == "websocket.disconnect":
+                        return
+                    recv = asyncio.ensure_future(websocket.receive())
+        except (WebSocketDisconnect, RuntimeError):
+            return                              # the browser went away: nothing else to do
+        finally:
+            recv.cancel()

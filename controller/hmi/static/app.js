@@ -1,0 +1,189 @@
+// viper station: the run screen. Vanilla JS, no build step: the page is served as written.
+"use strict";
+const COMMANDS = ["Start", "Stop", "Hold", "Unhold", "Suspend", "Unsuspend", "Reset", "Clear", "Abort"];
+const $ = (id) => document.getElementById(id);
+let me = null, ws = null, last = null, shownSelection = null;
+
+function text(el, s) { el.textContent = s == null ? "" : String(s); }
+function fmt(v, digits) { return v == null ? "-" : Number(v).toFixed(digits); }
+function clock(t) { return t == null ? "" : new Date(t * 1000).toLocaleTimeString([], {hour12: false}); }
+
+async function api(path, body) {
+  const opts = body === undefined ? {} : {method: "POST", headers: {"Content-Type": "application/json"},
+                                          body: JSON.stringify(body)};
+  const r = await fetch(path, {credentials: "same-origin", ...opts});
+  let data = null;
+  try { data = await r.json(); } catch (e) { data = null; }
+  if (r.status === 401 && path !== "/api/login") showLogin();
+  return {ok: r.ok, status: r.status, data};
+}
+
+function showLogin() {
+  me = null;
+  if (ws) { ws.onclose = null; ws.close(); ws = null; }
+  $("run-view").hidden = true; $("login-view").hidden = false; $("logout").hidden = true;
+  text($("who"), ""); $("link").className = "link"; text($("link"), "offline");
+}
+
+async function showRun(user) {
+  me = user;
+  $("login-view").hidden = true; $("run-view").hidden = false; $("logout").hidden = false;
+  text($("who"), `${user.name} (${user.role})`);
+  const c = await api("/api/choices");
+  if (c.ok) {
+    fill($("recipe"), c.data.recipes); fill($("plan"), c.data.plans);
+    shownSelection = null;
+  }
+  connect();
+}
+
+function fill(sel, names) {
+  sel.innerHTML = "";
+  for (const n of names) { const o = document.createElement("option"); o.value = o.textContent = n; sel.appendChild(o); }
+}
+
+function connect() {
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  ws = new WebSocket(`${proto}//${location.host}/ws`);
+  ws.onopen = () => { $("link").className = "link up"; text($("link"), "live"); };
+  ws.onmessage = (ev) => render(JSON.parse(ev.data));
+  ws.onclose = (ev) => {
+    $("link").className = "link"; text($("link"), "reconnecting");
+    ws = null;
+    if (ev.code === 4401) { showLogin(); return; }
+    if (me) setTimeout(connect, 1000);
+  };
+}
+
+function buttons() {
+  const box = $("buttons");
+  for (const c of COMMANDS) {
+    const b = document.createElement("button");
+    b.id = "cmd-" + c; b.className = "cmd-" + c; b.textContent = c; b.disabled = true;
+    b.addEventListener("click", () => send(c));
+    box.appendChild(b);
+  }
+}
+
+async function send(c) {
+  if (c === "Abort" && !confirm("Abort: stop the cell at once? The part in progress is rejected.")) return;
+  const body = {command: c};
+  if (c === "Start") body.parts = parseInt($("order-parts").value, 10);
+  const r = await api("/api/command", body);
+  text($("notice"), r.ok ? "" : (r.data && r.data.message) || `refused (${r.status})`);
+}
+
+function render(s) {
+  last = s;
+  text($("cell"), `${s.cell} cell`);
+  $("banner").className = "banner state-" + s.state;
+  text($("state"), s.state);
+  const extra = [];
+  if (s.busy) extra.push(`${s.busy} in progress`);
+  if (s.requested && s.requested.length) extra.push(`requested: ${s.requested.join(", ")}`);
+  text($("reason"), [s.reason, ...extra].filter(Boolean).join(" | "));
+  for (const c of COMMANDS) $("cmd-" + c).disabled = !s.allowed.includes(c);
+  const eng = me && me.role === "engineer";
+  $("select").disabled = !eng || !s.can_select;
+  $("select").title = eng ? "" : "an engineer selects the recipe and plan";
+  const sel = s.selection;
+  const key = sel ? `${sel.recipe}|${sel.plan}` : null;
+  if (sel && key !== shownSelection) {                 // the lists show what is loaded
+    $("recipe").value = sel.recipe; $("plan").value = sel.plan;
+  }
+  shownSelection = key;
+  text($("selection"), sel ? `${sel.recipe} (${sel.recipe_name}) with ${sel.plan}: ${sel.settings} settings, `
+       + `${sel.certified ? "certified" : "not certified"}` : "nothing selected");
+  counters(s); progress(s.current, "progress", "cur-part"); progress(s.finished, "last-progress", "last-part"); alarms(s.alarms, s.unacked_alarms); parts(s.parts || []);
+}
+
+function counters(s) {
+  const c = s.counters;
+  text($("c-parts"), c.parts); text($("c-passes"), c.passes); text($("c-rejects"), c.rejects);
+  text($("c-yield"), c.yield == null ? "-" : (100 * c.yield).toFixed(1) + " %");
+  text($("c-cycle"), c.cycle_time_s == null ? "-" : `${fmt(c.cycle_time_s, 2)} s (mean ${fmt(c.mean_cycle_time_s, 2)})`);
+  text($("c-order"), s.order.parts ? `${s.order.done} / ${s.order.parts}` : "-");
+}
+
+function progress(cur, boxId, titleId) {
+  const box = $(boxId), title = $(titleId);
+  box.innerHTML = "";
+  text(title, !cur ? "none" : `part ${cur.part_id} (inspection ${cur.inspection_id})`
+       + (cur.ended ? `: ${cur.verdict} ${cur.code_name || ""}${cur.reason ? " - " + cur.reason : ""}` : ": in progress"));
+  title.className = cur && cur.ended ? "v-" + cur.verdict : "muted";
+  if (!cur) return;
+  for (const st of cur.settings) {
+    const row = document.createElement("div");
+    row.className = "setting";
+    row.innerHTML = `<span class="name">setting ${st.index}</span><span class="status"></span><span class="ents"></span>`;
+    text(row.querySelector(".status"), st.status + (st.attempts > 1 ? ` x${st.attempts}` : ""));
+    for (const e of st.entities) {
+      const chip = document.createElement("span");
+      chip.className = "chip" + (e.decision ? " d-" + e.decision : "");
+      chip.textContent = e.decision ? `${e.name} ${fmt(e.length_mm, 3)} mm P=${fmt(e.p_conform, 3)} ${e.decision}`
+                                    : `${e.name} ...`;
+      if (e.reason) chip.title = e.reason;
+      row.querySelector(".ents").appendChild(chip);
+    }
+    box.appendChild(row);
+  }
+}
+
+function alarms(list, unacked) {
+  text($("alarm-count"), unacked ? unacked : "");
+  const body = $("alarms").querySelector("tbody");
+  body.innerHTML = "";
+  for (const a of list) {
+    const tr = document.createElement("tr");
+    tr.className = a.acked_by ? "" : "unacked";
+    for (const v of [clock(a.time), a.device, a.code, a.text]) {
+      const td = document.createElement("td"); text(td, v); tr.appendChild(td);
+    }
+    const td = document.createElement("td");
+    if (a.acked_by) text(td, `${a.acked_by} ${clock(a.acked_at)}`);
+    else {
+      const b = document.createElement("button");
+      b.textContent = "Acknowledge"; b.className = "ack"; b.dataset.alarm = a.id;
+      b.addEventListener("click", () => api(`/api/alarms/${a.id}/ack`, {}));
+      td.appendChild(b);
+    }
+    tr.appendChild(td); body.appendChild(tr);
+  }
+}
+
+function parts(list) {
+  const body = $("parts").querySelector("tbody");
+  body.innerHTML = "";
+  for (const p of list) {
+    const tr = document.createElement("tr");
+    tr.dataset.row = p.id;
+    const cells = [p.id, p.part_id, p.verdict || p.state, p.result_name, p.reason, clock(p.ended_at)];
+    cells.forEach((v, i) => {
+      const td = document.createElement("td"); text(td, v);
+      if (i === 2) td.className = "v-" + (p.verdict || "");
+      tr.appendChild(td);
+    });
+    body.appendChild(tr);
+  }
+}
+
+async function select() {
+  const r = await api("/api/select", {recipe: $("recipe").value, plan: $("plan").value});
+  const box = $("select-error");
+  if (r.ok) { box.hidden = true; text($("notice"), ""); return; }
+  const d = r.data || {};
+  box.hidden = false;
+  text($("err-file"), d.file || ""); text($("err-field"), d.field || ""); text($("err-reason"), d.reason || d.message || "");
+}
+
+$("login-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault();
+  const r = await api("/api/login", {user: $("login-user").value, password: $("login-password").value});
+  $("login-password").value = "";
+  if (r.ok) { text($("login-error"), ""); showRun(r.data); }
+  else text($("login-error"), (r.data && r.data.detail) || "login failed");
+});
+$("logout").addEventListener("click", async () => { await api("/api/logout", {}); showLogin(); });
+$("select").addEventListener("click", select);
+buttons();
+api("/api/me").then((r) => { if (r.ok) showRun(r.data); else showLogin(); });

@@ -1,0 +1,127 @@
+"""What every front end of a run builds the same way: ``viper run`` (controller/cli/run.py) and
+the operator's station ``viper hmi`` (controller/hmi/).
+
+- :func:`gate_plan`: the checks before motion (another cell geometry, then
+  controller/plan_checks.py:check_plan: the recipe's authority, every set-point in the cell);
+- :func:`build_run_cell`: the cell's devices (drivers/factory.py), on a sim camera the simulated
+  parts and the rendering camera (entry point ``viper.sim_cell``), the measurement and the cycle's
+  numbers (:class:`RunCell`);
+- :func:`new_run_id`, :func:`latch_text`. (The default cell: controller/cli/defaults.py.)
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+def check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
+    """A plan's flange poses hold only for the hand-eye and fixture it was planned with:
+    refuse a plan from another cell geometry before anything moves."""
+    from common.transforms import pose_distance
+    from drivers.errors import ConfigError
+    from planner.geometry import matrix_from_pose6
+
+    checks = [("tcp_T_cam", "tcp_T_cam", plan.tcp_T_cam, cell_cfg.tcp_T_cam),
+              ("model.base_T_part", "base_T_part", (plan.model or {}).get("base_T_part"), cell_cfg.base_T_part)]
+    for fld, name, planned, cell_pose in checks:
+        if planned is None:
+            continue
+        dt, dr = pose_distance(np.asarray(planned, float), matrix_from_pose6(np.asarray(cell_pose, float)))
+        if dt > 1e-3 or dr > 1e-6:
+            raise ConfigError(plan_src, fld, f"planned for another cell: differs from {cell_cfg.file}'s {name} "
+                                             f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")
+
+
+def gate_plan(plan, plan_src: str, recipe, cell_cfg):
+    """The checks before motion (another cell geometry; controller/plan_checks.py:check_plan:
+    the recipe's authority, every set-point in the cell) -> (the plan bound to the recipe, its source)."""
+    from controller.plan_checks import check_plan
+
+    check_plan_cell(plan, cell_cfg, plan_src)
+    return check_plan(plan, recipe, cell_cfg, plan_src), plan_src
+
+
+def new_run_id() -> str:
+    import uuid
+
+    return time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
+
+
+def latch_text(f: dict) -> str:
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(f["latched_at"]))
+    return f"{f['reason']} (run {f['run_id']}, {when})"
+
+
+@dataclass
+class RunCell:
+    """A built cell ready for the engine: its devices, the measurement, the simulated parts'
+    truth (a sim camera; else None) and the cycle's numbers."""
+    cell: Any
+    measure: Callable
+    supply: Any
+    config: Any
+
+
+def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float | None = None) -> RunCell:
+    """The cell of ``cell_cfg`` for ``recipe``; on a sim camera the simulated PLC presents
+    ``parts`` parts. The devices are built, not connected (the engine's Reset/Clear connects)."""
+    from controller.measure.engine import make_measure
+    from controller.sequencer.cycle import CycleConfig
+    from drivers.factory import build_cell
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    cell = build_cell(cell_cfg)
+    try:
+        calibration = cell_cfg.lens.calibration
+        supply = None
+        if cell_cfg.camera.backend == "sim":
+            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd)
+        measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
+                               matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                               matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                               focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
+                               part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
+        config = CycleConfig.from_cell_config(cell_cfg)
+    except BaseException:
+        cell.close()
+        raise
+    return RunCell(cell, measure, supply, config)
+
+
+def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_sd: float | None):
+    """Sim camera: parts of known true size (a function of the part id the PLC presents),
+    rendered with the recipe's camera from the arm's true pose. The wiring belongs to sim
+    (``viper.sim_cell`` entry point: sim.sim_cell.wire_run); this passes it what only the
+    controller knows (the recipe's mesh, entities and camera, the cell's frames)."""
+    from importlib.metadata import entry_points
+
+    from planner.geometry import matrix_from_pose6
+    from planner.mesh import mesh_from_recipe
+
+    mesh = mesh_from_recipe(recipe)
+    if mesh is None:
+        raise ValueError(f"{recipe.source}: part.mesh: the simulated cell needs the part's mesh to render it")
+    wiring = [ep for ep in entry_points(group="viper.sim_cell") if ep.name == "wire_run"]
+    if not wiring:
+        raise ValueError("camera.backend: a sim camera needs the simulated cell (package sim), "
+                         "which is not installed")
+    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in recipe.entities}
+    return wiring[0].load()(cell, cell_cfg, vertices=np.asarray(mesh.mesh.vertices),
+                            faces=np.asarray(mesh.mesh.faces), entities=ents, camera_model=recipe.camera,
+                            calibration=calibration,
+                            tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
+                            base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
+                            seed=seed, parts=parts, **part_spread(recipe, scale_sd))
+
+
+def part_spread(recipe, scale_sd):
+    """The simulated parts' spread: --scale-sd given, a common scale only; else per entity the
+    recipe's process sd (requirements.process_sd_mm / process_relative_sd), else the scale 0.0015."""
+    if scale_sd is not None:
+        return {"entity_sd": None, "scale_sd": float(scale_sd)}
+    sds = {e.name: recipe.process_sd(j) for j, e in enumerate(recipe.entities)}
+    entity_sd = {n: v for n, v in sds.items() if v is not None} or None
+    return {"entity_sd": entity_sd, "scale_sd": 0.0 if entity_sd else 0.0015}

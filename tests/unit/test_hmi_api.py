@@ -1,0 +1,164 @@
+"""The HMI's API (controller/hmi/app.py) through FastAPI's TestClient, on the simulated cell:
+sessions and roles, the PackML table's refusals (409 naming the state), a selection that
+fails validation (422 with file, field and reason, nothing built), the audit log, the users
+file. One short production order checks that the page's part table is the store's."""
+from __future__ import annotations
+
+import json
+import os
+import stat
+import time
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from controller.hmi.app import create_app
+from controller.hmi.audit import AuditLog
+from controller.hmi.station import Station
+from controller.hmi.users import Users, first_start
+from controller.cli.defaults import cell_path
+from controller.store import ResultsStore
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config"
+OP, ENG = ("olga", "operator-pw-1"), ("erik", "engineer-pw-1")
+
+
+@pytest.fixture
+def hmi(tmp_path):
+    users = Users(tmp_path / "users.json")
+    users.add(OP[0], "operator", OP[1])
+    users.add(ENG[0], "engineer", ENG[1])
+    audit = AuditLog(tmp_path / "audit.jsonl")
+    station = Station(cell_path(None), str(tmp_path / "viper.db"))
+    station.start()
+    app = create_app(station, users, audit, CONFIG)
+    try:
+        with TestClient(app, base_url="http://127.0.0.1") as client:
+            yield client, station, audit
+    finally:
+        app.state.parts_reader.close()
+        station.close()
+
+
+def login(client, who):
+    r = client.post("/api/login", json={"user": who[0], "password": who[1]})
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
+def test_no_session_no_action(hmi):
+    client, station, audit = hmi
+    for method, path, body in [("get", "/api/state", None), ("get", "/api/choices", None),
+                               ("post", "/api/command", {"command": "Reset"}),
+                               ("post", "/api/select", {"recipe": "stepped_block.yaml", "plan": "stepped_block.yaml"}),
+                               ("post", "/api/alarms/1/ack", {}), ("get", "/api/parts", None)]:
+        r = client.request(method, path, json=body)
+        assert r.status_code == 401, (path, r.status_code)
+    with pytest.raises(WebSocketDisconnect) as e:
+        with client.websocket_connect("/ws") as ws:
+            ws.receive_json()
+    assert e.value.code == 4401
+    assert station.engine is None and station.machine.state.value == "Stopped"
+    assert client.post("/api/login", json={"user": OP[0], "password": "wrong-password"}).status_code == 401
+    assert client.post("/api/login", json={"user": "nobody", "password": "wrong-password"}).status_code == 401
+    assert [(e["user"], e["action"], e["outcome"]) for e in audit.entries()] == \
+        [(OP[0], "login", "refused"), ("nobody", "login", "refused")]
+    assert client.get("/").status_code == 200                     # the page itself (its login form)
+
+
+def test_operator_cannot_select_and_table_refusals(hmi):
+    client, station, audit = hmi
+    assert login(client, OP) == {"name": OP[0], "role": "operator"}
+    assert client.get("/api/choices").json()["plans"] == ["stepped_block.yaml"]
+    r = client.post("/api/select", json={"recipe": "stepped_block.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 403 and "engineer" in r.json()["message"]
+    # nothing selected: every command refused, naming the state
+    r = client.post("/api/command", json={"command": "Reset"})
+    assert r.status_code == 409 and "Stopped" in r.json()["message"] and "no recipe" in r.json()["message"]
+    r = client.post("/api/command", json={"command": "Unhold"})
+    assert r.status_code == 409
+    assert r.json()["message"] == "command Unhold refused in state Stopped (accepted there: Abort, Reset)"
+    assert r.json()["state"] == "Stopped"
+    assert client.post("/api/command", json={"command": "Launch"}).status_code == 422
+    state = client.get("/api/state").json()
+    assert state["allowed"] == [] and state["state"] == "Stopped" and state["user"]["role"] == "operator"
+    log = audit.entries()
+    assert [(e["action"], e["outcome"]) for e in log[1:]] == [("select", "refused"), ("command", "refused"),
+                                                             ("command", "refused"), ("command", "refused")]
+    assert all(e["user"] == OP[0] and e["time"].endswith("Z") for e in log)
+    client.post("/api/logout")
+    assert client.get("/api/state").status_code == 401
+
+
+def test_bad_selection_names_file_field_reason_and_builds_nothing(hmi):
+    client, station, audit = hmi
+    login(client, ENG)
+    r = client.post("/api/select", json={"recipe": "pocket_block.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 422
+    d = r.json()
+    assert d["file"].endswith("plans/stepped_block.yaml") and d["field"] == "recipe_digest"
+    assert "stepped_block" in d["reason"] and "pocket_block" in d["reason"]
+    r = client.post("/api/select", json={"recipe": "../cells/sim.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 422 and r.json()["detail"]["reason"] == "no such file"
+    assert station.engine is None and station.selection is None
+    assert client.get("/api/state").json()["selection"] is None
+    assert audit.entries()[-1]["outcome"] == "refused"
+
+
+def _wait(client, pred, timeout_s=240.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        s = client.get("/api/state").json()
+        if pred(s):
+            return s
+        time.sleep(0.2)
+    raise AssertionError(f"timed out; last state {s['state']} {s['reason']} {s['alarms']}")
+
+
+def test_one_part_screen_agrees_with_store(hmi, tmp_path):
+    client, station, audit = hmi
+    login(client, ENG)
+    r = client.post("/api/select", json={"recipe": "stepped_block.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 200 and r.json()["settings"] == 3
+    s = client.get("/api/state").json()
+    assert s["allowed"] == ["Abort", "Reset"]
+    assert client.post("/api/command", json={"command": "Start", "parts": 1}).status_code == 409
+    assert client.post("/api/command", json={"command": "Reset"}).status_code == 202
+    _wait(client, lambda s: s["state"] == "Idle" and not s["busy"])
+    assert client.post("/api/command", json={"command": "Start", "parts": 0}).status_code == 422
+    assert client.post("/api/command", json={"command": "Start", "parts": 1}).status_code == 202
+    with client.websocket_connect("ws://127.0.0.1/ws") as ws:    # a page that goes away mid-run
+        assert ws.receive_json()["state"] in ("Idle", "Starting", "Execute")
+    s = _wait(client, lambda s: s["state"] == "Complete")
+    assert s["counters"]["parts"] == 1 and s["order"] == {"parts": 1, "done": 1}
+    store = ResultsStore(tmp_path / "viper.db")
+    try:
+        rows = store.parts()
+    finally:
+        store.close()
+    assert [(p["id"], p["part_id"], p["verdict"], p["reason"]) for p in s["parts"]] == \
+        [(p["id"], p["part_id"], p["verdict"], p["reason"]) for p in rows]
+    assert s["counters"]["passes"] == sum(p["verdict"] == "pass" for p in rows)
+    cmds = [(e["command"], e["outcome"]) for e in audit.entries() if e["action"] == "command"]
+    assert cmds == [("Start", "refused"), ("Reset", "accepted"), ("Start", "refused"), ("Start", "accepted")]
+
+
+def test_users_file_hashes_with_scrypt(tmp_path):
+    users = Users(tmp_path / "u.json")
+    pw = first_start(users)
+    assert pw and first_start(users) is None
+    text = (tmp_path / "u.json").read_text()
+    assert pw not in text
+    assert stat.S_IMODE(os.stat(tmp_path / "u.json").st_mode) == 0o600
+    again = Users(tmp_path / "u.json")
+    assert again.check("engineer", pw).role == "engineer"
+    assert again.check("engineer", pw + "x") is None and again.check("ghost", pw) is None
+    rec = json.loads(text)["users"]["engineer"]
+    assert rec["scrypt"] == {"n": 16384, "r": 8, "p": 1} and len(bytes.fromhex(rec["hash"])) == 32
+    with pytest.raises(ValueError, match="8 characters"):
+        again.add("x", "operator", "short")
+    with pytest.raises(ValueError, match="role"):
+        again.add("x", "admin", "long-enough")
