@@ -93,5 +93,8 @@ def serve(args, users, audit) -> int:
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning", ws="websockets-sansio")
         app.state.parts_reader.close()
     finally:
+        if station.running:
+            print("viper hmi: ending: the run in progress is stopped (the part in progress rejected "
+                  "STOPPED_OPERATOR and reported)", file=sys.stderr, flush=True)
         station.close()
     return 0

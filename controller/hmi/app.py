@@ -103,12 +103,13 @@ class _Ctx:
             raise HTTPException(401, "log in first")
         return u
 
-    def log(self, u: dict, action: str, outcome: str, **detail) -> None:
+    def log(self, u: dict, action: str, outcome: str, state: str | None = None, **detail) -> None:
+        """One audit line; ``state``: the PackML state the action arrived in (default: now)."""
         self.audit.write(user=u["name"], role=u["role"], action=action, outcome=outcome,
-                         state=str(self.station.machine.state), **detail)
+                         state=state or str(self.station.machine.state), **detail)
 
-    def refused(self, u: dict, action: str, e: Refused, **detail) -> JSONResponse:
-        self.log(u, action, "refused", message=e.message, **detail)
+    def refused(self, u: dict, action: str, e: Refused, state: str | None = None, **detail) -> JSONResponse:
+        self.log(u, action, "refused", state, message=e.message, **detail)
         return JSONResponse({"message": e.message, **e.detail}, status_code=e.status)
 
     def state(self) -> dict:
@@ -200,11 +201,12 @@ def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
     @app.post("/api/command")
     def command(body: CommandBody, u: dict = Depends(user)):
         detail = {"command": body.command, **({"parts": body.parts} if body.parts is not None else {})}
+        arrived = str(station.machine.state)
         try:
             outcome = station.command(body.command, u["name"], parts=body.parts)
         except Refused as e:
-            return ctx.refused(u, "command", e, **detail)
-        ctx.log(u, "command", outcome, **detail)
+            return ctx.refused(u, "command", e, arrived, **detail)
+        ctx.log(u, "command", outcome, arrived, **detail)
         return JSONResponse({"outcome": outcome, "state": str(station.machine.state)}, status_code=202)
 
     @app.post("/api/alarms/{alarm_id}/ack")

@@ -28,6 +28,10 @@ OP, ENG = ("olga", "operator-pw-1"), ("erik", "engineer-pw-1")
 
 @pytest.fixture
 def hmi(tmp_path):
+    yield from _served(tmp_path)
+
+
+def _served(tmp_path):
     users = Users(tmp_path / "users.json")
     users.add(OP[0], "operator", OP[1])
     users.add(ENG[0], "engineer", ENG[1])
@@ -144,6 +148,79 @@ def test_one_part_screen_agrees_with_store(hmi, tmp_path):
     assert s["counters"]["passes"] == sum(p["verdict"] == "pass" for p in rows)
     cmds = [(e["command"], e["outcome"]) for e in audit.entries() if e["action"] == "command"]
     assert cmds == [("Start", "refused"), ("Reset", "accepted"), ("Start", "refused"), ("Start", "accepted")]
+
+
+def test_suspend_unsuspend_then_operator_abort_latches_nothing(hmi, tmp_path):
+    client, station, audit = hmi
+    login(client, OP)
+    station.select(str(CONFIG / "recipes/stepped_block.yaml"), str(CONFIG / "plans/stepped_block.yaml"),
+                   "test").result(timeout=60)                      # an engineer's selection, done here
+    client.post("/api/command", json={"command": "Reset"})
+    _wait(client, lambda s: s["state"] == "Idle" and not s["busy"])
+    assert client.post("/api/command", json={"command": "Start", "parts": 3}).status_code == 202
+    _wait(client, lambda s: s["state"] == "Execute" and s["current"] is not None)
+    r = client.post("/api/command", json={"command": "Suspend"})
+    assert r.status_code == 202 and r.json()["outcome"] == "requested"
+    s = _wait(client, lambda s: s["state"] == "Suspended")              # between parts
+    assert s["counters"]["parts"] == 1 and s["order"] == {"parts": 3, "done": 1}
+    assert s["allowed"] == ["Stop", "Hold", "Unsuspend", "Abort"]
+    assert client.post("/api/command", json={"command": "Unsuspend"}).status_code == 202
+    _wait(client, lambda s: s["state"] == "Execute" and s["current"] is not None)
+    r = client.post("/api/command", json={"command": "Abort"})
+    assert r.status_code == 202 and r.json()["outcome"] == "requested"
+    s = _wait(client, lambda s: s["state"] == "Aborted" and not s["running"])
+    assert s["alarms"] == [] and s["allowed"] == ["Clear"]             # an operator Abort is no fault
+    rows = client.get("/api/parts").json()
+    assert rows[0]["result_name"] == "ABORTED_OPERATOR" and rows[0]["verdict"] == "reject"
+    assert s["counters"]["parts"] == len(rows) == 2
+    client.post("/api/command", json={"command": "Clear"})
+    _wait(client, lambda s: s["state"] == "Stopped" and not s["busy"])
+    store = ResultsStore(tmp_path / "viper.db")
+    try:
+        assert store.latched_fault() is None and store.station_faults() == []
+    finally:
+        store.close()
+    cmds = [(e["command"], e["outcome"], e["state"]) for e in audit.entries() if e["action"] == "command"]
+    assert cmds == [("Reset", "accepted", "Stopped"), ("Start", "accepted", "Idle"),
+                    ("Suspend", "requested", "Execute"), ("Unsuspend", "accepted", "Suspended"),
+                    ("Abort", "requested", "Execute"), ("Clear", "accepted", "Aborted")]
+
+
+def test_a_latched_fault_starts_aborted_and_clear_clears_it(tmp_path):
+    from controller.sequencer.result_codes import ResultCode
+
+    store = ResultsStore(tmp_path / "viper.db")
+    store.latch_fault(run_id="earlier-run", reason="FAULT_PROTECTIVE_STOP: robot stopped", device="robot",
+                      code=ResultCode.FAULT_PROTECTIVE_STOP)
+    store.close()
+    served = _served(tmp_path)
+    client, station, audit = next(served)
+    try:
+        login(client, ENG)
+        s = client.get("/api/state").json()
+        assert s["state"] == "Aborted" and s["allowed"] == [] and s["can_select"]
+        assert [(a["device"], a["code"]) for a in s["alarms"]] == [("robot", "FAULT_PROTECTIVE_STOP")]
+        assert "earlier-run" in s["alarms"][0]["text"] and s["unacked_alarms"] == 1
+        r = client.post("/api/command", json={"command": "Reset"})
+        assert r.status_code == 409 and "state Aborted" in r.json()["message"]
+        assert client.post("/api/select", json={"recipe": "stepped_block.yaml",
+                                                "plan": "stepped_block.yaml"}).status_code == 200
+        assert client.get("/api/state").json()["allowed"] == ["Clear"]
+        assert client.post("/api/alarms/1/ack").status_code == 200
+        assert client.post("/api/alarms/99/ack").status_code == 404
+        assert client.post("/api/command", json={"command": "Clear"}).status_code == 202
+        s = _wait(client, lambda s: s["state"] == "Stopped" and not s["busy"])
+        assert s["alarms"][0]["acked_by"] == ENG[0] and s["unacked_alarms"] == 0
+    finally:
+        served.close()
+    store = ResultsStore(tmp_path / "viper.db")
+    try:
+        assert store.latched_fault() is None and store.station_faults()[0]["cleared_by_run"] == station.run_id
+    finally:
+        store.close()
+    assert [(e["action"], e.get("command"), e["outcome"]) for e in audit.entries()][1:] == \
+        [("command", "Reset", "refused"), ("select", None, "accepted"), ("ack", None, "ok"),
+         ("command", "Clear", "accepted")]
 
 
 def test_users_file_hashes_with_scrypt(tmp_path):
