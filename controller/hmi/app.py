@@ -2,7 +2,8 @@
 
 Every ``/api`` route but ``/api/login`` needs a session (Starlette's SessionMiddleware: a
 cookie signed with a key made at start, HttpOnly, SameSite=strict; a restart logs everyone
-out); without one it answers 401, the web socket closes with code 4401. Selecting the
+out); without one it answers 401, the web socket closes with code 4401 (4403 for a page
+of another origin). Selecting the
 recipe and plan is an engineer's action (403 for an operator). Every action is written to
 the audit log with its user and outcome, refusals included.
 """
@@ -13,6 +14,7 @@ import secrets
 import sqlite3
 import threading
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from fastapi import Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, JSONResponse
@@ -64,6 +66,20 @@ class PartsReader:
                 self._conn.row_factory = sqlite3.Row
             rows = self._conn.execute(f"SELECT {', '.join(self.COLUMNS)} FROM parts ORDER BY id DESC LIMIT ?",
                                       (int(limit),)).fetchall()
+            return [dict(r) for r in rows]
+
+    MEASUREMENT_COLUMNS = ("id", "entity", "setting_index", "attempt", "ok", "length_mm", "p_conform", "decision",
+                           "final", "final_decision", "reason", "nominal_mm", "tolerance_mm", "measured_at")
+
+    def measurements(self, part_row: int) -> list[dict] | None:
+        """The looks of one part row, in the order they were recorded; None: no such row."""
+        self.last(1)                                   # opens the connection
+        with self._lock:
+            assert self._conn is not None
+            if self._conn.execute("SELECT 1 FROM parts WHERE id = ?", (int(part_row),)).fetchone() is None:
+                return None
+            rows = self._conn.execute(f"SELECT {', '.join(self.MEASUREMENT_COLUMNS)} FROM measurements "
+                                      "WHERE part_row = ? ORDER BY id", (int(part_row),)).fetchall()
             return [dict(r) for r in rows]
 
     def close(self) -> None:
@@ -175,6 +191,13 @@ def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
     def get_parts(limit: int = 20, u: dict = Depends(user)):
         return ctx.parts.last(max(1, min(int(limit), 1000)))
 
+    @app.get("/api/parts/{row}/measurements")
+    def get_measurements(row: int, u: dict = Depends(user)):
+        looks = ctx.parts.measurements(row)
+        if looks is None:
+            raise HTTPException(404, f"no part row {row}")
+        return looks
+
     @app.post("/api/select")
     def select(body: SelectBody, u: dict = Depends(user)):
         detail = {"recipe": body.recipe, "plan": body.plan}
@@ -224,6 +247,10 @@ def _live_route(app: FastAPI, ctx: _Ctx) -> None:
         """A snapshot whenever the station's live version moved (polled every PUSH_PERIOD_S)."""
         if not websocket.session.get("user"):
             await websocket.close(code=4401)
+            return
+        origin = websocket.headers.get("origin")
+        if origin is not None and urlsplit(origin).netloc != websocket.headers.get("host"):
+            await websocket.close(code=4403)    # another site's page: not ours to feed
             return
         await websocket.accept()
         seen = -1

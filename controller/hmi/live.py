@@ -17,7 +17,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Callable
 
 
 @dataclass
@@ -38,10 +38,12 @@ class LiveState:
         self._lock = threading.Lock()
         self.version = 0
         self.settings: list[list[str]] = []      # per plan setting, its entity names
+        self.truth: Callable[[int], dict[str, bool]] | None = None   # sim: part id -> entity in tolerance
         self.current: dict | None = None
         self.last_part: dict | None = None
         self.finished: dict | None = None
-        self.counters: dict[str, Any] = {"parts": 0, "passes": 0, "rejects": 0, "cycle_time_s": None, "mean_cycle_time_s": None}
+        self.counters: dict[str, Any] = {"parts": 0, "passes": 0, "rejects": 0, "cycle_time_s": None,
+                                         "mean_cycle_time_s": None, "truth": None}
         self._cycle_sum = 0.0
         self.alarms: list[Alarm] = []
         self._next_alarm = 1
@@ -51,10 +53,12 @@ class LiveState:
         self.version += 1
 
     # ------------------------------------------------------------------ sources
-    def set_plan(self, plan) -> None:
+    def set_plan(self, plan, truth: Callable[[int], dict[str, bool]] | None = None) -> None:
+        """The selected plan's settings; ``truth``: on the simulated cell, which parts really are
+        in tolerance (sim.sim_cell.PartSupply.conforms), for the observed false rejects."""
         with self._lock:
             self.settings = [sorted(s.entities) for s in plan.settings]
-            self.current = None
+            self.current, self.truth = None, truth
             self._bump()
 
     def on_transition(self, tr) -> None:
@@ -111,6 +115,8 @@ class LiveState:
             self._cycle_sum += float(ct)
             c["cycle_time_s"] = float(ct)
             c["mean_cycle_time_s"] = self._cycle_sum / c["parts"]
+        if self.truth is not None and doc.get("exit_status") == "success":
+            self._against_truth(doc)
         self.last_part = {k: doc.get(k) for k in ("inspection_id", "part_id", "verdict", "code_name", "reason",
                                                   "cycle_time_s", "fault")}
         if self.current is not None and self.current["inspection_id"] == doc.get("inspection_id"):
@@ -118,6 +124,20 @@ class LiveState:
                                 reason=doc.get("reason"))
             self.finished = self.current       # the last part's looks, shown beside the next one
         self.current = None
+
+    def _against_truth(self, doc: dict) -> None:
+        """Decided parts (no fault, no operator stop) against the simulated truth."""
+        assert self.truth is not None
+        try:
+            good = all(self.truth(int(doc["part_id"])).values())
+        except (KeyError, ValueError):
+            return
+        t = self.counters["truth"] or {"decided": 0, "good": 0, "false_rejects": 0, "false_accepts": 0}
+        t["decided"] += 1
+        t["good"] += good
+        t["false_rejects"] += good and doc["verdict"] != "pass"
+        t["false_accepts"] += (not good) and doc["verdict"] == "pass"
+        self.counters["truth"] = t
 
     # ------------------------------------------------------------------ alarms
     def alarm(self, device: str, code: str, text: str) -> Alarm:
@@ -146,6 +166,7 @@ class LiveState:
     def snapshot(self) -> dict:
         with self._lock:
             c = dict(self.counters)
+            c["truth"] = dict(c["truth"]) if c["truth"] else None
             c["yield"] = c["passes"] / c["parts"] if c["parts"] else None
             return {"counters": c, "current": _copy(self.current), "finished": _copy(self.finished), "last_part": dict(self.last_part or {}) or None,
                     "alarms": [asdict(a) for a in reversed(self.alarms)],

@@ -55,9 +55,12 @@ class Selection:
     plan: Any
 
     def describe(self) -> dict:
+        cap = (self.plan.model or {}).get("capability") or {}
+        predicted = {k: cap.get(k) for k in ("false_reject_rate", "false_accept_rate", "p_conforming")}
         return {"recipe": Path(self.recipe_file).name, "plan": Path(self.plan_file).name,
                 "recipe_name": self.recipe.name, "settings": len(self.plan.settings),
-                "certified": bool(self.plan.certified), "entities": [e.name for e in self.recipe.entities]}
+                "certified": bool(self.plan.certified), "entities": [e.name for e in self.recipe.entities],
+                "predicted": predicted if any(v is not None for v in predicted.values()) else None}
 
 
 class Station:
@@ -211,7 +214,7 @@ class Station:
         if self._heartbeat is not None:
             self._heartbeat.start()                # writes once Reset has connected the PLC
         self.selection = sel
-        self.live.set_plan(sel.plan)
+        self.live.set_plan(sel.plan, truth=built.supply.conforms if built.supply is not None else None)
 
     def _close_cell(self) -> None:
         if self._heartbeat is not None:

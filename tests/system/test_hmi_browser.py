@@ -197,6 +197,7 @@ def _screen_agrees_with_store(page, db: Path) -> None:
     store = ResultsStore(db)
     try:
         rows = store.parts()
+        looks = store.measurements(part_row=rows[0]["id"])
     finally:
         store.close()
     assert len(rows) >= 2 and all(r["state"] == "done" for r in rows)
@@ -206,6 +207,17 @@ def _screen_agrees_with_store(page, db: Path) -> None:
     assert _counter(page) == len(rows)
     assert int(page.locator("#c-passes").inner_text()) == sum(r["verdict"] == "pass" for r in rows)
     assert int(page.locator("#c-rejects").inner_text()) == sum(r["verdict"] == "reject" for r in rows)
+    expect(page.locator("#fr-plan")).to_have_text("4.77 % of good parts")
+    expect(page.locator("#fr-seen")).to_contain_text("good parts (simulated truth)")
+    page.locator("#parts tbody tr").last.click()                     # drill-down: the first part's looks
+    expect(page.locator("#detail")).to_be_visible()
+    expect(page.locator("#detail-row")).to_have_text(str(rows[0]["id"]))
+    expect(page.locator("#looks tbody tr")).to_have_count(len(looks))
+    first = [td.inner_text() for td in page.locator("#looks tbody tr").first.locator("td").all()]
+    assert first[:4] == [looks[0]["entity"], str(looks[0]["setting_index"]), str(looks[0]["attempt"] + 1),
+                         f"{looks[0]['length_mm']:.4f}"] and first[6] == looks[0]["decision"]
+    _shot(page, "hmi-part-detail.png")
+    page.click("#detail-close")
 
 
 def _fault_alarm_clear(page, station, db: Path) -> None:

@@ -136,6 +136,10 @@ def test_one_part_screen_agrees_with_store(hmi, tmp_path):
     assert client.post("/api/command", json={"command": "Start", "parts": 1}).status_code == 202
     with client.websocket_connect("ws://127.0.0.1/ws") as ws:    # a page that goes away mid-run
         assert ws.receive_json()["state"] in ("Idle", "Starting", "Execute")
+    with pytest.raises(WebSocketDisconnect) as e:
+        with client.websocket_connect("ws://127.0.0.1/ws", headers={"origin": "http://evil.example"}) as ws:
+            ws.receive_json()
+    assert e.value.code == 4403
     s = _wait(client, lambda s: s["state"] == "Complete")
     assert s["counters"]["parts"] == 1 and s["order"] == {"parts": 1, "done": 1}
     store = ResultsStore(tmp_path / "viper.db")
@@ -146,6 +150,20 @@ def test_one_part_screen_agrees_with_store(hmi, tmp_path):
     assert [(p["id"], p["part_id"], p["verdict"], p["reason"]) for p in s["parts"]] == \
         [(p["id"], p["part_id"], p["verdict"], p["reason"]) for p in rows]
     assert s["counters"]["passes"] == sum(p["verdict"] == "pass" for p in rows)
+    store = ResultsStore(tmp_path / "viper.db")
+    try:
+        looks = store.measurements(part_row=rows[0]["id"])
+    finally:
+        store.close()
+    shown = client.get(f"/api/parts/{rows[0]['id']}/measurements").json()     # the drill-down
+    assert len(shown) == len(looks) >= 7
+    assert [(m["entity"], m["setting_index"], m["length_mm"], m["decision"], m["final"]) for m in shown] == \
+        [(m["entity"], m["setting_index"], m["length_mm"], m["decision"], m["final"]) for m in looks]
+    assert client.get("/api/parts/999/measurements").status_code == 404
+    pred = s["selection"]["predicted"]                       # the plan's model.capability, per part
+    assert pred["false_reject_rate"] == pytest.approx(0.0477, abs=1e-4) and 0 < pred["false_accept_rate"] < 0.01
+    truth = s["counters"]["truth"]                           # the simulated parts' true sizes
+    assert truth["decided"] == 1 and truth["false_rejects"] == (truth["good"] == 1 and rows[0]["verdict"] != "pass")
     cmds = [(e["command"], e["outcome"]) for e in audit.entries() if e["action"] == "command"]
     assert cmds == [("Start", "refused"), ("Reset", "accepted"), ("Start", "refused"), ("Start", "accepted")]
 

@@ -103,6 +103,12 @@ function counters(s) {
   text($("c-yield"), c.yield == null ? "-" : (100 * c.yield).toFixed(1) + " %");
   text($("c-cycle"), c.cycle_time_s == null ? "-" : `${fmt(c.cycle_time_s, 2)} s (mean ${fmt(c.mean_cycle_time_s, 2)})`);
   text($("c-order"), s.order.parts ? `${s.order.done} / ${s.order.parts}` : "-");
+  const pred = s.selection && s.selection.predicted, t = c.truth;
+  const pct = (v) => v == null ? "-" : (100 * v).toFixed(2) + " %";
+  text($("fr-plan"), pred ? `${pct(pred.false_reject_rate)} of good parts` : "-");
+  text($("fa-plan"), pred ? `${pct(pred.false_accept_rate)} of parts` : "-");
+  text($("fr-seen"), t ? `${t.false_rejects} of ${t.good} good parts (simulated truth)` : "- (needs the truth: sim cell)");
+  text($("fa-seen"), t ? `${t.false_accepts} of ${t.decided} parts` : "-");
 }
 
 function progress(cur, boxId, titleId) {
@@ -157,6 +163,8 @@ function parts(list) {
   for (const p of list) {
     const tr = document.createElement("tr");
     tr.dataset.row = p.id;
+    if (String(p.id) === picked) tr.className = "picked";
+    tr.addEventListener("click", () => detail(p.id));
     const cells = [p.id, p.part_id, p.verdict || p.state, p.result_name, p.reason, clock(p.ended_at)];
     cells.forEach((v, i) => {
       const td = document.createElement("td"); text(td, v);
@@ -165,6 +173,30 @@ function parts(list) {
     });
     body.appendChild(tr);
   }
+}
+
+let picked = null;
+async function detail(row) {
+  const r = await api(`/api/parts/${row}/measurements`);
+  if (!r.ok) { text($("notice"), (r.data && r.data.detail) || `part row ${row}: ${r.status}`); return; }
+  picked = String(row);
+  text($("detail-row"), row);
+  const body = $("looks").querySelector("tbody");
+  body.innerHTML = "";
+  for (const m of r.data) {
+    const tr = document.createElement("tr");
+    const cells = [m.entity, m.setting_index, m.attempt + 1, fmt(m.length_mm, 4),
+                   `${fmt(m.nominal_mm, 3)} / ${fmt(m.tolerance_mm, 3)}`, fmt(m.p_conform, 4), m.decision,
+                   m.final ? m.final_decision : "", m.reason || ""];
+    cells.forEach((v, i) => {
+      const td = document.createElement("td"); text(td, v);
+      if (i === 6) td.className = "d-" + m.decision;
+      tr.appendChild(td);
+    });
+    body.appendChild(tr);
+  }
+  $("detail").hidden = false;
+  if (last) parts(last.parts || []);
 }
 
 async function select() {
@@ -185,5 +217,6 @@ $("login-form").addEventListener("submit", async (ev) => {
 });
 $("logout").addEventListener("click", async () => { await api("/api/logout", {}); showLogin(); });
 $("select").addEventListener("click", select);
+$("detail-close").addEventListener("click", () => { $("detail").hidden = true; picked = null; });
 buttons();
 api("/api/me").then((r) => { if (r.ok) showRun(r.data); else showLogin(); });
