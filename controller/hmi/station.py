@@ -84,7 +84,7 @@ class Station:
         self.running = False              # a production order is in run_parts
         self.order = {"parts": 0, "done": 0}
         self.requested: list[str] = []    # Stop/Abort/Hold/Suspend asked of the running engine
-        self._busy: str | None = None     # the command being carried out (admitted, not finished)
+        self._pending: list[list[str]] = []   # commands admitted and not yet carried out, in order
         self._run_base: int | None = None  # the live part count when run_parts began
         self._lock = threading.Lock()
         self._closing = False
@@ -123,19 +123,17 @@ class Station:
                 job = self._jobs.get()
                 if job is None:
                     return
-                fn, fut = job
-                if self._closing:
-                    fut.cancel()
-                    continue
+                fn, fut, token = job
                 try:
+                    if self._closing:
+                        fut.cancel()
+                        continue
                     fut.set_result(fn())
                 except Exception as e:         # a bug: shown to the operator, the station lives on
                     self.live.alarm("station", "FAULT_INTERNAL", f"{type(e).__name__}: {e}")
                     fut.set_exception(e)
                 finally:
-                    with self._lock:
-                        self._busy = None
-                    self.live.changed()
+                    self._done(token)
         finally:
             self._close_cell()
             self.store.close()
@@ -164,10 +162,27 @@ class Station:
         self.docs = Dispatcher()
         self.docs.subscribe(self.live)
 
-    def _submit(self, fn: Callable[[], Any]) -> Future:
+    def _submit(self, fn: Callable[[], Any], token: list[str] | None = None) -> Future:
         fut: Future = Future()
-        self._jobs.put((fn, fut))
+        self._jobs.put((fn, fut, token))
         return fut
+
+    def _admit(self, name: str) -> list[str]:
+        """Note an admitted command (under the lock) -> its token, until :meth:`_done`."""
+        token = [name]
+        self._pending.append(token)
+        return token
+
+    def _done(self, token: list[str] | None) -> None:
+        with self._lock:
+            if any(t is token for t in self._pending):
+                self._pending = [t for t in self._pending if t is not token]
+        self.live.changed()
+
+    @property
+    def _busy(self) -> str | None:
+        """The command being carried out (the oldest admitted and not done), if any."""
+        return self._pending[0][0] if self._pending else None
 
     # ------------------------------------------------------------------ selection
     def select(self, recipe_file: str, plan_file: str, user: str) -> Future:
@@ -190,8 +205,8 @@ class Station:
             except (ValueError, OSError) as e:
                 raise Refused(422, str(e), file=plan_file, field="", reason=str(e)) from None
             sel = Selection(recipe_file, plan_file, recipe, plan)
-            self._busy = "selection"
-        return self._submit(lambda: self._apply(sel))
+            token = self._admit("selection")
+        return self._submit(lambda: self._apply(sel), token)
 
     def _admit_selection(self) -> None:
         st = self.machine.state
@@ -259,9 +274,9 @@ class Station:
                 if parts is None or not (1 <= int(parts) <= MAX_ORDER):
                     raise Refused(422, f"parts: a production order of 1..{MAX_ORDER} parts, got {parts!r}")
                 self.order = {"parts": int(parts), "done": 0}
-            self._busy = str(cmd)
-        job = (lambda: self._run(cmd, user)) if cmd in RUN_COMMANDS else (lambda: self._do(cmd, user))
-        self._submit(job)
+            token = self._admit(str(cmd))
+        job = (lambda: self._run(cmd, user, token)) if cmd in RUN_COMMANDS else (lambda: self._do(cmd, user))
+        self._submit(job, token)
         self.live.changed()
         return "accepted"
 
@@ -289,7 +304,7 @@ class Station:
             if cleared:
                 self.say("cleared: " + "; ".join(latch_text(f) for f in cleared))
 
-    def _run(self, first: Command, user: str) -> None:
+    def _run(self, first: Command, user: str, token: list[str]) -> None:
         """Start / Unhold / Unsuspend, then run the rest of the production order."""
         from controller.sequencer.cycle import run_parts
         from controller.sequencer.messages import StepFault
@@ -304,9 +319,7 @@ class Station:
             except StepFault as f:
                 self._fault(f)
                 return
-            with self._lock:
-                self._busy = None                  # in Execute: Hold, Suspend, Stop, Abort may come
-            self.live.changed()
+            self._done(token)                      # in Execute: Hold, Suspend, Stop, Abort may come
             left = self.order["parts"] - self.order["done"]
             self._run_base = self.live.counters["parts"]
             summary = run_parts(built.cell, sel.plan, sel.recipe, self.store, built.measure, left,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import stat
+import threading
 import time
 from pathlib import Path
 
@@ -202,6 +203,26 @@ def test_suspend_unsuspend_then_operator_abort_latches_nothing(hmi, tmp_path):
     assert cmds == [("Reset", "accepted", "Stopped"), ("Start", "accepted", "Idle"),
                     ("Suspend", "requested", "Execute"), ("Unsuspend", "accepted", "Suspended"),
                     ("Abort", "requested", "Execute"), ("Clear", "accepted", "Aborted")]
+
+
+def test_stop_right_after_start_is_not_lost(hmi):
+    """Stop admitted while the Start job is still queued (state Idle): asked of the engine, it
+    ends the order at its first step."""
+    client, station, audit = hmi
+    login(client, OP)
+    station.select(str(CONFIG / "recipes/stepped_block.yaml"), str(CONFIG / "plans/stepped_block.yaml"),
+                   "test").result(timeout=60)
+    client.post("/api/command", json={"command": "Reset"})
+    _wait(client, lambda s: s["state"] == "Idle" and not s["busy"])
+    gate = threading.Event()
+    station._submit(lambda: gate.wait(30))               # the worker is busy: the Start stays queued
+    assert station.command("Start", OP[0], parts=3) == "accepted"
+    assert station.command("Stop", OP[0]) == "requested"
+    r = client.post("/api/command", json={"command": "Start", "parts": 1})
+    assert r.status_code == 409 and r.json()["message"] == "command Start refused in state Idle: Start in progress"
+    gate.set()
+    s = _wait(client, lambda s: s["state"] == "Stopped" and not s["running"] and not s["busy"])
+    assert s["order"]["done"] <= 1 and all(p["result_name"] == "STOPPED_OPERATOR" for p in s["parts"])
 
 
 def test_a_latched_fault_starts_aborted_and_clear_clears_it(tmp_path):
