@@ -34,7 +34,7 @@ import re
 import types
 from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 from pydantic_core import PydanticCustomError
 
 from common.errors import ConfigError, did_you_mean, unknown_key_reason
@@ -101,8 +101,9 @@ Integer = Annotated[int, BeforeValidator(_integer)]
 """A whole number (an integral float such as 2048.0 is taken as 2048)."""
 
 
-def Vector(n: int) -> Any:
-    """A list of exactly ``n`` numbers, as a tuple of floats."""
+def Vector(n: int, *, ge: float | None = None, gt: float | None = None) -> Any:
+    """A list of exactly ``n`` numbers, as a tuple of floats; ``ge``/``gt``: a bound on each
+    (reported at the item, ``pixel_pitch_mm[0]``)."""
 
     def check(v: Any) -> Any:
         if not isinstance(v, (list, tuple)) or len(v) != n:
@@ -110,7 +111,24 @@ def Vector(n: int) -> Any:
                                       {"n": n, "got": repr(v)})
         return v
 
-    return Annotated[tuple[(Number,) * n], BeforeValidator(check)]   # type: ignore[misc]
+    item: Any = Number
+    if ge is not None or gt is not None:
+        item = Annotated[float, BeforeValidator(_number), Field(ge=ge, gt=gt)]
+    return Annotated[tuple[(item,) * n], BeforeValidator(check)]   # type: ignore[misc]
+
+
+def Choice(*choices: str) -> Any:
+    """One of ``choices`` (a tuple the code already has, e.g. planner.model.BASES), reported as
+    ``must be one of a, b, got 'x' (did you mean 'a'?)`` like a Literal."""
+
+    def check(v: Any) -> Any:
+        if v not in choices:
+            hint = did_you_mean(v, choices) if isinstance(v, str) else ""
+            raise PydanticCustomError("viper_choice", "must be one of {choices}, got {got}{hint}",
+                                      {"choices": ", ".join(choices), "got": repr(v), "hint": hint})
+        return v
+
+    return Annotated[str, BeforeValidator(check)]
 
 
 # ---- validation -----------------------------------------------------------------------------
@@ -190,8 +208,8 @@ def _reason(err: Any, model: type[BaseModel], doc: Any, loc: tuple[Any, ...]) ->
     if typ == "extra_forbidden":
         allowed = _allowed_keys(model, loc[:-1])
         return unknown_key_reason(loc[-1], allowed) if allowed else "unknown key"
-    if present and raw is None:
-        return "missing (the key has no value)"
+    if present and raw is None and (not loc or not isinstance(loc[-1], int)):
+        return "missing (the key has no value)"           # a list item's None keeps its reason
     if typ.startswith("viper_"):
         return str(err["msg"])
     ops = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
@@ -264,4 +282,4 @@ def _unwrap(tp: Any) -> Any:
             return tp
 
 
-__all__ = ["ConfigModel", "Integer", "Number", "Problems", "Vector", "errors_of", "problem", "validate"]
+__all__ = ["Choice", "ConfigModel", "Integer", "Number", "Problems", "Vector", "errors_of", "problem", "validate"]

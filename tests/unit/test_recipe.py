@@ -56,13 +56,13 @@ def test_good_recipe_loads(tmp_path):
     (lambda s: s.replace("probability_threshold: 0.95", "probability_threshold: 0.5"),
      "requirements.probability_threshold", "must be > 0.5"),
     # an empty value is not a silent default: the entity (or the camera) would vanish
-    (lambda s: s.replace("tolerance_mm: 0.5", "tolerance_mm: null"), "entities[0].tolerance_mm", "missing"),
+    (lambda s: s.replace("tolerance_mm: 0.5", "tolerance_mm: null"), "entities[0] (E1).tolerance_mm", "missing"),
     (lambda s: s.replace("width_px: 512", "width_px: null"), "camera.width_px", "missing"),
     (lambda s: s.replace("[[0, 0, 0], [100, 0, 0]]", "[[0, null, 0], [100, 0, 0]]"), "endpoints[0][1]",
      "must be a number, got None"),
     (lambda s: s.replace("[0.01, 0.013]", "[10, 13]"), "camera.pixel_pitch_mm", "given in mm"),
     # did-you-mean for unknown keys
-    (lambda s: s.replace("tolerance_mm: 0.5", "tolerence_mm: 0.5"), "entities[0].tolerence_mm",
+    (lambda s: s.replace("tolerance_mm: 0.5", "tolerence_mm: 0.5"), "entities[0] (E1).tolerence_mm",
      "unknown key (did you mean 'tolerance_mm'?)"),
     (lambda s: s.replace("requirements:", "requirments:"), "requirments", "did you mean 'requirements'?"),
 ])
@@ -173,3 +173,70 @@ def test_threshold_and_sensor_limits_are_the_same_everywhere(tmp_path):
     with pytest.raises(ValueError, match="camera.width_px: 200000 x 200000 px is above the limit"):
         CameraModel((0.01, 0.01), 200_000, 200_000, 25.0)
     CameraModel((0.00345, 0.00345), 14204, 10652, 25.0)        # a 151 MP sensor is fine
+
+
+def test_every_problem_of_every_section_in_one_pass(tmp_path):
+    """One recipe, a problem in each section: each is reported, in the sections' order, with
+    did-you-mean for the misspelt key and the misspelt choice."""
+    text = (GOOD.replace("width_px: 512", "width_px: -1")
+            .replace("rotation_var_rad2:", "rotation_var_rad:")
+            .replace("probability_threshold: 0.95", "probability_threshold: 0.4")
+            .replace("nominal_mm: 100", "nominal_mm: 'ten'")
+            + "planner: {optimizer: defualt, seed: 1.5}\n")
+    recipe, errors = check_recipe(write(tmp_path, text))
+    assert recipe is None
+    got = [(e.field, e.reason) for e in errors]
+    assert got == [
+        ("camera.width_px", "must be >= 1, got -1"),
+        ("robot_error.rotation_var_rad2", "missing"),
+        ("robot_error.rotation_var_rad", "unknown key (did you mean 'rotation_var_rad2'?) "
+                                         "(allowed: repeatability, rotation_var_rad2, translation_var_mm2)"),
+        ("requirements.probability_threshold", "must be > 0.5, got 0.4"),
+        ("planner.optimizer", "must be one of default, nlp, ga, de, mvp, got 'defualt' (did you mean 'default'?)"),
+        ("planner.seed", "must be an integer, got 1.5"),
+        ("entities[0] (E1).nominal_mm", "must be a number, got 'ten'"),
+    ], got
+
+
+def test_cross_field_rules_of_several_sections_in_one_pass(tmp_path):
+    """The rules between fields (basis vs accuracy, the noise model's parameters, tolerance <
+    nominal, nominal vs the endpoint distance) of several sections, all at once."""
+    ents = ("  - {name: E1, endpoints: [[0, 0, 0], [100, 0, 0]], nominal_mm: 100, tolerance_mm: 0.5}\n"
+            "  - {name: E2, endpoints: [[0, 0, 0], [0, 50, 0]], nominal_mm: 5, tolerance_mm: 6}\n"
+            "  - {name: E3, endpoints: [[0, 0, 0], [0, 50, 0]], nominal_mm: 80, tolerance_mm: 1}\n")
+    text = (GOOD.replace("basis: relative, accuracy: 0.98, ", "accuracy: 0.98, process_relative_sd: 0.001, ")
+            .replace("  - {name: E1, endpoints: [[0, 0, 0], [100, 0, 0]], nominal_mm: 100, tolerance_mm: 0.5}\n", ents)
+            + "planner: {measurement_noise: {model: pixel, floor_px: 0.1}}\n")
+    recipe, errors = check_recipe(write(tmp_path, text))
+    assert recipe is None
+    got = [(e.field, e.reason.split(" (")[0]) for e in errors]
+    assert got == [("requirements.accuracy", "only used with basis: relative"),
+                   ("planner.measurement_noise.floor_px", "only used by the edge model"),
+                   ("entities[1] (E2).tolerance_mm", "6 mm is not smaller than the nominal 5 mm"),
+                   ("entities[2] (E3).nominal_mm", "80.0 mm disagrees with the endpoint distance 50.0000 mm by "
+                                                   "more than 10 tolerances")], got
+
+
+def test_did_you_mean_on_choices_and_keys(tmp_path):
+    for text, field, reason in (
+            (GOOD + "planner: {model: papr}\n", "planner.model",
+             "must be one of default, paper, montecarlo, got 'papr' (did you mean 'paper'?)"),
+            (GOOD.replace("basis: relative", "basis: relativ"), "requirements.basis",
+             "must be one of tolerance, relative, got 'relativ' (did you mean 'relative'?)"),
+            (GOOD + "planner: {measurement_noise: {model: edg}}\n", "planner.measurement_noise.model",
+             "must be one of pixel, subpixel, edge, got 'edg' (did you mean 'edge'?)"),
+            (GOOD.replace("focal_length_mm: 25", "focal_length_mm: 25, f_numbr: 8"), "camera.f_numbr",
+             "unknown key (did you mean 'f_number'?) (allowed: blur_circle_mm, f_number, focal_length_mm, "
+             "height_px, image_distance_mm, pixel_pitch_mm, width_px)")):
+        recipe, errors = check_recipe(write(tmp_path, text))
+        assert recipe is None and [(e.field, e.reason) for e in errors] == [(field, reason)], errors
+
+
+def test_process_spread_and_duplicate_names_are_checked_against_the_entities(tmp_path):
+    text = GOOD.replace("basis: relative, accuracy: 0.98, ", "process_sd_mm: {E1: 0.1, ghost: 0.2}, ")
+    text = text.replace("tolerance_mm: 0.5}", "tolerance_mm: 0.5}\n  - {name: E1, endpoints: [[0, 0, 0], "
+                                              "[100, 0, 0]], nominal_mm: 100, tolerance_mm: 0.5}")
+    _, errors = check_recipe(write(tmp_path, text))
+    assert [(e.field, e.reason) for e in errors] == [
+        ("entities[1].name", "duplicate entity name 'E1'"),
+        ("requirements.process_sd_mm.ghost", "no entity named 'ghost'")]

@@ -101,3 +101,21 @@ def test_integers_ranges_and_shapes():
     assert [(e.field, e.reason) for e in errs] == [("(top level)", "must be a mapping, got list")]
     _, errs = validate(Lens, {"focal_length_mm": -1}, "cell.yaml", prefix="camera.lens")
     assert [(e.field, e.reason) for e in errs] == [("camera.lens.focal_length_mm", "must be > 0, got -1")]
+
+
+def test_choice_vector_bounds_and_list_items():
+    """Choice(*tuple) reads like a Literal; Vector(n, ge=..) bounds each item; a None list item
+    keeps its reason (it is not a key without a value)."""
+    from common.schema import Choice
+
+    class Cam(ConfigModel):
+        basis: Choice("tolerance", "relative") = "tolerance"
+        var: Vector(3, ge=0)
+
+    m, errs = validate(Cam, {"var": [0, 1, 2]}, "r.yaml")
+    assert errs == [] and m.var == (0.0, 1.0, 2.0) and m.basis == "tolerance"
+    _, errs = validate(Cam, {"basis": "relativ", "var": [-1, None, 2]}, "r.yaml")
+    assert [(e.field, e.reason) for e in errs] == [
+        ("basis", "must be one of tolerance, relative, got 'relativ' (did you mean 'relative'?)"),
+        ("var[0]", "must be >= 0, got -1"),
+        ("var[1]", "must be a number, got None")]
