@@ -240,3 +240,31 @@ def test_process_spread_and_duplicate_names_are_checked_against_the_entities(tmp
     assert [(e.field, e.reason) for e in errors] == [
         ("entities[1].name", "duplicate entity name 'E1'"),
         ("requirements.process_sd_mm.ghost", "no entity named 'ghost'")]
+
+
+@pytest.mark.parametrize("t", [0.4, 0.5, 0.5000001, 0.95, 0.9999999, 1.0, 1.2])
+def test_recipe_plan_and_decision_agree_on_the_threshold(tmp_path, t):
+    """The threshold's one range (common/limits.py): a value `viper check` accepts in the recipe
+    is accepted in the plan file and by the decision, and one it refuses is refused by both."""
+    from controller.decision import check_threshold
+    from controller.plan_model import Plan
+    from test_cycle_fakes import make_plan_dict
+
+    _, errors = check_recipe(write(tmp_path, GOOD.replace("probability_threshold: 0.95",
+                                                          f"probability_threshold: {t!r}")))
+    recipe_ok = not errors
+    d = make_plan_dict()
+    for spec in d["entities"].values():
+        spec["threshold"] = t
+    try:
+        Plan.from_dict(d, "p.yaml")
+        plan_ok = True
+    except ConfigError as exc:
+        assert exc.field.endswith(".threshold"), exc
+        plan_ok = False
+    try:
+        check_threshold(t)
+        decision_ok = True
+    except ValueError:
+        decision_ok = False
+    assert recipe_ok == plan_ok == decision_ok == (0.5 < t < 1.0), (errors, plan_ok, decision_ok)
