@@ -154,7 +154,7 @@ def _inline_mesh_problem(vertices: Any, faces: Any) -> tuple[str, str]:
 
 class Camera(Section):
     """``camera``: pitch, sensor size (each side and the pixel count capped), lens."""
-    pixel_pitch_mm: Vector(2, ge=0)         # type: ignore[valid-type]
+    pixel_pitch_mm: Vector(2, ge=0)
     width_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
     height_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
     focal_length_mm: PositiveNumber
@@ -189,14 +189,14 @@ class Camera(Section):
 
 
 class Repeatability(Section):
-    translation_var_mm2: Variances | None = None    # type: ignore[valid-type]
-    rotation_var_rad2: Variances | None = None      # type: ignore[valid-type]
+    translation_var_mm2: Variances | None = None
+    rotation_var_rad2: Variances | None = None
 
 
 class RobotError(Section):
     """``robot_error``: the pose error's variances and the repeatability part of them."""
-    translation_var_mm2: Variances                   # type: ignore[valid-type]
-    rotation_var_rad2: Variances                     # type: ignore[valid-type]
+    translation_var_mm2: Variances
+    rotation_var_rad2: Variances
     repeatability: Repeatability = Repeatability()
 
     @model_validator(mode="after")
@@ -217,7 +217,7 @@ class RobotError(Section):
 class Requirements(Section):
     """``requirements``: basis, accuracy or capability, the threshold (its one range check:
     plans and decisions take it from here), image and contrast minima, the process spread."""
-    basis: Choice(*BASES) = "tolerance"              # type: ignore[valid-type]
+    basis: Choice(*BASES) = "tolerance"
     accuracy: Number = Field(default=0.98, gt=0, lt=1)
     capability: Number = Field(default=DEFAULT_CAPABILITY, gt=0, le=1)
     probability_threshold: Number = Field(gt=THRESHOLD_RANGE[0], lt=THRESHOLD_RANGE[1])
@@ -245,7 +245,7 @@ class Requirements(Section):
 
 class Noise(Section):
     """``planner.measurement_noise``: the model and its parameters (the edge model's only with it)."""
-    model: Choice(*NOISE_MODELS) = "pixel"           # type: ignore[valid-type]
+    model: Choice(*NOISE_MODELS) = "pixel"
     sigma_px: Annotated[Number, Field(ge=0)] = 0.0
     dn_per_radiance_f8: PositiveNumber | None = None
     e_per_dn: PositiveNumber | None = None
@@ -274,18 +274,18 @@ class Noise(Section):
 
 class Planner(Section):
     """``planner``: error model, objective, optimizer, seed and measurement noise."""
-    model: Choice(*MODELS) = "default"               # type: ignore[valid-type]
+    model: Choice(*MODELS) = "default"
     measurement_noise: Noise = Noise()
-    objective: Choice(*OBJECTIVES) = "min_probability"   # type: ignore[valid-type]
-    optimizer: Choice(*OPTIMIZERS) = "default"       # type: ignore[valid-type]
+    objective: Choice(*OBJECTIVES) = "min_probability"
+    optimizer: Choice(*OPTIMIZERS) = "default"
     seed: Integer = Field(default=0, ge=0)
 
 
 class EntityDoc(Section):
     """``entities[i]``: name, two distinct endpoints, nominal and tolerance, the nominal within
     10 tolerances of the endpoint distance."""
-    name: _name(strip=False)                         # type: ignore[valid-type]
-    endpoints: Annotated[tuple[Vector(3), Vector(3)], BeforeValidator(_two_points)]  # type: ignore[valid-type]
+    name: _name(strip=False)
+    endpoints: Annotated[tuple[Vector(3), Vector(3)], BeforeValidator(_two_points)]
     nominal_mm: PositiveNumber
     tolerance_mm: PositiveNumber
     description: Any = None
@@ -310,7 +310,7 @@ class EntityDoc(Section):
 
 class RecipeDoc(Section):
     """A recipe file. The sections are listed in the order their problems are reported."""
-    name: _name(strip=True)                          # type: ignore[valid-type]
+    name: _name(strip=True)
     description: Any = None
     part: Part = Part()
     camera: Camera
