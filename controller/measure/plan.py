@@ -16,24 +16,28 @@ settings:
 measure: {search_px: 4.0}       # optional MeasureOptions overrides
 ```
 
-``load_measure_plan(path)`` is the one function that reads it; every problem is a
+``load_measure_plan(path)`` is the one function that reads it, through its schema (pydantic
+models on common.schema, below): every problem in one pass, each a
 ``ConfigError(file, field, reason)``. A plan from ``viper plan`` is not this format: it is read
 by the one plan loader (controller.plan_model.Plan.load) and, with its recipe, turned into a
 MeasurePlan by ``measure_plan_from_viper_plan``.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import BeforeValidator, create_model, model_validator
+from pydantic_core import PydanticCustomError
 
-from common.errors import ConfigError, unknown_key_reason
+from common.errors import ConfigError
+from common.schema import ConfigModel, Integer, Number, Problems, Vector, problem, validate
 from common.yamlio import load_config_file
 from controller.measure.edges import MeasureOptions
 from planner.camera import CameraModel
 from planner.geometry import matrix_from_pose6
+from planner.plan_reader import PlanErrors
 
 
 @dataclass(frozen=True)
@@ -64,172 +68,220 @@ class MeasurePlan:
         return self.camera.intrinsics(setting.image_distance_mm)
 
 
-def _point3(v, file, fld):
+def _non_empty(reason: str) -> Any:
+    def check(v: Any) -> Any:
+        if not isinstance(v, list) or not v:
+            raise PydanticCustomError("viper_measure_plan", reason)
+        return v
+    return check
+
+
+def _edge_list(v: Any) -> Any:
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        raise PydanticCustomError("viper_measure_plan", "expected a list of edges [[x, y, z], [x, y, z]]")
+    return v
+
+
+def _names(v: Any) -> Any:
+    if not isinstance(v, list) or not v or not all(isinstance(n, str) for n in v):
+        raise PydanticCustomError("viper_measure_plan", "expected a non-empty list of entity names")
+    return v
+
+
+def _point3(v: Any) -> Any:
     try:
         a = np.asarray(v, float) if isinstance(v, (list, tuple)) else None
     except (TypeError, ValueError):
         a = None
     if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ConfigError(file, fld, f"expected [x, y, z] in mm, got {v!r}")
+        raise PydanticCustomError("viper_measure_plan", "expected [x, y, z] in mm, got {got}", {"got": repr(v)})
     return a
 
 
-def _segment(v, file, fld):
-    """Two points [[x, y, z], [x, y, z]] -> (A, B); ConfigError naming ``fld`` otherwise."""
+def _two(v: Any) -> Any:
     if not isinstance(v, list) or len(v) != 2:
-        raise ConfigError(file, fld, "expected two points [[x, y, z], [x, y, z]]")
-    return _point3(v[0], file, f"{fld}[0]"), _point3(v[1], file, f"{fld}[1]")
+        raise PydanticCustomError("viper_measure_plan", "expected two points [[x, y, z], [x, y, z]]")
+    return v
 
 
-def _keys(d, allowed, file, fld):
-    if not isinstance(d, dict):
-        raise ConfigError(file, fld, f"expected a mapping, got {type(d).__name__}")
-    extra = sorted(set(d) - set(allowed))
-    if extra:
-        field = f"{fld}.{extra[0]}" if fld != "(top level)" else str(extra[0])
-        raise ConfigError(file, field, unknown_key_reason(extra[0], allowed))
-
-
-def load_measure_plan(path) -> MeasurePlan:
-    """The hand-written measurement plan ``path`` (the format above); ConfigError(file, field,
-    reason) on every problem."""
-    file = str(path)
-    raw = load_config_file(file, json_suffix=False)
-    _keys(raw, ("camera", "entities", "adjacent_edges", "settings", "measure", "name"), file, "(top level)")
-    camera = _camera(raw.get("camera"), file)
-    entities = _entities(raw.get("entities"), file)
-    adj = []
-    if not isinstance(raw.get("adjacent_edges") or [], list):
-        raise ConfigError(file, "adjacent_edges", "expected a list of edges [[x, y, z], [x, y, z]]")
-    for i, e in enumerate(raw.get("adjacent_edges") or []):
-        adj.append(_segment(e, file, f"adjacent_edges[{i}]"))
-    sets_raw = raw.get("settings")
-    if not isinstance(sets_raw, list) or not sets_raw:
-        raise ConfigError(file, "settings", "expected a non-empty list")
-    settings: dict[int, MeasureSetting] = {}
-    for i, st in enumerate(sets_raw):
-        s = _setting(st, f"settings[{i}]", file, camera, entities, settings)
-        settings[s.index] = s
-    return MeasurePlan(camera, entities, tuple(adj), settings, _options(raw.get("measure") or {}, file),
-                       source=file)
-
-
-def _camera(cam, file) -> CameraModel:
-    ckeys = ("pixel_pitch_mm", "width_px", "height_px", "focal_length_mm", "f_number")
-    _keys(cam, ckeys, file, "camera")
-    missing = [k for k in ckeys[:4] if k not in cam]
-    if missing:
-        raise ConfigError(file, "camera", f"missing {', '.join(missing)}")
-    try:
-        pp = cam["pixel_pitch_mm"]
-        if not (isinstance(pp, (list, tuple)) and len(pp) == 2):
-            raise ValueError(f"camera.pixel_pitch_mm: expected [rx, ry], got {pp!r}")
-        return CameraModel(pixel_pitch_mm=(float(pp[0]), float(pp[1])), width_px=int(cam["width_px"]),
-                           height_px=int(cam["height_px"]), focal_length_mm=float(cam["focal_length_mm"]),
-                           f_number=float(cam.get("f_number", 16.0)))
-    except (TypeError, ValueError) as exc:
-        msg = str(exc)
-        fld, _, why = msg.partition(": ") if msg.startswith("camera.") else ("camera", "", msg)
-        raise ConfigError(file, fld, why or msg) from None
-
-
-def _entities(ents_raw, file) -> dict:
-    if not isinstance(ents_raw, list) or not ents_raw:
-        raise ConfigError(file, "entities", "expected a non-empty list of {name, endpoints}")
-    entities = {}
-    for i, e in enumerate(ents_raw):
-        fld = f"entities[{i}]"
-        _keys(e, ("name", "endpoints", "nominal_mm", "tolerance_mm"), file, fld)
-        name = e.get("name")
-        if not isinstance(name, str) or not name:
-            raise ConfigError(file, f"{fld}.name", "expected a non-empty string")
-        if name in entities:
-            raise ConfigError(file, f"{fld}.name", f"duplicate entity {name!r}")
-        A, B = _segment(e.get("endpoints"), file, f"{fld}.endpoints")
-        if np.linalg.norm(B - A) <= 0:
-            raise ConfigError(file, f"{fld}.endpoints", "the two endpoints coincide")
-        entities[name] = (A, B)
-    return entities
-
-
-def _setting(st, fld, file, camera: CameraModel, entities: dict, settings: dict) -> MeasureSetting:
-    """``settings[i]``: index, camera pose (cam_T_part or pose), image distance, entities."""
-    _keys(st, ("index", "cam_T_part", "pose", "image_distance_mm", "focus_distance_mm", "entities",
-               "f_number"), file, fld)
-    idx = st.get("index")
-    if not isinstance(idx, int) or isinstance(idx, bool):
-        raise ConfigError(file, f"{fld}.index", f"expected an integer, got {idx!r}")
-    if idx in settings:
-        raise ConfigError(file, f"{fld}.index", f"duplicate setting index {idx}")
-    if ("cam_T_part" in st) == ("pose" in st):
-        raise ConfigError(file, fld, "give exactly one of cam_T_part (4x4) or pose [x, y, z, rx, ry, rz]")
-    T = _cam_T_part(st["cam_T_part"], file, f"{fld}.cam_T_part") if "cam_T_part" in st else \
-        _pose6(st["pose"], file, f"{fld}.pose")
-    d = _image_distance(st, fld, file, camera.focal_length_mm)
-    names = st.get("entities")
-    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise ConfigError(file, f"{fld}.entities", "expected a non-empty list of entity names")
-    unknown = [n for n in names if n not in entities]
-    if unknown:
-        raise ConfigError(file, f"{fld}.entities", f"unknown entity {unknown[0]!r} (have {', '.join(entities)})")
-    return MeasureSetting(idx, T, d, tuple(names))
-
-
-def _cam_T_part(v, file, fld) -> np.ndarray:
+def _rigid(v: Any) -> Any:
     try:
         T = np.asarray(v, float)
     except (TypeError, ValueError):
         T = np.zeros(0)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ConfigError(file, fld, "expected a finite 4x4 matrix")
+        raise PydanticCustomError("viper_measure_plan", "expected a finite 4x4 matrix")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 \
             or not np.allclose(T[3], [0, 0, 0, 1]):
-        raise ConfigError(file, fld, "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)")
+        raise PydanticCustomError("viper_measure_plan",
+                                  "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)")
     return T
 
 
-def _pose6(v, file, fld) -> np.ndarray:
+def _pose6(v: Any) -> Any:
     try:
         p = np.asarray(v, float)
     except (TypeError, ValueError):
         p = np.zeros(0)
     if p.shape != (6,) or not np.all(np.isfinite(p)):
-        raise ConfigError(file, fld, "expected [x, y, z, rx, ry, rz] (mm, rotation vector)")
-    return matrix_from_pose6(p)
+        raise PydanticCustomError("viper_measure_plan", "expected [x, y, z, rx, ry, rz] (mm, rotation vector)")
+    return p
 
 
-def _image_distance(st, fld, file, f: float) -> float:
-    """image_distance_mm, or the thin-lens image distance of focus_distance_mm; default f."""
-    if "image_distance_mm" in st and "focus_distance_mm" in st:
-        raise ConfigError(file, fld, "give image_distance_mm or focus_distance_mm, not both")
-    try:
-        if "image_distance_mm" in st:
-            d = float(st["image_distance_mm"])
-            if not (math.isfinite(d) and d >= f):
-                raise ConfigError(file, f"{fld}.image_distance_mm", f"must be >= the focal length {f} mm, got {d}")
-            return d
-        if "focus_distance_mm" in st:
-            D = float(st["focus_distance_mm"])
-            if not (math.isfinite(D) and D > f):
-                raise ConfigError(file, f"{fld}.focus_distance_mm", f"must exceed the focal length {f} mm, got {D}")
-            return f * D / (D - f)
-    except ConfigError:
-        raise
-    except (TypeError, ValueError):
-        raise ConfigError(file, fld, "image_distance_mm / focus_distance_mm must be numbers") from None
-    return f
+def _name(v: Any) -> Any:
+    if not isinstance(v, str) or not v:
+        raise PydanticCustomError("viper_measure_plan", "expected a non-empty string")
+    return v
 
 
-def _options(mo, file) -> MeasureOptions:
-    allowed = [f.name for f in fields(MeasureOptions)]
-    _keys(mo, allowed, file, "measure")
-    try:
-        kw: dict[str, Any] = {k: (None if v is None else type(getattr(MeasureOptions(), k) or 0)(v))
-                              for k, v in mo.items()}
-        return MeasureOptions(**kw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(file, "measure", str(exc)) from None
+def _distance(v: Any) -> Any:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        raise PydanticCustomError("viper_measure_plan", "image_distance_mm / focus_distance_mm must be numbers")
+    return float(v)
+
+
+Distance = Annotated[float | None, BeforeValidator(_distance)]
+Point3 = Annotated[Any, BeforeValidator(_point3)]
+Segment = Annotated[tuple[Point3, Point3], BeforeValidator(_two)]
+RigidTransform = Annotated[Any, BeforeValidator(_rigid)]
+Pose6 = Annotated[Any, BeforeValidator(_pose6)]
+Name = Annotated[str, BeforeValidator(_name)]
+
+
+def _strict_int(v: Any) -> Any:
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise PydanticCustomError("viper_measure_plan", "expected an integer, got {got}", {"got": repr(v)})
+    return v
+
+
+StrictInt = Annotated[int, BeforeValidator(_strict_int)]
+
+
+class _Entity(ConfigModel):
+    name: Name
+    endpoints: Segment
+    nominal_mm: Any = None        # allowed, not used here
+    tolerance_mm: Any = None
+
+    @model_validator(mode="after")
+    def _distinct(self) -> "_Entity":
+        if np.linalg.norm(np.subtract(*self.endpoints)) <= 0:
+            raise problem("endpoints", "the two endpoints coincide")
+        return self
+
+
+class _Setting(ConfigModel):
+    """``settings[i]``: index, camera pose (cam_T_part or pose), image distance, entities."""
+    index: StrictInt
+    cam_T_part: RigidTransform = None          # given: checked (None too); absent: None
+    pose: Pose6 = None
+    image_distance_mm: Distance = None
+    focus_distance_mm: Distance = None
+    entities: Annotated[list[Name], BeforeValidator(_names)]
+    f_number: Any = None
+
+    @model_validator(mode="after")
+    def _check(self) -> "_Setting":
+        given = self.model_fields_set
+        if ("cam_T_part" in given) == ("pose" in given):
+            raise problem("", "give exactly one of cam_T_part (4x4) or pose [x, y, z, rx, ry, rz]")
+        if "image_distance_mm" in given and "focus_distance_mm" in given:
+            raise problem("", "give image_distance_mm or focus_distance_mm, not both")
+        return self
+
+    def T(self) -> np.ndarray:
+        return np.asarray(self.cam_T_part) if self.cam_T_part is not None else matrix_from_pose6(self.pose)
+
+    def image_distance(self, f: float) -> float:
+        """image_distance_mm, or the thin-lens image distance of focus_distance_mm; default f."""
+        if self.image_distance_mm is not None:
+            return self.image_distance_mm
+        if self.focus_distance_mm is not None:
+            return f * self.focus_distance_mm / (self.focus_distance_mm - f)
+        return f
+
+
+class _Camera(ConfigModel):
+    pixel_pitch_mm: Vector(2)     # type: ignore[valid-type]
+    width_px: Integer
+    height_px: Integer
+    focal_length_mm: Number
+    f_number: Number = 16.0
+
+    @model_validator(mode="after")
+    def _check(self) -> "_Camera":
+        try:
+            self.model()
+        except ValueError as exc:
+            fld, _, reason = str(exc).partition(": ")
+            raise problem(fld.removeprefix("camera."), reason) from None
+        return self
+
+    def model(self) -> CameraModel:
+        return CameraModel(pixel_pitch_mm=self.pixel_pitch_mm, width_px=self.width_px, height_px=self.height_px,
+                           focal_length_mm=self.focal_length_mm, f_number=self.f_number)
+
+
+_OPTION_TYPES: dict[str, Any] = {"float": Number, "int": Integer, "int | None": Integer | None, "bool": bool}
+_OPTION_FIELDS: dict[str, Any] = {f.name: (_OPTION_TYPES[str(f.type)], f.default) for f in fields(MeasureOptions)}
+_Options: Any = create_model("_Options", __base__=ConfigModel, **_OPTION_FIELDS)   # MeasureOptions' fields
+
+
+class _MeasurePlanDoc(ConfigModel):
+    """The hand-written measurement plan (the module docstring's format)."""
+    name: Any = None
+    camera: _Camera
+    entities: Annotated[list[_Entity], BeforeValidator(_non_empty("expected a non-empty list of {name, endpoints}"))]
+    adjacent_edges: Annotated[list[Segment], BeforeValidator(_edge_list)] = []
+    settings: Annotated[list[_Setting], BeforeValidator(_non_empty("expected a non-empty list"))]
+    measure: Annotated[_Options, BeforeValidator(lambda v: {} if v is None else v)] = _Options()
+
+    @model_validator(mode="after")
+    def _between(self) -> "_MeasurePlanDoc":
+        """Entity names and setting indices distinct, settings name plan entities, an image
+        distance beyond the focal length."""
+        p = Problems()
+        names = [e.name for e in self.entities]
+        for i, n in enumerate(names):
+            if n in names[:i]:
+                p.add(f"entities[{i}].name", f"duplicate entity {n!r}")
+        f = self.camera.focal_length_mm
+        seen: set[int] = set()
+        for i, s in enumerate(self.settings):
+            g = f"settings[{i}]"
+            if s.index in seen:
+                p.add(g + ".index", f"duplicate setting index {s.index}")
+            seen.add(s.index)
+            unknown = [n for n in s.entities if n not in names]
+            if unknown:
+                p.add(g + ".entities", f"unknown entity {unknown[0]!r} (have {', '.join(names)})")
+            if s.image_distance_mm is not None and not s.image_distance_mm >= f:
+                p.add(g + ".image_distance_mm", f"must be >= the focal length {f} mm, got {s.image_distance_mm}")
+            if s.focus_distance_mm is not None and not s.focus_distance_mm > f:
+                p.add(g + ".focus_distance_mm", f"must exceed the focal length {f} mm, got {s.focus_distance_mm}")
+        p.raise_if_any()
+        return self
+
+
+def load_measure_plan(path) -> MeasurePlan:
+    """The hand-written measurement plan ``path`` (the format above): every problem in one pass
+    (the first raised, planner.plan_reader.PlanErrors listing them all when there are more),
+    each ConfigError(file, field, reason)."""
+    file = str(path)
+    raw = load_config_file(file, json_suffix=False)
+    doc, errors = validate(_MeasurePlanDoc, raw, file)
+    if doc is None:
+        raise errors[0] if len(errors) == 1 else PlanErrors(errors)
+    camera = doc.camera.model()
+    entities = {e.name: (np.asarray(e.endpoints[0]), np.asarray(e.endpoints[1])) for e in doc.entities}
+    adj = tuple((np.asarray(a), np.asarray(b)) for a, b in doc.adjacent_edges)
+    settings = {s.index: MeasureSetting(s.index, s.T(), s.image_distance(camera.focal_length_mm), tuple(s.entities))
+                for s in doc.settings}
+    options = MeasureOptions(**doc.measure.model_dump())
+    return MeasurePlan(camera, entities, adj, settings, options, source=file)
 
 
 def measure_plan_from_viper_plan(plan_path, recipe) -> MeasurePlan:

@@ -115,15 +115,15 @@ def test_unreadable_image_and_black_frame(rendered, capsys, tmp_path):
 
 @pytest.mark.parametrize("edit, field", [
     (lambda p: p.pop("camera"), "camera"),
-    (lambda p: p["entities"][0].update(endpoints=[[0, 0, 0]]), "entities[0].endpoints"),
+    (lambda p: p["entities"][0].update(endpoints=[[0, 0, 0]]), "entities[0] (rim_front).endpoints"),
     (lambda p: p["settings"][0].update(entities=["nope"]), "settings[0].entities"),
     (lambda p: p["settings"][0].update(cam_T_part=[[1, 0], [0, 1]]), "settings[0].cam_T_part"),
     (lambda p: p["settings"][0].update(pose=[0, 0, 0, 0, 0, 0]), "settings[0]"),
     (lambda p: p.update(extra=1), "extra"),
-    (lambda p: p["entities"][0].update(endpoints=[[0, "x", 0], [1, 0, 0]]), "entities[0].endpoints[0]"),
+    (lambda p: p["entities"][0].update(endpoints=[[0, "x", 0], [1, 0, 0]]), "entities[0] (rim_front).endpoints[0]"),
     (lambda p: p.update(adjacent_edges=5), "adjacent_edges"),
     (lambda p: p["settings"][0].update(focus_distance_mm=5.0), "settings[0].focus_distance_mm"),
-    (lambda p: p.update(measure={"search_px": "lots"}), "measure"),
+    (lambda p: p.update(measure={"search_px": "lots"}), "measure.search_px"),
 ])
 def test_plan_errors_name_the_field(tmp_path, edit, field):
     plan = {"camera": dict(CAM),
@@ -149,3 +149,27 @@ def test_plan_pose_form_and_missing_file(tmp_path):
     assert mp.intrinsics(st)[0, 0] == pytest.approx(1650.0)
     with pytest.raises(ConfigError, match="not found"):
         load_measure_plan(tmp_path / "missing.yaml")
+
+
+def test_every_plan_problem_in_one_pass(tmp_path):
+    """One measurement plan, a problem in each section: all reported (the old reader stopped at
+    the first, and a sensor width of .inf was a traceback)."""
+    from planner.plan_reader import PlanErrors
+
+    plan = {"camera": dict(CAM, width_px=float("inf")),
+            "entities": [{"name": n, "endpoints": [list(a), list(b)]} for n, (a, b) in ENTS.items()],
+            "settings": [{"index": 1, "cam_T_part": np.eye(4).tolist(), "entities": ["rim_front"], "focus_distnce_mm": 1},
+                         {"index": 2, "pose": [0, 0, 0, 0, 0, 0], "entities": ["rim_front"], "image_distance_mm": "x"}],
+            "measure": {"search_px": "lots"}}
+    plan["entities"][1]["endpoints"] = [[0, 0, 0]]
+    p = tmp_path / "p.yaml"
+    p.write_text(yaml.safe_dump(plan))
+    with pytest.raises(PlanErrors) as ei:
+        load_measure_plan(p)
+    got = {e.field: e.reason for e in ei.value.errors}
+    assert got.pop("camera.width_px") == "must be finite, got inf"
+    assert got.pop("entities[1] (rim_right).endpoints") == "expected two points [[x, y, z], [x, y, z]]"
+    assert got.pop("settings[0].focus_distnce_mm").startswith("unknown key (did you mean 'focus_distance_mm'?)")
+    assert got.pop("settings[1].image_distance_mm") == "image_distance_mm / focus_distance_mm must be numbers"
+    assert got.pop("measure.search_px") == "must be a number, got 'lots'"
+    assert got == {}
