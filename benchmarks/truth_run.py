@@ -50,13 +50,14 @@ CONFIDENCE = 0.99
 @contextlib.contextmanager
 def _observe_run():
     """Wrap cmd_run's sim wiring and truth report to keep what they are given/build."""
+    from controller import run_setup
     from controller.cli import run as cmd_run
 
     seen: dict = {}
-    wire, report = cmd_run._wire_sim_cell, cmd_run._truth_report
+    wire, report = run_setup.wire_sim_cell, cmd_run._truth_report
 
-    def wire_and_keep(cell, cell_cfg, recipe, calibration, seed, args):
-        supply = wire(cell, cell_cfg, recipe, calibration, seed, args)
+    def wire_and_keep(cell, cell_cfg, recipe, calibration, seed, *args):
+        supply = wire(cell, cell_cfg, recipe, calibration, seed, *args)
         seen.update(cell=cell, supply=supply, seed=seed)
         return supply
 
@@ -64,11 +65,12 @@ def _observe_run():
         seen["summary"] = summary
         return report(summary, supply)
 
-    cmd_run._wire_sim_cell, cmd_run._truth_report = wire_and_keep, report_and_keep
+    # the sim wiring viper run and viper hmi share (controller/run_setup.py build_run_cell)
+    run_setup.wire_sim_cell, cmd_run._truth_report = wire_and_keep, report_and_keep
     try:
         yield seen
     finally:
-        cmd_run._wire_sim_cell, cmd_run._truth_report = wire, report
+        run_setup.wire_sim_cell, cmd_run._truth_report = wire, report
 
 
 def cached_plan(recipe_path: Path, cell_path: Path, out: Path, *, seed: int | None = None,
