@@ -34,7 +34,7 @@ import re
 import types
 from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError
 from pydantic_core import PydanticCustomError
 
 from common.errors import ConfigError, did_you_mean, unknown_key_reason
@@ -282,4 +282,60 @@ def _unwrap(tp: Any) -> Any:
             return tp
 
 
-__all__ = ["Choice", "ConfigModel", "Integer", "Number", "Problems", "Vector", "errors_of", "problem", "validate"]
+# ---- added for the cell and structured-light configs ------------------------------------------
+
+Bool = Annotated[bool, Strict()]
+"""true or false only (pydantic's lax mode would take 1, "yes", "on")."""
+
+Text = Annotated[str, Field(min_length=1)]
+"""A non-empty string (a number or a bool is refused, not turned into text)."""
+
+
+T = TypeVar("T")
+
+
+def _present(v: Any) -> Any:
+    if v is None:
+        raise PydanticCustomError("viper_null", "missing (the key has no value)")
+    return v
+
+
+Maybe = Annotated[T | None, BeforeValidator(_present)]
+"""An optional key: ``x: Maybe[Number] = Field(default=None, gt=0)`` is None when the key is
+absent, while a key written with no value is refused (``missing (the key has no value)``),
+as for every other key."""
+
+
+def BoundedVector(n: int, **bounds: Any) -> Any:
+    """:func:`Vector` whose every item is constrained by ``bounds`` (``gt=0``, ``le=..``): each
+    item's problem is reported at its index, ``camera_body.size_mm[2]: must be > 0, got -1``."""
+    item = Annotated[float, BeforeValidator(_number), Field(**bounds)]
+
+    def check(v: Any) -> Any:
+        if not isinstance(v, (list, tuple)) or len(v) != n:
+            raise PydanticCustomError("viper_vector", "must be a list of {n} numbers, got {got}",
+                                      {"n": n, "got": repr(v)})
+        return v
+
+    return Annotated[tuple[(item,) * n], BeforeValidator(check)]   # type: ignore[misc]
+
+
+def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
+    """``errors`` with each unknown key moved ahead of the 'missing' keys of its own section:
+    a misspelt key shows as ``robot.backedn: unknown key (did you mean 'backend'?)`` first, its
+    consequence ``robot.backend: missing`` after it (a loader raising the first problem shows the
+    typo). Otherwise the order is kept."""
+    def parent(e: ConfigError) -> str:
+        return e.field.rpartition(".")[0]
+
+    out: list[ConfigError] = []
+    for e in errors:
+        at = len(out)
+        if e.reason.startswith("unknown key"):
+            at = next((i for i, o in enumerate(out) if o.reason == "missing" and parent(o) == parent(e)), at)
+        out.insert(at, e)
+    return out
+
+
+__all__ = ["Bool", "BoundedVector", "Choice", "ConfigModel", "Integer", "Maybe", "Number", "Problems", "Text", "Vector",
+           "errors_of", "problem", "typos_first", "validate"]

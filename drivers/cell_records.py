@@ -1,21 +1,30 @@
 """The cell config's records (config/cells/*.yaml, docs/drivers.md): the frozen dataclasses
 ``CellConfig`` and its sections (robot, lens, camera, PLC and its signals, pose tolerance),
 and the names and choices the validator checks against (backends, register tables, the
-handshake's signals). drivers/cell_sections.py and drivers/cell_config.py build them;
+handshake's signals). drivers/cell_schema.py validates a cell, drivers/cell_config.py builds them;
 import them from drivers.cell_config.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from common.lens_table import LensTable
 
-ROBOT_BACKENDS = ("ur_rtde", "sim")
-LENS_BACKENDS = ("ef232", "sim")
-CAMERA_BACKENDS = ("opencv", "replay", "sim")
-PLC_BACKENDS = ("modbus", "sim")
+# The choices, as types for the schema (drivers/cell_schema.py) and as tuples for everyone else.
+RobotBackend = Literal["ur_rtde", "sim"]
+LensBackend = Literal["ef232", "sim"]
+CameraBackend = Literal["opencv", "replay", "sim"]
+PlcBackend = Literal["modbus", "sim"]
+PlcTable = Literal["coil", "discrete_input", "holding_register", "input_register"]
+RepeatedPartIdPolicy = Literal["reinspect", "report_stored"]
 
-PLC_TABLES = ("coil", "discrete_input", "holding_register", "input_register")
+ROBOT_BACKENDS: tuple[str, ...] = get_args(RobotBackend)
+LENS_BACKENDS: tuple[str, ...] = get_args(LensBackend)
+CAMERA_BACKENDS: tuple[str, ...] = get_args(CameraBackend)
+PLC_BACKENDS: tuple[str, ...] = get_args(PlcBackend)
+
+PLC_TABLES: tuple[str, ...] = get_args(PlcTable)
 WRITABLE_TABLES = ("coil", "holding_register")          # a Modbus client can write these
 BIT_TABLES = ("coil", "discrete_input")
 
@@ -43,7 +52,7 @@ SIGNAL_PURPOSE = {
     "inspection_id": "the inspection id posted with every verdict",
     "heartbeat": "the station's heartbeat the PLC watches",
 }
-REPEATED_PART_ID_POLICIES = ("reinspect", "report_stored")
+REPEATED_PART_ID_POLICIES: tuple[str, ...] = get_args(RepeatedPartIdPolicy)
 DEFAULT_HEARTBEAT_PERIOD_S = 0.5     # plc.heartbeat_period_s when 'heartbeat' is mapped and no period given
 
 

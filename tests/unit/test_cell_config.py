@@ -67,7 +67,8 @@ def mutate(raw, path, value=None, delete=False):
 @pytest.mark.parametrize("section,value", [("robot", "kuka"), ("lens", "nikon"), ("camera", "gige"),
                                            ("plc", "profinet")])
 def test_unknown_backend(raw, section, value):
-    expect(mutate(raw, f"{section}.backend", value), f"{section}.backend", f"unknown value '{value}'")
+    expect(mutate(raw, f"{section}.backend", value), f"{section}.backend", "must be one of ")
+    expect(mutate(raw, f"{section}.backend", value), f"{section}.backend", f"got '{value}'")
 
 
 @pytest.mark.parametrize("path", ["robot.host", "lens.port", "plc.host"])
@@ -137,7 +138,8 @@ def test_repeated_part_id_policy(raw):
     assert parse(raw).plc.repeated_part_id == "reinspect"
     assert parse(mutate(raw, "plc.repeated_part_id", "report_stored")).plc.repeated_part_id == "report_stored"
     assert parse(mutate(raw, "plc.repeated_part_id", delete=True)).plc.repeated_part_id == "reinspect"
-    expect(mutate(raw, "plc.repeated_part_id", "ignore"), "plc.repeated_part_id", "unknown value 'ignore'")
+    expect(mutate(raw, "plc.repeated_part_id", "ignore"), "plc.repeated_part_id",
+           "must be one of reinspect, report_stored, got 'ignore'")
 
 
 def test_flag_registers_read_as_bools(raw):
@@ -148,10 +150,10 @@ def test_flag_registers_read_as_bools(raw):
 
 
 @pytest.mark.parametrize("spec,field,reason", [
-    ({"table": "coil", "address": -1}, "address", "below the limit"),
-    ({"table": "coil", "address": 70000}, "address", "above the limit"),
+    ({"table": "coil", "address": -1}, "address", "must be >= 0, got -1"),
+    ({"table": "coil", "address": 70000}, "address", "must be <= 65535, got 70000"),
     ({"table": "coil", "address": 5, "width": 2}, "width", "one bit"),
-    ({"table": "relay", "address": 5}, "table", "unknown value 'relay'"),
+    ({"table": "relay", "address": 5}, "table", "got 'relay'"),
     ({"table": "coil"}, "address", "missing"),
     ({"table": "coil", "address": 5, "bits": 1}, "bits", "unknown key"),
 ])
@@ -179,10 +181,11 @@ def test_unknown_keys(raw):
 def test_unknown_keys_and_values_suggest_the_closest(raw):
     expect(mutate(raw, "lens.baudrat", 9600), "lens.baudrat", "unknown key (did you mean 'baudrate'?)")
     expect(mutate(raw, "pose_tolerence", {}), "pose_tolerence", "did you mean 'pose_tolerance'?")
-    expect(mutate(raw, "robot.backend", "ur_rtd"), "robot.backend", "unknown value 'ur_rtd' (did you mean 'ur_rtde'?)")
+    expect(mutate(raw, "robot.backend", "ur_rtd"), "robot.backend",
+           "must be one of ur_rtde, sim, got 'ur_rtd' (did you mean 'ur_rtde'?)")
 
 
-@pytest.mark.parametrize("w,h,reason", [(200_000, 200_000, "above the limit <= 30000"),
+@pytest.mark.parametrize("w,h,reason", [(200_000, 200_000, "must be <= 30000"),
                                         (20_000, 20_000, "above the limit of 250 MP")])
 def test_sensor_size_is_bounded(raw, w, h, reason):
     expect(mutate(mutate(raw, "camera.intrinsics.width_px", w), "camera.intrinsics.height_px", h),
@@ -191,20 +194,20 @@ def test_sensor_size_is_bounded(raw, w, h, reason):
 
 @pytest.mark.parametrize("path,value,field,reason", [
     ("home_pose", [1, 2, 3], "home_pose", "list of 6 numbers"),
-    ("tcp_T_cam", [0, 0, "x", 0, 0, 0], "tcp_T_cam[2]", "expected a number"),
-    ("pose_tolerance.translation_mm", 0, "pose_tolerance.translation_mm", "below the limit"),
+    ("tcp_T_cam", [0, 0, "x", 0, 0, 0], "tcp_T_cam[2]", "must be a number, got 'x'"),
+    ("pose_tolerance.translation_mm", 0, "pose_tolerance.translation_mm", "must be > 0, got 0"),
     ("camera.intrinsics.pixel_pitch_mm", [5.5, 5.5], "camera.intrinsics.pixel_pitch_mm[0]", "in mm"),
-    ("camera_body.size_mm", [60, 60, -1], "camera_body.size_mm[2]", "below the limit"),
-    ("plc.port", 70000, "plc.port", "above the limit"),
+    ("camera_body.size_mm", [60, 60, -1], "camera_body.size_mm[2]", "must be > 0, got -1"),
+    ("plc.port", 70000, "plc.port", "must be <= 65535, got 70000"),
     ("lens.port", "http://x:1", "lens.port", "unsupported URL scheme"),
     ("lens.port", "socket://localhost", "lens.port", "needs host and port"),
     ("robot.host", "bad host", "robot.host", "not a host"),
-    ("robot_error.translation_sd_mm", -1, "robot_error.translation_sd_mm", "below the limit"),
-    ("robot_error", {"translation_sd_mm": 1e308}, "robot_error.translation_sd_mm", "above the limit <= 100"),
-    ("robot_error", {"seed": 1e308}, "robot_error.seed", "above the limit"),
-    ("obstacles", "none", "obstacles", "expected a list"),
-    ("camera.gain_db", True, "camera.gain_db", "expected a number"),
-    ("camera_body.clearance_mm", -5, "camera_body.clearance_mm", "below the limit"),
+    ("robot_error.translation_sd_mm", -1, "robot_error.translation_sd_mm", "must be >= 0, got -1"),
+    ("robot_error", {"translation_sd_mm": 1e308}, "robot_error.translation_sd_mm", "must be <= 100"),
+    ("robot_error", {"seed": 1e308}, "robot_error.seed", "must be <= 4294967295"),
+    ("obstacles", "none", "obstacles", "must be a list"),
+    ("camera.gain_db", True, "camera.gain_db", "must be a number, got True"),
+    ("camera_body.clearance_mm", -5, "camera_body.clearance_mm", "must be >= 0, got -5"),
     ("joint_limits_rad", {"lower": [0] * 6}, "joint_limits_rad.upper", "missing"),
     ("joint_limits_rad", {"lower": [0] * 5, "upper": [1] * 6}, "joint_limits_rad.lower", "list of 6 numbers"),
     ("joint_limits_rad", {"lower": [0] * 6, "upper": [1, 1, -1, 1, 1, 1]}, "joint_limits_rad.lower[2]", "lower < upper"),
@@ -226,7 +229,7 @@ def test_file_errors(tmp_path):
     with pytest.raises(ConfigError, match="empty"):
         load_cell_config(p)
     p.write_text("- 1\n- 2\n")
-    with pytest.raises(ConfigError, match="expected a mapping"):
+    with pytest.raises(ConfigError, match="must be a mapping"):
         load_cell_config(p)
 
 
@@ -301,3 +304,45 @@ def test_viper_check_refuses_an_unreachable_home_pose(raw, tmp_path, capsys):
     recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
     assert main(["check", recipe, "--cell", str(p)]) == 1
     assert f"viper: {p}: home_pose: " in capsys.readouterr().err
+
+
+def test_every_problem_of_one_section_in_one_pass_with_suggestions(raw):
+    """The schema lists every problem, several in one section too (the hand-written reader
+    stopped at a section's first); misspelt keys and choices get a did-you-mean."""
+    from drivers.cell_config import check_cell_config_dict
+
+    d = mutate(raw, "camera.gain_db", -1)
+    d = mutate(d, "camera.black_level", 2.5)
+    d = mutate(d, "camera.loop", "yes")
+    d = mutate(d, "camera.backend", "opencvv")
+    d = mutate(d, "plc.signals.busy", {"tabel": "coil", "address": 9})
+    d = mutate(d, "plc.retries", 11)
+    d = mutate(d, "joint_limits_rad", {"lower": [1] * 6, "upper": [0, 2, 0, 2, 2, 2]})
+    cfg, errors = check_cell_config_dict(d, "cell.yaml")
+    assert cfg is None
+    got = [(e.field, e.reason) for e in errors]
+    assert got == [
+        ("joint_limits_rad.lower[0]", "joint 1: need -2 pi <= lower < upper <= 2 pi, got [1, 0]"),
+        ("joint_limits_rad.lower[2]", "joint 3: need -2 pi <= lower < upper <= 2 pi, got [1, 0]"),
+        ("camera.backend", "must be one of opencv, replay, sim, got 'opencvv' (did you mean 'opencv'?)"),
+        ("camera.gain_db", "must be >= 0, got -1"),
+        ("camera.black_level", "must be an integer, got 2.5"),
+        ("camera.loop", "must be true or false, got 'yes'"),
+        ("plc.retries", "must be <= 10, got 11"),
+        ("plc.signals.busy.tabel", "unknown key (did you mean 'table'?) (allowed: address, table, width)"),
+        ("plc.signals.busy.table", "missing"),
+    ], got
+    with pytest.raises(ConfigError, match="joint_limits_rad.lower.0.: joint 1"):    # the loader: the first
+        parse_cell_config(d, "cell.yaml")
+
+
+def test_every_handshake_rule_broken_at_once_is_listed(raw):
+    from drivers.cell_config import check_cell_config_dict
+
+    d = mutate(raw, "plc.signals.busy", {"table": "discrete_input", "address": 9})
+    d = mutate(d, "plc.signals.inspection_id", {"table": "holding_register", "address": 20})
+    del d["plc"]["signals"]["ack"]
+    d["plc"].pop("host")
+    _, errors = check_cell_config_dict(d, "cell.yaml")
+    assert [e.field for e in errors] == ["plc.host", "plc.signals.ack", "plc.signals.busy.table",
+                                         "plc.signals.inspection_id.width"], errors

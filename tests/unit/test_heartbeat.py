@@ -141,8 +141,8 @@ def test_cell_config_period_and_default():
         parse_cell_config(raw, "sim.yaml")
 
 
-@pytest.mark.parametrize("value,reason", [(0, "below the limit > 0"), (-1.0, "below the limit > 0"),
-                                          ("fast", "expected a number"), (True, "expected a number"),
+@pytest.mark.parametrize("value,reason", [(0, "must be > 0, got 0"), (-1.0, "must be > 0, got -1.0"),
+                                          ("fast", "must be a number"), (True, "must be a number"),
                                           (float("nan"), "must be finite")])
 def test_cell_config_bad_period(value, reason):
     raw = sim_raw()

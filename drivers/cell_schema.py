@@ -1,0 +1,331 @@
+"""The cell config's schema (config/cells/*.yaml, docs/drivers.md): one ConfigModel per
+section (common/schema.py), the cross-field rules in their ``model_validator``\\ s.
+
+This is the validation layer only: drivers/cell_config.py runs :class:`CellModel` over a
+parsed file (every problem in one pass) and turns a valid one into the records of
+drivers/cell_records.py.
+"""
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+from urllib.parse import urlparse
+
+from pydantic import AfterValidator, Field, PrivateAttr, model_validator
+from pydantic_core import PydanticCustomError
+
+from common.lens_table import LensTable
+from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
+from common.schema import Bool, BoundedVector, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
+
+from .cell_records import (BIT_SIGNALS, BIT_TABLES, OPTIONAL_STATION_SIGNALS, PLC_OWNED_SIGNALS, SIGNAL_PURPOSE,
+                           STATION_OWNED_SIGNALS, WRITABLE_TABLES, CameraBackend, LensBackend, PlcBackend,
+                           PlcTable, RepeatedPartIdPolicy, RobotBackend)
+
+# Optional keys are ``Maybe[T]`` (common/schema.py): None when absent, while a key present with
+# no value is refused, "missing (the key has no value)", as the hand-written reader did.
+
+
+def _host(v: str) -> str:
+    if any(ch.isspace() for ch in v) or "/" in v:
+        raise PydanticCustomError("viper_host", "not a host name or address: {got}", {"got": repr(v)})
+    return v
+
+
+def _serial_port(port: str) -> str:
+    if "://" not in port:
+        return port
+    u = urlparse(port)
+    if u.scheme not in ("socket", "rfc2217", "loop"):
+        raise PydanticCustomError("viper_port", "unsupported URL scheme {s} (use a device path, socket://host:port "
+                                  "or rfc2217://host:port)", {"s": repr(u.scheme)})
+    if u.scheme != "loop":
+        try:
+            p = u.port
+        except ValueError:
+            p = None
+        if not u.hostname or not p:
+            raise PydanticCustomError("viper_port", "URL needs host and port: {got}", {"got": repr(port)})
+    return port
+
+
+def _source(s: Any) -> Any:
+    if isinstance(s, bool) or not isinstance(s, (int, str)) or s == "":
+        raise PydanticCustomError("viper_source", "must be a device index or a path, got {got}", {"got": repr(s)})
+    if isinstance(s, int) and s < 0:
+        raise PydanticCustomError("viper_source", "device index {s} must be >= 0", {"s": s})
+    return s
+
+
+Host = Annotated[Text, AfterValidator(_host)]
+SerialPort = Annotated[Text, AfterValidator(_serial_port)]
+Positive = Annotated[Number, Field(gt=0)]
+
+
+# --------------------------------------------------------------------------- robot
+class RobotModel(ConfigModel):
+    backend: RobotBackend
+    host: Maybe[Host] = None
+    connect_timeout_s: Number = Field(5.0, gt=0)
+    move_timeout_s: Number = Field(60.0, gt=0)
+    frequency_hz: Maybe[Number] = Field(default=None, gt=0, le=500)
+    options: dict[str, Any] = {}
+
+    @model_validator(mode="after")
+    def _address(self) -> RobotModel:
+        if self.backend == "ur_rtde" and self.host is None:
+            raise problem("host", "missing (the ur_rtde backend needs the controller's address)")
+        return self
+
+
+class PoseToleranceModel(ConfigModel):
+    translation_mm: Number = Field(gt=0)
+    rotation_rad: Number = Field(gt=0)
+
+
+class CameraBodyModel(ConfigModel):
+    size_mm: BoundedVector(3, gt=0)             # type: ignore[valid-type]
+    clearance_mm: Number = Field(10.0, ge=0, le=1000)
+
+
+class JointLimitsModel(ConfigModel):
+    lower: Vector(6)                            # type: ignore[valid-type]
+    upper: Vector(6)                            # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> JointLimitsModel:
+        p = Problems()
+        for j, (lo, hi) in enumerate(zip(self.lower, self.upper)):
+            if not -2 * math.pi - 1e-9 <= lo < hi <= 2 * math.pi + 1e-9:
+                p.add(f"lower[{j}]", f"joint {j + 1}: need -2 pi <= lower < upper <= 2 pi, got [{lo:g}, {hi:g}]")
+        p.raise_if_any()
+        return self
+
+
+class DhModel(ConfigModel):
+    a_mm: Vector(6)                             # type: ignore[valid-type]
+    d_mm: Vector(6)                             # type: ignore[valid-type]
+    alpha_rad: Vector(6)                        # type: ignore[valid-type]
+
+
+class RobotErrorModel(ConfigModel):
+    """sd of a positioning error: random per pose, and systematic per run; the seed of both."""
+    translation_sd_mm: Maybe[Number] = Field(default=None, ge=0, le=100)
+    rotation_sd_rad: Maybe[Number] = Field(default=None, ge=0, le=1)
+    systematic_translation_sd_mm: Maybe[Number] = Field(default=None, ge=0, le=100)
+    systematic_rotation_sd_rad: Maybe[Number] = Field(default=None, ge=0, le=1)
+    seed: Maybe[Integer] = Field(default=None, ge=0, le=2**32 - 1)
+
+
+# --------------------------------------------------------------------------- lens
+class LensCalibrationModel(ConfigModel):
+    focus: Any          # the tables' own checks are LensTable.from_tables's, in LensModel
+    aperture: Any
+
+
+class LensSimModel(ConfigModel):
+    focus_range_counts: Maybe[Integer] = Field(default=None, ge=1)
+    aperture_max_step: Maybe[Integer] = Field(default=None, ge=1)
+    lens_id: Maybe[Text] = None
+    serial: Maybe[Text] = None
+    move_s_per_1000_counts: Maybe[Number] = Field(default=None, ge=0)
+    learn_s: Maybe[Number] = Field(default=None, ge=0)
+
+
+class LensModel(ConfigModel):
+    backend: LensBackend
+    port: Maybe[SerialPort] = None
+    baudrate: Integer = Field(115200, ge=1200)
+    timeout_s: Number = Field(1.0, gt=0)
+    move_timeout_s: Number = Field(15.0, gt=0)
+    learn_timeout_s: Number = Field(60.0, gt=0)
+    focus_tolerance_counts: Integer = Field(0, ge=0, le=100)
+    calibration: LensCalibrationModel
+    sim: LensSimModel = LensSimModel()
+    _table: LensTable | None = PrivateAttr(None)
+
+    @property
+    def table(self) -> LensTable:
+        assert self._table is not None          # set by _calibration, which every valid model has passed
+        return self._table
+
+    @model_validator(mode="after")
+    def _calibration(self) -> LensModel:
+        p = Problems()
+        if self.backend == "ef232" and self.port is None:
+            p.add("port", "missing (device path such as /dev/ttyUSB0, or socket://host:port)")
+        try:
+            self._table = table = LensTable.from_tables(self.calibration.focus, self.calibration.aperture)
+        except ValueError as exc:
+            sub, _, reason = str(exc).partition(": ")
+            p.add(f"calibration.{sub}", reason or str(exc))
+            p.raise_if_any()
+            return self
+        fr, am = self.sim.focus_range_counts, self.sim.aperture_max_step
+        if fr is not None and table.focus_count_range[1] > fr:
+            p.add("calibration.focus", f"table reaches {table.focus_count_range[1]} counts, beyond the "
+                  f"simulated lens's focus range {fr} (lens.sim.focus_range_counts)")
+        if am is not None and table.aperture_step_range[1] > am:
+            p.add("calibration.aperture", f"table reaches step {table.aperture_step_range[1]}, beyond the "
+                  f"simulated lens's last step {am} (lens.sim.aperture_max_step)")
+        p.raise_if_any()
+        return self
+
+
+# --------------------------------------------------------------------------- camera
+class IntrinsicsModel(ConfigModel):
+    pixel_pitch_mm: BoundedVector(2, gt=0)      # type: ignore[valid-type]
+    width_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
+    height_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
+    focal_length_mm: Number = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _sensor(self) -> IntrinsicsModel:
+        p = Problems()
+        for i, v in enumerate(self.pixel_pitch_mm):
+            if v > MAX_PIXEL_PITCH_MM:
+                p.add(f"pixel_pitch_mm[{i}]", f"{v:g} mm is above the limit <= {MAX_PIXEL_PITCH_MM:g} mm "
+                      "(pixel pitch is given in mm, e.g. 0.0055)")
+        w, h = self.width_px, self.height_px
+        if w * h > MAX_SENSOR_PIXELS:
+            p.add("width_px", f"{w} x {h} px = {w * h / 1e6:g} MP is above the limit of "
+                  f"{MAX_SENSOR_PIXELS / 1e6:g} MP")
+        p.raise_if_any()
+        return self
+
+
+class CameraSimModel(ConfigModel):
+    pattern: Maybe[Literal["checker"]] = None
+    noise_dn: Maybe[Number] = Field(default=None, ge=0)
+    seed: Maybe[Integer] = Field(default=None, ge=0)
+    nominal_exposure_us: Maybe[Number] = Field(default=None, gt=0)
+
+
+class CameraModel(ConfigModel):
+    backend: CameraBackend
+    source: Annotated[Any, AfterValidator(_source)] = None
+    exposure_us: Number = Field(10000.0, gt=0)
+    gain_db: Number = Field(0.0, ge=0, le=48)
+    exposure_unit_us: Number = Field(1.0, gt=0)
+    capture_timeout_s: Number = Field(2.0, gt=0)
+    black_level: Integer = Field(4, ge=0, le=254)
+    saturation_level: Integer = Field(250, ge=1, le=255)
+    max_black_fraction: Number = Field(0.98, ge=0, le=1)
+    max_saturated_fraction: Number = Field(0.98, ge=0, le=1)
+    loop: Bool = False
+    grayscale: Bool = True
+    intrinsics: IntrinsicsModel
+    sim: CameraSimModel = CameraSimModel()
+
+    @model_validator(mode="after")
+    def _source_fits_backend(self) -> CameraModel:
+        if self.backend in ("opencv", "replay") and self.source is None:
+            raise problem("source", "missing (device index, device path, video file, image "
+                                    "pattern, or for replay a folder)")
+        if self.backend == "replay" and isinstance(self.source, int):
+            raise problem("source", "replay needs a folder or a video file, not a device index")
+        return self
+
+
+# --------------------------------------------------------------------------- plc
+class SignalModel(ConfigModel):
+    table: PlcTable
+    address: Integer = Field(ge=0, le=65535)
+    width: Integer = Field(1, ge=1, le=2)
+
+    @model_validator(mode="after")
+    def _fits(self) -> SignalModel:
+        if self.table in BIT_TABLES and self.width != 1:
+            raise problem("width", f"a {self.table} is one bit; width must be 1, got {self.width}")
+        if self.address + self.width - 1 > 65535:
+            raise problem("address", f"{self.address} + width {self.width} runs past the last address 65535")
+        return self
+
+
+class FeederModel(ConfigModel):
+    parts: Maybe[Integer] = Field(default=None, ge=0, le=10**9)
+    first_part_id: Maybe[Integer] = Field(default=None, ge=0, le=2**32 - 1)
+    result_timeout_s: Maybe[Number] = Field(default=None, ge=0)
+    ack_timeout_s: Maybe[Number] = Field(default=None, ge=0)
+    interval_s: Maybe[Number] = Field(default=None, ge=0)
+    heartbeat_timeout_s: Maybe[Number] = Field(default=None, gt=0)
+
+
+class PlcSimModel(ConfigModel):
+    feeder: Maybe[FeederModel] = None
+
+
+class PlcModel(ConfigModel):
+    backend: PlcBackend
+    host: Maybe[Host] = None
+    port: Integer = Field(502, ge=1, le=65535)
+    device_id: Integer = Field(1, ge=0, le=255)
+    timeout_s: Number = Field(1.0, gt=0)
+    retries: Integer = Field(0, ge=0, le=10)
+    signals: dict[str, SignalModel]
+    sim: PlcSimModel = PlcSimModel()
+    heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0)
+    repeated_part_id: RepeatedPartIdPolicy = "reinspect"
+
+    @model_validator(mode="after")
+    def _handshake(self) -> PlcModel:
+        p = Problems()
+        if self.backend == "modbus" and self.host is None:
+            p.add("host", "missing (the modbus backend needs the PLC's address)")
+        _signal_map(self.signals, p)
+        p.raise_if_any()
+        return self
+
+
+def _signal_map(sig: dict[str, SignalModel], p: Problems) -> None:
+    """The register map's rules: no overlaps within a table, every handshake signal present,
+    of the right kind and width (docs/drivers.md, "Station <-> PLC handshake")."""
+    by_table: dict[str, list[tuple[str, SignalModel]]] = {}
+    for name, s in sig.items():
+        by_table.setdefault(s.table, []).append((name, s))
+    for table, specs in by_table.items():
+        specs.sort(key=lambda ns: ns[1].address)
+        for (na, a), (nb, b) in zip(specs, specs[1:]):
+            if b.address < a.address + a.width:
+                p.add(f"signals.{nb}.address", f"{table} address {b.address} overlaps signal '{na}' "
+                      f"(addresses {a.address}..{a.address + a.width - 1})")
+    for name in PLC_OWNED_SIGNALS + STATION_OWNED_SIGNALS:
+        if name not in sig:
+            p.add(f"signals.{name}", f"missing: the station/PLC handshake needs '{name}' "
+                  f"({SIGNAL_PURPOSE[name]}; docs/drivers.md)")
+    for name in STATION_OWNED_SIGNALS + OPTIONAL_STATION_SIGNALS:
+        if name in sig and sig[name].table not in WRITABLE_TABLES:
+            p.add(f"signals.{name}.table", f"the station writes '{name}', so it must be a "
+                  f"coil or holding_register, not a {sig[name].table}")
+    for name in BIT_SIGNALS:
+        if name in sig and sig[name].table not in BIT_TABLES and sig[name].width != 1:
+            p.add(f"signals.{name}.width", "a bit signal held in a register must have width 1")
+    for name in ("part_id", "part_id_out", "inspection_id", "result_code"):
+        if name in sig and sig[name].table in BIT_TABLES:
+            p.add(f"signals.{name}.table", f"'{name}' is a number: it must be a register, "
+                  f"not a {sig[name].table}")
+    if "part_id_out" in sig and "part_id" in sig and sig["part_id_out"].width < sig["part_id"].width:
+        p.add("signals.part_id_out.width", f"width {sig['part_id_out'].width} cannot echo "
+              f"'part_id' of width {sig['part_id'].width}")
+    if "inspection_id" in sig and sig["inspection_id"].width != 2:
+        p.add("signals.inspection_id.width", "must be 2 (a 32-bit register pair): the inspection "
+              "id is monotonic over the results store's life and must not wrap at 65535")
+
+
+# --------------------------------------------------------------------------- the cell
+class CellModel(ConfigModel):
+    """A cell config file. Fields in the order their problems are listed."""
+    pose_tolerance: PoseToleranceModel
+    camera_body: CameraBodyModel
+    joint_limits_rad: JointLimitsModel | None = None
+    ur5e_dh: DhModel | None = None
+    robot_error: RobotErrorModel | None = None
+    obstacles: list[Any] | None = None          # each obstacle: planner/obstacles.py parse_obstacles
+    name: Text
+    robot: RobotModel
+    lens: LensModel
+    camera: CameraModel
+    plc: PlcModel
+    home_pose: Vector(6)                        # type: ignore[valid-type]
+    tcp_T_cam: Vector(6)                        # type: ignore[valid-type]
+    base_T_part: Vector(6)                      # type: ignore[valid-type]
