@@ -320,6 +320,12 @@ def BoundedVector(n: int, **bounds: Any) -> Any:
     return Annotated[tuple[(item,) * n], BeforeValidator(check)]   # type: ignore[misc]
 
 
+def field_name(doc: Any, loc: tuple[Any, ...], prefix: str = "") -> str:
+    """The dotted field of ``loc`` in ``doc`` as validate() writes it (list items labelled with
+    their ``name``): for a rule checked after validation, e.g. against a mesh."""
+    return _dotted(prefix, doc, tuple(loc))
+
+
 def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
     """``errors`` with each unknown key moved ahead of the 'missing' keys of its own section:
     a misspelt key shows as ``robot.backedn: unknown key (did you mean 'backend'?)`` first, its
@@ -338,4 +344,4 @@ def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
 
 
 __all__ = ["Bool", "BoundedVector", "Choice", "ConfigModel", "Integer", "Maybe", "Number", "Problems", "Text", "Vector",
-           "errors_of", "problem", "typos_first", "validate"]
+           "errors_of", "field_name", "problem", "typos_first", "validate"]

@@ -66,8 +66,8 @@ Positive = Annotated[Number, Field(gt=0)]
 class RobotModel(ConfigModel):
     backend: RobotBackend
     host: Maybe[Host] = None
-    connect_timeout_s: Number = Field(5.0, gt=0)
-    move_timeout_s: Number = Field(60.0, gt=0)
+    connect_timeout_s: Number = Field(default=5.0, gt=0)
+    move_timeout_s: Number = Field(default=60.0, gt=0)
     frequency_hz: Maybe[Number] = Field(default=None, gt=0, le=500)
     options: dict[str, Any] = {}
 
@@ -85,7 +85,7 @@ class PoseToleranceModel(ConfigModel):
 
 class CameraBodyModel(ConfigModel):
     size_mm: BoundedVector(3, gt=0)             # type: ignore[valid-type]
-    clearance_mm: Number = Field(10.0, ge=0, le=1000)
+    clearance_mm: Number = Field(default=10.0, ge=0, le=1000)
 
 
 class JointLimitsModel(ConfigModel):
@@ -135,11 +135,11 @@ class LensSimModel(ConfigModel):
 class LensModel(ConfigModel):
     backend: LensBackend
     port: Maybe[SerialPort] = None
-    baudrate: Integer = Field(115200, ge=1200)
-    timeout_s: Number = Field(1.0, gt=0)
-    move_timeout_s: Number = Field(15.0, gt=0)
-    learn_timeout_s: Number = Field(60.0, gt=0)
-    focus_tolerance_counts: Integer = Field(0, ge=0, le=100)
+    baudrate: Integer = Field(default=115200, ge=1200)
+    timeout_s: Number = Field(default=1.0, gt=0)
+    move_timeout_s: Number = Field(default=15.0, gt=0)
+    learn_timeout_s: Number = Field(default=60.0, gt=0)
+    focus_tolerance_counts: Integer = Field(default=0, ge=0, le=100)
     calibration: LensCalibrationModel
     sim: LensSimModel = LensSimModel()
     _table: LensTable | None = PrivateAttr(None)
@@ -204,14 +204,14 @@ class CameraSimModel(ConfigModel):
 class CameraModel(ConfigModel):
     backend: CameraBackend
     source: Annotated[Any, AfterValidator(_source)] = None
-    exposure_us: Number = Field(10000.0, gt=0)
-    gain_db: Number = Field(0.0, ge=0, le=48)
-    exposure_unit_us: Number = Field(1.0, gt=0)
-    capture_timeout_s: Number = Field(2.0, gt=0)
-    black_level: Integer = Field(4, ge=0, le=254)
-    saturation_level: Integer = Field(250, ge=1, le=255)
-    max_black_fraction: Number = Field(0.98, ge=0, le=1)
-    max_saturated_fraction: Number = Field(0.98, ge=0, le=1)
+    exposure_us: Number = Field(default=10000.0, gt=0)
+    gain_db: Number = Field(default=0.0, ge=0, le=48)
+    exposure_unit_us: Number = Field(default=1.0, gt=0)
+    capture_timeout_s: Number = Field(default=2.0, gt=0)
+    black_level: Integer = Field(default=4, ge=0, le=254)
+    saturation_level: Integer = Field(default=250, ge=1, le=255)
+    max_black_fraction: Number = Field(default=0.98, ge=0, le=1)
+    max_saturated_fraction: Number = Field(default=0.98, ge=0, le=1)
     loop: Bool = False
     grayscale: Bool = True
     intrinsics: IntrinsicsModel
@@ -231,7 +231,7 @@ class CameraModel(ConfigModel):
 class SignalModel(ConfigModel):
     table: PlcTable
     address: Integer = Field(ge=0, le=65535)
-    width: Integer = Field(1, ge=1, le=2)
+    width: Integer = Field(default=1, ge=1, le=2)
 
     @model_validator(mode="after")
     def _fits(self) -> SignalModel:
@@ -258,10 +258,10 @@ class PlcSimModel(ConfigModel):
 class PlcModel(ConfigModel):
     backend: PlcBackend
     host: Maybe[Host] = None
-    port: Integer = Field(502, ge=1, le=65535)
-    device_id: Integer = Field(1, ge=0, le=255)
-    timeout_s: Number = Field(1.0, gt=0)
-    retries: Integer = Field(0, ge=0, le=10)
+    port: Integer = Field(default=502, ge=1, le=65535)
+    device_id: Integer = Field(default=1, ge=0, le=255)
+    timeout_s: Number = Field(default=1.0, gt=0)
+    retries: Integer = Field(default=0, ge=0, le=10)
     signals: dict[str, SignalModel]
     sim: PlcSimModel = PlcSimModel()
     heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0)

@@ -281,10 +281,7 @@ def cmd_check(args) -> int:
                 cell = None
     if recipe is not None and "structured_light" in recipe.extra:
         from planner.structured_light import config as slc
-        try:                          # the section `viper setup --sensor structured-light` reads
-            slc.load(args.recipe)
-        except ConfigError as exc:
-            errors.append(exc)
+        errors += slc.check(args.recipe)[1]    # the section `viper setup --sensor structured-light` reads
     if args.plan:
         errors += _check_plan_file(args.plan, recipe, cell, bool(args.cell))
     if errors:

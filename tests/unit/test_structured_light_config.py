@@ -38,12 +38,13 @@ def test_example_recipe_loads():
 
 @pytest.mark.parametrize("edit,field,reason", [
     (lambda d: d.pop("structured_light"), "structured_light", "required"),
-    (lambda d: d["structured_light"]["diffuse"]["regions"][0].update(kd=0), "regions[0].kd", "> 0.0"),
+    (lambda d: d["structured_light"]["diffuse"]["regions"][0].update(kd=0), "regions[0] (polished_crest).kd",
+     "must be > 0, got 0"),
     (lambda d: d["structured_light"]["sensor"].update(focus=3), "sensor.focus", "unknown key"),
     (lambda d: d["structured_light"]["sensor"].update(camera=[]), "sensor.camera",
      "unknown key (did you mean 'cameras'?)"),
-    (lambda d: d["structured_light"]["sensor"]["cameras"][1].pop("baseline_mm"), "cameras[1].baseline_mm",
-     "required"),
+    (lambda d: d["structured_light"]["sensor"]["cameras"][1].pop("baseline_mm"),
+     "cameras[1] (left).baseline_mm", "missing"),
     (lambda d: d["structured_light"]["surfaces"].update(axis=[0, 0, 0]), "surfaces.axis", "zero"),
     (lambda d: d["structured_light"]["surfaces"].update(axis=[1, 1, 0], half_angle_deg=1),
      "structured_light.surfaces", "no face"),
@@ -132,3 +133,55 @@ def test_viper_check_checks_the_structured_light_section(tmp_path, capsys):
     assert main(["check", str(p)]) == 1
     err = capsys.readouterr().err
     assert f"viper: {p}: structured_light.sensor.standof_mm: unknown key (did you mean 'standoff_mm'?)" in err
+
+
+def test_every_problem_of_the_section_in_one_pass(tmp_path, capsys):
+    """check lists every problem, the mesh's too (faces out of range); load raises the first;
+    `viper check` prints them all. Misspelt keys and choices get a did-you-mean."""
+    from controller.cli.main import main
+
+    def edit(d):
+        sl = d["structured_light"]
+        sl["surfaces"] = {"select": "faces", "faces": [0, 99999, 100000]}
+        sl["sensor"]["standof_mm"] = sl["sensor"].pop("standoff_mm")
+        sl["sensor"]["cameras"][1]["baseline_mm"] = -5
+        sl["existing"]["elevation_deg"] = 95
+        sl["refine"]["seed"] = 1.5
+    p = _recipe(tmp_path, edit)
+    cfg, errors = slc.check(p)
+    assert cfg is None and all(e.file == str(p) for e in errors)
+    assert [(e.field, e.reason) for e in errors] == [
+        ("structured_light.sensor.standof_mm", "unknown key (did you mean 'standoff_mm'?) (allowed: cameras, "
+         "depth_of_field_mm, k_c, max_magnification_error_pct, min_sensitivity, min_triangulation_deg, standoff_mm)"),
+        ("structured_light.sensor.standoff_mm", "missing"),
+        ("structured_light.sensor.cameras[1] (left).baseline_mm", "must be > 0, got -5"),
+        ("structured_light.existing.elevation_deg", "must be <= 90, got 95"),
+        ("structured_light.refine.seed", "must be an integer, got 1.5"),
+    ]
+    with pytest.raises(ConfigError, match="standof_mm: unknown key"):
+        slc.load(p)
+    # the rules that need the mesh, all of them, once the section itself is valid
+    p = _recipe(tmp_path, lambda d: d["structured_light"].update(
+        surfaces={"select": "faces", "faces": [0, 99999, 100000]}))
+    _, errors = slc.check(p)
+    assert [(e.field, e.reason) for e in errors] == [
+        ("structured_light.surfaces.faces[1]", "face 99999 out of range 0..8031"),
+        ("structured_light.surfaces.faces[2]", "face 100000 out of range 0..8031")]
+    p = _recipe(tmp_path, lambda d: d["structured_light"]["surfaces"].update(select="normal_cne"))
+    _, errors = slc.check(p)
+    assert [(e.field, e.reason) for e in errors] == [
+        ("structured_light.surfaces.select",
+         "must be one of all, normal_cone, faces, got 'normal_cne' (did you mean 'normal_cone'?)")]
+    import shutil
+    (tmp_path / "config" / "parts").mkdir(parents=True)           # viper check: the mesh in the config tree
+    (tmp_path / "config" / "recipes").mkdir()
+    shutil.copy(MESH, tmp_path / "config" / "parts")
+    data = yaml.safe_load(RECIPE.read_text())
+    edit(data)
+    p = tmp_path / "config" / "recipes" / "r.yaml"
+    p.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    assert main(["check", str(p)]) == 1
+    err = capsys.readouterr().err
+    assert "structured_light.existing.elevation_deg: must be <= 90" in err and "standof_mm: unknown key" in err
+    assert "5 problem(s) found" in err
