@@ -43,7 +43,11 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation, Slerp
 
+from pydantic import Field, model_validator
+
 from common.errors import ConfigError
+from common.schema import (BoundedVector, ConfigModel, Maybe, Number, Problems, Text, Vector, field_name, typos_first,
+                           validate)
 
 
 # ------------------------------------------------------------------ format
@@ -94,70 +98,89 @@ def _box_vertices(size: npt.ArrayLike) -> np.ndarray:
     return np.array([[x, y, z] for x in (-s[0], s[0]) for y in (-s[1], s[1]) for z in (-s[2], s[2])])
 
 
-def parse_obstacles(raw: Any, file: str = "<cell config>", base_dir: str | None = None,
-                    field_prefix: str = "obstacles") -> list[Obstacle]:
-    """Validate the ``obstacles:`` list; every problem -> ConfigError(file, field, reason)."""
+class Keyframe(ConfigModel):
+    t: Number                                   # s, strictly increasing along the trajectory
+    pose: Vector(6)                             # type: ignore[valid-type]  # x, y, z mm; rotation vector rad
+
+
+class ObstacleSpec(ConfigModel):
+    """One item of the ``obstacles:`` list (the format above)."""
+    name: Text
+    box: Maybe[BoundedVector(3, gt=0)] = None   # type: ignore[valid-type]  # size (mm), centred on the origin
+    mesh: Maybe[Text] = None                    # a mesh file, relative to the config file
+    trajectory: list[Keyframe] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _shape_and_times(self) -> ObstacleSpec:
+        p = Problems()
+        if (self.box is None) == (self.mesh is None):
+            p.add("", "give exactly one of 'box' (size in mm) or 'mesh' (file)")
+        for j, (a, b) in enumerate(zip(self.trajectory, self.trajectory[1:])):
+            if b.t <= a.t:
+                p.add(f"trajectory[{j + 1}].t", f"times must increase strictly: {b.t:g} s follows {a.t:g} s")
+        p.raise_if_any()
+        return self
+
+
+class _ObstacleList(ConfigModel):
+    obstacles: list[ObstacleSpec]
+
+
+def check_obstacles(raw: Any, file: str = "<cell config>", base_dir: str | None = None,
+                    field_prefix: str = "obstacles") -> tuple[list[Obstacle], list[ConfigError]]:
+    """Validate the ``obstacles:`` list and load its meshes: (obstacles, every problem)."""
     if raw is None:
-        return []
-    if not isinstance(raw, (list, tuple)):
-        raise ConfigError(file, field_prefix, f"expected a list, got {type(raw).__name__}")
+        return [], []
+    doc = {"obstacles": list(raw) if isinstance(raw, tuple) else raw}
+    model, errors = validate(_ObstacleList, doc, file)
+    if model is None:
+        return [], [_prefixed(e, field_prefix) for e in typos_first(errors)]
     if base_dir is None:
         base_dir = os.path.dirname(os.path.abspath(file)) if not file.startswith("<") else os.getcwd()
-    out, names = [], set()
-    for i, item in enumerate(raw):
-        fld = f"{field_prefix}[{i}]"
-        if not isinstance(item, dict):
-            raise ConfigError(file, fld, f"expected a mapping, got {type(item).__name__}")
-        unknown = sorted(set(item) - {"name", "box", "mesh", "trajectory"})
-        if unknown:
-            raise ConfigError(file, f"{fld}.{unknown[0]}", "unknown key (allowed: name, box, mesh, trajectory)")
-        name = item.get("name")
-        if not isinstance(name, str) or not name:
-            raise ConfigError(file, f"{fld}.name", "required: a non-empty string")
-        if name in names:
-            raise ConfigError(file, f"{fld}.name", f"duplicate obstacle name {name!r}")
-        names.add(name)
-        fld = f"{field_prefix}[{name}]"
-        if ("box" in item) == ("mesh" in item):
-            raise ConfigError(file, fld, "give exactly one of 'box' (size in mm) or 'mesh' (file)")
-        if "box" in item:
-            size = _vector(item["box"], 3, file, f"{fld}.box")
-            if np.any(size <= 0):
-                raise ConfigError(file, f"{fld}.box", f"sizes must be > 0 mm, got {list(size)}")
-            verts = _box_vertices(size)
-        else:
-            path = item["mesh"]
-            if not isinstance(path, str):
-                raise ConfigError(file, f"{fld}.mesh", "expected a file path")
-            full = path if os.path.isabs(path) else os.path.join(base_dir, path)
-            try:
-                import trimesh
-                m = trimesh.load_mesh(full)   # what trimesh.load(force="mesh") wraps
-                verts = np.asarray(m.vertices, float)
-            except Exception as exc:  # noqa: BLE001 - any load failure is a config error
-                raise ConfigError(file, f"{fld}.mesh", f"cannot load {full}: {exc}") from None
-            if len(verts) < 4:
-                raise ConfigError(file, f"{fld}.mesh", f"{full} has fewer than 4 vertices")
-        traj = item.get("trajectory")
-        if not isinstance(traj, list) or not traj:
-            raise ConfigError(file, f"{fld}.trajectory", "required: a non-empty list of {t, pose}")
-        ts: list[float] = []
-        ps: list[np.ndarray] = []
-        for j, k in enumerate(traj):
-            kf = f"{fld}.trajectory[{j}]"
-            if not isinstance(k, dict) or set(k) != {"t", "pose"}:
-                raise ConfigError(file, kf, "expected a mapping with exactly 't' (s) and 'pose' "
-                                            "([x, y, z, rx, ry, rz] mm, rad)")
-            t = k["t"]
-            if isinstance(t, bool) or not isinstance(t, (int, float)) or not np.isfinite(t):
-                raise ConfigError(file, f"{kf}.t", f"expected a finite number of seconds, got {t!r}")
-            if ts and t <= ts[-1]:
-                raise ConfigError(file, f"{kf}.t", f"times must increase strictly: {t} s follows {ts[-1]} s")
-            ts.append(float(t))
-            ps.append(_vector(k["pose"], 6, file, f"{kf}.pose"))
-        P = np.array(ps)
-        out.append(Obstacle(name=name, vertices=verts, times=np.array(ts), positions=P[:, :3],
-                            rotations=P[:, 3:]))
+    out: list[Obstacle] = []
+    seen: set[str] = set()
+    for i, spec in enumerate(model.obstacles):
+        fld = field_name(doc, ("obstacles", i))
+        if spec.name in seen:
+            errors.append(ConfigError(file, f"{fld}.name", f"duplicate obstacle name {spec.name!r}"))
+        seen.add(spec.name)
+        try:
+            verts = _box_vertices(spec.box) if spec.box is not None else _mesh_vertices(spec.mesh, base_dir)
+        except ValueError as exc:
+            errors.append(ConfigError(file, f"{fld}.mesh", str(exc)))
+            continue
+        P = np.array([k.pose for k in spec.trajectory], dtype=float)
+        out.append(Obstacle(name=spec.name, vertices=verts, times=np.array([k.t for k in spec.trajectory], float),
+                            positions=P[:, :3], rotations=P[:, 3:]))
+    errors = [_prefixed(e, field_prefix) for e in errors]
+    return (out if not errors else []), errors
+
+
+def _prefixed(e: ConfigError, prefix: str) -> ConfigError:
+    return e if prefix == "obstacles" else ConfigError(e.file, prefix + e.field[len("obstacles"):], e.reason)
+
+
+def _mesh_vertices(path: str | None, base_dir: str) -> np.ndarray:
+    assert path is not None                     # ObstacleSpec: a box or a mesh
+    full = path if os.path.isabs(path) else os.path.join(base_dir, path)
+    try:
+        import trimesh
+        m = trimesh.load_mesh(full)   # what trimesh.load(force="mesh") wraps
+        verts = np.asarray(m.vertices, float)
+    except Exception as exc:  # noqa: BLE001 - any load failure is a config error
+        raise ValueError(f"cannot load {full}: {exc}") from None
+    if len(verts) < 4:
+        raise ValueError(f"{full} has fewer than 4 vertices")
+    return verts
+
+
+def parse_obstacles(raw: Any, file: str = "<cell config>", base_dir: str | None = None,
+                    field_prefix: str = "obstacles") -> list[Obstacle]:
+    """Validate the ``obstacles:`` list; raises the first problem as ConfigError(file, field,
+    reason) (:func:`check_obstacles` lists them all)."""
+    out, errors = check_obstacles(raw, file, base_dir, field_prefix)
+    if errors:
+        raise errors[0]
     return out
 
 
@@ -173,15 +196,6 @@ def check_min_interval(value: Any, file: str = "<arguments>", fld: str = "min_in
     if value <= 0:
         raise ConfigError(file, fld, f"must be > 0 s (a zero minimum would halve forever), got {value}")
     return float(value)
-
-
-def _vector(v: Any, n: int, file: str, fld: str) -> np.ndarray:
-    if not isinstance(v, (list, tuple)) or len(v) != n:
-        raise ConfigError(file, fld, f"expected a list of {n} numbers, got {v!r}")
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x):
-            raise ConfigError(file, fld, f"expected {n} finite numbers, got {v!r}")
-    return np.asarray(v, float)
 
 
 # ------------------------------------------------------------ swept volume

@@ -37,16 +37,16 @@ def test_parse_valid_and_pose_interpolation():
 
 
 @pytest.mark.parametrize("mutate, field, reason", [
-    (lambda o: o["trajectory"].__setitem__(1, {"t": -1.0, "pose": [0] * 6}), "obstacles[bar].trajectory[1].t",
+    (lambda o: o["trajectory"].__setitem__(1, {"t": -1.0, "pose": [0] * 6}), "obstacles[0] (bar).trajectory[1].t",
      "increase strictly"),
-    (lambda o: o["trajectory"].__setitem__(1, {"t": 0.0, "pose": [0] * 6}), "obstacles[bar].trajectory[1].t",
+    (lambda o: o["trajectory"].__setitem__(1, {"t": 0.0, "pose": [0] * 6}), "obstacles[0] (bar).trajectory[1].t",
      "increase strictly"),
-    (lambda o: o.__setitem__("mesh", "bar.stl"), "obstacles[bar]", "exactly one of"),
-    (lambda o: o.__setitem__("box", [10, 0, 10]), "obstacles[bar].box", "> 0"),
-    (lambda o: o.__setitem__("speed", 3), "obstacles[0].speed", "unknown key"),
-    (lambda o: o["trajectory"].__setitem__(0, {"t": 0.0, "pose": [0] * 5}), "obstacles[bar].trajectory[0].pose",
+    (lambda o: o.__setitem__("mesh", "bar.stl"), "obstacles[0] (bar)", "exactly one of"),
+    (lambda o: o.__setitem__("box", [10, 0, 10]), "obstacles[0] (bar).box[1]", "must be > 0, got 0"),
+    (lambda o: o.__setitem__("speed", 3), "obstacles[0] (bar).speed", "unknown key"),
+    (lambda o: o["trajectory"].__setitem__(0, {"t": 0.0, "pose": [0] * 5}), "obstacles[0] (bar).trajectory[0].pose",
      "6 numbers"),
-    (lambda o: o.__setitem__("trajectory", []), "obstacles[bar].trajectory", "non-empty"),
+    (lambda o: o.__setitem__("trajectory", []), "obstacles[0] (bar).trajectory", "at least 1 items"),
 ])
 def test_bad_obstacles_are_config_errors(mutate, field, reason):
     import copy
@@ -187,7 +187,7 @@ def test_obstacles_from_a_cell_config(tmp_path):
         yaml.safe_dump(raw, fh)
     with pytest.raises(ConfigError) as ei:
         obstacles_from_cell(load_cell_config(path))
-    assert ei.value.file == path and ei.value.field == "obstacles[bar].trajectory[1].t"
+    assert ei.value.file == path and ei.value.field == "obstacles[0] (bar).trajectory[1].t"
 
 
 def test_schedule_for_recipe_is_plan_ready():
@@ -202,3 +202,26 @@ def test_schedule_for_recipe_is_plan_ready():
     assert d["entities"] == ["floor_right"] and d["settings"][0]["setting"]["satisfied"]
     with pytest.raises(ConfigError):
         schedule_for_recipe(r, obs, 0.0, 10.0, 0.0, entities=["floor_right"])
+
+
+def test_every_obstacle_problem_in_one_pass():
+    """check_obstacles lists every problem of every obstacle (parse_obstacles raises the first)."""
+    import copy
+
+    from planner.obstacles import check_obstacles
+    bad = copy.deepcopy(BAR)
+    bad["box"] = [10, 0, 10]
+    bad["trajectry"] = bad.pop("trajectory")
+    arm = _arm()
+    arm["trajectory"][2]["t"] = 1.5
+    obs, errors = check_obstacles([bad, arm, copy.deepcopy(BAR), copy.deepcopy(BAR)], file="cell.yaml")
+    assert obs == []
+    assert [(e.field, e.reason) for e in errors] == [
+        ("obstacles[0] (bar).box[1]", "must be > 0, got 0"),
+        ("obstacles[0] (bar).trajectry", "unknown key (did you mean 'trajectory'?) (allowed: box, mesh, name, "
+                                         "trajectory)"),
+        ("obstacles[0] (bar).trajectory", "missing"),
+        ("obstacles[1] (arm).trajectory[2].t", "times must increase strictly: 1.5 s follows 2 s"),
+    ]
+    _, errors = check_obstacles([copy.deepcopy(BAR), copy.deepcopy(BAR)], file="cell.yaml")
+    assert [(e.field, e.reason) for e in errors] == [("obstacles[1] (bar).name", "duplicate obstacle name 'bar'")]
