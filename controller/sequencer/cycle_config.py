@@ -1,21 +1,27 @@
 """The cycle's configuration: cell- and recipe-level numbers, the PLC's signal names.
 
+The repeated-part-id policies are the cell's (drivers/cell_records.py), re-exported here.
+
 :class:`CycleConfig` is re-exported by controller/sequencer/cycle.py.
 """
 from __future__ import annotations
 
-import math
+import functools
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from drivers.errors import ConfigError
+from pydantic import Field, create_model
+
+from common.schema import ConfigModel, Integer, Maybe, Number, Text, validate
+from drivers.cell_records import REPEATED_PART_ID_POLICIES, RepeatedPartIdPolicy
+
+__all__ = ["CycleConfig", "DEFAULT_SIGNALS", "REPEATED_PART_ID_POLICIES"]
 
 DEFAULT_SIGNALS = {
     "part_present": "part_present", "start": "start", "part_id_in": "part_id", "ack": "ack",
     "busy": "busy", "result_valid": "result_valid", "pass": "pass", "fail": "fail",
     "result_code": "result_code", "part_id_out": "part_id_out", "inspection_id": "inspection_id",
 }
-REPEATED_PART_ID_POLICIES = ("reinspect", "report_stored")
 
 
 @dataclass
@@ -73,33 +79,37 @@ class CycleConfig:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<cycle>") -> "CycleConfig":
-        if not isinstance(data, dict):
-            raise ConfigError(source, "(top level)", "expected a mapping")
-        known = {f.name: f for f in fields(cls)}
-        kw: dict[str, Any] = {}
-        for k, v in data.items():
-            if k not in known:
-                raise ConfigError(source, str(k), f"unknown key (allowed: {', '.join(known)})")
-            if k == "repeated_part_id":
-                if v not in REPEATED_PART_ID_POLICIES:
-                    raise ConfigError(source, k, f"unknown policy {v!r} (choose one of: "
-                                                 f"{', '.join(REPEATED_PART_ID_POLICIES)})")
-                kw[k] = v
-                continue
-            if k == "signals":
-                if not isinstance(v, dict) or not all(isinstance(x, str) and x for x in v.values()):
-                    raise ConfigError(source, "signals", "expected a mapping of role -> signal name")
-                bad = sorted(set(v) - set(DEFAULT_SIGNALS))
-                if bad:
-                    raise ConfigError(source, f"signals.{bad[0]}",
-                                      f"unknown role (roles: {', '.join(DEFAULT_SIGNALS)})")
-                kw[k] = dict(DEFAULT_SIGNALS) | v
-                continue
-            integer = k in ("focus_tol_counts", "max_remeasure")
-            if isinstance(v, bool) or not isinstance(v, int if integer else (int, float)) \
-                    or not math.isfinite(v):
-                raise ConfigError(source, k, f"expected {'an integer' if integer else 'a number'}, got {v!r}")
-            if v < 0 or (v == 0 and k.endswith("_s")):
-                raise ConfigError(source, k, f"{v!r} must be {'> 0' if k.endswith('_s') else '>= 0'}")
-            kw[k] = v
+        """A CycleConfig from a mapping of its fields (every problem checked in one pass by the
+        schema derived from the fields, :func:`_schema`; the first raised as ConfigError)."""
+        model, errors = validate(_schema(), data, source)
+        if errors:
+            raise errors[0]
+        kw = model.model_dump(exclude_unset=True) if model is not None else {}
+        if "signals" in kw:
+            kw["signals"] = dict(DEFAULT_SIGNALS) | {k: v for k, v in kw["signals"].items() if v is not None}
         return cls(**kw)
+
+
+_Role: Any = Maybe[Text]                        # type: ignore[misc]  # a value, not an annotation
+_ROLES: dict[str, Any] = {role: (_Role, None) for role in DEFAULT_SIGNALS}
+_Signals = create_model("_Signals", __base__=ConfigModel, **_ROLES)     # the roles: 'pass' is no attribute name
+
+
+@functools.cache
+def _schema() -> type[ConfigModel]:
+    """The schema of :meth:`CycleConfig.from_dict`, from the dataclass's own fields: a number
+    >= 0 (> 0 for a time, ``_s``), an integer for the counts, the policy a choice, ``signals``
+    a partial mapping role -> signal name."""
+    spec: dict[str, Any] = {}
+    for f in fields(CycleConfig):
+        if f.name == "signals":
+            spec[f.name] = (_Signals, None)
+        elif f.name == "repeated_part_id":
+            spec[f.name] = (RepeatedPartIdPolicy, f.default)
+        else:
+            bound: dict[str, Any] = {"gt": 0} if f.name.endswith("_s") else {"ge": 0}
+            typ = Integer if f.type in (int, "int") else Number
+            default: Any = f.default
+            spec[f.name] = (typ, Field(default=default, **bound))
+    model: type[ConfigModel] = create_model("CycleConfigSchema", __base__=ConfigModel, **spec)
+    return model

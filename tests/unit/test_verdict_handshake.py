@@ -244,7 +244,7 @@ def test_duplicate_trigger_is_a_repeated_id(rng, store):
 def test_cycle_config_policy_is_checked():
     from drivers.errors import ConfigError
     assert CycleConfig.from_dict({"repeated_part_id": "report_stored"}).repeated_part_id == "report_stored"
-    with pytest.raises(ConfigError, match="unknown policy 'skip'"):
+    with pytest.raises(ConfigError, match="repeated_part_id: must be one of reinspect, report_stored, got 'skip'"):
         CycleConfig.from_dict({"repeated_part_id": "skip"})
     cfg = CycleConfig.from_cell_config(load_cell_config("config/cells/sim.yaml"))
     assert cfg.repeated_part_id == "reinspect"
