@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Callable
 
+from common.errors import did_you_mean
+
 from .cell_config import CellConfig, load_cell_config
 from .errors import ConfigError
 from .protocols import Camera, Device, Lens, Plc, Robot
@@ -92,8 +94,9 @@ def accepted_options(cls, kw: dict, cfg: CellConfig, field: str, options: dict) 
         if k in params:
             out[k] = v
         elif k in options:
-            raise ConfigError(cfg.file, f"{field}.{k}", f"not an option of {cls.__name__} "
-                              f"(options: {', '.join(p for p in params if p not in ('self', 'host'))})")
+            names = [p for p in params if p not in ("self", "host")]
+            raise ConfigError(cfg.file, f"{field}.{k}", f"not an option of {cls.__name__}{did_you_mean(k, names)} "
+                              f"(options: {', '.join(names)})")
     return out
 
 

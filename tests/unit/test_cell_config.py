@@ -249,6 +249,10 @@ def test_robot_option_unknown_to_backend(raw):
     with pytest.raises(ConfigError) as ei:
         build_cell(cell)
     assert ei.value.field == "robot.options.warp_speed"
+    cell = parse(mutate(raw, "robot.options", {"auto_power_o": True}))     # a backend option, misspelt
+    with pytest.raises(ConfigError) as ei:
+        build_cell(cell)
+    assert ei.value.field == "robot.options.auto_power_o" and "(did you mean 'auto_power_on'?)" in ei.value.reason
 
 
 def test_joint_limits_and_clearance_reach_the_planner(raw):
