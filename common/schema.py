@@ -327,18 +327,22 @@ def field_name(doc: Any, loc: tuple[Any, ...], prefix: str = "") -> str:
 
 
 def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
-    """``errors`` with each unknown key moved ahead of the 'missing' keys of its own section:
-    a misspelt key shows as ``robot.backedn: unknown key (did you mean 'backend'?)`` first, its
-    consequence ``robot.backend: missing`` after it (a loader raising the first problem shows the
-    typo). Otherwise the order is kept."""
+    """``errors`` with each unknown key moved ahead of the other problems of its own section
+    (and of the sections inside it): a misspelt key shows first, ``robot.backedn: unknown key
+    (did you mean 'backend'?)``, its consequence ``robot.backend: missing`` after it, so a
+    loader that raises the first problem shows the typo. Otherwise the order is kept."""
     def parent(e: ConfigError) -> str:
         return e.field.rpartition(".")[0]
+
+    def inside(e: ConfigError, section: str) -> bool:
+        return not section or parent(e) == section or e.field.startswith(section + ".")
 
     out: list[ConfigError] = []
     for e in errors:
         at = len(out)
         if e.reason.startswith("unknown key"):
-            at = next((i for i, o in enumerate(out) if o.reason == "missing" and parent(o) == parent(e)), at)
+            at = next((i for i, o in enumerate(out) if inside(o, parent(e))
+                       and not o.reason.startswith("unknown key")), at)
         out.insert(at, e)
     return out
 

@@ -44,7 +44,7 @@ def _robot(m: RobotModel, raw: dict) -> RobotConfig:
 
 
 def _lens(m: LensModel, raw: dict) -> LensConfig:
-    return LensConfig(backend=m.backend, calibration=m.table, port=m.port, baudrate=m.baudrate,
+    return LensConfig(backend=m.backend, calibration=m.calibration.table, port=m.port, baudrate=m.baudrate,
                       timeout_s=m.timeout_s, move_timeout_s=m.move_timeout_s, learn_timeout_s=m.learn_timeout_s,
                       focus_tolerance_counts=m.focus_tolerance_counts, sim=copy.deepcopy(raw.get("sim", {})))
 
@@ -89,10 +89,19 @@ def _cell(m: CellModel, raw: dict, file: str) -> CellConfig:
 
 
 # --------------------------------------------------------------------------- entry points
-def _listing_order(e: ConfigError) -> int:
-    """Unknown top-level keys first, then missing sections, then the sections' own problems."""
+_SECTIONS = ("name", "robot", "lens", "camera", "plc", "home_pose", "tcp_T_cam", "base_T_part", "pose_tolerance",
+             "camera_body")          # the order a cell file writes them in (config/cells/*.yaml)
+
+
+def _listing_order(e: ConfigError) -> tuple[int, int]:
+    """Unknown top-level keys first, then missing sections (in the file's order), then the
+    sections' own problems."""
     top = "." not in e.field and "[" not in e.field
-    return 0 if top and e.reason.startswith("unknown key") else 1 if top and e.reason == "missing" else 2
+    if top and e.reason.startswith("unknown key"):
+        return 0, 0
+    if top and e.reason == "missing":
+        return 1, _SECTIONS.index(e.field) if e.field in _SECTIONS else len(_SECTIONS)
+    return 2, 0
 
 
 def check_cell_config_dict(raw: Any, file: str = "<cell config>") -> tuple[CellConfig | None, list[ConfigError]]:

@@ -1,5 +1,6 @@
 """The cell config's schema (config/cells/*.yaml, docs/drivers.md): one ConfigModel per
-section (common/schema.py), the cross-field rules in their ``model_validator``\\ s.
+section (common/schema.py), the cross-field rules in their ``model_validator``\\ s. Fields
+are declared in the order their problems are listed (the hand-written reader's order).
 
 This is the validation layer only: drivers/cell_config.py runs :class:`CellModel` over a
 parsed file (every problem in one pass) and turns a valid one into the records of
@@ -66,10 +67,10 @@ Positive = Annotated[Number, Field(gt=0)]
 class RobotModel(ConfigModel):
     backend: RobotBackend
     host: Maybe[Host] = None
+    options: dict[str, Any] = {}                # the backend's, checked when it is built (drivers/factory.py)
     connect_timeout_s: Number = Field(default=5.0, gt=0)
     move_timeout_s: Number = Field(default=60.0, gt=0)
     frequency_hz: Maybe[Number] = Field(default=None, gt=0, le=500)
-    options: dict[str, Any] = {}
 
     @model_validator(mode="after")
     def _address(self) -> RobotModel:
@@ -119,8 +120,24 @@ class RobotErrorModel(ConfigModel):
 
 # --------------------------------------------------------------------------- lens
 class LensCalibrationModel(ConfigModel):
-    focus: Any          # the tables' own checks are LensTable.from_tables's, in LensModel
+    """The lens tables; their rows are checked by LensTable.from_tables (common/lens_table.py)."""
+    focus: Any
     aperture: Any
+    _table: LensTable | None = PrivateAttr(None)
+
+    @property
+    def table(self) -> LensTable:
+        assert self._table is not None          # set by _tables, which every valid model has passed
+        return self._table
+
+    @model_validator(mode="after")
+    def _tables(self) -> LensCalibrationModel:
+        try:
+            self._table = LensTable.from_tables(self.focus, self.aperture)
+        except ValueError as exc:
+            sub, _, reason = str(exc).partition(": ")
+            raise problem(sub, reason or str(exc)) from None
+        return self
 
 
 class LensSimModel(ConfigModel):
@@ -135,32 +152,20 @@ class LensSimModel(ConfigModel):
 class LensModel(ConfigModel):
     backend: LensBackend
     port: Maybe[SerialPort] = None
+    calibration: LensCalibrationModel
+    sim: LensSimModel = LensSimModel()
     baudrate: Integer = Field(default=115200, ge=1200)
     timeout_s: Number = Field(default=1.0, gt=0)
     move_timeout_s: Number = Field(default=15.0, gt=0)
     learn_timeout_s: Number = Field(default=60.0, gt=0)
     focus_tolerance_counts: Integer = Field(default=0, ge=0, le=100)
-    calibration: LensCalibrationModel
-    sim: LensSimModel = LensSimModel()
-    _table: LensTable | None = PrivateAttr(None)
-
-    @property
-    def table(self) -> LensTable:
-        assert self._table is not None          # set by _calibration, which every valid model has passed
-        return self._table
 
     @model_validator(mode="after")
-    def _calibration(self) -> LensModel:
+    def _port_and_ranges(self) -> LensModel:
         p = Problems()
         if self.backend == "ef232" and self.port is None:
             p.add("port", "missing (device path such as /dev/ttyUSB0, or socket://host:port)")
-        try:
-            self._table = table = LensTable.from_tables(self.calibration.focus, self.calibration.aperture)
-        except ValueError as exc:
-            sub, _, reason = str(exc).partition(": ")
-            p.add(f"calibration.{sub}", reason or str(exc))
-            p.raise_if_any()
-            return self
+        table = self.calibration.table
         fr, am = self.sim.focus_range_counts, self.sim.aperture_max_step
         if fr is not None and table.focus_count_range[1] > fr:
             p.add("calibration.focus", f"table reaches {table.focus_count_range[1]} counts, beyond the "
@@ -204,6 +209,8 @@ class CameraSimModel(ConfigModel):
 class CameraModel(ConfigModel):
     backend: CameraBackend
     source: Annotated[Any, AfterValidator(_source)] = None
+    sim: CameraSimModel = CameraSimModel()
+    intrinsics: IntrinsicsModel
     exposure_us: Number = Field(default=10000.0, gt=0)
     gain_db: Number = Field(default=0.0, ge=0, le=48)
     exposure_unit_us: Number = Field(default=1.0, gt=0)
@@ -214,8 +221,6 @@ class CameraModel(ConfigModel):
     max_saturated_fraction: Number = Field(default=0.98, ge=0, le=1)
     loop: Bool = False
     grayscale: Bool = True
-    intrinsics: IntrinsicsModel
-    sim: CameraSimModel = CameraSimModel()
 
     @model_validator(mode="after")
     def _source_fits_backend(self) -> CameraModel:
@@ -258,13 +263,13 @@ class PlcSimModel(ConfigModel):
 class PlcModel(ConfigModel):
     backend: PlcBackend
     host: Maybe[Host] = None
+    sim: PlcSimModel = PlcSimModel()
+    signals: dict[str, SignalModel]
+    heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0)
     port: Integer = Field(default=502, ge=1, le=65535)
     device_id: Integer = Field(default=1, ge=0, le=255)
     timeout_s: Number = Field(default=1.0, gt=0)
     retries: Integer = Field(default=0, ge=0, le=10)
-    signals: dict[str, SignalModel]
-    sim: PlcSimModel = PlcSimModel()
-    heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0)
     repeated_part_id: RepeatedPartIdPolicy = "reinspect"
 
     @model_validator(mode="after")

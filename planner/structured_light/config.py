@@ -183,13 +183,15 @@ def check_dict(recipe: Any, file: str) -> tuple[StructuredLightConfig | None, li
         return None, [ConfigError(file, SECTION, "required for --sensor structured-light")]
     doc = recipe[SECTION]
     sec, errors = validate(Section, doc, file, prefix=SECTION)
-    errors = typos_first(errors)
+    # the order: the section's own unknown and missing keys, the mesh, the subsections' problems
+    top = [e for e in errors if e.field.count(".") == 1 and e.reason.split(" (")[0] in ("missing", "unknown key")]
+    rest = typos_first([e for e in errors if e not in top])
     try:
         mesh = load_mesh(file, part["mesh"])
     except ConfigError as exc:
-        return None, errors + [exc]
+        return None, typos_first(top) + [exc] + rest
     if sec is None:
-        return None, errors
+        return None, typos_first(top) + rest
     return _build(sec, doc, file, mesh)
 
 

@@ -96,8 +96,8 @@ class Camera(ConfigModel):
 
 class Sensor(ConfigModel):
     standoff_mm: Positive
-    k_c: Positive = 1.0
     cameras: list[Camera] = Field(min_length=1)
+    k_c: Positive = 1.0
     depth_of_field_mm: Positive = math.inf                     # the defaults: no limit
     max_magnification_error_pct: Positive = math.inf
     min_sensitivity: Number = Field(default=0.0, ge=0)

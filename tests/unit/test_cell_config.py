@@ -332,9 +332,9 @@ def test_every_problem_of_one_section_in_one_pass_with_suggestions(raw):
         ("camera.gain_db", "must be >= 0, got -1"),
         ("camera.black_level", "must be an integer, got 2.5"),
         ("camera.loop", "must be true or false, got 'yes'"),
-        ("plc.retries", "must be <= 10, got 11"),
         ("plc.signals.busy.tabel", "unknown key (did you mean 'table'?) (allowed: address, table, width)"),
         ("plc.signals.busy.table", "missing"),
+        ("plc.retries", "must be <= 10, got 11"),
     ], got
     with pytest.raises(ConfigError, match="joint_limits_rad.lower.0.: joint 1"):    # the loader: the first
         parse_cell_config(d, "cell.yaml")

@@ -217,9 +217,9 @@ def test_every_obstacle_problem_in_one_pass():
     obs, errors = check_obstacles([bad, arm, copy.deepcopy(BAR), copy.deepcopy(BAR)], file="cell.yaml")
     assert obs == []
     assert [(e.field, e.reason) for e in errors] == [
-        ("obstacles[0] (bar).box[1]", "must be > 0, got 0"),
         ("obstacles[0] (bar).trajectry", "unknown key (did you mean 'trajectory'?) (allowed: box, mesh, name, "
                                          "trajectory)"),
+        ("obstacles[0] (bar).box[1]", "must be > 0, got 0"),
         ("obstacles[0] (bar).trajectory", "missing"),
         ("obstacles[1] (arm).trajectory[2].t", "times must increase strictly: 1.5 s follows 2 s"),
     ]
