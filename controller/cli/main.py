@@ -274,10 +274,15 @@ def cmd_check(args) -> int:
         cell, cell_errors = check_cell_config(args.cell)
         errors += cell_errors
         if cell is not None:
+            from planner.obstacles import check_obstacles
+            obstacle_errors = check_obstacles(list(cell.obstacles), cell.file)[1]   # what `viper plan` reads
+            errors += obstacle_errors
             try:
                 cell_kinematics(cell)                  # a home pose the arm cannot reach
             except ConfigError as exc:
                 errors.append(exc)
+                cell = None
+            if obstacle_errors:
                 cell = None
     if recipe is not None and "structured_light" in recipe.extra:
         from planner.structured_light import config as slc

@@ -225,3 +225,29 @@ def test_every_obstacle_problem_in_one_pass():
     ]
     _, errors = check_obstacles([copy.deepcopy(BAR), copy.deepcopy(BAR)], file="cell.yaml")
     assert [(e.field, e.reason) for e in errors] == [("obstacles[1] (bar).name", "duplicate obstacle name 'bar'")]
+
+
+def test_viper_check_checks_the_cells_obstacles(tmp_path, capsys):
+    """`viper check --cell` lists the obstacles' problems too (the cell loader keeps the list;
+    the planner's schema checks its items)."""
+    import copy
+
+    import yaml
+
+    from controller.cli.main import main
+    with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:
+        raw = yaml.safe_load(fh)
+    bad = copy.deepcopy(BAR)
+    bad["box"] = [80, -1, 60]
+    bad["speeed"] = 3
+    raw["obstacles"] = [bad]
+    cell = tmp_path / "cell.yaml"
+    cell.write_text(yaml.safe_dump(raw))
+    recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
+    assert main(["check", recipe, "--cell", str(cell)]) == 1
+    err = capsys.readouterr().err
+    assert f"viper: {cell}: obstacles[0] (bar).speeed: unknown key" in err
+    assert f"viper: {cell}: obstacles[0] (bar).box[1]: must be > 0, got -1" in err and "2 problem(s) found" in err
+    raw["obstacles"] = [copy.deepcopy(BAR)]
+    cell.write_text(yaml.safe_dump(raw))
+    assert main(["check", recipe, "--cell", str(cell)]) == 0
