@@ -310,14 +310,8 @@ def BoundedVector(n: int, **bounds: Any) -> Any:
     """:func:`Vector` whose every item is constrained by ``bounds`` (``gt=0``, ``le=..``): each
     item's problem is reported at its index, ``camera_body.size_mm[2]: must be > 0, got -1``."""
     item = Annotated[float, BeforeValidator(_number), Field(**bounds)]
-
-    def check(v: Any) -> Any:
-        if not isinstance(v, (list, tuple)) or len(v) != n:
-            raise PydanticCustomError("viper_vector", "must be a list of {n} numbers, got {got}",
-                                      {"n": n, "got": repr(v)})
-        return v
-
-    return Annotated[tuple[(item,) * n], BeforeValidator(check)]   # type: ignore[misc]
+    length_check = get_args(Vector(n))[1]                          # Vector's own: a list of n
+    return Annotated[tuple[(item,) * n], length_check]             # type: ignore[misc]
 
 
 def field_name(doc: Any, loc: tuple[Any, ...], prefix: str = "") -> str:
