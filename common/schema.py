@@ -306,14 +306,6 @@ absent, while a key written with no value is refused (``missing (the key has no 
 as for every other key."""
 
 
-def BoundedVector(n: int, **bounds: Any) -> Any:
-    """:func:`Vector` whose every item is constrained by ``bounds`` (``gt=0``, ``le=..``): each
-    item's problem is reported at its index, ``camera_body.size_mm[2]: must be > 0, got -1``."""
-    item = Annotated[float, BeforeValidator(_number), Field(**bounds)]
-    length_check = get_args(Vector(n))[1]                          # Vector's own: a list of n
-    return Annotated[tuple[(item,) * n], length_check]             # type: ignore[misc]
-
-
 def field_name(doc: Any, loc: tuple[Any, ...], prefix: str = "") -> str:
     """The dotted field of ``loc`` in ``doc`` as validate() writes it (list items labelled with
     their ``name``): for a rule checked after validation, e.g. against a mesh."""
@@ -341,5 +333,5 @@ def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
     return out
 
 
-__all__ = ["Bool", "BoundedVector", "Choice", "ConfigModel", "Integer", "Maybe", "Number", "Problems", "Text", "Vector",
+__all__ = ["Bool", "Choice", "ConfigModel", "Integer", "Maybe", "Number", "Problems", "Text", "Vector",
            "errors_of", "field_name", "problem", "typos_first", "validate"]

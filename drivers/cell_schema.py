@@ -17,7 +17,7 @@ from pydantic_core import PydanticCustomError
 
 from common.lens_table import LensTable
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
-from common.schema import Bool, BoundedVector, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
+from common.schema import Bool, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
 
 from .cell_records import (BIT_SIGNALS, BIT_TABLES, OPTIONAL_STATION_SIGNALS, PLC_OWNED_SIGNALS, SIGNAL_PURPOSE,
                            STATION_OWNED_SIGNALS, WRITABLE_TABLES, CameraBackend, LensBackend, PlcBackend,
@@ -85,7 +85,7 @@ class PoseToleranceModel(ConfigModel):
 
 
 class CameraBodyModel(ConfigModel):
-    size_mm: BoundedVector(3, gt=0)             # type: ignore[valid-type]
+    size_mm: Vector(3, gt=0)             # type: ignore[valid-type]
     clearance_mm: Number = Field(default=10.0, ge=0, le=1000)
 
 
@@ -179,7 +179,7 @@ class LensModel(ConfigModel):
 
 # --------------------------------------------------------------------------- camera
 class IntrinsicsModel(ConfigModel):
-    pixel_pitch_mm: BoundedVector(2, gt=0)      # type: ignore[valid-type]
+    pixel_pitch_mm: Vector(2, gt=0)      # type: ignore[valid-type]
     width_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
     height_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
     focal_length_mm: Number = Field(gt=0)

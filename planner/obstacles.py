@@ -46,7 +46,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from pydantic import Field, model_validator
 
 from common.errors import ConfigError
-from common.schema import (BoundedVector, ConfigModel, Maybe, Number, Problems, Text, Vector, field_name, typos_first,
+from common.schema import (ConfigModel, Maybe, Number, Problems, Text, Vector, field_name, typos_first,
                            validate)
 
 
@@ -106,7 +106,7 @@ class Keyframe(ConfigModel):
 class ObstacleSpec(ConfigModel):
     """One item of the ``obstacles:`` list (the format above)."""
     name: Text
-    box: Maybe[BoundedVector(3, gt=0)] = None   # type: ignore[valid-type]  # size (mm), centred on the origin
+    box: Maybe[Vector(3, gt=0)] = None   # type: ignore[valid-type]  # size (mm), centred on the origin
     mesh: Maybe[Text] = None                    # a mesh file, relative to the config file
     trajectory: list[Keyframe] = Field(min_length=1)
 

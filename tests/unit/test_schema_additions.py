@@ -1,11 +1,11 @@
-"""common/schema.py's added types and helpers (Bool, Text, Maybe, BoundedVector, field_name,
+"""common/schema.py's added types and helpers (Bool, Text, Maybe, field_name,
 typos_first): what the cell and structured-light schemas rely on."""
 from __future__ import annotations
 
 from pydantic import Field
 
 from common.errors import ConfigError
-from common.schema import (Bool, BoundedVector, ConfigModel, Maybe, Number, Text, field_name, typos_first,
+from common.schema import (Bool, ConfigModel, Maybe, Number, Text, Vector, field_name, typos_first,
                            validate)
 
 
@@ -13,7 +13,7 @@ class Section(ConfigModel):
     flag: Bool = True
     label: Maybe[Text] = None
     limit: Maybe[Number] = Field(default=None, gt=0, le=5)
-    size_mm: BoundedVector(3, gt=0) = (1.0, 1.0, 1.0)     # type: ignore[valid-type]
+    size_mm: Vector(3, gt=0) = (1.0, 1.0, 1.0)     # type: ignore[valid-type]
 
 
 class Doc(ConfigModel):
