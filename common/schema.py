@@ -34,7 +34,7 @@ import re
 import types
 from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError
 from pydantic_core import PydanticCustomError
 
 from common.errors import ConfigError, did_you_mean, unknown_key_reason
@@ -282,4 +282,56 @@ def _unwrap(tp: Any) -> Any:
             return tp
 
 
-__all__ = ["Choice", "ConfigModel", "Integer", "Number", "Problems", "Vector", "errors_of", "problem", "validate"]
+# ---- added for the cell and structured-light configs ------------------------------------------
+
+Bool = Annotated[bool, Strict()]
+"""true or false only (pydantic's lax mode would take 1, "yes", "on")."""
+
+Text = Annotated[str, Field(min_length=1)]
+"""A non-empty string (a number or a bool is refused, not turned into text)."""
+
+
+T = TypeVar("T")
+
+
+def _present(v: Any) -> Any:
+    if v is None:
+        raise PydanticCustomError("viper_null", "missing (the key has no value)")
+    return v
+
+
+Maybe = Annotated[T | None, BeforeValidator(_present)]
+"""An optional key: ``x: Maybe[Number] = Field(default=None, gt=0)`` is None when the key is
+absent, while a key written with no value is refused (``missing (the key has no value)``),
+as for every other key."""
+
+
+def field_name(doc: Any, loc: tuple[Any, ...], prefix: str = "") -> str:
+    """The dotted field of ``loc`` in ``doc`` as validate() writes it (list items labelled with
+    their ``name``): for a rule checked after validation, e.g. against a mesh."""
+    return _dotted(prefix, doc, tuple(loc))
+
+
+def typos_first(errors: list[ConfigError]) -> list[ConfigError]:
+    """``errors`` with each unknown key moved ahead of the other problems of its own section
+    (and of the sections inside it): a misspelt key shows first, ``robot.backedn: unknown key
+    (did you mean 'backend'?)``, its consequence ``robot.backend: missing`` after it, so a
+    loader that raises the first problem shows the typo. Otherwise the order is kept."""
+    def parent(e: ConfigError) -> str:
+        return e.field.rpartition(".")[0]
+
+    def inside(e: ConfigError, section: str) -> bool:
+        return not section or parent(e) == section or e.field.startswith(section + ".")
+
+    out: list[ConfigError] = []
+    for e in errors:
+        at = len(out)
+        if e.reason.startswith("unknown key"):
+            at = next((i for i, o in enumerate(out) if inside(o, parent(e))
+                       and not o.reason.startswith("unknown key")), at)
+        out.insert(at, e)
+    return out
+
+
+__all__ = ["Bool", "Choice", "ConfigModel", "Integer", "Maybe", "Number", "Problems", "Text", "Vector",
+           "errors_of", "field_name", "problem", "typos_first", "validate"]
