@@ -293,7 +293,7 @@ def cmd_check(args) -> int:
         for e in errors:
             print(f"viper: {e}", file=sys.stderr)
         print(f"{len(errors)} problem(s) found", file=sys.stderr)
-        return EXIT_FAIL
+        return EXIT_USAGE                           # bad input, as every command (README: exit codes)
     assert recipe is not None                   # check_recipe returns one when it found no problem
     from controller.cli.plan import warn_mesh
     warn_mesh(recipe, args.recipe)

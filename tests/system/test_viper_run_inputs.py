@@ -102,7 +102,7 @@ def test_threshold_range_is_checked_once_at_the_recipe(tmp_path, capsys):
     doc["requirements"]["probability_threshold"] = 0.4
     recipe.write_text(yaml.safe_dump(doc))
     field = f"viper: {recipe}: requirements.probability_threshold: must be > 0.5"
-    assert main(["check", str(recipe)]) == 1
+    assert main(["check", str(recipe)]) == 2
     assert field in capsys.readouterr().err
     # viper run stops at the recipe, before planning
     assert main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(tmp_path / "r.db")]) == 2
@@ -136,7 +136,7 @@ def test_viper_check_makes_the_checks_viper_run_makes(tmp_path, planned, capsys)
     doc["plan_digest"] = content_digest(doc)
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(doc, sort_keys=False))
-    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 1
+    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 2
     assert f"viper: {bad}: settings[0].focus_counts: 99999 outside the lens" in capsys.readouterr().err
 
 
@@ -151,7 +151,7 @@ def test_viper_check_lists_every_bad_setting_of_a_plan(tmp_path, planned, capsys
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(doc, sort_keys=False))
     capsys.readouterr()
-    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 1
+    assert main(["check", str(recipe), "--cell", str(SIM), "--plan", str(bad)]) == 2
     err = capsys.readouterr().err
     n = len(doc["settings"]) - 1
     assert f"viper: {bad}: settings[0].focus_counts: " in err and f"viper: {bad}: settings[{n}].aperture_step: " in err

@@ -295,7 +295,7 @@ def test_every_section_problem_is_listed_in_one_pass(raw, tmp_path, capsys):
     p = tmp_path / "cell.yaml"
     p.write_text(yaml.safe_dump(d))
     recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
-    assert main(["check", recipe, "--cell", str(p)]) == 1
+    assert main(["check", recipe, "--cell", str(p)]) == 2
     err = capsys.readouterr().err
     assert "5 problem(s) found" in err and f"viper: {p}: camera.gain_db: " in err
 
@@ -306,7 +306,7 @@ def test_viper_check_refuses_an_unreachable_home_pose(raw, tmp_path, capsys):
     p = tmp_path / "cell.yaml"
     p.write_text(yaml.safe_dump(mutate(raw, "home_pose", [3000.0, 0.0, 480.0, 0.0, 3.14159, 0.0])))
     recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
-    assert main(["check", recipe, "--cell", str(p)]) == 1
+    assert main(["check", recipe, "--cell", str(p)]) == 2
     assert f"viper: {p}: home_pose: " in capsys.readouterr().err
 
 

@@ -49,7 +49,7 @@ def test_check_lists_problems(tmp_path, capsys):
     bad = tmp_path / "config" / "bad.yaml"
     bad.parent.mkdir()
     bad.write_text("name: x\nrequirements: {basis: relative, accuracy: 1.5, probability_threshold: 0.95}\n")
-    assert main(["check", str(bad)]) == 1
+    assert main(["check", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "requirements.accuracy" in err and "camera" in err
     assert main(["check", RECIPE]) == 0

@@ -244,7 +244,7 @@ def test_viper_check_checks_the_cells_obstacles(tmp_path, capsys):
     cell = tmp_path / "cell.yaml"
     cell.write_text(yaml.safe_dump(raw))
     recipe = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
-    assert main(["check", recipe, "--cell", str(cell)]) == 1
+    assert main(["check", recipe, "--cell", str(cell)]) == 2
     err = capsys.readouterr().err
     assert f"viper: {cell}: obstacles[0] (bar).speeed: unknown key" in err
     assert f"viper: {cell}: obstacles[0] (bar).box[1]: must be > 0, got -1" in err and "2 problem(s) found" in err

@@ -130,7 +130,7 @@ def test_viper_check_checks_the_structured_light_section(tmp_path, capsys):
     data["structured_light"]["sensor"]["standof_mm"] = 400
     p = tmp_path / "config" / "recipes" / "r.yaml"
     p.write_text(yaml.safe_dump(data))
-    assert main(["check", str(p)]) == 1
+    assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
     assert f"viper: {p}: structured_light.sensor.standof_mm: unknown key (did you mean 'standoff_mm'?)" in err
 
@@ -181,7 +181,7 @@ def test_every_problem_of_the_section_in_one_pass(tmp_path, capsys):
     p = tmp_path / "config" / "recipes" / "r.yaml"
     p.write_text(yaml.safe_dump(data))
     capsys.readouterr()
-    assert main(["check", str(p)]) == 1
+    assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
     assert "structured_light.existing.elevation_deg: must be <= 90" in err and "standof_mm: unknown key" in err
     assert "5 problem(s) found" in err
