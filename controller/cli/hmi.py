@@ -56,6 +56,10 @@ def run(args) -> int:
     from controller.hmi.audit import AuditLog
     from controller.hmi.users import Users, first_start
 
+    if "://" in args.db:                 # a URL: the page's part list reads SQLite files only
+        print(f"viper: --db {args.db.split('://')[0]}://...: viper hmi takes a SQLite results file "
+              f"(a PostgreSQL store is for viper run/report; the HMI does not read it yet)", file=sys.stderr)
+        return 2
     db_dir = Path(args.db).parent
     users = Users(args.users or db_dir / "hmi_users.json")
     if args.add_user:
