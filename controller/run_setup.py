@@ -1,6 +1,7 @@
 """What every front end of a run builds the same way: ``viper run`` (controller/cli/run.py) and
 the operator's station ``viper hmi`` (controller/hmi/).
 
+- :func:`check_run_sensor`: before planning, the recipe's sensor is the cell's;
 - :func:`gate_plan`: the checks before motion (another cell geometry, then
   controller/plan_checks.py:check_plan: the recipe's authority, every set-point in the cell);
 - :func:`build_run_cell`: the cell's devices (drivers/factory.py), on a sim camera the simulated
@@ -15,6 +16,24 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+
+def check_run_sensor(recipe, cell_cfg) -> None:
+    """Before planning: a recipe whose plan cannot run on the cell's sensor is refused with the
+    reason. The cell gauges with one camera (the camera planner's plans); a recipe with a
+    ``structured_light:`` section is a laser-line setup (``viper setup --sensor structured-light``,
+    seed 003), not a run recipe; a real camera must be the recipe's sensor
+    (controller/plan_checks.py:check_camera; the sim camera renders the recipe's)."""
+    from controller.plan_checks import check_camera
+    from drivers.errors import ConfigError
+
+    if "structured_light" in (recipe.extra or {}):
+        raise ConfigError(recipe.source, "structured_light",
+                          f"a structured-light recipe (a laser-line sensor: `viper setup {recipe.source} "
+                          f"--sensor structured-light`); cell {cell_cfg.name} ({cell_cfg.file}) measures with a "
+                          f"{cell_cfg.camera.backend} camera, and a run needs a camera recipe (no "
+                          f"structured_light section). Nothing was planned or moved")
+    check_camera(recipe, cell_cfg)
+
 
 def check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
     """A plan's flange poses hold only for the hand-eye and fixture it was planned with:

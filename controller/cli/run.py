@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path
-from controller.run_setup import (build_run_cell, check_plan_cell, gate_plan, latch_text, new_run_id, part_spread,
-                                  wire_sim_cell)
+from controller.run_setup import (build_run_cell, check_plan_cell, check_run_sensor, gate_plan, latch_text,
+                                  new_run_id, part_spread, wire_sim_cell)
 from planner.optimize.result import OPTIMIZERS
 
 # the names this module had before they moved to controller/run_setup.py (shared with `viper hmi`)
@@ -76,12 +76,22 @@ def _plan_now(args, recipe):
         missing = ", ".join(u.name for u in planned.unmeasured) or "?"
         raise ValueError(f"the plan is incomplete: no setting measures {missing} at the threshold; "
                          f"run `viper plan` for the report. Nothing was moved.")
-    out = _local_dir(args.db) / "plan.yaml"
+    out = plan_file_name(_local_dir(args.db), recipe.name, planned.to_dict()["plan_digest"])
     out.parent.mkdir(parents=True, exist_ok=True)
-    planned.dump(out)
-    print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}",
-          file=sys.stderr, flush=True)
+    kept = out.is_file()            # the same name is the same content: nothing is overwritten
+    if not kept:
+        planned.dump(out)
+    print(f"planned {len(planned.settings)} settings in {time.perf_counter() - t0:.1f} s -> {out}"
+          + (" (the same plan as the file already there)" if kept else ""), file=sys.stderr, flush=True)
     return Plan.from_planned(planned, source=str(out)), str(out)
+
+
+def plan_file_name(folder: Path, recipe_name: str, plan_digest: str) -> Path:
+    """The plan file planned now, beside the store: named by its recipe and content
+    (``plan-<recipe>-<first 12 hex of the plan's digest>.yaml``), so a run never rewrites
+    another run's plan file; the same plan gets the same name."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in recipe_name) or "recipe"
+    return folder / f"plan-{safe}-{plan_digest[:12]}.yaml"
 
 
 def _say(*parts, file=None) -> None:
@@ -145,7 +155,18 @@ class LiveLines:
             from controller.sequencer.outcome import PartOutcome
 
             self.parts += 1
-            self.say(f"[{self.parts:>3}/{self.n_parts}] {PartOutcome.from_stop(doc).line()}{self._truth(doc)}")
+            self.say(f"[{self.parts:>3}/{self.n_parts}] {PartOutcome.from_stop(doc).line()}{self._truth(doc)}"
+                     f"{self.reason_text(doc)}")
+
+    @staticmethod
+    def reason_text(doc: dict) -> str:
+        """Why a part was rejected, on its live line: the part's reason (every entity that was
+        not accepted and why: the measurement's failure reason, the schedule missed, the length
+        out of tolerance), which the store records too; nothing for a pass."""
+        reason = (doc.get("reason") or "").strip()
+        if doc.get("verdict") == "pass" or not reason:
+            return ""
+        return f"  reason: {reason}"
 
     @staticmethod
     def look_line(m: dict) -> str:
@@ -199,14 +220,13 @@ def run(args) -> int:
 
 def _run(args, signals) -> int:
     """Everything `viper run` checks before anything moves, then the run (:func:`_run_cell`)."""
-    from controller.plan_checks import check_camera
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
 
     recipe = load_recipe(args.recipe)
     cell_cfg = load_cell_config(_cell_path(args))
-    check_camera(recipe, cell_cfg)
+    check_run_sensor(recipe, cell_cfg)  # before planning: the cell's sensor can run the recipe's plan
     plan, plan_src = None, ""
     if args.plan:                       # checked before the store is touched
         plan, plan_src = _gate(Plan.load(args.plan), args.plan, recipe, cell_cfg)

@@ -50,7 +50,11 @@ def test_viper_run_records_every_part_and_tells_the_plc_what_it_stored(tmp_path,
         for m in finals:
             if not m["ok"]:                       # a failed measurement is never an accept
                 assert m["final_decision"] != "accept"
-    assert (tmp_path / "out" / "plan.yaml").is_file()
+    written = sorted((tmp_path / "out").glob("plan-*.yaml"))     # named by recipe and content, never plan.yaml
+    assert len(written) == 1 and not (tmp_path / "out" / "plan.yaml").exists()
+    digest = yaml.safe_load(written[0].read_text())["plan_digest"]
+    assert written[0].name == f"plan-{yaml.safe_load(recipe.read_text())['name']}-{digest[:12]}.yaml"
+    assert {r[0] for r in con.execute("SELECT plan_digest FROM parts")} == {digest}
 
 
 def test_viper_run_refuses_a_plan_from_another_recipe(tmp_path, capsys):

@@ -195,7 +195,8 @@ def _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe):
     db = tmp_path / "out" / "r.db"
     code = main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(db)])
     out, err = capsys.readouterr()
-    path = str(db.with_name("plan.yaml"))
+    names = [p for p in written if Path(p).name.startswith("plan-")]
+    path = names[0] if names else str(db.with_name("plan.yaml"))
     return code, out, err, written.get(path), path
 
 
@@ -227,3 +228,55 @@ def test_the_gate_checks_the_plan_in_memory_before_motion(tmp_path, monkeypatch,
     field = field.format(e0=bad.entities[0].name)
     assert code == 2 and f"viper: {path}: {field}: " in err and words in err, err
     assert "running" not in out and "Traceback" not in err
+
+
+def test_viper_run_never_overwrites_the_plan_file_it_writes_beside_the_store(tmp_path, monkeypatch, planned_now,
+                                                                            capsys):
+    """Two runs planning two different plans into one folder leave two files, named by the
+    recipe and the plan's content, and each run says on stderr where it wrote its plan."""
+    recipe, planned_plan = planned_now
+    other = copy.deepcopy(planned_plan)
+    other.entities[0] = dataclasses.replace(other.entities[0], tolerance_mm=25.0)   # another plan (refused later)
+    _, _, err1, text1, path1 = _run_planning_now(tmp_path, monkeypatch, capsys, planned_plan, recipe)
+    _, _, err2, text2, path2 = _run_planning_now(tmp_path, monkeypatch, capsys, other, recipe)
+    assert path1 != path2 and Path(path1).is_file() and Path(path2).is_file()
+    assert Path(path1).parent == Path(path2).parent and not (Path(path1).parent / "plan.yaml").exists()
+    for path, err, plan in ((path1, err1, planned_plan), (path2, err2, other)):
+        assert Path(path).name == f"plan-{plan.recipe_name}-{plan.to_dict()['plan_digest'][:12]}.yaml"
+        assert f"-> {path}" in err
+
+
+def _no_planning(monkeypatch):
+    from planner import coverage
+
+    def plan_recipe(*a, **k):
+        raise AssertionError("viper run planned for a recipe its cell cannot run")
+    monkeypatch.setattr(coverage, "plan_recipe", plan_recipe)
+
+
+def test_a_structured_light_recipe_is_refused_before_planning(tmp_path, monkeypatch, capsys):
+    """config/recipes/shiny_part.yaml is a laser-line (structured-light) example: `viper run`
+    refuses it with the reason before planning, opening the store or moving anything."""
+    _no_planning(monkeypatch)
+    recipe = ROOT / "config" / "recipes" / "shiny_part.yaml"
+    db = tmp_path / "r.db"
+    code = main(["run", str(recipe), "--cell", str(SIM), "--parts", "1", "--db", str(db)])
+    out, err = capsys.readouterr()
+    assert code == 2 and f"viper: {recipe.resolve()}: structured_light: a structured-light recipe" in err, err
+    assert "--sensor structured-light" in err and "planning" not in err and "Traceback" not in err
+    assert "running" not in out and not db.exists()
+
+
+def test_a_recipe_for_another_camera_is_refused_before_planning(tmp_path, monkeypatch, capsys):
+    """A real camera that is not the recipe's sensor: refused naming the cell's field, before planning."""
+    _no_planning(monkeypatch)
+    recipe = small_recipe(tmp_path)
+    doc = yaml.safe_load(SIM.read_text())
+    doc["camera"].update(backend="opencv", source=0)           # a real camera: 512 x 480 px, not the recipe's
+    cell = tmp_path / "real.yaml"
+    cell.write_text(yaml.safe_dump(doc))
+    db = tmp_path / "r.db"
+    code = main(["run", str(recipe), "--cell", str(cell), "--parts", "1", "--db", str(db)])
+    err = capsys.readouterr().err
+    assert code == 2 and f"viper: {cell}: camera.intrinsics.width_px: " in err and "another camera" in err, err
+    assert "planning" not in err and not db.exists()

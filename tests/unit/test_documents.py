@@ -213,10 +213,32 @@ def test_viper_runs_live_lines_come_from_the_stream_as_documents_arrive(rng):
     docs.subscribe(lambda d: looks_before_stop.append(len(lines)) if d["type"] == "stop" else None)
     cell, s = run(rng, docs=docs, n=3)
     part_lines = [ln for ln in lines if ln.startswith("[")]
-    assert part_lines == [f"[{k:>3}/3] {o.line()}" for k, o in enumerate(s.outcomes, 1)]
+    assert part_lines == [f"[{k:>3}/3] {o.line()}" + (f"  reason: {o.reason}" if o.verdict != "pass" else "")
+                          for k, o in enumerate(s.outcomes, 1)]
     look_lines = [ln for ln in lines if not ln.startswith("[")]
     assert len(look_lines) == len(rec.of("event"))
     assert look_lines[0].split()[:5] == ["width", "setting", "0", "look", "1:"] and " mm  P=" in look_lines[0]
     # each part's line is printed when its stop arrives, after its looks, before the next part's
     first_stop = looks_before_stop[0]
     assert lines[first_stop - 1].startswith("[  1/3]") and not lines[first_stop - 2].startswith("[")
+
+
+def test_viper_runs_live_line_says_why_a_part_was_rejected():
+    """A rejected part's live line carries its reason (the measurement's failure reason), not
+    just ``(reject: failed)``; a pass carries none."""
+    from controller.cli.run import LiveLines
+    from controller.sequencer.outcome import EntityResult, PartOutcome
+    from controller.sequencer.result_codes import ResultCode
+
+    why = "floor_front: measurement failed (no adjacent edge found for a corner; not re-measured at the view it failed at)"
+    failed = PartOutcome(7, "1001", "reject", ResultCode.REJECT_MEASUREMENT_FAILED, why,
+                         {"floor_front": EntityResult("floor_front", "reject", float("nan"), float("nan"), 1,
+                                                      "failed")}, 1.5, 2, True)
+    good = PartOutcome(8, "1002", "pass", ResultCode.OK, "",
+                       {"floor_front": EntityResult("floor_front", "accept", 0.999, 60.01, 1)}, 1.2, 2, True)
+    lines: list[str] = []
+    live = LiveLines(2, say=lines.append)
+    for o in (failed, good):
+        live({"type": "stop", **o.document_fields()})
+    assert "(reject: failed)" in lines[0] and lines[0].endswith("  reason: " + why)
+    assert "\n" not in lines[0] and "reason" not in lines[1]
