@@ -384,6 +384,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
     try:
+        from controller.cli.progress import compile_notice
+
+        compile_notice(getattr(args, "command", None) or "")
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"viper: {exc}", file=sys.stderr)

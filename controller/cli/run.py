@@ -68,10 +68,17 @@ def _plan_now(args, recipe):
 
     kin, tables = load_cell(_cell_path(args))
     warn_mesh(recipe, getattr(args, "recipe", None) or recipe.source)
+    from controller.cli.progress import PlanningBar
+
     print(f"planning {recipe.name} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     optimizer = getattr(args, "optimizer", None) or recipe.planner.optimizer
-    planned = plan_recipe(recipe, cell=kin, optimizer=optimizer, seed=args.seed, lens_tables=tables)
+    bar = PlanningBar(desc=f"planning {recipe.name}")
+    try:
+        planned = plan_recipe(recipe, cell=kin, optimizer=optimizer, seed=args.seed, lens_tables=tables,
+                              progress=bar)
+    finally:
+        bar.close()
     if not planned.complete:
         missing = ", ".join(u.name for u in planned.unmeasured) or "?"
         raise ValueError(f"the plan is incomplete: no setting measures {missing} at the threshold; "
@@ -143,20 +150,25 @@ class LiveLines:
     the simulated truth on the simulated cell), and with ``looks`` a line per look from
     each ``event`` as it arrives."""
 
-    def __init__(self, n_parts: int, supply=None, *, looks: bool = False, say=None):
+    def __init__(self, n_parts: int, supply=None, *, looks: bool = False, say=None, clock=None):
+        from controller.cli.progress import Eta
+
         self.n_parts, self.supply, self.looks = n_parts, supply, looks
         self.say = say or _say
         self.parts = 0
+        self.eta = Eta(n_parts, clock) if clock is not None else Eta(n_parts)
 
     def __call__(self, doc: dict) -> None:
-        if doc["type"] == "event" and self.looks:
+        if doc["type"] == "start":
+            self.eta.start()            # the pace counts from the first part's start
+        elif doc["type"] == "event" and self.looks:
             self.say(self.look_line(doc["data"]))
         elif doc["type"] == "stop":
             from controller.sequencer.outcome import PartOutcome
 
             self.parts += 1
             self.say(f"[{self.parts:>3}/{self.n_parts}] {PartOutcome.from_stop(doc).line()}{self._truth(doc)}"
-                     f"{self.reason_text(doc)}")
+                     f"  ({self.eta.step()}){self.reason_text(doc)}")
 
     @staticmethod
     def reason_text(doc: dict) -> str:

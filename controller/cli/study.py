@@ -152,6 +152,7 @@ def _measure(args, ctx):
     """The looks of the study on the cell -> ({(setting, entity): Cell}, failed looks), or
     (None, n) when the study stopped (said on stderr; the plan is not changed)."""
     from controller.cli import run as run_cmd
+    from controller.cli.progress import Eta
     from controller.measure import study as st
     from controller.measure.engine import make_measure
     from controller.sequencer.cycle import CycleConfig
@@ -185,14 +186,17 @@ def _measure(args, ctx):
             c = cells.setdefault((setting.index, name), st.Cell(setting.index, name))
             c.add(look, length - truth[name])
 
+    eta = Eta(args.repeats)
+
     def on_repeat(r):
-        print(f"study: repeat {r + 1}/{args.repeats} done", file=sys.stderr, flush=True)
+        print(f"study: repeat {r + 1}/{args.repeats} done ({eta.step()})", file=sys.stderr, flush=True)
 
     print(f"study ({ctx.kind}) of {ctx.plan_path} on {cell_cfg.name}: {args.repeats} repeats x "
           f"{len(plan.settings)} settings x 3 looks", file=sys.stderr, flush=True)
     engine = RunEngine(cell, measure=measure)
     try:
         engine.to_execute()
+        eta.start()
         engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=ctx.virtual, on_look=on_look,
                          on_repeat=on_repeat, clock=engine.clock))
         engine.complete_execute("gauge study done")

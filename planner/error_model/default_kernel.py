@@ -444,3 +444,16 @@ def batch_probability(Ca, Cb, L, dL, ok, sigK, w1, w2, sensor, rules):
             continue
         P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], sigK[m], w1[m], w2[m], sensor, rules)
     return P, Pin
+
+
+def compiled_cache_cold() -> bool:
+    """Whether the first call of :func:`batch_probability` will compile it (about 20 s): no
+    compiled version in numba's on-disk cache for this source (after an install, an edit, or
+    with an empty ``NUMBA_CACHE_DIR``). A query only (the front end says so to the user);
+    False when the cache cannot be inspected or the kernel is already compiled in this process."""
+    if batch_probability.overloads:
+        return False
+    try:
+        return not batch_probability._cache._cache_file._load_index()  # type: ignore[attr-defined]
+    except Exception:               # numba's cache layout changed: say nothing rather than something wrong
+        return False

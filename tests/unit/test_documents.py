@@ -213,8 +213,11 @@ def test_viper_runs_live_lines_come_from_the_stream_as_documents_arrive(rng):
     docs.subscribe(lambda d: looks_before_stop.append(len(lines)) if d["type"] == "stop" else None)
     cell, s = run(rng, docs=docs, n=3)
     part_lines = [ln for ln in lines if ln.startswith("[")]
-    assert part_lines == [f"[{k:>3}/3] {o.line()}" + (f"  reason: {o.reason}" if o.verdict != "pass" else "")
-                          for k, o in enumerate(s.outcomes, 1)]
+    assert [ln.split("  (")[0] for ln in part_lines] == [f"[{k:>3}/3] {o.line()}".split("  (")[0]
+                                                         for k, o in enumerate(s.outcomes, 1)]
+    for k, (ln, o) in enumerate(zip(part_lines, s.outcomes), 1):
+        assert f"{o.line()}  ({k}/3, " in ln and (f"  reason: {o.reason}" in ln) == (o.verdict != "pass")
+        assert ("left)" in ln) == (k < 3)              # the time left, until the last part
     look_lines = [ln for ln in lines if not ln.startswith("[")]
     assert len(look_lines) == len(rec.of("event"))
     assert look_lines[0].split()[:5] == ["width", "setting", "0", "look", "1:"] and " mm  P=" in look_lines[0]
@@ -237,8 +240,11 @@ def test_viper_runs_live_line_says_why_a_part_was_rejected():
     good = PartOutcome(8, "1002", "pass", ResultCode.OK, "",
                        {"floor_front": EntityResult("floor_front", "accept", 0.999, 60.01, 1)}, 1.2, 2, True)
     lines: list[str] = []
-    live = LiveLines(2, say=lines.append)
+    t = iter([100.0, 130.0, 150.0])
+    live = LiveLines(2, say=lines.append, clock=lambda: next(t))
+    live({"type": "start"})
     for o in (failed, good):
         live({"type": "stop", **o.document_fields()})
     assert "(reject: failed)" in lines[0] and lines[0].endswith("  reason: " + why)
+    assert "(1/2, 0:30 elapsed, ~0:30 left)" in lines[0] and lines[1].endswith("(2/2, 0:50 elapsed)")
     assert "\n" not in lines[0] and "reason" not in lines[1]
