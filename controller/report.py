@@ -47,26 +47,54 @@ def _sd(x: np.ndarray) -> float:
     return float(np.std(x, ddof=1)) if x.size >= 2 else math.nan
 
 
+# The fewest values a capability figure stands on: Cp/Cpk, AIAG SPC manual (2nd ed., ch. III:
+# 25 or more subgroups, about 100 readings); Cg/Cgk, VDA 5 (2011) sec. 5 / Bosch booklet 10
+# type-1 study (at least 25 measurements of the master, 50 preferred). Below it the figure is
+# printed with a warning: its confidence interval is too wide to certify anything.
+MIN_N_CAPABILITY = 25
+MIN_N_GAUGE = 25
+
+
+def small_sample_warning(n: int, kind: str) -> str:
+    """'' when ``n`` values are enough for a ``kind`` figure ('Cp/Cpk' or 'Cg/Cgk'), else why not."""
+    need, source = ((MIN_N_GAUGE, "VDA 5 / Bosch booklet 10: >= 25 measurements") if kind == "Cg/Cgk"
+                    else (MIN_N_CAPABILITY, "AIAG SPC: >= 25 subgroups"))
+    if n >= need:
+        return ""
+    return f"n {n} < {need}: {kind} from too few values to certify anything ({source})"
+
+
+def iso_time(t: float | None) -> str | None:
+    """An epoch time as local ISO 8601 with its offset (2026-12-24T18:02:11+00:00)."""
+    if t is None or not math.isfinite(float(t)):
+        return None
+    from datetime import datetime
+
+    return datetime.fromtimestamp(float(t)).astimezone().isoformat(timespec="seconds")
+
+
 def gauge_type1(values, tolerance_mm: float, reference_mm: float) -> dict:
     """Cg/Cgk of a type-1 study (VDA 5 / Bosch booklet 10 form, 20 % of T)."""
     x = np.asarray(values, dtype=float)
     s = _sd(x)
     t_width = 2 * tolerance_mm
     mean = float(np.mean(x)) if x.size else math.nan
+    warning = small_sample_warning(int(x.size), "Cg/Cgk")
     if not (s > 0):
-        return dict(n=int(x.size), mean=mean, sd=s, cg=math.nan, cgk=math.nan)
+        return dict(n=int(x.size), mean=mean, sd=s, cg=math.nan, cgk=math.nan, warning=warning)
     return dict(n=int(x.size), mean=mean, sd=s, cg=0.2 * t_width / (6 * s),
-                cgk=(0.1 * t_width - abs(mean - reference_mm)) / (3 * s))
+                cgk=(0.1 * t_width - abs(mean - reference_mm)) / (3 * s), warning=warning)
 
 
 def process_capability(values, lsl: float, usl: float) -> dict:
     x = np.asarray(values, dtype=float)
     s = _sd(x)
     mean = float(np.mean(x)) if x.size else math.nan
+    warning = small_sample_warning(int(x.size), "Cp/Cpk")
     if not (s > 0):
-        return dict(n=int(x.size), mean=mean, sd=s, cp=math.nan, cpk=math.nan)
+        return dict(n=int(x.size), mean=mean, sd=s, cp=math.nan, cpk=math.nan, warning=warning)
     return dict(n=int(x.size), mean=mean, sd=s, cp=(usl - lsl) / (6 * s),
-                cpk=min(usl - mean, mean - lsl) / (3 * s))
+                cpk=min(usl - mean, mean - lsl) / (3 * s), warning=warning)
 
 
 def scatter_vs_planned(values, planned_sd: float, alpha: float, two_sided: bool = True) -> dict:
@@ -94,12 +122,17 @@ class Report:
 
 def build_report(store: ResultsStore, since: float | None = None, *, type1_min: int = 10,
                  references: dict[str, float] | None = None, alpha: float = 0.01,
-                 max_remeasure: int = 2, cell: str | None = None) -> Report:
-    """``cell``: that cell's parts only (default: every cell of the store). A type-1 group is
-    one part id of one cell (two cells' part ids are not the same part)."""
+                 max_remeasure: int = 2, cell: str | None = None, run_id: str | None = None) -> Report:
+    """``cell``: that cell's parts only (default: every cell of the store); ``run_id``: that
+    run's parts only. A type-1 group is one part id of one cell (two cells' part ids are not
+    the same part)."""
     references = references or {}
     parts = store.parts(since, cell=cell)
     ms = store.measurements(since, cell=cell)
+    if run_id is not None:
+        parts = [p for p in parts if p.get("run_id") == run_id]
+        in_run = {p["id"] for p in parts}
+        ms = [m for m in ms if m["part_row"] in in_run]
     n = len(parts)
     n_pass = sum(1 for p in parts if p["verdict"] == "pass")
     by_code: dict[str, int] = {}
@@ -127,9 +160,10 @@ def build_report(store: ResultsStore, since: float | None = None, *, type1_min: 
         entities[name] = _entity_figures(rows, type1_of, references.get(name), alpha, max_remeasure)
         entities[name]["remeasure_modes"] = modes.get(name, {})
     summary = dict(n_parts=n, n_pass=n_pass, yield_=(n_pass / n if n else math.nan),
-                   by_result_code=by_code, since=since, cell=cell, by_cell=by_cell,
-                   first_start=parts[0]["started_at"] if parts else None,
-                   last_start=parts[-1]["started_at"] if parts else None,
+                   by_result_code=by_code, since=iso_time(since), cell=cell, run_id=run_id, by_cell=by_cell,
+                   runs=sorted({str(p.get("run_id")) for p in parts}),
+                   first_start=iso_time(parts[0]["started_at"]) if parts else None,
+                   last_start=iso_time(parts[-1]["started_at"]) if parts else None,
                    type1_min=type1_min, alpha=alpha, max_remeasure_assumed=max_remeasure,
                    entities=entities)
     return Report(summary, parts, ms, finals)
@@ -235,9 +269,11 @@ def _json_clean(o):
 
 
 def write_report(rep: Report, out_dir: str | Path) -> list[Path]:
-    """summary.json, parts.csv, measurements.csv and PNG plots; returns the paths."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """summary.json, parts.csv, measurements.csv (times in ISO 8601), the PNG plots
+    (controller/report_figures.py) and the one document to hand over, report.html (the
+    figures embedded) and report.pdf (controller/report_doc.py); returns the paths."""
+    from controller.report_doc import write_html, write_pdf
+    from controller.report_figures import figures, save_png
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -253,52 +289,20 @@ def write_report(rep: Report, out_dir: str | Path) -> list[Path]:
                 w = csv.DictWriter(fh, fieldnames=keys)
                 w.writeheader()
                 for r in rows:
-                    w.writerow({k: json.dumps(v) if isinstance(v, dict) else v for k, v in r.items()})
+                    w.writerow({k: _csv_value(k, v) for k, v in r.items()})
         written.append(p)
-
-    def save(fig, fname):
-        FigureCanvasAgg(fig)
-        path = out / fname
-        fig.savefig(path, dpi=100)
-        written.append(path)
-
-    if rep.parts:
-        fig = Figure(figsize=(7, 3.2), layout="constrained")
-        ax = fig.add_subplot()
-        codes = rep.summary["by_result_code"]
-        ax.barh(list(codes), list(codes.values()), color=["tab:green" if c == "OK" else "tab:red" for c in codes])
-        ax.set_xlabel("parts")
-        ax.set_title(f"{rep.summary['n_parts']} parts, yield {100 * rep.summary['yield_']:.1f} %")
-        save(fig, "yield.png")
-    for name, e in rep.summary["entities"].items():
-        x = np.array([r["length_mm"] for r in rep.finals[name]])
-        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
-        fig = Figure(figsize=(7, 4), layout="constrained")
-        ax = fig.add_subplot()
-        lo = min(x.min(), e["lsl_mm"] - 0.2 * e["tolerance_mm"])
-        hi = max(x.max(), e["usl_mm"] + 0.2 * e["tolerance_mm"])
-        ax.hist(x, bins=max(10, min(60, int(math.sqrt(x.size)) * 2)), range=(lo, hi), color="tab:blue", alpha=0.8)
-        for v, style in ((e["lsl_mm"], "r--"), (e["usl_mm"], "r--"), (e["nominal_mm"], "k:")):
-            ax.axvline(v, color=style[0], linestyle=style[1:])
-        zone = (e.get("risks") or {}).get("acceptance_zone_mm")
-        if zone and all(z is not None and math.isfinite(z) for z in zone):
-            ax.axvspan(zone[0], zone[1], color="tab:green", alpha=0.1, label="acceptance zone")
-            ax.legend(loc="upper right")
-        ax.set_xlabel(f"{name} measured (mm)")
-        ax.set_ylabel("parts")
-        ax.set_title(f"{name}: n={e['n']}, mean {e['mean_mm']:.4f}, sd {e['sd_mm']:.4f} mm"
-                     + ("  DRIFT" if e["drift_flag"] else ""))
-        save(fig, f"hist_{safe}.png")
-        fig = Figure(figsize=(8, 3.5), layout="constrained")
-        ax = fig.add_subplot()
-        ax.plot(np.arange(1, x.size + 1), x, ".-", lw=0.6, ms=3)
-        for v, c in ((e["lsl_mm"], "r"), (e["usl_mm"], "r"), (e["nominal_mm"], "k")):
-            ax.axhline(v, color=c, linestyle="--" if c == "r" else ":")
-        ax.set_xlabel("part (order measured)")
-        ax.set_ylabel(f"{name} (mm)")
-        ax.set_title(f"run chart: {name}")
-        save(fig, f"run_{safe}.png")
+    for fname, _title, fig in figures(rep):
+        written.append(save_png(fig, out / fname))
+    written += [write_html(rep, out / "report.html"), write_pdf(rep, out / "report.pdf")]
     return written
+
+
+def _csv_value(key: str, v):
+    if isinstance(v, dict):
+        return json.dumps(v)
+    if key.endswith("_at") and isinstance(v, (int, float)):
+        return iso_time(v)
+    return v
 
 
 def format_summary(rep: Report) -> str:
@@ -306,19 +310,23 @@ def format_summary(rep: Report) -> str:
     if not s["n_parts"]:
         return "no parts in the selection"
     lines = [f"parts {s['n_parts']}, pass {s['n_pass']}, yield {100 * s['yield_']:.1f} %"
-             + (f" (cell {s['cell']})" if s.get("cell") else ""),
+             + (f" (cell {s['cell']})" if s.get("cell") else "") + (f" (run {s['run_id']})" if s.get("run_id") else ""),
+             f"from {s['first_start']} to {s['last_start']}",
              "by result code: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_result_code"].items()))]
     if len(s.get("by_cell", {})) > 1:
         lines.append("by cell: " + ", ".join(f"{k or '(none)'} {v}" for k, v in sorted(s["by_cell"].items())))
     for name, e in s["entities"].items():
         c = e["production"]
         lines.append(f"{name}: n {e['n']}, mean {e['mean_mm']:.4f} mm, sd {e['sd_mm']:.4f} mm, "
-                     f"Cp {c['cp']:.2f}, Cpk {c['cpk']:.2f}, planned error sd {e['planned_sd_mm']:.4f} mm"
-                     + ("  DRIFT FLAG" if e["drift_flag"] else ""))
+                     f"Cp {c['cp']:.2f}, Cpk {c['cpk']:.2f} (n {c['n']}), planned error sd "
+                     f"{e['planned_sd_mm']:.4f} mm" + ("  DRIFT FLAG" if e["drift_flag"] else ""))
+        if c.get("warning"):
+            lines.append(f"  warning: Cp/Cpk: {c['warning']}")
         for pid, g in e["type1"].items():
             ref = "nominal" if g["reference_is_nominal"] else f"{g['reference_mm']:g} mm"
             lines.append(f"  type-1 part {pid}: n {g['n']}, Cg {g['cg']:.2f}, Cgk {g['cgk']:.2f} "
-                         f"(reference {ref}), observed/planned sd {g['vs_planned']['ratio']:.2f}")
+                         f"(reference {ref}), observed/planned sd {g['vs_planned']['ratio']:.2f}"
+                         + (f"  warning: {g['warning']}" if g.get("warning") else ""))
         if e.get("remeasure_modes"):
             lines.append("  re-measure looks: " + ", ".join(f"{k} {v}" for k, v in sorted(e["remeasure_modes"].items())))
         r = e["risks"]

@@ -1,4 +1,5 @@
-"""``viper report``: yield, histograms, run charts, Cg/Cgk, Cp/Cpk, drift flag."""
+"""``viper report``: yield, histograms, run charts, Cg/Cgk, Cp/Cpk, drift flag; one
+self-contained report.html and report.pdf per selection (a run, a date range, a cell)."""
 from __future__ import annotations
 
 import argparse
@@ -43,6 +44,8 @@ def register(subparsers) -> None:
                         f"(default {DEFAULT_DB})")
     p.add_argument("--cell", default=None, help="only this cell's parts (default: every cell in the store)")
     p.add_argument("--since", help="only parts started since: ISO date/time or age (30m, 12h, 7d)")
+    p.add_argument("--run", default=None, metavar="RUN_ID",
+                   help="only this run's parts (the run id `viper run` prints)")
     p.add_argument("-o", "--out", default="report", help="output folder (default report/)")
     p.add_argument("--type1-min", type=int, default=10,
                    help="a part id measured at least this often is a type-1 study (default 10)")
@@ -78,7 +81,12 @@ def run(args) -> int:
                       f"(cells: {known})", file=sys.stderr)
                 return 2
             rep = build_report(store, since, type1_min=args.type1_min, cell=args.cell,
-                               references=dict(args.reference), max_remeasure=args.max_remeasure)
+                               references=dict(args.reference), max_remeasure=args.max_remeasure,
+                               run_id=args.run)
+            if args.run is not None and not rep.parts:
+                print(f"viper: {store.name}: --run {args.run!r}: no part of that run in the selection",
+                      file=sys.stderr)
+                return 2
         files = write_report(rep, args.out)
     except StoreOpenError as e:   # a bad URL, no server, refused credentials, a newer schema
         print(f"viper: {e}", file=sys.stderr)
@@ -87,5 +95,5 @@ def run(args) -> int:
         print(f"viper: report failed: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
     print(format_summary(rep))
-    print(f"wrote {len(files)} files to {args.out}/")
+    print(f"wrote {len(files)} files to {args.out}/; the report: {args.out}/report.html and {args.out}/report.pdf")
     return 0
