@@ -12,7 +12,6 @@ import math
 import re
 import sys
 from importlib.metadata import entry_points
-from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from controller.cli import run as run_cmd
 from controller.cli import setup as setup_cmd
 from controller.cli import study as study_cmd
 from controller.cli import calibrate as calibrate_cmd
+from controller.cli import curve as curve_cmd
 from controller.cli import view as view_cmd
 from controller.cli.poses import add_pose_arguments, cam_T_part_from_args, load_cell_or_none
 from controller.lease import LeaseError
@@ -202,61 +202,8 @@ def _json_default(o):
 
 
 def cmd_curve(args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from controller.recipe import load_recipe
-    from planner.error_model.models import evaluate, montecarlo_samples, seed_frame
-
-    recipe = load_recipe(args.recipe)
-    cell = load_cell_or_none(getattr(args, "cell", None))
-    T = cam_T_part_from_args(args, recipe, cell)
-    A, B = recipe.endpoints
-    cam, pe, noise = recipe.camera, recipe.pose_error, recipe.planner.measurement_noise
-    base = evaluate(T[None], A, B, cam, pe, noise, 0.5, "paper")
-    L = base.image_length_mm[0]
-    k = len(recipe.entities)
-    fig, axes = plt.subplots(1, k, figsize=(4.2 * k, 3.6), squeeze=False)
-    rng = np.random.default_rng(recipe.planner.seed)
-    Ca, Cb = seed_frame(T[None], A, cam.d)[0], seed_frame(T[None], B, cam.d)[0]
-    eps, ok, _ = montecarlo_samples(Ca, Cb, L, cam, pe, noise, rng, args.samples)
-    rows = []
-    for j, e in enumerate(recipe.entities):
-        ax = axes[0, j]
-        if not base.measurable[0, j]:
-            ax.set_title(f"{e.name}: not measurable from this pose")
-            continue
-        sd = math.sqrt(max(float(base.mse_mm2[0, j]), 1e-30))
-        dls = np.linspace(0.0, max(5 * sd, 0.03 * L[j]), 41)[1:]
-        accs = np.clip(1.0 - dls / L[j], 1e-9, 1 - 1e-12)
-        pp, pd = [], []
-        for a in accs:
-            pp.append(evaluate(T[None], A[j:j + 1], B[j:j + 1], cam, pe, noise, float(a), "paper").probability[0, 0])
-            pd.append(evaluate(T[None], A[j:j + 1], B[j:j + 1], cam, pe, noise, float(a), "default").probability[0, 0])
-        pm = [np.mean((np.abs(eps[:, j]) <= dl) & ok[:, j]) for dl in dls[::4]]
-        ax.plot(dls * 1e3, pp, "--", label="paper (seed 000)")
-        ax.plot(dls * 1e3, pd, "-", label="default")
-        ax.plot(dls[::4] * 1e3, pm, "o", ms=4, label=f"Monte Carlo ({args.samples:,})")
-        ax.axhline(recipe.requirements.probability_threshold, color="grey", lw=0.7)
-        ax.axvline((1 - recipe.accuracy_for([j])[0]) * L[j] * 1e3, color="grey", lw=0.7, ls=":")
-        ax.set_xlabel("tolerance dL on the image length (um)")
-        ax.set_ylabel("P(|eps| <= dL)")
-        ax.set_title(e.name)
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-        rows.append((e.name, dls, pp, pd))
-    axes[0, 0].legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"{recipe.name}: probability against tolerance (as seed 000 Fig. 4)")
-    fig.tight_layout()
-    out = Path(args.output)
-    if out.parent and not out.parent.exists():
-        raise ValueError(f"-o: folder {out.parent} does not exist")
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    print(f"wrote {out}")
-    return EXIT_OK
+    """``viper curve`` (controller/cli/curve.py; the name kept for callers of main.cmd_curve)."""
+    return curve_cmd.cmd_curve(args)
 
 
 # ----------------------------------------------------------------- check
@@ -342,12 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("curve", help="P against dL per entity (as seed 000 Fig. 4), paper vs default vs Monte Carlo")
-    p.add_argument("recipe")
-    add_pose_arguments(p)
-    p.add_argument("-o", "--output", default="curve.png")
-    p.add_argument("--samples", type=int, default=200_000)
-    p.set_defaults(func=cmd_curve)
+    curve_cmd.register(sub, add_pose_arguments)
 
     p = sub.add_parser("check", help="validate a recipe (and a cell config, and a plan as `viper run` would), "
                                      "listing every problem")
