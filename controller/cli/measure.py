@@ -84,32 +84,13 @@ def measure_setting(image, plan, index):
 
 
 def draw_overlay(image, results, targets, path):
+    """The overlay (controller/measure/overlay.py: lengths in mm, failure reasons, labels that
+    do not overlap at shared corners) written to ``path`` as PNG."""
     import cv2
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        top = float(img.max()) or 1.0
-        img = np.clip(img.astype(float) * (255.0 / top), 0, 255).astype(np.uint8)
-    out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    sh = 4                                  # sub-pixel drawing: coordinates x 16
-    def pt(p):
-        return (int(round(p[0] * (1 << sh))), int(round(p[1] * (1 << sh))))
-    for t in targets:
-        m = results[t.name]
-        if m.ok:
-            p1, p2 = m.quality["p1_px"], m.quality["p2_px"]
-            cv2.line(out, pt(p1), pt(p2), (0, 255, 0), 1, cv2.LINE_AA, sh)
-            for p in (p1, p2):
-                cv2.circle(out, pt(p), 4 << sh, (0, 200, 255), 1, cv2.LINE_AA, sh)
-            label, col, at = f"{t.name} {m.length_px:.2f}px", (0, 255, 0), p1
-        else:
-            p1, p2 = t.p1_px, t.p2_px
-            if all(np.isfinite(p1)) and all(np.isfinite(p2)):
-                cv2.line(out, pt(p1), pt(p2), (0, 0, 255), 1, cv2.LINE_AA, sh)
-            label, col, at = f"{t.name} FAILED", (0, 0, 255), p1
-        if all(np.isfinite(at)):
-            cv2.putText(out, label, (int(at[0]) + 6, int(at[1]) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45, col, 1,
-                        cv2.LINE_AA)
-    if not cv2.imwrite(str(path), out):
+
+    from controller.measure.overlay import draw_overlay as overlay
+
+    if not cv2.imwrite(str(path), overlay(image, results, targets)):
         raise ValueError(f"{path}: cannot write the overlay image")
 
 
