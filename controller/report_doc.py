@@ -75,9 +75,28 @@ def summary_lines(rep) -> list[tuple[str, list[list[str]]]]:
                           f"{_num(zone[0], 4)} .. {_num(zone[1], 4)}", _num(r["process_sd_mm"] * 1e3, 2)])
         else:
             risks.append([name, "-", "-", "-", r.get("error", "too few parts (n < 3)")])
+    sections.append(("Failed measurements", failed_rows(rep)))
     sections += [("Entities: production capability", ent), ("Warnings", warnings),
                  ("Gauge (type-1) studies", gauge), ("The decision rule's risks", risks)]
     return sections
+
+
+def failed_rows(rep) -> list[list[str]]:
+    """Per entity, the looks whose measurement failed and the most frequent reason (an entity
+    that never measured has no figures, only this)."""
+    counts: dict[str, dict[str, int]] = {}
+    looks: dict[str, int] = {}
+    for m in rep.measurements:
+        looks[m["entity"]] = looks.get(m["entity"], 0) + 1
+        if not m["ok"]:
+            why = str(m.get("reason") or "no reason given")
+            counts.setdefault(m["entity"], {}).setdefault(why, 0)
+            counts[m["entity"]][why] += 1
+    rows = [["entity", "failed looks", "of looks", "most frequent reason"]]
+    for name, reasons in counts.items():
+        top = max(reasons, key=lambda r: reasons[r])
+        rows.append([name, str(sum(reasons.values())), str(looks[name]), top])
+    return rows
 
 
 def _num(v, d: int) -> str:

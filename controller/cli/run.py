@@ -98,7 +98,8 @@ def plan_file_name(folder: Path, recipe_name: str, plan_digest: str) -> Path:
     (``plan-<recipe>-<first 12 hex of the plan's digest>.yaml``), so a run never rewrites
     another run's plan file; the same plan gets the same name."""
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in recipe_name) or "recipe"
-    return folder / f"plan-{safe}-{plan_digest[:12]}.yaml"
+    hex_digest = plan_digest.rpartition(":")[2]          # 'sha256:<hex>' -> '<hex>'
+    return folder / f"plan-{safe}-{hex_digest[:12]}.yaml"
 
 
 def _say(*parts, file=None) -> None:

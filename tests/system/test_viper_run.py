@@ -2,6 +2,7 @@
 record, tell the PLC. A reduced recipe (2x-binned sensor, three entities) keeps it quick."""
 from __future__ import annotations
 
+import re
 import shutil
 import sqlite3
 from pathlib import Path
@@ -53,7 +54,9 @@ def test_viper_run_records_every_part_and_tells_the_plc_what_it_stored(tmp_path,
     written = sorted((tmp_path / "out").glob("plan-*.yaml"))     # named by recipe and content, never plan.yaml
     assert len(written) == 1 and not (tmp_path / "out" / "plan.yaml").exists()
     digest = yaml.safe_load(written[0].read_text())["plan_digest"]
-    assert written[0].name == f"plan-{yaml.safe_load(recipe.read_text())['name']}-{digest[:12]}.yaml"
+    name = yaml.safe_load(recipe.read_text())["name"]
+    assert written[0].name == f"plan-{name}-{digest.removeprefix('sha256:')[:12]}.yaml", written[0].name
+    assert re.fullmatch(rf"plan-{name}-[0-9a-f]{{12}}\.yaml", written[0].name)
     assert {r[0] for r in con.execute("SELECT plan_digest FROM parts")} == {digest}
 
 

@@ -242,7 +242,9 @@ def test_viper_run_never_overwrites_the_plan_file_it_writes_beside_the_store(tmp
     assert path1 != path2 and Path(path1).is_file() and Path(path2).is_file()
     assert Path(path1).parent == Path(path2).parent and not (Path(path1).parent / "plan.yaml").exists()
     for path, err, plan in ((path1, err1, planned_plan), (path2, err2, other)):
-        assert Path(path).name == f"plan-{plan.recipe_name}-{plan.to_dict()['plan_digest'][:12]}.yaml"
+        hex12 = plan.to_dict()["plan_digest"].removeprefix("sha256:")[:12]
+        assert Path(path).name == f"plan-{plan.recipe_name}-{hex12}.yaml"
+        assert all(c in "0123456789abcdef" for c in hex12) and len(hex12) == 12
         assert f"-> {path}" in err
 
 

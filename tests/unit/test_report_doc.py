@@ -99,3 +99,19 @@ def test_one_report_per_run(tmp_path, rng, capsys):
     assert runs[0] in (tmp_path / "one" / "report.html").read_text()
     assert _cli(["report", "--db", str(db), "--run", "nope", "-o", str(tmp_path / "none")]) == 2
     assert "--run 'nope': no part of that run" in capsys.readouterr().err
+
+
+def test_failed_measurements_are_listed_with_their_reason(tmp_path, rng):
+    """An entity whose measurements failed appears in the document with the count and reason."""
+    from controller.report_doc import failed_rows
+
+    db = tmp_path / "r.db"
+    make_db(db, rng, n_prod=4, n_rep=0)
+    with ResultsStore(db) as store:
+        rep = build_report(store)
+    rep.measurements[0] = dict(rep.measurements[0], ok=0, reason="no adjacent edge found for a corner")
+    rows = failed_rows(rep)
+    name = rep.measurements[0]["entity"]
+    assert rows[1][0] == name and rows[1][1] == "1" and rows[1][3] == "no adjacent edge found for a corner"
+    write_report(rep, tmp_path / "out")
+    assert "no adjacent edge found for a corner" in (tmp_path / "out" / "report.html").read_text()
