@@ -51,24 +51,12 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-class _Progress:
-    def __init__(self, stream=None, width: int = 30):
-        stream = sys.stderr if stream is None else stream
-        self.s, self.w, self.tty = stream, width, stream.isatty()
-        self.t0 = time.perf_counter()
-        self.last = ""
+def _Progress():
+    """The planner's progress on stderr: the tqdm bar `viper run` shows too
+    (controller/cli/progress.py:PlanningBar)."""
+    from controller.cli.progress import PlanningBar
 
-    def __call__(self, frac: float, text: str):
-        n = int(round(frac * self.w))
-        line = f"[{'#' * n}{'.' * (self.w - n)}] {frac * 100:3.0f}% {time.perf_counter() - self.t0:6.1f} s  {text}"
-        if self.tty:
-            self.s.write("\r" + line[:120].ljust(len(self.last)))
-            self.last = line[:120]
-            if frac >= 1.0:
-                self.s.write("\n")
-        else:
-            self.s.write(line + "\n")
-        self.s.flush()
+    return PlanningBar()
 
 
 def _fail(msg: str, code: int = 2) -> int:
@@ -219,8 +207,12 @@ def run(args) -> int:
     from planner.coverage import plan_recipe
     t0 = time.perf_counter()
     try:
-        plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=_Progress(),
-                           lens_tables=tables, groups=args.groups)
+        bar = _Progress()
+        try:
+            plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=bar,
+                               lens_tables=tables, groups=args.groups)
+        finally:
+            bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
         return _fail(f"{args.recipe}: {exc}")
     seconds = time.perf_counter() - t0
