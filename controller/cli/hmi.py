@@ -27,6 +27,9 @@ def register(subparsers) -> None:
     p.add_argument("--audit", default=None, help="audit log (default: hmi_audit.jsonl beside the database)")
     p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
                    help="which images to keep (default: failures)")
+    p.add_argument("--opcua", metavar="URL", default=None,
+                   help="also serve the station over OPC UA for the line, e.g. opc.tcp://127.0.0.1:4840 "
+                        "(docs/opcua.md; anonymous on loopback only, else the users file's users)")
     p.add_argument("--add-user", metavar="NAME", help="add (or replace) a user in the users file, then exit")
     p.add_argument("--role", choices=("operator", "engineer"), default="operator",
                    help="the role of --add-user (default operator)")
@@ -86,7 +89,12 @@ def serve(args, users, audit) -> int:
     except Refused as e:
         print(f"viper: {e.message}", file=sys.stderr)
         return 1
+    opcua = None
     try:
+        if args.opcua:
+            opcua = _start_opcua(args, station, users, audit)
+            if opcua is None:
+                return 1
         app = create_app(station, users, audit, _config_dir(args.config))
         where = f"http://{args.host}:{args.port}/"
         print(f"viper hmi: {station.cell_cfg.name} cell, results -> {args.db}, audit -> {audit.path}; "
@@ -100,5 +108,25 @@ def serve(args, users, audit) -> int:
         if station.running:
             print("viper hmi: ending: the run in progress is stopped (the part in progress rejected "
                   "STOPPED_OPERATOR and reported)", file=sys.stderr, flush=True)
+        if opcua is not None:
+            opcua.stop()
         station.close()
     return 0
+
+
+def _start_opcua(args, station, users, audit):
+    """The OPC UA server on the same station (None: refused, the reason printed)."""
+    from controller.opcua.security import OpcuaRefused
+    from controller.opcua.server import OpcuaServer
+    from drivers.errors import ConfigError
+
+    try:
+        server = OpcuaServer(station, args.opcua, users=users, audit=audit, config_dir=_config_dir(args.config))
+        server.start()
+    except (OpcuaRefused, ConfigError, OSError) as e:
+        print(f"viper: --opcua: {e}", file=sys.stderr)
+        return None
+    who = "anonymous (loopback) or users" if server.endpoint.loopback else f"users of {users.path} only"
+    print(f"viper hmi: OPC UA on {server.url} (namespace urn:viper:station; {who}; SecurityPolicy None)",
+          file=sys.stderr, flush=True)
+    return server

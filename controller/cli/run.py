@@ -50,6 +50,11 @@ def register(subparsers) -> None:
                         "recipe's process spread (requirements.process_sd_mm / process_relative_sd), else 0.0015")
     p.add_argument("--looks", action="store_true",
                    help="also print a line per look (one entity measured from one setting) as it is decided")
+    p.add_argument("--opcua", metavar="URL", default=None,
+                   help="serve the run over OPC UA, e.g. opc.tcp://127.0.0.1:4840: state, results, alarms; "
+                        "Stop/Abort/Hold (docs/opcua.md)")
+    p.add_argument("--opcua-users", metavar="FILE", default=None,
+                   help="users file (`viper hmi --add-user`) for a non-loopback --opcua endpoint")
     p.set_defaults(func=run)
 
 
@@ -251,6 +256,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
         beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
         _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
              f"({len(plan.settings)} settings), run {run_id}; results -> {store.name}{beat}")
+        opcua = _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src)    # refused: before motion
         signals.attach(engine)
         try:
             if heartbeat is not None:
@@ -274,9 +280,27 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
             signals.detach()              # cleaning up: later signals are noted, not raised
             if heartbeat is not None:
                 heartbeat.stop()          # before the PLC link closes: leaves the bit at 0
+            if opcua is not None:
+                opcua.stop()
     finally:
         cell.close()
     return _report(summary, store, run_id, engine, heartbeat, supply)
+
+
+def _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src: str):
+    """``--opcua``: the run served to the line (controller/opcua/run_view.py), started; None without it."""
+    if not args.opcua:
+        return None
+    from controller.opcua.run_view import serve_run
+    from controller.opcua.security import OpcuaRefused
+    from drivers.errors import ConfigError
+
+    try:
+        server = serve_run(args.opcua, args.opcua_users, engine, docs, cell_cfg, recipe, plan, plan_src, args.parts)
+    except (OpcuaRefused, ConfigError, OSError) as e:
+        raise RunRefused(f"--opcua: {e}. Nothing was moved.") from None
+    _say(f"OPC UA on {server.url} (namespace urn:viper:station; read-only but Stop/Abort/Hold)")
+    return server
 
 
 def _report(summary, store, run_id: str, engine, heartbeat, supply) -> int:

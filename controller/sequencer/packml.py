@@ -147,6 +147,10 @@ class PackMLMachine:
     def subscribe(self, fn: Callable[[Transition], None]) -> None:
         self._listeners.append(fn)
 
+    def unsubscribe(self, fn: Callable[[Transition], None]) -> None:
+        """Stop calling ``fn`` (not subscribed: no-op)."""
+        self._listeners = [f for f in self._listeners if f != fn]
+
     def can(self, command: Command) -> bool:
         return (self._state, Command(command)) in COMMAND_TABLE
 
