@@ -164,6 +164,9 @@ def test_browse_and_refusals_name_the_state(tmp_path):
                 assert await node(c, idx, "VisionStateMachine.CurrentState").read_value() == "Preoperational"
                 assert await node(c, idx, "VisionStateMachine.PackMLState").read_value() == "Stopped"
                 assert await node(c, idx, "VisionStateMachine.PackMLStateNumber").read_value() == 2
+                with pytest.raises(ua.UaStatusCodeError):                 # clients only read
+                    await node(c, idx, "VisionStateMachine.PackMLState").write_value("Execute")
+                assert await node(c, idx, "VisionStateMachine.PackMLState").read_value() == "Stopped"
                 r = await call_raw(c, idx, "VisionStateMachine", "Unhold")
                 assert r.StatusCode.value == ua.StatusCodes.BadInvalidState
                 assert r.OutputArguments[0].Value == \
