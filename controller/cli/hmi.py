@@ -124,7 +124,7 @@ def _start_opcua(args, station, users, audit):
         server = OpcuaServer(station, args.opcua, users=users, audit=audit, config_dir=_config_dir(args.config))
         server.start()
     except (OpcuaRefused, ConfigError, OSError) as e:
-        print(f"viper: --opcua: {e}", file=sys.stderr)
+        print(f"viper: {e if isinstance(e, ConfigError) else f'--opcua: {e}'}", file=sys.stderr)
         return None
     who = "anonymous (loopback) or users" if server.endpoint.loopback else f"users of {users.path} only"
     print(f"viper hmi: OPC UA on {server.url} (namespace urn:viper:station; {who}; SecurityPolicy None)",

@@ -254,9 +254,9 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
         docs.subscribe(LiveLines(args.parts, supply, looks=args.looks))
         heartbeat = Heartbeat.for_cell(cell)
         beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
+        opcua = _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src)    # refused: before motion
         _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "
              f"({len(plan.settings)} settings), run {run_id}; results -> {store.name}{beat}")
-        opcua = _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src)    # refused: before motion
         signals.attach(engine)
         try:
             if heartbeat is not None:
@@ -298,7 +298,7 @@ def _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src: str):
     try:
         server = serve_run(args.opcua, args.opcua_users, engine, docs, cell_cfg, recipe, plan, plan_src, args.parts)
     except (OpcuaRefused, ConfigError, OSError) as e:
-        raise RunRefused(f"--opcua: {e}. Nothing was moved.") from None
+        raise RunRefused(f"{e if isinstance(e, ConfigError) else f'--opcua: {e}'}. Nothing was moved.") from None
     _say(f"OPC UA on {server.url} (namespace urn:viper:station; read-only but Stop/Abort/Hold)")
     return server
 

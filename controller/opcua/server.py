@@ -33,6 +33,7 @@ from controller.opcua.mapping import PACKML_NUMBER, vision_state
 from controller.opcua.security import (CALLER, StationRuleset, StationUsers, check_access, parse_endpoint)
 from controller.sequencer.packml import State
 
+log = logging.getLogger("controller.opcua")
 STATUS = {409: ua.StatusCodes.BadInvalidState, 422: ua.StatusCodes.BadInvalidArgument,
           403: ua.StatusCodes.BadUserAccessDenied}
 SELECT_TIMEOUT_S = 120.0
@@ -101,7 +102,7 @@ class OpcuaServer:
                 ready.set_exception(e)
 
     async def _main(self, ready: Future) -> None:
-        logging.getLogger("asyncua").setLevel(logging.ERROR)
+        logging.getLogger("asyncua").setLevel(logging.CRITICAL)     # its errors reach the caller or our log
         self._loop, self._queue, self._stopping = asyncio.get_running_loop(), asyncio.Queue(), asyncio.Event()
         server = Server(user_manager=self.users)
         await server.init()
@@ -134,7 +135,7 @@ class OpcuaServer:
                 try:
                     await asyncio.wait_for(self._stopping.wait(), self.poll_s)
                 except asyncio.TimeoutError:
-                    await self._sync()
+                    await self._guarded(self._sync())
         finally:
             pump.cancel()
             await asyncio.gather(pump, return_exceptions=True)
@@ -172,7 +173,14 @@ class OpcuaServer:
     async def _pump(self) -> None:
         assert self._queue is not None
         while True:
-            await self._handle(*(await self._queue.get()))
+            await self._guarded(self._handle(*(await self._queue.get())))
+
+    async def _guarded(self, work) -> None:
+        """One update; a failure is logged and the server serves on (a display must not die)."""
+        try:
+            await work
+        except Exception:
+            log.exception("viper OPC UA server: an update failed")
 
     async def _handle(self, kind: str, item: Any) -> None:
         if kind == "transition":
@@ -276,7 +284,14 @@ class OpcuaServer:
     # ------------------------------------------------------------------ methods
     def _handler(self, name: str):
         async def handler(parent, *args):
-            return await self._call(name, [getattr(a, "Value", a) for a in args])
+            try:
+                return await self._call(name, [getattr(a, "Value", a) for a in args])
+            except Exception as e:              # a bug: the caller is told, the server serves on
+                log.exception("viper OPC UA server: %s failed", name)
+                res = ua.CallMethodResult()
+                res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
+                res.OutputArguments = [ua.Variant(f"{name} failed: {type(e).__name__}: {e}", N.S)]
+                return res
         return handler
 
     async def _call(self, name: str, args: list) -> Any:

@@ -392,3 +392,34 @@ def test_viper_run_serves_state_and_takes_stop_only(tmp_path):
     finally:
         store.close()
     assert 1 <= len(rows) < 50 and all(r["state"] == "done" for r in rows)    # ended by the Stop, all recorded
+
+
+def test_viper_run_refuses_a_non_loopback_endpoint_without_users_before_motion(tmp_path):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "controller.cli.main", "run", str(CONFIG / "recipes/stepped_block.yaml"),
+           "--plan", str(CONFIG / "plans/stepped_block.yaml"), "--parts", "1", "--db", str(tmp_path / "v.db"),
+           "--opcua", f"opc.tcp://0.0.0.0:{free_port()}"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "--opcua: opc.tcp://0.0.0.0:" in r.stderr and "no users are configured" in r.stderr
+    assert "Nothing was moved" in r.stderr and "Traceback" not in r.stderr
+    store = ResultsStore(tmp_path / "v.db")
+    try:
+        assert store.parts() == []
+    finally:
+        store.close()
+
+
+def test_a_port_in_use_is_an_error_at_start_and_leaves_nothing_running(tmp_path):
+    station = Station(cell_path(None), str(tmp_path / "viper.db"))
+    station.start()
+    try:
+        with socket.socket() as taken:
+            taken.bind(("127.0.0.1", 0))
+            taken.listen()
+            with pytest.raises(OSError, match="address already in use"):
+                OpcuaServer(station, f"opc.tcp://127.0.0.1:{taken.getsockname()[1]}").start(timeout_s=30)
+    finally:
+        station.close()
