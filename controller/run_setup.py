@@ -102,7 +102,8 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
                                matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                                matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
                                focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
-                               part=mesh_from_recipe(recipe))   # CAD corners for the endpoints
+                               part=mesh_from_recipe(recipe),   # CAD corners for the endpoints
+                               calibration=cell_cfg.camera.calibration)   # None: the nominal pinhole
         config = CycleConfig.from_cell_config(cell_cfg)
     except BaseException:
         cell.close()

@@ -23,15 +23,15 @@ from common.yamlio import load_config_file
 from .cell_records import (BIT_SIGNALS, BIT_TABLES, CAMERA_BACKENDS, DEFAULT_HEARTBEAT_PERIOD_S, LENS_BACKENDS,
                            OPTIONAL_STATION_SIGNALS, PLC_BACKENDS, PLC_OWNED_SIGNALS, PLC_TABLES,
                            REPEATED_PART_ID_POLICIES, ROBOT_BACKENDS, SIGNAL_PURPOSE, STATION_OWNED_SIGNALS,
-                           WRITABLE_TABLES, CameraConfig, CameraIntrinsics, CellConfig, LensConfig, PlcConfig,
+                           WRITABLE_TABLES, CameraCalibration, CameraConfig, CameraIntrinsics, CellConfig, LensConfig, PlcConfig,
                            PoseTolerance, RobotConfig, SignalSpec)
-from .cell_schema import CameraModel, CellModel, LensModel, PlcModel, RobotModel
+from .cell_schema import CameraCalibrationModel, CameraModel, CellModel, LensModel, PlcModel, RobotModel
 from .errors import ConfigError
 
 __all__ = ["BIT_SIGNALS", "BIT_TABLES", "CAMERA_BACKENDS", "DEFAULT_HEARTBEAT_PERIOD_S", "LENS_BACKENDS",
            "OPTIONAL_STATION_SIGNALS", "PLC_BACKENDS", "PLC_OWNED_SIGNALS", "PLC_TABLES",
            "REPEATED_PART_ID_POLICIES", "ROBOT_BACKENDS", "SIGNAL_PURPOSE", "STATION_OWNED_SIGNALS",
-           "WRITABLE_TABLES", "CameraConfig", "CameraIntrinsics", "CellConfig", "ConfigError", "LensConfig",
+           "WRITABLE_TABLES", "CameraCalibration", "CameraConfig", "CameraIntrinsics", "CellConfig", "ConfigError", "LensConfig",
            "PlcConfig", "PoseTolerance", "RobotConfig", "SignalSpec", "check_cell_config",
            "check_cell_config_dict", "load_cell_config", "parse_cell_config"]
 
@@ -61,7 +61,18 @@ def _camera(m: CameraModel, raw: dict, base_dir: str) -> CameraConfig:
         exposure_unit_us=m.exposure_unit_us, capture_timeout_s=m.capture_timeout_s, black_level=m.black_level,
         saturation_level=m.saturation_level, max_black_fraction=m.max_black_fraction,
         max_saturated_fraction=m.max_saturated_fraction, loop=m.loop, grayscale=m.grayscale,
-        sim=copy.deepcopy(raw.get("sim", {})))
+        sim=copy.deepcopy(raw.get("sim", {})), calibration=_calibration(m.calibration, raw.get("calibration")))
+
+
+def _calibration(m: CameraCalibrationModel | None, raw: Any) -> CameraCalibration | None:
+    if m is None:
+        return None
+    c, pv = m.intrinsics, m.provenance
+    prov = {k: copy.deepcopy(v) for k, v in raw["provenance"].items() if k != "date"}
+    return CameraCalibration(fx_px=c.fx_px, fy_px=c.fy_px, cx_px=c.cx_px, cy_px=c.cy_px,
+                             distortion=tuple(c.distortion), width_px=c.width_px, height_px=c.height_px,
+                             focus_distance_mm=m.focus_distance_mm, date=pv.date,
+                             sd={k: v for k, v in m.sd.model_dump().items() if v is not None}, provenance=prov)
 
 
 def _plc(m: PlcModel, raw: dict) -> PlcConfig:

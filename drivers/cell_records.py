@@ -6,6 +6,7 @@ import them from drivers.cell_config.
 """
 from __future__ import annotations
 
+import datetime
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
@@ -89,6 +90,24 @@ class CameraIntrinsics:
 
 
 @dataclass(frozen=True)
+class CameraCalibration:
+    """``camera.calibration`` (``viper calibrate intrinsics --write-cell``): the calibrated camera
+    matrix (px) and OpenCV distortion (k1 k2 p1 p2 k3) at the lens focus ``focus_distance_mm``
+    (inf: focused at infinity), their sd, the date and the rest of the provenance."""
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    distortion: tuple[float, ...]
+    width_px: int
+    height_px: int
+    focus_distance_mm: float
+    date: datetime.datetime             # timezone-aware
+    sd: dict = field(default_factory=dict)          # name -> sd (fx..cy px; k1..k3), reported ones only
+    provenance: dict = field(default_factory=dict)  # method, rms_px, coverage, views, dropped, target
+
+
+@dataclass(frozen=True)
 class CameraConfig:
     backend: str
     intrinsics: CameraIntrinsics
@@ -104,6 +123,7 @@ class CameraConfig:
     loop: bool = False                 # replay: start again at the end
     grayscale: bool = True
     sim: dict = field(default_factory=dict)
+    calibration: CameraCalibration | None = None   # None: the nominal pinhole of ``intrinsics``
 
 
 @dataclass(frozen=True)

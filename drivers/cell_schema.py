@@ -8,6 +8,7 @@ drivers/cell_records.py.
 """
 from __future__ import annotations
 
+import datetime as _dt
 import math
 from typing import Annotated, Any, Literal
 from urllib.parse import urlparse
@@ -204,6 +205,85 @@ class CameraSimModel(ConfigModel):
     noise_dn: Maybe[Number] = Field(default=None, ge=0)
     seed: Maybe[Integer] = Field(default=None, ge=0)
     nominal_exposure_us: Maybe[Number] = Field(default=None, gt=0)
+    # the simulated lens's true imperfections, applied by the renderer (sim/lens_distortion.py)
+    distortion: Maybe[Vector(5)] = None                 # type: ignore[valid-type]  # k1 k2 p1 p2 k3
+    principal_offset_px: Maybe[Vector(2)] = None        # type: ignore[valid-type]  # true - centre
+
+
+def _when(v: Any) -> Any:
+    """An ISO 8601 date or date-time (a string, or a date YAML already parsed) -> aware datetime (UTC
+    when no zone is given)."""
+    if isinstance(v, _dt.datetime):
+        when = v
+    elif isinstance(v, _dt.date):
+        when = _dt.datetime(v.year, v.month, v.day)
+    elif isinstance(v, str):
+        try:
+            when = _dt.datetime.fromisoformat(v.strip())
+        except ValueError:
+            raise PydanticCustomError("viper_date", "not an ISO 8601 date (2026-12-24 or 2026-12-24T18:00:00+00:00), "
+                                      "got {got}", {"got": repr(v)}) from None
+    else:
+        raise PydanticCustomError("viper_date", "must be an ISO 8601 date, got {got}", {"got": repr(v)})
+    return when if when.tzinfo is not None else when.replace(tzinfo=_dt.timezone.utc)
+
+
+def _focus(v: Any) -> Any:
+    if isinstance(v, str) and v.strip().lower() in ("inf", "infinity", ".inf"):
+        return math.inf
+    if isinstance(v, float) and v == math.inf:
+        return v
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+        raise PydanticCustomError("viper_focus", "must be a distance in mm > 0 or inf (focused at infinity), "
+                                  "got {got}", {"got": repr(v)})
+    return float(v)
+
+
+When = Annotated[Any, AfterValidator(_when)]
+FocusDistance = Annotated[Any, AfterValidator(_focus)]
+
+
+class CalibratedIntrinsicsModel(ConfigModel):
+    fx_px: Positive
+    fy_px: Positive
+    cx_px: Number
+    cy_px: Number
+    distortion: Vector(5)                       # type: ignore[valid-type]  # k1 k2 p1 p2 k3 (OpenCV)
+    width_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
+    height_px: Integer = Field(ge=1, le=MAX_SENSOR_SIDE_PX)
+
+
+class CalibrationSdModel(ConfigModel):
+    """sd of each calibrated parameter (px for fx..cy); absent: not reported."""
+    fx: Maybe[Number] = Field(default=None, ge=0)
+    fy: Maybe[Number] = Field(default=None, ge=0)
+    cx: Maybe[Number] = Field(default=None, ge=0)
+    cy: Maybe[Number] = Field(default=None, ge=0)
+    k1: Maybe[Number] = Field(default=None, ge=0)
+    k2: Maybe[Number] = Field(default=None, ge=0)
+    p1: Maybe[Number] = Field(default=None, ge=0)
+    p2: Maybe[Number] = Field(default=None, ge=0)
+    k3: Maybe[Number] = Field(default=None, ge=0)
+
+
+class ProvenanceModel(ConfigModel):
+    """Where a calibration comes from (``viper calibrate intrinsics`` writes every key)."""
+    date: When
+    method: Text
+    rms_px: Number = Field(ge=0)
+    coverage: Number = Field(ge=0, le=1)
+    views: list[Any] = Field(min_length=1)
+    target: Any = None
+    dropped: list[Any] = []
+
+
+class CameraCalibrationModel(ConfigModel):
+    """``camera.calibration``: the calibrated intrinsics and distortion, their sd, the lens focus
+    the images were taken at, and the provenance (required: a calibration nobody can trace is refused)."""
+    intrinsics: CalibratedIntrinsicsModel
+    focus_distance_mm: FocusDistance
+    provenance: ProvenanceModel
+    sd: CalibrationSdModel = CalibrationSdModel()
 
 
 class CameraModel(ConfigModel):
@@ -211,6 +291,7 @@ class CameraModel(ConfigModel):
     source: Annotated[Any, AfterValidator(_source)] = None
     sim: CameraSimModel = CameraSimModel()
     intrinsics: IntrinsicsModel
+    calibration: Maybe[CameraCalibrationModel] = None
     exposure_us: Number = Field(default=10000.0, gt=0)
     gain_db: Number = Field(default=0.0, ge=0, le=48)
     exposure_unit_us: Number = Field(default=1.0, gt=0)
@@ -229,6 +310,14 @@ class CameraModel(ConfigModel):
                                     "pattern, or for replay a folder)")
         if self.backend == "replay" and isinstance(self.source, int):
             raise problem("source", "replay needs a folder or a video file, not a device index")
+        c, i = self.calibration, self.intrinsics
+        if c is not None and (c.intrinsics.width_px, c.intrinsics.height_px) != (i.width_px, i.height_px):
+            raise problem("calibration.intrinsics.width_px", f"the calibration's images are {c.intrinsics.width_px} x "
+                          f"{c.intrinsics.height_px} px, the camera's {i.width_px} x {i.height_px} px "
+                          f"(camera.intrinsics): calibrate at the camera's resolution")
+        if c is not None and not c.focus_distance_mm > i.focal_length_mm:
+            raise problem("calibration.focus_distance_mm", f"{c.focus_distance_mm:g} mm is not beyond the focal "
+                          f"length {i.focal_length_mm:g} mm")
         return self
 
 

@@ -130,11 +130,13 @@ def emulator_true_pose(host: str, port: int = 29990, timeout_s: float = 2.0):
 
 def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibration, plc,
                      tcp_T_cam: np.ndarray, base_T_part: np.ndarray, rng: np.random.Generator,
-                     supersample: int | None = None, true_pose=None):
+                     supersample: int | None = None, true_pose=None, lens_error=None):
     """The ``render(exposure_us=, gain_db=, frame_id=)`` callable for SimCamera.
 
-    ``true_pose``: callable giving the arm's true base_T_tcp (default: ``robot.true_pose``)."""
+    ``true_pose``: callable giving the arm's true base_T_tcp (default: ``robot.true_pose``);
+    ``lens_error``: a sim.lens_distortion.LensError (principal offset, distortion) the frames get."""
     true_pose = true_pose or robot.true_pose
+    render_camera = camera_model if lens_error is None else lens_error.camera(camera_model)
     tcp_T_cam = np.asarray(tcp_T_cam, float)
     base_T_part = np.asarray(base_T_part, float)
 
@@ -145,12 +147,13 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
         cam_T_part = invert(base_T_cam) @ base_T_part
         pos = lens.position()
         focus_mm = float(calibration.distance_from_counts(pos.focus_counts))
-        res = render(supply.scene(part_id), camera_model, cam_T_part, focus_distance_mm=focus_mm,
+        res = render(supply.scene(part_id), render_camera, cam_T_part, focus_distance_mm=focus_mm,
                      f_number=float(pos.f_number), exposure_us=exposure_us, gain_db=gain_db, rng=rng,
                      supersample=supersample)
+        image = res.image if lens_error is None else lens_error.apply(res.image, np.asarray(res.truth["K"]))
         meta = {"truth": getattr(res, "truth", None), "part_id": part_id, "true_cam_T_part": cam_T_part.tolist(),
                 "true_scale": supply.scale(part_id)}
-        return res.image, meta
+        return image, meta
 
     return hook
 
@@ -160,6 +163,7 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
     """``viper run`` on a cell whose camera is ``sim`` (entry point ``viper.sim_cell``): parts of
     known true size, a feeder that presents exactly ``parts`` parts on the in-process PLC, and
     the rendering camera in place of ``cell.camera``. Returns the part supply (the truth)."""
+    from sim.lens_distortion import LensError
     from sim.sim_camera import SimCamera
     from sim.sim_plc import PartFeeder
 
@@ -175,7 +179,8 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
         cell.plc.feeder = feeder
     hook = make_render_hook(supply=supply, camera_model=camera_model, robot=cell.robot, lens=cell.lens,
                             calibration=calibration, plc=cell.plc, tcp_T_cam=tcp_T_cam, base_T_part=base_T_part,
-                            rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg))
+                            rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg),
+                            lens_error=LensError.from_sim_config(cell_cfg.camera.sim))
     cam = cell.camera
     cell.camera = SimCamera(camera_model.width_px, camera_model.height_px, render=hook,
                             exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,

@@ -2,11 +2,13 @@
 
     viper calibrate target config/targets/charuco_9x7_10mm.yaml -o target.png   # the target to print
     viper calibrate intrinsics IMAGES_OR_FOLDERS --target TARGET [-o calibration.yaml] [--json]
+                               [--write-cell CELL --focus-distance-mm D]
 
 ``intrinsics`` detects the ChArUco target in every image, solves the camera matrix and the
 distortion with each parameter's sd, the reprojection RMS and the target's coverage of the
 image, and writes the calibration with its provenance (date, target, every image with its
-digest). A calibration outside the limits (too few views, poor coverage, RMS too high,
+digest); with ``--write-cell`` also into the cell file's ``camera.calibration``, which
+``viper run`` measures with (controller/calibrate/cell_write.py). A calibration outside the limits (too few views, poor coverage, RMS too high,
 images of different sizes) is refused with the reason and nothing is written: exit 2.
 """
 from __future__ import annotations
@@ -30,6 +32,10 @@ def register(subparsers) -> None:
     i.add_argument("-o", "--output", default="calibration.yaml", help="calibration file to write "
                                                                       "(default calibration.yaml)")
     i.add_argument("--json", action="store_true", help="print the calibration as JSON")
+    i.add_argument("--write-cell", metavar="CELL", help="also write it into this cell file's camera.calibration "
+                                                        "(the rest of the file, comments included, is kept)")
+    i.add_argument("--focus-distance-mm", metavar="D", help="with --write-cell: the lens focus distance (mm, or inf) "
+                                                            "the images were taken at")
     i.add_argument("--min-views", type=int, default=8, help="usable views needed (default 8)")
     i.add_argument("--max-rms", type=float, default=0.5, help="largest reprojection RMS in px (default 0.5)")
     i.add_argument("--min-coverage", type=float, default=0.6,
@@ -96,6 +102,10 @@ def cmd_intrinsics(args) -> int:
             print(f"  dropped {name}: {why}", file=sys.stderr)
         return _fail(f"calibration refused: {exc.reason}; nothing written")
     rec = res.record(images)
+    if args.write_cell:
+        code = _write_cell(args, rec)
+        if code:
+            return code
     try:
         Path(args.output).write_text(yaml.safe_dump({"camera_calibration": rec}, sort_keys=False))
     except OSError as exc:
@@ -105,6 +115,27 @@ def cmd_intrinsics(args) -> int:
     else:
         _print(res)
     print(f"calibration written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _write_cell(args, rec: dict) -> int:
+    from controller.calibrate.cell_write import CellWriteRefused, write_cell_calibration
+
+    d = args.focus_distance_mm
+    if d is None:
+        return _fail("--write-cell needs --focus-distance-mm: the lens focus (mm, or inf) the images were taken at; "
+                     "nothing written")
+    try:
+        focus: float | str = float(d) if d.strip().lower() not in ("inf", "infinity") else "inf"
+    except ValueError:
+        return _fail(f"--focus-distance-mm must be a distance in mm or inf, got {d!r}; nothing written")
+    cell_rec = {"intrinsics": rec["intrinsics"], "focus_distance_mm": focus, "sd": rec["sd"],
+                "provenance": rec["provenance"]}
+    try:
+        write_cell_calibration(args.write_cell, cell_rec)
+    except CellWriteRefused as exc:
+        return _fail(str(exc))
+    print(f"calibration written into {args.write_cell} (camera.calibration)", file=sys.stderr)
     return 0
 
 

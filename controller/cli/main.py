@@ -244,6 +244,10 @@ def cmd_check(args) -> int:
     assert recipe is not None                   # check_recipe returns one when it found no problem
     from controller.cli.plan import warn_mesh
     warn_mesh(recipe, args.recipe)
+    if cell is not None:
+        from controller.calibrate.age import calibration_warning
+        if (old_calibration := calibration_warning(cell)) is not None:
+            print(old_calibration, file=sys.stderr)
     print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else "")
           + (f"; {args.plan}: ok" if args.plan else ""))
     if args.plan and not args.cell:

@@ -238,6 +238,7 @@ def run(args) -> int:
 
 def _run(args, signals) -> int:
     """Everything `viper run` checks before anything moves, then the run (:func:`_run_cell`)."""
+    from controller.calibrate.age import calibration_warning
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
@@ -245,6 +246,8 @@ def _run(args, signals) -> int:
     recipe = load_recipe(args.recipe)
     cell_cfg = load_cell_config(_cell_path(args))
     check_run_sensor(recipe, cell_cfg)  # before planning: the cell's sensor can run the recipe's plan
+    if (old_calibration := calibration_warning(cell_cfg)) is not None:
+        _say(old_calibration, file=sys.stderr)     # one line: the camera calibration's age (docs/commissioning.md)
     plan, plan_src = None, ""
     if args.plan:                       # checked before the store is touched
         plan, plan_src = _gate(Plan.load(args.plan), args.plan, recipe, cell_cfg)

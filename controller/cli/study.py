@@ -173,7 +173,7 @@ def _measure(args, ctx):
                            matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                            matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
                            focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
-                           part=mesh_from_recipe(recipe))
+                           part=mesh_from_recipe(recipe), calibration=cell_cfg.camera.calibration)
     cfg = CycleConfig.from_cell_config(cell_cfg)
     cells: dict[tuple[int, str], st.Cell] = {}
     failed_looks = [0]

@@ -16,11 +16,11 @@ engine then fails safe), not an exception.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Callable
 
 import numpy as np
 
+from controller.measure.calibrated import CalibratedCamera, thin_lens_image_distance
 from controller.measure.corners import adjacent_candidates
 from controller.measure.edges import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
 from controller.measure.records import EntityMeasurement
@@ -43,18 +43,21 @@ def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges
 
 def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
                  focus_distance_mm: Callable | None = None, adjacent_edges=(), part=None,
-                 options: MeasureOptions | None = None) -> Callable:
+                 options: MeasureOptions | None = None, calibration=None) -> Callable:
     """entities: {name: (A (3,), B (3,))} in the part frame (mm); camera: CameraModel;
     tcp_T_cam: hand-eye; base_T_part: fixture; focus_distance_mm(setting) -> D (mm), e.g.
     ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d);
     part: the PartMesh for the corner candidates (None: corners only between entities and
-    ``adjacent_edges``)."""
+    ``adjacent_edges``); calibration: the cell's camera.calibration (drivers CameraCalibration):
+    its camera matrix, and the frame undistorted (controller/measure/calibrated.py); None: the
+    camera's nominal pinhole."""
     tcp_T_cam = np.asarray(tcp_T_cam, float)
     base_T_part = np.asarray(base_T_part, float)
     ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, (a, b) in entities.items()]
     f = camera.focal_length_mm
     shape = (camera.height_px, camera.width_px)
     cache: dict = {}
+    cal = CalibratedCamera(calibration, f) if calibration is not None else None
 
     def measure(frame, setting) -> dict:
         names = list(setting.entities)
@@ -63,8 +66,9 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
             d = camera.d
         else:
             D = float(focus_distance_mm(setting))
-            d = f * D / (D - f) if math.isfinite(D) else f      # thin lens; focused at infinity: d = f
-        K = camera.intrinsics(d)
+            d = thin_lens_image_distance(f, D)                   # thin lens; focused at infinity: d = f
+        K = camera.intrinsics(d) if cal is None else cal.intrinsics(d)
+        image = frame.image if cal is None else cal.undistort(frame.image, K)
         unknown = [n for n in names if n not in entities]
         key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))
         targets = cache.get(key)
@@ -77,7 +81,7 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
             cache[key] = targets
         out = {n: EntityMeasurement.failed(f"entity {n!r} has no CAD line", entity=n) for n in unknown}
         try:
-            out.update(measure_edges(frame.image, targets, K, cam_T_part, options=options,
+            out.update(measure_edges(image, targets, K, cam_T_part, options=options,
                                      expected_shape=(camera.height_px, camera.width_px)))
         except MeasureInputError as exc:
             out.update({t.name: EntityMeasurement.failed(str(exc), entity=t.name) for t in targets})
