@@ -51,11 +51,16 @@ def cell_kinematics(cell_cfg):
 
 def check_camera(recipe, cell_cfg) -> None:
     """A real camera (not the sim, which renders the recipe's sensor) must have the sensor
-    and lens the recipe, and so the plan, was computed for."""
+    and lens the recipe, and so the plan, was computed for; a camera calibration (any backend)
+    must be of the recipe's sensor, which the measurement uses it with."""
+    cal, rc = cell_cfg.camera.calibration, recipe.camera
+    if cal is not None and (cal.width_px, cal.height_px) != (rc.width_px, rc.height_px):
+        raise ConfigError(cell_cfg.file, "camera.calibration.intrinsics.width_px",
+                          f"calibrated at {cal.width_px} x {cal.height_px} px, the recipe's camera is {rc.width_px} x "
+                          f"{rc.height_px} px ({recipe.source}): calibrate the camera the recipe measures with")
     if cell_cfg.camera.backend == "sim":
         return
     intr = cell_cfg.camera.intrinsics
-    rc = recipe.camera
     pairs = [("width_px", intr.width_px, rc.width_px), ("height_px", intr.height_px, rc.height_px),
              ("focal_length_mm", intr.focal_length_mm, rc.focal_length_mm)]
     pairs += [(f"pixel_pitch_mm[{i}]", intr.pixel_pitch_mm[i], rc.pixel_pitch_mm[i]) for i in range(2)]

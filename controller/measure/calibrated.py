@@ -15,8 +15,8 @@ no distortion. With a calibration, :class:`CalibratedCamera` gives instead, at i
   endpoints (cv2.undistortPoints) would leave the line fits bent and the predicted segments and
   corner candidates (projected by a pinhole) off; an undistorted frame makes every step after it,
   prediction, fit, corners and back-projection, the pinhole it assumes. The resampling is Lanczos
-  (cv2.INTER_LANCZOS4): bilinear shifts a sharp edge with its sub-pixel phase (on the simulated
-  pocket block it tripled the length error sd, Lanczos adds a third; tests/unit/test_calibrated_measure.py).
+  (cv2.INTER_LANCZOS4): bilinear shifts a sharp edge with its sub-pixel phase (simulated pocket
+  block, k1 = -0.3: 0.038 mm rms length error against 0.0057 mm for an ideal lens; Lanczos 0.0088 mm).
   The maps are kept per K.
 
 The planner keeps its nominal model: the calibration corrects the measurement, not the plan
@@ -35,8 +35,11 @@ def thin_lens_image_distance(f: float, D: float) -> float:
 
 
 class CalibratedCamera:
-    def __init__(self, calibration, focal_length_mm: float):
+    def __init__(self, calibration, focal_length_mm: float, size: tuple[int, int] | None = None):
         c = calibration
+        if size is not None and tuple(size) != (c.width_px, c.height_px):
+            raise ValueError(f"camera.calibration: calibrated at {c.width_px} x {c.height_px} px, the camera "
+                             f"measures {size[0]} x {size[1]} px")
         self.fx, self.fy, self.cx, self.cy = c.fx_px, c.fy_px, c.cx_px, c.cy_px
         self.dist = np.asarray(c.distortion, float)
         self.size = (int(c.width_px), int(c.height_px))

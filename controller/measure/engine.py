@@ -57,7 +57,7 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
     f = camera.focal_length_mm
     shape = (camera.height_px, camera.width_px)
     cache: dict = {}
-    cal = CalibratedCamera(calibration, f) if calibration is not None else None
+    cal = CalibratedCamera(calibration, f, (camera.width_px, camera.height_px)) if calibration is not None else None
 
     def measure(frame, setting) -> dict:
         names = list(setting.entities)

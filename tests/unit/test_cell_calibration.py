@@ -9,6 +9,7 @@ import datetime as dt
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -169,3 +170,19 @@ def test_an_old_calibration_is_warned_about(tmp_path, capsys):
     assert main(["check", RECIPE, "--cell", str(cell)]) == 0
     err = capsys.readouterr().err
     assert "camera.calibration is" in err and "days old (from 2025-01-02" in err
+
+
+def test_a_calibration_of_another_sensor_than_the_recipes_is_refused_before_motion():
+    from common.errors import ConfigError
+    from controller.measure.engine import make_measure
+    from controller.plan_checks import check_camera
+    from controller.recipe import load_recipe
+
+    recipe = load_recipe(RECIPE)                                    # 2448 x 2048 px
+    cfg, _ = check_cell_config_dict(cell_with(record()), "cell.yaml")   # calibrated at 512 x 480 px
+    with pytest.raises(ConfigError) as exc:
+        check_camera(recipe, cfg)
+    assert exc.value.field == "camera.calibration.intrinsics.width_px" and "2448 x 2048" in exc.value.reason
+    check_camera(recipe, load_cell_config(SIM_CELL))                # no calibration: the sim renders the recipe's
+    with pytest.raises(ValueError, match="calibrated at 512 x 480 px"):
+        make_measure({}, recipe.camera, np.eye(4), np.eye(4), calibration=cfg.camera.calibration)
