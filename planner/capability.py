@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from planner.calibration_term import calibration_length_sd
 from planner.error_model import models as error_models
 from planner.model import MeasurementNoise
 
@@ -49,14 +50,17 @@ def _sd_img(T, a, b, camera, pose_error, noise, model, sigma_px=None):
     return math.sqrt(max(mse - mean * mean, 0.0)), E
 
 
-def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None) -> dict:
+def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None, calibration=None,
+                 image_distance_mm: float | None = None) -> dict:
     """Budget of entity j seen from ``cam_T_part`` (4, 4): term name -> sd (object mm).
 
     Each term is the error model's sd of the length error with only that source on (the
     robot terms with the recipe's PoseError.random / .systematic and no image noise; the
     image term with the recipe's noise model and no robot error), scaled from the sensor
     to the object by the entity's object length / image length. ``sigma_px``: per-entity
-    sub-pixel sd override for the ``edge`` noise model (planner.error_model.measurement_noise)."""
+    sub-pixel sd override for the ``edge`` noise model (planner.error_model.measurement_noise).
+    ``calibration``: the cell's camera calibration (its sd gives the ``calibration`` term,
+    planner/calibration_term.py, at ``image_distance_mm``, default the camera's d); None: 0."""
     T = np.asarray(cam_T_part, float)
     A, B = recipe.endpoints
     a, b = A[j:j + 1], B[j:j + 1]
@@ -72,6 +76,9 @@ def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None) -> di
     out["robot_repeatability"] = rep * scale
     out["robot_systematic"] = sys_ * scale
     out["quantization" if noise.model == "pixel" else "localisation"] = img * scale
+    if calibration is not None:
+        d = cam.d if image_distance_mm is None else float(image_distance_mm)
+        out["calibration"] = calibration_length_sd(T, A[j], B[j], calibration, d, cam.focal_length_mm)
     return out
 
 
@@ -130,11 +137,12 @@ def coverage_halfwidth(cam_T_part, recipe, j: int, p: float = 0.95, *, model=Non
 
 
 def entity_record(cam_T_part, recipe, j: int, probability: float, mean_obj_mm: float, *, setting: int,
-                  model=None, sigma_px=None) -> dict:
+                  model=None, sigma_px=None, calibration=None, image_distance_mm: float | None = None) -> dict:
     """The capability record of entity j at a setting (docs/planning.md)."""
     e = recipe.entities[j]
     req = recipe.requirements
-    bud = error_budget(cam_T_part, recipe, j, model=model, sigma_px=sigma_px)
+    bud = error_budget(cam_T_part, recipe, j, model=model, sigma_px=sigma_px, calibration=calibration,
+                       image_distance_mm=image_distance_mm)
     sd, sh, ind = split(bud)
     u95 = coverage_halfwidth(cam_T_part, recipe, j, 0.95, model=model, sigma_px=sigma_px)
     rec = {

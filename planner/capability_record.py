@@ -44,8 +44,9 @@ def _noise_record(noise) -> dict:
     return d if noise.model == "edge" else {"model": d["model"], "sigma_px": d["sigma_px"]}
 
 
-def capability_of(settings, recipe) -> dict:
-    """The plan's capability record (model.capability, docs/planning.md) for its settings."""
+def capability_of(settings, recipe, calibration=None) -> dict:
+    """The plan's capability record (model.capability, docs/planning.md) for its settings;
+    ``calibration``: the cell's camera calibration, whose sd fills the budget's calibration term."""
     from planner.capability import entity_record
     from planner.risk import MAX_REMEASURE, entity_risks, part_risks
     names = [e.name for e in recipe.entities]
@@ -55,7 +56,8 @@ def capability_of(settings, recipe) -> dict:
         for pe in st.entities:
             j = names.index(pe.name)
             rec = entity_record(st.cam_T_part, recipe, j, pe.probability, pe.mean_mm * pe.object_per_image,
-                                setting=st.index, sigma_px=pe.sigma_px)
+                                setting=st.index, sigma_px=pe.sigma_px, calibration=calibration,
+                                image_distance_mm=getattr(st, "image_distance_mm", None))
             rec["requirement_mm"] = float(pe.dL_mm * pe.object_per_image)   # dL on the object
             psd = recipe.process_sd(j)
             rec["process_sd_mm"] = psd

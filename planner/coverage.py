@@ -87,7 +87,7 @@ def set_lens_command(st, op, lens_tables, cam) -> None:
 @single_threaded
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
                 progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
-                lens_tables: dict | None = None):
+                lens_tables: dict | None = None, camera_calibration=None):
     """Plan a recipe: candidates, minimal cover, tour -> :class:`planner.plan.Plan`.
 
     cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
@@ -102,6 +102,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     lens calibration): each setting gets its lens commands (planner.lens_calibration); a
     setting the lens cannot focus or stop down for makes its entities unmeasured (binding
     "lens").
+    camera_calibration: the cell's camera calibration (duck-typed drivers CameraCalibration): the
+    planner keeps its nominal camera model; the calibration's sd enters the error budget's
+    ``calibration`` term only (planner/calibration_term.py).
     """
     from planner.plan import EntityRequirement, PlanBuilder as Plan, UnmeasuredEntity
 
@@ -132,7 +135,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     order, qmap, tour_cost = _order(list(cover.chosen), asm, T_all, cell)
     settings = _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured)
     say(0.95, "error budgets and coverage intervals")
-    capability = capability_of(settings, recipe)
+    capability = capability_of(settings, recipe, camera_calibration)
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
     plan = Plan(recipe_name=recipe.name, recipe_digest=recipe.digest, settings=settings,
                 entities=[EntityRequirement(e.name, e.nominal_mm, e.tolerance_mm, thr) for e in recipe.entities],

@@ -179,6 +179,7 @@ def _fmt_um(v) -> str:
 
 
 def run(args) -> int:
+    from drivers.cell_config import load_cell_config
     from drivers.errors import ConfigError
     from controller.recipe import load_recipe
     try:
@@ -186,7 +187,7 @@ def run(args) -> int:
     except ConfigError as exc:
         return _fail(str(exc))
     warn_mesh(recipe, args.recipe)
-    cell = tables = None
+    cell = tables = camera_calibration = None
     if args.cell and args.no_cell:
         return _fail("--cell and --no-cell: give one")
     if not args.no_cell:
@@ -194,6 +195,7 @@ def run(args) -> int:
             print(f"viper: planning for the default cell {DEFAULT_CELL} (--cell FILE for another)", file=sys.stderr)
         try:
             cell, tables = load_cell(cell_path(args.cell))
+            camera_calibration = load_cell_config(cell_path(args.cell)).camera.calibration
         except ConfigError as exc:
             return _fail(str(exc))
     optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load
@@ -210,7 +212,7 @@ def run(args) -> int:
         bar = _Progress()
         try:
             plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=bar,
-                               lens_tables=tables, groups=args.groups)
+                               lens_tables=tables, groups=args.groups, camera_calibration=camera_calibration)
         finally:
             bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
@@ -223,7 +225,9 @@ def run(args) -> int:
         names = ", ".join(_unmeasured_text(u, plan) for u in plan.unmeasured) or "(no setting found)"
         return _fail(f"{args.recipe}: cannot plan every entity ({names}); no plan written", 3)
     if window is not None:
-        plan, code = _schedule(args, recipe, plan, cell, tables, *window)
+        t0w, t1w, groups, obstacles = window
+        plan, code = _schedule(args, recipe, plan, cell, tables, t0w, t1w, groups, obstacles,
+                               calibration=camera_calibration)
         if code:
             return code
         summ = summary(plan, time.perf_counter() - t0)   # the plan as written: windowed settings included
@@ -290,7 +294,7 @@ def _window_args(args, recipe):
     return t0, t1, groups, obstacles
 
 
-def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
+def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles, calibration=None):
     """--window: the temporal interval search against the cell's moving obstacles for each
     group of entities, each viewpoint made a full sequencer setting
     (planner.optimize.mvp.setting_for_viewpoint); the scheduled settings replace the
@@ -335,7 +339,7 @@ def _schedule(args, recipe, plan, cell, tables, t0, t1, groups, obstacles):
     # the capability record describes the settings as written: the windowed ones at their own
     # poses, the ordinary ones under their new indices (a stale record would name settings
     # that no longer measure its entities, and the decision reads its split there)
-    out.model["capability"] = capability_of(out.settings, recipe)
+    out.model["capability"] = capability_of(out.settings, recipe, calibration)
     flat = [entry for d in dicts for entry in d["settings"]]
     for entry, e in zip(flat, entries):
         entry["setting_index"] = next(s.index for s in out.settings if s.window_s == e.setting.setting.window_s
