@@ -186,3 +186,30 @@ def test_a_calibration_of_another_sensor_than_the_recipes_is_refused_before_moti
     check_camera(recipe, load_cell_config(SIM_CELL))                # no calibration: the sim renders the recipe's
     with pytest.raises(ValueError, match="calibrated at 512 x 480 px"):
         make_measure({}, recipe.camera, np.eye(4), np.eye(4), calibration=cfg.camera.calibration)
+
+
+def test_viper_run_warns_of_an_old_calibration_on_one_line(tmp_path, capsys):
+    text = SIM_CELL.read_text().replace("pixel_pitch_mm: [0.01, 0.013]", "pixel_pitch_mm: [0.00345, 0.00345]") \
+        .replace("width_px: 512", "width_px: 2448").replace("height_px: 480", "height_px: 2048") \
+        .replace("focal_length_mm: 25.0", "focal_length_mm: 16.0")          # the recipe's sensor
+    cell = tmp_path / "cell.yaml"
+    cell.write_text(text)
+    rec = record(date="2025-03-01T00:00:00+00:00")
+    rec["intrinsics"].update(width_px=2448, height_px=2048)
+    write_cell_calibration(cell, rec)
+    bad_plan = tmp_path / "plan.yaml"
+    bad_plan.write_text("not: a plan\n")
+    # stops at the plan (nothing moves), after the warning
+    assert main(["run", RECIPE, "--cell", str(cell), "--plan", str(bad_plan), "--db", str(tmp_path / "r.db")]) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "camera.calibration" in ln]
+    assert len(lines) == 1 and "days old (from 2025-03-01" in lines[0] and "recalibrate" in lines[0]
+
+
+def test_the_simulated_lens_is_set_in_camera_sim():
+    raw = yaml.safe_load(SIM_CELL.read_text())
+    raw["camera"]["sim"].update(distortion=[-0.1, 0, 0, 0, 0], principal_offset_px=[2.0, -1.5])
+    cfg, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert errors == [] and cfg.camera.sim["principal_offset_px"] == [2.0, -1.5]
+    raw["camera"]["sim"]["distortion"] = [-0.1, 0]
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert [e.field for e in errors] == ["camera.sim.distortion"]
