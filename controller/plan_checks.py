@@ -49,15 +49,21 @@ def cell_kinematics(cell_cfg):
     return cell
 
 
-def check_camera(recipe, cell_cfg) -> None:
-    """A real camera (not the sim, which renders the recipe's sensor) must have the sensor
-    and lens the recipe, and so the plan, was computed for; a camera calibration (any backend)
-    must be of the recipe's sensor, which the measurement uses it with."""
+def check_calibration(recipe, cell_cfg) -> None:
+    """The cell's camera calibration is of the recipe's sensor (the sim renders the recipe's)."""
     cal, rc = cell_cfg.camera.calibration, recipe.camera
     if cal is not None and (cal.width_px, cal.height_px) != (rc.width_px, rc.height_px):
         raise ConfigError(cell_cfg.file, "camera.calibration.intrinsics.width_px",
                           f"calibrated at {cal.width_px} x {cal.height_px} px, the recipe's camera is {rc.width_px} x "
                           f"{rc.height_px} px ({recipe.source}): calibrate the camera the recipe measures with")
+
+
+def check_camera(recipe, cell_cfg) -> None:
+    """A real camera (not the sim, which renders the recipe's sensor) must have the sensor
+    and lens the recipe, and so the plan, was computed for; a camera calibration (any backend)
+    must be of the recipe's sensor, which the measurement uses it with (:func:`check_calibration`)."""
+    check_calibration(recipe, cell_cfg)
+    rc = recipe.camera
     if cell_cfg.camera.backend == "sim":
         return
     intr = cell_cfg.camera.intrinsics

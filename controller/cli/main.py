@@ -231,6 +231,13 @@ def cmd_check(args) -> int:
                 cell = None
             if obstacle_errors:
                 cell = None
+            if cell is not None and recipe is not None:
+                from controller.plan_checks import check_calibration
+                try:
+                    check_calibration(recipe, cell)    # as `viper run` refuses it
+                except ConfigError as exc:
+                    errors.append(exc)
+                    cell = None
     if recipe is not None and "structured_light" in recipe.extra:
         from planner.structured_light import config as slc
         errors += slc.check(args.recipe)[1]    # the section `viper setup --sensor structured-light` reads

@@ -41,6 +41,16 @@ def cell_with(cal) -> dict:
     return raw
 
 
+def recipe_sensor_cell(tmp_path) -> Path:
+    """The sim cell with the example recipes' sensor (2448 x 2048 px, 3.45 um, 16 mm)."""
+    text = SIM_CELL.read_text().replace("pixel_pitch_mm: [0.01, 0.013]", "pixel_pitch_mm: [0.00345, 0.00345]") \
+        .replace("width_px: 512", "width_px: 2448").replace("height_px: 480", "height_px: 2048") \
+        .replace("focal_length_mm: 25.0", "focal_length_mm: 16.0")
+    cell = tmp_path / "cell.yaml"
+    cell.write_text(text)
+    return cell
+
+
 def errors_of(cal) -> list[str]:
     cfg, errors = check_cell_config_dict(cell_with(cal), "cell.yaml")
     assert (cfg is None) == bool(errors)
@@ -164,15 +174,16 @@ def test_an_old_calibration_is_warned_about(tmp_path, capsys):
     ahead, _ = check_cell_config_dict(cell_with(record(date="2027-03-01")), "cell.yaml")
     assert "in the future" in (calibration_warning(ahead, now) or "")
     # viper check --cell reports it (and still passes: a warning, not a problem)
-    cell = tmp_path / "cell.yaml"
-    cell.write_text(SIM_CELL.read_text())
-    write_cell_calibration(cell, record(date="2025-01-02T00:00:00+00:00"))
+    cell = recipe_sensor_cell(tmp_path)
+    rec = record(date="2025-01-02T00:00:00+00:00")
+    rec["intrinsics"].update(width_px=2448, height_px=2048)
+    write_cell_calibration(cell, rec)
     assert main(["check", RECIPE, "--cell", str(cell)]) == 0
     err = capsys.readouterr().err
     assert "camera.calibration is" in err and "days old (from 2025-01-02" in err
 
 
-def test_a_calibration_of_another_sensor_than_the_recipes_is_refused_before_motion():
+def test_a_calibration_of_another_sensor_than_the_recipes_is_refused_before_motion(tmp_path, capsys):
     from common.errors import ConfigError
     from controller.measure.engine import make_measure
     from controller.plan_checks import check_camera
@@ -184,16 +195,17 @@ def test_a_calibration_of_another_sensor_than_the_recipes_is_refused_before_moti
         check_camera(recipe, cfg)
     assert exc.value.field == "camera.calibration.intrinsics.width_px" and "2448 x 2048" in exc.value.reason
     check_camera(recipe, load_cell_config(SIM_CELL))                # no calibration: the sim renders the recipe's
+    cell = tmp_path / "cell.yaml"                                   # viper check --cell lists it too
+    cell.write_text(SIM_CELL.read_text())
+    write_cell_calibration(cell, record())
+    assert main(["check", RECIPE, "--cell", str(cell)]) == 2
+    assert "camera.calibration.intrinsics.width_px: calibrated at 512 x 480 px" in capsys.readouterr().err
     with pytest.raises(ValueError, match="calibrated at 512 x 480 px"):
         make_measure({}, recipe.camera, np.eye(4), np.eye(4), calibration=cfg.camera.calibration)
 
 
 def test_viper_run_warns_of_an_old_calibration_on_one_line(tmp_path, capsys):
-    text = SIM_CELL.read_text().replace("pixel_pitch_mm: [0.01, 0.013]", "pixel_pitch_mm: [0.00345, 0.00345]") \
-        .replace("width_px: 512", "width_px: 2448").replace("height_px: 480", "height_px: 2048") \
-        .replace("focal_length_mm: 25.0", "focal_length_mm: 16.0")          # the recipe's sensor
-    cell = tmp_path / "cell.yaml"
-    cell.write_text(text)
+    cell = recipe_sensor_cell(tmp_path)
     rec = record(date="2025-03-01T00:00:00+00:00")
     rec["intrinsics"].update(width_px=2448, height_px=2048)
     write_cell_calibration(cell, rec)
