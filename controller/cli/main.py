@@ -231,6 +231,13 @@ def cmd_check(args) -> int:
                 cell = None
             if obstacle_errors:
                 cell = None
+            if cell is not None and recipe is not None:
+                from controller.plan_checks import check_calibration
+                try:
+                    check_calibration(recipe, cell)    # as `viper run` refuses it
+                except ConfigError as exc:
+                    errors.append(exc)
+                    cell = None
     if recipe is not None and "structured_light" in recipe.extra:
         from planner.structured_light import config as slc
         errors += slc.check(args.recipe)[1]    # the section `viper setup --sensor structured-light` reads
@@ -244,6 +251,10 @@ def cmd_check(args) -> int:
     assert recipe is not None                   # check_recipe returns one when it found no problem
     from controller.cli.plan import warn_mesh
     warn_mesh(recipe, args.recipe)
+    if cell is not None:
+        from controller.calibrate.age import calibration_warning
+        if (old_calibration := calibration_warning(cell)) is not None:
+            print(old_calibration, file=sys.stderr)
     print(f"{args.recipe}: ok ({len(recipe.entities)} entities)" + (f"; {args.cell}: ok" if args.cell else "")
           + (f"; {args.plan}: ok" if args.plan else ""))
     if args.plan and not args.cell:
