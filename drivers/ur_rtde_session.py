@@ -414,17 +414,26 @@ class URRtdeSession:
             if time.monotonic() > deadline:
                 raise self._err(DeviceTimeout, "protective stop still set after unlock")
             time.sleep(0.005)
-        if int(self._receive.getRuntimeState()) != RUNTIME_PLAYING:
+        # the receive stream lags the controller: judge the script on a state newer than this
+        # call (a stale PLAYING skipped the re-upload and the next move was refused)
+        self._wait_fresh(deadline, samples=3)
+        if not self._script_running():
             try:
                 ok = self._control.reuploadScript()
             except RuntimeError as exc:
                 raise self._err(DeviceConnectionError, f"re-uploading the control script failed: {exc}") from None
             if not ok:
                 raise self._err(DeviceFault, "controller refused the control script")
-            while int(self._receive.getRuntimeState()) != RUNTIME_PLAYING:
+            while not self._script_running():
                 if time.monotonic() > deadline:
                     raise self._err(DeviceTimeout, "control script did not start after recover()")
                 time.sleep(0.005)
+
+    def _script_running(self) -> bool:
+        """The control script runs, as the receive stream AND the control interface (which
+        refuses every command while its own view says otherwise) both see it."""
+        return (int(self._receive.getRuntimeState()) == RUNTIME_PLAYING
+                and bool(self._control.isProgramRunning()))
 
     def _state_bit(self, bit: int) -> bool:
         self._require()
