@@ -20,6 +20,7 @@ from controller.cli import aspect as aspect_cmd
 from controller.cli import hmi as hmi_cmd
 from controller.cli import measure as measure_cmd
 from controller.cli import plan as plan_cmd
+from controller.cli import plan_batch as plan_batch_cmd
 from controller.cli import report as report_cmd
 from controller.cli import run as run_cmd
 from controller.cli import setup as setup_cmd
@@ -37,7 +38,7 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_INTERNAL = 0, 1, 2, 3, 4
 
 # Subcommand modules; each registers itself. Commands of packages outside the controller
 # (``viper sim``: sim/cli.py) plug in through the ``viper.commands`` entry-point group.
-COMMAND_MODULES = (plan_cmd, run_cmd, view_cmd, measure_cmd, report_cmd, setup_cmd, aspect_cmd, study_cmd,
+COMMAND_MODULES = (plan_cmd, plan_batch_cmd, run_cmd, view_cmd, measure_cmd, report_cmd, setup_cmd, aspect_cmd, study_cmd,
                    calibrate_cmd, hmi_cmd)
 
 # ------------------------------------------------------------- evaluate
