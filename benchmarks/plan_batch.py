@@ -1,6 +1,7 @@
 """Batch planning: serial vs a 2-worker Dask LocalCluster, on the example recipes and seed variants.
 
     .venv/bin/python benchmarks/plan_batch.py [--seeds recipe,1,2] [--workers 2] [--no-warmup-check]
+                                              [--scheduler tcp://HOST:PORT]
 
 Both paths run the same jobs through controller/cli/batch_tasks.py (run_serial in this process,
 run_dask on a fresh LocalCluster: the cluster's start and close are in its wall time) and
@@ -9,6 +10,9 @@ for Dask this process (client and scheduler) plus every worker and nanny process
 while they live. The warm-up check plans stepped_block in two fresh processes, one with an
 empty numba cache (cold: every kernel compiled) and one with the on-disk cache, and then a
 second time in each (steady state): what a new worker pays on its first task.
+With --scheduler the tasks run on that scheduler's workers (e.g. `dask scheduler` and
+`dask worker --nthreads 1` started with setsid: each its own session, so the kernel's
+per-session CPU share, sched_autogroup, gives each worker its own share).
 """
 from __future__ import annotations
 
@@ -82,6 +86,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", default="recipe,1,2", help="seed variants per recipe ('recipe' = the recipe's own)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scheduler", help="a running scheduler instead of a LocalCluster (CPU: the tasks' own only)")
     ap.add_argument("--no-warmup-check", action="store_true")
     a = ap.parse_args()
     seeds = [None if s == "recipe" else int(s) for s in a.seeds.split(",")]
@@ -97,8 +102,9 @@ def main() -> int:
     serial, ws, cs = timed(lambda: run_serial(jobs_for(tmp / "serial", seeds)))
     print(f"load average after serial: {os.getloadavg()}")
     child = ChildCpu()
-    dask, wd, cd = timed(lambda: run_dask(jobs_for(tmp / "dask", seeds), workers=a.workers, on_result=child.sample))
-    cd += child.total()
+    dask, wd, cd = timed(lambda: run_dask(jobs_for(tmp / "dask", seeds), scheduler=a.scheduler, workers=a.workers,
+                                        on_result=child.sample))
+    cd = cd + child.total() if not a.scheduler else sum(r.cpu_seconds for r in dask)   # remote: the tasks' CPU
     print(f"load average after dask: {os.getloadavg()}")
     print(f"\n{'job':<28} {'serial s':>9} {'CPU s':>6} {'dask s':>8} {'CPU s':>6}  worker (first task)  same digest")
     same = True
@@ -111,7 +117,8 @@ def main() -> int:
     tasks = sum(r.seconds for r in serial)
     bound = max(tasks / a.workers, max(r.seconds for r in serial))
     print(f"\n{len(serial)} jobs; serial wall {ws:.1f} s (CPU {cs:.1f} s); {a.workers}-worker Dask wall {wd:.1f} s "
-          f"(CPU {cd:.1f} s, workers and nannies included); speed-up {ws / wd:.2f}x")
+          f"(CPU {cd:.1f} s, {'the tasks only' if a.scheduler else 'workers and nannies included'}); "
+          f"speed-up {ws / wd:.2f}x")
     print(f"sum of serial task times {tasks:.1f} s; ideal {a.workers}-worker makespan max(sum/{a.workers}, slowest task)"
           f" = {bound:.1f} s ({ws / bound:.2f}x)")
     print(f"task wall / CPU sums: serial {tasks:.1f} / {sum(r.cpu_seconds for r in serial):.1f} s, Dask "
