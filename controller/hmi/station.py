@@ -188,17 +188,16 @@ class Station:
     def select(self, recipe_file: str, plan_file: str, user: str) -> Future:
         """Validate the recipe and the plan as ``viper run --plan`` does (nothing built when it
         fails: Refused 422 with file, field and reason), then build the cell for them."""
-        from controller.plan_checks import check_camera
         from controller.plan_model import Plan
         from controller.recipe import load_recipe
-        from controller.run_setup import gate_plan
+        from controller.run_setup import check_run_sensor, gate_plan
         from drivers.errors import ConfigError
 
         with self._lock:
             self._admit_selection()
             try:
                 recipe = load_recipe(recipe_file)
-                check_camera(recipe, self.cell_cfg)
+                check_run_sensor(recipe, self.cell_cfg)     # as viper run: a recipe this sensor can run
                 plan, _ = gate_plan(Plan.load(plan_file), plan_file, recipe, self.cell_cfg)
             except ConfigError as e:
                 raise Refused(422, str(e), file=e.file, field=e.field, reason=e.reason) from None

@@ -108,6 +108,9 @@ def test_bad_selection_names_file_field_reason_and_builds_nothing(hmi):
     assert "stepped_block" in d["reason"] and "pocket_block" in d["reason"]
     r = client.post("/api/select", json={"recipe": "../cells/sim.yaml", "plan": "stepped_block.yaml"})
     assert r.status_code == 422 and r.json()["detail"]["reason"] == "no such file"
+    # a structured-light recipe is refused as viper run refuses it, before its plan is read
+    r = client.post("/api/select", json={"recipe": "shiny_part.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 422 and r.json()["field"] == "structured_light", r.json()
     assert station.engine is None and station.selection is None
     assert client.get("/api/state").json()["selection"] is None
     assert audit.entries()[-1]["outcome"] == "refused"
