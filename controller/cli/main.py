@@ -117,7 +117,8 @@ def cmd_evaluate(args) -> int:
     from planner.constraints import evaluate_constraints
 
     extra = evaluate_constraints(T, recipe, lens_table=cell)
-    out.update({k: v for k, v in extra.items() if k in ("constraints", "lens")})
+    # the optics behind the lens line: a_max_mm and f_number_min (seed 002 eqs. 11-12), depth range
+    out.update({k: v for k, v in extra.items() if k in ("constraints", "lens", "optics")})
     out["all_constraints_met"] = bool(extra["constraints"].get("satisfied", False))
     out["verdict_ok"] = bool(out["all_meet_threshold"] and out.get("all_constraints_met", True))
     if args.json:
@@ -147,6 +148,10 @@ def cmd_evaluate(args) -> int:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
     if "lens" in out:
         print("lens: " + ", ".join(f"{k} {_fmt_any(v)}" for k, v in out["lens"].items()))
+        need, have = out["lens"].get("f_number"), recipe.camera.f_number
+        if isinstance(need, float) and need > have * (1 + 1e-9):
+            print(f"  the depth range needs f/{need:.3g}, beyond the recipe's f/{have:g} (camera.f_number, "
+                  f"at which the focus margins are taken): focus fails at this pose")
     why = [w for w, bad in (("some entity misses the threshold", not out["all_meet_threshold"]),
                             ("some constraint is not met (see the table)", not out.get("all_constraints_met", True)))
            if bad]

@@ -19,6 +19,9 @@ def test_evaluate_json_has_the_documented_keys(capsys):
     e = out["entities"][0]
     assert {"name", "image_length_mm", "dl_sensor_mm", "mean_mm", "mse_mm2", "probability", "meets_threshold"} <= set(e)
     assert 0.0 <= e["probability"] <= 1.0
+    # the optics the printed lens setting comes from: the largest aperture and its f-number
+    opt = out["optics"]
+    assert opt["a_max_mm"] > 0 and opt["f_number"] == out["lens"]["f_number"]
 
 
 def test_evaluate_table_and_seed_convention(capsys):
@@ -122,3 +125,14 @@ def test_entities_behind_the_camera_are_not_visible():
     toward = cam_T_world_look_at([200.0, 150.0, 900.0], [200.0, 150.0, 100.0])
     vis = evaluate_constraints(toward, recipe)["constraints"]["visible"]
     assert vis["floor_front"] and vis["top_front"]
+
+
+def test_a_pose_whose_depth_range_needs_a_smaller_aperture_says_so(capsys):
+    """The lens line prints the f-number the depth range needs (a_max); when that is beyond the
+    recipe's camera.f_number, at which the focus margins are taken, the output says focus
+    fails for that reason, and the margins agree."""
+    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["lens"]["f_number"] > 8 and d["constraints"]["focus_far"] > 0
+    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2"]) == 0
+    assert "beyond the recipe's f/8" in capsys.readouterr().out
