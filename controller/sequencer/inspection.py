@@ -99,7 +99,6 @@ class PartState:
         self.at: int | None = None                  # the setting the arm and lens are at
         self.looks: dict[tuple[str, int], list[float]] = {}   # (entity, setting) -> usable lengths
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
-        self.failed_at: dict[str, set[int]] = {}     # entity -> settings where its measurement failed
 
     def next_attempt(self, setting: Setting) -> int:
         a = self.attempts.get(setting.index, -1) + 1
@@ -126,6 +125,10 @@ class PartState:
     def finals(self) -> list[tuple[int, str | None]]:
         """(seq_num, final decision) of every final record (for the decision document)."""
         return [(i, r.final_decision) for i, r in enumerate(self.records, 1) if r.final]
+
+    def failed_at(self, name: str) -> set[int]:
+        """The settings where a look at entity ``name`` failed (from its records)."""
+        return {r.setting_index for r in self.records if r.entity == name and r.decision == FAILED}
 
     def pending(self) -> list[str]:
         return [e for e, r in self.final.items() if r is None]
@@ -185,8 +188,6 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             p_conform=d.p_conform if d is not None else math.nan, decision=verdict,
             nominal_mm=spec.nominal_mm, tolerance_mm=spec.tolerance_mm, threshold=spec.threshold,
             planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=m.reason, frame_key=key)
-        if verdict == FAILED:
-            st.failed_at.setdefault(name, set()).add(setting.index)
         if st.final[name] is None:
             st.last[name] = rec
             if verdict in (ACCEPT, REJECT):
@@ -225,7 +226,7 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
         for name in pending:
             # a failed measurement is not re-measured at the view it failed at (the same
             # image geometry fails the same way); only at another setting that measures it
-            failed = st.failed_at.get(name, set())
+            failed = st.failed_at(name)
             chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed)
             if chosen is None:                        # only closed windows or failed views left
                 continue
