@@ -69,14 +69,18 @@ def undistorted_rays(K: np.ndarray, dist: np.ndarray, size: tuple[int, int], sup
 
 def render_view(target: Target, cam_T_board: np.ndarray, K: np.ndarray, dist: np.ndarray, size: tuple[int, int],
                 rng: np.random.Generator, *, noise_dn: float = 1.0, blur_px: float = 0.6, supersample: int = 3,
-                px_per_mm: float = 20.0, background: float = 110.0, rays: np.ndarray | None = None) -> np.ndarray:
+                px_per_mm: float = 20.0, background: float = 110.0, rays: np.ndarray | None = None,
+                board: np.ndarray | None = None) -> np.ndarray:
     """One 8-bit image of the board at ``cam_T_board`` (see module doc); ``rays``: from
-    :func:`undistorted_rays` for this camera and ``supersample`` (computed if not given)."""
+    :func:`undistorted_rays` for this camera and ``supersample``, ``board``: the target's
+    image at ``px_per_mm`` as float32 (each computed here if not given; a series of views
+    computes them once)."""
     w, h = size
     s = supersample
     if rays is None:
         rays = undistorted_rays(K, dist, size, s)
-    board = target.image(px_per_mm).astype(np.float32)
+    if board is None:
+        board = target.image(px_per_mm).astype(np.float32)
     R, t = cam_T_board[:3, :3], cam_T_board[:3, 3]
     # ray r = (x, y, 1) meets the board plane z_board = 0 at lambda r, lambda = n.t / n.r with
     # n = R e3; in board coordinates X = R^T (lambda r - t), component-wise for speed
@@ -107,6 +111,7 @@ def render_views(target: Target, K: np.ndarray, dist: np.ndarray, size: tuple[in
     rng = np.random.default_rng(seed)
     pose_kw = {k: kw.pop(k) for k in ("fill", "max_tilt_deg", "centre_box") if k in kw}
     kw["rays"] = undistorted_rays(K, dist, size, kw.get("supersample", 3))
+    kw["board"] = target.image(kw.get("px_per_mm", 20.0)).astype(np.float32)
     views = []
     for i in range(n_views):
         T = board_pose(target, K, size, rng, **pose_kw)

@@ -83,9 +83,10 @@ class IntrinsicsResult:
 
 def detect(image: np.ndarray, target: Target, detector: Any = None) -> tuple[np.ndarray, np.ndarray] | None:
     """ChArUco corners of one 8-bit image -> (object points (n, 3) mm, image points (n, 2) px),
-    or None when no corner is found."""
-    board = target.board()
-    det = detector or cv2.aruco.CharucoDetector(board)
+    or None when no corner is found. ``detector``: a CharucoDetector of ``target`` to reuse
+    over many images (its board matches the corners)."""
+    det = detector or cv2.aruco.CharucoDetector(target.board())
+    board: Any = det.getBoard()
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     corners, ids, _, _ = det.detectBoard(gray)
     if corners is None or ids is None or len(corners) == 0:
