@@ -59,10 +59,18 @@ def run(args) -> int:
     from controller.hmi.audit import AuditLog
     from controller.hmi.users import Users, first_start
 
-    if "://" in args.db:                 # a URL: the page's part list reads SQLite files only
-        print(f"viper: --db {args.db.split('://')[0]}://...: viper hmi takes a SQLite results file "
+    from controller.store.backends import SqliteBackend, StoreOpenError, backend_for, redact
+
+    try:                                 # --db as the store reads it (a path, sqlite:///PATH, postgresql://...)
+        backend = backend_for(args.db, timeout_s=1.0, cell=None)
+    except StoreOpenError as exc:
+        print(f"viper: --db {exc}", file=sys.stderr)
+        return 2
+    if not isinstance(backend, SqliteBackend):   # the page's part list reads SQLite files only
+        print(f"viper: --db {redact(args.db)}: viper hmi takes a SQLite results file "
               f"(a PostgreSQL store is for viper run/report; the HMI does not read it yet)", file=sys.stderr)
         return 2
+    args.db = str(backend.path)
     db_dir = Path(args.db).parent
     users = Users(args.users or db_dir / "hmi_users.json")
     if args.add_user:
