@@ -115,6 +115,15 @@ def state_of(client, idx):
 
 
 # ---------------------------------------------------------------------- no server
+async def reset_to_idle(c, idx, sm):
+    """Call Reset; wait for Idle and for Start to be allowed. -> Reset's result."""
+    res = await sm.call_method(f"{idx}:Reset")
+    await wait_for(state_of(c, idx), lambda v: v == "Idle", 60, "Idle")
+    await wait_for(node(c, idx, "VisionStateMachine.AllowedCommands").read_value,
+                   lambda v: "Start" in v, 10, "Start allowed")
+    return res
+
+
 def test_every_packml_state_has_a_vision_state():
     assert set(VISION_STATE) == set(State)
     assert vision_state(State.EXECUTE, selected=True, order_parts=1) == "SingleExecution"
@@ -222,10 +231,7 @@ def test_production_order_through_subscriptions_matches_the_store(tmp_path):
                 produced = node(c, idx, "ResultManagement.PartsProduced")
                 assert await produced.read_value() == 0
                 sm = node(c, idx, "VisionStateMachine")
-                assert await sm.call_method(f"{idx}:Reset") == "accepted"
-                await wait_for(state_of(c, idx), lambda v: v == "Idle", 60, "Idle")
-                await wait_for(node(c, idx, "VisionStateMachine.AllowedCommands").read_value,
-                               lambda v: "Start" in v, 10, "Start allowed")
+                assert await reset_to_idle(c, idx, sm) == "accepted"
                 assert await sm.call_method(f"{idx}:Start", ua.Variant(2, ua.VariantType.UInt32)) == "accepted"
                 await wait_for(state_of(c, idx), lambda v: v == "Complete", 240, "Complete")
                 await wait_for(produced.read_value, lambda v: v == 2, 10, "two parts produced")
@@ -275,10 +281,7 @@ def test_a_robot_fault_raises_an_event_and_the_state_goes_to_error(tmp_path):
                 etype = await c.nodes.base_event_type.get_child(f"{idx}:ViperFaultEventType")
                 await sub.subscribe_events(c.get_node(ua.NodeId("VisionSystem", idx)), etype)
                 sm = node(c, idx, "VisionStateMachine")
-                await sm.call_method(f"{idx}:Reset")
-                await wait_for(state_of(c, idx), lambda v: v == "Idle", 60, "Idle")
-                await wait_for(node(c, idx, "VisionStateMachine.AllowedCommands").read_value,
-                               lambda v: "Start" in v, 10, "Start allowed")
+                await reset_to_idle(c, idx, sm)
                 await sm.call_method(f"{idx}:Start", ua.Variant(3, ua.VariantType.UInt32))
                 await wait_for(node(c, idx, "ResultManagement.CurrentPartId").read_value, bool, 120, "a part")
                 st.station.engine.cell.robot.inject_fault("protective_stop")   # the next move stops part-way
