@@ -270,7 +270,7 @@ def cmd_check(args) -> int:
 
 def _check_plan_file(path, recipe, cell, cell_given: bool) -> list:
     """The checks `viper run --plan` makes before anything moves (controller/plan_checks.py)."""
-    from controller.cli.run import _check_plan_cell
+    from controller.run_setup import check_plan_cell
     from controller.plan_checks import bind_to_recipe, check_plan
     from controller.plan_model import Plan, check_plan_for_recipe
 
@@ -279,7 +279,7 @@ def _check_plan_file(path, recipe, cell, cell_given: bool) -> list:
         if recipe is None:
             return []                  # the recipe's own problems are listed already
         if cell is not None:
-            _check_plan_cell(plan, cell, path)
+            check_plan_cell(plan, cell, path)
             check_plan(plan, recipe, cell, path)
         elif not cell_given:
             check_plan_for_recipe(plan, recipe.digest, path, recipe_name=(plan.model or {}).get("recipe_name"),

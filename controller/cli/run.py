@@ -16,13 +16,8 @@ import time
 from pathlib import Path
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path
-from controller.run_setup import (build_run_cell, check_plan_cell, check_run_sensor, gate_plan, latch_text,
-                                  new_run_id, part_spread, wire_sim_cell)
+from controller.run_setup import build_run_cell, check_run_sensor, gate_plan, latch_text, new_run_id, wire_sim_cell
 from planner.optimize.result import OPTIMIZERS
-
-# the names this module had before they moved to controller/run_setup.py (shared with `viper hmi`)
-_check_plan_cell, _gate, _new_run_id, _latch_text, _part_spread = (check_plan_cell, gate_plan, new_run_id,
-                                                                  latch_text, part_spread)
 
 
 def register(subparsers) -> None:
@@ -250,17 +245,17 @@ def _run(args, signals) -> int:
         _say(old_calibration, file=sys.stderr)     # one line: the camera calibration's age (docs/commissioning.md)
     plan, plan_src = None, ""
     if args.plan:                       # checked before the store is touched
-        plan, plan_src = _gate(Plan.load(args.plan), args.plan, recipe, cell_cfg)
-    run_id = _new_run_id()
+        plan, plan_src = gate_plan(Plan.load(args.plan), args.plan, recipe, cell_cfg)
+    run_id = new_run_id()
     store = _open_store(args, run_id, cell_cfg.name)   # one owner: refused here, before anything moves
     try:
         latched = store.latched_fault()
         if latched is not None and not args.clear:
-            raise RunRefused(f"the station is latched in Aborted: {_latch_text(latched)}. Nothing was moved. "
+            raise RunRefused(f"the station is latched in Aborted: {latch_text(latched)}. Nothing was moved. "
                              f"Fix the cause, then start with `viper run ... --clear`")
         if plan is None:                # planned now: the same gate, on the plan in memory
             planned, planned_src = _plan_now(args, recipe)
-            plan, plan_src = _gate(planned, planned_src, recipe, cell_cfg)
+            plan, plan_src = gate_plan(planned, planned_src, recipe, cell_cfg)
         if not plan.certified:
             _say(f"viper: warning: {plan_src} is not certified by a gauge study (`viper study`): the decision "
                  "uses the planned error distribution", file=sys.stderr)
@@ -300,7 +295,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
             if args.clear:
                 engine.command("Clear", "operator Clear (viper run --clear)")
                 cleared = store.clear_fault(run_id=run_id)
-                _say("cleared: " + ("; ".join(_latch_text(f) for f in cleared) if cleared
+                _say("cleared: " + ("; ".join(latch_text(f) for f in cleared) if cleared
                                     else "no fault was latched") + "; the cell's devices are connected")
             summary = run_parts(cell, plan, recipe, store, measure, args.parts, config=config, engine=engine,
                                 run_id=run_id, docs=docs)

@@ -19,7 +19,7 @@ import pytest
 from controller.cli.main import main
 from controller.recipe import load_recipe
 from planner.mesh import mesh_from_recipe
-from controller.cli.run import _part_spread
+from controller.run_setup import part_spread
 from sim.sim_cell import PartSupply
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,7 +49,7 @@ def test_viper_run_pocket_block_no_false_accept_and_verdicts_agree(tmp_path, cap
     supply = PartSupply(np.asarray(pm.mesh.vertices), np.asarray(pm.mesh.faces),
                         {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities},
                         seed=r.planner.seed,                      # the run's parts (its default seed;
-                        **_part_spread(r, 0.0015))                # a common scale: per-entity deviations
+                        **part_spread(r, 0.0015))                # a common scale: per-entity deviations
                                                                   # bend the pocket block's faces, see below)
     con = sqlite3.connect(db)
     con.row_factory = sqlite3.Row

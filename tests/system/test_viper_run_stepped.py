@@ -13,7 +13,7 @@ import numpy as np
 from controller.cli.main import main
 from controller.recipe import load_recipe
 from planner.mesh import mesh_from_recipe
-from controller.cli.run import _part_spread
+from controller.run_setup import part_spread
 from sim.sim_cell import PartSupply
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -41,7 +41,7 @@ def test_viper_run_stepped_block_measures_every_entity_and_agrees_with_the_truth
     supply = PartSupply(np.asarray(pm.mesh.vertices), np.asarray(pm.mesh.faces),
                         {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities},
                         seed=r.planner.seed,                      # the run's parts (its default seed
-                        **_part_spread(r, None))                  # and the recipe's process spread)
+                        **part_spread(r, None))                  # and the recipe's process spread)
     con = sqlite3.connect(db)
     con.row_factory = sqlite3.Row
     rows = [dict(x) for x in con.execute(

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.cli.run import _part_spread
+from controller.run_setup import part_spread
 from controller.measure.engine import plan_targets
 from controller.measure.edges import measure_edges
 from controller.measure.lines import Line, response_near
@@ -49,7 +49,7 @@ def stepped():
     m = mesh_from_recipe(r)
     ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities}
     sup = PartSupply(np.asarray(m.mesh.vertices), np.asarray(m.mesh.faces), ents, seed=r.planner.seed,
-                     **_part_spread(r, None))
+                     **part_spread(r, None))
     D = float(load_cell_config(ROOT / "config/cells/sim.yaml").lens.calibration.distance_from_counts(1083))
     f = r.camera.focal_length_mm
     K = r.camera.intrinsics(f * D / (D - f))
