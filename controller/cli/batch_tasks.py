@@ -66,8 +66,8 @@ class PlanResult:
 
 @functools.lru_cache(maxsize=8)
 def _cell(path: str):
-    from controller.cli.plan import load_cell
-    return load_cell(path)
+    from controller.cli.plan import planning_cell
+    return planning_cell(path)
 
 
 def plan_one(job: PlanJob) -> PlanResult:
@@ -89,7 +89,7 @@ def plan_one(job: PlanJob) -> PlanResult:
 
     try:
         recipe = load_recipe(job.recipe)
-        cell, tables = _cell(job.cell) if job.cell else (None, None)
+        cell, tables, calibration = _cell(job.cell) if job.cell else (None, None, None)
     except ConfigError as exc:
         return done(error=str(exc), code=2)
     inline = f"{recipe.source}: part: "
@@ -98,7 +98,7 @@ def plan_one(job: PlanJob) -> PlanResult:
     from planner.coverage import plan_recipe
     try:
         plan = plan_recipe(recipe, cell=cell, optimizer=job.optimizer or recipe.planner.optimizer, seed=job.seed,
-                           lens_tables=tables, groups=job.groups)
+                           lens_tables=tables, groups=job.groups, camera_calibration=calibration)
     except ValueError as exc:                           # mesh problems (MeshError), bad geometry
         return done(error=f"{job.recipe}: {exc}", code=2, warns=warns)
     if not plan.complete:

@@ -64,13 +64,20 @@ def _fail(msg: str, code: int = 2) -> int:
     return code
 
 
-def load_cell(path: str):
-    """(planner.kinematics.Cell, lens tables dict) from a cell config file (ConfigError on bad
-    input, an unreachable home pose included)."""
+def planning_cell(path: str):
+    """What planning takes from a cell config file, read once: (planner.kinematics.Cell, lens
+    tables dict, the camera calibration or None). ConfigError on bad input, an unreachable
+    home pose included. `viper plan`, `viper run` and `viper plan-batch` plan from it alike."""
     from controller.plan_checks import cell_kinematics
     from drivers.cell_config import load_cell_config
     c = load_cell_config(path)
-    return cell_kinematics(c), c.lens.calibration.as_tables()
+    return cell_kinematics(c), c.lens.calibration.as_tables(), c.camera.calibration
+
+
+def load_cell(path: str):
+    """(planner.kinematics.Cell, lens tables dict) of a cell config file (:func:`planning_cell`)."""
+    kin, tables, _ = planning_cell(path)
+    return kin, tables
 
 
 def warn_mesh(recipe, path, out=None) -> None:
@@ -179,7 +186,6 @@ def _fmt_um(v) -> str:
 
 
 def run(args) -> int:
-    from drivers.cell_config import load_cell_config
     from drivers.errors import ConfigError
     from controller.recipe import load_recipe
     try:
@@ -194,8 +200,7 @@ def run(args) -> int:
         if not args.cell:
             print(f"viper: planning for the default cell {DEFAULT_CELL} (--cell FILE for another)", file=sys.stderr)
         try:
-            cell, tables = load_cell(cell_path(args.cell))
-            camera_calibration = load_cell_config(cell_path(args.cell)).camera.calibration
+            cell, tables, camera_calibration = planning_cell(cell_path(args.cell))
         except ConfigError as exc:
             return _fail(str(exc))
     optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load

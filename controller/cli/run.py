@@ -62,11 +62,11 @@ def _plan_now(args, recipe):
     file. The planner's Plan passes to the run in memory, through the one loader's checks
     and digest (Plan.from_planned); the file next to the database is written for the record
     and not read back."""
-    from controller.cli.plan import load_cell, warn_mesh
+    from controller.cli.plan import planning_cell, warn_mesh
     from controller.plan_model import Plan
     from planner.coverage import plan_recipe
 
-    kin, tables = load_cell(_cell_path(args))
+    kin, tables, calibration = planning_cell(_cell_path(args))
     warn_mesh(recipe, getattr(args, "recipe", None) or recipe.source)
     from controller.cli.progress import PlanningBar
 
@@ -76,7 +76,7 @@ def _plan_now(args, recipe):
     bar = PlanningBar(desc=f"planning {recipe.name}")
     try:
         planned = plan_recipe(recipe, cell=kin, optimizer=optimizer, seed=args.seed, lens_tables=tables,
-                              progress=bar)
+                              progress=bar, camera_calibration=calibration)
     finally:
         bar.close()
     if not planned.complete:

@@ -191,3 +191,21 @@ def test_a_running_scheduler_given_by_address_plans_the_batch(tmp_path, capsys):
     assert rec[1]["digest"] == ref.digest and rec[0]["digest"] != ref.digest
     assert (tmp_path / "p" / "ok.seed5.yaml").read_bytes() == (tmp_path / "ref.yaml").read_bytes()
     _assert_cluster_gone(threads_before, sockets_before)
+
+
+def test_a_calibrated_cell_gives_the_same_plan_to_plan_batch_and_viper_plan(tmp_path):
+    """The cell's camera calibration enters the plan's error budget (its calibration term):
+    `viper plan --cell`, plan-batch's task and `viper run`'s own planning read the cell the
+    same way (controller/cli/plan.py planning_cell), so a batch plan for a calibrated cell is
+    the file `viper plan` writes, and not the uncalibrated cell's."""
+    from test_cell_calibration import cell_with, record
+
+    cal_cell = tmp_path / "calibrated.yaml"
+    cal_cell.write_text(yaml.safe_dump(cell_with(record())))
+    box = _recipe(tmp_path, "box", 2e-5, 0.95)
+    ref = tmp_path / "viper_plan.yaml"
+    assert _run(cmd_plan, "plan", [str(box), "--cell", str(cal_cell), "-o", str(ref)]) == 0
+    got = plan_one(PlanJob(str(box), str(tmp_path / "batch.yaml"), str(cal_cell)))
+    assert got.ok and (tmp_path / "batch.yaml").read_bytes() == ref.read_bytes()
+    plain = plan_one(PlanJob(str(box), str(tmp_path / "plain.yaml"), "config/cells/sim.yaml"))
+    assert plain.ok and plain.digest != got.digest
