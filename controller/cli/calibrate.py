@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from controller.cli.text import fail as _fail
+
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg")
 
 
@@ -49,9 +51,6 @@ def register(subparsers) -> None:
     t.set_defaults(func=cmd_target)
 
 
-def _fail(msg: str, code: int = 2) -> int:
-    print(f"viper: {msg}", file=sys.stderr)
-    return code
 
 
 def image_files(args_images: list[str]) -> list[Path]:

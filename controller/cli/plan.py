@@ -19,6 +19,7 @@ import sys
 import time
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path  # noqa: E402
+from controller.cli.text import fail as _fail  # noqa: E402
 from planner.optimize.result import OPTIMIZERS  # noqa: E402
 
 
@@ -59,9 +60,6 @@ def _Progress():
     return PlanningBar()
 
 
-def _fail(msg: str, code: int = 2) -> int:
-    print(f"viper: {msg}", file=sys.stderr)
-    return code
 
 
 def planning_cell(path: str):

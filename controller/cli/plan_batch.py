@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path
+from controller.cli.text import fail as _fail
 from planner.optimize.result import OPTIMIZERS
 
 
@@ -50,9 +51,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fail(msg: str, code: int = 2) -> int:
-    print(f"viper: {msg}", file=sys.stderr)
-    return code
 
 
 def recipe_files(inputs: list[str]) -> list[Path]:

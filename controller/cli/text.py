@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 
 _CITE = r"(?:as\s+)?seeds?\s+\d{3}\b"
 _RULES = (
@@ -42,3 +43,9 @@ def plain_parser(parser: argparse.ArgumentParser) -> None:
                 choice.help = plain(choice.help) if isinstance(choice.help, str) else choice.help
             for sub in set(action.choices.values()):
                 plain_parser(sub)
+
+
+def fail(msg: str, code: int = 2) -> int:
+    """``viper: <msg>`` on stderr -> ``code`` (default 2, bad input): how a command refuses."""
+    print(f"viper: {msg}", file=sys.stderr)
+    return code
