@@ -30,6 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--opcua", metavar="URL", default=None,
                    help="also serve the station over OPC UA for the line, e.g. opc.tcp://127.0.0.1:4840 "
                         "(docs/opcua.md; anonymous on loopback only, else the users file's users)")
+    p.add_argument("--opcua-pki", metavar="DIR", default=None,
+                   help="OPC UA certificate folder (own/, trusted/, rejected/): encrypted channels; default "
+                        "for a non-loopback endpoint: opcua_pki/ beside the users file (docs/opcua.md)")
     p.add_argument("--add-user", metavar="NAME", help="add (or replace) a user in the users file, then exit")
     p.add_argument("--role", choices=("operator", "engineer"), default="operator",
                    help="the role of --add-user (default operator)")
@@ -124,17 +127,20 @@ def serve(args, users, audit) -> int:
 
 def _start_opcua(args, station, users, audit):
     """The OPC UA server on the same station (None: refused, the reason printed)."""
-    from controller.opcua.security import OpcuaRefused
+    from controller.opcua.pki import station_pki
+    from controller.opcua.security import OpcuaRefused, parse_endpoint
     from controller.opcua.server import OpcuaServer
     from drivers.errors import ConfigError
 
     try:
-        server = OpcuaServer(station, args.opcua, users=users, audit=audit, config_dir=_config_dir(args.config))
+        pki = station_pki(args.opcua_pki, parse_endpoint(args.opcua).loopback, users.path)
+        server = OpcuaServer(station, args.opcua, users=users, audit=audit, config_dir=_config_dir(args.config),
+                             pki=pki)
         server.start()
     except (OpcuaRefused, ConfigError, OSError) as e:
         print(f"viper: {e if isinstance(e, ConfigError) else f'--opcua: {e}'}", file=sys.stderr)
         return None
     who = "anonymous (loopback) or users" if server.endpoint.loopback else f"users of {users.path} only"
-    print(f"viper hmi: OPC UA on {server.url} (namespace urn:viper:station; {who}; SecurityPolicy None)",
+    print(f"viper hmi: OPC UA on {server.url} (namespace urn:viper:station; {who}; {server.security_text()})",
           file=sys.stderr, flush=True)
     return server

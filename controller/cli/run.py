@@ -50,6 +50,9 @@ def register(subparsers) -> None:
                         "Stop/Abort/Hold (docs/opcua.md)")
     p.add_argument("--opcua-users", metavar="FILE", default=None,
                    help="users file (`viper hmi --add-user`) for a non-loopback --opcua endpoint")
+    p.add_argument("--opcua-pki", metavar="DIR", default=None,
+                   help="OPC UA certificate folder (own/, trusted/, rejected/): encrypted channels; default "
+                        "for a non-loopback endpoint: opcua_pki/ beside --opcua-users (docs/opcua.md)")
     p.set_defaults(func=run)
 
 
@@ -327,10 +330,12 @@ def _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src: str):
     from drivers.errors import ConfigError
 
     try:
-        server = serve_run(args.opcua, args.opcua_users, engine, docs, cell_cfg, recipe, plan, plan_src, args.parts)
+        server = serve_run(args.opcua, args.opcua_users, engine, docs, cell_cfg, recipe, plan, plan_src, args.parts,
+                           args.opcua_pki)
     except (OpcuaRefused, ConfigError, OSError) as e:
         raise RunRefused(f"{e if isinstance(e, ConfigError) else f'--opcua: {e}'}. Nothing was moved.") from None
-    _say(f"OPC UA on {server.url} (namespace urn:viper:station; read-only but Stop/Abort/Hold)")
+    _say(f"OPC UA on {server.url} (namespace urn:viper:station; read-only but Stop/Abort/Hold; "
+         f"{server.security_text()})")
     return server
 
 

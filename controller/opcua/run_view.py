@@ -75,11 +75,15 @@ class RunView:
 
 
 def serve_run(url: str, users_file: str | None, engine, docs, cell_cfg, recipe, plan, plan_src: str,
-              n_parts: int):
+              n_parts: int, pki_dir: str | None = None):
     """The OPC UA server on a run, started (stop it when the run ends). Raises OpcuaRefused /
     ConfigError / OSError before it serves: the caller refuses the run, nothing has moved."""
     from controller.hmi.users import Users
+    from controller.opcua.pki import station_pki
+    from controller.opcua.security import parse_endpoint
     from controller.opcua.server import OpcuaServer
 
     users = Users(users_file) if users_file else None
-    return OpcuaServer(RunView(engine, docs, cell_cfg, recipe, plan, plan_src, n_parts), url, users=users).start()
+    pki = station_pki(pki_dir, parse_endpoint(url).loopback, users_file)
+    return OpcuaServer(RunView(engine, docs, cell_cfg, recipe, plan, plan_src, n_parts), url, users=users,
+                       pki=pki).start()

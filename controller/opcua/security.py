@@ -11,8 +11,10 @@ command methods; selecting the recipe needs an ``engineer``. The caller of a met
 through asyncua's permission ruleset hook, which runs in the request's task just before the
 request is served: :class:`StationRuleset` notes the session's user in :data:`CALLER`.
 
-The endpoint offers SecurityPolicy None only (no certificates are made or managed): on a
-non-loopback endpoint the password crosses the network unencrypted. docs/opcua.md says so.
+Channels (controller/opcua/pki.py): with a certificate folder, a loopback endpoint offers
+SecurityPolicy None and the encrypting policies, any other endpoint the encrypting policies only
+(a client must present a certificate from the folder's trusted/); without one, SecurityPolicy
+None only, and a non-loopback endpoint is refused (a password would cross the network in clear).
 """
 from __future__ import annotations
 
@@ -65,12 +67,18 @@ def is_loopback(host: str) -> bool:
         return False          # a name: it may resolve to anything
 
 
-def check_access(endpoint: Endpoint, users) -> None:
-    """Refuse a non-loopback endpoint without users (:class:`OpcuaRefused`)."""
-    if not endpoint.loopback and (users is None or len(users) == 0):
+def check_access(endpoint: Endpoint, users, pki=None) -> None:
+    """Refuse a non-loopback endpoint without users, or without certificates to encrypt its
+    channels (:class:`OpcuaRefused`)."""
+    if endpoint.loopback:
+        return
+    if users is None or len(users) == 0:
         raise OpcuaRefused(f"{endpoint.url}: not a loopback address, and no users are configured: refused "
                            f"(anonymous access is served on loopback only; add users with "
                            f"`viper hmi --add-user NAME --role operator|engineer`)")
+    if pki is None:
+        raise OpcuaRefused(f"{endpoint.url}: not a loopback address, and no certificate folder (--opcua-pki) "
+                           f"to encrypt its channels: refused (passwords would cross the network in clear)")
 
 
 class StationUsers(UserManager):
@@ -81,6 +89,12 @@ class StationUsers(UserManager):
         self._roles: dict[str, str] = {}          # user name -> role, as of the last login
 
     def get_user(self, iserver, username=None, password=None, certificate=None) -> User | None:
+        """asyncua calls this at ActivateSession; ``certificate`` is the secure channel's client
+        certificate (empty on a SecurityPolicy None channel). Off loopback a session on a channel
+        without one is refused even with a good password: asyncua itself serves a None channel
+        (for discovery) whatever policies are offered, and would activate a session over it."""
+        if not self.loopback and not certificate:          # None or b"" (asyncua: a None channel)
+            return None
         if username is None:
             return User(role=UserRole.User, name=ANONYMOUS) if self.loopback else None
         if self.users is None or password is None:

@@ -30,6 +30,7 @@ from asyncua import Server, ua
 
 from controller.opcua import nodes as N
 from controller.opcua.mapping import PACKML_NUMBER, vision_state
+from controller.opcua.pki import Pki, load_into, policies
 from controller.opcua.security import (CALLER, StationRuleset, StationUsers, check_access, parse_endpoint)
 from controller.sequencer.packml import State
 
@@ -43,12 +44,15 @@ LINGER_S = 0.3              # at stop: time for the last notifications to be pub
 class OpcuaServer:
     """``with OpcuaServer(station, "opc.tcp://127.0.0.1:4840", users=...) as srv: ...``; or
     :meth:`start` / :meth:`stop`. ``users``: a controller.hmi.users.Users (None: anonymous, loopback
-    only); ``config_dir``: the folder of recipes/ and plans/ SelectRecipe chooses from."""
+    only); ``config_dir``: the folder of recipes/ and plans/ SelectRecipe chooses from; ``pki``: a
+    controller.opcua.pki.Pki (the server's certificate and trusted clients: encrypted channels;
+    None: SecurityPolicy None only, which a non-loopback endpoint refuses)."""
 
     def __init__(self, station, url: str, *, users=None, audit=None, config_dir: str | Path | None = None,
-                 poll_s: float = 0.1):
+                 poll_s: float = 0.1, pki: Pki | None = None):
         self.station, self.endpoint = station, parse_endpoint(url)
-        check_access(self.endpoint, users)                   # OpcuaRefused before anything is served
+        check_access(self.endpoint, users, pki)              # OpcuaRefused before anything is served
+        self.pki = pki
         self.users = StationUsers(users, self.endpoint.loopback)
         self.audit, self.poll_s = audit, poll_s
         self.config_dir = Path(config_dir) if config_dir is not None else None
@@ -88,6 +92,13 @@ class OpcuaServer:
         thread.join(timeout_s)
         self._thread = None
 
+    def security_text(self) -> str:
+        """What the endpoint offers, for the command's start line."""
+        if self.pki is None:
+            return "SecurityPolicy None"
+        what = "None or " if self.endpoint.loopback else ""
+        return f"SecurityPolicy {what}Basic256Sha256/Aes256Sha256RsaPss SignAndEncrypt, clients trusted in {self.pki.trusted}"
+
     def __enter__(self) -> "OpcuaServer":
         return self.start()
 
@@ -109,7 +120,10 @@ class OpcuaServer:
         server.set_endpoint(self.endpoint.url)
         server.set_server_name(f"viper station {self.station.cell_cfg.name}")
         await server.set_application_uri(N.NAMESPACE)
-        server.set_security_policy([ua.SecurityPolicyType.NoSecurity], permission_ruleset=StationRuleset())
+        if self.pki is not None:
+            await load_into(server, self.pki, N.NAMESPACE, self.endpoint.host)
+        server.set_security_policy(policies(self.endpoint.loopback) if self.pki is not None
+                                   else [ua.SecurityPolicyType.NoSecurity], permission_ruleset=StationRuleset())
         server.set_identity_tokens([ua.AnonymousIdentityToken, ua.UserNameIdentityToken]
                                    if self.endpoint.loopback else [ua.UserNameIdentityToken])
         self.nodes = await N.build(server, self._handler)

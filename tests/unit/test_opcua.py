@@ -18,6 +18,7 @@ from controller.cli.defaults import cell_path
 from controller.hmi.station import Station
 from controller.hmi.users import Users
 from controller.opcua.mapping import VISION_STATE, vision_state
+from controller.opcua.pki import Pki
 from controller.opcua.security import OpcuaRefused, check_access, is_loopback, parse_endpoint
 from controller.opcua.server import OpcuaServer
 from controller.sequencer.packml import State
@@ -40,8 +41,9 @@ def free_port() -> int:
 class Station_:
     """A station and its OPC UA server, both closed at the end."""
 
-    def __init__(self, tmp_path: Path, users: Users | None = None):
+    def __init__(self, tmp_path: Path, users: Users | None = None, pki: Pki | None = None):
         self.db = tmp_path / "viper.db"
+        self.pki = pki
         self.station = Station(cell_path(None), str(self.db))
         self.url = f"opc.tcp://127.0.0.1:{free_port()}"
         self.users = users
@@ -50,7 +52,8 @@ class Station_:
     def __enter__(self):
         self.station.start()
         try:
-            self.server = OpcuaServer(self.station, self.url, users=self.users, config_dir=CONFIG).start()
+            self.server = OpcuaServer(self.station, self.url, users=self.users, config_dir=CONFIG,
+                                      pki=self.pki).start()
         except BaseException:
             self.station.close()
             raise
@@ -146,7 +149,9 @@ def test_endpoint_and_access_rules(tmp_path):
     with pytest.raises(OpcuaRefused, match="not a loopback address, and no users"):
         check_access(parse_endpoint("opc.tcp://0.0.0.0:4840"), users)
     users.add(*OP[:1], "operator", OP[1])
-    check_access(parse_endpoint("opc.tcp://0.0.0.0:4840"), users)
+    with pytest.raises(OpcuaRefused, match="no certificate folder"):        # users, but in clear: refused
+        check_access(parse_endpoint("opc.tcp://0.0.0.0:4840"), users)
+    check_access(parse_endpoint("opc.tcp://0.0.0.0:4840"), users, Pki(tmp_path / "pki"))
 
 
 def test_non_loopback_endpoint_without_users_does_not_start(tmp_path):
@@ -192,7 +197,7 @@ def test_browse_and_refusals_name_the_state(tmp_path):
             bad.set_password("wrong-password")
             with pytest.raises(ua.UaError):
                 await bad.connect()
-            c = Client(st.url, timeout=10)
+            c = Client(st.url, timeout=60)          # SelectRecipe loads and checks the plan: seconds under load
             c.set_user(ENG[0])
             c.set_password(ENG[1])
             async with c:
@@ -312,30 +317,116 @@ def _own_address() -> str | None:
     return None if is_loopback(addr) else addr
 
 
-def test_non_loopback_endpoint_needs_a_user(tmp_path):
+CLIENT_URI = "urn:viper:test-client"
+
+
+def client_cert(folder: Path) -> tuple[Path, Path]:
+    """A self-signed client application certificate (asyncua's helper), DER + PEM key."""
+    from asyncua.crypto.cert_gen import setup_self_signed_certificate
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    folder.mkdir(parents=True, exist_ok=True)
+    cert, key = folder / "client.der", folder / "client.pem"
+    asyncio.run(setup_self_signed_certificate(key, cert, CLIENT_URI, "localhost", [ExtendedKeyUsageOID.CLIENT_AUTH],
+                                              {"commonName": "viper test client"}))
+    return cert, key
+
+
+async def encrypted_client(url: str, cert: Path, key: Path, user: tuple[str, str] | None = None) -> Client:
+    c = Client(url, timeout=10)
+    c.application_uri = CLIENT_URI
+    await c.set_security_string(f"Basic256Sha256,SignAndEncrypt,{cert},{key}")
+    if user is not None:
+        c.set_user(user[0])
+        c.set_password(user[1])
+    return c
+
+
+async def activate_in_clear(url: str, user: str, password: str) -> str:
+    """A client that skips the endpoint check: a SecurityPolicy None channel (asyncua serves one for
+    discovery whatever is offered), a session, and a user name + password in clear. The server's
+    answer to ActivateSession, by name ("activated" if it took it)."""
+    c = Client(url, timeout=10)
+    await c.connect_socket()
+    try:
+        await c.send_hello()
+        await c.open_secure_channel()
+        await c.uaclient.create_session(ua.CreateSessionParameters(
+            ClientDescription=ua.ApplicationDescription(ApplicationUri=CLIENT_URI), EndpointUrl=url,
+            SessionName="in clear", RequestedSessionTimeout=10000, ClientNonce=b"0" * 32))
+        token = ua.UserNameIdentityToken(UserName=user, Password=password.encode(), PolicyId="username")
+        try:
+            await c.uaclient.activate_session(ua.ActivateSessionParameters(UserIdentityToken=token))
+        except ua.UaStatusCodeError as e:
+            return type(e).__name__
+        return "activated"
+    finally:
+        c.disconnect_socket()
+
+
+def test_encrypted_channel_needs_a_trusted_client_certificate(tmp_path):
+    """Loopback with a certificate folder: None still served; an encrypted channel from an
+    untrusted client refused, its certificate written to rejected/; moved to trusted/, the same
+    client connects (no restart) and reads the state over Basic256Sha256 SignAndEncrypt."""
+    pki = Pki(tmp_path / "pki")
+    cert, key = client_cert(tmp_path / "client")
+    with Station_(tmp_path, pki=pki) as st:
+        assert (pki.cert_file.is_file() and pki.key_file.is_file() and pki.key_file.stat().st_mode & 0o077 == 0)
+
+        async def go():
+            async with Client(st.url, timeout=10) as c:                  # loopback: SecurityPolicy None too
+                eps = await c.get_endpoints()
+            modes = {(e.SecurityPolicyUri.rsplit("#", 1)[-1], e.SecurityMode) for e in eps}
+            assert ("None", ua.MessageSecurityMode.None_) in modes
+            assert ("Basic256Sha256", ua.MessageSecurityMode.SignAndEncrypt) in modes
+            with pytest.raises(Exception) as refused:
+                async with await encrypted_client(st.url, cert, key):
+                    pass
+            assert "BadCertificateUntrusted" in repr(refused.value) or isinstance(refused.value, ua.UaError)
+            rejected = list(pki.rejected.glob("*.der"))
+            assert len(rejected) == 1 and rejected[0].read_bytes() == cert.read_bytes()
+            rejected[0].rename(pki.trusted / rejected[0].name)           # the administrator trusts it
+            async with await encrypted_client(st.url, cert, key) as c:
+                idx = await c.get_namespace_index(NS)
+                r = await call_raw(c, idx, "VisionStateMachine", "Hold")        # served, and refused by state
+                assert r.StatusCode.value == ua.StatusCodes.BadInvalidState
+        asyncio.run(asyncio.wait_for(go(), 90))
+
+
+def test_non_loopback_endpoint_needs_a_user_and_an_encrypted_channel(tmp_path):
     addr = _own_address()
     if addr is None:
         pytest.skip("this host has no non-loopback address")
     users = Users(tmp_path / "users.json")
     users.add(OP[0], "operator", OP[1])
-    st = Station_(tmp_path, users)
+    pki = Pki(tmp_path / "pki")
+    cert, key = client_cert(tmp_path / "client")
+    pki.trusted.mkdir(parents=True)
+    (pki.trusted / "client.der").write_bytes(cert.read_bytes())
+    st = Station_(tmp_path, users, pki)
     st.url = f"opc.tcp://{addr}:{free_port()}"
     with st:
         async def go():
-            with pytest.raises(ua.UaError):                     # anonymous: refused off loopback
-                async with Client(st.url, timeout=10):
+            eps = await Client(st.url, timeout=10).connect_and_get_server_endpoints()   # discovery
+            assert {e.SecurityMode for e in eps} == {ua.MessageSecurityMode.SignAndEncrypt}
+            with pytest.raises(ua.UaError):                           # a user in clear: asyncua's client
+                c = Client(st.url, timeout=10)                        # finds no such endpoint ...
+                c.set_user(OP[0])
+                c.set_password(OP[1])
+                async with c:
                     pass
-            c = Client(st.url, timeout=10)
-            c.set_user(OP[0])
-            c.set_password(OP[1])
-            async with c:
+            assert await activate_in_clear(st.url, *OP) == "BadUserAccessDenied"   # ... nor does the server take one
+            with pytest.raises(ua.UaError):                           # encrypted, but anonymous
+                async with await encrypted_client(st.url, cert, key):
+                    pass
+            async with await encrypted_client(st.url, cert, key, OP) as c:
                 idx = await c.get_namespace_index(NS)
                 r = await call_raw(c, idx, "VisionStateMachine", "Hold")
                 assert r.StatusCode.value == ua.StatusCodes.BadInvalidState
                 assert r.OutputArguments[0].Value.startswith("command Hold refused in state Stopped")
                 r = await call_raw(c, idx, "RecipeManagement", "SelectRecipe", "stepped_block", "")
                 assert r.StatusCode.value == ua.StatusCodes.BadUserAccessDenied   # an operator does not select
-        asyncio.run(asyncio.wait_for(go(), 60))
+        asyncio.run(asyncio.wait_for(go(), 90))
 
 
 def test_viper_run_serves_state_and_takes_stop_only(tmp_path):
