@@ -84,6 +84,11 @@ class PgCluster:
             con.execute(f"CREATE ROLE {PW_USER} LOGIN PASSWORD '{PW_PASSWORD}'")
         return self
 
+    def restart(self) -> None:
+        """Restart the server (``fast``: every session is ended, as a server restart does)."""
+        self._run(str(PG_BIN / "pg_ctl"), "-D", str(self.data), "-l", str(self.log), "-m", "fast", "-w",
+                  "-t", str(START_TIMEOUT_S), "restart", timeout=START_TIMEOUT_S + 10)
+
     def _write_as_owner(self, path: Path, text: str) -> None:
         path.write_text(text)
         if self.as_postgres:

@@ -345,10 +345,16 @@ def _report(summary, store, run_id: str, engine, heartbeat, supply) -> int:
     from controller.sequencer.packml import State
 
     _say(summary.text())
+    if getattr(store, "reconnects", 0):
+        _say(f"results store: the connection was lost and made again {store.reconnects} time(s), each "
+             f"between transactions (a write it cut short faults its part FAULT_STORE)")
     if summary.ended_by == "fault" and summary.state is State.ABORTED:
-        _latch(store, run_id, summary.error, engine, reason=summary.reason)
-        _say("viper: the fault is latched: fix the cause, then start with `viper run ... --clear`",
-             file=sys.stderr)
+        if _latch(store, run_id, summary.error, engine, reason=summary.reason):
+            _say("viper: the fault is latched: fix the cause, then start with `viper run ... --clear`",
+                 file=sys.stderr)
+        else:
+            _say("viper: the fault is not latched (the store did not take it): fix the cause before the "
+                 "next run; the part in progress was rejected", file=sys.stderr)
     if heartbeat is not None and heartbeat.failures:
         _say(f"PLC heartbeat: {heartbeat.failures} write(s) failed, {heartbeat.writes} succeeded",
              file=sys.stderr)
@@ -357,19 +363,22 @@ def _report(summary, store, run_id: str, engine, heartbeat, supply) -> int:
     return 0 if summary.ended_by == "done" else 1
 
 
-def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> None:
-    """Latch a fault that left the machine Aborted (best effort: the store may be the fault)."""
+def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> bool:
+    """Latch a fault that left the machine Aborted (best effort: the store may be the fault);
+    True when the store holds it."""
     from controller.sequencer.packml import State
     from controller.store import StoreError
 
     if engine.state is not State.ABORTED:
-        return
+        return False
     code = getattr(fault, "code", None)
     try:
         store.latch_fault(run_id=run_id, reason=reason or getattr(fault, "reason", None) or str(fault),
                           code=code, device=getattr(fault, "device", "") or "")
     except StoreError as e:
         _say(f"viper: could not latch the fault in the store: {e}", file=sys.stderr)
+        return False
+    return True
 
 
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):

@@ -87,6 +87,12 @@ class _PgConnection:
     def close(self) -> None:
         self.conn.close()
 
+    @property
+    def lost(self) -> bool:
+        """The server side is gone (a restart, a killed backend, a network cut): psycopg
+        marks the connection closed or broken; a new one is needed."""
+        return bool(self.conn.closed or self.conn.broken)
+
 
 class PostgresBackend:
     """A PostgreSQL database shared by several cells: a lease per cell; ids from one

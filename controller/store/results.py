@@ -73,8 +73,14 @@ class _Tx:
         self.store, self.check = store, check
 
     def __enter__(self) -> "_Tx":
-        db = self.store._db
-        db.execute(self.store.backend.begin)
+        store = self.store
+        try:
+            store._db.execute(store.backend.begin)
+        except store.backend.errors:
+            if not store._lost():
+                raise
+            store._reconnect()              # nothing of this transaction was sent: safe to begin anew
+            store._db.execute(store.backend.begin)
         if self.check:
             try:
                 self.store._check_owner()
@@ -126,6 +132,7 @@ class ResultsStore:
         else:
             self.image_dir = Path("results") / "images"
         self._closed = False
+        self.reconnects = 0                 # connections made again after a loss (PostgreSQL)
         self.lease: Lease | None = None
         self._db: Any = self.backend.connect()
         try:
@@ -389,9 +396,44 @@ class ResultsStore:
     # ----- reading
     def _read(self, sql: str, args: tuple | list = ()) -> list[dict]:
         try:
-            return [dict(r) for r in self._db.execute(sql, args)]
+            try:
+                return [dict(r) for r in self._db.execute(sql, args)]
+            except self.backend.errors:
+                if not self._lost():
+                    raise
+                self._reconnect()           # a read outside any transaction: safe to repeat
+                return [dict(r) for r in self._db.execute(sql, args)]
         except self.backend.errors as e:
             raise StoreError(f"{self.name}: cannot read: {e}") from e
+
+    # ----- a lost connection (PostgreSQL): reconnect where nothing can be half done
+    def _lost(self) -> bool:
+        """The connection was lost (not closed by :meth:`close`: a closed store stays closed)."""
+        return not self._closed and bool(getattr(self._db, "lost", False))
+
+    def _reconnect(self) -> None:
+        """A new connection in place of a lost one (the server restarted, a backend was killed).
+        Only at the start of a transaction or for a read outside one: a transaction that lost
+        its connection after BEGIN is not repeated (its part faults FAULT_STORE, as the cycle
+        says), so nothing is ever written twice or half. The lease is re-checked by the next
+        transaction as always. A server that does not answer within the store's timeout:
+        StoreError."""
+        try:
+            self._db.close()
+        except self.backend.errors:
+            pass
+        deadline, pause = time.monotonic() + self.backend.timeout_s, 0.1
+        while True:                         # a restarting server refuses for a second or two
+            try:
+                self._db = self.backend.connect()
+                break
+            except StoreOpenError as e:
+                if time.monotonic() + pause > deadline:
+                    raise StoreError(f"the connection was lost and could not be made again within "
+                                     f"{self.backend.timeout_s:g} s: {e}") from None
+                time.sleep(pause)
+                pause = min(2 * pause, 1.0)
+        self.reconnects += 1
 
     def _read_one(self, sql: str, args: tuple | list = ()) -> dict | None:
         rows = self._read(sql, args)
@@ -468,6 +510,6 @@ def rows_for_part_id(store: ResultsStore, part_id: str) -> list[dict]:
     it cannot be read."""
     where, args = store._scoped("part_id=?", (str(part_id),))
     try:
-        return [dict(r) for r in store._db.execute(f"SELECT * FROM parts{where} ORDER BY id", args)]
-    except store.backend.errors as e:
-        raise StoreError(f"cannot look up part id {part_id}: {e}") from e
+        return store._read(f"SELECT * FROM parts{where} ORDER BY id", args)
+    except StoreError as e:
+        raise StoreError(f"cannot look up part id {part_id}: {e.__cause__ or e}") from e

@@ -2,10 +2,12 @@
 stepped block, a plan made beforehand by `viper plan`): two cells of one PostgreSQL
 database (config/cells/sim.yaml and a copy named sim-b), two parts each; a run on a cell
 whose lease another run holds is refused before anything moves; `viper report --db URL`
-across the cells and with `--cell`."""
+across the cells and with `--cell`; the server restarted in the middle of a run."""
 from __future__ import annotations
 
 import re
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -90,3 +92,44 @@ def test_an_unreachable_server_is_exit_2_before_anything_moves(plan_and_cells, t
     assert code == 2 and "running" not in out and err.count("\n") == 1, out + err
     assert "cannot connect to the results database" in err and "Nothing was moved" in err, err
     assert "hunter2" not in err and "viper:***@127.0.0.1" in err, err
+
+
+def test_a_server_restart_during_a_part_is_bridged_and_the_run_goes_on(pg_cluster, plan_and_cells, tmp_path,
+                                                                        capsys):
+    """PostgreSQL restarts while part 2 is being measured (its row begun, no transaction open):
+    the store connects again at the part's verdict, every part is recorded once, the run ends
+    Complete and says so."""
+    import psycopg
+
+    plan, cell_a, _ = plan_and_cells
+    url = pg_cluster.new_database()
+    restarted = threading.Event()
+
+    def restart_at_part_2() -> None:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and not restarted.is_set():
+            try:
+                with psycopg.connect(url, autocommit=True, connect_timeout=5) as c:
+                    rows = c.execute("SELECT id, state FROM parts ORDER BY id").fetchall()
+            except psycopg.Error:
+                rows = []                         # the schema not made yet
+            if len(rows) == 2 and rows[1][1] == "in_progress":
+                pg_cluster.restart()
+                restarted.set()
+                return
+            time.sleep(0.05)
+    watcher = threading.Thread(target=restart_at_part_2, daemon=True)
+    watcher.start()
+    try:
+        code, out, err = run(url, plan, cell_a, tmp_path, capsys, parts=3)
+        watcher.join(60)
+        assert restarted.is_set(), "the watcher never saw part 2 in progress"
+        assert code in (0, 1) and "ended: done; machine state Complete" in out, out + err
+        assert re.search(r"connection was lost and made again [12] time", out), out
+        with ResultsStore(url) as s:
+            parts = s.parts()
+            assert [p["part_id"] for p in parts] == ["1001", "1002", "1003"]
+            assert all(p["state"] == "done" for p in parts) and s.latched_fault() is None
+    finally:
+        restarted.set()
+        pg_cluster.drop_database(url)

@@ -149,19 +149,75 @@ def test_the_right_password_authenticates_and_a_missing_right_is_named(pg_cluste
         ResultsStore(url)
 
 
-def test_a_lost_server_connection_makes_the_next_write_a_store_error(pg_url):
-    """The server ends the store's session mid-run (a restart, a network cut): the next
-    write is a StoreError (the cycle rejects the part FAULT_STORE), never a silent loss."""
+def _terminate(pg_url: str, pid: int) -> None:
     import psycopg
 
+    with psycopg.connect(pg_url, autocommit=True, connect_timeout=10) as other:
+        other.execute("SELECT pg_terminate_backend(%s)", (pid,))
+
+
+def _backend_pid(s: ResultsStore) -> int:
+    return int(s._db.execute("SELECT pg_backend_pid() AS p").fetchone()["p"])
+
+
+def test_a_connection_lost_between_transactions_is_made_again(pg_url):
+    """The server ends the store's idle session (a restart, a killed backend) between parts: the
+    next write and the next read find the connection lost before anything of theirs was sent,
+    connect again and go on; nothing is lost or doubled."""
     with ResultsStore(pg_url, cell="A", image_policy="none") as s:
         s.acquire_lease("run", keep_alive=False)
         row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
-        pid = s._db.execute("SELECT pg_backend_pid() AS p").fetchone()["p"]
-        with psycopg.connect(pg_url, autocommit=True, connect_timeout=10) as other:
-            other.execute("SELECT pg_terminate_backend(%s)", (pid,))
+        first = _backend_pid(s)
+        _terminate(pg_url, first)
+        s.finalise_part(row, verdict="pass", code=RC.OK, reason="", measurements=[rec("w", 10.0)])
+        assert s.reconnects == 1 and _backend_pid(s) != first
+        _terminate(pg_url, _backend_pid(s))
+        assert [r["id"] for r in rows_for_part_id(s, "1")] == [row]          # a read, made again too
+        assert s.reconnects == 2
+    with ResultsStore(pg_url, cell="A") as again:
+        assert again.part(row)["state"] == "done" and again.part(row)["verdict"] == "pass"
+        assert len(again.measurements(part_row=row)) == 1 and again.count_parts() == 1
+
+
+def test_a_connection_lost_inside_a_transaction_is_a_store_error_and_not_repeated(pg_url, monkeypatch):
+    """Lost after BEGIN: the transaction died with the session, so the write is a StoreError (the
+    cycle rejects the part FAULT_STORE), never repeated on a new connection; the row stays as it
+    was (in_progress: recovered ABORTED_RESTART by the next run)."""
+    with ResultsStore(pg_url, cell="A", image_policy="none") as s:
+        s.acquire_lease("run", keep_alive=False)
+        row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
+        owner_check = s._check_owner
+
+        def check_then_lose() -> None:
+            owner_check()
+            _terminate(pg_url, _backend_pid(s))
+        monkeypatch.setattr(s, "_check_owner", check_then_lose)
         with pytest.raises(StoreError, match=f"cannot finalise part row {row}"):
             s.finalise_part(row, verdict="pass", code=RC.OK, reason="")
+        monkeypatch.undo()
+        assert s.reconnects == 0
         s.close()                                       # no error: the lease stays until this process ends
     with ResultsStore(pg_url, cell="A") as again:
-        assert again.part(row)["state"] == "in_progress"          # recovered ABORTED_RESTART next run
+        assert again.part(row)["state"] == "in_progress"
+
+
+def test_a_server_that_stays_away_is_a_store_error_within_the_timeout(pg_cluster):
+    """The server restarts (pg_ctl restart) while the store is idle: the next write connects
+    again once the server takes connections; a server that does not come back within the
+    store's timeout is a StoreError naming it, after about that long."""
+    url = pg_cluster.new_database()
+    try:
+        with ResultsStore(url, cell="A", image_policy="none", timeout_s=20.0) as s:
+            s.acquire_lease("run", keep_alive=False)
+            pg_cluster.restart()
+            row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
+            assert s.reconnects == 1 and s.part(row)["state"] == "in_progress"
+        with ResultsStore(url, cell="A", image_policy="none", timeout_s=1.0) as s:
+            _terminate(url, _backend_pid(s))
+            s.backend.url = url.replace(f":{pg_cluster.port}/", f":{_free_port()}/")    # nobody listens
+            t0 = time.monotonic()
+            with pytest.raises(StoreError, match="could not be made again within 1 s"):
+                s.begin_part("2", recipe_digest="r", plan_digest="p", run_id="run")
+            assert 0.5 < time.monotonic() - t0 < 15
+    finally:
+        pg_cluster.drop_database(url)
