@@ -220,6 +220,9 @@ def report(name: str, f: dict) -> bool:
               f"{f['lease_takeovers']} stale leases taken over ({f['lease_log_takeovers']} in lease_log), "
               f"{f['lease_left']} lease rows left, {f['recovered']} rows recovered ABORTED_RESTART, "
               f"{f['station_faults']} PLC watchdog station faults, {len(f['unexpected_exits'])} unexpected exits")
+    if f.get("db_outages"):
+        print(f"results server outages (the station not killed): {sum(f['db_outages'].values())} at "
+              f"{dict(sorted(f['db_outages'].items()))}")
     print(f"station: {f['rows']} rows, codes {dict(sorted(f['row_codes'].items()))}, "
           f"{f['repeated_ids']} rows of repeated part ids"
           + (f", runs ended {dict(f['runs'])}, {f['clears']} Clears" if "runs" in f else ""))
@@ -237,6 +240,24 @@ def report(name: str, f: dict) -> bool:
                 or f.get("lease_left") or f.get("lease_takeovers", 0) < sum(f.get("kills", {}).values()))
 
 
+def _kill_phase(a, folder: Path, max_s: float) -> tuple[str, dict]:
+    """The kill/restart phase, on SQLite or on PostgreSQL (with results-server outages)."""
+    from soaklib.kill import kill_soak
+
+    kw = dict(folder=folder / "kill", seed=a.seed, fault_rate=a.fault_rate, kill_rate=a.kill_rate,
+              device_fault_rate=a.fault_rate, policy=a.policy, max_s=max_s)
+    name = "kill/restart (station process SIGKILLed; fake devices, Modbus TCP PLC)"
+    if a.kill_db == "sqlite":
+        return name, kill_soak(a.kill_parts, **kw)
+    from soaklib.cells import pg_database
+
+    with pg_database(a.db_url) as (url, outage):
+        what = "server restarts" if a.db_url is None else "sessions ended"
+        return (f"{name}, results on PostgreSQL ({what} at rate {a.db_outage_rate:g})",
+                kill_soak(a.kill_parts, db_url=url, db_outage=outage if a.db_outage_rate else None,
+                          db_outage_rate=a.db_outage_rate, **kw))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python benchmarks/soak.py", description=__doc__.split("\n")[0])
     ap.add_argument("--parts", type=int, default=1000, help="parts of the in-process soak (0: skip it)")
@@ -252,6 +273,12 @@ def main(argv=None) -> int:
     ap.add_argument("--cell-parts", type=int, default=300, help="parts per cell of --cells")
     ap.add_argument("--db-url", default=None,
                     help="the PostgreSQL database of --cells (default: a throwaway server, tests/pg_cluster.py)")
+    ap.add_argument("--kill-db", choices=("sqlite", "postgresql"), default="sqlite",
+                    help="results store of the kill/restart soak: a SQLite file, or a PostgreSQL database "
+                         "(--db-url, else a throwaway server)")
+    ap.add_argument("--db-outage-rate", type=float, default=0.0,
+                    help="with --kill-db postgresql: per presentation, the results server restarted (a "
+                         "throwaway server) or the station's sessions ended (--db-url) at a random moment")
     ap.add_argument("--dir", default=None, help="folder of the results stores (default: a temporary folder)")
     ap.add_argument("--max-minutes", type=float, default=30.0, help="per phase")
     a = ap.parse_args(argv)
@@ -269,10 +296,7 @@ def main(argv=None) -> int:
             phases.append(("in-process (SimPlc, fake devices)", soak(
                 a.parts, fault_rate=a.fault_rate, seed=a.seed, policy=a.policy, folder=folder, max_s=max_s)))
         if a.kill_parts:
-            from soaklib.kill import kill_soak
-            phases.append(("kill/restart (station process SIGKILLed; fake devices, Modbus TCP PLC)", kill_soak(
-                a.kill_parts, folder=folder / "kill", seed=a.seed, fault_rate=a.fault_rate, kill_rate=a.kill_rate,
-                device_fault_rate=a.fault_rate, policy=a.policy, max_s=max_s)))
+            phases.append(_kill_phase(a, folder, max_s))
         if a.cells:
             from soaklib.cells import cells_soak
             phases.extend(cells_soak(a.cells, a.cell_parts, url=a.db_url, fault_rate=a.fault_rate, seed=a.seed,

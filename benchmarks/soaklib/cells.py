@@ -90,3 +90,31 @@ def cells_soak(n_cells: int, n_parts: int, *, url: str | None, fault_rate: float
     finally:
         if cluster is not None:
             cluster.stop()
+
+
+class pg_database:
+    """``with pg_database(url) as (url, outage):`` a database for a soak phase and its outage:
+    ``url`` None -> a throwaway server (stopped at the end) whose ``outage()`` restarts it
+    (pg_ctl restart -m fast: every session ends, connections refused for a moment); a given
+    ``url`` -> that database, whose ``outage()`` ends every viper session on it
+    (pg_terminate_backend, what a server restart or a network cut does to a client)."""
+
+    def __init__(self, url: str | None):
+        self.url, self.cluster = url, None
+
+    def __enter__(self):
+        if self.url is None:
+            self.cluster, self.url = _server()
+            return self.url, self.cluster.restart
+        return self.url, self._end_sessions
+
+    def _end_sessions(self) -> None:
+        import psycopg
+
+        with psycopg.connect(self.url, autocommit=True, connect_timeout=10) as c:
+            c.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                      "WHERE application_name='viper' AND datname=current_database() AND pid<>pg_backend_pid()")
+
+    def __exit__(self, *exc) -> None:
+        if self.cluster is not None:
+            self.cluster.stop()

@@ -32,14 +32,16 @@ def true_lengths(entities: dict, seed: int, part_id: int) -> dict[str, float]:
 
 
 def device_fault_violations(fired: list[dict], results, rows: list[dict], fault_states: dict | None,
-                            killed: frozenset = frozenset()) -> list[str]:
+                            killed: frozenset = frozenset(), outage: frozenset = frozenset()) -> list[str]:
     """Fail safe for every device fault that fired: the part's row is finalised, rejected
     with the fault's result code (or REJECT_WITHDRAWN when the PLC withdrew the part, or
     ABORTED_RESTART if the station was killed before it finished the part: ``killed``
     inspection ids); the PLC latched no pass for that
     inspection (it was told the reject, or the part was withdrawn/timed out: its
     fail-safe default); the cell ended in the code's state (Held or Aborted;
-    ``fault_states`` inspection id -> state, None: not checked)."""
+    ``fault_states`` inspection id -> state, None: not checked). For an inspection during
+    which the results server went away (``outage``), FAULT_STORE is also a right code: a
+    store write of the part failed, and the part was rejected for it."""
     by_id = {int(r["id"]): r for r in rows}
     by_iid = {iid: r for r in results for iid in [*r.taken, r.inspection_id] if iid}   # (a busy pulse
     #                                     shorter than a PLC scan is not seen: the latched id counts too)
@@ -53,7 +55,8 @@ def device_fault_violations(fired: list[dict], results, rows: list[dict], fault_
             continue
         # the fault's code; REJECT_WITHDRAWN if the PLC took the part away before its verdict
         # (the row's reason keeps the fault); ABORTED_RESTART if the station was killed first
-        codes = (int(code), int(RC.REJECT_WITHDRAWN)) + ((int(RC.ABORTED_RESTART),) if f["iid"] in killed else ())
+        codes = ((int(code), int(RC.REJECT_WITHDRAWN)) + ((int(RC.ABORTED_RESTART),) if f["iid"] in killed else ())
+                 + ((int(RC.FAULT_STORE),) if f["iid"] in outage else ()))
         if row["state"] != "done" or row["verdict"] != "reject" or row["result_code"] not in codes:
             out.append(f"{what}: row {row['state']} {row['verdict']} code {row['result_code']}, "
                        f"expected done reject {code.name}")

@@ -54,27 +54,42 @@ KILL_KINDS = ("kill_mid_move", "kill_durable_not_told", "kill_mid_ack", "kill_ra
 STATION = ROOT / "benchmarks" / "soaklib" / "station.py"
 
 
-def db_rows(db: Path) -> list[dict]:
-    """The parts table, read-only (the station may be writing it)."""
+def _pg_read(url: str, sql: str) -> list[dict]:
+    import psycopg
+    from psycopg.rows import dict_row
+
+    try:
+        with psycopg.connect(url, autocommit=True, connect_timeout=5, row_factory=dict_row) as con:
+            return [dict(r) for r in con.execute(sql)]
+    except (psycopg.errors.UndefinedTable, psycopg.OperationalError):   # no schema yet / restarting
+        return []
+
+
+def _sqlite_read(db: Path, sql: str) -> list[dict]:
     if not db.exists():
         return []
     con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
     try:
         con.row_factory = sqlite3.Row
-        return [dict(r) for r in con.execute("SELECT * FROM parts ORDER BY id")]
+        return [dict(r) for r in con.execute(sql)]
     except sqlite3.OperationalError:          # schema not created yet
         return []
     finally:
         con.close()
 
 
-def lease_log(db: Path) -> list[dict]:
-    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-    try:
-        con.row_factory = sqlite3.Row
-        return [dict(r) for r in con.execute("SELECT * FROM lease_log ORDER BY id")]
-    finally:
-        con.close()
+def read(db: str | Path, sql: str) -> list[dict]:
+    """Rows of the results store ``db`` (a SQLite path, read-only, or a postgresql:// URL)."""
+    return _pg_read(str(db), sql) if str(db).startswith("postgresql://") else _sqlite_read(Path(db), sql)
+
+
+def db_rows(db: str | Path) -> list[dict]:
+    """The parts table (the station may be writing it)."""
+    return read(db, "SELECT * FROM parts ORDER BY id")
+
+
+def lease_log(db: str | Path) -> list[dict]:
+    return read(db, "SELECT * FROM lease_log ORDER BY id")
 
 
 class Station:
@@ -124,9 +139,10 @@ class Killer:
     and carries out the kill drawn for the current presentation."""
 
     def __init__(self, rng, feeder_ref: list, *, fault_rate: float, kill_rate: float, plc_faults,
-                 slow_ack_s: tuple[float, float]):
+                 slow_ack_s: tuple[float, float], db_outage_rate: float = 0.0):
         self.rng, self.feeder_ref, self.slow_ack_s = rng, feeder_ref, slow_ack_s
         self.fault_rate, self.kill_rate, self.plc_faults = fault_rate, kill_rate, tuple(plc_faults)
+        self.db_outage_rate = db_outage_rate
         self.injected: collections.Counter = collections.Counter()
         self.pending: dict | None = None
         self.lock = threading.Lock()
@@ -134,6 +150,10 @@ class Killer:
     def __call__(self, n: int, part_id: int):
         r = self.rng.random()
         feeder = self.feeder_ref[0]
+        if self.db_outage_rate and self.rng.random() < self.db_outage_rate:    # the results server goes away
+            with self.lock:                                                    # (no station kill)
+                self.pending = dict(kind="db_outage", n=n, part_id=part_id, delay=float(self.rng.uniform(0, 0.1)))
+            return None
         if r < self.kill_rate:
             kind = KILL_KINDS[int(self.rng.integers(len(KILL_KINDS)))]
             with self.lock:
@@ -151,7 +171,8 @@ class Killer:
         return None
 
 
-def _kill_ready(p: dict, server: ModbusPlcServer, feeder: PartFeeder, moves: set, db: Path) -> bool | None:
+def _kill_ready(p: dict, server: ModbusPlcServer, feeder: PartFeeder, moves: set,
+                db: str | Path) -> bool | None:
     """Is the moment of the pending kill ``p`` here? None: it passed (the part is gone)."""
     cur = feeder.current_presentation
     if cur is None or cur[0] != p["n"]:
@@ -162,10 +183,10 @@ def _kill_ready(p: dict, server: ModbusPlcServer, feeder: PartFeeder, moves: set
         return False
     p.setdefault("t_taken", time.monotonic())
     kind = p["kind"]
+    if kind in ("kill_random", "db_outage"):
+        return time.monotonic() - p["t_taken"] >= p["delay"]
     if kind == "kill_mid_move":
         return taken[-1] in moves
-    if kind == "kill_random":
-        return time.monotonic() - p["t_taken"] >= p["delay"]
     if kind == "kill_mid_ack":
         return bool(server.get("result_valid"))
     # kill_durable_not_told
@@ -179,7 +200,7 @@ def _kill_ready(p: dict, server: ModbusPlcServer, feeder: PartFeeder, moves: set
     return False if time.monotonic() - p["hung"] < 2.5 else None
 
 
-def _moment(db: Path, iid: int | None) -> str:
+def _moment(db: str | Path, iid: int | None) -> str:
     """Where the killed inspection stood in the store at the kill."""
     row = {r["id"]: r for r in db_rows(db)}.get(iid) if iid else None
     if row is None:
@@ -194,8 +215,12 @@ def _moment(db: Path, iid: int | None) -> str:
 class _Drive:
     """The station's life: started, killed at the drawn moments, restarted; its events."""
 
-    def __init__(self, argv: list[str], killer: Killer, server: ModbusPlcServer, feeder: PartFeeder, db: Path):
+    def __init__(self, argv: list[str], killer: Killer, server: ModbusPlcServer, feeder: PartFeeder, db: str | Path,
+                 db_outage=None):
         self.argv, self.killer, self.server, self.feeder, self.db = argv, killer, server, feeder, db
+        self.db_outage = db_outage            # () -> None: the results server restarted / its sessions ended
+        self.outages: collections.Counter = collections.Counter()
+        self.outage_iids: set[int] = set()
         self.log: list[dict] = []
         self.kills: collections.Counter = collections.Counter()
         self.moments: collections.Counter = collections.Counter()
@@ -243,6 +268,14 @@ class _Drive:
             return
         if ready is None:
             self.missed[p["kind"]] += 1
+        elif p["kind"] == "db_outage":
+            cur = self.feeder.current_presentation
+            iid = cur[2][-1] if cur and cur[2] else None
+            self.outages[_moment(self.db, iid)] += 1
+            if iid:
+                self.outage_iids.add(iid)
+            self.db_outage()                  # the station lives on: it must bridge it or fault the part
+            ready = False                     # (no restart of the station)
         else:
             cur = self.feeder.current_presentation
             iid = cur[2][-1] if cur and cur[2] else None
@@ -263,14 +296,20 @@ def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 
               device_fault_rate: float = 0.1, policy: str = "reinspect", max_s: float = 600.0,
               cell_file: Path | None = None, fakes: bool = True, plan_file: Path | None = None,
               move_s: float = 0.05, cell_overrides: dict | None = None, ack_timeout_s: float = 0.3,
-              plc_faults=PLC_FAULTS, part_timeout_s: float = 1.0) -> dict:
-    """Run ``n_parts`` parts through killed and restarted stations; -> the counts (see soak.py)."""
+              plc_faults=PLC_FAULTS, part_timeout_s: float = 1.0, db_url: str | None = None,
+              db_outage=None, db_outage_rate: float = 0.0) -> dict:
+    """Run ``n_parts`` parts through killed and restarted stations; -> the counts (see soak.py).
+    ``db_url``: the results store on PostgreSQL (else a SQLite file in ``folder``);
+    ``db_outage``: () -> None, the server restarted or its sessions ended, drawn per
+    presentation with ``db_outage_rate`` at a random moment of the part (the station is not
+    killed: it must bridge the outage or fault the part FAULT_STORE)."""
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
     folder.mkdir(parents=True, exist_ok=True)
-    db = folder / "soak-kill.db"
+    db: str | Path = db_url or folder / "soak-kill.db"
     feeder_ref: list = []
     killer = Killer(np.random.default_rng(seed), feeder_ref, fault_rate=fault_rate, kill_rate=kill_rate,
-                    plc_faults=plc_faults, slow_ack_s=(0.05, 2.0 * ack_timeout_s))
+                    plc_faults=plc_faults, slow_ack_s=(0.05, 2.0 * ack_timeout_s),
+                    db_outage_rate=db_outage_rate if db_outage is not None else 0.0)
     feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=10.0, ack_timeout_s=0.5,
                         interval_s=0.005, faults=killer, heartbeat_timeout_s=1.0, withdraw_after_s=0.0,
                         reuse_ids=2, restart_s=0.05)
@@ -290,7 +329,7 @@ def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 
                 "--device-fault-rate", str(device_fault_rate if fakes else 0.0), "--move-s", str(move_s),
                 "--policy", policy, "--ack-timeout-s", str(ack_timeout_s),
                 "--part-timeout-s", str(part_timeout_s)] + (["--fakes"] if fakes else [])
-        d = _Drive(argv, killer, server, feeder, db)
+        d = _Drive(argv, killer, server, feeder, db, db_outage)
         finished = d.run(max_s)
     finally:
         server.hang(False)
@@ -299,33 +338,30 @@ def kill_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: float = 
                     finished=finished and feeder.done)
 
 
-def _summary(d: _Drive, killer: Killer, feeder: PartFeeder, db: Path, *, n_parts: int, elapsed_s: float,
+def _summary(d: _Drive, killer: Killer, feeder: PartFeeder, db: str | Path, *, n_parts: int, elapsed_s: float,
              finished: bool) -> dict:
     rows = db_rows(db)
     results = list(feeder.results)
     out = check_record(results, rows)
     fired = [dict(kind=e["kind"], part_id=e["part"], iid=e["iid"] or None) for e in d.log if e["ev"] == "fault"]
     faults = killer.injected + d.kills + collections.Counter(f["kind"] for f in fired)
-    llog = lease_log(db) if db.exists() else []
+    if d.outages:
+        faults["db_outage"] = sum(d.outages.values())
+    llog = lease_log(db)
     # (the cell's state after a device fault is not checked here: a kill may come first)
     out.update(parts=n_parts, elapsed_s=elapsed_s, faults=dict(faults), faults_total=sum(faults.values()),
                kills=dict(d.kills), kill_moments=dict(d.moments), kills_not_reached=dict(d.missed),
+               db_outages=dict(d.outages),
                starts=d.starts, lease_takeovers=sum(1 for e in d.log if e["ev"] == "start" and e.get("taken_over")),
                lease_log_takeovers=sum(1 for r in llog if r["event"] == "taken_over"),
                lease_left=_lease_left(db), unexpected_exits=d.unexpected, plc_restarts=feeder.restarts,
                station_faults=len(feeder.station_faults),
                fail_safe=device_fault_violations([f for f in fired if f["kind"] in DEVICE_FAULTS], results, rows,
-                                                 None, frozenset(d.killed_iids)),
+                                                 None, frozenset(d.killed_iids), frozenset(d.outage_iids)),
                recovered=sum(1 for r in rows if r["recovered"]), unfinished=not finished,
                _results=results, _rows=rows, _log=d.log)          # (_: for debugging)
     return out
 
 
-def _lease_left(db: Path) -> int:
-    if not db.exists():
-        return 0
-    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-    try:
-        return int(con.execute("SELECT COUNT(*) FROM lease").fetchone()[0])
-    finally:
-        con.close()
+def _lease_left(db: str | Path) -> int:
+    return len(read(db, "SELECT * FROM lease"))

@@ -15,6 +15,12 @@ class StoreError(RuntimeError):
     """The store could not write; the part must be treated as rejected."""
 
 
+class CommitUnknown(StoreError):
+    """The connection was lost while COMMIT was under way: the transaction may or may not have
+    been committed. The writer looks on a new connection (ResultsStore._outcome) before it
+    says anything."""
+
+
 class StoreOpenError(StoreError):
     """The store could not be opened: a bad URL, an unreachable server, refused
     credentials, a schema newer than this code. Bad input for the command line (exit 2),

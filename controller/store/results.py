@@ -54,9 +54,10 @@ import numpy as np
 
 from controller.lease import DEFAULT_TTL_S, Lease, LeaseError, check_unowned
 from controller.sequencer.result_codes import ResultCode
+from controller.store.connection import Connected, Transaction
 from controller.store.schema import migrate
 from controller.store.backends import PostgresBackend, SqliteBackend, backend_for
-from controller.store.records import (MeasurementRecord, StoreError, StoreOpenError, _json_safe, _num,
+from controller.store.records import (CommitUnknown, MeasurementRecord, StoreError, StoreOpenError, _json_safe, _num,
                                       write_pnm)
 
 IMAGE_POLICIES = ("all", "failures", "none")
@@ -66,45 +67,7 @@ __all__ = ["ResultsStore", "StoreError", "StoreOpenError", "MeasurementRecord", 
            "rows_for_part_id", "IMAGE_POLICIES", "open_store"]
 
 
-class _Tx:
-    """A write transaction on ``store``'s connection (module doc of ResultsStore._tx)."""
-
-    def __init__(self, store: "ResultsStore", check: bool):
-        self.store, self.check = store, check
-
-    def __enter__(self) -> "_Tx":
-        store = self.store
-        try:
-            store._db.execute(store.backend.begin)
-        except store.backend.errors:
-            if not store._lost():
-                raise
-            store._reconnect()              # nothing of this transaction was sent: safe to begin anew
-            store._db.execute(store.backend.begin)
-        if self.check:
-            try:
-                self.store._check_owner()
-            except BaseException as e:
-                self._rollback()
-                if isinstance(e, LeaseError):
-                    raise StoreError(str(e)) from e
-                raise
-        return self
-
-    def _rollback(self) -> None:
-        try:
-            self.store._db.execute("ROLLBACK")
-        except self.store.backend.errors:
-            pass                            # the connection is gone: so is the transaction
-
-    def __exit__(self, et, ev, tb) -> None:
-        if et is None:
-            self.store._db.execute("COMMIT")
-        else:
-            self._rollback()
-
-
-class ResultsStore:
+class ResultsStore(Connected):
     """The results store at ``target`` (module doc): a path or ``sqlite:///PATH`` (SQLite),
     ``postgresql://...`` (PostgreSQL). ``cell``: the name written on every row, and on
     PostgreSQL the lease's scope (default ``default``). ``timeout_s``: SQLite's busy
@@ -153,11 +116,11 @@ class ResultsStore:
                                  ) from None
 
     # ----- plumbing
-    def _tx(self, check: bool = True) -> _Tx:
+    def _tx(self, check: bool = True) -> Transaction:
         """A write transaction (SQLite: BEGIN IMMEDIATE). ``check``: first make sure this store
         may write (its lease is still its own; without a lease, no live run owns the store);
         else StoreError, nothing written."""
-        return _Tx(self, check)
+        return Transaction(self, check)
 
     def _check_owner(self) -> None:
         if self.lease is not None:
@@ -268,6 +231,11 @@ class ResultsStore:
                       float(m.nominal_mm), float(m.tolerance_mm), float(m.threshold),
                       _num(m.planned_mean_mm), _num(m.planned_sd_mm), refs.get(m.frame_key),
                       float(m.measured_at)) for m in measurements])
+        except CommitUnknown as e:          # done if the row is final with this verdict: only this
+            row_now = self._outcome(row)    # transaction finalises an in-progress row
+            if row_now is None or (row_now["state"], row_now["verdict"], row_now["result_code"]) != \
+                    ("done", verdict, int(code)):
+                raise StoreError(f"cannot finalise part row {row}: {e}") from e
         except self.backend.errors as e:
             raise StoreError(f"cannot finalise part row {row}: {e}") from e
         except OSError as e:
@@ -297,13 +265,18 @@ class ResultsStore:
         return refs
 
     def record_plc(self, row: int, *, verdict: str, code: ResultCode, part_id: str, acked: bool) -> None:
-        try:
-            with self._tx():
-                self._db.execute(
-                    "UPDATE parts SET plc_verdict=?, plc_result_code=?, plc_part_id=?, plc_acked=? WHERE id=?",
-                    (verdict, int(code), str(part_id), int(bool(acked)), row))
-        except self.backend.errors as e:
-            raise StoreError(f"cannot record the PLC report of part row {row}: {e}") from e
+        args = (verdict, int(code), str(part_id), int(bool(acked)), row)
+        for attempt in (0, 1):              # the same values again: safe to repeat after CommitUnknown
+            try:
+                with self._tx():
+                    self._db.execute("UPDATE parts SET plc_verdict=?, plc_result_code=?, plc_part_id=?, "
+                                     "plc_acked=? WHERE id=?", args)
+                return
+            except CommitUnknown as e:
+                if attempt:
+                    raise StoreError(f"cannot record the PLC report of part row {row}: {e}") from e
+            except self.backend.errors as e:
+                raise StoreError(f"cannot record the PLC report of part row {row}: {e}") from e
 
     def amend_fault(self, row: int, *, code: ResultCode, reason: str) -> None:
         """A finalised part turns into a reject (e.g. the PLC never acknowledged)."""
@@ -314,6 +287,11 @@ class ResultsStore:
                     "UPDATE parts SET verdict='reject', result_code=?, result_name=?, "
                     "reason=COALESCE(reason || '; ', '') || ? WHERE id=? AND state='done'",
                     (int(code), code.name, reason, row))
+        except CommitUnknown as e:          # done if the row says so now (not appended twice)
+            now = self._outcome(row)
+            if now is None or now["verdict"] != "reject" or now["result_code"] != int(code) \
+                    or not str(now["reason"] or "").endswith(reason):
+                raise StoreError(f"cannot amend part row {row}: {e}") from e
         except self.backend.errors as e:
             raise StoreError(f"cannot amend part row {row}: {e}") from e
 
@@ -394,51 +372,6 @@ class ResultsStore:
         return self._read("SELECT * FROM lease_log WHERE name=? ORDER BY id", (self.backend.lease.name,))
 
     # ----- reading
-    def _read(self, sql: str, args: tuple | list = ()) -> list[dict]:
-        try:
-            try:
-                return [dict(r) for r in self._db.execute(sql, args)]
-            except self.backend.errors:
-                if not self._lost():
-                    raise
-                self._reconnect()           # a read outside any transaction: safe to repeat
-                return [dict(r) for r in self._db.execute(sql, args)]
-        except self.backend.errors as e:
-            raise StoreError(f"{self.name}: cannot read: {e}") from e
-
-    # ----- a lost connection (PostgreSQL): reconnect where nothing can be half done
-    def _lost(self) -> bool:
-        """The connection was lost (not closed by :meth:`close`: a closed store stays closed)."""
-        return not self._closed and bool(getattr(self._db, "lost", False))
-
-    def _reconnect(self) -> None:
-        """A new connection in place of a lost one (the server restarted, a backend was killed).
-        Only at the start of a transaction or for a read outside one: a transaction that lost
-        its connection after BEGIN is not repeated (its part faults FAULT_STORE, as the cycle
-        says), so nothing is ever written twice or half. The lease is re-checked by the next
-        transaction as always. A server that does not answer within the store's timeout:
-        StoreError."""
-        try:
-            self._db.close()
-        except self.backend.errors:
-            pass
-        deadline, pause = time.monotonic() + self.backend.timeout_s, 0.1
-        while True:                         # a restarting server refuses for a second or two
-            try:
-                self._db = self.backend.connect()
-                break
-            except StoreOpenError as e:
-                if time.monotonic() + pause > deadline:
-                    raise StoreError(f"the connection was lost and could not be made again within "
-                                     f"{self.backend.timeout_s:g} s: {e}") from None
-                time.sleep(pause)
-                pause = min(2 * pause, 1.0)
-        self.reconnects += 1
-
-    def _read_one(self, sql: str, args: tuple | list = ()) -> dict | None:
-        rows = self._read(sql, args)
-        return rows[0] if rows else None
-
     def _cells(self, cell, conds: list[str], args: list, column: str = "cell") -> None:
         if cell is ALL_CELLS or cell is None:
             return

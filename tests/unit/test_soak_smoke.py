@@ -54,3 +54,20 @@ def test_three_cells_on_one_postgres_database_keep_the_invariant(pg_url, tmp_pat
     union = phases[-1][1]["union"]
     assert union["problems"] == [] and set(union["by_cell"]) == {"cell1", "cell2", "cell3"}
     assert union["rows"] == sum(f["rows"] for _, f in phases) == union["report_parts"]
+
+
+def test_kill_soak_on_postgres_bridges_results_server_outages(pg_url, tmp_path):
+    """The kill/restart soak with its store on PostgreSQL, and the station's sessions ended by
+    the server (pg_terminate_backend) at random moments of parts, the station not killed:
+    every kill recovered as on SQLite, every outage bridged or its part faulted, nothing lost."""
+    from soaklib.cells import pg_database
+
+    with pg_database(pg_url) as (url, outage):
+        f = kill_soak(25, folder=tmp_path, seed=5, fault_rate=0.1, kill_rate=0.15, device_fault_rate=0.1,
+                      max_s=150, db_url=url, db_outage=outage, db_outage_rate=0.3)
+    assert not f["unfinished"] and f["unexpected_exits"] == []
+    assert sum(f["db_outages"].values()) >= 2, f["db_outages"]
+    kills = sum(f["kills"].values())
+    assert f["starts"] == kills + 1 and f["lease_takeovers"] == kills and f["lease_left"] == 0
+    assert f["violations"] == [] and f["records_lost"] == [] and f["fail_safe"] == []
+    assert f["in_progress"] == 0 and f["duplicates"] == 0 and f["pass_not_latched"] == []

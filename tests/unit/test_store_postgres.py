@@ -221,3 +221,58 @@ def test_a_server_that_stays_away_is_a_store_error_within_the_timeout(pg_cluster
             assert 0.5 < time.monotonic() - t0 < 15
     finally:
         pg_cluster.drop_database(url)
+
+
+class CutAtCommit:
+    """The store's connection, cut at its next COMMIT: after the server committed
+    (``committed``) or before; the client sees the lost connection either way, as it does
+    when a server restart ends the session while the COMMIT's answer is on its way."""
+
+    def __init__(self, store: ResultsStore, url: str, committed: bool):
+        self.db, self.url, self.committed, self.cut = store._db, url, committed, False
+        self.pid = _backend_pid(store)
+
+    def execute(self, sql, args=()):
+        import psycopg
+
+        if sql == "COMMIT" and not self.cut:
+            if self.committed:
+                self.db.execute(sql)
+            _terminate(self.url, self.pid)
+            self.cut = True
+            raise psycopg.OperationalError("server closed the connection unexpectedly (test)")
+        return self.db.execute(sql, args)
+
+    def executemany(self, sql, rows):
+        return self.db.executemany(sql, rows)
+
+    @property
+    def lost(self) -> bool:
+        return self.cut or self.db.lost
+
+    def close(self) -> None:
+        self.db.close()
+
+
+@pytest.mark.parametrize("committed", [True, False])
+def test_a_commit_whose_answer_is_lost_is_looked_up_before_anything_is_said(pg_url, committed):
+    """A verdict's COMMIT cut: committed on the server -> finalise_part returns (the verdict is
+    durable, the PLC may be told it), measurements and all; not committed -> StoreError (the
+    part faults FAULT_STORE), the row still in progress. Either way the next write goes on."""
+    with ResultsStore(pg_url, cell="A", image_policy="none") as s:
+        s.acquire_lease("run", keep_alive=False)
+        row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
+        s._db = CutAtCommit(s, pg_url, committed)
+        if committed:
+            s.finalise_part(row, verdict="pass", code=RC.OK, reason="", measurements=[rec("w", 10.0)])
+        else:
+            with pytest.raises(StoreError, match=f"cannot finalise part row {row}"):
+                s.finalise_part(row, verdict="pass", code=RC.OK, reason="", measurements=[rec("w", 10.0)])
+        assert s.reconnects == 1 and not isinstance(s._db, CutAtCommit)
+        state = s.part(row)["state"]
+        assert state == ("done" if committed else "in_progress")
+        assert len(s.measurements(part_row=row)) == (1 if committed else 0)
+        if committed:                                    # the PLC report: the same values written again
+            s._db = CutAtCommit(s, pg_url, True)
+            s.record_plc(row, verdict="pass", code=RC.OK, part_id="1", acked=True)
+            assert s.reconnects == 2 and s.part(row)["plc_acked"] and s.part(row)["plc_verdict"] == "pass"
