@@ -29,6 +29,10 @@ ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config"
 NS = "urn:viper:station"
 ENG = ("erik", "engineer-pw-1")
+# asyncua's client probes the server's state every watchdog_intervall with that as the probe's
+# timeout (1 s by default) and drops the connection when a probe is late: on a loaded 2-core
+# machine a server busy loading a plan in the station's thread answers later than that
+WATCHDOG_S = 30.0
 OP = ("olga", "operator-pw-1")
 
 
@@ -166,7 +170,7 @@ def test_browse_and_refusals_name_the_state(tmp_path):
     users.add(ENG[0], "engineer", ENG[1])
     with Station_(tmp_path, users) as st:
         async def go():
-            async with Client(st.url, timeout=10) as c:
+            async with Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S) as c:
                 idx = await c.get_namespace_index(NS)
                 root = c.get_node(ua.NodeId("VisionSystem", idx))
                 kids = {(await k.read_browse_name()).Name for k in await root.get_children()}
@@ -192,12 +196,12 @@ def test_browse_and_refusals_name_the_state(tmp_path):
                 r = await call_raw(c, idx, "RecipeManagement", "SelectRecipe", "stepped_block", "")
                 assert r.StatusCode.value == ua.StatusCodes.BadUserAccessDenied   # anonymous: an operator
                 assert st.station.selection is None
-            bad = Client(st.url, timeout=10)
+            bad = Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S)
             bad.set_user(ENG[0])
             bad.set_password("wrong-password")
             with pytest.raises(ua.UaError):
                 await bad.connect()
-            c = Client(st.url, timeout=60)          # SelectRecipe loads and checks the plan: seconds under load
+            c = Client(st.url, timeout=60, watchdog_intervall=WATCHDOG_S)          # SelectRecipe loads and checks the plan: seconds under load
             c.set_user(ENG[0])
             c.set_password(ENG[1])
             async with c:
@@ -227,7 +231,7 @@ def test_production_order_through_subscriptions_matches_the_store(tmp_path):
         st.select()
 
         async def go():
-            async with Client(st.url, timeout=10) as c:
+            async with Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S) as c:
                 idx = await c.get_namespace_index(NS)
                 rec = Recorder()
                 sub = await c.create_subscription(20, rec)
@@ -279,7 +283,7 @@ def test_a_robot_fault_raises_an_event_and_the_state_goes_to_error(tmp_path):
         st.select()
 
         async def go():
-            async with Client(st.url, timeout=10) as c:
+            async with Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S) as c:
                 idx = await c.get_namespace_index(NS)
                 rec = Recorder()
                 sub = await c.create_subscription(20, rec)
@@ -333,7 +337,7 @@ def client_cert(folder: Path) -> tuple[Path, Path]:
 
 
 async def encrypted_client(url: str, cert: Path, key: Path, user: tuple[str, str] | None = None) -> Client:
-    c = Client(url, timeout=10)
+    c = Client(url, timeout=10, watchdog_intervall=WATCHDOG_S)
     c.application_uri = CLIENT_URI
     await c.set_security_string(f"Basic256Sha256,SignAndEncrypt,{cert},{key}")
     if user is not None:
@@ -346,7 +350,7 @@ async def activate_in_clear(url: str, user: str, password: str) -> str:
     """A client that skips the endpoint check: a SecurityPolicy None channel (asyncua serves one for
     discovery whatever is offered), a session, and a user name + password in clear. The server's
     answer to ActivateSession, by name ("activated" if it took it)."""
-    c = Client(url, timeout=10)
+    c = Client(url, timeout=10, watchdog_intervall=WATCHDOG_S)
     await c.connect_socket()
     try:
         await c.send_hello()
@@ -374,7 +378,7 @@ def test_encrypted_channel_needs_a_trusted_client_certificate(tmp_path):
         assert (pki.cert_file.is_file() and pki.key_file.is_file() and pki.key_file.stat().st_mode & 0o077 == 0)
 
         async def go():
-            async with Client(st.url, timeout=10) as c:                  # loopback: SecurityPolicy None too
+            async with Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S) as c:                  # loopback: SecurityPolicy None too
                 eps = await c.get_endpoints()
             modes = {(e.SecurityPolicyUri.rsplit("#", 1)[-1], e.SecurityMode) for e in eps}
             assert ("None", ua.MessageSecurityMode.None_) in modes
@@ -407,10 +411,10 @@ def test_non_loopback_endpoint_needs_a_user_and_an_encrypted_channel(tmp_path):
     st.url = f"opc.tcp://{addr}:{free_port()}"
     with st:
         async def go():
-            eps = await Client(st.url, timeout=10).connect_and_get_server_endpoints()   # discovery
+            eps = await Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S).connect_and_get_server_endpoints()   # discovery
             assert {e.SecurityMode for e in eps} == {ua.MessageSecurityMode.SignAndEncrypt}
             with pytest.raises(ua.UaError):                           # a user in clear: asyncua's client
-                c = Client(st.url, timeout=10)                        # finds no such endpoint ...
+                c = Client(st.url, timeout=10, watchdog_intervall=WATCHDOG_S)                        # finds no such endpoint ...
                 c.set_user(OP[0])
                 c.set_password(OP[1])
                 async with c:
@@ -445,7 +449,7 @@ def test_viper_run_serves_state_and_takes_stop_only(tmp_path):
             deadline = time.monotonic() + 120
             while True:                                           # the server comes up before motion
                 try:
-                    c = Client(url, timeout=5)
+                    c = Client(url, timeout=5, watchdog_intervall=WATCHDOG_S)
                     await c.connect()
                     break
                 except (OSError, asyncio.TimeoutError):
