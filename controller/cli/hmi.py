@@ -19,7 +19,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("hmi", help="the operator's station: run screen in a browser (default: the "
                                           "simulated cell, http://127.0.0.1:8080)")
     p.add_argument("--cell", default=None, help=f"cell config (default {DEFAULT_CELL})")
-    p.add_argument("--db", default="results/viper.db", help="SQLite results store (default results/viper.db)")
+    p.add_argument("--db", default="results/viper.db",
+                   help="results store: a SQLite file or postgresql://... (default results/viper.db)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this host only)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--config", default=None, help="folder of recipes/ and plans/ to choose from (default config)")
@@ -62,19 +63,16 @@ def run(args) -> int:
     from controller.hmi.audit import AuditLog
     from controller.hmi.users import Users, first_start
 
-    from controller.store.backends import SqliteBackend, StoreOpenError, backend_for, redact
+    from controller.store.backends import SqliteBackend, StoreOpenError, backend_for
 
     try:                                 # --db as the store reads it (a path, sqlite:///PATH, postgresql://...)
         backend = backend_for(args.db, timeout_s=1.0, cell=None)
     except StoreOpenError as exc:
         print(f"viper: --db {exc}", file=sys.stderr)
         return 2
-    if not isinstance(backend, SqliteBackend):   # the page's part list reads SQLite files only
-        print(f"viper: --db {redact(args.db)}: viper hmi takes a SQLite results file "
-              f"(a PostgreSQL store is for viper run/report; the HMI does not read it yet)", file=sys.stderr)
-        return 2
-    args.db = str(backend.path)
-    db_dir = Path(args.db).parent
+    if isinstance(backend, SqliteBackend):
+        args.db = str(backend.path)
+    db_dir = backend.path.parent if isinstance(backend, SqliteBackend) else Path("results")   # as viper run
     users = Users(args.users or db_dir / "hmi_users.json")
     if args.add_user:
         return _add_user(users, args.add_user, args.role)
@@ -93,6 +91,8 @@ def serve(args, users, audit) -> int:
 
     from controller.hmi.app import create_app
     from controller.hmi.station import Refused, Station
+    from controller.store import StoreOpenError
+    from controller.store.backends import redact
 
     station = Station(cell_path(args.cell), args.db, image_policy=args.images)
     try:
@@ -100,6 +100,9 @@ def serve(args, users, audit) -> int:
     except Refused as e:
         print(f"viper: {e.message}", file=sys.stderr)
         return 1
+    except StoreOpenError as e:        # unreachable server, bad credentials, newer schema: nothing started
+        print(f"viper: --db {e}", file=sys.stderr)
+        return 2
     opcua = None
     try:
         if args.opcua:
@@ -108,7 +111,7 @@ def serve(args, users, audit) -> int:
                 return 1
         app = create_app(station, users, audit, _config_dir(args.config))
         where = f"http://{args.host}:{args.port}/"
-        print(f"viper hmi: {station.cell_cfg.name} cell, results -> {args.db}, audit -> {audit.path}; "
+        print(f"viper hmi: {station.cell_cfg.name} cell, results -> {redact(args.db)}, audit -> {audit.path}; "
               f"serving {where} (Ctrl-C to end)", file=sys.stderr, flush=True)
         if args.host not in ("127.0.0.1", "localhost", "::1"):
             print(f"viper hmi: warning: serving on {args.host}: other hosts can reach the login page (plain HTTP)",

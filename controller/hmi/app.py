@@ -11,20 +11,20 @@ from __future__ import annotations
 
 import asyncio
 import secrets
-import sqlite3
-import threading
 from pathlib import Path
 from urllib.parse import urlsplit
 
 from fastapi import Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 from starlette.middleware.sessions import SessionMiddleware
 
 from controller.hmi.audit import AuditLog
+from controller.hmi.images import stored_images, stored_overlay
 from controller.hmi.station import Refused, Station
 from controller.hmi.users import Users
+from controller.store.reader import StoreReader
 
 STATIC = Path(__file__).with_name("static")
 SESSION_S = 8 * 3600
@@ -44,49 +44,6 @@ class CommandBody(BaseModel):
 class SelectBody(BaseModel):
     recipe: str
     plan: str
-
-
-class PartsReader:
-    """The last parts, read from the results database (read-only SQLite connection of its
-    own: the store's connection belongs to the station's worker thread)."""
-
-    COLUMNS = ("id", "part_id", "run_id", "started_at", "ended_at", "state", "verdict", "result_name", "reason",
-               "plc_acked")
-
-    def __init__(self, db: str):
-        self.db = db
-        self._lock = threading.Lock()
-        self._conn: sqlite3.Connection | None = None
-
-    def last(self, limit: int = 20) -> list[dict]:
-        with self._lock:
-            if self._conn is None:
-                self._conn = sqlite3.connect(f"file:{Path(self.db).resolve()}?mode=ro", uri=True,
-                                             check_same_thread=False, timeout=5.0)
-                self._conn.row_factory = sqlite3.Row
-            rows = self._conn.execute(f"SELECT {', '.join(self.COLUMNS)} FROM parts ORDER BY id DESC LIMIT ?",
-                                      (int(limit),)).fetchall()
-            return [dict(r) for r in rows]
-
-    MEASUREMENT_COLUMNS = ("id", "entity", "setting_index", "attempt", "ok", "length_mm", "p_conform", "decision",
-                           "final", "final_decision", "reason", "nominal_mm", "tolerance_mm", "measured_at")
-
-    def measurements(self, part_row: int) -> list[dict] | None:
-        """The looks of one part row, in the order they were recorded; None: no such row."""
-        self.last(1)                                   # opens the connection
-        with self._lock:
-            assert self._conn is not None
-            if self._conn.execute("SELECT 1 FROM parts WHERE id = ?", (int(part_row),)).fetchone() is None:
-                return None
-            rows = self._conn.execute(f"SELECT {', '.join(self.MEASUREMENT_COLUMNS)} FROM measurements "
-                                      "WHERE part_row = ? ORDER BY id", (int(part_row),)).fetchall()
-            return [dict(r) for r in rows]
-
-    def close(self) -> None:
-        with self._lock:
-            if self._conn is not None:
-                self._conn.close()
-                self._conn = None
 
 
 def choices(config_dir: Path) -> dict:
@@ -110,7 +67,7 @@ class _Ctx:
 
     def __init__(self, station: Station, users: Users, audit: AuditLog, config_dir: Path):
         self.station, self.users, self.audit, self.cfg = station, users, audit, config_dir
-        self.parts = PartsReader(station.db)
+        self.parts = StoreReader(station.db, cell=station.cell_cfg.name)   # the store's own backend
 
     @staticmethod
     def user(request: Request) -> dict:
@@ -129,7 +86,20 @@ class _Ctx:
         return JSONResponse({"message": e.message, **e.detail}, status_code=e.status)
 
     def state(self) -> dict:
-        return {**self.station.snapshot(), "parts": self.parts.last()}
+        return {**self.station.snapshot(), "parts": self.parts.last_parts()}
+
+    def looks(self, row: int) -> list[dict]:
+        looks = self.parts.measurements(row)
+        if looks is None:
+            raise HTTPException(404, f"no part row {row}")
+        return looks
+
+    def geometry_for(self, row: int):
+        """The selection's geometry if part ``row`` was inspected with its plan, else None."""
+        sel, part = self.station.selection, self.parts.part(row)
+        if sel is None or part is None or part.get("plan_digest") != sel.plan.plan_digest:
+            return None
+        return self.station.geometry
 
 
 def create_app(station: Station, users: Users, audit: AuditLog, config_dir: str | Path,
@@ -189,14 +159,13 @@ def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
 
     @app.get("/api/parts")
     def get_parts(limit: int = 20, u: dict = Depends(user)):
-        return ctx.parts.last(max(1, min(int(limit), 1000)))
+        return ctx.parts.last_parts(max(1, min(int(limit), 1000)))
 
     @app.get("/api/parts/{row}/measurements")
     def get_measurements(row: int, u: dict = Depends(user)):
-        looks = ctx.parts.measurements(row)
-        if looks is None:
-            raise HTTPException(404, f"no part row {row}")
-        return looks
+        return ctx.looks(row)
+
+    _image_routes(app, ctx)
 
     @app.post("/api/select")
     def select(body: SelectBody, u: dict = Depends(user)):
@@ -239,6 +208,30 @@ def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
             raise HTTPException(404, f"no alarm {alarm_id}")
         ctx.log(u, "ack", "ok", alarm=alarm_id, code=a.code, device=a.device)
         return {"id": a.id, "acked_by": a.acked_by}
+
+
+def _image_routes(app: FastAPI, ctx: _Ctx) -> None:
+    user = ctx.user
+
+    @app.get("/api/images/live/{setting}.jpg")
+    def live_image(setting: int, u: dict = Depends(user)):
+        """The last image of a setting with its looks drawn (controller/hmi/images.py)."""
+        data = ctx.station.images.jpeg(setting)
+        if data is None:
+            raise HTTPException(404, f"no image of setting {setting} yet")
+        return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+
+    @app.get("/api/parts/{row}/images")
+    def part_images(row: int, u: dict = Depends(user)):
+        """The stored images of part ``row`` (what the store's image policy kept)."""
+        return stored_images(ctx.looks(row))
+
+    @app.get("/api/parts/{row}/images/{setting}/{attempt}.jpg")
+    def part_image(row: int, setting: int, attempt: int, u: dict = Depends(user)):
+        data = stored_overlay(ctx.station.image_dir, ctx.looks(row), setting, attempt, ctx.geometry_for(row))
+        if data is None:
+            raise HTTPException(404, f"part row {row}: no stored image of setting {setting} look {attempt}")
+        return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
 
 def _live_route(app: FastAPI, ctx: _Ctx) -> None:

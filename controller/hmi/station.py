@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from controller.hmi.images import LastImages, SettingGeometry
 from controller.hmi.live import LiveState
 from controller.sequencer.packml import Command, IllegalCommand, PackMLMachine, State, allowed_commands
 
@@ -36,6 +37,15 @@ REQUESTS = (Command.STOP, Command.ABORT, Command.HOLD, Command.SUSPEND)
 SELECT_STATES = (State.STOPPED, State.COMPLETE, State.ABORTED)
 MAX_ORDER = 10_000
 FEED_PARTS = 100_000          # the simulated PLC's supply: production orders draw from it
+
+
+def _local_dir(db: str) -> Path:
+    """Where files beside the store go: the SQLite file's folder; results/ for a server database
+    (as ``viper run``)."""
+    from controller.store.backends import SqliteBackend, backend_for
+
+    backend = backend_for(db, timeout_s=1.0, cell=None)
+    return backend.path.parent if isinstance(backend, SqliteBackend) else Path("results")
 
 
 class Refused(Exception):
@@ -65,7 +75,7 @@ class Selection:
 
 class Station:
     def __init__(self, cell_file: str, db: str, *, image_policy: str = "failures",
-                 feed_parts: int = FEED_PARTS, say: Callable[[str], None] = print):
+                 feed_parts: int = FEED_PARTS, say: Callable[[str], None] = print, image_dir: str | None = None):
         from controller.run_setup import new_run_id
         from drivers.cell_config import load_cell_config
 
@@ -74,6 +84,9 @@ class Station:
         self.db, self.image_policy, self.feed_parts, self.say = db, image_policy, feed_parts, say
         self.run_id = new_run_id()
         self.live = LiveState()
+        self.images = LastImages()
+        self.image_dir = Path(image_dir) if image_dir is not None else _local_dir(db) / "images"
+        self.geometry: Any = None         # the selection's SettingGeometry (the page's drawings)
         self.machine = PackMLMachine()
         self.docs: Any = None
         self.store: Any = None
@@ -144,8 +157,8 @@ class Station:
         from controller.sequencer.documents import Dispatcher
         from controller.store import ResultsStore
 
-        Path(self.db).parent.mkdir(parents=True, exist_ok=True)
-        store = ResultsStore(self.db, image_dir=str(Path(self.db).with_name("images")), image_policy=self.image_policy)
+        store = ResultsStore(self.db, image_dir=str(self.image_dir), image_policy=self.image_policy,
+                             cell=self.cell_cfg.name)
         try:
             store.acquire_lease(self.run_id, on_lost=lambda why: self.live.alarm(
                 "store", "FAULT_STORE", f"{self.db}: the station lost its results-store lease ({why})"))
@@ -160,6 +173,7 @@ class Station:
             self.live.alarm(latched.get("device") or "cell", latched.get("code_name") or "LATCHED",
                             f"latched: {latch_text(latched)}; fix the cause, then Clear")
         self.docs = Dispatcher()
+        self.docs.subscribe(self.images)      # before the page's view: its bump finds the new frame
         self.docs.subscribe(self.live)
 
     def _submit(self, fn: Callable[[], Any], token: list[str] | None = None) -> Future:
@@ -228,6 +242,8 @@ class Station:
         if self._heartbeat is not None:
             self._heartbeat.start()                # writes once Reset has connected the PLC
         self.selection = sel
+        self.geometry = SettingGeometry(sel.plan, sel.recipe, self.cell_cfg)
+        self.images.set_geometry(self.geometry)
         self.live.set_plan(sel.plan, truth=built.supply.conforms if built.supply is not None else None)
 
     def _close_cell(self) -> None:
@@ -367,6 +383,7 @@ class Station:
                      "running": self.running, "busy": self._busy, "requested": list(self.requested),
                      "order": order, "run_id": self.run_id, "cell": self.cell_cfg.name,
                      "selection": self.selection.describe() if self.selection else None,
+                     "images": self.images.describe(),
                      "can_select": self.engine is None or (st in SELECT_STATES and not self.running
                                                            and not self._busy),
                      "time": time.time()})

@@ -60,6 +60,17 @@ class SqliteBackend:
     def lease_connect(self) -> sqlite3.Connection:
         return sqlite3.connect(str(self.path), timeout=max(1.0, self.timeout_s / 3), isolation_level=None)
 
+    def read_connect(self) -> sqlite3.Connection:
+        """A read-only connection to an existing file, usable from any thread (its user
+        serialises the calls: controller/store/reader.py)."""
+        try:
+            db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=self.timeout_s,
+                                 isolation_level=None, check_same_thread=False)
+        except sqlite3.Error as e:
+            raise StoreOpenError(f"{self.name}: cannot open the results database to read: {e}") from None
+        db.row_factory = sqlite3.Row
+        return db
+
     def schema_lock(self, db) -> None:
         """BEGIN IMMEDIATE already serialises the schema transaction."""
 
@@ -158,6 +169,7 @@ class PostgresBackend:
         return _PgConnection(conn)
 
     lease_connect = connect
+    read_connect = connect                  # psycopg connections may be shared between threads
 
     def schema_lock(self, db) -> None:
         db.execute("SELECT pg_advisory_xact_lock(?)", (self.SCHEMA_LOCK,))

@@ -32,12 +32,13 @@ def hmi(tmp_path):
     yield from _served(tmp_path)
 
 
-def _served(tmp_path):
+def _served(tmp_path, db=None):
     users = Users(tmp_path / "users.json")
     users.add(OP[0], "operator", OP[1])
     users.add(ENG[0], "engineer", ENG[1])
     audit = AuditLog(tmp_path / "audit.jsonl")
-    station = Station(cell_path(None), str(tmp_path / "viper.db"))
+    station = Station(cell_path(None), db or str(tmp_path / "viper.db"), image_policy="all",
+                      image_dir=str(tmp_path / "images"))
     station.start()
     app = create_app(station, users, audit, CONFIG)
     try:
@@ -164,12 +165,47 @@ def test_one_part_screen_agrees_with_store(hmi, tmp_path):
     assert [(m["entity"], m["setting_index"], m["length_mm"], m["decision"], m["final"]) for m in shown] == \
         [(m["entity"], m["setting_index"], m["length_mm"], m["decision"], m["final"]) for m in looks]
     assert client.get("/api/parts/999/measurements").status_code == 404
+    _images_agree_with_the_plan(client, station, rows[0]["id"], looks)
     pred = s["selection"]["predicted"]                       # the plan's model.capability, per part
     assert pred["false_reject_rate"] == pytest.approx(0.0477, abs=1e-4) and 0 < pred["false_accept_rate"] < 0.01
     truth = s["counters"]["truth"]                           # the simulated parts' true sizes
     assert truth["decided"] == 1 and truth["false_rejects"] == (truth["good"] == 1 and rows[0]["verdict"] != "pass")
     cmds = [(e["command"], e["outcome"]) for e in audit.entries() if e["action"] == "command"]
     assert cmds == [("Start", "refused"), ("Reset", "accepted"), ("Start", "refused"), ("Start", "accepted")]
+
+
+def _jpeg(r):
+    import cv2
+    import numpy as np
+
+    assert r.status_code == 200 and r.headers["content-type"] == "image/jpeg", r.text[:200]
+    img = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
+    assert img is not None
+    return img
+
+
+def _images_agree_with_the_plan(client, station, row, looks):
+    """The run screen's last image per setting (its looks drawn) and the part's stored images."""
+    shots = client.get("/api/state").json()["images"]
+    plan = station.selection.plan
+    assert [im["setting"] for im in shots] == list(range(len(plan.settings)))
+    assert [im["looks"] for im in shots] == [len(st.entities) for st in plan.settings]
+    cam = station.selection.recipe.camera
+    for im in shots:
+        assert _jpeg(client.get(f"/api/images/live/{im['setting']}.jpg")).shape == (cam.height_px, cam.width_px, 3)
+    assert client.get("/api/images/live/9.jpg").status_code == 404
+    stored = client.get(f"/api/parts/{row}/images").json()          # image policy 'all': every acquisition
+    assert sorted((im["setting"], im["attempt"]) for im in stored) == \
+        sorted({(m["setting_index"], m["attempt"]) for m in looks})
+    im = max((i for i in stored if i["setting"] == stored[0]["setting"]), key=lambda i: i["attempt"])   # the last look
+    drawn = client.get(f"/api/parts/{row}/images/{im['setting']}/{im['attempt']}.jpg")
+    live = client.get(f"/api/images/live/{im['setting']}.jpg")
+    assert _jpeg(drawn).shape == _jpeg(live).shape
+    assert drawn.content == live.content          # the stored frame and its recorded looks: the live drawing
+    assert client.get(f"/api/parts/{row}/images/{im['setting']}/7.jpg").status_code == 404
+    client.cookies.clear()
+    assert client.get(f"/api/images/live/{im['setting']}.jpg").status_code == 401
+    login(client, ENG)
 
 
 def test_suspend_unsuspend_then_operator_abort_latches_nothing(hmi, tmp_path):

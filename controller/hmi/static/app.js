@@ -94,6 +94,7 @@ function render(s) {
   shownSelection = key;
   text($("selection"), sel ? `${sel.recipe} (${sel.recipe_name}) with ${sel.plan}: ${sel.settings} settings, `
        + `${sel.certified ? "certified" : "not certified"}` : "nothing selected");
+  images(s.images || []); bar(s.current);
   counters(s); progress(s.current, "progress", "cur-part"); progress(s.finished, "last-progress", "last-part"); alarms(s.alarms, s.unacked_alarms); parts(s.parts || []);
 }
 
@@ -133,6 +134,73 @@ function progress(cur, boxId, titleId) {
     }
     box.appendChild(row);
   }
+}
+
+function bar(cur) {                       // the part in progress: entities looked at, settings acquired
+  const box = $("cur-bar");
+  box.hidden = !cur;
+  if (!cur) return;
+  let ents = 0, seen = 0, acq = 0;
+  for (const st of cur.settings) {
+    ents += st.entities.length; seen += st.entities.filter((e) => e.decision).length;
+    if (st.status !== "pending") acq += 1;
+  }
+  $("cur-fill").style.width = (ents ? 100 * seen / ents : 0) + "%";
+  const t = cur.started_at && last ? ` | ${fmt(last.time - cur.started_at, 1)} s` : "";
+  text($("cur-bar-text"), `settings acquired ${acq} / ${cur.settings.length} | entities measured ${seen} / ${ents}${t}`);
+}
+
+function figure(src, caption, title) {
+  const f = document.createElement("figure");
+  f.innerHTML = "<img alt=''><figcaption></figcaption>";
+  if (src) f.querySelector("img").src = src;
+  text(f.querySelector("figcaption"), caption);
+  f.addEventListener("click", () => zoom(f.querySelector("img").src, title || caption));
+  return f;
+}
+
+const shown = {};                          // setting -> version drawn
+function images(list) {
+  const box = $("images");
+  if (!list.length) {
+    if (Object.keys(shown).length) { box.innerHTML = "<p class='muted'>no image yet</p>"; }
+    for (const k of Object.keys(shown)) delete shown[k];
+    return;
+  }
+  if (box.querySelector("p")) box.innerHTML = "";
+  for (const im of list) {
+    const caption = `setting ${im.setting}: part ${im.part_id}, look ${im.attempt + 1}, ${im.looks} edges`;
+    let f = box.querySelector(`figure[data-setting="${im.setting}"]`);
+    if (!f) {
+      f = figure("", caption, `setting ${im.setting}`); f.dataset.setting = im.setting; box.appendChild(f);
+    }
+    text(f.querySelector("figcaption"), caption);
+    if (shown[im.setting] !== im.version) {
+      shown[im.setting] = im.version;
+      f.querySelector("img").src = `/api/images/live/${im.setting}.jpg?v=${im.version}`;
+      f.dataset.version = im.version;
+    }
+  }
+}
+
+let scale = 0;                             // 0: fit the window
+function zoom(src, title) {
+  const img = $("zoom-img");
+  img.src = src; text($("zoom-title"), title); scale = 0; zoomTo(0);
+  if (!$("zoom").open) $("zoom").showModal();
+}
+function zoomTo(s) {
+  const img = $("zoom-img");
+  scale = s;
+  img.className = s ? "" : "fit";
+  img.style.width = s ? `${Math.round(img.naturalWidth * s)}px` : "";
+  text($("zoom-level"), s ? `${Math.round(100 * s)} %` : "fit");
+}
+function zoomStep(k) {
+  const img = $("zoom-img"), view = $("zoom-view");
+  const now = scale || (img.clientWidth / (img.naturalWidth || 1));
+  zoomTo(Math.min(4, Math.max(0.1, now * k)));
+  view.scrollLeft = (view.scrollWidth - view.clientWidth) / 2; view.scrollTop = (view.scrollHeight - view.clientHeight) / 2;
 }
 
 function alarms(list, unacked) {
@@ -197,6 +265,15 @@ async function detail(row) {
   }
   $("detail").hidden = false;
   if (last) parts(last.parts || []);
+  const shots = await api(`/api/parts/${row}/images`), box = $("detail-images");
+  box.innerHTML = "";
+  const list = shots.ok ? shots.data : [];
+  text($("detail-images-note"), list.length ? "(click to zoom)" : "none kept (the --images policy keeps failures by default)");
+  for (const im of list) {
+    box.appendChild(figure(`/api/parts/${row}/images/${im.setting}/${im.attempt}.jpg`,
+                           `setting ${im.setting}, look ${im.attempt + 1}: ${im.entities.join(", ")}`,
+                           `part row ${row}, setting ${im.setting}, look ${im.attempt + 1}`));
+  }
 }
 
 async function select() {
@@ -218,5 +295,11 @@ $("login-form").addEventListener("submit", async (ev) => {
 $("logout").addEventListener("click", async () => { await api("/api/logout", {}); showLogin(); });
 $("select").addEventListener("click", select);
 $("detail-close").addEventListener("click", () => { $("detail").hidden = true; picked = null; });
+$("zoom-close").addEventListener("click", () => $("zoom").close());
+$("zoom-in").addEventListener("click", () => zoomStep(1.5));
+$("zoom-out").addEventListener("click", () => zoomStep(1 / 1.5));
+$("zoom-fit").addEventListener("click", () => zoomTo(0));
+$("zoom-view").addEventListener("wheel", (ev) => { ev.preventDefault(); zoomStep(ev.deltaY < 0 ? 1.25 : 0.8); },
+                                {passive: false});
 buttons();
 api("/api/me").then((r) => { if (r.ok) showRun(r.data); else showLogin(); });
