@@ -21,6 +21,7 @@ from pydantic import BaseModel
 from starlette.middleware.sessions import SessionMiddleware
 
 from controller.hmi.audit import AuditLog
+from controller.hmi.engineer import engineer_routes
 from controller.hmi.images import stored_images, stored_overlay
 from controller.hmi.station import Refused, Station
 from controller.hmi.users import Users
@@ -50,7 +51,7 @@ def choices(config_dir: Path) -> dict:
     """The recipes (config/recipes/*.yaml) and plans (config/plans/*.yaml) to choose from."""
     def names(sub: str) -> list[str]:
         d = config_dir / sub
-        return sorted(p.name for p in d.glob("*.yaml")) if d.is_dir() else []
+        return sorted(p.name for p in d.glob("*.yaml") if not p.name.startswith(".")) if d.is_dir() else []
     return {"recipes": names("recipes"), "plans": names("plans")}
 
 
@@ -88,6 +89,9 @@ class _Ctx:
     def state(self) -> dict:
         return {**self.station.snapshot(), "parts": self.parts.last_parts()}
 
+    def chosen(self, sub: str, name: str) -> str:
+        return _chosen(self.cfg, sub, name)
+
     def looks(self, row: int) -> list[dict]:
         looks = self.parts.measurements(row)
         if looks is None:
@@ -113,6 +117,7 @@ def create_app(station: Station, users: Users, audit: AuditLog, config_dir: str 
     _session_routes(app, ctx)
     _station_routes(app, ctx)
     _live_route(app, ctx)
+    engineer_routes(app, ctx)
     return app
 
 

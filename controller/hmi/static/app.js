@@ -29,12 +29,17 @@ async function showRun(user) {
   me = user;
   $("login-view").hidden = true; $("run-view").hidden = false; $("logout").hidden = false;
   text($("who"), `${user.name} (${user.role})`);
+  $("engineer").hidden = user.role !== "engineer";
+  await loadChoices();
+  connect();
+}
+
+async function loadChoices() {
   const c = await api("/api/choices");
   if (c.ok) {
     fill($("recipe"), c.data.recipes); fill($("plan"), c.data.plans);
     shownSelection = null;
   }
-  connect();
 }
 
 function fill(sel, names) {
@@ -285,6 +290,58 @@ async function select() {
   text($("err-file"), d.file || ""); text($("err-field"), d.field || ""); text($("err-reason"), d.reason || d.message || "");
 }
 
+function rows(tbody, list) {
+  tbody.innerHTML = "";
+  for (const cells of list) {
+    const tr = document.createElement("tr");
+    for (const v of cells) { const td = document.createElement("td"); text(td, v); tr.appendChild(td); }
+    tbody.appendChild(tr);
+  }
+}
+
+async function preview() {
+  const name = $("plan").value, r = await api(`/api/plans/${encodeURIComponent(name)}/preview`);
+  $("preview").hidden = false;
+  const body = $("preview-table").querySelector("tbody");
+  if (!r.ok) {
+    const d = r.data || {};
+    text($("preview-summary"), `${name}: ${d.message || (d.detail && d.detail.message) || r.status}`);
+    rows(body, []); return;
+  }
+  const p = r.data, pct = (v) => v == null ? "-" : (100 * v).toFixed(3) + " %";
+  text($("preview-summary"), `${p.plan}: ${p.settings} settings, ${p.certified ? "certified" : "not certified"}, `
+       + `U95 <= ${p.capability_k} x tolerance at P >= ${p.threshold}; per part: false rejects `
+       + `${pct(p.part.false_reject_rate)} of good parts, false accepts ${pct(p.part.false_accept_rate)} `
+       + `(digest ${String(p.plan_digest).slice(0, 19)})`);
+  rows(body, p.entities.map((e) => [e.name, e.setting, `${fmt(e.nominal_mm, 3)} / ${fmt(e.tolerance_mm, 3)}`,
+       fmt(e.probability, 4), fmt(e.u95_mm, 4), fmt(e.tur, 2), fmt(e.predicted_cg, 2), pct(e.false_reject_rate),
+       pct(e.false_accept_rate)]));
+}
+
+async function upload() {
+  const f = $("upload-file").files[0];
+  const result = $("upload-result"), table = $("upload-errors");
+  if (!f) { text(result, "choose a recipe file first"); return; }
+  const name = $("upload-name").value || f.name;
+  const r = await api("/api/recipes", {name, text: await f.text()});
+  if (r.ok) {
+    table.hidden = true; result.className = "v-pass";
+    text(result, `${r.data.recipe} saved (recipe ${r.data.name}: ${r.data.entities.length} entities); `
+         + "plan it, then choose it above");
+    await loadChoices();
+    return;
+  }
+  const d = r.data || {};
+  result.className = "error"; text(result, d.message || (d.detail && d.detail.message) || `refused (${r.status})`);
+  table.hidden = !(d.problems && d.problems.length);
+  rows(table.querySelector("tbody"), (d.problems || []).map((p) => [p.file, p.field, p.reason]));
+}
+
+$("preview-btn").addEventListener("click", preview);
+$("upload-btn").addEventListener("click", upload);
+$("upload-file").addEventListener("change", () => {
+  const f = $("upload-file").files[0]; if (f) $("upload-name").value = f.name;
+});
 $("login-form").addEventListener("submit", async (ev) => {
   ev.preventDefault();
   const r = await api("/api/login", {user: $("login-user").value, password: $("login-password").value});
