@@ -34,6 +34,9 @@ def register(subparsers) -> None:
     p.add_argument("--opcua-pki", metavar="DIR", default=None,
                    help="OPC UA certificate folder (own/, trusted/, rejected/): encrypted channels; default "
                         "for a non-loopback endpoint: opcua_pki/ beside the users file (docs/opcua.md)")
+    p.add_argument("--tls-cert", metavar="PEM", default=None,
+                   help="serve HTTPS with this certificate (chain) file; needs --tls-key")
+    p.add_argument("--tls-key", metavar="PEM", default=None, help="the private key of --tls-cert (unencrypted PEM)")
     p.add_argument("--add-user", metavar="NAME", help="add (or replace) a user in the users file, then exit")
     p.add_argument("--role", choices=("operator", "engineer"), default="operator",
                    help="the role of --add-user (default operator)")
@@ -78,12 +81,42 @@ def run(args) -> int:
         return _add_user(users, args.add_user, args.role)
     if not (0 < args.port < 65536):
         raise ValueError(f"--port: {args.port} is not a TCP port")
+    problem = check_tls(args.tls_cert, args.tls_key)
+    if problem:
+        print(f"viper: {problem}", file=sys.stderr)
+        return 2
     password = first_start(users)
     if password is not None:
         print(f"viper hmi: created {users.path} with user 'engineer' (role engineer), password: {password}\n"
               f"  (shown this once; add users with `viper hmi --add-user NAME --role operator|engineer`)",
               file=sys.stderr, flush=True)
     return serve(args, users, AuditLog(args.audit or db_dir / "hmi_audit.jsonl"))
+
+
+def check_tls(cert: str | None, key: str | None) -> str | None:
+    """None when the pair can serve TLS (or neither is given), else what is wrong with it."""
+    import ssl
+
+    if cert is None and key is None:
+        return None
+    if cert is None or key is None:
+        return "--tls-cert and --tls-key go together (the certificate and its private key)"
+    for opt, path in (("--tls-cert", cert), ("--tls-key", key)):
+        if not Path(path).is_file():
+            return f"{opt} {path}: no such file"
+    try:
+        ssl.create_default_context(ssl.Purpose.CLIENT_AUTH).load_cert_chain(cert, key)
+    except (ssl.SSLError, OSError, ValueError) as e:
+        return f"--tls-cert {cert} / --tls-key {key}: not a certificate and its private key ({e})"
+    return None
+
+
+def server_config(app, host: str, port: int, cert: str | None = None, key: str | None = None):
+    """The uvicorn server of the page (HTTPS when ``cert`` and ``key`` are given)."""
+    import uvicorn
+
+    return uvicorn.Config(app, host=host, port=port, log_level="warning", ws="websockets-sansio",
+                          ssl_certfile=cert if cert and key else None, ssl_keyfile=key if cert and key else None)
 
 
 def serve(args, users, audit) -> int:
@@ -109,14 +142,15 @@ def serve(args, users, audit) -> int:
             opcua = _start_opcua(args, station, users, audit)
             if opcua is None:
                 return 1
-        app = create_app(station, users, audit, _config_dir(args.config))
-        where = f"http://{args.host}:{args.port}/"
+        tls = args.tls_cert is not None
+        app = create_app(station, users, audit, _config_dir(args.config), https=tls)
+        where = f"{'https' if tls else 'http'}://{args.host}:{args.port}/"
         print(f"viper hmi: {station.cell_cfg.name} cell, results -> {redact(args.db)}, audit -> {audit.path}; "
               f"serving {where} (Ctrl-C to end)", file=sys.stderr, flush=True)
-        if args.host not in ("127.0.0.1", "localhost", "::1"):
+        if args.host not in ("127.0.0.1", "localhost", "::1") and not tls:
             print(f"viper hmi: warning: serving on {args.host}: other hosts can reach the login page (plain HTTP)",
                   file=sys.stderr, flush=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level="warning", ws="websockets-sansio")
+        uvicorn.Server(server_config(app, args.host, args.port, args.tls_cert, args.tls_key)).run()
         app.state.parts_reader.close()
     finally:
         if station.running:

@@ -107,10 +107,11 @@ class _Ctx:
 
 
 def create_app(station: Station, users: Users, audit: AuditLog, config_dir: str | Path,
-               *, secret: str | None = None) -> FastAPI:
+               *, secret: str | None = None, https: bool = False) -> FastAPI:
+    """``https``: served over TLS, so the session cookie is ``Secure`` (never sent in clear)."""
     app = FastAPI(title="viper HMI", docs_url=None, redoc_url=None, openapi_url=None)
     app.add_middleware(SessionMiddleware, secret_key=secret or secrets.token_urlsafe(32),
-                       session_cookie="viper_hmi", max_age=SESSION_S, same_site="strict", https_only=False)
+                       session_cookie="viper_hmi", max_age=SESSION_S, same_site="strict", https_only=https)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     ctx = _Ctx(station, users, audit, Path(config_dir))
     app.state.parts_reader = ctx.parts

@@ -2,9 +2,10 @@
 ``make test``), driven by playwright, against ``viper hmi``'s application served by uvicorn
 on a free loopback port, on the simulated cell, with the example plan (no planning).
 
-Log in, a selection that fails validation, select the stepped block, Reset, Start; a page
-closed mid-run (the run goes on); Hold, a forbidden command sent directly (409 naming Held),
-Unhold, Stop; the screen's part table against the database; a robot protective stop
+Log in, a selection that fails validation, select the stepped block; the engineer's plan
+preview and a recipe upload that fails validation; Reset, Start; the last image of each
+setting, loaded, one zoomed, the progress bar; a page closed mid-run (the run goes on); Hold, a forbidden command sent directly (409 naming Held),
+Unhold, Stop; the screen's part table against the database, a part's looks and stored images; a robot protective stop
 injected mid-run: the alarm, its acknowledge, Clear and Reset. With VIPER_HMI_SCREENSHOTS=DIR
 the main screens are saved there (docs/img for docs/hmi.md).
 """
@@ -49,7 +50,7 @@ def served(tmp_path):
     users.add(ENG[0], "engineer", ENG[1])
     audit = AuditLog(tmp_path / "audit.jsonl")
     db = tmp_path / "viper.db"
-    station = Station(cell_path(None), str(db))
+    station = Station(cell_path(None), str(db), image_policy="all")   # every image: the drill-down shows them
     station.start()
     app = create_app(station, users, audit, ROOT / "config")
     port = _free_port()
@@ -70,10 +71,10 @@ def served(tmp_path):
         station.close()
 
 
-def _shot(page, name: str) -> None:
+def _shot(page, name: str, full_page: bool = True) -> None:
     if SHOTS:
         Path(SHOTS).mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(Path(SHOTS) / name), full_page=True)
+        page.screenshot(path=str(Path(SHOTS) / name), full_page=full_page)
 
 
 def _browser(pw, profile: Path):
@@ -148,6 +149,34 @@ def _login_and_select(page, url: str) -> None:
     expect(page.locator("#select-error")).to_be_hidden()
     expect(page.locator("#cmd-Reset")).to_be_enabled()
     expect(page.locator("#cmd-Start")).to_be_disabled()
+    _engineer_view(page)
+
+
+def _engineer_view(page) -> None:
+    """The plan's preview against the plan file; a recipe upload that fails validation."""
+    import yaml
+
+    plan = yaml.safe_load((ROOT / "config/plans/stepped_block.yaml").read_text())
+    expect(page.locator("#engineer")).to_be_visible()
+    page.click("#preview-btn")
+    expect(page.locator("#preview-table tbody tr")).to_have_count(len(plan["entities"]))
+    e7 = page.locator("#preview-table tbody tr").last.locator("td")
+    expect(e7.nth(0)).to_have_text("e7")
+    expect(e7.nth(5)).to_have_text(f"{plan['model']['capability']['entities']['e7']['tur']:.2f}")
+    expect(page.locator("#preview-summary")).to_contain_text("3 settings, not certified")
+    bad = (ROOT / "config/recipes/stepped_block.yaml").read_text().replace("probability_threshold: 0.95",
+                                                                           "probability_threshold: 0.4")
+    page.set_input_files("#upload-file", files=[{"name": "bad_block.yaml", "mimeType": "application/x-yaml",
+                                                  "buffer": bad.encode()}])
+    expect(page.locator("#upload-name")).to_have_value("bad_block.yaml")
+    page.click("#upload-btn")
+    expect(page.locator("#upload-errors tbody tr")).to_have_count(1)
+    cells = page.locator("#upload-errors tbody tr td")
+    expect(cells.nth(0)).to_contain_text("recipes/bad_block.yaml")
+    expect(cells.nth(1)).to_have_text("requirements.probability_threshold")
+    expect(page.locator("#upload-result")).to_contain_text("nothing saved")
+    assert not (ROOT / "config/recipes/bad_block.yaml").exists()
+    _shot(page, "hmi-engineer.png")
 
 
 def _run_hold_unhold_stop(ctx, page, url: str):
@@ -167,6 +196,7 @@ def _run_hold_unhold_stop(ctx, page, url: str):
     expect(page.locator("#c-parts")).to_have_text("1", timeout=90_000)
     expect(page.locator("#last-part")).to_contain_text(re.compile(r"part 1001 \(inspection 1\): (pass|reject)"))
     expect(page.locator("#last-progress .chip[class*='d-']")).to_have_count(7)   # its 7 entities' looks
+    _images_and_zoom(page)
     _shot(page, "hmi-run.png")
     page.close()                                                      # the browser goes away mid-run
     time.sleep(1.0)
@@ -193,6 +223,34 @@ def _run_hold_unhold_stop(ctx, page, url: str):
     return page
 
 
+def _loaded(img) -> int:
+    return int(img.evaluate("i => i.complete ? i.naturalWidth : 0"))
+
+
+def _images_and_zoom(page) -> None:
+    """The last image of each setting, drawn and loaded; one zoomed; the progress bar."""
+    figs = page.locator("#images figure")
+    expect(figs).to_have_count(3, timeout=30_000)
+    for i in range(3):
+        expect(figs.nth(i).locator("figcaption")).to_contain_text(re.compile(rf"setting {i}: part \d+, look \d"))
+        deadline = time.monotonic() + 30
+        while _loaded(figs.nth(i).locator("img")) != 2448:
+            assert time.monotonic() < deadline, f"setting {i}'s image did not load"
+            time.sleep(0.2)
+    expect(page.locator("#cur-bar-text")).to_contain_text("settings acquired", timeout=60_000)
+    figs.first.click()
+    expect(page.locator("#zoom")).to_be_visible()
+    expect(page.locator("#zoom-level")).to_have_text("fit")
+    page.click("#zoom-in")
+    expect(page.locator("#zoom-level")).to_have_text(re.compile(r"\d+ %"))
+    width = page.locator("#zoom-img").evaluate("i => i.getBoundingClientRect().width")
+    page.click("#zoom-in")
+    assert page.locator("#zoom-img").evaluate("i => i.getBoundingClientRect().width") > width * 1.4
+    _shot(page, "hmi-zoom.png", full_page=False)           # the dialog covers the window
+    page.click("#zoom-close")
+    expect(page.locator("#zoom")).to_be_hidden()
+
+
 def _screen_agrees_with_store(page, db: Path) -> None:
     store = ResultsStore(db)
     try:
@@ -216,6 +274,12 @@ def _screen_agrees_with_store(page, db: Path) -> None:
     first = [td.inner_text() for td in page.locator("#looks tbody tr").first.locator("td").all()]
     assert first[:4] == [looks[0]["entity"], str(looks[0]["setting_index"]), str(looks[0]["attempt"] + 1),
                          f"{looks[0]['length_mm']:.4f}"] and first[6] == looks[0]["decision"]
+    shots = page.locator("#detail-images figure")                     # its stored images (policy 'all')
+    expect(shots).to_have_count(len({(m["setting_index"], m["attempt"]) for m in looks}))
+    deadline = time.monotonic() + 30
+    while _loaded(shots.first.locator("img")) != 2448:
+        assert time.monotonic() < deadline, "the stored image did not load"
+        time.sleep(0.2)
     _shot(page, "hmi-part-detail.png")
     page.click("#detail-close")
 
