@@ -4,6 +4,9 @@
   (controller.plan_model.Plan.load: structure, digest), then per entity what the plan
   predicts (its ``model.capability``: the setting, the tolerance, P, U95, TUR, the predicted
   Cg and the guard-banded rule's false-reject and false-accept rates) and per part;
+- the capability of the station's run so far (controller/report.py, as ``viper report
+  --run``): per entity n, Cp/Cpk, Cg/Cgk of repeated part ids, each with its sample size and
+  the small-sample warning, the observed scatter against the planned, the drift flag;
 - a recipe upload: the text is checked by the recipe loader (controller/recipe.py
   check_recipe on the schema of controller/recipe_schema.py, every problem in one pass, each
   with file, field and reason) in the recipes folder (so its mesh paths resolve as they will),
@@ -13,6 +16,7 @@ Every action is written to the audit log with the user and the outcome.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import secrets
@@ -59,6 +63,54 @@ def plan_preview(path: Path) -> dict:
             "max_remeasure": cap.get("max_remeasure"),
             "part": {k: _num(cap.get(k)) for k in ("false_reject_rate", "false_accept_rate", "p_conforming")},
             "entities": entities}
+
+
+class _ReportSource:
+    """The page's StoreReader as controller/report.py:build_report reads a ResultsStore."""
+
+    def __init__(self, reader):
+        self.reader = reader
+
+    def parts(self, since: float | None = None, *, cell: Any = None) -> list[dict]:
+        return self.reader.parts(since, cell=cell)
+
+    def measurements(self, since: float | None = None, part_row: int | None = None, *,
+                     cell: Any = None) -> list[dict]:
+        return self.reader.all_measurements(since, cell=cell)
+
+
+def _clean(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {str(k).rstrip("_"): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, float) or type(o).__module__ == "numpy":
+        v = o.item() if hasattr(o, "item") else o
+        return v if not isinstance(v, float) or math.isfinite(v) else None
+    return o
+
+
+def run_capability(reader, run_id: str) -> dict:
+    """The station's run so far, as ``viper report --run`` computes it (controller/report.py:
+    the primary look of each part; Cp/Cpk over production, Cg/Cgk per part id measured 10
+    times or more, each with n and the small-sample warning; observed against planned
+    scatter and the drift flag)."""
+    from controller.report import build_report
+
+    rep = build_report(_ReportSource(reader), run_id=run_id)     # type: ignore[arg-type]
+    out = []
+    for name, e in sorted(rep.summary["entities"].items()):
+        prod, vs = e["production"], e["production_vs_planned"]
+        out.append({"name": name, "n": e["n"], "mean_mm": e["mean_mm"], "sd_mm": e["sd_mm"],
+                    "tolerance_mm": e["tolerance_mm"], "planned_sd_mm": e["planned_sd_mm"],
+                    "production": {k: prod[k] for k in ("n", "cp", "cpk", "warning")},
+                    "type1": [{"part_id": pid, **{k: g[k] for k in ("n", "cg", "cgk", "warning")}}
+                              for pid, g in sorted(e["type1"].items())],
+                    "observed_vs_planned": vs["ratio"], "drift_flag": e["drift_flag"],
+                    "n_out_of_tolerance_measured": e["n_out_of_tolerance_measured"]})
+    s = rep.summary
+    return _clean({"run_id": run_id, "parts": s["n_parts"], "passes": s["n_pass"], "yield": s["yield_"],
+                   "by_result_code": s["by_result_code"], "entities": out})
 
 
 def _problems(errors, temp: Path, shown: str) -> list[dict]:
@@ -128,6 +180,13 @@ def engineer_routes(app: FastAPI, ctx: Any) -> None:
             return JSONResponse({"message": str(e), "problems": [{"file": s.file, "field": s.field,
                                                                   "reason": s.reason} for s in subs]},
                                 status_code=422)
+
+    @app.get("/api/capability")
+    def capability(u: dict = Depends(ctx.user)):
+        refused = engineer(u, "capability")
+        if refused is not None:
+            return refused
+        return run_capability(ctx.parts, ctx.station.run_id)
 
     @app.post("/api/recipes")
     def upload(body: Upload, u: dict = Depends(ctx.user)):

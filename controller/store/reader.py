@@ -74,6 +74,37 @@ class StoreReader:
             r["ok"], r["final"] = bool(r["ok"]), bool(r["final"])
         return rows
 
+    # the read methods controller/report.py:build_report calls on a ResultsStore, with its arguments
+    def parts(self, since: float | None = None, *, cell: Any = None) -> list[dict]:
+        """Every part row of the scope (``cell``: a further limit), oldest first."""
+        where, args = self._where(*self._since_cell("", since, cell))
+        return self._read(f"SELECT * FROM parts{where} ORDER BY id", args)
+
+    def all_measurements(self, since: float | None = None, *, cell: Any = None) -> list[dict]:
+        """Every measurement of the scope's parts (``quality`` decoded), in record order."""
+        cond, args = self._since_cell("p.", since, cell)
+        if self.scope is not None:
+            cond = " AND ".join(c for c in (cond, "p.cell = ?") if c)
+            args = (*args, self.scope)
+        where = f" WHERE {cond}" if cond else ""
+        rows = self._read(f"SELECT m.* FROM measurements m JOIN parts p ON p.id = m.part_row{where} ORDER BY m.id",
+                          args)
+        for r in rows:
+            r["quality"] = json.loads(r["quality"]) if r.get("quality") else {}
+        return rows
+
+    @staticmethod
+    def _since_cell(prefix: str, since: float | None, cell: Any) -> tuple[str, tuple]:
+        conds: list[str] = []
+        args: list[Any] = []
+        if since is not None:
+            conds.append(f"{prefix}started_at >= ?")
+            args.append(since)
+        if isinstance(cell, str):
+            conds.append(f"{prefix}cell = ?")
+            args.append(cell)
+        return " AND ".join(conds), tuple(args)
+
     def _close(self) -> None:
         if self._db is not None:
             try:

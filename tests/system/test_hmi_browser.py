@@ -282,6 +282,12 @@ def _screen_agrees_with_store(page, db: Path) -> None:
         time.sleep(0.2)
     _shot(page, "hmi-part-detail.png")
     page.click("#detail-close")
+    page.click("#capability-btn")                                     # the engineer's figures of this run
+    expect(page.locator("#capability-table tbody tr")).to_have_count(7)
+    expect(page.locator("#capability-summary")).to_contain_text(f"{len(rows)} parts")
+    expect(page.locator("#capability-table tbody tr").first.locator("td").nth(8)).to_contain_text("< 25")
+    if SHOTS:
+        page.locator("#engineer").screenshot(path=str(Path(SHOTS) / "hmi-capability.png"))
 
 
 def _fault_alarm_clear(page, station, db: Path) -> None:

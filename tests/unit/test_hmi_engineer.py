@@ -119,3 +119,51 @@ def test_a_valid_upload_is_saved_offered_and_never_replaces(eng):
     assert r.status_code == 409 and (cfg / "recipes" / "stepped_block.yaml").read_text() == GOOD
     assert [(e["action"], e["outcome"], e.get("recipe")) for e in audit.entries()[1:]] == \
         [("upload", "accepted", "stepped_block_b.yaml"), ("upload", "refused", "stepped_block.yaml")]
+
+
+def test_the_runs_capability_with_its_sample_sizes(tmp_path):
+    """Cp/Cpk over production and Cg/Cgk of a part id measured 12 times, from parts recorded
+    under the station's run id (and one of another run, left out), against numpy."""
+    import numpy as np
+
+    from controller.sequencer.result_codes import ResultCode as RC
+    from controller.store import MeasurementRecord, ResultsStore
+
+    users = Users(tmp_path / "users.json")
+    users.add(*ENG[:1], "engineer", ENG[1])
+    users.add(*OP[:1], "operator", OP[1])
+    station = Station(cell_path(None), str(tmp_path / "viper.db"))
+    rng = np.random.default_rng(7)
+    prod = 10.0 + 0.01 * rng.standard_normal(30)
+    master = 10.002 + 0.004 * rng.standard_normal(12)
+    with ResultsStore(tmp_path / "viper.db", image_policy="none") as store:
+        for run, pid, x in ([(station.run_id, f"P{i}", v) for i, v in enumerate(prod)]
+                            + [(station.run_id, "M1", v) for v in master] + [("another-run", "X", 12.0)]):
+            row = store.begin_part(pid, recipe_digest="r", plan_digest="p", run_id=run)
+            store.finalise_part(row, verdict="pass", code=RC.OK, reason="", measurements=[MeasurementRecord(
+                entity="w", setting_index=0, attempt=0, ok=True, length_px=1000.0, length_mm=float(x), quality={},
+                p_conform=0.99, decision="accept", nominal_mm=10.0, tolerance_mm=0.05, threshold=0.95,
+                planned_mean_mm=0.0, planned_sd_mm=0.004, final=True, final_decision="accept")])
+    station.start()
+    app = create_app(station, users, AuditLog(tmp_path / "audit.jsonl"), ROOT / "config")
+    try:
+        with TestClient(app, base_url="http://127.0.0.1") as client:
+            _login(client, OP)
+            assert client.get("/api/capability").status_code == 403
+            _login(client, ENG)
+            cap = client.get("/api/capability").json()
+    finally:
+        app.state.parts_reader.close()
+        station.close()
+    assert cap["parts"] == 42 and cap["yield"] == 1.0
+    (w,) = cap["entities"]
+    s = float(np.std(prod, ddof=1))
+    assert w["production"]["n"] == 30 and w["production"]["warning"] == ""
+    assert w["production"]["cp"] == pytest.approx(0.1 / (6 * s), rel=1e-9)
+    assert w["production"]["cpk"] == pytest.approx(min(10.05 - prod.mean(), prod.mean() - 9.95) / (3 * s), rel=1e-9)
+    (g,) = w["type1"]
+    sm = float(np.std(master, ddof=1))
+    assert g["part_id"] == "M1" and g["n"] == 12 and "n 12 < 25" in g["warning"]
+    assert g["cg"] == pytest.approx(0.2 * 0.1 / (6 * sm), rel=1e-9)
+    assert g["cgk"] == pytest.approx((0.1 * 0.1 - abs(master.mean() - 10.0)) / (3 * sm), rel=1e-9)
+    assert w["n"] == 42 and isinstance(w["drift_flag"], bool)

@@ -318,6 +318,22 @@ async function preview() {
        pct(e.false_accept_rate)]));
 }
 
+async function capability() {
+  const r = await api("/api/capability"), body = $("capability-table").querySelector("tbody");
+  $("capability").hidden = false;
+  if (!r.ok) { text($("capability-summary"), (r.data && r.data.message) || `refused (${r.status})`); rows(body, []); return; }
+  const c = r.data;
+  text($("capability-summary"), `this station's run ${c.run_id}: ${c.parts} parts, yield `
+       + (c.yield == null ? "-" : (100 * c.yield).toFixed(1) + " %") + " (the first look of each part, as viper report)");
+  rows(body, c.entities.map((e) => {
+    const p = e.production;
+    const g = e.type1.map((t) => `${fmt(t.cg, 2)} / ${fmt(t.cgk, 2)} (${t.part_id}, ${t.n})`).join("; ") || "-";
+    const warn = [p.warning, ...e.type1.map((t) => t.warning)].filter(Boolean).join("; ");
+    return [e.name, e.n, fmt(e.mean_mm, 4), fmt(e.sd_mm, 4), `${fmt(p.cp, 2)} / ${fmt(p.cpk, 2)} (${p.n})`, g,
+            fmt(e.observed_vs_planned, 2), e.drift_flag ? "DRIFT" : "no", warn];
+  }));
+}
+
 async function upload() {
   const f = $("upload-file").files[0];
   const result = $("upload-result"), table = $("upload-errors");
@@ -338,6 +354,7 @@ async function upload() {
 }
 
 $("preview-btn").addEventListener("click", preview);
+$("capability-btn").addEventListener("click", capability);
 $("upload-btn").addEventListener("click", upload);
 $("upload-file").addEventListener("change", () => {
   const f = $("upload-file").files[0]; if (f) $("upload-name").value = f.name;
