@@ -216,13 +216,21 @@ def _station_routes(app: FastAPI, ctx: _Ctx) -> None:
         return {"id": a.id, "acked_by": a.acked_by}
 
 
+def _drawn(draw, what: str) -> bytes | None:
+    """A drawing, or HTTP 500 naming what could not be drawn and why (never a traceback)."""
+    try:
+        return draw()
+    except Exception as e:         # a frame or record the overlay cannot draw: the run is not affected
+        raise HTTPException(500, f"cannot draw the image of {what}: {type(e).__name__}: {e}") from None
+
+
 def _image_routes(app: FastAPI, ctx: _Ctx) -> None:
     user = ctx.user
 
     @app.get("/api/images/live/{setting}.jpg")
     def live_image(setting: int, u: dict = Depends(user)):
         """The last image of a setting with its looks drawn (controller/hmi/images.py)."""
-        data = ctx.station.images.jpeg(setting)
+        data = _drawn(lambda: ctx.station.images.jpeg(setting), f"setting {setting}")
         if data is None:
             raise HTTPException(404, f"no image of setting {setting} yet")
         return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
@@ -234,7 +242,9 @@ def _image_routes(app: FastAPI, ctx: _Ctx) -> None:
 
     @app.get("/api/parts/{row}/images/{setting}/{attempt}.jpg")
     def part_image(row: int, setting: int, attempt: int, u: dict = Depends(user)):
-        data = stored_overlay(ctx.station.image_dir, ctx.looks(row), setting, attempt, ctx.geometry_for(row))
+        looks, geometry = ctx.looks(row), ctx.geometry_for(row)
+        data = _drawn(lambda: stored_overlay(ctx.station.image_dir, looks, setting, attempt, geometry),
+                      f"part row {row}, setting {setting} look {attempt}")
         if data is None:
             raise HTTPException(404, f"part row {row}: no stored image of setting {setting} look {attempt}")
         return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})

@@ -97,3 +97,30 @@ def test_a_look_without_endpoints_is_labelled_with_its_reason(decision):
     look = {**_look("x", 10, decision, reason="edge response too weak"), "quality": {}}
     res, seg = look_label(look)
     assert seg is None and not res.ok and res.reason == "edge response too weak"
+
+
+def test_a_frame_that_cannot_be_drawn_is_a_500_naming_it_and_the_run_goes_on(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from controller.cli.defaults import cell_path
+    from controller.hmi.app import create_app
+    from controller.hmi.audit import AuditLog
+    from controller.hmi.station import Station
+    from controller.hmi.users import Users
+
+    users = Users(tmp_path / "users.json")
+    users.add("erik", "engineer", "engineer-pw-1")
+    station = Station(cell_path(None), str(tmp_path / "viper.db"))
+    station.start()
+    app = create_app(station, users, AuditLog(tmp_path / "audit.jsonl"), tmp_path)
+    try:
+        station.images(_doc("descriptor", uid="d0", setting_index=0, attempt=0, frame=np.zeros((4, 4, 7))))
+        station.images(_doc("event", descriptor="d0", data=LOOKS[0]))
+        with TestClient(app, base_url="http://127.0.0.1") as client:
+            assert client.post("/api/login", json={"user": "erik", "password": "engineer-pw-1"}).status_code == 200
+            r = client.get("/api/images/live/0.jpg")
+            assert r.status_code == 500 and r.json()["detail"].startswith("cannot draw the image of setting 0: ")
+            assert client.get("/api/state").json()["state"] == "Stopped"
+    finally:
+        app.state.parts_reader.close()
+        station.close()
