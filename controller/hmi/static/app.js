@@ -29,12 +29,17 @@ async function showRun(user) {
   me = user;
   $("login-view").hidden = true; $("run-view").hidden = false; $("logout").hidden = false;
   text($("who"), `${user.name} (${user.role})`);
+  $("engineer").hidden = user.role !== "engineer";
+  await loadChoices();
+  connect();
+}
+
+async function loadChoices() {
   const c = await api("/api/choices");
   if (c.ok) {
     fill($("recipe"), c.data.recipes); fill($("plan"), c.data.plans);
     shownSelection = null;
   }
-  connect();
 }
 
 function fill(sel, names) {
@@ -94,6 +99,7 @@ function render(s) {
   shownSelection = key;
   text($("selection"), sel ? `${sel.recipe} (${sel.recipe_name}) with ${sel.plan}: ${sel.settings} settings, `
        + `${sel.certified ? "certified" : "not certified"}` : "nothing selected");
+  images(s.images || []); bar(s.current);
   counters(s); progress(s.current, "progress", "cur-part"); progress(s.finished, "last-progress", "last-part"); alarms(s.alarms, s.unacked_alarms); parts(s.parts || []);
 }
 
@@ -133,6 +139,73 @@ function progress(cur, boxId, titleId) {
     }
     box.appendChild(row);
   }
+}
+
+function bar(cur) {                       // the part in progress: entities looked at, settings acquired
+  const box = $("cur-bar");
+  box.hidden = !cur;
+  if (!cur) return;
+  let ents = 0, seen = 0, acq = 0;
+  for (const st of cur.settings) {
+    ents += st.entities.length; seen += st.entities.filter((e) => e.decision).length;
+    if (st.status !== "pending") acq += 1;
+  }
+  $("cur-fill").style.width = (ents ? 100 * seen / ents : 0) + "%";
+  const t = cur.started_at && last ? ` | ${fmt(last.time - cur.started_at, 1)} s` : "";
+  text($("cur-bar-text"), `settings acquired ${acq} / ${cur.settings.length} | entities measured ${seen} / ${ents}${t}`);
+}
+
+function figure(src, caption, title) {
+  const f = document.createElement("figure");
+  f.innerHTML = "<img alt=''><figcaption></figcaption>";
+  if (src) f.querySelector("img").src = src;
+  text(f.querySelector("figcaption"), caption);
+  f.addEventListener("click", () => zoom(f.querySelector("img").src, title || caption));
+  return f;
+}
+
+const shown = {};                          // setting -> version drawn
+function images(list) {
+  const box = $("images");
+  if (!list.length) {
+    if (Object.keys(shown).length) { box.innerHTML = "<p class='muted'>no image yet</p>"; }
+    for (const k of Object.keys(shown)) delete shown[k];
+    return;
+  }
+  if (box.querySelector("p")) box.innerHTML = "";
+  for (const im of list) {
+    const caption = `setting ${im.setting}: part ${im.part_id}, look ${im.attempt + 1}, ${im.looks} edges`;
+    let f = box.querySelector(`figure[data-setting="${im.setting}"]`);
+    if (!f) {
+      f = figure("", caption, `setting ${im.setting}`); f.dataset.setting = im.setting; box.appendChild(f);
+    }
+    text(f.querySelector("figcaption"), caption);
+    if (shown[im.setting] !== im.version) {
+      shown[im.setting] = im.version;
+      f.querySelector("img").src = `/api/images/live/${im.setting}.jpg?v=${im.version}`;
+      f.dataset.version = im.version;
+    }
+  }
+}
+
+let scale = 0;                             // 0: fit the window
+function zoom(src, title) {
+  const img = $("zoom-img");
+  img.src = src; text($("zoom-title"), title); scale = 0; zoomTo(0);
+  if (!$("zoom").open) $("zoom").showModal();
+}
+function zoomTo(s) {
+  const img = $("zoom-img");
+  scale = s;
+  img.className = s ? "" : "fit";
+  img.style.width = s ? `${Math.round(img.naturalWidth * s)}px` : "";
+  text($("zoom-level"), s ? `${Math.round(100 * s)} %` : "fit");
+}
+function zoomStep(k) {
+  const img = $("zoom-img"), view = $("zoom-view");
+  const now = scale || (img.clientWidth / (img.naturalWidth || 1));
+  zoomTo(Math.min(4, Math.max(0.1, now * k)));
+  view.scrollLeft = (view.scrollWidth - view.clientWidth) / 2; view.scrollTop = (view.scrollHeight - view.clientHeight) / 2;
 }
 
 function alarms(list, unacked) {
@@ -197,6 +270,15 @@ async function detail(row) {
   }
   $("detail").hidden = false;
   if (last) parts(last.parts || []);
+  const shots = await api(`/api/parts/${row}/images`), box = $("detail-images");
+  box.innerHTML = "";
+  const list = shots.ok ? shots.data : [];
+  text($("detail-images-note"), list.length ? "(click to zoom)" : "none kept (the --images policy keeps failures by default)");
+  for (const im of list) {
+    box.appendChild(figure(`/api/parts/${row}/images/${im.setting}/${im.attempt}.jpg`,
+                           `setting ${im.setting}, look ${im.attempt + 1}: ${im.entities.join(", ")}`,
+                           `part row ${row}, setting ${im.setting}, look ${im.attempt + 1}`));
+  }
 }
 
 async function select() {
@@ -208,6 +290,75 @@ async function select() {
   text($("err-file"), d.file || ""); text($("err-field"), d.field || ""); text($("err-reason"), d.reason || d.message || "");
 }
 
+function rows(tbody, list) {
+  tbody.innerHTML = "";
+  for (const cells of list) {
+    const tr = document.createElement("tr");
+    for (const v of cells) { const td = document.createElement("td"); text(td, v); tr.appendChild(td); }
+    tbody.appendChild(tr);
+  }
+}
+
+async function preview() {
+  const name = $("plan").value, r = await api(`/api/plans/${encodeURIComponent(name)}/preview`);
+  $("preview").hidden = false;
+  const body = $("preview-table").querySelector("tbody");
+  if (!r.ok) {
+    const d = r.data || {};
+    text($("preview-summary"), `${name}: ${d.message || (d.detail && d.detail.message) || r.status}`);
+    rows(body, []); return;
+  }
+  const p = r.data, pct = (v) => v == null ? "-" : (100 * v).toFixed(3) + " %";
+  text($("preview-summary"), `${p.plan}: ${p.settings} settings, ${p.certified ? "certified" : "not certified"}, `
+       + `U95 <= ${p.capability_k} x tolerance at P >= ${p.threshold}; per part: false rejects `
+       + `${pct(p.part.false_reject_rate)} of good parts, false accepts ${pct(p.part.false_accept_rate)} `
+       + `(digest ${String(p.plan_digest).slice(0, 19)})`);
+  rows(body, p.entities.map((e) => [e.name, e.setting, `${fmt(e.nominal_mm, 3)} / ${fmt(e.tolerance_mm, 3)}`,
+       fmt(e.probability, 4), fmt(e.u95_mm, 4), fmt(e.tur, 2), fmt(e.predicted_cg, 2), pct(e.false_reject_rate),
+       pct(e.false_accept_rate)]));
+}
+
+async function capability() {
+  const r = await api("/api/capability"), body = $("capability-table").querySelector("tbody");
+  $("capability").hidden = false;
+  if (!r.ok) { text($("capability-summary"), (r.data && r.data.message) || `refused (${r.status})`); rows(body, []); return; }
+  const c = r.data;
+  text($("capability-summary"), `this station's run ${c.run_id}: ${c.parts} parts, yield `
+       + (c.yield == null ? "-" : (100 * c.yield).toFixed(1) + " %") + " (the first look of each part, as viper report)");
+  rows(body, c.entities.map((e) => {
+    const p = e.production;
+    const g = e.type1.map((t) => `${fmt(t.cg, 2)} / ${fmt(t.cgk, 2)} (${t.part_id}, ${t.n})`).join("; ") || "-";
+    const warn = [p.warning, ...e.type1.map((t) => t.warning)].filter(Boolean).join("; ");
+    return [e.name, e.n, fmt(e.mean_mm, 4), fmt(e.sd_mm, 4), `${fmt(p.cp, 2)} / ${fmt(p.cpk, 2)} (${p.n})`, g,
+            fmt(e.observed_vs_planned, 2), e.drift_flag ? "DRIFT" : "no", warn];
+  }));
+}
+
+async function upload() {
+  const f = $("upload-file").files[0];
+  const result = $("upload-result"), table = $("upload-errors");
+  if (!f) { text(result, "choose a recipe file first"); return; }
+  const name = $("upload-name").value || f.name;
+  const r = await api("/api/recipes", {name, text: await f.text()});
+  if (r.ok) {
+    table.hidden = true; result.className = "v-pass";
+    text(result, `${r.data.recipe} saved (recipe ${r.data.name}: ${r.data.entities.length} entities); `
+         + "plan it, then choose it above");
+    await loadChoices();
+    return;
+  }
+  const d = r.data || {};
+  result.className = "error"; text(result, d.message || (d.detail && d.detail.message) || `refused (${r.status})`);
+  table.hidden = !(d.problems && d.problems.length);
+  rows(table.querySelector("tbody"), (d.problems || []).map((p) => [p.file, p.field, p.reason]));
+}
+
+$("preview-btn").addEventListener("click", preview);
+$("capability-btn").addEventListener("click", capability);
+$("upload-btn").addEventListener("click", upload);
+$("upload-file").addEventListener("change", () => {
+  const f = $("upload-file").files[0]; if (f) $("upload-name").value = f.name;
+});
 $("login-form").addEventListener("submit", async (ev) => {
   ev.preventDefault();
   const r = await api("/api/login", {user: $("login-user").value, password: $("login-password").value});
@@ -218,5 +369,11 @@ $("login-form").addEventListener("submit", async (ev) => {
 $("logout").addEventListener("click", async () => { await api("/api/logout", {}); showLogin(); });
 $("select").addEventListener("click", select);
 $("detail-close").addEventListener("click", () => { $("detail").hidden = true; picked = null; });
+$("zoom-close").addEventListener("click", () => $("zoom").close());
+$("zoom-in").addEventListener("click", () => zoomStep(1.5));
+$("zoom-out").addEventListener("click", () => zoomStep(1 / 1.5));
+$("zoom-fit").addEventListener("click", () => zoomTo(0));
+$("zoom-view").addEventListener("wheel", (ev) => { ev.preventDefault(); zoomStep(ev.deltaY < 0 ? 1.25 : 0.8); },
+                                {passive: false});
 buttons();
 api("/api/me").then((r) => { if (r.ok) showRun(r.data); else showLogin(); });
