@@ -40,8 +40,10 @@ def device_fault_violations(fired: list[dict], results, rows: list[dict], fault_
     inspection (it was told the reject, or the part was withdrawn/timed out: its
     fail-safe default); the cell ended in the code's state (Held or Aborted;
     ``fault_states`` inspection id -> state, None: not checked). For an inspection during
-    which the results server went away (``outage``), FAULT_STORE is also a right code: a
-    store write of the part failed, and the part was rejected for it."""
+    which the results server went away (``outage``), FAULT_STORE is also a right code (a
+    store write of the part failed, and the part was rejected for it), and so is
+    ABORTED_RESTART (its verdict could not be written: the row stayed in progress until the
+    next run recovered it)."""
     by_id = {int(r["id"]): r for r in rows}
     by_iid = {iid: r for r in results for iid in [*r.taken, r.inspection_id] if iid}   # (a busy pulse
     #                                     shorter than a PLC scan is not seen: the latched id counts too)
@@ -56,7 +58,7 @@ def device_fault_violations(fired: list[dict], results, rows: list[dict], fault_
         # the fault's code; REJECT_WITHDRAWN if the PLC took the part away before its verdict
         # (the row's reason keeps the fault); ABORTED_RESTART if the station was killed first
         codes = ((int(code), int(RC.REJECT_WITHDRAWN)) + ((int(RC.ABORTED_RESTART),) if f["iid"] in killed else ())
-                 + ((int(RC.FAULT_STORE),) if f["iid"] in outage else ()))
+                 + ((int(RC.FAULT_STORE), int(RC.ABORTED_RESTART)) if f["iid"] in outage else ()))
         if row["state"] != "done" or row["verdict"] != "reject" or row["result_code"] not in codes:
             out.append(f"{what}: row {row['state']} {row['verdict']} code {row['result_code']}, "
                        f"expected done reject {code.name}")
@@ -73,13 +75,20 @@ def device_fault_violations(fired: list[dict], results, rows: list[dict], fault_
     return out
 
 
+def _row_text(row: dict | None) -> str:
+    if row is None:
+        return "no such row"
+    return (f"row part {row['part_id']} {row['state']} {row['verdict']} {row['result_name']}: "
+            f"{(row['reason'] or '')[:160]}")
+
+
 def check_record(results, rows: list[dict]) -> dict:
     """The PLC-side checks shared by every soak phase: invariant violations, records lost
     (an inspection the station took -- busy with an inspection id -- without a finished
     row of that part), rows in progress, duplicates (a second final verdict for a part id
     whose row does not say why)."""
     by_id = {int(r["id"]): r for r in rows}
-    lost = [(r.part_id, iid) for r in results for iid in r.taken
+    lost = [(r.part_id, iid, _row_text(by_id.get(iid))) for r in results for iid in r.taken
             if iid not in by_id or by_id[iid]["part_id"] != str(r.part_id) or by_id[iid]["state"] != "done"]
     per_id: dict[str, list[dict]] = collections.defaultdict(list)
     for r in rows:
