@@ -1,7 +1,11 @@
 """Error-model benchmark: speed of the default and paper models, Monte Carlo throughput,
 and the largest |P_model - P_montecarlo| over a spread of cases.
 
-    .venv/bin/python benchmarks/error_model.py [--quick]
+    .venv/bin/python benchmarks/error_model.py [--quick] [--speed-only | --accuracy-only]
+
+Speeds are CPU time of this process (time.process_time; the machine is shared, wall time
+is not the model's): run it with one BLAS thread (OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1)
+for the one-core figure.
 
 Cases: the seed 000 camera (512 x 480, 0.01 x 0.013 mm pixels, f = 25 mm) and a 5 MP
 camera (2448 x 2048, 3.45 um, f = 25 mm); camera 300-2000 mm from a segment that
@@ -32,13 +36,17 @@ def cameras():
             "5MP": CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=8.0)}
 
 
-def make_cases(rng, n, camera):
-    """n aimed pose-entity pairs: returns cam_T_world (n,4,4), A (n,3), B (n,3)."""
+FAMILIES = {"spread": "fill 20-80 %, any direction", "short": "fill 1-6 % (about 5-150 px)",
+            "aligned": "fill 20-80 %, along a sensor axis (az a multiple of 90 deg), obliquity <= 20 deg"}
+
+
+def make_cases(rng, n, camera, family="spread"):
+    """n aimed pose-entity pairs of a family (FAMILIES): returns cam_T_world (n,4,4), A (n,3), B (n,3)."""
     w, h = camera.sensor_mm
     Z = rng.uniform(300, 2000, n)
-    fill = rng.uniform(0.2, 0.8, n)
-    obl = rng.uniform(0, np.radians(65), n)
-    az = rng.uniform(0, 2 * np.pi, n)
+    fill = rng.uniform(0.01, 0.06, n) if family == "short" else rng.uniform(0.2, 0.8, n)
+    obl = rng.uniform(0, np.radians(20 if family == "aligned" else 65), n)
+    az = rng.integers(0, 4, n) * (np.pi / 2) if family == "aligned" else rng.uniform(0, 2 * np.pi, n)
     half = 0.5 * fill * min(w, h) * (Z - camera.d) / camera.d
     seg = np.stack([np.cos(az) * np.cos(obl), np.sin(az) * np.cos(obl), np.sin(obl)], -1)
     off = rng.uniform(-0.15, 0.15, (n, 2)) * np.array([w, h]) * ((Z - camera.d) / camera.d)[:, None]
@@ -53,12 +61,12 @@ def make_cases(rng, n, camera):
 def time_model(model, T, A, B, camera, pe, noise, acc, reps=1):
     best = np.inf
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         # one entity per pose: N pairs
         for i0 in range(0, len(T), 2000):
             sl = slice(i0, i0 + 2000)
             _pairs(model, T[sl], A[sl], B[sl], camera, pe, noise, acc)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return len(T) / best
 
 
@@ -78,6 +86,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer accuracy cases and samples")
     ap.add_argument("--cases", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
+    only = ap.add_mutually_exclusive_group()
+    only.add_argument("--speed-only", action="store_true")
+    only.add_argument("--accuracy-only", action="store_true")
     args = ap.parse_args(argv)
     n_cases = args.cases or (12 if args.quick else 48)
     samples = args.samples or (100_000 if args.quick else 400_000)
@@ -89,7 +100,14 @@ def main(argv=None):
     T, A, B = make_cases(rng, 50, cam)
     _pairs("default", T, A, B, cam, PoseError(), noise, 0.98)
 
-    print("== speed (one core, batch of 10,000 pose-entity pairs)")
+    if not args.accuracy_only:
+        _speed(noise)
+    if not args.speed_only:
+        _accuracy(noise, n_cases, samples, rng)
+
+
+def _speed(noise):
+    print("== speed (CPU time, batch of 10,000 pose-entity pairs)")
     for cname, camera in cameras().items():
         T, A, B = make_cases(np.random.default_rng(1), 10_000, camera)
         for rv in (1e-8, 0.0003, 0.003):
@@ -99,33 +117,44 @@ def main(argv=None):
                 print(f"  {cname:8s} rot var {rv:<7} {model:8s} {rate:10.0f} pairs/s")
     camera = seed_camera()
     T, A, B = make_cases(np.random.default_rng(3), 1, camera)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     evaluate(T, A, B, camera, PoseError((0.03,) * 3, (0.003,) * 3), noise, 0.98, "montecarlo",
              rng=np.random.default_rng(0), samples=1_000_000)
-    dt = time.perf_counter() - t0
-    print(f"  montecarlo: 10^6 samples in {dt:.2f} s ({1e6 / dt:,.0f} samples/s)")
+    dt = time.process_time() - t0
+    print(f"  montecarlo: 10^6 samples in {dt:.2f} s CPU ({1e6 / dt:,.0f} samples/s)")
 
-    print(f"== accuracy against Monte Carlo ({n_cases} cases per setting, {samples} samples each)")
-    worst = {"default": 0.0, "paper": 0.0}
+
+def _accuracy(noise, n_cases, samples, rng):
+    """Largest |dP| against the shared-grid Monte Carlo per camera, rotation variance, accuracy
+    and case family; the default model both on the batch of cases (the benchmark's pairs) and
+    on each case alone (as a planner evaluates one pose)."""
+    print(f"== accuracy against Monte Carlo ({n_cases} cases per setting and family, {samples} samples each)")
+    worst = {"default": 0.0, "default alone": 0.0, "paper": 0.0}
     worst_rel = 0.0
-    for cname, camera in cameras().items():
-        for rv in (1e-8, 0.0003, 0.003):
-            for acc in ((0.998, 0.999) if rv < 1e-6 else (0.98, 0.99)):
-                pe = PoseError((0.03,) * 3, (rv,) * 3)
-                T, A, B = make_cases(np.random.default_rng(int(rv * 1e4) + int(acc * 100)), n_cases, camera)
-                mc = np.array([_mc(T[i], A[i], B[i], camera, pe, noise, acc, samples, rng) for i in range(n_cases)])
-                row = []
-                for model in ("default", "paper"):
-                    p = _pairs(model, T, A, B, camera, pe, noise, acc).probability[0]
-                    err = np.abs(p - mc[:, 0])
-                    worst[model] = max(worst[model], err.max())
-                    if model == "default":
-                        # in standard errors; where P_mc is 0 or 1 its se is 0: use 1/samples
-                        worst_rel = max(worst_rel, np.max(err / np.maximum(mc[:, 1], 1.0 / samples)))
-                    row.append(f"{model} max|dP| {err.max():.4f}")
-                print(f"  {cname:8s} rot var {rv:<7} acc {acc}: P_mc in [{mc[:, 0].min():.3f}, {mc[:, 0].max():.3f}], "
-                      f"se <= {mc[:, 1].max():.4f}; " + "; ".join(row))
-    print(f"  largest |P_default - P_mc| = {worst['default']:.4f}   (largest in MC standard errors: {worst_rel:.1f})")
+    for family in FAMILIES:
+        for cname, camera in cameras().items():
+            for rv in (1e-8, 0.0003, 0.003):
+                for acc in ((0.998, 0.999) if rv < 1e-6 else (0.98, 0.99)):
+                    pe = PoseError((0.03,) * 3, (rv,) * 3)
+                    seed = int(rv * 1e4) + int(acc * 100) + 1000 * list(FAMILIES).index(family)
+                    T, A, B = make_cases(np.random.default_rng(seed), n_cases, camera, family)
+                    mc = np.array([_mc(T[i], A[i], B[i], camera, pe, noise, acc, samples, rng) for i in range(n_cases)])
+                    ps = {m: _pairs(m, T, A, B, camera, pe, noise, acc).probability[0] for m in ("default", "paper")}
+                    ps["default alone"] = np.array([_pairs("default", T[i:i + 1], A[i:i + 1], B[i:i + 1], camera, pe,
+                                                           noise, acc).probability[0, 0] for i in range(n_cases)])
+                    row = []
+                    for model, p in ps.items():
+                        err = np.abs(p - mc[:, 0])
+                        worst[model] = max(worst[model], err.max())
+                        if model != "paper":
+                            # in standard errors; where P_mc is 0 or 1 its se is 0: use 1/samples
+                            worst_rel = max(worst_rel, np.max(err / np.maximum(mc[:, 1], 1.0 / samples)))
+                        row.append(f"{model} {err.max():.4f}")
+                    print(f"  {family:7s} {cname:7s} rot var {rv:<7} acc {acc}: P_mc in [{mc[:, 0].min():.3f}, "
+                          f"{mc[:, 0].max():.3f}], se <= {mc[:, 1].max():.4f}; max|dP| " + ", ".join(row), flush=True)
+    print(f"  largest |P_default - P_mc| = {max(worst['default'], worst['default alone']):.4f} (batch "
+          f"{worst['default']:.4f}, each case alone {worst['default alone']:.4f}; largest in MC standard errors: "
+          f"{worst_rel:.1f})")
     print(f"  largest |P_paper   - P_mc| = {worst['paper']:.4f}")
 
 

@@ -10,6 +10,8 @@ from planner.error_model.frames import Projection
 
 LATTICE_MAX_JITTER_PX = 2.0   # beyond this sd of the length the lattice is sampled at every phase: eq. 19
 LATTICE_MAX_OFFSETS = 32      # lattice points per axis side the law is summed over (else eq. 19)
+PHI_RULE_REACH = 2.7          # the largest |node| of phi_rule up to 96 nodes, in sds (2.62)
+_CHUNK_ELEMENTS = 2_000_000   # elements of the lattice law's largest temporary per chunk of pairs
 
 def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, camera):
     """P, mean and MSE of the length measured on ONE pixel grid (both endpoints rounded on the
@@ -19,72 +21,122 @@ def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, c
     measurement is n with probability tent(q - n) = max(0, 1 - |q - n|) (seed-notes: a still
     segment gives two values, variance alpha (1 - alpha) r^2). The pose error moves q: the
     rotations about x and y by the moments' Gauss-Hermite nodes (``mo.xym``, exact projection),
-    the translations (exact gradient) and the rotation about the optical axis (which turns the
-    vector) as a Gaussian of sd s per axis, so each axis' lattice law is the tent convolved with
-    N(0, s^2): J(y + 1) - 2 J(y) + J(y - 1), J(y) = E[(y + G)_+]. P sums the joint lattice
-    probabilities of the lattice lengths hypot(n_x r_x, n_y r_y) within L +- dL.
+    the rotation about the optical axis by the nodes of :func:`phi_rule` (it turns the
+    image vector rigidly: both axes move together, the length not at all), and the translations
+    (exact gradient) as a Gaussian of sd s per axis, so each axis' lattice law at a node is the
+    tent convolved with N(0, s^2): J(y + 1) - 2 J(y) + J(y - 1), J(y) = E[(y + G)_+]. P sums the
+    joint lattice probabilities of the lattice lengths hypot(n_x r_x, n_y r_y) within L +- dL.
+    (Until 2026-12-24 the turn was a Gaussian per axis too, independent between the axes: that
+    gave a diagonal image a length jitter it does not have, and P 0.58 where the shared-grid
+    Monte Carlo gives 0.994 at seed 000's camera and 0.0003 rad^2.)
 
-    Used where the sd of the length and the spread of the Gauss-Hermite nodes (rotations about
-    x and y) are at most LATTICE_MAX_JITTER_PX and the per-axis law fits
-    in LATTICE_MAX_OFFSETS lattice points (``use``); beyond it every phase is sampled and the
-    independent-phase law of eq. 19 is the limit.
+    Used where the sd of the length and the spread of the (psi, theta) nodes are at most
+    LATTICE_MAX_JITTER_PX (their 5 x 5 rule does not resolve the lattice beyond it) and the
+    per-axis law, the turn's motion included, fits in LATTICE_MAX_OFFSETS lattice points
+    (``use``); beyond it the length itself samples every phase and the independent-phase law of
+    eq. 19 is the limit. (A turn alone does not: it moves the axis lengths, not the length, and
+    the shared lattice decides P however far it turns the image.)
     -> (use (N, k) bool, P, mean, mse) with mean and MSE of the length error (mm)."""
-    from planner.error_model.quantization import _iterated_normal_cdf
 
     xym, wmm = mo.xym, mo.wmm
     diff, L, dL = im.xa - im.xb, im.L, im.dL
     pitch = np.asarray(camera.pixel_pitch_mm, float)
-    dv = xym[..., 0, :] - xym[..., 1, :]                              # (N, k, n, n, 2) node image vectors
-    q = np.abs(np.nan_to_num(dv)) / pitch                             # px per axis
+    d0 = np.nan_to_num(diff)
+    dv = np.nan_to_num(xym[..., 0, :] - xym[..., 1, :])              # (N, k, n, n, 2) node image vectors
     Jv = nom.jac_t                                                    # (N, k, 2, 3)
     var_ax = np.einsum("...ij,j,...ij->...i", Jv, tv, Jv) / pitch ** 2
-    d0 = np.nan_to_num(diff)
-    var_ax = var_ax + (sd_phi ** 2) * (d0[..., ::-1] / pitch) ** 2     # the image turned by dphi
     s_ax = np.sqrt(var_ax)                                            # (N, k, 2)
-    spread = np.max(np.abs(q - np.abs(d0[..., None, None, :]) / pitch), axis=(-2, -3))   # node spread (px)
-    need = np.ceil(spread + 8.5 * s_ax + 2.0)                         # lattice offsets to cover, per axis
+    # the turn leaves the length alone (radial) but moves each axis by up to |d| x its largest node
+    turn_px = PHI_RULE_REACH * sd_phi * np.hypot(d0[..., 0], d0[..., 1])[..., None] / pitch
+    spread = np.max(np.abs(np.abs(dv) - np.abs(d0[..., None, None, :])) / pitch, axis=(-2, -3))   # psi, theta
+    need = np.ceil(spread + turn_px + 8.5 * s_ax + 2.0)               # lattice offsets to cover, per axis
     L_img = np.maximum(L, 1e-300)
-    radial = np.sqrt(np.sum(wmm * (np.hypot(np.nan_to_num(dv[..., 0]), np.nan_to_num(dv[..., 1]))
-                                   - L[..., None, None]) ** 2, axis=(-1, -2))
+    radial = np.sqrt(np.sum(wmm * (np.hypot(dv[..., 0], dv[..., 1]) - L[..., None, None]) ** 2, axis=(-1, -2))
                      + np.sum((d0 / L_img[..., None]) ** 2 * var_ax * pitch ** 2, -1)) / min(pitch)
     use = ((radial <= LATTICE_MAX_JITTER_PX) & np.all(spread <= LATTICE_MAX_JITTER_PX, axis=-1)
            & np.all(need <= LATTICE_MAX_OFFSETS, axis=-1))
-    P = np.zeros(L.shape)
-    mean = np.zeros(L.shape)
-    mse = np.zeros(L.shape)
-    if not np.any(use):
-        return use, P, mean, mse
-    # pairs in buckets of the lattice reach they need (the cost goes with its square)
+    Pf, mf, m2f = np.zeros(L.size), np.zeros(L.size), np.zeros(L.size)
     flat_use = use.ravel()
+    if not flat_use.any():
+        return use, Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
+    # the dphi rule: node spacing set by the largest axis motion among the pairs that use it
+    motion = sd_phi * float(np.max((np.abs(d0) / pitch).reshape(-1, 2)[flat_use]))
+    t_phi, w_phi = phi_rule(phi_nodes_needed(motion)) if sd_phi > 0 else (np.zeros(1), np.ones(1))
+    wmm = _phi_weights(wmm, w_phi)                                    # (n, n*n_phi)
+    # pairs in buckets of the lattice reach they need (the cost goes with its square)
     reach = np.max(need, axis=-1).ravel()
-    qf = q.reshape((-1,) + q.shape[2:])                               # (F, n, n, 2)
+    dvf = dv.reshape((-1,) + dv.shape[2:])                            # (F, n, n, 2)
     sf = s_ax.reshape(-1, 2)
     cf = np.floor(np.abs(d0) / pitch).reshape(-1, 2)
     Lf, dLf = L.ravel(), dL.ravel()
-    Pf, mf, m2f = np.zeros(L.size), np.zeros(L.size), np.zeros(L.size)
     lo = 0
+    n_nodes = wmm.size
     for W in (4, 8, 16, LATTICE_MAX_OFFSETS):
-        sel = np.flatnonzero(flat_use & (reach > lo) & (reach <= W))
+        sel_w = np.flatnonzero(flat_use & (reach > lo) & (reach <= W))
         lo = W
-        if sel.size == 0:
-            continue
-        off = np.arange(-W, W + 1)                                    # lattice offsets around the nominal
-        n_ax = cf[sel][..., None] + off                               # (S, 2, M)
-        # J at q - n for n = c - W - 1 .. c + W + 1 once: J(y + 1), J(y), J(y - 1) are its shifts
-        ext = cf[sel][..., None] + np.arange(-W - 1, W + 2)           # (S, 2, M + 2)
-        y = qf[sel][..., None] - ext[:, None, None, :, :]             # (S, n, n, 2, M + 2)
-        Jy = _iterated_normal_cdf(y, np.broadcast_to(sf[sel][:, None, None, :, None], y.shape), 1)
-        tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]       # y + 1, y, y - 1 for n = c + off
-        # the two axes move together at a node: sum the joint law node by node
-        joint = np.einsum("ab,sabi,sabj->sij", wmm, tent[..., 0, :], tent[..., 1, :], optimize=True)
-        Lat = np.hypot(n_ax[:, 0, :, None] * pitch[0], n_ax[:, 1, None, :] * pitch[1])   # (S, M, M)
-        err = Lat - Lf[sel, None, None]
-        inside = np.abs(err) <= dLf[sel, None, None]
-        Pf[sel] = np.sum(joint * inside, axis=(-1, -2))
-        mf[sel] = np.sum(joint * err, axis=(-1, -2))
-        m2f[sel] = np.sum(joint * err * err, axis=(-1, -2))
+        step = max(1, _CHUNK_ELEMENTS // (n_nodes * 2 * (2 * W + 3)))   # bounded temporaries
+        for sel in (sel_w[i:i + step] for i in range(0, sel_w.size, step)):
+            q = np.abs(_turned(dvf[sel], sd_phi * t_phi)) / pitch      # (S, n, n*n_phi, 2) px per axis
+            _lattice_law(sel, W, q, sf, cf, Lf, dLf, wmm, pitch, Pf, mf, m2f)
     P, mean, mse = Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
     return use, np.clip(P, 0.0, 1.0), mean, mse
+
+
+def _lattice_law(sel, W, q, sf, cf, Lf, dLf, wmm, pitch, Pf, mf, m2f):
+    """The lattice law of the flat pairs ``sel`` (their node axis lengths q (S, n, m, 2), px)
+    summed over +-W lattice offsets per axis: fills Pf, mf, m2f (P, mean and mean square of
+    the length error) at sel."""
+    from planner.error_model.quantization import _iterated_normal_cdf
+    off = np.arange(-W, W + 1)                                    # lattice offsets around the nominal
+    n_ax = cf[sel][..., None] + off                               # (S, 2, M)
+    # J at q - n for n = c - W - 1 .. c + W + 1 once: J(y + 1), J(y), J(y - 1) are its shifts
+    ext = cf[sel][..., None] + np.arange(-W - 1, W + 2)           # (S, 2, M + 2)
+    y = q[..., None] - ext[:, None, None, :, :]             # (S, n, n, 2, M + 2)
+    Jy = _iterated_normal_cdf(y, np.broadcast_to(sf[sel][:, None, None, :, None], y.shape), 1)
+    tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]       # y + 1, y, y - 1 for n = c + off
+    # the two axes move together at a node: sum the joint law node by node
+    joint = np.einsum("ab,sabi,sabj->sij", wmm, tent[..., 0, :], tent[..., 1, :], optimize=True)
+    Lat = np.hypot(n_ax[:, 0, :, None] * pitch[0], n_ax[:, 1, None, :] * pitch[1])   # (S, M, M)
+    err = Lat - Lf[sel, None, None]
+    inside = np.abs(err) <= dLf[sel, None, None]
+    Pf[sel] = np.sum(joint * inside, axis=(-1, -2))
+    mf[sel] = np.sum(joint * err, axis=(-1, -2))
+    m2f[sel] = np.sum(joint * err * err, axis=(-1, -2))
+
+
+def phi_rule(n_phi: int):
+    """The rule over the rotation about the optical axis, in sds: n_phi cells of equal
+    probability, each node the conditional mean of N(0, 1) in its cell (the mean and the tail
+    mass kept; no node spacing wider than a cell). A turn moves the axis lengths across pixel
+    boundaries, where the integrand has kinks a pixel apart: the rule's node spacing, not its
+    order, decides the error. -> (nodes, weights)."""
+    from scipy.special import ndtri
+    from scipy.stats import norm
+    edges = ndtri(np.linspace(0.0, 1.0, n_phi + 1))
+    pdf = norm.pdf(edges)
+    return (pdf[:-1] - pdf[1:]) * n_phi, np.full(n_phi, 1.0 / n_phi)
+
+
+def phi_nodes_needed(motion_px: float) -> int:
+    """Nodes of :func:`phi_rule` for a turn that moves an axis length by ``motion_px`` px (sd):
+    a node spacing of about 0.08 px in the core, 8 at least, 96 at most (P settles to 0.001 on
+    the benchmark's cases by 32 nodes a pixel of motion; 10 a pixel left errors of 0.01)."""
+    return int(min(96, max(8, np.ceil(32.0 * motion_px) + 8)))
+
+
+def _turned(dv, nodes):
+    """The node image vectors dv (..., n, n, 2) turned by the rotation about the optical axis
+    at ``nodes`` (rad; a rotation about the optical axis turns the image rigidly) ->
+    (..., n, n * n_phi, 2), node (i, j, l) at column j * n_phi + l."""
+    c, s_ = np.cos(nodes), np.sin(nodes)
+    x, y = dv[..., 0, None], dv[..., 1, None]
+    out = np.stack([c * x - s_ * y, s_ * x + c * y], -1)              # (..., n, n, n_phi, 2)
+    return out.reshape(dv.shape[:-2] + (dv.shape[-2] * nodes.size, 2))
+
+
+def _phi_weights(wmm, w):
+    """The (psi, theta) node weights times the dphi rule's w, in :func:`_turned`'s layout."""
+    return (wmm[..., None] * w).reshape(wmm.shape[:-1] + (wmm.shape[-1] * w.size,))
 
 
 def shared_grid_atoms(diff_mm, camera):

@@ -94,3 +94,30 @@ def test_shared_and_independent_differ_for_short_images_and_agree_with_pose_jitt
     i2 = evaluate(T2[None], A2, B2, CAM, pe, NOISE, acc2, "montecarlo", rng=3, samples=50_000,
                   grid="independent").probability[0, 0]
     assert s2 == pytest.approx(1.0) and i2 == pytest.approx(1.0)
+
+
+def _diagonal(n_px: float, angle_deg: float, Z: float = 600.0):
+    """A pose looking straight down and a segment whose image is n_px pixels (x pitch) long at
+    angle_deg to the sensor's x axis, off the image centre."""
+    T = np.eye(4)
+    T[2, 3] = Z
+    half = 0.5 * n_px * CAM.pixel_pitch_mm[0] * Z / CAM.d
+    u = np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg)), 0.0])
+    c = np.array([3.1, -2.2, 0.0])
+    return T, (c - half * u)[None], (c + half * u)[None]
+
+
+@pytest.mark.parametrize("n_px, angle, acc", [(120.0, 37.0, 0.99), (61.0, 52.0, 0.99), (84.0, 0.0, 0.99),
+                                              (25.0, 45.0, 0.96)])
+def test_default_model_on_one_grid_follows_the_monte_carlo_when_the_arm_turns_the_image(n_px, angle, acc):
+    """Seed 000's rotation variance (0.0003 rad^2): the turn about the optical axis moves each
+    axis length by about a pixel (sd) but the length not at all. The shared lattice still
+    decides P; the turn must move both axes together. (Taken as independent Gaussians per axis,
+    the default model gave P 0.58 where the shared-grid Monte Carlo gives 0.994, on a 120 px
+    image at seed 000's camera.) Also axis-aligned and short images."""
+    T, A, B = _diagonal(n_px, angle)
+    pe = PoseError((0.03,) * 3, (0.0003,) * 3)
+    mc = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "montecarlo", rng=5, samples=200_000)
+    p_mc, se = mc.probability[0, 0], mc.extra["probability_se"][0, 0]
+    p = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "default").probability[0, 0]
+    assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
