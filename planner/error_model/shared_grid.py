@@ -10,6 +10,9 @@ from planner.error_model.frames import Projection
 
 LATTICE_MAX_JITTER_PX = 2.0   # beyond this sd of the length the lattice is sampled at every phase: eq. 19
 LATTICE_MAX_OFFSETS = 32      # lattice points per axis side the law is summed over (else eq. 19)
+PHI_NODES_FROM_PX = 0.05      # turns moving an axis by less (sd, px) stay a Gaussian per axis
+LATTICE_GAUSS_REACH = 5.0     # translation sds a node's lattice points reach beyond its tent
+PHI_BUCKETS = (8, 12, 16, 24, 32, 48, 64, 96)   # node counts of the dphi rule in use
 PHI_RULE_REACH = 2.7          # the largest |node| of phi_rule up to 96 nodes, in sds (2.62)
 _CHUNK_ELEMENTS = 2_000_000   # elements of the lattice law's largest temporary per chunk of pairs
 
@@ -59,49 +62,50 @@ def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, c
     flat_use = use.ravel()
     if not flat_use.any():
         return use, Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
-    # the dphi rule: node spacing set by the largest axis motion among the pairs that use it
-    motion = sd_phi * float(np.max((np.abs(d0) / pitch).reshape(-1, 2)[flat_use]))
-    t_phi, w_phi = phi_rule(phi_nodes_needed(motion)) if sd_phi > 0 else (np.zeros(1), np.ones(1))
-    wmm = _phi_weights(wmm, w_phi)                                    # (n, n*n_phi)
-    # pairs in buckets of the lattice reach they need (the cost goes with its square)
-    reach = np.max(need, axis=-1).ravel()
+    # the dphi rule per pair: its node count set by the pair's axis motion (buckets of PHI_BUCKETS);
+    # a turn of hundredths of a pixel stays its first order, a Gaussian per axis (exact enough)
+    motion = (sd_phi * np.max(np.abs(d0) / pitch, axis=-1)).ravel()
+    n_phi = np.array([phi_nodes_needed(m) if m > PHI_NODES_FROM_PX else 1 for m in motion])
+    n_phi = np.where(n_phi > 1, np.asarray(PHI_BUCKETS)[np.searchsorted(PHI_BUCKETS, n_phi)], 1)
+    s_first = np.sqrt(var_ax + (sd_phi * d0[..., ::-1] / pitch) ** 2).reshape(-1, 2)
+    sf = np.where((n_phi == 1)[:, None], s_first, s_ax.reshape(-1, 2))
     dvf = dv.reshape((-1,) + dv.shape[2:])                            # (F, n, n, 2)
-    sf = s_ax.reshape(-1, 2)
-    cf = np.floor(np.abs(d0) / pitch).reshape(-1, 2)
     Lf, dLf = L.ravel(), dL.ravel()
-    lo = 0
-    n_nodes = wmm.size
-    for W in (4, 8, 16, LATTICE_MAX_OFFSETS):
-        sel_w = np.flatnonzero(flat_use & (reach > lo) & (reach <= W))
-        lo = W
-        step = max(1, _CHUNK_ELEMENTS // (n_nodes * 2 * (2 * W + 3)))   # bounded temporaries
-        for sel in (sel_w[i:i + step] for i in range(0, sel_w.size, step)):
-            q = np.abs(_turned(dvf[sel], sd_phi * t_phi)) / pitch      # (S, n, n*n_phi, 2) px per axis
-            _lattice_law(sel, W, q, sf, cf, Lf, dLf, wmm, pitch, Pf, mf, m2f)
+    # the lattice points a node reaches: its tent (2 per axis) widened by the translations' sd
+    K = np.ceil(LATTICE_GAUSS_REACH * np.max(sf, axis=-1)).astype(int)
+    for nb in np.unique(n_phi[flat_use]):
+        t_phi, w_phi = phi_rule(int(nb)) if nb > 1 else (np.zeros(1), np.ones(1))
+        wn = _phi_weights(wmm, w_phi)                                  # (n, n*nb)
+        for k in np.unique(K[flat_use & (n_phi == nb)]):
+            sel_k = np.flatnonzero(flat_use & (n_phi == nb) & (K == k))
+            step = max(1, _CHUNK_ELEMENTS // (wn.size * (2 * int(k) + 2) ** 2))   # bounded temporaries
+            for sel in (sel_k[i:i + step] for i in range(0, sel_k.size, step)):
+                q = np.abs(_turned(dvf[sel], sd_phi * t_phi)) / pitch  # (S, n, n*nb, 2) px per axis
+                _lattice_law(sel, int(k), q, sf, Lf, dLf, wn, pitch, Pf, mf, m2f)
     P, mean, mse = Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
     return use, np.clip(P, 0.0, 1.0), mean, mse
 
 
-def _lattice_law(sel, W, q, sf, cf, Lf, dLf, wmm, pitch, Pf, mf, m2f):
-    """The lattice law of the flat pairs ``sel`` (their node axis lengths q (S, n, m, 2), px)
-    summed over +-W lattice offsets per axis: fills Pf, mf, m2f (P, mean and mean square of
-    the length error) at sel."""
+def _lattice_law(sel, K, q, sf, Lf, dLf, wmm, pitch, Pf, mf, m2f):
+    """The lattice law of the flat pairs ``sel`` (their node axis lengths q (S, n, m, 2), px;
+    node weights wmm (n, m)): at each node, per axis, the lattice points floor(q) - K ..
+    floor(q) + K + 1 with the tent convolved with the translations' Gaussian (sd sf, px), the two
+    axes independent given the node (their grid phases are). Fills Pf, mf, m2f (P, mean and
+    mean square of the length error, mm) at sel."""
     from planner.error_model.quantization import _iterated_normal_cdf
-    off = np.arange(-W, W + 1)                                    # lattice offsets around the nominal
-    n_ax = cf[sel][..., None] + off                               # (S, 2, M)
-    # J at q - n for n = c - W - 1 .. c + W + 1 once: J(y + 1), J(y), J(y - 1) are its shifts
-    ext = cf[sel][..., None] + np.arange(-W - 1, W + 2)           # (S, 2, M + 2)
-    y = q[..., None] - ext[:, None, None, :, :]             # (S, n, n, 2, M + 2)
+    base = np.floor(q)
+    ext = base[..., None] + np.arange(-K - 1, K + 3)                 # (S, n, m, 2, 2K + 4)
+    y = q[..., None] - ext
     Jy = _iterated_normal_cdf(y, np.broadcast_to(sf[sel][:, None, None, :, None], y.shape), 1)
-    tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]       # y + 1, y, y - 1 for n = c + off
-    # the two axes move together at a node: sum the joint law node by node
-    joint = np.einsum("ab,sabi,sabj->sij", wmm, tent[..., 0, :], tent[..., 1, :], optimize=True)
-    Lat = np.hypot(n_ax[:, 0, :, None] * pitch[0], n_ax[:, 1, None, :] * pitch[1])   # (S, M, M)
-    err = Lat - Lf[sel, None, None]
-    inside = np.abs(err) <= dLf[sel, None, None]
-    Pf[sel] = np.sum(joint * inside, axis=(-1, -2))
-    mf[sel] = np.sum(joint * err, axis=(-1, -2))
-    m2f[sel] = np.sum(joint * err * err, axis=(-1, -2))
+    tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]        # at lattice n = base - K .. base + K + 1
+    nn = ext[..., 1:-1] * pitch[:, None]                             # (S, n, m, 2, O) mm
+    Lat = np.hypot(nn[..., 0, :, None], nn[..., 1, None, :])        # (S, n, m, O, O)
+    err = Lat - Lf[sel, None, None, None, None]
+    joint = tent[..., 0, :, None] * tent[..., 1, None, :] * wmm[..., None, None]
+    inside = np.abs(err) <= dLf[sel, None, None, None, None]
+    Pf[sel] = np.sum(joint * inside, axis=(1, 2, 3, 4))
+    mf[sel] = np.sum(joint * err, axis=(1, 2, 3, 4))
+    m2f[sel] = np.sum(joint * err * err, axis=(1, 2, 3, 4))
 
 
 def phi_rule(n_phi: int):

@@ -1,0 +1,131 @@
+"""Planning time and memory of the example recipes: ``viper plan`` per recipe, in a child process.
+
+    .venv/bin/python benchmarks/plan_time.py [--recipes config/recipes/*.yaml] [--blas-threads 1]
+                                             [--repeats 1] [--profile N]
+
+Per recipe: wall time, CPU time (user + system of the child, from its rusage: the machine is
+shared, so CPU time is the figure to compare), peak RSS, the planning time ``viper plan`` prints,
+and the plan digest (a speed change must leave it alone). A first row times the start-up alone
+(``viper plan --help``: the imports every plan pays). ``--blas-threads`` sets OMP_NUM_THREADS,
+OPENBLAS_NUM_THREADS, MKL_NUM_THREADS and NUMBA_NUM_THREADS in the child (1: the one-core
+figure). ``--profile N`` also runs each recipe under cProfile with a CPU-time clock and prints
+the N largest cumulative entries of the planner (and the imports), to see where the time goes.
+Run it twice after an edit of a compiled kernel: the first run fills numba's disk cache.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+VIPER = os.path.join(os.path.dirname(sys.executable), "viper")
+CELL = os.path.join(ROOT, "config", "cells", "sim.yaml")
+
+_PROFILE = """
+import cProfile, pstats, sys, time
+out, n = sys.argv[1], int(sys.argv[2])
+sys.argv = ["viper"] + sys.argv[3:]
+pr = cProfile.Profile(time.process_time)
+pr.enable()
+try:
+    from controller.cli.main import main
+    main()
+except SystemExit:
+    pass
+pr.disable()
+st = pstats.Stats(pr, stream=sys.stderr)
+st.sort_stats("cumulative").print_stats(r"planner|controller|scipy.optimize|trimesh/__init__|matplotlib/__init__", n)
+"""
+
+
+def _env(blas_threads):
+    env = dict(os.environ)
+    if blas_threads:
+        for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            env[k] = str(blas_threads)
+    return env
+
+
+def run_child(cmd, env):
+    """Run cmd -> (wall s, CPU s, peak RSS MB, stdout, stderr, returncode)."""
+    t0 = time.perf_counter()
+    p = _Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT, text=True)
+    out, err = p.communicate(timeout=1800)
+    wall = time.perf_counter() - t0
+    ru = p.rusage
+    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0, out, err, p.returncode
+
+
+class _Popen(subprocess.Popen):
+    """A Popen that reaps its child with os.wait4, keeping that child's own rusage (CPU time
+    and peak RSS of this child alone, which RUSAGE_CHILDREN does not give)."""
+
+    rusage = None
+
+    def _try_wait(self, wait_flags):
+        try:
+            pid, sts, ru = os.wait4(self.pid, wait_flags)
+        except ChildProcessError:
+            return self.pid, 0
+        if pid == self.pid:
+            self.rusage = ru
+        return pid, sts
+
+
+def _digest(path):
+    import yaml
+    try:
+        with open(path) as f:
+            return str(yaml.safe_load(f).get("plan_digest", ""))[:16]
+    except (OSError, AttributeError):
+        return "-"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recipes", nargs="*", default=None, help="default: config/recipes/*.yaml")
+    ap.add_argument("--blas-threads", type=int, default=1, help="threads in the child (0: leave the environment)")
+    ap.add_argument("--repeats", type=int, default=1, help="runs per recipe (the least CPU time is printed)")
+    ap.add_argument("--profile", type=int, default=0, metavar="N", help="also print the N largest cumulative entries")
+    args = ap.parse_args(argv)
+    recipes = args.recipes or sorted(glob.glob(os.path.join(ROOT, "config", "recipes", "*.yaml")))
+    env = _env(args.blas_threads)
+    print(f"blas threads: {args.blas_threads or 'environment'}; load: {os.getloadavg()[0]:.2f} (1 min)")
+    print(f"{'recipe':16s} {'wall s':>7s} {'CPU s':>7s} {'peak RSS MB':>11s} {'printed s':>9s}  plan digest")
+    wall, cpu, rss, _, _, _ = run_child([VIPER, "plan", "--help"], env)
+    print(f"{'(start-up)':16s} {wall:7.2f} {cpu:7.2f} {rss:11.0f} {'-':>9s}  -")
+    with tempfile.TemporaryDirectory() as tmp:
+        for recipe in recipes:
+            name = os.path.splitext(os.path.basename(recipe))[0]
+            out_path = os.path.join(tmp, name + ".plan.yaml")
+            cmd = [VIPER, "plan", recipe, "--cell", CELL, "-o", out_path]
+            best = None
+            for _ in range(max(1, args.repeats)):
+                r = run_child(cmd, env)
+                if r[5] not in (0, 3):
+                    print(f"{name:16s} failed (exit {r[5]}): {r[4].strip().splitlines()[-1:]}")
+                    break
+                if best is None or r[1] < best[1]:
+                    best = r
+            if best is None:
+                continue
+            wall, cpu, rss, out, _, _ = best
+            m = re.search(r"planning time ([0-9.]+) s", out)
+            printed = f"{float(m.group(1)):9.1f}" if m else f"{'-':>9s}"
+            print(f"{name:16s} {wall:7.2f} {cpu:7.2f} {rss:11.0f} {printed}  {_digest(out_path)}", flush=True)
+            if args.profile:
+                prof = [sys.executable, "-c", _PROFILE, os.path.join(tmp, name + ".prof"), str(args.profile),
+                        "plan", recipe, "--cell", CELL, "-o", out_path + ".prof.yaml"]
+                _, _, _, _, err, _ = run_child(prof, env)
+                print("\n".join(ln for ln in err.splitlines() if ln.strip() and "%|" not in ln))
+    print(f"load at the end: {os.getloadavg()[0]:.2f} (1 min)")
+
+
+if __name__ == "__main__":
+    main()
