@@ -14,7 +14,11 @@ entities, lost endpoints counted as failures; 200 000 samples, its standard erro
 and the paper's total MSE (seed 000 eqs. 17 + 22 + 23) at the final pose; plus, for the MSE
 claim, default / nlp / de run again with the total-MSE objective (paper model).
 
-Usage: python benchmarks/optimizers.py [--ga-runs 20] [--ga-generations 105] [--quick]
+Also (``--printed-starts``, alone): seed 000's NLP from its two printed starts (experiments
+6.1 and 6.2, both infeasible), SLSQP's plain run (a figure: its path follows the machine's
+numerics) and minimize_nlp as shipped (with its feasibility phase), against GRG2's printed optimum.
+
+Usage: python benchmarks/optimizers.py [--ga-runs 20] [--ga-generations 105] [--quick] [--printed-starts]
 """
 from __future__ import annotations
 
@@ -39,6 +43,30 @@ from planner.optimize.problem import make_problem  # noqa: E402
 
 H12 = (np.array([[0.0, 200.0, 400.0]]), np.array([[100.0, 200.0, 400.0]]))
 HW = (np.array([[0.0, 200.0, 400.0], [0.0, 200.0, 200.0]]), np.array([[100.0, 200.0, 400.0], [0.0, 200.0, 400.0]]))
+
+
+PRINTED_STARTS = {"6.1 H12": (H12, [-550, 375, -900, 0, 0, 0], 1.734526e-5),
+                  "6.2 H12+W10": (HW, [-1500, 750, -1700, -1.5708, 0, -0.78540], 3.641912e-5)}
+
+
+def printed_starts(out):
+    """SLSQP from seed 000's printed starts: the plain run and the shipped one (CPU time)."""
+    import time
+    from planner.optimize.problem import CONSTRAINT_SETS
+    print("seed 000 eq. (31), paper model, total MSE, from the printed starts (GRG2's optimum printed):", file=out)
+    for label, ((A, B), start, printed) in PRINTED_STARTS.items():
+        c = 0.5 * (A + B).mean(axis=0)
+        bounds = (np.r_[c - 2500, -np.pi, -np.pi / 2, -np.pi], np.r_[c + 2500, np.pi, np.pi / 2, np.pi])
+        P = make_problem(A, B, seed_camera(), PoseError(), MeasurementNoise(), 0.98, objective="total_mse",
+                         model="paper", constraints=CONSTRAINT_SETS["seed000"], bounds=bounds,
+                         resolution_placement="seed")
+        for name, phase in (("SLSQP plain", False), ("minimize_nlp", True)):
+            t0 = time.process_time()
+            r = minimize_nlp(P, start, feasibility_phase=phase)
+            dt = time.process_time() - t0
+            print(f"  {label:12s} {name:13s} MSE {r.objective:.6e} (printed {printed:.6e}, ratio "
+                  f"{r.objective / printed:.4f}), feasible {r.feasible}, {r.iterations} iterations, {dt:.2f} s CPU",
+                  file=out)
 
 
 def example_case(recipe_file, names):
@@ -121,7 +149,11 @@ def main(argv=None):
     ap.add_argument("--de-iter", type=int, default=300)
     ap.add_argument("--quick", action="store_true", help="1 GA run of 20 generations per case (smoke test)")
     ap.add_argument("--cases", default="", help="comma-separated case numbers 1-5 (default all)")
+    ap.add_argument("--printed-starts", action="store_true", help="only the NLP from seed 000's printed starts")
     args = ap.parse_args(argv)
+    if args.printed_starts:
+        printed_starts(sys.stdout)
+        return
     if args.quick:
         args.ga_runs = args.ga_runs_other = 1
         args.ga_generations = 20

@@ -11,6 +11,15 @@ Numerics: the solver works on the unit cube (decision vector scaled by the
 bounds) with the objective divided by its magnitude at the start; gradients of
 objective and constraints come from one vectorised batch of forward differences
 (7 rows per gradient). The result object never raises on non-convergence.
+
+Infeasible starts (both of seed 000's printed starts are: Table 1's violates the field of
+view, Table 2's the resolution and the field of view): SLSQP from such a start follows the
+machine's numerics, converging on one machine and stopping infeasible on another (4.73e-5 after
+300 iterations from Table 2's start was seen). So from an infeasible start a feasibility phase
+runs when the solver's own run ends infeasible or unconverged (the nearest feasible point in
+the unit cube, by SLSQP on the distance: a projection), the solver restarts from the point it finds (then the
+other method, if that run does not converge either); the best feasible end point is returned
+(``feasibility_phase=False``: the plain run, which benchmarks/optimizers.py prints as a figure).
 """
 from __future__ import annotations
 
@@ -79,8 +88,11 @@ class _Cache:
 
 @single_threaded
 def minimize_nlp(problem: Problem, x0: npt.ArrayLike, *, method: str = "SLSQP", maxiter: int = 300,
-                 ftol: float = 1e-10, step: float = 1e-7, feasibility_tol: float = 1e-9) -> OptimizeResult:
-    """Solve seed 000 eq. (31) (or any smooth problem) from ``x0`` (6,).
+                 ftol: float = 1e-10, step: float = 1e-7, feasibility_tol: float = 1e-9,
+                 feasibility_phase: bool = True) -> OptimizeResult:
+    """Solve seed 000 eq. (31) (or any smooth problem) from ``x0`` (6,); from an infeasible
+    start that the solver's run does not solve, also from the end of a feasibility phase
+    (module docstring), the better kept.
 
     Returns an :class:`OptimizeResult`; ``success`` means the solver converged and the
     point is feasible (every margin <= ``feasibility_tol``). Never raises on
@@ -91,6 +103,47 @@ def minimize_nlp(problem: Problem, x0: npt.ArrayLike, *, method: str = "SLSQP", 
     t0 = time.perf_counter()
     ev0 = problem.evaluations
     x0 = np.asarray(x0, float).reshape(6)
+    r = _solve(problem, x0, method, maxiter, ftol, step, feasibility_tol)
+    if feasibility_phase and problem.n_constraints and not r.success \
+            and np.any(problem.evaluate(x0[None, :])[1][0] > feasibility_tol):
+        xf = _feasible_point(problem, x0, step, feasibility_tol)
+        methods = (method,) + tuple(k for k in METHODS if k != method)
+        for m in methods if xf is not None else ():
+            assert xf is not None
+            r2 = _solve(problem, xf, m, maxiter, ftol, step, feasibility_tol)
+            if r2.feasible and (not r.feasible or r2.objective < r.objective):
+                r = r2
+                r.message += f" (by {m} after a feasibility phase from the infeasible start)"
+            if r.success:
+                break
+    r.evaluations = problem.evaluations - ev0
+    r.time_s = time.perf_counter() - t0
+    return r
+
+
+def _feasible_point(problem: Problem, x0: npt.ArrayLike, step: float, tol: float) -> np.ndarray | None:
+    """The feasible point nearest x0 in the unit cube (SLSQP on |u - u0|^2 subject to the
+    constraints, a hair inside them): a projection, well conditioned where the objective is not.
+    -> x (6,): its end point, feasible or, after its iteration limit, the nearest it got."""
+    u0 = np.clip(problem.scale(np.asarray(x0, float)), 0.0, 1.0)
+    cache = _Cache(problem, 1.0, step)
+    cons = [{"type": "ineq", "fun": lambda u: -cache.g(u) - 10.0 * tol, "jac": lambda u: -cache.dg(u)}]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            res = minimize(lambda u: float(np.sum((u - u0) ** 2)), u0, jac=lambda u: 2.0 * (u - u0), method="SLSQP",
+                           bounds=Bounds(np.zeros(6), np.ones(6)), constraints=cons,
+                           options={"maxiter": 200, "ftol": 1e-14})
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            return None
+    return problem.unscale(np.clip(res.x, 0.0, 1.0))
+
+
+def _solve(problem: Problem, x0: np.ndarray, method: str, maxiter: int, ftol: float, step: float,
+           feasibility_tol: float) -> OptimizeResult:
+    """One run of the solver from x0 (see :func:`minimize_nlp`)."""
+    t0 = time.perf_counter()
+    ev0 = problem.evaluations
     u0 = np.clip(problem.scale(x0), 0.0, 1.0)
     f0, _ = problem.evaluate(problem.unscale(u0)[None, :])
     f_scale = float(abs(f0[0])) if np.isfinite(f0[0]) and abs(f0[0]) > 1e-300 else 1.0

@@ -83,3 +83,33 @@ def test_infeasible_problem_reports_instead_of_raising():
 def test_bad_method_is_a_value_error():
     with pytest.raises(ValueError, match="method"):
         minimize_nlp(_quadratic_problem(), np.zeros(6), method="GRG2")
+
+
+PRINTED = {"6.1": (H12, [-550, 375, -900, 0, 0, 0], 1.734526e-5),
+           "6.2": ((np.r_[H12[0], W10[0]], np.r_[H12[1], W10[1]]), [-1500, 750, -1700, -1.5708, 0, -0.78540],
+                   3.641912e-5)}
+
+
+@pytest.mark.parametrize("case", ["6.1", "6.2"])
+@pytest.mark.parametrize("first_run_fails", [False, True])
+def test_nlp_reaches_the_printed_optimum_from_the_printed_start(case, first_run_fails, monkeypatch):
+    """Both printed starts are infeasible. From each, minimize_nlp ends feasible at or below
+    GRG2's printed optimum -- also where the solver's own run from the start stops infeasible
+    (seen on another machine: 4.73e-5 after 300 iterations from Table 2's start; simulated here
+    by cutting that first run to 15 iterations), through the feasibility phase."""
+    import planner.optimize.nlp as nlp
+    (A, B), start, printed_opt = PRINTED[case]
+    P = seed000_problem(A, B)
+    assert np.any(P.evaluate(np.array(start, float)[None])[1] > 1e-9)      # the printed start is infeasible
+    if first_run_fails:
+        solve, calls = nlp._solve, []
+
+        def cut_first(problem, x0, method, maxiter, *a):
+            calls.append(method)
+            return solve(problem, x0, method, 15 if len(calls) == 1 else maxiter, *a)
+        monkeypatch.setattr(nlp, "_solve", cut_first)
+    r = minimize_nlp(P, start)
+    assert r.feasible and np.all(r.margins <= 1e-9)
+    assert r.objective <= printed_opt * (1 + 1e-6), (r.objective, r.message)
+    if first_run_fails:
+        assert len(calls) >= 2 and "feasibility phase" in r.message
