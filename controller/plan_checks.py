@@ -36,10 +36,14 @@ def cell_kinematics(cell_cfg):
     for a bad DH table or an unreachable home pose."""
     from planner.kinematics import cell_kinematics_from_config, solutions_within_limits
 
+    from planner.collision import spec_from_config
+
     c = cell_cfg
+    spec = spec_from_config(c.raw.get("collision"), c.file)
     try:
         cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
-                                           joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm)
+                                           joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm,
+                                           collision=spec)
     except ValueError as exc:
         raise ConfigError(c.file, "ur5e_dh", str(exc)) from None
     if not len(solutions_within_limits(cell.home_base_T_tcp, cell.arm)):

@@ -59,7 +59,26 @@ def gate_plan(plan, plan_src: str, recipe, cell_cfg):
     from controller.plan_checks import check_plan
 
     check_plan_cell(plan, cell_cfg, plan_src)
+    check_plan_motion(plan, recipe, cell_cfg, plan_src)
     return check_plan(plan, recipe, cell_cfg, plan_src), plan_src
+
+
+def check_plan_motion(plan, recipe, cell_cfg, plan_src: str) -> None:
+    """A cell with a ``collision:`` section runs only a plan whose moves were checked against
+    its collision model (planner/collision/: the digest in the plan's ``model.motion``);
+    ConfigError before any motion otherwise."""
+    from common.errors import ConfigError
+    from controller.plan_checks import cell_kinematics
+    from planner.collision.plan_motion import model_for_cell, unchecked_motion
+    from planner.mesh import mesh_from_recipe
+
+    if cell_cfg.raw.get("collision") is None:
+        return
+    pm = mesh_from_recipe(recipe)
+    model = model_for_cell(cell_kinematics(cell_cfg), None if pm is None else pm.mesh)
+    why = model is not None and unchecked_motion(plan.model.get("motion"), model)
+    if why:
+        raise ConfigError(plan_src, "model.motion", f"{why}; nothing was moved")
 
 
 def new_run_id() -> str:

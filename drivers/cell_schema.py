@@ -20,6 +20,7 @@ from common.lens_table import LensTable
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
 from common.schema import Bool, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
 
+from .collision_schema import CollisionSectionModel
 from .cell_records import (BIT_SIGNALS, BIT_TABLES, OPTIONAL_STATION_SIGNALS, PLC_OWNED_SIGNALS, SIGNAL_PURPOSE,
                            STATION_OWNED_SIGNALS, WRITABLE_TABLES, CameraBackend, LensBackend, PlcBackend,
                            PlcTable, RepeatedPartIdPolicy, RobotBackend)
@@ -415,6 +416,7 @@ class CellModel(ConfigModel):
     ur5e_dh: DhModel | None = None
     robot_error: RobotErrorModel | None = None
     obstacles: list[Any] | None = None          # each obstacle: planner/obstacles.py parse_obstacles
+    collision: CollisionSectionModel | None = None   # drivers/collision_schema.py (planner/collision/)
     name: Text
     robot: RobotModel
     lens: LensModel

@@ -65,9 +65,8 @@ SAMPLE_SPACING_MM = 10.0     # part surface samples for the camera-body clearanc
 def clearance_cell(cell):
     """``cell`` (planner.kinematics.Cell) with its required clearance raised by half the
     surface-sample spacing: the samples can miss the true nearest point by up to that."""
-    from planner import kinematics
-    return kinematics.Cell(cell.arm, cell.tcp_T_cam, cell.base_T_part, cell.home_base_T_tcp,
-                           cell.camera_body_mm, cell.clearance_mm + 0.5 * SAMPLE_SPACING_MM)
+    import dataclasses
+    return dataclasses.replace(cell, clearance_mm=cell.clearance_mm + 0.5 * SAMPLE_SPACING_MM)
 
 
 
@@ -134,6 +133,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         unmeasured.append(UnmeasuredEntity(names[j], p, b, why, **_best_u95(asm, T_all, recipe, int(j), b)))
     order, qmap, tour_cost = _order(list(cover.chosen), asm, T_all, cell)
     settings = _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured)
+    motion = _motion(settings, cell, pm, seed, say)
     say(0.95, "error budgets and coverage intervals")
     capability = capability_of(settings, recipe, camera_calibration)
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
@@ -142,9 +142,20 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                 unmeasured=unmeasured, model=model,
                 tcp_T_cam=None if cell is None else cell.tcp_T_cam,
                 base_T_part=None if cell is None else cell.base_T_part,
-                home_base_T_tcp=None if cell is None else cell.home_base_T_tcp, tour_cost=tour_cost)
+                home_base_T_tcp=None if cell is None else cell.home_base_T_tcp, tour_cost=tour_cost,
+                motion=motion)
     say(1.0, "done")
     return plan
+
+
+def _motion(settings, cell, pm, seed, say):
+    """With the cell's collision model: every setting and move checked, via-points planned
+    (planner/collision/plan_motion.py); MotionRefused (a ValueError) naming the pair."""
+    if cell is None or getattr(cell, "collision", None) is None:
+        return None
+    from planner.collision.plan_motion import apply_motion
+    say(0.93, "checking every setting and move for collisions")
+    return apply_motion(settings, cell, None if pm is None else pm.mesh, seed)
 
 
 def _part_models(recipe, cell, seed):

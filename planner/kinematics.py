@@ -184,6 +184,7 @@ class Cell:
     home_base_T_tcp: np.ndarray = field(default_factory=lambda: np.eye(4))
     camera_body_mm: tuple[float, ...] = (60.0, 60.0, 120.0)
     clearance_mm: float = 10.0
+    collision: Any = None       # planner.collision.CollisionSpec (the cell's collision: section) or None
 
     def base_T_tcp_from_cam_T_part(self, cam_T_part: npt.ArrayLike) -> np.ndarray:
         """The flange pose putting the camera at cam_T_part: (..., 4, 4) -> (..., 4, 4).
@@ -200,10 +201,15 @@ class Cell:
 def cell_kinematics_from_config(home_pose: npt.ArrayLike, tcp_T_cam: npt.ArrayLike, base_T_part: npt.ArrayLike,
                                 camera_body_mm: Iterable[float], ur5e_dh: dict[str, Any] | None = None,
                                 joint_limits_rad: tuple[Iterable[float], Iterable[float]] | None = None,
-                                clearance_mm: float = 10.0) -> Cell:
+                                clearance_mm: float = 10.0, collision: Any = None) -> Cell:
     """Build a :class:`Cell` from the cell config's plain values (drivers.cell_config.CellConfig
     fields): poses as (x, y, z mm, rx, ry, rz rotation vector); ``ur5e_dh`` the optional
-    mapping {a_mm, d_mm, alpha_rad} of six numbers each (UR5e defaults otherwise)."""
+    mapping {a_mm, d_mm, alpha_rad} of six numbers each (UR5e defaults otherwise, or the
+    published table of ``collision.robot_model``); ``collision`` the cell's
+    planner.collision.CollisionSpec or None."""
+    model = getattr(collision, "robot_model", "ur5e").lower()
+    if not ur5e_dh and model in UR_DH_MM and model != "ur5e":
+        ur5e_dh = {**UR_DH_MM[model], "alpha_rad": UR5E_ALPHA_RAD}
     if ur5e_dh:
         arm = Arm(d=tuple(map(float, ur5e_dh["d_mm"])), a=tuple(map(float, ur5e_dh["a_mm"])),
                   alpha=tuple(map(float, ur5e_dh["alpha_rad"])))
@@ -214,7 +220,7 @@ def cell_kinematics_from_config(home_pose: npt.ArrayLike, tcp_T_cam: npt.ArrayLi
         arm = Arm(arm.d, arm.a, arm.alpha, tuple(map(float, lo)), tuple(map(float, hi)))
     return Cell(arm=arm, tcp_T_cam=matrix_from_pose6(tcp_T_cam), base_T_part=matrix_from_pose6(base_T_part),
                 home_base_T_tcp=matrix_from_pose6(home_pose), camera_body_mm=tuple(map(float, camera_body_mm)),
-                clearance_mm=float(clearance_mm))
+                clearance_mm=float(clearance_mm), collision=collision)
 
 
 def reachable(cell: Cell, cam_T_part: npt.ArrayLike) -> tuple[bool, np.ndarray]:
@@ -309,3 +315,22 @@ class ClearanceChecker:
                 out[i] = box_distance(P, self.lo, self.hi).min()
         clear: np.ndarray = out
         return clear
+
+
+# ------------------------------------------------------- the other UR e-Series arms
+# Universal Robots, "DH parameters for calculations of kinematics and dynamics" (the
+# published table, mm and rad; alpha and the zero entries are those of UR5E_* above).
+UR_DH_MM = {
+    "ur3e": {"d_mm": (151.9, 0.0, 0.0, 131.05, 85.35, 92.1), "a_mm": (0.0, -243.65, -213.0, 0.0, 0.0, 0.0)},
+    "ur5e": {"d_mm": UR5E_D_MM, "a_mm": UR5E_A_MM},
+    "ur10e": {"d_mm": (180.7, 0.0, 0.0, 174.15, 119.85, 116.55), "a_mm": (0.0, -612.7, -571.55, 0.0, 0.0, 0.0)},
+    "ur16e": {"d_mm": (180.7, 0.0, 0.0, 174.15, 119.85, 116.55), "a_mm": (0.0, -478.4, -360.0, 0.0, 0.0, 0.0)},
+}
+
+
+def ur_arm(model: str, joint_limits_rad: tuple[Iterable[float], Iterable[float]] | None = None) -> Arm:
+    """The :class:`Arm` of a UR e-Series model by name (``UR_DH_MM``); KeyError for another."""
+    dh = UR_DH_MM[model]
+    lo, hi = joint_limits_rad if joint_limits_rad is not None else UR5E_JOINT_LIMITS
+    return Arm(d=tuple(dh["d_mm"]), a=tuple(dh["a_mm"]), alpha=UR5E_ALPHA_RAD,
+               q_min=tuple(map(float, lo)), q_max=tuple(map(float, hi)))

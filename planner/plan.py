@@ -107,6 +107,7 @@ class PlanBuilder:
     base_T_part: np.ndarray | None = None
     home_base_T_tcp: np.ndarray | None = None
     tour_cost: float | None = None
+    motion: dict | None = None      # planner/collision/plan_motion.py: model.motion (checked moves)
 
     @property
     def complete(self) -> bool:
@@ -165,6 +166,8 @@ class PlanBuilder:
             "home_base_T_tcp": None if self.home_base_T_tcp is None else _m(self.home_base_T_tcp),
             "tour_cost": None if self.tour_cost is None else _f(self.tour_cost),
         })
+        if self.motion is not None:
+            model["motion"] = self.motion
         out: dict[str, Any] = {"recipe_digest": self.recipe_digest, "entities": ents, "settings": settings,
                                "model": _plain(model)}
         if self.tcp_T_cam is not None:

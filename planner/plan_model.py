@@ -165,6 +165,9 @@ def _parse_plan(data: Any, source: str, motion: bool = True) -> Plan:
     settings = [_setting(s, data["settings"][i], tcp_T_cam) for i, s in enumerate(checked.settings)]
     if model is not None:
         settings = _with_planned_poses(_with_capability(settings, model), model)
+        if model.motion is not None:     # the via-points of the checked moves (planner/collision/)
+            vias = {mv.to: tuple(np.asarray(V, float) for V in mv.via) for mv in model.motion.moves}
+            settings = [dataclasses.replace(s, via_base_T_tcp=vias.get(s.index, ())) for s in settings]
     uncertified = content_digest(as_studied(data))
     certification = None
     if checked.certification is not None:

@@ -115,3 +115,5 @@ class Setting:
     cam_T_part: np.ndarray | None = field(default=None, compare=False)   # (4, 4) camera pose, part
     image_distance_mm: float | None = field(default=None, compare=False)  # frame (viper plan files)
     focus_distance_mm: float | None = field(default=None, compare=False)
+    via_base_T_tcp: tuple = field(default=(), compare=False)   # flange poses passed on the way in
+                                                               # (model.motion, planner/collision/)

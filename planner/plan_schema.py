@@ -120,6 +120,21 @@ class Capability(ConfigModel):
     entities: dict[str, CapabilityRecord] = {}
 
 
+class MoveRecord(ConfigModel):
+    """``model.motion.moves[k]`` (planner/collision/plan_motion.py): the move into setting ``to``
+    and its via-points (flange poses), checked against the collision model."""
+    model_config = ConfigDict(extra="allow")
+    to: Int(lo=0)
+    via: Annotated[list[Transform], of_kind(list, "expected a list of 4 x 4 flange poses")] = []
+
+
+class MotionRecord(ConfigModel):
+    """``model.motion``: the digest of the collision model the moves were checked against, the moves."""
+    model_config = ConfigDict(extra="allow")
+    model_digest: Str
+    moves: Annotated[list[MoveRecord], of_kind(list, "expected a list of {to, via, ...}")] = []
+
+
 class PlannerRecord(ConfigModel):
     """``model``: the planner's record, free-form but for the parts read here: the fixture
     pose, the format, the planned camera poses (with a format) and the capability record's
@@ -130,6 +145,7 @@ class PlannerRecord(ConfigModel):
     settings: Annotated[list[PlannedPose],
                         of_kind(list, "expected a list of {index, cam_T_part, image_distance_mm, ...}")] = []
     capability: Capability | None = None
+    motion: MotionRecord | None = None      # the checked moves (planner/collision/plan_motion.py)
 
     @model_validator(mode="before")
     @classmethod
@@ -138,7 +154,9 @@ class PlannerRecord(ConfigModel):
         records that are mappings naming a setting (their budget when a mapping)."""
         if not isinstance(data, dict):
             return data
-        out = {k: v for k, v in data.items() if k not in ("settings", "capability")}
+        out = {k: v for k, v in data.items() if k not in ("settings", "capability", "motion")}
+        if data.get("motion") is not None:
+            out["motion"] = data.get("motion")
         if data.get("format") is not None:
             out["settings"] = data.get("settings")
         cap = data.get("capability")

@@ -82,6 +82,7 @@ class Motion:
     is_async: bool
     fault_at: float | None = None   # path fraction where a pending fault fires
     path_E: np.ndarray | None = None   # movej: true pose = forward(q) @ path_E along the path
+    contact: str | None = None      # the contact at fault_at (Controller.contact_check): a protective stop
 
 
 @dataclass
@@ -96,6 +97,7 @@ class MoveJob:
     a: float
     is_async: bool
     program: int                 # program run it belongs to (a stop in between discards it)
+    start_q: np.ndarray | None = None   # the joints the move starts from
 
 
 @dataclass
@@ -155,6 +157,12 @@ class Controller:
         self.async_op_id = 0
         self.faults = Faults()
         self.on_drop: Callable[[float | None], None] | None = None   # set by the server
+        # Optional contact check of every commanded move (the cell's collision model, e.g.
+        # planner/collision/path.py contact_check, passed in by whoever builds the emulator):
+        # (start joints, goal joints) rad -> (path fraction, what touches) of the first
+        # contact on the joint path the emulator drives, or None. A contact raises a
+        # protective stop there, as the robot's own force limit would.
+        self.contact_check: Callable[[np.ndarray, np.ndarray], tuple[float, str] | None] | None = None
         self._write_async(-1)
 
     # --- time ---------------------------------------------------------------
@@ -301,6 +309,9 @@ class Controller:
         goal_q = job.goal_q
         if goal_q is None:
             goal_q = kin.inverse(job.reached_T, job.seed_q, self.model)      # outside the lock
+        contact = None
+        if goal_q is not None and self.contact_check is not None and job.start_q is not None:
+            contact = self.contact_check(job.start_q, goal_q)                  # outside the lock too
         with self.lock:
             if job.program != self.program_run or self.runtime_state != RUNTIME_PLAYING:
                 return                    # the program stopped while the move was being solved
@@ -308,7 +319,7 @@ class Controller:
                 self._stop_program("inverse kinematics failed: no solution within the joint limits "
                                    f"for pose {np.round(kin.pose_vector(job.goal_T), 6).tolist()}")
                 return
-            self._start_move(job, goal_q)
+            self._start_move(job, goal_q, contact)
 
     def _pose_args(self) -> tuple[np.ndarray, float, float, bool]:
         p = np.array(self.in_double[0:6])
@@ -337,7 +348,8 @@ class Controller:
             if not self.error.is_zero:
                 d = self.error.sample(self.rng)
                 reached_T = _m(apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm))
-            return MoveJob(kind, goal_T, reached_T, seed, goal_q, v, a, is_async, self.program_run)
+            return MoveJob(kind, goal_T, reached_T, seed, goal_q, v, a, is_async, self.program_run,
+                           self.q.copy())
         elif cmd in (CMD_STOPL, CMD_STOPJ):
             if self.motion is not None:
                 if self.motion.is_async:
@@ -357,7 +369,7 @@ class Controller:
             self._stop_program(f"command {cmd} is not emulated")
         return None
 
-    def _start_move(self, job: MoveJob, goal_q: np.ndarray) -> None:
+    def _start_move(self, job: MoveJob, goal_q: np.ndarray, contact: tuple[float, str] | None = None) -> None:
         kind, goal_T, reached_T, v, a, is_async = (job.kind, job.goal_T, job.reached_T, job.v, job.a,
                                                    job.is_async)
         # a joint target keeps its joints exact; the positioning error then rides on the path
@@ -370,13 +382,16 @@ class Controller:
             length = float(np.max(np.abs(goal_q - self.q)))
         duration = self.time_scale * trapezoid_duration(length, v, a)
         fault_at = 0.5 if (self.faults.pstop_next_move or self.faults.drop_next_move) else None
+        if contact is not None:
+            fault_at = float(contact[0])
         self.target_T = goal_T
         if self.report == "commanded":
             # keep the reported pose continuous at the start of the move: the path runs from
             # the true start to the true goal, reported through the new move's error
             self.E = np.linalg.inv(goal_T) @ reached_T
         self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), np.array(goal_q, float),
-                             self.now(), duration, is_async, fault_at, path_E)
+                             self.now(), duration, is_async, fault_at, path_E,
+                             None if contact is None else contact[1])
         if is_async:
             self._write_async(0)
             self.out_int[0] = DONE
@@ -392,6 +407,9 @@ class Controller:
             s = m.fault_at if m.duration > 0 else 0.0
             self._interpolate(m, s)
             m.fault_at = None
+            if m.contact is not None:
+                self.protective_stop(f"collision: {m.contact}")
+                return
             if self.faults.pstop_next_move:
                 self.faults.pstop_next_move = False
                 self.protective_stop("injected fault")

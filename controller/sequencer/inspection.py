@@ -46,6 +46,9 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
                         tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
     if not (here and mode not in (None, MOVE_AWAY)):  # in place: capture again without moving
         st.at = None
+        for via in setting.via_base_T_tcp:   # the planned way in (model.motion, planner/collision/)
+            yield msgs.move(via, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
+                            timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
         yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
                         timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
         yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,

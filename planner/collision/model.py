@@ -1,0 +1,204 @@
+"""The cell's collision model: the arm's links and the camera body against the table, the
+fixture boxes and the part, through FCL (python-fcl, by trimesh.collision.CollisionManager).
+
+:class:`CollisionSpec` is the cell config's ``collision:`` section as plain values
+(drivers/collision_schema.py validates it); :func:`build_model` makes a
+:class:`CollisionModel` of it with the arm, hand-eye, camera body, fixture pose and the part
+mesh. ``model.clearance(q)`` gives, for joint angles q (rad), the smallest distance (mm,
+negative when penetrating) of any link or the camera body to the environment and the pair
+that has it, and any contact of the arm with itself (links two joints apart or more).
+The shoulder stands on the table: that pair is not checked. ``model.digest`` identifies the
+model (every number that shapes it, the part mesh's bytes included): a plan records the
+digest it was checked against.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import trimesh
+from trimesh.collision import CollisionManager
+
+from common.errors import ConfigError
+from planner.collision.links import SELF_PAIRS, arm_links, frames, reach_bounds
+from planner.kinematics import Arm, body_box_cam
+
+TABLE_SIDE_MM = 4000.0
+TABLE_THICKNESS_MM = 100.0
+
+
+@dataclass(frozen=True)
+class FixtureBox:
+    """A box obstacle: name, size (x, y, z mm) and its centre pose (4, 4) in the robot base frame."""
+    name: str
+    size_mm: tuple[float, float, float]
+    base_T_box: np.ndarray
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """The ``collision:`` section: required clearance, robot model, table top height, boxes."""
+    clearance_mm: float = 5.0
+    robot_model: str = "ur5e"
+    table_z_mm: float | None = 0.0            # None: no table
+    fixtures: tuple[FixtureBox, ...] = ()
+    file: str = "<cell config>"
+
+
+def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>") -> CollisionSpec | None:
+    """The validated ``collision:`` section (a plain dict) -> CollisionSpec, or None without one."""
+    if section is None:
+        return None
+    from planner.geometry import matrix_from_pose6
+    boxes = tuple(FixtureBox(str(b["name"]), tuple(map(float, b["size_mm"])),  # type: ignore[arg-type]
+                             matrix_from_pose6(b.get("pose", [0, 0, 0, 0, 0, 0])))
+                  for b in section.get("fixtures") or ())
+    return CollisionSpec(float(section.get("clearance_mm", 5.0)), str(section.get("robot_model", "ur5e")),
+                         section.get("table_z_mm", 0.0), boxes, file)
+
+
+@dataclass
+class Clearance:
+    """One configuration's result: the smallest environment distance (mm) and its pair, and the
+    arm's contacts with itself (pairs of names)."""
+    distance_mm: float
+    pair: tuple[str, str]
+    self_contacts: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def in_contact(self) -> bool:
+        return self.distance_mm <= 0 or bool(self.self_contacts)
+
+    def names(self) -> str:
+        a, b = self.self_contacts[0] if self.self_contacts else self.pair
+        return f"{a} / {b}"
+
+
+@dataclass
+class CollisionModel:
+    """The cell's collision geometry (see the module docstring)."""
+    arm: Arm
+    spec: CollisionSpec
+    tcp_T_cam: np.ndarray
+    camera_body_mm: tuple[float, ...]
+    links: list = field(default_factory=list)
+    env: dict = field(default_factory=dict)         # name -> (mesh, base_T_obj)
+    digest: str = ""
+
+    def __post_init__(self) -> None:
+        self.links = arm_links(self.arm, self.spec.robot_model, self.spec.file)
+        box = camera_mesh_tool(self.camera_body_mm, self.tcp_T_cam)
+        self.camera_mesh = box
+        self._arm = CollisionManager()        # every link and the camera, against the part and boxes
+        self._self = CollisionManager()
+        for ln in self.links:
+            for m in (self._arm, self._self):
+                m.add_object(ln.name, ln.mesh)
+        for m in (self._arm, self._self):
+            m.add_object("camera", box)
+        self._objects = CollisionManager()
+        for name, (mesh, T) in self.env.items():
+            if name != "table":
+                self._objects.add_object(name, mesh, transform=T)
+        self.tool_reach_mm = float(np.max(np.linalg.norm(box.vertices, axis=1)))
+        self.rho = reach_bounds(self.arm, self.tool_reach_mm)
+        self._self_pairs = {frozenset(p) for p in SELF_PAIRS}
+        # the objects the table is checked against (not the shoulder, which stands on it):
+        # convex, so the plane's distance is their lowest vertex's (see clearance)
+        self._convex = [(ln.name, np.asarray(ln.mesh.vertices), ln.frame) for ln in self.links
+                        if ln.name != "shoulder"] + [("camera", np.asarray(box.vertices), 6)]
+        self._F = frames(np.zeros(6), self.arm)
+
+    @property
+    def clearance_mm(self) -> float:
+        return self.spec.clearance_mm
+
+    def place(self, q) -> None:
+        """Put the arm's objects at joint angles q (6,) rad."""
+        F = self._F = frames(q, self.arm)
+        for ln in self.links:
+            for m in (self._arm, self._self):
+                m.set_transform(ln.name, F[ln.frame])
+        for m in (self._arm, self._self):
+            m.set_transform("camera", F[6])
+
+    def clearance(self, q) -> Clearance:
+        """The smallest distance (mm) of the arm at q (6,) to the environment and its pair
+        (link, obstacle), with the arm's contacts with itself."""
+        self.place(q)
+        best, pair = np.inf, ("", "")
+        if self._objects._objs:
+            d, names = self._arm.min_distance_other(self._objects, return_names=True)
+            best, pair = float(d), tuple(names)
+        if self.spec.table_z_mm is not None:
+            # the table top is a plane and every object convex: its distance is the lowest vertex's
+            for name, V, k in self._convex:
+                z = float((V @ self._F[k, 2, :3]).min() + self._F[k, 2, 3]) - float(self.spec.table_z_mm)
+                if z < best:
+                    best, pair = z, (name, "table")
+        _, hits = self._self.in_collision_internal(return_names=True)
+        selfc = tuple(sorted(tuple(sorted(h)) for h in hits if frozenset(h) in self._self_pairs))
+        return Clearance(best, pair, selfc)
+
+
+def camera_mesh_tool(camera_body_mm, tcp_T_cam) -> trimesh.Trimesh:
+    """The camera body box (planner/kinematics.py body_box_cam) in the flange frame, cut at the
+    flange plane (tool z = 0): what the cell's box puts behind the flange is inside the wrist,
+    which the wrist's own envelope covers."""
+    lo, hi = body_box_cam(camera_body_mm)
+    box = trimesh.creation.box(extents=hi - lo)
+    box.apply_translation((lo + hi) / 2)
+    box.apply_transform(np.asarray(tcp_T_cam, float))
+    V = box.vertices
+    if V[:, 2].min() >= 0 or V[:, 2].max() <= 0:
+        return box
+    pts = [V[V[:, 2] >= 0]]
+    for a, b in box.edges_unique:                 # the edges crossing the flange plane
+        za, zb = V[a, 2], V[b, 2]
+        if za * zb < 0:
+            pts.append((V[a] + za / (za - zb) * (V[b] - V[a]))[None])
+    hull: trimesh.Trimesh = trimesh.convex.convex_hull(np.concatenate(pts))
+    return hull
+
+
+def _mesh_digest(mesh: trimesh.Trimesh | None) -> str:
+    if mesh is None:
+        return ""
+    h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    return h.hexdigest()
+
+
+def build_model(spec: CollisionSpec, arm: Arm, tcp_T_cam, camera_body_mm, base_T_part,
+                part_mesh: trimesh.Trimesh | None) -> CollisionModel:
+    """The cell's CollisionModel; ConfigError naming the field for a clearance beyond the
+    arm's workspace (its reach) and naming the model when its link geometry is missing."""
+    reach = abs(arm.a[1]) + abs(arm.a[2]) + arm.d[3] + arm.d[4] + arm.d[5]
+    if not 0 <= spec.clearance_mm <= reach:
+        raise ConfigError(spec.file, "collision.clearance_mm",
+                          f"{spec.clearance_mm:g} mm: must be >= 0 and within the arm's workspace "
+                          f"(reach {reach:.0f} mm)")
+    env: dict[str, tuple[trimesh.Trimesh, np.ndarray]] = {}
+    if spec.table_z_mm is not None:
+        T = np.eye(4)
+        T[2, 3] = float(spec.table_z_mm) - TABLE_THICKNESS_MM / 2
+        env["table"] = (trimesh.creation.box(extents=(TABLE_SIDE_MM, TABLE_SIDE_MM, TABLE_THICKNESS_MM)), T)
+    for b in spec.fixtures:
+        env[b.name] = (trimesh.creation.box(extents=b.size_mm), np.asarray(b.base_T_box, float))
+    if part_mesh is not None:
+        env["part"] = (part_mesh, np.asarray(base_T_part, float))
+    record = {"spec": {"clearance_mm": spec.clearance_mm, "robot_model": spec.robot_model.lower(),
+                       "table_z_mm": spec.table_z_mm,
+                       "fixtures": [[b.name, list(b.size_mm), np.round(b.base_T_box, 9).tolist()]
+                                    for b in spec.fixtures]},
+              "arm": [list(arm.d), list(arm.a), list(arm.alpha), list(arm.q_min), list(arm.q_max)],
+              "tcp_T_cam": np.round(np.asarray(tcp_T_cam, float), 9).tolist(),
+              "camera_body_mm": list(map(float, camera_body_mm)),
+              "base_T_part": np.round(np.asarray(base_T_part, float), 9).tolist(),
+              "part_mesh": _mesh_digest(part_mesh)}
+    digest = "sha256:" + hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:32]
+    return CollisionModel(arm, spec, np.asarray(tcp_T_cam, float), tuple(map(float, camera_body_mm)),
+                          env=env, digest=digest)

@@ -1,0 +1,216 @@
+"""A plan's settings and the moves between them checked against the cell's collision model;
+via-points where the direct move collides.
+
+The moves are the ones the sequencer makes (controller/sequencer/inspection.py): linear
+moves (moveL) to each setting in the plan's order; the first setting of every part is
+reached from the home pose (the first part) or from the last setting (every later part),
+so that move is checked from both. For each setting every IK branch within the joint limits
+is checked with all links: a setting whose every branch collides is refused naming the
+pair; the move arrives in the branch the arm's path leads to (moveL keeps the branch), and
+its joints are recorded.
+
+Where the direct move collides (or crosses a singularity), via-points are tried in turn,
+each chain of linear moves checked as a whole: a retreat along the camera axes (away from
+the part) at the start and the goal, the same with a transit at a safe height between, then
+single via-points drawn in the box around both poses (seeded, deterministic). The first that
+passes is kept; none: :class:`MotionRefused` naming the pair of the direct move.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.collision.model import CollisionModel
+from planner.collision.path import PathCheck, check_movel, line_pose
+from planner.kinematics import solutions_within_limits
+
+RETREATS_MM = (100.0, 200.0)
+TRANSIT_ABOVE_MM = 250.0
+SAMPLED_VIAS = 40
+
+
+class MotionRefused(ValueError):
+    """A setting or a move the collision model cannot make safe; the message names the pair."""
+
+
+@dataclass
+class SettingCheck:
+    index: int
+    branches: int                 # IK branches within the joint limits
+    free: int                     # of them, keeping the clearance
+    best_clearance_mm: float
+    best_pair: tuple[str, str]
+    limit_margin_rad: float       # the best free branch's smallest distance to a joint limit
+    q_best: np.ndarray | None = None   # that branch: the most clearance (counted to 100 mm), then margin
+
+
+@dataclass
+class MoveCheck:
+    to: int
+    starts: list                  # "home" or a setting index
+    via: list = field(default_factory=list)      # flange poses (4, 4) before the setting
+    min_clearance_mm: float = float("nan")
+    pair: tuple[str, str] = ("", "")
+    samples: int = 0
+    strategy: str = "direct"
+
+
+def _branch_name(q: np.ndarray) -> str:
+    return (f"shoulder q1 {q[0]:+.2f}, elbow q3 {'+' if q[2] >= 0 else '-'} ({q[2]:+.2f}), "
+            f"wrist q5 {'+' if q[4] >= 0 else '-'}")
+
+
+def check_setting(model: CollisionModel, index: int, base_T_tcp) -> SettingCheck:
+    """Every IK branch of one setting with all links; MotionRefused when every branch collides
+    (or none is within the joint limits), naming the pair of each branch."""
+    sols = solutions_within_limits(np.asarray(base_T_tcp, float), model.arm)
+    lo, hi = np.asarray(model.arm.q_min), np.asarray(model.arm.q_max)
+    rows = []
+    for q in sols:
+        c = model.clearance(q)
+        ok = not c.self_contacts and c.distance_mm >= model.clearance_mm
+        margin = float(np.min(np.minimum(q - lo, hi - q)))
+        rows.append((ok, min(c.distance_mm, 100.0), margin, c, q))
+    free = [r for r in rows if r[0]]
+    if not free:
+        if not rows:
+            raise MotionRefused(f"setting {index}: no inverse-kinematics solution within the joint limits")
+        why = "; ".join(f"{_branch_name(q)}: {c.names()} "
+                        f"({'contact' if c.in_contact else f'{c.distance_mm:.1f} mm'})" for _, _, _, c, q in rows)
+        raise MotionRefused(f"setting {index}: every IK branch collides or comes closer than "
+                            f"{model.clearance_mm:g} mm: {why}")
+    best = max(free, key=lambda r: (r[1], r[2]))
+    return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4])
+
+
+def _chain(model: CollisionModel, Ta, qa, poses) -> tuple[PathCheck, int]:
+    """Linear moves Ta -> poses[0] -> ... -> poses[-1] from joints qa -> (the worst segment's
+    check, or the failing one; total samples)."""
+    T, q, worst, n = np.asarray(Ta, float), np.asarray(qa, float), None, 0
+    for P in poses:
+        r = check_movel(model, T, P, q)
+        n += r.samples
+        if not r.ok:
+            return r, n
+        if worst is None or r.min_clearance_mm < worst.min_clearance_mm:
+            worst = r
+        assert r.q_end is not None          # a passed move ends somewhere
+        T, q = np.asarray(P, float), r.q_end
+    assert worst is not None
+    out = PathCheck(True, worst.min_clearance_mm, worst.pair, q, n)
+    return out, n
+
+
+def _retreat(model: CollisionModel, T, r: float) -> np.ndarray:
+    """The flange pose moved by r mm against the camera's viewing axis."""
+    z_cam = (np.asarray(T, float) @ model.tcp_T_cam)[:3, 2]
+    out = np.array(T, float)
+    out[:3, 3] -= r * z_cam
+    return out
+
+
+def _lifted(T, z: float) -> np.ndarray:
+    out = np.array(T, float)
+    out[2, 3] = z
+    return out
+
+
+def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0):
+    """(strategy, via poses) to try, in order (module docstring)."""
+    top = max([float(mesh.bounds[1, 2] + T[2, 3]) for name, (mesh, T) in model.env.items() if name != "table"]
+              or [0.0])
+    for r in RETREATS_MM:
+        yield f"retreat {r:g} mm", [_retreat(model, Ta, r), _retreat(model, Tb, r)]
+    for r in RETREATS_MM:
+        a, b = _retreat(model, Ta, r), _retreat(model, Tb, r)
+        z = max(a[2, 3], b[2, 3], top + TRANSIT_ABOVE_MM)
+        yield f"retreat {r:g} mm, transit at z {z:.0f} mm", [a, _lifted(a, z), _lifted(b, z), b]
+    rng = np.random.default_rng(seed)
+    lo = np.minimum(Ta[:3, 3], Tb[:3, 3]) - 300.0
+    hi = np.maximum(Ta[:3, 3], Tb[:3, 3]) + 300.0
+    lo[2] = max(lo[2], top)
+    for k in range(SAMPLED_VIAS):
+        V = line_pose(Ta, Tb, 0.5)
+        V[:3, 3] = rng.uniform(lo, np.maximum(hi, lo + 1.0))
+        yield f"sampled via-point {k}", [V]
+
+
+def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0) -> MoveCheck:
+    """The move to flange pose Tb from every start (T, q): direct, else the first via-point
+    chain that passes from all of them. MotionRefused naming the direct move's pair."""
+    direct = [_chain(model, T, q, [Tb]) for T, q in starts]
+    if all(r.ok for r, _ in direct):
+        worst = min((r for r, _ in direct), key=lambda r: r.min_clearance_mm)
+        return MoveCheck(to, labels, [], worst.min_clearance_mm, worst.pair, sum(n for _, n in direct))
+    bad = next(r for r, _ in direct if not r.ok)
+    total = sum(n for _, n in direct)
+    for T0, _ in starts[:1]:
+        for strategy, vias in via_candidates(model, np.asarray(T0, float), np.asarray(Tb, float), seed + to):
+            res = [_chain(model, T, q, vias + [Tb]) for T, q in starts]
+            total += sum(n for _, n in res)
+            if all(r.ok for r, _ in res):
+                worst = min((r for r, _ in res), key=lambda r: r.min_clearance_mm)
+                return MoveCheck(to, labels, vias, worst.min_clearance_mm, worst.pair, total, strategy)
+    src = labels[[r.ok for r, _ in direct].index(False)]
+    raise MotionRefused(f"move from {'home' if src == 'home' else f'setting {src}'} to setting {to}: "
+                        f"{bad.reason} at {100 * bad.where:.0f} % of the path, and no via-point "
+                        f"(retreat, transit height, {SAMPLED_VIAS} sampled) avoids it")
+
+
+def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, seed: int, memo: dict):
+    """The moves from (T, q) through every setting in order, the first one ``first`` when given
+    (``memo``: the moves already planned, by destination and start joints).
+    -> (move checks, arrival joints)."""
+    moves, joints = [], []
+    for i, P in enumerate(poses):
+        key = (i, tuple(np.round(q, 9)))
+        if i == 0 and first is not None:
+            mv = first
+        elif key in memo:
+            mv = memo[key]
+        else:
+            mv = memo[key] = plan_move(model, [(T, q)], P, i, ["home" if i == 0 else i - 1], seed)
+        r, _ = _chain(model, T, q, mv.via + [P])
+        moves.append(mv)
+        T, q = np.asarray(P, float), r.q_end
+        joints.append(q)
+    return moves, joints
+
+
+def home_branch(model: CollisionModel, home_T) -> np.ndarray:
+    """The arm's joints at the home pose: of its IK branches the one with the most clearance
+    (counted to 100 mm), then joint-limit margin (:func:`check_setting`); MotionRefused."""
+    try:
+        c = check_setting(model, -1, home_T)
+    except MotionRefused as exc:
+        raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None
+    assert c.q_best is not None
+    return c.q_best
+
+
+def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: int = 0):
+    """Every setting (flange poses in the plan's order) and every move of the sequencer's cycle,
+    from the home joints ``home_q`` (None: :func:`home_branch`).
+    -> (setting checks, move checks, the joints each setting is reached in). MotionRefused."""
+    checks = [check_setting(model, i, T) for i, T in enumerate(poses)]
+    if not poses:
+        return checks, [], []
+    home_q = home_branch(model, home_T) if home_q is None else home_q
+    home = (np.asarray(home_T, float), np.asarray(home_q, float))
+    memo: dict = {}
+    moves, joints = _tour(model, poses, *home, None, seed, memo)
+    if len(poses) > 1:
+        # every later part's first move starts at the last setting: plan it from both starts
+        last = (np.asarray(poses[-1], float), joints[-1])
+        first = plan_move(model, [home, last], poses[0], 0, ["home", len(poses) - 1], seed)
+        moves, joints = _tour(model, poses, *home, first, seed, memo)
+        if np.max(np.abs(joints[-1] - last[1])) > 1e-6:
+            first = plan_move(model, [home, (last[0], joints[-1])], poses[0], 0,
+                              ["home", len(poses) - 1], seed)
+            moves, joints2 = _tour(model, poses, *home, first, seed, memo)
+            if np.max(np.abs(joints2[-1] - joints[-1])) > 1e-6:
+                raise MotionRefused("the first setting's move does not settle: the arm reaches the last "
+                                    "setting in another IK branch every part")
+            joints = joints2
+    return checks, moves, joints

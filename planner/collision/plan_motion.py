@@ -1,0 +1,97 @@
+"""The plan's motion record: the collision model's digest, the home joints, each setting's
+branches and clearance, and each move's via-points and minimum clearance, written under the
+plan's ``model.motion`` (planner/plan.py, schema planner/plan_schema.py MotionRecord); and the
+via-points read back for the sequencer (:func:`via_points`).
+
+    model:
+      motion:
+        model_digest: sha256:...      # the cell's collision model the moves were checked against
+        robot_model: ur5e
+        clearance_mm: 5.0
+        home_joints_rad: [...]
+        moves:                        # one per setting, in the plan's order: the move into it
+        - {to: 0, from: [home, 2], strategy: direct, via: [], min_clearance_mm: 62.4,
+           nearest: [wrist_2, table], samples: 64}
+        settings:
+        - {index: 0, branches: 8, free_branches: 2, clearance_mm: 90.9, nearest: [wrist_2, table],
+           limit_margin_rad: 3.34}
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from planner.collision.model import CollisionModel, build_model
+from planner.collision.motion import check_motion, home_branch
+
+
+def model_for_cell(cell, part_mesh) -> CollisionModel | None:
+    """The collision model of a planner.kinematics.Cell (None without a ``collision:`` section)
+    and the part's mesh (a trimesh in the part frame, or None)."""
+    if getattr(cell, "collision", None) is None:
+        return None
+    return build_model(cell.collision, cell.arm, cell.tcp_T_cam, cell.camera_body_mm, cell.base_T_part, part_mesh)
+
+
+def _f(v: float) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _m(T) -> list:
+    return [[float(v) for v in row] for row in np.asarray(T, float)]
+
+
+def motion_record(model: CollisionModel, poses: list, home_T, seed: int = 0) -> tuple[dict[str, Any], list]:
+    """Check every setting and move (planner/collision/motion.py check_motion) -> (the plan's
+    ``model.motion`` record, the joints each setting is reached in). MotionRefused."""
+    home_q = home_branch(model, home_T)
+    checks, moves, joints = check_motion(model, poses, home_T, home_q, seed)
+    rec = {
+        "model_digest": model.digest, "robot_model": model.spec.robot_model.lower(),
+        "clearance_mm": float(model.clearance_mm), "home_joints_rad": [float(v) for v in home_q],
+        "moves": [{"to": int(mv.to), "from": list(mv.starts), "strategy": mv.strategy,
+                   "via": [_m(V) for V in mv.via], "min_clearance_mm": _f(mv.min_clearance_mm),
+                   "nearest": list(mv.pair), "samples": int(mv.samples)} for mv in moves],
+        "settings": [{"index": int(c.index), "branches": int(c.branches), "free_branches": int(c.free),
+                      "clearance_mm": _f(c.best_clearance_mm), "nearest": list(c.best_pair),
+                      "limit_margin_rad": _f(c.limit_margin_rad)} for c in checks],
+    }
+    return rec, joints
+
+
+def apply_motion(settings: list, cell, part_mesh, seed: int = 0) -> dict[str, Any] | None:
+    """Check the planned settings (planner.plan.PlannedSetting, in order, with flange poses) of a
+    cell with a collision model: their joints become the ones the arm arrives in; -> the motion
+    record (None without a collision model). MotionRefused naming the pair."""
+    model = model_for_cell(cell, part_mesh)
+    if model is None or not settings or any(s.base_T_tcp is None for s in settings):
+        return None
+    rec, joints = motion_record(model, [s.base_T_tcp for s in settings], cell.home_base_T_tcp, seed)
+    for s, q in zip(settings, joints):
+        s.joints_rad = np.asarray(q, float)
+    return rec
+
+
+def via_points(motion: Any, index: int) -> tuple[np.ndarray, ...]:
+    """The via-points (flange poses, 4 x 4 mm) of the move into setting ``index`` of a plan's
+    ``model.motion`` record (empty without one)."""
+    if not isinstance(motion, dict):
+        return ()
+    for mv in motion.get("moves") or ():
+        if mv.get("to") == index:
+            return tuple(np.asarray(V, float) for V in mv.get("via") or ())
+    return ()
+
+
+def unchecked_motion(motion: Any, model: CollisionModel) -> str | None:
+    """Why a plan's moves were not checked against ``model`` (a plan's ``model.motion`` record),
+    or None when they were (its digest is the model's)."""
+    if not isinstance(motion, dict) or not motion.get("model_digest"):
+        return ("the plan's moves were not checked against this cell's collision model (the plan has no "
+                "model.motion record): re-plan it with `viper plan` for this cell")
+    if motion["model_digest"] != model.digest:
+        return (f"the plan's moves were checked against collision model {motion['model_digest']}, this cell's "
+                f"is {model.digest} (another cell, fixture, clearance or part): re-plan it with `viper plan`")
+    return None
