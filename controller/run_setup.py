@@ -59,8 +59,9 @@ def gate_plan(plan, plan_src: str, recipe, cell_cfg):
     from controller.plan_checks import check_plan
 
     check_plan_cell(plan, cell_cfg, plan_src)
-    check_plan_motion(plan, recipe, cell_cfg, plan_src)
-    return check_plan(plan, recipe, cell_cfg, plan_src), plan_src
+    bound = check_plan(plan, recipe, cell_cfg, plan_src)
+    check_plan_motion(bound, recipe, cell_cfg, plan_src)
+    return bound, plan_src
 
 
 def check_plan_motion(plan, recipe, cell_cfg, plan_src: str) -> None:

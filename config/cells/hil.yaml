@@ -108,8 +108,3 @@ robot_error:                     # positioning error of every move, per axis, ap
                                  #   0.1732 mm / 0.01732 rad moves the image by dozens of pixels.
   seed: 0
 obstacles: []
-collision:                       # the collision model every setting and move is checked against
-  robot_model: ur5e              #   (docs/motion.md; planner/collision/): the arm's link envelopes,
-  clearance_mm: 5.0              #   the camera body, the table top at z = 0 and the part, each link
-  table_z_mm: 0.0                #   kept this far from them; fixtures: boxes around the part, if any
-  fixtures: []

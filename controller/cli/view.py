@@ -17,6 +17,10 @@ The pose is given exactly as for ``viper evaluate`` (controller/cli/main.py):
 - ``--look-from X,Y,Z``: a camera there looking at the entities' centroid;
 - ``--look-at EX EY EZ TX TY TZ``: a camera at E looking at T (mm), image rows pointing
   down (world -z) and columns to the right.
+
+With ``--plan PLAN`` (and ``--cell``) instead: the arm at home and at each of the plan's
+settings and the flange's path between them, via-points marked, each move's minimum
+clearance in the title (docs/motion.md; controller/cli/view_motion.py).
 """
 from __future__ import annotations
 
@@ -37,6 +41,8 @@ def register(subparsers) -> None:
     g.add_argument("--pose", nargs="+", metavar="V", help="TX,TY,TZ,A,B,C (see --convention)")
     g.add_argument("--look-from", metavar="X,Y,Z", help="camera at X,Y,Z (part frame, mm) looking at the entities")
     g.add_argument("--look-at", nargs=6, type=float, metavar="V", help="EX EY EZ TX TY TZ (mm)")
+    g.add_argument("--plan", help="a plan: draw the arm at each setting and the swept path between them "
+                                  "(with --cell; controller/cli/view_motion.py)")
     p.add_argument("--convention", choices=CONVENTIONS, default="seed", help="pose convention (default seed)")
     p.add_argument("--cell", help="cell config (for --convention ur)")
     p.add_argument("--entities", help="comma-separated entity names to show (default: all)")
@@ -57,6 +63,9 @@ def run(args) -> int:
     from planner.mesh import MeshError
 
     try:
+        if getattr(args, "plan", None):
+            from controller.cli.view_motion import run_motion_view
+            return run_motion_view(args)
         return _run(args)
     except (ConfigError, MeshError, ValueError, OSError) as exc:
         print(f"viper: {exc}", file=sys.stderr)

@@ -15,8 +15,9 @@ checking for single and multiple articulated robots in complex environments", IE
 planner/collision/links.py reach_bounds; with a common bound, sum(r_i) * max|dq|). So from a
 configuration with clearance d the next sample can be as far as the step that moves no
 point by more than d - c (c the required clearance): every configuration between the two
-keeps the clearance. A sample closer than c + ``MIN_ADVANCE_MM`` fails the move (the
-certificate needs that margin to advance). The bound is geometric, so it holds on this path
+keeps the clearance. Where d - c is below ``MIN_ADVANCE_MM`` the step moves points by that
+much, so the certificate is c - MIN_ADVANCE_MM (1 mm) where the path hugs the clearance, c
+elsewhere; a sample closer than c fails the move. The bound is geometric, so it holds on this path
 at any speed, the arm's maximum joint speeds included (the path does not change with the
 speed). Between two moveL samples the joints are taken as linear (the IK samples are at
 most ``MAX_MOVEL_STEP_MM`` / ``MAX_MOVEL_STEP_RAD`` apart, where that is exact to second order).
@@ -24,6 +25,7 @@ most ``MAX_MOVEL_STEP_MM`` / ``MAX_MOVEL_STEP_RAD`` apart, where that is exact t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -58,14 +60,13 @@ def _advance(model: CollisionModel, q, rate_mm: float, need_mm: float | None = N
     -> (Clearance, step or None when the sample is too close)."""
     c = model.clearance(q)
     margin = c.distance_mm - (model.clearance_mm if need_mm is None else need_mm)
-    if c.self_contacts or margin < MIN_ADVANCE_MM:
+    if c.self_contacts or margin < 0:
         return c, None
-    return c, margin / max(rate_mm, 1e-9)
+    return c, max(margin, MIN_ADVANCE_MM) / max(rate_mm, 1e-9)
 
 
 def _fail(c, q, n, s, best) -> PathCheck:
-    what = ("contact" if c.in_contact else f"{c.distance_mm:.1f} mm apart, under the clearance + "
-            f"{MIN_ADVANCE_MM:g} mm the check needs")
+    what = "contact" if c.in_contact else f"{c.distance_mm:.1f} mm apart, under the clearance"
     return PathCheck(False, min(best[0], c.distance_mm), c.self_contacts[0] if c.self_contacts else c.pair, q, n,
                      f"{what}: {c.names()}", s)
 
@@ -99,7 +100,7 @@ def line_pose(Ta: np.ndarray, Tb: np.ndarray, s: float) -> np.ndarray:
     return T
 
 
-def _newton_ik(model: CollisionModel, T: np.ndarray, q0: np.ndarray, iters: int = 6) -> np.ndarray | None:
+def _newton_ik(model: Any, T: np.ndarray, q0: np.ndarray, iters: int = 6) -> np.ndarray | None:
     """Newton steps on the pose error from q0 (the geometric Jacobian of the DH frames): the
     solution of the branch q0 is in, for a pose a small step away; None when it does not
     converge to 1e-6 mm / 1e-9 rad (the caller then takes the closed form)."""
@@ -121,8 +122,9 @@ def _newton_ik(model: CollisionModel, T: np.ndarray, q0: np.ndarray, iters: int 
     return None
 
 
-def follow_ik(model: CollisionModel, T, q_prev) -> np.ndarray | None:
-    """The IK solution of flange pose T nearest q_prev (the 2 pi copy nearest it), within limits:
+def follow_ik(model: Any, T, q_prev) -> np.ndarray | None:
+    """The IK solution of flange pose T nearest q_prev (the 2 pi copy nearest it), within the
+    limits of ``model.arm`` (a CollisionModel, or anything with an ``arm``):
     Newton from q_prev when it converges to a solution near it, else the closed form's nearest."""
     T = np.asarray(T, float)
     q = _newton_ik(model, T, np.asarray(q_prev, float))
@@ -161,7 +163,7 @@ def check_movel(model: CollisionModel, Ta, Tb, qa) -> PathCheck:
             return _fail(c, q, n, s, best)
         if s >= 1.0:
             return PathCheck(True, best[0], best[1], q, n)
-        margin = c.distance_mm - model.clearance_mm
+        margin = max(c.distance_mm - model.clearance_mm, MIN_ADVANCE_MM)
         ds = min(smax, 1.0 - s, 0.9 * margin / rate if rate > 0 else smax)
         while True:
             q2 = follow_ik(model, line_pose(Ta, Tb, s + ds), q)

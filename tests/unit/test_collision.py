@@ -19,7 +19,7 @@ from planner.geometry import matrix_from_pose6
 from planner.kinematics import Arm, solutions_within_limits
 
 ROOT = Path(__file__).resolve().parents[2]
-SIM = ROOT / "config" / "cells" / "sim.yaml"
+SIM = ROOT / "config" / "cells" / "sim_motion.yaml"
 TCP_T_CAM = matrix_from_pose6([0, 0, 60, 0, 0, 0])
 BODY = (60.0, 60.0, 110.0)
 

@@ -1,0 +1,71 @@
+"""Time to check one plan's motion (every setting's IK branches with all links, every move
+along its real path, via-points where needed: planner/collision/) against its planning time.
+
+    .venv/bin/python benchmarks/motion_check.py [--recipe config/recipes/stepped_block.yaml]
+                                                [--cell config/cells/sim.yaml] [--repeat 3]
+
+Plans the recipe once (planner.coverage.plan_recipe, which includes the motion check), then
+re-runs the motion check alone on the planned settings ``--repeat`` times (the best is
+reported; the collision model is built once, as the planner does, and its build is timed
+apart). Prints the planning time, the check's time, their ratio (target: under 10 %), the
+samples per move and the load average, which these numbers depend on.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recipe", default=str(ROOT / "config/recipes/stepped_block.yaml"))
+    ap.add_argument("--cell", default=str(ROOT / "config/cells/sim.yaml"))
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+
+    from controller.cli.plan import planning_cell
+    from controller.recipe import load_recipe
+    from planner.collision.plan_motion import model_for_cell, motion_record
+    from planner.coverage import plan_recipe
+    from planner.mesh import mesh_from_recipe
+
+    recipe = load_recipe(args.recipe)
+    cell, tables, calibration = planning_cell(args.cell)
+    if cell.collision is None:
+        print(f"{args.cell}: no collision: section; nothing to check", file=sys.stderr)
+        return 2
+    plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)   # warm (numba)
+    t0 = time.perf_counter()
+    plan = plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)
+    planning = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    model = model_for_cell(cell, mesh_from_recipe(recipe).mesh)
+    build = time.perf_counter() - t0
+    assert model is not None
+    poses = [s.base_T_tcp for s in plan.settings]
+    best, rec = float("inf"), {}
+    for _ in range(max(1, args.repeat)):
+        t0 = time.perf_counter()
+        rec, _ = motion_record(model, poses, cell.home_base_T_tcp, recipe.planner.seed)
+        best = min(best, time.perf_counter() - t0)
+    load = os.getloadavg()
+    print(f"recipe {Path(args.recipe).name}, cell {Path(args.cell).name}: {len(poses)} settings")
+    print(f"planning (plan_recipe, motion check included): {planning:.2f} s")
+    print(f"collision model build: {build * 1e3:.0f} ms")
+    print(f"motion check alone (best of {args.repeat}): {best:.2f} s = {100 * best / planning:.1f} % of planning "
+          f"(target < 10 %)")
+    for mv in rec["moves"]:
+        print(f"  move into setting {mv['to']} from {mv['from']}: {mv['strategy']}, {len(mv['via'])} via-points, "
+              f"min clearance {mv['min_clearance_mm']:.1f} mm ({' / '.join(mv['nearest'])}), {mv['samples']} samples")
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

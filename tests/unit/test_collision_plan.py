@@ -1,0 +1,177 @@
+"""Issue 20 end to end: the plan's model.motion record (via-points, digest, minimum clearance
+per move), the part cycle sending the via-points, `viper run`'s refusal of a plan whose moves
+were not checked against the cell's collision model, and the emulated UR controller's
+protective stop on contact."""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from common.errors import ConfigError
+from controller.plan_checks import cell_kinematics
+from controller.plan_model import Plan
+from controller.recipe import load_recipe
+from controller.run_setup import check_plan_motion
+from controller.sequencer.cycle import CycleConfig, run_parts
+from drivers.cell_config import load_cell_config
+from planner.collision import CollisionSpec, FixtureBox, build_model
+from planner.collision.links import frames
+from planner.collision.path import contact_check, follow_ik, line_pose
+from planner.collision.plan_motion import model_for_cell, motion_record
+from planner.geometry import matrix_from_pose6
+from planner.mesh import mesh_from_recipe
+from planner.plan import content_digest
+from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "config" / "cells" / "sim_motion.yaml"     # sim.yaml with a collision: section
+RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
+PLAN = ROOT / "config" / "plans" / "stepped_block.yaml"
+
+
+@pytest.fixture(scope="module")
+def sim_model():
+    cfg = load_cell_config(str(SIM))
+    recipe = load_recipe(str(RECIPE))
+    return cfg, recipe, model_for_cell(cell_kinematics(cfg), mesh_from_recipe(recipe).mesh)
+
+
+@pytest.fixture(scope="module")
+def checked_doc(sim_model):
+    """The example plan (config/plans/stepped_block.yaml, its settings as planned) with the motion
+    record the planner writes for the sim cell with a collision model (plan_motion.motion_record,
+    as planner/coverage.py does), re-digested."""
+    cfg, recipe, m = sim_model
+    doc = yaml.safe_load(PLAN.read_text())
+    poses = [np.asarray(s["base_T_tcp"], float) for s in doc["settings"]]
+    rec, joints = motion_record(m, poses, cell_kinematics(cfg).home_base_T_tcp, recipe.planner.seed)
+    doc["model"]["motion"] = rec
+    for s, q in zip(doc["model"]["settings"], joints):
+        s["joints_rad"] = [float(v) for v in q]
+    doc["plan_digest"] = content_digest({k: v for k, v in doc.items() if k != "plan_digest"})
+    return doc
+
+
+def test_the_example_plan_is_collision_free_with_its_minimum_clearance_per_move(sim_model, checked_doc):
+    """The example plan's settings and moves checked against the sim cell's model: its digest,
+    every move's minimum clearance at least the cell's clearance; re-checked independently at
+    a fixed 5 mm step along each recorded move (via-points included, as the loader joins them)."""
+    cfg, recipe, m = sim_model
+    plan = Plan.from_dict(checked_doc)
+    motion = plan.model["motion"]
+    assert motion["model_digest"] == m.digest
+    assert [mv["to"] for mv in motion["moves"]] == [s.index for s in plan.settings]
+    assert motion["moves"][0]["from"] == ["home", len(plan.settings) - 1]
+    assert any(mv["via"] for mv in motion["moves"])          # the direct moves into 0 and 1 collide
+    for mv in motion["moves"]:
+        assert mv["min_clearance_mm"] >= cfg.raw["collision"]["clearance_mm"]
+    q = np.asarray(motion["home_joints_rad"])
+    T = cell_kinematics(cfg).home_base_T_tcp
+    for s in plan.settings:
+        for Ta, Tb in zip([T, *s.via_base_T_tcp], [*s.via_base_T_tcp, s.base_T_tcp]):
+            n = max(2, int(np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) / 5.0) + 1)
+            for f in np.linspace(0, 1, n):
+                q = follow_ik(m, line_pose(Ta, Tb, f), q)
+                c = m.clearance(q)
+                assert c.distance_mm >= m.clearance_mm - 1.0 and not c.self_contacts
+        T = s.base_T_tcp
+        planned = np.asarray(plan.model["settings"][s.index]["joints_rad"])
+        np.testing.assert_allclose(q, planned, atol=1e-6)        # the joints the plan records
+
+
+def test_viper_run_refuses_a_plan_not_checked_against_the_cells_collision_model(sim_model, checked_doc, tmp_path):
+    cfg, recipe, _ = sim_model
+    doc = checked_doc
+    check_plan_motion(Plan.from_dict(doc), recipe, cfg, "plan.yaml")            # checked: passes
+    unchecked = yaml.safe_load(PLAN.read_text())                               # the committed plan: unchecked
+    with pytest.raises(ConfigError, match="not checked against this cell's collision model.*nothing was moved"):
+        check_plan_motion(Plan.from_dict(unchecked), recipe, cfg, "plan.yaml")
+    check_plan_motion(Plan.from_dict(unchecked), recipe, load_cell_config(str(SIM.parent / "sim.yaml")),
+                      "plan.yaml")                                             # a cell without a model: not asked
+    other = copy.deepcopy(doc)
+    other["model"]["motion"]["model_digest"] = "sha256:another-cell"
+    other["plan_digest"] = content_digest({k: v for k, v in other.items() if k != "plan_digest"})
+    with pytest.raises(ConfigError, match="another-cell.*this cell's is") as e:
+        check_plan_motion(Plan.from_dict(other), recipe, cfg, "plan.yaml")
+    assert e.value.field == "model.motion"
+    # a cell that moved its fixture has another model: the checked plan is refused there
+    raw = copy.deepcopy(cfg.raw)
+    raw["collision"]["fixtures"] = [{"name": "clamp", "size_mm": [50, 50, 50], "pose": [300, 300, 25, 0, 0, 0]}]
+    p = tmp_path / "cell.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match="another cell, fixture"):
+        check_plan_motion(Plan.from_dict(doc), recipe, load_cell_config(str(p)), "plan.yaml")
+
+
+def test_the_part_cycle_sends_the_planned_via_points_before_the_setting(rng, tmp_path):
+    d = make_plan_dict(n_settings=2)
+    via = np.eye(4)
+    via[:3, 3] = [150.0, -50.0, 600.0]
+    d["model"] = {"motion": {"model_digest": "sha256:x", "moves": [{"to": 1, "via": [via.tolist()]}]}}
+    plan = Plan.from_dict(d)
+    assert plan.settings[0].via_base_T_tcp == () and len(plan.settings[1].via_base_T_tcp) == 1
+    cell = FakeCell(make_parts(1, lambda k: {"width": 25.0, "height": 12.0}), rng)
+    targets = []
+    cell.robot.move_hook = lambda n, T: targets.append(np.asarray(T, float))
+    s = run_parts(cell, plan, "sha256:recipe-a", None, FakeMeasure(cell, rng), 1,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+    assert s.ended_by == "done"
+    got = [tuple(np.round(T[:3, 3], 6)) for T in targets]
+    assert got[:3] == [(100.0, -50.0, 400.0), (150.0, -50.0, 600.0), (110.0, -50.0, 400.0)]
+
+
+def test_the_plan_schema_checks_the_via_points():
+    d = make_plan_dict(n_settings=1)
+    d["model"] = {"motion": {"model_digest": "sha256:x", "moves": [{"to": 0, "via": [[[1, 0, 0], [0, 1, 0]]]}]}}
+    with pytest.raises(ConfigError) as e:
+        Plan.from_dict(d)
+    assert e.value.field.startswith("model.motion.moves[0].via[0]")
+
+
+# ------------------------------------------------------------------ the emulator's protective stop
+def test_the_emulator_raises_a_protective_stop_for_an_unchecked_colliding_move():
+    """A joint move the planner never checked, driving the forearm through a post: the
+    emulated controller, given the cell's model, stops at the contact (safety bits set, the
+    program stopped, the arm short of the goal); without the model it drives through."""
+    from sim import ur_controller as urc
+    from sim.pose_error import PoseErrorModel
+
+    def controller():
+        ctl = urc.Controller(PoseErrorModel.from_sd(0.0, 0.0), np.random.default_rng(0), time_scale=0.0,
+                             unlock_delay=0.0, powered=True, remote=True)
+        ctl.load_script("def rtde_control():\nend")
+        return ctl
+
+    tcp_T_cam = matrix_from_pose6([0, 0, 60, 0, 0, 0])
+    free = build_model(CollisionSpec(), __import__("planner.kinematics").kinematics.Arm(), tcp_T_cam,
+                       (60, 60, 110), np.eye(4), None)
+    start = controller().q.copy()
+    goal = start + np.array([-1.2, 0.0, 0.0, 0.0, 0.0, 0.0])         # a base rotation
+    F = frames(start + 0.5 * (goal - start), free.arm)
+    p = 0.3 * F[2, :3, 3] + 0.7 * F[3, :3, 3]                          # the forearm half-way round
+    post = FixtureBox("post", (40.0, 40.0, 40.0), matrix_from_pose6([p[0], p[1], p[2], 0, 0, 0]))
+    m = build_model(CollisionSpec(fixtures=(post,)), free.arm, tcp_T_cam, (60, 60, 110), np.eye(4), None)
+    hit = contact_check(m)(start, goal)
+    assert hit is not None and 0 < hit[0] < 0.5 and "post" in hit[1]
+
+    def move(ctl):
+        values = {f"input_double_register_{i}": float(x) for i, x in enumerate(goal)}
+        values.update({"input_double_register_6": 1.0, "input_double_register_7": 2.0,
+                       "input_int_register_1": 0, "input_int_register_0": urc.CMD_MOVEJ})
+        ctl.set_inputs(values)
+        ctl.tick()
+
+    checked = controller()
+    checked.contact_check = contact_check(m)
+    move(checked)
+    assert checked.protective_stopped
+    assert checked.runtime_state == urc.RUNTIME_STOPPED
+    assert np.max(np.abs(checked.q - goal)) > 0.5                    # stopped short of the goal
+    unchecked = controller()
+    move(unchecked)
+    assert not unchecked.protective_stopped
+    np.testing.assert_allclose(unchecked.q, goal, atol=1e-12)
