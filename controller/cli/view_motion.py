@@ -58,7 +58,8 @@ def draw_motion(plan, recipe, cell_cfg, n_path: int = 40):
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
-    ax.legend(loc="upper left", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=8)
     ax.set_title(_title(motion), fontsize=9)
     return fig
 

@@ -111,6 +111,10 @@ class CollisionModel:
         self._convex = [(ln.name, np.asarray(ln.mesh.vertices), ln.frame) for ln in self.links
                         if ln.name != "shoulder"] + [("camera", np.asarray(box.vertices), 6)]
         self._F = frames(np.zeros(6), self.arm)
+        # bounding spheres of what each joint carries (planner/collision/path.py's step):
+        # the links' envelope spheres and the camera body's corners, by DH frame
+        self._spheres = [(ln.frame, np.asarray(ln.centres, float), np.asarray(ln.radius, float)) for ln in self.links]
+        self._spheres.append((6, np.asarray(box.vertices, float), np.zeros(len(box.vertices))))
 
     @property
     def clearance_mm(self) -> float:
@@ -124,6 +128,23 @@ class CollisionModel:
                 m.set_transform(ln.name, F[ln.frame])
         for m in (self._arm, self._self):
             m.set_transform("camera", F[6])
+
+    def reach_now(self, q) -> np.ndarray:
+        """rho_j(q) (6,): the largest distance from joint j's axis (bounded by the distance from a
+        point on it, O_{j-1}) of any point joint j carries, at q: a tighter bound than
+        ``self.rho`` (planner/collision/links.py reach_bounds) for the step from q."""
+        F = frames(q, self.arm)
+        pts, rad, frm = [], [], []
+        for k, C, r in self._spheres:
+            pts.append(C @ F[k, :3, :3].T + F[k, :3, 3])
+            rad.append(r)
+            frm.append(np.full(len(C), k))
+        P, R, K = np.concatenate(pts), np.concatenate(rad), np.concatenate(frm)
+        out = np.empty(6)
+        for j in range(6):
+            m = K >= j + 1
+            out[j] = float(np.max(np.linalg.norm(P[m] - F[j, :3, 3], axis=1) + R[m]))
+        return out
 
     def clearance(self, q) -> Clearance:
         """The smallest distance (mm) of the arm at q (6,) to the environment and its pair

@@ -147,9 +147,13 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
     total = sum(n for _, n in direct)
     for T0, _ in starts[:1]:
         for strategy, vias in via_candidates(model, np.asarray(T0, float), np.asarray(Tb, float), seed + to):
-            res = [_chain(model, T, q, vias + [Tb]) for T, q in starts]
-            total += sum(n for _, n in res)
-            if all(r.ok for r, _ in res):
+            res = []
+            for T, q in starts:                  # every start, up to the first that fails
+                res.append(_chain(model, T, q, vias + [Tb]))
+                total += res[-1][1]
+                if not res[-1][0].ok:
+                    break
+            if len(res) == len(starts) and all(r.ok for r, _ in res):
                 worst = min((r for r, _ in res), key=lambda r: r.min_clearance_mm)
                 return MoveCheck(to, labels, vias, worst.min_clearance_mm, worst.pair, total, strategy)
     src = labels[[r.ok for r, _ in direct].index(False)]

@@ -11,8 +11,10 @@
 The step (conservative advancement; Schwarzer, Saha and Latombe, "Adaptive dynamic collision
 checking for single and multiple articulated robots in complex environments", IEEE T-RO
 21(3), 2005): a joint step dq moves any point of the arm by at most sum_j rho_j |dq_j|
-(rho_j bounds the distance of the points joint j carries from its axis:
-planner/collision/links.py reach_bounds; with a common bound, sum(r_i) * max|dq|). So from a
+(rho_j bounds the distance of the points joint j carries from its axis: at the sample's
+configuration, CollisionModel.reach_now, plus the step's own bound, since a step moving
+points by at most m changes their distance to an axis by at most m; the configuration-free
+bound is planner/collision/links.py reach_bounds; with a common bound, sum(r_i) * max|dq|). So from a
 configuration with clearance d the next sample can be as far as the step that moves no
 point by more than d - c (c the required clearance): every configuration between the two
 keeps the clearance. Where d - c is below ``MIN_ADVANCE_MM`` the step moves points by that
@@ -35,8 +37,8 @@ from common.transforms import matrix_from_rotvec, rotvec_from_matrix
 from planner.kinematics import inverse, within_limits
 
 MIN_ADVANCE_MM = 1.0
-MAX_MOVEL_STEP_MM = 20.0
-MAX_MOVEL_STEP_RAD = 0.05
+MAX_MOVEL_STEP_MM = 50.0
+MAX_MOVEL_STEP_RAD = 0.12
 MAX_BRANCH_JUMP_RAD = 0.5
 MAX_SAMPLES = 20000
 
@@ -75,10 +77,13 @@ def check_movej(model: CollisionModel, qa, qb, need_mm: float | None = None) -> 
     """The joint move qa -> qb (rad), certified to keep ``need_mm`` (None: the model's
     clearance; module docstring)."""
     qa, qb = np.asarray(qa, float), np.asarray(qb, float)
-    rate = float(np.dot(model.rho, np.abs(qb - qa)))
     s, n, best = 0.0, 0, (np.inf, ("", ""))
+    need = model.clearance_mm if need_mm is None else need_mm
     while True:
         q = qa + s * (qb - qa)
+        c0 = model.clearance(q)
+        # points move at most (rho_j(q) + the step's own motion) |dq_j| per joint over the step
+        rate = float(np.dot(model.reach_now(q) + max(c0.distance_mm - need, MIN_ADVANCE_MM), np.abs(qb - qa)))
         c, step = _advance(model, q, rate, need_mm)
         n += 1
         if c.distance_mm < best[0]:
@@ -111,10 +116,13 @@ def _newton_ik(model: Any, T: np.ndarray, q0: np.ndarray, iters: int = 6) -> np.
         E = T[:3, :3] @ F[6, :3, :3].T       # the rotation still to go; its skew part is the
         w = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])   # angle's sine
         err = np.concatenate([T[:3, 3] - p, w])
-        if np.max(np.abs(err[:3])) < 1e-6 and np.max(np.abs(err[3:])) < 1e-9 and np.trace(E) > 0:
+        if np.max(np.abs(err[:3])) < 1e-5 and np.max(np.abs(err[3:])) < 1e-8 and np.trace(E) > 0:
             return q
-        z, o = F[:6, :3, 2], F[:6, :3, 3]
-        J = np.vstack([np.cross(z, p - o).T, z.T])
+        z, r = F[:6, :3, 2], p - F[:6, :3, 3]
+        J = np.empty((6, 6))
+        J[0], J[1], J[2] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1], z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2], \
+            z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+        J[3:] = z.T
         try:
             q = q + np.linalg.solve(J, err)
         except np.linalg.LinAlgError:
@@ -122,12 +130,12 @@ def _newton_ik(model: Any, T: np.ndarray, q0: np.ndarray, iters: int = 6) -> np.
     return None
 
 
-def follow_ik(model: Any, T, q_prev) -> np.ndarray | None:
+def follow_ik(model: Any, T, q_prev, guess=None) -> np.ndarray | None:
     """The IK solution of flange pose T nearest q_prev (the 2 pi copy nearest it), within the
     limits of ``model.arm`` (a CollisionModel, or anything with an ``arm``):
     Newton from q_prev when it converges to a solution near it, else the closed form's nearest."""
     T = np.asarray(T, float)
-    q = _newton_ik(model, T, np.asarray(q_prev, float))
+    q = _newton_ik(model, T, np.asarray(q_prev if guess is None else guess, float))
     if q is not None and np.max(np.abs(q - q_prev)) < MAX_BRANCH_JUMP_RAD and within_limits(q, model.arm):
         return q
     sols = inverse(T, model.arm)
@@ -153,7 +161,7 @@ def check_movel(model: CollisionModel, Ta, Tb, qa) -> PathCheck:
     model's clearance; fails at a singularity, a branch change or the joint limits."""
     Ta, Tb, q = np.asarray(Ta, float), np.asarray(Tb, float), np.asarray(qa, float)
     smax = _line_step_limit(Ta, Tb)
-    s, n, best, rate = 0.0, 0, (np.inf, ("", "")), 0.0
+    s, n, best, rate, vel = 0.0, 0, (np.inf, ("", "")), 0.0, None
     c, step = _advance(model, q, 0.0)
     while n < MAX_SAMPLES:
         n += 1
@@ -164,14 +172,15 @@ def check_movel(model: CollisionModel, Ta, Tb, qa) -> PathCheck:
         if s >= 1.0:
             return PathCheck(True, best[0], best[1], q, n)
         margin = max(c.distance_mm - model.clearance_mm, MIN_ADVANCE_MM)
+        rho = model.reach_now(q)
         ds = min(smax, 1.0 - s, 0.9 * margin / rate if rate > 0 else smax)
         while True:
-            q2 = follow_ik(model, line_pose(Ta, Tb, s + ds), q)
+            q2 = follow_ik(model, line_pose(Ta, Tb, s + ds), q, None if vel is None else q + vel * ds)
             if q2 is None:
                 return PathCheck(False, best[0], best[1], q, n, "no inverse kinematics within the joint "
                                  "limits on the line (out of reach or at a joint limit)", s + ds)
             dq = np.abs(q2 - q)
-            moved = float(np.dot(model.rho, dq))
+            moved = float(np.dot(rho + margin, dq))
             if moved <= margin and (np.max(dq) <= MAX_BRANCH_JUMP_RAD or ds < 1e-6):
                 break
             if ds < 1e-6:
@@ -184,6 +193,7 @@ def check_movel(model: CollisionModel, Ta, Tb, qa) -> PathCheck:
             return PathCheck(False, best[0], best[1], q, n, f"joint {j + 1} jumps {dq[j]:.2f} rad on the line: "
                              "a singularity or a branch change (the controller stops)", s)
         rate = moved / ds
+        vel = (q2 - q) / ds                   # the next IK's first guess: the joints' rate on the line
         s, q = s + ds, q2
         c, step = _advance(model, q, 0.0)
     return PathCheck(False, best[0], best[1], q, n, f"more than {MAX_SAMPLES} samples (hugging the clearance)", s)

@@ -175,3 +175,23 @@ def test_the_emulator_raises_a_protective_stop_for_an_unchecked_colliding_move()
     move(unchecked)
     assert not unchecked.protective_stopped
     np.testing.assert_allclose(unchecked.q, goal, atol=1e-12)
+
+
+def test_viper_view_draws_the_arm_at_each_setting_and_each_moves_clearance(sim_model, checked_doc, tmp_path):
+    from controller.cli.main import main
+    from controller.cli.view_motion import draw_motion
+
+    cfg, recipe, _ = sim_model
+    fig = draw_motion(Plan.from_dict(checked_doc), recipe, cfg, n_path=5)
+    title = fig.axes[0].get_title()
+    for mv in checked_doc["model"]["motion"]["moves"]:
+        assert f"{mv['to']}: {mv['min_clearance_mm']:.0f} mm" in title
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["home"] + [f"setting {s['index']}" for s in checked_doc["settings"]]
+    unchecked = draw_motion(Plan.load(str(PLAN)), recipe, cfg, n_path=5)
+    assert "not checked" in unchecked.axes[0].get_title()
+    p = tmp_path / "plan.yaml"
+    p.write_text(yaml.safe_dump(checked_doc))
+    out = tmp_path / "arm.png"
+    assert main(["view", str(RECIPE), "--plan", str(p), "--cell", str(SIM), "-o", str(out)]) == 0
+    assert out.stat().st_size > 10_000
