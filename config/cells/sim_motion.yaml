@@ -1,6 +1,8 @@
 # The default in-process simulated cell (config/cells/sim.yaml) with a collision model:
 # every setting and move of a plan is checked against it (docs/motion.md, issue 20) and
-# `viper run` takes only plans checked against it (config/plans/stepped_block_motion.yaml).
+# `viper run` takes only plans checked against it (plan with `viper plan ... --cell` this
+# file, or let `viper run ... --cell` this file plan now; config/plans/stepped_block.yaml,
+# made on sim.yaml, is refused here).
 # The pocket block does not plan here: its fixture corner is 190 mm from the base axis,
 # inside the shoulder's swing (the shoulder envelope reaches 208 mm).
 # Format: docs/drivers.md. Units: mm, rad, seconds (suffix _s), microseconds (_us).
