@@ -208,6 +208,10 @@ class CameraSimModel(ConfigModel):
     # the simulated lens's true imperfections, applied by the renderer (sim/lens_distortion.py)
     distortion: Maybe[Vector(5)] = None                 # type: ignore[valid-type]  # k1 k2 p1 p2 k3
     principal_offset_px: Maybe[Vector(2)] = None        # type: ignore[valid-type]  # true - centre
+    # the simulated cell's true hand-eye and fixture (pose6, as tcp_T_cam and base_T_part), where the renderer
+    # puts the camera and the fixture whatever the config's (calibrated or nominal) values say; absent: those
+    true_tcp_T_cam: Maybe[Vector(6)] = None             # type: ignore[valid-type]
+    true_base_T_part: Maybe[Vector(6)] = None           # type: ignore[valid-type]
 
 
 def _when(v: Any) -> Any:
@@ -284,6 +288,27 @@ class CameraCalibrationModel(ConfigModel):
     focus_distance_mm: FocusDistance
     provenance: ProvenanceModel
     sd: CalibrationSdModel = CalibrationSdModel()
+
+
+class HandEyeProvenanceModel(ConfigModel):
+    """Where a hand-eye calibration comes from (``viper calibrate hand-eye`` writes every key)."""
+    date: When
+    method: Text
+    views: list[Any] = Field(min_length=1)
+    residual_rms_mm: Number = Field(ge=0)
+    target: Any = None
+    fixture_T_target: Maybe[Vector(6)] = None            # type: ignore[valid-type]
+    consistency_mm: dict[str, Any] = {}
+    focus_distance_mm: Maybe[Number] = None
+    dropped: list[Any] = []
+
+
+class HandEyeCalibrationModel(ConfigModel):
+    """``hand_eye_calibration``: the sd of the calibrated tcp_T_cam and base_T_part (pose6 components,
+    mm and rad, in each transform's own frame) and the provenance; the values are tcp_T_cam and base_T_part."""
+    tcp_T_cam_sd: Vector(6)                               # type: ignore[valid-type]
+    base_T_part_sd: Vector(6)                             # type: ignore[valid-type]
+    provenance: HandEyeProvenanceModel
 
 
 class CameraModel(ConfigModel):
@@ -423,3 +448,4 @@ class CellModel(ConfigModel):
     home_pose: Vector(6)                        # type: ignore[valid-type]
     tcp_T_cam: Vector(6)                        # type: ignore[valid-type]
     base_T_part: Vector(6)                      # type: ignore[valid-type]
+    hand_eye_calibration: HandEyeCalibrationModel | None = None   # viper calibrate hand-eye --write-cell

@@ -126,3 +126,51 @@ def camera_matrix(focal_length_mm: float, pixel_pitch_mm: tuple[float, float], s
     return np.array([[focal_length_mm / pixel_pitch_mm[0], 0.0, (w - 1) / 2 + principal_offset_px[0]],
                      [0.0, focal_length_mm / pixel_pitch_mm[1], (h - 1) / 2 + principal_offset_px[1]],
                      [0.0, 0.0, 1.0]])
+
+
+def wire_calibration(cell, cell_cfg, *, target: Target, fixture_T_target: np.ndarray, seed: int | None = None) -> dict:
+    """``viper calibrate hand-eye`` / ``robot`` on a cell whose camera is ``sim`` (entry point
+    ``viper.sim_cell``): the camera is replaced by one rendering ``target``, placed on the fixture at
+    ``fixture_T_target``, from the arm's true pose, with the cell's true hand-eye and fixture
+    (sim.sim_cell.true_frames) and the true lens (camera.sim principal_offset_px, distortion); image
+    noise camera.sim.noise_dn drawn from camera.sim.seed (or ``seed``).
+    Returns the truth: tcp_T_cam, base_T_part, base_T_target (4 x 4, mm), distortion; each frame's
+    meta has the true cam_T_target and K."""
+    from common.transforms import invert, matrix_from_pose6
+    from sim.sim_camera import SimCamera
+    from sim.sim_cell import _true_pose_source, true_frames
+
+    cam, sim = cell_cfg.camera, cell_cfg.camera.sim
+    size = (cam.intrinsics.width_px, cam.intrinsics.height_px)
+    f, pitch = float(cam.intrinsics.focal_length_mm), tuple(cam.intrinsics.pixel_pitch_mm)
+    offset = tuple(sim.get("principal_offset_px") or (0.0, 0.0))
+    dist = np.asarray(sim.get("distortion") or np.zeros(5), float)
+    X, Y = true_frames(sim, matrix_from_pose6(cell_cfg.tcp_T_cam), matrix_from_pose6(cell_cfg.base_T_part))
+    base_T_target = Y @ np.asarray(fixture_T_target, float)
+    board = target.image(20.0).astype(np.float32)
+    rng = np.random.default_rng([int(sim.get("seed") or 0) if seed is None else int(seed), 11])
+    true_pose = _true_pose_source(cell, cell_cfg)
+    noise = float(sim.get("noise_dn") or 1.0)
+    table = cell_cfg.lens.calibration
+    rays: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def camera_at_focus() -> tuple[np.ndarray, np.ndarray]:
+        """K (thin lens: image distance f D / (D - f) at the lens's actual focus D) and its rays."""
+        counts = int(cell.lens.position().focus_counts)
+        if counts not in rays:
+            D = float(table.distance_from_counts(counts))
+            K = camera_matrix(f * D / (D - f) if np.isfinite(D) else f, pitch, size, offset)
+            rays.clear()
+            rays[counts] = (K, undistorted_rays(K, dist, size, 3))
+        return rays[counts]
+
+    def hook(exposure_us: float, gain_db: float, frame_id: int):
+        K, r = camera_at_focus()
+        cam_T_board = invert(true_pose() @ X) @ base_T_target
+        img = render_view(target, cam_T_board, K, dist, size, rng, noise_dn=noise, rays=r, board=board)
+        return img, {"true_cam_T_target": cam_T_board.tolist(), "true_K": K.tolist()}
+
+    old = cell.camera
+    cell.camera = SimCamera(size[0], size[1], render=hook, exposure_us=old.exposure_us, gain_db=old.gain_db,
+                            name=old.name, checks=old.checks)
+    return {"tcp_T_cam": X, "base_T_part": Y, "base_T_target": base_T_target, "distortion": dist}

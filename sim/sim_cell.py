@@ -177,6 +177,7 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
                             interval_s=float(feeder_cfg.get("interval_s", 0.0)))
         feeder.disconnect_hook = lambda: cell.plc.inject("disconnect")
         cell.plc.feeder = feeder
+    tcp_T_cam, base_T_part = true_frames(cell_cfg.camera.sim, tcp_T_cam, base_T_part)
     hook = make_render_hook(supply=supply, camera_model=camera_model, robot=cell.robot, lens=cell.lens,
                             calibration=calibration, plc=cell.plc, tcp_T_cam=tcp_T_cam, base_T_part=base_T_part,
                             rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg),
@@ -186,6 +187,17 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
                             exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,
                             checks=cam.checks)
     return supply
+
+
+def true_frames(sim: dict, tcp_T_cam: np.ndarray, base_T_part: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The simulated cell's true hand-eye and fixture: ``camera.sim.true_tcp_T_cam`` /
+    ``true_base_T_part`` (pose6) when given, else the config's ``tcp_T_cam`` / ``base_T_part`` (exact)."""
+    from common.transforms import matrix_from_pose6
+
+    he, fx = sim.get("true_tcp_T_cam"), sim.get("true_base_T_part")
+    X = np.asarray(tcp_T_cam, float) if he is None else matrix_from_pose6(he)
+    Y = np.asarray(base_T_part, float) if fx is None else matrix_from_pose6(fx)
+    return X, Y
 
 
 def _true_pose_source(cell, cell_cfg):

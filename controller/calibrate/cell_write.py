@@ -116,6 +116,73 @@ def write_cell_calibration(path: str | os.PathLike, record: dict) -> None:
     _atomic_write(file, new_text)
 
 
+def _set_top_level(lines: list[str], key: str, value: list[float], file: str) -> list[str]:
+    """The one top-level ``key: [...]`` line's value replaced (its trailing comment kept)."""
+    pat = re.compile(rf"^{re.escape(key)}\s*:\s*\[[^\]#]*\]\s*(#.*)?$")
+    hits = [i for i, ln in enumerate(lines) if pat.match(ln.rstrip("\r\n"))]
+    if len(hits) != 1:
+        raise CellWriteRefused(f"{file}: no one-line top-level '{key}: [x, y, z, rx, ry, rz]' found: set it by hand "
+                               "from the calibration file")
+    m = pat.match(lines[hits[0]].rstrip("\r\n"))
+    assert m is not None
+    comment = f"   {m.group(1)}" if m.group(1) else ""
+    out = list(lines)
+    out[hits[0]] = f"{key}: [{', '.join(f'{v:.6g}' for v in value)}]{comment}\n"
+    return out
+
+
+def _set_top_block(lines: list[str], key: str, record: dict) -> list[str]:
+    """The top-level block ``key:`` replaced by ``record``, or appended at the end of the file."""
+    body = yaml.safe_dump({key: record}, sort_keys=False, default_flow_style=None, width=110)
+    new = [ln + "\n" for ln in body.splitlines()]
+    start = next((i for i, ln in enumerate(lines) if re.match(rf"{re.escape(key)}\s*:", ln)), None)
+    if start is None:
+        return lines + new
+    stop = start + 1
+    while stop < len(lines) and (not lines[stop].strip() or lines[stop][0] in " \t"):
+        stop += 1
+    while stop > start + 1 and not _content(lines[stop - 1]):
+        stop -= 1
+    return lines[:start] + new + lines[stop:]
+
+
+def write_cell_hand_eye(path: str | os.PathLike, tcp_T_cam: list[float], base_T_part: list[float],
+                        record: dict) -> None:
+    """Set the cell file's ``tcp_T_cam`` and ``base_T_part`` (pose6) and its ``hand_eye_calibration``
+    block (sd, provenance), each edited textually and checked as :func:`write_cell_calibration` does."""
+    file = os.fspath(path)
+    try:
+        with open(file, encoding="utf-8") as fh:
+            text = fh.read()
+        old = yaml.safe_load(text)
+    except (OSError, yaml.YAMLError) as exc:
+        raise CellWriteRefused(f"{file}: cannot read the cell file: {getattr(exc, 'strerror', None) or exc}") from None
+    if not isinstance(old, dict) or "tcp_T_cam" not in old or "base_T_part" not in old:
+        raise CellWriteRefused(f"{file}: not a cell config (no tcp_T_cam / base_T_part)")
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines[-1] += "\n"
+    lines = _set_top_level(lines, "tcp_T_cam", tcp_T_cam, file)
+    lines = _set_top_level(lines, "base_T_part", base_T_part, file)
+    lines = _set_top_block(lines, "hand_eye_calibration", record)
+    new_text = "".join(lines)
+    expected: Any = copy.deepcopy(old)
+    for key in ("tcp_T_cam", "base_T_part"):
+        expected[key] = yaml.safe_load(lines[next(i for i, ln in enumerate(lines) if ln.startswith(key))])[key]
+    expected["hand_eye_calibration"] = yaml.safe_load(yaml.safe_dump(record))
+    try:
+        got = yaml.safe_load(new_text)
+    except yaml.YAMLError as exc:
+        raise CellWriteRefused(f"{file}: the edited file would not parse ({exc}); nothing written") from None
+    if got != expected:
+        raise CellWriteRefused(f"{file}: the textual edit would change more than the hand-eye keys; nothing written: "
+                               "set them by hand from the calibration file")
+    _, errors = check_cell_config_dict(got, file)
+    if errors:
+        raise CellWriteRefused(f"the calibrated cell would not be valid: {errors[0]}; nothing written")
+    _atomic_write(file, new_text)
+
+
 def _atomic_write(file: str, text: str) -> None:
     d = os.path.dirname(os.path.abspath(file))
     fd, tmp = tempfile.mkstemp(prefix=".viper-cell-", suffix=".yaml", dir=d)
@@ -130,4 +197,4 @@ def _atomic_write(file: str, text: str) -> None:
         raise CellWriteRefused(f"{file}: cannot write: {exc.strerror or exc}") from None
 
 
-__all__ = ["CellWriteRefused", "section_text", "with_calibration", "write_cell_calibration"]
+__all__ = ["CellWriteRefused", "section_text", "with_calibration", "write_cell_calibration", "write_cell_hand_eye"]

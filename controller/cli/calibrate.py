@@ -26,7 +26,7 @@ IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".bmp", ".jpg", ".jpe
 def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="commissioning: calibrate the camera from images of a ChArUco "
                                                 "target", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="calibrate_command", metavar="{intrinsics,target}")
+    sub = p.add_subparsers(dest="calibrate_command", metavar="{intrinsics,hand-eye,target}")
     sub.required = True
     i = sub.add_parser("intrinsics", help="camera matrix and distortion from ChArUco images")
     i.add_argument("images", nargs="+", help="image files, or folders of them (png, pgm, tif, bmp, jpg)")
@@ -44,6 +44,7 @@ def register(subparsers) -> None:
                    help="smallest fraction of the image's 6 x 6 cells the target must touch (default 0.6)")
     i.add_argument("--free-k3", action="store_true", help="also solve k3 (wide-angle lenses)")
     i.set_defaults(func=cmd_intrinsics)
+    _register_hand_eye(sub)
     t = sub.add_parser("target", help="write the printable image of a target file")
     t.add_argument("target", help="target file (config/targets/*.yaml)")
     t.add_argument("-o", "--output", default="target.png")
@@ -169,3 +170,132 @@ def cmd_target(args) -> int:
     print(f"{args.output}: {img.shape[1]} x {img.shape[0]} px at {args.px_per_mm:g} px/mm; print so that the board "
           f"is {w:g} x {h:g} mm (5 mm margin) and measure one square ({target.square_mm:g} mm)", file=sys.stderr)
     return 0
+
+
+def _register_hand_eye(sub) -> None:
+    h = sub.add_parser("hand-eye", help="the camera on the flange (tcp_T_cam) and the fixture in the base "
+                                        "(base_T_part) from views of a ChArUco target on the fixture")
+    h.add_argument("--cell", required=True, help="cell config: its drivers move the arm and take the images")
+    h.add_argument("--target", required=True, help="target file (config/targets/*.yaml)")
+    h.add_argument("--target-on-fixture", default=None, metavar="X,Y,Z,RX,RY,RZ",
+                   help="the target's pose on the fixture (mm, rotation vector rad); default 0,0,0,pi,0,0: its "
+                        "origin corner on the fixture's origin, printed side up")
+    h.add_argument("--views", type=int, default=15, help="poses to visit (default 15)")
+    h.add_argument("--standoff-mm", type=float, default=None,
+                   help="camera to target distance (default: the target spans 3/4 of the image width)")
+    h.add_argument("--tilt-deg", type=float, default=25.0, help="tilt of the views (default 25)")
+    h.add_argument("--roll-deg", type=float, default=30.0, help="roll about the optical axis (default 30)")
+    h.add_argument("--poses", metavar="FILE", help="visit these poses instead (YAML: poses: [[x,y,z,rx,ry,rz], ...] "
+                                                   "base_T_tcp, mm and rotation vector rad)")
+    h.add_argument("--min-views", type=int, default=8, help="usable views needed (default 8)")
+    h.add_argument("--min-spread-deg", type=float, default=5.0,
+                   help="rotation spread needed about a second axis (default 5 deg)")
+    h.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    h.add_argument("-o", "--output", default="hand_eye.yaml", help="calibration file (default hand_eye.yaml)")
+    h.add_argument("--json", action="store_true", help="print the calibration as JSON")
+    h.add_argument("--write-cell", action="store_true", help="also write tcp_T_cam, base_T_part and "
+                                                             "hand_eye_calibration into the --cell file")
+    h.set_defaults(func=cmd_hand_eye)
+
+
+def _pose6_arg(text: str | None, default) -> Any:
+    import numpy as np
+
+    from common.transforms import matrix_from_pose6
+
+    if text is None:
+        return matrix_from_pose6(default)
+    v = [float(x) for x in text.split(",")]
+    if len(v) != 6 or not all(np.isfinite(v)):
+        raise ValueError("--target-on-fixture takes 6 numbers X,Y,Z,RX,RY,RZ")
+    return matrix_from_pose6(v)
+
+
+def _read_poses(path: str | None) -> Any:
+    if path is None:
+        return None
+    import numpy as np
+
+    from common.transforms import matrix_from_pose6
+    from common.yamlio import load_config_file
+
+    doc = load_config_file(path)
+    rows = doc.get("poses") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise ValueError(f"{path}: poses: a list of [x, y, z, rx, ry, rz] is required")
+    out = []
+    for k, r in enumerate(rows):
+        if not (isinstance(r, list) and len(r) == 6 and all(isinstance(x, (int, float)) for x in r)):
+            raise ValueError(f"{path}: poses[{k}]: must be 6 numbers [x, y, z, rx, ry, rz], got {r!r}")
+        out.append(matrix_from_pose6(np.asarray(r, float)))
+    return out
+
+
+def cmd_hand_eye(args) -> int:
+    import yaml
+
+    from common.charuco import load_target
+    from common.errors import ConfigError
+    from controller.calibrate.acquire import AcquisitionRefused
+    from controller.calibrate.hand_eye import HandEyeLimits, HandEyeRefused
+    from controller.calibrate.hand_eye_run import DEFAULT_FIXTURE_T_TARGET, PoseSpec, hand_eye_record, run_hand_eye
+    from drivers.cell_config import load_cell_config
+    from drivers.errors import DeviceError
+
+    try:
+        cell_cfg = load_cell_config(args.cell)
+        target = load_target(args.target)
+        fixture_T_target = _pose6_arg(args.target_on_fixture, DEFAULT_FIXTURE_T_TARGET)
+        poses = _read_poses(args.poses)
+    except (ConfigError, ValueError) as exc:
+        return _fail(str(exc))
+    if not (args.min_views >= 3 and args.views >= 1 and args.min_spread_deg >= 0):
+        return _fail("--min-views must be >= 3, --views >= 1 and --min-spread-deg >= 0")
+    if cell_cfg.camera.calibration is None:
+        print("viper: warning: the cell has no camera.calibration: the target's poses use the nominal pinhole "
+              "(calibrate the intrinsics first: docs/commissioning.md)", file=sys.stderr)
+    limits = HandEyeLimits(min_views=args.min_views, min_spread_deg=args.min_spread_deg)
+    spec = PoseSpec(args.views, args.standoff_mm, args.tilt_deg, args.roll_deg)
+    try:
+        res, acq = run_hand_eye(cell_cfg, target, fixture_T_target=fixture_T_target, spec=spec, poses=poses,
+                                standoff_mm=args.standoff_mm, limits=limits, seed=args.seed)
+    except (HandEyeRefused, AcquisitionRefused, ValueError) as exc:
+        return _fail(f"hand-eye calibration refused: {getattr(exc, 'reason', exc)}; nothing written")
+    except DeviceError as exc:
+        return _fail(f"hand-eye calibration stopped by a device: {exc}; nothing written")
+    rec = hand_eye_record(res, acq, target, fixture_T_target)
+    if args.write_cell:
+        from controller.calibrate.cell_write import CellWriteRefused, write_cell_hand_eye
+
+        try:
+            write_cell_hand_eye(args.cell, rec["tcp_T_cam"], rec["base_T_part"],
+                                {k: rec[k] for k in ("tcp_T_cam_sd", "base_T_part_sd", "provenance")})
+        except CellWriteRefused as exc:
+            return _fail(str(exc))
+        print(f"hand-eye calibration written into {args.cell} (tcp_T_cam, base_T_part, hand_eye_calibration)",
+              file=sys.stderr)
+    try:
+        Path(args.output).write_text(yaml.safe_dump({"hand_eye_calibration": rec}, sort_keys=False))
+    except OSError as exc:
+        return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
+    print(json.dumps(rec, indent=1) if args.json else _hand_eye_text(res, acq, rec))
+    print(f"calibration written to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _hand_eye_text(res, acq, rec) -> str:
+    lines = [f"{len(acq.views)} views ({len(acq.dropped)} dropped), orientation spread "
+             + " / ".join(f"{s:.1f}" for s in res.spread_deg) + " deg, residual RMS "
+             + f"{rec['provenance']['residual_rms_mm']:.3f} mm",
+             "consistency (RMS spread of the target's corners in the base, mm): "
+             + ", ".join(f"{k} {v:.4f}" for k, v in res.consistency_mm.items())
+             + f"; used {res.hand_eye_method} and {res.robot_world_method}"]
+    for key in ("tcp_T_cam", "base_T_part"):
+        val, sd = rec[key], rec[key + "_sd"]
+        lines.append(f"  {key:11s} " + " ".join(f"{v:9.3f}" for v in val[:3]) + " mm  "
+                     + " ".join(f"{v:8.5f}" for v in val[3:]) + " rad")
+        lines.append(f"  {'sd':11s} " + " ".join(f"{v:9.3f}" for v in sd[:3]) + " mm  "
+                     + " ".join(f"{v:8.5f}" for v in sd[3:]) + " rad")
+    for name, why in acq.dropped:
+        lines.append(f"  dropped {name}: {why}")
+    return "\n".join(lines)
