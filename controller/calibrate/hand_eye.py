@@ -202,9 +202,19 @@ def calibrate_hand_eye(base_T_tcp: Sequence[np.ndarray], cam_T_target: Sequence[
         dx.append(local_deviation(X, solve_hand_eye(Bb, Cb, he)))
         dy.append(local_deviation(Y, Yb))
         df.append(local_deviation(Y @ F_inv, Yb @ F_inv))
-    sd_x, sd_y, sd_f = (np.std(np.array(d), axis=0, ddof=1) for d in (dx, dy, df))
+    sd_x, sd_y, sd_f = (robust_sd(np.array(d)) for d in (dx, dy, df))
     return HandEyeResult(X, Y, he, rw, score, sd_x, sd_y, res_mm, res_deg, orientation_spread_deg(B), X_rw,
                          Y @ F_inv, sd_f, {"views": n, "bootstrap": len(dx)})
+
+
+def robust_sd(samples: np.ndarray) -> np.ndarray:
+    """Per column: half the 15.9 to 84.1 percentile range (the sd of a normal sample), not the
+    plain sd: a bootstrap resample that happens to miss the views giving one rotation axis is
+    ill-conditioned, and those few resamples' outliers would inflate a plain sd (sim cell, 20
+    seeds: plain bootstrap sd 1.1 to 2.2 times the Monte Carlo spread)."""
+    lo, hi = np.percentile(samples, [15.865, 84.135], axis=0)
+    out: np.ndarray = (hi - lo) / 2.0
+    return out
 
 
 def compose_offset(T: np.ndarray, offset6: Sequence[float]) -> np.ndarray:
