@@ -61,9 +61,19 @@ def camera_for_pnp(cam_cfg, focus_distance_mm: float) -> tuple[np.ndarray, np.nd
     return K, np.zeros(5)
 
 
-def pnp(obj: np.ndarray, img: np.ndarray, K: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, float]:
-    """cam_T_target (4, 4) and the reprojection RMS (px) of one view's corners."""
-    ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+def pnp(obj: np.ndarray, img: np.ndarray, K: np.ndarray, dist: np.ndarray,
+        guess: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """cam_T_target (4, 4) and the reprojection RMS (px) of one view's corners. ``guess``: the
+    expected cam_T_target, the start of the iteration: a planar target seen nearly square on by a
+    long lens has two PnP minima close in reprojection error (the tilt's sign), and the expected pose
+    picks the right one (without it the robot check's visits jumped between them by 4 mm)."""
+    if guess is None:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    else:
+        r0 = cv2.Rodrigues(np.asarray(guess, float)[:3, :3])[0]
+        t0 = np.asarray(guess, float)[:3, 3].reshape(3, 1).copy()
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, r0, t0, useExtrinsicGuess=True,
+                                      flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         raise ValueError("PnP failed")
     rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec)

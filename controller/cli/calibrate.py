@@ -26,7 +26,7 @@ IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".bmp", ".jpg", ".jpe
 def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="commissioning: calibrate the camera from images of a ChArUco "
                                                 "target", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="calibrate_command", metavar="{intrinsics,hand-eye,target}")
+    sub = p.add_subparsers(dest="calibrate_command", metavar="{intrinsics,hand-eye,robot,target}")
     sub.required = True
     i = sub.add_parser("intrinsics", help="camera matrix and distortion from ChArUco images")
     i.add_argument("images", nargs="+", help="image files, or folders of them (png, pgm, tif, bmp, jpg)")
@@ -45,6 +45,7 @@ def register(subparsers) -> None:
     i.add_argument("--free-k3", action="store_true", help="also solve k3 (wide-angle lenses)")
     i.set_defaults(func=cmd_intrinsics)
     _register_hand_eye(sub)
+    _register_robot(sub)
     t = sub.add_parser("target", help="write the printable image of a target file")
     t.add_argument("target", help="target file (config/targets/*.yaml)")
     t.add_argument("-o", "--output", default="target.png")
@@ -299,3 +300,97 @@ def _hand_eye_text(res, acq, rec) -> str:
     for name, why in acq.dropped:
         lines.append(f"  dropped {name}: {why}")
     return "\n".join(lines)
+
+
+def _register_robot(sub) -> None:
+    r = sub.add_parser("robot", help="the arm's accuracy and repeatability at a plan's settings (ISO 9283 style), "
+                                     "as the recipe's robot_error variances")
+    r.add_argument("--cell", required=True, help="cell config (hand-eye calibrated: its tcp_T_cam and base_T_part)")
+    r.add_argument("--target", required=True, help="target file (config/targets/*.yaml)")
+    src = r.add_mutually_exclusive_group(required=True)
+    src.add_argument("--plan", help="plan file: visit its settings (the target must be in view at each)")
+    src.add_argument("--poses", metavar="FILE", help="visit these poses (YAML poses: [[x,y,z,rx,ry,rz], ...])")
+    r.add_argument("--target-on-fixture", default=None, metavar="X,Y,Z,RX,RY,RZ",
+                   help="the target's pose on the fixture (as for hand-eye; default 0,0,0,pi,0,0)")
+    r.add_argument("--visits", type=int, default=10, help="visits per setting (default 10)")
+    r.add_argument("-o", "--output", default="robot_accuracy.yaml", help="result file (default robot_accuracy.yaml)")
+    r.add_argument("--write-recipe", metavar="RECIPE", help="replace this recipe's one-line robot_error with the "
+                                                            "measured variances")
+    r.set_defaults(func=cmd_robot)
+
+
+def _robot_settings(args, cell_cfg, base_T_target, target) -> list:
+    """The plan's settings, or --poses each focused at its distance to the target's centre."""
+    import numpy as np
+
+    from common.transforms import matrix_from_pose6
+    from controller.calibrate.robot_accuracy import PoseSetting
+
+    if args.plan:
+        from planner.plan_model import Plan
+
+        return list(Plan.load(args.plan).settings)
+    table = cell_cfg.lens.calibration
+    lo, hi = table.focus_distance_range_mm
+    centre = (base_T_target @ np.r_[np.asarray(target.size_mm) / 2.0, 0.0, 1.0])[:3]
+    out = []
+    for k, p in enumerate(_read_poses(args.poses)):
+        d = float(np.linalg.norm((p @ matrix_from_pose6(cell_cfg.tcp_T_cam))[:3, 3] - centre))
+        out.append(PoseSetting(k, p, int(round(float(table.counts_from_distance(min(max(d, lo), hi)))))))
+    return out
+
+
+def cmd_robot(args) -> int:
+    import yaml
+
+    from common.charuco import load_target
+    from common.errors import ConfigError
+    from common.transforms import matrix_from_pose6
+    from controller.calibrate.hand_eye_run import DEFAULT_FIXTURE_T_TARGET
+    from controller.calibrate.robot_accuracy import RobotCheckRefused, measure_robot, robot_record, write_recipe
+    from controller.calibrate.session import calibration_cell
+    from drivers.cell_config import load_cell_config
+    from drivers.errors import DeviceError
+
+    try:
+        cell_cfg = load_cell_config(args.cell)
+        target = load_target(args.target)
+        F = _pose6_arg(args.target_on_fixture, DEFAULT_FIXTURE_T_TARGET)
+        X, Y = matrix_from_pose6(cell_cfg.tcp_T_cam), matrix_from_pose6(cell_cfg.base_T_part) @ F
+        settings = _robot_settings(args, cell_cfg, Y, target)
+    except (ConfigError, ValueError) as exc:
+        return _fail(str(exc))
+    if args.visits < 3:
+        return _fail(f"--visits {args.visits}: need >= 3 visits per setting for a repeatability; nothing written")
+    if args.write_recipe and not Path(args.write_recipe).is_file():
+        return _fail(f"--write-recipe {args.write_recipe}: no such file")
+    if cell_cfg.raw.get("hand_eye_calibration") is None:
+        print("viper: warning: the cell's hand-eye is not calibrated (no hand_eye_calibration): its error is "
+              "counted as the arm's systematic error", file=sys.stderr)
+    try:
+        with calibration_cell(cell_cfg, target, F) as cell:
+            acc = measure_robot(cell, settings, target, X, Y, visits=args.visits)
+    except RobotCheckRefused as exc:
+        return _fail(f"robot check refused: {exc}; nothing written")
+    except DeviceError as exc:
+        return _fail(f"robot check stopped by a device: {exc}; nothing written")
+    rec = robot_record(acc, args)
+    if args.write_recipe:
+        try:
+            write_recipe(args.write_recipe, rec["robot_error"], rec["provenance"]["date"])
+        except ValueError as exc:
+            return _fail(str(exc))
+        print(f"robot_error of {args.write_recipe} replaced by the measured variances (plan again)", file=sys.stderr)
+    try:
+        Path(args.output).write_text(yaml.safe_dump({"robot_accuracy": rec}, sort_keys=False))
+    except OSError as exc:
+        return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
+    for s in acc.settings:
+        print(f"setting {s.index}: {s.visits} visits, AP {s.ap_mm:.4f} mm, RP {s.rp_mm:.4f} mm; systematic "
+              + " ".join(f"{v:+.4f}" for v in s.systematic[:3]) + " mm, random sd "
+              + " ".join(f"{v:.4f}" for v in s.random_sd[:3]) + " mm (camera x y z)")
+    for name, why in acc.dropped:
+        print(f"  dropped {name}: {why}")
+    print("robot_error: " + json.dumps(rec["robot_error"]))
+    print(f"result written to {args.output}", file=sys.stderr)
+    return 0
