@@ -90,3 +90,53 @@ def calibration_length_sd(cam_T_part, A, B, calibration, image_distance_mm: floa
         J = (_back_projected_length(up, T, uv_a, uv_b, A, B) - _back_projected_length(dn, T, uv_a, uv_b, A, B)) / (2 * h)
         var += (J * sd[i]) ** 2
     return math.sqrt(var)
+
+
+def _rigid6(d) -> np.ndarray:
+    """4 x 4 of a pose6 (x, y, z mm, rotation vector rad): Rodrigues' formula."""
+    w = np.asarray(d[3:], float)
+    th = float(np.linalg.norm(w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    R = np.eye(3) + (K if th < 1e-12 else math.sin(th) / th * K + (1 - math.cos(th)) / th ** 2 * K @ K)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, np.asarray(d[:3], float)
+    return T
+
+
+def perturbed_pose(cam_T_part, dx, dy) -> np.ndarray:
+    """cam_T_part with the hand-eye off by ``dx`` and the fixture by ``dy`` (pose6 each, in the
+    transform's own frame: X' = X E(dx), Y' = Y E(dy), as ``viper calibrate hand-eye`` reports
+    their sd): cam_T_part = X^-1 base_T_tcp^-1 Y, so E(dx)^-1 cam_T_part E(dy)."""
+    Ex = _rigid6(dx)
+    Exi = np.eye(4)
+    Exi[:3, :3], Exi[:3, 3] = Ex[:3, :3].T, -Ex[:3, :3].T @ Ex[:3, 3]
+    out: np.ndarray = Exi @ np.asarray(cam_T_part, float) @ _rigid6(dy)
+    return out
+
+
+def frames_length_sd(cam_T_part, A, B, K, tcp_T_cam_sd, base_T_part_sd) -> float:
+    """sd (object mm) of the length of entity AB (part frame) from the sd of the calibrated
+    hand-eye and fixture (pose6 components each, ``hand_eye_calibration`` of the cell): the
+    measurement back-projects the endpoints' pixels with the pose the calibrated frames give, so a
+    frame off by d moves the back-projections along the CAD line; J by central differences of that
+    computation (the pixels fixed where the true pose puts them), components independent:
+    sd_L^2 = sum_i (J_i sd_i)^2. ``K``: the camera matrix at the setting (pinhole; the distortion is
+    undone before back-projection). nan when an endpoint is behind the camera."""
+    T = np.asarray(cam_T_part, float)
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    if min((T[:3, :3] @ X + T[:3, 3])[2] for X in (A, B)) <= 0:
+        return math.nan
+    Kf = np.asarray(K, float)
+    theta = np.array([Kf[0, 0], Kf[1, 1], Kf[0, 2], Kf[1, 2], 0.0, 0.0, 0.0, 0.0, 0.0])
+    uv_a, uv_b = _project(theta, T, A), _project(theta, T, B)
+    sd = np.r_[np.asarray(tcp_T_cam_sd, float), np.asarray(base_T_part_sd, float)]
+    var = 0.0
+    for i in np.flatnonzero(sd > 0):
+        h = 1e-3 * sd[i]
+        L = []
+        for sgn in (1.0, -1.0):
+            d = np.zeros(12)
+            d[i] = sgn * h
+            L.append(_back_projected_length(theta, perturbed_pose(T, d[:6], d[6:]), uv_a, uv_b, A, B))
+        var += ((L[0] - L[1]) / (2 * h) * sd[i]) ** 2
+    return math.sqrt(var)
