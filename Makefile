@@ -5,11 +5,11 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all setup demo test lint bench lock clean chromium
+.PHONY: all setup demo test lint bench lock clean chromium aravis
 
 all: demo
 
-$(STAMP): requirements.lock pyproject.toml
+$(STAMP): requirements.lock pyproject.toml | aravis
 	rm -rf *.egg-info   # a stale one in the work tree would shadow the installed entry points
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-hashes --no-deps -r requirements.lock
@@ -32,6 +32,15 @@ test: $(STAMP) lint chromium
 chromium:
 	@command -v chromium >/dev/null || (apt-get update && DEBIAN_FRONTEND=noninteractive \
 	  apt-get install -y --no-install-recommends chromium)
+
+# Debian's Aravis (the GenICam / GigE Vision stack of the genicam camera backend and its emulator,
+# drivers/genicam_camera.py, sim/gige_camera.py) and what pip needs to build PyGObject and pycairo
+# from their sdists (requirements.lock): installed when missing (needs root), else nothing to do.
+ARAVIS_DEBS := gir1.2-aravis-0.8 libgirepository1.0-dev libcairo2-dev pkg-config gcc
+aravis:
+	@dpkg-query -W -f='$${Status}\n' $(ARAVIS_DEBS) 2>/dev/null | grep -c '^install ok installed' \
+	  | grep -qx $(words $(ARAVIS_DEBS)) || (apt-get update && DEBIAN_FRONTEND=noninteractive \
+	  apt-get install -y --no-install-recommends $(ARAVIS_DEBS))
 
 # ruff, then mypy on the packages ([tool.mypy] in pyproject.toml: strict on common/ and most
 # of planner/, every module checked; its type-check debt list may only shrink, empty today)

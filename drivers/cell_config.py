@@ -61,7 +61,8 @@ def _camera(m: CameraModel, raw: dict, base_dir: str) -> CameraConfig:
         exposure_unit_us=m.exposure_unit_us, capture_timeout_s=m.capture_timeout_s, black_level=m.black_level,
         saturation_level=m.saturation_level, max_black_fraction=m.max_black_fraction,
         max_saturated_fraction=m.max_saturated_fraction, loop=m.loop, grayscale=m.grayscale,
-        sim=copy.deepcopy(raw.get("sim", {})), calibration=_calibration(m.calibration, raw.get("calibration")))
+        sim=copy.deepcopy(raw.get("sim", {})), calibration=_calibration(m.calibration, raw.get("calibration")),
+        genicam=m.genicam.model_dump() if m.genicam is not None else {})
 
 
 def _calibration(m: CameraCalibrationModel | None, raw: Any) -> CameraCalibration | None:

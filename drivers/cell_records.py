@@ -15,7 +15,7 @@ from common.lens_table import LensTable
 # The choices, as types for the schema (drivers/cell_schema.py) and as tuples for everyone else.
 RobotBackend = Literal["ur_rtde", "sim"]
 LensBackend = Literal["ef232", "sim"]
-CameraBackend = Literal["opencv", "replay", "sim"]
+CameraBackend = Literal["opencv", "replay", "sim", "genicam"]
 PlcBackend = Literal["modbus", "sim"]
 PlcTable = Literal["coil", "discrete_input", "holding_register", "input_register"]
 RepeatedPartIdPolicy = Literal["reinspect", "report_stored"]
@@ -124,6 +124,7 @@ class CameraConfig:
     grayscale: bool = True
     sim: dict = field(default_factory=dict)
     calibration: CameraCalibration | None = None   # None: the nominal pinhole of ``intrinsics``
+    genicam: dict = field(default_factory=dict)    # backend genicam: camera.genicam, validated
 
 
 @dataclass(frozen=True)

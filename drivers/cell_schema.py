@@ -208,6 +208,7 @@ class CameraSimModel(ConfigModel):
     # the simulated lens's true imperfections, applied by the renderer (sim/lens_distortion.py)
     distortion: Maybe[Vector(5)] = None                 # type: ignore[valid-type]  # k1 k2 p1 p2 k3
     principal_offset_px: Maybe[Vector(2)] = None        # type: ignore[valid-type]  # true - centre
+    interface: Maybe[Text] = None       # genicam: the network interface the GigE emulator serves on (lo)
 
 
 def _when(v: Any) -> Any:
@@ -286,6 +287,17 @@ class CameraCalibrationModel(ConfigModel):
     sd: CalibrationSdModel = CalibrationSdModel()
 
 
+class GenicamModel(ConfigModel):
+    """``camera.genicam``: the GenICam camera (backend genicam, drivers/genicam_camera.py)."""
+    device: Text                       # serial number, user id (DeviceUserID), device id, IP or MAC
+    pixel_format: Literal["Mono8", "Mono12", "Mono16"] = "Mono8"
+    offset_x: Integer = Field(default=0, ge=0)
+    offset_y: Integer = Field(default=0, ge=0)
+    packet_size: Maybe[Integer] = Field(default=None, ge=576, le=16000)   # GigE bytes per packet; None: negotiated
+    packet_resend: Bool = True
+    stream_buffers: Integer = Field(default=4, ge=2, le=64)
+
+
 class CameraModel(ConfigModel):
     backend: CameraBackend
     source: Annotated[Any, AfterValidator(_source)] = None
@@ -302,9 +314,12 @@ class CameraModel(ConfigModel):
     max_saturated_fraction: Number = Field(default=0.98, ge=0, le=1)
     loop: Bool = False
     grayscale: Bool = True
+    genicam: Maybe[GenicamModel] = None
 
     @model_validator(mode="after")
     def _source_fits_backend(self) -> CameraModel:
+        if self.backend == "genicam" and self.genicam is None:
+            raise problem("genicam", "missing (genicam.device: the camera's serial number, user id or address)")
         if self.backend in ("opencv", "replay") and self.source is None:
             raise problem("source", "missing (device index, device path, video file, image "
                                     "pattern, or for replay a folder)")

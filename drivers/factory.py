@@ -6,7 +6,7 @@ registry:
 
     robot:  ur_rtde (drivers.ur_rtde_robot.URRtdeRobot)
     lens:   ef232 (drivers.ef232_lens.EF232Lens)
-    camera: opencv | replay (drivers.opencv_camera)
+    camera: opencv | replay (drivers.opencv_camera), genicam (drivers.genicam_camera.GenicamCamera)
     plc:    modbus (drivers.modbus_plc.ModbusPlc)
 
 The real backends above register here. Other packages register theirs through the
@@ -140,6 +140,21 @@ def _replay_camera(cfg: CellConfig, render: Callable | None = None):
                         name="camera")
 
 
+def _genicam_camera(cfg: CellConfig, render: Callable | None = None):
+    from .genicam_camera import GenicamCamera, GenicamSettings
+    from .opencv_camera import FrameChecks
+
+    c = cfg.camera
+    g = c.genicam                              # cell_config requires camera.genicam for genicam
+    settings = GenicamSettings(width=c.intrinsics.width_px, height=c.intrinsics.height_px,
+                               offset_x=g["offset_x"], offset_y=g["offset_y"], pixel_format=g["pixel_format"],
+                               packet_size=g["packet_size"], packet_resend=g["packet_resend"],
+                               stream_buffers=g["stream_buffers"])
+    return GenicamCamera(g["device"], settings, exposure_us=c.exposure_us, gain_db=c.gain_db,
+                         capture_timeout_s=c.capture_timeout_s, checks=FrameChecks.from_camera_config(c),
+                         name="camera")
+
+
 def _modbus_plc(cfg: CellConfig):
     from .modbus_plc import ModbusPlc
 
@@ -153,6 +168,7 @@ register_backend("robot", "ur_rtde", _ur_rtde_robot)
 register_backend("lens", "ef232", _ef232_lens)
 register_backend("camera", "opencv", _opencv_camera)
 register_backend("camera", "replay", _replay_camera)
+register_backend("camera", "genicam", _genicam_camera)
 register_backend("plc", "modbus", _modbus_plc)
 
 

@@ -12,7 +12,10 @@ driver, the emulator it talks to:
   port;
 - PLC ``modbus``: ``ModbusPlcServer`` on ``plc.host:plc.port`` with the part feeder
   of ``plc.sim.feeder``;
-- camera: there is no camera wire protocol to emulate; ``sim`` runs in-process.
+- camera ``genicam``: ``GigECameraEmulator`` (sim/gige_camera.py), a GigE Vision camera with
+  the serial number ``camera.genicam.device`` on ``camera.sim.interface`` (default loopback),
+  its sensor the cell's ``camera.intrinsics`` size (plus offsets), serving the test pattern;
+  ``sim`` runs in-process (no wire protocol).
 
 ``EmulatedCell.failures()`` says which emulator has died since (the UR child
 exited, the EF-232 or PLC serving thread ended), each with the tail of its log;
@@ -41,6 +44,7 @@ from drivers.errors import ConfigError, DeviceError
 
 if TYPE_CHECKING:
     from .ef232_emulator import EF232Emulator
+    from .gige_camera import GigECameraEmulator
     from .modbus_plc_server import ModbusPlcServer
 
 UR_READY_TIMEOUT_S = 20.0
@@ -159,6 +163,7 @@ class EmulatedCell:
         self.ur_log: ChildLog | None = None
         self.lens_emulator: EF232Emulator | None = None
         self.plc_server: ModbusPlcServer | None = None
+        self.camera_emulator: GigECameraEmulator | None = None
         self.rows: list[Row] = []
 
     def __enter__(self) -> "EmulatedCell":
@@ -253,6 +258,19 @@ class EmulatedCell:
         c = self.cell.camera
         if c.backend == "sim":
             return Row("camera", "sim", "in-process", "-", "test pattern until a renderer is plugged in")
+        if c.backend == "genicam":
+            from .gige_camera import GigECameraEmulator
+
+            g, i = c.genicam, c.intrinsics
+            emu = GigECameraEmulator(g["device"], interface=str(c.sim.get("interface", "lo")),
+                                     sensor_width=i.width_px + g["offset_x"], sensor_height=i.height_px + g["offset_y"])
+            try:
+                emu.start()
+            except Exception as exc:      # GLib.Error (socket in use, no such interface)
+                raise OSError(f"GigE Vision camera emulator cannot start: {exc}") from None
+            self.camera_emulator = emu
+            return Row("camera", c.backend, emu.address, "UP",
+                       f"GigE Vision camera {g['device']} ({i.width_px} x {i.height_px} px test pattern)")
         return Row("camera", c.backend, str(c.source), "-", "no emulator: the source is used directly")
 
     # ------------------------------------------------------------------ plc
@@ -288,6 +306,9 @@ class EmulatedCell:
         lens = self.lens_emulator
         if lens is not None and not lens.alive:
             out.append(Failure("lens", lens.failure or "EF-232 emulator serving thread ended", []))
+        cam = self.camera_emulator
+        if cam is not None and not cam.running:
+            out.append(Failure("camera", "GigE Vision camera emulator stopped", cam.render_errors[-3:]))
         plc = self.plc_server
         if plc is not None and not _serving(plc):
             out.append(Failure("plc", "Modbus PLC emulator serving thread ended", []))
@@ -308,6 +329,9 @@ class EmulatedCell:
 
     # ------------------------------------------------------------------ stop
     def stop(self) -> None:
+        if self.camera_emulator is not None:
+            self.camera_emulator.stop()
+            self.camera_emulator = None
         if self.plc_server is not None:
             self.plc_server.stop()
             self.plc_server = None
@@ -348,6 +372,8 @@ def _address(cell: CellConfig, device: str) -> str:
     if device == "lens":
         return cell.lens.port or "in-process"
     if device == "camera":
+        if cell.camera.backend == "genicam":
+            return cell.camera.genicam["device"]
         return str(cell.camera.source) if cell.camera.source is not None else "in-process"
     return f"{cell.plc.host}:{cell.plc.port}" if cell.plc.backend == "modbus" else "in-process"
 

@@ -328,7 +328,7 @@ def test_every_problem_of_one_section_in_one_pass_with_suggestions(raw):
     assert got == [
         ("joint_limits_rad.lower[0]", "joint 1: need -2 pi <= lower < upper <= 2 pi, got [1, 0]"),
         ("joint_limits_rad.lower[2]", "joint 3: need -2 pi <= lower < upper <= 2 pi, got [1, 0]"),
-        ("camera.backend", "must be one of opencv, replay, sim, got 'opencvv' (did you mean 'opencv'?)"),
+        ("camera.backend", "must be one of opencv, replay, sim, genicam, got 'opencvv' (did you mean 'opencv'?)"),
         ("camera.gain_db", "must be >= 0, got -1"),
         ("camera.black_level", "must be an integer, got 2.5"),
         ("camera.loop", "must be true or false, got 'yes'"),

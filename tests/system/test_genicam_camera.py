@@ -1,0 +1,224 @@
+"""The genicam camera backend (Aravis) against the GigE Vision camera emulator on loopback.
+
+The client is the real one: Aravis's GigE Vision discovery, GVCP control and GVSP stream,
+with the camera's GenApi XML; the emulator is Aravis's fake GigE Vision camera
+(sim/gige_camera.py) whose frames are a known test pattern, so every pixel value a test
+sees is computed here independently (the checker's 60/180 DN scaled by exposure and gain).
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gi")
+
+from controller.sequencer.cycle import CycleConfig, run_parts   # noqa: E402
+from controller.sequencer.engine import RunEngine                # noqa: E402
+from controller.sequencer.packml import Command, State           # noqa: E402
+from controller.plan_model import Plan                            # noqa: E402
+from controller.sequencer.result_codes import ResultCode as RC   # noqa: E402
+from controller.store import ResultsStore                         # noqa: E402
+from drivers.errors import (DeviceConnectionError, DeviceFault, DeviceTimeout,  # noqa: E402
+                            SetpointOutOfRange)
+from drivers.genicam_camera import GenicamCamera, GenicamSettings   # noqa: E402
+from sim.gige_camera import WRONG_SIZE_LINES, GigECameraEmulator    # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "unit"))
+from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict   # noqa: E402
+
+_serials = itertools.count(1)
+W, H = 320, 240
+
+
+def checker(w, h, exposure_us=10000.0, gain_db=0.0, full=255):
+    """The emulator's test pattern, computed here: 32 px squares of 60/180 DN at 10 ms, 0 dB."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    board = np.where(((yy // 32 + xx // 32) % 2).astype(bool), 180.0, 60.0)
+    k = exposure_us / 10000.0 * 10.0 ** (gain_db / 20.0)
+    return np.rint(np.clip(board * k / 255.0, 0, 1) * full)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def aravis_interfaces():
+    """Aravis's interfaces are process-wide: the GigE one keeps a discovery socket from the
+    first discovery until arv_shutdown. Opened before the tests' leak checks, freed after."""
+    import gi
+    gi.require_version("Aravis", "0.8")
+    from gi.repository import Aravis
+    Aravis.update_device_list()
+    yield
+    Aravis.shutdown()
+
+
+@pytest.fixture
+def emu():
+    e = GigECameraEmulator(f"VTEST-{os.getpid()}-{next(_serials)}", user_id="gauge-cam", slow_s=1.5).start()
+    yield e
+    e.stop()
+
+
+@pytest.fixture
+def camera(emu):
+    made = []
+
+    def make(device=None, **kw):
+        settings = GenicamSettings(kw.pop("width", W), kw.pop("height", H), **kw)
+        cam = GenicamCamera(device or emu.serial, settings, exposure_us=10000.0, gain_db=0.0,
+                            capture_timeout_s=1.0)
+        made.append(cam)
+        cam.connect()
+        return cam
+    yield make
+    for c in made:
+        c.close()
+
+
+@pytest.mark.parametrize("how", ["serial", "user_id", "address"])
+def test_discovery_by_serial_user_id_and_address(emu, camera, how):
+    device = {"serial": emu.serial, "user_id": "gauge-cam", "address": "127.0.0.1"}[how]
+    cam = camera(device)
+    assert cam.connected and cam.info["serial"] == emu.serial and cam.info["vendor"] == "Aravis"
+
+
+def test_a_camera_not_found_names_the_id_and_the_interfaces(emu):
+    cam = GenicamCamera("NO-SUCH-CAMERA", GenicamSettings(W, H))
+    with pytest.raises(DeviceConnectionError) as ei:
+        cam.connect()
+    msg = str(ei.value)
+    assert "'NO-SUCH-CAMERA' not found" in msg and "GigEVision" in msg and emu.serial in msg
+    assert not cam.connected
+
+
+def test_feature_round_trips(camera):
+    cam = camera(offset_x=16, offset_y=8)
+    assert (cam.get_integer("Width"), cam.get_integer("Height")) == (W, H)
+    assert (cam.get_integer("OffsetX"), cam.get_integer("OffsetY")) == (16, 8)
+    assert cam.get_enum("TriggerMode") == "On" and cam.get_enum("TriggerSource") == "Software"
+    assert cam.get_enum("AcquisitionMode") == "Continuous"
+    cam.configure(2500.0, 6.0)
+    assert (cam.get_float("ExposureTime"), cam.get_float("Gain")) == (2500.0, 6.0)
+    assert (cam.exposure_us, cam.gain_db) == (2500.0, 6.0)
+    assert {"Mono8", "Mono12", "Mono16"} <= set(cam.enum_entries("PixelFormat"))
+    f = cam.capture()
+    np.testing.assert_array_equal(f.image, checker(W, H, 2500.0, 6.0))   # the camera applied both
+    assert (f.exposure_us, f.gain_db) == (2500.0, 6.0)
+
+
+@pytest.mark.parametrize("fmt,dtype,full", [("Mono8", np.uint8, 255), ("Mono12", np.uint16, 4095),
+                                            ("Mono16", np.uint16, 65535)])
+def test_pixel_formats(camera, fmt, dtype, full):
+    cam = camera(pixel_format=fmt)
+    assert cam.get_enum("PixelFormat") == fmt
+    f = cam.capture()
+    assert f.image.dtype == dtype and f.image.shape == (H, W)
+    np.testing.assert_array_equal(f.image, checker(W, H, full=full))
+
+
+@pytest.mark.parametrize("call,feature,allowed", [
+    (lambda c: c.configure(5.0, 0.0), "ExposureTime 5", "[20, 1e+06]"),
+    (lambda c: c.configure(1000.0, 30.0), "Gain 30", "[0, 24]"),
+    (lambda c: c.set_enum("PixelFormat", "Mono10"), "PixelFormat 'Mono10'", "Mono8, RGB8, Mono16, Mono12"),
+    (lambda c: c.set_integer("Width", 4000), "Width 4000", "[1, 2448]"),
+])
+def test_a_refused_value_names_the_feature_and_range_and_writes_nothing(camera, call, feature, allowed):
+    cam = camera()
+    cam.configure(3000.0, 2.0)
+    with pytest.raises(SetpointOutOfRange) as ei:
+        call(cam)
+    assert feature in str(ei.value) and allowed in str(ei.value)
+    assert (cam.get_float("ExposureTime"), cam.get_float("Gain")) == (3000.0, 2.0)   # neither written
+    assert cam.get_enum("PixelFormat") == "Mono8" and cam.get_integer("Width") == W
+
+
+def test_software_trigger_acquisition(emu, camera):
+    cam = camera()
+    sent = emu.frames_sent
+    frames = [cam.capture() for _ in range(5)]
+    ids = [f.frame_id for f in frames]
+    assert ids == list(range(ids[0], ids[0] + 5))            # one frame per trigger, in order
+    assert emu.frames_sent - sent == 5                        # and none without a trigger
+    stamps = [f.timestamp for f in frames]
+    assert stamps == sorted(stamps) and abs(stamps[-1] - time.time()) < 5
+    devs = [f.meta["device_timestamp_ns"] for f in frames]
+    assert devs == sorted(devs) and len(set(devs)) == 5
+    assert all(0 < f.meta["trigger_to_frame_s"] < 1.0 for f in frames) and cam.frames_missed == 0
+
+
+@pytest.mark.parametrize("fault,exc,code", [
+    ("no_frame", DeviceTimeout, None),
+    ("incomplete", DeviceFault, "incomplete"),
+    ("wrong_size", DeviceFault, "size"),
+    ("slow", DeviceTimeout, None),
+])
+def test_fault_modes(emu, camera, fault, exc, code):
+    cam = camera()
+    before = cam.capture().frame_id
+    emu.inject(fault)
+    t0 = time.monotonic()
+    with pytest.raises(exc) as ei:
+        cam.capture()
+    assert time.monotonic() - t0 < 1.0 + 0.3                  # within the capture timeout
+    assert getattr(ei.value, "code", None) == code
+    if fault == "wrong_size":
+        assert f"{W} x {H - WRONG_SIZE_LINES} px" in str(ei.value)
+    emu.inject(None)
+    after = cam.capture()
+    assert after.image.shape == (H, W) and after.frame_id == before + 2   # the late/failed frame is not taken
+    np.testing.assert_array_equal(after.image, checker(W, H))
+
+
+def test_disconnect_then_reconnect(emu, camera):
+    cam = camera()
+    cam.capture()
+    emu.inject("disconnect")
+    with pytest.raises(DeviceConnectionError):
+        cam.capture()
+    t0 = time.monotonic()
+    with pytest.raises(DeviceConnectionError, match="lost"):
+        cam.capture()                                          # known lost: fails at once
+    assert time.monotonic() - t0 < 0.1
+    emu.reconnect()
+    cam.connect()
+    f = cam.capture()
+    assert cam.connected and f.image.shape == (H, W)
+
+
+# ---------------------------------------------------------------------- the part cycle
+@pytest.mark.parametrize("fault,code", [
+    ("no_frame", RC.FAULT_CAMERA_TIMEOUT),
+    ("incomplete", RC.FAULT_CAMERA),
+    ("wrong_size", RC.FAULT_CAMERA),
+    ("slow", RC.FAULT_CAMERA_TIMEOUT),
+    ("disconnect", RC.FAULT_CAMERA),
+])
+def test_each_fault_is_the_cycles_camera_fault(emu, camera, rng, tmp_path, fault, code):
+    """Part 2's first capture meets the fault: the part is rejected with the camera's fault
+    code, recorded once, the PLC told; once the camera is back the next part passes."""
+    cell = FakeCell(make_parts(3, lambda k: {"width": 25.0, "height": 12.0}), rng)
+    cell.camera = camera()
+    plan = Plan.from_dict(make_plan_dict())
+    meas = FakeMeasure(cell, rng)
+    meas.hook = lambda name, setting: emu.inject(fault) if meas.calls == 2 and emu.fault is None else None
+    cfg = CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2, max_remeasure=2, capture_timeout_s=1.0)
+    with ResultsStore(tmp_path / "r.db") as store:
+        eng = RunEngine(cell, measure=meas)
+        s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=cfg, engine=eng)
+        assert s.ended_by == "fault" and s.state is State.HELD and code.name in s.reason, s.reason
+        rows = store.parts()
+        assert [r["part_id"] for r in rows] == ["1", "2"]
+        assert rows[0]["verdict"] == "pass"
+        assert rows[1]["verdict"] == "reject" and rows[1]["result_code"] == int(code)
+        assert cell.plc.told[-1] == dict(part_id=2, pass_=0, fail=1, result_code=int(code))
+        meas.hook = None
+        emu.reconnect() if fault == "disconnect" else emu.inject(None)
+        eng.command(Command.STOP)
+        eng.command(Command.RESET)                             # Reset connects the devices again
+        s2 = run_parts(cell, plan, "sha256:recipe-a", store, meas, 1, config=cfg, engine=eng)
+        assert s2.ended_by == "done", s2.reason
+        assert [r["part_id"] for r in store.parts()] == ["1", "2", "3"]    # recorded once
+        assert store.parts()[2]["verdict"] == "pass"
