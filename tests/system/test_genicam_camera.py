@@ -222,3 +222,54 @@ def test_each_fault_is_the_cycles_camera_fault(emu, camera, rng, tmp_path, fault
         assert s2.ended_by == "done", s2.reason
         assert [r["part_id"] for r in store.parts()] == ["1", "2", "3"]    # recorded once
         assert store.parts()[2]["verdict"] == "pass"
+
+
+# ---------------------------------------------------------------------- the renderer's images
+def _sim_cell_at_first_setting():
+    """The in-process sim cell as `viper run` wires it for the stepped block (parts of known
+    truth, the renderer at the arm's true pose), the arm and lens at the plan's first setting."""
+    from controller.recipe import load_recipe
+    from controller.run_setup import wire_sim_cell
+    from drivers.cell_config import load_cell_config
+    from drivers.factory import build_cell
+
+    recipe = load_recipe("config/recipes/stepped_block.yaml")
+    cfg = load_cell_config("config/cells/sim.yaml")
+    setting = Plan.load("config/plans/stepped_block.yaml").settings[0]
+    cell = build_cell(cfg)
+    wire_sim_cell(cell, cfg, recipe, cfg.lens.calibration, 0, 2, None)
+    for dev in cell.devices().values():
+        dev.connect()
+    cell.lens.initialize()
+    cell.robot.move_to(np.asarray(setting.base_T_tcp), 100.0, 100.0)
+    cell.lens.set_focus(setting.focus_counts)
+    cell.lens.set_aperture(step=setting.aperture_step)
+    return cell
+
+
+def test_the_emulator_serves_the_renderers_image_at_the_true_pose():
+    """Two identical sim cells (same seeds): one's renderer feeds the GigE emulator, the other's
+    SimCamera renders in process. The 5 MP frame the driver receives over GigE Vision is the
+    in-process rendering, pixel for pixel."""
+    wired, local = _sim_cell_at_first_setting(), _sim_cell_at_first_setting()
+    try:
+        emu = GigECameraEmulator(f"VRENDER-{os.getpid()}", render=wired.camera.render).start()
+        try:
+            cam = GenicamCamera(emu.serial, GenicamSettings(2448, 2048), exposure_us=local.camera.exposure_us,
+                                gain_db=local.camera.gain_db, capture_timeout_s=20.0)
+            cam.connect()
+            try:
+                over_wire = cam.capture()
+            finally:
+                cam.close()
+        finally:
+            emu.stop()
+        in_process = local.camera.capture()
+        assert over_wire.image.shape == in_process.image.shape == (2048, 2448)
+        assert in_process.image.std() > 20                       # the part is in view, not a flat frame
+        np.testing.assert_array_equal(over_wire.image, in_process.image)
+        assert emu.last_meta["part_id"] == 1001 and emu.last_meta["true_cam_T_part"] == \
+               in_process.meta["true_cam_T_part"]
+    finally:
+        wired.close()
+        local.close()
