@@ -19,6 +19,7 @@ pytest.importorskip("gi")
 
 from controller.sequencer.cycle import CycleConfig, run_parts   # noqa: E402
 from controller.sequencer.engine import RunEngine                # noqa: E402
+from controller.sequencer.messages import StepFault               # noqa: E402
 from controller.sequencer.packml import Command, State           # noqa: E402
 from controller.plan_model import Plan                            # noqa: E402
 from controller.sequencer.result_codes import ResultCode as RC   # noqa: E402
@@ -273,3 +274,20 @@ def test_the_emulator_serves_the_renderers_image_at_the_true_pose():
     finally:
         wired.close()
         local.close()
+
+
+def test_an_exposure_the_camera_refuses_stops_the_run_before_any_part(emu, rng, tmp_path):
+    """The cell's exposure below the camera's minimum: the Reset's connect fails naming the
+    feature and the range; no part is taken, nothing recorded, the PLC told nothing."""
+    cell = FakeCell(make_parts(2, lambda k: {"width": 25.0, "height": 12.0}), rng)
+    cell.camera = GenicamCamera(emu.serial, GenicamSettings(W, H), exposure_us=5.0, capture_timeout_s=1.0)
+    meas = FakeMeasure(cell, rng)
+    with ResultsStore(tmp_path / "r.db") as store:
+        with pytest.raises(StepFault) as ei:              # what `viper run` reports as "cannot start"
+            run_parts(cell, Plan.from_dict(make_plan_dict()), "sha256:recipe-a", store, meas, 2,
+                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2), engine=RunEngine(cell, measure=meas))
+        assert ei.value.code is RC.FAULT_CAMERA
+        assert "camera connect failed: camera: ExposureTime 5 is outside the camera's range [20, 1e+06]" in str(ei.value)
+        assert store.count_parts() == 0 and cell.plc.told == [] and meas.calls == 0
+        assert "move" not in cell.robot.calls                   # nothing moved
+    cell.camera.close()
