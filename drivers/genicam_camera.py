@@ -20,9 +20,9 @@ Python reaches it through GObject introspection (PyGObject, ``gi``).
   (code ``incomplete``, ``size`` ...); a frame of another size or pixel format than set is a
   ``DeviceFault`` (code ``size``). The frame carries the camera's frame id and timestamps
   (device clock and host receive time); a gap in frame ids is counted in ``meta``.
-- A lost control channel (the camera's heartbeat, a cable pull) is seen by Aravis's
-  ``control-lost`` signal or a failed command: the capture is a ``DeviceConnectionError``,
-  and the next ``connect()`` opens the camera again (the PackML Clear reconnects devices).
+- A lost control channel (a cable pull, the camera gone) is seen as a command unanswered after
+  Aravis's GVCP retries: that capture and every later one is a ``DeviceConnectionError`` (at
+  once), until ``connect()`` opens the camera again (the PackML Reset/Clear connects devices).
 """
 from __future__ import annotations
 
@@ -120,7 +120,8 @@ class GenicamCamera:
                 raise DeviceConnectionError(f"cannot open {self.device!r} ({device_id}): {exc}",
                                             device=self.name) from None
             self._lost.clear()
-            self._cam.get_device().connect("control-lost", lambda *_: self._lost.set())
+            # Not Aravis's control-lost signal: its handler would run Python on Aravis's heartbeat
+            # thread, which a finalize on this thread (holding the GIL) may be joining.
             try:
                 self._setup(Aravis)
             except BaseException:
