@@ -6,7 +6,7 @@ the page means it, by its decision:
 
 - accept: the measured edge, green, with its length in mm (and px);
 - reject: the measured edge, red, labelled with its length in mm and P(conform);
-- undecided (re-measure): as a reject, labelled "undecided", and its edge re-stroked amber;
+- undecided (re-measure): the measured edge and its label amber, labelled "undecided";
 - failed: red at the edge the plan predicted, labelled with the measurement's reason.
 
 Two sources: :class:`LastImages`, a subscriber of the run's document stream, keeps the last
@@ -79,13 +79,11 @@ def look_label(look: dict) -> tuple[_Result, tuple | None]:
 def draw_looks(image, looks: list[dict], predicted: list) -> np.ndarray:
     """The image (BGR uint8) with every look drawn by draw_overlay; ``predicted``: the plan's
     EdgeTargets of the setting (where a failed look's edge should have been)."""
-    import cv2
-
     from controller.measure.overlay import draw_overlay
 
     where = {t.name: (tuple(t.p1_px), tuple(t.p2_px)) for t in predicted}
     nowhere = ((math.nan, math.nan), (math.nan, math.nan))     # draw_overlay lists it top-left
-    results, targets, amber = {}, [], []
+    results, targets, amber = {}, [], {}
     for look in looks:
         name = look["entity"]
         res, seg = look_label(look)
@@ -93,12 +91,8 @@ def draw_looks(image, looks: list[dict], predicted: list) -> np.ndarray:
         results[name] = res
         targets.append(_Target(name, tuple(p1), tuple(p2)))
         if look.get("decision") == "undecided" and seg is not None:
-            amber.append(seg)
-    out = draw_overlay(image, results, targets)
-    for p1, p2 in amber:
-        cv2.line(out, (int(round(p1[0] * 16)), int(round(p1[1] * 16))),
-                 (int(round(p2[0] * 16)), int(round(p2[1] * 16))), AMBER, 2, cv2.LINE_AA, 4)
-    return out
+            amber[name] = AMBER                         # edge and label amber
+    return draw_overlay(image, results, targets, edge_colours=amber)
 
 
 class SettingGeometry:

@@ -75,8 +75,10 @@ def label_text(name: str, m) -> str:
     return f"{name}: {reason[:70] + '...' if len(reason) > 70 else reason}"
 
 
-def draw_overlay(image, results, targets):
-    """The overlay as a BGR uint8 array (measured edges green, failed ones red with the reason)."""
+def draw_overlay(image, results, targets, edge_colours: dict | None = None):
+    """The overlay as a BGR uint8 array (measured edges green, failed ones red with the reason);
+    ``edge_colours``: entity name -> BGR for its edge and label instead (e.g. the HMI's amber for a
+    look the rule left undecided)."""
     import cv2
 
     img = np.asarray(image)
@@ -96,7 +98,7 @@ def draw_overlay(image, results, targets):
         m = results[t.name]
         ok = m.ok
         p1, p2 = (m.quality["p1_px"], m.quality["p2_px"]) if ok else (t.p1_px, t.p2_px)
-        col = (0, 200, 0) if ok else (0, 0, 255)
+        col = (edge_colours or {}).get(t.name) or ((0, 200, 0) if ok else (0, 0, 255))
         finite = all(np.isfinite(p1)) and all(np.isfinite(p2))
         if finite:
             cv2.line(out, pt(p1), pt(p2), col, 1, cv2.LINE_AA, sh)

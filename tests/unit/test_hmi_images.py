@@ -52,6 +52,16 @@ def test_each_decision_has_its_colour_and_its_text():
     assert res.ok and res.length_mm == 100.0 and seg == ((20.0, 40.0), (280.0, 40.0))
 
 
+def test_an_undecided_look_is_amber_edge_and_label_and_nothing_red():
+    img = np.full((260, 300), 60, np.uint8)
+    out = draw_looks(img, [LOOKS[2]], []).astype(int)
+    b, g, r = out[..., 0], out[..., 1], out[..., 2]
+    red = (r > 200) & (g < 60)
+    amber = (r > 200) & (g > 120) & (g < 200) & (b < 60)
+    assert not red.any()                                                 # the label is not red
+    assert amber[150:170].sum() > 100 and amber[:150].sum() + amber[170:].sum() > 30   # edge, and label text
+
+
 def test_a_failed_look_with_nowhere_to_draw_is_still_labelled():
     img = np.full((120, 300), 60, np.uint8)
     out = draw_looks(img, [LOOKS[3]], [])                  # no prediction: draw_overlay lists it top-left
