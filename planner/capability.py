@@ -15,10 +15,14 @@ under the recipe's robot error (seed 000 eqs. 2-3) and its measurement-noise mod
 budget splits it into independent terms, each the sd of the object-length error (mm) with
 only that source on: ``robot_repeatability`` (the random part of the robot error),
 ``robot_systematic`` (the per-pose part), ``quantization`` (whole-pixel localisation, the
-``pixel`` model), ``localisation`` (sub-pixel edge localisation), ``lens``, ``calibration``.
+``pixel`` model), ``localisation`` (sub-pixel edge localisation), ``lens``, ``calibration``,
+and ``part_form`` (the other entities' process spread moving shared corners off the CAD
+line the measurement back-projects onto, planner/part_form.py).
 The sources are independent, so the variances add: sd_mm^2 = sum of squares, with
-``shared_sd_mm`` (robot_systematic, quantization, lens, calibration: the same on a second
-look at the same setting) and ``independent_sd_mm`` (robot_repeatability, localisation).
+``shared_sd_mm`` (robot_systematic, quantization, lens, calibration, part_form: the same on a
+second look at the same setting) and ``independent_sd_mm`` (robot_repeatability, localisation).
+The probability P comes from the error model, which has no part_form; U95 includes it
+(:func:`entity_record`).
 """
 from __future__ import annotations
 
@@ -29,10 +33,12 @@ import numpy as np
 from planner.calibration_term import calibration_length_sd
 from planner.error_model import models as error_models
 from planner.model import MeasurementNoise
+from planner.part_form import part_form_sd
 
-SHARED_TERMS = ("robot_systematic", "quantization", "lens", "calibration")
+SHARED_TERMS = ("robot_systematic", "quantization", "lens", "calibration", "part_form")
 INDEPENDENT_TERMS = ("robot_repeatability", "localisation")
-BUDGET_TERMS = ("robot_repeatability", "robot_systematic", "localisation", "quantization", "lens", "calibration")
+BUDGET_TERMS = ("robot_repeatability", "robot_systematic", "localisation", "quantization", "lens", "calibration",
+                "part_form")
 _NO_NOISE = MeasurementNoise("subpixel", 0.0)
 
 
@@ -79,6 +85,7 @@ def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None, calib
     if calibration is not None:
         d = cam.d if image_distance_mm is None else float(image_distance_mm)
         out["calibration"] = calibration_length_sd(T, A[j], B[j], calibration, d, cam.focal_length_mm)
+    out["part_form"] = part_form_sd(T, A, B, j, [recipe.process_sd(k) for k in range(len(recipe.entities))])
     return out
 
 
@@ -145,6 +152,9 @@ def entity_record(cam_T_part, recipe, j: int, probability: float, mean_obj_mm: f
                        image_distance_mm=image_distance_mm)
     sd, sh, ind = split(bud)
     u95 = coverage_halfwidth(cam_T_part, recipe, j, 0.95, model=model, sigma_px=sigma_px)
+    # the error model has no part_form: its U95 and the term's (1.96 sd, a Gaussian) combined as
+    # the GUM combines independent components (root sum of squares; exact for zero-mean Gaussians)
+    u95 = math.hypot(u95, 1.959964 * bud["part_form"]) if math.isfinite(u95) else u95
     rec = {
         "setting": int(setting), "basis": req.basis, "tolerance_mm": float(e.tolerance_mm),
         "k": float(req.capability) if req.basis == "tolerance" else None,

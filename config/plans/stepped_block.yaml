@@ -84,7 +84,7 @@ model:
         mean_mm: 2.478151545349511e-06
         sd_mm: 0.03957091945991823
         budget: {robot_repeatability: 0.00285219298898807, robot_systematic: 0.012694762614318744, localisation: 0.03737065244577619,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 3.7216896231484496e-13}
         shared_sd_mm: 0.012694762614318744
         independent_sd_mm: 0.03747933656122305
         process_sd_mm: 0.15
@@ -99,20 +99,20 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9995838956266931
-        u95_mm: 0.0694361125452576
-        tur: 7.200863954964446
-        predicted_cg: 0.9412409163326215
+        u95_mm: 0.07703762228201726
+        tur: 6.490335308761392
+        predicted_cg: 0.8483077225549278
         mean_mm: 3.295142994540263e-06
-        sd_mm: 0.03541424172592365
+        sd_mm: 0.039293917109395414
         budget: {robot_repeatability: 0.004535587214315347, robot_systematic: 0.021930170811217, localisation: 0.027434732982741728,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.021930170811217
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.017024787951040274}
+        shared_sd_mm: 0.027762849215940355
         independent_sd_mm: 0.027807123641487942
         process_sd_mm: 0.2
-        false_reject_rate: 0.009480021345667502
-        false_accept_rate: 0.00028057278886038694
+        false_reject_rate: 0.011858832248790516
+        false_accept_rate: 0.0002933899461599563
         p_conforming: 0.987650665695188
-        p_accept: 0.9785682890911952
+        p_accept: 0.9762316720764624
       e3:
         setting: 2
         basis: tolerance
@@ -120,20 +120,20 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999735
         probability: 0.9995912078955637
-        u95_mm: 0.06932091546667901
-        tur: 7.21283030718685
-        predicted_cg: 0.9424911452863804
+        u95_mm: 0.07698404855633235
+        tur: 6.494851977473355
+        predicted_cg: 0.8486684068645843
         mean_mm: 3.243009498303998e-06
-        sd_mm: 0.03536726419133077
+        sd_mm: 0.03927721718366274
         budget: {robot_repeatability: 0.004426200639885277, robot_systematic: 0.021658200049245693, localisation: 0.02760750794442919,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.021658200049245693
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.017083805586379862}
+        shared_sd_mm: 0.02758503294698721
         independent_sd_mm: 0.027960074159526862
         process_sd_mm: 0.2
-        false_reject_rate: 0.009411044413455496
-        false_accept_rate: 0.00028093568211235386
+        false_reject_rate: 0.011802487262307025
+        false_accept_rate: 0.0002941162799569354
         p_conforming: 0.987650665695188
-        p_accept: 0.978636777097464
+        p_accept: 0.9762880475736684
       e4:
         setting: 0
         basis: tolerance
@@ -141,20 +141,20 @@ model:
         k: 0.25
         requirement_mm: 0.10000000000000564
         probability: 0.9934157252602391
-        u95_mm: 0.07216338548105006
-        tur: 5.5429771945086905
-        predicted_cg: 0.7245787105219993
+        u95_mm: 0.105560084515336
+        tur: 3.7893111002756648
+        predicted_cg: 0.4952264543435529
         mean_mm: 2.3663085759296483e-06
-        sd_mm: 0.036802995008583035
+        sd_mm: 0.05384741956488301
         budget: {robot_repeatability: 0.002857496426131775, robot_systematic: 0.013995288751600901, localisation: 0.033917945818338485,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.013995288751600901
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03930755846137938}
+        shared_sd_mm: 0.04172472000427857
         independent_sd_mm: 0.03403810121556579
         process_sd_mm: 0.15
-        false_reject_rate: 0.00858893763843159
-        false_accept_rate: 0.00025241278318927036
+        false_reject_rate: 0.023792694137582945
+        false_accept_rate: 0.0002915371162886187
         p_conforming: 0.9923240712844806
-        p_accept: 0.984053474502293
+        p_accept: 0.9690055452873365
       e5:
         setting: 1
         basis: tolerance
@@ -162,20 +162,20 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9949250330602569
-        u95_mm: 0.08746816714491955
-        tur: 5.7163653511978465
-        predicted_cg: 0.7472630448487356
+        u95_mm: 0.08817343541166735
+        tur: 5.67064215730715
+        predicted_cg: 0.7412805992172081
         mean_mm: 3.27804753612333e-06
-        sd_mm: 0.04460722842259758
+        sd_mm: 0.04496722748245849
         budget: {robot_repeatability: 0.0032480343228215034, robot_systematic: 0.01482886435957324, localisation: 0.04194472413056199,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.01482886435957324
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.005678619542932291}
+        shared_sd_mm: 0.015878977867230436
         independent_sd_mm: 0.04207029366846844
         process_sd_mm: 0.2
-        false_reject_rate: 0.01096024235776492
-        false_accept_rate: 0.00035068022522535244
+        false_reject_rate: 0.011190354265322111
+        false_accept_rate: 0.00035353723433308106
         p_conforming: 0.987650665695188
-        p_accept: 0.9771764552595861
+        p_accept: 0.9769520420900106
       e6:
         setting: 2
         basis: tolerance
@@ -183,20 +183,20 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9908644482814712
-        u95_mm: 0.0564008271143073
-        tur: 5.319070931211547
-        predicted_cg: 0.6951838504696727
+        u95_mm: 0.05900045450046627
+        tur: 5.084706593194619
+        predicted_cg: 0.6645391352868429
         mean_mm: 1.2503124728302624e-06
-        sd_mm: 0.02876936796861408
+        sd_mm: 0.030096045421564466
         budget: {robot_repeatability: 0.001784362793012, robot_systematic: 0.008367116771546787, localisation: 0.027467871043598057,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.008367116771546787
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.008837161122405408}
+        shared_sd_mm: 0.012169801139379936
         independent_sd_mm: 0.027525767750324753
         process_sd_mm: 0.075
-        false_reject_rate: 0.0003505473652422486
-        false_accept_rate: 3.5182647710101628e-06
+        false_reject_rate: 0.0004353617225273824
+        false_accept_rate: 3.62557918247565e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.999590184326635
+        p_accept: 0.9995054826108317
       e7:
         setting: 0
         basis: tolerance
@@ -204,22 +204,22 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9751995490966495
-        u95_mm: 0.06549291521526286
-        tur: 4.580648135969464
-        predicted_cg: 0.5985324957564221
+        u95_mm: 0.068769232888981
+        tur: 4.362415972914967
+        predicted_cg: 0.5700166055648765
         mean_mm: 1.2072128032481288e-06
-        sd_mm: 0.03341506124028255
+        sd_mm: 0.035086697132586775
         budget: {robot_repeatability: 0.0015016455346863712, robot_systematic: 0.007090716051609564, localisation: 0.03261952060125096,
-          quantization: 0.0, lens: 0.0, calibration: 0.0}
-        shared_sd_mm: 0.007090716051609564
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010700934444338974}
+        shared_sd_mm: 0.012836987657024283
         independent_sd_mm: 0.032654066570142214
         process_sd_mm: 0.075
-        false_reject_rate: 0.0004976610134534085
-        false_accept_rate: 3.83623078992134e-06
+        false_reject_rate: 0.0006495416433473333
+        false_accept_rate: 3.9690872460259916e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9994433978844438
-    false_reject_rate: 0.04766987040861215
-    false_accept_rate: 0.001326670734486668
+        p_accept: 0.9992916596504142
+    false_reject_rate: 0.06722275522984411
+    false_accept_rate: 0.001366454530314476
     p_conforming: 0.9485551331128859
   candidates: 8184
   cover_optimal: true
@@ -301,4 +301,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:b3b5e64621e74bef0ca97fedb90d566b0dfa0e8fd006fa77b7d63243c43f0eda
+plan_digest: sha256:55834d9d811ddcd66955798355d23a2c444507f0782716739ed64660e3e03bec

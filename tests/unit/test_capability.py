@@ -103,5 +103,5 @@ def test_budget_terms_add_to_the_model_sd(tmp_path):
         assert b["lens"] == 0 and b["calibration"] == 0 and b["quantization"] == 0
         sd_model = np.sqrt(E.mse_mm2[0, j] - E.mean_mm[0, j] ** 2) * r.entities[j].length_mm / E.image_length_mm[0, j]
         assert sd == pytest.approx(sd_model, rel=0.02)
-        assert sh == pytest.approx(b["robot_systematic"]) and ind ** 2 == pytest.approx(
+        assert sh == pytest.approx(np.hypot(b["robot_systematic"], b["part_form"])) and ind ** 2 == pytest.approx(
             b["robot_repeatability"] ** 2 + b["localisation"] ** 2)

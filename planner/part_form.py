@@ -1,0 +1,104 @@
+"""The error budget's ``part_form`` term: what the part's *other* entities' process spread does
+to an entity's measured length.
+
+The measurement reads each endpoint's image position and back-projects its viewing ray onto
+the entity's CAD line (closest point, controller/measure/edges.py, "Lengths"). An endpoint
+that the part's deviations move *off* that line (a corner shared with another entity, which
+moves when that entity is longer or shorter) is read as a point on the line: its sideways
+move becomes a length change in proportion to how foreshortened the line is (a line at right
+angles to the viewing ray reads none of it; one seen obliquely, such as a pocket's vertical
+corner edge seen from above, most). The camera cannot tell; the budget can predict it.
+
+Deviation model (the recipe's process spread, ``requirements.process_sd_mm`` /
+``process_relative_sd``, as the simulated part supply draws it, sim/sim_cell.py): each entity
+k's true length deviates independently by e_k ~ N(0, sd_k^2), and the entities' distinct
+endpoints move by the smallest displacement that gives exactly these length changes (first
+order): X = pinv(J) e with J (k, 3P) the length map (row k: +u_k at b_k, -u_k at a_k). An
+entity's own deviation moves its endpoints along its line and is read exactly; a neighbour's
+moves the shared corner along the neighbour's line.
+
+Sensitivity at a setting: t(X) is the parameter along the CAD line a + t u of the point
+nearest the ray from the camera centre through X (the measurement's back-projection), the
+measured length t(X_b) - t(X_a); g_jk = d(measured - true length of j) / d e_k =
+grad t . pinv(J)[:, k] - delta_jk (central differences of the closed form t(X)). The term is
+sqrt(sum_k (g_jk sd_k)^2), shared by every look at the part from that setting.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_STEP_MM = 1e-3
+
+
+def _line_parameter(X: np.ndarray, C: np.ndarray, a: np.ndarray, u: np.ndarray) -> float:
+    """t of the point of the line a + t u (|u| = 1) nearest the ray C + s (X - C)."""
+    w = X - C
+    w0 = a - C
+    b, c, d, e = float(u @ w), float(w @ w), float(u @ w0), float(w @ w0)
+    den = c - b * b
+    if not den > 1e-12 * c:
+        return float("nan")              # the ray runs along the line: no back-projection
+    return (b * e - c * d) / den
+
+
+def deviation_basis(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points (P, 3), index of each entity's a and b in them (k, 2), basis (3P, k)): the
+    entities' distinct endpoints and their minimum-norm displacement per unit length change
+    of each entity (module doc)."""
+    pts: list[np.ndarray] = []
+    idx = np.empty((len(A), 2), int)
+
+    def index(p):
+        for i, q in enumerate(pts):
+            if np.linalg.norm(q - p) <= 1e-6:
+                return i
+        pts.append(np.asarray(p, float))
+        return len(pts) - 1
+
+    for k, (a, b) in enumerate(zip(np.asarray(A, float), np.asarray(B, float))):
+        idx[k] = index(a), index(b)
+    P = np.array(pts)
+    J = np.zeros((len(A), P.size))
+    for k, (ia, ib) in enumerate(idx):
+        u = (P[ib] - P[ia]) / np.linalg.norm(P[ib] - P[ia])
+        J[k, 3 * ib:3 * ib + 3] += u
+        J[k, 3 * ia:3 * ia + 3] -= u
+    return P, idx, np.linalg.pinv(J)
+
+
+def form_sensitivity(cam_T_part, A, B, j: int) -> np.ndarray:
+    """(k,) g_jk: the change of entity j's measured-minus-true length per mm of entity k's
+    length deviation, seen from ``cam_T_part`` (part -> camera, mm). NaN when a ray runs
+    along the line."""
+    T = np.asarray(cam_T_part, float)
+    C = -T[:3, :3].T @ T[:3, 3]                     # the camera centre in the part frame
+    P, idx, basis = deviation_basis(A, B)
+    ia, ib = idx[j]
+    a, b = P[ia], P[ib]
+    u = (b - a) / np.linalg.norm(b - a)
+    grad = np.zeros(P.size)
+    for sign, i in ((-1.0, ia), (1.0, ib)):
+        for ax in range(3):
+            dx = np.zeros(3)
+            dx[ax] = _STEP_MM
+            tp = _line_parameter(P[i] + dx, C, a, u)
+            tm = _line_parameter(P[i] - dx, C, a, u)
+            grad[3 * i + ax] += sign * (tp - tm) / (2 * _STEP_MM)
+    g = grad @ basis
+    g[j] -= 1.0
+    return g
+
+
+def part_form_sd(cam_T_part, A, B, j: int, process_sd) -> float:
+    """The ``part_form`` budget term (object mm) of entity j at ``cam_T_part``:
+    sqrt(sum_k (g_jk sd_k)^2) with ``process_sd`` (k,) the entities' process sd (mm; None
+    or NaN entries count as 0). 0 when no entity has a spread."""
+    sd = np.array([0.0 if v is None or not math.isfinite(v) else float(v) for v in process_sd])
+    if not np.any(sd > 0):
+        return 0.0
+    g = form_sensitivity(cam_T_part, A, B, j)
+    if not np.all(np.isfinite(g)):
+        return float("inf")
+    return float(np.sqrt(np.sum((g * sd) ** 2)))
