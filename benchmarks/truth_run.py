@@ -256,6 +256,7 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
     finally:
         store.close()
     report_risks = {k: v.get("risks") for k, v in rep.summary["entities"].items()}
+    drift = {k: _drift_figures(v) for k, v in rep.summary["entities"].items()}
     fa, fr = vt["false_accepts"], vt["false_reject_count"]
 
     return dict(
@@ -266,7 +267,7 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
         undecided_rejected=vt["undecided_rejected"],
         parts_remeasured=dbf["parts_remeasured"], failed_measurements=dbf["failed_measurements"],
         measurement_error=dbf["measurement_error"],
-        risks=risks, part_risks=exact, report_risks=report_risks,
+        risks=risks, part_risks=exact, report_risks=report_risks, drift=drift,
         binomial_fa=binomial_check(fa, n, exact["false_accept"]),
         binomial_fr=binomial_check(fr, n, exact["false_reject"]),
         binomial_fa_union=binomial_check(fa, n, risks["false_accept"]),
@@ -280,6 +281,17 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
             for m in meas if m["attempt"] > 0)),
         cycle_median_ms=1e3 * float(np.median([o.cycle_time_s for o in outcomes])) if outcomes else math.nan,
         cycle_max_ms=1e3 * float(max(o.cycle_time_s for o in outcomes)) if outcomes else math.nan)
+
+
+def _drift_figures(e: dict) -> dict:
+    """The report's drift flag of one entity and what set it: per type-1 group (one part id
+    measured often: the feeder's ``same_part`` mode) the scatter against the planned sd
+    (ratio, chi2 p-value), and production's."""
+    t1 = {pid: {"n": g["vs_planned"]["n"], "ratio": g["vs_planned"]["ratio"], "p": g["vs_planned"]["p_value"],
+                "flag": g["vs_planned"]["flag"]} for pid, g in (e.get("type1") or {}).items()}
+    pr = e.get("production_vs_planned") or {}
+    return {"flag": bool(e.get("drift_flag")), "type1": t1,
+            "production": {"n": pr.get("n"), "ratio": pr.get("ratio"), "p": pr.get("p_value"), "flag": pr.get("flag")}}
 
 
 def _run_viper(recipe: Path, cell: Path, plan_path: Path, n_parts: int, db: Path, *, seed: int | None,
@@ -355,12 +367,14 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
         err_stats[name] = dict(n=int(e.size), mean_mm=float(e.mean()),
                                sd_mm=float(e.std(ddof=1)) if e.size > 1 else math.nan,
                                planned_sd_mm=sd_plan, max_abs_z=float(np.max(np.abs(e)) / sd_plan))
-    plc = {int(r.part_id): r for r in cellobj.plc.feeder.results}
+    # paired by the inspection id (the row id): a type-1 run presents one part id every time
+    results = cellobj.plc.feeder.results
+    plc = {int(r.inspection_id): r for r in results if r.inspection_id is not None}
     db_vs_plc_mismatch = []
     for r in rows:
-        t = plc.get(int(r["part_id"]))
+        t = plc.get(int(r["id"]))
         want = "pass" if r["verdict"] == "pass" else "fail"
-        ok = (t is not None and t.verdict == want and t.result_code == r["result_code"]
+        ok = (t is not None and int(t.part_id) == int(r["part_id"]) and t.verdict == want and t.result_code == r["result_code"]
               and r["plc_verdict"] == r["verdict"] and r["plc_result_code"] == r["result_code"]
               and str(r["plc_part_id"]) == str(r["part_id"]) and r["plc_acked"] == 1 and t.acknowledged)
         if not ok:
@@ -368,7 +382,7 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
     outcome_vs_db = [o.part_id for o, r in zip(outcomes, rows)
                      if (o.part_id, o.verdict, int(o.code)) != (r["part_id"], r["verdict"], r["result_code"])]
     return dict(rows=rows, meas=meas, ids=ids, parts_remeasured=remeasured, failed_measurements=failed_meas,
-                measurement_error=err_stats, plc_results=len(plc), db_vs_plc_mismatch=db_vs_plc_mismatch,
+                measurement_error=err_stats, plc_results=len(results), db_vs_plc_mismatch=db_vs_plc_mismatch,
                 outcome_vs_db_mismatch=outcome_vs_db)
 
 
@@ -400,6 +414,10 @@ def format_figures(f: dict) -> str:
                  f"{x['p_accept']:.4f}, false accept {x['false_accept']:.2e}, false reject {x['false_reject']:.3f}")
     lines.append("  cross-check, marginal false accept per entity vs rule_risks: " + ", ".join(
         f"{k} {v:.2e}/{r['per_entity'][k].false_accept:.2e}" for k, v in x["marginal_false_accept"].items()))
+    lines.append("report's drift flag per entity: " + ", ".join(
+        f"{k} {'ON' if d['flag'] else 'off'}" + "".join(f" (type-1 {p}: n {g['n']}, sd/planned {g['ratio']:.2f}, "
+                                                         f"p {g['p']:.3g})" for p, g in d["type1"].items())
+        for k, d in f["drift"].items()))
     rr = {k: v for k, v in f["report_risks"].items() if isinstance(v, dict) and "false_accept" in v}
     if rr:
         lines.append("report's estimate from the db alone (controller.report): false accept per entity "
@@ -471,6 +489,9 @@ def json_figures(f: dict) -> dict:
         "per_entity": {k: {"planned_sd_mm": clean(e["planned_sd_mm"]), "observed_sd_mm": clean(e["sd_mm"]),
                            "mean_error_mm": clean(e["mean_mm"]), "n": e["n"]}
                        for k, e in f["measurement_error"].items()},
+        "drift_flag": any(d["flag"] for d in f["drift"].values()),
+        "drift": {k: {"flag": d["flag"], "type1": {p: {kk: clean(vv) for kk, vv in g.items()} for p, g in d["type1"].items()}}
+                  for k, d in f["drift"].items()},
         "wall_s": f["wall_s"], "plan": f["plan"],
     }
 

@@ -17,7 +17,9 @@ the statistics (they are in the yield and the CSV).
 - Cp = (USL - LSL) / (6 s), Cpk = min(USL - mean, mean - LSL) / (3 s) over
   production (the other parts);
 - planned vs observed error: in a type-1 group the scatter is the measurement
-  error alone, so (n-1) s^2 / sigma_plan^2 ~ chi2(n-1); a two-sided p-value
+  error alone, what varies between cycles on one part (sigma_plan: the records'
+  ``planned_repeat_sd_mm``, the decision split's move and per-capture parts, when they
+  carry it, else the planned sd), so (n-1) s^2 / sigma_plan^2 ~ chi2(n-1); a two-sided p-value
   below ``alpha`` sets the drift flag. If a reference is given, the observed bias
   is compared with the planned mean (|z| > 3 flags). In production, a total
   scatter significantly *below* the planned error (lower chi2 tail) also flags:
@@ -211,8 +213,8 @@ def _entity_figures(rows, type1_of: dict, ref, alpha: float, max_remeasure: int)
             groups.setdefault(type1_of[r["id"]], []).append(r["length_mm"])
         else:
             prod.append(r["length_mm"])
-    type1 = {pid: _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha)
-             for pid, vals in groups.items()}
+    type1 = {pid: _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha,
+                               repeat_sd=_repeat_sd(rows, type1_of, pid, planned_sd)) for pid, vals in groups.items()}
     prod_x = np.array(prod)
     cap = process_capability(prod_x, lsl, usl)
     prod_vs = scatter_vs_planned(prod_x, planned_sd, alpha, two_sided=False)
@@ -238,14 +240,26 @@ def _entity_figures(rows, type1_of: dict, ref, alpha: float, max_remeasure: int)
         risks=risks)
 
 
-def _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha) -> dict:
+def _repeat_sd(rows, type1_of: dict, pid, planned_sd: float) -> float:
+    """The planned sd a type-1 group's scatter is tested against: what varies between cycles
+    on one part (the decision split's move and per-capture parts, the records'
+    ``quality.planned_repeat_sd_mm``, RMS over the group); the planned sd when the records do
+    not say (the part's own form and the pose's systematic error are one bias for a master)."""
+    grp = [r for r in rows if type1_of.get(r["id"]) == pid]
+    v = [r["quality"].get("planned_repeat_sd_mm") if isinstance(r.get("quality"), dict) else None for r in grp]
+    if grp and all(isinstance(x, (int, float)) and math.isfinite(x) and x > 0 for x in v):
+        return float(np.sqrt(np.mean(np.square(np.asarray(v, float)))))
+    return planned_sd
+
+
+def _type1_group(vals, nominal, tol, ref, planned_mean, planned_sd, alpha, repeat_sd=None) -> dict:
     """A type-1 group (one part id measured repeatedly): Cg/Cgk against the reference (the
     nominal, said so, if none), its scatter against the planned sd, its bias against the
     planned mean when a reference is given (|z| > 3 flags)."""
     g = gauge_type1(vals, tol, nominal if ref is None else ref)
     g["reference_mm"] = nominal if ref is None else ref
     g["reference_is_nominal"] = ref is None
-    g["vs_planned"] = scatter_vs_planned(vals, planned_sd, alpha)
+    g["vs_planned"] = scatter_vs_planned(vals, planned_sd if repeat_sd is None else repeat_sd, alpha)
     if ref is not None and planned_sd > 0:
         z = (np.mean(vals) - ref - planned_mean) / (planned_sd / math.sqrt(len(vals)))
         g["bias_mm"] = float(np.mean(vals) - ref)

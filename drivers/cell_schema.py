@@ -214,6 +214,7 @@ class CameraSimModel(ConfigModel):
     true_tcp_T_cam: Maybe[Vector(6)] = None             # type: ignore[valid-type]
     true_base_T_part: Maybe[Vector(6)] = None           # type: ignore[valid-type]
     interface: Maybe[Text] = None       # genicam: the network interface the GigE emulator serves on (lo)
+    noise_scale: Maybe[Number] = Field(default=None, gt=0)   # x the rendering sensor's noise sd (sim/render.py)
 
 
 def _when(v: Any) -> Any:
@@ -384,6 +385,7 @@ class FeederModel(ConfigModel):
     ack_timeout_s: Maybe[Number] = Field(default=None, ge=0)
     interval_s: Maybe[Number] = Field(default=None, ge=0)
     heartbeat_timeout_s: Maybe[Number] = Field(default=None, gt=0)
+    same_part: Maybe[bool] = None      # type-1: the first part id presented every time (sim/sim_cell.py)
 
 
 class PlcSimModel(ConfigModel):

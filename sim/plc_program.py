@@ -142,7 +142,8 @@ class PartFeeder:
         first = int(feeder_cfg.get("first_part_id", 1001))
         hb = feeder_cfg.get("heartbeat_timeout_s")
         kw.setdefault("heartbeat_timeout_s", None if hb is None else float(hb))
-        return cls(list(range(first, first + n)),
+        ids = [first] * n if feeder_cfg.get("same_part") else list(range(first, first + n))   # type-1: one master
+        return cls(ids,
                    result_timeout_s=float(feeder_cfg.get("result_timeout_s", 30.0)),
                    ack_timeout_s=float(feeder_cfg.get("ack_timeout_s", 5.0)),
                    interval_s=float(feeder_cfg.get("interval_s", 0.1)), **kw)

@@ -53,12 +53,15 @@ class SensorModel:
     read_noise_e: float = 8.0
     e_per_us_f1: float = 250.0        # electrons per microsecond at f/1 for radiance 1
     shot_noise: bool = True
+    noise_scale: float = 1.0          # x the sd of shot + read noise (a noisier sensor, same signal)
 
     def __post_init__(self):
         if self.bits not in (8, 10, 12, 14, 16):
             raise ValueError(f"sensor.bits: must be 8, 10, 12, 14 or 16, got {self.bits}")
         if not (self.full_well_e > 0 and self.read_noise_e >= 0 and self.e_per_us_f1 > 0):
             raise ValueError("sensor: full_well_e and e_per_us_f1 must be > 0, read_noise_e >= 0")
+        if not (np.isfinite(self.noise_scale) and self.noise_scale > 0):
+            raise ValueError(f"sensor.noise_scale: must be a finite number > 0, got {self.noise_scale!r}")
 
     @property
     def top(self) -> int:
@@ -411,6 +414,8 @@ def _sensor_readout(img, sensor: SensorModel, exposure_us, gain, N, noise: bool,
     if noise:
         assert rng is not None                      # checked on entry: noise needs an rng
         var = (e if sensor.shot_noise else np.float32(0.0)) + np.float32(sensor.read_noise_e ** 2)
+        if sensor.noise_scale != 1.0:
+            var = var * np.float32(sensor.noise_scale ** 2)
         e += np.sqrt(var) * rng.standard_normal(e.shape, dtype=np.float32)
     np.clip(e, 0.0, sensor.full_well_e, out=e)
     e *= np.float32(gain / sensor.e_per_dn)

@@ -174,13 +174,16 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             m = EntityMeasurement.failed("measurement routine returned no result for this entity"
                                          if m is None else f"not an EntityMeasurement: {type(m).__name__}")
         quality = m.quality
+        split = setting.entities[name].decision_split
+        if split.source != "all-shared fallback":      # what varies between cycles on one part (report: type 1)
+            quality = {**(quality or {}), "planned_repeat_sd_mm": math.hypot(split.move_sd_mm, split.independent_sd_mm)}
         if m.usable:
             looks = st.looks.setdefault((name, setting.index), [])
             looks.append(m.length_mm)       # a repeated look at a setting decides on the looks' mean
             length, dist, note = remeasure.decision_input(setting, name, looks,
                                                           st.modes.get((name, setting.index)))
             if note is not None:
-                quality = {**(m.quality or {}), "remeasure": note}
+                quality = {**(quality or {}), "remeasure": note}
             d = yield msgs.decide(length, spec, dist)
         else:
             d = None

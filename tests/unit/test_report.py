@@ -129,3 +129,29 @@ def test_report_counts_the_remeasure_modes(tmp_path, rng):
         rep = build_report(store)
     assert rep.summary["entities"]["width"]["remeasure_modes"] == {"move_away": 2}
     assert rep.summary["entities"]["height"]["remeasure_modes"] == {}
+
+
+def _master_rows(values, planned_sd, repeat_sd=None):
+    q = {} if repeat_sd is None else {"planned_repeat_sd_mm": repeat_sd}
+    return [{"id": i, "length_mm": float(v), "nominal_mm": 75.0, "tolerance_mm": 0.3, "threshold": 0.95,
+             "planned_sd_mm": planned_sd, "planned_mean_mm": 0.0, "quality": dict(q)} for i, v in enumerate(values)]
+
+
+def test_type1_scatter_is_tested_against_the_planned_repeat_sd():
+    """A master part measured 30 times: its scatter is what changes between cycles (the
+    records' planned_repeat_sd_mm), not the planned total (which holds the part's form and
+    the pose's systematic error, one bias on a master). chi2 p-values against scipy."""
+    from scipy import stats
+
+    from controller.report import _entity_figures
+    rng = np.random.default_rng(11)
+    z = rng.standard_normal(30)
+    z = (z - z.mean()) / z.std(ddof=1)                      # sample sd exactly 1
+    for sd, repeat, flag in ((0.004, 0.004, False), (0.008, 0.004, True), (0.004, None, True)):
+        rows = _master_rows(75.0 + sd * z, 0.035, repeat)
+        g = _entity_figures(rows, {r["id"]: "7" for r in rows}, None, 0.01, 2)["type1"]["7"]["vs_planned"]
+        ref = 0.035 if repeat is None else repeat
+        lower = stats.chi2.cdf(29 * sd ** 2 / ref ** 2, 29)
+        assert g["planned_sd"] == pytest.approx(ref) and g["ratio"] == pytest.approx(sd / ref)
+        assert g["p_value"] == pytest.approx(min(1.0, 2 * min(lower, 1 - lower)), rel=1e-9)
+        assert g["flag"] is flag
