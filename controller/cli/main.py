@@ -142,7 +142,8 @@ def cmd_evaluate(args) -> int:
             print(f"  {e['name']:<12} bound {_fmt(e['requirement_mm'], '.4f')}  U95 {_fmt(e['u95_mm'], '.4f')}  "
                   f"TUR {_fmt(e['tur'], '.1f')}  sd {e['sd_mm']:.4f} = robot rep {b['robot_repeatability']:.4f} "
                   f"/ sys {b['robot_systematic']:.4f}, localisation {b['localisation']:.4f}, quantization "
-                  f"{b['quantization']:.4f}, lens {b['lens']:.1f}, calibration {b['calibration']:.1f}")
+                  f"{b['quantization']:.4f}, lens {b['lens']:.1f}, calibration {b['calibration']:.1f}, "
+                  f"part form {b.get('part_form', 0.0):.4f}")
     print(f"total MSE (seed 000 eq. 23, summed as eq. 17): {_fmt(out['total_mse_mm2'], '.4e')} mm^2")
     if "constraints" in out:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])

@@ -143,11 +143,11 @@ def print_table(summ: dict, out=None) -> None:
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
         print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "
-              f"budget sd um (robot rep/sys, localisation, quantization)  binding", file=out)
+              f"budget sd um (robot rep/sys, localisation, quantization, part form)  binding", file=out)
         for e in s["entities"]:
             b = e.get("budget") or {}
             bud = "/".join(_fmt_um(b.get(t)) for t in ("robot_repeatability", "robot_systematic", "localisation",
-                                                       "quantization"))
+                                                       "quantization", "part_form"))
             print(f"    {e['name']:<16} {_fmt(e.get('tolerance_mm'), '7.3f')} {_fmt(e.get('requirement_mm'), '9.4f')} "
                   f"{e['probability']:>9.6f} {_fmt(e.get('u95_mm'), '8.4f')} {_fmt(e.get('tur'), '6.1f')} "
                   f"{_fmt(e.get('predicted_cg'), '6.2f')}  {bud:<57} {e['binding']}", file=out)
