@@ -265,7 +265,10 @@ def _screen_agrees_with_store(page, db: Path) -> None:
     assert _counter(page) == len(rows)
     assert int(page.locator("#c-passes").inner_text()) == sum(r["verdict"] == "pass" for r in rows)
     assert int(page.locator("#c-rejects").inner_text()) == sum(r["verdict"] == "reject" for r in rows)
-    expect(page.locator("#fr-plan")).to_have_text("4.77 % of good parts")
+    import yaml
+
+    planned = yaml.safe_load((ROOT / "config/plans/stepped_block.yaml").read_text())["model"]["capability"]
+    expect(page.locator("#fr-plan")).to_have_text(f"{100 * planned['false_reject_rate']:.2f} % of good parts")
     expect(page.locator("#fr-seen")).to_contain_text("good parts (simulated truth)")
     page.locator("#parts tbody tr").last.click()                     # drill-down: the first part's looks
     expect(page.locator("#detail")).to_be_visible()
