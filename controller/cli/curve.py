@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
+
+if TYPE_CHECKING:                    # matplotlib is imported when a curve is drawn, not with every command
+    from matplotlib.figure import Figure
 
 
 def register(sub, add_pose_args) -> None:
@@ -53,8 +56,10 @@ def panel_grid(k: int, per_row: int = 3) -> tuple[int, int]:
     return int(math.ceil(k / cols)), cols
 
 
-def curve_figure(recipe, T: np.ndarray, samples: int) -> Figure:
+def curve_figure(recipe, T: np.ndarray, samples: int) -> "Figure":
     """The grid of panels for the camera pose ``T`` (4x4 cam_T_part)."""
+    from matplotlib.figure import Figure
+
     from planner.error_model.models import evaluate, montecarlo_samples, seed_frame
 
     A, B = recipe.endpoints

@@ -41,3 +41,14 @@ def test_each_entity_has_its_panel_in_part_mm_scaled_to_the_tolerance(tmp_path):
     out = tmp_path / "c.png"
     assert main(["curve", RECIPE, "--look-from", "200,150,900", "-o", str(out), "--samples", "4000"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_line_does_not_import_matplotlib_until_a_curve_is_drawn():
+    """Every viper command imports controller.cli.main; matplotlib (about 0.3 s quiet, 2 s
+    under load) comes only with the commands that draw."""
+    import subprocess
+    import sys
+
+    probe = "import sys, controller.cli.main; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "False", out.stdout + out.stderr
