@@ -266,19 +266,17 @@ class _Drive:
         ready = _kill_ready(p, self.server, self.feeder, self.moves, self.db)
         if ready is False:
             return
+        cur = self.feeder.current_presentation
+        iid = cur[2][-1] if cur and cur[2] else None          # the inspection the fault hits
         if ready is None:
             self.missed[p["kind"]] += 1
         elif p["kind"] == "db_outage":
-            cur = self.feeder.current_presentation
-            iid = cur[2][-1] if cur and cur[2] else None
             self.outages[_moment(self.db, iid)] += 1
             if iid:
                 self.outage_iids.add(iid)
             self.db_outage()                  # the station lives on: it must bridge it or fault the part
             ready = False                     # (no restart of the station)
         else:
-            cur = self.feeder.current_presentation
-            iid = cur[2][-1] if cur and cur[2] else None
             self.st.kill()
             self.kills[p["kind"]] += 1
             self.moments[_moment(self.db, iid)] += 1
