@@ -23,9 +23,10 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
-# The whole suite (what .ci/run calls): lint (ruff + mypy), then every test.
+# The whole suite (what .ci/run calls): lint (ruff + mypy), then every test, on one pytest-xdist
+# worker per core (tests/conftest.py keeps the GigE camera tests on one worker).
 test: $(STAMP) lint chromium
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadgroup
 
 # Debian's chromium for the HMI's browser tests (tests/system/test_hmi_browser.py drives it with
 # playwright): installed when missing (needs root, as CI runs), nothing to do when present.

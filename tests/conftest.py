@@ -79,6 +79,21 @@ def no_leaks(request):
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "allow_leaks: test may leave threads/sockets (must say why)")
+    config.addinivalue_line("markers", "gige: starts a GigE Vision fake camera (one per machine: GVCP port 3956)")
+
+
+# `make test` runs the suite on pytest-xdist workers (``-n auto --dist loadgroup``). Every server a
+# test starts binds an ephemeral port or its own loopback address, except Aravis's fake GigE Vision
+# camera: GVCP's port 3956 on lo is fixed, so two at once would answer each other's discovery.
+# Those tests share one group, which xdist runs on one worker, one after another.
+GIGE_MODULES = ("gige", "genicam")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = item.path.name if hasattr(item, "path") else ""
+        if item.get_closest_marker("gige") or any(k in name for k in GIGE_MODULES):
+            item.add_marker(pytest.mark.xdist_group("gige"))
 
 
 # The PostgreSQL server of the store tests (a session fixture: started once, stopped at the end).
