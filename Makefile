@@ -4,6 +4,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+NODESET := $(VENV)/share/viper/nodesets/Opc.Ua.MachineVision.NodeSet2.xml
 
 .PHONY: all setup demo test lint bench lock clean chromium aravis
 
@@ -17,14 +18,30 @@ $(STAMP): requirements.lock pyproject.toml | aravis
 	$(PY) -m pip check
 	touch $(STAMP)
 
-setup: $(STAMP)
+setup: $(STAMP) $(NODESET)
+
+# OPC 40100-1's published NodeSet (OPC UA for Machine Vision, OPC Foundation MIT licence), which the
+# station's OPC UA server imports (controller/opcua/machine_vision.py): taken from the npm registry's
+# node-opcua-nodesets package, pinned by version and sha256, into the venv.
+NODESET_PKG := node-opcua-nodesets-2.187.4.tgz
+NODESET_URL := https://registry.npmjs.org/node-opcua-nodesets/-/$(NODESET_PKG)
+NODESET_SHA := ae7ae0de57d1893f14f7661300b244f5eab0fa94f5ce87cc02b17f014681c04f
+NODESET_XML_SHA := 3e67454155a9618e0981aa8b3ee248f7a9ee216f9f915b53eb26a69533c0cc62
+$(NODESET): | $(STAMP)
+	mkdir -p $(@D)
+	$(PY) -c "import sys, urllib.request; urllib.request.urlretrieve(sys.argv[1], sys.argv[2])" \
+	  $(NODESET_URL) $(@D)/$(NODESET_PKG)
+	echo "$(NODESET_SHA)  $(@D)/$(NODESET_PKG)" | sha256sum -c --quiet
+	tar -xzf $(@D)/$(NODESET_PKG) -C $(@D) --strip-components=2 package/nodesets/$(@F)
+	echo "$(NODESET_XML_SHA)  $@" | sha256sum -c --quiet
+	rm $(@D)/$(NODESET_PKG)
 
 # The main job on the simulated cell: plan the stepped block, run 5 parts, print the summary.
-demo: $(STAMP)
+demo: $(STAMP) $(NODESET)
 	$(VENV)/bin/viper run config/recipes/stepped_block.yaml --parts 5 --db results/viper.db
 
 # The whole suite (what .ci/run calls): lint (ruff + mypy), then every test.
-test: $(STAMP) lint chromium
+test: $(STAMP) $(NODESET) lint chromium
 	$(PY) -m pytest
 
 # Debian's chromium for the HMI's browser tests (tests/system/test_hmi_browser.py drives it with

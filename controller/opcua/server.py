@@ -28,6 +28,7 @@ from typing import Any
 
 from asyncua import Server, ua
 
+from controller.opcua import machine_vision as MV
 from controller.opcua import nodes as N
 from controller.opcua.mapping import PACKML_NUMBER, vision_state
 from controller.opcua.pki import Pki, load_into, policies
@@ -57,6 +58,8 @@ class OpcuaServer:
         self.audit, self.poll_s = audit, poll_s
         self.config_dir = Path(config_dir) if config_dir is not None else None
         self.nodes: N.Nodes | None = None
+        self.mv: MV.MachineVision | None = None
+        self._jobs = 0
         self._loop: asyncio.AbstractEventLoop | None = None
         self._queue: asyncio.Queue | None = None
         self._stopping: asyncio.Event | None = None
@@ -69,7 +72,7 @@ class OpcuaServer:
         self._events: Any = None
 
     # ------------------------------------------------------------------ life
-    def start(self, timeout_s: float = 30.0) -> "OpcuaServer":
+    def start(self, timeout_s: float = 60.0) -> "OpcuaServer":
         ready: Future = Future()
         self._thread = threading.Thread(target=self._serve, args=(ready,), name="viper-opcua", daemon=True)
         self._thread.start()
@@ -127,6 +130,7 @@ class OpcuaServer:
         server.set_identity_tokens([ua.AnonymousIdentityToken, ua.UserNameIdentityToken]
                                    if self.endpoint.loopback else [ua.UserNameIdentityToken])
         self.nodes = await N.build(server, self._handler)
+        self.mv = await MV.build(server, self.nodes.idx, self._mv_handler)
         self._events = await server.get_event_generator(self.nodes.fault_type, self.nodes.root)
         self._subscribe()
         try:
@@ -228,8 +232,10 @@ class OpcuaServer:
         st = self._state
         await self._set("PackMLState", str(st), N.S)
         await self._set("PackMLStateNumber", PACKML_NUMBER[st], N.I32)
-        await self._set("CurrentState", vision_state(st, selected=self.station.engine is not None,
-                                                     order_parts=int(self.station.order["parts"])), N.S)
+        vision = vision_state(st, selected=self.station.engine is not None, order_parts=int(self.station.order["parts"]))
+        if self._written.get("CurrentState") != vision and self.mv is not None:
+            await MV.write_states(self.mv, vision)
+        await self._set("CurrentState", vision, N.S)
         await self._set("StateReason", self.station.machine.reason if reason is None else reason, N.S)
 
     async def _last_result(self, doc: dict) -> None:
@@ -307,6 +313,47 @@ class OpcuaServer:
                 res.OutputArguments = [ua.Variant(f"{name} failed: {type(e).__name__}: {e}", N.S)]
                 return res
         return handler
+
+    def _mv_handler(self, method: str):
+        """An OPC 40100 method (machine_vision.METHODS) as the PackML command it maps to."""
+        async def handler(parent, *args):
+            try:
+                return await self._mv_call(method)
+            except Exception as e:
+                log.exception("viper OPC UA server: %s failed", method)
+                res = ua.CallMethodResult()
+                res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
+                await self._set("LastCommandResult", f"{method} failed: {type(e).__name__}: {e}", N.S)
+                return res
+        return handler
+
+    async def _mv_call(self, method: str) -> Any:
+        """Outputs as OPC 40100 declares them: [JobId,] Error (0). A refusal is the Bad status
+        alone (the method has no text output); its words are in LastCommandResult."""
+        from controller.hmi.station import Refused
+
+        command, parts = MV.packml_command(method, str(self.station.machine.state))
+        label = f"{method} ({command})"
+        user = CALLER.get()
+        role = self.users.role(user)
+        who = (user.name if user is not None else None) or "?"
+        try:
+            if role is None:
+                raise Refused(403, f"{method} refused: user {who} (role none) may not {method}")
+            outcome = self.station.command(command, f"OPC UA {who} ({method})", parts)
+        except Refused as e:
+            res = await self._refuse(label, who, role, e)
+            res.OutputArguments = []
+            return res
+        await self._set("LastCommandResult", f"{label}: {outcome}", N.S)
+        self._audit(who, role, command, outcome, method=method)
+        out = [ua.Variant(0, ua.VariantType.Int32)]
+        if command == "Start":
+            assert self.mv is not None and self.mv.job_id is not None
+            self._jobs += 1
+            job = f"{self.station.cell_cfg.name}-{self._jobs}"
+            out.insert(0, ua.Variant(self.mv.job_id(job), ua.VariantType.ExtensionObject))
+        return out
 
     async def _call(self, name: str, args: list) -> Any:
         from controller.hmi.station import Refused

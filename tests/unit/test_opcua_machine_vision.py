@@ -1,0 +1,100 @@
+"""The station as an instance of OPC 40100-1's published types (controller/opcua/machine_vision.py),
+read by asyncua's client against a real server: the type definitions come from the NodeSet the
+server imported (a client that knows only the NodeSet finds VisionSystemType and its state
+machines), the two CurrentState variables with their Ids pointing at the NodeSet's state nodes
+(whose StateNumber the NodeSet fixes), and the 40100 methods carried out as PackML commands."""
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from asyncua import Client, ua
+
+from controller.opcua import machine_vision as MV
+from controller.opcua.mapping import CONTINUOUS, ERROR, HALTED, PREOPERATIONAL, READY, SINGLE, VISION_STATES
+from test_opcua import NS, WATCHDOG_S, Recorder, Station_, wait_for
+
+I32, S = ua.VariantType.Int32, ua.VariantType.String
+
+
+def test_every_flat_vision_state_is_a_40100_state_pair():
+    assert {v: MV.states(v) for v in VISION_STATES} == {
+        PREOPERATIONAL: ("Preoperational", None), HALTED: ("Halted", None), ERROR: ("Error", None),
+        READY: ("Operational", "Ready"), SINGLE: ("Operational", "SingleExecution"),
+        CONTINUOUS: ("Operational", "ContinuousExecution")}
+    with pytest.raises(ValueError):
+        MV.states("Running")
+
+
+def test_methods_map_to_packml_commands_by_state():
+    assert MV.packml_command("Reset", "Aborted") == ("Clear", None)          # Error -> Preoperational
+    assert MV.packml_command("Reset", "Held") == ("Stop", None)              # Halted -> Preoperational
+    assert MV.packml_command("Reset", "Suspended") == ("Stop", None)
+    assert MV.packml_command("Reset", "Stopped") == ("Reset", None)          # -> Operational / Ready
+    assert MV.packml_command("StartSingleJob", "Idle") == ("Start", 1)
+    assert MV.packml_command("StartContinuous", "Idle") == ("Start", MV.CONTINUOUS_ORDER)
+    assert MV.packml_command("Halt", "Execute") == ("Hold", None)
+    assert MV.packml_command("Abort", "Execute") == ("Abort", None)
+    with pytest.raises(ValueError):
+        MV.packml_command("Explode", "Idle")
+
+
+def test_a_missing_nodeset_is_named(tmp_path, monkeypatch):
+    monkeypatch.setenv(MV.NODESET_ENV, str(tmp_path))
+    with pytest.raises(MV.NodeSetMissing, match="make setup"):
+        asyncio.run(MV.build(None, 1, lambda name: None))
+
+
+async def _state(c: Client, var) -> tuple[str, int | None]:
+    """A CurrentState's text and the StateNumber of the state node its Id names (None: no Id)."""
+    text = (await var.read_value()).Text or ""
+    sid = await (await var.get_child(["0:Id"])).read_value()
+    if sid is None or sid.is_null():
+        return text, None
+    return text, await (await c.get_node(sid).get_child(["0:StateNumber"])).read_value()
+
+
+def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
+    with Station_(tmp_path) as st:
+        st.select()
+
+        async def go():
+            async with Client(st.url, timeout=30, watchdog_intervall=WATCHDOG_S) as c:
+                await c.load_data_type_definitions()
+                mv, idx = await c.get_namespace_index(MV.MV_URI), await c.get_namespace_index(NS)
+                root = c.get_node(ua.NodeId("MachineVision", idx))
+                assert await c.get_node(await root.read_type_definition()).read_browse_name() == \
+                    ua.QualifiedName("VisionSystemType", mv)
+                top = await root.get_child([f"{mv}:VisionStateMachine"])
+                auto = await top.get_child([f"{mv}:AutomaticModeStateMachine"])
+                for node, name in ((top, "VisionStateMachineType"), (auto, "VisionAutomaticModeStateMachineType")):
+                    assert await c.get_node(await node.read_type_definition()).read_browse_name() == \
+                        ua.QualifiedName(name, mv)
+                cur, acur = await top.get_child(["0:CurrentState"]), await auto.get_child(["0:CurrentState"])
+                assert await _state(c, cur) == ("Preoperational", 1)            # the NodeSet's numbers
+                assert await _state(c, acur) == ("", None)
+                with pytest.raises(ua.uaerrors.BadInvalidState):               # Halt is Hold: not in Stopped
+                    await top.call_method(f"{mv}:Halt", ua.Variant(0, I32), ua.Variant("", S))
+                assert await top.call_method(f"{mv}:Reset", ua.Variant(0, I32), ua.Variant("", S)) == 0
+                await wait_for(lambda: _state(c, acur), lambda v: v == ("Ready", 6), 60, "Operational/Ready")
+                assert await _state(c, cur) == ("Operational", 4)
+                await wait_for(_allowed(c, idx), lambda v: "Start" in v, 10, "Start allowed")
+                rec = Recorder()
+                sub = await c.create_subscription(20, rec)
+                await sub.subscribe_data_change([cur, acur], queuesize=50)
+                job, error = await auto.call_method(
+                    f"{mv}:StartSingleJob", ua.MeasIdDataType(Id="m-1"), ua.PartIdDataType(Id="p-1"),
+                    ua.RecipeIdExternalDataType(Id=""), ua.ProductIdDataType(Id=""), ua.Variant(None))
+                assert error == 0 and job.Id == f"{st.station.cell_cfg.name}-1"
+                produced = c.get_node(ua.NodeId("VisionSystem.ResultManagement.PartsProduced", idx))
+                await wait_for(produced.read_value, lambda v: v == 1, 240, "one part produced")
+                await wait_for(lambda: _state(c, cur), lambda v: v[0] == "Preoperational", 30, "job done")
+                await asyncio.sleep(0.3)
+                await sub.delete()
+                return [v.Text or "" for _, v in rec.changes]
+        seen = asyncio.run(asyncio.wait_for(go(), 360))
+    assert "SingleExecution" in seen and seen[-1] in ("", "Preoperational")
+
+
+def _allowed(c: Client, idx: int):
+    return c.get_node(ua.NodeId("VisionSystem.VisionStateMachine.AllowedCommands", idx)).read_value
