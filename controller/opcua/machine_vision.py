@@ -40,6 +40,9 @@ METHODS: dict[tuple[str, str], str] = {
 }
 """(state machine, 40100 method) -> the name :func:`packml_command` takes."""
 
+RESULT_COMPLETED, RESULT_ABORTED, RESULT_FAILED = 1, 3, 4
+"""OPC 40100-1's ResultStateDataType values the station uses (12.19: 1 Completed, 3 Aborted, 4 Failed)."""
+
 CONTINUOUS_ORDER = 10000
 """StartContinuous's production order: the most parts one Start takes (the station's limit)."""
 
@@ -91,6 +94,19 @@ def packml_command(method: str, packml_state: str) -> tuple[str, int | None]:
     raise ValueError(f"unknown OPC 40100 method {method!r}")
 
 
+def result_state(code: int) -> int:
+    """The ResultReady event's ResultState for the station's result code (docs/sequencer.md):
+    a part measured and decided (accepted, out of tolerance, undecided: codes 0-2) is Completed,
+    whatever its verdict; withdrawn by the PLC (5) or stopped/aborted by the operator or a
+    restart (60-62) is Aborted; a failed measurement, a missed schedule or a device fault is
+    Failed."""
+    if 0 <= code <= 2:
+        return RESULT_COMPLETED
+    if code == 5 or 60 <= code <= 62:
+        return RESULT_ABORTED
+    return RESULT_FAILED
+
+
 @dataclass
 class MachineVision:
     mv: int                                     # the MachineVision namespace's index
@@ -98,6 +114,7 @@ class MachineVision:
     current: dict[str, Any] = field(default_factory=dict)        # TOP / AUTO -> CurrentState
     state_ids: dict[str, dict[str, ua.NodeId]] = field(default_factory=dict)   # machine -> state -> type node
     job_id: Callable[[str], Any] | None = None
+    results: Any = None                                   # the ResultReady event generator
 
 
 async def _state_nodes(type_node) -> dict[str, ua.NodeId]:
@@ -136,9 +153,40 @@ async def build(server, idx: int, call: Callable[[str], Callable]) -> MachineVis
     for (machine, method), name in METHODS.items():
         node = await (top if machine == TOP else auto).get_child([f"{mv}:{method}"])
         server.link_method(node, call(name))
-    job_type = getattr(ua, "JobIdDataType", None)
-    m.job_id = (lambda text: job_type(Id=text)) if job_type is not None else None
+    m.job_id = lambda text: _struct("JobIdDataType", Id=text)
+    ready = await server.nodes.base_event_type.get_child([f"{mv}:ResultReadyEventType"])
+    m.results = await server.get_event_generator(ready.nodeid, root)
     return m
+
+
+def _struct(name: str, **fields) -> Any:
+    """An instance of one of the NodeSet's structures (asyncua makes their classes in ``ua`` when
+    the server loads the data type definitions)."""
+    return getattr(ua, name)(**fields)
+
+
+async def result_ready(m: MachineVision, doc: dict, *, job: str, recipe: str, when) -> None:
+    """One ResultReadyEventType event from ``MachineVision`` for a finished part (``doc``: the
+    station's ``stop`` document). ResultId is the inspection id (the store's row, which the PLC was
+    given); ResultContent is [verdict, result code, result code name]; the per-entity values are
+    VisionSystem.ResultManagement.LastResult's."""
+    ev = m.results.event
+    vt = ua.VariantType
+    # asyncua's generator leaves the type of a property whose DataType the NodeSet names by an
+    # alias (Boolean, UtcTime, Int32 subtypes, BaseDataType) as Null: each field gets its own here
+    fields = {"ResultId": (_struct("ResultIdDataType", Id=str(doc["inspection_id"] or "")), vt.ExtensionObject),
+              "IsPartial": (False, vt.Boolean),
+              "ResultState": (result_state(int(doc["code"])), vt.Int32),
+              "PartId": (_struct("PartIdDataType", Id=str(doc["part_id"])), vt.ExtensionObject),
+              "JobId": (_struct("JobIdDataType", Id=job), vt.ExtensionObject),
+              "InternalRecipeId": (_struct("RecipeIdInternalDataType", Id=recipe), vt.ExtensionObject),
+              "CreationTime": (when, vt.DateTime),
+              "ResultContent": ([ua.Variant(str(doc["verdict"]), vt.String), ua.Variant(int(doc["code"]), vt.Int32),
+                                 ua.Variant(str(doc["code_name"]), vt.String)], vt.Variant)}
+    for name, (value, kind) in fields.items():
+        ev.add_property(name, value, kind)
+    ev.Severity = 100
+    await m.results.trigger(time_attr=when, message=f"part {doc['part_id']}: {doc['verdict']} ({doc['code_name']})")
 
 
 async def write_states(m: MachineVision, vision: str) -> None:

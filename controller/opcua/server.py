@@ -60,6 +60,8 @@ class OpcuaServer:
         self.nodes: N.Nodes | None = None
         self.mv: MV.MachineVision | None = None
         self._jobs = 0
+        self._job: str | None = None          # the 40100 job of the order running (ResultReady's JobId)
+        self._job_pending: str | None = None  # a 40100 Start taken: its order's Starting is next
         self._loop: asyncio.AbstractEventLoop | None = None
         self._queue: asyncio.Queue | None = None
         self._stopping: asyncio.Event | None = None
@@ -203,6 +205,8 @@ class OpcuaServer:
     async def _handle(self, kind: str, item: Any) -> None:
         if kind == "transition":
             self._state = item.target
+            if item.target == State.STARTING:       # an order starts: a 40100 job's, or one from elsewhere
+                self._job, self._job_pending = self._job_pending, None
             await self._write_state(item.reason)
         elif kind == "refresh":
             await self._write_state()
@@ -256,6 +260,10 @@ class OpcuaServer:
             await self._set(f"LastResult.{name}", v, vt)
         await self._set("CurrentPartId", "", N.S)
         await self._counters()
+        if self.mv is not None:
+            recipe = self._written.get("LoadedRecipe", "")
+            await MV.result_ready(self.mv, doc, job=self._job or "", recipe=str(recipe),
+                                  when=datetime.fromtimestamp(doc["time"], timezone.utc))
 
     async def _counters(self, snap: dict | None = None) -> None:
         c = (snap or self.station.live.snapshot())["counters"]
@@ -351,7 +359,7 @@ class OpcuaServer:
         if command == "Start":
             assert self.mv is not None and self.mv.job_id is not None
             self._jobs += 1
-            job = f"{self.station.cell_cfg.name}-{self._jobs}"
+            self._job_pending = job = f"{self.station.cell_cfg.name}-{self._jobs}"
             out.insert(0, ua.Variant(self.mv.job_id(job), ua.VariantType.ExtensionObject))
         return out
 

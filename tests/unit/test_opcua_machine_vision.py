@@ -12,6 +12,7 @@ from asyncua import Client, ua
 
 from controller.opcua import machine_vision as MV
 from controller.opcua.mapping import CONTINUOUS, ERROR, HALTED, PREOPERATIONAL, READY, SINGLE, VISION_STATES
+from controller.store import ResultsStore
 from test_opcua import NS, WATCHDOG_S, Recorder, Station_, wait_for
 
 I32, S = ua.VariantType.Int32, ua.VariantType.String
@@ -82,6 +83,8 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
                 rec = Recorder()
                 sub = await c.create_subscription(20, rec)
                 await sub.subscribe_data_change([cur, acur], queuesize=50)
+                ready = await c.nodes.base_event_type.get_child([f"{mv}:ResultReadyEventType"])
+                await sub.subscribe_events(root, ready)
                 job, error = await auto.call_method(
                     f"{mv}:StartSingleJob", ua.MeasIdDataType(Id="m-1"), ua.PartIdDataType(Id="p-1"),
                     ua.RecipeIdExternalDataType(Id=""), ua.ProductIdDataType(Id=""), ua.Variant(None))
@@ -91,9 +94,30 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
                 await wait_for(lambda: _state(c, cur), lambda v: v[0] == "Preoperational", 30, "job done")
                 await asyncio.sleep(0.3)
                 await sub.delete()
-                return [v.Text or "" for _, v in rec.changes]
-        seen = asyncio.run(asyncio.wait_for(go(), 360))
+                return [v.Text or "" for _, v in rec.changes], rec.events
+        seen, events = asyncio.run(asyncio.wait_for(go(), 360))
     assert "SingleExecution" in seen and seen[-1] in ("", "Preoperational")
+    store = ResultsStore(st.db)
+    try:
+        (row,) = store.parts()
+    finally:
+        store.close()
+    (ev,) = events                                  # one part, one ResultReady
+    assert ev.ResultId.Id == str(row["id"]) and ev.PartId.Id == row["part_id"]
+    assert ev.JobId.Id == f"{st.station.cell_cfg.name}-1" and ev.IsPartial is False
+    assert ev.ResultState == MV.result_state(row["result_code"])
+    assert [v.Value if hasattr(v, "Value") else v for v in ev.ResultContent] == \
+        [row["verdict"], row["result_code"], row["result_name"]]
+    assert ev.InternalRecipeId.Id == st.station.selection.recipe.name
+
+
+def test_result_state_by_result_code():
+    from controller.sequencer.result_codes import ResultCode as C
+    got = {c.name: MV.result_state(int(c)) for c in C}
+    assert {k for k, v in got.items() if v == MV.RESULT_COMPLETED} == \
+        {"OK", "REJECT_OUT_OF_TOLERANCE", "REJECT_UNDECIDED"}
+    assert got["REJECT_WITHDRAWN"] == got["STOPPED_OPERATOR"] == got["ABORTED_RESTART"] == MV.RESULT_ABORTED
+    assert got["FAULT_CAMERA"] == got["REJECT_MEASUREMENT_FAILED"] == got["FAULT_PLC_TIMEOUT"] == MV.RESULT_FAILED
 
 
 def _allowed(c: Client, idx: int):
