@@ -8,7 +8,8 @@ mandatory ``VisionStateMachine`` (VisionStateMachineType) and the optional
 ``AutomaticModeStateMachine`` (VisionAutomaticModeStateMachineType) beneath it. Their
 ``CurrentState`` (LocalizedText, with ``Id`` the state's node in the type, as OPC UA Part 16's
 FiniteStateVariable has it) follow the station through :func:`states`, and their methods
-(:data:`METHODS`) go to the station's PackML commands. docs/opcua.md has the mapping and where it
+(:data:`METHODS`) go to the station's PackML commands; every finished part raises a
+ResultReadyEventType event (:func:`result_ready`). docs/opcua.md has the mapping and where it
 departs from 40100's own transitions.
 """
 from __future__ import annotations
