@@ -25,13 +25,14 @@ frame 6 through ``tcp_T_cam``. Millimetres.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import trimesh
 
 from common.errors import ConfigError
+from planner.collision.kernels import dh_frames
 from planner.kinematics import Arm
 
 LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2")
@@ -70,16 +71,16 @@ def link_radii(model: str, file: str = "<cell config>") -> dict[str, float]:
     return LINK_RADII_MM[key]
 
 
+@lru_cache(maxsize=16)
+def dh_arrays(arm: Arm) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arm's d, a, cos(alpha), sin(alpha) as arrays (planner/collision/kernels.py's arguments)."""
+    al = np.asarray(arm.alpha, float)
+    return np.asarray(arm.d, float), np.asarray(arm.a, float), np.cos(al), np.sin(al)
+
+
 def frames(q, arm: Arm) -> np.ndarray:
     """The DH frames F_0 .. F_6 of joint angles q (6,) -> (7, 4, 4) mm."""
-    out = np.empty((7, 4, 4))
-    out[0] = np.eye(4)
-    for i, qi in enumerate(np.asarray(q, float).tolist()):
-        ct, st = math.cos(qi), math.sin(qi)
-        ca, sa = math.cos(arm.alpha[i]), math.sin(arm.alpha[i])
-        a, d = arm.a[i], arm.d[i]
-        out[i + 1] = out[i] @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                                        [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+    out: np.ndarray = dh_frames(np.asarray(q, float), *dh_arrays(arm))
     return out
 
 

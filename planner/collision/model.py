@@ -1,5 +1,5 @@
 """The cell's collision model: the arm's links and the camera body against the table, the
-fixture boxes and the part, through FCL (python-fcl, by trimesh.collision.CollisionManager).
+fixture boxes and the part, through FCL (python-fcl, pair by pair: planner/collision/scene.py).
 
 :class:`CollisionSpec` is the cell config's ``collision:`` section as plain values
 (drivers/collision_schema.py validates it); :func:`build_model` makes a
@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 import trimesh
-from trimesh.collision import CollisionManager
 
 from common.errors import ConfigError
-from planner.collision.links import SELF_PAIRS, arm_links, frames, reach_bounds
+from planner.collision.links import SELF_PAIRS, arm_links, reach_bounds
+from planner.collision.scene import SELF_MIN_MM, ArmObject, Sample, Scene
 from planner.kinematics import Arm, body_box_cam
 
 TABLE_SIDE_MM = 4000.0
@@ -92,77 +92,35 @@ class CollisionModel:
         self.links = arm_links(self.arm, self.spec.robot_model, self.spec.file)
         box = camera_mesh_tool(self.camera_body_mm, self.tcp_T_cam)
         self.camera_mesh = box
-        self._arm = CollisionManager()        # every link and the camera, against the part and boxes
-        self._self = CollisionManager()
-        for ln in self.links:
-            for m in (self._arm, self._self):
-                m.add_object(ln.name, ln.mesh)
-        for m in (self._arm, self._self):
-            m.add_object("camera", box)
-        self._objects = CollisionManager()
-        for name, (mesh, T) in self.env.items():
-            if name != "table":
-                self._objects.add_object(name, mesh, transform=T)
+        objects = [ArmObject(ln.name, ln.frame, ln.mesh, np.asarray(ln.centres, float),
+                             np.asarray(ln.radius, float)) for ln in self.links]
+        # the camera body's bounding points: its corners (radius 0)
+        objects.append(ArmObject("camera", 6, box, np.asarray(box.vertices, float), np.zeros(len(box.vertices))))
+        self.scene = Scene(self.arm, objects, {n: v for n, v in self.env.items() if n != "table"},
+                           self.spec.table_z_mm, SELF_PAIRS)
         self.tool_reach_mm = float(np.max(np.linalg.norm(box.vertices, axis=1)))
         self.rho = reach_bounds(self.arm, self.tool_reach_mm)
-        self._self_pairs = {frozenset(p) for p in SELF_PAIRS}
-        # the objects the table is checked against (not the shoulder, which stands on it):
-        # convex, so the plane's distance is their lowest vertex's (see clearance)
-        self._convex = [(ln.name, np.asarray(ln.mesh.vertices), ln.frame) for ln in self.links
-                        if ln.name != "shoulder"] + [("camera", np.asarray(box.vertices), 6)]
-        self._F = frames(np.zeros(6), self.arm)
-        # bounding spheres of what each joint carries (planner/collision/path.py's step):
-        # the links' envelope spheres and the camera body's corners, by DH frame
-        self._spheres = [(ln.frame, np.asarray(ln.centres, float), np.asarray(ln.radius, float)) for ln in self.links]
-        self._spheres.append((6, np.asarray(box.vertices, float), np.zeros(len(box.vertices))))
+        self.memo: dict = {}          # planner/collision/motion.py: each linear move checked once
 
     @property
     def clearance_mm(self) -> float:
         return self.spec.clearance_mm
 
-    def place(self, q) -> None:
-        """Put the arm's objects at joint angles q (6,) rad."""
-        F = self._F = frames(q, self.arm)
-        for ln in self.links:
-            for m in (self._arm, self._self):
-                m.set_transform(ln.name, F[ln.frame])
-        for m in (self._arm, self._self):
-            m.set_transform("camera", F[6])
+    def sample(self, q, refine_below: float = -np.inf) -> Sample:
+        """Every arm object's distances at joints q (planner/collision/scene.py Scene.sample)."""
+        return self.scene.sample(q, refine_below)
 
-    def reach_now(self, q) -> np.ndarray:
-        """rho_j(q) (6,): the largest distance from joint j's axis (bounded by the distance from a
-        point on it, O_{j-1}) of any point joint j carries, at q: a tighter bound than
-        ``self.rho`` (planner/collision/links.py reach_bounds) for the step from q."""
-        F = frames(q, self.arm)
-        pts, rad, frm = [], [], []
-        for k, C, r in self._spheres:
-            pts.append(C @ F[k, :3, :3].T + F[k, :3, 3])
-            rad.append(r)
-            frm.append(np.full(len(C), k))
-        P, R, K = np.concatenate(pts), np.concatenate(rad), np.concatenate(frm)
-        out = np.empty(6)
-        for j in range(6):
-            m = K >= j + 1
-            out[j] = float(np.max(np.linalg.norm(P[m] - F[j, :3, 3], axis=1) + R[m]))
-        return out
+    def clearance_of(self, s: Sample) -> Clearance:
+        """A sample's smallest environment distance and pair, and the self pairs closer than
+        SELF_MIN_MM (1 mm: contact, or so close that the certified step cannot pass them)."""
+        selfc = tuple(sorted((min(a, b), max(a, b)) for (a, b), d in zip(self.scene.self_names, s.self_d)
+                             if d < SELF_MIN_MM))
+        return Clearance(s.best, s.pair, selfc)
 
     def clearance(self, q) -> Clearance:
         """The smallest distance (mm) of the arm at q (6,) to the environment and its pair
         (link, obstacle), with the arm's contacts with itself."""
-        self.place(q)
-        best, pair = np.inf, ("", "")
-        if self._objects._objs:
-            d, names = self._arm.min_distance_other(self._objects, return_names=True)
-            best, pair = float(d), tuple(names)
-        if self.spec.table_z_mm is not None:
-            # the table top is a plane and every object convex: its distance is the lowest vertex's
-            for name, V, k in self._convex:
-                z = float((V @ self._F[k, 2, :3]).min() + self._F[k, 2, 3]) - float(self.spec.table_z_mm)
-                if z < best:
-                    best, pair = z, (name, "table")
-        _, hits = self._self.in_collision_internal(return_names=True)
-        selfc = tuple(sorted(tuple(sorted(h)) for h in hits if frozenset(h) in self._self_pairs))
-        return Clearance(best, pair, selfc)
+        return self.clearance_of(self.sample(q))
 
 
 def camera_mesh_tool(camera_body_mm, tcp_T_cam) -> trimesh.Trimesh:

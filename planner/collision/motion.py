@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.collision.model import CollisionModel
-from planner.collision.path import PathCheck, check_movel, line_pose
+from planner.collision.path import PathCheck, check_movel, line_pose, scan_movel
 from planner.kinematics import solutions_within_limits
 
 RETREATS_MM = (100.0, 200.0)
@@ -84,12 +84,44 @@ def check_setting(model: CollisionModel, index: int, base_T_tcp) -> SettingCheck
     return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4])
 
 
+def _movel(model: CollisionModel, T, P, q) -> PathCheck:
+    """check_movel, each segment checked once per model (candidates share segments, and the
+    tour re-walks the moves it planned)."""
+    key = (np.round(T, 9).tobytes(), np.round(q, 9).tobytes(), np.round(np.asarray(P, float), 9).tobytes())
+    memo = model.memo
+    if key not in memo:
+        memo[key] = check_movel(model, T, P, q)
+    return memo[key]
+
+
+def _refuted(model: CollisionModel, Ta, qa, poses) -> tuple[PathCheck | None, int]:
+    """The coarse scan of a chain (planner/collision/path.py scan_movel): (the failed check when
+    it shows the chain cannot pass, else None; samples)."""
+    T, q, n = np.asarray(Ta, float), np.asarray(qa, float), 0
+    for P in poses:
+        bad, q2, k = scan_movel(model, T, P, q)
+        n += k
+        if bad is not None or q2 is None:
+            return bad, n
+        T, q = np.asarray(P, float), q2
+    return None, n
+
+
+def _scan_chain(model: CollisionModel, Ta, qa, poses) -> tuple[PathCheck, int]:
+    """The chain scanned, then walked unless the scan refutes it (:func:`_chain`)."""
+    bad, k = _refuted(model, Ta, qa, poses)
+    if bad is not None:
+        return bad, k
+    r, n = _chain(model, Ta, qa, poses)
+    return r, n + k
+
+
 def _chain(model: CollisionModel, Ta, qa, poses) -> tuple[PathCheck, int]:
     """Linear moves Ta -> poses[0] -> ... -> poses[-1] from joints qa -> (the worst segment's
     check, or the failing one; total samples)."""
     T, q, worst, n = np.asarray(Ta, float), np.asarray(qa, float), None, 0
     for P in poses:
-        r = check_movel(model, T, P, q)
+        r = _movel(model, T, P, q)
         n += r.samples
         if not r.ok:
             return r, n
@@ -139,7 +171,7 @@ def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0):
 def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0) -> MoveCheck:
     """The move to flange pose Tb from every start (T, q): direct, else the first via-point
     chain that passes from all of them. MotionRefused naming the direct move's pair."""
-    direct = [_chain(model, T, q, [Tb]) for T, q in starts]
+    direct = [_scan_chain(model, T, q, [Tb]) for T, q in starts]
     if all(r.ok for r, _ in direct):
         worst = min((r for r, _ in direct), key=lambda r: r.min_clearance_mm)
         return MoveCheck(to, labels, [], worst.min_clearance_mm, worst.pair, sum(n for _, n in direct))
@@ -149,7 +181,7 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
         for strategy, vias in via_candidates(model, np.asarray(T0, float), np.asarray(Tb, float), seed + to):
             res = []
             for T, q in starts:                  # every start, up to the first that fails
-                res.append(_chain(model, T, q, vias + [Tb]))
+                res.append(_scan_chain(model, T, q, vias + [Tb]))
                 total += res[-1][1]
                 if not res[-1][0].ok:
                     break
@@ -197,6 +229,7 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
     """Every setting (flange poses in the plan's order) and every move of the sequencer's cycle,
     from the home joints ``home_q`` (None: :func:`home_branch`).
     -> (setting checks, move checks, the joints each setting is reached in). MotionRefused."""
+    model.memo.clear()                  # each linear move checked once per plan (_movel)
     checks = [check_setting(model, i, T) for i, T in enumerate(poses)]
     if not poses:
         return checks, [], []

@@ -10,19 +10,29 @@
 
 The step (conservative advancement; Schwarzer, Saha and Latombe, "Adaptive dynamic collision
 checking for single and multiple articulated robots in complex environments", IEEE T-RO
-21(3), 2005): a joint step dq moves any point of the arm by at most sum_j rho_j |dq_j|
-(rho_j bounds the distance of the points joint j carries from its axis: at the sample's
-configuration, CollisionModel.reach_now, plus the step's own bound, since a step moving
-points by at most m changes their distance to an axis by at most m; the configuration-free
-bound is planner/collision/links.py reach_bounds; with a common bound, sum(r_i) * max|dq|). So from a
-configuration with clearance d the next sample can be as far as the step that moves no
-point by more than d - c (c the required clearance): every configuration between the two
-keeps the clearance. Where d - c is below ``MIN_ADVANCE_MM`` the step moves points by that
-much, so the certificate is c - MIN_ADVANCE_MM (1 mm) where the path hugs the clearance, c
-elsewhere; a sample closer than c fails the move. The bound is geometric, so it holds on this path
-at any speed, the arm's maximum joint speeds included (the path does not change with the
-speed). Between two moveL samples the joints are taken as linear (the IK samples are at
-most ``MAX_MOVEL_STEP_MM`` / ``MAX_MOVEL_STEP_RAD`` apart, where that is exact to second order).
+21(3), 2005), object by object. Arm object a (a link envelope, or the camera body) rides on
+DH frame k_a, so only joints j < k_a move it, and a joint step dq moves any of its points by
+at most sum_{j < k_a} (R_aj + m_a) |dq_j|: R_aj is the largest distance of a's points from
+joint j's axis at the sample (its bounding spheres', planner/collision/scene.py Scene.reach)
+and m_a what that distance can grow by during a step that moves the points by at most m_a.
+With d_a the object's environment distance at the sample (exact, or a lower bound from the
+part's convex hull, which only shortens the step) and its margin m_a = d_a - c (c the
+required clearance), a step with that sum at most m_a for every object keeps every object
+at least c from the environment at every configuration between the samples. Self pairs
+(links two joints apart or more, the camera) the same way, relative to each other: the
+joints between their frames move one against the other; their margin is their distance
+less ``SELF_MIN_MM`` (1 mm), so they never touch between samples. Where a margin is
+below ``MIN_ADVANCE_MM`` the step uses that much, so the certificate is c - MIN_ADVANCE_MM
+(1 mm) where the path hugs the clearance, c elsewhere (self pairs: > 0); a sample closer
+than c (a self pair closer than 1 mm) fails the move. The bound is geometric, so it holds on
+this path at any speed, the arm's maximum joint speeds included (the path does not change
+with the speed). Between two moveL samples the joints are taken as linear (the IK samples
+are at most ``MAX_MOVEL_STEP_MM`` / ``MAX_MOVEL_STEP_RAD`` apart, where that is exact to
+second order).
+
+Via-point candidates are first looked at coarsely (:func:`scan_movel`: a sample every 40 mm,
+inverse kinematics and distance only): a candidate the scan refutes is not walked; a chain is
+accepted only by the certified walk.
 """
 from __future__ import annotations
 
@@ -31,8 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from planner.collision.links import frames
+from planner.collision.kernels import newton_ik
+from planner.collision.links import dh_arrays
 from planner.collision.model import CollisionModel
+from planner.collision.scene import SELF_MIN_MM, Sample
 from common.transforms import matrix_from_rotvec, rotvec_from_matrix
 from planner.kinematics import inverse, within_limits
 
@@ -41,6 +53,8 @@ MAX_MOVEL_STEP_MM = 50.0
 MAX_MOVEL_STEP_RAD = 0.12
 MAX_BRANCH_JUMP_RAD = 0.5
 MAX_SAMPLES = 20000
+SCAN_STEP_MM = 40.0       # the coarse scan's step (scan_movel)
+REFINE_MM = 25.0          # the part's mesh is asked (not only its hull) for objects this near the clearance
 
 
 @dataclass
@@ -56,18 +70,43 @@ class PathCheck:
     where: float = float("nan")          # path fraction of the failure
 
 
-def _advance(model: CollisionModel, q, rate_mm: float, need_mm: float | None = None):
-    """The clearance at q and the path step it allows at ``rate_mm`` (mm of point motion per
-    unit of path fraction), keeping ``need_mm`` (None: the model's clearance).
-    -> (Clearance, step or None when the sample is too close)."""
-    c = model.clearance(q)
-    margin = c.distance_mm - (model.clearance_mm if need_mm is None else need_mm)
-    if c.self_contacts or margin < 0:
-        return c, None
-    return c, max(margin, MIN_ADVANCE_MM) / max(rate_mm, 1e-9)
+BIG_MM = 1e5               # an object with nothing near (no obstacle of its pairs): its margin
 
 
-def _fail(c, q, n, s, best) -> PathCheck:
+def _margins(model: CollisionModel, smp: Sample, need: float):
+    """Each arm object's and self pair's margin at a sample (floored at MIN_ADVANCE_MM, capped
+    at BIG_MM), or None when the sample itself is too close."""
+    m, ms = smp.env - need, smp.self_d - SELF_MIN_MM
+    if (m < 0).any() or (ms < 0).any():
+        return None
+    return np.clip(m, MIN_ADVANCE_MM, BIG_MM), np.clip(ms, MIN_ADVANCE_MM, BIG_MM)
+
+
+def _self_reach(model: CollisionModel, R: np.ndarray) -> np.ndarray:
+    """The reach rows of each self pair (i, k): object k's, for the joints between them (the
+    only ones that move k relative to i)."""
+    sc = model.scene
+    out = np.zeros((len(sc.self_pairs), 6))
+    for p, (i, k) in enumerate(sc.self_pairs):
+        lo, hi = sc.frame[i], sc.frame[k]
+        out[p, lo:hi] = R[k, lo:hi]
+    return out
+
+
+def _ratio(model: CollisionModel, R: np.ndarray, mg, dq) -> float:
+    """How many times joint step |dq| the certificate allows (>= 1: the step is certified):
+    min over objects of margin / (sum_j (R_aj + margin) |dq_j|) (module docstring)."""
+    m, ms = mg
+    v = np.abs(np.asarray(dq, float))
+    moved = (R + m[:, None]) @ v
+    moved_self = (_self_reach(model, R) + ms[:, None]) @ v
+    with np.errstate(divide="ignore"):
+        r = min(float(np.min(m / moved)), float(np.min(ms / moved_self)) if len(ms) else np.inf)
+    return r
+
+
+def _fail(model: CollisionModel, smp: Sample, q, n, s, best) -> PathCheck:
+    c = model.clearance_of(smp)
     what = "contact" if c.in_contact else f"{c.distance_mm:.1f} mm apart, under the clearance"
     return PathCheck(False, min(best[0], c.distance_mm), c.self_contacts[0] if c.self_contacts else c.pair, q, n,
                      f"{what}: {c.names()}", s)
@@ -79,20 +118,19 @@ def check_movej(model: CollisionModel, qa, qb, need_mm: float | None = None) -> 
     qa, qb = np.asarray(qa, float), np.asarray(qb, float)
     s, n, best = 0.0, 0, (np.inf, ("", ""))
     need = model.clearance_mm if need_mm is None else need_mm
-    while True:
+    while n < MAX_SAMPLES:
         q = qa + s * (qb - qa)
-        c0 = model.clearance(q)
-        # points move at most (rho_j(q) + the step's own motion) |dq_j| per joint over the step
-        rate = float(np.dot(model.reach_now(q) + max(c0.distance_mm - need, MIN_ADVANCE_MM), np.abs(qb - qa)))
-        c, step = _advance(model, q, rate, need_mm)
+        smp = model.sample(q, need + REFINE_MM)
         n += 1
-        if c.distance_mm < best[0]:
-            best = (c.distance_mm, c.pair)
-        if step is None:
-            return _fail(c, q, n, s, best)
+        if smp.best < best[0]:
+            best = (smp.best, smp.pair)
+        mg = _margins(model, smp, need)
+        if mg is None:
+            return _fail(model, smp, q, n, s, best)
         if s >= 1.0:
             return PathCheck(True, best[0], best[1], qb, n)
-        s = min(1.0, s + step)
+        s = min(1.0, s + _ratio(model, model.scene.reach(smp.F), mg, qb - qa))
+    return PathCheck(False, best[0], best[1], q, n, f"more than {MAX_SAMPLES} samples (hugging the clearance)", s)
 
 
 def line_pose(Ta: np.ndarray, Tb: np.ndarray, s: float) -> np.ndarray:
@@ -105,39 +143,38 @@ def line_pose(Ta: np.ndarray, Tb: np.ndarray, s: float) -> np.ndarray:
     return T
 
 
-def _newton_ik(model: Any, T: np.ndarray, q0: np.ndarray, iters: int = 6) -> np.ndarray | None:
-    """Newton steps on the pose error from q0 (the geometric Jacobian of the DH frames): the
+class Line:
+    """The linear move Ta -> Tb, its rotation computed once (:func:`line_pose`)."""
+
+    def __init__(self, Ta, Tb) -> None:
+        self.Ta, self.Tb = np.asarray(Ta, float), np.asarray(Tb, float)
+        self.rel = rotvec_from_matrix(self.Tb[:3, :3] @ self.Ta[:3, :3].T)
+
+    def pose(self, s: float) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = matrix_from_rotvec(s * self.rel) @ self.Ta[:3, :3]
+        T[:3, 3] = self.Ta[:3, 3] + s * (self.Tb[:3, 3] - self.Ta[:3, 3])
+        return T
+
+
+def _newton_ik(model: Any, T: np.ndarray, q0: np.ndarray, iters: int = 8) -> np.ndarray | None:
+    """Newton steps on the pose error from q0 (planner/collision/kernels.py newton_ik): the
     solution of the branch q0 is in, for a pose a small step away; None when it does not
-    converge to 1e-6 mm / 1e-9 rad (the caller then takes the closed form)."""
-    q = np.array(q0, float)
-    for _ in range(iters):
-        F = frames(q, model.arm)
-        p = F[6, :3, 3]
-        E = T[:3, :3] @ F[6, :3, :3].T       # the rotation still to go; its skew part is the
-        w = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])   # angle's sine
-        err = np.concatenate([T[:3, 3] - p, w])
-        if np.max(np.abs(err[:3])) < 1e-5 and np.max(np.abs(err[3:])) < 1e-8 and np.trace(E) > 0:
-            return q
-        z, r = F[:6, :3, 2], p - F[:6, :3, 3]
-        J = np.empty((6, 6))
-        J[0], J[1], J[2] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1], z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2], \
-            z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
-        J[3:] = z.T
-        try:
-            q = q + np.linalg.solve(J, err)
-        except np.linalg.LinAlgError:
-            return None
-    return None
+    converge to 1e-5 mm / 1e-8 rad (the caller then takes the closed form)."""
+    q, ok = newton_ik(np.ascontiguousarray(T, dtype=float), np.asarray(q0, float), *dh_arrays(model.arm), iters)
+    return q if ok else None
 
 
 def follow_ik(model: Any, T, q_prev, guess=None) -> np.ndarray | None:
     """The IK solution of flange pose T nearest q_prev (the 2 pi copy nearest it), within the
     limits of ``model.arm`` (a CollisionModel, or anything with an ``arm``):
-    Newton from q_prev when it converges to a solution near it, else the closed form's nearest."""
+    Newton from q_prev when it converges to a solution near it, else the closed form's nearest.
+    None when there is none, or when the solution near q_prev is outside the limits (the path
+    runs into a joint limit: any other solution is a jump)."""
     T = np.asarray(T, float)
     q = _newton_ik(model, T, np.asarray(q_prev if guess is None else guess, float))
-    if q is not None and np.max(np.abs(q - q_prev)) < MAX_BRANCH_JUMP_RAD and within_limits(q, model.arm):
-        return q
+    if q is not None and np.max(np.abs(q - q_prev)) < MAX_BRANCH_JUMP_RAD:
+        return q if bool(within_limits(q, model.arm)) else None
     sols = inverse(T, model.arm)
     if not len(sols):
         return None
@@ -156,47 +193,76 @@ def _line_step_limit(Ta, Tb) -> float:
     return min(1.0, MAX_MOVEL_STEP_MM / max(dist, 1e-9), MAX_MOVEL_STEP_RAD / max(ang, 1e-9))
 
 
+def _jump(q, dq, n, s, best) -> PathCheck:
+    j = int(np.argmax(dq))
+    return PathCheck(False, best[0], best[1], q, n, f"joint {j + 1} jumps {dq[j]:.2f} rad on the line: "
+                     "a singularity or a branch change (the controller stops)", s)
+
+
 def check_movel(model: CollisionModel, Ta, Tb, qa) -> PathCheck:
     """The linear move from flange pose Ta (the arm at joints qa) to Tb, certified to keep the
     model's clearance; fails at a singularity, a branch change or the joint limits."""
-    Ta, Tb, q = np.asarray(Ta, float), np.asarray(Tb, float), np.asarray(qa, float)
-    smax = _line_step_limit(Ta, Tb)
-    s, n, best, rate, vel = 0.0, 0, (np.inf, ("", "")), 0.0, None
-    c, step = _advance(model, q, 0.0)
+    line = Line(Ta, Tb)
+    q, need = np.asarray(qa, float), model.clearance_mm
+    smax = _line_step_limit(line.Ta, line.Tb)
+    s, n, best, ds, dq_prev, vel = 0.0, 0, (np.inf, ("", "")), smax, None, None
     while n < MAX_SAMPLES:
+        smp = model.sample(q, need + REFINE_MM)
         n += 1
-        if c.distance_mm < best[0]:
-            best = (c.distance_mm, c.pair)
-        if step is None:
-            return _fail(c, q, n, s, best)
+        if smp.best < best[0]:
+            best = (smp.best, smp.pair)
+        mg = _margins(model, smp, need)
+        if mg is None:
+            return _fail(model, smp, q, n, s, best)
         if s >= 1.0:
             return PathCheck(True, best[0], best[1], q, n)
-        margin = max(c.distance_mm - model.clearance_mm, MIN_ADVANCE_MM)
-        rho = model.reach_now(q)
-        ds = min(smax, 1.0 - s, 0.9 * margin / rate if rate > 0 else smax)
+        R = model.scene.reach(smp.F)
+        # the first try: the last step's joint motion scaled to what this sample's margins allow
+        ds = min(smax, 1.0 - s, 0.9 * ds * _ratio(model, R, mg, dq_prev) if dq_prev is not None else smax)
         while True:
-            q2 = follow_ik(model, line_pose(Ta, Tb, s + ds), q, None if vel is None else q + vel * ds)
+            q2 = follow_ik(model, line.pose(s + ds), q, None if vel is None else q + vel * ds)
             if q2 is None:
                 return PathCheck(False, best[0], best[1], q, n, "no inverse kinematics within the joint "
                                  "limits on the line (out of reach or at a joint limit)", s + ds)
             dq = np.abs(q2 - q)
-            moved = float(np.dot(rho + margin, dq))
-            if moved <= margin and (np.max(dq) <= MAX_BRANCH_JUMP_RAD or ds < 1e-6):
+            jump = float(np.max(dq)) > MAX_BRANCH_JUMP_RAD
+            r = _ratio(model, R, mg, dq)
+            if r >= 1.0 and (not jump or ds < 1e-6):
                 break
             if ds < 1e-6:
-                j = int(np.argmax(dq))
-                return PathCheck(False, best[0], best[1], q, n, f"joint {j + 1} jumps {dq[j]:.2f} rad on the "
-                                 "line: a singularity or a branch change (the controller stops)", s)
-            ds /= 2
-        if np.max(dq) > MAX_BRANCH_JUMP_RAD:
-            j = int(np.argmax(dq))
-            return PathCheck(False, best[0], best[1], q, n, f"joint {j + 1} jumps {dq[j]:.2f} rad on the line: "
-                             "a singularity or a branch change (the controller stops)", s)
-        rate = moved / ds
-        vel = (q2 - q) / ds                   # the next IK's first guess: the joints' rate on the line
-        s, q = s + ds, q2
-        c, step = _advance(model, q, 0.0)
+                return _jump(q, dq, n, s, best)
+            ds *= 0.5 if jump or r >= 1.0 else max(0.9 * r, 0.05)
+        if jump:
+            return _jump(q, dq, n, s, best)
+        vel, dq_prev = (q2 - q) / ds, dq      # the next IK's first guess: the joints' rate on the line
+        s, q = (1.0 if s + ds >= 1.0 - 1e-12 else s + ds), q2
     return PathCheck(False, best[0], best[1], q, n, f"more than {MAX_SAMPLES} samples (hugging the clearance)", s)
+
+
+def scan_movel(model: CollisionModel, Ta, Tb, qa, step_mm: float = SCAN_STEP_MM):
+    """A coarse look at the linear move Ta -> Tb from joints qa, to refute a move cheaply before
+    the certified walk: a sample every ``step_mm`` of flange motion (and at most
+    MAX_MOVEL_STEP_RAD of rotation). -> (the failed PathCheck or None, the joints at the end or
+    None, samples): failed when a sample has no inverse kinematics within the limits or comes
+    closer than the clearance (a move the walk would refuse, or pass only within its 1 mm);
+    the joints None when the scan cannot tell (a joint jumps between its samples: the walk decides)."""
+    line = Line(Ta, Tb)
+    dist = float(np.linalg.norm(line.Tb[:3, 3] - line.Ta[:3, 3]))
+    k = max(1, int(np.ceil(max(dist / step_mm, float(np.linalg.norm(line.rel)) / MAX_MOVEL_STEP_RAD))))
+    q, best = np.asarray(qa, float), (np.inf, ("", ""))
+    for i in range(1, k + 1):
+        q2 = follow_ik(model, line.pose(i / k), q)
+        if q2 is None:
+            return PathCheck(False, best[0], best[1], q, i, "no inverse kinematics within the joint limits on "
+                             "the line (out of reach or at a joint limit)", i / k), None, i
+        if float(np.max(np.abs(q2 - q))) > MAX_BRANCH_JUMP_RAD:
+            return None, None, i
+        q = q2
+        smp = model.sample(q)
+        best = min(best, (smp.best, smp.pair))
+        if smp.best < model.clearance_mm or bool((smp.self_d < SELF_MIN_MM).any()):
+            return _fail(model, smp, q, i, i / k, best), None, i
+    return None, q, k
 
 
 def contact_check(model: CollisionModel):
