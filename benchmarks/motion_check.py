@@ -2,13 +2,14 @@
 along its real path, via-points where needed: planner/collision/) against its planning time.
 
     .venv/bin/python benchmarks/motion_check.py [--recipe config/recipes/stepped_block.yaml]
-                                                [--cell config/cells/sim.yaml] [--repeat 3]
+                                                [--cell config/cells/sim_motion.yaml] [--repeat 3]
 
 Plans the recipe once (planner.coverage.plan_recipe, which includes the motion check), then
 re-runs the motion check alone on the planned settings ``--repeat`` times (the best is
 reported; the collision model is built once, as the planner does, and its build is timed
-apart). Prints the planning time, the check's time, their ratio (target: under 10 %), the
-samples per move and the load average, which these numbers depend on.
+apart). Prints the planning time, the check's time and their ratio (target: under 10 %), each
+as wall-clock and as this process's CPU time (on a shared machine the CPU ratio is the steadier
+one), the samples per move and the load average, which these numbers depend on.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recipe", default=str(ROOT / "config/recipes/stepped_block.yaml"))
-    ap.add_argument("--cell", default=str(ROOT / "config/cells/sim.yaml"))
+    ap.add_argument("--cell", default=str(ROOT / "config/cells/sim_motion.yaml"))
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
@@ -41,25 +42,25 @@ def main() -> int:
         print(f"{args.cell}: no collision: section; nothing to check", file=sys.stderr)
         return 2
     plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)   # warm (numba)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     plan = plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)
-    planning = time.perf_counter() - t0
+    planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     model = model_for_cell(cell, mesh_from_recipe(recipe).mesh)
     build = time.perf_counter() - t0
     assert model is not None
     poses = [s.base_T_tcp for s in plan.settings]
-    best, rec = float("inf"), {}
+    best, best_cpu, rec = float("inf"), float("inf"), {}
     for _ in range(max(1, args.repeat)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         rec, _ = motion_record(model, poses, cell.home_base_T_tcp, recipe.planner.seed)
-        best = min(best, time.perf_counter() - t0)
+        best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
     load = os.getloadavg()
     print(f"recipe {Path(args.recipe).name}, cell {Path(args.cell).name}: {len(poses)} settings")
-    print(f"planning (plan_recipe, motion check included): {planning:.2f} s")
+    print(f"planning (plan_recipe, motion check included): {planning:.2f} s wall, {planning_cpu:.2f} s CPU")
     print(f"collision model build: {build * 1e3:.0f} ms")
-    print(f"motion check alone (best of {args.repeat}): {best:.2f} s = {100 * best / planning:.1f} % of planning "
-          f"(target < 10 %)")
+    print(f"motion check alone (best of {args.repeat}): {best:.2f} s wall = {100 * best / planning:.1f} % of planning; "
+          f"{best_cpu:.2f} s CPU = {100 * best_cpu / planning_cpu:.1f} % of planning's CPU (target < 10 %)")
     for mv in rec["moves"]:
         print(f"  move into setting {mv['to']} from {mv['from']}: {mv['strategy']}, {len(mv['via'])} via-points, "
               f"min clearance {mv['min_clearance_mm']:.1f} mm ({' / '.join(mv['nearest'])}), {mv['samples']} samples")

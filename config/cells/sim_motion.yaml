@@ -1,10 +1,11 @@
 # The default in-process simulated cell (config/cells/sim.yaml) with a collision model:
 # every setting and move of a plan is checked against it (docs/motion.md, issue 20) and
-# `viper run` takes only plans checked against it (plan with `viper plan ... --cell` this
-# file, or let `viper run ... --cell` this file plan now; config/plans/stepped_block.yaml,
-# made on sim.yaml, is refused here).
-# The pocket block does not plan here: its fixture corner is 190 mm from the base axis,
-# inside the shoulder's swing (the shoulder envelope reaches 208 mm).
+# `viper run` takes only plans checked against it (config/plans/sim_motion/ holds the example
+# recipes' plans for it; config/plans/stepped_block.yaml, made on sim.yaml, is refused here).
+# The fixture (base_T_part) and home pose are 110 mm further out than sim.yaml's, where an
+# integrator would put them: sim.yaml's fixture puts the pocket block's corner 190 mm from the
+# base axis, inside the shoulder's swing (its envelope reaches 208 mm); here the nearest part
+# edge is 300 mm out. The pocket block still does not plan here (docs/motion.md, known limits).
 # Format: docs/drivers.md. Units: mm, rad, seconds (suffix _s), microseconds (_us).
 name: sim_motion
 
@@ -87,9 +88,9 @@ plc:
       ack_timeout_s: 5.0
       interval_s: 0.1
 
-home_pose: [-130.0, -490.0, 480.0, 0.0, 3.14159, 0.0]   # x y z mm, rotation vector rad (UR base)
+home_pose: [-130.0, -600.0, 480.0, 0.0, 3.14159, 0.0]   # x y z mm, rotation vector rad (UR base)
 tcp_T_cam: [0.0, 0.0, 60.0, 0.0, 0.0, 0.0]             # hand-eye (camera in the tool frame)
-base_T_part: [-130.0, -490.0, 0.0, 0.0, 0.0, 0.0]      # fixture pose in the base frame
+base_T_part: [-130.0, -600.0, 0.0, 0.0, 0.0, 0.0]      # fixture pose in the base frame (sim.yaml: y -490)
 pose_tolerance: {translation_mm: 0.2, rotation_rad: 0.002}
 camera_body: {size_mm: [60.0, 60.0, 110.0]}
 robot_error:                     # positioning error of every move, per axis, applied by the sim robot:

@@ -12,6 +12,7 @@ its joints are recorded.
 Where the direct move collides (or crosses a singularity), via-points are tried in turn,
 each chain of linear moves checked as a whole: a retreat along the camera axes (away from
 the part) at the start and the goal, the same with a transit at a safe height between, then
+the same through the home pose (the way round the arm's base, between views on its two sides), then
 single via-points drawn in the box around both poses (seeded, deterministic). The first that
 passes is kept; none: :class:`MotionRefused` naming the pair of the direct move.
 """
@@ -43,6 +44,7 @@ class SettingCheck:
     best_pair: tuple[str, str]
     limit_margin_rad: float       # the best free branch's smallest distance to a joint limit
     q_best: np.ndarray | None = None   # that branch: the most clearance (counted to 100 mm), then margin
+    ranked: list = field(default_factory=list)   # every free branch, best first
 
 
 @dataclass
@@ -80,8 +82,10 @@ def check_setting(model: CollisionModel, index: int, base_T_tcp) -> SettingCheck
                         f"({'contact' if c.in_contact else f'{c.distance_mm:.1f} mm'})" for _, _, _, c, q in rows)
         raise MotionRefused(f"setting {index}: every IK branch collides or comes closer than "
                             f"{model.clearance_mm:g} mm: {why}")
-    best = max(free, key=lambda r: (r[1], r[2]))
-    return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4])
+    free.sort(key=lambda r: (r[1], r[2]), reverse=True)
+    best = free[0]
+    return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4],
+                        [r[4] for r in free])
 
 
 def _movel(model: CollisionModel, T, P, q) -> PathCheck:
@@ -148,7 +152,7 @@ def _lifted(T, z: float) -> np.ndarray:
     return out
 
 
-def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0):
+def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0, home_T=None):
     """(strategy, via poses) to try, in order (module docstring)."""
     top = max([float(mesh.bounds[1, 2] + T[2, 3]) for name, (mesh, T) in model.env.items() if name != "table"]
               or [0.0])
@@ -158,6 +162,13 @@ def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0):
         a, b = _retreat(model, Ta, r), _retreat(model, Tb, r)
         z = max(a[2, 3], b[2, 3], top + TRANSIT_ABOVE_MM)
         yield f"retreat {r:g} mm, transit at z {z:.0f} mm", [a, _lifted(a, z), _lifted(b, z), b]
+    if home_T is not None:                # through the home pose: the way round the arm's base
+        H = np.asarray(home_T, float)
+        for r in RETREATS_MM:
+            a, b = _retreat(model, Ta, r), _retreat(model, Tb, r)
+            yield f"retreat {r:g} mm, through home", [a, H, b]
+            z = max(a[2, 3], b[2, 3], top + TRANSIT_ABOVE_MM)
+            yield f"retreat {r:g} mm, transit at z {z:.0f} mm through home", [a, _lifted(a, z), H, _lifted(b, z), b]
     rng = np.random.default_rng(seed)
     lo = np.minimum(Ta[:3, 3], Tb[:3, 3]) - 300.0
     hi = np.maximum(Ta[:3, 3], Tb[:3, 3]) + 300.0
@@ -168,7 +179,8 @@ def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0):
         yield f"sampled via-point {k}", [V]
 
 
-def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0) -> MoveCheck:
+def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0,
+              home_T=None) -> MoveCheck:
     """The move to flange pose Tb from every start (T, q): direct, else the first via-point
     chain that passes from all of them. MotionRefused naming the direct move's pair."""
     direct = [_scan_chain(model, T, q, [Tb]) for T, q in starts]
@@ -178,7 +190,8 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
     bad = next(r for r, _ in direct if not r.ok)
     total = sum(n for _, n in direct)
     for T0, _ in starts[:1]:
-        for strategy, vias in via_candidates(model, np.asarray(T0, float), np.asarray(Tb, float), seed + to):
+        for strategy, vias in via_candidates(model, np.asarray(T0, float), np.asarray(Tb, float), seed + to,
+                                                 home_T):
             res = []
             for T, q in starts:                  # every start, up to the first that fails
                 res.append(_scan_chain(model, T, q, vias + [Tb]))
@@ -191,7 +204,7 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
     src = labels[[r.ok for r, _ in direct].index(False)]
     raise MotionRefused(f"move from {'home' if src == 'home' else f'setting {src}'} to setting {to}: "
                         f"{bad.reason} at {100 * bad.where:.0f} % of the path, and no via-point "
-                        f"(retreat, transit height, {SAMPLED_VIAS} sampled) avoids it")
+                        f"(retreat, transit height, through home, {SAMPLED_VIAS} sampled) avoids it")
 
 
 def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, seed: int, memo: dict):
@@ -206,7 +219,8 @@ def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, see
         elif key in memo:
             mv = memo[key]
         else:
-            mv = memo[key] = plan_move(model, [(T, q)], P, i, ["home" if i == 0 else i - 1], seed)
+            mv = memo[key] = plan_move(model, [(T, q)], P, i, ["home" if i == 0 else i - 1], seed,
+                                       memo["home"])
         r, _ = _chain(model, T, q, mv.via + [P])
         moves.append(mv)
         T, q = np.asarray(P, float), r.q_end
@@ -214,15 +228,20 @@ def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, see
     return moves, joints
 
 
-def home_branch(model: CollisionModel, home_T) -> np.ndarray:
-    """The arm's joints at the home pose: of its IK branches the one with the most clearance
-    (counted to 100 mm), then joint-limit margin (:func:`check_setting`); MotionRefused."""
+def home_branches(model: CollisionModel, home_T) -> list:
+    """The arm's free IK branches at the home pose, best first: the most clearance (counted to
+    100 mm), then joint-limit margin (:func:`check_setting`); MotionRefused when there is none."""
     try:
         c = check_setting(model, -1, home_T)
     except MotionRefused as exc:
         raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None
-    assert c.q_best is not None
-    return c.q_best
+    return c.ranked
+
+
+def home_branch(model: CollisionModel, home_T) -> np.ndarray:
+    """The best of :func:`home_branches`."""
+    out: np.ndarray = home_branches(model, home_T)[0]
+    return out
 
 
 def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: int = 0):
@@ -235,16 +254,16 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
         return checks, [], []
     home_q = home_branch(model, home_T) if home_q is None else home_q
     home = (np.asarray(home_T, float), np.asarray(home_q, float))
-    memo: dict = {}
+    memo: dict = {"home": home[0]}
     moves, joints = _tour(model, poses, *home, None, seed, memo)
     if len(poses) > 1:
         # every later part's first move starts at the last setting: plan it from both starts
         last = (np.asarray(poses[-1], float), joints[-1])
-        first = plan_move(model, [home, last], poses[0], 0, ["home", len(poses) - 1], seed)
+        first = plan_move(model, [home, last], poses[0], 0, ["home", len(poses) - 1], seed, home[0])
         moves, joints = _tour(model, poses, *home, first, seed, memo)
         if np.max(np.abs(joints[-1] - last[1])) > 1e-6:
             first = plan_move(model, [home, (last[0], joints[-1])], poses[0], 0,
-                              ["home", len(poses) - 1], seed)
+                              ["home", len(poses) - 1], seed, home[0])
             moves, joints2 = _tour(model, poses, *home, first, seed, memo)
             if np.max(np.abs(joints2[-1] - joints[-1])) > 1e-6:
                 raise MotionRefused("the first setting's move does not settle: the arm reaches the last "

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from planner.collision.model import CollisionModel, build_model
-from planner.collision.motion import check_motion, home_branch
+from planner.collision.motion import MotionRefused, check_motion, home_branches
 
 
 def model_for_cell(cell, part_mesh) -> CollisionModel | None:
@@ -43,11 +43,29 @@ def _m(T) -> list:
     return [[float(v) for v in row] for row in np.asarray(T, float)]
 
 
+def _first_home_branch(model: CollisionModel, poses: list, home_T, seed: int):
+    """check_motion from each free home branch in turn (home_branches' order; the moves keep the
+    branch the arm starts in, so a setting reachable only across a wrist flip from one branch may be
+    reached from another) -> (the home joints, check_motion's result) of the first that passes;
+    MotionRefused of the best branch otherwise, naming how many were tried."""
+    branches = home_branches(model, home_T)
+    first: MotionRefused | None = None
+    for q in branches:
+        try:
+            return q, check_motion(model, poses, home_T, q, seed)
+        except MotionRefused as exc:
+            first = first or exc
+    assert first is not None
+    if len(branches) > 1:
+        raise MotionRefused(f"{first} (from the home pose's best IK branch; the other {len(branches) - 1} "
+                            "free branches fail too)")
+    raise first
+
+
 def motion_record(model: CollisionModel, poses: list, home_T, seed: int = 0) -> tuple[dict[str, Any], list]:
     """Check every setting and move (planner/collision/motion.py check_motion) -> (the plan's
     ``model.motion`` record, the joints each setting is reached in). MotionRefused."""
-    home_q = home_branch(model, home_T)
-    checks, moves, joints = check_motion(model, poses, home_T, home_q, seed)
+    home_q, (checks, moves, joints) = _first_home_branch(model, poses, home_T, seed)
     rec = {
         "model_digest": model.digest, "robot_model": model.spec.robot_model.lower(),
         "clearance_mm": float(model.clearance_mm), "home_joints_rad": [float(v) for v in home_q],

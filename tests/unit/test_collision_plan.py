@@ -20,8 +20,8 @@ from controller.sequencer.cycle import CycleConfig, run_parts
 from drivers.cell_config import load_cell_config
 from planner.collision import CollisionSpec, FixtureBox, build_model
 from planner.collision.links import frames
-from planner.collision.path import contact_check, follow_ik, line_pose
-from planner.collision.plan_motion import model_for_cell, motion_record
+from planner.collision.path import contact_check
+from planner.collision.plan_motion import model_for_cell
 from planner.geometry import matrix_from_pose6
 from planner.mesh import mesh_from_recipe
 from planner.plan import content_digest
@@ -30,7 +30,8 @@ from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "config" / "cells" / "sim_motion.yaml"     # sim.yaml with a collision: section
 RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
-PLAN = ROOT / "config" / "plans" / "stepped_block.yaml"
+PLAN = ROOT / "config" / "plans" / "stepped_block.yaml"            # made on sim.yaml: no motion record
+CHECKED = ROOT / "config" / "plans" / "sim_motion" / "stepped_block.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -41,46 +42,11 @@ def sim_model():
 
 
 @pytest.fixture(scope="module")
-def checked_doc(sim_model):
-    """The example plan (config/plans/stepped_block.yaml, its settings as planned) with the motion
-    record the planner writes for the sim cell with a collision model (plan_motion.motion_record,
-    as planner/coverage.py does), re-digested."""
-    cfg, recipe, m = sim_model
-    doc = yaml.safe_load(PLAN.read_text())
-    poses = [np.asarray(s["base_T_tcp"], float) for s in doc["settings"]]
-    rec, joints = motion_record(m, poses, cell_kinematics(cfg).home_base_T_tcp, recipe.planner.seed)
-    doc["model"]["motion"] = rec
-    for s, q in zip(doc["model"]["settings"], joints):
-        s["joints_rad"] = [float(v) for v in q]
-    doc["plan_digest"] = content_digest({k: v for k, v in doc.items() if k != "plan_digest"})
-    return doc
-
-
-def test_the_example_plan_is_collision_free_with_its_minimum_clearance_per_move(sim_model, checked_doc):
-    """The example plan's settings and moves checked against the sim cell's model: its digest,
-    every move's minimum clearance at least the cell's clearance; re-checked independently at
-    a fixed 5 mm step along each recorded move (via-points included, as the loader joins them)."""
-    cfg, recipe, m = sim_model
-    plan = Plan.from_dict(checked_doc)
-    motion = plan.model["motion"]
-    assert motion["model_digest"] == m.digest
-    assert [mv["to"] for mv in motion["moves"]] == [s.index for s in plan.settings]
-    assert motion["moves"][0]["from"] == ["home", len(plan.settings) - 1]
-    assert any(mv["via"] for mv in motion["moves"])          # the direct moves into 0 and 1 collide
-    for mv in motion["moves"]:
-        assert mv["min_clearance_mm"] >= cfg.raw["collision"]["clearance_mm"]
-    q = np.asarray(motion["home_joints_rad"])
-    T = cell_kinematics(cfg).home_base_T_tcp
-    for s in plan.settings:
-        for Ta, Tb in zip([T, *s.via_base_T_tcp], [*s.via_base_T_tcp, s.base_T_tcp]):
-            n = max(2, int(np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) / 5.0) + 1)
-            for f in np.linspace(0, 1, n):
-                q = follow_ik(m, line_pose(Ta, Tb, f), q)
-                c = m.clearance(q)
-                assert c.distance_mm >= m.clearance_mm - 1.0 and not c.self_contacts
-        T = s.base_T_tcp
-        planned = np.asarray(plan.model["settings"][s.index]["joints_rad"])
-        np.testing.assert_allclose(q, planned, atol=1e-6)        # the joints the plan records
+def checked_doc():
+    """The example plan for the sim cell with a collision model (config/plans/sim_motion/, made by
+    `viper plan ... --cell config/cells/sim_motion.yaml`; its moves are re-walked in
+    test_collision_examples.py)."""
+    return yaml.safe_load(CHECKED.read_text())
 
 
 def test_viper_run_refuses_a_plan_not_checked_against_the_cells_collision_model(sim_model, checked_doc, tmp_path):

@@ -1,0 +1,351 @@
+recipe_digest: 3605406b4e2add7a56e3fe1a939f17a53670496de2282f74957871907787b983
+entities:
+  e1: {nominal_mm: 150.0, tolerance_mm: 0.4, threshold: 0.95}
+  e2: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e3: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e4: {nominal_mm: 150.0, tolerance_mm: 0.4, threshold: 0.95}
+  e5: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  e6: {nominal_mm: 75.0, tolerance_mm: 0.3, threshold: 0.95}
+  e7: {nominal_mm: 75.0, tolerance_mm: 0.3, threshold: 0.95}
+settings:
+- index: 0
+  base_T_tcp:
+  - [-0.3548254132038036, -0.9320324238132276, -0.07358319852785827, 75.02172801682183]
+  - [-0.912615081650452, 0.3623748900804803, -0.18925684078336177, -358.483476836595]
+  - [0.20305821551685357, -2.2543990620610807e-17, -0.9791666666666666, 807.1704287708333]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1054
+  aperture_step: 32
+  entities:
+    e1: {mean_mm: 2.4805287125714226e-06, sd_mm: 0.041347706793700985, p_planned: 0.9844411838196429}
+    e2: {mean_mm: 3.1569062122853797e-06, sd_mm: 0.04171397590914447, p_planned: 0.9972698916173135}
+- index: 1
+  base_T_tcp:
+  - [-1.1102230246251565e-16, -1.0, 0.0, 95.0]
+  - [-0.8660254037844384, 9.614813431917817e-17, -0.5000000000000004, -182.04761649999963]
+  - [0.5000000000000004, -5.551115123125788e-17, -0.8660254037844384, 798.9147633665118]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1146
+  aperture_step: 32
+  entities:
+    e3: {mean_mm: 3.2632407753795798e-06, sd_mm: 0.05068456540524813, p_planned: 0.9863782439911336}
+    e5: {mean_mm: 3.263240771351175e-06, sd_mm: 0.05068433250753805, p_planned: 0.986378675600733}
+- index: 2
+  base_T_tcp:
+  - [-0.024464057634466553, -0.9720304269490434, -0.23357730833562992, 235.4139480416537]
+  - [-0.10125316947385866, 0.23485495329087785, -0.9667424406667154, -18.8471311674446]
+  - [0.994559855190001, -1.1041832505998006e-16, -0.10416666666666667, 137.61932302083332]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 959
+  aperture_step: 32
+  entities:
+    e4: {mean_mm: 2.3663085759296483e-06, sd_mm: 0.03680299502528769, p_planned: 0.9934157252602391}
+    e6: {mean_mm: 1.2031021573464577e-06, sd_mm: 0.034486717020600195, p_planned: 0.9703511705387731}
+    e7: {mean_mm: 1.2072128032481288e-06, sd_mm: 0.03341506124569682, p_planned: 0.9751995490966495}
+model:
+  error_model: default
+  objective: min_probability
+  optimizer: default
+  seed: 0
+  groups: auto
+  parameters:
+    basis: tolerance
+    capability: 0.25
+    accuracy: 0.98
+    probability_threshold: 0.95
+    min_feature_mm: 1.0
+    translation_var_mm2: [0.0025, 0.0025, 0.0025]
+    rotation_var_rad2: [1.0e-08, 1.0e-08, 1.0e-08]
+    measurement_noise: {model: edge, sigma_px: 0.2000256880556119, dn_per_radiance_f8: 166.0, e_per_dn: 47.06, read_noise_e: 8.0,
+      contrast: 0.3, floor_px: 0.2}
+    camera:
+      pixel_pitch_mm: [0.00345, 0.00345]
+      width_px: 2448
+      height_px: 2048
+      focal_length_mm: 16.0
+      f_number: 8.0
+  capability:
+    basis: tolerance
+    k: 0.25
+    threshold: 0.95
+    certified: false
+    max_remeasure: 2
+    entities:
+      e1:
+        setting: 0
+        basis: tolerance
+        tolerance_mm: 0.4
+        k: 0.25
+        requirement_mm: 0.10000000000000564
+        probability: 0.9844411838196429
+        u95_mm: 0.08143762463075524
+        tur: 4.911734616691391
+        predicted_cg: 0.6420033312437037
+        mean_mm: 2.4805287125714226e-06
+        sd_mm: 0.04153664843920263
+        budget: {robot_repeatability: 0.00276291746742236, robot_systematic: 0.0121833275706677, localisation: 0.039415297432689296,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0039573107318697865}
+        shared_sd_mm: 0.012809909403378445
+        independent_sd_mm: 0.03951201569952045
+        process_sd_mm: 0.15
+        false_reject_rate: 0.010004418942917412
+        false_accept_rate: 0.00027621364022164445
+        p_conforming: 0.9923240712844806
+        p_accept: 0.9826726591884309
+      e2:
+        setting: 0
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.9972698916173135
+        u95_mm: 0.0865759850231928
+        tur: 5.775273591932627
+        predicted_cg: 0.7546573598418078
+        mean_mm: 3.1569062122853797e-06
+        sd_mm: 0.044170156029910985
+        budget: {robot_repeatability: 0.003314982220550483, robot_systematic: 0.016217224450144993, localisation: 0.038289271447239585,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.014524011145593988}
+        shared_sd_mm: 0.021770284073105682
+        independent_sd_mm: 0.03843250466835284
+        process_sd_mm: 0.2
+        false_reject_rate: 0.011796274399598886
+        false_accept_rate: 0.00034815392828209006
+        p_conforming: 0.987650665695188
+        p_accept: 0.9763482213599831
+      e3:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.9863782439911336
+        u95_mm: 0.10822888798307835
+        tur: 4.619838652303027
+        predicted_cg: 0.6036708268126298
+        mean_mm: 3.2632407753795798e-06
+        sd_mm: 0.05521773100968401
+        budget: {robot_repeatability: 0.003854025489638919, robot_systematic: 0.017185825203722867, localisation: 0.04752598307060862,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.021910560253501944}
+        shared_sd_mm: 0.027846458276686737
+        independent_sd_mm: 0.04768199428822754
+        process_sd_mm: 0.2
+        false_reject_rate: 0.01662591947964851
+        false_accept_rate: 0.00041715679728844833
+        p_conforming: 0.987650665695188
+        p_accept: 0.9716472220506069
+      e4:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.4
+        k: 0.25
+        requirement_mm: 0.10000000000000564
+        probability: 0.9934157252602391
+        u95_mm: 0.105560084515336
+        tur: 3.7893111002756648
+        predicted_cg: 0.4952264543435529
+        mean_mm: 2.3663085759296483e-06
+        sd_mm: 0.05384741956488301
+        budget: {robot_repeatability: 0.002857496426131775, robot_systematic: 0.013995288751600901, localisation: 0.033917945818338485,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03930755846137938}
+        shared_sd_mm: 0.04172472000427857
+        independent_sd_mm: 0.03403810121556579
+        process_sd_mm: 0.15
+        false_reject_rate: 0.023792694137582945
+        false_accept_rate: 0.0002915371162886187
+        p_conforming: 0.9923240712844806
+        p_accept: 0.9690055452873365
+      e5:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.986378675600733
+        u95_mm: 0.10822888798224992
+        tur: 4.61983865233839
+        predicted_cg: 0.603673163961646
+        mean_mm: 3.263240771351175e-06
+        sd_mm: 0.05521751723164415
+        budget: {robot_repeatability: 0.0038540254896393456, robot_systematic: 0.017185825203726614, localisation: 0.04752573469440977,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0219105602524367}
+        shared_sd_mm: 0.027846458275850878
+        independent_sd_mm: 0.047681746724697646
+        process_sd_mm: 0.2
+        false_reject_rate: 0.01662584239834637
+        false_accept_rate: 0.00041715542095835514
+        p_conforming: 0.987650665695188
+        p_accept: 0.9716472968036762
+      e6:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.3
+        k: 0.25
+        requirement_mm: 0.07500000000000007
+        probability: 0.9703511705387731
+        u95_mm: 0.07055569454648589
+        tur: 4.2519601277873305
+        predicted_cg: 0.5557355735177658
+        mean_mm: 1.2031021573464577e-06
+        sd_mm: 0.03598833861471464
+        budget: {robot_repeatability: 0.00145511676863004, robot_systematic: 0.006853333103447822, localisation: 0.033767560040103534,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010287218562284048}
+        shared_sd_mm: 0.012361029098542534
+        independent_sd_mm: 0.03379889755409702
+        process_sd_mm: 0.075
+        false_reject_rate: 0.0006858093732345777
+        false_accept_rate: 4.025527387864136e-06
+        p_conforming: 0.9999371914097206
+        p_accept: 0.9992554506385938
+      e7:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.3
+        k: 0.25
+        requirement_mm: 0.07500000000000007
+        probability: 0.9751995490966495
+        u95_mm: 0.068769232888981
+        tur: 4.362415972914967
+        predicted_cg: 0.5700166055648765
+        mean_mm: 1.2072128032481288e-06
+        sd_mm: 0.035086697132586775
+        budget: {robot_repeatability: 0.0015016455346863712, robot_systematic: 0.007090716051609564, localisation: 0.03261952060125096,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010700934444338974}
+        shared_sd_mm: 0.012836987657024283
+        independent_sd_mm: 0.032654066570142214
+        process_sd_mm: 0.075
+        false_reject_rate: 0.0006495416433473333
+        false_accept_rate: 3.9690872460259916e-06
+        p_conforming: 0.9999371914097206
+        p_accept: 0.9992916596504142
+    false_reject_rate: 0.07768511989153015
+    false_accept_rate: 0.0015810200648126438
+    p_conforming: 0.9485551331128859
+  candidates: 8184
+  cover_optimal: true
+  versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  format: viper-plan/1
+  recipe_name: stepped_block
+  complete: true
+  worst_probability: 0.9703511705387731
+  unmeasured: []
+  settings:
+  - index: 0
+    cam_T_part:
+    - [-0.3548254132038036, -0.912615081650452, 0.20305821551685357, 129.25595398185175]
+    - [-0.9320324238132276, 0.3623748900804803, -2.2543990620610807e-17, 103.56737456393611]
+    - [-0.07358319852785827, -0.18925684078336177, -0.9791666666666666, 791.1491868575149]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [1.4173321924030482, -1.6394789922842743, 0.7748392399694876, -0.9059542847261736, -1.6145984749083262, -1.3578368435466417]
+    focus_distance_mm: 617.9699146225776
+    image_distance_mm: 16.42527042262653
+    f_number: 8.0
+    source: sphere
+    entities:
+      e1: {image_mean_mm: 6.141129926654349e-08, image_sd_mm: 0.0010236593444874918, object_per_image: 40.39205719789746,
+        mse_mm2: 1.047878457327909e-06, dL_mm: 0.0024757342640426587, image_length_px: 1076.406201757617, binding: focus,
+        margin: -0.3672442579642359, sigma_px: 0.20000218604170933}
+      e2: {image_mean_mm: 8.045498225567054e-08, image_sd_mm: 0.0010630968948406316, object_per_image: 39.23816926903713,
+        mse_mm2: 1.130175014292797e-06, dL_mm: 0.0031856736012053177, image_length_px: 1477.4138440372801, binding: focus,
+        margin: -0.19427017798931046, sigma_px: 0.20000197006783182}
+  - index: 1
+    cam_T_part:
+    - [-1.1102230246251565e-16, -0.8660254037844384, 0.5000000000000004, -37.50000000000003]
+    - [-1.0, 9.614813431917817e-17, -5.551115123125788e-17, 225.0]
+    - [0.0, -0.5000000000000004, -0.8660254037844384, 840.8566722838328]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [1.2347055975025647, -2.1339483945547393, 1.1988498284184448, -1.1347312468925248, -1.4051401730799284, -1.864582867756233]
+    focus_distance_mm: 721.4048410061698
+    image_distance_mm: 16.36291216776291
+    f_number: 8.0
+    source: sphere
+    entities:
+      e3: {image_mean_mm: 6.70022631113656e-08, image_sd_mm: 0.0010406772961987867, object_per_image: 48.70344110549956, mse_mm2: 1.0830092393129204e-06,
+        dL_mm: 0.0025665537621710763, image_length_px: 1190.2858027460318, binding: focus, margin: -0.04607132606343612, sigma_px: 0.20000339558181116}
+      e5: {image_mean_mm: 6.700226302865266e-08, image_sd_mm: 0.0010406725142428348, object_per_image: 48.70344110549956,
+        mse_mm2: 1.0829992863898065e-06, dL_mm: 0.0025665537621710763, image_length_px: 1190.2858027460318, binding: focus,
+        margin: -0.04607132606343612, sigma_px: 0.2000023503412934}
+  - index: 2
+    cam_T_part:
+    - [-0.024464057634466553, -0.10125316947385866, 0.994559855190001, -69.08757617149509]
+    - [-0.9720304269490434, 0.23485495329087785, -1.1041832505998006e-16, 218.70684606353475]
+    - [-0.23357730833562992, -0.9667424406667154, -0.10416666666666667, 601.5128953755167]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [2.91617206611775, -1.142334973370546, 2.8174509584454324, -3.1351503000496, -3.036590893458465, 0.1113703795911203]
+    focus_distance_mm: 540.4551201011378
+    image_distance_mm: 16.48812565687343
+    f_number: 8.0
+    source: sphere
+    entities:
+      e4: {image_mean_mm: 6.810045990790789e-08, image_sd_mm: 0.0010591606321782823, object_per_image: 34.74732151779302,
+        mse_mm2: 1.1218212493939712e-06, dL_mm: 0.0028779196678166623, image_length_px: 1251.2694207897825, binding: focus,
+        margin: -0.12266047338343583, sigma_px: 0.20006638105056374}
+      e6: {image_mean_mm: 3.4770339493521317e-08, image_sd_mm: 0.000996685818823579, object_per_image: 34.60139230365091,
+        mse_mm2: 9.933826226530045e-07, dL_mm: 0.0021675428359016224, image_length_px: 628.2732857685855, binding: focus,
+        margin: -0.27919119715711305, sigma_px: 0.20001935080850608}
+      e7: {image_mean_mm: 3.613828436038458e-08, image_sd_mm: 0.0010002900747636103, object_per_image: 33.40537119054541,
+        mse_mm2: 1.0005802349765647e-06, dL_mm: 0.0022451479306186254, image_length_px: 650.76751612134, binding: focus, margin: -0.248151752150535,
+        sigma_px: 0.20013690495348924}
+  base_T_part:
+  - [1.0, 0.0, 0.0, -130.0]
+  - [0.0, 1.0, 0.0, -600.0]
+  - [0.0, 0.0, 1.0, 0.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  home_base_T_tcp:
+  - [-0.9999999999964793, 0.0, 2.65358979335273e-06, -130.0]
+  - [0.0, 1.0, 0.0, -600.0]
+  - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  tour_cost: 5.393571698588113
+  motion:
+    model_digest: sha256:7bd7c559a982459105c7696381e34e76
+    robot_model: ur5e
+    clearance_mm: 5.0
+    home_joints_rad: [1.138555333226094, -1.315271998843631, 1.3002294200771, -1.5557526364217154, -1.5707939172577108, -0.43224099357014145]
+    moves:
+    - to: 0
+      from: [home, 2]
+      strategy: direct
+      via: []
+      min_clearance_mm: 91.16460361927963
+      nearest: [wrist_2, table]
+      samples: 170
+    - to: 1
+      from: [0]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.50284368598051
+      nearest: [upper_arm, table]
+      samples: 13
+    - to: 2
+      from: [1]
+      strategy: direct
+      via: []
+      min_clearance_mm: 91.16460361927963
+      nearest: [wrist_2, table]
+      samples: 168
+    settings:
+    - index: 0
+      branches: 4
+      free_branches: 4
+      clearance_mm: 100.94460339241232
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.668586832271249
+    - index: 1
+      branches: 8
+      free_branches: 6
+      clearance_mm: 100.5230795817157
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.418602440075074
+    - index: 2
+      branches: 8
+      free_branches: 3
+      clearance_mm: 91.16460361928276
+      nearest: [wrist_2, table]
+      limit_margin_rad: 3.1480350071300567
+tcp_T_cam:
+- [1.0, 0.0, 0.0, 0.0]
+- [0.0, 1.0, 0.0, 0.0]
+- [0.0, 0.0, 1.0, 60.0]
+- [0.0, 0.0, 0.0, 1.0]
+plan_digest: sha256:dcf6ce2d7bfd0e96edb9df6f2893a717abb0cb5e5670eceef2f64dc32575f5eb
