@@ -400,6 +400,19 @@ def _recipe_digest(recipe) -> str | None:
     return getattr(recipe, "digest", None)
 
 
+def _check_start_joints(cell, plan: Plan) -> None:
+    """Issue 20: a robot that reports its joints starts where the plan's moves were checked from
+    (planner/collision/plan_motion.py start_mismatch); ConfigError before any motion otherwise."""
+    joints = getattr(cell.robot, "joints", None)
+    if not callable(joints) or not (plan.model.get("motion") or {}).get("home_joints_rad"):
+        return
+    from common.errors import ConfigError
+    from planner.collision.plan_motion import start_mismatch
+    why = start_mismatch(plan.model, joints())
+    if why:
+        raise ConfigError("<plan>", "model.motion.home_joints_rad", f"{why}; nothing was moved")
+
+
 def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Callable, n_parts: int,
               on_part: Callable[[PartOutcome], None] | None = None, *,
               config: CycleConfig | None = None, engine: RunEngine | None = None,
@@ -427,6 +440,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
     digest = _recipe_digest(recipe)
     if digest is not None:
         check_plan_for_recipe(plan, digest)
+    _check_start_joints(cell, plan)
     run_id = run_id or time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
     eng = engine or RunEngine(cell, measure=measure)
     if eng.measure is None:

@@ -113,3 +113,29 @@ def unchecked_motion(motion: Any, model: CollisionModel) -> str | None:
         return (f"the plan's moves were checked against collision model {motion['model_digest']}, this cell's "
                 f"is {model.digest} (another cell, fixture, clearance or part): re-plan it with `viper plan`")
     return None
+
+
+START_TOL_RAD = 0.05       # the robot's joints this close to a checked start (each joint)
+
+
+def start_mismatch(plan_model: Any, q) -> str | None:
+    """Why the robot's joints ``q`` (rad, before the run's first move) are not a start the plan's
+    first move was checked from (its ``model.motion`` home joints, or the joints it records at
+    the last setting, where every later part starts), or None when they are (or the plan has no
+    motion record). A robot at the home pose in another IK branch moves another way than was
+    checked."""
+    motion = plan_model.get("motion") if isinstance(plan_model, dict) else None
+    if not isinstance(motion, dict) or not motion.get("home_joints_rad"):
+        return None
+    starts = [("home", motion["home_joints_rad"])]
+    settings = plan_model.get("settings") or []
+    if settings and settings[-1].get("joints_rad"):
+        starts.append((f"setting {len(settings) - 1}", settings[-1]["joints_rad"]))
+    q = np.asarray(q, float)
+    for _, s in starts:
+        if q.shape == np.shape(s) and float(np.max(np.abs(q - np.asarray(s, float)))) <= START_TOL_RAD:
+            return None
+    fmt = lambda v: "[" + ", ".join(f"{x:+.3f}" for x in v) + "]"  # noqa: E731
+    return (f"the robot's joints {fmt(q)} rad are not a start the plan's moves were checked from ("
+            + "; ".join(f"{n}: {fmt(s)}" for n, s in starts)
+            + f", within {START_TOL_RAD:g} rad per joint): move the robot to the home pose in that IK branch")

@@ -161,3 +161,31 @@ def test_viper_view_draws_the_arm_at_each_setting_and_each_moves_clearance(sim_m
     out = tmp_path / "arm.png"
     assert main(["view", str(RECIPE), "--plan", str(p), "--cell", str(SIM), "-o", str(out)]) == 0
     assert out.stat().st_size > 10_000
+
+
+def test_the_run_refuses_a_robot_that_does_not_start_where_the_moves_were_checked(rng, checked_doc):
+    """A robot reporting its joints must start at the plan's home joints or the last setting's
+    (both starts of the first move were checked); at the home pose in another IK branch, or
+    elsewhere, the run is refused before any motion."""
+    plan = Plan.from_dict(checked_doc)
+    motion = checked_doc["model"]["motion"]
+    home_q = np.asarray(motion["home_joints_rad"])
+    last_q = np.asarray(checked_doc["model"]["settings"][-1]["joints_rad"])
+
+    def cell_at(q):
+        cell = FakeCell(make_parts(1, lambda k: {"width": 25.0, "height": 12.0}), rng)
+        cell.robot.joints = lambda: np.asarray(q, float)
+        return cell
+
+    def run(cell, parts):
+        return run_parts(cell, plan, None, None, FakeMeasure(cell, rng), parts,
+                         config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+
+    for q in (home_q + 0.01, last_q):                  # at home (within 0.05 rad), at the last setting
+        assert run(cell_at(q), 0).ended_by == "done"
+    other = home_q.copy()
+    other[2] = -other[2]                                # the elbow's other branch
+    cell = cell_at(other)
+    with pytest.raises(ConfigError, match="not a start the plan's moves were checked from.*nothing was moved") as e:
+        run(cell, 1)
+    assert e.value.field == "model.motion.home_joints_rad" and cell.robot.n_moves == 0
