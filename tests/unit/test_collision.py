@@ -14,7 +14,7 @@ from drivers.cell_config import check_cell_config_dict
 from planner.collision import CollisionSpec, FixtureBox, build_model
 from planner.collision.links import frames, link_radii, swept_sphere_mesh
 from planner.collision.motion import MotionRefused, check_setting, home_branch, plan_move
-from planner.collision.path import check_movel, follow_ik, line_pose
+from planner.collision.path import check_movej, check_movel, follow_ik, line_pose
 from planner.geometry import matrix_from_pose6
 from planner.kinematics import Arm, solutions_within_limits
 
@@ -187,3 +187,21 @@ def test_a_setting_reachable_only_with_a_colliding_elbow_branch_is_rejected_nami
     assert c.free >= 1 and c.q_best is not None and np.max(np.abs(c.q_best - q)) > 0.5
     assert m.clearance(c.q_best).distance_mm >= 5.0
 
+
+
+def test_a_joint_move_folding_the_camera_through_the_forearm_is_caught_between_free_ends():
+    """Self contact between samples: wrist 1 turns with wrist 2 folded back, the camera body
+    sweeping through the forearm half-way; both ends are free. The certified step (self pairs
+    by the joints between them) stops the move, naming the pair; a dense 0.01 rad sampling
+    confirms the contact in between. The same turn the other way round stays clear."""
+    m = build_model(CollisionSpec(table_z_mm=None), Arm(), matrix_from_pose6([0, 0, 60, 0, 0, 0]),
+                    (60, 60, 110), np.eye(4), None)
+    qa = np.array([0.0, -1.2, 1.5, 0.0, -2.0, 0.0])
+    qb = qa + np.array([0, 0, 0, 1.5, 0, 0])
+    assert not m.clearance(qa).self_contacts and not m.clearance(qb).self_contacts
+    dense = [m.clearance(qa + f * (qb - qa)).self_contacts for f in np.linspace(0, 1, 151)]
+    assert any(("camera", "forearm") in c for c in dense)
+    r = check_movej(m, qa, qb, need_mm=0.0)
+    assert not r.ok and "camera / forearm" in r.reason and 0 < r.where < 1
+    away = qa - np.array([0, 0, 0, 1.5, 0, 0])
+    assert check_movej(m, qa, away, need_mm=0.0).ok
