@@ -8,6 +8,12 @@ checks every setting and move against (planner/collision/).
       table_z_mm: 0.0             # the table top in the base frame (null: no table)
       fixtures:                   # boxes: name, size (x y z mm), centre pose (x y z mm, rotation vector)
         - {name: post, size_mm: [40, 40, 300], pose: [200, -300, 150, 0, 0, 0]}
+      camera_cable:               # optional: the camera cable's bend where it leaves the camera
+        exit_mm: [0, 30, 20]      #   the connector, in the tool (flange) frame
+        direction: [0, 1, 0]      #   the cable leaves along this ...
+        bend_toward: [0, 0, -1]   #   ... and bends, at its minimum bend radius, toward this
+        bend_radius_mm: 50.0
+        diameter_mm: 8.0
 
 The planner checks the clearance against the arm's reach (planner/collision/model.py).
 """
@@ -28,11 +34,32 @@ class FixtureBoxModel(ConfigModel):
     pose: Vector(6) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # type: ignore[valid-type]
 
 
+class CableModel(ConfigModel):
+    exit_mm: Vector(3)                          # type: ignore[valid-type]
+    direction: Vector(3)                        # type: ignore[valid-type]
+    bend_toward: Vector(3)                      # type: ignore[valid-type]
+    bend_radius_mm: Number = Field(gt=0, le=MAX_CLEARANCE_MM)
+    diameter_mm: Number = Field(gt=0, le=200.0)
+
+    @model_validator(mode="after")
+    def _directions(self) -> CableModel:
+        import numpy as np
+
+        d, t = np.asarray(self.direction, float), np.asarray(self.bend_toward, float)
+        if np.linalg.norm(d) < 1e-9:
+            raise problem("direction", "must not be zero")
+        off_axis = float(np.linalg.norm(t - float(np.dot(t, d) / np.dot(d, d)) * d))
+        if off_axis < 1e-6 * max(float(np.linalg.norm(t)), 1.0):
+            raise problem("bend_toward", "must not be zero or parallel to direction")
+        return self
+
+
 class CollisionSectionModel(ConfigModel):
     robot_model: Text = "ur5e"
     clearance_mm: Number = Field(default=5.0, ge=0, le=MAX_CLEARANCE_MM)
     table_z_mm: Maybe[Number] = 0.0
     fixtures: list[FixtureBoxModel] = []
+    camera_cable: Maybe[CableModel] = None
 
     @model_validator(mode="after")
     def _known(self) -> CollisionSectionModel:

@@ -107,3 +107,9 @@ collision:                       # the collision model every setting and move is
   clearance_mm: 5.0              #   the camera body, the table top at z = 0 and the part, each link
   table_z_mm: 0.0                #   kept this far from them; fixtures: boxes around the part, if any
   fixtures: []
+  camera_cable:                  # the camera cable's bend (tool frame): it leaves the camera body's
+    exit_mm: [0.0, 30.0, 20.0]   #   side face near its back (20 mm out from the flange), sideways,
+    direction: [0.0, 1.0, 0.0]   #   and bends back along the wrist at its minimum bend radius
+    bend_toward: [0.0, 0.0, -1.0]   # (a GigE cable's: about 6x its 8 mm diameter, rounded up)
+    bend_radius_mm: 50.0
+    diameter_mm: 8.0

@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 
 from common.errors import ConfigError
-from planner.collision.links import SELF_PAIRS, arm_links, reach_bounds
+from planner.collision.links import SELF_PAIRS, arm_links, reach_bounds, swept_sphere_mesh
 from planner.collision.scene import SELF_MIN_MM, ArmObject, Sample, Scene
 from planner.kinematics import Arm, body_box_cam
 
@@ -39,6 +39,17 @@ class FixtureBox:
 
 
 @dataclass(frozen=True)
+class CableSpec:
+    """The camera cable's bend (tool frame, mm): where it leaves, along what, bending toward what
+    at its minimum bend radius, and its diameter."""
+    exit_mm: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    bend_toward: tuple[float, float, float]
+    bend_radius_mm: float
+    diameter_mm: float
+
+
+@dataclass(frozen=True)
 class CollisionSpec:
     """The ``collision:`` section: required clearance, robot model, table top height, boxes."""
     clearance_mm: float = 5.0
@@ -46,6 +57,7 @@ class CollisionSpec:
     table_z_mm: float | None = 0.0            # None: no table
     fixtures: tuple[FixtureBox, ...] = ()
     file: str = "<cell config>"
+    cable: CableSpec | None = None
 
 
 def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>") -> CollisionSpec | None:
@@ -56,8 +68,12 @@ def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>"
     boxes = tuple(FixtureBox(str(b["name"]), tuple(map(float, b["size_mm"])),  # type: ignore[arg-type]
                              matrix_from_pose6(b.get("pose", [0, 0, 0, 0, 0, 0])))
                   for b in section.get("fixtures") or ())
+    c: dict = section.get("camera_cable") or {}
+    v3 = lambda key: (float(c[key][0]), float(c[key][1]), float(c[key][2]))  # noqa: E731
+    cable = None if not c else CableSpec(v3("exit_mm"), v3("direction"), v3("bend_toward"),
+                                         float(c["bend_radius_mm"]), float(c["diameter_mm"]))
     return CollisionSpec(float(section.get("clearance_mm", 5.0)), str(section.get("robot_model", "ur5e")),
-                         section.get("table_z_mm", 0.0), boxes, file)
+                         section.get("table_z_mm", 0.0), boxes, file, cable)
 
 
 @dataclass
@@ -96,9 +112,15 @@ class CollisionModel:
                              np.asarray(ln.radius, float)) for ln in self.links]
         # the camera body's bounding points: its corners (radius 0)
         objects.append(ArmObject("camera", 6, box, np.asarray(box.vertices, float), np.zeros(len(box.vertices))))
+        self_pairs: tuple[tuple[str, str], ...] = SELF_PAIRS
+        if self.spec.cable is not None:
+            C, r = cable_centres(self.spec.cable)
+            objects.append(ArmObject("cable", 6, swept_sphere_mesh(C, r), C, np.full(len(C), r)))
+            self_pairs = SELF_PAIRS + tuple((a, "cable") for a, b in SELF_PAIRS if b == "camera")
         self.scene = Scene(self.arm, objects, {n: v for n, v in self.env.items() if n != "table"},
-                           self.spec.table_z_mm, SELF_PAIRS)
-        self.tool_reach_mm = float(np.max(np.linalg.norm(box.vertices, axis=1)))
+                           self.spec.table_z_mm, self_pairs)
+        self.tool_reach_mm = float(max(np.max(np.linalg.norm(o.centres, axis=1) + o.radii) for o in objects
+                                       if o.frame == 6))
         self.rho = reach_bounds(self.arm, self.tool_reach_mm)
         self.memo: dict = {}          # planner/collision/motion.py: each linear move checked once
 
@@ -121,6 +143,24 @@ class CollisionModel:
         """The smallest distance (mm) of the arm at q (6,) to the environment and its pair
         (link, obstacle), with the arm's contacts with itself."""
         return self.clearance_of(self.sample(q))
+
+
+CABLE_ARC_POINTS = 7
+
+
+def cable_centres(c: CableSpec) -> tuple[np.ndarray, float]:
+    """The cable bend's envelope: sphere centres (k, 3) on the quarter circle of radius
+    ``bend_radius_mm`` leaving ``exit_mm`` along ``direction`` and turning toward ``bend_toward``
+    (tool frame), and the cable's radius. Their hull (planner/collision/links.py swept_sphere_mesh)
+    holds the bend: beyond it the cable is dressed along the arm (not modelled)."""
+    d = np.asarray(c.direction, float) / np.linalg.norm(c.direction)
+    t = np.asarray(c.bend_toward, float)
+    u = t - np.dot(t, d) * d
+    u /= np.linalg.norm(u)
+    th = np.linspace(0.0, np.pi / 2, CABLE_ARC_POINTS)
+    R = float(c.bend_radius_mm)
+    C = np.asarray(c.exit_mm, float) + R * (np.sin(th)[:, None] * d + (1 - np.cos(th))[:, None] * u)
+    return C, float(c.diameter_mm) / 2
 
 
 def camera_mesh_tool(camera_body_mm, tcp_T_cam) -> trimesh.Trimesh:
@@ -173,6 +213,8 @@ def build_model(spec: CollisionSpec, arm: Arm, tcp_T_cam, camera_body_mm, base_T
                        "table_z_mm": spec.table_z_mm,
                        "fixtures": [[b.name, list(b.size_mm), np.round(b.base_T_box, 9).tolist()]
                                     for b in spec.fixtures]},
+              **({"cable": [list(spec.cable.exit_mm), list(spec.cable.direction), list(spec.cable.bend_toward),
+                            spec.cable.bend_radius_mm, spec.cable.diameter_mm]} if spec.cable is not None else {}),
               "arm": [list(arm.d), list(arm.a), list(arm.alpha), list(arm.q_min), list(arm.q_max)],
               "tcp_T_cam": np.round(np.asarray(tcp_T_cam, float), 9).tolist(),
               "camera_body_mm": list(map(float, camera_body_mm)),

@@ -205,3 +205,44 @@ def test_a_joint_move_folding_the_camera_through_the_forearm_is_caught_between_f
     assert not r.ok and "camera / forearm" in r.reason and 0 < r.where < 1
     away = qa - np.array([0, 0, 0, 1.5, 0, 0])
     assert check_movej(m, qa, away, need_mm=0.0).ok
+
+
+CABLE = {"exit_mm": [0.0, 30.0, 60.0], "direction": [0.0, 1.0, 0.0], "bend_toward": [0.0, 0.0, -1.0],
+         "bend_radius_mm": 50.0, "diameter_mm": 8.0}
+
+
+@pytest.mark.parametrize("key, value", [("bend_radius_mm", 0.0), ("bend_toward", [0.0, 2.0, 0.0]),
+                                        ("direction", [0.0, 0.0, 0.0])])
+def test_a_bad_camera_cable_names_the_field(key, value):
+    raw = yaml.safe_load(SIM.read_text())
+    raw["collision"]["camera_cable"] = {**CABLE, key: value}
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert [e.field for e in errors] == [f"collision.camera_cable.{key}"]
+
+
+def test_the_camera_cable_bend_is_in_the_model_with_its_distance_to_the_table():
+    """The cable's bend (a quarter circle of 50 mm radius leaving the camera body sideways, 8 mm
+    thick) rides on the flange: a configuration whose camera body clears the table by more than
+    the cable does is reported at the cable's distance, the arc's lowest point's height less its
+    radius (closed form); the spec's section parses into the same model, and changes the digest."""
+    from planner.collision.model import CableSpec, spec_from_config
+
+    raw = yaml.safe_load(SIM.read_text())
+    raw["collision"]["camera_cable"] = CABLE
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert not errors
+    spec = spec_from_config(raw["collision"])
+    assert spec is not None and spec.cable == CableSpec((0.0, 30.0, 60.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0), 50.0, 8.0)
+    plain = build_model(CollisionSpec(), Arm(), TCP_T_CAM, BODY, np.eye(4), None)
+    cabled = build_model(spec, Arm(), TCP_T_CAM, BODY, np.eye(4), None)
+    assert cabled.digest != plain.digest
+    # the flange pointing along base +x at 120 mm height, the cable leaving along tool y = base -z
+    T = matrix_from_pose6([450.0, -150.0, 120.0, 0.0, np.pi / 2, 0.0]) @ matrix_from_pose6([0, 0, 0, 0, 0, -np.pi / 2])
+    q = solutions_within_limits(T, plain.arm)[0]
+    F = frames(q, plain.arm)[6]
+    th = np.linspace(0, np.pi / 2, 200)                  # the arc, densely, in the base frame
+    arc = np.array([0.0, 30.0, 60.0]) + 50.0 * (np.sin(th)[:, None] * [0, 1, 0] + (1 - np.cos(th))[:, None] * [0, 0, -1])
+    low = float((arc @ F[:3, :3].T + F[:3, 3])[:, 2].min()) - 4.0
+    c_plain, c_cable = plain.clearance(q), cabled.clearance(q)
+    assert c_cable.pair == ("cable", "table") and c_plain.distance_mm > c_cable.distance_mm
+    assert 0 < c_cable.distance_mm < c_plain.distance_mm - 30 and abs(c_cable.distance_mm - low) < 0.3   # the envelope's facets: icospheres of radius 4
