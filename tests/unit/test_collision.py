@@ -14,7 +14,7 @@ from drivers.cell_config import check_cell_config_dict
 from planner.collision import CollisionSpec, FixtureBox, build_model
 from planner.collision.links import frames, link_radii, swept_sphere_mesh
 from planner.collision.motion import MotionRefused, check_setting, home_branch, plan_move
-from planner.collision.path import check_movel, follow_ik, line_pose
+from planner.collision.path import check_movej, check_movel, follow_ik, line_pose
 from planner.geometry import matrix_from_pose6
 from planner.kinematics import Arm, solutions_within_limits
 
@@ -187,3 +187,62 @@ def test_a_setting_reachable_only_with_a_colliding_elbow_branch_is_rejected_nami
     assert c.free >= 1 and c.q_best is not None and np.max(np.abs(c.q_best - q)) > 0.5
     assert m.clearance(c.q_best).distance_mm >= 5.0
 
+
+
+def test_a_joint_move_folding_the_camera_through_the_forearm_is_caught_between_free_ends():
+    """Self contact between samples: wrist 1 turns with wrist 2 folded back, the camera body
+    sweeping through the forearm half-way; both ends are free. The certified step (self pairs
+    by the joints between them) stops the move, naming the pair; a dense 0.01 rad sampling
+    confirms the contact in between. The same turn the other way round stays clear."""
+    m = build_model(CollisionSpec(table_z_mm=None), Arm(), matrix_from_pose6([0, 0, 60, 0, 0, 0]),
+                    (60, 60, 110), np.eye(4), None)
+    qa = np.array([0.0, -1.2, 1.5, 0.0, -2.0, 0.0])
+    qb = qa + np.array([0, 0, 0, 1.5, 0, 0])
+    assert not m.clearance(qa).self_contacts and not m.clearance(qb).self_contacts
+    dense = [m.clearance(qa + f * (qb - qa)).self_contacts for f in np.linspace(0, 1, 151)]
+    assert any(("camera", "forearm") in c for c in dense)
+    r = check_movej(m, qa, qb, need_mm=0.0)
+    assert not r.ok and "camera / forearm" in r.reason and 0 < r.where < 1
+    away = qa - np.array([0, 0, 0, 1.5, 0, 0])
+    assert check_movej(m, qa, away, need_mm=0.0).ok
+
+
+CABLE = {"exit_mm": [0.0, 30.0, 60.0], "direction": [0.0, 1.0, 0.0], "bend_toward": [0.0, 0.0, -1.0],
+         "bend_radius_mm": 50.0, "diameter_mm": 8.0}
+
+
+@pytest.mark.parametrize("key, value", [("bend_radius_mm", 0.0), ("bend_toward", [0.0, 2.0, 0.0]),
+                                        ("direction", [0.0, 0.0, 0.0])])
+def test_a_bad_camera_cable_names_the_field(key, value):
+    raw = yaml.safe_load(SIM.read_text())
+    raw["collision"]["camera_cable"] = {**CABLE, key: value}
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert [e.field for e in errors] == [f"collision.camera_cable.{key}"]
+
+
+def test_the_camera_cable_bend_is_in_the_model_with_its_distance_to_the_table():
+    """The cable's bend (a quarter circle of 50 mm radius leaving the camera body sideways, 8 mm
+    thick) rides on the flange: a configuration whose camera body clears the table by more than
+    the cable does is reported at the cable's distance, the arc's lowest point's height less its
+    radius (closed form); the spec's section parses into the same model, and changes the digest."""
+    from planner.collision.model import CableSpec, spec_from_config
+
+    raw = yaml.safe_load(SIM.read_text())
+    raw["collision"]["camera_cable"] = CABLE
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert not errors
+    spec = spec_from_config(raw["collision"])
+    assert spec is not None and spec.cable == CableSpec((0.0, 30.0, 60.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0), 50.0, 8.0)
+    plain = build_model(CollisionSpec(), Arm(), TCP_T_CAM, BODY, np.eye(4), None)
+    cabled = build_model(spec, Arm(), TCP_T_CAM, BODY, np.eye(4), None)
+    assert cabled.digest != plain.digest
+    # the flange pointing along base +x at 120 mm height, the cable leaving along tool y = base -z
+    T = matrix_from_pose6([450.0, -150.0, 120.0, 0.0, np.pi / 2, 0.0]) @ matrix_from_pose6([0, 0, 0, 0, 0, -np.pi / 2])
+    q = solutions_within_limits(T, plain.arm)[0]
+    F = frames(q, plain.arm)[6]
+    th = np.linspace(0, np.pi / 2, 200)                  # the arc, densely, in the base frame
+    arc = np.array([0.0, 30.0, 60.0]) + 50.0 * (np.sin(th)[:, None] * [0, 1, 0] + (1 - np.cos(th))[:, None] * [0, 0, -1])
+    low = float((arc @ F[:3, :3].T + F[:3, 3])[:, 2].min()) - 4.0
+    c_plain, c_cable = plain.clearance(q), cabled.clearance(q)
+    assert c_cable.pair == ("cable", "table") and c_plain.distance_mm > c_cable.distance_mm
+    assert 0 < c_cable.distance_mm < c_plain.distance_mm - 30 and abs(c_cable.distance_mm - low) < 0.3   # the envelope's facets: icospheres of radius 4
