@@ -17,6 +17,8 @@ model, undistorted by OpenCV's fixed-point iteration.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -139,4 +141,36 @@ def frames_length_sd(cam_T_part, A, B, K, tcp_T_cam_sd, base_T_part_sd) -> float
             d[i] = sgn * h
             L.append(_back_projected_length(theta, perturbed_pose(T, d[:6], d[6:]), uv_a, uv_b, A, B))
         var += ((L[0] - L[1]) / (2 * h) * sd[i]) ** 2
+    return math.sqrt(var)
+
+
+@dataclass(frozen=True)
+class CalibrationSd:
+    """The cell's calibration uncertainty the budget's ``calibration`` term takes (built from the
+    cell config by controller/calibrate/budget.py): ``camera`` the camera calibration (drivers
+    CameraCalibration, duck-typed; None: the nominal pinhole, no intrinsics term), the hand-eye
+    and fixture sd (pose6 each, mm and rad, in each transform's own frame; None: no frames term)."""
+    camera: Any = None
+    tcp_T_cam_sd: tuple[float, ...] | None = None
+    base_T_part_sd: tuple[float, ...] | None = None
+
+
+def calibration_sd(cam_T_part, A, B, calibration, image_distance_mm: float, camera) -> float:
+    """The budget's ``calibration`` term (object mm) of entity AB (part frame) at ``cam_T_part``:
+    the intrinsics' share (:func:`calibration_length_sd`) and the hand-eye and fixture's
+    (:func:`frames_length_sd`, with ``camera``'s pinhole K at ``image_distance_mm``) in quadrature,
+    the three calibrations being independent experiments. ``calibration``: a
+    :class:`CalibrationSd`, a bare camera calibration (intrinsics only) or None (0)."""
+    if calibration is None:
+        return 0.0
+    if not isinstance(calibration, CalibrationSd):
+        calibration = CalibrationSd(camera=calibration)
+    var = 0.0
+    if calibration.camera is not None:
+        var += calibration_length_sd(cam_T_part, A, B, calibration.camera, image_distance_mm,
+                                     camera.focal_length_mm) ** 2
+    if calibration.tcp_T_cam_sd is not None or calibration.base_T_part_sd is not None:
+        sx = np.zeros(6) if calibration.tcp_T_cam_sd is None else np.asarray(calibration.tcp_T_cam_sd, float)
+        sy = np.zeros(6) if calibration.base_T_part_sd is None else np.asarray(calibration.base_T_part_sd, float)
+        var += frames_length_sd(cam_T_part, A, B, camera.intrinsics(image_distance_mm), sx, sy) ** 2
     return math.sqrt(var)

@@ -21,8 +21,8 @@ line the measurement back-projects onto, planner/part_form.py).
 The sources are independent, so the variances add: sd_mm^2 = sum of squares, with
 ``shared_sd_mm`` (robot_systematic, quantization, lens, calibration, part_form: the same on a
 second look at the same setting) and ``independent_sd_mm`` (robot_repeatability, localisation).
-The probability P comes from the error model, which has no part_form; U95 includes it
-(:func:`entity_record`).
+The probability P comes from the error model, which has no part_form or calibration; U95
+includes them (:func:`entity_record`).
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from planner.calibration_term import calibration_length_sd
+from planner.calibration_term import calibration_sd
 from planner.error_model import models as error_models
 from planner.model import MeasurementNoise
 from planner.part_form import part_form_sd
@@ -65,8 +65,9 @@ def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None, calib
     image term with the recipe's noise model and no robot error), scaled from the sensor
     to the object by the entity's object length / image length. ``sigma_px``: per-entity
     sub-pixel sd override for the ``edge`` noise model (planner.error_model.measurement_noise).
-    ``calibration``: the cell's camera calibration (its sd gives the ``calibration`` term,
-    planner/calibration_term.py, at ``image_distance_mm``, default the camera's d); None: 0."""
+    ``calibration``: the cell's calibration sd (planner.calibration_term.CalibrationSd, or a bare
+    camera calibration; the ``calibration`` term, planner/calibration_term.py calibration_sd, at
+    ``image_distance_mm``, default the camera's d); None: 0."""
     T = np.asarray(cam_T_part, float)
     A, B = recipe.endpoints
     a, b = A[j:j + 1], B[j:j + 1]
@@ -84,7 +85,7 @@ def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None, calib
     out["quantization" if noise.model == "pixel" else "localisation"] = img * scale
     if calibration is not None:
         d = cam.d if image_distance_mm is None else float(image_distance_mm)
-        out["calibration"] = calibration_length_sd(T, A[j], B[j], calibration, d, cam.focal_length_mm)
+        out["calibration"] = calibration_sd(T, A[j], B[j], calibration, d, cam)
     out["part_form"] = part_form_sd(T, A, B, j, [recipe.process_sd(k) for k in range(len(recipe.entities))])
     return out
 
@@ -152,9 +153,9 @@ def entity_record(cam_T_part, recipe, j: int, probability: float, mean_obj_mm: f
                        image_distance_mm=image_distance_mm)
     sd, sh, ind = split(bud)
     u95 = coverage_halfwidth(cam_T_part, recipe, j, 0.95, model=model, sigma_px=sigma_px)
-    # the error model has no part_form: its U95 and the term's (1.96 sd, a Gaussian) combined as
-    # the GUM combines independent components (root sum of squares; exact for zero-mean Gaussians)
-    u95 = math.hypot(u95, 1.959964 * bud["part_form"]) if math.isfinite(u95) else u95
+    # the error model has no part_form or calibration: its U95 and the terms' (1.96 sd, Gaussian)
+    # combined as the GUM combines independent components (root sum of squares; exact for zero-mean Gaussians)
+    u95 = math.hypot(u95, 1.959964 * math.hypot(bud["part_form"], bud["calibration"])) if math.isfinite(u95) else u95
     rec = {
         "setting": int(setting), "basis": req.basis, "tolerance_mm": float(e.tolerance_mm),
         "k": float(req.capability) if req.basis == "tolerance" else None,

@@ -64,12 +64,13 @@ def _Progress():
 
 def planning_cell(path: str):
     """What planning takes from a cell config file, read once: (planner.kinematics.Cell, lens
-    tables dict, the camera calibration or None). ConfigError on bad input, an unreachable
-    home pose included. `viper plan`, `viper run` and `viper plan-batch` plan from it alike."""
+    tables dict, the calibration sd for the budget or None: controller/calibrate/budget.py).
+    ConfigError on bad input, an unreachable home pose included. `viper plan`, `viper run` and `viper plan-batch` plan from it alike."""
+    from controller.calibrate.budget import budget_calibration
     from controller.plan_checks import cell_kinematics
     from drivers.cell_config import load_cell_config
     c = load_cell_config(path)
-    return cell_kinematics(c), c.lens.calibration.as_tables(), c.camera.calibration
+    return cell_kinematics(c), c.lens.calibration.as_tables(), budget_calibration(c)
 
 
 def load_cell(path: str):
@@ -143,11 +144,11 @@ def print_table(summ: dict, out=None) -> None:
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
         print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "
-              f"budget sd um (robot rep/sys, localisation, quantization, part form)  binding", file=out)
+              f"budget sd um (robot rep/sys, localisation, quantization, part form, calibration)  binding", file=out)
         for e in s["entities"]:
             b = e.get("budget") or {}
             bud = "/".join(_fmt_um(b.get(t)) for t in ("robot_repeatability", "robot_systematic", "localisation",
-                                                       "quantization", "part_form"))
+                                                       "quantization", "part_form", "calibration"))
             print(f"    {e['name']:<16} {_fmt(e.get('tolerance_mm'), '7.3f')} {_fmt(e.get('requirement_mm'), '9.4f')} "
                   f"{e['probability']:>9.6f} {_fmt(e.get('u95_mm'), '8.4f')} {_fmt(e.get('tur'), '6.1f')} "
                   f"{_fmt(e.get('predicted_cg'), '6.2f')}  {bud:<57} {e['binding']}", file=out)
