@@ -5,7 +5,7 @@ the config (issue 17's proof): the config exact (the truth written in), the conf
 Each plans with its own config (a plan records the cell's tcp_T_cam) and runs the same parts
 (same seed) and compares every measured length with the simulated truth (sim.sim_cell.PartSupply).
 Printed per cell: measurements made / failed, RMS and largest length error, and the RMS ratio to the
-exact cell's. Usage: python benchmarks/hand_eye_run_errors.py [parts=5] [hand-eye views=15]
+exact cell's. Usage: python benchmarks/hand_eye_run_errors.py [parts=5] [hand-eye views=15] [tilt_deg=CLI default]
 """
 from __future__ import annotations
 
@@ -56,13 +56,14 @@ def errors(cell_file: str, folder: Path, parts: int) -> tuple[np.ndarray, int]:
     return np.array(err), sum(1 for *_, ok in rows if not ok)
 
 
-def main_(parts: int, views: int) -> None:
+def main_(parts: int, views: int, tilt: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
         exact, nominal = cell(folder, "exact", True), cell(folder, "nominal", False)
         calibrated = cell(folder, "calibrated", False)
         code = main(["calibrate", "hand-eye", "--cell", calibrated, "--target", "config/targets/charuco_9x7_10mm.yaml",
-                     "-o", str(folder / "he.yaml"), "--write-cell", "--views", str(views)])
+                     "-o", str(folder / "he.yaml"), "--write-cell", "--views", str(views)]
+                    + (["--tilt-deg", tilt] if tilt else []))
         assert code == 0
         results = {name: errors(f, folder, parts) for name, f in
                    (("exact", exact), ("nominal", nominal), ("calibrated", calibrated))}
@@ -75,4 +76,5 @@ def main_(parts: int, views: int) -> None:
 
 
 if __name__ == "__main__":
-    main_(int(sys.argv[1]) if len(sys.argv) > 1 else 5, int(sys.argv[2]) if len(sys.argv) > 2 else 15)
+    main_(int(sys.argv[1]) if len(sys.argv) > 1 else 5, int(sys.argv[2]) if len(sys.argv) > 2 else 15,
+          sys.argv[3] if len(sys.argv) > 3 else None)

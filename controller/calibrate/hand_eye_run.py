@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import datetime as _dt
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -36,14 +36,25 @@ def target_corners(target: Target) -> np.ndarray:
 
 
 def planned_poses(cell_cfg, target: Target, fixture_T_target: np.ndarray, spec: PoseSpec) -> tuple[list, float]:
-    """(base_T_tcp poses, standoff mm) from the cell's nominal hand-eye and fixture."""
+    """(base_T_tcp poses, standoff mm) from the cell's nominal hand-eye and fixture, each within the
+    arm's reach (:func:`arm_reaches`)."""
     i = cell_cfg.camera.intrinsics
     d = spec.standoff_mm or standoff_for(i.focal_length_mm / i.pixel_pitch_mm[0], i.width_px, target.size_mm[0])
     base_T_target = matrix_from_pose6(cell_cfg.base_T_part) @ fixture_T_target
     centre = np.r_[np.asarray(target.size_mm) / 2.0, 0.0]
     poses = plan_hand_eye_poses(base_T_target, matrix_from_pose6(cell_cfg.tcp_T_cam), centre, d, spec.views,
-                                spec.tilt_deg, spec.roll_deg)
+                                spec.tilt_deg, spec.roll_deg, reachable=arm_reaches(cell_cfg))
     return poses, d
+
+
+def arm_reaches(cell_cfg) -> Callable[[np.ndarray], bool]:
+    """base_T_tcp -> can the cell's arm (its DH table and joint limits, as the planner checks a plan's
+    settings: planner/kinematics.py) reach it."""
+    from controller.plan_checks import cell_kinematics
+    from planner.kinematics import solutions_within_limits
+
+    arm = cell_kinematics(cell_cfg).arm
+    return lambda base_T_tcp: bool(len(solutions_within_limits(base_T_tcp, arm)))
 
 
 def run_hand_eye(cell_cfg, target: Target, *, fixture_T_target: np.ndarray, spec: PoseSpec = PoseSpec(),

@@ -165,10 +165,11 @@ def test_calibrate_write_cell_as_a_technician_runs_it(tmp_path, capsys):
 def test_an_old_calibration_is_warned_about(tmp_path, capsys):
     now = dt.datetime(2026, 12, 24, 18, 0, tzinfo=dt.timezone.utc)
     fresh, _ = check_cell_config_dict(cell_with(record(date="2026-12-01")), "cell.yaml")
-    assert calibration_warning(fresh, now) is None
+    assert "camera.calibration" not in (calibration_warning(fresh, now) or "")   # (its frames are warned about)
     assert calibration_warning(load_cell_config(SIM_CELL), now) is None          # no calibration: nominal
     old, _ = check_cell_config_dict(cell_with(record(date="2026-05-01T00:00:00+02:00")), "cell.yaml")
     w = calibration_warning(old, now)
+    w = "\n".join(ln for ln in (w or "").splitlines() if "camera.calibration" in ln)
     assert w is not None and "\n" not in w and "cell.yaml: camera.calibration is 237 days old" in w
     assert f"due after {MAX_AGE_DAYS} days" in w
     ahead, _ = check_cell_config_dict(cell_with(record(date="2027-03-01")), "cell.yaml")
@@ -225,3 +226,38 @@ def test_the_simulated_lens_is_set_in_camera_sim():
     raw["camera"]["sim"]["distortion"] = [-0.1, 0]
     _, errors = check_cell_config_dict(raw, "cell.yaml")
     assert [e.field for e in errors] == ["camera.sim.distortion"]
+
+
+def test_the_hand_eye_calibration_is_warned_about_when_old_future_or_missing(capsys):
+    from controller.calibrate.age import HAND_EYE_MAX_AGE_DAYS, hand_eye_warning
+
+    now = dt.datetime(2026, 12, 24, 18, 0, tzinfo=dt.timezone.utc)
+
+    def cell(date=None, camera=False):
+        raw = cell_with(record()) if camera else yaml.safe_load(SIM_CELL.read_text())
+        if date is not None:
+            raw["hand_eye_calibration"] = {"tcp_T_cam_sd": [0.1] * 3 + [1e-4] * 3,
+                                           "base_T_part_sd": [0.05] * 3 + [1e-4] * 3,
+                                           "provenance": {"date": date, "method": "TSAI + SHAH", "views": [{}],
+                                                          "residual_rms_mm": 0.15}}
+        cfg, errors = check_cell_config_dict(raw, "cell.yaml")
+        assert errors == []
+        return cfg
+
+    assert hand_eye_warning(cell(), now) is None                       # nothing calibrated: the nominal cell
+    assert hand_eye_warning(cell("2026-12-01T08:00:00Z"), now) is None
+    old = hand_eye_warning(cell("2026-08-01"), now)
+    assert old is not None and "cell.yaml: hand_eye_calibration is 145 days old (from 2026-08-01" in old
+    assert f"due after {HAND_EYE_MAX_AGE_DAYS} days" in old and "viper calibrate hand-eye" in old
+    assert "in the future" in (hand_eye_warning(cell("2027-02-01"), now) or "")
+    # the camera calibrated and the frames typed: they have no provenance
+    missing = hand_eye_warning(cell(camera=True), now)
+    assert missing is not None and "no hand_eye_calibration" in missing
+    # both calibrations old: one line each
+    both = calibration_warning(cell("2026-08-01", camera=True), dt.datetime(2027, 12, 1, tzinfo=dt.timezone.utc))
+    assert both is not None and len(both.splitlines()) == 2
+    # a hand-eye calibration without provenance is refused by the schema, the field named
+    raw = yaml.safe_load(SIM_CELL.read_text())
+    raw["hand_eye_calibration"] = {"tcp_T_cam_sd": [0.1] * 6, "base_T_part_sd": [0.1] * 6}
+    _, errors = check_cell_config_dict(raw, "cell.yaml")
+    assert [e.field for e in errors] == ["hand_eye_calibration.provenance"]

@@ -93,3 +93,34 @@ def test_the_planned_poses_look_at_the_target_and_spread_about_three_axes():
         dist = np.linalg.norm(to_centre)
         assert 0.85 * 580 < dist < 1.15 * 580
         assert np.linalg.norm(np.cross(C[:3, 2], to_centre / dist)) < 1e-9 and C[:3, 2] @ to_centre > 0   # on axis
+
+
+def test_planned_poses_out_of_reach_come_nearer_or_are_replaced():
+    """The sim cell's arm (its inverse kinematics, as the planner checks settings) refused 3 of the 15
+    planned views; they are moved nearer the target, else replaced by the next of the sequence, before
+    anything moves: every pose reachable, as many as asked, still spread about three axes."""
+    from common.charuco import load_target
+    from controller.calibrate.hand_eye_run import DEFAULT_FIXTURE_T_TARGET, PoseSpec, arm_reaches, planned_poses
+    from drivers.cell_config import load_cell_config
+
+    cfg = load_cell_config("config/cells/sim.yaml")
+    reach = arm_reaches(cfg)
+    target = load_target("config/targets/charuco_9x7_10mm.yaml")
+    F = matrix_from_pose6(DEFAULT_FIXTURE_T_TARGET)
+    Y, X = matrix_from_pose6(cfg.base_T_part) @ F, matrix_from_pose6(cfg.tcp_T_cam)
+    centre = np.r_[np.asarray(target.size_mm) / 2.0, 0.0]
+    poses, d = planned_poses(cfg, target, F, PoseSpec(15))
+    unchecked = plan_hand_eye_poses(Y, X, centre, d, 15)
+    assert sum(not reach(p) for p in unchecked) >= 2                 # what the check is for
+    assert len(poses) == 15 and all(reach(p) for p in poses)
+    spread = orientation_spread_deg(poses)
+    assert spread[1] > 10 and spread[2] > 5
+    # a reach that takes nothing farther than the plain standoff: the far views come nearer
+    centre_base = (Y @ np.r_[centre, 1.0])[:3]
+
+    def dist(B):
+        return float(np.linalg.norm((B @ X)[:3, 3] - centre_base))
+
+    near = plan_hand_eye_poses(Y, X, centre, d, 15, reachable=lambda B: dist(B) < 1.01 * d)
+    assert len(near) == 15 and max(dist(B) for B in near) < 1.01 * d
+    assert plan_hand_eye_poses(Y, X, centre, d, 15, reachable=lambda B: False) == []
