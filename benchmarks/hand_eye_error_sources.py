@@ -11,7 +11,7 @@ pose puts the endpoints, back-projected with the calibrated pose: planner/calibr
 with the hand-eye error alone, the fixture error alone and per component. Printed: RMS over the
 plan's 7 lengths per seed and the component that contributes most, and the budget's predicted
 sd (frames_length_sd with the reported sd). Usage:
-    python benchmarks/hand_eye_error_sources.py [seeds=3] [views=15] [tilt_deg=25]
+    python benchmarks/hand_eye_error_sources.py [seeds=3] [views=15] [tilt_deg=40]
 """
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def rms(v) -> float:
     return float(np.sqrt(np.mean(np.square(v))))
 
 
-def main(seeds: int, views: int, tilt_deg: float = 25.0) -> None:
+def main(seeds: int, views: int, tilt_deg: float = 40.0) -> None:
     recipe = load_recipe("config/recipes/stepped_block.yaml")
     plan = Plan.load("config/plans/stepped_block.yaml")
     target = load_target("config/targets/charuco_9x7_10mm.yaml")
@@ -109,4 +109,4 @@ def main(seeds: int, views: int, tilt_deg: float = 25.0) -> None:
 
 if __name__ == "__main__":
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 3, int(sys.argv[2]) if len(sys.argv) > 2 else 15,
-         float(sys.argv[3]) if len(sys.argv) > 3 else 25.0)
+         float(sys.argv[3]) if len(sys.argv) > 3 else 40.0)

@@ -21,6 +21,7 @@ from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE
 from common.schema import Bool, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
 
 from .collision_schema import CollisionSectionModel
+from .fiducial_schema import FiducialsModel
 from .cell_records import (BIT_SIGNALS, BIT_TABLES, OPTIONAL_STATION_SIGNALS, PLC_OWNED_SIGNALS, SIGNAL_PURPOSE,
                            STATION_OWNED_SIGNALS, WRITABLE_TABLES, CameraBackend, LensBackend, PlcBackend,
                            PlcTable, RepeatedPartIdPolicy, RobotBackend)
@@ -468,3 +469,4 @@ class CellModel(ConfigModel):
     tcp_T_cam: Vector(6)                        # type: ignore[valid-type]
     base_T_part: Vector(6)                      # type: ignore[valid-type]
     hand_eye_calibration: HandEyeCalibrationModel | None = None   # viper calibrate hand-eye --write-cell
+    fiducials: FiducialsModel | None = None     # markers on the fixture: drivers/fiducial_schema.py

@@ -53,7 +53,7 @@ def _view(i: int, tilt_deg: float, roll_deg: float) -> tuple[float, float, float
 
 
 def plan_hand_eye_poses(base_T_target: np.ndarray, tcp_T_cam: np.ndarray, centre: np.ndarray, standoff_mm: float,
-                        n_views: int = 15, tilt_deg: float = 25.0, roll_deg: float = 30.0,
+                        n_views: int = 15, tilt_deg: float = 40.0, roll_deg: float = 30.0,
                         reachable: Callable[[np.ndarray], bool] | None = None) -> list[np.ndarray]:
     """``n_views`` flange poses base_T_tcp (module doc). With ``reachable`` (base_T_tcp -> bool, the
     cell's inverse kinematics), a view out of reach is first tried nearer the target (its standoff

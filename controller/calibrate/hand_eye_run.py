@@ -26,7 +26,7 @@ DEFAULT_FIXTURE_T_TARGET = (0.0, 0.0, 0.0, float(np.pi), 0.0, 0.0)
 class PoseSpec:
     views: int = 15
     standoff_mm: float | None = None          # None: the target spans 0.75 of the image width
-    tilt_deg: float = 25.0
+    tilt_deg: float = 40.0
     roll_deg: float = 30.0
 
 

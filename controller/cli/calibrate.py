@@ -184,7 +184,7 @@ def _register_hand_eye(sub) -> None:
     h.add_argument("--views", type=int, default=15, help="poses to visit (default 15)")
     h.add_argument("--standoff-mm", type=float, default=None,
                    help="camera to target distance (default: the target spans 3/4 of the image width)")
-    h.add_argument("--tilt-deg", type=float, default=25.0, help="tilt of the views (default 25)")
+    h.add_argument("--tilt-deg", type=float, default=40.0, help="tilt of the views (default 40)")
     h.add_argument("--roll-deg", type=float, default=30.0, help="roll about the optical axis (default 30)")
     h.add_argument("--poses", metavar="FILE", help="visit these poses instead (YAML: poses: [[x,y,z,rx,ry,rz], ...] "
                                                    "base_T_tcp, mm and rotation vector rad)")

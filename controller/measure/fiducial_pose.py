@@ -1,0 +1,153 @@
+"""The camera pose of one image from the fixture's fiducials (issue 17 item 5, image-referenced
+measurement): the ArUco markers of the cell's ``fiducials`` section (drivers/fiducial_schema.py)
+are found in the image, their corners' known part-frame positions and image positions give
+cam_T_part by PnP (cv2.solvePnP, refined by cv2.solvePnPRefineLM), and its covariance from the
+Jacobian of the reprojection: cov = s^2 (J^T J)^-1 over (rvec, tvec), J = d(corner pixels) /
+d(rvec, tvec) from cv2.projectPoints, s the corner sd (given, or the residual's
+sqrt(sum r^2 / (2N - 6))). A length is then back-projected with that pose instead of the planned
+one (controller/measure/edges.py back_project_to_line), so the arm's positioning error, which moves
+the camera, the markers and the part's image alike, drops out; what is left is the PnP's own
+error, whose effect on a length :func:`length_sd_from_pose` gives (first order, full covariance).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+
+from common.transforms import matrix_from_pose6
+from controller.measure.edges import back_project_to_line
+
+
+@dataclass(frozen=True)
+class Marker:
+    id: int
+    size_mm: float
+    part_T_marker: np.ndarray          # (4, 4): origin at the centre, z out of the printed face
+
+    def corners_part(self) -> np.ndarray:
+        """(4, 3) the corners in the part frame in cv2.aruco's order (top-left, top-right,
+        bottom-right, bottom-left of the printed image)."""
+        s = self.size_mm / 2.0
+        local = np.array([[-s, s, 0.0, 1.0], [s, s, 0.0, 1.0], [s, -s, 0.0, 1.0], [-s, -s, 0.0, 1.0]])
+        out: np.ndarray = (self.part_T_marker @ local.T).T[:, :3]
+        return out
+
+
+@dataclass(frozen=True)
+class Fiducials:
+    dictionary: str
+    markers: tuple[Marker, ...]
+
+    @classmethod
+    def from_section(cls, section: dict) -> "Fiducials":
+        """From the cell config's validated ``fiducials`` section (``CellConfig.raw``)."""
+        return cls(str(section.get("dictionary", "DICT_4X4_50")),
+                   tuple(Marker(int(m["id"]), float(m["size_mm"]), matrix_from_pose6(m["pose"]))
+                         for m in section["markers"]))
+
+    def aruco_dictionary(self) -> Any:
+        return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+
+
+@dataclass(frozen=True)
+class FiducialPose:
+    cam_T_part: np.ndarray             # (4, 4)
+    cov: np.ndarray                    # (6, 6) of (rvec, tvec) (rad, mm), OpenCV's parameters of cam_T_part
+    corners: int                       # corners used
+    markers: tuple[int, ...]           # their ids
+    rms_px: float                      # reprojection RMS
+    sigma_px: float                    # the corner sd the covariance was scaled with
+
+
+def detect_markers(image: np.ndarray, fiducials: Fiducials) -> dict[int, np.ndarray]:
+    """id -> (4, 2) sub-pixel corners of the configured markers found in an 8-bit image."""
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    det = cv2.aruco.ArucoDetector(fiducials.aruco_dictionary(), params)
+    corners, ids, _ = det.detectMarkers(image)
+    known = {m.id for m in fiducials.markers}
+    if ids is None:
+        return {}
+    return {int(i): np.asarray(c, float).reshape(4, 2) for c, i in zip(corners, ids.ravel()) if int(i) in known}
+
+
+def _rigid(rvec, tvec) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, float).reshape(3, 1))[0]
+    T[:3, 3] = np.asarray(tvec, float).ravel()
+    return T
+
+
+def solve_pose(obj: np.ndarray, img: np.ndarray, K: np.ndarray, dist: np.ndarray | None = None, *,
+               guess: np.ndarray | None = None, sigma_px: float | None = None) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """(cam_T_part, cov (6, 6) of (rvec, tvec), rms px, sigma px) from N >= 4 corner
+    correspondences (module doc). ``guess``: the expected pose (the planned one), the start of
+    the iteration (a planar set seen nearly square on has two close minima)."""
+    obj = np.asarray(obj, np.float64).reshape(-1, 3)
+    img = np.asarray(img, np.float64).reshape(-1, 2)
+    if len(obj) < 4:
+        raise ValueError(f"{len(obj)} fiducial corners: PnP needs at least 4")
+    dist = np.zeros(5) if dist is None else np.asarray(dist, float)
+    if guess is None:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_SQPNP)
+    else:
+        G = np.asarray(guess, float)
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, cv2.Rodrigues(G[:3, :3])[0], G[:3, 3].reshape(3, 1).copy(),
+                                      useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        raise ValueError("PnP failed on the fiducial corners")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec)
+    proj, jac = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    r = (proj.reshape(-1, 2) - img).ravel()
+    rms = float(np.sqrt(np.mean(np.sum(r.reshape(-1, 2) ** 2, axis=1))))
+    dof = max(2 * len(obj) - 6, 1)
+    s = float(np.sqrt(r @ r / dof)) if sigma_px is None else float(sigma_px)
+    J = jac[:, :6]
+    cov = s * s * np.linalg.inv(J.T @ J)
+    return _rigid(rvec, tvec), cov, rms, s
+
+
+def fiducial_pose(image: np.ndarray, fiducials: Fiducials, K: np.ndarray, dist: np.ndarray | None = None, *,
+                  guess: np.ndarray | None = None, min_corners: int = 8,
+                  sigma_px: float | None = None) -> FiducialPose:
+    """The camera pose of one image from the configured markers it shows; ValueError naming how
+    many corners were found when fewer than ``min_corners``."""
+    found = detect_markers(image, fiducials)
+    by_id = {m.id: m for m in fiducials.markers}
+    ids = tuple(sorted(found))
+    if 4 * len(ids) < min_corners:
+        raise ValueError(f"{4 * len(ids)} fiducial corners found (markers {list(ids)}), need >= {min_corners}")
+    obj = np.concatenate([by_id[i].corners_part() for i in ids])
+    img = np.concatenate([found[i] for i in ids])
+    T, cov, rms, s = solve_pose(obj, img, K, dist, guess=guess, sigma_px=sigma_px)
+    return FiducialPose(T, cov, len(obj), ids, rms, s)
+
+
+def back_projected_length(uv_a, uv_b, K: np.ndarray, cam_T_part: np.ndarray, A, B) -> float:
+    """The length between the back-projections of (undistorted) pixels uv_a, uv_b onto the CAD
+    line AB at ``cam_T_part`` (the measurement's rule, controller/measure/edges.py)."""
+    Xa, _ = back_project_to_line(uv_a, K, cam_T_part, A, B)
+    Xb, _ = back_project_to_line(uv_b, K, cam_T_part, A, B)
+    if Xa is None or Xb is None:
+        return float("nan")
+    return float(np.linalg.norm(np.asarray(Xb) - np.asarray(Xa)))
+
+
+def length_sd_from_pose(pose: FiducialPose, uv_a, uv_b, K: np.ndarray, A, B, step: Sequence[float] = (1e-6, 1e-3)) -> float:
+    """sd (mm) of the back-projected length from the pose's covariance: g cov g^T, g the central
+    differences of the length over (rvec, tvec) (steps: rad, mm)."""
+    T = pose.cam_T_part
+    rvec = cv2.Rodrigues(T[:3, :3])[0].ravel()
+    p0 = np.r_[rvec, T[:3, 3]]
+    g = np.zeros(6)
+    for i in range(6):
+        h = step[0] if i < 3 else step[1]
+        up, dn = p0.copy(), p0.copy()
+        up[i] += h
+        dn[i] -= h
+        g[i] = (back_projected_length(uv_a, uv_b, K, _rigid(up[:3], up[3:]), A, B)
+                - back_projected_length(uv_a, uv_b, K, _rigid(dn[:3], dn[3:]), A, B)) / (2 * h)
+    return float(np.sqrt(max(g @ pose.cov @ g, 0.0)))
