@@ -11,7 +11,7 @@ pose puts the endpoints, back-projected with the calibrated pose: planner/calibr
 with the hand-eye error alone, the fixture error alone and per component. Printed: RMS over the
 plan's 7 lengths per seed and the component that contributes most, and the budget's predicted
 sd (frames_length_sd with the reported sd). Usage:
-    python benchmarks/hand_eye_error_sources.py [seeds=3] [views=15] [tilt_deg=40]
+    python benchmarks/hand_eye_error_sources.py [seeds=3] [views=15] [tilt_deg=40] [first_seed=0]
 """
 from __future__ import annotations
 
@@ -38,6 +38,7 @@ def sim_cell(folder: Path, seed: int) -> str:
     text = Path("config/cells/sim.yaml").read_text()
     text = text.replace("    seed: 7\n", f"    seed: {seed}\n    true_tcp_T_cam: {TRUE_TCP_T_CAM}\n"
                                           f"    true_base_T_part: {TRUE_BASE_T_PART}\n", 1)
+    text = text.replace("  seed: 0\nobstacles", f"  seed: {seed}\nobstacles", 1)    # the arm's errors too
     path = folder / f"cell{seed}.yaml"
     path.write_text(text)
     return str(path)
@@ -72,7 +73,7 @@ def rms(v) -> float:
     return float(np.sqrt(np.mean(np.square(v))))
 
 
-def main(seeds: int, views: int, tilt_deg: float = 40.0) -> None:
+def main(seeds: int, views: int, tilt_deg: float = 40.0, first_seed: int = 0) -> None:
     recipe = load_recipe("config/recipes/stepped_block.yaml")
     plan = Plan.load("config/plans/stepped_block.yaml")
     target = load_target("config/targets/charuco_9x7_10mm.yaml")
@@ -83,7 +84,7 @@ def main(seeds: int, views: int, tilt_deg: float = 40.0) -> None:
     print("seed  views  hand-eye  fixture  both   predicted sd  largest components (mm of RMS)")
     tot = []
     with tempfile.TemporaryDirectory() as d:
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             cfg = load_cell_config(sim_cell(Path(d), seed))
             res, acq = run_hand_eye(cfg, target, fixture_T_target=matrix_from_pose6(DEFAULT_FIXTURE_T_TARGET),
                                     spec=PoseSpec(views, tilt_deg=tilt_deg), seed=seed)
@@ -109,4 +110,4 @@ def main(seeds: int, views: int, tilt_deg: float = 40.0) -> None:
 
 if __name__ == "__main__":
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 3, int(sys.argv[2]) if len(sys.argv) > 2 else 15,
-         float(sys.argv[3]) if len(sys.argv) > 3 else 40.0)
+         float(sys.argv[3]) if len(sys.argv) > 3 else 40.0, int(sys.argv[4]) if len(sys.argv) > 4 else 0)
