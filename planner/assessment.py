@@ -20,13 +20,18 @@ _FREE = 1e3      # margin of a pass/fail test that passes (never reported as bin
 @dataclass
 class Assessment:
     """Candidates assessed: probability (N, k), margins (N, k, c) (<= 0 holds; scaled),
-    names (c,), errors (planner.error_model.models.EntityErrors), joints (N,) list of IK solutions."""
+    names (c,), errors (planner.error_model.models.EntityErrors), joints (N,) list of IK solutions;
+    form_sd (N, k): the ``part_form`` budget term (object mm, planner/part_form.py) and
+    form_probability (N, k): P with it convolved in (:func:`form_probability`); None when the
+    recipe has no process spread."""
 
     probability: np.ndarray
     margins: np.ndarray
     names: tuple
     errors: object
     joints: list
+    form_sd: np.ndarray | None = None
+    form_probability: np.ndarray | None = None
 
     @property
     def feasible(self) -> np.ndarray:
@@ -35,7 +40,7 @@ class Assessment:
 
 def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
            model_kw=None, chunk: int = 512, threshold: float | None = None,
-           lens_tables: dict | None = None) -> Assessment:
+           lens_tables: dict | None = None, part_form: bool = False) -> Assessment:
     """Per candidate pose and entity: P (recipe's error model) and every constraint's margin.
 
     Margins (scaled like planner.optimize.problem, <= 0 holds): resolution, sensor (the entity's
@@ -48,6 +53,8 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     actual) / 10 mm between the camera body and the part's surface samples). Reach and
     clearance are only computed (with a ``threshold``) where some entity satisfies the
     other constraints with P >= threshold; elsewhere they are 0 (not checked).
+    ``part_form``: also the ``part_form`` term and P with it (Assessment.form_sd,
+    .form_probability; a second error-model evaluation), for the form-aware cover.
     """
     from planner.mesh import mesh_from_recipe
 
@@ -58,6 +65,8 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     names = PER_ENTITY + PER_POSE
     M = np.full((N, k, len(names)), -_FREE)
     P = np.zeros((N, k))
+    form = _form_terms(T, recipe) if part_form else None
+    PF = None if form is None else np.zeros((N, k))
     errs = []
     for s in range(0, N, chunk):
         Ts = T[s:s + chunk]
@@ -65,11 +74,82 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
         M[sl, :, :NE] = _entity_margins(Ts, recipe, part, visibility_model, lens_tables)
         E = _chunk_errors(Ts, recipe, part, model, model_kw)
         P[sl] = np.nan_to_num(E.probability)
+        if PF is not None and form is not None:
+            PF[sl] = form_probability(Ts, recipe, E, form[sl], model, model_kw, P[sl])
         errs.append(E)
     joints: list = [None] * N
     if cell is not None:
         joints = _pose_margins(M, P, T, cell, part_points, threshold)
-    return Assessment(P, M, names, _concat_errors(errs), joints)
+    return Assessment(P, M, names, _concat_errors(errs), joints, form, PF)
+
+
+def _form_terms(T, recipe) -> np.ndarray | None:
+    """(N, k) the ``part_form`` term (object mm) of every entity at poses T, or None when no
+    entity has a process spread (the term is 0 everywhere)."""
+    from planner.part_form import part_form_sd_batch
+
+    sd = [recipe.process_sd(j) for j in range(len(recipe.entities))]
+    if not any(v is not None and v > 0 for v in sd):
+        return None
+    A, B = recipe.endpoints
+    return part_form_sd_batch(T, A, B, sd)
+
+
+def form_sigma_px(Ts, recipe, form_sd) -> np.ndarray:
+    """(n, k) the sub-pixel sd per endpoint coordinate that adds the ``part_form`` term's
+    variance to the length error: the sub-pixel kernel's length variance is
+    2 sigma^2 (rx^2 cos^2 gamma + ry^2 sin^2 gamma) (planner.error_model.quantization), the
+    term in sensor mm is form_sd x image length / object length. inf where the entity is not
+    imaged (or the term is)."""
+    from planner.error_model.frames import nominal_image
+
+    A, B = recipe.endpoints
+    cam = recipe.camera
+    im = nominal_image(Ts, A, B, cam, 0.5)
+    L_obj = np.linalg.norm(B - A, axis=1)
+    rx, ry = cam.pixel_pitch_mm
+    c = rx * rx * np.cos(im.gamma) ** 2 + ry * ry * np.sin(im.gamma) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_img = np.asarray(form_sd, float) * im.L / L_obj[None, :]
+        sig = s_img / np.sqrt(2.0 * c)
+    return np.where(im.L > 0, np.nan_to_num(sig, nan=np.inf), np.inf)
+
+
+def form_probability(Ts, recipe, E, form_sd, model=None, model_kw=None, P=None) -> np.ndarray:
+    """(n, k) P(|eps + f| <= dL) with f ~ N(0, form_sd^2) the ``part_form`` term, independent
+    of the error model's eps. Sub-pixel and edge noise: exact, by the error model itself with
+    the endpoint sd raised so its Gaussian kernel carries the term's variance
+    (:func:`form_sigma_px`). Pixel noise (no Gaussian endpoint kernel to widen): the error model's P
+    times the ratio of the two Gaussian probabilities with the model's mean and sd, with and
+    without the term."""
+    from scipy.special import ndtr
+
+    from planner.error_model import models as error_models
+
+    noise = recipe.planner.measurement_noise
+    P = np.nan_to_num(E.probability) if P is None else P
+    fs = np.asarray(form_sd, float)
+    if noise.model == "pixel":
+        m = np.nan_to_num(E.mean_mm)
+        sd = np.sqrt(np.maximum(np.nan_to_num(E.mse_mm2) - m * m, 0.0))
+        s_img = fs * E.image_length_mm / np.linalg.norm(recipe.endpoints[1] - recipe.endpoints[0], axis=1)
+        dL = E.dL_mm
+
+        def gp(s):
+            s = np.maximum(s, 1e-12)
+            return ndtr((dL - m) / s) - ndtr((-dL - m) / s)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.nan_to_num(gp(np.hypot(sd, s_img)) / gp(sd))
+        return np.clip(P * ratio, 0.0, 1.0)
+    base = E.extra.get("sigma_px") if noise.model == "edge" else None
+    base = np.full(P.shape, noise.sigma_px) if base is None else np.asarray(base, float)
+    sig = np.minimum(np.hypot(base, form_sigma_px(Ts, recipe, fs)), SIGMA_CAP_PX)
+    m = model or recipe.planner.model
+    A, B = recipe.endpoints
+    Ef = error_models.evaluate(Ts, A, B, recipe.camera, recipe.pose_error, noise, recipe.accuracy_for(), model=m,
+                               **({"rng": recipe.planner.seed, "samples": 20_000} if m == "montecarlo" else {}),
+                               sigma_px=sig, **(model_kw or {}))
+    return np.where(fs > 0, np.minimum(np.nan_to_num(Ef.probability), P), P)
 
 
 def _entity_margins(Ts, recipe, part, visibility_model, lens_tables) -> np.ndarray:
@@ -220,12 +300,23 @@ def _focus_ok(T, A, B, camera) -> bool:
     return bool(fn[0] <= 0 and ff[0] <= 0)
 
 
+FORM_BAND_P = 0.02    # where no candidate meets the threshold with part_form: how far below the best
+
+
 def covered_sets(asm: Assessment, T, recipe, threshold: float) -> np.ndarray:
     """covers (N, k): entity j measured at candidate i (constraints hold and P >= threshold),
     with the entities of one candidate jointly in focus (the depth of field must hold them
-    all: entities are dropped, farthest from the set's median depth first, until it does)."""
+    all: entities are dropped, farthest from the set's median depth first, until it does).
+
+    With the ``part_form`` term (``asm.form_probability``) a candidate must also meet the
+    threshold with the term convolved in; for an entity that no candidate meets it for,
+    it must come within FORM_BAND_P of the best such P (the view that reads the least of
+    the part's form; its capability record then shows TUR < 1/k: docs/planning.md)."""
     A, B = recipe.endpoints
     C = asm.feasible & (asm.probability >= threshold)
+    if asm.form_probability is not None:
+        best = np.max(np.where(C, asm.form_probability, -1.0), axis=0)
+        C &= asm.form_probability >= np.minimum(threshold, best - FORM_BAND_P)[None, :]
     multi = np.flatnonzero(C.sum(axis=1) >= 2)
     for i in multi:
         S = list(np.flatnonzero(C[i]))

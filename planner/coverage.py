@@ -86,7 +86,7 @@ def set_lens_command(st, op, lens_tables, cam) -> None:
 @single_threaded
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
                 progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
-                lens_tables: dict | None = None, camera_calibration=None):
+                lens_tables: dict | None = None, camera_calibration=None, part_form: bool = False):
     """Plan a recipe: candidates, minimal cover, tour -> :class:`planner.plan.Plan`.
 
     cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
@@ -104,6 +104,8 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     camera_calibration: the cell's camera calibration (duck-typed drivers CameraCalibration): the
     planner keeps its nominal camera model; the calibration's sd enters the error budget's
     ``calibration`` term only (planner/calibration_term.py).
+    part_form: the form-aware cover (planner.assessment.covered_sets: a candidate must also meet
+    the threshold with the budget's ``part_form`` term, docs/planning.md).
     """
     from planner.plan import EntityRequirement, PlanBuilder as Plan, UnmeasuredEntity
 
@@ -123,7 +125,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))
     say(0.7, f"assessing {T_all.shape[0]} candidate settings")
     asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr,
-                 lens_tables=lens_tables)
+                 lens_tables=lens_tables, part_form=part_form)
     covers = covered_sets(asm, T_all, recipe, thr)
     say(0.85, "choosing the fewest settings (MILP)")
     cover = minimum_cover(covers, asm.probability)

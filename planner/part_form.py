@@ -102,3 +102,44 @@ def part_form_sd(cam_T_part, A, B, j: int, process_sd) -> float:
     if not np.all(np.isfinite(g)):
         return float("inf")
     return float(np.sqrt(np.sum((g * sd) ** 2)))
+
+
+def _line_parameters(X: np.ndarray, C: np.ndarray, a: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """:func:`_line_parameter` for N camera centres C (N, 3) and one point X (3,)."""
+    w = X[None, :] - C
+    w0 = a[None, :] - C
+    b, c = w @ u, np.einsum("ij,ij->i", w, w)
+    d, e = w0 @ u, np.einsum("ij,ij->i", w, w0)
+    den = c - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 1e-12 * c, (b * e - c * d) / den, np.nan)
+
+
+def part_form_sd_batch(cam_T_part, A, B, process_sd) -> np.ndarray:
+    """(N, k): :func:`part_form_sd` of every entity at N poses ``cam_T_part`` (N, 4, 4) at
+    once (the deviation basis is the part's, computed once; the gradient by the same
+    central differences). inf where a ray runs along an entity's line."""
+    T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    k = A.shape[0]
+    sd = np.array([0.0 if v is None or not math.isfinite(v) else float(v) for v in process_sd])
+    if not np.any(sd > 0):
+        return np.zeros((T.shape[0], k))
+    C = -np.einsum("nji,nj->ni", T[:, :3, :3], T[:, :3, 3])     # camera centres, part frame
+    P, idx, basis = deviation_basis(A, B)
+    out = np.empty((T.shape[0], k))
+    for j in range(k):
+        ia, ib = idx[j]
+        a, b = P[ia], P[ib]
+        u = (b - a) / np.linalg.norm(b - a)
+        g = np.zeros((T.shape[0], k))
+        for sign, i in ((-1.0, ia), (1.0, ib)):
+            for ax in range(3):
+                dx = np.zeros(3)
+                dx[ax] = _STEP_MM
+                dt = (_line_parameters(P[i] + dx, C, a, u) - _line_parameters(P[i] - dx, C, a, u)) / (2 * _STEP_MM)
+                g += sign * dt[:, None] * basis[3 * i + ax][None, :]
+        g[:, j] -= 1.0
+        s = np.sqrt(np.sum((g * sd) ** 2, axis=1))
+        out[:, j] = np.where(np.all(np.isfinite(g), axis=1), s, np.inf)
+    return out

@@ -41,6 +41,9 @@ def register(subparsers) -> None:
                    help="entity groups the optimizer also plans for: auto (every pair, for 3-5 entities), "
                         "aspect (the candidate groups of the part's aspect graph, seed 001 sec. 3.4), none")
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
+    p.add_argument("--part-form", action="store_true",
+                   help="form-aware cover: a setting must meet the threshold with the budget's part_form term "
+                        "too, else be within 0.02 of the best P with it (docs/planning.md)")
     p.add_argument("--window", metavar="T0,T1",
                    help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
                         "(seed 002 sec. 3; needs --cell with obstacles)")
@@ -215,7 +218,8 @@ def run(args) -> int:
         bar = _Progress()
         try:
             plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=bar,
-                               lens_tables=tables, groups=args.groups, camera_calibration=camera_calibration)
+                               lens_tables=tables, groups=args.groups, camera_calibration=camera_calibration,
+                               part_form=args.part_form)
         finally:
             bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
