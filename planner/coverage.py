@@ -101,9 +101,10 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     lens calibration): each setting gets its lens commands (planner.lens_calibration); a
     setting the lens cannot focus or stop down for makes its entities unmeasured (binding
     "lens").
-    camera_calibration: the cell's camera calibration (duck-typed drivers CameraCalibration): the
-    planner keeps its nominal camera model; the calibration's sd enters the error budget's
-    ``calibration`` term only (planner/calibration_term.py).
+    camera_calibration: the cell's calibration sd (a planner.calibration_term.CalibrationSd: the
+    intrinsics', the hand-eye's and the fixture's, from controller/calibrate/budget.py): the
+    planner keeps its nominal camera model; the sd enters the error budget's ``calibration``
+    term only (planner/calibration_term.py).
     part_form: the form-aware cover (planner.assessment.covered_sets: a candidate must also meet
     the threshold with the budget's ``part_form`` term, docs/planning.md).
     """
