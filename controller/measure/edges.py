@@ -33,43 +33,16 @@ import numpy as np
 from controller.measure.fit import line_frame, line_from_points
 from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, propagate_corner,
                                       response_near, t_in_frame)
+from controller.measure.offset import offset_check
 from controller.measure.records import EntityMeasurement
-from controller.measure.targets import EdgeTarget, MeasureInputError, MeasureOptions, targets_from_cad
+from controller.measure.targets import (EdgeTarget, MeasureInputError, MeasureOptions, check_image, targets_from_cad,
+                                       top_code)
 
 __all__ = ["EdgeTarget", "MeasureInputError", "MeasureOptions", "back_project_to_line", "measure_edges",
            "targets_from_cad"]
 
 
 # ------------------------------------------------------------------------------ helpers
-
-def _check_image(image, expected_shape=None) -> np.ndarray:
-    if not isinstance(image, np.ndarray):
-        raise MeasureInputError(f"image: expected a numpy array, got {type(image).__name__}")
-    if image.size == 0:
-        raise MeasureInputError("image: empty frame (size 0)")
-    if image.ndim == 3 and image.shape[2] in (3, 4):
-        image = image[..., :3].mean(axis=2)
-    if image.ndim != 2:
-        raise MeasureInputError(f"image: expected (H, W) grey or (H, W, 3) colour, got shape {image.shape}")
-    if not (np.issubdtype(image.dtype, np.integer) or np.issubdtype(image.dtype, np.floating)):
-        raise MeasureInputError(f"image: unsupported dtype {image.dtype} (uint8, uint16 or float)")
-    if expected_shape is not None and tuple(image.shape) != tuple(expected_shape):
-        raise MeasureInputError(f"image: size {image.shape[1]} x {image.shape[0]} does not match the "
-                                f"camera's {expected_shape[1]} x {expected_shape[0]}")
-    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(image)):
-        raise MeasureInputError("image: contains NaN or infinite values")
-    return image
-
-
-def _top_code(image, bits):
-    if bits is not None:
-        return float((1 << bits) - 1)
-    if image.dtype == np.uint8:
-        return 255.0
-    if image.dtype == np.uint16:
-        return float(image.max()) if image.max() > 4095 else 4095.0
-    return float("inf")
-
 
 def back_project_to_line(uv, K, cam_T_part, A, B):
     """Closest point of the CAD line AB (part mm) to the viewing ray of pixel uv.
@@ -109,10 +82,10 @@ def measure_edges(image, targets, K=None, cam_T_part=None, *, options: MeasureOp
     everything else is a per-entity failed record.
     """
     opt = options or MeasureOptions()
-    img0 = _check_image(image, expected_shape)
+    img0 = check_image(image, expected_shape)
     # work on the image as it is (no whole-frame float copy); samples are converted
     img = img0 if img0.dtype in (np.uint8, np.uint16, np.float32, np.float64) else img0.astype(np.float64)
-    top = _top_code(img0, opt.bits)
+    top = top_code(img0, opt.bits)
     lo_v, hi_v = float(img.min()), float(img.max())
     if hi_v - lo_v <= 0:
         what = "black" if hi_v <= 0 else ("saturated" if hi_v >= top else "uniform")
@@ -363,7 +336,7 @@ class _Measurement:
         self._check_occlusion(ln, th, p1, p2, q, reasons)
         length_px = float(np.hypot(*(p2 - p1)))
         q["length_px"] = length_px
-        self._endpoint_sd(p1, p2, length_px, covs, q, reasons)
+        self._endpoint_sd(p1, p2, length_px, covs, methods, q, reasons)
         length_mm = math.nan
         if K is not None and cam_T_part is not None and tg.cad_a is not None and tg.cad_b is not None:
             X1, d1 = back_project_to_line(p1, K, cam_T_part, tg.cad_a, tg.cad_b)
@@ -373,6 +346,13 @@ class _Measurement:
             else:
                 length_mm = float(np.linalg.norm(X2 - X1))
                 q["ray_to_cad_mm"] = [d1, d2]
+        bp = None if K is None or cam_T_part is None or tg.cad_a is None or tg.cad_b is None else \
+            (lambda uv: back_project_to_line(uv, K, cam_T_part, tg.cad_a, tg.cad_b))
+        q_off, why = offset_check(_pred(tg, 1), _pred(tg, 2), p1, p2, length_mm, bp, self.opt.max_offset_px,
+                                  self.opt.max_offset_length_mm)
+        q.update(q_off)
+        if why:
+            reasons.append(why)
         if reasons:
             return EntityMeasurement(ok=False, length_px=math.nan, length_mm=math.nan, quality=q,
                                      reason="; ".join(reasons), entity=tg.name)
@@ -404,17 +384,20 @@ class _Measurement:
         _, d = line_frame(th)
         other = _pred(tg, 3 - k)
         side = +1 if float(d @ other) < float(d @ pred) else -1
-        P = extent_endpoint(self.img, f, float(d @ pred), side, opt)
+        P, C = extent_endpoint(self.img, f, float(d @ pred), side, opt, off)
         if P is None:
             reasons.append(f"endpoint {k}: edge end not found")
-            P = pred
-        elif ok_ext and off:
+            return pred, None, "extent", info
+        if ok_ext and off:
             bias, ratio = extent_bias_px(self.img, f, P, side, off)
             if bias > opt.max_extent_bias_px:
                 reasons.append(f"endpoint {k}: {why}, and the extent model is biased by ~{bias:.2f} px "
                                f"here ({off:.0f} deg from square, an edge {ratio:.1f}x the entity's "
                                f"contrast beyond the end)")
-        return P, None, "extent", info
+            # the bias bound is part of the endpoint's uncertainty (as a variance along the line)
+            _, dd = line_frame(th)
+            C = C + bias ** 2 * np.outer(dd, dd)
+        return P, C, "extent", info
 
     def _check_border(self, tg, p1, p2, sgm, q, reasons) -> None:
         """Predicted and found endpoints must be on the image (an edge running off it is not
@@ -473,18 +456,31 @@ class _Measurement:
             if o:
                 reasons.append(f"endpoint {k} occluded: no edge response near it")
 
-    def _endpoint_sd(self, p1, p2, length_px, covs, q, reasons) -> None:
-        """Covariance-propagated sd of the endpoints and the length (corners only)."""
+    def _endpoint_sd(self, p1, p2, length_px, covs, methods, q, reasons) -> None:
+        """Covariance-propagated sd of the endpoints and the length. Every endpoint has one
+        (a corner's from both lines' fits, an extent's from extent_covariance plus its bias
+        bound), and each must pass the precision check (max_endpoint_sd_px): a corner's
+        isotropic sd, an extent's along the line (where it is uncertain). An endpoint without
+        one fails the measurement: no length is reported without its uncertainty."""
+        u = (p2 - p1) / max(length_px, 1e-9)
         if all(C is not None for C in covs):
-            u = (p2 - p1) / max(length_px, 1e-9)
 
             def _sqrt(v):
                 return float(np.sqrt(v)) if np.isfinite(v) and v >= 0 else math.nan
             q["endpoint_sd_px"] = [_sqrt(np.trace(C) / 2) for C in covs]
             q["length_sd_px"] = _sqrt(u @ covs[0] @ u + u @ covs[1] @ u)
-        for k, C in enumerate(covs, 1):
+        lim = self.opt.max_endpoint_sd_px
+        for k, (C, meth) in enumerate(zip(covs, methods), 1):
             if C is None:
+                if not reasons:
+                    reasons.append(f"endpoint {k}: no uncertainty for its position")
+                continue
+            if meth == "extent":
+                v = float(u @ C @ u)
+                sd = math.sqrt(v) if np.isfinite(v) and v >= 0 else math.inf
+                if sd > lim:
+                    reasons.append(f"endpoint {k}: extent end uncertain (sd {sd:.2f} px along the edge > {lim:g})")
                 continue
             sd = _sd_of_cov(C)
-            if sd > self.opt.max_endpoint_sd_px:
-                reasons.append(f"endpoint {k}: corner uncertain (sd {sd:.2f} px > {self.opt.max_endpoint_sd_px:g})")
+            if sd > lim:
+                reasons.append(f"endpoint {k}: corner uncertain (sd {sd:.2f} px > {lim:g})")

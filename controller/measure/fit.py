@@ -66,10 +66,16 @@ class CaliperResult:
 
 
 def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
-                   step=0.5, max_stations=300, noise_grad=None) -> CaliperResult:
+                   step=0.5, max_stations=300, noise_grad=None, smooth_px=0.0,
+                   noise_beyond_px=None) -> CaliperResult:
     """Edge points across the line at stations t0..t1. ``noise_grad``: the sd of the profile
     derivative if known (else estimated robustly from these profiles, which needs profiles
-    long compared with the blur)."""
+    long compared with the blur). ``smooth_px`` > 0: each profile is smoothed across the
+    line by a Gaussian of that sd (px) before it is differentiated (a derivative-of-Gaussian
+    detector: at 10 % noise the 0.5-px difference of the raw profile leaves a 2-px-blurred
+    edge's gradient peak under the 6-sd threshold; the symmetric kernel does not move a
+    straight step's peak). ``noise_beyond_px``: the noise is estimated on the derivative
+    samples farther than that from the line only (clear of the edge's own response)."""
     n, d = line_frame(theta)
     length = t1 - t0
     k = int(np.clip(np.floor(length / spacing), 3, max_stations))
@@ -82,9 +88,14 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
     vals = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
                                    mode="nearest").reshape(P.shape[:3])
     prof = vals.mean(axis=1)                       # (k, nu)
+    if smooth_px > 0:
+        prof = ndimage.gaussian_filter1d(prof, smooth_px / step, axis=1, mode="nearest")
     g = np.diff(prof, axis=1) / step               # (k, nu-1) at us[:-1] + step/2
     ug = us[:-1] + step / 2
-    gs = g.ravel()[::3]                    # a sample is plenty for the robust noise level
+    if noise_beyond_px is not None and np.any(np.abs(ug) > noise_beyond_px):
+        gs = g[:, np.abs(ug) > noise_beyond_px].ravel()
+    else:
+        gs = g.ravel()[::3]                # a sample is plenty for the robust noise level
     mad = np.median(np.abs(gs - np.median(gs)))
     noise = 1.4826 * mad if mad > 0 else 1e-6 * float(np.abs(g).max())   # noise-free image
     if noise_grad is not None:

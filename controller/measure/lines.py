@@ -23,6 +23,7 @@ class Line:
     saturated: bool = False
     noise_grad: float = 0.0       # robust sd of the caliper profile derivative (pass 1)
     cal_width: int = 3            # caliper width of pass 1 (px): 3, or wide for a low-contrast edge
+    cal_smooth: float = 0.0       # profile smoothing of pass 1 (px; > 0 for a noisy edge)
     hw: float = 0.0               # half width of the fitted band (px)
     t_fit: tuple[float, float] = (0.0, 0.0)       # arc range of the fit on t_frame
     t_frame: tuple[float, float] = (0.0, 0.0)     # (theta, rho) of the line the range is on
@@ -58,16 +59,24 @@ def _coarse_fit(img, line: Line, opt: MeasureOptions, th, rho, t0, t1) -> None:
     edge), a robust line through them, then a joint fit on a sample of the band: the line,
     levels and blur that start the fine fit."""
     sr, mb = opt.search_px, opt.max_blur_px
-    cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                         spacing=min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)), max_stations=60)
-    if cal.valid.mean() < opt.min_valid_fraction and (t1 - t0) > 8 * opt.wide_caliper_px:
-        # a low-contrast edge (two faces of similar shade): average the profiles over a
-        # longer stretch of the edge; its noise falls as 1/sqrt(width)
-        w = opt.wide_caliper_px
+    # the detectors in turn until one sees the edge along enough of it: the 3-px caliper; for
+    # a noisy edge the same profiles smoothed across the line (opt.caliper_smooth_px) before they
+    # are differentiated; for a low-contrast edge (two faces of similar shade) profiles averaged
+    # over a longer stretch (noise falls as 1/sqrt(width)), unsmoothed, then smoothed
+    w = opt.wide_caliper_px
+    ladder = [(3, 0.0), (3, opt.caliper_smooth_px), (w, 0.0), (w, opt.caliper_smooth_px)]
+    cal = None
+    for width, smooth in ladder:
+        if (width > 3 and (t1 - t0) <= 8 * w) or (smooth > 0 and opt.caliper_smooth_px <= 0):
+            continue
         cal = caliper_points(img, th, rho, t0, t1, half_range=sr + 3 * mb + 2,
-                             spacing=max(float(w), (t1 - t0) / 60), max_stations=60, width=w)
-    line.cal_width = 3 if cal.valid.mean() >= opt.min_valid_fraction or (t1 - t0) <= 8 * opt.wide_caliper_px \
-        else opt.wide_caliper_px
+                             spacing=(min(max(2.0, (t1 - t0) / 60), max(1.0, (t1 - t0) / 6)) if width == 3
+                                      else max(float(width), (t1 - t0) / 60)),
+                             max_stations=60, width=width, smooth_px=smooth)
+        line.cal_width, line.cal_smooth = width, smooth
+        if cal.valid.mean() >= opt.min_valid_fraction:
+            break
+    assert cal is not None                      # the 3-px, unsmoothed caliper always runs
     line.valid_fraction = float(cal.valid.mean())
     line.noise_grad = cal.noise_grad
     line.n_points = int(cal.valid.sum())
@@ -104,13 +113,25 @@ def _fine_fit(img, line: Line, opt: MeasureOptions, th, rho, t0, t1, init, exclu
     c = line.fit.params[3]
     # stations clear of the corners (the adjacent edges bend the profile there)
     cm = min(4.0 * max(init_sigma, 0.5) + 3.0, 0.2 * (t1 - t0))
-    w0 = getattr(line, "cal_width", 3)
+    w0, sm0 = line.cal_width, line.cal_smooth
     w = max(5, w0)
-    gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
-    cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
-                         spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
-                         noise_grad=gn)
-    expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25))
+    if sm0 > 0 or w0 > 3:
+        # pass 1 needed a more sensitive detector (a noisy or a faint edge): smooth the
+        # profiles as much as the edge is blurred (the matched filter), the gradient noise
+        # then estimated on these profiles away from the edge response
+        sm = max(sm0, min(float(init_sigma), 3.0), opt.caliper_smooth_px)
+        tail = 2.5 * math.sqrt(init_sigma ** 2 + sm ** 2 + 0.25) + 1.0
+        cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=tail + 4.0,
+                             spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
+                             smooth_px=sm, noise_beyond_px=tail)
+        gn = cal.noise_grad
+    else:
+        sm = 0.0
+        gn = np.sqrt(w0 / w) * line.noise_grad          # the gradient noise at width w
+        cal = caliper_points(img, th, rho, t0 + cm, t1 - cm, half_range=3 * init_sigma + 3,
+                             spacing=max(2.0, w / 2, (t1 - t0) / 80), max_stations=80, width=w,
+                             noise_grad=gn)
+    expected = abs(c) / (np.sqrt(2 * np.pi) * np.sqrt(init_sigma ** 2 + 0.25 + sm ** 2))
     # present: 40 % of the expected gradient and 4 sd of the (width-w) gradient noise
     strong = cal.strength > max(0.4 * expected, 4.0 * gn)
     if strong.mean() < opt.min_valid_fraction:
@@ -200,9 +221,16 @@ def response_near(adj: Line, fi: EdgeFit, end_valid_fraction: float) -> bool:
     return bool(strong[near].mean() >= end_valid_fraction)
 
 
-def extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
-    """Where the edge response along the fitted line falls to half its plateau, near t_pred.
-    sign=+1: the edge lies at t < t_end (endpoint 2); -1: at t > t_end (endpoint 1)."""
+def extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt, off_deg: float | None = None):
+    """Where the edge response along the fitted line falls to half its plateau, near t_pred,
+    and its covariance: ``(P (2,), C (2, 2))``, or ``(None, None)`` when no end is found.
+    sign=+1: the edge lies at t < t_end (endpoint 2); -1: at t > t_end (endpoint 1).
+
+    C (extent_covariance): across the line, the fitted line's own variance at P; along it,
+    the response's noise over its slope at the crossing, widened by every other half-contrast
+    crossing nearby (noise that makes the response cross half its plateau again leaves the
+    end ambiguous by that much). At 15-20 % noise the extent end was found up to 0.8-1.6 px
+    off and reported ok with no uncertainty (issue 19)."""
     from scipy import ndimage
     th, rho, _, c, sg = fit.params
     n, d = line_frame(th)
@@ -223,16 +251,53 @@ def extent_endpoint(img, fit: EdgeFit, t_pred, sign, opt):
         idx = idx[idx > 0]
         k = idx[0] if idx.size else None
         if k is None or not inside[k - 1]:
-            return None
+            return None, None
         i0, i1 = k - 1, k
     else:
         idx = np.nonzero(~inside[:-1] & inside[1:])[0]
         if not idx.size:
-            return None
+            return None, None
         i0, i1 = idx[-1], idx[-1] + 1
     g0, g1 = g[i0] - 0.5 * full, g[i1] - 0.5 * full
     tt = ts[i0] + (ts[i1] - ts[i0]) * g0 / (g0 - g1) if g0 != g1 else ts[i0]
-    return rho * n + tt * d
+    P = rho * n + tt * d
+    return P, extent_covariance(fit, P, ts, g, full, tt, sign, h, off_deg)
+
+
+def extent_covariance(fit: EdgeFit, P, ts, g, full, tt, sign, h, off_deg) -> np.ndarray:
+    """2x2 covariance of an extent endpoint P at arc position tt (see extent_endpoint).
+
+    Along the line: sd = sd_g / slope, with sd_g the response's noise (robust, from
+    differences 2 px apart on the plateau inside the edge, clear of the end) and the slope
+    of the blurred end full / (sqrt(2 pi) sigma_t), sigma_t^2 = blur^2 + 1/12 (pixel) + 1/6
+    (bilinear sampling) + (2 h tan(off))^2 / 12 (the two sample lines cross an end ``off`` from square 2 h tan(off) apart); at least
+    half the spread of the half-contrast crossings within 3 sigma_t + 1 px. Across: the fit's
+    (theta, rho) covariance at P."""
+    th, sg = float(fit.params[0]), float(fit.params[4])
+    n, d = line_frame(th)
+    tan_off = math.tan(math.radians(off_deg)) if off_deg else 0.0
+    sig_t = math.sqrt(sg * sg + 1.0 / 12.0 + 1.0 / 6.0 + (2.0 * h * tan_off) ** 2 / 12.0)
+    # plateau: inside the edge, farther than 3 sigma_t + 1 px from the end
+    plateau = (ts - tt) * sign < -(3.0 * sig_t + 1.0)
+    gp = g[plateau]
+    lag = 8                                              # 2 px at 0.25 px: nearly independent
+    if gp.size > lag + 4:
+        dg = gp[lag:] - gp[:-lag]
+        sd_g = 1.4826 * float(np.median(np.abs(dg - np.median(dg)))) / math.sqrt(2.0)
+    else:
+        sd_g = math.inf
+    slope = full / (math.sqrt(2.0 * math.pi) * sig_t)
+    sd_t = EXTENT_SD_FACTOR * sd_g / max(slope, 1e-12)
+    near = np.abs(ts - tt) <= 3.0 * sig_t + 1.0
+    gg = g[near] - 0.5 * full
+    cross = np.nonzero(np.sign(gg[:-1]) * np.sign(gg[1:]) < 0)[0]
+    if cross.size > 1:
+        tc = ts[near][cross]
+        sd_t = max(sd_t, 0.5 * float(tc.max() - tc.min()))
+    J = np.array([float(d @ np.asarray(P, float)), -1.0])    # d(n . P - rho) / d(theta, rho)
+    C2 = np.asarray(fit.cov, float)[:2, :2]
+    var_n = float(J @ C2 @ J) if np.all(np.isfinite(C2)) else math.inf
+    return sd_t ** 2 * np.outer(d, d) + var_n * np.outer(n, n)
 
 
 def extent_bias_px(img, fit: EdgeFit, P, sign, off_deg) -> tuple[float, float]:
@@ -264,6 +329,12 @@ def extent_bias_px(img, fit: EdgeFit, P, sign, off_deg) -> tuple[float, float]:
     sig_e = math.sqrt(sg * sg + 1.0 / 12.0)
     z = float(ndtri(1.0 - 1.0 / (2.0 * ratio))) if ratio > 0.5 else 0.0
     return math.tan(math.radians(off_deg)) * (h + sig_e * max(z, 0.0)), ratio
+
+
+# the first-order sd above is short of the errors a Monte Carlo of extent ends finds (square
+# ends, 2-15 % noise, blur 0.7-1.5 px: RMS z 1.3-1.7 without it); this factor, measured
+# there, brings it to 1 (tests/unit/test_measure_extent.py checks it on fresh draws)
+EXTENT_SD_FACTOR = 1.4
 
 
 def _ndtr(x):

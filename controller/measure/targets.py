@@ -48,6 +48,9 @@ class EdgeTarget:
 @dataclass(frozen=True)
 class MeasureOptions:
     search_px: float = 4.0            # how far the prediction may be off (px)
+    max_offset_px: float = 4.0        # an entity found farther (mean of its endpoints) from its prediction
+    max_offset_length_mm: float = 0.05  # ... whose length in mm that offset moves by more than this fails:
+    #                                   the part is not where the planned pose puts it (measure/offset.py)
     max_blur_px: float = 3.0          # largest blur sd expected (px)
     border_px: float = 2.0            # endpoints closer than this (plus 2 blur sd) to the border fail
     min_snr: float = 5.0              # contrast / residual sd
@@ -58,6 +61,7 @@ class MeasureOptions:
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
     wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
+    caliper_smooth_px: float = 1.0    # profile smoothing (Gaussian sd, px) of the noisy-edge retries; 0: none
     min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
@@ -103,3 +107,34 @@ def targets_from_cad(entities, cam_T_part, K, *, corners: bool = True, adjacent_
                         break
         out.append(EdgeTarget(name, px(A), px(B), tuple(A), tuple(B), adj[0], adj[1]))
     return out
+
+
+def check_image(image, expected_shape=None) -> np.ndarray:
+    """The frame as a 2-D array, or MeasureInputError naming what is wrong with it."""
+    if not isinstance(image, np.ndarray):
+        raise MeasureInputError(f"image: expected a numpy array, got {type(image).__name__}")
+    if image.size == 0:
+        raise MeasureInputError("image: empty frame (size 0)")
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = image[..., :3].mean(axis=2)
+    if image.ndim != 2:
+        raise MeasureInputError(f"image: expected (H, W) grey or (H, W, 3) colour, got shape {image.shape}")
+    if not (np.issubdtype(image.dtype, np.integer) or np.issubdtype(image.dtype, np.floating)):
+        raise MeasureInputError(f"image: unsupported dtype {image.dtype} (uint8, uint16 or float)")
+    if expected_shape is not None and tuple(image.shape) != tuple(expected_shape):
+        raise MeasureInputError(f"image: size {image.shape[1]} x {image.shape[0]} does not match the "
+                                f"camera's {expected_shape[1]} x {expected_shape[0]}")
+    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(image)):
+        raise MeasureInputError("image: contains NaN or infinite values")
+    return image
+
+
+def top_code(image, bits):
+    """The saturation code of the frame: from the bit depth, else its dtype."""
+    if bits is not None:
+        return float((1 << bits) - 1)
+    if image.dtype == np.uint8:
+        return 255.0
+    if image.dtype == np.uint16:
+        return float(image.max()) if image.max() > 4095 else 4095.0
+    return float("inf")
