@@ -7,6 +7,7 @@ random shift, rotation and per-vertex jitter of up to 3 px in all. Each side is 
 its endpoints the corners with the neighbouring sides. Printed per noise/blur group:
 RMS endpoint error (2-D, px) and RMS length error (px) next to the bound's RMS, and the
 ratios. Then the pooled ratio. Usage: python benchmarks/measure_accuracy.py [trials]
+(`python benchmarks/measure_accuracy.py caps [trials]`: the max_pixels_per_edge study, cap_study)
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def targets_for(Vp):
             for i in range(n)]
 
 
-def run_group(noise_frac, blur, trials, rng):
+def run_group(noise_frac, blur, trials, rng, options=None):
     contrast = HIGH - LOW
     sd = noise_frac * contrast
     e_end, e_len, b_end, b_len, fails = [], [], [], [], 0
@@ -56,7 +57,7 @@ def run_group(noise_frac, blur, trials, rng):
         V = random_quad(rng)
         img = blurred_polygon_image(V, W, H, low=LOW, high=HIGH, blur_px=blur)
         img = quantize(img + rng.normal(0, sd, img.shape))
-        res = measure_edges(img, targets_for(predicted(V, rng)))
+        res = measure_edges(img, targets_for(predicted(V, rng)), options=options)
         bd = polygon_bounds(V, level_in=HIGH, level_out=LOW, blur_px=blur, noise_sd=sd, shape=(H, W))
         for i in range(4):
             m = res[f"s{i}"]
@@ -209,6 +210,25 @@ def rendered_parts(trials=8, seed=7):
           f"(bound {np.sqrt(np.mean(lb2)):.4f}, ratio {np.sqrt(np.mean(np.array(l2) / np.array(lb2))):.2f})")
 
 
+def cap_study(trials=12, seed=6, caps=(3000, 6000, 12000, None)):
+    """MeasureOptions.max_pixels_per_edge chosen by measurement: per cap, the same images (one
+    seed per group) at each noise level with 1 and 2 px blur (a 2-px-blurred 350-px side has
+    ~9000 band pixels, so a cap thins it), RMS length error / bound per group and pooled."""
+    from controller.measure.edges import MeasureOptions
+    print(f"max_pixels_per_edge: RMS length error / bound ({trials} images x 4 sides per group)")
+    for cap in caps:
+        cells, pooled = [], []
+        for gi, (nf, blur) in enumerate((nf, b) for nf in (0.005, 0.01, 0.02, 0.10) for b in (1.0, 2.0)):
+            g = run_group(nf, blur, trials, np.random.default_rng([seed, gi]), MeasureOptions(max_pixels_per_edge=cap))
+            cells.append(f"{nf * 100:g}%/{blur:g}px {g['rms_len'] / g['crb_len']:.2f}" + (f" ({g['fails']} failed)"
+                                                                                         if g["fails"] else ""))
+            pooled += list(np.array(g["e_len"]) / np.array(g["b_len"]))
+        print(f"  cap {cap}: pooled {np.sqrt(np.mean(pooled)):.2f}; " + ", ".join(cells))
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["caps"]:
+        cap_study(int(sys.argv[2]) if len(sys.argv) > 2 else 12)
+        sys.exit(0)
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 12)
     rendered_parts(int(sys.argv[2]) if len(sys.argv) > 2 else 8)

@@ -56,7 +56,9 @@ def main():
     r = render(scene, cam, actual, focus_distance_mm=D, exposure_us=3000.0, rng=rng)
     K = np.asarray(r.truth["K"])
     targets = targets_from_cad(ENTITIES, planned, K, adjacent_edges=EXTRA)
-    for opts, label in ((MeasureOptions(), "default (max 6000 px per edge)"),
+    cap = MeasureOptions().max_pixels_per_edge
+    for opts, label in ((MeasureOptions(), f"default (max_pixels_per_edge {cap})"),
+                        (MeasureOptions(max_pixels_per_edge=6000), "max_pixels_per_edge 6000"),
                         (MeasureOptions(max_pixels_per_edge=None), "all band pixels")):
         times, cpu = [], []
         for _ in range(10):

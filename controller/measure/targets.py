@@ -57,7 +57,10 @@ class MeasureOptions:
     min_contrast_dn: float = 4.0
     min_valid_fraction: float = 0.4   # of caliper stations with a significant edge
     end_valid_fraction: float = 0.5   # of stations in the last 10 % at each end (else occluded)
-    max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first)
+    max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first); chosen by
+    #   measurement (2026-12-25, load 12): benchmarks/measure_accuracy.py caps gives RMS length error /
+    #   bound equal to all pixels in every group (0.5-10 % noise, 1 and 2 px blur; pooled 1.18, 3000:
+    #   1.21), benchmarks/measure_speed.py 60-69 ms CPU against 73 ms with all band pixels
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
     wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries

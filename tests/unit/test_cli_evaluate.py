@@ -32,9 +32,24 @@ def test_evaluate_table_and_seed_convention(capsys):
 
 def test_evaluate_montecarlo_reports_a_confidence_interval(capsys):
     assert main(["evaluate", RECIPE, "--look-from", "200,150,900", "--model", "montecarlo", "--json"]) == 0
-    e = json.loads(capsys.readouterr().out)["entities"][0]
+    out = json.loads(capsys.readouterr().out)
+    e = out["entities"][0]
     lo, hi = e["probability_ci95"]
     assert lo <= e["probability"] <= hi
+    # the Monte Carlo reports the set's total MSE like every model (issue 19: it was null)
+    assert out["total_mse_mm2"] is not None and 0 < out["total_mse_mm2"] < 1
+
+
+@pytest.mark.parametrize("model", ["default", "paper"])
+def test_nothing_measurable_gives_no_total_mse_not_zero(model):
+    """A pose that sees nothing (looking away from the part): total MSE null (JSON) / n/a, never
+    0.0, which a total-MSE objective would take for a perfect pose (issue 19)."""
+    from controller.cli.main import evaluate_pose
+    from controller.recipe import load_recipe
+    from planner.geometry import cam_T_world_look_at
+    out = evaluate_pose(load_recipe(RECIPE), cam_T_world_look_at([200.0, 150.0, 900.0], [200.0, 150.0, 2000.0]), model)
+    assert not any(e["measurable"] for e in out["entities"])
+    assert out["total_mse_mm2"] is None
 
 
 @pytest.mark.parametrize("argv,needle", [
