@@ -237,6 +237,10 @@ def test_every_cell_centre_sees_its_domain(recipe, stepped_graph):
                                                    n_samples=33)
     expected = np.array([[n in g.domains[i].visible for n in names] for i in g.domain_of(X)])
     assert np.array_equal(vis, expected)
+    if recipe == POCKET:
+        # issue 19: float32 ray casting counted the faces containing an edge as occluders at
+        # grazing sight lines and gave the pocket block 4 spurious single-entity domains
+        assert [d.visible for d in g.domains if len(d.visible) == 1] == []
 
 
 def test_stepped_block_in_space(stepped_graph):
