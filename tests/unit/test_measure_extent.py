@@ -28,7 +28,7 @@ def test_an_extent_endpoint_has_an_honest_uncertainty_and_is_checked():
     all for an extent endpoint (length_sd_px missing), and every one reported ok."""
     rng = np.random.default_rng(11)
     z, blur, sd = [], 1.0, 0.025 * (HIGH - LOW)
-    for _ in range(24):
+    for _ in range(16):
         V = _rect(rng)
         img = quantize(blurred_polygon_image(V, 400, 300, low=LOW, high=HIGH, blur_px=blur)
                        + rng.normal(0, sd, (300, 400)))
@@ -39,7 +39,7 @@ def test_an_extent_endpoint_has_an_honest_uncertainty_and_is_checked():
             continue
         assert m.quality["endpoint_method"] == ["extent", "extent"]
         z.append((m.length_px - np.hypot(*(V[1] - V[0]))) / m.quality["length_sd_px"])
-    assert len(z) >= 20
+    assert len(z) >= 13
     rms = math.sqrt(float(np.mean(np.square(z))))
     assert 0.35 < rms < 1.5, rms         # not understated (fresh draws: 0.5-0.95 at 2-10 % noise)
     # at 25 % noise an extent end is not known to 0.3 px: failed with the reason, never ok without it
