@@ -332,8 +332,9 @@ def extent_bias_px(img, fit: EdgeFit, P, sign, off_deg) -> tuple[float, float]:
 
 
 # the first-order sd above is short of the errors a Monte Carlo of extent ends finds (square
-# ends, 2-15 % noise, blur 0.7-1.5 px: RMS z 1.3-1.7 without it); this factor, measured
-# there, brings it to 1 (tests/unit/test_measure_extent.py checks it on fresh draws)
+# ends, 2-15 % noise, blur 0.7-1.5 px: RMS z 1.3-1.5 without it); with this factor, measured
+# there, fresh draws give RMS z 0.83-0.96 (conservative, 0.5, at low noise and 1 px blur;
+# tests/unit/test_measure_extent.py checks it is not understated)
 EXTENT_SD_FACTOR = 1.4
 
 
