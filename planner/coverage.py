@@ -24,7 +24,7 @@ from planner.capability_record import capability_of, model_record
 from planner.geometry import cam_T_world_look_at, fibonacci_sphere, rz, transform
 from planner.optimize.run import run_optimizer
 from planner.optimize.threads import single_threaded
-from planner.set_cover import Cover, brute_force_cover, minimum_cover
+from planner.set_cover import Cover, brute_force_cover, minimum_cover, objective_cost
 from planner.tour import home_joints, joint_travel_cost, nearest_joints, tour, tour_length
 
 # the names planner.coverage has always offered (each defined in the module named above)
@@ -129,7 +129,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                  lens_tables=lens_tables, part_form=part_form)
     covers = covered_sets(asm, T_all, recipe, thr)
     say(0.85, "choosing the fewest settings (MILP)")
-    cover = minimum_cover(covers, asm.probability)
+    cover = minimum_cover(covers, asm.probability, objective_cost(recipe.planner.objective, asm))
     unmeasured = []
     for j in cover.uncovered:
         b, p, why = binding_constraint(asm, int(j), thr)

@@ -125,13 +125,39 @@ def test_hidden_entity_is_reported_not_dropped():
 
 
 @pytest.mark.parametrize("objective,model", [("sum_probability", "default"), ("total_mse", "paper")])
-def test_recipe_objectives_plan(objective, model):
+def test_recipe_objectives_plan(objective, model, monkeypatch):
+    """Each objective plans; with total_mse the plan's summed MSE is the least among the covers
+    of its size and worst P (enumerated over the candidates here; issue 19: ties on P were
+    broken arbitrarily, 7.5e-5 mm^2 where 6.2e-5 was on offer)."""
     import dataclasses
+    from planner import coverage
+    seen = {}
+    covered = coverage.covered_sets
+    monkeypatch.setattr(coverage, "covered_sets", lambda asm, *a: seen.setdefault("c", (asm, covered(asm, *a)))[1])
     r = dataclasses.replace(box_recipe(name=objective),
                             planner=PlannerOptions(model, MeasurementNoise(), objective, "default", 0))
     plan = plan_recipe(r, n_directions=12, groups="none")
     assert plan.complete and plan.model["objective"] == objective and plan.model["error_model"] == model
     assert all(e.probability >= 0.95 for s in plan.settings for e in s.entities)
+    if objective == "total_mse":
+        asm, C = seen["c"]
+        worst = min(e.probability for s in plan.settings for e in s.entities)
+        assert len(plan.settings) == 2
+        assert sum(e.mse_mm2 for s in plan.settings for e in s.entities) == pytest.approx(
+            _least_summed_mse_of_two(C, asm.probability, asm.errors.mse_mm2, worst), rel=1e-9)
+
+
+def _least_summed_mse_of_two(C, P, mse, worst):
+    """Enumeration: over all pairs of candidates that cover every entity with each entity's
+    best P >= worst, the least sum over entities of the cheapest MSE at P >= worst."""
+    rows = np.flatnonzero(C.any(axis=1))
+    C, P, M = C[rows], np.where(C[rows], P[rows], 0.0), mse[rows]
+    ok = C & (P >= worst - 1e-12)
+    Mok = np.where(ok, M, np.inf)
+    pair = np.minimum(Mok[:, None, :], Mok[None, :, :])            # (a, b, k)
+    best_p = np.maximum(P[:, None, :], P[None, :, :]).min(-1)
+    covers = (C[:, None, :] | C[None, :, :]).all(-1) & (best_p >= worst - 1e-12)
+    return float(np.min(np.where(covers, pair.sum(-1), np.inf)))
 
 
 def test_sequencer_error_distribution_is_in_object_mm(box_plan):

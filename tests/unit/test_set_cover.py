@@ -1,0 +1,65 @@
+"""The set cover's dominance pruning and its third, objective stage (planner/set_cover.py),
+checked by enumeration."""
+import numpy as np
+import pytest
+
+from planner.set_cover import brute_force_cover, minimum_cover, objective_cost, undominated
+
+
+def test_three_stages_match_enumeration(rng):
+    """Random small programs with tied probabilities (P on a coarse grid): size, worst P and
+    the least summed cost among the covers of that size and worst P, as enumeration finds."""
+    for _ in range(40):
+        n, k = int(rng.integers(3, 10)), int(rng.integers(1, 6))
+        C = rng.random((n, k)) < 0.45
+        P = rng.choice([0.96, 0.98, 1.0], (n, k))
+        cost = rng.uniform(1e-7, 1e-6, (n, k))        # MSE-sized: below HiGHS' default gaps unscaled
+        res = minimum_cover(C, P, cost)
+        if not C.any():
+            continue
+        size, worst, least = brute_force_cover(C, P, cost)
+        assert len(res.chosen) == size and res.worst_probability == pytest.approx(worst, abs=1e-12)
+        got = sum(cost[res.assignment[j], j] for j in np.flatnonzero(C.any(axis=0)))
+        assert got == pytest.approx(least, rel=1e-9)
+        for j in np.flatnonzero(C.any(axis=0)):
+            assert res.assignment[j] in res.chosen and C[res.assignment[j], j]
+            assert P[res.assignment[j], j] >= worst - 1e-12
+
+
+def test_equal_probability_covers_are_told_apart_by_the_cost():
+    """Five candidates measure everything at P = 1: the cover is the cheapest (the old two-stage
+    program took whichever HiGHS found first), and each entity the cheapest chosen candidate."""
+    C = np.ones((5, 2), bool)
+    P = np.ones((5, 2))
+    cost = np.array([[4.0, 4.0], [3.0, 3.0], [5.0, 5.0], [1.0, 1.5], [2.0, 2.0]]) * 1e-6
+    res = minimum_cover(C, P, cost)
+    assert list(res.chosen) == [3] and list(res.assignment) == [3, 3]
+    two = minimum_cover(np.array([[1, 0], [1, 0], [0, 1], [0, 1]], bool), np.ones((4, 2)),
+                        np.array([[2, 0], [1, 0], [0, 1], [0, 2]], float))
+    assert list(two.chosen) == [1, 2]
+
+
+def test_undominated_keeps_a_dominator_of_every_dropped_candidate(rng):
+    for _ in range(30):
+        n, k = int(rng.integers(2, 40)), int(rng.integers(1, 6))
+        C = rng.random((n, k)) < 0.5
+        P = rng.choice([0.95, 0.97, 1.0], (n, k))
+        cost = rng.choice([1.0, 2.0], (n, k))
+        keep = undominated(C, P, cost)
+        assert np.all(np.diff(keep) > 0) and all(C[i].any() for i in keep)
+        for a in set(np.flatnonzero(C.any(axis=1))) - set(keep):
+            S = C[a]
+            ok = [b for b in keep if C[b][S].all() and np.all(P[b][S] >= P[a][S]) and np.all(cost[b][S] <= cost[a][S])]
+            assert ok, a
+
+
+def test_objective_cost_is_the_mse_for_total_mse_and_minus_p_otherwise():
+    class E:
+        mse_mm2 = np.array([[1e-6, np.nan], [2e-6, 3e-6]])
+
+    class A:
+        probability = np.array([[0.99, 0.0], [0.98, 0.97]])
+        errors = E()
+    c = objective_cost("total_mse", A())
+    assert c[0, 0] == 1e-6 and c[1, 1] == 3e-6 and c[0, 1] > 3e-6
+    assert np.array_equal(objective_cost("min_probability", A()), -A.probability)
