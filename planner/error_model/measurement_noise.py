@@ -99,16 +99,21 @@ def edge_sigma_px(length_px: "ArrayLike", contrast: "ArrayLike", blur_px: "Array
     - blur_px: the Gaussian blur sd (px) at the setting's focus: circle of confusion / 4;
     - the sensor noise at mid-grey (shot + read, :func:`_noise_dn`).
 
-    Arrays broadcast; non-finite or non-positive inputs (an unmeasurable entity) give +inf."""
+    Arrays broadcast; non-finite or non-positive inputs (an unmeasurable entity) give +inf.
+    Vectorised (the planner asks for tens of thousands of candidate-entity pairs a plan): the
+    same arithmetic as :func:`corner_sd_bound_px` at a right angle, in numpy; agrees with the
+    scalar functions to a few ulp (tests/unit/test_measurement_noise_edge.py)."""
     L, c, b, N = np.broadcast_arrays(*(np.asarray(v, float) for v in (length_px, contrast, blur_px, f_number)))
-    out = np.full(L.shape, np.inf)
-    for idx in np.ndindex(L.shape):
-        cdn = abs(c[idx]) * noise.dn_per_radiance_f8 * (8.0 / N[idx]) ** 2
-        if not (L[idx] > 0 and cdn > 0 and np.isfinite(L[idx]) and np.isfinite(cdn) and b[idx] >= 0):
-            continue
-        out[idx] = subpixel_sigma_px(float(L[idx]), float(cdn), float(b[idx]), _noise_dn(noise, float(N[idx])),
-                                     floor_px=noise.floor_px)
-    return out
+    if not (math.isfinite(noise.floor_px) and noise.floor_px >= 0):
+        raise ValueError(f"floor_px: must be >= 0, got {noise.floor_px!r}")
+    with np.errstate(all="ignore"):
+        gain = noise.dn_per_radiance_f8 * (8.0 / N) ** 2
+        cdn = np.abs(c) * gain
+        ok = (L > 0) & (cdn > 0) & np.isfinite(L) & np.isfinite(cdn) & (b >= 0) & np.isfinite(b)
+        n2 = (MID_GREY * gain / noise.e_per_dn + (noise.read_noise_e / noise.e_per_dn) ** 2) + 1.0 / 12.0
+        var_end = 8.0 * math.sqrt(math.pi) * np.sqrt(b ** 2 + 1.0 / 12.0) * n2 / (cdn ** 2 * L)
+        out = np.hypot(EFFICIENCY_FACTOR * np.sqrt(var_end), noise.floor_px)
+    return np.where(ok, out, np.inf)
 
 
 def blur_px_at(depth_mm: "ArrayLike", focal_length_mm: float, image_distance_mm: float, f_number: float,
