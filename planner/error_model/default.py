@@ -49,7 +49,7 @@ from planner.error_model.entity_errors import EntityErrors
 from planner.error_model.frames import Projection, nominal_image, subpixel_sigma
 from planner.error_model.quantization import (quantization_variance_pixel, quantization_variance_subpixel,
                                               quantization_widths)
-from planner.error_model.shared_grid import shared_grid_lattice
+from planner.error_model.shared_grid import LATTICE_MAX_LOST, TABLE_POINTS, shared_grid_lattice, shared_grid_table
 
 
 def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z=3, n_x=10, n_y=6,
@@ -85,7 +85,23 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     rules = Rules(sx, sy, sz, tz, wz, int(n_x), gly, glwy, float(window), int(n_scan), int(n_xp),
                   *gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
     hx, hy = camera.half_extent_mm
-    P, Pin = _nested_quadrature(im, nom, sigK, widths, Sensor(float(d), float(hx), float(hy)), rules)
+    sensor = Sensor(float(d), float(hx), float(hy))
+    ok = im.measurable.ravel()
+    if lattice is None:
+        P, Pin = _nested_quadrature(im, nom, sigK, widths, sensor, rules)
+    else:
+        # the lattice takes lost endpoints as independent of its lattice lengths: where they are
+        # lost often (the seeds' 0.003 rad^2) that is off by up to 0.017, so those pairs, like
+        # the ones out of the lattice's range, take the one-grid table in the nested quadrature
+        sel = ok & ~lattice[0].ravel()
+        P, Pin = _nested_quadrature(im, nom, sigK, widths, sensor, rules,
+                                    _one_grid_tables(im, nom, mo, tv, sr[2], camera, sel))
+        lossy = ok & lattice[0].ravel() & (1.0 - Pin.ravel() > LATTICE_MAX_LOST)
+        if lossy.any():
+            P2, _ = _nested_quadrature(im, nom, sigK, widths, sensor, rules,
+                                       _one_grid_tables(im, nom, mo, tv, sr[2], camera, lossy), lossy)
+            P = np.where(lossy.reshape(P.shape), P2, P)
+            lattice = (lattice[0] & ~lossy.reshape(P.shape),) + tuple(lattice[1:])
     return _combine(im, nom, mo, P, Pin, var_q, lattice, tv)
 
 
@@ -117,18 +133,42 @@ def _kernel(gamma, camera, noise, extra_var, sigma_px=None):
     return np.sqrt(sig2), widths, var_q
 
 
-def _nested_quadrature(im: Projection, nom: Nominal, sigK, widths, sensor: Sensor, rules: Rules):
+def _one_grid_tables(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, camera, sel):
+    """The one-grid kernel tables (planner.error_model.shared_grid.shared_grid_table) of the
+    flat pairs ``sel`` (bool, M) -> (tables (T, n), row (M,) per flat pair (-1: none), reach (T,))."""
+    idx = np.flatnonzero(sel)
+    row = np.full(im.L.size, -1, dtype=np.int64)
+    if idx.size == 0:
+        return np.zeros((1, TABLE_POINTS)), row, np.zeros(1)
+    tabs, reach = shared_grid_table(im, nom, mo, tv, sd_phi, camera, idx)
+    row[idx] = np.arange(idx.size)
+    return np.ascontiguousarray(tabs), row, reach
+
+
+def _nested_quadrature(im: Projection, nom: Nominal, sigK, widths, sensor: Sensor, rules: Rules, tables=None,
+                       ok=None):
     """P(|eps| <= dL and on the sensor) and P(on the sensor), (N, k) each, by the compiled
     nested quadrature (planner.error_model.default_kernel.batch_probability) for every
-    measurable pair."""
+    measurable pair; with ``tables`` (:func:`_one_grid_tables`) the pairs that have one take
+    the one-grid kernel (its reach passed as w1, sigK and w2 zero). ok: the flat pairs to
+    compute (default: the measurable ones); the others get 0."""
     L = im.L
     flat = L.size
     P = np.zeros(L.shape)
+    sig = np.ascontiguousarray(np.broadcast_to(sigK, L.shape), dtype=float).ravel().copy()
+    w1 = np.ascontiguousarray(widths[..., 0], dtype=float).ravel().copy()
+    w2 = np.ascontiguousarray(widths[..., 2], dtype=float).ravel().copy()
+    if tables is None:
+        tabs, row = np.zeros((1, 1)), np.full(flat, -1, dtype=np.int64)
+    else:
+        tabs, row, reach = tables
+        has = row >= 0
+        sig[has], w1[has], w2[has] = 0.0, reach[row[has]], 0.0
     Pf, Pinf = batch_probability(
         np.ascontiguousarray(nom.Ca.reshape(flat, 3)), np.ascontiguousarray(nom.Cb.reshape(flat, 3)),
-        L.ravel().astype(float), im.dL.ravel().astype(float), im.measurable.ravel(),
-        np.ascontiguousarray(np.broadcast_to(sigK, L.shape)).ravel(),
-        np.ascontiguousarray(widths[..., 0]).ravel(), np.ascontiguousarray(widths[..., 2]).ravel(), sensor, rules)
+        L.ravel().astype(float), im.dL.ravel().astype(float), im.measurable.ravel() if ok is None else ok, sig, w1, w2,
+        sensor, rules,
+        tabs, row)
     P += Pf.reshape(L.shape)
     return P, Pinf.reshape(L.shape)
 

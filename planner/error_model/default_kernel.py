@@ -91,18 +91,29 @@ def _eps(V, ay, d, L):
 
 
 @njit(cache=True)
-def _h(eps, dL, sigK, w1, w2, reach):
-    """P(|eps + kernel| <= dL)."""
+def _h(eps, dL, sigK, w1, w2, reach, tab):
+    """P(|eps + kernel| <= dL); with a table (``tab``, one pixel grid: the law of the
+    measured length given the displaced one, planner.error_model.shared_grid.shared_grid_table)
+    its linear interpolation on eps in [-(dL + reach), dL + reach], 0 outside."""
     ae = abs(eps)
     if ae + reach < dL:
         return 1.0
     if ae - reach > dL:
         return 0.0
+    n = tab.shape[0]
+    if n > 0:
+        R = dL + reach
+        u = (eps + R) / (2.0 * R) * (n - 1)
+        if u <= 0.0 or u >= n - 1:
+            return 0.0
+        i = int(u)
+        f = u - i
+        return tab[i] * (1.0 - f) + tab[i + 1] * f
     return kernel_cdf(dL - eps, sigK, w1, w2) - kernel_cdf(-dL - eps, sigK, w1, w2)
 
 
 @njit(cache=True)
-def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach):
+def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab):
     """int_a^b phi(ay/sy)/sy h(eps(ay)) d ay by Gauss-Legendre on the probability scale."""
     ua = ndtr(a / sy)
     ub = ndtr(b / sy)
@@ -113,12 +124,12 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach):
         u = ua + (gly[iy] + 1.0) * 0.5 * (ub - ua)
         e = _eps(V, sy * ndtri(u), d, L)
         if e == e:
-            acc += glwy[iy] * _h(e, dL, sigK, w1, w2, reach)
+            acc += glwy[iy] * _h(e, dL, sigK, w1, w2, reach, tab)
     return acc * 0.5 * (ub - ua)
 
 
 @njit(cache=True)
-def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work):
+def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab):
     """Integral over the inner angle of phi * P(|eps + kernel| <= dL) on [loy, hiy].
 
     When the displaced length varies much more than the kernel is wide, h is a near-step
@@ -168,7 +179,7 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work):
             halfw[nr] = hw
             nr += 1
     if nr == 0:
-        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach)
+        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
     # pieces: constant stretches between transition windows
     total = 0.0
     left = loy
@@ -187,9 +198,9 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work):
                 if ae + reach < dL:
                     total += ndtr(t0 / sy) - ndtr(left / sy)
                 elif ae - reach <= dL:
-                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach)
+                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
         if j < nr and t1 > t0:
-            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach)
+            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
         left = max(left, t1)
     return total
 
@@ -249,7 +260,7 @@ def _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk):
 
 
 @njit(cache=True, inline="always")
-def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk):
+def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab):
     """int_lo^hi phi(ax/sx)/sx F(ax) d ax, F the inner integral -> (P, Pin) before the dphi
     weight.
 
@@ -293,7 +304,7 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk):
             if hiy <= loy:
                 continue
             Pin += wx * (ndtr(hiy / sy) - ndtr(loy / sy))
-            P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work)
+            P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab)
     return P, Pin
 
 
@@ -386,7 +397,7 @@ def _outer_support(pts, sides, Wx, sx, V):
 
 
 @njit(cache=True, inline="always")
-def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules):
+def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
     """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair.
 
     Ca, Cb: seed-frame endpoints (3,); L, dL its image length and tolerance (mm); sigK, w1,
@@ -400,7 +411,8 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules):
     d, hx, hy = sensor.d, sensor.hx, sensor.hy
     sx, sy, sz = rules.sx, rules.sy, rules.sz
     tz, wz = rules.tz, rules.wz
-    sigK, w1, w2 = fold_narrow_uniform(sigK, w1, w2)
+    if tab.shape[0] == 0:
+        sigK, w1, w2 = fold_narrow_uniform(sigK, w1, w2)
     Wx = rules.window * sx
     Wy = rules.window * sy
     pts = np.empty((2, 3))
@@ -412,11 +424,12 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules):
     # Fast path: nothing can be lost: the sensor sides are dropped and dphi (which leaves
     # the length unchanged) needs a single node.
     if _clear_of_sides(pts, sensor, rules):
-        folded, p = _folded_probability(pts, d, L, dL, sigK, w1, w2, sx, sy, V)
-        if folded:
-            return p, 1.0
+        if tab.shape[0] == 0:
+            folded, p = _folded_probability(pts, d, L, dL, sigK, w1, w2, sx, sy, V)
+            if folded:
+                return p, 1.0
         free = Sides(False, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4, Wy, d)
-        return _outer(pts, -Wx, Wx, free, L, dL, sigK, w1, w2, rules, V, work, brk)
+        return _outer(pts, -Wx, Wx, free, L, dL, sigK, w1, w2, rules, V, work, brk, tab)
     for iz in range(tz.shape[0]):
         az = sz * tz[iz]
         cz = math.cos(az)
@@ -426,23 +439,27 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules):
         lo, hi = _outer_support(pts, sides, Wx, sx, V)
         if hi <= lo:
             continue
-        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk)
+        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab)
         P += wz[iz] * p_
         Pin += wz[iz] * pin_
     return P, Pin
 
 
 @njit(cache=True)
-def batch_probability(Ca, Cb, L, dL, ok, sigK, w1, w2, sensor, rules):
+def batch_probability(Ca, Cb, L, dL, ok, sigK, w1, w2, sensor, rules, tabs, tab_row):
     """pair_probability over flattened pairs: Ca, Cb (M, 3); L, dL, ok, sigK, w1, w2 (M,);
-    sensor: :class:`Sensor`, rules: :class:`Rules` (shared by all pairs)."""
+    sensor: :class:`Sensor`, rules: :class:`Rules` (shared by all pairs); tabs (T, n) the
+    one-grid tables (:func:`_h`) and tab_row (M,) each pair's row (-1: none, the kernel
+    sigK, w1, w2; with a table w1 + w2 + 12 sigK is its reach)."""
     M = Ca.shape[0]
     P = np.zeros(M)
     Pin = np.zeros(M)
+    none = np.empty(0)
     for m in range(M):
         if not ok[m]:
             continue
-        P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], sigK[m], w1[m], w2[m], sensor, rules)
+        tab = tabs[tab_row[m]] if tab_row[m] >= 0 else none
+        P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], sigK[m], w1[m], w2[m], sensor, rules, tab)
     return P, Pin
 
 

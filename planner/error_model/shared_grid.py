@@ -14,6 +14,7 @@ PHI_NODES_FROM_PX = 0.05      # turns moving an axis by less (sd, px) stay a Gau
 LATTICE_GAUSS_REACH = 5.0     # translation sds a node's lattice points reach beyond its tent
 PHI_BUCKETS = (8, 12, 16, 24, 32, 48, 64, 96)   # node counts of the dphi rule in use
 PHI_RULE_REACH = 2.7          # the largest |node| of phi_rule up to 96 nodes, in sds (2.62)
+LATTICE_MAX_LOST = 0.005      # beyond this P(an endpoint lost) the one-grid table replaces the lattice
 _CHUNK_ELEMENTS = 2_000_000   # elements of the lattice law's largest temporary per chunk of pairs
 
 def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, camera):
@@ -166,3 +167,84 @@ def shared_grid_atoms(diff_mm, camera):
             atoms.append(np.hypot((n[..., 0] + ex) * pitch[0], (n[..., 1] + ey) * pitch[1]) - L)
             weights.append(wx * wy)
     return np.stack(atoms, -1), np.stack(weights, -1)
+
+
+TABLE_POINTS = 129            # nodes of a one-grid table over eps in [-(dL + reach), dL + reach]
+
+
+def shared_grid_table(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, camera, sel):
+    """Where the lattice is out of its range or loses endpoints often: the law of the length
+    measured on ONE pixel grid given the displaced length, for the nested quadrature's kernel
+    (planner.error_model.default_kernel._h), at the flat pairs ``sel``.
+
+    At a displaced length L + eps and image direction beta the measured length is one of the
+    four lattice lengths hypot(n_x r_x, n_y r_y) of :func:`shared_grid_atoms` (tent weights).
+    The direction is spread by the turn about the optical axis (sd ``sd_phi``) and by the
+    rotations about x and y (their Gauss-Hermite nodes' spread): a Gaussian independent of the
+    length, integrated by :func:`phi_rule`. The translations move the length by a Gaussian of
+    sd sqrt(var_t) (their sideways share only turns the image by microradians): the table is
+    convolved with it along eps. The independent-phase kernel (eq. 19) is this law averaged
+    over both grid phases, which a turn of a few pixels does not do (it moves the phases
+    along a line): P 0.72 against the shared-grid Monte Carlo's 0.77 at 0.003 rad^2 with a
+    tolerance of a pixel. -> (tables (S, TABLE_POINTS): P(|measured - L| <= dL) at eps =
+    linspace(-R, R), R = dL + reach; reach (S,) mm, the bound of |measured - displaced| the
+    kernel's window uses)."""
+    pitch = np.asarray(camera.pixel_pitch_mm, float)
+    L, dL = im.L.ravel()[sel], im.dL.ravel()[sel]
+    d0 = np.nan_to_num(im.xa - im.xb).reshape(-1, 2)[sel]
+    dv = np.nan_to_num(mo.xym[..., 0, :] - mo.xym[..., 1, :])
+    dv = dv.reshape((-1,) + dv.shape[-3:])[sel]                        # (S, n, n, 2)
+    beta0 = np.arctan2(d0[:, 1], d0[:, 0])
+    dbeta = np.angle(np.exp(1j * (np.arctan2(dv[..., 1], dv[..., 0]) - beta0[:, None, None])))
+    mb = np.sum(mo.wmm * dbeta, axis=(-1, -2))
+    sb = np.sqrt(sd_phi ** 2 + np.sum(mo.wmm * (dbeta - mb[:, None, None]) ** 2, axis=(-1, -2)))
+    sig_len = np.sqrt(nom.var_t.ravel()[sel])
+    reach = np.hypot(*pitch) + 12.0 * sig_len
+    R = dL + reach
+    t = np.linspace(-1.0, 1.0, TABLE_POINTS)
+    out = np.zeros((sel.size, TABLE_POINTS))
+    n_b = np.array([phi_nodes_needed(m) for m in sb * L / min(pitch)])
+    n_b = np.asarray(PHI_BUCKETS)[np.minimum(np.searchsorted(PHI_BUCKETS, n_b), len(PHI_BUCKETS) - 1)]
+    for nb in np.unique(n_b):
+        tb, wb = phi_rule(int(nb))
+        rows = np.flatnonzero(n_b == nb)
+        step = max(1, _CHUNK_ELEMENTS // (TABLE_POINTS * int(nb) * 8))
+        for r in (rows[i:i + step] for i in range(0, rows.size, step)):
+            ln = L[r, None] + R[r, None] * t                           # (S, T) displaced lengths
+            ang = (beta0[r] + mb[r])[:, None] + sb[r, None] * tb       # (S, nb)
+            qx = np.abs(ln[:, :, None] * np.cos(ang)[:, None, :]) / pitch[0]   # (S, T, nb)
+            qy = np.abs(ln[:, :, None] * np.sin(ang)[:, None, :]) / pitch[1]
+            out[r] = _four_atoms_inside(qx, qy, pitch, L[r], dL[r]) @ wb
+    return np.clip(_translation_blur(out, R, sig_len), 0.0, 1.0), reach
+
+
+def _four_atoms_inside(qx, qy, pitch, L, dL):
+    """P(|hypot(n_x r_x, n_y r_y) - L| <= dL) for axis lengths qx, qy (px, (S, ...)) measured on
+    one grid without other noise: n = floor(q) + 1 with probability q - floor(q), else floor(q)."""
+    nx, ny = np.floor(qx), np.floor(qy)
+    ax, ay = qx - nx, qy - ny
+    Ls, dLs = L.reshape((-1,) + (1,) * (qx.ndim - 1)), dL.reshape((-1,) + (1,) * (qx.ndim - 1))
+    p = np.zeros(qx.shape)
+    for ex, wx in ((0.0, 1.0 - ax), (1.0, ax)):
+        for ey, wy in ((0.0, 1.0 - ay), (1.0, ay)):
+            inside = np.abs(np.hypot((nx + ex) * pitch[0], (ny + ey) * pitch[1]) - Ls) <= dLs
+            p += np.where(inside, wx * wy, 0.0)
+    return p
+
+
+def _translation_blur(tab, R, sd):
+    """The tables (S, T) on eps = linspace(-R, R) convolved with N(0, sd^2) along eps (discrete,
+    normalised Gaussian weights out to 6 sd; the tables vanish beyond their range)."""
+    S, T = tab.shape
+    h = 2.0 * R / (T - 1)
+    out = tab.copy()
+    half = np.minimum(np.ceil(6.0 * sd / h), T - 1).astype(int)
+    for k in np.unique(half[sd > 0.5 * h]):
+        rows = np.flatnonzero((sd > 0.5 * h) & (half == k))
+        z = np.arange(-k, k + 1)[None, :] * (h[rows] / sd[rows])[:, None]
+        w = np.exp(-0.5 * z * z)
+        w /= np.sum(w, axis=-1, keepdims=True)
+        padded = np.pad(tab[rows], ((0, 0), (k, k)))
+        win = np.lib.stride_tricks.sliding_window_view(padded, 2 * k + 1, axis=1)   # (s, T, 2k + 1)
+        out[rows] = np.einsum("stk,sk->st", win, w)
+    return out

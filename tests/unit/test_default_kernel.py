@@ -42,7 +42,7 @@ def test_pair_probability_takes_the_records():
     sensor = default_kernel.Sensor(d, 2.56, 2.4)
     L = 0.05                                    # image length of the 1 mm segment at 500 mm (mm)
     sig = 0.002
-    P, Pin = default_kernel.pair_probability(Ca, Cb, L, 0.004, sig, 0.0, 0.0, sensor, rules)
+    P, Pin = default_kernel.pair_probability(Ca, Cb, L, 0.004, sig, 0.0, 0.0, sensor, rules, np.empty(0))
     assert Pin == 1.0
     within = default_kernel.kernel_cdf(0.004, sig, 0.0, 0.0) - default_kernel.kernel_cdf(-0.004, sig, 0.0, 0.0)
     assert abs(P - within) < 1e-3

@@ -6,7 +6,7 @@ independent simulations differ where they should and agree where they should."""
 import numpy as np
 import pytest
 
-from planner.camera import seed_camera
+from planner.camera import CameraModel, seed_camera
 from planner.error_model.models import evaluate, montecarlo_samples, seed_frame, shared_grid_atoms
 from planner.model import MeasurementNoise, PoseError
 
@@ -120,4 +120,24 @@ def test_default_model_on_one_grid_follows_the_monte_carlo_when_the_arm_turns_th
     mc = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "montecarlo", rng=5, samples=200_000)
     p_mc, se = mc.probability[0, 0], mc.extra["probability_se"][0, 0]
     p = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "default").probability[0, 0]
+    assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
+
+
+@pytest.mark.parametrize("camera, a, b, p_old", [
+    ("seed000", [-36.9288, -19.8151, 1875.3438], [-42.4387, -104.908, 2002.7778], 0.7235),   # spread
+    ("5MP", [12.065, -28.3139, 825.7166], [12.8316, -33.4553, 831.1106], 0.6007),           # short
+    ("seed000", [9.8789, -8.248, 608.8966], [-20.0426, -8.248, 617.0266], 0.7606)])        # axis-aligned
+def test_default_model_on_one_grid_at_seed_001s_rotation_variance(camera, a, b, p_old):
+    """0.003 rad^2, tolerance about a pixel (accuracy 0.99), benchmark cases (camera frame):
+    the turns move the axis lengths by pixels, out of the lattice's range, where the model used
+    the independent-phase kernel (the old P, p_old: 0.04-0.09 off the shared-grid Monte Carlo)
+    and, for short images, the lattice with lost endpoints taken as independent. Now the nested
+    quadrature takes the one-grid table (shared_grid_table)."""
+    cam = CAM if camera == "seed000" else CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=8.0)
+    A, B = np.array([a]), np.array([b])
+    pe = PoseError((0.03,) * 3, (0.003,) * 3)
+    mc = evaluate(np.eye(4)[None], A, B, cam, pe, NOISE, 0.99, "montecarlo", rng=11, samples=400_000)
+    p_mc, se = mc.probability[0, 0], mc.extra["probability_se"][0, 0]
+    p = evaluate(np.eye(4)[None], A, B, cam, pe, NOISE, 0.99, "default").probability[0, 0]
+    assert abs(p_old - p_mc) > 0.03                         # the case tells the old model apart
     assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
