@@ -3,7 +3,10 @@ uniformly random grid phase per axis, shared), as a real sensor does, instead of
 independent phases of seed 000 eqs. 18-20 (docs/references.md)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from planner.error_model.default_moments import Moments, Nominal
 from planner.error_model.frames import Projection
@@ -207,29 +210,37 @@ def shared_grid_table(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, cam
     n_b = np.asarray(PHI_BUCKETS)[np.minimum(np.searchsorted(PHI_BUCKETS, n_b), len(PHI_BUCKETS) - 1)]
     for nb in np.unique(n_b):
         tb, wb = phi_rule(int(nb))
-        rows = np.flatnonzero(n_b == nb)
-        step = max(1, _CHUNK_ELEMENTS // (TABLE_POINTS * int(nb) * 8))
-        for r in (rows[i:i + step] for i in range(0, rows.size, step)):
-            ln = L[r, None] + R[r, None] * t                           # (S, T) displaced lengths
-            ang = (beta0[r] + mb[r])[:, None] + sb[r, None] * tb       # (S, nb)
-            qx = np.abs(ln[:, :, None] * np.cos(ang)[:, None, :]) / pitch[0]   # (S, T, nb)
-            qy = np.abs(ln[:, :, None] * np.sin(ang)[:, None, :]) / pitch[1]
-            out[r] = _four_atoms_inside(qx, qy, pitch, L[r], dL[r]) @ wb
+        r = np.flatnonzero(n_b == nb)
+        out[r] = _table_core(L[r], dL[r], R[r], beta0[r] + mb[r], sb[r], t, tb, wb, float(pitch[0]), float(pitch[1]))
     return np.clip(_translation_blur(out, R, sig_len), 0.0, 1.0), reach
 
 
-def _four_atoms_inside(qx, qy, pitch, L, dL):
-    """P(|hypot(n_x r_x, n_y r_y) - L| <= dL) for axis lengths qx, qy (px, (S, ...)) measured on
-    one grid without other noise: n = floor(q) + 1 with probability q - floor(q), else floor(q)."""
-    nx, ny = np.floor(qx), np.floor(qy)
-    ax, ay = qx - nx, qy - ny
-    Ls, dLs = L.reshape((-1,) + (1,) * (qx.ndim - 1)), dL.reshape((-1,) + (1,) * (qx.ndim - 1))
-    p = np.zeros(qx.shape)
-    for ex, wx in ((0.0, 1.0 - ax), (1.0, ax)):
-        for ey, wy in ((0.0, 1.0 - ay), (1.0, ay)):
-            inside = np.abs(np.hypot((nx + ex) * pitch[0], (ny + ey) * pitch[1]) - Ls) <= dLs
-            p += np.where(inside, wx * wy, 0.0)
-    return p
+@njit(cache=True)
+def _table_core(L, dL, R, beta, sb, t, tb, wb, rx, ry):
+    """The one-grid tables before the translations' blur: for each pair s and displaced length
+    L + R t_i, the sum over the direction nodes beta + sb tb_m (weights wb) of P(|hypot(n_x r_x,
+    n_y r_y) - L| <= dL) with n = floor(q) + 1 with probability q - floor(q), else floor(q), for
+    the axis lengths q (px) of that length and direction (compiled: 6x numpy's temporaries)."""
+    S, T, M = L.shape[0], t.shape[0], tb.shape[0]
+    out = np.zeros((S, T))
+    for s in range(S):
+        for m in range(M):
+            a = beta[s] + sb[s] * tb[m]
+            c, sn = abs(math.cos(a)), abs(math.sin(a))
+            for i in range(T):
+                ln = L[s] + R[s] * t[i]
+                qx, qy = ln * c / rx, ln * sn / ry
+                nx, ny = math.floor(qx), math.floor(qy)
+                ax, ay = qx - nx, qy - ny
+                acc = 0.0
+                for ex in range(2):
+                    wx = ax if ex else 1.0 - ax
+                    for ey in range(2):
+                        wy = ay if ey else 1.0 - ay
+                        if abs(math.hypot((nx + ex) * rx, (ny + ey) * ry) - L[s]) <= dL[s]:
+                            acc += wx * wy
+                out[s, i] += wb[m] * acc
+    return out
 
 
 def _translation_blur(tab, R, sd):

@@ -141,3 +141,30 @@ def test_default_model_on_one_grid_at_seed_001s_rotation_variance(camera, a, b, 
     p = evaluate(np.eye(4)[None], A, B, cam, pe, NOISE, 0.99, "default").probability[0, 0]
     assert abs(p_old - p_mc) > 0.03                         # the case tells the old model apart
     assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
+
+
+def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rng):
+    """The compiled table (shared_grid._table_core) against the same law in numpy, directly:
+    the four lattice lengths of floor(q) and floor(q) + 1 per axis with tent weights."""
+    from planner.error_model.shared_grid import _table_core, phi_rule
+    S, T = 7, 33
+    pitch = np.array([0.01, 0.013])
+    L = rng.uniform(0.05, 3.0, S)
+    dL = 0.01 * L
+    R = dL + 0.02
+    beta, sb = rng.uniform(0, 2 * np.pi, S), rng.uniform(0.0, 0.06, S)
+    t = np.linspace(-1.0, 1.0, T)
+    tb, wb = phi_rule(24)
+    got = _table_core(L, dL, R, beta, sb, t, tb, wb, 0.01, 0.013)
+    ln = (L[:, None] + R[:, None] * t)[:, :, None]                        # (S, T, 1)
+    ang = (beta[:, None] + sb[:, None] * tb)[:, None, :]                  # (S, 1, M)
+    q = [np.abs(ln * np.cos(ang)) / pitch[0], np.abs(ln * np.sin(ang)) / pitch[1]]
+    want = np.zeros(got.shape + (tb.size,))
+    for ex in (0, 1):
+        for ey in (0, 1):
+            n = [np.floor(q[0]) + ex, np.floor(q[1]) + ey]
+            w = [(q[i] - np.floor(q[i])) if e else 1.0 - (q[i] - np.floor(q[i])) for i, e in enumerate((ex, ey))]
+            inside = np.abs(np.hypot(n[0] * pitch[0], n[1] * pitch[1]) - L[:, None, None]) <= dL[:, None, None]
+            want += w[0] * w[1] * inside
+    assert np.allclose(got, want @ wb, atol=1e-12)
+    assert np.all((got >= -1e-12) & (got <= 1 + 1e-12))
