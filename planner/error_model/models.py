@@ -31,7 +31,6 @@ module is the dispatch (:func:`evaluate`) and keeps every name it has always off
 from __future__ import annotations
 
 from planner.camera import CameraModel
-from planner.error_model.default import default_model
 from planner.error_model.entity_errors import EntityErrors
 from planner.error_model.frames import displaced, displacement_rotation, image_lengths_px, image_xy, seed_frame
 from planner.error_model.montecarlo import montecarlo_model, montecarlo_samples
@@ -41,14 +40,24 @@ from planner.error_model.shared_grid import (LATTICE_MAX_JITTER_PX, LATTICE_MAX_
                                              shared_grid_lattice)
 from planner.model import MeasurementNoise, PoseError
 
-# the names this module has always offered (each defined in the module named above)
+# the names this module has always offered (each defined in the module named above; default_model
+# too, on first use: see __getattr__)
 __all__ = ["LATTICE_MAX_JITTER_PX", "LATTICE_MAX_OFFSETS", "MODELS", "EntityErrors", "cf_displacement",
-           "default_model", "displaced", "displacement_rotation", "evaluate", "image_lengths_px", "image_xy",
+           "displaced", "displacement_rotation", "evaluate", "image_lengths_px", "image_xy",
            "montecarlo_model", "montecarlo_samples", "paper_entity_moments", "paper_lambdas", "paper_model",
            "paper_point_moments", "paper_total_mse", "probability_within_cf", "seed_frame", "shared_grid_atoms",
            "shared_grid_lattice"]
 
 MODELS = ("default", "paper", "montecarlo")
+
+
+def __getattr__(name: str):
+    """``default_model`` on first use: its compiled kernel imports numba (about 0.5 s), which
+    the paper and Monte Carlo models and the commands that only read plans do not need."""
+    if name == "default_model":
+        from planner.error_model.default import default_model
+        return default_model
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def evaluate(cam_T_world, A, B, camera: CameraModel, pose_error: PoseError, noise: MeasurementNoise,
@@ -65,6 +74,7 @@ def evaluate(cam_T_world, A, B, camera: CameraModel, pose_error: PoseError, nois
     if sigma_px is not None and noise.model == "pixel":
         raise ValueError("sigma_px: only for the subpixel and edge measurement-noise models")
     if model == "default":
+        from planner.error_model.default import default_model
         return default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px=sigma_px, **kw)
     if model == "paper":
         return paper_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, sigma_px=sigma_px)

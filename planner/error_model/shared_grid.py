@@ -3,10 +3,7 @@ uniformly random grid phase per axis, shared), as a real sensor does, instead of
 independent phases of seed 000 eqs. 18-20 (docs/references.md)."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
 from planner.error_model.default_moments import Moments, Nominal
 from planner.error_model.frames import Projection
@@ -208,39 +205,12 @@ def shared_grid_table(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, cam
     out = np.zeros((sel.size, TABLE_POINTS))
     n_b = np.array([phi_nodes_needed(m) for m in sb * L / min(pitch)])
     n_b = np.asarray(PHI_BUCKETS)[np.minimum(np.searchsorted(PHI_BUCKETS, n_b), len(PHI_BUCKETS) - 1)]
+    from planner.error_model.shared_grid_kernel import table_core   # numba: only where a table is built
     for nb in np.unique(n_b):
         tb, wb = phi_rule(int(nb))
         r = np.flatnonzero(n_b == nb)
-        out[r] = _table_core(L[r], dL[r], R[r], beta0[r] + mb[r], sb[r], t, tb, wb, float(pitch[0]), float(pitch[1]))
+        out[r] = table_core(L[r], dL[r], R[r], beta0[r] + mb[r], sb[r], t, tb, wb, float(pitch[0]), float(pitch[1]))
     return np.clip(_translation_blur(out, R, sig_len), 0.0, 1.0), reach
-
-
-@njit(cache=True)
-def _table_core(L, dL, R, beta, sb, t, tb, wb, rx, ry):
-    """The one-grid tables before the translations' blur: for each pair s and displaced length
-    L + R t_i, the sum over the direction nodes beta + sb tb_m (weights wb) of P(|hypot(n_x r_x,
-    n_y r_y) - L| <= dL) with n = floor(q) + 1 with probability q - floor(q), else floor(q), for
-    the axis lengths q (px) of that length and direction (compiled: 6x numpy's temporaries)."""
-    S, T, M = L.shape[0], t.shape[0], tb.shape[0]
-    out = np.zeros((S, T))
-    for s in range(S):
-        for m in range(M):
-            a = beta[s] + sb[s] * tb[m]
-            c, sn = abs(math.cos(a)), abs(math.sin(a))
-            for i in range(T):
-                ln = L[s] + R[s] * t[i]
-                qx, qy = ln * c / rx, ln * sn / ry
-                nx, ny = math.floor(qx), math.floor(qy)
-                ax, ay = qx - nx, qy - ny
-                acc = 0.0
-                for ex in range(2):
-                    wx = ax if ex else 1.0 - ax
-                    for ey in range(2):
-                        wy = ay if ey else 1.0 - ay
-                        if abs(math.hypot((nx + ex) * rx, (ny + ey) * ry) - L[s]) <= dL[s]:
-                            acc += wx * wy
-                out[s, i] += wb[m] * acc
-    return out
 
 
 def _translation_blur(tab, R, sd):

@@ -46,3 +46,15 @@ def test_pair_probability_takes_the_records():
     assert Pin == 1.0
     within = default_kernel.kernel_cdf(0.004, sig, 0.0, 0.0) - default_kernel.kernel_cdf(-0.004, sig, 0.0, 0.0)
     assert abs(P - within) < 1e-3
+
+
+def test_the_error_models_import_numba_only_for_the_default_model():
+    """planner.error_model.models without numba (about 0.5 s): the paper and Monte Carlo models
+    do not need it; the default model (and a one-grid table) bring it."""
+    import subprocess
+    import sys
+
+    probe = ("import sys; import planner.error_model.models as m; a = 'numba' in sys.modules; "
+             "m.default_model; print(a, 'numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split() == ["False", "True"], out.stdout + out.stderr

@@ -144,9 +144,10 @@ def test_default_model_on_one_grid_at_seed_001s_rotation_variance(camera, a, b, 
 
 
 def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rng):
-    """The compiled table (shared_grid._table_core) against the same law in numpy, directly:
-    the four lattice lengths of floor(q) and floor(q) + 1 per axis with tent weights."""
-    from planner.error_model.shared_grid import _table_core, phi_rule
+    """The compiled table (shared_grid_kernel.table_core) against the same law in numpy,
+    directly: the four lattice lengths of floor(q) and floor(q) + 1 per axis with tent weights."""
+    from planner.error_model.shared_grid import phi_rule
+    from planner.error_model.shared_grid_kernel import table_core
     S, T = 7, 33
     pitch = np.array([0.01, 0.013])
     L = rng.uniform(0.05, 3.0, S)
@@ -155,7 +156,7 @@ def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rn
     beta, sb = rng.uniform(0, 2 * np.pi, S), rng.uniform(0.0, 0.06, S)
     t = np.linspace(-1.0, 1.0, T)
     tb, wb = phi_rule(24)
-    got = _table_core(L, dL, R, beta, sb, t, tb, wb, 0.01, 0.013)
+    got = table_core(L, dL, R, beta, sb, t, tb, wb, 0.01, 0.013)
     ln = (L[:, None] + R[:, None] * t)[:, :, None]                        # (S, T, 1)
     ang = (beta[:, None] + sb[:, None] * tb)[:, None, :]                  # (S, 1, M)
     q = [np.abs(ln * np.cos(ang)) / pitch[0], np.abs(ln * np.sin(ang)) / pitch[1]]
