@@ -32,16 +32,16 @@ settings:
     e5: {mean_mm: 3.263240771351175e-06, sd_mm: 0.05068433250753805, p_planned: 0.986378675600733}
 - index: 2
   base_T_tcp:
-  - [-0.024464057634466553, -0.9720304269490434, -0.23357730833562992, 235.4139480416537]
-  - [-0.10125316947385866, 0.23485495329087785, -0.9667424406667154, -18.8471311674446]
-  - [0.994559855190001, -1.1041832505998006e-16, -0.10416666666666667, 137.61932302083332]
+  - [-0.9720304269490434, 0.024464057634466446, -0.23357730833562992, 235.4139480416537]
+  - [0.23485495329087785, 0.10125316947385869, -0.9667424406667154, -18.8471311674446]
+  - [0.0, -0.994559855190001, -0.10416666666666667, 137.61932302083332]
   - [0.0, 0.0, 0.0, 1.0]
   focus_counts: 959
   aperture_step: 32
   entities:
-    e4: {mean_mm: 2.3663085759296483e-06, sd_mm: 0.03680299502528769, p_planned: 0.9934157252602391}
-    e6: {mean_mm: 1.2031021573464577e-06, sd_mm: 0.034486717020600195, p_planned: 0.9703511705387731}
-    e7: {mean_mm: 1.2072128032481288e-06, sd_mm: 0.03341506124569682, p_planned: 0.9751995490966495}
+    e4: {mean_mm: 2.366308587889544e-06, sd_mm: 0.03680299502529532, p_planned: 0.9934157252602279}
+    e6: {mean_mm: 1.2031021675732963e-06, sd_mm: 0.03448671702056702, p_planned: 0.9703511705389276}
+    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966991}
 model:
   error_model: default
   objective: min_probability
@@ -140,21 +140,21 @@ model:
         tolerance_mm: 0.4
         k: 0.25
         requirement_mm: 0.10000000000000564
-        probability: 0.9934157252602391
+        probability: 0.9934157252602279
         u95_mm: 0.105560084515336
         tur: 3.7893111002756648
-        predicted_cg: 0.4952264543435529
-        mean_mm: 2.3663085759296483e-06
-        sd_mm: 0.05384741956488301
-        budget: {robot_repeatability: 0.002857496426131775, robot_systematic: 0.013995288751600901, localisation: 0.033917945818338485,
+        predicted_cg: 0.49522645434351414
+        mean_mm: 2.366308587889544e-06
+        sd_mm: 0.05384741956488722
+        budget: {robot_repeatability: 0.002857496426133041, robot_systematic: 0.01399528875161686, localisation: 0.033917945818338485,
           quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03930755846137938}
-        shared_sd_mm: 0.04172472000427857
-        independent_sd_mm: 0.03403810121556579
+        shared_sd_mm: 0.04172472000428392
+        independent_sd_mm: 0.03403810121556589
         process_sd_mm: 0.15
-        false_reject_rate: 0.023792694137582945
-        false_accept_rate: 0.0002915371162886187
+        false_reject_rate: 0.023792694137587896
+        false_accept_rate: 0.00029153711628862274
         p_conforming: 0.9923240712844806
-        p_accept: 0.9690055452873365
+        p_accept: 0.9690055452873316
       e5:
         setting: 1
         basis: tolerance
@@ -182,43 +182,43 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9703511705387731
+        probability: 0.9703511705389276
         u95_mm: 0.07055569454648589
         tur: 4.2519601277873305
-        predicted_cg: 0.5557355735177658
-        mean_mm: 1.2031021573464577e-06
-        sd_mm: 0.03598833861471464
-        budget: {robot_repeatability: 0.00145511676863004, robot_systematic: 0.006853333103447822, localisation: 0.033767560040103534,
+        predicted_cg: 0.555735573518156
+        mean_mm: 1.2031021675732963e-06
+        sd_mm: 0.03598833861468938
+        budget: {robot_repeatability: 0.0014551167686193123, robot_systematic: 0.006853333103317384, localisation: 0.03376756004010355,
           quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010287218562284048}
-        shared_sd_mm: 0.012361029098542534
-        independent_sd_mm: 0.03379889755409702
+        shared_sd_mm: 0.012361029098470214
+        independent_sd_mm: 0.03379889755409657
         process_sd_mm: 0.075
-        false_reject_rate: 0.0006858093732345777
-        false_accept_rate: 4.025527387864136e-06
+        false_reject_rate: 0.0006858093732318945
+        false_accept_rate: 4.025527387862444e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9992554506385938
+        p_accept: 0.9992554506385964
       e7:
         setting: 2
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9751995490966495
+        probability: 0.9751995490966991
         u95_mm: 0.068769232888981
         tur: 4.362415972914967
-        predicted_cg: 0.5700166055648765
-        mean_mm: 1.2072128032481288e-06
-        sd_mm: 0.035086697132586775
-        budget: {robot_repeatability: 0.0015016455346863712, robot_systematic: 0.007090716051609564, localisation: 0.03261952060125096,
+        predicted_cg: 0.5700166055650228
+        mean_mm: 1.2072127989995318e-06
+        sd_mm: 0.035086697132577775
+        budget: {robot_repeatability: 0.0015016455346816811, robot_systematic: 0.007090716051566024, localisation: 0.03261952060125096,
           quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010700934444338974}
-        shared_sd_mm: 0.012836987657024283
-        independent_sd_mm: 0.032654066570142214
+        shared_sd_mm: 0.012836987657000233
+        independent_sd_mm: 0.032654066570142
         process_sd_mm: 0.075
-        false_reject_rate: 0.0006495416433473333
-        false_accept_rate: 3.9690872460259916e-06
+        false_reject_rate: 0.0006495416433464304
+        false_accept_rate: 3.969087246025416e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9992916596504142
-    false_reject_rate: 0.07768511989153015
+        p_accept: 0.999291659650415
+    false_reject_rate: 0.0776851198915317
     false_accept_rate: 0.0015810200648126438
     p_conforming: 0.9485551331128859
   candidates: 8184
@@ -227,7 +227,7 @@ model:
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
-  worst_probability: 0.9703511705387731
+  worst_probability: 0.9703511705389276
   unmeasured: []
   settings:
   - index: 0
@@ -267,25 +267,23 @@ model:
         margin: -0.04607132606343612, sigma_px: 0.2000023503412934}
   - index: 2
     cam_T_part:
-    - [-0.024464057634466553, -0.10125316947385866, 0.994559855190001, -69.08757617149509]
-    - [-0.9720304269490434, 0.23485495329087785, -1.1041832505998006e-16, 218.70684606353475]
+    - [-0.9720304269490434, 0.23485495329087785, 0.0, 218.70684606353475]
+    - [0.024464057634466446, 0.10125316947385869, -0.994559855190001, 69.08757617149512]
     - [-0.23357730833562992, -0.9667424406667154, -0.10416666666666667, 601.5128953755167]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [0.8071773658936908, -1.633860977460394, -2.555078718605805, -1.9736869560292958, 1.0474061246806554, 1.5103189744247432]
+    joints_rad: [0.8071773662092863, -1.6338609611009574, -2.5550787203546492, -1.9736869701252406, 1.0474061246334727, 3.0811153006173204]
     focus_distance_mm: 540.4551201011378
     image_distance_mm: 16.48812565687343
     f_number: 8.0
     source: sphere
     entities:
-      e4: {image_mean_mm: 6.810045990790789e-08, image_sd_mm: 0.0010591606321782823, object_per_image: 34.74732151779302,
-        mse_mm2: 1.1218212493939712e-06, dL_mm: 0.0028779196678166623, image_length_px: 1251.2694207897825, binding: focus,
-        margin: -0.12266047338343583, sigma_px: 0.20006638105056374}
-      e6: {image_mean_mm: 3.4770339493521317e-08, image_sd_mm: 0.000996685818823579, object_per_image: 34.60139230365091,
-        mse_mm2: 9.933826226530045e-07, dL_mm: 0.0021675428359016224, image_length_px: 628.2732857685855, binding: focus,
-        margin: -0.27919119715711305, sigma_px: 0.20001935080850608}
-      e7: {image_mean_mm: 3.613828436038458e-08, image_sd_mm: 0.0010002900747636103, object_per_image: 33.40537119054541,
-        mse_mm2: 1.0005802349765647e-06, dL_mm: 0.0022451479306186254, image_length_px: 650.76751612134, binding: focus, margin: -0.248151752150535,
-        sigma_px: 0.20013690495348924}
+      e4: {image_mean_mm: 6.810046025210407e-08, image_sd_mm: 0.001059160632178502, object_per_image: 34.74732151779302, mse_mm2: 1.1218212493944369e-06,
+        dL_mm: 0.0028779196678166623, image_length_px: 1251.2694207897825, binding: focus, margin: -0.12266047338343583, sigma_px: 0.20006638105056374}
+      e6: {image_mean_mm: 3.4770339789082776e-08, image_sd_mm: 0.00099668581882262, object_per_image: 34.601392303650925,
+        mse_mm2: 9.93382622651093e-07, dL_mm: 0.0021675428359016215, image_length_px: 628.2732857685853, binding: focus, margin: -0.27919119715711305,
+        sigma_px: 0.20001935080850608}
+      e7: {image_mean_mm: 3.613828423320153e-08, image_sd_mm: 0.001000290074763262, object_per_image: 33.40537119054541, mse_mm2: 1.000580234975868e-06,
+        dL_mm: 0.0022451479306186254, image_length_px: 650.76751612134, binding: focus, margin: -0.248151752150535, sigma_px: 0.20013690495348924}
   base_T_part:
   - [1.0, 0.0, 0.0, -130.0]
   - [0.0, 1.0, 0.0, -600.0]
@@ -296,7 +294,7 @@ model:
   - [0.0, 1.0, 0.0, -600.0]
   - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
   - [0.0, 0.0, 0.0, 1.0]
-  tour_cost: 5.393571698588113
+  tour_cost: 7.0934991469810935
   motion:
     model_digest: sha256:b6d05e4046cf7350ab32ac7e11941e72
     robot_model: ur5e
@@ -308,9 +306,9 @@ model:
       from: [home, 2]
       strategy: direct
       via: []
-      min_clearance_mm: 90.96046767519952
-      nearest: [wrist_2, table]
-      samples: 113
+      min_clearance_mm: 57.20129846688745
+      nearest: [cable, table]
+      samples: 131
     - to: 1
       from: [0]
       strategy: direct
@@ -322,9 +320,9 @@ model:
       from: [1]
       strategy: direct
       via: []
-      min_clearance_mm: 90.96046767519952
-      nearest: [wrist_2, table]
-      samples: 90
+      min_clearance_mm: 57.20129846688745
+      nearest: [cable, table]
+      samples: 106
     settings:
     - index: 0
       branches: 4
@@ -340,13 +338,13 @@ model:
       limit_margin_rad: 4.418602440075074
     - index: 2
       branches: 8
-      free_branches: 2
-      clearance_mm: 90.96046767520086
-      nearest: [wrist_2, table]
-      limit_margin_rad: 3.728106588573787
+      free_branches: 3
+      clearance_mm: 57.201295184873445
+      nearest: [cable, table]
+      limit_margin_rad: 3.246594413721123
 tcp_T_cam:
 - [1.0, 0.0, 0.0, 0.0]
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:0232919175d3e48db3fb9b5b0aea3e296a8b374e9b351fbbdbd49cccd0da6285
+plan_digest: sha256:19f9c9be6dea70b65b76c84db21e507915a32cc5d6e301c55374990ae0fd91e6
