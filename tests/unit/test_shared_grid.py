@@ -6,7 +6,7 @@ independent simulations differ where they should and agree where they should."""
 import numpy as np
 import pytest
 
-from planner.camera import seed_camera
+from planner.camera import CameraModel, seed_camera
 from planner.error_model.models import evaluate, montecarlo_samples, seed_frame, shared_grid_atoms
 from planner.model import MeasurementNoise, PoseError
 
@@ -121,3 +121,51 @@ def test_default_model_on_one_grid_follows_the_monte_carlo_when_the_arm_turns_th
     p_mc, se = mc.probability[0, 0], mc.extra["probability_se"][0, 0]
     p = evaluate(T[None], A, B, CAM, pe, NOISE, acc, "default").probability[0, 0]
     assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
+
+
+@pytest.mark.parametrize("camera, a, b, p_old", [
+    ("seed000", [-36.9288, -19.8151, 1875.3438], [-42.4387, -104.908, 2002.7778], 0.7235),   # spread
+    ("5MP", [12.065, -28.3139, 825.7166], [12.8316, -33.4553, 831.1106], 0.6007),           # short
+    ("seed000", [9.8789, -8.248, 608.8966], [-20.0426, -8.248, 617.0266], 0.7606)])        # axis-aligned
+def test_default_model_on_one_grid_at_seed_001s_rotation_variance(camera, a, b, p_old):
+    """0.003 rad^2, tolerance about a pixel (accuracy 0.99), benchmark cases (camera frame):
+    the turns move the axis lengths by pixels, out of the lattice's range, where the model used
+    the independent-phase kernel (the old P, p_old: 0.04-0.09 off the shared-grid Monte Carlo)
+    and, for short images, the lattice with lost endpoints taken as independent. Now the nested
+    quadrature takes the one-grid table (shared_grid_table)."""
+    cam = CAM if camera == "seed000" else CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=8.0)
+    A, B = np.array([a]), np.array([b])
+    pe = PoseError((0.03,) * 3, (0.003,) * 3)
+    mc = evaluate(np.eye(4)[None], A, B, cam, pe, NOISE, 0.99, "montecarlo", rng=11, samples=400_000)
+    p_mc, se = mc.probability[0, 0], mc.extra["probability_se"][0, 0]
+    p = evaluate(np.eye(4)[None], A, B, cam, pe, NOISE, 0.99, "default").probability[0, 0]
+    assert abs(p_old - p_mc) > 0.03                         # the case tells the old model apart
+    assert abs(p - p_mc) <= 0.005 + 3 * se, (p, p_mc, se)
+
+
+def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rng):
+    """The compiled table (shared_grid_kernel.table_core) against the same law in numpy,
+    directly: the four lattice lengths of floor(q) and floor(q) + 1 per axis with tent weights."""
+    from planner.error_model.shared_grid import phi_rule
+    from planner.error_model.shared_grid_kernel import table_core
+    S, T = 7, 33
+    pitch = np.array([0.01, 0.013])
+    L = rng.uniform(0.05, 3.0, S)
+    dL = 0.01 * L
+    R = dL + 0.02
+    beta, sb = rng.uniform(0, 2 * np.pi, S), rng.uniform(0.0, 0.06, S)
+    t = np.linspace(-1.0, 1.0, T)
+    tb, wb = phi_rule(24)
+    got = table_core(L, dL, R, beta, sb, t, tb, wb, 0.01, 0.013)
+    ln = (L[:, None] + R[:, None] * t)[:, :, None]                        # (S, T, 1)
+    ang = (beta[:, None] + sb[:, None] * tb)[:, None, :]                  # (S, 1, M)
+    q = [np.abs(ln * np.cos(ang)) / pitch[0], np.abs(ln * np.sin(ang)) / pitch[1]]
+    want = np.zeros(got.shape + (tb.size,))
+    for ex in (0, 1):
+        for ey in (0, 1):
+            n = [np.floor(q[0]) + ex, np.floor(q[1]) + ey]
+            w = [(q[i] - np.floor(q[i])) if e else 1.0 - (q[i] - np.floor(q[i])) for i, e in enumerate((ex, ey))]
+            inside = np.abs(np.hypot(n[0] * pitch[0], n[1] * pitch[1]) - L[:, None, None]) <= dL[:, None, None]
+            want += w[0] * w[1] * inside
+    assert np.allclose(got, want @ wb, atol=1e-12)
+    assert np.all((got >= -1e-12) & (got <= 1 + 1e-12))
