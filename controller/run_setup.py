@@ -118,6 +118,9 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
         supply = None
         if cell_cfg.camera.backend == "sim":
             supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd)
+        elif cell_cfg.camera.backend == "genicam" and cell_cfg.camera.sim.get("scene_port"):
+            # the GigE emulator of `viper sim up` renders the parts: it is handed the scene
+            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, entry="wire_gige")
         measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
                                matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                                matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
@@ -131,10 +134,12 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
     return RunCell(cell, measure, supply, config)
 
 
-def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_sd: float | None):
+def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_sd: float | None,
+                  entry: str = "wire_run"):
     """Sim camera: parts of known true size (a function of the part id the PLC presents),
     rendered with the recipe's camera from the arm's true pose. The wiring belongs to sim
-    (``viper.sim_cell`` entry point: sim.sim_cell.wire_run); this passes it what only the
+    (``viper.sim_cell`` entry point: sim.sim_cell.wire_run; ``entry="wire_gige"``: the GigE
+    emulator's, sim.gige_scene.wire_gige, which hands the scene to it); this passes it what only the
     controller knows (the recipe's mesh, entities and camera, the cell's frames)."""
     from importlib.metadata import entry_points
 
@@ -144,7 +149,7 @@ def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_s
     mesh = mesh_from_recipe(recipe)
     if mesh is None:
         raise ValueError(f"{recipe.source}: part.mesh: the simulated cell needs the part's mesh to render it")
-    wiring = [ep for ep in entry_points(group="viper.sim_cell") if ep.name == "wire_run"]
+    wiring = [ep for ep in entry_points(group="viper.sim_cell") if ep.name == entry]
     if not wiring:
         raise ValueError("camera.backend: a sim camera needs the simulated cell (package sim), "
                          "which is not installed")

@@ -62,7 +62,7 @@ def _camera(m: CameraModel, raw: dict, base_dir: str) -> CameraConfig:
         saturation_level=m.saturation_level, max_black_fraction=m.max_black_fraction,
         max_saturated_fraction=m.max_saturated_fraction, loop=m.loop, grayscale=m.grayscale,
         sim=copy.deepcopy(raw.get("sim", {})), calibration=_calibration(m.calibration, raw.get("calibration")),
-        genicam=m.genicam.model_dump() if m.genicam is not None else {})
+        genicam=m.genicam.model_dump() if m.genicam is not None else {}, exposure_f_number=m.exposure_f_number)
 
 
 def _calibration(m: CameraCalibrationModel | None, raw: Any) -> CameraCalibration | None:

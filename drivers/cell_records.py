@@ -125,6 +125,7 @@ class CameraConfig:
     sim: dict = field(default_factory=dict)
     calibration: CameraCalibration | None = None   # None: the nominal pinhole of ``intrinsics``
     genicam: dict = field(default_factory=dict)    # backend genicam: camera.genicam, validated
+    exposure_f_number: float | None = None         # exposure_us is for this f-number; scaled per setting
 
 
 @dataclass(frozen=True)

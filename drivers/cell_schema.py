@@ -215,6 +215,8 @@ class CameraSimModel(ConfigModel):
     true_tcp_T_cam: Maybe[Vector(6)] = None             # type: ignore[valid-type]
     true_base_T_part: Maybe[Vector(6)] = None           # type: ignore[valid-type]
     interface: Maybe[Text] = None       # genicam: the network interface the GigE emulator serves on (lo)
+    # genicam: the GigE emulator takes a run's scene on this 127.0.0.1 port (sim/gige_scene.py)
+    scene_port: Maybe[Integer] = Field(default=None, ge=1, le=65535)
     noise_scale: Maybe[Number] = Field(default=None, gt=0)   # x the rendering sensor's noise sd (sim/render.py)
 
 
@@ -343,6 +345,7 @@ class CameraModel(ConfigModel):
     loop: Bool = False
     grayscale: Bool = True
     genicam: Maybe[GenicamModel] = None
+    exposure_f_number: Maybe[Number] = Field(default=None, gt=0)   # exposure_us at this f-number, scaled to each setting's
 
     @model_validator(mode="after")
     def _source_fits_backend(self) -> CameraModel:

@@ -38,6 +38,9 @@ from .opencv_camera import FrameChecks, check_frame
 from .protocols import Frame
 
 PIXEL_FORMATS = {"Mono8": np.uint8, "Mono12": np.uint16, "Mono16": np.uint16}
+# the GigE stream's packet counters (Aravis's GvStream infos): missing = still missing after the resends
+STREAM_COUNTERS = ("n_received_packets", "n_missing_packets", "n_resend_requests", "n_resent_packets",
+                   "n_duplicated_packets")
 """Pixel formats the backend takes: unpacked, one sample per pixel (Mono12 in 16-bit words)."""
 
 
@@ -198,13 +201,18 @@ class GenicamCamera:
                 obj.run_dispose()
 
     def _call(self, fn, *args):
-        """Call Aravis; its GLib.Error becomes a DeviceConnectionError naming the call."""
+        """Call Aravis; its GLib.Error becomes a DeviceConnectionError naming the call. A command
+        left unanswered after Aravis's GVCP retries (a timeout) marks an open camera lost, whatever
+        the command (a trigger, a feature write): the camera may have come back as another
+        instance that never started streaming for this connection, so only connect() may use it."""
         _, GLib = _aravis()
         try:
             return fn(*args)
         except GLib.Error as exc:
             what, msg = getattr(fn, "__name__", "call"), exc.message
         del fn, args               # the error's traceback must not keep the camera (its sockets) alive
+        if self._cam is not None and "timeout" in msg.lower():
+            self._lost.set()
         raise DeviceConnectionError(f"{what}: {msg}", device=self.name)
 
     def _require(self):
@@ -307,7 +315,7 @@ class GenicamCamera:
             while (old := self._stream.try_pop_buffer()) is not None:   # frames already queued: late ones
                 self._stale(old)
                 self._stream.push_buffer(old)
-            t0 = time.monotonic()
+            t0, before = time.monotonic(), self._counters()
             try:
                 self.execute("TriggerSoftware")
             except DeviceConnectionError:          # no answer within Aravis's GVCP retries: gone
@@ -323,7 +331,7 @@ class GenicamCamera:
                                         device=self.name)
                 try:
                     if not self._stale(buf):
-                        return self._frame(buf, t0)
+                        return self._frame(buf, t0, before)
                 finally:
                     self._stream.push_buffer(buf)
 
@@ -349,15 +357,30 @@ class GenicamCamera:
         self._unanswered = 0
         return False
 
-    def _frame(self, buf, t0: float) -> Frame:
+    def stream_statistics(self) -> dict[str, int]:
+        """The GigE stream's packet counters since connect (STREAM_COUNTERS: received, missing after
+        the resends, resend requests sent, packets resent, duplicated); {} for another stream."""
+        with self._lock:
+            return self._counters()
+
+    def _counters(self) -> dict[str, int]:
+        Aravis, _ = _aravis()
+        if not isinstance(self._stream, Aravis.GvStream):
+            return {}
+        return {n: int(self._stream.get_info_uint64_by_name(n)) for n in STREAM_COUNTERS}
+
+    def _frame(self, buf, t0: float, before: dict[str, int]) -> Frame:
         Aravis, _ = _aravis()
         status = buf.get_status()
+        packets = {k: v - before.get(k, 0) for k, v in self._counters().items()}   # this capture's
         if status != Aravis.BufferStatus.SUCCESS:
             what = {Aravis.BufferStatus.MISSING_PACKETS: "incomplete", Aravis.BufferStatus.SIZE_MISMATCH: "size",
                     Aravis.BufferStatus.TIMEOUT: "incomplete", Aravis.BufferStatus.WRONG_PACKET_ID: "incomplete"}
             code = what.get(status, "status")
+            lost = (f"; {packets['n_missing_packets']} packets missing after {packets['n_resend_requests']} "
+                    f"resend requests ({packets['n_resent_packets']} resent)" if packets else "")
             raise DeviceFault(f"frame {buf.get_frame_id()} not complete: buffer status "
-                              f"{status.value_nick.upper()}", device=self.name, code=code)
+                              f"{status.value_nick.upper()}{lost}", device=self.name, code=code)
         s = self.settings
         w, h = buf.get_image_width(), buf.get_image_height()
         fmt = int(buf.get_image_pixel_format())
@@ -375,4 +398,5 @@ class GenicamCamera:
                      exposure_us=self.exposure_us, gain_db=self.gain_db, frame_id=fid,
                      meta={"source": self.info.get("device_id", self.device), "device_timestamp_ns":
                            int(buf.get_timestamp()), "trigger_to_frame_s": time.monotonic() - t0,
-                           "frames_missed": self.frames_missed, "pixel_format": s.pixel_format})
+                           "frames_missed": self.frames_missed, "pixel_format": s.pixel_format,
+                           "packets": packets})

@@ -45,6 +45,7 @@ from drivers.errors import ConfigError, DeviceError
 if TYPE_CHECKING:
     from .ef232_emulator import EF232Emulator
     from .gige_camera import GigECameraEmulator
+    from .gige_scene import SceneServer
     from .modbus_plc_server import ModbusPlcServer
 
 UR_READY_TIMEOUT_S = 20.0
@@ -153,8 +154,9 @@ class EmulatedCell:
     """The emulators of one cell. ``start()`` returns a table row per device."""
 
     def __init__(self, cell: CellConfig, *, robot: bool = True, parts: int | None = None,
-                 feeder_fault: str | None = None, python: str = sys.executable):
+                 feeder_fault: str | None = None, python: str = sys.executable, ur_args: tuple[str, ...] = ()):
         self.cell = cell
+        self.ur_args = tuple(ur_args)            # more arguments of the UR emulator (e.g. --time-scale 0)
         self.want_robot = robot
         self.parts = parts
         self.feeder_fault = feeder_fault
@@ -164,6 +166,7 @@ class EmulatedCell:
         self.lens_emulator: EF232Emulator | None = None
         self.plc_server: ModbusPlcServer | None = None
         self.camera_emulator: GigECameraEmulator | None = None
+        self.scene_server: SceneServer | None = None
         self.rows: list[Row] = []
 
     def __enter__(self) -> "EmulatedCell":
@@ -199,7 +202,7 @@ class EmulatedCell:
                f"--home={_csv(self.cell.home_pose)}", f"--error-frame={_csv(self.cell.tcp_T_cam)}",
                "--translation-sd", str(err.get("translation_sd_mm", 0.0)),
                "--rotation-sd", str(err.get("rotation_sd_rad", 0.0)),
-               "--seed", str(err.get("seed", 0))]
+               "--seed", str(err.get("seed", 0)), *self.ur_args]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.ur_process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                            stdin=subprocess.DEVNULL, env=env)
@@ -269,9 +272,43 @@ class EmulatedCell:
             except Exception as exc:      # GLib.Error (socket in use, no such interface)
                 raise OSError(f"GigE Vision camera emulator cannot start: {exc}") from None
             self.camera_emulator = emu
+            scene = self._start_scene_port()
             return Row("camera", c.backend, emu.address, "UP",
-                       f"GigE Vision camera {g['device']} ({i.width_px} x {i.height_px} px test pattern)")
+                       f"GigE Vision camera {g['device']} ({i.width_px} x {i.height_px} px test pattern{scene})")
         return Row("camera", c.backend, str(c.source), "-", "no emulator: the source is used directly")
+
+    def _start_scene_port(self) -> str:
+        """``camera.sim.scene_port``: the port a run hands its scene to (sim/gige_scene.py); from
+        then on the camera serves the renderer's image of the part the PLC presents, at the UR
+        emulator's true pose, with the EF-232 emulator's focus and aperture."""
+        port = self.cell.camera.sim.get("scene_port")
+        if not port:
+            return ""
+        from .gige_scene import SceneServer
+
+        try:
+            self.scene_server = SceneServer(self._take_scene, port=int(port)).start()
+        except OSError as exc:
+            raise OSError(f"GigE camera emulator's scene port cannot bind 127.0.0.1:{port}: "
+                          f"{exc.strerror or exc}") from None
+        return f"; the part rendered once a run sends its scene to 127.0.0.1:{port}"
+
+    def _take_scene(self, payload: dict) -> str:
+        from .gige_scene import EmulatedLens, PresentedPart, scene_hook
+        from .sim_cell import emulator_true_pose
+
+        missing = [what for what, emu in (("the UR emulator (robot.backend ur_rtde)", self.ur_process),
+                                          ("the EF-232 emulator (lens.backend ef232)", self.lens_emulator),
+                                          ("the Modbus PLC emulator (plc.backend modbus)", self.plc_server))
+                   if emu is None]
+        if missing:
+            raise RuntimeError(f"the camera renders the cell's part with {', '.join(missing)}: not running here")
+        assert self.lens_emulator is not None and self.plc_server is not None and self.cell.robot.host
+        hook = scene_hook(self.cell, payload, lens=EmulatedLens(self.lens_emulator.controller),
+                          plc=PresentedPart(self.plc_server), true_pose=emulator_true_pose(self.cell.robot.host))
+        assert self.camera_emulator is not None
+        self.camera_emulator.set_render(hook)
+        return f"{len(payload['entities'])} entities, {len(payload['faces'])} faces, seed {payload['seed']}"
 
     # ------------------------------------------------------------------ plc
     def _start_plc(self) -> Row:
@@ -293,6 +330,13 @@ class EmulatedCell:
         return Row("plc", c.backend, f"{srv.host}:{srv.port}", "UP",
                    f"device {c.device_id}, feeding {n_parts} parts")
 
+    def refeed(self) -> None:
+        """The PLC emulator again from its first part (a second run sees the same part ids)."""
+        if self.plc_server is not None:
+            self.plc_server.stop()
+            self.plc_server = None
+            self.rows[3] = self._start_plc()
+
     # ------------------------------------------------------------------ health
     def failures(self) -> list[Failure]:
         """The emulators that have stopped serving since ``start`` (empty: all well)."""
@@ -309,6 +353,8 @@ class EmulatedCell:
         cam = self.camera_emulator
         if cam is not None and not cam.running:
             out.append(Failure("camera", "GigE Vision camera emulator stopped", cam.render_errors[-3:]))
+        if self.scene_server is not None and not self.scene_server.alive:
+            out.append(Failure("camera", "GigE camera emulator's scene port stopped serving", []))
         plc = self.plc_server
         if plc is not None and not _serving(plc):
             out.append(Failure("plc", "Modbus PLC emulator serving thread ended", []))
@@ -329,6 +375,9 @@ class EmulatedCell:
 
     # ------------------------------------------------------------------ stop
     def stop(self) -> None:
+        if self.scene_server is not None:
+            self.scene_server.stop()
+            self.scene_server = None
         if self.camera_emulator is not None:
             self.camera_emulator.stop()
             self.camera_emulator = None

@@ -32,11 +32,13 @@ Faults (``inject``), each what a real camera or network does:
 """
 from __future__ import annotations
 
+import collections
 import ctypes
 import logging
 import os
 import tempfile
 import threading
+import time
 from typing import Any, Callable
 
 import numpy as np
@@ -51,6 +53,8 @@ SENSOR_WIDTH_REGISTER = 0x11c      # ARV_FAKE_CAMERA_REGISTER_SENSOR_WIDTH
 SENSOR_HEIGHT_REGISTER = 0x118
 GAIN_REGISTER = 0x150              # a free register of the fake's memory: Gain in milli-dB
 USER_ID_ADDRESS = 0xE8             # GigE Vision bootstrap: user-defined name, 16 bytes
+HEARTBEAT_TIMEOUT_REGISTER = 0x938  # GigE Vision bootstrap: GevHeartbeatTimeout (ms)
+RENDER_HEARTBEAT_TIMEOUT_MS = 300000
 MONO12 = 0x01100005
 
 _FILL = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint32, ctypes.c_uint32,
@@ -173,6 +177,8 @@ class GigECameraEmulator:
         self.fault: str | None = None
         self.frames_sent = 0
         self.render_errors: list[str] = []
+        self.render_s: collections.deque[float] = collections.deque(maxlen=100)   # the last renders' seconds
+        self.exposures_us: collections.deque[float] = collections.deque(maxlen=1000)   # each frame's ExposureTime
         self.last_meta: dict = {}
         self._gv: Any = None
         self._fake: Any = None
@@ -211,7 +217,23 @@ class GigECameraEmulator:
         self._lib.arv_fake_camera_set_fill_pattern(_gpointer(fake), self._fill, None)
         self._gv, self._fake = gv, fake
         self._apply_fault()
+        self._heartbeat_timeout()
         return self
+
+    def set_render(self, render: Callable | None) -> None:
+        """The frames from now on: ``render``'s (None: the test pattern)."""
+        self.render = render
+        self._heartbeat_timeout()
+
+    def _heartbeat_timeout(self) -> None:
+        """The fake camera answers GVCP and sends GVSP from one thread, so a frame being rendered
+        (seconds for 5 MP) holds its control channel, and the first command after it would find
+        the controller's heartbeat timed out and drop its privilege (acquisition stops). A real
+        camera sends frames beside its control channel; with a renderer the emulator's heartbeat
+        timeout (GevHeartbeatTimeout) is RENDER_HEARTBEAT_TIMEOUT_MS instead of the standard 3 s."""
+        if self._fake is not None:
+            self._fake.write_register(HEARTBEAT_TIMEOUT_REGISTER,
+                                      3000 if self.render is None else RENDER_HEARTBEAT_TIMEOUT_MS)
 
     def stop(self) -> None:
         """The camera goes away (its thread stops, its sockets close). The last reference is
@@ -273,11 +295,14 @@ class GigECameraEmulator:
         if fake is None:
             return
         gain_db = fake.read_register(GAIN_REGISTER)[1] / 1000.0
+        self.exposures_us.append(exposure_us)
         lib = self._lib
         w, h = lib.arv_buffer_get_image_width(buf), lib.arv_buffer_get_image_height(buf)
         frame_id = int(lib.arv_buffer_get_frame_id(buf))
         if self.render is not None:
+            t0 = time.monotonic()
             out = self.render(exposure_us=exposure_us, gain_db=gain_db, frame_id=frame_id)
+            self.render_s.append(time.monotonic() - t0)
             image, meta = out if isinstance(out, tuple) else (out, {})
             self.last_meta = dict(meta)
         else:

@@ -63,6 +63,7 @@ def emulator_soak(n_parts: int, *, folder: Path, seed: int = 0, fault_rate: floa
     hil = ROOT / "config" / "cells" / "hil.yaml"
     raw = yaml.safe_load(hil.read_text())
     raw["robot"]["host"] = free_loopback_address()
+    raw["camera"] = yaml.safe_load((ROOT / "config" / "cells" / "sim.yaml").read_text())["camera"]   # not GigE here
     raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
     raw["lens"]["port"] = "/dev/null"              # replaced by the emulator's pty below
     up = dict(raw, plc=dict(raw["plc"], backend="sim"))   # the PLC server is kill_soak's own

@@ -1,5 +1,5 @@
 # Hardware-in-the-loop cell on loopback: the REAL drivers (ur_rtde, pyserial,
-# pymodbus) talk to the wire-level emulators started by
+# pymodbus, Aravis) talk to the wire-level emulators started by
 #   viper sim up --cell config/cells/hil.yaml
 # Check every link with
 #   viper sim check --cell config/cells/hil.yaml
@@ -49,19 +49,23 @@ lens:
     learn_s: 0.2
 
 camera:
-  backend: sim                  # no camera emulator: the in-process (rendering) camera
-  exposure_us: 2000            # mid-grey at f/8 for the rendering camera (sim/render.py SensorModel)
-  gain_db: 0.0
-  capture_timeout_s: 2.0
-  intrinsics:                   # seed 000 sec. 6: 512 x 480 px, r_x 0.01 mm, r_y 0.013 mm, f 25 mm
-    pixel_pitch_mm: [0.01, 0.013]
-    width_px: 512
-    height_px: 480
-    focal_length_mm: 25.0
-  sim:
-    pattern: checker
-    noise_dn: 1.0
-    seed: 7
+  backend: genicam              # GenICam over GigE Vision (Aravis): drivers/genicam_camera.py
+  exposure_us: 2000             # ExposureTime: mid-grey at f/8 for the rendering emulator (sim/render.py SensorModel)
+  exposure_f_number: 8.0        # exposure_us is for f/8: each setting gets exposure_us x (N / 8)^2 at its f-number N
+  gain_db: 0.0                  # Gain (dB)
+  capture_timeout_s: 30.0       # software trigger -> frame; the emulator renders the 5 MP frame first
+  genicam:
+    device: VIPER-HIL-CAM       # serial number, user id (DeviceUserID), device id, IP or MAC address
+    pixel_format: Mono8         # Mono8 | Mono12 | Mono16
+    packet_resend: true         # GigE: ask for lost stream packets again
+  intrinsics:                   # the example recipes' camera: 5 MP, 3.45 um pixels, 16 mm lens
+    pixel_pitch_mm: [0.00345, 0.00345]
+    width_px: 2448
+    height_px: 2048
+    focal_length_mm: 16.0
+  sim:                          # the emulated camera (viper sim up): a GigE Vision camera on loopback
+    interface: lo
+    scene_port: 29991           # a run hands the emulator its scene here (the part it renders: sim/gige_scene.py)
 
 plc:
   backend: modbus
@@ -92,7 +96,7 @@ plc:
     feeder:                     # the emulated PLC presents parts 1001, 1002, ...
       parts: 3
       first_part_id: 1001
-      result_timeout_s: 60.0
+      result_timeout_s: 300.0   # a part withdrawn without a verdict after this (the camera emulator renders 5 MP frames)
       ack_timeout_s: 5.0
       interval_s: 0.5
       heartbeat_timeout_s: 2.0  # the PLC's watchdog: a heartbeat frozen this long is a station fault

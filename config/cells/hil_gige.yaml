@@ -53,6 +53,7 @@ lens:
 camera:
   backend: genicam              # GenICam over GigE Vision (Aravis): drivers/genicam_camera.py
   exposure_us: 2000             # ExposureTime; refused before any part when outside the camera's range
+  exposure_f_number: 8.0        # exposure_us is for f/8: each setting gets exposure_us x (N / 8)^2 at its f-number N
   gain_db: 0.0                  # Gain (dB)
   capture_timeout_s: 2.0        # software trigger -> frame
   genicam:

@@ -43,6 +43,8 @@ class CycleConfig:
     poll_s: float = 0.005               # PLC polling period of the handshake's own waits
     repeated_part_id: str = "reinspect"  # reinspect | report_stored (a part id the store holds)
     remeasure_away_mm: float = 20.0     # retract along the flange's -z to move away and back
+    exposure_us: float | None = None        # with exposure_f_number: the exposure at that f-number, scaled
+    exposure_f_number: float | None = None  # to each setting's (camera.exposure_f_number; None: fixed exposure)
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
 
     def rest_outputs(self) -> dict:
@@ -71,6 +73,8 @@ class CycleConfig:
         cam = getattr(cell_cfg, "camera", None)
         if cam is not None and getattr(cam, "capture_timeout_s", None):
             kw["capture_timeout_s"] = float(cam.capture_timeout_s)
+        if cam is not None and getattr(cam, "exposure_f_number", None):
+            kw["exposure_us"], kw["exposure_f_number"] = float(cam.exposure_us), float(cam.exposure_f_number)
         plc = getattr(cell_cfg, "plc", None)
         if plc is not None and getattr(plc, "repeated_part_id", None):
             kw["repeated_part_id"] = str(plc.repeated_part_id)

@@ -41,6 +41,13 @@ def check_frame(frame, black_level: float, min_std: float) -> None:
         raise ValueError(f"flat frame (pixel sd {sd:.3g} < {min_std:g})")
 
 
+def exposure_at_f_number(exposure_us: float, ref_f_number: float, f_number: float) -> float:
+    """The exposure (us) giving at f-number ``f_number`` the image level ``exposure_us`` gives at
+    ``ref_f_number``: image irradiance goes as 1/N^2 (the planner's edge model, planner/error_model/
+    measurement_noise.py, darkens the image by (8/N)^2 at a fixed exposure), rounded to 0.1 us."""
+    return round(float(exposure_us) * (float(f_number) / float(ref_f_number)) ** 2, 1)
+
+
 class DeviceSteps:
     """Mixin of RunEngine: what its device handlers use of the engine's state."""
     cell: Any
@@ -49,6 +56,7 @@ class DeviceSteps:
     lens_ready: bool
     plc_rest_outputs: dict | None
     _moved: list
+    lens_f_number: float | None = None      # the f-number the lens read back at its last set_lens
 
     def _mark_moved(self, dev) -> None:
         if not any(d is dev for d in self._moved):
@@ -163,11 +171,18 @@ class DeviceSteps:
         if f_number is not None and abs(pos.f_number - f_number) > f_number_tol * f_number:
             raise StepFault(RC.FAULT_LENS, f"aperture read back f/{pos.f_number:g}, asked f/{f_number:g}",
                             device="lens")
+        self.lens_f_number = float(pos.f_number)
         return pos
 
-    def _capture(self, *, timeout, black_level, min_std):
+    def _capture(self, *, timeout, black_level, min_std, exposure_us=None, exposure_f_number=None):
+        camera = self.cell.camera
         try:
-            frame = self.cell.camera.capture(timeout)
+            n = self.lens_f_number
+            if exposure_us is not None and exposure_f_number is not None and n is not None:
+                want = exposure_at_f_number(exposure_us, exposure_f_number, n)
+                if want != getattr(camera, "exposure_us", None):
+                    camera.configure(want, camera.gain_db)
+            frame = camera.capture(timeout)
         except DeviceTimeout as e:
             raise StepFault(RC.FAULT_CAMERA_TIMEOUT, f"camera: {e}", device="camera") from e
         except DeviceError as e:

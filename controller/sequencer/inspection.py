@@ -57,7 +57,7 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
     if window is not None:
         yield from _wait_for_window(setting, cfg, st)
     frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
-                               min_std=cfg.min_std)
+                               min_std=cfg.min_std, exposure_us=cfg.exposure_us, exposure_f_number=cfg.exposure_f_number)
     results = yield msgs.measure(frame, setting)
     return frame, results
 

@@ -16,7 +16,8 @@ command           arguments                                    result
                   timeout, tol_mm, tol_rad
 ``set_lens``      focus_counts, f_number | step, focus_tol,    LensPosition read back
                   f_number_tol
-``capture``       timeout, black_level, min_std                Frame (checked)
+``capture``       timeout, black_level, min_std, exposure_us,  Frame (checked)
+                  exposure_f_number (None: the exposure stays)
 ``measure``       frame, setting                               {entity: EntityMeasurement}
 ``decide``        measurement (mm), spec, error                Decision
 ``read``          signal                                        value
@@ -108,9 +109,12 @@ def set_lens(focus_counts: int, *, f_number: float | None = None, step: int | No
                                                       focus_tol=focus_tol, f_number_tol=f_number_tol))
 
 
-def capture(*, timeout: float, black_level: float = 2.0, min_std: float = 0.5) -> Msg:
-    return Msg("capture", (), dict(timeout=_require_timeout("capture", timeout),
-                                   black_level=black_level, min_std=min_std))
+def capture(*, timeout: float, black_level: float = 2.0, min_std: float = 0.5, exposure_us: float | None = None,
+            exposure_f_number: float | None = None) -> Msg:
+    """``exposure_us`` at ``exposure_f_number`` given: the camera is configured for the f-number the
+    lens was set to before the frame (device_steps.py:exposure_at_f_number); else its exposure stays."""
+    return Msg("capture", (), dict(timeout=_require_timeout("capture", timeout), black_level=black_level,
+                                   min_std=min_std, exposure_us=exposure_us, exposure_f_number=exposure_f_number))
 
 
 def measure(frame, setting) -> Msg:

@@ -47,6 +47,8 @@ class HilCell:
             raw = yaml.safe_load(fh)
         self.ur = ur("--time-scale", "0", "--unlock-delay", "0")
         raw["robot"]["host"] = self.ur.host
+        with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:   # hil.yaml's camera is GigE: the sim's
+            raw["camera"] = yaml.safe_load(fh)["camera"]
         raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
         lens_port, plc_port = free_port(), free_port()
         raw["lens"]["port"] = f"socket://127.0.0.1:{lens_port}"

@@ -104,6 +104,10 @@ def test_all_four_devices_over_their_protocols(hil, tmp_path, rng):
                [(1001, "pass"), (1002, "pass"), (1003, "pass")]
         plc_saw_equals_store(h.feeder, store)
     assert h.cam_emu.frames_sent == 6                          # 3 parts x 2 settings, one frame each
+    # the exposure per setting (camera.exposure_f_number 8): 2000 us x (N / 8)^2 at f/4 and f/5.6, as the
+    # camera's ExposureTime register saw it for each frame
+    f = [h.cfg.lens.calibration.f_number_from_step(s) for s in (16, 24)]
+    assert f == [4.0, 5.6] and list(h.cam_emu.exposures_us) == [500.0, 980.0] * 3
 
 
 @pytest.mark.parametrize("fault,code", [("no_frame", RC.FAULT_CAMERA_TIMEOUT), ("disconnect", RC.FAULT_CAMERA)])
@@ -131,7 +135,7 @@ def test_camera_fault_over_the_wire(hil, tmp_path, rng, fault, code):
         eng.command(Command.STOP)
         eng.command(Command.RESET)
         s2 = run_parts(h.cell, plan, None, store, meas, 1, config=ccfg, engine=eng)
-        assert s2.ended_by == "done", s2.reason
+        assert s2.ended_by == "done", (s2.reason, list(h.cam_emu.exposures_us), h.cam_emu.frames_sent, h.cam_emu.running)
         assert [r["part_id"] for r in store.parts()] == ["1001", "1002", "1003"]    # recorded once
         wait_results(h.feeder, 3)
         plc_saw_equals_store(h.feeder, store)

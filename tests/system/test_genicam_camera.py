@@ -173,6 +173,28 @@ def test_fault_modes(emu, camera, fault, exc, code):
     np.testing.assert_array_equal(after.image, checker(W, H))
 
 
+@pytest.mark.parametrize("resend", [True, False])
+def test_packet_resend_policy_and_the_stream_counters(emu, camera, resend):
+    """The driver sets the stream's packet-resend policy and counts from the stream's statistics.
+    30 % of the packets lost: with resend, Aravis asks for them again (resend requests > 0); the
+    fake camera never answers a resend request (its GVCP handler knows discovery and memory and
+    register reads and writes only: an unknown command), so nothing is resent and the frame stays
+    incomplete, with the counts in the fault; without resend, no request is sent."""
+    cam = camera(packet_resend=resend)
+    assert cam.capture().meta["packets"]["n_missing_packets"] == 0
+    emu.inject("incomplete")
+    try:
+        with pytest.raises(DeviceFault) as ei:
+            cam.capture()
+    finally:
+        emu.inject(None)
+    n = cam.stream_statistics()
+    assert ei.value.code == "incomplete" and n["n_missing_packets"] > 0 and n["n_resent_packets"] == 0
+    assert (n["n_resend_requests"] > 0) == resend
+    assert f"{n['n_missing_packets']} packets missing after {n['n_resend_requests']} resend requests (0 resent)" \
+        in str(ei.value)
+
+
 def test_disconnect_then_reconnect(emu, camera):
     cam = camera()
     cam.capture()

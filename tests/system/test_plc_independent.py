@@ -58,6 +58,7 @@ def small_recipe(tmp_path: Path) -> Path:
 def cell_file(tmp_path):
     raw = yaml.safe_load((ROOT / "config" / "cells" / "hil.yaml").read_text())
     raw["robot"]["host"] = f"127.78.{random.randint(1, 250)}.{random.randint(2, 250)}"
+    raw["camera"] = yaml.safe_load((ROOT / "config" / "cells" / "sim.yaml").read_text())["camera"]   # not GigE here
     raw["lens"]["port"] = f"socket://127.0.0.1:{free_port()}"
     raw["lens"]["sim"].update(move_s_per_1000_counts=0.0, learn_s=0.0)
     raw["plc"]["port"] = free_port()

@@ -183,6 +183,8 @@ def emulators(ur_emulator, tmp_path):
         raw = yaml.safe_load(fh)
     lens_port, plc_port = free_port(), free_port()
     raw["robot"]["host"] = ur.host
+    with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:   # hil.yaml's camera is GigE: the sim's
+        raw["camera"] = yaml.safe_load(fh)["camera"]
     raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
     raw["lens"]["port"] = f"socket://127.0.0.1:{lens_port}"
     raw["plc"]["port"] = plc_port

@@ -27,6 +27,8 @@ def cell_file(tmp_path):
     with open(os.path.join(ROOT, "config", "cells", "hil.yaml")) as fh:
         raw = yaml.safe_load(fh)
     raw["robot"]["host"] = f"127.77.{random.randint(1, 250)}.{random.randint(2, 250)}"
+    with open(os.path.join(ROOT, "config", "cells", "sim.yaml")) as fh:   # the GigE camera: test_sim_cli_gige.py
+        raw["camera"] = yaml.safe_load(fh)["camera"]
     raw["lens"]["port"] = f"socket://127.0.0.1:{free_port()}"
     raw["plc"]["port"] = free_port()
     p = tmp_path / "hil.yaml"

@@ -24,7 +24,7 @@ def raw():
 
 
 def test_shipped_cells_load_and_build_without_io():
-    for path, backends in ((HIL, ("ur_rtde", "ef232", "sim", "modbus")), (SIM, ("sim",) * 4)):
+    for path, backends in ((HIL, ("ur_rtde", "ef232", "genicam", "modbus")), (SIM, ("sim",) * 4)):
         cell = load_cell_config(path)
         assert (cell.robot.backend, cell.lens.backend, cell.camera.backend, cell.plc.backend) == backends
         built = build_cell(cell)
@@ -34,7 +34,7 @@ def test_shipped_cells_load_and_build_without_io():
     assert cell.plc.signals["part_id"].width == 2
     assert cell.lens.calibration.focus_count_range == (0, 1520)
     assert cell.raw["lens"]["calibration"]["focus"][0] == [0, 250.0]   # raw dict for other modules
-    assert len(cell.home_pose) == 6 and cell.camera.intrinsics.width_px == 512
+    assert len(cell.home_pose) == 6 and cell.camera.intrinsics.width_px == 2448   # the recipes' 5 MP camera
 
 
 def parse(raw):
