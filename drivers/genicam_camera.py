@@ -316,6 +316,7 @@ class GenicamCamera:
                 self._stale(old)
                 self._stream.push_buffer(old)
             t0, before = time.monotonic(), self._counters()
+            cleared = _aravis()[0].BufferStatus.CLEARED
             try:
                 self.execute("TriggerSoftware")
             except DeviceConnectionError:          # no answer within Aravis's GVCP retries: gone
@@ -330,6 +331,8 @@ class GenicamCamera:
                     raise DeviceTimeout(f"no frame within {timeout:g} s of the software trigger",
                                         device=self.name)
                 try:
+                    if buf.get_status() == cleared:     # handed back unfilled: no frame, no frame id
+                        continue
                     if not self._stale(buf):
                         return self._frame(buf, t0, before)
                 finally:
