@@ -181,7 +181,7 @@ class DeviceSteps:
             if exposure_us is not None and exposure_f_number is not None and n is not None:
                 want = exposure_at_f_number(exposure_us, exposure_f_number, n)
                 if want != getattr(camera, "exposure_us", None):
-                    camera.configure(want, camera.gain_db)
+                    camera.configure(want, float(getattr(camera, "gain_db", 0.0)))
             frame = camera.capture(timeout)
         except DeviceTimeout as e:
             raise StepFault(RC.FAULT_CAMERA_TIMEOUT, f"camera: {e}", device="camera") from e
