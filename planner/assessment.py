@@ -11,6 +11,13 @@ import numpy as np
 
 from planner.geometry import invert
 
+SENSOR_BORDER_PX = 4.0
+"""How far inside the sensor a candidate's endpoints must be. The measurement fails an endpoint
+closer to the image border than its ``border_px`` (2 px) plus two blur sd
+(controller/measure/edges.py ``_check_border``); 4 px covers a blur sd up to 1 px. With 0 the
+planner chose views the measurement then failed at every look (the pocket block's height,
+endpoint 1 within 3 px of the border, once the set cover broke ties on P differently)."""
+
 PER_ENTITY = ("resolution", "sensor", "focus", "visibility", "contrast", "lens")
 NE = len(PER_ENTITY)
 PER_POSE = ("reach", "clearance")
@@ -169,7 +176,7 @@ def _entity_margins(Ts, recipe, part, visibility_model, lens_tables) -> np.ndarr
         dd = cons.image_distance_for(Ts, a, b, cam)
         M[:, j, 0] = cons.resolution_margin(Ts, a, b, cam, req.min_feature_mm, req.min_image_length_mm,
                                             dd)[:, 0] / w
-        M[:, j, 1] = cons.sensor_margin(Ts, a, b, cam, dd)[:, 0] / 50.0
+        M[:, j, 1] = cons.sensor_margin(Ts, a, b, cam, dd, SENSOR_BORDER_PX)[:, 0] / 50.0
         fn, ff = cons.focus_margins(Ts, a, b, cam)
         M[:, j, 2] = np.maximum(fn, ff) / 100.0
     if visibility_model is not None:
