@@ -32,6 +32,7 @@ from controller.opcua import machine_vision as MV
 from controller.opcua import nodes as N
 from controller.opcua.mapping import PACKML_NUMBER, vision_state
 from controller.opcua.pki import Pki, load_into, policies
+from controller.opcua.management import RecipeManagement, ResultManagement
 from controller.opcua.security import (CALLER, StationRuleset, StationUsers, check_access, parse_endpoint)
 from controller.sequencer.packml import State
 
@@ -62,6 +63,7 @@ class OpcuaServer:
         self._jobs = 0
         self._job: str | None = None          # the 40100 job of the order running (ResultReady's JobId)
         self._job_pending: str | None = None  # a 40100 Start taken: its order's Starting is next
+        self.jobs_by_result: dict[int, str] = {}   # inspection id -> the 40100 job it was measured in
         self._loop: asyncio.AbstractEventLoop | None = None
         self._queue: asyncio.Queue | None = None
         self._stopping: asyncio.Event | None = None
@@ -133,6 +135,8 @@ class OpcuaServer:
                                    if self.endpoint.loopback else [ua.UserNameIdentityToken])
         self.nodes = await N.build(server, self._handler)
         self.mv = await MV.build(server, self.nodes.idx, self._mv_handler)
+        for management in (RecipeManagement, ResultManagement):
+            await management(self).build(server, self.mv, self.nodes.idx)
         self._events = await server.get_event_generator(self.nodes.fault_type, self.nodes.root)
         self._subscribe()
         try:
@@ -262,6 +266,8 @@ class OpcuaServer:
         await self._counters()
         if self.mv is not None:
             recipe = self._written.get("LoadedRecipe", "")
+            if self._job and doc["inspection_id"]:
+                self.jobs_by_result[int(doc["inspection_id"])] = self._job
             await MV.result_ready(self.mv, doc, job=self._job or "", recipe=str(recipe),
                                   when=datetime.fromtimestamp(doc["time"], timezone.utc))
 

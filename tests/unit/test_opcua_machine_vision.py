@@ -13,7 +13,9 @@ from asyncua import Client, ua
 from controller.opcua import machine_vision as MV
 from controller.opcua.mapping import CONTINUOUS, ERROR, HALTED, PREOPERATIONAL, READY, SINGLE, VISION_STATES
 from controller.store import ResultsStore
-from test_opcua import NS, WATCHDOG_S, Recorder, Station_, wait_for
+from controller.hmi.users import Users
+from controller.opcua.management import filter_recipes
+from test_opcua import ENG, NS, WATCHDOG_S, Recorder, Station_, wait_for
 
 I32, S = ua.VariantType.Int32, ua.VariantType.String
 
@@ -94,8 +96,17 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
                 await wait_for(lambda: _state(c, cur), lambda v: v[0] == "Preoperational", 30, "job done")
                 await asyncio.sleep(0.3)
                 await sub.delete()
-                return [v.Text or "" for _, v in rec.changes], rec.events
-        seen, events = asyncio.run(asyncio.wait_for(go(), 360))
+                results = c.get_node(ua.NodeId("MachineVision.ResultManagement", idx))
+                inspection = await c.get_node(ua.NodeId("VisionSystem.ResultManagement.LastResult.InspectionId",
+                                                        idx)).read_value()
+                _, result, error = await results.call_method(
+                    f"{mv}:GetResultById", ua.ResultIdDataType(Id=str(inspection)), ua.Variant(1000, I32))
+                assert error == 0
+                with pytest.raises(ua.uaerrors.BadInvalidArgument):               # no such inspection
+                    await results.call_method(f"{mv}:GetResultById", ua.ResultIdDataType(Id="999999"),
+                                              ua.Variant(1000, I32))
+                return [v.Text or "" for _, v in rec.changes], rec.events, result
+        seen, events, result = asyncio.run(asyncio.wait_for(go(), 360))
     assert "SingleExecution" in seen and seen[-1] in ("", "Preoperational")
     store = ResultsStore(st.db)
     try:
@@ -109,6 +120,11 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
     assert [v.Value if hasattr(v, "Value") else v for v in ev.ResultContent] == \
         [row["verdict"], row["result_code"], row["result_name"]]
     assert ev.InternalRecipeId.Id == st.station.selection.recipe.name
+    # the stored result through ResultManagement.GetResultById, as the event told it
+    assert result.ResultId.Id == ev.ResultId.Id and result.PartId.Id == row["part_id"]
+    assert result.ResultState == ev.ResultState and result.JobId.Id == ev.JobId.Id
+    assert [v.Value for v in result.ResultContent] == [row["verdict"], row["result_name"]]
+    assert result.InternalConfigurationId.Id == st.station.cell_cfg.name
 
 
 def test_result_state_by_result_code():
@@ -122,3 +138,59 @@ def test_result_state_by_result_code():
 
 def _allowed(c: Client, idx: int):
     return c.get_node(ua.NodeId("VisionSystem.VisionStateMachine.AllowedCommands", idx)).read_value
+
+
+def test_recipe_list_filter():
+    names = ["a.yaml", "b.yaml", "c.yaml"]
+    assert filter_recipes(names, "b.yaml", "", 2, 0, 0) == (names, True)
+    assert filter_recipes(names, "b.yaml", "", 1, 0, 0) == (["b.yaml"], True)
+    assert filter_recipes(names, "b.yaml", "", 0, 0, 0) == (["a.yaml", "c.yaml"], True)
+    assert filter_recipes(names, "", "c", 2, 0, 0) == (["c.yaml"], True)
+    assert filter_recipes(names, "", "", 2, 1, 1) == (["b.yaml"], False)
+    assert filter_recipes(names, "", "", 2, 2, 5) == (["c.yaml"], True)
+
+
+def test_40100_recipe_management_prepares_a_recipe(tmp_path):
+    users = Users(tmp_path / "users.json")
+    users.add(ENG[0], "engineer", ENG[1])
+    with Station_(tmp_path, users) as st:
+        async def go():
+            async with Client(st.url, timeout=30, watchdog_intervall=WATCHDOG_S) as anon:
+                await anon.load_data_type_definitions()
+                mv, idx = await anon.get_namespace_index(MV.MV_URI), await anon.get_namespace_index(NS)
+                rm = anon.get_node(ua.NodeId("MachineVision.RecipeManagement", idx))
+                assert await anon.get_node(await rm.read_type_definition()).read_browse_name() == \
+                    ua.QualifiedName("RecipeManagementType", mv)
+                with pytest.raises(ua.uaerrors.BadUserAccessDenied):        # an operator may not prepare
+                    await rm.call_method(f"{mv}:PrepareRecipe", ua.RecipeIdExternalDataType(Id=""),
+                                         ua.RecipeIdInternalDataType(Id="stepped_block.yaml"))
+            c = Client(st.url, timeout=60, watchdog_intervall=WATCHDOG_S)
+            c.set_user(ENG[0])
+            c.set_password(ENG[1])
+            async with c:
+                await c.load_data_type_definitions()
+                mv, idx = await c.get_namespace_index(MV.MV_URI), await c.get_namespace_index(NS)
+                rm = c.get_node(ua.NodeId("MachineVision.RecipeManagement", idx))
+
+                async def listed(prepared):
+                    complete, count, _, items, error = await rm.call_method(
+                        f"{mv}:GetRecipeListFiltered", ua.RecipeIdExternalDataType(Id=""), ua.ProductIdDataType(Id=""),
+                        ua.Variant(prepared, ua.VariantType.Int32), ua.Variant(0, ua.VariantType.UInt32),
+                        ua.Variant(0, ua.VariantType.UInt32), ua.Variant(1000, ua.VariantType.Int32))
+                    assert complete and error == 0 and count == len(items or [])
+                    return [i.Id for i in items or []]
+                every = await listed(2)
+                assert "stepped_block.yaml" in every and await listed(1) == []
+                with pytest.raises(ua.uaerrors.BadInvalidArgument):          # no such file
+                    await rm.call_method(f"{mv}:PrepareRecipe", ua.RecipeIdExternalDataType(Id=""),
+                                         ua.RecipeIdInternalDataType(Id="no_such.yaml"))
+                out, completed, error = await rm.call_method(
+                    f"{mv}:PrepareRecipe", ua.RecipeIdExternalDataType(Id=""),
+                    ua.RecipeIdInternalDataType(Id="stepped_block.yaml"))
+                assert completed is True and error == 0 and out.Id == "stepped_block.yaml"
+                assert out.Description.Text == st.station.selection.recipe.name
+                assert await listed(1) == ["stepped_block.yaml"]
+                assert sorted(await listed(0) + ["stepped_block.yaml"]) == sorted(every)
+                with pytest.raises(ua.uaerrors.BadInvalidState):
+                    await rm.call_method(f"{mv}:UnprepareRecipe", ua.RecipeIdExternalDataType(Id=""), out)
+        asyncio.run(asyncio.wait_for(go(), 240))
