@@ -14,10 +14,16 @@ as ``VisionSystem.RecipeManagement.SelectRecipe``:
 - ``UnprepareRecipe``: refused (BadInvalidState): the station keeps its recipe until another is
   prepared; a station without a recipe cannot take parts anyway.
 
-ResultManagement (ResultManagementType) serves ``GetResultById(ResultId, Timeout)``: the part the
-results store holds under that inspection id (the id the PLC was told and the ResultReady event's
-ResultId) as a ResultDataType, read through controller/store/reader.py's read-only view. Its other
-mandatory methods (GetResultComponentsById, GetResultListFiltered) answer BadNotImplemented.
+ResultManagement (ResultManagementType) reads the results store through controller/store/reader.py's
+read-only view. ``GetResultById(ResultId, Timeout)``: the part stored under that inspection id
+(the id the PLC was told and the ResultReady event's ResultId) as a ResultDataType;
+``GetResultComponentsById``: the same, field by field; ``GetResultListFiltered``: the stored parts
+(oldest first) filtered by ResultState (0: any), PartId, JobId, InternalRecipeId (the plan's
+digest) and InternalConfigurationId (the cell), each when given, from StartIndex, at most
+MaxResults (0: up to :data:`MAX_LIST`); MeasId, ProductId and the external ids are not kept by
+the store and do not filter.
+
+GetResultListFiltered reads every part row of the store's scope: a long-lived store makes it slow.
 
 A refusal is a Bad status with the station's words in
 ``VisionSystem.VisionStateMachine.LastCommandResult``, as for the other 40100 methods.
@@ -38,12 +44,22 @@ from controller.opcua.security import CALLER
 log = logging.getLogger("controller.opcua")
 RECIPE_METHODS = ("GetRecipeListFiltered", "PrepareRecipe", "UnprepareRecipe")
 RESULT_METHODS = ("GetResultById", "GetResultComponentsById", "GetResultListFiltered")
+MAX_LIST = 1000
 PREPARED_FALSE, PREPARED_TRUE, PREPARED_ANY = 0, 1, 2
 """TriStateBooleanDataType (40100-1 12.3): FALSE_0, TRUE_1, DONTCARE_2."""
 
 
 def _text(value: Any) -> str:
     return str(getattr(value, "Id", None) or "") if value is not None else ""
+
+
+def matches(result: Any, want: dict) -> bool:
+    """GetResultListFiltered's rule: every filter given (a state other than 0, a non-empty id)
+    equals the result's."""
+    return ((not want["state"] or result.ResultState == want["state"])
+            and all(not want[k] or getattr(result, f).Id == want[k]
+                    for k, f in (("part", "PartId"), ("recipe", "InternalRecipeId"),
+                                 ("cell", "InternalConfigurationId"), ("job", "JobId"))))
 
 
 def filter_recipes(names: list[str], prepared: str, external_id: str, is_prepared: int,
@@ -148,19 +164,53 @@ class ResultManagement(_Management):
 
         if role is None:
             raise Refused(403, f"{name} refused: user {who} may not read results")
-        if name != "GetResultById":
-            res = ua.CallMethodResult()
-            res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadNotImplemented))
-            await self.srv._set("LastCommandResult", f"{name}: not served (GetResultById is)", N.S)
-            return res
+        if name == "GetResultListFiltered":
+            return await self._listed(args)
         text = _text(args[0] if args else None)
         if not text.isdigit():
-            raise Refused(422, f"GetResultById: ResultId {text!r} is not an inspection id (a whole number)")
+            raise Refused(422, f"{name}: ResultId {text!r} is not an inspection id (a whole number)")
         row = await asyncio.to_thread(self._part, int(text))
         if row is None:
-            raise Refused(422, f"GetResultById: no result {text} in this station's store")
-        return [ua.Variant(0, ua.VariantType.UInt32), ua.Variant(self.result(row), ua.VariantType.ExtensionObject),
-                ua.Variant(0, ua.VariantType.Int32)]
+            raise Refused(422, f"{name}: no result {text} in this station's store")
+        r = self.result(row)
+        if name == "GetResultById":
+            return [ua.Variant(0, ua.VariantType.UInt32), ua.Variant(r, ua.VariantType.ExtensionObject),
+                    ua.Variant(0, ua.VariantType.Int32)]
+        return self._components(r)
+
+    def _components(self, r: Any) -> list:
+        """GetResultComponentsById's outputs, in the method's order."""
+        vt, X = ua.VariantType, ua.VariantType.ExtensionObject
+        simulated = getattr(getattr(self.srv.station.cell_cfg, "camera", None), "backend", "") == "sim"
+        empty = {k: MV._struct(t, Id="") for k, t in (("MeasId", "MeasIdDataType"), ("ProductId", "ProductIdDataType"),
+                                                      ("ExternalRecipeId", "RecipeIdExternalDataType"),
+                                                      ("ExternalConfigurationId", "ConfigurationIdDataType"))}
+        return [ua.Variant(False, vt.Boolean), ua.Variant(0, vt.UInt32), ua.Variant(False, vt.Boolean),
+                ua.Variant(simulated, vt.Boolean), ua.Variant(r.ResultState, vt.Int32),
+                ua.Variant(empty["MeasId"], X), ua.Variant(r.PartId, X), ua.Variant(empty["ExternalRecipeId"], X),
+                ua.Variant(r.InternalRecipeId, X), ua.Variant(empty["ProductId"], X),
+                ua.Variant(empty["ExternalConfigurationId"], X), ua.Variant(r.InternalConfigurationId, X),
+                ua.Variant(r.JobId, X), ua.Variant(r.CreationTime, vt.DateTime),
+                ua.Variant(MV._struct("ProcessingTimesDataType"), X), ua.Variant(r.ResultContent, vt.Variant),
+                ua.Variant(0, vt.Int32)]
+
+    async def _listed(self, args: list) -> list:
+        def arg(i: int, default: Any = None) -> Any:
+            return args[i] if len(args) > i and args[i] is not None else default
+        want = {"state": int(arg(0, 0)), "part": _text(arg(2)), "recipe": _text(arg(4)), "cell": _text(arg(6)),
+                "job": _text(arg(8))}
+        rows = await asyncio.to_thread(self._rows)
+        results = [r for r in (self.result(row) for row in rows) if matches(r, want)]
+        start, limit = int(arg(10, 0)), int(arg(9, 0)) or MAX_LIST
+        page = results[start:start + limit]
+        return [ua.Variant(start + len(page) >= len(results), ua.VariantType.Boolean),
+                ua.Variant(len(page), ua.VariantType.UInt32), ua.Variant(0, ua.VariantType.UInt32),
+                ua.Variant(page, ua.VariantType.ExtensionObject), ua.Variant(0, ua.VariantType.Int32)]
+
+    def _rows(self) -> list[dict]:
+        self._part(0)                                   # opens the reader
+        rows: list[dict] = self._reader.parts()
+        return rows
 
     def _part(self, inspection_id: int) -> dict | None:
         if self._reader is None:

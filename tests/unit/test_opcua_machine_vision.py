@@ -14,7 +14,7 @@ from controller.opcua import machine_vision as MV
 from controller.opcua.mapping import CONTINUOUS, ERROR, HALTED, PREOPERATIONAL, READY, SINGLE, VISION_STATES
 from controller.store import ResultsStore
 from controller.hmi.users import Users
-from controller.opcua.management import filter_recipes
+from controller.opcua.management import filter_recipes, matches
 from test_opcua import ENG, NS, WATCHDOG_S, Recorder, Station_, wait_for
 
 I32, S = ua.VariantType.Int32, ua.VariantType.String
@@ -105,8 +105,24 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
                 with pytest.raises(ua.uaerrors.BadInvalidArgument):               # no such inspection
                     await results.call_method(f"{mv}:GetResultById", ua.ResultIdDataType(Id="999999"),
                                               ua.Variant(1000, I32))
-                return [v.Text or "" for _, v in rec.changes], rec.events, result
-        seen, events, result = asyncio.run(asyncio.wait_for(go(), 360))
+                comps = await results.call_method(f"{mv}:GetResultComponentsById",
+                                                  ua.ResultIdDataType(Id=str(inspection)), ua.Variant(1000, I32))
+
+                async def listed(part_id):
+                    none = {t: getattr(ua, t)(Id="") for t in ("MeasIdDataType", "RecipeIdExternalDataType",
+                                                               "RecipeIdInternalDataType", "ConfigurationIdDataType",
+                                                               "ProductIdDataType", "JobIdDataType")}
+                    out = await results.call_method(
+                        f"{mv}:GetResultListFiltered", ua.Variant(0, I32), none["MeasIdDataType"],
+                        ua.PartIdDataType(Id=part_id), none["RecipeIdExternalDataType"],
+                        none["RecipeIdInternalDataType"], none["ConfigurationIdDataType"],
+                        none["ConfigurationIdDataType"], none["ProductIdDataType"], none["JobIdDataType"],
+                        ua.Variant(0, ua.VariantType.UInt32), ua.Variant(0, ua.VariantType.UInt32),
+                        ua.Variant(1000, I32))
+                    return out
+                found, nothing = await listed(result.PartId.Id), await listed("no-such-part")
+                return [v.Text or "" for _, v in rec.changes], rec.events, result, comps, found, nothing
+        seen, events, result, comps, found, nothing = asyncio.run(asyncio.wait_for(go(), 360))
     assert "SingleExecution" in seen and seen[-1] in ("", "Preoperational")
     store = ResultsStore(st.db)
     try:
@@ -125,6 +141,12 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
     assert result.ResultState == ev.ResultState and result.JobId.Id == ev.JobId.Id
     assert [v.Value for v in result.ResultContent] == [row["verdict"], row["result_name"]]
     assert result.InternalConfigurationId.Id == st.station.cell_cfg.name
+    # the same field by field (GetResultComponentsById's outputs in the method's order)
+    assert len(comps) == 17 and comps[-1] == 0 and comps[3] is True            # the sim camera: simulated
+    assert comps[4] == result.ResultState and comps[6].Id == row["part_id"] and comps[12].Id == ev.JobId.Id
+    complete, count, _, items, error = found                                # the list, filtered by part id
+    assert complete and error == 0 and count == 1 and items[0].ResultId.Id == str(row["id"])
+    assert nothing[0] is True and nothing[1] == 0 and not nothing[3]
 
 
 def test_result_state_by_result_code():
@@ -194,3 +216,24 @@ def test_40100_recipe_management_prepares_a_recipe(tmp_path):
                 with pytest.raises(ua.uaerrors.BadInvalidState):
                     await rm.call_method(f"{mv}:UnprepareRecipe", ua.RecipeIdExternalDataType(Id=""), out)
         asyncio.run(asyncio.wait_for(go(), 240))
+
+
+def test_result_list_filter():
+
+    class R:                                           # the fields matches() reads
+        def __init__(self, state, part, recipe="p1", cell="sim", job="j1"):
+            self.ResultState = state
+            self.PartId, self.InternalRecipeId = _Id(part), _Id(recipe)
+            self.InternalConfigurationId, self.JobId = _Id(cell), _Id(job)
+    want = {"state": 0, "part": "", "recipe": "", "cell": "", "job": ""}
+    assert matches(R(1, "1001"), want)
+    assert matches(R(1, "1001"), {**want, "part": "1001", "state": 1})
+    assert not matches(R(4, "1001"), {**want, "state": 1})
+    assert not matches(R(1, "1001"), {**want, "part": "1002"})
+    assert not matches(R(1, "1001"), {**want, "job": "j2"})
+    assert not matches(R(1, "1001"), {**want, "cell": "other"})
+
+
+class _Id:
+    def __init__(self, text):
+        self.Id = text
