@@ -105,9 +105,8 @@ class _Management:
                 return res
             except Exception as e:               # a bug: the caller is told, the server serves on
                 log.exception("viper OPC UA server: %s failed", name)
-                res = ua.CallMethodResult()
-                res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
-                await srv._set("LastCommandResult", f"{name} failed: {type(e).__name__}: {e}", N.S)
+                res, text = N.internal_error(name, e)
+                await srv._set("LastCommandResult", text, N.S)
                 return res
         return handler
 

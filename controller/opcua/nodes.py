@@ -116,3 +116,11 @@ async def entity_nodes(n: Nodes, name: str) -> dict[str, Any]:
              "Attempts": await obj.add_variable(*at(n.idx, f"{base}.Attempts"), ua.Variant(0, I32))}
     n.entities[name] = nodes
     return nodes
+
+
+def internal_error(name: str, e: Exception) -> tuple[ua.CallMethodResult, str]:
+    """A method handler's own failure (a bug, logged by the caller): BadInternalError for the
+    client, and the text the station says about it; the server serves on."""
+    res = ua.CallMethodResult()
+    res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
+    return res, f"{name} failed: {type(e).__name__}: {e}"

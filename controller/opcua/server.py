@@ -322,9 +322,8 @@ class OpcuaServer:
                 return await self._call(name, [getattr(a, "Value", a) for a in args])
             except Exception as e:              # a bug: the caller is told, the server serves on
                 log.exception("viper OPC UA server: %s failed", name)
-                res = ua.CallMethodResult()
-                res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
-                res.OutputArguments = [ua.Variant(f"{name} failed: {type(e).__name__}: {e}", N.S)]
+                res, text = N.internal_error(name, e)
+                res.OutputArguments = [ua.Variant(text, N.S)]
                 return res
         return handler
 
@@ -333,11 +332,10 @@ class OpcuaServer:
         async def handler(parent, *args):
             try:
                 return await self._mv_call(method)
-            except Exception as e:
+            except Exception as e:              # a bug: the caller is told, the server serves on
                 log.exception("viper OPC UA server: %s failed", method)
-                res = ua.CallMethodResult()
-                res.StatusCode = ua.StatusCode(ua.UInt32(ua.StatusCodes.BadInternalError))
-                await self._set("LastCommandResult", f"{method} failed: {type(e).__name__}: {e}", N.S)
+                res, text = N.internal_error(method, e)
+                await self._set("LastCommandResult", text, N.S)   # 40100's methods have no text output
                 return res
         return handler
 
