@@ -166,10 +166,11 @@ def _struct(name: str, **fields) -> Any:
     return getattr(ua, name)(**fields)
 
 
-async def result_ready(m: MachineVision, doc: dict, *, job: str, recipe: str, when) -> None:
+async def result_ready(m: MachineVision, doc: dict, *, job: str, plan_digest: str, when) -> None:
     """One ResultReadyEventType event from ``MachineVision`` for a finished part (``doc``: the
     station's ``stop`` document). ResultId is the inspection id (the store's row, which the PLC was
-    given); ResultContent is [verdict, result code, result code name]; the per-entity values are
+    given); InternalRecipeId is the plan's digest, as GetResultById has it; ResultContent is
+    [verdict, result code, result code name]; the per-entity values are
     VisionSystem.ResultManagement.LastResult's."""
     ev = m.results.event
     vt = ua.VariantType
@@ -180,7 +181,7 @@ async def result_ready(m: MachineVision, doc: dict, *, job: str, recipe: str, wh
               "ResultState": (result_state(int(doc["code"])), vt.Int32),
               "PartId": (_struct("PartIdDataType", Id=str(doc["part_id"])), vt.ExtensionObject),
               "JobId": (_struct("JobIdDataType", Id=job), vt.ExtensionObject),
-              "InternalRecipeId": (_struct("RecipeIdInternalDataType", Id=recipe), vt.ExtensionObject),
+              "InternalRecipeId": (_struct("RecipeIdInternalDataType", Id=plan_digest), vt.ExtensionObject),
               "CreationTime": (when, vt.DateTime),
               "ResultContent": ([ua.Variant(str(doc["verdict"]), vt.String), ua.Variant(int(doc["code"]), vt.Int32),
                                  ua.Variant(str(doc["code_name"]), vt.String)], vt.Variant)}

@@ -63,6 +63,7 @@ class OpcuaServer:
         self._jobs = 0
         self._job: str | None = None          # the 40100 job of the order running (ResultReady's JobId)
         self._job_pending: str | None = None  # a 40100 Start taken: its order's Starting is next
+        self._plan_digest = ""                 # the part in progress's plan (its start document)
         self.jobs_by_result: dict[int, str] = {}   # inspection id -> the 40100 job it was measured in
         self._loop: asyncio.AbstractEventLoop | None = None
         self._queue: asyncio.Queue | None = None
@@ -215,6 +216,7 @@ class OpcuaServer:
         elif kind == "refresh":
             await self._write_state()
         elif kind == "start":
+            self._plan_digest = str(item.get("plan_digest") or "")
             await self._set("CurrentPartId", str(item["part_id"]), N.S)
         elif kind == "stop":
             await self._last_result(item)
@@ -265,10 +267,9 @@ class OpcuaServer:
         await self._set("CurrentPartId", "", N.S)
         await self._counters()
         if self.mv is not None:
-            recipe = self._written.get("LoadedRecipe", "")
             if self._job and doc["inspection_id"]:
                 self.jobs_by_result[int(doc["inspection_id"])] = self._job
-            await MV.result_ready(self.mv, doc, job=self._job or "", recipe=str(recipe),
+            await MV.result_ready(self.mv, doc, job=self._job or "", plan_digest=self._plan_digest,
                                   when=datetime.fromtimestamp(doc["time"], timezone.utc))
 
     async def _counters(self, snap: dict | None = None) -> None:

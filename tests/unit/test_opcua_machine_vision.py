@@ -135,10 +135,11 @@ def test_the_station_is_a_40100_vision_system_and_runs_a_single_job(tmp_path):
     assert ev.ResultState == MV.result_state(row["result_code"])
     assert [v.Value if hasattr(v, "Value") else v for v in ev.ResultContent] == \
         [row["verdict"], row["result_code"], row["result_name"]]
-    assert ev.InternalRecipeId.Id == st.station.selection.recipe.name
+    assert ev.InternalRecipeId.Id == row["plan_digest"] == st.station.selection.plan.plan_digest
     # the stored result through ResultManagement.GetResultById, as the event told it
     assert result.ResultId.Id == ev.ResultId.Id and result.PartId.Id == row["part_id"]
     assert result.ResultState == ev.ResultState and result.JobId.Id == ev.JobId.Id
+    assert result.InternalRecipeId.Id == ev.InternalRecipeId.Id
     assert [v.Value for v in result.ResultContent] == [row["verdict"], row["result_name"]]
     assert result.InternalConfigurationId.Id == st.station.cell_cfg.name
     # the same field by field (GetResultComponentsById's outputs in the method's order)
