@@ -358,14 +358,14 @@ class OpcuaServer:
             res = await self._refuse(label, who, role, e)
             res.OutputArguments = []
             return res
-        await self._set("LastCommandResult", f"{label}: {outcome}", N.S)
-        self._audit(who, role, command, outcome, method=method)
         out = [ua.Variant(0, ua.VariantType.Int32)]
-        if command == "Start":
+        if command == "Start":       # before any await: the order's Starting is queued behind this call
             assert self.mv is not None and self.mv.job_id is not None
             self._jobs += 1
             self._job_pending = job = f"{self.station.cell_cfg.name}-{self._jobs}"
             out.insert(0, ua.Variant(self.mv.job_id(job), ua.VariantType.ExtensionObject))
+        await self._set("LastCommandResult", f"{label}: {outcome}", N.S)
+        self._audit(who, role, command, outcome, method=method)
         return out
 
     async def _call(self, name: str, args: list) -> Any:
