@@ -7,6 +7,7 @@ import numpy as np
 import numpy.typing as npt
 
 from common.limits import MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
+from common.pinhole import pinhole_matrix
 
 
 @dataclass(frozen=True)
@@ -75,10 +76,7 @@ class CameraModel:
     def intrinsics(self, image_distance_mm: float | None = None) -> np.ndarray:
         """OpenCV K (3x3) in pixels for image distance d (principal point at the centre)."""
         d = self.d if image_distance_mm is None else image_distance_mm
-        rx, ry = self.pixel_pitch_mm
-        return np.array([[d / rx, 0.0, (self.width_px - 1) / 2.0],
-                         [0.0, d / ry, (self.height_px - 1) / 2.0],
-                         [0.0, 0.0, 1.0]])
+        return pinhole_matrix(d, self.pixel_pitch_mm, self.width_px, self.height_px)
 
     def px_from_mm(self, xy_mm: npt.ArrayLike) -> np.ndarray:
         """Sensor mm (relative to the principal point) -> pixel coordinates (OpenCV: centre of

@@ -29,6 +29,9 @@ from typing import Any, Callable
 
 import numpy as np
 
+from common.pinhole import pinhole_matrix
+from sim.line_client import line_exchange
+
 log = logging.getLogger(__name__)
 
 SCENE_TIMEOUT_S = 10.0
@@ -59,10 +62,7 @@ class PinholeCamera:
 
     def intrinsics(self, image_distance_mm: float | None = None) -> np.ndarray:
         d = self.d if image_distance_mm is None else image_distance_mm
-        rx, ry = self.pixel_pitch_mm
-        return np.array([[d / rx, 0.0, (self.width_px - 1) / 2.0],
-                         [0.0, d / ry, (self.height_px - 1) / 2.0],
-                         [0.0, 0.0, 1.0]])
+        return pinhole_matrix(d, self.pixel_pitch_mm, self.width_px, self.height_px)
 
     def to_dict(self) -> dict:
         return {"pixel_pitch_mm": list(self.pixel_pitch_mm), "width_px": self.width_px,
@@ -96,15 +96,7 @@ def send_scene(host: str, port: int, payload: dict, timeout_s: float = SCENE_TIM
 
     data = (json.dumps(payload) + "\n").encode()
     try:
-        with socket.create_connection((host, port), timeout=timeout_s) as s:
-            s.sendall(data)
-            s.shutdown(socket.SHUT_WR)
-            reply = b""
-            while not reply.endswith(b"\n"):
-                chunk = s.recv(4096)
-                if not chunk:
-                    break
-                reply += chunk
+        reply = line_exchange(host, port, data, timeout_s, half_close=True)
     except OSError as exc:
         raise DeviceConnectionError(f"camera.sim.scene_port: no GigE camera emulator takes the scene at "
                                     f"{host}:{port} ({exc.strerror or exc}); start it with `viper sim up --cell "

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from common.charuco import Target
+from common.pinhole import pinhole_matrix
 from controller.calibrate.intrinsics import detect
 from controller.measure.calibrated import CalibratedCamera, thin_lens_image_distance
 from drivers.errors import SetpointOutOfRange
@@ -56,9 +57,7 @@ def camera_for_pnp(cam_cfg, focus_distance_mm: float) -> tuple[np.ndarray, np.nd
     if cam_cfg.calibration is not None:
         cal = CalibratedCamera(cam_cfg.calibration, float(i.focal_length_mm), (i.width_px, i.height_px))
         return cal.intrinsics(d), np.asarray(cal.dist, float)
-    rx, ry = i.pixel_pitch_mm
-    K = np.array([[d / rx, 0.0, (i.width_px - 1) / 2.0], [0.0, d / ry, (i.height_px - 1) / 2.0], [0.0, 0.0, 1.0]])
-    return K, np.zeros(5)
+    return pinhole_matrix(d, i.pixel_pitch_mm, i.width_px, i.height_px), np.zeros(5)
 
 
 def pnp(obj: np.ndarray, img: np.ndarray, K: np.ndarray, dist: np.ndarray,
