@@ -5,26 +5,18 @@ from __future__ import annotations
 
 import os
 import select
-import socket
 import subprocess
 import sys
 import time
 
+from sim.line_client import line_exchange
 from sim.ur_emulator import CONTROL_PORT
 
 
 def control_request(host: str, port: int, command: str, timeout: float = 5.0) -> str:
     """One line to the emulator's control port and its one-line reply (stripped); a reply
     starting with ``error`` raises RuntimeError. ``timeout`` bounds the connect and every read."""
-    with socket.create_connection((host, port), timeout=timeout) as s:
-        s.sendall((command + "\n").encode())
-        buf = b""
-        while not buf.endswith(b"\n"):
-            chunk = s.recv(4096)
-            if not chunk:
-                break
-            buf += chunk
-    reply = buf.decode().strip()
+    reply = line_exchange(host, port, (command + "\n").encode(), timeout).decode().strip()
     if reply.startswith("error"):
         raise RuntimeError(f"emulator control {command!r}: {reply}")
     return reply
