@@ -114,7 +114,6 @@ class MachineVision:
     root: Any
     current: dict[str, Any] = field(default_factory=dict)        # TOP / AUTO -> CurrentState
     state_ids: dict[str, dict[str, ua.NodeId]] = field(default_factory=dict)   # machine -> state -> type node
-    job_id: Callable[[str], Any] | None = None
     results: Any = None                                   # the ResultReady event generator
 
 
@@ -154,7 +153,6 @@ async def build(server, idx: int, call: Callable[[str], Callable]) -> MachineVis
     for (machine, method), name in METHODS.items():
         node = await (top if machine == TOP else auto).get_child([f"{mv}:{method}"])
         server.link_method(node, call(name))
-    m.job_id = lambda text: _struct("JobIdDataType", Id=text)
     ready = await server.nodes.base_event_type.get_child([f"{mv}:ResultReadyEventType"])
     m.results = await server.get_event_generator(ready.nodeid, root)
     return m
@@ -164,6 +162,11 @@ def _struct(name: str, **fields) -> Any:
     """An instance of one of the NodeSet's structures (asyncua makes their classes in ``ua`` when
     the server loads the data type definitions)."""
     return getattr(ua, name)(**fields)
+
+
+def job_id(text: str) -> Any:
+    """A JobIdDataType (StartSingleJob's output, the ResultReady event's and a result's JobId)."""
+    return _struct("JobIdDataType", Id=text)
 
 
 async def result_ready(m: MachineVision, doc: dict, *, job: str, plan_digest: str, when) -> None:
@@ -180,7 +183,7 @@ async def result_ready(m: MachineVision, doc: dict, *, job: str, plan_digest: st
               "IsPartial": (False, vt.Boolean),
               "ResultState": (result_state(int(doc["code"])), vt.Int32),
               "PartId": (_struct("PartIdDataType", Id=str(doc["part_id"])), vt.ExtensionObject),
-              "JobId": (_struct("JobIdDataType", Id=job), vt.ExtensionObject),
+              "JobId": (job_id(job), vt.ExtensionObject),
               "InternalRecipeId": (_struct("RecipeIdInternalDataType", Id=plan_digest), vt.ExtensionObject),
               "CreationTime": (when, vt.DateTime),
               "ResultContent": ([ua.Variant(str(doc["verdict"]), vt.String), ua.Variant(int(doc["code"]), vt.Int32),

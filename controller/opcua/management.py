@@ -238,6 +238,6 @@ class ResultManagement(_Management):
             PartId=MV._struct("PartIdDataType", Id=str(row.get("part_id") or "")),
             InternalRecipeId=MV._struct("RecipeIdInternalDataType", Id=str(row.get("plan_digest") or "")),
             InternalConfigurationId=MV._struct("ConfigurationIdDataType", Id=str(row.get("cell") or "")),
-            JobId=MV._struct("JobIdDataType", Id=job), CreationTime=when,
+            JobId=MV.job_id(job), CreationTime=when,
             ResultContent=[ua.Variant(str(row.get("verdict") or ""), ua.VariantType.String),
                            ua.Variant(name, ua.VariantType.String)])

@@ -360,10 +360,9 @@ class OpcuaServer:
             return res
         out = [ua.Variant(0, ua.VariantType.Int32)]
         if command == "Start":       # before any await: the order's Starting is queued behind this call
-            assert self.mv is not None and self.mv.job_id is not None
             self._jobs += 1
             self._job_pending = job = f"{self.station.cell_cfg.name}-{self._jobs}"
-            out.insert(0, ua.Variant(self.mv.job_id(job), ua.VariantType.ExtensionObject))
+            out.insert(0, ua.Variant(MV.job_id(job), ua.VariantType.ExtensionObject))
         await self._set("LastCommandResult", f"{label}: {outcome}", N.S)
         self._audit(who, role, command, outcome, method=method)
         return out
