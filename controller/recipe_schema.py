@@ -18,13 +18,14 @@ from pydantic_core import PydanticCustomError
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
 from common.schema import Choice, ConfigModel, Integer, Number, Problems, Vector, problem
 from planner.camera import CameraModel
-from planner.model import BASES, DEFAULT_CAPABILITY, NOISE_MODELS, PoseError
+from planner.model import BASES, DEFAULT_CAPABILITY, EXPOSURE_POLICIES, NOISE_MODELS, MeasurementNoise, PoseError
 from planner.optimize.result import OPTIMIZERS
 
 MODELS = ("default", "paper", "montecarlo")
 OBJECTIVES = ("min_probability", "total_mse", "sum_probability")
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
-EDGE_NOISE_KEYS = ("dn_per_radiance_f8", "e_per_dn", "read_noise_e", "contrast", "floor_px")
+EDGE_NOISE_KEYS = ("dn_per_radiance_f8", "e_per_dn", "read_noise_e", "contrast", "floor_px", "exposure",
+                   "peak_level", "full_scale_dn", "exposure_scale_min", "exposure_scale_max")
 
 
 def _custom(kind: str, reason: str) -> PydanticCustomError:
@@ -252,11 +253,20 @@ class Noise(Section):
     read_noise_e: Annotated[Number, Field(ge=0)] | None = None
     contrast: PositiveNumber | None = None
     floor_px: Annotated[Number, Field(ge=0)] | None = None
+    exposure: Choice(*EXPOSURE_POLICIES) | None = None          # planner/exposure.py
+    peak_level: Annotated[Number, Field(gt=0, le=1)] | None = None
+    full_scale_dn: PositiveNumber | None = None
+    exposure_scale_min: PositiveNumber | None = None
+    exposure_scale_max: PositiveNumber | None = None
 
     @model_validator(mode="after")
     def _check(self) -> "Noise":
         p = Problems()
         given = self.model_fields_set
+        lo = self.exposure_scale_min or MeasurementNoise.exposure_scale_min
+        hi = self.exposure_scale_max or MeasurementNoise.exposure_scale_max
+        if lo > hi:
+            p.add("exposure_scale_min", f"must not exceed exposure_scale_max ({lo:g} > {hi:g})")
         if self.model != "edge":
             for key in EDGE_NOISE_KEYS:
                 if key in given:
@@ -268,7 +278,7 @@ class Noise(Section):
         p.raise_if_any()
         return self
 
-    def edge_parameters(self) -> dict[str, float]:
+    def edge_parameters(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in EDGE_NOISE_KEYS if getattr(self, k) is not None}
 
 

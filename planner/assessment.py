@@ -240,14 +240,17 @@ def _pose_margins(M, P, T, cell, part_points, threshold) -> list:
 SIGMA_CAP_PX = 100.0    # an edge without contrast: the edge model's sd is capped here (P ~ 0)
 
 
-def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_mm=None, f_number=None):
+def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_mm=None, f_number=None,
+               exposure_scale=None):
     """The ``edge`` noise model's sd (px per endpoint coordinate) for N poses and the
     recipe's entities (or ``entities``, indices): contrast from planner.contrast (the
     fallback ``contrast`` where no mesh or no two-face edge predicts it; an edge whose
     contrast vanishes or flips polarity gets SIGMA_CAP_PX), the entity's image length, and
     the blur: with the setting's optics (``image_distance_mm``, ``f_number``) the circle of
     confusion at the entity's endpoints (the larger), else the camera's allowed blur circle
-    (the depth-of-field limit every candidate satisfies: conservative). -> (N, k)."""
+    (the depth-of-field limit every candidate satisfies: conservative). The exposure: the
+    setting's ``exposure_scale`` (x the cell's exposure), else the recipe's policy for an
+    unknown pose (planner/exposure.py candidate_exposure_scale; ``fixed``: 1). -> (N, k)."""
     from planner.error_model.measurement_noise import blur_px_at, edge_sigma_px
     from planner.error_model.models import image_lengths_px
     from planner.geometry import apply
@@ -267,6 +270,9 @@ def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_m
         c = np.full(Lpx.shape, noise.contrast)
     pitch = float(np.mean(cam.pixel_pitch_mm))
     N = cam.f_number if f_number is None else float(f_number)
+    if exposure_scale is None:
+        from planner.exposure import candidate_exposure_scale
+        exposure_scale = candidate_exposure_scale(N, noise)
     if image_distance_mm is None:
         blur = np.full(Lpx.shape, cam.c / 4.0 / pitch)
     else:
@@ -274,7 +280,7 @@ def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_m
         zb = apply(T[:, None], B[None])[..., 2]
         blur = np.maximum(blur_px_at(za, cam.focal_length_mm, image_distance_mm, N, pitch),
                           blur_px_at(zb, cam.focal_length_mm, image_distance_mm, N, pitch))
-    sig = edge_sigma_px(Lpx, np.where(c > 0, c, 0.0), blur, N, noise)
+    sig = edge_sigma_px(Lpx, np.where(c > 0, c, 0.0), blur, N, noise, exposure_scale)
     return np.minimum(sig, SIGMA_CAP_PX)
 
 

@@ -41,6 +41,9 @@ def _noise_record(noise) -> dict:
     """The noise model's parameters for the plan file (the edge model's image formation too)."""
     from dataclasses import asdict
     d = asdict(noise)
+    if noise.exposure == "fixed":           # the cell's exposure: the record as before the policy existed
+        for key in ("exposure", "peak_level", "full_scale_dn", "exposure_scale_min", "exposure_scale_max"):
+            d.pop(key)
     return d if noise.model == "edge" else {"model": d["model"], "sigma_px": d["sigma_px"]}
 
 

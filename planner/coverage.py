@@ -273,6 +273,7 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
     the cell's lens tables) lens commands. An entity the edge model at the setting's own
     optics, or a lens that cannot be set, leaves unmeasured is appended to ``unmeasured``."""
     from planner import optics
+    from planner.exposure import setting_exposure_scale
     from planner.plan import PlannedSetting, UnmeasuredEntity
 
     A, B = recipe.endpoints
@@ -286,8 +287,9 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
         S = np.array(ents)
         op = optics.solve_optics(T_all[i], A[S], B[S], cam)
         pe = planned_entities(asm, i, ents, A, B, names)
+        xs = setting_exposure_scale(T_all[i], recipe, pm, float(op.f_number[0]))
         if recipe.planner.measurement_noise.model == "edge":
-            pe, short = _edge_at_setting(T_all[i], ents, pe, op, recipe, pm, thr)
+            pe, short = _edge_at_setting(T_all[i], ents, pe, op, recipe, pm, thr, xs)
             for e in short:
                 unmeasured.append(UnmeasuredEntity(
                     e.name, e.probability, "localisation",
@@ -300,6 +302,8 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
             base_T_tcp=None if cell is None else cell.base_T_tcp_from_cam_T_part(T_all[i]),
             joints_rad=qmap.get(i), source=src[i])
+        if xs is not None:                       # the exposure for these edges (planner/exposure.py)
+            st.exposure_scale, st.exposure_f_number = xs, float(op.f_number[0])
         if lens_tables is not None:
             from planner.lens_calibration import LensRangeError
             try:
@@ -331,14 +335,14 @@ def _best_u95(asm, T_all, recipe, j: int, binding: str) -> dict:
             "requirement_mm": float(E.dL_mm[i, j] * opi)}
 
 
-def _edge_at_setting(T, ents, pe, op, recipe, part, thr):
+def _edge_at_setting(T, ents, pe, op, recipe, part, thr, exposure_scale=None):
     """The edge model at the chosen setting's optics (its focus and f-number, not the
     candidate's conservative blur): each entity's sd, P, mean and sd re-evaluated. -> (kept,
     entities whose P fell below the threshold)."""
     from planner.error_model import models as error_models
     A, B = recipe.endpoints
     sig = edge_sigma(T[None], recipe, part, entities=ents, image_distance_mm=float(op.d_optimal_mm[0]),
-                     f_number=float(op.f_number[0]))
+                     f_number=float(op.f_number[0]), exposure_scale=exposure_scale)
     E = error_models.evaluate(T[None], A[ents], B[ents], recipe.camera, recipe.pose_error,
                               recipe.planner.measurement_noise, recipe.accuracy_for(ents), model=recipe.planner.model,
                               sigma_px=sig, **({"rng": recipe.planner.seed, "samples": 20_000}

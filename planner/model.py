@@ -110,8 +110,27 @@ class MeasurementNoise:
     read_noise_e: float = 8.0
     contrast: float = 0.3                 # radiance step where no part mesh predicts it
     floor_px: float = 0.0                 # added in quadrature: what the image model does not hold
+    # Exposure per setting (planner/exposure.py): ``fixed`` keeps the cell's exposure_us at
+    # every setting (the image darkens with N^2); ``peak`` sets each setting's exposure so the
+    # brightest predicted edge side of its entities reaches ``peak_level`` x ``full_scale_dn``,
+    # within [exposure_scale_min, exposure_scale_max] x the cell's exposure_us.
+    exposure: str = "fixed"
+    peak_level: float = 0.8
+    full_scale_dn: float = 255.0
+    exposure_scale_min: float = 0.1
+    exposure_scale_max: float = 10.0
 
     def __post_init__(self) -> None:
+        if self.exposure not in EXPOSURE_POLICIES:
+            raise ValueError(f"planner.measurement_noise.exposure: must be one of {', '.join(EXPOSURE_POLICIES)}, "
+                             f"got {self.exposure!r}")
+        if not (np.isfinite(self.peak_level) and 0.0 < self.peak_level <= 1.0):
+            raise ValueError(f"planner.measurement_noise.peak_level: must be in (0, 1], got {self.peak_level}")
+        if not (np.isfinite(self.full_scale_dn) and self.full_scale_dn > 0):
+            raise ValueError(f"planner.measurement_noise.full_scale_dn: must be > 0, got {self.full_scale_dn}")
+        if not (0.0 < self.exposure_scale_min <= self.exposure_scale_max < np.inf):
+            raise ValueError("planner.measurement_noise.exposure_scale_min/max: must be 0 < min <= max, got "
+                             f"{self.exposure_scale_min}, {self.exposure_scale_max}")
         if self.model not in NOISE_MODELS:
             raise ValueError(f"planner.measurement_noise.model: must be one of {', '.join(NOISE_MODELS)}, "
                              f"got {self.model!r}")
@@ -129,6 +148,7 @@ class MeasurementNoise:
 
 BASES = ("tolerance", "relative")
 NOISE_MODELS = ("pixel", "subpixel", "edge")
+EXPOSURE_POLICIES = ("fixed", "peak")
 DEFAULT_CAPABILITY = 0.25   # U95 <= tolerance / 4: a test-uncertainty ratio of 4 (docs/planning.md)
 
 

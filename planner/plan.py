@@ -76,6 +76,8 @@ class PlannedSetting:
     source: str = ""                              # where the candidate came from
     window_s: tuple | None = None                 # (t0, t1) s after the part trigger (a scheduled
                                                   # setting, seed 002 sec. 3); None: any time
+    exposure_scale: float | None = None           # x the cell's exposure_us at exposure_f_number
+    exposure_f_number: float | None = None        # (planner/exposure.py); None: the cell's exposure
 
     @property
     def worst_probability(self) -> float:
@@ -135,6 +137,9 @@ class PlanBuilder:
                 d["f_number"] = _f(s.f_number)
             if s.window_s is not None:
                 d["window_s"] = [_f(s.window_s[0]), _f(s.window_s[1])]
+            if s.exposure_scale is not None:
+                d["exposure_scale"] = _f(s.exposure_scale)
+                d["exposure_f_number"] = _f(s.exposure_f_number)
             # The sequencer decides on object lengths: its error distribution is the sensor-plane
             # error scaled to the object (object length / image length of the entity).
             d["entities"] = {e.name: {"mean_mm": _f(e.mean_mm * e.object_per_image),

@@ -111,6 +111,8 @@ class Plan:
                 d["f_number"] = s.f_number
             if s.window_s is not None:
                 d["window_s"] = [float(s.window_s[0]), float(s.window_s[1])]
+            if s.exposure is not None:
+                d["exposure_scale"], d["exposure_f_number"] = float(s.exposure[0]), float(s.exposure[1])
             d["entities"] = {}
             for n, se in s.entities.items():
                 if se.error.cdf is not None and not se.error.quantiles:
@@ -200,7 +202,8 @@ def _setting(s: PlanSettingDoc, raw: dict[str, Any], tcp_T_cam: np.ndarray | Non
         sents[str(name)] = SettingEntity(str(name), ErrorModel(em.mean_mm, em.sd_mm, tuple(em.quantiles or ())),
                                          em.p_planned, fields_)
     return Setting(s.index, pose_of(s, tcp_T_cam), s.focus_counts, s.aperture_step,  # type: ignore[arg-type]
-                   s.f_number, sents, s.window_s)                                # (None: motion=False)
+                   s.f_number, sents, s.window_s,                                # (None: motion=False)
+                   None if s.exposure_scale is None else (float(s.exposure_scale), float(s.exposure_f_number)))
 
 
 def _with_planned_poses(settings: list[Setting], model: PlannerRecord) -> list[Setting]:

@@ -112,6 +112,9 @@ class Setting:
     entities: dict[str, SettingEntity]
     window_s: tuple[float, float] | None = None   # [t0, t1] s after the part trigger: capture
                                                   # starts no earlier than t0 and before t1
+    exposure: tuple[float, float] | None = None   # (scale, f-number): the camera at scale x the
+                                                  # cell's exposure_us at that f-number (planner/
+                                                  # exposure.py); None: the cell's exposure rule
     cam_T_part: np.ndarray | None = field(default=None, compare=False)   # (4, 4) camera pose, part
     image_distance_mm: float | None = field(default=None, compare=False)  # frame (viper plan files)
     focus_distance_mm: float | None = field(default=None, compare=False)

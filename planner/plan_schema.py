@@ -76,6 +76,8 @@ class SettingDoc(ConfigModel):
     aperture_step: Int(lo=0) = None
     f_number: Positive = None
     window_s: Window = None
+    exposure_scale: Positive = None
+    exposure_f_number: Positive = None
     entities: Annotated[dict[str, SettingEntityDoc],
                         non_empty(dict, "expected a non-empty mapping of entity name -> error model")]
 
@@ -94,6 +96,8 @@ class SettingDoc(ConfigModel):
         if self.window_s is not None and not self.window_s[1] > self.window_s[0]:
             t0, t1 = self.window_s
             p.add("window_s", f"the window must end after it starts: [{t0:g}, {t1:g}] s")
+        if ("exposure_scale" in given) != ("exposure_f_number" in given):
+            p.add("exposure_scale", "give both exposure_scale and exposure_f_number, or neither")
         p.raise_if_any()
         return self
 

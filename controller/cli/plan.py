@@ -111,6 +111,7 @@ def summary(plan, seconds: float) -> dict:
             "viewing_direction": W[:3, 2].round(4).tolist(), "focus_distance_mm": s.focus_distance_mm,
             "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
             "window_s": None if s.window_s is None else [float(v) for v in s.window_s],
+            "exposure_scale": s.exposure_scale,          # x the cell's camera.exposure_us (None: fixed)
             "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding,
                           **_capability_keys(cap.get("entities", {}).get(e.name, {}))}
                          for e in s.entities]})
@@ -144,6 +145,8 @@ def print_table(summ: dict, out=None) -> None:
             lens += f"  (counts {s['focus_counts']}, aperture step {s['aperture_step']})"
         if s.get("window_s"):
             lens += f"; window [{s['window_s'][0]:g}, {s['window_s'][1]:g}] s"
+        if s.get("exposure_scale") is not None:
+            lens += f"; exposure x {s['exposure_scale']:.3g}"
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
         print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "

@@ -45,6 +45,8 @@ class CycleConfig:
     remeasure_away_mm: float = 20.0     # retract along the flange's -z to move away and back
     exposure_us: float | None = None        # with exposure_f_number: the exposure at that f-number, scaled
     exposure_f_number: float | None = None  # to each setting's (camera.exposure_f_number; None: fixed exposure)
+    camera_exposure_us: float | None = None  # the cell's camera.exposure_us: a plan's per-setting exposure
+                                             # (planner/exposure.py) is a scale of it
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
 
     def rest_outputs(self) -> dict:
@@ -73,6 +75,8 @@ class CycleConfig:
         cam = getattr(cell_cfg, "camera", None)
         if cam is not None and getattr(cam, "capture_timeout_s", None):
             kw["capture_timeout_s"] = float(cam.capture_timeout_s)
+        if cam is not None and getattr(cam, "exposure_us", None):
+            kw["camera_exposure_us"] = float(cam.exposure_us)
         if cam is not None and getattr(cam, "exposure_f_number", None):
             kw["exposure_us"], kw["exposure_f_number"] = float(cam.exposure_us), float(cam.exposure_f_number)
         plc = getattr(cell_cfg, "plc", None)
@@ -117,3 +121,18 @@ def _schema() -> type[ConfigModel]:
             spec[f.name] = (typ, Field(default=default, **bound))
     model: type[ConfigModel] = create_model("CycleConfigSchema", __base__=ConfigModel, **spec)
     return model
+
+
+def setting_exposure(setting, cfg: CycleConfig) -> tuple[float | None, float | None]:
+    """(exposure_us, at f-number) for the capture at ``setting`` (msgs.capture: the camera is set
+    to it, corrected to the f-number the lens read back; (None, None): the exposure stays).
+    A setting with a planned exposure (scale, f-number; planner/exposure.py): the cell's
+    camera.exposure_us x scale at that f-number. Else the cell's rule (camera.exposure_f_number)."""
+    planned = getattr(setting, "exposure", None)
+    if planned is None:
+        return cfg.exposure_us, cfg.exposure_f_number
+    if cfg.camera_exposure_us is None:
+        raise ValueError(f"setting {setting.index} sets the exposure as a scale of the cell's "
+                         "camera.exposure_us, which this cycle was not given")
+    scale, f_number = planned
+    return float(cfg.camera_exposure_us) * float(scale), float(f_number)

@@ -16,7 +16,7 @@ from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan, Setting
 from controller.sequencer import messages as msgs
 from controller.sequencer import remeasure
-from controller.sequencer.cycle_config import CycleConfig
+from controller.sequencer.cycle_config import CycleConfig, setting_exposure
 from controller.sequencer.documents import Dispatcher, Document
 from controller.sequencer.result_codes import ResultCode
 from controller.store import MeasurementRecord
@@ -56,8 +56,9 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
         st.at = setting.index
     if window is not None:
         yield from _wait_for_window(setting, cfg, st)
+    exposure_us, exposure_f_number = setting_exposure(setting, cfg)
     frame = yield msgs.capture(timeout=cfg.capture_timeout_s, black_level=cfg.black_level,
-                               min_std=cfg.min_std, exposure_us=cfg.exposure_us, exposure_f_number=cfg.exposure_f_number)
+                               min_std=cfg.min_std, exposure_us=exposure_us, exposure_f_number=exposure_f_number)
     results = yield msgs.measure(frame, setting)
     return frame, results
 

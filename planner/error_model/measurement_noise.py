@@ -86,7 +86,7 @@ def _noise_dn(noise: "MeasurementNoise", f_number: float) -> float:
 
 
 def edge_sigma_px(length_px: "ArrayLike", contrast: "ArrayLike", blur_px: "ArrayLike", f_number: "ArrayLike",
-                  noise: "MeasurementNoise") -> np.ndarray:
+                  noise: "MeasurementNoise", exposure_scale: "ArrayLike" = 1.0) -> np.ndarray:
     """sd (px per endpoint coordinate) of viper's edge fit for the ``edge`` noise model:
     :func:`subpixel_sigma_px` (the Cramer-Rao bound of a corner of two edges times the
     fitter's measured EFFICIENCY_FACTOR, with ``noise.floor_px`` in quadrature) for
@@ -94,8 +94,9 @@ def edge_sigma_px(length_px: "ArrayLike", contrast: "ArrayLike", blur_px: "Array
     - length_px: the entity's image length (px); both edges of the corner are taken that
       long (the adjacent edge is not known to the planner);
     - contrast: the radiance step across the edge (planner.contrast), in DN as
-      contrast x dn_per_radiance_f8 x (8 / N)^2 (exposure fixed, the image darkens with the
-      f-number squared);
+      contrast x dn_per_radiance_f8 x (8 / N)^2 x exposure_scale (exposure_scale 1: the cell's
+      exposure at every setting, the image darkens with the f-number squared; else the
+      setting's exposure over the cell's, planner/exposure.py);
     - blur_px: the Gaussian blur sd (px) at the setting's focus: circle of confusion / 4;
     - the sensor noise at mid-grey (shot + read, :func:`_noise_dn`).
 
@@ -103,11 +104,12 @@ def edge_sigma_px(length_px: "ArrayLike", contrast: "ArrayLike", blur_px: "Array
     Vectorised (the planner asks for tens of thousands of candidate-entity pairs a plan): the
     same arithmetic as :func:`corner_sd_bound_px` at a right angle, in numpy; agrees with the
     scalar functions to a few ulp (tests/unit/test_measurement_noise_edge.py)."""
-    L, c, b, N = np.broadcast_arrays(*(np.asarray(v, float) for v in (length_px, contrast, blur_px, f_number)))
+    L, c, b, N, X = np.broadcast_arrays(*(np.asarray(v, float) for v in (length_px, contrast, blur_px, f_number,
+                                                                        exposure_scale)))
     if not (math.isfinite(noise.floor_px) and noise.floor_px >= 0):
         raise ValueError(f"floor_px: must be >= 0, got {noise.floor_px!r}")
     with np.errstate(all="ignore"):
-        gain = noise.dn_per_radiance_f8 * (8.0 / N) ** 2
+        gain = noise.dn_per_radiance_f8 * (8.0 / N) ** 2 * X
         cdn = np.abs(c) * gain
         ok = (L > 0) & (cdn > 0) & np.isfinite(L) & np.isfinite(cdn) & (b >= 0) & np.isfinite(b)
         n2 = (MID_GREY * gain / noise.e_per_dn + (noise.read_noise_e / noise.e_per_dn) ** 2) + 1.0 / 12.0

@@ -268,3 +268,22 @@ def test_recipe_plan_and_decision_agree_on_the_threshold(tmp_path, t):
     except ValueError:
         decision_ok = False
     assert recipe_ok == plan_ok == decision_ok == (0.5 < t < 1.0), (errors, plan_ok, decision_ok)
+
+
+def test_the_exposure_policy_is_checked_and_reaches_the_noise_model(tmp_path):
+    """planner.measurement_noise.exposure (planner/exposure.py): the edge model's, its fields
+    named when wrong; a good one reaches the MeasurementNoise."""
+    bad = GOOD + "planner: {measurement_noise: {model: edge, exposure: auto, peak_level: 1.2}}\n"
+    recipe, errors = check_recipe(write(tmp_path, bad))
+    assert recipe is None
+    got = {e.field: e.reason for e in errors}
+    assert "planner.measurement_noise.exposure" in got and "fixed, peak" in got["planner.measurement_noise.exposure"]
+    assert "planner.measurement_noise.peak_level" in got
+    recipe, errors = check_recipe(write(tmp_path, GOOD + "planner: {measurement_noise: {model: pixel, exposure: peak}}\n"))
+    assert recipe is None and [(e.field, e.reason) for e in errors] == [
+        ("planner.measurement_noise.exposure", "only used by the edge model")]
+    recipe, errors = check_recipe(write(tmp_path, GOOD + "planner: {measurement_noise: {model: edge, exposure: peak, "
+                                        "exposure_scale_max: 4}}\n"))
+    assert not errors, errors
+    n = recipe.planner.measurement_noise
+    assert (n.exposure, n.peak_level, n.exposure_scale_max) == ("peak", 0.8, 4.0)
