@@ -92,10 +92,14 @@ def write_pnm(path: Path, image: np.ndarray) -> None:
     else:
         raise ValueError(f"cannot write an image of shape {data.shape}")
     h, w = data.shape[:2]
+    write_durable(path, magic + b"\n%d %d\n%d\n" % (w, h, maxval) + np.ascontiguousarray(data).tobytes())
+
+
+def write_durable(path: Path, data: bytes) -> None:
+    """``data`` into ``path`` through a temporary file, fsynced, then renamed into place."""
     tmp = path.with_suffix(path.suffix + ".tmp")
     with open(tmp, "wb") as fh:
-        fh.write(magic + b"\n%d %d\n%d\n" % (w, h, maxval))
-        fh.write(np.ascontiguousarray(data).tobytes())
+        fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)

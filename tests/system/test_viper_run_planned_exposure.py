@@ -4,6 +4,7 @@ exposure scale, the run's rendered images peak near 80 % of full scale with noth
 (the fixed exposure leaves them at about 140 DN), and the part is measured and decided."""
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -42,6 +43,8 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     assert re.search(r"against the simulated truth: 1/1 verdicts right, 0 false accept", out), out
     images = sorted((tmp_path / "img").rglob("s*_0.pgm"))
     assert len(images) == len(settings)
-    for p in images:
+    for p, k in zip(images, scales):
         im = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         assert 195 <= int(im.max()) <= 230 and int(im.max()) < 255, (p.name, int(im.max()))   # 204 + noise
+        side = json.loads(p.with_suffix(".json").read_text())     # what the camera reported for the frame
+        assert side["exposure_us"] == pytest.approx(2000.0 * k, abs=0.06)      # sim.yaml's exposure_us x scale
