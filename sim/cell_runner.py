@@ -6,8 +6,11 @@ driver, the emulator it talks to:
 - robot ``ur_rtde``: ``python -m sim.ur_emulator --host <robot.host>`` as a
   subprocess (ur_rtde's constructors hold the GIL, so never in-process), starting
   at the cell's ``home_pose``, with the cell's ``robot_error`` applied in the camera
-  frame (``tcp_T_cam``) as in the sim cell; ready when it prints ``READY`` (within
-  ``UR_READY_TIMEOUT_S``; a child that exits first is reported with its log);
+  frame (``tcp_T_cam``) as in the sim cell; with the cell's ``collision:`` section it checks
+  every commanded move against the cell's collision model (``--cell``, with the part mesh
+  of ``part_mesh``: a contact is a protective stop; sim/ur_emulator_check.py); ready when it
+  prints ``READY`` (within ``UR_READY_TIMEOUT_S``; a child that exits first is reported
+  with its log);
 - lens ``ef232``: ``EF232Emulator`` on a pty and, for ``socket://`` ports, on that TCP
   port;
 - PLC ``modbus``: ``ModbusPlcServer`` on ``plc.host:plc.port`` with the part feeder
@@ -154,8 +157,11 @@ class EmulatedCell:
     """The emulators of one cell. ``start()`` returns a table row per device."""
 
     def __init__(self, cell: CellConfig, *, robot: bool = True, parts: int | None = None,
-                 feeder_fault: str | None = None, python: str = sys.executable, ur_args: tuple[str, ...] = ()):
+                 feeder_fault: str | None = None, python: str = sys.executable, ur_args: tuple[str, ...] = (),
+                 part_mesh: str | None = None):
         self.cell = cell
+        self.part_mesh = part_mesh               # the part the UR emulator's motion check holds at base_T_part
+        self._cell_copy: str | None = None       # the config handed to the UR emulator, when not cell.file
         self.ur_args = tuple(ur_args)            # more arguments of the UR emulator (e.g. --time-scale 0)
         self.want_robot = robot
         self.parts = parts
@@ -202,13 +208,19 @@ class EmulatedCell:
                f"--home={_csv(self.cell.home_pose)}", f"--error-frame={_csv(self.cell.tcp_T_cam)}",
                "--translation-sd", str(err.get("translation_sd_mm", 0.0)),
                "--rotation-sd", str(err.get("rotation_sd_rad", 0.0)),
-               "--seed", str(err.get("seed", 0)), *self.ur_args]
+               "--seed", str(err.get("seed", 0)), *self._check_args(), *self.ur_args]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.ur_process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                            stdin=subprocess.DEVNULL, env=env)
         self.ur_log = ChildLog(self.ur_process.stdout, name="ur-emulator-output")
         line = self._wait_ready(self.ur_process, self.ur_log, UR_READY_TIMEOUT_S)
         return Row("robot", r.backend, host, "UP", line.replace("READY ", ""))
+
+    def _check_args(self) -> list[str]:
+        from .ur_emulator_check import emulator_args
+
+        args, self._cell_copy = emulator_args(self.cell, self.part_mesh)
+        return args
 
     @property
     def ur_output(self) -> list[str]:
@@ -403,6 +415,9 @@ class EmulatedCell:
                 self.ur_log.stop(5)
             if p.stdout is not None:
                 p.stdout.close()
+        if self._cell_copy is not None:
+            os.unlink(self._cell_copy)
+            self._cell_copy = None
 
 
 def _serving(server) -> bool:

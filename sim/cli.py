@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -28,6 +29,12 @@ def register(subparsers) -> None:
     up.add_argument("--feeder-fault", choices=FAULTS, default=None,
                     help="inject a PLC handshake fault for every part (sim/sim_plc.py)")
     up.add_argument("--duration", type=float, default=None, help="stop by itself after this many seconds")
+    up.add_argument("--part-mesh", default=None,
+                    help="the part's mesh file (the recipe's part.mesh): the UR emulator's motion check of a cell "
+                         "with a collision: section holds it at base_T_part (docs/motion.md)")
+    up.add_argument("--home-joints", default=None, metavar="J1,...,J6",
+                    help="the arm's start joints (rad), e.g. a plan's model.motion.home_joints_rad "
+                         "(default: home_pose in the emulator's IK branch)")
     up.set_defaults(func=cmd_up)
     ck = sub.add_parser("check", help="connect every driver of the cell and print each device's state")
     ck.add_argument("--cell", default=DEFAULT_CELL, help=f"cell config (default {DEFAULT_CELL})")
@@ -78,7 +85,12 @@ def cmd_up(args) -> int:
         return 2
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    emu = EmulatedCell(cell, robot=not args.no_robot, parts=args.parts, feeder_fault=args.feeder_fault)
+    if args.part_mesh is not None and not os.path.isfile(args.part_mesh):
+        _err(f"--part-mesh: {args.part_mesh}: file not found")
+        return 2
+    ur_args = () if args.home_joints is None else (f"--home-joints={args.home_joints}",)
+    emu = EmulatedCell(cell, robot=not args.no_robot, parts=args.parts, feeder_fault=args.feeder_fault,
+                       part_mesh=args.part_mesh, ur_args=ur_args)
     try:
         try:
             rows = emu.start()

@@ -17,6 +17,15 @@ program stops). A pose target gets its joints by closed-form inverse kinematics
 joints), computed outside the controller lock; no solution stops the program.
 During a linear move the reported joints are interpolated between the end
 configurations (the TCP pose is the exact Cartesian path). No sockets here.
+
+Motion check (``Controller.motion_check``, optional; sim/ur_emulator_check.py loads the cell's
+by entry point): every commanded move is walked, before it starts, along the path this
+controller drives (moveJ the joint line, moveL the flange's straight line); a move that comes
+into contact runs to the contact and stops there in a protective stop (safety status bits 2
+and 10, safety mode 3, the program stopped: the move returns failure, the dashboard answers
+PROTECTIVE_STOP until ``unlock protective stop``), as a robot whose collision detection trips;
+a move the check cannot follow (no inverse kinematics on the line, a joint jump at a
+singularity) stops the program at its start, as an IK failure does.
 """
 from __future__ import annotations
 
@@ -26,6 +35,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -82,7 +92,8 @@ class Motion:
     is_async: bool
     fault_at: float | None = None   # path fraction where a pending fault fires
     path_E: np.ndarray | None = None   # movej: true pose = forward(q) @ path_E along the path
-    contact: str | None = None      # the contact at fault_at (Controller.contact_check): a protective stop
+    contact: str | None = None      # the contact at fault_at (Controller.motion_check): a protective stop
+    stop_q: np.ndarray | None = None   # the joints at that contact (the check's)
 
 
 @dataclass
@@ -98,6 +109,18 @@ class MoveJob:
     is_async: bool
     program: int                 # program run it belongs to (a stop in between discards it)
     start_q: np.ndarray | None = None   # the joints the move starts from
+    start_T: np.ndarray | None = None   # the flange pose it starts from (m)
+
+
+class MotionCheck(Protocol):
+    """What the controller asks of a motion check (planner/collision/contact.py EmulatorCheck,
+    loaded by entry point): the walk of a move, ``clear`` (then ``q`` the joints it ends in),
+    else ``where`` (path fraction), ``q`` (joints there, rad), ``reason`` and ``contact`` (a
+    protective stop, else a program stop)."""
+
+    def movej(self, qa: np.ndarray, qb: np.ndarray) -> Any: ...
+
+    def movel(self, qa: np.ndarray, Ta_mm: np.ndarray, Tb_mm: np.ndarray) -> Any: ...
 
 
 @dataclass
@@ -157,12 +180,10 @@ class Controller:
         self.async_op_id = 0
         self.faults = Faults()
         self.on_drop: Callable[[float | None], None] | None = None   # set by the server
-        # Optional contact check of every commanded move (the cell's collision model, e.g.
-        # planner/collision/path.py contact_check, passed in by whoever builds the emulator):
-        # (start joints, goal joints) rad -> (path fraction, what touches) of the first
-        # contact on the joint path the emulator drives, or None. A contact raises a
-        # protective stop there, as the robot's own force limit would.
-        self.contact_check: Callable[[np.ndarray, np.ndarray], tuple[float, str] | None] | None = None
+        # Optional check of every commanded move against the cell's collision model (the module
+        # docstring; None: moves are not checked)
+        self.motion_check: MotionCheck | None = None
+        self.check_times: list[float] = []    # seconds each motion check took (the control port's status)
         self._write_async(-1)
 
     # --- time ---------------------------------------------------------------
@@ -309,9 +330,12 @@ class Controller:
         goal_q = job.goal_q
         if goal_q is None:
             goal_q = kin.inverse(job.reached_T, job.seed_q, self.model)      # outside the lock
-        contact = None
-        if goal_q is not None and self.contact_check is not None and job.start_q is not None:
-            contact = self.contact_check(job.start_q, goal_q)                  # outside the lock too
+        stop = None
+        if goal_q is not None and self.motion_check is not None:
+            walk = self._check(job, goal_q)                                    # outside the lock too
+            if walk.clear and job.kind == "movel":
+                goal_q = np.asarray(walk.q, float)      # the line's joints, in the branch the arm is in
+            stop = None if walk.clear else walk
         with self.lock:
             if job.program != self.program_run or self.runtime_state != RUNTIME_PLAYING:
                 return                    # the program stopped while the move was being solved
@@ -319,7 +343,25 @@ class Controller:
                 self._stop_program("inverse kinematics failed: no solution within the joint limits "
                                    f"for pose {np.round(kin.pose_vector(job.goal_T), 6).tolist()}")
                 return
-            self._start_move(job, goal_q, contact)
+            if stop is not None and not stop.contact:
+                self._stop_program(f"motion check: {job.kind} cannot be followed: {stop.reason}")
+                return
+            self._start_move(job, goal_q, stop)
+
+    def _check(self, job: MoveJob, goal_q: np.ndarray) -> Any:
+        """The motion check's walk of a solved move (a stop logged with its time)."""
+        assert self.motion_check is not None and job.start_q is not None and job.start_T is not None
+        t0 = time.perf_counter()
+        if job.kind == "movej":
+            stop = self.motion_check.movej(job.start_q, goal_q)
+        else:
+            stop = self.motion_check.movel(job.start_q, _mm(job.start_T), _mm(job.reached_T))
+        self.check_times.append(time.perf_counter() - t0)
+        if not stop.clear:
+            log(f"motion check: {job.kind} {'contact' if stop.contact else 'refused'} at "
+                f"{100 * stop.where:.0f} % of the path ({stop.reason}; checked in "
+                f"{1000 * self.check_times[-1]:.0f} ms)")
+        return stop
 
     def _pose_args(self) -> tuple[np.ndarray, float, float, bool]:
         p = np.array(self.in_double[0:6])
@@ -349,7 +391,7 @@ class Controller:
                 d = self.error.sample(self.rng)
                 reached_T = _m(apply_differential(_mm(goal_T), d, self.tcp_T_frame_mm))
             return MoveJob(kind, goal_T, reached_T, seed, goal_q, v, a, is_async, self.program_run,
-                           self.q.copy())
+                           self.q.copy(), self.T.copy())
         elif cmd in (CMD_STOPL, CMD_STOPJ):
             if self.motion is not None:
                 if self.motion.is_async:
@@ -369,7 +411,7 @@ class Controller:
             self._stop_program(f"command {cmd} is not emulated")
         return None
 
-    def _start_move(self, job: MoveJob, goal_q: np.ndarray, contact: tuple[float, str] | None = None) -> None:
+    def _start_move(self, job: MoveJob, goal_q: np.ndarray, stop: Any = None) -> None:
         kind, goal_T, reached_T, v, a, is_async = (job.kind, job.goal_T, job.reached_T, job.v, job.a,
                                                    job.is_async)
         # a joint target keeps its joints exact; the positioning error then rides on the path
@@ -382,8 +424,8 @@ class Controller:
             length = float(np.max(np.abs(goal_q - self.q)))
         duration = self.time_scale * trapezoid_duration(length, v, a)
         fault_at = 0.5 if (self.faults.pstop_next_move or self.faults.drop_next_move) else None
-        if contact is not None:
-            fault_at = float(contact[0])
+        if stop is not None:
+            fault_at = float(stop.where)
         self.target_T = goal_T
         if self.report == "commanded":
             # keep the reported pose continuous at the start of the move: the path runs from
@@ -391,7 +433,7 @@ class Controller:
             self.E = np.linalg.inv(goal_T) @ reached_T
         self.motion = Motion(kind, self.T.copy(), reached_T, self.q.copy(), np.array(goal_q, float),
                              self.now(), duration, is_async, fault_at, path_E,
-                             None if contact is None else contact[1])
+                             None if stop is None else stop.reason, None if stop is None else np.asarray(stop.q, float))
         if is_async:
             self._write_async(0)
             self.out_int[0] = DONE
@@ -404,10 +446,12 @@ class Controller:
         t = self.now() - m.t0
         s = trapezoid_fraction(t, m.duration)
         if m.fault_at is not None and s >= m.fault_at:
-            s = m.fault_at if m.duration > 0 else 0.0
+            s = m.fault_at if (m.duration > 0 or m.contact is not None) else 0.0   # a contact: where it is
             self._interpolate(m, s)
             m.fault_at = None
             if m.contact is not None:
+                if m.stop_q is not None:
+                    self.q = m.stop_q.copy()        # the check's joints at the contact (a moveL's by IK)
                 self.protective_stop(f"collision: {m.contact}")
                 return
             if self.faults.pstop_next_move:

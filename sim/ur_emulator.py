@@ -4,6 +4,7 @@
         [--seed N] [--fault protective_stop|drop|silent|mute_setup] [--drop-downtime S]
         [--time-scale S] [--unlock-delay S] [--home=x,y,z,rx,ry,rz] [--error-frame=...]
         [--model UR5e] [--control-port P] [--power-off] [--local-mode] [--verbose]
+        [--cell FILE [--part-mesh FILE]] [--home-joints=J1,...,J6]
 
 It serves, on its own loopback address (ports fixed as on a real controller):
 
@@ -29,6 +30,10 @@ Motion is a trapezoidal-profile interpolation (``--time-scale 0``: instant) to
 the commanded pose *perturbed by the positioning error model* of
 ``sim.pose_error`` (seed 000 eqs. 2-3, in the TCP frame). Joint angles come from
 the kinematic model in ``sim.ur_kinematics``.
+
+With ``--cell`` (a cell config with a ``collision:`` section) every commanded move is
+checked against the cell's collision model before it runs, and a move into contact stops
+there in a protective stop (sim/ur_emulator_check.py, docs/motion.md).
 
 Faults: ``protective_stop`` stops the next move half-way and sets the protective
 stop bit (bit 2) of safety_status_bits, safety mode 3, and stops the program;
@@ -56,6 +61,7 @@ from sim import ur_rtde_wire as wire
 from sim.pose_error import PoseErrorModel
 from sim.ur_dashboard import dashboard_reply
 from sim.ur_controller import (Controller, Faults, log)
+from sim.ur_emulator_check import add_arguments as add_check_arguments, apply as apply_check, six as _six
 
 RTDE_PORT, SCRIPT_PORT, DASHBOARD_PORT, CONTROL_PORT = 30004, 30003, 29999, 29990
 CONTROLLER_VERSION = (5, 15, 2, 1)
@@ -360,7 +366,8 @@ class Server:
                 return json.dumps({"robot_mode": snap["robot_mode"], "runtime_state": snap["runtime_state"],
                                    "safety_status_bits": snap["safety_status_bits"],
                                    "pose": snap["actual_TCP_pose"], "true_pose": snap["true_TCP_pose"],
-                                   "moving": snap["moving"],
+                                   "moving": snap["moving"], "q": snap["actual_q"],
+                                   "check_ms": [round(1000 * t, 2) for t in c.check_times[-100:]],
                                    "listening": self.listening.is_set(), "silent": c.faults.silent,
                                    "rtde_clients": self.rtde_clients})
             if parts[0] == "restore":
@@ -427,17 +434,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="actual_TCP_pose without (commanded, as a real controller) or with the "
                         "positioning error; the displaced pose is always 'true_pose' on the control port")
     p.add_argument("--verbose", action="store_true", help="log each RTDE client's recipes")
+    add_check_arguments(p)        # --cell, --part-mesh, --home-joints (sim/ur_emulator_check.py)
     return p.parse_args(argv)
-
-
-def _six(flag: str, text: str) -> list[float]:
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"{flag}: not six numbers: {text!r}") from None
-    if len(vals) != 6:
-        raise ValueError(f"{flag}: expected 6 values x,y,z,rx,ry,rz, got {len(vals)}")
-    return vals
 
 
 def main(argv=None) -> int:
@@ -456,6 +454,7 @@ def main(argv=None) -> int:
         ctl = Controller(error, np.random.default_rng(args.seed), args.time_scale, args.unlock_delay,
                          powered=not args.power_off, remote=not args.local_mode, model=args.model,
                          home_T=home_T, tcp_T_frame_mm=frame, report=args.report)
+        check_line = apply_check(args, ctl)
     except ValueError as exc:
         print(f"ur_emulator: {exc}", file=sys.stderr)
         return 2
@@ -479,6 +478,7 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"ur_emulator: cannot bind {args.host}: {exc}", file=sys.stderr)
         return 3
+    log(check_line)
     server.start()
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -408,6 +408,7 @@ def _check_start_joints(cell, plan: Plan) -> None:
         return
     from common.errors import ConfigError
     from planner.collision.plan_motion import start_mismatch
+    cell.robot.connect()            # a robot on the wire reports its joints once connected (the Reset connects again)
     why = start_mismatch(plan.model, joints())
     if why:
         raise ConfigError("<plan>", "model.motion.home_joints_rad", f"{why}; nothing was moved")

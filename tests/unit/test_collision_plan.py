@@ -1,7 +1,7 @@
 """Issue 20 end to end: the plan's model.motion record (via-points, digest, minimum clearance
 per move), the part cycle sending the via-points, `viper run`'s refusal of a plan whose moves
-were not checked against the cell's collision model, and the emulated UR controller's
-protective stop on contact."""
+were not checked against the cell's collision model (the emulated UR controller's protective
+stop on contact: test_ur_motion_check.py)."""
 from __future__ import annotations
 
 import copy
@@ -18,11 +18,7 @@ from controller.recipe import load_recipe
 from controller.run_setup import check_plan_motion
 from controller.sequencer.cycle import CycleConfig, run_parts
 from drivers.cell_config import load_cell_config
-from planner.collision import CollisionSpec, FixtureBox, build_model
-from planner.collision.links import frames
-from planner.collision.path import contact_check
 from planner.collision.plan_motion import model_for_cell
-from planner.geometry import matrix_from_pose6
 from planner.mesh import mesh_from_recipe
 from planner.plan import content_digest
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
@@ -96,51 +92,6 @@ def test_the_plan_schema_checks_the_via_points():
     with pytest.raises(ConfigError) as e:
         Plan.from_dict(d)
     assert e.value.field.startswith("model.motion.moves[0].via[0]")
-
-
-# ------------------------------------------------------------------ the emulator's protective stop
-def test_the_emulator_raises_a_protective_stop_for_an_unchecked_colliding_move():
-    """A joint move the planner never checked, driving the forearm through a post: the
-    emulated controller, given the cell's model, stops at the contact (safety bits set, the
-    program stopped, the arm short of the goal); without the model it drives through."""
-    from sim import ur_controller as urc
-    from sim.pose_error import PoseErrorModel
-
-    def controller():
-        ctl = urc.Controller(PoseErrorModel.from_sd(0.0, 0.0), np.random.default_rng(0), time_scale=0.0,
-                             unlock_delay=0.0, powered=True, remote=True)
-        ctl.load_script("def rtde_control():\nend")
-        return ctl
-
-    tcp_T_cam = matrix_from_pose6([0, 0, 60, 0, 0, 0])
-    free = build_model(CollisionSpec(), __import__("planner.kinematics").kinematics.Arm(), tcp_T_cam,
-                       (60, 60, 110), np.eye(4), None)
-    start = controller().q.copy()
-    goal = start + np.array([-1.2, 0.0, 0.0, 0.0, 0.0, 0.0])         # a base rotation
-    F = frames(start + 0.5 * (goal - start), free.arm)
-    p = 0.3 * F[2, :3, 3] + 0.7 * F[3, :3, 3]                          # the forearm half-way round
-    post = FixtureBox("post", (40.0, 40.0, 40.0), matrix_from_pose6([p[0], p[1], p[2], 0, 0, 0]))
-    m = build_model(CollisionSpec(fixtures=(post,)), free.arm, tcp_T_cam, (60, 60, 110), np.eye(4), None)
-    hit = contact_check(m)(start, goal)
-    assert hit is not None and 0 < hit[0] < 0.5 and "post" in hit[1]
-
-    def move(ctl):
-        values = {f"input_double_register_{i}": float(x) for i, x in enumerate(goal)}
-        values.update({"input_double_register_6": 1.0, "input_double_register_7": 2.0,
-                       "input_int_register_1": 0, "input_int_register_0": urc.CMD_MOVEJ})
-        ctl.set_inputs(values)
-        ctl.tick()
-
-    checked = controller()
-    checked.contact_check = contact_check(m)
-    move(checked)
-    assert checked.protective_stopped
-    assert checked.runtime_state == urc.RUNTIME_STOPPED
-    assert np.max(np.abs(checked.q - goal)) > 0.5                    # stopped short of the goal
-    unchecked = controller()
-    move(unchecked)
-    assert not unchecked.protective_stopped
-    np.testing.assert_allclose(unchecked.q, goal, atol=1e-12)
 
 
 def test_viper_view_draws_the_arm_at_each_setting_and_each_moves_clearance(sim_model, checked_doc, tmp_path):

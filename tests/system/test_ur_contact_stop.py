@@ -1,0 +1,145 @@
+"""Issue 20 item 4 end to end: the UR emulator that `viper sim up` starts (sim/cell_runner.py
+EmulatedCell) for a cell with a collision: section checks every commanded move against the
+cell's collision model (planner/collision/contact.py, loaded by entry point) and raises a
+protective stop on contact. `viper run` drives it over ur_rtde, the lens over EF-232 and the
+PLC over Modbus; the camera is the in-process renderer at the emulator's true pose.
+
+One emulator, two runs: the committed collision-free plan (config/plans/sim_motion/) runs
+without a stop; then a hand-made plan (that plan with its motion record removed and setting
+1's flange pose forged: straight down into the block's top), run on the same cell's
+file without its collision: section (so `viper run` does not ask for a checked plan), drives
+the camera into the part: the emulator stops it at the contact in a protective stop, the part
+is rejected FAULT_PROTECTIVE_STOP, recorded once, the PLC told, the machine Aborted."""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sqlite3
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from drivers.cell_config import load_cell_config
+from planner.geometry import matrix_from_pose6
+from planner.plan import content_digest
+from sim.cell_runner import EmulatedCell
+from sim.ur_emulator_process import control_request
+from ur_fixtures import free_loopback_address
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CELLS = os.path.join(ROOT, "config", "cells")
+PLAN = os.path.join(ROOT, "config", "plans", "sim_motion", "stepped_block.yaml")
+MESH = os.path.join(ROOT, "config", "parts", "stepped_block.stl")
+VIPER = [sys.executable, "-m", "controller.cli.main"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def emulated_cells(tmp_path):
+    """hil.yaml's devices on free addresses with sim_motion.yaml's geometry, collision section
+    and in-process camera; and the same cell without the collision section."""
+    with open(os.path.join(CELLS, "hil.yaml")) as fh:
+        raw = yaml.safe_load(fh)
+    with open(os.path.join(CELLS, "sim_motion.yaml")) as fh:
+        motion = yaml.safe_load(fh)
+    for key in ("home_pose", "tcp_T_cam", "base_T_part", "camera_body", "collision", "camera"):
+        raw[key] = motion[key]
+    raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
+    raw["robot"]["host"] = free_loopback_address()
+    raw["lens"]["port"] = f"socket://127.0.0.1:{free_port()}"
+    raw["plc"]["port"] = free_port()
+    raw["plc"]["sim"]["feeder"].update(parts=1, interval_s=0.0)
+    checked, unchecked = tmp_path / "cell.yaml", tmp_path / "cell_no_collision.yaml"
+    checked.write_text(yaml.safe_dump(raw))
+    unchecked.write_text(yaml.safe_dump({k: v for k, v in raw.items() if k != "collision"}))
+    return checked, unchecked
+
+
+TOP = (75.0, 100.0, 150.0)      # a point of the stepped block's top face (part frame, mm)
+
+
+def forged_plan(tmp_path, base_T_part):
+    """The checked plan without its motion record, setting 1 forged: the flange straight down over
+    the block's top face, the camera's front (tool z 60 mm) 30 mm into the block."""
+    with open(PLAN) as fh:
+        doc = yaml.safe_load(fh)
+    del doc["model"]["motion"]
+    x, y, z = (np.asarray(base_T_part[:3], float) + TOP).tolist()
+    doc["settings"][1]["base_T_tcp"] = matrix_from_pose6([x, y, z + 60.0 - 30.0, 0.0, np.pi, 0.0]).tolist()
+    doc["plan_digest"] = content_digest({k: v for k, v in doc.items() if k != "plan_digest"})
+    p = tmp_path / "forged.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def viper_run(cell, plan, db, timeout=240):
+    return subprocess.run(VIPER + ["run", "config/recipes/stepped_block.yaml", "--cell", str(cell), "--plan",
+                                   str(plan), "--parts", "1", "--db", str(db), "--seed", "0", "--images", "none"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+def dashboard(host: str, *commands: str) -> list[str]:
+    with socket.create_connection((host, 29999), timeout=5) as s, s.makefile("rw") as f:
+        f.readline()                                    # the welcome line
+        out = []
+        for c in commands:
+            f.write(c + "\n")
+            f.flush()
+            out.append(f.readline().strip())
+        return out
+
+
+def parts(db):
+    con = sqlite3.connect(db)
+    try:
+        return con.execute("SELECT part_id, verdict, result_name FROM parts ORDER BY id").fetchall()
+    finally:
+        con.close()
+
+
+@pytest.mark.timeout(600)      # a bound, not a measurement: two runs rendering 5 MP frames on a shared machine
+def test_the_emulator_stops_an_unchecked_colliding_plan_and_runs_the_checked_one(tmp_path):
+    cell_file, no_collision = emulated_cells(tmp_path)
+    with open(PLAN) as fh:
+        home = yaml.safe_load(fh)["model"]["motion"]["home_joints_rad"]
+    cfg = load_cell_config(str(cell_file))
+    host = cfg.robot.host
+    assert host is not None
+    emu = EmulatedCell(cfg, part_mesh=MESH, ur_args=("--time-scale", "0", "--unlock-delay", "0",
+                                                      "--home-joints=" + ",".join(map(str, home))))
+    with emu:
+        (line,) = [ln for ln in emu.ur_output if "motion check:" in ln]
+        with open(PLAN) as fh:
+            assert yaml.safe_load(fh)["model"]["motion"]["model_digest"] in line   # the plan's model
+
+        ok = viper_run(cell_file, PLAN, tmp_path / "ok.db")
+        assert ok.returncode == 0, ok.stdout[-3000:] + ok.stderr[-3000:]
+        assert parts(tmp_path / "ok.db") == [("1001", "pass", "OK")]
+        assert not [ln for ln in emu.ur_output if "protective stop" in ln]
+        status = json.loads(control_request(host, 29990, "status"))
+        assert status["safety_status_bits"] == 1 and len(status["check_ms"]) >= 3
+
+        emu.refeed()                                    # the PLC again from part 1001 (its watchdog saw run 1 end)
+        bad = viper_run(no_collision, forged_plan(tmp_path, cfg.base_T_part), tmp_path / "bad.db")
+        assert bad.returncode == 1, bad.stdout[-3000:] + bad.stderr[-3000:]
+        assert parts(tmp_path / "bad.db") == [("1001", "reject", "FAULT_PROTECTIVE_STOP")]   # recorded once
+        assert "FAULT_PROTECTIVE_STOP" in bad.stdout and "latched" in bad.stderr, bad.stdout + bad.stderr
+        hits = [ln for ln in emu.ur_output if "motion check: movel contact" in ln]
+        assert len(hits) == 1 and "camera / part" in hits[0], emu.ur_output[-10:]
+        status = json.loads(control_request(host, 29990, "status"))
+        assert status["safety_status_bits"] == (1 << 2) | (1 << 10) and not status["moving"]
+        # stopped where the camera's front (tool z 60 mm, pointing down) meets the top face
+        top_z = cfg.base_T_part[2] + TOP[2]
+        assert abs(1000 * status["true_pose"][2] - (top_z + 60.0)) < 3.0, status["true_pose"]
+        seen = {r.part_id: r for r in emu.plc_server.feeder.results}
+        assert seen[1001].verdict == "fail"
+        assert dashboard(host, "safetystatus", "unlock protective stop", "safetystatus") == [
+            "Safetystatus: PROTECTIVE_STOP", "Protective stop releasing", "Safetystatus: NORMAL"]
