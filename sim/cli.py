@@ -99,6 +99,9 @@ def cmd_up(args) -> int:
             return 1
         print(f"cell {cell.name} ({args.cell}): emulators up")
         print(format_table(rows), flush=True)
+        for line in emu.ur_output:            # what the UR emulator checks each commanded move against
+            if "motion check:" in line:
+                print("robot " + line.replace("[ur-emulator] ", ""), flush=True)
         print("Ctrl-C stops.", flush=True)
         failed = emu.watch(stop, args.duration)       # every emulator checked while it serves
         if failed:

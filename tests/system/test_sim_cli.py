@@ -72,6 +72,7 @@ def test_up_check_and_ctrl_c(cell_file):
     proc, banner = start_up(cell_file)
     try:
         assert "robot   ur_rtde" in banner and "UP" in banner
+        assert "robot motion check: none (" in banner and "has no collision: section" in banner   # issue 20
         for device in ("lens", "plc"):
             assert any(l.startswith(device) and " UP " in l for l in banner.splitlines())
         res = run(["check", "--cell", str(cell_file), "--initialize-lens"])

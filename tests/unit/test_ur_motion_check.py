@@ -116,3 +116,45 @@ def test_the_check_is_found_by_entry_point_and_built_from_a_cell_file(tmp_path):
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(raw))
     args, copy = emulator_args(load_cell_config(str(tmp_path / "c.yaml")), "part.stl")
     assert copy is None and args == ["--cell", str(tmp_path / "c.yaml"), "--part-mesh", "part.stl", "--model", "UR10e"]
+
+
+class Scripted:
+    """A motion check that answers every move with one given walk (the controller's branches)."""
+
+    def __init__(self, walk):
+        self.walk, self.calls = walk, []
+
+    def movej(self, qa, qb):
+        self.calls.append(("movej", qa, qb))
+        return self.walk
+
+    def movel(self, qa, Ta, Tb):
+        self.calls.append(("movel", qa, Ta, Tb))
+        return self.walk
+
+
+def test_a_clear_linear_move_ends_in_the_checks_joints_and_a_path_it_cannot_follow_stops_the_program():
+    from planner.collision.contact import Walk
+    from planner.kinematics import solutions_within_limits
+
+    ctl = controller()
+    T = ctl.T.copy()
+    T[:3, 3] += [0.0, 0.05, -0.05]
+    p = list(T[:3, 3]) + list(urc.rotvec_from_matrix(T[:3, :3]))
+    branches = solutions_within_limits(_mm(T), Arm())
+    other = branches[np.argmax(np.max(np.abs(branches - ctl.q), axis=1))]     # not the nearest branch
+    ctl.motion_check = check = Scripted(Walk(True, 1.0, other))
+    command(ctl, urc.CMD_MOVEL, p)
+    assert check.calls[0][0] == "movel" and not ctl.protective_stopped
+    np.testing.assert_allclose(ctl.q, other, atol=1e-12)
+    np.testing.assert_allclose(check.calls[0][2][:3, 3], 1000 * controller().T[:3, 3], atol=1e-9)   # mm
+    cannot = controller(Scripted(Walk(False, 0.3, ctl.q, "joint 4 jumps 0.8 rad on the line", False)))
+    command(cannot, urc.CMD_MOVEL, p)
+    assert cannot.runtime_state == urc.RUNTIME_STOPPED and not cannot.protective_stopped
+    np.testing.assert_allclose(cannot.q, controller().q, atol=1e-12)                 # never moved
+
+
+def _mm(T):
+    out = np.array(T, float)
+    out[:3, 3] *= 1000.0
+    return out
