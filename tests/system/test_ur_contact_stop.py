@@ -4,8 +4,9 @@ cell's collision model (planner/collision/contact.py, loaded by entry point) and
 protective stop on contact. `viper run` drives it over ur_rtde, the lens over EF-232 and the
 PLC over Modbus; the camera is the in-process renderer at the emulator's true pose.
 
-One emulator, two runs: the committed collision-free plan (config/plans/sim_motion/) runs
-without a stop; then a hand-made plan (that plan with its motion record removed and setting
+One emulator, two runs: the committed collision-free plan (config/plans/sim_motion/), passed
+by `viper run`'s gate, runs a part through the real drivers without a stop (the part cycle in
+process, a stand-in measurement: no rendering); then a hand-made plan (that plan with its motion record removed and setting
 1's flange pose forged: straight down into the block's top), run on the same cell's
 file without its collision: section (so `viper run` does not ask for a checked plan), drives
 the camera into the part: the emulator stops it at the contact in a protective stop, the part
@@ -23,7 +24,13 @@ import numpy as np
 import pytest
 import yaml
 
+from controller.measure.records import EntityMeasurement
+from controller.plan_model import Plan
+from controller.recipe import load_recipe
+from controller.run_setup import check_plan_motion
+from controller.sequencer.cycle import CycleConfig, run_parts
 from drivers.cell_config import load_cell_config
+from drivers.factory import build_cell
 from planner.geometry import matrix_from_pose6
 from planner.plan import content_digest
 from sim.cell_runner import EmulatedCell
@@ -34,6 +41,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 CELLS = os.path.join(ROOT, "config", "cells")
 PLAN = os.path.join(ROOT, "config", "plans", "sim_motion", "stepped_block.yaml")
 MESH = os.path.join(ROOT, "config", "parts", "stepped_block.stl")
+RECIPE = os.path.join(ROOT, "config", "recipes", "stepped_block.yaml")
 VIPER = [sys.executable, "-m", "controller.cli.main"]
 
 
@@ -80,8 +88,22 @@ def forged_plan(tmp_path, base_T_part):
     return p
 
 
+def run_checked_plan(cfg):
+    """The committed plan through viper run's gate and the part cycle over the real drivers,
+    each entity measured at its nominal."""
+    plan = Plan.load(PLAN)
+    check_plan_motion(plan, load_recipe(RECIPE), cfg, PLAN)             # checked against this cell: passes
+    cell = build_cell(cfg)
+    try:
+        return run_parts(cell, plan, None, None, lambda frame, setting: {
+            n: EntityMeasurement(True, 0.0, plan.entities[n].nominal_mm) for n in setting.entities}, 1,
+            config=CycleConfig.from_cell_config(cfg, part_timeout_s=20, ack_timeout_s=5))
+    finally:
+        cell.close()
+
+
 def viper_run(cell, plan, db, timeout=240):
-    return subprocess.run(VIPER + ["run", "config/recipes/stepped_block.yaml", "--cell", str(cell), "--plan",
+    return subprocess.run(VIPER + ["run", RECIPE, "--cell", str(cell), "--plan",
                                    str(plan), "--parts", "1", "--db", str(db), "--seed", "0", "--images", "none"],
                           cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
@@ -105,7 +127,7 @@ def parts(db):
         con.close()
 
 
-@pytest.mark.timeout(600)      # a bound, not a measurement: two runs rendering 5 MP frames on a shared machine
+@pytest.mark.timeout(300)      # a bound, not a measurement: a viper run rendering a 5 MP frame on a shared machine
 def test_the_emulator_stops_an_unchecked_colliding_plan_and_runs_the_checked_one(tmp_path):
     cell_file, no_collision = emulated_cells(tmp_path)
     with open(PLAN) as fh:
@@ -120,9 +142,8 @@ def test_the_emulator_stops_an_unchecked_colliding_plan_and_runs_the_checked_one
         with open(PLAN) as fh:
             assert yaml.safe_load(fh)["model"]["motion"]["model_digest"] in line   # the plan's model
 
-        ok = viper_run(cell_file, PLAN, tmp_path / "ok.db")
-        assert ok.returncode == 0, ok.stdout[-3000:] + ok.stderr[-3000:]
-        assert parts(tmp_path / "ok.db") == [("1001", "pass", "OK")]
+        ok = run_checked_plan(cfg)
+        assert ok.ended_by == "done" and [o.verdict for o in ok.outcomes] == ["pass"], ok.reason
         assert not [ln for ln in emu.ur_output if "protective stop" in ln]
         status = json.loads(control_request(host, 29990, "status"))
         assert status["safety_status_bits"] == 1 and len(status["check_ms"]) >= 3

@@ -4,6 +4,7 @@ contact stops there in a protective stop; the same move unchecked drives through
 instant motion (the wire and `viper sim up`: tests/system/test_ur_contact_stop.py)."""
 from __future__ import annotations
 
+import time
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -27,9 +28,9 @@ TCP_T_CAM = matrix_from_pose6([0, 0, 60, 0, 0, 0])
 BODY = (60.0, 60.0, 110.0)
 
 
-def controller(check=None):
+def controller(check=None, unlock_delay=0.0):
     ctl = urc.Controller(PoseErrorModel.from_sd(0.0, 0.0), np.random.default_rng(0), time_scale=0.0,
-                         unlock_delay=0.0, powered=True, remote=True)
+                         unlock_delay=unlock_delay, powered=True, remote=True)
     ctl.motion_check = check
     ctl.load_script("def rtde_control():\nend")
     return ctl
@@ -47,7 +48,8 @@ def test_a_joint_move_into_a_post_stops_at_the_contact_in_a_protective_stop_and_
     """A base rotation sweeping the forearm through a post the planner never saw: checked, the
     arm stops where it touches (the post's distance there between 0 and -1 mm, the walk's step
     closer than 1 mm, the walk's finest step; 2 degrees of the base before it, clear), safety bits 2 and 10, the program
-    stopped, the dashboard PROTECTIVE_STOP until unlocked; unchecked, it drives through."""
+    stopped, the dashboard PROTECTIVE_STOP until unlocked (refused for the unlock delay, as on a
+    robot); unchecked, it drives through."""
     free = build_model(CollisionSpec(), Arm(), TCP_T_CAM, BODY, np.eye(4), None)
     start = controller().q.copy()
     goal = start + np.array([-1.2, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -56,7 +58,7 @@ def test_a_joint_move_into_a_post_stops_at_the_contact_in_a_protective_stop_and_
     post = FixtureBox("post", (40.0, 40.0, 40.0), matrix_from_pose6([p[0], p[1], p[2], 0, 0, 0]))
     m = build_model(CollisionSpec(fixtures=(post,)), free.arm, TCP_T_CAM, BODY, np.eye(4), None)
 
-    ctl = controller(EmulatorCheck(m, None))
+    ctl = controller(EmulatorCheck(m, None), unlock_delay=0.2)
     command(ctl, urc.CMD_MOVEJ, goal)
     assert ctl.protective_stopped and ctl.runtime_state == urc.RUNTIME_STOPPED
     assert ctl.safety_bits == (1 << urc.SAFETY_PSTOP_BIT) | (1 << urc.SAFETY_STOPPED_DUE_TO_SAFETY_BIT)
@@ -67,6 +69,8 @@ def test_a_joint_move_into_a_post_stops_at_the_contact_in_a_protective_stop_and_
     assert m.clearance(ctl.q - np.array([-np.radians(2), 0, 0, 0, 0, 0])).distance_mm > 5
     assert dashboard_reply(ctl, "safetystatus") == "Safetystatus: PROTECTIVE_STOP"
     assert dashboard_reply(ctl, "play") == "Failed to execute: play"
+    assert dashboard_reply(ctl, "unlock protective stop").startswith("Cannot unlock protective stop until 0.2s")
+    time.sleep(0.25)
     assert dashboard_reply(ctl, "unlock protective stop") == "Protective stop releasing"
     assert dashboard_reply(ctl, "safetystatus") == "Safetystatus: NORMAL"
     assert dashboard_reply(ctl, "play") == "Starting program"
