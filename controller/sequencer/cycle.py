@@ -408,8 +408,13 @@ def _check_start_joints(cell, plan: Plan) -> None:
         return
     from common.errors import ConfigError
     from planner.collision.plan_motion import start_mismatch
-    cell.robot.connect()            # a robot on the wire reports its joints once connected (the Reset connects again)
-    why = start_mismatch(plan.model, joints())
+    from drivers.errors import DeviceError
+    try:
+        cell.robot.connect()        # a robot on the wire reports its joints once connected (the Reset connects again)
+        now = joints()
+    except DeviceError as e:        # unreachable: the run's "cannot start ... Nothing was moved"
+        raise StepFault(ResultCode.FAULT_ROBOT_CONNECTION, f"robot: {e}", device="robot") from e
+    why = start_mismatch(plan.model, now)
     if why:
         raise ConfigError("<plan>", "model.motion.home_joints_rad", f"{why}; nothing was moved")
 

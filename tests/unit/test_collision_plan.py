@@ -140,3 +140,24 @@ def test_the_run_refuses_a_robot_that_does_not_start_where_the_moves_were_checke
     with pytest.raises(ConfigError, match="not a start the plan's moves were checked from.*nothing was moved") as e:
         run(cell, 1)
     assert e.value.field == "model.motion.home_joints_rad" and cell.robot.n_moves == 0
+
+
+def test_an_unreachable_robot_is_the_runs_cannot_start_fault_before_the_joint_check(rng, checked_doc):
+    """The start-joint check connects the robot to read its joints: a robot that cannot be reached is
+    a StepFault (FAULT_ROBOT_CONNECTION; `viper run` says "cannot start ... Nothing was moved"),
+    not an exception past the run's handlers."""
+    from drivers.errors import DeviceConnectionError
+    from controller.sequencer.messages import StepFault
+    from controller.sequencer.result_codes import ResultCode
+
+    cell = FakeCell(make_parts(1, lambda k: {"width": 25.0, "height": 12.0}), rng)
+    cell.robot.joints = lambda: np.zeros(6)
+
+    def refuse():
+        raise DeviceConnectionError("no controller at 127.0.0.9:30004", device="robot")
+    cell.robot.connect = refuse
+    with pytest.raises(StepFault) as e:
+        run_parts(cell, Plan.from_dict(checked_doc), None, None, FakeMeasure(cell, rng), 1,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+    assert e.value.code == ResultCode.FAULT_ROBOT_CONNECTION and "127.0.0.9" in str(e.value)
+    assert cell.robot.n_moves == 0
