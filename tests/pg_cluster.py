@@ -6,7 +6,8 @@ initdb and the server refuse to run as root; the tests run as root, so then ever
 command runs as the ``postgres`` system user (``runuser``) on a directory chowned to it.
 Authentication: ``trust`` for the superuser ``viper`` (loopback and the socket), and a
 password user ``pwuser`` (scram-sha-256) for the wrong-credentials test. Every wait has a
-timeout (pg_ctl -t, subprocess timeouts).
+timeout (pg_ctl -t, subprocess timeouts). A run killed before its teardown does not leave the
+server running: a watchdog stops it when the test process is gone (:meth:`PgCluster._guard`).
 
 Without the binaries the fixture FAILS (it does not skip): the project's machines have
 them, and `make test` must not pass by leaving the PostgreSQL tests out.
@@ -80,9 +81,22 @@ class PgCluster:
         self._run(str(PG_BIN / "pg_ctl"), "-D", str(self.data), "-l", str(self.log), "-o", opts,
                   "-w", "-t", str(START_TIMEOUT_S), "start", timeout=START_TIMEOUT_S + 10)
         self.started = True
+        self._guard()
         with self.connect("postgres") as con:
             con.execute(f"CREATE ROLE {PW_USER} LOGIN PASSWORD '{PW_PASSWORD}'")
         return self
+
+    def _guard(self) -> None:
+        """A watchdog in its own session: once this process is gone (a test run killed, so that
+        :meth:`stop` never ran) it shuts the server down (SIGQUIT: immediate) and removes the
+        cluster. After a normal stop it finds no postmaster.pid and only removes what is left."""
+        pidfile, base = self.data / "postmaster.pid", self.base
+        script = (f"while kill -0 {os.getpid()} 2>/dev/null; do sleep 1; done; "
+                  f"p=$(head -n 1 '{pidfile}' 2>/dev/null) && kill -QUIT \"$p\" 2>/dev/null; "
+                  f"for i in 1 2 3 4 5 6 7 8 9 10; do [ -e '{pidfile}' ] || break; sleep 1; done; "
+                  f"rm -rf '{base}'")
+        subprocess.Popen(["sh", "-c", script], start_new_session=True, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
     def restart(self) -> None:
         """Restart the server (``fast``: every session is ended, as a server restart does)."""
