@@ -51,6 +51,7 @@ class Plan:
                                                                  # (and it matched the content)
     certification: dict | None = None     # the gauge study's block (viper study), as in the file
     uncertified: str = field(default="", compare=False)   # content digest of the file without it
+    source: str = field(default="<plan>", compare=False)  # the file it was read from (errors name it)
 
     @property
     def certified(self) -> bool:
@@ -176,7 +177,7 @@ def _parse_plan(data: Any, source: str, motion: bool = True) -> Plan:
         settings = list(certify(settings, checked.certification))
         certification = dict(data["certification"])
     plan = Plan("", checked.recipe_digest, tuple(settings), entities, raw_model, tcp_T_cam,
-                certification=certification, uncertified=uncertified)
+                certification=certification, uncertified=uncertified, source=str(source))
     digest = checked.plan_digest
     object.__setattr__(plan, "stated_digest", digest is not None)
     object.__setattr__(plan, "plan_digest", digest if digest is not None else plan.content_digest())

@@ -416,7 +416,7 @@ def _check_start_joints(cell, plan: Plan) -> None:
         raise StepFault(ResultCode.FAULT_ROBOT_CONNECTION, f"robot: {e}", device="robot") from e
     why = start_mismatch(plan.model, now)
     if why:
-        raise ConfigError("<plan>", "model.motion.home_joints_rad", f"{why}; nothing was moved")
+        raise ConfigError(plan.source, "model.motion.home_joints_rad", f"{why}; nothing was moved")
 
 
 def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Callable, n_parts: int,
@@ -445,7 +445,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
         raise ValueError(f"n_parts {n_parts} must be >= 0")
     digest = _recipe_digest(recipe)
     if digest is not None:
-        check_plan_for_recipe(plan, digest)
+        check_plan_for_recipe(plan, digest, plan.source)
     _check_start_joints(cell, plan)
     run_id = run_id or time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
     eng = engine or RunEngine(cell, measure=measure)

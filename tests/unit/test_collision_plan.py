@@ -114,7 +114,7 @@ def test_viper_view_draws_the_arm_at_each_setting_and_each_moves_clearance(sim_m
     assert out.stat().st_size > 10_000
 
 
-def test_the_run_refuses_a_robot_that_does_not_start_where_the_moves_were_checked(rng, checked_doc):
+def test_the_run_refuses_a_robot_that_does_not_start_where_the_moves_were_checked(rng, checked_doc, tmp_path):
     """A robot reporting its joints must start at the plan's home joints or the last setting's
     (both starts of the first move were checked); at the home pose in another IK branch, or
     elsewhere, the run is refused before any motion."""
@@ -140,6 +140,13 @@ def test_the_run_refuses_a_robot_that_does_not_start_where_the_moves_were_checke
     with pytest.raises(ConfigError, match="not a start the plan's moves were checked from.*nothing was moved") as e:
         run(cell, 1)
     assert e.value.field == "model.motion.home_joints_rad" and cell.robot.n_moves == 0
+    assert e.value.file == "<plan>"                     # a plan from a document; from a file, its path:
+    p = tmp_path / "checked.yaml"
+    p.write_text(yaml.safe_dump(checked_doc))
+    with pytest.raises(ConfigError) as e:
+        run_parts(cell, Plan.load(str(p)), None, None, FakeMeasure(cell, rng), 1,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+    assert e.value.file == str(p)
 
 
 def test_an_unreachable_robot_is_the_runs_cannot_start_fault_before_the_joint_check(rng, checked_doc):
