@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from common.transforms import invert, matrix_from_rotvec
+from controller.calibrate import DEFAULT_VIEWS
 
 GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
 
@@ -52,8 +53,9 @@ def _view(i: int, tilt_deg: float, roll_deg: float) -> tuple[float, float, float
     return tilt, i * GOLDEN_ANGLE, roll, (1.1 if i % 3 == 1 else 0.9 if i % 3 == 2 else 1.0)
 
 
+
 def plan_hand_eye_poses(base_T_target: np.ndarray, tcp_T_cam: np.ndarray, centre: np.ndarray, standoff_mm: float,
-                        n_views: int = 15, tilt_deg: float = 40.0, roll_deg: float = 30.0,
+                        n_views: int = DEFAULT_VIEWS, tilt_deg: float = 40.0, roll_deg: float = 30.0,
                         reachable: Callable[[np.ndarray], bool] | None = None) -> list[np.ndarray]:
     """``n_views`` flange poses base_T_tcp (module doc). With ``reachable`` (base_T_tcp -> bool, the
     cell's inverse kinematics), a view out of reach is first tried nearer the target (its standoff

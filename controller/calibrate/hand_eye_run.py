@@ -14,6 +14,7 @@ from common.transforms import matrix_from_pose6, pose6_from_matrix
 from controller.calibrate.acquire import Acquisition, acquire, focus_lens
 from controller.calibrate.hand_eye import HandEyeLimits, HandEyeRefused, HandEyeResult, calibrate_hand_eye, \
     check_pose_set
+from controller.calibrate import DEFAULT_VIEWS
 from controller.calibrate.hand_eye_poses import plan_hand_eye_poses, standoff_for
 from controller.calibrate.session import calibration_cell
 
@@ -24,7 +25,7 @@ DEFAULT_FIXTURE_T_TARGET = (0.0, 0.0, 0.0, float(np.pi), 0.0, 0.0)
 
 @dataclass(frozen=True)
 class PoseSpec:
-    views: int = 15
+    views: int = DEFAULT_VIEWS
     standoff_mm: float | None = None          # None: the target spans 0.75 of the image width
     tilt_deg: float = 40.0
     roll_deg: float = 30.0

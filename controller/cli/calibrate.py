@@ -174,6 +174,7 @@ def cmd_target(args) -> int:
 
 
 def _register_hand_eye(sub) -> None:
+    from controller.calibrate import DEFAULT_VIEWS
     h = sub.add_parser("hand-eye", help="the camera on the flange (tcp_T_cam) and the fixture in the base "
                                         "(base_T_part) from views of a ChArUco target on the fixture")
     h.add_argument("--cell", required=True, help="cell config: its drivers move the arm and take the images")
@@ -181,7 +182,7 @@ def _register_hand_eye(sub) -> None:
     h.add_argument("--target-on-fixture", default=None, metavar="X,Y,Z,RX,RY,RZ",
                    help="the target's pose on the fixture (mm, rotation vector rad); default 0,0,0,pi,0,0: its "
                         "origin corner on the fixture's origin, printed side up")
-    h.add_argument("--views", type=int, default=15, help="poses to visit (default 15)")
+    h.add_argument("--views", type=int, default=DEFAULT_VIEWS, help=f"poses to visit (default {DEFAULT_VIEWS})")
     h.add_argument("--standoff-mm", type=float, default=None,
                    help="camera to target distance (default: the target spans 3/4 of the image width)")
     h.add_argument("--tilt-deg", type=float, default=40.0, help="tilt of the views (default 40)")

@@ -49,7 +49,8 @@ def test_the_sim_cells_hand_eye_and_fixture_are_recovered_within_3_sd(tmp_path, 
     cell = sim_cell_file(tmp_path, seed)
     before = open(cell).read()
     out = tmp_path / "he.yaml"
-    assert main(["calibrate", "hand-eye", "--cell", cell, "--target", TARGET, "-o", str(out), "--seed", "3"]) == 0
+    assert main(["calibrate", "hand-eye", "--cell", cell, "--target", TARGET, "-o", str(out), "--seed", "3",
+                 "--views", "15"]) == 0     # the estimator at 15 views (the default 45 takes 3x as long)
     assert open(cell).read() == before                   # no --write-cell: the cell untouched
     rec = yaml.safe_load(out.read_text())["hand_eye_calibration"]
     zx, zy = _z(rec, cell)
@@ -66,7 +67,7 @@ def test_write_cell_sets_the_frames_and_the_provenance_and_keeps_the_rest(tmp_pa
     before = open(cell).read()
     for _ in range(2):                                   # a second calibration replaces the first
         assert main(["calibrate", "hand-eye", "--cell", cell, "--target", TARGET, "-o", str(tmp_path / "o.yaml"),
-                     "--write-cell"]) == 0
+                     "--write-cell", "--views", "15"]) == 0
     after = open(cell).read()
     assert after.count("hand_eye_calibration:") == 1
     assert "# hand-eye (camera in the tool frame)" in after and "# fixture pose in the base frame" in after
@@ -84,7 +85,8 @@ def _refused(tmp_path, capsys, extra, reason):
     cell = sim_cell_file(tmp_path, 5)
     before = open(cell).read()
     out = tmp_path / "he.yaml"
-    code = main(["calibrate", "hand-eye", "--cell", cell, "--target", TARGET, "-o", str(out), "--write-cell", *extra])
+    code = main(["calibrate", "hand-eye", "--cell", cell, "--target", TARGET, "-o", str(out), "--write-cell", "--views", "15",
+                 *extra])
     err = capsys.readouterr().err
     assert code == 2 and reason in err and "nothing written" in err, err
     assert open(cell).read() == before and not out.exists()
