@@ -286,14 +286,17 @@ class RenderResult:
 def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number=None,
            exposure_us=10000.0, gain_db=0.0, sensor: SensorModel | None = None,
            rng: np.random.Generator | None = None, supersample: int | None = None, defocus: bool = True,
-           noise: bool = True, keep_radiance: bool = False, fine_defocus: bool | None = None) -> RenderResult:
+           noise: bool = True, keep_radiance: bool = False, fine_defocus: bool | None = None,
+           fiducials=None) -> RenderResult:
     """Render the scene. camera: planner.camera.CameraModel; cam_T_part (4, 4) mm.
 
     focus_distance_mm: the lens's focus distance D (default: the camera's image distance);
     f_number: default the camera's. rng: numpy Generator (required when noise is on).
     fine_defocus: blur of 0.4-1 px on the 2x sub-cell grid (default: images up to 2 MP;
     at 5 MP it costs ~3.5 s instead of ~1 s, and whole-pixel blurring shifts edges by up to
-    ~0.02 px in that range)."""
+    ~0.02 px in that range). fiducials: the fixture's ArUco markers (Fiducials of
+    controller/measure/fiducial_pose.py, duck-typed), drawn where the part does not hide them
+    (sim/fiducial_render.py draw_in_scene, blurred by the lens at their depth)."""
     sensor = sensor or SensorModel()
     T = np.asarray(cam_T_part, float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -346,8 +349,10 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
             img = defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
         sg = k_sigma(invz[fg]) / camera.pixel_pitch_mm[0]
         blur_info = {"blur_sd_px_min": float(sg.min()), "blur_sd_px_max": float(sg.max())}
-    radiance = img.copy() if keep_radiance else None
     gain = 10.0 ** (gain_db / 20.0)
+    if fiducials is not None:
+        img = _draw_fiducials(img, invz, fiducials, T, K, camera, d, N, sensor, exposure_us, gain, defocus)
+    radiance = img.copy() if keep_radiance else None
     out = _sensor_readout(img, sensor, exposure_us, gain, N, noise, rng)
     truth = entity_truth(scene, camera, T, K, d, N, uv, w, tris)
     truth.update({"K": K.tolist(), "image_distance_mm": float(d), "f_number": N,
@@ -356,6 +361,17 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
                   "dn_per_radiance": float(sensor.e_per_us_f1 * exposure_us / (N * N) * gain / sensor.e_per_dn),
                   "bits": sensor.bits, **blur_info})
     return RenderResult(out, truth, radiance)
+
+
+def _draw_fiducials(img, invz, fiducials, T, K, camera, d, N, sensor, exposure_us, gain, defocus):
+    """The markers drawn into the radiance (sim/fiducial_render.py draw_in_scene): their grey
+    levels at this exposure, blurred by the circle of confusion at their depth (c / 4 as the part's)."""
+    from sim.fiducial_render import draw_in_scene
+
+    f = camera.focal_length_mm
+    dpr = sensor.e_per_us_f1 * exposure_us / (N * N) * gain / sensor.e_per_dn
+    blur = (lambda z: 0.25 * (f / N) * abs(d / f - 1.0 - d / z) / camera.pixel_pitch_mm[0]) if defocus else None
+    return draw_in_scene(img, invz, fiducials, T, K, dn_per_radiance=dpr, blur_sd_px=blur)
 
 
 def _defocus_depths(invz, em, fg, A, d, f, camera):

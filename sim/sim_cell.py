@@ -130,12 +130,15 @@ def emulator_true_pose(host: str, port: int = 29990, timeout_s: float = 2.0):
 
 def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibration, plc,
                      tcp_T_cam: np.ndarray, base_T_part: np.ndarray, rng: np.random.Generator,
-                     supersample: int | None = None, true_pose=None, lens_error=None, sensor=None):
+                     supersample: int | None = None, true_pose=None, lens_error=None, sensor=None,
+                     fiducials=None):
     """The ``render(exposure_us=, gain_db=, frame_id=)`` callable for SimCamera.
 
     ``true_pose``: callable giving the arm's true base_T_tcp (default: ``robot.true_pose``);
     ``lens_error``: a sim.lens_distortion.LensError (principal offset, distortion) the frames get;
-    ``sensor``: the rendering sensor (sim.render.SensorModel; default its defaults)."""
+    ``sensor``: the rendering sensor (sim.render.SensorModel; default its defaults);
+    ``fiducials``: the fixture's ArUco markers (the cell's ``fiducials``, fixed in the part frame),
+    drawn in every frame at the true pose."""
     true_pose = true_pose or robot.true_pose
     render_camera = camera_model if lens_error is None else lens_error.camera(camera_model)
     tcp_T_cam = np.asarray(tcp_T_cam, float)
@@ -150,7 +153,7 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
         focus_mm = float(calibration.distance_from_counts(pos.focus_counts))
         res = render(supply.scene(part_id), render_camera, cam_T_part, focus_distance_mm=focus_mm,
                      f_number=float(pos.f_number), exposure_us=exposure_us, gain_db=gain_db, rng=rng,
-                     supersample=supersample, sensor=sensor)
+                     supersample=supersample, sensor=sensor, fiducials=fiducials)
         image = res.image if lens_error is None else lens_error.apply(res.image, np.asarray(res.truth["K"]))
         meta = {"truth": getattr(res, "truth", None), "part_id": part_id, "true_cam_T_part": cam_T_part.tolist(),
                 "true_scale": supply.scale(part_id)}
@@ -160,7 +163,7 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
 
 
 def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibration, tcp_T_cam, base_T_part,
-             seed: int, parts: int, scale_sd: float, entity_sd: dict | None = None) -> PartSupply:
+             seed: int, parts: int, scale_sd: float, entity_sd: dict | None = None, fiducials=None) -> PartSupply:
     """``viper run`` on a cell whose camera is ``sim`` (entry point ``viper.sim_cell``): parts of
     known true size, a feeder that presents exactly ``parts`` parts on the in-process PLC, and
     the rendering camera in place of ``cell.camera``. Returns the part supply (the truth).
@@ -168,7 +171,9 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
     ``plc.sim.feeder.same_part: true`` (a type-1 study in production, VDA 5 / AIAG MSA): the
     feeder presents the one master part ``first_part_id`` ``parts`` times (same true size,
     same id), so the report's type-1 figures and drift flag see the measurement alone.
-    ``camera.sim.noise_scale``: the rendering sensor's noise sd times this (default 1)."""
+    ``camera.sim.noise_scale``: the rendering sensor's noise sd times this (default 1).
+    ``fiducials``: the cell's fixture markers (controller/measure/fiducial_pose.py Fiducials), drawn
+    in every frame (sim/fiducial_render.py)."""
     from sim.lens_distortion import LensError
     from sim.sim_camera import SimCamera
     from sim.sim_plc import PartFeeder
@@ -189,7 +194,8 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
                             calibration=calibration, plc=cell.plc, tcp_T_cam=tcp_T_cam, base_T_part=base_T_part,
                             rng=np.random.default_rng([seed, 7]), true_pose=_true_pose_source(cell, cell_cfg),
                             lens_error=LensError.from_sim_config(cell_cfg.camera.sim),
-                            sensor=SensorModel(noise_scale=float(cell_cfg.camera.sim.get("noise_scale") or 1.0)))
+                            sensor=SensorModel(noise_scale=float(cell_cfg.camera.sim.get("noise_scale") or 1.0)),
+                            fiducials=fiducials)
     cam = cell.camera
     cell.camera = SimCamera(camera_model.width_px, camera_model.height_px, render=hook,
                             exposure_us=cam.exposure_us, gain_db=cam.gain_db, name=cam.name,
