@@ -116,8 +116,9 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
     try:
         calibration = cell_cfg.lens.calibration
         supply = None
+        fiducials = cell_fiducials(cell_cfg)
         if cell_cfg.camera.backend == "sim":
-            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd)
+            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, fiducials=fiducials)
         elif cell_cfg.camera.backend == "genicam" and cell_cfg.camera.sim.get("scene_port"):
             # the GigE emulator of `viper sim up` renders the parts: it is handed the scene
             supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, entry="wire_gige")
@@ -126,7 +127,8 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
                                matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
                                focus_distance_mm=lambda s: calibration.distance_from_counts(s.focus_counts),
                                part=mesh_from_recipe(recipe),   # CAD corners for the endpoints
-                               calibration=cell_cfg.camera.calibration)   # None: the nominal pinhole
+                               calibration=cell_cfg.camera.calibration,   # None: the nominal pinhole
+                               fiducials=fiducials)     # None: back-projection with the arm's pose
         config = CycleConfig.from_cell_config(cell_cfg)
     except BaseException:
         cell.close()
@@ -134,8 +136,16 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
     return RunCell(cell, measure, supply, config)
 
 
+def cell_fiducials(cell_cfg):
+    """The cell's ``fiducials`` (controller/measure/fiducial_pose.py Fiducials) or None."""
+    from controller.measure.fiducial_pose import Fiducials
+
+    section = cell_cfg.raw.get("fiducials")
+    return None if section is None else Fiducials.from_section(section)
+
+
 def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_sd: float | None,
-                  entry: str = "wire_run"):
+                  entry: str = "wire_run", fiducials=None):
     """Sim camera: parts of known true size (a function of the part id the PLC presents),
     rendered with the recipe's camera from the arm's true pose. The wiring belongs to sim
     (``viper.sim_cell`` entry point: sim.sim_cell.wire_run; ``entry="wire_gige"``: the GigE
@@ -159,7 +169,8 @@ def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_s
                             calibration=calibration,
                             tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                             base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
-                            seed=seed, parts=parts, **part_spread(recipe, scale_sd))
+                            seed=seed, parts=parts, **part_spread(recipe, scale_sd),
+                            **({} if fiducials is None else {"fiducials": fiducials}))
 
 
 def part_spread(recipe, scale_sd):

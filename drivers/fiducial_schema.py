@@ -9,12 +9,20 @@ corners give each image's camera pose by PnP (controller/measure/fiducial_pose.p
                                   # vector): origin at the marker's centre, x to the right of the
                                   # printed image, y up, z out of the printed face
         - {id: 0, size_mm: 20, pose: [-30, -30, 0, 0, 0, 0]}
+      min_corners: 8              # optional: corners each setting must see (planner) and an image
+                                  # must show (measurement); at least 4 (PnP), default 8
+      on_too_few: fail            # optional: an image with fewer -> fail (the setting's entities
+                                  # fail: the part is re-measured or rejected; default) or
+                                  # reported_pose (back-project with the arm's pose, flagged)
+      corner_sd_px: 0.15          # optional: the corner noise the planner predicts the PnP with
 
 The marker frame is OpenCV's (cv2.aruco: corners top-left, top-right, bottom-right, bottom-left at
 (-s/2, s/2), (s/2, s/2), (s/2, -s/2), (-s/2, -s/2)). A marker lying face up on the fixture in the
 part's x-y plane has the rotation (0, 0, 0).
 """
 from __future__ import annotations
+
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -35,6 +43,9 @@ class MarkerModel(ConfigModel):
 class FiducialsModel(ConfigModel):
     dictionary: Text = "DICT_4X4_50"
     markers: list[MarkerModel] = Field(min_length=1)
+    min_corners: Integer = Field(default=8, ge=4)
+    on_too_few: Literal["fail", "reported_pose"] = "fail"
+    corner_sd_px: Number = Field(default=0.15, gt=0, le=10.0)
 
     @model_validator(mode="after")
     def _ids(self) -> FiducialsModel:

@@ -43,14 +43,15 @@ def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges
 
 def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
                  focus_distance_mm: Callable | None = None, adjacent_edges=(), part=None,
-                 options: MeasureOptions | None = None, calibration=None) -> Callable:
+                 options: MeasureOptions | None = None, calibration=None, fiducials=None) -> Callable:
     """entities: {name: (A (3,), B (3,))} in the part frame (mm); camera: CameraModel;
     tcp_T_cam: hand-eye; base_T_part: fixture; focus_distance_mm(setting) -> D (mm), e.g.
     ``lambda s: calibration.distance_from_counts(s.focus_counts)`` (None: the camera's d);
     part: the PartMesh for the corner candidates (None: corners only between entities and
     ``adjacent_edges``); calibration: the cell's camera.calibration (drivers CameraCalibration):
     its camera matrix, and the frame undistorted (controller/measure/calibrated.py); None: the
-    camera's nominal pinhole."""
+    camera's nominal pinhole; fiducials: the cell's fixture markers (controller/measure/fiducial_pose.py
+    Fiducials): each frame's pose from them by PnP in place of the arm's (:func:`image_pose`)."""
     tcp_T_cam = np.asarray(tcp_T_cam, float)
     base_T_part = np.asarray(base_T_part, float)
     ents = [(n, np.asarray(a, float), np.asarray(b, float)) for n, (a, b) in entities.items()]
@@ -70,6 +71,14 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
         K = camera.intrinsics(d) if cal is None else cal.intrinsics(d)
         image = frame.image if cal is None else cal.undistort(frame.image, K)
         unknown = [n for n in names if n not in entities]
+        fp, flag = None, None
+        if fiducials is not None:
+            fp, flag = image_pose(image, fiducials, K, cam_T_part)
+            if fp is None and fiducials.on_too_few == "fail":
+                return {n: EntityMeasurement.failed(f"image-referenced pose: {flag}; the arm's pose is not used "
+                                                    f"(fiducials.on_too_few: fail)", entity=n,
+                                                    pose_source="none") for n in names}
+            cam_T_part = cam_T_part if fp is None else fp.cam_T_part
         key = (cam_T_part.tobytes(), K.tobytes(), tuple(names))
         targets = cache.get(key)
         if targets is None:
@@ -85,6 +94,37 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
                                      expected_shape=(camera.height_px, camera.width_px)))
         except MeasureInputError as exc:
             out.update({t.name: EntityMeasurement.failed(str(exc), entity=t.name) for t in targets})
+        if fiducials is not None:
+            out = {n: _with_pose_record(m, fp, flag, K, entities.get(n)) for n, m in out.items()}
         return out
 
     return measure
+
+
+def image_pose(image, fiducials, K, planned_cam_T_part):
+    """(FiducialPose or None, why) of one frame: its camera pose by PnP from the fixture's
+    markers (controller/measure/fiducial_pose.py), started at the planned pose; None and the
+    reason when too few corners are found or the PnP fails."""
+    from controller.measure.fiducial_pose import fiducial_pose
+
+    try:
+        return fiducial_pose(image, fiducials, K, guess=planned_cam_T_part, min_corners=fiducials.min_corners), None
+    except ValueError as exc:
+        return None, str(exc)
+
+
+def _with_pose_record(m: EntityMeasurement, fp, flag, K, cad) -> EntityMeasurement:
+    """The entity's record with where its pose came from: ``pose_source`` fiducials (corners,
+    markers, reprojection RMS, and ``pose_length_sd_mm``, the PnP covariance propagated to the
+    length) or reported_pose (the arm's, with ``pose_flag``, the reason)."""
+    from controller.measure.fiducial_pose import length_sd_from_pose
+
+    q = dict(m.quality)
+    if fp is None:
+        q.update(pose_source="reported_pose", pose_flag=flag)
+    else:
+        q.update(pose_source="fiducials", fiducial_corners=fp.corners, fiducial_markers=list(fp.markers),
+                 fiducial_rms_px=fp.rms_px)
+        if m.usable and cad is not None and "p1_px" in q:
+            q["pose_length_sd_mm"] = length_sd_from_pose(fp, q["p1_px"], q["p2_px"], K, *cad)
+    return dataclasses.replace(m, quality=q)

@@ -40,13 +40,27 @@ class Marker:
 class Fiducials:
     dictionary: str
     markers: tuple[Marker, ...]
+    min_corners: int = 8               # fewer found in an image: too few (``on_too_few``)
+    on_too_few: str = "fail"           # fail: the setting's entities fail; reported_pose: back-project
+                                       # with the arm's pose, flagged in each entity's quality
+    corner_sd_px: float = 0.15         # the planner's corner noise (the measurement uses the residual's)
 
     @classmethod
     def from_section(cls, section: dict) -> "Fiducials":
         """From the cell config's validated ``fiducials`` section (``CellConfig.raw``)."""
         return cls(str(section.get("dictionary", "DICT_4X4_50")),
                    tuple(Marker(int(m["id"]), float(m["size_mm"]), matrix_from_pose6(m["pose"]))
-                         for m in section["markers"]))
+                         for m in section["markers"]),
+                   int(section.get("min_corners", 8)), str(section.get("on_too_few", "fail")),
+                   float(section.get("corner_sd_px", 0.15)))
+
+    def layout(self):
+        """The markers as the planner takes them (planner/fiducial_view.py FiducialLayout)."""
+        from planner.fiducial_view import FiducialLayout
+
+        return FiducialLayout(np.array([m.corners_part() for m in self.markers]),
+                              cells=int(self.aruco_dictionary().markerSize) + 2, min_corners=self.min_corners,
+                              corner_sd_px=self.corner_sd_px)
 
     def aruco_dictionary(self) -> Any:
         return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
@@ -64,6 +78,11 @@ class FiducialPose:
 
 def detect_markers(image: np.ndarray, fiducials: Fiducials) -> dict[int, np.ndarray]:
     """id -> (4, 2) sub-pixel corners of the configured markers found in an 8-bit image."""
+    image = np.asarray(image)
+    if image.ndim == 3:
+        image = image.mean(axis=2)
+    if image.dtype != np.uint8:                  # 12-bit or float: scaled to 8 bits for cv2.aruco
+        image = cv2.normalize(image.astype(np.float32), None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     det = cv2.aruco.ArucoDetector(fiducials.aruco_dictionary(), params)
@@ -71,7 +90,80 @@ def detect_markers(image: np.ndarray, fiducials: Fiducials) -> dict[int, np.ndar
     known = {m.id for m in fiducials.markers}
     if ids is None:
         return {}
-    return {int(i): np.asarray(c, float).reshape(4, 2) for c, i in zip(corners, ids.ravel()) if int(i) in known}
+    cells = int(fiducials.aruco_dictionary().markerSize) + 2
+    return {int(i): refine_corners(image, np.asarray(c, float).reshape(4, 2), cells)
+            for c, i in zip(corners, ids.ravel()) if int(i) in known}
+
+
+EDGE_WINDOW_PX = 4.0    # the gradient centroid's half window about the step's crossing (blur sd up to ~1.3 px)
+
+
+def _edge_line(image, p, q, centre, cell_px: float, n_samples: int = 21):
+    """(point, unit direction) of the black square's side from p to q: at samples along its
+    middle 60 %, the centroid of the intensity profile's gradient across it within EDGE_WINDOW_PX
+    of its 50 % crossing (the profile within 0.8 of a cell: the black border inside, the white quiet
+    zone outside; the gradient signed, so the sensor noise adds no bias; exact for a step
+    area-sampled by the pixels and blurred by any symmetric kernel, where the 50 % crossing of the
+    interpolated profile is off by up to 0.1 px with the edge's phase), then a total-least-squares
+    line. None when too few are found."""
+    from scipy.ndimage import map_coordinates
+
+    u = (q - p) / np.linalg.norm(q - p)
+    n = np.array([-u[1], u[0]])
+    if n @ ((p + q) / 2 - centre) < 0:
+        n = -n                                                   # outward, toward the quiet zone
+    w = 0.8 * cell_px
+    t = np.arange(-w, w + 1e-9, 0.25)
+    pts = []
+    for f in np.linspace(0.2, 0.8, n_samples):
+        c0 = p + f * (q - p)
+        xy = c0[None] + t[:, None] * n[None]
+        prof = map_coordinates(image, [xy[:, 1], xy[:, 0]], order=1, mode="nearest")
+        if prof[-3:].mean() - prof[:3].mean() < 20.0:
+            continue                                             # no black-to-white step here
+        mid = 0.5 * (prof[:3].mean() + prof[-3:].mean())
+        k = np.flatnonzero((prof[:-1] < mid) & (prof[1:] >= mid))
+        if k.size == 0:
+            continue
+        tm = 0.5 * (t[1:] + t[:-1])
+        near = np.abs(tm - tm[k[np.argmin(np.abs(tm[k]))]]) <= EDGE_WINDOW_PX
+        g = np.diff(prof)[near]                                  # signed: the noise adds no bias
+        if g.sum() <= 0:
+            continue
+        s = float(g @ tm[near] / g.sum())
+        pts.append(c0 + s * n)
+    if len(pts) < 5:
+        return None
+    P = np.array(pts)
+    m = P.mean(axis=0)
+    d = np.linalg.svd(P - m)[2][0]
+    return m, d
+
+
+def refine_corners(image, corners: np.ndarray, cells: int) -> np.ndarray:
+    """(4, 2) the marker's corners as the intersections of its four sides' fitted edge lines
+    (:func:`_edge_line`): a blurred corner's intensity saddle sits inside the true corner (the
+    cv2.aruco sub-pixel refinement measured 0.1-0.2 px inward on rendered markers, a scale bias of
+    the PnP), a straight edge's gradient centroid does not move under a symmetric blur. The detector's
+    corners where a side cannot be fitted."""
+    img = np.asarray(image, np.float32)
+    c = np.asarray(corners, float)
+    centre = c.mean(axis=0)
+    cell_px = float(np.min(np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1))) / cells
+    if cell_px < 3.0:
+        return c
+    lines = [_edge_line(img, c[k], c[(k + 1) % 4], centre, cell_px) for k in range(4)]
+    out = c.copy()
+    for k in range(4):                        # corner k joins side k-1 (from k-1 to k) and side k
+        a, b = lines[k - 1], lines[k]
+        if a is None or b is None:
+            continue
+        M = np.c_[a[1], -b[1]]
+        if abs(np.linalg.det(M)) < 1e-6:
+            continue
+        s_ = np.linalg.solve(M, b[0] - a[0])
+        out[k] = a[0] + s_[0] * a[1]
+    return out
 
 
 def _rigid(rvec, tvec) -> np.ndarray:
@@ -112,18 +204,28 @@ def solve_pose(obj: np.ndarray, img: np.ndarray, K: np.ndarray, dist: np.ndarray
 
 def fiducial_pose(image: np.ndarray, fiducials: Fiducials, K: np.ndarray, dist: np.ndarray | None = None, *,
                   guess: np.ndarray | None = None, min_corners: int = 8,
-                  sigma_px: float | None = None) -> FiducialPose:
+                  sigma_px: float | None = None, outlier_px: float = 0.5) -> FiducialPose:
     """The camera pose of one image from the configured markers it shows; ValueError naming how
-    many corners were found when fewer than ``min_corners``."""
+    many corners were found when fewer than ``min_corners``. A marker whose corners reproject
+    worse than ``outlier_px`` (RMS) and 4 x the median marker's is dropped and the pose solved
+    again, as long as ``min_corners`` remain (a marker partly hidden or printed over: its corners
+    are wrong together)."""
     found = detect_markers(image, fiducials)
     by_id = {m.id: m for m in fiducials.markers}
     ids = tuple(sorted(found))
-    if 4 * len(ids) < min_corners:
-        raise ValueError(f"{4 * len(ids)} fiducial corners found (markers {list(ids)}), need >= {min_corners}")
-    obj = np.concatenate([by_id[i].corners_part() for i in ids])
-    img = np.concatenate([found[i] for i in ids])
-    T, cov, rms, s = solve_pose(obj, img, K, dist, guess=guess, sigma_px=sigma_px)
-    return FiducialPose(T, cov, len(obj), ids, rms, s)
+    while True:
+        if 4 * len(ids) < min_corners:
+            raise ValueError(f"{4 * len(ids)} fiducial corners found (markers {list(ids)}), need >= {min_corners}")
+        obj = np.concatenate([by_id[i].corners_part() for i in ids])
+        img = np.concatenate([found[i] for i in ids])
+        T, cov, rms, s = solve_pose(obj, img, K, dist, guess=guess, sigma_px=sigma_px)
+        rvec = cv2.Rodrigues(T[:3, :3])[0]
+        r = (cv2.projectPoints(obj, rvec, T[:3, 3], K, dist)[0].reshape(-1, 2) - img).reshape(len(ids), 4, 2)
+        per = np.sqrt(np.mean(np.sum(r * r, axis=-1), axis=-1))
+        worst = int(np.argmax(per))
+        if per[worst] <= max(outlier_px, 4.0 * float(np.median(per))) or 4 * (len(ids) - 1) < min_corners:
+            return FiducialPose(T, cov, len(obj), ids, rms, s)
+        ids = ids[:worst] + ids[worst + 1:]
 
 
 def back_projected_length(uv_a, uv_b, K: np.ndarray, cam_T_part: np.ndarray, A, B) -> float:
