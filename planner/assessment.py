@@ -69,24 +69,34 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
 
     T = np.asarray(cam_T_part, float).reshape(-1, 4, 4)
     N, k = T.shape[0], recipe.endpoints[0].shape[0]
-    names = PER_ENTITY + PER_POSE
+    names: tuple[str, ...] = PER_ENTITY + PER_POSE
     M = np.full((N, k, len(names)), -_FREE)
     P = np.zeros((N, k))
     form = _form_terms(T, recipe) if part_form else None
     PF = None if form is None else np.zeros((N, k))
     errs = []
+    fid = getattr(cell, "fiducials", None)     # image-referenced settings: planner/fiducial_assess.py
+    if fid is not None:
+        from planner.fiducial_assess import apply_fiducials, without_robot_error
+        recipe_err = without_robot_error(recipe)
     for s in range(0, N, chunk):
         Ts = T[s:s + chunk]
         sl = slice(s, s + Ts.shape[0])
         M[sl, :, :NE] = _entity_margins(Ts, recipe, part, visibility_model, lens_tables)
-        E = _chunk_errors(Ts, recipe, part, model, model_kw)
+        E = _chunk_errors(Ts, recipe if fid is None else recipe_err, part, model, model_kw)
         P[sl] = np.nan_to_num(E.probability)
         if PF is not None and form is not None:
             PF[sl] = form_probability(Ts, recipe, E, form[sl], model, model_kw, P[sl])
         errs.append(E)
+    if fid is not None:     # the markers' constraint; P with the PnP pose's term in place of the arm's
+        fid_margin, pnp_sd = apply_fiducials(T, recipe, part, M[:, :, :NE], fid)
+        fin = np.isfinite(pnp_sd)
+        P = np.where(fin, form_probability(T, recipe_err, _concat_errors(errs), np.where(fin, pnp_sd, 0.0), P=P), 0.0)
     joints: list = [None] * N
     if cell is not None:
         joints = _pose_margins(M, P, T, cell, part_points, threshold)
+    if fid is not None:
+        M, names = np.concatenate([M, np.broadcast_to(fid_margin[:, None, None], (N, k, 1))], axis=-1), names + ("fiducials",)
     return Assessment(P, M, names, _concat_errors(errs), joints, form, PF)
 
 

@@ -153,6 +153,7 @@ class CalibrationSd:
     camera: Any = None
     tcp_T_cam_sd: tuple[float, ...] | None = None
     base_T_part_sd: tuple[float, ...] | None = None
+    fiducials: Any = None      # planner.fiducial_view.FiducialLayout: image-referenced settings (capability.py)
 
 
 def calibration_sd(cam_T_part, A, B, calibration, image_distance_mm: float, camera) -> float:

@@ -36,7 +36,7 @@ from planner.model import MeasurementNoise
 from planner.part_form import part_form_sd
 
 SHARED_TERMS = ("robot_systematic", "quantization", "lens", "calibration", "part_form")
-INDEPENDENT_TERMS = ("robot_repeatability", "localisation")
+INDEPENDENT_TERMS = ("robot_repeatability", "localisation", "fiducial_pose")   # fiducial_pose: new corners each image
 BUDGET_TERMS = ("robot_repeatability", "robot_systematic", "localisation", "quantization", "lens", "calibration",
                 "part_form")
 _NO_NOISE = MeasurementNoise("subpixel", 0.0)
@@ -87,7 +87,27 @@ def error_budget(cam_T_part, recipe, j: int, *, model=None, sigma_px=None, calib
         d = cam.d if image_distance_mm is None else float(image_distance_mm)
         out["calibration"] = calibration_sd(T, A[j], B[j], calibration, d, cam)
     out["part_form"] = part_form_sd(T, A, B, j, [recipe.process_sd(k) for k in range(len(recipe.entities))])
+    if getattr(calibration, "fiducials", None) is not None:
+        out.update(fiducial_terms(T, recipe, j, calibration.fiducials, image_distance_mm))
     return out
+
+
+def fiducial_terms(T, recipe, j: int, layout, image_distance_mm=None) -> dict:
+    """An image-referenced setting's robot terms (planner/fiducial_view.py): the pose comes from
+    the fixture's markers, so no robot displacement; ``fiducial_pose`` the PnP pose's length sd
+    (inf when fewer than 4 corners are usable)."""
+    from planner.fiducial_view import setting_pnp_sd
+    from planner.mesh import mesh_from_recipe
+
+    A, B = recipe.endpoints
+    _, sd = setting_pnp_sd(T, A[j], B[j], layout, recipe.camera, part=mesh_from_recipe(recipe),
+                           image_distance_mm=image_distance_mm)
+    return {"robot_repeatability": 0.0, "robot_systematic": 0.0, "fiducial_pose": float(sd[0])}
+
+
+def _no_robot(recipe):
+    from planner.fiducial_assess import without_robot_error
+    return without_robot_error(recipe)
 
 
 def split(budget: dict) -> tuple[float, float, float]:
@@ -152,10 +172,12 @@ def entity_record(cam_T_part, recipe, j: int, probability: float, mean_obj_mm: f
     bud = error_budget(cam_T_part, recipe, j, model=model, sigma_px=sigma_px, calibration=calibration,
                        image_distance_mm=image_distance_mm)
     sd, sh, ind = split(bud)
-    u95 = coverage_halfwidth(cam_T_part, recipe, j, 0.95, model=model, sigma_px=sigma_px)
+    fid = "fiducial_pose" in bud      # image-referenced: the error model without the arm, the PnP term added
+    u95 = coverage_halfwidth(cam_T_part, _no_robot(recipe) if fid else recipe, j, 0.95, model=model, sigma_px=sigma_px)
     # the error model has no part_form or calibration: its U95 and the terms' (1.96 sd, Gaussian)
     # combined as the GUM combines independent components (root sum of squares; exact for zero-mean Gaussians)
-    u95 = math.hypot(u95, 1.959964 * math.hypot(bud["part_form"], bud["calibration"])) if math.isfinite(u95) else u95
+    extra = math.hypot(bud["part_form"], bud["calibration"], bud.get("fiducial_pose", 0.0))
+    u95 = math.hypot(u95, 1.959964 * extra) if math.isfinite(u95) else u95
     rec = {
         "setting": int(setting), "basis": req.basis, "tolerance_mm": float(e.tolerance_mm),
         "k": float(req.capability) if req.basis == "tolerance" else None,

@@ -185,6 +185,7 @@ class Cell:
     camera_body_mm: tuple[float, ...] = (60.0, 60.0, 120.0)
     clearance_mm: float = 10.0
     collision: Any = None       # planner.collision.CollisionSpec (the cell's collision: section) or None
+    fiducials: Any = None       # planner.fiducial_view.FiducialLayout (the cell's fiducials: section) or None
 
     def base_T_tcp_from_cam_T_part(self, cam_T_part: npt.ArrayLike) -> np.ndarray:
         """The flange pose putting the camera at cam_T_part: (..., 4, 4) -> (..., 4, 4).

@@ -73,7 +73,15 @@ def planning_cell(path: str):
     from controller.plan_checks import cell_kinematics
     from drivers.cell_config import load_cell_config
     c = load_cell_config(path)
-    return cell_kinematics(c), c.lens.calibration.as_tables(), budget_calibration(c)
+    kin, cal = cell_kinematics(c), budget_calibration(c)
+    if c.raw.get("fiducials") is not None:   # image-referenced settings: planner/fiducial_view.py
+        import dataclasses
+
+        from controller.measure.fiducial_pose import Fiducials
+        from planner.calibration_term import CalibrationSd
+        layout = Fiducials.from_section(c.raw["fiducials"]).layout()
+        kin, cal = dataclasses.replace(kin, fiducials=layout), dataclasses.replace(cal or CalibrationSd(), fiducials=layout)
+    return kin, c.lens.calibration.as_tables(), cal
 
 
 def load_cell(path: str):
@@ -158,6 +166,9 @@ def print_table(summ: dict, out=None) -> None:
             print(f"    {e['name']:<16} {_fmt(e.get('tolerance_mm'), '7.3f')} {_fmt(e.get('requirement_mm'), '9.4f')} "
                   f"{e['probability']:>9.6f} {_fmt(e.get('u95_mm'), '8.4f')} {_fmt(e.get('tur'), '6.1f')} "
                   f"{_fmt(e.get('predicted_cg'), '6.2f')}  {bud:<57} {e['binding']}", file=out)
+            if "fiducial_pose" in b:     # image-referenced (the cell's fiducials): the PnP pose, not the arm
+                print(f"    {'':<16} pose from the fixture's markers: PnP term {_fmt_um(b['fiducial_pose'])} um in "
+                      f"place of the robot terms", file=out)
             if e.get("false_reject_rate") is not None:
                 print(f"    {'':<16} process sd {e['process_sd_mm']:.4f} mm: predicted false rejects "
                       f"{100 * e['false_reject_rate']:.3g} % of good parts, false accepts "
