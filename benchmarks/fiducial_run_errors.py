@@ -82,6 +82,26 @@ def records(db: Path) -> list[tuple[str, str, int, float, dict]]:
             for p, e, ok, L, q, why in rows]
 
 
+def without_markers(plan: Path, tmp: Path) -> Path:
+    """The plan as run on a cell without fiducials: `viper run` refuses a plan whose budget has
+    the marker pose in place of the robot's error there (controller/run_setup.py
+    check_plan_fiducials), so the plain modes run a copy without the ``fiducial_pose`` terms
+    (its digest recomputed). The settings and poses are the same; only the lengths' pose differs."""
+    doc = yaml.safe_load(plan.read_text())
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k != "fiducial_pose"}
+        return [strip(v) for v in x] if isinstance(x, list) else x
+    from planner.plan_records import content_digest
+
+    doc = strip(doc)
+    doc["plan_digest"] = content_digest(doc)
+    out = tmp / "plan_without_markers.yaml"
+    out.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
 def run(plan: Path, cell: Path, parts: int, db: Path) -> None:
     cmd = [VIPER, "run", str(RECIPE), "--cell", str(cell), "--plan", str(plan), "--parts", str(parts),
            "--db", str(db), "--images", "none", "--seed", str(RUN_SEED)]
@@ -120,10 +140,11 @@ def main(seeds: int, parts: int, plan_arg: str | None) -> None:
             subprocess.run([VIPER, "plan", str(RECIPE), "--cell", str(CELL), "-o", str(plan)], check=True,
                            capture_output=True, timeout=1800)
         rows: dict[str, list] = {"no arm error": [], "plain": [], "image-referenced": []}
+        plain = without_markers(plan, tmp)
         for s in range(seeds):
             for mode, cell in cells(tmp, s).items():
                 db = tmp / f"{mode.replace(' ', '_')}_{s}.db"
-                run(plan, cell, parts, db)
+                run(plan if mode == "image-referenced" else plain, cell, parts, db)
                 rows[mode] += records(db)
         print(f"stepped block, plan {plan.name} on {CELL.name}: {seeds} arm seeds x {parts} parts per mode, "
               f"{time.perf_counter() - t0:.0f} s")

@@ -61,7 +61,26 @@ def gate_plan(plan, plan_src: str, recipe, cell_cfg):
     check_plan_cell(plan, cell_cfg, plan_src)
     bound = check_plan(plan, recipe, cell_cfg, plan_src)
     check_plan_motion(bound, recipe, cell_cfg, plan_src)
+    check_plan_fiducials(bound, cell_cfg, plan_src)
     return bound, plan_src
+
+
+def check_plan_fiducials(plan, cell_cfg, plan_src: str) -> None:
+    """A plan whose error budget takes the camera pose from the fixture's markers (a setting's
+    ``fiducial_pose`` term in place of the robot's, planner/fiducial_assess.py) runs only on a
+    cell that has them: elsewhere the lengths would be back-projected with the arm's pose, whose
+    error the plan's distributions leave out (false accepts). ConfigError before any motion."""
+    from common.errors import ConfigError
+
+    if cell_cfg.raw.get("fiducials") is not None:
+        return
+    for s in plan.settings:
+        for name, e in s.entities.items():
+            if float((e.capability.get("budget") or {}).get("fiducial_pose") or 0.0) > 0.0:
+                raise ConfigError(plan_src, f"model.capability (setting {s.index}, {name})",
+                                  f"the plan was made for a cell with fiducials (its budget has the marker pose "
+                                  f"in place of the robot's error), and {cell_cfg.file} has no fiducials: "
+                                  "section; plan for this cell. Nothing was moved")
 
 
 def check_plan_motion(plan, recipe, cell_cfg, plan_src: str) -> None:
