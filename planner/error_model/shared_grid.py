@@ -92,21 +92,13 @@ def _lattice_law(sel, K, q, sf, Lf, dLf, wmm, pitch, Pf, mf, m2f):
     node weights wmm (n, m)): at each node, per axis, the lattice points floor(q) - K ..
     floor(q) + K + 1 with the tent convolved with the translations' Gaussian (sd sf, px), the two
     axes independent given the node (their grid phases are). Fills Pf, mf, m2f (P, mean and
-    mean square of the length error, mm) at sel."""
-    from planner.error_model.quantization import _iterated_normal_cdf
-    base = np.floor(q)
-    ext = base[..., None] + np.arange(-K - 1, K + 3)                 # (S, n, m, 2, 2K + 4)
-    y = q[..., None] - ext
-    Jy = _iterated_normal_cdf(y, np.broadcast_to(sf[sel][:, None, None, :, None], y.shape), 1)
-    tent = Jy[..., :-2] - 2.0 * Jy[..., 1:-1] + Jy[..., 2:]        # at lattice n = base - K .. base + K + 1
-    nn = ext[..., 1:-1] * pitch[:, None]                             # (S, n, m, 2, O) mm
-    Lat = np.hypot(nn[..., 0, :, None], nn[..., 1, None, :])        # (S, n, m, O, O)
-    err = Lat - Lf[sel, None, None, None, None]
-    joint = tent[..., 0, :, None] * tent[..., 1, None, :] * wmm[..., None, None]
-    inside = np.abs(err) <= dLf[sel, None, None, None, None]
-    Pf[sel] = np.sum(joint * inside, axis=(1, 2, 3, 4))
-    mf[sel] = np.sum(joint * err, axis=(1, 2, 3, 4))
-    m2f[sel] = np.sum(joint * err * err, axis=(1, 2, 3, 4))
+    mean square of the length error, mm) at sel. Compiled (shared_grid_kernel.lattice_law_core:
+    no (S, n, m, O, O) temporaries); tests/unit/test_shared_grid_kernel.py holds the numpy form."""
+    from planner.error_model.shared_grid_kernel import lattice_law_core
+    P, m1, m2 = lattice_law_core(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(sf[sel], dtype=float),
+                                 np.ascontiguousarray(Lf[sel], dtype=float), np.ascontiguousarray(dLf[sel], dtype=float),
+                                 np.ascontiguousarray(wmm, dtype=float), float(pitch[0]), float(pitch[1]), int(K))
+    Pf[sel], mf[sel], m2f[sel] = P, m1, m2
 
 
 def phi_rule(n_phi: int):
