@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from controller.measure.edge_kernel import graded_model_kernel
 from controller.measure.model import edge_model
 
 
@@ -224,21 +225,10 @@ def graded_edge_model(params, x, y, tau, *, jacobian: bool = False):
     with a slow gradient (n . l changes across it), so the levels on both sides of a long
     edge drift along it: held constant they bias the line (a level off by db shifts a sharp
     edge by about 1.8 db / c px, and tilts the line where db changes along it). ->
-    I (n,), or (I, J (n, 7))."""
-    th, rho, b, c, sg, b1, c1 = params
-    ct = c + c1 * tau
-    if not jacobian:
-        return b + b1 * tau + ct * edge_model((th, rho, 0.0, 1.0, sg), x, y)
-    E, J5 = edge_model((th, rho, 0.0, 1.0, sg), x, y, jacobian=True)
-    J = np.empty((E.size, 7))
-    J[:, 0] = ct * J5[:, 0]
-    J[:, 1] = ct * J5[:, 1]
-    J[:, 2] = 1.0
-    J[:, 3] = E
-    J[:, 4] = ct * J5[:, 4]
-    J[:, 5] = tau
-    J[:, 6] = tau * E
-    return b + b1 * tau + ct * E, J
+    I (n,), or (I, J (n, 7)). Evaluated by the compiled edge_kernel.graded_model_kernel."""
+    I, J = graded_model_kernel(np.asarray(params, dtype=np.float64), np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
+                               np.ascontiguousarray(tau, float), bool(jacobian))
+    return (I, J) if jacobian else I
 
 
 GRADED_CHI2 = 16.0      # score-test threshold for the two slopes (chi2, 2 dof: p ~ 3e-4)

@@ -21,6 +21,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr
 
+from controller.measure.edge_kernel import SATURATED_AT_PX as _SATURATED_AT_PX
+from controller.measure.edge_kernel import SATURATED_AT_SIGMA as _SATURATED_AT_SIGMA
+from controller.measure.edge_kernel import TABLE_ABOVE as _TABLE_ABOVE
+from controller.measure.edge_kernel import TABLE_STEP as _TABLE_STEP
+from controller.measure.edge_kernel import edge_model_kernel
+
 _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 
 
@@ -73,11 +79,6 @@ def step_response(s, theta, sigma, *, derivatives: bool = False):
     return E, dE * k, dS * k
 
 
-_TABLE_STEP = 0.04
-# edge_model's table never reaches beyond this (sigma, px): there the step response is
-# saturated to 1e-30, and every pixel of a real fit's band (|s| <= its half width) is inside
-_SATURATED_AT_SIGMA, _SATURATED_AT_PX = 64.0, 64.0
-
 
 def step_table(theta, sigma, s_max):
     """E, dE/ds, dE/dsigma tabulated on s = -s_max .. s_max every 0.04 px. E is
@@ -93,12 +94,23 @@ def edge_model(params, x, y, *, jacobian: bool = False):
 
     params = (theta, rho, b, c, sigma). Returns I (n,), or (I, J (n, 5)) with
     J = dI/dparams. dI/dtheta omits the (small, symmetric) change of the pixel
-    footprint with theta.
+    footprint with theta. Evaluated by the compiled kernel (edge_kernel.edge_model_kernel);
+    ``edge_model_reference`` is the same computation in NumPy.
     """
+    x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    shape = x.shape
+    th, rho, lo, c, sg = (float(u) for u in params)
+    I, J = edge_model_kernel(th, rho, lo, c, sg, np.ascontiguousarray(x).ravel(),
+                             np.ascontiguousarray(y).ravel(), bool(jacobian))
+    return (I.reshape(shape), J) if jacobian else I.reshape(shape)
+
+
+def edge_model_reference(params, x, y, *, jacobian: bool = False):
+    """edge_model in NumPy (the kernel's reference: tests/unit/test_measure_edge_kernel.py)."""
     th, rho, lo, c, sg = params
     ct, st = np.cos(th), np.sin(th)
     s = x * ct + y * st - rho
-    if s.size > 1500:                      # tabulate E(s) once, interpolate per pixel
+    if s.size > _TABLE_ABOVE:                      # tabulate E(s) once, interpolate per pixel
         # E is 0 or 1 (to 1e-30) beyond a few sigma of the footprint: a table out to every
         # pixel of a line the fit has thrown far away (an LM trial step) would be huge (a
         # study died allocating 739 MiB); beyond _SATURATED_AT the table's end value is exact

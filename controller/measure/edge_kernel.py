@@ -1,0 +1,166 @@
+"""Compiled edge model (numba, cached on disk like planner/collision/kernels.py): the
+blurred, pixel-integrated step of controller/measure/model.py and the graded step of
+controller/measure/fit.py, with their Jacobians, in one pass over the pixels.
+
+The arithmetic is model.py's NumPy reference operation for operation (the same closed form
+E(s), the same 0.04-px table with its cubic Hermite interpolation above 1500 pixels, the
+same saturation cap): only the normal cdf comes from libm's erf/erfc instead of scipy's
+ndtr, so the two agree to rounding (tests/unit/test_measure_edge_kernel.py: 1e-12). What it
+saves is NumPy's array set-up and temporaries: a Levenberg-Marquardt fit evaluates the model
+and its Jacobian some 90 times per 5-entity image (benchmarks/measure_speed.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_SQRTH = 0.7071067811865476            # 1 / sqrt(2)
+_INV_SQRT_2PI = 0.3989422804014327      # 1 / sqrt(2 pi)
+TABLE_STEP = 0.04                       # px: model.py's _TABLE_STEP
+TABLE_ABOVE = 1500                      # tabulate E(s) for more pixels than this
+# the table never reaches beyond this (sigma, px): there the step response is saturated to
+# 1e-30, and every pixel of a real fit's band (|s| <= its half width) is inside
+SATURATED_AT_SIGMA, SATURATED_AT_PX = 64.0, 64.0
+
+
+@njit(cache=True)
+def _ndtr(u):  # pragma: no cover - compiled
+    """The standard normal cdf (cephes' ndtr, as scipy.special.ndtr, on libm's erf/erfc)."""
+    x = u * _SQRTH
+    z = abs(x)
+    if z < _SQRTH:
+        return 0.5 + 0.5 * math.erf(x)
+    y = 0.5 * math.erfc(z)
+    return 1.0 - y if x > 0 else y
+
+
+@njit(cache=True)
+def _step_point(s, a, b, sigma):  # pragma: no cover - compiled
+    """(E, dE/ds, dE/dsigma) at one s: model.step_response with a >= b the footprint's box
+    widths and sigma >= 1e-3."""
+    if b < 1e-3:
+        u1, u2 = (s + a / 2) / sigma, (s - a / 2) / sigma
+        P1, P2 = _ndtr(u1), _ndtr(u2)
+        p1, p2 = _INV_SQRT_2PI * math.exp(-0.5 * u1 * u1), _INV_SQRT_2PI * math.exp(-0.5 * u2 * u2)
+        E = sigma / a * ((u1 * P1 + p1) - (u2 * P2 + p2))
+        return E, (P1 - P2) / a, (p1 - p2) / a
+    E = 0.0
+    dE = 0.0
+    dS = 0.0
+    for j in range(4):
+        if j == 0:
+            off, wk = (a + b) / 2, 1.0
+        elif j == 1:
+            off, wk = (a - b) / 2, -1.0
+        elif j == 2:
+            off, wk = -(a - b) / 2, -1.0
+        else:
+            off, wk = -(a + b) / 2, 1.0
+        u = (s + off) / sigma
+        P, p = _ndtr(u), _INV_SQRT_2PI * math.exp(-0.5 * u * u)
+        k1 = u * P + p
+        k2 = 0.5 * ((u * u + 1.0) * P + u * p)
+        E += wk * k2
+        dE += wk * k1
+        dS += wk * (2.0 * k2 - u * k1)
+    k = sigma / (a * b)
+    return E * (sigma * k), dE * k, dS * k
+
+
+@njit(cache=True)
+def unit_step(theta, rho, sigma, x, y, derivatives):  # pragma: no cover - compiled
+    """E (n,), dE/ds (n,), dE/dsigma (n,) of the unit step (level 0, contrast 1) at pixel
+    centres x, y (n,): model.edge_model's evaluation (derivatives empty unless asked for)."""
+    n = x.size
+    ct, st = np.cos(theta), np.sin(theta)
+    sg = max(sigma, 1e-3)
+    a, b = abs(np.cos(theta)), abs(np.sin(theta))
+    a, b = max(a, b), min(a, b)
+    E = np.empty(n)
+    m = n if derivatives else 0
+    dE = np.empty(m)
+    dS = np.empty(m)
+    if n <= TABLE_ABOVE:
+        for i in range(n):
+            e, de, ds = _step_point(x[i] * ct + y[i] * st - rho, a, b, sg)
+            E[i] = e
+            if derivatives:
+                dE[i] = de
+                dS[i] = ds
+        return E, dE, dS
+    s = np.empty(n)
+    smax = 0.0
+    for i in range(n):
+        s[i] = x[i] * ct + y[i] * st - rho
+        smax = max(smax, abs(s[i]))
+    cap = SATURATED_AT_SIGMA * max(sigma, 1e-3) + SATURATED_AT_PX
+    if smax > cap:
+        smax = cap
+        for i in range(n):
+            s[i] = min(max(s[i], -cap), cap)
+    h = TABLE_STEP
+    grid = np.arange(-smax - 2 * h, smax + 3 * h, h)
+    ng = grid.size
+    tE, tdE, tdS = np.empty(ng), np.empty(ng), np.empty(ng)
+    for j in range(ng):
+        tE[j], tdE[j], tdS[j] = _step_point(grid[j], a, b, sg)
+    g0, inv_h = grid[0], 1.0 / h
+    for i in range(n):
+        pos = (s[i] - g0) * inv_h
+        k = min(int(pos), ng - 2)
+        fr = pos - k
+        f0, f1 = tE[k], tE[k + 1]
+        m0, m1 = tdE[k] * h, tdE[k + 1] * h
+        fr2 = fr * fr
+        fr3 = fr2 * fr
+        E[i] = ((2 * fr3 - 3 * fr2 + 1) * f0 + (fr3 - 2 * fr2 + fr) * m0
+                + (-2 * fr3 + 3 * fr2) * f1 + (fr3 - fr2) * m1)
+        if derivatives:
+            dE[i] = tdE[k] + fr * (tdE[k + 1] - tdE[k])
+            dS[i] = tdS[k] + fr * (tdS[k + 1] - tdS[k])
+    return E, dE, dS
+
+
+@njit(cache=True)
+def edge_model_kernel(theta, rho, lo, c, sigma, x, y, jacobian):  # pragma: no cover - compiled
+    """model.edge_model: I (n,) and J (n, 5) (empty rows unless ``jacobian``)."""
+    n = x.size
+    E, dE, dS = unit_step(theta, rho, sigma, x, y, jacobian)
+    ct, st = np.cos(theta), np.sin(theta)
+    I = np.empty(n)
+    J = np.empty((n if jacobian else 0, 5))
+    for i in range(n):
+        I[i] = lo + c * E[i]
+        if jacobian:
+            J[i, 0] = c * dE[i] * (-x[i] * st + y[i] * ct)
+            J[i, 1] = -c * dE[i]
+            J[i, 2] = 1.0
+            J[i, 3] = E[i]
+            J[i, 4] = c * dS[i]
+    return I, J
+
+
+@njit(cache=True)
+def graded_model_kernel(p, x, y, tau, jacobian):  # pragma: no cover - compiled
+    """fit.graded_edge_model, p = (theta, rho, b, c, sigma, b1, c1): I (n,) and J (n, 7)
+    (empty rows unless ``jacobian``)."""
+    th, rho, b, c, sg, b1, c1 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    n = x.size
+    E, dE, dS = unit_step(th, rho, sg, x, y, jacobian)
+    ct, st = np.cos(th), np.sin(th)
+    I = np.empty(n)
+    J = np.empty((n if jacobian else 0, 7))
+    for i in range(n):
+        cti = c + c1 * tau[i]
+        I[i] = b + b1 * tau[i] + cti * E[i]
+        if jacobian:
+            J[i, 0] = cti * (dE[i] * (-x[i] * st + y[i] * ct))
+            J[i, 1] = cti * -dE[i]
+            J[i, 2] = 1.0
+            J[i, 3] = E[i]
+            J[i, 4] = cti * dS[i]
+            J[i, 5] = tau[i]
+            J[i, 6] = tau[i] * E[i]
+    return I, J
