@@ -164,3 +164,77 @@ def graded_model_kernel(p, x, y, tau, jacobian):  # pragma: no cover - compiled
             J[i, 5] = tau[i]
             J[i, 6] = tau[i] * E[i]
     return I, J
+
+
+@njit(cache=True)
+def graded_normal_kernel(p, x, y, tau, v, subtract_model):  # pragma: no cover - compiled
+    """The Gauss-Newton normal equations of fit.graded_edge_model at p without forming the
+    Jacobian: (G = J'J (7, 7), g = J'r (7,), r'r) with r = v - I(p) (``subtract_model``)
+    or r = v (a residual vector given). The sums are written out per entry (scalars the
+    compiler keeps in registers; J's column 2 is 1)."""
+    th, rho, b, c, sg, b1, c1 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    n = x.size
+    E, dE, dS = unit_step(th, rho, sg, x, y, True)
+    ct, st = np.cos(th), np.sin(th)
+    s00 = s10 = s11 = s20 = s21 = s22 = s30 = s31 = s32 = s33 = 0.0
+    s40 = s41 = s42 = s43 = s44 = s50 = s51 = s52 = s53 = s54 = s55 = 0.0
+    s60 = s61 = s62 = s63 = s64 = s65 = s66 = 0.0
+    g0 = g1 = g2 = g3 = g4 = g5 = g6 = 0.0
+    cost = 0.0
+    for i in range(n):
+        t = tau[i]
+        e = E[i]
+        cti = c + c1 * t
+        r = v[i] - (b + b1 * t + cti * e) if subtract_model else v[i]
+        j0 = cti * (dE[i] * (-x[i] * st + y[i] * ct))
+        j1 = cti * -dE[i]
+        j3 = e
+        j4 = cti * dS[i]
+        j5 = t
+        j6 = t * e
+        cost += r * r
+        g0 += j0 * r
+        g1 += j1 * r
+        g2 += r
+        g3 += j3 * r
+        g4 += j4 * r
+        g5 += j5 * r
+        g6 += j6 * r
+        s00 += j0 * j0
+        s10 += j1 * j0
+        s11 += j1 * j1
+        s20 += j0
+        s21 += j1
+        s22 += 1.0
+        s30 += j3 * j0
+        s31 += j3 * j1
+        s32 += j3
+        s33 += j3 * j3
+        s40 += j4 * j0
+        s41 += j4 * j1
+        s42 += j4
+        s43 += j4 * j3
+        s44 += j4 * j4
+        s50 += j5 * j0
+        s51 += j5 * j1
+        s52 += j5
+        s53 += j5 * j3
+        s54 += j5 * j4
+        s55 += j5 * j5
+        s60 += j6 * j0
+        s61 += j6 * j1
+        s62 += j6
+        s63 += j6 * j3
+        s64 += j6 * j4
+        s65 += j6 * j5
+        s66 += j6 * j6
+    lower = np.array([s00, s10, s11, s20, s21, s22, s30, s31, s32, s33, s40, s41, s42, s43, s44,
+                      s50, s51, s52, s53, s54, s55, s60, s61, s62, s63, s64, s65, s66])
+    G = np.empty((7, 7))
+    q = 0
+    for j in range(7):
+        for k in range(j + 1):
+            G[j, k] = lower[q]
+            G[k, j] = lower[q]
+            q += 1
+    return G, np.array([g0, g1, g2, g3, g4, g5, g6]), cost

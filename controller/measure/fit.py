@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from controller.measure.edge_kernel import graded_model_kernel
+from controller.measure.band_kernel import fit_pixels_kernel
+from controller.measure.edge_kernel import graded_model_kernel, graded_normal_kernel
 from controller.measure.model import edge_model
 
 
@@ -165,28 +166,30 @@ def robust_line(points, *, ref_theta=None, iterations=4, min_points=4):
 
 # -------------------------------------------------------------------- joint model fit
 
+def _band_walk(theta, rho, t0, t1, half_width, shape):
+    """The candidate pixels of band_pixels: (walk columns?, walk (k,), centre (k,), offs (j,),
+    n, d); candidate (i, j) is (walk[i], centre[i] + offs[j]) (x, y) or, walking rows, (centre[i]
+    + offs[j], walk[i])."""
+    H, W = shape
+    n, d = line_frame(theta)
+    walk_x = bool(abs(n[1]) >= abs(n[0]))       # line more horizontal: walk the columns
+    a, b = (0, 1) if walk_x else (1, 0)
+    ends = np.array([rho * n + t * d for t in (t0, t1)])
+    walk = np.arange(max(np.floor(ends[:, a].min() - half_width), 0.0),         # in the image only: a far
+                     min(np.ceil(ends[:, a].max() + half_width), (W if walk_x else H) - 1.0) + 1)   # t0/t1
+    centre = np.round((rho - walk * n[a]) / n[b])                                # allocates nothing
+    span = half_width / abs(n[b])
+    offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
+    return walk_x, walk, centre, offs, n, d
+
+
 def band_pixels(theta, rho, t0, t1, half_width, shape):
     """Integer pixel centres (x, y) with |s| <= half_width and t0 <= t <= t1, inside the image."""
     H, W = shape
-    n, d = line_frame(theta)
-    if abs(n[1]) >= abs(n[0]):           # line more horizontal: walk the columns
-        ends = np.array([rho * n + t * d for t in (t0, t1)])
-        xs = np.arange(max(np.floor(ends[:, 0].min() - half_width), 0.0),      # in the image only: a far
-                       min(np.ceil(ends[:, 0].max() + half_width), W - 1.0) + 1)   # t0/t1 allocates nothing
-        yc = (rho - xs * n[0]) / n[1]
-        span = half_width / abs(n[1])
-        offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
-        X = np.broadcast_to(xs[:, None], (xs.size, offs.size))
-        Y = np.round(yc)[:, None] + offs[None, :]
-    else:
-        ends = np.array([rho * n + t * d for t in (t0, t1)])
-        ys = np.arange(max(np.floor(ends[:, 1].min() - half_width), 0.0),
-                       min(np.ceil(ends[:, 1].max() + half_width), H - 1.0) + 1)
-        xc = (rho - ys * n[1]) / n[0]
-        span = half_width / abs(n[0])
-        offs = np.arange(-np.ceil(span) - 1, np.ceil(span) + 2)
-        Y = np.broadcast_to(ys[:, None], (ys.size, offs.size))
-        X = np.round(xc)[:, None] + offs[None, :]
+    walk_x, walk, centre, offs, n, d = _band_walk(theta, rho, t0, t1, half_width, shape)
+    A = np.broadcast_to(walk[:, None], (walk.size, offs.size))
+    B = centre[:, None] + offs[None, :]
+    X, Y = (A, B) if walk_x else (B, A)
     X, Y = X.ravel(), Y.ravel()
     s = X * n[0] + Y * n[1] - rho
     t = X * d[0] + Y * d[1]
@@ -226,8 +229,8 @@ def graded_edge_model(params, x, y, tau, *, jacobian: bool = False):
     edge drift along it: held constant they bias the line (a level off by db shifts a sharp
     edge by about 1.8 db / c px, and tilts the line where db changes along it). ->
     I (n,), or (I, J (n, 7)). Evaluated by the compiled edge_kernel.graded_model_kernel."""
-    I, J = graded_model_kernel(np.asarray(params, dtype=np.float64), np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
-                               np.ascontiguousarray(tau, float), bool(jacobian))
+    I, J = graded_model_kernel(np.asarray(params, dtype=np.float64), np.ascontiguousarray(x, float),
+                               np.ascontiguousarray(y, float), np.ascontiguousarray(tau, float), bool(jacobian))
     return (I, J) if jacobian else I
 
 
@@ -240,29 +243,45 @@ def level_gradient_significant(p, x, y, tau, r, threshold: float = GRADED_CHI2) 
     of the 5 constant-step parameters; the difference, in units of the 7-parameter residual
     variance, against a chi-square threshold with 2 degrees of freedom (a linearised
     likelihood-ratio test, valid near the solution, e.g. from the caliper line)."""
-    _, J = graded_edge_model(p, x, y, tau, jacobian=True)
     m = r.size
     if m < 20:
         return False
-    c7, *_ = np.linalg.lstsq(J, r, rcond=None)
-    c5, *_ = np.linalg.lstsq(J[:, :5], r, rcond=None)
-    r7, r5 = r - J @ c7, r - J[:, :5] @ c5
-    s2 = float(r7 @ r7) / max(m - 7, 1)
+    G, g, rr = graded_normal_kernel(np.asarray(p, dtype=np.float64), np.ascontiguousarray(x, float),
+                                    np.ascontiguousarray(y, float), np.ascontiguousarray(tau, float),
+                                    np.ascontiguousarray(r, float), False)
+    rss7, rss5 = _rss_of_fit(G, g, rr), _rss_of_fit(G[:5, :5], g[:5], rr)
+    if rss7 is None or rss5 is None:
+        return False
+    s2 = rss7 / max(m - 7, 1)
     if s2 <= 0:
         return False
-    return bool((float(r5 @ r5) - float(r7 @ r7)) / s2 > threshold)
+    return bool((rss5 - rss7) / s2 > threshold)
+
+
+def _rss_of_fit(G, g, rr):
+    """The residual sum of squares |r - J c|^2 of the least-squares c from the normal
+    equations G = J'J, g = J'r, rr = r'r (columns scaled to unit norm; the form stationary in
+    c, so a rounding error in c enters squared); None when a column of J is zero."""
+    d = np.sqrt(np.diag(G))
+    if not np.all(d > 0):
+        return None
+    Gs = G / d[:, None] / d[None, :]
+    gs = g / d
+    c, *_ = np.linalg.lstsq(Gs, gs, rcond=None)      # 7 x 7: the minimum-norm c if singular
+    return float(rr - 2.0 * (gs @ c) + c @ (Gs @ c))
 
 
 def _lm(params, x, y, v, tau, max_iter=30, graded=True):
     """Levenberg-Marquardt on the graded edge model (7 parameters; ``graded=False``: the
     slopes held at their start values, the constant-level step); stops when the line moves
-    < 5e-5 px (the bound is ~1e-3 px)."""
+    < 5e-5 px (the bound is ~1e-3 px). -> (p, J'J at p, r'r at p, iterations): the
+    normal equations come from the compiled edge_kernel.graded_normal_kernel (no Jacobian
+    formed)."""
     p = np.array(params, float)
     lam = 1e-3
     O = _NOT_BLUR if graded else _NOT_BLUR[:4]
-    I, J = graded_edge_model(p, x, y, tau, jacobian=True)
-    r = v - I
-    cost = r @ r
+    x, y, v, tau = (np.ascontiguousarray(u, float) for u in (x, y, v, tau))
+    A, g, cost = graded_normal_kernel(p, x, y, tau, v, True)
     reach = float(np.sqrt(np.max(x * x + y * y))) if x.size else 1.0
     it = 0
 
@@ -273,8 +292,6 @@ def _lm(params, x, y, v, tau, max_iter=30, graded=True):
         st[O] = np.linalg.solve(M[np.ix_(O, O)], g[O] - M[O, 4] * s4)
         return st
     for it in range(1, max_iter + 1):
-        A = J.T @ J
-        g = J.T @ r
         M = A + lam * np.diag(np.diag(A) + 1e-12)
         try:
             if A[4, 4] <= 1e-10 * max(float(np.max(np.diag(A)[1:4])), 1e-300):
@@ -294,13 +311,11 @@ def _lm(params, x, y, v, tau, max_iter=30, graded=True):
         except np.linalg.LinAlgError:
             break
         q = p + step
-        I2, J2 = graded_edge_model(q, x, y, tau, jacobian=True)
-        r2 = v - I2
-        c2 = r2 @ r2
+        A2, g2, c2 = graded_normal_kernel(q, x, y, tau, v, True)
         small = abs(step[0]) * reach < 5e-5 and abs(step[1]) < 5e-5
         if c2 <= cost:
             flat = cost - c2 <= 1e-10 * cost
-            p, J, r, cost = q, J2, r2, c2
+            p, A, g, cost = q, A2, g2, c2
             lam = max(lam / 10, 1e-9)
             if small or flat:
                 break
@@ -310,7 +325,7 @@ def _lm(params, x, y, v, tau, max_iter=30, graded=True):
             lam *= 10
             if lam > 1e8:
                 break
-    return p, J, r, cost, it
+    return p, A, cost, it
 
 
 def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4.0,
@@ -370,16 +385,16 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     if graded:
         graded = level_gradient_significant(p, xs, ys, tau, r0)
     p_start = p.copy()
-    p, J, r, keep, total_it = fit(p, np.ones(x.size, bool), graded)
+    p, A, cost, keep, total_it = fit(p, np.ones(x.size, bool), graded)
     if graded and not (abs(p[6]) < abs(p[3]) <= 3.0 * abs(p_start[3]) + 3.0 * noise0):
         # the contrast flips sign along the stretch (|c1| >= |c|) or ran off (a 4-DN edge
         # between two dark pocket walls came back with a 716-DN "contrast"): not one step
         # with a slow gradient; the constant step instead
         graded = False
-        p, J, r, keep, it2 = fit(p_start, np.ones(x.size, bool), False)
+        p, A, cost, keep, it2 = fit(p_start, np.ones(x.size, bool), False)
         total_it += it2
     m = int(keep.sum())
-    cov, s2 = _covariance_in_image(p, J, r, m, graded, xc, yc)
+    cov, s2 = _covariance_in_image(p, A, cost, m, graded, xc, yc)
     ok = bool(np.all(np.isfinite(p)) and p[4] < half_width)
     return EdgeFit(ok, params=p[:5], cov=cov, rms=float(np.sqrt(s2)), n_pixels=m,
                    n_rejected=int(x.size - m), iterations=total_it,
@@ -388,34 +403,16 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
 
 def _fit_pixels(shape, theta, rho, t0, t1, half_width, exclude, t_keep, t_tol, max_pixels, init_sigma):
     """The band's pixels (X, Y) the fit uses: clear of the excluded lines, near the kept
-    stations, thinned to ``max_pixels``."""
-    X, Y = band_pixels(theta, rho, t0, t1, half_width, shape)
-    for eth, erho, dist in exclude:
-        keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
-        X, Y = X[keep_px], Y[keep_px]
-    if t_keep is not None and len(t_keep):
-        tk = np.asarray(t_keep, float)
-        _, dd = line_frame(theta)
-        tt = X * dd[0] + Y * dd[1]
-        i = np.clip(np.searchsorted(tk, tt), 1, len(tk) - 1) if len(tk) > 1 else np.zeros(tt.size, int)
-        near = np.minimum(np.abs(tt - tk[i - 1 if len(tk) > 1 else 0]), np.abs(tt - tk[i]))
-        sel = near <= t_tol
-        X, Y = X[sel], Y[sel]
-    if max_pixels is not None and X.size > max_pixels:
-        # thin the tails first (pixels beyond 2 blur sd + 1 px carry the levels, little of
-        # the position), then, if still too many, keep every k-th column/row along the line
-        n, _ = line_frame(theta)
-        key = X if abs(n[1]) >= abs(n[0]) else Y
-        core = np.abs(X * n[0] + Y * n[1] - rho) <= 2.0 * (init_sigma or 1.0) + 1.0
-        n_core = int(core.sum())
-        tail_keep = (max_pixels - n_core) / max(X.size - n_core, 1)
-        if tail_keep >= 0.25:
-            stride = int(np.ceil(1.0 / tail_keep))
-            sel = core | ((key % stride) == 0)
-        else:
-            stride = int(np.ceil(X.size / max_pixels))
-            sel = (key % stride) == 0
-        X, Y = X[sel], Y[sel]
+    stations (t_keep, within t_tol), thinned to ``max_pixels`` (the tails first: pixels beyond
+    2 blur sd + 1 px carry the levels, little of the position; then, if still too many, every
+    k-th column/row along the line). Selected by the compiled band_kernel.fit_pixels_kernel."""
+    walk_x, walk, centre, offs, n, d = _band_walk(theta, rho, t0, t1, half_width, shape)
+    ex = np.array([(np.cos(eth), np.sin(eth), erho, dist) for eth, erho, dist in exclude], float).reshape(-1, 4)
+    tk = np.asarray(t_keep if t_keep is not None else (), float)
+    X, Y = fit_pixels_kernel(walk_x, walk, centre, offs, float(n[0]), float(n[1]), float(d[0]), float(d[1]),
+                             float(rho), float(half_width), float(t0), float(t1), shape[1], shape[0],
+                             *(np.ascontiguousarray(ex[:, k]) for k in range(4)), tk, float(t_tol),
+                             -1 if max_pixels is None else int(max_pixels), 2.0 * (init_sigma or 1.0) + 1.0)
     return X, Y
 
 
@@ -453,7 +450,7 @@ class _RejectingFit:
         xs, ys, v, tau = self.xs, self.ys, self.v, self.tau
         its = 0
         for k in range(max(1, self.reject_rounds)):
-            p, J, r, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=self.max_iter,
+            p, A, cost, it = _lm(p, xs[keep], ys[keep], v[keep], tau[keep], max_iter=self.max_iter,
                                     graded=with_slopes)
             its += it
             if k == self.reject_rounds - 1:
@@ -464,19 +461,19 @@ class _RejectingFit:
             if np.array_equal(new, keep) or new.sum() < 20:
                 break
             keep = new
-        return p, J, r, keep, its
+        return p, A, cost, keep, its
 
 
-def _covariance_in_image(p, J, r, m: int, graded: bool, xc: float, yc: float):
+def _covariance_in_image(p, A, cost, m: int, graded: bool, xc: float, yc: float):
     """The fit's covariance (5, 5) of line, levels and blur (slopes marginalised) in image
     coordinates, and the residual variance; maps ``p``'s rho back from the centred frame in
     place."""
     F = np.arange(7) if graded else np.arange(5)
     dof = max(m - F.size, 1)
-    s2 = float(r @ r) / dof
+    s2 = float(cost) / dof
     cov = np.zeros((7, 7))
     try:
-        cov[np.ix_(F, F)] = np.linalg.inv(J[:, F].T @ J[:, F]) * s2
+        cov[np.ix_(F, F)] = np.linalg.inv(A[np.ix_(F, F)]) * s2
     except np.linalg.LinAlgError:
         cov[:] = np.nan
     th = p[0]

@@ -67,3 +67,68 @@ def test_kernel_far_line_is_the_saturated_level():
         Ir, Jr = edge_model_reference(p5, x, y, jacobian=True)
         assert np.max(np.abs(I - Ir)) < 1e-9 and np.max(np.abs(J - Jr)) < 1e-9
         assert np.allclose(I, 20.0 if rho > 0 else 160.0)
+
+
+def fit_pixels_reference(shape, theta, rho, t0, t1, half_width, exclude, t_keep, t_tol, max_pixels, init_sigma):
+    """fit._fit_pixels as it was written in NumPy (filters in turn on fit.band_pixels)."""
+    from controller.measure.fit import band_pixels, line_frame
+    X, Y = band_pixels(theta, rho, t0, t1, half_width, shape)
+    for eth, erho, dist in exclude:
+        keep_px = np.abs(X * np.cos(eth) + Y * np.sin(eth) - erho) >= dist
+        X, Y = X[keep_px], Y[keep_px]
+    if t_keep is not None and len(t_keep):
+        tk = np.asarray(t_keep, float)
+        _, dd = line_frame(theta)
+        tt = X * dd[0] + Y * dd[1]
+        i = np.clip(np.searchsorted(tk, tt), 1, len(tk) - 1) if len(tk) > 1 else np.zeros(tt.size, int)
+        near = np.minimum(np.abs(tt - tk[i - 1 if len(tk) > 1 else 0]), np.abs(tt - tk[i]))
+        X, Y = X[near <= t_tol], Y[near <= t_tol]
+    if max_pixels is not None and X.size > max_pixels:
+        n, _ = line_frame(theta)
+        key = X if abs(n[1]) >= abs(n[0]) else Y
+        core = np.abs(X * n[0] + Y * n[1] - rho) <= 2.0 * (init_sigma or 1.0) + 1.0
+        n_core = int(core.sum())
+        tail_keep = (max_pixels - n_core) / max(X.size - n_core, 1)
+        if tail_keep >= 0.25:
+            sel = core | ((key % int(np.ceil(1.0 / tail_keep))) == 0)
+        else:
+            sel = (key % int(np.ceil(X.size / max_pixels))) == 0
+        X, Y = X[sel], Y[sel]
+    return X, Y
+
+
+def test_pixel_selection_kernel_is_the_numpy_selection_pixel_for_pixel():
+    """Random lines (both walking directions, ends past the image), corner exclusions,
+    station filters with gaps (one station, several, none) and caps that thin the tails or
+    everything: the compiled selection returns exactly the NumPy form's pixels, in order."""
+    from controller.measure.fit import _fit_pixels
+    rng = np.random.default_rng(5)
+    shape = (300, 420)
+    checked = thinned = 0
+    for case in range(60):
+        theta = rng.uniform(-np.pi, np.pi)
+        rho = float(np.array([np.cos(theta), np.sin(theta)]) @ rng.uniform((50, 50), (370, 250)))
+        t0 = rng.uniform(-400, 0)
+        t1 = t0 + rng.uniform(20, 600)
+        hw = rng.uniform(2.0, 9.0)
+        d = np.array([-np.sin(theta), np.cos(theta)])
+        n = np.array([np.cos(theta), np.sin(theta)])
+        exclude = [(theta + np.pi / 2 + rng.uniform(-0.3, 0.3), float((rho * n + t * d) @ np.array(
+            [np.cos(theta + np.pi / 2), np.sin(theta + np.pi / 2)])), rng.uniform(2, 8)) for t in (t0, t1)][:case % 3]
+        if case % 2:                         # a few stations, or none
+            stations = np.sort(rng.uniform(t0, t1, case % 7))
+        else:                                # every 2 px, with a gap
+            stations = np.arange(t0, t1, 2.0)
+            g = rng.uniform(t0, t1)
+            stations = stations[np.abs(stations - g) > 0.1 * (t1 - t0)]
+        sigma = (None, 0.05, 1.0, 2.0)[case % 4]
+        full = fit_pixels_reference(shape, theta, rho, t0, t1, hw, exclude, stations, 1.5, None, sigma)[0].size
+        frac = (None, 0.85, 0.5, 0.2)[(case // 2) % 4]      # caps that thin the tails, or all of it
+        cap = None if frac is None else max(int(frac * full), 1)
+        args = (shape, theta, rho, t0, t1, hw, exclude, stations, 1.5, cap, sigma)
+        Xr, Yr = fit_pixels_reference(*args)
+        X, Y = _fit_pixels(*args)
+        assert X.dtype == np.intp and np.array_equal(X, Xr) and np.array_equal(Y, Yr), case
+        checked += Xr.size > 0
+        thinned += Xr.size < full
+    assert checked > 40 and thinned > 15
