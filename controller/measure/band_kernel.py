@@ -1,11 +1,14 @@
-"""Compiled pixel selection of the edge fit (numba, cached on disk): fit._fit_pixels' band
-walk, corner exclusion, station filter and thinning in one pass over the candidates.
+"""Compiled pixel selection and sampling of the edge search (numba, cached on disk):
+fit._fit_pixels' band walk, corner exclusion, station filter and thinning in one pass over
+the candidates; the caliper's bilinear profiles (fit.caliper_points); the median.
 
 The same comparisons on the same floating-point expressions as the NumPy form it replaces
 (fit.band_pixels and the filters of fit._fit_pixels_reference; the trigonometric values
 come in from the caller), so the selection is identical, pixel for pixel and in order
 (tests/unit/test_measure_edge_kernel.py). A 5-entity image selects some 150,000 candidate
-pixels in 14 fits; in NumPy each filter pass allocated and copied them again.
+pixels in 14 fits; in NumPy each filter pass allocated and copied them again. The caliper's
+samples are scipy.ndimage.map_coordinates' (order 1, mode "nearest") operation for
+operation, without the (k, width, n, 2) coordinate array.
 """
 from __future__ import annotations
 
@@ -79,3 +82,55 @@ def fit_pixels_kernel(walk_x, walk, centre, offs, n0, n1, d0, d1, rho, half_widt
             Y[q] = Y[i]
             q += 1
     return X[:q].copy(), Y[:q].copy()
+
+
+@njit(cache=True)
+def _bilinear_nearest(img, yy, xx):  # pragma: no cover - compiled
+    """scipy.ndimage.map_coordinates(img, [[yy], [xx]], order=1, mode="nearest") at one point:
+    the coordinate clamped to the image, weights (1 - f, 1 - (1 - f)), the four products summed
+    row-major as scipy does."""
+    H, W = img.shape
+    cy = 0.0 if yy < 0 else (H - 1.0 if yy > H - 1 else yy)
+    cx = 0.0 if xx < 0 else (W - 1.0 if xx > W - 1 else xx)
+    r0, c0 = int(math.floor(cy)), int(math.floor(cx))
+    fy, fx = cy - math.floor(cy), cx - math.floor(cx)
+    wy0, wx0 = 1.0 - fy, 1.0 - fx
+    wy1, wx1 = 1.0 - wy0, 1.0 - wx0
+    r1 = r0 + 1 if r0 + 1 < H else max(H - 2, 0)       # scipy's mirrored edge index (weight 0)
+    c1 = c0 + 1 if c0 + 1 < W else max(W - 2, 0)
+    t = 0.0
+    t += float(img[r0, c0]) * wy0 * wx0
+    t += float(img[r0, c1]) * wy0 * wx1
+    t += float(img[r1, c0]) * wy1 * wx0
+    t += float(img[r1, c1]) * wy1 * wx1
+    return t
+
+
+@njit(cache=True)
+def caliper_profiles(img, base, d, n, ts, ws, us):  # pragma: no cover - compiled
+    """prof (k, nu): the mean over the caliper's width (ws, along d) of the bilinear samples at
+    base + ts[i] d + ws[j] d + us[l] n (x, y), as fit.caliper_points formed them."""
+    k, w, nu = ts.size, ws.size, us.size
+    prof = np.empty((k, nu))
+    for i in range(k):
+        for l in range(nu):
+            acc = 0.0
+            for j in range(w):
+                px = base[0] + ts[i] * d[0] + ws[j] * d[0] + us[l] * n[0]
+                py = base[1] + ts[i] * d[1] + ws[j] * d[1] + us[l] * n[1]
+                v = _bilinear_nearest(img, py, px)
+                acc = v if j == 0 else acc + v
+            prof[i, l] = acc / w
+    return prof
+
+
+@njit(cache=True)
+def median(a):  # pragma: no cover - compiled
+    """np.median of a 1-D array (numba's selection: the same value)."""
+    return np.median(a)
+
+
+@njit(cache=True)
+def median_abs_deviation(a):  # pragma: no cover - compiled
+    """median(|a - median(a)|) of a 1-D array (unscaled)."""
+    return np.median(np.abs(a - np.median(a)))

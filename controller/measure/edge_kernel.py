@@ -166,12 +166,13 @@ def graded_model_kernel(p, x, y, tau, jacobian):  # pragma: no cover - compiled
     return I, J
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc"})
 def graded_normal_kernel(p, x, y, tau, v, subtract_model):  # pragma: no cover - compiled
     """The Gauss-Newton normal equations of fit.graded_edge_model at p without forming the
     Jacobian: (G = J'J (7, 7), g = J'r (7,), r'r) with r = v - I(p) (``subtract_model``)
     or r = v (a residual vector given). The sums are written out per entry (scalars the
-    compiler keeps in registers; J's column 2 is 1)."""
+    compiler keeps in registers; J's column 2 is 1), and may be reassociated (vectorised:
+    rounding of 1e-15 relative; NaN and infinities keep their meaning)."""
     th, rho, b, c, sg, b1, c1 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
     n = x.size
     E, dE, dS = unit_step(th, rho, sg, x, y, True)

@@ -5,7 +5,7 @@ tangent d = (-sin th, cos th), arc position t = d . x. Pixel centres at integer 
 (OpenCV: x = column, y = row).
 
 1. ``caliper_points``: profiles across the predicted line at stations along it (bilinear
-   sampling with scipy.ndimage.map_coordinates, averaged over a small width), the peak of
+   sampling as scipy.ndimage.map_coordinates does it, compiled, averaged over a small width), the peak of
    the profile derivative with the majority polarity, refined by a parabola. Coarse.
 2. ``robust_line``: total-least-squares line through those points with iterative
    outlier rejection (neighbouring edges, texture).
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from controller.measure.band_kernel import fit_pixels_kernel
+from controller.measure.band_kernel import caliper_profiles, fit_pixels_kernel, median, median_abs_deviation
 from controller.measure.edge_kernel import graded_model_kernel, graded_normal_kernel
 from controller.measure.model import edge_model
 
@@ -85,11 +85,9 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
     us = np.arange(-half_range, half_range + step / 2, step)
     ws = np.arange(width) - (width - 1) / 2.0
     base = rho * n
-    P = (base[None, None, None, :] + ts[:, None, None, None] * d
-         + ws[None, :, None, None] * d + us[None, None, :, None] * n)
-    vals = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
-                                   mode="nearest").reshape(P.shape[:3])
-    prof = vals.mean(axis=1)                       # (k, nu)
+    # bilinear samples at base + ts d + ws d + us n, averaged over the width (compiled:
+    # map_coordinates' order-1 "nearest" arithmetic without the coordinate array)
+    prof = caliper_profiles(img, base, d, n, ts, ws, us)          # (k, nu)
     if smooth_px > 0:
         prof = ndimage.gaussian_filter1d(prof, smooth_px / step, axis=1, mode="nearest")
     g = np.diff(prof, axis=1) / step               # (k, nu-1) at us[:-1] + step/2
@@ -98,7 +96,7 @@ def caliper_points(img, theta, rho, t0, t1, *, half_range, spacing=2.0, width=3,
         gs = g[:, np.abs(ug) > noise_beyond_px].ravel()
     else:
         gs = g.ravel()[::3]                # a sample is plenty for the robust noise level
-    mad = np.median(np.abs(gs - np.median(gs)))
+    mad = median_abs_deviation(np.ascontiguousarray(gs))
     noise = 1.4826 * mad if mad > 0 else 1e-6 * float(np.abs(g).max())   # noise-free image
     if noise_grad is not None:
         noise = float(noise_grad)
@@ -156,7 +154,7 @@ def robust_line(points, *, ref_theta=None, iterations=4, min_points=4):
         th = float(np.arctan2(nrm[1], nrm[0]))
         rho = float(nrm @ c)
         r = pts @ nrm - rho
-        scale = 1.4826 * np.median(np.abs(r[mask]))
+        scale = 1.4826 * median(np.abs(r[mask]))
         new = np.abs(r) <= max(3.0 * scale, 0.25)
         if np.array_equal(new, mask):
             break
@@ -353,8 +351,8 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     if init_levels is not None:
         b0, c0 = (float(u) for u in init_levels)
     elif init_sigma is not None:
-        b0 = float(np.median(v[lo_side]))
-        c0 = float(np.median(v[hi_side])) - b0
+        b0 = float(median(v[lo_side]))
+        c0 = float(median(v[hi_side])) - b0
         if c0 == 0:
             return EdgeFit(False, message="no contrast across the edge")
     if init_sigma is None:                  # coarse search of the blur, levels by linear LS
@@ -381,7 +379,7 @@ def fit_edge(img, theta, rho, t0, t1, *, half_width, init_sigma=1.0, reject_sd=4
     # the slopes only where the data ask for them (each free slope costs precision in the
     # line's angle: b1 tau is correlated with a rotation's c t phi(s))
     r0 = v - graded_edge_model(p, xs, ys, tau)
-    noise0 = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 0.3)
+    noise0 = max(1.4826 * float(median_abs_deviation(r0)), 0.3)
     if graded:
         graded = level_gradient_significant(p, xs, ys, tau, r0)
     p_start = p.copy()
@@ -456,7 +454,7 @@ class _RejectingFit:
             if k == self.reject_rounds - 1:
                 break
             res_all = v - graded_edge_model(p, xs, ys, tau)
-            scale = max(1.4826 * np.median(np.abs(res_all[keep])), 0.3)
+            scale = max(1.4826 * median(np.abs(res_all[keep])), 0.3)
             new = np.abs(res_all) <= self.reject_sd * scale
             if np.array_equal(new, keep) or new.sum() < 20:
                 break

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from controller.measure.edge_kernel import graded_normal_kernel
 from controller.measure.fit import graded_edge_model
 from controller.measure.model import edge_model, edge_model_reference
 
@@ -52,6 +53,16 @@ def test_kernel_equals_numpy_reference(n, theta, sigma):
     assert np.max(np.abs(Ig - Igr)) < 1e-12 * 140
     assert np.max(np.abs(Jg - Jgr) / np.maximum(np.max(np.abs(Jgr), axis=0), 1.0)) < 5e-12
     assert np.max(np.abs(graded_edge_model(p7, x, y, tau) - Igr)) < 1e-12 * 140
+    # the normal equations the LM takes, without the Jacobian: J'J, J'r, r'r at r = v - I
+    # (against the checked I and J of the graded kernel: the same r to the last bit)
+    v = Igr + np.random.default_rng(n).normal(0, 2.0, n)
+    G, g, rr = graded_normal_kernel(p7, x, y, tau, v, True)
+    r = v - Ig
+    assert np.max(np.abs(G - Jg.T @ Jg)) < 1e-12 * np.max(np.abs(Jg.T @ Jg))
+    assert np.max(np.abs(g - Jg.T @ r)) < 1e-12 * np.max(np.abs(Jg).T @ np.abs(r))
+    assert abs(rr - r @ r) < 1e-12 * (r @ r)
+    G2, g2, rr2 = graded_normal_kernel(p7, x, y, tau, r, False)        # a given residual vector
+    assert np.max(np.abs(G2 - G)) == 0.0 and np.max(np.abs(g2 - g)) < 1e-12 * np.max(np.abs(Jg).T @ np.abs(r))
     # the model is what it says: a step from 20 to 160 across the line
     s = x * np.cos(theta) + y * np.sin(theta) - rho
     assert np.all(np.abs(I[s < -(6 * sigma + 1)] - 20.0) < 1e-6)
@@ -132,3 +143,27 @@ def test_pixel_selection_kernel_is_the_numpy_selection_pixel_for_pixel():
         checked += Xr.size > 0
         thinned += Xr.size < full
     assert checked > 40 and thinned > 15
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float64])
+def test_caliper_profiles_are_map_coordinates_samples(dtype):
+    """The compiled caliper sampling against scipy.ndimage.map_coordinates (order 1, mode
+    "nearest") as fit.caliper_points used it, on an image with stations running off every
+    border (the clamped and the mirrored edge index), to 1e-12 DN."""
+    from scipy import ndimage
+
+    from controller.measure.band_kernel import caliper_profiles
+    rng = np.random.default_rng(2)
+    img = (rng.uniform(0, 255, (90, 130))).astype(dtype)
+    for theta, rho in ((0.3, 40.0), (1.9, -20.0), (-2.6, -100.0), (np.pi / 2, 89.0), (0.0, 129.0)):
+        n, d = np.array([np.cos(theta), np.sin(theta)]), np.array([-np.sin(theta), np.cos(theta)])
+        ts = np.linspace(-160, 160, 57)
+        ws = np.arange(5) - 2.0
+        us = np.arange(-6.0, 6.25, 0.5)
+        base = rho * n
+        P = (base[None, None, None, :] + ts[:, None, None, None] * d
+             + ws[None, :, None, None] * d + us[None, None, :, None] * n)
+        ref = ndimage.map_coordinates(img, [P[..., 1].ravel(), P[..., 0].ravel()], order=1, output=np.float64,
+                                      mode="nearest").reshape(P.shape[:3]).mean(axis=1)
+        prof = caliper_profiles(img, base, d, n, ts, ws, us)
+        assert prof.shape == ref.shape and np.max(np.abs(prof - ref)) < 1e-12
