@@ -425,9 +425,9 @@ def _blur_grid_start(theta, rho, s, x, y, v):
         if inb.sum() < 20:
             continue
         E = edge_model((theta, rho, 0.0, 1.0, sg), x[inb], y[inb])
-        A = np.c_[np.ones_like(E), E]
-        coef, *_ = np.linalg.lstsq(A, v[inb], rcond=None)
-        rr = v[inb] - A @ coef
+        vi = v[inb]
+        coef = _level_contrast(E, vi)
+        rr = vi - (coef[0] + coef[1] * E)
         score = (rr @ rr) / inb.sum()
         if best is None or score < best[0]:
             best = (score, sg, coef)
@@ -435,6 +435,19 @@ def _blur_grid_start(theta, rho, s, x, y, v):
         return None
     _, sg, (b0, c0) = best
     return sg, b0, c0
+
+
+def _level_contrast(E, v):
+    """(b, c) of the least-squares v ~ b + c E: the 2 x 2 normal equations about the means
+    (lstsq's minimum-norm answer when E is constant)."""
+    Em, vm = float(E.mean()), float(v.mean())
+    dE = E - Em
+    sxx = float(dE @ dE)
+    if not sxx > 1e-12 * max(float(E @ E), 1e-300):
+        coef, *_ = np.linalg.lstsq(np.c_[np.ones_like(E), E], v, rcond=None)
+        return coef
+    c = float(dE @ (v - vm)) / sxx
+    return np.array([vm - c * Em, c])
 
 
 class _RejectingFit:

@@ -167,3 +167,16 @@ def test_caliper_profiles_are_map_coordinates_samples(dtype):
                                       mode="nearest").reshape(P.shape[:3]).mean(axis=1)
         prof = caliper_profiles(img, base, d, n, ts, ws, us)
         assert prof.shape == ref.shape and np.max(np.abs(prof - ref)) < 1e-12
+
+
+def test_level_contrast_is_the_least_squares_fit():
+    """fit._level_contrast (the blur grid's levels) against numpy's lstsq of [1, E]: a step
+    response sampled across an edge, and a band all on one side (E constant: min-norm)."""
+    from controller.measure.fit import _level_contrast
+    rng = np.random.default_rng(3)
+    E = 1.0 / (1.0 + np.exp(-rng.uniform(-6, 6, 900)))
+    v = 30.0 + 120.0 * E + rng.normal(0, 1.5, E.size)
+    for e in (E, np.ones(50)):
+        vv = v[:e.size]
+        ref, *_ = np.linalg.lstsq(np.c_[np.ones_like(e), e], vv, rcond=None)
+        assert np.allclose(_level_contrast(e, vv), ref, rtol=1e-10, atol=1e-10)
