@@ -5,9 +5,11 @@ camera of config/recipes/pocket_block.yaml (2448 x 2048, 3.45 um, 16 mm, f/8) fr
 above the pocket; the entities are the four rim edges of the pocket opening and the
 front floor edge (its corners from the floor's side edges). The targets are predicted
 from a planned pose that differs from the true one (the robot's displacement: about
-1-3 px in the image). Image decoding excluded. Prints the median of 10 runs and the
-endpoint / length errors against the renderer's ground truth. CPU time (process_time,
-one thread) is the figure to quote on a shared machine; wall time is printed too.
+1-3 px in the image). Image decoding excluded. Prints the first call's time (numba's
+kernels: compiled once, then loaded from the on-disk cache), the median of 10 runs after
+it and the endpoint / length errors against the renderer's ground truth. CPU time
+(process_time, one thread) is the figure to quote on a shared machine; wall time is
+printed too.
 Usage: python benchmarks/measure_speed.py
 """
 from __future__ import annotations
@@ -57,6 +59,12 @@ def main():
     K = np.asarray(r.truth["K"])
     targets = targets_from_cad(ENTITIES, planned, K, adjacent_edges=EXTRA)
     cap = MeasureOptions().max_pixels_per_edge
+    # the first call pays numba's kernels (controller/measure/edge_kernel.py, band_kernel.py):
+    # compiled once per install (NUMBA_CACHE_DIR empty), then loaded from the on-disk cache
+    t, c = time.perf_counter(), time.process_time()
+    measure_edges(r.image, targets, K, planned)
+    print(f"first call (numba kernels compiled or loaded from the cache): CPU {time.process_time() - c:.2f} s, "
+          f"wall {time.perf_counter() - t:.2f} s")
     for opts, label in ((MeasureOptions(), f"default (max_pixels_per_edge {cap})"),
                         (MeasureOptions(max_pixels_per_edge=6000), "max_pixels_per_edge 6000"),
                         (MeasureOptions(max_pixels_per_edge=None), "all band pixels")):

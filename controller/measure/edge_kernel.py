@@ -37,13 +37,25 @@ def _ndtr(u):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _cdf_pdf(u):  # pragma: no cover - compiled
+    """(Phi(u), phi(u)). Beyond |u| = 40 both erfc(|u| / sqrt 2) and exp(-u^2 / 2) underflow
+    to exactly 0, so (1, 0) or (0, 0) are the very values, without the two libm calls (most
+    of a sharp edge's band)."""
+    if u > 40.0:
+        return 1.0, 0.0
+    if u < -40.0:
+        return 0.0, 0.0
+    return _ndtr(u), _INV_SQRT_2PI * math.exp(-0.5 * u * u)
+
+
+@njit(cache=True)
 def _step_point(s, a, b, sigma):  # pragma: no cover - compiled
     """(E, dE/ds, dE/dsigma) at one s: model.step_response with a >= b the footprint's box
     widths and sigma >= 1e-3."""
     if b < 1e-3:
         u1, u2 = (s + a / 2) / sigma, (s - a / 2) / sigma
-        P1, P2 = _ndtr(u1), _ndtr(u2)
-        p1, p2 = _INV_SQRT_2PI * math.exp(-0.5 * u1 * u1), _INV_SQRT_2PI * math.exp(-0.5 * u2 * u2)
+        P1, p1 = _cdf_pdf(u1)
+        P2, p2 = _cdf_pdf(u2)
         E = sigma / a * ((u1 * P1 + p1) - (u2 * P2 + p2))
         return E, (P1 - P2) / a, (p1 - p2) / a
     E = 0.0
@@ -59,7 +71,7 @@ def _step_point(s, a, b, sigma):  # pragma: no cover - compiled
         else:
             off, wk = -(a + b) / 2, 1.0
         u = (s + off) / sigma
-        P, p = _ndtr(u), _INV_SQRT_2PI * math.exp(-0.5 * u * u)
+        P, p = _cdf_pdf(u)
         k1 = u * P + p
         k2 = 0.5 * ((u * u + 1.0) * P + u * p)
         E += wk * k2
