@@ -407,9 +407,10 @@ def _fit_pixels(shape, theta, rho, t0, t1, half_width, exclude, t_keep, t_tol, m
     walk_x, walk, centre, offs, n, d = _band_walk(theta, rho, t0, t1, half_width, shape)
     ex = np.array([(np.cos(eth), np.sin(eth), erho, dist) for eth, erho, dist in exclude], float).reshape(-1, 4)
     tk = np.asarray(t_keep if t_keep is not None else (), float)
+    ec, es, er, ed = (np.ascontiguousarray(ex[:, k]) for k in range(4))
     X, Y = fit_pixels_kernel(walk_x, walk, centre, offs, float(n[0]), float(n[1]), float(d[0]), float(d[1]),
                              float(rho), float(half_width), float(t0), float(t1), shape[1], shape[0],
-                             *(np.ascontiguousarray(ex[:, k]) for k in range(4)), tk, float(t_tol),
+                             ec, es, er, ed, tk, float(t_tol),
                              -1 if max_pixels is None else int(max_pixels), 2.0 * (init_sigma or 1.0) + 1.0)
     return X, Y
 
