@@ -60,7 +60,8 @@ class MeasureOptions:
     max_pixels_per_edge: int | None = 6000   # per edge in the fine fit (tails thinned first); chosen by
     #   measurement (2026-12-25, load 12): benchmarks/measure_accuracy.py caps gives RMS length error /
     #   bound equal to all pixels in every group (0.5-10 % noise, 1 and 2 px blur; pooled 1.18, 3000:
-    #   1.21), benchmarks/measure_speed.py 60-69 ms CPU against 73 ms with all band pixels
+    #   1.21); with the compiled fit (controller/measure/edge_kernel.py) it no longer saves time
+    #   (benchmarks/measure_speed.py: 31.5 ms against 31.7 ms with all band pixels)
     saturated_fraction: float = 0.05  # of band pixels at the top code (or at 0) -> failed
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
     wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
