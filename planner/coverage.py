@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.assessment import (NE, PER_ENTITY, PER_POSE, SIGMA_CAP_PX, Assessment, assess,
+from planner.assessment import (FORM_BAND_P, NE, PER_ENTITY, PER_POSE, SIGMA_CAP_PX, Assessment, assess,
                                 binding_constraint, covered_sets, edge_sigma, planned_entities)
 from planner.capability_record import capability_of, model_record
 from planner.geometry import cam_T_world_look_at, fibonacci_sphere, rz, transform
@@ -108,12 +108,11 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     part_form: the form-aware cover (planner.assessment.covered_sets: a candidate must also meet
     the threshold with the budget's ``part_form`` term, docs/planning.md).
     """
-    from planner.plan import EntityRequirement, PlanBuilder as Plan, UnmeasuredEntity
+    from planner.plan import EntityRequirement, PlanBuilder as Plan
 
     say = progress or (lambda frac, text: None)
     seed = recipe.planner.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
-    names = [e.name for e in recipe.entities]
     thr = recipe.requirements.probability_threshold
     say(0.0, "loading the part")
     pm, vm, pts, cell = _part_models(recipe, cell, seed)
@@ -127,16 +126,10 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     say(0.7, f"assessing {T_all.shape[0]} candidate settings")
     asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr,
                  lens_tables=lens_tables, part_form=part_form)
-    covers = covered_sets(asm, T_all, recipe, thr)
+    covers, rows = focus_rescue(covered_sets(asm, T_all, recipe, thr), asm, thr)
     say(0.85, "choosing the fewest settings (MILP)")
-    cover = minimum_cover(covers, asm.probability, objective_cost(recipe.planner.objective, asm))
-    unmeasured = []
-    for j in cover.uncovered:
-        b, p, why = binding_constraint(asm, int(j), thr)
-        unmeasured.append(UnmeasuredEntity(names[j], p, b, why, **_best_u95(asm, T_all, recipe, int(j), b)))
-    order, qmap, tour_cost = _order(list(cover.chosen), asm, T_all, cell)
-    settings = _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured)
-    motion = _motion(settings, cell, pm, seed, say)
+    cover, settings, unmeasured, tour_cost, motion = _choose(covers, rows, asm, T_all, src, recipe, cell, pm,
+                                                             lens_tables, seed, say)
     say(0.95, "error budgets and coverage intervals")
     capability = capability_of(settings, recipe, camera_calibration)
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
@@ -151,14 +144,112 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     return plan
 
 
-def _motion(settings, cell, pm, seed, say):
-    """With the cell's collision model: every setting and move checked, via-points planned
-    (planner/collision/plan_motion.py); MotionRefused (a ValueError) naming the pair."""
-    if cell is None or getattr(cell, "collision", None) is None:
-        return None
+def focus_rescue(covers, asm, threshold):
+    """covers with a row added for each entity that no candidate covers but that some candidate
+    measures alone (constraints hold, P >= threshold) and covered_sets dropped there for the
+    joint depth of field (it drops one of two entities at a tie): that candidate for it alone.
+    -> (covers (n', k), the candidate of each row (n',)). Without such entities: unchanged."""
+    C = np.asarray(covers, bool)
+    rows = np.arange(C.shape[0])
+    alone = asm.feasible & (asm.probability >= threshold)
+    if asm.form_probability is not None:          # as covered_sets has it with the part_form term
+        best = np.max(np.where(alone, asm.form_probability, -1.0), axis=0)
+        alone &= asm.form_probability >= np.minimum(threshold, best - FORM_BAND_P)[None, :]
+    lost = np.flatnonzero(~C.any(axis=0) & alone.any(axis=0))
+    extra = [(int(i), int(j)) for j in lost for i in np.flatnonzero(alone[:, j])]
+    if not extra:
+        return C, rows
+    add = np.zeros((len(extra), C.shape[1]), bool)
+    add[np.arange(len(extra)), [j for _, j in extra]] = True
+    return np.vstack([C, add]), np.r_[rows, [i for i, _ in extra]]
+
+
+def _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say):
+    """The cover, its settings in tour order, the unmeasured entities, the tour's cost and (with
+    the cell's collision model) the motion record: without a model the plain minimum cover;
+    with one the arm-aware choice (planner/collision/choice.py). Rows of C are candidates
+    ``rows[r]`` of asm / T_all. MotionRefused (a ValueError) naming the pairs."""
+    P, cost = asm.probability[rows], objective_cost(recipe.planner.objective, asm)[rows]
+    model = None
+    if cell is not None and getattr(cell, "collision", None) is not None:
+        from planner.collision.plan_motion import model_for_cell
+        model = model_for_cell(cell, None if pm is None else pm.mesh)
+    if model is None:
+        cover = minimum_cover(C, P, cost)
+        unmeasured = _unmeasured(cover, asm, T_all, recipe)
+        order, qmap, tour_cost = _order(list(cover.chosen), rows, asm, T_all, cell)
+        settings, _ = _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured)
+        return cover, settings, unmeasured, tour_cost, None
+    from planner.collision import choice
     from planner.collision.plan_motion import apply_motion
-    say(0.93, "checking every setting and move for collisions")
-    return apply_motion(settings, cell, None if pm is None else pm.mesh, seed)
+    from planner.tour import order_avoiding
+    screen = choice.ArmScreen(model, lambda r: cell.base_T_tcp_from_cam_T_part(T_all[rows[r]]))
+    exclude: list = []
+    log: list = []
+    for _ in range(choice.MAX_COVERS):
+        cover, _ = choice.free_cover(C, P, cost, screen, exclude)
+        if not cover.chosen.size and not exclude:     # nothing measurable: the plan is incomplete
+            return cover, [], _unmeasured(cover, asm, T_all, recipe, screen, C, P), None, None
+        if not cover.chosen.size:
+            break
+        chosen = list(cover.chosen)
+        order, qmap, tour_cost = _order(chosen, rows, asm, T_all, cell)
+        D, forbidden, tried, msgs = _joint_costs(chosen, qmap, cell), set(), [], []
+        for _ in range(choice.MAX_ORDERS):
+            tried.append(tuple(chosen.index(r) + 1 for r in order))
+            unmeasured = _unmeasured(cover, asm, T_all, recipe, screen, C, P)
+            settings, used = _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables,
+                                       unmeasured)
+            say(0.93, "checking every setting and move for collisions")
+            try:
+                motion = apply_motion(settings, cell, None, seed, model=model)
+            except choice.MotionRefused as exc:
+                if exc.move is None:
+                    raise
+                msgs.append(str(exc))
+                a, b = exc.move
+                forbidden.add((0 if a == "home" else chosen.index(used[a]) + 1, chosen.index(used[b]) + 1))
+                nxt = order_avoiding(D, forbidden, tried)
+                if nxt is None:
+                    break
+                order, tour_cost = [chosen[v - 1] for v in nxt[1:]], tour_length(D, nxt)
+                continue
+            if motion is not None and (screen.refused or log):
+                motion["view_choice"] = _choice_record(screen, log, len(rows))
+            return cover, settings, unmeasured, tour_cost, motion
+        log.append(([int(rows[r]) for r in chosen], msgs))
+        exclude.append(chosen)
+    raise choice.MotionRefused(choice.refusal_text(log) if log else "no cover left: every candidate setting "
+                               "that measures some entity is refused by the arm's collision check")
+
+
+def _choice_record(screen, log, n_rows) -> dict:
+    """The motion record's ``view_choice`` (only when the arm changed the choice)."""
+    return {"candidates_checked": int(screen.checked), "settings_refused": len(screen.refused),
+            "covers_refused": [{"settings": c, "moves": list(dict.fromkeys(m))} for c, m in log]}
+
+
+def _joint_costs(chosen, qmap, cell):
+    """The tour's joint-space cost matrix, home first (planner.tour.joint_travel_cost)."""
+    return joint_travel_cost(np.array([home_joints(cell)] + [qmap[r] for r in chosen]))
+
+
+def _unmeasured(cover, asm, T_all, recipe, screen=None, C=None, P=None) -> list:
+    """The entities the cover leaves unmeasured, with the binding constraint (``collision``
+    where the arm check (``screen``) refused every candidate row of C measuring it)."""
+    from planner.collision.choice import collision_reason
+    from planner.plan import UnmeasuredEntity
+    names = [e.name for e in recipe.entities]
+    thr = recipe.requirements.probability_threshold
+    out = []
+    for j in cover.uncovered:
+        why = None if screen is None else collision_reason(screen, C, P, int(j))
+        if why is not None:
+            out.append(UnmeasuredEntity(names[j], float(np.max(P[C[:, j], j])), "collision", why))
+            continue
+        b, p, why = binding_constraint(asm, int(j), thr)
+        out.append(UnmeasuredEntity(names[j], p, b, why, **_best_u95(asm, T_all, recipe, int(j), b)))
+    return out
 
 
 def _part_models(recipe, cell, seed):
@@ -238,16 +329,16 @@ def _sphere_candidates(recipe, extra_groups, n_directions: int) -> list:
     return sph
 
 
-def _order(chosen: list, asm, T_all, cell):
-    """The chosen candidates in tour order: in joint space from and back to the home pose when
-    every one has an IK solution (each taken nearest the home joints), else by camera position.
-    -> (order, joints per chosen candidate, the tour's cost or None)."""
+def _order(chosen: list, rows, asm, T_all, cell):
+    """The chosen rows (candidates ``rows[r]``) in tour order: in joint space from and back to
+    the home pose when every one has an IK solution (each taken nearest the home joints), else
+    by camera position. -> (order, joints per chosen row, the tour's cost or None)."""
     from planner.geometry import invert as _inv
 
     home_q = home_joints(cell) if cell is not None else None
     qs = []
     for i in chosen:
-        sols = asm.joints[i]
+        sols = asm.joints[rows[i]]
         if sols is not None and len(sols):
             qs.append(nearest_joints(sols, home_q if home_q is not None else np.zeros(6)))
         else:
@@ -259,7 +350,7 @@ def _order(chosen: list, asm, T_all, cell):
         qmap = dict(zip(chosen, qs))
         tour_cost: float | None = tour_length(D, tour(D, 0))
     else:
-        pos = np.array([_inv(T_all[i])[:3, 3] for i in chosen]).reshape(-1, 3)
+        pos = np.array([_inv(T_all[rows[i]])[:3, 3] for i in chosen]).reshape(-1, 3)
         D = np.linalg.norm(pos[:, None] - pos[None], axis=-1) if chosen else np.zeros((0, 0))
         o: np.ndarray | list[int] = tour(D, 0) if chosen else []
         order = [chosen[i] for i in o]
@@ -268,10 +359,11 @@ def _order(chosen: list, asm, T_all, cell):
     return order, qmap, tour_cost
 
 
-def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured) -> list:
-    """The plan's settings in tour order: each chosen candidate's entities, optics and (with
-    the cell's lens tables) lens commands. An entity the edge model at the setting's own
-    optics, or a lens that cannot be set, leaves unmeasured is appended to ``unmeasured``."""
+def _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured):
+    """The plan's settings in tour order: each chosen row's entities, optics and (with the
+    cell's lens tables) lens commands; row r is candidate ``rows[r]``. An entity the edge model
+    at the setting's own optics, or a lens that cannot be set, leaves unmeasured is appended to
+    ``unmeasured``. -> (settings, the row of each)."""
     from planner import optics
     from planner.exposure import setting_exposure_scale
     from planner.plan import PlannedSetting, UnmeasuredEntity
@@ -282,8 +374,10 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
     thr = recipe.requirements.probability_threshold
     cam = recipe.camera
     settings: list[PlannedSetting] = []
-    for n, i in enumerate(order):
-        ents = [j for j in range(k) if cover.assignment[j] == i]
+    used: list[int] = []
+    for n, r in enumerate(order):
+        ents = [j for j in range(k) if cover.assignment[j] == r]
+        i = int(rows[r])
         S = np.array(ents)
         op = optics.solve_optics(T_all[i], A[S], B[S], cam)
         pe = planned_entities(asm, i, ents, A, B, names)
@@ -301,7 +395,7 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
             index=n, cam_T_part=T_all[i], entities=pe, focus_distance_mm=float(op.focus_distance_mm[0]),
             image_distance_mm=float(op.d_optimal_mm[0]), f_number=float(op.f_number[0]),
             base_T_tcp=None if cell is None else cell.base_T_tcp_from_cam_T_part(T_all[i]),
-            joints_rad=qmap.get(i), source=src[i])
+            joints_rad=qmap.get(r), source=src[i])
         if xs is not None:                       # the exposure for these edges (planner/exposure.py)
             st.exposure_scale, st.exposure_f_number = xs, float(op.f_number[0])
         if lens_tables is not None:
@@ -315,7 +409,8 @@ def _settings(order, cover, asm, T_all, src, qmap, recipe, cell, pm, lens_tables
                 continue
         st.index = len(settings)
         settings.append(st)
-    return settings
+        used.append(int(r))
+    return settings, used
 
 
 def _best_u95(asm, T_all, recipe, j: int, binding: str) -> dict:

@@ -43,9 +43,14 @@ class Cover:
     message: str = ""
 
 
-def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0) -> Cover:
+def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0, exclude=()) -> Cover:
     """Fewest candidates covering every coverable entity; ties broken by the worst probability,
     then (with ``cost``) by the summed cost.
+
+    exclude: covers (sequences of candidate indices) not to be chosen again, each cut off
+    exactly in every stage (:func:`_cuts`; planner/collision/choice.py: covers whose moves the
+    arm cannot make). Their members may not dominate another candidate (:func:`undominated`
+    ``protect``), so the optima are those over all covers but the excluded ones.
 
     covers (n, k) bool: candidate i measures entity j (constraints hold, P >= threshold).
     probability (n, k): P of entity j at candidate i (stage 2). cost (n, k) or None: the
@@ -67,23 +72,33 @@ def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0) ->
     cols = np.flatnonzero(coverable)
     if cols.size == 0:
         return Cover(np.empty(0, int), np.full(k, -1), float("nan"), uncovered, True, "nothing to cover")
-    keep = undominated(C, P, c)
+    exclude = [np.unique(np.asarray(S, int)) for S in exclude]
+    protect = np.zeros(n, bool)
+    for S in exclude:
+        protect[S] = True
+    keep = undominated(C, P, c, protect if exclude else None)
+    cuts = _cuts(exclude, keep)
     Ck, Pk = C[keep][:, cols], P[keep][:, cols]
     opts = {"time_limit": time_limit_s}
-    r1 = milp(np.ones(keep.size), constraints=LinearConstraint(csr_matrix(Ck.T.astype(float)), lb=1, ub=np.inf),
-              integrality=np.ones(keep.size), bounds=Bounds(0, 1), options=opts)
+    rows1 = [LinearConstraint(csr_matrix(Ck.T.astype(float)), lb=1, ub=np.inf)]
+    if cuts is not None:
+        rows1.append(LinearConstraint(cuts[0], lb=-np.inf, ub=cuts[1]))
+    r1 = milp(np.ones(keep.size), constraints=rows1, integrality=np.ones(keep.size), bounds=Bounds(0, 1), options=opts)
     if r1.x is None:
+        if exclude and r1.status == 2:
+            return Cover(np.empty(0, int), np.full(k, -1), float("nan"), uncovered, True,
+                         f"no cover left once {len(exclude)} were excluded")
         raise RuntimeError(f"set-cover MILP failed: {r1.message}")
     n_star = int(round(r1.fun))
     optimal = r1.status == 0
     x = np.rint(r1.x).astype(bool)
-    x2, ok2, msg2 = _worst_probability_stage(Ck, Pk, n_star, opts)
+    x2, ok2, msg2 = _worst_probability_stage(Ck, Pk, n_star, opts, cuts)
     x = x if x2 is None else x2
     optimal = optimal and ok2
     msg = f"{n_star} settings; {len(keep)} of {n} candidates undominated; tie-break {msg2}"
     t_star = _worst(Ck, Pk, x)
     if c is not None:
-        x3, ok3, msg3 = _cost_stage(Ck, Pk, c[keep][:, cols], n_star, t_star, opts)
+        x3, ok3, msg3 = _cost_stage(Ck, Pk, c[keep][:, cols], n_star, t_star, opts, cuts)
         x = x if x3 is None else x3
         optimal = optimal and ok3
         msg += f"; cost {msg3}"
@@ -93,14 +108,19 @@ def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0) ->
     return Cover(chosen, assignment, worst, uncovered, optimal, msg)
 
 
-def undominated(C, P, cost=None) -> np.ndarray:
+def undominated(C, P, cost=None, protect=None) -> np.ndarray:
     """Indices (ascending) of the candidates that measure something and that no other
     candidate dominates: b dominates a when b measures every entity a measures, each at a
     probability >= a's and (with ``cost``) a cost <= a's, and b differs from a there or comes
     first. Every dropped candidate has a kept one dominating it (the relation is a strict
-    order), so swapping it in keeps a cover's size, worst probability and cost."""
+    order), so swapping it in keeps a cover's size, worst probability and cost.
+
+    protect (n,) bool or None: candidates that dominate no other (members of excluded covers,
+    :func:`minimum_cover`): a dropped candidate then has a kept dominator outside every
+    excluded cover, so the cover it is swapped into is not an excluded one either."""
     C = np.asarray(C, bool)
     idx = np.flatnonzero(C.any(axis=1))
+    shield = None if protect is None else np.asarray(protect, bool)[idx]
     Cs, Ps = C[idx], np.where(C[idx], P[idx], 0.0)
     cs = None if cost is None else np.where(C[idx], cost[idx], 0.0)
     dominated = np.zeros(idx.size, bool)
@@ -114,8 +134,33 @@ def undominated(C, P, cost=None) -> np.ndarray:
             same &= ~Cs[a, None, :] | (cs[None, :, :] == cs[a, None, :])
         same &= Cs[None, :, :] == Cs[a, None, :]
         dom = geq.all(-1) & ~(same.all(-1) & (np.arange(idx.size)[None, :] >= np.arange(idx.size)[a, None]))
+        if shield is not None:
+            dom &= ~shield[None, :]
         dominated[a] = dom.any(axis=1)
     return idx[~dominated]
+
+
+def _cuts(exclude, keep):
+    """The excluded covers' cuts over the reduced variables (``keep``): exactly the set S, no
+    other, by sum_{i in S} x_i - sum_{i not in S} x_i <= |S| - 1 -> (A (c, n) csr, ub (c,)) or
+    None. A cover with a member outside ``keep`` (it measures nothing now, or a candidate in no
+    excluded cover dominates it) cannot be chosen and needs no cut."""
+    pos = {int(i): n for n, i in enumerate(keep)}
+    rows = [[pos[int(i)] for i in S] for S in exclude if all(int(i) in pos for i in S)]
+    if not rows:
+        return None
+    A = -np.ones((len(rows), keep.size))
+    for n, r in enumerate(rows):
+        A[n, r] = 1.0
+    return csr_matrix(A), np.array([len(r) - 1.0 for r in rows])
+
+
+def _with_cuts(rows, cuts, width):
+    """Stage 2/3 rows plus the cuts (over the first columns, x) widened to ``width``."""
+    if cuts is not None:
+        A = cuts[0].tocoo()
+        rows.append((coo_matrix((A.data, (A.row, A.col)), shape=(A.shape[0], width)), -np.inf, cuts[1]))
+    return rows
 
 
 def _assignment_rows(C, ii, jj, n_star, n_extra):
@@ -142,7 +187,7 @@ def _solve(cost, rows, n, ub, opts):
                 bounds=Bounds(np.zeros(cost.size), np.r_[np.ones(n), np.full(cost.size - n, ub)]), options=opts)
 
 
-def _worst_probability_stage(C, P, n_star, opts):
+def _worst_probability_stage(C, P, n_star, opts, cuts=None):
     """Stage 2 on the (reduced, coverable-columns) program -> (x or None, optimal, message)."""
     n, kc = C.shape
     ii, jj = np.nonzero(C)
@@ -153,13 +198,13 @@ def _worst_probability_stage(C, P, n_star, opts):
     pe = coo_matrix((-P[ii, jj], (jj, n + np.arange(m))), shape=(kc, n + m + 1))
     te = coo_matrix((np.ones(kc), (np.arange(kc), np.full(kc, n + m))), shape=(kc, n + m + 1))
     rows.append(((pe + te), -np.inf, 0.0))
-    r = _solve(cost, rows, n, 1.0, opts)
+    r = _solve(cost, _with_cuts(rows, cuts, n + m + 1), n, 1.0, opts)
     if r.x is None:
         return None, False, f"MILP failed ({r.message}), first cover kept"
     return np.rint(r.x[:n]).astype(bool), r.status == 0, "optimal" if r.status == 0 else r.message
 
 
-def _cost_stage(C, P, c, n_star, t_star, opts):
+def _cost_stage(C, P, c, n_star, t_star, opts, cuts=None):
     """Stage 3: covers of size n* whose entities each have a chosen candidate with P >= t*,
     the summed cost of the cheapest such one minimal -> (x or None, optimal, message). The
     costs are scaled to at most 1 in magnitude (MSEs of 1e-6 mm^2 are below HiGHS' gaps)."""
@@ -167,7 +212,8 @@ def _cost_stage(C, P, c, n_star, t_star, opts):
     ii, jj = np.nonzero(C & (P >= t_star - P_TIE))
     scale = max(float(np.max(np.abs(c[ii, jj]))), 1e-300)
     cost = np.r_[np.zeros(n), c[ii, jj] / scale]
-    r = _solve(cost, _assignment_rows(C, ii, jj, n_star, 0), n, 1.0, dict(opts, mip_rel_gap=1e-9))
+    rows = _with_cuts(_assignment_rows(C, ii, jj, n_star, 0), cuts, n + ii.size)
+    r = _solve(cost, rows, n, 1.0, dict(opts, mip_rel_gap=1e-9))
     if r.x is None:
         return None, False, f"MILP failed ({r.message}), worst-probability cover kept"
     return np.rint(r.x[:n]).astype(bool), r.status == 0, "optimal" if r.status == 0 else r.message
@@ -193,10 +239,10 @@ def _assign(C, P, c, chosen, cols, k, t_star):
     return assignment
 
 
-def brute_force_cover(covers, probability, cost=None):
+def brute_force_cover(covers, probability, cost=None, exclude=()):
     """Reference for tests: the same answer as :func:`minimum_cover` by enumeration
-    (small n only). -> (size, best worst-probability), with ``cost`` also the least summed
-    cost among the covers of that size and worst probability."""
+    (small n only), over the candidates that measure something, the covers in ``exclude`` skipped. -> (size, best worst-probability), with
+    ``cost`` also the least summed cost among the covers of that size and worst probability."""
     from itertools import combinations
     C = np.asarray(covers, bool)
     P = np.where(C, np.asarray(probability, float), 0.0)
@@ -204,9 +250,13 @@ def brute_force_cover(covers, probability, cost=None):
     n = C.shape[0]
     if cols.size == 0:
         return (0, float("nan")) if cost is None else (0, float("nan"), float("nan"))
+    skip = {tuple(sorted(int(i) for i in S)) for S in exclude}
+    useful = [int(i) for i in np.flatnonzero(C.any(axis=1))]        # a cover is of candidates measuring something
     for size in range(1, n + 1):
         found = []
-        for comb in combinations(range(n), size):
+        for comb in combinations(useful, size):
+            if comb in skip:
+                continue
             sub = C[list(comb)][:, cols]
             if sub.any(axis=0).all():
                 Ps = np.where(sub, P[list(comb)][:, cols], -np.inf)

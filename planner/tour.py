@@ -34,6 +34,50 @@ def tour(cost, start: int = 0) -> np.ndarray:
     return order
 
 
+EXHAUSTIVE_NODES = 7      # order_avoiding enumerates every order up to this many settings
+
+
+def cycle_edges(order) -> list:
+    """The moves (directed node pairs) a tour from node ``order[0]`` (home) makes for the
+    sequencer: home -> first, each setting to the next, and the last to the first (every later
+    part's first move)."""
+    o = [int(v) for v in order]
+    out = list(zip(o[:-1], o[1:]))
+    if len(o) > 2:
+        out.append((o[-1], o[1]))
+    return out
+
+
+def order_avoiding(cost, forbidden, tried=()) -> np.ndarray | None:
+    """The cheapest closed tour from node 0 (home) whose :func:`cycle_edges` avoid every
+    directed pair in ``forbidden`` and that is not in ``tried`` (tuples of the nodes after 0)
+    -> order (n,) starting at 0, or None. Every order is enumerated up to EXHAUSTIVE_NODES
+    settings (ties: the first in lexicographic order); beyond, :func:`tour` on the cost with
+    the forbidden pairs (both ways) made 1e6 dearer, None if that tour still makes one."""
+    from itertools import permutations
+
+    D = np.asarray(cost, float)
+    n = D.shape[0]
+    bad, seen = set(forbidden), {tuple(t) for t in tried}
+    if n - 1 <= EXHAUSTIVE_NODES:
+        best: tuple | None = None
+        for perm in permutations(range(1, n)):
+            o = (0, *perm)
+            if perm in seen or any(e in bad for e in cycle_edges(o)):
+                continue
+            c = tour_length(D, o)
+            if best is None or c < best[0] - 1e-12:
+                best = (c, o)
+        return None if best is None else np.array(best[1])
+    Dp = D.copy()
+    for a, b in bad:
+        Dp[a, b] = Dp[b, a] = D[a, b] + 1e6
+    o2 = tour(Dp, 0)
+    if tuple(int(v) for v in o2[1:]) in seen or any(e in bad for e in cycle_edges(o2)):
+        return None
+    return o2
+
+
 def tour_length(cost, order) -> float:
     D = np.asarray(cost, float)
     o = np.asarray(order)

@@ -32,7 +32,13 @@ SAMPLED_VIAS = 40
 
 
 class MotionRefused(ValueError):
-    """A setting or a move the collision model cannot make safe; the message names the pair."""
+    """A setting or a move the collision model cannot make safe; the message names the pair.
+    ``setting``: the refused setting's index, or ``move``: (from: "home" or a setting index,
+    to: a setting index) of the refused move (None when neither: the home pose)."""
+
+    def __init__(self, message: str, setting: int | None = None, move: tuple | None = None):
+        super().__init__(message)
+        self.setting, self.move = setting, move
 
 
 @dataclass
@@ -77,11 +83,11 @@ def check_setting(model: CollisionModel, index: int, base_T_tcp) -> SettingCheck
     free = [r for r in rows if r[0]]
     if not free:
         if not rows:
-            raise MotionRefused(f"setting {index}: no inverse-kinematics solution within the joint limits")
+            raise MotionRefused(f"setting {index}: no inverse-kinematics solution within the joint limits", index)
         why = "; ".join(f"{_branch_name(q)}: {c.names()} "
                         f"({'contact' if c.in_contact else f'{c.distance_mm:.1f} mm'})" for _, _, _, c, q in rows)
         raise MotionRefused(f"setting {index}: every IK branch collides or comes closer than "
-                            f"{model.clearance_mm:g} mm: {why}")
+                            f"{model.clearance_mm:g} mm: {why}", index)
     free.sort(key=lambda r: (r[1], r[2]), reverse=True)
     best = free[0]
     return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4],
@@ -204,7 +210,8 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
     src = labels[[r.ok for r, _ in direct].index(False)]
     raise MotionRefused(f"move from {'home' if src == 'home' else f'setting {src}'} to setting {to}: "
                         f"{bad.reason} at {100 * bad.where:.0f} % of the path, and no via-point "
-                        f"(retreat, transit height, through home, {SAMPLED_VIAS} sampled) avoids it")
+                        f"(retreat, transit height, through home, {SAMPLED_VIAS} sampled) avoids it",
+                        move=(src, to))
 
 
 def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, seed: int, memo: dict):
@@ -234,7 +241,7 @@ def home_branches(model: CollisionModel, home_T) -> list:
     try:
         c = check_setting(model, -1, home_T)
     except MotionRefused as exc:
-        raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None
+        raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None   # neither field
     return c.ranked
 
 
@@ -267,6 +274,6 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
             moves, joints2 = _tour(model, poses, *home, first, seed, memo)
             if np.max(np.abs(joints2[-1] - joints[-1])) > 1e-6:
                 raise MotionRefused("the first setting's move does not settle: the arm reaches the last "
-                                    "setting in another IK branch every part")
+                                    "setting in another IK branch every part", move=(len(poses) - 1, 0))
             joints = joints2
     return checks, moves, joints

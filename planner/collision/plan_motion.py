@@ -58,7 +58,7 @@ def _first_home_branch(model: CollisionModel, poses: list, home_T, seed: int):
     assert first is not None
     if len(branches) > 1:
         raise MotionRefused(f"{first} (from the home pose's best IK branch; the other {len(branches) - 1} "
-                            "free branches fail too)")
+                            "free branches fail too)", first.setting, first.move)
     raise first
 
 
@@ -79,11 +79,13 @@ def motion_record(model: CollisionModel, poses: list, home_T, seed: int = 0) -> 
     return rec, joints
 
 
-def apply_motion(settings: list, cell, part_mesh, seed: int = 0) -> dict[str, Any] | None:
+def apply_motion(settings: list, cell, part_mesh, seed: int = 0, model: CollisionModel | None = None
+                 ) -> dict[str, Any] | None:
     """Check the planned settings (planner.plan.PlannedSetting, in order, with flange poses) of a
-    cell with a collision model: their joints become the ones the arm arrives in; -> the motion
-    record (None without a collision model). MotionRefused naming the pair."""
-    model = model_for_cell(cell, part_mesh)
+    cell with a collision model (``model``, else built from the cell and ``part_mesh``): their
+    joints become the ones the arm arrives in; -> the motion record (None without a collision
+    model). MotionRefused naming the pair."""
+    model = model_for_cell(cell, part_mesh) if model is None else model
     if model is None or not settings or any(s.base_T_tcp is None for s in settings):
         return None
     rec, joints = motion_record(model, [s.base_T_tcp for s in settings], cell.home_base_T_tcp, seed)

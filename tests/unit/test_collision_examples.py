@@ -93,10 +93,11 @@ def cell():
 
 
 def test_the_example_recipes_have_plans_for_the_motion_cell():
-    """All but the pocket block, which does not plan on this cell (docs/motion.md: its views
-    surround the robot; the move from its setting 2 to 3 is refused, camera / shoulder)."""
+    """Every example recipe, the pocket block included (its rim_back, which covered_sets drops
+    beside rim_front for the joint depth of field, gets a setting of its own: coverage.py
+    focus_rescue; docs/motion.md)."""
     recipes = {p.stem for p in (ROOT / "config" / "recipes").glob("*.yaml")}
-    assert {p.stem for p in PLANS} == recipes - {"pocket_block"}
+    assert {p.stem for p in PLANS} == recipes
 
 
 @pytest.mark.parametrize("path", PLANS, ids=[p.stem for p in PLANS])

@@ -26,6 +26,35 @@ def test_three_stages_match_enumeration(rng):
             assert P[res.assignment[j], j] >= worst - 1e-12
 
 
+def test_excluded_covers_are_never_chosen_and_the_rest_stay_optimal(rng):
+    """Covers excluded one after another (as the arm-aware choice excludes covers whose moves
+    fail): each answer is the enumeration's optimum over all covers but the excluded ones,
+    exactly those (a superset of an excluded cover stays allowed), with dominance pruning on
+    (its members may not dominate, else a dropped candidate's only way back is lost)."""
+    checked = 0
+    for _ in range(14):
+        n, k = int(rng.integers(4, 8)), int(rng.integers(1, 5))
+        C = rng.random((n, k)) < 0.5
+        if not C.any():
+            continue
+        P = rng.choice([0.96, 0.98, 1.0], (n, k))
+        cost = rng.choice([1.0, 2.0, 3.0], (n, k)) * 1e-6
+        exclude: list = []
+        for _ in range(4):
+            res = minimum_cover(C, P, cost, exclude=exclude)
+            ref = brute_force_cover(C, P, cost, exclude=exclude)
+            if not res.chosen.size:
+                assert ref[0] == 0 or np.isnan(ref[1])
+                break
+            assert tuple(res.chosen) not in {tuple(S) for S in exclude}
+            assert len(res.chosen) == ref[0] and res.worst_probability == pytest.approx(ref[1], abs=1e-12)
+            got = sum(cost[res.assignment[j], j] for j in np.flatnonzero(C.any(axis=0)))
+            assert got == pytest.approx(ref[2], rel=1e-9)
+            exclude.append(list(res.chosen))
+            checked += 1
+    assert checked > 20
+
+
 def test_equal_probability_covers_are_told_apart_by_the_cost():
     """Five candidates measure everything at P = 1: the cover is the cheapest (the old two-stage
     program took whichever HiGHS found first), and each entity the cheapest chosen candidate."""

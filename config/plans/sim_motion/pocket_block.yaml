@@ -1,0 +1,566 @@
+recipe_digest: a871eece9298d583c1fb07a94748fd61530f4ad3610c4b03993382a33e60d9b9
+entities:
+  floor_front: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  floor_left: {nominal_mm: 150.0, tolerance_mm: 0.5, threshold: 0.95}
+  floor_back: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  floor_right: {nominal_mm: 150.0, tolerance_mm: 0.5, threshold: 0.95}
+  pocket_depth: {nominal_mm: 100.0, tolerance_mm: 0.3, threshold: 0.95}
+  rim_back: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  rim_front: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+  top_front: {nominal_mm: 400.0, tolerance_mm: 0.8, threshold: 0.95}
+  top_left: {nominal_mm: 300.0, tolerance_mm: 0.8, threshold: 0.95}
+  height: {nominal_mm: 200.0, tolerance_mm: 0.5, threshold: 0.95}
+settings:
+- index: 0
+  base_T_tcp:
+  - [0.0, -1.0, 0.0, 70.0]
+  - [-1.0, 0.0, 0.0, -525.0]
+  - [0.0, 0.0, -1.0, 763.2206120000001]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1038
+  aperture_step: 32
+  entities:
+    floor_back: {mean_mm: 3.3465643699396455e-06, sd_mm: 0.025257602800274167, p_planned: 1.0}
+- index: 1
+  base_T_tcp:
+  - [-0.8324845590773595, 0.2423961076258283, -0.49821038317725, 568.1813305369654]
+  - [0.5540482460018933, 0.3642119945963448, -0.7485854420801794, 223.54178906870987]
+  - [0.0, -0.899218410621135, -0.4375, 537.4744876249999]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1187
+  aperture_step: 32
+  entities:
+    rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.032969217088539435, p_planned: 0.999853202203136}
+- index: 2
+  base_T_tcp:
+  - [-0.999786490708712, 0.013345064004726976, -0.015776002759523393, 81.79648276227756]
+  - [0.020663324910544994, 0.6456954419160432, -0.7633154153379107, 195.76797440205428]
+  - [0.0, -0.7634784250753623, -0.6458333333333334, 682.9209211041666]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1218
+  aperture_step: 32
+  entities:
+    floor_front: {mean_mm: 3.10220813111287e-06, sd_mm: 0.028888619141298155, p_planned: 0.9999848820967263}
+    rim_front: {mean_mm: 3.1546474419983235e-06, sd_mm: 0.027574842241845074, p_planned: 0.9999941880529474}
+    top_front: {mean_mm: 6.537265893554138e-06, sd_mm: 0.03570245602710228, p_planned: 1.0}
+- index: 3
+  base_T_tcp:
+  - [-0.5000000000000006, 5.551115123125789e-17, -0.8660254037844385, 490.6072752367236]
+  - [1.1102230246251565e-16, 1.0, 0.0, -450.0]
+  - [0.8660254037844385, -9.614813431917818e-17, -0.5000000000000006, 400.5727505000003]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 919
+  aperture_step: 32
+  entities:
+    floor_left: {mean_mm: 2.3675135859828325e-06, sd_mm: 0.021553301508473365, p_planned: 0.9999999933516998}
+    pocket_depth: {mean_mm: 1.6318279228809791e-06, sd_mm: 0.020902941178478508, p_planned: 0.9996701255970554}
+- index: 4
+  base_T_tcp:
+  - [-0.4050400184334567, 0.20952684439974248, -0.8899669010380731, 713.9275750499426]
+  - [0.9142989573806946, 0.09282167089100048, -0.3942607689658937, -120.43554378032371]
+  - [0.0, -0.9733871988519723, -0.22916666666666663, 291.56150910416665]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1221
+  aperture_step: 32
+  entities:
+    top_left: {mean_mm: 4.818724199212971e-06, sd_mm: 0.03424322634709622, p_planned: 1.0}
+- index: 5
+  base_T_tcp:
+  - [0.7249023854745492, -0.10799126439630186, 0.6803340490872084, -438.9797527858885]
+  - [-0.07874363028897016, -0.9941518429365245, -0.07390232658601455, -405.5739488593846]
+  - [0.6843361544023683, -7.597657552009454e-17, -0.7291666666666667, 538.3352611458333]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1110
+  aperture_step: 32
+  entities:
+    floor_right: {mean_mm: 2.4456521326335986e-06, sd_mm: 0.02372181739451801, p_planned: 1.0}
+- index: 6
+  base_T_tcp:
+  - [-9.61481343191782e-17, -0.8660254037844387, 0.49999999999999983, -356.0630789999999]
+  - [-5.5511151231257815e-17, -0.4999999999999999, -0.8660254037844386, 39.75781930034463]
+  - [0.9999999999999999, -1.1102230246251564e-16, 0.0, 149.99999999999994]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1042
+  aperture_step: 32
+  entities:
+    height: {mean_mm: 3.325761438122058e-06, sd_mm: 0.025332505260280004, p_planned: 1.0}
+model:
+  error_model: default
+  objective: min_probability
+  optimizer: default
+  seed: 0
+  groups: auto
+  parameters:
+    basis: tolerance
+    capability: 0.25
+    accuracy: 0.98
+    probability_threshold: 0.95
+    min_feature_mm: 1.0
+    translation_var_mm2: [0.0025, 0.0025, 0.0025]
+    rotation_var_rad2: [1.0e-08, 1.0e-08, 1.0e-08]
+    measurement_noise: {model: edge, sigma_px: 0.10005136621816299, dn_per_radiance_f8: 166.0, e_per_dn: 47.06, read_noise_e: 8.0,
+      contrast: 0.3, floor_px: 0.1}
+    camera:
+      pixel_pitch_mm: [0.00345, 0.00345]
+      width_px: 2448
+      height_px: 2048
+      focal_length_mm: 16.0
+      f_number: 8.0
+  capability:
+    basis: tolerance
+    k: 0.25
+    threshold: 0.95
+    certified: false
+    max_remeasure: 2
+    entities:
+      floor_front:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999735
+        probability: 0.9999848820967263
+        u95_mm: 0.06017396585939656
+        tur: 8.309241261716204
+        predicted_cg: 1.0858153028396131
+        mean_mm: 3.10220813111287e-06
+        sd_mm: 0.03069889809635243
+        budget: {robot_repeatability: 0.0023135299067209743, robot_systematic: 0.011314950338424352, localisation: 0.026479648637973828,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010386049804876722}
+        shared_sd_mm: 0.015358975607454722
+        independent_sd_mm: 0.026580523181830743
+        process_sd_mm: 0.2
+        false_reject_rate: 0.007208315581496232
+        false_accept_rate: 0.0002536864266622066
+        p_conforming: 0.987650665695188
+        p_accept: 0.9807850544392444
+      floor_left:
+        setting: 3
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.1250000000000029
+        probability: 0.9999999933516998
+        u95_mm: 0.054198890069862206
+        tur: 9.225281170066426
+        predicted_cg: 1.2054227001584252
+        mean_mm: 2.3675135859828325e-06
+        sd_mm: 0.027652816998512166
+        budget: {robot_repeatability: 0.0027718977699134804, robot_systematic: 0.013579470426952291, localisation: 0.016506343337083496,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.01732436097719623}
+        shared_sd_mm: 0.022012167097872744
+        independent_sd_mm: 0.01673746658274579
+        process_sd_mm: 0.15
+        false_reject_rate: 0.0012292295383844107
+        false_accept_rate: 2.1839219639528223e-05
+        p_conforming: 0.9991439402629827
+        p_accept: 0.997937602238153
+      floor_back:
+        setting: 0
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 1.0
+        u95_mm: 0.050118580060483656
+        tur: 9.976340099751319
+        predicted_cg: 1.3025383184943178
+        mean_mm: 3.3465643699396455e-06
+        sd_mm: 0.025591057752424005
+        budget: {robot_repeatability: 0.0037031738649979523, robot_systematic: 0.01690679879856668, localisation: 0.018395465582107005,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.004117734888964802}
+        shared_sd_mm: 0.017401022562798244
+        independent_sd_mm: 0.018764505073592726
+        process_sd_mm: 0.2
+        false_reject_rate: 0.006494028622233575
+        false_accept_rate: 0.00020392777515752854
+        p_conforming: 0.987650665695188
+        p_accept: 0.9814407617785529
+      floor_right:
+        setting: 5
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.1250000000000029
+        probability: 1.0
+        u95_mm: 0.05424360681428225
+        tur: 9.21767613484638
+        predicted_cg: 1.2040451173197355
+        mean_mm: 2.4456521326335986e-06
+        sd_mm: 0.027684455386136196
+        budget: {robot_repeatability: 0.0024776686770344933, robot_systematic: 0.01133050313288045, localisation: 0.020693126290282478,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.014272506824101156}
+        shared_sd_mm: 0.018223192702932923
+        independent_sd_mm: 0.020840928907770347
+        process_sd_mm: 0.15
+        false_reject_rate: 0.0010521348031449392
+        false_accept_rate: 2.438668657202913e-05
+        p_conforming: 0.9991439402629827
+        p_accept: 0.9981170928366525
+      pocket_depth:
+        setting: 3
+        basis: tolerance
+        tolerance_mm: 0.3
+        k: 0.25
+        requirement_mm: 0.07500000000000284
+        probability: 0.9996701255970554
+        u95_mm: 0.13735373162285916
+        tur: 2.1841416061685823
+        predicted_cg: 0.28539642948838334
+        mean_mm: 1.6318279228809791e-06
+        sd_mm: 0.0700779615072727
+        budget: {robot_repeatability: 0.002459232977365771, robot_systematic: 0.011560348957528046, localisation: 0.017240749819464045,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.06688787438557652}
+        shared_sd_mm: 0.06787952126997127
+        independent_sd_mm: 0.017415260008805864
+        process_sd_mm: 0.1
+        false_reject_rate: 0.09848532198157472
+        false_accept_rate: 0.00010381066511295927
+        p_conforming: 0.9973128292911801
+        p_accept: 0.8991959648471959
+      rim_back:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999732
+        probability: 0.999853202203136
+        u95_mm: 0.06459783524495728
+        tur: 7.740197455595567
+        predicted_cg: 1.0110441289226844
+        mean_mm: 3.168441002711403e-06
+        sd_mm: 0.03296921704975587
+        budget: {robot_repeatability: 0.0031631755574913012, robot_systematic: 0.014532933607768818, localisation: 0.029423756286690972,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 6.700506816059715e-12}
+        shared_sd_mm: 0.014532933607768818
+        independent_sd_mm: 0.029593295078887326
+        process_sd_mm: 0.2
+        false_reject_rate: 0.007648275614412401
+        false_accept_rate: 0.00027110983179804175
+        p_conforming: 0.987650665695188
+        p_accept: 0.9803679510249913
+      rim_front:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999735
+        probability: 0.9999941880529474
+        u95_mm: 0.05456020514497457
+        tur: 9.164188416656897
+        predicted_cg: 1.197685140129087
+        mean_mm: 3.1546474419983235e-06
+        sd_mm: 0.027831466064395405
+        budget: {robot_repeatability: 0.0026192284200324315, robot_systematic: 0.01242643612314519, localisation: 0.024476422331455378,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003770753360657837}
+        shared_sd_mm: 0.012985949931734683
+        independent_sd_mm: 0.02461616557598021
+        process_sd_mm: 0.2
+        false_reject_rate: 0.006235813301697251
+        false_accept_rate: 0.00023260741611293856
+        p_conforming: 0.987650665695188
+        p_accept: 0.9817244679527287
+      top_front:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.8
+        k: 0.25
+        requirement_mm: 0.19999999999997797
+        probability: 1.0
+        u95_mm: 0.09604838389003091
+        tur: 8.329135458603316
+        predicted_cg: 1.0883558259037147
+        mean_mm: 6.537265893554138e-06
+        sd_mm: 0.04900358142434537
+        budget: {robot_repeatability: 0.005168576499719458, robot_systematic: 0.023682418208403826, localisation: 0.026212482539938933,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03356613823892545}
+        shared_sd_mm: 0.04107970993656589
+        independent_sd_mm: 0.02671719341435503
+        process_sd_mm: 0.4
+        false_reject_rate: 0.021345692106754265
+        false_accept_rate: 0.0005527081860317981
+        p_conforming: 0.9544994481518982
+        p_accept: 0.9346777050016128
+      top_left:
+        setting: 4
+        basis: tolerance
+        tolerance_mm: 0.8
+        k: 0.25
+        requirement_mm: 0.20000000000001128
+        probability: 1.0
+        u95_mm: 0.2340006436406112
+        tur: 3.418794015065515
+        predicted_cg: 0.44671416452760454
+        mean_mm: 4.818724199212971e-06
+        sd_mm: 0.1193902892909894
+        budget: {robot_repeatability: 0.004361110620294893, robot_systematic: 0.02008067619385195, localisation: 0.02739243878768089,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.11437413445357526}
+        shared_sd_mm: 0.11612353847694637
+        independent_sd_mm: 0.027737429379437694
+        process_sd_mm: 0.3
+        false_reject_rate: 0.0445964940638962
+        false_accept_rate: 0.00019806636977819333
+        p_conforming: 0.9923240712844806
+        p_accept: 0.948267963099759
+      height:
+        setting: 6
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 1.0
+        u95_mm: 0.055419843384635965
+        tur: 9.022039209490348
+        predicted_cg: 1.178769432543907
+        mean_mm: 3.325761438122058e-06
+        sd_mm: 0.0282780774704995
+        budget: {robot_repeatability: 0.003726415873719194, robot_systematic: 0.016882581203043822, localisation: 0.01851561763611724,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.012566377586217946}
+        shared_sd_mm: 0.02104603035531331
+        independent_sd_mm: 0.018886880941828433
+        process_sd_mm: 0.2
+        false_reject_rate: 0.007832719828407294
+        false_accept_rate: 0.00021355442240708112
+        p_conforming: 0.987650665695188
+        p_accept: 0.9801282291648646
+    false_reject_rate: 0.18836629173540553
+    false_accept_rate: 0.00155539687044981
+    p_conforming: 0.8862036517298917
+  candidates: 11631
+  cover_optimal: true
+  versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  format: viper-plan/1
+  recipe_name: pocket_block
+  complete: true
+  worst_probability: 0.9996701255970554
+  unmeasured: []
+  settings:
+  - index: 0
+    cam_T_part:
+    - [0.0, -1.0, 0.0, 75.0]
+    - [-1.0, 0.0, 0.0, 200.0]
+    - [0.0, 0.0, -1.0, 703.2206120000001]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [1.4489347172646045, -1.135748816116788, 0.20355336067751825, -0.6386008713556268, -1.5707963267948968, -1.6926579363251888]
+    focus_distance_mm: 602.9353431178104
+    image_distance_mm: 16.436163885855166
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_back: {image_mean_mm: 8.876525246957961e-08, image_sd_mm: 0.0006699400464193465, object_per_image: 37.701288250000005,
+        mse_mm2: 4.4881967367562624e-07, dL_mm: 0.003315536571883517, image_length_px: 1537.640149279345, binding: focus,
+        margin: -0.38189729389884064, sigma_px: 0.10000472063169132}
+  - index: 1
+    cam_T_part:
+    - [-0.8324845590773595, 0.5540482460018933, 0.0, 124.94329336532996]
+    - [0.2423961076258283, 0.3642119945963448, -0.899218410621135, 14.126719942221996]
+    - [-0.49821038317725, -0.7485854420801794, -0.4375, 1139.4776707914634]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [3.3955870961051957, -0.8983023153913486, 0.4511831285891632, -0.13112981503512444, -2.2135248184912135, 2.7686974240025317]
+    focus_distance_mm: 779.5538080177793
+    image_distance_mm: 16.33527434126036
+    f_number: 8.0
+    source: sphere
+    entities:
+      rim_back: {image_mean_mm: 5.260172398833137e-08, image_sd_mm: 0.0005473473092661818, object_per_image: 60.23454675010761,
+        mse_mm2: 2.995890797278706e-07, dL_mm: 0.0020752210607407617, image_length_px: 962.4213615029827, binding: focus,
+        margin: -0.1304040866507171, sigma_px: 0.10011943153214599}
+  - index: 2
+    cam_T_part:
+    - [-0.999786490708712, 0.020663324910544994, 0.0, 195.30805003686976]
+    - [0.013345064004726976, 0.6456954419160432, -0.7634784250753623, 4.745197783017318]
+    - [-0.015776002759523393, -0.7633154153379107, -0.6458333333333334, 991.8163586696012]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [3.926742320112096, -1.8839580343595077, 1.2088753050563903, -0.18959373311081254, -2.1278964935416993, 2.5866067594351967]
+    focus_distance_mm: 832.0950965824666
+    image_distance_mm: 16.313688932909955
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_front: {image_mean_mm: 5.725681037153e-08, image_sd_mm: 0.0005331912361003604, object_per_image: 54.18059635147598,
+        mse_mm2: 2.8429289753257264e-07, dL_mm: 0.0023070990062403055, image_length_px: 1069.9589594158165, binding: focus,
+        margin: -0.7765322023487784, sigma_px: 0.1001692320601165}
+      rim_front: {image_mean_mm: 6.291108694222035e-08, image_sd_mm: 0.0005499071860137351, object_per_image: 50.144538829787784,
+        mse_mm2: 3.023979171873495e-07, dL_mm: 0.0024927938897653704, image_length_px: 1156.0783256883124, binding: focus,
+        margin: -0.6616546884224215, sigma_px: 0.1000438056198042}
+      top_front: {image_mean_mm: 1.2168806495585968e-07, image_sd_mm: 0.0006645840721261718, object_per_image: 53.72150420770864,
+        mse_mm2: 4.4167200373178974e-07, dL_mm: 0.003722903946000817, image_length_px: 2158.2051860876677, binding: focus,
+        margin: -0.7445683483274479, sigma_px: 0.10000596314286361}
+  - index: 3
+    cam_T_part:
+    - [-0.5000000000000006, 1.1102230246251565e-16, 0.8660254037844385, -36.60254037844375]
+    - [5.551115123125789e-17, 1.0, -9.614813431917818e-17, -150.0]
+    - [-0.8660254037844385, 0.0, -0.5000000000000006, 677.7480413784439]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [2.2958949913843276, -0.9041765290952206, 0.8300234101753002, -0.6421453192158103, -2.2759657418359174, 1.0570771646245243]
+    focus_distance_mm: 514.4404332129964
+    image_distance_mm: 16.513601993220732
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_left: {image_mean_mm: 7.000005969877835e-08, image_sd_mm: 0.0006372645129605796, object_per_image: 33.8215938125,
+        mse_mm2: 4.0610606437889313e-07, dL_mm: 0.0036958636749343434, image_length_px: 1285.5177999771333, binding: focus,
+        margin: -0.3063816975206191, sigma_px: 0.10002825946008843}
+      pocket_depth: {image_mean_mm: 4.6184977130358664e-08, image_sd_mm: 0.000591607636288545, object_per_image: 35.332439773112576,
+        mse_mm2: 3.4999959744797154e-07, dL_mm: 0.002122695191207165, image_length_px: 820.3652912877621, binding: focus,
+        margin: -0.025087812632183387, sigma_px: 0.1000111519502787}
+  - index: 4
+    cam_T_part:
+    - [-0.4050400184334567, 0.9142989573806946, 0.0, -96.64084176375854]
+    - [0.20952684439974248, 0.09282167089100048, -0.9733871988519723, 62.4627848115729]
+    - [-0.8899669010380731, -0.3942607689658937, -0.22916666666666663, 946.9572391153581]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [2.874790752710809, -0.47475681038670764, 0.3391898651273529, -0.15929907990483666, -2.2331179755953494, 2.9569477600213325]
+    focus_distance_mm: 837.696335078534
+    image_distance_mm: 16.311550616780508
+    f_number: 8.0
+    source: sphere
+    entities:
+      top_left: {image_mean_mm: 8.595074733008908e-08, image_sd_mm: 0.0006107904859977308, object_per_image: 56.063784770909876,
+        mse_mm2: 3.7306502517287524e-07, dL_mm: 0.0035673652932505257, image_length_px: 1551.0283883697066, binding: focus,
+        margin: -0.13434089912293642, sigma_px: 0.10014152345109491}
+  - index: 5
+    cam_T_part:
+    - [0.7249023854745492, -0.07874363028897016, 0.6843361544023683, -129.11230944434615]
+    - [-0.10799126439630186, -0.9941518429365245, -7.597657552009454e-17, 159.9219028801089]
+    - [0.6803340490872084, -0.07390232658601455, -0.7291666666666667, 557.1141117458479]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [0.457706175680839, -1.1310578908238755, 0.8045225253721109, -0.5742912269224131, -1.1950903895931446, 2.0045522075654656]
+    focus_distance_mm: 677.0601336302896
+    image_distance_mm: 16.387256751657592
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_right: {image_mean_mm: 5.769844377325521e-08, image_sd_mm: 0.0005596511167199926, object_per_image: 42.38679542631312,
+        mse_mm2: 3.1320937577504525e-07, dL_mm: 0.0029490316204089507, image_length_px: 1025.7501288378721, binding: focus,
+        margin: -0.42036635322531085, sigma_px: 0.10006021496356253}
+  - index: 6
+    cam_T_part:
+    - [-9.61481343191782e-17, -5.5511151231257815e-17, 0.9999999999999999, -149.99999999999997]
+    - [-0.8660254037844387, -0.4999999999999999, -1.1102230246251564e-16, 124.10254037844389]
+    - [0.49999999999999983, -0.8660254037844386, 0.0, 607.078063283833]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-0.6200974375531226, -1.1867179768614573, 2.085142233053843, -0.8984242561924121, -1.1436962131514188, 1.5707963267949312]
+    focus_distance_mm: 606.6249833710257
+    image_distance_mm: 16.43343916564258
+    f_number: 8.0
+    source: sphere
+    entities:
+      height: {image_mean_mm: 8.765294980700714e-08, image_sd_mm: 0.0006676572728917349, object_per_image: 37.94237895523957,
+        mse_mm2: 4.4576624172826826e-07, dL_mm: 0.003294469230499732, image_length_px: 1527.8697880578795, binding: focus,
+        margin: -0.38686416074445107, sigma_px: 0.1000183195315444}
+  base_T_part:
+  - [1.0, 0.0, 0.0, -130.0]
+  - [0.0, 1.0, 0.0, -600.0]
+  - [0.0, 0.0, 1.0, 0.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  home_base_T_tcp:
+  - [-0.9999999999964793, 0.0, 2.65358979335273e-06, -130.0]
+  - [0.0, 1.0, 0.0, -600.0]
+  - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  tour_cost: 14.432467380390946
+  motion:
+    model_digest: sha256:3670c8f92b21483b7bc5055e1dcabfe3
+    robot_model: ur5e
+    clearance_mm: 5.0
+    home_joints_rad: [1.138555333226094, -1.315271998843631, 1.3002294200771, -1.5557526364217154, -1.5707939172577108, -0.43224099357014145]
+    moves:
+    - to: 0
+      from: [home, 6]
+      strategy: direct
+      via: []
+      min_clearance_mm: 92.32238559830648
+      nearest: [shoulder, part]
+      samples: 99
+    - to: 1
+      from: [0]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.50028912738526
+      nearest: [upper_arm, table]
+      samples: 94
+    - to: 2
+      from: [1]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.51193182190895
+      nearest: [upper_arm, table]
+      samples: 29
+    - to: 3
+      from: [2]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.50013988638852
+      nearest: [upper_arm, table]
+      samples: 57
+    - to: 4
+      from: [3]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.50260638872908
+      nearest: [upper_arm, table]
+      samples: 32
+    - to: 5
+      from: [4]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.50272625843343
+      nearest: [upper_arm, table]
+      samples: 80
+    - to: 6
+      from: [5]
+      strategy: direct
+      via: []
+      min_clearance_mm: 92.34156073344013
+      nearest: [shoulder, part]
+      samples: 33
+    settings:
+    - index: 0
+      branches: 4
+      free_branches: 4
+      clearance_mm: 100.93499727236059
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.590527370854396
+    - index: 1
+      branches: 8
+      free_branches: 3
+      clearance_mm: 100.93788199154409
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.3955870961051957
+    - index: 2
+      branches: 8
+      free_branches: 4
+      clearance_mm: 100.56886504348157
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.9267423203583247
+    - index: 3
+      branches: 8
+      free_branches: 2
+      clearance_mm: 100.89573570861762
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.987290315792002
+    - index: 4
+      branches: 4
+      free_branches: 3
+      clearance_mm: 100.69247872556792
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.326237547158363
+    - index: 5
+      branches: 6
+      free_branches: 4
+      clearance_mm: 100.90128349898339
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.278633099579252
+    - index: 6
+      branches: 8
+      free_branches: 2
+      clearance_mm: 101.38846569651196
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.198043074126124
+tcp_T_cam:
+- [1.0, 0.0, 0.0, 0.0]
+- [0.0, 1.0, 0.0, 0.0]
+- [0.0, 0.0, 1.0, 60.0]
+- [0.0, 0.0, 0.0, 1.0]
+plan_digest: sha256:cf6beb580c0290d921b98c13b84161014a53bde6306fde23b8d1f8c87bbe4eec
