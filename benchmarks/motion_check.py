@@ -10,6 +10,11 @@ reported; the collision model is built once, as the planner does, and its build 
 apart). Prints the planning time, the check's time and their ratio (target: under 10 %), each
 as wall-clock and as this process's CPU time (on a shared machine the CPU ratio is the steadier
 one), the samples per move and the load average, which these numbers depend on.
+
+It also prints the arm-aware view choice's own share inside the timed planning run
+(planner/collision/choice.py): the CPU spent in the candidate settings' arm check
+(ArmScreen.refused_of) and in every motion check the choice ran (apply_motion, each order
+and cover tried), with how many candidates were checked and refused.
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ def main() -> int:
     ap.add_argument("--recipe", default=str(ROOT / "config/recipes/stepped_block.yaml"))
     ap.add_argument("--cell", default=str(ROOT / "config/cells/sim_motion.yaml"))
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--part-form", action="store_true", help="the form-aware cover (viper plan --part-form)")
     args = ap.parse_args()
 
     from controller.cli.plan import planning_cell
@@ -41,9 +47,11 @@ def main() -> int:
     if cell.collision is None:
         print(f"{args.cell}: no collision: section; nothing to check", file=sys.stderr)
         return 2
-    plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)   # warm (numba)
+    kw = dict(cell=cell, lens_tables=tables, camera_calibration=calibration, part_form=args.part_form)
+    plan_recipe(recipe, **kw)   # warm (numba)
+    spent = _timed_choice()
     t0, c0 = time.perf_counter(), time.process_time()
-    plan = plan_recipe(recipe, cell=cell, lens_tables=tables, camera_calibration=calibration)
+    plan = plan_recipe(recipe, **kw)
     planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     model = model_for_cell(cell, mesh_from_recipe(recipe).mesh)
@@ -56,8 +64,15 @@ def main() -> int:
         rec, _ = motion_record(model, poses, cell.home_base_T_tcp, recipe.planner.seed)
         best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
     load = os.getloadavg()
-    print(f"recipe {Path(args.recipe).name}, cell {Path(args.cell).name}: {len(poses)} settings")
+    print(f"recipe {Path(args.recipe).name}, cell {Path(args.cell).name}{' --part-form' if args.part_form else ''}: "
+          f"{len(poses)} settings")
     print(f"planning (plan_recipe, motion check included): {planning:.2f} s wall, {planning_cpu:.2f} s CPU")
+    vc = (plan.motion or {}).get("view_choice") or {}
+    arm = spent["screen"] + spent["motion"]
+    print(f"arm-aware choice inside planning: {arm:.2f} s CPU = {100 * arm / planning_cpu:.1f} % of planning's CPU "
+          f"(candidate settings' arm check {spent['screen']:.3f} s, {spent['motion_calls']} motion check(s) "
+          f"{spent['motion']:.2f} s); candidates refused: {vc.get('settings_refused', 0)}, covers refused for "
+          f"their moves: {len(vc.get('covers_refused', []))}")
     print(f"collision model build: {build * 1e3:.0f} ms")
     print(f"motion check alone (best of {args.repeat}): {best:.2f} s wall = {100 * best / planning:.1f} % of planning; "
           f"{best_cpu:.2f} s CPU = {100 * best_cpu / planning_cpu:.1f} % of planning's CPU (target < 10 %)")
@@ -66,6 +81,34 @@ def main() -> int:
               f"min clearance {mv['min_clearance_mm']:.1f} mm ({' / '.join(mv['nearest'])}), {mv['samples']} samples")
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     return 0
+
+
+def _timed_choice() -> dict:
+    """Wrap the choice's arm check and motion check with CPU timers (for the next planning run)."""
+    import planner.collision.plan_motion as pm
+    from planner.collision.choice import ArmScreen
+
+    spent = {"screen": 0.0, "motion": 0.0, "motion_calls": 0}
+    screen, motion = ArmScreen.refused_of, pm.apply_motion
+
+    def timed_screen(self, rows):
+        c0 = time.process_time()
+        try:
+            return screen(self, rows)
+        finally:
+            spent["screen"] += time.process_time() - c0
+
+    def timed_motion(*a, **k):
+        c0 = time.process_time()
+        spent["motion_calls"] += 1
+        try:
+            return motion(*a, **k)
+        finally:
+            spent["motion"] += time.process_time() - c0
+
+    ArmScreen.refused_of = timed_screen        # type: ignore[method-assign]
+    pm.apply_motion = timed_motion
+    return spent
 
 
 if __name__ == "__main__":

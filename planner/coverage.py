@@ -177,61 +177,48 @@ def _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say):
     if model is None:
         cover = minimum_cover(C, P, cost)
         unmeasured = _unmeasured(cover, asm, T_all, recipe)
-        order, qmap, tour_cost = _order(list(cover.chosen), rows, asm, T_all, cell)
-        settings, _ = _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables, unmeasured)
+        order, q0, tour_cost = _order(list(cover.chosen), rows, asm, T_all, cell)
+        settings, _ = _settings(order, cover, rows, asm, T_all, src, q0, recipe, cell, pm, lens_tables, unmeasured)
         return cover, settings, unmeasured, tour_cost, None
     from planner.collision import choice
     from planner.collision.plan_motion import apply_motion
-    from planner.tour import order_avoiding
     screen = choice.ArmScreen(model, lambda r: cell.base_T_tcp_from_cam_T_part(T_all[rows[r]]))
-    exclude: list = []
-    log: list = []
-    for _ in range(choice.MAX_COVERS):
-        cover, _ = choice.free_cover(C, P, cost, screen, exclude)
-        if not cover.chosen.size and not exclude:     # nothing measurable: the plan is incomplete
-            return cover, [], _unmeasured(cover, asm, T_all, recipe, screen, C, P), None, None
-        if not cover.chosen.size:
-            break
-        chosen = list(cover.chosen)
-        order, qmap, tour_cost = _order(chosen, rows, asm, T_all, cell)
-        D, forbidden, tried, msgs = _joint_costs(chosen, qmap, cell), set(), [], []
-        for _ in range(choice.MAX_ORDERS):
-            tried.append(tuple(chosen.index(r) + 1 for r in order))
-            unmeasured = _unmeasured(cover, asm, T_all, recipe, screen, C, P)
-            settings, used = _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables,
-                                       unmeasured)
-            say(0.93, "checking every setting and move for collisions")
-            try:
-                motion = apply_motion(settings, cell, None, seed, model=model)
-            except choice.MotionRefused as exc:
-                if exc.move is None:
-                    raise
-                msgs.append(str(exc))
-                a, b = exc.move
-                forbidden.add((0 if a == "home" else chosen.index(used[a]) + 1, chosen.index(used[b]) + 1))
-                nxt = order_avoiding(D, forbidden, tried)
-                if nxt is None:
-                    break
-                order, tour_cost = [chosen[v - 1] for v in nxt[1:]], tour_length(D, nxt)
-                continue
-            if motion is not None and (screen.refused or log):
-                motion["view_choice"] = _choice_record(screen, log, len(rows))
-            return cover, settings, unmeasured, tour_cost, motion
-        log.append(([int(rows[r]) for r in chosen], msgs))
-        exclude.append(chosen)
-    raise choice.MotionRefused(choice.refusal_text(log) if log else "no cover left: every candidate setting "
-                               "that measures some entity is refused by the arm's collision check")
+    qmap: dict = {}
+
+    def first_order(chosen):
+        order, q, tour_cost = _order(chosen, rows, asm, T_all, cell)
+        qmap.clear()
+        qmap.update(q)
+        return order, tour_cost, joint_travel_cost(np.array([home_joints(cell)] + [q[r] for r in chosen]))
+
+    def attempt(cover, order):
+        unmeasured = _unmeasured(cover, asm, T_all, recipe, screen, C, P)
+        settings, used = _settings(order, cover, rows, asm, T_all, src, qmap, recipe, cell, pm, lens_tables,
+                                   unmeasured)
+        if not settings:
+            return settings, unmeasured, None
+        say(0.93, "checking every setting and move for collisions")
+        try:
+            return settings, unmeasured, apply_motion(settings, cell, None, seed, model=model)
+        except choice.MotionRefused as exc:      # the move named by rows, for the next order
+            if exc.move is None:
+                raise
+            a, b = exc.move
+            raise choice.MotionRefused(str(exc), move=(a if a == "home" else used[a], used[b])) from None
+
+    got = choice.choose(C, P, cost, screen, first_order, attempt)
+    settings, unmeasured, motion = got.result
+    if motion is not None and (screen.refused or got.log):
+        motion["view_choice"] = _choice_record(screen, got.log, rows)
+    return got.cover, settings, unmeasured, got.tour_cost, motion
 
 
-def _choice_record(screen, log, n_rows) -> dict:
-    """The motion record's ``view_choice`` (only when the arm changed the choice)."""
+def _choice_record(screen, log, rows) -> dict:
+    """The motion record's ``view_choice`` (only when the arm changed the choice): candidate
+    settings checked and refused, and each cover refused for its moves (its candidates)."""
     return {"candidates_checked": int(screen.checked), "settings_refused": len(screen.refused),
-            "covers_refused": [{"settings": c, "moves": list(dict.fromkeys(m))} for c, m in log]}
-
-
-def _joint_costs(chosen, qmap, cell):
-    """The tour's joint-space cost matrix, home first (planner.tour.joint_travel_cost)."""
-    return joint_travel_cost(np.array([home_joints(cell)] + [qmap[r] for r in chosen]))
+            "covers_refused": [{"candidates": [int(rows[r]) for r in c], "moves": list(dict.fromkeys(m))}
+                               for c, m in log]}
 
 
 def _unmeasured(cover, asm, T_all, recipe, screen=None, C=None, P=None) -> list:

@@ -22,13 +22,15 @@ Deterministic: the checks are, the programs are (HiGHS), and the orders are enum
 fixed order."""
 from __future__ import annotations
 
-from typing import Callable
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
 from planner.collision.model import CollisionModel
 from planner.collision.motion import MotionRefused, check_setting
 from planner.set_cover import Cover, minimum_cover, undominated
+from planner.tour import order_avoiding, tour_length
 
 MAX_ROUNDS = 40      # set-cover re-solves after refused settings, per cover
 MAX_ORDERS = 6       # orders of one cover whose moves are checked
@@ -90,6 +92,58 @@ def free_cover(covers, probability, cost, screen: ArmScreen, exclude=()) -> tupl
         C[screen.refused_of(keep)] = False
     raise MotionRefused(f"the arm's collision check refused {len(screen.refused)} of {screen.checked} candidate "
                         f"settings checked and the set cover still chose refused ones after {MAX_ROUNDS} re-solves")
+
+
+@dataclass
+class Choice:
+    """:func:`choose`'s result: the cover, its order (rows), the order's cost, what ``attempt``
+    returned for it, and each cover refused for its moves: (its rows, the refusals' texts)."""
+    cover: Cover
+    order: list
+    tour_cost: float | None
+    result: Any
+    log: list = field(default_factory=list)
+
+
+def choose(covers, probability, cost, screen: ArmScreen, first_order: Callable, attempt: Callable) -> Choice:
+    """The arm-aware choice (module docstring): :func:`free_cover`, then its moves in order.
+
+    first_order(chosen rows) -> (order (rows), its cost, the joint cost matrix with home first
+    and then the chosen rows in their order); attempt(cover, order) -> the plan's parts for that
+    order, or MotionRefused whose ``move`` is (a row or "home", a row). A cover with nothing to
+    measure is returned with attempt's result for it. MotionRefused naming every cover's
+    refused moves when no cover's moves pass."""
+    exclude: list = []
+    log: list = []
+    for _ in range(MAX_COVERS):
+        cover, _ = free_cover(covers, probability, cost, screen, exclude)
+        if not cover.chosen.size and not exclude:      # nothing measurable: the plan is incomplete
+            return Choice(cover, [], None, attempt(cover, []))
+        if not cover.chosen.size:
+            break
+        chosen = [int(r) for r in cover.chosen]
+        order, tour_cost, D = first_order(chosen)
+        forbidden: set = set()
+        tried: list = []
+        msgs: list = []
+        for _ in range(MAX_ORDERS):
+            tried.append(tuple(chosen.index(r) + 1 for r in order))
+            try:
+                return Choice(cover, order, tour_cost, attempt(cover, order), log)
+            except MotionRefused as exc:
+                if exc.move is None:
+                    raise
+                msgs.append(str(exc))
+                a, b = exc.move
+                forbidden.add((0 if a == "home" else chosen.index(a) + 1, chosen.index(b) + 1))
+            nxt = order_avoiding(D, forbidden, tried)
+            if nxt is None:
+                break
+            order, tour_cost = [chosen[v - 1] for v in nxt[1:]], tour_length(D, nxt)
+        log.append((chosen, msgs))
+        exclude.append(chosen)
+    raise MotionRefused(refusal_text(log) if log else "no cover left: every candidate setting that measures "
+                        "some entity is refused by the arm's collision check")
 
 
 def collision_reason(screen: ArmScreen, covers_before, probability, j: int) -> str | None:
