@@ -71,7 +71,8 @@ def main() -> int:
     arm = spent["screen"] + spent["motion"]
     print(f"arm-aware choice inside planning: {arm:.2f} s CPU = {100 * arm / planning_cpu:.1f} % of planning's CPU "
           f"(candidate settings' arm check {spent['screen']:.3f} s, {spent['motion_calls']} motion check(s) "
-          f"{spent['motion']:.2f} s); candidates refused: {vc.get('settings_refused', 0)}, covers refused for "
+          f"{spent['motion']:.2f} s); candidates checked: {vc.get('candidates_checked', len(poses))}, refused: "
+          f"{vc.get('settings_refused', 0)}, covers refused for "
           f"their moves: {len(vc.get('covers_refused', []))}")
     print(f"collision model build: {build * 1e3:.0f} ms")
     print(f"motion check alone (best of {args.repeat}): {best:.2f} s wall = {100 * best / planning:.1f} % of planning; "
@@ -79,6 +80,13 @@ def main() -> int:
     for mv in rec["moves"]:
         print(f"  move into setting {mv['to']} from {mv['from']}: {mv['strategy']}, {len(mv['via'])} via-points, "
               f"min clearance {mv['min_clearance_mm']:.1f} mm ({' / '.join(mv['nearest'])}), {mv['samples']} samples")
+    from planner.collision.remeasure import remeasure_moves
+    c0 = time.process_time()
+    rm = remeasure_moves(model, poses, [s.joints_rad for s in plan.settings], [
+        [v for v in next((mv["via"] for mv in rec["moves"] if mv["to"] == s.index), [])] for s in plan.settings])
+    bad = [f"{m.src}->{m.to}" + (" (away and back)" if m.src == m.to else "") + f": {m.reason}" for m in rm if not m.ok]
+    print(f"re-measure moves (planner/collision/remeasure.py, not part of planning): {len(rm)} checked in "
+          f"{time.process_time() - c0:.2f} s CPU, {len(bad)} refused" + ("".join(f"\n  {b}" for b in bad)))
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     return 0
 

@@ -125,3 +125,47 @@ def test_the_example_plan_is_collision_free_with_its_minimum_clearance_per_move(
         s0 = plan.settings[0]
         d, hit, _ = _walk(ind, T, q, [*s0.via_base_T_tcp, s0.base_T_tcp])
         assert not hit and d >= clearance - 1.0
+
+
+def _remeasure(ck, path):
+    from planner.collision.remeasure import remeasure_moves
+    plan = Plan.load(str(path))
+    recipe = load_recipe(str(ROOT / "config" / "recipes" / f"{path.stem}.yaml"))
+    m = model_for_cell(ck, mesh_from_recipe(recipe).mesh)
+    joints = [np.asarray(plan.model["settings"][s.index]["joints_rad"], float) for s in plan.settings]
+    moves = remeasure_moves(m, [s.base_T_tcp for s in plan.settings], joints,
+                            [list(s.via_base_T_tcp) for s in plan.settings])
+    return plan, m, joints, moves
+
+
+def test_the_re_measure_moves_of_the_example_plans(cell):
+    """The sequencer's re-measure moves (planner/collision/remeasure.py: to any setting from any
+    other, away 20 mm and back) are not the tour's: the stepped block's and shiny part's are all
+    clear; the pocket block's are not (docs/motion.md), and one refused move, from its last
+    setting to setting 1 (the first re-measure of an entity there after the pass), is
+    confirmed by the independent walk: the camera comes within the clearance of the arm or
+    the environment, or IK leaves the line."""
+    cfg, ck = cell
+    clearance = cfg.raw["collision"]["clearance_mm"]
+    for stem in ("stepped_block", "shiny_part"):
+        _, _, _, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / f"{stem}.yaml")
+        assert moves and all(mv.ok for mv in moves), [(mv.src, mv.to, mv.reason) for mv in moves if not mv.ok]
+    plan, m, joints, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / "pocket_block.yaml")
+    n = len(plan.settings)
+    assert len(moves) == n * n
+    bad = {(mv.src, mv.to): mv for mv in moves if not mv.ok}
+    assert (n - 1, 1) in bad and "camera / shoulder" in bad[(n - 1, 1)].reason
+    for i in range(n):                 # the tour's own moves stay clear (a wrist may arrive wound)
+        mv = bad.get((i, (i + 1) % n))
+        assert mv is None or ("turn from the plan's joints" in mv.reason and mv.min_clearance_mm > clearance)
+    ind = Independent(m)
+    T, q, P = plan.settings[n - 1].base_T_tcp, joints[n - 1], plan.settings[1].base_T_tcp
+    worst, touched = np.inf, False
+    for f in np.linspace(0.0, 1.0, int(np.linalg.norm(P[:3, 3] - T[:3, 3]) / STEP_MM) + 2)[1:]:
+        q2 = follow_ik(m, line_pose(T, P, f), q)
+        if q2 is None or np.max(np.abs(q2 - q)) > 0.5:
+            break
+        q = q2
+        d, hit = ind.distance(q)
+        worst, touched = min(worst, d), touched or hit
+    assert touched or worst < clearance
