@@ -183,6 +183,7 @@ def _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say):
     from planner.collision import choice
     from planner.collision.plan_motion import apply_motion
     screen = choice.ArmScreen(model, lambda r: cell.base_T_tcp_from_cam_T_part(T_all[rows[r]]))
+    model.keep_memo = True           # the orders and covers tried share moves: each planned once
     qmap: dict = {}
 
     def first_order(chosen):

@@ -123,6 +123,7 @@ class CollisionModel:
                                        if o.frame == 6))
         self.rho = reach_bounds(self.arm, self.tool_reach_mm)
         self.memo: dict = {}          # planner/collision/motion.py: each linear move checked once
+        self.keep_memo = False        # True: check_motion keeps the memo (the arm-aware choice's attempts)
 
     @property
     def clearance_mm(self) -> float:

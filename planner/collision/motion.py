@@ -188,7 +188,25 @@ def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0, home_T=None):
 def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0,
               home_T=None) -> MoveCheck:
     """The move to flange pose Tb from every start (T, q): direct, else the first via-point
-    chain that passes from all of them. MotionRefused naming the direct move's pair."""
+    chain that passes from all of them. MotionRefused naming the direct move's pair. Each
+    (starts, goal, labels, seed) planned once per model memo (the choice's orders share moves)."""
+    b = lambda a: np.round(np.asarray(a, float), 9).tobytes()  # noqa: E731
+    key = ("move", tuple((b(T), b(q)) for T, q in starts), b(Tb), to, tuple(map(str, labels)), seed,
+           None if home_T is None else b(home_T))
+    if key not in model.memo:
+        try:
+            model.memo[key] = _plan_move(model, starts, Tb, to, labels, seed, home_T)
+        except MotionRefused as exc:
+            model.memo[key] = exc
+    got = model.memo[key]
+    if isinstance(got, MotionRefused):
+        raise MotionRefused(str(got), got.setting, got.move)
+    return got
+
+
+def _plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0,
+               home_T=None) -> MoveCheck:
+    """:func:`plan_move`, not memoized."""
     direct = [_scan_chain(model, T, q, [Tb]) for T, q in starts]
     if all(r.ok for r, _ in direct):
         worst = min((r for r, _ in direct), key=lambda r: r.min_clearance_mm)
@@ -255,7 +273,8 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
     """Every setting (flange poses in the plan's order) and every move of the sequencer's cycle,
     from the home joints ``home_q`` (None: :func:`home_branch`).
     -> (setting checks, move checks, the joints each setting is reached in). MotionRefused."""
-    model.memo.clear()                  # each linear move checked once per plan (_movel)
+    if not model.keep_memo:
+        model.memo.clear()              # each linear move checked once per plan (_movel)
     checks = [check_setting(model, i, T) for i, T in enumerate(poses)]
     if not poses:
         return checks, [], []
@@ -276,4 +295,43 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
                 raise MotionRefused("the first setting's move does not settle: the arm reaches the last "
                                     "setting in another IK branch every part", move=(len(poses) - 1, 0))
             joints = joints2
+        _later_parts(model, poses, moves, joints)
     return checks, moves, joints
+
+
+def arrival_text(q, q_plan) -> str:
+    """How arrival joints q differ from q_plan: a joint wound by whole turns (the same pose) or
+    another IK branch."""
+    dq = np.asarray(q, float) - np.asarray(q_plan, float)
+    turns = np.rint(dq / (2 * np.pi))
+    if np.max(np.abs(dq - 2 * np.pi * turns)) <= 1e-3:
+        return "with " + ", ".join(f"joint {j + 1} {int(t):+d} turn" for j, t in enumerate(turns) if t)
+    return "in another IK branch"
+
+
+def _later_parts(model: CollisionModel, poses: list, moves: list, joints: list) -> None:
+    """Every later part's pass: the move from the last setting arrives at the first in joints
+    that may differ from the first part's (a wrist wound a whole turn: the same pose, but a
+    joint limit nearer), and the tour's moves (their via-points) run on from there. Each must
+    pass, and the pass must end at the last setting in the joints it started from (settled).
+    MotionRefused naming the move, as the move from the last setting to the first (the order's
+    pair that leads there)."""
+    n = len(poses)
+    r, _ = _chain(model, poses[-1], joints[-1], moves[0].via + [poses[0]])
+    assert r.q_end is not None                        # plan_move passed this chain
+    if np.max(np.abs(r.q_end - joints[0])) <= 1e-6:
+        return
+    how = arrival_text(r.q_end, joints[0])
+    T, q = np.asarray(poses[0], float), r.q_end
+    for i in range(1, n):
+        r, _ = _chain(model, T, q, moves[i].via + [poses[i]])
+        if not r.ok:
+            raise MotionRefused(f"every later part: the move from setting {n - 1} arrives at setting 0 {how} (against the first "
+                                f"part's joints), and from there the move from setting {i - 1} to setting {i} fails: "
+                                f"{r.reason} at {100 * r.where:.0f} % of the path", move=(n - 1, 0))
+        assert r.q_end is not None
+        T, q = np.asarray(poses[i], float), r.q_end
+    if np.max(np.abs(q - joints[-1])) > 1e-6:
+        raise MotionRefused(f"every later part: the move from setting {n - 1} arrives at setting 0 {how}, and the "
+                            f"pass then reaches setting {n - 1} {arrival_text(q, joints[-1])} (it does not settle)",
+                            move=(n - 1, 0))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.collision.model import CollisionModel
-from planner.collision.motion import _scan_chain
+from planner.collision.motion import _scan_chain, arrival_text
 
 AWAY_MM = 20.0          # controller/sequencer/cycle_config.py CycleConfig.remeasure_away_mm's default
 
@@ -39,14 +39,10 @@ class RemeasureMove:
 
 
 def _arrival(q, q_plan) -> str:
-    """Why an arrival in joints q is not the plan's q_plan: a joint wound by whole turns (the
-    same pose; the moves on were checked from the plan's joints, a joint limit may be nearer)
-    or another IK branch."""
-    dq = np.asarray(q, float) - np.asarray(q_plan, float)
-    turns = np.rint(dq / (2 * np.pi))
-    if np.max(np.abs(dq - 2 * np.pi * turns)) <= 1e-3:
-        wound = ", ".join(f"joint {j + 1} {int(t):+d} turn" for j, t in enumerate(turns) if t)
-        return f"arrives with {wound} from the plan's joints (the same pose; the moves on were checked from the plan's)"
+    """Why an arrival in joints q is not the plan's q_plan (motion.arrival_text)."""
+    how = arrival_text(q, q_plan)
+    if how.startswith("with"):
+        return f"arrives {how} from the plan's joints (the same pose; the moves on were checked from the plan's)"
     return "arrives in another IK branch than the plan records"
 
 
@@ -58,19 +54,21 @@ def away_pose(base_T_tcp, away_mm: float) -> np.ndarray:
 
 
 def remeasure_moves(model: CollisionModel, poses: list, joints: list, vias: list,
-                    away_mm: float = AWAY_MM) -> list[RemeasureMove]:
+                    away_mm: float = AWAY_MM, pairs=None) -> list[RemeasureMove]:
     """Every re-measure move of a plan: poses (flange, 4 x 4 each), the joints the plan records
     at each setting, each setting's via-points (its ``model.motion`` move's) -> one
-    RemeasureMove per directed pair (a, s), a == s the away and back, in (a, s) order."""
+    RemeasureMove per directed pair (a, s), a == s the away and back, in (a, s) order, or
+    only those in ``pairs``."""
+    n = len(poses)
     out = []
-    for a, (Ta, qa) in enumerate(zip(poses, joints)):
-        for s, Ts in enumerate(poses):
-            chain = ([away_pose(Ta, away_mm)] if a == s else []) + [np.asarray(V, float) for V in vias[s]] + [Ts]
-            r, _ = _scan_chain(model, np.asarray(Ta, float), np.asarray(qa, float), chain)
-            if not r.ok:
-                out.append(RemeasureMove(a, s, False, r.reason, r.min_clearance_mm, r.pair))
-            elif r.q_end is None or np.max(np.abs(r.q_end - np.asarray(joints[s], float))) > 1e-3:
-                out.append(RemeasureMove(a, s, False, _arrival(r.q_end, joints[s]), r.min_clearance_mm, r.pair))
-            else:
-                out.append(RemeasureMove(a, s, True, "", r.min_clearance_mm, r.pair))
+    for a, s in (pairs if pairs is not None else [(a, s) for a in range(n) for s in range(n)]):
+        Ta, qa, Ts = poses[a], joints[a], poses[s]
+        chain = ([away_pose(Ta, away_mm)] if a == s else []) + [np.asarray(V, float) for V in vias[s]] + [Ts]
+        r, _ = _scan_chain(model, np.asarray(Ta, float), np.asarray(qa, float), chain)
+        if not r.ok:
+            out.append(RemeasureMove(a, s, False, r.reason, r.min_clearance_mm, r.pair))
+        elif r.q_end is None or np.max(np.abs(r.q_end - np.asarray(joints[s], float))) > 1e-3:
+            out.append(RemeasureMove(a, s, False, _arrival(r.q_end, joints[s]), r.min_clearance_mm, r.pair))
+        else:
+            out.append(RemeasureMove(a, s, True, "", r.min_clearance_mm, r.pair))
     return out

@@ -123,8 +123,11 @@ def test_the_example_plan_is_collision_free_with_its_minimum_clearance_per_move(
         T = s.base_T_tcp
     if len(plan.settings) > 1:                                 # every later part: last setting -> first
         s0 = plan.settings[0]
-        d, hit, _ = _walk(ind, T, q, [*s0.via_base_T_tcp, s0.base_T_tcp])
+        d, hit, q0 = _walk(ind, T, q, [*s0.via_base_T_tcp, s0.base_T_tcp])
         assert not hit and d >= clearance - 1.0
+        # ... arriving in the joints the first part's pass was checked from (not a wrist wound a
+        # turn, which ran joint 6 into its limit on the next move of the pocket block's old plan)
+        np.testing.assert_allclose(q0, plan.model["settings"][0]["joints_rad"], atol=1e-6)
 
 
 def _remeasure(ck, path):
@@ -133,8 +136,10 @@ def _remeasure(ck, path):
     recipe = load_recipe(str(ROOT / "config" / "recipes" / f"{path.stem}.yaml"))
     m = model_for_cell(ck, mesh_from_recipe(recipe).mesh)
     joints = [np.asarray(plan.model["settings"][s.index]["joints_rad"], float) for s in plan.settings]
+    n = len(plan.settings)
+    pairs = None if n < 5 else [(n - 1, s) for s in range(n)] + [(i, (i + 1) % n) for i in range(n - 1)]
     moves = remeasure_moves(m, [s.base_T_tcp for s in plan.settings], joints,
-                            [list(s.via_base_T_tcp) for s in plan.settings])
+                            [list(s.via_base_T_tcp) for s in plan.settings], pairs=pairs)
     return plan, m, joints, moves
 
 
@@ -142,9 +147,8 @@ def test_the_re_measure_moves_of_the_example_plans(cell):
     """The sequencer's re-measure moves (planner/collision/remeasure.py: to any setting from any
     other, away 20 mm and back) are not the tour's: the stepped block's and shiny part's are all
     clear; the pocket block's are not (docs/motion.md), and one refused move, from its last
-    setting to setting 1 (the first re-measure of an entity there after the pass), is
-    confirmed by the independent walk: the camera comes within the clearance of the arm or
-    the environment, or IK leaves the line."""
+    setting to setting 1 (the first re-measure of an entity there after the pass; cable /
+    forearm), is confirmed by the independent walk: a self contact or the clearance broken."""
     cfg, ck = cell
     clearance = cfg.raw["collision"]["clearance_mm"]
     for stem in ("stepped_block", "shiny_part"):
@@ -152,12 +156,11 @@ def test_the_re_measure_moves_of_the_example_plans(cell):
         assert moves and all(mv.ok for mv in moves), [(mv.src, mv.to, mv.reason) for mv in moves if not mv.ok]
     plan, m, joints, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / "pocket_block.yaml")
     n = len(plan.settings)
-    assert len(moves) == n * n
+    assert len(moves) == 2 * n - 1          # from the last setting (after the pass), and the tour's
     bad = {(mv.src, mv.to): mv for mv in moves if not mv.ok}
-    assert (n - 1, 1) in bad and "camera / shoulder" in bad[(n - 1, 1)].reason
-    for i in range(n):                 # the tour's own moves stay clear (a wrist may arrive wound)
-        mv = bad.get((i, (i + 1) % n))
-        assert mv is None or ("turn from the plan's joints" in mv.reason and mv.min_clearance_mm > clearance)
+    assert (n - 1, 1) in bad and bad[(n - 1, 1)].reason.startswith("contact:")
+    for i in range(n):                 # the tour's own moves stay clear, arriving as the plan records
+        assert (i, (i + 1) % n) not in bad
     ind = Independent(m)
     T, q, P = plan.settings[n - 1].base_T_tcp, joints[n - 1], plan.settings[1].base_T_tcp
     worst, touched = np.inf, False

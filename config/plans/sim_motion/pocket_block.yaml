@@ -23,6 +23,16 @@ settings:
     floor_back: {mean_mm: 3.3465643699396455e-06, sd_mm: 0.025257602800274167, p_planned: 1.0}
 - index: 1
   base_T_tcp:
+  - [-0.4050400184334567, 0.2095268443997425, -0.889966901038073, 595.1725469624682]
+  - [0.9142989573806946, 0.09282167089100049, -0.3942607689658936, -128.744135692135]
+  - [0.0, -0.9733871988519723, -0.22916666666666666, 386.73208537500005]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1167
+  aperture_step: 32
+  entities:
+    top_left: {mean_mm: 4.73203492582252e-06, sd_mm: 0.03314868195901092, p_planned: 0.9999999983947684}
+- index: 2
+  base_T_tcp:
   - [-0.8324845590773595, 0.2423961076258283, -0.49821038317725, 568.1813305369654]
   - [0.5540482460018933, 0.3642119945963448, -0.7485854420801794, 223.54178906870987]
   - [0.0, -0.899218410621135, -0.4375, 537.4744876249999]
@@ -31,7 +41,7 @@ settings:
   aperture_step: 32
   entities:
     rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.032969217088539435, p_planned: 0.999853202203136}
-- index: 2
+- index: 3
   base_T_tcp:
   - [-0.999786490708712, 0.013345064004726976, -0.015776002759523393, 81.79648276227756]
   - [0.020663324910544994, 0.6456954419160432, -0.7633154153379107, 195.76797440205428]
@@ -43,7 +53,7 @@ settings:
     floor_front: {mean_mm: 3.10220813111287e-06, sd_mm: 0.028888619141298155, p_planned: 0.9999848820967263}
     rim_front: {mean_mm: 3.1546474419983235e-06, sd_mm: 0.027574842241845074, p_planned: 0.9999941880529474}
     top_front: {mean_mm: 6.537265893554138e-06, sd_mm: 0.03570245602710228, p_planned: 1.0}
-- index: 3
+- index: 4
   base_T_tcp:
   - [-0.5000000000000006, 5.551115123125789e-17, -0.8660254037844385, 490.6072752367236]
   - [1.1102230246251565e-16, 1.0, 0.0, -450.0]
@@ -54,16 +64,6 @@ settings:
   entities:
     floor_left: {mean_mm: 2.3675135859828325e-06, sd_mm: 0.021553301508473365, p_planned: 0.9999999933516998}
     pocket_depth: {mean_mm: 1.6318279228809791e-06, sd_mm: 0.020902941178478508, p_planned: 0.9996701255970554}
-- index: 4
-  base_T_tcp:
-  - [-0.4050400184334567, 0.20952684439974248, -0.8899669010380731, 713.9275750499426]
-  - [0.9142989573806946, 0.09282167089100048, -0.3942607689658937, -120.43554378032371]
-  - [0.0, -0.9733871988519723, -0.22916666666666663, 291.56150910416665]
-  - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 1221
-  aperture_step: 32
-  entities:
-    top_left: {mean_mm: 4.818724199212971e-06, sd_mm: 0.03424322634709622, p_planned: 1.0}
 - index: 5
   base_T_tcp:
   - [0.7249023854745492, -0.10799126439630186, 0.6803340490872084, -438.9797527858885]
@@ -114,7 +114,7 @@ model:
     max_remeasure: 2
     entities:
       floor_front:
-        setting: 2
+        setting: 3
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
@@ -135,7 +135,7 @@ model:
         p_conforming: 0.987650665695188
         p_accept: 0.9807850544392444
       floor_left:
-        setting: 3
+        setting: 4
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
@@ -198,7 +198,7 @@ model:
         p_conforming: 0.9991439402629827
         p_accept: 0.9981170928366525
       pocket_depth:
-        setting: 3
+        setting: 4
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
@@ -219,7 +219,7 @@ model:
         p_conforming: 0.9973128292911801
         p_accept: 0.8991959648471959
       rim_back:
-        setting: 1
+        setting: 2
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
@@ -240,7 +240,7 @@ model:
         p_conforming: 0.987650665695188
         p_accept: 0.9803679510249913
       rim_front:
-        setting: 2
+        setting: 3
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
@@ -261,7 +261,7 @@ model:
         p_conforming: 0.987650665695188
         p_accept: 0.9817244679527287
       top_front:
-        setting: 2
+        setting: 3
         basis: tolerance
         tolerance_mm: 0.8
         k: 0.25
@@ -282,26 +282,26 @@ model:
         p_conforming: 0.9544994481518982
         p_accept: 0.9346777050016128
       top_left:
-        setting: 4
+        setting: 1
         basis: tolerance
         tolerance_mm: 0.8
         k: 0.25
-        requirement_mm: 0.20000000000001128
-        probability: 1.0
-        u95_mm: 0.2340006436406112
-        tur: 3.418794015065515
-        predicted_cg: 0.44671416452760454
-        mean_mm: 4.818724199212971e-06
-        sd_mm: 0.1193902892909894
-        budget: {robot_repeatability: 0.004361110620294893, robot_systematic: 0.02008067619385195, localisation: 0.02739243878768089,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.11437413445357526}
-        shared_sd_mm: 0.11612353847694637
-        independent_sd_mm: 0.027737429379437694
+        requirement_mm: 0.20000000000001125
+        probability: 0.9999999983947684
+        u95_mm: 0.2553734194185056
+        tur: 3.132667455452602
+        predicted_cg: 0.4093385166757989
+        mean_mm: 4.73203492582252e-06
+        sd_mm: 0.13029150974222636
+        budget: {robot_repeatability: 0.0043860966445543395, robot_systematic: 0.02143472694722039, localisation: 0.02490280601835522,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.12600413644100567}
+        shared_sd_mm: 0.12781427901273576
+        independent_sd_mm: 0.025286114596022848
         process_sd_mm: 0.3
-        false_reject_rate: 0.0445964940638962
-        false_accept_rate: 0.00019806636977819333
+        false_reject_rate: 0.05603645597420199
+        false_accept_rate: 0.0001982746277358768
         p_conforming: 0.9923240712844806
-        p_accept: 0.948267963099759
+        p_accept: 0.9369160217795429
       height:
         setting: 6
         basis: tolerance
@@ -323,8 +323,8 @@ model:
         false_accept_rate: 0.00021355442240708112
         p_conforming: 0.987650665695188
         p_accept: 0.9801282291648646
-    false_reject_rate: 0.18836629173540553
-    false_accept_rate: 0.00155539687044981
+    false_reject_rate: 0.1980847600579283
+    false_accept_rate: 0.0015387337273397028
     p_conforming: 0.8862036517298917
   candidates: 11631
   cover_optimal: true
@@ -341,7 +341,7 @@ model:
     - [-1.0, 0.0, 0.0, 200.0]
     - [0.0, 0.0, -1.0, 703.2206120000001]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [1.4489347172646045, -1.135748816116788, 0.20355336067751825, -0.6386008713556268, -1.5707963267948968, -1.6926579363251888]
+    joints_rad: [-1.1838316526712547, -2.0058438559815337, -0.20355332212901034, -2.502991802274146, 1.5707963267948968, -1.1838316526712547]
     focus_distance_mm: 602.9353431178104
     image_distance_mm: 16.436163885855166
     f_number: 8.0
@@ -352,11 +352,26 @@ model:
         margin: -0.38189729389884064, sigma_px: 0.10000472063169132}
   - index: 1
     cam_T_part:
+    - [-0.4050400184334567, 0.9142989573806946, 0.0, -137.14484360710418]
+    - [0.2095268443997425, 0.09282167089100049, -0.9733871988519723, 180.7541891367444]
+    - [-0.889966901038073, -0.3942607689658936, -0.22916666666666666, 859.8033666782175]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [0.06440380882631867, -2.22984184792744, -0.8919502795914162, -2.91559803877147, 1.2279535928905467, 3.0574586112285487]
+    focus_distance_mm: 750.0616827041697
+    image_distance_mm: 16.348744534733015
+    f_number: 8.0
+    source: sphere
+    entities:
+      top_left: {image_mean_mm: 9.274855600810557e-08, image_sd_mm: 0.0006497188700981103, object_per_image: 51.02003879617246,
+        mse_mm2: 4.2213461876385977e-07, dL_mm: 0.003920028379418154, image_length_px: 1704.3601649643185, binding: focus,
+        margin: -0.005213876287889434, sigma_px: 0.10003993668937584}
+  - index: 2
+    cam_T_part:
     - [-0.8324845590773595, 0.5540482460018933, 0.0, 124.94329336532996]
     - [0.2423961076258283, 0.3642119945963448, -0.899218410621135, 14.126719942221996]
     - [-0.49821038317725, -0.7485854420801794, -0.4375, 1139.4776707914634]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [3.3955870961051957, -0.8983023153913486, 0.4511831285891632, -0.13112981503512444, -2.2135248184912135, 2.7686974240025317]
+    joints_rad: [0.6451339126329532, -2.306609324252189, -0.3230900312731055, -3.177283771878708, 1.267615396985454, 2.9887989434371454]
     focus_distance_mm: 779.5538080177793
     image_distance_mm: 16.33527434126036
     f_number: 8.0
@@ -365,13 +380,13 @@ model:
       rim_back: {image_mean_mm: 5.260172398833137e-08, image_sd_mm: 0.0005473473092661818, object_per_image: 60.23454675010761,
         mse_mm2: 2.995890797278706e-07, dL_mm: 0.0020752210607407617, image_length_px: 962.4213615029827, binding: focus,
         margin: -0.1304040866507171, sigma_px: 0.10011943153214599}
-  - index: 2
+  - index: 3
     cam_T_part:
     - [-0.999786490708712, 0.020663324910544994, 0.0, 195.30805003686976]
     - [0.013345064004726976, 0.6456954419160432, -0.7634784250753623, 4.745197783017318]
     - [-0.015776002759523393, -0.7633154153379107, -0.6458333333333334, 991.8163586696012]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [3.926742320112096, -1.8839580343595077, 1.2088753050563903, -0.18959373311081254, -2.1278964935416993, 2.5866067594351967]
+    joints_rad: [1.761201468830652, -1.295826593076057, -1.1509224709093462, -3.1232362452483073, 1.7314398458272988, 3.2790964936669775]
     focus_distance_mm: 832.0950965824666
     image_distance_mm: 16.313688932909955
     f_number: 8.0
@@ -386,13 +401,13 @@ model:
       top_front: {image_mean_mm: 1.2168806495585968e-07, image_sd_mm: 0.0006645840721261718, object_per_image: 53.72150420770864,
         mse_mm2: 4.4167200373178974e-07, dL_mm: 0.003722903946000817, image_length_px: 2158.2051860876677, binding: focus,
         margin: -0.7445683483274479, sigma_px: 0.10000596314286361}
-  - index: 3
+  - index: 4
     cam_T_part:
     - [-0.5000000000000006, 1.1102230246251565e-16, 0.8660254037844385, -36.60254037844375]
     - [5.551115123125789e-17, 1.0, -9.614813431917818e-17, -150.0]
     - [-0.8660254037844385, 0.0, -0.5000000000000006, 677.7480413784439]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [2.2958949913843276, -0.9041765290952206, 0.8300234101753002, -0.6421453192158103, -2.2759657418359174, 1.0570771646245243]
+    joints_rad: [-0.4792552500366449, -2.2768551153915086, -0.7419214176582367, -2.6875740412099893, 1.1599991607087328, 1.3165853526150304]
     focus_distance_mm: 514.4404332129964
     image_distance_mm: 16.513601993220732
     f_number: 8.0
@@ -404,28 +419,13 @@ model:
       pocket_depth: {image_mean_mm: 4.6184977130358664e-08, image_sd_mm: 0.000591607636288545, object_per_image: 35.332439773112576,
         mse_mm2: 3.4999959744797154e-07, dL_mm: 0.002122695191207165, image_length_px: 820.3652912877621, binding: focus,
         margin: -0.025087812632183387, sigma_px: 0.1000111519502787}
-  - index: 4
-    cam_T_part:
-    - [-0.4050400184334567, 0.9142989573806946, 0.0, -96.64084176375854]
-    - [0.20952684439974248, 0.09282167089100048, -0.9733871988519723, 62.4627848115729]
-    - [-0.8899669010380731, -0.3942607689658937, -0.22916666666666663, 946.9572391153581]
-    - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [2.874790752710809, -0.47475681038670764, 0.3391898651273529, -0.15929907990483666, -2.2331179755953494, 2.9569477600213325]
-    focus_distance_mm: 837.696335078534
-    image_distance_mm: 16.311550616780508
-    f_number: 8.0
-    source: sphere
-    entities:
-      top_left: {image_mean_mm: 8.595074733008908e-08, image_sd_mm: 0.0006107904859977308, object_per_image: 56.063784770909876,
-        mse_mm2: 3.7306502517287524e-07, dL_mm: 0.0035673652932505257, image_length_px: 1551.0283883697066, binding: focus,
-        margin: -0.13434089912293642, sigma_px: 0.10014152345109491}
   - index: 5
     cam_T_part:
     - [0.7249023854745492, -0.07874363028897016, 0.6843361544023683, -129.11230944434615]
     - [-0.10799126439630186, -0.9941518429365245, -7.597657552009454e-17, 159.9219028801089]
     - [0.6803340490872084, -0.07390232658601455, -0.7291666666666667, 557.1141117458479]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [0.457706175680839, -1.1310578908238755, 0.8045225253721109, -0.5742912269224131, -1.1950903895931446, 2.0045522075654656]
+    joints_rad: [-2.2672148843407953, -1.965614777334785, -0.9123350717478712, -2.314558876100904, 2.176475994241585, -3.882475129325555]
     focus_distance_mm: 677.0601336302896
     image_distance_mm: 16.387256751657592
     f_number: 8.0
@@ -440,7 +440,7 @@ model:
     - [-0.8660254037844387, -0.4999999999999999, -1.1102230246251564e-16, 124.10254037844389]
     - [0.49999999999999983, -0.8660254037844386, 0.0, 607.078063283833]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [-0.6200974375531226, -1.1867179768614573, 2.085142233053843, -0.8984242561924121, -1.1436962131514188, 1.5707963267949312]
+    joints_rad: [-3.1235893748252894, -1.954874676207455, -2.0851422338787664, -2.243168394635266, 2.635997157565078, -4.712388977881685]
     focus_distance_mm: 606.6249833710257
     image_distance_mm: 16.43343916564258
     f_number: 8.0
@@ -459,62 +459,63 @@ model:
   - [0.0, 1.0, 0.0, -600.0]
   - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
   - [0.0, 0.0, 0.0, 1.0]
-  tour_cost: 14.432467380390946
+  tour_cost: 12.603090795266647
   motion:
     model_digest: sha256:3670c8f92b21483b7bc5055e1dcabfe3
     robot_model: ur5e
     clearance_mm: 5.0
-    home_joints_rad: [1.138555333226094, -1.315271998843631, 1.3002294200771, -1.5557526364217154, -1.5707939172577108, -0.43224099357014145]
+    home_joints_rad: [-1.5652934590182306, -1.8263206506219856, -1.3002297116536055, -1.5858386035068186, 1.570798980344513,
+      0.005502867776685516]
     moves:
     - to: 0
       from: [home, 6]
       strategy: direct
       via: []
-      min_clearance_mm: 92.32238559830648
-      nearest: [shoulder, part]
-      samples: 99
+      min_clearance_mm: 100.50051780384126
+      nearest: [upper_arm, table]
+      samples: 141
     - to: 1
       from: [0]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50028912738526
-      nearest: [upper_arm, table]
-      samples: 94
+      min_clearance_mm: 92.20023622511985
+      nearest: [shoulder, part]
+      samples: 75
     - to: 2
       from: [1]
       strategy: direct
       via: []
-      min_clearance_mm: 100.51193182190895
-      nearest: [upper_arm, table]
-      samples: 29
+      min_clearance_mm: 92.630812733314
+      nearest: [shoulder, part]
+      samples: 20
     - to: 3
       from: [2]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50013988638852
+      min_clearance_mm: 100.51425605907008
       nearest: [upper_arm, table]
-      samples: 57
+      samples: 34
     - to: 4
       from: [3]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50260638872908
-      nearest: [upper_arm, table]
-      samples: 32
+      min_clearance_mm: 92.2033021378063
+      nearest: [shoulder, part]
+      samples: 59
     - to: 5
       from: [4]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50272625843343
-      nearest: [upper_arm, table]
-      samples: 80
+      min_clearance_mm: 93.45691038064476
+      nearest: [upper_arm, part]
+      samples: 106
     - to: 6
       from: [5]
       strategy: direct
       via: []
-      min_clearance_mm: 92.34156073344013
-      nearest: [shoulder, part]
-      samples: 33
+      min_clearance_mm: 100.64570331520997
+      nearest: [upper_arm, table]
+      samples: 35
     settings:
     - index: 0
       branches: 4
@@ -524,28 +525,28 @@ model:
       limit_margin_rad: 4.590527370854396
     - index: 1
       branches: 8
+      free_branches: 2
+      clearance_mm: 100.73624110819901
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.3485291109456803
+    - index: 2
+      branches: 8
       free_branches: 3
       clearance_mm: 100.93788199154409
       nearest: [upper_arm, table]
       limit_margin_rad: 3.3955870961051957
-    - index: 2
+    - index: 3
       branches: 8
       free_branches: 4
       clearance_mm: 100.56886504348157
       nearest: [upper_arm, table]
       limit_margin_rad: 3.9267423203583247
-    - index: 3
+    - index: 4
       branches: 8
       free_branches: 2
       clearance_mm: 100.89573570861762
       nearest: [upper_arm, table]
       limit_margin_rad: 3.987290315792002
-    - index: 4
-      branches: 4
-      free_branches: 3
-      clearance_mm: 100.69247872556792
-      nearest: [upper_arm, table]
-      limit_margin_rad: 3.326237547158363
     - index: 5
       branches: 6
       free_branches: 4
@@ -558,9 +559,62 @@ model:
       clearance_mm: 101.38846569651196
       nearest: [upper_arm, table]
       limit_margin_rad: 4.198043074126124
+    view_choice:
+      candidates_checked: 10
+      settings_refused: 0
+      covers_refused:
+      - candidates: [4209, 4557, 4607, 7180, 7499, 8319, 3364]
+        moves: ['every later part: the move from setting 6 arrives at setting 0 with joint 6 +1 turn (against the first part''s
+            joints), and from there the move from setting 0 to setting 1 fails: no inverse kinematics within the joint limits
+            on the line (out of reach or at a joint limit) at 46 % of the path (from the home pose''s best IK branch; the
+            other 1 free branches fail too)', 'move from setting 5 to setting 6: no inverse kinematics within the joint limits
+            on the line (out of reach or at a joint limit) at 54 % of the path, and no via-point (retreat, transit height,
+            through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)',
+          'move from setting 3 to setting 4: no inverse kinematics within the joint limits on the line (out of reach or at
+            a joint limit) at 53 % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids
+            it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move from setting 5 to setting
+            6: contact: cable / forearm at 69 % of the path, and no via-point (retreat, transit height, through home, 40 sampled)
+            avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move from setting 2 to
+            setting 3: no inverse kinematics within the joint limits on the line (out of reach or at a joint limit) at 19
+            % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s
+            best IK branch; the other 1 free branches fail too)', 'move from setting 3 to setting 4: no inverse kinematics
+            within the joint limits on the line (out of reach or at a joint limit) at 33 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)']
+      - candidates: [4557, 4607, 7180, 7499, 8319, 9956, 3364]
+        moves: ['move from setting 4 to setting 5: contact: cable / forearm at 19 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 69 % of the path, and no via-point
+            (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other
+            1 free branches fail too)', 'move from setting 2 to setting 3: no inverse kinematics within the joint limits on
+            the line (out of reach or at a joint limit) at 53 % of the path, and no via-point (retreat, transit height, through
+            home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move
+            from setting 2 to setting 3: contact: cable / forearm at 32 % of the path, and no via-point (retreat, transit
+            height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail
+            too)', 'move from setting 5 to setting 6: no inverse kinematics within the joint limits on the line (out of reach
+            or at a joint limit) at 45 % of the path, and no via-point (retreat, transit height, through home, 40 sampled)
+            avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'every later part: the
+            move from setting 6 arrives at setting 0 with joint 1 -1 turn (against the first part''s joints), and from there
+            the move from setting 3 to setting 4 fails: no inverse kinematics within the joint limits on the line (out of
+            reach or at a joint limit) at 53 % of the path (from the home pose''s best IK branch; the other 1 free branches
+            fail too)']
+      - candidates: [4557, 4607, 7180, 7499, 8319, 10376, 3364]
+        moves: ['move from setting 2 to setting 3: contact: cable / forearm at 100 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 69 % of the path, and no via-point
+            (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other
+            1 free branches fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 86 % of the path, and
+            no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch;
+            the other 1 free branches fail too)', 'move from setting 3 to setting 4: contact: cable / forearm at 93 % of the
+            path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best
+            IK branch; the other 1 free branches fail too)', 'move from home to setting 0: contact: cable / forearm at 94
+            % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s
+            best IK branch; the other 1 free branches fail too)', 'move from setting 2 to setting 3: contact: cable / forearm
+            at 75 % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the
+            home pose''s best IK branch; the other 1 free branches fail too)']
 tcp_T_cam:
 - [1.0, 0.0, 0.0, 0.0]
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:cf6beb580c0290d921b98c13b84161014a53bde6306fde23b8d1f8c87bbe4eec
+plan_digest: sha256:1fa7377a2fbdc63aa45da979229ff1864a7d1e5afeb96922685f5af7ecbc6f93
