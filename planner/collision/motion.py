@@ -32,7 +32,13 @@ SAMPLED_VIAS = 40
 
 
 class MotionRefused(ValueError):
-    """A setting or a move the collision model cannot make safe; the message names the pair."""
+    """A setting or a move the collision model cannot make safe; the message names the pair.
+    ``setting``: the refused setting's index, or ``move``: (from: "home" or a setting index,
+    to: a setting index) of the refused move (None when neither: the home pose)."""
+
+    def __init__(self, message: str, setting: int | None = None, move: tuple | None = None):
+        super().__init__(message)
+        self.setting, self.move = setting, move
 
 
 @dataclass
@@ -77,11 +83,11 @@ def check_setting(model: CollisionModel, index: int, base_T_tcp) -> SettingCheck
     free = [r for r in rows if r[0]]
     if not free:
         if not rows:
-            raise MotionRefused(f"setting {index}: no inverse-kinematics solution within the joint limits")
+            raise MotionRefused(f"setting {index}: no inverse-kinematics solution within the joint limits", index)
         why = "; ".join(f"{_branch_name(q)}: {c.names()} "
                         f"({'contact' if c.in_contact else f'{c.distance_mm:.1f} mm'})" for _, _, _, c, q in rows)
         raise MotionRefused(f"setting {index}: every IK branch collides or comes closer than "
-                            f"{model.clearance_mm:g} mm: {why}")
+                            f"{model.clearance_mm:g} mm: {why}", index)
     free.sort(key=lambda r: (r[1], r[2]), reverse=True)
     best = free[0]
     return SettingCheck(index, len(rows), len(free), best[3].distance_mm, best[3].pair, best[2], best[4],
@@ -182,7 +188,25 @@ def via_candidates(model: CollisionModel, Ta, Tb, seed: int = 0, home_T=None):
 def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0,
               home_T=None) -> MoveCheck:
     """The move to flange pose Tb from every start (T, q): direct, else the first via-point
-    chain that passes from all of them. MotionRefused naming the direct move's pair."""
+    chain that passes from all of them. MotionRefused naming the direct move's pair. Each
+    (starts, goal, labels, seed) planned once per model memo (the choice's orders share moves)."""
+    b = lambda a: np.round(np.asarray(a, float), 9).tobytes()  # noqa: E731
+    key = ("move", tuple((b(T), b(q)) for T, q in starts), b(Tb), to, tuple(map(str, labels)), seed,
+           None if home_T is None else b(home_T))
+    if key not in model.memo:
+        try:
+            model.memo[key] = _plan_move(model, starts, Tb, to, labels, seed, home_T)
+        except MotionRefused as exc:
+            model.memo[key] = exc
+    got = model.memo[key]
+    if isinstance(got, MotionRefused):
+        raise MotionRefused(str(got), got.setting, got.move)
+    return got
+
+
+def _plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, seed: int = 0,
+               home_T=None) -> MoveCheck:
+    """:func:`plan_move`, not memoized."""
     direct = [_scan_chain(model, T, q, [Tb]) for T, q in starts]
     if all(r.ok for r, _ in direct):
         worst = min((r for r, _ in direct), key=lambda r: r.min_clearance_mm)
@@ -204,7 +228,8 @@ def plan_move(model: CollisionModel, starts: list, Tb, to: int, labels: list, se
     src = labels[[r.ok for r, _ in direct].index(False)]
     raise MotionRefused(f"move from {'home' if src == 'home' else f'setting {src}'} to setting {to}: "
                         f"{bad.reason} at {100 * bad.where:.0f} % of the path, and no via-point "
-                        f"(retreat, transit height, through home, {SAMPLED_VIAS} sampled) avoids it")
+                        f"(retreat, transit height, through home, {SAMPLED_VIAS} sampled) avoids it",
+                        move=(src, to))
 
 
 def _tour(model: CollisionModel, poses: list, T, q, first: MoveCheck | None, seed: int, memo: dict):
@@ -234,7 +259,7 @@ def home_branches(model: CollisionModel, home_T) -> list:
     try:
         c = check_setting(model, -1, home_T)
     except MotionRefused as exc:
-        raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None
+        raise MotionRefused(str(exc).replace("setting -1", "the home pose")) from None   # neither field
     return c.ranked
 
 
@@ -248,7 +273,8 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
     """Every setting (flange poses in the plan's order) and every move of the sequencer's cycle,
     from the home joints ``home_q`` (None: :func:`home_branch`).
     -> (setting checks, move checks, the joints each setting is reached in). MotionRefused."""
-    model.memo.clear()                  # each linear move checked once per plan (_movel)
+    if not model.keep_memo:
+        model.memo.clear()              # each linear move checked once per plan (_movel)
     checks = [check_setting(model, i, T) for i, T in enumerate(poses)]
     if not poses:
         return checks, [], []
@@ -267,6 +293,45 @@ def check_motion(model: CollisionModel, poses: list, home_T, home_q=None, seed: 
             moves, joints2 = _tour(model, poses, *home, first, seed, memo)
             if np.max(np.abs(joints2[-1] - joints[-1])) > 1e-6:
                 raise MotionRefused("the first setting's move does not settle: the arm reaches the last "
-                                    "setting in another IK branch every part")
+                                    "setting in another IK branch every part", move=(len(poses) - 1, 0))
             joints = joints2
+        _later_parts(model, poses, moves, joints)
     return checks, moves, joints
+
+
+def arrival_text(q, q_plan) -> str:
+    """How arrival joints q differ from q_plan: a joint wound by whole turns (the same pose) or
+    another IK branch."""
+    dq = np.asarray(q, float) - np.asarray(q_plan, float)
+    turns = np.rint(dq / (2 * np.pi))
+    if np.max(np.abs(dq - 2 * np.pi * turns)) <= 1e-3:
+        return "with " + ", ".join(f"joint {j + 1} {int(t):+d} turn" for j, t in enumerate(turns) if t)
+    return "in another IK branch"
+
+
+def _later_parts(model: CollisionModel, poses: list, moves: list, joints: list) -> None:
+    """Every later part's pass: the move from the last setting arrives at the first in joints
+    that may differ from the first part's (a wrist wound a whole turn: the same pose, but a
+    joint limit nearer), and the tour's moves (their via-points) run on from there. Each must
+    pass, and the pass must end at the last setting in the joints it started from (settled).
+    MotionRefused naming the move, as the move from the last setting to the first (the order's
+    pair that leads there)."""
+    n = len(poses)
+    r, _ = _chain(model, poses[-1], joints[-1], moves[0].via + [poses[0]])
+    assert r.q_end is not None                        # plan_move passed this chain
+    if np.max(np.abs(r.q_end - joints[0])) <= 1e-6:
+        return
+    how = arrival_text(r.q_end, joints[0])
+    T, q = np.asarray(poses[0], float), r.q_end
+    for i in range(1, n):
+        r, _ = _chain(model, T, q, moves[i].via + [poses[i]])
+        if not r.ok:
+            raise MotionRefused(f"every later part: the move from setting {n - 1} arrives at setting 0 {how} (against the first "
+                                f"part's joints), and from there the move from setting {i - 1} to setting {i} fails: "
+                                f"{r.reason} at {100 * r.where:.0f} % of the path", move=(n - 1, 0))
+        assert r.q_end is not None
+        T, q = np.asarray(poses[i], float), r.q_end
+    if np.max(np.abs(q - joints[-1])) > 1e-6:
+        raise MotionRefused(f"every later part: the move from setting {n - 1} arrives at setting 0 {how}, and the "
+                            f"pass then reaches setting {n - 1} {arrival_text(q, joints[-1])} (it does not settle)",
+                            move=(n - 1, 0))

@@ -93,10 +93,11 @@ def cell():
 
 
 def test_the_example_recipes_have_plans_for_the_motion_cell():
-    """All but the pocket block, which does not plan on this cell (docs/motion.md: its views
-    surround the robot; the move from its setting 2 to 3 is refused, camera / shoulder)."""
+    """Every example recipe, the pocket block included (its rim_back, which covered_sets drops
+    beside rim_front for the joint depth of field, gets a setting of its own: coverage.py
+    focus_rescue; docs/motion.md)."""
     recipes = {p.stem for p in (ROOT / "config" / "recipes").glob("*.yaml")}
-    assert {p.stem for p in PLANS} == recipes - {"pocket_block"}
+    assert {p.stem for p in PLANS} == recipes
 
 
 @pytest.mark.parametrize("path", PLANS, ids=[p.stem for p in PLANS])
@@ -122,5 +123,52 @@ def test_the_example_plan_is_collision_free_with_its_minimum_clearance_per_move(
         T = s.base_T_tcp
     if len(plan.settings) > 1:                                 # every later part: last setting -> first
         s0 = plan.settings[0]
-        d, hit, _ = _walk(ind, T, q, [*s0.via_base_T_tcp, s0.base_T_tcp])
+        d, hit, q0 = _walk(ind, T, q, [*s0.via_base_T_tcp, s0.base_T_tcp])
         assert not hit and d >= clearance - 1.0
+        # ... arriving in the joints the first part's pass was checked from (not a wrist wound a
+        # turn, which ran joint 6 into its limit on the next move of the pocket block's old plan)
+        np.testing.assert_allclose(q0, plan.model["settings"][0]["joints_rad"], atol=1e-6)
+
+
+def _remeasure(ck, path):
+    from planner.collision.remeasure import remeasure_moves
+    plan = Plan.load(str(path))
+    recipe = load_recipe(str(ROOT / "config" / "recipes" / f"{path.stem}.yaml"))
+    m = model_for_cell(ck, mesh_from_recipe(recipe).mesh)
+    joints = [np.asarray(plan.model["settings"][s.index]["joints_rad"], float) for s in plan.settings]
+    n = len(plan.settings)
+    pairs = None if n < 5 else [(n - 1, s) for s in range(n)] + [(i, (i + 1) % n) for i in range(n - 1)]
+    moves = remeasure_moves(m, [s.base_T_tcp for s in plan.settings], joints,
+                            [list(s.via_base_T_tcp) for s in plan.settings], pairs=pairs)
+    return plan, m, joints, moves
+
+
+def test_the_re_measure_moves_of_the_example_plans(cell):
+    """The sequencer's re-measure moves (planner/collision/remeasure.py: to any setting from any
+    other, away 20 mm and back) are not the tour's: the stepped block's and shiny part's are all
+    clear; the pocket block's are not (docs/motion.md), and one refused move, from its last
+    setting to setting 1 (the first re-measure of an entity there after the pass; cable /
+    forearm), is confirmed by the independent walk: a self contact or the clearance broken."""
+    cfg, ck = cell
+    clearance = cfg.raw["collision"]["clearance_mm"]
+    for stem in ("stepped_block", "shiny_part"):
+        _, _, _, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / f"{stem}.yaml")
+        assert moves and all(mv.ok for mv in moves), [(mv.src, mv.to, mv.reason) for mv in moves if not mv.ok]
+    plan, m, joints, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / "pocket_block.yaml")
+    n = len(plan.settings)
+    assert len(moves) == 2 * n - 1          # from the last setting (after the pass), and the tour's
+    bad = {(mv.src, mv.to): mv for mv in moves if not mv.ok}
+    assert (n - 1, 1) in bad and bad[(n - 1, 1)].reason.startswith("contact:")
+    for i in range(n):                 # the tour's own moves stay clear, arriving as the plan records
+        assert (i, (i + 1) % n) not in bad
+    ind = Independent(m)
+    T, q, P = plan.settings[n - 1].base_T_tcp, joints[n - 1], plan.settings[1].base_T_tcp
+    worst, touched = np.inf, False
+    for f in np.linspace(0.0, 1.0, int(np.linalg.norm(P[:3, 3] - T[:3, 3]) / STEP_MM) + 2)[1:]:
+        q2 = follow_ik(m, line_pose(T, P, f), q)
+        if q2 is None or np.max(np.abs(q2 - q)) > 0.5:
+            break
+        q = q2
+        d, hit = ind.distance(q)
+        worst, touched = min(worst, d), touched or hit
+    assert touched or worst < clearance
