@@ -366,3 +366,53 @@ def accept_given_true(true_mm, nominal_mm: float, tolerance_mm: float, threshold
         x = flat[:, None] + split.mean_mm + S[None, :]
         out = np.interp(x, c, g, left=0.0, right=0.0) @ w
     return np.clip(out, 0.0, 1.0).reshape(T.shape)
+
+
+# --------------------------------------------------------------------------- shared corners
+
+@dataclass(frozen=True)
+class CornerTerm:
+    """One neighbour of a corrected entity (the plan's ``model.corner_correction``, made by
+    planner/part_form.py correct_plan): its measured length at ``setting`` moves the entity's
+    reading by ``g`` per mm of its deviation from ``cad_mm``."""
+    entity: str
+    g: float
+    cad_mm: float
+    setting: int
+
+
+def corner_terms(plan) -> dict[tuple[int, str], tuple[CornerTerm, ...]]:
+    """(setting index, entity) -> its neighbours, from the plan's ``model.corner_correction``
+    (checked by the plan's schema; empty for a plan made without ``--part-form``)."""
+    block = (getattr(plan, "model", None) or {}).get("corner_correction") or {}
+    out = {}
+    for si, ents in (block.get("settings") or {}).items():
+        for name, c in ents.items():
+            out[(int(si), str(name))] = tuple(CornerTerm(str(n["entity"]), float(n["g"]), float(n["cad_mm"]),
+                                                         int(n["setting"])) for n in c["neighbours"])
+    return out
+
+
+def corner_correction(terms, looks) -> tuple[float | None, dict]:
+    """The shared-corner correction of one entity (docs/planning.md): sum over the neighbours
+    of g x (neighbour's measured length - its CAD length), the neighbour's measured length
+    the mean of its usable looks at its setting (``looks(entity, setting)`` -> list of mm, the
+    newest last). -> (correction mm to subtract from the entity's measured length, details per
+    neighbour), or (None, details) when a neighbour has no usable look there: the entity is
+    then not corrected and not decided (fail safe: the caller leaves it undecided, so it is
+    rejected unless a later look of the neighbour comes in)."""
+    total = 0.0
+    details: dict = {}
+    missing = []
+    for t in terms:
+        v = [x for x in (looks(t.entity, t.setting) or []) if math.isfinite(x)]
+        if not v:
+            missing.append(f"{t.entity} (setting {t.setting})")
+            continue
+        m = float(np.mean(v))
+        total += t.g * (m - t.cad_mm)
+        details[t.entity] = {"g": t.g, "measured_mm": m, "looks": len(v), "setting": t.setting}
+    if missing:
+        details["missing"] = missing
+        return None, details
+    return total, details

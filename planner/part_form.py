@@ -143,3 +143,48 @@ def part_form_sd_batch(cam_T_part, A, B, process_sd) -> np.ndarray:
         s = np.sqrt(np.sum((g * sd) ** 2, axis=1))
         out[:, j] = np.where(np.all(np.isfinite(g), axis=1), s, np.inf)
     return out
+
+
+# --------------------------------------------------------------------------- the shared-corner correction
+
+G_MIN = 1e-3        # |g_jk| below this: neighbour k is not used (its process spread stays in the residual)
+
+
+def correction_residual(g: np.ndarray, j: int, used, measured_sd, process_sd) -> float:
+    """The ``part_form`` term left after the shared-corner correction (object mm) of entity j
+    with sensitivities ``g`` (k,): the corrected length m_j - sum_{k used} g_jk (m_k - L_k)
+    carries -g_jk x (k's measurement error) for every neighbour used and g_jk e_k for every
+    other entity: sqrt(sum_used (g_jk measured_sd_k)^2 + sum_other (g_jk process_sd_k)^2).
+    ``measured_sd`` / ``process_sd``: (k,) sd of k's measured length's error (mm, its whole
+    budget: the neighbour's own part_form included, which makes the figure cautious) and its
+    process sd (None / NaN: 0)."""
+    psd = np.array([0.0 if v is None or not math.isfinite(v) else float(v) for v in process_sd])
+    var = 0.0
+    for k in range(len(g)):
+        s = float(measured_sd[k]) if k in used else psd[k]
+        var += (float(g[k]) * s) ** 2
+    return math.sqrt(var)
+
+
+def corner_correction(cam_T_part, A, B, j: int, measured_sd, process_sd, neighbour_setting,
+                      lengths_mm) -> dict | None:
+    """The shared-corner correction of entity j at ``cam_T_part`` (docs/planning.md, "The shared-corner correction"):
+    the neighbours k (|g_jk| >= G_MIN, k != j) whose measured length corrects j's, each
+    {entity index, g, cad_mm (k's CAD length, the deviation's origin), setting (where k is
+    read: ``neighbour_setting[k]``)}, the term before (``part_form_mm``) and after
+    (``residual_mm``). None when no neighbour qualifies, the sensitivity is not finite, or
+    the correction would not lower the term."""
+    g = form_sensitivity(cam_T_part, A, B, j)
+    if not np.all(np.isfinite(g)):
+        return None
+    used = [k for k in range(len(g)) if k != j and abs(g[k]) >= G_MIN and neighbour_setting[k] is not None]
+    if not used:
+        return None
+    raw = correction_residual(g, j, (), measured_sd, process_sd)
+    res = correction_residual(g, j, used, measured_sd, process_sd)
+    if not res < raw:
+        return None
+    return {"neighbours": [{"k": int(k), "g": float(g[k]), "cad_mm": float(lengths_mm[k]),
+                            "setting": int(neighbour_setting[k])} for k in used],
+            "part_form_mm": raw, "residual_mm": res}
+

@@ -139,6 +139,32 @@ class MotionRecord(ConfigModel):
     moves: Annotated[list[MoveRecord], of_kind(list, "expected a list of {to, via, ...}")] = []
 
 
+class CornerNeighbour(ConfigModel):
+    """``model.corner_correction.settings.S.NAME.neighbours[i]`` (planner/part_form.py): an entity
+    whose measured length (at its ``setting``) corrects NAME's: m - g x (its length - cad_mm)."""
+    model_config = ConfigDict(extra="forbid")
+    entity: Str
+    g: Num()
+    cad_mm: Positive
+    setting: Int(lo=0)
+
+
+class CornerEntity(ConfigModel):
+    """``model.corner_correction.settings.S.NAME``: the neighbours and the part_form term before and after."""
+    model_config = ConfigDict(extra="forbid")
+    neighbours: Annotated[list[CornerNeighbour], non_empty(list, "expected a non-empty list of neighbours")]
+    part_form_mm: Sd
+    residual_mm: Sd
+
+
+class CornerCorrection(ConfigModel):
+    """``model.corner_correction`` (``viper plan --part-form`` / ``--corner-correction``, planner/corner_plan.py)."""
+    model_config = ConfigDict(extra="forbid")
+    g_min: Sd
+    settings: Annotated[dict[str, dict[str, CornerEntity]],
+                        of_kind(dict, "expected a mapping of setting index -> entity -> correction")] = {}
+
+
 class PlannerRecord(ConfigModel):
     """``model``: the planner's record, free-form but for the parts read here: the fixture
     pose, the format, the planned camera poses (with a format) and the capability record's
@@ -150,6 +176,8 @@ class PlannerRecord(ConfigModel):
                         of_kind(list, "expected a list of {index, cam_T_part, image_distance_mm, ...}")] = []
     capability: Capability | None = None
     motion: MotionRecord | None = None      # the checked moves (planner/collision/plan_motion.py)
+    part_form: bool | None = None           # planned with --part-form (absent: without)
+    corner_correction: CornerCorrection | None = None   # the shared-corner correction (--part-form)
 
     @model_validator(mode="before")
     @classmethod
@@ -258,6 +286,7 @@ class PlanDoc(ConfigModel):
         p = Problems()
         _check_settings(self, p)
         _check_capability(self, p)
+        _check_corner_correction(self, p)
         for name in self.entities:
             if not any(name in s.entities for s in self.settings):
                 p.add(f"entities.{name}", "no setting of the plan measures this entity")
@@ -303,6 +332,22 @@ def _check_capability(plan: PlanDoc, p: Problems) -> None:
         if s is None or name not in s.entities:
             p.add(f"model.capability.entities.{name}.setting",
                   f"setting {rec.setting} of the plan does not measure {name!r}")
+
+
+def _check_corner_correction(plan: PlanDoc, p: Problems) -> None:
+    """Each corrected entity and each neighbour is measured by the setting named for it."""
+    cc = plan.model.corner_correction if plan.model is not None else None
+    by_index = {str(s.index): s for s in plan.settings}
+    for si, ents in (cc.settings if cc is not None else {}).items():
+        for name, c in ents.items():
+            f = f"model.corner_correction.settings.{si}.{name}"
+            if si not in by_index or name not in by_index[si].entities:
+                p.add(f, f"setting {si} of the plan does not measure {name!r}")
+            for i, nb in enumerate(c.neighbours):
+                s = by_index.get(str(nb.setting))
+                if nb.entity == name or s is None or nb.entity not in s.entities:
+                    p.add(f"{f}.neighbours[{i}]", f"neighbour {nb.entity!r} is not measured by setting {nb.setting} "
+                                                  f"of the plan (or is the entity itself)")
 
 
 def _check_certification(c: Certification, plan: PlanDoc, uncertified: str, p: Problems) -> None:

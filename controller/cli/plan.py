@@ -43,7 +43,12 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON on stdout")
     p.add_argument("--part-form", action="store_true",
                    help="form-aware cover: a setting must meet the threshold with the budget's part_form term "
-                        "too, else be within 0.02 of the best P with it (docs/planning.md)")
+                        "too, else be within 0.02 of the best P with it (docs/planning.md); and each entity is "
+                        "corrected for its shared corners' move from its neighbours' measured lengths "
+                        "(model.corner_correction, docs/planning.md)")
+    p.add_argument("--corner-correction", action="store_true",
+                   help="the shared-corner correction alone (the default cover): each entity is corrected for its "
+                        "shared corners' move from its neighbours' measured lengths (docs/planning.md)")
     p.add_argument("--window", metavar="T0,T1",
                    help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
                         "(seed 002 sec. 3; needs --cell with obstacles)")
@@ -128,6 +133,8 @@ def summary(plan, seconds: float) -> dict:
                                   "binding": u.binding, "reason": u.reason,
                                   "best_u95_mm": u.best_u95_mm, "requirement_mm": u.requirement_mm,
                                   "tolerance_mm": tol.get(u.name)})
+    out["part_form"] = bool(plan.model.get("part_form"))      # planned with --part-form (form-aware cover)
+    out["corner_correction"] = bool(plan.model.get("corner_correction"))   # --part-form / --corner-correction
     for key in ("certified", "false_reject_rate", "false_accept_rate", "p_conforming", "basis", "k"):
         if key in cap:
             out[key] = cap[key]
@@ -135,7 +142,8 @@ def summary(plan, seconds: float) -> dict:
 
 
 CAPABILITY_KEYS = ("basis", "tolerance_mm", "k", "requirement_mm", "u95_mm", "tur", "predicted_cg", "budget",
-                   "shared_sd_mm", "independent_sd_mm", "process_sd_mm", "false_reject_rate", "false_accept_rate")
+                   "shared_sd_mm", "independent_sd_mm", "process_sd_mm", "false_reject_rate", "false_accept_rate",
+                   "part_form_uncorrected_mm", "corner_correction")
 
 
 def _capability_keys(rec: dict) -> dict:
@@ -239,6 +247,10 @@ def run(args) -> int:
             bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
         return _fail(f"{args.recipe}: {exc}")
+    from planner.corner_plan import correct_plan
+    correct = args.part_form or args.corner_correction
+    if correct and plan.complete:            # the shared-corner correction (planner/part_form.py)
+        correct_plan(plan, recipe, cover=args.part_form)
     seconds = time.perf_counter() - t0
     summ = summary(plan, seconds)
     if window is None or not plan.complete:  # with --window: the plan as written, once scheduled
@@ -252,6 +264,8 @@ def run(args) -> int:
                                calibration=camera_calibration)
         if code:
             return code
+        if correct:                          # the capability record was rebuilt for the windowed settings
+            correct_plan(plan, recipe, cover=args.part_form)
         summ = summary(plan, time.perf_counter() - t0)   # the plan as written: windowed settings included
         _show(summ, args.json)
     try:

@@ -154,6 +154,7 @@ def _measure(args, ctx):
     (None, n) when the study stopped (said on stderr; the plan is not changed)."""
     from controller.cli import run as run_cmd
     from controller.cli.progress import Eta
+    from controller.decision import corner_terms
     from controller.measure import study as st
     from controller.measure.engine import make_measure
     from controller.sequencer.cycle import CycleConfig
@@ -179,17 +180,28 @@ def _measure(args, ctx):
     cells: dict[tuple[int, str], st.Cell] = {}
     failed_looks = [0]
 
+    corner = corner_terms(plan)
+    repeat: dict = {}                # this repeat's lengths: (look, setting, entity) -> mm; and the part
+
     def on_look(r, pid, setting, look, results):
-        truth = supply.true_lengths(int(pid)) if supply is not None else ctx.masters
+        repeat["pid"] = pid
         for name in setting.entities:
             length = length_or_nan(results.get(name) if isinstance(results, dict) else None)
             failed_looks[0] += not math.isfinite(length)
-            c = cells.setdefault((setting.index, name), st.Cell(setting.index, name))
-            c.add(look, length - truth[name])
+            repeat[(look, setting.index, name)] = length
+
+    def end_of_repeat():
+        pid = repeat.pop("pid", None)
+        if pid is not None:
+            truth = supply.true_lengths(int(pid)) if supply is not None else ctx.masters
+            for (look, si, name), length in _corrected(repeat, corner).items():
+                cells.setdefault((si, name), st.Cell(si, name)).add(look, length - truth[name])
+        repeat.clear()
 
     eta = Eta(args.repeats)
 
     def on_repeat(r):
+        end_of_repeat()
         print(f"study: repeat {r + 1}/{args.repeats} done ({eta.step()})", file=sys.stderr, flush=True)
 
     print(f"study ({ctx.kind}) of {ctx.plan_path} on {cell_cfg.name}: {args.repeats} repeats x "
@@ -211,6 +223,22 @@ def _measure(args, ctx):
     finally:
         cell.close()
     return cells, failed_looks[0]
+
+
+def _corrected(repeat: dict, corner: dict) -> dict:
+    """One repeat's lengths {(look, setting, entity): mm}, each entity with a shared-corner
+    correction corrected (controller.decision.corner_correction) from its neighbours' ``tour``
+    looks of the repeat, as the inspection's main pass reads them (NaN when one is missing)."""
+    from controller.decision import corner_correction
+
+    out = {}
+    for (look, si, name), length in repeat.items():
+        terms = corner.get((si, name))
+        if terms:
+            corr, _ = corner_correction(terms, lambda e, s: [repeat.get(("tour", s, e), math.nan)])
+            length = length - corr if corr is not None else math.nan
+        out[(look, si, name)] = length
+    return out
 
 
 def _fits(plan, cells):

@@ -11,7 +11,8 @@ import math
 import time
 from typing import Callable
 
-from controller.decision import ACCEPT, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT
+from controller.decision import (ACCEPT, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT, UNDECIDED, corner_correction,
+                                 corner_terms)
 from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan, Setting
 from controller.sequencer import messages as msgs
@@ -103,6 +104,16 @@ class PartState:
         self.at: int | None = None                  # the setting the arm and lens are at
         self.looks: dict[tuple[str, int], list[float]] = {}   # (entity, setting) -> usable lengths
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
+        self.raw: dict[tuple[str, int], list[float]] = {}    # (entity, setting) -> every usable length
+        self.corner = corner_terms(plan)            # (setting, entity) -> shared-corner neighbours
+
+    def measured(self, setting: Setting, results) -> None:
+        """Keep every usable length of an acquisition (the neighbours a shared-corner
+        correction reads, decided or not)."""
+        for name in setting.entities:
+            m = results.get(name) if isinstance(results, dict) else None
+            if isinstance(m, EntityMeasurement) and m.usable:
+                self.raw.setdefault((name, setting.index), []).append(m.length_mm)
 
     def next_attempt(self, setting: Setting) -> int:
         a = self.attempts.get(setting.index, -1) + 1
@@ -178,6 +189,8 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
         split = setting.entities[name].decision_split
         if split.source != "all-shared fallback":      # what varies between cycles on one part (report: type 1)
             quality = {**(quality or {}), "planned_repeat_sd_mm": math.hypot(split.move_sd_mm, split.independent_sd_mm)}
+        d, length_mm, reason = None, m.length_mm, m.reason
+        verdict = FAILED
         if m.usable:
             looks = st.looks.setdefault((name, setting.index), [])
             looks.append(m.length_mm)       # a repeated look at a setting decides on the looks' mean
@@ -185,22 +198,45 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
                                                           st.modes.get((name, setting.index)))
             if note is not None:
                 quality = {**(quality or {}), "remeasure": note}
-            d = yield msgs.decide(length, spec, dist)
-        else:
-            d = None
-        verdict = d.verdict if d is not None else FAILED
+            corr, quality, why = _corner(st, setting, name, quality)
+            if why is not None:             # a neighbour not measured: not decided (fail safe)
+                verdict, reason = UNDECIDED, why
+            else:
+                length, length_mm = length - corr, m.length_mm - corr
+                if (setting.index, name) in st.corner:
+                    quality["corner_correction"].update(raw_mm=m.length_mm, corrected_mm=length_mm)
+                d = yield msgs.decide(length, spec, dist)
+                verdict = d.verdict
         rec = MeasurementRecord(
             entity=name, setting_index=setting.index, attempt=attempt, ok=m.usable,
-            length_px=m.length_px, length_mm=m.length_mm, quality=quality,
+            length_px=m.length_px, length_mm=length_mm, quality=quality,
             p_conform=d.p_conform if d is not None else math.nan, decision=verdict,
             nominal_mm=spec.nominal_mm, tolerance_mm=spec.tolerance_mm, threshold=spec.threshold,
-            planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=m.reason, frame_key=key)
+            planned_mean_mm=err.mean_mm, planned_sd_mm=err.sd_mm, reason=reason, frame_key=key)
         if st.final[name] is None:
             st.last[name] = rec
             if verdict in (ACCEPT, REJECT):
                 rec.final, rec.final_decision = True, verdict
                 st.final[name] = rec
         st.add(rec)
+
+
+def _corner(st: PartState, setting: Setting, name: str, quality):
+    """The shared-corner correction of ``name`` at ``setting`` (the plan's
+    model.corner_correction; controller.decision.corner_correction) from its neighbours'
+    looks so far -> (correction mm, quality with ``corner_correction``: the neighbours used,
+    their g, mean length and looks, the correction; why not, or None). No correction for the
+    setting: (0, quality, None)."""
+    terms = st.corner.get((setting.index, name))
+    if not terms:
+        return 0.0, quality, None
+    corr, details = corner_correction(terms, lambda e, s: st.raw.get((e, s)))
+    note = {"neighbours": details, "correction_mm": corr}
+    quality = {**(quality or {}), "corner_correction": note}
+    if corr is None:
+        return 0.0, quality, (f"corner correction: no usable look of neighbour {', '.join(details['missing'])}; "
+                              "not decided uncorrected (fail safe)")
+    return corr, quality, None
 
 
 def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
@@ -216,6 +252,7 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             _record_missed(st, setting, str(e))
             continue
         st.acquired(setting, attempt, None, frame)
+        st.measured(setting, results)
         main[setting.index] = (setting, attempt, results)
     for name in plan.entities:
         for s in plan.candidates(name):
@@ -248,6 +285,7 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             except _WindowMissed:                     # closed meanwhile: no new look
                 continue
             st.acquired(s, attempt, mode, frame)
+            st.measured(s, results)         # a re-look of a neighbour updates its corrections
             yield from _record_and_decide(st, s, attempt, results, names)
 
 
@@ -272,7 +310,8 @@ def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
                                 f"at the view it failed at)")
                 codes.append(RC.REJECT_MEASUREMENT_FAILED)
             else:
-                problems.append(f"{name}: undecided (P conform {rec.p_conform:.3f})")
+                why = f"; {rec.reason}" if (rec.reason or "").startswith("corner correction") else ""
+                problems.append(f"{name}: undecided (P conform {rec.p_conform:.3f}{why})")
                 codes.append(RC.REJECT_UNDECIDED)
         elif rec.final_decision == REJECT:
             problems.append(f"{name}: out of tolerance ({rec.length_mm:.4f} mm, P conform {rec.p_conform:.3g})")
