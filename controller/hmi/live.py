@@ -14,6 +14,7 @@ sends a new snapshot when it moved. Thread-safe (the run thread writes, the serv
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import asdict, dataclass
@@ -100,8 +101,9 @@ class LiveState:
         s = self._setting(m.get("setting_index"))
         if s is None:
             return
-        s["entities"][m["entity"]] = {"decision": m["decision"], "length_mm": m.get("length_mm"),
-                                      "p_conform": m.get("p_conform"), "reason": m.get("reason"),
+        # a failed or undecided-without-P look has NaN length/P: None, so /api/state stays strict JSON
+        s["entities"][m["entity"]] = {"decision": m["decision"], "length_mm": _finite(m.get("length_mm")),
+                                      "p_conform": _finite(m.get("p_conform")), "reason": m.get("reason"),
                                       "attempt": m.get("attempt")}
         if all(v is not None for v in s["entities"].values()):
             s["status"] = "measured"
@@ -172,6 +174,10 @@ class LiveState:
                     "alarms": [asdict(a) for a in reversed(self.alarms)],
                     "unacked_alarms": sum(a.acked_by is None for a in self.alarms),
                     "settings": [list(s) for s in self.settings], "version": self.version}
+
+
+def _finite(v: Any) -> Any:
+    return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
 def _copy(cur: dict | None) -> dict | None:

@@ -268,3 +268,29 @@ def test_the_study_corrects_every_look_with_the_neighbours_tour_look():
     assert out[("away", 1, "height")] == 12.5                       # not corrected: no terms
     del repeat[("tour", 1, "height")]
     assert np.isnan(_corrected(repeat, corner)[("tour", 0, "width")])
+
+
+def test_a_look_without_p_keeps_the_hmi_state_strict_json():
+    """A failed look, or one left undecided by a missing neighbour, has NaN P (and a failed one
+    NaN length): the HMI's live state (controller/hmi/live.py, /api/state) gives None there, so
+    strict JSON (allow_nan=False, as the HMI's responses) serialises it. (Before: "Out of range
+    float values are not JSON compliant" with a plan whose view fails a measurement.)"""
+    import json
+    import math
+
+    from controller.hmi.live import LiveState
+
+    live = LiveState()
+    live.set_plan(Plan.from_dict(_plan_dict()))
+    live({"type": "start", "part_id": 1, "inspection_id": 1})
+    live({"type": "event", "data": {"entity": "width", "setting_index": 0, "decision": "undecided",
+                                    "length_mm": 25.0, "p_conform": math.nan, "reason": "corner correction: ...",
+                                    "attempt": 0}})
+    live({"type": "event", "data": {"entity": "height", "setting_index": 1, "decision": "failed",
+                                    "length_mm": math.nan, "p_conform": math.nan, "reason": "edge end not found",
+                                    "attempt": 0}})
+    snap = live.snapshot()
+    json.dumps(snap, allow_nan=False)
+    ents = {e["name"]: e for s in snap["current"]["settings"] for e in s["entities"]}
+    assert ents["width"]["p_conform"] is None and ents["width"]["length_mm"] == 25.0
+    assert ents["height"]["length_mm"] is None
