@@ -64,8 +64,8 @@ def _observe_run():
     seen: dict = {}
     wire, report = run_setup.wire_sim_cell, cmd_run._truth_report
 
-    def wire_and_keep(cell, cell_cfg, recipe, calibration, seed, *args):
-        supply = wire(cell, cell_cfg, recipe, calibration, seed, *args)
+    def wire_and_keep(cell, cell_cfg, recipe, calibration, seed, *args, **kwargs):
+        supply = wire(cell, cell_cfg, recipe, calibration, seed, *args, **kwargs)
         seen.update(cell=cell, supply=supply, seed=seed)
         return supply
 
