@@ -95,8 +95,10 @@ class PgCluster:
                   f"p=$(head -n 1 '{pidfile}' 2>/dev/null) && kill -QUIT \"$p\" 2>/dev/null; "
                   f"for i in 1 2 3 4 5 6 7 8 9 10; do [ -e '{pidfile}' ] || break; sleep 1; done; "
                   f"rm -rf '{base}'")
-        subprocess.Popen(["sh", "-c", script], start_new_session=True, stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # detached: the outer shell exits at once and the watchdog is the init process's child, not
+        # this one's (tests that check this process leaves no child behind, test_plan_batch, see none)
+        subprocess.run(["sh", "-c", f"({script}) </dev/null >/dev/null 2>&1 &"], start_new_session=True,
+                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=10)
 
     def restart(self) -> None:
         """Restart the server (``fast``: every session is ended, as a server restart does)."""
