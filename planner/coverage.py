@@ -86,7 +86,8 @@ def set_lens_command(st, op, lens_tables, cam) -> None:
 @single_threaded
 def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | None = None,
                 progress=None, n_directions: int = 48, groups: str = "auto", ga_options=None,
-                lens_tables: dict | None = None, camera_calibration=None, part_form: bool = False):
+                lens_tables: dict | None = None, camera_calibration=None, part_form: bool = False,
+                corner_correction: bool = True):
     """Plan a recipe: candidates, minimal cover, tour -> :class:`planner.plan.Plan`.
 
     cell: planner.kinematics.Cell (reachability, clearance, flange poses, tour from home)
@@ -107,6 +108,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     term only (planner/calibration_term.py).
     part_form: the form-aware cover (planner.assessment.covered_sets: a candidate must also meet
     the threshold with the budget's ``part_form`` term, docs/planning.md).
+    corner_correction: a complete plan gets the shared-corner correction (planner/corner_plan.py
+    correct_plan: each entity corrected from its neighbours' measured lengths, its part_form term
+    the residual; docs/planning.md); False: the plan decides on the raw lengths.
     """
     from planner.plan import EntityRequirement, PlanBuilder as Plan
 
@@ -140,6 +144,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                 base_T_part=None if cell is None else cell.base_T_part,
                 home_base_T_tcp=None if cell is None else cell.home_base_T_tcp, tour_cost=tour_cost,
                 motion=motion)
+    if corner_correction and plan.complete:
+        from planner.corner_plan import correct_plan
+        correct_plan(plan, recipe, cover=part_form)
     say(1.0, "done")
     return plan
 

@@ -99,20 +99,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9995838956266931
-        u95_mm: 0.07703762228201726
-        tur: 6.490335308761392
-        predicted_cg: 0.8483077225549278
+        u95_mm: 0.06999349984057676
+        tur: 7.1435204860286055
+        predicted_cg: 0.9337399870916377
         mean_mm: 3.295142994540263e-06
-        sd_mm: 0.039293917109395414
+        sd_mm: 0.03569873176060306
         budget: {robot_repeatability: 0.004535587214315347, robot_systematic: 0.021930170811217, localisation: 0.027434732982741728,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.017024787951040274}
-        shared_sd_mm: 0.027762849215940355
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.004497880866956963}
+        shared_sd_mm: 0.022386677379693746
         independent_sd_mm: 0.027807123641487942
         process_sd_mm: 0.2
-        false_reject_rate: 0.011858832248790516
-        false_accept_rate: 0.0002933899461599563
+        false_reject_rate: 0.009646143219821967
+        false_accept_rate: 0.00028169504939014003
         p_conforming: 0.987650665695188
-        p_accept: 0.9762316720764624
+        p_accept: 0.9784053409721298
+        part_form_uncorrected_mm: 0.017024787951040274
+        corner_correction:
+          neighbours: [e1, e6]
+          residual_mm: 0.004497880866956963
       e3:
         setting: 2
         basis: tolerance
@@ -120,20 +124,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999735
         probability: 0.9995912078955637
-        u95_mm: 0.07698404855633235
-        tur: 6.494851977473355
-        predicted_cg: 0.8486684068645843
+        u95_mm: 0.07035564189967733
+        tur: 7.106750595964545
+        predicted_cg: 0.9286289279742383
         mean_mm: 3.243009498303998e-06
-        sd_mm: 0.03927721718366274
+        sd_mm: 0.03589521317847429
         budget: {robot_repeatability: 0.004426200639885277, robot_systematic: 0.021658200049245693, localisation: 0.02760750794442919,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.017083805586379862}
-        shared_sd_mm: 0.02758503294698721
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.006133755191457069}
+        shared_sd_mm: 0.02251001070905726
         independent_sd_mm: 0.027960074159526862
         process_sd_mm: 0.2
-        false_reject_rate: 0.011802487262307025
-        false_accept_rate: 0.0002941162799569354
+        false_reject_rate: 0.009719438835023275
+        false_accept_rate: 0.0002830418262831431
         p_conforming: 0.987650665695188
-        p_accept: 0.9762880475736684
+        p_accept: 0.9783342972858766
+        part_form_uncorrected_mm: 0.017083805586379862
+        corner_correction:
+          neighbours: [e4, e6]
+          residual_mm: 0.006133755191457069
       e4:
         setting: 0
         basis: tolerance
@@ -141,20 +149,24 @@ model:
         k: 0.25
         requirement_mm: 0.10000000000000564
         probability: 0.9934157252602279
-        u95_mm: 0.105560084515336
-        tur: 3.7893111002756648
-        predicted_cg: 0.49522645434351414
+        u95_mm: 0.0737701036590117
+        tur: 5.4222507514551435
+        predicted_cg: 0.7087842745774608
         mean_mm: 2.366308587889544e-06
-        sd_mm: 0.05384741956488722
+        sd_mm: 0.03762310709074903
         budget: {robot_repeatability: 0.002857496426133041, robot_systematic: 0.01399528875161686, localisation: 0.033917945818338485,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03930755846137938}
-        shared_sd_mm: 0.04172472000428392
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.007812665714065097}
+        shared_sd_mm: 0.01602828290244659
         independent_sd_mm: 0.03403810121556589
         process_sd_mm: 0.15
-        false_reject_rate: 0.023792694137587896
-        false_accept_rate: 0.00029153711628862274
+        false_reject_rate: 0.009120974410333212
+        false_accept_rate: 0.00025693934946416537
         p_conforming: 0.9923240712844806
-        p_accept: 0.9690055452873316
+        p_accept: 0.9835300481730016
+        part_form_uncorrected_mm: 0.03930755846137938
+        corner_correction:
+          neighbours: [e3, e5, e6, e7]
+          residual_mm: 0.007812665714065097
       e5:
         setting: 1
         basis: tolerance
@@ -162,20 +174,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9949250330602569
-        u95_mm: 0.08817343541166735
-        tur: 5.67064215730715
-        predicted_cg: 0.7412805992172081
+        u95_mm: 0.08761283682051704
+        tur: 5.706926269540798
+        predicted_cg: 0.746028020046876
         mean_mm: 3.27804753612333e-06
-        sd_mm: 0.04496722748245849
+        sd_mm: 0.04468107421922151
         budget: {robot_repeatability: 0.0032480343228215034, robot_systematic: 0.01482886435957324, localisation: 0.04194472413056199,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.005678619542932291}
-        shared_sd_mm: 0.015878977867230436
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0025677939632656336}
+        shared_sd_mm: 0.015049544313114763
         independent_sd_mm: 0.04207029366846844
         process_sd_mm: 0.2
-        false_reject_rate: 0.011190354265322111
-        false_accept_rate: 0.00035353723433308106
+        false_reject_rate: 0.011007257002217871
+        false_accept_rate: 0.0003512763363049304
         p_conforming: 0.987650665695188
-        p_accept: 0.9769520420900106
+        p_accept: 0.9771306173257743
+        part_form_uncorrected_mm: 0.005678619542932291
+        corner_correction:
+          neighbours: [e4, e7]
+          residual_mm: 0.0025677939632656336
       e6:
         setting: 2
         basis: tolerance
@@ -183,20 +199,24 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9908644482814712
-        u95_mm: 0.05900045450046627
-        tur: 5.084706593194619
-        predicted_cg: 0.6645391352868429
+        u95_mm: 0.056630106336294304
+        tur: 5.297535523215672
+        predicted_cg: 0.6923678688685692
         mean_mm: 1.2503124728302624e-06
-        sd_mm: 0.030096045421564466
+        sd_mm: 0.028886378035830777
         budget: {robot_repeatability: 0.001784362793012, robot_systematic: 0.008367116771546787, localisation: 0.027467871043598057,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.008837161122405408}
-        shared_sd_mm: 0.012169801139379936
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0025973645711391737}
+        shared_sd_mm: 0.008760990000228772
         independent_sd_mm: 0.027525767750324753
         process_sd_mm: 0.075
-        false_reject_rate: 0.0004353617225273824
-        false_accept_rate: 3.62557918247565e-06
+        false_reject_rate: 0.0003574215860487187
+        false_accept_rate: 3.5293154609992884e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9995054826108317
+        p_accept: 0.9995833215882788
+        part_form_uncorrected_mm: 0.008837161122405408
+        corner_correction:
+          neighbours: [e1, e2, e3, e4]
+          residual_mm: 0.0025973645711391737
       e7:
         setting: 0
         basis: tolerance
@@ -204,26 +224,76 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9751995490966991
-        u95_mm: 0.068769232888981
-        tur: 4.362415972914967
-        predicted_cg: 0.5700166055650228
+        u95_mm: 0.06566387721761022
+        tur: 4.568721993156137
+        predicted_cg: 0.5969741324670321
         mean_mm: 1.2072127989995318e-06
-        sd_mm: 0.035086697132577775
+        sd_mm: 0.03350228914835686
         budget: {robot_repeatability: 0.0015016455346816811, robot_systematic: 0.007090716051566024, localisation: 0.03261952060125096,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010700934444338974}
-        shared_sd_mm: 0.012836987657000233
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0024160009289957937}
+        shared_sd_mm: 0.007491015592884893
         independent_sd_mm: 0.032654066570142
         process_sd_mm: 0.075
-        false_reject_rate: 0.0006495416433464304
-        false_accept_rate: 3.969087246025416e-06
+        false_reject_rate: 0.0005047595349468822
+        false_accept_rate: 3.844549797469061e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.999291659650415
-    false_reject_rate: 0.067222755229848
-    false_accept_rate: 0.001366454530314365
+        p_accept: 0.9994363081278062
+        part_form_uncorrected_mm: 0.010700934444338974
+        corner_correction:
+          neighbours: [e4, e5]
+          residual_mm: 0.0024160009289957937
+    false_reject_rate: 0.048695362337241144
+    false_accept_rate: 0.0013332163121794194
     p_conforming: 0.9485551331128859
   candidates: 8184
   cover_optimal: true
   versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  corner_correction:
+    g_min: 0.001
+    settings:
+      '0':
+        e4:
+          neighbours:
+          - {g: -0.19027861774994, cad_mm: 200.0, setting: 2, entity: e3}
+          - {g: 0.04856118720653056, cad_mm: 200.0, setting: 1, entity: e5}
+          - {g: -0.020502554263628948, cad_mm: 75.0, setting: 2, entity: e6}
+          - {g: -0.005232476389949169, cad_mm: 75.0, setting: 0, entity: e7}
+          part_form_mm: 0.03930755846137938
+          residual_mm: 0.007812665714065097
+        e7:
+          neighbours:
+          - {g: -0.005242618673406695, cad_mm: 150.0, setting: 0, entity: e4}
+          - {g: 0.053360000080715494, cad_mm: 200.0, setting: 1, entity: e5}
+          part_form_mm: 0.010700934444338974
+          residual_mm: 0.0024160009289957937
+      '1':
+        e5:
+          neighbours:
+          - {g: -0.015136286185650428, cad_mm: 150.0, setting: 0, entity: e4}
+          - {g: 0.0693997231179357, cad_mm: 75.0, setting: 0, entity: e7}
+          part_form_mm: 0.005678619542932291
+          residual_mm: 0.0025677939632656336
+      '2':
+        e2:
+          neighbours:
+          - {g: 0.11337074837575645, cad_mm: 150.0, setting: 1, entity: e1}
+          - {g: -0.010770796434859963, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.017024787951040274
+          residual_mm: 0.004497880866956963
+        e3:
+          neighbours:
+          - {g: -0.11382034997727726, cad_mm: 150.0, setting: 0, entity: e4}
+          - {g: -0.008080613418425961, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.017083805586379862
+          residual_mm: 0.006133755191457069
+        e6:
+          neighbours:
+          - {g: 0.04513974378284046, cad_mm: 150.0, setting: 1, entity: e1}
+          - {g: -0.01032743429263405, cad_mm: 200.0, setting: 2, entity: e2}
+          - {g: -0.007717382921551034, cad_mm: 200.0, setting: 2, entity: e3}
+          - {g: -0.03373158113152312, cad_mm: 150.0, setting: 0, entity: e4}
+          part_form_mm: 0.008837161122405408
+          residual_mm: 0.0025973645711391737
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
@@ -299,4 +369,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:46d6dec3e327f4a9a7f5df8d019c2f44a49a839ab7b354d1e13b58988e5a650b
+plan_digest: sha256:9e4128b9c73b9df032d2d2a6a972966475cc2c972ae3ceb7f784789952642759

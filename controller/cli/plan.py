@@ -46,9 +46,11 @@ def register(subparsers) -> None:
                         "too, else be within 0.02 of the best P with it (docs/planning.md); and each entity is "
                         "corrected for its shared corners' move from its neighbours' measured lengths "
                         "(model.corner_correction, docs/planning.md)")
-    p.add_argument("--corner-correction", action="store_true",
-                   help="the shared-corner correction alone (the default cover): each entity is corrected for its "
-                        "shared corners' move from its neighbours' measured lengths (docs/planning.md)")
+    p.add_argument("--corner-correction", dest="corner_correction", action="store_true", default=True,
+                   help="the shared-corner correction (the default): each entity is corrected for its shared "
+                        "corners' move from its neighbours' measured lengths (docs/planning.md)")
+    p.add_argument("--no-corner-correction", dest="corner_correction", action="store_false",
+                   help="decide on the raw lengths (the part_form term uncorrected)")
     p.add_argument("--window", metavar="T0,T1",
                    help="time window (s) of the cycle: schedule settings around the cell's moving obstacles "
                         "(seed 002 sec. 3; needs --cell with obstacles)")
@@ -242,15 +244,12 @@ def run(args) -> int:
         try:
             plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=bar,
                                lens_tables=tables, groups=args.groups, camera_calibration=camera_calibration,
-                               part_form=args.part_form)
+                               part_form=args.part_form, corner_correction=args.part_form or args.corner_correction)
         finally:
             bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
         return _fail(f"{args.recipe}: {exc}")
-    from planner.corner_plan import correct_plan
-    correct = args.part_form or args.corner_correction
-    if correct and plan.complete:            # the shared-corner correction (planner/part_form.py)
-        correct_plan(plan, recipe, cover=args.part_form)
+    correct = args.part_form or args.corner_correction     # applied by plan_recipe (planner/corner_plan.py)
     seconds = time.perf_counter() - t0
     summ = summary(plan, seconds)
     if window is None or not plan.complete:  # with --window: the plan as written, once scheduled
@@ -265,6 +264,7 @@ def run(args) -> int:
         if code:
             return code
         if correct:                          # the capability record was rebuilt for the windowed settings
+            from planner.corner_plan import correct_plan
             correct_plan(plan, recipe, cover=args.part_form)
         summ = summary(plan, time.perf_counter() - t0)   # the plan as written: windowed settings included
         _show(summ, args.json)

@@ -199,7 +199,7 @@ def test_a_bad_correction_block_is_a_config_error_naming_the_field(edit, field):
 
 # ----------------------------------------------------------------- the budget
 
-def test_the_committed_stepped_plan_corrected_budget_and_file():
+def test_the_committed_stepped_plan_corrected_budget_and_file(tmp_path):
     """correct_plan on the committed stepped plan's settings and capability record: e4's
     part_form becomes the correction's residual (its corners e3, e5, e6, e7), U95 and the
     rates follow from the new term (recomputed here: planner.capability's split,
@@ -216,9 +216,17 @@ def test_the_committed_stepped_plan_corrected_budget_and_file():
     from planner.corner_plan import correct_plan
     from planner.risk import entity_risks, part_risks
 
+    from controller.cli.main import main
+
     root = __import__("pathlib").Path(__file__).resolve().parents[2]
     recipe = load_recipe(root / "config" / "recipes" / "stepped_block.yaml")
-    doc = yaml.safe_load((root / "config" / "plans" / "stepped_block.yaml").read_text())
+    raw = tmp_path / "raw.yaml"           # the committed plan's settings, decided on the raw lengths
+    assert main(["plan", str(root / "config" / "recipes" / "stepped_block.yaml"), "--cell",
+                 str(root / "config" / "cells" / "sim.yaml"), "--no-corner-correction", "-o", str(raw)]) == 0
+    doc = yaml.safe_load(raw.read_text())
+    committed = yaml.safe_load((root / "config" / "plans" / "stepped_block.yaml").read_text())
+    assert doc["settings"] == [dict(s) for s in committed["settings"]]          # the same settings
+    assert "corner_correction" not in doc["model"] and "corner_correction" in committed["model"]
     before = copy.deepcopy(doc["model"]["capability"]["entities"])
     settings = [SimpleNamespace(index=s["index"], cam_T_part=np.asarray(s["cam_T_part"]),
                                 entities=[SimpleNamespace(name=n) for n in s["entities"]])

@@ -120,20 +120,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999735
         probability: 0.9999848820967263
-        u95_mm: 0.06017396585939656
-        tur: 8.309241261716204
-        predicted_cg: 1.0858153028396131
+        u95_mm: 0.0569990341877547
+        tur: 8.772078459312153
+        predicted_cg: 1.1463082548322239
         mean_mm: 3.10220813111287e-06
-        sd_mm: 0.03069889809635243
+        sd_mm: 0.029078856575286614
         budget: {robot_repeatability: 0.0023135299067209743, robot_systematic: 0.011314950338424352, localisation: 0.026479648637973828,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010386049804876722}
-        shared_sd_mm: 0.015358975607454722
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0033207809240054756}
+        shared_sd_mm: 0.011792187545415313
         independent_sd_mm: 0.026580523181830743
         process_sd_mm: 0.2
-        false_reject_rate: 0.007208315581496232
-        false_accept_rate: 0.0002536864266622066
+        false_reject_rate: 0.006388864583510557
+        false_accept_rate: 0.0002420492742603964
         p_conforming: 0.987650665695188
-        p_accept: 0.9807850544392444
+        p_accept: 0.9815827486105078
+        part_form_uncorrected_mm: 0.010386049804876722
+        corner_correction:
+          neighbours: [floor_left, floor_right, pocket_depth]
+          residual_mm: 0.0033207809240054756
       floor_left:
         setting: 4
         basis: tolerance
@@ -141,20 +145,24 @@ model:
         k: 0.25
         requirement_mm: 0.1250000000000029
         probability: 0.9999999933516998
-        u95_mm: 0.054198890069862206
-        tur: 9.225281170066426
-        predicted_cg: 1.2054227001584252
+        u95_mm: 0.04277051642602241
+        tur: 11.690296067965882
+        predicted_cg: 1.5275204480239728
         mean_mm: 2.3675135859828325e-06
-        sd_mm: 0.027652816998512166
+        sd_mm: 0.021821857361355734
         budget: {robot_repeatability: 0.0027718977699134804, robot_systematic: 0.013579470426952291, localisation: 0.016506343337083496,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.01732436097719623}
-        shared_sd_mm: 0.022012167097872744
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003413012454467686}
+        shared_sd_mm: 0.014001809564867799
         independent_sd_mm: 0.01673746658274579
         process_sd_mm: 0.15
-        false_reject_rate: 0.0012292295383844107
-        false_accept_rate: 2.1839219639528223e-05
+        false_reject_rate: 0.0007217354807533027
+        false_accept_rate: 2.019594715593475e-05
         p_conforming: 0.9991439402629827
-        p_accept: 0.997937602238153
+        p_accept: 0.998443018578071
+        part_form_uncorrected_mm: 0.01732436097719623
+        corner_correction:
+          neighbours: [floor_front, floor_back, pocket_depth]
+          residual_mm: 0.003413012454467686
       floor_back:
         setting: 0
         basis: tolerance
@@ -162,20 +170,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 1.0
-        u95_mm: 0.050118580060483656
-        tur: 9.976340099751319
-        predicted_cg: 1.3025383184943178
+        u95_mm: 0.0494869020273869
+        tur: 10.103683591332741
+        predicted_cg: 1.3191383112270416
         mean_mm: 3.3465643699396455e-06
-        sd_mm: 0.025591057752424005
+        sd_mm: 0.025269020730909704
         budget: {robot_repeatability: 0.0037031738649979523, robot_systematic: 0.01690679879856668, localisation: 0.018395465582107005,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.004117734888964802}
-        shared_sd_mm: 0.017401022562798244
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0007595475146700611}
+        shared_sd_mm: 0.01692385174959463
         independent_sd_mm: 0.018764505073592726
         process_sd_mm: 0.2
-        false_reject_rate: 0.006494028622233575
-        false_accept_rate: 0.00020392777515752854
+        false_reject_rate: 0.006336624270776116
+        false_accept_rate: 0.0002026860135199993
         p_conforming: 0.987650665695188
-        p_accept: 0.9814407617785529
+        p_accept: 0.9815949805294157
+        part_form_uncorrected_mm: 0.004117734888964802
+        corner_correction:
+          neighbours: [floor_left, floor_right]
+          residual_mm: 0.0007595475146700611
       floor_right:
         setting: 5
         basis: tolerance
@@ -183,20 +195,24 @@ model:
         k: 0.25
         requirement_mm: 0.1250000000000029
         probability: 1.0
-        u95_mm: 0.05424360681428225
-        tur: 9.21767613484638
-        predicted_cg: 1.2040451173197355
+        u95_mm: 0.046666970822749045
+        tur: 10.714215882987242
+        predicted_cg: 1.3993751318878325
         mean_mm: 2.4456521326335986e-06
-        sd_mm: 0.027684455386136196
+        sd_mm: 0.023820155563551333
         budget: {robot_repeatability: 0.0024776686770344933, robot_systematic: 0.01133050313288045, localisation: 0.020693126290282478,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.014272506824101156}
-        shared_sd_mm: 0.018223192702932923
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.002162219250870301}
+        shared_sd_mm: 0.011534968284873947
         independent_sd_mm: 0.020840928907770347
         process_sd_mm: 0.15
-        false_reject_rate: 0.0010521348031449392
-        false_accept_rate: 2.438668657202913e-05
+        false_reject_rate: 0.0007269803920647852
+        false_accept_rate: 2.2563086804109074e-05
         p_conforming: 0.9991439402629827
-        p_accept: 0.9981170928366525
+        p_accept: 0.9984401452963652
+        part_form_uncorrected_mm: 0.014272506824101156
+        corner_correction:
+          neighbours: [floor_front, floor_back]
+          residual_mm: 0.002162219250870301
       pocket_depth:
         setting: 4
         basis: tolerance
@@ -204,20 +220,24 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000284
         probability: 0.9996701255970554
-        u95_mm: 0.13735373162285916
-        tur: 2.1841416061685823
-        predicted_cg: 0.28539642948838334
+        u95_mm: 0.04545177422176433
+        tur: 6.600402407533448
+        predicted_cg: 0.8626346255318819
         mean_mm: 1.6318279228809791e-06
-        sd_mm: 0.0700779615072727
+        sd_mm: 0.023184786939972914
         budget: {robot_repeatability: 0.002459232977365771, robot_systematic: 0.011560348957528046, localisation: 0.017240749819464045,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.06688787438557652}
-        shared_sd_mm: 0.06787952126997127
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010030024738643766}
+        shared_sd_mm: 0.015305001283163151
         independent_sd_mm: 0.017415260008805864
         process_sd_mm: 0.1
-        false_reject_rate: 0.09848532198157472
-        false_accept_rate: 0.00010381066511295927
-        p_conforming: 0.9973128292911801
-        p_accept: 0.8991959648471959
+        false_reject_rate: 0.004066801189791833
+        false_accept_rate: 8.864999031261888e-05
+        p_conforming: 0.9972824410883627
+        p_accept: 0.9933153416606988
+        part_form_uncorrected_mm: 0.06688787438557652
+        corner_correction:
+          neighbours: [floor_front, floor_left, rim_front]
+          residual_mm: 0.010030024738643766
       rim_back:
         setting: 2
         basis: tolerance
@@ -246,20 +266,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999735
         probability: 0.9999941880529474
-        u95_mm: 0.05456020514497457
-        tur: 9.164188416656897
-        predicted_cg: 1.197685140129087
+        u95_mm: 0.05430487442648655
+        tur: 9.207276607864339
+        predicted_cg: 1.2033188158414563
         mean_mm: 3.1546474419983235e-06
-        sd_mm: 0.027831466064395405
+        sd_mm: 0.027701165222804247
         budget: {robot_repeatability: 0.0026192284200324315, robot_systematic: 0.01242643612314519, localisation: 0.024476422331455378,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003770753360657837}
-        shared_sd_mm: 0.012985949931734683
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0026424670886159908}
+        shared_sd_mm: 0.01270428852935206
         independent_sd_mm: 0.02461616557598021
         process_sd_mm: 0.2
-        false_reject_rate: 0.006235813301697251
-        false_accept_rate: 0.00023260741611293856
+        false_reject_rate: 0.00617228621156829
+        false_accept_rate: 0.00023166519135420121
         p_conforming: 0.987650665695188
-        p_accept: 0.9817244679527287
+        p_accept: 0.9817862683008256
+        part_form_uncorrected_mm: 0.003770753360657837
+        corner_correction:
+          neighbours: [pocket_depth]
+          residual_mm: 0.0026424670886159908
       top_front:
         setting: 3
         basis: tolerance
@@ -267,20 +291,24 @@ model:
         k: 0.25
         requirement_mm: 0.19999999999997797
         probability: 1.0
-        u95_mm: 0.09604838389003091
-        tur: 8.329135458603316
-        predicted_cg: 1.0883558259037147
+        u95_mm: 0.07493406744218375
+        tur: 10.676051992203003
+        predicted_cg: 1.3950531584099022
         mean_mm: 6.537265893554138e-06
-        sd_mm: 0.04900358142434537
+        sd_mm: 0.0382303233477664
         budget: {robot_repeatability: 0.005168576499719458, robot_systematic: 0.023682418208403826, localisation: 0.026212482539938933,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03356613823892545}
-        shared_sd_mm: 0.04107970993656589
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.01367085466007814}
+        shared_sd_mm: 0.02734500318768892
         independent_sd_mm: 0.02671719341435503
         process_sd_mm: 0.4
-        false_reject_rate: 0.021345692106754265
-        false_accept_rate: 0.0005527081860317981
+        false_reject_rate: 0.014060391366535035
+        false_accept_rate: 0.0005009409443048129
         p_conforming: 0.9544994481518982
-        p_accept: 0.9346777050016128
+        p_accept: 0.9415797532960455
+        part_form_uncorrected_mm: 0.03356613823892545
+        corner_correction:
+          neighbours: [top_left, height]
+          residual_mm: 0.01367085466007814
       top_left:
         setting: 1
         basis: tolerance
@@ -288,20 +316,24 @@ model:
         k: 0.25
         requirement_mm: 0.20000000000001125
         probability: 0.9999999983947684
-        u95_mm: 0.2553734194185056
-        tur: 3.132667455452602
-        predicted_cg: 0.4093385166757989
+        u95_mm: 0.0717280520964207
+        tur: 11.153237493813396
+        predicted_cg: 1.457818165415816
         mean_mm: 4.73203492582252e-06
-        sd_mm: 0.13029150974222636
+        sd_mm: 0.03658435228656997
         budget: {robot_repeatability: 0.0043860966445543395, robot_systematic: 0.02143472694722039, localisation: 0.02490280601835522,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.12600413644100567}
-        shared_sd_mm: 0.12781427901273576
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.015478363013017943}
+        shared_sd_mm: 0.026439123299849748
         independent_sd_mm: 0.025286114596022848
         process_sd_mm: 0.3
-        false_reject_rate: 0.05603645597420199
-        false_accept_rate: 0.0001982746277358768
+        false_reject_rate: 0.004132124810775262
+        false_accept_rate: 0.00012944689277794111
         p_conforming: 0.9923240712844806
-        p_accept: 0.9369160217795429
+        p_accept: 0.9883531112619744
+        part_form_uncorrected_mm: 0.12600413644100567
+        corner_correction:
+          neighbours: [top_front, height]
+          residual_mm: 0.015478363013017943
       height:
         setting: 6
         basis: tolerance
@@ -309,26 +341,95 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 1.0
-        u95_mm: 0.055419843384635965
-        tur: 9.022039209490348
-        predicted_cg: 1.178769432543907
+        u95_mm: 0.05061392471734007
+        tur: 9.878704384066518
+        predicted_cg: 1.2906772185869726
         mean_mm: 3.325761438122058e-06
-        sd_mm: 0.0282780774704995
+        sd_mm: 0.025826235137106173
         budget: {robot_repeatability: 0.003726415873719194, robot_systematic: 0.016882581203043822, localisation: 0.01851561763611724,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.012566377586217946}
-        shared_sd_mm: 0.02104603035531331
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.00502579362577959}
+        shared_sd_mm: 0.01761477078040743
         independent_sd_mm: 0.018886880941828433
         process_sd_mm: 0.2
-        false_reject_rate: 0.007832719828407294
-        false_accept_rate: 0.00021355442240708112
+        false_reject_rate: 0.006581509423411198
+        false_accept_rate: 0.00020540686037620988
         p_conforming: 0.987650665695188
-        p_accept: 0.9801282291648646
-    false_reject_rate: 0.1980847600579283
-    false_accept_rate: 0.0015387337273397028
-    p_conforming: 0.8862036517298917
+        p_accept: 0.9813558403922529
+        part_form_uncorrected_mm: 0.012566377586217946
+        corner_correction:
+          neighbours: [top_front, top_left]
+          residual_mm: 0.00502579362577959
+    false_reject_rate: 0.055466091360784286
+    false_accept_rate: 0.0016507712045441547
+    p_conforming: 0.8861766490327287
   candidates: 11631
   cover_optimal: true
   versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  corner_correction:
+    g_min: 0.001
+    settings:
+      '0':
+        floor_back:
+          neighbours:
+          - {g: -0.019411188416017147, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: -0.019411188425522138, cad_mm: 150.0, setting: 5, entity: floor_right}
+          part_form_mm: 0.004117734888964802
+          residual_mm: 0.0007595475146700611
+      '1':
+        top_left:
+          neighbours:
+          - {g: -0.3124314603362352, cad_mm: 400.0, setting: 3, entity: top_front}
+          - {g: 0.08045116764074525, cad_mm: 200.0, setting: 6, entity: height}
+          part_form_mm: 0.12600413644100567
+          residual_mm: 0.015478363013017943
+      '3':
+        floor_front:
+          neighbours:
+          - {g: -0.049767027011270656, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: -0.04002469471231506, cad_mm: 150.0, setting: 5, entity: floor_right}
+          - {g: -0.04012297889165521, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.010386049804876722
+          residual_mm: 0.0033207809240054756
+        rim_front:
+          neighbours:
+          - {g: 0.037707533606578365, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.003770753360657837
+          residual_mm: 0.0026424670886159908
+        top_front:
+          neighbours:
+          - {g: -0.10406891062270318, cad_mm: 300.0, setting: 1, entity: top_left}
+          - {g: 0.06163505537374753, cad_mm: 200.0, setting: 6, entity: height}
+          part_form_mm: 0.03356613823892545
+          residual_mm: 0.01367085466007814
+      '4':
+        floor_left:
+          neighbours:
+          - {g: -0.060013346838401094, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.060013346846687896, cad_mm: 200.0, setting: 0, entity: floor_back}
+          - {g: -0.03464872195148884, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.01732436097719623
+          residual_mm: 0.003413012454467686
+        pocket_depth:
+          neighbours:
+          - {g: -0.281466388962075, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.04504464004459527, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: 0.1774402486951487, cad_mm: 200.0, setting: 3, entity: rim_front}
+          part_form_mm: 0.06688787438557652
+          residual_mm: 0.010030024738643766
+      '5':
+        floor_right:
+          neighbours:
+          - {g: -0.06826892752573861, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.02078376314784691, cad_mm: 200.0, setting: 0, entity: floor_back}
+          part_form_mm: 0.014272506824101156
+          residual_mm: 0.002162219250870301
+      '6':
+        height:
+          neighbours:
+          - {g: 0.01276634471736315, cad_mm: 400.0, setting: 3, entity: top_front}
+          - {g: -0.038273448360826016, cad_mm: 300.0, setting: 1, entity: top_left}
+          part_form_mm: 0.012566377586217946
+          residual_mm: 0.00502579362577959
   format: viper-plan/1
   recipe_name: pocket_block
   complete: true
@@ -617,4 +718,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:1fa7377a2fbdc63aa45da979229ff1864a7d1e5afeb96922685f5af7ecbc6f93
+plan_digest: sha256:15a81b5336b088a43bd8bbb9c92fdbc32086c2f4bce892b4f779d5dead8180ad

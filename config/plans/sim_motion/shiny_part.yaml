@@ -61,20 +61,24 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000284
         probability: 0.9999447773686713
-        u95_mm: 0.03711600819655752
-        tur: 8.082765754638041
-        predicted_cg: 1.0559671966422248
+        u95_mm: 0.03705345430432707
+        tur: 8.096411134466518
+        predicted_cg: 1.0577493411849075
         mean_mm: 1.6290017903718764e-06
-        sd_mm: 0.018939982286946225
+        sd_mm: 0.018908071337199496
         budget: {robot_repeatability: 0.0025818911145019086, robot_systematic: 0.01229775059878671, localisation: 0.013775836438059769,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.00332391755983187}
-        shared_sd_mm: 0.012739038336331263
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003136982723469656}
+        shared_sd_mm: 0.012691545626806295
         independent_sd_mm: 0.014015699457940697
         process_sd_mm: 0.1
-        false_reject_rate: 0.002974640490501866
-        false_accept_rate: 7.53726867992199e-05
+        false_reject_rate: 0.0029628785014358915
+        false_accept_rate: 7.533033845516591e-05
         p_conforming: 0.9972824410883627
-        p_accept: 0.9943912570454341
+        p_accept: 0.9944029447222578
+        part_form_uncorrected_mm: 0.00332391755983187
+        corner_correction:
+          neighbours: [front_height]
+          residual_mm: 0.003136982723469656
       left_bottom:
         setting: 1
         basis: tolerance
@@ -82,20 +86,24 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000284
         probability: 0.9999957468998888
-        u95_mm: 0.032092587628038675
-        tur: 9.34795297521898
-        predicted_cg: 1.2214922530304901
+        u95_mm: 0.03207886660566781
+        tur: 9.351951354384662
+        predicted_cg: 1.2220147610026366
         mean_mm: 1.2857350425225218e-06
-        sd_mm: 0.016373415345353623
+        sd_mm: 0.0163664144151503
         budget: {robot_repeatability: 0.0019485840318354077, robot_systematic: 0.009371031109141902, localisation: 0.013205255134231814,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0014480204189432292}
-        shared_sd_mm: 0.009482245893362069
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0013665847469712718}
+        shared_sd_mm: 0.009470151948050246
         independent_sd_mm: 0.013348248682478149
         process_sd_mm: 0.08
-        false_reject_rate: 0.0002884529432975316
-        false_accept_rate: 6.135504053935768e-06
+        false_reject_rate: 0.00028810370286648155
+        false_accept_rate: 6.134351755396601e-06
         p_conforming: 0.999823167192569
-        p_accept: 0.9995409007612692
+        p_accept: 0.9995412487876445
+        part_form_uncorrected_mm: 0.0014480204189432292
+        corner_correction:
+          neighbours: [front_height]
+          residual_mm: 0.0013665847469712718
       front_height:
         setting: 0
         basis: tolerance
@@ -103,26 +111,51 @@ model:
         k: 0.25
         requirement_mm: 0.024999999999999467
         probability: 0.9852558339025135
-        u95_mm: 0.03699651903950219
-        tur: 2.7029569969333407
-        predicted_cg: 0.35319688299669216
+        u95_mm: 0.020961502492621197
+        tur: 4.770650388024508
+        predicted_cg: 0.6234469574251134
         mean_mm: 3.243151502019747e-07
-        sd_mm: 0.0188752137620906
+        sd_mm: 0.0106932379527531
         budget: {robot_repeatability: 0.0007303392071780606, robot_systematic: 0.0035671165924943756, localisation: 0.009583377133542055,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.015848497125561387}
-        shared_sd_mm: 0.016244974051175833
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0030408065523002976}
+        shared_sd_mm: 0.0046873046917136835
         independent_sd_mm: 0.00961116603962486
         process_sd_mm: 0.02
-        false_reject_rate: 0.003896209049937786
-        false_accept_rate: 4.112622460306235e-08
-        p_conforming: 0.9999994209596227
-        p_accept: 0.9961032552919719
-    false_reject_rate: 0.00714573408888286
-    false_accept_rate: 8.116223995779936e-05
-    p_conforming: 0.9971055114698175
+        false_reject_rate: 2.8876020414721928e-05
+        false_accept_rate: 4.385373088598968e-08
+        p_conforming: 0.9999994211622535
+        p_accept: 0.9999705890122842
+        part_form_uncorrected_mm: 0.015848497125561387
+        corner_correction:
+          neighbours: [platform_front, left_bottom]
+          residual_mm: 0.0030408065523002976
+    false_reject_rate: 0.0032789107576700616
+    false_accept_rate: 8.143652670489221e-05
+    p_conforming: 0.997105511671862
   candidates: 3787
   cover_optimal: true
   versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  corner_correction:
+    g_min: 0.001
+    settings:
+      '0':
+        front_height:
+          neighbours:
+          - {g: 0.14556863556780536, cad_mm: 100.0, setting: 1, entity: platform_front}
+          - {g: 0.07833480281797872, cad_mm: 80.0, setting: 1, entity: left_bottom}
+          part_form_mm: 0.015848497125561387
+          residual_mm: 0.0030408065523002976
+      '1':
+        platform_front:
+          neighbours:
+          - {g: -0.1661958779915935, cad_mm: 20.0, setting: 0, entity: front_height}
+          part_form_mm: 0.00332391755983187
+          residual_mm: 0.003136982723469656
+        left_bottom:
+          neighbours:
+          - {g: 0.07240102094716146, cad_mm: 20.0, setting: 0, entity: front_height}
+          part_form_mm: 0.0014480204189432292
+          residual_mm: 0.0013665847469712718
   format: viper-plan/1
   recipe_name: shiny_part
   complete: true
@@ -211,4 +244,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:3e89ba47210fb75eb5c622eb4dfee488da1ffb6109de1efcde6913ad587bc157
+plan_digest: sha256:8568f578f5a23ae6ffcffd218b60f15317415e7ae088179bfe9782a7d33a21cf

@@ -78,20 +78,24 @@ model:
         k: 0.25
         requirement_mm: 0.10000000000000564
         probability: 0.9844411838196429
-        u95_mm: 0.08143762463075524
-        tur: 4.911734616691391
-        predicted_cg: 0.6420033312437037
+        u95_mm: 0.08111832712618115
+        tur: 4.931068158959839
+        predicted_cg: 0.6445320856167471
         mean_mm: 2.4805287125714226e-06
-        sd_mm: 0.04153664843920263
+        sd_mm: 0.041373683733913064
         budget: {robot_repeatability: 0.00276291746742236, robot_systematic: 0.0121833275706677, localisation: 0.039415297432689296,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0039573107318697865}
-        shared_sd_mm: 0.012809909403378445
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0014658957604549963}
+        shared_sd_mm: 0.012271198844233258
         independent_sd_mm: 0.03951201569952045
         process_sd_mm: 0.15
-        false_reject_rate: 0.010004418942917412
-        false_accept_rate: 0.00027621364022164445
+        false_reject_rate: 0.009890356102567515
+        false_accept_rate: 0.0002751561329234699
         p_conforming: 0.9923240712844806
-        p_accept: 0.9826726591884309
+        p_accept: 0.982784788983251
+        part_form_uncorrected_mm: 0.0039573107318697865
+        corner_correction:
+          neighbours: [e2, e6]
+          residual_mm: 0.0014658957604549963
       e2:
         setting: 0
         basis: tolerance
@@ -99,20 +103,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9972698916173135
-        u95_mm: 0.0865759850231928
-        tur: 5.775273591932627
-        predicted_cg: 0.7546573598418078
+        u95_mm: 0.08287447551179546
+        tur: 6.033220686010078
+        predicted_cg: 0.7883667962865891
         mean_mm: 3.1569062122853797e-06
-        sd_mm: 0.044170156029910985
+        sd_mm: 0.042281503343801305
         budget: {robot_repeatability: 0.003314982220550483, robot_systematic: 0.016217224450144993, localisation: 0.038289271447239585,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.014524011145593988}
-        shared_sd_mm: 0.021770284073105682
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0069043277053264076}
+        shared_sd_mm: 0.017625779697049385
         independent_sd_mm: 0.03843250466835284
         process_sd_mm: 0.2
-        false_reject_rate: 0.011796274399598886
-        false_accept_rate: 0.00034815392828209006
+        false_reject_rate: 0.010589696677057628
+        false_accept_rate: 0.0003364675847079273
         p_conforming: 0.987650665695188
-        p_accept: 0.9763482213599831
+        p_accept: 0.9775282123072897
+        part_form_uncorrected_mm: 0.014524011145593988
+        corner_correction:
+          neighbours: [e1, e6]
+          residual_mm: 0.0069043277053264076
       e3:
         setting: 1
         basis: tolerance
@@ -120,20 +128,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.9863782439911336
-        u95_mm: 0.10822888798307835
-        tur: 4.619838652303027
-        predicted_cg: 0.6036708268126298
+        u95_mm: 0.1014152943602892
+        tur: 4.93022283427679
+        predicted_cg: 0.6442319021513341
         mean_mm: 3.2632407753795798e-06
-        sd_mm: 0.05521773100968401
+        sd_mm: 0.05174120254216024
         budget: {robot_repeatability: 0.003854025489638919, robot_systematic: 0.017185825203722867, localisation: 0.04752598307060862,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.021910560253501944}
-        shared_sd_mm: 0.027846458276686737
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010403214564420437}
+        shared_sd_mm: 0.02008928722494369
         independent_sd_mm: 0.04768199428822754
         process_sd_mm: 0.2
-        false_reject_rate: 0.01662591947964851
-        false_accept_rate: 0.00041715679728844833
+        false_reject_rate: 0.013985947370583993
+        false_accept_rate: 0.0003975645748256636
         p_conforming: 0.987650665695188
-        p_accept: 0.9716472220506069
+        p_accept: 0.9742350000390785
+        part_form_uncorrected_mm: 0.021910560253501944
+        corner_correction:
+          neighbours: [e4, e6]
+          residual_mm: 0.010403214564420437
       e4:
         setting: 2
         basis: tolerance
@@ -141,20 +153,24 @@ model:
         k: 0.25
         requirement_mm: 0.10000000000000564
         probability: 0.9934157252602279
-        u95_mm: 0.105560084515336
-        tur: 3.7893111002756648
-        predicted_cg: 0.49522645434351414
+        u95_mm: 0.07524268212145634
+        tur: 5.3161315987423485
+        predicted_cg: 0.6949015993182036
         mean_mm: 2.366308587889544e-06
-        sd_mm: 0.05384741956488722
+        sd_mm: 0.038374737794286885
         budget: {robot_repeatability: 0.002857496426133041, robot_systematic: 0.01399528875161686, localisation: 0.033917945818338485,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.03930755846137938}
-        shared_sd_mm: 0.04172472000428392
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010870145315405335}
+        shared_sd_mm: 0.017720839890342725
         independent_sd_mm: 0.03403810121556589
         process_sd_mm: 0.15
-        false_reject_rate: 0.023792694137587896
-        false_accept_rate: 0.00029153711628862274
+        false_reject_rate: 0.009623883613752486
+        false_accept_rate: 0.0002606152770187748
         p_conforming: 0.9923240712844806
-        p_accept: 0.9690055452873316
+        p_accept: 0.9830346751923326
+        part_form_uncorrected_mm: 0.03930755846137938
+        corner_correction:
+          neighbours: [e3, e5, e6, e7]
+          residual_mm: 0.010870145315405335
       e5:
         setting: 1
         basis: tolerance
@@ -162,20 +178,24 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 0.986378675600733
-        u95_mm: 0.10822888798224992
-        tur: 4.61983865233839
-        predicted_cg: 0.603673163961646
+        u95_mm: 0.10131657781534373
+        tur: 4.935026535452901
+        predicted_cg: 0.6448625049517439
         mean_mm: 3.263240771351175e-06
-        sd_mm: 0.05521751723164415
+        sd_mm: 0.05169060548159444
         budget: {robot_repeatability: 0.0038540254896393456, robot_systematic: 0.017185825203726614, localisation: 0.04752573469440977,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0219105602524367}
-        shared_sd_mm: 0.027846458275850878
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010149735779939365}
+        shared_sd_mm: 0.019959201495441302
         independent_sd_mm: 0.047681746724697646
         process_sd_mm: 0.2
-        false_reject_rate: 0.01662584239834637
-        false_accept_rate: 0.00041715542095835514
+        false_reject_rate: 0.013949393949012855
+        false_accept_rate: 0.00039722263108237985
         p_conforming: 0.987650665695188
-        p_accept: 0.9716472968036762
+        p_accept: 0.9742707601064834
+        part_form_uncorrected_mm: 0.0219105602524367
+        corner_correction:
+          neighbours: [e4, e7]
+          residual_mm: 0.010149735779939365
       e6:
         setting: 2
         basis: tolerance
@@ -183,20 +203,24 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9703511705389276
-        u95_mm: 0.07055569454648589
-        tur: 4.2519601277873305
-        predicted_cg: 0.555735573518156
+        u95_mm: 0.0678456767004654
+        tur: 4.421799804937933
+        predicted_cg: 0.577947046884597
         mean_mm: 1.2031021675732963e-06
-        sd_mm: 0.03598833861468938
+        sd_mm: 0.03460524646299222
         budget: {robot_repeatability: 0.0014551167686193123, robot_systematic: 0.006853333103317384, localisation: 0.03376756004010355,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010287218562284048}
-        shared_sd_mm: 0.012361029098470214
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0028617184115658396}
+        shared_sd_mm: 0.0074268167401734635
         independent_sd_mm: 0.03379889755409657
         process_sd_mm: 0.075
-        false_reject_rate: 0.0006858093732318945
-        false_accept_rate: 4.025527387862444e-06
+        false_reject_rate: 0.0005506921720067241
+        false_accept_rate: 3.915783307389425e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9992554506385964
+        p_accept: 0.9993904496092203
+        part_form_uncorrected_mm: 0.010287218562284048
+        corner_correction:
+          neighbours: [e1, e2, e3, e4]
+          residual_mm: 0.0028617184115658396
       e7:
         setting: 2
         basis: tolerance
@@ -204,26 +228,82 @@ model:
         k: 0.25
         requirement_mm: 0.07500000000000007
         probability: 0.9751995490966991
-        u95_mm: 0.068769232888981
-        tur: 4.362415972914967
-        predicted_cg: 0.5700166055650228
+        u95_mm: 0.06574934973396208
+        tur: 4.562782768405668
+        predicted_cg: 0.5961980668959956
         mean_mm: 1.2072127989995318e-06
-        sd_mm: 0.035086697132577775
+        sd_mm: 0.03354589877173976
         budget: {robot_repeatability: 0.0015016455346816811, robot_systematic: 0.007090716051566024, localisation: 0.03261952060125096,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010700934444338974}
-        shared_sd_mm: 0.012836987657000233
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0029598997808388773}
+        shared_sd_mm: 0.007683700985628351
         independent_sd_mm: 0.032654066570142
         process_sd_mm: 0.075
-        false_reject_rate: 0.0006495416433464304
-        false_accept_rate: 3.969087246025416e-06
+        false_reject_rate: 0.0005083404901860748
+        false_accept_rate: 3.848645536396706e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.999291659650415
-    false_reject_rate: 0.0776851198915317
-    false_accept_rate: 0.0015810200648126438
+        p_accept: 0.9994327314932205
+        part_form_uncorrected_mm: 0.010700934444338974
+        corner_correction:
+          neighbours: [e4, e5]
+          residual_mm: 0.0029598997808388773
+    false_reject_rate: 0.05771531490904447
+    false_accept_rate: 0.0015325429508438182
     p_conforming: 0.9485551331128859
   candidates: 8184
   cover_optimal: true
   versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
+  corner_correction:
+    g_min: 0.001
+    settings:
+      '0':
+        e1:
+          neighbours:
+          - {g: 0.014167157459610277, cad_mm: 200.0, setting: 0, entity: e2}
+          - {g: -0.03683470394832965, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.0039573107318697865
+          residual_mm: 0.0014658957604549963
+        e2:
+          neighbours:
+          - {g: 0.016147400142739462, cad_mm: 150.0, setting: 0, entity: e1}
+          - {g: 0.19094165847842712, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.014524011145593988
+          residual_mm: 0.0069043277053264076
+      '1':
+        e3:
+          neighbours:
+          - {g: -0.03182398934221267, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: -0.2851231029027881, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.021910560253501944
+          residual_mm: 0.010403214564420437
+        e5:
+          neighbours:
+          - {g: -0.0318239893096166, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: 0.2851231029027881, cad_mm: 75.0, setting: 2, entity: e7}
+          part_form_mm: 0.0219105602524367
+          residual_mm: 0.010149735779939365
+      '2':
+        e4:
+          neighbours:
+          - {g: -0.19027861774994, cad_mm: 200.0, setting: 1, entity: e3}
+          - {g: 0.04856118720653056, cad_mm: 200.0, setting: 1, entity: e5}
+          - {g: -0.020502554263628948, cad_mm: 75.0, setting: 2, entity: e6}
+          - {g: -0.005232476389949169, cad_mm: 75.0, setting: 2, entity: e7}
+          part_form_mm: 0.03930755846137938
+          residual_mm: 0.010870145315405335
+        e6:
+          neighbours:
+          - {g: 0.005970175088521044, cad_mm: 150.0, setting: 0, entity: e1}
+          - {g: -0.01550793341209555, cad_mm: 200.0, setting: 0, entity: e2}
+          - {g: -0.04692109196416271, cad_mm: 200.0, setting: 1, entity: e3}
+          - {g: -0.01806347286289757, cad_mm: 150.0, setting: 2, entity: e4}
+          part_form_mm: 0.010287218562284048
+          residual_mm: 0.0028617184115658396
+        e7:
+          neighbours:
+          - {g: -0.005242618673406695, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: 0.053360000080715494, cad_mm: 200.0, setting: 1, entity: e5}
+          part_form_mm: 0.010700934444338974
+          residual_mm: 0.0029598997808388773
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
@@ -347,4 +427,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:19f9c9be6dea70b65b76c84db21e507915a32cc5d6e301c55374990ae0fd91e6
+plan_digest: sha256:cf3b6f541dc109f01a61d4c3a070239c02307574cea387771042d8f0e8b8fa32
