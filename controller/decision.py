@@ -200,6 +200,19 @@ def rule_risks(nominal_mm: float, tolerance_mm: float, threshold: float, prior, 
 
 # --------------------------------------------------------------------------- correlated looks
 
+def mode_without_away(split: ErrorSplit) -> str:
+    """The re-measure mode of ``split`` where moving away and back is not allowed (a cell whose
+    collision model refuses that move, controller/sequencer/remeasure.py MoveCheck): its
+    :meth:`ErrorSplit.remeasure_mode` if that is not move_away, else in_place where staying and
+    capturing again lowers the mean's sd by MIN_GAIN, else next_setting. The looks are then
+    scored with the in-place split (the shared part includes the arm's pose error), so the risk
+    figures of :func:`correlated_rule_risks` with this mode are the rule's as run."""
+    mode = split.remeasure_mode()
+    if mode != MOVE_AWAY:
+        return mode
+    return IN_PLACE if split.looks_sd(2, IN_PLACE) <= (1 - MIN_GAIN) * split.sd_mm else NEXT_SETTING
+
+
 def _acceptance_by_c(c: np.ndarray, nominal_mm: float, tol: float, t: float, split: ErrorSplit,
                      mode: str, max_remeasure: int, single=None) -> tuple[np.ndarray, np.ndarray]:
     """P(accept) and P(undecided at the first look) of the averaging rule, given

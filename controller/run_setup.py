@@ -88,17 +88,40 @@ def check_plan_motion(plan, recipe, cell_cfg, plan_src: str) -> None:
     its collision model (planner/collision/: the digest in the plan's ``model.motion``);
     ConfigError before any motion otherwise."""
     from common.errors import ConfigError
-    from controller.plan_checks import cell_kinematics
-    from planner.collision.plan_motion import model_for_cell, unchecked_motion
-    from planner.mesh import mesh_from_recipe
+    from planner.collision.plan_motion import unchecked_motion
 
     if cell_cfg.raw.get("collision") is None:
         return
-    pm = mesh_from_recipe(recipe)
-    model = model_for_cell(cell_kinematics(cell_cfg), None if pm is None else pm.mesh)
+    model = cell_collision_model(cell_cfg, recipe)
     why = model is not None and unchecked_motion(plan.model.get("motion"), model)
     if why:
         raise ConfigError(plan_src, "model.motion", f"{why}; nothing was moved")
+
+
+_MODELS: dict[tuple, Any] = {}      # (cell section, part mesh) -> collision model, for the process
+
+
+def cell_collision_model(cell_cfg, recipe):
+    """The collision model of the cell (planner/collision/) with the recipe's part, or None (no
+    ``collision:`` section); built once per (the cell's sections, the part's mesh) in the process:
+    the gate (check_plan_motion) and the cycle's re-measure check (build_run_cell) share it."""
+    import hashlib
+
+    from controller.plan_checks import cell_kinematics
+    from planner.collision.plan_motion import model_for_cell
+    from planner.mesh import mesh_from_recipe
+
+    if cell_cfg.raw.get("collision") is None:
+        return None
+    pm = mesh_from_recipe(recipe)
+    h = hashlib.sha256(repr(cell_cfg.raw).encode())
+    if pm is not None:
+        h.update(np.ascontiguousarray(pm.mesh.vertices, float).tobytes())
+        h.update(np.ascontiguousarray(pm.mesh.faces, np.int64).tobytes())
+    key = (str(cell_cfg.file), h.hexdigest())
+    if key not in _MODELS:
+        _MODELS[key] = model_for_cell(cell_kinematics(cell_cfg), None if pm is None else pm.mesh)
+    return _MODELS[key]
 
 
 def new_run_id() -> str:
@@ -149,6 +172,11 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
                                calibration=cell_cfg.camera.calibration,   # None: the nominal pinhole
                                fiducials=fiducials)     # None: back-projection with the arm's pose
         config = CycleConfig.from_cell_config(cell_cfg)
+        model = cell_collision_model(cell_cfg, recipe)
+        if model is not None:     # every re-measure move checked before it is made (docs/motion.md)
+            from controller.sequencer.remeasure import MoveCheck
+
+            config.moves = MoveCheck(model, config.remeasure_away_mm)
     except BaseException:
         cell.close()
         raise

@@ -48,6 +48,9 @@ class CycleConfig:
     camera_exposure_us: float | None = None  # the cell's camera.exposure_us: a plan's per-setting exposure
                                              # (planner/exposure.py) is a scale of it
     signals: dict = field(default_factory=lambda: dict(DEFAULT_SIGNALS))
+    # the re-measure moves allowed on a cell with a collision model (controller/sequencer/remeasure.py
+    # MoveCheck, set by controller/run_setup.py build_run_cell); None: nothing checked (no collision: section)
+    moves: Any = field(default=None, compare=False, repr=False)
 
     def rest_outputs(self) -> dict:
         """Every station output of the handshake at rest, result_valid first."""
@@ -110,6 +113,8 @@ def _schema() -> type[ConfigModel]:
     a partial mapping role -> signal name."""
     spec: dict[str, Any] = {}
     for f in fields(CycleConfig):
+        if f.name == "moves":                       # not configured: built from the cell's collision model
+            continue
         if f.name == "signals":
             spec[f.name] = (_Signals, None)
         elif f.name == "repeated_part_id":

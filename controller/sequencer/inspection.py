@@ -7,6 +7,7 @@ decision) an ``event`` through the part's document stream (controller/sequencer/
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Callable
@@ -23,6 +24,7 @@ from controller.sequencer.result_codes import ResultCode
 from controller.store import MeasurementRecord
 
 RC = ResultCode
+log = logging.getLogger("viper.remeasure")
 RECORD_FIELDS = tuple(MeasurementRecord.__dataclass_fields__)
 
 
@@ -106,6 +108,11 @@ class PartState:
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
         self.raw: dict[tuple[str, int], list[float]] = {}    # (entity, setting) -> every usable length
         self.corner = corner_terms(plan)            # (setting, entity) -> shared-corner neighbours
+        self.motion_notes: dict[str, list[str]] = {}   # entity -> re-measure moves refused (MoveCheck)
+
+    def note_list(self, name: str) -> list[str]:
+        """The refused re-measure moves of entity ``name`` so far (each once)."""
+        return self.motion_notes.setdefault(name, [])
 
     def measured(self, setting: Setting, results) -> None:
         """Keep every usable length of an acquisition (the neighbours a shared-corner
@@ -197,6 +204,8 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             length, dist, note = remeasure.decision_input(setting, name, looks,
                                                           st.modes.get((name, setting.index)))
             if note is not None:
+                if st.motion_notes.get(name):   # why this look was made as it was (MoveCheck)
+                    note = {**note, "moves_refused": list(st.motion_notes[name])}
                 quality = {**(quality or {}), "remeasure": note}
             corr, quality, why = _corner(st, setting, name, quality)
             if why is not None:             # a neighbour not measured: not decided (fail safe)
@@ -271,14 +280,21 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             # a failed measurement is not re-measured at the view it failed at (the same
             # image geometry fails the same way); only at another setting that measures it
             failed = st.failed_at(name)
-            chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed)
-            if chosen is None:                        # only closed windows or failed views left
+            chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed,
+                                      st.at, cfg.moves, st.note_list(name))
+            if chosen is None:                        # only closed windows, failed views or refused moves left
                 continue
             s, mode = chosen                          # best setting again (in place / away and back)
             if mode != NEXT_SETTING:                  # or the next-best (remeasure.py)
                 st.modes[(name, s.index)] = mode
             groups.setdefault((s.index, mode), (s, []))[1].append(name)
         for (_, mode), (s, names) in groups.items():
+            if cfg.moves is not None:                 # an earlier group moved the arm: check from here
+                why = cfg.moves.refused(plan, st.at, s.index, mode)
+                if why is not None:                   # not made; chosen again next round from here
+                    for name in names:
+                        remeasure._note(st.note_list(name), why)
+                    continue
             attempt = st.next_attempt(s)
             try:
                 frame, results = yield from _acquire(s, cfg, st, mode)
@@ -287,6 +303,9 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             st.acquired(s, attempt, mode, frame)
             st.measured(s, results)         # a re-look of a neighbour updates its corrections
             yield from _record_and_decide(st, s, attempt, results, names)
+    for name, notes in st.motion_notes.items():      # once per part and entity, not per look
+        if notes:
+            log.warning("re-measure of %s: %s", name, "; ".join(notes))
 
 
 def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
@@ -311,6 +330,8 @@ def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
                 codes.append(RC.REJECT_MEASUREMENT_FAILED)
             else:
                 why = f"; {rec.reason}" if (rec.reason or "").startswith("corner correction") else ""
+                moves = st.motion_notes.get(name)
+                why += f"; re-measure moves refused: {'; '.join(moves)}" if moves else ""
                 problems.append(f"{name}: undecided (P conform {rec.p_conform:.3f}{why})")
                 codes.append(RC.REJECT_UNDECIDED)
         elif rec.final_decision == REJECT:

@@ -26,20 +26,117 @@ import numpy as np
 from controller import decision
 
 
-def choose(plan, name: str, rnd: int, usable) -> tuple | None:
+def choose(plan, name: str, rnd: int, usable, at: int | None = None, moves=None,
+           notes: list | None = None) -> tuple | None:
     """The setting and mode of re-measure round ``rnd`` (0-based) of entity ``name`` ->
-    (Setting, mode) or None (no usable setting). ``usable(setting)``: window still open."""
+    (Setting, mode) or None (no usable setting). ``usable(setting)``: window still open.
+
+    ``moves`` (a :class:`MoveCheck`, on a cell with a collision model; None: nothing is
+    checked) with ``at``, the setting the arm is at: a candidate reached by a refused move is
+    skipped, and a refused away and back becomes an in-place look where that helps by the split
+    (:func:`controller.decision.mode_without_away`), else the next candidate; in place as
+    the last resort. Each refusal is appended to ``notes``."""
     cands = [c for c in plan.candidates(name) if usable(c)]
     if not cands:
         return None
     best = cands[0]
-    mode = best.entities[name].decision_split.remeasure_mode()
-    if mode != decision.NEXT_SETTING:
-        return best, mode
-    if len(cands) == 1:
-        return best, decision.MOVE_AWAY
-    s = cands[(rnd + 1) % len(cands)]
-    return s, decision.MOVE_AWAY if s.index == best.index else decision.NEXT_SETTING
+    first = best.entities[name].decision_split.remeasure_mode()
+    if first != decision.NEXT_SETTING:
+        order = [(best, first)] + [(c, decision.NEXT_SETTING) for c in cands[1:]]
+    elif len(cands) == 1:
+        order = [(best, decision.MOVE_AWAY)]
+    else:
+        k = (rnd + 1) % len(cands)
+        order = [(c, decision.MOVE_AWAY if c.index == best.index else decision.NEXT_SETTING)
+                 for c in cands[k:] + cands[:k]]
+    if moves is None:
+        return order[0]
+    last_resort = None
+    for s, mode in order:
+        why = moves.refused(plan, at, s.index, mode)
+        if why is None:
+            return s, mode
+        if mode == decision.MOVE_AWAY and at == s.index:     # the away and back refused: stay?
+            stay = decision.mode_without_away(s.entities[name].decision_split)
+            if stay == decision.IN_PLACE and moves.refused(plan, at, s.index, stay) is None:
+                _note(notes, f"setting {s.index}: {why}; re-measured in place (the looks share the error)")
+                return s, stay
+            last_resort = last_resort or s
+        _note(notes, why)
+    if last_resort is not None and moves.refused(plan, at, last_resort.index, decision.IN_PLACE) is None:
+        _note(notes, f"setting {last_resort.index}: re-measured in place, the only checked look left")
+        return last_resort, decision.IN_PLACE
+    return None
+
+
+def _note(notes: list | None, text: str) -> None:
+    if notes is not None and text not in notes:
+        notes.append(text)
+
+
+_CHECKED: dict[tuple, tuple[bool, str]] = {}     # (plan, model, a, s, away mm) -> (ok, why): kept in memory
+
+
+class MoveCheck:
+    """The re-measure moves a plan may make on a cell with a collision model: each move a -> s
+    (a == s: the away and back) checked by planner/collision/remeasure.py ``remeasure_moves``
+    at its first use, the verdict kept in memory by (plan digest, model digest, a, s, away mm)
+    for the process (a later part, run or HMI selection of the same plan on the same cell asks
+    again for free). Lazily: the pocket block's 49 cost 7.2 s CPU at run start, and most parts
+    make none. Also refused: a move to s from which the next part's first move (s -> the first
+    setting, checked as a -> s is; from the first setting itself its way in, unless it has
+    none) is refused: the arm ends a part where its last look was, and the plan checked only
+    the last setting -> the first."""
+
+    def __init__(self, model, away_mm: float):
+        self.model, self.away_mm = model, float(away_mm)
+
+    def allowed(self, plan, a: int, s: int, away_mm: float | None = None) -> tuple[bool, str]:
+        """(ok, why refused) of the move from setting a to s (a == s: away by ``away_mm``, default
+        the cycle's, and back)."""
+        away = self.away_mm if away_mm is None else float(away_mm)
+        key = (plan.plan_digest, self.model.digest, a, s, away)
+        if key not in _CHECKED:
+            _CHECKED[key] = self._check(plan, a, s, away)
+        return _CHECKED[key]
+
+    def _check(self, plan, a: int, s: int, away_mm: float) -> tuple[bool, str]:
+        from planner.collision.remeasure import remeasure_moves
+
+        byi = {st.index: st for st in plan.settings}
+        rec = {int(r.get("index", i)): r for i, r in enumerate((plan.model or {}).get("settings") or [])}
+        if a not in byi or s not in byi or rec.get(a, {}).get("joints_rad") is None or \
+                rec.get(s, {}).get("joints_rad") is None:
+            return False, "the plan records no joints for it"
+        n = max(byi) + 1
+        poses = [byi[i].base_T_tcp if i in byi else np.eye(4) for i in range(n)]
+        joints = [np.asarray(rec[i]["joints_rad"], float) if i in rec else np.zeros(6) for i in range(n)]
+        vias = [list(byi[i].via_base_T_tcp) if i in byi else [] for i in range(n)]
+        try:
+            mv = remeasure_moves(self.model, poses, joints, vias, away_mm, pairs=[(a, s)])[0]
+        except Exception as e:                          # fail safe: a check that fails refuses
+            return False, f"check failed ({type(e).__name__}: {e})"
+        return mv.ok, mv.reason
+
+    def refused(self, plan, at: int | None, s: int, mode: str) -> str | None:
+        """Why the move that reaches setting ``s`` in ``mode`` from ``at`` is refused, or None
+        (no move: already there and not moving away; or the move and the way on allowed)."""
+        if at is None:
+            return f"to setting {s}: where the arm is is not known (no checked move from there)"
+        if at == s and mode != decision.MOVE_AWAY:
+            return None
+        ok, why = self.allowed(plan, at, s)
+        if not ok:
+            return (f"the away and back at setting {s} refused: {why}" if at == s
+                    else f"the revisit {at} -> {s} refused: {why}")
+        first = plan.settings[0].index
+        if s == first and not plan.settings[0].via_base_T_tcp:
+            return None                 # the next part's first move is to where the arm is
+        if s != plan.settings[-1].index:            # (from the first: its way in, from itself)
+            ok, why = self.allowed(plan, s, first, 0.0 if s == first else None)
+            if not ok:
+                return f"to setting {s}: the next part's move {s} -> {first} from there is refused: {why}"
+        return None
 
 
 def away_pose(base_T_tcp: np.ndarray, away_mm: float) -> np.ndarray:
