@@ -82,10 +82,10 @@ class MoveCheck:
     (a == s: the away and back) checked by planner/collision/remeasure.py ``remeasure_moves``
     at its first use, the verdict kept in memory by (plan digest, model digest, a, s, away mm)
     for the process (a later part, run or HMI selection of the same plan on the same cell asks
-    again for free). Lazily: the pocket block's 49 cost 7.2 s CPU at run start, and most parts
-    make none. Also refused: a move to s from which the next part's first move (s -> the first
-    setting, checked as a -> s is; from the first setting itself its way in, unless it has
-    none) is refused: the arm ends a part where its last look was, and the plan checked only
+    again for free). Lazily: the pocket block's 49 cost 1.4 s at run start (n * n for n
+    settings), one about 60 ms, and most parts make none. Also refused: a move to s from
+    which the next part's first move (s -> the first setting, checked as a -> s is; from the
+    first setting itself its way in, unless it has none) is refused: the arm ends a part where its last look was, and the plan checked only
     the last setting -> the first."""
 
     def __init__(self, model, away_mm: float):
