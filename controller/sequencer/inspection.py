@@ -32,6 +32,24 @@ class _WindowMissed(Exception):
     """A windowed setting could not capture inside its window (the message says why)."""
 
 
+def _move_in(setting: Setting, cfg: CycleConfig):
+    """Plan messages: the moves into ``setting``: its via-points (the planned way in,
+    model.motion, planner/collision/), then the setting."""
+    for T in (*setting.via_base_T_tcp, setting.base_T_tcp):
+        yield msgs.move(T, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
+                        timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+
+
+def _along_tour(plan: Plan, cfg: CycleConfig, st: "PartState", hops):
+    """Plan messages: through the settings ``hops`` (the plan's tour: each move its own checked
+    one), no capture; the arm is at the last."""
+    byi = {s.index: s for s in plan.settings}
+    for t in hops:
+        st.at = None
+        yield from _move_in(byi[t], cfg)
+        st.at = t
+
+
 def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | None = None):
     """move, set lens, capture, measure one setting -> (frame, {entity: EntityMeasurement}).
     A setting with a time window [t0, t1] (s after the part trigger) is not moved to once
@@ -49,11 +67,7 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
                         tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
     if not (here and mode not in (None, MOVE_AWAY)):  # in place: capture again without moving
         st.at = None
-        for via in setting.via_base_T_tcp:   # the planned way in (model.motion, planner/collision/)
-            yield msgs.move(via, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                            timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
-        yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                        timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+        yield from _move_in(setting, cfg)
         yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
                             focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
         st.at = setting.index
@@ -290,11 +304,12 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             groups.setdefault((s.index, mode), (s, []))[1].append(name)
         for (_, mode), (s, names) in groups.items():
             if cfg.moves is not None:                 # an earlier group moved the arm: check from here
-                why = cfg.moves.refused(plan, st.at, s.index, mode)
-                if why is not None:                   # not made; chosen again next round from here
-                    for name in names:
-                        remeasure._note(st.note_list(name), why)
+                hops, why = cfg.moves.path(plan, st.at, s.index, mode)
+                for name in names if why is not None else ():
+                    remeasure._note(st.note_list(name), why)
+                if hops is None:                      # not made; chosen again next round from here
                     continue
+                yield from _along_tour(plan, cfg, st, hops)
             attempt = st.next_attempt(s)
             try:
                 frame, results = yield from _acquire(s, cfg, st, mode)
@@ -303,6 +318,11 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             st.acquired(s, attempt, mode, frame)
             st.measured(s, results)         # a re-look of a neighbour updates its corrections
             yield from _record_and_decide(st, s, attempt, results, names)
+    if cfg.moves is not None:                         # the next part's first move: a checked one
+        hops, why = cfg.moves.park(plan, st.at)
+        if why is not None:
+            log.info("end of part: %s", why)
+        yield from _along_tour(plan, cfg, st, hops)
     for name, notes in st.motion_notes.items():      # once per part and entity, not per look
         if notes:
             log.warning("re-measure of %s: %s", name, "; ".join(notes))

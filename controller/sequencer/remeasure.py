@@ -83,10 +83,10 @@ class MoveCheck:
     at its first use, the verdict kept in memory by (plan digest, model digest, a, s, away mm)
     for the process (a later part, run or HMI selection of the same plan on the same cell asks
     again for free). Lazily: the pocket block's 49 cost 1.4 s at run start (n * n for n
-    settings), one about 60 ms, and most parts make none. Also refused: a move to s from
-    which the next part's first move (s -> the first setting, checked as a -> s is; from the
-    first setting itself its way in, unless it has none) is refused: the arm ends a part where its last look was, and the plan checked only
-    the last setting -> the first."""
+    settings), one about 60 ms, and most parts make none. A refused revisit goes along the
+    tour where it can (:meth:`path`), and a part that ends where the next part's first move is
+    refused goes on along the tour to the last setting (:meth:`park`): the plan checked the
+    tour's moves, from the joints it records, and the last setting -> the first."""
 
     def __init__(self, model, away_mm: float):
         self.model, self.away_mm = model, float(away_mm)
@@ -118,25 +118,53 @@ class MoveCheck:
             return False, f"check failed ({type(e).__name__}: {e})"
         return mv.ok, mv.reason
 
-    def refused(self, plan, at: int | None, s: int, mode: str) -> str | None:
-        """Why the move that reaches setting ``s`` in ``mode`` from ``at`` is refused, or None
-        (no move: already there and not moving away; or the move and the way on allowed)."""
+    def path(self, plan, at: int | None, s: int, mode: str) -> tuple[list[int] | None, str | None]:
+        """How the arm reaches setting ``s`` in ``mode`` from ``at`` -> (hops, note): the settings
+        it passes through first, in tour order ([]: the direct move, or none: already there and
+        not moving away), and why not directly (None if it is); hops None: no checked way, the
+        note says why. A refused revisit a -> s goes along the tour a -> a+1 -> ... -> s where
+        there is a setting between (each the plan's own checked move); else it is not made."""
         if at is None:
-            return f"to setting {s}: where the arm is is not known (no checked move from there)"
+            return None, f"to setting {s}: where the arm is is not known (no checked move from there)"
         if at == s and mode != decision.MOVE_AWAY:
-            return None
+            return [], None
         ok, why = self.allowed(plan, at, s)
-        if not ok:
-            return (f"the away and back at setting {s} refused: {why}" if at == s
-                    else f"the revisit {at} -> {s} refused: {why}")
-        first = plan.settings[0].index
-        if s == first and not plan.settings[0].via_base_T_tcp:
-            return None                 # the next part's first move is to where the arm is
-        if s != plan.settings[-1].index:            # (from the first: its way in, from itself)
-            ok, why = self.allowed(plan, s, first, 0.0 if s == first else None)
-            if not ok:
-                return f"to setting {s}: the next part's move {s} -> {first} from there is refused: {why}"
-        return None
+        if ok:
+            return [], None
+        if at == s:
+            return None, f"the away and back at setting {s} refused: {why}"
+        hops = tour(plan, at, s)
+        if not hops:
+            return None, f"the revisit {at} -> {s} refused: {why}"
+        return hops, f"the revisit {at} -> {s} refused ({why}): along the tour through {hops}"
+
+    def refused(self, plan, at: int | None, s: int, mode: str) -> str | None:
+        """Why there is no checked way to setting ``s`` in ``mode`` from ``at`` (:meth:`path`), or None."""
+        hops, why = self.path(plan, at, s, mode)
+        return why if hops is None else None
+
+    def park(self, plan, at: int | None) -> tuple[list[int], str | None]:
+        """Where the arm goes at the end of a part so that the next part's first move (to the
+        first setting) is a checked one: ([], None) if the move at -> first is allowed (or at is
+        the last setting, whose move on the tour checked), else the tour on to the last setting
+        (its settings, the last included) and why."""
+        first, last = plan.settings[0].index, plan.settings[-1].index
+        if at is None or at == last or (at == first and not plan.settings[0].via_base_T_tcp):
+            return [], None
+        ok, why = self.allowed(plan, at, first, 0.0 if at == first else None)
+        if ok:
+            return [], None
+        hops = tour(plan, at, last) + [last]
+        return hops, f"the next part's move {at} -> {first} refused ({why}): along the tour to setting {last}"
+
+
+def tour(plan, a: int, s: int) -> list[int]:
+    """The settings strictly between setting a and setting s along the plan's tour (its order,
+    the last followed by the first)."""
+    order = [st.index for st in plan.settings]
+    i, j = order.index(a), order.index(s)
+    n = len(order)
+    return [order[(i + k) % n] for k in range(1, (j - i) % n)]
 
 
 def away_pose(base_T_tcp: np.ndarray, away_mm: float) -> np.ndarray:

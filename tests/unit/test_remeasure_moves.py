@@ -87,15 +87,17 @@ def test_refused_re_measure_moves_are_not_made(tmp_path, rng, caplog):
     """Away and back at setting 1 and the revisit 2 -> 0 refused: the robot never receives
     them; width is looked at again in place at 1 (decided with the in-place split: its looks
     share the arm's pose error), height's best setting 0 is skipped for its other setting 2;
-    the part's record and the log say so once. Without a check (no collision section) the
-    same part makes both moves."""
-    check = TableCheck({(1, 1), (2, 0)})
+    the part's record and the log say so once; the part ends on the last setting, the next
+    part's move 1 -> 0 being refused. Without a check (no collision section) the same part
+    makes both moves."""
+    check = TableCheck({(1, 1), (2, 0), (1, 0)})
     plan, o, rows, targets, _ = _run(tmp_path / "a", rng, check)
     T = {s.index: s.base_T_tcp for s in plan.settings}
     away1 = away_pose(T[1], 20.0)
     assert not any(_same(X, away1) for X in targets)
     assert not any(_same(X, T[0]) for X in targets[3:])         # after the pass: never back to 0
-    assert len(targets) == 4                                    # the pass, then 2 -> 1 once
+    # the pass, 2 -> 1 once, and at the end on to 2 (the next part's 1 -> 0 is refused)
+    assert len(targets) == 5 and _same(targets[3], T[1]) and _same(targets[4], T[2])
     w = [r for r in rows if r["entity"] == "width"]
     notes = [(r["quality"] or {}).get("remeasure") for r in w]
     assert [n and n["mode"] for n in notes] == [None, "move_away", "in_place"]   # revisit, then in place
@@ -106,7 +108,7 @@ def test_refused_re_measure_moves_are_not_made(tmp_path, rng, caplog):
     h = [r for r in rows if r["entity"] == "height"]
     assert [r["setting_index"] for r in h] == [0, 2, 2] and h[-1]["decision"] == "accept"
     assert o.verdict == "reject" and "re-measure moves refused" in o.reason and "setting 1" in o.reason
-    logged = [r.getMessage() for r in caplog.records if r.name == "viper.remeasure"]
+    logged = [r.getMessage() for r in caplog.records if r.getMessage().startswith("re-measure of")]
     assert len(logged) == 2 and any("revisit 2 -> 0 refused" in m for m in logged)
     assert (1, 1) in check.asked and (2, 0) in check.asked
     # no check: today's behaviour, both moves made
@@ -133,8 +135,8 @@ def test_mode_without_away_keeps_the_rule_honest():
 def test_pocket_plans_move_check_matches_remeasure_moves():
     """On the committed pocket plan and sim_motion.yaml, MoveCheck (as build_run_cell makes it,
     from the gate's model) gives remeasure_moves' verdicts: a contact (6 -> 1), the away and
-    back at 0 (no IK on the line), a tour move (6 -> 0, allowed); a revisit to a setting whose
-    way on to the next part is refused is refused."""
+    back at 0 (no IK on the line), a tour move (6 -> 0, allowed); a refused revisit goes along
+    the tour, and so does the arm at the end of a part whose next first move is refused."""
     from controller.recipe import load_recipe
     from controller.run_setup import cell_collision_model
     from drivers.cell_config import load_cell_config
@@ -155,8 +157,11 @@ def test_pocket_plans_move_check_matches_remeasure_moves():
     assert [g[1] for g in got] == [m.reason for m in ref]
     assert got[0][1].startswith("contact:") and "inverse kinematics" in got[1][1]
     assert check.refused(plan, 6, 0, dc.NEXT_SETTING) is None
-    assert "revisit 6 -> 1 refused" in check.refused(plan, 6, 1, dc.NEXT_SETTING)
+    hops, why = check.path(plan, 6, 1, dc.NEXT_SETTING)             # refused directly: along the tour
+    assert hops == [0] and "revisit 6 -> 1 refused" in why and check.refused(plan, 6, 1, dc.NEXT_SETTING) is None
+    assert check.path(plan, 5, 6, dc.NEXT_SETTING) == ([], None)      # the tour's own move
     assert "away and back at setting 0" in check.refused(plan, 0, 0, dc.MOVE_AWAY)
     assert check.refused(plan, 0, 0, dc.IN_PLACE) is None              # in place: no move
-    # 2 -> 3 is the tour's, but the next part's first move from 3 (3 -> 0) has no IK on the line
-    assert check.allowed(plan, 2, 3)[0] and "next part's move 3 -> 0" in check.refused(plan, 2, 3, dc.NEXT_SETTING)
+    # the next part's first move from 3 (3 -> 0) has no IK on the line: on along the tour to 6
+    hops, why = check.park(plan, 3)
+    assert hops == [4, 5, 6] and "3 -> 0 refused" in why and check.park(plan, 6) == ([], None)
