@@ -306,7 +306,7 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             if cfg.moves is not None:                 # an earlier group moved the arm: check from here
                 hops, why = cfg.moves.path(plan, st.at, s.index, mode)
                 for name in names if why is not None else ():
-                    remeasure._note(st.note_list(name), why)
+                    remeasure.add_note(st.note_list(name), why)
                 if hops is None:                      # not made; chosen again next round from here
                     continue
                 yield from _along_tour(plan, cfg, st, hops)

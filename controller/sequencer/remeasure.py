@@ -59,17 +59,17 @@ def choose(plan, name: str, rnd: int, usable, at: int | None = None, moves=None,
         if mode == decision.MOVE_AWAY and at == s.index:     # the away and back refused: stay?
             stay = decision.mode_without_away(s.entities[name].decision_split)
             if stay == decision.IN_PLACE and moves.refused(plan, at, s.index, stay) is None:
-                _note(notes, f"setting {s.index}: {why}; re-measured in place (the looks share the error)")
+                add_note(notes, f"setting {s.index}: {why}; re-measured in place (the looks share the error)")
                 return s, stay
             last_resort = last_resort or s
-        _note(notes, why)
+        add_note(notes, why)
     if last_resort is not None and moves.refused(plan, at, last_resort.index, decision.IN_PLACE) is None:
-        _note(notes, f"setting {last_resort.index}: re-measured in place, the only checked look left")
+        add_note(notes, f"setting {last_resort.index}: re-measured in place, the only checked look left")
         return last_resort, decision.IN_PLACE
     return None
 
 
-def _note(notes: list | None, text: str) -> None:
+def add_note(notes: list | None, text: str) -> None:
     if notes is not None and text not in notes:
         notes.append(text)
 
