@@ -7,6 +7,7 @@ decision) an ``event`` through the part's document stream (controller/sequencer/
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Callable
@@ -23,11 +24,30 @@ from controller.sequencer.result_codes import ResultCode
 from controller.store import MeasurementRecord
 
 RC = ResultCode
+log = logging.getLogger("viper.remeasure")
 RECORD_FIELDS = tuple(MeasurementRecord.__dataclass_fields__)
 
 
 class _WindowMissed(Exception):
     """A windowed setting could not capture inside its window (the message says why)."""
+
+
+def _move_in(setting: Setting, cfg: CycleConfig):
+    """Plan messages: the moves into ``setting``: its via-points (the planned way in,
+    model.motion, planner/collision/), then the setting."""
+    for T in (*setting.via_base_T_tcp, setting.base_T_tcp):
+        yield msgs.move(T, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
+                        timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+
+
+def _along_tour(plan: Plan, cfg: CycleConfig, st: "PartState", hops):
+    """Plan messages: through the settings ``hops`` (the plan's tour: each move its own checked
+    one), no capture; the arm is at the last."""
+    byi = {s.index: s for s in plan.settings}
+    for t in hops:
+        st.at = None
+        yield from _move_in(byi[t], cfg)
+        st.at = t
 
 
 def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | None = None):
@@ -47,11 +67,7 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
                         tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
     if not (here and mode not in (None, MOVE_AWAY)):  # in place: capture again without moving
         st.at = None
-        for via in setting.via_base_T_tcp:   # the planned way in (model.motion, planner/collision/)
-            yield msgs.move(via, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                            timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
-        yield msgs.move(setting.base_T_tcp, speed=cfg.speed_mm_s, acceleration=cfg.acceleration_mm_s2,
-                        timeout=cfg.move_timeout_s, tol_mm=cfg.pose_tol_mm, tol_rad=cfg.pose_tol_rad)
+        yield from _move_in(setting, cfg)
         yield msgs.set_lens(setting.focus_counts, f_number=setting.f_number, step=setting.aperture_step,
                             focus_tol=cfg.focus_tol_counts, f_number_tol=cfg.f_number_tol)
         st.at = setting.index
@@ -106,6 +122,11 @@ class PartState:
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
         self.raw: dict[tuple[str, int], list[float]] = {}    # (entity, setting) -> every usable length
         self.corner = corner_terms(plan)            # (setting, entity) -> shared-corner neighbours
+        self.motion_notes: dict[str, list[str]] = {}   # entity -> re-measure moves refused (MoveCheck)
+
+    def note_list(self, name: str) -> list[str]:
+        """The refused re-measure moves of entity ``name`` so far (each once)."""
+        return self.motion_notes.setdefault(name, [])
 
     def measured(self, setting: Setting, results) -> None:
         """Keep every usable length of an acquisition (the neighbours a shared-corner
@@ -197,6 +218,8 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             length, dist, note = remeasure.decision_input(setting, name, looks,
                                                           st.modes.get((name, setting.index)))
             if note is not None:
+                if st.motion_notes.get(name):   # why this look was made as it was (MoveCheck)
+                    note = {**note, "moves_refused": list(st.motion_notes[name])}
                 quality = {**(quality or {}), "remeasure": note}
             corr, quality, why = _corner(st, setting, name, quality)
             if why is not None:             # a neighbour not measured: not decided (fail safe)
@@ -271,14 +294,22 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             # a failed measurement is not re-measured at the view it failed at (the same
             # image geometry fails the same way); only at another setting that measures it
             failed = st.failed_at(name)
-            chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed)
-            if chosen is None:                        # only closed windows or failed views left
+            chosen = remeasure.choose(plan, name, rnd, lambda c, failed=failed: st.usable(c) and c.index not in failed,
+                                      st.at, cfg.moves, st.note_list(name))
+            if chosen is None:                        # only closed windows, failed views or refused moves left
                 continue
             s, mode = chosen                          # best setting again (in place / away and back)
             if mode != NEXT_SETTING:                  # or the next-best (remeasure.py)
                 st.modes[(name, s.index)] = mode
             groups.setdefault((s.index, mode), (s, []))[1].append(name)
         for (_, mode), (s, names) in groups.items():
+            if cfg.moves is not None:                 # an earlier group moved the arm: check from here
+                hops, why = cfg.moves.path(plan, st.at, s.index, mode)
+                for name in names if why is not None else ():
+                    remeasure.add_note(st.note_list(name), why)
+                if hops is None:                      # not made; chosen again next round from here
+                    continue
+                yield from _along_tour(plan, cfg, st, hops)
             attempt = st.next_attempt(s)
             try:
                 frame, results = yield from _acquire(s, cfg, st, mode)
@@ -287,6 +318,14 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
             st.acquired(s, attempt, mode, frame)
             st.measured(s, results)         # a re-look of a neighbour updates its corrections
             yield from _record_and_decide(st, s, attempt, results, names)
+    if cfg.moves is not None:                         # the next part's first move: a checked one
+        hops, why = cfg.moves.park(plan, st.at)
+        if why is not None:
+            log.info("end of part: %s", why)
+        yield from _along_tour(plan, cfg, st, hops)
+    for name, notes in st.motion_notes.items():      # once per part and entity, not per look
+        if notes:
+            log.warning("re-measure of %s: %s", name, "; ".join(notes))
 
 
 def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
@@ -311,6 +350,8 @@ def part_verdict(st: PartState) -> tuple[str, ResultCode, str]:
                 codes.append(RC.REJECT_MEASUREMENT_FAILED)
             else:
                 why = f"; {rec.reason}" if (rec.reason or "").startswith("corner correction") else ""
+                moves = st.motion_notes.get(name)
+                why += f"; re-measure moves refused: {'; '.join(moves)}" if moves else ""
                 problems.append(f"{name}: undecided (P conform {rec.p_conform:.3f}{why})")
                 codes.append(RC.REJECT_UNDECIDED)
         elif rec.final_decision == REJECT:
