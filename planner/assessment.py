@@ -39,10 +39,12 @@ class Assessment:
     joints: list
     form_sd: np.ndarray | None = None
     form_probability: np.ndarray | None = None
+    corner: np.ndarray | None = None     # (N, k) bool, False: refused by planner/corner_view.py
 
     @property
     def feasible(self) -> np.ndarray:
-        return np.all(self.margins <= 0, axis=-1)
+        ok = np.all(self.margins <= 0, axis=-1)
+        return ok if self.corner is None else ok & self.corner
 
 
 def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=None, model=None,
@@ -359,6 +361,12 @@ def binding_constraint(asm: Assessment, j: int, threshold: float) -> tuple[str, 
     """Why entity j cannot be measured: (binding constraint, best P, reason)."""
     feas = asm.feasible[:, j]
     P = asm.probability[:, j]
+    if asm.corner is not None and not asm.corner[:, j].all():     # the cover's re-choice refused them all
+        bad = ~asm.corner[:, j]
+        best = float(P[bad].max())
+        return "corner", best, (f"the {int(bad.sum())} settings chosen for it show no adjacent edge for a corner "
+                                "(nor a square corner for the extent model) at an endpoint "
+                                f"(best P there {best:.4f}; planner/corner_view.py)")
     if feas.any():
         best = float(P[feas].max())
         return "probability", best, (f"best P = {best:.4f} below the threshold {threshold} at every setting "

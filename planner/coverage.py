@@ -21,6 +21,7 @@ import numpy as np
 from planner.assessment import (FORM_BAND_P, NE, PER_ENTITY, PER_POSE, SIGMA_CAP_PX, Assessment, assess,
                                 binding_constraint, covered_sets, edge_sigma, planned_entities)
 from planner.capability_record import capability_of, model_record
+from planner.corner_choice import corner_choice
 from planner.geometry import cam_T_world_look_at, fibonacci_sphere, rz, transform
 from planner.optimize.run import run_optimizer
 from planner.optimize.threads import single_threaded
@@ -132,8 +133,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
                  lens_tables=lens_tables, part_form=part_form)
     covers, rows = focus_rescue(covered_sets(asm, T_all, recipe, thr), asm, thr)
     say(0.85, "choosing the fewest settings (MILP)")
-    cover, settings, unmeasured, tour_cost, motion = _choose(covers, rows, asm, T_all, src, recipe, cell, pm,
-                                                             lens_tables, seed, say)
+    cover, settings, unmeasured, tour_cost, motion = corner_choice(     # planner/corner_choice.py
+        covers, rows, asm, T_all, recipe, pm,
+        lambda C: _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say))
     say(0.95, "error budgets and coverage intervals")
     capability = capability_of(settings, recipe, camera_calibration)
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.corner_view import COLLINEAR_DEG, FEATURE_MIN_DIHEDRAL_DEG, MARGIN_PX, MIN_LEN_PX
 
-def feature_edges(mesh, min_angle_deg: float = 20.0):
+
+def feature_edges(mesh, min_angle_deg: float = FEATURE_MIN_DIHEDRAL_DEG):
     """Sharp edges of a trimesh.Trimesh: (E (m, 2) vertex index pairs, N1, N2 (m, 3) the
     normals of the two faces). Edges between (nearly) coplanar triangles are left out."""
     ang = np.asarray(mesh.face_adjacency_angles)
@@ -41,9 +43,9 @@ def _project(K, T, X):
     return uv, z
 
 
-def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: float = 20.0,
-                        collinear_deg: float = 5.0, n_samples: int = 12, min_len_px: float = 10.0,
-                        margin_px: float = 5.0, beside_px: float = 4.0) -> dict:
+def adjacent_candidates(part, entities, cam_T_part, K, shape, *, min_angle_deg: float = FEATURE_MIN_DIHEDRAL_DEG,
+                        collinear_deg: float = COLLINEAR_DEG, n_samples: int = 12, min_len_px: float = MIN_LEN_PX,
+                        margin_px: float = MARGIN_PX, beside_px: float = 4.0) -> dict:
     """Visible adjacent feature edges at every entity endpoint.
 
     part: planner.mesh.PartMesh (occlusion by ray casting) in the part frame.

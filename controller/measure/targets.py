@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.corner_view import CORNER_LEVERAGE_PX, EXTENT_RIGHT_DEG
+
 
 class MeasureInputError(ValueError):
     """The image or the targets cannot be measured at all (wrong shape, dtype, empty)."""
@@ -68,10 +70,10 @@ class MeasureOptions:
     caliper_smooth_px: float = 1.0    # profile smoothing (Gaussian sd, px) of the noisy-edge retries; 0: none
     min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
-    extent_right_deg: float = 12.0    # extent fall-back trusted only within this of a right corner
+    extent_right_deg: float = EXTENT_RIGHT_DEG    # extent fall-back trusted only within this of a right corner
     max_extent_bias_px: float = 0.25  # ... and where its bias bound (extent_bias_px) is below this
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
-    min_corner_leverage_px: float = 12.0   # predicted length x sin(angle) of an adjacent edge for a corner
+    min_corner_leverage_px: float = CORNER_LEVERAGE_PX   # predicted length x sin(angle) of an adjacent edge for a corner
     graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
     #                                   shading gradients); False: one constant step per edge
 

@@ -6,7 +6,9 @@ enough markers). One part: every measured length took its camera pose from the m
 4 planned sd of the simulated truth; the arm's error would move lengths by up to ~0.1 mm
 (benchmarks/fiducial_run_errors.py). e6's planned view is one the edge measurement cannot find a
 corner in, with or without the markers (docs/commissioning.md section 8): no entity may fail for
-want of markers."""
+want of markers. The planner now refuses that view (planner/corner_view.py) and finds no complete
+plan on this cell (e6 binding ``corner``), so this committed plan is the earlier one and e6 still
+fails here: hence at least 6 entities, not 7."""
 from __future__ import annotations
 
 import json
