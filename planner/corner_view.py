@@ -15,12 +15,12 @@ This module is the planner's model of that search, cheaper than the measurement'
 adjacent edges of each endpoint are found once per recipe (:func:`endpoint_edges`), and at
 a pose each is sampled at a few fractions along it (one batched ray cast per pose). An
 endpoint is measurable when some adjacent edge is visible at the corner, has an in-image
-prefix of at least MIN_LEN_PX, meets the entity at an image angle in
-[CORNER_IMAGE_MIN_DEG, 180 - CORNER_IMAGE_MIN_DEG] and has a leverage (prefix length x sin
-of the angle) of at least CORNER_LEVERAGE_PX, or when the extent fall-back's condition holds.
-CORNER_IMAGE_MIN_DEG (20) is a margin over the measurement's own acceptance (min_corner_sin
-0.14, ~8 deg): the executed pose differs from the planned one, and a corner at a shallow
-angle is poorly conditioned along the entity.
+prefix of at least MIN_LEN_PX, meets the entity at an image angle whose sine is at least
+MIN_CORNER_SIN and has a leverage (prefix length x sin of the angle) of at least
+CORNER_LEVERAGE_PX (the measurement's own acceptance of a predicted adjacent line), or when
+the extent fall-back's condition holds. A 20 deg margin on the angle refused views the
+measurement handles (the pocket block's top_left on config/cells/sim.yaml at 11 deg, measured),
+so there is none: e6's failing view is at 7 deg.
 """
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ EXTENT_RIGHT_DEG = 12.0
 """The extent fall-back is trusted only within this (deg, image) of a right corner."""
 CORNER_LEVERAGE_PX = 12.0
 """Predicted length x sin(angle) of an adjacent edge the measurement needs for a corner."""
-CORNER_IMAGE_MIN_DEG = 20.0
-"""The planner's least image angle between an entity and the adjacent edge making its corner."""
+MIN_CORNER_SIN = 0.14
+"""Adjacent edges closer than ~8 deg (sin 0.14) to the entity in the image give no corner."""
 
 _S = np.array([1e-3, 0.02, 0.06, 0.15, 0.3, 0.55, 1.0])    # sample fractions along an adjacent edge
 
@@ -138,7 +138,7 @@ def _endpoint_ok(K, T, o, P, Q, X, n1, n2, oc, W, H) -> bool:
         n = s if good.all() else int(np.argmin(good))  # visible, in-image prefix (samples)
         length = float(np.hypot(*(uv[e, n - 1] - p0)))
         sin = float(np.sqrt(max(1.0 - cos * cos, 0.0)))
-        if length >= MIN_LEN_PX and sin >= np.sin(np.radians(CORNER_IMAGE_MIN_DEG)) and \
+        if length >= MIN_LEN_PX and sin >= MIN_CORNER_SIN and \
                 length * sin >= CORNER_LEVERAGE_PX:
             return True
     return off is None or off <= EXTENT_RIGHT_DEG

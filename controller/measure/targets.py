@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.corner_view import CORNER_LEVERAGE_PX, EXTENT_RIGHT_DEG
+from planner.corner_view import CORNER_LEVERAGE_PX, EXTENT_RIGHT_DEG, MIN_CORNER_SIN
 
 
 class MeasureInputError(ValueError):
@@ -68,7 +68,7 @@ class MeasureOptions:
     bits: int | None = None           # sensor bit depth for the saturation check (None: from dtype)
     wide_caliper_px: int = 15         # caliper width (px along the edge) for low-contrast retries
     caliper_smooth_px: float = 1.0    # profile smoothing (Gaussian sd, px) of the noisy-edge retries; 0: none
-    min_corner_sin: float = 0.14      # adjacent edges closer than ~8 deg to the entity give no corner
+    min_corner_sin: float = MIN_CORNER_SIN      # adjacent edges closer than ~8 deg to the entity give no corner
     corner_agree_px: float = 0.3      # two corners of one endpoint must agree within this (+ 3 sd)
     extent_right_deg: float = EXTENT_RIGHT_DEG    # extent fall-back trusted only within this of a right corner
     max_extent_bias_px: float = 0.25  # ... and where its bias bound (extent_bias_px) is below this

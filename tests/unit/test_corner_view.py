@@ -83,7 +83,7 @@ def test_the_measurement_uses_the_planners_thresholds():
     opt = targets.MeasureOptions()
     assert opt.extent_right_deg == cv.EXTENT_RIGHT_DEG
     assert opt.min_corner_leverage_px == cv.CORNER_LEVERAGE_PX
-    assert cv.CORNER_IMAGE_MIN_DEG >= math.degrees(math.asin(opt.min_corner_sin))
+    assert opt.min_corner_sin == cv.MIN_CORNER_SIN
 
 
 def test_the_cover_is_chosen_again_without_a_refused_setting_and_binding_is_corner():
