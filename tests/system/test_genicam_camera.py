@@ -223,10 +223,20 @@ def test_each_fault_is_the_cycles_camera_fault(emu, camera, rng, tmp_path, fault
     """Part 2's first capture meets the fault: the part is rejected with the camera's fault
     code, recorded once, the PLC told; once the camera is back the next part passes."""
     cell = FakeCell(make_parts(3, lambda k: {"width": 25.0, "height": 12.0}), rng)
-    cell.camera = camera()
+    cell.camera = cam = camera()
     plan = Plan.from_dict(make_plan_dict())
     meas = FakeMeasure(cell, rng)
-    meas.hook = lambda name, setting: emu.inject(fault) if meas.calls == 2 and emu.fault is None else None
+    capture, armed = cam.capture, [True]
+
+    def first_capture_of_part_2(*a, **kw):
+        # the fault is injected as part 2's first capture starts: after part 1 (whatever its
+        # re-measures) and not before part 2 is triggered, so the driver cannot notice a
+        # disconnect between the parts (injected after part 1's last look, it once did)
+        if armed[0] and cell.plc.read("part_id") == 2:
+            armed[0] = False
+            emu.inject(fault)
+        return capture(*a, **kw)
+    cam.capture = first_capture_of_part_2
     cfg = CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2, max_remeasure=2, capture_timeout_s=1.0)
     with ResultsStore(tmp_path / "r.db") as store:
         eng = RunEngine(cell, measure=meas)
@@ -237,7 +247,7 @@ def test_each_fault_is_the_cycles_camera_fault(emu, camera, rng, tmp_path, fault
         assert rows[0]["verdict"] == "pass"
         assert rows[1]["verdict"] == "reject" and rows[1]["result_code"] == int(code)
         assert cell.plc.told[-1] == dict(part_id=2, pass_=0, fail=1, result_code=int(code))
-        meas.hook = None
+        cam.capture = capture
         emu.reconnect() if fault == "disconnect" else emu.inject(None)
         eng.command(Command.STOP)
         eng.command(Command.RESET)                             # Reset connects the devices again
