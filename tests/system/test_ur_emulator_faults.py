@@ -114,9 +114,10 @@ def test_movej_ends_at_the_commanded_joints_and_refuses_targets_beyond_two_pi(ur
         np.testing.assert_allclose(r.getActualQ(), before, atol=1e-12)   # ... and the arm stayed
         assert r.getRuntimeState() == 1                        # the program stopped (STOPPED)
         assert c.reuploadScript() is True                      # returns before the script runs
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 20.0                  # a loaded machine: the fresh-clone run once missed 5 s
         while r.getRuntimeState() != 2 and time.monotonic() < deadline:
             time.sleep(0.01)
+        assert r.getRuntimeState() == 2, "the re-uploaded program did not start within 20 s"
         assert c.moveJ(q0.tolist(), 1.0, 2.0) is True
     finally:
         c.disconnect()
