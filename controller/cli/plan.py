@@ -238,18 +238,18 @@ def run(args) -> int:
         if isinstance(window, int):
             return window
     from planner.coverage import plan_recipe
+    correct = args.part_form or args.corner_correction     # the shared-corner correction (planner/corner_plan.py)
     t0 = time.perf_counter()
     try:
         bar = _Progress()
         try:
             plan = plan_recipe(recipe, cell=cell, optimizer=optimizer, seed=args.seed, progress=bar,
                                lens_tables=tables, groups=args.groups, camera_calibration=camera_calibration,
-                               part_form=args.part_form, corner_correction=args.part_form or args.corner_correction)
+                               part_form=args.part_form, corner_correction=correct)
         finally:
             bar.close()
     except ValueError as exc:       # mesh problems (MeshError), bad geometry
         return _fail(f"{args.recipe}: {exc}")
-    correct = args.part_form or args.corner_correction     # applied by plan_recipe (planner/corner_plan.py)
     seconds = time.perf_counter() - t0
     summ = summary(plan, seconds)
     if window is None or not plan.complete:  # with --window: the plan as written, once scheduled
