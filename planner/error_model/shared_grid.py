@@ -15,7 +15,7 @@ LATTICE_GAUSS_REACH = 5.0     # translation sds a node's lattice points reach be
 PHI_BUCKETS = (8, 12, 16, 24, 32, 48, 64, 96)   # node counts of the dphi rule in use
 PHI_RULE_REACH = 2.7          # the largest |node| of phi_rule up to 96 nodes, in sds (2.62)
 LATTICE_MAX_LOST = 0.005      # beyond this P(an endpoint lost) the one-grid table replaces the lattice
-_CHUNK_ELEMENTS = 2_000_000   # elements of the lattice law's largest temporary per chunk of pairs
+_CHUNK_ELEMENTS = 2_000_000   # elements of the largest temporary per chunk of pairs (the turned nodes)
 
 def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, camera):
     """P, mean and MSE of the length measured on ONE pixel grid (both endpoints rounded on the
@@ -79,7 +79,7 @@ def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, c
         wn = _phi_weights(wmm, w_phi)                                  # (n, n*nb)
         for k in np.unique(K[flat_use & (n_phi == nb)]):
             sel_k = np.flatnonzero(flat_use & (n_phi == nb) & (K == k))
-            step = max(1, _CHUNK_ELEMENTS // (wn.size * (2 * int(k) + 2) ** 2))   # bounded temporaries
+            step = max(1, _CHUNK_ELEMENTS // (4 * wn.size))     # the turned node vectors, bounded
             for sel in (sel_k[i:i + step] for i in range(0, sel_k.size, step)):
                 q = np.abs(_turned(dvf[sel], sd_phi * t_phi)) / pitch  # (S, n, n*nb, 2) px per axis
                 _lattice_law(sel, int(k), q, sf, Lf, dLf, wn, pitch, Pf, mf, m2f)
