@@ -263,13 +263,3 @@ def scan_movel(model: CollisionModel, Ta, Tb, qa, step_mm: float = SCAN_STEP_MM)
         if smp.best < model.clearance_mm or bool((smp.self_d < SELF_MIN_MM).any()):
             return _fail(model, smp, q, i, i / k, best), None, i
     return None, q, k
-
-
-def contact_check(model: CollisionModel):
-    """A contact check for an emulated controller (sim/ur_controller.py ``contact_check``):
-    (start joints, goal joints) rad -> (path fraction, what touches) of the first place the
-    joint path comes within MIN_ADVANCE_MM of contact, or None (the path is clear)."""
-    def check(qa, qb):
-        r = check_movej(model, qa, qb, need_mm=0.0)
-        return None if r.ok else (float(r.where), r.reason)
-    return check
