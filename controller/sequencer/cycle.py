@@ -340,6 +340,8 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
         acked = yield from hs.retract(cfg, trig)
     if acked:
         store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=trig.part_id, acked=True)
+    if not acked:
+        _retold_unacked(store, last, trig, rep)
     if rep.withdrawn is not None:
         yield msgs.write(cfg.rest_outputs())
         return None, True
@@ -389,6 +391,40 @@ def _unconfirmed_pass(store: ResultsStore, last: dict, trig: Trigger) -> None:
 
 # the note on a row whose told verdict the PLC never acknowledged (a station killed in between)
 UNCONFIRMED = "verdict unconfirmed by the PLC"
+
+
+def _retold_unacked(store: ResultsStore, last: dict, trig: Trigger, rep: hs.Report) -> None:
+    """The restart told the newest row's stored pass to the PLC that still presented the part,
+    and got no acknowledge. As a live run does (``_tell``), the row never stays an unqualified
+    pass (found by the kill soak under load: the PLC's watchdog moved on while the restarted
+    station was telling the pass again, and the row said pass for a part the PLC rejected):
+
+    - raised, then the part was taken away (withdrawn): a reject REJECT_WITHDRAWN saying why;
+    - raised, no acknowledge (timeout, link fault): a reject with the fault's code, saying
+      that unless the PLC latched the raised verdict its fail-safe default rejects the part;
+    - taken away before it was raised this time: what the PLC was told before the restart
+      decides, as when the part is already gone at the start (``_unconfirmed_pass``);
+    - an error before anything was raised: left for the next start's recovery."""
+    if last["verdict"] != "pass":
+        return
+    if rep.told is None:
+        if rep.withdrawn is not None:
+            _unconfirmed_pass(store, last, trig)
+        return
+    err = rep.error
+    if rep.withdrawn is not None:
+        code, why = RC.REJECT_WITHDRAWN, f"withdrawn by the PLC before acknowledging it ({rep.withdrawn})"
+    else:
+        code = err.code if isinstance(err, StepFault) else RC.FAULT_PLC
+        why = err.reason if isinstance(err, StepFault) else str(err)
+    try:
+        store.amend_fault(last["id"], code=code,
+                          reason=f"no acknowledge from the PLC: the stored pass was told again after a restart "
+                                 f"and {why}; the raised verdict was withdrawn, not replaced: unless the PLC "
+                                 f"latched it, its fail-safe default rejects the part")
+    except StoreError:
+        pass
+
 
 def _recipe_digest(recipe) -> str | None:
     if recipe is None:

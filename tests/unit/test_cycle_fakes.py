@@ -261,6 +261,8 @@ class FakePlc:
         self.connected = True
         self.auto_ack = True
         self.drop_link_on_result = False     # link dies right after result_valid rises
+        self.withdraw_before_result = False  # the part is taken away as a verdict is posted
+        self.withdraw_on_result = False      # ... or as result_valid rises, never acknowledged
         self.on_present = None               # fn(part) when a part is presented
         self.start_hold_reads = 0            # a slow PLC: after the ack cycle, part_present and start
         #                                      stay up for this many reads of start (ack already 0)
@@ -325,12 +327,19 @@ class FakePlc:
             raise DeviceConnectionError("modbus link down", device="plc")
         old = self.sig[signal]
         self.sig[signal] = int(value)
+        if signal in ("pass", "fail") and value and self.withdraw_before_result and not self.sig["result_valid"]:
+            self.current = None
+            self.sig.update(part_present=0, start=0, part_id=0)
         if signal == "result_valid" and value and not old:
             self.told.append(dict(part_id=self.sig["part_id"], pass_=self.sig["pass"],
                                   fail=self.sig["fail"], result_code=self.sig["result_code"]))
             self.told_ids.append((self.sig["part_id_out"], self.sig["inspection_id"]))
             if self.drop_link_on_result:
                 self.connected = False
+                return
+            if self.withdraw_on_result:
+                self.current = None
+                self.sig.update(part_present=0, start=0, part_id=0)
                 return
             if self.auto_ack:
                 self.sig["ack"] = 1

@@ -126,3 +126,54 @@ def test_a_told_pass_never_acknowledged_keeps_its_verdict_and_says_unconfirmed(d
     assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 0)
     assert UNCONFIRMED in r7["reason"] and "no longer presents part 7" in r7["reason"]
     assert cell.plc.told_ids == [(8, r8["id"])]
+
+
+def test_a_retold_pass_the_plc_never_acknowledges_is_recorded_rejected(db, rng):
+    """The restart tells the stored pass to the PLC that still presents the part, and the
+    PLC never acknowledges it (found by the kill soak under load: a slow acknowledge missed):
+    as a live run does with an unacknowledged verdict, the row becomes a reject saying why.
+    Before the fix the row still said pass for a part the PLC's fail-safe default rejected."""
+    with ResultsStore(db) as store:
+        row = _died_after_durable(store, "7")
+        cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
+        cell.plc.auto_ack = False                                # ... and never acknowledges it
+        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        (r7,) = store.parts()
+    assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
+    assert (r7["verdict"], r7["result_code"]) == ("reject", int(RC.FAULT_PLC_TIMEOUT))
+    assert "no acknowledge from the PLC" in r7["reason"] and "restart" in r7["reason"]
+    assert (r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0)  # what the PLC was told, unconfirmed
+
+
+def test_a_pass_told_before_the_kill_whose_retelling_is_withdrawn_says_unconfirmed(db, rng):
+    """Told pass before the kill; on restart the PLC still presents the part but takes it away
+    before the re-told verdict is raised (withdrawn): the PLC may have latched the first
+    telling or rejected the part; the row keeps its verdict and says it is unconfirmed."""
+    from controller.sequencer.cycle import UNCONFIRMED
+    with ResultsStore(db) as store:
+        row = _died_after_durable(store, "7")
+        store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
+        cell = FakeCell([FakePart(7, TRUTH)], rng)
+        cell.plc.withdraw_before_result = True
+        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        (r7,) = store.parts()
+    assert (r7["verdict"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", "pass", 0)
+    assert UNCONFIRMED in (r7["reason"] or "")
+
+
+def test_a_retold_pass_withdrawn_before_its_acknowledge_is_recorded_rejected(db, rng):
+    """The kill soak's case: the restarted station tells the stored pass again, and the PLC's
+    heartbeat watchdog (the station was dead for a while) takes the part away while result_valid
+    is up: the row becomes REJECT_WITHDRAWN, as in a live run; before the fix it stayed pass."""
+    with ResultsStore(db) as store:
+        row = _died_after_durable(store, "7")
+        cell = FakeCell([FakePart(7, TRUTH)], rng)
+        cell.plc.withdraw_on_result = True
+        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
+                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        (r7,) = store.parts()
+    assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
+    assert (r7["verdict"], r7["result_code"]) == ("reject", int(RC.REJECT_WITHDRAWN))
+    assert "withdrawn by the PLC before acknowledging it" in r7["reason"] and "restart" in r7["reason"]
