@@ -56,9 +56,9 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
     t1 has passed, waits (through the engine) until t0 after the lens, and captures only
     if the capture starts before t1; else raises _WindowMissed."""
     window = setting.window_s
-    if window is not None and st.elapsed() >= window[1]:
-        raise _WindowMissed(f"window [{window[0]:g}, {window[1]:g}] s of setting {setting.index} already "
-                            f"past at {st.elapsed():.3f} s (not moved there)")
+    why = _window_past(setting, st)
+    if why is not None:
+        raise _WindowMissed(why)
     here = st.at == setting.index            # the arm and lens are still at this setting
     if here and mode == MOVE_AWAY:           # re-measure: move away and back (draws repeatability anew)
         st.at = None
@@ -78,6 +78,39 @@ def _acquire(setting: Setting, cfg: CycleConfig, st: "PartState", mode: str | No
                                min_std=cfg.min_std, exposure_us=exposure_us, exposure_f_number=exposure_f_number)
     results = yield msgs.measure(frame, setting)
     return frame, results
+
+
+def _window_past(setting: Setting, st: "PartState") -> str | None:
+    """Why the arm is not even moved to ``setting`` (its window's end already past), or None."""
+    w = setting.window_s
+    if w is None or st.elapsed() < w[1]:
+        return None
+    return f"window [{w[0]:g}, {w[1]:g}] s of setting {setting.index} already past at {st.elapsed():.3f} s (not moved there)"
+
+
+def _past_skipped(plan: Plan, cfg: CycleConfig, st: "PartState", i: int):
+    """Plan messages: before the pass's move into ``plan.settings[i]`` on a cell with a collision
+    model, where settings before it were skipped (a missed window: not moved there), so the arm is
+    not at its tour predecessor and the move from where it is was never checked by the plan. The
+    move a -> s is checked (MoveCheck, as a re-measure move); refused, the arm goes along the
+    plan's tour through the skipped settings' poses, no capture (each hop the plan's own checked
+    move). At the part's start (``st.at`` None: where the previous part left the arm, the plan's
+    or park's checked start for the first setting) the arm goes along the tour from the first
+    setting."""
+    s = plan.settings[i]
+    if cfg.moves is None or i == 0 or _window_past(s, st) is not None or st.at == plan.settings[i - 1].index:
+        return
+    if st.at is None:
+        hops = [t.index for t in plan.settings[:i]]
+        why = "the move from the part's start is checked only to the first setting"
+    else:
+        ok, why = cfg.moves.allowed(plan, st.at, s.index)
+        if ok:
+            return
+        hops = remeasure.tour(plan, st.at, s.index)
+        why = f"the move {st.at} -> {s.index} refused ({why})"
+    log.info("past a missed window: %s; to setting %d along the tour through %s (no capture)", why, s.index, hops)
+    yield from _along_tour(plan, cfg, st, hops)
 
 
 def _wait_for_window(setting: Setting, cfg: CycleConfig, st: "PartState"):
@@ -267,9 +300,10 @@ def inspect(plan: Plan, cfg: CycleConfig, st: PartState):
     # main pass: every setting in the plan's order; for each entity the measurements
     # are then weighed best-planned-setting first, first decisive one wins
     main: dict[int, tuple] = {}
-    for setting in plan.settings:
+    for i, setting in enumerate(plan.settings):
         attempt = st.next_attempt(setting)
         try:
+            yield from _past_skipped(plan, cfg, st, i)      # a missed window before: a checked way on
             frame, results = yield from _acquire(setting, cfg, st)
         except _WindowMissed as e:
             _record_missed(st, setting, str(e))
