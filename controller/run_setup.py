@@ -145,9 +145,12 @@ class RunCell:
     config: Any
 
 
-def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float | None = None) -> RunCell:
+def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float | None = None,
+                   plan=None) -> RunCell:
     """The cell of ``cell_cfg`` for ``recipe``; on a sim camera the simulated PLC presents
-    ``parts`` parts. The devices are built, not connected (the engine's Reset/Clear connects)."""
+    ``parts`` parts. The devices are built, not connected (the engine's Reset/Clear connects).
+    ``plan``: the plan to run; its checked home joints are where the in-process sim arm starts
+    (it checks its moves on a ``collision:`` cell: sim/sim_robot_check.py)."""
     from controller.measure.engine import make_measure
     from controller.sequencer.cycle import CycleConfig
     from drivers.factory import build_cell
@@ -160,7 +163,8 @@ def build_run_cell(cell_cfg, recipe, *, seed: int, parts: int, scale_sd: float |
         supply = None
         fiducials = cell_fiducials(cell_cfg)
         if cell_cfg.camera.backend == "sim":
-            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, fiducials=fiducials)
+            supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, fiducials=fiducials,
+                                   start_joints=plan_home_joints(plan))
         elif cell_cfg.camera.backend == "genicam" and cell_cfg.camera.sim.get("scene_port"):
             # the GigE emulator of `viper sim up` renders the parts: it is handed the scene
             supply = wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts, scale_sd, entry="wire_gige")
@@ -191,8 +195,15 @@ def cell_fiducials(cell_cfg):
     return None if section is None else Fiducials.from_section(section)
 
 
+def plan_home_joints(plan) -> list[float] | None:
+    """The home joints a plan's moves were checked from (``model.motion.home_joints_rad``), or None."""
+    motion = (getattr(plan, "model", None) or {}).get("motion") if plan is not None else None
+    q = motion.get("home_joints_rad") if isinstance(motion, dict) else None
+    return [float(v) for v in q] if q else None
+
+
 def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_sd: float | None,
-                  entry: str = "wire_run", fiducials=None):
+                  entry: str = "wire_run", fiducials=None, start_joints=None):
     """Sim camera: parts of known true size (a function of the part id the PLC presents),
     rendered with the recipe's camera from the arm's true pose. The wiring belongs to sim
     (``viper.sim_cell`` entry point: sim.sim_cell.wire_run; ``entry="wire_gige"``: the GigE
@@ -217,7 +228,8 @@ def wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, parts: int, scale_s
                             tcp_T_cam=matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),
                             base_T_part=matrix_from_pose6(np.asarray(cell_cfg.base_T_part, float)),
                             seed=seed, parts=parts, **part_spread(recipe, scale_sd),
-                            **({} if fiducials is None else {"fiducials": fiducials}))
+                            **({} if fiducials is None else {"fiducials": fiducials}),
+                            **({} if start_joints is None else {"start_joints": start_joints}))
 
 
 def part_spread(recipe, scale_sd):

@@ -18,12 +18,15 @@ passed in by the caller.
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from common.transforms import invert
 from sim.render import Scene, SensorModel, render
+
+log = logging.getLogger("viper.sim")
 
 
 @dataclass
@@ -163,7 +166,8 @@ def make_render_hook(*, supply: PartSupply, camera_model, robot, lens, calibrati
 
 
 def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibration, tcp_T_cam, base_T_part,
-             seed: int, parts: int, scale_sd: float, entity_sd: dict | None = None, fiducials=None) -> PartSupply:
+             seed: int, parts: int, scale_sd: float, entity_sd: dict | None = None, fiducials=None,
+             start_joints=None) -> PartSupply:
     """``viper run`` on a cell whose camera is ``sim`` (entry point ``viper.sim_cell``): parts of
     known true size, a feeder that presents exactly ``parts`` parts on the in-process PLC, and
     the rendering camera in place of ``cell.camera``. Returns the part supply (the truth).
@@ -173,12 +177,19 @@ def wire_run(cell, cell_cfg, *, vertices, faces, entities, camera_model, calibra
     same id), so the report's type-1 figures and drift flag see the measurement alone.
     ``camera.sim.noise_scale``: the rendering sensor's noise sd times this (default 1).
     ``fiducials``: the cell's fixture markers (controller/measure/fiducial_pose.py Fiducials), drawn
-    in every frame (sim/fiducial_render.py)."""
+    in every frame (sim/fiducial_render.py).
+    The in-process arm (robot backend ``sim``) of a cell with a ``collision:`` section checks its
+    moves against the cell's collision model with this part (sim/sim_robot_check.py), starting in
+    ``start_joints`` (rad: the plan's checked home joints; None: the home pose's best free branch)."""
     from sim.lens_distortion import LensError
     from sim.sim_camera import SimCamera
     from sim.sim_plc import PartFeeder
 
     supply = PartSupply(vertices, faces, entities, seed=seed, scale_sd=scale_sd, entity_sd=entity_sd)
+    if hasattr(cell.robot, "use_motion_check"):     # the in-process arm checks its own moves
+        from sim.sim_robot_check import install
+
+        log.info("robot %s", install(cell.robot, cell_cfg, vertices, faces, start_joints))
     if cell_cfg.plc.backend == "sim":     # the in-process PLC presents exactly `parts` parts
         feeder_cfg = dict(cell_cfg.plc.sim.get("feeder") or {})
         first = int(feeder_cfg.get("first_part_id", 1001))

@@ -19,13 +19,24 @@ fault tests:
 - ``inject_fault("stall")``: the next move never finishes (``DeviceTimeout``
   after the move's timeout; with ``time_scale == 0`` the timeout is not slept).
 
+On a cell with a ``collision:`` section the arm checks its own moves, as the UR emulator does
+(``use_motion_check``, installed by sim/sim_robot_check.py with the planner's check loaded by
+its entry point): it tracks its joints (``joints()``, rad), every move is walked along the
+flange's line from them, and a move that comes into contact stops there in a protective stop
+(``DeviceFault`` code ``PROTECTIVE_STOP``, naming the pair); a line the check cannot follow
+(no inverse kinematics on it, a joint jump) is refused before any motion
+(``SetpointOutOfRange``). Without it the arm has no joints and checks nothing.
+
 Units: mm, mm/s, mm/s^2, radians, seconds. Construction does no I/O.
 """
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, SetpointOutOfRange
 from drivers.protocols import RobotState
@@ -93,6 +104,10 @@ class SimRobot:
         self.report = report
         self._pose = np.array(DEFAULT_HOME if home is None else home, dtype=float)   # actual
         self._reported = self._pose.copy()
+        self._commanded = self._pose.copy()         # where the controller put the flange (no error)
+        self.motion_check: Any = None               # use_motion_check (None: moves unchecked)
+        self.q: np.ndarray | None = None             # joints (rad), tracked with a motion check
+        self.joints: Callable[[], np.ndarray] | None = None   # the start-joint check reads it
         self._connected = False
         self._pstop_at: float | None = None
         self._estop = False
@@ -143,13 +158,45 @@ class SimRobot:
         self._require()
         return self._reported.copy()
 
+    def commanded_pose(self) -> np.ndarray:
+        """The pose the controller put the flange at (no positioning error; the home pose at first)."""
+        return self._commanded.copy()
+
     def true_pose(self) -> np.ndarray:
         """The pose the arm actually holds (commanded pose + positioning error): ground truth."""
         return self._pose.copy()
 
     def _set_pose(self, actual: np.ndarray, commanded: np.ndarray) -> None:
         self._pose = actual
+        self._commanded = commanded
         self._reported = commanded if self.report == "commanded" else actual
+
+    def use_motion_check(self, check: Any, q: npt.ArrayLike) -> None:
+        """Check every move with ``check`` (``movel(q, Ta_mm, Tb_mm)`` -> a walk with ``clear``,
+        ``where`` (path fraction), ``q``, ``reason``, ``contact``: planner/collision/contact.py's
+        EmulatorCheck), the arm starting in joints ``q`` (rad) at its present pose."""
+        self.motion_check, self.q = check, np.asarray(q, float).copy()
+        self.joints = self._joints
+
+    def _joints(self) -> np.ndarray:
+        self._require()
+        assert self.q is not None                    # set with the motion check
+        return self.q.copy()
+
+    def _walk(self, target: np.ndarray):
+        """The check's walk of the linear move from the commanded pose to ``target`` (None:
+        unchecked); a line it cannot follow is refused here, before any motion."""
+        if self.motion_check is None:
+            return None
+        walk = self.motion_check.movel(self.q, self._commanded, target)
+        if not walk.clear and not walk.contact:
+            raise SetpointOutOfRange(f"the move cannot be followed: {walk.reason} (not moved)", device=self.name)
+        return walk
+
+    def _stopped_at(self, start: np.ndarray, stop: np.ndarray) -> None:
+        """A checked arm stopped part-way (a fault, a timeout): its joints at the commanded ``stop``."""
+        if self.motion_check is not None:
+            self.q = np.asarray(self.motion_check.movel(self.q, start, stop).q, float)
 
     def stop(self) -> None:
         self._require()
@@ -210,31 +257,43 @@ class SimRobot:
         if st.protective_stop:
             raise DeviceFault("protective stop active; recover() first", device=self.name,
                               code="PROTECTIVE_STOP")
+        walk = self._walk(target)
         d = self.error.sample(self.rng) + self.error.systematic(target)
         reached = target if self.error.is_zero else apply_differential(target, d, self.tcp_T_frame)
         start = self._pose
-        start_rep = self._reported
         length = float(np.linalg.norm(reached[:3, 3] - start[:3, 3]))
         duration = self.time_scale * trapezoid_duration(length, speed, acceleration)
+        start_cmd = self._commanded
         fault, self._fault = self._fault, None
+        s = self._fault_fraction
+        if walk is not None and walk.contact and (fault is None or walk.where < s):
+            fault, s = "contact", float(walk.where)      # the arm's collision stop comes first
         if fault is None:
             if duration > timeout:
                 self._wait(timeout)
                 f = timeout / duration
-                self._set_pose(_interpolate(start, reached, f), _interpolate(start_rep, target, f))
+                self._set_pose(_interpolate(start, reached, f), _interpolate(start_cmd, target, f))
+                self._stopped_at(start_cmd, self._commanded)
                 raise DeviceTimeout(f"move not finished within {timeout} s (needs {duration:.3f} s)",
                                     device=self.name)
             self._wait(duration)
             self._set_pose(reached, target)
+            self.q = None if walk is None else np.asarray(walk.q, float)
             self.last_differential = d
             self.moves += 1
             return self._reported.copy()
-        s = self._fault_fraction
         if fault == "stall":
             self._wait(timeout)
             raise DeviceTimeout(f"move not finished within {timeout} s", device=self.name)
         self._wait(s * duration)
-        self._set_pose(_interpolate(start, reached, s), _interpolate(start_rep, target, s))
+        self._set_pose(_interpolate(start, reached, s), _interpolate(start_cmd, target, s))
+        if fault == "contact":
+            assert walk is not None
+            self.q = np.asarray(walk.q, float)
+            self._pstop_at = time.monotonic()
+            raise DeviceFault(f"protective stop: collision: {walk.reason} at {s:.0%} of the move; inspect the "
+                              "cell, then recover()", device=self.name, code="PROTECTIVE_STOP")
+        self._stopped_at(start_cmd, self._commanded)
         if fault == "drop":
             self._connected = False
             raise DeviceConnectionError("connection lost during the move", device=self.name)

@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                        "overrides --home")
 
 
-def _plugin():
+def load_plugin():
     found = entry_points(group=GROUP, name=NAME)
     if not found:
         raise ValueError(f"--cell: no motion check installed (entry point {GROUP}:{NAME}); "
@@ -69,7 +69,7 @@ def motion_check(cell_file: str, part_mesh: str | None, model: str) -> tuple[Any
     values = dict(collision=c.raw["collision"], home_pose=c.home_pose, tcp_T_cam=c.tcp_T_cam,
                   base_T_part=c.base_T_part, camera_body_mm=c.camera_body_mm, ur5e_dh=c.ur5e_dh,
                   joint_limits_rad=c.joint_limits_rad, file=c.file)
-    check = _plugin()(values, part_mesh)        # ConfigError, MeshError: ValueErrors
+    check = load_plugin()(values, part_mesh)        # ConfigError, MeshError: ValueErrors
     for q in (kin.HOME_Q, np.array([0.3, -1.0, 1.2, -0.4, 0.8, 2.0])):
         d = float(np.max(np.abs(check.forward_mm(q)[:3, 3] - 1000.0 * kin.forward(q, model)[:3, 3])))
         if d > FK_TOL_MM:

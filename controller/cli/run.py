@@ -278,7 +278,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
 
     seed = recipe.planner.seed if args.seed is None else args.seed
 
-    built = build_run_cell(cell_cfg, recipe, seed=seed, parts=args.parts, scale_sd=args.scale_sd)
+    built = build_run_cell(cell_cfg, recipe, seed=seed, parts=args.parts, scale_sd=args.scale_sd, plan=plan)
     cell, measure, supply, config = built.cell, built.measure, built.supply, built.config
     try:
         # --clear: start from Aborted, as the latched machine was, so that Clear runs
@@ -383,7 +383,8 @@ def _latch(store, run_id: str, fault, engine, reason: str | None = None) -> bool
 
 def _wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args):
     """controller.run_setup.wire_sim_cell with ``args.parts`` and ``args.scale_sd`` (viper study)."""
-    return wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args.parts, args.scale_sd)
+    return wire_sim_cell(cell, cell_cfg, recipe, calibration, seed, args.parts, args.scale_sd,
+                         start_joints=getattr(args, "start_joints", None))
 
 
 def _truth_report(summary, supply):

@@ -169,7 +169,9 @@ def _measure(args, ctx):
     calibration = cell_cfg.lens.calibration
     supply = None
     if ctx.virtual:
-        ns = SimpleNamespace(parts=args.repeats, scale_sd=args.scale_sd)
+        from controller.run_setup import plan_home_joints
+
+        ns = SimpleNamespace(parts=args.repeats, scale_sd=args.scale_sd, start_joints=plan_home_joints(plan))
         supply = run_cmd._wire_sim_cell(cell, cell_cfg, recipe, calibration, ctx.seed, ns)
     measure = make_measure({e.name: (e.a, e.b) for e in recipe.entities}, recipe.camera,
                            matrix_from_pose6(np.asarray(cell_cfg.tcp_T_cam, float)),

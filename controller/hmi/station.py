@@ -235,7 +235,8 @@ class Station:
         from controller.sequencer.heartbeat import Heartbeat
 
         self._close_cell()
-        built = build_run_cell(self.cell_cfg, sel.recipe, seed=sel.recipe.planner.seed, parts=self.feed_parts)
+        built = build_run_cell(self.cell_cfg, sel.recipe, seed=sel.recipe.planner.seed, parts=self.feed_parts,
+                               plan=sel.plan)
         self._built = built
         self.engine = RunEngine(built.cell, measure=built.measure, machine=self.machine)
         self._heartbeat = Heartbeat.for_cell(built.cell)

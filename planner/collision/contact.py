@@ -25,10 +25,11 @@ from typing import Any
 import numpy as np
 
 from planner.collision.model import CollisionModel, spec_from_config
+from planner.collision.motion import home_branch
 from planner.collision.path import MIN_ADVANCE_MM, check_movej, check_movel
 from planner.collision.plan_motion import model_for_cell
 from planner.kinematics import cell_kinematics_from_config, forward
-from planner.mesh import load_mesh
+from planner.mesh import load_mesh, mesh_from_arrays
 
 
 CONTACT_MM = MIN_ADVANCE_MM
@@ -64,6 +65,12 @@ class EmulatorCheck:
                 f"{CONTACT_MM:g} mm), "
                 + (f"part {self.part}" if self.part else "no part mesh: the part is not checked"))
 
+    def home_joints(self, T_mm) -> np.ndarray:
+        """The best free IK branch at the flange pose T (4 x 4, mm): planner/collision/motion.py
+        home_branch, the branch a plan's check tries first (the arm's start when nothing says
+        otherwise). MotionRefused when none is free."""
+        return home_branch(self.model, np.asarray(T_mm, float))
+
     def forward_mm(self, q) -> np.ndarray:
         """The flange pose (4 x 4, mm) at joints q (rad) in the model's arm."""
         out: np.ndarray = forward(np.asarray(q, float), self.model.arm)
@@ -89,11 +96,12 @@ class EmulatorCheck:
         return self._walk(check_movel(self.model, Ta_mm, Tb_mm, qa), qa)
 
 
-def motion_check(cell: Mapping[str, Any], part_mesh: str | None = None) -> EmulatorCheck | None:
+def motion_check(cell: Mapping[str, Any], part_mesh: str | tuple | None = None) -> EmulatorCheck | None:
     """The entry point ``viper.motion_check: ur``. ``cell``: a validated cell config's plain
     values (drivers.cell_config.CellConfig: ``collision`` the raw section, ``home_pose``,
     ``tcp_T_cam``, ``base_T_part``, ``camera_body_mm``, ``ur5e_dh``, ``joint_limits_rad``,
-    ``file``); ``part_mesh`` a mesh file of the part at ``base_T_part`` (None: no part).
+    ``file``); ``part_mesh`` a mesh file of the part at ``base_T_part``, or its (vertices, faces)
+    arrays (the in-process sim robot: sim/sim_robot_check.py), None: no part.
     None when the cell has no ``collision:`` section. ConfigError (a bad clearance, a robot
     model without link geometry), MeshError (the mesh file)."""
     file = str(cell.get("file", "<cell config>"))
@@ -103,9 +111,15 @@ def motion_check(cell: Mapping[str, Any], part_mesh: str | None = None) -> Emula
     kin = cell_kinematics_from_config(cell["home_pose"], cell["tcp_T_cam"], cell["base_T_part"],
                                       cell["camera_body_mm"], cell.get("ur5e_dh"), cell.get("joint_limits_rad"),
                                       collision=spec)
-    mesh = load_mesh(part_mesh).mesh if part_mesh else None
+    mesh: Any = None
+    part: str | None = None
+    if isinstance(part_mesh, tuple):
+        mesh = mesh_from_arrays(part_mesh[0], part_mesh[1], source="the part's mesh").mesh
+        part = f"the run's part ({len(mesh.faces)} triangles)"
+    elif part_mesh:
+        mesh, part = load_mesh(part_mesh).mesh, part_mesh
     model = model_for_cell(kin, mesh)
     assert model is not None                      # the cell has a collision section
-    check = EmulatorCheck(model, part_mesh)
+    check = EmulatorCheck(model, part)
     check.movej(np.zeros(6), np.zeros(6))        # the compiled kernels and the scene, before the first move
     return check
