@@ -39,7 +39,7 @@ def cell_kinematics(cell_cfg):
     from planner.collision import spec_from_config
 
     c = cell_cfg
-    spec = spec_from_config(c.raw.get("collision"), c.file)
+    spec = spec_from_config(c.raw.get("collision"), c.file, c.raw.get("obstacles"))   # moving: swept volumes
     try:
         cell = cell_kinematics_from_config(c.home_pose, c.tcp_T_cam, c.base_T_part, c.camera_body_mm, c.ur5e_dh,
                                            joint_limits_rad=c.joint_limits_rad, clearance_mm=c.clearance_mm,

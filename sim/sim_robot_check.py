@@ -30,7 +30,8 @@ def install(robot, cell_cfg, vertices=None, faces=None, start_joints=None) -> st
     ValueError naming the field for start joints that are not the arm's home pose."""
     if cell_cfg.raw.get("collision") is None:
         return f"motion check: none ({cell_cfg.file} has no collision: section; moves are not checked)"
-    values: dict[str, Any] = dict(collision=cell_cfg.raw["collision"], home_pose=cell_cfg.home_pose,
+    values: dict[str, Any] = dict(collision=cell_cfg.raw["collision"], obstacles=cell_cfg.raw.get("obstacles"),
+                                  home_pose=cell_cfg.home_pose,
                                   tcp_T_cam=cell_cfg.tcp_T_cam, base_T_part=cell_cfg.base_T_part,
                                   camera_body_mm=cell_cfg.camera_body_mm, ur5e_dh=cell_cfg.ur5e_dh,
                                   joint_limits_rad=cell_cfg.joint_limits_rad, file=cell_cfg.file)

@@ -66,7 +66,7 @@ def motion_check(cell_file: str, part_mesh: str | None, model: str) -> tuple[Any
         if part_mesh:
             raise ValueError(f"--part-mesh: {cell_file} has no collision: section to check the part with")
         return None, f"motion check: none ({cell_file} has no collision: section; moves are not checked)"
-    values = dict(collision=c.raw["collision"], home_pose=c.home_pose, tcp_T_cam=c.tcp_T_cam,
+    values = dict(collision=c.raw["collision"], obstacles=c.raw.get("obstacles"), home_pose=c.home_pose, tcp_T_cam=c.tcp_T_cam,
                   base_T_part=c.base_T_part, camera_body_mm=c.camera_body_mm, ur5e_dh=c.ur5e_dh,
                   joint_limits_rad=c.joint_limits_rad, file=c.file)
     check = load_plugin()(values, part_mesh)        # ConfigError, MeshError: ValueErrors

@@ -98,14 +98,15 @@ class EmulatorCheck:
 
 def motion_check(cell: Mapping[str, Any], part_mesh: str | tuple | None = None) -> EmulatorCheck | None:
     """The entry point ``viper.motion_check: ur``. ``cell``: a validated cell config's plain
-    values (drivers.cell_config.CellConfig: ``collision`` the raw section, ``home_pose``,
+    values (drivers.cell_config.CellConfig: ``collision`` the raw section, ``obstacles`` the raw
+    list (optional: moving obstacles, checked as their swept volumes), ``home_pose``,
     ``tcp_T_cam``, ``base_T_part``, ``camera_body_mm``, ``ur5e_dh``, ``joint_limits_rad``,
     ``file``); ``part_mesh`` a mesh file of the part at ``base_T_part``, or its (vertices, faces)
     arrays (the in-process sim robot: sim/sim_robot_check.py), None: no part.
     None when the cell has no ``collision:`` section. ConfigError (a bad clearance, a robot
     model without link geometry), MeshError (the mesh file)."""
     file = str(cell.get("file", "<cell config>"))
-    spec = spec_from_config(cell.get("collision"), file)
+    spec = spec_from_config(cell.get("collision"), file, cell.get("obstacles"))
     if spec is None:
         return None
     kin = cell_kinematics_from_config(cell["home_pose"], cell["tcp_T_cam"], cell["base_T_part"],

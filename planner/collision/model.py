@@ -23,6 +23,7 @@ import trimesh
 
 from common.errors import ConfigError
 from planner.collision.links import SELF_PAIRS, arm_links, reach_bounds, swept_sphere_mesh
+from planner.collision.moving import moving_objects, obstacles_record
 from planner.collision.scene import SELF_MIN_MM, ArmObject, Sample, Scene
 from planner.kinematics import Arm, body_box_cam
 
@@ -58,12 +59,18 @@ class CollisionSpec:
     fixtures: tuple[FixtureBox, ...] = ()
     file: str = "<cell config>"
     cable: CableSpec | None = None
+    obstacles: tuple = ()                     # the cell's moving obstacles (planner/obstacles.py Obstacle)
 
 
-def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>") -> CollisionSpec | None:
-    """The validated ``collision:`` section (a plain dict) -> CollisionSpec, or None without one."""
+def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>",
+                     obstacles: Any = None) -> CollisionSpec | None:
+    """The validated ``collision:`` section (a plain dict) -> CollisionSpec, or None without one.
+    ``obstacles``: the cell config's ``obstacles:`` list (planner/obstacles.py; ConfigError naming
+    the field), checked as the volumes they sweep (planner/collision/moving.py)."""
     if section is None:
         return None
+    from planner.obstacles import parse_obstacles
+    moving = tuple(parse_obstacles(list(obstacles), file=file)) if obstacles else ()
     from planner.geometry import matrix_from_pose6
     boxes = tuple(FixtureBox(str(b["name"]), tuple(map(float, b["size_mm"])),  # type: ignore[arg-type]
                              matrix_from_pose6(b.get("pose", [0, 0, 0, 0, 0, 0])))
@@ -73,7 +80,7 @@ def spec_from_config(section: dict[str, Any] | None, file: str = "<cell config>"
     cable = None if not c else CableSpec(v3("exit_mm"), v3("direction"), v3("bend_toward"),
                                          float(c["bend_radius_mm"]), float(c["diameter_mm"]))
     return CollisionSpec(float(section.get("clearance_mm", 5.0)), str(section.get("robot_model", "ur5e")),
-                         section.get("table_z_mm", 0.0), boxes, file, cable)
+                         section.get("table_z_mm", 0.0), boxes, file, cable, moving)
 
 
 @dataclass
@@ -103,6 +110,7 @@ class CollisionModel:
     links: list = field(default_factory=list)
     env: dict = field(default_factory=dict)         # name -> (mesh, base_T_obj)
     digest: str = ""
+    moving: list = field(default_factory=list)      # (obstacle name, convex swept piece, base frame)
 
     def __post_init__(self) -> None:
         self.links = arm_links(self.arm, self.spec.robot_model, self.spec.file)
@@ -118,7 +126,7 @@ class CollisionModel:
             objects.append(ArmObject("cable", 6, swept_sphere_mesh(C, r), C, np.full(len(C), r)))
             self_pairs = SELF_PAIRS + tuple((a, "cable") for a, b in SELF_PAIRS if b == "camera")
         self.scene = Scene(self.arm, objects, {n: v for n, v in self.env.items() if n != "table"},
-                           self.spec.table_z_mm, self_pairs)
+                           self.spec.table_z_mm, self_pairs, self.moving)
         self.tool_reach_mm = float(max(np.max(np.linalg.norm(o.centres, axis=1) + o.radii) for o in objects
                                        if o.frame == 6))
         self.rho = reach_bounds(self.arm, self.tool_reach_mm)
@@ -220,7 +228,8 @@ def build_model(spec: CollisionSpec, arm: Arm, tcp_T_cam, camera_body_mm, base_T
               "tcp_T_cam": np.round(np.asarray(tcp_T_cam, float), 9).tolist(),
               "camera_body_mm": list(map(float, camera_body_mm)),
               "base_T_part": np.round(np.asarray(base_T_part, float), 9).tolist(),
-              "part_mesh": _mesh_digest(part_mesh)}
+              "part_mesh": _mesh_digest(part_mesh),
+              **({"obstacles": obstacles_record(spec.obstacles)} if spec.obstacles else {})}
     digest = "sha256:" + hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:32]
     return CollisionModel(arm, spec, np.asarray(tcp_T_cam, float), tuple(map(float, camera_body_mm)),
-                          env=env, digest=digest)
+                          env=env, digest=digest, moving=moving_objects(spec.obstacles, base_T_part))

@@ -6,7 +6,8 @@ for the distances it needs, cheapest bound first:
 
 - **table** (a plane): the object's lowest vertex, exact for a convex object; not for the
   shoulder, which stands on it;
-- **convex obstacles** (the fixture boxes): GJK between convex shapes, exact;
+- **convex obstacles** (the fixture boxes, the moving obstacles' swept pieces): GJK between
+  convex shapes, exact;
 - **the part** (not convex): GJK to the part's convex hull first, a lower bound (the hull
   contains the part); the mesh itself (a BVH, some hundred times dearer) only where the bound
   matters: below the sample's smallest distance so far (so that the smallest is exact) or
@@ -79,10 +80,12 @@ class Sample:
 
 
 class Scene:
-    """The arm objects, the obstacles (name -> (mesh, base_T_obj)) and the table height (None: no table)."""
+    """The arm objects, the obstacles (name -> (mesh, base_T_obj)), the table height (None: no
+    table) and the moving obstacles' swept pieces ((name, convex mesh in the base frame), each
+    checked as a convex obstacle under its obstacle's name)."""
 
     def __init__(self, arm: Arm, objects: list[ArmObject], obstacles: dict, table_z: float | None,
-                 self_pairs) -> None:
+                 self_pairs, moving=()) -> None:
         self.arm, self.objects, self.table_z = arm, objects, table_z
         self.names = [o.name for o in objects]
         self.frame = np.array([o.frame for o in objects])
@@ -98,6 +101,8 @@ class Scene:
                 hull = trimesh.convex.convex_hull(mesh.vertices)
                 self.hulled.append((name, fcl.CollisionObject(_convex(hull), _tf(T)),
                                     fcl.CollisionObject(_bvh(mesh), _tf(T))))
+        for name, mesh in moving:          # moving obstacles' swept pieces: convex, in the base frame
+            self.exact.append((name, fcl.CollisionObject(_convex(mesh), fcl.Transform())))
         idx = {n: i for i, n in enumerate(self.names)}
         self.self_pairs = [tuple(sorted((idx[a], idx[b]), key=lambda i: objects[i].frame)) for a, b in self_pairs]
         self.self_names = [(self.names[i], self.names[k]) for i, k in self.self_pairs]
