@@ -7,7 +7,8 @@ for the distances it needs, cheapest bound first:
 - **table** (a plane): the object's lowest vertex, exact for a convex object; not for the
   shoulder, which stands on it;
 - **convex obstacles** (the fixture boxes, the moving obstacles' swept pieces): GJK between
-  convex shapes, exact;
+  convex shapes, exact; an obstacle swept in several pieces first to the hull of them all (a
+  lower bound), its pieces only where that bound is below the object's distance so far;
 - **the part** (not convex): GJK to the part's convex hull first, a lower bound (the hull
   contains the part); the mesh itself (a BVH, some hundred times dearer) only where the bound
   matters: below the sample's smallest distance so far (so that the smallest is exact) or
@@ -101,8 +102,19 @@ class Scene:
                 hull = trimesh.convex.convex_hull(mesh.vertices)
                 self.hulled.append((name, fcl.CollisionObject(_convex(hull), _tf(T)),
                                     fcl.CollisionObject(_bvh(mesh), _tf(T))))
-        for name, mesh in moving:          # moving obstacles' swept pieces: convex, in the base frame
-            self.exact.append((name, fcl.CollisionObject(_convex(mesh), fcl.Transform())))
+        # moving obstacles' swept pieces (convex, base frame), by obstacle: the hull of all its
+        # pieces first (a lower bound), the pieces only where it could lower the object's distance
+        self.groups: list[tuple[str, fcl.CollisionObject, list]] = []
+        by: dict[str, list] = {}
+        for name, mesh in moving:
+            by.setdefault(name, []).append(mesh)
+        for name, meshes in by.items():
+            objs = [fcl.CollisionObject(_convex(m), fcl.Transform()) for m in meshes]
+            if len(objs) == 1:
+                self.exact.append((name, objs[0]))
+                continue
+            hull = trimesh.convex.convex_hull(np.concatenate([m.vertices for m in meshes]))
+            self.groups.append((name, fcl.CollisionObject(_convex(hull), fcl.Transform()), objs))
         idx = {n: i for i, n in enumerate(self.names)}
         self.self_pairs = [tuple(sorted((idx[a], idx[b]), key=lambda i: objects[i].frame)) for a, b in self_pairs]
         self.self_names = [(self.names[i], self.names[k]) for i, k in self.self_pairs]
@@ -127,6 +139,11 @@ class Scene:
                 d = _dist(self._fcl[i], ob)
                 if d < env[i]:
                     env[i], to[i] = d, name
+            for name, hull, pieces in self.groups:        # exact where it matters (the hull bounds it)
+                if _dist(self._fcl[i], hull) < env[i]:
+                    d = min(_dist(self._fcl[i], ob) for ob in pieces)
+                    if d < env[i]:
+                        env[i], to[i] = d, name
         lbs = []
         for j, (_, hull, _) in enumerate(self.hulled):
             for i in range(n):

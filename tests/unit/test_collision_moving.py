@@ -6,6 +6,7 @@ at every sampled time); the cell config's ``obstacles:`` reach the model (and it
 way `viper plan` and `viper run` build it."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,8 @@ def test_a_box_in_pure_translation_is_the_static_box_of_its_path():
 
 def test_a_rotating_obstacle_lies_inside_its_swept_pieces_at_every_time():
     """A 400 mm bar turning 90 degrees while it moves: at 200 sampled times each vertex is inside
-    some piece (their convex hulls, planes from trimesh), and the pieces are grown for the turn."""
+    some piece (their convex hulls); in the model, asking the hull of all pieces first gives the
+    distances of every piece asked alone."""
     ob = parse_obstacles([bar([0, 500, 400], [200, 500, 400], size=(400.0, 40.0, 40.0), rot_end=(0, 0, np.pi / 2))])[0]
     T = matrix_from_pose6([10, 20, 30, 0, 0, 0.3])                   # a fixture pose: the base frame
     pieces = swept_meshes(ob, T)
@@ -66,9 +68,13 @@ def test_a_rotating_obstacle_lies_inside_its_swept_pieces_at_every_time():
         for e in eqs:
             inside |= np.all(V @ e[:, :3].T + e[:, 3] <= 1e-6, axis=1)
         assert inside.all(), t
-    # the turn's sagitta bound widens the pieces beyond the hull of the end positions
-    plain = [np.ptp(m.vertices, axis=0).max() for m in pieces]
-    assert max(plain) > 400.0
+    # the model asks the hull of all pieces first: the same distances as every piece asked alone
+    m = model(bar([0, 500, 400], [200, 500, 400], size=(400.0, 40.0, 40.0), rot_end=(0, 0, np.pi / 2)))
+    alone = dataclasses.replace(m, moving=[(f"bar{j}", p) for j, (_, p) in enumerate(m.moving)])
+    assert len(m.scene.groups) == 1 and not alone.scene.groups
+    for q in np.random.default_rng(5).uniform(-np.pi, np.pi, (25, 6)):
+        a, b = m.sample(q), alone.sample(q)
+        assert np.allclose(a.env, b.env, atol=1e-9) and [t.rstrip("0123456789") for t in b.env_to] == a.env_to
 
 
 def test_a_setting_inside_the_volume_an_obstacle_sweeps_is_refused_naming_it():
