@@ -436,9 +436,12 @@ def _recipe_digest(recipe) -> str | None:
     return getattr(recipe, "digest", None)
 
 
-def _check_start_joints(cell, plan: Plan) -> None:
+def _check_start_joints(cell, plan: Plan, moves=None) -> None:
     """Issue 20: a robot that reports its joints starts where the plan's moves were checked from
-    (planner/collision/plan_motion.py start_mismatch); ConfigError before any motion otherwise."""
+    (planner/collision/plan_motion.py start_mismatch), or, on a cell with a move checker
+    (``moves``: CycleConfig.moves), at a plan setting whose move to the first setting the checker
+    allows -- where a part of an earlier run parked it (controller/sequencer/remeasure.py
+    ``park``); ConfigError before any motion otherwise."""
     joints = getattr(cell.robot, "joints", None)
     if not callable(joints) or not (plan.model.get("motion") or {}).get("home_joints_rad"):
         return
@@ -451,6 +454,14 @@ def _check_start_joints(cell, plan: Plan) -> None:
     except DeviceError as e:        # unreachable: the run's "cannot start ... Nothing was moved"
         raise StepFault(ResultCode.FAULT_ROBOT_CONNECTION, f"robot: {e}", device="robot") from e
     why = start_mismatch(plan.model, now)
+    if why and moves is not None and plan.settings:
+        from planner.collision.plan_motion import setting_at
+        k, first = setting_at(plan.model, now), plan.settings[0].index
+        if k is not None:
+            ok, refused = moves.allowed(plan, k, first, 0.0 if k == first else None)
+            if ok:
+                return
+            why += f"; they are setting {k}'s, whose move to the first setting {first} is refused ({refused})"
     if why:
         raise ConfigError(plan.source, "model.motion.home_joints_rad", f"{why}; nothing was moved")
 
@@ -482,7 +493,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
     digest = _recipe_digest(recipe)
     if digest is not None:
         check_plan_for_recipe(plan, digest, plan.source)
-    _check_start_joints(cell, plan)
+    _check_start_joints(cell, plan, cfg.moves)
     run_id = run_id or time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
     eng = engine or RunEngine(cell, measure=measure)
     if eng.measure is None:

@@ -120,6 +120,20 @@ def unchecked_motion(motion: Any, model: CollisionModel) -> str | None:
 START_TOL_RAD = 0.05       # the robot's joints this close to a checked start (each joint)
 
 
+def setting_at(plan_model: Any, q) -> int | None:
+    """The index of the plan setting whose recorded joints (``model.settings[i].joints_rad``) the
+    robot's joints ``q`` are at (within START_TOL_RAD per joint), or None. A part can end parked
+    at a setting other than the last (its move on to the next part's first setting was checked
+    and allowed: controller/sequencer/remeasure.py ``park``); the next run may start there."""
+    rec = (plan_model.get("settings") if isinstance(plan_model, dict) else None) or []
+    q = np.asarray(q, float)
+    for i, r in enumerate(rec):
+        s = r.get("joints_rad")
+        if s is not None and q.shape == np.shape(s) and float(np.max(np.abs(q - np.asarray(s, float)))) <= START_TOL_RAD:
+            return int(r.get("index", i))
+    return None
+
+
 def start_mismatch(plan_model: Any, q) -> str | None:
     """Why the robot's joints ``q`` (rad, before the run's first move) are not a start the plan's
     first move was checked from (its ``model.motion`` home joints, or the joints it records at

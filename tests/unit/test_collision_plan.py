@@ -168,3 +168,39 @@ def test_an_unreachable_robot_is_the_runs_cannot_start_fault_before_the_joint_ch
                   config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
     assert e.value.code == ResultCode.FAULT_ROBOT_CONNECTION and "127.0.0.9" in str(e.value)
     assert cell.robot.n_moves == 0
+
+
+def test_a_robot_parked_at_another_setting_starts_if_its_move_to_the_first_setting_is_allowed(rng, checked_doc):
+    """A part can end parked at a setting other than the last (its move on to the next part's
+    first setting checked and allowed); the next run starts there on a cell with a move checker
+    when the checker allows that move, and is refused, naming the setting, when it does not
+    (or with no checker)."""
+    plan = Plan.from_dict(checked_doc)
+    rec = checked_doc["model"]["settings"]
+    assert len(rec) >= 2
+    k = int(rec[0].get("index", 0))                     # parked at the first setting: not home, not the last
+    q = np.asarray(rec[0]["joints_rad"], float)
+
+    class Moves:
+        def __init__(self, ok):
+            self.ok, self.asked = ok, []
+
+        def allowed(self, plan, a, s, away_mm=None):
+            self.asked.append((a, s, away_mm))
+            return self.ok, "" if self.ok else "forearm / post at 3 mm"
+
+    def run(moves, parts):
+        cell = FakeCell(make_parts(max(parts, 1), lambda _: {"width": 25.0, "height": 12.0}), rng)
+        cell.robot.joints = lambda: q
+        cfg = CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2)
+        cfg.moves = moves
+        return cell, run_parts(cell, plan, None, None, FakeMeasure(cell, rng), parts, config=cfg)
+
+    yes = Moves(True)
+    _, s = run(yes, 0)
+    assert s.ended_by == "done" and yes.asked == [(k, plan.settings[0].index, 0.0)]
+    for moves in (Moves(False), None):
+        with pytest.raises(ConfigError, match="not a start the plan's moves were checked from") as e:
+            run(moves, 1)
+        if moves is not None:
+            assert f"setting {k}'s, whose move to the first setting" in str(e.value) and "forearm / post" in str(e.value)
