@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.error_model.default_kernel import Rules, Sensor, batch_probability
+from planner.error_model.default_kernel import ON_SENSOR_ONLY, Rules, Sensor, batch_probability
 from planner.error_model.default_moments import (Moments, Nominal, gauss_hermite, gauss_legendre,
                                                  gauss_legendre_table, nominal_pose, rotation_moments)
 from planner.error_model.entity_errors import EntityErrors
@@ -92,10 +92,12 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     else:
         # the lattice takes lost endpoints as independent of its lattice lengths: where they are
         # lost often (the seeds' 0.003 rad^2) that is off by up to 0.017, so those pairs, like
-        # the ones out of the lattice's range, take the one-grid table in the nested quadrature
+        # the ones out of the lattice's range, take the one-grid table in the nested quadrature;
+        # the lattice's own pairs need only their P(on the sensor) from it
         sel = ok & ~lattice[0].ravel()
+        codes = np.where(sel, 1, np.where(ok, ON_SENSOR_ONLY, 0)).astype(np.int8)
         P, Pin = _nested_quadrature(im, nom, sigK, widths, sensor, rules,
-                                    _one_grid_tables(im, nom, mo, tv, sr[2], camera, sel))
+                                    _one_grid_tables(im, nom, mo, tv, sr[2], camera, sel), codes)
         lossy = ok & lattice[0].ravel() & (1.0 - Pin.ravel() > LATTICE_MAX_LOST)
         if lossy.any():
             P2, _ = _nested_quadrature(im, nom, sigK, widths, sensor, rules,
@@ -151,7 +153,8 @@ def _nested_quadrature(im: Projection, nom: Nominal, sigK, widths, sensor: Senso
     nested quadrature (planner.error_model.default_kernel.batch_probability) for every
     measurable pair; with ``tables`` (:func:`_one_grid_tables`) the pairs that have one take
     the one-grid kernel (its reach passed as w1, sigK and w2 zero). ok: the flat pairs to
-    compute (default: the measurable ones); the others get 0."""
+    compute (default: the measurable ones; bool, or batch_probability's codes: ON_SENSOR_ONLY
+    for Pin alone); the others get 0."""
     L = im.L
     flat = L.size
     P = np.zeros(L.shape)
@@ -166,7 +169,8 @@ def _nested_quadrature(im: Projection, nom: Nominal, sigK, widths, sensor: Senso
         sig[has], w1[has], w2[has] = 0.0, reach[row[has]], 0.0
     Pf, Pinf = batch_probability(
         np.ascontiguousarray(nom.Ca.reshape(flat, 3)), np.ascontiguousarray(nom.Cb.reshape(flat, 3)),
-        L.ravel().astype(float), im.dL.ravel().astype(float), im.measurable.ravel() if ok is None else ok, sig, w1, w2,
+        L.ravel().astype(float), im.dL.ravel().astype(float),
+        np.asarray(im.measurable.ravel() if ok is None else ok, dtype=np.int8), sig, w1, w2,
         sensor, rules,
         tabs, row)
     P += Pf.reshape(L.shape)

@@ -260,9 +260,9 @@ def _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk):
 
 
 @njit(cache=True, inline="always")
-def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab):
+def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab, want_p=True):
     """int_lo^hi phi(ax/sx)/sx F(ax) d ax, F the inner integral -> (P, Pin) before the dphi
-    weight.
+    weight (``want_p`` False: Pin alone, on the same nodes; P is 0).
 
     Variable: v = Phi(ax / (kappa sx)), a tempered probability scale (weight
     kappa exp(-(ax/sx)^2 (1 - 1/kappa^2) / 2) per unit v). On the plain probability scale
@@ -304,7 +304,8 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab):
             if hiy <= loy:
                 continue
             Pin += wx * (ndtr(hiy / sy) - ndtr(loy / sy))
-            P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab)
+            if want_p:
+                P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab)
     return P, Pin
 
 
@@ -445,10 +446,48 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
     return P, Pin
 
 
+ON_SENSOR_ONLY = 2   # batch_probability's ok code: the pair's P(on the sensor) alone
+
+
+@njit(cache=True, inline="always")
+def pair_on_sensor(Ca, Cb, L, dL, sensor, rules):
+    """P(both endpoints on the sensor) of one pair, as :func:`pair_probability` gives it, without
+    its P: where the lattice decides P (planner.error_model.shared_grid.shared_grid_lattice) the
+    nested quadrature is only needed for its lost endpoints. The same dphi, dpsi and dtheta nodes
+    as pair_probability (its breakpoints included), the inner integral left out; a pair clear of
+    the sensor sides (nothing can be lost within the window) -> 1 (pair_probability's fast path
+    gives 1, or 1 less the window's tail mass, 2e-9 at 6 sd)."""
+    pts = np.empty((2, 3))
+    pts[0] = Ca
+    pts[1] = Cb
+    if _clear_of_sides(pts, sensor, rules):
+        return 1.0
+    d, hx, hy = sensor.d, sensor.hx, sensor.hy
+    V = np.empty((2, 3))
+    work = np.empty((4, rules.n_scan))
+    brk = np.empty(rules.n_xs + 2)
+    Wx = rules.window * rules.sx
+    Pin = 0.0
+    none = np.empty(0)
+    for iz in range(rules.tz.shape[0]):
+        az = rules.sz * rules.tz[iz]
+        cz = math.cos(az)
+        snz = math.sin(az)
+        sides = Sides(True, (d * cz, -d * cz, d * snz, -d * snz), (-d * snz, d * snz, d * cz, -d * cz),
+                      (hx, hx, hy, hy), rules.window * rules.sy, d)
+        lo, hi = _outer_support(pts, sides, Wx, rules.sx, V)
+        if hi <= lo:
+            continue
+        _, pin_ = _outer(pts, lo, hi, sides, L, dL, 0.0, 0.0, 0.0, rules, V, work, brk, none, False)
+        Pin += rules.wz[iz] * pin_
+    return Pin
+
+
 @njit(cache=True)
 def batch_probability(Ca, Cb, L, dL, ok, sigK, w1, w2, sensor, rules, tabs, tab_row):
     """pair_probability over flattened pairs: Ca, Cb (M, 3); L, dL, ok, sigK, w1, w2 (M,);
-    sensor: :class:`Sensor`, rules: :class:`Rules` (shared by all pairs); tabs (T, n) the
+    sensor: :class:`Sensor`, rules: :class:`Rules` (shared by all pairs); ok 0 skips a pair,
+    ON_SENSOR_ONLY (2) gives its Pin alone (:func:`pair_on_sensor`, P 0); tabs (T, n) the
     one-grid tables (:func:`_h`) and tab_row (M,) each pair's row (-1: none, the kernel
     sigK, w1, w2; with a table w1 + w2 + 12 sigK is its reach)."""
     M = Ca.shape[0]
@@ -457,6 +496,9 @@ def batch_probability(Ca, Cb, L, dL, ok, sigK, w1, w2, sensor, rules, tabs, tab_
     none = np.empty(0)
     for m in range(M):
         if not ok[m]:
+            continue
+        if ok[m] == ON_SENSOR_ONLY:
+            Pin[m] = pair_on_sensor(Ca[m], Cb[m], L[m], dL[m], sensor, rules)
             continue
         tab = tabs[tab_row[m]] if tab_row[m] >= 0 else none
         P[m], Pin[m] = pair_probability(Ca[m], Cb[m], L[m], dL[m], sigK[m], w1[m], w2[m], sensor, rules, tab)

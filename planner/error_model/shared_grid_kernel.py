@@ -13,26 +13,71 @@ def table_core(L, dL, R, beta, sb, t, tb, wb, rx, ry):
     """The one-grid tables before the translations' blur: for each pair s and displaced length
     L + R t_i, the sum over the direction nodes beta + sb tb_m (weights wb) of P(|hypot(n_x r_x,
     n_y r_y) - L| <= dL) with n = floor(q) + 1 with probability q - floor(q), else floor(q), for
-    the axis lengths q (px) of that length and direction (compiled: 6x numpy's temporaries)."""
+    the axis lengths q (px) of that length and direction.
+
+    Compiled, and the lattice test done once per lattice cell: along a direction node the eps
+    points walk through a few pixel cells only (2 R is a few pixels), and the four corners'
+    inside-the-tolerance flags stay the same within a cell, so they are computed where floor(q)
+    changes, not at every point. And a corner's length is within h = hypot(r_x, r_y) of the
+    displaced length whatever the direction (triangle inequality: each axis is off by less than
+    a pixel), so where |R t_i| + h < dL all four corners are inside at every direction node (the
+    table is the weights' sum, 1) and where |R t_i| - h > dL none is (0): only the points in
+    the two bands ||R t_i| - dL| <= h walk the direction nodes. The same sums as the per-point
+    form to rounding (tests/unit/test_shared_grid_kernel.py holds it)."""
     S, T, M = L.shape[0], t.shape[0], tb.shape[0]
     out = np.zeros((S, T))
+    h = math.hypot(rx, ry)
+    wsum = 0.0
+    for m in range(M):
+        wsum += wb[m]
+    band = np.empty(T, np.int64)
     for s in range(S):
+        Ls, dLs = L[s], dL[s]
+        slack = h * (1.0 + 1e-9) + 1e-12 * (Ls + dLs + R[s])     # rounding of the lengths
+        lo2, hi2 = max(Ls - dLs, 0.0) ** 2, (Ls + dLs) ** 2     # |length - L| <= dL, squared
+        nb = 0
+        for i in range(T):
+            e = abs(R[s] * t[i])
+            if e + slack < dLs:
+                out[s, i] = wsum
+            elif e - slack <= dLs:
+                band[nb] = i
+                nb += 1
+        if nb == 0:
+            continue
         for m in range(M):
             a = beta[s] + sb[s] * tb[m]
-            c, sn = abs(math.cos(a)), abs(math.sin(a))
-            for i in range(T):
-                ln = L[s] + R[s] * t[i]
-                qx, qy = ln * c / rx, ln * sn / ry
-                nx, ny = math.floor(qx), math.floor(qy)
-                ax, ay = qx - nx, qy - ny
+            kx, ky = abs(math.cos(a)) / rx, abs(math.sin(a)) / ry
+            cx, cy = -(1 << 62), -(1 << 62)
+            i00 = i01 = i10 = i11 = False
+            wm = wb[m]
+            for k in range(nb):
+                i = band[k]
+                ln = Ls + R[s] * t[i]
+                qx, qy = ln * kx, ln * ky
+                fx, fy = math.floor(qx), math.floor(qy)
+                ax, ay = qx - fx, qy - fy
+                nx, ny = int(fx), int(fy)
+                if nx != cx or ny != cy:
+                    cx, cy = nx, ny
+                    x0, x1 = (fx * rx) ** 2, ((fx + 1.0) * rx) ** 2
+                    y0, y1 = (fy * ry) ** 2, ((fy + 1.0) * ry) ** 2
+                    i00 = lo2 <= x0 + y0 <= hi2
+                    i01 = lo2 <= x0 + y1 <= hi2
+                    i10 = lo2 <= x1 + y0 <= hi2
+                    i11 = lo2 <= x1 + y1 <= hi2
+                if not (i00 or i01 or i10 or i11):
+                    continue
                 acc = 0.0
-                for ex in range(2):
-                    wx = ax if ex else 1.0 - ax
-                    for ey in range(2):
-                        wy = ay if ey else 1.0 - ay
-                        if abs(math.hypot((nx + ex) * rx, (ny + ey) * ry) - L[s]) <= dL[s]:
-                            acc += wx * wy
-                out[s, i] += wb[m] * acc
+                if i00:
+                    acc += (1.0 - ax) * (1.0 - ay)
+                if i01:
+                    acc += (1.0 - ax) * ay
+                if i10:
+                    acc += ax * (1.0 - ay)
+                if i11:
+                    acc += ax * ay
+                out[s, i] += wm * acc
     return out
 
 

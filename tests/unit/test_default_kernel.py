@@ -58,3 +58,42 @@ def test_the_error_models_import_numba_only_for_the_default_model():
              "m.default_model; print(a, 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.split() == ["False", "True"], out.stdout + out.stderr
+
+
+def test_pair_on_sensor_is_pair_probabilitys_pin():
+    """pair_on_sensor (the lattice pairs' P(on the sensor), without the inner integral) gives the
+    Pin of pair_probability, to the last bit off the fast path (1 on it, pair_probability 1 less
+    the window tail), on pairs near the sensor sides
+    (lost often, sometimes), far from them (1), and at a rotation sd of 0.055 rad."""
+    from planner.error_model.default_moments import gauss_hermite, gauss_legendre, gauss_legendre_table
+    rng = np.random.default_rng(4)
+    d, hx, hy = 25.0, 2.56, 2.4
+    sensor = default_kernel.Sensor(d, hx, hy)
+    gly, glwy = gauss_legendre(6)
+    pins = []
+    for sd in (0.0173, 0.055):
+        tz, wz = gauss_hermite(3)
+        rules = default_kernel.Rules(sd, sd, sd, tz, wz, 10, gly, glwy, 6.0, 9, 5,
+                                     *gauss_legendre_table(32), 5, 2.0, 5)
+        for i in range(12):
+            Z = rng.uniform(300, 2000)
+            spread = 0.02 if i < 3 else 0.9                # the first three central and short: clear
+            c = np.append(rng.uniform(-spread, spread, 2) * np.array([hx, hy]) * Z / d, Z)
+            seg = rng.normal(0, 1, 3) * Z * (0.005 if i < 3 else 0.05)
+            Ca, Cb = c - seg, c + seg
+            xa, xb = d * Ca[:2] / (Ca[2] - d), d * Cb[:2] / (Cb[2] - d)
+            L = float(np.hypot(*(xa - xb)))
+            P, Pin = default_kernel.pair_probability(Ca, Cb, L, 0.02 * L, 0.002, 0.0, 0.0, sensor, rules,
+                                                     np.empty(0))
+            got = default_kernel.batch_probability(Ca[None], Cb[None], np.array([L]), np.array([0.02 * L]),
+                                                   np.array([default_kernel.ON_SENSOR_ONLY], np.int8),
+                                                   np.array([0.002]), np.zeros(1), np.zeros(1), sensor, rules,
+                                                   np.zeros((1, 1)), np.full(1, -1, np.int64))
+            pins.append(Pin)
+            assert got[0][0] == 0.0
+            if Pin < 1.0 - 1e-8:
+                assert got[1][0] == Pin                     # the same nodes, breakpoints and sums
+            else:
+                assert abs(got[1][0] - Pin) < 1e-8
+    pins = np.array(pins)
+    assert np.any(pins > 1.0 - 1e-8) and np.any(pins < 0.5) and np.any((pins > 0.5) & (pins < 1.0 - 1e-8))
