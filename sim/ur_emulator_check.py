@@ -99,6 +99,17 @@ def apply(args: argparse.Namespace, ctl) -> str:
     return line
 
 
+def _absolute_meshes(raw: dict, base: str) -> dict:
+    """``raw`` (a cell config) with its obstacles' relative mesh paths made absolute against ``base``."""
+    import copy
+
+    out = copy.deepcopy(raw)
+    for ob in out.get("obstacles") or []:
+        if isinstance(ob, dict) and isinstance(ob.get("mesh"), str) and not os.path.isabs(ob["mesh"]):
+            ob["mesh"] = os.path.normpath(os.path.join(base, ob["mesh"]))
+    return out
+
+
 def emulator_args(cell, part_mesh: str | None) -> tuple[list[str], str | None]:
     """The emulator's ``--cell`` (the CellConfig's file, or a temporary copy of its config when
     the one in memory is not the file's), ``--model`` (the collision section's arm) and
@@ -109,9 +120,18 @@ def emulator_args(cell, part_mesh: str | None) -> tuple[list[str], str | None]:
 
     path, copy = cell.file, None
     if not (os.path.isfile(path) and load_config_file(path) == cell.raw):
-        fd, path = tempfile.mkstemp(prefix="viper-cell-", suffix=".yaml")
+        # beside the cell file, so that its relative paths (obstacle meshes) resolve as they do
+        # for the file itself (drivers/cell_config.py: relative to the cell file); elsewhere
+        # only when that folder is not writable, with those paths made absolute
+        base = os.path.dirname(os.path.abspath(path)) if not str(path).startswith("<") else os.getcwd()
+        try:
+            fd, path = tempfile.mkstemp(prefix=".viper-cell-", suffix=".yaml", dir=base)
+            raw = cell.raw
+        except OSError:
+            fd, path = tempfile.mkstemp(prefix="viper-cell-", suffix=".yaml")
+            raw = _absolute_meshes(cell.raw, base)
         with os.fdopen(fd, "w") as fh:
-            yaml.safe_dump(cell.raw, fh)
+            yaml.safe_dump(raw, fh)
         copy = path
     args = ["--cell", path] + (["--part-mesh", part_mesh] if part_mesh else [])
     col = cell.raw.get("collision")

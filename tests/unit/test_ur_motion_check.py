@@ -162,3 +162,42 @@ def _mm(T):
     out = np.array(T, float)
     out[:3, 3] *= 1000.0
     return out
+
+
+def test_the_emulators_copy_of_a_changed_cell_keeps_its_relative_mesh_paths(tmp_path):
+    """A cell changed in memory is handed to the emulator as a copy; the copy sits beside the
+    cell file, so an obstacle's mesh given relative to the cell file is the same file for the
+    emulator (it resolved against /tmp before, motion3's finding); unwritable folder: the
+    copy elsewhere with the mesh path made absolute."""
+    import os
+    import shutil
+
+    from common.errors import ConfigError
+    from drivers.cell_config import load_cell_config
+    from planner.obstacles import obstacles_from_cell
+    from sim.ur_emulator_check import _absolute_meshes
+
+    (tmp_path / "cells").mkdir()
+    (tmp_path / "parts").mkdir()
+    shutil.copy(ROOT / "config" / "parts" / "stepped_block.stl", tmp_path / "parts" / "bar.stl")
+    raw = yaml.safe_load((ROOT / "config" / "cells" / "sim_motion.yaml").read_text())
+    raw["obstacles"] = [{"name": "bar", "mesh": "../parts/bar.stl",
+                         "trajectory": [{"t": 0.0, "pose": [2000, 2000, 2000, 0, 0, 0]}]}]
+    f = tmp_path / "cells" / "c.yaml"
+    f.write_text(yaml.safe_dump(raw))
+    cell = load_cell_config(str(f))
+    cell.raw["plc"]["port"] = 1502                       # changed in memory: a copy is needed
+    args, copy = emulator_args(cell, None)
+    try:
+        assert copy is not None and os.path.dirname(copy) == str(tmp_path / "cells")
+        (bar,) = obstacles_from_cell(load_cell_config(copy))   # the emulator's view: the mesh is found
+        assert bar.name == "bar" and len(bar.vertices) > 8
+    finally:
+        os.remove(copy)
+    with pytest.raises(ConfigError, match="mesh"):         # what a copy in another folder met
+        tmp = tmp_path / "elsewhere.yaml"
+        tmp.write_text(yaml.safe_dump(cell.raw))
+        obstacles_from_cell(load_cell_config(str(tmp)))
+    moved = _absolute_meshes(cell.raw, str(tmp_path / "cells"))
+    assert moved["obstacles"][0]["mesh"] == str(tmp_path / "parts" / "bar.stl")
+    assert cell.raw["obstacles"][0]["mesh"] == "../parts/bar.stl"       # the original untouched
