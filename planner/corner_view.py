@@ -123,13 +123,17 @@ def _endpoint_ok(K, T, o, P, Q, X, n1, n2, oc, W, H) -> bool:
         (uv[..., 1] >= MARGIN_PX) & (uv[..., 1] <= H - 1 - MARGIN_PX)
     vis = front & ~oc
     off = None
+    seen = []                                           # (edge, image direction from the corner, its length)
     for e in range(m):
         if not (vis[e, 0] and z[e, 0] > 0):
             continue                                    # hidden at the corner
         w = uv[e, -1] - p0 if np.all(np.isfinite(uv[e, -1])) else uv[e, 1] - p0
         nw = float(np.hypot(*w))
-        if nw < 1e-9:
-            continue
+        if nw >= 1e-9:
+            seen.append((e, w, nw))
+    if _merged([w / nw for _, w, nw in seen if nw >= MIN_LEN_PX]):
+        return False                                    # a face at the corner seen edge-on: its edges merge
+    for e, w, nw in seen:
         cos = float(np.clip(ue @ w / nw, -1.0, 1.0))
         off = max(off or 0.0, abs(float(np.degrees(np.arccos(cos))) - 90.0))
         good = vis[e] & inside[e]
@@ -142,6 +146,20 @@ def _endpoint_ok(K, T, o, P, Q, X, n1, n2, oc, W, H) -> bool:
                 length * sin >= CORNER_LEVERAGE_PX:
             return True
     return off is None or off <= EXTENT_RIGHT_DEG
+
+
+def _merged(dirs) -> bool:
+    """Two visible adjacent edges (imaged MIN_LEN_PX or longer) leaving the corner within ~8 deg (sin MIN_CORNER_SIN) of each
+    other in the image: the face between them is seen nearly edge-on, a wedge a few pixels wide at
+    the corner, and the measurement's line fits there take either edge or neither, so neither
+    its corner nor its extent end is reliable (the fiducial cell's e6 seen from +x just above the
+    step, its lower end: e3 and e4 4 deg apart; the measurement failed it at 5 of 6 arm poses
+    0.3 mm / 0.6 mrad off)."""
+    for a in range(len(dirs)):
+        for b in range(a + 1, len(dirs)):
+            if float(dirs[a] @ dirs[b]) > 0 and abs(float(np.cross(dirs[a], dirs[b]))) < MIN_CORNER_SIN:
+                return True
+    return False
 
 
 def corner_mask(T, recipe, part, pairs) -> np.ndarray:

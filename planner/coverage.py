@@ -126,8 +126,12 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     opt_T, opt_src, extra_groups = _optimizer_candidates(recipe, pm, groups, optimizer, rng, ga_options, say)
     say(0.6, "sampling the viewing sphere")
     sph = _sphere_candidates(recipe, extra_groups, n_directions)
-    T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph)
-    src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src))
+    fid = np.zeros((0, 4, 4))
+    if getattr(cell, "fiducials", None) is not None:     # entities framed with markers: planner/fiducial_candidates.py
+        from planner.fiducial_candidates import fiducial_candidates
+        fid = fiducial_candidates(recipe, cell.fiducials, pm, n_directions=n_directions)
+    T_all = np.concatenate([np.array(opt_T).reshape(-1, 4, 4)] + sph + [fid])
+    src = opt_src + ["sphere"] * (T_all.shape[0] - len(opt_src) - len(fid)) + ["fiducial"] * len(fid)
     say(0.7, f"assessing {T_all.shape[0]} candidate settings")
     asm = assess(T_all, recipe, visibility_model=vm, cell=cell, part_points=pts, threshold=thr,
                  lens_tables=lens_tables, part_form=part_form)

@@ -33,6 +33,7 @@ import numpy as np
 from planner.calibration_term import _back_projected_length, _rigid6
 
 BORDER_CELLS = 1.0      # corners at least one marker cell inside the sensor
+MAX_TILT_DEG = 65.0     # a marker usable within this of square on (the measurement drops the rest)
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,7 @@ class FiducialLayout:
     min_corners: int = 8
     corner_sd_px: float = 0.15
     min_cell_px: float = 4.0
-    max_tilt_deg: float = 65.0
+    max_tilt_deg: float = MAX_TILT_DEG
     max_blur_cells: float = 0.5
     clear_px: float = 20.0          # an entity's image this far from every marker's (quiet zone included)
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from common.transforms import matrix_from_pose6
 from controller.measure.edges import back_project_to_line
+from planner.fiducial_view import MAX_TILT_DEG
 
 
 @dataclass(frozen=True)
@@ -209,16 +210,26 @@ def fiducial_pose(image: np.ndarray, fiducials: Fiducials, K: np.ndarray, dist: 
     many corners were found when fewer than ``min_corners``. A marker whose corners reproject
     worse than ``outlier_px`` (RMS) and 4 x the median marker's is dropped and the pose solved
     again, as long as ``min_corners`` remain (a marker partly hidden or printed over: its corners
-    are wrong together)."""
+    are wrong together). First, when ``min_corners`` remain without them, the markers seen more than
+    MAX_TILT_DEG off square on at the solved pose are dropped: the planner counts only the others
+    (planner/fiducial_view.py), and cv2.aruco finds some beyond it whose corners are off by 1-2 px
+    (the fiducial cell's plates at 79 deg: a PnP residual of 1.3 px against 0.05-0.1 px)."""
     found = detect_markers(image, fiducials)
     by_id = {m.id: m for m in fiducials.markers}
     ids = tuple(sorted(found))
+    tilt_checked = False
     while True:
         if 4 * len(ids) < min_corners:
             raise ValueError(f"{4 * len(ids)} fiducial corners found (markers {list(ids)}), need >= {min_corners}")
         obj = np.concatenate([by_id[i].corners_part() for i in ids])
         img = np.concatenate([found[i] for i in ids])
         T, cov, rms, s = solve_pose(obj, img, K, dist, guess=guess, sigma_px=sigma_px)
+        if not tilt_checked:
+            tilt_checked = True
+            keep = tuple(i for i in ids if _tilt_deg(T, by_id[i]) <= MAX_TILT_DEG)
+            if len(keep) < len(ids) and 4 * len(keep) >= min_corners:
+                ids = keep
+                continue
         rvec = cv2.Rodrigues(T[:3, :3])[0]
         r = (cv2.projectPoints(obj, rvec, T[:3, 3], K, dist)[0].reshape(-1, 2) - img).reshape(len(ids), 4, 2)
         per = np.sqrt(np.mean(np.sum(r * r, axis=-1), axis=-1))
@@ -226,6 +237,14 @@ def fiducial_pose(image: np.ndarray, fiducials: Fiducials, K: np.ndarray, dist: 
         if per[worst] <= max(outlier_px, 4.0 * float(np.median(per))) or 4 * (len(ids) - 1) < min_corners:
             return FiducialPose(T, cov, len(obj), ids, rms, s)
         ids = ids[:worst] + ids[worst + 1:]
+
+
+def _tilt_deg(cam_T_part: np.ndarray, marker: Marker) -> float:
+    """The angle (deg) between a marker's printed face normal and its line of sight at the pose."""
+    c = cam_T_part[:3, :3] @ marker.corners_part().mean(axis=0) + cam_T_part[:3, 3]
+    n = cam_T_part[:3, :3] @ marker.part_T_marker[:3, 2]
+    cos = float(-(n @ c) / np.linalg.norm(c))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
 
 
 def back_projected_length(uv_a, uv_b, K: np.ndarray, cam_T_part: np.ndarray, A, B) -> float:

@@ -1,14 +1,13 @@
 """Issue 17 item 5: `viper run` of the stepped block on the fiducial cell (config/cells/sim_fiducial.yaml:
 markers on the fixture, the arm's per-pose systematic error 10 x a UR5e's repeatability) with its
 committed plan (config/plans/sim_fiducial/stepped_block.yaml, planned on that cell: every setting sees
-enough markers). One part: every measured length took its camera pose from the markers in its image
-(the record says so, with its PnP length sd) and is within the plan's bound (k x tolerance) and
-4 planned sd of the simulated truth; the arm's error would move lengths by up to ~0.1 mm
-(benchmarks/fiducial_run_errors.py). e6's planned view is one the edge measurement cannot find a
-corner in, with or without the markers (docs/commissioning.md section 8): no entity may fail for
-want of markers. The planner now refuses that view (planner/corner_view.py) and finds no complete
-plan on this cell (e6 binding ``corner``), so this committed plan is the earlier one and e6 still
-fails here: hence at least 6 entities, not 7."""
+enough markers, and e6's is one of the views framed with the markers of its side,
+planner/fiducial_candidates.py). One part: all 7 entities are measured and decided (accept or
+reject, none failed or undecided; e6 failed on every part with the earlier plan), the part gets a
+verdict, and every length took its camera pose from the markers in its image (the record says so,
+with its PnP length sd) and is within the plan's bound (k x tolerance) and 4 planned sd of the
+simulated truth; the arm's error would move lengths by up to ~0.1 mm
+(benchmarks/fiducial_run_errors.py)."""
 from __future__ import annotations
 
 import json
@@ -43,8 +42,12 @@ def test_a_run_on_the_fiducial_cell_measures_within_the_bound_with_10x_arm_error
     con.row_factory = sqlite3.Row
     rows = [dict(x) for x in con.execute("SELECT p.part_id, m.* FROM measurements m JOIN parts p ON p.id = m.part_row")]
     ok = [x for x in rows if x["ok"]]
-    assert len({x["entity"] for x in ok}) >= 6, [(x["entity"], x["reason"]) for x in rows]
-    assert not any("fiducial" in (x["reason"] or "") for x in rows), [x["reason"] for x in rows]
+    assert {x["entity"] for x in ok} == {e.name for e in r.entities}, [(x["entity"], x["reason"]) for x in rows]
+    final = {x["entity"]: x["final_decision"] for x in rows if x["final"]}
+    assert sorted(final) == sorted(e.name for e in r.entities), final
+    assert set(final.values()) <= {"accept", "reject"}, final
+    part = con.execute("SELECT verdict, result_name FROM parts").fetchone()
+    assert part["result_name"] != "REJECT_MEASUREMENT_FAILED" and part["verdict"] in ("pass", "reject"), dict(part)
     k = r.requirements.capability
     for x in ok:
         q = json.loads(x["quality"])

@@ -113,3 +113,48 @@ def test_the_cover_is_chosen_again_without_a_refused_setting_and_binding_is_corn
     a0 = asm(1)                        # a setting that passes: chosen at once, nothing marked
     got = corner_choice(np.ones((1, 1), bool), np.arange(1), a0, np.array([good]), recipe, PART, choose)
     assert got[0].assignment.tolist() == [0] and a0.corner is None
+
+
+def _stepped_e6():
+    from controller.recipe import load_recipe
+    from planner.mesh import mesh_from_recipe
+    r = load_recipe("config/recipes/stepped_block.yaml")
+    A6, B6 = r.endpoints
+    return r, mesh_from_recipe(r), A6, B6
+
+
+def _image_angle_deg(T, K, P, Q1, Q2):
+    """The image angle at P between the rays to Q1 and Q2, projected by cv2 (independent of the
+    planner's projection)."""
+    import cv2
+    rvec, _ = cv2.Rodrigues(T[:3, :3])
+    uv, _ = cv2.projectPoints(np.array([P, Q1, Q2], float), rvec, T[:3, 3], K, None)
+    p, q1, q2 = uv.reshape(3, 2)
+    a, b = q1 - p, q2 - p
+    return math.degrees(math.acos(float(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))))
+
+
+def test_a_face_seen_edge_on_at_the_corner_refuses_the_endpoint():
+    """The fiducial cell's e6 seen from +x just above the step (camera 5 mm above its top face,
+    z 80): at e6's lower end, e3 and e4 (the edges of the step's top face, seen edge-on) leave the
+    corner 4 deg apart in the image, a wedge the measurement's line fits cannot separate: rendered
+    with the arm's error (0.3 mm / 0.6 mrad), `corner uncertain` at 5 of 6 poses. Refused; seen
+    from higher up (z 200) the wedge opens and the endpoint passes."""
+    r, pm, A6, B6 = _stepped_e6()
+    cam = r.camera
+    edges = cv.endpoint_edges(pm, A6, B6)
+    lower, e3_far, e4_far = A6[5], B6[2], B6[3]
+    for z, refused in ((79.9, True), (200.0, False)):
+        eye = np.array([533.8, -71.0, z])
+        T = cam_T_world_look_at(eye, (150.0, 0.0, 112.5))
+        K = cam.intrinsics(cam.focal_length_mm * 400.0 / (400.0 - cam.focal_length_mm))
+        ok = cv.corners_measurable(T, K, (cam.height_px, cam.width_px), pm, A6, B6, edges, [5])
+        ang = _image_angle_deg(T, K, lower, e3_far, e4_far)
+        assert (ang < math.degrees(math.asin(cv.MIN_CORNER_SIN))) == refused, ang
+        assert ok[0, 0] == (not refused) and ok[0, 1]
+
+
+def test_collinear_edges_leaving_the_corner_opposite_ways_are_not_a_wedge():
+    assert cv._merged([np.array([1.0, 0.0]), np.array([0.999, 0.04])])
+    assert not cv._merged([np.array([1.0, 0.0]), np.array([-0.999, 0.04])])
+    assert not cv._merged([np.array([1.0, 0.0]), np.array([0.0, 1.0])])

@@ -110,3 +110,28 @@ def test_the_schema_refuses_a_bad_fallback_or_too_few_corners():
     cell["fiducials"]["min_corners"] = 3
     _, errors = check_cell_config_dict(cell, "cell.yaml")
     assert {"fiducials.on_too_few", "fiducials.min_corners"} <= {e.field for e in errors}, [str(e) for e in errors]
+
+
+def test_markers_seen_beyond_the_planners_tilt_limit_are_dropped(monkeypatch):
+    """Two markers square on and two at 80 deg whose corners are 2 px off (cv2.aruco finds such
+    markers, off by 1-2 px): the pose comes from the square-on pair alone, its residual the corners'
+    own, as long as min_corners remain; with a min_corners they alone cannot meet, all four stay."""
+    from controller.measure import fiducial_pose as fp
+    from planner.fiducial_view import MAX_TILT_DEG
+    import cv2
+    flat = [{"id": i, "size_mm": 25, "pose": [x, 0, 0, 0, 0, 0]} for i, x in ((0, -40), (1, 40))]
+    steep = [{"id": i, "size_mm": 25, "pose": [x, 60, 10, -1.3962634, 0, 0]} for i, x in ((2, -40), (3, 40))]
+    fid = Fiducials.from_section({"dictionary": "DICT_4X4_50", "markers": flat + steep})
+    T = cam_T_world_look_at(np.array([0.0, -30.0, 500.0]), np.array([0.0, 0.0, 0.0]))
+    K = RECIPE.camera.intrinsics()
+    rng = np.random.default_rng(2)
+    found = {}
+    for m in fid.markers:
+        uv = cv2.projectPoints(m.corners_part(), cv2.Rodrigues(T[:3, :3])[0], T[:3, 3], K, None)[0].reshape(4, 2)
+        found[m.id] = uv + rng.normal(0, 0.05, (4, 2)) + (2.0 * rng.choice([-1, 1], (4, 2)) if m.id >= 2 else 0.0)
+    assert [fp._tilt_deg(T, m) > MAX_TILT_DEG for m in fid.markers] == [False, False, True, True]
+    monkeypatch.setattr(fp, "detect_markers", lambda image, f: found)
+    got = fp.fiducial_pose(np.zeros((8, 8), np.uint8), fid, K, guess=T, min_corners=8)
+    assert got.markers == (0, 1) and got.rms_px < 0.15
+    kept = fp.fiducial_pose(np.zeros((8, 8), np.uint8), fid, K, guess=T, min_corners=12)
+    assert len(kept.markers) >= 3 and kept.rms_px > 0.5
