@@ -129,6 +129,22 @@ def summary(rows_by_mode: dict[str, list]) -> None:
     ref = rms["no arm error"]
     for mode in ("image-referenced", "plain"):
         print(f"  {mode}: {rms[mode] / ref:.2f} x the no-arm-error RMS")
+    raw_summary(rows_by_mode, true)
+
+
+def raw_summary(rows_by_mode: dict[str, list], true: dict) -> None:
+    """The same figures on the lengths before the shared-corner correction (the record's
+    ``corner_correction.raw_mm``, on a plan made with it, the default): the correction combines each
+    length with its neighbours' from other settings, each with its own pose error."""
+    rms: dict[str, float] = {}
+    for mode, rows in rows_by_mode.items():
+        err = np.array([q.get("corner_correction", {}).get("raw_mm", L) - true[p][e]
+                        for p, e, ok, L, q in rows if ok and np.isfinite(L)])
+        rms[mode] = float(np.sqrt(np.mean(err ** 2))) if err.size else float("nan")
+        n = sum(1 for p, e, ok, L, q in rows if ok and "raw_mm" in q.get("corner_correction", {}))
+        print(f"  {mode:17s} uncorrected ({n} corrected records): error RMS {rms[mode]:.4f} mm")
+    for mode in ("image-referenced", "plain"):
+        print(f"  {mode} uncorrected: {rms[mode] / rms['no arm error']:.2f} x the no-arm-error RMS")
 
 
 def main(seeds: int, parts: int, plan_arg: str | None) -> None:
