@@ -31,7 +31,13 @@ camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, fo
 robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
 # Planning basis: the tolerance (requirements.basis default): U95 <= tolerance_mm / 4 per entity.
 # Edge localisation: the edge model (Cramer-Rao bound of the corner fit x viper's fitter efficiency,
-# planner/error_model/measurement_noise.py) plus floor_px 0.1 px per endpoint coordinate, provisional:
-# a 20-part truth run of the stepped block (benchmarks/truth_run.py) measured 2-4x the bound alone,
-# most on foreshortened edges (acute image corners, which the bound does not yet model).
+# planner/error_model/measurement_noise.py) plus floor_px per endpoint coordinate. The calibrated floor
+# is 0.08 px: 1.25 x the largest localisation error beyond the bound that viper's edge fit makes on
+# rendered frames of the sim cell at the committed plans' settings (benchmarks/localisation_floor.py,
+# benchmarks/data/localisation_floor.json, 2026-12-25: 0.4-30x the bound, at most 0.061 px, mostly a
+# bias at foreshortened edges and acute corners, which the bound does not model; reproduced by
+# tests/unit/test_localisation_floor.py). A gauge study's certified figures replace it.
+# This recipe keeps 0.1 px (1.6 x the largest): at 0.08 the default cover, which chooses settings
+# without the part_form term, takes 6 settings instead of 7, and with part_form pocket_depth's U95
+# exceeds tolerance/4 (TUR 3.85; predicted false rejects 5.8 % against 5.6 %).
 planner: {model: default, measurement_noise: {model: edge, floor_px: 0.1}, objective: min_probability, seed: 0}

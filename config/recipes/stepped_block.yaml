@@ -19,8 +19,14 @@ camera: {pixel_pitch_mm: [0.00345, 0.00345], width_px: 2448, height_px: 2048, fo
 robot_error: {translation_var_mm2: [0.0025, 0.0025, 0.0025], rotation_var_rad2: [1.0e-8, 1.0e-8, 1.0e-8]}
 # Planning basis: the tolerance (requirements.basis default): U95 <= tolerance_mm / 4 per entity.
 # Edge localisation: the edge model (Cramer-Rao bound of the corner fit x viper's fitter efficiency,
-# planner/error_model/measurement_noise.py) plus floor_px 0.2 px per endpoint coordinate: truth runs of
-# this part (benchmarks/truth_run.py, 2026-12-19) measured 2-4x the bound alone (20 parts, no floor)
-# and up to 1.9x the budget with floor_px 0.1 (40 parts: e1, e6), most on foreshortened edges (acute
-# image corners, which the bound does not yet model). A gauge study's certified figures replace it.
+# planner/error_model/measurement_noise.py) plus floor_px per endpoint coordinate. The calibrated floor
+# is 0.08 px: 1.25 x the largest localisation error beyond the bound that viper's edge fit makes on
+# rendered frames of the sim cell at the committed plans' settings (benchmarks/localisation_floor.py,
+# benchmarks/data/localisation_floor.json, 2026-12-25: 0.4-30x the bound, at most 0.061 px, mostly a
+# bias at foreshortened edges and acute corners, which the bound does not model; reproduced by
+# tests/unit/test_localisation_floor.py). A gauge study's certified figures replace it.
+# This recipe keeps 0.2 px (3.3 x the largest; its localisation term is 2-4x what the part shows):
+# at 0.08 the default cover, blind to part_form, takes 2 settings instead of 3 (predicted false
+# rejects 5.8 % against 4.9 %), and none of its 2-setting covers has a collision-free tour on
+# config/cells/sim_motion.yaml, so that cell would get no plan (docs/planning.md, "The localisation floor").
 planner: {model: default, measurement_noise: {model: edge, floor_px: 0.2}, objective: min_probability, seed: 0}

@@ -26,7 +26,7 @@ so the model's sigma is the bound times that factor. Corners at angle alpha scal
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -72,6 +72,41 @@ def subpixel_sigma_px(length_px: float, contrast: float, blur_px: float, noise_s
     if not (math.isfinite(floor_px) and floor_px >= 0):
         raise ValueError(f"floor_px: must be >= 0, got {floor_px!r}")
     return math.hypot(EFFICIENCY_FACTOR * b, floor_px)
+
+
+# ------------------------------------------------------------------ the floor's calibration
+
+FLOOR_MARGIN = 1.25     # x the largest implied floor: an RMS of 10-12 lengths is known to about -30/+40 % (95 %); the largest of 27 already sits high
+
+
+def floor_from_calibration(data: dict[str, Any], *, margin: float = FLOOR_MARGIN, quantile: float = 1.0) -> dict[str, float]:
+    """``floor_px`` from the localisation benchmark's records (benchmarks/localisation_floor.py,
+    committed as benchmarks/data/localisation_floor.json): per (setting, entity) the
+    measured length errors (px) of viper's edge fit on rendered frames of the sim cell and
+    the model's sd there without a floor (``bound_px``: the Cramer-Rao-type bound x
+    EFFICIENCY_FACTOR). Each record's observed sd per endpoint coordinate is
+    RMS(length error) / sqrt(2) (bias included: an uncertified plan must cover it) and its
+    implied floor sqrt(max(observed^2 - bound^2, 0)); the floor is ``margin`` x the
+    ``quantile`` (default the largest) of the implied floors, so that with it the planned
+    localisation term is at least the observed one at every calibrated setting.
+    -> {floor_px, quantile_px, margin, quantile, pooled_px (RMS implied floor), entities, lengths}."""
+    if not (math.isfinite(margin) and margin >= 1.0):
+        raise ValueError(f"margin: must be >= 1, got {margin!r}")
+    if not 0.0 < quantile <= 1.0:
+        raise ValueError(f"quantile: must be in (0, 1], got {quantile!r}")
+    implied, n_len = [], 0
+    for r in data.get("records", []):
+        e = np.asarray(r["length_err_px"], float)
+        if e.size == 0:
+            continue
+        obs2 = float(np.mean(e ** 2)) / 2.0
+        implied.append(math.sqrt(max(obs2 - float(r["bound_px"]) ** 2, 0.0)))
+        n_len += e.size
+    if not implied:
+        raise ValueError("localisation calibration: no record with a measured length")
+    q = float(np.quantile(implied, quantile))
+    return dict(floor_px=margin * q, quantile_px=q, margin=margin, quantile=quantile,
+                pooled_px=float(np.sqrt(np.mean(np.square(implied)))), entities=len(implied), lengths=n_len)
 
 
 # ------------------------------------------------------------------ the ``edge`` model

@@ -1,4 +1,4 @@
-recipe_digest: a41e98df8e2db05bf1a4f8dbea7dd50c06a7a117af953373efc2c12eafd20238
+recipe_digest: 4df8977f08f15d0e1ec0b66e9ae8226ee8669cc9b5ca13c73ad2cfbc00273bf1
 entities:
   platform_front: {nominal_mm: 100.0, tolerance_mm: 0.3, threshold: 0.95}
   left_bottom: {nominal_mm: 80.0, tolerance_mm: 0.3, threshold: 0.95}
@@ -13,7 +13,7 @@ settings:
   focus_counts: 287
   aperture_step: 32
   entities:
-    front_height: {mean_mm: 3.243151502019747e-07, sd_mm: 0.010251772210186047, p_planned: 0.9852558339025135}
+    front_height: {mean_mm: 3.243151502019747e-07, sd_mm: 0.00849019517686838, p_planned: 0.9967659941633777}
 - index: 1
   base_T_tcp:
   - [0.8407338959674469, 0.44247098154632536, 0.31206721497271955, -275.49514507094773]
@@ -23,8 +23,8 @@ settings:
   focus_counts: 707
   aperture_step: 32
   entities:
-    platform_front: {mean_mm: 1.6290017903718764e-06, sd_mm: 0.018646031797114066, p_planned: 0.9999447773686713}
-    left_bottom: {mean_mm: 1.2857350425225218e-06, sd_mm: 0.016309260171416932, p_planned: 0.9999957468998888}
+    platform_front: {mean_mm: 1.6290017903718764e-06, sd_mm: 0.016714326091275118, p_planned: 0.9999949224108501}
+    left_bottom: {mean_mm: 1.2857350425225218e-06, sd_mm: 0.01425734839440054, p_planned: 0.9999998562929582}
 model:
   error_model: default
   objective: min_probability
@@ -39,8 +39,8 @@ model:
     min_feature_mm: 1.0
     translation_var_mm2: [0.0025, 0.0025, 0.0025]
     rotation_var_rad2: [1.0e-08, 1.0e-08, 1.0e-08]
-    measurement_noise: {model: edge, sigma_px: 0.10005136621816299, dn_per_radiance_f8: 166.0, e_per_dn: 47.06, read_noise_e: 8.0,
-      contrast: 0.3, floor_px: 0.1}
+    measurement_noise: {model: edge, sigma_px: 0.0800641985042064, dn_per_radiance_f8: 166.0, e_per_dn: 47.06, read_noise_e: 8.0,
+      contrast: 0.3, floor_px: 0.08}
     camera:
       pixel_pitch_mm: [0.00345, 0.00345]
       width_px: 2448
@@ -60,78 +60,78 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000284
-        probability: 0.9999447773686713
-        u95_mm: 0.03705345430432707
-        tur: 8.096411134466518
-        predicted_cg: 1.0577493411849075
+        probability: 0.9999949224108501
+        u95_mm: 0.03328220931416488
+        tur: 9.013824688384501
+        predicted_cg: 1.177903212224299
         mean_mm: 1.6290017903718764e-06
-        sd_mm: 0.018908071337199496
-        budget: {robot_repeatability: 0.0025818911145019086, robot_systematic: 0.01229775059878671, localisation: 0.013775836438059769,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003136982723469656}
-        shared_sd_mm: 0.012691545626806295
-        independent_sd_mm: 0.014015699457940697
+        sd_mm: 0.016979323761442938
+        budget: {robot_repeatability: 0.0025818911145019086, robot_systematic: 0.01229775059878671, localisation: 0.01102124604909384,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.00298809963089107}
+        shared_sd_mm: 0.012655568307827597
+        independent_sd_mm: 0.011319630126546118
         process_sd_mm: 0.1
-        false_reject_rate: 0.0029628785014358915
-        false_accept_rate: 7.533033845516591e-05
+        false_reject_rate: 0.002715904550024872
+        false_accept_rate: 6.568973363284375e-05
         p_conforming: 0.9972824410883627
-        p_accept: 0.9944029447222578
+        p_accept: 0.9946396069025838
         part_form_uncorrected_mm: 0.00332391755983187
         corner_correction:
           neighbours: [front_height]
-          residual_mm: 0.003136982723469656
+          residual_mm: 0.00298809963089107
       left_bottom:
         setting: 1
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000284
-        probability: 0.9999957468998888
-        u95_mm: 0.03207886660566781
-        tur: 9.351951354384662
-        predicted_cg: 1.2220147610026366
+        probability: 0.9999998562929582
+        u95_mm: 0.028061033401835113
+        tur: 10.690981893075286
+        predicted_cg: 1.396974831531732
         mean_mm: 1.2857350425225218e-06
-        sd_mm: 0.0163664144151503
-        budget: {robot_repeatability: 0.0019485840318354077, robot_systematic: 0.009371031109141902, localisation: 0.013205255134231814,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0013665847469712718}
-        shared_sd_mm: 0.009470151948050246
-        independent_sd_mm: 0.013348248682478149
+        sd_mm: 0.014316650199109692
+        budget: {robot_repeatability: 0.0019485840318354077, robot_systematic: 0.009371031109141902, localisation: 0.010566871772691513,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0013017258104276975}
+        shared_sd_mm: 0.009461010206845723
+        independent_sd_mm: 0.010745034145577604
         process_sd_mm: 0.08
-        false_reject_rate: 0.00028810370286648155
-        false_accept_rate: 6.134351755396601e-06
+        false_reject_rate: 0.0002482283360601584
+        false_accept_rate: 5.358951562648417e-06
         p_conforming: 0.999823167192569
-        p_accept: 0.9995412487876445
+        p_accept: 0.9995803417029852
         part_form_uncorrected_mm: 0.0014480204189432292
         corner_correction:
           neighbours: [front_height]
-          residual_mm: 0.0013665847469712718
+          residual_mm: 0.0013017258104276975
       front_height:
         setting: 0
         basis: tolerance
         tolerance_mm: 0.1
         k: 0.25
         requirement_mm: 0.024999999999999467
-        probability: 0.9852558339025135
-        u95_mm: 0.020961502492621197
-        tur: 4.770650388024508
-        predicted_cg: 0.6234469574251134
+        probability: 0.9967659941633777
+        u95_mm: 0.017476633132911677
+        tur: 5.721925913274556
+        predicted_cg: 0.7477073420771242
         mean_mm: 3.243151502019747e-07
-        sd_mm: 0.0106932379527531
-        budget: {robot_repeatability: 0.0007303392071780606, robot_systematic: 0.0035671165924943756, localisation: 0.009583377133542055,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0030408065523002976}
-        shared_sd_mm: 0.0046873046917136835
-        independent_sd_mm: 0.00961116603962486
+        sd_mm: 0.008916144447835337
+        budget: {robot_repeatability: 0.0007303392071780606, robot_systematic: 0.0035671165924943756, localisation: 0.007669791260228209,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.002722906112447088}
+        shared_sd_mm: 0.004487598297714536
+        independent_sd_mm: 0.007704485273722995
         process_sd_mm: 0.02
-        false_reject_rate: 2.8876020414721928e-05
-        false_accept_rate: 4.385373088598968e-08
-        p_conforming: 0.9999994211622535
-        p_accept: 0.9999705890122842
+        false_reject_rate: 1.4746694555175088e-05
+        false_accept_rate: 3.8901148966832926e-08
+        p_conforming: 0.9999994286962506
+        p_accept: 0.9999847209112692
         part_form_uncorrected_mm: 0.015848497125561387
         corner_correction:
           neighbours: [platform_front, left_bottom]
-          residual_mm: 0.0030408065523002976
-    false_reject_rate: 0.0032789107576700616
-    false_accept_rate: 8.143652670489221e-05
-    p_conforming: 0.997105511671862
+          residual_mm: 0.002722906112447088
+    false_reject_rate: 0.0029781617149522432
+    false_accept_rate: 7.102962876937013e-05
+    p_conforming: 0.9971055191840563
   candidates: 3787
   cover_optimal: true
   versions: {viper: 0.1.0, numpy: 2.4.6, scipy: 1.17.1, python: 3.11.7}
@@ -144,22 +144,22 @@ model:
           - {g: 0.14556863556780536, cad_mm: 100.0, setting: 1, entity: platform_front}
           - {g: 0.07833480281797872, cad_mm: 80.0, setting: 1, entity: left_bottom}
           part_form_mm: 0.015848497125561387
-          residual_mm: 0.0030408065523002976
+          residual_mm: 0.002722906112447088
       '1':
         platform_front:
           neighbours:
           - {g: -0.1661958779915935, cad_mm: 20.0, setting: 0, entity: front_height}
           part_form_mm: 0.00332391755983187
-          residual_mm: 0.003136982723469656
+          residual_mm: 0.00298809963089107
         left_bottom:
           neighbours:
           - {g: 0.07240102094716146, cad_mm: 20.0, setting: 0, entity: front_height}
           part_form_mm: 0.0014480204189432292
-          residual_mm: 0.0013665847469712718
+          residual_mm: 0.0013017258104276975
   format: viper-plan/1
   recipe_name: shiny_part
   complete: true
-  worst_probability: 0.9852558339025135
+  worst_probability: 0.9967659941633777
   unmeasured: []
   settings:
   - index: 0
@@ -174,9 +174,9 @@ model:
     f_number: 8.0
     source: sphere
     entities:
-      front_height: {image_mean_mm: 1.652320045315584e-08, image_sd_mm: 0.000522307043391293, object_per_image: 19.627865141588373,
-        mse_mm2: 2.7280464784917015e-07, dL_mm: 0.0012736993972425651, image_length_px: 295.3505848678475, binding: focus,
-        margin: -0.05276818345674769, sigma_px: 0.10007173303624692}
+      front_height: {image_mean_mm: 1.652320045315584e-08, image_sd_mm: 0.00043255825916996884, object_per_image: 19.627865141588373,
+        mse_mm2: 1.8710664784917012e-07, dL_mm: 0.0012736993972425651, image_length_px: 295.3505848678475, binding: focus,
+        margin: -0.05276818345674769, sigma_px: 0.08008964822545965}
   - index: 1
     cam_T_part:
     - [0.8407338959674469, 0.41481654519968003, 0.3479852726768764, 3.4798527267687547]
@@ -189,12 +189,12 @@ model:
     f_number: 8.0
     source: sphere
     entities:
-      platform_front: {image_mean_mm: 5.770030351467399e-08, image_sd_mm: 0.0006604545804655844, object_per_image: 28.23211822373861,
-        mse_mm2: 4.3620025618729617e-07, dL_mm: 0.0026565488074833886, image_length_px: 1026.6855294621403, binding: focus,
-        margin: -0.01854362667105647, sigma_px: 0.10000930767104282}
-      left_bottom: {image_mean_mm: 4.752628348894269e-08, image_sd_mm: 0.0006028602291813989, object_per_image: 27.05313666745385,
-        mse_mm2: 3.634404581873964e-07, dL_mm: 0.0027723217799816625, image_length_px: 857.1429657913995, binding: focus,
-        margin: -0.11933949483438255, sigma_px: 0.10004492824614722}
+      platform_front: {image_mean_mm: 5.770030351467399e-08, image_sd_mm: 0.0005920323072755162, object_per_image: 28.23211822373861,
+        mse_mm2: 3.505022561872962e-07, dL_mm: 0.0026565488074833886, image_length_px: 1026.6855294621403, binding: focus,
+        margin: -0.01854362667105647, sigma_px: 0.08001163428427958}
+      left_bottom: {image_mean_mm: 4.752628348894269e-08, image_sd_mm: 0.0005270127663810894, object_per_image: 27.05313666745385,
+        mse_mm2: 2.7774245818739637e-07, dL_mm: 0.0027723217799816625, image_length_px: 857.1429657913995, binding: focus,
+        margin: -0.11933949483438255, sigma_px: 0.08005615321620659}
   base_T_part:
   - [1.0, 0.0, 0.0, -130.0]
   - [0.0, 1.0, 0.0, -600.0]
@@ -244,4 +244,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:8568f578f5a23ae6ffcffd218b60f15317415e7ae088179bfe9782a7d33a21cf
+plan_digest: sha256:4c5dd471d47793e8ea329b6b57caaae68230dc5127c70fee09e42d4829f01bc8
