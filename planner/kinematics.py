@@ -64,6 +64,9 @@ def _dh(q: npt.ArrayLike, d: float, a: float, alpha: float) -> np.ndarray:
     qa = np.asarray(q, float)
     ct, st = np.cos(qa), np.sin(qa)
     ca, sa = np.cos(alpha), np.sin(alpha)
+    if qa.ndim == 0:                       # one joint angle (the inverse's loop): no fancy stores
+        return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                         [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]], float)
     T = np.zeros(qa.shape + (4, 4))
     T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
     T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
@@ -109,18 +112,18 @@ def inverse(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float = 1e-6)
         if abs(c5) > 1 + 1e-9:
             continue
         a5 = np.arccos(np.clip(c5, -1.0, 1.0))
+        # joint-2 axis z1 = (s1, -c1, 0) expressed in the flange frame is (s5 c6, -s5 s6, c5)
+        z1_6 = T[:3, :3].T @ np.array([s1, -c1, 0.0])
+        T10_T = invert(_dh(q1, d1, 0.0, arm.alpha[0])) @ T          # q1's part, once for both q5
         for q5 in (a5, -a5):
             s5 = np.sin(q5)
-            # joint-2 axis z1 = (s1, -c1, 0) expressed in the flange frame is (s5 c6, -s5 s6, c5)
-            z1_6 = T[:3, :3].T @ np.array([s1, -c1, 0.0])
             if abs(s5) < 1e-9:
                 q6 = 0.0                           # wrist singular: q4 and q6 share one axis
             else:
                 q6 = np.arctan2(-z1_6[1] / s5, z1_6[0] / s5)
-            T01 = _dh(q1, d1, 0.0, arm.alpha[0])
             T45 = _dh(q5, d5, 0.0, arm.alpha[4])
             T56 = _dh(q6, d6, 0.0, arm.alpha[5])
-            T14 = invert(T01) @ T @ invert(T45 @ T56)
+            T14 = T10_T @ invert(T45 @ T56)
             x, y = T14[0, 3], T14[1, 3]
             c3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2 * a2 * a3)
             if abs(c3) > 1 + 1e-9:
@@ -141,7 +144,7 @@ def inverse(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float = 1e-6)
     # drop duplicates (singular branches)
     keep = [0]
     for i in range(1, len(S)):
-        if all(np.max(np.abs(_wrap(S[i] - S[j]))) > 1e-9 for j in keep):
+        if np.all(np.max(np.abs(_wrap(S[i] - S[keep])), axis=1) > 1e-9):
             keep.append(i)
     out: np.ndarray = S[keep]
     return out

@@ -47,13 +47,64 @@ def guard_bands(tol: float, sd: float, threshold: float) -> tuple[float, float]:
     return g_a, g_r
 
 
+# ndtr(z) is exactly 1.0 for z >= 9 (the tail, 1.1e-19, is below half an ulp of 1) and exactly
+# 0.0 for z <= -40 (it underflows); tests/unit/test_risk.py checks both densely
+_NDTR_ONE, _NDTR_ZERO = 9.0, -40.0
+_ROWS = 4                  # shared-grid nodes per block in entity_risks (small: the block stays in cache)
+
+
+def _ndtr_exact_ends(z):
+    """ndtr(z), bit for bit, for a (m, n) block: the leading columns where every value is >= 9
+    are 1.0 and the trailing columns where every value is <= -40 are 0.0 without evaluating
+    them (a look's y grid is sorted, so these are most of the block); ndtr does the rest."""
+    z = np.asarray(z, float)
+    if z.ndim != 2 or z.size == 0:
+        return ndtr(z)
+    inner_lo = ~(z.min(axis=0) >= _NDTR_ONE)         # some value below 9 (or NaN) in the column
+    inner_hi = ~(z.max(axis=0) <= _NDTR_ZERO)        # some value above -40 (or NaN)
+    n = z.shape[1]
+    head = int(np.argmax(inner_lo)) if inner_lo.any() else n
+    tail = n - int(np.argmax(inner_hi[::-1])) if inner_hi.any() else 0
+    out = np.empty_like(z)
+    out[:, :head] = 1.0
+    out[:, head:tail] = ndtr(z[:, head:tail])
+    out[:, tail:] = 0.0
+    return out
+
+
 def _p_abs_le(y, s, g):
     """P(|y + U| <= g), U ~ N(0, s^2)."""
     if g < 0:
         return np.zeros_like(y)
     if s <= 0:
         return (np.abs(y) <= g).astype(float)
-    return ndtr((g - y) / s) - ndtr((-g - y) / s)
+    return _ndtr_exact_ends((g - y) / s) - _ndtr_exact_ends((-g - y) / s)
+
+
+def _geometric(u, n):
+    """1 + u + ... + u^n, bit for bit as sum(u ** i for i in range(n + 1)): 0 + u**0 is 1.0,
+    u**1 is u and u**2 is u * u (numpy squares), so the first three terms need no power."""
+    if n < 1:
+        return np.ones_like(u)
+    geo = 1.0 + u
+    for i in range(2, n + 1):
+        geo = geo + (u * u if i == 2 else u ** i)
+    return geo
+
+
+def _accept_probability(t, xs, ws, shared_sd, independent_sd, g_a, g_r, max_remeasure):
+    """P(accept | T - nom = t) (n_true,), summed over the shared grid (xs, ws) node by node in
+    order (the same sum as one node at a time), the nodes taken _ROWS at a time."""
+    p_acc = np.zeros_like(t)
+    for k in range(0, xs.size, _ROWS):
+        y = t[None, :] + (shared_sd * xs[k:k + _ROWS])[:, None]
+        a = _p_abs_le(y, independent_sd, g_a)
+        r = 1.0 - _p_abs_le(y, independent_sd, g_r) if g_r > 0 else np.ones_like(y)
+        u = np.clip(1.0 - a - r, 0.0, 1.0)
+        acc = np.clip(a * _geometric(u, max_remeasure), 0.0, 1.0)
+        for w, row in zip(ws[k:k + _ROWS], acc):
+            p_acc += w * row
+    return p_acc
 
 
 def entity_risks(tol: float, threshold: float, process_sd: float, shared_sd: float, independent_sd: float,
@@ -81,14 +132,7 @@ def entity_risks(tol: float, threshold: float, process_sd: float, shared_sd: flo
     xs = np.linspace(-8.0, 8.0, n_shared) if shared_sd > 0 else np.zeros(1)
     ws = np.exp(-0.5 * xs * xs)
     ws = ws / ws.sum()
-    p_acc = np.zeros_like(t)
-    for x, w in zip(xs, ws):
-        y = t + shared_sd * x
-        a = _p_abs_le(y, independent_sd, g_a)
-        r = 1.0 - _p_abs_le(y, independent_sd, g_r) if g_r > 0 else np.ones_like(y)
-        u = np.clip(1.0 - a - r, 0.0, 1.0)
-        geo = sum(u ** i for i in range(max_remeasure + 1))
-        p_acc += w * np.clip(a * geo, 0.0, 1.0)
+    p_acc = _accept_probability(t, xs, ws, shared_sd, independent_sd, g_a, g_r, max_remeasure)
     conf = np.abs(t) <= tol
     p_conf = float(np.sum(w_t[conf]))
     fr = float(np.sum(w_t[conf] * (1.0 - p_acc[conf])))
