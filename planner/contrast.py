@@ -82,7 +82,7 @@ def edge_contrast_range(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.Arra
 
     tri_normals = part.face_normals
     for j in range(k):
-        ef = _edge_faces_cached(part, Aa[j], Ba[j], edge_faces)
+        ef = edge_faces(part, Aa[j], Ba[j])       # kept on the part (planner.mesh)
         if ef.kind not in ("convex", "concave"):
             continue
         n1, n2 = ef.normals
@@ -95,16 +95,6 @@ def edge_contrast_range(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.Arra
         lo[:, j] = np.min(S * sgn, axis=0)
         hi[:, j] = np.max(S * sgn, axis=0)
     return lo, hi
-
-
-def _edge_faces_cached(part: PartMesh, a: np.ndarray, b: np.ndarray, edge_faces: Callable[..., Any]) -> Any:
-    """planner.mesh.edge_faces(part, a, b), kept on the part: the planner asks for the same
-    entities' faces at every candidate pose (a pure function of the mesh and the endpoints)."""
-    cache: dict[tuple[int, bytes, bytes], Any] = vars(part).setdefault("_contrast_edge_faces", {})
-    key = (id(part.mesh), a.tobytes(), b.tobytes())
-    if key not in cache:
-        cache[key] = edge_faces(part, a, b)
-    return cache[key]
 
 
 def _contrast_at(M: np.ndarray, e: np.ndarray, n1: np.ndarray, n2: np.ndarray, kind: str, C: np.ndarray,

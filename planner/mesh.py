@@ -316,9 +316,19 @@ class EdgeFaces:
 
 
 def edge_faces(pm: PartMesh, a: npt.ArrayLike, b: npt.ArrayLike, n_probe: int = 5) -> EdgeFaces:
-    """Classify the entity a->b against the mesh faces it lies on."""
+    """Classify the entity a->b against the mesh faces it lies on. Kept on the part: the
+    planner asks for the same entities' faces at every candidate batch (the contrast) and
+    for every visibility model (a pure function of the mesh, the endpoints and n_probe)."""
     a = np.asarray(a, float)
     b = np.asarray(b, float)
+    cache: dict[tuple[int, bytes, bytes, int], EdgeFaces] = vars(pm).setdefault("_edge_faces", {})
+    key = (id(pm.mesh), a.tobytes(), b.tobytes(), int(n_probe))
+    if key not in cache:
+        cache[key] = _edge_faces(pm, a, b, n_probe)
+    return cache[key]
+
+
+def _edge_faces(pm: PartMesh, a: np.ndarray, b: np.ndarray, n_probe: int) -> EdgeFaces:
     tol = max(0.01, 1e-4 * pm.scale)
     u = (b - a) / np.linalg.norm(b - a)
     probes = a + np.outer((np.arange(n_probe) + 0.5) / n_probe, b - a)
