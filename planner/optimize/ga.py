@@ -22,10 +22,28 @@
 
 Reporting (not part of the dynamics): the result is the fittest feasible
 chromosome seen in any generation.
+
+Where the paper leaves a choice open, :data:`VARIANTS` names the alternatives and
+``optimize_ga``'s keyword arguments choose them (the defaults are the readings above);
+benchmarks/ga_table3.py runs Table III with each (docs/planning.md):
+
+- ``init``: ``feasible`` (redrawn until feasible) or ``random`` (N random chromosomes as
+  drawn, the infeasible ones with fitness 0: "Initially, N numbers of chromosomes are
+  generated randomly");
+- ``mutation``: ``bit`` (every bit flips with probability Pm, as written) or ``chromosome``
+  (a chromosome is mutated with probability Pm, one random bit flipped: the paper's
+  discussion speaks of "the percentage of mutated chromosomes");
+- ``infeasible``: ``eliminate`` (an infeasible offspring dies, its parent was replaced) or
+  ``revert`` (the parent stays in its place);
+- ``stop``: ``change`` (|change of the total| < delta) or ``decrease`` (the total "decreases
+  less than delta": a rise counts as calm too);
+- ``result``: ``best_seen`` (the fittest feasible chromosome of the whole run) or ``final``
+  (the fittest feasible chromosome of the final population; none: infeasible result).
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -34,6 +52,11 @@ from planner.optimize.threads import single_threaded
 
 from planner.optimize.result import OptimizeResult
 from planner.optimize.problem import Problem
+
+# the open choices of seed 001 sec. 4.1 (module docstring); the first of each is the default
+VARIANTS = {"init": ("feasible", "random"), "mutation": ("bit", "chromosome"),
+            "infeasible": ("eliminate", "revert"), "stop": ("change", "decrease"),
+            "result": ("best_seen", "final")}
 
 
 def decode(bits: np.ndarray, lower: npt.ArrayLike, upper: npt.ArrayLike, m: int) -> np.ndarray:
@@ -63,8 +86,16 @@ def encode(X: np.ndarray, lower: npt.ArrayLike, upper: npt.ArrayLike, m: int) ->
 def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, pm: float = 0.1,
                 population: int = 100, bits: int = 12, delta: float | None = None, patience: int = 5,
                 max_generations: int = 1000, init_max_draws: int | None = None,
-                feasibility_tol: float = 0.0) -> OptimizeResult:
+                feasibility_tol: float = 0.0, init: str = "feasible", mutation: str = "bit",
+                infeasible: str = "eliminate", stop: str = "change", result: str = "best_seen",
+                constraints_first: bool = False) -> OptimizeResult:
     """Seed 001's GA over ``problem`` (fitness: ``problem.fitness``, eq. 22).
+
+    init, mutation, infeasible, stop, result: the paper's open choices (module docstring,
+    :data:`VARIANTS`). constraints_first: check the constraints alone (the problem's
+    ``info['margins']``) and evaluate the error model only on the chromosomes that satisfy
+    them (same dynamics and result, fewer model evaluations; off by default, so the GA timed
+    in benchmarks/optimizers.py is the one its figures were taken with).
 
     rng: numpy Generator (all randomness). delta: convergence threshold on the
     population's total fitness (default 1e-3 of its largest possible change,
@@ -79,6 +110,10 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
             raise ValueError(f"{name} must be in [0, 1], got {v}")
     if population < 2 or bits < 1 or patience < 1:
         raise ValueError("population >= 2, bits >= 1 and patience >= 1 are required")
+    for key, choice in (("init", init), ("mutation", mutation), ("infeasible", infeasible), ("stop", stop),
+                        ("result", result)):
+        if choice not in VARIANTS[key]:
+            raise ValueError(f"{key} must be one of {', '.join(VARIANTS[key])}, got {choice!r}")
     t0 = time.perf_counter()
     ev0 = problem.evaluations
     n_pop, m = int(population), int(bits)
@@ -88,8 +123,12 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
     if init_max_draws is None:
         init_max_draws = 1000 * n_pop
 
-    assess = _Assessor(problem, m, feasibility_tol)
-    pop, fit, draws = _initial_population(rng, assess, n_pop, length, init_max_draws)
+    assess = _Assessor(problem, m, feasibility_tol, constraints_first)
+    if init == "random":
+        pop = rng.integers(0, 2, size=(n_pop, length), dtype=np.uint8)
+        fit, draws = assess(pop)[1], n_pop
+    else:
+        pop, fit, draws = _initial_population(rng, assess, n_pop, length, init_max_draws)
     history: list[tuple[float, float, int]] = []
     if pop.shape[0] == 0:
         return _result(problem, None, m, "no feasible chromosome in the initial draws "
@@ -98,10 +137,39 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
     if pop.shape[0] < n_pop:
         msg = f"initial population has only {pop.shape[0]} feasible of {n_pop} after {draws} draws; "
 
-    prev_total = None
-    calm = 0
-    converged = False
-    gen = 0
+    ops = _Operators(pc, pm, length, infeasible == "revert", mutation == "chromosome", stop == "decrease")
+    pop, fit, gen, converged, msg = _evolve(rng, assess, ops, pop, fit, n_pop, delta, patience,
+                                            max_generations, history, msg)
+    final_bits = pop[int(np.argmax(fit))] if fit.size and fit.max() > 0 else None
+    other = assess.best_bits if result == "final" else final_bits
+    if result == "final":
+        msg += "; result: the fittest of the final population"
+    r = _result(problem, final_bits if result == "final" else assess.best_bits, m, msg, converged, gen, history,
+                t0, ev0)
+    # the other reading's answer of the same run (same dynamics): x, or None when it has none
+    r.extra["best_seen_x" if result == "final" else "final_x"] = (
+        None if other is None else decode(other[None, :], problem.lower, problem.upper, m)[0])
+    return r
+
+
+@dataclass(frozen=True)
+class _Operators:
+    """The generation's operators: rates, chromosome length and the variant flags."""
+    pc: float
+    pm: float
+    length: int
+    revert: bool
+    per_chromosome: bool
+    signed_stop: bool
+
+
+def _evolve(rng: np.random.Generator, assess: _Assessor, ops: _Operators, pop: np.ndarray, fit: np.ndarray,
+            n_pop: int, delta: float, patience: int, max_generations: int,
+            history: list[tuple[float, float, int]], msg: str) -> tuple[np.ndarray, np.ndarray, int, bool, str]:
+    """The generations: reproduction, the convergence test, crossover, mutation.
+    -> (final population, its fitness, generations, converged, message)."""
+    prev_total: float | None = None
+    calm, converged, gen = 0, False, 0
     for gen in range(1, max_generations + 1):
         # ---- reproduction: N spins of the roulette wheel
         total_pool = fit.sum()
@@ -109,18 +177,17 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
         idx = rng.choice(fit.size, size=n_pop, p=p)
         pop, fit = pop[idx], fit[idx]
         total = float(fit.sum())
-        # ---- convergence on the population's total fitness
-        if prev_total is not None and abs(total - prev_total) < delta:
-            calm += 1
-        else:
-            calm = 0
+        # ---- convergence on the population's total fitness (signed: a rise is calm too)
+        if prev_total is not None:
+            change = prev_total - total if ops.signed_stop else abs(total - prev_total)
+            calm = calm + 1 if change < delta else 0
         prev_total = total
         if calm >= patience:
             history.append((total, assess.best_fit, n_pop))
             converged = True
             break
-        survivors, surv_fit = _crossover(rng, pop, fit, pc, length, assess)
-        survivors, surv_fit = _mutate(rng, survivors, surv_fit, pm, assess)
+        survivors, surv_fit = _crossover(rng, pop, fit, ops.pc, ops.length, assess, ops.revert)
+        survivors, surv_fit = _mutate(rng, survivors, surv_fit, ops.pm, assess, ops.revert, ops.per_chromosome)
         history.append((total, assess.best_fit, int(survivors.shape[0])))
         if survivors.shape[0] == 0:
             msg += f"generation {gen}: every chromosome was eliminated; kept the previous population; "
@@ -130,23 +197,31 @@ def optimize_ga(problem: Problem, rng: np.random.Generator, *, pc: float = 0.9, 
         msg += f"converged: total fitness changed < {delta:g} for {patience} generations"
     else:
         msg += f"stopped at max_generations={max_generations} without convergence"
-    return _result(problem, assess.best_bits, m, msg, converged, gen, history, t0, ev0)
+    return pop, fit, gen, converged, msg
 
 
 class _Assessor:
     """Decode and evaluate chromosomes: feasible ones keep their fitness (eq. 22, floored at
     0), violators get 0; remembers the best feasible chromosome seen."""
 
-    def __init__(self, problem: Problem, m: int, feasibility_tol: float):
+    def __init__(self, problem: Problem, m: int, feasibility_tol: float, constraints_first: bool = False):
         self.problem, self.m, self.tol = problem, m, feasibility_tol
+        self.margins = problem.info.get("margins") if constraints_first else None
         self.best_fit: float = -np.inf
         self.best_bits: np.ndarray | None = None
 
     def __call__(self, chrom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         problem = self.problem
         X = decode(chrom, problem.lower, problem.upper, self.m)
-        f, g, fit = problem.evaluate_with_fitness(X)
-        ok = np.all(g <= self.tol, axis=1) & np.isfinite(fit)
+        if self.margins is not None:         # the constraints alone first; the model on the feasible
+            ok = np.all(np.asarray(self.margins(X)) <= self.tol, axis=1)
+            fit = np.zeros(X.shape[0])
+            if ok.any():
+                fit[ok] = problem.evaluate_with_fitness(X[ok])[2]
+        else:
+            _, g, fit = problem.evaluate_with_fitness(X)
+            ok = np.all(g <= self.tol, axis=1)
+        ok &= np.isfinite(fit)
         fit = np.where(ok, np.maximum(fit, 0.0), 0.0)
         if ok.any():
             i = int(np.argmax(np.where(ok, fit, -np.inf)))
@@ -172,9 +247,10 @@ def _initial_population(rng: np.random.Generator, assess: _Assessor, n_pop: int,
 
 
 def _crossover(rng: np.random.Generator, pop: np.ndarray, fit: np.ndarray, pc: float, length: int,
-               assess: _Assessor) -> tuple[np.ndarray, np.ndarray]:
+               assess: _Assessor, revert: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """One-point crossover of pairs drawn with probability pc; parents are replaced by their
-    feasible offspring (infeasible offspring are eliminated)."""
+    feasible offspring (infeasible offspring are eliminated, or with ``revert`` replaced by
+    their parent: offspring a's parent is a, b's is b)."""
     n_pop = pop.shape[0]
     keep = np.ones(n_pop, bool)
     sel = np.flatnonzero(rng.random(n_pop) < pc)
@@ -190,20 +266,35 @@ def _crossover(rng: np.random.Generator, pop: np.ndarray, fit: np.ndarray, pc: f
         kids = np.concatenate([ca, cb])
         ok, f = assess(kids)
         keep[sel] = False                      # parents are replaced by their offspring
+        if revert:
+            parents = np.r_[a, b]
+            kids[~ok], f[~ok] = pop[parents[~ok]], fit[parents[~ok]]
+            ok = np.ones_like(ok)
         new_bits.append(kids[ok])
         new_fit.append(f[ok])
     return np.concatenate([pop[keep]] + new_bits), np.concatenate([fit[keep]] + new_fit)
 
 
 def _mutate(rng: np.random.Generator, survivors: np.ndarray, surv_fit: np.ndarray, pm: float,
-            assess: _Assessor) -> tuple[np.ndarray, np.ndarray]:
-    """Bit-by-bit mutation with probability pm; infeasible mutants are eliminated."""
-    flips = rng.random(survivors.shape) < pm
+            assess: _Assessor, revert: bool = False, per_chromosome: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Bit-by-bit mutation with probability pm (or, ``per_chromosome``, one random bit of a
+    chromosome drawn with probability pm); infeasible mutants are eliminated (``revert``: the
+    chromosome stays as it was)."""
+    if per_chromosome:
+        flips = np.zeros(survivors.shape, bool)
+        rows = np.flatnonzero(rng.random(survivors.shape[0]) < pm)
+        flips[rows, rng.integers(0, survivors.shape[1], size=rows.size)] = True
+    else:
+        flips = rng.random(survivors.shape) < pm
     hit = flips.any(axis=1)
     if hit.any():
         mutants = survivors[hit] ^ flips[hit].astype(np.uint8)
         ok, f = assess(mutants)
-        stay = ~hit
+        stay = np.logical_not(hit)
+        if revert:                               # a failed mutant's original stays
+            failed = np.zeros(hit.shape, bool)
+            failed[np.flatnonzero(hit)[~ok]] = True
+            stay = np.logical_or(stay, failed)
         survivors = np.concatenate([survivors[stay], mutants[ok]])
         surv_fit = np.concatenate([surv_fit[stay], f[ok]])
     return survivors, surv_fit

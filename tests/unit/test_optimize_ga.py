@@ -82,3 +82,83 @@ def test_no_feasible_start_is_reported():
 def test_rng_must_be_a_generator():
     with pytest.raises(ValueError):
         optimize_ga(_problem(), 0)
+
+
+# ---- the paper's open choices (planner/optimize/ga.py VARIANTS)
+
+def _bits_problem(feasible_x0_min=0.0):
+    """One 'entity' with P = exp(-|x - C|^2); constraint x0 >= feasible_x0_min; margins exposed
+    as make_problem does (info['margins']) for constraints_first."""
+    def margins(X):
+        return (feasible_x0_min - np.atleast_2d(X)[:, 0])[:, None]
+
+    def probs(X):
+        return np.exp(-np.sum((X - C) ** 2, axis=1))[:, None]
+    return Problem(lower=-np.ones(6), upper=np.ones(6), evaluate_fn=lambda X: (-probs(X)[:, 0], margins(X)),
+                   constraint_names=("x0",), fitness_fn=lambda X: probs(X).sum(axis=1),
+                   info={"fitness_max": 1.0, "margins": margins})
+
+
+def test_mutation_per_chromosome_flips_one_bit_per_chromosome_and_per_bit_every_bit():
+    from planner.optimize.ga import _Assessor, _mutate
+    pop = np.random.default_rng(0).integers(0, 2, (30, 36), dtype=np.uint8)
+    fit = np.ones(30)
+    free = Problem(lower=-np.ones(6), upper=np.ones(6), evaluate_fn=lambda X: (np.zeros(len(X)), np.zeros((len(X), 0))),
+                   fitness_fn=lambda X: np.ones(len(X)))
+    out, _ = _mutate(np.random.default_rng(1), pop, fit, 1.0, _Assessor(free, 6, 0.0), per_chromosome=True)
+    d = (out[:, None, :] != pop[None, :, :]).sum(-1).min(axis=1)      # nearest original
+    assert out.shape == pop.shape and np.all(d == 1)
+    out, _ = _mutate(np.random.default_rng(1), pop, fit, 1.0, _Assessor(free, 6, 0.0))
+    assert {r.tobytes() for r in out} == {(1 - r).astype(np.uint8).tobytes() for r in pop}
+
+
+def test_infeasible_offspring_die_or_leave_their_parent():
+    """Every bit flipped (pm 1 per bit) takes x0 = 0.5 to -0.5, infeasible: eliminated, the
+    mutants are gone; reverted, the chromosomes stay as they were."""
+    from planner.optimize.ga import _Assessor, _mutate, encode
+    P = _bits_problem()
+    pop = encode(np.tile([0.5, 0.1, 0, 0, 0, 0], (20, 1)), P.lower, P.upper, 8)
+    fit = np.ones(20)
+    out_e, _ = _mutate(np.random.default_rng(2), pop, fit, 1.0, _Assessor(P, 8, 0.0))
+    out_r, fit_r = _mutate(np.random.default_rng(2), pop, fit, 1.0, _Assessor(P, 8, 0.0), revert=True)
+    assert out_e.shape[0] == 0
+    assert np.array_equal(out_r, pop) and np.array_equal(fit_r, fit)
+
+
+def test_result_final_reports_the_last_population_same_dynamics():
+    a = optimize_ga(_bits_problem(), np.random.default_rng(5), pm=0.05, population=30, bits=8, max_generations=40)
+    b = optimize_ga(_bits_problem(), np.random.default_rng(5), pm=0.05, population=30, bits=8, max_generations=40,
+                    result="final")
+    assert a.history == b.history                       # reporting only
+    assert b.feasible and -b.objective <= -a.objective + 1e-15
+    assert "final population" in b.message
+
+
+def test_constraints_first_same_run_fewer_model_evaluations():
+    calls = []
+    P1, P2 = _bits_problem(0.3), _bits_problem(0.3)
+    for P in (P1, P2):
+        fn = P.fitness_fn
+        P.fitness_fn = lambda X, fn=fn: (calls.append(len(X)), fn(X))[1]
+    a = optimize_ga(P1, np.random.default_rng(7), population=20, bits=8, max_generations=20)
+    n_a = sum(calls)
+    calls.clear()
+    b = optimize_ga(P2, np.random.default_rng(7), population=20, bits=8, max_generations=20, constraints_first=True)
+    assert np.array_equal(a.x, b.x) and a.history == b.history
+    assert sum(calls) < n_a
+
+
+def test_random_initial_population_keeps_infeasible_chromosomes():
+    """init='random': N chromosomes as drawn (here none feasible): no redraw, the run goes on and
+    reports no feasible setting; the default redraws and says so."""
+    P = _bits_problem(2.0)                                           # x0 >= 2: nothing feasible
+    r = optimize_ga(P, np.random.default_rng(0), population=10, bits=6, max_generations=10, init="random",
+                    result="final")
+    assert not r.feasible and r.iterations >= 1 and "no feasible chromosome" not in r.message
+    r = optimize_ga(P, np.random.default_rng(0), population=10, bits=6, init_max_draws=300)
+    assert not r.feasible and "no feasible chromosome" in r.message
+
+
+def test_unknown_variant_is_a_value_error():
+    with pytest.raises(ValueError, match="mutation must be one of bit, chromosome"):
+        optimize_ga(_problem(), np.random.default_rng(0), mutation="gene")
