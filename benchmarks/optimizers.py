@@ -9,7 +9,8 @@ For each case (seed 000's reconstructed H12 and H12+W10 at seed 001's rotation v
   population set-up included, ``--ga-runs`` runs;
 - de: scipy.optimize.differential_evolution on the same objective (constraints as penalties).
 
-Yardsticks, the same for every method: the Monte Carlo P of the final pose (smallest over the
+Times are CPU seconds (time.process_time; every method runs on one BLAS thread), so they
+hold under a loaded machine. Yardsticks, the same for every method: the Monte Carlo P of the final pose (smallest over the
 entities, lost endpoints counted as failures; 200 000 samples, its standard error printed)
 and the paper's total MSE (seed 000 eqs. 17 + 22 + 23) at the final pose; plus, for the MSE
 claim, default / nlp / de run again with the total-MSE objective (paper model).
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +53,6 @@ PRINTED_STARTS = {"6.1 H12": (H12, [-550, 375, -900, 0, 0, 0], 1.734526e-5),
 
 def printed_starts(out):
     """SLSQP from seed 000's printed starts: the plain run and the shipped one (CPU time)."""
-    import time
     from planner.optimize.problem import CONSTRAINT_SETS
     print("seed 000 eq. (31), paper model, total MSE, from the printed starts (GRG2's optimum printed):", file=out)
     for label, ((A, B), start, printed) in PRINTED_STARTS.items():
@@ -90,33 +91,37 @@ def run_case(label, A, B, cam, acc, args, out):
     P = make_problem(A, B, cam, pe, nz, acc, objective="min_probability", model="default")
     rows = []
 
-    def record(name, res, seed=0):
+    def record(name, fn, seed=0):
+        t0 = time.process_time()              # CPU time: every method runs on one thread
+        res = fn()
+        cpu = time.process_time() - t0
         T = P.cam_T_world_fn(res.x[None])[0]
         p, se, mse = yardsticks(T, A, B, cam, pe, nz, acc, 1000 + seed)
-        rows.append((name, res.time_s, p, se, mse, res.feasible, -res.objective))
+        rows.append((name, cpu, p, se, mse, res.feasible, -res.objective))
         return rows[-1]
 
-    record("default", optimize_default(P, 0))
-    record("nlp", minimize_nlp(P, best_aimed_start(P)))
-    record("de", optimize_de(P, np.random.default_rng(0), maxiter=args.de_iter))
-    record("mvp", optimize_mvp(P, np.random.default_rng(0)))
+    record("default", lambda: optimize_default(P, 0))
+    record("nlp", lambda: minimize_nlp(P, best_aimed_start(P)))
+    record("de", lambda: optimize_de(P, np.random.default_rng(0), maxiter=args.de_iter))
+    record("mvp", lambda: optimize_mvp(P, np.random.default_rng(0)))
     ga_rows = []
     for s in range(args.ga_runs):
-        r = optimize_ga(P, np.random.default_rng(s), pc=0.9, pm=0.1, population=100, bits=12,
-                        max_generations=args.ga_generations)
-        ga_rows.append(record(f"ga[{s}]", r, s))
+        ga_rows.append(record(f"ga[{s}]", lambda s=s: optimize_ga(P, np.random.default_rng(s), pc=0.9, pm=0.1,
+                                                                   population=100, bits=12,
+                                                                   max_generations=args.ga_generations), s))
     # the MSE yardstick: minimise the paper's total MSE with each method
     Pm = make_problem(A, B, cam, pe, nz, acc, objective="total_mse", model="paper")
     mse_rows = []
     for name, fn in (("default", lambda: optimize_default(Pm, 0)),
                      ("nlp", lambda: minimize_nlp(Pm, best_aimed_start(Pm))),
                      ("de", lambda: optimize_de(Pm, np.random.default_rng(0), maxiter=args.de_iter))):
+        t0 = time.process_time()
         r = fn()
-        mse_rows.append((name, r.time_s, r.objective if r.feasible else np.inf))
+        mse_rows.append((name, time.process_time() - t0, r.objective if r.feasible else np.inf))
     # ---- print
     print(f"\n== {label}, accuracy {acc}, rotation variance 0.003 rad^2, {len(A)} entit{'y' if len(A) == 1 else 'ies'}",
           file=out)
-    print(f"{'method':<10} {'time s':>9} {'MC P (min)':>11} {'+-SE':>8} {'paper MSE mm2':>14} {'claimed P':>10} feasible",
+    print(f"{'method':<10} {'CPU s':>9} {'MC P (min)':>11} {'+-SE':>8} {'paper MSE mm2':>14} {'claimed P':>10} feasible",
           file=out)
     for name, ts, p, se, mse, feas, claim in rows:
         print(f"{name:<10} {ts:>9.3f} {p:>11.5f} {se:>8.5f} {mse:>14.6e} {claim:>10.5f} {feas}", file=out)
@@ -126,7 +131,7 @@ def run_case(label, A, B, cam, acc, args, out):
     de = rows[2]            # rows: default, nlp, de, mvp, ga[...]
     if ga_rows:
         best = int(np.argmax(ga_p))
-        print(f"GA: {len(ga_rows)} runs, mean time {ga_t.mean():.2f} s, best MC P {ga_p[best]:.5f} "
+        print(f"GA: {len(ga_rows)} runs, mean CPU {ga_t.mean():.2f} s, best MC P {ga_p[best]:.5f} "
               f"(+-{ga_rows[best][3]:.5f}), mean MC P {ga_p.mean():.5f}", file=out)
         print(f"default vs best GA: dP = {d[2] - ga_p[best]:+.5f} (combined SE {np.hypot(d[3], ga_rows[best][3]):.5f}); "
               f"speed-up vs one GA run {ga_t.mean() / d[1]:.0f}x", file=out)

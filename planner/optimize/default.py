@@ -58,11 +58,18 @@ COARSE_QUADRATURE = {"n_z": 1, "n_x": 6, "n_y": 4, "n_moments": 3, "n_xs": 3, "n
 # the first screen of the aimed starts: no dphi, 3 x 3 nodes, no outer splitting (ranks the
 # starts; about 4x cheaper than the coarse rule)
 SCREEN_QUADRATURE = {"n_z": 1, "n_x": 3, "n_y": 3, "n_moments": 3, "n_scan": 5, "n_xs": 1, "n_xp": 1}
+# ... and the screen's quantization kernel: the independent-phase one (seed 000 eq. 19), not the
+# one-grid table, which is 80 % of the shipped optimizer's time at 0.003 rad^2 with the pixel
+# model when every start needs a table (H12: 0.71 -> 0.2 s CPU). Only the ranking of the starts
+# sees it: the best 64 are re-ranked with the search rule on one grid, the best 32 scored with
+# the problem's own model. No effect with the subpixel and edge noise models (no grid).
+SCREEN_GRID = "independent"
 
 
-def coarse_problem(problem: Problem, quadrature: dict[str, int] | None = None) -> Problem:
+def coarse_problem(problem: Problem, quadrature: dict[str, int] | None = None, grid: str | None = None) -> Problem:
     """The same problem with the default model's coarse quadrature (search only; default
-    COARSE_QUADRATURE); the problem itself when it was not built by
+    COARSE_QUADRATURE) and, if given and the problem's model options do not set one, its
+    ``grid``; the problem itself when it was not built by
     :func:`planner.optimize.problem.make_problem` or uses another model."""
     i = problem.info
     if i.get("model") != "default" or "A" not in i:
@@ -70,6 +77,8 @@ def coarse_problem(problem: Problem, quadrature: dict[str, int] | None = None) -
     kw = dict(i.get("model_kw") or {})
     for k, v in (quadrature or COARSE_QUADRATURE).items():
         kw[k] = min(v, kw.get(k, v))
+    if grid is not None:
+        kw.setdefault("grid", grid)
     return make_problem(i["A"], i["B"], i["camera"], i["pose_error"], i["noise"], i["accuracy"],
                         objective=i["objective"], model="default", constraints=i["constraints"],
                         min_feature_mm=i["min_feature_mm"], min_image_length=i["min_image_length"],
@@ -230,7 +239,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
 
     polish: finish with SLSQP (planner.optimize.nlp): ``polish_iter`` iterations from the
     best point and from each of the ``polish_starts`` best distinct aimed starts, then up to
-    100 from the best result; default: when the objective is the total MSE (smooth and
+    300 (to convergence) from the 2 best of those ends; default: when the objective is the total MSE (smooth and
     cheap with the paper model; the probabilities are left to CMA-ES). From most starts
     SLSQP makes no progress (H12: 12 of 13), so many short runs find the basin that a few
     long ones miss.
@@ -250,7 +259,7 @@ def optimize_default(problem: Problem, rng: np.random.Generator | int = 0, *, st
 
     st = _feasible_starts(problem, d, starts, n_directions, feasibility_tol, max_model_starts)
     # objective: a cheap screen of every start, the search model on the best screen_keep
-    screen = coarse_problem(problem, SCREEN_QUADRATURE) if (coarse and screen_keep) else search
+    screen = coarse_problem(problem, SCREEN_QUADRATURE, SCREEN_GRID) if (coarse and screen_keep) else search
     pen0, feas0, order = _rank_starts(problem, screen, search, st.X, feasibility_tol, screen_keep)
     if polish is None:
         polish = info.get("objective") == "total_mse"
@@ -419,19 +428,28 @@ def _refine(problem: Problem, search: Problem, best: Best, msg: str, refine: int
     return best, msg
 
 
-def _polish(problem: Problem, best: Best, msg: str, starts: list[np.ndarray], polish_iter: int) -> tuple[Best, str]:
+def _polish(problem: Problem, best: Best, msg: str, starts: list[np.ndarray], polish_iter: int,
+            polish_long: int = 2) -> tuple[Best, str]:
     """Smooth objective: SLSQP from the CMA-ES best and from the best distinct aimed starts
     (short runs from many points, then the best one to convergence: from most aimed starts
     SLSQP makes no progress and only burns its iterations)."""
     from planner.optimize.nlp import minimize_nlp
+    ends: list[tuple[float, np.ndarray]] = []
     for x in [best[0]] + starts:
         res = minimize_nlp(problem, x, maxiter=polish_iter)
-        if res.feasible and (not best[3] or res.objective < best[1]):
+        if res.feasible:
+            ends.append((res.objective, res.x))
+            if not best[3] or res.objective < best[1]:
+                best = (res.x, res.objective, res.margins, True)
+    # then to convergence from the best few ends: after 25 iterations the best end is not always
+    # converged (H12 total MSE: the best end 4.162e-5 after 25 + 100 iterations, 4.0946e-5 after
+    # 25 + 218; the second end reaches it too)
+    ends.sort(key=lambda e: e[0])
+    for _, x in ends[:polish_long]:
+        res = minimize_nlp(problem, x, maxiter=300)
+        if res.feasible and res.objective < best[1]:
             best = (res.x, res.objective, res.margins, True)
-    res = minimize_nlp(problem, best[0], maxiter=100)
-    if res.feasible and res.objective < best[1]:
-        best = (res.x, res.objective, res.margins, True)
-    msg += f", SLSQP polish from {1 + len(starts)} points"
+    msg += f", SLSQP polish from {1 + len(starts)} points, {min(polish_long, len(ends))} to convergence"
     return best, msg
 
 

@@ -68,9 +68,17 @@ def test_aimed_starts_look_at_the_target():
     assert D.max() <= 1500.0
 
 
+# H12+W10's least total MSE (paper model, accuracy 0.98, these constraints) known: the least of the
+# shipped optimizer, SLSQP from each of the 48 best aimed starts and differential evolution +
+# SLSQP (benchmarks/optimizers.py; docs/planning.md "Optimizer comparison")
+HW_BEST_TOTAL_MSE = 2.649585e-4
+
+
 def test_result_independent_of_blas_thread_count():
     """The shipped optimizer on H12+W10 (total MSE, where SLSQP's QP steps are many) gives the
-    same setting whether the caller's BLAS runs 1 or 2 threads: the planner pins its own."""
+    same setting whether the caller's BLAS runs 1 or 2 threads: the planner pins its own. And
+    that setting is within 0.1 % of the least total MSE known (issue 19: 1.0217x with one
+    thread, when the planner did not pin the threads)."""
     from threadpoolctl import threadpool_limits
     A, B = HW
     P1 = make_problem(A, B, seed_camera(), PE, MeasurementNoise(), 0.98, objective="total_mse", model="paper")
@@ -80,3 +88,4 @@ def test_result_independent_of_blas_thread_count():
     with threadpool_limits(limits=2):
         r2 = optimize_default(P2, 3)
     assert np.array_equal(r1.x, r2.x) and r1.objective == r2.objective
+    assert r1.feasible and r1.objective <= HW_BEST_TOTAL_MSE * 1.001, r1.objective
