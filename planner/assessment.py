@@ -128,7 +128,7 @@ def form_sigma_px(Ts, recipe, form_sd) -> np.ndarray:
     L_obj = np.linalg.norm(B - A, axis=1)
     rx, ry = cam.pixel_pitch_mm
     c = rx * rx * np.cos(im.gamma) ** 2 + ry * ry * np.sin(im.gamma) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):     # -> inf where not imaged
         s_img = np.asarray(form_sd, float) * im.L / L_obj[None, :]
         sig = s_img / np.sqrt(2.0 * c)
     return np.where(im.L > 0, np.nan_to_num(sig, nan=np.inf), np.inf)

@@ -157,7 +157,8 @@ def _merged(dirs) -> bool:
     0.3 mm / 0.6 mrad off)."""
     for a in range(len(dirs)):
         for b in range(a + 1, len(dirs)):
-            if float(dirs[a] @ dirs[b]) > 0 and abs(float(np.cross(dirs[a], dirs[b]))) < MIN_CORNER_SIN:
+            cross = float(dirs[a][0] * dirs[b][1] - dirs[a][1] * dirs[b][0])     # 2-D cross (sin of the angle)
+            if float(dirs[a] @ dirs[b]) > 0 and abs(cross) < MIN_CORNER_SIN:
                 return True
     return False
 
