@@ -406,17 +406,25 @@ def corner_terms(plan) -> dict[tuple[int, str], tuple[CornerTerm, ...]]:
     return out
 
 
-def corner_correction(terms, looks) -> tuple[float | None, dict]:
+# a neighbour measured further than this many of its tolerances from its CAD length is outside the
+# range the linear shared-corner correction holds in (found by the pocket block's truth run: a
+# part 1.9 tolerances out on top_front gave a corrected top_left 0.45 mm off)
+CORRECTION_RANGE_TOL = 1.5
+
+
+def corner_correction(terms, looks, limits=None) -> tuple[float | None, dict]:
     """The shared-corner correction of one entity (docs/planning.md): sum over the neighbours
     of g x (neighbour's measured length - its CAD length), the neighbour's measured length
     the mean of its usable looks at its setting (``looks(entity, setting)`` -> list of mm, the
     newest last). -> (correction mm to subtract from the entity's measured length, details per
     neighbour), or (None, details) when a neighbour has no usable look there: the entity is
     then not corrected and not decided (fail safe: the caller leaves it undecided, so it is
-    rejected unless a later look of the neighbour comes in)."""
+    rejected unless a later look of the neighbour comes in). ``limits`` (entity -> mm): a
+    neighbour measured further than that from its CAD length is outside the correction's range
+    (``details["beyond"]``): also (None, details), the entity not decided."""
     total = 0.0
     details: dict = {}
-    missing = []
+    missing, beyond = [], []
     for t in terms:
         v = [x for x in (looks(t.entity, t.setting) or []) if math.isfinite(x)]
         if not v:
@@ -425,7 +433,13 @@ def corner_correction(terms, looks) -> tuple[float | None, dict]:
         m = float(np.mean(v))
         total += t.g * (m - t.cad_mm)
         details[t.entity] = {"g": t.g, "measured_mm": m, "looks": len(v), "setting": t.setting}
+        lim = (limits or {}).get(t.entity)
+        if lim is not None and abs(m - t.cad_mm) > lim:
+            beyond.append(f"{t.entity} measured {m - t.cad_mm:+.3f} mm from its CAD length (limit {lim:g} mm)")
     if missing:
         details["missing"] = missing
+    if beyond:
+        details["beyond"] = beyond
+    if missing or beyond:
         return None, details
     return total, details

@@ -12,8 +12,8 @@ import math
 import time
 from typing import Callable
 
-from controller.decision import (ACCEPT, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT, UNDECIDED, corner_correction,
-                                 corner_terms)
+from controller.decision import (ACCEPT, CORRECTION_RANGE_TOL, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT, UNDECIDED,
+                                 corner_correction, corner_terms)
 from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan, Setting
 from controller.sequencer import messages as msgs
@@ -286,12 +286,18 @@ def _corner(st: PartState, setting: Setting, name: str, quality):
     terms = st.corner.get((setting.index, name))
     if not terms:
         return 0.0, quality, None
-    corr, details = corner_correction(terms, lambda e, s: st.raw.get((e, s)))
+    limits = {t.entity: CORRECTION_RANGE_TOL * st.plan.entities[t.entity].tolerance_mm
+              for t in terms if t.entity in st.plan.entities}
+    corr, details = corner_correction(terms, lambda e, s: st.raw.get((e, s)), limits)
     note = {"neighbours": details, "correction_mm": corr}
     quality = {**(quality or {}), "corner_correction": note}
-    if corr is None:
+    if corr is None and details.get("missing"):
         return 0.0, quality, (f"corner correction: no usable look of neighbour {', '.join(details['missing'])}; "
                               "not decided uncorrected (fail safe)")
+    if corr is None:
+        return 0.0, quality, (f"corner correction: neighbour {', '.join(details['beyond'])}, outside the range "
+                              f"the correction holds in ({CORRECTION_RANGE_TOL:g} x its tolerance); not decided "
+                              "(fail safe)")
     return corr, quality, None
 
 

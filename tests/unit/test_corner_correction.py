@@ -183,6 +183,23 @@ def test_a_failed_neighbour_leaves_the_entity_undecided_fail_safe(rng, store):
     assert "width: undecided" in store.parts()[0]["reason"] and "neighbour height" in store.parts()[0]["reason"]
 
 
+def test_a_neighbour_far_outside_its_tolerance_leaves_the_entity_undecided(rng, store):
+    """height reads 0.034 mm long (1.7 x its 0.02 mm tolerance, beyond the 1.5 x the linear
+    correction is trusted to: the pocket block's truth run had a corrected top_left 0.45 mm off on
+    a part 1.9 tolerances out at top_front): width is not corrected and not decided, the part
+    rejected (height rejects it too), the reason naming the neighbour and the limit. Within the
+    range (0.012 mm, the first test) width is corrected and accepted."""
+    from controller.decision import CORRECTION_RANGE_TOL
+
+    o, rows = _run(rng, store, _plan_dict(), {"width": [25.0272] * 5, "height": [12.034] * 5})
+    assert o.verdict == "reject"
+    assert all(m["decision"] == "undecided" for m in rows["width"])
+    why = rows["width"][0]["reason"]
+    assert "neighbour height measured +0.034 mm from its CAD length" in why and "not decided" in why
+    assert f"limit {CORRECTION_RANGE_TOL * 0.02:g} mm" in why
+    assert rows["width"][0]["quality"]["corner_correction"]["correction_mm"] is None
+
+
 @pytest.mark.parametrize("edit,field", [
     (lambda c: c["neighbours"][0].update(setting=0), "model.corner_correction.settings.0.width.neighbours[0]"),
     (lambda c: c["neighbours"][0].update(entity="width"), "model.corner_correction.settings.0.width.neighbours[0]"),
