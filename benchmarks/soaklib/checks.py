@@ -99,7 +99,7 @@ def check_record(results, rows: list[dict]) -> dict:
     # default rejected the part): the record says a rejected part passed (found by the kill
     # soak after a restart; a live run records an unacknowledged verdict as a reject)
     # -- unless the row itself says the PLC never confirmed it (told, then the station was
-    # killed before the acknowledge: controller.sequencer.cycle._unconfirmed_pass); those are
+    # killed before the acknowledge: controller.sequencer.recovery._unconfirmed_pass); those are
     # counted apart, as declared
     not_latched = [r for r in rows if r["verdict"] == "pass" and int(r["id"]) not in latched_pass]
     declared = [int(r["id"]) for r in not_latched if not r["plc_acked"] and UNCONFIRMED in (r["reason"] or "")]
