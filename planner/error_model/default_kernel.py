@@ -398,8 +398,10 @@ def _outer_support(pts, sides, Wx, sx, V):
 
 
 @njit(cache=True, inline="always")
-def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
-    """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair.
+def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab, want_p=True):
+    """P(|eps| <= dL and both endpoints on the sensor), P(on the sensor) for one pair
+    (``want_p`` False: P(on the sensor) alone, on the same nodes, the inner integral left out;
+    P is 0 then).
 
     Ca, Cb: seed-frame endpoints (3,); L, dL its image length and tolerance (mm); sigK, w1,
     w2 its kernel (Gaussian sd, triangular widths); sensor: :class:`Sensor`; rules:
@@ -412,7 +414,7 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
     d, hx, hy = sensor.d, sensor.hx, sensor.hy
     sx, sy, sz = rules.sx, rules.sy, rules.sz
     tz, wz = rules.tz, rules.wz
-    if tab.shape[0] == 0:
+    if want_p and tab.shape[0] == 0:
         sigK, w1, w2 = fold_narrow_uniform(sigK, w1, w2)
     Wx = rules.window * sx
     Wy = rules.window * sy
@@ -425,6 +427,8 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
     # Fast path: nothing can be lost: the sensor sides are dropped and dphi (which leaves
     # the length unchanged) needs a single node.
     if _clear_of_sides(pts, sensor, rules):
+        if not want_p:
+            return 0.0, 1.0
         if tab.shape[0] == 0:
             folded, p = _folded_probability(pts, d, L, dL, sigK, w1, w2, sx, sy, V)
             if folded:
@@ -440,7 +444,7 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab):
         lo, hi = _outer_support(pts, sides, Wx, sx, V)
         if hi <= lo:
             continue
-        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab)
+        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab, want_p)
         P += wz[iz] * p_
         Pin += wz[iz] * pin_
     return P, Pin
@@ -452,35 +456,11 @@ ON_SENSOR_ONLY = 2   # batch_probability's ok code: the pair's P(on the sensor) 
 @njit(cache=True, inline="always")
 def pair_on_sensor(Ca, Cb, L, dL, sensor, rules):
     """P(both endpoints on the sensor) of one pair, as :func:`pair_probability` gives it, without
-    its P: where the lattice decides P (planner.error_model.shared_grid.shared_grid_lattice) the
-    nested quadrature is only needed for its lost endpoints. The same dphi, dpsi and dtheta nodes
-    as pair_probability (its breakpoints included), the inner integral left out; a pair clear of
-    the sensor sides (nothing can be lost within the window) -> 1 (pair_probability's fast path
-    gives 1, or 1 less the window's tail mass, 2e-9 at 6 sd)."""
-    pts = np.empty((2, 3))
-    pts[0] = Ca
-    pts[1] = Cb
-    if _clear_of_sides(pts, sensor, rules):
-        return 1.0
-    d, hx, hy = sensor.d, sensor.hx, sensor.hy
-    V = np.empty((2, 3))
-    work = np.empty((4, rules.n_scan))
-    brk = np.empty(rules.n_xs + 2)
-    Wx = rules.window * rules.sx
-    Pin = 0.0
-    none = np.empty(0)
-    for iz in range(rules.tz.shape[0]):
-        az = rules.sz * rules.tz[iz]
-        cz = math.cos(az)
-        snz = math.sin(az)
-        sides = Sides(True, (d * cz, -d * cz, d * snz, -d * snz), (-d * snz, d * snz, d * cz, -d * cz),
-                      (hx, hx, hy, hy), rules.window * rules.sy, d)
-        lo, hi = _outer_support(pts, sides, Wx, rules.sx, V)
-        if hi <= lo:
-            continue
-        _, pin_ = _outer(pts, lo, hi, sides, L, dL, 0.0, 0.0, 0.0, rules, V, work, brk, none, False)
-        Pin += rules.wz[iz] * pin_
-    return Pin
+    its P (pair_probability with ``want_p`` False): where the lattice decides P
+    (planner.error_model.shared_grid.shared_grid_lattice) the nested quadrature is only needed for
+    its lost endpoints. A pair clear of the sensor sides -> 1 (pair_probability's fast path gives
+    1, or 1 less the window's tail mass, 2e-9 at 6 sd)."""
+    return pair_probability(Ca, Cb, L, dL, 0.0, 0.0, 0.0, sensor, rules, np.empty(0), False)[1]
 
 
 @njit(cache=True)
