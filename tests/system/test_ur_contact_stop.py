@@ -20,7 +20,6 @@ import sqlite3
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 import yaml
 
@@ -31,10 +30,9 @@ from controller.run_setup import check_plan_motion
 from controller.sequencer.cycle import CycleConfig, run_parts
 from drivers.cell_config import load_cell_config
 from drivers.factory import build_cell
-from planner.geometry import matrix_from_pose6
-from planner.plan import content_digest
 from sim.cell_runner import EmulatedCell
 from sim.ur_emulator_process import control_request
+from forged_plans import TOP, forged_plan
 from ur_fixtures import free_loopback_address
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -71,21 +69,6 @@ def emulated_cells(tmp_path):
     return checked, unchecked
 
 
-TOP = (75.0, 100.0, 150.0)      # a point of the stepped block's top face (part frame, mm)
-
-
-def forged_plan(tmp_path, base_T_part):
-    """The checked plan without its motion record, setting 1 forged: the flange straight down over
-    the block's top face, the camera's front (tool z 60 mm) 30 mm into the block."""
-    with open(PLAN) as fh:
-        doc = yaml.safe_load(fh)
-    del doc["model"]["motion"]
-    x, y, z = (np.asarray(base_T_part[:3], float) + TOP).tolist()
-    doc["settings"][1]["base_T_tcp"] = matrix_from_pose6([x, y, z + 60.0 - 30.0, 0.0, np.pi, 0.0]).tolist()
-    doc["plan_digest"] = content_digest({k: v for k, v in doc.items() if k != "plan_digest"})
-    p = tmp_path / "forged.yaml"
-    p.write_text(yaml.safe_dump(doc))
-    return p
 
 
 def run_checked_plan(cfg):
@@ -149,7 +132,7 @@ def test_the_emulator_stops_an_unchecked_colliding_plan_and_runs_the_checked_one
         assert status["safety_status_bits"] == 1 and len(status["check_ms"]) >= 3
 
         emu.refeed()                                    # the PLC again from part 1001 (its watchdog saw run 1 end)
-        bad = viper_run(no_collision, forged_plan(tmp_path, cfg.base_T_part), tmp_path / "bad.db")
+        bad = viper_run(no_collision, forged_plan(tmp_path, cfg.base_T_part, keep_motion=False), tmp_path / "bad.db")
         assert bad.returncode == 1, bad.stdout[-3000:] + bad.stderr[-3000:]
         assert parts(tmp_path / "bad.db") == [("1001", "reject", "FAULT_PROTECTIVE_STOP")]   # recorded once
         assert "FAULT_PROTECTIVE_STOP" in bad.stdout and "latched" in bad.stderr, bad.stdout + bad.stderr

@@ -51,6 +51,12 @@ CHILD = textwrap.dedent("""
 """)
 
 
+def _restart(cell, store, rng, n_parts: int):
+    """The restarted station: run_parts on ``cell`` with the fakes' plan, ``n_parts`` new parts."""
+    return run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), n_parts,
+                     config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+
+
 @pytest.fixture
 def db(store_target):
     return store_target
@@ -67,8 +73,7 @@ def test_a_killed_attempt_of_a_repeated_part_id_still_says_why(db, rng):
         assert "repeated part id 7" in rows[1]["reason"]          # said from the row's start
         # restart: the PLC still presents part 7 (its second presentation)
         cell = FakeCell([FakePart(7, TRUTH)], rng)
-        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
-                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        s = _restart(cell, store, rng, 1)
         assert [r["id"] for r in s.recovered] == [rows[1]["id"]]
         r1, r2 = store.parts()
     assert (r2["verdict"], r2["result_code"], r2["recovered"]) == ("reject", int(RC.ABORTED_RESTART), 1)
@@ -92,8 +97,7 @@ def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(db, rng):
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC's watchdog rejected 7: next part
-        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
-                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        s = _restart(cell, store, rng, 1)
         assert s.ended_by == "done" and s.recovered == []
         r7, r8 = store.parts()
     assert r7["id"] == row and (r7["verdict"], r7["result_code"]) == ("reject", int(RC.ABORTED_RESTART))
@@ -106,8 +110,7 @@ def test_a_final_pass_still_presented_is_told_not_amended(db, rng):
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
-        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
-                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 1)
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
@@ -119,8 +122,7 @@ def test_a_told_pass_never_acknowledged_keeps_its_verdict_and_says_unconfirmed(d
         row = _died_after_durable(store, "7")
         store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
         cell = FakeCell([FakePart(8, TRUTH)], rng)               # the PLC has moved on
-        s = run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 1,
-                      config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        s = _restart(cell, store, rng, 1)
         assert s.ended_by == "done"
         r7, r8 = store.parts()
     assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 0)
@@ -137,8 +139,7 @@ def test_a_retold_pass_the_plc_never_acknowledges_is_recorded_rejected(db, rng):
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
         cell.plc.auto_ack = False                                # ... and never acknowledges it
-        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
-                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
     assert (r7["verdict"], r7["result_code"]) == ("reject", int(RC.FAULT_PLC_TIMEOUT))
@@ -156,8 +157,7 @@ def test_a_pass_told_before_the_kill_whose_retelling_is_withdrawn_says_unconfirm
         store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
         cell = FakeCell([FakePart(7, TRUTH)], rng)
         cell.plc.withdraw_before_result = True
-        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
-                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert (r7["verdict"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", "pass", 0)
     assert UNCONFIRMED in (r7["reason"] or "")
@@ -171,8 +171,7 @@ def test_a_retold_pass_withdrawn_before_its_acknowledge_is_recorded_rejected(db,
         row = _died_after_durable(store, "7")
         cell = FakeCell([FakePart(7, TRUTH)], rng)
         cell.plc.withdraw_on_result = True
-        run_parts(cell, Plan.from_dict(make_plan_dict()), None, store, FakeMeasure(cell, rng), 0,
-                  config=CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2))
+        _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
     assert (r7["verdict"], r7["result_code"]) == ("reject", int(RC.REJECT_WITHDRAWN))

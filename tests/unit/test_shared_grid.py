@@ -157,15 +157,6 @@ def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rn
     t = np.linspace(-1.0, 1.0, T)
     tb, wb = phi_rule(24)
     got = table_core(L, dL, R, beta, sb, t, tb, wb, 0.01, 0.013)
-    ln = (L[:, None] + R[:, None] * t)[:, :, None]                        # (S, T, 1)
-    ang = (beta[:, None] + sb[:, None] * tb)[:, None, :]                  # (S, 1, M)
-    q = [np.abs(ln * np.cos(ang)) / pitch[0], np.abs(ln * np.sin(ang)) / pitch[1]]
-    want = np.zeros(got.shape + (tb.size,))
-    for ex in (0, 1):
-        for ey in (0, 1):
-            n = [np.floor(q[0]) + ex, np.floor(q[1]) + ey]
-            w = [(q[i] - np.floor(q[i])) if e else 1.0 - (q[i] - np.floor(q[i])) for i, e in enumerate((ex, ey))]
-            inside = np.abs(np.hypot(n[0] * pitch[0], n[1] * pitch[1]) - L[:, None, None]) <= dL[:, None, None]
-            want += w[0] * w[1] * inside
-    assert np.allclose(got, want @ wb, atol=1e-12)
+    from test_shared_grid_kernel import _numpy_table           # the same law in numpy (one copy)
+    assert np.allclose(got, _numpy_table(L, dL, R, beta, sb, t, tb, wb, pitch), atol=1e-12)
     assert np.all((got >= -1e-12) & (got <= 1 + 1e-12))

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan
@@ -23,16 +22,14 @@ from controller.sequencer.result_codes import ResultCode as RC
 from controller.store import ResultsStore
 from drivers.cell_config import load_cell_config
 from drivers.errors import DeviceFault, SetpointOutOfRange
-from planner.geometry import matrix_from_pose6
-from planner.plan import content_digest
 from sim.sim_robot import SimRobot
+from forged_plans import TOP, forged_plan
 from test_cycle_fakes import FakeCamera
 
 ROOT = Path(__file__).resolve().parents[2]
 CELL = ROOT / "config" / "cells" / "sim_motion.yaml"
 PLAN = ROOT / "config" / "plans" / "sim_motion" / "stepped_block.yaml"
 RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
-TOP = (75.0, 100.0, 150.0)      # a point of the stepped block's top face (part frame, mm)
 
 
 class Walk:
@@ -85,18 +82,6 @@ def test_the_sim_robot_stops_at_a_contact_and_refuses_a_line_it_cannot_follow():
     assert free.joints is None and free.q is None
 
 
-def _forged(tmp_path, base_T_part) -> Path:
-    """The checked plan, motion record kept (the gate passes: the model's digest), setting 1's
-    flange forged straight down over the block's top, the camera's front 30 mm into it."""
-    doc = yaml.safe_load(PLAN.read_text())
-    x, y, z = (np.asarray(base_T_part[:3], float) + TOP).tolist()
-    doc["settings"][1]["base_T_tcp"] = matrix_from_pose6([x, y, z + 60.0 - 30.0, 0.0, np.pi, 0.0]).tolist()
-    doc["plan_digest"] = content_digest({k: v for k, v in doc.items() if k != "plan_digest"})
-    p = tmp_path / "forged.yaml"
-    p.write_text(yaml.safe_dump(doc))
-    return p
-
-
 def _run(tmp_path, name, plan_file):
     cfg = load_cell_config(str(CELL))
     recipe = load_recipe(str(RECIPE))
@@ -125,7 +110,7 @@ def test_in_process_a_forged_colliding_plan_faults_and_the_checked_plan_runs_cle
     last = plan.settings[-1].index
     assert np.allclose(robot.q, plan.model["settings"][last]["joints_rad"], atol=1e-6)   # the checked branch
 
-    cfg, _, robot, bad, rows, stopped = _run(tmp_path, "bad", _forged(tmp_path, cfg.base_T_part))
+    cfg, _, robot, bad, rows, stopped = _run(tmp_path, "bad", forged_plan(tmp_path, cfg.base_T_part, keep_motion=True))
     assert bad.ended_by == "fault" and [o.code for o in bad.outcomes] == [RC.FAULT_PROTECTIVE_STOP]
     assert rows == [("1001", "reject", int(RC.FAULT_PROTECTIVE_STOP))]                   # recorded once
     assert "camera / part" in bad.outcomes[0].reason and stopped
