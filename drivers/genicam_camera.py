@@ -328,7 +328,10 @@ class GenicamCamera:
                 buf = self._stream.timeout_pop_buffer(int(left * 1e6)) if left > 0 else None
                 if buf is None:
                     self._require()                  # control lost meanwhile: say so, not "timeout"
-                    raise DeviceTimeout(f"no frame within {timeout:g} s of the software trigger",
+                    got = {k: v - before.get(k, 0) for k, v in self._counters().items()}
+                    seen = (f" ({got['n_received_packets']} stream packets received since it)"
+                            if "n_received_packets" in got else "")
+                    raise DeviceTimeout(f"no frame within {timeout:g} s of the software trigger{seen}",
                                         device=self.name)
                 try:
                     if buf.get_status() == cleared:     # handed back unfilled: no frame, no frame id

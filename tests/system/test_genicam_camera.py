@@ -34,6 +34,12 @@ from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict  
 
 _serials = itertools.count(1)
 W, H = 320, 240
+# A frame of the test pattern comes in about 50 ms (p99 70 ms at load 5). The capture timeout of a
+# capture that should succeed is a bound, not a speed check: a long-lived xdist worker's full
+# garbage collection can hold the GIL the emulator's fill hook needs for a second. The faults'
+# captures use FAULT_TIMEOUT_S, shorter than the slow fault's 1.5 s (longer would starve the fake
+# camera's control channel, which answers GVCP from the thread the slow frame holds).
+CAPTURE_TIMEOUT_S, FAULT_TIMEOUT_S = 10.0, 1.0
 
 
 def checker(w, h, exposure_us=10000.0, gain_db=0.0, full=255):
@@ -70,7 +76,7 @@ def camera(emu):
     def make(device=None, **kw):
         settings = GenicamSettings(kw.pop("width", W), kw.pop("height", H), **kw)
         cam = GenicamCamera(device or emu.serial, settings, exposure_us=10000.0, gain_db=0.0,
-                            capture_timeout_s=1.0)
+                            capture_timeout_s=CAPTURE_TIMEOUT_S)
         made.append(cam)
         cam.connect()
         return cam
@@ -147,7 +153,7 @@ def test_software_trigger_acquisition(emu, camera):
     assert stamps == sorted(stamps) and abs(stamps[-1] - time.time()) < 5
     devs = [f.meta["device_timestamp_ns"] for f in frames]
     assert devs == sorted(devs) and len(set(devs)) == 5
-    assert all(0 < f.meta["trigger_to_frame_s"] < 1.0 for f in frames) and cam.frames_missed == 0
+    assert all(0 < f.meta["trigger_to_frame_s"] < CAPTURE_TIMEOUT_S for f in frames) and cam.frames_missed == 0
 
 
 @pytest.mark.parametrize("fault,exc,code", [
@@ -162,8 +168,8 @@ def test_fault_modes(emu, camera, fault, exc, code):
     emu.inject(fault)
     t0 = time.monotonic()
     with pytest.raises(exc) as ei:
-        cam.capture()
-    assert time.monotonic() - t0 < 1.0 + 0.3                  # within the capture timeout
+        cam.capture(FAULT_TIMEOUT_S)
+    assert time.monotonic() - t0 < FAULT_TIMEOUT_S + 2.0      # bounded by the capture timeout, no hang
     assert getattr(ei.value, "code", None) == code
     if fault == "wrong_size":
         assert f"{W} x {H - WRONG_SIZE_LINES} px" in str(ei.value)
@@ -204,7 +210,7 @@ def test_disconnect_then_reconnect(emu, camera):
     t0 = time.monotonic()
     with pytest.raises(DeviceConnectionError, match="lost"):
         cam.capture()                                          # known lost: fails at once
-    assert time.monotonic() - t0 < 0.1
+    assert time.monotonic() - t0 < 1.0                         # not after the 10 s capture timeout
     emu.reconnect()
     cam.connect()
     f = cam.capture()
@@ -235,9 +241,10 @@ def test_each_fault_is_the_cycles_camera_fault(emu, camera, rng, tmp_path, fault
         if armed[0] and cell.plc.read("part_id") == 2:
             armed[0] = False
             emu.inject(fault)
+            return capture(FAULT_TIMEOUT_S)
         return capture(*a, **kw)
     cam.capture = first_capture_of_part_2
-    cfg = CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2, max_remeasure=2, capture_timeout_s=1.0)
+    cfg = CycleConfig(part_timeout_s=0.2, ack_timeout_s=0.2, max_remeasure=2, capture_timeout_s=CAPTURE_TIMEOUT_S)
     with ResultsStore(tmp_path / "r.db") as store:
         eng = RunEngine(cell, measure=meas)
         s = run_parts(cell, plan, "sha256:recipe-a", store, meas, 3, config=cfg, engine=eng)
@@ -289,7 +296,7 @@ def test_the_emulator_serves_the_renderers_image_at_the_true_pose():
         emu = GigECameraEmulator(f"VRENDER-{os.getpid()}", render=wired.camera.render).start()
         try:
             cam = GenicamCamera(emu.serial, GenicamSettings(2448, 2048), exposure_us=local.camera.exposure_us,
-                                gain_db=local.camera.gain_db, capture_timeout_s=20.0)
+                                gain_db=local.camera.gain_db, capture_timeout_s=120.0)   # a 5 MP render: seconds, more at load
             cam.connect()
             try:
                 over_wire = cam.capture()
