@@ -415,8 +415,10 @@ class URRtdeSession:
                 raise self._err(DeviceTimeout, "protective stop still set after unlock")
             time.sleep(0.005)
         # the receive stream lags the controller: judge the script on a state newer than this
-        # call (a stale PLAYING skipped the re-upload and the next move was refused)
-        self._wait_fresh(deadline, samples=3)
+        # call (a stale PLAYING skipped the re-upload and the next move was refused). Its own
+        # bound: the wait for the stop to clear may have used the unlock's (a loaded controller
+        # clears it late, and then three packets never fit in what was left: "no fresh data")
+        self._wait_fresh(time.monotonic() + 2 * self.stale_after, samples=3)
         if not self._script_running():
             try:
                 ok = self._control.reuploadScript()
@@ -424,6 +426,7 @@ class URRtdeSession:
                 raise self._err(DeviceConnectionError, f"re-uploading the control script failed: {exc}") from None
             if not ok:
                 raise self._err(DeviceFault, "controller refused the control script")
+            deadline = time.monotonic() + self.connect_timeout     # the script's start: its own bound
             while not self._script_running():
                 if time.monotonic() > deadline:
                     raise self._err(DeviceTimeout, "control script did not start after recover()")
