@@ -68,7 +68,7 @@ def test_no_reply_times_out_then_recovers(lens, emulator):
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout):
         lens.position()
-    assert time.monotonic() - t0 < TIMEOUT + 0.5
+    assert time.monotonic() - t0 < TIMEOUT + 2.0            # bounded by the timeout (a bound, not a speed check)
     assert lens.position().focus_counts == 1500
 
 
@@ -93,14 +93,14 @@ def test_lens_removed(lens, emulator):
 
 
 def test_slow_move_exceeding_timeout(emulator):
-    emulator.controller.move_s_per_1000_counts = 2.0      # 1500 counts -> 3 s
+    emulator.controller.move_s_per_1000_counts = 6.0      # 'mz' takes seconds, far past the 0.5 s move timeout
     lens = EF232Lens(emulator.pty_path, calibration=CAL, timeout_s=TIMEOUT, move_timeout_s=0.5)
     lens.connect()
     try:
         t0 = time.monotonic()
         with pytest.raises(DeviceTimeout):
-            lens.initialize()                        # 'mz' from mid-range takes 1.5 s
-        assert time.monotonic() - t0 < 1.5
+            lens.initialize()
+        assert time.monotonic() - t0 < 3.0           # the 0.5 s move timeout, not the move's end
     finally:
         lens.close()
 

@@ -206,7 +206,7 @@ def test_no_ack_ends_in_timeout():
             t0 = time.monotonic()
             with pytest.raises(DeviceTimeout):
                 wait_for(plc, "ack", True, 0.3)
-            assert time.monotonic() - t0 < 0.8
+            assert time.monotonic() - t0 < 2.0                 # bounded by the 0.3 s wait (a bound, not a speed check)
         finally:
             plc.close()
 

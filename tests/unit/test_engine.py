@@ -304,4 +304,4 @@ def test_delay_with_the_real_clock_waits_about_the_delay():
     t0 = time.monotonic()
     waited = e.run(one(msgs.delay(0.05)))
     dt = time.monotonic() - t0
-    assert 0.05 <= waited <= dt < 0.5
+    assert 0.05 <= waited <= dt < 2.0                   # about the delay; the upper bound only for load

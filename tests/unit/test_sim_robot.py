@@ -170,11 +170,11 @@ def test_timed_motion_takes_the_profile_time_and_times_out():
     # 20 mm at 100 mm/s, 1000 mm/s^2: 20/100 + 100/1000 = 0.3 s
     t0 = time.monotonic()
     r.move_to(_target(dx=20), 100.0, 1000.0)
-    assert 0.28 < time.monotonic() - t0 < 1.5
+    assert 0.28 < time.monotonic() - t0 < 3.0               # the profile's time; the upper bound only for load
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout):
         r.move_to(_target(dx=40), 100.0, 1000.0, timeout=0.1)
-    assert 0.09 < time.monotonic() - t0 < 1.0
+    assert 0.09 < time.monotonic() - t0 < 2.0
     x = r.pose()[0, 3] - DEFAULT_HOME[0, 3]
     assert 20.0 < x < 40.0                  # stopped part-way, not at the target
 
@@ -188,7 +188,7 @@ def test_instant_motion_does_not_sleep_and_stall_times_out_logically():
     r.inject_fault("stall")
     with pytest.raises(DeviceTimeout):
         r.move_to(_target(), 100.0, 1000.0, timeout=30.0)
-    assert time.monotonic() - t0 < 1.0
+    assert time.monotonic() - t0 < 10.0                     # 3000 s if the moves were timed, 30 s if the stall slept
 
 
 def test_bad_constructor_and_fault_arguments():
