@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -19,6 +21,7 @@ def _truth_run_module():
     return mod
 
 
+@pytest.mark.timeout(300)      # a bound, not a measurement: six parts rendered at 5 MP on a shared machine
 def test_truth_run_six_parts_real_renderer(tmp_path):
     tr = _truth_run_module()
     f = tr.truth_run(6, out=tmp_path, scale_sd=0.004, quiet=True)

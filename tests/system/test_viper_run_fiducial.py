@@ -15,6 +15,7 @@ import sqlite3
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from controller.cli.main import main
 from controller.recipe import load_recipe
@@ -26,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
 
 
+@pytest.mark.timeout(300)      # a bound, not a measurement: a viper run rendering 5 MP frames on a shared machine
 def test_a_run_on_the_fiducial_cell_measures_within_the_bound_with_10x_arm_error(tmp_path, capsys):
     db = tmp_path / "viper.db"
     code = main(["run", str(RECIPE), "--cell", str(ROOT / "config/cells/sim_fiducial.yaml"),

@@ -9,6 +9,7 @@ import sqlite3
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from controller.cli.main import main
 from controller.recipe import load_recipe
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RECIPE = ROOT / "config" / "recipes" / "stepped_block.yaml"
 
 
+@pytest.mark.timeout(300)      # a bound, not a measurement: a viper run rendering 5 MP frames on a shared machine
 def test_viper_run_stepped_block_measures_every_entity_and_agrees_with_the_truth(tmp_path, capsys):
     db = tmp_path / "out" / "viper.db"
     code = main(["run", str(RECIPE), "--cell", str(ROOT / "config" / "cells" / "sim.yaml"),
