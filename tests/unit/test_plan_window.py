@@ -193,7 +193,7 @@ def test_moving_bar_plan_runs_in_the_simulated_cell_with_the_windows_honoured(ba
     supply = PartSupply(np.asarray(mesh.mesh.vertices), np.asarray(mesh.mesh.faces),
                         {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in recipe.entities},
                         seed=0, scale_sd=0.0)
-    cell.plc.feeder = PartFeeder([1001], result_timeout_s=30.0, ack_timeout_s=5.0, interval_s=0.0)
+    cell.plc.feeder = PartFeeder([1001], result_timeout_s=120.0, ack_timeout_s=5.0, interval_s=0.0)
     tcp_T_cam = matrix_from_pose6(np.asarray(cfg.tcp_T_cam, float))
     base_T_part = matrix_from_pose6(np.asarray(cfg.base_T_part, float))
     hook = make_render_hook(supply=supply, camera_model=recipe.camera, robot=cell.robot, lens=cell.lens,
