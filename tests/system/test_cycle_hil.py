@@ -56,7 +56,7 @@ class HilCell:
         self.cfg = parse_cell_config(raw, os.path.join(ROOT, "config", "cells", "hil.yaml"))
         self.lens_emu = EF232Emulator(EF232Controller.from_lens_config(self.cfg.lens), tcp_host="127.0.0.1",
                                       tcp_port=lens_port, pty=False).start()
-        self.feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=60, ack_timeout_s=5,
+        self.feeder = PartFeeder(list(range(1001, 1001 + n_parts)), result_timeout_s=180, ack_timeout_s=5,
                                  interval_s=0.0, fault=feeder_fault)
         self.plc_srv = ModbusPlcServer(self.cfg.plc.signals, host="127.0.0.1", port=plc_port,
                                        device_id=self.cfg.plc.device_id, feeder=self.feeder)

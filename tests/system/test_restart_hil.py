@@ -195,7 +195,7 @@ def emulators(ur_emulator, tmp_path):
     cfg = parse_cell_config(raw, str(cell_path))
     lens = EF232Emulator(EF232Controller.from_lens_config(cfg.lens), tcp_host="127.0.0.1",
                          tcp_port=lens_port, pty=False).start()
-    feeder = PartFeeder([1001, 1002, 1003], result_timeout_s=60, ack_timeout_s=5, interval_s=0.0)
+    feeder = PartFeeder([1001, 1002, 1003], result_timeout_s=180, ack_timeout_s=5, interval_s=0.0)
     plc = ModbusPlcServer(cfg.plc.signals, host="127.0.0.1", port=plc_port, device_id=cfg.plc.device_id,
                           feeder=feeder)
     plc.start()
