@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -19,8 +20,13 @@ class CameraModel:
     focal_length_mm: lens focal length f.
     image_distance_mm: back nodal point to sensor, d (defaults to f: focus at infinity,
         which is also seed 000's projection u = f C1/(f - C3)).
-    f_number: aperture N = f / a (seed 000: f/16).
+    f_number: aperture N = f / a (seed 000: f/16): the recipe's stop, the widest the planner uses.
     blur_circle_mm: acceptable blur circle c (default: the smaller pixel side).
+    f_stops: the f-numbers the lens can be set to, increasing (the cell's aperture table at every
+        controller step: :func:`with_lens_stops`). With them the planner may stop the lens down
+        from ``f_number`` to the smallest stop that holds an entity set's depth range in focus
+        (planner/optics.py :func:`~planner.optics.lens_stop`); None: the lens stays at
+        ``f_number`` (no stopping down; the seeds' fixed aperture).
     """
 
     pixel_pitch_mm: tuple[float, float]
@@ -30,6 +36,7 @@ class CameraModel:
     image_distance_mm: float | None = None
     f_number: float = 16.0
     blur_circle_mm: float | None = None
+    f_stops: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         rx, ry = self.pixel_pitch_mm
@@ -44,6 +51,11 @@ class CameraModel:
             (self.focal_length_mm > 0, "focal_length_mm", f"must be positive, got {self.focal_length_mm}"),
             (self.f_number > 0, "f_number", f"must be positive, got {self.f_number}"),
         ]
+        if self.f_stops is not None:
+            st = np.asarray(self.f_stops, float)
+            checks.append((st.ndim == 1 and st.size >= 1 and bool(np.all(np.isfinite(st) & (st > 0)))
+                           and bool(np.all(np.diff(st) > 0)), "f_stops",
+                           f"must be finite f-numbers > 0, strictly increasing, got {self.f_stops!r}"))
         for ok, fld, why in checks:
             if not ok:
                 raise ValueError(f"camera.{fld}: {why}")
@@ -91,6 +103,21 @@ class CameraModel:
         rx, ry = self.pixel_pitch_mm
         return np.stack([(uv[..., 0] - (self.width_px - 1) / 2.0) * rx,
                          (uv[..., 1] - (self.height_px - 1) / 2.0) * ry], -1)
+
+
+def with_lens_stops(camera: CameraModel, lens_tables: dict[str, Any]) -> CameraModel:
+    """``camera`` with ``f_stops`` the f-numbers of every controller step of the lens's aperture
+    table (``lens_tables``: ``{"focus": [[counts, mm], ...], "aperture": [[step, f_number], ...]}``,
+    the cell's ``lens.calibration``; the table's log-linear rule, common/lens_table.py): the stops
+    planner/lens_calibration.py lens_command can command, so the planner's stop is the lens's.
+    A malformed table raises common.lens_table.LensTableError naming the row."""
+    import dataclasses
+
+    from common.lens_table import LensTable
+    table = LensTable.from_tables(lens_tables["focus"], lens_tables["aperture"])
+    lo, hi = table.aperture_step_range
+    stops = tuple(float(v) for v in table.f_number_from_step(np.arange(lo, hi + 1)))
+    return dataclasses.replace(camera, f_stops=stops)
 
 
 def seed_camera() -> CameraModel:

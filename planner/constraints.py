@@ -32,7 +32,7 @@ from planner.camera import CameraModel
 if TYPE_CHECKING:
     from planner.mesh import PartMesh
     from planner.visibility import VisibilityModel
-from planner.optics import (camera_points, depth_of_field, depth_range, fov_angle,
+from planner.optics import (camera_points, depth_of_field, depth_range, f_number_needed, fov_angle, lens_stop,
                             optimal_image_distance, solve_optics)
 
 UNITS = {
@@ -143,9 +143,16 @@ def focus_margins(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike
         g2a = D2 - (r_c - r_v).v <= 0        g2b = (r_f - r_v).v - D1 <= 0
 
     with D1, D2 of eq. (28) (:func:`planner.optics.depth_of_field`) at aperture
-    a = f / f_number (default: the camera's) and image distance d (default d_optimal
-    of seed 002 eq. (11), not seed 000 eq. (25): see docs/references.md). With d_optimal
-    both margins are <= 0 exactly when a <= a_max of seed 002 eq. (12).
+    a = f / f_number and image distance d (default d_optimal of seed 002 eq. (11), not seed
+    000 eq. (25): see docs/references.md). With d_optimal both margins are <= 0 exactly when
+    a <= a_max of seed 002 eq. (12).
+
+    f_number default: the stop the lens is set to for this depth range
+    (:func:`planner.optics.lens_stop`): the camera's f-number, stopped down to the smallest of
+    the lens's stops (``camera.f_stops``) that holds the range at d when the camera's is too
+    wide (:func:`planner.optics.f_number_needed`). Without ``f_stops`` that is the camera's
+    f-number (the seeds' fixed aperture). Pass ``camera.f_number`` to take the margins at the
+    recipe's stop whatever the lens has.
 
     form ``"seed"``: eq. (27) verbatim (g2b = -inf beyond the hyperfocal distance).
     form ``"finite"`` (default): the same inequalities written through 1/D, which stay
@@ -160,14 +167,20 @@ def focus_margins(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike
     f = camera.focal_length_mm
     c = camera.c
     Dn, Dmax = depth_range(cam_T_world, A, B)
-    N = camera.f_number if f_number is None else np.asarray(f_number, float)
-    a = f / N
     if image_distance is None:
         d = optimal_image_distance(Dn, Dmax, f)
     else:
         d = image_distance_for(cam_T_world, A, B, camera, image_distance)
     ok = np.isfinite(d) & (Dn > f) & (d >= f)
     dd = np.where(ok, d, 2 * f)
+    N: float | np.ndarray
+    if f_number is not None:
+        N = np.asarray(f_number, float)
+    elif camera.f_stops is None:
+        N = camera.f_number
+    else:
+        N = lens_stop(f_number_needed(Dn, Dmax, f, dd, c), camera)
+    a = f / N
     penalty = f + np.maximum(f - Dn, 0.0)
     if form == "seed":
         D1, D2 = depth_of_field(a, f, dd, c)
@@ -329,6 +342,35 @@ def lens_tables_of(obj: Any) -> dict[str, Any] | None:
     raise ValueError(f"lens_table: expected focus/aperture tables, got {type(obj).__name__}")
 
 
+def stop_record(opt: Any, camera: CameraModel) -> dict[str, Any]:
+    """Where and why the lens is stopped down, for pose 0 of ``opt``
+    (:func:`planner.optics.solve_optics` with ``camera``), JSON-ready: ``f_number`` (the stop
+    the focus margins are taken at, planner.optics.lens_stop), ``recipe_f_number``,
+    ``f_number_needed`` (f / a_max, seed 002 eq. 12), ``a_max_mm``, ``lens_stops`` ([widest,
+    narrowest] of the lens, None without a lens table), ``stopped_down``, ``in_focus`` and
+    ``reason`` (a sentence)."""
+    n, need, N0 = float(opt.f_number[0]), float(opt.f_number_min[0]), float(camera.f_number)
+    rng = None if camera.f_stops is None else [float(camera.f_stops[0]), float(camera.f_stops[-1])]
+    down = bool(np.isfinite(n) and n > N0 * (1 + 1e-12))
+    ok = bool(opt.in_focus[0])
+    if not bool(opt.valid[0]):
+        why = "no real image of the nearest entity point (closer than the focal length): no stop focuses it"
+    elif not ok and rng is None:
+        why = (f"the depth range needs f/{need:.3g}, beyond the recipe's f/{N0:g}, and no lens table is given "
+               "to stop down (--cell): out of focus")
+    elif not ok and rng is not None:
+        why = (f"the depth range needs f/{need:.3g}, beyond the lens's narrowest stop f/{rng[1]:.3g}: "
+               "out of focus at every stop the lens has")
+    elif down:
+        why = (f"stopped down from the recipe's f/{N0:g} to f/{n:.3g}, the lens's first stop at or beyond the "
+               f"f/{need:.3g} the depth range needs (a_max {float(opt.a_max_mm[0]):.3g} mm, seed 002 eq. 12)")
+    else:
+        why = f"the recipe's f/{N0:g} holds the depth range (it needs " + (f"f/{need:.3g})" if need > 0 else "any stop)")
+    return {"f_number": _num(n), "recipe_f_number": N0, "f_number_needed": _num(need),
+            "a_max_mm": _num(opt.a_max_mm[0]), "lens_stops": rng, "stopped_down": down, "in_focus": ok,
+            "reason": why}
+
+
 def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh | None = None, lens_table: Any = None,
                          margin_px: float = 0.0, n_samples: int = 9) -> dict[str, Any]:
     """Constraint margins and lens settings of one pose of a recipe, JSON-ready.
@@ -339,7 +381,11 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     "aperture": [[step, f_number], ...]}``, or a common.lens_table.LensTable, LensConfig or
     the whole CellConfig (see :func:`lens_tables_of`) -- without it the lens commands are None.
     The margins use the pose's d_optimal, or the camera's fixed image distance when the
-    recipe sets ``camera.image_distance_mm`` (a fixed-focus lens).
+    recipe sets ``camera.image_distance_mm`` (a fixed-focus lens). Focus is taken at the stop
+    the lens is set to (planner.optics.lens_stop: with a lens table the recipe's f-number
+    stopped down to the lens's first stop that holds the depth range, as the planner does;
+    without one the recipe's f-number), the f-number ``optics`` and ``lens`` print;
+    ``optics["stop"]`` says where and why (:func:`stop_record`).
 
     Returns ``{"constraints": {name: margin (float, or {entity: float}), ...,
     "satisfied": bool}, "constraint_units": {...}, "constraint_satisfied": {name: bool},
@@ -352,10 +398,13 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     from planner import lens_calibration, visibility as vis
     from planner import mesh as meshmod
 
+    from planner.camera import with_lens_stops
+
     T = np.asarray(cam_T_world, float).reshape(4, 4)
     A, B = recipe.endpoints
     names = [e.name for e in recipe.entities]
-    cam = recipe.camera
+    tables = lens_tables_of(lens_table)
+    cam = recipe.camera if tables is None else with_lens_stops(recipe.camera, tables)   # the lens's stops
     if mesh is None:
         mesh = meshmod.mesh_from_recipe(recipe)
     vm = vis.VisibilityModel(mesh, A, B, names) if mesh is not None else None
@@ -385,15 +434,14 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     if "visible" in cons:
         units["visible"] = "bool (in front of the camera and unoccluded: exact ray casting from the front nodal point)"
     opt = solve_optics(T, A, B, cam)
-    optics = {k: _num(getattr(opt, k)[0]) for k in ("depth_near_mm", "depth_far_mm", "d_optimal_mm", "a_max_mm",
+    optics: dict[str, Any] = {k: _num(getattr(opt, k)[0]) for k in ("depth_near_mm", "depth_far_mm", "d_optimal_mm", "a_max_mm",
                                                    "f_number_min", "f_number", "focus_distance_mm",
                                                    "dof_near_mm", "dof_far_mm", "fov_angle_rad")}
+    optics["stop"] = stop_record(opt, cam)
     lens: dict[str, Any] = {"focus_distance_mm": optics["focus_distance_mm"],
                             "image_distance_mm": optics["d_optimal_mm"], "f_number": optics["f_number"],
                             "focus_counts": None, "aperture_setting": None}
-    if lens_table is not None and bool(opt.valid[0]):
-        tables = lens_tables_of(lens_table)
-        assert tables is not None                   # None only for lens_table None
+    if tables is not None and bool(opt.valid[0]):
         try:
             cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
                                                 float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,

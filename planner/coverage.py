@@ -102,7 +102,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     lens_tables: {"focus": [[counts, mm], ...], "aperture": [[step, f_number], ...]} (the cell's
     lens calibration): each setting gets its lens commands (planner.lens_calibration); a
     setting the lens cannot focus or stop down for makes its entities unmeasured (binding
-    "lens").
+    "lens"). With them the camera gets the lens's stops (planner.camera.with_lens_stops): focus
+    is held by stopping down from the recipe's f-number where the depth range needs it
+    (planner.optics.lens_stop), and the setting's budget and exposure are taken at that stop.
     camera_calibration: the cell's calibration sd (a planner.calibration_term.CalibrationSd: the
     intrinsics', the hand-eye's and the fixture's, from controller/calibrate/budget.py): the
     planner keeps its nominal camera model; the sd enters the error budget's ``calibration``
@@ -116,6 +118,11 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner.plan import EntityRequirement, PlanBuilder as Plan
 
     say = progress or (lambda frac, text: None)
+    if lens_tables is not None:      # the planner may stop the lens down to hold focus (planner/optics.py lens_stop)
+        import dataclasses
+
+        from planner.camera import with_lens_stops
+        recipe = dataclasses.replace(recipe, camera=with_lens_stops(recipe.camera, lens_tables))
     seed = recipe.planner.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
     thr = recipe.requirements.probability_threshold

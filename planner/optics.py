@@ -15,7 +15,18 @@ Equations (seed 002 = Abrams, Allen, Tarabanis 1999; seed 000 = Crosby et al. 19
   form only so the tests can show that it does not put the depth of field on the
   entities;
 - largest aperture a_max: seed 002 eq. (12);
+- the f-number a depth range needs at any image distance: eqs. (3)-(4) solved for a
+  (:func:`f_number_needed`; f / a_max at d_optimal);
 - field-of-view angle: seed 002 eq. (5) = seed 000 eq. (30).
+
+The stop (:func:`lens_stop`): the planner may stop the lens down from the recipe's
+``camera.f_number`` to hold focus, to the smallest of the lens's stops (``camera.f_stops``,
+the cell's aperture table) at or beyond f / a_max; a camera without stops stays at its
+f-number. Focus (planner/constraints.py focus_margins), the plan's setting and
+``viper evaluate`` all take the depth of field at that one stop.
+
+Diffraction (:func:`diffraction_sd_px`): not in the seeds; the Gaussian approximation of the
+Airy pattern, sd 0.42 lambda N (Zhang, Zerubia, Olivo-Marin 2007, Appl. Opt. 46(10)).
 
 Shapes: N poses, k entities; functions broadcast over leading dimensions.
 """
@@ -140,6 +151,83 @@ def max_aperture(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: npt.ArrayLike, 
     return out
 
 
+def f_number_needed(D_near: npt.ArrayLike, D_far: npt.ArrayLike, f: npt.ArrayLike, d: npt.ArrayLike,
+                    c: npt.ArrayLike) -> np.ndarray:
+    """The widest stop (smallest f-number) at which every depth in [D_near, D_far] is within
+    blur circle c with the lens at image distance d: seed 002 eqs. (3)-(4) solved for a.
+
+    With k = 1/f - 1/d (the inverse focus distance), eq. (4) gives 1/D2 = k + c/(a d) and
+    eq. (3) 1/D1 = k - c/(a d); D2 <= D_near and D1 >= D_far need c/(a d) >= 1/D_near - k and
+    >= k - 1/D_far, i.e. with a = f / N::
+
+        N >= (f d / c) max(1/D_near - k, k - 1/D_far)
+
+    (0 when the focus lies inside the range with room: any stop). At d = d_optimal (eq. 11)
+    both terms are (1/D_near - 1/D_far)/2 and N = f / a_max of eq. (12). NaN where there is
+    no real image (D_near <= f or d <= f). Broadcasts.
+    """
+    Dn = np.asarray(D_near, float)
+    Dfar = np.asarray(D_far, float)
+    fa = np.asarray(f, float)
+    da = np.asarray(d, float)
+    ca = np.asarray(c, float)
+    ok = np.isfinite(da) & (da > fa) & (Dn > fa)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = 1.0 / fa - 1.0 / np.where(ok, da, 2 * fa)
+        need = fa * da / ca * np.maximum(np.maximum(1.0 / Dn - k, k - 1.0 / Dfar), 0.0)
+    out: np.ndarray = np.where(ok, need, np.nan)
+    return out
+
+
+def lens_stop(n_needed: npt.ArrayLike, camera: CameraModel) -> np.ndarray:
+    """The f-number the lens is set to for a depth range that needs ``n_needed``
+    (:func:`f_number_needed`, f / a_max at d_optimal).
+
+    The recipe's ``camera.f_number`` is the widest stop used; the planner stops down from it
+    only to hold focus: the smallest of ``camera.f_stops`` (the lens's stops, increasing) that
+    is >= max(camera.f_number, n_needed), the same rounding as
+    planner.lens_calibration.lens_command. Where no stop is that narrow, the lens's narrowest
+    (focus then fails there, and the margins say by how much). Without ``f_stops``
+    (no lens table) the lens stays at camera.f_number. NaN n_needed (no real image): the
+    camera's f-number (or the first stop at or beyond it). Broadcasts.
+    """
+    n = np.asarray(n_needed, float)
+    N0 = float(camera.f_number)
+    if camera.f_stops is None:
+        return np.full(n.shape, N0)
+    stops = np.asarray(camera.f_stops, float)
+    target = np.maximum(np.where(np.isfinite(n), n, N0), N0)
+    idx = np.searchsorted(stops, target * (1 - 1e-12), side="left")
+    out: np.ndarray = stops[np.minimum(idx, stops.size - 1)]
+    return out
+
+
+WAVELENGTH_MM = 550e-6
+"""Wavelength for the diffraction blur (mm): 550 nm, the middle of the visible band (the
+sensor's peak under white light)."""
+
+
+def diffraction_sd_px(f_number: npt.ArrayLike, pitch_mm: npt.ArrayLike,
+                      wavelength_mm: float = WAVELENGTH_MM) -> np.ndarray:
+    """Gaussian sd (px) of the diffraction blur at f-number N: 0.42 lambda N / pitch, the
+    least-squares Gaussian fit of the in-focus Airy pattern of a circular aperture
+    (Zhang, Zerubia, Olivo-Marin 2007, Appl. Opt. 46(10): sigma = 0.21 lambda / NA, NA = 1/(2N)).
+    Not in the seeds: the thin-lens blur circle (seed 002 eqs. 3-4) is geometric and shrinks to
+    0 as the lens is stopped down; the diffraction spot grows with N, so stopping down has a
+    cost the budget must see. Broadcasts."""
+    out: np.ndarray = 0.42 * float(wavelength_mm) * np.asarray(f_number, float) / np.asarray(pitch_mm, float)
+    return out
+
+
+def lens_blur_sd_px(defocus_sd_px: npt.ArrayLike, f_number: npt.ArrayLike, pitch_mm: npt.ArrayLike,
+                    wavelength_mm: float = WAVELENGTH_MM) -> np.ndarray:
+    """The Gaussian blur sd (px) of an edge: the defocus blur (the circle of confusion / 4,
+    planner.error_model.measurement_noise.blur_px_at) and the diffraction blur
+    (:func:`diffraction_sd_px`) in quadrature (two Gaussians convolved). Broadcasts."""
+    out: np.ndarray = np.hypot(np.asarray(defocus_sd_px, float), diffraction_sd_px(f_number, pitch_mm, wavelength_mm))
+    return out
+
+
 def fov_angle(image_distance: npt.ArrayLike, min_sensor_side_mm: npt.ArrayLike) -> np.ndarray:
     """Full field-of-view angle alpha = 2 atan(I_min / (2 d)): seed 000 eq. (30) = seed 002 eq. (5)."""
     half: np.ndarray = np.asarray(min_sensor_side_mm, float) / (2.0 * np.asarray(image_distance, float))
@@ -163,8 +251,11 @@ class Optics:
     depth_near_mm, depth_far_mm: nearest/farthest entity depth along the axis.
     d_optimal_mm: seed 002 eq. (11) (NaN: cannot be focused, e.g. a point closer than f).
     a_max_mm: seed 002 eq. (12); f_number_min = f / a_max (the widest allowed stop).
-    f_number: the stop used: the camera's f-number, or f_number_min if that is larger
-        (the camera's aperture would be too wide to hold the depth range in focus).
+    f_number: the stop used (:func:`lens_stop`): the camera's f-number, or, where that is
+        wider than f_number_min, the lens's smallest stop >= f_number_min (the planner stops
+        down to hold the depth range in focus), or the lens's narrowest if none is.
+    in_focus: the stop holds the depth range (f_number >= f_number_min); False: out of focus
+        even at the lens's narrowest stop (or, without lens stops, at the camera's f-number).
     focus_distance_mm: thin-lens object distance at d_optimal.
     dof_far_mm, dof_near_mm: depth of field D1, D2 at (d_optimal, f_number).
     fov_angle_rad: seed 000 eq. (30) with the actual d (seed 002 sec. 5 step 10).
@@ -182,6 +273,7 @@ class Optics:
     dof_far_mm: np.ndarray
     fov_angle_rad: np.ndarray
     valid: np.ndarray
+    in_focus: np.ndarray
 
 
 def solve_optics(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike, camera: CameraModel) -> Optics:
@@ -197,10 +289,10 @@ def solve_optics(cam_T_world: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLike,
     valid = np.isfinite(d)
     with np.errstate(divide="ignore", invalid="ignore"):
         nmin = np.where(valid, f / amax, np.nan)
-    nuse = np.where(valid, np.maximum(camera.f_number, nmin), np.nan)
+    nuse = np.where(valid, lens_stop(nmin, camera), np.nan)
     D1, D2 = depth_of_field(f / nuse, f, d, c)
     return Optics(depth_near_mm=Dn, depth_far_mm=Dfar, d_optimal_mm=d, a_max_mm=amax,
                   f_number_min=nmin, f_number=nuse, focus_distance_mm=focus_distance(f, d),
                   dof_near_mm=D2, dof_far_mm=D1,
                   fov_angle_rad=fov_angle(np.where(valid, d, camera.d), min(camera.sensor_mm)),
-                  valid=valid)
+                  valid=valid, in_focus=valid & (nmin <= nuse * (1 + 1e-12)))

@@ -55,7 +55,12 @@ def _num(v):
     return v if math.isfinite(v) else None
 
 
-def evaluate_pose(recipe, cam_T_part, model):
+def evaluate_pose(recipe, cam_T_part, model, optics=None):
+    """The error model at one pose. ``optics`` (evaluate_constraints' record): the edge model's sd
+    at the lens setting evaluate prints (its d_optimal and stop, and that stop's exposure), as
+    the planner takes a setting's budget (planner/coverage.py _edge_at_setting); without it, or
+    where no real image exists, at the recipe's f-number with the allowed blur circle (a
+    candidate's budget)."""
     from planner.error_model.models import evaluate
 
     A, B = recipe.endpoints
@@ -63,7 +68,14 @@ def evaluate_pose(recipe, cam_T_part, model):
     if recipe.planner.measurement_noise.model == "edge":      # the edge model's sd at this pose
         from planner.coverage import edge_sigma
         from planner.mesh import mesh_from_recipe
-        sig = edge_sigma(cam_T_part[None], recipe, mesh_from_recipe(recipe))
+        part = mesh_from_recipe(recipe)
+        d, n = (None, None) if optics is None else (optics.get("d_optimal_mm"), optics.get("f_number"))
+        if d is None or n is None:
+            sig = edge_sigma(cam_T_part[None], recipe, part)
+        else:
+            from planner.exposure import setting_exposure_scale
+            sig = edge_sigma(cam_T_part[None], recipe, part, image_distance_mm=d, f_number=n,
+                             exposure_scale=setting_exposure_scale(cam_T_part, recipe, part, n))
     res = evaluate(cam_T_part[None], A, B, recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
                    recipe.accuracy_for(), model, rng=np.random.default_rng(recipe.planner.seed), sigma_px=sig)
     thr = recipe.requirements.probability_threshold
@@ -112,11 +124,12 @@ def cmd_evaluate(args) -> int:
     recipe = load_recipe(args.recipe)
     cell = load_cell_or_none(getattr(args, "cell", None))
     T = cam_T_part_from_args(args, recipe, cell)
-    out = evaluate_pose(recipe, T, args.model or recipe.planner.model)
-    out["pose"] = {"cam_T_part": T.tolist()}
     from planner.constraints import evaluate_constraints
 
+    # focus and the budget at the stop the lens is set to (with --cell: stopped down to hold focus)
     extra = evaluate_constraints(T, recipe, lens_table=cell)
+    out = evaluate_pose(recipe, T, args.model or recipe.planner.model, extra["optics"])
+    out["pose"] = {"cam_T_part": T.tolist()}
     # the optics behind the lens line: a_max_mm and f_number_min (seed 002 eqs. 11-12), depth range
     out.update({k: v for k, v in extra.items() if k in ("constraints", "lens", "optics")})
     out["all_constraints_met"] = bool(extra["constraints"].get("satisfied", False))
@@ -149,10 +162,10 @@ def cmd_evaluate(args) -> int:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
     if "lens" in out:
         print("lens: " + ", ".join(f"{k} {_fmt_any(v)}" for k, v in out["lens"].items()))
-        need, have = out["lens"].get("f_number"), recipe.camera.f_number
-        if isinstance(need, float) and need > have * (1 + 1e-9):
-            print(f"  the depth range needs f/{need:.3g}, beyond the recipe's f/{have:g} (camera.f_number, "
-                  f"at which the focus margins are taken): focus fails at this pose")
+    stop = out.get("optics", {}).get("stop")
+    if stop:             # the stop focus and the budget are taken at, and why (planner/constraints.py)
+        print(f"stop: f/{_fmt(stop['f_number'], '.3g')} ({stop['reason']}; focus margins and the edge "
+              f"model at this stop)")
     why = [w for w, bad in (("some entity misses the threshold", not out["all_meet_threshold"]),
                             ("some constraint is not met (see the table)", not out.get("all_constraints_met", True)))
            if bad]

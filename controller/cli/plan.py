@@ -119,6 +119,7 @@ def summary(plan, seconds: float) -> dict:
            "worst_probability": (plan.worst_probability if np.isfinite(plan.worst_probability) else None),
            "planning_time_s": seconds,
            "n_settings": len(plan.settings)}
+    recipe_n = ((plan.model.get("parameters") or {}).get("camera") or {}).get("f_number")   # the recipe's stop
     for s in plan.settings:
         W = invert(np.asarray(s.cam_T_part))
         out["settings"].append({
@@ -127,6 +128,9 @@ def summary(plan, seconds: float) -> dict:
             "f_number": s.f_number, "focus_counts": s.focus_counts, "aperture_step": s.aperture_step,
             "window_s": None if s.window_s is None else [float(v) for v in s.window_s],
             "exposure_scale": s.exposure_scale,          # x the cell's camera.exposure_us (None: fixed)
+            # stopped down from the recipe's f-number to hold the depth range in focus (planner/optics.py lens_stop)
+            "stopped_down_from": (recipe_n if recipe_n and s.f_number and s.f_number > recipe_n * (1 + 1e-12)
+                                  else None),
             "entities": [{"name": e.name, "probability": e.probability, "binding": e.binding,
                           **_capability_keys(cap.get("entities", {}).get(e.name, {}))}
                          for e in s.entities]})
@@ -165,6 +169,8 @@ def print_table(summ: dict, out=None) -> None:
             lens += f"; window [{s['window_s'][0]:g}, {s['window_s'][1]:g}] s"
         if s.get("exposure_scale") is not None:
             lens += f"; exposure x {s['exposure_scale']:.3g}"
+        if s.get("stopped_down_from"):
+            lens += f"; stopped down from the recipe's f/{s['stopped_down_from']:g} to hold its entities' depth range in focus"
         print(f"setting {s['index']}: camera at ({x:.1f}, {y:.1f}, {z:.1f}) mm looking ({vx:+.3f}, {vy:+.3f}, "
               f"{vz:+.3f}); {lens}", file=out)
         print(f"    {'entity':<16} {'tol mm':>7} {'bound mm':>9} {'P':>9} {'U95 mm':>8} {'TUR':>6} {'Cg':>6}  "
