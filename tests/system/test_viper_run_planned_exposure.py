@@ -25,8 +25,9 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     shutil.copy(ROOT / "config" / "parts" / "stepped_block.stl", rdir / "stepped_block.stl")
     text = (ROOT / "config" / "recipes" / "stepped_block.yaml").read_text()
     text = text.replace("../parts/stepped_block.stl", "stepped_block.stl").replace(
-        "measurement_noise: {model: edge, floor_px: 0.2}", "measurement_noise: {model: edge, floor_px: 0.2, exposure: peak}")
-    assert "exposure: peak" in text
+        "measurement_noise: {model: edge, floor_px: 0.2}",
+        "measurement_noise: {model: edge, floor_px: 0.2, exposure: peak, exposure_scale_max: 20}")
+    assert "exposure: peak" in text         # (the scale bound raised: the f/21 setting needs x 11.4)
     recipe = rdir / "stepped_peak.yaml"
     recipe.write_text(text)
     cell = str(ROOT / "config" / "cells" / "sim.yaml")
@@ -34,7 +35,14 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     assert main(["plan", str(recipe), "--cell", cell, "-o", str(plan)]) == 0, capsys.readouterr().out
     settings = yaml.safe_load(plan.read_text())["settings"]
     scales = [s["exposure_scale"] for s in settings]
-    assert all(1.3 < k < 2.0 for k in scales) and {s["exposure_f_number"] for s in settings} == {8.0}
+    # each setting's exposure is for the stop its lens is set to (stopped down to hold focus:
+    # planner/optics.py lens_stop), the light lost there made up: (N / 8)^2 x the f/8 scale
+    from common.lens_table import LensTable
+    lens = yaml.safe_load(Path(cell).read_text())["lens"]["calibration"]
+    table = LensTable.from_tables(lens["focus"], lens["aperture"])
+    stops = [float(table.f_number_from_step(s["aperture_step"])) for s in settings]
+    assert [s["exposure_f_number"] for s in settings] == pytest.approx(stops, rel=1e-12)
+    assert all(1.3 < k / (n / 8.0) ** 2 < 2.0 for k, n in zip(scales, stops)) and max(stops) > 8.0
     capsys.readouterr()
     code = main(["run", str(recipe), "--cell", cell, "--plan", str(plan), "--parts", "1",
                  "--db", str(tmp_path / "r.db"), "--images", "all", "--image-dir", str(tmp_path / "img")])

@@ -91,3 +91,22 @@ def test_noise_model_refuses_bad_exposure_fields():
                       (dict(exposure_scale_min=5.0, exposure_scale_max=2.0), "exposure_scale_min")):
         with pytest.raises(ValueError, match=field):
             dataclasses.replace(PEAK, **kw)
+
+
+def test_a_bright_face_outside_the_frame_does_not_lower_the_exposure():
+    """Only what the image holds counts: from above the cube's top face, aimed at its far
+    corner, the point square under the camera (cos 1) is outside the frame; the brightest
+    radiance the renderer (an independent image formation) draws is the clipped prediction's,
+    below the frameless one, and the image at its planned exposure peaks at the planned level."""
+    T = cam_T_world_look_at(np.array([50.0, 50.0, 200.0]), np.array([100.0, 100.0, 100.0]))
+    framed, frameless = part_peak_radiance(T, PART, CAM), part_peak_radiance(T, PART)
+    assert frameless == pytest.approx(0.8) and framed < 0.95 * frameless
+    scale = float(peak_exposure_scale(framed, 8.0, PEAK))
+    r = render(Scene.from_trimesh(BOX), CAM, T, focus_distance_mm=float(np.linalg.norm(T[:3, 3])), f_number=8.0,
+               exposure_us=2000.0 * scale, rng=np.random.default_rng(0), noise=False, defocus=False,
+               keep_radiance=True)
+    assert float(r.radiance.max()) == pytest.approx(framed, rel=0.01)
+    assert float(np.max(r.image)) == pytest.approx(PEAK.peak_level * PEAK.full_scale_dn, rel=0.02)
+    # a view that misses the part keeps the background's level
+    away = cam_T_world_look_at(np.array([50.0, 50.0, 600.0]), np.array([50.0, 2000.0, 600.0]))
+    assert part_peak_radiance(away, PART, CAM) == pytest.approx(0.08)
