@@ -27,7 +27,7 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     text = text.replace("../parts/stepped_block.stl", "stepped_block.stl").replace(
         "measurement_noise: {model: edge, floor_px: 0.2}",
         "measurement_noise: {model: edge, floor_px: 0.2, exposure: peak, exposure_scale_max: 20}")
-    assert "exposure: peak" in text         # (the scale bound raised: the f/21 setting needs x 11.4)
+    assert "exposure: peak" in text         # (the scale bound raised: the f/21 setting needs x 14.4)
     recipe = rdir / "stepped_peak.yaml"
     recipe.write_text(text)
     cell = str(ROOT / "config" / "cells" / "sim.yaml")
@@ -42,7 +42,7 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     table = LensTable.from_tables(lens["focus"], lens["aperture"])
     stops = [float(table.f_number_from_step(s["aperture_step"])) for s in settings]
     assert [s["exposure_f_number"] for s in settings] == pytest.approx(stops, rel=1e-12)
-    assert all(1.3 < k / (n / 8.0) ** 2 < 2.0 for k, n in zip(scales, stops)) and max(stops) > 8.0
+    assert all(1.3 < k / (n / 8.0) ** 2 < 2.2 for k, n in zip(scales, stops)) and max(stops) > 8.0
     capsys.readouterr()
     code = main(["run", str(recipe), "--cell", cell, "--plan", str(plan), "--parts", "1",
                  "--db", str(tmp_path / "r.db"), "--images", "all", "--image-dir", str(tmp_path / "img")])
@@ -55,4 +55,6 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
         im = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         assert 195 <= int(im.max()) <= 230 and int(im.max()) < 255, (p.name, int(im.max()))   # 204 + noise
         side = json.loads(p.with_suffix(".json").read_text())     # what the camera reported for the frame
-        assert side["exposure_us"] == pytest.approx(2000.0 * k, abs=0.06)      # sim.yaml's exposure_us x scale
+        # sim.yaml's exposure_us x scale x (N_read / N)^2: the lens reads back its f-number to 0.1
+        # (f/21.1 for the planned f/21.14), the cycle's correction (controller/sequencer/device_steps.py)
+        assert side["exposure_us"] == pytest.approx(2000.0 * k, rel=6e-3)
