@@ -142,8 +142,7 @@ def test_the_emulator_stops_an_unchecked_colliding_plan_and_runs_the_checked_one
         assert status["safety_status_bits"] == (1 << 2) | (1 << 10) and not status["moving"]
         # stopped where the camera's front (tool z 60 mm, pointing down) meets the top face
         top_z = cfg.base_T_part[2] + TOP[2]
-        # within 5 mm: the arm arrives still tilted, a corner of the camera's front meets the face
-        assert abs(1000 * status["true_pose"][2] - (top_z + 60.0)) < 5.0, status["true_pose"]
+        assert abs(1000 * status["true_pose"][2] - (top_z + 60.0)) < 3.0, status["true_pose"]
         seen = {r.part_id: r for r in emu.plc_server.feeder.results}
         assert seen[1001].verdict == "fail"
         assert dashboard(host, "safetystatus", "unlock protective stop", "safetystatus") == [

@@ -145,27 +145,24 @@ def _remeasure(ck, path):
 
 def test_the_re_measure_moves_of_the_example_plans(cell):
     """The sequencer's re-measure moves (planner/collision/remeasure.py: to any setting from any
-    other, away 20 mm and back) are not the tour's: the shiny part's are clear, the stepped
-    block's but for the away and back at its last setting (a wrist singularity on the line); the
-    pocket block's are not (docs/motion.md), and one refused move, from its last setting to
-    setting 2 (the first re-measure of an entity there after the pass; shoulder / wrist_1), is
-    confirmed by the independent walk: a self contact or the clearance broken."""
+    other, away 20 mm and back) are not the tour's: the stepped block's and shiny part's are all
+    clear; the pocket block's are not (docs/motion.md), and one refused move, from its last
+    setting to setting 1 (the first re-measure of an entity there after the pass; cable /
+    forearm), is confirmed by the independent walk: a self contact or the clearance broken."""
     cfg, ck = cell
     clearance = cfg.raw["collision"]["clearance_mm"]
     for stem in ("stepped_block", "shiny_part"):
         _, _, _, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / f"{stem}.yaml")
-        bad = [(mv.src, mv.to) for mv in moves if not mv.ok]
-        assert moves and bad == ([(2, 2)] if stem == "stepped_block" else []), bad
-        assert all("singularity" in mv.reason for mv in moves if not mv.ok)
+        assert moves and all(mv.ok for mv in moves), [(mv.src, mv.to, mv.reason) for mv in moves if not mv.ok]
     plan, m, joints, moves = _remeasure(ck, ROOT / "config" / "plans" / "sim_motion" / "pocket_block.yaml")
     n = len(plan.settings)
-    assert len(moves) == n * n              # 4 settings: every directed pair and every away and back
+    assert len(moves) == 2 * n - 1          # from the last setting (after the pass), and the tour's
     bad = {(mv.src, mv.to): mv for mv in moves if not mv.ok}
-    assert (n - 1, 2) in bad and bad[(n - 1, 2)].reason.startswith("contact:")
+    assert (n - 1, 1) in bad and bad[(n - 1, 1)].reason.startswith("contact:")
     for i in range(n):                 # the tour's own moves stay clear, arriving as the plan records
         assert (i, (i + 1) % n) not in bad
     ind = Independent(m)
-    T, q, P = plan.settings[n - 1].base_T_tcp, joints[n - 1], plan.settings[2].base_T_tcp
+    T, q, P = plan.settings[n - 1].base_T_tcp, joints[n - 1], plan.settings[1].base_T_tcp
     worst, touched = np.inf, False
     for f in np.linspace(0.0, 1.0, int(np.linalg.norm(P[:3, 3] - T[:3, 3]) / STEP_MM) + 2)[1:]:
         q2 = follow_ik(m, line_pose(T, P, f), q)

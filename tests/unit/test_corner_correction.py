@@ -255,7 +255,7 @@ def test_the_committed_stepped_plan_corrected_budget_and_file(tmp_path):
     cc = block["settings"][str(rec["setting"])]["e4"]
     assert {n["entity"] for n in cc["neighbours"]} == {"e3", "e5", "e6", "e7"}
     assert cc["part_form_mm"] == pytest.approx(old["budget"]["part_form"], rel=1e-9)
-    assert rec["budget"]["part_form"] == cc["residual_mm"] < 0.3 * old["budget"]["part_form"]   # 0.26
+    assert rec["budget"]["part_form"] == cc["residual_mm"] < 0.25 * old["budget"]["part_form"]
     assert rec["part_form_uncorrected_mm"] == old["budget"]["part_form"]
     # U95 = hypot(the error model's U95, 1.96 x part_form): the model's part is kept, the term replaced
     z = 1.959964

@@ -5,7 +5,6 @@ reason, nothing saved, no file left behind; a valid one is saved and offered for
 never over an existing file."""
 from __future__ import annotations
 
-import re
 import shutil
 from pathlib import Path
 
@@ -80,10 +79,7 @@ def test_the_preview_is_the_plan_files_prediction(eng):
         assert e["tur"] == pytest.approx(e["tolerance_mm"] / e["u95_mm"], rel=1e-9)   # TUR = tol / U95
     assert p["part"]["false_reject_rate"] == pytest.approx(cap["false_reject_rate"]) and p["certified"] is False
     assert client.get("/api/plans/nothere.yaml/preview").status_code == 422
-    text = (cfg / "plans" / "stepped_block.yaml").read_text()
-    counts = re.search(r"focus_counts: (\d+)", text)
-    assert counts is not None
-    bad = text.replace(counts.group(0), f"focus_counts: {int(counts.group(1)) - 1}", 1)
+    bad = (cfg / "plans" / "stepped_block.yaml").read_text().replace("focus_counts: 959", "focus_counts: 958")
     (cfg / "plans" / "tampered.yaml").write_text(bad)
     r = client.get("/api/plans/tampered.yaml/preview")
     assert r.status_code == 422 and [q["field"] for q in r.json()["problems"]] == ["plan_digest"]

@@ -134,10 +134,9 @@ def test_mode_without_away_keeps_the_rule_honest():
 
 def test_pocket_plans_move_check_matches_remeasure_moves():
     """On the committed pocket plan and sim_motion.yaml, MoveCheck (as build_run_cell makes it,
-    from the gate's model) gives remeasure_moves' verdicts: a contact (3 -> 2), the away and
-    back at 0 (no IK on the line), a tour move (3 -> 0, allowed); a refused revisit goes along
-    the tour, and so does the arm at the end of a part whose next first move is refused.
-    (The 4-setting plan that stops the lens down to hold focus; 7 settings before.)"""
+    from the gate's model) gives remeasure_moves' verdicts: a contact (6 -> 1), the away and
+    back at 0 (no IK on the line), a tour move (6 -> 0, allowed); a refused revisit goes along
+    the tour, and so does the arm at the end of a part whose next first move is refused."""
     from controller.recipe import load_recipe
     from controller.run_setup import cell_collision_model
     from drivers.cell_config import load_cell_config
@@ -149,7 +148,7 @@ def test_pocket_plans_move_check_matches_remeasure_moves():
     model = cell_collision_model(cfg, recipe)
     assert cell_collision_model(cfg, recipe) is model                 # built once for gate and cycle
     check = MoveCheck(model, CycleConfig().remeasure_away_mm)
-    pairs = [(3, 2), (0, 0), (3, 0)]
+    pairs = [(6, 1), (0, 0), (6, 0)]
     joints = [np.asarray(plan.model["settings"][s.index]["joints_rad"], float) for s in plan.settings]
     ref = remeasure_moves(model, [s.base_T_tcp for s in plan.settings], joints,
                           [list(s.via_base_T_tcp) for s in plan.settings], pairs=pairs)
@@ -157,12 +156,12 @@ def test_pocket_plans_move_check_matches_remeasure_moves():
     assert [g[0] for g in got] == [m.ok for m in ref] == [False, False, True]
     assert [g[1] for g in got] == [m.reason for m in ref]
     assert got[0][1].startswith("contact:") and "inverse kinematics" in got[1][1]
-    assert check.refused(plan, 3, 0, dc.NEXT_SETTING) is None
-    hops, why = check.path(plan, 3, 2, dc.NEXT_SETTING)             # refused directly: along the tour
-    assert hops == [0, 1] and "revisit 3 -> 2 refused" in why and check.refused(plan, 3, 2, dc.NEXT_SETTING) is None
-    assert check.path(plan, 2, 3, dc.NEXT_SETTING) == ([], None)      # the tour's own move
+    assert check.refused(plan, 6, 0, dc.NEXT_SETTING) is None
+    hops, why = check.path(plan, 6, 1, dc.NEXT_SETTING)             # refused directly: along the tour
+    assert hops == [0] and "revisit 6 -> 1 refused" in why and check.refused(plan, 6, 1, dc.NEXT_SETTING) is None
+    assert check.path(plan, 5, 6, dc.NEXT_SETTING) == ([], None)      # the tour's own move
     assert "away and back at setting 0" in check.refused(plan, 0, 0, dc.MOVE_AWAY)
     assert check.refused(plan, 0, 0, dc.IN_PLACE) is None              # in place: no move
-    # the next part's first move from 2 (2 -> 0) has no IK on the line: on along the tour to 3
-    hops, why = check.park(plan, 2)
-    assert hops == [3] and "2 -> 0 refused" in why and check.park(plan, 3) == ([], None)
+    # the next part's first move from 3 (3 -> 0) has no IK on the line: on along the tour to 6
+    hops, why = check.park(plan, 3)
+    assert hops == [4, 5, 6] and "3 -> 0 refused" in why and check.park(plan, 6) == ([], None)

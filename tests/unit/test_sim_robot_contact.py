@@ -115,6 +115,4 @@ def test_in_process_a_forged_colliding_plan_faults_and_the_checked_plan_runs_cle
     assert rows == [("1001", "reject", int(RC.FAULT_PROTECTIVE_STOP))]                   # recorded once
     assert "camera / part" in bad.outcomes[0].reason and stopped
     top_z = cfg.base_T_part[2] + TOP[2]             # stopped where the camera's front meets the top face
-    # within 5 mm: the arm arrives from setting 0 still tilted, so a corner of the
-    # camera's front meets the face a few mm from where the flange's axis would put it (3.5 mm)
-    assert abs(robot.commanded_pose()[2, 3] - (top_z + 60.0)) < 5.0, robot.commanded_pose()
+    assert abs(robot.commanded_pose()[2, 3] - (top_z + 60.0)) < 3.0, robot.commanded_pose()

@@ -13,50 +13,77 @@ entities:
 settings:
 - index: 0
   base_T_tcp:
-  - [0.010758963725333638, -0.9998680823534907, 0.012168097234588029, 90.45109915676647]
-  - [-0.9996509728126832, -0.010461404611729007, 0.024258845154000903, -491.0631585723718]
-  - [-0.024128349595715266, -0.012424850272865627, -0.9996316550817527, 766.6085703801317]
+  - [0.0, -1.0, 0.0, 70.0]
+  - [-1.0, 0.0, 0.0, -525.0]
+  - [0.0, 0.0, -1.0, 763.2206120000001]
   - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 1042
+  focus_counts: 1038
   aperture_step: 32
   entities:
-    floor_front: {mean_mm: 3.194551590022248e-06, sd_mm: 0.02490078887886913, p_planned: 1.0}
-    floor_left: {mean_mm: 2.460641192946759e-06, sd_mm: 0.022513059038257507, p_planned: 1.0}
-    floor_back: {mean_mm: 3.2533401347544784e-06, sd_mm: 0.025078236844774997, p_planned: 1.0}
-    floor_right: {mean_mm: 2.3899112645057214e-06, sd_mm: 0.022391018698088756, p_planned: 0.9999999763044525}
+    floor_back: {mean_mm: 3.3465643699396455e-06, sd_mm: 0.025257602800274167, p_planned: 1.0}
 - index: 1
+  base_T_tcp:
+  - [-0.4050400184334567, 0.2095268443997425, -0.889966901038073, 595.1725469624682]
+  - [0.9142989573806946, 0.09282167089100049, -0.3942607689658936, -128.744135692135]
+  - [0.0, -0.9733871988519723, -0.22916666666666666, 386.73208537500005]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1167
+  aperture_step: 32
+  entities:
+    top_left: {mean_mm: 4.73203492582252e-06, sd_mm: 0.03314868195901092, p_planned: 0.9999999983947684}
+- index: 2
   base_T_tcp:
   - [-0.8324845590773595, 0.2423961076258283, -0.49821038317725, 568.1813305369654]
   - [0.5540482460018933, 0.3642119945963448, -0.7485854420801794, 223.54178906870987]
   - [0.0, -0.899218410621135, -0.4375, 537.4744876249999]
   - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 1234
-  aperture_step: 48
+  focus_counts: 1187
+  aperture_step: 32
   entities:
-    rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.03309826716589686, p_planned: 0.9998440705463977}
-    rim_front: {mean_mm: 3.119778641757861e-06, sd_mm: 0.034473830036098, p_planned: 0.9997120865088202}
-    top_front: {mean_mm: 6.3930143575459e-06, sd_mm: 0.04165732273438151, p_planned: 1.0}
-- index: 2
-  base_T_tcp:
-  - [-0.013093941600616775, -0.7778021531858903, 0.6283727868015551, -642.0175747157293]
-  - [0.016204211524705924, -0.6285091968296032, -0.7776333409965585, 183.63968911163275]
-  - [0.9997829625584856, -1.1099820646603816e-16, 0.020833333333333263, 183.02435587500008]
-  - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 1157
-  aperture_step: 49
-  entities:
-    top_left: {mean_mm: 4.687104132040512e-06, sd_mm: 0.04817632522421366, p_planned: 0.9999669576409747}
-    height: {mean_mm: 3.219469613250605e-06, sd_mm: 0.029338526359212247, p_planned: 0.99998203288277}
+    rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.032969217088539435, p_planned: 0.999853202203136}
 - index: 3
   base_T_tcp:
-  - [-0.8324845590773594, 0.24239610762582828, -0.49821038317725014, 192.1947602952955]
-  - [0.5540482460018933, 0.3642119945963447, -0.7485854420801795, -191.14151675683394]
-  - [0.0, -0.8992184106211351, -0.43749999999999994, 345.118791]
+  - [-0.999786490708712, 0.013345064004726976, -0.015776002759523393, 81.79648276227756]
+  - [0.020663324910544994, 0.6456954419160432, -0.7633154153379107, 195.76797440205428]
+  - [0.0, -0.7634784250753623, -0.6458333333333334, 682.9209211041666]
   - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 630
-  aperture_step: 41
+  focus_counts: 1218
+  aperture_step: 32
   entities:
-    pocket_depth: {mean_mm: 1.5974298136838614e-06, sd_mm: 0.01951034574823529, p_planned: 0.9998790114078348}
+    floor_front: {mean_mm: 3.10220813111287e-06, sd_mm: 0.028888619141298155, p_planned: 0.9999848820967263}
+    rim_front: {mean_mm: 3.1546474419983235e-06, sd_mm: 0.027574842241845074, p_planned: 0.9999941880529474}
+    top_front: {mean_mm: 6.537265893554138e-06, sd_mm: 0.03570245602710228, p_planned: 1.0}
+- index: 4
+  base_T_tcp:
+  - [-0.5000000000000006, 5.551115123125789e-17, -0.8660254037844385, 490.6072752367236]
+  - [1.1102230246251565e-16, 1.0, 0.0, -450.0]
+  - [0.8660254037844385, -9.614813431917818e-17, -0.5000000000000006, 400.5727505000003]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 919
+  aperture_step: 32
+  entities:
+    floor_left: {mean_mm: 2.3675135859828325e-06, sd_mm: 0.021553301508473365, p_planned: 0.9999999933516998}
+    pocket_depth: {mean_mm: 1.6318279228809791e-06, sd_mm: 0.020902941178478508, p_planned: 0.9996701255970554}
+- index: 5
+  base_T_tcp:
+  - [0.7249023854745492, -0.10799126439630186, 0.6803340490872084, -438.9797527858885]
+  - [-0.07874363028897016, -0.9941518429365245, -0.07390232658601455, -405.5739488593846]
+  - [0.6843361544023683, -7.597657552009454e-17, -0.7291666666666667, 538.3352611458333]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1110
+  aperture_step: 32
+  entities:
+    floor_right: {mean_mm: 2.4456521326335986e-06, sd_mm: 0.02372181739451801, p_planned: 1.0}
+- index: 6
+  base_T_tcp:
+  - [-9.61481343191782e-17, -0.8660254037844387, 0.49999999999999983, -356.0630789999999]
+  - [-5.5511151231257815e-17, -0.4999999999999999, -0.8660254037844386, 39.75781930034463]
+  - [0.9999999999999999, -1.1102230246251564e-16, 0.0, 149.99999999999994]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1042
+  aperture_step: 32
+  entities:
+    height: {mean_mm: 3.325761438122058e-06, sd_mm: 0.025332505260280004, p_planned: 1.0}
 model:
   error_model: default
   objective: min_probability
@@ -87,55 +114,55 @@ model:
     max_remeasure: 2
     entities:
       floor_front:
-        setting: 0
+        setting: 3
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
-        requirement_mm: 0.12499999999999732
-        probability: 1.0
-        u95_mm: 0.050167093034184616
-        tur: 9.966692701514367
-        predicted_cg: 1.3025723076493783
-        mean_mm: 3.194551590022248e-06
-        sd_mm: 0.025590389982638784
-        budget: {robot_repeatability: 0.003410906714550684, robot_systematic: 0.016372263677048384, localisation: 0.018448956119406393,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0059007436007330475}
-        shared_sd_mm: 0.01740315468391837
-        independent_sd_mm: 0.01876161684160375
+        requirement_mm: 0.12499999999999735
+        probability: 0.9999848820967263
+        u95_mm: 0.0569990341877547
+        tur: 8.772078459312153
+        predicted_cg: 1.1463082548322239
+        mean_mm: 3.10220813111287e-06
+        sd_mm: 0.029078856575286614
+        budget: {robot_repeatability: 0.0023135299067209743, robot_systematic: 0.011314950338424352, localisation: 0.026479648637973828,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0033207809240054756}
+        shared_sd_mm: 0.011792187545415313
+        independent_sd_mm: 0.026580523181830743
         process_sd_mm: 0.2
-        false_reject_rate: 0.006494366528947777
-        false_accept_rate: 0.00020391127357296483
+        false_reject_rate: 0.006388864583510557
+        false_accept_rate: 0.0002420492742603964
         p_conforming: 0.987650665695188
-        p_accept: 0.9814404115431771
-        part_form_uncorrected_mm: 0.010008266910542522
+        p_accept: 0.9815827486105078
+        part_form_uncorrected_mm: 0.010386049804876722
         corner_correction:
           neighbours: [floor_left, floor_right, pocket_depth]
-          residual_mm: 0.0059007436007330475
+          residual_mm: 0.0033207809240054756
       floor_left:
-        setting: 0
+        setting: 4
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.1250000000000029
-        probability: 1.0
-        u95_mm: 0.044252007749300944
-        tur: 11.298922363763225
-        predicted_cg: 1.4762647420795425
-        mean_mm: 2.460641192946759e-06
-        sd_mm: 0.022579509205359928
-        budget: {robot_repeatability: 0.0027185537242088165, robot_systematic: 0.012536927438145624, localisation: 0.018500614632643457,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0017310142196453094}
-        shared_sd_mm: 0.012655866616630521
-        independent_sd_mm: 0.018699285444556187
+        probability: 0.9999999933516998
+        u95_mm: 0.04277051642602241
+        tur: 11.690296067965882
+        predicted_cg: 1.5275204480239728
+        mean_mm: 2.3675135859828325e-06
+        sd_mm: 0.021821857361355734
+        budget: {robot_repeatability: 0.0027718977699134804, robot_systematic: 0.013579470426952291, localisation: 0.016506343337083496,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.003413012454467686}
+        shared_sd_mm: 0.014001809564867799
+        independent_sd_mm: 0.01673746658274579
         process_sd_mm: 0.15
-        false_reject_rate: 0.0007097320398703617
-        false_accept_rate: 2.1338514199242767e-05
+        false_reject_rate: 0.0007217354807533027
+        false_accept_rate: 2.019594715593475e-05
         p_conforming: 0.9991439402629827
-        p_accept: 0.998456154310335
-        part_form_uncorrected_mm: 0.00472185867236631
+        p_accept: 0.998443018578071
+        part_form_uncorrected_mm: 0.01732436097719623
         corner_correction:
           neighbours: [floor_front, floor_back, pocket_depth]
-          residual_mm: 0.0017310142196453094
+          residual_mm: 0.003413012454467686
       floor_back:
         setting: 0
         basis: tolerance
@@ -143,193 +170,197 @@ model:
         k: 0.25
         requirement_mm: 0.12499999999999734
         probability: 1.0
-        u95_mm: 0.04916277581278294
-        tur: 10.170296362110491
-        predicted_cg: 1.328912841342739
-        mean_mm: 3.2533401347544784e-06
-        sd_mm: 0.025083159930679277
-        budget: {robot_repeatability: 0.0035192788982128277, robot_systematic: 0.016494099843860105, localisation: 0.01856009986540506,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0004969421209692791}
-        shared_sd_mm: 0.016501584200640233
-        independent_sd_mm: 0.01889080810810419
+        u95_mm: 0.0494869020273869
+        tur: 10.103683591332741
+        predicted_cg: 1.3191383112270416
+        mean_mm: 3.3465643699396455e-06
+        sd_mm: 0.025269020730909704
+        budget: {robot_repeatability: 0.0037031738649979523, robot_systematic: 0.01690679879856668, localisation: 0.018395465582107005,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0007595475146700611}
+        shared_sd_mm: 0.01692385174959463
+        independent_sd_mm: 0.018764505073592726
         process_sd_mm: 0.2
-        false_reject_rate: 0.006217653918246034
-        false_accept_rate: 0.00020251597146272733
+        false_reject_rate: 0.006336624270776116
+        false_accept_rate: 0.0002026860135199993
         p_conforming: 0.987650665695188
-        p_accept: 0.9817123116352326
-        part_form_uncorrected_mm: 0.003260169015229002
+        p_accept: 0.9815949805294157
+        part_form_uncorrected_mm: 0.004117734888964802
         corner_correction:
           neighbours: [floor_left, floor_right]
-          residual_mm: 0.0004969421209692791
+          residual_mm: 0.0007595475146700611
       floor_right:
-        setting: 0
+        setting: 5
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.1250000000000029
-        probability: 0.9999999763044525
-        u95_mm: 0.043910456340641724
-        tur: 11.38680946791301
-        predicted_cg: 1.488538980359665
-        mean_mm: 2.3899112645057214e-06
-        sd_mm: 0.022393322427659398
-        budget: {robot_repeatability: 0.0025633854750910286, robot_systematic: 0.01223778555677485, localisation: 0.018574804886607944,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.00032120452369845175}
-        shared_sd_mm: 0.012242000150288002
-        independent_sd_mm: 0.01875084855865094
+        probability: 1.0
+        u95_mm: 0.046666970822749045
+        tur: 10.714215882987242
+        predicted_cg: 1.3993751318878325
+        mean_mm: 2.4456521326335986e-06
+        sd_mm: 0.023820155563551333
+        budget: {robot_repeatability: 0.0024776686770344933, robot_systematic: 0.01133050313288045, localisation: 0.020693126290282478,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.002162219250870301}
+        shared_sd_mm: 0.011534968284873947
+        independent_sd_mm: 0.020840928907770347
         process_sd_mm: 0.15
-        false_reject_rate: 0.0006941516313698123
-        false_accept_rate: 2.124994143587739e-05
+        false_reject_rate: 0.0007269803920647852
+        false_accept_rate: 2.2563086804109074e-05
         p_conforming: 0.9991439402629827
-        p_accept: 0.9984716328083115
-        part_form_uncorrected_mm: 0.0025264105267432755
+        p_accept: 0.9984401452963652
+        part_form_uncorrected_mm: 0.014272506824101156
         corner_correction:
           neighbours: [floor_front, floor_back]
-          residual_mm: 0.00032120452369845175
+          residual_mm: 0.002162219250870301
       pocket_depth:
-        setting: 3
+        setting: 4
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000284
-        probability: 0.9998790114078348
-        u95_mm: 0.041672663230205506
-        tur: 7.198963942927258
-        predicted_cg: 0.9409367444343907
-        mean_mm: 1.5974298136838614e-06
-        sd_mm: 0.021255413946048265
-        budget: {robot_repeatability: 0.0028982760131000956, robot_systematic: 0.014191712859841313, localisation: 0.013070917064595141,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.008434395732003682}
-        shared_sd_mm: 0.016508898971773593
-        independent_sd_mm: 0.01338838589067539
+        probability: 0.9996701255970554
+        u95_mm: 0.04545177422176433
+        tur: 6.600402407533448
+        predicted_cg: 0.8626346255318819
+        mean_mm: 1.6318279228809791e-06
+        sd_mm: 0.023184786939972914
+        budget: {robot_repeatability: 0.002459232977365771, robot_systematic: 0.011560348957528046, localisation: 0.017240749819464045,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010030024738643766}
+        shared_sd_mm: 0.015305001283163151
+        independent_sd_mm: 0.017415260008805864
         process_sd_mm: 0.1
-        false_reject_rate: 0.004021739314666007
-        false_accept_rate: 7.60108543876414e-05
+        false_reject_rate: 0.004066801189791833
+        false_accept_rate: 8.864999031261888e-05
         p_conforming: 0.9972824410883627
-        p_accept: 0.9933476419415992
-        part_form_uncorrected_mm: 0.05595379367996534
+        p_accept: 0.9933153416606988
+        part_form_uncorrected_mm: 0.06688787438557652
         corner_correction:
           neighbours: [floor_front, floor_left, rim_front]
-          residual_mm: 0.008434395732003682
+          residual_mm: 0.010030024738643766
       rim_back:
-        setting: 1
+        setting: 2
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999732
-        probability: 0.9998440705463977
-        u95_mm: 0.0648666284283073
-        tur: 7.7081237627853
-        predicted_cg: 1.0071020698807274
+        probability: 0.999853202203136
+        u95_mm: 0.06459783524495728
+        tur: 7.740197455595567
+        predicted_cg: 1.0110441289226844
         mean_mm: 3.168441002711403e-06
-        sd_mm: 0.03309826712726452
-        budget: {robot_repeatability: 0.0031631755574913012, robot_systematic: 0.014532933607768818, localisation: 0.029568284494918405,
+        sd_mm: 0.03296921704975587
+        budget: {robot_repeatability: 0.0031631755574913012, robot_systematic: 0.014532933607768818, localisation: 0.029423756286690972,
           quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 6.700506816059715e-12}
         shared_sd_mm: 0.014532933607768818
-        independent_sd_mm: 0.029736999303560246
+        independent_sd_mm: 0.029593295078887326
         process_sd_mm: 0.2
-        false_reject_rate: 0.007680588918205311
-        false_accept_rate: 0.0002720546809778378
+        false_reject_rate: 0.007648275614412401
+        false_accept_rate: 0.00027110983179804175
         p_conforming: 0.987650665695188
-        p_accept: 0.9803369816181693
+        p_accept: 0.9803679510249913
       rim_front:
-        setting: 1
-        basis: tolerance
-        tolerance_mm: 0.5
-        k: 0.25
-        requirement_mm: 0.12499999999999732
-        probability: 0.9997120865088202
-        u95_mm: 0.06978437716573806
-        tur: 7.164927456649772
-        predicted_cg: 0.9365313765158452
-        mean_mm: 3.119778641757861e-06
-        sd_mm: 0.03559232949283827
-        budget: {robot_repeatability: 0.002655288133572987, robot_systematic: 0.012732446781362977, localisation: 0.0319261522744329,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.008852624670907142}
-        shared_sd_mm: 0.015507551857214414
-        independent_sd_mm: 0.032036381726446114
-        process_sd_mm: 0.2
-        false_reject_rate: 0.008443319404232876
-        false_accept_rate: 0.00029006509290557987
-        p_conforming: 0.987650665695188
-        p_accept: 0.9796016807578258
-        part_form_uncorrected_mm: 0.014939185289319866
-        corner_correction:
-          neighbours: [pocket_depth]
-          residual_mm: 0.008852624670907142
-      top_front:
-        setting: 1
-        basis: tolerance
-        tolerance_mm: 0.8
-        k: 0.25
-        requirement_mm: 0.199999999999978
-        probability: 1.0
-        u95_mm: 0.23951424624343085
-        tur: 3.3400935958812163
-        predicted_cg: 0.43643812796306947
-        mean_mm: 6.3930143575459e-06
-        sd_mm: 0.12220136123818748
-        budget: {robot_repeatability: 0.005355688679980234, robot_systematic: 0.02494615529150147, localisation: 0.03292929490047445,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.11488185305242514}
-        shared_sd_mm: 0.11755913756312909
-        independent_sd_mm: 0.033361982313395
-        process_sd_mm: 0.4
-        false_reject_rate: 0.0927504279453697
-        false_accept_rate: 0.0008741216257216057
-        p_conforming: 0.9544994481518982
-        p_accept: 0.8668433374879121
-      top_left:
-        setting: 2
-        basis: tolerance
-        tolerance_mm: 0.8
-        k: 0.25
-        requirement_mm: 0.20000000000001125
-        probability: 0.9999669576409747
-        u95_mm: 0.20849868318258308
-        tur: 3.8369546885791936
-        predicted_cg: 0.5013896928794965
-        mean_mm: 4.687104132040512e-06
-        sd_mm: 0.10637102056693339
-        budget: {robot_repeatability: 0.006478610807383135, robot_systematic: 0.031631050622410076, localisation: 0.03575559460780402,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.09483583557507327}
-        shared_sd_mm: 0.09997179138486917
-        independent_sd_mm: 0.03633778947254724
-        process_sd_mm: 0.3
-        false_reject_rate: 0.031579604477564485
-        false_accept_rate: 0.00021240595151585253
-        p_conforming: 0.9923240712844806
-        p_accept: 0.9611992755512662
-        part_form_uncorrected_mm: 0.3104575225185313
-        corner_correction:
-          neighbours: [top_front, height]
-          residual_mm: 0.09483583557507327
-      height:
-        setting: 2
+        setting: 3
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999735
-        probability: 0.99998203288277
-        u95_mm: 0.05768162985319743
-        tur: 8.668271012322718
-        predicted_cg: 1.1322429771258073
-        mean_mm: 3.219469613250605e-06
-        sd_mm: 0.029440088396882638
-        budget: {robot_repeatability: 0.0028821928773650808, robot_systematic: 0.01232298567345977, localisation: 0.02646858731395688,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0024432925999716046}
-        shared_sd_mm: 0.012562868089627095
-        independent_sd_mm: 0.02662504742115764
+        probability: 0.9999941880529474
+        u95_mm: 0.05430487442648655
+        tur: 9.207276607864339
+        predicted_cg: 1.2033188158414563
+        mean_mm: 3.1546474419983235e-06
+        sd_mm: 0.027701165222804247
+        budget: {robot_repeatability: 0.0026192284200324315, robot_systematic: 0.01242643612314519, localisation: 0.024476422331455378,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0026424670886159908}
+        shared_sd_mm: 0.01270428852935206
+        independent_sd_mm: 0.02461616557598021
         process_sd_mm: 0.2
-        false_reject_rate: 0.00655770595337772
-        false_accept_rate: 0.00024490263636129804
+        false_reject_rate: 0.00617228621156829
+        false_accept_rate: 0.00023166519135420121
         p_conforming: 0.987650665695188
-        p_accept: 0.9814188456812625
-        part_form_uncorrected_mm: 0.0029822953054557152
+        p_accept: 0.9817862683008256
+        part_form_uncorrected_mm: 0.003770753360657837
+        corner_correction:
+          neighbours: [pocket_depth]
+          residual_mm: 0.0026424670886159908
+      top_front:
+        setting: 3
+        basis: tolerance
+        tolerance_mm: 0.8
+        k: 0.25
+        requirement_mm: 0.19999999999997797
+        probability: 1.0
+        u95_mm: 0.07493406744218375
+        tur: 10.676051992203003
+        predicted_cg: 1.3950531584099022
+        mean_mm: 6.537265893554138e-06
+        sd_mm: 0.0382303233477664
+        budget: {robot_repeatability: 0.005168576499719458, robot_systematic: 0.023682418208403826, localisation: 0.026212482539938933,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.01367085466007814}
+        shared_sd_mm: 0.02734500318768892
+        independent_sd_mm: 0.02671719341435503
+        process_sd_mm: 0.4
+        false_reject_rate: 0.014060391366535035
+        false_accept_rate: 0.0005009409443048129
+        p_conforming: 0.9544994481518982
+        p_accept: 0.9415797532960455
+        part_form_uncorrected_mm: 0.03356613823892545
+        corner_correction:
+          neighbours: [top_left, height]
+          residual_mm: 0.01367085466007814
+      top_left:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.8
+        k: 0.25
+        requirement_mm: 0.20000000000001125
+        probability: 0.9999999983947684
+        u95_mm: 0.0717280520964207
+        tur: 11.153237493813396
+        predicted_cg: 1.457818165415816
+        mean_mm: 4.73203492582252e-06
+        sd_mm: 0.03658435228656997
+        budget: {robot_repeatability: 0.0043860966445543395, robot_systematic: 0.02143472694722039, localisation: 0.02490280601835522,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.015478363013017943}
+        shared_sd_mm: 0.026439123299849748
+        independent_sd_mm: 0.025286114596022848
+        process_sd_mm: 0.3
+        false_reject_rate: 0.004132124810775262
+        false_accept_rate: 0.00012944689277794111
+        p_conforming: 0.9923240712844806
+        p_accept: 0.9883531112619744
+        part_form_uncorrected_mm: 0.12600413644100567
+        corner_correction:
+          neighbours: [top_front, height]
+          residual_mm: 0.015478363013017943
+      height:
+        setting: 6
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 1.0
+        u95_mm: 0.05061392471734007
+        tur: 9.878704384066518
+        predicted_cg: 1.2906772185869726
+        mean_mm: 3.325761438122058e-06
+        sd_mm: 0.025826235137106173
+        budget: {robot_repeatability: 0.003726415873719194, robot_systematic: 0.016882581203043822, localisation: 0.01851561763611724,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.00502579362577959}
+        shared_sd_mm: 0.01761477078040743
+        independent_sd_mm: 0.018886880941828433
+        process_sd_mm: 0.2
+        false_reject_rate: 0.006581509423411198
+        false_accept_rate: 0.00020540686037620988
+        p_conforming: 0.987650665695188
+        p_accept: 0.9813558403922529
+        part_form_uncorrected_mm: 0.012566377586217946
         corner_correction:
           neighbours: [top_front, top_left]
-          residual_mm: 0.0024432925999716046
-    false_reject_rate: 0.15665760268696516
-    false_accept_rate: 0.0019354899937273906
+          residual_mm: 0.00502579362577959
+    false_reject_rate: 0.055466091360784286
+    false_accept_rate: 0.0016507712045441547
     p_conforming: 0.8861766490327287
   candidates: 11631
   cover_optimal: true
@@ -338,143 +369,187 @@ model:
     g_min: 0.001
     settings:
       '0':
-        floor_front:
-          neighbours:
-          - {g: -0.005807515518479387, cad_mm: 150.0, setting: 0, entity: floor_left}
-          - {g: -0.003777331365029112, cad_mm: 150.0, setting: 0, entity: floor_right}
-          - {g: -0.09954170407725678, cad_mm: 100.0, setting: 3, entity: pocket_depth}
-          part_form_mm: 0.010008266910542522
-          residual_mm: 0.0059007436007330475
-        floor_left:
-          neighbours:
-          - {g: -0.00560367182255054, cad_mm: 200.0, setting: 0, entity: floor_front}
-          - {g: -0.0181458177550553, cad_mm: 200.0, setting: 0, entity: floor_back}
-          - {g: -0.02805187288938092, cad_mm: 100.0, setting: 3, entity: pocket_depth}
-          part_form_mm: 0.00472185867236631
-          residual_mm: 0.0017310142196453094
         floor_back:
           neighbours:
-          - {g: -0.01821961168133671, cad_mm: 150.0, setting: 0, entity: floor_left}
-          - {g: -0.011850422190207151, cad_mm: 150.0, setting: 0, entity: floor_right}
-          part_form_mm: 0.003260169015229002
-          residual_mm: 0.0004969421209692791
-        floor_right:
-          neighbours:
-          - {g: -0.0037272669790253837, cad_mm: 200.0, setting: 0, entity: floor_front}
-          - {g: -0.012069641030620911, cad_mm: 200.0, setting: 0, entity: floor_back}
-          part_form_mm: 0.0025264105267432755
-          residual_mm: 0.00032120452369845175
+          - {g: -0.019411188416017147, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: -0.019411188425522138, cad_mm: 150.0, setting: 5, entity: floor_right}
+          part_form_mm: 0.004117734888964802
+          residual_mm: 0.0007595475146700611
       '1':
-        rim_front:
-          neighbours:
-          - {g: 0.14939185289319865, cad_mm: 100.0, setting: 3, entity: pocket_depth}
-          part_form_mm: 0.014939185289319866
-          residual_mm: 0.008852624670907142
-      '2':
         top_left:
           neighbours:
-          - {g: 0.77603718462195, cad_mm: 400.0, setting: 1, entity: top_front}
-          - {g: -0.025729060316285513, cad_mm: 200.0, setting: 2, entity: height}
-          part_form_mm: 0.3104575225185313
-          residual_mm: 0.09483583557507327
-        height:
-          neighbours:
-          - {g: 0.0048553233966686085, cad_mm: 400.0, setting: 1, entity: top_front}
-          - {g: -0.007544106487955558, cad_mm: 300.0, setting: 2, entity: top_left}
-          part_form_mm: 0.0029822953054557152
-          residual_mm: 0.0024432925999716046
+          - {g: -0.3124314603362352, cad_mm: 400.0, setting: 3, entity: top_front}
+          - {g: 0.08045116764074525, cad_mm: 200.0, setting: 6, entity: height}
+          part_form_mm: 0.12600413644100567
+          residual_mm: 0.015478363013017943
       '3':
+        floor_front:
+          neighbours:
+          - {g: -0.049767027011270656, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: -0.04002469471231506, cad_mm: 150.0, setting: 5, entity: floor_right}
+          - {g: -0.04012297889165521, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.010386049804876722
+          residual_mm: 0.0033207809240054756
+        rim_front:
+          neighbours:
+          - {g: 0.037707533606578365, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.003770753360657837
+          residual_mm: 0.0026424670886159908
+        top_front:
+          neighbours:
+          - {g: -0.10406891062270318, cad_mm: 300.0, setting: 1, entity: top_left}
+          - {g: 0.06163505537374753, cad_mm: 200.0, setting: 6, entity: height}
+          part_form_mm: 0.03356613823892545
+          residual_mm: 0.01367085466007814
+      '4':
+        floor_left:
+          neighbours:
+          - {g: -0.060013346838401094, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.060013346846687896, cad_mm: 200.0, setting: 0, entity: floor_back}
+          - {g: -0.03464872195148884, cad_mm: 100.0, setting: 4, entity: pocket_depth}
+          part_form_mm: 0.01732436097719623
+          residual_mm: 0.003413012454467686
         pocket_depth:
           neighbours:
-          - {g: -0.17468873532162785, cad_mm: 200.0, setting: 0, entity: floor_front}
-          - {g: -0.26247835974077677, cad_mm: 150.0, setting: 0, entity: floor_left}
-          - {g: 0.0948743705215804, cad_mm: 200.0, setting: 1, entity: rim_front}
-          part_form_mm: 0.05595379367996534
-          residual_mm: 0.008434395732003682
+          - {g: -0.281466388962075, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.04504464004459527, cad_mm: 150.0, setting: 4, entity: floor_left}
+          - {g: 0.1774402486951487, cad_mm: 200.0, setting: 3, entity: rim_front}
+          part_form_mm: 0.06688787438557652
+          residual_mm: 0.010030024738643766
+      '5':
+        floor_right:
+          neighbours:
+          - {g: -0.06826892752573861, cad_mm: 200.0, setting: 3, entity: floor_front}
+          - {g: -0.02078376314784691, cad_mm: 200.0, setting: 0, entity: floor_back}
+          part_form_mm: 0.014272506824101156
+          residual_mm: 0.002162219250870301
+      '6':
+        height:
+          neighbours:
+          - {g: 0.01276634471736315, cad_mm: 400.0, setting: 3, entity: top_front}
+          - {g: -0.038273448360826016, cad_mm: 300.0, setting: 1, entity: top_left}
+          part_form_mm: 0.012566377586217946
+          residual_mm: 0.00502579362577959
   format: viper-plan/1
   recipe_name: pocket_block
   complete: true
-  worst_probability: 0.9997120865088202
+  worst_probability: 0.9996701255970554
   unmeasured: []
   settings:
   - index: 0
     cam_T_part:
-    - [0.010758963725333638, -0.9996509728126832, -0.024128349595715266, 125.02399371843529]
-    - [-0.9998680823534907, -0.010461404611729007, -0.012424850272865627, 231.08664684676216]
-    - [0.012168097234588029, 0.024258845154000903, -0.9996316550817527, 701.001041631177]
+    - [0.0, -1.0, 0.0, 75.0]
+    - [-1.0, 0.0, 0.0, 200.0]
+    - [0.0, 0.0, -1.0, 703.2206120000001]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [1.4806539942924062, -1.247559986103423, 0.36388643874169435, -0.6618631184978472, -1.560861258076259, -1.671676483062909]
-    focus_distance_mm: 606.6249833710257
-    image_distance_mm: 16.43343916564258
+    joints_rad: [-1.1838316526712547, -2.0058438559815337, -0.20355332212901034, -2.502991802274146, 1.5707963267948968, -1.1838316526712547]
+    focus_distance_mm: 602.9353431178104
+    image_distance_mm: 16.436163885855166
     f_number: 8.0
-    source: default:floor_front
+    source: sphere
     entities:
-      floor_front: {image_mean_mm: 8.448600042622676e-08, image_sd_mm: 0.0006585487823719474, object_per_image: 37.811608715123555,
-        mse_mm2: 4.3368650590145877e-07, dL_mm: 0.0033058630470276956, image_length_px: 1533.153876882442, binding: sensor,
-        margin: -0.04319187987546684, sigma_px: 0.10000288977372944}
-      floor_left: {image_mean_mm: 6.489634287012815e-08, image_sd_mm: 0.0005937538567549327, object_per_image: 37.9164847219672,
-        mse_mm2: 3.5254364662289236e-07, dL_mm: 0.003296719116146946, image_length_px: 1146.6849099641288, binding: sensor,
-        margin: -0.04373883212846067, sigma_px: 0.10000552575060591}
-      floor_back: {image_mean_mm: 8.552652029537108e-08, image_sd_mm: 0.0006592776173520629, object_per_image: 38.03896292657375,
-        mse_mm2: 4.3464698405619874e-07, dL_mm: 0.003286104309449331, image_length_px: 1523.990404382331, binding: focus,
-        margin: -0.37558602933524754, sigma_px: 0.1000040405912643}
-      floor_right: {image_mean_mm: 6.277858926148267e-08, image_sd_mm: 0.0005881710283014264, object_per_image: 38.06889088493796,
-        mse_mm2: 3.459451624743086e-07, dL_mm: 0.0032835209299323037, image_length_px: 1142.0942364981663, binding: focus,
-        margin: -0.36807333297642003, sigma_px: 0.10000459227895231}
+      floor_back: {image_mean_mm: 8.876525246957961e-08, image_sd_mm: 0.0006699400464193465, object_per_image: 37.701288250000005,
+        mse_mm2: 4.4881967367562624e-07, dL_mm: 0.003315536571883517, image_length_px: 1537.640149279345, binding: focus,
+        margin: -0.38189729389884064, sigma_px: 0.10000472063169132}
   - index: 1
+    cam_T_part:
+    - [-0.4050400184334567, 0.9142989573806946, 0.0, -137.14484360710418]
+    - [0.2095268443997425, 0.09282167089100049, -0.9733871988519723, 180.7541891367444]
+    - [-0.889966901038073, -0.3942607689658936, -0.22916666666666666, 859.8033666782175]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [0.06440380882631867, -2.22984184792744, -0.8919502795914162, -2.91559803877147, 1.2279535928905467, 3.0574586112285487]
+    focus_distance_mm: 750.0616827041697
+    image_distance_mm: 16.348744534733015
+    f_number: 8.0
+    source: sphere
+    entities:
+      top_left: {image_mean_mm: 9.274855600810557e-08, image_sd_mm: 0.0006497188700981103, object_per_image: 51.02003879617246,
+        mse_mm2: 4.2213461876385977e-07, dL_mm: 0.003920028379418154, image_length_px: 1704.3601649643185, binding: focus,
+        margin: -0.005213876287889434, sigma_px: 0.10003993668937584}
+  - index: 2
     cam_T_part:
     - [-0.8324845590773595, 0.5540482460018933, 0.0, 124.94329336532996]
     - [0.2423961076258283, 0.3642119945963448, -0.899218410621135, 14.126719942221996]
     - [-0.49821038317725, -0.7485854420801794, -0.4375, 1139.4776707914634]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [3.3955870961051953, -0.8983023153910692, 0.4511831285885816, -0.13112981503482235, -2.2135248184912135, 2.7686974240025317]
-    focus_distance_mm: 862.8659476117103
-    image_distance_mm: 16.302291054117784
-    f_number: 16.0
+    joints_rad: [0.6451339126329532, -2.306609324252189, -0.3230900312731055, -3.177283771878708, 1.267615396985454, 2.9887989434371454]
+    focus_distance_mm: 779.5538080177793
+    image_distance_mm: 16.33527434126036
+    f_number: 8.0
     source: sphere
     entities:
-      rim_back: {image_mean_mm: 5.260172398833137e-08, image_sd_mm: 0.0005494897687735607, object_per_image: 60.23454675010761,
-        mse_mm2: 3.019390087537625e-07, dL_mm: 0.0020752210607407617, image_length_px: 962.4213615029827, binding: focus,
-        margin: -0.1304040866507171, sigma_px: 0.10061121381538339}
-      rim_front: {image_mean_mm: 4.773794050921428e-08, image_sd_mm: 0.0005275084665816944, object_per_image: 65.35218336776987,
-        mse_mm2: 2.782651845942815e-07, dL_mm: 0.0019127134482494479, image_length_px: 887.055512231647, binding: focus, margin: -0.31274194628231383,
-        sigma_px: 0.10012727254524531}
-      top_front: {image_mean_mm: 9.482673203722911e-08, image_sd_mm: 0.0006178975299279556, object_per_image: 67.41784958945958,
-        mse_mm2: 3.8179736648317795e-07, dL_mm: 0.0029665734107195097, image_length_px: 1719.7527018665717, binding: focus,
-        margin: -0.026769149459144045, sigma_px: 0.1001090736618038}
-  - index: 2
-    cam_T_part:
-    - [-0.013093941600616775, 0.016204211524705924, 0.9997829625584856, -202.38722424040304]
-    - [-0.7778021531858903, -0.6285091968296032, -1.1099820646603816e-16, 94.27637952444044]
-    - [0.6283727868015551, -0.7776333409965585, 0.020833333333333263, 867.3092524828171]
-    - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [5.749979437719125, -0.5461195232937412, 0.8108260478389635, -0.2424621485929524, -1.2129220924244772, 1.5630033515457753]
-    focus_distance_mm: 736.136895633223
-    image_distance_mm: 16.355487965624782
-    f_number: 16.649753951500397
-    source: sphere
-    entities:
-      top_left: {image_mean_mm: 6.399228048624047e-08, image_sd_mm: 0.0006577436365174351, object_per_image: 73.24483666507753,
-        mse_mm2: 4.3262669547419176e-07, dL_mm: 0.0027305679022064013, image_length_px: 1187.203435741847, binding: focus,
-        margin: -0.0049329585934299305, sigma_px: 0.10005364087101183}
-      height: {image_mean_mm: 5.938303750432565e-08, image_sd_mm: 0.000541148394114423, object_per_image: 54.21530707343976,
-        mse_mm2: 2.9284158797896405e-07, dL_mm: 0.002305621912842309, image_length_px: 1069.2739305935572, binding: focus,
-        margin: -0.7753338993451098, sigma_px: 0.10006328304107585}
+      rim_back: {image_mean_mm: 5.260172398833137e-08, image_sd_mm: 0.0005473473092661818, object_per_image: 60.23454675010761,
+        mse_mm2: 2.995890797278706e-07, dL_mm: 0.0020752210607407617, image_length_px: 962.4213615029827, binding: focus,
+        margin: -0.1304040866507171, sigma_px: 0.10011943153214599}
   - index: 3
     cam_T_part:
-    - [-0.8324845590773594, 0.5540482460018933, 0.0, 41.69483745759396]
-    - [0.24239610762582828, 0.3642119945963447, -0.8992184106211351, 83.32725123586158]
-    - [-0.49821038317725014, -0.7485854420801795, -0.43749999999999994, 557.5757544737385]
+    - [-0.999786490708712, 0.020663324910544994, 0.0, 195.30805003686976]
+    - [0.013345064004726976, 0.6456954419160432, -0.7634784250753623, 4.745197783017318]
+    - [-0.015776002759523393, -0.7633154153379107, -0.6458333333333334, 991.8163586696012]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [2.1727388946172677, -1.9754776797147233, 2.5867272430964157, -2.8353887264392896, -2.5580683463678127, 0.8285168567771172]
-    focus_distance_mm: 384.61538461538464
-    image_distance_mm: 16.69449081803005
-    f_number: 11.527459295084029
+    joints_rad: [1.761201468830652, -1.295826593076057, -1.1509224709093462, -3.1232362452483073, 1.7314398458272988, 3.2790964936669775]
+    focus_distance_mm: 832.0950965824666
+    image_distance_mm: 16.313688932909955
+    f_number: 8.0
     source: sphere
     entities:
-      pocket_depth: {image_mean_mm: 5.97355338705479e-08, image_sd_mm: 0.0007295850554974426, object_per_image: 26.741701466092707,
-        mse_mm2: 5.322943567735405e-07, dL_mm: 0.002804608378980654, image_length_px: 1083.9066198958637, binding: focus,
-        margin: -0.002108257502907236, sigma_px: 0.10018043887693112}
+      floor_front: {image_mean_mm: 5.725681037153e-08, image_sd_mm: 0.0005331912361003604, object_per_image: 54.18059635147598,
+        mse_mm2: 2.8429289753257264e-07, dL_mm: 0.0023070990062403055, image_length_px: 1069.9589594158165, binding: focus,
+        margin: -0.7765322023487784, sigma_px: 0.1001692320601165}
+      rim_front: {image_mean_mm: 6.291108694222035e-08, image_sd_mm: 0.0005499071860137351, object_per_image: 50.144538829787784,
+        mse_mm2: 3.023979171873495e-07, dL_mm: 0.0024927938897653704, image_length_px: 1156.0783256883124, binding: focus,
+        margin: -0.6616546884224215, sigma_px: 0.1000438056198042}
+      top_front: {image_mean_mm: 1.2168806495585968e-07, image_sd_mm: 0.0006645840721261718, object_per_image: 53.72150420770864,
+        mse_mm2: 4.4167200373178974e-07, dL_mm: 0.003722903946000817, image_length_px: 2158.2051860876677, binding: focus,
+        margin: -0.7445683483274479, sigma_px: 0.10000596314286361}
+  - index: 4
+    cam_T_part:
+    - [-0.5000000000000006, 1.1102230246251565e-16, 0.8660254037844385, -36.60254037844375]
+    - [5.551115123125789e-17, 1.0, -9.614813431917818e-17, -150.0]
+    - [-0.8660254037844385, 0.0, -0.5000000000000006, 677.7480413784439]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-0.4792552500366449, -2.2768551153915086, -0.7419214176582367, -2.6875740412099893, 1.1599991607087328, 1.3165853526150304]
+    focus_distance_mm: 514.4404332129964
+    image_distance_mm: 16.513601993220732
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_left: {image_mean_mm: 7.000005969877835e-08, image_sd_mm: 0.0006372645129605796, object_per_image: 33.8215938125,
+        mse_mm2: 4.0610606437889313e-07, dL_mm: 0.0036958636749343434, image_length_px: 1285.5177999771333, binding: focus,
+        margin: -0.3063816975206191, sigma_px: 0.10002825946008843}
+      pocket_depth: {image_mean_mm: 4.6184977130358664e-08, image_sd_mm: 0.000591607636288545, object_per_image: 35.332439773112576,
+        mse_mm2: 3.4999959744797154e-07, dL_mm: 0.002122695191207165, image_length_px: 820.3652912877621, binding: focus,
+        margin: -0.025087812632183387, sigma_px: 0.1000111519502787}
+  - index: 5
+    cam_T_part:
+    - [0.7249023854745492, -0.07874363028897016, 0.6843361544023683, -129.11230944434615]
+    - [-0.10799126439630186, -0.9941518429365245, -7.597657552009454e-17, 159.9219028801089]
+    - [0.6803340490872084, -0.07390232658601455, -0.7291666666666667, 557.1141117458479]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-2.2672148843407953, -1.965614777334785, -0.9123350717478712, -2.314558876100904, 2.176475994241585, -3.882475129325555]
+    focus_distance_mm: 677.0601336302896
+    image_distance_mm: 16.387256751657592
+    f_number: 8.0
+    source: sphere
+    entities:
+      floor_right: {image_mean_mm: 5.769844377325521e-08, image_sd_mm: 0.0005596511167199926, object_per_image: 42.38679542631312,
+        mse_mm2: 3.1320937577504525e-07, dL_mm: 0.0029490316204089507, image_length_px: 1025.7501288378721, binding: focus,
+        margin: -0.42036635322531085, sigma_px: 0.10006021496356253}
+  - index: 6
+    cam_T_part:
+    - [-9.61481343191782e-17, -5.5511151231257815e-17, 0.9999999999999999, -149.99999999999997]
+    - [-0.8660254037844387, -0.4999999999999999, -1.1102230246251564e-16, 124.10254037844389]
+    - [0.49999999999999983, -0.8660254037844386, 0.0, 607.078063283833]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [-3.1235893748252894, -1.954874676207455, -2.0851422338787664, -2.243168394635266, 2.635997157565078, -4.712388977881685]
+    focus_distance_mm: 606.6249833710257
+    image_distance_mm: 16.43343916564258
+    f_number: 8.0
+    source: sphere
+    entities:
+      height: {image_mean_mm: 8.765294980700714e-08, image_sd_mm: 0.0006676572728917349, object_per_image: 37.94237895523957,
+        mse_mm2: 4.4576624172826826e-07, dL_mm: 0.003294469230499732, image_length_px: 1527.8697880578795, binding: focus,
+        margin: -0.38686416074445107, sigma_px: 0.1000183195315444}
   base_T_part:
   - [1.0, 0.0, 0.0, -130.0]
   - [0.0, 1.0, 0.0, -600.0]
@@ -485,73 +560,162 @@ model:
   - [0.0, 1.0, 0.0, -600.0]
   - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
   - [0.0, 0.0, 0.0, 1.0]
-  tour_cost: 9.495984316978936
+  tour_cost: 12.603090795266647
   motion:
     model_digest: sha256:3670c8f92b21483b7bc5055e1dcabfe3
     robot_model: ur5e
     clearance_mm: 5.0
-    home_joints_rad: [1.138555333226094, -1.315271998843631, 1.3002294200771, -1.5557526364217154, -1.5707939172577108, -0.43224099357014145]
+    home_joints_rad: [-1.5652934590182306, -1.8263206506219856, -1.3002297116536055, -1.5858386035068186, 1.570798980344513,
+      0.005502867776685516]
     moves:
     - to: 0
-      from: [home, 3]
+      from: [home, 6]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50778106217717
+      min_clearance_mm: 100.50051780384126
       nearest: [upper_arm, table]
-      samples: 102
+      samples: 141
     - to: 1
       from: [0]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50373586231859
-      nearest: [upper_arm, table]
-      samples: 91
+      min_clearance_mm: 92.20023622511985
+      nearest: [shoulder, part]
+      samples: 75
     - to: 2
       from: [1]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50012709948794
-      nearest: [upper_arm, table]
-      samples: 79
+      min_clearance_mm: 92.630812733314
+      nearest: [shoulder, part]
+      samples: 20
     - to: 3
       from: [2]
-      strategy: sampled via-point 8
-      via:
-      - - [-0.7528570680150343, -0.6565079357267192, -0.04694215022395212, 336.8854417826001]
-        - [0.0696523787715679, -0.00854804890025533, -0.997534699642805, 79.26431941956258]
-        - [0.6544881826826732, -0.7542706816440904, 0.052162798438072915, 409.78878835235156]
-        - [0.0, 0.0, 0.0, 1.0]
-      min_clearance_mm: 100.50006050478055
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.51425605907008
       nearest: [upper_arm, table]
-      samples: 424
+      samples: 34
+    - to: 4
+      from: [3]
+      strategy: direct
+      via: []
+      min_clearance_mm: 92.2033021378063
+      nearest: [shoulder, part]
+      samples: 59
+    - to: 5
+      from: [4]
+      strategy: direct
+      via: []
+      min_clearance_mm: 93.45691038064476
+      nearest: [upper_arm, part]
+      samples: 106
+    - to: 6
+      from: [5]
+      strategy: direct
+      via: []
+      min_clearance_mm: 100.64570331520997
+      nearest: [upper_arm, table]
+      samples: 35
     settings:
     - index: 0
       branches: 4
       free_branches: 4
-      clearance_mm: 101.41143712544783
+      clearance_mm: 100.93499727236059
       nearest: [upper_arm, table]
-      limit_margin_rad: 4.611508824116677
+      limit_margin_rad: 4.590527370854396
     - index: 1
+      branches: 8
+      free_branches: 2
+      clearance_mm: 100.73624110819901
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.3485291109456803
+    - index: 2
       branches: 8
       free_branches: 3
       clearance_mm: 100.93788199154409
       nearest: [upper_arm, table]
       limit_margin_rad: 3.3955870961051957
-    - index: 2
-      branches: 8
-      free_branches: 2
-      clearance_mm: 100.50172280918935
-      nearest: [upper_arm, table]
-      limit_margin_rad: 4.720181955754657
     - index: 3
       branches: 8
-      free_branches: 5
-      clearance_mm: 101.04528643364989
+      free_branches: 4
+      clearance_mm: 100.56886504348157
       nearest: [upper_arm, table]
-      limit_margin_rad: 3.7251169608106585
+      limit_margin_rad: 3.9267423203583247
+    - index: 4
+      branches: 8
+      free_branches: 2
+      clearance_mm: 100.89573570861762
+      nearest: [upper_arm, table]
+      limit_margin_rad: 3.987290315792002
+    - index: 5
+      branches: 6
+      free_branches: 4
+      clearance_mm: 100.90128349898339
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.278633099579252
+    - index: 6
+      branches: 8
+      free_branches: 2
+      clearance_mm: 101.38846569651196
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.198043074126124
+    view_choice:
+      candidates_checked: 10
+      settings_refused: 0
+      covers_refused:
+      - candidates: [4209, 4557, 4607, 7180, 7499, 8319, 3364]
+        moves: ['every later part: the move from setting 6 arrives at setting 0 with joint 6 +1 turn (against the first part''s
+            joints), and from there the move from setting 0 to setting 1 fails: no inverse kinematics within the joint limits
+            on the line (out of reach or at a joint limit) at 46 % of the path (from the home pose''s best IK branch; the
+            other 1 free branches fail too)', 'move from setting 5 to setting 6: no inverse kinematics within the joint limits
+            on the line (out of reach or at a joint limit) at 54 % of the path, and no via-point (retreat, transit height,
+            through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)',
+          'move from setting 3 to setting 4: no inverse kinematics within the joint limits on the line (out of reach or at
+            a joint limit) at 53 % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids
+            it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move from setting 5 to setting
+            6: contact: cable / forearm at 69 % of the path, and no via-point (retreat, transit height, through home, 40 sampled)
+            avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move from setting 2 to
+            setting 3: no inverse kinematics within the joint limits on the line (out of reach or at a joint limit) at 19
+            % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s
+            best IK branch; the other 1 free branches fail too)', 'move from setting 3 to setting 4: no inverse kinematics
+            within the joint limits on the line (out of reach or at a joint limit) at 33 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)']
+      - candidates: [4557, 4607, 7180, 7499, 8319, 9956, 3364]
+        moves: ['move from setting 4 to setting 5: contact: cable / forearm at 19 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 69 % of the path, and no via-point
+            (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other
+            1 free branches fail too)', 'move from setting 2 to setting 3: no inverse kinematics within the joint limits on
+            the line (out of reach or at a joint limit) at 53 % of the path, and no via-point (retreat, transit height, through
+            home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'move
+            from setting 2 to setting 3: contact: cable / forearm at 32 % of the path, and no via-point (retreat, transit
+            height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches fail
+            too)', 'move from setting 5 to setting 6: no inverse kinematics within the joint limits on the line (out of reach
+            or at a joint limit) at 45 % of the path, and no via-point (retreat, transit height, through home, 40 sampled)
+            avoids it (from the home pose''s best IK branch; the other 1 free branches fail too)', 'every later part: the
+            move from setting 6 arrives at setting 0 with joint 1 -1 turn (against the first part''s joints), and from there
+            the move from setting 3 to setting 4 fails: no inverse kinematics within the joint limits on the line (out of
+            reach or at a joint limit) at 53 % of the path (from the home pose''s best IK branch; the other 1 free branches
+            fail too)']
+      - candidates: [4557, 4607, 7180, 7499, 8319, 10376, 3364]
+        moves: ['move from setting 2 to setting 3: contact: cable / forearm at 100 % of the path, and no via-point (retreat,
+            transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other 1 free branches
+            fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 69 % of the path, and no via-point
+            (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch; the other
+            1 free branches fail too)', 'move from setting 1 to setting 2: contact: cable / forearm at 86 % of the path, and
+            no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best IK branch;
+            the other 1 free branches fail too)', 'move from setting 3 to setting 4: contact: cable / forearm at 93 % of the
+            path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s best
+            IK branch; the other 1 free branches fail too)', 'move from home to setting 0: contact: cable / forearm at 94
+            % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the home pose''s
+            best IK branch; the other 1 free branches fail too)', 'move from setting 2 to setting 3: contact: cable / forearm
+            at 75 % of the path, and no via-point (retreat, transit height, through home, 40 sampled) avoids it (from the
+            home pose''s best IK branch; the other 1 free branches fail too)']
 tcp_T_cam:
 - [1.0, 0.0, 0.0, 0.0]
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:3294d416ec12dd93e89c16dd57be8843905377eb6fd12a33a64fcd47f1846058
+plan_digest: sha256:15a81b5336b088a43bd8bbb9c92fdbc32086c2f4bce892b4f779d5dead8180ad

@@ -10,38 +10,38 @@ entities:
 settings:
 - index: 0
   base_T_tcp:
-  - [-0.24239610762582842, -0.8324845590773594, -0.4982103831772501, 312.9249234360427]
-  - [-0.36421199459634473, 0.5540482460018933, -0.7485854420801794, -272.5571552517804]
-  - [0.899218410621135, -9.983329836384224e-17, -0.43750000000000006, 266.36926331250004]
+  - [-0.3548254132038036, -0.9320324238132276, -0.07358319852785827, 75.02172801682183]
+  - [-0.912615081650452, 0.3623748900804803, -0.18925684078336177, -358.483476836595]
+  - [0.20305821551685357, -2.2543990620610807e-17, -0.9791666666666666, 807.1704287708333]
   - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 596
-  aperture_step: 55
-  entities:
-    e4: {mean_mm: 2.426896955968229e-06, sd_mm: 0.03511874995911424, p_planned: 0.9955933379917441}
-    e6: {mean_mm: 1.2671250166128017e-06, sd_mm: 0.02768641958795508, p_planned: 0.9932495212025505}
-    e7: {mean_mm: 1.2689191330157818e-06, sd_mm: 0.028322683700895163, p_planned: 0.9919043441754225}
-- index: 1
-  base_T_tcp:
-  - [0.0, -1.0, 0.0, -55.0]
-  - [-1.0, 0.0, 0.0, -600.0]
-  - [0.0, 0.0, -1.0, 587.415459]
-  - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 607
+  focus_counts: 1054
   aperture_step: 32
   entities:
-    e1: {mean_mm: 2.436415301413521e-06, sd_mm: 0.030409216483612864, p_planned: 0.9989926887582333}
+    e1: {mean_mm: 2.4805287125714226e-06, sd_mm: 0.041347706793700985, p_planned: 0.9844411838196429}
+    e2: {mean_mm: 3.1569062122853797e-06, sd_mm: 0.04171397590914447, p_planned: 0.9972698916173135}
+- index: 1
+  base_T_tcp:
+  - [-1.1102230246251565e-16, -1.0, 0.0, 95.0]
+  - [-0.8660254037844384, 9.614813431917817e-17, -0.5000000000000004, -182.04761649999963]
+  - [0.5000000000000004, -5.551115123125788e-17, -0.8660254037844384, 798.9147633665118]
+  - [0.0, 0.0, 0.0, 1.0]
+  focus_counts: 1146
+  aperture_step: 32
+  entities:
+    e3: {mean_mm: 3.2632407753795798e-06, sd_mm: 0.05068456540524813, p_planned: 0.9863782439911336}
+    e5: {mean_mm: 3.263240771351175e-06, sd_mm: 0.05068433250753805, p_planned: 0.986378675600733}
 - index: 2
   base_T_tcp:
-  - [-0.4050400184334567, 0.20952684439974253, -0.8899669010380731, 685.4714357701064]
-  - [0.9142989573806946, 0.09282167089100052, -0.3942607689658937, -205.1920923289087]
-  - [0.0, -0.9733871988519723, -0.2291666666666667, 321.35903652083346]
+  - [-0.9720304269490434, 0.024464057634466446, -0.23357730833562992, 235.4139480416537]
+  - [0.23485495329087785, 0.10125316947385869, -0.9667424406667154, -18.8471311674446]
+  - [0.0, -0.994559855190001, -0.10416666666666667, 137.61932302083332]
   - [0.0, 0.0, 0.0, 1.0]
-  focus_counts: 1056
-  aperture_step: 55
+  focus_counts: 959
+  aperture_step: 32
   entities:
-    e2: {mean_mm: 3.130071758040611e-06, sd_mm: 0.048205831699177554, p_planned: 0.9904870302330555}
-    e3: {mean_mm: 3.1611054578409677e-06, sd_mm: 0.04900321418362489, p_planned: 0.9892540384406153}
-    e5: {mean_mm: 3.2990693811280986e-06, sd_mm: 0.04361263442824098, p_planned: 0.9958513830230797}
+    e4: {mean_mm: 2.366308587889544e-06, sd_mm: 0.03680299502529532, p_planned: 0.9934157252602279}
+    e6: {mean_mm: 1.2031021675732963e-06, sd_mm: 0.03448671702056702, p_planned: 0.9703511705389276}
+    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966991}
 model:
   error_model: default
   objective: min_probability
@@ -72,182 +72,182 @@ model:
     max_remeasure: 2
     entities:
       e1:
-        setting: 1
-        basis: tolerance
-        tolerance_mm: 0.4
-        k: 0.25
-        requirement_mm: 0.10000000000000563
-        probability: 0.9989926887582333
-        u95_mm: 0.06046488349366706
-        tur: 6.6154100841341235
-        predicted_cg: 0.864739458051132
-        mean_mm: 2.436415301413521e-06
-        sd_mm: 0.030837804865254424
-        budget: {robot_repeatability: 0.0039744000095345506, robot_systematic: 0.019470504200438058, localisation: 0.02301790730237462,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.005123452261096427}
-        shared_sd_mm: 0.02013331311262531
-        independent_sd_mm: 0.023358508343139104
-        process_sd_mm: 0.15
-        false_reject_rate: 0.00800977305190157
-        false_accept_rate: 0.00020948733628489095
-        p_conforming: 0.9923240712844806
-        p_accept: 0.9845852680158378
-        part_form_uncorrected_mm: 0.007451999998409061
-        corner_correction:
-          neighbours: [e6]
-          residual_mm: 0.005123452261096427
-      e2:
-        setting: 2
-        basis: tolerance
-        tolerance_mm: 0.5
-        k: 0.25
-        requirement_mm: 0.12499999999999734
-        probability: 0.9904870302330555
-        u95_mm: 0.09639587160245157
-        tur: 5.186944126217993
-        predicted_cg: 0.6779735224313298
-        mean_mm: 3.130071758040611e-06
-        sd_mm: 0.04916612851456833
-        budget: {robot_repeatability: 0.003186429590147081, robot_systematic: 0.01559583662994607, localisation: 0.04550185440106398,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.009669849298437436}
-        shared_sd_mm: 0.018350370722207725
-        independent_sd_mm: 0.045613288496540026
-        process_sd_mm: 0.2
-        false_reject_rate: 0.012861615758269114
-        false_accept_rate: 0.00038112935582927427
-        p_conforming: 0.987650665695188
-        p_accept: 0.975329011685447
-        part_form_uncorrected_mm: 0.04300291600823597
-        corner_correction:
-          neighbours: [e1, e6]
-          residual_mm: 0.009669849298437436
-      e3:
-        setting: 2
-        basis: tolerance
-        tolerance_mm: 0.5
-        k: 0.25
-        requirement_mm: 0.12499999999999734
-        probability: 0.9892540384406153
-        u95_mm: 0.10617694402232662
-        tur: 4.709120276572108
-        predicted_cg: 0.6153351303901898
-        mean_mm: 3.1611054578409677e-06
-        sd_mm: 0.05417102272739792
-        budget: {robot_repeatability: 0.003211231097694353, robot_systematic: 0.01542951441129353, localisation: 0.04639970989038591,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.023090792651816256}
-        shared_sd_mm: 0.027771471337642274
-        independent_sd_mm: 0.04651069858725813
-        process_sd_mm: 0.2
-        false_reject_rate: 0.016235917597337814
-        false_accept_rate: 0.0004104329298209337
-        p_conforming: 0.987650665695188
-        p_accept: 0.972025683801826
-        part_form_uncorrected_mm: 0.04045053369657395
-        corner_correction:
-          neighbours: [e4, e6]
-          residual_mm: 0.023090792651816256
-      e4:
         setting: 0
         basis: tolerance
         tolerance_mm: 0.4
         k: 0.25
         requirement_mm: 0.10000000000000564
-        probability: 0.9955933379917441
-        u95_mm: 0.08663571498359207
-        tur: 4.617033518748659
-        predicted_cg: 0.6034512937259453
-        mean_mm: 2.426896955968229e-06
-        sd_mm: 0.04419025519361504
-        budget: {robot_repeatability: 0.004661367267393515, robot_systematic: 0.022806101180791998, localisation: 0.026296007330169475,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.02682260346607772}
-        shared_sd_mm: 0.03520753197494773
-        independent_sd_mm: 0.026705960875988987
+        probability: 0.9844411838196429
+        u95_mm: 0.08111832712618115
+        tur: 4.931068158959839
+        predicted_cg: 0.6445320856167471
+        mean_mm: 2.4805287125714226e-06
+        sd_mm: 0.041373683733913064
+        budget: {robot_repeatability: 0.00276291746742236, robot_systematic: 0.0121833275706677, localisation: 0.039415297432689296,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0014658957604549963}
+        shared_sd_mm: 0.012271198844233258
+        independent_sd_mm: 0.03951201569952045
         process_sd_mm: 0.15
-        false_reject_rate: 0.016992786627293484
-        false_accept_rate: 0.00024701688587475134
+        false_reject_rate: 0.009890356102567515
+        false_accept_rate: 0.0002751561329234699
         p_conforming: 0.9923240712844806
-        p_accept: 0.975708736961891
-        part_form_uncorrected_mm: 0.07732530784987947
+        p_accept: 0.982784788983251
+        part_form_uncorrected_mm: 0.0039573107318697865
         corner_correction:
-          neighbours: [e3, e5, e6, e7]
-          residual_mm: 0.02682260346607772
-      e5:
-        setting: 2
+          neighbours: [e2, e6]
+          residual_mm: 0.0014658957604549963
+      e2:
+        setting: 0
         basis: tolerance
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999734
-        probability: 0.9958513830230797
-        u95_mm: 0.1025147118766439
-        tur: 4.877348732166859
-        predicted_cg: 0.6373351772795541
-        mean_mm: 3.2990693811280986e-06
-        sd_mm: 0.05230110391147035
-        budget: {robot_repeatability: 0.00404852409165406, robot_systematic: 0.018908610123457202, localisation: 0.0390913775002683,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.028867691133312435}
-        shared_sd_mm: 0.03450911659502795
-        independent_sd_mm: 0.039300462366099284
+        probability: 0.9972698916173135
+        u95_mm: 0.08287447551179546
+        tur: 6.033220686010078
+        predicted_cg: 0.7883667962865891
+        mean_mm: 3.1569062122853797e-06
+        sd_mm: 0.042281503343801305
+        budget: {robot_repeatability: 0.003314982220550483, robot_systematic: 0.016217224450144993, localisation: 0.038289271447239585,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0069043277053264076}
+        shared_sd_mm: 0.017625779697049385
+        independent_sd_mm: 0.03843250466835284
         process_sd_mm: 0.2
-        false_reject_rate: 0.017423016860104838
-        false_accept_rate: 0.0003818642985878783
+        false_reject_rate: 0.010589696677057628
+        false_accept_rate: 0.0003364675847079273
         p_conforming: 0.987650665695188
-        p_accept: 0.9708246757934749
-        part_form_uncorrected_mm: 0.0495617435811897
+        p_accept: 0.9775282123072897
+        part_form_uncorrected_mm: 0.014524011145593988
+        corner_correction:
+          neighbours: [e1, e6]
+          residual_mm: 0.0069043277053264076
+      e3:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.9863782439911336
+        u95_mm: 0.1014152943602892
+        tur: 4.93022283427679
+        predicted_cg: 0.6442319021513341
+        mean_mm: 3.2632407753795798e-06
+        sd_mm: 0.05174120254216024
+        budget: {robot_repeatability: 0.003854025489638919, robot_systematic: 0.017185825203722867, localisation: 0.04752598307060862,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010403214564420437}
+        shared_sd_mm: 0.02008928722494369
+        independent_sd_mm: 0.04768199428822754
+        process_sd_mm: 0.2
+        false_reject_rate: 0.013985947370583993
+        false_accept_rate: 0.0003975645748256636
+        p_conforming: 0.987650665695188
+        p_accept: 0.9742350000390785
+        part_form_uncorrected_mm: 0.021910560253501944
+        corner_correction:
+          neighbours: [e4, e6]
+          residual_mm: 0.010403214564420437
+      e4:
+        setting: 2
+        basis: tolerance
+        tolerance_mm: 0.4
+        k: 0.25
+        requirement_mm: 0.10000000000000564
+        probability: 0.9934157252602279
+        u95_mm: 0.07524268212145634
+        tur: 5.3161315987423485
+        predicted_cg: 0.6949015993182036
+        mean_mm: 2.366308587889544e-06
+        sd_mm: 0.038374737794286885
+        budget: {robot_repeatability: 0.002857496426133041, robot_systematic: 0.01399528875161686, localisation: 0.033917945818338485,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010870145315405335}
+        shared_sd_mm: 0.017720839890342725
+        independent_sd_mm: 0.03403810121556589
+        process_sd_mm: 0.15
+        false_reject_rate: 0.009623883613752486
+        false_accept_rate: 0.0002606152770187748
+        p_conforming: 0.9923240712844806
+        p_accept: 0.9830346751923326
+        part_form_uncorrected_mm: 0.03930755846137938
+        corner_correction:
+          neighbours: [e3, e5, e6, e7]
+          residual_mm: 0.010870145315405335
+      e5:
+        setting: 1
+        basis: tolerance
+        tolerance_mm: 0.5
+        k: 0.25
+        requirement_mm: 0.12499999999999734
+        probability: 0.986378675600733
+        u95_mm: 0.10131657781534373
+        tur: 4.935026535452901
+        predicted_cg: 0.6448625049517439
+        mean_mm: 3.263240771351175e-06
+        sd_mm: 0.05169060548159444
+        budget: {robot_repeatability: 0.0038540254896393456, robot_systematic: 0.017185825203726614, localisation: 0.04752573469440977,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.010149735779939365}
+        shared_sd_mm: 0.019959201495441302
+        independent_sd_mm: 0.047681746724697646
+        process_sd_mm: 0.2
+        false_reject_rate: 0.013949393949012855
+        false_accept_rate: 0.00039722263108237985
+        p_conforming: 0.987650665695188
+        p_accept: 0.9742707601064834
+        part_form_uncorrected_mm: 0.0219105602524367
         corner_correction:
           neighbours: [e4, e7]
-          residual_mm: 0.028867691133312435
+          residual_mm: 0.010149735779939365
       e6:
-        setting: 0
+        setting: 2
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9932495212025505
-        u95_mm: 0.06368446889445573
-        tur: 4.710724690146824
-        predicted_cg: 0.615654578757677
-        mean_mm: 1.2671250166128017e-06
-        sd_mm: 0.032485748811221044
-        budget: {robot_repeatability: 0.0023453329576747866, robot_systematic: 0.010979218981736838, localisation: 0.02530798279150924,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.016993706091348506}
-        shared_sd_mm: 0.0202318881019065
-        independent_sd_mm: 0.02541642342379595
+        probability: 0.9703511705389276
+        u95_mm: 0.0678456767004654
+        tur: 4.421799804937933
+        predicted_cg: 0.577947046884597
+        mean_mm: 1.2031021675732963e-06
+        sd_mm: 0.03460524646299222
+        budget: {robot_repeatability: 0.0014551167686193123, robot_systematic: 0.006853333103317384, localisation: 0.03376756004010355,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0028617184115658396}
+        shared_sd_mm: 0.0074268167401734635
+        independent_sd_mm: 0.03379889755409657
         process_sd_mm: 0.075
-        false_reject_rate: 0.0007304593112979602
-        false_accept_rate: 3.637266767018785e-06
+        false_reject_rate: 0.0005506921720067241
+        false_accept_rate: 3.915783307389425e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9992104152443092
-        part_form_uncorrected_mm: 0.04350130466664171
+        p_accept: 0.9993904496092203
+        part_form_uncorrected_mm: 0.010287218562284048
         corner_correction:
           neighbours: [e1, e2, e3, e4]
-          residual_mm: 0.016993706091348506
+          residual_mm: 0.0028617184115658396
       e7:
-        setting: 0
+        setting: 2
         basis: tolerance
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9919043441754225
-        u95_mm: 0.06653785106639168
-        tur: 4.508711886421746
-        predicted_cg: 0.5892601210306875
-        mean_mm: 1.2689191330157818e-06
-        sd_mm: 0.03394086802449413
-        budget: {robot_repeatability: 0.0023718466938177528, robot_systematic: 0.01124719150401313, localisation: 0.025885313173609453,
-          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.018703157773311153}
-        shared_sd_mm: 0.021824468548427806
-        independent_sd_mm: 0.02599375107280235
+        probability: 0.9751995490966991
+        u95_mm: 0.06574934973396208
+        tur: 4.562782768405668
+        predicted_cg: 0.5961980668959956
+        mean_mm: 1.2072127989995318e-06
+        sd_mm: 0.03354589877173976
+        budget: {robot_repeatability: 0.0015016455346816811, robot_systematic: 0.007090716051566024, localisation: 0.03261952060125096,
+          quantization: 0.0, lens: 0.0, calibration: 0.0, part_form: 0.0029598997808388773}
+        shared_sd_mm: 0.007683700985628351
+        independent_sd_mm: 0.032654066570142
         process_sd_mm: 0.075
-        false_reject_rate: 0.0008699793842096125
-        false_accept_rate: 3.6943607854021464e-06
+        false_reject_rate: 0.0005083404901860748
+        false_accept_rate: 3.848645536396706e-06
         p_conforming: 0.9999371914097206
-        p_accept: 0.9990709610284751
-        part_form_uncorrected_mm: 0.05259884183754315
+        p_accept: 0.9994327314932205
+        part_form_uncorrected_mm: 0.010700934444338974
         corner_correction:
           neighbours: [e4, e5]
-          residual_mm: 0.018703157773311153
-    false_reject_rate: 0.07102432015061833
-    false_accept_rate: 0.001481567683010998
+          residual_mm: 0.0029598997808388773
+    false_reject_rate: 0.05771531490904447
+    false_accept_rate: 0.0015325429508438182
     p_conforming: 0.9485551331128859
   candidates: 8184
   cover_optimal: true
@@ -256,115 +256,114 @@ model:
     g_min: 0.001
     settings:
       '0':
-        e4:
-          neighbours:
-          - {g: -0.3469814891397396, cad_mm: 200.0, setting: 2, entity: e3}
-          - {g: 0.1491076033701688, cad_mm: 200.0, setting: 2, entity: e5}
-          - {g: -0.20278834314717714, cad_mm: 75.0, setting: 0, entity: e6}
-          - {g: -0.08714379522700709, cad_mm: 75.0, setting: 0, entity: e7}
-          part_form_mm: 0.07732530784987947
-          residual_mm: 0.02682260346607772
-        e6:
-          neighbours:
-          - {g: -0.07954033552692862, cad_mm: 150.0, setting: 1, entity: e1}
-          - {g: 0.08543570301000612, cad_mm: 200.0, setting: 2, entity: e2}
-          - {g: -0.15653790124485586, cad_mm: 200.0, setting: 2, entity: e3}
-          - {g: -0.1457362291184678, cad_mm: 150.0, setting: 0, entity: e4}
-          part_form_mm: 0.04350130466664171
-          residual_mm: 0.016993706091348506
-        e7:
-          neighbours:
-          - {g: -0.10077845820433137, cad_mm: 150.0, setting: 0, entity: e4}
-          - {g: 0.25189886193643923, cad_mm: 200.0, setting: 2, entity: e5}
-          part_form_mm: 0.05259884183754315
-          residual_mm: 0.018703157773311153
-      '1':
         e1:
           neighbours:
-          - {g: 0.09935999997878749, cad_mm: 75.0, setting: 0, entity: e6}
-          part_form_mm: 0.007451999998409061
-          residual_mm: 0.005123452261096427
-      '2':
+          - {g: 0.014167157459610277, cad_mm: 200.0, setting: 0, entity: e2}
+          - {g: -0.03683470394832965, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.0039573107318697865
+          residual_mm: 0.0014658957604549963
         e2:
           neighbours:
-          - {g: 0.28433910667066853, cad_mm: 150.0, setting: 1, entity: e1}
-          - {g: 0.07321738058410449, cad_mm: 75.0, setting: 0, entity: e6}
-          part_form_mm: 0.04300291600823597
-          residual_mm: 0.009669849298437436
+          - {g: 0.016147400142739462, cad_mm: 150.0, setting: 0, entity: e1}
+          - {g: 0.19094165847842712, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.014524011145593988
+          residual_mm: 0.0069043277053264076
+      '1':
         e3:
           neighbours:
-          - {g: -0.26492978371107556, cad_mm: 150.0, setting: 0, entity: e4}
-          - {g: -0.10068246644286141, cad_mm: 75.0, setting: 0, entity: e6}
-          part_form_mm: 0.04045053369657395
-          residual_mm: 0.023090792651816256
+          - {g: -0.03182398934221267, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: -0.2851231029027881, cad_mm: 75.0, setting: 2, entity: e6}
+          part_form_mm: 0.021910560253501944
+          residual_mm: 0.010403214564420437
         e5:
           neighbours:
-          - {g: 0.3204176770569263, cad_mm: 150.0, setting: 0, entity: e4}
-          - {g: 0.16129914346818006, cad_mm: 75.0, setting: 0, entity: e7}
-          part_form_mm: 0.0495617435811897
-          residual_mm: 0.028867691133312435
+          - {g: -0.0318239893096166, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: 0.2851231029027881, cad_mm: 75.0, setting: 2, entity: e7}
+          part_form_mm: 0.0219105602524367
+          residual_mm: 0.010149735779939365
+      '2':
+        e4:
+          neighbours:
+          - {g: -0.19027861774994, cad_mm: 200.0, setting: 1, entity: e3}
+          - {g: 0.04856118720653056, cad_mm: 200.0, setting: 1, entity: e5}
+          - {g: -0.020502554263628948, cad_mm: 75.0, setting: 2, entity: e6}
+          - {g: -0.005232476389949169, cad_mm: 75.0, setting: 2, entity: e7}
+          part_form_mm: 0.03930755846137938
+          residual_mm: 0.010870145315405335
+        e6:
+          neighbours:
+          - {g: 0.005970175088521044, cad_mm: 150.0, setting: 0, entity: e1}
+          - {g: -0.01550793341209555, cad_mm: 200.0, setting: 0, entity: e2}
+          - {g: -0.04692109196416271, cad_mm: 200.0, setting: 1, entity: e3}
+          - {g: -0.01806347286289757, cad_mm: 150.0, setting: 2, entity: e4}
+          part_form_mm: 0.010287218562284048
+          residual_mm: 0.0028617184115658396
+        e7:
+          neighbours:
+          - {g: -0.005242618673406695, cad_mm: 150.0, setting: 2, entity: e4}
+          - {g: 0.053360000080715494, cad_mm: 200.0, setting: 1, entity: e5}
+          part_form_mm: 0.010700934444338974
+          residual_mm: 0.0029598997808388773
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
-  worst_probability: 0.9892540384406153
+  worst_probability: 0.9703511705389276
   unmeasured: []
   settings:
   - index: 0
     cam_T_part:
-    - [-0.24239610762582842, -0.36421199459634473, 0.899218410621135, -12.902256580773717]
-    - [-0.8324845590773594, 0.5540482460018933, -9.983329836384224e-17, 187.30902579240586]
-    - [-0.4982103831772501, -0.7485854420801794, -0.43750000000000006, 522.3252952148813]
+    - [-0.3548254132038036, -0.912615081650452, 0.20305821551685357, 129.25595398185175]
+    - [-0.9320324238132276, 0.3623748900804803, -2.2543990620610807e-17, 103.56737456393611]
+    - [-0.07358319852785827, -0.18925684078336177, -0.9791666666666666, 791.1491868575149]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [-0.17129790793285046, -1.5363538502927934, -2.181201427140463, -1.687857037100972, 0.6049068890254194, 0.7901631696882738]
-    focus_distance_mm: 373.7153534724385
-    image_distance_mm: 16.715652815891016
-    f_number: 21.141453562938654
-    source: sphere
-    entities:
-      e4: {image_mean_mm: 9.00900373660558e-08, image_sd_mm: 0.00130366041635399, object_per_image: 26.93857197669048, mse_mm2: 1.6995304892844732e-06,
-        dL_mm: 0.003712149258933772, image_length_px: 1613.9779386667662, binding: focus, margin: -0.00901637362646909, sigma_px: 0.20006962095453945}
-      e6: {image_mean_mm: 4.887134861880932e-08, image_sd_mm: 0.0010678288613593409, object_per_image: 25.92776856837378,
-        mse_mm2: 1.1402584795403953e-06, dL_mm: 0.00289265155241642, image_length_px: 838.449725338092, binding: focus, margin: -0.006017216434146917,
-        sigma_px: 0.20005909324185464}
-      e7: {image_mean_mm: 4.788989277641039e-08, image_sd_mm: 0.0010689178295802291, object_per_image: 26.496595825347644,
-        mse_mm2: 1.1425853286879496e-06, dL_mm: 0.002830552290353172, image_length_px: 820.4499392328028, binding: focus,
-        margin: -0.0015546740355171097, sigma_px: 0.20023004714764178}
-  - index: 1
-    cam_T_part:
-    - [0.0, -1.0, 0.0, 0.0]
-    - [-1.0, 0.0, 0.0, 75.0]
-    - [0.0, 0.0, -1.0, 527.415459]
-    - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [-1.4391226556402652, -1.8395598488398281, -1.0050474256577764, -1.8677817058869153, 1.5707963267952374, -1.4391226556401893]
-    focus_distance_mm: 377.2003352891869
-    image_distance_mm: 16.708747957819693
+    joints_rad: [-0.9415756775431837, -1.5222851222818539, -0.7218728544299413, -2.3566553605754628, 1.3990822415068138, -0.5803740292855128]
+    focus_distance_mm: 617.9699146225776
+    image_distance_mm: 16.42527042262653
     f_number: 8.0
     source: sphere
     entities:
-      e1: {image_mean_mm: 1.0328841570481706e-07, image_sd_mm: 0.0012891561597051747, object_per_image: 23.5884661875, mse_mm2: 1.661923614774291e-06,
-        dL_mm: 0.004239359999294809, image_length_px: 1843.1999996932916, binding: focus, margin: -0.14706032676600045, sigma_px: 0.20000094215607214}
-  - index: 2
+      e1: {image_mean_mm: 6.141129926654349e-08, image_sd_mm: 0.0010236593444874918, object_per_image: 40.39205719789746,
+        mse_mm2: 1.047878457327909e-06, dL_mm: 0.0024757342640426587, image_length_px: 1076.406201757617, binding: focus,
+        margin: -0.3672442579642359, sigma_px: 0.20000218604170933}
+      e2: {image_mean_mm: 8.045498225567054e-08, image_sd_mm: 0.0010630968948406316, object_per_image: 39.23816926903713,
+        mse_mm2: 1.130175014292797e-06, dL_mm: 0.0031856736012053177, image_length_px: 1477.4138440372801, binding: focus,
+        margin: -0.19427017798931046, sigma_px: 0.20000197006783182}
+  - index: 1
     cam_T_part:
-    - [-0.4050400184334567, 0.9142989573806946, 0.0, -30.673892973050954]
-    - [0.20952684439974253, 0.09282167089100052, -0.9733871988519723, 105.29688607873445]
-    - [-0.8899669010380731, -0.3942607689658937, -0.2291666666666667, 895.0446350523005]
+    - [-1.1102230246251565e-16, -0.8660254037844384, 0.5000000000000004, -37.50000000000003]
+    - [-1.0, 9.614813431917817e-17, -5.551115123125788e-17, 225.0]
+    - [0.0, -0.5000000000000004, -0.8660254037844384, 840.8566722838328]
     - [0.0, 0.0, 0.0, 1.0]
-    joints_rad: [-0.041966996904120105, -2.6202378345563915, -0.35112863008901873, -3.055005360339294, 1.124916445375095,
-      3.0288210554206874]
-    focus_distance_mm: 619.9021207177814
-    image_distance_mm: 16.423909754937977
-    f_number: 21.141453562938654
+    joints_rad: [0.011164714078483906, -1.098954262426149, -0.968832547585618, -2.6510478978651615, 1.0472335340457188, 0.012891722810294402]
+    focus_distance_mm: 721.4048410061698
+    image_distance_mm: 16.36291216776291
+    f_number: 8.0
     source: sphere
     entities:
-      e2: {image_mean_mm: 6.714119075368685e-08, image_sd_mm: 0.001034032824723698, object_per_image: 46.619247036048925,
-        mse_mm2: 1.0692238871140096e-06, dL_mm: 0.0026812959871132087, image_length_px: 1243.499588226442, binding: focus,
-        margin: -0.09107386672107054, sigma_px: 0.20004594326021374}
-      e3: {image_mean_mm: 6.650423679516134e-08, image_sd_mm: 0.0010309435744094533, object_per_image: 47.53239207266507,
-        mse_mm2: 1.0628446580389534e-06, dL_mm: 0.002629785595660824, image_length_px: 1219.6107110311327, binding: focus,
-        margin: -0.11413760018752214, sigma_px: 0.2000743900238544}
-      e5: {image_mean_mm: 8.240229784632874e-08, image_sd_mm: 0.0010893318317513198, object_per_image: 40.036133303958366,
-        mse_mm2: 1.1866438464568244e-06, dL_mm: 0.0031221796333573155, image_length_px: 1447.967366194728, binding: sensor,
-        margin: -0.0005231399502440581, sigma_px: 0.2001219632804456}
+      e3: {image_mean_mm: 6.70022631113656e-08, image_sd_mm: 0.0010406772961987867, object_per_image: 48.70344110549956, mse_mm2: 1.0830092393129204e-06,
+        dL_mm: 0.0025665537621710763, image_length_px: 1190.2858027460318, binding: focus, margin: -0.04607132606343612, sigma_px: 0.20000339558181116}
+      e5: {image_mean_mm: 6.700226302865266e-08, image_sd_mm: 0.0010406725142428348, object_per_image: 48.70344110549956,
+        mse_mm2: 1.0829992863898065e-06, dL_mm: 0.0025665537621710763, image_length_px: 1190.2858027460318, binding: focus,
+        margin: -0.04607132606343612, sigma_px: 0.2000023503412934}
+  - index: 2
+    cam_T_part:
+    - [-0.9720304269490434, 0.23485495329087785, 0.0, 218.70684606353475]
+    - [0.024464057634466446, 0.10125316947385869, -0.994559855190001, 69.08757617149512]
+    - [-0.23357730833562992, -0.9667424406667154, -0.10416666666666667, 601.5128953755167]
+    - [0.0, 0.0, 0.0, 1.0]
+    joints_rad: [0.8071773662092863, -1.6338609611009574, -2.5550787203546492, -1.9736869701252406, 1.0474061246334727, 3.0811153006173204]
+    focus_distance_mm: 540.4551201011378
+    image_distance_mm: 16.48812565687343
+    f_number: 8.0
+    source: sphere
+    entities:
+      e4: {image_mean_mm: 6.810046025210407e-08, image_sd_mm: 0.001059160632178502, object_per_image: 34.74732151779302, mse_mm2: 1.1218212493944369e-06,
+        dL_mm: 0.0028779196678166623, image_length_px: 1251.2694207897825, binding: focus, margin: -0.12266047338343583, sigma_px: 0.20006638105056374}
+      e6: {image_mean_mm: 3.4770339789082776e-08, image_sd_mm: 0.00099668581882262, object_per_image: 34.601392303650925,
+        mse_mm2: 9.93382622651093e-07, dL_mm: 0.0021675428359016215, image_length_px: 628.2732857685853, binding: focus, margin: -0.27919119715711305,
+        sigma_px: 0.20001935080850608}
+      e7: {image_mean_mm: 3.613828423320153e-08, image_sd_mm: 0.001000290074763262, object_per_image: 33.40537119054541, mse_mm2: 1.000580234975868e-06,
+        dL_mm: 0.0022451479306186254, image_length_px: 650.76751612134, binding: focus, margin: -0.248151752150535, sigma_px: 0.20013690495348924}
   base_T_part:
   - [1.0, 0.0, 0.0, -130.0]
   - [0.0, 1.0, 0.0, -600.0]
@@ -375,7 +374,7 @@ model:
   - [0.0, 1.0, 0.0, -600.0]
   - [-2.65358979335273e-06, 0.0, -0.9999999999964793, 480.0]
   - [0.0, 0.0, 0.0, 1.0]
-  tour_cost: 7.951487988751788
+  tour_cost: 7.0934991469810935
   motion:
     model_digest: sha256:b6d05e4046cf7350ab32ac7e11941e72
     robot_model: ur5e
@@ -387,45 +386,45 @@ model:
       from: [home, 2]
       strategy: direct
       via: []
-      min_clearance_mm: 100.505133889479
-      nearest: [upper_arm, table]
-      samples: 83
+      min_clearance_mm: 57.20129846688745
+      nearest: [cable, table]
+      samples: 131
     - to: 1
       from: [0]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50225832191069
+      min_clearance_mm: 100.57293913998143
       nearest: [upper_arm, table]
-      samples: 50
+      samples: 22
     - to: 2
       from: [1]
       strategy: direct
       via: []
-      min_clearance_mm: 100.50000357083411
-      nearest: [upper_arm, table]
-      samples: 79
+      min_clearance_mm: 57.20129846688745
+      nearest: [cable, table]
+      samples: 106
     settings:
     - index: 0
-      branches: 8
-      free_branches: 3
-      clearance_mm: 100.53677117411752
-      nearest: [upper_arm, table]
-      limit_margin_rad: 4.101983880094432
-    - index: 1
       branches: 4
       free_branches: 4
-      clearance_mm: 101.32368500742973
+      clearance_mm: 100.94460339241232
       nearest: [upper_arm, table]
-      limit_margin_rad: 4.415403601272128
+      limit_margin_rad: 4.668586832271249
+    - index: 1
+      branches: 8
+      free_branches: 6
+      clearance_mm: 100.5230795817157
+      nearest: [upper_arm, table]
+      limit_margin_rad: 4.418602440075074
     - index: 2
       branches: 8
       free_branches: 3
-      clearance_mm: 100.50255699859252
-      nearest: [upper_arm, table]
-      limit_margin_rad: 3.37212966514633
+      clearance_mm: 57.201295184873445
+      nearest: [cable, table]
+      limit_margin_rad: 3.246594413721123
 tcp_T_cam:
 - [1.0, 0.0, 0.0, 0.0]
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:8c00ef5b3ce232556c2c8b14e44a4d4792b163214a7fe297c515075dbed8d8fb
+plan_digest: sha256:cf3b6f541dc109f01a61d4c3a070239c02307574cea387771042d8f0e8b8fa32
