@@ -65,7 +65,8 @@ def _recipe(d: RecipeDoc, doc: dict[str, Any], path: Path, context: dict[str, An
     requirements = Requirements(r.accuracy, r.probability_threshold, r.min_feature_mm, r.min_image_length_mm,
                                 r.min_edge_contrast, r.basis, r.capability, r.process_sd_mm, r.process_relative_sd)
     p = d.planner
-    options = PlannerOptions(p.model, _noise(p.measurement_noise, camera), p.objective, p.optimizer, p.seed)
+    options = PlannerOptions(p.model, _noise(p.measurement_noise, camera), p.objective, p.optimizer, p.seed,
+                             p.stop_down)
     verts, faces = d.part.arrays()
     extra = {"structured_light": doc["structured_light"]} if "structured_light" in doc else {}
     return Recipe(name=d.name, entities=tuple(_entity(e) for e in d.entities), camera=camera,

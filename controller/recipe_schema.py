@@ -16,7 +16,7 @@ from pydantic import BeforeValidator, Field, ValidationInfo, model_validator
 from pydantic_core import PydanticCustomError
 
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, THRESHOLD_RANGE
-from common.schema import Choice, ConfigModel, Integer, Number, Problems, Vector, problem
+from common.schema import Bool, Choice, ConfigModel, Integer, Number, Problems, Vector, problem
 from planner.camera import CameraModel
 from planner.model import BASES, DEFAULT_CAPABILITY, EXPOSURE_POLICIES, NOISE_MODELS, MeasurementNoise, PoseError
 from planner.optimize.result import OPTIMIZERS
@@ -289,6 +289,7 @@ class Planner(Section):
     objective: Choice(*OBJECTIVES) = "min_probability"
     optimizer: Choice(*OPTIMIZERS) = "default"
     seed: Integer = Field(default=0, ge=0)
+    stop_down: Bool = False
 
 
 class EntityDoc(Section):

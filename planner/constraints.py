@@ -356,8 +356,9 @@ def stop_record(opt: Any, camera: CameraModel) -> dict[str, Any]:
     if not bool(opt.valid[0]):
         why = "no real image of the nearest entity point (closer than the focal length): no stop focuses it"
     elif not ok and rng is None:
-        why = (f"the depth range needs f/{need:.3g}, beyond the recipe's f/{N0:g}, and no lens table is given "
-               "to stop down (--cell): out of focus")
+        why = (f"the depth range needs f/{need:.3g}, beyond the recipe's f/{N0:g}: out of focus at the recipe's "
+               "stop (the lens is stopped down only with the recipe's planner.stop_down: true and the cell's "
+               "lens table, --cell)")
     elif not ok and rng is not None:
         why = (f"the depth range needs f/{need:.3g}, beyond the lens's narrowest stop f/{rng[1]:.3g}: "
                "out of focus at every stop the lens has")
@@ -404,7 +405,9 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     A, B = recipe.endpoints
     names = [e.name for e in recipe.entities]
     tables = lens_tables_of(lens_table)
-    cam = recipe.camera if tables is None else with_lens_stops(recipe.camera, tables)   # the lens's stops
+    stop_down = bool(getattr(getattr(recipe, "planner", None), "stop_down", False))
+    # the lens's stops where the recipe lets the planner stop down (planner.stop_down); else the recipe's f-number
+    cam = with_lens_stops(recipe.camera, tables) if tables is not None and stop_down else recipe.camera
     if mesh is None:
         mesh = meshmod.mesh_from_recipe(recipe)
     vm = vis.VisibilityModel(mesh, A, B, names) if mesh is not None else None
@@ -441,7 +444,11 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     lens: dict[str, Any] = {"focus_distance_mm": optics["focus_distance_mm"],
                             "image_distance_mm": optics["d_optimal_mm"], "f_number": optics["f_number"],
                             "focus_counts": None, "aperture_setting": None}
-    if tables is not None and bool(opt.valid[0]):
+    if tables is not None and bool(opt.valid[0]) and not (bool(opt.in_focus[0]) or stop_down):
+        # the recipe's stop cannot hold the depth range and the planner may not stop down: no lens
+        # setting is commanded (lens_command would stop down; the plan never takes such a view)
+        lens["error"] = optics["stop"]["reason"]
+    elif tables is not None and bool(opt.valid[0]):
         try:
             cmd = lens_calibration.lens_command(tables["focus"], tables["aperture"], float(opt.d_optimal_mm[0]),
                                                 float(opt.a_max_mm[0]), cam.focal_length_mm, cam.c,

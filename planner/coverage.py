@@ -118,7 +118,7 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     from planner.plan import EntityRequirement, PlanBuilder as Plan
 
     say = progress or (lambda frac, text: None)
-    if lens_tables is not None:      # the planner may stop the lens down to hold focus (planner/optics.py lens_stop)
+    if lens_tables is not None and recipe.planner.stop_down:   # may stop down to hold focus (planner/optics.py lens_stop)
         import dataclasses
 
         from planner.camera import with_lens_stops

@@ -197,6 +197,7 @@ class PlannerOptions:
     objective: str = "min_probability"     # min_probability | total_mse | sum_probability
     optimizer: str = "default"
     seed: int = 0
+    stop_down: bool = False                # may stop the lens down from camera.f_number to hold focus
 
 
 @dataclass(frozen=True)

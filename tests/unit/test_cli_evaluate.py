@@ -142,38 +142,60 @@ def test_entities_behind_the_camera_are_not_visible():
     assert vis["floor_front"] and vis["top_front"]
 
 
-def test_a_pose_whose_depth_range_needs_a_smaller_aperture_says_so(capsys):
-    """Focus is checked at the stop evaluate prints (issue 19). Without a lens table the lens stays
-    at the recipe's f/8: the depth range needs f/28.3, focus fails and the output says why. With
-    the sim cell's lens it is stopped down to f/29.1, its first stop past f / a_max (seed 002 eq.
-    12): focus holds there, and --json gives a_max, the stop and the reason."""
-    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)
-    stop = d["optics"]["stop"]
-    assert d["lens"]["f_number"] == stop["f_number"] == 8.0 and d["constraints"]["focus_far"] > 0
-    assert stop["in_focus"] is False and stop["f_number_needed"] == pytest.approx(28.3, abs=0.05)
-    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2"]) == 0
-    assert "beyond the recipe's f/8, and no lens table is given" in capsys.readouterr().out
+def _stop_down_recipe(tmp_path) -> str:
+    """The pocket recipe with ``planner.stop_down: true``, beside a copy of its mesh."""
+    import shutil
+
+    import yaml
+    raw = yaml.safe_load(Path(RECIPE).read_text())
+    raw.setdefault("planner", {})["stop_down"] = True
+    root = tmp_path / "config"          # mesh paths resolve inside the nearest config/ folder
+    (root / "recipes").mkdir(parents=True)
+    (root / "parts").mkdir()
+    shutil.copy(ROOT / "config" / "parts" / "pocket_block.stl", root / "parts")
+    p = root / "recipes" / "pocket_stop_down.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    return str(p)
+
+
+def test_a_pose_whose_depth_range_needs_a_smaller_aperture_says_so(capsys, tmp_path):
+    """Focus is checked at the stop evaluate prints (issue 19). By default (and without a lens
+    table) the lens stays at the recipe's f/8: the depth range needs f/28.3, focus fails and the
+    output says why, also with the cell's lens. With the recipe's planner.stop_down and the sim
+    cell's lens it is stopped down to f/29.1, its first stop past f / a_max (seed 002 eq. 12):
+    focus holds there, and --json gives a_max, the stop and the reason."""
     cell = str(ROOT / "config" / "cells" / "sim.yaml")
-    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--cell", cell, "--json"]) == 0
+    for extra in ([], ["--cell", cell]):
+        assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--json", *extra]) == 0
+        d = json.loads(capsys.readouterr().out)
+        stop = d["optics"]["stop"]
+        assert d["lens"]["f_number"] == stop["f_number"] == 8.0 and d["constraints"]["focus_far"] > 0
+        assert stop["in_focus"] is False and stop["f_number_needed"] == pytest.approx(28.3, abs=0.05)
+        assert not stop["stopped_down"] and stop["lens_stops"] is None
+        assert d["lens"]["focus_counts"] is None and ("error" in d["lens"]) == bool(extra)   # no command
+    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--cell", cell]) == 0
+    assert "beyond the recipe's f/8: out of focus at the recipe's stop" in capsys.readouterr().out
+    recipe = _stop_down_recipe(tmp_path)
+    assert main(["evaluate", recipe, "--look-from=200,800,200.2", "--cell", cell, "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     stop = d["optics"]["stop"]
     assert stop["stopped_down"] and stop["in_focus"] and stop["a_max_mm"] == d["optics"]["a_max_mm"] > 0
     assert stop["f_number"] == d["optics"]["f_number"] == d["lens"]["f_number"] == pytest.approx(29.14, abs=0.01)
     assert 16.0 / stop["a_max_mm"] <= stop["f_number"]
     assert d["constraints"]["focus_near"] <= 0 and d["constraints"]["focus_far"] <= 0
-    assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--cell", cell]) == 0
+    assert main(["evaluate", recipe, "--look-from=200,800,200.2", "--cell", cell]) == 0
     assert "stopped down from the recipe's f/8 to f/29.1" in capsys.readouterr().out
 
 
-def test_evaluate_takes_the_edge_model_at_the_printed_stop(capsys):
+def test_evaluate_takes_the_edge_model_at_the_printed_stop(capsys, tmp_path):
     """The edge model's sd behind P is the one at the lens setting evaluate prints: at the stop the
     sim lens is stopped down to (less light at the cell's fixed exposure) the localisation term is
     larger than the same pose's at the recipe's f/8 (equal only where the sd is capped)."""
     cell = str(ROOT / "config" / "cells" / "sim.yaml")
+    recipe = _stop_down_recipe(tmp_path)
     got = {}
     for extra in ([], ["--cell", cell]):
-        assert main(["evaluate", RECIPE, "--look-from=200,800,200.2", "--json", *extra]) == 0
+        assert main(["evaluate", recipe, "--look-from=200,800,200.2", "--json", *extra]) == 0
         d = json.loads(capsys.readouterr().out)
         got[bool(extra)] = {e["name"]: e["budget"]["localisation"] for e in d["entities"] if "budget" in e}
     assert got[True] and set(got[True]) == set(got[False])

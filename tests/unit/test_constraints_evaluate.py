@@ -43,9 +43,7 @@ def test_evaluate_constraints_matches_all_margins(pocket):
     names = [e.name for e in pocket.entities]
     A, B = pocket.endpoints
     vm = VisibilityModel(mesh_from_recipe(pocket), A, B, names)
-    from planner.camera import with_lens_stops
-    # with the lens table the focus margins are at the lens's stop (its first at or past the recipe's f/8)
-    m = all_margins(T, A, B, with_lens_stops(pocket.camera, LENS), 1.0, visibility_model=vm, visibility="both")
+    m = all_margins(T, A, B, pocket.camera, 1.0, visibility_model=vm, visibility="both")
     cons = out["constraints"]
     assert set(cons) >= {"resolution", "focus_near", "focus_far", "fov_cone", "sensor", "visible",
                          "visibility", "satisfied"}

@@ -148,3 +148,33 @@ def test_the_budget_at_the_stop_is_larger_than_at_the_open_stop():
     # without the diffraction term the level-kept sd would not grow: the blur is what grows it
     flat = {N: float(edge_sigma_px(400.0, 0.3, 0.0, N, noise, (N / 8.0) ** 2)) for N in at}
     assert flat[22.0] == pytest.approx(flat[8.0], rel=1e-9)
+
+
+def test_the_planner_stops_down_only_when_the_recipe_lets_it(tmp_path, capsys):
+    """planner.stop_down (default false): the stepped block on the sim cell plans every setting at
+    the recipe's f/8 by default; with stop_down: true some setting is stopped down, and `viper plan`
+    says from which stop (its focus and budget at the stop the lens is set to)."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    import yaml
+
+    from controller.cli.main import main
+
+    root = Path(__file__).resolve().parents[2]
+    cfg = tmp_path / "config"
+    (cfg / "recipes").mkdir(parents=True)
+    shutil.copytree(root / "config" / "parts", cfg / "parts")
+    raw = yaml.safe_load((root / "config" / "recipes" / "stepped_block.yaml").read_text())
+    cell = str(root / "config" / "cells" / "sim.yaml")
+    got = {}
+    for stop_down in (False, True):
+        raw.setdefault("planner", {})["stop_down"] = stop_down
+        rec = cfg / "recipes" / f"stepped_{stop_down}.yaml"
+        rec.write_text(yaml.safe_dump(raw))
+        assert main(["plan", str(rec), "--cell", cell, "--json", "-o", str(tmp_path / f"p{stop_down}.yaml")]) == 0
+        got[stop_down] = json.loads(capsys.readouterr().out)["settings"]
+    assert all(s["f_number"] == pytest.approx(8.0, rel=0.05) and not s.get("stopped_down_from") for s in got[False])
+    down = [s for s in got[True] if s.get("stopped_down_from")]
+    assert down and all(s["stopped_down_from"] == 8.0 and s["f_number"] > 8.0 * 1.05 for s in down)
