@@ -26,8 +26,11 @@ def test_a_peak_exposure_plan_runs_at_its_planned_levels(tmp_path, capsys):
     text = (ROOT / "config" / "recipes" / "stepped_block.yaml").read_text()
     text = text.replace("../parts/stepped_block.stl", "stepped_block.stl").replace(
         "measurement_noise: {model: edge, floor_px: 0.2}",
-        "measurement_noise: {model: edge, floor_px: 0.2, exposure: peak, exposure_scale_max: 20}")
-    assert "exposure: peak" in text         # (the scale bound raised: the f/21 setting needs x 14.4)
+        "measurement_noise: {model: edge, floor_px: 0.2, exposure: peak, exposure_scale_max: 20}").replace(
+        "objective: min_probability,", "objective: min_probability, stop_down: true,")
+    # (the scale bound raised: the f/21 setting needs x 14.4; stop_down: the planner may stop the
+    # lens down to hold focus, so the exposures are checked at stops other than the recipe's f/8)
+    assert "exposure: peak" in text and "stop_down: true" in text
     recipe = rdir / "stepped_peak.yaml"
     recipe.write_text(text)
     cell = str(ROOT / "config" / "cells" / "sim.yaml")
