@@ -127,7 +127,8 @@ def _speed(noise):
 def _accuracy(noise, n_cases, samples, rng):
     """Largest |dP| against the shared-grid Monte Carlo per camera, rotation variance, accuracy
     and case family; the default model both on the batch of cases (the benchmark's pairs) and
-    on each case alone (as a planner evaluates one pose)."""
+    on each case alone (as a planner evaluates one pose). Cases over RECHECK_ABOVE get a Monte
+    Carlo with 4x the samples (:func:`_recheck`), which the row then reports against."""
     print(f"== accuracy against Monte Carlo ({n_cases} cases per setting and family, {samples} samples each)")
     worst = {"default": 0.0, "default alone": 0.0, "paper": 0.0}
     worst_rel = 0.0
@@ -142,6 +143,7 @@ def _accuracy(noise, n_cases, samples, rng):
                     ps = {m: _pairs(m, T, A, B, camera, pe, noise, acc).probability[0] for m in ("default", "paper")}
                     ps["default alone"] = np.array([_pairs("default", T[i:i + 1], A[i:i + 1], B[i:i + 1], camera, pe,
                                                            noise, acc).probability[0, 0] for i in range(n_cases)])
+                    mc = _recheck(mc, ps, T, A, B, camera, pe, noise, acc, samples, rng)
                     row = []
                     for model, p in ps.items():
                         err = np.abs(p - mc[:, 0])
@@ -156,6 +158,24 @@ def _accuracy(noise, n_cases, samples, rng):
           f"{worst['default']:.4f}, each case alone {worst['default alone']:.4f}; largest in MC standard errors: "
           f"{worst_rel:.1f})")
     print(f"  largest |P_paper   - P_mc| = {worst['paper']:.4f}")
+
+
+RECHECK_ABOVE = 0.004   # |P_default - P_mc| above which a case's Monte Carlo is rerun with 4x the samples
+
+
+def _recheck(mc, ps, T, A, B, camera, pe, noise, acc, samples, rng):
+    """The cases where a default-model |dP| exceeds RECHECK_ABOVE get their Monte Carlo again with
+    4x the samples (its se halved): at 100,000 samples the se is up to 0.0016, so 0.005 is 3 se,
+    and over ~430 cases one of 3.5-4 se is expected from the sampling alone. Says which it rechecked."""
+    bad = np.flatnonzero(np.maximum(np.abs(ps["default"] - mc[:, 0]), np.abs(ps["default alone"] - mc[:, 0]))
+                         > RECHECK_ABOVE)
+    if bad.size == 0:
+        return mc
+    mc = mc.copy()
+    for i in bad:
+        mc[i] = _mc(T[i], A[i], B[i], camera, pe, noise, acc, 4 * samples, rng)
+    print(f"    (rechecked cases {bad.tolist()} with {4 * samples} samples)")
+    return mc
 
 
 def _mc(T, A, B, camera, pe, noise, acc, samples, rng):

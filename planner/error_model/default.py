@@ -17,7 +17,10 @@ smooth remainder integrated by Gauss rules):
   located, dpsi on a tempered one (v = Phi(angle/(kappa sigma))) split where the inner
   integrand's structure changes (``n_xs`` scan nodes, ``n_bisect`` halvings, at least
   ``n_xp`` nodes a piece; see ``_outer``: one plain rule overstated P by 0.01 at an
-  optimised pose). The displaced length is computed exactly at every node
+  optimised pose). Each dtheta piece's ``n_y``-node rule has its error estimated (against
+  the rule on its two halves) and is halved where that exceeds ``tol_y``
+  (planner/error_model/inner_rule.py ``_gl_piece``; the one-grid table's kinks a pixel apart
+  took the fixed rule 0.009 off the Monte Carlo). The displaced length is computed exactly at every node
   (all orders; rotation about the optical axis leaves it unchanged).
 - The translations enter the length linearly (their effect is ~f sigma_t / Z, a few
   microns): a Gaussian of variance g^T Sigma_t g with g the exact gradient at the
@@ -54,14 +57,15 @@ from planner.error_model.shared_grid import LATTICE_MAX_LOST, TABLE_POINTS, shar
 
 def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z=3, n_x=10, n_y=6,
                   n_moments=5, window=6.0, n_scan=9, n_xs=5, n_xp=5, kappa=2.0, n_bisect=5, grid="shared",
-                  sigma_px=None):
+                  sigma_px=None, tol_y=2e-4):
     """The shipped error model: all orders in the rotations, exact sensor boundaries,
     exact quantization kernel. The method, and what each option sets: the module docstring.
 
     grid: "shared" (both endpoints on one pixel grid) or "independent" (eq. 19); sigma_px:
-    the sub-pixel sd per (N, k) (subpixel / edge noise models). -> EntityErrors."""
+    the sub-pixel sd per (N, k) (subpixel / edge noise models); tol_y: the error a dtheta piece
+    may keep (probability; inf: the fixed n_y-node rule). -> EntityErrors."""
     _check_options(n_z=n_z, n_x=n_x, n_y=n_y, n_moments=n_moments, n_scan=n_scan, n_xs=n_xs, n_xp=n_xp,
-                   n_bisect=n_bisect, kappa=kappa, window=window)
+                   n_bisect=n_bisect, kappa=kappa, window=window, tol_y=tol_y)
     im = nominal_image(cam_T_world, A, B, camera, accuracy)
     d = camera.d
     sr = np.sqrt(np.asarray(pose_error.rotation_var_rad2, float))
@@ -83,7 +87,7 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
         tz, wz = np.zeros(1), np.ones(1)
     sx, sy, sz = [max(s, 1e-12) for s in sr]
     rules = Rules(sx, sy, sz, tz, wz, int(n_x), gly, glwy, float(window), int(n_scan), int(n_xp),
-                  *gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect))
+                  *gauss_legendre_table(max(32, n_x + 1)), int(n_xs), float(kappa), int(n_bisect), float(tol_y))
     hx, hy = camera.half_extent_mm
     sensor = Sensor(float(d), float(hx), float(hy))
     ok = im.measurable.ravel()
@@ -107,9 +111,10 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     return _combine(im, nom, mo, P, Pin, var_q, lattice, tv)
 
 
-def _check_options(*, kappa, window, **counts) -> None:
+def _check_options(*, kappa, window, tol_y, **counts) -> None:
     """The default model's options: node counts integers at least 1 (n_scan 2, n_bisect 0),
-    kappa >= 1 and window > 0, both finite; ValueError naming the option otherwise."""
+    kappa >= 1 and window > 0, both finite, tol_y > 0 (inf: no error estimate); ValueError
+    naming the option otherwise."""
     least = {"n_scan": 2, "n_bisect": 0}
     for name, v in counts.items():
         lo = least.get(name, 1)
@@ -117,6 +122,8 @@ def _check_options(*, kappa, window, **counts) -> None:
             raise ValueError(f"default model: {name} must be an integer >= {lo}, got {v!r}")
     if not (kappa >= 1.0 and np.isfinite(kappa)) or not (window > 0 and np.isfinite(window)):
         raise ValueError(f"default model: kappa must be >= 1 and window > 0, got {kappa!r}, {window!r}")
+    if not tol_y > 0:
+        raise ValueError(f"default model: tol_y must be > 0 (inf: no error estimate), got {tol_y!r}")
 
 
 def _kernel(gamma, camera, noise, extra_var, sigma_px=None):

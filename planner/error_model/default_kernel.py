@@ -8,7 +8,7 @@ on disk); numpy's array temporaries made the same algorithm about 10x slower.
 
 The camera and the quadrature rules travel as records (:class:`Sensor`, :class:`Rules`,
 sensor_sides.Sides: numba NamedTuples); the per-node functions called thousands of times a
-pair (_eps, _h, _gl_piece) keep scalar arguments. numba inlines (``inline="always"``)
+pair (_eps, _h, _gl_piece: planner.error_model.inner_rule) keep scalar arguments. numba inlines (``inline="always"``)
 pair_probability and _outer into batch_probability, and the pieces split out of them for
 length: as separate calls taking the records they cost 1-2 % of the kernel's time on the
 full quadrature and 10 % on the fast path; inlined, the kernel is as fast as the one long
@@ -16,8 +16,8 @@ function was (faster on the fast path), for about 1 s more of first compilation.
 
 numba's on-disk cache is keyed on the defining file only (numba does not track a compiled
 function's callees in other files), and the compiled pair_probability embeds the functions
-of normal_kernel.py and sensor_sides.py: ``KERNEL_SOURCES_DIGEST`` is the sha256 of those
-two files, so changing either changes this file too and invalidates its cache
+of normal_kernel.py, sensor_sides.py and inner_rule.py: ``KERNEL_SOURCES_DIGEST`` is the sha256
+of those three files, so changing any changes this file too and invalidates its cache
 (tests/unit/test_default_kernel.py fails until the digest is updated).
 """
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from planner.error_model.inner_rule import PIECE_MAX_DEPTH, _eps, _gl_piece
 from planner.error_model.normal_kernel import FOLD_RATIO, fold_narrow_uniform, kernel_cdf, ndtr, ndtri
 from planner.error_model.sensor_sides import Sides, inner_interval, outer_node, rotate_x, support_edge, angle_interval
 
@@ -35,8 +36,8 @@ from planner.error_model.sensor_sides import Sides, inner_interval, outer_node, 
 __all__ = ["FOLD_RATIO", "KERNEL_SOURCES_DIGEST", "Rules", "Sensor", "batch_probability", "fold_narrow_uniform",
            "kernel_cdf", "pair_probability"]
 
-# sha256 of normal_kernel.py + sensor_sides.py (see the module docstring)
-KERNEL_SOURCES_DIGEST = "8925b782f1274b190a0f473d1d234605b6f3ba2fd683f142b50e27a53e21536e"
+# sha256 of normal_kernel.py + sensor_sides.py + inner_rule.py (see the module docstring)
+KERNEL_SOURCES_DIGEST = "682c9582ccea94064c758a9264451e466b961f6f5709bcc2a8ecc5661c10ffee"
 
 
 class Sensor(NamedTuple):
@@ -72,64 +73,11 @@ class Rules(NamedTuple):
     n_xs: int
     kappa: float
     n_bisect: int
+    tol_y: float = 2e-4
 
 
 @njit(cache=True)
-def _eps(V, ay, d, L):
-    """Length error at inner angle ay for the two endpoints V (after Rx); nan if behind."""
-    cy = math.cos(ay)
-    sny = math.sin(ay)
-    den0 = -sny * V[0, 0] + cy * V[0, 2] - d
-    den1 = -sny * V[1, 0] + cy * V[1, 2] - d
-    if den0 <= 0.0 or den1 <= 0.0:
-        return np.nan
-    x0 = d * (cy * V[0, 0] + sny * V[0, 2]) / den0
-    x1 = d * (cy * V[1, 0] + sny * V[1, 2]) / den1
-    y0 = d * V[0, 1] / den0
-    y1 = d * V[1, 1] / den1
-    return math.hypot(x0 - x1, y0 - y1) - L
-
-
-@njit(cache=True)
-def _h(eps, dL, sigK, w1, w2, reach, tab):
-    """P(|eps + kernel| <= dL); with a table (``tab``, one pixel grid: the law of the
-    measured length given the displaced one, planner.error_model.shared_grid.shared_grid_table)
-    its linear interpolation on eps in [-(dL + reach), dL + reach], 0 outside."""
-    ae = abs(eps)
-    if ae + reach < dL:
-        return 1.0
-    if ae - reach > dL:
-        return 0.0
-    n = tab.shape[0]
-    if n > 0:
-        R = dL + reach
-        u = (eps + R) / (2.0 * R) * (n - 1)
-        if u <= 0.0 or u >= n - 1:
-            return 0.0
-        i = int(u)
-        f = u - i
-        return tab[i] * (1.0 - f) + tab[i + 1] * f
-    return kernel_cdf(dL - eps, sigK, w1, w2) - kernel_cdf(-dL - eps, sigK, w1, w2)
-
-
-@njit(cache=True)
-def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab):
-    """int_a^b phi(ay/sy)/sy h(eps(ay)) d ay by Gauss-Legendre on the probability scale."""
-    ua = ndtr(a / sy)
-    ub = ndtr(b / sy)
-    if ub <= ua:
-        return 0.0
-    acc = 0.0
-    for iy in range(gly.shape[0]):
-        u = ua + (gly[iy] + 1.0) * 0.5 * (ub - ua)
-        e = _eps(V, sy * ndtri(u), d, L)
-        if e == e:
-            acc += glwy[iy] * _h(e, dL, sigK, w1, w2, reach, tab)
-    return acc * 0.5 * (ub - ua)
-
-
-@njit(cache=True)
-def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab):
+def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
     """Integral over the inner angle of phi * P(|eps + kernel| <= dL) on [loy, hiy].
 
     When the displaced length varies much more than the kernel is wide, h is a near-step
@@ -137,7 +85,7 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab):
     between them contribute their exact Gaussian mass (h = 1 or 0), and only a
     neighbourhood of each crossing as wide as the kernel is integrated by Gauss-Legendre.
     """
-    sy, gly, glwy, n_scan = rules.sy, rules.gly, rules.glwy, rules.n_scan
+    sy, gly, glwy, n_scan, tol_y = rules.sy, rules.gly, rules.glwy, rules.n_scan, rules.tol_y
     reach = w1 + w2 + 12.0 * sigK
     xs = work[0]
     gs = work[1]
@@ -179,7 +127,7 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab):
             halfw[nr] = hw
             nr += 1
     if nr == 0:
-        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
+        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
     # pieces: constant stretches between transition windows
     total = 0.0
     left = loy
@@ -198,9 +146,9 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab):
                 if ae + reach < dL:
                     total += ndtr(t0 / sy) - ndtr(left / sy)
                 elif ae - reach <= dL:
-                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
+                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
         if j < nr and t1 > t0:
-            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
+            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
         left = max(left, t1)
     return total
 
@@ -260,7 +208,7 @@ def _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk):
 
 
 @njit(cache=True, inline="always")
-def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab, want_p=True):
+def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, stk, brk, tab, want_p=True):
     """int_lo^hi phi(ax/sx)/sx F(ax) d ax, F the inner integral -> (P, Pin) before the dphi
     weight (``want_p`` False: Pin alone, on the same nodes; P is 0).
 
@@ -305,7 +253,7 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab, wa
                 continue
             Pin += wx * (ndtr(hiy / sy) - ndtr(loy / sy))
             if want_p:
-                P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, tab)
+                P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab)
     return P, Pin
 
 
@@ -423,6 +371,7 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab, want_p=Tru
     pts[1] = Cb
     V = np.empty((2, 3))
     work = np.empty((4, rules.n_scan))  # _inner's scan and crossing buffers
+    stk = np.empty((2 * PIECE_MAX_DEPTH + 2, 4))   # _gl_piece's halvings
     brk = np.empty(rules.n_xs + 2)      # _outer's breakpoints
     # Fast path: nothing can be lost: the sensor sides are dropped and dphi (which leaves
     # the length unchanged) needs a single node.
@@ -434,7 +383,7 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab, want_p=Tru
             if folded:
                 return p, 1.0
         free = Sides(False, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4, Wy, d)
-        return _outer(pts, -Wx, Wx, free, L, dL, sigK, w1, w2, rules, V, work, brk, tab)
+        return _outer(pts, -Wx, Wx, free, L, dL, sigK, w1, w2, rules, V, work, stk, brk, tab)
     for iz in range(tz.shape[0]):
         az = sz * tz[iz]
         cz = math.cos(az)
@@ -444,7 +393,7 @@ def pair_probability(Ca, Cb, L, dL, sigK, w1, w2, sensor, rules, tab, want_p=Tru
         lo, hi = _outer_support(pts, sides, Wx, sx, V)
         if hi <= lo:
             continue
-        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, brk, tab, want_p)
+        p_, pin_ = _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, stk, brk, tab, want_p)
         P += wz[iz] * p_
         Pin += wz[iz] * pin_
     return P, Pin

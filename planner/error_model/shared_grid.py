@@ -14,6 +14,7 @@ PHI_NODES_FROM_PX = 0.05      # turns moving an axis by less (sd, px) stay a Gau
 LATTICE_GAUSS_REACH = 5.0     # translation sds a node's lattice points reach beyond its tent
 PHI_BUCKETS = (8, 12, 16, 24, 32, 48, 64, 96)   # node counts of the dphi rule in use
 PHI_RULE_REACH = 2.7          # the largest |node| of phi_rule up to 96 nodes, in sds (2.62)
+TURN_LINEAR_PX = 0.5          # a turn moving an axis by less (sd, px) joins the translations' Gaussian
 LATTICE_MAX_LOST = 0.005      # beyond this P(an endpoint lost) the one-grid table replaces the lattice
 _CHUNK_ELEMENTS = 2_000_000   # elements of the largest temporary per chunk of pairs (the turned nodes)
 
@@ -30,6 +31,9 @@ def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, c
     (exact gradient) as a Gaussian of sd s per axis, so each axis' lattice law at a node is the
     tent convolved with N(0, s^2): J(y + 1) - 2 J(y) + J(y - 1), J(y) = E[(y + G)_+]. P sums the
     joint lattice probabilities of the lattice lengths hypot(n_x r_x, n_y r_y) within L +- dL.
+    Where the turn moves an axis by under TURN_LINEAR_PX, its first order and the translations
+    are one Gaussian image motion: its part correlated between the axes by nodes, the rest per
+    axis (:func:`_node_rules`, :func:`split_correlated`).
     (Until 2026-12-24 the turn was a Gaussian per axis too, independent between the axes: that
     gave a diagonal image a length jitter it does not have, and P 0.58 where the shared-grid
     Monte Carlo gives 0.994 at seed 000's camera and 0.0003 rad^2.)
@@ -63,28 +67,52 @@ def shared_grid_lattice(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, c
     flat_use = use.ravel()
     if not flat_use.any():
         return use, Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
+    rule, sf, s1, e1 = _node_rules(d0, Jv, tv, var_ax, sd_phi, pitch)
+    dvf = dv.reshape((-1,) + dv.shape[2:])                            # (F, n, n, 2)
+    # the lattice points a node reaches: its tent (2 per axis) widened by the translations' sd
+    K = np.ceil(LATTICE_GAUSS_REACH * np.max(sf, axis=-1)).astype(int)
+    for code in np.unique(rule[flat_use]):
+        t_r, w_r = phi_rule(abs(int(code))) if abs(code) > 1 else (np.zeros(1), np.ones(1))
+        wn = _phi_weights(wmm, w_r)                                    # (n, n*nb)
+        for k in np.unique(K[flat_use & (rule == code)]):
+            sel_k = np.flatnonzero(flat_use & (rule == code) & (K == k))
+            step = max(1, _CHUNK_ELEMENTS // (4 * wn.size))     # the turned node vectors, bounded
+            for sel in (sel_k[i:i + step] for i in range(0, sel_k.size, step)):
+                if code < -1:                                             # (S, n, n*nb, 2) px per axis
+                    q = np.abs(_shifted(dvf[sel] / pitch, s1[sel], e1[sel], t_r))  # no turn
+                else:
+                    q = np.abs(_turned(dvf[sel], sd_phi * t_r)) / pitch
+                _lattice_law(sel, int(k), q, sf, L.ravel(), dL.ravel(), wn, pitch, Pf, mf, m2f)
+    P, mean, mse = Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
+    return use, np.clip(P, 0.0, 1.0), mean, mse
+
+
+def _node_rules(d0, Jv, tv, var_ax, sd_phi, pitch):
+    """The node rule of each flat pair's lattice law (:func:`shared_grid_lattice`) and the
+    per-axis Gaussian sd (px) left at each node -> (rule (F,): n > 1 the turn by
+    :func:`phi_rule`'s n nodes, -n the joint image motion's correlated part by n nodes along e1
+    (sd s1 px), 1 none; sf (F, 2); s1 (F,); e1 (F, 2)). Until 2026-12-25 the translations were
+    a Gaussian per axis, independent between the axes: a change of depth scales both axes
+    together, and P came out 0.006 over the shared-grid Monte Carlo at 5 MP and 1e-8 rad^2."""
     # the dphi rule per pair: its node count set by the pair's axis motion (buckets of PHI_BUCKETS);
     # a turn of hundredths of a pixel stays its first order, a Gaussian per axis (exact enough)
     motion = (sd_phi * np.max(np.abs(d0) / pitch, axis=-1)).ravel()
-    n_phi = np.array([phi_nodes_needed(m) if m > PHI_NODES_FROM_PX else 1 for m in motion])
-    n_phi = np.where(n_phi > 1, np.asarray(PHI_BUCKETS)[np.searchsorted(PHI_BUCKETS, n_phi)], 1)
+    n_phi = _bucket(np.where(motion > PHI_NODES_FROM_PX, phi_nodes_needed(motion), 1))
     s_first = np.sqrt(var_ax + (sd_phi * d0[..., ::-1] / pitch) ** 2).reshape(-1, 2)
-    sf = np.where((n_phi == 1)[:, None], s_first, s_ax.reshape(-1, 2))
-    dvf = dv.reshape((-1,) + dv.shape[2:])                            # (F, n, n, 2)
-    Lf, dLf = L.ravel(), dL.ravel()
-    # the lattice points a node reaches: its tent (2 per axis) widened by the translations' sd
-    K = np.ceil(LATTICE_GAUSS_REACH * np.max(sf, axis=-1)).astype(int)
-    for nb in np.unique(n_phi[flat_use]):
-        t_phi, w_phi = phi_rule(int(nb)) if nb > 1 else (np.zeros(1), np.ones(1))
-        wn = _phi_weights(wmm, w_phi)                                  # (n, n*nb)
-        for k in np.unique(K[flat_use & (n_phi == nb)]):
-            sel_k = np.flatnonzero(flat_use & (n_phi == nb) & (K == k))
-            step = max(1, _CHUNK_ELEMENTS // (4 * wn.size))     # the turned node vectors, bounded
-            for sel in (sel_k[i:i + step] for i in range(0, sel_k.size, step)):
-                q = np.abs(_turned(dvf[sel], sd_phi * t_phi)) / pitch  # (S, n, n*nb, 2) px per axis
-                _lattice_law(sel, int(k), q, sf, Lf, dLf, wn, pitch, Pf, mf, m2f)
-    P, mean, mse = Pf.reshape(L.shape), mf.reshape(L.shape), m2f.reshape(L.shape)
-    return use, np.clip(P, 0.0, 1.0), mean, mse
+    sf = np.where((n_phi == 1)[:, None], s_first, np.sqrt(var_ax).reshape(-1, 2))
+    # a turn of under TURN_LINEAR_PX: its first order and the translations as one Gaussian image
+    # motion, whose correlation between the axes (a change of depth scales both together) is
+    # its rank-one part by nodes, the rest a Gaussian per axis (:func:`split_correlated`)
+    tvec = (sd_phi * np.stack([-d0[..., 1], d0[..., 0]], -1) / pitch).reshape(-1, 2)
+    Jp = (Jv / pitch[:, None]).reshape(-1, 2, 3)
+    cov = np.einsum("fij,j,fkj->fik", Jp, tv, Jp) + tvec[:, :, None] * tvec[:, None, :]
+    r, s_ind = split_correlated(cov)
+    s1 = np.hypot(r[:, 0], r[:, 1])
+    e1 = r / np.maximum(s1, 1e-300)[:, None]
+    n_tr = np.where((motion <= TURN_LINEAR_PX) & (s1 > PHI_NODES_FROM_PX), _bucket(phi_nodes_needed(s1)), 1)
+    sf = np.where((n_tr > 1)[:, None], s_ind, sf)
+    rule = np.where(n_tr > 1, -n_tr, n_phi)          # > 1: the turn's nodes; < -1: the joint motion's
+    return rule, sf, s1, e1
 
 
 def _lattice_law(sel, K, q, sf, Lf, dLf, wmm, pitch, Pf, mf, m2f):
@@ -114,11 +142,14 @@ def phi_rule(n_phi: int):
     return (pdf[:-1] - pdf[1:]) * n_phi, np.full(n_phi, 1.0 / n_phi)
 
 
-def phi_nodes_needed(motion_px: float) -> int:
+def phi_nodes_needed(motion_px):
     """Nodes of :func:`phi_rule` for a turn that moves an axis length by ``motion_px`` px (sd):
     a node spacing of about 0.08 px in the core, 8 at least, 96 at most (P settles to 0.001 on
-    the benchmark's cases by 32 nodes a pixel of motion; 10 a pixel left errors of 0.01)."""
-    return int(min(96, max(8, np.ceil(32.0 * motion_px) + 8)))
+    the benchmark's cases by 32 nodes a pixel of motion; 10 a pixel left errors of 0.01).
+    Elementwise on an array (int64 array); a scalar gives an int."""
+    m = np.nan_to_num(np.asarray(motion_px, float), nan=0.0, posinf=1e9)
+    n = np.clip(np.ceil(32.0 * m) + 8, 8, 96).astype(np.int64)
+    return int(n) if n.ndim == 0 else n
 
 
 def _turned(dv, nodes):
@@ -129,6 +160,35 @@ def _turned(dv, nodes):
     x, y = dv[..., 0, None], dv[..., 1, None]
     out = np.stack([c * x - s_ * y, s_ * x + c * y], -1)              # (..., n, n, n_phi, 2)
     return out.reshape(dv.shape[:-2] + (dv.shape[-2] * nodes.size, 2))
+
+
+def _shifted(dvp, s, e, nodes):
+    """The node image vectors dvp (S, n, n, 2), px, moved along the unit vectors e (S, 2) by
+    s (S,) px times ``nodes`` (sds): the translations' principal image motion ->
+    (S, n, n * n_t, 2) in :func:`_turned`'s layout."""
+    out = dvp[..., None, :] + (s[:, None] * nodes[None, :])[:, None, None, :, None] * e[:, None, None, None, :]
+    return out.reshape(dvp.shape[:-2] + (dvp.shape[-2] * nodes.size, 2))
+
+
+def split_correlated(cov):
+    """A 2 x 2 covariance [[a, b], [b, c]] (F, 2, 2) as r r^T + diag(s^2) exactly: r_x^2 =
+    |b| sqrt(a / c), r_y^2 = |b| sqrt(c / a) (sign of b), s^2 the rest (>= 0 by Cauchy-Schwarz):
+    the per-axis lattice law takes diag(s^2) as it is (independent axes) and the correlated part
+    r by nodes along it. -> (r (F, 2), s (F, 2))."""
+    a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    ok = (a > 0) & (c > 0)
+    ratio = np.sqrt(np.where(ok, a, 1.0) / np.where(ok, c, 1.0))
+    rx2 = np.where(ok, np.abs(b) * ratio, 0.0)
+    ry2 = np.where(ok, np.abs(b) / ratio, 0.0)
+    r = np.stack([np.sqrt(rx2), np.sign(b) * np.sqrt(ry2)], -1)
+    s = np.sqrt(np.maximum(np.stack([a - rx2, c - ry2], -1), 0.0))
+    return r, s
+
+
+def _bucket(n):
+    """Node counts above 1 rounded up to the next of PHI_BUCKETS (1 stays 1)."""
+    return np.where(n > 1, np.asarray(PHI_BUCKETS)[np.minimum(np.searchsorted(PHI_BUCKETS, n),
+                                                              len(PHI_BUCKETS) - 1)], 1)
 
 
 def _phi_weights(wmm, w):
@@ -195,7 +255,7 @@ def shared_grid_table(im: Projection, nom: Nominal, mo: Moments, tv, sd_phi, cam
     R = dL + reach
     t = np.linspace(-1.0, 1.0, TABLE_POINTS)
     out = np.zeros((sel.size, TABLE_POINTS))
-    n_b = np.array([phi_nodes_needed(m) for m in sb * L / min(pitch)])
+    n_b = phi_nodes_needed(sb * L / min(pitch))
     n_b = np.asarray(PHI_BUCKETS)[np.minimum(np.searchsorted(PHI_BUCKETS, n_b), len(PHI_BUCKETS) - 1)]
     from planner.error_model.shared_grid_kernel import table_core   # numba: only where a table is built
     for nb in np.unique(n_b):

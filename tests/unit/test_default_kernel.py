@@ -8,21 +8,25 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.error_model import default_kernel, normal_kernel, sensor_sides
+from planner.error_model import default_kernel, inner_rule, normal_kernel, sensor_sides
 
 
-def _digest() -> str:
+def _digest(*mods) -> str:
     h = hashlib.sha256()
-    for mod in (normal_kernel, sensor_sides):
+    for mod in mods or (normal_kernel, sensor_sides, inner_rule):
         h.update(Path(mod.__file__).read_bytes())
     return h.hexdigest()
 
 
 def test_kernel_sources_digest_is_current():
     assert default_kernel.KERNEL_SOURCES_DIGEST == _digest(), (
-        "planner/error_model/normal_kernel.py or sensor_sides.py changed: set KERNEL_SOURCES_DIGEST in "
+        "planner/error_model/normal_kernel.py, sensor_sides.py or inner_rule.py changed: set KERNEL_SOURCES_DIGEST in "
         f"planner/error_model/default_kernel.py to {_digest()!r} (numba would keep the compiled kernel "
         "cached from the old sources otherwise)")
+    # inner_rule's own compiled functions embed normal_kernel's
+    assert inner_rule.NORMAL_KERNEL_DIGEST == _digest(normal_kernel), (
+        f"planner/error_model/normal_kernel.py changed: set NORMAL_KERNEL_DIGEST in inner_rule.py to "
+        f"{_digest(normal_kernel)!r}")
 
 
 def test_pair_probability_takes_the_records():

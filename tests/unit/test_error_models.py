@@ -283,7 +283,8 @@ def test_bad_inputs_are_refused():
         em.evaluate(T, A, np.zeros((2, 3)), CAM, PoseError(), PIXEL, 0.98)
 
 
-@pytest.mark.parametrize("kw", [{"n_xp": 0}, {"n_scan": 1}, {"n_x": 2.5}, {"kappa": 0.5}, {"window": 0.0}])
+@pytest.mark.parametrize("kw", [{"n_xp": 0}, {"n_scan": 1}, {"n_x": 2.5}, {"kappa": 0.5}, {"window": 0.0},
+                                {"tol_y": 0.0}, {"tol_y": float("nan")}])
 def test_default_model_refuses_bad_quadrature_settings(kw):
     T, A, B = head_on()
     with pytest.raises(ValueError, match="default model"):

@@ -160,3 +160,44 @@ def test_one_grid_table_core_is_the_four_atom_law_averaged_over_the_direction(rn
     from test_shared_grid_kernel import _numpy_table           # the same law in numpy (one copy)
     assert np.allclose(got, _numpy_table(L, dL, R, beta, sb, t, tb, wb, pitch), atol=1e-12)
     assert np.all((got >= -1e-12) & (got <= 1 + 1e-12))
+
+
+FIVE_MP = CameraModel((0.00345, 0.00345), 2448, 2048, 25.0, f_number=8.0)
+
+
+@pytest.mark.parametrize("rv, acc, a, b, tol", [
+    # benchmarks/error_model.py "aligned 5MP 0.003 acc 0.99", cases 2 and 6 (camera frame): the one-grid
+    # table has kinks a pixel apart, which the fixed 6-node inner rule missed by 0.007 / 0.009
+    (0.003, 0.99, [[-14.930199, -13.735378, 358.754173], [-9.314127, 11.431532, 419.653757]],
+     [[19.324667, -13.735378, 361.527045], [18.74714, 11.431532, 426.313072]], 0.003),
+    # "spread 5MP 1e-8 acc 0.999", cases 0, 4 and 11: the translations' depth change scales both axes
+    # together, which the lattice had taken as independent per axis (P 0.006 over)
+    (1e-8, 0.999, [[53.927154, 50.931362, 1130.93795], [104.342622, -130.851165, 1249.098991],
+                   [-54.74741, 30.674463, 695.511573]],
+     [[-37.1438, -8.904468, 1189.566344], [1.462323, 51.267874, 1441.571692], [61.028776, -41.675377, 740.498731]],
+     0.002)])
+def test_default_model_holds_at_the_benchmarks_worst_rows(rv, acc, a, b, tol):
+    """The default model against the shared-grid Monte Carlo (400,000 samples) at the cases of the
+    benchmark's two rows that were over 0.005 (2026-12-24: 0.0089 and 0.0064)."""
+    A, B = np.array(a), np.array(b)
+    pe = PoseError((0.03,) * 3, (rv,) * 3)
+    mc = evaluate(np.eye(4)[None], A, B, FIVE_MP, pe, NOISE, acc, "montecarlo", rng=7, samples=400_000)
+    p_mc, se = mc.probability[0], mc.extra["probability_se"][0]
+    p = evaluate(np.eye(4)[None], A, B, FIVE_MP, pe, NOISE, acc, "default").probability[0]
+    assert np.all(np.abs(p - p_mc) <= tol + 3 * se), (p, p_mc, se)
+
+
+def test_the_joint_image_motion_splits_into_a_correlated_part_and_independent_axes(rng):
+    """split_correlated: r r^T + diag(s^2) is the covariance exactly, s real; a diagonal
+    covariance has no correlated part, a rank-one one no independent part."""
+    from planner.error_model.shared_grid import split_correlated
+    G = rng.normal(size=(50, 2, 2))
+    cov = G @ np.swapaxes(G, -1, -2)
+    cov[:5, 0, 1] = cov[:5, 1, 0] = 0.0
+    v = rng.normal(size=(5, 2))
+    cov[5:10] = v[:, :, None] * v[:, None, :]
+    r, s = split_correlated(cov)
+    back = r[:, :, None] * r[:, None, :] + np.eye(2) * (s ** 2)[:, None, :]
+    assert np.allclose(back, cov, rtol=1e-12, atol=1e-12)
+    assert np.all(np.isfinite(s)) and np.all(s >= 0)
+    assert np.allclose(r[:5], 0.0) and np.allclose(s[5:10], 0.0, atol=1e-7)
