@@ -37,7 +37,7 @@ __all__ = ["FOLD_RATIO", "KERNEL_SOURCES_DIGEST", "Rules", "Sensor", "batch_prob
            "kernel_cdf", "pair_probability"]
 
 # sha256 of normal_kernel.py + sensor_sides.py + inner_rule.py (see the module docstring)
-KERNEL_SOURCES_DIGEST = "682c9582ccea94064c758a9264451e466b961f6f5709bcc2a8ecc5661c10ffee"
+KERNEL_SOURCES_DIGEST = "492ef421901db38b3bfa85747d1a6cda116be3843436783c10a0d08dd266aa62"
 
 
 class Sensor(NamedTuple):

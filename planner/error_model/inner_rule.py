@@ -84,14 +84,16 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol, s
     half with half the tolerance, up to PIECE_MAX_DEPTH times (the last halves are taken as
     they are). What needs it: h with kinks a pixel apart (the one-grid table of an
     axis-aligned image), where the fixed 6-node rule was off by 0.009 in P against Monte
-    Carlo. tol > 1 (or inf) turns the estimate off. stk: (2 PIECE_MAX_DEPTH + 2, 4) scratch."""
+    Carlo. A piece whose probability mass is within its tolerance needs no estimate (h is in
+    [0, 1] and the rule's weights are positive: its error is at most its mass). tol > 1 (or
+    inf) turns the estimate off. stk: (2 PIECE_MAX_DEPTH + 2, 4) scratch."""
     ua = ndtr(a / sy)
     ub = ndtr(b / sy)
     if ub <= ua:
         return 0.0
     whole = _gl_rule(V, ua, ub, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
-    if not tol <= 1.0:
-        return whole
+    if not tol <= 1.0 or ub - ua <= tol:
+        return whole            # no estimate asked, or the piece's mass bounds its error (0 <= h <= 1)
     total = 0.0
     n = 1
     stk[0, 0], stk[0, 1], stk[0, 2], stk[0, 3] = ua, ub, whole, tol
@@ -102,7 +104,7 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol, s
         m = 0.5 * (u0 + u1)
         left = _gl_rule(V, u0, m, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
         right = _gl_rule(V, m, u1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
-        if abs(left + right - val) <= t:
+        if abs(left + right - val) <= t or u1 - u0 <= t:
             total += val
         elif (u1 - u0) * (1 << PIECE_MAX_DEPTH) <= depth0 * 1.000001 or n + 2 > stk.shape[0]:
             total += left + right
