@@ -37,7 +37,7 @@ __all__ = ["FOLD_RATIO", "KERNEL_SOURCES_DIGEST", "Rules", "Sensor", "batch_prob
            "kernel_cdf", "pair_probability"]
 
 # sha256 of normal_kernel.py + sensor_sides.py + inner_rule.py (see the module docstring)
-KERNEL_SOURCES_DIGEST = "492ef421901db38b3bfa85747d1a6cda116be3843436783c10a0d08dd266aa62"
+KERNEL_SOURCES_DIGEST = "ab9d0af85e73c2824dfc970307e8b14f00866baef3ad100f88dd52147101a02b"
 
 
 class Sensor(NamedTuple):
@@ -86,6 +86,8 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
     neighbourhood of each crossing as wide as the kernel is integrated by Gauss-Legendre.
     """
     sy, gly, glwy, n_scan, tol_y = rules.sy, rules.gly, rules.glwy, rules.n_scan, rules.tol_y
+    nh = max(1, gly.shape[0] // 2)
+    ghx, ghw = rules.tab_x[nh, :nh], rules.tab_w[nh, :nh]   # _gl_piece's estimate: half the nodes
     reach = w1 + w2 + 12.0 * sigK
     xs = work[0]
     gs = work[1]
@@ -127,7 +129,7 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
             halfw[nr] = hw
             nr += 1
     if nr == 0:
-        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
+        return _gl_piece(V, loy, hiy, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk, ghx, ghw)
     # pieces: constant stretches between transition windows
     total = 0.0
     left = loy
@@ -146,9 +148,9 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
                 if ae + reach < dL:
                     total += ndtr(t0 / sy) - ndtr(left / sy)
                 elif ae - reach <= dL:
-                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
+                    total += _gl_piece(V, left, t0, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk, ghx, ghw)
         if j < nr and t1 > t0:
-            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk)
+            total += _gl_piece(V, t0, t1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol_y, stk, ghx, ghw)
         left = max(left, t1)
     return total
 

@@ -74,19 +74,21 @@ PIECE_MAX_DEPTH = 6   # halvings of a crossing window at most (1/64 of it)
 
 
 @njit(cache=True)
-def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol, stk):
+def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol, stk, ghx, ghw):
     """int_a^b phi(ay/sy)/sy h(eps(ay)) d ay by Gauss-Legendre on the probability scale, the
     rule's error estimated and the piece halved where it exceeds ``tol``.
 
-    Error estimate: the rule on the piece against the sum of the rule on its two halves. A
-    piece whose estimate is within its tolerance contributes its own rule's value (so a piece
-    the rule already resolves gives what the fixed rule gave); one that is not is halved, each
-    half with half the tolerance, up to PIECE_MAX_DEPTH times (the last halves are taken as
-    they are). What needs it: h with kinks a pixel apart (the one-grid table of an
-    axis-aligned image), where the fixed 6-node rule was off by 0.009 in P against Monte
-    Carlo. A piece whose probability mass is within its tolerance needs no estimate (h is in
-    [0, 1] and the rule's weights are positive: its error is at most its mass). tol > 1 (or
-    inf) turns the estimate off. stk: (2 PIECE_MAX_DEPTH + 2, 4) scratch."""
+    Error estimate: the rule (gly, glwy) on the piece against a rule of half as many nodes
+    (ghx, ghw) on each of its two halves (half the extra evaluations of the same rule on both
+    halves; the estimate is the coarser rule's error, so it errs on the safe side). A piece
+    whose estimate is within its tolerance contributes its own rule's value (so a piece the
+    rule already resolves gives what the fixed rule gave); one that is not is halved, each half
+    with half the tolerance, up to PIECE_MAX_DEPTH times (the last halves are taken as they
+    are). What needs it: h with kinks a pixel apart (the one-grid table of an axis-aligned
+    image), where the fixed 6-node rule was off by 0.009 in P against Monte Carlo. A piece
+    whose probability mass is within its tolerance needs no estimate (h is in [0, 1] and the
+    rule's weights are positive: its error is at most its mass). tol > 1 (or inf) turns the
+    estimate off. stk: (2 PIECE_MAX_DEPTH + 2, 4) scratch."""
     ua = ndtr(a / sy)
     ub = ndtr(b / sy)
     if ub <= ua:
@@ -102,11 +104,17 @@ def _gl_piece(V, a, b, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab, tol, s
         n -= 1
         u0, u1, val, t = stk[n, 0], stk[n, 1], stk[n, 2], stk[n, 3]
         m = 0.5 * (u0 + u1)
+        if u1 - u0 <= t:
+            total += val
+            continue
+        est = (_gl_rule(V, u0, m, sy, ghx, ghw, d, L, dL, sigK, w1, w2, reach, tab)
+               + _gl_rule(V, m, u1, sy, ghx, ghw, d, L, dL, sigK, w1, w2, reach, tab))
+        if abs(est - val) <= t:
+            total += val
+            continue
         left = _gl_rule(V, u0, m, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
         right = _gl_rule(V, m, u1, sy, gly, glwy, d, L, dL, sigK, w1, w2, reach, tab)
-        if abs(left + right - val) <= t or u1 - u0 <= t:
-            total += val
-        elif (u1 - u0) * (1 << PIECE_MAX_DEPTH) <= depth0 * 1.000001 or n + 2 > stk.shape[0]:
+        if (u1 - u0) * (1 << PIECE_MAX_DEPTH) <= depth0 * 1.000001 or n + 2 > stk.shape[0]:
             total += left + right
         else:
             stk[n, 0], stk[n, 1], stk[n, 2], stk[n, 3] = u0, m, left, 0.5 * t
