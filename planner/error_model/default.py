@@ -18,7 +18,8 @@ smooth remainder integrated by Gauss rules):
   integrand's structure changes (``n_xs`` scan nodes, ``n_bisect`` halvings, at least
   ``n_xp`` nodes a piece; see ``_outer``: one plain rule overstated P by 0.01 at an
   optimised pose). Each dtheta piece's ``n_y``-node rule has its error estimated (against
-  the rule on its two halves) and is halved where that exceeds ``tol_y``
+  a rule of half the nodes on each half) and is halved where that exceeds its share of
+  ``tol_y`` (tol_y / the outer node count, over the outer node's weight)
   (planner/error_model/inner_rule.py ``_gl_piece``; the one-grid table's kinks a pixel apart
   took the fixed rule 0.009 off the Monte Carlo). The displaced length is computed exactly at every node
   (all orders; rotation about the optical axis leaves it unchanged).
@@ -62,8 +63,8 @@ def default_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, n_z
     exact quantization kernel. The method, and what each option sets: the module docstring.
 
     grid: "shared" (both endpoints on one pixel grid) or "independent" (eq. 19); sigma_px:
-    the sub-pixel sd per (N, k) (subpixel / edge noise models); tol_y: the error a dtheta piece
-    may keep (probability; inf: the fixed n_y-node rule). -> EntityErrors."""
+    the sub-pixel sd per (N, k) (subpixel / edge noise models); tol_y: the error the dtheta rules
+    may add to P, per inner piece of an outer node (inf: the fixed n_y-node rule). -> EntityErrors."""
     _check_options(n_z=n_z, n_x=n_x, n_y=n_y, n_moments=n_moments, n_scan=n_scan, n_xs=n_xs, n_xp=n_xp,
                    n_bisect=n_bisect, kappa=kappa, window=window, tol_y=tol_y)
     im = nominal_image(cam_T_world, A, B, camera, accuracy)

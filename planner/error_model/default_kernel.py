@@ -77,7 +77,7 @@ class Rules(NamedTuple):
 
 
 @njit(cache=True)
-def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
+def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab, tol_y):
     """Integral over the inner angle of phi * P(|eps + kernel| <= dL) on [loy, hiy].
 
     When the displaced length varies much more than the kernel is wide, h is a near-step
@@ -85,7 +85,7 @@ def _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab):
     between them contribute their exact Gaussian mass (h = 1 or 0), and only a
     neighbourhood of each crossing as wide as the kernel is integrated by Gauss-Legendre.
     """
-    sy, gly, glwy, n_scan, tol_y = rules.sy, rules.gly, rules.glwy, rules.n_scan, rules.tol_y
+    sy, gly, glwy, n_scan = rules.sy, rules.gly, rules.glwy, rules.n_scan
     nh = max(1, gly.shape[0] // 2)
     ghx, ghw = rules.tab_x[nh, :nh], rules.tab_w[nh, :nh]   # _gl_piece's estimate: half the nodes
     reach = w1 + w2 + 12.0 * sigK
@@ -224,7 +224,9 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, stk, brk, ta
     bisected (``n_bisect`` halvings; :func:`_breakpoints`), and the pieces between
     breakpoints get Gauss-Legendre rules (``tab_x``/``tab_w`` row n: the n-node rule) with
     nodes in proportion to their share of the range, ``n_x`` in all, at least ``n_xp`` per
-    piece (all of them fields of ``rules``)."""
+    piece (all of them fields of ``rules``). Each of the n_all outer nodes may add tol_y / n_all
+    to P: its inner pieces' tolerance is that over its weight (inner_rule._gl_piece), so the
+    tails' nodes, whose weight is small, need no estimate."""
     sx, sy, kappa = rules.sx, rules.sy, rules.kappa
     tab_x, tab_w = rules.tab_x, rules.tab_w
     n_x, n_xp = rules.n_x, rules.n_xp
@@ -238,6 +240,10 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, stk, brk, ta
     nb = _breakpoints(pts, lo, va, vb, ks, sides, L, dL, rules, V, brk)
     P = 0.0
     Pin = 0.0
+    n_all = 0                           # outer nodes in all: each takes an equal share of tol_y
+    for k in range(nb):
+        if brk[k + 1] > brk[k]:
+            n_all += max(n_xp, min(tab_x.shape[0] - 1, int(round(n_x * (brk[k + 1] - brk[k]) / (vb - va)))))
     for k in range(nb):
         a = brk[k]
         b = brk[k + 1]
@@ -255,7 +261,9 @@ def _outer(pts, lo, hi, sides, L, dL, sigK, w1, w2, rules, V, work, stk, brk, ta
                 continue
             Pin += wx * (ndtr(hiy / sy) - ndtr(loy / sy))
             if want_p:
-                P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab)
+                # the node's error share of P, tol_y / n_all, as a tolerance on its inner integral
+                tol_node = rules.tol_y / max(wx * n_all, 1e-300)
+                P += wx * _inner(V, loy, hiy, d, L, dL, sigK, w1, w2, rules, work, stk, tab, tol_node)
     return P, Pin
 
 
