@@ -443,3 +443,27 @@ def corner_correction(terms, looks, limits=None) -> tuple[float | None, dict]:
     if missing or beyond:
         return None, details
     return total, details
+
+
+# --------------------------------------------------------------------------- linearity
+
+def linearity_terms(plan) -> dict[tuple[int, str], float]:
+    """(setting index, entity) -> the gauge study's ``linearity_slope`` b (the error's slope on
+    the part's deviation, controller/measure/study.py linearity; checked by the plan's schema
+    to lie in (-0.5, 0.5)); empty for an uncertified plan or a type-1 study of one master."""
+    block = getattr(plan, "certification", None) or {}
+    out = {}
+    for cs in block.get("settings") or ():
+        for name, ce in (cs.get("entities") or {}).items():
+            b = ce.get("linearity_slope")
+            if b is not None:
+                out[(int(cs["index"]), str(name))] = float(b)
+    return out
+
+
+def linearity_corrected(length_mm: float, nominal_mm: float, slope: float) -> float:
+    """The reading corrected for the gauge's linearity: the study found m - nominal =
+    (1 + b)(true - nominal) + a + r, so nominal + (m - nominal) / (1 + b) is the reading
+    whose error (a + r) / (1 + b) the certificate holds (AIAG MSA linearity; the
+    certificate's distribution is of this corrected reading)."""
+    return nominal_mm + (length_mm - nominal_mm) / (1.0 + slope)

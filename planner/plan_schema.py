@@ -223,6 +223,10 @@ class CertifiedEntity(ConfigModel):
     gof_p: Any = None
     gof: Any = None
     reference_mm: Any = None
+    # the study's slope of the error on the part's deviation (controller/measure/study.py linearity):
+    # the reading is corrected by it before the decision (controller.decision.linearity_corrected)
+    linearity_slope: Num(lo=-0.5, hi=0.5, lo_open=True, hi_open=True) | None = None
+    linearity_sd_mm: Any = None         # the part of sd_mm that is the slope's uncertainty at the tolerance limit
 
     @model_validator(mode="after")
     def _check(self) -> "CertifiedEntity":

@@ -197,7 +197,8 @@ def _measure(args, ctx):
         if pid is not None:
             truth = supply.true_lengths(int(pid)) if supply is not None else ctx.masters
             for (look, si, name), length in _corrected(repeat, corner).items():
-                cells.setdefault((si, name), st.Cell(si, name)).add(look, length - truth[name])
+                cells.setdefault((si, name), st.Cell(si, name)).add(
+                    look, length - truth[name], truth[name] - plan.entities[name].nominal_mm)
         repeat.clear()
 
     eta = Eta(args.repeats)
@@ -273,7 +274,7 @@ def _print_results(args, ctx, fits, failed_looks, out, digest) -> None:
         f = fits[(best.index, name)]
         per_entity[name] = {k: _clean(f.get(k)) for k in (
             "setting", "planned_sd_mm", "observed_sd_mm", "ratio", "bias_mm", "cg", "cgk", "n", "gof_p",
-            "shared_sd_mm", "move_sd_mm", "independent_sd_mm")}
+            "shared_sd_mm", "move_sd_mm", "independent_sd_mm", "linearity_slope")}
         per_entity[name]["certified_sd_mm"] = _clean((f["certified"] or {}).get("sd_mm"))
     uncertified = [f"{n}@{i}" for (i, n), f in fits.items() if f["certified"] is None]
     if args.json:

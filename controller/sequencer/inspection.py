@@ -13,7 +13,7 @@ import time
 from typing import Callable
 
 from controller.decision import (ACCEPT, CORRECTION_RANGE_TOL, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT, UNDECIDED,
-                                 corner_correction, corner_terms)
+                                 corner_correction, corner_terms, linearity_corrected, linearity_terms)
 from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan, Setting
 from controller.sequencer import messages as msgs
@@ -155,6 +155,7 @@ class PartState:
         self.modes: dict[tuple[str, int], str] = {}  # (entity, setting) -> re-measure mode there
         self.raw: dict[tuple[str, int], list[float]] = {}    # (entity, setting) -> every usable length
         self.corner = corner_terms(plan)            # (setting, entity) -> shared-corner neighbours
+        self.linearity = linearity_terms(plan)      # (setting, entity) -> the study's linearity slope
         self.motion_notes: dict[str, list[str]] = {}   # entity -> re-measure moves refused (MoveCheck)
 
     def note_list(self, name: str) -> list[str]:
@@ -261,6 +262,11 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
                 length, length_mm = length - corr, m.length_mm - corr
                 if (setting.index, name) in st.corner:
                     quality["corner_correction"].update(raw_mm=m.length_mm, corrected_mm=length_mm)
+                slope = st.linearity.get((setting.index, name))
+                if slope is not None:       # the study's linearity (controller.decision.linearity_corrected)
+                    quality = {**(quality or {}), "linearity": {"slope": slope, "uncorrected_mm": length_mm}}
+                    length = linearity_corrected(length, spec.nominal_mm, slope)
+                    length_mm = linearity_corrected(length_mm, spec.nominal_mm, slope)
                 d = yield msgs.decide(length, spec, dist)
                 verdict = d.verdict
         rec = MeasurementRecord(
