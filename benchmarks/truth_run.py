@@ -45,6 +45,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+from truthlib.consistency import certificate_consistency  # noqa: E402
 from truthlib.figures import format_figures, json_figures  # noqa: E402
 from truthlib.records import _database_figures, _verdicts_vs_truth  # noqa: E402
 from truthlib.risks import CONFIDENCE, binomial_check, part_risks, part_risks_exact  # noqa: E402
@@ -250,6 +251,7 @@ def truth_run(n_parts: int, *, recipe: Path = RECIPE, cell: Path = CELL, out: Pa
         undecided_rejected=vt["undecided_rejected"],
         parts_remeasured=dbf["parts_remeasured"], failed_measurements=dbf["failed_measurements"],
         measurement_error=dbf["measurement_error"],
+        consistency=certificate_consistency(plan, dbf["measurement_error"]),
         risks=risks, part_risks=exact, report_risks=report_risks, drift=drift,
         binomial_fa=binomial_check(fa, n, exact["false_accept"]),
         binomial_fr=binomial_check(fr, n, exact["false_reject"]),

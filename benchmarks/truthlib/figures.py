@@ -23,7 +23,12 @@ def format_figures(f: dict) -> str:
     for name, e in f["measurement_error"].items():
         lines.append(f"  {name}: n {e['n']}, mean {e['mean_mm']:+.4f} mm, sd {e['sd_mm']:.4f} mm "
                      f"(planned sd {e['planned_sd_mm']:.4f}; before the shared-corner correction {e['raw_sd_mm']:.4f}), "
-                     f"max |err|/planned sd {e['max_abs_z']:.2f}")
+                     f"max |err|/planned sd {e['max_abs_z']:.2f}"
+                     + (f"; {e['uncorrected']} not corrected (not decided) left out" if e.get("uncorrected") else ""))
+    for name, c in (f.get("consistency") or {}).items():
+        lin = f", linearity slope {c['linearity_slope']:+.4f}" if c["linearity_slope"] is not None else ""
+        lines.append(f"  {name} against its certificate (setting {c['setting']}, n {c['certified_n']}{lin}): "
+                     f"observed/certified sd {c['ratio']:.2f}, F test p {c['ratio_p']:.3f}")
     lines.append("rule's implied risks (known prior s ~ N(1, scale_sd), plan's error), per entity:")
     for name, x in r["per_entity"].items():
         lines.append(f"  {name}: P(conf) {x.p_conforming:.4f}, false accept {x.false_accept:.2e}, "
@@ -66,7 +71,9 @@ def json_figures(f: dict) -> dict:
     = parts x the exact per-part false-reject risk (common scale); binomial_p_false_rejects =
     two-sided binomial p-value of the observed count at that risk; per_entity planned_sd_mm
     = RMS of the stored rows' decision sd (certified when the plan is), observed_sd_mm = sd
-    of measured - true over every ok record."""
+    of measured - true over every ok record (but the ones not corrected and not decided, a
+    neighbour out of the correction's range); with a certificate, ratio = observed / certified
+    sd, ratio_p its two-sided F test, certified_n, linearity_slope (truthlib.consistency)."""
     def clean(v):
         return v if not isinstance(v, float) or math.isfinite(v) else None
     return {
@@ -80,7 +87,9 @@ def json_figures(f: dict) -> dict:
         "result_codes": f["result_codes"], "remeasure_modes": f["remeasure_modes"],
         "per_entity": {k: {"planned_sd_mm": clean(e["planned_sd_mm"]), "observed_sd_mm": clean(e["sd_mm"]),
                            "observed_raw_sd_mm": clean(e["raw_sd_mm"]),
-                           "mean_error_mm": clean(e["mean_mm"]), "n": e["n"]}
+                           "mean_error_mm": clean(e["mean_mm"]), "n": e["n"],
+                           **{kk: clean(vv) for kk, vv in (f.get("consistency") or {}).get(k, {}).items()
+                              if kk in ("ratio", "ratio_p", "certified_n", "linearity_slope")}}
                        for k, e in f["measurement_error"].items()},
         "drift_flag": any(d["flag"] for d in f["drift"].values()),
         "drift": {k: {"flag": d["flag"], "type1": {p: {kk: clean(vv) for kk, vv in g.items()} for p, g in d["type1"].items()}}

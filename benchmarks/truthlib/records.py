@@ -47,6 +47,8 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
     ids = Counter(r["part_id"] for r in rows)
     remeasured = len({m["part_row"] for m in meas if m["attempt"] > 0})
     errs: dict[str, list[tuple[float, float, float]]] = {}
+    settings: dict[str, Counter] = {}
+    uncorrected: Counter = Counter()
     failed_meas = 0
     for m in meas:
         if not m["ok"] or m["length_mm"] is None:
@@ -54,6 +56,10 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
             continue
         true = supply.true_lengths(int(m["part_id"]))[m["entity"]]
         corner = (json.loads(m["quality"]) if m["quality"] else {}).get("corner_correction") or {}
+        if "correction_mm" in corner and corner["correction_mm"] is None:
+            uncorrected[m["entity"]] += 1   # not corrected, not decided (a neighbour missing or out of range):
+            continue                        # its length is the raw one, no reading the certificate covers
+        settings.setdefault(m["entity"], Counter())[int(m["setting_index"])] += 1
         raw = corner.get("raw_mm", m["length_mm"])      # the shared-corner correction's input, if any
         errs.setdefault(m["entity"], []).append((m["length_mm"] - true, m["planned_sd_mm"] or math.nan,
                                                  (raw if raw is not None else math.nan) - true))
@@ -64,7 +70,8 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
         err_stats[name] = dict(n=int(e.size), mean_mm=float(e.mean()),
                                sd_mm=float(e.std(ddof=1)) if e.size > 1 else math.nan,
                                raw_sd_mm=float(np.nanstd(r, ddof=1)) if e.size > 1 else math.nan,
-                               planned_sd_mm=sd_plan, max_abs_z=float(np.max(np.abs(e)) / sd_plan))
+                               planned_sd_mm=sd_plan, max_abs_z=float(np.max(np.abs(e)) / sd_plan),
+                               setting=settings[name].most_common(1)[0][0], uncorrected=uncorrected[name])
     # paired by the inspection id (the row id): a type-1 run presents one part id every time
     results = cellobj.plc.feeder.results
     plc = {int(r.inspection_id): r for r in results if r.inspection_id is not None}
