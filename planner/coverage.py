@@ -150,6 +150,8 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     say(0.95, "error budgets and coverage intervals")
     capability = capability_of(settings, recipe, camera_calibration)
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
+    if cover.record is not None:                 # how the image-referenced cover chose (planner/fiducial_assess.py)
+        model["fiducial_cover"] = cover.record
     plan = Plan(recipe_name=recipe.name, recipe_digest=recipe.digest, settings=settings,
                 entities=[EntityRequirement(e.name, e.nominal_mm, e.tolerance_mm, thr) for e in recipe.entities],
                 unmeasured=unmeasured, model=model,
@@ -190,12 +192,19 @@ def _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say):
     with one the arm-aware choice (planner/collision/choice.py). Rows of C are candidates
     ``rows[r]`` of asm / T_all. MotionRefused (a ValueError) naming the pairs."""
     P, cost = asm.probability[rows], objective_cost(recipe.planner.objective, asm)[rows]
+    fid = getattr(cell, "fiducials", None)
+    if fid is not None:      # image-referenced: stage 3 takes the PnP terms (planner/fiducial_assess.py pose_cost)
+        from planner.fiducial_assess import cover_record, pnp_terms, pose_cost, pose_floor
+        pnp, classic = pnp_terms(T_all, rows, C, recipe, asm.margins[:, :, :NE], fid), cost
+        cost = pose_cost(pnp, recipe)
     model = None
     if cell is not None and getattr(cell, "collision", None) is not None:
         from planner.collision.plan_motion import model_for_cell
         model = model_for_cell(cell, None if pm is None else pm.mesh)
     if model is None:
-        cover = minimum_cover(C, P, cost)
+        cover = minimum_cover(C, P, cost, floor=None if fid is None else pose_floor(recipe))
+        if fid is not None:
+            cover.record = cover_record(cover, minimum_cover(C, P, classic), pnp, P, recipe)
         unmeasured = _unmeasured(cover, asm, T_all, recipe)
         order, q0, tour_cost = _order(list(cover.chosen), rows, asm, T_all, cell)
         settings, _ = _settings(order, cover, rows, asm, T_all, src, q0, recipe, cell, pm, lens_tables, unmeasured)

@@ -57,3 +57,90 @@ def apply_fiducials(T, recipe, part, M, layout: FiducialLayout) -> tuple[np.ndar
     usable = usable_markers(T, layout, recipe.camera, part=part, entity_depths=entity_depths(T, A, B, ok))
     margin = corner_margin(usable, layout)
     return margin, pnp_sd_table(T, recipe, layout, usable, ok & (margin[:, None] <= 0))
+
+
+def pnp_terms(T, rows, covers, recipe, margins, layout: FiducialLayout) -> np.ndarray:
+    """(n, k) the PnP pose's length sd (object mm) of each entity at the candidates ``rows`` (n,)
+    of T (N, 4, 4), as the assessment computed it (:func:`apply_fiducials`, which works pose by
+    pose, on the distinct candidates of the rows that cover something: ``covers`` (n, k));
+    ``margins`` (N, k, >= 4) the assessment's per-entity margins (planner/assessment.py
+    PER_ENTITY, the markers' hiding already applied); inf elsewhere."""
+    from planner.mesh import mesh_from_recipe
+
+    rows = np.asarray(rows, int)
+    want, back = np.unique(rows, return_inverse=True)
+    use = np.zeros(want.size, bool)
+    use[back[np.asarray(covers, bool).any(axis=1)]] = True
+    sd = np.full((want.size, np.asarray(margins).shape[1]), np.inf)
+    if use.any():
+        sd[use] = apply_fiducials(T[want[use]], recipe, mesh_from_recipe(recipe), np.array(margins[want[use]], float),
+                                  layout)[1]
+    out: np.ndarray = sd[back]
+    return out
+
+
+COST_CAP = 1e3
+
+
+def pose_cost(pnp_sd, recipe) -> np.ndarray:
+    """(N, k) the image-referenced cover's stage-3 cost of each candidate and entity
+    (planner/set_cover.py: the least summed cost among the covers of the fewest settings whose
+    worst P is at least :func:`pose_floor`): the PnP term's variance in units of the entity's
+    tolerance, (fiducial_pose / tolerance)^2; none (inf) or an absurd one (COST_CAP tolerances)
+    counts as 10 x the worst other. :func:`cover_record` says why."""
+    tol = np.array([e.tolerance_mm for e in recipe.entities], float)
+    with np.errstate(over="ignore"):
+        s = np.asarray(pnp_sd, float) / tol[None, :]
+    fin = np.isfinite(s) & (s < COST_CAP)
+    c = np.where(fin, s, 0.0) ** 2
+    return np.where(fin, c, 10.0 * (float(np.max(c[fin])) if fin.any() else 1.0))
+
+
+POSE_FLOOR_SHARE = 0.5     # the image-referenced cover keeps this share of the worst P's margin over the threshold
+
+
+def pose_floor(recipe):
+    """The image-referenced cover's worst-probability floor (planner/set_cover.py ``floor``), a
+    function of the best worst P t*: threshold + POSE_FLOOR_SHARE (t* - threshold). Not the
+    threshold itself: an entity the cover assesses just above it can fall under it at its
+    setting's own focus (one lens setting serves all the setting's entities); with the floor at
+    the threshold the stepped block's e7 went that way (0.9472) and the plan was incomplete."""
+    thr = recipe.requirements.probability_threshold
+    return lambda t: thr + POSE_FLOOR_SHARE * (t - thr)
+
+
+def cover_record(cover, classic, pnp_sd, P, recipe) -> dict:
+    """The plan's ``model.fiducial_cover``: what the image-referenced cover chose, why, and what
+    the recipe's own cost (``classic``: the worst P maximised, then for min_probability the
+    summed P) would have taken. Both planner.set_cover.Cover over the rows of ``pnp_sd`` and
+    ``P``; their P as the assessment has it (the plan's settings are re-evaluated at their lens
+    commands afterwards).
+
+    Why: on a cell with fiducials each image's pose comes from its markers; the robot terms are
+    gone from the budget and the PnP term (``fiducial_pose``) takes their place. It is the one
+    term that depends on which markers a setting frames and how they spread around its
+    entities, and it is independent from setting to setting, so the shared-corner correction
+    (planner/corner_plan.py), which removes what neighbouring entities share, leaves it whole.
+    P hardly tells it apart once it meets the threshold (the budget's localisation term, 0.2 px
+    a coordinate, is 2-4x what the parts show and dominates it), so the recipe's cost kept e4 and
+    e5 of the stepped block at a setting with PnP terms of 20 and 11 um, the largest error of
+    their lengths after the correction. The cover keeps the fewest settings and gives up some of
+    the worst P, down to the floor, for the least summed PnP variance; this record says how much."""
+    names = [e.name for e in recipe.entities]
+
+    def side(cv) -> dict:
+        a = np.asarray(cv.assignment)
+        js = [j for j in range(len(names)) if a[j] >= 0]
+        sd = [float(pnp_sd[a[j], j]) for j in js]
+        return {"worst_probability_assessed": float(min(P[a[j], j] for j in js)) if js else None,
+                "fiducial_pose_mm": dict(zip([names[j] for j in js], sd)),
+                "fiducial_pose_rms_mm": float(np.sqrt(np.mean(np.square(sd)))) if js else None}
+
+    t = classic.worst_probability
+    return {"cost": "sum of (fiducial_pose / tolerance)^2, each entity at its cheapest chosen setting",
+            "among": "the covers of the fewest settings whose every entity is at P >= floor",
+            "floor": float(pose_floor(recipe)(t)) if np.isfinite(t) else None,
+            "floor_rule": f"threshold + {POSE_FLOOR_SHARE} x (best worst P - threshold)",
+            "why": "the PnP term is independent per setting (the shared-corner correction leaves it whole), "
+                   "the markers a setting frames decide it, and P hardly tells it apart above the threshold",
+            "chosen": side(cover), "recipe_objective": side(classic)}

@@ -41,11 +41,19 @@ class Cover:
     uncovered: np.ndarray
     optimal: bool
     message: str = ""
+    record: dict | None = None     # how it was chosen, for the plan (planner/fiducial_assess.py cover_record)
 
 
-def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0, exclude=()) -> Cover:
+def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0, exclude=(),
+                  floor=None) -> Cover:
     """Fewest candidates covering every coverable entity; ties broken by the worst probability,
     then (with ``cost``) by the summed cost.
+
+    floor: None, or a function of the stage-2 worst probability t* giving the P at or above
+    which stage 3 may assign an entity (default t* itself): stage 3 then takes the least summed
+    cost among the covers of the fewest settings whose worst probability is at least
+    floor(t*), giving up some of the worst P for the cost (the image-referenced cover:
+    planner/fiducial_assess.py pose_cost, pose_floor).
 
     exclude: covers (sequences of candidate indices) not to be chosen again, each cut off
     exactly in every stage (:func:`_cuts`; planner/collision/choice.py: covers whose moves the
@@ -97,6 +105,9 @@ def minimum_cover(covers, probability, cost=None, time_limit_s: float = 30.0, ex
     optimal = optimal and ok2
     msg = f"{n_star} settings; {len(keep)} of {n} candidates undominated; tie-break {msg2}"
     t_star = _worst(Ck, Pk, x)
+    if floor is not None and c is not None:
+        t_star = min(t_star, float(floor(t_star)))
+        msg += f"; worst probability floor {t_star:.6g}"
     if c is not None:
         x3, ok3, msg3 = _cost_stage(Ck, Pk, c[keep][:, cols], n_star, t_star, opts, cuts)
         x = x if x3 is None else x3

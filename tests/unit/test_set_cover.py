@@ -92,3 +92,49 @@ def test_objective_cost_is_the_mse_for_total_mse_and_minus_p_otherwise():
     c = objective_cost("total_mse", A())
     assert c[0, 0] == 1e-6 and c[1, 1] == 3e-6 and c[0, 1] > 3e-6
     assert np.array_equal(objective_cost("min_probability", A()), -A.probability)
+
+
+def _floor_reference(C, P, cost, floor):
+    """By enumeration: the fewest settings n*, their best worst P t*, then the least summed cost
+    over the covers of n* settings with every entity at a chosen candidate of P >= floor(t*),
+    each entity at its cheapest such one."""
+    from itertools import combinations
+    cols = np.flatnonzero(C.any(axis=0))
+    size, worst = brute_force_cover(C, P)
+    f = min(worst, floor(worst))
+    best = np.inf
+    for comb in combinations(range(C.shape[0]), size):
+        S = list(comb)
+        ok = C[S][:, cols] & (P[S][:, cols] >= f - 1e-12)
+        if ok.any(axis=0).all():
+            best = min(best, sum(np.min(np.where(ok[:, n], cost[S, j], np.inf)) for n, j in enumerate(cols)))
+    return size, f, best
+
+
+def test_a_worst_probability_floor_trades_the_worst_p_for_the_cost(rng):
+    """``floor`` (the image-referenced cover): stage 3 may assign an entity anywhere at or above
+    floor(t*) instead of t*: the least summed cost over those covers, as enumeration finds; with
+    the floor at t* itself the default answer; somewhere the floor buys a lower cost at a lower
+    worst P (else the test would not tell the two apart)."""
+    half = lambda t: 0.95 + 0.5 * (t - 0.95)                # noqa: E731  (planner/fiducial_assess.py pose_floor)
+    traded = 0
+    for _ in range(20):
+        n, k = int(rng.integers(3, 8)), int(rng.integers(1, 5))
+        C = rng.random((n, k)) < 0.5
+        if not C.any():
+            continue
+        P = rng.choice([0.96, 0.98, 1.0], (n, k))
+        cost = rng.uniform(0.0, 1.0, (n, k))
+        res = minimum_cover(C, P, cost, floor=half)
+        size, f, least = _floor_reference(C, P, cost, half)
+        assert len(res.chosen) == size
+        got = sum(cost[res.assignment[j], j] for j in np.flatnonzero(C.any(axis=0)))
+        assert got == pytest.approx(least, rel=1e-9, abs=1e-12)
+        assert res.worst_probability >= f - 1e-12
+        same = minimum_cover(C, P, cost, floor=lambda t: t)
+        plain = minimum_cover(C, P, cost)
+        assert np.array_equal(same.chosen, plain.chosen) and np.array_equal(same.assignment, plain.assignment)
+        plain_cost = sum(cost[plain.assignment[j], j] for j in np.flatnonzero(C.any(axis=0)))
+        assert got <= plain_cost + 1e-12
+        traded += got < plain_cost - 1e-9 and res.worst_probability < plain.worst_probability
+    assert traded > 0
