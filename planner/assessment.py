@@ -221,7 +221,8 @@ def _pose_margins(M, P, T, cell, part_points, threshold) -> list:
     """Fill the per-pose margins (PER_POSE: reach, clearance) of M in place where some entity
     satisfies the per-entity constraints (and, with a ``threshold``, P >= threshold); 0
     (not checked) elsewhere. -> per pose its IK solutions within limits (None: not checked)."""
-    from planner.kinematics import ClearanceChecker, reachable
+    from planner.kinematics import ClearanceChecker
+    from planner.kinematics_batch import solutions_within_limits_batch
 
     N = T.shape[0]
     joints: list = [None] * N
@@ -233,13 +234,15 @@ def _pose_margins(M, P, T, cell, part_points, threshold) -> list:
     floor = (float(np.min((cell.base_T_part[:3, :3] @ np.asarray(part_points, float).T)[2]
                           + cell.base_T_part[2, 3])) if part_points is not None
              else float(cell.base_T_part[2, 3]))
-    for i in live:
-        base_T_cam = cell.base_T_part @ invert(T[i])
-        base_T_tcp = base_T_cam @ invert(cell.tcp_T_cam)
-        above = min(base_T_cam[2, 3], base_T_tcp[2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
-        ok, sols = reachable(cell, T[i]) if above else (False, np.empty((0, 6)))
-        M[i, :, NE] = -_FREE if ok else 1.0
-        joints[i] = sols
+    # the flange poses as planner.kinematics.reachable takes them, all live poses at once
+    base_T_cam = cell.base_T_part @ invert(T[live])
+    base_T_tcp = base_T_cam @ invert(cell.tcp_T_cam)
+    above = np.minimum(base_T_cam[:, 2, 3], base_T_tcp[:, 2, 3]) >= floor + 0.5 * max(cell.camera_body_mm[:2])
+    sols = iter(solutions_within_limits_batch(base_T_tcp[above], cell.arm))
+    for i, up in zip(live, above):
+        s = next(sols) if up else np.empty((0, 6))
+        M[i, :, NE] = -_FREE if len(s) else 1.0
+        joints[i] = s
     # poses where no entity is measurable anyway are not checked (margin 0: unknown)
     M[np.setdiff1d(np.arange(N), live), :, NE:] = 0.0
     if part_points is not None and live.size:
