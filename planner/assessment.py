@@ -84,8 +84,10 @@ def assess(cam_T_part, recipe, *, visibility_model=None, cell=None, part_points=
     for s in range(0, N, chunk):
         Ts = T[s:s + chunk]
         sl = slice(s, s + Ts.shape[0])
-        M[sl, :, :NE] = _entity_margins(Ts, recipe, part, visibility_model, lens_tables)
-        E = _chunk_errors(Ts, recipe if fid is None else recipe_err, part, model, model_kw)
+        lohi = _contrast_range(Ts, recipe, part)
+        M[sl, :, :NE] = _entity_margins(Ts, recipe, part, visibility_model, lens_tables, lohi)
+        E = _chunk_errors(Ts, recipe if fid is None else recipe_err, part, model, model_kw,
+                          None if lohi is None else lohi[0])
         P[sl] = np.nan_to_num(E.probability)
         if PF is not None and form is not None:
             PF[sl] = form_probability(Ts, recipe, E, form[sl], model, model_kw, P[sl])
@@ -171,12 +173,24 @@ def form_probability(Ts, recipe, E, form_sd, model=None, model_kw=None, P=None) 
     return np.where(fs > 0, np.minimum(np.nan_to_num(Ef.probability), P), P)
 
 
-def _entity_margins(Ts, recipe, part, visibility_model, lens_tables) -> np.ndarray:
+def _contrast_range(Ts, recipe, part):
+    """planner.contrast.edge_contrast_range at poses Ts, once for both of its uses in a chunk
+    (the contrast margin and the edge noise model's sd), or None when neither needs it."""
+    if part is None or not (recipe.requirements.min_edge_contrast > 0
+                            or recipe.planner.measurement_noise.model == "edge"):
+        return None
+    from planner.contrast import edge_contrast_range
+    A, B = recipe.endpoints
+    return edge_contrast_range(Ts, A, B, part)
+
+
+def _entity_margins(Ts, recipe, part, visibility_model, lens_tables, lohi=None) -> np.ndarray:
     """(n, k, NE) scaled margins of the per-entity constraints (PER_ENTITY) at poses Ts; a
     constraint the recipe does not set (no visibility model, no mesh or contrast, no lens
-    tables) passes (-_FREE). See :func:`assess`."""
+    tables) passes (-_FREE). ``lohi``: the contrast range at Ts (:func:`_contrast_range`),
+    computed here when not given. See :func:`assess`."""
     from planner import constraints as cons
-    from planner.contrast import contrast_margin
+    from planner.contrast import contrast_margin, margin_from_range
 
     A, B = recipe.endpoints
     cam = recipe.camera
@@ -194,19 +208,22 @@ def _entity_margins(Ts, recipe, part, visibility_model, lens_tables) -> np.ndarr
     if visibility_model is not None:
         M[:, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
     if part is not None and req.min_edge_contrast > 0:
-        M[:, :, 4] = contrast_margin(Ts, A, B, part, req.min_edge_contrast)
+        M[:, :, 4] = (contrast_margin(Ts, A, B, part, req.min_edge_contrast) if lohi is None
+                      else margin_from_range(lohi[0], lohi[1], req.min_edge_contrast))
     if lens_tables is not None:
         M[:, :, 5] = _lens_margin(Ts, A, B, cam, lens_tables)
     return M
 
 
-def _chunk_errors(Ts, recipe, part, model, model_kw):
+def _chunk_errors(Ts, recipe, part, model, model_kw, contrast=None):
     """The recipe's error model (or ``model``) at poses Ts for all entities, with the edge
-    noise model's sd per pose and entity (kept in ``extra["sigma_px"]``)."""
+    noise model's sd per pose and entity (kept in ``extra["sigma_px"]``); ``contrast``: the
+    edge contrast at Ts when the caller has it (:func:`edge_sigma`)."""
     from planner.error_model import models as error_models
 
     A, B = recipe.endpoints
-    sig = edge_sigma(Ts, recipe, part) if recipe.planner.measurement_noise.model == "edge" else None
+    sig = (edge_sigma(Ts, recipe, part, contrast=contrast) if recipe.planner.measurement_noise.model == "edge"
+           else None)
     E = error_models.evaluate(Ts, A, B, recipe.camera, recipe.pose_error, recipe.planner.measurement_noise,
                               recipe.accuracy_for(), model=model or recipe.planner.model,
                               **({"rng": recipe.planner.seed, "samples": 20_000}
@@ -256,7 +273,7 @@ SIGMA_CAP_PX = 100.0    # an edge without contrast: the edge model's sd is cappe
 
 
 def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_mm=None, f_number=None,
-               exposure_scale=None):
+               exposure_scale=None, contrast=None):
     """The ``edge`` noise model's sd (px per endpoint coordinate) for N poses and the
     recipe's entities (or ``entities``, indices): contrast from planner.contrast (the
     fallback ``contrast`` where no mesh or no two-face edge predicts it; an edge whose
@@ -265,7 +282,8 @@ def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_m
     confusion at the entity's endpoints (the larger), else the camera's allowed blur circle
     (the depth-of-field limit every candidate satisfies: conservative). The exposure: the
     setting's ``exposure_scale`` (x the cell's exposure), else the recipe's policy for an
-    unknown pose (planner/exposure.py candidate_exposure_scale; ``fixed``: 1). -> (N, k)."""
+    unknown pose (planner/exposure.py candidate_exposure_scale; ``fixed``: 1). ``contrast``:
+    planner.contrast.edge_contrast at these poses and entities when the caller has it. -> (N, k)."""
     from planner.error_model.measurement_noise import blur_px_at, edge_sigma_px
     from planner.error_model.models import image_lengths_px
     from planner.geometry import apply
@@ -279,7 +297,7 @@ def edge_sigma(cam_T_part, recipe, part=None, *, entities=None, image_distance_m
     Lpx = image_lengths_px(T, A, B, cam)
     if part is not None:
         from planner.contrast import edge_contrast
-        c = edge_contrast(T, A, B, part)
+        c = edge_contrast(T, A, B, part) if contrast is None else np.asarray(contrast, float)
         c = np.where(np.isinf(c), noise.contrast, c)
     else:
         c = np.full(Lpx.shape, noise.contrast)

@@ -141,6 +141,14 @@ def contrast_margin(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.ArrayLik
     if not 0.0 <= min_ratio < 1.0:
         raise ValueError(f"min_ratio: must be in [0, 1), got {min_ratio}")
     lo, hi = edge_contrast_range(cam_T_part, A, B, part, **shading)
+    return margin_from_range(lo, hi, min_contrast, min_ratio=min_ratio)
+
+
+def margin_from_range(lo: np.ndarray, hi: np.ndarray, min_contrast: float, *, min_ratio: float = 0.5) -> np.ndarray:
+    """:func:`contrast_margin` from :func:`edge_contrast_range`'s (lo, hi), for a caller that
+    also needs the contrast itself (planner/assessment.py: the edge noise model's sd)."""
+    if not 0.0 <= min_ratio < 1.0:
+        raise ValueError(f"min_ratio: must be in [0, 1), got {min_ratio}")
     m = (min_contrast - lo) / min_contrast
     if min_ratio > 0:
         with np.errstate(divide="ignore", invalid="ignore"):
