@@ -1,7 +1,7 @@
 """Planning time and memory of the example recipes: ``viper plan`` per recipe, in a child process.
 
     .venv/bin/python benchmarks/plan_time.py [--recipes config/recipes/*.yaml] [--blas-threads 1]
-                                             [--repeats 1] [--profile N]
+                                             [--repeats 1] [--profile N] [--cell config/cells/sim.yaml]
 
 Per recipe: wall time, CPU time (user + system of the child, from its rusage: the machine is
 shared, so CPU time is the figure to compare), peak RSS, the planning time ``viper plan`` prints,
@@ -10,6 +10,8 @@ and the plan digest (a speed change must leave it alone). A first row times the 
 OPENBLAS_NUM_THREADS, MKL_NUM_THREADS and NUMBA_NUM_THREADS in the child (1: the one-core
 figure). ``--profile N`` also runs each recipe under cProfile with a CPU-time clock and prints
 the N largest cumulative entries of the planner (and the imports), to see where the time goes.
+``--cell``: the cell the plans are made for (default config/cells/sim.yaml, no collision model;
+config/cells/sim_motion.yaml adds the arm's motion check, the cell of the committed sim_motion plans).
 Run it twice after an edit of a compiled kernel: the first run fills numba's disk cache.
 """
 from __future__ import annotations
@@ -93,10 +95,13 @@ def main(argv=None):
     ap.add_argument("--blas-threads", type=int, default=1, help="threads in the child (0: leave the environment)")
     ap.add_argument("--repeats", type=int, default=1, help="runs per recipe (the least CPU time is printed)")
     ap.add_argument("--profile", type=int, default=0, metavar="N", help="also print the N largest cumulative entries")
+    ap.add_argument("--cell", default=CELL, help="cell config (default config/cells/sim.yaml; "
+                                                  "config/cells/sim_motion.yaml adds the arm's motion check)")
     args = ap.parse_args(argv)
     recipes = args.recipes or sorted(glob.glob(os.path.join(ROOT, "config", "recipes", "*.yaml")))
     env = _env(args.blas_threads)
-    print(f"blas threads: {args.blas_threads or 'environment'}; load: {os.getloadavg()[0]:.2f} (1 min)")
+    print(f"blas threads: {args.blas_threads or 'environment'}; cell: {os.path.relpath(args.cell, ROOT)}; "
+          f"load: {os.getloadavg()[0]:.2f} (1 min)")
     print(f"{'recipe':16s} {'wall s':>7s} {'CPU s':>7s} {'peak RSS MB':>11s} {'printed s':>9s}  plan digest")
     wall, cpu, rss, _, _, _ = run_child([VIPER, "plan", "--help"], env)
     print(f"{'(start-up)':16s} {wall:7.2f} {cpu:7.2f} {rss:11.0f} {'-':>9s}  -")
@@ -104,7 +109,7 @@ def main(argv=None):
         for recipe in recipes:
             name = os.path.splitext(os.path.basename(recipe))[0]
             out_path = os.path.join(tmp, name + ".plan.yaml")
-            cmd = [VIPER, "plan", recipe, "--cell", CELL, "-o", out_path]
+            cmd = [VIPER, "plan", recipe, "--cell", args.cell, "-o", out_path]
             best = None
             for _ in range(max(1, args.repeats)):
                 r = run_child(cmd, env)
@@ -121,7 +126,7 @@ def main(argv=None):
             print(f"{name:16s} {wall:7.2f} {cpu:7.2f} {rss:11.0f} {printed}  {_digest(out_path)}", flush=True)
             if args.profile:
                 prof = [sys.executable, "-c", _PROFILE, os.path.join(tmp, name + ".prof"), str(args.profile),
-                        "plan", recipe, "--cell", CELL, "-o", out_path + ".prof.yaml"]
+                        "plan", recipe, "--cell", args.cell, "-o", out_path + ".prof.yaml"]
                 _, _, _, _, err, _ = run_child(prof, env)
                 print("\n".join(ln for ln in err.splitlines() if ln.strip() and "%|" not in ln))
     print(f"load at the end: {os.getloadavg()[0]:.2f} (1 min)")
