@@ -339,11 +339,14 @@ def _edge_faces(pm: PartMesh, a: np.ndarray, b: np.ndarray, n_probe: int) -> Edg
     in_plane = (np.abs(np.einsum("tj,tj->t", n, a - tri[:, 0])) < tol) & \
                (np.abs(np.einsum("tj,tj->t", n, b - tri[:, 0])) < tol)
     idx = np.flatnonzero(in_plane)
+    # every in-plane triangle against every probe in one call (row by row the same as one
+    # triangle at a time; a curved part has thousands of in-plane triangles)
     touching: list[int] = []
-    for t in idx:
-        cp = trimesh.triangles.closest_point(np.repeat(tri[t][None], n_probe, 0), probes)
-        if np.any(np.linalg.norm(cp - probes, axis=1) < tol):
-            touching.append(int(t))
+    if idx.size:
+        P = np.tile(probes, (idx.size, 1))
+        cp = trimesh.triangles.closest_point(np.repeat(tri[idx], n_probe, 0), P)
+        near = np.linalg.norm(cp - P, axis=1).reshape(idx.size, n_probe) < tol
+        touching = [int(t) for t in idx[np.any(near, axis=1)]]
     groups: list[tuple[np.ndarray, int]] = []
     for ti in touching:
         for g, (nn, _) in enumerate(groups):
