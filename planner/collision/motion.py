@@ -104,12 +104,23 @@ def _movel(model: CollisionModel, T, P, q) -> PathCheck:
     return memo[key]
 
 
+def _scan(model: CollisionModel, T, P, q):
+    """scan_movel, each exact (T, P, q) scanned once per model memo (a move's via chains share
+    segments: 15 % of the pocket block's scans repeat one). The key is the exact bytes, so a
+    repeat gets the very answer a new scan would."""
+    key = ("scan", np.asarray(T, float).tobytes(), np.asarray(P, float).tobytes(), np.asarray(q, float).tobytes())
+    memo = model.memo
+    if key not in memo:
+        memo[key] = scan_movel(model, T, P, q)
+    return memo[key]
+
+
 def _refuted(model: CollisionModel, Ta, qa, poses) -> tuple[PathCheck | None, int]:
     """The coarse scan of a chain (planner/collision/path.py scan_movel): (the failed check when
     it shows the chain cannot pass, else None; samples)."""
     T, q, n = np.asarray(Ta, float), np.asarray(qa, float), 0
     for P in poses:
-        bad, q2, k = scan_movel(model, T, P, q)
+        bad, q2, k = _scan(model, T, P, q)
         n += k
         if bad is not None or q2 is None:
             return bad, n
