@@ -115,13 +115,17 @@ def test_camera_fault_over_the_wire(hil, tmp_path, rng, fault, code):
     h = hil(3)
     plan = prepare(h)
     meas = StandInMeasure(rng)
-    n = {"calls": 0}
+    capture, armed = h.cell.camera.capture, [True]
 
-    def inject():
-        n["calls"] += 1
-        if n["calls"] == 2:                     # after part 1's last setting
+    def first_capture_of_part_2(*a, **kw):
+        # the fault is injected as part 2's first capture starts, not after part 1's last
+        # measurement: a re-measure of part 1 would meet it there (the run failed that way once,
+        # at load 3, with part 1 the only row), and the test is about part 2's fault
+        if armed[0] and h.cell.plc.read("part_id") == 1002:
+            armed[0] = False
             h.cam_emu.inject(fault)
-    meas.hook = inject
+        return capture(*a, **kw)
+    h.cell.camera.capture = first_capture_of_part_2
     ccfg = CycleConfig.from_cell_config(h.cfg, part_timeout_s=5, ack_timeout_s=5)
     with ResultsStore(tmp_path / "r.db") as store:
         eng = RunEngine(h.cell, measure=meas)
@@ -130,7 +134,7 @@ def test_camera_fault_over_the_wire(hil, tmp_path, rng, fault, code):
         rows = store.parts()
         assert [r["part_id"] for r in rows] == ["1001", "1002"]
         assert rows[1]["verdict"] == "reject" and rows[1]["result_code"] == int(code)
-        meas.hook = None
+        h.cell.camera.capture = capture
         h.cam_emu.reconnect() if fault == "disconnect" else h.cam_emu.inject(None)
         eng.command(Command.STOP)
         eng.command(Command.RESET)
