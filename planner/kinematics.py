@@ -140,8 +140,18 @@ def inverse(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float = 1e-6)
                     sols.append(q)
     if not sols:
         return np.empty((0, 6))
-    S = np.array(sols)
-    # drop duplicates (singular branches)
+    return distinct_solutions(np.array(sols))
+
+
+def distinct_solutions(S: np.ndarray) -> np.ndarray:
+    """IK solutions S (m, 6) without duplicates (the branches a singular pose makes alike): a row
+    is kept when it differs by more than 1e-9 rad in some joint (wrapped) from every row kept
+    before it."""
+    if len(S) < 2:
+        return S
+    D = np.max(np.abs(_wrap(S[:, None, :] - S[None, :, :])), axis=-1) > 1e-9
+    if D[np.tril_indices(len(S), -1)].all():    # no pair alike (row i against an earlier j): all kept
+        return S
     keep = [0]
     for i in range(1, len(S)):
         if np.all(np.max(np.abs(_wrap(S[i] - S[keep])), axis=1) > 1e-9):

@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.geometry import invert
-from planner.kinematics import Arm, _dh, _wrap
+from planner.kinematics import Arm, _dh, _wrap, distinct_solutions
 
 _TWO_PI_K = 2 * np.pi * np.array([-1.0, 0.0, 1.0])     # the 2 pi k moves of solutions_within_limits
 
@@ -81,21 +81,6 @@ def _forward_ok(q: np.ndarray, T: np.ndarray, arm: Arm, tol_mm: float) -> np.nda
     return ok
 
 
-def _distinct(S: np.ndarray) -> np.ndarray:
-    """inverse()'s duplicate filter on one pose's solutions S (m, 6): -> the kept rows."""
-    if len(S) < 2:
-        return S
-    D = np.max(np.abs(_wrap(S[:, None, :] - S[None, :, :])), axis=-1) > 1e-9
-    if D[np.tril_indices(len(S), -1)].all():    # no pair alike (row i against an earlier j): all kept
-        return S
-    keep = [0]
-    for i in range(1, len(S)):
-        if np.all(np.max(np.abs(_wrap(S[i] - S[keep])), axis=1) > 1e-9):
-            keep.append(i)
-    kept: np.ndarray = S[keep]
-    return kept
-
-
 def inverse_batch(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float = 1e-6) -> list[np.ndarray]:
     """:func:`planner.kinematics.inverse` of each of N flange poses (N, 4, 4): -> N arrays (n_i, 6)."""
     T = np.ascontiguousarray(np.asarray(base_T_tool0, float).reshape(-1, 4, 4))
@@ -104,7 +89,7 @@ def inverse_batch(base_T_tool0: npt.ArrayLike, arm: Arm = Arm(), tol_mm: float =
     idx = np.flatnonzero(exists.ravel())
     if idx.size:
         ok.ravel()[idx] = _forward_ok(q.reshape(-1, 6)[idx], T[idx // 8], arm, tol_mm)
-    return [_distinct(q[i][ok[i]]) if ok[i].any() else np.empty((0, 6)) for i in range(T.shape[0])]
+    return [distinct_solutions(q[i][ok[i]]) if ok[i].any() else np.empty((0, 6)) for i in range(T.shape[0])]
 
 
 def solutions_within_limits_batch(base_T_tool0: npt.ArrayLike, arm: Arm = Arm()) -> list[np.ndarray]:
