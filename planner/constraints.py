@@ -383,9 +383,9 @@ def evaluate_constraints(cam_T_world: npt.ArrayLike, recipe: Any, mesh: PartMesh
     the whole CellConfig (see :func:`lens_tables_of`) -- without it the lens commands are None.
     The margins use the pose's d_optimal, or the camera's fixed image distance when the
     recipe sets ``camera.image_distance_mm`` (a fixed-focus lens). Focus is taken at the stop
-    the lens is set to (planner.optics.lens_stop: with a lens table the recipe's f-number
-    stopped down to the lens's first stop that holds the depth range, as the planner does;
-    without one the recipe's f-number), the f-number ``optics`` and ``lens`` print;
+    the lens is set to (planner.optics.lens_stop: with a lens table and the recipe's
+    ``planner.stop_down`` the recipe's f-number stopped down to the lens's first stop that
+    holds the depth range, as the planner does; else the recipe's f-number), the f-number ``optics`` and ``lens`` print;
     ``optics["stop"]`` says where and why (:func:`stop_record`).
 
     Returns ``{"constraints": {name: margin (float, or {entity: float}), ...,

@@ -102,9 +102,10 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     lens_tables: {"focus": [[counts, mm], ...], "aperture": [[step, f_number], ...]} (the cell's
     lens calibration): each setting gets its lens commands (planner.lens_calibration); a
     setting the lens cannot focus or stop down for makes its entities unmeasured (binding
-    "lens"). With them the camera gets the lens's stops (planner.camera.with_lens_stops): focus
-    is held by stopping down from the recipe's f-number where the depth range needs it
-    (planner.optics.lens_stop), and the setting's budget and exposure are taken at that stop.
+    "lens"). With them and the recipe's ``planner.stop_down`` the camera gets the lens's stops
+    (planner.camera.with_lens_stops): focus is held by stopping down from the recipe's f-number
+    where the depth range needs it (planner.optics.lens_stop), and the setting's budget and
+    exposure are taken at that stop.
     camera_calibration: the cell's calibration sd (a planner.calibration_term.CalibrationSd: the
     intrinsics', the hand-eye's and the fixture's, from controller/calibrate/budget.py): the
     planner keeps its nominal camera model; the sd enters the error budget's ``calibration``
