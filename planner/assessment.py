@@ -184,13 +184,13 @@ def _contrast_range(Ts, recipe, part):
     return edge_contrast_range(Ts, A, B, part)
 
 
-def _entity_margins(Ts, recipe, part, visibility_model, lens_tables, lohi=None) -> np.ndarray:
+def _entity_margins(Ts, recipe, part, visibility_model, lens_tables, lohi) -> np.ndarray:
     """(n, k, NE) scaled margins of the per-entity constraints (PER_ENTITY) at poses Ts; a
     constraint the recipe does not set (no visibility model, no mesh or contrast, no lens
-    tables) passes (-_FREE). ``lohi``: the contrast range at Ts (:func:`_contrast_range`),
-    computed here when not given. See :func:`assess`."""
+    tables) passes (-_FREE). ``lohi``: the contrast range at Ts (:func:`_contrast_range`, not
+    None where the recipe sets a contrast). See :func:`assess`."""
     from planner import constraints as cons
-    from planner.contrast import contrast_margin, margin_from_range
+    from planner.contrast import margin_from_range
 
     A, B = recipe.endpoints
     cam = recipe.camera
@@ -208,8 +208,7 @@ def _entity_margins(Ts, recipe, part, visibility_model, lens_tables, lohi=None) 
     if visibility_model is not None:
         M[:, :, 3] = np.where(visibility_model.visible(Ts), -_FREE, 1.0)
     if part is not None and req.min_edge_contrast > 0:
-        M[:, :, 4] = (contrast_margin(Ts, A, B, part, req.min_edge_contrast) if lohi is None
-                      else margin_from_range(lohi[0], lohi[1], req.min_edge_contrast))
+        M[:, :, 4] = margin_from_range(lohi[0], lohi[1], req.min_edge_contrast)
     if lens_tables is not None:
         M[:, :, 5] = _lens_margin(Ts, A, B, cam, lens_tables)
     return M
