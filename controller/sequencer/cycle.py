@@ -73,7 +73,7 @@ from controller.sequencer import messages as msgs
 from controller.sequencer.outcome import EntityResult, PartOutcome, RunSummary
 from controller.sequencer.packml import State
 from controller.sequencer.recorder import StoreRecorder
-from controller.sequencer.recovery import UNCONFIRMED, report_pending  # noqa: F401  (UNCONFIRMED: re-exported)
+from controller.sequencer.recovery import UNCONFIRMED, report_pending, station_echo  # noqa: F401  (UNCONFIRMED: re-exported)
 from controller.sequencer.result_codes import ResultCode
 from controller.store import ResultsStore, StoreError
 
@@ -375,12 +375,13 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
     if store is not None and docs.recorder is None:
         docs.recorder = StoreRecorder(store)
     recovered = store.recover_in_progress() if store is not None else []
+    echo = station_echo(cell.plc, cfg) if store is not None else None    # before Reset puts it to rest
     eng.plc_rest_outputs = cfg.rest_outputs()       # written at Reset and Unhold
     eng.to_execute()
     outcomes: list[PartOutcome] = []
     error: BaseException | None = None
     try:
-        _, rearmed = eng.run(report_pending(store, cfg, clock=eng.clock))
+        _, rearmed = eng.run(report_pending(store, cfg, clock=eng.clock, echo=echo))
         ended = (eng.run(production(plan, docs, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
                  if rearmed else "starved")
     except Interrupted as e:

@@ -17,7 +17,28 @@ from controller.store import ResultsStore, StoreError
 RC = ResultCode
 
 
-def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable[[], float] = time.monotonic):
+def station_echo(plc, cfg: CycleConfig) -> tuple:
+    """(part_id_out, inspection_id) as the PLC's memory holds them now: the station's echo of
+    the last inspection it armed. Read before anything writes the outputs to rest (run_parts:
+    before Reset). A read that fails gives (None, None): nothing is proven."""
+    sig = cfg.signals
+    try:
+        v = plc.read_many([sig["part_id_out"], sig["inspection_id"]])
+        return v[sig["part_id_out"]], v[sig["inspection_id"]]
+    except Exception:            # any device error: no proof of what the PLC holds
+        return None, None
+
+
+def _echo_holds(echo: tuple, last: dict) -> bool:
+    """Whether the PLC's memory still holds the echo of the row ``last`` (its part id and its
+    inspection id): the PLC was not restarted or cleared since that inspection was armed."""
+    part_out, iid = echo
+    return part_out is not None and iid is not None and str(part_out) == str(last["part_id"]) \
+        and int(iid) == int(last["id"])
+
+
+def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable[[], float] = time.monotonic,
+                   echo: tuple | None = None):
     """Plan, at the start of every run (start, Reset, Unhold, restart), before the first part:
 
     - every station output goes to rest (a result_valid left by a fault or a dead
@@ -26,7 +47,13 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
       id, it is told the stored verdict under the row's own inspection id instead of
       inspecting the part again (no duplicate row) -- unless a DIFFERENT verdict was
       raised for that inspection before: a verdict is never replaced, and the part is
-      then a repeated id for the cell's policy.
+      then a repeated id for the cell's policy. A stored PASS is told again only if the PLC's
+      memory still holds that inspection's echo (``echo``, from :func:`station_echo` before
+      Reset: part_id_out and inspection_id as the station left them): a PLC restarted (or
+      its memory cleared) meanwhile that presents the same id again may present another
+      part (a reused id), which no stored pass may reach; the part is then inspected anew
+      (a repeated id) and the row is what the PLC was told (``_unconfirmed_pass``).
+      ``echo`` None: not checked (a stored reject is told again either way: fail safe).
 
     Returns (row id or None, re-armed): re-armed False when the PLC kept presenting that
     part after its acknowledge. This recovery works on the results store itself (its
@@ -47,6 +74,13 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
     trig = Trigger(cfg, snap)
     if not (snap[sig["part_present"]] and snap[sig["start"]]) or trig.part_id != str(last["part_id"]):
         _unconfirmed_pass(store, last, trig)
+        return None, True
+    if echo is not None and last["verdict"] == "pass" and not _echo_holds(echo, last):
+        _unconfirmed_pass(store, last, trig, why=(
+            f"the PLC presents part id {trig.part_id} again, but its memory no longer holds this "
+            f"inspection's echo (part_id_out {echo[0]}, inspection_id {echo[1]}; the station left "
+            f"{last['part_id']}, {last['id']}): the PLC restarted or was cleared, and the part it presents "
+            f"is not provably the one inspected (it is inspected anew)"))
         return None, True
     yield from hs.arm(cfg, trig, last["id"])
 
@@ -76,7 +110,7 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
     return last["id"], True
 
 
-def _unconfirmed_pass(store: ResultsStore, last: dict, trig: Trigger) -> None:
+def _unconfirmed_pass(store: ResultsStore, last: dict, trig: Trigger, why: str | None = None) -> None:
     """The newest row passed but its verdict was never acknowledged (the process died before
     or while telling it) and the PLC no longer presents the part.
 
@@ -89,20 +123,21 @@ def _unconfirmed_pass(store: ResultsStore, last: dict, trig: Trigger) -> None:
       its heartbeat watchdog; the station cannot tell which. The row keeps the inspection's
       verdict and what the PLC was told (``plc_acked`` 0) and says that the disposition is
       the PLC's to confirm (tests/system/test_verdict_handshake_modbus.py: the PLC latched
-      the pass; recording a reject would contradict the part that shipped)."""
+      the pass; recording a reject would contradict the part that shipped).
+
+    ``why``: what the PLC shows instead (default: it no longer presents the part)."""
     if last["verdict"] != "pass":
         return
     presents = trig.part_id if trig.raw else "none"
+    why = why or f"the PLC no longer presents part {last['part_id']} (it presents {presents})"
     try:
         if last["plc_verdict"] is None:
             store.amend_fault(last["id"], code=RC.ABORTED_RESTART,
                               reason=f"no acknowledge from the PLC: the station restarted before telling this "
-                                     f"verdict (never told) and the PLC no longer presents part {last['part_id']} "
-                                     f"(it presents {presents}): its fail-safe default rejected the part")
+                                     f"verdict (never told) and {why}: its fail-safe default rejected the part")
         else:
             store.append_reason(last["id"], f"{UNCONFIRMED}: the station restarted after telling the PLC "
-                                            f"{last['plc_verdict']} and before its acknowledge; the PLC no longer "
-                                            f"presents part {last['part_id']} (it presents {presents}): it latched "
+                                            f"{last['plc_verdict']} and before its acknowledge; {why}: it latched "
                                             f"this verdict or its fail-safe default rejected the part")
     except StoreError:
         pass

@@ -93,6 +93,15 @@ def _died_after_durable(store: ResultsStore, part_id: str) -> int:
     return row
 
 
+def _still_waiting(part_id: int, row: int, rng) -> FakeCell:
+    """The PLC of the dead station, not restarted, still presenting ``part_id``: its memory holds
+    the station's echo of the inspection (part_id_out, inspection_id and busy, written when the
+    part was armed). A restarted PLC's memory would be zero (tests/system/test_plc_restart_reused_id.py)."""
+    cell = FakeCell([FakePart(part_id, TRUTH)], rng)
+    cell.plc.sig.update(part_id_out=part_id, inspection_id=row, busy=1)
+    return cell
+
+
 def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(db, rng):
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
@@ -109,7 +118,7 @@ def test_a_final_pass_the_plc_gave_up_on_is_recorded_rejected(db, rng):
 def test_a_final_pass_still_presented_is_told_not_amended(db, rng):
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
-        cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
+        cell = _still_waiting(7, row, rng)                       # the PLC still waits for 7's verdict
         _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert (r7["verdict"], r7["result_code"], r7["plc_verdict"], r7["plc_acked"]) == ("pass", 0, "pass", 1)
@@ -137,7 +146,7 @@ def test_a_retold_pass_the_plc_never_acknowledges_is_recorded_rejected(db, rng):
     Before the fix the row still said pass for a part the PLC's fail-safe default rejected."""
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
-        cell = FakeCell([FakePart(7, TRUTH)], rng)               # the PLC still waits for 7's verdict
+        cell = _still_waiting(7, row, rng)                       # the PLC still waits for 7's verdict
         cell.plc.auto_ack = False                                # ... and never acknowledges it
         _restart(cell, store, rng, 0)
         (r7,) = store.parts()
@@ -155,7 +164,7 @@ def test_a_pass_told_before_the_kill_whose_retelling_is_withdrawn_says_unconfirm
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
         store.record_plc(row, verdict="pass", code=RC.OK, part_id="7", acked=False)   # told, then killed
-        cell = FakeCell([FakePart(7, TRUTH)], rng)
+        cell = _still_waiting(7, row, rng)
         cell.plc.withdraw_before_result = True
         _restart(cell, store, rng, 0)
         (r7,) = store.parts()
@@ -169,10 +178,27 @@ def test_a_retold_pass_withdrawn_before_its_acknowledge_is_recorded_rejected(db,
     is up: the row becomes REJECT_WITHDRAWN, as in a live run; before the fix it stayed pass."""
     with ResultsStore(db) as store:
         row = _died_after_durable(store, "7")
-        cell = FakeCell([FakePart(7, TRUTH)], rng)
+        cell = _still_waiting(7, row, rng)
         cell.plc.withdraw_on_result = True
         _restart(cell, store, rng, 0)
         (r7,) = store.parts()
     assert cell.plc.told_ids == [(7, row)] and cell.plc.told[0]["pass_"] == 1
     assert (r7["verdict"], r7["result_code"]) == ("reject", int(RC.REJECT_WITHDRAWN))
     assert "withdrawn by the PLC before acknowledging it" in r7["reason"] and "restart" in r7["reason"]
+
+
+def test_a_final_pass_is_not_told_to_a_restarted_plc_presenting_its_id_again(db, rng):
+    """The same id presented again by a PLC whose memory no longer holds the station's echo of
+    the inspection (restarted, or cleared): possibly another part (a reused id). The stored pass
+    does not reach it; the part is inspected anew and the old row is a reject saying why.
+    Before the fix the restarted PLC was told the stored pass under the old inspection id."""
+    with ResultsStore(db) as store:
+        row = _died_after_durable(store, "7")
+        cell = FakeCell([FakePart(7, TRUTH)], rng)               # a fresh PLC memory: echo 0, 0
+        s = _restart(cell, store, rng, 1)
+        assert s.ended_by == "done", s.reason
+        r7, again = store.parts()
+    assert (r7["verdict"], r7["result_code"], r7["plc_verdict"]) == ("reject", int(RC.ABORTED_RESTART), None)
+    assert "no longer holds this inspection's echo" in r7["reason"] and "never told" in r7["reason"]
+    assert cell.plc.told_ids == [(7, again["id"])] and again["id"] != row
+    assert "repeated part id 7" in again["reason"] and again["plc_acked"] == 1
