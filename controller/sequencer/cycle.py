@@ -128,8 +128,12 @@ def _tell(docs: Dispatcher, start: Document, cfg: CycleConfig, trig: Trigger, ve
                  reason=f"no acknowledge from the PLC: {why}")
     if acked:
         assert rep.told is not None                 # an acknowledge answers a raised verdict
-        _quietly(docs, "report", start, inspection_id=iid, verdict=rep.told[0], **_codes(rep.told[1]),
+        shown = rep.shown or rep.told               # what the PLC's memory held when it acknowledged
+        _quietly(docs, "report", start, inspection_id=iid, verdict=shown[0], **_codes(shown[1]),
                  part_id=trig.part_id, acked=True)
+        if rep.shown is not None and isinstance(err, StepFault):
+            verdict, code = "reject", err.code
+            _quietly(docs, "amend", start, inspection_id=iid, **_codes(code), reason=err.reason)
     return verdict, code, acked, "", err
 
 

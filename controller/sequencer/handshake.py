@@ -45,6 +45,7 @@ class Report:
     acked: bool
     error: BaseException | None = None
     withdrawn: str | None = None   # the part was gone before result_valid: why (nothing told)
+    shown: tuple | None = None     # acknowledged, but the PLC's memory showed another verdict: (verdict, code)
 
 
 def poll(cfg: CycleConfig, trig: Trigger, clock, until: str, timeout_s: float):
@@ -108,10 +109,39 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
             # refuses a verdict that does not carry its part's id; withdraw ours
             yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
             return Report(told, False, None, f"{info}, after result_valid was raised, not acknowledged")
+        try:
+            shown, why = yield from read_back(cfg, trig, inspection_id, verdict, code)
+        except StepFault as e:          # acknowledged; what it was shown is unknown: the link's fault
+            return Report(told, True, e)
         yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
+        if shown is not None:
+            return Report(told, True, StepFault(RC.FAULT_PLC, why, device="plc"), shown=shown)
         return Report(told, True)
     except (StepFault, Interrupted) as e:
         return Report(told, False, e)
+
+
+def read_back(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: str, code: ResultCode):
+    """After the acknowledge: the posted verdict as the PLC's memory holds it, read back in one
+    consistent read. A PLC program that wrote the station's outputs (they are station-owned)
+    latched something else than the station told. -> (None, "") when they are what the station
+    wrote, else ((verdict, code) as shown, why)."""
+    sig = cfg.signals
+    names = [sig["pass"], sig["fail"], sig["result_code"], sig["part_id_out"], sig["inspection_id"]]
+    snap = yield msgs.read_many(names)
+    want = {sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass", sig["result_code"]: int(code),
+            sig["part_id_out"]: int(trig.raw), sig["inspection_id"]: int(inspection_id)}
+    wrong = [f"{n} {int(snap[n])} (written {int(v)})" for n, v in want.items() if int(snap[n]) != int(v)]
+    if not wrong:
+        return None, ""
+    shown = "pass" if snap[sig["pass"]] and not snap[sig["fail"]] else "reject"
+    try:
+        shown_code = ResultCode(int(snap[sig["result_code"]]))
+    except ValueError:
+        shown_code = code
+    return (shown, shown_code), (f"the verdict read back after the PLC's acknowledge is not the one told: "
+                                 f"{', '.join(wrong)}; the station's outputs were written from the PLC side, "
+                                 f"and the PLC latched {shown} for part {trig.part_id}")
 
 
 def retract(cfg: CycleConfig, trig: Trigger):

@@ -92,13 +92,16 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
     if not acked and rep.told is not None and rep.withdrawn is None:
         acked = yield from hs.retract(cfg, trig)
     if acked:
-        store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=trig.part_id, acked=True)
+        shown = rep.shown or (last["verdict"], code)     # what the PLC's memory held at its acknowledge
+        store.record_plc(last["id"], verdict=shown[0], code=shown[1], part_id=trig.part_id, acked=True)
+        if rep.shown is not None and isinstance(rep.error, StepFault):
+            store.amend_fault(last["id"], code=rep.error.code, reason=rep.error.reason)
     if not acked:
         _retold_unacked(store, last, trig, rep)
     if rep.withdrawn is not None:
         yield msgs.write(cfg.rest_outputs())
         return None, True
-    if not acked and rep.error is not None:
+    if rep.error is not None:       # (acknowledged with an error: read back wrong, or the link failed)
         raise rep.error
     if acked:
         # As between parts (see production): the PLC drops start before it presents the

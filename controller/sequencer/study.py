@@ -63,6 +63,8 @@ def _handshake_out(cfg, trig, iid: int, clock):
     if not rep.acked:
         why = rep.withdrawn or (getattr(rep.error, "reason", None) or str(rep.error) if rep.error else "no acknowledge")
         raise StudyAborted(f"the PLC did not take the study part's result: {why}")
+    if rep.error is not None:          # acknowledged, but read back as another verdict (or the link failed)
+        raise StudyAborted(f"the PLC's acknowledge of the study part's result: {getattr(rep.error, 'reason', rep.error)}")
     if not (yield from hs.rearmed(cfg, trig.part_id)):
         raise StudyAborted(f"the PLC did not re-arm (start stayed 1) within {cfg.part_timeout_s:g} s")
 
