@@ -18,3 +18,8 @@ MAX_PIXEL_PITCH_MM = 1.0
 # wait. The engine's messages (controller/sequencer/messages.py) and a plan's ``window_s``
 # (planner/plan_reader.py) check it.
 MAX_DELAY_S = 3600.0
+
+# Hard upper bound of every device and handshake timeout of a cell config (s): a timeout is a
+# bound for a fault, and one much longer is a typo (1e300 overflowed every OS timer the drivers
+# wait on: threading, futures and sockets refuse timeouts above ~9.2e9 s).
+MAX_TIMEOUT_S = 86400.0

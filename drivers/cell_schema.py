@@ -17,7 +17,7 @@ from pydantic import AfterValidator, Field, PrivateAttr, model_validator
 from pydantic_core import PydanticCustomError
 
 from common.lens_table import LensTable
-from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX
+from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, MAX_TIMEOUT_S
 from common.schema import Bool, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
 
 from .collision_schema import CollisionSectionModel
@@ -71,8 +71,8 @@ class RobotModel(ConfigModel):
     backend: RobotBackend
     host: Maybe[Host] = None
     options: dict[str, Any] = {}                # the backend's, checked when it is built (drivers/factory.py)
-    connect_timeout_s: Number = Field(default=5.0, gt=0)
-    move_timeout_s: Number = Field(default=60.0, gt=0)
+    connect_timeout_s: Number = Field(default=5.0, gt=0, le=MAX_TIMEOUT_S)
+    move_timeout_s: Number = Field(default=60.0, gt=0, le=MAX_TIMEOUT_S)
     frequency_hz: Maybe[Number] = Field(default=None, gt=0, le=500)
 
     @model_validator(mode="after")
@@ -158,9 +158,9 @@ class LensModel(ConfigModel):
     calibration: LensCalibrationModel
     sim: LensSimModel = LensSimModel()
     baudrate: Integer = Field(default=115200, ge=1200)
-    timeout_s: Number = Field(default=1.0, gt=0)
-    move_timeout_s: Number = Field(default=15.0, gt=0)
-    learn_timeout_s: Number = Field(default=60.0, gt=0)
+    timeout_s: Number = Field(default=1.0, gt=0, le=MAX_TIMEOUT_S)
+    move_timeout_s: Number = Field(default=15.0, gt=0, le=MAX_TIMEOUT_S)
+    learn_timeout_s: Number = Field(default=60.0, gt=0, le=MAX_TIMEOUT_S)
     focus_tolerance_counts: Integer = Field(default=0, ge=0, le=100)
 
     @model_validator(mode="after")
@@ -337,7 +337,7 @@ class CameraModel(ConfigModel):
     exposure_us: Number = Field(default=10000.0, gt=0)
     gain_db: Number = Field(default=0.0, ge=0, le=48)
     exposure_unit_us: Number = Field(default=1.0, gt=0)
-    capture_timeout_s: Number = Field(default=2.0, gt=0)
+    capture_timeout_s: Number = Field(default=2.0, gt=0, le=MAX_TIMEOUT_S)
     black_level: Integer = Field(default=4, ge=0, le=254)
     saturation_level: Integer = Field(default=250, ge=1, le=255)
     max_black_fraction: Number = Field(default=0.98, ge=0, le=1)
@@ -385,10 +385,10 @@ class SignalModel(ConfigModel):
 class FeederModel(ConfigModel):
     parts: Maybe[Integer] = Field(default=None, ge=0, le=10**9)
     first_part_id: Maybe[Integer] = Field(default=None, ge=0, le=2**32 - 1)
-    result_timeout_s: Maybe[Number] = Field(default=None, ge=0)
-    ack_timeout_s: Maybe[Number] = Field(default=None, ge=0)
+    result_timeout_s: Maybe[Number] = Field(default=None, ge=0, le=MAX_TIMEOUT_S)
+    ack_timeout_s: Maybe[Number] = Field(default=None, ge=0, le=MAX_TIMEOUT_S)
     interval_s: Maybe[Number] = Field(default=None, ge=0)
-    heartbeat_timeout_s: Maybe[Number] = Field(default=None, gt=0)
+    heartbeat_timeout_s: Maybe[Number] = Field(default=None, gt=0, le=MAX_TIMEOUT_S)
     same_part: Maybe[bool] = None      # type-1: the first part id presented every time (sim/sim_cell.py)
 
 
@@ -401,10 +401,10 @@ class PlcModel(ConfigModel):
     host: Maybe[Host] = None
     sim: PlcSimModel = PlcSimModel()
     signals: dict[str, SignalModel]
-    heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0)
+    heartbeat_period_s: Maybe[Number] = Field(default=None, gt=0, le=MAX_TIMEOUT_S)
     port: Integer = Field(default=502, ge=1, le=65535)
     device_id: Integer = Field(default=1, ge=0, le=255)
-    timeout_s: Number = Field(default=1.0, gt=0)
+    timeout_s: Number = Field(default=1.0, gt=0, le=MAX_TIMEOUT_S)
     retries: Integer = Field(default=0, ge=0, le=10)
     repeated_part_id: RepeatedPartIdPolicy = "reinspect"
 

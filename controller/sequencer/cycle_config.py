@@ -12,6 +12,7 @@ from typing import Any
 
 from pydantic import Field, create_model
 
+from common.limits import MAX_TIMEOUT_S
 from common.schema import ConfigModel, Integer, Maybe, Number, Text, validate
 from drivers.cell_records import REPEATED_PART_ID_POLICIES, RepeatedPartIdPolicy
 
@@ -121,6 +122,8 @@ def _schema() -> type[ConfigModel]:
             spec[f.name] = (RepeatedPartIdPolicy, f.default)
         else:
             bound: dict[str, Any] = {"gt": 0} if f.name.endswith("_s") else {"ge": 0}
+            if f.name.endswith("timeout_s") or f.name == "poll_s":
+                bound["le"] = MAX_TIMEOUT_S             # a bound every OS timer holds (common/limits.py)
             typ = Integer if f.type in (int, "int") else Number
             default: Any = f.default
             spec[f.name] = (typ, Field(default=default, **bound))
