@@ -379,9 +379,13 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
     if store is not None and docs.recorder is None:
         docs.recorder = StoreRecorder(store)
     recovered = store.recover_in_progress() if store is not None else []
-    echo = station_echo(cell.plc, cfg) if store is not None else None    # before Reset puts it to rest
     eng.plc_rest_outputs = cfg.rest_outputs()       # written at Reset and Unhold
+    eng.plc_outputs_seen = None                     # ... and read just before (the echo)
+    resting = eng.state is not State.EXECUTE
     eng.to_execute()
+    echo = None
+    if store is not None:                           # the echo as the PLC held it before the rest write
+        echo = station_echo(cell.plc, cfg, eng.plc_outputs_seen if resting else None)
     outcomes: list[PartOutcome] = []
     error: BaseException | None = None
     try:

@@ -55,6 +55,7 @@ class DeviceSteps:
     arm_pose: np.ndarray | None
     lens_ready: bool
     plc_rest_outputs: dict | None
+    plc_outputs_seen: dict | None = None    # the station outputs as the PLC held them before the last rest
     _moved: list
     lens_f_number: float | None = None      # the f-number the lens read back at its last set_lens
 
@@ -224,6 +225,10 @@ class DeviceSteps:
 
     def _clear_plc_outputs(self) -> None:
         if self.plc_rest_outputs:
+            try:                    # what the PLC's memory held (restart recovery's echo), best effort
+                self.plc_outputs_seen = dict(self.cell.plc.read_many(list(self.plc_rest_outputs)))
+            except Exception:
+                self.plc_outputs_seen = None
             self._write(self.plc_rest_outputs)
 
     def _read(self, signal):

@@ -17,13 +17,15 @@ from controller.store import ResultsStore, StoreError
 RC = ResultCode
 
 
-def station_echo(plc, cfg: CycleConfig) -> tuple:
-    """(part_id_out, inspection_id) as the PLC's memory holds them now: the station's echo of
-    the last inspection it armed. Read before anything writes the outputs to rest (run_parts:
-    before Reset). A read that fails gives (None, None): nothing is proven."""
+def station_echo(plc, cfg: CycleConfig, seen: dict | None = None) -> tuple:
+    """(part_id_out, inspection_id) as the PLC's memory held them before the station wrote its
+    outputs to rest: the station's echo of the last inspection it armed. ``seen``: the outputs
+    the engine read just before its Reset/Unhold rest write (``RunEngine.plc_outputs_seen``);
+    None: read them from ``plc`` now (no rest write happened). A read that fails gives
+    (None, None): nothing is proven."""
     sig = cfg.signals
     try:
-        v = plc.read_many([sig["part_id_out"], sig["inspection_id"]])
+        v = seen if seen is not None else plc.read_many([sig["part_id_out"], sig["inspection_id"]])
         return v[sig["part_id_out"]], v[sig["inspection_id"]]
     except Exception:            # any device error: no proof of what the PLC holds
         return None, None
