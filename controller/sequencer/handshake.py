@@ -88,6 +88,10 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
     sig = cfg.signals
     told = None
     try:
+        lost = yield from armed_lost(cfg, trig, inspection_id)
+        if lost:
+            yield msgs.write(cfg.rest_outputs())
+            return Report(None, False, None, lost)
         yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
                           sig["result_code"]: int(code), sig["part_id_out"]: trig.raw,
                           sig["inspection_id"]: int(inspection_id)})
@@ -119,6 +123,21 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
         return Report(told, True)
     except (StepFault, Interrupted) as e:
         return Report(told, False, e)
+
+
+def armed_lost(cfg: CycleConfig, trig: Trigger, inspection_id: int):
+    """Before a verdict is posted: does the PLC's memory still hold what ``arm`` wrote (busy 1,
+    part_id_out, inspection_id)? The driver reconnects on its next request after a link loss,
+    so a PLC restarted during the inspection (its memory zero) is not seen otherwise, and the
+    part it presents may not be the one armed. -> '' if it holds, else why not."""
+    sig = cfg.signals
+    snap = yield msgs.read_many([sig["busy"], sig["part_id_out"], sig["inspection_id"]])
+    want = {sig["busy"]: 1, sig["part_id_out"]: int(trig.raw), sig["inspection_id"]: int(inspection_id)}
+    wrong = [f"{n} {int(snap[n])} (written {v})" for n, v in want.items() if int(snap[n]) != v]
+    if not wrong:
+        return ""
+    return (f"the PLC's memory no longer holds this inspection ({', '.join(wrong)}): the PLC restarted "
+            f"or was cleared during the inspection")
 
 
 def read_back(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: str, code: ResultCode):

@@ -124,3 +124,74 @@ def test_a_stored_pass_is_not_told_to_another_part_under_its_id_after_a_plc_rest
     # the first 1002's pass was never told, and its part is not the PLC's any more: a reject
     assert rows[1]["verdict"] == "reject" and rows[1]["result_code"] == int(RC.ABORTED_RESTART), rows[1]
     assert rows[1]["plc_verdict"] is None
+
+
+@pytest.mark.timeout(300)        # a bound for a hang, not a measurement
+def test_a_plc_restarted_during_the_inspection_gets_no_verdict_for_the_inspection_it_lost(tmp_path, rng):
+    """The PLC restarts while part 1001 is inspected and presents 1001 again. The heartbeat
+    thread (which shares the driver, as in ``viper run``) meets the dropped link first, and the
+    driver reconnects on its next request, so the station sees no link fault; the PLC's
+    memory no longer holds busy and the inspection's echo. The station must raise no verdict
+    under the inspection id the PLC never took: the part gets none (withdrawn) and is
+    inspected again under a new id, which the PLC latches. Before the fix result_valid rose
+    with inspection id 1 on the restarted PLC, and the emulated PLC program latched that
+    verdict, of an inspection begun before its restart, for the part it presented after it."""
+    import numpy as np
+
+    from controller.measure.records import EntityMeasurement
+    from controller.plan_model import Plan
+    from controller.sequencer.cycle import CycleConfig, run_parts
+    from controller.sequencer.heartbeat import Heartbeat
+    from drivers.modbus_plc import ModbusPlc
+
+    sys.path.insert(0, str(UNIT))
+    from test_cycle_fakes import FakeCell, make_plan_dict
+
+    cfg = load_cell_config(str(ROOT / "config" / "cells" / "hil.yaml"))
+    first = PartFeeder([1001], result_timeout_s=60, ack_timeout_s=5, interval_s=0.02)
+    again = PartFeeder([1001, 1002], result_timeout_s=60, ack_timeout_s=5, interval_s=0.02)
+    servers = [ModbusPlcServer(SIGNALS, feeder=first).start()]
+
+    def restart_plc(n):                      # first capture of part 1001: the PLC power-cycles
+        if n == 1:
+            port = servers[0].port
+            servers[0].stop()
+            servers.append(ModbusPlcServer(SIGNALS, feeder=again, port=port).start())
+            wait_until(lambda: servers[1].get("start"), 10, "the restarted PLC to present a part")
+            wait_until(lambda: heartbeat.failures >= 1, 10, "the heartbeat to meet the dropped link")
+
+    try:
+        cell = FakeCell([], np.random.default_rng(2))
+        cell.plc = ModbusPlc("127.0.0.1", servers[0].port, signals=SIGNALS, timeout_s=1.0)
+        cell.plc.connect()
+        heartbeat = Heartbeat(cell.plc, 0.05)
+        cell.camera.hook = restart_plc
+        plan = Plan.from_dict(make_plan_dict())
+        nominal = lambda frame, s: {n: EntityMeasurement(True, 0.0, plan.entities[n].nominal_mm, {})  # noqa: E731
+                                    for n in s.entities}
+        heartbeat.start()
+        try:
+            with ResultsStore(tmp_path / "r.db") as store:
+                s = run_parts(cell, plan, None, store, nominal, 3,
+                              config=CycleConfig.from_cell_config(cfg, part_timeout_s=10, ack_timeout_s=3))
+                rows = store.parts()
+        finally:
+            heartbeat.stop()
+        wait_until(lambda: len(again.results) >= 2, 10, "the restarted PLC to book two parts")
+        writes = servers[1].writes()
+        cell.plc.close()
+    finally:
+        for srv in servers:
+            srv.stop()
+    cur, rises = {}, []
+    for _, name, value in writes:               # result_valid's rises on the restarted PLC
+        if name == "result_valid" and value and not cur.get("result_valid"):
+            rises.append((cur.get("part_id_out"), cur.get("inspection_id")))
+        cur[name] = value
+    assert (1001, rows[0]["id"]) not in rises, (rises, rows)
+    assert s.ended_by == "done", s.reason
+    assert [(r["part_id"], r["result_code"]) for r in rows] == \
+        [("1001", int(RC.REJECT_WITHDRAWN)), ("1001", 0), ("1002", 0)], rows
+    assert "no longer holds this inspection" in rows[0]["reason"] and rows[0]["plc_verdict"] is None
+    assert rises == [(1001, rows[1]["id"]), (1002, rows[2]["id"])]
+    assert verdict_violations(again.results, rows[1:]) == []
