@@ -73,7 +73,7 @@ from controller.sequencer import messages as msgs
 from controller.sequencer.outcome import EntityResult, PartOutcome, RunSummary
 from controller.sequencer.packml import State
 from controller.sequencer.recorder import StoreRecorder
-from controller.sequencer.recovery import UNCONFIRMED, report_pending  # noqa: F401  (UNCONFIRMED: re-exported)
+from controller.sequencer.recovery import UNCONFIRMED, report_pending, station_echo  # noqa: F401  (UNCONFIRMED: re-exported)
 from controller.sequencer.result_codes import ResultCode
 from controller.store import ResultsStore, StoreError
 
@@ -128,8 +128,12 @@ def _tell(docs: Dispatcher, start: Document, cfg: CycleConfig, trig: Trigger, ve
                  reason=f"no acknowledge from the PLC: {why}")
     if acked:
         assert rep.told is not None                 # an acknowledge answers a raised verdict
-        _quietly(docs, "report", start, inspection_id=iid, verdict=rep.told[0], **_codes(rep.told[1]),
+        shown = rep.shown or rep.told               # what the PLC's memory held when it acknowledged
+        _quietly(docs, "report", start, inspection_id=iid, verdict=shown[0], **_codes(shown[1]),
                  part_id=trig.part_id, acked=True)
+        if rep.shown is not None and isinstance(err, StepFault):
+            verdict, code = "reject", err.code
+            _quietly(docs, "amend", start, inspection_id=iid, **_codes(code), reason=err.reason)
     return verdict, code, acked, "", err
 
 
@@ -376,11 +380,16 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
         docs.recorder = StoreRecorder(store)
     recovered = store.recover_in_progress() if store is not None else []
     eng.plc_rest_outputs = cfg.rest_outputs()       # written at Reset and Unhold
+    eng.plc_outputs_seen = None                     # ... and read just before (the echo)
+    resting = eng.state is not State.EXECUTE
     eng.to_execute()
+    echo = None
+    if store is not None:                           # the echo as the PLC held it before the rest write
+        echo = station_echo(cell.plc, cfg, eng.plc_outputs_seen if resting else None)
     outcomes: list[PartOutcome] = []
     error: BaseException | None = None
     try:
-        _, rearmed = eng.run(report_pending(store, cfg, clock=eng.clock))
+        _, rearmed = eng.run(report_pending(store, cfg, clock=eng.clock, echo=echo))
         ended = (eng.run(production(plan, docs, cfg, n_parts, run_id, outcomes, on_part, clock=eng.clock))
                  if rearmed else "starved")
     except Interrupted as e:

@@ -45,6 +45,7 @@ class Report:
     acked: bool
     error: BaseException | None = None
     withdrawn: str | None = None   # the part was gone before result_valid: why (nothing told)
+    shown: tuple | None = None     # acknowledged, but the PLC's memory showed another verdict: (verdict, code)
 
 
 def poll(cfg: CycleConfig, trig: Trigger, clock, until: str, timeout_s: float):
@@ -87,6 +88,10 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
     sig = cfg.signals
     told = None
     try:
+        lost = yield from armed_lost(cfg, trig, inspection_id)
+        if lost:
+            yield msgs.write(cfg.rest_outputs())
+            return Report(None, False, None, lost)
         yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
                           sig["result_code"]: int(code), sig["part_id_out"]: trig.raw,
                           sig["inspection_id"]: int(inspection_id)})
@@ -108,10 +113,54 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
             # refuses a verdict that does not carry its part's id; withdraw ours
             yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
             return Report(told, False, None, f"{info}, after result_valid was raised, not acknowledged")
+        try:
+            shown, why = yield from read_back(cfg, trig, inspection_id, verdict, code)
+        except StepFault as e:          # acknowledged; what it was shown is unknown: the link's fault
+            return Report(told, True, e)
         yield msgs.write({sig["result_valid"]: False, sig["pass"]: False, sig["fail"]: False})
+        if shown is not None:
+            return Report(told, True, StepFault(RC.FAULT_PLC, why, device="plc"), shown=shown)
         return Report(told, True)
     except (StepFault, Interrupted) as e:
         return Report(told, False, e)
+
+
+def armed_lost(cfg: CycleConfig, trig: Trigger, inspection_id: int):
+    """Before a verdict is posted: does the PLC's memory still hold what ``arm`` wrote (busy 1,
+    part_id_out, inspection_id)? The driver reconnects on its next request after a link loss,
+    so a PLC restarted during the inspection (its memory zero) is not seen otherwise, and the
+    part it presents may not be the one armed. -> '' if it holds, else why not."""
+    sig = cfg.signals
+    snap = yield msgs.read_many([sig["busy"], sig["part_id_out"], sig["inspection_id"]])
+    want = {sig["busy"]: 1, sig["part_id_out"]: int(trig.raw), sig["inspection_id"]: int(inspection_id)}
+    wrong = [f"{n} {int(snap[n])} (written {v})" for n, v in want.items() if int(snap[n]) != v]
+    if not wrong:
+        return ""
+    return (f"the PLC's memory no longer holds this inspection ({', '.join(wrong)}): the PLC restarted "
+            f"or was cleared during the inspection")
+
+
+def read_back(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: str, code: ResultCode):
+    """After the acknowledge: the posted verdict as the PLC's memory holds it, read back in one
+    consistent read. A PLC program that wrote the station's outputs (they are station-owned)
+    latched something else than the station told. -> (None, "") when they are what the station
+    wrote, else ((verdict, code) as shown, why)."""
+    sig = cfg.signals
+    names = [sig["pass"], sig["fail"], sig["result_code"], sig["part_id_out"], sig["inspection_id"]]
+    snap = yield msgs.read_many(names)
+    want = {sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass", sig["result_code"]: int(code),
+            sig["part_id_out"]: int(trig.raw), sig["inspection_id"]: int(inspection_id)}
+    wrong = [f"{n} {int(snap[n])} (written {int(v)})" for n, v in want.items() if int(snap[n]) != int(v)]
+    if not wrong:
+        return None, ""
+    shown = "pass" if snap[sig["pass"]] and not snap[sig["fail"]] else "reject"
+    try:
+        shown_code = ResultCode(int(snap[sig["result_code"]]))
+    except ValueError:
+        shown_code = code
+    return (shown, shown_code), (f"the verdict read back after the PLC's acknowledge is not the one told: "
+                                 f"{', '.join(wrong)}; the station's outputs were written from the PLC side, "
+                                 f"and the PLC latched {shown} for part {trig.part_id}")
 
 
 def retract(cfg: CycleConfig, trig: Trigger):
