@@ -47,9 +47,16 @@ def _noise_record(noise) -> dict:
     return d if noise.model == "edge" else {"model": d["model"], "sigma_px": d["sigma_px"]}
 
 
-def capability_of(settings, recipe, calibration=None) -> dict:
+_RATES = ("false_reject_rate", "false_accept_rate", "p_conforming", "p_accept")     # an entity's predicted rates
+
+
+def capability_of(settings, recipe, calibration=None, *, rates: bool = True) -> dict:
     """The plan's capability record (model.capability, docs/planning.md) for its settings;
-    ``calibration``: the cell's camera calibration, whose sd fills the budget's calibration term."""
+    ``calibration``: the cell's camera calibration, whose sd fills the budget's calibration term.
+    ``rates=False``: each entity's predicted rates (false_reject_rate, false_accept_rate,
+    p_conforming, p_accept) are left None, in their places, and the part's rates out, for
+    planner.corner_plan.correct_plan to fill (it recomputes them for the corrected entities
+    anyway: planning computes each entity's rates once)."""
     from planner.capability import entity_record
     from planner.risk import MAX_REMEASURE, entity_risks, part_risks
     names = [e.name for e in recipe.entities]
@@ -64,7 +71,10 @@ def capability_of(settings, recipe, calibration=None) -> dict:
             rec["requirement_mm"] = float(pe.dL_mm * pe.object_per_image)   # dL on the object
             psd = recipe.process_sd(j)
             rec["process_sd_mm"] = psd
-            if psd is not None:
+            if psd is not None and not rates:
+                for key in _RATES:
+                    rec[key] = None
+            elif psd is not None:
                 r = entity_risks(recipe.entities[j].tolerance_mm, req.probability_threshold, psd,
                                  rec["shared_sd_mm"], rec["independent_sd_mm"])
                 rec["false_reject_rate"], rec["false_accept_rate"] = r["false_reject_rate"], r["false_accept_rate"]
@@ -74,7 +84,7 @@ def capability_of(settings, recipe, calibration=None) -> dict:
            "threshold": req.probability_threshold, "certified": False, "max_remeasure": MAX_REMEASURE,
            "entities": {n: ents[n] for n in names if n in ents}}
     recs = list(out["entities"].values())
-    if recs and all("false_reject_rate" in r for r in recs):
+    if rates and recs and all("false_reject_rate" in r for r in recs):
         out.update(part_risks(recs))
     return out
 

@@ -44,6 +44,9 @@ def correct_plan(plan, recipe, cover: bool = True) -> dict:
     for name, rec in recs.items():
         cc = block["settings"].get(str(rec["setting"]), {}).get(name)
         if cc is None:
+            if rec.get("process_sd_mm") is not None and rec.get("false_reject_rate") is None:
+                _set_rates(rec, entity_risks(float(rec["tolerance_mm"]), thr, rec["process_sd_mm"],
+                                             rec["shared_sd_mm"], rec["independent_sd_mm"]))
             continue
         bud = rec["budget"]
         cal = float(bud.get("calibration") or 0.0)
@@ -59,9 +62,8 @@ def correct_plan(plan, recipe, cover: bool = True) -> dict:
             rec["tur"] = tol / rec["u95_mm"] if rec["u95_mm"] > 0 else None
         rec["predicted_cg"] = 0.2 * 2 * tol / (6 * rec["sd_mm"]) if rec["sd_mm"] > 0 else None
         if rec.get("process_sd_mm") is not None:
-            r = entity_risks(tol, thr, rec["process_sd_mm"], rec["shared_sd_mm"], rec["independent_sd_mm"])
-            rec["false_reject_rate"], rec["false_accept_rate"] = r["false_reject_rate"], r["false_accept_rate"]
-            rec["p_conforming"], rec["p_accept"] = r["p_conforming"], r["p_accept"]
+            _set_rates(rec, entity_risks(tol, thr, rec["process_sd_mm"], rec["shared_sd_mm"],
+                                         rec["independent_sd_mm"]))
     vals = list(recs.values())
     if vals and all("false_reject_rate" in r for r in vals):
         cap.update(part_risks(vals))
@@ -69,3 +71,9 @@ def correct_plan(plan, recipe, cover: bool = True) -> dict:
         plan.model["part_form"] = True
     plan.model["corner_correction"] = block
     return block
+
+
+def _set_rates(rec: dict, r: dict) -> None:
+    """An entity's predicted rates from planner.risk.entity_risks, into its capability record."""
+    rec["false_reject_rate"], rec["false_accept_rate"] = r["false_reject_rate"], r["false_accept_rate"]
+    rec["p_conforming"], rec["p_accept"] = r["p_conforming"], r["p_accept"]

@@ -149,7 +149,9 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
         covers, rows, asm, T_all, recipe, pm,
         lambda C: _choose(C, rows, asm, T_all, src, recipe, cell, pm, lens_tables, seed, say))
     say(0.95, "error budgets and coverage intervals")
-    capability = capability_of(settings, recipe, camera_calibration)
+    # with the corner correction, correct_plan computes the entities' rates (once, from the corrected split)
+    capability = capability_of(settings, recipe, camera_calibration,
+                               rates=not (corner_correction and not unmeasured and bool(settings)))
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
     if cover.record is not None:                 # how the image-referenced cover chose (planner/fiducial_assess.py)
         model["fiducial_cover"] = cover.record
