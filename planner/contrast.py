@@ -87,7 +87,8 @@ def edge_contrast_range(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.Arra
             continue
         n1, n2 = ef.normals
         e = (Ba[j] - Aa[j]) / np.linalg.norm(Ba[j] - Aa[j])
-        S = np.array([_contrast_at(Aa[j] + t * (Ba[j] - Aa[j]), e, n1, n2, ef.kind, C, part, tri_normals,
+        into = (_into_seen(n1, n2, e, ef.kind), _into_seen(n2, n1, e, ef.kind))
+        S = np.array([_contrast_at(Aa[j] + t * (Ba[j] - Aa[j]), n1, n2, into, C, part, tri_normals,
                                    shade, background, beyond_mm) for t in probes])     # (probes, N)
         # one polarity along the edge (the edge measurement fits one step): the contrast that
         # counts is the smallest signed value in the dominant polarity (negative: it flips)
@@ -97,12 +98,25 @@ def edge_contrast_range(cam_T_part: npt.ArrayLike, A: npt.ArrayLike, B: npt.Arra
     return lo, hi
 
 
-def _contrast_at(M: np.ndarray, e: np.ndarray, n1: np.ndarray, n2: np.ndarray, kind: str, C: np.ndarray,
-                 part: PartMesh, tri_normals: np.ndarray, shade: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                 background: float, beyond_mm: float) -> np.ndarray:
+def _into_seen(ns: np.ndarray, nh: np.ndarray, e: np.ndarray, kind: str) -> np.ndarray:
+    """The unit vector in the seen face's plane (normal ns), normal to the edge (direction e),
+    pointing into that face: the other face (normal nh) hidden, a sight line just past the
+    edge starts at M - beyond_mm * this. The same per edge for every camera and probe."""
+    into = np.cross(ns[None, :], e)                           # in the seen plane, normal to the edge
+    sign = np.sign(np.einsum("ij,ij->i", into, nh[None, :]))
+    want = -1.0 if kind == "convex" else 1.0                  # pointing into the seen face
+    out: np.ndarray = (into * np.where(sign == want, 1.0, -1.0)[:, None])[0]
+    return out
+
+
+def _contrast_at(M: np.ndarray, n1: np.ndarray, n2: np.ndarray, into: tuple[np.ndarray, np.ndarray],
+                 C: np.ndarray, part: PartMesh, tri_normals: np.ndarray,
+                 shade: Callable[[np.ndarray, np.ndarray], np.ndarray], background: float,
+                 beyond_mm: float) -> np.ndarray:
     """Signed contrast (N,) at the edge point M for every camera centre C (N, 3): the radiance
     on face 1's side of the edge minus that on face 2's side (a hidden face's side shows what
-    the sight line past the edge hits)."""
+    the sight line past the edge hits). ``into``: :func:`_into_seen` with face 1 seen, with
+    face 2 seen."""
     L = C - M
     L = L / np.linalg.norm(L, axis=1, keepdims=True)        # edge -> camera (N, 3)
     c1, c2 = L @ n1, L @ n2
@@ -111,13 +125,9 @@ def _contrast_at(M: np.ndarray, e: np.ndarray, n1: np.ndarray, n2: np.ndarray, k
     one = (c1 > 0) ^ (c2 > 0)
     if np.any(one):
         idx = np.flatnonzero(one)
-        ns = np.where((c1[idx] > 0)[:, None], n1, n2)       # the seen face's normal
-        nh = np.where((c1[idx] > 0)[:, None], n2, n1)
-        into = np.cross(ns, e)                              # in the seen plane, normal to the edge
-        sign = np.sign(np.einsum("ij,ij->i", into, nh))
-        want = -1.0 if kind == "convex" else 1.0            # pointing into the seen face
-        into = into * np.where(sign == want, 1.0, -1.0)[:, None]
-        P = M - beyond_mm * into                            # just past the edge, in air
+        seen1 = c1[idx] > 0
+        ns = np.where(seen1[:, None], n1, n2)               # the seen face's normal
+        P = M - beyond_mm * np.where(seen1[:, None], into[0], into[1])    # just past the edge, in air
         D = P - C[idx]
         D = D / np.linalg.norm(D, axis=1, keepdims=True)
         hit = part.mesh.ray.intersects_first(P + 0.5 * beyond_mm * D, D)
@@ -125,8 +135,8 @@ def _contrast_at(M: np.ndarray, e: np.ndarray, n1: np.ndarray, n2: np.ndarray, k
         got = hit >= 0
         if np.any(got):
             behind[got] = shade(tri_normals[hit[got]], -D[got])
-        seen1 = c1[idx] > 0
-        res[idx] = np.where(seen1, shade(ns, L[idx]) - behind, behind - shade(ns, L[idx]))
+        seen = shade(ns, L[idx])
+        res[idx] = np.where(seen1, seen - behind, behind - seen)
     return res
 
 
