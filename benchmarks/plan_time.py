@@ -13,6 +13,12 @@ the N largest cumulative entries of the planner (and the imports), to see where 
 ``--cell``: the cell the plans are made for (default config/cells/sim.yaml, no collision model;
 config/cells/sim_motion.yaml adds the arm's motion check, the cell of the committed sim_motion plans).
 Run it twice after an edit of a compiled kernel: the first run fills numba's disk cache.
+``--split``: also, per recipe, one child that times the phases in process (CPU s, ``time.process_time``):
+the imports, the recipe load, the cell load, ``plan_recipe`` once, the plan file, and
+``plan_recipe`` again in the same process (warm: imports, numba's kernels and the part's derived
+mesh data loaded; what a resident planner would pay per plan). The child gets PYTHONDONTWRITEBYTECODE
+unset (an install keeps its .pyc files; without them every run compiles ~120 project modules again,
+~0.3 s): the header says whether the environment had it set.
 """
 from __future__ import annotations
 
@@ -46,8 +52,34 @@ st.sort_stats("cumulative").print_stats(r"planner|controller|scipy.optimize|trim
 """
 
 
+_SPLIT = """
+import sys, time
+T = time.process_time
+recipe_path, cell_path, out = sys.argv[1:4]
+t = [T()]
+import controller.cli.main  # noqa: F401  (what `viper plan` imports before it plans)
+from controller.cli.plan import planning_cell
+from controller.recipe import load_recipe
+from planner.coverage import plan_recipe
+t.append(T())
+recipe = load_recipe(recipe_path)
+t.append(T())
+cell, tables, cal = planning_cell(cell_path)
+t.append(T())
+kw = dict(cell=cell, optimizer=recipe.planner.optimizer, lens_tables=tables, camera_calibration=cal)
+plan = plan_recipe(recipe, **kw)
+t.append(T())
+plan.dump(out)
+t.append(T())
+plan_recipe(recipe, **kw)
+t.append(T())
+print(" ".join(f"{b - a:.2f}" for a, b in zip(t, t[1:])), f"{t[5]:.2f}")
+"""
+
+
 def _env(blas_threads):
     env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)        # an install has its .pyc files (module doc)
     if blas_threads:
         for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env[k] = str(blas_threads)
@@ -95,13 +127,16 @@ def main(argv=None):
     ap.add_argument("--blas-threads", type=int, default=1, help="threads in the child (0: leave the environment)")
     ap.add_argument("--repeats", type=int, default=1, help="runs per recipe (the least CPU time is printed)")
     ap.add_argument("--profile", type=int, default=0, metavar="N", help="also print the N largest cumulative entries")
+    ap.add_argument("--split", action="store_true", help="also time the phases in process, and a second "
+                                                          "plan in the same process (module doc)")
     ap.add_argument("--cell", default=CELL, help="cell config (default config/cells/sim.yaml; "
                                                   "config/cells/sim_motion.yaml adds the arm's motion check)")
     args = ap.parse_args(argv)
     recipes = args.recipes or sorted(glob.glob(os.path.join(ROOT, "config", "recipes", "*.yaml")))
     env = _env(args.blas_threads)
     print(f"blas threads: {args.blas_threads or 'environment'}; cell: {os.path.relpath(args.cell, ROOT)}; "
-          f"load: {os.getloadavg()[0]:.2f} (1 min)")
+          f"load: {os.getloadavg()[0]:.2f} (1 min); bytecode cache: on in the child"
+          f"{' (PYTHONDONTWRITEBYTECODE was set here)' if os.environ.get('PYTHONDONTWRITEBYTECODE') else ''}")
     print(f"{'recipe':16s} {'wall s':>7s} {'CPU s':>7s} {'peak RSS MB':>11s} {'printed s':>9s}  plan digest")
     wall, cpu, rss, _, _, _ = run_child([VIPER, "plan", "--help"], env)
     print(f"{'(start-up)':16s} {wall:7.2f} {cpu:7.2f} {rss:11.0f} {'-':>9s}  -")
@@ -129,7 +164,26 @@ def main(argv=None):
                         "plan", recipe, "--cell", args.cell, "-o", out_path + ".prof.yaml"]
                 _, _, _, _, err, _ = run_child(prof, env)
                 print("\n".join(ln for ln in err.splitlines() if ln.strip() and "%|" not in ln))
+    if args.split:
+        _split(recipes, args.cell, env)
     print(f"load at the end: {os.getloadavg()[0]:.2f} (1 min)")
+
+
+def _split(recipes, cell, env):
+    """The in-process phases per recipe (CPU s; module doc)."""
+    print(f"\nin process, CPU s: {'recipe':16s} {'imports':>7s} {'recipe':>6s} {'cell':>5s} {'plan':>5s} "
+          f"{'file':>5s} {'total':>6s} | {'plan again':>10s}  plan digest")
+    with tempfile.TemporaryDirectory() as tmp:
+        for recipe in recipes:
+            name = os.path.splitext(os.path.basename(recipe))[0]
+            out = os.path.join(tmp, name + ".yaml")
+            r = run_child([sys.executable, "-c", _SPLIT, recipe, cell, out], env)
+            if r[5] != 0:
+                print(f"{name:16s} failed (exit {r[5]}): {r[4].strip().splitlines()[-1:]}")
+                continue
+            imp, rec, cel, plan, dump, again, total = (float(v) for v in r[3].split())
+            print(f"{'':18s}{name:16s} {imp:7.2f} {rec:6.2f} {cel:5.2f} {plan:5.2f} {dump:5.2f} {total:6.2f} | "
+                  f"{again:10.2f}  {_digest(out)}", flush=True)
 
 
 if __name__ == "__main__":
