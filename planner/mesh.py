@@ -39,6 +39,7 @@ except Exception:  # pragma: no cover - depends on the install
     _embree_mesh = _embree_scene = None
 
 SUFFIXES = (".stl", ".obj", ".ply", ".off")
+MAX_COORD_MM = 1e6     # |vertex coordinate| beyond 1 km: a unit mistake (and trimesh's merge overflows)
 
 
 class MeshError(ValueError):
@@ -196,8 +197,11 @@ def _build(mesh: trimesh.Trimesh, source: str, engine: str | None) -> PartMesh:
             problems.append(f"{source}: inconsistent face winding, NOT repaired ({exc}); the front/back "
                             f"half-space test may be wrong on the flipped faces")
     if not mesh.is_watertight:
-        n_open = int(np.sum(np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique)) == 1))
-        problems.append(f"{source}: not watertight ({n_open} open boundary edges): sight lines pass "
+        uses = np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique))
+        n_open, n_many = int(np.sum(uses == 1)), int(np.sum(uses > 2))
+        what = (f"{n_open} open boundary edges" if n_open or not n_many
+                else f"non-manifold: {n_many} edges shared by more than two faces")
+        problems.append(f"{source}: not watertight ({what}): sight lines pass "
                         f"through holes; front/back of faces is taken from the stored normals")
     elif mesh.volume < 0:
         mesh.invert()
@@ -234,13 +238,49 @@ def load_mesh(path: str | Path, engine: str | None = None) -> PartMesh:
         raise MeshError(f"{p}: unsupported mesh format {p.suffix!r} (use {', '.join(SUFFIXES)})")
     if not p.is_file():
         raise MeshError(f"{p}: file not found")
+    if p.suffix.lower() == ".stl" and (why := stl_problem(p)):
+        raise MeshError(f"{p}: not an STL file: {why}")
     try:
+        raw = trimesh.load(str(p), force="mesh", process=False)
+        if isinstance(raw, trimesh.Trimesh):
+            check_vertices(raw.vertices, str(p))     # before trimesh's merge drops or overflows them
         mesh = trimesh.load(str(p), force="mesh", process=True)
+    except MeshError:
+        raise
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshError(f"{p}: cannot be read as a mesh: {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise MeshError(f"{p}: contains no triangles")
     return _build(mesh, str(p), engine)
+
+
+def check_vertices(vertices: npt.ArrayLike, source: str) -> None:
+    """Refuse vertices that are not finite or beyond MAX_COORD_MM (MeshError naming the first)."""
+    v = np.asarray(vertices, float).reshape(-1, 3)
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    if len(bad):
+        raise MeshError(f"{source}: {len(bad)} vertices are not finite (nan or inf), the first is "
+                        f"vertex {int(bad[0])} {v[bad[0]].tolist()}")
+    big = np.flatnonzero(np.abs(v).max(axis=1) > MAX_COORD_MM) if len(v) else bad
+    if len(big):
+        raise MeshError(f"{source}: vertex {int(big[0])} {v[big[0]].tolist()} is beyond {MAX_COORD_MM:g} mm "
+                        f"from the origin ({len(big)} such vertices): meshes are in mm; check the file's units")
+
+
+def stl_problem(path: Path) -> str:
+    """'' when the file is a binary STL (84 + 50 n bytes for its n triangles) or begins as an
+    ASCII STL ('solid'); else why it is neither."""
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        head = fh.read(84)
+    if size >= 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little"):
+        return ""
+    if head.lstrip()[:5].lower() == b"solid":
+        return ""
+    n = int.from_bytes(head[80:84], "little") if size >= 84 else 0
+    binary = (f"its header gives {n} triangles, which need {84 + 50 * n} bytes, and it has {size}"
+              if size >= 84 else f"it has {size} bytes, fewer than a binary STL's 84-byte header")
+    return f"neither a binary STL ({binary}) nor an ASCII STL (it does not begin with 'solid')"
 
 
 def mesh_from_arrays(vertices: npt.ArrayLike, faces: npt.ArrayLike, source: str = "(inline mesh)",
@@ -252,6 +292,7 @@ def mesh_from_arrays(vertices: npt.ArrayLike, faces: npt.ArrayLike, source: str 
         raise MeshError(f"{source}: expected vertices (V, 3) and faces (F, 3)")
     if f.min() < 0 or f.max() >= len(v):
         raise MeshError(f"{source}: face index out of range 0..{len(v) - 1}")
+    check_vertices(v, source)
     return _build(trimesh.Trimesh(v, f, process=True), source, engine)
 
 
