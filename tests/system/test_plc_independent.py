@@ -185,7 +185,7 @@ def test_an_independent_plc_plays_the_handshake_against_viper_run_over_the_emula
         run = subprocess.Popen(VIPER + ["run", str(small_recipe(tmp_path)),
                                         "--cell", str(cell), "--parts", "3", "--db", str(db), "--seed", "3"],
                                cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        plc.run_part(1001)
+        plc.run_part(1001, timeout_s=360.0)     # a bound for a hang; it includes viper run's planning
         plc.run_part(1002, withdraw=True)
         plc.run_part(1003)
         out, err = run.communicate(timeout=120)
