@@ -18,7 +18,7 @@ settings:
   aperture_step: 32
   entities:
     e4: {mean_mm: 2.366308587889544e-06, sd_mm: 0.03680299502529532, p_planned: 0.9934157252602279}
-    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966991}
+    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966995}
 - index: 1
   base_T_tcp:
   - [1.0, -1.1102230246251565e-16, 1.239771885212933e-16, 19.999999999999908]
@@ -41,7 +41,7 @@ settings:
   entities:
     e2: {mean_mm: 3.295142994540263e-06, sd_mm: 0.035414241761631424, p_planned: 0.9995838956266931}
     e3: {mean_mm: 3.243009498303998e-06, sd_mm: 0.035367264224398925, p_planned: 0.9995912078955637}
-    e6: {mean_mm: 1.2503124728302624e-06, sd_mm: 0.028769367975820463, p_planned: 0.9908644482814712}
+    e6: {mean_mm: 1.2503124728302624e-06, sd_mm: 0.028769367975820463, p_planned: 0.9908644482814717}
 model:
   error_model: default
   objective: min_probability
@@ -198,7 +198,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9908644482814712
+        probability: 0.9908644482814717
         u95_mm: 0.056630106336294304
         tur: 5.297535523215672
         predicted_cg: 0.6923678688685692
@@ -223,7 +223,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9751995490966991
+        probability: 0.9751995490966995
         u95_mm: 0.06566387721761022
         tur: 4.568721993156137
         predicted_cg: 0.5969741324670321
@@ -297,7 +297,7 @@ model:
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
-  worst_probability: 0.9751995490966991
+  worst_probability: 0.9751995490966995
   unmeasured: []
   settings:
   - index: 0
@@ -369,4 +369,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:9e4128b9c73b9df032d2d2a6a972966475cc2c972ae3ceb7f784789952642759
+plan_digest: sha256:f83923fee2643e703d957bb22a8e868b1fa03eddfb0aa510bc8908d5e14b1827

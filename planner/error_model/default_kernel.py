@@ -37,7 +37,7 @@ __all__ = ["FOLD_RATIO", "KERNEL_SOURCES_DIGEST", "Rules", "Sensor", "batch_prob
            "kernel_cdf", "pair_probability"]
 
 # sha256 of normal_kernel.py + sensor_sides.py + inner_rule.py (see the module docstring)
-KERNEL_SOURCES_DIGEST = "ab9d0af85e73c2824dfc970307e8b14f00866baef3ad100f88dd52147101a02b"
+KERNEL_SOURCES_DIGEST = "73db7b3a317adbc2398d8f1ea5a80a8a4aa50f2d23864e52e6f0801ff986fad7"
 
 
 class Sensor(NamedTuple):

@@ -16,7 +16,7 @@ from numba import njit
 
 from planner.error_model.normal_kernel import kernel_cdf, ndtr, ndtri
 
-NORMAL_KERNEL_DIGEST = "0fe686cd4a52b500f86cf9e4e35535aaa6c288fd976fa2883d1042e7c968e07f"
+NORMAL_KERNEL_DIGEST = "b357b1df582f56a7e1aac8a4dba6e6fec1ba56fc4d2b40c332d8804e635337f0"
 
 
 @njit(cache=True)
@@ -32,7 +32,9 @@ def _eps(V, ay, d, L):
     x1 = d * (cy * V[1, 0] + sny * V[1, 2]) / den1
     y0 = d * V[0, 1] / den0
     y1 = d * V[1, 1] / den1
-    return math.hypot(x0 - x1, y0 - y1) - L
+    dx = x0 - x1
+    dy = y0 - y1
+    return math.sqrt(dx * dx + dy * dy) - L     # not math.hypot: a libm call, 1.6x the time of _eps
 
 
 @njit(cache=True)

@@ -33,13 +33,49 @@ class Sides(NamedTuple):
 def angle_interval(A, B, K, W):
     """{a in [-W, W] : A cos a + B sin a <= K} as (lo, hi), lo > hi when empty: with
     A cos a + B sin a = R cos(a - c) the feasible set is an arc; the longest part of it in
-    the window is kept."""
+    the window is kept (:func:`angle_interval_w` with the window's cosine and sine)."""
+    return angle_interval_w(A, B, K, W, math.cos(W), math.sin(W))
+
+
+@njit(cache=True)
+def window_extremes(A, B, cW, sW):
+    """The largest and smallest value of A cos a + B sin a on [-W, W], 0 < W < pi/2 (cW, sW:
+    cos W, sin W): R = hypot(A, B) where the stationary point atan(B / A) lies inside (A > 0 for
+    the largest, A < 0 for the smallest), else at the window's end on B's side (largest) or the
+    other (smallest), A cos W +- |B| sin W."""
+    aB = abs(B)
+    hi = A * cW + aB * sW
+    lo = A * cW - aB * sW
+    if aB * cW <= abs(A) * sW:
+        R = math.sqrt(A * A + B * B)
+        if A > 0.0:
+            hi = R
+        elif A < 0.0:
+            lo = -R
+    return lo, hi
+
+
+@njit(cache=True)
+def angle_interval_w(A, B, K, W, cW, sW):
+    """:func:`angle_interval` with cW, sW = cos W, sin W given. Before the arc's trigonometry
+    (an acos and an atan2, the larger part of this function's time) the bounds of A cos a +
+    B sin a on the window (:func:`window_extremes`) settle the sides that cannot reach the
+    window (the whole window, as the arc clipped to it gives) and those that exclude all of it
+    (empty); a margin of 1e-12 of the scale leaves the borderline ones to the arc. Only for
+    W < pi/2; the arc answers the others."""
     m = abs(A) + abs(B)                 # >= hypot(A, B): cheap bounds first
     if m <= K:
         return -W, W
     if m < -K:                          # hypot <= m < -K: empty
         return 1.0, -1.0
-    R = math.hypot(A, B)
+    if cW > 0.0:                        # W < pi/2 (window_extremes' premise)
+        fmin, fmax = window_extremes(A, B, cW, sW)
+        tiny = 1e-12 * (m + abs(K))
+        if fmax <= K - tiny:
+            return -W, W
+        if fmin > K + tiny:
+            return 1.0, -1.0
+    R = math.sqrt(A * A + B * B)       # not math.hypot (a libm call); no overflow at these scales
     if R <= 0.0:
         return (-W, W) if K >= 0.0 else (1.0, -1.0)
     ratio = K / R
@@ -78,11 +114,13 @@ def inner_interval(pts, ax, sides, V):
     d = sides.d
     loy = -Wy
     hiy = Wy
+    cW = math.cos(Wy)
+    sW = math.sin(Wy)
     for e in range(2):
         V1, V2, V3 = V[e, 0], V[e, 1], V[e, 2]
         for s in range(4):
             q1, q2, h = sides.q1[s], sides.q2[s], sides.h[s]
-            l_, h_ = angle_interval(q1 * V1 - h * V3, q1 * V3 + h * V1, -(q2 * V2 + h * d), Wy)
+            l_, h_ = angle_interval_w(q1 * V1 - h * V3, q1 * V3 + h * V1, -(q2 * V2 + h * d), Wy, cW, sW)
             loy = max(loy, l_)
             hiy = min(hiy, h_)
     return loy, hiy

@@ -101,3 +101,43 @@ def test_pair_on_sensor_is_pair_probabilitys_pin():
                 assert abs(got[1][0] - Pin) < 1e-8
     pins = np.array(pins)
     assert np.any(pins > 1.0 - 1e-8) and np.any(pins < 0.5) and np.any((pins > 0.5) & (pins < 1.0 - 1e-8))
+
+
+def test_ndtri_is_the_normal_quantile():
+    """The kernel's quantile (AS 241) against scipy's, from the far tails (1e-300) through the
+    centre; the Halley-refined one it replaced met 1e-15 too: P moved by at most 2e-14."""
+    from scipy.special import ndtri as scipy_ndtri
+    p = np.concatenate([10.0 ** -np.linspace(300, 1, 400), np.linspace(0.001, 0.999, 2001)])
+    p = np.concatenate([p, 1.0 - p[p < 0.5]])
+    p = p[(p > 0.0) & (p < 1.0)]
+    got = np.array([normal_kernel.ndtri(float(x)) for x in p])
+    ref = scipy_ndtri(p)
+    assert np.all(np.abs(got - ref) <= 2e-15 * np.maximum(np.abs(ref), 1.0))
+    assert normal_kernel.ndtri(0.0) == -40.0 and normal_kernel.ndtri(1.0) == 40.0
+
+
+def test_angle_interval_is_the_feasible_arc_in_the_window():
+    """sensor_sides.angle_interval (with its window bounds before the arc's trigonometry)
+    against the feasible points of a fine grid over the window: the longest feasible run, empty
+    when none, for windows under and over pi/2 and constraints that bind, cannot bind or
+    exclude the whole window."""
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for _ in range(600):
+        A, B = rng.normal(size=2) * 10.0 ** rng.uniform(-1, 4)
+        W = float(rng.choice([0.05, 0.33, 1.0, 2.0]))
+        K = float(rng.uniform(-1.2, 1.2) * np.hypot(A, B))
+        lo, hi = sensor_sides.angle_interval(A, B, K, W)
+        a = np.linspace(-W, W, 4001)
+        ok = A * np.cos(a) + B * np.sin(a) <= K
+        h = a[1] - a[0]
+        if not ok.any():
+            assert hi <= lo + 2 * h
+            kinds.add("empty")
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+        runs = edges.reshape(-1, 2)                       # [start, end) of each feasible run
+        s, e = runs[np.argmax(runs[:, 1] - runs[:, 0])]
+        assert abs(lo - a[s]) <= 2 * h and abs(hi - a[e - 1]) <= 2 * h, (A, B, K, W, lo, hi)
+        kinds.add("whole" if ok.all() else "part")
+    assert kinds == {"empty", "whole", "part"}

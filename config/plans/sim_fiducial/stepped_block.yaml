@@ -27,7 +27,7 @@ settings:
   focus_counts: 1039
   aperture_step: 32
   entities:
-    e2: {mean_mm: 3.3569072307342354e-06, sd_mm: 0.039918398277635436, p_planned: 0.9982706938416696}
+    e2: {mean_mm: 3.3569072307342354e-06, sd_mm: 0.039918398277635436, p_planned: 0.9982706938416698}
     e3: {mean_mm: 3.208458003351888e-06, sd_mm: 0.04156630927419632, p_planned: 0.9973637121331784}
 - index: 2
   base_T_tcp:
@@ -38,7 +38,7 @@ settings:
   focus_counts: 865
   aperture_step: 32
   entities:
-    e7: {mean_mm: 1.2007985896831794e-06, sd_mm: 0.032891747896605504, p_planned: 0.9774045967155868}
+    e7: {mean_mm: 1.2007985896831794e-06, sd_mm: 0.032891747896605504, p_planned: 0.9774045967155877}
 - index: 3
   base_T_tcp:
   - [-0.3548254132038038, -0.9320324238132275, -0.07358319852785832, 225.02172801682184]
@@ -48,7 +48,7 @@ settings:
   focus_counts: 1122
   aperture_step: 32
   entities:
-    e4: {mean_mm: 2.422367264677611e-06, sd_mm: 0.0452646444161125, p_planned: 0.97284133660434}
+    e4: {mean_mm: 2.422367264677611e-06, sd_mm: 0.0452646444161125, p_planned: 0.9728413366043395}
     e5: {mean_mm: 3.1341420379483886e-06, sd_mm: 0.04518778252115621, p_planned: 0.9943292247026463}
 - index: 4
   base_T_tcp:
@@ -59,7 +59,7 @@ settings:
   focus_counts: 976
   aperture_step: 32
   entities:
-    e6: {mean_mm: 1.1859438416974555e-06, sd_mm: 0.03442961113843338, p_planned: 0.9706205649557854}
+    e6: {mean_mm: 1.1859438416974555e-06, sd_mm: 0.03442961113843338, p_planned: 0.9706205649557855}
 model:
   error_model: default
   objective: min_probability
@@ -120,7 +120,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999734
-        probability: 0.9982706938416696
+        probability: 0.9982706938416698
         u95_mm: 0.07121870144274023
         tur: 7.020627866993609
         predicted_cg: 0.9174401076963038
@@ -170,7 +170,7 @@ model:
         tolerance_mm: 0.4
         k: 0.25
         requirement_mm: 0.10000000000000565
-        probability: 0.97284133660434
+        probability: 0.9728413366043395
         u95_mm: 0.08689438857097188
         tur: 4.603289194828685
         predicted_cg: 0.6015402246201694
@@ -220,7 +220,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000005
-        probability: 0.9706205649557854
+        probability: 0.9706205649557855
         u95_mm: 0.06628146039816783
         tur: 4.526152534929551
         predicted_cg: 0.5914326296294175
@@ -245,7 +245,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000005
-        probability: 0.9774045967155868
+        probability: 0.9774045967155877
         u95_mm: 0.06367633655617679
         tur: 4.711326314059114
         predicted_cg: 0.6158266446940205
@@ -344,7 +344,7 @@ model:
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
-  worst_probability: 0.9706205649557854
+  worst_probability: 0.9706205649557855
   unmeasured: []
   settings:
   - index: 0
@@ -445,4 +445,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:ef5b4d4a712d9d5033ce0e275065b29a828df40e3f0e6dfdae72501d5dda966a
+plan_digest: sha256:9d6464f645ce19b48dde3b32c9eb805c161bfa53bcd67b96542a7494ecfcd7f7

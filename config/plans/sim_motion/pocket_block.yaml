@@ -40,7 +40,7 @@ settings:
   focus_counts: 1187
   aperture_step: 32
   entities:
-    rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.032969217088539435, p_planned: 0.999853202203136}
+    rim_back: {mean_mm: 3.168441002711403e-06, sd_mm: 0.032969217088539435, p_planned: 0.9998532022031361}
 - index: 3
   base_T_tcp:
   - [-0.999786490708712, 0.013345064004726976, -0.015776002759523393, 81.79648276227756]
@@ -244,7 +244,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999732
-        probability: 0.999853202203136
+        probability: 0.9998532022031361
         u95_mm: 0.06459783524495728
         tur: 7.740197455595567
         predicted_cg: 1.0110441289226844
@@ -718,4 +718,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:d0ad7aa65f5a82d99b39a091601ff9fcde101d9230cb68eeaaaf7a4cdc4ffee8
+plan_digest: sha256:1a082f880f0f646a3a30ecd268a9e1d6a0a2629756c8f04990ba7ceb0580894d

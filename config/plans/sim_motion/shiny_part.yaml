@@ -13,7 +13,7 @@ settings:
   focus_counts: 287
   aperture_step: 32
   entities:
-    front_height: {mean_mm: 3.243151502019747e-07, sd_mm: 0.00849019517686838, p_planned: 0.9967659941633777}
+    front_height: {mean_mm: 3.243151502019747e-07, sd_mm: 0.00849019517686838, p_planned: 0.9967659941633776}
 - index: 1
   base_T_tcp:
   - [0.8407338959674469, 0.44247098154632536, 0.31206721497271955, -275.49514507094773]
@@ -23,7 +23,7 @@ settings:
   focus_counts: 707
   aperture_step: 32
   entities:
-    platform_front: {mean_mm: 1.6290017903718764e-06, sd_mm: 0.016714326091275118, p_planned: 0.9999949224108501}
+    platform_front: {mean_mm: 1.6290017903718764e-06, sd_mm: 0.016714326091275118, p_planned: 0.9999949224108502}
     left_bottom: {mean_mm: 1.2857350425225218e-06, sd_mm: 0.01425734839440054, p_planned: 0.9999998562929582}
 model:
   error_model: default
@@ -60,7 +60,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000284
-        probability: 0.9999949224108501
+        probability: 0.9999949224108502
         u95_mm: 0.03328220931416488
         tur: 9.013824688384501
         predicted_cg: 1.177903212224299
@@ -110,7 +110,7 @@ model:
         tolerance_mm: 0.1
         k: 0.25
         requirement_mm: 0.024999999999999467
-        probability: 0.9967659941633777
+        probability: 0.9967659941633776
         u95_mm: 0.017476633132911677
         tur: 5.721925913274556
         predicted_cg: 0.7477073420771242
@@ -159,7 +159,7 @@ model:
   format: viper-plan/1
   recipe_name: shiny_part
   complete: true
-  worst_probability: 0.9967659941633777
+  worst_probability: 0.9967659941633776
   unmeasured: []
   settings:
   - index: 0
@@ -244,4 +244,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:4c5dd471d47793e8ea329b6b57caaae68230dc5127c70fee09e42d4829f01bc8
+plan_digest: sha256:e9953ce30341c2ed22ec37cc3cc59efa5630744b06bfd5351e1a205881a95ddd

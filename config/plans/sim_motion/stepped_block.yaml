@@ -17,7 +17,7 @@ settings:
   focus_counts: 1054
   aperture_step: 32
   entities:
-    e1: {mean_mm: 2.4805287125714226e-06, sd_mm: 0.041347706793700985, p_planned: 0.9844411838196429}
+    e1: {mean_mm: 2.4805287125714226e-06, sd_mm: 0.041347706793700985, p_planned: 0.984441183819643}
     e2: {mean_mm: 3.1569062122853797e-06, sd_mm: 0.04171397590914447, p_planned: 0.9972698916173135}
 - index: 1
   base_T_tcp:
@@ -28,8 +28,8 @@ settings:
   focus_counts: 1146
   aperture_step: 32
   entities:
-    e3: {mean_mm: 3.2632407753795798e-06, sd_mm: 0.05068456540524813, p_planned: 0.9863782439911336}
-    e5: {mean_mm: 3.263240771351175e-06, sd_mm: 0.05068433250753805, p_planned: 0.986378675600733}
+    e3: {mean_mm: 3.2632407753795798e-06, sd_mm: 0.05068456540524813, p_planned: 0.986378243991133}
+    e5: {mean_mm: 3.263240771351175e-06, sd_mm: 0.05068433250753805, p_planned: 0.9863786756007324}
 - index: 2
   base_T_tcp:
   - [-0.9720304269490434, 0.024464057634466446, -0.23357730833562992, 235.4139480416537]
@@ -40,8 +40,8 @@ settings:
   aperture_step: 32
   entities:
     e4: {mean_mm: 2.366308587889544e-06, sd_mm: 0.03680299502529532, p_planned: 0.9934157252602279}
-    e6: {mean_mm: 1.2031021675732963e-06, sd_mm: 0.03448671702056702, p_planned: 0.9703511705389276}
-    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966991}
+    e6: {mean_mm: 1.2031021675732963e-06, sd_mm: 0.03448671702056702, p_planned: 0.9703511705389268}
+    e7: {mean_mm: 1.2072127989995318e-06, sd_mm: 0.03341506124568518, p_planned: 0.9751995490966995}
 model:
   error_model: default
   objective: min_probability
@@ -77,7 +77,7 @@ model:
         tolerance_mm: 0.4
         k: 0.25
         requirement_mm: 0.10000000000000564
-        probability: 0.9844411838196429
+        probability: 0.984441183819643
         u95_mm: 0.08111832712618115
         tur: 4.931068158959839
         predicted_cg: 0.6445320856167471
@@ -127,7 +127,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999734
-        probability: 0.9863782439911336
+        probability: 0.986378243991133
         u95_mm: 0.1014152943602892
         tur: 4.93022283427679
         predicted_cg: 0.6442319021513341
@@ -177,7 +177,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999734
-        probability: 0.986378675600733
+        probability: 0.9863786756007324
         u95_mm: 0.10131657781534373
         tur: 4.935026535452901
         predicted_cg: 0.6448625049517439
@@ -202,7 +202,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9703511705389276
+        probability: 0.9703511705389268
         u95_mm: 0.0678456767004654
         tur: 4.421799804937933
         predicted_cg: 0.577947046884597
@@ -227,7 +227,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000007
-        probability: 0.9751995490966991
+        probability: 0.9751995490966995
         u95_mm: 0.06574934973396208
         tur: 4.562782768405668
         predicted_cg: 0.5961980668959956
@@ -307,7 +307,7 @@ model:
   format: viper-plan/1
   recipe_name: stepped_block
   complete: true
-  worst_probability: 0.9703511705389276
+  worst_probability: 0.9703511705389268
   unmeasured: []
   settings:
   - index: 0
@@ -427,4 +427,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:cf3b6f541dc109f01a61d4c3a070239c02307574cea387771042d8f0e8b8fa32
+plan_digest: sha256:d026decb142c632a1271ff38e521b5e808c4ef5144c26ad239028b1451d9591e
