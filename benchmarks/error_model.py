@@ -1,7 +1,7 @@
 """Error-model benchmark: speed of the default and paper models, Monte Carlo throughput,
 and the largest |P_model - P_montecarlo| over a spread of cases.
 
-    .venv/bin/python benchmarks/error_model.py [--quick] [--speed-only | --accuracy-only]
+    .venv/bin/python benchmarks/error_model.py [--quick] [--speed-only | --accuracy-only | --grid-limit]
 
 Speeds are CPU time of this process (time.process_time; the machine is shared, wall time
 is not the model's): run it with one BLAS thread (OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1)
@@ -13,6 +13,10 @@ fills 20-80 % of the sensor, seen at obliquities 0-65 deg, offset from the image
 rotation variances 1e-8 rad^2 (a UR5e-class arm: accuracies 0.998, 0.999, where P does not
 saturate) and the seeds' 0.0003 and 0.003 rad^2 (accuracies 0.98, 0.99); translations
 0.03 mm^2; the pixel measurement-noise model.
+
+--grid-limit: whether the one pixel grid can be replaced by its continuous limit (independent
+phases) once the image motion is wide (:func:`_grid_limit`): it prints, for one axis, P within a
+tolerance and the second moment on the lattice against the continuous law.
 """
 from __future__ import annotations
 
@@ -89,7 +93,11 @@ def main(argv=None):
     only = ap.add_mutually_exclusive_group()
     only.add_argument("--speed-only", action="store_true")
     only.add_argument("--accuracy-only", action="store_true")
+    only.add_argument("--grid-limit", action="store_true", help="the lattice against its continuous limit")
     args = ap.parse_args(argv)
+    if args.grid_limit:
+        _grid_limit()
+        return
     n_cases = args.cases or (12 if args.quick else 48)
     samples = args.samples or (100_000 if args.quick else 400_000)
     noise = MeasurementNoise()
@@ -158,6 +166,35 @@ def _accuracy(noise, n_cases, samples, rng):
           f"{worst['default']:.4f}, each case alone {worst['default alone']:.4f}; largest in MC standard errors: "
           f"{worst_rel:.1f})")
     print(f"  largest |P_paper   - P_mc| = {worst['paper']:.4f}")
+
+
+def _grid_limit():
+    """One axis of the one-grid law (shared_grid_lattice's): the measured length is a whole pixel n
+    with P(n) = (tent * N(0, s^2))(n - mu), s the image motion's sd (px), against its continuous
+    limit, the density (tent * N)(x - mu) (independent phases). By Poisson summation the two laws'
+    characteristic functions differ by aliases of size exp(-2 pi^2 s^2), and so do their moments;
+    P(|n - mu| <= dL) is a sum over a window with sharp edges, which takes every alias: it keeps
+    a difference of the order of the law's density at the window's edges."""
+    from scipy.stats import norm
+
+    def law(x, s):
+        ramp = lambda y: y * norm.cdf(y / s) + s * norm.pdf(y / s)       # noqa: E731
+        return ramp(x + 1) - 2 * ramp(x) + ramp(x - 1)
+
+    print("== one pixel grid against its continuous limit (one axis; mu over a pixel in 21 steps, "
+          "dL in {1.3, 2 s, 3 s} px)")
+    x = np.linspace(-60, 60, 240_001)
+    n = np.arange(-80, 81)
+    for s in (0.5, 1.0, 2.0, 4.0):
+        dp, dm = 0.0, 0.0
+        for dL in (1.3, 2.0 * s, 3.0 * s):
+            for mu in np.linspace(0.0, 1.0, 21):
+                pn, dens = law(n - mu, s), law(x - mu, s) * (x[1] - x[0])
+                dp = max(dp, abs(pn[np.abs(n - mu) <= dL].sum() - dens[np.abs(x - mu) <= dL].sum()))
+                m_c = np.sum(dens * (x - mu) ** 2)
+                dm = max(dm, abs(np.sum(pn * (n - mu) ** 2) - m_c) / m_c)
+        print(f"  s {s} px: max |P_grid - P_continuous| {dp:.3f}; second moment, relative {dm:.1e}; "
+              f"exp(-2 pi^2 s^2) {np.exp(-2 * np.pi ** 2 * s * s):.1e}")
 
 
 RECHECK_ABOVE = 0.004   # |P_default - P_mc| above which a case's Monte Carlo is rerun with 4x the samples
