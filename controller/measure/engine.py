@@ -23,21 +23,30 @@ import numpy as np
 from controller.measure.calibrated import CalibratedCamera, thin_lens_image_distance
 from controller.measure.corners import adjacent_candidates
 from controller.measure.edges import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
+from controller.measure.fiducial_clear import marker_outlines
 from controller.measure.records import EntityMeasurement
 from planner.geometry import invert
 
 
-def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges=()):
+def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges=(), keep_out=None):
     """EdgeTargets of the entities ``names`` at the planned pose. ents: [(name, A, B)] (all the
     recipe's entities: they also serve as adjacent edges). With the part mesh, its visible,
     image-clipped feature edges are the corner candidates (an entity's full far end may be
-    hidden or off the image); without, corners come from the entities and ``adjacent_edges``."""
+    hidden or off the image); without, corners come from the entities and ``adjacent_edges``.
+    ``keep_out``: image outlines (the fixture's markers) the candidates are cut clear of
+    (controller/measure/fiducial_clear.py)."""
     targets = [t for t in targets_from_cad(ents, cam_T_part, K, adjacent_edges=adjacent_edges,
                                            corners=part is None) if t.name in names]
     if part is not None:
         cands = adjacent_candidates(part, [e for e in ents if e[0] in names], cam_T_part, K, shape)
         targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
                                        off_square_deg=cands[t.name][1]) for t in targets]
+    if keep_out:
+        from controller.measure.fiducial_clear import clear_candidates
+
+        targets = [dataclasses.replace(t, corners1_px=clear_candidates(t.p1_px, t.corners1_px, keep_out),
+                                       corners2_px=clear_candidates(t.p2_px, t.corners2_px, keep_out))
+                   for t in targets]
     return targets
 
 
@@ -84,7 +93,9 @@ def make_measure(entities: dict, camera, tcp_T_cam, base_T_part, *,
         if targets is None:
             # with the mesh, its visible, image-clipped feature edges are the corner candidates
             # (an entity's full far end may be hidden or off the image)
-            targets = plan_targets(ents, names, cam_T_part, K, shape, part=part, adjacent_edges=adjacent_edges)
+            keep_out = None if fp is None else marker_outlines(fiducials, cam_T_part, K)
+            targets = plan_targets(ents, names, cam_T_part, K, shape, part=part, adjacent_edges=adjacent_edges,
+                                   keep_out=keep_out)
             if len(cache) > 64:
                 cache.clear()
             cache[key] = targets

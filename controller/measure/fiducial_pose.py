@@ -96,15 +96,55 @@ def detect_markers(image: np.ndarray, fiducials: Fiducials) -> dict[int, np.ndar
             for c, i in zip(corners, ids.ravel()) if int(i) in known}
 
 
-EDGE_WINDOW_PX = 4.0    # the gradient centroid's half window about the step's crossing (blur sd up to ~1.3 px)
+EDGE_WINDOW_PX = 4.0    # the gradient centroid's least half window about the step (px)
+WINDOW_SD = 3.5         # its half window in the step's blur sd (estimated from the profile)
+CENTROID_PASSES = 4     # the window re-centred on the centroid this often
 
 
-def _edge_line(image, p, q, centre, cell_px: float, n_samples: int = 21):
-    """(point, unit direction) of the black square's side from p to q: at samples along its
-    middle 60 %, the centroid of the intensity profile's gradient across it within EDGE_WINDOW_PX
-    of its 50 % crossing (the profile within 0.8 of a cell: the black border inside, the white quiet
-    zone outside; the gradient signed, so the sensor noise adds no bias; exact for a step
-    area-sampled by the pixels and blurred by any symmetric kernel, where the 50 % crossing of the
+def _crossing(t, prof, level, near):
+    """The profile's crossing of ``level`` (linear between samples) nearest ``near``; None if none."""
+    k = np.flatnonzero((prof[:-1] < level) & (prof[1:] >= level))
+    if k.size == 0:
+        return None
+    x = t[k] + (level - prof[k]) / (prof[k + 1] - prof[k]) * (t[k + 1] - t[k])
+    return float(x[np.argmin(np.abs(x - near))])
+
+
+def step_position(t, prof):
+    """The position along ``t`` of the dark-to-bright step in ``prof`` (None when there is none):
+    the centroid of the profile's signed gradient within a window about the step, re-centred
+    on the centroid CENTROID_PASSES times; half window WINDOW_SD blur sd's (the sd from the 25-75 %
+    crossings, 1.349 sd apart for a Gaussian-blurred step), at least EDGE_WINDOW_PX, inside the
+    profile. A symmetric gradient's centroid in a window centred on it is its centre, the step,
+    whatever the blur; a fixed 4 px window centred on the 50 % crossing's sample cut a blur of sd
+    3 px unevenly and put rendered corners 0.07-0.12 px off (0.2-0.8 px at sd 6 px)."""
+    lo, hi = float(prof[:3].mean()), float(prof[-3:].mean())
+    if hi - lo < 20.0:
+        return None                                              # no black-to-white step here
+    c = _crossing(t, prof, 0.5 * (lo + hi), 0.0)
+    if c is None:
+        return None
+    q1, q3 = _crossing(t, prof, lo + 0.25 * (hi - lo), c), _crossing(t, prof, lo + 0.75 * (hi - lo), c)
+    sd = (q3 - q1) / 1.349 if q1 is not None and q3 is not None and q3 > q1 else 0.0
+    tm, g = 0.5 * (t[1:] + t[:-1]), np.diff(prof)                # signed: the noise adds no bias
+    for _ in range(CENTROID_PASSES):
+        half = min(max(WINDOW_SD * sd, EDGE_WINDOW_PX), float(t[-1]) - abs(c), abs(float(t[0])) - abs(c))
+        near = np.abs(tm - c) <= half
+        if half <= 0 or g[near].sum() <= 0:
+            return None
+        c = float(g[near] @ tm[near] / g[near].sum())
+    return c
+
+
+SAMPLE_SPACING_PX = 2.0  # the side's profiles this far apart (at least 21 of them)
+
+
+def _edge_line(image, p, q, centre, cell_px: float, n_samples: int | None = None):
+    """(point, unit direction) of the black square's side from p to q: at ``n_samples`` along its
+    middle 60 % (default one every SAMPLE_SPACING_PX, at least 21: a blurred step's wider window
+    takes more noise, more profiles average it), the step's position across it (:func:`step_position`; the profile within 0.8 of
+    a cell: the black border inside, the white quiet zone outside; exact for a step area-sampled
+    by the pixels and blurred by any symmetric kernel, where the 50 % crossing of the
     interpolated profile is off by up to 0.1 px with the edge's phase), then a total-least-squares
     line. None when too few are found."""
     from scipy.ndimage import map_coordinates
@@ -115,24 +155,16 @@ def _edge_line(image, p, q, centre, cell_px: float, n_samples: int = 21):
         n = -n                                                   # outward, toward the quiet zone
     w = 0.8 * cell_px
     t = np.arange(-w, w + 1e-9, 0.25)
+    if n_samples is None:
+        n_samples = max(21, int(0.6 * float(np.linalg.norm(q - p)) / SAMPLE_SPACING_PX))
     pts = []
     for f in np.linspace(0.2, 0.8, n_samples):
         c0 = p + f * (q - p)
         xy = c0[None] + t[:, None] * n[None]
         prof = map_coordinates(image, [xy[:, 1], xy[:, 0]], order=1, mode="nearest")
-        if prof[-3:].mean() - prof[:3].mean() < 20.0:
-            continue                                             # no black-to-white step here
-        mid = 0.5 * (prof[:3].mean() + prof[-3:].mean())
-        k = np.flatnonzero((prof[:-1] < mid) & (prof[1:] >= mid))
-        if k.size == 0:
-            continue
-        tm = 0.5 * (t[1:] + t[:-1])
-        near = np.abs(tm - tm[k[np.argmin(np.abs(tm[k]))]]) <= EDGE_WINDOW_PX
-        g = np.diff(prof)[near]                                  # signed: the noise adds no bias
-        if g.sum() <= 0:
-            continue
-        s = float(g @ tm[near] / g.sum())
-        pts.append(c0 + s * n)
+        s = step_position(t, prof)
+        if s is not None:
+            pts.append(c0 + s * n)
     if len(pts) < 5:
         return None
     P = np.array(pts)
