@@ -101,39 +101,53 @@ WINDOW_SD = 3.5         # its half window in the step's blur sd (estimated from 
 CENTROID_PASSES = 4     # the window re-centred on the centroid this often
 
 
-def _crossing(t, prof, level, near):
-    """The profile's crossing of ``level`` (linear between samples) nearest ``near``; None if none."""
-    k = np.flatnonzero((prof[:-1] < level) & (prof[1:] >= level))
-    if k.size == 0:
-        return None
-    x = t[k] + (level - prof[k]) / (prof[k + 1] - prof[k]) * (t[k + 1] - t[k])
-    return float(x[np.argmin(np.abs(x - near))])
+def _crossings(t, profs, level, near) -> np.ndarray:
+    """(n,) each profile's crossing (n, len(t)) of ``level`` (n,) upward, linear between samples,
+    nearest ``near`` (n,); nan where none."""
+    a, b = profs[:, :-1], profs[:, 1:]
+    up = (a < level[:, None]) & (b >= level[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = t[:-1] + (level[:, None] - a) / (b - a) * (t[1:] - t[:-1])
+    x = np.where(up, x, np.nan)
+    d = np.where(up, np.abs(x - near[:, None]), np.inf)
+    k = np.argmin(d, axis=1)
+    out: np.ndarray = x[np.arange(len(x)), k]
+    return out
 
 
-def step_position(t, prof):
-    """The position along ``t`` of the dark-to-bright step in ``prof`` (None when there is none):
-    the centroid of the profile's signed gradient within a window about the step, re-centred
-    on the centroid CENTROID_PASSES times; half window WINDOW_SD blur sd's (the sd from the 25-75 %
-    crossings, 1.349 sd apart for a Gaussian-blurred step), at least EDGE_WINDOW_PX, inside the
-    profile. A symmetric gradient's centroid in a window centred on it is its centre, the step,
-    whatever the blur; a fixed 4 px window centred on the 50 % crossing's sample cut a blur of sd
-    3 px unevenly and put rendered corners 0.07-0.12 px off (0.2-0.8 px at sd 6 px)."""
-    lo, hi = float(prof[:3].mean()), float(prof[-3:].mean())
-    if hi - lo < 20.0:
-        return None                                              # no black-to-white step here
-    c = _crossing(t, prof, 0.5 * (lo + hi), 0.0)
-    if c is None:
-        return None
-    q1, q3 = _crossing(t, prof, lo + 0.25 * (hi - lo), c), _crossing(t, prof, lo + 0.75 * (hi - lo), c)
-    sd = (q3 - q1) / 1.349 if q1 is not None and q3 is not None and q3 > q1 else 0.0
-    tm, g = 0.5 * (t[1:] + t[:-1]), np.diff(prof)                # signed: the noise adds no bias
+def step_positions(t, profs) -> np.ndarray:
+    """(n,) the position along ``t`` of the dark-to-bright step in each profile (n, len(t)), nan
+    when there is none: the centroid of the profile's signed gradient within a window about the
+    step, re-centred on the centroid CENTROID_PASSES times; half window WINDOW_SD blur sd's (the sd
+    from the 25-75 % crossings, 1.349 sd apart for a Gaussian-blurred step), at least
+    EDGE_WINDOW_PX, inside the profile. A symmetric gradient's centroid in a window centred on it is
+    its centre, the step, whatever the blur; a fixed 4 px window centred on the 50 % crossing's
+    sample cut a blur of sd 3 px unevenly and put rendered corners 0.07-0.12 px off (0.2-0.8 px at
+    sd 6 px)."""
+    t = np.asarray(t, float)
+    profs = np.atleast_2d(np.asarray(profs, float))
+    lo, hi = profs[:, :3].mean(axis=1), profs[:, -3:].mean(axis=1)
+    c = _crossings(t, profs, 0.5 * (lo + hi), np.zeros(len(profs)))
+    ok = (hi - lo >= 20.0) & np.isfinite(c)                      # a black-to-white step here
+    c = np.where(ok, c, 0.0)
+    q1 = _crossings(t, profs, lo + 0.25 * (hi - lo), c)
+    q3 = _crossings(t, profs, lo + 0.75 * (hi - lo), c)
+    sd = np.where(np.isfinite(q1) & np.isfinite(q3) & (q3 > q1), (q3 - q1) / 1.349, 0.0)
+    tm, g = 0.5 * (t[1:] + t[:-1]), np.diff(profs, axis=1)        # signed: the noise adds no bias
     for _ in range(CENTROID_PASSES):
-        half = min(max(WINDOW_SD * sd, EDGE_WINDOW_PX), float(t[-1]) - abs(c), abs(float(t[0])) - abs(c))
-        near = np.abs(tm - c) <= half
-        if half <= 0 or g[near].sum() <= 0:
-            return None
-        c = float(g[near] @ tm[near] / g[near].sum())
-    return c
+        half = np.minimum(np.maximum(WINDOW_SD * sd, EDGE_WINDOW_PX), np.minimum(t[-1], -t[0]) - np.abs(c))
+        w = np.where(np.abs(tm[None] - c[:, None]) <= half[:, None], g, 0.0)
+        total = w.sum(axis=1)
+        ok &= (half > 0) & (total > 0)
+        c = np.where(ok, (w @ tm) / np.where(total > 0, total, 1.0), 0.0)
+    out: np.ndarray = np.where(ok, c, np.nan)
+    return out
+
+
+def step_position(t, prof) -> float | None:
+    """:func:`step_positions` of one profile; None when it has no step."""
+    c = float(step_positions(t, prof)[0])
+    return None if np.isnan(c) else c
 
 
 SAMPLE_SPACING_PX = 2.0  # the side's profiles this far apart (at least 21 of them)
@@ -142,11 +156,11 @@ SAMPLE_SPACING_PX = 2.0  # the side's profiles this far apart (at least 21 of th
 def _edge_line(image, p, q, centre, cell_px: float, n_samples: int | None = None):
     """(point, unit direction) of the black square's side from p to q: at ``n_samples`` along its
     middle 60 % (default one every SAMPLE_SPACING_PX, at least 21: a blurred step's wider window
-    takes more noise, more profiles average it), the step's position across it (:func:`step_position`; the profile within 0.8 of
-    a cell: the black border inside, the white quiet zone outside; exact for a step area-sampled
-    by the pixels and blurred by any symmetric kernel, where the 50 % crossing of the
-    interpolated profile is off by up to 0.1 px with the edge's phase), then a total-least-squares
-    line. None when too few are found."""
+    takes more noise, more profiles average it), the step's position across it
+    (:func:`step_positions`; the profile within 0.8 of a cell: the black border inside, the white
+    quiet zone outside; exact for a step area-sampled by the pixels and blurred by any symmetric
+    kernel, where the 50 % crossing of the interpolated profile is off by up to 0.1 px with the
+    edge's phase), then a total-least-squares line. None when too few are found."""
     from scipy.ndimage import map_coordinates
 
     u = (q - p) / np.linalg.norm(q - p)
@@ -157,17 +171,15 @@ def _edge_line(image, p, q, centre, cell_px: float, n_samples: int | None = None
     t = np.arange(-w, w + 1e-9, 0.25)
     if n_samples is None:
         n_samples = max(21, int(0.6 * float(np.linalg.norm(q - p)) / SAMPLE_SPACING_PX))
-    pts = []
-    for f in np.linspace(0.2, 0.8, n_samples):
-        c0 = p + f * (q - p)
-        xy = c0[None] + t[:, None] * n[None]
-        prof = map_coordinates(image, [xy[:, 1], xy[:, 0]], order=1, mode="nearest")
-        s = step_position(t, prof)
-        if s is not None:
-            pts.append(c0 + s * n)
-    if len(pts) < 5:
+    c0 = p[None] + np.linspace(0.2, 0.8, n_samples)[:, None] * (q - p)[None]      # (n, 2)
+    xy = c0[:, None] + t[None, :, None] * n                                       # (n, len(t), 2)
+    profs = map_coordinates(image, [xy[..., 1].ravel(), xy[..., 0].ravel()], order=1,
+                            mode="nearest").reshape(len(c0), len(t))
+    sp = step_positions(t, profs)
+    found = np.isfinite(sp)
+    if found.sum() < 5:
         return None
-    P = np.array(pts)
+    P = c0[found] + sp[found, None] * n[None]
     m = P.mean(axis=0)
     d = np.linalg.svd(P - m)[2][0]
     return m, d
