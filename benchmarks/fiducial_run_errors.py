@@ -20,8 +20,14 @@ lengths, their error RMS and sd, the ratio to the no-arm-error case, the failed 
 their reasons; for the image-referenced mode also the records' mean PnP length sd
 (``pose_length_sd_mm``) and corners per image.
 
-Usage: python benchmarks/fiducial_run_errors.py [SEEDS=3] [PARTS=3] [PLAN]
-(PLAN: a plan file of the fiducial cell, else ``viper plan`` makes one.)
+Per entity, the image-referenced length minus the no-arm-error one of the same part and arm seed
+(their mean over the parts and seeds, and RMS): a constant offset there is the measurement's own
+bias, not the arm's.
+
+Usage: python benchmarks/fiducial_run_errors.py [SEEDS=3] [PARTS=3] [PLAN] [--recipe R] [--cell C]
+(PLAN: a plan file of the fiducial cell, else ``viper plan`` makes one; R and C default to the
+stepped block and config/cells/sim_fiducial.yaml; the pocket block:
+``--recipe config/recipes/pocket_block.yaml --cell config/cells/sim_fiducial_pocket.yaml``.)
 """
 from __future__ import annotations
 
@@ -42,6 +48,13 @@ RECIPE = ROOT / "config/recipes/stepped_block.yaml"
 CELL = ROOT / "config/cells/sim_fiducial.yaml"
 VIPER = str(Path(sys.executable).with_name("viper"))
 RUN_SEED = 0
+
+
+def set_inputs(recipe: str | None, cell: str | None) -> None:
+    """The recipe and fiducial cell of the comparison (module doc)."""
+    global RECIPE, CELL
+    RECIPE = Path(recipe).resolve() if recipe else RECIPE
+    CELL = Path(cell).resolve() if cell else CELL
 
 
 def cells(tmp: Path, arm_seed: int) -> dict[str, Path]:
@@ -130,6 +143,22 @@ def summary(rows_by_mode: dict[str, list]) -> None:
     for mode in ("image-referenced", "plain"):
         print(f"  {mode}: {rms[mode] / ref:.2f} x the no-arm-error RMS")
     raw_summary(rows_by_mode, true)
+    paired(rows_by_mode)
+
+
+def paired(rows_by_mode: dict[str, list]) -> None:
+    """Per entity: image-referenced minus no-arm-error length of the same arm seed and part (module
+    doc), corrected and uncorrected (``corner_correction.raw_mm``)."""
+    def by_key(mode):
+        return {(q["arm_seed"], p, e): (L, q.get("corner_correction", {}).get("raw_mm", L))
+                for p, e, ok, L, q in rows_by_mode[mode] if ok and np.isfinite(L)}
+    img, ref = by_key("image-referenced"), by_key("no arm error")
+    print("  image-referenced minus no arm error, per entity (um): corrected mean / RMS, uncorrected mean / RMS, n")
+    for e in sorted({k[2] for k in img}):
+        d = np.array([np.subtract(img[k], ref[k]) for k in img if k[2] == e and k in ref]) * 1000.0
+        if d.size:
+            print(f"    {e:14s} {d[:, 0].mean():+6.2f} / {np.sqrt(np.mean(d[:, 0] ** 2)):5.2f}   "
+                  f"{d[:, 1].mean():+6.2f} / {np.sqrt(np.mean(d[:, 1] ** 2)):5.2f}   {len(d)}")
 
 
 def raw_summary(rows_by_mode: dict[str, list], true: dict) -> None:
@@ -161,12 +190,21 @@ def main(seeds: int, parts: int, plan_arg: str | None) -> None:
             for mode, cell in cells(tmp, s).items():
                 db = tmp / f"{mode.replace(' ', '_')}_{s}.db"
                 run(plan if mode == "image-referenced" else plain, cell, parts, db)
-                rows[mode] += records(db)
-        print(f"stepped block, plan {plan.name} on {CELL.name}: {seeds} arm seeds x {parts} parts per mode, "
+                rows[mode] += [(p, e, ok, L, {**q, "arm_seed": s}) for p, e, ok, L, q in records(db)]
+        print(f"{RECIPE.stem}, plan {plan.name} on {CELL.name}: {seeds} arm seeds x {parts} parts per mode, "
               f"{time.perf_counter() - t0:.0f} s")
         summary(rows)
 
 
 if __name__ == "__main__":
-    a = sys.argv[1:]
-    main(int(a[0]) if a else 3, int(a[1]) if len(a) > 1 else 3, a[2] if len(a) > 2 else None)
+    import argparse
+
+    ap = argparse.ArgumentParser(description="issue 17's image-referenced proof through viper run (module doc)")
+    ap.add_argument("seeds", nargs="?", type=int, default=3)
+    ap.add_argument("parts", nargs="?", type=int, default=3)
+    ap.add_argument("plan", nargs="?")
+    ap.add_argument("--recipe")
+    ap.add_argument("--cell")
+    args = ap.parse_args()
+    set_inputs(args.recipe, args.cell)
+    main(args.seeds, args.parts, args.plan)
