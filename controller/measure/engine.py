@@ -23,7 +23,7 @@ import numpy as np
 from controller.measure.calibrated import CalibratedCamera, thin_lens_image_distance
 from controller.measure.corners import adjacent_candidates
 from controller.measure.edges import MeasureInputError, MeasureOptions, measure_edges, targets_from_cad
-from controller.measure.fiducial_clear import marker_outlines
+from controller.measure.fiducial_clear import clear_candidates, marker_outlines
 from controller.measure.records import EntityMeasurement
 from planner.geometry import invert
 
@@ -42,8 +42,6 @@ def plan_targets(ents, names, cam_T_part, K, shape, *, part=None, adjacent_edges
         targets = [dataclasses.replace(t, corners1_px=cands[t.name][0][0], corners2_px=cands[t.name][0][1],
                                        off_square_deg=cands[t.name][1]) for t in targets]
     if keep_out:
-        from controller.measure.fiducial_clear import clear_candidates
-
         targets = [dataclasses.replace(t, corners1_px=clear_candidates(t.p1_px, t.corners1_px, keep_out),
                                        corners2_px=clear_candidates(t.p2_px, t.corners2_px, keep_out))
                    for t in targets]
