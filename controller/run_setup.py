@@ -69,18 +69,38 @@ def check_plan_fiducials(plan, cell_cfg, plan_src: str) -> None:
     """A plan whose error budget takes the camera pose from the fixture's markers (a setting's
     ``fiducial_pose`` term in place of the robot's, planner/fiducial_assess.py) runs only on a
     cell that has them: elsewhere the lengths would be back-projected with the arm's pose, whose
-    error the plan's distributions leave out (false accepts). ConfigError before any motion."""
+    error the plan's distributions leave out (false accepts). And only on the markers it was
+    planned with (``model.fiducials_digest``, controller/measure/fiducial_pose.py
+    Fiducials.digest): other markers give other poses, corner counts and PnP terms than the
+    plan's budget. ConfigError before any motion."""
     from common.errors import ConfigError
+    from controller.measure.fiducial_pose import Fiducials
 
-    if cell_cfg.raw.get("fiducials") is not None:
+    section = cell_cfg.raw.get("fiducials")
+    planned = (plan.model or {}).get("fiducials_digest")
+    uses = next(((s.index, name) for s in plan.settings for name, e in s.entities.items()
+                 if float((e.capability.get("budget") or {}).get("fiducial_pose") or 0.0) > 0.0), None)
+    if section is None:
+        if uses is not None or planned:
+            where = f"model.capability (setting {uses[0]}, {uses[1]})" if uses else "model.fiducials_digest"
+            raise ConfigError(plan_src, where,
+                              f"the plan was made for a cell with fiducials (its budget has the marker pose "
+                              f"in place of the robot's error), and {cell_cfg.file} has no fiducials: "
+                              "section; plan for this cell. Nothing was moved")
         return
-    for s in plan.settings:
-        for name, e in s.entities.items():
-            if float((e.capability.get("budget") or {}).get("fiducial_pose") or 0.0) > 0.0:
-                raise ConfigError(plan_src, f"model.capability (setting {s.index}, {name})",
-                                  f"the plan was made for a cell with fiducials (its budget has the marker pose "
-                                  f"in place of the robot's error), and {cell_cfg.file} has no fiducials: "
-                                  "section; plan for this cell. Nothing was moved")
+    if uses is None and not planned:
+        return
+    here = Fiducials.from_section(section).digest()
+    if not planned:
+        raise ConfigError(plan_src, "model.fiducials_digest",
+                          f"the plan's budget takes the camera pose from markers, but it does not record which "
+                          f"(a plan from before the marker layout was recorded): re-plan it for {cell_cfg.file} "
+                          f"(markers {here}). Nothing was moved")
+    if planned != here:
+        raise ConfigError(plan_src, "model.fiducials_digest",
+                          f"the plan was made for markers {planned}, {cell_cfg.file}'s fiducials: section is "
+                          f"{here} (other markers, ids, sizes, poses or limits): re-plan it for this cell. "
+                          "Nothing was moved")
 
 
 def check_plan_motion(plan, recipe, cell_cfg, plan_src: str) -> None:

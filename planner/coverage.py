@@ -155,6 +155,8 @@ def plan_recipe(recipe, *, cell=None, optimizer: str = "default", seed: int | No
     model = model_record(recipe, optimizer, seed, groups, capability, T_all.shape[0], cover.optimal)
     if cover.record is not None:                 # how the image-referenced cover chose (planner/fiducial_assess.py)
         model["fiducial_cover"] = cover.record
+    if getattr(getattr(cell, "fiducials", None), "digest", ""):   # the marker layout the plan holds for
+        model["fiducials_digest"] = cell.fiducials.digest
     plan = Plan(recipe_name=recipe.name, recipe_digest=recipe.digest, settings=settings,
                 entities=[EntityRequirement(e.name, e.nominal_mm, e.tolerance_mm, thr) for e in recipe.entities],
                 unmeasured=unmeasured, model=model,

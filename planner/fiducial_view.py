@@ -50,6 +50,7 @@ class FiducialLayout:
     max_tilt_deg: float = MAX_TILT_DEG
     max_blur_cells: float = 0.5
     clear_px: float = 20.0          # an entity's image this far from every marker's (quiet zone included)
+    digest: str = ""                # the cell's fiducials section (controller's Fiducials.digest): the plan records it
 
     @property
     def normals(self) -> np.ndarray:

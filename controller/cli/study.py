@@ -122,7 +122,7 @@ def _checked_inputs(args) -> SimpleNamespace:
     the cell), and the study's kind: virtual on the sim cell, type-1 with --master."""
     from controller.cli import run as run_cmd
     from controller.plan_checks import check_camera, check_plan
-    from controller.run_setup import check_plan_cell
+    from controller.run_setup import check_plan_cell, check_plan_fiducials
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
     from drivers.cell_config import load_cell_config
@@ -135,6 +135,7 @@ def _checked_inputs(args) -> SimpleNamespace:
     check_camera(recipe, cell_cfg)
     check_plan_cell(plan, cell_cfg, str(plan_path))
     plan = check_plan(plan, recipe, cell_cfg, str(plan_path))
+    check_plan_fiducials(plan, cell_cfg, str(plan_path))
     virtual = cell_cfg.camera.backend == "sim"
     masters = _masters(args.master, plan)
     if virtual and masters:

@@ -61,7 +61,21 @@ class Fiducials:
 
         return FiducialLayout(np.array([m.corners_part() for m in self.markers]),
                               cells=int(self.aruco_dictionary().markerSize) + 2, min_corners=self.min_corners,
-                              corner_sd_px=self.corner_sd_px)
+                              corner_sd_px=self.corner_sd_px, digest=self.digest())
+
+    def digest(self) -> str:
+        """'sha256:' + 32 hex of the layout a plan's settings and budget hold for: the dictionary,
+        each marker's id, size and pose (rounded to 1e-9), min_corners, on_too_few, corner_sd_px.
+        The plan records it (``model.fiducials_digest``); `viper run` and `viper study` refuse a
+        plan on a cell whose markers differ (controller/run_setup.py check_plan_fiducials)."""
+        import hashlib
+        import json
+
+        doc = {"dictionary": self.dictionary, "min_corners": self.min_corners, "on_too_few": self.on_too_few,
+               "corner_sd_px": self.corner_sd_px,
+               "markers": [[m.id, m.size_mm, np.round(np.asarray(m.part_T_marker, float), 9).tolist()]
+                           for m in self.markers]}
+        return "sha256:" + hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
 
     def aruco_dictionary(self) -> Any:
         return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))

@@ -21,7 +21,7 @@ settings:
   aperture_step: 32
   entities:
     floor_left: {mean_mm: 2.365673047660188e-06, sd_mm: 0.023170209419871413, p_planned: 0.9999999314223945}
-    pocket_depth: {mean_mm: 1.6876690398004775e-06, sd_mm: 0.0234638711702247, p_planned: 0.9986221229417731}
+    pocket_depth: {mean_mm: 1.6876690398004775e-06, sd_mm: 0.0234638711702247, p_planned: 0.9986221229417733}
 - index: 1
   base_T_tcp:
   - [-0.9997864907087114, 0.013345064004738741, -0.015776002759537142, 84.82566655799535]
@@ -31,7 +31,7 @@ settings:
   focus_counts: 1250
   aperture_step: 32
   entities:
-    floor_front: {mean_mm: 3.170137607636134e-06, sd_mm: 0.02991042667116756, p_planned: 0.9999728104683138}
+    floor_front: {mean_mm: 3.170137607636134e-06, sd_mm: 0.02991042667116756, p_planned: 0.9999728104683139}
     top_front: {mean_mm: 6.345320000057495e-06, sd_mm: 0.03528343497321628, p_planned: 0.9999999855847922}
 - index: 2
   base_T_tcp:
@@ -42,7 +42,7 @@ settings:
   focus_counts: 1314
   aperture_step: 32
   entities:
-    rim_front: {mean_mm: 3.14486995012847e-06, sd_mm: 0.03472396732563377, p_planned: 0.9996815613149387}
+    rim_front: {mean_mm: 3.14486995012847e-06, sd_mm: 0.03472396732563377, p_planned: 0.9996815613149386}
     height: {mean_mm: 3.2718178866632552e-06, sd_mm: 0.035991344404025086, p_planned: 0.9994913439161267}
 - index: 3
   base_T_tcp:
@@ -119,7 +119,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999735
-        probability: 0.9999728104683138
+        probability: 0.9999728104683139
         u95_mm: 0.05812953554675918
         tur: 8.601479356355805
         predicted_cg: 1.124204607056855
@@ -219,7 +219,7 @@ model:
         tolerance_mm: 0.3
         k: 0.25
         requirement_mm: 0.07500000000000284
-        probability: 0.9986221229417731
+        probability: 0.9986221229417733
         u95_mm: 0.04779471517034401
         tur: 6.276844603650782
         predicted_cg: 0.8203501302179932
@@ -265,7 +265,7 @@ model:
         tolerance_mm: 0.5
         k: 0.25
         requirement_mm: 0.12499999999999735
-        probability: 0.9996815613149387
+        probability: 0.9996815613149386
         u95_mm: 0.0691493484059238
         tur: 7.230726124342867
         predicted_cg: 0.9452416754527838
@@ -384,6 +384,7 @@ model:
         floor_right: 0.009723932799663144, pocket_depth: 0.00738619764935999, rim_back: 0.01621552437048677, rim_front: 0.01245743762315875,
         top_front: 0.013407401965687177, top_left: 0.005891646071527546, height: 0.01995991598365651}
       fiducial_pose_rms_mm: 0.0174424178677236
+  fiducials_digest: sha256:08a3431bb752adf3858c9a7a98efeb2d
   corner_correction:
     g_min: 0.001
     settings:
@@ -452,7 +453,7 @@ model:
   format: viper-plan/1
   recipe_name: pocket_block
   complete: true
-  worst_probability: 0.9986221229417731
+  worst_probability: 0.9986221229417733
   unmeasured: []
   settings:
   - index: 0
@@ -586,4 +587,4 @@ tcp_T_cam:
 - [0.0, 1.0, 0.0, 0.0]
 - [0.0, 0.0, 1.0, 60.0]
 - [0.0, 0.0, 0.0, 1.0]
-plan_digest: sha256:12604820d7afbce524f7aa4f9e2373b8d518dac4b034a2cf08e2df9120a06e1b
+plan_digest: sha256:26a28290edbe687e846238ce2bd53675e5fb5c68e0acb3b6e979f6462d19a101
