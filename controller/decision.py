@@ -467,3 +467,27 @@ def linearity_corrected(length_mm: float, nominal_mm: float, slope: float) -> fl
     whose error (a + r) / (1 + b) the certificate holds (AIAG MSA linearity; the
     certificate's distribution is of this corrected reading)."""
     return nominal_mm + (length_mm - nominal_mm) / (1.0 + slope)
+
+
+# a reading whose own stated length sd exceeds this many times the certified repeat sd is not
+# decided on the certificate: over the 3,416 readings of the 2026-12-25 100-repeat truth runs
+# (stepped and pocket block, 200 parts each) the ratio was at most 1.08, except for one gross
+# reading at 4.05 (the stepped block's part 1153, e1, +0.0685 mm off)
+IMPRECISE_FACTOR = 2.0
+
+
+def imprecise_reading(length_sd_px: float | None, length_px: float, length_mm: float,
+                      repeat_sd_mm: float | None, factor: float = IMPRECISE_FACTOR) -> str | None:
+    """Why a usable reading cannot be decided on the plan's distribution, or None. The
+    distribution (the gauge study's certificate, or the budget) holds for readings as precise
+    as the ones it was made from: their spread between looks is ``repeat_sd_mm`` (the decision
+    split's move and per-capture parts). A reading whose fit states a length sd (``length_sd_px``,
+    covariance-propagated, in mm by the reading's own scale) above ``factor`` times that is
+    outside what the certificate describes, and is re-measured instead (fail safe)."""
+    if length_sd_px is None or repeat_sd_mm is None or not (repeat_sd_mm > 0) or not (length_px > 0):
+        return None
+    stated = float(length_sd_px) * float(length_mm) / float(length_px)
+    if not math.isfinite(stated) or stated <= factor * repeat_sd_mm:
+        return None
+    return (f"imprecise reading: its fit's length sd {stated:.4f} mm is {stated / repeat_sd_mm:.1f}x the "
+            f"certified repeat sd {repeat_sd_mm:.4f} mm (limit {factor:g}x): not decided on the certificate")

@@ -13,7 +13,8 @@ import time
 from typing import Callable
 
 from controller.decision import (ACCEPT, CORRECTION_RANGE_TOL, FAILED, MOVE_AWAY, NEXT_SETTING, REJECT, UNDECIDED,
-                                 corner_correction, corner_terms, linearity_corrected, linearity_terms)
+                                 corner_correction, corner_terms, imprecise_reading, linearity_corrected,
+                                 linearity_terms)
 from controller.measure.records import EntityMeasurement
 from controller.plan_model import Plan, Setting
 from controller.sequencer import messages as msgs
@@ -167,7 +168,7 @@ class PartState:
         correction reads, decided or not)."""
         for name in setting.entities:
             m = results.get(name) if isinstance(results, dict) else None
-            if isinstance(m, EntityMeasurement) and m.usable:
+            if isinstance(m, EntityMeasurement) and m.usable and _imprecise(setting, name, m) is None:
                 self.raw.setdefault((name, setting.index), []).append(m.length_mm)
 
     def next_attempt(self, setting: Setting) -> int:
@@ -246,7 +247,10 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
             quality = {**(quality or {}), "planned_repeat_sd_mm": math.hypot(split.move_sd_mm, split.independent_sd_mm)}
         d, length_mm, reason = None, m.length_mm, m.reason
         verdict = FAILED
-        if m.usable:
+        imprecise = _imprecise(setting, name, m) if m.usable else None
+        if imprecise is not None:           # outside what the certificate describes: re-measured
+            verdict, reason = UNDECIDED, imprecise
+        elif m.usable:
             looks = st.looks.setdefault((name, setting.index), [])
             looks.append(m.length_mm)       # a repeated look at a setting decides on the looks' mean
             length, dist, note = remeasure.decision_input(setting, name, looks,
@@ -281,6 +285,17 @@ def _record_and_decide(st: PartState, setting: Setting, attempt: int, results: d
                 rec.final, rec.final_decision = True, verdict
                 st.final[name] = rec
         st.add(rec)
+
+
+def _imprecise(setting: Setting, name: str, m: EntityMeasurement) -> str | None:
+    """Why the usable reading ``m`` of ``name`` is too imprecise to decide on the plan's
+    distribution (controller.decision.imprecise_reading), or None. Such a reading is neither
+    decided, nor averaged with later looks, nor used by a neighbour's shared-corner correction."""
+    split = setting.entities[name].decision_split
+    if split.source == "all-shared fallback":
+        return None
+    return imprecise_reading((m.quality or {}).get("length_sd_px"), m.length_px, m.length_mm,
+                             math.hypot(split.move_sd_mm, split.independent_sd_mm))
 
 
 def _corner(st: PartState, setting: Setting, name: str, quality):
