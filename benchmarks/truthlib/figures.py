@@ -24,7 +24,8 @@ def format_figures(f: dict) -> str:
         lines.append(f"  {name}: n {e['n']}, mean {e['mean_mm']:+.4f} mm, sd {e['sd_mm']:.4f} mm "
                      f"(planned sd {e['planned_sd_mm']:.4f}; before the shared-corner correction {e['raw_sd_mm']:.4f}), "
                      f"max |err|/planned sd {e['max_abs_z']:.2f}"
-                     + (f"; {e['uncorrected']} not corrected (not decided) left out" if e.get("uncorrected") else ""))
+                     + (f"; {e['uncorrected']} not corrected (not decided) left out" if e.get("uncorrected") else "")
+                     + (f"; {e['imprecise']} imprecise (not decided, re-measured) left out" if e.get("imprecise") else ""))
     for name, c in (f.get("consistency") or {}).items():
         lin = f", linearity slope {c['linearity_slope']:+.4f}" if c["linearity_slope"] is not None else ""
         lines.append(f"  {name} against its certificate (setting {c['setting']}, n {c['certified_n']}{lin}): "
@@ -72,7 +73,8 @@ def json_figures(f: dict) -> dict:
     two-sided binomial p-value of the observed count at that risk; per_entity planned_sd_mm
     = RMS of the stored rows' decision sd (certified when the plan is), observed_sd_mm = sd
     of measured - true over every ok record (but the ones not corrected and not decided, a
-    neighbour out of the correction's range); with a certificate, ratio = observed / certified
+    neighbour out of the correction's range, and the imprecise ones the rule's guard re-measures,
+    counted in imprecise_left_out); with a certificate, ratio = observed / certified
     sd, ratio_p its two-sided F test, certified_n, linearity_slope (truthlib.consistency)."""
     def clean(v):
         return v if not isinstance(v, float) or math.isfinite(v) else None
@@ -88,6 +90,7 @@ def json_figures(f: dict) -> dict:
         "per_entity": {k: {"planned_sd_mm": clean(e["planned_sd_mm"]), "observed_sd_mm": clean(e["sd_mm"]),
                            "observed_raw_sd_mm": clean(e["raw_sd_mm"]),
                            "mean_error_mm": clean(e["mean_mm"]), "n": e["n"],
+                           "imprecise_left_out": e.get("imprecise", 0),
                            **{kk: clean(vv) for kk, vv in (f.get("consistency") or {}).get(k, {}).items()
                               if kk in ("ratio", "ratio_p", "certified_n", "linearity_slope")}}
                        for k, e in f["measurement_error"].items()},

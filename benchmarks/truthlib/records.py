@@ -49,11 +49,15 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
     errs: dict[str, list[tuple[float, float, float]]] = {}
     settings: dict[str, Counter] = {}
     uncorrected: Counter = Counter()
+    imprecise: Counter = Counter()
     failed_meas = 0
     for m in meas:
         if not m["ok"] or m["length_mm"] is None:
             failed_meas += 1
             continue
+        if (m["reason"] or "").startswith("imprecise reading"):
+            imprecise[m["entity"]] += 1     # the rule's guard (controller.decision.imprecise_reading): not
+            continue                        # decided, re-measured; the certificate claims nothing for it
         true = supply.true_lengths(int(m["part_id"]))[m["entity"]]
         corner = (json.loads(m["quality"]) if m["quality"] else {}).get("corner_correction") or {}
         if "correction_mm" in corner and corner["correction_mm"] is None:
@@ -71,7 +75,8 @@ def _database_figures(db: Path, supply, cellobj, outcomes: list) -> dict:
                                sd_mm=float(e.std(ddof=1)) if e.size > 1 else math.nan,
                                raw_sd_mm=float(np.nanstd(r, ddof=1)) if e.size > 1 else math.nan,
                                planned_sd_mm=sd_plan, max_abs_z=float(np.max(np.abs(e)) / sd_plan),
-                               setting=settings[name].most_common(1)[0][0], uncorrected=uncorrected[name])
+                               setting=settings[name].most_common(1)[0][0], uncorrected=uncorrected[name],
+                               imprecise=imprecise[name])
     # paired by the inspection id (the row id): a type-1 run presents one part id every time
     results = cellobj.plc.feeder.results
     plc = {int(r.inspection_id): r for r in results if r.inspection_id is not None}
