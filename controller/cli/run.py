@@ -12,6 +12,7 @@ summary compares every verdict with the truth.
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -122,6 +123,21 @@ def _local_dir(db: str) -> Path:
     return backend.path.parent if isinstance(backend, SqliteBackend) else Path("results")
 
 
+def _check_image_dir(folder: Path, what: str) -> None:
+    """Bad input before motion: the image folder must be a folder this run can make and write
+    (a part's images are saved with its decision; a failed save would fault the part after it was
+    inspected). StoreOpenError (exit 2) naming the folder and the reason otherwise."""
+    from controller.store import StoreOpenError
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".viper-write-check-"):
+            pass
+    except OSError as e:
+        raise StoreOpenError(f"{what} {folder}: cannot keep images there ({e.strerror or e}); "
+                             f"give a writable --image-dir, or --images none") from None
+
+
 def _open_store(args, run_id: str, cell: str):
     """The results store, owned by this run (its lease; on a server database, the lease of
     ``cell``), or RunRefused naming the owner; StoreOpenError (exit 2) if it cannot be opened."""
@@ -129,6 +145,9 @@ def _open_store(args, run_id: str, cell: str):
     from controller.store import ResultsStore
 
     image_dir = args.image_dir or str(_local_dir(args.db) / "images")   # made when an image is kept
+    if args.images != "none":
+        _check_image_dir(Path(image_dir), "--image-dir" if args.image_dir else
+                         f"the image folder next to the results database ({args.db})")
     store = ResultsStore(args.db, image_dir=image_dir, image_policy=args.images, cell=cell)
     try:
         lease = store.acquire_lease(run_id, on_lost=lambda why: _say(

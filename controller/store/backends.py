@@ -41,8 +41,12 @@ class SqliteBackend:
         self.lease = LeaseDialect()
 
     def connect(self) -> sqlite3.Connection:
-        if self.path.parent and not self.path.parent.exists():
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            if self.path.parent and not self.path.parent.exists():
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:                     # a folder that cannot be made: bad input, not a crash
+            raise StoreOpenError(f"{self.name}: cannot open the results database: cannot make its folder "
+                                 f"{self.path.parent}: {e.strerror or e}") from None
         try:
             db = sqlite3.connect(str(self.path), timeout=self.timeout_s, isolation_level=None)
         except sqlite3.Error as e:
