@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
+
+from controller.cli.folders import unwritable_folder
 
 DEFAULT_DB = "results/viper.db"
 
@@ -58,19 +59,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _unwritable(out: Path) -> str | None:
-    """Why the report folder ``out`` cannot be made and written, or None."""
-    if out.exists() and not out.is_dir():
-        return "it is a file, not a folder"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".viper-write-check-"):
-            pass
-    except OSError as e:
-        return e.strerror or str(e)
-    return None
-
-
 def run(args) -> int:
     from controller.report import build_report, format_summary, write_report
     from controller.store import ResultsStore, StoreOpenError
@@ -84,7 +72,7 @@ def run(args) -> int:
     if args.type1_min < 2:
         print(f"viper: --type1-min {args.type1_min} must be >= 2", file=sys.stderr)
         return 2
-    why = _unwritable(Path(args.out))
+    why = unwritable_folder(Path(args.out))
     if why is not None:         # bad input: before the database is read
         print(f"viper: --out {args.out}: cannot write the report there ({why})", file=sys.stderr)
         return 2

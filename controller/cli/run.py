@@ -12,7 +12,6 @@ summary compares every verdict with the truth.
 from __future__ import annotations
 
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -127,15 +126,13 @@ def _check_image_dir(folder: Path, what: str) -> None:
     """Bad input before motion: the image folder must be a folder this run can make and write
     (a part's images are saved with its decision; a failed save would fault the part after it was
     inspected). StoreOpenError (exit 2) naming the folder and the reason otherwise."""
+    from controller.cli.folders import unwritable_folder
     from controller.store import StoreOpenError
 
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".viper-write-check-"):
-            pass
-    except OSError as e:
-        raise StoreOpenError(f"{what} {folder}: cannot keep images there ({e.strerror or e}); "
-                             f"give a writable --image-dir, or --images none") from None
+    why = unwritable_folder(folder)
+    if why is not None:
+        raise StoreOpenError(f"{what} {folder}: cannot keep images there ({why}); "
+                             f"give a writable --image-dir, or --images none")
 
 
 def _open_store(args, run_id: str, cell: str):
