@@ -55,7 +55,14 @@ def check_recipe(path: str | Path, config_root: str | Path | None = None, *,
         if mesh_errors:
             return None, [ConfigError(str(path), f, r) for f, r in mesh_errors]
         recipe.extra["mesh_warnings"] = list(mesh_warnings)
+    elif not (recipe.mesh_path or recipe.mesh_vertices is not None):
+        recipe.extra["mesh_warnings"] = [NO_MESH_WARNING]
     return recipe, []
+
+
+NO_MESH_WARNING = ("none given: the planner has no occlusion model and no check that the endpoints lie on "
+                   "the part, so a plan can look at an edge through the part; give part.mesh (or vertices "
+                   "and faces)")
 
 
 def _recipe(d: RecipeDoc, doc: dict[str, Any], path: Path, context: dict[str, Any]) -> Recipe:

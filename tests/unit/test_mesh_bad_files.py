@@ -82,3 +82,26 @@ def test_ascii_and_binary_stl_still_load(tmp_path):
         path.write_bytes(trimesh.exchange.stl.export_stl_ascii(b).encode() if kind == "ascii"
                          else trimesh.exchange.stl.export_stl(b))
         assert len(load_mesh(path).mesh.faces) == 12
+
+
+def test_a_recipe_without_a_part_mesh_is_warned_of_at_check(tmp_path, capsys):
+    """No part mesh: no occlusion model, no endpoint-on-surface check (a plan can look through the
+    part): `viper check` (and plan, run: the same warn_mesh) says so; a recipe with a mesh does not."""
+    import yaml
+
+    from controller.cli.main import main
+
+    root = os.path.join(os.path.dirname(__file__), "..", "..", "config", "recipes")
+    doc = yaml.safe_load(open(os.path.join(root, "stepped_block.yaml")))
+    doc.pop("part")
+    bare = os.path.join(root, f"_test_no_mesh_{os.getpid()}.yaml")   # in config/: the recipe's root
+    try:
+        with open(bare, "w") as f:
+            yaml.safe_dump(doc, f)
+        assert main(["check", bare]) == 0
+        err = capsys.readouterr().err
+        assert "part.mesh: none given: the planner has no occlusion model" in err, err
+    finally:
+        os.unlink(bare)
+    assert main(["check", os.path.join(root, "stepped_block.yaml")]) == 0
+    assert "part.mesh" not in capsys.readouterr().err
