@@ -253,6 +253,11 @@ def cmd_hand_eye(args) -> int:
         return _fail(str(exc))
     if not (args.min_views >= 3 and args.views >= 1 and args.min_spread_deg >= 0):
         return _fail("--min-views must be >= 3, --views >= 1 and --min-spread-deg >= 0")
+    n_poses, given = (len(poses), f"--poses {args.poses}: {len(poses)} poses") if poses is not None \
+        else (args.views, f"--views {args.views}")
+    if n_poses < args.min_views:        # knowable before any motion: refused before the arm moves
+        return _fail(f"{given}: fewer than the {args.min_views} usable views the calibration needs "
+                     f"(--min-views); nothing was moved, nothing written")
     if cell_cfg.camera.calibration is None:
         print("viper: warning: the cell has no camera.calibration: the target's poses use the nominal pinhole "
               "(calibrate the intrinsics first: docs/commissioning.md)", file=sys.stderr)

@@ -101,8 +101,14 @@ def test_a_degenerate_pose_set_is_refused(tmp_path, capsys):
     _refused(tmp_path, capsys, ["--poses", str(tmp_path / "poses.yaml")], "degenerate pose set")
 
 
-def test_too_few_views_are_refused(tmp_path, capsys):
-    _refused(tmp_path, capsys, ["--views", "5"], "5 views with the target found (need >= 8)")
+def test_too_few_views_are_refused(tmp_path, capsys, monkeypatch):
+    """Fewer poses than --min-views: refused before the arm moves (the acquisition is never called)."""
+    import controller.calibrate.hand_eye_run as run
+
+    def moved(*a, **k):
+        raise AssertionError("the arm was moved")
+    monkeypatch.setattr(run, "run_hand_eye", moved)
+    _refused(tmp_path, capsys, ["--views", "5"], "--views 5: fewer than the 8 usable views the calibration needs")
 
 
 def test_a_target_not_in_view_is_refused(tmp_path, capsys):
