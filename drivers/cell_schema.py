@@ -16,6 +16,7 @@ from urllib.parse import urlparse
 from pydantic import AfterValidator, Field, PrivateAttr, model_validator
 from pydantic_core import PydanticCustomError
 
+from common.errors import did_you_mean
 from common.lens_table import LensTable
 from common.limits import MAX_PIXEL_PITCH_MM, MAX_SENSOR_PIXELS, MAX_SENSOR_SIDE_PX, MAX_TIMEOUT_S
 from common.schema import Bool, ConfigModel, Integer, Maybe, Number, Problems, Text, Vector, problem
@@ -451,6 +452,10 @@ def _signal_map(sig: dict[str, SignalModel], p: Problems) -> None:
     if "inspection_id" in sig and sig["inspection_id"].width != 2:
         p.add("signals.inspection_id.width", "must be 2 (a 32-bit register pair): the inspection "
               "id is monotonic over the results store's life and must not wrap at 65535")
+    known = PLC_OWNED_SIGNALS + STATION_OWNED_SIGNALS + OPTIONAL_STATION_SIGNALS
+    for name in sig:
+        if name not in known:       # a misspelt signal would leave its register unread or unwritten
+            p.add(f"signals.{name}", f"unknown signal{did_you_mean(name, known)} (signals: {', '.join(known)})")
 
 
 # --------------------------------------------------------------------------- the cell

@@ -350,3 +350,17 @@ def test_every_handshake_rule_broken_at_once_is_listed(raw):
     _, errors = check_cell_config_dict(d, "cell.yaml")
     assert [e.field for e in errors] == ["plc.host", "plc.signals.ack", "plc.signals.busy.table",
                                          "plc.signals.inspection_id.width"], errors
+
+
+def test_an_unknown_plc_signal_is_refused_with_the_closest_name(tmp_path):
+    """A signal the handshake does not know (a typo of a real one, or a register nobody reads) is
+    refused, naming it and the closest known signal."""
+    from pathlib import Path
+
+    text = Path(ROOT, "config", "cells", "sim.yaml").read_text()
+    assert "    heartbeat:" in text
+    bad = tmp_path / "cell.yaml"
+    bad.write_text(text.replace("    heartbeat:", "    heart_beat: {table: coil, address: 40}\n    heartbeat:", 1))
+    with pytest.raises(ConfigError) as e:
+        load_cell_config(bad)
+    assert "plc.signals.heart_beat" in str(e.value) and "did you mean 'heartbeat'" in str(e.value), e.value
