@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from controller.cli.text import fail as _fail
+from controller.cli.text import seed_value
 
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg")
 
@@ -192,7 +193,7 @@ def _register_hand_eye(sub) -> None:
     h.add_argument("--min-views", type=int, default=8, help="usable views needed (default 8)")
     h.add_argument("--min-spread-deg", type=float, default=5.0,
                    help="rotation spread needed about a second axis (default 5 deg)")
-    h.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    h.add_argument("--seed", type=seed_value, default=0, help="seed of the bootstrap (default 0)")
     h.add_argument("-o", "--output", default="hand_eye.yaml", help="calibration file (default hand_eye.yaml)")
     h.add_argument("--json", action="store_true", help="print the calibration as JSON")
     h.add_argument("--write-cell", action="store_true", help="also write tcp_T_cam, base_T_part and "

@@ -20,6 +20,7 @@ import time
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path  # noqa: E402
 from controller.cli.text import fail as _fail  # noqa: E402
+from controller.cli.text import seed_value  # noqa: E402
 from planner.optimize.result import OPTIMIZERS  # noqa: E402
 
 
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
                                                                 ".json for JSON)")
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
                    help="pose optimizer (default: the recipe's planner.optimizer, else 'default')")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default: the recipe's planner.seed)")
+    p.add_argument("--seed", type=seed_value, default=None, help="random seed (default: the recipe's planner.seed)")
     p.add_argument("--groups", choices=("auto", "aspect", "none"), default="auto",
                    help="entity groups the optimizer also plans for: auto (every pair, for 3-5 entities), "
                         "aspect (the candidate groups of the part's aspect graph, seed 001 sec. 3.4), none")

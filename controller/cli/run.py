@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path
+from controller.cli.text import seed_value
 from controller.run_setup import build_run_cell, check_run_sensor, gate_plan, latch_text, new_run_id, wire_sim_cell
 from planner.optimize.result import OPTIMIZERS
 
@@ -35,7 +36,7 @@ def register(subparsers) -> None:
                    help="image folder (default: next to the SQLite file; results/images for a server database)")
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
                    help="planner optimizer when planning now (default: the recipe's planner.optimizer)")
-    p.add_argument("--seed", type=int, default=None, help="seed for planning and the simulated parts")
+    p.add_argument("--seed", type=seed_value, default=None, help="seed for planning and the simulated parts")
     p.add_argument("--clear", action="store_true",
                    help="clear a latched fault first (PackML Clear: reconnect the devices, clear the "
                         "robot's protective stop where it allows), then run")
@@ -222,6 +223,11 @@ class RunRefused(RuntimeError):
     """viper run did not start (store owned by another run, latched fault): exit 1, nothing moved."""
 
 
+class RunBadInput(RunRefused):
+    """viper run did not start because an option is bad (an --opcua URL or endpoint it refuses):
+    exit 2, as every bad input, nothing moved."""
+
+
 def run(args) -> int:
     """``viper run``; signals as controller.sequencer.engine.OperatorSignals (SIGINT, SIGTERM, SIGHUP:
     Stop, then Abort). Exit 0 when every part was done, 1 otherwise (stopped, starved,
@@ -236,7 +242,7 @@ def run(args) -> int:
             return _run(args, signals)
         except RunRefused as e:
             _say(f"viper: {e}", file=sys.stderr)
-            return 1
+            return 2 if isinstance(e, RunBadInput) else 1
         except StoreOpenError as e:     # bad URL, no server, refused credentials, newer schema
             _say(f"viper: {e}. Nothing was moved.", file=sys.stderr)
             return 2
@@ -348,8 +354,10 @@ def _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src: str):
     try:
         server = serve_run(args.opcua, args.opcua_users, engine, docs, cell_cfg, recipe, plan, plan_src, args.parts,
                            args.opcua_pki)
-    except (OpcuaRefused, ConfigError, OSError) as e:
-        raise RunRefused(f"{e if isinstance(e, ConfigError) else f'--opcua: {e}'}. Nothing was moved.") from None
+    except (OpcuaRefused, ConfigError) as e:     # the URL, or an endpoint refused for its security: bad input
+        raise RunBadInput(f"{e if isinstance(e, ConfigError) else f'--opcua: {e}'}. Nothing was moved.") from None
+    except OSError as e:                         # the port taken, the address not this host's
+        raise RunRefused(f"--opcua: {e}. Nothing was moved.") from None
     _say(f"OPC UA on {server.url} (namespace urn:viper:station; read-only but Stop/Abort/Hold; "
          f"{server.security_text()})")
     return server

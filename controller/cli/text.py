@@ -49,3 +49,18 @@ def fail(msg: str, code: int = 2) -> int:
     """``viper: <msg>`` on stderr -> ``code`` (default 2, bad input): how a command refuses."""
     print(f"viper: {msg}", file=sys.stderr)
     return code
+
+
+MAX_SEED = 2**32 - 1
+
+
+def seed_value(text: str) -> int:
+    """argparse type of ``--seed``: an integer 0..2**32 - 1 (what numpy's and the simulator's
+    generators take), else argparse's usage error naming the option (exit 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer 0..{MAX_SEED}, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be an integer 0..{MAX_SEED}, got {value}")
+    return value

@@ -41,3 +41,14 @@ def test_the_docstrings_keep_their_citations():
 ])
 def test_plain_removes_only_the_citation(src, want):
     assert plain(src) == want
+
+
+@pytest.mark.parametrize("command", ["run", "plan"])
+@pytest.mark.parametrize("seed", ["-5", "4294967296", "x"])
+def test_a_bad_seed_is_a_usage_error_naming_the_option(command, seed, capsys):
+    from controller.cli.main import main
+
+    with pytest.raises(SystemExit) as e:
+        main([command, "config/recipes/stepped_block.yaml", "--seed", seed])
+    assert e.value.code == 2
+    assert "argument --seed: must be an integer 0..4294967295" in capsys.readouterr().err

@@ -377,7 +377,7 @@ def test_viper_run_refuses_a_non_loopback_endpoint_without_users_before_motion(t
            "--plan", str(CONFIG / "plans/stepped_block.yaml"), "--parts", "1", "--db", str(tmp_path / "v.db"),
            "--opcua", f"opc.tcp://0.0.0.0:{free_port()}"]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.returncode == 2, r.stdout + r.stderr            # bad input (README: exit codes)
     assert "--opcua: opc.tcp://0.0.0.0:" in r.stderr and "no users are configured" in r.stderr
     assert "Nothing was moved" in r.stderr and "Traceback" not in r.stderr
     store = ResultsStore(tmp_path / "v.db")
