@@ -45,8 +45,11 @@ COMMAND_MODULES = (plan_cmd, plan_batch_cmd, run_cmd, view_cmd, measure_cmd, rep
 
 
 def _fmt(v, spec):
+    """``v`` formatted by ``spec``; "n/a" (right-aligned to the spec's width: the columns stay
+    apart) for a missing or non-finite value."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a"
+        width = spec[:len(spec) - len(spec.lstrip("0123456789"))]
+        return "n/a".rjust(int(width) if width else 0)
     return format(v, spec)
 
 

@@ -37,6 +37,8 @@ def cam_T_part_from_args(args, recipe, cell=None) -> np.ndarray:
     """
     from planner import geometry as g
 
+    if getattr(args, "look_from", None) and getattr(args, "pose", None):
+        raise ValueError("give either --pose or --look-from, not both")
     if getattr(args, "look_from", None):
         eye = parse_numbers(args.look_from, 3, "--look-from")
         A, B = recipe.endpoints

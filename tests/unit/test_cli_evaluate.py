@@ -56,6 +56,7 @@ def test_nothing_measurable_gives_no_total_mse_not_zero(model):
     (["evaluate", RECIPE, "--pose", "1,2,3"], "expected 6"),
     (["evaluate", RECIPE], "give --pose"),
     (["evaluate", "/nonexistent.yaml", "--look-from", "0,0,900"], "not found"),
+    (["evaluate", RECIPE, "--pose", "150,100,700,0,0,0", "--look-from", "1,2,3"], "not both"),
 ])
 def test_bad_arguments_give_a_clear_error_and_no_traceback(capsys, argv, needle):
     assert main(argv) == 2
@@ -201,3 +202,11 @@ def test_evaluate_takes_the_edge_model_at_the_printed_stop(capsys, tmp_path):
     assert got[True] and set(got[True]) == set(got[False])
     assert all(got[True][n] >= got[False][n] for n in got[True])     # equal only where capped (no contrast)
     assert sum(got[True][n] > got[False][n] * 1.001 for n in got[True]) >= 5
+
+
+def test_n_a_cells_keep_the_columns_apart(capsys):
+    """A pose where nothing is measurable: the mean and MSE columns say n/a, each in its column."""
+    assert main(["evaluate", RECIPE, "--pose", "150,100,700,0,0,0"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    row = lines[next(i for i, line in enumerate(lines) if line.startswith("---")) + 1]
+    assert "n/an/a" not in row and row.split()[4:6] == ["n/a", "n/a"], row
