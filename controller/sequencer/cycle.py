@@ -64,7 +64,7 @@ from typing import Callable
 from controller.plan_model import Plan, check_plan_for_recipe
 from controller.sequencer import handshake as hs
 from controller.sequencer.cycle_config import DEFAULT_SIGNALS, REPEATED_PART_ID_POLICIES, CycleConfig
-from controller.sequencer.documents import Dispatcher, Document, Refused
+from controller.sequencer.documents import MAX_INSPECTION_ID, Dispatcher, Document, Refused
 from controller.sequencer.engine import RunEngine
 from controller.sequencer.handshake import Trigger
 from controller.sequencer.inspection import PartState, inspect, part_verdict
@@ -163,6 +163,36 @@ def _start(docs: Dispatcher, plan: Plan, trig: Trigger, run_id: str, wall_clock,
                      entities=list(plan.entities), settings=len(plan.settings))
 
 
+def _store_name(docs: Dispatcher) -> str:
+    store = getattr(docs.recorder, "store", None)
+    return f"results store {store.name}" if store is not None else "dispatcher's inspection-id counter"
+
+
+def _id_beyond_plc(docs: Dispatcher, start: Document, cfg: CycleConfig, trig: Trigger, t0: float, clock,
+                   wall_clock):
+    """The start got an inspection id the PLC's 32-bit inspection_id cannot hold (never wrapped:
+    the PLC's id must be the store's). The part is not armed, not inspected and told nothing
+    (the PLC's fail-safe default rejects it); its row is finalised a reject saying why, and the
+    fault stops the cell (every later id is larger)."""
+    iid = start["inspection_id"]
+    why = (f"inspection id {iid} from the {_store_name(docs)} is beyond the PLC's inspection_id "
+           f"(plc.signals.inspection_id, a 32-bit register pair: at most {MAX_INSPECTION_ID}): the part was "
+           f"not inspected and no verdict was told (the PLC's fail-safe default rejects it); reset the store's "
+           f"id sequence below the limit")
+    fault = StepFault(RC.FAULT_STORE, why)
+    try:
+        yield msgs.write(cfg.rest_outputs())
+    except (StepFault, Interrupted):
+        pass
+    try:
+        docs.emit("decision", start, inspection_id=iid, verdict="reject", **_codes(RC.FAULT_STORE), reason=why,
+                  final=[], ended_at=wall_clock())
+    except Refused:
+        pass                            # the row stays in progress: the next start rejects it ABORTED_RESTART
+    return _finish(docs, start, PartOutcome(iid, trig.part_id, "reject", RC.FAULT_STORE, why, {}, clock() - t0, 0,
+                                            False, fault))
+
+
 def _report_stored(docs: Dispatcher, cfg: CycleConfig, trig: Trigger, prior: list[dict], run_id: str,
                    plan: Plan, t0: float, clock, wall_clock):
     """Policy ``report_stored``: a new part (row) that carries the stored verdict and says
@@ -179,6 +209,8 @@ def _report_stored(docs: Dispatcher, cfg: CycleConfig, trig: Trigger, prior: lis
         start = _start(docs, plan, trig, run_id, wall_clock, None, "report_stored")
     except Refused as e:
         return (yield from _store_fault(docs, e.doc, cfg, trig, e, t0, clock))
+    if start["inspection_id"] > MAX_INSPECTION_ID:
+        return (yield from _id_beyond_plc(docs, start, cfg, trig, t0, clock, wall_clock))
     try:
         docs.emit("decision", start, inspection_id=start["inspection_id"], verdict=verdict, **_codes(s_code),
                   reason=note, final=[], ended_at=wall_clock())
@@ -252,6 +284,8 @@ def part_cycle(plan: Plan, docs: Dispatcher, cfg: CycleConfig, run_id: str,
     except Refused as e:
         return (yield from _store_fault(docs, e.doc, cfg, trig, e, t0, clock))
     iid = start["inspection_id"]
+    if iid > MAX_INSPECTION_ID:
+        return (yield from _id_beyond_plc(docs, start, cfg, trig, t0, clock, wall_clock))
     st = PartState(plan, clock, t0, docs, start)
     verdict, code, reason, fault = yield from _inspected(plan, cfg, st, iid, trig)
     if note:
@@ -343,6 +377,27 @@ def _check_start_joints(cell, plan: Plan, moves=None) -> None:
         raise ConfigError(plan.source, "model.motion.home_joints_rad", f"{why}; nothing was moved")
 
 
+def _check_inspection_ids(store: ResultsStore | None, docs: Dispatcher | None) -> None:
+    """Before any motion: the next inspection id (the store's next row id; with no store, the
+    dispatcher's counter) fits the PLC's inspection_id (a 32-bit register pair), else a
+    ConfigError naming the database, the field and the limit (the id is never wrapped)."""
+    if store is not None:
+        try:
+            nxt, where, field = store.next_part_id(), store.name, "parts.id"
+        except StoreError:
+            return                      # unreadable now: the part's own check holds the line
+    elif docs is not None and docs.recorder is None:
+        nxt, where, field = docs.next_inspection_id, "Dispatcher", "first_inspection_id"
+    else:
+        return
+    if nxt > MAX_INSPECTION_ID:
+        from common.errors import ConfigError
+        raise ConfigError(where, field, f"the next inspection id is {nxt}, beyond the PLC's inspection_id "
+                          f"(plc.signals.inspection_id, a 32-bit register pair: at most {MAX_INSPECTION_ID}); "
+                          f"the id is never wrapped (the PLC's id must be the store's): reset the id sequence "
+                          f"below the limit. Nothing was moved")
+
+
 def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Callable, n_parts: int,
               on_part: Callable[[PartOutcome], None] | None = None, *,
               config: CycleConfig | None = None, engine: RunEngine | None = None,
@@ -370,6 +425,7 @@ def run_parts(cell, plan: Plan, recipe, store: ResultsStore | None, measure: Cal
     digest = _recipe_digest(recipe)
     if digest is not None:
         check_plan_for_recipe(plan, digest, plan.source)
+    _check_inspection_ids(store, docs)
     _check_start_joints(cell, plan, cfg.moves)
     run_id = run_id or time.strftime("%Y%m%dT%H%M%S") + "-" + uuid.uuid4().hex[:6]
     eng = engine or RunEngine(cell, measure=measure)

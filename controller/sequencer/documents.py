@@ -29,6 +29,12 @@ to ``start`` (the store's row id, monotonic across restarts); with no recorder i
 dispatcher's own counter (``first_inspection_id``, then +1 per part: monotonic for the
 dispatcher's life only). The dispatcher writes it into the start document before the
 subscribers see it; a start the recorder refused has inspection id 0 (none).
+
+The PLC holds the inspection id in a 32-bit register pair (``plc.signals.inspection_id``,
+width 2: docs/drivers.md), so an id above :data:`MAX_INSPECTION_ID` cannot be told and is
+never wrapped: a ``first_inspection_id`` above it is refused here, a store whose next id is
+above it is refused at the run's start (controller/sequencer/cycle.py ``run_parts``), and a
+part whose start got such an id is rejected without being armed (``part_cycle``).
 """
 from __future__ import annotations
 
@@ -38,6 +44,7 @@ from typing import Any, Callable, Protocol
 
 KINDS = ("start", "descriptor", "event", "decision", "report", "amend", "stop")
 MAX_ERRORS = 100                # subscriber failures kept (the oldest are dropped)
+MAX_INSPECTION_ID = 2**32 - 1   # the PLC's inspection_id: a 32-bit register pair (never wrapped)
 
 Document = dict[str, Any]
 Callback = Callable[[Document], Any]
@@ -68,6 +75,9 @@ class Dispatcher:
                  wall_clock: Callable[[], float] = time.time):
         if first_inspection_id < 1:
             raise ValueError(f"first_inspection_id {first_inspection_id} must be >= 1 (0 means no inspection)")
+        if first_inspection_id > MAX_INSPECTION_ID:
+            raise ValueError(f"first_inspection_id {first_inspection_id} is beyond the PLC's inspection_id "
+                             f"(plc.signals.inspection_id, a 32-bit register pair: at most {MAX_INSPECTION_ID})")
         self.recorder = recorder
         self.wall_clock = wall_clock
         self._subs: dict[int, Callback] = {}
@@ -75,6 +85,11 @@ class Dispatcher:
         self._next_id = int(first_inspection_id)
         self.errors: list[tuple[Document, BaseException]] = []
         self.emitted = 0
+
+    @property
+    def next_inspection_id(self) -> int:
+        """The id the counter gives the next start (with no recorder)."""
+        return self._next_id
 
     def subscribe(self, callback: Callback) -> int:
         """``callback(doc)`` for every document from now on -> a token for :meth:`unsubscribe`."""

@@ -424,6 +424,23 @@ class ResultsStore(Connected):
         where, args = self._scoped()
         return self._read_one(f"SELECT * FROM parts{where} ORDER BY id DESC LIMIT 1", args)
 
+    def next_part_id(self) -> int:
+        """The row id (inspection id) the next :meth:`begin_part` will get, as the id sequence
+        stands now (SQLite: the AUTOINCREMENT counter; PostgreSQL: the identity sequence,
+        shared by the cells, so another cell may take it first); StoreError if unreadable."""
+        if isinstance(self.backend, SqliteBackend):
+            seq = self._read_one("SELECT seq FROM sqlite_sequence WHERE name='parts'")
+            top = self._read_one("SELECT MAX(id) AS m FROM parts")
+            return max(int(seq["seq"]) if seq else 0, int((top or {}).get("m") or 0)) + 1
+        name = self._read_one("SELECT pg_get_serial_sequence('parts', 'id') AS s")
+        if name is None or not name["s"]:
+            raise StoreError(f"{self.name}: parts.id has no id sequence")
+        seq = self._read_one(f"SELECT last_value, is_called FROM {name['s']}")
+        inc = self._read_one("SELECT seqincrement AS inc FROM pg_sequence WHERE seqrelid = CAST(? AS regclass)",
+                             (name["s"],))
+        assert seq is not None and inc is not None          # a sequence has one row and one catalog entry
+        return int(seq["last_value"]) + (int(inc["inc"]) if seq["is_called"] else 0)
+
     def count_parts(self, *, cell: Any = ALL_CELLS) -> int:
         conds: list[str] = []
         args: list = []
