@@ -6,7 +6,11 @@ Only the mapped addresses answer: a request that touches an address no signal of
 the map holds gets Modbus exception 2 (illegal data address), in every table (the
 pymodbus bit tables are padded to 16 bits; the padding does not answer). A
 ``PartFeeder`` (sim/sim_plc.py) runs in the server's event loop and plays the PLC
-program of the verdict handshake on those registers. Faults:
+program of the verdict handshake on those registers: one scan every ``step_s`` and one
+after every client write the server answered (as ``SimPlc`` steps on every request), so a
+station output held for one request -- ``busy`` between the arm and the verdict of a part
+that is not inspected again -- is seen by the program, however late the timer fires on a
+loaded machine. Faults:
 ``drop_connections()`` (close every client link), ``hang(True)`` (accept requests
 and never answer), ``exception_reply(code)`` (answer every request with Modbus
 exception ``code``), and the PLC program's own faults (``sim.sim_plc.FAULTS``:
@@ -121,6 +125,7 @@ class ModbusPlcServer:
         self._exc_code: int | None = None
         self._release: asyncio.Event | None = None
         self._stopping: asyncio.Event | None = None
+        self._wake: asyncio.Event | None = None          # a client write: scan now
         self._writes: list[tuple[float, str, int | bool]] = []
         self._writes_lock = threading.Lock()
 
@@ -147,6 +152,8 @@ class ModbusPlcServer:
             return
         if self._loop is not None and self._stopping is not None:
             self._loop.call_soon_threadsafe(self._stopping.set)
+            if self._wake is not None:
+                self._loop.call_soon_threadsafe(self._wake.set)
         self._thread.join(10.0)
         self._thread = None
 
@@ -268,6 +275,8 @@ class ModbusPlcServer:
             return ExcCodes(self._exc_code)
         if set_values is not None:
             self._log_write(function_code, address, set_values)
+            if self._wake is not None and function_code in _FC_CLIENT_WRITE:
+                self._wake.set()         # the PLC program scans once the client's write is in its memory
         return None
 
     def _run(self) -> None:
@@ -285,6 +294,7 @@ class ModbusPlcServer:
         self._loop = asyncio.get_running_loop()
         self._release = asyncio.Event()
         stopping = self._stopping = asyncio.Event()
+        wake = self._wake = asyncio.Event()
         server = self._server = ModbusTcpServer(self._build_device(), address=(self.host, self.port))
         # _MappedOnly is a duck-typed proxy of the context (the two coroutines the server calls)
         server.context = cast("ModbusServerContext", _MappedOnly(server.context, self.signals))
@@ -297,13 +307,14 @@ class ModbusPlcServer:
         self._ready.set()
         try:
             while not stopping.is_set():
+                wake.clear()                 # a write from here on scans again
                 if self.feeder is not None:
                     snap = _Snapshot({n: await self._get(n) for n in self.signals})
                     self.feeder.step(snap, time.monotonic())
                     for name, value in snap.changed.items():
                         await self._set(name, value)
                 try:
-                    await asyncio.wait_for(stopping.wait(), self.step_s)
+                    await asyncio.wait_for(wake.wait(), self.step_s)
                 except asyncio.TimeoutError:
                     pass
         finally:

@@ -14,8 +14,9 @@ it accepts a verdict only
 - on a fresh toggle of ``result_valid`` (seen 0 after the trigger, then 1: a
   ``result_valid`` left high by a dead or faulted station is never a verdict),
 - with ``part_id_out`` equal to the part's id,
-- with a non-zero ``inspection_id`` equal to the one taken with ``busy`` (when
-  ``busy`` was seen) and never latched before by this PLC,
+- with a non-zero ``inspection_id`` equal to the one taken with ``busy`` for this part
+  and never latched before by this PLC (a part whose ``busy`` the PLC never saw has no
+  inspection: its verdict is refused, whatever id it carries),
 
 and then latches it (``PartResult.latched``) and raises ``ack``; when the station
 drops ``result_valid`` it clears ``start``, ``ack`` and ``part_present``. A verdict it
@@ -167,6 +168,12 @@ class PartFeeder:
         cur = self._cur
         return None if cur is None else (cur.n, cur.part_id, list(cur.taken))
 
+    @property
+    def current_refused(self) -> list[str]:
+        """The verdicts refused so far for the part presented now, and why (empty between parts)."""
+        cur = self._cur
+        return [] if cur is None else list(cur.refused)
+
     def latched(self) -> list[PartResult]:
         """The verdicts this PLC took (one per part it booked pass or fail), oldest first."""
         return [r for r in list(self.results) if r.latched]
@@ -308,7 +315,10 @@ class PartFeeder:
                 why.append(f"part_id_out {pid_out} is not the part's id {cur.part_id}")
             if iid == 0:
                 why.append("no inspection id (0)")
-            elif cur.iid_busy is not None and iid != cur.iid_busy:
+            elif cur.iid_busy is None:
+                why.append(f"inspection id {iid} was never posted with busy for this part (busy not seen since "
+                           f"the part was presented): the station took no trigger for it")
+            elif iid != cur.iid_busy:
                 why.append(f"inspection id {iid} is not the one posted with busy ({cur.iid_busy})")
             elif iid in self._latched_iids:
                 why.append(f"inspection id {iid} was latched before (a verdict told twice)")

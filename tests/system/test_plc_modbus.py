@@ -219,3 +219,53 @@ def test_nothing_listening():
         plc.connect()
     with pytest.raises(DeviceConnectionError, match="not connected"):
         plc.read("start")
+
+
+def wait_until(pred, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def test_a_verdict_with_an_inspection_id_never_posted_with_busy_is_not_latched():
+    """On the wire, a plain pymodbus client (not the project's driver) posts a verdict for the
+    presented part with its echo and an inspection id never latched, but never raised busy: the
+    PLC program refuses it (no inspection was posted for this part) and does not acknowledge.
+    The same id then posted with busy is taken, so the refusal is the missing busy alone."""
+    from pymodbus.client import ModbusTcpClient
+
+    feeder = PartFeeder([1001], interval_s=0.0, result_timeout_s=30)
+    with make_server(feeder) as srv:
+        c = ModbusTcpClient("127.0.0.1", port=srv.port, timeout=2, retries=1)
+        assert c.connect()
+        try:
+            wait_until(lambda: srv.get("start") is True, 10, "the PLC to present a part")
+            regs = c.read_input_registers(0, count=5)
+            assert not regs.isError() and regs.registers[:2] == [1, 1]
+            pid = (regs.registers[3] << 16) | regs.registers[4]
+            assert pid == 1001
+            iid = 77
+            # holding 0: result_code; 1-2: part_id_out; 3-4: inspection_id (high word first)
+            assert not c.write_registers(0, [0, pid >> 16, pid & 0xFFFF, iid >> 16, iid & 0xFFFF]).isError()
+            assert not c.write_coils(2, [True, False]).isError()        # pass, fail
+            assert not c.write_coil(1, True).isError()                  # result_valid, busy never raised
+            wait_until(lambda: feeder.current_refused, 10, "the PLC to refuse the verdict")
+            assert "inspection id 77 was never posted with busy for this part" in feeder.current_refused[0]
+            assert srv.get("ack") is False and feeder.latched() == [] and srv.get("start") is True
+            assert [w[1] for w in srv.writes()] and "busy" not in {w[1] for w in srv.writes()}
+            # now as the handshake says: result_valid 0, the echo and id with busy, then the verdict
+            assert not c.write_coil(1, False).isError()
+            assert not c.write_coil(0, True).isError()                  # busy
+            wait_until(lambda: feeder.current_presentation[2] == [iid], 10, "the PLC to take the id with busy")
+            assert not c.write_coils(0, [False, True]).isError()        # busy 0, result_valid 1
+            wait_until(lambda: srv.get("ack") is True, 10, "the acknowledge")
+            assert not c.write_coils(1, [False, False]).isError()
+            wait_until(lambda: feeder.results, 10, "the PLC to book the part")
+        finally:
+            c.close()
+    (r,) = feeder.results
+    assert (r.part_id, r.verdict, r.latched, r.inspection_id, r.taken) == (1001, "pass", True, iid, [iid])
+    assert len(r.refused) == 1

@@ -67,6 +67,7 @@ def test_handshake_pass_then_fail():
     f.step(t, 0.4)
     assert t.get("part_id") == 12
     arm(t, 6)
+    f.step(t, 0.4)                                     # a scan sees busy
     verdict(t, False, 17)
     f.step(t, 0.5)
     clear(t)
@@ -92,6 +93,7 @@ def test_inconsistent_verdict_is_reject():
     f = PartFeeder([5])
     f.step(t, 0.0)
     arm(t, 1)
+    f.step(t, 0.0)                                     # a scan sees busy
     t.set("pass", True); t.set("fail", True); t.set("result_valid", True)
     f.step(t, 0.1)
     clear(t)
@@ -112,6 +114,8 @@ def test_a_result_valid_left_high_is_not_a_verdict():
     assert t.get("ack") is False and not f.results
     t.set("result_valid", False)
     f.step(t, 0.85)
+    t.set("busy", True)                                      # the station takes the trigger
+    f.step(t, 0.87)
     t.set("result_valid", True)                              # a fresh toggle now
     f.step(t, 0.9)
     assert t.get("ack") is True
@@ -161,6 +165,31 @@ def test_a_verdict_with_the_wrong_part_id_or_inspection_id_is_refused():
     verdict(t, True, 0)
     f.step(t, 1.5)
     assert t.get("ack") is True
+
+
+def test_a_verdict_for_a_part_whose_busy_was_never_seen_is_refused():
+    """Busy never seen for the part (no trigger taken): a fresh verdict with this part's echo and
+    an inspection id never latched carries no inspection posted for THIS part; refused, noted,
+    not acknowledged. Taking the trigger (busy seen) afterwards lets the next toggle through."""
+    t = SignalTable(SIGNALS)
+    f = PartFeeder([1003], result_timeout_s=5.0, interval_s=0.0)
+    f.step(t, 0.0)
+    f.step(t, 0.1)
+    verdict(t, True, 0, pid=1003, iid=12)                    # no busy ever: armed and told in one scan
+    f.step(t, 0.2)
+    assert t.get("ack") is False and f.state == "wait_result"
+    assert f.current_presentation == (0, 1003, [])
+    t.set("result_valid", False); f.step(t, 0.3)
+    arm(t, 12)
+    f.step(t, 0.4)
+    verdict(t, True, 0)
+    f.step(t, 0.5)
+    assert t.get("ack") is True
+    clear(t)
+    f.step(t, 0.6)
+    r = f.results[0]
+    assert r.latched and r.inspection_id == 12 and len(r.refused) == 1
+    assert "inspection id 12 was never posted with busy for this part" in r.refused[0]
 
 
 def test_busy_left_high_is_no_trigger_acknowledge():
@@ -234,6 +263,7 @@ def test_no_ack_fault():
     f = PartFeeder([5], fault="no_ack", ack_timeout_s=1.0)
     f.step(t, 0.0)
     arm(t, 1)
+    f.step(t, 0.0)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 0.1)
     f.step(t, 0.9)
@@ -247,6 +277,7 @@ def test_ack_loss_latches_without_acknowledging():
     f = PartFeeder([5], fault="ack_loss", ack_timeout_s=5.0)
     f.step(t, 0.0)
     arm(t, 1)
+    f.step(t, 0.0)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 0.1)
     assert t.get("ack") is False and f.state == "wait_clear"
@@ -261,6 +292,7 @@ def test_slow_ack():
     f = PartFeeder([5, 6], fault="slow_ack", slow_ack_s=1.0, interval_s=0.0, result_timeout_s=30)
     f.step(t, 0.0)
     arm(t, 1)
+    f.step(t, 0.0)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 0.1)
     f.step(t, 0.9)
@@ -273,6 +305,7 @@ def test_slow_ack():
     # withdrawn by the station before the slow acknowledge: not latched, noted
     f.step(t, 1.4)
     arm(t, 2)
+    f.step(t, 1.4)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 1.5)
     t.set("result_valid", False)
@@ -296,6 +329,7 @@ def test_disconnect_hooks():
                    disconnect_hook=lambda: calls.append(t.get("ack")))
     f.step(t, 0.0)
     arm(t, 1)
+    f.step(t, 0.0)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 0.1)
     assert calls == [False] and t.get("ack") is True
@@ -303,6 +337,7 @@ def test_disconnect_hooks():
     f.step(t, 0.2)
     f.step(t, 0.3)
     arm(t, 2)
+    f.step(t, 0.3)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 0.4)
     assert calls == [False] and t.get("ack") is True
@@ -328,6 +363,7 @@ def test_withdraw_after_the_trigger_was_taken():
     t.set("part_id_out", 1003); t.set("result_valid", False); t.set("busy", False)
     f.step(t, 2.0)
     arm(t, 5)
+    f.step(t, 2.0)                                     # a scan sees busy
     verdict(t, True, 0)
     f.step(t, 2.1)
     assert t.get("ack") is True
