@@ -151,11 +151,18 @@ class ModbusPlcServer:
         if self._thread is None:
             return
         if self._loop is not None and self._stopping is not None:
-            self._loop.call_soon_threadsafe(self._stopping.set)
-            if self._wake is not None:
-                self._loop.call_soon_threadsafe(self._wake.set)
+            try:
+                self._loop.call_soon_threadsafe(self._stop_in_loop)
+            except RuntimeError:            # the loop has ended already (its thread is joined below)
+                pass
         self._thread.join(10.0)
         self._thread = None
+
+    def _stop_in_loop(self) -> None:
+        assert self._stopping is not None
+        self._stopping.set()
+        if self._wake is not None:
+            self._wake.set()                # the scan loop waits on it: end now, not at its timer
 
     def __enter__(self) -> "ModbusPlcServer":
         return self.start()

@@ -286,7 +286,7 @@ def _run_cell(args, signals, recipe, cell_cfg, plan, plan_src: str, store, run_i
                            machine=PackMLMachine(State.ABORTED) if args.clear else None)
         docs = Dispatcher()                # the store becomes its recorder in run_parts
         docs.subscribe(LiveLines(args.parts, supply, looks=args.looks))
-        heartbeat = Heartbeat.for_cell(cell)
+        heartbeat = Heartbeat.for_cell(cell, on_error=lambda text: _say(f"viper: {text}", file=sys.stderr))
         beat = f"; PLC heartbeat every {heartbeat.period_s:g} s" if heartbeat is not None else ""
         opcua = _opcua(args, engine, docs, cell_cfg, recipe, plan, plan_src)    # refused: before motion
         _say(f"running {args.parts} part(s) on {cell_cfg.name} with {plan_src} "

@@ -239,7 +239,8 @@ class Station:
                                plan=sel.plan)
         self._built = built
         self.engine = RunEngine(built.cell, measure=built.measure, machine=self.machine)
-        self._heartbeat = Heartbeat.for_cell(built.cell)
+        self._heartbeat = Heartbeat.for_cell(built.cell, on_error=lambda text: self.live.alarm("plc", "FAULT_PLC",
+                                                                                                text))
         if self._heartbeat is not None:
             self._heartbeat.start()                # writes once Reset has connected the PLC
         self.selection = sel

@@ -14,6 +14,14 @@ the bit freezes, which is what the PLC's watchdog detects) and it pauses while
 the PLC link is down (``plc.connected`` is False; the engine reconnects on
 Clear/Reset/Unhold, the heartbeat does not reconnect on its own).
 
+Errors reach the operator (docs/drivers.md, "Heartbeat"): the first failed write of a
+streak, a failed rest write at stop, and any error of the thread's own (a driver whose
+``connected`` raised) are logged (``viper.heartbeat``, WARNING) and handed to ``on_error``
+(text), which ``viper run`` prints at once and the HMI station raises as a ``plc`` alarm;
+``status()`` is the counters and the current error for a display. None of them faults a
+part: the heartbeat says nothing about a part, and a PLC link that is really down faults
+the part in progress through the engine's own PLC calls.
+
 Thread safety: the heartbeat thread and the engine share the PLC driver. The
 drivers serialise their calls (``ModbusPlc`` holds a lock around each
 request/reply, since the pymodbus sync client is not thread safe; ``SimPlc``
@@ -26,6 +34,7 @@ import logging
 import math
 import threading
 import time
+from typing import Callable
 
 log = logging.getLogger("viper.heartbeat")
 
@@ -42,7 +51,7 @@ class Heartbeat:
     """
 
     def __init__(self, plc, period_s: float, *, signal: str = "heartbeat", rest_value: bool = False,
-                 name: str = "heartbeat"):
+                 name: str = "heartbeat", on_error: Callable[[str], object] | None = None):
         if isinstance(period_s, bool) or not isinstance(period_s, (int, float)) \
                 or not math.isfinite(period_s) or period_s <= 0:
             raise ValueError(f"heartbeat period_s {period_s!r} must be a finite number > 0")
@@ -58,7 +67,10 @@ class Heartbeat:
         self.failures = 0
         self.skipped = 0
         self.last_error: BaseException | None = None
+        self.on_error = on_error
+        self.reported = 0                # errors handed to on_error (and logged)
         self.value = self.rest_value     # the value last written (or to be written)
+        self._was_up = False             # the link was up at the last period (a pause is news)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -70,6 +82,24 @@ class Heartbeat:
         if interval is None:
             return None
         return cls(cell.plc, interval, **kw)
+
+    def status(self) -> dict:
+        """The counters and the current error, for a display (``last_error`` in words, or None)."""
+        err = self.last_error
+        return {"running": self.running, "period_s": self.period_s, "writes": self.writes,
+                "failures": self.failures, "skipped": self.skipped,
+                "last_error": None if err is None else f"{type(err).__name__}: {err}"}
+
+    def _report(self, text: str) -> None:
+        """Log ``text`` and hand it to ``on_error`` (whose own failure is logged, never raised:
+        a display cannot stop the heartbeat)."""
+        self.reported += 1
+        log.warning("%s", text)
+        if self.on_error is not None:
+            try:
+                self.on_error(text)
+            except Exception as exc:
+                log.warning("%s: reporting a heartbeat error failed: %s: %s", self.name, type(exc).__name__, exc)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -100,9 +130,12 @@ class Heartbeat:
                 self.plc.write(self.signal, self.rest_value)
                 self.value = self.rest_value
                 self.writes += 1
-            except Exception as exc:                 # best effort: the link may be down at exit
+            except Exception as exc:                 # the link may be down at exit: said, not raised
                 self.failures += 1
                 self.last_error = exc
+                self._report(f"PLC heartbeat: the rest write of {self.signal!r} ({self.rest_value}) at stop failed: "
+                             f"{type(exc).__name__}: {exc}; the bit stays {self.value}, and the PLC's watchdog "
+                             f"sees the station stop when it no longer toggles")
 
     def __enter__(self) -> "Heartbeat":
         return self.start()
@@ -112,21 +145,31 @@ class Heartbeat:
 
     # ------------------------------------------------------------------ thread
     def _tick(self) -> None:
-        """One period: write the toggled value (or skip while the link is down)."""
-        if not getattr(self.plc, "connected", True):
-            self.skipped += 1
-            return
+        """One period: write the toggled value (or skip while the link is down). Every error is
+        counted, the first of a streak reported (:meth:`_report`); the thread never dies of it."""
         want = not self.value
         try:
+            up = bool(getattr(self.plc, "connected", True))
+            if not up:
+                self.skipped += 1
+                if self._was_up and self.last_error is None:
+                    self._report("PLC heartbeat paused: the PLC link is down (the heartbeat does not reconnect; "
+                                 "the engine reconnects at Clear, Reset or Unhold): the PLC's watchdog will see "
+                                 "the station as dead")
+                self._was_up = False
+                return
+            self._was_up = True
             self.plc.write(self.signal, want)
         except Exception as exc:       # the thread must not die: count it, retry next period
             self.failures += 1
             if self.last_error is None:
-                log.warning("%s: write of %r failed: %s", self.name, self.signal, exc)
+                self._report(f"PLC heartbeat: write of {self.signal!r} failed: {type(exc).__name__}: {exc} "
+                             f"(retried every {self.period_s:g} s; the PLC's watchdog sees the station as dead "
+                             f"while it fails)")
             self.last_error = exc
             return
         if self.last_error is not None:
-            log.info("%s: writing %r again", self.name, self.signal)
+            log.warning("%s: writing %r again after %d failure(s)", self.name, self.signal, self.failures)
             self.last_error = None
         self.value = want
         self.writes += 1

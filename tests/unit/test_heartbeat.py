@@ -114,6 +114,74 @@ def test_stop_with_the_link_down_does_not_raise():
     assert not hb.running and isinstance(hb.last_error, DeviceConnectionError)
 
 
+def test_a_failed_write_reaches_the_operator_once_per_streak(caplog):
+    """A failing link is said at once (log WARNING and on_error, e.g. viper run's stderr, the
+    HMI's alarm), once per failure streak, not at every period; the counters stay right."""
+    plc = RecordingPlc()
+    said = []
+    with Heartbeat(plc, 0.01, on_error=said.append) as hb:
+        wait_until(lambda: len(plc.values()) >= 2)
+        plc.fail_next = 5
+        wait_until(lambda: hb.failures >= 5 and len(plc.values()) >= 4)
+        assert hb.status()["last_error"] is None and hb.status()["failures"] == 5
+        plc.fail_next = 3
+        wait_until(lambda: hb.failures >= 8 and len(plc.values()) >= 6)
+    assert len(said) == 2 and hb.reported == 2                    # two streaks, two reports
+    assert "write of 'heartbeat' failed: DeviceConnectionError" in said[0] and "link down" in said[0]
+    assert "watchdog" in said[0]
+    warned = [r.getMessage() for r in caplog.records if r.name == "viper.heartbeat" and r.levelname == "WARNING"]
+    assert said[0] in warned and any("writing 'heartbeat' again" in w for w in warned)
+
+
+def test_a_failed_rest_write_at_stop_is_said():
+    plc = RecordingPlc()
+    said = []
+    hb = Heartbeat(plc, 0.01, on_error=said.append).start()
+    wait_until(lambda: plc.values()[-1:] == [True])
+    plc.fail_next = 1000
+    wait_until(lambda: hb.failures >= 1)
+    hb.stop()
+    assert "rest write of 'heartbeat' (False) at stop failed" in said[-1]
+    assert hb.status()["last_error"].startswith("DeviceConnectionError")
+
+
+def test_a_link_that_drops_under_the_heartbeat_is_said_once_and_its_own_errors_never_kill_it():
+    """The engine's call dropped the link (connected False): the pause is said once; a driver
+    whose ``connected`` raises, and an on_error that raises, do not end the thread."""
+    class Flaky(RecordingPlc):
+        boom = 0
+
+        @property
+        def connected(self):
+            if self.boom:
+                self.boom -= 1
+                raise RuntimeError("driver state unreadable")
+            return self._up
+
+        @connected.setter
+        def connected(self, v):
+            self._up = v
+
+    def bad_display(text):
+        said.append(text)
+        raise ValueError("display gone")
+
+    plc, said = Flaky(), []
+    with Heartbeat(plc, 0.01, on_error=bad_display) as hb:
+        wait_until(lambda: len(plc.values()) >= 2)
+        plc.connected = False
+        wait_until(lambda: hb.skipped >= 5)
+        plc.connected = True
+        wait_until(lambda: hb.writes >= 4)
+        plc.boom = 3
+        wait_until(lambda: hb.failures >= 3)
+        n = hb.writes
+        wait_until(lambda: hb.writes >= n + 2)
+        assert hb.running
+    assert sum("paused: the PLC link is down" in t for t in said) == 1
+    assert sum("RuntimeError: driver state unreadable" in t for t in said) == 1
+
+
 @pytest.mark.parametrize("period", [0, -0.5, float("nan"), float("inf"), True, "1"])
 def test_bad_period_is_refused(period):
     with pytest.raises(ValueError, match="period_s"):
@@ -213,11 +281,10 @@ def test_heartbeat_on_the_sim_plc_while_parts_run():
 
 
 # ----------------------------------------------------------------------------- viper run wiring
-def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, capsys):
-    """`viper run` on the sim cell starts the heartbeat at plc.heartbeat_period_s on the cell's
-    PLC, and stops it (bit at rest, thread gone) when the run ends. The production loop is
-    replaced by a stand-in that connects the PLC (as the engine's Reset does) and watches the
-    coil toggle: this is about the wiring, not the cycle."""
+def _viper_run(tmp_path, monkeypatch, capsys, during):
+    """``viper run`` on the sim cell (heartbeat every 10 ms) with the production loop replaced
+    by a stand-in that connects the PLC (as the engine's Reset does) and runs ``during(cell,
+    seen)``: this is about the wiring, not the cycle. -> (exit code, captured output, seen)."""
     import controller.sequencer.cycle as cycle
     from controller.cli.main import main
 
@@ -244,17 +311,12 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
     doc["plan_digest"] = content_digest(doc)
     plan_path = tmp_path / "plan.yaml"
     plan_path.write_text(yaml.safe_dump(doc))
-    seen = {}
+    seen: dict = {}
 
     def stand_in(cell, plan, recipe, store, measure, n_parts, on_part=None, *, config=None, engine=None,
                  run_id=None, docs=None):
         cell.plc.connect()
-        values = set()
-        deadline = time.monotonic() + 5.0
-        while len(values) < 2 and time.monotonic() < deadline:
-            values.add(cell.plc.table.get("heartbeat"))
-            time.sleep(0.002)
-        seen["values"] = values
+        during(cell, seen)
         seen["threads"] = [t.name for t in threading.enumerate()]
         seen["plc"] = cell.plc
         return cycle.RunSummary([], "done", cycle.State.COMPLETE, "", [], "test-run")
@@ -262,10 +324,70 @@ def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, cap
     monkeypatch.setattr(cycle, "run_parts", stand_in)
     code = main(["run", recipe_path, "--cell", str(cell_path),
                  "--plan", str(plan_path), "--parts", "1", "--db", str(tmp_path / "r.db")])
-    out = capsys.readouterr()
+    return code, capsys.readouterr(), seen
+
+
+def test_viper_run_drives_the_heartbeat_while_it_runs(tmp_path, monkeypatch, capsys):
+    """`viper run` on the sim cell starts the heartbeat at plc.heartbeat_period_s on the cell's
+    PLC, and stops it (bit at rest, thread gone) when the run ends."""
+    def watch(cell, seen):
+        values = set()
+        deadline = time.monotonic() + 5.0
+        while len(values) < 2 and time.monotonic() < deadline:
+            values.add(cell.plc.table.get("heartbeat"))
+            time.sleep(0.002)
+        seen["values"] = values
+
+    code, out, seen = _viper_run(tmp_path, monkeypatch, capsys, watch)
     assert code == 0, out.err
     assert "PLC heartbeat every 0.01 s" in out.out
     assert seen["values"] == {True, False}                      # it toggled during the run
     assert "heartbeat" in seen["threads"]
     assert not any(t.name == "heartbeat" for t in threading.enumerate())   # stopped after
     assert seen["plc"].table.get("heartbeat") is False
+    assert "PLC heartbeat:" not in out.err
+
+
+def test_viper_run_says_a_failed_heartbeat_write_while_it_runs(tmp_path, monkeypatch, capsys):
+    """The PLC stops answering one heartbeat write: viper run says so on stderr while the run
+    goes on (not only in its summary), and the run itself is not faulted by it."""
+    def no_answer_once(cell, seen):
+        deadline = time.monotonic() + 5.0
+        while cell.plc.table.get("heartbeat") is not True and time.monotonic() < deadline:
+            time.sleep(0.002)
+        cell.plc.inject("no_answer")          # the next request (the heartbeat's write) times out
+        hb_err = "PLC heartbeat: write of 'heartbeat' failed: DeviceTimeout"
+        while hb_err not in capsys.readouterr().err and time.monotonic() < deadline:
+            time.sleep(0.005)
+        seen["said_live"] = time.monotonic() < deadline
+
+    code, out, seen = _viper_run(tmp_path, monkeypatch, capsys, no_answer_once)
+    assert code == 0, out.err
+    assert seen["said_live"]                                  # on stderr before the run ended
+    assert "PLC heartbeat: 1 write(s) failed" in out.err      # ... and in the summary
+
+
+def test_the_hmi_station_raises_an_alarm_for_a_failed_heartbeat_write(tmp_path):
+    """The HMI station (controller/hmi/station.py): a heartbeat write the PLC does not answer is
+    a plc alarm on the operator's screen, as the devices' faults are; the machine state (Idle)
+    is not changed by it."""
+    from test_hmi_api import ENG, _served, _wait, login
+
+    gen = _served(tmp_path)
+    client, station, _ = next(gen)
+    try:
+        login(client, ENG)
+        r = client.post("/api/select", json={"recipe": "stepped_block.yaml", "plan": "stepped_block.yaml"})
+        assert r.status_code == 200, r.text
+        assert client.post("/api/command", json={"command": "Reset"}).status_code == 202
+        _wait(client, lambda s: s["state"] == "Idle" and not s["busy"])
+        hb = station._heartbeat
+        wait_until(lambda: hb.writes >= 1, timeout=10.0)
+        station.engine.cell.plc.inject("no_answer")          # the next request (the heartbeat's) times out
+        s = _wait(client, lambda s: s["alarms"], timeout_s=10.0)
+        (alarm,) = s["alarms"]
+        assert (alarm["device"], alarm["code"]) == ("plc", "FAULT_PLC")
+        assert "PLC heartbeat: write of 'heartbeat' failed: DeviceTimeout" in alarm["text"]
+        assert s["state"] == "Idle" and hb.failures == 1
+    finally:
+        gen.close()
