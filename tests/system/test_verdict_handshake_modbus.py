@@ -80,7 +80,7 @@ CHILD = textwrap.dedent("""
     heartbeat.start()
     try:
         s = run_parts(cell, plan, None, store, measure, n_parts,
-                      config=CycleConfig.from_cell_config(cfg, part_timeout_s=5, ack_timeout_s=2))
+                      config=CycleConfig.from_cell_config(cfg, part_timeout_s=60, ack_timeout_s=20))
     finally:
         heartbeat.stop()
         plc.close()
@@ -94,10 +94,22 @@ def quiet_pymodbus():
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
 
+# Bounds, not measurements (a loaded machine, load 9-14, starts a child in tens of seconds): every
+# wait below is on a condition; these only bound a hang. The PLC's result timeout is not under
+# test and is longer than any child's start; its clear timeout (how long it waits for a dead
+# station's result_valid to drop) and heartbeat watchdog are many station poll / heartbeat
+# periods, so a live station on a loaded machine is never taken for a dead one.
+CHILD_TIMEOUT_S = 600
+RESULT_TIMEOUT_S = 600.0
+CLEAR_TIMEOUT_S = 5.0
+WATCHDOG_S = 3.0
+WAIT_S = 120.0
+
+
 def child(port, db, n_parts, kill="none"):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(UNIT), str(ROOT), os.environ.get("PYTHONPATH", "")]))
     return subprocess.run([sys.executable, "-c", CHILD, str(port), str(db), str(n_parts), kill], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=120)
+                          env=env, capture_output=True, text=True, timeout=CHILD_TIMEOUT_S)
 
 
 def wait_until(pred, timeout, what):
@@ -131,19 +143,22 @@ def latched_without_a_row(feeder, rows):
 
 
 def test_a_killed_stations_result_valid_is_no_verdict_for_any_later_part(tmp_path):
-    feeder = PartFeeder(list(range(1001, 1008)), result_timeout_s=30, ack_timeout_s=0.4, interval_s=0.02)
+    feeder = PartFeeder(list(range(1001, 1008)), result_timeout_s=RESULT_TIMEOUT_S, ack_timeout_s=CLEAR_TIMEOUT_S,
+                        interval_s=0.02)
     with ModbusPlcServer(SIGNALS, feeder=feeder) as srv:
         db = tmp_path / "r.db"
         first = child(srv.port, db, 5, kill="after_result_valid")
         assert first.returncode == -signal.SIGKILL, first.stdout + first.stderr
         assert srv.get("result_valid") is True                 # left valid by the dead station
-        time.sleep(1.5)                                        # the PLC gives up on 1002's clear, goes on
+        # the PLC gives up on 1002's clear (CLEAR_TIMEOUT_S) and presents 1003, result_valid still 1
+        wait_until(lambda: feeder.current_part_id == 1003, WAIT_S, "the PLC to present 1003")
+        assert srv.get("result_valid") is True
         second = child(srv.port, db, 3)
         with ResultsStore(db) as store:
             rows = store.parts()
         assert latched_without_a_row(feeder, rows) == [], (feeder.results, rows)
         assert second.returncode == 0, second.stdout + second.stderr
-        wait_until(lambda: len(feeder.results) >= 5, 5, "the PLC to book five parts")
+        wait_until(lambda: len(feeder.results) >= 5, WAIT_S, "the PLC to book five parts")
         with ResultsStore(db) as store:
             rows = store.parts()
     assert [r["part_id"] for r in rows] == ["1001", "1002", "1003", "1004", "1005"]
@@ -157,19 +172,19 @@ def test_a_killed_stations_result_valid_is_no_verdict_for_any_later_part(tmp_pat
 
 
 def test_a_station_killed_mid_inspection_is_a_station_fault_for_the_plcs_watchdog(tmp_path):
-    feeder = PartFeeder(list(range(1001, 1005)), result_timeout_s=30, ack_timeout_s=0.5, interval_s=0.02,
-                        heartbeat_timeout_s=0.4)
+    feeder = PartFeeder(list(range(1001, 1005)), result_timeout_s=RESULT_TIMEOUT_S, ack_timeout_s=CLEAR_TIMEOUT_S,
+                        interval_s=0.02, heartbeat_timeout_s=WATCHDOG_S)
     with ModbusPlcServer(SIGNALS, feeder=feeder) as srv:
         db = tmp_path / "r.db"
         first = child(srv.port, db, 4, kill="mid_inspection")
         assert first.returncode == -signal.SIGKILL, first.stdout + first.stderr
-        wait_until(lambda: len(feeder.results) >= 2, 5, "the watchdog to reject part 1002")
+        wait_until(lambda: len(feeder.results) >= 2, WAIT_S, "the watchdog to reject part 1002")
         assert feeder.results[1].verdict == "station_fault" and "heartbeat frozen" in feeder.results[1].note
         time.sleep(0.3)
         assert srv.get("start") is False                       # no part for a dead station
         second = child(srv.port, db, 2)
         assert second.returncode == 0, second.stdout + second.stderr
-        wait_until(lambda: len(feeder.results) >= 4, 5, "the PLC to book four parts")
+        wait_until(lambda: len(feeder.results) >= 4, WAIT_S, "the PLC to book four parts")
         with ResultsStore(db) as store:
             rows = store.parts()
     assert [(r["part_id"], r["result_code"]) for r in rows] == \
@@ -185,7 +200,7 @@ def nominal_measure(plan):
 
 def station(port, rng):
     cell = FakeCell([], rng)
-    cell.plc = ModbusPlc("127.0.0.1", port, signals=SIGNALS, timeout_s=0.5)
+    cell.plc = ModbusPlc("127.0.0.1", port, signals=SIGNALS, timeout_s=2.0)
     return cell
 
 
@@ -197,7 +212,7 @@ def test_an_old_acknowledge_is_not_counted_for_a_verdict_told_again(tmp_path, rn
         cell = station(srv.port, rng)
         plan = Plan.from_dict(make_plan_dict())
         eng = RunEngine(cell, measure=nominal_measure(plan))
-        cfg = CycleConfig.from_cell_config(CELL, part_timeout_s=3, ack_timeout_s=1)
+        cfg = CycleConfig.from_cell_config(CELL, part_timeout_s=30, ack_timeout_s=10)
 
         def on_part(o):                            # the fault for part 1002 only
             feeder.fault = "disconnect_before_ack" if o.part_id == "1001" else None
@@ -206,7 +221,7 @@ def test_an_old_acknowledge_is_not_counted_for_a_verdict_told_again(tmp_path, rn
         s2 = run_parts(cell, plan, None, store, eng.measure, 1, config=cfg, engine=eng)     # Unhold
         assert latched_without_a_row(feeder, store.parts()) == [], (feeder.results, store.parts())
         assert s2.ended_by == "done", s2.reason
-        wait_until(lambda: len(feeder.results) >= 3, 5, "the PLC to book three parts")
+        wait_until(lambda: len(feeder.results) >= 3, WAIT_S, "the PLC to book three parts")
         rows = store.parts()
         cell.plc.close()
     assert [r["part_id"] for r in rows] == ["1001", "1002", "1003"]
@@ -221,9 +236,9 @@ def test_the_plc_withdraws_a_part_over_modbus(tmp_path, rng):
         plan = Plan.from_dict(make_plan_dict())
         cell.camera.hook = lambda n: time.sleep(0.05) if n == 3 else None    # the PLC's scan meanwhile
         s = run_parts(cell, plan, None, store, nominal_measure(plan), 3,
-                      config=CycleConfig.from_cell_config(CELL, part_timeout_s=3, ack_timeout_s=1))
+                      config=CycleConfig.from_cell_config(CELL, part_timeout_s=30, ack_timeout_s=10))
         assert s.ended_by == "done", s.reason
-        wait_until(lambda: len(feeder.results) >= 3, 5, "the PLC to book three parts")
+        wait_until(lambda: len(feeder.results) >= 3, WAIT_S, "the PLC to book three parts")
         rows = store.parts()
         writes = srv.writes()
         cell.plc.close()

@@ -230,10 +230,19 @@ def test_repeated_part_ids_report_the_stored_verdict(rng, store):
 
 
 def test_duplicate_trigger_is_a_repeated_id(rng, store):
-    feeder = PartFeeder([1001, 1002], faults={0: "duplicate_trigger"}, interval_s=0.05)
+    """The PLC presents 1001 again after its handshake. The station takes a new trigger only
+    after it has seen start 0 (the same id again is no new part otherwise), so the PLC's start-low
+    time between the two presentations must outlast the station's way from the acknowledge to its
+    re-arm poll: two store commits (report, stop), which a loaded machine (load 9-14) makes
+    slow. With the 50 ms this test once gave, the run starved (reproduced: each of the two
+    commits 40 ms slower). The PLC holds start low for START_LOW_S (a PLC's hold, generous);
+    the station's waits are bounds for a hang."""
+    START_LOW_S = 1.0
+    feeder = PartFeeder([1001, 1002], faults={0: "duplicate_trigger"}, interval_s=START_LOW_S)
     cell = sim_cell(rng, feeder)
     plan = Plan.from_dict(make_plan_dict())
-    s = run_parts(cell, plan, None, store, Nominal(plan), 3, config=CFG)
+    cfg = CycleConfig(part_timeout_s=30.0, ack_timeout_s=10.0, max_remeasure=2)
+    s = run_parts(cell, plan, None, store, Nominal(plan), 3, config=cfg)
     assert s.ended_by == "done", s.reason
     rows = store.parts()
     assert [r["part_id"] for r in rows] == ["1001", "1001", "1002"]
