@@ -206,17 +206,18 @@ def station(port, rng):
 
 def test_an_old_acknowledge_is_not_counted_for_a_verdict_told_again(tmp_path, rng):
     """The PLC drops the link when part 1002's verdict arrives, then acknowledges it.
-    After Unhold, what the row says the PLC was told is what the PLC latched."""
-    feeder = PartFeeder([1001, 1002, 1003], result_timeout_s=30, ack_timeout_s=5, interval_s=0.05)
+    After Unhold, what the row says the PLC was told is what the PLC latched. The fault is the
+    PLC's for its second presentation (1002), fixed when it presents the part: it once was set
+    from the station's on_part of 1001, which on a loaded machine came after the PLC had already
+    presented 1002 without it (the station's commits outlasted the PLC's 50 ms between parts)."""
+    feeder = PartFeeder([1001, 1002, 1003], result_timeout_s=30, ack_timeout_s=5, interval_s=0.05,
+                        faults={1: "disconnect_before_ack"})
     with ModbusPlcServer(SIGNALS, feeder=feeder) as srv, ResultsStore(tmp_path / "r.db") as store:
         cell = station(srv.port, rng)
         plan = Plan.from_dict(make_plan_dict())
         eng = RunEngine(cell, measure=nominal_measure(plan))
         cfg = CycleConfig.from_cell_config(CELL, part_timeout_s=30, ack_timeout_s=10)
-
-        def on_part(o):                            # the fault for part 1002 only
-            feeder.fault = "disconnect_before_ack" if o.part_id == "1001" else None
-        s = run_parts(cell, plan, None, store, eng.measure, 3, config=cfg, engine=eng, on_part=on_part)
+        s = run_parts(cell, plan, None, store, eng.measure, 3, config=cfg, engine=eng)
         assert s.state is State.HELD and "FAULT_PLC" in s.reason, s.reason
         s2 = run_parts(cell, plan, None, store, eng.measure, 1, config=cfg, engine=eng)     # Unhold
         assert latched_without_a_row(feeder, store.parts()) == [], (feeder.results, store.parts())
@@ -226,6 +227,7 @@ def test_an_old_acknowledge_is_not_counted_for_a_verdict_told_again(tmp_path, rn
         cell.plc.close()
     assert [r["part_id"] for r in rows] == ["1001", "1002", "1003"]
     assert rows[1]["plc_verdict"] == "pass" == feeder.results[1].verdict
+    assert [r.fault for r in feeder.results] == [None, "disconnect_before_ack", None]
     assert strict_violations(feeder, rows) == []
 
 
