@@ -82,7 +82,8 @@ def _plc(m: PlcModel, raw: dict) -> PlcConfig:
                for name, s in m.signals.items()}
     return PlcConfig(backend=m.backend, signals=signals, host=m.host, port=m.port, device_id=m.device_id,
                      timeout_s=m.timeout_s, retries=m.retries, sim=copy.deepcopy(raw.get("sim", {})),
-                     heartbeat_period_s=m.heartbeat_period_s, repeated_part_id=m.repeated_part_id)
+                     heartbeat_period_s=m.heartbeat_period_s, repeated_part_id=m.repeated_part_id,
+                     busy_min_s=m.busy_min_s)
 
 
 def _cell(m: CellModel, raw: dict, file: str) -> CellConfig:

@@ -166,6 +166,7 @@ class PlcConfig:
     sim: dict = field(default_factory=dict)
     heartbeat_period_s: float | None = None   # toggle interval of 'heartbeat' (None: not configured)
     repeated_part_id: str = "reinspect"       # policy for a part id the store already holds
+    busy_min_s: float = 0.1                   # busy is up at least this long before result_valid rises
 
     @property
     def heartbeat_interval_s(self) -> float | None:

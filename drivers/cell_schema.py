@@ -408,6 +408,7 @@ class PlcModel(ConfigModel):
     timeout_s: Number = Field(default=1.0, gt=0, le=MAX_TIMEOUT_S)
     retries: Integer = Field(default=0, ge=0, le=10)
     repeated_part_id: RepeatedPartIdPolicy = "reinspect"
+    busy_min_s: Number = Field(default=0.1, gt=0, le=10.0)
 
     @model_validator(mode="after")
     def _handshake(self) -> PlcModel:

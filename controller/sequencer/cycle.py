@@ -216,7 +216,7 @@ def _report_stored(docs: Dispatcher, cfg: CycleConfig, trig: Trigger, prior: lis
                   reason=note, final=[], ended_at=wall_clock())
     except Refused as e:
         return (yield from _store_fault(docs, start, cfg, trig, e, t0, clock))
-    yield from hs.arm(cfg, trig, start["inspection_id"])
+    yield from hs.arm(cfg, trig, start["inspection_id"], clock)
     verdict, code, acked, wnote, err = yield from _tell(docs, start, cfg, trig, verdict, s_code, clock)
     note += f"; {wnote}" if wnote else ""
     return _finish(docs, start, PartOutcome(start["inspection_id"], trig.part_id, verdict, code, note, {},
@@ -232,7 +232,7 @@ def _repeated_note(part_id: str, prior: list[dict]) -> str:
 def _inspected(plan: Plan, cfg: CycleConfig, st: PartState, iid: int, trig: Trigger):
     """Arm, inspect, decide -> (verdict, code, reason, fault); every fault is a reject."""
     try:
-        yield from hs.arm(cfg, trig, iid)
+        yield from hs.arm(cfg, trig, iid, st.clock)
         yield from inspect(plan, cfg, st)
         verdict, code, reason = part_verdict(st)
         return verdict, code, reason, None

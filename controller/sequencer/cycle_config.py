@@ -42,6 +42,9 @@ class CycleConfig:
     ack_timeout_s: float = 5.0
     max_remeasure: int = 2
     poll_s: float = 0.005               # PLC polling period of the handshake's own waits
+    busy_min_s: float = 0.1             # busy is up at least this long before result_valid rises, so a
+                                        # PLC scanning slower than the station's quickest verdict (a stored
+                                        # one told again: a few ms) still sees busy (plc.busy_min_s)
     repeated_part_id: str = "reinspect"  # reinspect | report_stored (a part id the store holds)
     remeasure_away_mm: float = 20.0     # retract along the flange's -z to move away and back
     exposure_us: float | None = None        # with exposure_f_number: the exposure at that f-number, scaled
@@ -86,6 +89,8 @@ class CycleConfig:
         plc = getattr(cell_cfg, "plc", None)
         if plc is not None and getattr(plc, "repeated_part_id", None):
             kw["repeated_part_id"] = str(plc.repeated_part_id)
+        if plc is not None and getattr(plc, "busy_min_s", None):
+            kw["busy_min_s"] = float(plc.busy_min_s)
         kw.update(overrides)
         return cls(**kw)
 
@@ -122,7 +127,7 @@ def _schema() -> type[ConfigModel]:
             spec[f.name] = (RepeatedPartIdPolicy, f.default)
         else:
             bound: dict[str, Any] = {"gt": 0} if f.name.endswith("_s") else {"ge": 0}
-            if f.name.endswith("timeout_s") or f.name == "poll_s":
+            if f.name.endswith("timeout_s") or f.name in ("poll_s", "busy_min_s"):
                 bound["le"] = MAX_TIMEOUT_S             # a bound every OS timer holds (common/limits.py)
             typ = Integer if f.type in (int, "int") else Number
             default: Any = f.default

@@ -25,6 +25,7 @@ class Trigger:
         sig = cfg.signals
         self.raw = snap[sig["part_id_in"]]
         self.part_id = str(self.raw)
+        self.armed_at: float | None = None      # when arm raised busy (on the cycle clock), if it was told
 
     def changed(self, cfg: CycleConfig, snap: dict) -> str | None:
         """Why ``snap`` is no longer this trigger (None: unchanged)."""
@@ -72,11 +73,14 @@ def poll(cfg: CycleConfig, trig: Trigger, clock, until: str, timeout_s: float):
         yield msgs.delay(cfg.poll_s)
 
 
-def arm(cfg: CycleConfig, trig: Trigger, inspection_id: int):
-    """The station takes the trigger: the part id echo and the inspection id, then busy."""
+def arm(cfg: CycleConfig, trig: Trigger, inspection_id: int, clock: Callable[[], float] | None = None):
+    """The station takes the trigger: the part id echo and the inspection id, then busy
+    (``clock``: when busy rose is kept on ``trig``, for report_to_plc's shortest busy)."""
     sig = cfg.signals
     yield msgs.write({sig["part_id_out"]: trig.raw, sig["inspection_id"]: int(inspection_id)})
     yield msgs.write({sig["busy"]: True})
+    if clock is not None:
+        trig.armed_at = clock()
 
 
 def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: str, code: ResultCode,
@@ -105,6 +109,9 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
             except (StoreError, Refused) as e:
                 yield msgs.write(cfg.rest_outputs())
                 return Report(None, False, StepFault(RC.FAULT_STORE, f"cannot record the report: {e}"))
+        held = None if trig.armed_at is None else clock() - trig.armed_at
+        if held is not None and held < cfg.busy_min_s:     # busy up long enough for the PLC's scan to see
+            yield msgs.delay(cfg.busy_min_s - held)       # it (the PLC refuses a verdict without it)
         told = (verdict, code)       # from here on the PLC may have seen it
         yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
         acked, info = yield from poll(cfg, trig, clock, "ack_high", cfg.ack_timeout_s)

@@ -84,7 +84,7 @@ def report_pending(store: ResultsStore | None, cfg: CycleConfig, clock: Callable
             f"{last['part_id']}, {last['id']}): the PLC restarted or was cleared, and the part it presents "
             f"is not provably the one inspected (it is inspected anew)"))
         return None, True
-    yield from hs.arm(cfg, trig, last["id"])
+    yield from hs.arm(cfg, trig, last["id"], clock)
 
     def told():
         store.record_plc(last["id"], verdict=last["verdict"], code=code, part_id=trig.part_id, acked=False)

@@ -17,7 +17,9 @@ from controller.store import ResultsStore
 from drivers.errors import ConfigError
 from test_cycle_fakes import FakeCell, FakeMeasure, make_parts, make_plan_dict
 
-CFG = CycleConfig(part_timeout_s=0.5, ack_timeout_s=0.5, max_remeasure=2)
+# busy_min_s tiny: on this fake clock an inspection takes no time, so the shortest busy
+# (test_busy_min.py) would be a wait of its own in every part
+CFG = CycleConfig(part_timeout_s=0.5, ack_timeout_s=0.5, max_remeasure=2, busy_min_s=1e-6)
 POLL = 0.005
 
 
