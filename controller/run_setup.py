@@ -2,8 +2,10 @@
 the operator's station ``viper hmi`` (controller/hmi/).
 
 - :func:`check_run_sensor`: before planning, the recipe's sensor is the cell's;
-- :func:`gate_plan`: the checks before motion (another cell geometry, then
-  controller/plan_checks.py:check_plan: the recipe's authority, every set-point in the cell);
+- :func:`plan_gates` (:func:`gate_plan`: printing its warnings): the one set of checks before
+  motion of ``viper run``, ``viper check --plan``, ``viper study`` and the HMI (another cell
+  geometry, controller/plan_checks.py:check_plan: the recipe's authority, every set-point in the
+  cell; the collision model, the fiducials, the gauge study's certificate);
 - :func:`build_run_cell`: the cell's devices (drivers/factory.py), on a sim camera the simulated
   parts and the rendering camera (entry point ``viper.sim_cell``), the measurement and the cycle's
   numbers (:class:`RunCell`);
@@ -53,16 +55,98 @@ def check_plan_cell(plan, cell_cfg, plan_src: str) -> None:
                                              f"by {dt:.3f} mm / {dr:.2e} rad; re-plan with this cell")
 
 
-def gate_plan(plan, plan_src: str, recipe, cell_cfg):
-    """The checks before motion (another cell geometry; controller/plan_checks.py:check_plan:
-    the recipe's authority, every set-point in the cell) -> (the plan bound to the recipe, its source)."""
+def plan_gates(plan, plan_src: str, recipe, cell_cfg, *, certificate: bool = True,
+               accept_certificate: bool = False):
+    """The one set of checks a plan passes before motion, for ``viper run --plan`` (and a plan
+    planned now), ``viper check --plan --cell``, ``viper study`` and the HMI's selection:
+    another cell geometry (:func:`check_plan_cell`), controller/plan_checks.py:check_plan (the
+    recipe's authority, every set-point in the cell), the cell's collision model
+    (:func:`check_plan_motion`), its fiducials (:func:`check_plan_fiducials`) and, with
+    ``certificate`` (not for a study, which replaces it), the gauge study's certificate against
+    this cell (:func:`check_plan_certificate`). ConfigError on the first refusal; else
+    (the plan bound to the recipe, the warnings to print)."""
     from controller.plan_checks import check_plan
 
     check_plan_cell(plan, cell_cfg, plan_src)
     bound = check_plan(plan, recipe, cell_cfg, plan_src)
     check_plan_motion(bound, recipe, cell_cfg, plan_src)
     check_plan_fiducials(bound, cell_cfg, plan_src)
+    warnings = check_plan_certificate(bound, cell_cfg, plan_src, accept=accept_certificate) if certificate else []
+    return bound, warnings
+
+
+def gate_plan(plan, plan_src: str, recipe, cell_cfg, *, accept_certificate: bool = False):
+    """:func:`plan_gates`, its warnings printed on stderr -> (the plan bound to the recipe, its source)."""
+    import sys
+
+    bound, warnings = plan_gates(plan, plan_src, recipe, cell_cfg, accept_certificate=accept_certificate)
+    for w in warnings:
+        print(f"viper: {w}", file=sys.stderr, flush=True)
     return bound, plan_src
+
+
+# A gauge study of fewer repeats is said to be small (viper study, viper run): the study's default.
+# The certified sd's 95 % upper confidence bound (chi-square, n - 1 degrees of freedom) is 1.83 x
+# the sd at n 10, 2.87 x at 5, 6.28 x at 3 and 31.9 x at 2.
+SMALL_STUDY_REPEATS = 10
+
+
+def sd_upper_factor(n: int) -> float:
+    """The 95 % upper confidence bound of a normal sd from ``n`` values, as a factor of the
+    sample sd: sqrt((n - 1) / chi2_0.025(n - 1))."""
+    from scipy.stats import chi2
+
+    return float(np.sqrt((n - 1) / chi2.ppf(0.025, n - 1)))
+
+
+def small_study_warning(n: int) -> str | None:
+    if n >= SMALL_STUDY_REPEATS:
+        return None
+    return (f"the gauge study has only {n} repeats (< {SMALL_STUDY_REPEATS}): its certified sd could be "
+            f"{sd_upper_factor(n):.1f} x too small (95 % upper bound); study again with --repeats "
+            f">= {SMALL_STUDY_REPEATS}")
+
+
+def check_plan_certificate(plan, cell_cfg, plan_src: str, *, accept: bool = False) -> list[str]:
+    """A gauge study's certificate (the plan's ``certification``) describes the cell it was
+    measured on: the decision decides with its distributions in place of the planned ones.
+    On a cell that is not simulated (a real camera driver: hil.yaml's genicam, replay, ...) a
+    ``virtual`` certificate (the simulation's errors) or one made on another cell (by name) is
+    refused before motion, unless ``accept`` (``--accept-certificate``), and then warned of;
+    on a simulated cell a certificate of another cell is warned of. A study of few repeats
+    (< SMALL_STUDY_REPEATS) is warned of. Returns the warnings (no certificate: none)."""
+    from pathlib import Path
+
+    from common.errors import ConfigError
+
+    block = getattr(plan, "certification", None)
+    if not block:
+        return []
+    kind, n = block.get("kind"), int(block.get("n") or 0)
+    made_on = block.get("cell_name") or Path(str(block.get("cell") or "")).stem
+    what = (f"{plan_src}: certification: a {kind} gauge study of {block.get('date')} (n {n}) on cell "
+            f"{made_on!r} ({block.get('cell')})")
+    simulated = cell_cfg.camera.backend == "sim"
+    other = made_on != cell_cfg.name
+    out = []
+    if not simulated and (kind == "virtual" or other):
+        why = ("a virtual study certifies the simulation's errors, not this cell's devices" if kind == "virtual"
+               else "a type-1 study certifies the cell it was measured on")
+        if not accept:
+            raise ConfigError(plan_src, "certification.kind" if kind == "virtual" else "certification.cell_name",
+                              f"a {kind} gauge study on cell {made_on!r} ({block.get('cell')}); {cell_cfg.name} "
+                              f"({cell_cfg.file}) is a real cell ({cell_cfg.camera.backend} camera) and {why}: the "
+                              f"decision would use another cell's error distribution. Study the plan on this cell "
+                              f"(`viper study ... --cell {cell_cfg.file} --master ENTITY=MM ...`), or give "
+                              f"--accept-certificate to decide with it all the same. Nothing was moved")
+        out.append(f"WARNING: {what}, used on the real cell {cell_cfg.name} ({cell_cfg.file}) as "
+                   f"--accept-certificate asks: {why}; the decision uses it")
+    elif other:
+        out.append(f"WARNING: {what}, not on {cell_cfg.name} ({cell_cfg.file}): the decision uses that cell's "
+                   f"certified error distribution; study the plan on this cell (`viper study`)")
+    if (small := small_study_warning(n)) is not None:
+        out.append(f"warning: {plan_src}: certification: {small}")
+    return out
 
 
 def check_plan_fiducials(plan, cell_cfg, plan_src: str) -> None:
@@ -89,7 +173,11 @@ def check_plan_fiducials(plan, cell_cfg, plan_src: str) -> None:
                               "section; plan for this cell. Nothing was moved")
         return
     if uses is None and not planned:
-        return
+        raise ConfigError(plan_src, "model.fiducials_digest",
+                          f"the plan was made for a cell without fiducials (it neither uses nor records "
+                          f"markers), and {cell_cfg.file} has a fiducials: section (its measurement takes the "
+                          f"camera pose from the markers, not the arm's the plan's budget has): re-plan it for "
+                          f"this cell (`viper plan RECIPE --cell {cell_cfg.file}`). Nothing was moved")
     here = Fiducials.from_section(section).digest()
     if not planned:
         raise ConfigError(plan_src, "model.fiducials_digest",

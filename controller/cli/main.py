@@ -262,7 +262,7 @@ def cmd_check(args) -> int:
         from planner.structured_light import config as slc
         errors += slc.check(args.recipe)[1]    # the section `viper setup --sensor structured-light` reads
     if args.plan:
-        errors += _check_plan_file(args.plan, recipe, cell, bool(args.cell))
+        errors += _check_plan_file(args.plan, recipe, cell, bool(args.cell), args.accept_certificate)
     if errors:
         for e in errors:
             print(f"viper: {e}", file=sys.stderr)
@@ -282,19 +282,23 @@ def cmd_check(args) -> int:
     return EXIT_OK
 
 
-def _check_plan_file(path, recipe, cell, cell_given: bool) -> list:
-    """The checks `viper run --plan` makes before anything moves (controller/plan_checks.py)."""
-    from controller.run_setup import check_plan_cell
-    from controller.plan_checks import bind_to_recipe, check_plan
+def _check_plan_file(path, recipe, cell, cell_given: bool, accept_certificate: bool = False) -> list:
+    """The checks `viper run --plan` makes before anything moves, with a cell the same function
+    (controller/run_setup.py plan_gates: the cell's geometry, the recipe's authority, set-points,
+    collision model, fiducials, certificate); its warnings printed on stderr."""
+    from controller.plan_checks import bind_to_recipe
     from controller.plan_model import Plan, check_plan_for_recipe
+    from controller.run_setup import check_run_sensor, plan_gates
 
     try:
         plan = Plan.load(path)
         if recipe is None:
             return []                  # the recipe's own problems are listed already
         if cell is not None:
-            check_plan_cell(plan, cell, path)
-            check_plan(plan, recipe, cell, path)
+            check_run_sensor(recipe, cell)     # as viper run, before its plan gates
+            _, warnings = plan_gates(plan, path, recipe, cell, accept_certificate=accept_certificate)
+            for w in warnings:
+                print(f"viper: {w}", file=sys.stderr)
         elif not cell_given:
             check_plan_for_recipe(plan, recipe.digest, path, recipe_name=(plan.model or {}).get("recipe_name"),
                                   recipe_source=recipe.source)
@@ -328,6 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cell")
     p.add_argument("--plan", help="a plan file: its digest, the recipe's authority and (with --cell) every "
                                   "set-point against the cell")
+    p.add_argument("--accept-certificate", action="store_true",
+                   help="with --plan and --cell: accept a plan whose gauge-study certificate was made on another "
+                        "cell, or by a virtual study, on a real cell (as `viper run --accept-certificate`)")
     p.set_defaults(func=cmd_check)
 
     for m in COMMAND_MODULES:

@@ -103,9 +103,21 @@ def run(args) -> int:
     if not block_settings:
         print("viper: no entity had two usable looks: nothing certified, the plan was not changed", file=sys.stderr)
         return 1
+    notes, refused = _certificate_notes(ctx.plan, fits, args.repeats)
+    if refused:
+        print(f"viper: {refused}: nothing certified, the plan was not changed", file=sys.stderr)
+        return 1
+    for note in notes:
+        print(f"viper: warning: {note}", file=sys.stderr)
     block = {"kind": ctx.kind, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
              "n": int(args.repeats), "cell": str(ctx.cell_path), "cell_name": ctx.cell_cfg.name, "certifies": "",
              "settings": block_settings}
+    if notes:
+        block["note"] = "; ".join(notes)
+    if ctx.plan.certification:           # replaced: a certificate describes the cell and study it came from
+        old = ctx.plan.certification
+        print(f"viper: note: {ctx.plan_path}'s certificate ({old.get('kind')}, n {old.get('n')}, {old.get('date')}, "
+              f"cell {old.get('cell_name') or old.get('cell')}) is replaced by this study's", file=sys.stderr)
     if ctx.virtual:
         block["seed"] = int(ctx.seed)
     else:
@@ -121,10 +133,10 @@ def _checked_inputs(args) -> SimpleNamespace:
     another cell geometry, another recipe: digest, entities, tolerances; set-points outside
     the cell), and the study's kind: virtual on the sim cell, type-1 with --master."""
     from controller.cli import run as run_cmd
-    from controller.plan_checks import check_camera, check_plan
-    from controller.run_setup import check_plan_cell, check_plan_fiducials
+    from controller.plan_checks import check_camera
     from controller.plan_model import Plan
     from controller.recipe import load_recipe
+    from controller.run_setup import plan_gates
     from drivers.cell_config import load_cell_config
 
     recipe = load_recipe(args.recipe)
@@ -133,9 +145,9 @@ def _checked_inputs(args) -> SimpleNamespace:
     plan_path = Path(args.plan)
     plan = Plan.load(plan_path)
     check_camera(recipe, cell_cfg)
-    check_plan_cell(plan, cell_cfg, str(plan_path))
-    plan = check_plan(plan, recipe, cell_cfg, str(plan_path))
-    check_plan_fiducials(plan, cell_cfg, str(plan_path))
+    # viper run's gates (controller/run_setup.py), but for the certificate, which the study replaces
+    plan, _ = plan_gates(plan, str(plan_path), recipe, cell_cfg, certificate=False)
+    check_study_moves(plan, recipe, cell_cfg, str(plan_path))
     virtual = cell_cfg.camera.backend == "sim"
     masters = _masters(args.master, plan)
     if virtual and masters:
@@ -148,6 +160,37 @@ def _checked_inputs(args) -> SimpleNamespace:
     seed = recipe.planner.seed if args.seed is None else args.seed
     return SimpleNamespace(recipe=recipe, cell_path=cell_path, cell_cfg=cell_cfg, plan_path=plan_path, plan=plan,
                            virtual=virtual, masters=masters, seed=seed, kind="virtual" if virtual else "type1")
+
+
+def check_study_moves(plan, recipe, cell_cfg, plan_src: str) -> None:
+    """On a cell with a collision model, the study's own moves (controller/sequencer/study.py)
+    beyond the plan's checked tour, checked before any motion as the sequencer's re-measures are
+    (controller/sequencer/remeasure.py MoveCheck, planner/collision/remeasure.py): the move away
+    (``remeasure_away_mm``) and back at every setting. And the study moves straight into each
+    setting, not through its via-points (the planned way in, which the inspection follows): a
+    plan with via-points is refused. ConfigError naming the setting; nothing moved."""
+    from common.errors import ConfigError
+    from controller.run_setup import cell_collision_model
+    from controller.sequencer.cycle import CycleConfig
+    from controller.sequencer.remeasure import MoveCheck
+
+    model = cell_collision_model(cell_cfg, recipe)
+    if model is None:
+        return
+    for i, s in enumerate(plan.settings):
+        if s.via_base_T_tcp:
+            raise ConfigError(plan_src, f"settings[{i}].via",
+                              f"setting {s.index} is reached through {len(s.via_base_T_tcp)} via-point(s), and "
+                              f"the gauge study moves straight into every setting: its move is not the one "
+                              f"checked against {cell_cfg.file}'s collision model. Nothing was moved")
+    away = CycleConfig.from_cell_config(cell_cfg).remeasure_away_mm
+    check = MoveCheck(model, away)
+    for i, s in enumerate(plan.settings):
+        ok, why = check.allowed(plan, s.index, s.index)
+        if not ok:
+            raise ConfigError(plan_src, f"settings[{i}]",
+                              f"the study's move {away:g} mm away from setting {s.index} and back is refused by "
+                              f"{cell_cfg.file}'s collision model: {why}. Nothing was moved")
 
 
 def _measure(args, ctx):
@@ -243,6 +286,30 @@ def _corrected(repeat: dict, corner: dict) -> dict:
             length = length - corr if corr is not None else math.nan
         out[(look, si, name)] = length
     return out
+
+
+def _certificate_notes(plan, fits, repeats: int) -> tuple[list[str], str | None]:
+    """What the certificate must say (few repeats: controller/run_setup.py SMALL_STUDY_REPEATS;
+    entities the study could not certify, with why), and a refusal when at least half of the
+    plan's entities have no certified setting: a "certified" plan would then decide most of its
+    entities with the planned distribution the study was to check. -> (notes, refusal or None)."""
+    from controller.run_setup import small_study_warning
+
+    why: dict[str, list[str]] = {}
+    for (i, name), f in fits.items():
+        if f["certified"] is None:
+            why.setdefault(name, []).append(f"setting {i}: {f.get('reason') or 'not certified'}")
+    none = [n for n in plan.entities if len(why.get(n, [])) == len(plan.candidates(n))]
+    listed = "; ".join(f"{n} ({', '.join(why[n])})" for n in none)
+    if none and 2 * len(none) >= len(plan.entities):
+        return [], (f"{len(none)} of the plan's {len(plan.entities)} entities could not be certified: {listed}. "
+                    f"Fix the cause (a plan for this cell, the lighting, the part) and study again")
+    notes = []
+    if (small := small_study_warning(repeats)) is not None:
+        notes.append(small)
+    if none:
+        notes.append(f"not certified, decided with the planned distribution: {listed}")
+    return notes, None
 
 
 def _fits(plan, cells):
