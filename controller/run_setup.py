@@ -102,9 +102,9 @@ def sd_upper_factor(n: int) -> float:
 def small_study_warning(n: int) -> str | None:
     if n >= SMALL_STUDY_REPEATS:
         return None
-    return (f"the gauge study has only {n} repeats (< {SMALL_STUDY_REPEATS}): its certified sd could be "
-            f"{sd_upper_factor(n):.1f} x too small (95 % upper bound); study again with --repeats "
-            f">= {SMALL_STUDY_REPEATS}")
+    return (f"the gauge study has only {n} repeats (< {SMALL_STUDY_REPEATS}): the cell's sd may be up to "
+            f"{sd_upper_factor(n):.1f} x the certified sd (95 % upper confidence bound); study again with "
+            f"--repeats >= {SMALL_STUDY_REPEATS}")
 
 
 def check_plan_certificate(plan, cell_cfg, plan_src: str, *, accept: bool = False) -> list[str]:
