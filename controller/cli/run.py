@@ -32,6 +32,9 @@ def register(subparsers) -> None:
                         "(several cells share one; rows carry the cell's name) (default results/viper.db)")
     p.add_argument("--images", choices=("all", "failures", "none"), default="failures",
                    help="which images to keep (default: failures)")
+    p.add_argument("--accept-certificate", action="store_true",
+                   help="decide with a plan's gauge-study certificate made on another cell, or by a virtual "
+                        "study, on a real cell (refused otherwise; warned)")
     p.add_argument("--image-dir", default=None,
                    help="image folder (default: next to the SQLite file; results/images for a server database)")
     p.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
@@ -270,7 +273,8 @@ def _run(args, signals) -> int:
         _say(old_calibration, file=sys.stderr)     # one line: the camera calibration's age (docs/commissioning.md)
     plan, plan_src = None, ""
     if args.plan:                       # checked before the store is touched
-        plan, plan_src = gate_plan(Plan.load(args.plan), args.plan, recipe, cell_cfg)
+        plan, plan_src = gate_plan(Plan.load(args.plan), args.plan, recipe, cell_cfg,
+                                       accept_certificate=args.accept_certificate)
     run_id = new_run_id()
     store = _open_store(args, run_id, cell_cfg.name)   # one owner: refused here, before anything moves
     try:
@@ -280,7 +284,8 @@ def _run(args, signals) -> int:
                              f"Fix the cause, then start with `viper run ... --clear`")
         if plan is None:                # planned now: the same gate, on the plan in memory
             planned, planned_src = _plan_now(args, recipe)
-            plan, plan_src = gate_plan(planned, planned_src, recipe, cell_cfg)
+            plan, plan_src = gate_plan(planned, planned_src, recipe, cell_cfg,
+                                           accept_certificate=args.accept_certificate)
         if not plan.certified:
             _say(f"viper: warning: {plan_src} is not certified by a gauge study (`viper study`): the decision "
                  "uses the planned error distribution", file=sys.stderr)

@@ -26,6 +26,7 @@ from types import SimpleNamespace
 import numpy as np
 import yaml
 
+from controller.cli.text import seed_value
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("study", help="gauge study of a plan on the cell; certifies its error distribution")
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
     p.add_argument("--master", action="append", default=[], metavar="ENTITY=MM",
                    help="real cell: the master part's certified length of an entity (give every entity)")
     p.add_argument("-o", "--output", default=None, help="write the certified plan here instead of --plan")
-    p.add_argument("--seed", type=int, default=None, help="sim: seed of the simulated parts")
+    p.add_argument("--seed", type=seed_value, default=None, help="sim: seed of the simulated parts")
     p.add_argument("--scale-sd", type=float, default=None,
                    help="sim: parts with a common relative scale only (default: per-entity deviations drawn "
                         "from the recipe's process spread, as viper run draws them)")

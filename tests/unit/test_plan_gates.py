@@ -142,3 +142,21 @@ def test_sd_upper_factor_against_the_chi_square_table():
     for n, q in ((2, 0.000982), (3, 0.0506), (10, 2.700)):
         assert sd_upper_factor(n) == pytest.approx(((n - 1) / q) ** 0.5, rel=2e-3)
     assert SMALL_STUDY_REPEATS == 10 and sd_upper_factor(SMALL_STUDY_REPEATS) < 2.0
+
+
+def test_viper_run_accept_certificate_passes_the_gate(tmp_path, capsys, monkeypatch):
+    """`viper run --accept-certificate` hands the option to the gate: without it the virtual
+    certificate on the real cell is refused (exit 2); with it the run goes on to open its store
+    (stopped there by the test, before any device is connected)."""
+    import controller.cli.run as run_cmd
+
+    def stop_at_store(*a, **k):
+        raise run_cmd.RunRefused("reached the store")
+    monkeypatch.setattr(run_cmd, "_open_store", stop_at_store)
+    cert = certified(tmp_path)
+    argv = ["run", str(RECIPE), "--cell", str(HIL), "--plan", str(cert), "--parts", "1", "--db", str(tmp_path / "r.db")]
+    assert main(argv) == 2
+    assert "certification.kind" in capsys.readouterr().err
+    assert main(argv + ["--accept-certificate"]) == 1
+    err = capsys.readouterr().err
+    assert "reached the store" in err and "WARNING" in err, err
