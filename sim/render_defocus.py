@@ -1,9 +1,49 @@
 """The renderer's defocus: a depth-dependent Gaussian blur applied only around the edge pixels
-(whole pixels, or the 2x sub-cell grid for blurs of 0.4-1 px)."""
+(whole pixels, or the 2x sub-cell grid for blurs of 0.4-1 px).
+
+Each pass (along rows, then columns) forms an output pixel p from the pixels q around it, each
+spread by **its own** blur (the circle of confusion of the surface seen at q: a point's light
+leaves it with the blur of its depth), with one occlusion rule: a source behind the surface
+seen at p (farther by more than ``BEHIND_REL``) reaches p with at most p's blur (an in-focus
+surface at p blocks the farther light that would arrive there; a defocused one passes it in
+proportion). The weights are normalised at p, so a flat region stays flat and, at one depth,
+this is the ordinary Gaussian blur of that depth.
+
+Until issue 13 every output pixel gathered its neighbours with its own blur: a surface far
+behind an in-focus edge gathered the edge's light over its own, wider blur. On the stepped
+block's setting 1 (the riser head-on, the camera level with the top face) the top face,
+lowered at one corner by the part's form and seen at grazing incidence as a sub-pixel sliver
+150 mm deep beside the in-focus riser edge, gathered the riser's light with a ~1 px blur:
+the riser's edge rendered 0.2-0.3 px too wide there, and e6 read +0.0316 mm (7 robust sd) in
+the certified truth run (part 1029; tests/unit/test_render_defocus_occlusion.py).
+"""
 from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
+
+from sim.render_defocus_kernel import blur_pass, fine_col_pass, fine_row_pass, z_table
+
+BEHIND_REL = 0.005      # a source more than 0.5 % deeper than the surface at p is behind it
+
+
+def reference_pass(src, ys, xs, axis, R, sig, iz, behind_rel=BEHIND_REL):
+    """NumPy form of the compiled pass (sim/render_defocus_kernel.blur_pass), with Z summed
+    exactly: the weights of the sources at offsets -R..R of every output pixel (ys, xs) along
+    ``axis``, each source's own sd (at most the output pixel's for a source behind it), each
+    source's Gaussian normalised over the kernel, then the weights normalised per pixel."""
+    H, W = src.shape
+    ks = np.arange(-R, R + 1)
+    if axis == 1:
+        q = (ys[:, None], np.clip(xs[:, None] + ks[None, :], 0, W - 1))
+    else:
+        q = (np.clip(ys[:, None] + ks[None, :], 0, H - 1), xs[:, None])
+    s_src, s_dst = sig[q], sig[ys, xs]
+    behind = iz[q] < iz[ys, xs][:, None] * (1.0 - behind_rel)
+    s = np.where(behind, np.minimum(s_src, s_dst[:, None]), s_src)
+    z = np.exp(-0.5 * (ks[None, None, :] / s[:, :, None]) ** 2).sum(2)
+    w = np.exp(-0.5 * (ks[None, :] / s) ** 2) / z
+    return (w * src[q]).sum(1) / w.sum(1)
 
 
 def _dilate(mask, r):
@@ -18,8 +58,9 @@ def defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
 
     The scene image is flat away from ``edge`` pixels, and blurring leaves flat regions
     unchanged, so only pixels within 4 sd of an edge pixel are recomputed, by a separable
-    gather with each output pixel's own sd (sd_x, sd_y in px from its depth). Returns a new
-    image. k_sigma(invz) -> blur sd in mm on the sensor (array)."""
+    pass with each source pixel's own sd (sd_x, sd_y in px from its depth) and the occlusion
+    rule above (compiled: sim/render_defocus_kernel.py). Returns a new image.
+    k_sigma(invz) -> blur sd in mm on the sensor (array)."""
     H, W = img.shape
     sig_mm = k_sigma(invz_filled[edge])
     if sig_mm.size == 0:
@@ -30,33 +71,29 @@ def defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
     R = int(np.ceil(4 * smax))
     band = _dilate(edge, R)
     hband = _dilate(band, 0) | ndimage.maximum_filter1d(band.view(np.uint8), 2 * R + 1, axis=0).view(bool)
-    ks = np.arange(-R, R + 1, dtype=np.float64)
-    # horizontal pass at hband pixels with the sd of the pixel itself
+    iz = np.ascontiguousarray(invz_filled, np.float64)
+    sig_x = np.maximum(k_sigma(iz) / pitch[0], 1e-3)
+    table, step = z_table(R, 4.0 * R)
+    src = np.ascontiguousarray(img, np.float64)
+    # the row pass at hband pixels, then the column pass at band pixels
     hy, hx = np.nonzero(hband)
-    sx = np.maximum(k_sigma(invz_filled[hy, hx]) / pitch[0], 1e-3)
-    wts = np.exp(-0.5 * (ks[None, :] / sx[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    cols = np.clip(hx[:, None] + ks.astype(np.int64)[None, :], 0, W - 1)
-    hb = img.copy()
-    hb[hy, hx] = np.einsum("ij,ij->i", wts, img[hy[:, None], cols])
-    # vertical pass at band pixels
+    hb = src.copy()
+    hb[hy, hx] = blur_pass(src, hy, hx, 1, R, sig_x, iz, table, step, BEHIND_REL)
     by, bx = np.nonzero(band)
-    sy = np.maximum(k_sigma(invz_filled[by, bx]) / pitch[1], 1e-3)
-    wts = np.exp(-0.5 * (ks[None, :] / sy[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    rows = np.clip(by[:, None] + ks.astype(np.int64)[None, :], 0, H - 1)
+    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(k_sigma(iz) / pitch[1], 1e-3)
     out = img.copy()
-    out[by, bx] = np.einsum("ij,ij->i", wts, hb[rows, bx[:, None]])
+    out[by, bx] = blur_pass(hb, by, bx, 0, R, sig_y, iz, table, step, BEHIND_REL)
     return out
 
 
 def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
-    """As :func:`_defocus_sparse`, on a grid twice as fine, without building it.
+    """As :func:`defocus_sparse`, on a grid twice as fine, without building it.
 
     The fine grid's value at sub-cell (yf, xf) is the pixel's value, or for edge pixels
     (ey, ex) the mean of its own samples in that quarter (``sub_vals`` (n, 2, 2)). The
-    blur (sd in fine cells = 2 x the pixel sd) is gathered separably at the sub-cells of the
-    pixels that change; each output pixel is the mean of its four blurred sub-cells."""
+    blur (sd in fine cells = 2 x the pixel sd, each sub-cell a source with its pixel's depth
+    and sd) is applied separably at the sub-cells of the pixels that change; each output
+    pixel is the mean of its four blurred sub-cells."""
     H, W = img.shape
     sig_mm = k_sigma(izf[em])
     smax = 2.0 * float(sig_mm.max()) / min(pitch)          # in fine cells
@@ -66,17 +103,12 @@ def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
     hband = ndimage.maximum_filter1d(band.view(np.uint8), 2 * Rc + 1, axis=0).view(bool)
     idx = np.full((H, W), -1, np.int64)
     idx[ey, ex] = np.arange(ey.size)
-    ks = np.arange(-Rf, Rf + 1)
-
-    def F(yf, xf):
-        yf = np.clip(yf, 0, 2 * H - 1)
-        xf = np.clip(xf, 0, 2 * W - 1)
-        cy, cx = yf >> 1, xf >> 1
-        out = img[cy, cx].astype(np.float64)
-        k = idx[cy, cx]
-        e = k >= 0
-        out[e] = sub_vals[k[e], yf[e] & 1, xf[e] & 1]
-        return out
+    iz = np.ascontiguousarray(izf, np.float64)
+    sig_x = np.maximum(2.0 * k_sigma(iz) / pitch[0], 1e-3)
+    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(2.0 * k_sigma(iz) / pitch[1], 1e-3)
+    table, step = z_table(Rf, 4.0 * Rf)
+    src = np.ascontiguousarray(img, np.float64)
+    sv = np.ascontiguousarray(sub_vals, np.float64)
 
     def cells(mask):
         y, x = np.nonzero(mask)
@@ -84,31 +116,14 @@ def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
         xf = (2 * x[:, None] + np.array([0, 1, 0, 1])[None, :]).ravel()
         return y, x, yf, xf
 
-    # horizontal pass at the sub-cells of hband, stored by (fine row, fine col) in a
-    # row-indexed table: position of every hband sub-cell
+    # the row pass at the sub-cells of hband (4 per pixel, in pixel order), then the column
+    # pass at the sub-cells of band over them
     hy, hx, hyf, hxf = cells(hband)
-    sx = np.maximum(2.0 * k_sigma(izf[hy, hx]) / pitch[0], 1e-3)
-    sx = np.repeat(sx, 4)
-    wts = np.exp(-0.5 * (ks[None, :] / sx[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    vals = F(np.repeat(hyf[:, None], ks.size, 1), hxf[:, None] + ks[None, :])
-    hb_vals = np.einsum("ij,ij->i", wts, vals)
+    hb_vals = fine_row_pass(src, idx, sv, hyf, hxf, Rf, sig_x, iz, table, step, BEHIND_REL)
     pos = np.full((H, W), -1, np.int64)
     pos[hy, hx] = np.arange(hy.size)
-    # vertical pass at the sub-cells of band
     by, bx, byf, bxf = cells(band)
-    sy = np.maximum(2.0 * k_sigma(izf[by, bx]) / pitch[1], 1e-3)
-    sy = np.repeat(sy, 4)
-    wts = np.exp(-0.5 * (ks[None, :] / sy[:, None]) ** 2)
-    wts /= wts.sum(1, keepdims=True)
-    ry = np.clip(byf[:, None] + ks[None, :], 0, 2 * H - 1)
-    rx = np.repeat(bxf[:, None], ks.size, 1)
-    p = pos[ry >> 1, rx >> 1]
-    src = hb_vals[4 * p + 2 * (ry & 1) + (rx & 1)]
-    outf = np.einsum("ij,ij->i", wts, src)
+    outf = fine_col_pass(hb_vals, pos, byf, bxf, Rf, H, sig_y, iz, table, step, BEHIND_REL)
     out = img.astype(np.float64, copy=True)
     out[by, bx] = outf.reshape(-1, 4).mean(1)
     return out
-
-
-# ------------------------------------------------------------------------------ render
