@@ -344,9 +344,9 @@ def render(scene: Scene, camera, cam_T_part, *, focus_distance_mm=None, f_number
     blur_info = {}
     if izf is not None and k_sigma is not None:
         if fine > 1 and sub_vals is not None:
-            img = defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm)
+            img = defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, camera.pixel_pitch_mm, invz)
         else:
-            img = defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm)
+            img = defocus_sparse(img, em, izf, k_sigma, camera.pixel_pitch_mm, invz)
         sg = k_sigma(invz[fg]) / camera.pixel_pitch_mm[0]
         blur_info = {"blur_sd_px_min": float(sg.min()), "blur_sd_px_max": float(sg.max())}
     gain = 10.0 ** (gain_db / 20.0)

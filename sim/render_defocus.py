@@ -53,14 +53,17 @@ def _dilate(mask, r):
     return ndimage.maximum_filter1d(m, 2 * r + 1, axis=0).view(bool)
 
 
-def defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
+def defocus_sparse(img, edge, invz_filled, k_sigma, pitch, invz=None):
     """Depth-dependent Gaussian blur, evaluated only where the image is not locally uniform.
 
     The scene image is flat away from ``edge`` pixels, and blurring leaves flat regions
     unchanged, so only pixels within 4 sd of an edge pixel are recomputed, by a separable
     pass with each source pixel's own sd (sd_x, sd_y in px from its depth) and the occlusion
     rule above (compiled: sim/render_defocus_kernel.py). Returns a new image.
-    k_sigma(invz) -> blur sd in mm on the sensor (array)."""
+    k_sigma(invz) -> blur sd in mm on the sensor (array). ``invz_filled`` gives the blur (the
+    background next to the part at the depth of the nearest surface), ``invz`` (0 on the
+    background; None: invz_filled) the occlusion test: the background is behind every
+    surface, so the part's light spreads over it with the part's own blur."""
     H, W = img.shape
     sig_mm = k_sigma(invz_filled[edge])
     if sig_mm.size == 0:
@@ -71,8 +74,9 @@ def defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
     R = int(np.ceil(4 * smax))
     band = _dilate(edge, R)
     hband = _dilate(band, 0) | ndimage.maximum_filter1d(band.view(np.uint8), 2 * R + 1, axis=0).view(bool)
-    iz = np.ascontiguousarray(invz_filled, np.float64)
-    sig_x = np.maximum(k_sigma(iz) / pitch[0], 1e-3)
+    izb = np.ascontiguousarray(invz_filled, np.float64)
+    iz = izb if invz is None else np.ascontiguousarray(invz, np.float64)
+    sig_x = np.maximum(k_sigma(izb) / pitch[0], 1e-3)
     table, step = z_table(R, 4.0 * R)
     src = np.ascontiguousarray(img, np.float64)
     # the row pass at hband pixels, then the column pass at band pixels
@@ -80,20 +84,20 @@ def defocus_sparse(img, edge, invz_filled, k_sigma, pitch):
     hb = src.copy()
     hb[hy, hx] = blur_pass(src, hy, hx, 1, R, sig_x, iz, table, step, BEHIND_REL)
     by, bx = np.nonzero(band)
-    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(k_sigma(iz) / pitch[1], 1e-3)
+    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(k_sigma(izb) / pitch[1], 1e-3)
     out = img.copy()
     out[by, bx] = blur_pass(hb, by, bx, 0, R, sig_y, iz, table, step, BEHIND_REL)
     return out
 
 
-def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
+def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch, invz=None):
     """As :func:`defocus_sparse`, on a grid twice as fine, without building it.
 
     The fine grid's value at sub-cell (yf, xf) is the pixel's value, or for edge pixels
     (ey, ex) the mean of its own samples in that quarter (``sub_vals`` (n, 2, 2)). The
     blur (sd in fine cells = 2 x the pixel sd, each sub-cell a source with its pixel's depth
     and sd) is applied separably at the sub-cells of the pixels that change; each output
-    pixel is the mean of its four blurred sub-cells."""
+    pixel is the mean of its four blurred sub-cells. ``invz``: as in :func:`defocus_sparse`."""
     H, W = img.shape
     sig_mm = k_sigma(izf[em])
     smax = 2.0 * float(sig_mm.max()) / min(pitch)          # in fine cells
@@ -103,9 +107,10 @@ def defocus_sparse_fine(img, em, ey, ex, sub_vals, izf, k_sigma, pitch):
     hband = ndimage.maximum_filter1d(band.view(np.uint8), 2 * Rc + 1, axis=0).view(bool)
     idx = np.full((H, W), -1, np.int64)
     idx[ey, ex] = np.arange(ey.size)
-    iz = np.ascontiguousarray(izf, np.float64)
-    sig_x = np.maximum(2.0 * k_sigma(iz) / pitch[0], 1e-3)
-    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(2.0 * k_sigma(iz) / pitch[1], 1e-3)
+    izb = np.ascontiguousarray(izf, np.float64)
+    iz = izb if invz is None else np.ascontiguousarray(invz, np.float64)
+    sig_x = np.maximum(2.0 * k_sigma(izb) / pitch[0], 1e-3)
+    sig_y = sig_x if pitch[0] == pitch[1] else np.maximum(2.0 * k_sigma(izb) / pitch[1], 1e-3)
     table, step = z_table(Rf, 4.0 * Rf)
     src = np.ascontiguousarray(img, np.float64)
     sv = np.ascontiguousarray(sub_vals, np.float64)
