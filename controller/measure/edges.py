@@ -177,8 +177,8 @@ class _Measurement:
         opt, lines = self.opt, self.lines
         i = self.ent_line[tg.name]
         js = self.adj_line.get((tg.name, k), [])
-        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "faint": 0, "unseen": 0, "spread_px": 0.0,
-                "reason": ""}
+        info = {"candidates": len(js), "found": 0, "weak": 0, "far": 0, "faint": 0, "unseen": 0, "misfit": 0,
+                "spread_px": 0.0, "reason": ""}
         if lines[i].fit is None:
             return None, None, info
         found = self._corner_candidates(tg, k, i, js, info)
@@ -226,13 +226,32 @@ class _Measurement:
             hit = self.corner_cache.get((i, j))
             if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
                 P, C, _ = propagate_corner(fi, fj)
+                C = C * self._misfit_inflation(fj)
                 hit = self.corner_cache[(i, j)] = (fi, fj, P, C)
+            if self._misfit_inflation(fj) > 1.0:
+                info["misfit"] += 1
             if np.all(np.isfinite(hit[2])):
                 if float(np.hypot(*(hit[2] - _pred(tg, k)))) > 1.5 * opt.search_px + 1.0:
                     info["far"] += 1          # another edge crossing the line elsewhere
                     continue
                 found.append((hit[2], hit[3], j))
         return found
+
+    def _misfit_inflation(self, fj) -> float:
+        """The factor on a corner's covariance for an adjacent line whose fit is not one step:
+        (rms / reference)^2 where its residual exceeds ``max_corner_rms_ratio`` x the median
+        residual of the image's fitted lines, else 1. The fit's covariance takes its residual
+        for white noise; a misfit is structured along the stretch (another edge in the band),
+        and the corner is off by far more: the stepped block's e1 far corner on a 77-px stretch
+        of e2 with the riser's front edge e6 beside it (truth run, part 1153): residual 6-10 DN
+        against 1.3-1.5 on the other lines, the corner 0.5-2 px off with a stated sd of
+        0.03-0.07 px (issue 13). Inflated, such a corner loses to a better one at the same
+        endpoint, fails the precision check, or states a length sd the decision's
+        imprecise-reading guard refuses."""
+        rms = [ln.fit.rms for ln in self.lines if ln.fit is not None and np.isfinite(ln.fit.rms)]
+        ref = max(float(np.median(rms)) if rms else 0.0, 0.5)
+        ratio = float(fj.rms) / ref if np.isfinite(fj.rms) else math.inf
+        return ratio ** 2 if ratio > self.opt.max_corner_rms_ratio else 1.0
 
     def extent_trusted(self, tg, k):
         """The extent model is unbiased only where the visible adjacent edges meet the entity at
@@ -330,6 +349,7 @@ class _Measurement:
         q["p2_px"] = [float(p2[0]), float(p2[1])]
         q["endpoint_method"] = methods
         q["corners_found"] = [ci["found"] for ci in corner_info]
+        q["corner_misfit"] = [ci["misfit"] for ci in corner_info]
         q["corner_spread_px"] = [ci["spread_px"] for ci in corner_info]
         self._check_border(tg, p1, p2, sgm, q, reasons)
         self._check_levels(ln, th, rho, c, q, reasons)
@@ -374,6 +394,7 @@ class _Measurement:
                    if info["weak"] else
                    "the adjacent edges found are too faint for a corner"
                    if info["faint"] else
+
                    "the adjacent edges found cross the line far from the prediction"
                    if info["far"] else
                    "the adjacent edges found show no edge response next to the corner"

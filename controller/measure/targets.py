@@ -73,6 +73,9 @@ class MeasureOptions:
     extent_right_deg: float = EXTENT_RIGHT_DEG    # extent fall-back trusted only within this of a right corner
     max_extent_bias_px: float = 0.25  # ... and where its bias bound (extent_bias_px) is below this
     max_endpoint_sd_px: float = 0.3   # a corner less certain than this (fit covariance) fails
+    max_corner_rms_ratio: float = 3.0  # an adjacent edge whose fit residual exceeds this x the median of
+    #                                   the image's lines (not one step: another edge in its band) gives a
+    #                                   corner with its covariance x (residual ratio)^2 (issue 13)
     min_corner_leverage_px: float = CORNER_LEVERAGE_PX   # predicted length x sin(angle) of an adjacent edge for a corner
     graded_levels: bool = True        # levels and contrast vary linearly along the edge (head-light
     #                                   shading gradients); False: one constant step per edge
