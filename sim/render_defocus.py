@@ -4,13 +4,10 @@
 Each pass (along rows, then columns) forms an output pixel p from the pixels q around it, each
 spread by **its own** blur (the circle of confusion of the surface seen at q: a point's light
 leaves it with the blur of its depth), with one occlusion rule: a source behind the surface
-seen at p (farther by more than ``BEHIND_REL``; the background is behind every surface)
-reaches p with p's blur (the light of a farther surface passes an occluder's edge through the
-cone of p's rays where that cone meets the occluder, the occluder's circle of confusion: an
-in-focus edge blocks it, a defocused one lets it in over its own blur). So both sides of an
-occluding edge blur with the occluder's circle of confusion. The weights are normalised at p,
-so a flat region stays flat and, at one depth, this is the ordinary Gaussian blur of that
-depth.
+seen at p (farther by more than ``BEHIND_REL``) reaches p with at most p's blur (an in-focus
+surface at p blocks the farther light that would arrive there; a defocused one passes it in
+proportion). The weights are normalised at p, so a flat region stays flat and, at one depth,
+this is the ordinary Gaussian blur of that depth.
 
 Until issue 13 every output pixel gathered its neighbours with its own blur: a surface far
 behind an in-focus edge gathered the edge's light over its own, wider blur. On the stepped
@@ -33,7 +30,7 @@ BEHIND_REL = 0.005      # a source more than 0.5 % deeper than the surface at p 
 def reference_pass(src, ys, xs, axis, R, sig, iz, behind_rel=BEHIND_REL):
     """NumPy form of the compiled pass (sim/render_defocus_kernel.blur_pass), with Z summed
     exactly: the weights of the sources at offsets -R..R of every output pixel (ys, xs) along
-    ``axis``, each source's own sd (the output pixel's for a source behind it), each
+    ``axis``, each source's own sd (at most the output pixel's for a source behind it), each
     source's Gaussian normalised over the kernel, then the weights normalised per pixel."""
     H, W = src.shape
     ks = np.arange(-R, R + 1)
@@ -43,7 +40,7 @@ def reference_pass(src, ys, xs, axis, R, sig, iz, behind_rel=BEHIND_REL):
         q = (np.clip(ys[:, None] + ks[None, :], 0, H - 1), xs[:, None])
     s_src, s_dst = sig[q], sig[ys, xs]
     behind = iz[q] < iz[ys, xs][:, None] * (1.0 - behind_rel)
-    s = np.where(behind, s_dst[:, None], s_src)
+    s = np.where(behind, np.minimum(s_src, s_dst[:, None]), s_src)
     z = np.exp(-0.5 * (ks[None, None, :] / s[:, :, None]) ** 2).sum(2)
     w = np.exp(-0.5 * (ks[None, :] / s) ** 2) / z
     return (w * src[q]).sum(1) / w.sum(1)

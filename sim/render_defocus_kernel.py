@@ -3,7 +3,7 @@
 One pass along rows (axis 1) or columns (axis 0) at a list of output pixels: each output
 pixel p is the weighted mean of the pixels q = p + k e_axis, |k| <= R, with the weight
 
-    w(p, q) = exp(-k^2 / (2 s^2)) / Z(s),   s = sd(q), or sd(p) when q is behind p
+    w(p, q) = exp(-k^2 / (2 s^2)) / Z(s),   s = sd(q), or min(sd(q), sd(p)) when q is behind p
 
 (sd the blur sd of the surface seen at the pixel, px; behind: inverse depth of q below p's by
 more than ``behind_rel``; Z(s) = sum_k exp(-k^2 / (2 s^2)) over |k| <= R, so every source
@@ -50,7 +50,7 @@ def blur_pass(src, ys, xs, axis, R, sig, iz, table, step, behind_rel):  # pragma
             else:
                 yy, xx = min(max(y + k, 0), H - 1), x
             s = sig[yy, xx]
-            if iz[yy, xx] < lim:
+            if iz[yy, xx] < lim and sd < s:
                 s = sd
             w = math.exp(-0.5 * (k / s) ** 2) / _z(table, step, s)
             acc += w * src[yy, xx]
@@ -79,7 +79,7 @@ def fine_row_pass(img, idx, sub_vals, yfs, xfs, R, sig, iz, table, step, behind_
             xf = min(max(xf0 + k, 0), 2 * W - 1)
             cx = xf >> 1
             s = sig[cy, cx]
-            if iz[cy, cx] < lim:
+            if iz[cy, cx] < lim and sd < s:
                 s = sd
             j = idx[cy, cx]
             v = sub_vals[j, yf & 1, xf & 1] if j >= 0 else img[cy, cx]
@@ -108,7 +108,7 @@ def fine_col_pass(hb_vals, pos, yfs, xfs, R, H, sig, iz, table, step, behind_rel
             yf = min(max(yf0 + k, 0), 2 * H - 1)
             cy = yf >> 1
             s = sig[cy, cx]
-            if iz[cy, cx] < lim:
+            if iz[cy, cx] < lim and sd < s:
                 s = sd
             v = hb_vals[4 * pos[cy, cx] + 2 * (yf & 1) + (xf & 1)]
             w = math.exp(-0.5 * (k / s) ** 2) / _z(table, step, s)
