@@ -60,6 +60,8 @@ def emulated_cells(tmp_path):
         raw[key] = motion[key]
     raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
     raw["robot"]["host"] = free_loopback_address()
+    raw["robot"]["move_timeout_s"] = 120.0      # a bound: the emulator checks each move against the collision
+                                                # model, which took over 30 s in a loaded suite (2026-12-25)
     raw["lens"]["port"] = f"socket://127.0.0.1:{free_port()}"
     raw["plc"]["port"] = free_port()
     raw["plc"]["sim"]["feeder"].update(parts=1, interval_s=0.0)
