@@ -99,6 +99,10 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
         yield msgs.write({sig["pass"]: verdict == "pass", sig["fail"]: verdict != "pass",
                           sig["result_code"]: int(code), sig["part_id_out"]: trig.raw,
                           sig["inspection_id"]: int(inspection_id)})
+        held = None if trig.armed_at is None else clock() - trig.armed_at
+        if held is not None and held < cfg.busy_min_s:     # busy up long enough for the PLC's scan to see
+            yield msgs.delay(cfg.busy_min_s - held)       # it (the PLC refuses a verdict without
+                                                          # it); the trigger re-read after it
         same, info = yield from poll(cfg, trig, clock, "ack_low", cfg.ack_timeout_s)
         if not same:
             yield msgs.write(cfg.rest_outputs())         # nothing was told: take the posted data back
@@ -109,9 +113,6 @@ def report_to_plc(cfg: CycleConfig, trig: Trigger, inspection_id: int, verdict: 
             except (StoreError, Refused) as e:
                 yield msgs.write(cfg.rest_outputs())
                 return Report(None, False, StepFault(RC.FAULT_STORE, f"cannot record the report: {e}"))
-        held = None if trig.armed_at is None else clock() - trig.armed_at
-        if held is not None and held < cfg.busy_min_s:     # busy up long enough for the PLC's scan to see
-            yield msgs.delay(cfg.busy_min_s - held)       # it (the PLC refuses a verdict without it)
         told = (verdict, code)       # from here on the PLC may have seen it
         yield msgs.write({sig["result_valid"]: True, sig["busy"]: False})
         acked, info = yield from poll(cfg, trig, clock, "ack_high", cfg.ack_timeout_s)
