@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from pathlib import Path
 
 from controller.cli.defaults import DEFAULT_CELL, cell_path  # noqa: E402
 from controller.cli.text import fail as _fail  # noqa: E402
@@ -239,6 +240,9 @@ def run(args) -> int:
     optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load
     if args.seed is not None and args.seed < 0:
         return _fail(f"--seed must be >= 0, got {args.seed}")
+    why = _unwritable_output(args.output)   # checked before the (long) planning
+    if why:
+        return _fail(f"-o {args.output}: cannot write the plan there: {why}; nothing planned")
     window = None
     if args.window:                          # checked before the (long) planning
         window = _window_args(args, recipe)
@@ -276,6 +280,7 @@ def run(args) -> int:
         summ = summary(plan, time.perf_counter() - t0)   # the plan as written: windowed settings included
         _show(summ, args.json)
     try:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         plan.dump(args.output)
     except OSError as exc:
         return _fail(f"cannot write {args.output}: {exc.strerror or exc}")
@@ -284,6 +289,24 @@ def run(args) -> int:
               "commands; the sequencer will refuse this plan", file=sys.stderr)
     print(f"plan written to {args.output}", file=sys.stderr)
     return 0
+
+
+def _unwritable_output(output: str) -> str | None:
+    """Why the plan file ``output`` cannot be written (its folder made if missing), or None;
+    nothing is left behind (controller/cli/folders.py)."""
+    from controller.cli.folders import unwritable_folder
+
+    out = Path(output)
+    if out.is_dir():
+        return "it is a folder"
+    if out.exists():
+        try:
+            with open(out, "a"):            # opened, not written: the file is left as it was
+                pass
+        except OSError as exc:
+            return exc.strerror or str(exc)
+        return None
+    return unwritable_folder(out.parent)
 
 
 def _show(summ: dict, as_json: bool) -> None:

@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_plan_with_the_mvp_optimizer_is_complete(tmp_path, capsys):
-    out = tmp_path / "plan.yaml"
+    out = tmp_path / "new" / "plan.yaml"          # a missing folder is made when the plan is written
     code = main(["plan", str(ROOT / "config" / "recipes" / "stepped_block.yaml"), "--cell",
                  str(ROOT / "config" / "cells" / "sim.yaml"), "--optimizer", "mvp", "-o", str(out)])
     assert code == 0, capsys.readouterr().err
