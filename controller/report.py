@@ -319,6 +319,11 @@ def _csv_value(key: str, v):
     return v
 
 
+def _txt(v, digits: int) -> str:
+    """A figure of the text summary; n/a where it does not exist (an sd, Cp or Cpk of one value)."""
+    return f"{v:.{digits}f}" if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"
+
+
 def format_summary(rep: Report) -> str:
     s = rep.summary
     if not s["n_parts"]:
@@ -331,15 +336,15 @@ def format_summary(rep: Report) -> str:
         lines.append("by cell: " + ", ".join(f"{k or '(none)'} {v}" for k, v in sorted(s["by_cell"].items())))
     for name, e in s["entities"].items():
         c = e["production"]
-        lines.append(f"{name}: n {e['n']}, mean {e['mean_mm']:.4f} mm, sd {e['sd_mm']:.4f} mm, "
-                     f"Cp {c['cp']:.2f}, Cpk {c['cpk']:.2f} (n {c['n']}), planned error sd "
+        lines.append(f"{name}: n {e['n']}, mean {_txt(e['mean_mm'], 4)} mm, sd {_txt(e['sd_mm'], 4)} mm, "
+                     f"Cp {_txt(c['cp'], 2)}, Cpk {_txt(c['cpk'], 2)} (n {c['n']}), planned error sd "
                      f"{e['planned_sd_mm']:.4f} mm" + ("  DRIFT FLAG" if e["drift_flag"] else ""))
         if c.get("warning"):
             lines.append(f"  warning: Cp/Cpk: {c['warning']}")
         for pid, g in e["type1"].items():
             ref = "nominal" if g["reference_is_nominal"] else f"{g['reference_mm']:g} mm"
-            lines.append(f"  type-1 part {pid}: n {g['n']}, Cg {g['cg']:.2f}, Cgk {g['cgk']:.2f} "
-                         f"(reference {ref}), observed/planned sd {g['vs_planned']['ratio']:.2f}"
+            lines.append(f"  type-1 part {pid}: n {g['n']}, Cg {_txt(g['cg'], 2)}, Cgk {_txt(g['cgk'], 2)} "
+                         f"(reference {ref}), observed/planned sd {_txt(g['vs_planned']['ratio'], 2)}"
                          + (f"  warning: {g['warning']}" if g.get("warning") else ""))
         if e.get("remeasure_modes"):
             lines.append("  re-measure looks: " + ", ".join(f"{k} {v}" for k, v in sorted(e["remeasure_modes"].items())))

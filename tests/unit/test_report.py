@@ -155,3 +155,16 @@ def test_type1_scatter_is_tested_against_the_planned_repeat_sd():
         assert g["planned_sd"] == pytest.approx(ref) and g["ratio"] == pytest.approx(sd / ref)
         assert g["p_value"] == pytest.approx(min(1.0, 2 * min(lower, 1 - lower)), rel=1e-9)
         assert g["flag"] is flag
+
+
+def test_one_part_prints_no_nan(tmp_path, rng, capsys):
+    """An sd, Cp or Cpk of one value does not exist: the text summary says n/a (it printed nan),
+    like the HTML report and summary.json (null)."""
+    db = tmp_path / "r.db"
+    make_db(db, rng, n_prod=1, n_rep=0)
+    assert _cli(["report", "--db", str(db), "-o", str(tmp_path / "rep")]) == 0
+    out = capsys.readouterr().out
+    assert "parts 1" in out and " nan" not in out.lower()
+    assert "sd n/a mm, Cp n/a, Cpk n/a (n 1)" in out
+    js = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert js["entities"]["width"]["sd_mm"] is None
