@@ -17,6 +17,7 @@ from pydantic import BeforeValidator, Field, model_validator
 from common.schema import ConfigModel, Integer, Maybe, Number, Problems, Vector, problem
 
 Positive = Annotated[Number, Field(gt=0)]
+Kd = Annotated[Number, Field(gt=0, le=1)]                  # a diffuse coefficient: 1 = fully diffuse
 FaceIds = Annotated[list[Annotated[Integer, Field(ge=0)]], Field(min_length=1)]
 NumberList = Annotated[tuple[Positive, ...], Field(min_length=1)]
 MAX_GRID_POINTS = 200_000
@@ -71,7 +72,7 @@ class Box(ConfigModel):
 
 class Region(ConfigModel):
     name: Maybe[str] = None
-    kd: Positive
+    kd: Kd
     box_mm: Maybe[Box] = None
     faces: Maybe[FaceIds] = None
     normal_cone: Maybe[Cone] = None
@@ -84,7 +85,7 @@ class Region(ConfigModel):
 
 
 class Diffuse(ConfigModel):
-    default: Positive = 1.0
+    default: Kd = 1.0
     regions: list[Region] = []
 
 
