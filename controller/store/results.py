@@ -210,8 +210,13 @@ class ResultsStore(Connected):
         if verdict == "pass" and code is not ResultCode.OK:
             raise ValueError(f"a passing part must have result code OK, got {code.name}")
         measurements = list(measurements)
+        refs, image_error = self._save_images(row, verdict, measurements, frames or {})
+        if image_error is not None:     # the measurements are kept, the part is rejected (fail safe)
+            image_error = (f"cannot save images of part row {row}: {image_error}; decided {verdict} "
+                           f"{code.name}, recorded a reject with every measurement kept")
+            verdict, code = "reject", ResultCode.FAULT_STORE
+            reason = f"{code.name}: {image_error}" + (f"; {reason}" if reason else "")
         try:
-            refs = self._save_images(row, verdict, measurements, frames or {})
             with self._tx():
                 n = self._db.execute(
                     "UPDATE parts SET state='done', verdict=?, result_code=?, result_name=?, reason=?, "
@@ -238,34 +243,40 @@ class ResultsStore(Connected):
                 raise StoreError(f"cannot finalise part row {row}: {e}") from e
         except self.backend.errors as e:
             raise StoreError(f"cannot finalise part row {row}: {e}") from e
-        except OSError as e:
-            raise StoreError(f"cannot save images of part row {row}: {e}") from e
+        if image_error is not None:     # recorded; the cycle rejects the part FAULT_STORE, as the row says
+            raise StoreError(image_error)
 
-    def _save_images(self, row: int, verdict: str, measurements, frames: dict) -> dict:
+    def _save_images(self, row: int, verdict: str, measurements, frames: dict) -> tuple[dict, str | None]:
+        """The frames the image policy keeps, written under ``image_dir`` -> (frame key -> image
+        reference, None or why an image could not be written: the references of those written
+        before it are kept, the rest None)."""
         if self.image_policy == "none" or not frames:
-            return {}
+            return {}, None
         if self.image_policy == "failures":
             bad_keys = {m.frame_key for m in measurements if m.decision != "accept"}
             if verdict == "pass" and not bad_keys:
-                return {}
+                return {}, None
             keys = list(frames) if verdict == "reject" else [k for k in frames if k in bad_keys]
         else:
             keys = list(frames)
         folder = self.image_dir / f"part{row:08d}"
-        folder.mkdir(parents=True, exist_ok=True)
-        refs = {}
-        for key in keys:
-            frame = frames[key]
-            img = getattr(frame, "image", frame)
-            img = np.asarray(img)
-            tag = "_".join(str(k) for k in (key if isinstance(key, tuple) else (key,)))
-            name = f"s{tag}.{'ppm' if img.ndim == 3 else 'pgm'}"
-            write_pnm(folder / name, img)
-            side = _acquisition(frame)
-            if side:      # the replay camera's sidecar (drivers/opencv_camera.py): the frame's set-points
-                write_durable((folder / name).with_suffix(".json"), json.dumps(side, sort_keys=True).encode())
-            refs[key] = str((folder / name).relative_to(self.image_dir))
-        return refs
+        refs: dict = {}
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            for key in keys:
+                frame = frames[key]
+                img = getattr(frame, "image", frame)
+                img = np.asarray(img)
+                tag = "_".join(str(k) for k in (key if isinstance(key, tuple) else (key,)))
+                name = f"s{tag}.{'ppm' if img.ndim == 3 else 'pgm'}"
+                write_pnm(folder / name, img)
+                side = _acquisition(frame)
+                if side:  # the replay camera's sidecar (drivers/opencv_camera.py): the frame's set-points
+                    write_durable((folder / name).with_suffix(".json"), json.dumps(side, sort_keys=True).encode())
+                refs[key] = str((folder / name).relative_to(self.image_dir))
+        except OSError as e:
+            return refs, f"{e.strerror or e}" + (f" ({e.filename})" if getattr(e, "filename", None) else "")
+        return refs, None
 
     def record_plc(self, row: int, *, verdict: str, code: ResultCode, part_id: str, acked: bool) -> None:
         args = (verdict, int(code), str(part_id), int(bool(acked)), row)
