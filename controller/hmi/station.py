@@ -63,6 +63,7 @@ class Selection:
     plan_file: str
     recipe: Any
     plan: Any
+    warnings: tuple[str, ...] = ()    # the plan gates' (controller/run_setup.py plan_gates): shown on the page
 
     def describe(self) -> dict:
         cap = (self.plan.model or {}).get("capability") or {}
@@ -70,7 +71,8 @@ class Selection:
         return {"recipe": Path(self.recipe_file).name, "plan": Path(self.plan_file).name,
                 "recipe_name": self.recipe.name, "settings": len(self.plan.settings),
                 "certified": bool(self.plan.certified), "entities": [e.name for e in self.recipe.entities],
-                "predicted": predicted if any(v is not None for v in predicted.values()) else None}
+                "predicted": predicted if any(v is not None for v in predicted.values()) else None,
+                "warnings": list(self.warnings)}
 
 
 class Station:
@@ -204,7 +206,7 @@ class Station:
         fails: Refused 422 with file, field and reason), then build the cell for them."""
         from controller.plan_model import Plan
         from controller.recipe import load_recipe
-        from controller.run_setup import check_run_sensor, gate_plan
+        from controller.run_setup import check_run_sensor, plan_gates
         from drivers.errors import ConfigError
 
         with self._lock:
@@ -212,12 +214,14 @@ class Station:
             try:
                 recipe = load_recipe(recipe_file)
                 check_run_sensor(recipe, self.cell_cfg)     # as viper run: a recipe this sensor can run
-                plan, _ = gate_plan(Plan.load(plan_file), plan_file, recipe, self.cell_cfg)
+                plan, warnings = plan_gates(Plan.load(plan_file), plan_file, recipe, self.cell_cfg)
             except ConfigError as e:
                 raise Refused(422, str(e), file=e.file, field=e.field, reason=e.reason) from None
             except (ValueError, OSError) as e:
                 raise Refused(422, str(e), file=plan_file, field="", reason=str(e)) from None
-            sel = Selection(recipe_file, plan_file, recipe, plan)
+            sel = Selection(recipe_file, plan_file, recipe, plan, tuple(warnings))
+            for w in warnings:           # the server's log too, as viper run prints them
+                self.say(f"viper hmi: {w}")
             token = self._admit("selection")
         return self._submit(lambda: self._apply(sel), token)
 

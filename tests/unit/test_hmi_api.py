@@ -320,3 +320,31 @@ def test_users_file_hashes_with_scrypt(tmp_path):
         again.add("x", "operator", "short")
     with pytest.raises(ValueError, match="role"):
         again.add("x", "admin", "long-enough")
+
+
+def test_the_plan_gates_warnings_are_shown_with_the_selection(hmi, tmp_path):
+    """A certificate of another simulated cell, from a small study, is warned of by `viper run` on
+    stderr; the HMI's selection carries the same warnings to the page (they went only to the
+    server's stderr) and says them in the server's log."""
+    from test_plan_gates import certified
+
+    client, station, audit = hmi
+    login(client, OP)
+    said = []
+    station.say = said.append
+    plan = certified(tmp_path, kind="virtual", n=5, cell_name="sim_other")
+    fut = station.select(str(CONFIG / "recipes" / "stepped_block.yaml"), str(plan), ENG[0])
+    fut.result(timeout=120)
+    sel = client.get("/api/state").json()["selection"]
+    ws = sel["warnings"]
+    assert len(ws) == 2, ws
+    assert "'sim_other'" in ws[0] and "not on sim" in ws[0]
+    assert "only 5 repeats (< 10)" in ws[1]
+    assert said == [f"viper hmi: {w}" for w in ws]
+
+
+def test_a_plain_selection_has_no_warnings(hmi):
+    client, station, audit = hmi
+    login(client, ENG)
+    r = client.post("/api/select", json={"recipe": "stepped_block.yaml", "plan": "stepped_block.yaml"})
+    assert r.status_code == 200 and r.json()["warnings"] == []

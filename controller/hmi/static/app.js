@@ -98,7 +98,9 @@ function render(s) {
   }
   shownSelection = key;
   text($("selection"), sel ? `${sel.recipe} (${sel.recipe_name}) with ${sel.plan}: ${sel.settings} settings, `
-       + `${sel.certified ? "certified" : "not certified"}` : "nothing selected");
+       + `${sel.certified ? "certified" : "not certified"}`
+       + (sel.warnings && sel.warnings.length ? ` (${sel.warnings.join("; ")})` : "") : "nothing selected");
+  $("selection").classList.toggle("warn", !!(sel && sel.warnings && sel.warnings.length));
   images(s.images || []); bar(s.current);
   counters(s); progress(s.current, "progress", "cur-part"); progress(s.finished, "last-progress", "last-part"); alarms(s.alarms, s.unacked_alarms); parts(s.parts || []);
 }
