@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import signal
 import sys
@@ -64,9 +63,9 @@ def _err(msg: str) -> None:
 def _load(path: str):
     from drivers.cell_config import load_cell_config
 
-    # pymodbus logs every failed connect/bind itself; the driver already turns those into
-    # typed errors that this command reports, so keep its own log lines off the terminal.
-    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+    from drivers.modbus_plc import quiet_pymodbus_log
+
+    quiet_pymodbus_log()      # failed connects/binds: this command reports the typed errors
 
     return load_cell_config(path)
 

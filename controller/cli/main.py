@@ -366,6 +366,9 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
+    from drivers.modbus_plc import quiet_pymodbus_log
+
+    quiet_pymodbus_log()          # the PLC driver's typed errors say what pymodbus would log
     try:
         from controller.cli.progress import compile_notice
 
