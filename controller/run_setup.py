@@ -107,6 +107,46 @@ def small_study_warning(n: int) -> str | None:
             f"--repeats >= {SMALL_STUDY_REPEATS}")
 
 
+# The cell config's sections a gauge study's error distributions depend on: the camera (its
+# intrinsics and calibration, exposure, gain, its simulated noise), the lens's calibration, the
+# hand-eye and fixture with their calibration, the arm's positioning error, the fixture's markers.
+# Timeouts, ports and the PLC do not change a measurement and are left out.
+MEASUREMENT_SECTIONS = ("camera", "lens.calibration", "tcp_T_cam", "base_T_part", "hand_eye_calibration",
+                        "robot_error", "fiducials")
+
+
+def cell_measurement_digest(cell_cfg) -> dict[str, str]:
+    """Per :data:`MEASUREMENT_SECTIONS` present in the cell config, a digest of its content (a
+    camera's ``*_timeout_s`` left out): what a gauge study's certificate records of the cell
+    it was measured on (``certification.cell_digest``), so that a run after recalibrating,
+    re-lensing or changing the camera sees the certificate is of the cell before."""
+    import hashlib
+    import json
+
+    raw = getattr(cell_cfg, "raw", None) or {}
+    out = {}
+    for name in MEASUREMENT_SECTIONS:
+        value: Any = raw
+        for part in name.split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        if value is None:
+            continue
+        if name == "camera" and isinstance(value, dict):
+            value = {k: v for k, v in value.items() if not str(k).endswith("_timeout_s")}
+        text = json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
+        out[name] = "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]
+    return out
+
+
+def _changed_sections(block: dict, cell_cfg) -> list[str]:
+    """The measurement sections that differ from the study's (none if it recorded none)."""
+    then = block.get("cell_digest")
+    if not isinstance(then, dict):
+        return []
+    now = cell_measurement_digest(cell_cfg)
+    return [k for k in MEASUREMENT_SECTIONS if then.get(k) != now.get(k)]
+
+
 def check_plan_certificate(plan, cell_cfg, plan_src: str, *, accept: bool = False) -> list[str]:
     """A gauge study's certificate (the plan's ``certification``) describes the cell it was
     measured on: the decision decides with its distributions in place of the planned ones.
@@ -144,6 +184,17 @@ def check_plan_certificate(plan, cell_cfg, plan_src: str, *, accept: bool = Fals
     elif other:
         out.append(f"WARNING: {what}, not on {cell_cfg.name} ({cell_cfg.file}): the decision uses that cell's "
                    f"certified error distribution; study the plan on this cell (`viper study`)")
+    changed = [] if other else _changed_sections(block, cell_cfg)
+    if changed:
+        why = (f"{cell_cfg.file}'s {', '.join(changed)} changed since the study (certification.cell_digest): "
+               f"the certified error distribution is of the cell as it was")
+        if not simulated and not accept:
+            raise ConfigError(plan_src, "certification.cell_digest",
+                              f"{why}. Study the plan again on this cell (`viper study ... --cell {cell_cfg.file} "
+                              f"--master ENTITY=MM ...`), or give --accept-certificate to decide with it all the "
+                              f"same. Nothing was moved")
+        out.append(f"WARNING: {what}: {why}; the decision uses it" + ("" if simulated else
+                                                                      " as --accept-certificate asks"))
     if (small := small_study_warning(n)) is not None:
         out.append(f"warning: {plan_src}: certification: {small}")
     return out

@@ -257,6 +257,7 @@ class Certification(ConfigModel):
     certifies: Str
     settings: Annotated[list[CertifiedSetting], non_empty(list, "expected a non-empty list of {index, entities}")]
     cell_name: Any = None
+    cell_digest: Any = None          # the cell's measurement sections at the study (controller/run_setup.py)
     seed: Any = None
     note: Any = None
     reference: Any = None

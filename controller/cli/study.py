@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from controller.cli.text import seed_value
+from controller.run_setup import cell_measurement_digest
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("study", help="gauge study of a plan on the cell; certifies its error distribution")
@@ -111,8 +112,8 @@ def run(args) -> int:
     for note in notes:
         print(f"viper: warning: {note}", file=sys.stderr)
     block = {"kind": ctx.kind, "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-             "n": int(args.repeats), "cell": str(ctx.cell_path), "cell_name": ctx.cell_cfg.name, "certifies": "",
-             "settings": block_settings}
+             "n": int(args.repeats), "cell": str(ctx.cell_path), "cell_name": ctx.cell_cfg.name,
+             "cell_digest": cell_measurement_digest(ctx.cell_cfg), "certifies": "", "settings": block_settings}
     if notes:
         block["note"] = "; ".join(notes)
     if ctx.plan.certification:           # replaced: a certificate describes the cell and study it came from

@@ -55,6 +55,9 @@ def test_virtual_study_certifies_the_plan_and_run_decides_with_it(planned, capsy
     p = Plan.load(cert)
     assert p.certified and p.certification["kind"] == "virtual" and p.certification["n"] == 2
     assert p.certification["cell"] == str(SIM) and p.certification["date"].endswith("Z")
+    from controller.run_setup import cell_measurement_digest
+    from drivers.cell_config import load_cell_config
+    assert p.certification["cell_digest"] == cell_measurement_digest(load_cell_config(str(SIM)))
     assert p.certification["certifies"] == Plan.load(plan).uncertified_digest()
     for s in p.settings:
         for name, se in s.entities.items():
@@ -68,7 +71,7 @@ def test_virtual_study_certifies_the_plan_and_run_decides_with_it(planned, capsy
     db = tmp / "cert.db"
     code = main(["run", str(recipe), "--cell", str(SIM), "--plan", str(cert), "--parts", "1", "--db", str(db)])
     err = capsys.readouterr().err
-    assert code in (0, 1) and "not certified" not in err
+    assert code in (0, 1) and "not certified" not in err and "changed since the study" not in err
     con = sqlite3.connect(db)
     rows = con.execute("SELECT entity, setting_index, planned_sd_mm FROM measurements").fetchall()
     assert rows
