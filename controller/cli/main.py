@@ -160,7 +160,9 @@ def cmd_evaluate(args) -> int:
                   f"/ sys {b['robot_systematic']:.4f}, localisation {b['localisation']:.4f}, quantization "
                   f"{b['quantization']:.4f}, lens {b['lens']:.1f}, calibration {b['calibration']:.1f}, "
                   f"part form {b.get('part_form', 0.0):.4f}")
-    print(f"total MSE (seed 000 eq. 23, summed as eq. 17): {_fmt(out['total_mse_mm2'], '.4e')} mm^2")
+    total = out["total_mse_mm2"]
+    print("total MSE (seed 000 eq. 23, summed as eq. 17): " + (f"{total:.4e} mm^2" if total is not None else
+          "none (an entity is not measurable, or its endpoints are never on the sensor: no total)"))
     if "constraints" in out:
         _print_constraints(out["constraints"], [e["name"] for e in out["entities"]])
     if "lens" in out:

@@ -49,7 +49,7 @@ import numpy as np
 from planner.error_model.default_kernel import ON_SENSOR_ONLY, Rules, Sensor, batch_probability
 from planner.error_model.default_moments import (Moments, Nominal, gauss_hermite, gauss_legendre,
                                                  gauss_legendre_table, nominal_pose, rotation_moments)
-from planner.error_model.entity_errors import EntityErrors
+from planner.error_model.entity_errors import EntityErrors, set_total
 from planner.error_model.frames import Projection, nominal_image, subpixel_sigma
 from planner.error_model.quantization import (quantization_variance_pixel, quantization_variance_subpixel,
                                               quantization_widths)
@@ -208,7 +208,8 @@ def _combine(im: Projection, nom: Nominal, mo: Moments, P, Pin, var_q, lattice, 
     gsum = np.sum(np.where(m[..., None], nom.g_t, 0.0), axis=1)
     total = (np.sum(wmm * esum * esum, axis=(-1, -2)) + np.sum(gsum * gsum * tv, -1)
              + np.sum(np.where(m, var_q, 0.0), -1))
-    total = np.where(m.all(axis=-1), total, np.inf)       # see EntityErrors.total_mse_mm2
+    p_lost = np.where(m, np.clip(1.0 - Pin, 0.0, 1.0), 1.0)
+    total = set_total(total, m, p_lost)                   # see EntityErrors.total_mse_mm2
     return EntityErrors("default", L, im.Lpx, im.dL, np.where(m, mean, np.nan), np.where(m, mse, np.nan),
-                        np.where(m, np.clip(P, 0.0, 1.0), 0.0), np.where(m, np.clip(1.0 - Pin, 0.0, 1.0), 1.0),
+                        np.where(m, np.clip(P, 0.0, 1.0), 0.0), p_lost,
                         total, m, extra={"sd_translation_mm": np.sqrt(nom.var_t)})

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.error_model.entity_errors import EntityErrors
+from planner.error_model.entity_errors import EntityErrors, set_total
 from planner.error_model.frames import displacement_rotation, image_xy, nominal_image, subpixel_sigma
 
 
@@ -55,8 +55,9 @@ def montecarlo_model(cam_T_world, A, B, camera, pose_error, noise, accuracy, *, 
         mean = np.where(measurable & (cnt > 0), s1 / cnt, np.nan)
         mse = np.where(measurable & (cnt > 0), s2 / cnt, np.nan)
     P = np.where(measurable, P, 0.0)
-    total = np.where(measurable.all(axis=1), tot / samples, np.inf)   # see EntityErrors.total_mse_mm2
-    return EntityErrors("montecarlo", L, Lpx, dL, mean, mse, P, np.where(measurable, lost / samples, 1.0),
+    p_lost = np.where(measurable, lost / samples, 1.0)
+    total = set_total(tot / samples, measurable, p_lost)   # see EntityErrors.total_mse_mm2
+    return EntityErrors("montecarlo", L, Lpx, dL, mean, mse, P, p_lost,
                         total, measurable,
                         extra={"probability_ci": np.stack([centre - half, centre + half], -1),
                                "probability_se": np.sqrt(P * (1 - P) / samples),

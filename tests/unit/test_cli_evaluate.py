@@ -36,7 +36,13 @@ def test_evaluate_montecarlo_reports_a_confidence_interval(capsys):
     e = out["entities"][0]
     lo, hi = e["probability_ci95"]
     assert lo <= e["probability"] <= hi
-    # the Monte Carlo reports the set's total MSE like every model (issue 19: it was null)
+    # six entities are off the sensor here (lost 1): no total MSE (EntityErrors.total_mse_mm2)
+    assert sum(x["p_lost"] == 1.0 for x in out["entities"]) == 6 and out["total_mse_mm2"] is None
+    # the Monte Carlo reports the set's total MSE like every model (issue 19: it was null) where
+    # every entity is on the sensor
+    assert main(["evaluate", RECIPE, "--look-from", "100,100,1200", "--model", "montecarlo", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert all(x["p_lost"] < 0.01 for x in out["entities"])
     assert out["total_mse_mm2"] is not None and 0 < out["total_mse_mm2"] < 1
 
 

@@ -289,3 +289,19 @@ def test_default_model_refuses_bad_quadrature_settings(kw):
     T, A, B = head_on()
     with pytest.raises(ValueError, match="default model"):
         em.evaluate(T, A, B, CAM, PoseError((0.03,) * 3, (0.003,) * 3), PIXEL, 0.98, "default", **kw)
+
+
+@pytest.mark.parametrize("model", ["default", "montecarlo"])
+def test_a_set_with_an_entity_off_the_sensor_has_no_finite_total_mse(rng, model):
+    """An entity in front of the camera but never on the sensor (p_lost 1) is not a small MSE in
+    the set's total: +inf (review: `viper evaluate` summed top_front's finite MSE while its lost
+    was 1.000). The paper model does not model the sensor's edges (p_lost NaN)."""
+    kw = {"samples": 2000} if model == "montecarlo" else {}
+    T, A, B = head_on(half=30.0)
+    off = np.array([[400.0, 0.0, 0.0]])                      # far beside the field of view
+    A2, B2 = np.vstack([A, A[:1] + off]), np.vstack([B, B[:1] + off])
+    r = em.evaluate(T, A2, B2, CAM, PoseError(), PIXEL, 0.98, model, rng=rng, **kw)
+    assert r.measurable[0].all() and r.p_lost[0, -1] == pytest.approx(1.0) and r.p_lost[0, 0] < 0.01
+    assert r.total_mse_mm2[0] == np.inf
+    one = em.evaluate(T, A, B, CAM, PoseError(), PIXEL, 0.98, model, rng=rng, **kw)
+    assert 0 < one.total_mse_mm2[0] < np.inf
