@@ -246,6 +246,7 @@ class CertifiedSetting(ConfigModel):
     index: Int(lo=0)
     entities: Annotated[dict[str, CertifiedEntity],
                         of_kind(dict, "expected a mapping of entity name -> certified distribution")]
+    away_look: Any = None            # "not made: why" where the cell refused the study's move away and back
 
 
 class Certification(ConfigModel):

@@ -101,11 +101,12 @@ def run(args) -> int:
     cells, failed_looks = _measure(args, ctx)
     if cells is None:
         return 1
-    fits, block_settings = _fits(ctx.plan, cells)
+    fits, block_settings = _fits(ctx.plan, cells, ctx.no_away)
     if not block_settings:
         print("viper: no entity had two usable looks: nothing certified, the plan was not changed", file=sys.stderr)
         return 1
     notes, refused = _certificate_notes(ctx.plan, fits, args.repeats)
+    notes += no_away_notes(ctx.no_away)
     if refused:
         print(f"viper: {refused}: nothing certified, the plan was not changed", file=sys.stderr)
         return 1
@@ -149,7 +150,7 @@ def _checked_inputs(args) -> SimpleNamespace:
     check_camera(recipe, cell_cfg)
     # viper run's gates (controller/run_setup.py), but for the certificate, which the study replaces
     plan, _ = plan_gates(plan, str(plan_path), recipe, cell_cfg, certificate=False)
-    check_study_moves(plan, recipe, cell_cfg, str(plan_path))
+    no_away = check_study_moves(plan, recipe, cell_cfg, str(plan_path))
     virtual = cell_cfg.camera.backend == "sim"
     masters = _masters(args.master, plan)
     if virtual and masters:
@@ -161,16 +162,19 @@ def _checked_inputs(args) -> SimpleNamespace:
                              f"entity; missing {', '.join(missing)}. Nothing was moved.")
     seed = recipe.planner.seed if args.seed is None else args.seed
     return SimpleNamespace(recipe=recipe, cell_path=cell_path, cell_cfg=cell_cfg, plan_path=plan_path, plan=plan,
-                           virtual=virtual, masters=masters, seed=seed, kind="virtual" if virtual else "type1")
+                           virtual=virtual, masters=masters, seed=seed, kind="virtual" if virtual else "type1",
+                           no_away=no_away)
 
 
-def check_study_moves(plan, recipe, cell_cfg, plan_src: str) -> None:
+def check_study_moves(plan, recipe, cell_cfg, plan_src: str) -> dict[int, str]:
     """On a cell with a collision model, the study's own moves (controller/sequencer/study.py)
     beyond the plan's checked tour, checked before any motion as the sequencer's re-measures are
     (controller/sequencer/remeasure.py MoveCheck, planner/collision/remeasure.py): the move away
-    (``remeasure_away_mm``) and back at every setting. And the study moves straight into each
-    setting, not through its via-points (the planned way in, which the inspection follows): a
-    plan with via-points is refused. ConfigError naming the setting; nothing moved."""
+    (``remeasure_away_mm``) and back at every setting -> {setting index: why refused}, the
+    settings where the study makes no away look (the sequencer never moves away there either,
+    so the certificate gives moving away no credit there). And the study moves straight into
+    each setting, not through its via-points (the planned way in, which the inspection
+    follows): a plan with via-points is refused, ConfigError naming the setting; nothing moved."""
     from common.errors import ConfigError
     from controller.run_setup import cell_collision_model
     from controller.sequencer.cycle import CycleConfig
@@ -178,7 +182,7 @@ def check_study_moves(plan, recipe, cell_cfg, plan_src: str) -> None:
 
     model = cell_collision_model(cell_cfg, recipe)
     if model is None:
-        return
+        return {}
     for i, s in enumerate(plan.settings):
         if s.via_base_T_tcp:
             raise ConfigError(plan_src, f"settings[{i}].via",
@@ -187,12 +191,20 @@ def check_study_moves(plan, recipe, cell_cfg, plan_src: str) -> None:
                               f"checked against {cell_cfg.file}'s collision model. Nothing was moved")
     away = CycleConfig.from_cell_config(cell_cfg).remeasure_away_mm
     check = MoveCheck(model, away)
-    for i, s in enumerate(plan.settings):
+    refused = {}
+    for s in plan.settings:
         ok, why = check.allowed(plan, s.index, s.index)
         if not ok:
-            raise ConfigError(plan_src, f"settings[{i}]",
-                              f"the study's move {away:g} mm away from setting {s.index} and back is refused by "
-                              f"{cell_cfg.file}'s collision model: {why}. Nothing was moved")
+            refused[s.index] = (f"the move {away:g} mm away from setting {s.index} and back is refused by "
+                                f"{cell_cfg.file}'s collision model ({why})")
+    return refused
+
+
+def no_away_notes(refused: dict[int, str]) -> list[str]:
+    """The certificate's words for the settings studied without their away look."""
+    return [f"setting {i}: no away look, {why}: the certificate gives moving away and back no credit "
+            f"there (move_sd_mm 0) and the sequencer re-measures it in place or at another setting"
+            for i, why in sorted(refused.items())]
 
 
 def _measure(args, ctx):
@@ -254,13 +266,15 @@ def _measure(args, ctx):
         print(f"study: repeat {r + 1}/{args.repeats} done ({eta.step()})", file=sys.stderr, flush=True)
 
     print(f"study ({ctx.kind}) of {ctx.plan_path} on {cell_cfg.name}: {args.repeats} repeats x "
-          f"{len(plan.settings)} settings x 3 looks", file=sys.stderr, flush=True)
+          f"{len(plan.settings)} settings x 3 looks"
+          + (f" (no away look at setting {', '.join(map(str, sorted(ctx.no_away)))}: "
+             f"refused by the collision model)" if ctx.no_away else ""), file=sys.stderr, flush=True)
     engine = RunEngine(cell, measure=measure)
     try:
         engine.to_execute()
         eta.start()
         engine.run(study(plan, cfg, args.repeats, new_part_each_repeat=ctx.virtual, on_look=on_look,
-                         on_repeat=on_repeat, clock=engine.clock))
+                         on_repeat=on_repeat, clock=engine.clock, no_away=frozenset(ctx.no_away)))
         engine.complete_execute("gauge study done")
     except StudyAborted as e:
         print(f"viper: study stopped: {e}; the plan was not changed", file=sys.stderr)
@@ -314,9 +328,10 @@ def _certificate_notes(plan, fits, repeats: int) -> tuple[list[str], str | None]
     return notes, None
 
 
-def _fits(plan, cells):
+def _fits(plan, cells, no_away=None):
     """Each (setting, entity) fitted (controller.measure.study.fit_cell) -> (fits, the
-    certification block's settings: the certified entities of every setting)."""
+    certification block's settings: the certified entities of every setting, and
+    ``away_look: not made`` at the settings in ``no_away``)."""
     from controller.measure import study as st
 
     fits = {}
@@ -330,7 +345,10 @@ def _fits(plan, cells):
             if f["certified"] is not None:
                 ents[name] = f["certified"]
         if ents:
-            block_settings.append({"index": s.index, "entities": ents})
+            block = {"index": s.index, "entities": ents}
+            if no_away and s.index in no_away:
+                block["away_look"] = "not made: " + no_away[s.index]
+            block_settings.append(block)
     return fits, block_settings
 
 

@@ -4,7 +4,11 @@ controller/measure/study.py).
 Per repeat, for every planned setting in the plan's order, three looks of its entities:
 ``tour`` (move there from the previous setting, set the lens, capture), ``in_place``
 (capture again, nothing moves) and ``away`` (retract ``cfg.remeasure_away_mm`` along the
-flange's -z, come back, capture): what a repeated look shares and what it draws anew.
+flange's -z, come back, capture): what a repeated look shares and what it draws anew. At a
+setting in ``no_away`` (a cell whose collision model refuses that move away and back,
+controller/cli/study.py check_study_moves) the away look is not made: the study then gives
+moving away no credit there (controller/measure/study.py: no pairs, move_sd_mm 0), and the
+sequencer re-measures there in place or elsewhere, never away (remeasure.MoveCheck).
 
 Parts come through the PLC handshake, as in production (cycle.py's trigger, arm and
 report steps): the trigger's consistent read, part id echo and inspection id, busy; after
@@ -81,8 +85,9 @@ def _look(setting, cfg):
 
 
 def study(plan, cfg, repeats: int, *, new_part_each_repeat: bool = True, on_look=None, on_repeat=None,
-          clock=time.monotonic, inspection_ids=None):
-    """Plan: ``repeats`` rounds of the three looks at every setting. ``on_look(repeat,
+          clock=time.monotonic, inspection_ids=None, no_away=frozenset()):
+    """Plan: ``repeats`` rounds of the three looks at every setting (the away look not at the
+    settings whose index is in ``no_away``). ``on_look(repeat,
     part_id, setting, look, results)`` gets every measurement ({entity: EntityMeasurement});
     ``on_repeat(repeat)`` after each round. ``clock``: the engine's. Returns the rounds done."""
     ids = inspection_ids or study_inspection_ids(time.time(), repeats)
@@ -100,6 +105,8 @@ def study(plan, cfg, repeats: int, *, new_part_each_repeat: bool = True, on_look
             on_look and on_look(r, pid, setting, "tour", res)
             res = yield from _look(setting, cfg)
             on_look and on_look(r, pid, setting, "in_place", res)
+            if setting.index in no_away:
+                continue
             yield from _move_lens(setting, cfg, remeasure.away_pose(setting.base_T_tcp, cfg.remeasure_away_mm))
             yield from _move_lens(setting, cfg)
             res = yield from _look(setting, cfg)
