@@ -19,6 +19,9 @@ from typing import Any, Callable
 
 import numpy as np
 
+from controller.decision import sd_upper_factor  # noqa: F401  (the small-study warning's; re-exported)
+
+
 def check_run_sensor(recipe, cell_cfg) -> None:
     """Before planning: a recipe whose plan cannot run on the cell's sensor is refused with the
     reason. The cell gauges with one camera (the camera planner's plans); a recipe with a
@@ -91,12 +94,6 @@ def gate_plan(plan, plan_src: str, recipe, cell_cfg, *, accept_certificate: bool
 SMALL_STUDY_REPEATS = 10
 
 
-def sd_upper_factor(n: int) -> float:
-    """The 95 % upper confidence bound of a normal sd from ``n`` values, as a factor of the
-    sample sd: sqrt((n - 1) / chi2_0.025(n - 1))."""
-    from scipy.stats import chi2
-
-    return float(np.sqrt((n - 1) / chi2.ppf(0.025, n - 1)))
 
 
 def small_study_warning(n: int) -> str | None:

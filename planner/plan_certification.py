@@ -37,7 +37,7 @@ def certify(settings: Sequence[Setting], block: Any) -> tuple[Setting, ...]:
         for name, ce in cs.entities.items():
             em = ErrorModel(ce.mean_mm, ce.sd_mm, tuple(ce.quantiles or ()))
             certified[(cs.index, str(name))] = (em, ErrorSplit(ce.mean_mm, ce.fixed_sd_mm, ce.move_sd_mm,
-                                                               ce.independent_sd_mm, "certified"))
+                                                               ce.independent_sd_mm, "certified", ce.n))
     out = []
     for s in settings:
         ents = {}

@@ -295,7 +295,7 @@ def _imprecise(setting: Setting, name: str, m: EntityMeasurement) -> str | None:
     if split.source == "all-shared fallback":
         return None
     return imprecise_reading((m.quality or {}).get("length_sd_px"), m.length_px, m.length_mm,
-                             math.hypot(split.move_sd_mm, split.independent_sd_mm))
+                             math.hypot(split.move_sd_mm, split.independent_sd_mm), n=split.n)
 
 
 def _corner(st: PartState, setting: Setting, name: str, quality):

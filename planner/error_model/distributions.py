@@ -173,6 +173,7 @@ class ErrorSplit:
     move_sd_mm: float
     independent_sd_mm: float
     source: str = "planned"       # where the split comes from (planned | certified | all-shared fallback)
+    n: int | None = None          # certified: the gauge study's repeats the parts were estimated from
 
     def __post_init__(self):
         for k in ("fixed_sd_mm", "move_sd_mm", "independent_sd_mm"):
