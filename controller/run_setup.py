@@ -94,8 +94,6 @@ def gate_plan(plan, plan_src: str, recipe, cell_cfg, *, accept_certificate: bool
 SMALL_STUDY_REPEATS = 10
 
 
-
-
 def small_study_warning(n: int) -> str | None:
     if n >= SMALL_STUDY_REPEATS:
         return None
