@@ -33,6 +33,17 @@ _BACKENDS: dict[tuple[str, str], Callable] = {}
 _plugins_loaded = False
 
 
+def quiet_client_logs() -> None:
+    """Keep the client libraries' own log lines off an operator's terminal: pymodbus logs
+    ``Connection to (host, port) failed: ...`` on every failed connect through logging's
+    last-resort handler, and drivers/modbus_plc.py turns each failure into a typed DeviceError
+    that the command reports. Called by the CLIs' entry points (controller/cli/main.py,
+    sim/cli.py), not at import: a program of its own keeps its logging as it sets it."""
+    import logging
+
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+
+
 def register_backend(kind: str, name: str, builder: Callable) -> None:
     """Register ``builder(cfg: CellConfig, **extra)`` as backend ``name`` of ``kind``."""
     if kind not in KINDS:

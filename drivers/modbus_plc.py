@@ -35,17 +35,6 @@ from .errors import DeviceConnectionError, DeviceFault, DeviceTimeout, ProtocolE
 if TYPE_CHECKING:
     from pymodbus.client import ModbusTcpClient
 
-def quiet_pymodbus_log() -> None:
-    """Keep pymodbus's own log lines (``Connection to (host, port) failed: ...`` on every failed
-    connect, through logging's last-resort handler) off an operator's terminal: this driver turns
-    each failure into a typed DeviceError that the command reports. Called by the CLIs' entry
-    points (controller/cli/main.py, sim/cli.py), not at import: a program of its own keeps its
-    logging as it sets it."""
-    import logging
-
-    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-
-
 MODBUS_EXCEPTIONS = {
     1: "illegal function", 2: "illegal data address", 3: "illegal data value",
     4: "server device failure", 5: "acknowledge", 6: "server device busy",

@@ -62,11 +62,9 @@ def _err(msg: str) -> None:
 
 def _load(path: str):
     from drivers.cell_config import load_cell_config
+    from drivers.factory import quiet_client_logs
 
-    from drivers.modbus_plc import quiet_pymodbus_log
-
-    quiet_pymodbus_log()      # failed connects/binds: this command reports the typed errors
-
+    quiet_client_logs()      # failed connects/binds: this command reports the typed errors
     return load_cell_config(path)
 
 

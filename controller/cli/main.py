@@ -368,9 +368,9 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
-    from drivers.modbus_plc import quiet_pymodbus_log
+    from drivers.factory import quiet_client_logs
 
-    quiet_pymodbus_log()          # the PLC driver's typed errors say what pymodbus would log
+    quiet_client_logs()           # the PLC driver's typed errors say what pymodbus would log
     try:
         from controller.cli.progress import compile_notice
 

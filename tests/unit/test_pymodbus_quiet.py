@@ -15,9 +15,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = textwrap.dedent("""
     import socket, sys
     from drivers.cell_config import load_cell_config
-    from drivers.modbus_plc import ModbusPlc, quiet_pymodbus_log
+    from drivers.factory import quiet_client_logs
+    from drivers.modbus_plc import ModbusPlc
     if sys.argv[2] == "quiet":
-        quiet_pymodbus_log()
+        quiet_client_logs()
     p = ModbusPlc("127.0.0.1", int(sys.argv[1]), signals=load_cell_config("config/cells/hil.yaml").plc.signals, timeout_s=0.5)
     try:
         p.connect()
