@@ -46,7 +46,10 @@ def hil_cells(tmp_path, n_parts: int):
     raw["robot_error"] = {"translation_sd_mm": 0.0, "rotation_sd_rad": 0.0, "seed": 0}
     raw["lens"]["port"] = f"socket://127.0.0.1:{free_port()}"
     raw["plc"]["port"] = free_port()
-    raw["plc"]["sim"]["feeder"].update(parts=n_parts, interval_s=0.0)
+    # the PLC's heartbeat watchdog a bound for a hang (hil.yaml: 2 s): in the reference run the
+    # station renders 5 MP frames in its own process, and under load (a fresh-clone suite at load 7)
+    # its heartbeat froze past 2 s, so the PLC withdrew the part it had measured pass (REJECT_WITHDRAWN)
+    raw["plc"]["sim"]["feeder"].update(parts=n_parts, interval_s=0.0, heartbeat_timeout_s=60.0)
     raw["camera"]["genicam"]["device"] = f"VT{os.getpid()}-{random.randint(0, 999)}"   # 16 bytes at most
     raw["camera"]["sim"]["scene_port"] = free_port()
     with open(SIM) as fh:
