@@ -321,22 +321,36 @@ class ResultsStore(Connected):
     def recover_in_progress(self) -> list[dict]:
         """Mark every in-progress part rejected ABORTED_RESTART; returns them (once). The
         reason is appended to what the row said at its start (a repeated part id's attempt
-        must still say why it is a second verdict for that id)."""
+        must still say why it is a second verdict for that id). A connection lost during it
+        (a server's outage at the station's start) is bridged once: a COMMIT whose answer was
+        lost is looked up (done if every row is now done), and a transaction the server did
+        not commit is made again on a new connection; it is all or nothing and touches only
+        rows still in progress, so nothing is appended twice."""
         code = ResultCode.ABORTED_RESTART
         where, args = self._scoped("state='in_progress'")
-        try:
-            with self._tx():
-                rows = [dict(r) for r in self._db.execute(f"SELECT * FROM parts{where} ORDER BY id", args)]
-                for r in rows:
-                    self._db.execute(
-                        "UPDATE parts SET state='done', verdict='reject', result_code=?, result_name=?, "
-                        "reason=COALESCE(reason || '; ', '') || ?, ended_at=?, recovered=1 "
-                        "WHERE id=? AND state='in_progress'",
-                        (int(code), code.name, "controller restarted while the part was in progress",
-                         time.time(), r["id"]))
-        except self.backend.errors as e:
-            raise StoreError(f"cannot recover the parts in progress: {e}") from e
-        return rows
+        for attempt in (0, 1):
+            rows: list[dict] = []
+            try:
+                with self._tx():
+                    rows = [dict(r) for r in self._db.execute(f"SELECT * FROM parts{where} ORDER BY id", args)]
+                    for r in rows:
+                        self._db.execute(
+                            "UPDATE parts SET state='done', verdict='reject', result_code=?, result_name=?, "
+                            "reason=COALESCE(reason || '; ', '') || ?, ended_at=?, recovered=1 "
+                            "WHERE id=? AND state='in_progress'",
+                            (int(code), code.name, "controller restarted while the part was in progress",
+                             time.time(), r["id"]))
+                return rows
+            except CommitUnknown as e:
+                now = [self._outcome(r["id"]) for r in rows]
+                if all(o is not None and o["state"] == "done" for o in now):
+                    return rows                     # the server committed it
+                if attempt or any(o is None for o in now):
+                    raise StoreError(f"cannot recover the parts in progress: {e}") from e
+            except self.backend.errors as e:
+                if attempt or not self._lost():     # lost inside: the server rolled it back
+                    raise StoreError(f"cannot recover the parts in progress: {e}") from e
+        raise AssertionError("unreachable")
 
     # ----- latched fault (PackML Aborted, kept across processes; per scope)
     def latch_fault(self, *, run_id: str, reason: str, code: ResultCode | None = None,

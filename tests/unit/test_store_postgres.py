@@ -276,3 +276,42 @@ def test_a_commit_whose_answer_is_lost_is_looked_up_before_anything_is_said(pg_u
             s._db = CutAtCommit(s, pg_url, True)
             s.record_plc(row, verdict="pass", code=RC.OK, part_id="1", acked=True)
             assert s.reconnects == 2 and s.part(row)["plc_acked"] and s.part(row)["plc_verdict"] == "pass"
+
+
+@pytest.mark.parametrize("committed", [True, False])
+def test_the_start_recovery_bridges_a_commit_whose_answer_is_lost(pg_url, committed):
+    """recover_in_progress at a station's start, its COMMIT cut (the soak's server outages found
+    it: the station exited with CommitUnknown): committed -> the rows it recovered, looked up;
+    not committed -> made again on a new connection. Either way every row is rejected
+    ABORTED_RESTART once, its reason appended once, and the rows are returned."""
+    with ResultsStore(pg_url, cell="A", image_policy="none") as s:
+        s.acquire_lease("run", keep_alive=False)
+        rows = [s.begin_part(str(k), recipe_digest="r", plan_digest="p", run_id="run") for k in (1, 2)]
+        s._db = CutAtCommit(s, pg_url, committed)
+        got = s.recover_in_progress()
+        assert [r["id"] for r in got] == rows and s.reconnects == 1
+        for row in rows:
+            p = s.part(row)
+            assert (p["state"], p["verdict"], p["result_name"]) == ("done", "reject", "ABORTED_RESTART")
+            assert p["reason"].count("controller restarted while the part was in progress") == 1
+        assert s.recover_in_progress() == []                     # returned once
+
+
+def test_the_start_recovery_is_a_store_error_when_the_server_stays_away(pg_url, monkeypatch):
+    """Cut at COMMIT, not committed, and cut again on the new connection: a StoreError naming
+    the recovery (the run does not start), the rows still in progress for the next start."""
+    with ResultsStore(pg_url, cell="A", image_policy="none") as s:
+        s.acquire_lease("run", keep_alive=False)
+        row = s.begin_part("1", recipe_digest="r", plan_digest="p", run_id="run")
+        s._db = CutAtCommit(s, pg_url, False)
+        reconnect = s._reconnect
+
+        def reconnect_cut() -> None:
+            reconnect()
+            s._db = CutAtCommit(s, pg_url, False)
+        monkeypatch.setattr(s, "_reconnect", reconnect_cut)
+        with pytest.raises(StoreError, match="cannot recover the parts in progress"):
+            s.recover_in_progress()
+        monkeypatch.undo()
+        s._reconnect()
+        assert s.part(row)["state"] == "in_progress"
