@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from controller.decision import sd_upper_factor  # noqa: F401  (the small-study warning's; re-exported)
+from controller.reading_guard import sd_upper_factor  # noqa: F401  (the small-study warning's; re-exported)
 
 
 def check_run_sensor(recipe, cell_cfg) -> None:
