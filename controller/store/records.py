@@ -103,3 +103,14 @@ def write_durable(path: Path, data: bytes) -> None:
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+def frame_acquisition(frame) -> dict:
+    """What the camera reported for a frame (exposure_us, gain_db, timestamp, frame_id; the keys a
+    ReplayCamera sidecar carries back into a frame), for an image kept with its part."""
+    out = {}
+    for key in ("exposure_us", "gain_db", "timestamp", "frame_id"):
+        v = getattr(frame, key, None)
+        if isinstance(v, (int, float)) and np.isfinite(v):
+            out[key] = float(v) if key != "frame_id" else int(v)
+    return out

@@ -58,7 +58,7 @@ from controller.store.connection import Connected, Transaction
 from controller.store.schema import migrate
 from controller.store.backends import PostgresBackend, SqliteBackend, backend_for
 from controller.store.records import (CommitUnknown, MeasurementRecord, StoreError, StoreOpenError, _json_safe, _num,
-                                      write_durable, write_pnm)
+                                      frame_acquisition, write_durable, write_pnm)
 
 IMAGE_POLICIES = ("all", "failures", "none")
 ALL_CELLS: Any = object()                   # reading: every cell (the default)
@@ -270,7 +270,7 @@ class ResultsStore(Connected):
                 tag = "_".join(str(k) for k in (key if isinstance(key, tuple) else (key,)))
                 name = f"s{tag}.{'ppm' if img.ndim == 3 else 'pgm'}"
                 write_pnm(folder / name, img)
-                side = _acquisition(frame)
+                side = frame_acquisition(frame)
                 if side:  # the replay camera's sidecar (drivers/opencv_camera.py): the frame's set-points
                     write_durable((folder / name).with_suffix(".json"), json.dumps(side, sort_keys=True).encode())
                 refs[key] = str((folder / name).relative_to(self.image_dir))
@@ -492,13 +492,3 @@ def rows_for_part_id(store: ResultsStore, part_id: str) -> list[dict]:
     except StoreError as e:
         raise StoreError(f"cannot look up part id {part_id}: {e.__cause__ or e}") from e
 
-
-def _acquisition(frame) -> dict:
-    """What the camera reported for a frame (exposure_us, gain_db, timestamp, frame_id; the keys a
-    ReplayCamera sidecar carries back into a frame), for an image kept with its part."""
-    out = {}
-    for key in ("exposure_us", "gain_db", "timestamp", "frame_id"):
-        v = getattr(frame, key, None)
-        if isinstance(v, (int, float)) and np.isfinite(v):
-            out[key] = float(v) if key != "frame_id" else int(v)
-    return out
