@@ -31,8 +31,8 @@ from typing import Any
 import numpy as np
 
 from controller.measure.fit import line_frame, line_from_points
-from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, propagate_corner,
-                                      response_near, t_in_frame)
+from controller.measure.lines import (Line, extent_bias_px, extent_endpoint, fit_line, misfit_inflation,
+                                      propagate_corner, response_near, t_in_frame)
 from controller.measure.offset import offset_check
 from controller.measure.records import EntityMeasurement
 from controller.measure.targets import (EdgeTarget, MeasureInputError, MeasureOptions, check_image, targets_from_cad,
@@ -207,6 +207,7 @@ class _Measurement:
         opt, lines = self.opt, self.lines
         fi = lines[i].fit
         found = []
+        fitted_rms = [ln.fit.rms for ln in lines if ln.fit is not None]    # the image's lines: the reference
         for j in js:
             fj = lines[j].fit
             if fj is None:
@@ -223,12 +224,12 @@ class _Measurement:
             if not response_near(lines[j], fi, opt.end_valid_fraction):
                 info["unseen"] += 1           # no edge response near the corner: extrapolated
                 continue
+            inflation = misfit_inflation(fj.rms, fitted_rms, opt.max_corner_rms_ratio)
             hit = self.corner_cache.get((i, j))
             if hit is None or hit[0] is not fi or hit[1] is not fj:     # refitted since: recompute
                 P, C, _ = propagate_corner(fi, fj)
-                C = C * self._misfit_inflation(fj)
-                hit = self.corner_cache[(i, j)] = (fi, fj, P, C)
-            if self._misfit_inflation(fj) > 1.0:
+                hit = self.corner_cache[(i, j)] = (fi, fj, P, C * inflation)
+            if inflation > 1.0:
                 info["misfit"] += 1
             if np.all(np.isfinite(hit[2])):
                 if float(np.hypot(*(hit[2] - _pred(tg, k)))) > 1.5 * opt.search_px + 1.0:
@@ -236,22 +237,6 @@ class _Measurement:
                     continue
                 found.append((hit[2], hit[3], j))
         return found
-
-    def _misfit_inflation(self, fj) -> float:
-        """The factor on a corner's covariance for an adjacent line whose fit is not one step:
-        (rms / reference)^2 where its residual exceeds ``max_corner_rms_ratio`` x the median
-        residual of the image's fitted lines, else 1. The fit's covariance takes its residual
-        for white noise; a misfit is structured along the stretch (another edge in the band),
-        and the corner is off by far more: the stepped block's e1 far corner on a 77-px stretch
-        of e2 with the riser's front edge e6 beside it (truth run, part 1153): residual 6-10 DN
-        against 1.3-1.5 on the other lines, the corner 0.5-2 px off with a stated sd of
-        0.03-0.07 px (issue 13). Inflated, such a corner loses to a better one at the same
-        endpoint, fails the precision check, or states a length sd the decision's
-        imprecise-reading guard refuses."""
-        rms = [ln.fit.rms for ln in self.lines if ln.fit is not None and np.isfinite(ln.fit.rms)]
-        ref = max(float(np.median(rms)) if rms else 0.0, 0.5)
-        ratio = float(fj.rms) / ref if np.isfinite(fj.rms) else math.inf
-        return ratio ** 2 if ratio > self.opt.max_corner_rms_ratio else 1.0
 
     def extent_trusted(self, tg, k):
         """The extent model is unbiased only where the visible adjacent edges meet the entity at
@@ -394,7 +379,6 @@ class _Measurement:
                    if info["weak"] else
                    "the adjacent edges found are too faint for a corner"
                    if info["faint"] else
-
                    "the adjacent edges found cross the line far from the prediction"
                    if info["far"] else
                    "the adjacent edges found show no edge response next to the corner"

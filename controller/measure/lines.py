@@ -181,6 +181,23 @@ def t_in_frame(t_lim, frame, new_frame):
     return (min(a, b), max(a, b))
 
 
+def misfit_inflation(rms: float, fitted_rms, max_ratio: float) -> float:
+    """The factor on a corner's covariance for an adjacent line whose fit is not one step:
+    (rms / reference)^2 where its residual ``rms`` exceeds ``max_ratio`` (MeasureOptions.
+    max_corner_rms_ratio) x the reference, the median residual ``fitted_rms`` of the image's
+    fitted lines (at least 0.5 DN), else 1. The fit's covariance takes its residual for white
+    noise; a misfit is structured along the stretch (another edge in the band), and the corner
+    is off by far more: the stepped block's e1 far corner on a 77-px stretch of e2 with the
+    riser's front edge e6 beside it (truth run, part 1153): residual 6-10 DN against 1.3-1.5 on
+    the other lines, the corner 0.5-2 px off with a stated sd of 0.03-0.07 px (issue 13).
+    Inflated, such a corner loses to a better one at the same endpoint, fails the precision
+    check, or states a length sd the decision's imprecise-reading guard refuses."""
+    finite = [float(r) for r in fitted_rms if np.isfinite(r)]
+    ref = max(float(np.median(finite)) if finite else 0.0, 0.5)
+    ratio = float(rms) / ref if np.isfinite(rms) else math.inf
+    return ratio ** 2 if ratio > max_ratio else 1.0
+
+
 def propagate_corner(l1: EdgeFit, l2: EdgeFit):
     """Corner point and its 2x2 covariance from two line fits (first-order)."""
     a = np.array([l1.params[0], l1.params[1], l2.params[0], l2.params[1]])

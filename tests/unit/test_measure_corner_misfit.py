@@ -10,26 +10,17 @@ front edge e6 runs beside e2 there, within 2 px of it. In 5 of 14 noise draws of
 stretch's fit mixed the two edges (residual 6-10 DN against 1.3-1.5 on the other lines, the
 line up to 5.5 deg off), and the corner moved -2.0 to +0.5 px along e1 (-0.26 to +0.068 mm)
 with stated sds of 0.03-0.07 px. The corner from such a line now has its covariance scaled by
-the squared residual ratio (edges._Measurement._misfit_inflation): it states 0.2-0.34 px, or
+the squared residual ratio (lines.misfit_inflation): it states 0.2-0.34 px, or
 fails the 0.3-px precision check (the run's reading, seed 13 here)."""
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from controller.measure.edges import MeasureOptions, measure_edges
-from controller.measure.engine import plan_targets
-from controller.recipe import load_recipe
-from controller.run_setup import part_spread
-from drivers.cell_config import load_cell_config
-from planner.mesh import mesh_from_recipe
 from sim.render import render
-from sim.sim_cell import PartSupply
+from stepped_scene import stepped_scene
 
-ROOT = Path(__file__).resolve().parents[2]
-RECIPE = ROOT / "config/recipes/stepped_block.yaml"
 # the seed-13 plan's setting 2 (e1, e5; focus counts 1083, f/8) as planned, to the last bit as the
 # engine forms it from the plan's base_T_tcp and the cell's frames (the fit of the two-edge
 # stretch is a toss-up: with the rounding-free matrix this frame's draws fit other ways), and the
@@ -47,17 +38,7 @@ GROSS_SEEDS = (5, 13)         # noise draws whose corner was 2.05 px short / 0.5
 
 @pytest.fixture(scope="module")
 def frames():
-    if not RECIPE.exists():
-        pytest.skip("example recipe not present")
-    r = load_recipe(RECIPE)
-    m = mesh_from_recipe(r)
-    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities}
-    sup = PartSupply(np.asarray(m.mesh.vertices), np.asarray(m.mesh.faces), ents, seed=13, **part_spread(r, None))
-    D = float(load_cell_config(ROOT / "config/cells/sim.yaml").lens.calibration.distance_from_counts(1083))
-    f = r.camera.focal_length_mm
-    K = r.camera.intrinsics(f * D / (D - f))
-    tgs = plan_targets([(e.name, np.asarray(e.a, float), np.asarray(e.b, float)) for e in r.entities],
-                       ["e1", "e5"], PLANNED, K, (r.camera.height_px, r.camera.width_px), part=m)
+    r, sup, D, K, tgs = stepped_scene(1083, ["e1", "e5"], PLANNED, seed=13)
     out = {}
     for seed in GROSS_SEEDS:
         res = render(sup.scene(1153), r.camera, REACHED_1153, focus_distance_mm=D, f_number=8.0, exposure_us=2000.0,
