@@ -238,8 +238,6 @@ def run(args) -> int:
         except ConfigError as exc:
             return _fail(str(exc))
     optimizer = args.optimizer or recipe.planner.optimizer      # the recipe's is checked at load
-    if args.seed is not None and args.seed < 0:
-        return _fail(f"--seed must be >= 0, got {args.seed}")
     why = _unwritable_output(args.output)   # checked before the (long) planning
     if why:
         return _fail(f"-o {args.output}: cannot write the plan there: {why}; nothing planned")
