@@ -11,6 +11,7 @@ from drivers.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, Se
 from drivers.modbus_plc import ModbusPlc
 from sim.modbus_plc_server import ModbusPlcServer
 from sim.sim_plc import PartFeeder
+from waits import wait_until  # noqa: E402
 
 SIGNALS = load_cell_config("config/cells/hil.yaml").plc.signals
 TIMEOUT = 0.3
@@ -221,13 +222,6 @@ def test_nothing_listening():
         plc.read("start")
 
 
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return
-        time.sleep(0.005)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def test_a_verdict_with_an_inspection_id_never_posted_with_busy_is_not_latched():

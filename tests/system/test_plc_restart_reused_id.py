@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -26,6 +25,7 @@ from controller.store import ResultsStore
 from drivers.cell_config import load_cell_config
 from sim.modbus_plc_server import ModbusPlcServer
 from sim.sim_plc import PartFeeder, verdict_violations
+from waits import wait_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIT = ROOT / "tests" / "unit"
@@ -84,13 +84,6 @@ def station(port, db, n_parts, offset_mm=0.0, kill_at=0):
                            str(kill_at)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
 
 
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return
-        time.sleep(0.01)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 @pytest.mark.timeout(300)        # a bound for a hang, not a measurement

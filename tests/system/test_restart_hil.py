@@ -45,6 +45,7 @@ from sim.sim_lens import EF232Controller
 from sim.sim_plc import PartFeeder
 from sim.ur_kinematics import matrix_from_pose_vector
 from ur_fixtures import ur_emulator  # noqa: F401  (fixture)
+from waits import wait_until  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HEARTBEAT_S = 0.05
@@ -120,15 +121,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while True:
-        v = pred()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.01)
 
 
 def pid_alive(pid: int) -> bool:

@@ -40,6 +40,7 @@ ROOT = Path(__file__).resolve().parents[2]
 UNIT = ROOT / "tests" / "unit"
 sys.path.insert(0, str(UNIT))
 from test_cycle_fakes import FakeCell, make_plan_dict  # noqa: E402
+from waits import wait_until  # noqa: E402
 
 CELL = load_cell_config(str(ROOT / "config" / "cells" / "hil.yaml"))
 SIGNALS = CELL.plc.signals
@@ -112,13 +113,6 @@ def child(port, db, n_parts, kill="none"):
                           env=env, capture_output=True, text=True, timeout=CHILD_TIMEOUT_S)
 
 
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return
-        time.sleep(0.01)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def strict_violations(feeder, rows):

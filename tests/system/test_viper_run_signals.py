@@ -29,6 +29,7 @@ from controller.sequencer.result_codes import ResultCode as RC
 from drivers.cell_config import parse_cell_config
 from sim.modbus_plc_server import ModbusPlcServer
 from sim.sim_plc import PartFeeder
+from waits import wait_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 VIPER = str(Path(sys.executable).with_name("viper"))
@@ -41,15 +42,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while True:
-        v = pred()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.02)
 
 
 def query(db, sql, args=()) -> list[dict]:

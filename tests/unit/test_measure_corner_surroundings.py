@@ -10,23 +10,14 @@ all of e2 tilted and put the far corner 1.8 px beyond the true one (part 1023: +
 adjacent edge now ends where the surfaces beside it change."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from controller.run_setup import part_spread
-from controller.measure.engine import plan_targets
 from controller.measure.edges import measure_edges
 from controller.measure.lines import Line, response_near
-from controller.recipe import load_recipe
-from drivers.cell_config import load_cell_config
-from planner.mesh import mesh_from_recipe
 from sim.render import render
-from sim.sim_cell import PartSupply
+from stepped_scene import stepped_scene
 
-ROOT = Path(__file__).resolve().parents[2]
-RECIPE = ROOT / "config/recipes/stepped_block.yaml"
 # the planned pose of the certified plan's setting 1 (focus counts 1083, f/8), and poses the
 # simulated arm reached there (random + per-pose systematic error) for two outlier looks
 PLANNED = np.array([[1.0, 0.0, 0.0, -150.0], [0.0, -1.0, 0.0, 100.0], [0.0, 0.0, -1.0, 762.748523],
@@ -43,19 +34,7 @@ REACHED = {
 
 @pytest.fixture(scope="module")
 def stepped():
-    if not RECIPE.exists():
-        pytest.skip("example recipe not present")
-    r = load_recipe(RECIPE)
-    m = mesh_from_recipe(r)
-    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities}
-    sup = PartSupply(np.asarray(m.mesh.vertices), np.asarray(m.mesh.faces), ents, seed=r.planner.seed,
-                     **part_spread(r, None))
-    D = float(load_cell_config(ROOT / "config/cells/sim.yaml").lens.calibration.distance_from_counts(1083))
-    f = r.camera.focal_length_mm
-    K = r.camera.intrinsics(f * D / (D - f))
-    tgs = plan_targets([(e.name, np.asarray(e.a, float), np.asarray(e.b, float)) for e in r.entities],
-                       ["e1"], PLANNED, K, (r.camera.height_px, r.camera.width_px), part=m)
-    return r, sup, D, K, tgs
+    return stepped_scene(1083, ["e1"], PLANNED)
 
 
 def test_adjacent_edge_ends_where_the_floor_beside_it_gives_way_to_the_lower_face(stepped):

@@ -11,27 +11,19 @@ blur) gathered the riser's light, the edge rendered 0.2-0.3 px too wide, and the
 of the surface in front of it."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
 
-from controller.measure.engine import plan_targets
 from controller.measure.edges import measure_edges
-from controller.recipe import load_recipe
-from controller.run_setup import part_spread
-from drivers.cell_config import load_cell_config
 from planner.camera import CameraModel
 from planner.geometry import cam_T_world_look_at
 from planner.mesh import mesh_from_recipe
 from sim.render import Light, Scene, render
 from sim.render_defocus import BEHIND_REL, reference_pass
 from sim.render_defocus_kernel import blur_pass, z_table
-from sim.sim_cell import PartSupply
+from stepped_scene import stepped_scene
 
-ROOT = Path(__file__).resolve().parents[2]
-RECIPE = ROOT / "config/recipes/stepped_block.yaml"
 # the seed-13 plan's setting 1 (e2, e3, e6; focus counts 900, f/8) as planned, and the pose the
 # simulated arm reached there for part 1029 in the truth run (frame meta true_cam_T_part)
 PLANNED = np.array([[0.0, 0.0, 1.0, -150.0], [0.0, 1.0, 0.0, -100.0], [-1.0, 0.0, 0.0, 653.220612],
@@ -105,18 +97,7 @@ def test_in_focus_edge_over_a_far_defocused_face_stays_where_it_is(rng):
 
 @pytest.fixture(scope="module")
 def stepped():
-    if not RECIPE.exists():
-        pytest.skip("example recipe not present")
-    r = load_recipe(RECIPE)
-    m = mesh_from_recipe(r)
-    ents = {e.name: (e.a, e.b, e.nominal_mm, e.tolerance_mm) for e in r.entities}
-    sup = PartSupply(np.asarray(m.mesh.vertices), np.asarray(m.mesh.faces), ents, seed=13, **part_spread(r, None))
-    D = float(load_cell_config(ROOT / "config/cells/sim.yaml").lens.calibration.distance_from_counts(900))
-    f = r.camera.focal_length_mm
-    K = r.camera.intrinsics(f * D / (D - f))
-    tgs = plan_targets([(e.name, np.asarray(e.a, float), np.asarray(e.b, float)) for e in r.entities],
-                       ["e2", "e3", "e6"], PLANNED, K, (r.camera.height_px, r.camera.width_px), part=m)
-    return r, sup, D, K, tgs
+    return stepped_scene(900, ["e2", "e3", "e6"], PLANNED, seed=13)
 
 
 def test_part_1029_e6_next_to_the_top_face_seen_at_grazing_incidence(stepped):
